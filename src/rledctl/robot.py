@@ -1,0 +1,451 @@
+"""Robot loading: a URDF path, a bundled robot or an example-robot-data name → RobotModel.
+
+The URDF is checked (XML, joint types, inertials) before Pinocchio sees it, so a bad
+file gets one line naming the file and the element. Joints that are not actuated are
+locked at a reference configuration with ``pin.buildReducedModel``. Outside this
+module every joint is one coordinate: a continuous joint is an angle θ here and
+(cos θ, sin θ) in Pinocchio's configuration; :meth:`RobotModel.to_pin_q` converts.
+"""
+
+from __future__ import annotations
+
+import math
+import xml.etree.ElementTree as ET
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass, field
+from os.path import join
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+from rledctl.errors import ModelError
+
+__all__ = [
+    "RobotModel",
+    "load_robot",
+    "bundled_robots",
+    "zoo_robots",
+    "ZOO_DEFAULT_LOCKED",
+]
+
+#: Joints locked by default for zoo robots (grippers are not part of the arm).
+ZOO_DEFAULT_LOCKED: dict[str, tuple[str, ...]] = {
+    "panda": ("panda_finger_joint1", "panda_finger_joint2"),
+    "z1": ("jointGripper",),
+}
+
+#: Zoo names offered by ``rledctl robots`` (fixed-base arms that load without meshes).
+ZOO_ARMS: tuple[str, ...] = (
+    "double_pendulum",
+    "double_pendulum_continuous",
+    "ur3",
+    "ur5",
+    "ur10",
+    "panda",
+    "z1",
+    "kinova",
+    "xarm7",
+    "bravo7_no_ee",
+    "asr_twodof",
+)
+
+_REVOLUTE = {"JointModelRX", "JointModelRY", "JointModelRZ", "JointModelRevoluteUnaligned"}
+_CONTINUOUS = {
+    "JointModelRUBX",
+    "JointModelRUBY",
+    "JointModelRUBZ",
+    "JointModelRevoluteUnboundedUnaligned",
+}
+_PRISMATIC = {"JointModelPX", "JointModelPY", "JointModelPZ", "JointModelPrismaticUnaligned"}
+_URDF_MOVING = {"revolute", "continuous", "prismatic"}
+_URDF_UNSUPPORTED = {"floating": "free-flyer", "planar": "planar", "spherical": "spherical"}
+
+
+@dataclass(frozen=True, eq=False)
+class RobotModel:
+    """A fixed-base arm reduced to its actuated joints.
+
+    Attributes:
+        name: robot name (zoo name, bundled name or URDF stem).
+        urdf_path: the URDF the model was built from.
+        model: the reduced ``pin.Model`` (actuated joints only, others locked).
+        joint_names: actuated joint names, in Pinocchio's order (length n).
+        joint_types: ``"revolute"``, ``"continuous"`` or ``"prismatic"`` per joint.
+        locked_joints: names of the joints locked, with their values in ``locked_values``.
+        q_lower, q_upper: (n,) position limits [rad or m]; ±inf for continuous joints.
+        velocity_limit, effort_limit: (n,) URDF limits [rad/s or m/s], [N·m or N].
+        q_reference: (n,) a reference configuration inside the limits (SRDF posture
+            for zoo robots, else the middle of the limits / zero).
+    """
+
+    name: str
+    urdf_path: Path
+    model: pin.Model
+    joint_names: tuple[str, ...]
+    joint_types: tuple[str, ...]
+    locked_joints: tuple[str, ...]
+    locked_values: tuple[float, ...]
+    q_lower: np.ndarray
+    q_upper: np.ndarray
+    velocity_limit: np.ndarray
+    effort_limit: np.ndarray
+    q_reference: np.ndarray
+    _continuous: np.ndarray = field(repr=False)
+
+    @property
+    def n(self) -> int:
+        """Number of actuated joints (the paper's n)."""
+        return len(self.joint_names)
+
+    def to_pin_q(self, theta: np.ndarray) -> np.ndarray:
+        """Joint coordinates θ (..., n) [rad, m] → Pinocchio configuration (..., nq)."""
+        theta = np.asarray(theta, dtype=float)
+        if theta.shape[-1] != self.n:
+            raise ModelError(f"{self.name}: expected {self.n} joint coordinates, got {theta.shape}")
+        if not self._continuous.any():
+            return theta.copy()
+        parts = []
+        for i in range(self.n):
+            if self._continuous[i]:
+                parts += [np.cos(theta[..., i]), np.sin(theta[..., i])]
+            else:
+                parts.append(theta[..., i])
+        return np.stack(parts, axis=-1)
+
+    def from_pin_q(self, q_pin: np.ndarray) -> np.ndarray:
+        """Pinocchio configuration (..., nq) → joint coordinates θ (..., n) [rad, m]."""
+        q_pin = np.asarray(q_pin, dtype=float)
+        out, k = [], 0
+        for i in range(self.n):
+            if self._continuous[i]:
+                out.append(np.arctan2(q_pin[..., k + 1], q_pin[..., k]))
+                k += 2
+            else:
+                out.append(q_pin[..., k])
+                k += 1
+        return np.stack(out, axis=-1)
+
+    def random_configuration(self, rng: np.random.Generator, size: int | None = None) -> np.ndarray:
+        """Uniform joint coordinates inside the limits (continuous joints in [-π, π])."""
+        lo = np.where(np.isfinite(self.q_lower), self.q_lower, -np.pi)
+        hi = np.where(np.isfinite(self.q_upper), self.q_upper, np.pi)
+        shape = (self.n,) if size is None else (size, self.n)
+        return rng.uniform(lo, hi, size=shape)
+
+    def axis_types(self) -> tuple[str, ...]:
+        """Pinocchio joint model short names, e.g. ``JointModelRZ``, per actuated joint."""
+        return tuple(self.model.joints[i].shortname() for i in range(1, self.model.njoints))
+
+
+def bundled_robots() -> dict[str, Path]:
+    """Robots shipped under the project's ``robots/`` directory: name → URDF path."""
+    root = _bundled_root()
+    if root is None:
+        return {}
+    return {p.parent.name: p for p in sorted(root.glob("*/*.urdf")) if p.stem == p.parent.name}
+
+
+def zoo_robots() -> tuple[str, ...]:
+    """example-robot-data names offered as fixed-base arms."""
+    from example_robot_data.robots_loader import ROBOTS
+
+    return tuple(name for name in ZOO_ARMS if name in ROBOTS)
+
+
+def load_robot(
+    source: str | Path,
+    actuated_joints: Iterable[str] | None = None,
+    locked: Iterable[str] | Mapping[str, float] | None = None,
+) -> RobotModel:
+    """Load a fixed-base arm and reduce it to its actuated joints.
+
+    Args:
+        source: a URDF path, a bundled robot name (``"two_link"``) or an
+            example-robot-data name (``"ur5"``, ``"panda"``, ...).
+        actuated_joints: names of the joints to actuate; every other movable joint is
+            locked. Default: all movable joints except ``locked`` and the zoo defaults
+            (Panda's fingers, Z1's gripper).
+        locked: joint names to lock, or a mapping name → locked value [rad or m];
+            unlisted locked joints take the reference posture (SRDF) or zero.
+
+    Returns:
+        The :class:`RobotModel`.
+
+    Raises:
+        ModelError: unknown source, unusable URDF (one line naming the file and the
+            element), unsupported joint type, unknown joint name.
+    """
+    path, name, srdf, posture, default_locked = _resolve_source(source)
+    joints = _check_urdf(path)
+    try:
+        full = pin.buildModelFromUrdf(str(path))
+    except Exception as exc:  # pragma: no cover - our checks should have caught it
+        raise ModelError(f"{path}: Pinocchio could not build the model: {exc}") from exc
+
+    movable = [full.names[i] for i in range(1, full.njoints)]
+    locked_values: dict[str, float] = {}
+    if isinstance(locked, Mapping):
+        locked_values = {k: float(v) for k, v in locked.items()}
+        locked_names = list(locked)
+    else:
+        locked_names = list(locked) if locked is not None else []
+    for j in locked_names:
+        if j not in movable:
+            raise ModelError(f"{path}: cannot lock joint '{j}': no movable joint of that name")
+    if actuated_joints is not None:
+        actuated = list(actuated_joints)
+        for j in actuated:
+            if j not in movable:
+                raise ModelError(
+                    f"{path}: cannot actuate joint '{j}': movable joints are {', '.join(movable)}"
+                )
+        overlap = set(actuated) & set(locked_names)
+        if overlap:
+            raise ModelError(f"{path}: joint(s) {', '.join(sorted(overlap))} both actuated and locked")
+        locked_names = [j for j in movable if j not in actuated]
+    else:
+        locked_names = sorted(set(locked_names) | (set(default_locked) & set(movable)))
+        locked_names = [j for j in movable if j in locked_names]
+    actuated = [j for j in movable if j not in locked_names]
+    if not actuated:
+        raise ModelError(f"{path}: no actuated joint left after locking {', '.join(locked_names)}")
+    for j in actuated:
+        kind = joints[j]["type"]
+        if joints[j]["mimic"]:
+            raise ModelError(
+                f"{path}: joint '{j}' is a mimic joint; lock it (locked=['{j}']) to use this robot"
+            )
+        if kind in _URDF_UNSUPPORTED:
+            raise ModelError(f"{path}: joint '{j}' is {_URDF_UNSUPPORTED[kind]}: not supported")
+
+    q_full = _reference_configuration(full, srdf, posture)
+    for j, val in locked_values.items():
+        jid = full.getJointId(j)
+        jm = full.joints[jid]
+        if jm.nq == 2:
+            q_full[jm.idx_q : jm.idx_q + 2] = (math.cos(val), math.sin(val))
+        else:
+            q_full[jm.idx_q] = val
+    lock_ids = [full.getJointId(j) for j in locked_names]
+    reduced = pin.buildReducedModel(full, lock_ids, q_full) if lock_ids else full.copy()
+
+    names, types, cont = [], [], []
+    lo, hi, vel, eff, qref = [], [], [], [], []
+    for jid in range(1, reduced.njoints):
+        jm = reduced.joints[jid]
+        short = jm.shortname()
+        jname = reduced.names[jid]
+        if short in _REVOLUTE:
+            kind = "revolute"
+        elif short in _CONTINUOUS:
+            kind = "continuous"
+        elif short in _PRISMATIC:
+            kind = "prismatic"
+        else:
+            raise ModelError(f"{path}: joint '{jname}' has Pinocchio type {short}: not supported")
+        names.append(jname)
+        types.append(kind)
+        cont.append(kind == "continuous")
+        iq, iv = jm.idx_q, jm.idx_v
+        if kind == "continuous":
+            lo.append(-np.inf)
+            hi.append(np.inf)
+            fid = full.getJointId(jname)
+            fq = full.joints[fid].idx_q
+            qref.append(math.atan2(q_full[fq + 1], q_full[fq]))
+        else:
+            lo.append(float(reduced.lowerPositionLimit[iq]))
+            hi.append(float(reduced.upperPositionLimit[iq]))
+            qref.append(float(q_full[full.joints[full.getJointId(jname)].idx_q]))
+        vel.append(float(reduced.velocityLimit[iv]))
+        eff.append(float(reduced.effortLimit[iv]))
+    return RobotModel(
+        name=name,
+        urdf_path=path,
+        model=reduced,
+        joint_names=tuple(names),
+        joint_types=tuple(types),
+        locked_joints=tuple(locked_names),
+        locked_values=tuple(_joint_value(full, q_full, j) for j in locked_names),
+        q_lower=np.array(lo),
+        q_upper=np.array(hi),
+        velocity_limit=np.array(vel),
+        effort_limit=np.array(eff),
+        q_reference=np.array(qref),
+        _continuous=np.array(cont, dtype=bool),
+    )
+
+
+# --------------------------------------------------------------------------- helpers
+
+
+def _bundled_root() -> Path | None:
+    for parent in Path(__file__).resolve().parents:
+        cand = parent / "robots"
+        if (cand / "two_link").is_dir():
+            return cand
+    return None
+
+
+def _resolve_source(source: str | Path):
+    """→ (urdf path, name, srdf path or None, posture name, default locked joints)."""
+    text = str(source)
+    path = Path(text).expanduser()
+    if text.endswith(".urdf") or path.is_file() or "/" in text:
+        if not path.is_file():
+            raise ModelError(f"{path}: URDF file not found")
+        return path.resolve(), path.stem, None, None, ()
+    bundled = bundled_robots()
+    if text in bundled:
+        return bundled[text], text, None, None, ()
+    from example_robot_data.robots_loader import ROBOTS, getModelPath
+
+    if text in ROBOTS:
+        cls = ROBOTS[text]
+        if not cls.urdf_filename:
+            raise ModelError(f"robot '{text}': example-robot-data ships it as SDF only")
+        if cls.free_flyer:
+            raise ModelError(f"robot '{text}': floating-base robots are not supported")
+        rel = join(cls.path, cls.urdf_subpath, cls.urdf_filename)
+        root = getModelPath(rel)
+        urdf = Path(join(root, rel)).resolve()
+        srdf = Path(join(root, cls.path, cls.srdf_subpath, cls.srdf_filename)) if cls.srdf_filename else None
+        return urdf, text, srdf, cls.ref_posture, ZOO_DEFAULT_LOCKED.get(text, ())
+    known = sorted(bundled) + list(zoo_robots())
+    raise ModelError(
+        f"unknown robot '{text}': not a URDF file, a bundled robot or an example-robot-data "
+        f"name (try: {', '.join(known)})"
+    )
+
+
+def _check_urdf(path: Path) -> dict[str, dict]:
+    """Check a URDF before Pinocchio sees it; return joint name → {type, mimic, child}.
+
+    Checks: well-formed XML with a <robot> root, yourdfpy can parse it, joint types
+    are known, the child link of every movable joint has an <inertial>, masses are
+    finite and non-negative, inertias of massive links are positive definite.
+    """
+    try:
+        root = ET.parse(path).getroot()
+    except ET.ParseError as exc:
+        raise ModelError(f"{path}: malformed XML: {exc}") from None
+    except OSError as exc:
+        raise ModelError(f"{path}: cannot read: {exc.strerror}") from None
+    if root.tag != "robot":
+        raise ModelError(f"{path}: root element is <{root.tag}>, expected <robot>")
+    _check_with_yourdfpy(path)
+
+    links = {}
+    for link in root.findall("link"):
+        lname = link.get("name")
+        if not lname:
+            raise ModelError(f"{path}: a <link> has no name attribute")
+        links[lname] = link
+    joints: dict[str, dict] = {}
+    for joint in root.findall("joint"):
+        jname = joint.get("name") or "?"
+        jtype = joint.get("type")
+        if jtype not in _URDF_MOVING | set(_URDF_UNSUPPORTED) | {"fixed"}:
+            raise ModelError(f"{path}: joint '{jname}' has unknown type '{jtype}'")
+        child = joint.find("child")
+        parent = joint.find("parent")
+        if child is None or parent is None:
+            raise ModelError(f"{path}: joint '{jname}' lacks a <parent> or <child> element")
+        cname = child.get("link")
+        if cname not in links:
+            raise ModelError(f"{path}: joint '{jname}' <child link='{cname}'>: no such link")
+        if jtype in _URDF_UNSUPPORTED:
+            raise ModelError(
+                f"{path}: joint '{jname}' is {_URDF_UNSUPPORTED[jtype]} ({jtype}): rledctl supports "
+                "fixed-base arms with revolute, continuous and prismatic joints"
+            )
+        joints[jname] = {"type": jtype, "mimic": joint.find("mimic") is not None, "child": cname}
+        if jtype in _URDF_MOVING and links[cname].find("inertial") is None:
+            raise ModelError(
+                f"{path}: link '{cname}' (child of moving joint '{jname}') has no <inertial>"
+            )
+    for lname, link in links.items():
+        inertial = link.find("inertial")
+        if inertial is not None:
+            _check_inertial(path, lname, inertial)
+    return joints
+
+
+def _check_with_yourdfpy(path: Path) -> None:
+    import logging
+
+    import yourdfpy
+
+    logging.getLogger("yourdfpy").setLevel(logging.ERROR)
+    try:
+        yourdfpy.URDF.load(
+            str(path), build_scene_graph=False, load_meshes=False, load_collision_meshes=False
+        )
+    except Exception as exc:
+        raise ModelError(f"{path}: yourdfpy cannot parse it: {exc}") from None
+
+
+def _check_inertial(path: Path, lname: str, inertial: ET.Element) -> None:
+    where = f"{path}: link '{lname}' <inertial>"
+    mass_el = inertial.find("mass")
+    if mass_el is None or mass_el.get("value") is None:
+        raise ModelError(f"{where}: no <mass value=...>")
+    try:
+        mass = float(mass_el.get("value"))
+    except ValueError:
+        raise ModelError(f"{where}: mass '{mass_el.get('value')}' is not a number") from None
+    if not math.isfinite(mass) or mass < 0:
+        raise ModelError(f"{where}: mass {mass} must be finite and non-negative")
+    inertia = inertial.find("inertia")
+    if inertia is None:
+        if mass > 0:
+            raise ModelError(f"{where}: mass {mass} kg but no <inertia>")
+        return
+    keys = ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")
+    try:
+        v = {k: float(inertia.get(k, "0")) for k in keys}
+    except ValueError:
+        raise ModelError(f"{where} <inertia>: a component is not a number") from None
+    if not all(math.isfinite(x) for x in v.values()):
+        raise ModelError(f"{where} <inertia>: components must be finite")
+    if mass == 0:
+        return
+    mat = np.array(
+        [
+            [v["ixx"], v["ixy"], v["ixz"]],
+            [v["ixy"], v["iyy"], v["iyz"]],
+            [v["ixz"], v["iyz"], v["izz"]],
+        ]
+    )
+    eig = np.linalg.eigvalsh(mat)
+    if eig.min() <= 0:
+        raise ModelError(
+            f"{where} <inertia>: not positive definite (eigenvalues "
+            f"{', '.join(f'{e:.3g}' for e in eig)} kg·m²)"
+        )
+
+
+def _reference_configuration(full: pin.Model, srdf: Path | None, posture: str | None) -> np.ndarray:
+    q = pin.neutral(full)
+    if srdf is not None and srdf.is_file() and posture:
+        try:
+            pin.loadReferenceConfigurations(full, str(srdf), False)
+            if posture in full.referenceConfigurations:
+                q = np.array(full.referenceConfigurations[posture], dtype=float)
+        except Exception:  # a broken SRDF only loses the posture, not the robot
+            pass
+    for jid in range(1, full.njoints):
+        jm = full.joints[jid]
+        if jm.nq == 1:
+            lo, hi = full.lowerPositionLimit[jm.idx_q], full.upperPositionLimit[jm.idx_q]
+            if np.isfinite(lo) and np.isfinite(hi) and not lo <= q[jm.idx_q] <= hi:
+                q[jm.idx_q] = 0.5 * (lo + hi)
+    return q
+
+
+def _joint_value(full: pin.Model, q_full: np.ndarray, jname: str) -> float:
+    jm = full.joints[full.getJointId(jname)]
+    if jm.nq == 2:
+        return math.atan2(q_full[jm.idx_q + 1], q_full[jm.idx_q])
+    return float(q_full[jm.idx_q])
