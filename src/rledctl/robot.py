@@ -73,7 +73,8 @@ class RobotModel:
         joint_names: actuated joint names, in Pinocchio's order (length n).
         joint_types: ``"revolute"``, ``"continuous"`` or ``"prismatic"`` per joint.
         locked_joints: names of the joints locked, with their values in ``locked_values``.
-        q_lower, q_upper: (n,) position limits [rad or m]; ±inf for continuous joints.
+        q_lower, q_upper: (n,) position limits [rad or m]; ±inf for continuous joints and
+            where the URDF gives none (lower = upper, as some exporters write).
         velocity_limit, effort_limit: (n,) URDF limits [rad/s or m/s], [N·m or N].
         q_reference: (n,) a reference configuration inside the limits (SRDF posture
             for zoo robots, else the middle of the limits / zero).
@@ -202,7 +203,9 @@ def load_robot(
                 )
         overlap = set(actuated) & set(locked_names)
         if overlap:
-            raise ModelError(f"{path}: joint(s) {', '.join(sorted(overlap))} both actuated and locked")
+            raise ModelError(
+                f"{path}: joint(s) {', '.join(sorted(overlap))} both actuated and locked"
+            )
         locked_names = [j for j in movable if j not in actuated]
     else:
         locked_names = sorted(set(locked_names) | (set(default_locked) & set(movable)))
@@ -255,11 +258,14 @@ def load_robot(
             fq = full.joints[fid].idx_q
             qref.append(math.atan2(q_full[fq + 1], q_full[fq]))
         else:
-            lo.append(float(reduced.lowerPositionLimit[iq]))
-            hi.append(float(reduced.upperPositionLimit[iq]))
+            low, up = float(reduced.lowerPositionLimit[iq]), float(reduced.upperPositionLimit[iq])
+            if not low < up:  # exporters write lower = upper = 0 for "no limit"
+                low, up = -np.inf, np.inf
+            lo.append(low)
+            hi.append(up)
             qref.append(float(q_full[full.joints[full.getJointId(jname)].idx_q]))
-        vel.append(float(reduced.velocityLimit[iv]))
-        eff.append(float(reduced.effortLimit[iv]))
+        vel.append(float(reduced.velocityLimit[iv]) or np.inf)  # 0 means "not given"
+        eff.append(float(reduced.effortLimit[iv]) or np.inf)
     return RobotModel(
         name=name,
         urdf_path=path,
@@ -310,7 +316,11 @@ def _resolve_source(source: str | Path):
         rel = join(cls.path, cls.urdf_subpath, cls.urdf_filename)
         root = getModelPath(rel)
         urdf = Path(join(root, rel)).resolve()
-        srdf = Path(join(root, cls.path, cls.srdf_subpath, cls.srdf_filename)) if cls.srdf_filename else None
+        srdf = (
+            Path(join(root, cls.path, cls.srdf_subpath, cls.srdf_filename))
+            if cls.srdf_filename
+            else None
+        )
         return urdf, text, srdf, cls.ref_posture, ZOO_DEFAULT_LOCKED.get(text, ())
     known = sorted(bundled) + list(zoo_robots())
     raise ModelError(

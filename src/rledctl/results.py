@@ -1,0 +1,234 @@
+"""The logged record of one closed-loop run, its metrics, and save/load.
+
+A :class:`SimResult` holds the samples logged every ``info["log_every"]`` controller
+steps: times, positions, desired positions, currents, voltages and the adaptive estimates
+α̂ (eq. (9)) and δ̂ (eq. (20)). :attr:`SimResult.metrics` summarises it in a JSON-able
+dict; :meth:`SimResult.save` writes ``results.npz``, ``metrics.json``, ``info.json`` and
+``signals.csv``, and :meth:`SimResult.load` reads the first and third back.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass, field
+from functools import cached_property
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from rledctl.errors import ConfigError
+
+__all__ = ["SimResult", "PI_SLACK"]
+
+#: Slack [same unit as α̂] allowed when checking θ_min ≤ α̂ ≤ θ_max (round-off of Proj).
+PI_SLACK = 1e-12
+
+_ARRAYS = ("t", "q", "q_des", "I", "I_des", "u", "alpha_hat", "delta_hat")
+_BOUNDS = ("theta_min", "theta_max")
+
+
+@dataclass(eq=False)
+class SimResult:
+    """Samples of one run (N logged samples, n joints, p adapted parameters).
+
+    ``t``: (N,) s. ``q``, ``q_des``: (N, n) rad. ``I``, ``I_des``: (N, n) A, armature
+    current and its desired value I_d (eq. (6)). ``u``: (N, n) V, applied voltage.
+    ``alpha_hat``: (N, p), the estimate α̂ of eq. (9) (p may be 0). ``delta_hat``: (N, 3),
+    the robust gains δ̂ of eq. (20), or (N, 0) for controllers without δ̂.
+    ``theta_min``/``theta_max``: (p,) bounds of the projection box Π (empty if unknown).
+    ``joint_names``: n names. ``info``: JSON-able (robot, controller, backend, Ts,
+    log_every, status "ok"/"diverged", divergence {"t", "cause"} or None, wall_time_s, ...).
+    """
+
+    t: NDArray[np.float64]
+    q: NDArray[np.float64]
+    q_des: NDArray[np.float64]
+    I: NDArray[np.float64]
+    I_des: NDArray[np.float64]
+    u: NDArray[np.float64]
+    alpha_hat: NDArray[np.float64] | None = None
+    delta_hat: NDArray[np.float64] | None = None
+    theta_min: NDArray[np.float64] | None = None
+    theta_max: NDArray[np.float64] | None = None
+    joint_names: tuple[str, ...] = ()
+    info: dict[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        self.t = np.asarray(self.t, dtype=float).ravel()
+        N = self.t.size
+        for name in ("q", "q_des", "I", "I_des", "u"):
+            setattr(self, name, _as_2d(getattr(self, name), N, name))
+        n = self.q.shape[1]
+        for name in ("q_des", "I", "I_des", "u"):
+            if getattr(self, name).shape != (N, n):
+                raise ValueError(f"SimResult.{name}: shape {getattr(self, name).shape} != {(N, n)}")
+        for name in ("alpha_hat", "delta_hat"):
+            value = getattr(self, name)
+            setattr(self, name, np.zeros((N, 0)) if value is None else _as_2d(value, N, name))
+        for name in _BOUNDS:
+            value = getattr(self, name)
+            setattr(self, name, np.zeros(0) if value is None else np.asarray(value, float).ravel())
+            size = getattr(self, name).size
+            if size not in (0, self.p):
+                raise ValueError(f"SimResult.{name}: {size} values, p = {self.p}")
+        if not self.joint_names:
+            self.joint_names = tuple(f"q{i + 1}" for i in range(n))
+        self.joint_names = tuple(str(s) for s in self.joint_names)
+        if len(self.joint_names) != n:
+            raise ValueError(f"SimResult.joint_names: {len(self.joint_names)} names, n = {n}")
+        self.info = dict(self.info)
+
+    @property
+    def n(self) -> int:
+        """Number of joints."""
+        return self.q.shape[1]
+
+    @property
+    def p(self) -> int:
+        """Number of adapted parameters (columns of α̂)."""
+        return self.alpha_hat.shape[1]
+
+    @property
+    def q_tilde(self) -> NDArray[np.float64]:
+        """Tracking error q̃ = q − q_d: (N, n) rad."""
+        return self.q - self.q_des
+
+    @cached_property
+    def metrics(self) -> dict[str, Any]:
+        """JSON-able summary (per-joint lists in joint order; non-finite values → None).
+
+        ``rms_q_tilde`` / ``max_abs_q_tilde`` [rad] over the whole run, ``*_last_quarter``
+        over t ≥ t0 + 0.75 (t_end − t0), ``*_first_second`` over t ≤ t0 + 1 s;
+        ``max_abs_u`` [V] per joint and ``max_abs_u_overall``; ``max_abs_I`` [A] per joint
+        and overall; ``total_variation_u`` [V] Σ_k |u_{k+1} − u_k| per joint, a chattering
+        measure over the logged samples (so it depends on ``log_every``); ``alpha_in_Pi``
+        (θ_min − 1e-12 ≤ α̂ ≤ θ_max + 1e-12 at every sample; None if p = 0 or Π unknown);
+        ``delta_hat_nondecreasing`` (None without δ̂); ``status``, ``t_end`` [s],
+        ``wall_time_s``, ``n_samples``.
+        """
+        N = self.t.size
+        e = self.q_tilde
+        t0 = float(self.t[0]) if N else 0.0
+        t_end = float(self.t[-1]) if N else 0.0
+        last = self.t >= t0 + 0.75 * (t_end - t0)
+        first = self.t <= t0 + 1.0
+        out: dict[str, Any] = {"joint_names": list(self.joint_names)}
+        for suffix, mask in (("", slice(None)), ("_last_quarter", last), ("_first_second", first)):
+            out[f"rms_q_tilde{suffix}"] = _rms(e[mask])
+            out[f"max_abs_q_tilde{suffix}"] = _maxabs(e[mask])
+        out["max_abs_u"] = _maxabs(self.u)
+        out["max_abs_u_overall"] = _overall(self.u)
+        out["max_abs_I"] = _maxabs(self.I)
+        out["max_abs_I_overall"] = _overall(self.I)
+        out["total_variation_u"] = np.sum(np.abs(np.diff(self.u, axis=0)), axis=0).tolist()
+        out["alpha_in_Pi"] = self._alpha_in_pi()
+        out["delta_hat_nondecreasing"] = (
+            None
+            if self.delta_hat.shape[1] == 0
+            else bool(np.all(np.diff(self.delta_hat, axis=0) >= -PI_SLACK))
+        )
+        out["status"] = self.info.get("status", "ok")
+        out["t_end"] = t_end
+        out["wall_time_s"] = self.info.get("wall_time_s")
+        out["n_samples"] = int(N)
+        return _jsonable(out)
+
+    def save(self, directory: str | Path) -> Path:
+        """Write results.npz, metrics.json, info.json and signals.csv into ``directory``.
+
+        Creates the directory; returns its path. ``signals.csv`` has the header
+        ``t,q_<name>...,q_des_<name>...,I_<name>...,I_des_<name>...,u_<name>...``.
+        """
+        out = Path(directory)
+        out.mkdir(parents=True, exist_ok=True)
+        arrays = {name: getattr(self, name) for name in (*_ARRAYS, *_BOUNDS)}
+        np.savez(out / "results.npz", joint_names=np.array(self.joint_names, dtype=str), **arrays)
+        (out / "metrics.json").write_text(json.dumps(self.metrics, indent=2) + "\n")
+        (out / "info.json").write_text(json.dumps(_jsonable(self.info), indent=2) + "\n")
+        blocks = ("q", "q_des", "I", "I_des", "u")
+        header = ["t"] + [f"{b}_{name}" for b in blocks for name in self.joint_names]
+        table = np.column_stack([self.t, *(getattr(self, b) for b in blocks)])
+        np.savetxt(
+            out / "signals.csv",
+            table,
+            delimiter=",",
+            header=",".join(header),
+            comments="",
+            fmt="%.17g",
+        )
+        return out
+
+    @classmethod
+    def load(cls, directory: str | Path) -> SimResult:
+        """Read a result written by :meth:`save` (results.npz and info.json)."""
+        src = Path(directory)
+        npz, info_path = src / "results.npz", src / "info.json"
+        for f in (npz, info_path):
+            if not f.is_file():
+                raise ConfigError(f"not a saved SimResult: {f} not found")
+        with np.load(npz, allow_pickle=False) as data:
+            arrays = {name: data[name] for name in (*_ARRAYS, *_BOUNDS)}
+            names = tuple(str(s) for s in data["joint_names"])
+        try:
+            info = json.loads(info_path.read_text())
+        except json.JSONDecodeError as exc:
+            raise ConfigError(f"{info_path}: invalid JSON ({exc.msg}, line {exc.lineno})") from None
+        return cls(**arrays, joint_names=names, info=info)
+
+    def _alpha_in_pi(self) -> bool | None:
+        if self.p == 0 or self.theta_min.size == 0 or self.theta_max.size == 0:
+            return None
+        a = self.alpha_hat
+        return bool(
+            np.all(a >= self.theta_min - PI_SLACK) and np.all(a <= self.theta_max + PI_SLACK)
+        )
+
+
+# --- helpers -------------------------------------------------------------------------------
+
+
+def _as_2d(value: Any, N: int, name: str) -> NDArray[np.float64]:
+    arr = np.asarray(value, dtype=float)
+    if arr.ndim == 1 and arr.size == N:
+        arr = arr[:, None]
+    if arr.ndim != 2 or arr.shape[0] != N:
+        raise ValueError(f"SimResult.{name}: expected ({N}, ·), got shape {arr.shape}")
+    return arr
+
+
+def _rms(x: NDArray) -> list[float]:
+    if x.shape[0] == 0:
+        return [math.nan] * x.shape[1]
+    return np.sqrt(np.mean(x * x, axis=0)).tolist()
+
+
+def _maxabs(x: NDArray) -> list[float]:
+    if x.shape[0] == 0:
+        return [math.nan] * x.shape[1]
+    return np.max(np.abs(x), axis=0).tolist()
+
+
+def _overall(x: NDArray) -> float:
+    return float(np.max(np.abs(x))) if x.size else math.nan
+
+
+def _jsonable(obj: Any) -> Any:
+    """Recursively turn numpy scalars/arrays into Python types; NaN/±inf → None."""
+    if isinstance(obj, dict):
+        return {str(k): _jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_jsonable(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return _jsonable(obj.tolist())
+    if isinstance(obj, (bool, np.bool_)):
+        return bool(obj)
+    if isinstance(obj, (int, np.integer)):
+        return int(obj)
+    if isinstance(obj, (float, np.floating)):
+        return float(obj) if math.isfinite(obj) else None
+    if isinstance(obj, Path):
+        return str(obj)
+    return obj

@@ -1,0 +1,204 @@
+"""CasADi → C → shared library, compiled once with the system's C compiler and cached.
+
+The cache lives in ``$RLEDCTL_CACHE_DIR``, else ``$XDG_CACHE_HOME/rledctl``, else
+``~/.cache/rledctl``. A library is keyed by the SHA-256 of the generated C source, the
+compiler, its flags and the CasADi version, so a changed robot, gain structure or
+compiler gives a new file and an unchanged one is reused. ``rledctl cache clear``
+(or :func:`clear_cache`) removes it. With no compiler on PATH, or an unwritable cache,
+:func:`compile_function` returns the function unchanged (CasADi's VM) with one warning.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import shutil
+import subprocess
+import tempfile
+import warnings
+from pathlib import Path
+
+import ctypes
+
+import casadi as ca
+import numpy as np
+
+__all__ = [
+    "BatchFunction",
+    "cache_dir",
+    "clear_cache",
+    "compile_batched",
+    "compile_function",
+    "DEFAULT_FLAGS",
+]
+
+DEFAULT_FLAGS: tuple[str, ...] = ("-O2", "-fPIC", "-shared")
+_warned: set[str] = set()
+
+
+def cache_dir() -> Path:
+    """The code-generation cache directory (not created here)."""
+    if os.environ.get("RLEDCTL_CACHE_DIR"):
+        return Path(os.environ["RLEDCTL_CACHE_DIR"]).expanduser()
+    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(Path.home(), ".cache")
+    return Path(base) / "rledctl"
+
+
+def clear_cache() -> int:
+    """Remove every cached library; return how many files were removed."""
+    root = cache_dir()
+    if not root.is_dir():
+        return 0
+    count = 0
+    for p in root.iterdir():
+        if p.suffix in {".so", ".c"}:
+            p.unlink(missing_ok=True)
+            count += 1
+    return count
+
+
+def compile_function(
+    fn: ca.Function, flags: tuple[str, ...] = DEFAULT_FLAGS, compiler: str | None = None
+) -> ca.Function:
+    """Compile a CasADi Function to a cached shared library and load it.
+
+    Args:
+        fn: the function (SX or MX); its name names the C symbol.
+        flags: compiler flags (part of the cache key).
+        compiler: C compiler command; default ``$CC`` or ``gcc`` (then ``cc``).
+
+    Returns:
+        A ``casadi.external`` Function with the same signature, or ``fn`` itself (VM)
+        with one warning if no compiler is found, the cache is unwritable or the
+        compilation fails.
+    """
+    lib = _build_library(fn, _generate_c(fn), flags, compiler)
+    return fn if lib is None else ca.external(fn.name(), str(lib))
+
+
+class BatchFunction:
+    """A compiled CasADi Function evaluated over N samples in one C loop (no copies).
+
+    Call with one (N, size_in_i) float64 array per input (a 1-D array is one sample);
+    returns one (N, rows_j, cols_j) array per output. Inputs must be dense vectors.
+    """
+
+    def __init__(self, fn: ca.Function, lib: Path):
+        self.name = fn.name()
+        self.n_in = [fn.nnz_in(i) for i in range(fn.n_in())]
+        self.shape_out = [fn.size_out(j) for j in range(fn.n_out())]
+        self._dll = ctypes.CDLL(str(lib))
+        self._batch = getattr(self._dll, f"{self.name}_batch")
+        self._batch.restype = ctypes.c_int
+        self._batch.argtypes = [
+            ctypes.c_long,
+            ctypes.POINTER(ctypes.c_void_p),
+            ctypes.POINTER(ctypes.c_void_p),
+        ]
+        self.library = lib
+
+    def __call__(self, *arrays: np.ndarray) -> list[np.ndarray]:
+        ins = [np.ascontiguousarray(a, dtype=np.float64) for a in arrays]
+        single = ins[0].ndim == 1
+        ins = [a.reshape(-1, a.shape[-1]) for a in ins]
+        N = ins[0].shape[0]
+        for a, size in zip(ins, self.n_in, strict=True):
+            if a.shape != (N, size):
+                raise ValueError(f"{self.name}: input of shape {a.shape}, expected ({N}, {size})")
+        outs = [np.empty((N, c, r)) for (r, c) in self.shape_out]  # CasADi is column-major
+        in_ptrs = (ctypes.c_void_p * len(ins))(*[a.ctypes.data for a in ins])
+        out_ptrs = (ctypes.c_void_p * len(outs))(*[o.ctypes.data for o in outs])
+        if self._batch(N, in_ptrs, out_ptrs) != 0:
+            raise RuntimeError(f"{self.name}: evaluation failed")
+        res = [o.transpose(0, 2, 1) for o in outs]
+        return [r[0] for r in res] if single else res
+
+
+def compile_batched(
+    fn: ca.Function, flags: tuple[str, ...] = DEFAULT_FLAGS, compiler: str | None = None
+) -> BatchFunction | None:
+    """Compile ``fn`` with a C loop over samples; None (after one warning) if impossible.
+
+    The outputs of ``fn`` must be dense (``casadi.densify``) so that sample k's
+    outputs are contiguous column-major blocks.
+    """
+    for j in range(fn.n_out()):
+        if fn.nnz_out(j) != fn.numel_out(j):
+            raise ValueError(f"{fn.name()}: output {j} is sparse; densify it first")
+    source = _generate_c(fn) + _batch_wrapper(fn)
+    lib = _build_library(fn, source, flags, compiler)
+    return None if lib is None else BatchFunction(fn, lib)
+
+
+def _build_library(
+    fn: ca.Function, source: str, flags: tuple[str, ...], compiler: str | None
+) -> Path | None:
+    cc = compiler or os.environ.get("CC") or shutil.which("gcc") or shutil.which("cc")
+    if not cc or not shutil.which(cc):
+        _warn_once("no C compiler on PATH: running CasADi's VM (slower)")
+        return None
+    name = fn.name()
+    key = hashlib.sha256(
+        "\0".join([source, cc, " ".join(flags), ca.__version__]).encode()
+    ).hexdigest()[:20]
+    root = cache_dir()
+    lib = root / f"{name}_{key}.so"
+    if lib.is_file():
+        return lib
+    try:
+        root.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryDirectory(dir=root) as tmp:
+            c_file = Path(tmp) / f"{name}.c"
+            c_file.write_text(source)
+            tmp_lib = Path(tmp) / lib.name
+            proc = subprocess.run(
+                [cc, *flags, str(c_file), "-o", str(tmp_lib), "-lm"],
+                capture_output=True,
+                text=True,
+            )
+            if proc.returncode != 0:
+                first = (proc.stderr.strip().splitlines() or ["?"])[0]
+                _warn_once(f"compiling {name} failed ({first}): running CasADi's VM")
+                return None
+            os.replace(tmp_lib, lib)  # atomic: concurrent builders do not clash
+    except OSError as exc:
+        _warn_once(f"code cache {root} unusable ({exc.strerror}): running CasADi's VM")
+        return None
+    return lib
+
+
+def _batch_wrapper(fn: ca.Function) -> str:
+    name = fn.name()
+    n_in, n_out = fn.n_in(), fn.n_out()
+    in_off = "".join(f"    arg[{i}] = in[{i}] + k * {fn.nnz_in(i)};\n" for i in range(n_in))
+    out_off = "".join(f"    res[{j}] = out[{j}] + k * {fn.nnz_out(j)};\n" for j in range(n_out))
+    return f"""
+
+#include <stdlib.h>
+CASADI_SYMBOL_EXPORT int {name}_batch(long n, const casadi_real** in, casadi_real** out) {{
+  const casadi_real* arg[{max(fn.sz_arg(), 1)}];
+  casadi_real* res[{max(fn.sz_res(), 1)}];
+  casadi_int iw[{max(fn.sz_iw(), 1)}];
+  casadi_real* w = (casadi_real*) malloc(sizeof(casadi_real) * {max(fn.sz_w(), 1)});
+  long k;
+  int flag = 0;
+  if (!w) return 1;
+  for (k = 0; k < n; ++k) {{
+{in_off}{out_off}    if ({name}(arg, res, iw, w, 0)) {{ flag = 1; break; }}
+  }}
+  free(w);
+  return flag;
+}}
+"""
+
+
+def _generate_c(fn: ca.Function) -> str:
+    cg = ca.CodeGenerator(f"{fn.name()}.c", {"with_header": False, "casadi_real": "double"})
+    cg.add(fn)
+    return cg.dump()
+
+
+def _warn_once(message: str) -> None:
+    if message not in _warned:
+        _warned.add(message)
+        warnings.warn(f"rledctl: {message}", RuntimeWarning, stacklevel=3)

@@ -1,0 +1,324 @@
+"""The augmented regressor Φa(q, q̇d, q̈d) of eq. (4), derived from the symbolic RNEA.
+
+Row i of the joint torque regressor Y(θ, θ̇, θ̈) (columns: the ten dynamic parameters
+of every body in Pinocchio's order, then one armature per joint) is reduced on its own:
+the structurally zero columns are dropped, then a QR factorisation with column
+pivoting of that row sampled at random states picks m_i independent columns and
+expresses the others as constant combinations of them. So
+
+    τ_i = Y_i(θ, θ̇, θ̈) π = Φa,i(θ, θ̇, θ̈) α_a,i,   α_a,i = E_i π   (E_i: m_i × 11n)
+
+and Φa (n × Σm_i) is block structured: row i is non-zero only in its own block of
+m_i columns — the paper's n × (n·m) form with a block size per row. With θ̇ = q̇d and
+θ̈ = q̈d this is (D(q)+J)q̈d + B(q, q̇d)q̇d + G(q) = Φa α_a (eq. 4); α_ak = K_Na⁻¹ α_a
+divides row i's block by k_Ni (eq. 5).
+
+Every method takes NumPy arrays: one sample as (n,) arrays, or a batch as (N, n)
+arrays, which runs in one call of a mapped (and, by default, compiled) CasADi Function.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import casadi as ca
+import numpy as np
+import pinocchio as pin
+import scipy.linalg
+
+from rledctl.robot import RobotModel
+from rledctl.symbolic.codegen import BatchFunction, compile_batched
+from rledctl.symbolic.rnea import PARAMETER_ORDER, build_symbolic_rnea, christoffel_terms
+
+__all__ = ["AugmentedRegressor", "derive_regressor", "full_parameters"]
+
+_RANK_TOL = 1e-9  # relative pivot threshold on column-normalised samples
+
+
+@dataclass(eq=False)
+class AugmentedRegressor:
+    """Y, Φa and the per-row base parameters of one robot (describes; never changes).
+
+    Attributes:
+        robot: the :class:`RobotModel` it was derived from.
+        n: number of joints.
+        full_names: names of the 11·n columns of Y (``"m[link2]"``, ``"J[joint1]"``, ...).
+        row_sizes: (n,) m_i, the number of base parameters of row i.
+        row_slices: slice of row i's block in the Σm_i columns of Φa.
+        combination: (Σm_i, 11·n) E, stacked E_i: α_a = E · [π; J].
+        parameter_names: (Σm_i) readable names of the base combinations.
+        derivation_time_s: wall time of the symbolic pass and the reduction [s].
+    """
+
+    robot: RobotModel
+    n: int
+    full_names: tuple[str, ...]
+    row_sizes: tuple[int, ...]
+    row_slices: tuple[slice, ...]
+    combination: np.ndarray
+    parameter_names: tuple[str, ...]
+    derivation_time_s: float
+    symbols: dict = field(repr=False)
+    functions: dict = field(repr=False)
+    compiled: bool = True
+    _runtime: dict = field(default_factory=dict, repr=False)
+
+    @property
+    def m_total(self) -> int:
+        """Σm_i, the length of α_a and α_ak."""
+        return int(sum(self.row_sizes))
+
+    # ---------------------------------------------------------------- evaluations
+
+    def Y(self, q: np.ndarray, v: np.ndarray, a: np.ndarray) -> np.ndarray:
+        """Joint torque regressor Y(θ, θ̇, θ̈): (n, 11n), or (N, n, 11n) for (N, n) inputs.
+
+        Y·[π; J] = (D(θ)+J)θ̈ + C(θ, θ̇)θ̇ + G(θ) [N·m]; the first 10n columns equal
+        ``pin.computeJointTorqueRegressor``.
+        """
+        return self._call("Y", q, v, a)
+
+    def phi_a(self, q: np.ndarray, qd_dot: np.ndarray, qd_ddot: np.ndarray) -> np.ndarray:
+        """Augmented regressor Φa(q, q̇d, q̈d) of eq. (4): (n, Σm_i) or (N, n, Σm_i)."""
+        return self._call("phi_a", q, qd_dot, qd_ddot)
+
+    def phi_a_dot(
+        self,
+        q: np.ndarray,
+        q_dot: np.ndarray,
+        qd_dot: np.ndarray,
+        qd_ddot: np.ndarray,
+        qd_dddot: np.ndarray,
+    ) -> np.ndarray:
+        """dΦa/dt = ∂Φa/∂q q̇ + ∂Φa/∂q̇d q̈d + ∂Φa/∂q̈d q_d⁽³⁾ by CasADi AD: (n, Σm_i).
+
+        Needed by the original design of [16] (the ``su1995`` baseline), not by the redesign.
+        """
+        return self._call("phi_a_dot", q, q_dot, qd_dot, qd_ddot, qd_dddot)
+
+    def christoffel(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, ...]:
+        """(M(q) = D(q)+J with unit armature parameters from the model, B(q, v), G(q)).
+
+        M, B, G are evaluated with the robot's own inertial parameters and zero
+        armature; B is the Christoffel-based matrix of eq. (1).
+        """
+        theta = full_parameters(self.robot.model, np.zeros(self.n))
+        out = self.functions["christoffel"](np.asarray(q, float), np.asarray(v, float), theta)
+        return tuple(np.array(o) for o in out)
+
+    # ---------------------------------------------------------------- parameters
+
+    def alpha_a(self, robot: RobotModel | pin.Model, actuators=None) -> np.ndarray:
+        """α_a of eq. (4) for a model: E·[π; J] (Σm_i,) with J the rotor inertias.
+
+        Args:
+            robot: the model whose inertias are used (the nominal robot, or the plant's
+                model with a payload or scaled inertias: same kinematics required).
+            actuators: an ActuatorSet (its true ``J``) or None for zero armature.
+        """
+        model = robot.model if isinstance(robot, RobotModel) else robot
+        J = np.zeros(self.n) if actuators is None else np.asarray(actuators.J, float)
+        return self.combination @ full_parameters(model, J)
+
+    def alpha_ak(self, robot: RobotModel | pin.Model, actuators) -> np.ndarray:
+        """α_ak = K_Na⁻¹ α_a of eq. (5): row i's block divided by k_Ni (Σm_i,)."""
+        alpha = self.alpha_a(robot, actuators)
+        return alpha / self.expand_rows(np.asarray(actuators.KN, float))
+
+    def expand_rows(self, per_joint: np.ndarray) -> np.ndarray:
+        """Repeat a per-joint value over its row block: (n,) → (Σm_i,) (K_Na's diagonal)."""
+        return np.repeat(np.asarray(per_joint, float), self.row_sizes)
+
+    # ---------------------------------------------------------------- internals
+
+    def evaluator(self, name: str) -> BatchFunction | ca.Function:
+        """The compiled batch evaluator of ``"Y"``, ``"phi_a"`` or ``"phi_a_dot"``.
+
+        A :class:`~rledctl.symbolic.codegen.BatchFunction` (generated C, cached) when
+        ``compiled`` and a compiler is available, else the CasADi (VM) Function.
+        """
+        key = ("eval", name)
+        if key not in self._runtime:
+            fn = self.functions[name]
+            batch = compile_batched(fn) if self.compiled else None
+            self._runtime[key] = fn if batch is None else batch
+        return self._runtime[key]
+
+    def _call(self, name: str, *arrays: np.ndarray) -> np.ndarray:
+        arrs = [np.asarray(x, dtype=float) for x in arrays]
+        fn = self.evaluator(name)
+        if isinstance(fn, BatchFunction):
+            return fn(*arrs)[0]
+        if arrs[0].ndim == 1:
+            return np.array(fn(*arrs))
+        N = arrs[0].shape[0]
+        key = ("map", name, N)
+        if key not in self._runtime:
+            for k in [k for k in self._runtime if k[0] == "map"][16:]:
+                del self._runtime[k]
+            self._runtime[key] = fn.map(N, "serial")
+        out = self._runtime[key](*[x.T for x in arrs]).full()
+        rows, cols = fn.size_out(0)
+        return out.reshape(rows, N, cols).transpose(1, 0, 2)
+
+
+def derive_regressor(
+    robot: RobotModel, samples: int | None = None, seed: int = 0, compiled: bool = True
+) -> AugmentedRegressor:
+    """Derive Y, Φa and the per-row base parameters of a robot (eqs. (4)–(5)).
+
+    Args:
+        robot: the arm (``load_robot``).
+        samples: random states used for the per-row reduction (default max(100, 4·11n)).
+        seed: seed of those states (the reduction is deterministic for a seed).
+        compiled: evaluate through generated C (compiled on first use, cached) rather
+            than CasADi's VM.
+
+    Returns:
+        The :class:`AugmentedRegressor`.
+    """
+    t0 = time.perf_counter()
+    model = robot.model
+    n = robot.n
+    sym = build_symbolic_rnea(model)
+    theta = sym.theta
+    Y_sx = ca.jacobian(sym.tau, theta)
+    Y_fn = ca.Function(
+        "rledctl_Y", [sym.q, sym.v, sym.a], [ca.densify(Y_sx)], ["q", "v", "a"], ["Y"]
+    )
+    full_names = _full_names(robot)
+    p_full = 11 * n
+
+    rng = np.random.default_rng(seed)
+    K = samples or max(100, 4 * p_full)
+    qs = robot.random_configuration(rng, K)
+    vs, as_ = rng.normal(size=(K, n)), rng.normal(size=(K, n))
+    W_all = np.array(Y_fn.map(K, "serial")(qs.T, vs.T, as_.T)).reshape(n, K, p_full)
+
+    sparsity = Y_sx.sparsity()
+    blocks, names, sizes, base_cols = [], [], [], []
+    for i in range(n):
+        cand = [j for j in range(p_full) if sparsity.has_nz(i, j)]
+        cols, coeffs = _reduce_row(W_all[i][:, cand])
+        E_i = np.zeros((len(cols), p_full))
+        for r, c in enumerate(cols):
+            E_i[r, cand[c]] = 1.0
+        dep = [c for c in range(len(cand)) if c not in cols]
+        for r in range(len(cols)):
+            for k, c in enumerate(dep):
+                E_i[r, cand[c]] = coeffs[r, k]
+        blocks.append(E_i)
+        sizes.append(len(cols))
+        base_cols.append([cand[c] for c in cols])
+        names += [f"tau{i + 1}: " + _combination_name(E_i[r], full_names) for r in range(len(cols))]
+    combination = np.vstack(blocks)
+    offsets = np.concatenate([[0], np.cumsum(sizes)])
+    slices = tuple(slice(int(offsets[i]), int(offsets[i + 1])) for i in range(n))
+
+    phi = ca.SX.zeros(n, int(offsets[-1]))
+    for i in range(n):
+        for r, c in enumerate(base_cols[i]):
+            phi[i, slices[i].start + r] = Y_sx[i, c]
+    phi = ca.densify(phi)
+    q_dot, qd_dddot = ca.SX.sym("q_dot", n), ca.SX.sym("qd_dddot", n)
+    z = ca.vertcat(sym.q, sym.v, sym.a)
+    dz = ca.vertcat(q_dot, sym.a, qd_dddot)
+    phi_dot = ca.reshape(ca.jtimes(ca.vec(phi), z, dz), n, int(offsets[-1]))
+    M, B, G = christoffel_terms(sym)
+    functions = {
+        "Y": Y_fn,
+        "phi_a": ca.Function(
+            "rledctl_phi_a", [sym.q, sym.v, sym.a], [phi], ["q", "qd_dot", "qd_ddot"], ["phi_a"]
+        ),
+        "phi_a_dot": ca.Function(
+            "rledctl_phi_a_dot",
+            [sym.q, q_dot, sym.v, sym.a, qd_dddot],
+            [ca.densify(phi_dot)],
+            ["q", "q_dot", "qd_dot", "qd_ddot", "qd_dddot"],
+            ["phi_a_dot"],
+        ),
+        "christoffel": ca.Function(
+            "rledctl_christoffel", [sym.q, sym.v, theta], [ca.densify(M), ca.densify(B), G]
+        ),
+    }
+    return AugmentedRegressor(
+        robot=robot,
+        n=n,
+        full_names=full_names,
+        row_sizes=tuple(sizes),
+        row_slices=slices,
+        combination=combination,
+        parameter_names=tuple(names),
+        derivation_time_s=time.perf_counter() - t0,
+        symbols={
+            "rnea": sym,
+            "Y": Y_sx,
+            "phi_a": phi,
+            "phi_a_dot": phi_dot,
+            "q_dot": q_dot,
+            "qd_dddot": qd_dddot,
+        },
+        functions=functions,
+        compiled=compiled,
+    )
+
+
+def full_parameters(model: pin.Model, armature: np.ndarray) -> np.ndarray:
+    """[π; J] (11n,): every body's ``toDynamicParameters()`` then the armatures."""
+    pi = [np.asarray(model.inertias[i].toDynamicParameters()) for i in range(1, model.njoints)]
+    return np.concatenate(pi + [np.asarray(armature, float)])
+
+
+# --------------------------------------------------------------------------- helpers
+
+
+def _reduce_row(W: np.ndarray) -> tuple[list[int], np.ndarray]:
+    """Independent columns of W (K × p) and the coefficients of the others.
+
+    Returns ``(cols, C)`` with W[:, dep] = W[:, cols] @ C (C: len(cols) × len(dep)),
+    ``dep`` the remaining columns in increasing order; ``cols`` in increasing order.
+    """
+    p = W.shape[1]
+    if p == 0:
+        return [], np.zeros((0, 0))
+    norms = np.linalg.norm(W, axis=0)
+    nonzero = norms > 1e-12 * max(norms.max(), 1e-300)
+    Ws = np.where(nonzero, W / np.where(nonzero, norms, 1.0), 0.0)
+    _, R, piv = scipy.linalg.qr(Ws, mode="economic", pivoting=True)
+    diag = np.abs(np.diag(R))
+    rank = int(np.sum(diag > _RANK_TOL * diag[0])) if diag.size and diag[0] > 0 else 0
+    cols = sorted(int(c) for c in piv[:rank])
+    dep = [c for c in range(p) if c not in cols]
+    if not dep:
+        return cols, np.zeros((rank, 0))
+    C, *_ = np.linalg.lstsq(W[:, cols], W[:, dep], rcond=None)
+    C[np.abs(C) < 1e-12 * max(1.0, np.abs(C).max())] = 0.0
+    return cols, C
+
+
+def _full_names(robot: RobotModel) -> tuple[str, ...]:
+    model = robot.model
+    body = {}
+    for frame in model.frames:
+        if frame.type == pin.FrameType.BODY and frame.parentJoint not in body:
+            body[frame.parentJoint] = frame.name
+    names = []
+    for i in range(1, model.njoints):
+        b = body.get(i, model.names[i])
+        names += [f"{p}[{b}]" for p in PARAMETER_ORDER]
+    names += [f"J[{j}]" for j in robot.joint_names]
+    return tuple(names)
+
+
+def _combination_name(row: np.ndarray, names: tuple[str, ...]) -> str:
+    terms = []
+    for j in np.flatnonzero(row):
+        c = row[j]
+        if c == 1.0:
+            terms.append(("+ " if terms else "") + names[j])
+        else:
+            sign = "-" if c < 0 else "+"
+            mag = f"{abs(c):.6g}·{names[j]}"
+            terms.append(f"{sign} {mag}" if terms else ("-" if c < 0 else "") + mag)
+    return " ".join(terms)

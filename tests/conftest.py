@@ -1,0 +1,40 @@
+"""Shared fixtures: robots and their regressors are derived once per test session."""
+
+from __future__ import annotations
+
+import functools
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from rledctl import load_robot
+from rledctl.symbolic.regressor import derive_regressor
+
+DATA = Path(__file__).parent / "data"
+
+#: Robots the identities are checked on (the issue's list + a prismatic/skewed-axis arm).
+IDENTITY_ROBOTS = ["two_link", "double_pendulum", "ur5", "panda", "kinova", "z1", "skew_prismatic"]
+
+
+@functools.lru_cache(maxsize=None)
+def robot_by_name(name: str):
+    if name == "skew_prismatic":
+        return load_robot(DATA / "skew_prismatic.urdf")
+    return load_robot(name)
+
+
+@functools.lru_cache(maxsize=None)
+def regressor_by_name(name: str):
+    return derive_regressor(robot_by_name(name))
+
+
+@pytest.fixture
+def rng() -> np.random.Generator:
+    return np.random.default_rng(20261214)
+
+
+def relative_error(x: np.ndarray, ref: np.ndarray) -> float:
+    """max |x − ref| / max |ref| (the relative error the identities are held to)."""
+    scale = max(float(np.max(np.abs(ref))), 1e-300)
+    return float(np.max(np.abs(np.asarray(x) - np.asarray(ref))) / scale)
