@@ -17,14 +17,14 @@ DATA = Path(__file__).parent / "data"
 IDENTITY_ROBOTS = ["two_link", "double_pendulum", "ur5", "panda", "kinova", "z1", "skew_prismatic"]
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def robot_by_name(name: str):
     if name == "skew_prismatic":
         return load_robot(DATA / "skew_prismatic.urdf")
     return load_robot(name)
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def regressor_by_name(name: str):
     return derive_regressor(robot_by_name(name))
 

@@ -367,8 +367,8 @@ def _check_urdf(path: Path) -> dict[str, dict]:
             raise ModelError(f"{path}: joint '{jname}' <child link='{cname}'>: no such link")
         if jtype in _URDF_UNSUPPORTED:
             raise ModelError(
-                f"{path}: joint '{jname}' is {_URDF_UNSUPPORTED[jtype]} ({jtype}): rledctl supports "
-                "fixed-base arms with revolute, continuous and prismatic joints"
+                f"{path}: joint '{jname}' is {_URDF_UNSUPPORTED[jtype]} ({jtype}): rledctl "
+                "supports fixed-base arms with revolute, continuous and prismatic joints"
             )
         joints[jname] = {"type": jtype, "mimic": joint.find("mimic") is not None, "child": cname}
         if jtype in _URDF_MOVING and links[cname].find("inertial") is None:

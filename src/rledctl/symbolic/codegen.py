@@ -10,6 +10,7 @@ compiler gives a new file and an unchanged one is reused. ``rledctl cache clear`
 
 from __future__ import annotations
 
+import ctypes
 import hashlib
 import os
 import shutil
@@ -17,8 +18,6 @@ import subprocess
 import tempfile
 import warnings
 from pathlib import Path
-
-import ctypes
 
 import casadi as ca
 import numpy as np
