@@ -1,0 +1,360 @@
+"""Scenario YAML → the objects of one closed-loop run, with one-line errors.
+
+A scenario names the robot, the actuator file, how the plant differs from the nominal
+model, the desired trajectory, the initial state, the controller and its gains, the
+timing and the measurement model::
+
+    name: two_link_paper
+    robot: two_link                      # zoo/bundled name or URDF path, or
+                                         # {source: ..., actuated_joints: [...], locked: [...]}
+    actuators: two_link_actuators.yaml   # relative to this file
+    plant:
+      inertia_scale: 1.0                 # on every body (or one per body)
+      payload: {mass: 0.5, frame: tool, offset: [0, 0, 0], radius: 0.05}
+      electrical: {L_scale: 1.1, R_scale: 0.85}   # or L: [...], R: [...], Ke: [...]
+      friction: {viscous: [0.1, 0.1], coulomb: [0.0, 0.0]}
+    trajectory: {type: sinusoid, offset: [0, 0], amplitude: [0.5, 0.5], frequency: [0.2, 0.3]}
+    initial: {q_offset: [0.05, -0.05]}   # q(0) = q_d(0) + offset; or q:, q_dot:, I:
+    controller:
+      name: hybrid                       # hybrid | hybrid_fixed | su1995 | computed_torque
+      gains: {kappa: 8, gamma_sq: 30, Gamma: 15, sigma: 0.2, ...}
+    simulation: {Ts: 1.0e-5, duration: 20, substeps: null, log_every: 100}
+    measurement: {encoder_counts: 65536, current_noise_std: 0.0, seed: 0}
+
+Every key is checked (unknown keys are errors); a bad value raises one
+:class:`~rledctl.errors.ConfigError` line naming the file and the key.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
+
+from rledctl.actuators import ActuatorSet, load_actuators
+from rledctl.errors import ConfigError, RledError
+from rledctl.plant import Payload, PlantDeviations, RLEDPlant
+from rledctl.robot import RobotModel, load_robot
+from rledctl.simulate import LoopSettings, Measurement
+from rledctl.trajectory import Trajectory, check_within_limits, trajectory_from_config
+
+__all__ = ["Scenario", "Setup", "load_scenario"]
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", arbitrary_types_allowed=True)
+
+
+Vector = float | list[float]
+
+
+class RobotSpec(_Strict):
+    source: str
+    actuated_joints: list[str] | None = None
+    locked: list[str] | dict[str, float] | None = None
+
+
+class PayloadSpec(_Strict):
+    mass: float = Field(gt=0)
+    frame: str
+    offset: list[float] = [0.0, 0.0, 0.0]
+    radius: float = Field(default=0.0, ge=0)
+
+
+class ElectricalSpec(_Strict):
+    L: Vector | None = None
+    R: Vector | None = None
+    Ke: Vector | None = None
+    KN: Vector | None = None
+    J: Vector | None = None
+    L_scale: Vector | None = None
+    R_scale: Vector | None = None
+    Ke_scale: Vector | None = None
+
+
+class FrictionSpec(_Strict):
+    viscous: Vector | None = None
+    coulomb: Vector | None = None
+    smoothing: float = Field(default=1e-3, gt=0)
+
+
+class PlantSpec(_Strict):
+    inertia_scale: Vector = 1.0
+    payload: PayloadSpec | list[PayloadSpec] | None = None
+    electrical: ElectricalSpec | None = None
+    friction: FrictionSpec | None = None
+
+
+class InitialSpec(_Strict):
+    q_offset: Vector | None = None
+    q: list[float] | None = None
+    q_dot: list[float] | None = None
+    I: list[float] | None = None
+
+
+class ControllerSpec(_Strict):
+    name: str = "hybrid"
+    gains: dict[str, Any] = {}
+
+
+class SimulationSpec(_Strict):
+    Ts: float = Field(default=1e-4, gt=0)
+    duration: float = Field(default=20.0, gt=0)
+    substeps: int | None = Field(default=None, ge=1)
+    log_every: int = Field(default=1, ge=1)
+    max_velocity: float = Field(default=1e3, gt=0)
+    max_current: float = Field(default=1e5, gt=0)
+
+
+class MeasurementSpec(_Strict):
+    encoder_counts: int | None = Field(default=None, ge=2)
+    linear_resolution: float = Field(default=1e-6, gt=0)
+    current_noise_std: float = Field(default=0.0, ge=0)
+    seed: int = 0
+
+
+class ScenarioSpec(_Strict):
+    name: str = "scenario"
+    robot: str | RobotSpec
+    actuators: str
+    plant: PlantSpec = PlantSpec()
+    trajectory: dict[str, Any]
+    initial: InitialSpec = InitialSpec()
+    controller: ControllerSpec = ControllerSpec()
+    simulation: SimulationSpec = SimulationSpec()
+    measurement: MeasurementSpec = MeasurementSpec()
+
+    @field_validator("*", mode="after")
+    @classmethod
+    def _finite(cls, value):
+        if isinstance(value, float) and not math.isfinite(value):
+            raise ValueError("must be a finite number")
+        return value
+
+
+@dataclass(eq=False)
+class Setup:
+    """Everything one run needs, built from a scenario (see :meth:`Scenario.build`)."""
+
+    robot: RobotModel
+    actuators: ActuatorSet
+    plant: RLEDPlant
+    trajectory: Trajectory
+    controller: Any
+    q0: np.ndarray
+    q_dot0: np.ndarray
+    I0: np.ndarray
+    settings: LoopSettings
+    measurement: Measurement
+    regressor: Any
+
+
+@dataclass(frozen=True, eq=False)
+class Scenario:
+    """A validated scenario: the spec, the file it came from and its directory."""
+
+    spec: ScenarioSpec
+    path: Path | None = None
+
+    @property
+    def name(self) -> str:
+        return self.spec.name
+
+    @property
+    def base_dir(self) -> Path:
+        return self.path.parent if self.path else Path.cwd()
+
+    def where(self) -> str:
+        return str(self.path) if self.path else "<scenario>"
+
+    def with_updates(self, **sections: dict[str, Any]) -> Scenario:
+        """A copy with sections updated, e.g. ``with_updates(simulation={"duration": 2})``."""
+        data = self.spec.model_dump()
+        for key, value in sections.items():
+            if isinstance(value, dict) and isinstance(data.get(key), dict):
+                data[key] = {**data[key], **value}
+            else:
+                data[key] = value
+        return Scenario(_validate(data, self.where()), self.path)
+
+    def build(self) -> Setup:
+        """Load the robot and actuators, and build plant, trajectory, controller and state."""
+        spec, where = self.spec, self.where()
+        robot = _load_robot(spec.robot, self.base_dir)
+        act_path = (self.base_dir / spec.actuators).resolve()
+        nominal_actuators = load_actuators(act_path, robot)
+        actuators = _true_actuators(nominal_actuators, spec.plant.electrical, where)
+        plant = RLEDPlant(robot, actuators, _deviations(spec.plant, robot.n, where))
+        try:
+            trajectory = trajectory_from_config(spec.trajectory, robot.n, base_dir=self.base_dir)
+        except RledError as exc:
+            raise ConfigError(f"{where}: {exc}") from None
+        settings = LoopSettings(**spec.simulation.model_dump())
+        check_within_limits(
+            trajectory,
+            robot.q_lower,
+            robot.q_upper,
+            settings.duration,
+            joint_names=robot.joint_names,
+        )
+        q0, q_dot0, I0 = _initial_state(spec.initial, trajectory, robot.n, where)
+        from rledctl.control import build_controller
+
+        regressor = _cached_regressor(robot)
+        try:
+            controller = build_controller(
+                spec.controller.name,
+                spec.controller.gains,
+                regressor=regressor,
+                actuators=actuators,
+                trajectory=trajectory,
+                Ts=settings.Ts,
+                robot=robot,
+                plant=plant,
+            )
+        except RledError as exc:
+            raise ConfigError(f"{where}: controller: {exc}") from None
+        return Setup(
+            robot=robot,
+            actuators=actuators,
+            plant=plant,
+            trajectory=trajectory,
+            controller=controller,
+            q0=q0,
+            q_dot0=q_dot0,
+            I0=I0,
+            settings=settings,
+            measurement=Measurement(**spec.measurement.model_dump()),
+            regressor=regressor,
+        )
+
+
+def load_scenario(path: str | Path) -> Scenario:
+    """Read and validate a scenario YAML file (relative paths inside are relative to it)."""
+    path = Path(path)
+    if not path.is_file():
+        raise ConfigError(f"{path}: scenario file not found")
+    try:
+        data = yaml.safe_load(path.read_text())
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        line = f" at line {mark.line + 1}" if mark is not None else ""
+        raise ConfigError(f"{path}: malformed YAML{line}") from None
+    if not isinstance(data, dict):
+        raise ConfigError(f"{path}: top level must be a mapping of sections")
+    return Scenario(_validate(data, str(path)), path.resolve())
+
+
+# --------------------------------------------------------------------------- helpers
+
+
+def _validate(data: dict, where: str) -> ScenarioSpec:
+    try:
+        return ScenarioSpec.model_validate(data)
+    except ValidationError as exc:
+        err = exc.errors()[0]
+        loc = ".".join(str(x) for x in err["loc"] if not str(x).startswith(("function-", "union")))
+        kind = err["type"]
+        if kind == "extra_forbidden":
+            msg = "unknown key"
+        elif kind == "missing":
+            msg = "missing"
+        else:
+            msg = f"{err['msg']} (got {err.get('input')!r})"
+        more = f" (and {len(exc.errors()) - 1} more)" if len(exc.errors()) > 1 else ""
+        raise ConfigError(f"{where}: {loc}: {msg}{more}") from None
+
+
+@functools.lru_cache(maxsize=16)
+def _robot_cached(source: str, actuated: tuple | None, locked: tuple | None) -> RobotModel:
+    locked_arg = dict(locked) if locked and isinstance(locked[0], tuple) else locked
+    return load_robot(source, actuated_joints=actuated, locked=locked_arg)
+
+
+def _load_robot(spec: str | RobotSpec, base: Path) -> RobotModel:
+    if isinstance(spec, str):
+        spec = RobotSpec(source=spec)
+    src = spec.source
+    if src.endswith(".urdf") and not Path(src).is_absolute():
+        src = str((base / src).resolve())
+    locked = spec.locked
+    locked_key = (
+        tuple(sorted(locked.items()))
+        if isinstance(locked, dict)
+        else (tuple(locked) if locked else None)
+    )
+    actuated = tuple(spec.actuated_joints) if spec.actuated_joints else None
+    return _robot_cached(src, actuated, locked_key)
+
+
+_REGRESSORS: dict[int, Any] = {}
+
+
+def _cached_regressor(robot: RobotModel):
+    from rledctl.symbolic.regressor import derive_regressor
+
+    if id(robot) not in _REGRESSORS:
+        _REGRESSORS[id(robot)] = derive_regressor(robot)
+    return _REGRESSORS[id(robot)]
+
+
+def _true_actuators(act: ActuatorSet, el: ElectricalSpec | None, where: str) -> ActuatorSet:
+    if el is None:
+        return act
+    try:
+        return act.with_true(**{k: v for k, v in el.model_dump().items() if v is not None})
+    except RledError as exc:
+        raise ConfigError(f"{where}: plant.electrical: {exc}") from None
+
+
+def _deviations(plant: PlantSpec, n: int, where: str) -> PlantDeviations:
+    payloads = plant.payload or []
+    if isinstance(payloads, PayloadSpec):
+        payloads = [payloads]
+    fr = plant.friction or FrictionSpec()
+    for key, value in (
+        ("inertia_scale", plant.inertia_scale),
+        ("friction.viscous", fr.viscous),
+        ("friction.coulomb", fr.coulomb),
+    ):
+        if isinstance(value, list) and len(value) != n:
+            raise ConfigError(f"{where}: plant.{key}: expected {n} values, got {len(value)}")
+    for p in payloads:
+        if len(p.offset) != 3:
+            raise ConfigError(f"{where}: plant.payload.offset: expected 3 values")
+    return PlantDeviations(
+        inertia_scale=plant.inertia_scale,
+        payloads=tuple(Payload(p.mass, p.frame, tuple(p.offset), p.radius) for p in payloads),
+        viscous_friction=fr.viscous,
+        coulomb_friction=fr.coulomb,
+        coulomb_smoothing=fr.smoothing,
+    )
+
+
+def _initial_state(init: InitialSpec, traj: Trajectory, n: int, where: str):
+    q_d0, qd_dot0, _, _ = traj.evaluate(0.0)
+
+    def vec(name, value, default):
+        if value is None:
+            return default
+        arr = (
+            np.broadcast_to(np.asarray(value, float), (n,)).copy()
+            if np.ndim(value) == 0
+            else (np.asarray(value, float))
+        )
+        if arr.shape != (n,) or not np.all(np.isfinite(arr)):
+            raise ConfigError(f"{where}: initial.{name}: expected {n} finite values")
+        return arr
+
+    if init.q is not None and init.q_offset is not None:
+        raise ConfigError(f"{where}: initial: give q or q_offset, not both")
+    q0 = vec("q", init.q, None)
+    if q0 is None:
+        q0 = q_d0 + vec("q_offset", init.q_offset, np.zeros(n))
+    return q0, vec("q_dot", init.q_dot, np.zeros(n)), vec("I", init.I, np.zeros(n))

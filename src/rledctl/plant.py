@@ -1,0 +1,195 @@
+"""The RLED plant of eqs. (1)–(2): the truth the simulator integrates.
+
+    (D(q) + J) q̈ + B(q, q̇) q̇ + G(q) = K_N I − τ_f(q̇)        (1)
+    L İ + R I + K_e q̇ = u                                      (2)
+
+q̈ comes from Pinocchio's ABA on the plant's own model (``model.armature = J``), which
+may differ from the controller's nominal model: inertial parameters scaled, a payload
+added at a frame, electrical values set apart from nominal (through the ActuatorSet),
+and optional viscous and Coulomb joint friction τ_f the controller does not model.
+The plant knows nothing of the loop that drives it.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+import pinocchio as pin
+
+from rledctl.actuators import ActuatorSet
+from rledctl.errors import ConfigError
+from rledctl.robot import RobotModel
+
+__all__ = ["Payload", "PlantDeviations", "RLEDPlant"]
+
+
+@dataclass(frozen=True)
+class Payload:
+    """A solid sphere rigidly attached at a frame of the robot.
+
+    Attributes:
+        mass: payload mass [kg].
+        frame: name of a frame of the robot (a link or a URDF frame).
+        offset: (3,) centre of mass in that frame [m].
+        radius: sphere radius for its rotational inertia [m] (0 = point mass).
+    """
+
+    mass: float
+    frame: str
+    offset: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    radius: float = 0.0
+
+
+@dataclass(frozen=True)
+class PlantDeviations:
+    """How the plant differs from the nominal robot (the controller's model).
+
+    Attributes:
+        inertia_scale: factor on every body's inertial parameters (mass, first and
+            second moments), or a per-body sequence (length n).
+        payloads: payloads attached to the plant.
+        viscous_friction: (n,) τ_f,v = b·q̇ [N·m·s/rad]; unmodelled by the controller.
+        coulomb_friction: (n,) τ_f,c = c·tanh(q̇/ε_f) [N·m], ε_f = ``coulomb_smoothing``.
+    """
+
+    inertia_scale: float | Sequence[float] = 1.0
+    payloads: tuple[Payload, ...] = ()
+    viscous_friction: Sequence[float] | None = None
+    coulomb_friction: Sequence[float] | None = None
+    coulomb_smoothing: float = 1e-3
+
+
+@dataclass(eq=False)
+class RLEDPlant:
+    """The rigid-link electrically-driven arm, eqs. (1)–(2).
+
+    Args:
+        robot: the nominal robot (its kinematics are the plant's).
+        actuators: the motors; the plant uses their *true* L, R, Ke, KN, J.
+        deviations: inertial deviations, payloads and friction of the plant.
+
+    Attributes:
+        model: the plant's ``pin.Model`` (deviations applied, ``armature = J``).
+        n: number of joints; the state is x = (q, q̇, I) of size 3n.
+    """
+
+    robot: RobotModel
+    actuators: ActuatorSet
+    deviations: PlantDeviations = field(default_factory=PlantDeviations)
+    model: pin.Model = field(init=False)
+
+    def __post_init__(self) -> None:
+        if self.deviations is None:
+            self.deviations = PlantDeviations()
+        if tuple(self.actuators.joint_names) != tuple(self.robot.joint_names):
+            raise ConfigError(
+                f"actuators are for joints {self.actuators.joint_names}, "
+                f"robot has {self.robot.joint_names}"
+            )
+        self.model = plant_model(self.robot, self.deviations)
+        self.model.armature = np.asarray(self.actuators.J, float).copy()
+        self._data = self.model.createData()
+        n = self.n
+        dev = self.deviations
+        self._b = _per_joint(dev.viscous_friction, n, "viscous_friction")
+        self._c = _per_joint(dev.coulomb_friction, n, "coulomb_friction")
+        self._friction = bool(np.any(self._b) or np.any(self._c))
+        a = self.actuators
+        self._KN, self._R, self._Ke = (np.asarray(x, float) for x in (a.KN, a.R, a.Ke))
+        self._L_inv = 1.0 / np.asarray(a.L, float)
+        self._continuous = any(t == "continuous" for t in self.robot.joint_types)
+
+    @property
+    def n(self) -> int:
+        return self.robot.n
+
+    def friction(self, q_dot: np.ndarray) -> np.ndarray:
+        """Unmodelled joint friction τ_f(q̇) [N·m] (zero unless configured)."""
+        if not self._friction:
+            return np.zeros_like(q_dot)
+        eps = self.deviations.coulomb_smoothing
+        return self._b * q_dot + self._c * np.tanh(q_dot / eps)
+
+    def dynamics(
+        self, q: np.ndarray, q_dot: np.ndarray, I: np.ndarray, u: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """(q̈ [rad/s²], İ [A/s]) of eqs. (1)–(2) at state (q, q̇, I) and voltage u [V]."""
+        tau = self._KN * I
+        if self._friction:
+            tau = tau - self.friction(q_dot)
+        q_pin = self.robot.to_pin_q(q) if self._continuous else q
+        q_ddot = pin.aba(self.model, self._data, q_pin, q_dot, tau)
+        I_dot = (u - self._R * I - self._Ke * q_dot) * self._L_inv
+        return np.array(q_ddot), I_dot
+
+    def state_derivative(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """ẋ for x = (q, q̇, I) (3n,) under voltage u (n,)."""
+        n = self.n
+        q_ddot, I_dot = self.dynamics(x[:n], x[n : 2 * n], x[2 * n :], u)
+        return np.concatenate([x[n : 2 * n], q_ddot, I_dot])
+
+    def rk4_step(self, x: np.ndarray, u: np.ndarray, h: float) -> np.ndarray:
+        """One classical Runge–Kutta step of length h [s] with u held constant."""
+        f = self.state_derivative
+        k1 = f(x, u)
+        k2 = f(x + 0.5 * h * k1, u)
+        k3 = f(x + 0.5 * h * k2, u)
+        k4 = f(x + h * k3, u)
+        return x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+
+    def energy(self, q: np.ndarray, q_dot: np.ndarray, I: np.ndarray) -> dict[str, float]:
+        """Kinetic ½q̇ᵀ(D+J)q̇, magnetic ½IᵀLI and potential energy [J] of a state."""
+        q_pin = self.robot.to_pin_q(q)
+        M = pin.crba(self.model, self._data, q_pin)
+        M = np.triu(M) + np.triu(M, 1).T
+        return {
+            "kinetic": float(0.5 * q_dot @ M @ q_dot),
+            "magnetic": float(0.5 * np.sum(np.asarray(self.actuators.L) * I * I)),
+            "potential": float(pin.computePotentialEnergy(self.model, self._data, q_pin)),
+        }
+
+    def suggested_substep(self) -> float:
+        """A stable RK4 step for the electrical time constants: 0.5·min(L/R) [s]."""
+        return 0.5 * float(np.min(np.asarray(self.actuators.L) / np.asarray(self.actuators.R)))
+
+
+def plant_model(robot: RobotModel, deviations: PlantDeviations) -> pin.Model:
+    """A copy of the robot's model with the inertial deviations and payloads applied."""
+    model = robot.model.copy()
+    n = robot.n
+    scale = np.broadcast_to(np.asarray(deviations.inertia_scale, float), (n,))
+    if np.any(scale <= 0) or not np.all(np.isfinite(scale)):
+        raise ConfigError(f"plant.inertia_scale must be finite and > 0 (got {scale.tolist()})")
+    for i in range(1, model.njoints):
+        pi = np.asarray(model.inertias[i].toDynamicParameters()) * scale[i - 1]
+        model.inertias[i] = pin.Inertia.FromDynamicParameters(pi)
+    for p in deviations.payloads:
+        if not model.existFrame(p.frame):
+            frames = ", ".join(f.name for f in model.frames if f.name != "universe")
+            raise ConfigError(f"payload frame '{p.frame}' not found (frames: {frames})")
+        if not (np.isfinite(p.mass) and p.mass > 0) or p.radius < 0:
+            raise ConfigError(f"payload at '{p.frame}': mass must be > 0 and radius >= 0")
+        frame = model.frames[model.getFrameId(p.frame)]
+        if frame.parentJoint == 0:
+            raise ConfigError(f"payload frame '{p.frame}' is on the fixed base")
+        body = (
+            pin.Inertia.FromSphere(p.mass, p.radius)
+            if p.radius > 0
+            else pin.Inertia(p.mass, np.zeros(3), np.zeros((3, 3)))
+        )
+        placement = frame.placement * pin.SE3(np.eye(3), np.asarray(p.offset, float))
+        model.inertias[frame.parentJoint] = model.inertias[frame.parentJoint] + body.se3Action(
+            placement
+        )
+    return model
+
+
+def _per_joint(value, n: int, name: str) -> np.ndarray:
+    if value is None:
+        return np.zeros(n)
+    arr = np.broadcast_to(np.asarray(value, float), (n,)).copy()
+    if not np.all(np.isfinite(arr)) or np.any(arr < 0):
+        raise ConfigError(f"plant.{name} must be finite and >= 0 (got {arr.tolist()})")
+    return arr
