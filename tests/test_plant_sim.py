@@ -14,7 +14,6 @@ from rledctl.trajectory import Sinusoid
 
 
 def _actuators(robot, KN=1.0, L=2e-3, R=1.5, J=0.05) -> ActuatorSet:
-    n = robot.n
     data = {"joints": {j: {"L": L, "R": R, "KN": KN, "Ke": KN, "J": J} for j in robot.joint_names}}
     return ActuatorSet.from_dict(data, robot)
 

@@ -40,7 +40,7 @@ class Measurement:
 
     Attributes:
         encoder_counts: counts per revolution of the joint encoders (None: exact q);
-            q_meas = Δ·round(q/Δ), Δ = 2π/counts [rad] (for prismatic joints Δ = ``linear_resolution``).
+            q_meas = Δ·round(q/Δ), Δ = 2π/counts [rad] (prismatic: ``linear_resolution``).
         linear_resolution: encoder resolution of prismatic joints [m].
         current_noise_std: standard deviation of the additive current noise [A].
         seed: seed of the noise (runs are reproducible bit for bit).
