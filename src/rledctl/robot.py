@@ -344,7 +344,6 @@ def _check_urdf(path: Path) -> dict[str, dict]:
         raise ModelError(f"{path}: cannot read: {exc.strerror}") from None
     if root.tag != "robot":
         raise ModelError(f"{path}: root element is <{root.tag}>, expected <robot>")
-    _check_with_yourdfpy(path)
 
     links = {}
     for link in root.findall("link"):
@@ -379,6 +378,7 @@ def _check_urdf(path: Path) -> dict[str, dict]:
         inertial = link.find("inertial")
         if inertial is not None:
             _check_inertial(path, lname, inertial)
+    _check_with_yourdfpy(path)  # what our element checks do not cover (origins, axes, ...)
     return joints
 
 

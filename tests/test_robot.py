@@ -1,0 +1,146 @@
+"""Robot loading: zoo, bundled and URDF sources, locking, continuous joints, and one clear
+line for every URDF that cannot be used."""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+import pytest
+from conftest import DATA, robot_by_name
+
+from rledctl import ModelError, load_robot
+from rledctl.robot import bundled_robots
+
+GOOD_LINK = """
+  <link name="{name}">
+    <inertial><origin xyz="0.1 0 0"/><mass value="{mass}"/>
+      <inertia ixx="{ixx}" ixy="0" ixz="0" iyy="0.01" iyz="0" izz="0.01"/></inertial>
+  </link>"""
+
+
+def _urdf(
+    tmp_path,
+    joint_type="revolute",
+    mass="1.0",
+    ixx="0.01",
+    extra_joint="",
+    link2=None,
+    filename="arm.urdf",
+):
+    link2 = link2 if link2 is not None else GOOD_LINK.format(name="l2", mass=mass, ixx=ixx)
+    text = f"""<?xml version="1.0"?>
+<robot name="arm">
+  <link name="base"/>
+  <joint name="j1" type="revolute"><parent link="base"/><child link="l1"/>
+    <axis xyz="0 0 1"/><limit lower="-1" upper="1" effort="1" velocity="1"/></joint>
+  {GOOD_LINK.format(name="l1", mass="1.0", ixx="0.01")}
+  <joint name="j2" type="{joint_type}"><parent link="l1"/><child link="l2"/>
+    <origin xyz="0.3 0 0"/><axis xyz="0 1 0"/>
+    <limit lower="-1" upper="1" effort="1" velocity="1"/>{extra_joint}</joint>
+  {link2}
+</robot>"""
+    path = tmp_path / filename
+    path.write_text(text)
+    return path
+
+
+def test_zoo_arms_load_with_their_joint_types_and_default_locks():
+    panda = robot_by_name("panda")
+    assert panda.n == 7 and set(panda.locked_joints) == {
+        "panda_finger_joint1",
+        "panda_finger_joint2",
+    }
+    kinova = robot_by_name("kinova")
+    assert kinova.joint_types.count("continuous") == 3 and kinova.model.nq == 9
+    assert robot_by_name("ur5").n == 6 and robot_by_name("z1").n == 6
+    assert robot_by_name("skew_prismatic").joint_types == (
+        "revolute",
+        "prismatic",
+        "continuous",
+        "revolute",
+    )
+
+
+def test_bundled_two_link_is_a_vertical_planar_arm_under_gravity():
+    assert "two_link" in bundled_robots()
+    robot = load_robot("two_link")
+    assert robot.n == 2 and robot.joint_names == ("joint1", "joint2")
+    data = robot.model.createData()
+    g = pin.computeGeneralizedGravity(robot.model, data, np.zeros(2))
+    assert np.all(np.abs(g) > 1.0), "gravity must load both joints in the horizontal pose"
+
+
+def test_to_pin_q_round_trip_for_continuous_joints(rng):
+    robot = robot_by_name("kinova")
+    theta = rng.uniform(-np.pi, np.pi, size=(10, robot.n))
+    q_pin = robot.to_pin_q(theta)
+    assert q_pin.shape == (10, 9)
+    np.testing.assert_allclose(robot.from_pin_q(q_pin), theta, atol=1e-12)
+    np.testing.assert_allclose(q_pin[:, 0] ** 2 + q_pin[:, 1] ** 2, 1.0)
+
+
+def test_actuated_and_locked_joints_by_name():
+    robot = load_robot("ur5", locked={"wrist_3_joint": 0.5})
+    assert robot.n == 5 and robot.locked_joints == ("wrist_3_joint",)
+    assert robot.locked_values == (0.5,)
+    sub = load_robot("ur5", actuated_joints=["shoulder_lift_joint", "elbow_joint"])
+    assert sub.joint_names == ("shoulder_lift_joint", "elbow_joint")
+
+
+def test_unsupported_joints_and_names_are_refused_with_the_joint_named(tmp_path):
+    with pytest.raises(ModelError, match="joint 'j2' is planar"):
+        load_robot(_urdf(tmp_path, joint_type="planar"))
+    with pytest.raises(ModelError, match="joint 'j2' is free-flyer"):
+        load_robot(_urdf(tmp_path, joint_type="floating"))
+    mimic = '<mimic joint="j1" multiplier="1"/>'
+    with pytest.raises(ModelError, match="joint 'j2' is a mimic joint"):
+        load_robot(_urdf(tmp_path, extra_joint=mimic))
+    assert load_robot(_urdf(tmp_path, extra_joint=mimic), locked=["j2"]).n == 1
+    with pytest.raises(ModelError, match="cannot lock joint 'nope'"):
+        load_robot("ur5", locked=["nope"])
+    with pytest.raises(ModelError, match="cannot actuate joint 'nope'"):
+        load_robot("ur5", actuated_joints=["nope"])
+    with pytest.raises(ModelError, match="unknown robot 'not_a_robot'"):
+        load_robot("not_a_robot")
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "expected"),
+    [
+        ({"mass": "-1.0"}, r"link 'l2' <inertial>: mass -1.0 must be finite and non-negative"),
+        ({"mass": "abc"}, r"link 'l2' <inertial>: mass 'abc' is not a number"),
+        ({"ixx": "-0.5"}, r"link 'l2' <inertial> <inertia>: not positive definite"),
+        (
+            {"link2": '<link name="l2"/>'},
+            r"link 'l2' \(child of moving joint 'j2'\) has no <inertial>",
+        ),
+    ],
+)
+def test_unusable_urdf_gets_one_line_naming_the_file_and_the_element(tmp_path, kwargs, expected):
+    path = _urdf(tmp_path, **kwargs)
+    with pytest.raises(ModelError, match=expected) as err:
+        load_robot(path)
+    message = str(err.value)
+    assert message.startswith(str(path)) and "\n" not in message
+
+
+def test_missing_and_malformed_files(tmp_path):
+    with pytest.raises(ModelError, match="URDF file not found"):
+        load_robot(tmp_path / "missing.urdf")
+    bad = tmp_path / "bad.urdf"
+    bad.write_text("<robot name='x'><link name='a'></robot>")
+    with pytest.raises(ModelError, match=r"bad.urdf: malformed XML: mismatched tag: line 1"):
+        load_robot(bad)
+    other = tmp_path / "other.urdf"
+    other.write_text("<sdf/>")
+    with pytest.raises(ModelError, match="root element is <sdf>"):
+        load_robot(other)
+
+
+def test_random_configuration_respects_limits(rng):
+    robot = robot_by_name("panda")
+    q = robot.random_configuration(rng, 500)
+    assert np.all(q >= robot.q_lower) and np.all(q <= robot.q_upper)
+    dp = robot_by_name("double_pendulum")  # URDF writes lower = upper = 0: no limit
+    assert np.all(np.isinf(dp.q_lower)) and np.ptp(dp.random_configuration(rng, 50)) > 1.0
+    assert DATA.is_dir()
