@@ -1,0 +1,106 @@
+"""Forward dynamics in CasADi SX: the articulated-body algorithm over a Pinocchio model.
+
+``symbolic_aba(model)`` returns q̈ = (D(q)+J)⁻¹(τ − B(q, q̇)q̇ − G(q)) as an SX expression in
+(q, q̇, τ) with the model's inertias and armature as constants, matching
+``pin.aba(model, data, to_pin_q(q), q̇, τ)`` to round-off. It is the plant of the compiled
+closed loop (eq. (1)); the electrical part of eq. (2) is added by the caller.
+
+Spatial vectors are (linear, angular) as in Pinocchio; 6×6 matrices act on them.
+"""
+
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+import pinocchio as pin
+
+from rledctl.symbolic.rnea import _joint_placement, joint_subspaces
+
+__all__ = ["aba_function", "symbolic_aba"]
+
+
+def symbolic_aba(model: pin.Model, q: ca.SX, v: ca.SX, tau: ca.SX) -> ca.SX:
+    """Joint accelerations q̈ (n,) [rad/s²] of ``model`` (constant inertias and armature).
+
+    Args:
+        model: a ``pin.Model`` of 1-dof joints (``RobotModel.model`` or a plant model).
+        q, v, tau: (n,) SX joint coordinates (one per joint), velocities and torques.
+    """
+    n = model.njoints - 1
+    S = [ca.DM(s) for s in joint_subspaces(model)]
+    armature = np.asarray(model.armature, float)
+    X, vel, c, IA, pA = (
+        [None] * (n + 1),
+        [None] * (n + 1),
+        [None] * (n + 1),
+        [None] * (n + 1),
+        [None] * (n + 1),
+    )
+    vel[0] = ca.SX.zeros(6)
+    for i in range(1, n + 1):
+        k = i - 1
+        R, p = _joint_placement(model.jointPlacements[i], np.asarray(S[k]).ravel(), q[k])
+        X[i] = _motion_transform_inv(R, p)  # ^iX_λ: parent motion → child frame
+        vJ = S[k] * v[k]
+        vel[i] = X[i] @ vel[model.parents[i]] + vJ
+        c[i] = _cross_motion(vel[i]) @ vJ
+        inertia = ca.DM(np.asarray(model.inertias[i].matrix()))
+        IA[i] = ca.SX(inertia)
+        pA[i] = _cross_force(vel[i]) @ (inertia @ vel[i])
+    U, D, u = [None] * (n + 1), [None] * (n + 1), [None] * (n + 1)
+    for i in range(n, 0, -1):
+        k = i - 1
+        U[i] = IA[i] @ S[k]
+        D[i] = ca.dot(S[k], U[i]) + armature[k]
+        u[i] = tau[k] - ca.dot(S[k], pA[i])
+        parent = model.parents[i]
+        if parent > 0:
+            Ia = IA[i] - (U[i] @ U[i].T) / D[i]
+            pa = pA[i] + Ia @ c[i] + U[i] * (u[i] / D[i])
+            IA[parent] = IA[parent] + X[i].T @ Ia @ X[i]
+            pA[parent] = pA[parent] + X[i].T @ pa
+    acc = [None] * (n + 1)
+    g = np.asarray(model.gravity.linear, float)
+    acc[0] = ca.vertcat(ca.DM(-g), ca.DM.zeros(3))
+    qdd = [None] * n
+    for i in range(1, n + 1):
+        k = i - 1
+        a_prime = X[i] @ acc[model.parents[i]] + c[i]
+        qdd[k] = (u[i] - ca.dot(U[i], a_prime)) / D[i]
+        acc[i] = a_prime + S[k] * qdd[k]
+    return ca.vertcat(*qdd)
+
+
+def aba_function(model: pin.Model, name: str = "rledctl_aba") -> ca.Function:
+    """``Function(q, v, tau) → q̈`` of :func:`symbolic_aba`."""
+    n = model.njoints - 1
+    q, v, tau = ca.SX.sym("q", n), ca.SX.sym("v", n), ca.SX.sym("tau", n)
+    return ca.Function(
+        name, [q, v, tau], [symbolic_aba(model, q, v, tau)], ["q", "v", "tau"], ["q_ddot"]
+    )
+
+
+def _skew(x):
+    return ca.vertcat(
+        ca.horzcat(0, -x[2], x[1]), ca.horzcat(x[2], 0, -x[0]), ca.horzcat(-x[1], x[0], 0)
+    )
+
+
+def _motion_transform_inv(R, p):
+    """6×6 matrix of M⁻¹ acting on motions (lin, ang): [[Rᵀ, −Rᵀ[p]×], [0, Rᵀ]]."""
+    Rt = R.T
+    top = ca.horzcat(Rt, -Rt @ _skew(p))
+    bottom = ca.horzcat(ca.SX.zeros(3, 3), Rt)
+    return ca.vertcat(top, bottom)
+
+
+def _cross_motion(m):
+    """6×6 matrix of m× on motions: [[ω×, v×], [0, ω×]]."""
+    v, w = m[:3], m[3:]
+    return ca.vertcat(ca.horzcat(_skew(w), _skew(v)), ca.horzcat(ca.SX.zeros(3, 3), _skew(w)))
+
+
+def _cross_force(m):
+    """6×6 matrix of m×* on forces: [[ω×, 0], [v×, ω×]] = −(m×)ᵀ."""
+    v, w = m[:3], m[3:]
+    return ca.vertcat(ca.horzcat(_skew(w), ca.SX.zeros(3, 3)), ca.horzcat(_skew(v), _skew(w)))
