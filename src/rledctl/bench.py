@@ -1,0 +1,523 @@
+"""Benchmarks of the symbolic pass and its compiled evaluators, reported as ratios.
+
+Machines are noisy (and this one shares its cores), so a verdict is a ratio of two
+measurements taken in the same run, interleaved so that load on another core affects
+both alike; absolute times are kept for context only. The one exception is the
+derivation time, whose goal (≤ 1 s for a 7-dof arm) is an absolute wall time: it is
+the median of repeats and flagged as machine-dependent.
+
+Each benchmark is one function ``(context, settings) -> list[Measurement]`` listed in
+:data:`BENCHMARKS`; :func:`run_benchmarks` runs them all for every robot and returns
+one table. A later benchmark (closed-loop step vs ``pin.aba``, backend speed-ups,
+memory) is one more function and one more entry.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import platform
+import shutil
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+if TYPE_CHECKING:
+    from rledctl.robot import RobotModel
+    from rledctl.symbolic.regressor import AugmentedRegressor
+
+__all__ = [
+    "BENCHMARKS",
+    "Measurement",
+    "Settings",
+    "format_table",
+    "machine_info",
+    "run_benchmarks",
+    "to_json",
+]
+
+
+@dataclass(frozen=True)
+class Settings:
+    """How much work each benchmark does (``quick`` shrinks every count).
+
+    Attributes:
+        samples: N, batch size of the per-sample timings.
+        repeats: interleaved repeats of a timed pair (median taken).
+        derivation_repeats: derivations per robot (median taken).
+        blas_single_thread: also time the derivation with BLAS limited to one thread.
+        seed: seed of the random states.
+    """
+
+    samples: int = 2000
+    repeats: int = 5
+    derivation_repeats: int = 3
+    blas_single_thread: bool = True
+    seed: int = 0
+
+    @classmethod
+    def for_mode(cls, quick: bool) -> Settings:
+        if quick:
+            return cls(samples=200, repeats=3, derivation_repeats=1, blas_single_thread=False)
+        return cls()
+
+
+@dataclass
+class Measurement:
+    """One row of the benchmark table.
+
+    Attributes:
+        benchmark: which benchmark produced it (``"derivation"``, ``"phi_a_vs_pinocchio"``...).
+        robot: robot name.
+        quantity: what ``value`` is, in words.
+        value: the measured number, in ``unit``.
+        unit: ``"ratio"``, ``"s"``, ``"ms"`` or ``"µs"``.
+        goal: upper bound the value should stay under, or None (context only).
+        details: the absolute times behind a ratio, and settings [µs, s, ...].
+    """
+
+    benchmark: str
+    robot: str
+    quantity: str
+    value: float
+    unit: str
+    goal: float | None = None
+    details: dict = field(default_factory=dict)
+
+    @property
+    def met(self) -> bool | None:
+        """Whether ``value <= goal`` (None without a goal)."""
+        return None if self.goal is None else bool(self.value <= self.goal)
+
+    def as_dict(self) -> dict:
+        return {**asdict(self), "met": self.met}
+
+
+@dataclass
+class RobotContext:
+    """What the benchmarks of one robot share: the robot and its regressor (derived once)."""
+
+    name: str
+    robot: RobotModel
+    regressor: AugmentedRegressor
+
+
+Benchmark = Callable[[RobotContext, Settings], list[Measurement]]
+
+
+def run_benchmarks(
+    robots: Sequence[str] = ("two_link", "ur5", "panda"),
+    quick: bool = False,
+    benchmarks: Sequence[str] | None = None,
+    progress: Callable[[str], None] | None = None,
+) -> dict:
+    """Run every benchmark of :data:`BENCHMARKS` on every robot, in one run.
+
+    Args:
+        robots: robot names or URDF paths (``load_robot``).
+        quick: fewer samples and repeats (for tests and smoke runs).
+        benchmarks: names of the benchmarks to run (default: all, in table order).
+        progress: called with a short message before each step (e.g. print to stderr).
+
+    Returns:
+        ``{"machine": machine_info(), "settings": {...}, "results": [row dicts],
+        "goals_met": bool, "wall_time_s": float}``; a row is :meth:`Measurement.as_dict`.
+    """
+    from rledctl.robot import load_robot
+    from rledctl.symbolic.regressor import derive_regressor
+
+    settings = Settings.for_mode(quick)
+    names = list(BENCHMARKS) if benchmarks is None else list(benchmarks)
+    unknown = [b for b in names if b not in BENCHMARKS]
+    if unknown:
+        from rledctl.errors import ConfigError
+
+        raise ConfigError(
+            f"unknown benchmark(s) {', '.join(unknown)}: known {', '.join(BENCHMARKS)}"
+        )
+    say = progress or (lambda _msg: None)
+    t0 = time.perf_counter()
+    rows: list[Measurement] = []
+    for name in robots:
+        say(f"{name}: loading and deriving the regressor")
+        robot = load_robot(name)
+        ctx = RobotContext(name=str(name), robot=robot, regressor=derive_regressor(robot))
+        for bench in names:
+            say(f"{name}: {bench}")
+            rows += BENCHMARKS[bench](ctx, settings)
+    return {
+        "machine": machine_info(),
+        "settings": {**asdict(settings), "quick": quick, "robots": [str(r) for r in robots]},
+        "results": [r.as_dict() for r in rows],
+        "goals_met": all(r.met is not False for r in rows),
+        "wall_time_s": time.perf_counter() - t0,
+    }
+
+
+# --------------------------------------------------------------------------- benchmarks
+
+
+def bench_derivation(ctx: RobotContext, settings: Settings) -> list[Measurement]:
+    """Wall time of ``derive_regressor`` (symbolic RNEA + per-row base-parameter reduction).
+
+    Goal ≤ 1 s for a 7-dof arm (an absolute, machine-dependent wall time: median of
+    ``derivation_repeats`` derivations, the first one being the context's). With
+    ``blas_single_thread`` the same derivation runs, interleaved, in a worker process
+    whose BLAS is limited to one thread; the ratio default / one thread shows what BLAS
+    threading costs the small QR and least-squares problems of the reduction (a lot
+    when another process holds the other core).
+    """
+    from rledctl.symbolic.regressor import derive_regressor
+
+    n = ctx.robot.n
+    times = [ctx.regressor.derivation_time_s]
+    single: list[float] = []
+    with _single_thread_worker(ctx.name, settings.blas_single_thread) as worker:
+        for k in range(settings.derivation_repeats):
+            if k:
+                times.append(derive_regressor(ctx.robot).derivation_time_s)
+            if worker is not None:
+                single.append(worker())
+    single = [t for t in single if math.isfinite(t)]
+    rows = [
+        Measurement(
+            benchmark="derivation",
+            robot=ctx.name,
+            quantity=f"derive_regressor wall time (n = {n}, absolute, machine-dependent)",
+            value=statistics.median(times),
+            unit="s",
+            goal=1.0 if n <= 7 else None,
+            details={"times_s": times, "n": n, "m_total": ctx.regressor.m_total},
+        )
+    ]
+    if single:
+        rows.append(
+            Measurement(
+                benchmark="derivation",
+                robot=ctx.name,
+                quantity=(
+                    f"derivation, default BLAS threads / 1 BLAS thread: "
+                    f"{statistics.median(times):.3g} s vs {statistics.median(single):.3g} s"
+                ),
+                value=statistics.median(times) / statistics.median(single),
+                unit="ratio",
+                details={"times_s": times, "single_thread_times_s": single},
+            )
+        )
+    return rows
+
+
+def bench_phi_a_vs_pinocchio(ctx: RobotContext, settings: Settings) -> list[Measurement]:
+    """Per-sample time of batched Φa (compiled C, N samples in one call) over
+    ``pin.computeJointTorqueRegressor`` called once per sample from a Python loop.
+
+    The two are timed alternately ``repeats`` times after a warm-up of each; the
+    verdict is the median of the paired ratios (goal ≤ 0.5 for arms with n ≥ 6). For
+    context, the time of allocating and first touching an output of Φa's size
+    (``output_alloc_us``): interleaved with other Python work it is most of Φa's time.
+    """
+    import pinocchio as pin
+
+    robot, reg = ctx.robot, ctx.regressor
+    rng = np.random.default_rng(settings.seed)
+    N = settings.samples
+    q = robot.random_configuration(rng, N)
+    v, a = rng.normal(size=(N, robot.n)), rng.normal(size=(N, robot.n))
+    q_pin = robot.to_pin_q(q)
+    model = robot.model
+    data = model.createData()
+
+    def phi_batch() -> float:
+        t = time.perf_counter()
+        reg.phi_a(q, v, a)
+        return (time.perf_counter() - t) / N
+
+    def pin_loop() -> float:
+        regressor = pin.computeJointTorqueRegressor
+        t = time.perf_counter()
+        for k in range(N):
+            regressor(model, data, q_pin[k], v[k], a[k])
+        return (time.perf_counter() - t) / N
+
+    def output_alloc() -> float:  # what phi_a spends on a fresh (N, n, Σm_i) output
+        t = time.perf_counter()
+        np.empty((N, reg.m_total, robot.n)).fill(0.0)
+        return (time.perf_counter() - t) / N
+
+    # warm-up: compile or load the cached C, then let the allocator settle (the first
+    # calls of a large output page-fault their memory in)
+    reg.phi_a(q[:2], v[:2], a[:2])
+    for _ in range(3):
+        phi_batch()
+    pin_loop()
+    t_phi, t_pin, t_alloc = [], [], []
+    for _ in range(settings.repeats):
+        t_phi.append(phi_batch())
+        t_pin.append(pin_loop())
+        t_alloc.append(output_alloc())
+    ratios = [p / r for p, r in zip(t_phi, t_pin, strict=True)]
+    evaluator = reg.evaluator("phi_a")
+    return [
+        Measurement(
+            benchmark="phi_a_vs_pinocchio",
+            robot=ctx.name,
+            quantity=f"per-sample batched phi_a / pin.computeJointTorqueRegressor loop (N={N})",
+            value=statistics.median(ratios),
+            unit="ratio",
+            goal=0.5 if robot.n >= 6 else None,
+            details={
+                "phi_a_us": 1e6 * statistics.median(t_phi),
+                "pinocchio_us": 1e6 * statistics.median(t_pin),
+                "ratios": ratios,
+                "output_alloc_us": 1e6 * statistics.median(t_alloc),
+                "phi_a_shape": [robot.n, reg.m_total],
+                "pinocchio_shape": [robot.n, 10 * robot.n],
+                "evaluator": type(evaluator).__name__,
+            },
+        )
+    ]
+
+
+def bench_compile(ctx: RobotContext, settings: Settings) -> list[Measurement]:
+    """First-call time of the compiled Φa (generate C, compile, load, evaluate) in a
+    fresh temporary cache, against its cached start-up (generate C, hash, load the
+    library from the cache, evaluate) with the library copied to a second fresh cache
+    so that it is really loaded from disk. Context only: no goal.
+    """
+    from rledctl.symbolic.codegen import compile_batched
+
+    fn = ctx.regressor.functions["phi_a"]
+    n = ctx.robot.n
+    x = np.zeros((1, n))
+    with tempfile.TemporaryDirectory(prefix="rledctl-bench-") as tmp:
+        first, cached = Path(tmp, "first"), Path(tmp, "cached")
+        with _cache_dir(first):
+            t = time.perf_counter()
+            batch = compile_batched(fn)
+            if batch is not None:
+                batch(x, x, x)
+            t_first = time.perf_counter() - t
+        if batch is None:  # no compiler: nothing to measure
+            return []
+        shutil.copytree(first, cached)
+        with _cache_dir(cached):
+            t = time.perf_counter()
+            compile_batched(fn)(x, x, x)
+            t_cached = time.perf_counter() - t
+    return [
+        Measurement(
+            benchmark="compile",
+            robot=ctx.name,
+            quantity="phi_a first call in a fresh cache (generate C + compile + load)",
+            value=1e3 * t_first,
+            unit="ms",
+        ),
+        Measurement(
+            benchmark="compile",
+            robot=ctx.name,
+            quantity="phi_a cached start-up (generate C + hash + load)",
+            value=1e3 * t_cached,
+            unit="ms",
+        ),
+        Measurement(
+            benchmark="compile",
+            robot=ctx.name,
+            quantity="first call / cached start-up",
+            value=t_first / t_cached,
+            unit="ratio",
+            details={"first_ms": 1e3 * t_first, "cached_ms": 1e3 * t_cached},
+        ),
+    ]
+
+
+#: The benchmark table, in run order: name → function.
+BENCHMARKS: dict[str, Benchmark] = {
+    "derivation": bench_derivation,
+    "phi_a_vs_pinocchio": bench_phi_a_vs_pinocchio,
+    "compile": bench_compile,
+}
+
+
+# --------------------------------------------------------------------------- reporting
+
+
+def machine_info() -> dict:
+    """CPU model, cores, load, Python and library versions (the context of the numbers)."""
+    import casadi
+    import pinocchio
+
+    cpu = platform.processor() or platform.machine()
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    try:
+        usable = len(os.sched_getaffinity(0))
+    except AttributeError:  # not on Linux
+        usable = os.cpu_count()
+    try:
+        load = list(os.getloadavg())
+    except OSError:
+        load = None
+    return {
+        "cpu": cpu,
+        "cores": os.cpu_count(),
+        "cores_usable": usable,
+        "load_average": load,
+        "platform": platform.platform(),
+        "python": sys.version.split()[0],
+        "pinocchio": pinocchio.__version__,
+        "casadi": casadi.__version__,
+        "numpy": np.__version__,
+    }
+
+
+def format_table(result: dict) -> str:
+    """The result of :func:`run_benchmarks` as a plain-text table."""
+    m = result["machine"]
+    load = m.get("load_average")
+    lines = [
+        f"machine: {m['cpu']}, {m['cores']} cores ({m['cores_usable']} usable)"
+        + (f", load {load[0]:.2f}" if load else ""),
+        f"python {m['python']}, pinocchio {m['pinocchio']}, casadi {m['casadi']}, "
+        f"numpy {m['numpy']}",
+        f"settings: N = {result['settings']['samples']}, {result['settings']['repeats']} "
+        f"interleaved repeats{' (quick)' if result['settings']['quick'] else ''}",
+        "",
+    ]
+    header = ("robot", "benchmark", "value", "goal", "", "quantity")
+    table = [header]
+    for r in result["results"]:
+        goal = "" if r["goal"] is None else f"≤ {r['goal']:g}"
+        verdict = {None: "", True: "ok", False: "MISSED"}[r["met"]]
+        table.append(
+            (r["robot"], r["benchmark"], _value(r), goal, verdict, _quantity(r)),
+        )
+    widths = [max(len(row[i]) for row in table) for i in range(len(header) - 1)]
+    for row in table:
+        cells = [
+            c.ljust(w) if i != 2 else c.rjust(w)
+            for i, (c, w) in enumerate(zip(row, widths, strict=False))
+        ]
+        lines.append("  ".join([*cells, row[-1]]).rstrip())
+    missed = [r for r in result["results"] if r["met"] is False]
+    lines.append("")
+    lines.append(
+        "all goals met"
+        if not missed
+        else f"{len(missed)} goal(s) missed: "
+        + ", ".join(f"{r['robot']} {r['benchmark']}" for r in missed)
+    )
+    lines.append(f"benchmark wall time {result['wall_time_s']:.1f} s")
+    return "\n".join(lines)
+
+
+def to_json(result: dict) -> str:
+    """The result of :func:`run_benchmarks` as JSON text (non-finite numbers → null)."""
+
+    def clean(obj):
+        if isinstance(obj, dict):
+            return {str(k): clean(v) for k, v in obj.items()}
+        if isinstance(obj, (list, tuple)):
+            return [clean(v) for v in obj]
+        if isinstance(obj, np.generic):
+            obj = obj.item()
+        if isinstance(obj, float) and not math.isfinite(obj):
+            return None
+        return obj
+
+    return json.dumps(clean(result), indent=2, ensure_ascii=False, allow_nan=False)
+
+
+def _value(row: dict) -> str:
+    unit = row["unit"]
+    return f"{row['value']:.3f}" if unit == "ratio" else f"{row['value']:.3g} {unit}"
+
+
+def _quantity(row: dict) -> str:
+    d = row["details"]
+    if row["benchmark"] == "phi_a_vs_pinocchio":
+        return (
+            f"{row['quantity']}: {d['phi_a_us']:.2f} µs vs {d['pinocchio_us']:.2f} µs "
+            f"(of which allocating Φa's output ≈ {d['output_alloc_us']:.2f} µs)"
+        )
+    return row["quantity"]
+
+
+@contextmanager
+def _cache_dir(path: Path) -> Iterator[None]:
+    """Point the code-generation cache at ``path`` for the duration of the block."""
+    old = os.environ.get("RLEDCTL_CACHE_DIR")
+    os.environ["RLEDCTL_CACHE_DIR"] = str(path)
+    try:
+        yield
+    finally:
+        if old is None:
+            del os.environ["RLEDCTL_CACHE_DIR"]
+        else:
+            os.environ["RLEDCTL_CACHE_DIR"] = old
+
+
+_WORKER = """
+import json, sys
+from rledctl import load_robot
+from rledctl.symbolic.regressor import derive_regressor
+robot = load_robot(sys.argv[1])
+derive_regressor(robot)  # warm-up, like the in-process context's first derivation
+print("ready", flush=True)
+for _ in sys.stdin:
+    print(json.dumps(derive_regressor(robot).derivation_time_s), flush=True)
+"""
+
+_ONE_THREAD = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
+
+
+@contextmanager
+def _single_thread_worker(robot: str, enabled: bool) -> Iterator[Callable[[], float] | None]:
+    """A worker process (BLAS limited to one thread) deriving ``robot``'s regressor on
+    request; yields a function returning one derivation time [s] (NaN on failure)."""
+    if not enabled:
+        yield None
+        return
+    env = {**os.environ, **dict.fromkeys(_ONE_THREAD, "1")}
+    proc = subprocess.Popen(
+        [sys.executable, "-c", _WORKER, robot],
+        stdin=subprocess.PIPE,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.DEVNULL,
+        text=True,
+        env=env,
+    )
+    assert proc.stdin is not None and proc.stdout is not None
+    ready = proc.stdout.readline().strip() == "ready"
+
+    def derive_once() -> float:
+        if not ready or proc.poll() is not None:
+            return math.nan
+        proc.stdin.write("derive\n")
+        proc.stdin.flush()
+        line = proc.stdout.readline()
+        return float(line) if line.strip() else math.nan
+
+    try:
+        yield derive_once
+    finally:
+        proc.stdin.close()
+        try:
+            proc.wait(timeout=30)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
