@@ -189,3 +189,22 @@ def test_two_link_base_parameters_are_the_textbook_ones():
     assert reg.row_sizes == (6, 4)
     assert reg.parameter_names[-1] == "tau2: J[joint2]"
     assert any("m[link2]" in name for name in reg.parameter_names[:6])
+
+
+@pytest.mark.parametrize("name", ["two_link", "panda", "kinova"])
+def test_block_storage_holds_all_of_phi_a_and_its_products(name, rng):
+    robot, reg = robot_by_name(name), regressor_by_name(name)
+    q, v, a = _samples(robot, rng, 50)
+    dense = reg.phi_a(q, v, a)
+    blocks = reg.phi_a_blocks(q, v, a)
+    assert blocks.shape == (50, reg.m_total)
+    np.testing.assert_array_equal(reg.blocks_to_dense(blocks), dense)
+    alpha, z = rng.normal(size=reg.m_total), rng.normal(size=(50, robot.n))
+    np.testing.assert_allclose(
+        reg.times_alpha(blocks, alpha), dense @ alpha, rtol=1e-12, atol=1e-12
+    )
+    np.testing.assert_allclose(
+        reg.transpose_times(blocks, z), np.einsum("kij,ki->kj", dense, z), rtol=1e-12, atol=1e-12
+    )
+    single = reg.phi_a_blocks(q[0], v[0], a[0])
+    np.testing.assert_array_equal(single, blocks[0])

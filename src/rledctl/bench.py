@@ -242,6 +242,11 @@ def bench_phi_a_vs_pinocchio(ctx: RobotContext, settings: Settings) -> list[Meas
         reg.phi_a(q, v, a)
         return (time.perf_counter() - t) / N
 
+    def phi_blocks() -> float:
+        t = time.perf_counter()
+        reg.phi_a_blocks(q, v, a)
+        return (time.perf_counter() - t) / N
+
     def pin_loop() -> float:
         regressor = pin.computeJointTorqueRegressor
         t = time.perf_counter()
@@ -260,12 +265,16 @@ def bench_phi_a_vs_pinocchio(ctx: RobotContext, settings: Settings) -> list[Meas
     for _ in range(3):
         phi_batch()
     pin_loop()
-    t_phi, t_pin, t_alloc = [], [], []
+    reg.phi_a_blocks(q[:2], v[:2], a[:2])
+    phi_blocks()
+    t_phi, t_pin, t_alloc, t_blk = [], [], [], []
     for _ in range(settings.repeats):
         t_phi.append(phi_batch())
         t_pin.append(pin_loop())
+        t_blk.append(phi_blocks())
         t_alloc.append(output_alloc())
     ratios = [p / r for p, r in zip(t_phi, t_pin, strict=True)]
+    ratios_blk = [p / r for p, r in zip(t_blk, t_pin, strict=True)]
     evaluator = reg.evaluator("phi_a")
     return [
         Measurement(
@@ -284,7 +293,21 @@ def bench_phi_a_vs_pinocchio(ctx: RobotContext, settings: Settings) -> list[Meas
                 "pinocchio_shape": [robot.n, 10 * robot.n],
                 "evaluator": type(evaluator).__name__,
             },
-        )
+        ),
+        Measurement(
+            benchmark="phi_a_blocks_vs_pinocchio",
+            robot=ctx.name,
+            quantity=f"per-sample batched phi_a in block storage (Σm_i values) / pin loop (N={N})",
+            value=statistics.median(ratios_blk),
+            unit="ratio",
+            goal=0.5 if robot.n >= 6 else None,
+            details={
+                "phi_a_blocks_us": 1e6 * statistics.median(t_blk),
+                "pinocchio_us": 1e6 * statistics.median(t_pin),
+                "ratios": ratios_blk,
+                "phi_a_blocks_shape": [reg.m_total],
+            },
+        ),
     ]
 
 

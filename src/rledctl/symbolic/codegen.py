@@ -96,7 +96,10 @@ class BatchFunction:
         ]
         self.library = lib
 
-    def __call__(self, *arrays: np.ndarray) -> list[np.ndarray]:
+    def __call__(
+        self, *arrays: np.ndarray, out: list[np.ndarray] | None = None
+    ) -> list[np.ndarray]:
+        """Evaluate; ``out`` (optional) are C-contiguous (N, cols, rows) buffers to reuse."""
         ins = [np.ascontiguousarray(a, dtype=np.float64) for a in arrays]
         single = ins[0].ndim == 1
         ins = [a.reshape(-1, a.shape[-1]) for a in ins]
@@ -104,7 +107,15 @@ class BatchFunction:
         for a, size in zip(ins, self.n_in, strict=True):
             if a.shape != (N, size):
                 raise ValueError(f"{self.name}: input of shape {a.shape}, expected ({N}, {size})")
-        outs = [np.empty((N, c, r)) for (r, c) in self.shape_out]  # CasADi is column-major
+        if out is None:
+            outs = [np.empty((N, c, r)) for (r, c) in self.shape_out]  # CasADi is column-major
+        else:
+            outs = list(out)
+            for o, (r, c) in zip(outs, self.shape_out, strict=True):
+                if o.shape != (N, c, r) or o.dtype != np.float64 or not o.flags.c_contiguous:
+                    raise ValueError(
+                        f"{self.name}: out buffer must be C-contiguous ({N}, {c}, {r})"
+                    )
         in_ptrs = (ctypes.c_void_p * len(ins))(*[a.ctypes.data for a in ins])
         out_ptrs = (ctypes.c_void_p * len(outs))(*[o.ctypes.data for o in outs])
         if self._batch(N, in_ptrs, out_ptrs) != 0:

@@ -83,6 +83,34 @@ class AugmentedRegressor:
         """Augmented regressor Φa(q, q̇d, q̈d) of eq. (4): (n, Σm_i) or (N, n, Σm_i)."""
         return self._call("phi_a", q, qd_dot, qd_ddot)
 
+    def phi_a_blocks(self, q: np.ndarray, qd_dot: np.ndarray, qd_ddot: np.ndarray) -> np.ndarray:
+        """Φa in block storage: (Σm_i,) or (N, Σm_i), entries ``row_slices[i]`` = row i's block.
+
+        Φa is zero outside its row blocks, so this holds all of it in 1/n of the memory:
+        (Φa α)_i = blocks[row_slices[i]] · α[row_slices[i]] and Φaᵀz = blocks · expand_rows(z).
+        """
+        return self._call("phi_a_blocks", q, qd_dot, qd_ddot)[..., 0]
+
+    def blocks_to_dense(self, blocks: np.ndarray) -> np.ndarray:
+        """Block storage (..., Σm_i) → the dense Φa (..., n, Σm_i)."""
+        blocks = np.asarray(blocks, float)
+        dense = np.zeros(blocks.shape[:-1] + (self.n, self.m_total))
+        for i, sl in enumerate(self.row_slices):
+            dense[..., i, sl] = blocks[..., sl]
+        return dense
+
+    def times_alpha(self, blocks: np.ndarray, alpha: np.ndarray) -> np.ndarray:
+        """Φa·α (..., n) from block storage (eq. (6)'s Φa α̂_ak)."""
+        return np.add.reduceat(np.asarray(blocks) * alpha, self._offsets[:-1], axis=-1)
+
+    def transpose_times(self, blocks: np.ndarray, z: np.ndarray) -> np.ndarray:
+        """Φaᵀ·z (..., Σm_i) from block storage (eq. (9)'s Φaᵀ z)."""
+        return np.asarray(blocks) * np.repeat(np.asarray(z, float), self.row_sizes, axis=-1)
+
+    @property
+    def _offsets(self) -> np.ndarray:
+        return np.concatenate([[0], np.cumsum(self.row_sizes)]).astype(int)
+
     def phi_a_dot(
         self,
         q: np.ndarray,
@@ -178,6 +206,16 @@ def derive_regressor(
     Returns:
         The :class:`AugmentedRegressor`.
     """
+    from threadpoolctl import threadpool_limits
+
+    # the reduction's QR and least squares are small: BLAS threads only add contention
+    with threadpool_limits(limits=1):
+        return _derive(robot, samples, seed, compiled)
+
+
+def _derive(
+    robot: RobotModel, samples: int | None, seed: int, compiled: bool
+) -> AugmentedRegressor:
     t0 = time.perf_counter()
     model = robot.model
     n = robot.n
@@ -211,7 +249,10 @@ def derive_regressor(
         blocks.append(E_i)
         sizes.append(len(cols))
         base_cols.append([cand[c] for c in cols])
-        names += [f"tau{i + 1}: " + _combination_name(E_i[r], full_names) for r in range(len(cols))]
+        names += [
+            f"tau{i + 1}: " + _combination_name(E_i[r], full_names, cand[c])
+            for r, c in enumerate(cols)
+        ]
     combination = np.vstack(blocks)
     offsets = np.concatenate([[0], np.cumsum(sizes)])
     slices = tuple(slice(int(offsets[i]), int(offsets[i + 1])) for i in range(n))
@@ -221,6 +262,7 @@ def derive_regressor(
         for r, c in enumerate(base_cols[i]):
             phi[i, slices[i].start + r] = Y_sx[i, c]
     phi = ca.densify(phi)
+    blocks_sx = ca.vertcat(*[Y_sx[i, c] for i in range(n) for c in base_cols[i]])
     q_dot, qd_dddot = ca.SX.sym("q_dot", n), ca.SX.sym("qd_dddot", n)
     z = ca.vertcat(sym.q, sym.v, sym.a)
     dz = ca.vertcat(q_dot, sym.a, qd_dddot)
@@ -230,6 +272,13 @@ def derive_regressor(
         "Y": Y_fn,
         "phi_a": ca.Function(
             "rledctl_phi_a", [sym.q, sym.v, sym.a], [phi], ["q", "qd_dot", "qd_ddot"], ["phi_a"]
+        ),
+        "phi_a_blocks": ca.Function(
+            "rledctl_phi_a_blocks",
+            [sym.q, sym.v, sym.a],
+            [ca.densify(blocks_sx)],
+            ["q", "qd_dot", "qd_ddot"],
+            ["phi_a_blocks"],
         ),
         "phi_a_dot": ca.Function(
             "rledctl_phi_a_dot",
@@ -311,11 +360,12 @@ def _full_names(robot: RobotModel) -> tuple[str, ...]:
     return tuple(names)
 
 
-def _combination_name(row: np.ndarray, names: tuple[str, ...]) -> str:
+def _combination_name(row: np.ndarray, names: tuple[str, ...], lead: int) -> str:
+    """``lead + c·other + ...``: the base column first, then what it absorbs."""
     terms = []
-    for j in np.flatnonzero(row):
+    for j in [lead] + [int(k) for k in np.flatnonzero(row) if k != lead]:
         c = row[j]
-        if c == 1.0:
+        if abs(c - 1.0) < 1e-9:
             terms.append(("+ " if terms else "") + names[j])
         else:
             sign = "-" if c < 0 else "+"
