@@ -29,7 +29,7 @@ from __future__ import annotations
 
 import functools
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -76,6 +76,7 @@ class ElectricalSpec(_Strict):
     L_scale: Vector | None = None
     R_scale: Vector | None = None
     Ke_scale: Vector | None = None
+    voltage_limit: Vector | None = None
 
 
 class FrictionSpec(_Strict):
@@ -94,7 +95,7 @@ class PlantSpec(_Strict):
 class InitialSpec(_Strict):
     q_offset: Vector | None = None
     q: list[float] | None = None
-    q_dot: list[float] | None = None
+    q_dot: list[float] | str | None = None  # values, "desired" (q̇_d(0)) or "zero"
     I: list[float] | None = None
 
 
@@ -307,9 +308,14 @@ def _cached_regressor(robot: RobotModel):
 def _true_actuators(act: ActuatorSet, el: ElectricalSpec | None, where: str) -> ActuatorSet:
     if el is None:
         return act
+    values = {k: v for k, v in el.model_dump().items() if v is not None}
+    limit = values.pop("voltage_limit", None)
     try:
-        return act.with_true(**{k: v for k, v in el.model_dump().items() if v is not None})
-    except RledError as exc:
+        act = act.with_true(**values) if values else act
+        if limit is not None:
+            act = replace(act, voltage_limit=np.broadcast_to(np.asarray(limit, float), (act.n,)))
+        return act
+    except (RledError, ValueError) as exc:
         raise ConfigError(f"{where}: plant.electrical: {exc}") from None
 
 
@@ -357,4 +363,10 @@ def _initial_state(init: InitialSpec, traj: Trajectory, n: int, where: str):
     q0 = vec("q", init.q, None)
     if q0 is None:
         q0 = q_d0 + vec("q_offset", init.q_offset, np.zeros(n))
-    return q0, vec("q_dot", init.q_dot, np.zeros(n)), vec("I", init.I, np.zeros(n))
+    if isinstance(init.q_dot, str):
+        if init.q_dot not in ("desired", "zero"):
+            raise ConfigError(f"{where}: initial.q_dot: a list, 'desired' or 'zero'")
+        q_dot0 = qd_dot0.copy() if init.q_dot == "desired" else np.zeros(n)
+    else:
+        q_dot0 = vec("q_dot", init.q_dot, np.zeros(n))
+    return q0, q_dot0, vec("I", init.I, np.zeros(n))
