@@ -374,6 +374,177 @@ def _cache(args: argparse.Namespace) -> int:
 
 
 #: The subcommands, in ``--help`` order. Add ``simulate``, ``check``... here.
+# --------------------------------------------------------------------------- simulate
+
+
+def _simulate_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "robot",
+        nargs="?",
+        help="robot (zoo/bundled name or URDF), or a scenario .yaml; "
+        "omitted: the paper's canonical case (configs/two_link_paper.yaml)",
+    )
+    p.add_argument("actuators", nargs="?", help="actuator YAML (with ROBOT)")
+    p.add_argument("--controller", metavar="FILE", help="YAML {name: ..., gains: {...}}")
+    p.add_argument("--trajectory", metavar="FILE|NAME", help="trajectory YAML or waypoint CSV")
+    p.add_argument("--duration", type=_positive_float, metavar="S", help="simulated time [s]")
+    p.add_argument("--ts", type=_positive_float, metavar="S", help="sample period Ts [s]")
+    p.add_argument("--backend", default=None, help="simulation backend (python, compiled)")
+    p.add_argument("--out", metavar="DIR", help="output directory (default out/<scenario>)")
+    p.add_argument("--no-figures", action="store_true", help="do not write the figures")
+    p.add_argument("--json", action="store_true", help="print the metrics as JSON only")
+
+
+def _simulate(args: argparse.Namespace) -> int:
+    from rledctl.plots import write_figures
+    from rledctl.simulate import simulate
+
+    scenario = _scenario_from_args(args)
+    sim = {}
+    if args.duration:
+        sim["duration"] = args.duration
+    if args.ts:
+        sim["Ts"] = args.ts
+    if sim:
+        scenario = scenario.with_updates(simulation=sim)
+    kwargs = {} if args.backend is None else {"backend": args.backend}
+    with _quiet_stdout(args.json):
+        result = simulate(scenario, progress=None if not args.json else False, **kwargs)
+        out = Path(args.out or Path("out") / scenario.name)
+        result.save(out)
+        figures = [] if args.no_figures else write_figures(result, out)
+    metrics = result.metrics
+    if args.json:
+        _print_json({"scenario": scenario.name, "out": str(out), **metrics})
+    else:
+        _print_metrics(scenario.name, result, out, figures)
+    return 0 if metrics["status"] == "ok" else 1
+
+
+def _scenario_from_args(args: argparse.Namespace):
+    from rledctl.config import canonical_scenario_path, load_scenario, scenario_for
+
+    if args.robot is None:
+        scenario = load_scenario(canonical_scenario_path())
+    elif args.robot.endswith((".yaml", ".yml")) and args.actuators is None:
+        scenario = load_scenario(args.robot)
+    else:
+        if args.actuators is None:
+            raise RledError(f"simulate {args.robot}: give the actuator YAML too (ROBOT ACTUATORS)")
+        scenario = scenario_for(args.robot, args.actuators)
+    updates = {}
+    if args.controller:
+        data = _read_yaml(args.controller)
+        if not isinstance(data, dict) or "name" not in data:
+            raise RledError(f"{args.controller}: expected a mapping with 'name' and 'gains'")
+        updates["controller"] = data
+    if args.trajectory:
+        path = Path(args.trajectory)
+        if path.suffix == ".csv":
+            updates["trajectory"] = {"type": "csv", "path": str(path.resolve())}
+        else:
+            data = _read_yaml(args.trajectory)
+            if isinstance(data, dict) and data.get("type") == "csv" and "path" in data:
+                data["path"] = str((path.parent / data["path"]).resolve())
+            updates["trajectory"] = data
+    return scenario.with_updates(**updates) if updates else scenario
+
+
+def _read_yaml(path: str):
+    import yaml
+
+    p = Path(path)
+    if not p.is_file():
+        raise RledError(f"{path}: file not found")
+    try:
+        return yaml.safe_load(p.read_text())
+    except yaml.YAMLError as exc:
+        raise RledError(f"{path}: malformed YAML ({type(exc).__name__})") from None
+
+
+def _print_metrics(name: str, result, out: Path, figures) -> None:
+    m = result.metrics
+    status = m["status"]
+    if status != "ok":
+        div = result.info.get("divergence") or {}
+        print(f"{name}: DIVERGED at t = {div.get('t', float('nan')):.6g} s: {div.get('cause')}")
+    rows = []
+    for j, joint in enumerate(m["joint_names"]):
+        rows.append(
+            [
+                joint,
+                _fmt(m["rms_q_tilde_first_second"][j]),
+                _fmt(m["rms_q_tilde_last_quarter"][j]),
+                _fmt(m["max_abs_q_tilde_last_quarter"][j]),
+                _fmt(m["max_abs_u"][j]),
+                _fmt(m["max_abs_I"][j]),
+            ]
+        )
+    print(
+        f"{name}: {result.info.get('backend')} backend, Ts = {result.info.get('Ts'):g} s, "
+        f"t_end = {m['t_end']:g} s, wall {m['wall_time_s']:.1f} s, status {status}"
+    )
+    _print_table(
+        [
+            "joint",
+            "RMS q̃ 1st s [rad]",
+            "RMS q̃ last ¼",
+            "max |q̃| last ¼",
+            "max |u| [V]",
+            "max |I| [A]",
+        ],
+        rows,
+    )
+    print(f"α̂ in Π: {m['alpha_in_Pi']}; δ̂ non-decreasing: {m['delta_hat_nondecreasing']}")
+    print(f"results in {out}/ ({len(figures)} figures)")
+
+
+def _fmt(x) -> str:
+    return "—" if x is None else f"{x:.3g}"
+
+
+def _positive_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"'{text}' is not a number") from None
+    if not (math.isfinite(value) and value > 0):
+        raise argparse.ArgumentTypeError(f"must be a positive number, got {text}")
+    return value
+
+
+# --------------------------------------------------------------------------- compare
+
+
+def _compare_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("scenario", nargs="?", help="scenario YAML (default: the paper case)")
+    p.add_argument("--duration", type=_positive_float, metavar="S", help="simulated time [s]")
+    p.add_argument("--backend", default="python", help="simulation backend")
+    p.add_argument(
+        "--sensing",
+        choices=("clean", "realistic", "both"),
+        default="both",
+        help="clean sampling, realistic (2^16 encoder, 1 %% current noise) or both",
+    )
+    p.add_argument("--json", action="store_true", help="print the rows as JSON only")
+
+
+def _compare(args: argparse.Namespace) -> int:
+    from rledctl.compare import compare, format_comparison
+    from rledctl.config import canonical_scenario_path, load_scenario
+
+    scenario = load_scenario(args.scenario or canonical_scenario_path())
+    sensing = ("clean", "realistic") if args.sensing == "both" else (args.sensing,)
+    with _quiet_stdout(args.json):
+        rows = compare(scenario, sensing=sensing, duration=args.duration, backend=args.backend)
+    if args.json:
+        _print_json({"scenario": scenario.name, "rows": [r.to_dict() for r in rows]})
+    else:
+        print(f"{scenario.name}: redesign vs baselines")
+        print(format_comparison(rows))
+    return 0
+
+
 COMMANDS: tuple[Command, ...] = (
     Command("robots", "list the bundled robots and the zoo arms", _robots_args, _robots),
     Command(
@@ -382,6 +553,13 @@ COMMANDS: tuple[Command, ...] = (
         _regressor_args,
         _regressor,
     ),
+    Command(
+        "simulate",
+        "run a closed-loop simulation (no arguments: the paper's canonical case)",
+        _simulate_args,
+        _simulate,
+    ),
+    Command("compare", "the redesign against the baselines on a scenario", _compare_args, _compare),
     Command("bench", "benchmark the symbolic pass against Pinocchio", _bench_args, _bench),
     Command("cache", "the code-generation cache: info or clear", _cache_args, _cache),
 )

@@ -44,7 +44,7 @@ from rledctl.robot import RobotModel, load_robot
 from rledctl.simulate import LoopSettings, Measurement
 from rledctl.trajectory import Trajectory, check_within_limits, trajectory_from_config
 
-__all__ = ["Scenario", "Setup", "load_scenario"]
+__all__ = ["Scenario", "Setup", "canonical_scenario_path", "load_scenario", "scenario_for"]
 
 
 class _Strict(BaseModel):
@@ -250,6 +250,57 @@ def load_scenario(path: str | Path) -> Scenario:
     if not isinstance(data, dict):
         raise ConfigError(f"{path}: top level must be a mapping of sections")
     return Scenario(_validate(data, str(path)), path.resolve())
+
+
+def canonical_scenario_path() -> Path:
+    """``configs/two_link_paper.yaml``: the paper's canonical case (``rledctl simulate``)."""
+    from rledctl.robot import _bundled_root
+
+    root = _bundled_root()
+    path = None if root is None else root.parent / "configs" / "two_link_paper.yaml"
+    if path is None or not path.is_file():
+        raise ConfigError("the canonical scenario configs/two_link_paper.yaml is not installed")
+    return path
+
+
+def scenario_for(
+    robot: str,
+    actuators: str | Path,
+    controller: dict[str, Any] | None = None,
+    trajectory: dict[str, Any] | None = None,
+    simulation: dict[str, Any] | None = None,
+    name: str | None = None,
+) -> Scenario:
+    """A scenario for any arm from its robot source and actuator file (``rledctl simulate R A``).
+
+    Defaults: the redesign with the paper's gains; a sinusoid of 0.2 rad (kept inside the
+    joint limits) about the robot's reference posture at 0.2–0.35 Hz; q(0) = q_d(0) + 0.02
+    rad; Ts = 1e-4 s for 5 s. Each section given replaces the default one.
+    """
+    act_path = Path(actuators).resolve()
+    if not act_path.is_file():
+        raise ConfigError(f"{actuators}: actuator file not found")
+    rob = _load_robot(robot, Path.cwd())
+    if trajectory is None:
+        q_ref = rob.q_reference
+        span = np.minimum(q_ref - rob.q_lower, rob.q_upper - q_ref)
+        amplitude = np.minimum(0.2, 0.8 * span)
+        trajectory = {
+            "type": "sinusoid",
+            "offset": q_ref.tolist(),
+            "amplitude": amplitude.tolist(),
+            "frequency": np.linspace(0.2, 0.35, rob.n).tolist(),
+        }
+    data = {
+        "name": name or f"{rob.name}_hybrid",
+        "robot": robot,
+        "actuators": str(act_path),
+        "trajectory": trajectory,
+        "initial": {"q_offset": 0.02},
+        "controller": controller or {"name": "hybrid", "gains": {}},
+        "simulation": {"Ts": 1e-4, "duration": 5.0, "log_every": 10, **(simulation or {})},
+    }
+    return Scenario(_validate(data, "<scenario>"), None)
 
 
 # --------------------------------------------------------------------------- helpers
