@@ -1,0 +1,99 @@
+"""`rledctl simulate` and `rledctl compare`: outputs exist, --json parses, bad input is one line."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from rledctl.cli import main
+
+CONFIGS = Path(__file__).resolve().parents[1] / "configs"
+
+
+def test_simulate_without_arguments_runs_the_paper_case_and_writes_its_outputs(tmp_path, capsys):
+    code = main(["simulate", "--duration", "0.1", "--out", str(tmp_path / "o"), "--json"])
+    out = capsys.readouterr().out
+    assert code == 0
+    metrics = json.loads(out)
+    assert metrics["scenario"] == "two_link_paper" and metrics["status"] == "ok"
+    assert len(metrics["rms_q_tilde"]) == 2
+    for name in (
+        "results.npz",
+        "metrics.json",
+        "signals.csv",
+        "fig1_tracking_error_joint1.png",
+        "fig2_tracking_error_joint2.png",
+        "currents.png",
+        "voltages.png",
+    ):
+        assert (tmp_path / "o" / name).is_file(), name
+
+
+def test_simulate_robot_and_actuators_prints_a_metrics_table(tmp_path, capsys):
+    code = main(
+        [
+            "simulate",
+            "two_link",
+            str(CONFIGS / "two_link_actuators.yaml"),
+            "--duration",
+            "0.05",
+            "--out",
+            str(tmp_path),
+            "--no-figures",
+        ]
+    )
+    out = capsys.readouterr().out
+    assert code == 0
+    assert "RMS q̃ last ¼" in out and "joint2" in out
+
+
+@pytest.mark.parametrize(
+    ("argv", "expected"),
+    [
+        (["simulate", "not_a_robot", "x.yaml"], "actuator file not found"),
+        (
+            ["simulate", "not_a_robot", str(CONFIGS / "two_link_actuators.yaml")],
+            "unknown robot 'not_a_robot'",
+        ),
+        (["simulate", "missing_scenario.yaml"], "scenario file not found"),
+        (["simulate", "two_link"], "give the actuator YAML too"),
+        (["simulate", "--controller", "nope.yaml"], "nope.yaml: file not found"),
+        (["simulate", "--backend", "gpu", "--duration", "0.01"], "unknown backend 'gpu'"),
+        (["compare", "missing.yaml"], "scenario file not found"),
+    ],
+)
+def test_bad_arguments_give_one_line_and_exit_2(argv, expected, capsys):
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip()
+    assert expected in err and "\n" not in err and "Traceback" not in err
+
+
+@pytest.mark.parametrize("value", ["-1", "abc", "0", "nan"])
+def test_bad_option_values_are_usage_errors(value, capsys):
+    assert main(["simulate", "--duration", value]) == 2
+    assert "--duration" in capsys.readouterr().err
+
+
+def test_compare_json_has_one_row_per_controller_and_sensing(capsys):
+    code = main(
+        [
+            "compare",
+            str(CONFIGS / "two_link_paper.yaml"),
+            "--duration",
+            "0.05",
+            "--sensing",
+            "clean",
+            "--json",
+        ]
+    )
+    assert code == 0
+    rows = json.loads(capsys.readouterr().out)["rows"]
+    assert [r["controller"] for r in rows] == [
+        "hybrid",
+        "su1995",
+        "computed_torque",
+        "hybrid_fixed",
+    ]
+    assert all(r["sensing"] == "clean" and r["status"] == "ok" for r in rows)
