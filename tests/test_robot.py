@@ -144,3 +144,22 @@ def test_random_configuration_respects_limits(rng):
     dp = robot_by_name("double_pendulum")  # URDF writes lower = upper = 0: no limit
     assert np.all(np.isinf(dp.q_lower)) and np.ptp(dp.random_configuration(rng, 50)) > 1.0
     assert DATA.is_dir()
+
+
+def test_unresolvable_package_meshes_warn_but_the_robot_loads(tmp_path):
+    visual = (
+        '<link name="l2"><visual><geometry><mesh filename="package://my_arm/meshes/l2.stl"/>'
+        "</geometry></visual>"
+        '<inertial><origin xyz="0.1 0 0"/><mass value="1.0"/>'
+        '<inertia ixx="0.01" ixy="0" ixz="0" iyy="0.01" iyz="0" izz="0.01"/></inertial></link>'
+    )
+    path = _urdf(tmp_path, link2=visual)
+    with pytest.warns(UserWarning, match=r"1 mesh file\(s\) not found .*dynamics need no meshes"):
+        robot = load_robot(path)
+    assert robot.n == 2
+
+
+def test_urdf_without_meshes_loads_without_warnings(tmp_path, recwarn):
+    robot = load_robot(_urdf(tmp_path))
+    assert robot.n == 2
+    assert not [w for w in recwarn if "mesh" in str(w.message)]

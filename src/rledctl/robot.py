@@ -379,7 +379,37 @@ def _check_urdf(path: Path) -> dict[str, dict]:
         if inertial is not None:
             _check_inertial(path, lname, inertial)
     _check_with_yourdfpy(path)  # what our element checks do not cover (origins, axes, ...)
+    _warn_unresolved_meshes(path, root)
     return joints
+
+
+def _warn_unresolved_meshes(path: Path, root: ET.Element) -> None:
+    """One warning line for mesh files that cannot be found: dynamics need no meshes."""
+    missing = []
+    for mesh in root.iter("mesh"):
+        name = mesh.get("filename", "")
+        if name.startswith("package://"):
+            # package://PKG/rest: a directory PKG among the URDF's ancestors (or beside one)
+            pkg, _, rest = name[len("package://") :].partition("/")
+            found = any(
+                (a.name == pkg and (a / rest).is_file()) or (a / pkg / rest).is_file()
+                for a in path.resolve().parents
+            )
+        elif name.startswith("file://"):
+            found = Path(name[len("file://") :]).is_file()
+        else:
+            found = (path.parent / name).is_file()
+        if not found:
+            missing.append(name)
+    if missing:
+        import warnings
+
+        warnings.warn(
+            f"{path}: {len(missing)} mesh file(s) not found (e.g. {missing[0]}); "
+            "ignored: dynamics need no meshes",
+            UserWarning,
+            stacklevel=4,
+        )
 
 
 def _check_with_yourdfpy(path: Path) -> None:
