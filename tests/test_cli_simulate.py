@@ -97,3 +97,12 @@ def test_compare_json_has_one_row_per_controller_and_sensing(capsys):
         "hybrid_fixed",
     ]
     assert all(r["sensing"] == "clean" and r["status"] == "ok" for r in rows)
+
+
+def test_check_reports_the_paper_gains_warning_and_exits_0(capsys):
+    assert main(["check", str(CONFIGS / "two_link_paper.yaml"), "--points", "3"]) == 0
+    out = capsys.readouterr().out
+    assert "WARN  theorem_gamma" in out and "γ = 5.477 < max{1, κ} = 8" in out
+    assert main(["check", str(CONFIGS / "two_link_paper.yaml"), "--points", "3", "--json"]) == 0
+    report = json.loads(capsys.readouterr().out)
+    assert report["ok"] is True

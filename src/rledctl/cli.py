@@ -513,6 +513,28 @@ def _positive_float(text: str) -> float:
     return value
 
 
+# --------------------------------------------------------------------------- check
+
+
+def _check_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("scenario", nargs="?", help="scenario YAML (default: the paper case)")
+    p.add_argument("--points", type=_positive_int, default=12, help="trajectory points linearised")
+    p.add_argument("--json", action="store_true", help="print the report as JSON only")
+
+
+def _check(args: argparse.Namespace) -> int:
+    from rledctl.check import check_scenario
+    from rledctl.config import canonical_scenario_path
+
+    with _quiet_stdout(args.json):
+        report = check_scenario(args.scenario or canonical_scenario_path(), points=args.points)
+    if args.json:
+        _print_json(report.to_dict())
+    else:
+        print(report.format())
+    return 0 if report.ok else 1
+
+
 # --------------------------------------------------------------------------- compare
 
 
@@ -559,7 +581,19 @@ COMMANDS: tuple[Command, ...] = (
         _simulate_args,
         _simulate,
     ),
+    Command(
+        "check",
+        "validate a scenario: the theorem's conditions and the sampled-data stability",
+        _check_args,
+        _check,
+    ),
     Command("compare", "the redesign against the baselines on a scenario", _compare_args, _compare),
+    Command(
+        "sweep",
+        "gain / robustness sweep on Dask: SWEEP.yaml → results table, Pareto front",
+        lambda p: __import__("rledctl.sweep").sweep.cli_arguments(p),
+        lambda args: __import__("rledctl.sweep").sweep.cli_run(args),
+    ),
     Command("bench", "benchmark the symbolic pass against Pinocchio", _bench_args, _bench),
     Command("cache", "the code-generation cache: info or clear", _cache_args, _cache),
 )

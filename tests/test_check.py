@@ -1,0 +1,182 @@
+"""`rledctl check`: the theorem's conditions, Π, δ, the current loop and sampled-data stability."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+import yaml
+
+from rledctl.check import CheckReport, check_scenario
+from rledctl.config import Scenario, load_scenario
+from rledctl.errors import ConfigError
+
+CONFIGS = Path(__file__).resolve().parents[1] / "configs"
+PAPER = CONFIGS / "two_link_paper.yaml"
+PRACTICAL = CONFIGS / "two_link_practical.yaml"
+
+
+@pytest.fixture(scope="module")
+def paper() -> Scenario:
+    return load_scenario(PAPER)
+
+
+@pytest.fixture(scope="module")
+def paper_report(paper) -> CheckReport:
+    return check_scenario(paper)
+
+
+@pytest.fixture(scope="module")
+def practical_report() -> CheckReport:
+    return check_scenario(PRACTICAL)
+
+
+def _gains_with(scenario: Scenario, **changes) -> dict:
+    """The scenario's controller section with some gains changed (with_updates replaces it)."""
+    ctrl = scenario.spec.controller
+    return {"name": ctrl.name, "gains": {**ctrl.gains, **changes}}
+
+
+def test_paper_gains_warn_on_theorem_condition_gamma_ge_kappa(paper_report):
+    f = paper_report.finding("theorem_gamma")
+    assert f.level == "warn", f.message
+    assert "5.477" in f.message, f.message
+    assert f.value == pytest.approx(30**0.5) and f.bound == pytest.approx(8.0)
+    assert paper_report.ok  # a warning, not a failure
+
+
+def test_paper_scenario_is_stable_at_ts_1e_4(paper_report):
+    for name in ("stability_perfect_current", "stability_electrics"):
+        f = paper_report.finding(name)
+        assert f.level == "pass", f.message
+        assert f.value < 1.0, f"{name}: max|z| = {f.value}"
+        points = f.details["points"]
+        assert len(points) == 12
+        # the fast mode of robots/two_link/README.md: a lightly damped pair near 181 rad/s
+        fast = [p["fast_pair_s"] for p in points]
+        assert max(abs(s[1]) for s in fast) == pytest.approx(181, rel=0.03), fast
+        assert all(s[0] < 0 for s in fast), fast
+
+
+def test_unexcited_parameter_directions_are_counted_as_unit_eigenvalues(paper, paper_report):
+    setup = paper.build()
+    p, n = setup.controller.p, setup.robot.n
+    f = paper_report.finding("stability_perfect_current")
+    counts = {pt["unit_eigenvalues"] for pt in f.details["points"]}
+    assert counts == {p - n}, counts  # Φa(q*, 0, 0) excites n of the p directions
+    assert f"{p - n} unit eigenvalues excluded" in f.message
+    residuals = [pt["equilibrium_residual"] for pt in f.details["points"]]
+    assert max(residuals) < 1e-12, residuals  # the static point is an exact equilibrium
+
+
+def test_robust_term_omitted_is_reported_unstable_for_paper_gains(paper_report):
+    f = paper_report.finding("stability_electrics")
+    assert "robust term omitted (k = 0): max|z| = 1.0" in f.message, f.message
+
+
+def test_lowered_rotor_inertia_is_detected_unstable(paper):
+    report = check_scenario(paper.with_updates(plant={"electrical": {"J": 0.05}}), points=6)
+    for name in ("stability_perfect_current", "stability_electrics"):
+        f = report.finding(name)
+        assert f.level == "fail", f.message
+        assert f.value > 1.0
+        assert f.message.startswith("unstable at Ts = 0.0001 s"), f.message
+    assert not report.ok
+
+
+def test_raised_sample_period_is_detected_unstable(paper):
+    report = check_scenario(paper.with_updates(simulation={"Ts": 2e-3}), points=6)
+    f = report.finding("stability_perfect_current")
+    assert f.level == "fail" and f.value > 1.0, f.message
+    assert "unstable at Ts = 0.002 s" in f.message
+    assert report.finding("electrical_time_constant").level == "warn"
+    assert report.finding("current_resolution").level == "warn"
+    assert not report.ok
+
+
+def test_practical_gains_meet_theorem_condition_and_pass(practical_report):
+    f = practical_report.finding("theorem_gamma")
+    assert f.level == "pass", f.message
+    assert f.value >= f.bound
+    bl = practical_report.finding("boundary_layer")
+    assert bl.level == "pass" and bl.value >= bl.bound, bl.message
+    for name in ("stability_perfect_current", "stability_electrics"):
+        g = practical_report.finding(name)
+        assert g.level == "pass" and g.value < 1.0, g.message
+    assert practical_report.counts() == {
+        "pass": len(practical_report.findings),
+        "warn": 0,
+        "fail": 0,
+    }
+
+
+def test_too_thin_boundary_layer_warns_and_destabilises_the_current_loop():
+    practical = load_scenario(PRACTICAL)
+    thin = practical.with_updates(controller=_gains_with(practical, boundary_layer=0.1))
+    report = check_scenario(thin, points=4)
+    bl = report.finding("boundary_layer")
+    assert bl.level == "warn" and bl.value < bl.bound, bl.message
+    assert report.finding("stability_electrics").level == "fail"
+
+
+def test_alpha_hat0_and_true_alpha_in_projection_set(paper_report):
+    a0 = paper_report.finding("alpha_hat0_in_pi")
+    assert a0.level == "pass" and a0.value >= 0.0, a0.message
+    true = paper_report.finding("alpha_true_in_pi")
+    assert true.level == "pass" and true.value >= 0.0, true.message
+    assert "tau2: Iyy[link2]" in true.message  # the payload moves it most (1.6 × α̂(0))
+
+
+def test_true_alpha_outside_a_tight_projection_set_warns_naming_it(paper):
+    tight = paper.with_updates(
+        controller=_gains_with(paper, projection_margin=0.1, projection_floor=0.001)
+    )
+    report = check_scenario(tight, points=2)
+    assert report.finding("alpha_hat0_in_pi").level == "pass"
+    f = report.finding("alpha_true_in_pi")
+    assert f.level == "warn" and f.value < 0.0, f.message
+    assert "∉ Π" in f.message and "'tau" in f.message
+
+
+def test_delta_bounds_cover_true_deviations(paper_report):
+    f = paper_report.finding("delta_bounds")
+    assert f.level == "pass", f.message
+    assert f.value == pytest.approx(0.75)  # 1.5e-4 / 2e-4 = 0.15 / 0.2
+
+
+def test_delta_coverage_warns_when_actuator_delta_too_small(paper, tmp_path):
+    data = yaml.safe_load((CONFIGS / "two_link_actuators.yaml").read_text())
+    data["delta"] = {"L": 1.0e-4, "R": 0.1, "Ke": 0.2}
+    path = tmp_path / "small_delta_actuators.yaml"
+    path.write_text(yaml.safe_dump(data))
+    report = check_scenario(paper.with_updates(actuators=str(path)), points=2)
+    f = report.finding("delta_bounds")
+    assert f.level == "warn", f.message
+    assert f.value == pytest.approx(1.5), f.value  # max|L−L0| = 1.5e-4 H against δ1 = 1e-4 H
+    assert "max|L−L0| = 0.00015 > δ1 = 0.0001 H" in f.message
+
+
+def test_format_lists_every_finding_on_one_line(paper_report):
+    lines = paper_report.format().splitlines()
+    assert len(lines) == len(paper_report.findings) + 2  # header + findings + summary
+    for f in paper_report.findings:
+        mine = [ln for ln in lines if f" {f.name} " in ln]
+        assert len(mine) == 1, (f.name, mine)
+        assert mine[0].split()[0] == f.level.upper()
+    assert lines[-1].startswith("ok: ")
+    out = json.loads(json.dumps(paper_report.to_dict(), allow_nan=False))
+    assert out["ok"] is True
+    assert [f["name"] for f in out["findings"]] == [f.name for f in paper_report.findings]
+
+
+def test_other_controllers_get_the_applicable_subset(paper):
+    report = check_scenario(paper.with_updates(controller={"name": "computed_torque", "gains": {}}))
+    names = {f.name for f in report.findings}
+    assert names == {"build", "electrical_time_constant", "rk4_substep", "hybrid_analysis"}
+    assert "do not apply" in report.finding("hybrid_analysis").message
+
+
+def test_bad_scenario_raises_its_config_error(tmp_path):
+    with pytest.raises(ConfigError, match="not found"):
+        check_scenario(tmp_path / "missing.yaml")
