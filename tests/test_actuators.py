@@ -318,3 +318,16 @@ def test_from_dict_rejects_non_mapping_and_names_source(robot):
         ActuatorSet.from_dict([1, 2], robot)  # type: ignore[arg-type]
     with pytest.raises(ConfigError, match=r"^cfg: joint 'joint1': field 'L'"):
         ActuatorSet.from_dict(_with({"joints.joint1.L": -1}), robot, source="cfg")
+
+
+def test_a_misspelt_field_is_named_not_the_field_it_leaves_missing(tmp_path):
+    from rledctl import load_robot
+    from rledctl.actuators import load_actuators
+
+    path = tmp_path / "a.yaml"
+    path.write_text(
+        "joints:\n  joint1: {L: 1.0e-3, Rr: 1.0, KN: 1.0, J: 0.5}\n"
+        "  joint2: {L: 1.0e-3, R: 1.0, KN: 1.0, J: 0.5}\n"
+    )
+    with pytest.raises(ConfigError, match=r"joint 'joint1': unknown field 'Rr'"):
+        load_actuators(path, load_robot("two_link"))

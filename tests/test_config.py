@@ -123,3 +123,30 @@ def test_scenario_for_any_robot_and_actuator_file():
 def test_unknown_backend_is_a_clear_error():
     with pytest.raises(ConfigError, match="unknown backend 'gpu'"):
         simulate(load_scenario(canonical_scenario_path()), backend="gpu")
+
+
+def test_scenario_for_locks_joints_by_name(tmp_path):
+    import yaml as _yaml
+
+    act = {
+        "joints": {
+            j: {"L": 1e-3, "R": 1.0, "KN": 10.0, "J": 0.5}
+            for j in (
+                "shoulder_pan_joint",
+                "shoulder_lift_joint",
+                "elbow_joint",
+                "wrist_1_joint",
+                "wrist_2_joint",
+            )
+        }
+    }
+    path = tmp_path / "act.yaml"
+    path.write_text(_yaml.safe_dump(act))
+    sc = scenario_for("ur5", path, locked=["wrist_3_joint"], simulation={"duration": 0.01})
+    assert sc.build().robot.n == 5
+
+
+def test_a_misspelt_scenario_key_is_named_before_what_it_leaves_missing(tmp_path):
+    path = _write(tmp_path, {"trajectory": None, "trajectroy": {"type": "sinusoid"}})
+    with pytest.raises(ConfigError, match="trajectroy: unknown key"):
+        load_scenario(path)

@@ -263,7 +263,8 @@ class _FileSpec(_Spec):
 
 def _describe(exc: ValidationError) -> str:
     """The first pydantic error as ``joint 'x': field 'y': message`` (+ count of the others)."""
-    errors = exc.errors()
+    # a misspelt field shows as "unknown" and as "missing": name the unknown one first
+    errors = sorted(exc.errors(), key=lambda e: e["type"] != "extra_forbidden")
     err = errors[0]
     loc = [str(x) for x in err["loc"] if x != "[key]"]
     where = ""

@@ -264,23 +264,30 @@ def canonical_scenario_path() -> Path:
 
 
 def scenario_for(
-    robot: str,
+    robot: str | Path,
     actuators: str | Path,
     controller: dict[str, Any] | None = None,
     trajectory: dict[str, Any] | None = None,
     simulation: dict[str, Any] | None = None,
     name: str | None = None,
+    actuated_joints: list[str] | None = None,
+    locked: list[str] | dict[str, float] | None = None,
 ) -> Scenario:
     """A scenario for any arm from its robot source and actuator file (``rledctl simulate R A``).
 
     Defaults: the redesign with the paper's gains; a sinusoid of 0.2 rad (kept inside the
     joint limits) about the robot's reference posture at 0.2–0.35 Hz; q(0) = q_d(0) + 0.02
-    rad; Ts = 1e-4 s for 5 s. Each section given replaces the default one.
+    rad; Ts = 1e-4 s for 5 s. Each section given replaces the default one. ``actuated_joints``
+    and ``locked`` are those of :func:`~rledctl.robot.load_robot`.
     """
     act_path = Path(actuators).resolve()
     if not act_path.is_file():
         raise ConfigError(f"{actuators}: actuator file not found")
-    rob = _load_robot(robot, Path.cwd())
+    source = str(robot)
+    if source.endswith(".urdf"):
+        source = str(Path(source).resolve())
+    robot_spec = RobotSpec(source=source, actuated_joints=actuated_joints, locked=locked)
+    rob = _load_robot(robot_spec, Path.cwd())
     if trajectory is None:
         q_ref = rob.q_reference
         span = np.minimum(q_ref - rob.q_lower, rob.q_upper - q_ref)
@@ -293,7 +300,7 @@ def scenario_for(
         }
     data = {
         "name": name or f"{rob.name}_hybrid",
-        "robot": robot,
+        "robot": robot_spec.model_dump(exclude_none=True),
         "actuators": str(act_path),
         "trajectory": trajectory,
         "initial": {"q_offset": 0.02},
@@ -310,7 +317,7 @@ def _validate(data: dict, where: str) -> ScenarioSpec:
     try:
         return ScenarioSpec.model_validate(data)
     except ValidationError as exc:
-        err = exc.errors()[0]
+        err = sorted(exc.errors(), key=lambda e: e["type"] != "extra_forbidden")[0]
         loc = ".".join(str(x) for x in err["loc"] if not str(x).startswith(("function-", "union")))
         kind = err["type"]
         if kind == "extra_forbidden":
