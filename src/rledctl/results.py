@@ -104,7 +104,8 @@ class SimResult:
         over t ≥ t0 + 0.75 (t_end − t0), ``*_first_second`` over t ≤ t0 + 1 s;
         ``max_abs_u`` [V] per joint and ``max_abs_u_overall``; ``max_abs_I`` [A] per joint
         and overall; ``total_variation_u`` [V] Σ_k |u_{k+1} − u_k| per joint, a chattering
-        measure over the logged samples (so it depends on ``log_every``); ``alpha_in_Pi``
+        measure over every controller sample (``info["u_total_variation"]``, counted by the
+        loop) or, when the loop did not count it, over the logged samples; ``alpha_in_Pi``
         (θ_min − 1e-12 ≤ α̂ ≤ θ_max + 1e-12 at every sample; None if p = 0 or Π unknown);
         ``delta_hat_nondecreasing`` (None without δ̂); ``status``, ``t_end`` [s],
         ``wall_time_s``, ``n_samples``.
@@ -123,7 +124,11 @@ class SimResult:
         out["max_abs_u_overall"] = _overall(self.u)
         out["max_abs_I"] = _maxabs(self.I)
         out["max_abs_I_overall"] = _overall(self.I)
-        out["total_variation_u"] = np.sum(np.abs(np.diff(self.u, axis=0)), axis=0).tolist()
+        # Σ|u_{k+1} − u_k| at every controller sample when the loop counted it, else on the log
+        tv = self.info.get("u_total_variation")
+        if tv is None or len(tv) != self.n:
+            tv = np.sum(np.abs(np.diff(self.u, axis=0)), axis=0).tolist()
+        out["total_variation_u"] = tv
         out["alpha_in_Pi"] = self._alpha_in_pi()
         out["delta_hat_nondecreasing"] = (
             None
