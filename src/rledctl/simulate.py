@@ -158,6 +158,7 @@ def run_closed_loop(
     bar = _Progress(steps, s.progress)
     wall0 = time.perf_counter()
     u = np.zeros(n)
+    u_variation = np.zeros(n)  # Σ_k |u_k − u_{k−1}| at every sample (chattering), [V]
     for k in range(steps + 1):
         t = k * s.Ts
         if k > 0:
@@ -166,6 +167,9 @@ def run_closed_loop(
             u = controller.step(t, q_meas, I_meas, x[n : 2 * n].copy())
         else:
             u = controller.step(t, q_meas, I_meas)
+        if k > 0:
+            u_variation += np.abs(u - u_prev)
+        u_prev = np.array(u, dtype=float)
         if k % s.log_every == 0 or k == steps:
             j = _log_sample(log, j, t, x, n, trajectory, controller.log(), u)
         if k == steps:
@@ -192,6 +196,7 @@ def run_closed_loop(
         "divergence": divergence,
         "wall_time_s": wall,
         "steps": steps,
+        "u_total_variation": u_variation.tolist(),
     }
     meta.update(info or {})
     return SimResult(
@@ -210,24 +215,34 @@ def run_closed_loop(
     )
 
 
-def simulate(scenario, backend: str = "python", progress: bool | None = None) -> SimResult:
+def simulate(scenario, backend: str = "compiled", progress: bool | None = None) -> SimResult:
     """Run a scenario (a :class:`~rledctl.config.Scenario` or a path to its YAML).
 
     Args:
         scenario: the scenario object or file.
-        backend: ``"python"`` (reference: Pinocchio ABA + NumPy controller).
+        backend: ``"compiled"`` (default: the whole loop as generated C, compiled once and
+            cached, :mod:`rledctl.symbolic.closed_loop`; CasADi's VM with one warning if there
+            is no C compiler) or ``"python"`` (reference: Pinocchio ABA + NumPy controller,
+            and the one for controllers without a compiled form). Both agree to round-off:
+            tests/test_compiled.py.
         progress: progress bar (None: automatic).
     """
     from rledctl.config import Scenario, load_scenario
 
     if not isinstance(scenario, Scenario):
         scenario = load_scenario(scenario)
-    if backend != "python":
+    if backend not in ("compiled", "python"):
         from rledctl.errors import ConfigError
 
-        raise ConfigError(f"unknown backend '{backend}' (available: python)")
+        raise ConfigError(f"unknown backend '{backend}' (available: compiled, python)")
     setup = scenario.build()
     settings = setup.settings if progress is None else _with_progress(setup.settings, progress)
+    if backend == "compiled":
+        from dataclasses import replace
+
+        from rledctl.symbolic.closed_loop import run_compiled
+
+        return run_compiled(replace(setup, settings=settings), info={"scenario": scenario.name})
     return run_closed_loop(
         setup.plant,
         setup.controller,
