@@ -106,3 +106,28 @@ def test_check_reports_the_paper_gains_warning_and_exits_0(capsys):
     assert main(["check", str(CONFIGS / "two_link_paper.yaml"), "--points", "3", "--json"]) == 0
     report = json.loads(capsys.readouterr().out)
     assert report["ok"] is True
+
+
+@pytest.mark.parametrize("name", ["sinusoid", "point_to_point"])
+def test_named_trajectories(name, tmp_path, capsys):
+    code = main(
+        [
+            "simulate",
+            "two_link",
+            str(CONFIGS / "two_link_actuators.yaml"),
+            "--trajectory",
+            name,
+            "--duration",
+            "0.02",
+            "--out",
+            str(tmp_path),
+            "--no-figures",
+            "--json",
+        ]
+    )
+    assert code == 0 and json.loads(capsys.readouterr().out)["status"] == "ok"
+
+
+def test_unknown_trajectory_name_is_one_line(capsys):
+    assert main(["simulate", "--trajectory", "zigzag", "--duration", "0.01"]) == 2
+    assert "zigzag" in capsys.readouterr().err

@@ -422,7 +422,13 @@ def _simulate(args: argparse.Namespace) -> int:
 
 
 def _scenario_from_args(args: argparse.Namespace):
-    from rledctl.config import canonical_scenario_path, load_scenario, scenario_for
+    from rledctl.config import (
+        NAMED_TRAJECTORIES,
+        canonical_scenario_path,
+        load_scenario,
+        named_trajectory,
+        scenario_for,
+    )
 
     if args.robot is None:
         scenario = load_scenario(canonical_scenario_path())
@@ -440,7 +446,9 @@ def _scenario_from_args(args: argparse.Namespace):
         updates["controller"] = data
     if args.trajectory:
         path = Path(args.trajectory)
-        if path.suffix == ".csv":
+        if args.trajectory in NAMED_TRAJECTORIES:
+            updates["trajectory"] = named_trajectory(args.trajectory, scenario.build_robot())
+        elif path.suffix == ".csv":
             updates["trajectory"] = {"type": "csv", "path": str(path.resolve())}
         else:
             data = _read_yaml(args.trajectory)

@@ -175,14 +175,22 @@ class Scenario:
         return str(self.path) if self.path else "<scenario>"
 
     def with_updates(self, **sections: dict[str, Any]) -> Scenario:
-        """A copy with sections updated, e.g. ``with_updates(simulation={"duration": 2})``."""
+        """A copy with sections updated, e.g. ``with_updates(simulation={"duration": 2})``.
+
+        A mapping is merged into its section, except ``trajectory`` (whose keys depend on
+        its type), which is replaced whole.
+        """
         data = self.spec.model_dump()
         for key, value in sections.items():
-            if isinstance(value, dict) and isinstance(data.get(key), dict):
+            if key != "trajectory" and isinstance(value, dict) and isinstance(data.get(key), dict):
                 data[key] = {**data[key], **value}
             else:
                 data[key] = value
         return Scenario(_validate(data, self.where()), self.path)
+
+    def build_robot(self) -> RobotModel:
+        """The scenario's robot alone (cached per source, joints and locks)."""
+        return _load_robot(self.spec.robot, self.base_dir)
 
     def build(self) -> Setup:
         """Load the robot and actuators, and build plant, trajectory, controller and state."""
@@ -267,7 +275,7 @@ def scenario_for(
     robot: str | Path,
     actuators: str | Path,
     controller: dict[str, Any] | None = None,
-    trajectory: dict[str, Any] | None = None,
+    trajectory: dict[str, Any] | str | None = None,
     simulation: dict[str, Any] | None = None,
     name: str | None = None,
     actuated_joints: list[str] | None = None,
@@ -288,16 +296,8 @@ def scenario_for(
         source = str(Path(source).resolve())
     robot_spec = RobotSpec(source=source, actuated_joints=actuated_joints, locked=locked)
     rob = _load_robot(robot_spec, Path.cwd())
-    if trajectory is None:
-        q_ref = rob.q_reference
-        span = np.minimum(q_ref - rob.q_lower, rob.q_upper - q_ref)
-        amplitude = np.minimum(0.2, 0.8 * span)
-        trajectory = {
-            "type": "sinusoid",
-            "offset": q_ref.tolist(),
-            "amplitude": amplitude.tolist(),
-            "frequency": np.linspace(0.2, 0.35, rob.n).tolist(),
-        }
+    if trajectory is None or isinstance(trajectory, str):
+        trajectory = named_trajectory(trajectory or "sinusoid", rob)
     data = {
         "name": name or f"{rob.name}_hybrid",
         "robot": robot_spec.model_dump(exclude_none=True),
@@ -308,6 +308,35 @@ def scenario_for(
         "simulation": {"Ts": 1e-4, "duration": 5.0, "log_every": 10, **(simulation or {})},
     }
     return Scenario(_validate(data, "<scenario>"), None)
+
+
+#: Trajectories ``rledctl simulate --trajectory NAME`` knows, about the reference posture.
+NAMED_TRAJECTORIES = ("sinusoid", "point_to_point")
+
+
+def named_trajectory(name: str, robot: RobotModel) -> dict[str, Any]:
+    """A trajectory section about the robot's reference posture, inside its joint limits.
+
+    ``"sinusoid"``: amplitude min(0.2 rad, 80 % of the room to the nearer limit), frequencies
+    0.2–0.35 Hz across the joints; ``"point_to_point"``: rest-to-rest septic motions from the
+    reference posture to +the same amplitude and back, 2 s each.
+    """
+    q_ref = robot.q_reference
+    span = np.minimum(q_ref - robot.q_lower, robot.q_upper - q_ref)
+    amplitude = np.minimum(0.2, 0.8 * span)
+    if name == "sinusoid":
+        return {
+            "type": "sinusoid",
+            "offset": q_ref.tolist(),
+            "amplitude": amplitude.tolist(),
+            "frequency": np.linspace(0.2, 0.35, robot.n).tolist(),
+        }
+    if name == "point_to_point":
+        waypoints = [q_ref.tolist(), (q_ref + amplitude).tolist(), q_ref.tolist()]
+        return {"type": "point_to_point", "waypoints": waypoints, "durations": [2.0, 2.0]}
+    raise ConfigError(
+        f"unknown trajectory '{name}' (named: {', '.join(NAMED_TRAJECTORIES)}; or a YAML/CSV file)"
+    )
 
 
 # --------------------------------------------------------------------------- helpers

@@ -157,7 +157,7 @@ def run_closed_loop(
     status, divergence = "ok", None
     bar = _Progress(steps, s.progress)
     wall0 = time.perf_counter()
-    u = np.zeros(n)
+    u = u_prev = np.zeros(n)
     u_variation = np.zeros(n)  # Σ_k |u_k − u_{k−1}| at every sample (chattering), [V]
     for k in range(steps + 1):
         t = k * s.Ts
@@ -169,7 +169,7 @@ def run_closed_loop(
             u = controller.step(t, q_meas, I_meas)
         if k > 0:
             u_variation += np.abs(u - u_prev)
-        u_prev = np.array(u, dtype=float)
+        u_prev = np.array(u, dtype=float)  # a copy: controllers may reuse their u buffer
         if k % s.log_every == 0 or k == steps:
             j = _log_sample(log, j, t, x, n, trajectory, controller.log(), u)
         if k == steps:
@@ -223,8 +223,9 @@ def simulate(scenario, backend: str = "compiled", progress: bool | None = None) 
         backend: ``"compiled"`` (default: the whole loop as generated C, compiled once and
             cached, :mod:`rledctl.symbolic.closed_loop`; CasADi's VM with one warning if there
             is no C compiler) or ``"python"`` (reference: Pinocchio ABA + NumPy controller,
-            and the one for controllers without a compiled form). Both agree to round-off:
-            tests/test_compiled.py.
+            and the one for controllers without a compiled form). They run the same loop
+            and agree to round-off, which the paper case's sgn(Ĩ) relay amplifies over
+            seconds (tests/test_compiled.py gives the numbers).
         progress: progress bar (None: automatic).
     """
     from rledctl.config import Scenario, load_scenario

@@ -1,0 +1,282 @@
+"""The compiled backend (symbolic/closed_loop.py) runs the python backend's loop: same log
+times, same numbers to round-off, same divergence report; its library is cached by content
+and rebuilt only when the structure changes; without a compiler it still runs (VM).
+
+Agreement measured here (two_link, Ts = 1e-4 s, 2 RK4 substeps):
+
+- paper case (sgn(Ĩ) relay), 1 s: max|q_compiled − q_python| = 2.0e-9 rad. The relay's loop
+  amplifies round-off ~10× per 0.1 s: one ulp in q(0) of the *compiled* run alone grows the
+  same way (5.6e-10 at 1 s, 3e-5 at 2 s), so over 20 s the two backends differ at the
+  chattering scale (4.7e-4 rad) while their RMS tracking errors agree to 2e-6 relative.
+- practical case (boundary layer sat(Ĩ/ε)), 20 s: 3.8e-15 rad (2 s are checked here).
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from rledctl import load_robot
+from rledctl.actuators import ActuatorSet
+from rledctl.config import Setup, load_scenario
+from rledctl.control import HybridAdaptiveRobust, HybridGains
+from rledctl.errors import ConfigError
+from rledctl.plant import RLEDPlant
+from rledctl.simulate import LoopSettings, Measurement, run_closed_loop, simulate
+from rledctl.symbolic import codegen
+from rledctl.symbolic.closed_loop import compile_loop, run_compiled
+from rledctl.symbolic.regressor import derive_regressor
+from rledctl.trajectory import Sinusoid
+
+CONFIGS = Path(__file__).resolve().parents[1] / "configs"
+
+
+def _scenario(name: str = "two_link_paper", **sections):
+    return load_scenario(CONFIGS / f"{name}.yaml").with_updates(**sections)
+
+
+def _python(setup):
+    return run_closed_loop(
+        setup.plant,
+        setup.controller,
+        setup.trajectory,
+        setup.q0,
+        setup.q_dot0,
+        setup.I0,
+        settings=setup.settings,
+        measurement=setup.measurement,
+    )
+
+
+def _both(scenario):
+    """(compiled, python) results of a scenario, each from its own build."""
+    return run_compiled(scenario.build()), _python(scenario.build())
+
+
+def _max_diff(a, b, key: str = "q") -> float:
+    x, y = getattr(a, key), getattr(b, key)
+    assert x.shape == y.shape, f"{key}: shapes {x.shape} vs {y.shape}"
+    return float(np.max(np.abs(x - y), initial=0.0))
+
+
+def _arm_setup(robot_name: str, duration: float, **gains) -> Setup:
+    """A hybrid scenario built by hand: 10 N·m/A motors (J = 0.5 kg·m²), sinusoids about
+    the reference posture, q(0) 0.02 rad off."""
+    robot = load_robot(robot_name)
+    joints = {j: {"L": 1e-3, "R": 1.0, "KN": 10.0, "J": 0.5} for j in robot.joint_names}
+    for j in joints.values():
+        j["nominal"] = {"L": 0.9e-3, "R": 1.1, "Ke": 9.5}
+    actuators = ActuatorSet.from_dict({"joints": joints}, robot)
+    regressor = _regressor(robot_name)
+    trajectory = Sinusoid(robot.q_reference, 0.2, 0.3)
+    Ts = 1e-4
+    controller = HybridAdaptiveRobust(
+        regressor, actuators, HybridGains(**gains), trajectory, Ts, robot
+    )
+    q_d0, qd_dot0, _, _ = trajectory.evaluate(0.0)
+    settings = LoopSettings(
+        Ts=Ts, duration=duration, substeps=2, log_every=10, max_current=1e4, max_velocity=100
+    )
+    return Setup(
+        robot=robot,
+        actuators=actuators,
+        plant=RLEDPlant(robot, actuators),
+        trajectory=trajectory,
+        controller=controller,
+        q0=q_d0 + 0.02,
+        q_dot0=qd_dot0,
+        I0=np.zeros(robot.n),
+        settings=settings,
+        measurement=Measurement(),
+        regressor=regressor,
+    )
+
+
+_REGRESSORS: dict[str, object] = {}
+
+
+def _regressor(name: str):
+    if name not in _REGRESSORS:
+        _REGRESSORS[name] = derive_regressor(load_robot(name))
+    return _REGRESSORS[name]
+
+
+_BL = {"kappa": 5.0, "gamma": math.sqrt(30.0), "Gamma": 0.5, "sigma": 50.0, "boundary_layer": 2.0}
+
+
+# --------------------------------------------------------------------------- agreement
+
+
+def test_paper_case_agrees_with_the_python_backend_for_1_s():
+    compiled, python = _both(_scenario(simulation={"duration": 1.0}))
+    np.testing.assert_array_equal(compiled.t, python.t)
+    dq = _max_diff(compiled, python)
+    assert dq < 1e-8, f"paper case, 1 s: max|Δq| = {dq:.3e} rad (measured 2.0e-9)"
+    d_alpha = _max_diff(compiled, python, "alpha_hat")
+    assert d_alpha < 1e-7, f"max|Δα̂| = {d_alpha:.3e}"
+    assert compiled.info["backend"] == "compiled" and compiled.info["status"] == "ok"
+    _check_total_variation(compiled, python, rtol=1e-7)  # measured 6.5e-9 (relay growth)
+
+
+def _check_total_variation(compiled, python, rtol: float = 1e-9) -> None:
+    """Σ_k |u_k − u_{k−1}| over every sample, when the python backend counts it too."""
+    tv_p = python.info.get("u_total_variation")
+    if tv_p is not None:
+        np.testing.assert_allclose(compiled.info["u_total_variation"], tv_p, rtol=rtol)
+
+
+def test_boundary_layer_case_agrees_to_round_off():
+    compiled, python = _both(_scenario("two_link_practical", simulation={"duration": 2.0}))
+    dq, dI = _max_diff(compiled, python), _max_diff(compiled, python, "I")
+    assert dq < 1e-12, f"practical case, 2 s: max|Δq| = {dq:.3e} rad (measured 3.4e-15)"
+    assert dI < 1e-9, f"practical case, 2 s: max|ΔI| = {dI:.3e} A"
+
+
+def test_relay_amplifies_one_ulp_of_q0_but_a_boundary_layer_does_not():
+    """The paper case's backend difference is the loop's own sensitivity, not an error:
+    perturbing q(0) by one ulp in the compiled backend alone grows as fast."""
+    growth = {}
+    for name in ("two_link_paper", "two_link_practical"):
+        setup = _scenario(name, simulation={"duration": 1.0}).build()
+        a = run_compiled(setup)
+        b = run_compiled(replace(setup, q0=np.nextafter(setup.q0, np.inf)))
+        growth[name] = _max_diff(a, b)
+    assert 1e-12 < growth["two_link_paper"] < 1e-7, growth
+    assert growth["two_link_practical"] < 1e-13, growth
+
+
+def test_ur5_hybrid_agrees_with_the_python_backend():
+    setup = _arm_setup("ur5", 0.2, **_BL)
+    compiled = run_compiled(setup)
+    python = _python(_arm_setup("ur5", 0.2, **_BL))
+    np.testing.assert_array_equal(compiled.t, python.t)
+    dq, da = _max_diff(compiled, python), _max_diff(compiled, python, "alpha_hat")
+    assert dq < 1e-12, f"ur5, 0.2 s: max|Δq| = {dq:.3e} rad (measured 2.5e-16)"
+    assert da < 1e-9, f"ur5, 0.2 s: max|Δα̂| = {da:.3e}"
+
+
+@pytest.mark.parametrize(
+    ("controller", "gains", "tol"),
+    [
+        ("hybrid_fixed", {}, 1e-12),
+        ("su1995", {"velocity": "measured"}, 1e-10),
+        ("su1995", {"velocity": "difference"}, 1e-10),
+        ("computed_torque", None, 1e-12),
+    ],
+)
+def test_baselines_agree_with_the_python_backend(controller, gains, tol):
+    base = _scenario().spec.controller.gains
+    g = {} if gains is None else {**base, **gains}
+    scenario = _scenario(controller={"name": controller, "gains": g}, simulation={"duration": 0.1})
+    compiled, python = _both(scenario)
+    assert compiled.info["controller"] == python.info["controller"] == controller
+    for key in ("q", "I", "u", "I_des", "alpha_hat", "delta_hat"):
+        scale = max(1.0, float(np.max(np.abs(getattr(python, key)), initial=0.0)))
+        d = _max_diff(compiled, python, key) / scale
+        assert d < tol, f"{controller} {gains}: max|Δ{key}|/max(1, |{key}|) = {d:.3e}"
+    _check_total_variation(compiled, python)
+
+
+def test_encoder_and_current_noise_match_the_python_backend():
+    scenario = _scenario(
+        "two_link_practical",
+        measurement={"encoder_counts": 4096, "current_noise_std": 0.3, "seed": 7},
+        simulation={"duration": 0.1},
+    )
+    compiled, python = _both(scenario)
+    dq, du = _max_diff(compiled, python), _max_diff(compiled, python, "u")
+    assert dq < 1e-12 and du < 1e-8, f"encoder + noise: max|Δq| = {dq:.3e}, max|Δu| = {du:.3e}"
+
+
+def test_log_times_with_an_unaligned_last_sample_match_the_python_backend():
+    scenario = _scenario(simulation={"duration": 0.0123, "log_every": 7})
+    compiled, python = _both(scenario)
+    np.testing.assert_array_equal(compiled.t, python.t)
+    assert compiled.t[-1] == pytest.approx(0.0123)
+    assert _max_diff(compiled, python) < 1e-14
+    assert _max_diff(compiled, python, "u") < 1e-9
+
+
+def test_divergence_is_reported_with_its_time_cause_and_partial_log():
+    # the paper's gains draw ~500 A at t = 0: a 300 A limit stops the run after sample 3,
+    # inside the first logged block of 7 samples (replayed sample by sample)
+    scenario = _scenario(simulation={"duration": 0.5, "max_current": 300.0, "log_every": 7})
+    compiled, python = _both(scenario)
+    assert compiled.info["status"] == python.info["status"] == "diverged"
+    dc, dp = compiled.info["divergence"], python.info["divergence"]
+    assert dc["t"] == pytest.approx(dp["t"], abs=1e-12), (dc, dp)
+    assert dc["cause"] == dp["cause"], (dc, dp)
+    assert dc["t"] == pytest.approx(4e-4) and compiled.t[-1] == pytest.approx(4e-4)
+    np.testing.assert_array_equal(compiled.t, python.t)
+    assert _max_diff(compiled, python, "I") < 1e-9
+    assert _max_diff(compiled, python, "u") < 1e-9
+    _check_total_variation(compiled, python)
+
+
+def test_simulate_runs_the_compiled_backend_by_default():
+    res = simulate(_scenario(simulation={"duration": 0.01}), progress=False)
+    assert res.info["backend"] == "compiled" and res.info["scenario"] == "two_link_paper"
+    with pytest.raises(ConfigError, match="unknown backend 'gpu'"):
+        simulate(_scenario(), backend="gpu")
+
+
+def test_a_controller_without_a_compiled_form_is_a_config_error():
+    class Custom(HybridAdaptiveRobust):
+        name = "custom"
+
+    setup = _scenario(simulation={"duration": 0.01}).build()
+    c = setup.controller
+    setup.controller = Custom(c.regressor, c.actuators, c.gains, c.trajectory, c.Ts)
+    with pytest.raises(ConfigError, match="does not support controller 'custom'.*backend='python'"):
+        run_compiled(setup)
+
+
+# --------------------------------------------------------------------------- the cache
+
+
+def _libraries(root: Path) -> dict[str, float]:
+    return {p.name: p.stat().st_mtime_ns for p in root.glob("*.so")}
+
+
+def test_library_is_reused_and_rebuilt_only_when_the_structure_changes(tmp_path, monkeypatch):
+    monkeypatch.setenv("RLEDCTL_CACHE_DIR", str(tmp_path))
+    first = compile_loop(_scenario(simulation={"duration": 0.01}).build())
+    assert first.compiled
+    libs = _libraries(tmp_path)
+    assert len(libs) == 1, libs
+    again = compile_loop(_scenario(simulation={"duration": 0.01}).build())
+    assert _libraries(tmp_path) == libs, "the cached library was rebuilt"
+    assert again.build_time_s < first.build_time_s
+    # other gain values (and hybrid_fixed: σ = η = 0) are numbers in p: the same library
+    gains = {**_scenario().spec.controller.gains, "sigma": 3.0, "Gamma": 10.0, "kappa": 4.0}
+    compile_loop(_scenario(controller={"name": "hybrid", "gains": gains}).build())
+    compile_loop(_scenario(controller={"name": "hybrid_fixed"}).build())
+    assert _libraries(tmp_path) == libs, "a gain value changed the library"
+    # a boundary layer (sat instead of sgn) and another robot change the code
+    compile_loop(_scenario("two_link_practical").build())
+    assert len(_libraries(tmp_path)) == 2
+    compile_loop(_arm_setup("double_pendulum", 0.01, **_BL))
+    assert len(_libraries(tmp_path)) == 3
+
+
+def test_without_a_compiler_the_run_completes_in_the_vm_with_one_warning(tmp_path, monkeypatch):
+    scenario = _scenario(simulation={"duration": 0.02})
+    reference = run_compiled(scenario.build())  # generated C (cached)
+    monkeypatch.setenv("RLEDCTL_CACHE_DIR", str(tmp_path))
+    monkeypatch.delenv("CC", raising=False)
+    monkeypatch.setattr(codegen.shutil, "which", lambda _name: None)
+    monkeypatch.setattr(codegen, "_warned", set())
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        vm = run_compiled(scenario.build())
+        run_compiled(scenario.build())
+    ours = [w for w in caught if "no C compiler" in str(w.message)]
+    assert len(ours) == 1, [str(w.message) for w in caught]
+    assert vm.info["compiled_code"] is False and vm.info["status"] == "ok"
+    assert not list(tmp_path.glob("*.so"))
+    assert _max_diff(vm, reference) == 0.0, "the VM and the generated C differ"
