@@ -549,7 +549,7 @@ def _check(args: argparse.Namespace) -> int:
 def _compare_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("scenario", nargs="?", help="scenario YAML (default: the paper case)")
     p.add_argument("--duration", type=_positive_float, metavar="S", help="simulated time [s]")
-    p.add_argument("--backend", default="python", help="simulation backend")
+    p.add_argument("--backend", default="compiled", help="simulation backend (compiled, python)")
     p.add_argument(
         "--sensing",
         choices=("clean", "realistic", "both"),

@@ -56,7 +56,7 @@ def compare(
     controllers: tuple[str, ...] = CONTROLLERS_COMPARED,
     sensing: tuple[str, ...] = ("clean", "realistic"),
     duration: float | None = None,
-    backend: str = "python",
+    backend: str = "compiled",
     keep_results: bool = False,
 ) -> list[ComparisonRow]:
     """Run every controller under every sensing condition; return the rows.
