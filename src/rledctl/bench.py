@@ -544,3 +544,13 @@ def _single_thread_worker(robot: str, enabled: bool) -> Iterator[Callable[[], fl
         except subprocess.TimeoutExpired:
             proc.kill()
             proc.wait()
+
+
+def _add_loop_benchmarks() -> None:
+    """The compiled closed loop's benchmarks (:mod:`rledctl.bench_loop`) join the table."""
+    from rledctl.bench_loop import LOOP_BENCHMARKS
+
+    BENCHMARKS.update(LOOP_BENCHMARKS)
+
+
+_add_loop_benchmarks()

@@ -1,0 +1,324 @@
+"""Benchmarks of the compiled closed loop (part of ``rledctl bench``).
+
+Also run alone by ``benchmarks/bench_closed_loop.py`` (writes benchmarks/results/closed_loop.json).
+
+Per robot, as ratios measured in the same run and interleaved (rledctl.bench's convention):
+
+- ``closed_loop_vs_aba``: per-sample CPU time of ``run_compiled`` (measurement, controller,
+  2 RK4 substeps = 8 ABAs, logging, the Python driver per chunk) / one ``pin.aba`` call from a
+  Python loop; goal ≤ 0.75 (two_link), ≤ 1.5 (ur5);
+- ``compiled_vs_python``: per-sample python backend / compiled backend on the same setup;
+- ``closed_loop_compile``: first build in a fresh ``RLEDCTL_CACHE_DIR`` (SX step, MX chunk, C,
+  gcc, load; goal ≤ 60 s for panda) and cached start-up (the same with the library found in a
+  second fresh cache holding a copy; goal ≤ 0.5 s) — absolute, machine-dependent times;
+- ``long_run_memory`` (two_link): peak RSS of a subprocess running the paper case for 1000 s at
+  Ts = 1e-4 s logged every 1 ms (10⁷ samples, 10⁶ rows); goal ≤ 1 GiB.
+
+The setups: two_link is configs/two_link_paper.yaml; ur5 and panda (7 arm joints) get a simple
+actuator set (L = 1 mH, R = 1 Ω, K_N = 10 N·m/A, J = 0.5 kg·m²), sinusoids about the reference
+posture and the redesign with a boundary layer (stable on both without tuning).
+
+Each benchmark is ``bench_*(ctx, settings) -> list[Measurement]`` as in :mod:`rledctl.bench`.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import shutil
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+from rledctl.bench import (
+    Measurement,
+    RobotContext,
+    Settings,
+    _cache_dir,
+)
+
+
+def _configs() -> Path:
+    from rledctl.config import canonical_scenario_path
+
+    return canonical_scenario_path().parent
+
+
+#: Goals of the per-sample ratio, by robot (others: context only).
+STEP_GOALS = {"two_link": 0.75, "ur5": 1.5}
+
+
+def closed_loop_setup(ctx: RobotContext, duration: float, **simulation):
+    """The benchmark's setup of a robot (module docstring), lasting ``duration`` [s]."""
+    from rledctl.actuators import ActuatorSet
+    from rledctl.config import Setup, load_scenario
+    from rledctl.control import HybridAdaptiveRobust, HybridGains
+    from rledctl.plant import RLEDPlant
+    from rledctl.simulate import LoopSettings
+    from rledctl.simulate import Measurement as Meas
+    from rledctl.trajectory import Sinusoid
+
+    if ctx.name == "two_link":
+        sim = {"duration": duration, **simulation}
+        return (
+            load_scenario(_configs() / "two_link_paper.yaml").with_updates(simulation=sim).build()
+        )
+    robot = ctx.robot
+    joints = {j: {"L": 1e-3, "R": 1.0, "KN": 10.0, "J": 0.5} for j in robot.joint_names}
+    actuators = ActuatorSet.from_dict({"joints": joints}, robot)
+    trajectory = Sinusoid(robot.q_reference, 0.2, 0.3)
+    gains = HybridGains(kappa=5.0, gamma=math.sqrt(30.0), Gamma=0.5, sigma=50.0, boundary_layer=2.0)
+    Ts = simulation.pop("Ts", 1e-4)
+    controller = HybridAdaptiveRobust(ctx.regressor, actuators, gains, trajectory, Ts, robot)
+    q_d0, qd_dot0, _, _ = trajectory.evaluate(0.0)
+    settings = LoopSettings(
+        **{"Ts": Ts, "duration": duration, "substeps": 2, "log_every": 10, **simulation}
+    )
+    return Setup(
+        robot=robot,
+        actuators=actuators,
+        plant=RLEDPlant(robot, actuators),
+        trajectory=trajectory,
+        controller=controller,
+        q0=q_d0 + 0.02,
+        q_dot0=qd_dot0,
+        I0=np.zeros(robot.n),
+        settings=settings,
+        measurement=Meas(),
+        regressor=ctx.regressor,
+    )
+
+
+def bench_closed_loop_vs_aba(ctx: RobotContext, settings: Settings) -> list[Measurement]:
+    """Per-sample ``run_compiled`` time / one ``pin.aba`` call from Python, interleaved.
+
+    Times are the CPU time of this thread (``time.thread_time``), so that the time slices a
+    shared machine gives to other processes count in neither (the wall times, which they
+    do count in, are in the details). The run lasts a whole number of chunks (10 in full
+    mode): a run is padded up to whole chunks, at most one chunk (4000 samples) per run.
+    """
+    import pinocchio as pin
+
+    from rledctl.symbolic.closed_loop import SAMPLES_PER_CALL, compile_loop, run_compiled
+
+    chunks = 2 if settings.samples < 1000 else 10
+    setup = closed_loop_setup(ctx, 1.0)
+    steps = chunks * SAMPLES_PER_CALL - 1
+    setup = replace(setup, settings=replace(setup.settings, duration=steps * setup.settings.Ts))
+    runner = compile_loop(setup)
+    model = setup.plant.model
+    data = model.createData()
+    rng = np.random.default_rng(settings.seed)
+    N = settings.samples * 5
+    q = setup.robot.to_pin_q(setup.robot.random_configuration(rng, N))
+    v, tau = rng.normal(size=(N, ctx.robot.n)), rng.normal(size=(N, ctx.robot.n))
+    wall: dict[str, list[float]] = {"compiled": [], "aba": [], "chunk": []}
+
+    def compiled() -> float:
+        w0, t0 = time.perf_counter(), time.thread_time()
+        res = run_compiled(setup, progress=False, runner=runner)
+        t, w = time.thread_time() - t0, time.perf_counter() - w0
+        assert res.info["status"] == "ok", res.info["divergence"]
+        assert int(res.info["steps"]) == steps
+        wall["compiled"].append(w / steps)
+        return t / steps
+
+    def chunk_only() -> float:
+        X = runner.loop.initial_state(setup.q0, setup.q_dot0, setup.I0)
+        R = np.zeros((runner.samples, runner.loop.n_r))
+        t = np.arange(runner.samples) * setup.settings.Ts
+        n = ctx.robot.n
+        for i, d in enumerate(setup.trajectory.evaluate(t)):
+            R[:, i * n : (i + 1) * n] = d
+        Z = np.empty((runner.blocks, runner.loop.state.size + runner.loop.signals.size))
+        w0, t0 = time.perf_counter(), time.thread_time()
+        runner(X, R, runner.loop.p_value, np.empty_like(X), Z)
+        wall["chunk"].append((time.perf_counter() - w0) / runner.samples)
+        return (time.thread_time() - t0) / runner.samples
+
+    def aba_loop() -> float:
+        aba = pin.aba
+        w0, t0 = time.perf_counter(), time.thread_time()
+        for k in range(N):
+            aba(model, data, q[k], v[k], tau[k])
+        wall["aba"].append((time.perf_counter() - w0) / N)
+        return (time.thread_time() - t0) / N
+
+    compiled(), aba_loop(), chunk_only()  # warm-up
+    for values in wall.values():
+        values.clear()
+    t_c, t_a, t_k = [], [], []
+    for _ in range(settings.repeats):
+        t_c.append(compiled())
+        t_a.append(aba_loop())
+        t_k.append(chunk_only())
+    ratios = [c / a for c, a in zip(t_c, t_a, strict=True)]
+    ratios_chunk = [c / a for c, a in zip(t_k, t_a, strict=True)]
+    ratios_wall = [c / a for c, a in zip(wall["compiled"], wall["aba"], strict=True)]
+    details = {
+        "closed_loop_us": 1e6 * statistics.median(t_c),
+        "chunk_only_us": 1e6 * statistics.median(t_k),
+        "pin_aba_us": 1e6 * statistics.median(t_a),
+        "ratios": ratios,
+        "chunk_only_ratio": statistics.median(ratios_chunk),
+        "wall_ratio": statistics.median(ratios_wall),
+        "wall_us": {k: 1e6 * statistics.median(v) for k, v in wall.items()},
+        "step_instructions": runner.loop.step.n_instructions(),
+        "aba_per_sample": 4 * runner.loop.substeps,
+        "samples_per_call": runner.samples,
+        "samples": steps,
+        "compiled": runner.compiled,
+        "clock": "thread_time",
+    }
+    return [
+        Measurement(
+            benchmark="closed_loop_vs_aba",
+            robot=ctx.name,
+            quantity="per-sample run_compiled (8 ABAs + controller + logging) / one pin.aba call",
+            value=statistics.median(ratios),
+            unit="ratio",
+            goal=STEP_GOALS.get(ctx.name),
+            details=details,
+        )
+    ]
+
+
+def bench_compiled_vs_python(ctx: RobotContext, settings: Settings) -> list[Measurement]:
+    """Per-sample python backend time / compiled backend time on the same setup."""
+    from rledctl.simulate import run_closed_loop
+    from rledctl.symbolic.closed_loop import compile_loop, run_compiled
+
+    duration = 0.02 if settings.samples < 1000 else 0.1
+    setup = closed_loop_setup(ctx, duration)
+    runner = compile_loop(setup)
+    t_p, t_c = [], []
+    for _ in range(max(1, settings.repeats // 2)):
+        s = closed_loop_setup(ctx, duration)
+        res = run_closed_loop(
+            s.plant, s.controller, s.trajectory, s.q0, s.q_dot0, s.I0, s.settings, s.measurement
+        )
+        t_p.append(res.info["wall_time_s"])
+        long = replace(setup, settings=replace(setup.settings, duration=20 * duration))
+        t_c.append(run_compiled(long, progress=False, runner=runner).info["wall_time_s"] / 20)
+    speedup = statistics.median(t_p) / statistics.median(t_c)
+    steps = int(round(duration / setup.settings.Ts))
+    return [
+        Measurement(
+            benchmark="compiled_vs_python",
+            robot=ctx.name,
+            quantity="per-sample python backend / compiled backend (speed-up)",
+            value=speedup,
+            unit="ratio",
+            details={
+                "python_us": 1e6 * statistics.median(t_p) / steps,
+                "compiled_us": 1e6 * statistics.median(t_c) / steps,
+            },
+        )
+    ]
+
+
+def bench_closed_loop_compile(ctx: RobotContext, settings: Settings) -> list[Measurement]:
+    """First build in a fresh cache and cached start-up (library copied to a second cache)."""
+    from rledctl.symbolic.closed_loop import compile_loop
+
+    setup = closed_loop_setup(ctx, 0.01)
+    with tempfile.TemporaryDirectory(prefix="rledctl-bench-") as tmp:
+        first, cached = Path(tmp, "first"), Path(tmp, "cached")
+        with _cache_dir(first):
+            t0 = time.perf_counter()
+            runner = compile_loop(setup)
+            t_first = time.perf_counter() - t0
+        if not runner.compiled:
+            return []
+        shutil.copytree(first, cached)
+        with _cache_dir(cached):
+            t0 = time.perf_counter()
+            compile_loop(setup)
+            t_cached = time.perf_counter() - t0
+    return [
+        Measurement(
+            benchmark="closed_loop_compile",
+            robot=ctx.name,
+            quantity="first build in a fresh cache (SX step + MX chunk + C + gcc + load)",
+            value=t_first,
+            unit="s",
+            goal=60.0 if ctx.name == "panda" else None,
+            details={"step_instructions": runner.loop.step.n_instructions()},
+        ),
+        Measurement(
+            benchmark="closed_loop_compile",
+            robot=ctx.name,
+            quantity="cached start-up (SX step + MX chunk + C + hash + load)",
+            value=t_cached,
+            unit="s",
+            goal=0.5,
+        ),
+    ]
+
+
+_MEMORY_CHILD = """
+import json, resource, sys, time
+from rledctl.config import load_scenario
+from rledctl.symbolic.closed_loop import compile_loop, run_compiled
+sim = {"duration": float(sys.argv[2]), "Ts": 1e-4, "log_every": 10}
+setup = load_scenario(sys.argv[1]).with_updates(simulation=sim).build()
+runner = compile_loop(setup)
+before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+t0 = time.perf_counter()
+res = run_compiled(setup, progress=False, runner=runner)
+wall = time.perf_counter() - t0
+arrays = sum(getattr(res, k).nbytes for k in ("t", "q", "q_des", "I", "I_des", "u",
+                                                "alpha_hat", "delta_hat"))
+print(json.dumps({"maxrss_kib": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss,
+                  "maxrss_before_run_kib": before, "wall_s": wall, "rows": int(res.t.size),
+                  "log_bytes": arrays, "status": res.info["status"]}))
+"""
+
+
+def bench_long_run_memory(ctx: RobotContext, settings: Settings) -> list[Measurement]:
+    """Peak RSS of a 1000 s paper-case run (Ts = 1e-4 s, 1 ms logging) in a subprocess."""
+    if ctx.name != "two_link":
+        return []
+    duration = 10.0 if settings.samples < 1000 else 1000.0
+    proc = subprocess.run(
+        [
+            sys.executable,
+            "-c",
+            _MEMORY_CHILD,
+            str(_configs() / "two_link_paper.yaml"),
+            str(duration),
+        ],
+        capture_output=True,
+        text=True,
+        env=dict(os.environ),
+    )
+    if proc.returncode != 0:
+        raise RuntimeError(f"memory benchmark failed: {proc.stderr.strip()[-500:]}")
+    out = json.loads(proc.stdout.strip().splitlines()[-1])
+    return [
+        Measurement(
+            benchmark="long_run_memory",
+            robot=ctx.name,
+            quantity=f"peak RSS of a {duration:g} s run at Ts = 1e-4 s, 1 ms logging (subprocess)",
+            value=out["maxrss_kib"] / 2**20,
+            unit="GiB",
+            goal=1.0 if duration >= 1000 else None,
+            details={**out, "simulated_s": duration, "samples": int(round(duration / 1e-4))},
+        )
+    ]
+
+
+#: The closed-loop benchmarks, in run order: name → function.
+LOOP_BENCHMARKS = {
+    "closed_loop_vs_aba": bench_closed_loop_vs_aba,
+    "compiled_vs_python": bench_compiled_vs_python,
+    "closed_loop_compile": bench_closed_loop_compile,
+    "long_run_memory": bench_long_run_memory,
+}
