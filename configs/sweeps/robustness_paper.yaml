@@ -10,10 +10,11 @@
 name: robustness_paper
 base: ../two_link_paper.yaml
 sampling: lhs
-samples: 24                       # × 4 controllers = 96 runs: ~10 min on 2 workers (python)
+samples: 300                      # × 4 controllers = 1200 runs: ~10 min on 2 workers (compiled;
+                                  # python: ~13 s a run, 24 samples fit in ~10 min)
 seed: 0
 duration: 5.0                     # [s] (last quarter: 3.75–5 s)
-backend: python
+backend: compiled                 # each new plant compiles its loop once (~1 s)
 fixed:
   plant.inertia_scale: [1.0, 1.0]
 axes:
