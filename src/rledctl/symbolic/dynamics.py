@@ -55,9 +55,9 @@ def symbolic_aba(model: pin.Model, q: ca.SX, v: ca.SX, tau: ca.SX) -> ca.SX:
         u[i] = tau[k] - ca.dot(S[k], pA[i])
         parent = model.parents[i]
         if parent > 0:
-            Ia = IA[i] - (U[i] @ U[i].T) / D[i]
+            Ia = _symmetric(IA[i] - (U[i] @ U[i].T) / D[i])
             pa = pA[i] + Ia @ c[i] + U[i] * (u[i] / D[i])
-            IA[parent] = IA[parent] + X[i].T @ Ia @ X[i]
+            IA[parent] = _symmetric(IA[parent] + X[i].T @ Ia @ X[i])
             pA[parent] = pA[parent] + X[i].T @ pa
     acc = [None] * (n + 1)
     g = np.asarray(model.gravity.linear, float)
@@ -78,6 +78,12 @@ def aba_function(model: pin.Model, name: str = "rledctl_aba") -> ca.Function:
     return ca.Function(
         name, [q, v, tau], [symbolic_aba(model, q, v, tau)], ["q", "v", "tau"], ["q_ddot"]
     )
+
+
+def _symmetric(M):
+    """M's upper triangle mirrored: articulated inertias are symmetric, so the lower half
+    need not be computed (unused expressions drop out of the Function)."""
+    return ca.triu(M) + ca.triu(M, False).T
 
 
 def _skew(x):
