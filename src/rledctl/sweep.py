@@ -1,0 +1,810 @@
+"""Gain-tuning and robustness sweeps on Dask: a sweep YAML → one run per point → a table.
+
+The paper (section III, last paragraph) leaves the gains to "iterative simulations" and a
+trade-off between the response and the control effort; a sweep is that iteration::
+
+    name: paper_gain_grid
+    base: ../two_link_paper.yaml        # the scenario, relative to this file
+    sampling: grid                      # grid | random | lhs (Latin hypercube)
+    samples: 20                         # random / lhs: number of sampled points
+    seed: 0
+    duration: 5.0                       # optional override of simulation.duration [s]
+    backend: python
+    axes:                               # dotted paths into the scenario's sections
+      controller.gains.kappa: [4, 8, 12]              # a list: grid values / categories
+      controller.gains.gamma_sq: {low: 10, high: 60}  # a range (log: true, integer: true;
+      plant.payload.mass: {low: 0.0, high: 0.5}       #   grid: num: k values low … high)
+      controller.name: [hybrid, su1995]
+    cross: [controller.name]            # random / lhs: list axes crossed with the samples
+    fixed: {simulation.log_every: 10}   # applied to every point
+
+Paths: ``controller.gains.eta1`` … ``eta3`` set one entry of η, ``epsilon`` is the
+boundary layer ε, ``name[i]`` sets entry i of a list; setting ``gamma`` drops the base's
+``gamma_sq`` and back; ``plant.payload.mass`` ≤ 0 removes the payload; a computed-torque
+point keeps only computed-torque gains (the other gain axes do not apply to it).
+
+Grid points are the product of the axes in file order; random / LHS axes are drawn from
+streams seeded by (seed, axis name), so a point set is fixed by the file. LHS splits each
+range into ``samples`` equal strata with one draw in each, and spreads categories evenly.
+
+:func:`run_sweep` runs each point as one Dask task (a ``LocalCluster`` of one-thread
+worker processes, or a running scheduler), appends each finished run to
+``out_dir/runs.jsonl`` (keyed by a hash of the point's resolved scenario and backend, so a
+rerun skips finished keys) and writes ``results.csv``, ``results.parquet``, ``pareto.png``
+and ``summary.json``. A run that diverges or raises is a row with ``status`` ``diverged`` /
+``error`` and its ``cause``; the sweep goes on.
+
+A run is *bounded* if ``status == "ok"`` (it never left the divergence limits), and
+*converged* if it is bounded, its last-quarter RMS tracking error (max over joints) is
+below :data:`CONVERGED_RMS` = 1e-3 rad and the first-second RMS is at least
+:data:`CONVERGED_RATIO` = 5 times it (see :func:`summarize_robustness`).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import csv
+import hashlib
+import itertools
+import json
+import math
+import os
+import re
+import sys
+import time
+from collections.abc import Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Literal
+
+import numpy as np
+import yaml
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+
+from rledctl.config import Scenario, load_scenario
+from rledctl.errors import ConfigError, DivergenceError
+
+__all__ = [
+    "CONVERGED_RATIO",
+    "CONVERGED_RMS",
+    "Range",
+    "Sweep",
+    "SweepTable",
+    "format_best",
+    "format_robustness",
+    "load_sweep",
+    "pareto_front",
+    "run_sweep",
+    "scenario_for_point",
+    "summarize_robustness",
+]
+
+#: Converged: last-quarter RMS q̃ (max over joints) below this [rad] ...
+CONVERGED_RMS = 1e-3
+#: ... and first-second RMS q̃ / last-quarter RMS q̃ (both max over joints) at least this.
+CONVERGED_RATIO = 5.0
+#: Table columns of the trade-off: last-quarter RMS [rad], peak |u| [V], peak |I| [A].
+RMS, PEAK_U, PEAK_I = "rms_last_quarter_max", "max_abs_u_overall", "max_abs_I_overall"
+RUNS_FILE = "runs.jsonl"
+SECTIONS = ("plant", "trajectory", "initial", "controller", "simulation", "measurement")
+_ALIASES = {"eta1": "eta[0]", "eta2": "eta[1]", "eta3": "eta[2]", "epsilon": "boundary_layer"}
+_CT_GAINS = {"Kp", "Kd", "current_bandwidth", "saturate_voltage"}
+_FLOAT = re.compile(r"^[-+]?(\d+\.?\d*|\.\d+)[eE][-+]?\d+$")
+_COMPONENT = re.compile(r"^([A-Za-z_][A-Za-z0-9_]*)(?:\[(\d+)\])?$")
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+
+class Range(_Strict):
+    """A continuous axis: uniform (or log-uniform) on [low, high]; ``num`` values on a grid."""
+
+    low: float
+    high: float
+    log: bool = False
+    integer: bool = False
+    num: int | None = Field(default=None, ge=2)
+
+    @model_validator(mode="after")
+    def _ordered(self) -> Range:
+        if not (math.isfinite(self.low) and math.isfinite(self.high)) or self.high < self.low:
+            raise ValueError(f"need finite low ≤ high, got [{self.low}, {self.high}]")
+        if self.log and self.low <= 0:
+            raise ValueError(f"log: true needs low > 0, got {self.low}")
+        return self
+
+    def at(self, u: float) -> float | int:
+        """The value at quantile u ∈ [0, 1) of the (log-)uniform distribution."""
+        if self.integer and not self.log:
+            lo, hi = math.ceil(self.low), math.floor(self.high)
+            return int(min(hi, lo + math.floor(u * (hi - lo + 1))))
+        if self.log:
+            x = math.exp(math.log(self.low) + u * (math.log(self.high) - math.log(self.low)))
+        else:
+            x = self.low + u * (self.high - self.low)
+        return int(round(x)) if self.integer else float(x)
+
+    def grid(self) -> list[float | int]:
+        """``num`` values from low to high (geometric if ``log``), deduplicated if integer."""
+        f = np.geomspace if self.log else np.linspace
+        values = [float(v) for v in f(self.low, self.high, self.num)]
+        return list(dict.fromkeys(int(round(v)) for v in values)) if self.integer else values
+
+
+class SweepSpec(_Strict):
+    """The keys of a sweep file (axes are parsed separately for clearer errors)."""
+
+    name: str
+    base: str
+    description: str | None = None
+    sampling: Literal["grid", "random", "lhs"] = "grid"
+    samples: int | None = Field(default=None, ge=1)
+    seed: int = 0
+    duration: float | None = Field(default=None, gt=0)
+    backend: str = "python"
+    axes: dict[str, Any]
+    cross: list[str] = []
+    fixed: dict[str, Any] = {}
+
+
+@dataclass(frozen=True, eq=False)
+class Sweep:
+    """A validated sweep: its spec, its axes (path → values or :class:`Range`), its base."""
+
+    spec: SweepSpec
+    axes: dict[str, tuple | Range]
+    base: Scenario
+    path: Path | None = None
+
+    @property
+    def name(self) -> str:
+        return self.spec.name
+
+    def points(self) -> list[dict[str, Any]]:
+        """Every point (axis path → value, in axis order); deterministic for the file."""
+        names = list(self.axes)
+        if self.spec.sampling == "grid":
+            combos = itertools.product(*(_grid_values(self.axes[a]) for a in names))
+            return [dict(zip(names, c, strict=True)) for c in combos]
+        n, lhs = int(self.spec.samples or 0), self.spec.sampling == "lhs"
+        drawn = {
+            a: _draw(self.axes[a], n, _axis_rng(self.spec.seed, a), lhs)
+            for a in names
+            if a not in self.spec.cross
+        }
+        cross = list(self.spec.cross)
+        points = []
+        for combo in itertools.product(*(_grid_values(self.axes[a]) for a in cross)):
+            fixed = dict(zip(cross, combo, strict=True))
+            for i in range(n):
+                p = {**fixed, **{a: v[i] for a, v in drawn.items()}}
+                points.append({a: p[a] for a in names})
+        return points
+
+    def scenario(self, point: dict[str, Any]) -> Scenario:
+        """The base scenario with ``fixed``, the point and the duration override applied."""
+        return scenario_for_point(self.base, {**self.spec.fixed, **point}, self.spec.duration)
+
+    def key(self, point: dict[str, Any]) -> str:
+        """Stable hash of the point's resolved scenario and backend (the resume key)."""
+        spec = self.scenario(point).spec.model_dump(mode="json")
+        blob = json.dumps({"scenario": spec, "backend": self.spec.backend}, sort_keys=True)
+        return hashlib.sha256(blob.encode()).hexdigest()[:16]
+
+
+def load_sweep(path: str | Path) -> Sweep:
+    """Read and validate a sweep file; one :class:`ConfigError` line naming file and key."""
+    path = Path(path)
+    if not path.is_file():
+        raise ConfigError(f"{path}: sweep file not found")
+    try:
+        data = yaml.safe_load(path.read_text())
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        raise ConfigError(f"{path}: malformed YAML{_at_line(mark)}") from None
+    if not isinstance(data, dict):
+        raise ConfigError(f"{path}: top level must be a mapping (name, base, axes, ...)")
+    spec = _validate(SweepSpec, data, str(path))
+    spec.fixed = {k: _number(v) for k, v in spec.fixed.items()}
+    try:
+        base = load_scenario((path.parent / spec.base).resolve())
+    except ConfigError as exc:
+        raise ConfigError(f"{path}: base: {exc}") from None
+    return _checked(Sweep(spec, _parse_axes(spec, str(path)), base, path.resolve()))
+
+
+@dataclass(eq=False)
+class SweepTable:
+    """One row per point in point order (a list of dicts; no pandas).
+
+    Columns: ``key``, the axes, ``controller``, ``status`` (ok | diverged | error),
+    ``cause``, ``t_end`` [s], ``rms_last_quarter_max`` / ``rms_first_second_max`` [rad]
+    (max over joints), ``convergence_ratio`` (their ratio), every metric of
+    :attr:`SimResult.metrics` flattened per joint (``rms_q_tilde_last_quarter_0``, ...),
+    ``wall_time_s`` (the task's, build included). ``ran``: runs executed by this call;
+    ``reused``: points whose run was already in runs.jsonl.
+    """
+
+    rows: list[dict[str, Any]]
+    columns: list[str]
+    axes: tuple[str, ...] = ()
+    ran: int = 0
+    reused: int = 0
+    files: dict[str, Path] = field(default_factory=dict)
+
+    def __len__(self) -> int:
+        return len(self.rows)
+
+    def __iter__(self) -> Iterator[dict[str, Any]]:
+        return iter(self.rows)
+
+    def column(self, name: str) -> np.ndarray:
+        """A column as a float array (None → NaN) if numeric, else an object array."""
+        values = [r.get(name) for r in self.rows]
+        if all(v is None or isinstance(v, (int, float)) for v in values):
+            return np.array([np.nan if v is None else float(v) for v in values])
+        return np.array(values, dtype=object)
+
+    def write_csv(self, path: str | Path) -> Path:
+        """All rows as CSV (empty cell for a missing value)."""
+        with open(path, "w", newline="") as fh:
+            writer = csv.DictWriter(fh, fieldnames=self.columns, restval="")
+            writer.writeheader()
+            for r in self.rows:
+                writer.writerow({k: "" if v is None else v for k, v in r.items()})
+        return Path(path)
+
+    def write_parquet(self, path: str | Path) -> Path:
+        """All rows as Parquet (pyarrow); a column of mixed types is stored as strings."""
+        import pyarrow as pa
+        import pyarrow.parquet as pq
+
+        arrays = {}
+        for c in self.columns:
+            values = [r.get(c) for r in self.rows]
+            try:
+                arrays[c] = pa.array(values)
+            except (pa.ArrowInvalid, pa.ArrowTypeError):
+                arrays[c] = pa.array([None if v is None else str(v) for v in values])
+        pq.write_table(pa.table(arrays), path)
+        return Path(path)
+
+
+def run_sweep(
+    sweep: Sweep | str | Path,
+    out_dir: str | Path,
+    scheduler: Any = None,
+    workers: int | None = None,
+    progress: bool = True,
+) -> SweepTable:
+    """Run every point not yet in ``out_dir/runs.jsonl`` on Dask; write and return the table.
+
+    Args:
+        sweep: a :class:`Sweep` or the path of its file.
+        out_dir: results directory (created): runs.jsonl, results.csv, results.parquet,
+            pareto.png, summary.json.
+        scheduler: None: a ``LocalCluster(n_workers=workers or os.cpu_count(),
+            threads_per_worker=1, processes=True)`` for this call; a scheduler address
+            (``tcp://host:8786``; its workers need rledctl and the scenario's files at the
+            same paths); or a ``distributed.Client`` to reuse.
+        workers: worker processes of the local cluster.
+        progress: a rich progress bar on stderr as runs complete.
+    """
+    sweep = sweep if isinstance(sweep, Sweep) else load_sweep(sweep)
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    points = sweep.points()
+    keys = [sweep.key(p) for p in points]
+    done = _read_runs(out / RUNS_FILE)
+    todo = {k: p for k, p in zip(keys, points, strict=True) if k not in done}
+    failed: dict[str, dict] = {}
+    if todo:
+        with _client(scheduler, workers) as client:
+            failed = _execute(client, sweep, todo, out / RUNS_FILE, done, progress)
+    rows = []
+    for k, p in zip(keys, points, strict=True):
+        stored = done.get(k) or failed[k]
+        rows.append({"key": k, **p, **{c: v for c, v in stored.items() if c not in p}})
+    table = SweepTable(rows, _columns(rows, list(sweep.axes)), tuple(sweep.axes))
+    table.ran, table.reused = len(todo) - len(failed), len(points) - len(todo)
+    table.files = {
+        "runs": out / RUNS_FILE,
+        "csv": table.write_csv(out / "results.csv"),
+        "parquet": table.write_parquet(out / "results.parquet"),
+        "pareto": write_pareto_figure(table, out / "pareto.png"),
+    }
+    summary = {
+        "sweep": sweep.name,
+        "points": len(points),
+        "ran": table.ran,
+        "reused": table.reused,
+        "status": {s: sum(r["status"] == s for r in rows) for s in ("ok", "diverged", "error")},
+        "best": [_best_entry(table, i) for i in pareto_front(table)],
+        "robustness": summarize_robustness(table),
+    }
+    (out / "summary.json").write_text(json.dumps(summary, indent=2, allow_nan=False) + "\n")
+    table.files["summary"] = out / "summary.json"
+    return table
+
+
+def pareto_front(table: SweepTable, x: str = PEAK_U, y: str = RMS) -> list[int]:
+    """Row indices of the non-dominated ``ok`` runs (minimise ``x`` and ``y``), sorted by y."""
+    cand = [
+        (float(r[y]), float(r[x]), i)
+        for i, r in enumerate(table.rows)
+        if r["status"] == "ok" and _finite(r.get(x)) and _finite(r.get(y))
+    ]
+    front, best_x = [], math.inf
+    for _y, rx, i in sorted(cand):
+        if rx < best_x:
+            front.append(i)
+            best_x = rx
+    return front
+
+
+def summarize_robustness(table: SweepTable, by: str = "controller") -> list[dict[str, Any]]:
+    """Per value of ``by``: runs, status counts, bounded / converged shares, RMS and peaks.
+
+    ``bounded``: status ok (finite, |q̇| and |I| within the scenario's limits to the end).
+    ``converged``: bounded, last-quarter RMS q̃ (max over joints) < :data:`CONVERGED_RMS`
+    and first-second / last-quarter RMS ≥ :data:`CONVERGED_RATIO`. Shares are over all runs
+    of the group (errors included, and counted); medians and maxima over bounded runs.
+    """
+    groups: dict[Any, list[dict]] = {}
+    for r in table.rows:
+        groups.setdefault(r.get(by), []).append(r)
+    out = []
+    for name, rows in groups.items():
+        ok = [r for r in rows if r["status"] == "ok"]
+        conv = [
+            r
+            for r in ok
+            if _finite(r.get(RMS))
+            and r[RMS] < CONVERGED_RMS
+            and _finite(r.get("convergence_ratio"))
+            and r["convergence_ratio"] >= CONVERGED_RATIO
+        ]
+
+        def stat(col: str, f, rows=ok) -> float | None:
+            vals = [float(r[col]) for r in rows if _finite(r.get(col))]
+            return float(f(vals)) if vals else None
+
+        out.append(
+            {
+                by: name,
+                "runs": len(rows),
+                "ok": len(ok),
+                "converged": len(conv),
+                "diverged": sum(r["status"] == "diverged" for r in rows),
+                "error": sum(r["status"] == "error" for r in rows),
+                "bounded_share": len(ok) / len(rows),
+                "converged_share": len(conv) / len(rows),
+                "rms_last_quarter_median": stat(RMS, np.median),
+                "rms_last_quarter_worst": stat(RMS, np.max),
+                "peak_u_median": stat(PEAK_U, np.median),
+                "peak_u_worst": stat(PEAK_U, np.max),
+                "peak_I_median": stat(PEAK_I, np.median),
+                "peak_I_worst": stat(PEAK_I, np.max),
+            }
+        )
+    return out
+
+
+def format_robustness(summary: list[dict[str, Any]], by: str = "controller") -> str:
+    """A Markdown table of :func:`summarize_robustness`."""
+    head = (
+        f"| {by} | runs | bounded | converged | diverged | error | RMS q̃ last ¼ median / worst"
+        " [rad] | peak \\|u\\| median / worst [V] | peak \\|I\\| median / worst [A] |"
+    )
+    lines = [head, "|" + "---|" * 9]
+    for s in summary:
+        lines.append(
+            f"| {s[by]} | {s['runs']} | {s['ok']} ({s['bounded_share']:.1%}) "
+            f"| {s['converged']} ({s['converged_share']:.1%}) "
+            f"| {s['diverged']} | {s['error']} "
+            f"| {_g(s['rms_last_quarter_median'])} / {_g(s['rms_last_quarter_worst'])} "
+            f"| {_g(s['peak_u_median'])} / {_g(s['peak_u_worst'])} "
+            f"| {_g(s['peak_I_median'])} / {_g(s['peak_I_worst'])} |"
+        )
+    return "\n".join(lines)
+
+
+def format_best(table: SweepTable, limit: int = 10) -> str:
+    """The non-dominated set (RMS vs peak |u|) sorted by RMS, as a Markdown table."""
+    front = pareto_front(table)
+    axes = [a for a in table.axes if len({str(r.get(a)) for r in table.rows}) > 1]
+    cols = [*axes, RMS, PEAK_U, PEAK_I]
+    lines = ["| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
+    for i in front[:limit]:
+        lines.append("| " + " | ".join(_g(table.rows[i].get(c)) for c in cols) + " |")
+    more = f"\n({len(front) - limit} more non-dominated runs in summary.json)"
+    return "\n".join(lines) + (more if len(front) > limit else "")
+
+
+def write_pareto_figure(table: SweepTable, path: str | Path) -> Path:
+    """RMS q̃ last quarter (max over joints) vs peak |u| and vs peak |I|, fronts highlighted."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+    from matplotlib.ticker import NullFormatter
+
+    fig = Figure(figsize=(10.0, 4.2), dpi=120, layout="constrained")
+    FigureCanvasAgg(fig)
+    groups = sorted({str(r.get("controller")) for r in table.rows})
+    n_bad = sum(r["status"] != "ok" for r in table.rows)
+    for k, (x, label) in enumerate(((PEAK_U, "peak |u| [V]"), (PEAK_I, "peak |I| [A]"))):
+        ax = fig.add_subplot(1, 2, k + 1)
+        for j, g in enumerate(groups):
+            rows = [r for r in table.rows if r["status"] == "ok" and str(r.get("controller")) == g]
+            xs = [r.get(x) for r in rows if _finite(r.get(x)) and _finite(r.get(RMS))]
+            ys = [r[RMS] for r in rows if _finite(r.get(x)) and _finite(r.get(RMS))]
+            ax.scatter(xs, ys, s=14, alpha=0.6, color=f"C{j}", label=g)
+        front = [table.rows[i] for i in pareto_front(table, x=x)]
+        if front:
+            fx, fy = [r[x] for r in front], [r[RMS] for r in front]
+            ax.step(fx, fy, where="post", color="k", lw=0.8)
+            ax.scatter(fx, fy, s=40, facecolors="none", edgecolors="k", label="non-dominated")
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        ax.xaxis.set_minor_formatter(NullFormatter())
+        ax.set_xlabel(label)
+        ax.set_ylabel("RMS q̃ last quarter, max over joints [rad]")
+        ax.grid(True, which="both", alpha=0.3)
+        if ax.get_legend_handles_labels()[0]:
+            ax.legend(fontsize=7)
+    fig.suptitle(f"{len(table) - n_bad} bounded runs ({n_bad} diverged or failed, not shown)")
+    fig.savefig(path)
+    return Path(path)
+
+
+def scenario_for_point(
+    base: Scenario, point: dict[str, Any], duration: float | None = None
+) -> Scenario:
+    """``base`` with each dotted path of ``point`` set (see the module docstring)."""
+    data = base.spec.model_dump()
+    for path, value in point.items():
+        _set_path(data, path, value)
+    ctrl = data["controller"]
+    if ctrl["name"] == "computed_torque":
+        ctrl["gains"] = {k: v for k, v in ctrl["gains"].items() if k in _CT_GAINS}
+    payload = data["plant"].get("payload")
+    if isinstance(payload, dict) and (payload.get("mass") or 0) <= 0:
+        data["plant"]["payload"] = None
+    elif isinstance(payload, list):
+        data["plant"]["payload"] = [p for p in payload if (p.get("mass") or 0) > 0] or None
+    if duration is not None:
+        data["simulation"]["duration"] = float(duration)
+    touched = {p.split(".")[0] for p in point} | ({"simulation"} if duration else set())
+    return base.with_updates(**{s: data[s] for s in touched | {"controller", "plant"}})
+
+
+def cli_arguments(p: Any) -> None:
+    """Arguments of ``rledctl sweep`` (an ``argparse.ArgumentParser``)."""
+    p.add_argument("sweep_file", metavar="SWEEP.yaml", help="sweep file (see rledctl.sweep)")
+    p.add_argument("--scheduler", metavar="ADDRESS", help="a running Dask scheduler's address")
+    p.add_argument("--workers", type=int, metavar="N", help="local workers (default: all cores)")
+    p.add_argument("--out", metavar="DIR", help="results directory (default out/sweeps/<name>)")
+    p.add_argument("--json", action="store_true", help="print the summary as JSON only")
+
+
+def cli_run(args: Any) -> int:
+    """``rledctl sweep``: run, then print the best configurations and the per-controller table."""
+    from rledctl.cli import _print_json, _quiet_stdout
+
+    if args.workers is not None and (args.workers < 1 or args.scheduler):
+        raise ConfigError("--workers: a positive count, for the local cluster (no --scheduler)")
+    sweep = load_sweep(args.sweep_file)
+    out = Path(args.out or Path("out") / "sweeps" / sweep.name)
+    with _quiet_stdout(args.json):
+        table = run_sweep(sweep, out, args.scheduler, args.workers, sys.stderr.isatty())
+    summary = json.loads(table.files["summary"].read_text())
+    if args.json:
+        _print_json({**summary, "out": str(out), "files": table.files})
+        return 0
+    counts = ", ".join(f"{v} {k}" for k, v in summary["status"].items())
+    print(f"{sweep.name}: {len(table)} points ({table.ran} run, {table.reused} reused): {counts}")
+    print(f"\nbest configurations (non-dominated, RMS q̃ last ¼ vs peak |u|):\n{format_best(table)}")
+    print(f"\nper controller:\n{format_robustness(summary['robustness'])}")
+    print(f"\nresults in {out}/ (results.csv, results.parquet, pareto.png, summary.json)")
+    return 0
+
+
+# --------------------------------------------------------------------------- helpers
+
+
+def _run_point(sweep: Sweep, point: dict[str, Any], key: str) -> dict[str, Any]:
+    """One Dask task: simulate a point; never raises (an exception is a row's cause)."""
+    from rledctl.simulate import simulate
+
+    t0 = time.perf_counter()
+    row: dict[str, Any] = {"key": key, **point}
+    try:
+        scenario = sweep.scenario(point)
+        row["controller"] = scenario.spec.controller.name
+        result = simulate(scenario, backend=sweep.spec.backend, progress=False)
+    except DivergenceError as exc:
+        row.update(status="diverged", cause=_one_line(str(exc)))
+    except Exception as exc:
+        row.update(status="error", cause=_one_line(f"{type(exc).__name__}: {exc}"))
+    else:
+        row.update(_result_columns(result))
+    row["wall_time_s"] = time.perf_counter() - t0
+    return json.loads(json.dumps(row, default=_json_default))
+
+
+def _result_columns(result: Any) -> dict[str, Any]:
+    m = result.metrics
+    div = result.info.get("divergence")
+    lq, fs = _max(m["rms_q_tilde_last_quarter"]), _max(m["rms_q_tilde_first_second"])
+    out: dict[str, Any] = {
+        "status": "ok" if m["status"] == "ok" else "diverged",
+        "cause": f"{div['cause']} at t = {div['t']:.6g} s" if div else None,
+        "t_end": m["t_end"],
+        RMS: lq,
+        "rms_first_second_max": fs,
+        "convergence_ratio": fs / lq if lq and fs is not None else None,
+    }
+    for name, value in m.items():
+        if name in ("joint_names", "wall_time_s", "status", "t_end"):
+            continue
+        if isinstance(value, list):
+            out.update({f"{name}_{j}": v for j, v in enumerate(value)})
+        else:
+            out[name] = value
+    return out
+
+
+def _execute(client, sweep: Sweep, todo: dict, runs: Path, done: dict, progress: bool) -> dict:
+    """Submit one task per key; append each finished run to ``runs``; return failed tasks."""
+    from distributed import as_completed
+
+    shared = client.scatter(sweep, broadcast=True)
+    futures = [
+        client.submit(_run_point, shared, p, k, key=f"rledctl-sweep-{k}", pure=False)
+        for k, p in todo.items()
+    ]
+    failed: dict[str, dict] = {}
+    with open(runs, "a") as fh, _Bar(len(futures), sweep.name, progress) as bar:
+        for fut in as_completed(futures):
+            key = str(fut.key).removeprefix("rledctl-sweep-")
+            if fut.status == "finished":
+                row = fut.result()
+                fh.write(json.dumps(row, allow_nan=False) + "\n")
+                fh.flush()
+                done[key] = row
+            else:  # the task could not run (worker lost, cancelled): retried by a rerun
+                exc = fut.exception() if fut.status == "error" else None
+                what = f"{type(exc).__name__}: {exc}" if exc else f"task {fut.status}"
+                cause = _one_line(f"dask: {what}")
+                name = sweep.scenario(todo[key]).spec.controller.name
+                row = failed[key] = {"key": key, "controller": name, "status": "error"}
+                row["cause"] = cause
+            bar.advance(row["status"])
+            fut.release()
+    return failed
+
+
+@contextlib.contextmanager
+def _client(scheduler: Any, workers: int | None) -> Iterator[Any]:
+    from distributed import Client, LocalCluster
+
+    if isinstance(scheduler, Client):
+        yield scheduler
+    elif scheduler:
+        with Client(scheduler) as client:
+            yield client
+    else:
+        n = workers or os.cpu_count() or 1
+        with (
+            LocalCluster(
+                n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None
+            ) as cluster,
+            Client(cluster) as client,
+        ):
+            yield client
+
+
+class _Bar:
+    """Rich progress over completed runs with ok / diverged / error counts (or nothing)."""
+
+    def __init__(self, total: int, name: str, enabled: bool):
+        self.total, self.name, self.enabled = total, name, enabled
+        self.counts = {"ok": 0, "diverged": 0, "error": 0}
+
+    def __enter__(self) -> _Bar:
+        if self.enabled:
+            from rich.console import Console
+            from rich.progress import Progress
+
+            self.bar = Progress(console=Console(stderr=True))
+            self.bar.start()
+            self.task = self.bar.add_task(self.name, total=self.total)
+        return self
+
+    def advance(self, status: str) -> None:
+        self.counts[status] = self.counts.get(status, 0) + 1
+        if self.enabled:
+            text = " ".join(f"{v} {k}" for k, v in self.counts.items())
+            self.bar.update(self.task, advance=1, description=f"{self.name}: {text}")
+
+    def __exit__(self, *exc: Any) -> None:
+        if self.enabled:
+            self.bar.stop()
+
+
+def _read_runs(path: Path) -> dict[str, dict]:
+    """key → row of runs.jsonl (a line cut by an interrupted write is ignored)."""
+    rows: dict[str, dict] = {}
+    if path.is_file():
+        for line in path.read_text().splitlines():
+            try:
+                row = json.loads(line)
+            except json.JSONDecodeError:
+                continue
+            if isinstance(row, dict) and "key" in row and "status" in row:
+                rows[row["key"]] = row
+    return rows
+
+
+def _columns(rows: list[dict], axes: list[str]) -> list[str]:
+    first = ["key", *axes, "controller", "status", "cause"]
+    rest = dict.fromkeys(c for r in rows for c in r if c not in first and c != "wall_time_s")
+    return [*first, *rest, "wall_time_s"]
+
+
+def _parse_axes(spec: SweepSpec, where: str) -> dict[str, tuple | Range]:
+    axes: dict[str, tuple | Range] = {}
+    for path, value in spec.axes.items():
+        head = path.split(".")[0]
+        parts = [_ALIASES.get(c, c) for c in path.split(".")]
+        if head not in SECTIONS or len(parts) < 2 or not all(_COMPONENT.match(c) for c in parts):
+            raise ConfigError(f"{where}: axes.{path}: not a dotted path into {', '.join(SECTIONS)}")
+        if isinstance(value, list) and value:
+            axes[path] = tuple(_number(v) for v in value)
+        elif isinstance(value, dict):
+            axes[path] = _validate(Range, value, where, prefix=f"axes.{path}")
+        else:
+            raise ConfigError(f"{where}: axes.{path}: a non-empty list or {{low, high}}")
+        if isinstance(axes[path], Range) and axes[path].num is None:
+            if spec.sampling == "grid" or path in spec.cross:
+                raise ConfigError(f"{where}: axes.{path}: on a grid, give a list or num:")
+    if not axes:
+        raise ConfigError(f"{where}: axes: give at least one axis")
+    for path in spec.cross:
+        if path not in axes:
+            raise ConfigError(f"{where}: cross: '{path}' is not an axis")
+    if spec.sampling == "grid" and (spec.cross or spec.samples is not None):
+        raise ConfigError(f"{where}: samples / cross: only for random or lhs sampling")
+    if spec.sampling != "grid" and spec.samples is None:
+        raise ConfigError(f"{where}: samples: missing (needed for {spec.sampling} sampling)")
+    return axes
+
+
+def _checked(sweep: Sweep) -> Sweep:
+    """Apply every axis value alone to the base (scenario schema, controller, gains)."""
+    from rledctl.control import CONTROLLERS
+    from rledctl.control.hybrid import HybridGains
+
+    where = str(sweep.path)
+    for path, axis in [("fixed", None), *sweep.axes.items()]:
+        if axis is None:
+            values = [None]
+        else:
+            values = axis if isinstance(axis, tuple) else (axis.at(0.0), axis.at(0.999999))
+        for v in values:
+            point = {} if axis is None else {path: v}
+            try:
+                gains = (sc := sweep.scenario(point)).spec.controller.gains
+                name = sc.spec.controller.name
+                if name not in CONTROLLERS:
+                    raise ConfigError(f"unknown controller '{name}' ({', '.join(CONTROLLERS)})")
+                if name != "computed_torque":
+                    HybridGains.from_dict({k: g for k, g in gains.items() if k != "velocity"})
+            except ConfigError as exc:
+                msg = str(exc).removeprefix(f"{sweep.base.where()}: ")
+                shown = "" if axis is None else f" = {v!r}"
+                raise ConfigError(f"{where}: {_axis_label(path)}{shown}: {msg}") from None
+    return sweep
+
+
+def _axis_label(path: str) -> str:
+    return path if path == "fixed" else f"axes.{path}"
+
+
+def _set_path(data: dict, path: str, value: Any) -> None:
+    parts = [_ALIASES.get(c, c) for c in path.split(".")]
+    node: Any = data
+    for depth, part in enumerate(parts):
+        m = _COMPONENT.match(part)
+        if m is None:
+            raise ConfigError(f"{path}: '{part}' is not a key or key[index]")
+        name, index, last = m.group(1), m.group(2), depth == len(parts) - 1
+        if not isinstance(node, dict):
+            raise ConfigError(f"{path}: '{parts[depth - 1]}' is not a mapping")
+        if last and name in ("gamma", "gamma_sq"):
+            node.pop("gamma_sq" if name == "gamma" else "gamma", None)
+        if index is None:
+            if last:
+                node[name] = value
+            elif not isinstance(node.get(name), (dict, list)):
+                node[name] = {}
+            node = node[name]
+            continue
+        seq = node.get(name)
+        if seq is None and name in ("eta", "delta_hat0"):
+            from rledctl.control.hybrid import HybridGains
+
+            seq = list(np.asarray(getattr(HybridGains(), name), float).tolist())
+        if not isinstance(seq, list) or int(index) >= len(seq):
+            raise ConfigError(f"{path}: '{name}' is not a list with an entry {index}")
+        node[name] = seq = list(seq)
+        if last:
+            seq[int(index)] = value
+        node = seq[int(index)]
+
+
+def _number(value: Any) -> Any:
+    """YAML 1.1 reads ``1.0e4`` as a string; such a string is the float it spells."""
+    return float(value) if isinstance(value, str) and _FLOAT.match(value) else value
+
+
+def _grid_values(axis: tuple | Range) -> list:
+    return list(axis) if isinstance(axis, tuple) else axis.grid()
+
+
+def _axis_rng(seed: int, name: str) -> np.random.Generator:
+    return np.random.default_rng([seed, int(hashlib.sha256(name.encode()).hexdigest()[:8], 16)])
+
+
+def _draw(axis: tuple | Range, n: int, rng: np.random.Generator, lhs: bool) -> list:
+    """n values of one axis: LHS strata (one draw per 1/n of the range) or i.i.d."""
+    if isinstance(axis, Range):
+        u = (rng.permutation(n) + rng.random(n)) / n if lhs else rng.random(n)
+        return [axis.at(float(x)) for x in u]
+    idx = rng.permutation(np.arange(n) % len(axis)) if lhs else rng.integers(0, len(axis), n)
+    return [axis[int(i)] for i in idx]
+
+
+def _validate(model: type[BaseModel], data: dict, where: str, prefix: str = "") -> Any:
+    try:
+        return model.model_validate(data)
+    except ValidationError as exc:
+        err = exc.errors()[0]
+        loc = ".".join([prefix] * bool(prefix) + [str(x) for x in err["loc"]]) or prefix
+        kind = err["type"]
+        msg = {"extra_forbidden": "unknown key", "missing": "missing"}.get(kind)
+        msg = msg or f"{err['msg']} (got {err.get('input')!r})"
+        raise ConfigError(f"{where}: {loc}: {msg}".replace("Value error, ", "")) from None
+
+
+def _best_entry(table: SweepTable, i: int) -> dict[str, Any]:
+    r = table.rows[i]
+    return {"key": r["key"], **{a: r.get(a) for a in table.axes}, RMS: r[RMS], PEAK_U: r[PEAK_U]}
+
+
+def _max(values: list) -> float | None:
+    return None if not values or any(v is None for v in values) else float(max(values))
+
+
+def _finite(x: Any) -> bool:
+    return isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
+
+
+def _g(x: Any) -> str:
+    return "—" if x is None else (f"{x:.3g}" if isinstance(x, float) else str(x))
+
+
+def _one_line(text: str) -> str:
+    return "; ".join(line.strip() for line in text.splitlines() if line.strip())
+
+
+def _json_default(obj: Any) -> Any:
+    if isinstance(obj, np.generic):
+        return obj.item()
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    return str(obj)
+
+
+def _at_line(mark: Any) -> str:
+    return f" at line {mark.line + 1}" if mark is not None else ""
