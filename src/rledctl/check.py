@@ -71,6 +71,7 @@ import pinocchio as pin
 
 from rledctl.config import Scenario, Setup, load_scenario
 from rledctl.control.hybrid import HybridAdaptiveRobust, theorem_conditions
+from rledctl.results import jsonable
 from rledctl.trajectory import Trajectory
 
 __all__ = ["CheckReport", "Finding", "check_scenario"]
@@ -102,7 +103,7 @@ class Finding:
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-able fields (arrays as lists, non-finite numbers as strings)."""
-        return _plain(
+        return jsonable(
             {
                 "name": self.name,
                 "level": self.level,
@@ -141,7 +142,7 @@ class CheckReport:
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-able report: scenario, controller, ok, counts and every finding."""
-        return _plain(
+        return jsonable(
             {
                 "scenario": self.scenario,
                 "path": self.path,
@@ -773,19 +774,3 @@ def _s(s: complex) -> str:
 
 def _complex(s: complex) -> list[float]:
     return [float(complex(s).real), float(complex(s).imag)]
-
-
-def _plain(obj):
-    if isinstance(obj, dict):
-        return {str(k): _plain(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_plain(v) for v in obj]
-    if isinstance(obj, np.ndarray):
-        return _plain(obj.tolist())
-    if isinstance(obj, np.generic):
-        return _plain(obj.item())
-    if isinstance(obj, complex):
-        return [_plain(obj.real), _plain(obj.imag)]
-    if isinstance(obj, float) and not math.isfinite(obj):
-        return None if math.isnan(obj) else ("inf" if obj > 0 else "-inf")
-    return obj

@@ -25,6 +25,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from rledctl.errors import RledError
+from rledctl.results import jsonable
 
 if TYPE_CHECKING:
     from rledctl.symbolic.regressor import AugmentedRegressor
@@ -665,24 +666,8 @@ def _quiet_stdout(json_mode: bool):
     return redirect_stdout(sys.stderr) if json_mode else nullcontext()
 
 
-def _jsonable(obj):
-    if isinstance(obj, dict):
-        return {str(k): _jsonable(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_jsonable(v) for v in obj]
-    if isinstance(obj, np.ndarray):
-        return _jsonable(obj.tolist())
-    if isinstance(obj, np.generic):
-        return _jsonable(obj.item())
-    if isinstance(obj, float) and not math.isfinite(obj):
-        return None if math.isnan(obj) else ("inf" if obj > 0 else "-inf")
-    if isinstance(obj, Path):
-        return str(obj)
-    return obj
-
-
 def _dumps(obj) -> str:
-    return json.dumps(_jsonable(obj), indent=2, ensure_ascii=False, allow_nan=False)
+    return json.dumps(jsonable(obj), indent=2, ensure_ascii=False, allow_nan=False)
 
 
 def _print_json(obj) -> None:

@@ -220,20 +220,29 @@ def _overall(x: NDArray) -> float:
     return float(np.max(np.abs(x))) if x.size else math.nan
 
 
-def _jsonable(obj: Any) -> Any:
-    """Recursively turn numpy scalars/arrays into Python types; NaN/±inf → None."""
+def jsonable(obj: Any) -> Any:
+    """Recursively turn numpy scalars/arrays, paths and complex numbers into JSON types.
+
+    NaN and ±inf become None (JSON has neither); a complex number becomes [real, imag].
+    The one converter of rledctl (results, the CLI's ``--json``, ``rledctl check``).
+    """
     if isinstance(obj, dict):
-        return {str(k): _jsonable(v) for k, v in obj.items()}
+        return {str(k): jsonable(v) for k, v in obj.items()}
     if isinstance(obj, (list, tuple)):
-        return [_jsonable(v) for v in obj]
+        return [jsonable(v) for v in obj]
     if isinstance(obj, np.ndarray):
-        return _jsonable(obj.tolist())
+        return jsonable(obj.tolist())
     if isinstance(obj, (bool, np.bool_)):
         return bool(obj)
     if isinstance(obj, (int, np.integer)):
         return int(obj)
     if isinstance(obj, (float, np.floating)):
         return float(obj) if math.isfinite(obj) else None
+    if isinstance(obj, (complex, np.complexfloating)):
+        return [jsonable(obj.real), jsonable(obj.imag)]
     if isinstance(obj, Path):
         return str(obj)
     return obj
+
+
+_jsonable = jsonable

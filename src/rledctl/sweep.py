@@ -30,9 +30,11 @@ range into ``samples`` equal strata with one draw in each, and spreads categorie
 :func:`run_sweep` runs each point as one Dask task (a ``LocalCluster`` of one-thread
 worker processes, or a running scheduler), appends each finished run to
 ``out_dir/runs.jsonl`` (keyed by a hash of the point's resolved scenario and backend, so a
-rerun skips finished keys) and writes ``results.csv``, ``results.parquet``, ``pareto.png``
-and ``summary.json``. A run that diverges or raises is a row with ``status`` ``diverged`` /
-``error`` and its ``cause``; the sweep goes on.
+rerun skips finished keys; the key does not cover code or the files the scenario names, so
+use a new ``out_dir`` after changing those) and writes ``results.csv``,
+``results.parquet``, ``pareto.png`` and ``summary.json``. A run that diverges or raises is
+a row with ``status`` ``diverged`` / ``error`` and its ``cause``; the sweep goes on. A task
+Dask itself loses (a worker died) is an ``error`` row too, not saved, so a rerun retries it.
 
 A run is *bounded* if ``status == "ok"`` (it never left the divergence limits), and
 *converged* if it is bounded, its last-quarter RMS tracking error (max over joints) is
