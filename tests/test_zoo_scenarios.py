@@ -1,7 +1,7 @@
 """The zoo scenarios (configs/<robot>.yaml): one hybrid controller, eqs. (6)–(20), on five arms.
 
-Each scenario is run shortened to SHORT_DURATION (the fast tests: ~70 s wall in all on the python
-backend) and, marked slow, at its full 10 s. Asserted per robot (bounds stated in the scenario's
+Each scenario is run shortened to SHORT_DURATION and at its full 10 s (a few seconds in all on the
+compiled backend; ~70 s and several minutes on the python one). Asserted per robot (bounds stated in the scenario's
 comments and in configs/README.md, measured values there too):
 
 - status ok and α̂ ∈ Π throughout;
@@ -85,7 +85,6 @@ def test_zoo_scenario_converges_short(robot: str) -> None:
     _check(robot, SHORT_DURATION, BOUNDS[robot][0], MIN_RATIO)
 
 
-@pytest.mark.slow
 @pytest.mark.parametrize("robot", list(BOUNDS))
 def test_zoo_scenario_converges_full(robot: str) -> None:
     _check(robot, None, BOUNDS[robot][1], MIN_RATIO_FULL)
