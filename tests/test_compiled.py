@@ -280,3 +280,29 @@ def test_without_a_compiler_the_run_completes_in_the_vm_with_one_warning(tmp_pat
     assert vm.info["compiled_code"] is False and vm.info["status"] == "ok"
     assert not list(tmp_path.glob("*.so"))
     assert _max_diff(vm, reference) == 0.0, "the VM and the generated C differ"
+
+
+def test_parametric_plant_shares_one_library_across_plants_and_agrees(tmp_path, monkeypatch):
+    """With the plant's inertias as inputs, a heavier payload or scaled inertias reuse the same
+    compiled library and give the same run as the constant form (which builds one per plant)."""
+    from rledctl.config import canonical_scenario_path, load_scenario
+    from rledctl.simulate import simulate
+
+    base = load_scenario(canonical_scenario_path()).with_updates(simulation={"duration": 0.05})
+    variants = [
+        base,
+        base.with_updates(plant={"payload": {"mass": 0.35, "frame": "tool"}}),
+        base.with_updates(plant={"inertia_scale": [1.2, 0.8]}),
+    ]
+    runs = {}
+    for parametric in (True, False):
+        cache = tmp_path / f"cache_{parametric}"
+        monkeypatch.setenv("RLEDCTL_CACHE_DIR", str(cache))
+        runs[parametric] = [
+            simulate(sc, progress=False, parametric_plant=parametric) for sc in variants
+        ]
+        loops = sorted(p.name for p in cache.glob("*.so") if "_cl_" in p.name or "chunk" in p.name)
+        assert len(loops) == (1 if parametric else 3), loops
+    for a, b in zip(runs[True], runs[False], strict=True):
+        np.testing.assert_allclose(a.q, b.q, rtol=0, atol=1e-12)
+    assert not np.allclose(runs[True][0].q, runs[True][1].q), "the payload must change the run"

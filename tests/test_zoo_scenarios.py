@@ -1,8 +1,8 @@
 """The zoo scenarios (configs/<robot>.yaml): one hybrid controller, eqs. (6)–(20), on five arms.
 
-Each scenario is run shortened to SHORT_DURATION and at its full 10 s (a few seconds in all on the
-compiled backend; ~70 s and several minutes on the python one). Asserted per robot (bounds stated in the scenario's
-comments and in configs/README.md, measured values there too):
+Each scenario is run shortened to SHORT_DURATION and at its full 10 s (a few seconds in all
+on the compiled backend; ~70 s and several minutes on the python one). Asserted per robot
+(bounds stated in the scenario's comments and in configs/README.md, measured values there too):
 
 - status ok and α̂ ∈ Π throughout;
 - last-quarter RMS of |q̃| below the robot's bound, on every joint;

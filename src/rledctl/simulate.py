@@ -215,7 +215,12 @@ def run_closed_loop(
     )
 
 
-def simulate(scenario, backend: str = "compiled", progress: bool | None = None) -> SimResult:
+def simulate(
+    scenario,
+    backend: str = "compiled",
+    progress: bool | None = None,
+    parametric_plant: bool = False,
+) -> SimResult:
     """Run a scenario (a :class:`~rledctl.config.Scenario` or a path to its YAML).
 
     Args:
@@ -227,6 +232,10 @@ def simulate(scenario, backend: str = "compiled", progress: bool | None = None) 
             and agree to round-off, which the paper case's sgn(Ĩ) relay amplifies over
             seconds (tests/test_compiled.py gives the numbers).
         progress: progress bar (None: automatic).
+        parametric_plant: compiled backend only: the plant's inertial parameters and rotor
+            inertias are inputs of the generated code rather than constants, so runs that
+            differ only in the plant's inertias or payloads (a sweep) share one library;
+            slower per sample (ur5: +40 % ABA instructions).
     """
     from rledctl.config import Scenario, load_scenario
 
@@ -243,7 +252,11 @@ def simulate(scenario, backend: str = "compiled", progress: bool | None = None) 
 
         from rledctl.symbolic.closed_loop import run_compiled
 
-        return run_compiled(replace(setup, settings=settings), info={"scenario": scenario.name})
+        return run_compiled(
+            replace(setup, settings=settings),
+            info={"scenario": scenario.name},
+            parametric_plant=parametric_plant,
+        )
     return run_closed_loop(
         setup.plant,
         setup.controller,

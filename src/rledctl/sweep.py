@@ -523,7 +523,13 @@ def _run_point(sweep: Sweep, point: dict[str, Any], key: str) -> dict[str, Any]:
     try:
         scenario = sweep.scenario(point)
         row["controller"] = scenario.spec.controller.name
-        result = simulate(scenario, backend=sweep.spec.backend, progress=False)
+        # compiled: plant inertias as inputs, so every sampled plant shares one library
+        result = simulate(
+            scenario,
+            backend=sweep.spec.backend,
+            progress=False,
+            parametric_plant=sweep.spec.backend == "compiled",
+        )
     except DivergenceError as exc:
         row.update(status="diverged", cause=_one_line(str(exc)))
     except Exception as exc:

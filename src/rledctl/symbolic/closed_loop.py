@@ -159,13 +159,19 @@ def closed_loop_step(setup: Setup) -> ca.Function:
     return build_closed_loop(setup).step
 
 
-def build_closed_loop(setup: Setup, inline_dynamics: bool | None = None) -> ClosedLoop:
+def build_closed_loop(
+    setup: Setup, inline_dynamics: bool | None = None, parametric_plant: bool = False
+) -> ClosedLoop:
     """The :class:`ClosedLoop` of a setup: step Function, layouts and parameter values.
 
     Args:
         setup: a :class:`~rledctl.config.Setup`.
         inline_dynamics: expand the ABA at each of its 4·substeps uses, or call it as one C
             function; None: expand it if it has at most :data:`INLINE_ABA_MAX` instructions.
+        parametric_plant: the plant's inertial parameters and rotor inertias are inputs (p)
+            instead of constants, so every plant of the same robot (scaled inertias, payloads,
+            J) shares one library — what a sweep over plant uncertainty wants; the constant
+            form is faster per sample (ur5: 1606 vs 2227 ABA instructions).
     """
     plant, ctl, s = setup.plant, setup.controller, setup.settings
     law = _controller_law(ctl)
@@ -199,7 +205,7 @@ def build_closed_loop(setup: Setup, inline_dynamics: bool | None = None) -> Clos
     out["state"]["u_variation"] = u_tv + ca.if_else(first, ca.SX.zeros(n), ca.fabs(u - u_prev))
 
     # 3. the plant over Ts: `substeps` RK4 steps with u held (zero-order hold)
-    f = _plant_rhs(plant, P, inline_dynamics)
+    f = _plant_rhs(plant, P, inline_dynamics, parametric_plant)
     h = P.add("h", s.Ts / substeps)
     x_next = x
     for _ in range(substeps):
@@ -314,6 +320,7 @@ def compile_loop(
     samples: int = SAMPLES_PER_CALL,
     inline_dynamics: bool | None = None,
     flags: tuple[str, ...] | None = None,
+    parametric_plant: bool = False,
 ) -> CompiledLoop:
     """Build the step of ``setup``, chain about ``samples`` of it, compile (cached) or load it.
 
@@ -322,9 +329,10 @@ def compile_loop(
         samples: target samples per call (rounded up to whole ``log_every`` blocks).
         inline_dynamics: see :func:`build_closed_loop`.
         flags: C compiler flags (default :data:`FLAGS`; part of the cache key).
+        parametric_plant: see :func:`build_closed_loop`.
     """
     t0 = time.perf_counter()
-    loop = build_closed_loop(setup, inline_dynamics)
+    loop = build_closed_loop(setup, inline_dynamics, parametric_plant)
     blocks = max(1, -(-int(samples) // loop.log_every))
     chunk = closed_loop_chunk(loop.step, loop.log_every, blocks)
     fn = compile_function(chunk, FLAGS if flags is None else flags)
@@ -336,6 +344,7 @@ def run_compiled(
     info: dict | None = None,
     progress: bool | None = None,
     runner: CompiledLoop | None = None,
+    parametric_plant: bool = False,
 ) -> SimResult:
     """Run a :class:`~rledctl.config.Setup` through the compiled loop.
 
@@ -349,6 +358,8 @@ def run_compiled(
         info: extra entries for ``SimResult.info``.
         progress: progress bar (None: ``setup.settings.progress``, i.e. automatic).
         runner: a :class:`CompiledLoop` of this setup to reuse (default: :func:`compile_loop`).
+        parametric_plant: build the loop with the plant's inertias as inputs (see
+            :func:`build_closed_loop`); ignored when ``runner`` is given.
 
     Returns:
         :class:`~rledctl.results.SimResult`, ``info["backend"] = "compiled"``.
@@ -359,7 +370,7 @@ def run_compiled(
     from rledctl.simulate import _divergence, _Progress
 
     s = setup.settings
-    runner = runner or compile_loop(setup)
+    runner = runner or compile_loop(setup, parametric_plant=parametric_plant)
     loop = runner.loop
     n, le, nb, S = loop.n, loop.log_every, runner.blocks, runner.samples
     steps = int(round(s.duration / s.Ts))
@@ -660,13 +671,26 @@ class _Log:
         return {"t": self.t[: self.j], **{k: v[: self.j] for k, v in self.data.items()}}
 
 
-def _plant_rhs(plant, P, inline: bool | None):
+def _plant_rhs(plant, P, inline: bool | None, parametric: bool = False):
     """ẋ = (q̇, q̈, İ) of eqs. (1)–(2): ABA on the plant's model, İ = (u − R I − Ke q̇)/L."""
     n = plant.n
-    aba = aba_function(_snapped(plant.model), "rledctl_cl_aba")
+    aba = aba_function(_snapped(plant.model), "rledctl_cl_aba", parametric=parametric)
     if not (aba.n_instructions() <= INLINE_ABA_MAX if inline is None else inline):
         args = aba.sx_in()
         aba = ca.Function(aba.name(), args, aba.call(args), {"never_inline": True})
+    if parametric:
+        from rledctl.symbolic.regressor import full_parameters
+
+        theta = full_parameters(plant.model, np.asarray(plant.model.armature, float))
+        inertias, armature = (
+            P.add("plant_inertias", theta[: 10 * n]),
+            P.add("plant_armature", theta[10 * n :]),
+        )
+        dynamics = aba
+
+        def aba(q, q_dot, tau):
+            return dynamics(q, q_dot, tau, inertias, armature)
+
     KN, R, Ke = (P.add("plant_" + k, getattr(plant, "_" + k)) for k in ("KN", "R", "Ke"))
     L_inv = P.add("plant_L_inv", plant._L_inv)
     friction = plant._friction

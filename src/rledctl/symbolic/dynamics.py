@@ -19,16 +19,27 @@ from rledctl.symbolic.rnea import _joint_placement, joint_subspaces
 __all__ = ["aba_function", "symbolic_aba"]
 
 
-def symbolic_aba(model: pin.Model, q: ca.SX, v: ca.SX, tau: ca.SX) -> ca.SX:
-    """Joint accelerations q̈ (n,) [rad/s²] of ``model`` (constant inertias and armature).
+def symbolic_aba(
+    model: pin.Model,
+    q: ca.SX,
+    v: ca.SX,
+    tau: ca.SX,
+    inertias: ca.SX | None = None,
+    armature: ca.SX | None = None,
+) -> ca.SX:
+    """Joint accelerations q̈ (n,) [rad/s²] of ``model``.
 
     Args:
         model: a ``pin.Model`` of 1-dof joints (``RobotModel.model`` or a plant model).
         q, v, tau: (n,) SX joint coordinates (one per joint), velocities and torques.
+        inertias: (10n,) SX dynamic parameters of the bodies (Pinocchio's order, as
+            :func:`~rledctl.symbolic.regressor.full_parameters`); None: the model's, as constants.
+        armature: (n,) SX armatures J; None: ``model.armature`` as constants.
     """
     n = model.njoints - 1
     S = [ca.DM(s) for s in joint_subspaces(model)]
-    armature = np.asarray(model.armature, float)
+    if armature is None:
+        armature = np.asarray(model.armature, float)
     X, vel, c, IA, pA = (
         [None] * (n + 1),
         [None] * (n + 1),
@@ -44,7 +55,10 @@ def symbolic_aba(model: pin.Model, q: ca.SX, v: ca.SX, tau: ca.SX) -> ca.SX:
         vJ = S[k] * v[k]
         vel[i] = X[i] @ vel[model.parents[i]] + vJ
         c[i] = _cross_motion(vel[i]) @ vJ
-        inertia = ca.DM(np.asarray(model.inertias[i].matrix()))
+        if inertias is None:
+            inertia = ca.DM(np.asarray(model.inertias[i].matrix()))
+        else:
+            inertia = _spatial_inertia(inertias[10 * k : 10 * k + 10])
         IA[i] = ca.SX(inertia)
         pA[i] = _cross_force(vel[i]) @ (inertia @ vel[i])
     U, D, u = [None] * (n + 1), [None] * (n + 1), [None] * (n + 1)
@@ -71,13 +85,42 @@ def symbolic_aba(model: pin.Model, q: ca.SX, v: ca.SX, tau: ca.SX) -> ca.SX:
     return ca.vertcat(*qdd)
 
 
-def aba_function(model: pin.Model, name: str = "rledctl_aba") -> ca.Function:
-    """``Function(q, v, tau) → q̈`` of :func:`symbolic_aba`."""
+def aba_function(
+    model: pin.Model, name: str = "rledctl_aba", parametric: bool = False
+) -> ca.Function:
+    """``Function(q, v, tau) → q̈`` of :func:`symbolic_aba`.
+
+    With ``parametric``: ``Function(q, v, tau, inertias, armature) → q̈``, the inertial
+    parameters (10n) and armatures (n) as inputs, so one function serves every plant of the
+    same kinematics (scaled inertias, payloads, rotor inertias).
+    """
     n = model.njoints - 1
     q, v, tau = ca.SX.sym("q", n), ca.SX.sym("v", n), ca.SX.sym("tau", n)
+    if parametric:
+        pi, J = ca.SX.sym("inertias", 10 * n), ca.SX.sym("armature", n)
+        return ca.Function(
+            name,
+            [q, v, tau, pi, J],
+            [symbolic_aba(model, q, v, tau, pi, J)],
+            ["q", "v", "tau", "inertias", "armature"],
+            ["q_ddot"],
+        )
     return ca.Function(
         name, [q, v, tau], [symbolic_aba(model, q, v, tau)], ["q", "v", "tau"], ["q_ddot"]
     )
+
+
+def _spatial_inertia(pi):
+    """6×6 spatial inertia (lin, ang) from [m, h, Ixx, Ixy, Iyy, Ixz, Iyz, Izz] (h = m·c,
+    inertia about the body origin): [[m·1, −[h]×], [[h]×, Ī]], Pinocchio's ``matrix()``."""
+    m, h = pi[0], pi[1:4]
+    inertia = ca.vertcat(
+        ca.horzcat(pi[4], pi[5], pi[7]),
+        ca.horzcat(pi[5], pi[6], pi[8]),
+        ca.horzcat(pi[7], pi[8], pi[9]),
+    )
+    H = _skew(h)
+    return ca.vertcat(ca.horzcat(m * ca.SX.eye(3), -H), ca.horzcat(H, inertia))
 
 
 def _symmetric(M):
