@@ -460,15 +460,9 @@ def _scenario_from_args(args: argparse.Namespace):
 
 
 def _read_yaml(path: str):
-    import yaml
+    from rledctl.config import read_yaml
 
-    p = Path(path)
-    if not p.is_file():
-        raise RledError(f"{path}: file not found")
-    try:
-        return yaml.safe_load(p.read_text())
-    except yaml.YAMLError as exc:
-        raise RledError(f"{path}: malformed YAML ({type(exc).__name__})") from None
+    return read_yaml(path, "file")
 
 
 def _print_metrics(name: str, result, out: Path, figures) -> None:

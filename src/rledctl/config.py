@@ -44,7 +44,14 @@ from rledctl.robot import RobotModel, load_robot
 from rledctl.simulate import LoopSettings, Measurement
 from rledctl.trajectory import Trajectory, check_within_limits, trajectory_from_config
 
-__all__ = ["Scenario", "Setup", "canonical_scenario_path", "load_scenario", "scenario_for"]
+__all__ = [
+    "Scenario",
+    "Setup",
+    "canonical_scenario_path",
+    "load_scenario",
+    "read_yaml",
+    "scenario_for",
+]
 
 
 class _Strict(BaseModel):
@@ -247,17 +254,24 @@ class Scenario:
 def load_scenario(path: str | Path) -> Scenario:
     """Read and validate a scenario YAML file (relative paths inside are relative to it)."""
     path = Path(path)
+    data = read_yaml(path, "scenario file")
+    if not isinstance(data, dict):
+        raise ConfigError(f"{path}: top level must be a mapping of sections")
+    return Scenario(_validate(data, str(path)), path.resolve())
+
+
+def read_yaml(path: str | Path, what: str = "file") -> Any:
+    """A YAML file's content; ConfigError ``<path>: <what> not found`` or ``malformed YAML at
+    line N`` (the one reader of scenario, sweep, controller and trajectory files)."""
+    path = Path(path)
     if not path.is_file():
-        raise ConfigError(f"{path}: scenario file not found")
+        raise ConfigError(f"{path}: {what} not found")
     try:
-        data = yaml.safe_load(path.read_text())
+        return yaml.safe_load(path.read_text())
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         line = f" at line {mark.line + 1}" if mark is not None else ""
         raise ConfigError(f"{path}: malformed YAML{line}") from None
-    if not isinstance(data, dict):
-        raise ConfigError(f"{path}: top level must be a mapping of sections")
-    return Scenario(_validate(data, str(path)), path.resolve())
 
 
 def canonical_scenario_path() -> Path:

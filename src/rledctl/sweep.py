@@ -60,7 +60,6 @@ from pathlib import Path
 from typing import Any, Literal
 
 import numpy as np
-import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
 from rledctl.config import Scenario, load_scenario
@@ -197,14 +196,10 @@ class Sweep:
 
 def load_sweep(path: str | Path) -> Sweep:
     """Read and validate a sweep file; one :class:`ConfigError` line naming file and key."""
+    from rledctl.config import read_yaml
+
     path = Path(path)
-    if not path.is_file():
-        raise ConfigError(f"{path}: sweep file not found")
-    try:
-        data = yaml.safe_load(path.read_text())
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        raise ConfigError(f"{path}: malformed YAML{_at_line(mark)}") from None
+    data = read_yaml(path, "sweep file")
     if not isinstance(data, dict):
         raise ConfigError(f"{path}: top level must be a mapping (name, base, axes, ...)")
     spec = _validate(SweepSpec, data, str(path))
@@ -812,7 +807,3 @@ def _json_default(obj: Any) -> Any:
     if isinstance(obj, np.ndarray):
         return obj.tolist()
     return str(obj)
-
-
-def _at_line(mark: Any) -> str:
-    return f" at line {mark.line + 1}" if mark is not None else ""
