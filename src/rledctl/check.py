@@ -14,55 +14,18 @@
 - ``electrical_time_constant``, ``rk4_substep``: Ts against L/R, the plant substep
   against RK4's stability region;
 - ``stability_perfect_current``, ``stability_electrics``: eigenvalues of the sampled
-  closed loop linearised at Ts (method below);
+  closed loop linearised at Ts (method: :mod:`rledctl.stability`);
 - ``peak_current``: the paper's initial-current estimate against the ratings.
 
 For controllers other than ``hybrid``/``hybrid_fixed`` only ``build`` and the Ts/L/R
 findings apply; ``hybrid_analysis`` says so.
-
-Linearisation (``stability_*``). At ``points`` times t_j evenly spread over the run,
-the loop is linearised about the *static* point q* = q_d(t_j) with the controller's
-trajectory frozen at q_d ≡ q*, q̇_d = q̈_d = 0 (as in robots/two_link/README.md). This
-is an exact equilibrium of the sampled loop: q̇ = 0, I* = Φa(q*, 0, 0) α_ak (the true
-gravity current, K_N I* = G(q*)), q̃ = 0, w̄ = 0, α̂ = α_ak (in the interior of Π: the
-projection is inactive). The speed-dependent terms of the moving trajectory (B(q, q̇_d),
-K_e q̇_d, the q̇_d, q̈_d columns of Φa) are left out; they are small against the fast
-mode and a moving "equilibrium" would be only approximate. The one-sample map
-(controller ``step`` at t_k, u held, plant RK4 over Ts with the scenario's substeps,
-``step`` at t_k+1) is differentiated by central differences on the actual Python
-plant (Pinocchio ABA) and controller code. Two models:
-
-(a) perfect current tracking: I = I_d,k held over Ts; state (q, q̇, w̄, α̂);
-(b) motor electrics (2) with the robust term of (17) replaced by a linear gain,
-    u = L0 İ_p + R0 I_d + v_eq − k (I − I_d); state (q, q̇, I, w̄, α̂). v_eq = (R − R0) I*
-    is the relay's equivalent control at the equilibrium (a constant: no effect on the
-    Jacobian). With a boundary layer ε, k = ρ_j/ε (its slope, ρ_j along the trajectory at
-    t_j). With sgn, k_i = L_i/Ts: in discrete time a relay with enough amplitude ρ flips
-    Ĩ's sign every sample, so the mean current follows I_d within about one sample — a
-    deadbeat gain, the middle of the sampled current loop's stable range 0 < k < 2L/Ts.
-    (The describing function at the chatter amplitude ρTs/(2L), 8L/(πTs), lies beyond
-    that range and is no small-signal gain.) The same model with k = 0 (robust term
-    omitted) is reported alongside.
-
-α̂ enters the map only through Φa(q*, 0, 0) α̂ and Φa(q*, 0, 0)ᵀ z at first order, so
-the α̂ directions in the null space of Φa(q*, 0, 0) are exact unit eigenvalues
-(parameter directions a static point does not excite); they are removed analytically
-(all p of them when σ = 0), δ̂ is neutral at Ĩ = 0 and left out, and any remaining
-|z − 1| < 1e-9 is excluded too. Reported: max |z| over the other eigenvalues (PASS if
-< 1 at every point, FAIL "unstable at Ts = …" otherwise), s = ln z / Ts of that mode
-and of the "fast pair", the fastest lightly damped oscillatory pair (:func:`_fast_pair`).
-The excited α̂ directions are kept: the Δq̃ part of the update (9) makes Φa α̂ carry
-−σΦaΦaᵀq̃, an extra stiffness that dominates γ²Γ(γ²+κ) when σ is large. The
-linearisation cannot see the relay's slew limit ρ/L (a large transient may still
-chatter or cycle), nor the voltage saturation.
 """
 
 from __future__ import annotations
 
-import copy
 import math
 import time
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -72,12 +35,11 @@ import pinocchio as pin
 from rledctl.config import Scenario, Setup, load_scenario
 from rledctl.control.hybrid import HybridAdaptiveRobust, theorem_conditions
 from rledctl.results import jsonable
-from rledctl.trajectory import Trajectory
+from rledctl.stability import sampled_data_eigenvalues
 
 __all__ = ["CheckReport", "Finding", "check_scenario"]
 
 LEVELS = ("pass", "warn", "fail")
-UNIT_TOL = 1e-9  # |z − 1| below this: an unexcited direction, excluded
 RESOLUTION_FRACTION = 0.25  # warn when ρTs/L exceeds this fraction of the typical current
 RK4_REAL_LIMIT = 2.785  # RK4 is stable for real λh ∈ [−2.785, 0]
 
@@ -459,25 +421,17 @@ def _peak_finding(setup: Setup, gains, n: int) -> Finding:
 
 
 def _stability_findings(setup, ctrl, alpha_true, t_pts, rho_pts) -> list[Finding]:
-    """Eigenvalues of the linearised one-sample map at static points, models (a) and (b)."""
+    """The eigenvalues of :func:`~rledctl.stability.sampled_data_eigenvalues` as findings."""
     Ts = setup.settings.Ts
-    act = setup.actuators
-    L = np.asarray(act.L, float)
+    L = np.asarray(setup.actuators.L, float)
     eps = ctrl.gains.boundary_layer
-    results: dict[str, list[dict]] = {"a": [], "b": [], "b0": []}
-    for t, rho in zip(t_pts, rho_pts, strict=True):
-        q_star = setup.trajectory.evaluate(float(t))[0]
-        lin = _Linearisation(setup, ctrl, q_star, alpha_true)
-        k = L / Ts if eps is None else np.full(L.size, rho / eps)
-        for key, model, gain in (("a", "current", None), ("b", "electrics", k)):
-            results[key].append({"t": float(t), "q": q_star, "k": gain, **lin.eig(model, gain)})
-        results["b0"].append({"t": float(t), **lin.eig("electrics", np.zeros(L.size))})
+    results = sampled_data_eigenvalues(setup, ctrl, alpha_true, t_pts, rho_pts)
     k_text = (
         "sgn → k = L/Ts = " + _vec(L / Ts) + " Ω"
         if eps is None
         else f"sat(Ĩ/ε) → k = ρ_j/ε = {np.min(rho_pts) / eps:.3g}…{np.max(rho_pts) / eps:.3g} Ω"
     )
-    worst0 = max(results["b0"], key=lambda r: r["max_abs_z"])
+    worst0 = max(results["electrics_k0"], key=lambda r: r["max_abs_z"])
     extra = (
         f"; robust term omitted (k = 0): max|z| = {worst0['max_abs_z']:.7g}"
         f" ({_mode(worst0['z_worst'], Ts)})"
@@ -486,12 +440,12 @@ def _stability_findings(setup, ctrl, alpha_true, t_pts, rho_pts) -> list[Finding
         _stability_finding(
             "stability_perfect_current",
             "perfect current tracking (I = I_d held over Ts)",
-            results["a"],
+            results["perfect_current"],
             Ts,
             "",
         ),
         _stability_finding(
-            "stability_electrics", f"motor electrics, {k_text}", results["b"], Ts, extra
+            "stability_electrics", f"motor electrics, {k_text}", results["electrics"], Ts, extra
         ),
     ]
 
@@ -543,167 +497,6 @@ def _stability_finding(key, what, res, Ts, extra) -> Finding:
     return Finding(key, "pass" if stable else "fail", zmax, 1.0, msg, details)
 
 
-class _Linearisation:
-    """The sampled closed loop about the static point q* (module docstring), by finite differences.
-
-    A shallow copy of the controller gets the frozen trajectory q_d ≡ q*, an unbounded Π
-    (interior linearisation), no voltage saturation and δ̂ = 0 (the robust term is replaced
-    by the explicit gain of model (b)); the scenario's controller is not touched.
-    """
-
-    def __init__(self, setup: Setup, ctrl: HybridAdaptiveRobust, q_star, alpha_true):
-        self.plant, self.n = setup.plant, setup.robot.n
-        s = setup.settings
-        self.Ts = s.Ts
-        self.substeps = s.substeps or max(1, math.ceil(s.Ts / self.plant.suggested_substep()))
-        self.h = s.Ts / self.substeps
-        c = copy.copy(ctrl)
-        c.trajectory = _Hold(q_star)
-        c.theta_min = np.full(ctrl.p, -np.inf)
-        c.theta_max = np.full(ctrl.p, np.inf)
-        c.gains = replace(ctrl.gains, saturate_voltage=False)
-        c.state = None
-        self.ctrl, self.q_star, self.alpha_star = c, np.asarray(q_star, float), alpha_true
-        n = self.n
-        phi = np.asarray(setup.regressor.phi_a(q_star, np.zeros(n), np.zeros(n)))
-        self.I_star = phi @ alpha_true  # K_N I* = G(q*) of the plant [A]
-        # excited α̂ directions: an orthonormal basis of range(Φa(q*, 0, 0)ᵀ)
-        if ctrl.gains.sigma == 0.0:
-            self.B = np.zeros((ctrl.p, 0))
-        else:
-            _, sv, Vt = np.linalg.svd(phi, full_matrices=False)
-            r = int(np.sum(sv > 1e-10 * max(float(sv[0]) if sv.size else 0.0, 1e-300)))
-            self.B = Vt[:r].T
-        self.t0 = 1.0
-        c.reset(self.t0, self.q_star, self.I_star)
-        R = np.asarray(self.plant.actuators.R, float)
-        self._u_star = self._control(
-            self.q_star, self.I_star, np.zeros(n), np.zeros(self.B.shape[1])
-        )
-        self.v_eq = R * self.I_star - self._u_star  # relay's equivalent control [V]
-
-    def eig(self, model: str, k: np.ndarray | None) -> dict[str, Any]:
-        """max|z| (non-unit), that z, the fast pair z, unit-eigenvalue count, F(x*) − x*."""
-        n, r = self.n, self.B.shape[1]
-        electrics = model == "electrics"
-        x0 = np.concatenate(
-            [self.q_star, np.zeros(n)]
-            + ([self.I_star] if electrics else [])
-            + [np.zeros(n), np.zeros(r)]
-        )
-        scale = np.concatenate(
-            [np.full(n, 1e-6), np.full(n, 1e-5)]
-            + ([1e-5 * np.maximum(1.0, np.abs(self.I_star))] if electrics else [])
-            + [np.full(n, 1e-6), np.full(r, 1e-6)]
-        )
-
-        def fmap(x: np.ndarray) -> np.ndarray:
-            return self._map(x, electrics, k)
-
-        residual = float(np.max(np.abs(fmap(x0) - x0)))
-        jac = np.empty((x0.size, x0.size))
-        for j in range(x0.size):
-            xp, xm = x0.copy(), x0.copy()
-            xp[j] += scale[j]
-            xm[j] -= scale[j]
-            jac[:, j] = (fmap(xp) - fmap(xm)) / (xp[j] - xm[j])
-        z = np.linalg.eigvals(jac)
-        unit = np.abs(z - 1.0) < UNIT_TOL
-        zs = z[~unit]
-        p = self.ctrl.p
-        n_unit = int(np.sum(unit)) + (p - r)
-        if zs.size == 0:
-            return {
-                "max_abs_z": 0.0,
-                "z_worst": 0j,
-                "fast_pair": None,
-                "unit": n_unit,
-                "residual": residual,
-            }
-        i = int(np.argmax(np.abs(zs)))
-        fast = _fast_pair(zs, self.Ts)
-        return {
-            "max_abs_z": float(np.abs(zs[i])),
-            "z_worst": complex(zs[i]),
-            "fast_pair": fast,
-            "unit": n_unit,
-            "residual": residual,
-        }
-
-    # ------------------------------------------------------------------ helpers
-
-    def _set_state(self, q, w_bar, c) -> None:
-        s = self.ctrl.state
-        s.t, s.k = self.t0, 1
-        s.q_tilde_prev = q - self.q_star
-        s.w_bar = np.array(w_bar, float)
-        s.alpha_hat = self.alpha_star + self.B @ c
-        s.delta_hat = np.zeros(3)
-        s.delta_hat_step = np.zeros(3)
-
-    def _control(self, q, I, w_bar, c) -> np.ndarray:
-        """u_k of (17) with δ̂ = 0 (no robust term) at the state of sample k [V]."""
-        self._set_state(q, w_bar, c)
-        return np.array(self.ctrl.step(self.t0, q, I))
-
-    def _map(self, x: np.ndarray, electrics: bool, k: np.ndarray | None) -> np.ndarray:
-        """One sample: x_k → x_k+1, x = (q, q̇, [I,] w̄, c) with α̂ = α* + B c."""
-        n = self.n
-        q, v = x[:n], x[n : 2 * n]
-        off = 3 * n if electrics else 2 * n
-        I = x[2 * n : 3 * n] if electrics else None
-        w_bar, c = x[off : off + n], x[off + n :]
-        s = self.ctrl.state
-        if electrics:
-            u = self._control(q, I, w_bar, c) + self.v_eq - k * (I - s.I_d)
-            xp = np.concatenate([q, v, I])
-            for _ in range(self.substeps):
-                xp = self.plant.rk4_step(xp, u, self.h)
-            q1, v1, I1 = xp[:n], xp[n : 2 * n], xp[2 * n :]
-        else:
-            self._control(q, self.I_star, w_bar, c)
-            I1 = s.I_d.copy()  # perfect current tracking: I = I_d,k held over Ts
-            q1, v1 = _rk4_mechanical(self.plant, q, v, I1, self.h, self.substeps)
-        self.ctrl.step(self.t0 + self.Ts, q1, I1)  # advances w̄ (8) and α̂ (9)–(11)
-        parts = [q1, v1] + ([I1] if electrics else [])
-        c1 = self.B.T @ (s.alpha_hat - self.alpha_star)
-        return np.concatenate(parts + [s.w_bar, c1])
-
-
-class _Hold(Trajectory):
-    """q_d ≡ q* (n,) [rad], q̇_d = q̈_d = q_d⁽³⁾ = 0: the frozen trajectory of a static point."""
-
-    def __init__(self, q_star: np.ndarray):
-        self._q = np.asarray(q_star, float).copy()
-        self.n = self._q.size
-
-    def _evaluate(self, t):
-        zeros = np.zeros((t.size, self.n))
-        return (np.tile(self._q, (t.size, 1)), zeros, zeros.copy(), zeros.copy())
-
-
-def _rk4_mechanical(plant, q, v, I, h, substeps):
-    """Eq. (1) alone with the current I (n,) [A] held: ``substeps`` RK4 steps of h [s]."""
-    u0 = np.zeros_like(I)
-
-    def acc(qq, vv):
-        return plant.dynamics(qq, vv, I, u0)[0]
-
-    for _ in range(substeps):
-        a1 = acc(q, v)
-        q2, v2 = q + 0.5 * h * v, v + 0.5 * h * a1
-        a2 = acc(q2, v2)
-        q3, v3 = q + 0.5 * h * v2, v + 0.5 * h * a2
-        a3 = acc(q3, v3)
-        q4, v4 = q + h * v3, v + h * a3
-        a4 = acc(q4, v4)
-        q, v = (
-            q + (h / 6.0) * (v + 2.0 * v2 + 2.0 * v3 + v4),
-            v + (h / 6.0) * (a1 + 2.0 * a2 + 2.0 * a3 + a4),
-        )
-    return q, v
-
-
 def _plant_jacobian(plant, q: np.ndarray) -> np.ndarray:
     """∂ẋ/∂x of eqs. (1)–(2) at rest at q with the gravity current, u = R I (3n, 3n)."""
     n = plant.n
@@ -720,23 +513,6 @@ def _plant_jacobian(plant, q: np.ndarray) -> np.ndarray:
         xm[j] -= d
         jac[:, j] = (plant.state_derivative(xp, u) - plant.state_derivative(xm, u)) / (2 * d)
     return jac
-
-
-def _fast_pair(z: np.ndarray, Ts: float) -> complex | None:
-    """The "fast pair": of the oscillatory z (Im z > 0) with s = ln z / Ts below half the
-    Nyquist frequency (|Im s| < π/(2Ts)) and lightly damped (ζ = −Re s/|s| < 0.5), the one
-    of highest frequency; if none is, the least damped oscillatory z. None if z has no pair.
-    """
-    pairs = z[z.imag > 1e-12]
-    if pairs.size == 0:
-        return None
-    s = np.log(pairs) / Ts
-    zeta = -s.real / np.abs(s)
-    light = (np.abs(s.imag) < np.pi / (2 * Ts)) & (zeta < 0.5)
-    if np.any(light):
-        cand = pairs[light]
-        return complex(cand[int(np.argmax(np.abs(np.log(cand).imag)))])
-    return complex(pairs[int(np.argmax(np.abs(pairs)))])
 
 
 def _mode(z: complex, Ts: float) -> str:
