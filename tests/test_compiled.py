@@ -27,7 +27,7 @@ from rledctl.config import Setup, load_scenario
 from rledctl.control import HybridAdaptiveRobust, HybridGains
 from rledctl.errors import ConfigError
 from rledctl.plant import RLEDPlant
-from rledctl.simulate import LoopSettings, Measurement, run_closed_loop, simulate
+from rledctl.simulate import LoopSettings, Measurement, run_setup, simulate
 from rledctl.symbolic import codegen
 from rledctl.symbolic.closed_loop import compile_loop, run_compiled
 from rledctl.symbolic.regressor import derive_regressor
@@ -41,16 +41,7 @@ def _scenario(name: str = "two_link_paper", **sections):
 
 
 def _python(setup):
-    return run_closed_loop(
-        setup.plant,
-        setup.controller,
-        setup.trajectory,
-        setup.q0,
-        setup.q_dot0,
-        setup.I0,
-        settings=setup.settings,
-        measurement=setup.measurement,
-    )
+    return run_setup(setup)
 
 
 def _both(scenario):

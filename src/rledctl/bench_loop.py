@@ -192,7 +192,7 @@ def bench_closed_loop_vs_aba(ctx: RobotContext, settings: Settings) -> list[Meas
 
 def bench_compiled_vs_python(ctx: RobotContext, settings: Settings) -> list[Measurement]:
     """Per-sample python backend time / compiled backend time on the same setup."""
-    from rledctl.simulate import run_closed_loop
+    from rledctl.simulate import run_setup
     from rledctl.symbolic.closed_loop import compile_loop, run_compiled
 
     duration = 0.02 if settings.samples < 1000 else 0.1
@@ -201,9 +201,7 @@ def bench_compiled_vs_python(ctx: RobotContext, settings: Settings) -> list[Meas
     t_p, t_c = [], []
     for _ in range(max(1, settings.repeats // 2)):
         s = closed_loop_setup(ctx, duration)
-        res = run_closed_loop(
-            s.plant, s.controller, s.trajectory, s.q0, s.q_dot0, s.I0, s.settings, s.measurement
-        )
+        res = run_setup(s)
         t_p.append(res.info["wall_time_s"])
         long = replace(setup, settings=replace(setup.settings, duration=20 * duration))
         t_c.append(run_compiled(long, progress=False, runner=runner).info["wall_time_s"] / 20)

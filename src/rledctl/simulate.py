@@ -23,7 +23,7 @@ import math
 import sys
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -31,7 +31,7 @@ from rledctl.plant import RLEDPlant
 from rledctl.results import SimResult
 from rledctl.trajectory import Trajectory
 
-__all__ = ["LoopSettings", "Measurement", "run_closed_loop", "simulate"]
+__all__ = ["LoopSettings", "Measurement", "run_closed_loop", "run_setup", "simulate"]
 
 
 @dataclass(frozen=True)
@@ -246,10 +246,8 @@ def simulate(
 
         raise ConfigError(f"unknown backend '{backend}' (available: compiled, python)")
     setup = scenario.build()
-    settings = setup.settings if progress is None else _with_progress(setup.settings, progress)
+    settings = setup.settings if progress is None else replace(setup.settings, progress=progress)
     if backend == "compiled":
-        from dataclasses import replace
-
         from rledctl.symbolic.closed_loop import run_compiled
 
         return run_compiled(
@@ -257,6 +255,13 @@ def simulate(
             info={"scenario": scenario.name},
             parametric_plant=parametric_plant,
         )
+    return run_setup(replace(setup, settings=settings), info={"scenario": scenario.name})
+
+
+def run_setup(setup, info: dict | None = None) -> SimResult:
+    """Run a :class:`~rledctl.config.Setup` on the python backend (the counterpart of
+    :func:`rledctl.symbolic.closed_loop.run_compiled`): :func:`run_closed_loop` with its
+    plant, controller, trajectory, initial state, settings and measurement model."""
     return run_closed_loop(
         setup.plant,
         setup.controller,
@@ -264,19 +269,13 @@ def simulate(
         setup.q0,
         setup.q_dot0,
         setup.I0,
-        settings=settings,
+        settings=setup.settings,
         measurement=setup.measurement,
-        info={"scenario": scenario.name},
+        info=info,
     )
 
 
 # --------------------------------------------------------------------------- helpers
-
-
-def _with_progress(settings: LoopSettings, progress: bool) -> LoopSettings:
-    from dataclasses import replace
-
-    return replace(settings, progress=progress)
 
 
 def _log_sample(log, j, t, x, n, trajectory, signals, u) -> int:
