@@ -5,7 +5,7 @@ Usage (from the repository root):
     .venv/bin/python benchmarks/bench_closed_loop.py            # two_link, ur5, panda
     .venv/bin/python benchmarks/bench_closed_loop.py --quick --robots two_link
 
-The benchmarks themselves live in :mod:`rledctl.bench_loop` (``rledctl bench`` runs them too);
+The benchmarks themselves live in :mod:`rledctl.bench.loop` (``rledctl bench`` runs them too);
 see that module's docstring for what each ratio means and its goal.
 """
 
@@ -15,8 +15,8 @@ import argparse
 import sys
 from pathlib import Path
 
-from rledctl.bench import format_table, run_benchmarks, to_json
-from rledctl.bench_loop import LOOP_BENCHMARKS
+from rledctl.bench.loop import LOOP_BENCHMARKS
+from rledctl.bench.run import format_table, run_benchmarks, to_json
 
 RESULTS = Path(__file__).resolve().parent / "results" / "closed_loop.json"
 

@@ -5,7 +5,7 @@ Usage (from the repository root):
     .venv/bin/python benchmarks/bench_regressor.py            # two_link, ur5, panda
     .venv/bin/python benchmarks/bench_regressor.py --quick --robots two_link
 
-The same functions as ``rledctl bench`` (:func:`rledctl.bench.run_benchmarks`).
+The same functions as ``rledctl bench`` (:func:`rledctl.bench.run.run_benchmarks`).
 """
 
 from __future__ import annotations
@@ -14,7 +14,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from rledctl.bench import format_table, run_benchmarks, to_json
+from rledctl.bench.run import format_table, run_benchmarks, to_json
 
 RESULTS = Path(__file__).resolve().parent / "results" / "regressor.json"
 

@@ -29,7 +29,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from rledctl.sweep import load_sweep, run_sweep
+from rledctl.studies.sweep import load_sweep, run_sweep
 
 RESULTS = Path(__file__).resolve().parent / "results" / "sweep.json"
 BASE = Path(__file__).resolve().parents[1] / "configs" / "two_link_paper.yaml"
@@ -134,7 +134,7 @@ def _sweep_file(work: Path, runs: int, duration: float) -> Path:
 
 def _warm(base: str) -> None:
     """On a worker: import rledctl, load the robot and derive its regressor (cached)."""
-    from rledctl.config import load_scenario
+    from rledctl.sim.scenario import load_scenario
 
     load_scenario(base).build()
 

@@ -1,6 +1,6 @@
 # Example actuator set for the two_link robot (robots/two_link): one DC motor per joint.
 #
-# Load with:  rledctl.actuators.load_actuators("configs/example_actuators.yaml", load_robot("two_link"))
+# Load with:  rledctl.load_actuators("configs/example_actuators.yaml", load_robot("two_link"))
 #
 # Plant (paper eqs (1)-(2)):  (D(q) + J) q̈ + C q̇ + G = K_N I,   L İ + R I + K_e q̇ = u
 # Every value is on the joint side, SI units. `nominal:` is what the controller believes

@@ -10,9 +10,9 @@ import numpy as np
 import pytest
 import yaml
 
-from rledctl.actuators import ActuatorSet, load_actuators
 from rledctl.errors import ConfigError
-from rledctl.robot import load_robot
+from rledctl.model.actuators import ActuatorSet, load_actuators
+from rledctl.model.robot import load_robot
 
 EXAMPLE = Path(__file__).resolve().parents[1] / "configs" / "example_actuators.yaml"
 DELETE = object()
@@ -322,7 +322,7 @@ def test_from_dict_rejects_non_mapping_and_names_source(robot):
 
 def test_a_misspelt_field_is_named_not_the_field_it_leaves_missing(tmp_path):
     from rledctl import load_robot
-    from rledctl.actuators import load_actuators
+    from rledctl.model.actuators import load_actuators
 
     path = tmp_path / "a.yaml"
     path.write_text(

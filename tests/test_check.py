@@ -8,9 +8,9 @@ from pathlib import Path
 import pytest
 import yaml
 
-from rledctl.check import CheckReport, check_scenario
-from rledctl.config import Scenario, load_scenario
 from rledctl.errors import ConfigError
+from rledctl.sim.scenario import Scenario, load_scenario
+from rledctl.studies.check import CheckReport, check_scenario
 
 CONFIGS = Path(__file__).resolve().parents[1] / "configs"
 PAPER = CONFIGS / "two_link_paper.yaml"

@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pytest
 
-from rledctl.cli import main
+from rledctl.cli.main import main
 
 TOL = 1e-10
 
@@ -37,16 +37,16 @@ def test_robots_lists_two_link_and_panda_with_their_dof(capsys):
 
 
 def test_robots_lists_a_robot_that_fails_to_load_with_its_error(capsys, monkeypatch):
-    import rledctl.robot
+    import rledctl.model.robot
 
-    real = rledctl.robot.load_robot
+    real = rledctl.model.robot.load_robot
 
     def failing(name, *a, **k):
         if name == "ur3":
-            raise rledctl.robot.ModelError("ur3: broken on purpose\nsecond line")
+            raise rledctl.model.robot.ModelError("ur3: broken on purpose\nsecond line")
         return real(name, *a, **k)
 
-    monkeypatch.setattr(rledctl.robot, "load_robot", failing)
+    monkeypatch.setattr(rledctl.model.robot, "load_robot", failing)
     code, out, _ = _run(capsys, "robots", "--json")
     assert code == 0
     robots = {r["name"]: r for r in json.loads(out)["robots"]}
@@ -73,14 +73,14 @@ def test_regressor_check_json_reports_all_identities_to_round_off(capsys):
 
 
 def test_regressor_check_fails_with_exit_code_1_when_an_identity_breaks(capsys, monkeypatch):
-    import rledctl.cli
+    import rledctl.cli.main
 
     def broken(reg, samples=200, seed=0):
         errors = dict.fromkeys(("Y_vs_regressor", "Y_pi_vs_rnea", "phi_alpha_vs_rnea"), 0.0)
         errors["phi_outside_blocks"] = 1e-3
         return {"samples": samples, "seed": seed, "tolerance": TOL, "errors": errors, "ok": False}
 
-    monkeypatch.setattr(rledctl.cli, "check_regressor", broken)
+    monkeypatch.setattr(rledctl.cli.main, "check_regressor", broken)
     code, out, err = _run(capsys, "regressor", "two_link", "--check")
     assert code == 1
     assert "CHECK FAILED" in out
@@ -115,24 +115,24 @@ def test_missing_urdf_path_is_one_line_on_stderr_with_exit_code_2(capsys, tmp_pa
 
 
 def test_os_errors_that_leak_are_user_errors(capsys, monkeypatch):
-    import rledctl.robot
+    import rledctl.model.robot
 
     def unreadable(*a, **k):
         raise PermissionError(13, "Permission denied", "/some/arm.urdf")
 
-    monkeypatch.setattr(rledctl.robot, "load_robot", unreadable)
+    monkeypatch.setattr(rledctl.model.robot, "load_robot", unreadable)
     code, _, err = _run(capsys, "regressor", "two_link")
     assert code == 2
     assert err.strip() == "rledctl: error: /some/arm.urdf: Permission denied"
 
 
 def test_unexpected_exception_is_an_internal_error_and_debug_reraises(capsys, monkeypatch):
-    import rledctl.robot
+    import rledctl.model.robot
 
     def boom(*a, **k):
         raise ZeroDivisionError("boom")
 
-    monkeypatch.setattr(rledctl.robot, "load_robot", boom)
+    monkeypatch.setattr(rledctl.model.robot, "load_robot", boom)
     code, _, err = _run(capsys, "regressor", "two_link")
     assert code == 1
     assert err.strip() == (

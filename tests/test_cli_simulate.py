@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from rledctl.cli import main
+from rledctl.cli.main import main
 
 CONFIGS = Path(__file__).resolve().parents[1] / "configs"
 

@@ -22,16 +22,16 @@ import numpy as np
 import pytest
 
 from rledctl import load_robot
-from rledctl.actuators import ActuatorSet
-from rledctl.config import Setup, load_scenario
 from rledctl.control import HybridAdaptiveRobust, HybridGains
 from rledctl.errors import ConfigError
-from rledctl.plant import RLEDPlant
-from rledctl.simulate import LoopSettings, Measurement, run_setup, simulate
+from rledctl.model.actuators import ActuatorSet
+from rledctl.model.trajectory import Sinusoid
+from rledctl.sim.compiled import compile_loop, run_compiled
+from rledctl.sim.plant import RLEDPlant
+from rledctl.sim.run import LoopSettings, Measurement, run_setup, simulate
+from rledctl.sim.scenario import Setup, load_scenario
 from rledctl.symbolic import codegen
-from rledctl.symbolic.closed_loop import compile_loop, run_compiled
 from rledctl.symbolic.regressor import derive_regressor
-from rledctl.trajectory import Sinusoid
 
 CONFIGS = Path(__file__).resolve().parents[1] / "configs"
 
@@ -276,8 +276,8 @@ def test_without_a_compiler_the_run_completes_in_the_vm_with_one_warning(tmp_pat
 def test_parametric_plant_shares_one_library_across_plants_and_agrees(tmp_path, monkeypatch):
     """With the plant's inertias as inputs, a heavier payload or scaled inertias reuse the same
     compiled library and give the same run as the constant form (which builds one per plant)."""
-    from rledctl.config import canonical_scenario_path, load_scenario
-    from rledctl.simulate import simulate
+    from rledctl.sim.run import simulate
+    from rledctl.sim.scenario import canonical_scenario_path, load_scenario
 
     base = load_scenario(canonical_scenario_path()).with_updates(simulation={"duration": 0.05})
     variants = [

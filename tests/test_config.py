@@ -9,11 +9,11 @@ import numpy as np
 import pytest
 import yaml
 
-from rledctl.config import canonical_scenario_path, load_scenario, scenario_for
 from rledctl.errors import ConfigError, RledError
-from rledctl.plots import write_figures
-from rledctl.results import SimResult
-from rledctl.simulate import simulate
+from rledctl.sim.plots import write_figures
+from rledctl.sim.results import SimResult
+from rledctl.sim.run import simulate
+from rledctl.sim.scenario import canonical_scenario_path, load_scenario, scenario_for
 
 CONFIGS = Path(__file__).resolve().parents[1] / "configs"
 

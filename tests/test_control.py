@@ -19,7 +19,6 @@ import pytest
 from conftest import regressor_by_name, robot_by_name
 from scipy.integrate import quad, solve_ivp
 
-from rledctl.actuators import load_actuators
 from rledctl.control import (
     CONTROLLERS,
     ComputedTorque,
@@ -34,7 +33,8 @@ from rledctl.control import (
     theorem_conditions,
 )
 from rledctl.errors import ConfigError
-from rledctl.trajectory import Sinusoid
+from rledctl.model.actuators import load_actuators
+from rledctl.model.trajectory import Sinusoid
 
 ACTUATORS = Path(__file__).resolve().parents[1] / "configs" / "example_actuators.yaml"
 TS = 1e-3

@@ -7,7 +7,7 @@ import pinocchio as pin
 import pytest
 from conftest import IDENTITY_ROBOTS, relative_error, robot_by_name
 
-from rledctl.plant import Payload, PlantDeviations, plant_model
+from rledctl.sim.plant import Payload, PlantDeviations, plant_model
 from rledctl.symbolic.dynamics import aba_function
 
 

@@ -10,8 +10,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from rledctl.config import canonical_scenario_path, load_scenario
-from rledctl.simulate import simulate
+from rledctl.sim.run import simulate
+from rledctl.sim.scenario import canonical_scenario_path, load_scenario
 
 LAST_QUARTER_BOUND = 1e-3  # [rad], README: measured 3.2e-4 / 2.7e-4
 

@@ -7,10 +7,10 @@ import numpy as np
 import pytest
 from conftest import robot_by_name
 
-from rledctl.actuators import ActuatorSet
-from rledctl.plant import Payload, PlantDeviations, RLEDPlant, plant_model
-from rledctl.simulate import LoopSettings, Measurement, run_closed_loop
-from rledctl.trajectory import Sinusoid
+from rledctl.model.actuators import ActuatorSet
+from rledctl.model.trajectory import Sinusoid
+from rledctl.sim.plant import Payload, PlantDeviations, RLEDPlant, plant_model
+from rledctl.sim.run import LoopSettings, Measurement, run_closed_loop
 
 
 def _actuators(robot, KN=1.0, L=2e-3, R=1.5, J=0.05) -> ActuatorSet:

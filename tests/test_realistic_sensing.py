@@ -12,8 +12,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from rledctl.compare import compare
-from rledctl.config import canonical_scenario_path, load_scenario
+from rledctl.sim.scenario import canonical_scenario_path, load_scenario
+from rledctl.studies.compare import compare
 
 REALISTIC_BOUND = 2e-3  # [rad] last-quarter RMS per joint under realistic sensing
 SEEDS = (0, 1, 2)

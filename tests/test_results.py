@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 from rledctl.errors import ConfigError
-from rledctl.plots import plot_tracking_error, write_figures
-from rledctl.results import SimResult
+from rledctl.sim.plots import plot_tracking_error, write_figures
+from rledctl.sim.results import SimResult
 
 N = 401  # t = 0, 0.01, ..., 4 s
 

@@ -9,10 +9,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from rledctl.cli import main
-from rledctl.config import load_scenario
+from rledctl.cli.main import main
 from rledctl.errors import ConfigError
-from rledctl.sweep import (
+from rledctl.sim.scenario import load_scenario
+from rledctl.studies.sweep import (
     RMS,
     format_best,
     format_robustness,
@@ -253,7 +253,7 @@ def test_bundled_sweeps_load():
 
 def test_a_run_that_raises_is_a_row_with_its_cause(tmp_path):
     """Γ with 3 entries for 2 joints passes the file check but fails when the run is built."""
-    from rledctl.sweep import _run_point
+    from rledctl.studies.sweep import _run_point
 
     sweep = load_sweep(_write(tmp_path, SMALL))
     row = _run_point(sweep, {"controller.gains.Gamma": [1.0, 2.0, 3.0]}, "k")

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from rledctl.errors import ConfigError
-from rledctl.trajectory import (
+from rledctl.model.trajectory import (
     PointToPoint,
     Sinusoid,
     SplineTrajectory,

@@ -21,9 +21,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from rledctl.config import load_scenario
 from rledctl.errors import RledError
-from rledctl.simulate import simulate
+from rledctl.sim.run import simulate
+from rledctl.sim.scenario import load_scenario
 
 CONFIGS = Path(__file__).resolve().parent.parent / "configs"
 

@@ -5,14 +5,14 @@ The public API (see README.md and docs/architecture.md): ``load_robot``,
 ``RLEDPlant``, ``load_scenario``, ``simulate``, ``SimResult``, and the errors.
 """
 
-from rledctl.actuators import ActuatorSet, load_actuators
-from rledctl.config import Scenario, load_scenario
 from rledctl.control import Controller, HybridAdaptiveRobust, HybridGains
 from rledctl.errors import ConfigError, DivergenceError, ModelError, RledError
-from rledctl.plant import PlantDeviations, RLEDPlant
-from rledctl.results import SimResult
-from rledctl.robot import RobotModel, load_robot
-from rledctl.simulate import simulate
+from rledctl.model.actuators import ActuatorSet, load_actuators
+from rledctl.model.robot import RobotModel, load_robot
+from rledctl.sim.plant import PlantDeviations, RLEDPlant
+from rledctl.sim.results import SimResult
+from rledctl.sim.run import simulate
+from rledctl.sim.scenario import Scenario, load_scenario
 from rledctl.symbolic.regressor import AugmentedRegressor, derive_regressor
 
 __all__ = [

@@ -179,8 +179,8 @@ class ComputedTorque(ControllerBase):
     so that L İ = (R + Lω_c)(I_d − I): a first-order current loop of bandwidth ω_c + R/L.
 
     Args:
-        robot_true: the plant's :class:`~rledctl.robot.RobotModel` (its ``model`` is copied).
-        actuators: the plant's :class:`~rledctl.actuators.ActuatorSet` (true values used).
+        robot_true: the plant's :class:`~rledctl.model.robot.RobotModel` (its ``model`` is copied).
+        actuators: the plant's :class:`~rledctl.model.actuators.ActuatorSet` (true values used).
         trajectory: the desired q_d(t).
         Ts: sample period [s].
         Kp, Kd: scalar or (n,) gains [1/s², 1/s]; default ω², 2ω with ω = 20 rad/s.

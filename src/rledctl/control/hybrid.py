@@ -194,10 +194,10 @@ class HybridAdaptiveRobust(EmbeddedCurrentController):
 
     Args:
         regressor: the :class:`~rledctl.symbolic.regressor.AugmentedRegressor` of the arm.
-        actuators: an :class:`~rledctl.actuators.ActuatorSet`; only its nominal L0, R0, Ke0,
+        actuators: an :class:`~rledctl.model.actuators.ActuatorSet`; only its nominal L0, R0, Ke0,
             KN0, J0 and ``voltage_limit`` are used (passing ``actuators.nominal()`` is the same).
         gains: :class:`HybridGains`.
-        trajectory: the desired q_d(t) (a :class:`~rledctl.trajectory.Trajectory`).
+        trajectory: the desired q_d(t) (a :class:`~rledctl.model.trajectory.Trajectory`).
         Ts: sample period [s].
         nominal_robot: the model α̂(0) and Π come from (default: ``regressor.robot``).
         name: registry name (default ``"hybrid"``).

@@ -27,7 +27,7 @@ import numpy as np
 import pinocchio as pin
 import scipy.linalg
 
-from rledctl.robot import RobotModel
+from rledctl.model.robot import RobotModel
 from rledctl.symbolic.codegen import BatchFunction, compile_batched
 from rledctl.symbolic.rnea import PARAMETER_ORDER, build_symbolic_rnea, christoffel_terms
 

@@ -1,6 +1,6 @@
 """Recursive Newton–Euler in CasADi SX over a Pinocchio model tree, inertial parameters symbolic.
 
-The pass walks the reduced ``pin.Model`` of a :class:`~rledctl.robot.RobotModel`
+The pass walks the reduced ``pin.Model`` of a :class:`~rledctl.model.robot.RobotModel`
 (``jointPlacements``, ``parents``, the constant motion subspace S of each 1-dof joint,
 ``model.gravity``) with the joint coordinates θ (one per joint: a continuous joint is
 its angle), velocities and accelerations as symbols, and with every body's ten

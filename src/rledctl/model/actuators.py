@@ -44,7 +44,7 @@ from pydantic import BaseModel, BeforeValidator, ConfigDict, ValidationError
 from pydantic_core import PydanticCustomError
 
 from rledctl.errors import ConfigError
-from rledctl.robot import RobotModel
+from rledctl.model.robot import RobotModel
 
 __all__ = ["ActuatorSet", "load_actuators"]
 

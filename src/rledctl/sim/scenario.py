@@ -37,12 +37,12 @@ import numpy as np
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
-from rledctl.actuators import ActuatorSet, load_actuators
 from rledctl.errors import ConfigError, RledError
-from rledctl.plant import Payload, PlantDeviations, RLEDPlant
-from rledctl.robot import RobotModel, load_robot
-from rledctl.simulate import LoopSettings, Measurement
-from rledctl.trajectory import Trajectory, check_within_limits, trajectory_from_config
+from rledctl.model.actuators import ActuatorSet, load_actuators
+from rledctl.model.robot import RobotModel, load_robot
+from rledctl.model.trajectory import Trajectory, check_within_limits, trajectory_from_config
+from rledctl.sim.plant import Payload, PlantDeviations, RLEDPlant
+from rledctl.sim.run import LoopSettings, Measurement
 
 __all__ = [
     "Scenario",
@@ -276,7 +276,7 @@ def read_yaml(path: str | Path, what: str = "file") -> Any:
 
 def canonical_scenario_path() -> Path:
     """``configs/two_link_paper.yaml``: the paper's canonical case (``rledctl simulate``)."""
-    from rledctl.robot import _bundled_root
+    from rledctl.model.robot import _bundled_root
 
     root = _bundled_root()
     path = None if root is None else root.parent / "configs" / "two_link_paper.yaml"
@@ -300,7 +300,7 @@ def scenario_for(
     Defaults: the redesign with the paper's gains; a sinusoid of 0.2 rad (kept inside the
     joint limits) about the robot's reference posture at 0.2–0.35 Hz; q(0) = q_d(0) + 0.02
     rad; Ts = 1e-4 s for 5 s. Each section given replaces the default one. ``actuated_joints``
-    and ``locked`` are those of :func:`~rledctl.robot.load_robot`.
+    and ``locked`` are those of :func:`~rledctl.model.robot.load_robot`.
     """
     act_path = Path(actuators).resolve()
     if not act_path.is_file():

@@ -18,9 +18,9 @@ from dataclasses import dataclass, field
 import numpy as np
 import pinocchio as pin
 
-from rledctl.actuators import ActuatorSet
 from rledctl.errors import ConfigError
-from rledctl.robot import RobotModel
+from rledctl.model.actuators import ActuatorSet
+from rledctl.model.robot import RobotModel
 
 __all__ = ["Payload", "PlantDeviations", "RLEDPlant"]
 

@@ -14,7 +14,7 @@
 - ``electrical_time_constant``, ``rk4_substep``: Ts against L/R, the plant substep
   against RK4's stability region;
 - ``stability_perfect_current``, ``stability_electrics``: eigenvalues of the sampled
-  closed loop linearised at Ts (method: :mod:`rledctl.stability`);
+  closed loop linearised at Ts (method: :mod:`rledctl.studies.stability`);
 - ``peak_current``: the paper's initial-current estimate against the ratings.
 
 For controllers other than ``hybrid``/``hybrid_fixed`` only ``build`` and the Ts/L/R
@@ -32,10 +32,10 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
-from rledctl.config import Scenario, Setup, load_scenario
 from rledctl.control.hybrid import HybridAdaptiveRobust, theorem_conditions
-from rledctl.results import jsonable
-from rledctl.stability import sampled_data_eigenvalues
+from rledctl.sim.results import jsonable
+from rledctl.sim.scenario import Scenario, Setup, load_scenario
+from rledctl.studies.stability import sampled_data_eigenvalues
 
 __all__ = ["CheckReport", "Finding", "check_scenario"]
 
@@ -137,7 +137,7 @@ def check_scenario(scenario_or_path: Scenario | str | Path, points: int = 12) ->
     """Check a scenario (object or YAML path) without simulating it.
 
     Args:
-        scenario_or_path: a :class:`~rledctl.config.Scenario` or the path of its YAML.
+        scenario_or_path: a :class:`~rledctl.sim.scenario.Scenario` or the path of its YAML.
         points: number of static points q_d(t_j) of the linearised stability check
             (t_j evenly spread over [0, duration]); keep it small for n = 7 arms.
 
@@ -421,7 +421,7 @@ def _peak_finding(setup: Setup, gains, n: int) -> Finding:
 
 
 def _stability_findings(setup, ctrl, alpha_true, t_pts, rho_pts) -> list[Finding]:
-    """The eigenvalues of :func:`~rledctl.stability.sampled_data_eigenvalues` as findings."""
+    """The eigenvalues of ``sampled_data_eigenvalues`` as findings."""
     Ts = setup.settings.Ts
     L = np.asarray(setup.actuators.L, float)
     eps = ctrl.gains.boundary_layer

@@ -12,6 +12,7 @@ Exit codes: 0 success; 1 a check failed (``regressor --check``) or an internal e
 from __future__ import annotations
 
 import argparse
+import importlib
 import json
 import math
 import sys
@@ -25,7 +26,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from rledctl.errors import RledError
-from rledctl.results import jsonable
+from rledctl.sim.results import jsonable
 
 if TYPE_CHECKING:
     from rledctl.symbolic.regressor import AugmentedRegressor
@@ -109,7 +110,7 @@ def _robots_args(p: argparse.ArgumentParser) -> None:
 
 
 def _robots(args: argparse.Namespace) -> int:
-    from rledctl.robot import bundled_robots, load_robot, zoo_robots
+    from rledctl.model.robot import bundled_robots, load_robot, zoo_robots
 
     entries = []
     sources = [(name, "bundled") for name in bundled_robots()]
@@ -168,7 +169,7 @@ def _regressor_args(p: argparse.ArgumentParser) -> None:
 
 
 def _regressor(args: argparse.Namespace) -> int:
-    from rledctl.robot import load_robot
+    from rledctl.model.robot import load_robot
     from rledctl.symbolic.regressor import derive_regressor
 
     with _quiet_stdout(args.json):
@@ -322,7 +323,7 @@ def _bench_args(p: argparse.ArgumentParser) -> None:
 
 
 def _bench(args: argparse.Namespace) -> int:
-    from rledctl.bench import format_table, run_benchmarks, to_json
+    from rledctl.bench.run import format_table, run_benchmarks, to_json
 
     def progress(msg: str) -> None:
         print(f"rledctl bench: {msg}", file=sys.stderr, flush=True)
@@ -397,8 +398,8 @@ def _simulate_args(p: argparse.ArgumentParser) -> None:
 
 
 def _simulate(args: argparse.Namespace) -> int:
-    from rledctl.plots import write_figures
-    from rledctl.simulate import simulate
+    from rledctl.sim.plots import write_figures
+    from rledctl.sim.run import simulate
 
     scenario = _scenario_from_args(args)
     sim = {}
@@ -423,7 +424,7 @@ def _simulate(args: argparse.Namespace) -> int:
 
 
 def _scenario_from_args(args: argparse.Namespace):
-    from rledctl.config import (
+    from rledctl.sim.scenario import (
         NAMED_TRAJECTORIES,
         canonical_scenario_path,
         load_scenario,
@@ -460,7 +461,7 @@ def _scenario_from_args(args: argparse.Namespace):
 
 
 def _read_yaml(path: str):
-    from rledctl.config import read_yaml
+    from rledctl.sim.scenario import read_yaml
 
     return read_yaml(path, "file")
 
@@ -526,8 +527,8 @@ def _check_args(p: argparse.ArgumentParser) -> None:
 
 
 def _check(args: argparse.Namespace) -> int:
-    from rledctl.check import check_scenario
-    from rledctl.config import canonical_scenario_path
+    from rledctl.sim.scenario import canonical_scenario_path
+    from rledctl.studies.check import check_scenario
 
     with _quiet_stdout(args.json):
         report = check_scenario(args.scenario or canonical_scenario_path(), points=args.points)
@@ -555,8 +556,8 @@ def _compare_args(p: argparse.ArgumentParser) -> None:
 
 
 def _compare(args: argparse.Namespace) -> int:
-    from rledctl.compare import compare, format_comparison
-    from rledctl.config import canonical_scenario_path, load_scenario
+    from rledctl.sim.scenario import canonical_scenario_path, load_scenario
+    from rledctl.studies.compare import compare, format_comparison
 
     scenario = load_scenario(args.scenario or canonical_scenario_path())
     sensing = ("clean", "realistic") if args.sensing == "both" else (args.sensing,)
@@ -594,8 +595,8 @@ COMMANDS: tuple[Command, ...] = (
     Command(
         "sweep",
         "gain / robustness sweep on Dask: SWEEP.yaml → results table, Pareto front",
-        lambda p: __import__("rledctl.sweep").sweep.cli_arguments(p),
-        lambda args: __import__("rledctl.sweep").sweep.cli_run(args),
+        lambda p: importlib.import_module("rledctl.studies.sweep").cli_arguments(p),
+        lambda args: importlib.import_module("rledctl.studies.sweep").cli_run(args),
     ),
     Command("bench", "benchmark the symbolic pass against Pinocchio", _bench_args, _bench),
     Command("cache", "the code-generation cache: info or clear", _cache_args, _cache),

@@ -1,6 +1,6 @@
 """Presenting a sweep's results: the table, its trade-off front, robustness, the files.
 
-:class:`SweepTable` holds one row per point (see :func:`rledctl.sweep.run_sweep`);
+:class:`SweepTable` holds one row per point (see :func:`rledctl.studies.sweep.run_sweep`);
 :func:`pareto_front` picks the non-dominated runs (RMS tracking error vs peak |u| or |I|),
 :func:`summarize_robustness` counts per controller, :func:`format_best` and
 :func:`format_robustness` print them as Markdown, and :func:`write_report` writes

@@ -37,7 +37,7 @@ a row with ``status`` ``diverged`` / ``error`` and its ``cause``; the sweep goes
 Dask itself loses (a worker died) is an ``error`` row too, not saved, so a rerun retries it.
 
 The table (:class:`SweepTable`), its non-dominated front, the robustness summary and the
-files written from them are in :mod:`rledctl.sweep_report` (re-exported here), which also
+files written from them are in :mod:`rledctl.studies.sweep_report` (re-exported here), which also
 defines *bounded* and *converged* runs.
 """
 
@@ -60,9 +60,9 @@ from typing import Any, Literal
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
-from rledctl.config import Scenario, load_scenario
 from rledctl.errors import ConfigError, DivergenceError
-from rledctl.sweep_report import (  # re-exported: the table and its reporting
+from rledctl.sim.scenario import Scenario, load_scenario
+from rledctl.studies.sweep_report import (  # re-exported: the table and its reporting
     CONVERGED_RATIO,
     CONVERGED_RMS,
     PEAK_I,  # noqa: F401 (public, outside __all__)
@@ -202,7 +202,7 @@ class Sweep:
 
 def load_sweep(path: str | Path) -> Sweep:
     """Read and validate a sweep file; one :class:`ConfigError` line naming file and key."""
-    from rledctl.config import read_yaml
+    from rledctl.sim.scenario import read_yaml
 
     path = Path(path)
     data = read_yaml(path, "sweep file")
@@ -281,7 +281,7 @@ def scenario_for_point(
 
 def cli_arguments(p: Any) -> None:
     """Arguments of ``rledctl sweep`` (an ``argparse.ArgumentParser``)."""
-    p.add_argument("sweep_file", metavar="SWEEP.yaml", help="sweep file (see rledctl.sweep)")
+    p.add_argument("sweep_file", metavar="SWEEP.yaml", help="sweep file (rledctl.studies.sweep)")
     p.add_argument("--scheduler", metavar="ADDRESS", help="a running Dask scheduler's address")
     p.add_argument("--workers", type=int, metavar="N", help="local workers (default: all cores)")
     p.add_argument("--out", metavar="DIR", help="results directory (default out/sweeps/<name>)")
@@ -290,7 +290,7 @@ def cli_arguments(p: Any) -> None:
 
 def cli_run(args: Any) -> int:
     """``rledctl sweep``: run, then print the best configurations and the per-controller table."""
-    from rledctl.cli import _print_json, _quiet_stdout
+    from rledctl.cli.main import _print_json, _quiet_stdout
 
     if args.workers is not None and (args.workers < 1 or args.scheduler):
         raise ConfigError("--workers: a positive count, for the local cluster (no --scheduler)")
@@ -315,7 +315,7 @@ def cli_run(args: Any) -> int:
 
 def _run_point(sweep: Sweep, point: dict[str, Any], key: str) -> dict[str, Any]:
     """One Dask task: simulate a point; never raises (an exception is a row's cause)."""
-    from rledctl.simulate import simulate
+    from rledctl.sim.run import simulate
 
     t0 = time.perf_counter()
     row: dict[str, Any] = {"key": key, **point}

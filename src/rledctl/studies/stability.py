@@ -2,7 +2,7 @@
 
 :func:`sampled_data_eigenvalues` returns, at static points q_d(t_j), the eigenvalues of
 the one-sample map (controller ``step``, plant RK4 over Ts, ``step``) for the models (a),
-(b) and (b) with k = 0 below; :func:`rledctl.check.check_scenario` turns them into its
+(b) and (b) with k = 0 below; :func:`rledctl.studies.check.check_scenario` turns them into its
 ``stability_perfect_current`` and ``stability_electrics`` findings.
 
 Method. At ``points`` times t_j evenly spread over the run (``check_scenario``),
@@ -51,9 +51,9 @@ from typing import Any
 
 import numpy as np
 
-from rledctl.config import Setup
 from rledctl.control.hybrid import HybridAdaptiveRobust
-from rledctl.trajectory import Trajectory
+from rledctl.model.trajectory import Trajectory
+from rledctl.sim.scenario import Setup
 
 __all__ = ["UNIT_TOL", "sampled_data_eigenvalues"]
 

@@ -22,8 +22,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from rledctl.config import Scenario, load_scenario
-from rledctl.results import SimResult
+from rledctl.sim.results import SimResult
+from rledctl.sim.scenario import Scenario, load_scenario
 
 __all__ = ["CONTROLLERS_COMPARED", "ComparisonRow", "compare", "format_comparison"]
 
@@ -69,7 +69,7 @@ def compare(
         backend: simulation backend.
         keep_results: keep each run's :class:`SimResult` in its row.
     """
-    from rledctl.simulate import simulate
+    from rledctl.sim.run import simulate
 
     if not isinstance(scenario, Scenario):
         scenario = load_scenario(scenario)

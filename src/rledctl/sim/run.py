@@ -27,9 +27,9 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from rledctl.plant import RLEDPlant
-from rledctl.results import SimResult
-from rledctl.trajectory import Trajectory
+from rledctl.model.trajectory import Trajectory
+from rledctl.sim.plant import RLEDPlant
+from rledctl.sim.results import SimResult
 
 __all__ = ["LoopSettings", "Measurement", "run_closed_loop", "run_setup", "simulate"]
 
@@ -121,7 +121,7 @@ def run_closed_loop(
         info: extra entries for ``SimResult.info``.
 
     Returns:
-        :class:`~rledctl.results.SimResult`; ``info["status"]`` is ``"diverged"`` with
+        :class:`~rledctl.sim.results.SimResult`; ``info["status"]`` is ``"diverged"`` with
         ``info["divergence"] = {"t": ..., "cause": ...}`` if the run left its limits.
     """
     s = settings or LoopSettings()
@@ -221,12 +221,12 @@ def simulate(
     progress: bool | None = None,
     parametric_plant: bool = False,
 ) -> SimResult:
-    """Run a scenario (a :class:`~rledctl.config.Scenario` or a path to its YAML).
+    """Run a scenario (a :class:`~rledctl.sim.scenario.Scenario` or a path to its YAML).
 
     Args:
         scenario: the scenario object or file.
         backend: ``"compiled"`` (default: the whole loop as generated C, compiled once and
-            cached, :mod:`rledctl.symbolic.closed_loop`; CasADi's VM with one warning if there
+            cached, :mod:`rledctl.sim.compiled`; CasADi's VM with one warning if there
             is no C compiler) or ``"python"`` (reference: Pinocchio ABA + NumPy controller,
             and the one for controllers without a compiled form). They run the same loop
             and agree to round-off, which the paper case's sgn(Ĩ) relay amplifies over
@@ -237,7 +237,7 @@ def simulate(
             differ only in the plant's inertias or payloads (a sweep) share one library;
             slower per sample (ur5: +40 % ABA instructions).
     """
-    from rledctl.config import Scenario, load_scenario
+    from rledctl.sim.scenario import Scenario, load_scenario
 
     if not isinstance(scenario, Scenario):
         scenario = load_scenario(scenario)
@@ -248,7 +248,7 @@ def simulate(
     setup = scenario.build()
     settings = setup.settings if progress is None else replace(setup.settings, progress=progress)
     if backend == "compiled":
-        from rledctl.symbolic.closed_loop import run_compiled
+        from rledctl.sim.compiled import run_compiled
 
         return run_compiled(
             replace(setup, settings=settings),
@@ -259,8 +259,8 @@ def simulate(
 
 
 def run_setup(setup, info: dict | None = None) -> SimResult:
-    """Run a :class:`~rledctl.config.Setup` on the python backend (the counterpart of
-    :func:`rledctl.symbolic.closed_loop.run_compiled`): :func:`run_closed_loop` with its
+    """Run a :class:`~rledctl.sim.scenario.Setup` on the python backend (the counterpart of
+    :func:`rledctl.sim.compiled.run_compiled`): :func:`run_closed_loop` with its
     plant, controller, trajectory, initial state, settings and measurement model."""
     return run_closed_loop(
         setup.plant,

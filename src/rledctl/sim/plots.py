@@ -1,4 +1,4 @@
-"""Figures of a :class:`~rledctl.results.SimResult`, written as PNG files.
+"""Figures of a :class:`~rledctl.sim.results.SimResult`, written as PNG files.
 
 Figures are built as ``matplotlib.figure.Figure`` objects on an Agg canvas, so nothing
 touches pyplot's global state or needs a display; each figure is cleared after saving.
@@ -17,7 +17,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from numpy.typing import NDArray
 
-from rledctl.results import SimResult
+from rledctl.sim.results import SimResult
 
 __all__ = ["plot_tracking_error", "write_figures", "MAX_PARAMS_WITH_BOUNDS"]
 

@@ -1,12 +1,12 @@
 """The compiled closed loop: one sample of measurement, controller and plant as one CasADi
 function, generated C that chains it, thousands of samples per call from Python.
 
-One sample k (the wiring of :func:`rledctl.simulate.run_closed_loop`):
+One sample k (the wiring of :func:`rledctl.sim.run.run_closed_loop`):
 
 1. measurement: q_meas = Δ·floor(q/Δ + 1/2) with an encoder, I_meas = I + σ_I·ν_k
    (ν_k ~ N(0, 1) drawn in Python from the scenario's seeded stream: an input);
 2. the controller: the redesign (eqs. (6)–(20)), ``hybrid_fixed``, ``su1995`` or
-   ``computed_torque`` (:mod:`rledctl.symbolic.closed_loop_laws`), written in CasADi SX
+   ``computed_torque`` (:mod:`rledctl.sim.compiled_laws`), written in CasADi SX
    operation by operation as the NumPy reference computes it, so the two backends agree to
    round-off;
 3. the plant, eqs. (1)–(2): ``substeps`` classical RK4 steps of h = Ts/substeps with u held,
@@ -48,13 +48,13 @@ from typing import TYPE_CHECKING, Any
 import casadi as ca
 import numpy as np
 
-from rledctl.results import SimResult
-from rledctl.symbolic.closed_loop_laws import controller_law
+from rledctl.sim.compiled_laws import controller_law
+from rledctl.sim.results import SimResult
 from rledctl.symbolic.codegen import compile_function
 from rledctl.symbolic.dynamics import aba_function
 
 if TYPE_CHECKING:
-    from rledctl.config import Setup
+    from rledctl.sim.scenario import Setup
 
 __all__ = [
     "ClosedLoop",
@@ -150,7 +150,7 @@ class ClosedLoop:
 
 
 def closed_loop_step(setup: Setup) -> ca.Function:
-    """One sample of the loop of a :class:`~rledctl.config.Setup`: ``step(X, r, p) → (X_next, y)``.
+    """One sample of the loop of a :class:`~rledctl.sim.scenario.Setup`: ``step(X, r, p)``.
 
     :func:`build_closed_loop` returns it with the layouts of X, p, y and the numbers of p.
 
@@ -166,7 +166,7 @@ def build_closed_loop(
     """The :class:`ClosedLoop` of a setup: step Function, layouts and parameter values.
 
     Args:
-        setup: a :class:`~rledctl.config.Setup`.
+        setup: a :class:`~rledctl.sim.scenario.Setup`.
         inline_dynamics: expand the ABA at each of its 4·substeps uses, or call it as one C
             function; None: expand it if it has at most :data:`INLINE_ABA_MAX` instructions.
         parametric_plant: the plant's inertial parameters and rotor inertias are inputs (p)
@@ -326,7 +326,7 @@ def compile_loop(
     """Build the step of ``setup``, chain about ``samples`` of it, compile (cached) or load it.
 
     Args:
-        setup: a :class:`~rledctl.config.Setup`.
+        setup: a :class:`~rledctl.sim.scenario.Setup`.
         samples: target samples per call (rounded up to whole ``log_every`` blocks).
         inline_dynamics: see :func:`build_closed_loop`.
         flags: C compiler flags (default :data:`FLAGS`; part of the cache key).
@@ -347,9 +347,9 @@ def run_compiled(
     runner: CompiledLoop | None = None,
     parametric_plant: bool = False,
 ) -> SimResult:
-    """Run a :class:`~rledctl.config.Setup` through the compiled loop.
+    """Run a :class:`~rledctl.sim.scenario.Setup` through the compiled loop.
 
-    Same semantics as :func:`rledctl.simulate.run_closed_loop`: the same log times (every
+    Same semantics as :func:`rledctl.sim.run.run_closed_loop`: the same log times (every
     ``log_every``-th sample and the last), divergence stops the run with its time and cause
     and keeps the log up to it (the block it happened in is replayed sample by sample with
     the step in CasADi's VM, as is the block holding the last sample if it is not logged).
@@ -363,12 +363,12 @@ def run_compiled(
             :func:`build_closed_loop`); ignored when ``runner`` is given.
 
     Returns:
-        :class:`~rledctl.results.SimResult`, ``info["backend"] = "compiled"``.
+        :class:`~rledctl.sim.results.SimResult`, ``info["backend"] = "compiled"``.
 
     Raises:
         ConfigError: the controller has no compiled form (use backend='python').
     """
-    from rledctl.simulate import _divergence, _Progress
+    from rledctl.sim.run import _divergence, _Progress
 
     s = setup.settings
     runner = runner or compile_loop(setup, parametric_plant=parametric_plant)

@@ -194,7 +194,7 @@ def _law_output(e, v) -> dict[str, Any]:
 def _ct_law(ctl, S, P, q_meas, I_meas, q_dot, traj, first) -> dict[str, Any]:
     """Computed torque on the true model: τ_d = rnea(q, q̇, q̈d − Kd q̃̇ − Kp q̃), I_d = τ_d/K_N,
     u = R I_d + Ke q̇ + Lω_c(I_d − I) (true values, q̇ measured)."""
-    from rledctl.symbolic.closed_loop import _snapped  # the plant's model snapping, shared
+    from rledctl.sim.compiled import _snapped  # the plant's model snapping, shared
     from rledctl.symbolic.regressor import full_parameters
     from rledctl.symbolic.rnea import build_symbolic_rnea
 

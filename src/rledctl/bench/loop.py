@@ -2,7 +2,7 @@
 
 Also run alone by ``benchmarks/bench_closed_loop.py`` (writes benchmarks/results/closed_loop.json).
 
-Per robot, as ratios measured in the same run and interleaved (rledctl.bench's convention):
+Per robot, as ratios measured in the same run and interleaved (rledctl.bench.core):
 
 - ``closed_loop_vs_aba``: per-sample CPU time of ``run_compiled`` (measurement, controller,
   2 RK4 substeps = 8 ABAs, logging, the Python driver per chunk) / one ``pin.aba`` call from a
@@ -18,7 +18,7 @@ The setups: two_link is configs/two_link_paper.yaml; ur5 and panda (7 arm joints
 actuator set (L = 1 mH, R = 1 Ω, K_N = 10 N·m/A, J = 0.5 kg·m²), sinusoids about the reference
 posture and the redesign with a boundary layer (stable on both without tuning).
 
-Each benchmark is ``bench_*(ctx, settings) -> list[Measurement]`` as in :mod:`rledctl.bench`.
+Each benchmark is ``bench_*(ctx, settings) -> list[Measurement]`` as in :mod:`rledctl.bench.core`.
 """
 
 from __future__ import annotations
@@ -37,16 +37,16 @@ from pathlib import Path
 
 import numpy as np
 
-from rledctl.bench import (
+from rledctl.bench.core import (
     Measurement,
     RobotContext,
     Settings,
-    _cache_dir,
+    cache_dir,
 )
 
 
 def _configs() -> Path:
-    from rledctl.config import canonical_scenario_path
+    from rledctl.sim.scenario import canonical_scenario_path
 
     return canonical_scenario_path().parent
 
@@ -57,13 +57,13 @@ STEP_GOALS = {"two_link": 0.75, "ur5": 1.5}
 
 def closed_loop_setup(ctx: RobotContext, duration: float, **simulation):
     """The benchmark's setup of a robot (module docstring), lasting ``duration`` [s]."""
-    from rledctl.actuators import ActuatorSet
-    from rledctl.config import Setup, load_scenario
     from rledctl.control import HybridAdaptiveRobust, HybridGains
-    from rledctl.plant import RLEDPlant
-    from rledctl.simulate import LoopSettings
-    from rledctl.simulate import Measurement as Meas
-    from rledctl.trajectory import Sinusoid
+    from rledctl.model.actuators import ActuatorSet
+    from rledctl.model.trajectory import Sinusoid
+    from rledctl.sim.plant import RLEDPlant
+    from rledctl.sim.run import LoopSettings
+    from rledctl.sim.run import Measurement as Meas
+    from rledctl.sim.scenario import Setup, load_scenario
 
     if ctx.name == "two_link":
         sim = {"duration": duration, **simulation}
@@ -106,7 +106,7 @@ def bench_closed_loop_vs_aba(ctx: RobotContext, settings: Settings) -> list[Meas
     """
     import pinocchio as pin
 
-    from rledctl.symbolic.closed_loop import SAMPLES_PER_CALL, compile_loop, run_compiled
+    from rledctl.sim.compiled import SAMPLES_PER_CALL, compile_loop, run_compiled
 
     chunks = 2 if settings.samples < 1000 else 10
     setup = closed_loop_setup(ctx, 1.0)
@@ -192,8 +192,8 @@ def bench_closed_loop_vs_aba(ctx: RobotContext, settings: Settings) -> list[Meas
 
 def bench_compiled_vs_python(ctx: RobotContext, settings: Settings) -> list[Measurement]:
     """Per-sample python backend time / compiled backend time on the same setup."""
-    from rledctl.simulate import run_setup
-    from rledctl.symbolic.closed_loop import compile_loop, run_compiled
+    from rledctl.sim.compiled import compile_loop, run_compiled
+    from rledctl.sim.run import run_setup
 
     duration = 0.02 if settings.samples < 1000 else 0.1
     setup = closed_loop_setup(ctx, duration)
@@ -224,19 +224,19 @@ def bench_compiled_vs_python(ctx: RobotContext, settings: Settings) -> list[Meas
 
 def bench_closed_loop_compile(ctx: RobotContext, settings: Settings) -> list[Measurement]:
     """First build in a fresh cache and cached start-up (library copied to a second cache)."""
-    from rledctl.symbolic.closed_loop import compile_loop
+    from rledctl.sim.compiled import compile_loop
 
     setup = closed_loop_setup(ctx, 0.01)
     with tempfile.TemporaryDirectory(prefix="rledctl-bench-") as tmp:
         first, cached = Path(tmp, "first"), Path(tmp, "cached")
-        with _cache_dir(first):
+        with cache_dir(first):
             t0 = time.perf_counter()
             runner = compile_loop(setup)
             t_first = time.perf_counter() - t0
         if not runner.compiled:
             return []
         shutil.copytree(first, cached)
-        with _cache_dir(cached):
+        with cache_dir(cached):
             t0 = time.perf_counter()
             compile_loop(setup)
             t_cached = time.perf_counter() - t0
@@ -263,8 +263,8 @@ def bench_closed_loop_compile(ctx: RobotContext, settings: Settings) -> list[Mea
 
 _MEMORY_CHILD = """
 import json, resource, sys, time
-from rledctl.config import load_scenario
-from rledctl.symbolic.closed_loop import compile_loop, run_compiled
+from rledctl.sim.scenario import load_scenario
+from rledctl.sim.compiled import compile_loop, run_compiled
 sim = {"duration": float(sys.argv[2]), "Ts": 1e-4, "log_every": 10}
 setup = load_scenario(sys.argv[1]).with_updates(simulation=sim).build()
 runner = compile_loop(setup)

@@ -1,0 +1,228 @@
+"""What every benchmark shares: settings, a measurement row, the per-robot context, the
+machine description and the table/JSON formatting (``rledctl bench``).
+
+Machines are noisy (and this one shares its cores), so a verdict is a ratio of two
+measurements taken in the same run, interleaved so that load on another core affects
+both alike; absolute times are kept for context only.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import platform
+import sys
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+if TYPE_CHECKING:
+    from rledctl.model.robot import RobotModel
+    from rledctl.symbolic.regressor import AugmentedRegressor
+
+__all__ = [
+    "Benchmark",
+    "Measurement",
+    "RobotContext",
+    "Settings",
+    "cache_dir",
+    "format_table",
+    "machine_info",
+    "to_json",
+]
+
+
+@dataclass(frozen=True)
+class Settings:
+    """How much work each benchmark does (``quick`` shrinks every count).
+
+    Attributes:
+        samples: N, batch size of the per-sample timings.
+        repeats: interleaved repeats of a timed pair (median taken).
+        derivation_repeats: derivations per robot (median taken).
+        blas_single_thread: also time the derivation with BLAS limited to one thread.
+        seed: seed of the random states.
+    """
+
+    samples: int = 2000
+    repeats: int = 5
+    derivation_repeats: int = 3
+    blas_single_thread: bool = True
+    seed: int = 0
+
+    @classmethod
+    def for_mode(cls, quick: bool) -> Settings:
+        if quick:
+            return cls(samples=200, repeats=3, derivation_repeats=1, blas_single_thread=False)
+        return cls()
+
+
+@dataclass
+class Measurement:
+    """One row of the benchmark table.
+
+    Attributes:
+        benchmark: which benchmark produced it (``"derivation"``, ``"phi_a_vs_pinocchio"``...).
+        robot: robot name.
+        quantity: what ``value`` is, in words.
+        value: the measured number, in ``unit``.
+        unit: ``"ratio"``, ``"s"``, ``"ms"`` or ``"µs"``.
+        goal: upper bound the value should stay under, or None (context only).
+        details: the absolute times behind a ratio, and settings [µs, s, ...].
+    """
+
+    benchmark: str
+    robot: str
+    quantity: str
+    value: float
+    unit: str
+    goal: float | None = None
+    details: dict = field(default_factory=dict)
+
+    @property
+    def met(self) -> bool | None:
+        """Whether ``value <= goal`` (None without a goal)."""
+        return None if self.goal is None else bool(self.value <= self.goal)
+
+    def as_dict(self) -> dict:
+        return {**asdict(self), "met": self.met}
+
+
+@dataclass
+class RobotContext:
+    """What the benchmarks of one robot share: the robot and its regressor (derived once)."""
+
+    name: str
+    robot: RobotModel
+    regressor: AugmentedRegressor
+
+
+Benchmark = Callable[[RobotContext, Settings], list[Measurement]]
+
+
+# --------------------------------------------------------------------------- reporting
+
+
+def machine_info() -> dict:
+    """CPU model, cores, load, Python and library versions (the context of the numbers)."""
+    import casadi
+    import pinocchio
+
+    cpu = platform.processor() or platform.machine()
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    try:
+        usable = len(os.sched_getaffinity(0))
+    except AttributeError:  # not on Linux
+        usable = os.cpu_count()
+    try:
+        load = list(os.getloadavg())
+    except OSError:
+        load = None
+    return {
+        "cpu": cpu,
+        "cores": os.cpu_count(),
+        "cores_usable": usable,
+        "load_average": load,
+        "platform": platform.platform(),
+        "python": sys.version.split()[0],
+        "pinocchio": pinocchio.__version__,
+        "casadi": casadi.__version__,
+        "numpy": np.__version__,
+    }
+
+
+def format_table(result: dict) -> str:
+    """The result of :func:`run_benchmarks` as a plain-text table."""
+    m = result["machine"]
+    load = m.get("load_average")
+    lines = [
+        f"machine: {m['cpu']}, {m['cores']} cores ({m['cores_usable']} usable)"
+        + (f", load {load[0]:.2f}" if load else ""),
+        f"python {m['python']}, pinocchio {m['pinocchio']}, casadi {m['casadi']}, "
+        f"numpy {m['numpy']}",
+        f"settings: N = {result['settings']['samples']}, {result['settings']['repeats']} "
+        f"interleaved repeats{' (quick)' if result['settings']['quick'] else ''}",
+        "",
+    ]
+    header = ("robot", "benchmark", "value", "goal", "", "quantity")
+    table = [header]
+    for r in result["results"]:
+        goal = "" if r["goal"] is None else f"≤ {r['goal']:g}"
+        verdict = {None: "", True: "ok", False: "MISSED"}[r["met"]]
+        table.append(
+            (r["robot"], r["benchmark"], _value(r), goal, verdict, _quantity(r)),
+        )
+    widths = [max(len(row[i]) for row in table) for i in range(len(header) - 1)]
+    for row in table:
+        cells = [
+            c.ljust(w) if i != 2 else c.rjust(w)
+            for i, (c, w) in enumerate(zip(row, widths, strict=False))
+        ]
+        lines.append("  ".join([*cells, row[-1]]).rstrip())
+    missed = [r for r in result["results"] if r["met"] is False]
+    lines.append("")
+    lines.append(
+        "all goals met"
+        if not missed
+        else f"{len(missed)} goal(s) missed: "
+        + ", ".join(f"{r['robot']} {r['benchmark']}" for r in missed)
+    )
+    lines.append(f"benchmark wall time {result['wall_time_s']:.1f} s")
+    return "\n".join(lines)
+
+
+def to_json(result: dict) -> str:
+    """The result of :func:`run_benchmarks` as JSON text (non-finite numbers → null)."""
+
+    def clean(obj):
+        if isinstance(obj, dict):
+            return {str(k): clean(v) for k, v in obj.items()}
+        if isinstance(obj, (list, tuple)):
+            return [clean(v) for v in obj]
+        if isinstance(obj, np.generic):
+            obj = obj.item()
+        if isinstance(obj, float) and not math.isfinite(obj):
+            return None
+        return obj
+
+    return json.dumps(clean(result), indent=2, ensure_ascii=False, allow_nan=False)
+
+
+def _value(row: dict) -> str:
+    unit = row["unit"]
+    return f"{row['value']:.3f}" if unit == "ratio" else f"{row['value']:.3g} {unit}"
+
+
+def _quantity(row: dict) -> str:
+    d = row["details"]
+    if row["benchmark"] == "phi_a_vs_pinocchio":
+        return (
+            f"{row['quantity']}: {d['phi_a_us']:.2f} µs vs {d['pinocchio_us']:.2f} µs "
+            f"(of which allocating Φa's output ≈ {d['output_alloc_us']:.2f} µs)"
+        )
+    return row["quantity"]
+
+
+@contextmanager
+def cache_dir(path: Path) -> Iterator[None]:
+    """Point the code-generation cache at ``path`` for the duration of the block."""
+    old = os.environ.get("RLEDCTL_CACHE_DIR")
+    os.environ["RLEDCTL_CACHE_DIR"] = str(path)
+    try:
+        yield
+    finally:
+        if old is None:
+            del os.environ["RLEDCTL_CACHE_DIR"]
+        else:
+            os.environ["RLEDCTL_CACHE_DIR"] = old

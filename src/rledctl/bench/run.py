@@ -1,0 +1,73 @@
+"""``rledctl bench``: every benchmark (regressor and closed loop) on every robot, in one run."""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import asdict
+
+from rledctl.bench.core import (
+    Benchmark,
+    Measurement,
+    RobotContext,
+    Settings,
+    format_table,
+    machine_info,
+    to_json,
+)
+from rledctl.bench.loop import LOOP_BENCHMARKS
+from rledctl.bench.regressor import REGRESSOR_BENCHMARKS
+
+__all__ = ["BENCHMARKS", "format_table", "run_benchmarks", "to_json"]
+
+#: The benchmark table, in run order: name → function.
+BENCHMARKS: dict[str, Benchmark] = {**REGRESSOR_BENCHMARKS, **LOOP_BENCHMARKS}
+
+
+def run_benchmarks(
+    robots: Sequence[str] = ("two_link", "ur5", "panda"),
+    quick: bool = False,
+    benchmarks: Sequence[str] | None = None,
+    progress: Callable[[str], None] | None = None,
+) -> dict:
+    """Run every benchmark of :data:`BENCHMARKS` on every robot, in one run.
+
+    Args:
+        robots: robot names or URDF paths (``load_robot``).
+        quick: fewer samples and repeats (for tests and smoke runs).
+        benchmarks: names of the benchmarks to run (default: all, in table order).
+        progress: called with a short message before each step (e.g. print to stderr).
+
+    Returns:
+        ``{"machine": machine_info(), "settings": {...}, "results": [row dicts],
+        "goals_met": bool, "wall_time_s": float}``; a row is :meth:`Measurement.as_dict`.
+    """
+    from rledctl.model.robot import load_robot
+    from rledctl.symbolic.regressor import derive_regressor
+
+    settings = Settings.for_mode(quick)
+    names = list(BENCHMARKS) if benchmarks is None else list(benchmarks)
+    unknown = [b for b in names if b not in BENCHMARKS]
+    if unknown:
+        from rledctl.errors import ConfigError
+
+        raise ConfigError(
+            f"unknown benchmark(s) {', '.join(unknown)}: known {', '.join(BENCHMARKS)}"
+        )
+    say = progress or (lambda _msg: None)
+    t0 = time.perf_counter()
+    rows: list[Measurement] = []
+    for name in robots:
+        say(f"{name}: loading and deriving the regressor")
+        robot = load_robot(name)
+        ctx = RobotContext(name=str(name), robot=robot, regressor=derive_regressor(robot))
+        for bench in names:
+            say(f"{name}: {bench}")
+            rows += BENCHMARKS[bench](ctx, settings)
+    return {
+        "machine": machine_info(),
+        "settings": {**asdict(settings), "quick": quick, "robots": [str(r) for r in robots]},
+        "results": [r.as_dict() for r in rows],
+        "goals_met": all(r.met is not False for r in rows),
+        "wall_time_s": time.perf_counter() - t0,
+    }

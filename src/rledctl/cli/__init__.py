@@ -1,0 +1,1 @@
+"""The ``rledctl`` command: a thin shell over the Python API (``rledctl.cli.main:main``)."""
