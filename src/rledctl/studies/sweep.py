@@ -50,7 +50,6 @@ import json
 import math
 import os
 import re
-import sys
 import time
 from collections.abc import Iterator
 from dataclasses import dataclass
@@ -277,37 +276,6 @@ def scenario_for_point(
         data["simulation"]["duration"] = float(duration)
     touched = {p.split(".")[0] for p in point} | ({"simulation"} if duration else set())
     return base.with_updates(**{s: data[s] for s in touched | {"controller", "plant"}})
-
-
-def cli_arguments(p: Any) -> None:
-    """Arguments of ``rledctl sweep`` (an ``argparse.ArgumentParser``)."""
-    p.add_argument("sweep_file", metavar="SWEEP.yaml", help="sweep file (rledctl.studies.sweep)")
-    p.add_argument("--scheduler", metavar="ADDRESS", help="a running Dask scheduler's address")
-    p.add_argument("--workers", type=int, metavar="N", help="local workers (default: all cores)")
-    p.add_argument("--out", metavar="DIR", help="results directory (default out/sweeps/<name>)")
-    p.add_argument("--json", action="store_true", help="print the summary as JSON only")
-
-
-def cli_run(args: Any) -> int:
-    """``rledctl sweep``: run, then print the best configurations and the per-controller table."""
-    from rledctl.cli.main import _print_json, _quiet_stdout
-
-    if args.workers is not None and (args.workers < 1 or args.scheduler):
-        raise ConfigError("--workers: a positive count, for the local cluster (no --scheduler)")
-    sweep = load_sweep(args.sweep_file)
-    out = Path(args.out or Path("out") / "sweeps" / sweep.name)
-    with _quiet_stdout(args.json):
-        table = run_sweep(sweep, out, args.scheduler, args.workers, sys.stderr.isatty())
-    summary = json.loads(table.files["summary"].read_text())
-    if args.json:
-        _print_json({**summary, "out": str(out), "files": table.files})
-        return 0
-    counts = ", ".join(f"{v} {k}" for k, v in summary["status"].items())
-    print(f"{sweep.name}: {len(table)} points ({table.ran} run, {table.reused} reused): {counts}")
-    print(f"\nbest configurations (non-dominated, RMS q̃ last ¼ vs peak |u|):\n{format_best(table)}")
-    print(f"\nper controller:\n{format_robustness(summary['robustness'])}")
-    print(f"\nresults in {out}/ (results.csv, results.parquet, pareto.png, summary.json)")
-    return 0
 
 
 # --------------------------------------------------------------------------- helpers

@@ -1,0 +1,40 @@
+"""``rledctl bench``: the symbolic pass and the loop timed against Pinocchio (ratios)."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from rledctl.cli.common import print_json, quiet_stdout
+
+
+def configure(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--json", action="store_true", help="one JSON object on stdout")
+    p.add_argument("--quick", action="store_true", help="fewer samples and repeats")
+    p.add_argument(
+        "--robots",
+        nargs="+",
+        default=["two_link", "ur5", "panda"],
+        metavar="ROBOT",
+        help="robots to benchmark (default: two_link ur5 panda)",
+    )
+    p.add_argument("--out", type=Path, metavar="FILE", help="also write the JSON result to FILE")
+
+
+def run(args: argparse.Namespace) -> int:
+    from rledctl.bench.run import format_table, run_benchmarks, to_json
+
+    def progress(msg: str) -> None:
+        print(f"rledctl bench: {msg}", file=sys.stderr, flush=True)
+
+    with quiet_stdout(args.json):
+        result = run_benchmarks(robots=tuple(args.robots), quick=args.quick, progress=progress)
+    if args.out is not None:
+        args.out.parent.mkdir(parents=True, exist_ok=True)
+        args.out.write_text(to_json(result) + "\n")
+    if args.json:
+        print_json(result)
+    else:
+        print(format_table(result))
+    return 0

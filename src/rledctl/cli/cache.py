@@ -1,0 +1,39 @@
+"""``rledctl cache info|clear``: the code-generation cache (compiled libraries)."""
+
+from __future__ import annotations
+
+import argparse
+
+from rledctl.cli.common import print_json
+
+
+def configure(p: argparse.ArgumentParser) -> None:
+    p.add_argument("action", choices=("info", "clear"), help="show or empty the cache")
+    p.add_argument("--json", action="store_true", help="one JSON object on stdout")
+
+
+def run(args: argparse.Namespace) -> int:
+    from rledctl.symbolic.codegen import cache_dir, clear_cache
+
+    root = cache_dir()
+    if args.action == "clear":
+        removed = clear_cache()
+        out: dict = {"cache_dir": str(root), "removed": removed}
+        text = f"removed {removed} file(s) from {root}"
+    else:
+        libs = sorted(root.glob("*.so")) if root.is_dir() else []
+        size = sum(p.stat().st_size for p in libs)
+        out = {
+            "cache_dir": str(root),
+            "exists": root.is_dir(),
+            "libraries": len(libs),
+            "bytes": size,
+        }
+        text = f"{root}: {len(libs)} compiled libraries, {size / 1e6:.1f} MB"
+        if not root.is_dir():
+            text = f"{root}: empty (not created yet)"
+    if args.json:
+        print_json(out)
+    else:
+        print(text)
+    return 0

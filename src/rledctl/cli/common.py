@@ -1,0 +1,91 @@
+"""What the subcommands share: JSON on stdout, tables, number formats, argument types.
+
+In JSON mode a subcommand prints one JSON object on stdout and nothing else:
+:func:`quiet_stdout` sends whatever the computation prints to stderr meanwhile.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from collections.abc import Sequence
+from contextlib import nullcontext, redirect_stdout
+
+from rledctl.sim.results import jsonable
+
+__all__ = [
+    "fmt",
+    "one_line",
+    "positive_float",
+    "positive_int",
+    "print_json",
+    "print_table",
+    "quiet_stdout",
+]
+
+
+def print_json(obj) -> None:
+    """``obj`` (NumPy values and paths made JSON) as indented JSON; NaN is an error."""
+    print(json.dumps(jsonable(obj), indent=2, ensure_ascii=False, allow_nan=False))
+
+
+def print_table(header: Sequence[str], rows: Sequence[Sequence[str]]) -> None:
+    """A rich table on a terminal, else plain columns separated by two spaces."""
+    if sys.stdout.isatty():
+        try:
+            from rich.console import Console
+            from rich.table import Table
+        except ImportError:  # pragma: no cover - rich is a dependency
+            pass
+        else:
+            from rich.text import Text
+
+            table = Table()
+            for i, name in enumerate(header):
+                table.add_column(name, no_wrap=i == 0)
+            for row in rows:
+                table.add_row(*(Text(c) for c in row))  # names are not markup
+            Console().print(table)
+            return
+    widths = [max(len(r[i]) for r in [header, *rows]) for i in range(len(header))]
+    for row in [header, *rows]:
+        print("  ".join(c.ljust(w) for c, w in zip(row, widths, strict=True)).rstrip())
+
+
+def quiet_stdout(json_mode: bool):
+    """In JSON mode, send anything printed while computing to stderr (stdout: JSON only)."""
+    return redirect_stdout(sys.stderr) if json_mode else nullcontext()
+
+
+def one_line(text: str) -> str:
+    """The non-blank lines of ``text``, stripped and joined by ``; ``."""
+    return "; ".join(line.strip() for line in text.splitlines() if line.strip())
+
+
+def fmt(x) -> str:
+    """Three significant digits; ``—`` for a missing value."""
+    return "—" if x is None else f"{x:.3g}"
+
+
+def positive_int(text: str) -> int:
+    """argparse type: an integer ≥ 1."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"'{text}' is not an integer") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be a positive integer, got {value}")
+    return value
+
+
+def positive_float(text: str) -> float:
+    """argparse type: a finite number > 0."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"'{text}' is not a number") from None
+    if not (math.isfinite(value) and value > 0):
+        raise argparse.ArgumentTypeError(f"must be a positive number, got {text}")
+    return value

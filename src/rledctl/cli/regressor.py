@@ -1,0 +1,112 @@
+"""``rledctl regressor ROBOT``: the augmented regressor's rows; ``--check`` against Pinocchio."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from rledctl.cli.common import positive_int, print_json, quiet_stdout
+from rledctl.symbolic.validation import CHECK_TOL, check_regressor
+
+_CHECK_LABELS = {
+    "Y_vs_regressor": "Y vs pin.computeJointTorqueRegressor (first 10n columns)",
+    "Y_pi_vs_rnea": "Y·π vs pin.rnea",
+    "phi_alpha_vs_rnea": "Φa·α_a vs pin.rnea with armature J ~ U[0.01, 0.5]",
+    "phi_outside_blocks": "largest |Φa| entry outside its row block",
+}
+
+
+def configure(p: argparse.ArgumentParser) -> None:
+    p.add_argument("robot", metavar="ROBOT", help="zoo name, bundled name or URDF path")
+    p.add_argument(
+        "--check",
+        action="store_true",
+        help=f"check Y, Y·π and Φa·α_a against Pinocchio (tolerance {CHECK_TOL:g})",
+    )
+    p.add_argument(
+        "--samples",
+        type=positive_int,
+        default=200,
+        metavar="N",
+        help="random (q, v, a) of the check (default 200)",
+    )
+    p.add_argument("--seed", type=int, default=0, help="seed of the check's samples (default 0)")
+    p.add_argument("--json", action="store_true", help="one JSON object on stdout")
+
+
+def run(args: argparse.Namespace) -> int:
+    from rledctl.model.robot import load_robot
+    from rledctl.symbolic.regressor import derive_regressor
+
+    with quiet_stdout(args.json):
+        robot = load_robot(args.robot)
+        reg = derive_regressor(robot)
+        check = check_regressor(reg, args.samples, args.seed) if args.check else None
+    rows = []
+    for i, sl in enumerate(reg.row_slices):
+        prefix = f"tau{i + 1}: "
+        names = [nm.removeprefix(prefix) for nm in reg.parameter_names[sl]]
+        rows.append({"joint": robot.joint_names[i], "m_i": reg.row_sizes[i], "parameters": names})
+    out = {
+        "robot": robot.name,
+        "urdf": str(robot.urdf_path),
+        "n": robot.n,
+        "joint_names": list(robot.joint_names),
+        "joint_types": list(robot.joint_types),
+        "locked_joints": list(robot.locked_joints),
+        "m_total": reg.m_total,
+        "row_sizes": list(reg.row_sizes),
+        "rows": rows,
+        "derivation_time_s": reg.derivation_time_s,
+    }
+    if check is not None:
+        out["check"] = check
+    if args.json:
+        print_json(out)
+    else:
+        _print_regressor(out)
+    if check is not None and not check["ok"]:
+        bad = [k for k, e in check["errors"].items() if not e <= CHECK_TOL]
+        print(
+            f"rledctl: regressor check failed for {robot.name}: {', '.join(bad)} "
+            f"exceed {CHECK_TOL:g}",
+            file=sys.stderr,
+        )
+        return 1
+    return 0
+
+
+def _print_regressor(out: dict) -> None:
+    print(f"robot     {out['robot']}  ({out['urdf']})")
+    joints = ", ".join(
+        f"{j} ({t})" for j, t in zip(out["joint_names"], out["joint_types"], strict=True)
+    )
+    print(f"joints    n = {out['n']}: {joints}")
+    if out["locked_joints"]:
+        print(f"locked    {', '.join(out['locked_joints'])}")
+    sizes = ", ".join(str(m) for m in out["row_sizes"])
+    print(f"Σm_i      {out['m_total']}  (row sizes m_i: {sizes})")
+    print(
+        f"derived   in {out['derivation_time_s']:.3f} s "
+        "(symbolic RNEA + per-row base-parameter reduction)"
+    )
+    for i, row in enumerate(out["rows"]):
+        print(f"\nrow {i + 1} ({row['joint']}, m_{i + 1} = {row['m_i']}):")
+        for k, name in enumerate(row["parameters"]):
+            print(f"  {k + 1:3d}  {name}")
+    check = out.get("check")
+    if check is None:
+        return
+    print(
+        f"\ncheck against Pinocchio over {check['samples']} random (q, v, a), "
+        f"seed {check['seed']}, tolerance {check['tolerance']:g}:"
+    )
+    width = max(len(s) for s in _CHECK_LABELS.values())
+    for key, err in check["errors"].items():
+        verdict = "ok" if err <= check["tolerance"] else "FAILED"
+        print(f"  {_CHECK_LABELS[key].ljust(width)}  {err:.3e}  {verdict}")
+    print(
+        f"all identities hold to {check['tolerance']:g}"
+        if check["ok"]
+        else f"CHECK FAILED: an error exceeds {check['tolerance']:g}"
+    )

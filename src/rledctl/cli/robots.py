@@ -1,0 +1,57 @@
+"""``rledctl robots``: the bundled robots and the zoo arms, each loaded (or its error)."""
+
+from __future__ import annotations
+
+import argparse
+from collections.abc import Sequence
+
+from rledctl.cli.common import one_line, print_json, print_table, quiet_stdout
+
+
+def configure(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--json", action="store_true", help="one JSON object on stdout")
+
+
+def run(args: argparse.Namespace) -> int:
+    from rledctl.model.robot import bundled_robots, load_robot, zoo_robots
+
+    entries = []
+    sources = [(name, "bundled") for name in bundled_robots()]
+    sources += [(name, "zoo") for name in zoo_robots()]
+    with quiet_stdout(args.json):
+        for name, origin in sources:
+            entry: dict = {"name": name, "source": origin}
+            try:
+                robot = load_robot(name)
+            except Exception as exc:  # listed with its error, never a crash
+                entry["error"] = one_line(f"{type(exc).__name__}: {exc}")
+            else:
+                entry.update(
+                    n=robot.n,
+                    joint_types=list(robot.joint_types),
+                    locked_joints=list(robot.locked_joints),
+                    urdf=str(robot.urdf_path),
+                )
+            entries.append(entry)
+    if args.json:
+        print_json({"robots": entries})
+        return 0
+    rows = [
+        (
+            e["name"],
+            e["source"],
+            str(e.get("n", "-")),
+            _joint_summary(e["joint_types"]) if "error" not in e else "error: " + e["error"],
+            ", ".join(e.get("locked_joints", [])) or "-",
+        )
+        for e in entries
+    ]
+    print_table(("robot", "source", "n", "joint types", "locked joints"), rows)
+    return 0
+
+
+def _joint_summary(types: Sequence[str]) -> str:
+    counts: dict[str, int] = {}
+    for t in types:
+        counts[t] = counts.get(t, 0) + 1
+    return ", ".join(f"{c} {t}" for t, c in counts.items())

@@ -1,0 +1,137 @@
+"""``rledctl simulate [ROBOT ACTUATORS | SCENARIO.yaml]``: one closed-loop run, its metrics.
+
+Without arguments, the paper's canonical case (``configs/two_link_paper.yaml``);
+``--controller``, ``--trajectory``, ``--duration`` and ``--ts`` override the scenario.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from rledctl.cli.common import fmt, positive_float, print_json, print_table, quiet_stdout
+from rledctl.errors import RledError
+
+
+def configure(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "robot",
+        nargs="?",
+        help="robot (zoo/bundled name or URDF), or a scenario .yaml; "
+        "omitted: the paper's canonical case (configs/two_link_paper.yaml)",
+    )
+    p.add_argument("actuators", nargs="?", help="actuator YAML (with ROBOT)")
+    p.add_argument("--controller", metavar="FILE", help="YAML {name: ..., gains: {...}}")
+    p.add_argument("--trajectory", metavar="FILE|NAME", help="trajectory YAML or waypoint CSV")
+    p.add_argument("--duration", type=positive_float, metavar="S", help="simulated time [s]")
+    p.add_argument("--ts", type=positive_float, metavar="S", help="sample period Ts [s]")
+    p.add_argument("--backend", default=None, help="simulation backend (python, compiled)")
+    p.add_argument("--out", metavar="DIR", help="output directory (default out/<scenario>)")
+    p.add_argument("--no-figures", action="store_true", help="do not write the figures")
+    p.add_argument("--json", action="store_true", help="print the metrics as JSON only")
+
+
+def run(args: argparse.Namespace) -> int:
+    from rledctl.sim.plots import write_figures
+    from rledctl.sim.run import simulate
+
+    scenario = _scenario_from_args(args)
+    sim = {}
+    if args.duration:
+        sim["duration"] = args.duration
+    if args.ts:
+        sim["Ts"] = args.ts
+    if sim:
+        scenario = scenario.with_updates(simulation=sim)
+    kwargs = {} if args.backend is None else {"backend": args.backend}
+    with quiet_stdout(args.json):
+        result = simulate(scenario, progress=None if not args.json else False, **kwargs)
+        out = Path(args.out or Path("out") / scenario.name)
+        result.save(out)
+        figures = [] if args.no_figures else write_figures(result, out)
+    metrics = result.metrics
+    if args.json:
+        print_json({"scenario": scenario.name, "out": str(out), **metrics})
+    else:
+        _print_metrics(scenario.name, result, out, figures)
+    return 0 if metrics["status"] == "ok" else 1
+
+
+def _scenario_from_args(args: argparse.Namespace):
+    from rledctl.sim.scenario import (
+        NAMED_TRAJECTORIES,
+        canonical_scenario_path,
+        load_scenario,
+        named_trajectory,
+        scenario_for,
+    )
+
+    if args.robot is None:
+        scenario = load_scenario(canonical_scenario_path())
+    elif args.robot.endswith((".yaml", ".yml")) and args.actuators is None:
+        scenario = load_scenario(args.robot)
+    else:
+        if args.actuators is None:
+            raise RledError(f"simulate {args.robot}: give the actuator YAML too (ROBOT ACTUATORS)")
+        scenario = scenario_for(args.robot, args.actuators)
+    updates = {}
+    if args.controller:
+        data = _read_yaml(args.controller)
+        if not isinstance(data, dict) or "name" not in data:
+            raise RledError(f"{args.controller}: expected a mapping with 'name' and 'gains'")
+        updates["controller"] = data
+    if args.trajectory:
+        path = Path(args.trajectory)
+        if args.trajectory in NAMED_TRAJECTORIES:
+            updates["trajectory"] = named_trajectory(args.trajectory, scenario.build_robot())
+        elif path.suffix == ".csv":
+            updates["trajectory"] = {"type": "csv", "path": str(path.resolve())}
+        else:
+            data = _read_yaml(args.trajectory)
+            if isinstance(data, dict) and data.get("type") == "csv" and "path" in data:
+                data["path"] = str((path.parent / data["path"]).resolve())
+            updates["trajectory"] = data
+    return scenario.with_updates(**updates) if updates else scenario
+
+
+def _read_yaml(path: str):
+    from rledctl.sim.scenario import read_yaml
+
+    return read_yaml(path, "file")
+
+
+def _print_metrics(name: str, result, out: Path, figures) -> None:
+    m = result.metrics
+    status = m["status"]
+    if status != "ok":
+        div = result.info.get("divergence") or {}
+        print(f"{name}: DIVERGED at t = {div.get('t', float('nan')):.6g} s: {div.get('cause')}")
+    rows = []
+    for j, joint in enumerate(m["joint_names"]):
+        rows.append(
+            [
+                joint,
+                fmt(m["rms_q_tilde_first_second"][j]),
+                fmt(m["rms_q_tilde_last_quarter"][j]),
+                fmt(m["max_abs_q_tilde_last_quarter"][j]),
+                fmt(m["max_abs_u"][j]),
+                fmt(m["max_abs_I"][j]),
+            ]
+        )
+    print(
+        f"{name}: {result.info.get('backend')} backend, Ts = {result.info.get('Ts'):g} s, "
+        f"t_end = {m['t_end']:g} s, wall {m['wall_time_s']:.1f} s, status {status}"
+    )
+    print_table(
+        [
+            "joint",
+            "RMS q̃ 1st s [rad]",
+            "RMS q̃ last ¼",
+            "max |q̃| last ¼",
+            "max |u| [V]",
+            "max |I| [A]",
+        ],
+        rows,
+    )
+    print(f"α̂ in Π: {m['alpha_in_Pi']}; δ̂ non-decreasing: {m['delta_hat_nondecreasing']}")
+    print(f"results in {out}/ ({len(figures)} figures)")
