@@ -34,9 +34,9 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
+from rledctl import yamlio
 from rledctl.errors import ConfigError, RledError
 from rledctl.model.actuators import ActuatorSet, load_actuators
 from rledctl.model.robot import RobotModel, load_robot
@@ -108,7 +108,7 @@ class InitialSpec(_Strict):
 
 class ControllerSpec(_Strict):
     name: str = "hybrid"
-    gains: dict[str, Any] = {}
+    gains: dict[str, Any] | str = {}  # or "auto" / {auto: true, ...}: control/gain_design.py
 
 
 class SimulationSpec(_Strict):
@@ -224,9 +224,12 @@ class Scenario:
 
         regressor = _cached_regressor(robot)
         try:
+            gains = _resolve_gains(
+                spec.controller, regressor, robot, actuators, trajectory, settings
+            )
             controller = build_controller(
                 spec.controller.name,
-                spec.controller.gains,
+                gains,
                 regressor=regressor,
                 actuators=actuators,
                 trajectory=trajectory,
@@ -261,17 +264,11 @@ def load_scenario(path: str | Path) -> Scenario:
 
 
 def read_yaml(path: str | Path, what: str = "file") -> Any:
-    """A YAML file's content; ConfigError ``<path>: <what> not found`` or ``malformed YAML at
-    line N`` (the one reader of scenario, sweep, controller and trajectory files)."""
-    path = Path(path)
-    if not path.is_file():
-        raise ConfigError(f"{path}: {what} not found")
-    try:
-        return yaml.safe_load(path.read_text())
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        line = f" at line {mark.line + 1}" if mark is not None else ""
-        raise ConfigError(f"{path}: malformed YAML{line}") from None
+    """A YAML file's content, read by :func:`rledctl.yamlio.read_yaml` (bounded size, no
+    alias bombs, duplicate keys refused); ConfigError ``<path>: <what> not found``,
+    ``malformed YAML at line N: ...`` and the like (the one reader of scenario, sweep,
+    controller and trajectory files)."""
+    return yamlio.read_yaml(path, what)
 
 
 def canonical_scenario_path() -> Path:
@@ -297,10 +294,10 @@ def scenario_for(
 ) -> Scenario:
     """A scenario for any arm from its robot source and actuator file (``rledctl simulate R A``).
 
-    Defaults: the redesign with the paper's gains; a sinusoid of 0.2 rad (kept inside the
-    joint limits) about the robot's reference posture at 0.2–0.35 Hz; q(0) = q_d(0) + 0.02
-    rad; Ts = 1e-4 s for 5 s. Each section given replaces the default one. ``actuated_joints``
-    and ``locked`` are those of :func:`~rledctl.model.robot.load_robot`.
+    Defaults: the redesign with ``gains: auto`` (docs/gain_design.md); a sinusoid of 0.2 rad
+    (kept inside the joint limits) about the robot's reference posture at 0.2–0.35 Hz;
+    q(0) = q_d(0) + 0.02 rad; Ts = 1e-4 s for 5 s. Each section given replaces the default
+    one. ``actuated_joints`` and ``locked`` are those of :func:`~rledctl.model.robot.load_robot`.
     """
     act_path = Path(actuators).resolve()
     if not act_path.is_file():
@@ -318,7 +315,7 @@ def scenario_for(
         "actuators": str(act_path),
         "trajectory": trajectory,
         "initial": {"q_offset": 0.02},
-        "controller": controller or {"name": "hybrid", "gains": {}},
+        "controller": controller or {"name": "hybrid", "gains": "auto"},
         "simulation": {"Ts": 1e-4, "duration": 5.0, "log_every": 10, **(simulation or {})},
     }
     return Scenario(_validate(data, "<scenario>"), None)
@@ -354,6 +351,32 @@ def named_trajectory(name: str, robot: RobotModel) -> dict[str, Any]:
 
 
 # --------------------------------------------------------------------------- helpers
+
+
+def _resolve_gains(ctrl: ControllerSpec, regressor, robot, actuators, trajectory, settings):
+    """The gains mapping: as given, or ``design_gains`` for ``auto`` / ``{auto: true, ...}``."""
+    gains = ctrl.gains
+    if isinstance(gains, str):
+        if gains != "auto":
+            raise ConfigError(f"gains: expected a mapping or 'auto', got {gains!r}")
+        gains = {"auto": True}
+    if not gains.get("auto"):
+        return {k: v for k, v in gains.items() if k != "auto"}
+    if ctrl.name not in ("hybrid", "hybrid_fixed", "su1995"):
+        raise ConfigError(f"gains: auto designs the hybrid gains, not those of '{ctrl.name}'")
+    from rledctl.control.gain_design import design_gains
+
+    overrides = {k: v for k, v in gains.items() if k not in ("auto", "velocity")}
+    design = design_gains(
+        regressor,
+        robot,
+        actuators,
+        trajectory,
+        settings.Ts,
+        duration=settings.duration,
+        overrides=overrides,
+    )
+    return {**design.gains, **({"velocity": gains["velocity"]} if "velocity" in gains else {})}
 
 
 def _validate(data: dict, where: str) -> ScenarioSpec:

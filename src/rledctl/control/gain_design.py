@@ -1,0 +1,532 @@
+"""Gains of eqs. (6)–(20) from the nominal model, the actuators and Ts (``gains: auto``).
+
+:func:`design_gains` computes every field of :class:`~rledctl.control.gains.HybridGains` and
+explains each one (value, formula, the numbers it came from). The reasoning and the
+formulas are in docs/gain_design.md; in short, with M_i(t) = D_ii(q_d(t)) + J0_i sampled
+over the run:
+
+- κ = γ (the theorem's condition 1) γ ≥ max{1, κ} at its boundary: it maximises the slow
+  root 2γκ/(γ²+κ) and the low-frequency stiffness γ²Γκ·K_N, both capped by γ ≥ κ);
+- the fast pair: with I = I_d each joint closes M s²(s+2γ) + K_N γ²Γ((γ²+κ)s + 2γκ) = 0,
+  a fast pair of frequency ω = √(K_N Γ γ²(γ²+κ)/M) decaying at ≈ γ. A loop delay τ costs it
+  ω²τ/2 of decay; the zero-order hold (Ts/2) and the one-sample current loop of the
+  sgn relay (Ts) give τ = 3Ts/2, so ω_Ts = √(4 f γ/(3 Ts)) keeps (1 − f) of the decay
+  (f = ``decay_fraction``). ω_i = min(ω_Ts, R0_i/L0_i) (below the electrical corner);
+- Γ_i = ω_i² · M_min,i / (K_N0,i γ²(γ²+κ) λ_c): every joint gets the same loop at its
+  lightest posture on the run (ω never above ω_i), λ_c ≥ 1 the inertia coupling
+  max_t λ_max(M_min^½ M(t)⁻¹ M_min^½);
+- σ: the adaptation (9) learns a constant error along row i's dominant Φa direction at
+  λ_a,i ≈ σ‖Φa,i‖²/(γ³Γ_i); σ is the smallest value giving λ_a = ``adaptation_rate``
+  (default half the slow root) on every joint, capped so that no joint's adaptation
+  stiffness σK_N‖Φa,i‖² exceeds ``adaptation_stiffness`` × its fast-pair stiffness;
+- δ̂(0) = δ of the actuator file (eq. (16)); η_k such that under the relay's steady chatter
+  δ̂_k grows by ``delta_growth`` × δ_k over the run (eqs. (18)–(20));
+- Π: ``projection_margin`` = 2 × ``uncertainty`` (the declared relative model uncertainty),
+  the per-block floor of :func:`~rledctl.control.hybrid.projection_set`;
+- ``saturate_voltage`` whenever the actuator file gives a voltage limit on every joint;
+  ``w_bar0: zero_w`` (no filter kick at t = 0); plain sgn(Ĩ).
+
+Cost: one CRBA and one Φa evaluation per sample (200 samples): ~10 ms for a 7-dof arm.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import pinocchio as pin
+
+from rledctl.control.gains import HybridGains
+from rledctl.errors import ConfigError
+
+__all__ = ["GainDesign", "GainExplanation", "design_gains", "joint_inertia_range"]
+
+#: Shortest horizon [s] over which q_d is sampled and δ̂'s growth is stated.
+HORIZON = 10.0
+
+#: The fields of the design (those of HybridGains it sets).
+DESIGNED = (
+    "kappa",
+    "gamma_sq",
+    "Gamma",
+    "sigma",
+    "eta",
+    "delta_hat0",
+    "projection_margin",
+    "saturate_voltage",
+    "w_bar0",
+)
+
+
+@dataclass(frozen=True)
+class GainExplanation:
+    """One designed gain: its value, the formula and the numbers it came from."""
+
+    name: str
+    value: Any
+    formula: str
+    inputs: dict[str, Any] = field(default_factory=dict)
+    reason: str = ""
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-able fields."""
+        return jsonable(
+            {
+                "name": self.name,
+                "value": self.value,
+                "formula": self.formula,
+                "inputs": self.inputs,
+                "reason": self.reason,
+            }
+        )
+
+
+@dataclass(frozen=True)
+class GainDesign:
+    """The result of :func:`design_gains`.
+
+    Attributes:
+        gains: mapping for :meth:`HybridGains.from_dict` (``gamma_sq``, ``kappa``, ``Gamma``
+            per joint, ``sigma``, ``eta``, ``delta_hat0``, ...), overrides applied.
+        explanations: name → :class:`GainExplanation`, one per designed field.
+        joints: per-joint numbers (names, M range, ω, stiffness, λ_a, ...), lists (n,).
+        overridden: the names the caller overrode (their value is the caller's).
+        warnings: one line each: what the design could not meet.
+    """
+
+    gains: dict[str, Any]
+    explanations: dict[str, GainExplanation]
+    joints: dict[str, Any]
+    overridden: tuple[str, ...] = ()
+    warnings: tuple[str, ...] = ()
+
+    def hybrid_gains(self) -> HybridGains:
+        """The designed :class:`HybridGains`."""
+        return HybridGains.from_dict(self.gains)
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-able: gains, explanations, joints, overridden, warnings."""
+        return jsonable(
+            {
+                "gains": self.gains,
+                "explanations": {k: e.to_dict() for k, e in self.explanations.items()},
+                "joints": self.joints,
+                "overridden": list(self.overridden),
+                "warnings": list(self.warnings),
+            }
+        )
+
+    def format(self) -> str:
+        """Human-readable: one line per gain (value = formula, inputs), then warnings."""
+        lines = ["gains: auto (docs/gain_design.md)"]
+        for name, e in self.explanations.items():
+            tag = " (overridden)" if name in self.overridden else ""
+            lines.append(f"  {name} = {_fmt(self.gains.get(name, e.value))}{tag}: {e.formula}")
+            if e.reason:
+                lines.append(f"      {e.reason}")
+        lines += [f"  warning: {w}" for w in self.warnings]
+        return "\n".join(lines)
+
+
+def joint_inertia_range(robot, J, q_samples: np.ndarray) -> dict[str, np.ndarray]:
+    """M(q) = D(q) + diag(J) of eq. (1) at the samples q (N, n): its diagonal's range.
+
+    Args:
+        robot: a :class:`~rledctl.model.robot.RobotModel` (the nominal model).
+        J: rotor inertias J (n,) [kg·m²] (the controller's J0 for the design).
+        q_samples: (N, n) joint coordinates [rad, m].
+
+    Returns:
+        ``{"M_min", "M_max"}`` (n,) [kg·m²] and ``"coupling"``: max over the samples of
+        λ_max(M_min^½ M(q)⁻¹ M_min^½) (≥ 1; 1 for a diagonal M).
+    """
+    model = robot.model.copy()
+    model.armature = np.asarray(J, float).copy()
+    data = model.createData()
+    q_pin = robot.to_pin_q(np.atleast_2d(q_samples))
+    Ms = []
+    for qp in q_pin:
+        M = np.array(pin.crba(model, data, qp))
+        Ms.append(np.triu(M) + np.triu(M, 1).T)
+    Ms = np.array(Ms)
+    diag = np.diagonal(Ms, axis1=1, axis2=2)
+    M_min, M_max = diag.min(axis=0), diag.max(axis=0)
+    s = np.sqrt(M_min)
+    coupling = max(
+        float(np.max(np.linalg.eigvalsh(s[:, None] * np.linalg.inv(M) * s[None, :]))) for M in Ms
+    )
+    return {"M_min": M_min, "M_max": M_max, "coupling": max(1.0, coupling)}
+
+
+def design_gains(
+    regressor,
+    robot,
+    actuators,
+    trajectory,
+    Ts: float,
+    *,
+    duration: float | None = None,
+    uncertainty: float = 0.5,
+    gamma: float = 20.0,
+    decay_fraction: float = 0.4,
+    adaptation_rate: float | None = None,
+    adaptation_stiffness: float = 1.0,
+    delta_growth: float = 0.1,
+    tracking_error: float = 1e-3,
+    samples: int = 200,
+    overrides: Mapping[str, Any] | None = None,
+) -> GainDesign:
+    """Every gain of eqs. (6)–(20) from the nominal model, the actuators and Ts.
+
+    Args:
+        regressor: the arm's :class:`~rledctl.symbolic.regressor.AugmentedRegressor` (Φa of
+            eq. (4), α_ak of eq. (5)).
+        robot: the nominal :class:`~rledctl.model.robot.RobotModel` (D(q) of eq. (1)).
+        actuators: the :class:`~rledctl.model.actuators.ActuatorSet`; only the controller's
+            nominal L0, R0, KN0, J0, the δ of eq. (16) and ``voltage_limit`` are used.
+        trajectory: q_d(t) (its range over the run sets M_i's range and Φa's size).
+        Ts: sample period [s].
+        duration: the run's length [s] (default: the trajectory's, or 10 s if periodic).
+        uncertainty: declared relative model uncertainty u (Π's half-width is 2u·|α̂(0)|).
+        gamma: γ of eqs. (6)–(8) (a pure number); fast-pair decay ≈ γ [1/s]. Lowered to
+            0.01/Ts if the filter pole 2γ would not be resolved (2γTs > 0.02).
+        decay_fraction: f, the share of the fast pair's decay γ the loop delay may use.
+        adaptation_rate: target λ_a [1/s] of the α̂ learning (default: the slow root
+            2γκ/(γ²+κ): α̂ learns as fast as the slow loop settles).
+        adaptation_stiffness: cap of σK_N‖Φa,i‖² over the fast-pair stiffness K_N γ²Γ(γ²+κ).
+        delta_growth: relative growth of δ̂ over the run under the relay's steady chatter.
+        tracking_error: e [rad], the scale of |q̃| at which the relay chatter and ‖İ_p‖ are
+            estimated for η, and against which the expected static error is reported.
+        samples: points of q_d(t) sampled over [0, duration].
+        overrides: HybridGains fields that replace the designed ones (``gamma`` or
+            ``gamma_sq`` also re-derive what depends on γ).
+
+    Returns:
+        The :class:`GainDesign` (gains, explanations, per-joint numbers, warnings).
+
+    Raises:
+        ConfigError: bad arguments or an unknown override.
+    """
+    overrides = dict(overrides or {})
+    _check_overrides(overrides)
+    if "gamma_sq" in overrides:
+        gamma = math.sqrt(float(overrides["gamma_sq"]))
+    elif "gamma" in overrides:
+        gamma = float(overrides["gamma"])
+    for name, value in (
+        ("Ts", Ts),
+        ("gamma", gamma),
+        ("uncertainty", uncertainty),
+        ("decay_fraction", decay_fraction),
+        ("tracking_error", tracking_error),
+    ):
+        if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+            raise ConfigError(f"design_gains: {name} must be a positive number, got {value!r}")
+    if not decay_fraction < 1.0:
+        raise ConfigError(f"design_gains: decay_fraction must be < 1, got {decay_fraction}")
+    n = robot.n
+    warnings: list[str] = []
+    names = list(robot.joint_names)
+    KN0 = np.asarray(actuators.KN0, float)
+    L0, R0 = np.asarray(actuators.L0, float), np.asarray(actuators.R0, float)
+    J0 = np.asarray(actuators.J0, float)
+    delta = np.asarray(actuators.delta, float)
+    u_lim = np.asarray(actuators.voltage_limit, float)
+
+    # ---- the run: q_d(t) sampled over [0, T]
+    T = duration if duration is not None else trajectory.duration
+    if not (T is not None and math.isfinite(T) and T > 0):
+        T = HORIZON
+    T = max(float(T), HORIZON)  # the design is the trajectory's, not the run's length
+    t = np.linspace(0.0, float(T), max(int(samples), 2))
+    q_d, qd_dot, qd_ddot, _ = trajectory.evaluate(t)
+    inertia = joint_inertia_range(robot, J0, q_d)
+    M_min, M_max, coupling = inertia["M_min"], inertia["M_max"], inertia["coupling"]
+    phi = np.asarray(regressor.phi_a(q_d, qd_dot, qd_ddot))  # (N, n, p)
+    alpha0 = np.asarray(regressor.alpha_ak(robot, actuators.nominal()), float)
+    I_ff = phi @ alpha0  # (N, n) [A]: the nominal current along q_d (eqs. (4), (5))
+    tau_ff = I_ff * KN0  # [N·m]
+    phi_sq = np.mean(np.sum(phi**2, axis=2), axis=0)  # (n,) mean ‖Φa,i‖² over the run
+
+    # ---- γ, κ
+    gamma_in = gamma
+    if 2.0 * gamma * Ts > 0.02:
+        gamma = 0.01 / Ts
+        warnings.append(
+            f"γ lowered from {gamma_in:g} to 0.01/Ts = {gamma:g}: the filter pole 2γ of (8) "
+            f"must be resolved by Ts = {Ts:g} s (2γTs ≤ 0.02)"
+        )
+    kappa = float(overrides.get("kappa", gamma))
+    g2 = gamma * gamma
+    slow = 2.0 * gamma * kappa / (g2 + kappa)  # the slow real root [1/s]
+
+    # ---- fast pair: ω_i = min(ω_Ts, R0/L0); Γ_i = ω_i² M_min,i / (K_N γ²(γ²+κ) λ_c)
+    tau_loop = 1.5 * Ts
+    omega_Ts = math.sqrt(2.0 * decay_fraction * gamma / tau_loop)
+    omega_e = R0 / L0
+    omega = np.minimum(omega_Ts, omega_e)
+    hf = g2 * (g2 + kappa)  # γ²(γ²+κ)
+    Gamma = omega**2 * M_min / (KN0 * hf)
+    if "Gamma" in overrides:
+        Gamma = np.broadcast_to(np.asarray(overrides["Gamma"], float), (n,)).copy()
+    omega_at_min = np.sqrt(KN0 * Gamma * hf / M_min)
+    omega_at_max = np.sqrt(KN0 * Gamma * hf / M_max)
+    stiffness = KN0 * Gamma * g2 * kappa  # low-frequency stiffness K_N γ²Γκ [N·m/rad]
+    torque_unc = uncertainty * np.max(np.abs(tau_ff), axis=0)  # [N·m]
+    static_error = torque_unc / stiffness  # [rad] before α̂ has learnt
+    for i in np.flatnonzero(omega_e < omega_Ts):
+        warnings.append(
+            f"joint '{names[i]}': fast pair held at the electrical corner R0/L0 = "
+            f"{omega_e[i]:.4g} rad/s (below the sampled-data limit {omega_Ts:.4g} rad/s)"
+        )
+
+    # ---- σ: λ_a,i = σ‖Φa,i‖²/(γ³Γ_i); the α̂ stiffness σK_N‖Φa,i‖² ≤ c_a K_N γ²Γ_i(γ²+κ)
+    lam_target = slow if adaptation_rate is None else float(adaptation_rate)
+    safe_phi = np.where(phi_sq > 0, phi_sq, np.inf)
+    sigma_need = lam_target * gamma**3 * Gamma / safe_phi  # per joint
+    sigma_cap = adaptation_stiffness * Gamma * hf / safe_phi
+    excited = phi_sq > 0
+    if np.any(excited):
+        sigma = float(min(np.max(sigma_need[excited]), np.min(sigma_cap[excited])))
+    else:
+        sigma = 0.0
+    if "sigma" in overrides:
+        sigma = float(overrides["sigma"])
+    lam_a = sigma * phi_sq / (gamma**3 * Gamma)
+    slow_learners = [names[i] for i in np.flatnonzero(excited & (lam_a < 0.999 * lam_target))]
+    if slow_learners and "sigma" not in overrides:
+        warnings.append(
+            f"σ capped by the adaptation stiffness: {', '.join(slow_learners)} learn α̂ at "
+            f"λ_a = {_fmt(lam_a[excited & (lam_a < lam_target)])} 1/s < {lam_target:.3g} 1/s"
+        )
+
+    # ---- δ̂(0), η: δ̂_k grows by delta_growth·δ_k over T under the steady chatter
+    w_ref = g2 * tracking_error  # |w| for |q̃| = e at the fast pair's frequencies
+    x_ref = np.array(
+        [
+            float(np.linalg.norm(2.0 * gamma**3 * Gamma * w_ref)),  # ‖İ_p‖ (15) [A/s]
+            float(np.max(np.linalg.norm(I_ff, axis=1))),  # ‖I_d‖ [A]
+            float(np.max(np.linalg.norm(qd_dot, axis=1))),  # ‖q̇_d‖ [rad/s]
+        ]
+    )
+    rho_ref = float(delta @ x_ref)  # [V] of (17) at δ̂ = δ
+    chatter = rho_ref * Ts / (2.0 * L0)  # [A] per joint
+    I_tilde_ref = float(np.linalg.norm(chatter))
+    denom = T * x_ref * I_tilde_ref
+    eta = np.where(
+        (denom > 0) & (delta > 0), delta_growth * delta / np.where(denom > 0, denom, 1), 0
+    )
+
+    # ---- Π, saturation
+    margin = 2.0 * uncertainty
+    saturate = bool(np.all(np.isfinite(u_lim)))
+
+    gains: dict[str, Any] = {
+        "kappa": kappa,
+        "gamma_sq": g2,
+        "Gamma": [float(x) for x in Gamma],
+        "sigma": sigma,
+        "eta": [float(x) for x in eta],
+        "delta_hat0": [float(x) for x in delta],
+        "projection_margin": margin,
+        "saturate_voltage": saturate,
+        "w_bar0": "zero_w",
+    }
+    for key, value in overrides.items():
+        if key != "gamma":
+            gains[key] = value
+    gains.pop("gamma", None)
+
+    # ---- peak current at t = 0 per unit error, holding current against the voltage limit
+    stall = u_lim / R0
+    peak_per_rad = g2 * Gamma * kappa  # I_d(0) = γ²Γκ q̃(0) with w(0) = 0 [A/rad]
+    hold = np.max(np.abs(I_ff), axis=0)
+    for i in np.flatnonzero(np.isfinite(u_lim) & (R0 * hold > u_lim)):
+        warnings.append(
+            f"joint '{names[i]}': holding the arm along q_d needs R0·|I| = "
+            f"{R0[i] * hold[i]:.3g} V > voltage limit {u_lim[i]:.3g} V (|I| = {hold[i]:.3g} A "
+            f"for {np.max(np.abs(tau_ff[:, i])):.3g} N·m)"
+        )
+    joints = {
+        "names": names,
+        "M_min": M_min,
+        "M_max": M_max,
+        "coupling": coupling,
+        "omega_limit_Ts": omega_Ts,
+        "omega_electrical": omega_e,
+        "omega": omega_at_min,
+        "omega_at_M_max": omega_at_max,
+        "stiffness": stiffness,
+        "torque_uncertainty": torque_unc,
+        "static_error": static_error,
+        "phi_sq": phi_sq,
+        "adaptation_rate": lam_a,
+        "chatter_current": chatter,
+        "peak_current_per_rad": peak_per_rad,
+        "stall_current": stall,
+        "holding_current": hold,
+        "slow_root": -slow,
+        "fast_pair_decay": -(gamma - slow / 2.0),
+    }
+    expl = _explanations(
+        gains,
+        gamma=gamma,
+        kappa=kappa,
+        slow=slow,
+        Ts=Ts,
+        f=decay_fraction,
+        omega_Ts=omega_Ts,
+        omega_e=omega_e,
+        M_min=M_min,
+        coupling=coupling,
+        KN0=KN0,
+        lam_target=lam_target,
+        lam_a=lam_a,
+        phi_sq=phi_sq,
+        c_a=adaptation_stiffness,
+        x_ref=x_ref,
+        I_tilde_ref=I_tilde_ref,
+        T=T,
+        delta=delta,
+        growth=delta_growth,
+        uncertainty=uncertainty,
+        u_lim=u_lim,
+        source=getattr(actuators, "source", "<actuators>"),
+    )
+    return GainDesign(
+        gains=gains,
+        explanations=expl,
+        joints=jsonable(joints),
+        overridden=tuple(k for k in overrides if k in gains or k == "gamma"),
+        warnings=tuple(warnings),
+    )
+
+
+# --------------------------------------------------------------------------- helpers
+
+
+def _check_overrides(overrides: Mapping[str, Any]) -> None:
+    known = set(HybridGains.__dataclass_fields__) | {"gamma_sq"}
+    for key in overrides:
+        if key not in known:
+            raise ConfigError(
+                f"gains.{key}: unknown gain (known: auto, {', '.join(sorted(known))})"
+            )
+    if "gamma" in overrides and "gamma_sq" in overrides:
+        raise ConfigError("gains: give gamma or gamma_sq, not both")
+
+
+def _explanations(gains, **k) -> dict[str, GainExplanation]:
+    g = k["gamma"]
+    E = GainExplanation
+    out = {
+        "gamma_sq": E(
+            "gamma_sq",
+            gains["gamma_sq"],
+            f"γ = {g:.4g}: fast-pair decay ≈ γ − γκ/(γ²+κ) = {g - k['slow'] / 2:.3g} 1/s, "
+            f"≥ 10× the slow root {k['slow']:.3g} 1/s",
+            {"gamma": g},
+            "γ sets the damping of the fast pair (the filter pole 2γ of (8)); the slow root "
+            "2γκ/(γ²+κ) stays below 2 1/s whenever γ ≥ κ",
+        ),
+        "kappa": E(
+            "kappa",
+            gains["kappa"],
+            "κ = γ (Theorem 1): γ ≥ max{1, κ} at its boundary",
+            {"gamma": g},
+            "the largest κ the theorem allows: maximises the slow root 2γκ/(γ²+κ) and the "
+            "low-frequency stiffness K_N γ²Γκ",
+        ),
+        "Gamma": E(
+            "Gamma",
+            gains["Gamma"],
+            "Γ_i = ω_i² M_min,i / (K_N0,i γ²(γ²+κ) λ_c), ω_i = min(√(4fγ/(3Ts)), R0_i/L0_i)",
+            {
+                "Ts": k["Ts"],
+                "f": k["f"],
+                "omega_Ts": k["omega_Ts"],
+                "omega_electrical": k["omega_e"],
+                "M_min": k["M_min"],
+                "coupling": k["coupling"],
+                "KN0": k["KN0"],
+            },
+            f"every joint the same fast pair ω = {k['omega_Ts']:.4g} rad/s at its lightest "
+            "posture on the run; the zero-order hold and the one-sample current loop "
+            f"(delay 3Ts/2) cost ω²·3Ts/4 = f·γ = {k['f'] * g:.3g} 1/s of its decay",
+        ),
+        "sigma": E(
+            "sigma",
+            gains["sigma"],
+            f"σ = min(max_i λ_a γ³Γ_i/‖Φa,i‖², min_i c_a γ²(γ²+κ)Γ_i/‖Φa,i‖²), "
+            f"λ_a = {k['lam_target']:.3g} 1/s, c_a = {k['c_a']:g}",
+            {"phi_sq": k["phi_sq"], "adaptation_rate": k["lam_a"]},
+            "α̂ learns a constant parameter error along row i's dominant Φa direction at "
+            "λ_a,i = σ‖Φa,i‖²/(γ³Γ_i) (‖Φa,i‖² averaged over q_d)",
+        ),
+        "eta": E(
+            "eta",
+            gains["eta"],
+            "η_k = g·δ_k / (T·x_k·‖Ĩ‖), x = (‖İ_p‖, ‖I_d‖, ‖q̇_d‖), ‖Ĩ‖ = ‖ρTs/(2L0)‖",
+            {
+                "growth": k["growth"],
+                "T": k["T"],
+                "x_ref": k["x_ref"],
+                "I_tilde_chatter": k["I_tilde_ref"],
+            },
+            "under the relay's steady chatter δ̂ grows by g·δ over the run: δ̂ stays near the "
+            "known bound instead of drifting (eqs. (18)–(20))",
+        ),
+        "delta_hat0": E(
+            "delta_hat0",
+            gains["delta_hat0"],
+            f"δ̂(0) = δ of {k['source']} (eq. (16))",
+            {"delta": k["delta"]},
+            "the known bound: the robust term of (17) covers the electrical mismatch from t = 0",
+        ),
+        "projection_margin": E(
+            "projection_margin",
+            gains["projection_margin"],
+            f"2 × uncertainty = 2 × {k['uncertainty']:g}: Π = α̂(0) ± (2u|α̂(0)| + floor)",
+            {"uncertainty": k["uncertainty"]},
+            "the true α_ak inside Π with a factor 2 on the declared relative uncertainty",
+        ),
+        "saturate_voltage": E(
+            "saturate_voltage",
+            gains["saturate_voltage"],
+            "on when the actuator file gives a voltage limit on every joint",
+            {"voltage_limit": k["u_lim"]},
+        ),
+        "w_bar0": E(
+            "w_bar0",
+            gains["w_bar0"],
+            "zero_w: w(0) = 0, I_d(0) = −γ²Γκ q̃(0) (no filter kick)",
+        ),
+    }
+    return {name: out[name] for name in DESIGNED}
+
+
+def jsonable(obj: Any) -> Any:
+    """Plain Python data: arrays as lists, NumPy scalars as floats/bools (for JSON/YAML)."""
+    if isinstance(obj, Mapping):
+        return {str(k): jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [jsonable(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return jsonable(obj.tolist())
+    if isinstance(obj, np.bool_):
+        return bool(obj)
+    if isinstance(obj, np.generic):
+        return obj.item()
+    return obj
+
+
+def _fmt(value: Any) -> str:
+    if isinstance(value, (list, tuple, np.ndarray)):
+        arr = np.asarray(value, float).reshape(-1)
+        return "(" + ", ".join(f"{x:.4g}" for x in arr) + ")" if arr.size > 1 else f"{arr[0]:.4g}"
+    if isinstance(value, float):
+        return f"{value:.4g}"
+    return str(value)
