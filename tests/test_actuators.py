@@ -291,7 +291,7 @@ def test_unknown_joint_message_names_the_robot_and_its_joints(tmp_path):
     ("text", "fragment"),
     [
         ("joints:\n  joint1: {L: 1\n  joint2: [\n", "line "),
-        ("joints:\n\tjoint1: 1\n", "line 2: malformed YAML"),
+        ("joints:\n\tjoint1: 1\n", "malformed YAML at line 2"),
         ("- 1\n- 2\n", "top level must be a mapping (got list)"),
         ("", "top level must be a mapping (got empty document)"),
         ("just a string\n", "top level must be a mapping (got str)"),

@@ -39,10 +39,10 @@ from pathlib import Path
 from typing import Annotated, Any
 
 import numpy as np
-import yaml
 from pydantic import BaseModel, BeforeValidator, ConfigDict, ValidationError
 from pydantic_core import PydanticCustomError
 
+from rledctl import yamlio
 from rledctl.errors import ConfigError
 from rledctl.model.robot import RobotModel
 
@@ -176,19 +176,13 @@ class ActuatorSet:
 
 
 def load_actuators(path: str | Path, robot: RobotModel) -> ActuatorSet:
-    """Read an actuator YAML file (format in the module docstring) for ``robot``."""
-    p = Path(path)
-    if not p.is_file():
-        raise ConfigError(f"{path}: {'not a file' if p.exists() else 'file not found'}")
-    try:
-        data = yaml.safe_load(p.read_text(encoding="utf-8"))
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        where = f"line {mark.line + 1}: " if mark is not None else ""
-        problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
-        raise ConfigError(f"{path}: {where}malformed YAML: {problem}") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ConfigError(f"{path}: cannot read: {exc}") from None
+    """Read an actuator YAML file (format in the module docstring) for ``robot``.
+
+    The file is read by :func:`rledctl.yamlio.read_yaml` (at most 1 MB, UTF-8, no alias
+    bombs; a joint or field written twice is an error). Raises :class:`ConfigError`: one
+    line naming the file (and the joint and field where there is one).
+    """
+    data = yamlio.read_yaml(path, "file")
     return ActuatorSet.from_dict(data, robot, source=str(path))
 
 
@@ -206,7 +200,7 @@ def _number(v: Any, positive: bool) -> float:
             raise ValueError
         x = float(v)
     except (ValueError, OverflowError):
-        raise _fail(f"expected a number, got {v!r}") from None
+        raise _fail(f"expected a number, got {yamlio.excerpt(v)}") from None
     if not math.isfinite(x):
         raise _fail(f"must be a finite number (got {x})")
     if (x <= 0.0) if positive else (x < 0.0):
@@ -278,7 +272,7 @@ def _describe(exc: ValidationError) -> str:
         if kind == "missing":
             text = "required field is missing"
         elif kind in ("model_type", "dict_type"):
-            text = f"expected a mapping, got {err['input']!r}"
+            text = f"expected a mapping, got {yamlio.excerpt(err['input'])}"
         elif kind == "rled":
             text = err["ctx"]["msg"]
         else:
