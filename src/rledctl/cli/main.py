@@ -19,7 +19,7 @@ import warnings
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
-from rledctl.cli import bench, cache, check, compare, regressor, robots, simulate, sweep
+from rledctl.cli import bench, cache, check, compare, init, regressor, robots, simulate, sweep
 from rledctl.cli.common import one_line
 from rledctl.errors import RledError
 
@@ -56,6 +56,12 @@ COMMANDS: tuple[Command, ...] = (
         "validate a scenario: the theorem's conditions and the sampled-data stability",
         check.configure,
         check.run,
+    ),
+    Command(
+        "init",
+        "write a sized actuator template and a gains: auto scenario for an arm",
+        init.configure,
+        init.run,
     ),
     Command(
         "compare",

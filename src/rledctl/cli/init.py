@@ -1,0 +1,72 @@
+"""``rledctl init ROBOT|URDF [--voltage V] [--out DIR]``: a sized actuator template and a scenario.
+
+Writes ``DIR/<robot>_actuators.yaml`` (commented: actuated joints, worst gravity torque,
+D_ii range, URDF limits, the sizing) and ``DIR/<robot>.yaml`` (``gains: auto``), and prints
+the per-joint table (:mod:`rledctl.studies.sizing`). Exit 1 if the written motors could not
+hold the arm (one line per joint on stderr).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from rledctl.cli.common import positive_float, print_json, print_table, quiet_stdout
+
+
+def configure(p: argparse.ArgumentParser) -> None:
+    p.add_argument("robot", metavar="ROBOT", help="zoo name, bundled name or URDF path")
+    p.add_argument(
+        "--voltage",
+        type=positive_float,
+        default=48.0,
+        metavar="V",
+        help="supply voltage, every joint's voltage_limit (default 48)",
+    )
+    p.add_argument("--out", default=".", metavar="DIR", help="output directory (default .)")
+    p.add_argument("--json", action="store_true", help="one JSON object on stdout")
+
+
+def run(args: argparse.Namespace) -> int:
+    from rledctl.studies.sizing import init_robot
+
+    with quiet_stdout(args.json):
+        res = init_robot(args.robot, args.out, voltage=args.voltage)
+    rep, sug = res["report"], res["suggestion"]
+    if args.json:
+        print_json(res)
+    else:
+        rows = [
+            [
+                name,
+                f"{rep['gravity_max'][i]:.3g}",
+                f"{rep['D_min'][i]:.3g} … {rep['D_max'][i]:.3g}",
+                f"{rep['effort_limit'][i]:.3g}",
+                f"{rep['velocity_limit'][i]:.3g}",
+                f"{sug['KN'][i]:.3g}",
+                f"{sug['J'][i]:.3g}",
+                f"{sug['R'][i]:.3g}",
+                f"{sug['hold_voltage'][i]:.3g}",
+            ]
+            for i, name in enumerate(rep["names"])
+        ]
+        print(f"{res['robot']}: motors sized for {args.voltage:g} V")
+        print_table(
+            [
+                "joint",
+                "max|G| [N·m]",
+                "D_ii [kg·m²]",
+                "effort [N·m]",
+                "q̇ lim [rad/s]",
+                "K_N [N·m/A]",
+                "J [kg·m²]",
+                "R [Ω]",
+                "hold [V]",
+            ],
+            rows,
+        )
+        print(f"wrote {res['actuators']}")
+        print(f"wrote {res['scenario']} (gains: auto)")
+    for line in res["problems"]:
+        print(f"rledctl: {line}", file=sys.stderr)
+    return 1 if res["problems"] else 0

@@ -1,0 +1,294 @@
+"""``rledctl init``: what an arm needs from its motors, a sized actuator template and a scenario.
+
+:func:`joint_report` samples each actuated joint's range and returns its worst gravity torque
+|G_i(q)| (eq. (1)), the range of D_ii(q) and the URDF's effort and velocity limits;
+:func:`suggest_actuators` sizes one geared DC motor per joint for a supply voltage V;
+:func:`init_robot` writes ``<robot>_actuators.yaml`` (commented) and ``<robot>.yaml`` (a
+scenario with ``gains: auto``). :func:`holding_problems` is the check that an actuator set
+can hold the arm against gravity within its voltage limit (one line per joint that cannot).
+
+Sizing rule (per joint i, SI units, joint side; docs/gain_design.md):
+
+- q̇_max = the URDF velocity limit (3 rad/s if none); τ_peak = max(URDF effort limit,
+  3·max|G_i|, 10 rad/s²·(max D_ii + J)) (the effort limit is left out when it is not finite);
+- K_N = K_e = V / (2 q̇_max): at full speed the back-EMF takes half the supply;
+- R = V·K_N / (2 τ_peak): the current of the peak torque takes the other half, so holding
+  the worst gravity takes at most V/6;
+- L = R · 1 ms (L/R = 1 ms = 10 samples at Ts = 1e-4 s);
+- gear ratio N = 100, Kt = K_N/N; rotor inertia J_m = c_J·Kt with c_J = 4e-4 kg·m²·A/(N·m)
+  (frameless servo motors: 1e-4 kg·m² for 0.125 N·m/A, 2e-5 for 0.07), reflected
+  J = J_m N² = c_J K_N N.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pinocchio as pin
+
+from rledctl.errors import ConfigError
+
+__all__ = [
+    "GEAR_RATIO",
+    "TIME_CONSTANT",
+    "holding_problems",
+    "init_robot",
+    "joint_report",
+    "suggest_actuators",
+]
+
+GEAR_RATIO = 100.0  # suggested gear ratio N
+TIME_CONSTANT = 1e-3  # suggested L/R [s]
+DEFAULT_VELOCITY = 3.0  # [rad/s] when the URDF gives no velocity limit
+ACCELERATION = 10.0  # [rad/s²] the dynamic torque floor D_max·q̈ of τ_peak
+GRAVITY_MARGIN = 3.0  # τ_peak ≥ 3·max|G|
+ROTOR_PER_KT = 4e-4  # c_J: rotor inertia per torque constant [kg·m²·A/(N·m)]
+NOMINAL_OFFSET = 0.1  # the template's nominal L0, R0, Ke0 are ±10 % off the true values
+
+
+def _range_samples(robot, samples: int, seed: int) -> np.ndarray:
+    """q over the joints' ranges (continuous joints [−π, π]) and q_reference: (samples+1, n)."""
+    rng = np.random.default_rng(seed)
+    q = robot.random_configuration(rng, samples)
+    return np.vstack([robot.q_reference, q])
+
+
+def joint_report(robot, samples: int = 512, seed: int = 0) -> dict[str, Any]:
+    """Per joint: worst gravity torque |G_i(q)| and the range of D_ii(q) over its range.
+
+    Args:
+        robot: a :class:`~rledctl.model.robot.RobotModel` (rotor inertias not included).
+        samples: random configurations inside the joint limits (plus ``q_reference``).
+        seed: seed of the samples.
+
+    Returns:
+        ``{"names", "types", "gravity_max" [N·m], "gravity_q" (the worst q per joint,
+        (n, n) rad), "D_min", "D_max" [kg·m²], "effort_limit" [N·m], "velocity_limit"
+        [rad/s]}``, arrays (n,). G and D are those of eq. (1) without J.
+    """
+    q = _range_samples(robot, samples, seed)
+    model = robot.model.copy()
+    model.armature = np.zeros(model.nv)
+    data = model.createData()
+    G, D = [], []
+    for qp in robot.to_pin_q(q):
+        G.append(np.array(pin.computeGeneralizedGravity(model, data, qp)))
+        D.append(np.diag(np.array(pin.crba(model, data, qp))))
+    G, D = np.abs(np.array(G)), np.array(D)
+    worst = np.argmax(G, axis=0)
+    return {
+        "names": list(robot.joint_names),
+        "types": list(robot.joint_types),
+        "gravity_max": G.max(axis=0),
+        "gravity_q": q[worst],
+        "D_min": D.min(axis=0),
+        "D_max": D.max(axis=0),
+        "effort_limit": np.asarray(robot.effort_limit, float),
+        "velocity_limit": np.asarray(robot.velocity_limit, float),
+    }
+
+
+def suggest_actuators(report: dict[str, Any], voltage: float = 48.0) -> dict[str, np.ndarray]:
+    """One geared DC motor per joint that holds and moves the arm within ``voltage``.
+
+    Args:
+        report: :func:`joint_report`'s result.
+        voltage: supply voltage V [V] (the voltage limit of every joint).
+
+    Returns:
+        ``{"q_dot_max", "tau_peak", "KN", "Ke", "R", "L", "J", "gear_ratio", "Kt",
+        "rotor_inertia", "hold_voltage"}`` (n,) arrays in SI units, joint side (KN, Ke, J)
+        and motor side (Kt, rotor_inertia): the sizing rule of the module docstring.
+        ``hold_voltage`` = R·max|G|/K_N, the voltage that holds the worst gravity (≤ V/6).
+    """
+    if not (np.isfinite(voltage) and voltage > 0):
+        raise ConfigError(f"init: --voltage must be a positive number, got {voltage}")
+    vel = np.asarray(report["velocity_limit"], float)
+    q_dot_max = np.where(np.isfinite(vel) & (vel > 0), vel, DEFAULT_VELOCITY)
+    effort = np.asarray(report["effort_limit"], float)
+    effort = np.where(np.isfinite(effort), effort, 0.0)
+    G, D_max = np.asarray(report["gravity_max"], float), np.asarray(report["D_max"], float)
+    KN = voltage / (2.0 * q_dot_max)
+    N = np.full(G.size, GEAR_RATIO)
+    J = ROTOR_PER_KT * KN * N
+    tau_peak = np.maximum.reduce([effort, GRAVITY_MARGIN * G, ACCELERATION * (D_max + J)])
+    R = voltage * KN / (2.0 * tau_peak)
+    L = R * TIME_CONSTANT
+    return {
+        "q_dot_max": q_dot_max,
+        "tau_peak": tau_peak,
+        "KN": KN,
+        "Ke": KN.copy(),
+        "R": R,
+        "L": L,
+        "J": J,
+        "gear_ratio": N,
+        "Kt": KN / N,
+        "rotor_inertia": J / N**2,
+        "hold_voltage": R * G / KN,
+    }
+
+
+def holding_problems(robot, actuators, q_samples: np.ndarray | None = None) -> list[str]:
+    """Joints whose motors cannot hold the arm against gravity within their voltage limit.
+
+    At each q of ``q_samples`` (default: the joint ranges, :func:`joint_report`'s samples)
+    the steady current holding the arm is I_i = G_i(q)/K_N,i (eq. (1) at rest) and needs
+    the voltage R_i·|I_i| (eq. (2) at rest); a joint is listed when that exceeds its
+    ``voltage_limit``.
+
+    Returns:
+        One line per failing joint, naming it, the voltage needed and the limit ([] if none).
+    """
+    q = _range_samples(robot, 256, 0) if q_samples is None else np.atleast_2d(q_samples)
+    model = robot.model.copy()
+    model.armature = np.zeros(model.nv)
+    data = model.createData()
+    G = np.abs(
+        np.array([pin.computeGeneralizedGravity(model, data, qp) for qp in robot.to_pin_q(q)])
+    )
+    KN, R = np.asarray(actuators.KN, float), np.asarray(actuators.R, float)
+    limit = np.asarray(actuators.voltage_limit, float)
+    need = R * G.max(axis=0) / KN
+    out = []
+    for i in np.flatnonzero(np.isfinite(limit) & (need > limit)):
+        out.append(
+            f"joint '{robot.joint_names[i]}': its motor cannot hold the arm against gravity: "
+            f"{G[:, i].max():.3g} N·m needs {G[:, i].max() / KN[i]:.3g} A, i.e. R·I = "
+            f"{need[i]:.3g} V > voltage limit {limit[i]:.3g} V (raise K_N or the gear ratio, "
+            "or lower R)"
+        )
+    return out
+
+
+def init_robot(
+    source: str | Path,
+    out_dir: str | Path,
+    voltage: float = 48.0,
+    *,
+    actuated_joints: list[str] | None = None,
+    locked: list[str] | dict[str, float] | None = None,
+    samples: int = 512,
+) -> dict[str, Any]:
+    """Write ``<robot>_actuators.yaml`` and ``<robot>.yaml`` (``gains: auto``) into ``out_dir``.
+
+    Args:
+        source: zoo/bundled name or URDF path (as :func:`~rledctl.model.robot.load_robot`).
+        out_dir: directory (created).
+        voltage: supply voltage [V], every joint's ``voltage_limit``.
+        actuated_joints, locked: as :func:`~rledctl.model.robot.load_robot`.
+        samples: configurations of :func:`joint_report`.
+
+    Returns:
+        ``{"robot", "actuators" (path), "scenario" (path), "report", "suggestion",
+        "problems"}``; ``problems`` lists the joints the written file cannot hold
+        (empty by construction unless the URDF's limits contradict it).
+    """
+    from rledctl.model.actuators import load_actuators
+    from rledctl.model.robot import load_robot
+    from rledctl.sim.scenario import named_trajectory
+
+    robot = load_robot(source, actuated_joints=actuated_joints, locked=locked)
+    report = joint_report(robot, samples=samples)
+    sug = suggest_actuators(report, voltage)
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    act_path = out / f"{robot.name}_actuators.yaml"
+    act_path.write_text(_actuator_yaml(robot, report, sug, voltage))
+    src = str(Path(source).resolve()) if str(source).endswith(".urdf") else str(source)
+    scen_path = out / f"{robot.name}.yaml"
+    scen_path.write_text(
+        _scenario_yaml(
+            robot, src, act_path.name, named_trajectory("sinusoid", robot), locked, actuated_joints
+        )
+    )
+    problems = holding_problems(robot, load_actuators(act_path, robot))
+    return {
+        "robot": robot.name,
+        "actuators": str(act_path),
+        "scenario": str(scen_path),
+        "report": report,
+        "suggestion": sug,
+        "problems": problems,
+    }
+
+
+# --------------------------------------------------------------------------- writing
+
+
+def _g(x: float) -> str:
+    return f"{float(x):.4g}"
+
+
+def _limit(x: float, unit: str) -> str:
+    return f"{x:.4g} {unit}" if np.isfinite(x) else "none"
+
+
+def _actuator_yaml(robot, rep, sug, voltage: float) -> str:
+    lines = [
+        f"# Actuators of {robot.name} ({robot.urdf_path.name}): one geared DC motor per actuated",
+        f"# joint, written by `rledctl init` for a {voltage:g} V supply. A template: replace the",
+        "# motor data with your datasheets and the nominal values with your identification.",
+        "#",
+        "# Sizing rule (src/rledctl/studies/sizing.py, docs/gain_design.md), per joint:",
+        "#   K_N = K_e = V/(2 q̇_max)  (back-EMF at full speed takes half the supply)",
+        "#   R = V·K_N/(2 τ_peak),  τ_peak = max(URDF effort, 3·max|G|, 10 rad/s²·(max D_ii + J))",
+        "#   L = R·1 ms;  gear ratio N = 100;  rotor inertia 4e-4·Kt, so J = 4e-4·K_N·N",
+        "# so holding the worst gravity torque takes at most V/6 (hold_voltage below).",
+        "# nominal: the controller's L0, R0, Ke0, here ±10 % off the true values so that the",
+        "# robust term of eq. (17) has a mismatch to cover; delta (eq. (16)) is derived as",
+        "# delta_margin × max|true − nominal|.",
+        "delta_margin: 1.5",
+        "",
+        "joints:",
+    ]
+    for i, name in enumerate(rep["names"]):
+        s = 1.0 if i % 2 == 0 else -1.0
+        off = NOMINAL_OFFSET
+        lines += [
+            f"  {name}:",
+            f"    # {rep['types'][i]}; worst |G| over the range = {_g(rep['gravity_max'][i])} N·m; "
+            f"D_ii = {_g(rep['D_min'][i])} … {_g(rep['D_max'][i])} kg·m²",
+            f"    # URDF effort limit {_limit(rep['effort_limit'][i], 'N·m')}, velocity limit "
+            f"{_limit(rep['velocity_limit'][i], 'rad/s')}; sized for q̇_max = "
+            f"{_g(sug['q_dot_max'][i])} rad/s, τ_peak = {_g(sug['tau_peak'][i])} N·m",
+            f"    # K_N = {_g(sug['KN'][i])} N·m/A, J = {_g(sug['J'][i])} kg·m²; hold_voltage = "
+            f"{_g(sug['hold_voltage'][i])} V of {voltage:g} V",
+            f"    motor: {{Kt: {_g(sug['Kt'][i])}, rotor_inertia: {_g(sug['rotor_inertia'][i])}, "
+            f"gear_ratio: {_g(sug['gear_ratio'][i])}}}",
+            f"    L: {_g(sug['L'][i])}",
+            f"    R: {_g(sug['R'][i])}",
+            f"    voltage_limit: {voltage:g}",
+            f"    nominal: {{L: {_g(sug['L'][i] * (1 + s * off))}, "
+            f"R: {_g(sug['R'][i] * (1 - s * off))}, Ke: {_g(sug['Ke'][i] * (1 + s * off))}}}",
+        ]
+    return "\n".join(lines) + "\n"
+
+
+def _scenario_yaml(robot, source, act_name, traj, locked, actuated) -> str:
+    import yaml
+
+    robot_entry: Any = source
+    if locked is not None or actuated is not None:
+        robot_entry = {"source": source}
+        if actuated is not None:
+            robot_entry["actuated_joints"] = list(actuated)
+        if locked is not None:
+            robot_entry["locked"] = locked
+    data = {
+        "name": robot.name,
+        "robot": robot_entry,
+        "actuators": act_name,
+        "trajectory": traj,
+        "initial": {"q_offset": 0.02, "q_dot": "desired"},
+        "controller": {"name": "hybrid", "gains": "auto"},
+        "simulation": {"Ts": 1e-4, "duration": 10.0, "log_every": 10},
+    }
+    head = (
+        f"# {robot.name} with the hybrid adaptive/robust controller (eqs. (6)–(20)), written by\n"
+        "# `rledctl init`. gains: auto designs every gain from the model, the actuators and Ts\n"
+        "# (docs/gain_design.md); `rledctl check` on this file explains them.\n"
+    )
+    return head + yaml.safe_dump(data, sort_keys=False, default_flow_style=None)
