@@ -109,7 +109,7 @@ def test_unsupported_joints_and_names_are_refused_with_the_joint_named(tmp_path)
     [
         ({"mass": "-1.0"}, r"link 'l2' <inertial>: mass -1.0 must be finite and non-negative"),
         ({"mass": "abc"}, r"link 'l2' <inertial>: mass 'abc' is not a number"),
-        ({"ixx": "-0.5"}, r"link 'l2' <inertial> <inertia>: not positive definite"),
+        ({"ixx": "-0.5"}, r"link 'l2' <inertial> <inertia>: not positive semidefinite"),
         (
             {"link2": '<link name="l2"/>'},
             r"link 'l2' \(child of moving joint 'j2'\) has no <inertial>",
@@ -163,3 +163,127 @@ def test_urdf_without_meshes_loads_without_warnings(tmp_path, recwarn):
     robot = load_robot(_urdf(tmp_path))
     assert robot.n == 2
     assert not [w for w in recwarn if "mesh" in str(w.message)]
+
+
+# --- descriptions that used to run as "ok" (issue 13): physics and Pinocchio's rules ----------
+
+_LOOP = '<joint name="back" type="fixed"><parent link="l2"/><child link="l1"/></joint>'
+_POINT = (
+    '<link name="{name}"><inertial><origin xyz="0.05 0 0"/><mass value="{mass}"/>'
+    '<inertia ixx="0" ixy="0" ixz="0" iyy="0" iyz="0" izz="0"/></inertial></link>'
+)
+
+
+def _edit(path, old, new, count=1):
+    text = path.read_text()
+    assert old in text, old
+    path.write_text(text.replace(old, new, count))
+    return path
+
+
+@pytest.mark.parametrize(
+    ("edit", "expected"),
+    [
+        (('lower="-1" upper="1"', 'lower="1" upper="-1"'), r"joint 'j1' <limit .*>: lower > upper"),
+        (('<axis xyz="0 0 1"/>', '<axis xyz="0 0 0"/>'), r"joint 'j1' <axis xyz='0 0 0'>: a zero"),
+        (('<axis xyz="0 0 1"/>', '<axis xyz="0 nan 1"/>'), r"joint 'j1' <axis .*>: expected 3 f"),
+        (('velocity="1"/></joint>', 'velocity="-1"/></joint>'), r"<limit velocity='-1'>: must be"),
+        (("</robot>", _LOOP + "</robot>"), r"link 'l1' is the child of joints 'j1' and 'back'"),
+        (('<parent link="base"/>', '<parent link="l2"/>'), r"kinematic loop l1 → l2 → l1"),
+        (("</robot>", '<link name="stray"/></robot>'), r"2 root links \('base', 'stray'\)"),
+        (('mass value="1.0"', 'mass value="1e30"'), r"link 'l1' <inertial>: mass 1e\+30 kg is bey"),
+        (('mass value="1.0"', 'mass value="inf"'), r"mass inf must be finite"),
+        (
+            (
+                'ixx="0.01" ixy="0" ixz="0" iyy="0.01" iyz="0" izz="0.01"',
+                'ixx="0.01" iyy="0.01" izz="0.03"',
+            ),
+            r"link 'l1' <inertial> <inertia>: principal moments .* triangle inequality",
+        ),
+        (('<joint name="j2"', '<joint name="j1"'), r"two joints are named 'j1'"),
+        (('<origin xyz="0.3 0 0"/>', '<origin xyz="0.3 0"/>'), r"joint 'j2' <origin xyz='0.3 0'>"),
+    ],
+    ids=[
+        "inverted-limits",
+        "zero-axis",
+        "nan-axis",
+        "negative-velocity",
+        "link-child-twice",
+        "cycle",
+        "two-roots",
+        "huge-mass",
+        "inf-mass",
+        "triangle-inequality",
+        "duplicate-joint",
+        "short-origin",
+    ],
+)
+def test_physically_impossible_urdf_is_one_line_naming_the_element(tmp_path, edit, expected):
+    path = _edit(_urdf(tmp_path), *edit)
+    with pytest.raises(ModelError, match=expected) as err:
+        load_robot(path)
+    message = str(err.value)
+    assert message.startswith(str(path)) and "\n" not in message
+
+
+def test_a_joint_moving_no_mass_is_refused_unless_locked(tmp_path):
+    massless = (
+        '<link name="l2"><inertial><mass value="0"/>'
+        '<inertia ixx="0" ixy="0" ixz="0" iyy="0" iyz="0" izz="0"/></inertial></link>'
+    )
+    path = _urdf(tmp_path, link2=massless)
+    with pytest.raises(ModelError, match=r"joint 'j2' moves no mass: link 'l2'"):
+        load_robot(path)
+    assert load_robot(path, locked=["j2"]).n == 1
+    # mass further down the chain counts: j2 carries l2 (massless) and a massive l3
+    carried = massless + (
+        '<joint name="j3" type="fixed"><parent link="l2"/><child link="l3"/>'
+        '<origin xyz="0.2 0 0"/></joint>' + _POINT.format(name="l3", mass="0.5")
+    )
+    assert load_robot(_urdf(tmp_path, link2=carried, filename="carried.urdf")).n == 2
+
+
+def test_point_masses_with_zero_inertia_are_accepted(tmp_path):
+    """A tool/sensor frame: zero (or tiny) mass and zero inertia on a fixed joint, and a point
+    mass with zero inertia on a moving joint; the mass counts in the dynamics."""
+    tool = (
+        '<joint name="tool_joint" type="fixed"><parent link="l2"/><child link="tool"/>'
+        '<origin xyz="0.2 0 0"/></joint>'
+        + _POINT.format(name="tool", mass="0.3")
+        + '<joint name="frame_joint" type="fixed"><parent link="tool"/><child link="frame"/>'
+        "</joint>" + _POINT.format(name="frame", mass="0.0001")
+    )
+    with_tool = load_robot(_edit(_urdf(tmp_path), "</robot>", tool + "</robot>"))
+    plain = load_robot(_urdf(tmp_path, filename="plain.urdf"))
+    assert with_tool.n == plain.n == 2
+    mass = [sum(robot.model.inertias[i].mass for i in range(3)) for robot in (with_tool, plain)]
+    assert mass[0] == pytest.approx(mass[1] + 0.3001)
+    moving = load_robot(
+        _urdf(tmp_path, link2=_POINT.format(name="l2", mass="0.5"), filename="m.urdf")
+    )
+    assert moving.model.inertias[2].mass == 0.5
+
+
+def test_a_non_unit_axis_is_normalised(tmp_path):
+    ref = load_robot(_urdf(tmp_path))
+    scaled = load_robot(
+        _edit(_urdf(tmp_path, filename="s.urdf"), '<axis xyz="0 1 0"/>', '<axis xyz="0 3 0"/>')
+    )
+    q, v, a = np.array([0.3, -0.4]), np.array([0.5, 1.0]), np.array([-1.0, 2.0])
+    np.testing.assert_allclose(
+        pin.rnea(scaled.model, scaled.model.createData(), q, v, a),
+        pin.rnea(ref.model, ref.model.createData(), q, v, a),
+        rtol=1e-14,
+    )
+
+
+def test_the_parser_output_is_folded_into_the_one_line(tmp_path, capfd):
+    """urdfdom prints its errors on fd 2; rledctl captures them into its own line."""
+    path = _edit(
+        _urdf(tmp_path), '<limit lower="-1" upper="1" effort="1" velocity="1"/></joint>', "</joint>"
+    )
+    with pytest.raises(ModelError) as err:
+        load_robot(path)
+    assert "j1" in str(err.value) and "does not specify limits" in str(err.value)
+    captured = capfd.readouterr()
+    assert captured.err == "" and captured.out == ""

@@ -11,7 +11,7 @@
   </joint>
   <link name="l1">
     <inertial><origin xyz="0.05 0.02 0.2" rpy="0.1 0.2 0.3"/><mass value="1.5"/>
-      <inertia ixx="0.02" ixy="0.001" ixz="-0.002" iyy="0.03" iyz="0.0015" izz="0.01"/></inertial>
+      <inertia ixx="0.02" ixy="0.001" ixz="-0.002" iyy="0.03" iyz="0.0015" izz="0.02"/></inertial>
   </link>
   <joint name="j2" type="prismatic">
     <parent link="l1"/><child link="l2"/>
