@@ -38,15 +38,19 @@ initial:
   q_dot: desired
 controller:
   name: hybrid
-  gains:
-    kappa: 20
-    gamma_sq: 400
-    Gamma: [0.00835, 0.00512]
-    sigma: 5
-    eta: [1.0e-9, 1.0e-4, 1.0e-4]
-    delta_hat0: [2.25e-4, 0.45, 0.23]
-    saturate_voltage: true
-    w_bar0: zero_w
+  # gains: auto designs every gain from the nominal model, the actuators and Ts
+  # (docs/gain_design.md; `rledctl check configs/double_pendulum.yaml` lists them). The hand-tuned
+  # gains this scenario used before (the rule in configs/README.md) were:
+  # gains:
+  #   kappa: 20
+  #   gamma_sq: 400
+  #   Gamma: [0.00835, 0.00512]
+  #   sigma: 5
+  #   eta: [1.0e-9, 1.0e-4, 1.0e-4]
+  #   delta_hat0: [2.25e-4, 0.45, 0.23]
+  #   saturate_voltage: true
+  #   w_bar0: zero_w
+  gains: auto
 simulation:
   Ts: 1.0e-4
   duration: 10.0

@@ -16,15 +16,19 @@ initial:
   q_dot: desired
 controller:
   name: hybrid
-  gains:
-    kappa: 20
-    gamma_sq: 400
-    Gamma: [0.0427, 0.0395, 0.0147, 0.0063, 0.00647, 0.00313]
-    sigma: 5
-    eta: [1.0e-9, 1.0e-4, 1.0e-4]
-    delta_hat0: [2.7e-4, 0.23, 2.9]
-    saturate_voltage: true
-    w_bar0: zero_w
+  # gains: auto designs every gain from the nominal model, the actuators and Ts
+  # (docs/gain_design.md; `rledctl check configs/ur5.yaml` lists them). The hand-tuned
+  # gains this scenario used before (the rule in configs/README.md) were:
+  # gains:
+  #   kappa: 20
+  #   gamma_sq: 400
+  #   Gamma: [0.0427, 0.0395, 0.0147, 0.0063, 0.00647, 0.00313]
+  #   sigma: 5
+  #   eta: [1.0e-9, 1.0e-4, 1.0e-4]
+  #   delta_hat0: [2.7e-4, 0.23, 2.9]
+  #   saturate_voltage: true
+  #   w_bar0: zero_w
+  gains: auto
 simulation:
   Ts: 1.0e-4
   duration: 10.0
