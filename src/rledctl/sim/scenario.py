@@ -34,7 +34,14 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    ValidationError,
+    field_validator,
+    model_validator,
+)
 
 from rledctl import yamlio
 from rledctl.errors import ConfigError, RledError
@@ -55,7 +62,14 @@ __all__ = [
 
 
 class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", arbitrary_types_allowed=True)
+    # every float of a scenario is finite (NaN and ±inf are refused, also inside lists)
+    model_config = ConfigDict(extra="forbid", arbitrary_types_allowed=True, allow_inf_nan=False)
+
+
+#: Most controller samples one run may take (duration / Ts): beyond it a run is a typo.
+MAX_SAMPLES = 1e9
+#: Most logged samples one run may keep (duration / (Ts · log_every)): the log is in memory.
+MAX_LOGGED_SAMPLES = 2e7
 
 
 Vector = float | list[float]
@@ -68,9 +82,9 @@ class RobotSpec(_Strict):
 
 
 class PayloadSpec(_Strict):
-    mass: float = Field(gt=0)
+    mass: float = Field(gt=0, le=1e6)
     frame: str
-    offset: list[float] = [0.0, 0.0, 0.0]
+    offset: list[float] = Field(default=[0.0, 0.0, 0.0], min_length=3, max_length=3)
     radius: float = Field(default=0.0, ge=0)
 
 
@@ -118,6 +132,26 @@ class SimulationSpec(_Strict):
     log_every: int = Field(default=1, ge=1)
     max_velocity: float = Field(default=1e3, gt=0)
     max_current: float = Field(default=1e5, gt=0)
+
+    @model_validator(mode="after")
+    def _bounded_run(self) -> SimulationSpec:
+        if self.Ts > self.duration:
+            raise ValueError(
+                f"Ts = {self.Ts:g} s is longer than duration = {self.duration:g} s "
+                "(not one full sample)"
+            )
+        samples = self.duration / self.Ts
+        if samples > MAX_SAMPLES:
+            raise ValueError(
+                f"duration / Ts = {samples:.3g} samples, more than {MAX_SAMPLES:.0e}: "
+                "shorten duration or raise Ts"
+            )
+        if samples / self.log_every > MAX_LOGGED_SAMPLES:
+            raise ValueError(
+                f"duration / (Ts · log_every) = {samples / self.log_every:.3g} logged samples, "
+                f"more than {MAX_LOGGED_SAMPLES:.0e} (kept in memory): raise log_every"
+            )
+        return self
 
 
 class MeasurementSpec(_Strict):
@@ -379,19 +413,33 @@ def _resolve_gains(ctrl: ControllerSpec, regressor, robot, actuators, trajectory
     return {**design.gains, **({"velocity": gains["velocity"]} if "velocity" in gains else {})}
 
 
+#: Which pydantic error to report first when a value fails several ways (a union's branches).
+_ERROR_RANK = {"extra_forbidden": 0, "finite_number": 1, "value_error": 2, "missing": 3}
+#: Union branch names pydantic puts in an error's location (not keys of the file).
+_UNION_BRANCHES = {"float", "int", "str", "bool", "RobotSpec", "PayloadSpec"}
+
+
 def _validate(data: dict, where: str) -> ScenarioSpec:
     try:
         return ScenarioSpec.model_validate(data)
     except ValidationError as exc:
-        err = sorted(exc.errors(), key=lambda e: e["type"] != "extra_forbidden")[0]
-        loc = ".".join(str(x) for x in err["loc"] if not str(x).startswith(("function-", "union")))
+        err = min(exc.errors(), key=lambda e: _ERROR_RANK.get(e["type"], len(_ERROR_RANK)))
+        loc = ".".join(
+            str(x)
+            for x in err["loc"]
+            if not str(x).startswith(("function-", "union"))
+            and str(x) not in _UNION_BRANCHES
+            and "[" not in str(x)
+        )
         kind = err["type"]
         if kind == "extra_forbidden":
             msg = "unknown key"
         elif kind == "missing":
             msg = "missing"
+        elif kind == "value_error":
+            msg = str(err["msg"]).removeprefix("Value error, ")
         else:
-            msg = f"{err['msg']} (got {err.get('input')!r})"
+            msg = f"{err['msg']} (got {yamlio.excerpt(err.get('input'))})"
         more = f" (and {len(exc.errors()) - 1} more)" if len(exc.errors()) > 1 else ""
         raise ConfigError(f"{where}: {loc}: {msg}{more}") from None
 
