@@ -216,15 +216,36 @@ def test_simulate_runs_the_compiled_backend_by_default():
         simulate(_scenario(), backend="gpu")
 
 
-def test_a_controller_without_a_compiled_form_is_a_config_error():
+def test_a_plain_python_controller_is_a_config_error_on_the_compiled_backend():
+    class Plain:  # the Controller protocol, not a Law: python backend only
+        name, needs_velocity, n, Ts = "plain", False, 2, 1e-4
+
+        def reset(self, t0, q0, I0):
+            pass
+
+        def step(self, t, q, I):
+            return np.zeros(2)
+
+        def log(self):
+            return {"I_des": np.zeros(2), "alpha_hat": np.zeros(0), "delta_hat": np.zeros(0)}
+
+    setup = _scenario(simulation={"duration": 0.01}).build()
+    setup.controller = Plain()
+    with pytest.raises(ConfigError, match="controller 'plain' is a plain Python.*backend='python'"):
+        run_compiled(setup)
+    assert run_setup(setup).info["status"] == "ok"  # the python backend runs it
+
+
+def test_a_subclass_of_a_law_compiles_and_agrees():
     class Custom(HybridAdaptiveRobust):
         name = "custom"
 
-    setup = _scenario(simulation={"duration": 0.01}).build()
+    setup = _scenario(simulation={"duration": 0.05}).build()
     c = setup.controller
     setup.controller = Custom(c.regressor, c.actuators, c.gains, c.trajectory, c.Ts)
-    with pytest.raises(ConfigError, match="does not support controller 'custom'.*backend='python'"):
-        run_compiled(setup)
+    a, b = run_compiled(setup), run_setup(setup)
+    assert a.info["controller"] == "custom" and a.info["compiled_code"]
+    np.testing.assert_allclose(a.q, b.q, rtol=0, atol=1e-12)
 
 
 # --------------------------------------------------------------------------- the cache

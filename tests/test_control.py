@@ -17,16 +17,19 @@ import numpy as np
 import pinocchio as pin
 import pytest
 from conftest import regressor_by_name, robot_by_name
-from scipy.integrate import quad, solve_ivp
+from reference.by_hand import by_hand
+from scipy.integrate import solve_ivp
 
 from rledctl.control import (
-    CONTROLLERS,
     ComputedTorque,
     Controller,
     HybridAdaptiveRobust,
     HybridGains,
+    LawContext,
     Su1995,
+    available_laws,
     box_project,
+    build_law,
     hybrid_fixed,
     project,
     projection_set,
@@ -73,67 +76,9 @@ def _samples(offsets=((0.02, -0.01), (0.021, -0.012), (0.019, -0.0135))):
     return out
 
 
-def _filter_exact(x0: float, e0: float, e1: float, gamma: float, Ts: float) -> float:
-    """Eq. (8) over one sample by quadrature, q̃ linear from e0 to e1 (independent of the code)."""
-    a, b = 2.0 * gamma, -2.0 * gamma**3
-    integral = quad(
-        lambda s: math.exp(-a * (Ts - s)) * (e0 + (e1 - e0) * s / Ts),
-        0.0,
-        Ts,
-        epsabs=0.0,
-        epsrel=1e-13,
-    )
-    return math.exp(-a * Ts) * x0 + b * integral[0]
-
-
 def _by_hand(ctrl, samples, w_bar0="zero_w"):
-    """Eqs. (6)–(20) written out one by one for each sample; returns a list of dicts."""
     _, reg, act = _arm()
-    g = ctrl.gains
-    gam, kap, sig = g.gamma, g.kappa, g.sigma
-    Gam = np.broadcast_to(g.Gamma, (2,))
-    alpha, delta = ctrl.alpha_hat0.copy(), np.array(g.delta_hat0, float)
-    out, prev = [], None
-    for t, q, I in samples:
-        q_d, qd_dot, qd_ddot, _ = TRAJ.evaluate(t)
-        q_tilde = q - q_d
-        phi = reg.phi_a(q, qd_dot, qd_ddot)
-        if prev is None:  # sample 0: w̄(0) from the option, no update
-            w_bar = -(gam**2) * q_tilde if w_bar0 == "zero_w" else np.zeros(2)
-        else:
-            w_bar = np.array(
-                [_filter_exact(prev["w_bar"][i], prev["q_tilde"][i], q_tilde[i], gam, TS)
-                 for i in range(2)]
-            )  # fmt: skip
-        w = w_bar + gam**2 * q_tilde  # (7)
-        unprojected = alpha.copy()
-        if prev is not None:
-            dq = q_tilde - prev["q_tilde"]
-            unprojected = alpha - sig * phi.T @ (dq + TS / gam * (kap * q_tilde - w))  # (9)–(10)
-            alpha = np.clip(unprojected, ctrl.theta_min, ctrl.theta_max)  # (11)
-            delta = delta + TS * prev["delta_rate"]  # (18)–(20), explicit Euler
-        I_d = phi @ alpha - gam**2 * Gam * (w + kap * q_tilde)  # (6)
-        I_p = gam**2 * Gam * (gam**2 * q_tilde - w)  # (13)
-        I_p_dot = 2 * gam**3 * Gam * w  # (15)
-        I_tilde = I - I_d
-        norms = np.array([np.linalg.norm(I_p_dot), np.linalg.norm(I_d), np.linalg.norm(qd_dot)])
-        rho = delta @ norms
-        switch = (
-            np.sign(I_tilde)
-            if g.boundary_layer is None
-            else np.clip(I_tilde / g.boundary_layer, -1, 1)
-        )
-        u = act.L0 * I_p_dot + act.R0 * I_d + act.Ke0 * qd_dot - rho * switch  # (17)
-        if g.saturate_voltage:
-            u = np.clip(u, -act.voltage_limit, act.voltage_limit)
-        prev = {
-            "q_tilde": q_tilde, "w_bar": w_bar, "w": w, "alpha_hat": alpha,
-            "unprojected": unprojected, "delta_hat": delta, "I_d": I_d, "I_p": I_p,
-            "I_p_dot": I_p_dot, "I_tilde": I_tilde, "u": u,
-            "delta_rate": np.array(g.eta) * norms * np.linalg.norm(I_tilde),
-        }  # fmt: skip
-        out.append(prev)
-    return out
+    return by_hand(ctrl, samples, reg, act, TRAJ, TS, w_bar0)
 
 
 def _run(ctrl, samples):
@@ -429,7 +374,9 @@ def test_alpha_hat_of_the_controller_stays_in_the_box(rng):
 def test_redesign_step_takes_position_and_current_only():
     params = list(inspect.signature(HybridAdaptiveRobust.step).parameters)
     assert params == ["self", "t", "q_meas", "I_meas"], params
-    assert HybridAdaptiveRobust.needs_velocity is False
+    assert HybridAdaptiveRobust.inputs == ("q", "I")
+    assert _hybrid().needs_velocity is False
+    assert Su1995(*_arm()[1:], GAINS, TRAJ, TS, velocity="difference").inputs == ("q", "I")
 
 
 def test_two_plants_with_the_same_samples_but_different_velocities_give_the_same_u():
@@ -594,12 +541,13 @@ def test_hybrid_fixed_keeps_alpha_hat_and_delta_hat_constant():
 
 def test_registry_and_protocol():
     robot, reg, act = _arm()
-    assert set(CONTROLLERS) == {"hybrid", "su1995", "computed_torque", "hybrid_fixed"}
-    made = [
-        CONTROLLERS["hybrid"](reg, act, GAINS, TRAJ, TS),
-        CONTROLLERS["su1995"](reg, act, GAINS, TRAJ, TS),
-        CONTROLLERS["computed_torque"](robot, act, TRAJ, TS),
-        CONTROLLERS["hybrid_fixed"](reg, act, GAINS, TRAJ, TS),
+    assert available_laws()[:4] == ("hybrid", "su1995", "computed_torque", "hybrid_fixed")
+    ctx = LawContext(robot, reg, act, TRAJ, TS)
+    gains = GAINS.to_dict()
+    made = [build_law(name, gains, ctx) for name in ("hybrid", "su1995")]
+    made += [build_law("computed_torque", {}, ctx), build_law("hybrid_fixed", gains, ctx)]
+    assert [type(c) for c in made] == [HybridAdaptiveRobust, Su1995, ComputedTorque] + [
+        HybridAdaptiveRobust
     ]
     t0, q0, I0 = _samples()[0]
     for ctrl in made:

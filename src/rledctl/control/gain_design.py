@@ -12,12 +12,13 @@ over the run:
   ω²τ/2 of decay; the zero-order hold (Ts/2) and the one-sample current loop of the
   sgn relay (Ts) give τ = 3Ts/2, so ω_Ts = √(4 f γ/(3 Ts)) keeps (1 − f) of the decay
   (f = ``decay_fraction``). ω_i = min(ω_Ts, R0_i/L0_i) (below the electrical corner);
-- Γ_i = ω_i² · M_min,i / (K_N0,i γ²(γ²+κ) λ_c): every joint gets the same loop at its
-  lightest posture on the run (ω never above ω_i), λ_c ≥ 1 the inertia coupling
-  max_t λ_max(M_min^½ M(t)⁻¹ M_min^½);
+- Γ_i = ω_i² · M_min,i / (K_N0,i γ²(γ²+κ)): every joint gets the same loop at its
+  lightest posture on the run (ω never above ω_i); the inertia coupling
+  λ_c = max_t λ_max(M_min^½ M(t)⁻¹ M_min^½) is reported (the coupled fast pair is up to
+  √λ_c higher; ``rledctl check`` linearises the coupled loop);
 - σ: the adaptation (9) learns a constant error along row i's dominant Φa direction at
   λ_a,i ≈ σ‖Φa,i‖²/(γ³Γ_i); σ is the smallest value giving λ_a = ``adaptation_rate``
-  (default half the slow root) on every joint, capped so that no joint's adaptation
+  (default the slow root) on every joint, capped so that no joint's adaptation
   stiffness σK_N‖Φa,i‖² exceeds ``adaptation_stiffness`` × its fast-pair stiffness;
 - δ̂(0) = δ of the actuator file (eq. (16)); η_k such that under the relay's steady chatter
   δ̂_k grows by ``delta_growth`` × δ_k over the run (eqs. (18)–(20));
@@ -443,7 +444,7 @@ def _explanations(gains, **k) -> dict[str, GainExplanation]:
         "Gamma": E(
             "Gamma",
             gains["Gamma"],
-            "Γ_i = ω_i² M_min,i / (K_N0,i γ²(γ²+κ) λ_c), ω_i = min(√(4fγ/(3Ts)), R0_i/L0_i)",
+            "Γ_i = ω_i² M_min,i / (K_N0,i γ²(γ²+κ)), ω_i = min(√(4fγ/(3Ts)), R0_i/L0_i)",
             {
                 "Ts": k["Ts"],
                 "f": k["f"],

@@ -1,34 +1,31 @@
-"""The compiled closed loop: one sample of measurement, controller and plant as one CasADi
-function, generated C that chains it, thousands of samples per call from Python.
+"""The compiled backend: one sample of the loop traced into CasADi, generated C that chains it,
+thousands of samples per call from Python.
 
-One sample k (the wiring of :func:`rledctl.sim.run.run_closed_loop`):
+The sample is :func:`rledctl.sim.loop.closed_loop_sample` — the same function the python
+backend evaluates — traced with :data:`~rledctl.control.ops.CASADI`: the measurement model,
+the law (any registered :class:`~rledctl.control.law.Law`, built-in or a user's), the
+chattering sum, ``substeps`` RK4 steps of the plant with q̈ from the symbolic ABA
+(:func:`~rledctl.symbolic.dynamics.aba_function`; the python backend uses Pinocchio's: the
+independent pair) and the sticky divergence code.
 
-1. measurement: q_meas = Δ·floor(q/Δ + 1/2) with an encoder, I_meas = I + σ_I·ν_k
-   (ν_k ~ N(0, 1) drawn in Python from the scenario's seeded stream: an input);
-2. the controller: the redesign (eqs. (6)–(20)), ``hybrid_fixed``, ``su1995`` or
-   ``computed_torque`` (:mod:`rledctl.sim.compiled_laws`), written in CasADi SX
-   operation by operation as the NumPy reference computes it, so the two backends agree to
-   round-off;
-3. the plant, eqs. (1)–(2): ``substeps`` classical RK4 steps of h = Ts/substeps with u held,
-   q̈ from the symbolic ABA on the plant's model (armature J), İ = (u − R I − Ke q̇)/L,
-   optional viscous and Coulomb friction;
-4. divergence of x_{k+1}: a sticky code in X (0 ok, 1 non-finite, 2 |q̇| > max_velocity,
-   3 |I| > max_current; the first one stays).
+:func:`build_closed_loop` makes it an SX Function ``step(X, r, p) → (X_next, y)``:
 
-:func:`closed_loop_step` is that sample as an SX Function ``step(X, r, p) → (X_next, y)``:
+- X: the loop state: x = (q, q̇, I) [rad, rad/s, A], the sample-0 flag, u_{k−1}, Σ|Δu|,
+  the law's state fields (``law.<name>``) and the divergence code;
+- r: (5n + 1,) per-sample inputs t_k, q_d, q̇_d, q̈_d, q_d⁽³⁾ at t_k
+  (``trajectory.evaluate`` in Python, so any Trajectory works) and ν_k;
+- p: the loop's, the plant's and the law's parameters as numbers (``loop.*``, ``plant.*``,
+  ``law.*``): inputs, not constants in the code, so a sweep over them reuses one library;
+- y: the logged signals of sample k: x_k, I_d,k [A], u_k [V], α̂_k, δ̂_k, Σ|Δu|.
 
-- X: the loop state: x = (q, q̇, I) [rad, rad/s, A], the controller's evolving quantities
-  (q̃_{k−1}, w̄, α̂, δ̂, Ts·dδ̂/dt, the sample-0 flag, ...) and the divergence code;
-- r: (5n,) per-sample inputs q_d, q̇_d, q̈_d, q_d⁽³⁾ at t_k (``trajectory.evaluate`` in
-  Python, so any Trajectory works) and ν_k;
-- p: every gain, nominal and true electrical value, limit and h as numbers: an input, not
-  constants in the code, so a sweep over them reuses one compiled library;
-- y: the logged signals of sample k: x_k, I_d,k [A], u_k [V], α̂_k, δ̂_k.
+The traced function has exactly these inputs: a law that reads a measurement it did not
+declare fails while tracing (:class:`~rledctl.control.law.Inputs`), and one that smuggles a
+symbol in is refused by CasADi (free variables) — velocity-freeness is machine-checked.
 
 Compiled in (a change generates other C, hence another cached library): the robot and plant
-models (kinematics, inertias, payloads, armature), the regressor, the controller type, the
-structural options (sgn or boundary layer, voltage saturation, encoder, friction, su1995's
-velocity mode), ``substeps``, ``log_every`` and the samples per call.
+models (kinematics, inertias, payloads, armature), the regressor, the law and its structural
+options (sgn or boundary layer, voltage saturation, su1995's velocity mode, ...), the
+encoder, friction, ``substeps``, ``log_every`` and the samples per call.
 
 :func:`closed_loop_chunk` builds, from MX, a block of ``log_every`` samples (the first one
 logged, the others silent) and chains blocks into one call of S samples, nested at most
@@ -40,21 +37,30 @@ VM with one warning when there is no compiler) and drives it chunk by chunk.
 
 from __future__ import annotations
 
-import math
 import time
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import casadi as ca
 import numpy as np
 
-from rledctl.sim.compiled_laws import controller_law
+from rledctl.control.law import Law, check_layout
+from rledctl.control.ops import CASADI
+from rledctl.errors import ConfigError
+from rledctl.sim.loop import (
+    Progress,
+    RunLog,
+    closed_loop_sample,
+    divergence_cause,
+    loop_parameters,
+    run_info,
+    substeps_for,
+)
+from rledctl.sim.plant import rled_rhs
 from rledctl.sim.results import SimResult
+from rledctl.sim.system import Setup
 from rledctl.symbolic.codegen import compile_function
-from rledctl.symbolic.dynamics import aba_function
-
-if TYPE_CHECKING:
-    from rledctl.sim.scenario import Setup
+from rledctl.symbolic.dynamics import aba_function, snapped_model
 
 __all__ = [
     "ClosedLoop",
@@ -63,9 +69,9 @@ __all__ = [
     "INLINE_ABA_MAX",
     "Layout",
     "SAMPLES_PER_CALL",
+    "SIGNALS",
     "build_closed_loop",
     "closed_loop_chunk",
-    "closed_loop_step",
     "compile_loop",
     "run_compiled",
 ]
@@ -91,7 +97,8 @@ FLAGS: tuple[str, ...] = (
 #: and, for 6–7 dof arms, faster to run since the step then fits the instruction cache).
 INLINE_ABA_MAX = 600
 
-_DBL_MAX = float(np.finfo(float).max)
+#: The logged signals y of a sample, in order (see :func:`rledctl.sim.loop.closed_loop_sample`).
+SIGNALS = ("x", "I_des", "u", "alpha_hat", "delta_hat", "u_variation")
 
 
 @dataclass(frozen=True)
@@ -119,11 +126,10 @@ class ClosedLoop:
 
     Attributes:
         step: ``step(X, r, p) → (X_next, y)`` (module docstring).
-        state, params, signals: layouts of X, p and y (y: ``x`` (3n,), ``I_des`` (n,) [A],
-            ``u`` (n,) [V], ``alpha_hat`` (p,) or (0,), ``delta_hat`` (3,) or (0,)).
+        state, params, signals: layouts of X, p and y.
         p_value: the numbers of p for this setup.
-        x0_controller: X at sample 0 after x (controller fields, divergence code 0).
-        controller: registry name of the controller.
+        x0_controller: X at sample 0 after x (flags, the law's initial state, code 0).
+        controller: registry name of the law.
         n, substeps, log_every: joints, RK4 steps per sample, samples per logged sample.
     """
 
@@ -140,24 +146,13 @@ class ClosedLoop:
 
     @property
     def n_r(self) -> int:
-        """Size of r: q_d, q̇_d, q̈_d, q_d⁽³⁾, ν (5n,)."""
-        return 5 * self.n
+        """Size of r: t, q_d, q̇_d, q̈_d, q_d⁽³⁾, ν (5n + 1,)."""
+        return 5 * self.n + 1
 
     def initial_state(self, q0: np.ndarray, q_dot0: np.ndarray, I0: np.ndarray) -> np.ndarray:
         """X at sample 0 from the plant's q0 [rad], q̇0 [rad/s] and I0 [A]."""
         x = [np.asarray(v, float).ravel() for v in (q0, q_dot0, I0)]
         return np.concatenate(x + [self.x0_controller])
-
-
-def closed_loop_step(setup: Setup) -> ca.Function:
-    """One sample of the loop of a :class:`~rledctl.sim.scenario.Setup`: ``step(X, r, p)``.
-
-    :func:`build_closed_loop` returns it with the layouts of X, p, y and the numbers of p.
-
-    Raises:
-        ConfigError: the controller has no compiled form (use backend='python').
-    """
-    return build_closed_loop(setup).step
 
 
 def build_closed_loop(
@@ -166,76 +161,72 @@ def build_closed_loop(
     """The :class:`ClosedLoop` of a setup: step Function, layouts and parameter values.
 
     Args:
-        setup: a :class:`~rledctl.sim.scenario.Setup`.
+        setup: a :class:`~rledctl.sim.system.Setup` whose controller is a
+            :class:`~rledctl.control.law.Law`.
         inline_dynamics: expand the ABA at each of its 4·substeps uses, or call it as one C
             function; None: expand it if it has at most :data:`INLINE_ABA_MAX` instructions.
         parametric_plant: the plant's inertial parameters and rotor inertias are inputs (p)
             instead of constants, so every plant of the same robot (scaled inertias, payloads,
             J) shares one library — what a sweep over plant uncertainty wants; the constant
             form is faster per sample (ur5: 1606 vs 2227 ABA instructions).
+
+    Raises:
+        ConfigError: the controller is not a Law (a plain Python controller: use
+            backend='python'), or the law reads an undeclared input or a free symbol.
     """
-    plant, ctl, s = setup.plant, setup.controller, setup.settings
-    law = controller_law(ctl)
+    plant, law, s = setup.plant, setup.controller, setup.settings
+    if not isinstance(law, Law):
+        name = getattr(law, "name", type(law).__name__)
+        raise ConfigError(
+            f"backend 'compiled' runs laws (rledctl.control.Law); controller '{name}' is a "
+            "plain Python controller: use backend='python' or write it as a Law"
+        )
     n = plant.n
-    substeps = s.substeps or max(1, math.ceil(s.Ts / plant.suggested_substep()))
-    P, S = _Packer("p"), _Packer("X")
-    x = S.add("x", np.zeros(3 * n))
-    first = S.add("first", 1.0)  # 1 at sample 0 (reset: no update), 0 after
-    u_prev, u_tv = S.add("u_prev", np.zeros(n)), S.add("u_variation", np.zeros(n))
-    r = ca.SX.sym("r", 5 * n)
-    traj = {k: r[i * n : (i + 1) * n] for i, k in enumerate(("q_d", "qd_dot", "qd_ddot"))}
-    traj["qd_dddot"] = r[3 * n : 4 * n]
-    q, q_dot, I = x[:n], x[n : 2 * n], x[2 * n :]
-
-    # 1. measurement: Δ·floor(q/Δ + 1/2) (encoder), I + σ_I ν (seeded noise, ν an input)
+    substeps = substeps_for(s, plant)
+    S, P = _Packer("X"), _Packer("p")
+    x0_law = law.initial_state()
+    X = {
+        "x": S.add("x", np.zeros(3 * n)),
+        "first": S.add("first", 1.0),  # 1 at sample 0 (initialise, no update), 0 after
+        "u_prev": S.add("u_prev", np.zeros(n)),
+        "u_variation": S.add("u_variation", np.zeros(n)),
+        "law": {k: S.add("law." + k, v) for k, v in x0_law.items()},
+        "divergence": S.add("divergence", 0.0),
+    }
     meas = setup.measurement
-    q_meas = q
-    if meas.encoder_counts:
-        quantum = [
-            meas.linear_resolution if t == "prismatic" else 2 * math.pi / meas.encoder_counts
-            for t in plant.robot.joint_types
-        ]
-        delta = P.add("quantum", quantum)
-        q_meas = delta * ca.floor(q / delta + 0.5)
-    I_meas = I + P.add("noise_std", float(meas.current_noise_std)) * r[4 * n :]
-
-    # 2. the controller (adds its own fields to X and p); Σ_k |u_k − u_{k−1}| (chattering)
-    out = law(ctl, S, P, q_meas, I_meas, q_dot, traj, first)
-    u = out["u"]
-    out["state"].update(first=ca.SX(0.0), u_prev=u)
-    out["state"]["u_variation"] = u_tv + ca.if_else(first, ca.SX.zeros(n), ca.fabs(u - u_prev))
-
-    # 3. the plant over Ts: `substeps` RK4 steps with u held (zero-order hold)
-    f = _plant_rhs(plant, P, inline_dynamics, parametric_plant)
-    h = P.add("h", s.Ts / substeps)
-    x_next = x
-    for _ in range(substeps):
-        k1 = f(x_next, u)
-        k2 = f(x_next + 0.5 * h * k1, u)
-        k3 = f(x_next + 0.5 * h * k2, u)
-        k4 = f(x_next + h * k3, u)
-        x_next = x_next + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
-
-    # 4. divergence of x_{k+1}, in the order of simulate._divergence; the first code stays
-    v_max, i_max = P.add("max_velocity", s.max_velocity), P.add("max_current", s.max_current)
-    finite = ca.mmin(ca.le(ca.fabs(x_next), _DBL_MAX))
-    fast = ca.mmax(ca.gt(ca.fabs(x_next[n : 2 * n]), v_max))
-    high = ca.mmax(ca.gt(ca.fabs(x_next[2 * n :]), i_max))
-    code = ca.if_else(finite, ca.if_else(fast, 2, ca.if_else(high, 3, 0)), 1)
-    div = S.add("divergence", 0.0)
-    out["state"]["divergence"] = ca.if_else(div, div, code)
-
-    X_next = ca.vertcat(x_next, *[out["state"][name] for name, _ in S.layout.fields[1:]])
-    sig = [("x", x), ("I_des", out["I_d"]), ("u", u)]
-    sig += [("alpha_hat", out["alpha_hat"]), ("delta_hat", out["delta_hat"])]
-    sig += [("u_variation", out["state"]["u_variation"])]
-    step = ca.Function(
-        "rledctl_cl_step",
-        [S.sym, r, P.sym],
-        [X_next, ca.vertcat(*[v for _, v in sig])],
-        ["X", "r", "p"],
-        ["X_next", "y"],
-    )
+    p = {
+        "loop": {
+            k: P.add("loop." + k, v)
+            for k, v in loop_parameters(s, meas, plant.robot.joint_types, substeps).items()
+        },
+        "law": {k: P.add("law." + k, v) for k, v in law.parameters().items()},
+    }
+    r = ca.SX.sym("r", 5 * n + 1)
+    ref = {"t": r[0]}
+    for i, k in enumerate(("q_d", "qd_dot", "qd_ddot", "qd_dddot")):
+        ref[k] = r[1 + i * n : 1 + (i + 1) * n]
+    nu = r[1 + 4 * n :]
+    rhs = _plant_rhs(plant, P, inline_dynamics, parametric_plant)
+    X_next, out = closed_loop_sample(CASADI, law, X, ref, nu, p, rhs, substeps)
+    check_layout(law, X_next["law"], x0_law)
+    flat = [X_next["x"], X_next["first"], X_next["u_prev"], X_next["u_variation"]]
+    flat += [X_next["law"][k] for k in x0_law] + [X_next["divergence"]]
+    sig = [(k, ca.SX(out[k]) if not isinstance(out[k], ca.SX) else out[k]) for k in SIGNALS]
+    try:
+        step = ca.Function(
+            "rledctl_cl_step",
+            [S.sym, r, P.sym],
+            [ca.vertcat(*flat), ca.vertcat(*[v for _, v in sig])],
+            ["X", "r", "p"],
+            ["X_next", "y"],
+        )
+    except RuntimeError as exc:
+        if "free" not in str(exc):
+            raise
+        raise ConfigError(
+            f"law '{law.name}' uses symbols that are not its declared inputs {law.inputs}, "
+            "state or parameters (CasADi: free variables)"
+        ) from None
     return ClosedLoop(
         step=step,
         state=S.layout,
@@ -243,7 +234,7 @@ def build_closed_loop(
         signals=Layout(tuple((name, int(v.numel())) for name, v in sig)),
         p_value=P.value,
         x0_controller=S.value[3 * n :],
-        controller=getattr(ctl, "name", type(ctl).__name__),
+        controller=law.name,
         n=n,
         substeps=substeps,
         log_every=int(s.log_every),
@@ -347,12 +338,13 @@ def run_compiled(
     runner: CompiledLoop | None = None,
     parametric_plant: bool = False,
 ) -> SimResult:
-    """Run a :class:`~rledctl.sim.scenario.Setup` through the compiled loop.
+    """Run a :class:`~rledctl.sim.system.Setup` through the compiled loop.
 
-    Same semantics as :func:`rledctl.sim.run.run_closed_loop`: the same log times (every
+    Same semantics as :func:`rledctl.sim.python_backend.run_python`: the same log times (every
     ``log_every``-th sample and the last), divergence stops the run with its time and cause
     and keeps the log up to it (the block it happened in is replayed sample by sample with
-    the step in CasADi's VM, as is the block holding the last sample if it is not logged).
+    the step in CasADi's VM, as is the block holding the last sample if it is not logged);
+    Ctrl-C stops it with ``status = "interrupted"`` and keeps what was simulated.
 
     Args:
         setup: the scenario's objects (``Scenario.build()``).
@@ -368,8 +360,6 @@ def run_compiled(
     Raises:
         ConfigError: the controller has no compiled form (use backend='python').
     """
-    from rledctl.sim.run import _divergence, _Progress
-
     s = setup.settings
     runner = runner or compile_loop(setup, parametric_plant=parametric_plant)
     loop = runner.loop
@@ -385,70 +375,79 @@ def run_compiled(
     R, Z = np.zeros((S, loop.n_r)), np.empty((nb, nX + loop.signals.size))
     std = float(setup.measurement.current_noise_std)
     rng = np.random.default_rng(setup.measurement.seed)  # the python backend's noise stream
-    log = _Log(steps // le + 2, n, sig)
+    size = {k: sig[k].stop - sig[k].start for k in ("alpha_hat", "delta_hat")}
+    log = RunLog(steps // le + 2, n, size["alpha_hat"], size["delta_hat"])
+
+    def rows(Y: np.ndarray) -> dict[str, np.ndarray]:
+        return {k: Y[:, sig[k]] for k in SIGNALS}
+
     status, divergence = "ok", None
-    bar = _Progress(steps, s.progress if progress is None else progress)
+    bar = Progress(steps, s.progress if progress is None else progress)
     wall0 = time.perf_counter()
-    for k0 in range(0, steps + 1, S):
-        t = np.arange(k0, k0 + S) * s.Ts
-        for i, d in enumerate(setup.trajectory.evaluate(t)):
-            R[:, i * n : (i + 1) * n] = d
-        if std != 0.0:
-            R[:, 4 * n :] = rng.standard_normal((S, n))
-        runner(X, R, p, X_end, Z)
-        starts = k0 + le * np.arange(nb)
-        after = np.append(Z[1:, i_div], X_end[i_div])  # sticky code after each block
-        # blocks to replay: the first that diverged, or the one holding an unlogged last sample
-        todo = np.flatnonzero((starts < steps) & ((after != 0) | (steps < starts + le)))
-        last = int(todo[0]) if todo.size else nb - 1
-        rows = np.flatnonzero(starts[: last + 1] <= steps)
-        log.add(t[rows * le], R[rows * le, :n], Z[rows, nX:])
-        if todo.size:  # replay the block: the divergence in it, or the last sample
-            Xk = Z[last, :nX].copy()
-            for k in range(int(starts[last]), int(starts[last]) + le):
-                X_next, y = (np.asarray(v).ravel() for v in loop.step(Xk, R[k - k0], p))
-                if k == steps:
-                    if k != starts[last]:
-                        log.add(t[k - k0 : k - k0 + 1], R[k - k0 : k - k0 + 1, :n], y[None])
-                    break
-                if X_next[i_div] != 0:
-                    t_div = (k + 1) * s.Ts
-                    x_div = X_next[: 3 * n]
-                    cause = _divergence(x_div, n, s) or _CAUSES[int(X_next[i_div])]
-                    status, divergence = "diverged", {"t": t_div, "cause": cause}
-                    y[sig["x"]] = x_div  # x_{k+1} with the signals of sample k (as python)
-                    log.add(np.array([t_div]), setup.trajectory.evaluate(t_div)[0][None], y[None])
-                    break
-                Xk = X_next
-            else:  # the VM did not reproduce the compiled divergence (it should, bit for bit)
-                x_div = X_end[: 3 * n] if last + 1 == nb else Z[last + 1, : 3 * n]
-                t_div = float(starts[last] + le) * s.Ts
-                cause = _divergence(x_div, n, s) or _CAUSES[int(after[last])]
-                status, divergence = "diverged", {"t": t_div, "cause": f"{cause} (block end)"}
-            break
-        X, X_end = X_end, X
-        done = min(k0 + S, steps)
-        bar.update(done - done % bar.every)
-    bar.close()
-    meta = {
-        "backend": "compiled",
-        "Ts": s.Ts,
-        "substeps": loop.substeps,
-        "log_every": le,
-        "duration": s.duration,
-        "controller": loop.controller,
-        "robot": setup.plant.robot.name,
-        "status": status,
-        "divergence": divergence,
-        "wall_time_s": time.perf_counter() - wall0,
-        "steps": steps,
-        "u_total_variation": log.last[sig["u_variation"]].tolist(),
-        "compiled_code": runner.compiled,
-        "build_time_s": runner.build_time_s,
-        "samples_per_call": S,
-    }
-    meta.update(info or {})
+    try:
+        for k0 in range(0, steps + 1, S):
+            t = np.arange(k0, k0 + S) * s.Ts
+            R[:, 0] = t
+            for i, d in enumerate(setup.trajectory.evaluate(t)):
+                R[:, 1 + i * n : 1 + (i + 1) * n] = d
+            if std != 0.0:
+                R[:, 1 + 4 * n :] = rng.standard_normal((S, n))
+            runner(X, R, p, X_end, Z)
+            starts = k0 + le * np.arange(nb)
+            after = np.append(Z[1:, i_div], X_end[i_div])  # sticky code after each block
+            # blocks to replay: the first that diverged, or one holding an unlogged last sample
+            todo = np.flatnonzero((starts < steps) & ((after != 0) | (steps < starts + le)))
+            last = int(todo[0]) if todo.size else nb - 1
+            kept = np.flatnonzero(starts[: last + 1] <= steps)
+            log.add(t[kept * le], R[kept * le, 1 : 1 + n], rows(Z[kept, nX:]))
+            if todo.size:  # replay the block: the divergence in it, or the last sample
+                Xk = Z[last, :nX].copy()
+                for k in range(int(starts[last]), int(starts[last]) + le):
+                    X_next, y = (np.asarray(v).ravel() for v in loop.step(Xk, R[k - k0], p))
+                    if k == steps:
+                        if k != starts[last]:
+                            j = k - k0
+                            log.add(t[j : j + 1], R[j : j + 1, 1 : 1 + n], rows(y[None]))
+                        break
+                    if X_next[i_div] != 0:
+                        t_div = (k + 1) * s.Ts
+                        x_div = X_next[: 3 * n]
+                        cause = divergence_cause(x_div, n, s, int(X_next[i_div]))
+                        status, divergence = "diverged", {"t": t_div, "cause": cause}
+                        y[sig["x"]] = x_div  # x_{k+1} with the signals of sample k
+                        q_des = setup.trajectory.evaluate(t_div)[0][None]
+                        log.add(np.array([t_div]), q_des, rows(y[None]))
+                        break
+                    Xk = X_next
+                else:  # the VM did not reproduce the compiled divergence (it should, bit for bit)
+                    x_div = X_end[: 3 * n] if last + 1 == nb else Z[last + 1, : 3 * n]
+                    t_div = float(starts[last] + le) * s.Ts
+                    cause = divergence_cause(x_div, n, s, int(after[last]))
+                    status, divergence = "diverged", {"t": t_div, "cause": f"{cause} (block end)"}
+                break
+            X, X_end = X_end, X
+            done = min(k0 + S, steps)
+            bar.update(done - done % bar.every)
+    except KeyboardInterrupt:
+        status = "interrupted"
+    finally:
+        bar.close()
     ctl = setup.controller
+    meta = run_info(
+        "compiled",
+        s,
+        loop.substeps,
+        loop.controller,
+        setup.plant.robot.name,
+        status,
+        divergence,
+        time.perf_counter() - wall0,
+        log.last_u_variation,
+        compiled_code=runner.compiled,
+        build_time_s=runner.build_time_s,
+        samples_per_call=S,
+    )
+    meta.update(info or {})
     return SimResult(
         **log.arrays(),
         theta_min=np.asarray(getattr(ctl, "theta_min", np.zeros(0)), float),
@@ -460,92 +459,32 @@ def run_compiled(
 
 # --------------------------------------------------------------------------- helpers
 
-_CAUSES = {1: "non-finite state (NaN or inf)", 2: "|q_dot| exceeds max_velocity"}
-_CAUSES[3] = "|I| exceeds max_current"
-
-
-class _Log:
-    """The logged rows of a run, preallocated like the python backend's."""
-
-    def __init__(self, size: int, n: int, sig: dict[str, slice]):
-        self.sig, self.j = sig, 0
-        width = {k: sig[k].stop - sig[k].start for k in ("alpha_hat", "delta_hat")}
-        self.t = np.empty(size)
-        self.data = {k: np.empty((size, n)) for k in ("q", "q_des", "I", "I_des", "u")}
-        self.data.update({k: np.empty((size, w)) for k, w in width.items()})
-
-    def add(self, t: np.ndarray, q_des: np.ndarray, y: np.ndarray) -> None:
-        """Rows at times t (m,) [s] with q_d (m, n) [rad] and signals y (m, size of y)."""
-        j, m, sig = self.j, len(t), self.sig
-        x = y[:, sig["x"]]
-        n = x.shape[1] // 3
-        self.t[j : j + m] = t
-        self.data["q"][j : j + m] = x[:, :n]
-        self.data["q_des"][j : j + m] = q_des
-        self.data["I"][j : j + m] = x[:, 2 * n :]
-        for key in ("I_des", "u", "alpha_hat", "delta_hat"):
-            self.data[key][j : j + m] = y[:, sig[key]]
-        self.j += m
-        self.last = y[-1]
-
-    def arrays(self) -> dict[str, np.ndarray]:
-        return {"t": self.t[: self.j], **{k: v[: self.j] for k, v in self.data.items()}}
-
 
 def _plant_rhs(plant, P, inline: bool | None, parametric: bool = False):
-    """ẋ = (q̇, q̈, İ) of eqs. (1)–(2): ABA on the plant's model, İ = (u − R I − Ke q̇)/L."""
-    n = plant.n
-    aba = aba_function(_snapped(plant.model), "rledctl_cl_aba", parametric=parametric)
+    """ẋ = rhs(x, u) of eqs. (1)–(2) (:func:`~rledctl.sim.plant.rled_rhs`) with the symbolic
+    ABA on the plant's model and the plant's parameters added to p (``plant.*``)."""
+    aba = aba_function(snapped_model(plant.model), "rledctl_cl_aba", parametric=parametric)
     if not (aba.n_instructions() <= INLINE_ABA_MAX if inline is None else inline):
         args = aba.sx_in()
         aba = ca.Function(aba.name(), args, aba.call(args), {"never_inline": True})
     if parametric:
         from rledctl.symbolic.regressor import full_parameters
 
+        n = plant.n
         theta = full_parameters(plant.model, np.asarray(plant.model.armature, float))
-        inertias, armature = (
-            P.add("plant_inertias", theta[: 10 * n]),
-            P.add("plant_armature", theta[10 * n :]),
-        )
+        inertias = P.add("plant.inertias", theta[: 10 * n])
+        armature = P.add("plant.armature", theta[10 * n :])
         dynamics = aba
 
         def aba(q, q_dot, tau):
             return dynamics(q, q_dot, tau, inertias, armature)
 
-    KN, R, Ke = (P.add("plant_" + k, getattr(plant, "_" + k)) for k in ("KN", "R", "Ke"))
-    L_inv = P.add("plant_L_inv", plant._L_inv)
-    friction = plant._friction
-    if friction:
-        b, c = P.add("plant_viscous", plant._b), P.add("plant_coulomb", plant._c)
-        eps = P.add("plant_coulomb_smoothing", plant.deviations.coulomb_smoothing)
+    pp = {k: P.add("plant." + k, v) for k, v in plant.parameters().items()}
 
-    def f(x, u):
-        q, q_dot, I = x[:n], x[n : 2 * n], x[2 * n :]
-        tau = KN * I
-        if friction:
-            tau = tau - (b * q_dot + c * ca.tanh(q_dot / eps))
-        I_dot = (u - R * I - Ke * q_dot) * L_inv
-        return ca.vertcat(q_dot, aba(q, q_dot, tau), I_dot)
+    def rhs(x, u):
+        return rled_rhs(CASADI, x, u, aba, pp)
 
-    return f
-
-
-def _snapped(model):
-    """A copy of ``model`` whose joint rotations have entries of |x| < 1e-15 set to 0.
-
-    URDF ``rpy = ±π/2`` gives cos(π/2) ≈ 6e-17 instead of 0: dropping it changes q̈ at the
-    level of round-off (as pin.aba's own) and lets CasADi drop the dense products it forces
-    (panda's ABA: 4186 → 2824 instructions). Entries ≥ 1e-15 (e.g. kinova's 1e-12) are kept.
-    """
-    import pinocchio as pin
-
-    out = model.copy()
-    for i in range(1, out.njoints):
-        M = out.jointPlacements[i]
-        R = np.array(M.rotation)
-        R[np.abs(R) < 1e-15] = 0.0
-        out.jointPlacements[i] = pin.SE3(R, np.array(M.translation))
-    return out
+    return rhs
 
 
 class _Packer:

@@ -12,17 +12,19 @@ The plant knows nothing of the loop that drives it.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 import pinocchio as pin
 
+from rledctl.control.ops import NUMPY, Ops
 from rledctl.errors import ConfigError
 from rledctl.model.actuators import ActuatorSet
 from rledctl.model.robot import RobotModel
 
-__all__ = ["Payload", "PlantDeviations", "RLEDPlant"]
+__all__ = ["Payload", "PlantDeviations", "RLEDPlant", "joint_friction", "plant_model", "rled_rhs"]
 
 
 @dataclass(frozen=True)
@@ -96,48 +98,59 @@ class RLEDPlant:
         self._b = _per_joint(dev.viscous_friction, n, "viscous_friction")
         self._c = _per_joint(dev.coulomb_friction, n, "coulomb_friction")
         self._friction = bool(np.any(self._b) or np.any(self._c))
-        a = self.actuators
-        self._KN, self._R, self._Ke = (np.asarray(x, float) for x in (a.KN, a.R, a.Ke))
-        self._L_inv = 1.0 / np.asarray(a.L, float)
+        self._p = self.parameters()
         self._continuous = any(t == "continuous" for t in self.robot.joint_types)
 
     @property
     def n(self) -> int:
         return self.robot.n
 
+    def parameters(self) -> dict[str, np.ndarray]:
+        """The numbers of eqs. (1)–(2) besides the inertias: K_N [N·m/A], R [Ω],
+        K_e [V·s/rad], 1/L [1/H], and the friction's b, c, ε_f when configured."""
+        a = self.actuators
+        out = {
+            "KN": np.asarray(a.KN, float),
+            "R": np.asarray(a.R, float),
+            "Ke": np.asarray(a.Ke, float),
+            "L_inv": 1.0 / np.asarray(a.L, float),
+        }
+        if self._friction:
+            out.update(
+                viscous=self._b.copy(),
+                coulomb=self._c.copy(),
+                coulomb_smoothing=np.array([float(self.deviations.coulomb_smoothing)]),
+            )
+        return out
+
     def friction(self, q_dot: np.ndarray) -> np.ndarray:
         """Unmodelled joint friction τ_f(q̇) [N·m] (zero unless configured)."""
         if not self._friction:
             return np.zeros_like(q_dot)
-        eps = self.deviations.coulomb_smoothing
-        return self._b * q_dot + self._c * np.tanh(q_dot / eps)
+        return joint_friction(NUMPY, q_dot, self._p)
+
+    def aba(self, q: np.ndarray, q_dot: np.ndarray, tau: np.ndarray) -> np.ndarray:
+        """q̈ = (D(q) + J)⁻¹(τ − B(q, q̇)q̇ − G(q)) [rad/s²] by Pinocchio's ABA (armature J)."""
+        q_pin = self.robot.to_pin_q(q) if self._continuous else q
+        return np.array(pin.aba(self.model, self._data, q_pin, q_dot, tau))
 
     def dynamics(
         self, q: np.ndarray, q_dot: np.ndarray, I: np.ndarray, u: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray]:
         """(q̈ [rad/s²], İ [A/s]) of eqs. (1)–(2) at state (q, q̇, I) and voltage u [V]."""
-        tau = self._KN * I
-        if self._friction:
-            tau = tau - self.friction(q_dot)
-        q_pin = self.robot.to_pin_q(q) if self._continuous else q
-        q_ddot = pin.aba(self.model, self._data, q_pin, q_dot, tau)
-        I_dot = (u - self._R * I - self._Ke * q_dot) * self._L_inv
-        return np.array(q_ddot), I_dot
+        n = self.n
+        x_dot = self.state_derivative(np.concatenate([q, q_dot, I]), u)
+        return x_dot[n : 2 * n], x_dot[2 * n :]
 
     def state_derivative(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
-        """ẋ for x = (q, q̇, I) (3n,) under voltage u (n,)."""
-        n = self.n
-        q_ddot, I_dot = self.dynamics(x[:n], x[n : 2 * n], x[2 * n :], u)
-        return np.concatenate([x[n : 2 * n], q_ddot, I_dot])
+        """ẋ for x = (q, q̇, I) (3n,) under voltage u (n,): :func:`rled_rhs` with NumPy."""
+        return rled_rhs(NUMPY, x, u, self.aba, self._p)
 
     def rk4_step(self, x: np.ndarray, u: np.ndarray, h: float) -> np.ndarray:
         """One classical Runge–Kutta step of length h [s] with u held constant."""
-        f = self.state_derivative
-        k1 = f(x, u)
-        k2 = f(x + 0.5 * h * k1, u)
-        k3 = f(x + 0.5 * h * k2, u)
-        k4 = f(x + h * k3, u)
-        return x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+        from rledctl.sim.loop import rk4
+
+        return rk4(self.state_derivative, x, u, h, 1)
 
     def energy(self, q: np.ndarray, q_dot: np.ndarray, I: np.ndarray) -> dict[str, float]:
         """Kinetic ½q̇ᵀ(D+J)q̇, magnetic ½IᵀLI and potential energy [J] of a state."""
@@ -193,3 +206,25 @@ def _per_joint(value, n: int, name: str) -> np.ndarray:
     if not np.all(np.isfinite(arr)) or np.any(arr < 0):
         raise ConfigError(f"plant.{name} must be finite and >= 0 (got {arr.tolist()})")
     return arr
+
+
+def joint_friction(ops: Ops, q_dot, p: Mapping[str, Any]):
+    """τ_f = b·q̇ + c·tanh(q̇/ε_f) [N·m] (viscous and smoothed Coulomb friction)."""
+    return p["viscous"] * q_dot + p["coulomb"] * ops.tanh(q_dot / p["coulomb_smoothing"])
+
+
+def rled_rhs(ops: Ops, x, u, aba: Callable, p: Mapping[str, Any]):
+    """ẋ = (q̇, q̈, İ) of eqs. (1)–(2) at x = (q, q̇, I) (3n,) under u (n,) [V]:
+
+        q̈ = ABA(q, q̇, K_N I − τ_f(q̇)),   İ = (u − R I − K_e q̇)/L,
+
+    ``aba(q, q̇, τ)`` the backend's articulated-body algorithm (Pinocchio's or the symbolic
+    one) and ``p`` the plant's :meth:`RLEDPlant.parameters` (friction only when present).
+    """
+    n = x.shape[0] // 3
+    q, q_dot, I = x[:n], x[n : 2 * n], x[2 * n :]
+    tau = p["KN"] * I
+    if "viscous" in p:
+        tau = tau - joint_friction(ops, q_dot, p)
+    I_dot = (u - p["R"] * I - p["Ke"] * q_dot) * p["L_inv"]
+    return ops.concat([q_dot, aba(q, q_dot, tau), I_dot])

@@ -3,14 +3,22 @@
 A :class:`SimResult` holds the samples logged every ``info["log_every"]`` controller
 steps: times, positions, desired positions, currents, voltages and the adaptive estimates
 α̂ (eq. (9)) and δ̂ (eq. (20)). :attr:`SimResult.metrics` summarises it in a JSON-able
-dict; :meth:`SimResult.save` writes ``results.npz``, ``metrics.json``, ``info.json`` and
-``signals.csv``, and :meth:`SimResult.load` reads the first and third back.
+dict; :meth:`SimResult.save` writes ``results.npz``, ``metrics.json``, ``info.json``,
+``signals.csv`` and last ``manifest.json`` (every file's size and SHA-256, a run id) into a
+temporary sibling directory renamed into place when complete, and :meth:`SimResult.load`
+reads the first and third back after checking the manifest (an interrupted or mixed
+directory is refused with one line).
 """
 
 from __future__ import annotations
 
+import hashlib
 import json
 import math
+import os
+import shutil
+import uuid
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
@@ -21,7 +29,13 @@ from numpy.typing import NDArray
 
 from rledctl.errors import ConfigError
 
-__all__ = ["SimResult", "PI_SLACK"]
+__all__ = ["MANIFEST", "SimResult", "PI_SLACK", "check_writable_result_dir"]
+
+#: The file :meth:`SimResult.save` writes last: every file of the result, its size and hash.
+MANIFEST = "manifest.json"
+MANIFEST_FORMAT = "rledctl-result-1"
+#: Extensions of files a result directory holds; one the manifest does not list is a mix.
+_RESULT_SUFFIXES = (".npz", ".json", ".csv", ".png")
 
 #: Slack [same unit as α̂] allowed when checking θ_min ≤ α̂ ≤ θ_max (round-off of Proj).
 PI_SLACK = 1e-12
@@ -141,18 +155,58 @@ class SimResult:
         out["n_samples"] = int(N)
         return _jsonable(out)
 
-    def save(self, directory: str | Path) -> Path:
-        """Write results.npz, metrics.json, info.json and signals.csv into ``directory``.
+    def save(
+        self,
+        directory: str | Path,
+        also: Callable[[Path], Iterable[Path | str] | None] | None = None,
+    ) -> Path:
+        """Write results.npz, metrics.json, info.json, signals.csv and manifest.json atomically.
 
-        Creates the directory; returns its path. ``signals.csv`` has the header
+        Everything is written into a temporary sibling directory (``.<name>.partial-<id>``)
+        that is renamed to ``directory`` only when complete; an existing result there is
+        replaced at that moment, so an interrupted save leaves the old result (or nothing)
+        and never a mix. ``also(tmp_dir)`` may write more files (figures) into the
+        temporary directory first; the files it creates are listed in the manifest too.
+        ``manifest.json`` (written last) lists every file with its size and SHA-256 and
+        a run id, also stored in ``info.json``; :meth:`load` checks them.
+        ``signals.csv`` has the header
         ``t,q_<name>...,q_des_<name>...,I_<name>...,I_des_<name>...,u_<name>...``.
+
+        Returns the directory. Raises :class:`ConfigError` when ``directory`` exists and
+        is not a saved result (a non-empty directory without a manifest, or a file), or
+        cannot be written.
         """
         out = Path(directory)
-        out.mkdir(parents=True, exist_ok=True)
+        _check_replaceable(out)
+        run_id = uuid.uuid4().hex[:16]
+        try:
+            out.parent.mkdir(parents=True, exist_ok=True)
+            tmp = out.parent / f".{out.name}.partial-{run_id}"
+            tmp.mkdir()
+        except OSError as exc:
+            raise ConfigError(f"{out}: cannot write the result: {exc.strerror or exc}") from None
+        try:
+            self._write_files(tmp, run_id)
+            if also is not None:
+                also(tmp)
+            files = sorted(p.name for p in tmp.iterdir() if p.is_file())
+            manifest = {
+                "format": MANIFEST_FORMAT,
+                "run_id": run_id,
+                "files": {name: _digest(tmp / name) for name in files},
+            }
+            _write_json(tmp / MANIFEST, manifest)
+            _replace_dir(tmp, out, run_id)
+        except BaseException:
+            shutil.rmtree(tmp, ignore_errors=True)
+            raise
+        return out
+
+    def _write_files(self, out: Path, run_id: str) -> None:
         arrays = {name: getattr(self, name) for name in (*_ARRAYS, *_BOUNDS)}
         np.savez(out / "results.npz", joint_names=np.array(self.joint_names, dtype=str), **arrays)
-        (out / "metrics.json").write_text(json.dumps(self.metrics, indent=2) + "\n")
-        (out / "info.json").write_text(json.dumps(_jsonable(self.info), indent=2) + "\n")
+        _write_json(out / "metrics.json", self.metrics)
+        _write_json(out / "info.json", {**_jsonable(self.info), "run_id": run_id})
         blocks = ("q", "q_des", "I", "I_des", "u")
         header = ["t"] + [f"{b}_{name}" for b in blocks for name in self.joint_names]
         table = np.column_stack([self.t, *(getattr(self, b) for b in blocks)])
@@ -164,23 +218,36 @@ class SimResult:
             comments="",
             fmt="%.17g",
         )
-        return out
 
     @classmethod
     def load(cls, directory: str | Path) -> SimResult:
-        """Read a result written by :meth:`save` (results.npz and info.json)."""
+        """Read a result written by :meth:`save` (results.npz and info.json).
+
+        The directory must be complete and of one run: ``manifest.json`` present, every
+        file it lists present with its size and SHA-256, ``info.json`` of the same run id,
+        and no result file the manifest does not list. Raises :class:`ConfigError` (one
+        line naming the directory) otherwise.
+        """
         src = Path(directory)
         npz, info_path = src / "results.npz", src / "info.json"
         for f in (npz, info_path):
             if not f.is_file():
                 raise ConfigError(f"not a saved SimResult: {f} not found")
-        with np.load(npz, allow_pickle=False) as data:
-            arrays = {name: data[name] for name in (*_ARRAYS, *_BOUNDS)}
-            names = tuple(str(s) for s in data["joint_names"])
+        run_id = _check_manifest(src)
+        try:
+            with np.load(npz, allow_pickle=False) as data:
+                arrays = {name: data[name] for name in (*_ARRAYS, *_BOUNDS)}
+                names = tuple(str(s) for s in data["joint_names"])
+        except (OSError, ValueError, KeyError) as exc:
+            raise ConfigError(f"{npz}: not a readable SimResult array file ({exc})") from None
         try:
             info = json.loads(info_path.read_text())
         except json.JSONDecodeError as exc:
             raise ConfigError(f"{info_path}: invalid JSON ({exc.msg}, line {exc.lineno})") from None
+        if not isinstance(info, dict) or info.pop("run_id", None) != run_id:
+            raise ConfigError(
+                f"{src}: info.json is not from the run of manifest.json (a mixed directory)"
+            )
         return cls(**arrays, joint_names=names, info=info)
 
     def _alpha_in_pi(self) -> bool | None:
@@ -192,7 +259,114 @@ class SimResult:
         )
 
 
+def check_writable_result_dir(directory: str | Path, force: bool = False) -> Path:
+    """Check, before a run, that a result can be saved to ``directory``; return it.
+
+    The directory must not exist, or (with ``force``) be a saved result (it is replaced by
+    the next :meth:`SimResult.save`); its nearest existing ancestor must be a writable
+    directory. Raises :class:`ConfigError` with one line saying which and what to do.
+    """
+    out = Path(directory)
+    if out.exists() or out.is_symlink():
+        if not force:
+            what = "a saved result" if (out / MANIFEST).is_file() else "it exists"
+            raise ConfigError(
+                f"{out}: {what}; not overwritten (pass --force to replace it, or choose "
+                "another --out)"
+            )
+        _check_replaceable(out)
+    parent = out.parent
+    while not parent.exists():
+        parent = parent.parent
+    if not parent.is_dir():
+        raise ConfigError(f"{out}: cannot write the result: {parent} is not a directory")
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise ConfigError(f"{out}: cannot write the result: {parent} is not writable")
+    return out
+
+
 # --- helpers -------------------------------------------------------------------------------
+
+
+def _check_replaceable(out: Path) -> None:
+    """``out`` may be replaced by a save: absent, empty, or a result directory."""
+    if out.is_symlink() or (out.exists() and not out.is_dir()):
+        raise ConfigError(f"{out}: exists and is not a directory; a result is not written over it")
+    if out.is_dir() and any(out.iterdir()) and not (out / MANIFEST).is_file():
+        if not (out / "results.npz").is_file():  # a result from before manifests is replaced
+            raise ConfigError(
+                f"{out}: a non-empty directory that is not a saved result; not replaced "
+                "(choose another output directory)"
+            )
+
+
+def _replace_dir(tmp: Path, out: Path, run_id: str) -> None:
+    """Rename the complete ``tmp`` to ``out``; an old ``out`` is moved aside, then deleted."""
+    old = None
+    if out.exists():
+        old = out.parent / f".{out.name}.old-{run_id}"
+        os.rename(out, old)
+    try:
+        os.rename(tmp, out)
+    except BaseException:
+        if old is not None:  # put the old result back
+            os.rename(old, out)
+        raise
+    if old is not None:
+        shutil.rmtree(old, ignore_errors=True)
+
+
+def _check_manifest(src: Path) -> str:
+    """Check ``src`` against its manifest (complete, one run); return the run id."""
+    path = src / MANIFEST
+    if not path.is_file():
+        raise ConfigError(
+            f"{src}: no {MANIFEST}: an incomplete save (interrupted) or not written by "
+            "SimResult.save; rerun the simulation"
+        )
+    try:
+        manifest = json.loads(path.read_text())
+        files, run_id = manifest["files"], str(manifest["run_id"])
+        assert isinstance(files, dict)
+    except (json.JSONDecodeError, KeyError, TypeError, AssertionError):
+        raise ConfigError(f"{path}: not a result manifest") from None
+    for name, expected in files.items():
+        f = src / name
+        if not f.is_file():
+            raise ConfigError(f"{src}: incomplete result: {name} (listed in {MANIFEST}) is missing")
+        if not isinstance(expected, dict) or _digest(f) != {
+            "size": expected.get("size"),
+            "sha256": expected.get("sha256"),
+        }:
+            raise ConfigError(
+                f"{src}: {name} is not the file of this run (size or SHA-256 differs from "
+                f"{MANIFEST}): a mixed or modified directory"
+            )
+    stray = sorted(
+        p.name
+        for p in src.iterdir()
+        if p.is_file()
+        and p.suffix in _RESULT_SUFFIXES
+        and p.name not in files
+        and p.name != MANIFEST
+    )
+    if stray:
+        raise ConfigError(
+            f"{src}: {stray[0]} is not part of the saved run (not in {MANIFEST}): a mixed directory"
+        )
+    return run_id
+
+
+def _digest(path: Path) -> dict[str, Any]:
+    h = hashlib.sha256()
+    with path.open("rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            h.update(block)
+    return {"size": path.stat().st_size, "sha256": h.hexdigest()}
+
+
+def _write_json(path: Path, obj: Any) -> None:
+    path.write_text(json.dumps(_jsonable(obj), indent=2) + "\n")
 
 
 def _as_2d(value: Any, N: int, name: str) -> NDArray[np.float64]:

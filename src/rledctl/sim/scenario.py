@@ -48,8 +48,9 @@ from rledctl.errors import ConfigError, RledError
 from rledctl.model.actuators import ActuatorSet, load_actuators
 from rledctl.model.robot import RobotModel, load_robot
 from rledctl.model.trajectory import Trajectory, check_within_limits, trajectory_from_config
+from rledctl.sim.loop import LoopSettings, Measurement
 from rledctl.sim.plant import Payload, PlantDeviations, RLEDPlant
-from rledctl.sim.run import LoopSettings, Measurement
+from rledctl.sim.system import Setup
 
 __all__ = [
     "Scenario",
@@ -122,6 +123,7 @@ class InitialSpec(_Strict):
 
 class ControllerSpec(_Strict):
     name: str = "hybrid"
+    plugin: str | None = None  # a .py file (relative to the scenario) or module registering laws
     gains: dict[str, Any] | str = {}  # or "auto" / {auto: true, ...}: control/gain_design.py
 
 
@@ -178,23 +180,6 @@ class ScenarioSpec(_Strict):
         if isinstance(value, float) and not math.isfinite(value):
             raise ValueError("must be a finite number")
         return value
-
-
-@dataclass(eq=False)
-class Setup:
-    """Everything one run needs, built from a scenario (see :meth:`Scenario.build`)."""
-
-    robot: RobotModel
-    actuators: ActuatorSet
-    plant: RLEDPlant
-    trajectory: Trajectory
-    controller: Any
-    q0: np.ndarray
-    q_dot0: np.ndarray
-    I0: np.ndarray
-    settings: LoopSettings
-    measurement: Measurement
-    regressor: Any
 
 
 @dataclass(frozen=True, eq=False)
@@ -254,7 +239,10 @@ class Scenario:
             joint_names=robot.joint_names,
         )
         q0, q_dot0, I0 = _initial_state(spec.initial, trajectory, robot.n, where)
-        from rledctl.control import build_controller
+        from rledctl.control.registry import build_controller, load_plugin
+
+        if spec.controller.plugin:
+            load_plugin(spec.controller.plugin, self.base_dir)
 
         regressor = _cached_regressor(robot)
         try:

@@ -44,16 +44,15 @@ chatter or cycle), nor the voltage saturation.
 
 from __future__ import annotations
 
-import copy
-import math
-from dataclasses import replace
 from typing import Any
 
 import numpy as np
 
 from rledctl.control.hybrid import HybridAdaptiveRobust
-from rledctl.model.trajectory import Trajectory
-from rledctl.sim.scenario import Setup
+from rledctl.control.law import Inputs
+from rledctl.control.ops import NUMPY
+from rledctl.sim.loop import rk4, substeps_for
+from rledctl.sim.system import Setup
 
 __all__ = ["UNIT_TOL", "sampled_data_eigenvalues"]
 
@@ -108,55 +107,58 @@ def sampled_data_eigenvalues(
 class _Linearisation:
     """The sampled closed loop about the static point q* (module docstring), by finite differences.
 
-    A shallow copy of the controller gets the frozen trajectory q_d ≡ q*, an unbounded Π
-    (interior linearisation), no voltage saturation and δ̂ = 0 (the robust term is replaced
-    by the explicit gain of model (b)); the scenario's controller is not touched.
+    The map is the loop's own sample (:func:`rledctl.sim.loop.closed_loop_sample`'s order):
+    the law's ``update`` at t_k with NumPy on its state x_{k−1} and the measurements of x_k,
+    then the plant over Ts. Its state is (q, q̇, [I,] q̃_{k−1}, w̄_{k−1}, c), α̂ = α* + B c:
+    the law's own state fields, with α̂ restricted to the excited directions and δ̂ held at
+    0 (the robust term is replaced by the explicit gain of model (b)). The law's parameters
+    get an unbounded Π (interior linearisation) and no voltage saturation; the trajectory is
+    frozen at q_d ≡ q*. The scenario's law is not touched.
     """
 
-    def __init__(self, setup: Setup, ctrl: HybridAdaptiveRobust, q_star, alpha_true):
+    def __init__(self, setup: Setup, law: HybridAdaptiveRobust, q_star, alpha_true):
         self.plant, self.n = setup.plant, setup.robot.n
         s = setup.settings
         self.Ts = s.Ts
-        self.substeps = s.substeps or max(1, math.ceil(s.Ts / self.plant.suggested_substep()))
+        self.substeps = substeps_for(s, self.plant)
         self.h = s.Ts / self.substeps
-        c = copy.copy(ctrl)
-        c.trajectory = _Hold(q_star)
-        c.theta_min = np.full(ctrl.p, -np.inf)
-        c.theta_max = np.full(ctrl.p, np.inf)
-        c.gains = replace(ctrl.gains, saturate_voltage=False)
-        c.state = None
-        self.ctrl, self.q_star, self.alpha_star = c, np.asarray(q_star, float), alpha_true
+        self.law = law
+        p = {k: np.asarray(v, float) for k, v in law.parameters().items()}
+        p["theta_min"] = np.full(law.p, -np.inf)
+        p["theta_max"] = np.full(law.p, np.inf)
+        p.pop("u_max", None)  # no voltage saturation
+        p["eta_Ts"] = np.zeros(3)  # δ̂ ≡ 0
+        self.p = p
+        self.q_star, self.alpha_star = np.asarray(q_star, float), alpha_true
         n = self.n
-        phi = np.asarray(setup.regressor.phi_a(q_star, np.zeros(n), np.zeros(n)))
+        z = np.zeros(n)
+        self.r = {"t": 1.0, "q_d": self.q_star, "qd_dot": z, "qd_ddot": z, "qd_dddot": z}
+        phi = np.asarray(setup.regressor.phi_a(q_star, z, z))
         self.I_star = phi @ alpha_true  # K_N I* = G(q*) of the plant [A]
         # excited α̂ directions: an orthonormal basis of range(Φa(q*, 0, 0)ᵀ)
-        if ctrl.gains.sigma == 0.0:
-            self.B = np.zeros((ctrl.p, 0))
+        if law.gains.sigma == 0.0:
+            self.B = np.zeros((law.p, 0))
         else:
             _, sv, Vt = np.linalg.svd(phi, full_matrices=False)
             r = int(np.sum(sv > 1e-10 * max(float(sv[0]) if sv.size else 0.0, 1e-300)))
             self.B = Vt[:r].T
-        self.t0 = 1.0
-        c.reset(self.t0, self.q_star, self.I_star)
+        self.fields = [k for k in law.initial_state() if k not in _HELD]
+        self._u_star = self._update(self.q_star, self.I_star, self._law_state(None))[0]
         R = np.asarray(self.plant.actuators.R, float)
-        self._u_star = self._control(
-            self.q_star, self.I_star, np.zeros(n), np.zeros(self.B.shape[1])
-        )
         self.v_eq = R * self.I_star - self._u_star  # relay's equivalent control [V]
 
     def eig(self, model: str, k: np.ndarray | None) -> dict[str, Any]:
         """max|z| (non-unit), that z, the fast pair z, unit-eigenvalue count, F(x*) − x*."""
         n, r = self.n, self.B.shape[1]
         electrics = model == "electrics"
+        x_law = self._flatten(self._law_state(None))
         x0 = np.concatenate(
-            [self.q_star, np.zeros(n)]
-            + ([self.I_star] if electrics else [])
-            + [np.zeros(n), np.zeros(r)]
+            [self.q_star, np.zeros(n)] + ([self.I_star] if electrics else []) + [x_law]
         )
         scale = np.concatenate(
             [np.full(n, 1e-6), np.full(n, 1e-5)]
             + ([1e-5 * np.maximum(1.0, np.abs(self.I_star))] if electrics else [])
-            + [np.full(n, 1e-6), np.full(r, 1e-6)]
+            + [np.full(x_law.size, 1e-6)]
         )
 
         def fmap(x: np.ndarray) -> np.ndarray:
@@ -172,8 +174,7 @@ class _Linearisation:
         z = np.linalg.eigvals(jac)
         unit = np.abs(z - 1.0) < UNIT_TOL
         zs = z[~unit]
-        p = self.ctrl.p
-        n_unit = int(np.sum(unit)) + (p - r)
+        n_unit = int(np.sum(unit)) + (self.law.p - r)
         if zs.size == 0:
             return {
                 "max_abs_z": 0.0,
@@ -194,76 +195,57 @@ class _Linearisation:
 
     # ------------------------------------------------------------------ helpers
 
-    def _set_state(self, q, w_bar, c) -> None:
-        s = self.ctrl.state
-        s.t, s.k = self.t0, 1
-        s.q_tilde_prev = q - self.q_star
-        s.w_bar = np.array(w_bar, float)
-        s.alpha_hat = self.alpha_star + self.B @ c
-        s.delta_hat = np.zeros(3)
-        s.delta_hat_step = np.zeros(3)
+    def _law_state(self, flat: np.ndarray | None) -> dict[str, np.ndarray]:
+        """The law's state from its flat linearised part (None: the equilibrium)."""
+        x = {k: np.zeros_like(np.asarray(v, float)) for k, v in self.law.initial_state().items()}
+        x["alpha_hat"] = self.alpha_star.copy()
+        if flat is None:
+            return x
+        i = 0
+        for key in self.fields:
+            m = self.B.shape[1] if key == "alpha_hat" else x[key].size
+            part = flat[i : i + m]
+            x[key] = self.alpha_star + self.B @ part if key == "alpha_hat" else part.copy()
+            i += m
+        return x
 
-    def _control(self, q, I, w_bar, c) -> np.ndarray:
-        """u_k of (17) with δ̂ = 0 (no robust term) at the state of sample k [V]."""
-        self._set_state(q, w_bar, c)
-        return np.array(self.ctrl.step(self.t0, q, I))
+    def _flatten(self, x: dict[str, np.ndarray]) -> np.ndarray:
+        parts = [
+            self.B.T @ (x[k] - self.alpha_star) if k == "alpha_hat" else np.asarray(x[k], float)
+            for k in self.fields
+        ]
+        return np.concatenate(parts) if parts else np.zeros(0)
+
+    def _update(self, q, I, x_law):
+        """u_k (δ̂ = 0: no robust term), the signals and the law's state after sample k."""
+        y = Inputs(self.law.name, tuple(self.law.inputs), {"q": q, "I": I})
+        return self.law.update(NUMPY, x_law, y, self.r, self.p, 0.0)
 
     def _map(self, x: np.ndarray, electrics: bool, k: np.ndarray | None) -> np.ndarray:
-        """One sample: x_k → x_k+1, x = (q, q̇, [I,] w̄, c) with α̂ = α* + B c."""
+        """One sample: Z_k → Z_k+1, Z = (q, q̇, [I,] the law's linearised state)."""
         n = self.n
         q, v = x[:n], x[n : 2 * n]
         off = 3 * n if electrics else 2 * n
-        I = x[2 * n : 3 * n] if electrics else None
-        w_bar, c = x[off : off + n], x[off + n :]
-        s = self.ctrl.state
+        I = x[2 * n : 3 * n] if electrics else self.I_star
+        u, sig, x_next = self._update(q, I, self._law_state(x[off:]))
         if electrics:
-            u = self._control(q, I, w_bar, c) + self.v_eq - k * (I - s.I_d)
-            xp = np.concatenate([q, v, I])
-            for _ in range(self.substeps):
-                xp = self.plant.rk4_step(xp, u, self.h)
-            q1, v1, I1 = xp[:n], xp[n : 2 * n], xp[2 * n :]
+            u = u + self.v_eq - k * (I - sig["I_d"])
+            xv = np.concatenate([q, v, I])
+            plant_next = rk4(self.plant.state_derivative, xv, u, self.h, self.substeps)
         else:
-            self._control(q, self.I_star, w_bar, c)
-            I1 = s.I_d.copy()  # perfect current tracking: I = I_d,k held over Ts
-            q1, v1 = _rk4_mechanical(self.plant, q, v, I1, self.h, self.substeps)
-        self.ctrl.step(self.t0 + self.Ts, q1, I1)  # advances w̄ (8) and α̂ (9)–(11)
-        parts = [q1, v1] + ([I1] if electrics else [])
-        c1 = self.B.T @ (s.alpha_hat - self.alpha_star)
-        return np.concatenate(parts + [s.w_bar, c1])
+            I1 = np.asarray(sig["I_d"], float)  # perfect current tracking: I = I_d,k held
+            zero = np.zeros(n)
+
+            def mechanics(z, _u):
+                return np.concatenate([z[n:], self.plant.dynamics(z[:n], z[n:], I1, zero)[0]])
+
+            plant_next = rk4(mechanics, np.concatenate([q, v]), None, self.h, self.substeps)
+        x_next = {key: np.asarray(val, float) for key, val in x_next.items()}
+        return np.concatenate([plant_next, self._flatten(x_next)])
 
 
-class _Hold(Trajectory):
-    """q_d ≡ q* (n,) [rad], q̇_d = q̈_d = q_d⁽³⁾ = 0: the frozen trajectory of a static point."""
-
-    def __init__(self, q_star: np.ndarray):
-        self._q = np.asarray(q_star, float).copy()
-        self.n = self._q.size
-
-    def _evaluate(self, t):
-        zeros = np.zeros((t.size, self.n))
-        return (np.tile(self._q, (t.size, 1)), zeros, zeros.copy(), zeros.copy())
-
-
-def _rk4_mechanical(plant, q, v, I, h, substeps):
-    """Eq. (1) alone with the current I (n,) [A] held: ``substeps`` RK4 steps of h [s]."""
-    u0 = np.zeros_like(I)
-
-    def acc(qq, vv):
-        return plant.dynamics(qq, vv, I, u0)[0]
-
-    for _ in range(substeps):
-        a1 = acc(q, v)
-        q2, v2 = q + 0.5 * h * v, v + 0.5 * h * a1
-        a2 = acc(q2, v2)
-        q3, v3 = q + 0.5 * h * v2, v + 0.5 * h * a2
-        a3 = acc(q3, v3)
-        q4, v4 = q + h * v3, v + h * a3
-        a4 = acc(q4, v4)
-        q, v = (
-            q + (h / 6.0) * (v + 2.0 * v2 + 2.0 * v3 + v4),
-            v + (h / 6.0) * (a1 + 2.0 * a2 + 2.0 * a3 + a4),
-        )
-    return q, v
+#: Law state fields held at zero in the linearisation (δ̂ is neutral at Ĩ = 0).
+_HELD = ("delta_hat", "delta_hat_step")
 
 
 def _fast_pair(z: np.ndarray, Ts: float) -> complex | None:

@@ -457,8 +457,8 @@ def _parse_axes(spec: SweepSpec, where: str) -> dict[str, tuple | Range]:
 
 def _checked(sweep: Sweep) -> Sweep:
     """Apply every axis value alone to the base (scenario schema, controller, gains)."""
-    from rledctl.control import CONTROLLERS
     from rledctl.control.hybrid import HybridGains
+    from rledctl.control.registry import available_laws, load_plugin
 
     where = str(sweep.path)
     for path, axis in [("fixed", None), *sweep.axes.items()]:
@@ -471,10 +471,15 @@ def _checked(sweep: Sweep) -> Sweep:
             try:
                 gains = (sc := sweep.scenario(point)).spec.controller.gains
                 name = sc.spec.controller.name
-                if name not in CONTROLLERS:
-                    raise ConfigError(f"unknown controller '{name}' ({', '.join(CONTROLLERS)})")
-                if name != "computed_torque":
-                    HybridGains.from_dict({k: g for k, g in gains.items() if k != "velocity"})
+                if sc.spec.controller.plugin:
+                    load_plugin(sc.spec.controller.plugin, sc.base_dir)
+                laws = available_laws()
+                if name not in laws:
+                    raise ConfigError(f"unknown controller '{name}' ({', '.join(laws)})")
+                if name in ("hybrid", "hybrid_fixed", "su1995") and isinstance(gains, dict):
+                    if not gains.get("auto"):
+                        hybrid = {k: g for k, g in gains.items() if k not in ("velocity", "auto")}
+                        HybridGains.from_dict(hybrid)
             except ConfigError as exc:
                 msg = str(exc).removeprefix(f"{sweep.base.where()}: ")
                 shown = "" if axis is None else f" = {v!r}"

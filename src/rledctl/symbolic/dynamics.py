@@ -16,7 +16,7 @@ import pinocchio as pin
 
 from rledctl.symbolic.rnea import _joint_placement, joint_subspaces
 
-__all__ = ["aba_function", "symbolic_aba"]
+__all__ = ["aba_function", "snapped_model", "symbolic_aba"]
 
 
 def symbolic_aba(
@@ -153,3 +153,19 @@ def _cross_force(m):
     """6×6 matrix of m×* on forces: [[ω×, 0], [v×, ω×]] = −(m×)ᵀ."""
     v, w = m[:3], m[3:]
     return ca.vertcat(ca.horzcat(_skew(w), ca.SX.zeros(3, 3)), ca.horzcat(_skew(v), _skew(w)))
+
+
+def snapped_model(model: pin.Model) -> pin.Model:
+    """A copy of ``model`` whose joint rotations have entries of |x| < 1e-15 set to 0.
+
+    URDF ``rpy = ±π/2`` gives cos(π/2) ≈ 6e-17 instead of 0: dropping it changes q̈ at the
+    level of round-off (as pin.aba's own) and lets CasADi drop the dense products it forces
+    (panda's ABA: 4186 → 2824 instructions). Entries ≥ 1e-15 (e.g. kinova's 1e-12) are kept.
+    """
+    out = model.copy()
+    for i in range(1, out.njoints):
+        M = out.jointPlacements[i]
+        R = np.array(M.rotation)
+        R[np.abs(R) < 1e-15] = 0.0
+        out.jointPlacements[i] = pin.SE3(R, np.array(M.translation))
+    return out

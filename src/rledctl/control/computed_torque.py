@@ -1,0 +1,141 @@
+"""Perfect-model computed torque with a high-gain current loop, as a law (full knowledge).
+
+    τ_d = rnea_true(q, q̇, q̈d − Kd q̃̇ − Kp q̃)    (true inertias, armature = true J)
+    I_d = K_N⁻¹ τ_d                              (true K_N)
+    u = R I_d + Ke q̇ + L ω_c (I_d − I)            (true L, R, Ke)
+
+so that L İ = (R + Lω_c)(I_d − I): a first-order current loop of bandwidth ω_c + R/L. It
+measures q̇ (declared) and knows the true plant: the best case the redesign is compared with.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+import casadi as ca
+import numpy as np
+import pinocchio as pin
+from numpy.typing import ArrayLike
+
+from rledctl.control.law import Law
+from rledctl.control.ops import ModelFunction, Ops
+from rledctl.errors import ConfigError
+
+__all__ = ["ComputedTorque", "rnea_function"]
+
+
+def rnea_function(robot, model: pin.Model) -> ModelFunction:
+    """τ = RNEA(q, q̇, q̈) [N·m] of ``model`` (armature included) on both backends.
+
+    q is one coordinate per joint (``robot.to_pin_q`` maps it for Pinocchio); the symbolic
+    form is :func:`~rledctl.symbolic.rnea.build_symbolic_rnea` with the model's inertias
+    as constants.
+    """
+    data = model.createData()
+
+    def numeric(q, v, a):
+        return pin.rnea(model, data, robot.to_pin_q(q), np.asarray(v, float), np.asarray(a, float))
+
+    def symbolic() -> ca.Function:
+        from rledctl.symbolic.dynamics import snapped_model
+        from rledctl.symbolic.regressor import full_parameters
+        from rledctl.symbolic.rnea import build_symbolic_rnea
+
+        sym = build_symbolic_rnea(snapped_model(model))
+        theta = full_parameters(model, np.asarray(model.armature, float))
+        rnea = ca.Function("rledctl_rnea", [sym.q, sym.v, sym.a, sym.theta], [sym.tau])
+        q, v, a = (ca.SX.sym(k, robot.n) for k in ("q", "v", "a"))
+        return ca.Function("rledctl_rnea_true", [q, v, a], [rnea(q, v, a, ca.DM(theta))])
+
+    return ModelFunction("rnea", numeric, symbolic)
+
+
+class ComputedTorque(Law):
+    """Perfect-model computed torque (module docstring).
+
+    Args:
+        robot_true: the plant's :class:`~rledctl.model.robot.RobotModel` (its ``model`` is copied).
+        actuators: the plant's :class:`~rledctl.model.actuators.ActuatorSet` (true values used).
+        trajectory: the desired q_d(t), for ``reset``/``step``.
+        Ts: sample period [s].
+        Kp, Kd: scalar or (n,) gains [1/s², 1/s]; default ω², 2ω with ω = 20 rad/s.
+        current_bandwidth: ω_c [rad/s]; default 0.2/Ts.
+        saturate_voltage: clip u to ± the actuators' ``voltage_limit``.
+    """
+
+    name = "computed_torque"
+    inputs = ("q", "I", "q_dot")
+
+    def __init__(
+        self,
+        robot_true,
+        actuators,
+        trajectory,
+        Ts: float,
+        Kp: ArrayLike | None = None,
+        Kd: ArrayLike | None = None,
+        current_bandwidth: float | None = None,
+        saturate_voltage: bool = False,
+    ):
+        super().__init__(robot_true.n, Ts)
+        n = self.n
+        for what, obj in (("actuators", actuators), ("trajectory", trajectory)):
+            if obj is not None and obj.n != n:
+                raise ConfigError(f"{self.name}: {what} has {obj.n} joints, the robot has {n}")
+        omega = 20.0
+        self.Kp = _gain("Kp", omega**2 if Kp is None else Kp, n)
+        self.Kd = _gain("Kd", 2.0 * omega if Kd is None else Kd, n)
+        wc = 0.2 / self.Ts if current_bandwidth is None else current_bandwidth
+        self.current_bandwidth = float(_gain("current_bandwidth", wc, 1)[0])
+        self.robot, self.actuators, self.trajectory = robot_true, actuators, trajectory
+        self.model = robot_true.model.copy()
+        self.model.armature = np.array(actuators.J, dtype=float)
+        self.saturate_voltage = bool(saturate_voltage)
+        self.functions = {"rnea": rnea_function(robot_true, self.model)}
+
+    def initial_state(self) -> dict[str, np.ndarray]:
+        """No state: the law is static."""
+        return {}
+
+    def parameters(self) -> dict[str, np.ndarray]:
+        a = self.actuators
+        out = {
+            "Kp": self.Kp,
+            "Kd": self.Kd,
+            "KN": np.asarray(a.KN, float),
+            "R": np.asarray(a.R, float),
+            "Ke": np.asarray(a.Ke, float),
+            "L_wc": np.asarray(a.L, float) * self.current_bandwidth,
+        }
+        if self.saturate_voltage:
+            out["u_max"] = np.broadcast_to(np.asarray(a.voltage_limit, float), (self.n,)).copy()
+        return out
+
+    def update(self, ops: Ops, x, y: Mapping[str, Any], r, p, first):
+        """τ_d, I_d and u at one sample from q, I and the measured q̇."""
+        q, q_dot, I = y["q"], y["q_dot"], y["I"]
+        q_tilde = q - r["q_d"]
+        q_tilde_dot = q_dot - r["qd_dot"]
+        a = r["qd_ddot"] - p["Kd"] * q_tilde_dot - p["Kp"] * q_tilde
+        tau_d = ops.call(self.functions["rnea"], q, q_dot, a)
+        I_d = tau_d / p["KN"]
+        u = p["R"] * I_d + p["Ke"] * q_dot + p["L_wc"] * (I_d - I)
+        if "u_max" in p:
+            u = ops.clip(u, -p["u_max"], p["u_max"])
+        signals = {"I_d": I_d, "q_tilde": q_tilde, "q_tilde_dot": q_tilde_dot, "tau_d": tau_d}
+        return u, signals, {}
+
+
+def _gain(name: str, value: ArrayLike, n: int) -> np.ndarray:
+    try:
+        a = np.array(value, dtype=float).reshape(-1)
+    except (TypeError, ValueError):
+        raise ConfigError(f"computed_torque.{name}: expected numbers, got {value!r}") from None
+    if a.size == 1:
+        a = np.full(n, float(a[0]))
+    if a.size != n:
+        raise ConfigError(f"computed_torque.{name}: expected 1 or {n} values, got {a.size}")
+    if not np.all(np.isfinite(a)) or np.any(a <= 0.0):
+        raise ConfigError(f"computed_torque.{name}: must be finite and > 0, got {a.tolist()}")
+    return a

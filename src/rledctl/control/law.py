@@ -1,0 +1,246 @@
+"""A control law, written once: the discrete-time map both backends run.
+
+A law is a pure sampled-data map. At every sample t_k = k·Ts it receives
+
+- ``x``: its own state (a mapping: field name → vector), as it left it at sample k − 1
+  (at sample 0, :meth:`Law.initial_state`);
+- ``y``: the measurements it *declares* in :attr:`Law.inputs` and nothing else —
+  ``("q", "I")`` for the redesign (joint positions [rad] and motor currents [A]);
+  ``"q_dot"`` (the plant's joint velocity [rad/s]) only for laws that say they measure it;
+- ``r``: the reference at t_k: ``t`` [s], ``q_d`` [rad], ``qd_dot`` [rad/s],
+  ``qd_ddot`` [rad/s²], ``qd_dddot`` [rad/s³];
+- ``p``: its parameters (a mapping: name → vector, :meth:`Law.parameters`), numbers that
+  are inputs of the generated code, so a sweep over gains reuses one compiled library;
+- ``first``: 1 at sample 0 (initialise from the first measurement, no update), 0 after;
+
+and returns ``(u, signals, x_next)``: the voltage u_k (n,) [V] held over [t_k, t_k+1),
+the signals of the sample (``"I_d"`` (n,) [A] always; ``"alpha_hat"`` and ``"delta_hat"``
+when the law has them; anything else it wants to expose) and its next state.
+
+``update`` is written against :mod:`rledctl.control.ops`, so the python backend evaluates it
+with NumPy and the compiled backend traces it with CasADi into C: one law, both backends.
+Velocity-freeness is machine-checked in both: ``y`` holds only the declared inputs (reading
+another is a :class:`~rledctl.errors.ConfigError`), and the traced function has no other
+input (CasADi refuses a function with free symbols).
+
+A law is also a :class:`~rledctl.control.base.Controller` for direct use (tests, notebooks):
+``reset(t0, q0, I0)``, ``step(t, q, I)`` and ``log()`` run it with NumPy on the trajectory
+it was given. Arbitrary Python controllers that are not laws implement that protocol
+directly and run on the python backend only.
+"""
+
+from __future__ import annotations
+
+from abc import abstractmethod
+from collections.abc import Iterator, Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from rledctl.control.base import ControllerBase
+from rledctl.control.ops import NUMPY, ModelFunction, Ops
+from rledctl.errors import ConfigError
+
+__all__ = [
+    "INPUTS",
+    "REFERENCE",
+    "Law",
+    "LawState",
+    "Inputs",
+    "check_layout",
+    "regressor_functions",
+]
+
+#: What the loop can measure, in this order: q [rad], I [A], q̇ [rad/s] (the plant's own).
+INPUTS = ("q", "I", "q_dot")
+#: The reference a law receives at each sample.
+REFERENCE = ("t", "q_d", "qd_dot", "qd_ddot", "qd_dddot")
+
+
+class Inputs(Mapping):
+    """The measurements of one sample, restricted to what the law declared.
+
+    Reading an undeclared input (``y["q_dot"]`` in a law declaring ``("q", "I")``) raises a
+    one-line :class:`~rledctl.errors.ConfigError`: the velocity-free proof on both backends.
+    """
+
+    def __init__(self, law_name: str, declared: tuple[str, ...], values: Mapping[str, Any]):
+        self._name, self._declared = law_name, declared
+        self._values = {k: values[k] for k in declared if k in values}
+
+    def __getitem__(self, key: str) -> Any:
+        if key not in self._declared:
+            raise ConfigError(
+                f"law '{self._name}' reads the measurement '{key}' but declares only "
+                f"inputs {self._declared}: a law sees only what it declares"
+            )
+        try:
+            return self._values[key]
+        except KeyError:
+            raise ValueError(f"{self._name}: step() needs {key}_meas") from None
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._values)
+
+    def __len__(self) -> int:
+        return len(self._values)
+
+
+@dataclass(eq=False)
+class LawState:
+    """The NumPy run of a law through ``reset``/``step`` (its signals readable as attributes).
+
+    Attributes:
+        t, k: time [s] and index of the last sample processed (0 for ``reset``'s).
+        x: the law's state after that sample (what the next sample receives).
+        x_before, first_before: what that sample received (a repeated ``step`` at the same
+            sample recomputes from them, advancing nothing).
+        signals: the signals of that sample; ``u``: its voltage [V].
+
+    ``state.w_bar``, ``state.I_d``, ... read ``signals`` first, then ``x``.
+    """
+
+    t: float
+    k: int
+    x: dict[str, np.ndarray]
+    x_before: dict[str, np.ndarray]
+    first_before: float
+    signals: dict[str, Any] = field(default_factory=dict)
+    u: np.ndarray | None = None
+
+    def __getattr__(self, name: str) -> Any:
+        if name.startswith("__"):
+            raise AttributeError(name)
+        d = self.__dict__
+        for part in ("signals", "x"):
+            if name in d.get(part, {}):
+                return d[part][name]
+        raise AttributeError(f"LawState has no signal or state field '{name}'")
+
+
+class Law(ControllerBase):
+    """Base of every control law (subclass it; see the module docstring).
+
+    Subclasses set :attr:`name` and :attr:`inputs`, call ``super().__init__(n, Ts)``, and
+    implement :meth:`initial_state`, :meth:`parameters` and :meth:`update`. Set
+    ``self.trajectory`` for ``reset``/``step`` (the simulator does not use it: it passes r).
+
+    Attributes:
+        name: registry name.
+        inputs: the measurements ``update`` reads, a subset of :data:`INPUTS`.
+        theta_min, theta_max: Π of eq. (11) (p,) for adaptive laws, (0,) otherwise.
+    """
+
+    name: str = "law"
+    inputs: tuple[str, ...] = ("q", "I")
+    trajectory: Any = None
+
+    @property
+    def needs_velocity(self) -> bool:  # type: ignore[override]
+        """True if the law declares q̇ among its inputs."""
+        return "q_dot" in self.inputs
+
+    @abstractmethod
+    def initial_state(self) -> dict[str, np.ndarray]:
+        """The state fields in order, with the values sample 0 receives (vectors)."""
+
+    @abstractmethod
+    def parameters(self) -> dict[str, np.ndarray]:
+        """The numeric parameters in order (vectors): inputs of the generated code."""
+
+    @abstractmethod
+    def update(
+        self,
+        ops: Ops,
+        x: Mapping[str, Any],
+        y: Mapping[str, Any],
+        r: Mapping[str, Any],
+        p: Mapping[str, Any],
+        first: Any,
+    ) -> tuple[Any, dict[str, Any], dict[str, Any]]:
+        """One sample: ``(u (n,) [V], signals, x_next)`` (module docstring)."""
+
+    # ------------------------------------------------------------------ NumPy use
+
+    def reset(self, t0: float, q0: np.ndarray, I0: np.ndarray) -> None:
+        """Sample 0 at t0 [s] from q0 (n,) [rad] and I0 (n,) [A] (q̇ taken as 0 if declared)."""
+        x0 = {k: np.array(v, dtype=float) for k, v in self.initial_state().items()}
+        self._p = {k: np.asarray(v, dtype=float) for k, v in self.parameters().items()}
+        self.state = LawState(t=float(t0), k=0, x=x0, x_before=x0, first_before=1.0)
+        meas = {"q": self._vector(q0, "q0"), "I": self._vector(I0, "I0"), "q_dot": np.zeros(self.n)}
+        self._evaluate(t0, meas, x0, 1.0)
+        check_layout(self, self.state.x, x0)
+
+    def step(
+        self,
+        t: float,
+        q_meas: np.ndarray,
+        I_meas: np.ndarray,
+        q_dot_meas: np.ndarray | None = None,
+    ) -> np.ndarray:
+        """Voltage u_k (n,) [V] at sample t [s] from q (n,) [rad], I (n,) [A] (and q̇ [rad/s]
+        if declared). A repeated call at the same sample advances nothing."""
+        s = self._require_state()
+        meas = {"q": np.asarray(q_meas, float), "I": np.asarray(I_meas, float)}
+        if q_dot_meas is not None:
+            meas["q_dot"] = np.asarray(q_dot_meas, float)
+        if t - s.t > 0.5 * self.Ts:
+            s.t, s.k = float(t), s.k + 1
+            return self._evaluate(t, meas, s.x, 0.0)
+        return self._evaluate(t, meas, s.x_before, s.first_before)
+
+    def log(self) -> dict[str, np.ndarray]:
+        """Copies of ``"I_des"`` (n,) [A], ``"alpha_hat"`` (p,) or (0,), ``"delta_hat"``."""
+        sig = self._require_state().signals
+        empty = np.zeros(0)
+        return {
+            "I_des": np.array(sig["I_d"], dtype=float),
+            "alpha_hat": np.array(sig.get("alpha_hat", empty), dtype=float),
+            "delta_hat": np.array(sig.get("delta_hat", empty), dtype=float),
+        }
+
+    def _evaluate(self, t, meas, x, first) -> np.ndarray:
+        if self.trajectory is None:
+            raise RuntimeError(f"{self.name}: reset/step need the law's trajectory")
+        q_d, qd_dot, qd_ddot, qd_dddot = self.trajectory.evaluate(t)
+        r = {"t": t, "q_d": q_d, "qd_dot": qd_dot, "qd_ddot": qd_ddot, "qd_dddot": qd_dddot}
+        y = Inputs(self.name, tuple(self.inputs), meas)
+        u, signals, x_next = self.update(NUMPY, x, y, r, self._p, first)
+        s = self.state
+        s.x_before, s.first_before = x, first
+        s.x = {k: np.asarray(v, dtype=float) for k, v in x_next.items()}
+        s.signals, s.u = signals, np.asarray(u, dtype=float)
+        return s.u
+
+
+def check_layout(law: Law, x_next: Mapping[str, Any], x0: Mapping[str, Any]) -> None:
+    """ConfigError unless ``update`` returned exactly the fields of ``initial_state``."""
+    if list(x_next) != list(x0):
+        raise ConfigError(
+            f"law '{law.name}': update returned state fields {list(x_next)} but "
+            f"initial_state() declares {list(x0)} (same names, same order)"
+        )
+    for k, v in x_next.items():
+        size = int(np.size(x0[k]))
+        got = int(v.numel()) if hasattr(v, "numel") else int(np.size(v))
+        if got != size:
+            raise ConfigError(f"law '{law.name}': state field '{k}' has {got} values, not {size}")
+
+
+_REGRESSOR_FUNCTIONS: dict[int, dict[str, ModelFunction]] = {}
+
+
+def regressor_functions(regressor) -> dict[str, ModelFunction]:
+    """Φa(q, q̇d, q̈d) of eq. (4) and Φ̇a(q, q̇, q̇d, q̈d, qd⁽³⁾) as :class:`ModelFunction`."""
+    key = id(regressor)
+    funcs = _REGRESSOR_FUNCTIONS.get(key)
+    if funcs is None or funcs["phi_a"].numeric.__self__ is not regressor:
+        funcs = {
+            "phi_a": ModelFunction("phi_a", regressor.phi_a, regressor.functions["phi_a"]),
+            "phi_a_dot": ModelFunction(
+                "phi_a_dot", regressor.phi_a_dot, regressor.functions["phi_a_dot"]
+            ),
+        }
+        _REGRESSOR_FUNCTIONS[key] = funcs
+    return funcs

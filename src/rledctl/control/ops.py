@@ -1,0 +1,235 @@
+"""The operations a control law may use, with one NumPy and one CasADi implementation.
+
+A law (:mod:`rledctl.control.law`) is written once against this small facade, so the same
+Python function is *evaluated* by the python backend (``NUMPY``: floats and ``ndarray``) and
+*traced* by the compiled backend (``CASADI``: ``casadi.SX``), which generates C from it.
+Nothing here dispatches through NumPy on symbols (``math.sqrt(SX)`` silently gives NaN,
+``np.clip`` on SX changes NaN behaviour): each operation is spelled out for each backend,
+with the same semantics, including NaN propagation (a NaN stays a NaN through ``clip``,
+``sign`` and ``where``'s chosen branch, as in the generated C).
+
+Arithmetic (``+ - * /``, unary minus, indexing ``v[i]``, slicing ``v[a:b]``) is Python's
+own and works on both. Everything else goes through ``ops``:
+
+==========================  ===============================================================
+``ops.norm(v)``             Euclidean norm ‖v‖ of a vector (a scalar)
+``ops.dot(a, b)``           aᵀb
+``ops.mtimes(A, b)``        A b (matrix × vector or matrix)
+``ops.transpose(A)``        Aᵀ
+``ops.sign(x)``             sgn(x) elementwise (0 at 0)
+``ops.clip(x, lo, hi)``     min(max(x, lo), hi) elementwise
+``ops.where(c, a, b)``      a where c is non-zero, else b (c a scalar flag or elementwise)
+``ops.exp, sqrt, tanh,``    elementwise functions
+``fabs, floor``
+``ops.all(m), ops.any(m)``  whether every / some entry of a boolean mask is true
+``ops.outward(x, y, lo,``   the boolean mask of eq. (11)'s Proj: (x ≥ hi ∧ y > 0) ∨ (x ≤ lo ∧ y < 0)
+``hi)``
+``ops.zeros(n)``            a zero vector (n,)
+``ops.vector(items)``       a vector from scalars (``vertcat``)
+``ops.concat(vectors)``     vectors one after the other
+``ops.empty()``             a (0,) vector (a signal a law does not have)
+``ops.call(fn, *args)``     a :class:`ModelFunction` (Φa, Φ̇a, RNEA, ...) on this backend
+==========================  ===============================================================
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+__all__ = ["CASADI", "NUMPY", "CasadiOps", "ModelFunction", "NumpyOps", "Ops"]
+
+
+@dataclass(frozen=True, eq=False)
+class ModelFunction:
+    """A function of the model available to a law on both backends.
+
+    Attributes:
+        name: what it computes (``"phi_a"``, ``"phi_a_dot"``, ``"rnea"``, ...).
+        numeric: the NumPy evaluation (e.g. ``AugmentedRegressor.phi_a``, ``pin.rnea``):
+            arrays in, one array out.
+        symbolic: the same function as a ``casadi.Function`` of SX (traced into the C),
+            or a zero-argument callable building it (built on first use: a law used only
+            on the python backend never pays for it).
+    """
+
+    name: str
+    numeric: Callable[..., np.ndarray]
+    symbolic: ca.Function | Callable[[], ca.Function]
+
+    def casadi_function(self) -> ca.Function:
+        fn = self.symbolic
+        if not isinstance(fn, ca.Function):
+            fn = fn()
+            object.__setattr__(self, "symbolic", fn)
+        return fn
+
+
+class Ops:
+    """The facade (see the module docstring); :data:`NUMPY` and :data:`CASADI` implement it."""
+
+    name: str = "ops"
+    symbolic: bool = False
+
+
+class NumpyOps(Ops):
+    """Evaluation with NumPy: vectors are float ``ndarray`` (n,), matrices (n, m)."""
+
+    name = "numpy"
+    symbolic = False
+
+    @staticmethod
+    def norm(v):
+        return math.sqrt(float(np.dot(v, v)))
+
+    @staticmethod
+    def dot(a, b):
+        return float(np.dot(a, b))
+
+    @staticmethod
+    def mtimes(A, b):
+        return A @ b
+
+    @staticmethod
+    def transpose(A):
+        return np.transpose(A)
+
+    @staticmethod
+    def sign(x):
+        return np.sign(x)
+
+    @staticmethod
+    def clip(x, lo, hi):
+        return np.minimum(np.maximum(x, lo), hi)
+
+    @staticmethod
+    def where(c, a, b):
+        if np.ndim(c) == 0:
+            return a if c else b
+        return np.where(np.asarray(c) != 0, a, b)
+
+    @staticmethod
+    def all(mask):
+        return bool(np.all(mask))
+
+    @staticmethod
+    def any(mask):
+        return bool(np.any(mask))
+
+    @staticmethod
+    def outward(x, y, lo, hi):
+        return ((x >= hi) & (y > 0.0)) | ((x <= lo) & (y < 0.0))
+
+    exp = staticmethod(np.exp)
+    sqrt = staticmethod(np.sqrt)
+    tanh = staticmethod(np.tanh)
+    fabs = staticmethod(np.abs)
+    floor = staticmethod(np.floor)
+
+    @staticmethod
+    def zeros(n: int):
+        return np.zeros(n)
+
+    @staticmethod
+    def vector(items: Sequence[Any]):
+        return np.array([float(v) for v in items])
+
+    @staticmethod
+    def concat(vectors: Sequence[Any]):
+        return np.concatenate([np.atleast_1d(np.asarray(v, float)) for v in vectors])
+
+    @staticmethod
+    def empty():
+        return np.zeros(0)
+
+    @staticmethod
+    def call(fn: ModelFunction, *args):
+        return np.asarray(fn.numeric(*args), dtype=float)
+
+
+class CasadiOps(Ops):
+    """Tracing with CasADi: vectors are ``SX`` columns (n, 1), matrices (n, m)."""
+
+    name = "casadi"
+    symbolic = True
+
+    @staticmethod
+    def norm(v):
+        return ca.sqrt(ca.dot(v, v))
+
+    @staticmethod
+    def dot(a, b):
+        return ca.dot(a, b)
+
+    @staticmethod
+    def mtimes(A, b):
+        return ca.mtimes(A, b)
+
+    @staticmethod
+    def transpose(A):
+        return ca.transpose(A)
+
+    @staticmethod
+    def sign(x):
+        return ca.sign(x)
+
+    @staticmethod
+    def clip(x, lo, hi):
+        # if_else instead of fmin/fmax: inline in the C, and NaN stays NaN as in NumPy
+        y = ca.if_else(x < lo, lo, x)
+        return ca.if_else(y > hi, hi, y)
+
+    @staticmethod
+    def where(c, a, b):
+        return ca.if_else(c, a, b)
+
+    @staticmethod
+    def all(mask):
+        return ca.mmin(mask)
+
+    @staticmethod
+    def any(mask):
+        return ca.mmax(mask)
+
+    @staticmethod
+    def outward(x, y, lo, hi):
+        return ca.logic_or(
+            ca.logic_and(ca.ge(x, hi), ca.gt(y, 0.0)), ca.logic_and(ca.le(x, lo), ca.lt(y, 0.0))
+        )
+
+    exp = staticmethod(ca.exp)
+    sqrt = staticmethod(ca.sqrt)
+    tanh = staticmethod(ca.tanh)
+    fabs = staticmethod(ca.fabs)
+    floor = staticmethod(ca.floor)
+
+    @staticmethod
+    def zeros(n: int):
+        return ca.SX.zeros(n)
+
+    @staticmethod
+    def vector(items: Sequence[Any]):
+        return ca.vertcat(*items)
+
+    @staticmethod
+    def concat(vectors: Sequence[Any]):
+        return ca.vertcat(*vectors)
+
+    @staticmethod
+    def empty():
+        return ca.SX(0, 1)
+
+    @staticmethod
+    def call(fn: ModelFunction, *args):
+        return fn.casadi_function()(*args)
+
+
+#: The NumPy implementation (python backend).
+NUMPY = NumpyOps()
+#: The CasADi implementation (compiled backend, C export).
+CASADI = CasadiOps()

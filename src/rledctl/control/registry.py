@@ -1,0 +1,231 @@
+"""Laws by name: the built-in ones and any a user registers (compiled, swept and exported alike).
+
+A factory builds a law from a scenario's ``controller.gains`` mapping and a
+:class:`LawContext` (the nominal model the law is designed on, and the true plant for the
+full-knowledge baselines)::
+
+    from rledctl.control import Law, register_law
+
+    @register_law("pd_current")
+    def make_pd(gains, ctx):
+        return PDCurrent(ctx.regressor, ctx.actuators, ctx.Ts, ctx.trajectory, **gains)
+
+A scenario then says ``controller: {name: pd_current, gains: {...}}``; when the law lives in
+a file, ``controller: {plugin: my_laws.py, name: pd_current}`` imports that file first
+(relative to the scenario), so a sweep's workers find it too.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import importlib
+import importlib.util
+import sys
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, replace
+from pathlib import Path
+from typing import Any
+
+from rledctl.control.computed_torque import ComputedTorque
+from rledctl.control.gains import HybridGains
+from rledctl.control.hybrid import HybridAdaptiveRobust, hybrid_fixed
+from rledctl.control.law import Law
+from rledctl.control.su1995 import Su1995
+from rledctl.errors import ConfigError
+
+__all__ = [
+    "LawContext",
+    "LawFactory",
+    "available_laws",
+    "build_controller",
+    "build_law",
+    "load_plugin",
+    "register_law",
+]
+
+
+@dataclass(frozen=True, eq=False)
+class LawContext:
+    """What a law factory may use.
+
+    Attributes:
+        robot: the nominal :class:`~rledctl.model.robot.RobotModel`.
+        regressor: its :class:`~rledctl.symbolic.regressor.AugmentedRegressor`.
+        actuators: the :class:`~rledctl.model.actuators.ActuatorSet` (true and nominal values;
+            a law that does not know the truth uses only the nominal ones).
+        trajectory: the desired q_d(t) (for ``reset``/``step``; the simulator passes r).
+        Ts: sample period [s].
+        plant: the true :class:`~rledctl.sim.plant.RLEDPlant` or None (full-knowledge laws).
+    """
+
+    robot: Any
+    regressor: Any
+    actuators: Any
+    trajectory: Any
+    Ts: float
+    plant: Any = None
+
+
+LawFactory = Callable[[dict[str, Any], LawContext], Law]
+
+
+def _hybrid(gains: dict[str, Any], ctx: LawContext) -> Law:
+    return HybridAdaptiveRobust(
+        ctx.regressor,
+        ctx.actuators,
+        HybridGains.from_dict(gains),
+        ctx.trajectory,
+        ctx.Ts,
+        ctx.robot,
+    )
+
+
+def _hybrid_fixed(gains: dict[str, Any], ctx: LawContext) -> Law:
+    return hybrid_fixed(
+        ctx.regressor,
+        ctx.actuators,
+        HybridGains.from_dict(gains),
+        ctx.trajectory,
+        ctx.Ts,
+        ctx.robot,
+    )
+
+
+def _su1995(gains: dict[str, Any], ctx: LawContext) -> Law:
+    gains = dict(gains)
+    velocity = gains.pop("velocity", "measured")
+    return Su1995(
+        ctx.regressor,
+        ctx.actuators,
+        HybridGains.from_dict(gains),
+        ctx.trajectory,
+        ctx.Ts,
+        ctx.robot,
+        velocity=velocity,
+    )
+
+
+def _computed_torque(gains: dict[str, Any], ctx: LawContext) -> Law:
+    known = {"Kp", "Kd", "current_bandwidth", "saturate_voltage"}
+    for key in gains:
+        if key not in known:
+            raise ConfigError(
+                f"computed_torque.{key}: unknown gain (known: {', '.join(sorted(known))})"
+            )
+    robot = ctx.robot if ctx.plant is None else replace(ctx.robot, model=ctx.plant.model)
+    return ComputedTorque(robot, ctx.actuators, ctx.trajectory, ctx.Ts, **gains)
+
+
+_LAWS: dict[str, LawFactory] = {
+    "hybrid": _hybrid,
+    "su1995": _su1995,
+    "computed_torque": _computed_torque,
+    "hybrid_fixed": _hybrid_fixed,
+}
+_BUILTIN = frozenset(_LAWS)
+
+
+def register_law(name: str, factory: LawFactory | None = None, *, replace: bool = False):
+    """Register ``factory(gains, ctx) -> Law`` under ``name`` (also usable as a decorator).
+
+    Re-registering a name (a notebook cell run twice) replaces it; the built-in names are
+    protected unless ``replace=True``.
+
+    Raises:
+        ConfigError: the name is empty or a built-in one.
+    """
+
+    def add(f: LawFactory) -> LawFactory:
+        if not isinstance(name, str) or not name.strip():
+            raise ConfigError(f"register_law: a law needs a non-empty name, got {name!r}")
+        if name in _BUILTIN and not replace:
+            raise ConfigError(
+                f"register_law: '{name}' is a built-in law (replace=True to override)"
+            )
+        if not callable(f):
+            raise ConfigError(f"register_law('{name}'): the factory must be callable")
+        _LAWS[name] = f
+        return f
+
+    return add if factory is None else add(factory)
+
+
+def available_laws() -> tuple[str, ...]:
+    """The registered law names, built-in first."""
+    return tuple(_LAWS)
+
+
+def build_law(name: str, gains: Mapping[str, Any] | None, ctx: LawContext) -> Law:
+    """The law ``name`` built by its factory from a gains mapping.
+
+    Raises:
+        ConfigError: unknown name, or the factory did not return a :class:`Law`.
+    """
+    factory = _LAWS.get(name)
+    if factory is None:
+        raise ConfigError(f"unknown controller '{name}' (available: {', '.join(_LAWS)})")
+    law = factory(dict(gains or {}), ctx)
+    if not isinstance(law, Law):
+        raise ConfigError(
+            f"controller '{name}': its factory returned {type(law).__name__}, not a Law"
+        )
+    return law
+
+
+def build_controller(
+    name: str,
+    gains: Mapping[str, Any] | None,
+    *,
+    regressor,
+    actuators,
+    trajectory,
+    Ts: float,
+    robot,
+    plant=None,
+) -> Law:
+    """:func:`build_law` with the context spelled out (what a scenario builds)."""
+    ctx = LawContext(robot, regressor, actuators, trajectory, Ts, plant)
+    return build_law(name, gains, ctx)
+
+
+_PLUGINS: dict[str, Any] = {}
+
+
+def load_plugin(spec: str, base_dir: str | Path | None = None):
+    """Import the Python file or module ``spec`` (once), so the laws it registers exist.
+
+    A path ending in ``.py`` is relative to ``base_dir`` (a scenario's directory); anything
+    else is a module name on ``sys.path``.
+
+    Raises:
+        ConfigError: the file or module is missing or fails to import (one line).
+    """
+    if spec.endswith(".py"):
+        path = Path(spec)
+        if not path.is_absolute() and base_dir is not None:
+            path = Path(base_dir) / path
+        path = path.resolve()
+        key = str(path)
+        if key in _PLUGINS:
+            return _PLUGINS[key]
+        if not path.is_file():
+            raise ConfigError(f"controller plugin {path}: file not found")
+        mod_name = "rledctl_plugin_" + hashlib.sha1(key.encode()).hexdigest()[:12]
+        module_spec = importlib.util.spec_from_file_location(mod_name, path)
+        module = importlib.util.module_from_spec(module_spec)
+        sys.modules[mod_name] = module
+        try:
+            module_spec.loader.exec_module(module)
+        except Exception as exc:  # a user's file: its error is the message
+            del sys.modules[mod_name]
+            raise ConfigError(f"controller plugin {path}: {type(exc).__name__}: {exc}") from None
+        _PLUGINS[key] = module
+        return module
+    if spec in _PLUGINS:
+        return _PLUGINS[spec]
+    try:
+        module = importlib.import_module(spec)
+    except ImportError as exc:
+        raise ConfigError(f"controller plugin '{spec}': {exc}") from None
+    _PLUGINS[spec] = module
+    return module

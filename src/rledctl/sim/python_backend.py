@@ -1,0 +1,211 @@
+"""The python backend: the loop of :func:`rledctl.sim.loop.closed_loop_sample` evaluated with
+NumPy, q̈ from Pinocchio's ABA — the readable reference, and the backend of plain Python
+controllers (objects with ``reset``/``step``/``log`` that are not laws).
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from rledctl.control.law import Law, check_layout
+from rledctl.control.ops import NUMPY
+from rledctl.model.trajectory import Trajectory
+from rledctl.sim.loop import (
+    LoopSettings,
+    Measurement,
+    Progress,
+    RunLog,
+    closed_loop_sample,
+    divergence_cause,
+    loop_parameters,
+    run_info,
+    substeps_for,
+)
+from rledctl.sim.plant import RLEDPlant, rled_rhs
+from rledctl.sim.results import SimResult
+from rledctl.sim.system import Setup
+
+__all__ = ["ProtocolLaw", "run_closed_loop", "run_python"]
+
+
+class ProtocolLaw:
+    """A plain :class:`~rledctl.control.base.Controller` seen as a law by the python loop.
+
+    Not pure (the controller keeps its own state): NumPy only. ``reset(t0, q0, I0)`` at
+    sample 0, then ``step(t, q, I[, q̇])`` every sample (q̇ only if ``needs_velocity``).
+    """
+
+    def __init__(self, controller):
+        self.controller = controller
+        self.name = getattr(controller, "name", type(controller).__name__)
+        self.velocity = bool(getattr(controller, "needs_velocity", False))
+        self.inputs = ("q", "I", "q_dot") if self.velocity else ("q", "I")
+
+    def initial_state(self) -> dict:
+        return {}
+
+    def parameters(self) -> dict:
+        return {}
+
+    def update(self, ops, x, y, r, p, first):
+        c, t, q, I = self.controller, float(r["t"]), y["q"], y["I"]
+        if first:
+            c.reset(t, q, I)
+        args = (np.array(y["q_dot"], dtype=float),) if self.velocity else ()
+        u = np.array(c.step(t, q, I, *args), dtype=float)  # a copy: u buffers may be reused
+        sig = c.log()
+        n = u.size
+        return (
+            u,
+            {
+                "I_d": np.asarray(sig.get("I_des", np.full(n, np.nan)), float),
+                "alpha_hat": np.asarray(sig.get("alpha_hat", np.zeros(0)), float),
+                "delta_hat": np.asarray(sig.get("delta_hat", np.zeros(0)), float),
+            },
+            {},
+        )
+
+
+def run_python(setup: Setup, info: dict | None = None, progress: bool | None = None) -> SimResult:
+    """Run a :class:`~rledctl.sim.system.Setup` on the python backend.
+
+    Every sample is :func:`~rledctl.sim.loop.closed_loop_sample` with NumPy: the law's
+    ``update`` (or a plain controller's ``step``), RK4 of the plant with Pinocchio's ABA.
+    Divergence stops the run with its time and cause and keeps the log (the last row is
+    x_{k+1} with the signals of sample k); Ctrl-C stops it with ``status = "interrupted"``.
+
+    Returns:
+        :class:`~rledctl.sim.results.SimResult`, ``info["backend"] = "python"``.
+    """
+    s, plant, traj = setup.settings, setup.plant, setup.trajectory
+    if progress is not None:
+        from dataclasses import replace
+
+        s = replace(s, progress=progress)
+    n = plant.n
+    steps = int(round(s.duration / s.Ts))
+    substeps = substeps_for(s, plant)
+    ctl = setup.controller
+    law = ctl if isinstance(ctl, Law) else ProtocolLaw(ctl)
+    x0_law = {k: np.array(v, dtype=float) for k, v in law.initial_state().items()}
+    p = {
+        "loop": loop_parameters(s, setup.measurement, plant.robot.joint_types, substeps),
+        "law": {k: np.asarray(v, dtype=float) for k, v in law.parameters().items()},
+    }
+    pp = plant.parameters()
+
+    def rhs(x, u):
+        return rled_rhs(NUMPY, x, u, plant.aba, pp)
+
+    z = np.zeros(n)
+    x0 = np.concatenate(
+        [np.asarray(setup.q0, float)]
+        + [z if v is None else np.asarray(v, float) for v in (setup.q_dot0, setup.I0)]
+    )
+    X = {"x": x0, "first": 1.0, "u_prev": z, "u_variation": z, "divergence": 0.0, "law": x0_law}
+    std = float(setup.measurement.current_noise_std)
+    rng = np.random.default_rng(setup.measurement.seed)
+    log = None
+    status, divergence = "ok", None
+    bar = Progress(steps, s.progress)
+    wall0 = time.perf_counter()
+    try:
+        for k in range(steps + 1):
+            t = k * s.Ts
+            q_d, qd_dot, qd_ddot, qd_dddot = traj.evaluate(t)
+            r = {"t": t, "q_d": q_d, "qd_dot": qd_dot, "qd_ddot": qd_ddot, "qd_dddot": qd_dddot}
+            nu = rng.standard_normal(n) if std != 0.0 else z
+            X_next, out = closed_loop_sample(NUMPY, law, X, r, nu, p, rhs, substeps)
+            if log is None:
+                check_layout(law, X_next["law"], x0_law)
+                sizes = (np.size(out["alpha_hat"]), np.size(out["delta_hat"]))
+                log = RunLog(steps // s.log_every + 2, n, *sizes)
+            if k % s.log_every == 0 or k == steps:
+                log.add(np.array([t]), q_d[None], _row(out))
+            if k == steps:
+                break
+            code = int(X_next["divergence"])
+            if code:
+                t_div = (k + 1) * s.Ts
+                cause = divergence_cause(X_next["x"], n, s, code)
+                status, divergence = "diverged", {"t": t_div, "cause": cause}
+                out["x"] = X_next["x"]  # x_{k+1} with the signals of sample k
+                log.add(np.array([t_div]), traj.evaluate(t_div)[0][None], _row(out))
+                break
+            X = X_next
+            bar.update(k)
+    except KeyboardInterrupt:
+        status = "interrupted"
+    finally:
+        bar.close()
+    if log is None:  # interrupted before the first sample
+        log = RunLog(1, n, 0, 0)
+    meta = run_info(
+        "python",
+        s,
+        substeps,
+        law.name,
+        plant.robot.name,
+        status,
+        divergence,
+        time.perf_counter() - wall0,
+        log.last_u_variation,
+    )
+    meta.update(info or {})
+    return SimResult(
+        **log.arrays(),
+        theta_min=np.asarray(getattr(ctl, "theta_min", np.zeros(0)), float),
+        theta_max=np.asarray(getattr(ctl, "theta_max", np.zeros(0)), float),
+        joint_names=tuple(plant.robot.joint_names),
+        info=meta,
+    )
+
+
+def run_closed_loop(
+    plant: RLEDPlant,
+    controller,
+    trajectory: Trajectory,
+    q0: np.ndarray,
+    q_dot0: np.ndarray | None = None,
+    I0: np.ndarray | None = None,
+    settings: LoopSettings | None = None,
+    measurement: Measurement | None = None,
+    info: dict | None = None,
+) -> SimResult:
+    """Run the sampled-data loop of a plant and a controller on the python backend.
+
+    Args:
+        plant: the truth (eqs. 1–2).
+        controller: a :class:`~rledctl.control.law.Law`, or anything with
+            ``reset(t0, q0, I0)``, ``step(t, q_meas, I_meas)`` and ``log()``
+            (``needs_velocity`` controllers get q̇ as a fourth argument).
+        trajectory: the desired q_d(t) (logged as ``q_des``).
+        q0, q_dot0, I0: initial plant state [rad, rad/s, A] (velocity and current default 0).
+        settings: :class:`~rledctl.sim.loop.LoopSettings`.
+        measurement: :class:`~rledctl.sim.loop.Measurement` (default: exact sampling).
+        info: extra entries for ``SimResult.info``.
+
+    Returns:
+        :class:`~rledctl.sim.results.SimResult`; ``info["status"]`` is ``"diverged"`` with
+        ``info["divergence"] = {"t": ..., "cause": ...}`` if the run left its limits.
+    """
+    setup = Setup(
+        robot=plant.robot,
+        actuators=plant.actuators,
+        plant=plant,
+        trajectory=trajectory,
+        controller=controller,
+        q0=np.asarray(q0, float),
+        q_dot0=q_dot0,
+        I0=I0,
+        settings=settings or LoopSettings(),
+        measurement=measurement or Measurement(),
+        regressor=getattr(controller, "regressor", None),
+    )
+    return run_python(setup, info=info)
+
+
+def _row(out: dict) -> dict[str, np.ndarray]:
+    return {k: np.atleast_1d(np.asarray(v, dtype=float))[None] for k, v in out.items()}
