@@ -173,7 +173,13 @@ def test_format_lists_every_finding_on_one_line(paper_report):
 def test_other_controllers_get_the_applicable_subset(paper):
     report = check_scenario(paper.with_updates(controller={"name": "computed_torque", "gains": {}}))
     names = {f.name for f in report.findings}
-    assert names == {"build", "electrical_time_constant", "rk4_substep", "hybrid_analysis"}
+    assert names == {
+        "build",
+        "holding",
+        "electrical_time_constant",
+        "rk4_substep",
+        "hybrid_analysis",
+    }
     assert "do not apply" in report.finding("hybrid_analysis").message
 
 

@@ -1,4 +1,5 @@
-"""``rledctl check [SCENARIO]``: the theorem's conditions and the sampled-data stability."""
+"""``rledctl check [SCENARIO | ROBOT ACTUATORS]``: the theorem's conditions, the sampled-data
+stability, the motors' holding torque and the gains ``gains: auto`` would change."""
 
 from __future__ import annotations
 
@@ -8,17 +9,27 @@ from rledctl.cli.common import positive_int, print_json, quiet_stdout
 
 
 def configure(p: argparse.ArgumentParser) -> None:
-    p.add_argument("scenario", nargs="?", help="scenario YAML (default: the paper case)")
+    p.add_argument(
+        "scenario",
+        nargs="?",
+        help="scenario YAML (default: the paper case), or a robot (zoo/bundled name or URDF) "
+        "followed by its actuator YAML: the scenario `rledctl simulate ROBOT ACTUATORS` runs",
+    )
+    p.add_argument("actuators", nargs="?", help="actuator YAML (with ROBOT)")
     p.add_argument("--points", type=positive_int, default=12, help="trajectory points linearised")
     p.add_argument("--json", action="store_true", help="print the report as JSON only")
 
 
 def run(args: argparse.Namespace) -> int:
-    from rledctl.sim.scenario import canonical_scenario_path
+    from rledctl.sim.scenario import canonical_scenario_path, scenario_for
     from rledctl.studies.check import check_scenario
 
     with quiet_stdout(args.json):
-        report = check_scenario(args.scenario or canonical_scenario_path(), points=args.points)
+        if args.actuators is not None:
+            target = scenario_for(args.scenario, args.actuators)
+        else:
+            target = args.scenario or canonical_scenario_path()
+        report = check_scenario(target, points=args.points)
     if args.json:
         print_json(report.to_dict())
     else:

@@ -5,6 +5,10 @@
 :class:`Finding` s, each ``pass``, ``warn`` or ``fail`` with its numbers:
 
 - ``build``: robot, actuators, trajectory within the joint limits;
+- ``holding``: every motor holds the arm against gravity within its voltage limit (fail
+  naming the joint along q_d, warn elsewhere in the range);
+- ``gain_design``: the gains ``gains: auto`` would choose, each gain it would change
+  (value given, value designed, formula: docs/gain_design.md);
 - ``theorem_gamma``: Theorem 1) γ ≥ max{1, κ} (a warning: sufficient, not necessary);
 - ``alpha_hat0_in_pi``, ``alpha_true_in_pi``: α̂(0) ∈ Π and the true α_ak of eq. (5)
   (plant model with its payload/scaling, true K_N and J) ∈ Π, as the theorem assumes;
@@ -37,7 +41,7 @@ from rledctl.sim.results import jsonable
 from rledctl.sim.scenario import Scenario, Setup, load_scenario
 from rledctl.studies.stability import sampled_data_eigenvalues
 
-__all__ = ["CheckReport", "Finding", "check_scenario"]
+__all__ = ["CheckReport", "Finding", "check_scenario", "quick_check"]
 
 LEVELS = ("pass", "warn", "fail")
 RESOLUTION_FRACTION = 0.25  # warn when ρTs/L exceeds this fraction of the typical current
@@ -156,6 +160,7 @@ def check_scenario(scenario_or_path: Scenario | str | Path, points: int = 12) ->
     setup = scenario.build()
     name = scenario.spec.controller.name
     findings = [_build_finding(setup, name)]
+    findings.append(_holding_finding(setup))
     findings += _timing_findings(setup)
     ctrl = setup.controller
     if isinstance(ctrl, HybridAdaptiveRobust):
@@ -176,6 +181,8 @@ def check_scenario(scenario_or_path: Scenario | str | Path, points: int = 12) ->
         for i, n in enumerate(
             (
                 "build",
+                "holding",
+                "gain_design",
                 "theorem_gamma",
                 "alpha_hat0_in_pi",
                 "alpha_true_in_pi",
@@ -259,7 +266,7 @@ def _timing_findings(setup: Setup) -> list[Finding]:
 def _hybrid_findings(setup: Setup, ctrl: HybridAdaptiveRobust, points: int) -> list[Finding]:
     gains, reg, act = ctrl.gains, setup.regressor, setup.actuators
     n, Ts = setup.robot.n, setup.settings.Ts
-    out = []
+    out = [_gain_design_finding(setup, gains)]
     # Theorem 1)
     cond = theorem_conditions(gains)["conditions"]
     c1 = cond[0]
@@ -303,6 +310,96 @@ def _hybrid_findings(setup: Setup, ctrl: HybridAdaptiveRobust, points: int) -> l
     rho_pts = np.interp(t_pts, t_grid, rho)
     out += _stability_findings(setup, ctrl, alpha_true, t_pts, rho_pts)
     out.append(_peak_finding(setup, gains, n))
+    return out
+
+
+def _holding_finding(setup: Setup) -> Finding:
+    """Can every motor hold the arm against gravity within its voltage limit (eqs. (1)–(2)
+    at rest), along q_d and over the joint ranges? ``fail`` naming the joint if not."""
+    from rledctl.studies.sizing import holding_problems
+
+    q_traj = setup.trajectory.evaluate(np.linspace(0.0, setup.settings.duration, 101))[0]
+    along = holding_problems(setup.robot, setup.actuators, q_traj)
+    if along:
+        return Finding("holding", "fail", len(along), 0, "along q_d: " + "; ".join(along))
+    anywhere = holding_problems(setup.robot, setup.actuators)
+    if anywhere:
+        msg = "along q_d every motor holds the arm; elsewhere in the range: " + "; ".join(anywhere)
+        return Finding("holding", "warn", len(anywhere), 0, msg)
+    limit = np.asarray(setup.actuators.voltage_limit, float)
+    what = "within the voltage limit" if np.all(np.isfinite(limit)) else "(no voltage limit)"
+    return Finding(
+        "holding", "pass", 0, 0, f"every motor holds the arm against gravity {what} over its range"
+    )
+
+
+def _gain_design_finding(setup: Setup, gains) -> Finding:
+    """The ``gains: auto`` design (control/gain_design.py) against the gains used: each
+    gain it would change, with its value, the given one and the design's formula."""
+    from rledctl.control.gain_design import DESIGNED, design_gains
+
+    s = setup.settings
+    d = design_gains(
+        setup.regressor, setup.robot, setup.actuators, setup.trajectory, s.Ts, duration=s.duration
+    )
+    used = gains.to_dict()
+    used["gamma_sq"] = gains.gamma_sq
+    changes = []
+    for name in DESIGNED:
+        a, b = d.gains[name], used.get(name)
+        if name == "Gamma":
+            b = gains.Gamma_diagonal(setup.robot.n).tolist()
+        same = (
+            a == b
+            if isinstance(a, (str, bool))
+            else np.allclose(np.asarray(a, float), np.asarray(b, float), rtol=1e-6, atol=0)
+        )
+        if not same:
+            changes.append(
+                f"{name}: given {_show(b)}, auto {_show(a)} ({d.explanations[name].formula})"
+            )
+    if not changes:
+        msg = "the gains are those of gains: auto (docs/gain_design.md)"
+    else:
+        msg = f"gains: auto would change {len(changes)} gain(s): " + "; ".join(changes)
+    if d.warnings:
+        msg += "; design notes: " + "; ".join(d.warnings)
+    return Finding("gain_design", "pass", len(changes), 0, msg, {"design": d.to_dict()})
+
+
+def _show(x) -> str:
+    if isinstance(x, (str, bool)) or x is None:
+        return str(x)
+    return _vec(x)
+
+
+def quick_check(scenario: Scenario, points: int = 3) -> list[str]:
+    """What :func:`check_scenario` predicts will go wrong, quickly (``rledctl simulate``).
+
+    Holding against gravity (eqs. (1)–(2) at rest) and the sampled-data eigenvalues of the
+    linearised loop (:mod:`rledctl.studies.stability`) at ``points`` static points.
+
+    Returns:
+        One line per predicted failure ([] if none): the joint that cannot be held, or
+        ``the linearised sampled-data loop is unstable ... max|z| = ...``.
+    """
+    setup = scenario.build()
+    out: list[str] = []
+    hold = _holding_finding(setup)
+    if hold.level == "fail":
+        out.append(hold.message)
+    ctrl = setup.controller
+    if isinstance(ctrl, HybridAdaptiveRobust):
+        alpha_true = np.asarray(setup.regressor.alpha_ak(setup.plant.model, setup.actuators))
+        T = setup.settings.duration
+        t_pts = np.linspace(0.0, T, max(1, int(points)))
+        d = np.asarray(ctrl.gains.delta_hat0, float)
+        q_d, qd_dot, qd_ddot, _ = setup.trajectory.evaluate(t_pts)
+        I_ff = np.einsum("kip,p->ki", setup.regressor.phi_a(q_d, qd_dot, qd_ddot), alpha_true)
+        rho = d[1] * np.linalg.norm(I_ff, axis=1) + d[2] * np.linalg.norm(qd_dot, axis=1)
+        for f in _stability_findings(setup, ctrl, alpha_true, t_pts, rho):
+            if f.level == "fail":
+                out.append(f"{f.name}: max|z| = {f.value:.7g} ≥ 1 at Ts = {setup.settings.Ts:g} s")
     return out
 
 
