@@ -117,6 +117,7 @@ def test_save_then_load_gives_identical_arrays_and_info(tmp_path: Path) -> None:
         "metrics.json",
         "info.json",
         "signals.csv",
+        "manifest.json",
     }
     back = SimResult.load(out)
     for name in ("t", "q", "q_des", "I", "I_des", "u", "alpha_hat", "delta_hat"):

@@ -17,6 +17,7 @@ import json
 import math
 import os
 import shutil
+import tempfile
 import uuid
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
@@ -262,12 +263,13 @@ class SimResult:
 def check_writable_result_dir(directory: str | Path, force: bool = False) -> Path:
     """Check, before a run, that a result can be saved to ``directory``; return it.
 
-    The directory must not exist, or (with ``force``) be a saved result (it is replaced by
-    the next :meth:`SimResult.save`); its nearest existing ancestor must be a writable
-    directory. Raises :class:`ConfigError` with one line saying which and what to do.
+    The directory must not exist, or be empty, or (with ``force``) be a saved result (it
+    is replaced by the next :meth:`SimResult.save`); its nearest existing ancestor must be
+    a writable directory. Raises :class:`ConfigError` with one line saying which and what to do.
     """
     out = Path(directory)
-    if out.exists() or out.is_symlink():
+    empty_dir = out.is_dir() and not out.is_symlink() and not any(out.iterdir())
+    if (out.exists() or out.is_symlink()) and not empty_dir:
         if not force:
             what = "a saved result" if (out / MANIFEST).is_file() else "it exists"
             raise ConfigError(
@@ -280,8 +282,12 @@ def check_writable_result_dir(directory: str | Path, force: bool = False) -> Pat
         parent = parent.parent
     if not parent.is_dir():
         raise ConfigError(f"{out}: cannot write the result: {parent} is not a directory")
-    if not os.access(parent, os.W_OK | os.X_OK):
-        raise ConfigError(f"{out}: cannot write the result: {parent} is not writable")
+    try:  # a real probe: permissions, read-only file systems, /proc, ... (os.access is not)
+        os.rmdir(tempfile.mkdtemp(prefix=".rledctl-probe-", dir=parent))
+    except OSError as exc:
+        raise ConfigError(
+            f"{out}: cannot write the result: {parent}: {exc.strerror or exc}"
+        ) from None
     return out
 
 
