@@ -2,16 +2,19 @@
 
 Without arguments, the paper's canonical case (``configs/two_link_paper.yaml``);
 ``--controller``, ``--trajectory``, ``--duration`` and ``--ts`` override the scenario.
+The output directory (``--out``, default ``out/<scenario name>``) is checked before the
+run: an existing result there is not replaced unless ``--force``, and the result and its
+figures are written atomically (:meth:`rledctl.sim.results.SimResult.save`).
 """
 
 from __future__ import annotations
 
 import argparse
-import sys
 from pathlib import Path
 
 from rledctl.cli.common import fmt, positive_float, print_json, print_table, quiet_stdout
 from rledctl.errors import RledError
+from rledctl.sim.results import check_writable_result_dir
 
 
 def configure(p: argparse.ArgumentParser) -> None:
@@ -29,17 +32,12 @@ def configure(p: argparse.ArgumentParser) -> None:
     p.add_argument("--backend", default=None, help="simulation backend (python, compiled)")
     p.add_argument("--out", metavar="DIR", help="output directory (default out/<scenario>)")
     p.add_argument("--no-figures", action="store_true", help="do not write the figures")
+    p.add_argument(
+        "--force",
+        action="store_true",
+        help="replace an existing result in the output directory (default: refuse)",
+    )
     p.add_argument("--json", action="store_true", help="print the metrics as JSON only")
-    p.add_argument(
-        "--no-check",
-        action="store_true",
-        help="skip the quick stability check (holding torque, linearised sampled-data loop)",
-    )
-    p.add_argument(
-        "--refuse-unstable",
-        action="store_true",
-        help="do not simulate when the quick check predicts divergence (exit 1)",
-    )
 
 
 def run(args: argparse.Namespace) -> int:
@@ -54,29 +52,28 @@ def run(args: argparse.Namespace) -> int:
         sim["Ts"] = args.ts
     if sim:
         scenario = scenario.with_updates(simulation=sim)
-    if not args.no_check:
-        from rledctl.studies.check import quick_check
-
-        with quiet_stdout(args.json):
-            predicted = quick_check(scenario)
-        if predicted:
-            text = "; ".join(predicted)
-            print(f"rledctl: warning: check predicts divergence: {text}", file=sys.stderr)
-        if predicted and args.refuse_unstable:
-            print("rledctl: not simulated (--refuse-unstable)", file=sys.stderr)
-            return 1
+    # before simulating: an existing result is kept unless --force; an unwritable place fails now
+    out = check_writable_result_dir(args.out or Path("out") / scenario.name, force=args.force)
     kwargs = {} if args.backend is None else {"backend": args.backend}
     with quiet_stdout(args.json):
         result = simulate(scenario, progress=None if not args.json else False, **kwargs)
-        out = Path(args.out or Path("out") / scenario.name)
-        result.save(out)
-        figures = [] if args.no_figures else write_figures(result, out)
+        figures = _save(result, out, write_figures if not args.no_figures else None)
     metrics = result.metrics
     if args.json:
         print_json({"scenario": scenario.name, "out": str(out), **metrics})
     else:
         _print_metrics(scenario.name, result, out, figures)
     return 0 if metrics["status"] == "ok" else 1
+
+
+def _save(result, out: Path, write_figures) -> list[Path]:
+    """Save ``result`` with its figures in one atomic directory write; the figure paths."""
+    written: list[Path] = []
+    also = (
+        None if write_figures is None else (lambda tmp: written.extend(write_figures(result, tmp)))
+    )
+    result.save(out, also=also)
+    return [out / p.name for p in written]
 
 
 def _scenario_from_args(args: argparse.Namespace):
