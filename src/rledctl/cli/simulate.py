@@ -10,6 +10,7 @@ figures are written atomically (:meth:`rledctl.sim.results.SimResult.save`).
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 
 from rledctl.cli.common import fmt, positive_float, print_json, print_table, quiet_stdout
@@ -38,6 +39,16 @@ def configure(p: argparse.ArgumentParser) -> None:
         help="replace an existing result in the output directory (default: refuse)",
     )
     p.add_argument("--json", action="store_true", help="print the metrics as JSON only")
+    p.add_argument(
+        "--no-check",
+        action="store_true",
+        help="skip the quick stability check (holding torque, linearised sampled-data loop)",
+    )
+    p.add_argument(
+        "--refuse-unstable",
+        action="store_true",
+        help="do not simulate when the quick check predicts divergence (exit 1)",
+    )
 
 
 def run(args: argparse.Namespace) -> int:
@@ -54,6 +65,17 @@ def run(args: argparse.Namespace) -> int:
         scenario = scenario.with_updates(simulation=sim)
     # before simulating: an existing result is kept unless --force; an unwritable place fails now
     out = check_writable_result_dir(args.out or Path("out") / scenario.name, force=args.force)
+    if not args.no_check:
+        from rledctl.studies.check import quick_check
+
+        with quiet_stdout(args.json):
+            predicted = quick_check(scenario)
+        if predicted:
+            text = "; ".join(predicted)
+            print(f"rledctl: warning: check predicts divergence: {text}", file=sys.stderr)
+        if predicted and args.refuse_unstable:
+            print("rledctl: not simulated (--refuse-unstable)", file=sys.stderr)
+            return 1
     kwargs = {} if args.backend is None else {"backend": args.backend}
     with quiet_stdout(args.json):
         result = simulate(scenario, progress=None if not args.json else False, **kwargs)
