@@ -3,7 +3,7 @@
 Every subcommand is one :class:`Command` in :data:`COMMANDS` (its name, help, a
 function adding its arguments and a function running it and returning the exit
 code); each lives in its own module of :mod:`rledctl.cli` (``robots``, ``regressor``,
-``simulate``, ``check``, ``compare``, ``sweep``, ``bench``, ``cache``) as
+``simulate``, ``animate``, ``check``, ``compare``, ``sweep``, ``bench``, ``cache``) as
 ``configure(parser)`` and ``run(args)``, sharing :mod:`rledctl.cli.common`.
 
 Exit codes: 0 success; 1 a check failed (``regressor --check``) or an internal error;
@@ -19,7 +19,18 @@ import warnings
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
-from rledctl.cli import bench, cache, check, compare, init, regressor, robots, simulate, sweep
+from rledctl.cli import (
+    animate,
+    bench,
+    cache,
+    check,
+    compare,
+    init,
+    regressor,
+    robots,
+    simulate,
+    sweep,
+)
 from rledctl.cli.common import one_line
 from rledctl.errors import RledError
 
@@ -50,6 +61,12 @@ COMMANDS: tuple[Command, ...] = (
         "run a closed-loop simulation (no arguments: the paper's canonical case)",
         simulate.configure,
         simulate.run,
+    ),
+    Command(
+        "animate",
+        "the 3D animation of a saved run: RESULT_DIR/animation.html (one offline file)",
+        animate.configure,
+        animate.run,
     ),
     Command(
         "check",

@@ -40,6 +40,9 @@ def configure(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument("--json", action="store_true", help="print the metrics as JSON only")
     p.add_argument(
+        "--animate", action="store_true", help="also write OUT/animation.html (3D, offline)"
+    )
+    p.add_argument(
         "--no-check",
         action="store_true",
         help="skip the quick stability check (holding torque, linearised sampled-data loop)",
@@ -80,11 +83,19 @@ def run(args: argparse.Namespace) -> int:
     with quiet_stdout(args.json):
         result = simulate(scenario, progress=None if not args.json else False, **kwargs)
         figures = _save(result, out, write_figures if not args.no_figures else None)
+        animation = None
+        if args.animate:
+            from rledctl.cli.animate import write_for_run
+
+            animation = write_for_run(result, scenario, out)
     metrics = result.metrics
     if args.json:
-        print_json({"scenario": scenario.name, "out": str(out), **metrics})
+        extra = {"animation": str(animation[0])} if animation else {}
+        print_json({"scenario": scenario.name, "out": str(out), **extra, **metrics})
     else:
         _print_metrics(scenario.name, result, out, figures)
+        if animation:
+            print(animation[1])
     return 0 if metrics["status"] == "ok" else 1
 
 
