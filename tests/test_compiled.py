@@ -318,3 +318,48 @@ def test_parametric_plant_shares_one_library_across_plants_and_agrees(tmp_path, 
     for a, b in zip(runs[True], runs[False], strict=True):
         np.testing.assert_allclose(a.q, b.q, rtol=0, atol=1e-12)
     assert not np.allclose(runs[True][0].q, runs[True][1].q), "the payload must change the run"
+
+
+# --------------------------------------------------------------------------- every law, every joint
+
+
+SKEW = Path(__file__).resolve().parent / "data" / "skew_prismatic.urdf"
+PLUGIN = Path(__file__).resolve().parent / "custom_laws.py"
+
+
+def _skew_setup(law: str, gains: dict) -> Setup:
+    """skew_prismatic (revolute about a skewed axis, prismatic, continuous, revolute) with
+    viscous + Coulomb friction the laws do not model, encoders on every joint (prismatic:
+    10 µm) and 0.05 A current noise: every part of the loop both backends must agree on."""
+    from rledctl.control import LawContext, build_law, load_plugin
+    from rledctl.sim.plant import PlantDeviations
+
+    load_plugin(str(PLUGIN))
+    setup = _arm_setup(str(SKEW), 0.3, **_BL)
+    friction = PlantDeviations(viscous_friction=0.05, coulomb_friction=0.02)
+    plant = RLEDPlant(setup.robot, setup.actuators, friction)
+    ctx = LawContext(setup.robot, setup.regressor, setup.actuators, setup.trajectory, 1e-4, plant)
+    measurement = Measurement(encoder_counts=2**16, linear_resolution=1e-5, current_noise_std=0.05)
+    return replace(
+        setup, plant=plant, controller=build_law(law, gains, ctx), measurement=measurement
+    )
+
+
+@pytest.mark.parametrize(
+    ("law", "gains"),
+    [
+        ("hybrid", {**_BL, "w_bar0": "zero"}),
+        ("hybrid_fixed", _BL),
+        ("su1995", {**_BL, "velocity": "measured"}),
+        ("computed_torque", {"saturate_voltage": False}),
+        ("pd_current", {"Kp": 100.0, "Kd": 20.0}),
+    ],
+)
+def test_every_law_agrees_with_friction_encoders_continuous_and_prismatic_joints(law, gains):
+    compiled, python = run_compiled(_skew_setup(law, gains)), _python(_skew_setup(law, gains))
+    assert compiled.info["status"] == python.info["status"] == "ok", compiled.info["divergence"]
+    assert compiled.info["compiled_code"] and compiled.info["controller"] == law
+    for key in ("q", "I", "u", "I_des", "alpha_hat", "delta_hat"):
+        scale = max(1.0, float(np.max(np.abs(getattr(python, key)), initial=0.0)))
+        d = _max_diff(compiled, python, key) / scale
+        assert d < 1e-11, f"{law}: max|Δ{key}|/max(1, |{key}|) = {d:.3e} (measured ≤ 2e-14)"
