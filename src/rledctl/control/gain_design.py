@@ -12,10 +12,10 @@ over the run:
   ω²τ/2 of decay; the zero-order hold (Ts/2) and the one-sample current loop of the
   sgn relay (Ts) give τ = 3Ts/2, so ω_Ts = √(4 f γ/(3 Ts)) keeps (1 − f) of the decay
   (f = ``decay_fraction``). ω_i = min(ω_Ts, R0_i/L0_i) (below the electrical corner);
-- Γ_i = ω_i² · M_min,i / (K_N0,i γ²(γ²+κ)): every joint gets the same loop at its
-  lightest posture on the run (ω never above ω_i); the inertia coupling
-  λ_c = max_t λ_max(M_min^½ M(t)⁻¹ M_min^½) is reported (the coupled fast pair is up to
-  √λ_c higher; ``rledctl check`` linearises the coupled loop);
+- Γ_i = s_c · ω_i² · M_min,i / (K_N0,i γ²(γ²+κ)): every joint gets the same loop at its
+  lightest posture on the run (ω never above ω_i). The inertia coupling
+  λ_c = max_t λ_max(M_min^½ M(t)⁻¹ M_min^½) lifts the coupled fast mode up to √λ_c above ω;
+  s_c = min(1, 1/(f λ_c)) keeps it inside the sampled-data stability limit (f = 1);
 - σ: the adaptation (9) learns a constant error along row i's dominant Φa direction at
   λ_a,i ≈ σ‖Φa,i‖²/(γ³Γ_i); σ is the smallest value giving λ_a = ``adaptation_rate``
   (default the slow root) on every joint, capped so that no joint's adaptation
@@ -270,9 +270,16 @@ def design_gains(
     omega_e = R0 / L0
     omega = np.minimum(omega_Ts, omega_e)
     hf = g2 * (g2 + kappa)  # γ²(γ²+κ)
-    Gamma = omega**2 * M_min / (KN0 * hf)
+    # the coupled fast mode, up to √λ_c above ω, must stay inside the stability limit (f = 1)
+    coupled_scale = min(1.0, 1.0 / (decay_fraction * coupling))
+    Gamma = coupled_scale * omega**2 * M_min / (KN0 * hf)
     if "Gamma" in overrides:
         Gamma = np.broadcast_to(np.asarray(overrides["Gamma"], float), (n,)).copy()
+    if coupled_scale < 1.0:
+        warnings.append(
+            f"Γ scaled by 1/(f·λ_c) = {coupled_scale:.3g}: the inertia coupling λ_c = "
+            f"{coupling:.3g} lifts the coupled fast mode √λ_c above the per-joint ω"
+        )
     omega_at_min = np.sqrt(KN0 * Gamma * hf / M_min)
     omega_at_max = np.sqrt(KN0 * Gamma * hf / M_max)
     stiffness = KN0 * Gamma * g2 * kappa  # low-frequency stiffness K_N γ²Γκ [N·m/rad]
@@ -444,7 +451,8 @@ def _explanations(gains, **k) -> dict[str, GainExplanation]:
         "Gamma": E(
             "Gamma",
             gains["Gamma"],
-            "Γ_i = ω_i² M_min,i / (K_N0,i γ²(γ²+κ)), ω_i = min(√(4fγ/(3Ts)), R0_i/L0_i)",
+            "Γ_i = s_c ω_i² M_min,i / (K_N0,i γ²(γ²+κ)), ω_i = min(√(4fγ/(3Ts)), R0_i/L0_i), "
+            "s_c = min(1, 1/(f λ_c))",
             {
                 "Ts": k["Ts"],
                 "f": k["f"],
