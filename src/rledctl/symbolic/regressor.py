@@ -126,10 +126,10 @@ class AugmentedRegressor:
         return self._call("phi_a_dot", q, q_dot, qd_dot, qd_ddot, qd_dddot)
 
     def christoffel(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, ...]:
-        """(M(q) = D(q)+J with unit armature parameters from the model, B(q, v), G(q)).
+        """(M(q), B(q, v), G(q)) of eq. (1) for the robot's own inertial parameters.
 
-        M, B, G are evaluated with the robot's own inertial parameters and zero
-        armature; B is the Christoffel-based matrix of eq. (1).
+        The armature is zero here, so M(q) = D(q) (add J for the motors' rotor inertias);
+        B is the Christoffel-based matrix of eq. (1), G the gravity torque.
         """
         theta = full_parameters(self.robot.model, np.zeros(self.n))
         out = self.functions["christoffel"](np.asarray(q, float), np.asarray(v, float), theta)
