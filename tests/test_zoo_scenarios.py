@@ -9,19 +9,17 @@ on the compiled backend; ~70 s and several minutes on the python one). Asserted 
 - first-second RMS / last-quarter RMS ≥ MIN_RATIO on every joint;
 - |u| within the voltage limit (saturate_voltage is on in every zoo scenario).
 
-The compiled backend is used when ``simulate(..., backend="compiled")`` exists; otherwise the
-python reference backend.
+Always on the compiled backend, as generated C: if it breaks (or silently falls back to
+CasADi's VM) these tests fail; the backends' agreement is tests/test_compiled.py's business.
 """
 
 from __future__ import annotations
 
-import functools
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from rledctl.errors import RledError
 from rledctl.sim.run import simulate
 from rledctl.sim.scenario import load_scenario
 
@@ -43,26 +41,14 @@ BOUNDS = {
 }
 
 
-@functools.cache
-def _backend() -> str:
-    """'compiled' if that backend runs a tiny scenario, else 'python'."""
-    probe = load_scenario(CONFIGS / "double_pendulum.yaml").with_updates(
-        simulation={"duration": 0.01}
-    )
-    try:
-        res = simulate(probe, backend="compiled", progress=False)
-    except (RledError, NotImplementedError, ImportError, OSError):
-        return "python"
-    return "compiled" if res.metrics["status"] == "ok" else "python"
-
-
 def _run(robot: str, duration: float | None):
     scenario = load_scenario(CONFIGS / f"{robot}.yaml")
     if duration is not None:
         scenario = scenario.with_updates(simulation={"duration": duration})
     setup_limit = scenario.build().actuators.voltage_limit
-    backend = _backend()
-    return simulate(scenario, backend=backend, progress=False), setup_limit, backend
+    res = simulate(scenario, backend="compiled", progress=False)
+    assert res.info["compiled_code"], f"{robot}: the compiled backend ran in CasADi's VM"
+    return res, setup_limit, "compiled"
 
 
 def _check(robot: str, duration: float | None, bound: float, min_ratio: float) -> None:
