@@ -137,11 +137,14 @@ class NumpyOps(Ops):
 
     @staticmethod
     def vector(items: Sequence[Any]):
-        return np.array([float(v) for v in items])
+        return np.array(items, dtype=float).reshape(-1)
 
     @staticmethod
     def concat(vectors: Sequence[Any]):
-        return np.concatenate([np.atleast_1d(np.asarray(v, float)) for v in vectors])
+        try:
+            return np.concatenate(vectors)
+        except ValueError:  # scalars among the vectors
+            return np.concatenate([np.atleast_1d(np.asarray(v, float)) for v in vectors])
 
     @staticmethod
     def empty():
