@@ -127,7 +127,7 @@ def test_pareto_front_and_summaries(small):
 
 def test_cli_sweep_json_reuses_finished_runs(small, capsys):
     sweep_file, out, _ = small
-    assert main(["sweep", str(sweep_file), "--out", str(out), "--json"]) == 0
+    assert main(["sweep", str(sweep_file), "--out", str(out), "--json"]) == 3  # 2 diverged
     data = json.loads(capsys.readouterr().out)
     assert (data["points"], data["ran"], data["reused"]) == (4, 0, 4)
 

@@ -2,6 +2,12 @@
 
 Prints the best (non-dominated) configurations and the per-controller robustness table;
 the files are written by :func:`rledctl.studies.sweep.run_sweep`.
+
+Exit codes: 0 every point ran and stayed bounded; :data:`EXIT_DIVERGED` (3) some points
+diverged (a result: their rows say where and why); :data:`EXIT_FAILED` (4) some points
+could not run (a failure: an error building or running them, or a task Dask lost; a rerun
+retries them); 2 a user error (bad sweep file, unreachable scheduler). Failed rows are
+counted by cause on stderr; what Dask printed is in ``OUT/sweep.log``.
 """
 
 from __future__ import annotations
@@ -13,6 +19,11 @@ from pathlib import Path
 
 from rledctl.cli.common import print_json, quiet_stdout
 from rledctl.errors import ConfigError
+
+#: Exit code when some points diverged and every point ran.
+EXIT_DIVERGED = 3
+#: Exit code when some points could not run.
+EXIT_FAILED = 4
 
 
 def configure(p: argparse.ArgumentParser) -> None:
@@ -34,12 +45,50 @@ def run(args: argparse.Namespace) -> int:
     with quiet_stdout(args.json):
         table = run_sweep(sweep, out, args.scheduler, args.workers, sys.stderr.isatty())
     summary = json.loads(table.files["summary"].read_text())
+    code = exit_code(summary["status"])
     if args.json:
-        print_json({**summary, "out": str(out), "files": table.files})
-        return 0
-    counts = ", ".join(f"{v} {k}" for k, v in summary["status"].items())
-    print(f"{sweep.name}: {len(table)} points ({table.ran} run, {table.reused} reused): {counts}")
-    print(f"\nbest configurations (non-dominated, RMS q̃ last ¼ vs peak |u|):\n{format_best(table)}")
-    print(f"\nper controller:\n{format_robustness(summary['robustness'])}")
-    print(f"\nresults in {out}/ (results.csv, results.parquet, pareto.png, summary.json)")
-    return 0
+        print_json({**summary, "out": str(out), "files": table.files, "exit_code": code})
+    else:
+        counts = ", ".join(f"{v} {k}" for k, v in summary["status"].items())
+        print(
+            f"{sweep.name}: {len(table)} points ({table.ran} run, {table.reused} reused): {counts}"
+        )
+        if table.rerun:
+            reasons = "; ".join(f"{why} ({n})" for why, n in table.rerun.items())
+            print(f"reran {sum(table.rerun.values())} finished point(s): {reasons}")
+        print(
+            "\nbest configurations (non-dominated, RMS q̃ last ¼ vs peak |u|):\n"
+            f"{format_best(table)}"
+        )
+        print(f"\nper controller:\n{format_robustness(summary['robustness'])}")
+        print(f"\nresults in {out}/ (results.csv, results.parquet, pareto.png, summary.json)")
+    line = failure_line(summary["failures"], table.files.get("log"))
+    if line:
+        print(f"rledctl: {line}", file=sys.stderr)
+    return code
+
+
+def exit_code(status: dict[str, int]) -> int:
+    """0 all ok, :data:`EXIT_FAILED` if a point could not run, else :data:`EXIT_DIVERGED`
+    if one diverged (from the summary's status counts)."""
+    if status.get("error"):
+        return EXIT_FAILED
+    return EXIT_DIVERGED if status.get("diverged") else 0
+
+
+def failure_line(failures: dict[str, dict[str, int]], log: Path | None = None) -> str:
+    """One line: how many rows failed and why (the three most frequent causes per status)."""
+    if not failures:
+        return ""
+    total = sum(sum(c.values()) for c in failures.values())
+    parts = []
+    for status, label in (("diverged", "diverged"), ("error", "could not run")):
+        causes = failures.get(status)
+        if not causes:
+            continue
+        top = sorted(causes.items(), key=lambda kv: -kv[1])
+        shown = ", ".join(f"{cause} ×{n}" for cause, n in top[:3])
+        more = f", {len(top) - 3} other cause(s)" if len(top) > 3 else ""
+        parts.append(f"{sum(causes.values())} {label} ({shown}{more})")
+    where = f"; Dask's messages: {log}" if log is not None and "error" in failures else ""
+    return f"{total} row(s) failed: " + "; ".join(parts) + where

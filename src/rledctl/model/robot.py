@@ -28,6 +28,7 @@ from rledctl.errors import ModelError
 __all__ = [
     "RobotModel",
     "load_robot",
+    "urdf_path",
     "bundled_robots",
     "zoo_robots",
     "ZOO_DEFAULT_LOCKED",
@@ -167,6 +168,15 @@ def zoo_robots() -> tuple[str, ...]:
     from example_robot_data.robots_loader import ROBOTS
 
     return tuple(name for name in ZOO_ARMS if name in ROBOTS)
+
+
+def urdf_path(source: str | Path) -> Path:
+    """The URDF file ``source`` (a path, bundled name or example-robot-data name) names.
+
+    What :func:`load_robot` reads, resolved without loading it (sweeps hash it to notice an
+    edited robot). Raises :class:`ModelError` for an unknown source or a missing file.
+    """
+    return _resolve_source(source)[0]
 
 
 def load_robot(

@@ -29,12 +29,17 @@ range into ``samples`` equal strata with one draw in each, and spreads categorie
 
 :func:`run_sweep` runs each point as one Dask task (a ``LocalCluster`` of one-thread
 worker processes, or a running scheduler), appends each finished run to
-``out_dir/runs.jsonl`` (keyed by a hash of the point's resolved scenario and backend, so a
-rerun skips finished keys; the key does not cover code or the files the scenario names, so
-use a new ``out_dir`` after changing those) and writes ``results.csv``,
-``results.parquet``, ``pareto.png`` and ``summary.json``. A run that diverges or raises is
-a row with ``status`` ``diverged`` / ``error`` and its ``cause``; the sweep goes on. A task
-Dask itself loses (a worker died) is an ``error`` row too, not saved, so a rerun retries it.
+``out_dir/runs.jsonl`` and writes ``results.csv``, ``results.parquet``, ``pareto.png`` and
+``summary.json``. The resume key of a point hashes its resolved scenario, the backend,
+rledctl's version and the content of every file the point reads (:func:`point_inputs`:
+the URDF, the actuator file, a trajectory CSV, a controller plugin; meshes do not count), so
+a rerun in the same ``out_dir`` skips exactly the finished points whose inputs are
+unchanged, reruns the others and says why (:attr:`SweepTable.rerun`). A run that diverges
+or raises is a row with ``status`` ``diverged`` / ``error`` and its ``cause``; the sweep
+goes on. A task Dask itself loses (a worker died) is an ``error`` row too, not saved, so a
+rerun retries it. While the sweep runs, everything Dask and the workers print goes to
+``out_dir/sweep.log``, not to the terminal. A ``scheduler`` address is probed first (a
+deadline of :data:`CONNECT_TIMEOUT` s and a check that the peer speaks Dask's protocol).
 
 The table (:class:`SweepTable`), its non-dominated front, the robustness summary and the
 files written from them are in :mod:`rledctl.studies.sweep_report` (re-exported here), which also
@@ -59,7 +64,7 @@ from typing import Any, Literal
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
-from rledctl.errors import ConfigError, DivergenceError
+from rledctl.errors import ConfigError, DivergenceError, RledError
 from rledctl.sim.scenario import Scenario, load_scenario
 from rledctl.studies.sweep_report import (  # re-exported: the table and its reporting
     CONVERGED_RATIO,
@@ -75,6 +80,7 @@ from rledctl.studies.sweep_report import (  # re-exported: the table and its rep
     write_pareto_figure,  # noqa: F401
     write_report,
 )
+from rledctl.yamlio import excerpt
 
 __all__ = [
     "CONVERGED_RATIO",
@@ -86,12 +92,18 @@ __all__ = [
     "format_robustness",
     "load_sweep",
     "pareto_front",
+    "point_inputs",
     "run_sweep",
     "scenario_for_point",
     "summarize_robustness",
 ]
 
 RUNS_FILE = "runs.jsonl"
+LOG_FILE = "sweep.log"
+#: Seconds to connect to a ``--scheduler`` and see it answer as a Dask scheduler.
+CONNECT_TIMEOUT = 10.0
+#: String values of a scenario with these suffixes that name an existing file are inputs.
+_INPUT_SUFFIXES = (".urdf", ".yaml", ".yml", ".csv", ".py", ".json", ".xml", ".srdf", ".txt")
 SECTIONS = ("plant", "trajectory", "initial", "controller", "simulation", "measurement")
 _ALIASES = {"eta1": "eta[0]", "eta2": "eta[1]", "eta3": "eta[2]", "epsilon": "boundary_layer"}
 _CT_GAINS = {"Kp", "Kd", "current_bandwidth", "saturate_voltage"}
@@ -100,7 +112,7 @@ _COMPONENT = re.compile(r"^([A-Za-z_][A-Za-z0-9_]*)(?:\[(\d+)\])?$")
 
 
 class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid")
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
 
 
 class Range(_Strict):
@@ -193,10 +205,21 @@ class Sweep:
         return scenario_for_point(self.base, {**self.spec.fixed, **point}, self.spec.duration)
 
     def key(self, point: dict[str, Any]) -> str:
-        """Stable hash of the point's resolved scenario and backend (the resume key)."""
-        spec = self.scenario(point).spec.model_dump(mode="json")
-        blob = json.dumps({"scenario": spec, "backend": self.spec.backend}, sort_keys=True)
-        return hashlib.sha256(blob.encode()).hexdigest()[:16]
+        """The resume key: a hash of :meth:`identity` and :func:`point_inputs` (file contents
+        and rledctl's version), so an edited input file gives a new key."""
+        return self._keyed(point)[0]
+
+    def identity(self, point: dict[str, Any]) -> str:
+        """Hash of the point's resolved scenario and backend alone (which point it is)."""
+        return _identity(self.scenario(point), self.spec.backend)
+
+    def _keyed(self, point: dict[str, Any]) -> tuple[str, str, dict[str, str]]:
+        """(key, identity, inputs) of one point."""
+        scenario = self.scenario(point)
+        ident = _identity(scenario, self.spec.backend)
+        inputs = point_inputs(scenario)
+        blob = json.dumps({"point": ident, "inputs": inputs}, sort_keys=True)
+        return hashlib.sha256(blob.encode()).hexdigest()[:16], ident, inputs
 
 
 def load_sweep(path: str | Path) -> Sweep:
@@ -214,6 +237,52 @@ def load_sweep(path: str | Path) -> Sweep:
     except ConfigError as exc:
         raise ConfigError(f"{path}: base: {exc}") from None
     return _checked(Sweep(spec, _parse_axes(spec, str(path)), base, path.resolve()))
+
+
+def point_inputs(scenario: Scenario) -> dict[str, str]:
+    """What a run of ``scenario`` depends on besides its settings: file → content hash.
+
+    The robot's URDF (a path, bundled or zoo name), the actuator file, a ``csv``
+    trajectory's file, a controller plugin file (or the file of a plugin module), and any
+    other string of the scenario that names an existing file with a suffix of
+    :data:`_INPUT_SUFFIXES`; plus ``"rledctl"`` → its version. A file that is missing is
+    ``"missing"`` (the run itself will say so). Meshes are not inputs (dynamics need none).
+    Hashes are cached per (path, size, mtime) for the process.
+    """
+    from rledctl import __version__
+
+    spec, base = scenario.spec, scenario.base_dir
+    files: set[Path] = set()
+    source = spec.robot if isinstance(spec.robot, str) else spec.robot.source
+    if source.endswith(".urdf") and not Path(source).is_absolute():
+        source = str(base / source)
+    try:
+        from rledctl.model.robot import urdf_path
+
+        files.add(urdf_path(source))
+    except RledError:
+        files.add(Path(source))
+    files.add(base / spec.actuators)
+    traj = spec.trajectory
+    if isinstance(traj, dict) and traj.get("type") == "csv" and isinstance(traj.get("path"), str):
+        files.add(base / traj["path"])
+    plugin = getattr(spec.controller, "plugin", None)
+    if isinstance(plugin, str) and plugin:
+        if plugin.endswith(".py") or "/" in plugin:
+            files.add(base / plugin)
+        else:
+            origin = _module_file(plugin)
+            if origin is not None:
+                files.add(origin)
+    for text in _strings(spec.model_dump()):
+        if text.endswith(_INPUT_SUFFIXES):
+            cand = Path(text) if Path(text).is_absolute() else base / text
+            if cand.is_file():
+                files.add(cand)
+    out = {"rledctl": __version__}
+    for f in sorted({Path(os.path.abspath(f)) for f in files}):
+        out[str(f)] = _file_hash(f)
+    return out
 
 
 def run_sweep(
@@ -235,26 +304,116 @@ def run_sweep(
             same paths); or a ``distributed.Client`` to reuse.
         workers: worker processes of the local cluster.
         progress: a rich progress bar on stderr as runs complete.
+
+    Returns the :class:`SweepTable`: ``ran``, ``reused``, ``rerun`` (reason → count of
+    finished points run again because an input changed) and ``files``.
+
+    Raises:
+        ConfigError: a bad sweep file, an unwritable ``out_dir``, a ``scheduler`` that does
+            not answer within :data:`CONNECT_TIMEOUT` s or is not a Dask scheduler.
     """
     sweep = sweep if isinstance(sweep, Sweep) else load_sweep(sweep)
     out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise ConfigError(f"{out}: cannot create the sweep directory: {exc.strerror}") from None
     points = sweep.points()
-    keys = [sweep.key(p) for p in points]
+    keyed = [sweep._keyed(p) for p in points]
+    keys = [k for k, _, _ in keyed]
     done = _read_runs(out / RUNS_FILE)
-    todo = {k: p for k, p in zip(keys, points, strict=True) if k not in done}
+    todo = {k: p for (k, _, _), p in zip(keyed, points, strict=True) if k not in done}
+    meta = {k: {"_point": ident, "_inputs": inputs} for k, ident, inputs in keyed if k in todo}
+    rerun = _rerun_reasons(keyed, done)
     failed: dict[str, dict] = {}
     if todo:
-        with _client(scheduler, workers) as client:
-            failed = _execute(client, sweep, todo, out / RUNS_FILE, done, progress)
+        if isinstance(scheduler, str):
+            check_scheduler(scheduler)
+        with _dask_output_to(out / LOG_FILE) as terminal, _client(scheduler, workers) as client:
+            failed = _execute(
+                client, sweep, todo, meta, out / RUNS_FILE, done, progress and terminal
+            )
     rows = []
     for k, p in zip(keys, points, strict=True):
         stored = done.get(k) or failed[k]
-        rows.append({"key": k, **p, **{c: v for c, v in stored.items() if c not in p}})
+        kept = {c: v for c, v in stored.items() if c not in p and not c.startswith("_")}
+        rows.append({"key": k, **p, **kept})
     table = SweepTable(rows, _columns(rows, list(sweep.axes)), tuple(sweep.axes))
     table.ran, table.reused = len(todo) - len(failed), len(points) - len(todo)
+    table.rerun = rerun
     table.files = {"runs": out / RUNS_FILE, **write_report(table, out, sweep.name)}
+    if (out / LOG_FILE).is_file():
+        table.files["log"] = out / LOG_FILE
     return table
+
+
+def check_scheduler(address: str, timeout: float = CONNECT_TIMEOUT) -> None:
+    """Check that ``address`` is a Dask scheduler answering within ``timeout`` seconds.
+
+    For ``tcp://host:port`` (or ``host:port``): connect and wait for Dask's handshake (a
+    scheduler speaks first); other schemes (``tls://``, ...) are left to Dask. Raises
+    :class:`ConfigError`: one line for a refused or timed-out connection, an unknown host,
+    or a peer that is not a Dask scheduler (an HTTP server such as the dashboard: the
+    scheduler's port is usually 8786).
+    """
+    import socket
+
+    scheme, _, rest = address.rpartition("://")
+    if scheme not in ("", "tcp"):
+        return
+    host, _, port_text = rest.rpartition(":")
+    host = host.strip("[]")
+    if not host or not port_text.isdigit():
+        raise ConfigError(f"--scheduler {address}: expected tcp://HOST:PORT")
+    deadline = time.monotonic() + timeout
+    try:
+        sock = socket.create_connection((host, int(port_text)), timeout=timeout)
+    except TimeoutError:
+        raise ConfigError(f"--scheduler {address}: no connection within {timeout:g} s") from None
+    except OSError as exc:
+        raise ConfigError(f"--scheduler {address}: cannot connect: {exc.strerror or exc}") from None
+    try:
+        greeting = _greeting(sock, deadline)
+    except OSError as exc:
+        raise ConfigError(
+            f"--scheduler {address}: the connection failed: {exc.strerror or exc}"
+        ) from None
+    finally:
+        sock.close()
+    if greeting is None:
+        raise ConfigError(
+            f"--scheduler {address}: connected, but no Dask handshake within {timeout:g} s: "
+            "not a Dask scheduler (the scheduler's port is usually 8786)"
+        )
+    if greeting.startswith(b"HTTP/"):
+        raise ConfigError(
+            f"--scheduler {address}: an HTTP server (the dashboard?), not a Dask scheduler "
+            "(its port is usually 8786; the dashboard's 8787)"
+        )
+    if b"compression" not in greeting:
+        said = greeting[:24].decode("ascii", "replace")
+        said = "".join(c if c.isprintable() else "." for c in said)
+        closed = " and closed the connection" if not greeting else ""
+        raise ConfigError(f"--scheduler {address}: not a Dask scheduler (it said {said!r}{closed})")
+
+
+def _greeting(sock: Any, deadline: float, quiet: float = 2.0) -> bytes | None:
+    """What the peer sends first (a Dask scheduler speaks at once); after ``quiet`` s of
+    silence, an HTTP request tells an HTTP server by its answer. None: silent until the
+    deadline."""
+    sock.settimeout(max(min(quiet, deadline - time.monotonic()), 0.05))
+    try:
+        return sock.recv(256)
+    except TimeoutError:
+        pass
+    if time.monotonic() >= deadline:
+        return None
+    sock.sendall(b"GET / HTTP/1.0\r\n\r\n")
+    sock.settimeout(max(deadline - time.monotonic(), 0.05))
+    try:
+        return sock.recv(256)
+    except TimeoutError:
+        return None
 
 
 def scenario_for_point(
@@ -329,9 +488,15 @@ def _result_columns(result: Any) -> dict[str, Any]:
     return out
 
 
-def _execute(client, sweep: Sweep, todo: dict, runs: Path, done: dict, progress: bool) -> dict:
-    """Submit one task per key; append each finished run to ``runs``; return failed tasks."""
+def _execute(
+    client, sweep: Sweep, todo: dict, meta: dict, runs: Path, done: dict, progress: Any
+) -> dict:
+    """Submit one task per key; append each finished run (with ``meta[key]``: its identity
+    and inputs) to ``runs``; return the failed tasks. ``progress``: a terminal stream for
+    the bar, or False."""
     from distributed import as_completed
+
+    _end_with_newline(runs)  # a line cut by an interrupted write must not swallow the next
 
     shared = client.scatter(sweep, broadcast=True)
     futures = [
@@ -343,7 +508,7 @@ def _execute(client, sweep: Sweep, todo: dict, runs: Path, done: dict, progress:
         for fut in as_completed(futures):
             key = str(fut.key).removeprefix("rledctl-sweep-")
             if fut.status == "finished":
-                row = fut.result()
+                row = {**fut.result(), **meta[key]}
                 fh.write(json.dumps(row, allow_nan=False) + "\n")
                 fh.flush()
                 done[key] = row
@@ -372,7 +537,7 @@ def _client(scheduler: Any, workers: int | None) -> Iterator[Any]:
         n = workers or os.cpu_count() or 1
         with (
             LocalCluster(
-                n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None
+                n_workers=n, threads_per_worker=1, processes=True, dashboard_address=":0"
             ) as cluster,
             Client(cluster) as client,
         ):
@@ -382,8 +547,9 @@ def _client(scheduler: Any, workers: int | None) -> Iterator[Any]:
 class _Bar:
     """Rich progress over completed runs with ok / diverged / error counts (or nothing)."""
 
-    def __init__(self, total: int, name: str, enabled: bool):
-        self.total, self.name, self.enabled = total, name, enabled
+    def __init__(self, total: int, name: str, stream: Any):
+        self.total, self.name, self.stream = total, name, stream
+        self.enabled = bool(stream)
         self.counts = {"ok": 0, "diverged": 0, "error": 0}
 
     def __enter__(self) -> _Bar:
@@ -391,7 +557,8 @@ class _Bar:
             from rich.console import Console
             from rich.progress import Progress
 
-            self.bar = Progress(console=Console(stderr=True))
+            file = self.stream if hasattr(self.stream, "write") else None
+            self.bar = Progress(console=Console(file=file, stderr=file is None))
             self.bar.start()
             self.task = self.bar.add_task(self.name, total=self.total)
         return self
@@ -405,6 +572,124 @@ class _Bar:
     def __exit__(self, *exc: Any) -> None:
         if self.enabled:
             self.bar.stop()
+
+
+@contextlib.contextmanager
+def _dask_output_to(log: Path) -> Iterator[Any]:
+    """Send file descriptor 2 (Dask's logging, worker processes, tracebacks) to ``log``.
+
+    Yields a text stream on the original stderr (for the progress bar). The worker
+    processes started meanwhile inherit the redirection. ``log`` is appended to.
+    """
+    import sys
+
+    try:
+        saved = os.dup(2)
+    except OSError:  # no fd 2: nothing to redirect
+        yield sys.stderr
+        return
+    with open(log, "ab") as fh:
+        fh.write(f"--- rledctl sweep {time.strftime('%Y-%m-%d %H:%M:%S')}\n".encode())
+        fh.flush()
+        sys.stderr.flush()
+        os.dup2(fh.fileno(), 2)
+        terminal = os.fdopen(os.dup(saved), "w", encoding="utf-8", errors="replace")
+        try:
+            yield terminal
+        finally:
+            with contextlib.suppress(Exception):
+                sys.stderr.flush()
+            terminal.close()
+            os.dup2(saved, 2)
+            os.close(saved)
+
+
+def _end_with_newline(path: Path) -> None:
+    if path.is_file() and path.stat().st_size:
+        with open(path, "rb+") as fh:
+            fh.seek(-1, os.SEEK_END)
+            if fh.read(1) != b"\n":
+                fh.write(b"\n")
+
+
+def _rerun_reasons(keyed: list, done: dict[str, dict]) -> dict[str, int]:
+    """Why points finished before are run again: reason → count.
+
+    A stored row of the same point (identity) under another key had other inputs: the
+    files whose hash changed (or rledctl's version) are the reason; a row stored before
+    inputs were hashed (its key is the identity) counts as such.
+    """
+    latest: dict[str, dict] = {}
+    for row in done.values():
+        if "_point" in row and row.get("status") != "error":
+            latest[row["_point"]] = row
+    reasons: dict[str, int] = {}
+    for key, ident, inputs in keyed:
+        if key in done:
+            continue
+        old = latest.get(ident)
+        if old is not None:
+            before = old.get("_inputs") or {}
+            changed = sorted(n for n in {*before, *inputs} if before.get(n) != inputs.get(n))
+            names = [
+                f"rledctl {before.get(n)} → {inputs.get(n)}" if n == "rledctl" else Path(n).name
+                for n in changed
+            ]
+            reason = "changed: " + ", ".join(names) if names else "inputs changed"
+        elif ident in done and done[ident].get("status") != "error":
+            reason = "stored before input files were hashed"
+        else:
+            continue
+        reasons[reason] = reasons.get(reason, 0) + 1
+    return reasons
+
+
+def _identity(scenario: Scenario, backend: str) -> str:
+    spec = scenario.spec.model_dump(mode="json")
+    blob = json.dumps({"scenario": spec, "backend": backend}, sort_keys=True)
+    return hashlib.sha256(blob.encode()).hexdigest()[:16]
+
+
+_HASHES: dict[tuple[str, int, int], str] = {}
+
+
+def _file_hash(path: Path) -> str:
+    try:
+        st = path.stat()
+    except OSError:
+        return "missing"
+    memo = (str(path), st.st_size, st.st_mtime_ns)
+    if memo not in _HASHES:
+        h = hashlib.sha256()
+        try:
+            with path.open("rb") as fh:
+                for block in iter(lambda: fh.read(1 << 20), b""):
+                    h.update(block)
+        except OSError:
+            return "unreadable"
+        _HASHES[memo] = h.hexdigest()[:16]
+    return _HASHES[memo]
+
+
+def _module_file(name: str) -> Path | None:
+    import importlib.util
+
+    try:
+        spec = importlib.util.find_spec(name)
+    except (ImportError, ValueError):
+        return None
+    return Path(spec.origin) if spec is not None and spec.origin else None
+
+
+def _strings(obj: Any) -> Iterator[str]:
+    if isinstance(obj, str):
+        yield obj
+    elif isinstance(obj, dict):
+        for v in obj.values():
+            yield from _strings(v)
+    elif isinstance(obj, (list, tuple)):
+        for v in obj:
+            yield from _strings(v)
 
 
 def _read_runs(path: Path) -> dict[str, dict]:
@@ -482,7 +767,7 @@ def _checked(sweep: Sweep) -> Sweep:
                         HybridGains.from_dict(hybrid)
             except ConfigError as exc:
                 msg = str(exc).removeprefix(f"{sweep.base.where()}: ")
-                shown = "" if axis is None else f" = {v!r}"
+                shown = "" if axis is None else f" = {excerpt(v)}"
                 raise ConfigError(f"{where}: {_axis_label(path)}{shown}: {msg}") from None
     return sweep
 
@@ -553,7 +838,7 @@ def _validate(model: type[BaseModel], data: dict, where: str, prefix: str = "") 
         loc = ".".join([prefix] * bool(prefix) + [str(x) for x in err["loc"]]) or prefix
         kind = err["type"]
         msg = {"extra_forbidden": "unknown key", "missing": "missing"}.get(kind)
-        msg = msg or f"{err['msg']} (got {err.get('input')!r})"
+        msg = msg or f"{err['msg']} (got {excerpt(err.get('input'))})"
         raise ConfigError(f"{where}: {loc}: {msg}".replace("Value error, ", "")) from None
 
 

@@ -17,6 +17,7 @@ from __future__ import annotations
 import csv
 import json
 import math
+import re
 from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -45,6 +46,7 @@ CONVERGED_RMS = 1e-3
 CONVERGED_RATIO = 5.0
 #: Table columns of the trade-off: last-quarter RMS [rad], peak |u| [V], peak |I| [A].
 RMS, PEAK_U, PEAK_I = "rms_last_quarter_max", "max_abs_u_overall", "max_abs_I_overall"
+_NUMBER = re.compile(r"[-+]?(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?")
 
 
 @dataclass(eq=False)
@@ -56,7 +58,9 @@ class SweepTable:
     (max over joints), ``convergence_ratio`` (their ratio), every metric of
     :attr:`SimResult.metrics` flattened per joint (``rms_q_tilde_last_quarter_0``, ...),
     ``wall_time_s`` (the task's, build included). ``ran``: runs executed by this call;
-    ``reused``: points whose run was already in runs.jsonl.
+    ``reused``: points whose run was already in runs.jsonl; ``rerun``: reason → number of
+    points run again because an input file (or rledctl's version) changed since their
+    stored run.
     """
 
     rows: list[dict[str, Any]]
@@ -64,7 +68,26 @@ class SweepTable:
     axes: tuple[str, ...] = ()
     ran: int = 0
     reused: int = 0
+    rerun: dict[str, int] = field(default_factory=dict)
     files: dict[str, Path] = field(default_factory=dict)
+
+    def failures(self) -> dict[str, dict[str, int]]:
+        """Rows that are not ``ok``: status (``diverged`` / ``error``) → cause → count.
+
+        Causes that differ only in their numbers count together (shown by the first one
+        met), cut to their first clause (before `` at t = `` and ``;``).
+        """
+        out: dict[str, dict[str, int]] = {}
+        shown: dict[tuple[str, str], str] = {}
+        for r in self.rows:
+            if r.get("status") in ("diverged", "error"):
+                cause = str(r.get("cause") or "no cause recorded").split(" at t = ")[0]
+                cause = cause.split(";")[0].strip()[:160]
+                group = (r["status"], _NUMBER.sub("#", cause))
+                label = shown.setdefault(group, cause)
+                causes = out.setdefault(r["status"], {})
+                causes[label] = causes.get(label, 0) + 1
+        return out
 
     def __len__(self) -> int:
         return len(self.rows)
@@ -107,8 +130,9 @@ class SweepTable:
 def write_report(table: SweepTable, out: Path, name: str) -> dict[str, Path]:
     """Write results.csv, results.parquet, pareto.png and summary.json; return their paths.
 
-    ``summary.json``: the sweep's ``name``, point / ran / reused counts, status counts, the
-    non-dominated runs (``best``) and :func:`summarize_robustness` (``robustness``).
+    ``summary.json``: the sweep's ``name``, point / ran / reused counts, ``rerun`` (why
+    finished points ran again), ``failures`` (:meth:`SweepTable.failures`), status counts,
+    the non-dominated runs (``best``) and :func:`summarize_robustness` (``robustness``).
     """
     files = {
         "csv": table.write_csv(out / "results.csv"),
@@ -120,6 +144,8 @@ def write_report(table: SweepTable, out: Path, name: str) -> dict[str, Path]:
         "points": len(table),
         "ran": table.ran,
         "reused": table.reused,
+        "rerun": table.rerun,
+        "failures": table.failures(),
         "status": {
             s: sum(r["status"] == s for r in table.rows) for s in ("ok", "diverged", "error")
         },
