@@ -6,14 +6,18 @@ code); each lives in its own module of :mod:`rledctl.cli` (``robots``, ``regress
 ``simulate``, ``animate``, ``check``, ``compare``, ``sweep``, ``bench``, ``cache``) as
 ``configure(parser)`` and ``run(args)``, sharing :mod:`rledctl.cli.common`.
 
-Exit codes: 0 success; 1 a check failed (``regressor --check``) or an internal error;
-2 a user error (bad option, unknown robot, unreadable file: one line
-``rledctl: error: ...`` on stderr, no traceback; ``--debug`` re-raises).
+Exit codes: 0 success; 1 a check failed (``regressor --check``), a simulation diverged,
+or an internal error; 2 a user error (bad option, unknown robot, unreadable file, out of
+memory: one line ``rledctl: error: ...`` on stderr, no traceback; ``--debug`` re-raises);
+3 / 4 a sweep with diverged points / points that could not run (:mod:`rledctl.cli.sweep`);
+130 interrupted; 141 stdout closed early.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
+import os
 import sys
 import warnings
 from collections.abc import Callable, Sequence
@@ -113,6 +117,19 @@ def main(argv: Sequence[str] | None = None) -> int:
             raise
         print("rledctl: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:  # stdout closed early (`rledctl ... | head`): not an error
+        with contextlib.suppress(OSError):
+            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 141
+    except MemoryError:
+        if args.debug:
+            raise
+        print(
+            "rledctl: error: out of memory (a shorter simulation.duration, a larger Ts or "
+            "log_every, or fewer sweep workers need less)",
+            file=sys.stderr,
+        )
+        return 2
     except Exception as exc:
         if args.debug:
             raise
@@ -156,7 +173,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _is_user_error(exc: BaseException) -> bool:
-    if isinstance(exc, (RledError, OSError)):
+    """A bad input rather than a bug: rledctl's errors, the OS's (missing, unreadable,
+    unwritable files), text that is not UTF-8 and YAML errors."""
+    if isinstance(exc, (RledError, OSError, UnicodeError)):
         return True
     try:
         import yaml

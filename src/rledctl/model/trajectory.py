@@ -391,16 +391,33 @@ def _per_joint(value: Any, n: int, key: str, what: str = "joint") -> NDArray[np.
     return arr
 
 
+#: Largest trajectory CSV read [bytes] (≈ 2 million rows of a 7-joint arm).
+MAX_CSV_BYTES = 200_000_000
+
+
 def _read_csv(path: Path, n: int | None) -> tuple[list[float], list[list[float]], tuple[str, ...]]:
     """Parse a trajectory CSV: times (K,), rows (K, n), joint names; errors name file:line."""
     if not path.is_file():
         raise ConfigError(f"trajectory file not found: {path}")
-    with path.open(newline="") as fh:
-        lines = [
-            (lineno, row)
-            for lineno, row in enumerate(csv.reader(fh), start=1)
-            if row and any(c.strip() for c in row) and not row[0].lstrip().startswith("#")
-        ]
+    if path.stat().st_size > MAX_CSV_BYTES:
+        raise ConfigError(
+            f"{path}: {path.stat().st_size / 1e6:.3g} MB is too large for a trajectory CSV "
+            f"(limit {MAX_CSV_BYTES / 1e6:g} MB)"
+        )
+    try:
+        with path.open(newline="", encoding="utf-8-sig") as fh:
+            lines = [
+                (lineno, row)
+                for lineno, row in enumerate(csv.reader(fh), start=1)
+                if row and any(c.strip() for c in row) and not row[0].lstrip().startswith("#")
+            ]
+    except UnicodeDecodeError as exc:
+        raise ConfigError(
+            f"{path}: not UTF-8 text (a byte 0x{exc.object[exc.start : exc.start + 1].hex()}); "
+            "save it as UTF-8"
+        ) from None
+    except (OSError, csv.Error) as exc:
+        raise ConfigError(f"{path}: cannot read the CSV: {exc}") from None
     if not lines:
         raise ConfigError(f"{path}: empty file, expected a header 't,q1,...,qn'")
     header_line, header = lines[0]
