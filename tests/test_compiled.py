@@ -363,3 +363,30 @@ def test_every_law_agrees_with_friction_encoders_continuous_and_prismatic_joints
         scale = max(1.0, float(np.max(np.abs(getattr(python, key)), initial=0.0)))
         d = _max_diff(compiled, python, key) / scale
         assert d < 1e-11, f"{law}: max|Δ{key}|/max(1, |{key}|) = {d:.3e} (measured ≤ 2e-14)"
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(
+    ("law", "gains"),
+    [
+        ("hybrid", None),
+        ("hybrid_fixed", None),
+        ("su1995", {"velocity": "measured"}),
+        ("computed_torque", {"saturate_voltage": True}),
+        ("pd_current", {"Kp": 400.0, "Kd": 40.0}),
+    ],
+)
+def test_every_law_agrees_to_round_off_over_20_s_with_a_boundary_layer(law, gains):
+    """The practical case (48 V, boundary layer ε = 2 A) at its full 20 s on both backends."""
+    from rledctl.control import load_plugin
+
+    load_plugin(str(PLUGIN))
+    base = _scenario("two_link_practical").spec.controller.gains
+    g = base if gains is None else ({**base, **gains} if law == "su1995" else gains)
+    scenario = _scenario(
+        "two_link_practical", controller={"name": law, "gains": g}, simulation={"duration": 20.0}
+    )
+    compiled, python = _both(scenario)
+    assert compiled.info["status"] == python.info["status"] == "ok"
+    dq = _max_diff(compiled, python)
+    assert dq < 1e-12, f"{law}, 20 s: max|Δq| = {dq:.3e} rad"
