@@ -109,7 +109,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     except SystemExit as exc:  # usage error (2), --help or --version (0): argparse printed it
         return exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 2)
     try:
-        with warnings.catch_warnings():
+        with warnings.catch_warnings(), _sigterm_as_interrupt():
             warnings.showwarning = _one_line_warning
             return args.func(args)
     except KeyboardInterrupt:
@@ -192,6 +192,27 @@ def _user_message(exc: BaseException) -> str:
 
 def _one_line_warning(message, category, filename, lineno, file=None, line=None) -> None:
     print(f"rledctl: warning: {one_line(str(message))}", file=sys.stderr)
+
+
+@contextlib.contextmanager
+def _sigterm_as_interrupt():
+    """SIGTERM raises KeyboardInterrupt while a command runs (so a run stopped by a job
+    scheduler saves what it simulated, as Ctrl-C does); the previous handler afterwards."""
+    import signal
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def handler(signum, frame):
+        raise KeyboardInterrupt
+
+    previous = signal.signal(signal.SIGTERM, handler)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
 
 
 if __name__ == "__main__":  # pragma: no cover

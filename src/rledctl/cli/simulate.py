@@ -96,6 +96,11 @@ def run(args: argparse.Namespace) -> int:
         _print_metrics(scenario.name, result, out, figures)
         if animation:
             print(animation[1])
+    if metrics["status"] == "interrupted":  # Ctrl-C / SIGTERM: the partial run is saved
+        t_end = float(result.t[-1]) if result.t.size else 0.0
+        msg = f"rledctl: interrupted at t = {t_end:.4g} s: partial result in {out}"
+        print(msg, file=sys.stderr)
+        return 130
     return 0 if metrics["status"] == "ok" else 1
 
 
