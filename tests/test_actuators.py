@@ -331,3 +331,20 @@ def test_a_misspelt_field_is_named_not_the_field_it_leaves_missing(tmp_path):
     )
     with pytest.raises(ConfigError, match=r"joint 'joint1': unknown field 'Rr'"):
         load_actuators(path, load_robot("two_link"))
+
+
+def test_a_joint_or_field_written_twice_is_an_error_not_the_last_one(tmp_path, robot):
+    """PyYAML keeps the last of two equal keys; rledctl names the key and both lines."""
+    text = (
+        "joints:\n"
+        "  joint1: {L: 1.0e-3, R: 1.0, KN: 1.0, J: 0.5}\n"
+        "  joint2: {L: 1.0e-3, R: 1.0, KN: 1.0, J: 0.5}\n"
+        "  joint1: {L: 2.0e-3, R: 1.0, KN: 1.0, J: 0.5}\n"
+    )
+    path = _write(tmp_path, text)
+    with pytest.raises(ConfigError) as info:
+        load_actuators(path, robot)
+    assert str(info.value) == (
+        f"{path}: line 4: duplicate key 'joint1' (first at line 2): a key may appear once "
+        "per mapping"
+    )
