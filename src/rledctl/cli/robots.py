@@ -1,4 +1,5 @@
-"""``rledctl robots``: the bundled robots and the zoo arms, each loaded (or its error)."""
+"""``rledctl robots``: the bundled robots and the zoo arms, each loaded (or its error), with
+their actuated joint names (the names an actuator file and ``--locked`` use)."""
 
 from __future__ import annotations
 
@@ -28,6 +29,7 @@ def run(args: argparse.Namespace) -> int:
             else:
                 entry.update(
                     n=robot.n,
+                    joint_names=list(robot.joint_names),
                     joint_types=list(robot.joint_types),
                     locked_joints=list(robot.locked_joints),
                     urdf=str(robot.urdf_path),
@@ -42,11 +44,12 @@ def run(args: argparse.Namespace) -> int:
             e["source"],
             str(e.get("n", "-")),
             _joint_summary(e["joint_types"]) if "error" not in e else "error: " + e["error"],
+            ", ".join(e.get("joint_names", [])) or "-",
             ", ".join(e.get("locked_joints", [])) or "-",
         )
         for e in entries
     ]
-    print_table(("robot", "source", "n", "joint types", "locked joints"), rows)
+    print_table(("robot", "source", "n", "joint types", "actuated joints", "locked joints"), rows)
     return 0
 
 

@@ -251,7 +251,8 @@ def load_robot(
         kind = joints[j]["type"]
         if joints[j]["mimic"]:
             raise ModelError(
-                f"{path}: joint '{j}' is a mimic joint; lock it (locked=['{j}']) to use this robot"
+                f"{path}: joint '{j}' is a mimic joint; lock it to use this robot (--locked {j}, "
+                f"or robot: {{source: ..., locked: [{j}]}} in a scenario)"
             )
         if kind in _URDF_UNSUPPORTED:
             raise ModelError(f"{path}: joint '{j}' is {_URDF_UNSUPPORTED[kind]}: not supported")
