@@ -34,7 +34,7 @@ def configure(p: argparse.ArgumentParser) -> None:
         type=positive_int,
         default=None,
         metavar="N",
-        help="triangle budget of the meshes (default 60000)",
+        help="triangle budget of the meshes (default 30000)",
     )
     p.add_argument("--json", action="store_true", help="print what was written as JSON")
 

@@ -16,6 +16,7 @@ import base64
 import html
 import json
 import math
+import time
 from collections.abc import Iterable
 from dataclasses import dataclass, field
 from importlib import resources
@@ -52,6 +53,8 @@ class Animation:
     n_triangles: int
     diverged: bool
     notes: list[str] = field(default_factory=list)
+    #: wall time [s] of the steps: robot_s, scene_s (meshes), placements_s, page_s
+    timings: dict[str, float] = field(default_factory=dict)
 
     @property
     def size_bytes(self) -> int:
@@ -68,8 +71,8 @@ class Animation:
 
     def _repr_html_(self) -> str:
         return (
-            '<iframe style="width:100%;height:560px;border:1px solid #ccc" '
-            f'srcdoc="{html.escape(self.html, quote=True)}"></iframe>'
+            '<div style="width:100%"><iframe style="width:100%;height:560px;border:1px solid #ccc" '
+            f'srcdoc="{html.escape(self.html, quote=True)}"></iframe></div>'
         )
 
     def display(self):
@@ -114,16 +117,27 @@ def animate(
         raise RledError(f"animate: fps must be positive, got {fps}")
     if not (math.isfinite(speed) and speed > 0):
         raise RledError(f"animate: speed must be positive, got {speed}")
+    clock = [time.perf_counter()]
+    timings: dict[str, float] = {}
+
+    def lap(name: str) -> None:
+        clock.append(time.perf_counter())
+        timings[name] = clock[-1] - clock[-2]
+
     robot = _resolve_robot(result, robot, scenario)
     if payloads is None:
         payloads = _scenario_payloads(scenario) if scenario is not None else ()
     _check_joints(result, robot)
+    lap("robot_s")
     scene = robot_scene(robot, payloads, meshes=meshes, max_triangles=max_triangles)
+    lap("scene_s")
     times, q, q_des, cut = _frames(result, fps)
     poses = _placements(robot, scene, q)
     ghost = _placements(robot, scene, q_des)
+    lap("placements_s")
     data = _page_data(result, robot, scene, times, q, q_des, poses, ghost, cut, speed, title)
     page = _render_page(data)
+    lap("page_s")
     return Animation(
         html=page,
         n_frames=int(times.size),
@@ -133,6 +147,7 @@ def animate(
         n_triangles=scene.n_triangles,
         diverged=cut is not None,
         notes=list(scene.notes),
+        timings=timings,
     )
 
 
@@ -296,6 +311,7 @@ def _page_data(result, robot, scene, times, q, q_des, poses, ghost, cut, speed, 
         "title": heading,
         "robot": robot.name,
         "status": info.get("status", "ok"),
+        "run_id": info.get("run_id"),
         "geometry": scene.geometry,
         "notes": scene.notes,
         "triangles": scene.n_triangles,

@@ -7,7 +7,7 @@
  * its placement, blending the two frames around the current time.
  *
  * window.rledAnim exposes the state for scripts and tests: setTime(t), play(), pause(),
- * state() → {t, playing, speed, renderedT, frames, t0, t1, gl}.
+ * setVisible(arm, ghost), state() → {t, playing, speed, renderedT, frames, t0, t1, gl, bodies}.
  */
 (function () {
   "use strict";
@@ -90,7 +90,8 @@
   }
 
   // ------------------------------------------------------------------ state and UI
-  var state = { t: t0, playing: false, speed: D.speed || 1, loop: true, ghost: true, renderedT: NaN };
+  var state = { t: t0, playing: false, speed: D.speed || 1, loop: true, arm: true, ghost: true, renderedT: NaN,
+                renders: 0 };
   var $ = function (id) { return document.getElementById(id); };
   var slider = $("slider"), playBtn = $("play"), timeLbl = $("time"), banner = $("banner");
   var span = t1 - t0;
@@ -106,6 +107,7 @@
   meta.appendChild(statusTxt);
   meta.appendChild(document.createTextNode(
     " · " + D.geometry + " (" + D.triangles + " triangles) · " + NF + " frames" +
+    (D.run_id ? " · run " + D.run_id : "") +
     (D.notes.length ? " · " + D.notes.join("; ") : "")));
   var sel = $("speed"), best = 0;
   for (var i = 0; i < sel.options.length; i++)
@@ -305,6 +307,8 @@
     gl.useProgram(prog);
     gl.enableVertexAttribArray(prog.aPos); gl.enableVertexAttribArray(prog.aNrm);
     for (var b = 0; b < bodies.length; b++) {
+      // a ghost body where the arm is (within 0.1 mm, 1e-4 rad) would be hidden: skip it
+      if (ghostPass && coincide(k, b) && coincide(k2, b)) continue;
       poseMatrix(P, (k * NB + b) * 7, P, (k2 * NB + b) * 7, w, model);
       gl.uniformMatrix4fv(prog.uModel, false, model);
       var parts = bodies[b].parts;
@@ -318,6 +322,15 @@
         gl.drawElements(gl.TRIANGLES, p.count, p.type, 0);
       }
     }
+  }
+  function coincide(k, b) {
+    var i = (k * NB + b) * 7, dp = 0, same = 0, flip = 0;
+    for (var c = 0; c < 3; c++) dp = Math.max(dp, Math.abs(poses[i + c] - ghost[i + c]));
+    for (var c2 = 3; c2 < 7; c2++) {
+      same = Math.max(same, Math.abs(poses[i + c2] - ghost[i + c2]));
+      flip = Math.max(flip, Math.abs(poses[i + c2] + ghost[i + c2]));
+    }
+    return dp < 1e-4 && Math.min(same, flip) < 5e-5;
   }
   function render() {
     resize();
@@ -347,7 +360,7 @@
     gl.uniformMatrix4fv(prog.uViewProj, false, vp);
     gl.uniform3fv(prog.uEye, e);
     gl.disable(gl.BLEND); gl.depthMask(true);
-    drawBodies(poses, f[0], f[1], false);
+    if (state.arm) drawBodies(poses, f[0], f[1], false);
     if (state.ghost) {
       // where the arm tracks, the ghost coincides with it and is hidden (pushed back)
       gl.enable(gl.BLEND); gl.blendFunc(gl.SRC_ALPHA, gl.ONE_MINUS_SRC_ALPHA); gl.depthMask(false);
@@ -357,6 +370,7 @@
     }
     gl.disableVertexAttribArray(prog.aPos); gl.disableVertexAttribArray(prog.aNrm);
     state.renderedT = state.t;
+    state.renders += 1;
   }
 
   // ------------------------------------------------------------------ interaction
@@ -420,7 +434,7 @@
   function tick(now) {
     if (state.playing) {
       if (last !== null) {
-        var t = state.t + Math.min((now - last) / 1000, 0.1) * state.speed;
+        var t = state.t + Math.min((now - last) / 1000, 0.25) * state.speed;
         if (t >= t1) {
           if (state.loop && span > 0) t = t0 + ((t - t0) % span); else { t = t1; setPlaying(false); }
         }
@@ -441,9 +455,13 @@
     setTime: function (t) { setPlaying(false); setTime(t); },
     play: function () { setPlaying(true); },
     pause: function () { setPlaying(false); },
+    // what is drawn (the tests take a picture without the arm as the background)
+    setVisible: function (arm, ghostOn) {
+      state.arm = !!arm; state.ghost = !!ghostOn; $("showghost").checked = state.ghost; dirty = true;
+    },
     state: function () {
       return { t: state.t, playing: state.playing, speed: state.speed, renderedT: state.renderedT,
-               frames: NF, t0: t0, t1: t1, gl: !!gl, bodies: bodies.length };
+               frames: NF, t0: t0, t1: t1, gl: !!gl, bodies: bodies.length, renders: state.renders };
     },
     data: D,
   };

@@ -41,9 +41,9 @@ __all__ = [
 ]
 
 #: Triangle budget for the whole arm (meshes are decimated to fit; the ghost shares them).
-DEFAULT_MAX_TRIANGLES = 60_000
+DEFAULT_MAX_TRIANGLES = 30_000
 
-_LINK_COLOR = (0.30, 0.56, 0.86, 1.0)
+_LINK_COLOR = (0.80, 0.82, 0.86, 1.0)
 _JOINT_COLOR = (0.22, 0.24, 0.28, 1.0)
 _BASE_COLOR = (0.45, 0.47, 0.52, 1.0)
 _PAYLOAD_COLOR = (1.0, 0.55, 0.12, 1.0)
@@ -130,9 +130,9 @@ def robot_scene(
     fallback_links: list[str] = []
     missing: list[str] = []
     for lname, link in urdf.links.items():
-        if not model.existFrame(lname):  # pragma: no cover - Pinocchio keeps every link
+        fid = _frame_id(model, lname)
+        if fid is None:  # pragma: no cover - Pinocchio keeps every link as a BODY frame
             continue
-        fid = model.getFrameId(lname)
         visuals = link.findall("visual")
         parts: list[MeshPart] = []
         failed = 0
@@ -389,28 +389,42 @@ def _merge_by_color(parts: list[MeshPart]) -> list[MeshPart]:
 
 
 def _decimate(bodies: list[Body], budget: int) -> None:
-    """Quadric decimation of every part in proportion, so that the total fits ``budget``."""
+    """Quadric decimation of every part in proportion, so that the total fits ``budget``.
+
+    A part the simplifier cannot bring to its target (open borders are kept) is left as it
+    came out; the others share what remains of the budget in the next pass.
+    """
     import fast_simplification
 
-    total = sum(b.n_triangles for b in bodies)
-    ratio = budget / total
-    for b in bodies:
-        for k, p in enumerate(b.parts):
+    stuck: set[int] = set()
+    for _ in range(3):
+        parts = [(b, k, p) for b in bodies for k, p in enumerate(b.parts)]
+        total = sum(p.n_triangles for _, _, p in parts)
+        if total <= 1.02 * budget:
+            return
+        movable = sum(p.n_triangles for _, _, p in parts if id(p) not in stuck)
+        if movable == 0:
+            return
+        ratio = max(0.02, (budget - (total - movable)) / movable)
+        for b, k, p in parts:
+            if id(p) in stuck:
+                continue
             target = max(24, int(p.n_triangles * ratio))
-            if target >= 0.9 * p.n_triangles:
+            if target >= 0.95 * p.n_triangles:
                 continue
             v, f = _merge_vertices(p.vertices, p.faces)
-            if f.shape[0] <= target:
-                b.parts[k] = MeshPart(v, f, p.color)
-                continue
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore")
-                v2, f2 = fast_simplification.simplify(
-                    v.astype(np.float32), f.astype(np.int32), target_count=target
-                )
-            if f2.shape[0] == 0:  # pragma: no cover - keep the original rather than nothing
-                continue
-            b.parts[k] = MeshPart(np.asarray(v2, float), np.asarray(f2, np.int64), p.color)
+            if f.shape[0] > target:
+                with warnings.catch_warnings():
+                    warnings.simplefilter("ignore")
+                    v, f = fast_simplification.simplify(
+                        v.astype(np.float32), f.astype(np.int32), target_count=target
+                    )
+                if f.shape[0] == 0:  # pragma: no cover - keep the original rather than nothing
+                    continue
+            new = MeshPart(np.asarray(v, float), np.asarray(f, np.int64), p.color)
+            b.parts[k] = new
+            if new.n_triangles > 1.15 * target:
+                stuck.add(id(new))
 
 
 def _merge_vertices(v: np.ndarray, f: np.ndarray, tol: float = 1e-7):
@@ -498,11 +512,20 @@ def _z_to(direction: np.ndarray, position: np.ndarray) -> np.ndarray:
     return M
 
 
+def _frame_id(model: pin.Model, name: str) -> int | None:
+    """The BODY frame of a link (a joint may share its name), else any frame of that name."""
+    if model.existFrame(name, pin.FrameType.BODY):
+        return model.getFrameId(name, pin.FrameType.BODY)
+    matches = [i for i, f in enumerate(model.frames) if f.name == name]
+    return matches[0] if matches else None
+
+
 def _payload_body(robot: RobotModel, p: Any, min_radius: float, i: int) -> Body:
     import trimesh
 
     frame = str(p.frame)
-    if not robot.model.existFrame(frame):
+    fid = _frame_id(robot.model, frame)
+    if fid is None:
         raise ModelError(f"{robot.name}: payload frame '{frame}' is not a frame of the robot")
     radius = float(getattr(p, "radius", 0.0) or 0.0)
     if radius <= 0:
@@ -512,4 +535,4 @@ def _payload_body(robot: RobotModel, p: Any, min_radius: float, i: int) -> Body:
     ball = trimesh.creation.icosphere(subdivisions=3, radius=radius)
     offset = pin.SE3(np.eye(3), np.asarray(getattr(p, "offset", (0, 0, 0)), float))
     part = MeshPart(np.asarray(ball.vertices), np.asarray(ball.faces), _PAYLOAD_COLOR)
-    return Body(f"payload{i}:{frame}", robot.model.getFrameId(frame), [part], "payload", offset)
+    return Body(f"payload{i}:{frame}", fid, [part], "payload", offset)
