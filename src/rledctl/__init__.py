@@ -2,8 +2,9 @@
 
 The public API (see README.md and docs/architecture.md): ``load_robot``,
 ``load_actuators``, ``derive_regressor``, ``HybridAdaptiveRobust`` and ``HybridGains``,
-``RLEDPlant``, ``load_scenario``, ``simulate``, ``SimResult``, ``animate`` (the 3D
-animation page of a run), and the errors.
+``RLEDPlant``, ``load_scenario``, ``simulate``, ``SimResult``, and the errors
+(``rledctl.viz.animate``, the 3D animation page of a run, sits above ``sim`` as a layer
+of its own, beside ``studies``).
 """
 
 from rledctl.control import Controller, HybridAdaptiveRobust, HybridGains
@@ -15,11 +16,9 @@ from rledctl.sim.results import SimResult
 from rledctl.sim.run import simulate
 from rledctl.sim.scenario import Scenario, load_scenario
 from rledctl.symbolic.regressor import AugmentedRegressor, derive_regressor
-from rledctl.viz import Animation, animate
 
 __all__ = [
     "ActuatorSet",
-    "Animation",
     "AugmentedRegressor",
     "ConfigError",
     "Controller",
@@ -33,7 +32,6 @@ __all__ = [
     "RobotModel",
     "Scenario",
     "SimResult",
-    "animate",
     "derive_regressor",
     "load_actuators",
     "load_robot",
