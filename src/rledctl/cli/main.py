@@ -29,6 +29,7 @@ from rledctl.cli import (
     cache,
     check,
     compare,
+    export,
     init,
     regressor,
     robots,
@@ -96,6 +97,7 @@ COMMANDS: tuple[Command, ...] = (
         sweep.configure,
         sweep.run,
     ),
+    Command("export", "the controller as C99 for a real-time loop", export.configure, export.run),
     Command("bench", "benchmark the symbolic pass against Pinocchio", bench.configure, bench.run),
     Command("cache", "the code-generation cache: info or clear", cache.configure, cache.run),
 )

@@ -2,15 +2,14 @@
 compared with the compiled backend's log — the artefact a user deploys is the artefact
 that was simulated.
 
-Per sample k (t_k = k·Ts), as :func:`rledctl.sim.loop.closed_loop_sample` does:
-
-1. the measurement model of the scenario (:func:`rledctl.sim.loop.measure`: encoder
-   rounding, current noise from the same seeded stream);
-2. the C controller through ctypes (``lib<name>.so``, built by the artefact's Makefile from
-   the objects of ``lib<name>.a``): ``<name>_init`` at k = 0, ``<name>_step`` after (or the
-   ``_step_ref`` variants with the reference from ``trajectory.evaluate``);
-3. ``substeps`` RK4 steps (:func:`rledctl.sim.loop.rk4`) of the plant
-   (:meth:`~rledctl.sim.plant.RLEDPlant.state_derivative`, Pinocchio's ABA) with u held.
+The C controller runs inside the python backend's own loop
+(:func:`~rledctl.sim.python_backend.run_python`): the law of the setup is replaced by
+:class:`CLaw`, whose ``update`` calls the built ``lib<name>.so`` through ctypes (the same
+objects as ``lib<name>.a``: ``<name>_init`` at sample 0, ``<name>_step`` after, or the
+``_ref`` variants with the loop's reference). Everything else is the python backend's
+sample (:func:`rledctl.sim.loop.closed_loop_sample`): the scenario's measurement model
+(encoder rounding, current noise from the same seeded stream), the plant of eqs. (1)–(2)
+with Pinocchio's ABA integrated with the same substeps, the divergence check, the log.
 
 The reference run is the compiled backend on the same setup with ``log_every = 1`` (or the
 python backend). The plants differ only by their ABA (symbolic vs Pinocchio), so with a
@@ -22,20 +21,19 @@ from __future__ import annotations
 
 import math
 import tempfile
-import time
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from rledctl.control.law import Law
 from rledctl.control.ops import NUMPY
 from rledctl.errors import ConfigError
 from rledctl.export.artefact import Artefact, ExportedController, export_controller, resolve_setup
 from rledctl.export.trace import c_identifier, trace_law
-from rledctl.sim.loop import loop_parameters, measure, rk4, substeps_for
 
-__all__ = ["VerifyReport", "check_artefact", "closed_loop_c", "verify"]
+__all__ = ["CLaw", "VerifyReport", "check_artefact", "closed_loop_c", "verify"]
 
 
 @dataclass
@@ -118,62 +116,63 @@ def check_artefact(artefact: Artefact, setup) -> None:
         )
 
 
-def closed_loop_c(ctl: ExportedController, setup, steps: int, mode: str = "step") -> dict:
-    """The C controller against the python plant for samples 0..steps (module docstring).
+class CLaw(Law):
+    """The exported C controller as a :class:`~rledctl.control.law.Law` of the python backend.
 
-    Returns ``{"u": (K, n), "x": (K, 3n), "status": str, "wall_s": float}`` with K the
-    samples run (steps + 1 unless the loop stopped).
+    ``update`` (NumPy only) calls ``<name>_init`` at the first sample and ``<name>_step``
+    (k = 1, 2, ...) after, or the ``_ref`` variants with the reference the loop passes;
+    its signals are the library's getters (I_d, α̂, δ̂). Its own state lives in the C
+    state buffer: one run at a time.
     """
-    if mode not in ("step", "step_ref"):
-        raise ConfigError(f"verify: mode must be 'step' or 'step_ref', got {mode!r}")
-    if mode == "step" and not ctl.has_reference:
-        raise ConfigError(
-            f"verify: {ctl.name} has no internal reference ({ctl.manifest['reference_note']})"
-        )
-    plant, s, traj = setup.plant, setup.settings, setup.trajectory
-    n = plant.n
-    substeps = substeps_for(s, plant)
-    lp = loop_parameters(s, setup.measurement, plant.robot.joint_types, substeps)
-    h = lp["h"]
-    z = np.zeros(n)
-    x = np.concatenate(
-        [np.asarray(setup.q0, float)]
-        + [z if v is None else np.asarray(v, float) for v in (setup.q_dot0, setup.I0)]
-    )
-    std = float(setup.measurement.current_noise_std)
-    rng = np.random.default_rng(setup.measurement.seed)
-    U, X = np.full((steps + 1, n), np.nan), np.full((steps + 1, 3 * n), np.nan)
-    refs = None
-    if mode == "step_ref":
-        refs = traj.evaluate(np.arange(steps + 1) * s.Ts)
-    f = plant.state_derivative
-    status = "ok"
-    wall0 = time.perf_counter()
-    K = 0
-    for k in range(steps + 1):
-        q, q_dot, I = x[:n], x[n : 2 * n], x[2 * n :]
-        nu = rng.standard_normal(n) if std != 0.0 else z
-        q_meas, I_meas = measure(NUMPY, q, I, nu, lp)
-        if mode == "step":
-            u = ctl.init(q_meas, I_meas, q_dot) if k == 0 else ctl.step(k, q_meas, I_meas, q_dot)
+
+    def __init__(self, ctl: ExportedController, law: Law, mode: str = "step"):
+        if mode not in ("step", "step_ref"):
+            raise ConfigError(f"verify: mode must be 'step' or 'step_ref', got {mode!r}")
+        if mode == "step" and not ctl.has_reference:
+            note = ctl.manifest["reference_note"]
+            raise ConfigError(f"verify: {ctl.name} has no internal reference ({note})")
+        self.name = law.name
+        super().__init__(law.n, law.Ts)
+        self.inputs = tuple(law.inputs)
+        self.ctl, self.mode, self.k = ctl, mode, -1
+        self.theta_min = np.asarray(getattr(law, "theta_min", np.zeros(0)), float)
+        self.theta_max = np.asarray(getattr(law, "theta_max", np.zeros(0)), float)
+
+    def initial_state(self) -> dict[str, np.ndarray]:
+        return {}
+
+    def parameters(self) -> dict[str, np.ndarray]:
+        return {}
+
+    def update(self, ops, x, y, r, p, first):
+        if ops is not NUMPY:
+            raise ConfigError("verify: the exported C controller runs on the python backend")
+        c = self.ctl
+        meas = {k: y[k] for k in self.inputs}
+        args = (meas.get("q"), meas.get("I"))
+        q_dot = meas.get("q_dot")
+        ref = (r["q_d"], r["qd_dot"], r["qd_ddot"], r["qd_dddot"])
+        self.k = 0 if first else self.k + 1
+        if self.mode == "step":
+            u = c.init(*args, q_dot) if first else c.step(self.k, *args, q_dot)
         else:
-            ref = tuple(d[k] for d in refs)
-            if k == 0:
-                u = ctl.init_ref(q_meas, I_meas, ref, q_dot)
-            else:
-                u = ctl.step_ref(q_meas, I_meas, ref, q_dot)
-        U[k], X[k] = u, x
-        K = k + 1
-        if ctl.last_rc != 0:
-            status = f"non-finite u at sample {k}"
-            break
-        if k == steps:
-            break
-        x = rk4(f, x, u, h, substeps)
-        if not np.all(np.isfinite(x)):
-            status = f"non-finite plant state after sample {k}"
-            break
-    return {"u": U[:K], "x": X[:K], "status": status, "wall_s": time.perf_counter() - wall0}
+            u = c.init_ref(*args, ref, q_dot) if first else c.step_ref(*args, ref, q_dot)
+        signals = {
+            "I_d": c.current_demand(),
+            "alpha_hat": c.alpha_hat(),
+            "delta_hat": c.delta_hat(),
+        }
+        return u, signals, {}
+
+
+def closed_loop_c(ctl: ExportedController, setup, mode: str = "step"):
+    """The C controller against the python plant: :func:`~rledctl.sim.python_backend.run_python`
+    of the setup with its law replaced by :class:`CLaw` — the python backend's own sample
+    (measurement, integrator, substeps, divergence, logging). Returns its SimResult."""
+    from rledctl.sim.python_backend import run_python
+
+    law = CLaw(ctl, setup.controller, mode)
+    return run_python(replace(setup, controller=law), info={"export": ctl.name, "mode": mode})
 
 
 def verify(
@@ -232,8 +231,7 @@ def verify(
     try:
         ctl = art.load()
         mode = mode or ("step" if ctl.has_reference else "step_ref")
-        steps = int(round(dur / s.Ts))
-        run = closed_loop_c(ctl, setup, steps, mode)
+        run = closed_loop_c(ctl, setup, mode)
         if reference == "compiled":
             from rledctl.sim.compiled import run_compiled
 
@@ -242,14 +240,15 @@ def verify(
             from rledctl.sim.python_backend import run_python
 
             ref = run_python(setup)
-        K = min(len(run["u"]), len(ref.u))
-        du = np.abs(run["u"][:K] - ref.u[:K])
-        n = setup.plant.n
-        dq = np.abs(run["x"][:K, :n] - ref.q[:K])
+        K = min(len(run.u), len(ref.u))
+        du = np.abs(run.u[:K] - ref.u[:K])
+        dq = np.abs(run.q[:K] - ref.q[:K])
         scale = float(np.max(np.abs(ref.u[:K]), initial=0.0)) or 1.0
         if tolerance is None:
             tolerance = 1e-12 if _has_boundary_layer(setup.controller) else 1e-6
-        status = run["status"] if ref.info["status"] == "ok" else f"reference {ref.info['status']}"
+        status = run.info["status"]
+        if status == "ok" and ref.info["status"] != "ok":
+            status = f"reference run {ref.info['status']}"
         return VerifyReport(
             name=art.name,
             out_dir=str(art.out_dir),
@@ -261,7 +260,7 @@ def verify(
             rel_du=float(np.max(du, initial=0.0)) / scale,
             max_abs_dq=float(np.max(dq, initial=0.0)),
             status=status,
-            us_per_sample=1e6 * run["wall_s"] / max(K, 1),
+            us_per_sample=1e6 * run.info["wall_time_s"] / max(K, 1),
             tolerance=float(tolerance),
         )
     finally:

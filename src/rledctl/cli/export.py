@@ -1,0 +1,141 @@
+"""``rledctl export [SCENARIO | ROBOT ACTUATORS] --out DIR``: the scenario's controller as
+dependency-free C (``<name>_controller.c``/``.h``, CasADi's ``<name>_law.c``, ``main.c``,
+``timing.c``, a Makefile and a README), built and timed with its own Makefile;
+``--verify`` then closes the loop between the built library and rledctl's python plant and
+compares u with the compiled backend (exit 1 if they disagree beyond round-off).
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from rledctl.cli.common import positive_float, print_json, quiet_stdout
+from rledctl.errors import RledError
+
+
+def configure(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "robot",
+        nargs="?",
+        help="scenario .yaml, or a robot (zoo/bundled name or URDF) followed by its actuator "
+        "YAML; omitted: the paper's canonical case",
+    )
+    p.add_argument("actuators", nargs="?", help="actuator YAML (with ROBOT)")
+    p.add_argument("--controller", metavar="FILE", help="YAML {name: ..., gains: {...}}")
+    p.add_argument("--out", metavar="DIR", help="artefact directory (default out/<name>_c)")
+    p.add_argument("--name", help="C prefix of every symbol (default: the scenario's name)")
+    p.add_argument("--force", action="store_true", help="replace a previous export in --out")
+    p.add_argument("--no-build", action="store_true", help="write the sources only")
+    p.add_argument("--verify", action="store_true", help="closed-loop check against the plant")
+    p.add_argument(
+        "--duration",
+        type=positive_float,
+        default=1.0,
+        metavar="S",
+        help="simulated time of --verify [s] (default 1)",
+    )
+    p.add_argument(
+        "--mode",
+        choices=("step", "step_ref"),
+        help="--verify through NAME_step (internal reference) or NAME_step_ref",
+    )
+    p.add_argument("--json", action="store_true", help="print the result as JSON only")
+
+
+def run(args: argparse.Namespace) -> int:
+    from rledctl.export import export_controller, verify
+    from rledctl.export.trace import c_identifier
+
+    scenario = _scenario(args)
+    name = args.name or c_identifier(scenario.name)
+    out = Path(args.out) if args.out else Path("out") / f"{name}_c"
+    with quiet_stdout(args.json):
+        art = export_controller(
+            scenario, out, name=name, build=not args.no_build, overwrite=args.force
+        )
+        report = None
+        if args.verify:
+            if not art.built:
+                raise RledError("export --verify: the artefact was not built (no make or cc)")
+            report = verify(scenario, artefact=art, duration=args.duration, mode=args.mode)
+            _record(art, report)
+    m = art.manifest
+    summary = {
+        "name": art.name,
+        "out": str(art.out_dir),
+        "law": m["law"],
+        "n": m["n"],
+        "Ts": m["Ts"],
+        "inputs": m["inputs"],
+        "has_reference": m["has_reference"],
+        "reference_note": m["reference_note"],
+        "built": art.built,
+        "timing": art.timing,
+        "files": sorted(p.name for p in art.out_dir.iterdir() if p.is_file() and p.suffix != ".o"),
+        "verify": None if report is None else report.as_dict(),
+    }
+    if args.json:
+        print_json(summary)
+    else:
+        _print(summary, report)
+    return 0 if report is None or report.ok else 1
+
+
+def _scenario(args: argparse.Namespace):
+    from rledctl.sim.scenario import canonical_scenario_path, load_scenario, read_yaml, scenario_for
+
+    if args.robot is None:
+        scenario = load_scenario(canonical_scenario_path())
+    elif args.actuators is None:
+        if not args.robot.endswith((".yaml", ".yml")):
+            raise RledError(f"export {args.robot}: give the actuator YAML too (ROBOT ACTUATORS)")
+        scenario = load_scenario(args.robot)
+    else:
+        scenario = scenario_for(args.robot, args.actuators)
+    if args.controller:
+        data = read_yaml(args.controller, "controller file")
+        if not isinstance(data, dict) or "name" not in data:
+            raise RledError(f"{args.controller}: expected a mapping with 'name' and 'gains'")
+        scenario = scenario.with_updates(controller=data)
+    return scenario
+
+
+def _record(art, report) -> None:
+    """Add the verification to the artefact's manifest and README."""
+    import json
+
+    art.manifest["verification"] = report.as_dict()
+    path = art.out_dir / f"{art.name}_controller.json"
+    path.write_text(json.dumps(art.manifest, indent=2, ensure_ascii=False) + "\n")
+    readme = art.out_dir / "README.md"
+    text = readme.read_text()
+    para = (
+        f"Verified by `rledctl export --verify`: `lib{art.name}.so` (`{report.mode}`) in closed "
+        f"loop with rledctl's python plant over {report.duration:g} s ({report.steps + 1} "
+        f"samples): max|Δu| = {report.max_abs_du:.2e} V ({report.rel_du:.1e} relative) "
+        f"against the {report.reference} backend's log.\n\n"
+    )
+    readme.write_text(text.replace("## Files\n", para + "## Files\n", 1))
+
+
+def _print(summary: dict, report) -> None:
+    P = summary["name"]
+    print(f"{P}: the '{summary['law']}' law of {summary['n']} joints at Ts = {summary['Ts']:g} s")
+    print(f"  written to {summary['out']}: {', '.join(summary['files'])}")
+    meas = ", ".join(summary["inputs"])
+    if summary["has_reference"]:
+        print(f"  {P}_init(s, sizeof s, NULL, {meas}, u0); {P}_step(s, k, {meas}, u)")
+    else:
+        print(f"  no internal reference: {summary['reference_note']}")
+    print(f"  {P}_step_ref(s, {meas}, q_d, qd_dot, qd_ddot, qd_dddot, u)")
+    t = summary["timing"]
+    if t:
+        line = f"  one step: {t['ns_per_step'] / 1e3:.3g} µs CPU"
+        if "ratio_to_pin_aba" in t:
+            line += f" = {t['ratio_to_pin_aba']:.3g} × one pin.aba call ({t['pin_aba_us']:.3g} µs)"
+        print(line)
+    elif not summary["built"]:
+        print("  not built (--no-build, or no make/cc): run make in the directory")
+    if report is not None:
+        print("  " + report.format())
