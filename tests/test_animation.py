@@ -146,11 +146,22 @@ def test_urdf_without_resolvable_meshes_animates_with_link_geometry(tmp_path):
     scene = robot_scene(robot)
     assert scene.geometry == "link geometry"
     assert any("not resolved" in n and "no_such_package" in n for n in scene.notes)
-    assert {b.name for b in scene.bodies} == {"link1", "link2"}  # the visuals' links only
+    assert {b.name for b in scene.bodies} == {"base_link", "link1", "link2"}
     assert all(b.kind == "link" and b.n_triangles > 100 for b in scene.bodies)
     result, _ = paper_run()
     anim = animate(result, robot)
     assert anim.geometry == "link geometry" and anim.n_frames == 61
+
+
+def test_a_link_whose_mesh_is_missing_is_link_geometry_among_meshes(tmp_path):
+    text = meshless_urdf(tmp_path).read_text()
+    box = '<box size="0.5 0.04 0.04"/>'
+    text = text.replace('<mesh filename="package://no_such_package/meshes/link1.dae"/>', box)
+    path = tmp_path / "mixed.urdf"
+    path.write_text(text)
+    scene = robot_scene(load_quietly(path))
+    assert scene.geometry == "meshes + link geometry"
+    assert {b.name: b.kind for b in scene.bodies} == {"link1": "mesh", "link2": "link"}
 
 
 def test_resolved_meshes_are_used_and_decimated():

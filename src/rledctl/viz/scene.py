@@ -153,6 +153,14 @@ def robot_scene(
             if geo:
                 bodies.append(Body(lname, fid, _merge_by_color(geo), "link"))
                 fallback_links.append(lname)
+    if not mesh_links:  # nothing resolved: every link as link geometry (the base disc too)
+        bodies, fallback_links = [], []
+        for lname in urdf.links:
+            fid = _frame_id(model, lname)
+            geo = _link_geometry(lname, urdf, radius) if fid is not None else []
+            if geo:
+                bodies.append(Body(lname, fid, _merge_by_color(geo), "link"))
+                fallback_links.append(lname)
     if missing:
         notes.append(
             f"{len(missing)} visual(s) not resolved (e.g. {missing[0]}): "
