@@ -54,7 +54,6 @@ controller:
 simulation:
   Ts: 1.0e-4
   duration: 10.0
-  substeps: 2
   log_every: 10
   max_current: 200.0
   max_velocity: 20.0

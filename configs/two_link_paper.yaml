@@ -30,7 +30,7 @@ controller:
 simulation:
   Ts: 1.0e-4                          # [s]; 1e-5 works too (README)
   duration: 20.0                      # [s]
-  substeps: 2                         # RK4 steps per Ts (5e-5 s; L/R = 1 ms)
+  substeps: 1                         # exponential RK4 steps per Ts (L/R = 1 ms: exact)
   log_every: 10                       # log at 1 ms
   max_current: 1.0e4                  # [A] divergence limit (the paper's gains draw ~500 A at t = 0)
   max_velocity: 100.0                 # [rad/s]

@@ -30,7 +30,6 @@ controller:
 simulation:
   Ts: 1.0e-4
   duration: 20.0
-  substeps: 2
   log_every: 10
   max_current: 1.0e3
   max_velocity: 100.0

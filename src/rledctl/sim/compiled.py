@@ -4,7 +4,7 @@ thousands of samples per call from Python.
 The sample is :func:`rledctl.sim.loop.closed_loop_sample` — the same function the python
 backend evaluates — traced with :data:`~rledctl.control.ops.CASADI`: the measurement model,
 the law (any registered :class:`~rledctl.control.law.Law`, built-in or a user's), the
-chattering sum, ``substeps`` RK4 steps of the plant with q̈ from the symbolic ABA
+chattering sum, ``substeps`` exponential RK4 steps of the plant with q̈ from the symbolic ABA
 (:func:`~rledctl.symbolic.dynamics.aba_function`; the python backend uses Pinocchio's: the
 independent pair) and the sticky divergence code.
 
@@ -53,11 +53,12 @@ from rledctl.sim.loop import (
     RunLog,
     closed_loop_sample,
     divergence_cause,
+    integrator_parameters,
     loop_parameters,
     run_info,
     substeps_for,
 )
-from rledctl.sim.plant import rled_rhs
+from rledctl.sim.plant import rled_residual
 from rledctl.sim.results import SimResult
 from rledctl.sim.system import Setup
 from rledctl.symbolic.codegen import compile_function
@@ -188,7 +189,9 @@ def build_closed_loop(
     for i, k in enumerate(("q_d", "qd_dot", "qd_ddot", "qd_dddot")):
         ref[k] = r[1 + i * n : 1 + (i + 1) * n]
     nu = r[1 + 4 * n :]
-    rhs = _plant_rhs(plant, P, inline_dynamics, parametric_plant)
+    integrator = integrator_parameters(plant, np.asarray(setup.q0, float), s.Ts / substeps)
+    p["integrator"] = {k: P.add("integrator." + k, v) for k, v in integrator.items()}
+    rhs = _plant_rhs(plant, P, p["integrator"]["KN_over_M"], inline_dynamics, parametric_plant)
     X_next, out = closed_loop_sample(CASADI, law, X, ref, nu, p, rhs, substeps)
     check_layout(law, X_next["law"], x0_law)
     flat = [X_next["x"], X_next["first"], X_next["u_prev"], X_next["u_variation"]]
@@ -417,9 +420,9 @@ def run_compiled(
 # --------------------------------------------------------------------------- helpers
 
 
-def _plant_rhs(plant, P, inline: bool | None, parametric: bool = False):
-    """ẋ = rhs(x, u) of eqs. (1)–(2) (:func:`~rledctl.sim.plant.rled_rhs`) with the symbolic
-    ABA on the plant's model and the plant's parameters added to p (``plant.*``)."""
+def _plant_rhs(plant, P, KN_over_M, inline: bool | None, parametric: bool = False):
+    """The residual N(x, u) of eqs. (1)–(2) (:func:`~rledctl.sim.plant.rled_residual`) with the
+    symbolic ABA on the plant's model and the plant's parameters added to p (``plant.*``)."""
     aba = aba_function(snapped_model(plant.model), "rledctl_cl_aba", parametric=parametric)
     if not (aba.n_instructions() <= INLINE_ABA_MAX if inline is None else inline):
         args = aba.sx_in()
@@ -437,8 +440,9 @@ def _plant_rhs(plant, P, inline: bool | None, parametric: bool = False):
             return dynamics(q, q_dot, tau, inertias, armature)
 
     pp = {k: P.add("plant." + k, v) for k, v in plant.parameters().items()}
+    pp["KN_over_M"] = KN_over_M
 
     def rhs(x, u):
-        return rled_rhs(CASADI, x, u, aba, pp)
+        return rled_residual(CASADI, x, u, aba, pp)
 
     return rhs

@@ -24,7 +24,15 @@ from rledctl.errors import ConfigError
 from rledctl.model.actuators import ActuatorSet
 from rledctl.model.robot import RobotModel
 
-__all__ = ["Payload", "PlantDeviations", "RLEDPlant", "joint_friction", "plant_model", "rled_rhs"]
+__all__ = [
+    "Payload",
+    "PlantDeviations",
+    "RLEDPlant",
+    "joint_friction",
+    "plant_model",
+    "rled_residual",
+    "rled_rhs",
+]
 
 
 @dataclass(frozen=True)
@@ -163,6 +171,26 @@ class RLEDPlant:
             "potential": float(pin.computePotentialEnergy(self.model, self._data, q_pin)),
         }
 
+    def electromechanics(self, q_ref: np.ndarray) -> np.ndarray:
+        """The per-joint linear part A of eqs. (1)–(2) about the posture q_ref, (9n,).
+
+        Joint i's block acts on (q_i, q̇_i, I_i): q̇_i' = q̇_i, q̈_i ≈ K_N,i I_i / M̂_i,
+        İ_i = −(K_e,i q̇_i + R_i I_i)/L_i, with M̂_i = (D(q_ref) + J)_ii. Stored row-major
+        by block entry: ``A[(3r + c)·n + i]`` is entry (r, c) of joint i's 3×3 block. The
+        plant integrator (:func:`rledctl.sim.loop.exponential_rk4`) integrates it exactly;
+        the rest of the dynamics (:func:`rled_residual`) is what its stages evaluate.
+        """
+        n = self.n
+        M = pin.crba(self.model, self._data, self.robot.to_pin_q(np.asarray(q_ref, float)))
+        M_hat = np.diag(np.triu(M) + np.triu(M, 1).T).copy()
+        p = self._p
+        A = np.zeros((3, 3, n))
+        A[0, 1] = 1.0
+        A[1, 2] = p["KN"] / M_hat
+        A[2, 1] = -p["Ke"] * p["L_inv"]
+        A[2, 2] = -p["R"] * p["L_inv"]
+        return A.reshape(9 * n)
+
     def suggested_substep(self) -> float:
         """A stable RK4 step for the electrical time constants: 0.5·min(L/R) [s]."""
         return 0.5 * float(np.min(np.asarray(self.actuators.L) / np.asarray(self.actuators.R)))
@@ -211,6 +239,22 @@ def _per_joint(value, n: int, name: str) -> np.ndarray:
 def joint_friction(ops: Ops, q_dot, p: Mapping[str, Any]):
     """τ_f = b·q̇ + c·tanh(q̇/ε_f) [N·m] (viscous and smoothed Coulomb friction)."""
     return p["viscous"] * q_dot + p["coulomb"] * ops.tanh(q_dot / p["coulomb_smoothing"])
+
+
+def rled_residual(ops: Ops, x, u, aba: Callable, p: Mapping[str, Any]):
+    """ẋ − A x: eqs. (1)–(2) minus their per-joint linear part A (``electromechanics``):
+
+        (0,  ABA(q, q̇, K_N I − τ_f(q̇)) − (K_N/M̂) I,  u/L)
+
+    what the stages of the exponential integrator evaluate (``p`` holds ``KN_over_M``).
+    """
+    n = x.shape[0] // 3
+    q, q_dot, I = x[:n], x[n : 2 * n], x[2 * n :]
+    tau = p["KN"] * I
+    if "viscous" in p:
+        tau = tau - joint_friction(ops, q_dot, p)
+    q_ddot = aba(q, q_dot, tau) - p["KN_over_M"] * I
+    return ops.concat([0.0 * q_dot, q_ddot, u * p["L_inv"]])
 
 
 def rled_rhs(ops: Ops, x, u, aba: Callable, p: Mapping[str, Any]):

@@ -19,11 +19,12 @@ from rledctl.sim.loop import (
     RunLog,
     closed_loop_sample,
     divergence_cause,
+    integrator_parameters,
     loop_parameters,
     run_info,
     substeps_for,
 )
-from rledctl.sim.plant import RLEDPlant, rled_rhs
+from rledctl.sim.plant import RLEDPlant, rled_residual
 from rledctl.sim.results import SimResult
 from rledctl.sim.system import Setup
 
@@ -72,7 +73,8 @@ def run_python(setup: Setup, info: dict | None = None, progress: bool | None = N
     """Run a :class:`~rledctl.sim.system.Setup` on the python backend.
 
     Every sample is :func:`~rledctl.sim.loop.closed_loop_sample` with NumPy: the law's
-    ``update`` (or a plain controller's ``step``), RK4 of the plant with Pinocchio's ABA.
+    ``update`` (or a plain controller's ``step``), the plant's exponential RK4 with
+    Pinocchio's ABA.
     Divergence stops the run with its time and cause and keeps the log (the last row is
     x_{k+1} with the signals of sample k); Ctrl-C stops it with ``status = "interrupted"``.
 
@@ -94,16 +96,17 @@ def run_python(setup: Setup, info: dict | None = None, progress: bool | None = N
         "loop": loop_parameters(s, setup.measurement, plant.robot.joint_types, substeps),
         "law": {k: np.asarray(v, dtype=float) for k, v in law.parameters().items()},
     }
-    pp = plant.parameters()
-
-    def rhs(x, u):
-        return rled_rhs(NUMPY, x, u, plant.aba, pp)
-
     z = np.zeros(n)
     x0 = np.concatenate(
         [np.asarray(setup.q0, float)]
         + [z if v is None else np.asarray(v, float) for v in (setup.q_dot0, setup.I0)]
     )
+    p["integrator"] = integrator_parameters(plant, x0[:n], s.Ts / substeps)
+    pp = {**plant.parameters(), "KN_over_M": p["integrator"]["KN_over_M"]}
+
+    def rhs(x, u):
+        return rled_residual(NUMPY, x, u, plant.aba, pp)
+
     X = {"x": x0, "first": 1.0, "u_prev": z, "u_variation": z, "divergence": 0.0, "law": x0_law}
     std = float(setup.measurement.current_noise_std)
     rng = np.random.default_rng(setup.measurement.seed)

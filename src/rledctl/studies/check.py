@@ -37,6 +37,7 @@ import numpy as np
 import pinocchio as pin
 
 from rledctl.control.hybrid import HybridAdaptiveRobust, theorem_conditions
+from rledctl.sim.loop import substeps_for
 from rledctl.sim.results import jsonable
 from rledctl.sim.scenario import Scenario, Setup, load_scenario
 from rledctl.studies.stability import sampled_data_eigenvalues
@@ -239,10 +240,18 @@ def _timing_findings(setup: Setup) -> list[Finding]:
         msg += ": the current is not resolved by the controller's samples"
     out = [Finding("electrical_time_constant", level, s.Ts, tmin, msg, {"L_over_R": tau_e})]
 
-    substeps = s.substeps or max(1, math.ceil(s.Ts / plant.suggested_substep()))
+    substeps = substeps_for(s, plant)
     h = s.Ts / substeps
     q_star = setup.trajectory.evaluate(0.0)[0]
-    lam = np.linalg.eigvals(_plant_jacobian(plant, q_star))
+    # the exponential RK4 integrates the per-joint electromechanics A exactly: what its
+    # stages see, and what limits the step, is the rest J − A of the Jacobian
+    n = plant.n
+    blocks = plant.electromechanics(np.asarray(setup.q0, float)).reshape(3, 3, n)
+    A = np.zeros((3 * n, 3 * n))
+    for r in range(3):
+        for c in range(3):
+            A[r * n : (r + 1) * n, c * n : (c + 1) * n] = np.diag(blocks[r, c])
+    lam = np.linalg.eigvals(_plant_jacobian(plant, q_star) - A)
     lam_h = np.abs(lam) * h
     worst = float(np.max(lam_h))
     amp = np.abs(_rk4_amplification(lam * h))
@@ -255,8 +264,9 @@ def _timing_findings(setup: Setup) -> list[Finding]:
     else:
         level, note = "pass", ""
     msg = (
-        f"plant substep h = Ts/{substeps} = {h:.3g} s: max|λ|·h = {worst:.3g} for the open-loop "
-        f"plant's fastest mode |λ| = {float(np.max(np.abs(lam))):.4g} 1/s at q_d(0) "
+        f"plant step h = Ts/{substeps} = {h:.3g} s (exponential RK4, the per-joint "
+        f"electromechanics exact): max|λ|·h = {worst:.3g} for the fastest open-loop mode of the "
+        f"rest, |λ| = {float(np.max(np.abs(lam))):.4g} 1/s at q_d(0) "
         f"(RK4 stable for |λh| ≤ {RK4_REAL_LIMIT} on the real axis){note}"
     )
     out.append(Finding("rk4_substep", level, worst, RK4_REAL_LIMIT, msg, {"substeps": substeps}))

@@ -13,7 +13,7 @@ gravity current, K_N I* = G(q*)), q̃ = 0, w̄ = 0, α̂ = α_ak (in the interio
 projection is inactive). The speed-dependent terms of the moving trajectory (B(q, q̇_d),
 K_e q̇_d, the q̇_d, q̈_d columns of Φa) are left out; they are small against the fast
 mode and a moving "equilibrium" would be only approximate. The one-sample map
-(controller ``step`` at t_k, u held, plant RK4 over Ts with the scenario's substeps,
+(controller ``step`` at t_k, u held, the plant over Ts with the simulation's own integrator,
 ``step`` at t_k+1) is differentiated by central differences on the actual Python
 plant (Pinocchio ABA) and controller code. Two models:
 
@@ -51,7 +51,8 @@ import numpy as np
 from rledctl.control.hybrid import HybridAdaptiveRobust
 from rledctl.control.law import Inputs
 from rledctl.control.ops import NUMPY
-from rledctl.sim.loop import rk4, substeps_for
+from rledctl.sim.loop import exponential_rk4, integrator_parameters, rk4, substeps_for
+from rledctl.sim.plant import rled_residual
 from rledctl.sim.system import Setup
 
 __all__ = ["UNIT_TOL", "sampled_data_eigenvalues"]
@@ -65,6 +66,7 @@ def sampled_data_eigenvalues(
     alpha_true: np.ndarray,
     t_pts: np.ndarray,
     rho_pts: np.ndarray,
+    models: tuple[str, ...] = ("perfect_current", "electrics", "electrics_k0"),
 ) -> dict[str, list[dict[str, Any]]]:
     """Eigenvalues z of the linearised one-sample map at the static points q* = q_d(t_j).
 
@@ -75,22 +77,22 @@ def sampled_data_eigenvalues(
         t_pts: the times t_j (m,) [s] of the static points.
         rho_pts: ρ_j (m,) [V] of eq. (17) along the trajectory at t_j; sets the gain
             k = ρ_j/ε of model (b) with a boundary layer ε (k = L/Ts with sgn).
+        models: which of the three models to linearise (default all).
 
     Returns:
         ``{"perfect_current": [...], "electrics": [...], "electrics_k0": [...]}``: models
-        (a), (b) and (b) with k = 0, one dict per point with ``t`` [s], ``q`` = q* (n,)
-        [rad], ``k`` (n,) [Ω] (None for (a)), ``max_abs_z`` (over the non-unit z),
-        ``z_worst`` (that z), ``fast_pair`` (:func:`_fast_pair`, None if no pair),
-        ``unit`` (unit eigenvalues excluded) and ``residual`` = max|F(x*) − x*|.
+        (a), (b) and (b) with k = 0 (those asked for), one dict per point with ``t`` [s],
+        ``q`` = q* (n,) [rad], ``k`` (n,) [Ω] (None for (a)), ``max_abs_z`` (over the
+        non-unit z), ``z_worst`` (that z), ``fast_pair`` (:func:`_fast_pair`, None if no
+        pair), ``z`` (every non-unit z), ``unit`` (unit eigenvalues excluded) and
+        ``residual`` = max|F(x*) − x*|.
     """
     Ts = setup.settings.Ts
     L = np.asarray(setup.actuators.L, float)
     eps = ctrl.gains.boundary_layer
-    results: dict[str, list[dict[str, Any]]] = {
-        "perfect_current": [],
-        "electrics": [],
-        "electrics_k0": [],
-    }
+    results: dict[str, list[dict[str, Any]]] = {key: [] for key in models}
+    if set(models) - {"perfect_current", "electrics", "electrics_k0"}:
+        raise ValueError(f"sampled_data_eigenvalues: unknown model in {models}")
     for t, rho in zip(t_pts, rho_pts, strict=True):
         q_star = setup.trajectory.evaluate(float(t))[0]
         lin = _Linearisation(setup, ctrl, q_star, alpha_true)
@@ -100,6 +102,8 @@ def sampled_data_eigenvalues(
             ("electrics", "electrics", k),
             ("electrics_k0", "electrics", np.zeros(L.size)),
         ):
+            if key not in results:
+                continue
             results[key].append({"t": float(t), "q": q_star, "k": gain, **lin.eig(model, gain)})
     return results
 
@@ -123,6 +127,9 @@ class _Linearisation:
         self.substeps = substeps_for(s, self.plant)
         self.h = s.Ts / self.substeps
         self.law = law
+        self.coeffs = integrator_parameters(self.plant, np.asarray(setup.q0, float), self.h)
+        pp = {**self.plant.parameters(), "KN_over_M": self.coeffs["KN_over_M"]}
+        self._residual = lambda x, u: rled_residual(NUMPY, x, u, self.plant.aba, pp)
         p = {k: np.asarray(v, float) for k, v in law.parameters().items()}
         p["theta_min"] = np.full(law.p, -np.inf)
         p["theta_max"] = np.full(law.p, np.inf)
@@ -180,6 +187,7 @@ class _Linearisation:
                 "max_abs_z": 0.0,
                 "z_worst": 0j,
                 "fast_pair": None,
+                "z": zs,
                 "unit": n_unit,
                 "residual": residual,
             }
@@ -189,6 +197,7 @@ class _Linearisation:
             "max_abs_z": float(np.abs(zs[i])),
             "z_worst": complex(zs[i]),
             "fast_pair": fast,
+            "z": zs,
             "unit": n_unit,
             "residual": residual,
         }
@@ -228,10 +237,10 @@ class _Linearisation:
         off = 3 * n if electrics else 2 * n
         I = x[2 * n : 3 * n] if electrics else self.I_star
         u, sig, x_next = self._update(q, I, self._law_state(x[off:]))
-        if electrics:
+        if electrics:  # the simulation's own plant step (exponential RK4)
             u = u + self.v_eq - k * (I - sig["I_d"])
             xv = np.concatenate([q, v, I])
-            plant_next = rk4(self.plant.state_derivative, xv, u, self.h, self.substeps)
+            plant_next = exponential_rk4(NUMPY, self._residual, xv, u, self.coeffs, self.substeps)
         else:
             I1 = np.asarray(sig["I_d"], float)  # perfect current tracking: I = I_d,k held
             zero = np.zeros(n)
