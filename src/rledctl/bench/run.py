@@ -15,6 +15,7 @@ from rledctl.bench.core import (
     machine_info,
     to_json,
 )
+from rledctl.bench.export import EXPORT_BENCHMARKS
 from rledctl.bench.laws import LAW_BENCHMARKS
 from rledctl.bench.loop import LOOP_BENCHMARKS
 from rledctl.bench.regressor import REGRESSOR_BENCHMARKS
@@ -22,7 +23,12 @@ from rledctl.bench.regressor import REGRESSOR_BENCHMARKS
 __all__ = ["BENCHMARKS", "format_table", "run_benchmarks", "to_json"]
 
 #: The benchmark table, in run order: name → function.
-BENCHMARKS: dict[str, Benchmark] = {**REGRESSOR_BENCHMARKS, **LOOP_BENCHMARKS, **LAW_BENCHMARKS}
+BENCHMARKS: dict[str, Benchmark] = {
+    **REGRESSOR_BENCHMARKS,
+    **LOOP_BENCHMARKS,
+    **LAW_BENCHMARKS,
+    **EXPORT_BENCHMARKS,
+}
 
 
 def run_benchmarks(

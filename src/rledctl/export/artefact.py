@@ -311,8 +311,6 @@ def measure_timing(
 ) -> dict:
     """CPU time of one step (``make timing``'s program) and, interleaved with it, of one
     ``pin.aba`` call of the plant's model from Python (the ratio is the verdict)."""
-    from rledctl.bench.core import machine_info
-
     make, _ = _tools()
     subprocess.run(
         [make, "-s", "-C", str(out_dir), f"{name}_timing"], check=True, capture_output=True
@@ -332,12 +330,24 @@ def measure_timing(
         "samples": samples,
         "repeats": repeats,
         "clock": "CLOCK_THREAD_CPUTIME_ID",
-        "machine": machine_info()["cpu"],
+        "machine": _cpu(),
     }
     if aba_us:
         res["pin_aba_us"] = statistics.median(aba_us)
         res["ratio_to_pin_aba"] = res["ns_per_step"] / 1e3 / res["pin_aba_us"]
     return res
+
+
+def _cpu() -> str:
+    import platform
+
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or platform.machine()
 
 
 def _aba_timer(setup, N: int = 2000):
