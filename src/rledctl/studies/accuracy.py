@@ -1,0 +1,75 @@
+"""How accurately the loop integrates the plant: the error of its integrator against a
+fine-step reference under the same voltages.
+
+The loop's plant step (:func:`rledctl.sim.loop.exponential_rk4`, ``substeps`` steps per
+sample, the same scheme on both backends) is replayed with the voltages u_k a compiled run
+applied (logged at every sample), and compared with classical RK4 at ``reference_substeps``
+steps per sample from the same initial state. Replaying the voltages (rather than closing
+the loop twice) measures the integrator alone: the sgn(Ĩ) relay would amplify any difference
+— a one-ulp change of q(0) — into the closed loop's own sensitivity.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from typing import Any
+
+import numpy as np
+
+from rledctl.control.ops import NUMPY
+from rledctl.sim.loop import exponential_rk4, integrator_parameters, rk4, substeps_for
+from rledctl.sim.plant import rled_residual
+from rledctl.sim.system import Setup
+
+__all__ = ["integration_error"]
+
+
+def integration_error(
+    setup: Setup, duration: float = 1.0, reference_substeps: int = 32, substeps: int | None = None
+) -> dict[str, Any]:
+    """Max |Δq| [rad], |Δq̇| [rad/s] and |ΔI| [A] over ``duration`` of the loop's plant
+    integration against classical RK4 with ``reference_substeps`` steps per sample.
+
+    Args:
+        setup: the run (its plant, Ts, initial state; the voltages come from a compiled run
+            of it logged at every sample).
+        duration: simulated time [s] compared.
+        reference_substeps: RK4 steps per sample of the reference.
+        substeps: the integrator's steps per sample (default: the setup's rule).
+    """
+    from rledctl.sim.compiled import run_compiled
+
+    s = setup.settings
+    run = replace(setup, settings=replace(s, duration=duration, log_every=1, progress=False))
+    result = run_compiled(run)
+    if result.info["status"] != "ok":
+        raise RuntimeError(f"integration_error: the run {result.info['status']}")
+    plant, n, Ts = setup.plant, setup.plant.n, s.Ts
+    m = substeps or substeps_for(s, plant)
+    z = np.zeros(n)
+    x0 = np.concatenate(
+        [np.asarray(setup.q0, float)]
+        + [z if v is None else np.asarray(v, float) for v in (setup.q_dot0, setup.I0)]
+    )
+    coeffs = integrator_parameters(plant, x0[:n], Ts / m)
+    pp = {**plant.parameters(), "KN_over_M": coeffs["KN_over_M"]}
+
+    def residual(x, u):
+        return rled_residual(NUMPY, x, u, plant.aba, pp)
+
+    x, ref = x0.copy(), x0.copy()
+    worst = np.zeros(3)
+    for u in result.u[:-1]:
+        x = exponential_rk4(NUMPY, residual, x, u, coeffs, m)
+        ref = rk4(plant.state_derivative, ref, u, Ts / reference_substeps, reference_substeps)
+        d = np.abs(x - ref)
+        worst = np.maximum(worst, [d[:n].max(), d[n : 2 * n].max(), d[2 * n :].max()])
+    return {
+        "q": float(worst[0]),
+        "q_dot": float(worst[1]),
+        "I": float(worst[2]),
+        "duration": duration,
+        "substeps": m,
+        "reference_substeps": reference_substeps,
+        "samples": int(result.u.shape[0] - 1),
+    }
