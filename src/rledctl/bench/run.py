@@ -19,6 +19,7 @@ from rledctl.bench.export import EXPORT_BENCHMARKS
 from rledctl.bench.laws import LAW_BENCHMARKS
 from rledctl.bench.loop import LOOP_BENCHMARKS
 from rledctl.bench.regressor import REGRESSOR_BENCHMARKS
+from rledctl.bench.tune import TUNE_BENCHMARKS
 
 __all__ = ["BENCHMARKS", "format_table", "run_benchmarks", "to_json"]
 
@@ -28,6 +29,7 @@ BENCHMARKS: dict[str, Benchmark] = {
     **LOOP_BENCHMARKS,
     **LAW_BENCHMARKS,
     **EXPORT_BENCHMARKS,
+    **TUNE_BENCHMARKS,  # rledctl tune of a 7-dof arm (bench/tune.py)
 }
 
 

@@ -12,6 +12,7 @@ import argparse
 import sys
 
 from rledctl.cli.common import positive_float, print_json, print_table, quiet_stdout
+from rledctl.cli.joint_args import add_joint_arguments, joint_selection
 
 
 def configure(p: argparse.ArgumentParser) -> None:
@@ -24,6 +25,7 @@ def configure(p: argparse.ArgumentParser) -> None:
         help="supply voltage, every joint's voltage_limit (default 48)",
     )
     p.add_argument("--out", default=".", metavar="DIR", help="output directory (default .)")
+    add_joint_arguments(p)
     p.add_argument("--json", action="store_true", help="one JSON object on stdout")
 
 
@@ -31,7 +33,7 @@ def run(args: argparse.Namespace) -> int:
     from rledctl.studies.sizing import init_robot
 
     with quiet_stdout(args.json):
-        res = init_robot(args.robot, args.out, voltage=args.voltage)
+        res = init_robot(args.robot, args.out, voltage=args.voltage, **joint_selection(args))
     rep, sug = res["report"], res["suggestion"]
     if args.json:
         print_json(res)

@@ -3,7 +3,7 @@
 Every subcommand is one :class:`Command` in :data:`COMMANDS` (its name, help, a
 function adding its arguments and a function running it and returning the exit
 code); each lives in its own module of :mod:`rledctl.cli` (``robots``, ``regressor``,
-``simulate``, ``animate``, ``check``, ``compare``, ``sweep``, ``bench``, ``cache``) as
+``simulate``, ``animate``, ``check``, ``tune``, ``compare``, ``sweep``, ``bench``, ``cache``) as
 ``configure(parser)`` and ``run(args)``, sharing :mod:`rledctl.cli.common`.
 
 Exit codes: 0 success; 1 a check failed (``regressor --check``), a simulation diverged,
@@ -35,6 +35,7 @@ from rledctl.cli import (
     robots,
     simulate,
     sweep,
+    tune,
 )
 from rledctl.cli.common import one_line
 from rledctl.errors import RledError
@@ -84,6 +85,12 @@ COMMANDS: tuple[Command, ...] = (
         "write a sized actuator template and a gains: auto scenario for an arm",
         init.configure,
         init.run,
+    ),
+    Command(
+        "tune",
+        "search the gains beyond gains: auto (certified, then simulated): a tuned scenario",
+        tune.configure,
+        tune.run,
     ),
     Command(
         "compare",

@@ -6,6 +6,7 @@ import argparse
 import sys
 
 from rledctl.cli.common import positive_int, print_json, quiet_stdout
+from rledctl.cli.joint_args import add_joint_arguments, joint_selection
 from rledctl.symbolic.validation import CHECK_TOL, check_regressor
 
 _CHECK_LABELS = {
@@ -31,6 +32,7 @@ def configure(p: argparse.ArgumentParser) -> None:
         help="random (q, v, a) of the check (default 200)",
     )
     p.add_argument("--seed", type=int, default=0, help="seed of the check's samples (default 0)")
+    add_joint_arguments(p)
     p.add_argument("--json", action="store_true", help="one JSON object on stdout")
 
 
@@ -39,7 +41,7 @@ def run(args: argparse.Namespace) -> int:
     from rledctl.symbolic.regressor import derive_regressor
 
     with quiet_stdout(args.json):
-        robot = load_robot(args.robot)
+        robot = load_robot(args.robot, **joint_selection(args))
         reg = derive_regressor(robot)
         check = check_regressor(reg, args.samples, args.seed) if args.check else None
     rows = []

@@ -3,8 +3,9 @@
 Without arguments, the paper's canonical case (``configs/two_link_paper.yaml``);
 ``--controller``, ``--trajectory``, ``--duration`` and ``--ts`` override the scenario.
 The output directory (``--out``, default ``out/<scenario name>``) is checked before the
-run: an existing result there is not replaced unless ``--force``, and the result and its
-figures are written atomically (:meth:`rledctl.sim.results.SimResult.save`).
+run: an existing result there is not replaced unless ``--force``, and the result, its
+figures and ``scenario.yaml`` (the scenario as run, ``gains: auto``'s numbers as a comment)
+are written atomically (:meth:`rledctl.sim.results.SimResult.save`).
 """
 
 from __future__ import annotations
@@ -14,6 +15,7 @@ import sys
 from pathlib import Path
 
 from rledctl.cli.common import fmt, positive_float, print_json, print_table, quiet_stdout
+from rledctl.cli.joint_args import add_joint_arguments, apply_joint_selection, joint_selection
 from rledctl.errors import RledError
 from rledctl.sim.results import check_writable_result_dir
 
@@ -31,6 +33,7 @@ def configure(p: argparse.ArgumentParser) -> None:
     p.add_argument("--duration", type=positive_float, metavar="S", help="simulated time [s]")
     p.add_argument("--ts", type=positive_float, metavar="S", help="sample period Ts [s]")
     p.add_argument("--backend", default=None, help="simulation backend (python, compiled)")
+    add_joint_arguments(p)
     p.add_argument("--out", metavar="DIR", help="output directory (default out/<scenario>)")
     p.add_argument("--no-figures", action="store_true", help="do not write the figures")
     p.add_argument(
@@ -82,7 +85,7 @@ def run(args: argparse.Namespace) -> int:
     kwargs = {} if args.backend is None else {"backend": args.backend}
     with quiet_stdout(args.json):
         result = simulate(scenario, progress=None if not args.json else False, **kwargs)
-        figures = _save(result, out, write_figures if not args.no_figures else None)
+        figures = _save(result, out, write_figures if not args.no_figures else None, scenario)
         animation = None
         if args.animate:
             from rledctl.cli.animate import write_for_run
@@ -91,6 +94,7 @@ def run(args: argparse.Namespace) -> int:
     metrics = result.metrics
     if args.json:
         extra = {"animation": str(animation[0])} if animation else {}
+        extra["divergence"] = result.info.get("divergence")  # {t, cause} or None
         print_json({"scenario": scenario.name, "out": str(out), **extra, **metrics})
     else:
         _print_metrics(scenario.name, result, out, figures)
@@ -104,14 +108,27 @@ def run(args: argparse.Namespace) -> int:
     return 0 if metrics["status"] == "ok" else 1
 
 
-def _save(result, out: Path, write_figures) -> list[Path]:
-    """Save ``result`` with its figures in one atomic directory write; the figure paths."""
+def _save(result, out: Path, write_figures, scenario=None) -> list[Path]:
+    """Save ``result`` with its figures and ``scenario.yaml`` (the scenario as run, gains:
+    auto's numbers as a comment) in one atomic directory write; the figure paths."""
+    from rledctl.studies.scenario_file import write_scenario
+
     written: list[Path] = []
-    also = (
-        None if write_figures is None else (lambda tmp: written.extend(write_figures(result, tmp)))
-    )
+
+    def also(tmp: Path) -> None:
+        if scenario is not None:
+            write_scenario(scenario, tmp / "scenario.yaml", dest_dir=out, header=_RUN_HEADER)
+        if write_figures is not None:
+            written.extend(write_figures(result, tmp))
+
     result.save(out, also=also)
     return [out / p.name for p in written]
+
+
+_RUN_HEADER = (
+    "The scenario this run simulated (rledctl simulate): `rledctl simulate scenario.yaml`\n"
+    "reproduces it; command-line options are folded in."
+)
 
 
 def _scenario_from_args(args: argparse.Namespace):
@@ -123,14 +140,15 @@ def _scenario_from_args(args: argparse.Namespace):
         scenario_for,
     )
 
+    sel = joint_selection(args)
     if args.robot is None:
-        scenario = load_scenario(canonical_scenario_path())
+        scenario = apply_joint_selection(load_scenario(canonical_scenario_path()), sel)
     elif args.robot.endswith((".yaml", ".yml")) and args.actuators is None:
-        scenario = load_scenario(args.robot)
+        scenario = apply_joint_selection(load_scenario(args.robot), sel)
     else:
         if args.actuators is None:
             raise RledError(f"simulate {args.robot}: give the actuator YAML too (ROBOT ACTUATORS)")
-        scenario = scenario_for(args.robot, args.actuators)
+        scenario = scenario_for(args.robot, args.actuators, **sel)
     updates = {}
     if args.controller:
         data = _read_yaml(args.controller)

@@ -38,6 +38,12 @@ __all__ = [
 ZOO_DEFAULT_LOCKED: dict[str, tuple[str, ...]] = {
     "panda": ("panda_finger_joint1", "panda_finger_joint2"),
     "z1": ("jointGripper",),
+    "baxter": (  # its electric grippers (one finger mimics the other)
+        "l_gripper_l_finger_joint",
+        "l_gripper_r_finger_joint",
+        "r_gripper_l_finger_joint",
+        "r_gripper_r_finger_joint",
+    ),
 }
 
 #: Zoo names offered by ``rledctl robots`` (fixed-base arms that load without meshes).

@@ -7,6 +7,9 @@
 - ``build``: robot, actuators, trajectory within the joint limits;
 - ``holding``: every motor holds the arm against gravity within its voltage limit (fail
   naming the joint along q_d, warn elsewhere in the range);
+- ``urdf_limits``: q̇_d against the URDF's velocity limits and the joint torques the run
+  needs along q_d (the true plant's D q̈_d + B q̇_d + G + friction) against its effort
+  limits (warn naming the joint);
 - ``gain_design``: the gains ``gains: auto`` would choose, each gain it would change
   (value given, value designed, formula: docs/gain_design.md);
 - ``theorem_gamma``: Theorem 1) γ ≥ max{1, κ} (a warning: sufficient, not necessary);
@@ -162,6 +165,7 @@ def check_scenario(scenario_or_path: Scenario | str | Path, points: int = 12) ->
     name = scenario.spec.controller.name
     findings = [_build_finding(setup, name)]
     findings.append(_holding_finding(setup))
+    findings.append(_urdf_limits_finding(setup))
     findings += _timing_findings(setup)
     ctrl = setup.controller
     if isinstance(ctrl, HybridAdaptiveRobust):
@@ -183,6 +187,7 @@ def check_scenario(scenario_or_path: Scenario | str | Path, points: int = 12) ->
             (
                 "build",
                 "holding",
+                "urdf_limits",
                 "gain_design",
                 "theorem_gamma",
                 "alpha_hat0_in_pi",
@@ -341,6 +346,55 @@ def _holding_finding(setup: Setup) -> Finding:
     return Finding(
         "holding", "pass", 0, 0, f"every motor holds the arm against gravity {what} over its range"
     )
+
+
+def _urdf_limits_finding(setup: Setup, samples: int = 201) -> Finding:
+    """q̇_d against the URDF's velocity limits, the predicted joint torques (link side: the
+    true plant's RNEA along q_d, plus friction) against its effort limits; warn per joint."""
+    robot, plant = setup.robot, setup.plant
+    t = np.linspace(0.0, setup.settings.duration, samples)
+    q_d, qd_dot, qd_ddot, _ = setup.trajectory.evaluate(t)
+    model = plant.model.copy()
+    model.armature = np.zeros(model.nv)
+    data = model.createData()
+    tau = np.array(
+        [
+            pin.rnea(model, data, qp, v, a)
+            for qp, v, a in zip(robot.to_pin_q(q_d), qd_dot, qd_ddot, strict=True)
+        ]
+    )
+    tau = tau + plant.friction(qd_dot)
+    v_need, tau_need = np.max(np.abs(qd_dot), axis=0), np.max(np.abs(tau), axis=0)
+    v_lim = np.asarray(robot.velocity_limit, float)
+    e_lim = np.asarray(robot.effort_limit, float)
+    problems = []
+    for what, need, lim, unit in (
+        ("velocity", v_need, v_lim, "rad/s"),
+        ("effort", tau_need, e_lim, "N·m"),
+    ):
+        for i in np.flatnonzero(np.isfinite(lim) & (lim > 0) & (need > lim)):
+            problems.append(
+                f"joint '{robot.joint_names[i]}': the run needs {need[i]:.3g} {unit} > URDF "
+                f"{what} limit {lim[i]:.3g} {unit}"
+            )
+    known = int(np.sum(np.isfinite(v_lim) & (v_lim > 0)) + np.sum(np.isfinite(e_lim) & (e_lim > 0)))
+    details = {"max_qd_dot": v_need, "max_torque": tau_need}
+    if problems:
+        msg = "; ".join(problems) + " (link-side torque: D q̈_d + B q̇_d + G + friction)"
+        return Finding("urdf_limits", "warn", len(problems), 0, msg, details)
+    if not known:
+        msg = "the URDF gives no velocity or effort limits: nothing to compare"
+        return Finding("urdf_limits", "pass", 0, 0, msg, details)
+    ratio_v = np.where(np.isfinite(v_lim) & (v_lim > 0), v_need / np.where(v_lim > 0, v_lim, 1), 0)
+    ratio_e = np.where(
+        np.isfinite(e_lim) & (e_lim > 0), tau_need / np.where(e_lim > 0, e_lim, 1), 0
+    )
+    msg = (
+        f"q_d within the URDF's velocity limits (at most {100 * float(np.max(ratio_v)):.3g} %) "
+        f"and the predicted joint torques within its effort limits (at most "
+        f"{100 * float(np.max(ratio_e)):.3g} %)"
+    )
+    return Finding("urdf_limits", "pass", 0, 0, msg, details)
 
 
 def _gain_design_finding(setup: Setup, gains) -> Finding:

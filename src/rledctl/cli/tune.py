@@ -1,0 +1,115 @@
+"""``rledctl tune SCENARIO | ROBOT ACTUATORS [--out F.yaml]``: gains beyond ``gains: auto``.
+
+Searches the design's constants (γ, κ/γ, Γ scale, σ scale, per-joint Γ) for the fastest
+certified convergence of the linearised sampled-data loop, refines with short compiled
+simulations (:mod:`rledctl.studies.tune`), writes the scenario with the tuned gains (and the
+certificate and the rule-vs-tuned report as comments) and prints the report.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from rledctl.cli.common import positive_float, positive_int, print_json, quiet_stdout
+from rledctl.cli.joint_args import add_joint_arguments, apply_joint_selection, joint_selection
+from rledctl.errors import RledError
+
+
+def configure(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "scenario",
+        metavar="SCENARIO|ROBOT",
+        help="scenario YAML (controller hybrid), or a robot (zoo/bundled name or URDF) "
+        "followed by its actuator YAML: the scenario `rledctl simulate ROBOT ACTUATORS` runs",
+    )
+    p.add_argument("actuators", nargs="?", help="actuator YAML (with ROBOT)")
+    p.add_argument(
+        "--out",
+        metavar="F.yaml",
+        help="the tuned scenario (default <scenario name>_tuned.yaml in the current directory)",
+    )
+    p.add_argument("--duration", type=positive_float, metavar="S", help="simulated time [s]")
+    p.add_argument(
+        "--min-decay",
+        type=positive_float,
+        default=2.0,
+        metavar="RATE",
+        help="certified margin: every oscillatory mode of the linearised loop decays at least "
+        "this fast [1/s] (|z| ≤ 1 − margin, margin = 1 − exp(−RATE·Ts); default 2)",
+    )
+    p.add_argument(
+        "--chatter",
+        type=positive_float,
+        default=2.0,
+        metavar="X",
+        help="each joint's TV(u)/s at most X × the rule's (default 2)",
+    )
+    p.add_argument(
+        "--points",
+        type=positive_int,
+        default=8,
+        metavar="N",
+        help="static points of the final certificate (default 8)",
+    )
+    p.add_argument(
+        "--budget",
+        type=positive_float,
+        default=90.0,
+        metavar="S",
+        help="wall seconds after which the search stops adding candidates (default 90)",
+    )
+    p.add_argument(
+        "--no-sim",
+        action="store_true",
+        help="linear search only: the certified optimum, not simulated",
+    )
+    p.add_argument(
+        "--quick", action="store_true", help="a small search (fewer knobs and simulations)"
+    )
+    add_joint_arguments(p)
+    p.add_argument("--json", action="store_true", help="print the report as JSON only")
+
+
+def run(args: argparse.Namespace) -> int:
+    from rledctl.sim.scenario import load_scenario, scenario_for
+    from rledctl.studies.tune import TuneSettings, tune, write_tuned_scenario
+
+    sel = joint_selection(args)
+    if args.actuators is not None:
+        scenario = scenario_for(args.scenario, args.actuators, **sel)
+    elif args.scenario.endswith((".yaml", ".yml")):
+        scenario = apply_joint_selection(load_scenario(args.scenario), sel)
+    else:
+        raise RledError(f"tune {args.scenario}: give the actuator YAML too (ROBOT ACTUATORS)")
+    if args.duration:
+        scenario = scenario.with_updates(simulation={"duration": args.duration})
+    chosen = {
+        "min_decay": args.min_decay,
+        "chatter": args.chatter,
+        "points": args.points,
+        "time_budget": args.budget,
+        "refine": not args.no_sim,
+    }
+    if args.quick:
+        chosen["points"] = min(args.points, TuneSettings.quick().points)
+        settings = TuneSettings.quick(**chosen)
+    else:
+        settings = TuneSettings(**chosen)
+    out = Path(args.out) if args.out else Path(f"{scenario.name}_tuned.yaml")
+    if out.exists() and out.is_dir():
+        raise RledError(f"--out {out}: is a directory (give a file name)")
+
+    def say(msg: str) -> None:
+        print(f"rledctl tune: {msg}", file=sys.stderr, flush=True)
+
+    with quiet_stdout(args.json):
+        report = tune(scenario, settings, progress=None if args.json else say)
+        path = write_tuned_scenario(scenario, report, out)
+    if args.json:
+        print_json({"out": str(path), **report.to_dict()})
+    else:
+        print(report.format())
+        print(f"wrote {path}")
+    return 0
