@@ -15,6 +15,7 @@ import ctypes
 import hashlib
 import json
 import os
+import re
 import shutil
 import statistics
 import subprocess
@@ -148,9 +149,13 @@ def export_controller(
     _prepare(out_dir, overwrite)
     desc = _description(setup, scenario_name, tl)
     magic = int(hashlib.sha256(_layout_key(tl).encode()).hexdigest()[:7], 16) + 1
-    layout = csource.Layout.of(tl, magic)
     out_dir.mkdir(parents=True, exist_ok=True)
-    files = list(csource.casadi_source(tl, out_dir))
+    c_law, h_law, work = csource.casadi_source(tl, out_dir)
+    files = [c_law, h_law]
+    state_work = max(
+        [w["SZ_W"] for fn, w in work.items() if fn != f"{name}_gain_map"] + [0]
+    )  # the law's and the reference's work vector live in the state
+    layout = csource.Layout.of(tl, magic, state_work)
     texts = {
         f"{name}_controller.h": csource.controller_h(tl, desc, layout),
         f"{name}_controller.c": csource.controller_c(tl, desc, layout),
@@ -167,11 +172,13 @@ def export_controller(
     _write_manifest(art)  # first: a failed build can be replaced by the next export
     if build:
         art.built = build_artefact(out_dir, name)
+        if art.built:
+            manifest["stack"] = measure_stack(out_dir, name)
         if art.built and timing:
             art.timing = measure_timing(out_dir, name, setup)
             manifest["timing"] = art.timing
     _write_manifest(art)
-    (out_dir / "README.md").write_text(readme(tl, desc, layout, art.timing))
+    (out_dir / "README.md").write_text(readme(tl, desc, layout, art.timing, manifest.get("stack")))
     art.files += [out_dir / "README.md", out_dir / f"{name}_controller.json"]
     return art
 
@@ -259,6 +266,7 @@ def _manifest(tl: TracedLaw, desc: csource.Description, layout: csource.Layout) 
             "I_d": layout.I_d,
             "alpha_hat": layout.alpha,
             "delta_hat": layout.delta,
+            "work": layout.w,
             "magic": layout.magic,
         },
         "has_reference": tl.ref_fn is not None,
@@ -336,6 +344,65 @@ def measure_timing(
         res["pin_aba_us"] = statistics.median(aba_us)
         res["ratio_to_pin_aba"] = res["ns_per_step"] / 1e3 / res["pin_aba_us"]
     return res
+
+
+_NOT_ON_STEP = re.compile(
+    r"(gain|_init|_ref\b|_step_ref|_params|_param_vector|_alpha_hat|_delta_hat|_current_demand|"
+    r"_sample\b|_strerror|_checkout|_release|_incref|_decref|_n_in|_n_out|_default_in|_name_"
+    r"|_sparsity_|_work|_casadi_|_reset_|_pack_ref_)"
+)
+
+
+def measure_stack(out_dir: Path, name: str) -> dict | None:
+    """An upper bound on the stack one ``<name>_step`` uses: the sum of the frames (gcc
+    ``-fstack-usage``, the Makefile's flags) of every function it can reach — its own, the
+    API's helpers and all of CasADi's law and reference functions (no recursion, so the
+    deepest chain is at most their sum). None without gcc or when a frame is dynamic."""
+    _, cc = _tools()
+    if cc is None:
+        return None
+    frames: dict[str, int] = {}
+    with tempfile.TemporaryDirectory(prefix="rledctl-stack-") as tmp:
+        for src in (f"{name}_law.c", f"{name}_controller.c"):
+            obj = Path(tmp) / (Path(src).stem + ".o")
+            proc = subprocess.run(
+                [
+                    cc,
+                    "-std=c99",
+                    "-O2",
+                    "-ffp-contract=off",
+                    "-fPIC",
+                    "-fstack-usage",
+                    "-c",
+                    str(Path(out_dir) / src),
+                    "-o",
+                    str(obj),
+                ],
+                capture_output=True,
+                text=True,
+            )
+            su = obj.with_suffix(".su")
+            if proc.returncode != 0 or not su.is_file():
+                return None
+            for line in su.read_text().splitlines():
+                where, size, kind = line.rsplit("\t", 2)
+                if kind.strip() not in ("static", "bounded"):
+                    return None
+                frames[where.rsplit(":", 1)[-1]] = int(size)
+    step = f"{name}_step" if f"{name}_step" in frames else f"{name}_step_ref"
+
+    def reachable(f: str) -> bool:
+        key = f[len(name) :] if f.startswith(name) else "_" + f
+        return f == step or not _NOT_ON_STEP.search(key)
+
+    on_path = {f: b for f, b in frames.items() if reachable(f)}
+    return {
+        "function": step,
+        "bound_bytes": int(sum(on_path.values())),
+        "largest_frame_bytes": int(max(on_path.values(), default=0)),
+        "frames": on_path,
+        "tool": "gcc -fstack-usage -O2",
+    }
 
 
 def _cpu() -> str:

@@ -130,11 +130,13 @@ class Layout:
     I_d: int
     alpha: int
     delta: int
+    w: int
     doubles: int
     magic: int
 
     @classmethod
-    def of(cls, tl: TracedLaw, magic: int) -> Layout:
+    def of(cls, tl: TracedLaw, magic: int, work: int = 0) -> Layout:
+        """The layout of ``tl``'s state with ``work`` doubles of CasADi work vector last."""
         x = _HEADER_SLOTS
         xb = x + tl.nx
         p = xb + tl.nx
@@ -142,8 +144,9 @@ class Layout:
         I_d = u + tl.n
         alpha = I_d + tl.n
         delta = alpha + tl.n_alpha
-        end = delta + tl.n_delta
-        return cls(x, xb, p, u, I_d, alpha, delta, max(end, _HEADER_SLOTS + 1), magic)
+        w = delta + tl.n_delta
+        end = w + int(work)
+        return cls(x, xb, p, u, I_d, alpha, delta, w, max(end, _HEADER_SLOTS + 1), magic)
 
 
 def inputs_in_c_order(tl: TracedLaw) -> tuple[str, ...]:
@@ -165,15 +168,16 @@ _ALLOWED_INCLUDES = {"<math.h>"}
 _HEAP = re.compile(r"\b(malloc|calloc|realloc|free|alloca)\s*\(")
 
 
-def casadi_source(tl: TracedLaw, out_dir: Path) -> tuple[Path, Path]:
+def casadi_source(tl: TracedLaw, out_dir: Path) -> tuple[Path, Path, dict[str, dict[str, int]]]:
     """Write ``<name>_law.c``/``.h`` with CasADi's ``CodeGenerator`` (``with_header``,
-    ``casadi_real`` = double, ``casadi_int`` = long long) and check them: no heap, no
-    include beyond ``<math.h>``, no work vectors (``_work`` sizes 0: everything is in the
-    state or on the stack as scalars).
+    ``casadi_real`` = double, ``casadi_int`` = long long), check them — no heap, no include
+    beyond ``<math.h>``, no integer work vector — and return the work sizes of each
+    function (``SZ_ARG``, ``SZ_RES``, ``SZ_IW``, ``SZ_W`` of the generated header: the
+    ``_work`` variant, whose double work vector then lives in the controller's state).
 
     Raises:
-        ConfigError: the generated code allocates, includes another header or needs
-            work vectors (one line naming what).
+        ConfigError: the generated code allocates, includes another header or needs an
+            integer work vector (one line naming what).
     """
     name = f"{tl.name}_law"
     opts = {"with_header": True, "casadi_real": "double", "casadi_int": "long long int"}
@@ -189,14 +193,25 @@ def casadi_source(tl: TracedLaw, out_dir: Path) -> tuple[Path, Path]:
             raise ConfigError(f"export: CasADi's generated code includes {inc} (only libm allowed)")
     if _HEAP.search(text):
         raise ConfigError("export: CasADi's generated code allocates memory (heap): refused")
+    header = h_path.read_text()
+    work: dict[str, dict[str, int]] = {}
     for fn in tl.functions():
-        if fn.sz_iw() > 0 and f"{fn.name()}_SZ_IW 0" not in h_path.read_text():
-            raise ConfigError(f"export: {fn.name()} needs an integer work vector: refused")
+        sizes = {}
+        for key in ("SZ_ARG", "SZ_RES", "SZ_IW", "SZ_W"):
+            m = re.search(rf"#define {re.escape(fn.name())}_{key} (\d+)", header)
+            if m is None:
+                raise ConfigError(f"export: CasADi's header has no {fn.name()}_{key}")
+            sizes[key] = int(m.group(1))
+        if sizes["SZ_IW"]:
+            raise ConfigError(
+                f"export: {fn.name()} needs an integer work vector ({sizes['SZ_IW']}): refused"
+            )
+        work[fn.name()] = sizes
     lines = text.splitlines(keepends=True)
     # after CasADi's leading comment block
     cut = next(i for i, line in enumerate(lines) if line.startswith("#ifdef __cplusplus"))
     c_path.write_text("".join(lines[:cut]) + _PRAGMAS + "".join(lines[cut:]))
-    return c_path, h_path
+    return c_path, h_path, work
 
 
 # --------------------------------------------------------------------------- the API header
@@ -467,11 +482,10 @@ def controller_c(tl: TracedLaw, desc: Description, layout: Layout) -> str:
 #define ID_ {L.I_d}                     /* I_d of the last sample ({tl.n}) */
 #define ALPHA_ {L.alpha}                  /* alpha_hat of the last sample ({tl.n_alpha}) */
 #define DELTA_ {L.delta}                  /* delta_hat of the last sample ({tl.n_delta}) */
+#define W_ {L.w}                      /* CasADi's work vector ({L.doubles - L.w}) */
 
 #define SZ_ARG_ ({law}_SZ_ARG > 0 ? {law}_SZ_ARG : 1)
 #define SZ_RES_ ({law}_SZ_RES > 0 ? {law}_SZ_RES : 1)
-#define SZ_IW_ ({law}_SZ_IW > 0 ? {law}_SZ_IW : 1)
-#define SZ_W_ ({law}_SZ_W > 0 ? {law}_SZ_W : 1)
 
 typedef char {P}_casadi_real_is_double_[(sizeof(casadi_real) == sizeof(double)) ? 1 : -1];
 
@@ -501,8 +515,6 @@ static int sample_({P}_state *s, {meas_params}, const double *ref, double *u) {{
   double t = d[K_] * {M}_TS;
   const casadi_real *arg[SZ_ARG_];
   casadi_real *res[SZ_RES_];
-  casadi_int iw[SZ_IW_];
-  casadi_real w[SZ_W_];
   arg[{arg_index["x"]}] = d + XB_;
 {set_meas}
   arg[{arg_index["t"]}] = &t;
@@ -517,7 +529,7 @@ static int sample_({P}_state *s, {meas_params}, const double *ref, double *u) {{
   res[2] = d + ID_;
   res[3] = d + ALPHA_;
   res[4] = d + DELTA_;
-  if ({law}(arg, res, iw, w, 0)) return {M}_ERR_EVAL;
+  if ({law}(arg, res, 0, d + W_, 0)) return {M}_ERR_EVAL;
   if (u) copy_(u, d + U_, {M}_N);
   return finite_(d + U_, {M}_N) ? {M}_OK : {M}_ERR_NONFINITE;
 }}
@@ -558,17 +570,15 @@ void {P}_default_params({P}_params *p) {{
         parts.append(
             f"""
 /* q_d, qd_dot, qd_ddot, qd_dddot (4 N doubles) of the scenario's trajectory at t. */
-static int reference_(double t, double *ref) {{
+static int reference_({P}_state *s, double t, double *ref) {{
   const casadi_real *arg[{ref_fn}_SZ_ARG > 0 ? {ref_fn}_SZ_ARG : 1];
   casadi_real *res[{ref_fn}_SZ_RES > 0 ? {ref_fn}_SZ_RES : 1];
-  casadi_int iw[{ref_fn}_SZ_IW > 0 ? {ref_fn}_SZ_IW : 1];
-  casadi_real w[{ref_fn}_SZ_W > 0 ? {ref_fn}_SZ_W : 1];
   arg[0] = &t;
   res[0] = ref;
   res[1] = ref + {M}_N;
   res[2] = ref + 2 * {M}_N;
   res[3] = ref + 3 * {M}_N;
-  return {ref_fn}(arg, res, iw, w, 0) ? {M}_ERR_EVAL : {M}_OK;
+  return {ref_fn}(arg, res, 0, s->opaque_ + W_, 0) ? {M}_ERR_EVAL : {M}_OK;
 }}
 
 int {P}_init({P}_state *s, size_t size, const {P}_params *p,
@@ -578,7 +588,7 @@ int {P}_init({P}_state *s, size_t size, const {P}_params *p,
   if (!s || {meas0_null}) return {M}_ERR_NULL;
   rc = reset_(s, size, p);
   if (rc) return rc;
-  if (reference_(0.0, ref)) return {M}_ERR_EVAL;
+  if (reference_(s, 0.0, ref)) return {M}_ERR_EVAL;
   return sample_(s, {meas0_names}, ref, u0);
 }}
 
@@ -593,7 +603,7 @@ int {P}_step({P}_state *s, long long k, {_meas_args(tl)}, double u[{M}_N]) {{
   }} else if ((double) k != d[K_]) {{
     return {M}_ERR_SAMPLE;
   }}
-  if (reference_(d[K_] * {M}_TS, ref)) return {M}_ERR_EVAL;
+  if (reference_(s, d[K_] * {M}_TS, ref)) return {M}_ERR_EVAL;
   return sample_(s, {meas_names}, ref, u);
 }}
 """
@@ -737,7 +747,6 @@ int {P}_params_from_gains(const {P}_gains *g, {P}_params *p) {{
   double out[{max(offset, 1)}];
   const casadi_real *arg[{fn}_SZ_ARG > 0 ? {fn}_SZ_ARG : 1];
   casadi_real *res[{fn}_SZ_RES > 0 ? {fn}_SZ_RES : 1];
-  casadi_int iw[{fn}_SZ_IW > 0 ? {fn}_SZ_IW : 1];
   casadi_real w[{fn}_SZ_W > 0 ? {fn}_SZ_W : 1];
   double *d = flat;
   int i;
@@ -747,7 +756,7 @@ int {P}_params_from_gains(const {P}_gains *g, {P}_params *p) {{
   if (!finite_(flat, {M}_N_GAINS)) return {M}_ERR_VALUE;
   arg[0] = flat;
   res[0] = out;
-  if ({fn}(arg, res, iw, w, 0)) return {M}_ERR_EVAL;
+  if ({fn}(arg, res, 0, w, 0)) return {M}_ERR_EVAL;
   if (!finite_(out, {offset})) return {M}_ERR_VALUE;
 {chr(10).join(scatter)}
   (void) i;

@@ -18,7 +18,12 @@ def _fmt(values, limit: int = 4) -> str:
 
 
 def readme(
-    tl: TracedLaw, desc, layout, timing: dict | None = None, verification: dict | None = None
+    tl: TracedLaw,
+    desc,
+    layout,
+    timing: dict | None = None,
+    stack: dict | None = None,
+    verification: dict | None = None,
 ) -> str:
     """The README text (markdown) of the artefact of ``tl``."""
     P, M = tl.name, tl.name.upper()
@@ -211,6 +216,14 @@ def readme(
         ]
     else:
         lines += ["Timing not measured (no build): run `make timing`.", ""]
+    if stack:
+        lines += [
+            f"Stack: at most **{stack['bound_bytes']} bytes** per `{stack['function']}` call "
+            f"(gcc `-fstack-usage` at `-O2`: the sum of the frames it can reach; the largest "
+            f"is {stack['largest_frame_bytes']} bytes). The state is "
+            f"{8 * layout.doubles} bytes (`sizeof({P}_state)`), CasADi's work vector included.",
+            "",
+        ]
     if verification:
         v = verification
         lines += [
