@@ -37,6 +37,7 @@ VM with one warning when there is no compiler) and drives it chunk by chunk.
 
 from __future__ import annotations
 
+import functools
 import time
 from dataclasses import dataclass, field
 from typing import Any
@@ -73,6 +74,7 @@ __all__ = [
     "SAMPLES_PER_CALL",
     "SIGNALS",
     "build_closed_loop",
+    "native_flags",
     "closed_loop_chunk",
     "compile_loop",
     "run_compiled",
@@ -81,18 +83,47 @@ __all__ = [
 #: Target samples per call of the compiled chunk (rounded to whole ``log_every`` blocks).
 SAMPLES_PER_CALL = 4000
 
-#: C compiler flags: codegen's -O2 plus hidden visibility (with the export macro kept), so
-#: CasADi's small helpers (casadi_sq, casadi_fabs, ...) are inlined instead of PLT calls, and
-#: no fused multiply-add contraction, so the C computes exactly what CasADi's VM computes
-#: (the replay of a block in the VM reproduces the compiled run bit for bit, on any CPU).
+#: C compiler flags: -O3 plus hidden visibility (with the export macro kept), so CasADi's
+#: small helpers (casadi_sq, casadi_fabs, ...) are inlined instead of PLT calls, and no fused
+#: multiply-add contraction and no fast-math, so the C computes exactly what CasADi's VM
+#: computes (the replay of a block in the VM reproduces the compiled run bit for bit). The
+#: library is built on the machine that runs it: :func:`native_flags` adds this CPU's
+#: ``-march`` (resolved to its name, so the cache key tells CPUs apart).
 FLAGS: tuple[str, ...] = (
-    "-O2",
+    "-O3",
     "-fPIC",
     "-shared",
     "-ffp-contract=off",
     "-fvisibility=hidden",
     "-DGCC_HASCLASSVISIBILITY",
 )
+
+
+@functools.cache
+def native_flags() -> tuple[str, ...]:
+    """``("-march=<this CPU>",)`` as gcc resolves ``-march=native`` (empty if it cannot)."""
+    import shutil
+    import subprocess
+
+    cc = shutil.which("gcc") or shutil.which("cc")
+    if cc is None:
+        return ()
+    try:
+        out = subprocess.run(
+            [cc, "-march=native", "-Q", "--help=target"],
+            capture_output=True,
+            text=True,
+            timeout=20,
+            check=True,
+        ).stdout
+    except (OSError, subprocess.SubprocessError):
+        return ()
+    for line in out.splitlines():
+        parts = line.split()
+        if len(parts) == 2 and parts[0] == "-march=" and parts[1].replace("-", "").isalnum():
+            return (f"-march={parts[1]}",)
+    return ()
+
 
 #: Symbolic ABAs up to this many instructions are expanded into the step at each use;
 #: larger ones are one C function called 4·substeps times (less code: faster to compile
@@ -204,6 +235,7 @@ def build_closed_loop(
             [ca.vertcat(*flat), ca.vertcat(*[v for _, v in sig])],
             ["X", "r", "p"],
             ["X_next", "y"],
+            {"cse": True},  # common subexpressions once (the same operations: same values)
         )
     except RuntimeError as exc:
         if "free" not in str(exc):
@@ -280,14 +312,15 @@ def compile_loop(
         setup: a :class:`~rledctl.sim.scenario.Setup`.
         samples: target samples per call (rounded up to whole ``log_every`` blocks).
         inline_dynamics: see :func:`build_closed_loop`.
-        flags: C compiler flags (default :data:`FLAGS`; part of the cache key).
+        flags: C compiler flags (default :data:`FLAGS` + :func:`native_flags`; part of the
+            cache key).
         parametric_plant: see :func:`build_closed_loop`.
     """
     t0 = time.perf_counter()
     loop = build_closed_loop(setup, inline_dynamics, parametric_plant)
     blocks = max(1, -(-int(samples) // loop.log_every))
     chunk = closed_loop_chunk(loop.step, loop.log_every, blocks)
-    fn = compile_function(chunk, FLAGS if flags is None else flags)
+    fn = compile_function(chunk, FLAGS + native_flags() if flags is None else flags)
     return CompiledLoop(loop, fn, blocks, fn is not chunk, time.perf_counter() - t0)
 
 
