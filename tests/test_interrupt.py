@@ -64,7 +64,7 @@ def test_sigterm_during_rledctl_simulate_saves_the_partial_run_and_exits_130(tmp
     ]
     cmd += ["--backend", "python", "--no-figures", "--no-check", "--out", str(out)]
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    time.sleep(3.0)
+    time.sleep(8.0)  # imports and build done (the 20 s python run itself takes much longer)
     proc.send_signal(signal.SIGTERM)
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 130, err
