@@ -159,3 +159,20 @@ def test_tracking_error_figure_rejects_a_bad_joint_index(tmp_path: Path) -> None
     assert path.stat().st_size > 1000
     with pytest.raises(IndexError):
         plot_tracking_error(_result(), 2, tmp_path / "x.png")
+
+
+def test_raise_if_diverged_raises_the_divergence_with_its_time_and_cause():
+    from rledctl.errors import DivergenceError
+    from rledctl.sim.run import simulate
+    from rledctl.sim.scenario import canonical_scenario_path, load_scenario
+
+    scenario = load_scenario(canonical_scenario_path()).with_updates(
+        simulation={"duration": 0.05, "max_current": 300.0}
+    )
+    result = simulate(scenario, progress=False)
+    match = r"run diverged at t = .* s: \|I\| = .* A exceeds"
+    with pytest.raises(DivergenceError, match=match) as e:
+        result.raise_if_diverged()
+    assert e.value.t == result.info["divergence"]["t"] and "max_current" in e.value.cause
+    ok = simulate(scenario.with_updates(simulation={"max_current": 1e4}), progress=False)
+    assert ok.raise_if_diverged() is ok

@@ -2,7 +2,8 @@
 
 ``RledError`` is the base; ``ConfigError`` is a bad user file or value (scenario,
 actuator YAML, CLI option), ``ModelError`` a robot description that cannot be used,
-``DivergenceError`` a simulation whose state left its configured bounds.
+``DivergenceError`` a simulation whose state left its configured bounds (raised by
+``SimResult.raise_if_diverged``; ``simulate`` itself returns the partial result).
 """
 
 from __future__ import annotations

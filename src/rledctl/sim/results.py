@@ -28,7 +28,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from rledctl.errors import ConfigError
+from rledctl.errors import ConfigError, DivergenceError
 
 __all__ = ["MANIFEST", "SimResult", "PI_SLACK", "check_writable_result_dir"]
 
@@ -105,6 +105,17 @@ class SimResult:
     def p(self) -> int:
         """Number of adapted parameters (columns of α̂)."""
         return self.alpha_hat.shape[1]
+
+    def raise_if_diverged(self) -> SimResult:
+        """This result, or :class:`~rledctl.errors.DivergenceError` (with ``t`` [s] and
+        ``cause``) if the run diverged — for scripts that treat a divergence as a failure
+        (``simulate(...)`` itself returns the partial result and says so in ``info``)."""
+        if self.info.get("status") == "diverged":
+            d = self.info.get("divergence") or {}
+            t, cause = d.get("t"), d.get("cause", "divergence")
+            where = "" if t is None else f" at t = {t:.6g} s"
+            raise DivergenceError(f"run diverged{where}: {cause}", t=t, cause=cause)
+        return self
 
     @property
     def q_tilde(self) -> NDArray[np.float64]:
