@@ -464,4 +464,7 @@ def test_sources_are_c99_without_heap_and_include_only_libm(paper):
         }, (fname, includes)
     mk = (art.out_dir / "Makefile").read_text()
     assert "-std=c99 -Wall -Wextra -Werror -O2" in mk
+    for fname in (f"{name}_controller.c", f"{name}_law.c"):  # -pedantic holds too
+        flags = ["-std=c99", "-pedantic", "-Wall", "-Wextra", "-Werror", "-fsyntax-only"]
+        subprocess.run(["gcc", *flags, str(art.out_dir / fname)], check=True)
     assert math.isfinite(art.manifest["Ts"])
