@@ -206,3 +206,31 @@ def test_divergence_stops_the_run_with_time_and_cause_and_keeps_the_log():
     assert res.t[-1] == pytest.approx(div["t"])
     assert len(res.t) >= 2 and np.max(np.abs(res.I[-1])) > 50.0
     assert res.metrics["status"] == "diverged"
+
+
+def test_a_massless_intermediate_link_gives_a_finite_plant(tmp_path):
+    """A zero-mass link between two joints (common in URDFs) is scaled without NaN."""
+    from rledctl import load_robot
+
+    urdf = tmp_path / "massless.urdf"
+    urdf.write_text(
+        """<robot name="massless"><link name="base"/>
+  <joint name="j1" type="revolute"><parent link="base"/><child link="l1"/>
+    <axis xyz="0 0 1"/><limit lower="-3" upper="3" effort="10" velocity="3"/></joint>
+  <link name="l1"><inertial><mass value="0"/>
+    <inertia ixx="0" ixy="0" ixz="0" iyy="0" iyz="0" izz="0"/></inertial></link>
+  <joint name="j2" type="revolute"><parent link="l1"/><child link="l2"/>
+    <origin xyz="0.3 0 0"/><axis xyz="0 1 0"/>
+    <limit lower="-3" upper="3" effort="10" velocity="3"/></joint>
+  <link name="l2"><inertial><origin xyz="0.2 0 0"/><mass value="1.0"/>
+    <inertia ixx="0.01" ixy="0" ixz="0" iyy="0.01" iyz="0" izz="0.01"/></inertial></link>
+</robot>"""
+    )
+    robot = load_robot(urdf)
+    joints = {j: {"L": 1e-3, "R": 1.0, "KN": 1.0, "J": 0.01} for j in robot.joint_names}
+    actuators = ActuatorSet.from_dict({"joints": joints}, robot)
+    plant = RLEDPlant(robot, actuators, PlantDeviations(inertia_scale=1.2))
+    for i in range(1, plant.model.njoints):
+        assert np.all(np.isfinite(np.asarray(plant.model.inertias[i].toDynamicParameters())))
+    q_ddot, I_dot = plant.dynamics(np.array([0.1, 0.2]), np.zeros(2), np.ones(2), np.zeros(2))
+    assert np.all(np.isfinite(q_ddot)) and np.all(np.isfinite(I_dot))

@@ -205,7 +205,7 @@ def plant_model(robot: RobotModel, deviations: PlantDeviations) -> pin.Model:
         raise ConfigError(f"plant.inertia_scale must be finite and > 0 (got {scale.tolist()})")
     for i in range(1, model.njoints):
         pi = np.asarray(model.inertias[i].toDynamicParameters()) * scale[i - 1]
-        model.inertias[i] = pin.Inertia.FromDynamicParameters(pi)
+        model.inertias[i] = _inertia_from_parameters(pi)
     for p in deviations.payloads:
         if not model.existFrame(p.frame):
             frames = ", ".join(f.name for f in model.frames if f.name != "universe")
@@ -272,3 +272,13 @@ def rled_rhs(ops: Ops, x, u, aba: Callable, p: Mapping[str, Any]):
         tau = tau - joint_friction(ops, q_dot, p)
     I_dot = (u - p["R"] * I - p["Ke"] * q_dot) * p["L_inv"]
     return ops.concat([q_dot, aba(q, q_dot, tau), I_dot])
+
+
+def _inertia_from_parameters(pi: np.ndarray) -> pin.Inertia:
+    """``pin.Inertia.FromDynamicParameters`` that also takes a massless body (m = 0: the
+    centre of mass is undefined, Pinocchio's conversion divides by m and gives NaN)."""
+    if pi[0] != 0.0:
+        return pin.Inertia.FromDynamicParameters(pi)
+    Ixx, Ixy, Iyy, Ixz, Iyz, Izz = pi[4:]
+    rot = np.array([[Ixx, Ixy, Ixz], [Ixy, Iyy, Iyz], [Ixz, Iyz, Izz]])
+    return pin.Inertia(0.0, np.zeros(3), rot)
