@@ -16,8 +16,10 @@ Measured here (Ts = 1e-4 s, 2 substeps; relative = max|Δu| / max|u|):
 from __future__ import annotations
 
 import ctypes
+import json
 import math
 import re
+import shutil
 import subprocess
 from dataclasses import replace
 from pathlib import Path
@@ -449,6 +451,27 @@ def test_cli_export_writes_sources_and_refuses_bad_input(tmp_path, capsys):
     assert "not a C identifier" in capsys.readouterr().err
 
 
+def test_a_parameter_named_like_a_c_keyword_is_refused(paper):
+    class Keyword(PositionOnlyPD):
+        def parameters(self):
+            return {**super().parameters(), "double": np.array([1.0])}
+
+    setup = paper[0].build()
+    law = Keyword(2, setup.settings.Ts, setup.trajectory, np.ones(2))
+    with pytest.raises(ConfigError, match="'double' cannot be a C struct field"):
+        trace_law(law, setup.trajectory, "kw")
+
+
+def test_cli_export_verify_reports_the_agreement(tmp_path, capsys):
+    out = tmp_path / "v"
+    args = ["export", str(CONFIGS / "two_link_practical.yaml"), "--out", str(out), "--verify"]
+    assert main([*args, "--duration", "0.05", "--json"]) == 0
+    report = json.loads(capsys.readouterr().out)
+    assert report["verify"]["ok"] and report["verify"]["rel_du"] <= 1e-12
+    assert report["timing"]["ns_per_step"] > 0 and "ratio_to_pin_aba" in report["timing"]
+    assert "Verified by `rledctl export --verify`" in (out / "README.md").read_text()
+
+
 def test_sources_are_c99_without_heap_and_include_only_libm(paper):
     _, art = paper
     name = art.name
@@ -464,6 +487,15 @@ def test_sources_are_c99_without_heap_and_include_only_libm(paper):
         }, (fname, includes)
     mk = (art.out_dir / "Makefile").read_text()
     assert "-std=c99 -Wall -Wextra -Werror -O2" in mk
+    if shutil.which("nm"):  # every external symbol carries the prefix: exports link together
+        out = subprocess.run(
+            ["nm", "-g", "--defined-only", str(art.static_library)],
+            capture_output=True,
+            text=True,
+            check=True,
+        ).stdout
+        symbols = [ln.split()[-1] for ln in out.splitlines() if len(ln.split()) == 3]
+        assert symbols and all(sym.startswith(f"{name}_") for sym in symbols), symbols
     for fname in (f"{name}_controller.c", f"{name}_law.c"):  # -pedantic holds too
         flags = ["-std=c99", "-pedantic", "-Wall", "-Wextra", "-Werror", "-fsyntax-only"]
         subprocess.run(["gcc", *flags, str(art.out_dir / fname)], check=True)

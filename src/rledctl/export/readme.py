@@ -23,7 +23,6 @@ def readme(
     layout,
     timing: dict | None = None,
     stack: dict | None = None,
-    verification: dict | None = None,
 ) -> str:
     """The README text (markdown) of the artefact of ``tl``."""
     P, M = tl.name, tl.name.upper()
@@ -222,15 +221,6 @@ def readme(
             f"(gcc `-fstack-usage` at `-O2`: the sum of the frames it can reach; the largest "
             f"is {stack['largest_frame_bytes']} bytes). The state is "
             f"{8 * layout.doubles} bytes (`sizeof({P}_state)`), CasADi's work vector included.",
-            "",
-        ]
-    if verification:
-        v = verification
-        lines += [
-            f"Verified by `rledctl export --verify`: the C controller (`lib{P}.so`) against "
-            f"rledctl's python plant over {v['duration']:g} s ({v['steps']} samples) gives "
-            f"max|Δu| = {v['max_abs_du']:.2e} V ({v['rel_du']:.1e} relative) against the "
-            f"{v['reference']} backend's log.",
             "",
         ]
     lines += [

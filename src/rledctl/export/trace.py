@@ -67,11 +67,24 @@ class Field:
         }
 
 
+#: C99 keywords (a parameter named like one could not be a struct field).
+C_KEYWORDS = frozenset(
+    "auto break case char const continue default do double else enum extern float for goto if "
+    "inline int long register restrict return short signed sizeof static struct switch typedef "
+    "union unsigned void volatile while _Bool _Complex _Imaginary".split()
+)
+
+
 def _fields(values: Mapping[str, Any], what: str, law_name: str) -> tuple[Field, ...]:
     out, offset = [], 0
     for key, v in values.items():
-        if not isinstance(key, str) or not key.isidentifier():
+        if not isinstance(key, str) or not (key.isidentifier() and key.isascii()):
             raise ConfigError(f"law '{law_name}': {what} field {key!r} is not a C identifier")
+        if key in C_KEYWORDS or key.endswith("_"):
+            raise ConfigError(
+                f"law '{law_name}': {what} field '{key}' cannot be a C struct field "
+                "(a C keyword, or ending in '_'): rename it"
+            )
         a = np.atleast_1d(np.asarray(v, dtype=float)).ravel()
         if not np.all(np.isfinite(a)):
             raise ConfigError(f"law '{law_name}': {what} field '{key}' is not finite: {a.tolist()}")
