@@ -149,24 +149,14 @@ def export_controller(
     _prepare(out_dir, overwrite)
     desc = _description(setup, scenario_name, tl)
     magic = int(hashlib.sha256(_layout_key(tl).encode()).hexdigest()[:7], 16) + 1
+    created = not out_dir.exists()
     out_dir.mkdir(parents=True, exist_ok=True)
-    c_law, h_law, work = csource.casadi_source(tl, out_dir)
-    files = [c_law, h_law]
-    state_work = max(
-        [w["SZ_W"] for fn, w in work.items() if fn != f"{name}_gain_map"] + [0]
-    )  # the law's and the reference's work vector live in the state
-    layout = csource.Layout.of(tl, magic, state_work)
-    texts = {
-        f"{name}_controller.h": csource.controller_h(tl, desc, layout),
-        f"{name}_controller.c": csource.controller_c(tl, desc, layout),
-        "main.c": csource.example_c(tl, desc),
-        "timing.c": csource.timing_c(tl, desc),
-        "Makefile": csource.makefile(tl),
-    }
-    for fname, text in texts.items():
-        path = out_dir / fname
-        path.write_text(text)
-        files.append(path)
+    try:
+        files, layout = _write_sources(tl, desc, magic, out_dir)
+    except BaseException:
+        if created:  # nothing half-written left behind (the next export would refuse it)
+            shutil.rmtree(out_dir, ignore_errors=True)
+        raise
     manifest = _manifest(tl, desc, layout)
     art = Artefact(out_dir, name, manifest, files=files)
     _write_manifest(art)  # first: a failed build can be replaced by the next export
@@ -181,6 +171,28 @@ def export_controller(
     (out_dir / "README.md").write_text(readme(tl, desc, layout, art.timing, manifest.get("stack")))
     art.files += [out_dir / "README.md", out_dir / f"{name}_controller.json"]
     return art
+
+
+def _write_sources(tl: TracedLaw, desc, magic: int, out_dir: Path):
+    """CasADi's ``<name>_law.c``/``.h``, the API, example, timing program and Makefile."""
+    name = tl.name
+    c_law, h_law, work = csource.casadi_source(tl, out_dir)
+    files = [c_law, h_law]
+    # the law's and the reference's work vectors live in the state (the gains map's on the stack)
+    state_work = max([w["SZ_W"] for fn, w in work.items() if fn != f"{name}_gain_map"] + [0])
+    layout = csource.Layout.of(tl, magic, state_work)
+    texts = {
+        f"{name}_controller.h": csource.controller_h(tl, desc, layout),
+        f"{name}_controller.c": csource.controller_c(tl, desc, layout),
+        "main.c": csource.example_c(tl, desc),
+        "timing.c": csource.timing_c(tl, desc),
+        "Makefile": csource.makefile(tl),
+    }
+    for fname, text in texts.items():
+        path = out_dir / fname
+        path.write_text(text)
+        files.append(path)
+    return files, layout
 
 
 def _prepare(out_dir: Path, overwrite: bool) -> None:
