@@ -61,7 +61,9 @@ def readme(
         "",
         "Flags: `-std=c99 -Wall -Wextra -Werror -O2 -ffp-contract=off -fPIC` (no fused "
         "multiply-add contraction: the C computes what the simulator computed, bit for bit). "
-        f"Link `lib{P}.a` and `-lm`; include `{P}_controller.h`.",
+        f"Link `lib{P}.a` and `-lm`; include `{P}_controller.h`. Cross-compile with "
+        "`make CC=<target>-gcc`; add target flags with `make EXTRA_CFLAGS=...` (keep "
+        "`-ffp-contract=off` for results identical to the simulation's).",
         "",
         "## The loop",
         "",
