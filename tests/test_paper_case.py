@@ -16,10 +16,12 @@ from rledctl.sim.scenario import canonical_scenario_path, load_scenario
 LAST_QUARTER_BOUND = 1e-3  # [rad], README: measured 3.2e-4 / 2.7e-4
 
 
-@pytest.fixture(scope="module")
-def paper_run():
+@pytest.fixture(scope="module", params=["compiled", pytest.param("python", marks=pytest.mark.slow)])
+def paper_run(request):
+    """The full 20 s, logged at every sample, on the default backend (and, in the slow set,
+    on the python reference backend: the claims hold on both)."""
     scenario = load_scenario(canonical_scenario_path()).with_updates(simulation={"log_every": 1})
-    return simulate(scenario, backend="python", progress=False)
+    return simulate(scenario, backend=request.param, progress=False)
 
 
 def test_paper_case_converges_twenty_fold_below_its_first_second(paper_run):
