@@ -120,13 +120,13 @@ def write_scenario(
 
 
 def _relative(target: Path, dest: Path) -> str:
-    """``target`` relative to ``dest`` when that needs at most two ``..``, else absolute."""
+    """``target`` relative to ``dest`` when that needs at most one ``..``, else absolute."""
     target = target.resolve()
     try:
         rel = os.path.relpath(target, dest.resolve())
     except ValueError:  # another drive (Windows)
         return str(target)
-    return rel if rel.split(os.sep)[:3].count("..") < 3 else str(target)
+    return rel if rel.split(os.sep)[:2].count("..") < 2 else str(target)
 
 
 def _comment(text: str) -> str:

@@ -241,7 +241,7 @@ class TuneReport:
                     name,
                     Knobs(**_knob_args(r["knobs"])).label(),
                     f"{lin['rate']:.3g}",
-                    f"{lin['max_abs_z']:.7f}",
+                    _z(lin["max_abs_z"]),
                     f"{lin['fast_decay']:.3g}",
                     _g(sim.get("worst_rms")),
                     _g(sim.get("max_abs_u")),
@@ -281,8 +281,8 @@ class TuneReport:
         m = self.margin
         lines.append(
             f"certified at {self.tuned['linear']['points']} static points (models (a), (b)): "
-            f"max|z| = {self.tuned['linear']['max_abs_z']:.7f} < 1, oscillatory modes "
-            f"|z| ≤ {self.tuned['linear']['max_abs_z_fast']:.7f} ≤ 1 − {m['margin']:.3g} "
+            f"max|z| = {_z(self.tuned['linear']['max_abs_z'])} < 1, oscillatory modes "
+            f"|z| ≤ {_z(self.tuned['linear']['max_abs_z_fast'])} ≤ 1 − {m['margin']:.3g} "
             f"(decay ≥ {m['min_decay']:.3g} 1/s); convergence rate "
             f"{self.tuned['linear']['rate']:.3g} 1/s (rule {self.rule['linear']['rate']:.3g})"
         )
@@ -351,8 +351,8 @@ def write_tuned_scenario(scenario, report: TuneReport, path: str | Path) -> Path
             "certified, linearised sampled-data loop (rledctl check's), adaptation on, models",
             f"(a) perfect current and (b) motor electrics at {report.tuned['linear']['points']} "
             "static points of q_d:",
-            f"  max|z| = {report.tuned['linear']['max_abs_z']:.7f} < 1; oscillatory modes "
-            f"|z| ≤ {report.tuned['linear']['max_abs_z_fast']:.7f} ≤ 1 − margin, margin = "
+            f"  max|z| = {_z(report.tuned['linear']['max_abs_z'])} < 1; oscillatory modes "
+            f"|z| ≤ {_z(report.tuned['linear']['max_abs_z_fast'])} ≤ 1 − margin, margin = "
             f"{report.margin['margin']:.3g} (decay ≥ {report.margin['min_decay']:.3g} 1/s at "
             f"Ts = {report.margin['Ts']:g} s)",
             f"  convergence rate (adaptation frozen) {report.tuned['linear']['rate']:.3g} 1/s; "
@@ -512,7 +512,7 @@ class _Tuner:
 
     def feasible(self, lin: dict[str, Any]) -> tuple[bool, str]:
         if not lin["max_abs_z"] < 1.0:
-            return False, f"unstable: max|z| = {lin['max_abs_z']:.7f}"
+            return False, f"unstable: max|z| = {_z(lin['max_abs_z'])}"
         if lin["fast_decay"] < self.min_decay:
             return False, (
                 f"margin: an oscillatory mode decays at {lin['fast_decay']:.3g} < "
@@ -628,7 +628,7 @@ class _Tuner:
             )
         elif rule_lin["max_abs_z"] >= 1.0:
             self.notes.append(
-                f"the rule's linearised loop is unstable (max|z| = {rule_lin['max_abs_z']:.7f})"
+                f"the rule's linearised loop is unstable (max|z| = {_z(rule_lin['max_abs_z'])})"
             )
         self.record(rule, "rule", rule_lin, *self.feasible(rule_lin))
 
@@ -866,6 +866,14 @@ def _sim_comment(report: TuneReport) -> list[str]:
         f"{_g(r['max_abs_I'])} → {_g(t['max_abs_I'])} A; max TV(u)/s "
         f"{_g(r['max_tv_per_s'])} → {_g(t['max_tv_per_s'])} V/s",
     ]
+
+
+def _z(abs_z: float) -> str:
+    """|z| near 1 as ``1 − 3.2e-08`` (seven decimals would print 1.0000000)."""
+    d = 1.0 - float(abs_z)
+    if abs(d) < 1e-3:
+        return f"1 − {d:.2g}" if d >= 0 else f"1 + {-d:.2g}"
+    return f"{abs_z:.5f}"
 
 
 def _decay(abs_z: float, Ts: float) -> float:
