@@ -1,0 +1,662 @@
+"""Ensembles: many plants of one structure stepped by one generated function.
+
+A Monte-Carlo robustness study runs the same loop on many plants (scaled inertias, payloads,
+motor values) and often many gains. With ``parametric_plant=True`` every such run already
+shares one library (:mod:`rledctl.sim.compiled`): what differs between them is only the
+number vector p and the initial state X0. An ensemble runs M of them in one call of one
+generated function, member after member:
+
+    ensemble(X0 (nX × N), R, P (np × N)) → (X_end (nX × N), Z (nZ × N·blocks))
+
+is ``guarded.map(N)`` (CasADi ``Function.map``, serial) of the single run's chunk
+(:func:`~rledctl.sim.chunks.closed_loop_chunk`) behind a switch on the member's sticky
+divergence code: a member whose code is set (it diverged, or it is an unused slot) is not
+stepped at all (its X passes through), so diverged members stop costing time while the
+others run on. R, the per-sample reference (t, q_d, q̇_d, q̈_d, q_d⁽³⁾, ν), is passed once
+for every member when they share the trajectory and have no current noise, else stacked
+(n_r × N·S). Each member calls exactly the single run's chunk on its own p, so its
+:class:`~rledctl.sim.results.SimResult` is the one :func:`~rledctl.sim.compiled.run_compiled`
+(``parametric_plant=True``) gives for it, bit for bit (tests/test_ensemble.py); the driver
+(:func:`run_ensemble`) applies run_compiled's logging and divergence replay to each member.
+
+**Why member after member, not sample after sample** (``step.map(N)`` chained per sample):
+a member then keeps its state and its p (np ≈ 190 doubles for the paper case, 1–3 k for a
+7-dof arm) in L1 for a whole chunk, exactly like a single run, whereas stepping N members
+per sample walks N·(nX + np) doubles per sample (the L1 of 32–48 KiB overflows from N ≈ 16
+for the paper case and N ≈ 2 for a 7-dof arm); the chunk's per-block logging is unchanged
+and the switch costs once per member and chunk instead of once per sample.
+
+**How many members per call** (:func:`member_limit`): the generated code does not grow
+with N (a C loop over members), so N is bounded by memory only: each member's whole log is
+held until the ensemble ends (``LOG_BUDGET`` for all members together; the paper case for
+5 s logged at 1 ms is ~1.1 MB a member, panda for 20 s ~22 MB), and one call's Z (and a
+stacked R) must stay small (``CALL_BUDGET``); at most :data:`MAX_MEMBERS` (32), beyond
+which the per-call Python work is amortised already and the sweep's tasks would get too
+coarse to keep two workers busy. N is a power of two (:func:`capacity_for`), so a sweep
+compiles at most a few libraries per structure (a smaller group fills the unused slots
+with idle members, which cost nothing).
+
+**Which runs can share an ensemble** (:func:`structure_key`): the same robot kinematics,
+law class, name, inputs and state fields, the same names and sizes of every entry of p
+(a structural option — boundary layer, voltage saturation, encoder, friction, su1995's
+velocity mode — shows as a field present or absent), the same model functions of the law
+(compared by their serialised CasADi form: computed torque's true-plant RNEA bakes the
+plant's inertias in, so its runs on different plants never share), and the same Ts,
+duration, log_every and substeps. A law not defined in ``rledctl.control`` (a plugin) could
+use a number that is not in p: for it the key also holds the hash of the whole traced step
+(exact, at the cost of one trace per run). :func:`simulate_many` groups scenarios by this
+key and runs each group of two or more as ensembles, the others alone.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import time
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+from rledctl.control.law import Law
+from rledctl.errors import ConfigError
+from rledctl.sim.chunks import Layout, closed_loop_chunk
+from rledctl.sim.compiled import (
+    FLAGS,
+    SAMPLES_PER_CALL,
+    SIGNALS,
+    ClosedLoop,
+    build_closed_loop,
+    native_flags,
+)
+from rledctl.sim.loop import (
+    Progress,
+    RunLog,
+    divergence_cause,
+    integrator_parameters,
+    loop_parameters,
+    run_info,
+    substeps_for,
+)
+from rledctl.sim.results import SimResult
+from rledctl.sim.system import Setup
+from rledctl.symbolic.codegen import compile_function
+
+__all__ = [
+    "CALL_BUDGET",
+    "CompiledEnsemble",
+    "EnsembleMismatch",
+    "IDLE",
+    "LOG_BUDGET",
+    "MAX_MEMBERS",
+    "capacity_for",
+    "compile_ensemble",
+    "ensemble_chunk",
+    "member_inputs",
+    "member_limit",
+    "run_ensemble",
+    "simulate_many",
+    "structure_key",
+]
+
+#: Most members in one ensemble call (module docstring).
+MAX_MEMBERS = 32
+#: Bytes all members' logs of one ensemble may take together (held until it ends).
+LOG_BUDGET = 512 * 2**20
+#: Bytes of one call's Z and stacked R together.
+CALL_BUDGET = 64 * 2**20
+#: Divergence code of an unused member slot (any nonzero code makes a member idle).
+IDLE = -1.0
+
+
+class EnsembleMismatch(ConfigError):
+    """A run cannot join an ensemble: its structure differs from the ensemble's."""
+
+
+# --------------------------------------------------------------------------- structure
+
+
+def structure_key(setup: Setup) -> str:
+    """A hash of everything of ``setup`` that the parametric loop's code depends on.
+
+    Runs with the same key trace to the same step (module docstring), so they can share an
+    ensemble; cheap (no tracing) for the built-in laws.
+
+    Raises:
+        ConfigError: the controller is not a Law (it has no compiled form).
+    """
+    plant, law, s = setup.plant, setup.controller, setup.settings
+    if not isinstance(law, Law):
+        raise ConfigError(
+            f"ensembles run laws (rledctl.control.Law); '{type(law).__name__}' is not one"
+        )
+    substeps = substeps_for(s, plant)
+    loop_p = loop_parameters(s, setup.measurement, plant.robot.joint_types, substeps)
+    parts: dict[str, Any] = {
+        "law": [type(law).__module__, type(law).__qualname__, law.name, list(law.inputs)],
+        "law_p": _sizes(law.parameters()),
+        "law_x": _sizes(law.initial_state()),
+        "functions": {k: _function_hash(f) for k, f in sorted(law.functions.items())}
+        if hasattr(law, "functions")
+        else {},
+        "plant_p": _sizes(plant.parameters()),
+        "loop_p": _sizes(loop_p),
+        "kinematics": _kinematics_hash(plant),
+        "joint_types": list(plant.robot.joint_types),
+        "settings": [float(s.Ts), float(s.duration), int(s.log_every), int(substeps)],
+    }
+    if not type(law).__module__.startswith("rledctl.control."):
+        step = build_closed_loop(setup, parametric_plant=True).step
+        parts["step"] = hashlib.sha256(step.serialize().encode()).hexdigest()
+    blob = json.dumps(parts, sort_keys=True)
+    return hashlib.sha256(blob.encode()).hexdigest()[:16]
+
+
+def member_inputs(loop: ClosedLoop, setup: Setup) -> tuple[np.ndarray, np.ndarray]:
+    """(X0, p) of ``setup`` in the layouts of ``loop`` (a parametric loop of the same
+    structure), computed without tracing: the numbers :func:`build_closed_loop` would put
+    in ``p_value`` and :meth:`ClosedLoop.initial_state` would give, bit for bit.
+
+    Raises:
+        EnsembleMismatch: a field of p or X is missing, extra or of another size.
+    """
+    plant, law, s = setup.plant, setup.controller, setup.settings
+    n = plant.n
+    substeps = substeps_for(s, plant)
+    if substeps != loop.substeps or n != loop.n:
+        raise EnsembleMismatch(
+            f"ensemble: {n} joints, {substeps} substeps vs the ensemble's {loop.n}, {loop.substeps}"
+        )
+    from rledctl.symbolic.regressor import full_parameters
+
+    values: dict[str, Any] = {}
+    meas = setup.measurement
+    for k, v in loop_parameters(s, meas, plant.robot.joint_types, substeps).items():
+        values["loop." + k] = v
+    for k, v in law.parameters().items():
+        values["law." + k] = v
+    q0 = np.asarray(setup.q0, float)
+    for k, v in integrator_parameters(plant, q0, s.Ts / substeps).items():
+        values["integrator." + k] = v
+    theta = full_parameters(plant.model, np.asarray(plant.model.armature, float))
+    values["plant.inertias"] = theta[: 10 * n]
+    values["plant.armature"] = theta[10 * n :]
+    for k, v in plant.parameters().items():
+        values["plant." + k] = v
+    p = _assemble(loop.params, values, "p")
+    z = np.zeros(n)
+    x = [q0, z if setup.q_dot0 is None else setup.q_dot0, z if setup.I0 is None else setup.I0]
+    state: dict[str, Any] = {
+        "x": np.concatenate([np.asarray(v, float).ravel() for v in x]),
+        "first": 1.0,
+        "u_prev": z,
+        "u_variation": z,
+        "divergence": 0.0,
+    }
+    for k, v in law.initial_state().items():
+        state["law." + k] = v
+    return _assemble(loop.state, state, "X"), p
+
+
+# --------------------------------------------------------------------------- the function
+
+
+def ensemble_chunk(
+    loop: ClosedLoop, blocks: int, members: int, shared_r: bool = True
+) -> ca.Function:
+    """``ensemble(X, R, P) → (X_end, Z)``: ``members`` guarded chunks of ``blocks`` blocks.
+
+    X (nX × N) and P (np × N) hold one member per column; R is (n_r × S), one for all, if
+    ``shared_r``, else (n_r × N·S), member j's samples in columns j·S … (j+1)·S − 1; Z is
+    (nZ × N·blocks), member j's blocks in columns j·blocks …. A member whose divergence code
+    (X's ``divergence`` field) is nonzero is not stepped: X_end = X, its Z is zero.
+    """
+    chunk = closed_loop_chunk(loop.step, loop.log_every, blocks)
+    X, R, p = chunk.mx_in()
+    i_div = loop.state.slices["divergence"].start
+    nZ = chunk.size1_out(1)
+    idle = ca.Function("rledctl_ens_idle", [X, R, p], [X, ca.MX.zeros(nZ, blocks)])
+    switch = ca.Function.conditional("rledctl_ens_switch", [chunk], idle)
+    guarded = ca.Function(
+        "rledctl_ens_member",
+        [X, R, p],
+        switch.call([X[i_div], X, R, p]),
+        ["X", "R", "p"],
+        ["X_end", "Z"],
+    )
+    return guarded.map(f"rledctl_ens{members}", "serial", members, [1] if shared_r else [], [])
+
+
+@dataclass(eq=False)
+class CompiledEnsemble:
+    """The ensemble function of a structure, compiled (or CasADi's VM as fallback).
+
+    Attributes:
+        loop: the :class:`~rledctl.sim.compiled.ClosedLoop` (parametric) of the structure.
+        chunk: ``ensemble(X, R, P) → (X_end, Z)`` (:func:`ensemble_chunk`).
+        members: member slots N per call; blocks: logged blocks per member and call.
+        shared_r: R is one (S, n_r) array for every member (else (N·S, n_r)).
+        compiled, build_time_s: as :class:`~rledctl.sim.compiled.CompiledLoop`.
+    """
+
+    loop: ClosedLoop
+    chunk: ca.Function
+    members: int
+    blocks: int
+    shared_r: bool
+    compiled: bool
+    build_time_s: float
+    _buffer: Any = field(default=None, repr=False)
+
+    @property
+    def samples(self) -> int:
+        return self.blocks * self.loop.log_every
+
+    def __call__(self, X: np.ndarray, R: np.ndarray, P: np.ndarray, X_end, Z) -> None:
+        """One call in place: X, P (N, ·), R (S or N·S, n_r), Z (N·blocks, nZ), C-contiguous."""
+        if not self.compiled:
+            X_dm, Z_dm = self.chunk(X.T, R.T, P.T)
+            X_end[:] = np.asarray(X_dm).T
+            Z[:] = np.asarray(Z_dm).T
+            return
+        if self._buffer is None:
+            self._buffer = self.chunk.buffer()
+        buf, run = self._buffer
+        for i, a in enumerate((X, R, P)):
+            buf.set_arg(i, memoryview(a))
+        buf.set_res(0, memoryview(X_end))
+        buf.set_res(1, memoryview(Z))
+        run()
+
+
+def member_limit(loop: ClosedLoop, settings, shared_r: bool = True) -> int:
+    """Most members per call for this loop and run length (module docstring): bounded by
+    :data:`LOG_BUDGET`, :data:`CALL_BUDGET` and :data:`MAX_MEMBERS`, a power of two."""
+    steps = int(round(settings.duration / settings.Ts))
+    sig = loop.signals.slices
+    width = 1 + 5 * loop.n + sum(sig[k].stop - sig[k].start for k in ("alpha_hat", "delta_hat"))
+    log_bytes = 8 * width * (steps // loop.log_every + 2)
+    blocks = max(1, -(-SAMPLES_PER_CALL // loop.log_every))
+    call_bytes = 8 * blocks * (loop.state.size + loop.signals.size)
+    if not shared_r:
+        call_bytes += 8 * blocks * loop.log_every * loop.n_r
+    limit = min(MAX_MEMBERS, LOG_BUDGET // max(log_bytes, 1), CALL_BUDGET // max(call_bytes, 1))
+    return 1 << (max(int(limit), 1).bit_length() - 1)
+
+
+def capacity_for(count: int, limit: int = MAX_MEMBERS) -> int:
+    """Member slots for ``count`` runs: the smallest power of two ≥ count, at most ``limit``."""
+    slots = 1
+    while slots < min(count, limit):
+        slots *= 2
+    return min(slots, limit)
+
+
+def compile_ensemble(
+    setup: Setup,
+    members: int,
+    shared_r: bool = True,
+    samples: int = SAMPLES_PER_CALL,
+    flags: tuple[str, ...] | None = None,
+    loop: ClosedLoop | None = None,
+) -> CompiledEnsemble:
+    """Trace ``setup``'s parametric loop (or take ``loop``), map its guarded chunk over
+    ``members`` slots and compile it (cached by content, as every generated library)."""
+    t0 = time.perf_counter()
+    loop = loop or build_closed_loop(setup, parametric_plant=True)
+    blocks = max(1, -(-int(samples) // loop.log_every))
+    fn = ensemble_chunk(loop, blocks, int(members), shared_r)
+    lib = compile_function(fn, FLAGS + native_flags() if flags is None else flags)
+    return CompiledEnsemble(
+        loop, lib, int(members), blocks, shared_r, lib is not fn, time.perf_counter() - t0
+    )
+
+
+# --------------------------------------------------------------------------- running
+
+
+def run_ensemble(
+    setups: Sequence[Setup],
+    infos: Sequence[Mapping[str, Any] | None] | None = None,
+    runner: CompiledEnsemble | None = None,
+    progress: bool | None = None,
+    checked: bool = False,
+) -> list[SimResult]:
+    """Run every setup (one structure: :func:`structure_key`) in one ensemble.
+
+    Each member's result is what :func:`~rledctl.sim.compiled.run_compiled` with
+    ``parametric_plant=True`` returns for it (same log, same divergence time and cause);
+    its ``info`` adds ``ensemble`` (members, slots, index) and its ``wall_time_s`` is the
+    ensemble's wall time over the members. A member that diverges stops being stepped, the
+    others run on; Ctrl-C stops all with ``status = "interrupted"``.
+
+    Args:
+        setups: the runs; at most ``runner.members`` (or :func:`member_limit`) of them.
+        infos: extra ``SimResult.info`` entries per run.
+        runner: a :class:`CompiledEnsemble` of this structure (default: compiled here, with
+            :func:`capacity_for` slots).
+        progress: a progress bar over the samples (None: automatic).
+        checked: the caller has grouped the setups by :func:`structure_key` already.
+
+    Raises:
+        EnsembleMismatch: a setup's structure differs from the first one's.
+    """
+    setups = list(setups)
+    if not setups:
+        return []
+    base = setups[0]
+    if not checked:
+        key = structure_key(base)
+        for j, other in enumerate(setups[1:], 1):
+            if structure_key(other) != key:
+                raise EnsembleMismatch(f"ensemble: run {j} has another structure than run 0")
+    shared_r = _shared_reference(setups)
+    if runner is None:
+        loop = build_closed_loop(base, parametric_plant=True)
+        slots = capacity_for(len(setups), member_limit(loop, base.settings, shared_r))
+        if slots < len(setups):
+            raise ConfigError(f"ensemble: {len(setups)} runs, at most {slots} per ensemble")
+        runner = compile_ensemble(base, slots, shared_r, loop=loop)
+    loop = runner.loop
+    M, N = len(setups), runner.members
+    if M > N:
+        raise ConfigError(f"ensemble: {M} runs for {N} member slots")
+    if not runner.shared_r:
+        shared_r = False
+    elif not shared_r:
+        raise ConfigError("ensemble: the runs need their own R (noise or trajectories differ)")
+    s = base.settings
+    n, le, nb, S = loop.n, loop.log_every, runner.blocks, runner.samples
+    steps = int(round(s.duration / s.Ts))
+    sig, nX = loop.signals.slices, loop.state.size
+    i_div = loop.state.slices["divergence"].start
+    X = np.empty((N, nX))
+    P = np.empty((N, loop.params.size))
+    for j, setup in enumerate(setups):
+        X[j], P[j] = member_inputs(loop, setup)
+    X[M:], P[M:] = X[0], P[0]
+    X[M:, i_div] = IDLE
+    X_end = np.empty_like(X)
+    R = np.zeros((S if shared_r else N * S, loop.n_r))
+    Z = np.empty((N * nb, nX + loop.signals.size))
+    stds = [float(m.measurement.current_noise_std) for m in setups]
+    rngs = [np.random.default_rng(m.measurement.seed) for m in setups]  # run_compiled's streams
+    size = {k: sig[k].stop - sig[k].start for k in ("alpha_hat", "delta_hat")}
+    logs = [RunLog(steps // le + 2, n, size["alpha_hat"], size["delta_hat"]) for _ in setups]
+    status: list[str] = ["ok"] * M
+    divergence: list[dict | None] = [None] * M
+    active = list(range(M))
+
+    def rows(Y: np.ndarray) -> dict[str, np.ndarray]:
+        return {k: Y[:, sig[k]] for k in SIGNALS}
+
+    bar = Progress(steps, s.progress if progress is None else progress)
+    wall0 = time.perf_counter()
+    try:
+        for k0 in range(0, steps + 1, S):
+            if not active:
+                break
+            t = np.arange(k0, k0 + S) * s.Ts
+            if shared_r:
+                _fill_reference(R, t, base.trajectory, n)
+            else:
+                for j in active:
+                    Rj = R[j * S : (j + 1) * S]
+                    _fill_reference(Rj, t, setups[j].trajectory, n)
+                    if stds[j] != 0.0:
+                        Rj[:, 1 + 4 * n :] = rngs[j].standard_normal((S, n))
+            runner(X, R, P, X_end, Z)
+            starts = k0 + le * np.arange(nb)
+            for j in list(active):
+                Rj = R if shared_r else R[j * S : (j + 1) * S]
+                Zj, Xe = Z[j * nb : (j + 1) * nb], X_end[j]
+                end = _member_chunk(
+                    loop, setups[j], logs[j], P[j], Rj, Zj, Xe, t, starts, k0, steps, rows
+                )
+                if end is not None:
+                    active.remove(j)
+                    if end[0] == "diverged":
+                        status[j], divergence[j] = end
+                        X_end[j, i_div] = X_end[j, i_div] or IDLE  # idle from now on
+            X, X_end = X_end, X
+            done = min(k0 + S, steps)
+            bar.update(done - done % bar.every)
+    except KeyboardInterrupt:
+        for j in active:
+            status[j] = "interrupted"
+    finally:
+        bar.close()
+    wall = (time.perf_counter() - wall0) / M
+    results = []
+    for j, setup in enumerate(setups):
+        meta = run_info(
+            "compiled",
+            setup.settings,
+            loop.substeps,
+            loop.controller,
+            setup.plant.robot.name,
+            status[j],
+            divergence[j],
+            wall,
+            logs[j].last_u_variation,
+            compiled_code=runner.compiled,
+            build_time_s=runner.build_time_s,
+            samples_per_call=S,
+        )
+        meta["ensemble"] = {"members": M, "slots": N, "index": j}
+        meta.update((infos[j] if infos else None) or {})
+        ctl = setup.controller
+        results.append(
+            SimResult(
+                **logs[j].arrays(),
+                theta_min=np.asarray(getattr(ctl, "theta_min", np.zeros(0)), float),
+                theta_max=np.asarray(getattr(ctl, "theta_max", np.zeros(0)), float),
+                joint_names=tuple(setup.plant.robot.joint_names),
+                info=meta,
+            )
+        )
+    return results
+
+
+def simulate_many(
+    scenarios: Sequence[Any], ensembles: bool = True, infos: Sequence[dict] | None = None
+) -> list[SimResult | Exception]:
+    """Run scenarios on the compiled backend (``parametric_plant=True``), those of one
+    structure together in ensembles (:func:`structure_key`), the others alone.
+
+    Never raises for one scenario: a scenario that cannot be built or run gives its
+    exception in its place. An ensemble that fails as a whole (e.g. it cannot be compiled)
+    is retried as single runs, so a failure stays with the scenario that causes it.
+    """
+    from rledctl.sim.compiled import run_compiled
+
+    out: list[SimResult | Exception | None] = [None] * len(scenarios)
+    setups: dict[int, Setup] = {}
+    groups: dict[str, list[int]] = {}
+    for i, sc in enumerate(scenarios):
+        try:
+            setups[i] = sc.build()
+            key = structure_key(setups[i]) if ensembles else f"single-{i}"
+        except Exception as exc:  # recorded for this scenario only
+            out[i] = exc
+            continue
+        groups.setdefault(key, []).append(i)
+
+    def info(i: int) -> dict:
+        return {"scenario": scenarios[i].name, **((infos[i] if infos else None) or {})}
+
+    def alone(i: int) -> None:
+        try:
+            out[i] = run_compiled(setups[i], info=info(i), progress=False, parametric_plant=True)
+        except Exception as exc:
+            out[i] = exc
+
+    for members in groups.values():
+        if len(members) < 2:
+            alone(members[0])
+            continue
+        batch_setups = [setups[i] for i in members]
+        shared = _shared_reference(batch_setups)
+        try:
+            loop = build_closed_loop(batch_setups[0], parametric_plant=True)
+            limit = member_limit(loop, batch_setups[0].settings, shared)
+            for a in range(0, len(members), limit):
+                part = members[a : a + limit]
+                part_shared = _shared_reference([setups[i] for i in part])
+                runner = compile_ensemble(
+                    setups[part[0]], capacity_for(len(part), limit), part_shared, loop=loop
+                )
+                results = run_ensemble(
+                    [setups[i] for i in part],
+                    [info(i) for i in part],
+                    runner,
+                    progress=False,
+                    checked=True,
+                )
+                for i, res in zip(part, results, strict=True):
+                    out[i] = res
+        except Exception:
+            for i in members:
+                if out[i] is None:
+                    alone(i)
+    return out  # type: ignore[return-value]
+
+
+# --------------------------------------------------------------------------- helpers
+
+
+def _member_chunk(loop, setup, log, p, R, Z, X_end, t, starts, k0, steps, rows):
+    """run_compiled's handling of one chunk for one member: log its blocks, replay the one
+    it diverged in (or the block holding an unlogged last sample) in CasADi's VM. Returns
+    None (runs on), ``("ok", None)`` (reached the last sample) or ``("diverged", {t,
+    cause})``."""
+    s = setup.settings
+    n, le = loop.n, loop.log_every
+    sig, nX = loop.signals.slices, loop.state.size
+    i_div = loop.state.slices["divergence"].start
+    after = np.append(Z[1:, i_div], X_end[i_div])  # sticky code after each block
+    todo = np.flatnonzero((starts < steps) & ((after != 0) | (steps < starts + le)))
+    last = int(todo[0]) if todo.size else len(starts) - 1
+    kept = np.flatnonzero(starts[: last + 1] <= steps)
+    log.add(t[kept * le], R[kept * le, 1 : 1 + n], rows(Z[kept, nX:]))
+    if not todo.size:
+        return ("ok", None) if starts[-1] + le > steps else None
+    Xk = Z[last, :nX].copy()
+    for k in range(int(starts[last]), int(starts[last]) + le):
+        X_next, y = (np.asarray(v).ravel() for v in loop.step(Xk, R[k - k0], p))
+        if k == steps:
+            if k != starts[last]:
+                j = k - k0
+                log.add(t[j : j + 1], R[j : j + 1, 1 : 1 + n], rows(y[None]))
+            return ("ok", None)
+        if X_next[i_div] != 0:
+            t_div = (k + 1) * s.Ts
+            x_div = X_next[: 3 * n]
+            cause = divergence_cause(x_div, n, s, int(X_next[i_div]))
+            y[sig["x"]] = x_div  # x_{k+1} with the signals of sample k
+            q_des = setup.trajectory.evaluate(t_div)[0][None]
+            log.add(np.array([t_div]), q_des, rows(y[None]))
+            return ("diverged", {"t": t_div, "cause": cause})
+        Xk = X_next
+    # the VM did not reproduce the compiled divergence (it should, bit for bit)
+    x_div = X_end[: 3 * n] if last + 1 == len(starts) else Z[last + 1, : 3 * n]
+    t_div = float(starts[last] + le) * s.Ts
+    cause = divergence_cause(x_div, n, s, int(after[last]))
+    return ("diverged", {"t": t_div, "cause": f"{cause} (block end)"})
+
+
+def _fill_reference(R: np.ndarray, t: np.ndarray, trajectory, n: int) -> None:
+    R[:, 0] = t
+    for i, d in enumerate(trajectory.evaluate(t)):
+        R[:, 1 + i * n : 1 + (i + 1) * n] = d
+
+
+def _shared_reference(setups: Sequence[Setup]) -> bool:
+    """Whether one R serves every run: no current noise and equal trajectories."""
+    if any(float(s.measurement.current_noise_std) != 0.0 for s in setups):
+        return False
+    first = setups[0].trajectory
+    return all(_same_object_state(first, s.trajectory) for s in setups[1:])
+
+
+def _same_object_state(a: Any, b: Any) -> bool:
+    if a is b:
+        return True
+    if type(a) is not type(b) or not hasattr(a, "__dict__"):
+        return False
+    da, db = vars(a), vars(b)
+    if da.keys() != db.keys():
+        return False
+    for k, va in da.items():
+        vb = db[k]
+        if isinstance(va, np.ndarray) or isinstance(vb, np.ndarray):
+            if not (
+                isinstance(va, np.ndarray)
+                and isinstance(vb, np.ndarray)
+                and va.shape == vb.shape
+                and va.dtype == vb.dtype
+                and np.array_equal(va, vb)
+            ):
+                return False
+        elif isinstance(va, (int, float, str, bool, type(None), tuple)):
+            if type(va) is not type(vb) or va != vb:
+                return False
+        elif not _same_object_state(va, vb):
+            return False
+    return True
+
+
+def _assemble(layout: Layout, values: Mapping[str, Any], what: str) -> np.ndarray:
+    names = [name for name, _ in layout.fields]
+    if set(names) != set(values):
+        missing = sorted(set(names) - set(values))
+        extra = sorted(set(values) - set(names))
+        raise EnsembleMismatch(f"ensemble: {what} fields differ (missing {missing}, extra {extra})")
+    out = np.empty(layout.size)
+    for (name, size), sl in zip(layout.fields, layout.slices.values(), strict=True):
+        v = np.atleast_1d(np.asarray(values[name], dtype=float)).ravel()
+        if v.size != size:
+            raise EnsembleMismatch(f"ensemble: {what}.{name} has {v.size} values, not {size}")
+        out[sl] = v
+    return out
+
+
+def _sizes(values: Mapping[str, Any]) -> list:
+    return [[k, int(np.asarray(v).size)] for k, v in values.items()]
+
+
+_FUNCTION_HASHES: dict[int, tuple[Any, str]] = {}
+
+
+def _function_hash(fn: Any) -> str:
+    """Hash of a law's model function by its serialised CasADi form (cached per object)."""
+    hit = _FUNCTION_HASHES.get(id(fn))
+    if hit is not None and hit[0] is fn:
+        return hit[1]
+    f = fn.casadi_function() if hasattr(fn, "casadi_function") else fn
+    digest = hashlib.sha256(f.serialize().encode()).hexdigest()
+    if len(_FUNCTION_HASHES) > 256:
+        _FUNCTION_HASHES.clear()
+    _FUNCTION_HASHES[id(fn)] = (fn, digest)
+    return digest
+
+
+def _kinematics_hash(plant) -> str:
+    """Hash of what the parametric ABA bakes in: parents, joint types, axes, placements
+    (snapped as the symbolic ABA snaps them) and gravity of the plant's model."""
+    from rledctl.symbolic.dynamics import snapped_model
+
+    model = snapped_model(plant.model)
+    h = hashlib.sha256()
+    h.update(np.asarray(model.parents, dtype=np.int64).tobytes())
+    for i in range(1, model.njoints):
+        h.update(model.joints[i].shortname().encode())
+        h.update(np.asarray(model.jointPlacements[i].homogeneous, float).tobytes())
+    h.update(np.asarray(model.gravity.linear, float).tobytes())
+    from rledctl.symbolic.rnea import joint_subspaces
+
+    for S in joint_subspaces(model):
+        h.update(np.asarray(S, float).tobytes())
+    return h.hexdigest()
