@@ -17,7 +17,7 @@ $(STAMP): $(BIN)/python pyproject.toml
 
 demo: $(STAMP)
 	$(BIN)/rledctl regressor two_link --check
-	$(BIN)/rledctl simulate --out out/two_link_paper
+	$(BIN)/rledctl simulate --out out/two_link_paper --force
 
 test: $(STAMP) browser
 	$(BIN)/ruff check src tests benchmarks
