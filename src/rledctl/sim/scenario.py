@@ -295,7 +295,7 @@ def read_yaml(path: str | Path, what: str = "file") -> Any:
 
 def canonical_scenario_path() -> Path:
     """``configs/two_link_paper.yaml``: the paper's canonical case (``rledctl simulate``)."""
-    from rledctl.model.robot import _bundled_root
+    from rledctl.model.zoo import _bundled_root
 
     root = _bundled_root()
     path = None if root is None else root.parent / "configs" / "two_link_paper.yaml"
