@@ -1,0 +1,159 @@
+"""A validated scenario's sections → the objects of one run.
+
+The robot (loaded once per source, joints and locks) and its regressor (once per robot),
+the gains (as given, or designed for ``gains: auto``), the plant's true actuators and
+deviations, and the initial state: what :meth:`~rledctl.sim.scenario.Scenario.build`
+wires into a :class:`~rledctl.sim.system.Setup`.
+"""
+
+from __future__ import annotations
+
+import functools
+from dataclasses import replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from rledctl.errors import ConfigError, RledError
+from rledctl.model.actuators import ActuatorSet
+from rledctl.model.robot import RobotModel, load_robot
+from rledctl.model.trajectory import Trajectory
+from rledctl.sim.plant import Payload, PlantDeviations
+from rledctl.sim.scenario_spec import (
+    ControllerSpec,
+    ElectricalSpec,
+    FrictionSpec,
+    InitialSpec,
+    PayloadSpec,
+    PlantSpec,
+    RobotSpec,
+)
+
+__all__: list[str] = []
+
+
+def _resolve_gains(ctrl: ControllerSpec, regressor, robot, actuators, trajectory, settings):
+    """The gains mapping: as given, or ``design_gains`` for ``auto`` / ``{auto: true, ...}``."""
+    gains = ctrl.gains
+    if isinstance(gains, str):
+        if gains != "auto":
+            raise ConfigError(f"gains: expected a mapping or 'auto', got {gains!r}")
+        gains = {"auto": True}
+    if not gains.get("auto"):
+        return {k: v for k, v in gains.items() if k != "auto"}
+    if ctrl.name not in ("hybrid", "hybrid_fixed", "su1995"):
+        raise ConfigError(f"gains: auto designs the hybrid gains, not those of '{ctrl.name}'")
+    from rledctl.control.gain_design import design_gains
+
+    overrides = {k: v for k, v in gains.items() if k not in ("auto", "velocity")}
+    design = design_gains(
+        regressor,
+        robot,
+        actuators,
+        trajectory,
+        settings.Ts,
+        duration=settings.duration,
+        overrides=overrides,
+    )
+    return {**design.gains, **({"velocity": gains["velocity"]} if "velocity" in gains else {})}
+
+
+@functools.lru_cache(maxsize=16)
+def _robot_cached(source: str, actuated: tuple | None, locked: tuple | None) -> RobotModel:
+    locked_arg = dict(locked) if locked and isinstance(locked[0], tuple) else locked
+    return load_robot(source, actuated_joints=actuated, locked=locked_arg)
+
+
+def _load_robot(spec: str | RobotSpec, base: Path) -> RobotModel:
+    if isinstance(spec, str):
+        spec = RobotSpec(source=spec)
+    src = spec.source
+    if src.endswith(".urdf") and not Path(src).is_absolute():
+        src = str((base / src).resolve())
+    locked = spec.locked
+    locked_key = (
+        tuple(sorted(locked.items()))
+        if isinstance(locked, dict)
+        else (tuple(locked) if locked else None)
+    )
+    actuated = tuple(spec.actuated_joints) if spec.actuated_joints else None
+    return _robot_cached(src, actuated, locked_key)
+
+
+_REGRESSORS: dict[int, Any] = {}
+
+
+def _cached_regressor(robot: RobotModel):
+    from rledctl.symbolic.regressor import derive_regressor
+
+    if id(robot) not in _REGRESSORS:
+        _REGRESSORS[id(robot)] = derive_regressor(robot)
+    return _REGRESSORS[id(robot)]
+
+
+def _true_actuators(act: ActuatorSet, el: ElectricalSpec | None, where: str) -> ActuatorSet:
+    if el is None:
+        return act
+    values = {k: v for k, v in el.model_dump().items() if v is not None}
+    limit = values.pop("voltage_limit", None)
+    try:
+        act = act.with_true(**values) if values else act
+        if limit is not None:
+            act = replace(act, voltage_limit=np.broadcast_to(np.asarray(limit, float), (act.n,)))
+        return act
+    except (RledError, ValueError) as exc:
+        raise ConfigError(f"{where}: plant.electrical: {exc}") from None
+
+
+def _deviations(plant: PlantSpec, n: int, where: str) -> PlantDeviations:
+    payloads = plant.payload or []
+    if isinstance(payloads, PayloadSpec):
+        payloads = [payloads]
+    fr = plant.friction or FrictionSpec()
+    for key, value in (
+        ("inertia_scale", plant.inertia_scale),
+        ("friction.viscous", fr.viscous),
+        ("friction.coulomb", fr.coulomb),
+    ):
+        if isinstance(value, list) and len(value) != n:
+            raise ConfigError(f"{where}: plant.{key}: expected {n} values, got {len(value)}")
+    for p in payloads:
+        if len(p.offset) != 3:
+            raise ConfigError(f"{where}: plant.payload.offset: expected 3 values")
+    return PlantDeviations(
+        inertia_scale=plant.inertia_scale,
+        payloads=tuple(Payload(p.mass, p.frame, tuple(p.offset), p.radius) for p in payloads),
+        viscous_friction=fr.viscous,
+        coulomb_friction=fr.coulomb,
+        coulomb_smoothing=fr.smoothing,
+    )
+
+
+def _initial_state(init: InitialSpec, traj: Trajectory, n: int, where: str):
+    q_d0, qd_dot0, _, _ = traj.evaluate(0.0)
+
+    def vec(name, value, default):
+        if value is None:
+            return default
+        arr = (
+            np.broadcast_to(np.asarray(value, float), (n,)).copy()
+            if np.ndim(value) == 0
+            else (np.asarray(value, float))
+        )
+        if arr.shape != (n,) or not np.all(np.isfinite(arr)):
+            raise ConfigError(f"{where}: initial.{name}: expected {n} finite values")
+        return arr
+
+    if init.q is not None and init.q_offset is not None:
+        raise ConfigError(f"{where}: initial: give q or q_offset, not both")
+    q0 = vec("q", init.q, None)
+    if q0 is None:
+        q0 = q_d0 + vec("q_offset", init.q_offset, np.zeros(n))
+    if isinstance(init.q_dot, str):
+        if init.q_dot not in ("desired", "zero"):
+            raise ConfigError(f"{where}: initial.q_dot: a list, 'desired' or 'zero'")
+        q_dot0 = qd_dot0.copy() if init.q_dot == "desired" else np.zeros(n)
+    else:
+        q_dot0 = vec("q_dot", init.q_dot, np.zeros(n))
+    return q0, q_dot0, vec("I", init.I, np.zeros(n))

@@ -1,0 +1,191 @@
+"""The scenario file's schema: pydantic specs of its sections, and one-line validation.
+
+Every key is checked (unknown keys are errors, every float finite) and :func:`_validate`
+turns pydantic's errors into one :class:`~rledctl.errors.ConfigError` line naming the file
+and the key; the bounds on one run's length (:data:`MAX_SAMPLES`,
+:data:`MAX_LOGGED_SAMPLES`) are part of the schema.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    ValidationError,
+    field_validator,
+    model_validator,
+)
+
+from rledctl import yamlio
+from rledctl.errors import ConfigError
+
+__all__ = [
+    "MAX_LOGGED_SAMPLES",
+    "MAX_SAMPLES",
+    "ControllerSpec",
+    "ElectricalSpec",
+    "FrictionSpec",
+    "InitialSpec",
+    "MeasurementSpec",
+    "PayloadSpec",
+    "PlantSpec",
+    "RobotSpec",
+    "ScenarioSpec",
+    "SimulationSpec",
+    "Vector",
+]
+
+
+class _Strict(BaseModel):
+    # every float of a scenario is finite (NaN and ±inf are refused, also inside lists)
+    model_config = ConfigDict(extra="forbid", arbitrary_types_allowed=True, allow_inf_nan=False)
+
+
+#: Most controller samples one run may take (duration / Ts): beyond it a run is a typo.
+MAX_SAMPLES = 1e9
+#: Most logged samples one run may keep (duration / (Ts · log_every)): the log is in memory.
+MAX_LOGGED_SAMPLES = 2e7
+
+
+Vector = float | list[float]
+
+
+class RobotSpec(_Strict):
+    source: str
+    actuated_joints: list[str] | None = None
+    locked: list[str] | dict[str, float] | None = None
+
+
+class PayloadSpec(_Strict):
+    mass: float = Field(gt=0, le=1e6)
+    frame: str
+    offset: list[float] = Field(default=[0.0, 0.0, 0.0], min_length=3, max_length=3)
+    radius: float = Field(default=0.0, ge=0)
+
+
+class ElectricalSpec(_Strict):
+    L: Vector | None = None
+    R: Vector | None = None
+    Ke: Vector | None = None
+    KN: Vector | None = None
+    J: Vector | None = None
+    L_scale: Vector | None = None
+    R_scale: Vector | None = None
+    Ke_scale: Vector | None = None
+    voltage_limit: Vector | None = None
+
+
+class FrictionSpec(_Strict):
+    viscous: Vector | None = None
+    coulomb: Vector | None = None
+    smoothing: float = Field(default=1e-3, gt=0)
+
+
+class PlantSpec(_Strict):
+    inertia_scale: Vector = 1.0
+    payload: PayloadSpec | list[PayloadSpec] | None = None
+    electrical: ElectricalSpec | None = None
+    friction: FrictionSpec | None = None
+
+
+class InitialSpec(_Strict):
+    q_offset: Vector | None = None
+    q: list[float] | None = None
+    q_dot: list[float] | str | None = None  # values, "desired" (q̇_d(0)) or "zero"
+    I: list[float] | None = None
+
+
+class ControllerSpec(_Strict):
+    name: str = "hybrid"
+    plugin: str | None = None  # a .py file (relative to the scenario) or module registering laws
+    gains: dict[str, Any] | str = {}  # or "auto" / {auto: true, ...}: control/gain_design.py
+
+
+class SimulationSpec(_Strict):
+    Ts: float = Field(default=1e-4, gt=0)
+    duration: float = Field(default=20.0, gt=0)
+    substeps: int | None = Field(default=None, ge=1)
+    log_every: int = Field(default=1, ge=1)
+    max_velocity: float = Field(default=1e3, gt=0)
+    max_current: float = Field(default=1e5, gt=0)
+
+    @model_validator(mode="after")
+    def _bounded_run(self) -> SimulationSpec:
+        if self.Ts > self.duration:
+            raise ValueError(
+                f"Ts = {self.Ts:g} s is longer than duration = {self.duration:g} s "
+                "(not one full sample)"
+            )
+        samples = self.duration / self.Ts
+        if samples > MAX_SAMPLES:
+            raise ValueError(
+                f"duration / Ts = {samples:.3g} samples, more than {MAX_SAMPLES:.0e}: "
+                "shorten duration or raise Ts"
+            )
+        if samples / self.log_every > MAX_LOGGED_SAMPLES:
+            raise ValueError(
+                f"duration / (Ts · log_every) = {samples / self.log_every:.3g} logged samples, "
+                f"more than {MAX_LOGGED_SAMPLES:.0e} (kept in memory): raise log_every"
+            )
+        return self
+
+
+class MeasurementSpec(_Strict):
+    encoder_counts: int | None = Field(default=None, ge=2)
+    linear_resolution: float = Field(default=1e-6, gt=0)
+    current_noise_std: float = Field(default=0.0, ge=0)
+    seed: int = 0
+
+
+class ScenarioSpec(_Strict):
+    name: str = "scenario"
+    robot: str | RobotSpec
+    actuators: str
+    plant: PlantSpec = PlantSpec()
+    trajectory: dict[str, Any]
+    initial: InitialSpec = InitialSpec()
+    controller: ControllerSpec = ControllerSpec()
+    simulation: SimulationSpec = SimulationSpec()
+    measurement: MeasurementSpec = MeasurementSpec()
+
+    @field_validator("*", mode="after")
+    @classmethod
+    def _finite(cls, value):
+        if isinstance(value, float) and not math.isfinite(value):
+            raise ValueError("must be a finite number")
+        return value
+
+
+#: Which pydantic error to report first when a value fails several ways (a union's branches).
+_ERROR_RANK = {"extra_forbidden": 0, "finite_number": 1, "value_error": 2, "missing": 3}
+#: Union branch names pydantic puts in an error's location (not keys of the file).
+_UNION_BRANCHES = {"float", "int", "str", "bool", "RobotSpec", "PayloadSpec"}
+
+
+def _validate(data: dict, where: str) -> ScenarioSpec:
+    try:
+        return ScenarioSpec.model_validate(data)
+    except ValidationError as exc:
+        err = min(exc.errors(), key=lambda e: _ERROR_RANK.get(e["type"], len(_ERROR_RANK)))
+        loc = ".".join(
+            str(x)
+            for x in err["loc"]
+            if not str(x).startswith(("function-", "union"))
+            and str(x) not in _UNION_BRANCHES
+            and "[" not in str(x)
+        )
+        kind = err["type"]
+        if kind == "extra_forbidden":
+            msg = "unknown key"
+        elif kind == "missing":
+            msg = "missing"
+        elif kind == "value_error":
+            msg = str(err["msg"]).removeprefix("Value error, ")
+        else:
+            msg = f"{err['msg']} (got {yamlio.excerpt(err.get('input'))})"
+        more = f" (and {len(exc.errors()) - 1} more)" if len(exc.errors()) > 1 else ""
+        raise ConfigError(f"{where}: {loc}: {msg}{more}") from None
