@@ -176,6 +176,7 @@ def test_other_controllers_get_the_applicable_subset(paper):
     assert names == {
         "build",
         "holding",
+        "urdf_limits",
         "electrical_time_constant",
         "rk4_substep",
         "hybrid_analysis",
