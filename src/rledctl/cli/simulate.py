@@ -58,9 +58,12 @@ def configure(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from rledctl.errors import ConfigError
     from rledctl.sim.plots import write_figures
-    from rledctl.sim.run import simulate
+    from rledctl.sim.run import BACKENDS, simulate
 
+    if args.backend is not None and args.backend not in BACKENDS:  # before touching --out
+        raise ConfigError(f"unknown backend '{args.backend}' (available: {', '.join(BACKENDS)})")
     scenario = _scenario_from_args(args)
     sim = {}
     if args.duration:
