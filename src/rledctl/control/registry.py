@@ -69,40 +69,19 @@ class LawContext:
 LawFactory = Callable[[dict[str, Any], LawContext], Law]
 
 
-def _hybrid(gains: dict[str, Any], ctx: LawContext) -> Law:
-    return HybridAdaptiveRobust(
-        ctx.regressor,
-        ctx.actuators,
-        HybridGains.from_dict(gains),
-        ctx.trajectory,
-        ctx.Ts,
-        ctx.robot,
-    )
+def _embedded_current(make: Callable[..., Law], options: tuple[str, ...] = ()) -> LawFactory:
+    """The factory of a law of the hybrid family: ``make(regressor, actuators, HybridGains,
+    trajectory, Ts, robot, **options)``, the named ``options`` taken out of the gains."""
 
+    def factory(gains: dict[str, Any], ctx: LawContext) -> Law:
+        gains = dict(gains)
+        extra = {k: gains.pop(k) for k in options if k in gains}
+        hybrid_gains = HybridGains.from_dict(gains)
+        return make(
+            ctx.regressor, ctx.actuators, hybrid_gains, ctx.trajectory, ctx.Ts, ctx.robot, **extra
+        )
 
-def _hybrid_fixed(gains: dict[str, Any], ctx: LawContext) -> Law:
-    return hybrid_fixed(
-        ctx.regressor,
-        ctx.actuators,
-        HybridGains.from_dict(gains),
-        ctx.trajectory,
-        ctx.Ts,
-        ctx.robot,
-    )
-
-
-def _su1995(gains: dict[str, Any], ctx: LawContext) -> Law:
-    gains = dict(gains)
-    velocity = gains.pop("velocity", "measured")
-    return Su1995(
-        ctx.regressor,
-        ctx.actuators,
-        HybridGains.from_dict(gains),
-        ctx.trajectory,
-        ctx.Ts,
-        ctx.robot,
-        velocity=velocity,
-    )
+    return factory
 
 
 def _computed_torque(gains: dict[str, Any], ctx: LawContext) -> Law:
@@ -117,10 +96,10 @@ def _computed_torque(gains: dict[str, Any], ctx: LawContext) -> Law:
 
 
 _LAWS: dict[str, LawFactory] = {
-    "hybrid": _hybrid,
-    "su1995": _su1995,
+    "hybrid": _embedded_current(HybridAdaptiveRobust),
+    "su1995": _embedded_current(Su1995, ("velocity",)),
     "computed_torque": _computed_torque,
-    "hybrid_fixed": _hybrid_fixed,
+    "hybrid_fixed": _embedded_current(hybrid_fixed),
 }
 _BUILTIN = frozenset(_LAWS)
 
