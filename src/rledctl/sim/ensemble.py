@@ -235,19 +235,23 @@ class CompiledEnsemble:
 
     Attributes:
         loop: the :class:`~rledctl.sim.compiled.ClosedLoop` (parametric) of the structure.
-        chunk: ``ensemble(X, R, P) → (X_end, Z)`` (:func:`ensemble_chunk`).
-        members: member slots N per call; blocks: logged blocks per member and call.
+        chunk: ``ensemble(X, R, P) → (X_end, Z)``: :func:`ensemble_chunk` (engine
+            ``"map"``) or the lane driver of :mod:`rledctl.sim.lanes` (engine ``"lanes"``).
+        members: member slots N per call (``"lanes"``: any number, up to this one).
+        blocks: logged blocks per member and call.
         shared_r: R is one (S, n_r) array for every member (else (N·S, n_r)).
         compiled, build_time_s: as :class:`~rledctl.sim.compiled.CompiledLoop`.
+        engine: ``"lanes"`` (CasADi's C of the step on 8 members at once) or ``"map"``.
     """
 
     loop: ClosedLoop
-    chunk: ca.Function
+    chunk: Any
     members: int
     blocks: int
     shared_r: bool
     compiled: bool
     build_time_s: float
+    engine: str = "map"
     _buffer: Any = field(default=None, repr=False)
 
     @property
@@ -256,6 +260,9 @@ class CompiledEnsemble:
 
     def __call__(self, X: np.ndarray, R: np.ndarray, P: np.ndarray, X_end, Z) -> None:
         """One call in place: X, P (N, ·), R (S or N·S, n_r), Z (N·blocks, nZ), C-contiguous."""
+        if self.engine == "lanes":
+            self.chunk(X, R, P, X_end, Z)
+            return
         if not self.compiled:
             X_dm, Z_dm = self.chunk(X.T, R.T, P.T)
             X_end[:] = np.asarray(X_dm).T
@@ -301,14 +308,26 @@ def compile_ensemble(
     samples: int = SAMPLES_PER_CALL,
     flags: tuple[str, ...] | None = None,
     loop: ClosedLoop | None = None,
+    lanes: bool = True,
 ) -> CompiledEnsemble:
-    """Trace ``setup``'s parametric loop (or take ``loop``), map its guarded chunk over
-    ``members`` slots and compile it (cached by content, as every generated library)."""
+    """Trace ``setup``'s parametric loop (or take ``loop``) and compile its ensemble
+    (cached by content, as every generated library): with ``lanes`` and a shared R the lane
+    driver (:mod:`rledctl.sim.lanes`) when the step is straight-line C, else the guarded
+    chunk mapped over ``members`` slots (:func:`ensemble_chunk`)."""
     t0 = time.perf_counter()
     loop = loop or build_closed_loop(setup, parametric_plant=True)
     blocks = max(1, -(-int(samples) // loop.log_every))
+    flags = FLAGS + native_flags() if flags is None else flags
+    if lanes and shared_r:
+        from rledctl.sim.lanes import compile_lanes
+
+        i_div = loop.state.slices["divergence"].start
+        fast = compile_lanes(loop.step, i_div, loop.log_every, blocks, flags)
+        if fast is not None:
+            dt = time.perf_counter() - t0
+            return CompiledEnsemble(loop, fast, int(members), blocks, True, True, dt, "lanes")
     fn = ensemble_chunk(loop, blocks, int(members), shared_r)
-    lib = compile_function(fn, FLAGS + native_flags() if flags is None else flags)
+    lib = compile_function(fn, flags)
     return CompiledEnsemble(
         loop, lib, int(members), blocks, shared_r, lib is not fn, time.perf_counter() - t0
     )
@@ -361,6 +380,8 @@ def run_ensemble(
         runner = compile_ensemble(base, slots, shared_r, loop=loop)
     loop = runner.loop
     M, N = len(setups), runner.members
+    if runner.engine == "lanes":
+        N = M  # the lane driver takes any number of members
     if M > N:
         raise ConfigError(f"ensemble: {M} runs for {N} member slots")
     if not runner.shared_r:
@@ -497,17 +518,24 @@ def simulate_many(
         if len(members) < 2:
             alone(members[0])
             continue
-        batch_setups = [setups[i] for i in members]
-        shared = _shared_reference(batch_setups)
+        first = setups[members[0]]
+        key = structure_key(first)
         try:
-            loop = build_closed_loop(batch_setups[0], parametric_plant=True)
-            limit = member_limit(loop, batch_setups[0].settings, shared)
+            loop = _RUNNERS.get((key, "loop")) or build_closed_loop(first, parametric_plant=True)
+            _remember((key, "loop"), loop)
+            shared_all = _shared_reference([setups[i] for i in members])
+            limit = member_limit(loop, first.settings, shared_all)
             for a in range(0, len(members), limit):
                 part = members[a : a + limit]
-                part_shared = _shared_reference([setups[i] for i in part])
-                runner = compile_ensemble(
-                    setups[part[0]], capacity_for(len(part), limit), part_shared, loop=loop
+                shared = shared_all or _shared_reference([setups[i] for i in part])
+                slots = capacity_for(len(part), member_limit(loop, first.settings, shared))
+                runner = (shared and _RUNNERS.get((key, "lanes"))) or _RUNNERS.get(
+                    (key, slots, shared)
                 )
+                if runner is None:
+                    runner = compile_ensemble(first, slots, shared, loop=loop)
+                    lanes = runner.engine == "lanes"
+                    _remember((key, "lanes") if lanes else (key, slots, shared), runner)
                 results = run_ensemble(
                     [setups[i] for i in part],
                     [info(i) for i in part],
@@ -525,6 +553,18 @@ def simulate_many(
 
 
 # --------------------------------------------------------------------------- helpers
+
+#: This process's traced loops and compiled ensembles by (structure key, slots, shared R):
+#: a sweep worker that runs several ensemble tasks of one structure builds them once.
+_RUNNERS: dict[tuple, Any] = {}
+_RUNNERS_KEPT = 8
+
+
+def _remember(key: tuple, value: Any) -> None:
+    _RUNNERS.pop(key, None)
+    _RUNNERS[key] = value
+    while len(_RUNNERS) > _RUNNERS_KEPT:
+        del _RUNNERS[next(iter(_RUNNERS))]
 
 
 def _member_chunk(loop, setup, log, p, R, Z, X_end, t, starts, k0, steps, rows):
