@@ -28,7 +28,10 @@ streams seeded by (seed, axis name), so a point set is fixed by the file. LHS sp
 range into ``samples`` equal strata with one draw in each, and spreads categories evenly.
 
 :func:`run_sweep` runs each point as one Dask task (a ``LocalCluster`` of one-thread
-worker processes, or a running scheduler), appends each finished run to
+worker processes, or a running scheduler) — or, on the compiled backend, points that differ
+only in numbers (plant, gains, initial state) as ensembles of up to 32 per task in one
+generated function (:mod:`rledctl.studies.sweep_ensemble`, :mod:`rledctl.sim.ensemble`),
+each still its own row and key —, appends each finished run to
 ``out_dir/runs.jsonl`` and writes ``results.csv``, ``results.parquet``, ``pareto.png`` and
 ``summary.json``. The resume key of a point hashes its resolved scenario, the backend,
 rledctl's version and the content of every file the point reads (:func:`point_inputs`:
@@ -291,6 +294,7 @@ def run_sweep(
     scheduler: Any = None,
     workers: int | None = None,
     progress: bool = True,
+    ensembles: bool = True,
 ) -> SweepTable:
     """Run every point not yet in ``out_dir/runs.jsonl`` on Dask; write and return the table.
 
@@ -304,6 +308,9 @@ def run_sweep(
             same paths); or a ``distributed.Client`` to reuse.
         workers: worker processes of the local cluster.
         progress: a rich progress bar on stderr as runs complete.
+        ensembles: compiled points that differ only in numbers run together, several per
+            Dask task, as ensembles (:mod:`rledctl.studies.sweep_ensemble`); each keeps its
+            own row, key and failure. False: one task per point.
 
     Returns the :class:`SweepTable`: ``ran``, ``reused``, ``rerun`` (reason → count of
     finished points run again because an input changed) and ``files``.
@@ -331,7 +338,7 @@ def run_sweep(
             check_scheduler(scheduler)
         with _dask_output_to(out / LOG_FILE) as terminal, _client(scheduler, workers) as client:
             failed = _execute(
-                client, sweep, todo, meta, out / RUNS_FILE, done, progress and terminal
+                client, sweep, todo, meta, out / RUNS_FILE, done, progress and terminal, ensembles
             )
     rows = []
     for k, p in zip(keys, points, strict=True):
@@ -466,6 +473,43 @@ def _run_point(sweep: Sweep, point: dict[str, Any], key: str) -> dict[str, Any]:
     return json.loads(json.dumps(row, default=_json_default))
 
 
+def _run_points(sweep: Sweep, items: list[tuple[str, dict[str, Any]]]) -> list[dict[str, Any]]:
+    """One Dask task of several points: those of one loop structure run as ensembles
+    (:func:`rledctl.sim.ensemble.simulate_many`), any other alone; one row per point, as
+    :func:`_run_point` would write it (its ``wall_time_s`` the task's share). Never raises."""
+    from rledctl.sim.ensemble import simulate_many
+
+    t0 = time.perf_counter()
+    rows: list[dict[str, Any]] = []
+    scenarios, where = [], []
+    for key, point in items:
+        row: dict[str, Any] = {"key": key, **point}
+        try:
+            scenario = sweep.scenario(point)
+            row["controller"] = scenario.spec.controller.name
+        except Exception as exc:
+            row.update(status="error", cause=_one_line(f"{type(exc).__name__}: {exc}"))
+        else:
+            scenarios.append(scenario)
+            where.append(len(rows))
+        rows.append(row)
+    try:
+        results: list[Any] = simulate_many(scenarios)
+    except Exception as exc:  # simulate_many keeps failures per scenario; this is a last resort
+        results = [exc] * len(scenarios)
+    for i, result in zip(where, results, strict=True):
+        if isinstance(result, DivergenceError):
+            rows[i].update(status="diverged", cause=_one_line(str(result)))
+        elif isinstance(result, Exception):
+            rows[i].update(status="error", cause=_one_line(f"{type(result).__name__}: {result}"))
+        else:
+            rows[i].update(_result_columns(result))
+    wall = (time.perf_counter() - t0) / max(1, len(items))
+    for row in rows:
+        row["wall_time_s"] = wall
+    return [json.loads(json.dumps(row, default=_json_default)) for row in rows]
+
+
 def _result_columns(result: Any) -> dict[str, Any]:
     m = result.metrics
     div = result.info.get("divergence")
@@ -489,39 +533,84 @@ def _result_columns(result: Any) -> dict[str, Any]:
 
 
 def _execute(
-    client, sweep: Sweep, todo: dict, meta: dict, runs: Path, done: dict, progress: Any
+    client,
+    sweep: Sweep,
+    todo: dict,
+    meta: dict,
+    runs: Path,
+    done: dict,
+    progress: Any,
+    ensembles: bool = True,
 ) -> dict:
-    """Submit one task per key; append each finished run (with ``meta[key]``: its identity
-    and inputs) to ``runs``; return the failed tasks. ``progress``: a terminal stream for
-    the bar, or False."""
+    """Submit the tasks (one per point, or one per ensemble of points:
+    :func:`~rledctl.studies.sweep_ensemble.plan_tasks`); append each finished run (with
+    ``meta[key]``: its identity and inputs) to ``runs``; return the failed points.
+    ``progress``: a terminal stream for the bar, or False."""
     from distributed import as_completed
 
     _end_with_newline(runs)  # a line cut by an interrupted write must not swallow the next
 
     shared = client.scatter(sweep, broadcast=True)
-    futures = [
-        client.submit(_run_point, shared, p, k, key=f"rledctl-sweep-{k}", pure=False)
-        for k, p in todo.items()
-    ]
+    plan = [[k] for k in todo]
+    if ensembles and sweep.spec.backend == "compiled":
+        from rledctl.studies.sweep_ensemble import plan_tasks
+
+        plan = plan_tasks(_scenarios(sweep, todo), _worker_count(client))
+    futures, keys_of = [], {}
+    for keys in plan:
+        if len(keys) == 1:
+            k = keys[0]
+            fut = client.submit(
+                _run_point, shared, todo[k], k, key=f"rledctl-sweep-{k}", pure=False
+            )
+        else:
+            items = [(k, todo[k]) for k in keys]
+            key = f"rledctl-ensemble-{keys[0]}"
+            fut = client.submit(_run_points, shared, items, key=key, pure=False)
+        futures.append(fut)
+        keys_of[fut.key] = keys
     failed: dict[str, dict] = {}
-    with open(runs, "a") as fh, _Bar(len(futures), sweep.name, progress) as bar:
+    with open(runs, "a") as fh, _Bar(len(todo), sweep.name, progress) as bar:
         for fut in as_completed(futures):
-            key = str(fut.key).removeprefix("rledctl-sweep-")
+            keys = keys_of[fut.key]
             if fut.status == "finished":
-                row = {**fut.result(), **meta[key]}
-                fh.write(json.dumps(row, allow_nan=False) + "\n")
+                result = fut.result()
+                for found in result if isinstance(result, list) else [result]:
+                    key = found["key"]
+                    row = {**found, **meta[key]}
+                    fh.write(json.dumps(row, allow_nan=False) + "\n")
+                    done[key] = row
+                    bar.advance(row["status"])
                 fh.flush()
-                done[key] = row
             else:  # the task could not run (worker lost, cancelled): retried by a rerun
                 exc = fut.exception() if fut.status == "error" else None
                 what = f"{type(exc).__name__}: {exc}" if exc else f"task {fut.status}"
                 cause = _one_line(f"dask: {what}")
-                name = sweep.scenario(todo[key]).spec.controller.name
-                row = failed[key] = {"key": key, "controller": name, "status": "error"}
-                row["cause"] = cause
-            bar.advance(row["status"])
+                for key in keys:
+                    name = sweep.scenario(todo[key]).spec.controller.name
+                    row = failed[key] = {"key": key, "controller": name, "status": "error"}
+                    row["cause"] = cause
+                    bar.advance(row["status"])
             fut.release()
     return failed
+
+
+def _scenarios(sweep: Sweep, todo: dict) -> dict[str, Any]:
+    """key → the point's scenario, or the exception resolving it raised."""
+    out: dict[str, Any] = {}
+    for k, p in todo.items():
+        try:
+            out[k] = sweep.scenario(p)
+        except Exception as exc:
+            out[k] = exc
+    return out
+
+
+def _worker_count(client) -> int:
+    try:
+        return max(1, len(client.scheduler_info().get("workers", {})))
+    except Exception:
+        return 1
 
 
 @contextlib.contextmanager
