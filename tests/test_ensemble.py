@@ -1,0 +1,235 @@
+"""Ensembles (sim/ensemble.py, sim/lanes.py) and their use by rledctl sweep.
+
+Each member of an ensemble must get exactly the SimResult of a single
+``run_compiled(..., parametric_plant=True)`` run (bit for bit: the same step on its own p),
+whatever the engine (8 lanes at once, or CasADi's Function.map of the chunk), with members
+that diverge stopping while the others run on; a sweep groups such points into ensemble
+tasks, writes one row per point and resumes only the missing ones.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from rledctl.sim.compiled import run_compiled
+from rledctl.sim.ensemble import (
+    EnsembleMismatch,
+    compile_ensemble,
+    member_inputs,
+    run_ensemble,
+    simulate_many,
+    structure_key,
+)
+from rledctl.sim.scenario import load_scenario
+
+CONFIGS = Path(__file__).resolve().parents[1] / "configs"
+BASE = CONFIGS / "two_link_paper.yaml"
+ARRAYS = ("t", "q", "q_des", "I", "I_des", "u", "alpha_hat", "delta_hat", "theta_min", "theta_max")
+#: info entries that may differ: timings, the ensemble, the chunk size (20 vs 4000 below)
+TIMING = ("wall_time_s", "build_time_s", "ensemble", "samples_per_call")
+
+
+def _base(duration: float = 0.3):
+    return load_scenario(BASE).with_updates(simulation={"duration": duration})
+
+
+def _plants(n: int, duration: float = 0.3, seed: int = 3) -> list:
+    """n paper-case scenarios on different plants and gains; member 2 trips max_current at
+    once, member 5 max_velocity after 3 ms (30 samples)."""
+    base = _base(duration)
+    gains = dict(base.spec.controller.gains)
+    rng = np.random.default_rng(seed)
+    out = []
+    for i in range(n):
+        plant = {
+            "inertia_scale": rng.uniform(0.7, 1.3, 2).tolist(),
+            "payload": {"mass": float(rng.uniform(0.05, 0.4)), "frame": "tool"},
+            "electrical": {k: float(rng.uniform(0.8, 1.2)) for k in ("L_scale", "R_scale")},
+        }
+        sim = {"max_current": 1.0} if i == 2 else {"max_velocity": 3.0} if i == 5 else {}
+        ctrl = {"name": "hybrid", "gains": {**gains, "kappa": float(rng.uniform(6, 10))}}
+        initial = {"q_offset": rng.uniform(-0.1, 0.1, 2).tolist(), "q_dot": "desired"}
+        out.append(base.with_updates(plant=plant, controller=ctrl, simulation=sim, initial=initial))
+    return out
+
+
+def _assert_same(ens, single) -> None:
+    for k in ARRAYS:
+        a, b = getattr(ens, k), getattr(single, k)
+        assert a.shape == b.shape, (k, a.shape, b.shape)
+        assert np.array_equal(a, b), (k, float(np.max(np.abs(a - b))))
+    info_e = {k: v for k, v in ens.info.items() if k not in TIMING}
+    info_s = {k: v for k, v in single.info.items() if k not in TIMING}
+    assert info_e == info_s
+    m_e = {k: v for k, v in ens.metrics.items() if k != "wall_time_s"}
+    m_s = {k: v for k, v in single.metrics.items() if k != "wall_time_s"}
+    assert json.dumps(m_e, sort_keys=True) == json.dumps(m_s, sort_keys=True)
+
+
+@pytest.fixture(scope="module")
+def members():
+    """8 scenarios, their setups and their single parametric runs."""
+    scenarios = _plants(8)
+    singles = [run_compiled(s.build(), progress=False, parametric_plant=True) for s in scenarios]
+    return scenarios, singles
+
+
+@pytest.mark.parametrize("engine", ["lanes", "map"])
+def test_every_member_is_its_single_run_bit_for_bit(members, engine):
+    """Also across chunk boundaries: 20 samples per call here, 4000 in the single runs."""
+    scenarios, singles = members
+    setups = [s.build() for s in scenarios]
+    assert len({structure_key(s) for s in setups}) == 1
+    runner = compile_ensemble(setups[0], 8, samples=20, lanes=engine == "lanes")
+    assert runner.engine == engine and runner.compiled
+    results = run_ensemble(setups, runner=runner)
+    for ens, single in zip(results, singles, strict=True):
+        _assert_same(ens, single)
+    assert results[0].info["ensemble"] == {"members": 8, "slots": 8, "index": 0}
+
+
+def test_diverged_members_stop_and_the_others_run_on(members):
+    scenarios, singles = members
+    results = run_ensemble([s.build() for s in scenarios])
+    status = [r.info["status"] for r in results]
+    assert status == ["ok", "ok", "diverged", "ok", "ok", "diverged", "ok", "ok"]
+    assert "exceeds max_current = 1" in results[2].info["divergence"]["cause"]
+    assert results[2].info["divergence"]["t"] == pytest.approx(1e-4)
+    assert "exceeds max_velocity = 3" in results[5].info["divergence"]["cause"]
+    assert results[5].info["divergence"]["t"] > 1e-3  # not in the first sample
+    assert results[0].t[-1] == pytest.approx(0.3) and results[5].t[-1] < 0.01
+    for ens, single in zip(results, singles, strict=True):
+        _assert_same(ens, single)
+
+
+def test_member_inputs_are_build_closed_loops_numbers(members):
+    from rledctl.sim.compiled import build_closed_loop
+
+    scenarios, _ = members
+    loop = build_closed_loop(scenarios[0].build(), parametric_plant=True)
+    for sc in scenarios[1:4]:
+        setup = sc.build()
+        own = build_closed_loop(setup, parametric_plant=True)
+        X0, p = member_inputs(loop, setup)
+        assert np.array_equal(p, own.p_value)
+        z = np.zeros(2)
+        assert np.array_equal(X0, own.initial_state(setup.q0, setup.q_dot0, z))
+
+
+def test_structural_options_split_ensembles_and_each_part_is_exact():
+    """A boundary layer (inv_eps in p) and an encoder (quantum in p) are other structures;
+    current noise needs a per-member R (the map engine); simulate_many runs them all."""
+    base = _base(0.1)
+    gains = dict(base.spec.controller.gains)
+    scenarios = [
+        base.with_updates(plant={"inertia_scale": 1.1}),
+        base.with_updates(plant={"inertia_scale": 0.9}),
+        base.with_updates(controller={"name": "hybrid", "gains": {**gains, "boundary_layer": 2.0}}),
+        base.with_updates(measurement={"encoder_counts": 65536}),
+        base.with_updates(measurement={"current_noise_std": 0.01, "seed": 1}),
+        base.with_updates(measurement={"current_noise_std": 0.01, "seed": 2}),
+    ]
+    setups = [s.build() for s in scenarios]
+    keys = [structure_key(s) for s in setups]
+    assert keys[0] == keys[1] == keys[4] == keys[5]
+    assert len({keys[0], keys[2], keys[3]}) == 3
+    with pytest.raises(EnsembleMismatch):
+        run_ensemble(setups[:3])
+    results = simulate_many(scenarios)
+    assert results[4].info["ensemble"]["members"] == 4  # 0, 1, 4, 5 together
+    for sc, res in zip(scenarios, results, strict=True):
+        info = {"scenario": sc.name}  # as simulate() and simulate_many() add
+        single = run_compiled(sc.build(), info=info, progress=False, parametric_plant=True)
+        _assert_same(res, single)
+
+
+def test_a_scenario_that_cannot_build_fails_alone():
+    base = _base(0.05)
+    gains = {**base.spec.controller.gains, "Gamma": [1.0, 2.0, 3.0]}
+    bad = base.with_updates(controller={"name": "hybrid", "gains": gains})
+    out = simulate_many([base, bad, base.with_updates(plant={"inertia_scale": 1.2})])
+    assert isinstance(out[1], Exception) and "3 values for 2 joints" in str(out[1])
+    assert out[0].info["status"] == out[2].info["status"] == "ok"
+    assert out[0].info["ensemble"]["members"] == 2
+
+
+# --------------------------------------------------------------------------- sweeps
+
+SWEEP = f"""
+name: ens
+base: {BASE}
+sampling: lhs
+samples: 10
+seed: 0
+duration: 0.05
+backend: compiled
+fixed:
+  plant.inertia_scale: [1.0, 1.0]
+axes:
+  controller.name: [hybrid, computed_torque]
+  plant.inertia_scale[0]: {{low: 0.7, high: 1.3}}
+  plant.electrical.R_scale: {{low: 0.8, high: 1.2}}
+  simulation.max_current: [1.0, 1.0e4]
+cross: [controller.name]
+"""
+
+
+def test_plan_groups_points_that_differ_in_numbers(tmp_path):
+    from rledctl.studies.sweep import load_sweep
+    from rledctl.studies.sweep_ensemble import plan_tasks
+
+    (tmp_path / "s.yaml").write_text(SWEEP.replace("samples: 10", "samples: 40"))
+    sweep = load_sweep(tmp_path / "s.yaml")
+    points = sweep.points()
+    scenarios = {sweep.key(p): sweep.scenario(p) for p in points}
+    tasks = plan_tasks(scenarios, workers=2)
+    names = {k: s.spec.controller.name for k, s in scenarios.items()}
+    grouped = [t for t in tasks if len(t) > 1]
+    assert sorted(len(t) for t in grouped) == [8, 8, 8, 8, 8]  # 40 hybrid points, 5 tasks
+    assert all(names[k] == "hybrid" for t in grouped for k in t)
+    assert sum(len(t) == 1 for t in tasks) == 40  # computed torque bakes its plant in
+    assert sorted(k for t in tasks for k in t) == sorted(scenarios)
+    python = plan_tasks(scenarios, workers=2, backend="python")
+    assert all(len(t) == 1 for t in python)
+
+
+def test_sweep_with_ensembles_writes_the_same_rows_and_resumes(tmp_path):
+    from distributed import Client, LocalCluster
+
+    from rledctl.studies.sweep import RUNS_FILE, load_sweep, run_sweep
+
+    (tmp_path / "s.yaml").write_text(SWEEP)
+    sweep = load_sweep(tmp_path / "s.yaml")
+    with (
+        LocalCluster(
+            n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
+        ) as cluster,
+        Client(cluster) as client,
+    ):
+        ens = run_sweep(sweep, tmp_path / "ens", client, progress=False)
+        old = run_sweep(sweep, tmp_path / "old", client, progress=False, ensembles=False)
+        assert ens.ran == old.ran == 20
+
+        def strip(rows):
+            return [{k: v for k, v in r.items() if k != "wall_time_s"} for r in rows]
+
+        assert strip(ens.rows) == strip(old.rows)
+        status = [r["status"] for r in ens.rows]
+        assert status.count("diverged") == 10 and status.count("ok") == 10
+        runs = tmp_path / "ens" / RUNS_FILE
+        lines = runs.read_text().splitlines()
+        assert len(lines) == 20 and len({json.loads(x)["key"] for x in lines}) == 20
+        dropped = [json.loads(x)["key"] for x in lines[:7]]
+        runs.write_text("\n".join(lines[7:]) + "\n")
+        again = run_sweep(sweep, tmp_path / "ens", client, progress=False)
+        assert (again.ran, again.reused) == (7, 13)
+        assert strip(again.rows) == strip(ens.rows)
+        rerun = {json.loads(x)["key"] for x in runs.read_text().splitlines()[13:]}
+        assert rerun == set(dropped)
+    for r in ens.rows:
+        assert math.isfinite(r["wall_time_s"])
