@@ -5,8 +5,9 @@ Also run alone by ``benchmarks/bench_closed_loop.py`` (writes benchmarks/results
 Per robot, as ratios measured in the same run and interleaved (rledctl.bench.core):
 
 - ``closed_loop_vs_aba``: per-sample CPU time of ``run_compiled`` (measurement, controller,
-  2 RK4 substeps = 8 ABAs, logging, the Python driver per chunk) / one ``pin.aba`` call from a
-  Python loop; goal ≤ 0.75 (two_link), ≤ 1.5 (ur5);
+  ``substeps`` exponential RK4 steps of the plant = 4·substeps ABAs — one step, 4 ABAs, by
+  default —, logging, the Python driver per chunk) / one ``pin.aba`` call from a Python
+  loop; goal ≤ 0.5 (two_link), ≤ 1.0 (ur5), ≤ 1.5 (panda) (issue 14);
 - ``compiled_vs_python``: per-sample python backend / compiled backend on the same setup;
 - ``closed_loop_compile``: first build in a fresh ``RLEDCTL_CACHE_DIR`` (SX step, MX chunk, C,
   gcc, load; goal ≤ 60 s for panda) and cached start-up (the same with the library found in a
@@ -51,8 +52,8 @@ def _configs() -> Path:
     return canonical_scenario_path().parent
 
 
-#: Goals of the per-sample ratio, by robot (others: context only).
-STEP_GOALS = {"two_link": 0.75, "ur5": 1.5}
+#: Goals of the per-sample ratio, by robot (others: context only; issue 14).
+STEP_GOALS = {"two_link": 0.5, "ur5": 1.0, "panda": 1.5}
 
 
 def closed_loop_setup(ctx: RobotContext, duration: float, **simulation):
@@ -78,9 +79,7 @@ def closed_loop_setup(ctx: RobotContext, duration: float, **simulation):
     Ts = simulation.pop("Ts", 1e-4)
     controller = HybridAdaptiveRobust(ctx.regressor, actuators, gains, trajectory, Ts, robot)
     q_d0, qd_dot0, _, _ = trajectory.evaluate(0.0)
-    settings = LoopSettings(
-        **{"Ts": Ts, "duration": duration, "substeps": 2, "log_every": 10, **simulation}
-    )
+    settings = LoopSettings(**{"Ts": Ts, "duration": duration, "log_every": 10, **simulation})
     return Setup(
         robot=robot,
         actuators=actuators,
@@ -135,8 +134,9 @@ def bench_closed_loop_vs_aba(ctx: RobotContext, settings: Settings) -> list[Meas
         R = np.zeros((runner.samples, runner.loop.n_r))
         t = np.arange(runner.samples) * setup.settings.Ts
         n = ctx.robot.n
+        R[:, 0] = t  # r = (t, q_d, q̇_d, q̈_d, q_d⁽³⁾, ν), as run_compiled fills it
         for i, d in enumerate(setup.trajectory.evaluate(t)):
-            R[:, i * n : (i + 1) * n] = d
+            R[:, 1 + i * n : 1 + (i + 1) * n] = d
         Z = np.empty((runner.blocks, runner.loop.state.size + runner.loop.signals.size))
         w0, t0 = time.perf_counter(), time.thread_time()
         runner(X, R, runner.loop.p_value, np.empty_like(X), Z)
@@ -181,7 +181,10 @@ def bench_closed_loop_vs_aba(ctx: RobotContext, settings: Settings) -> list[Meas
         Measurement(
             benchmark="closed_loop_vs_aba",
             robot=ctx.name,
-            quantity="per-sample run_compiled (8 ABAs + controller + logging) / one pin.aba call",
+            quantity=(
+                f"per-sample run_compiled ({4 * runner.loop.substeps} ABAs + controller + "
+                "logging) / one pin.aba call"
+            ),
             value=statistics.median(ratios),
             unit="ratio",
             goal=STEP_GOALS.get(ctx.name),

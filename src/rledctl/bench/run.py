@@ -15,9 +15,11 @@ from rledctl.bench.core import (
     machine_info,
     to_json,
 )
+from rledctl.bench.ensemble import ENSEMBLE_BENCHMARKS
 from rledctl.bench.export import EXPORT_BENCHMARKS
 from rledctl.bench.laws import LAW_BENCHMARKS
 from rledctl.bench.loop import LOOP_BENCHMARKS
+from rledctl.bench.mujoco import MUJOCO_BENCHMARKS
 from rledctl.bench.regressor import REGRESSOR_BENCHMARKS
 from rledctl.bench.tune import TUNE_BENCHMARKS
 
@@ -27,9 +29,11 @@ __all__ = ["BENCHMARKS", "format_table", "run_benchmarks", "to_json"]
 BENCHMARKS: dict[str, Benchmark] = {
     **REGRESSOR_BENCHMARKS,
     **LOOP_BENCHMARKS,
+    **MUJOCO_BENCHMARKS,  # the loop's sample vs MuJoCo's RK4 step (optional dependency)
     **LAW_BENCHMARKS,
     **EXPORT_BENCHMARKS,
     **TUNE_BENCHMARKS,  # rledctl tune of a 7-dof arm (bench/tune.py)
+    **ENSEMBLE_BENCHMARKS,  # a 300-plant sweep: ensembles vs one task per point (two_link)
 }
 
 
