@@ -14,7 +14,9 @@ compared (``details.identical_points``, ``details.max_abs_metric_difference``).
 Both paths start warm: the cluster is started and every worker has built the scenario and
 loaded (or compiled) both paths' libraries before timing, so neither pays gcc or the
 imports; cluster start-up is not timed. Full mode: 300 points of 5 s, 2 repeats (the old
-path takes ~15–30 s per repeat on a shared 2-core machine); quick: 24 points of 0.2 s, 1.
+path takes ~20–40 s per repeat on a shared 2-core machine). ``--quick`` measures the
+engine alone in this process instead (16 plants of 0.5 s: one ``run_compiled`` each vs
+``simulate_many``; no goal), which keeps ``rledctl bench --quick`` a smoke run.
 """
 
 from __future__ import annotations
@@ -25,6 +27,8 @@ import statistics
 import tempfile
 import time
 from pathlib import Path
+
+import numpy as np
 
 from rledctl.bench.core import Measurement, RobotContext, Settings
 
@@ -55,10 +59,60 @@ def bench_ensemble_sweep(ctx: RobotContext, settings: Settings) -> list[Measurem
     """Old path / ensemble path wall time of one robustness sweep on 2 workers."""
     if ctx.name != "two_link":
         return []
-    quick = settings.samples < 1000
-    points, duration = (24, 0.2) if quick else (300, 5.0)
-    repeats = 1 if quick else 2
-    return [run_comparison(points, duration, repeats, workers=2)]
+    if settings.samples < 1000:  # quick: the engine alone, in this process (no cluster)
+        return [run_in_process(16, 0.5)]
+    return [run_comparison(300, 5.0, 2, workers=2)]
+
+
+def run_in_process(points: int, duration: float) -> Measurement:
+    """``--quick``'s row: the same sweep's points in this process, one
+    ``run_compiled(parametric_plant=True)`` each vs :func:`~rledctl.sim.ensemble.
+    simulate_many` (context only: no Dask, so not the goal's measurement)."""
+    from rledctl.sim.compiled import run_compiled
+    from rledctl.sim.ensemble import simulate_many
+    from rledctl.sim.scenario import canonical_scenario_path
+    from rledctl.studies.sweep import load_sweep
+
+    with tempfile.TemporaryDirectory(prefix="rledctl-bench-ensemble-") as tmp:
+        path = Path(tmp) / "sweep.yaml"
+        path.write_text(sweep_text(canonical_scenario_path(), points, duration))
+        sweep = load_sweep(path)
+    from threadpoolctl import threadpool_limits
+
+    scenarios = [sweep.scenario(p) for p in sweep.points()]
+    # one BLAS thread, as in a Dask worker: OpenBLAS threads spinning against another
+    # process make each run's small expm (the integrator's coefficients) ~1000× slower
+    with threadpool_limits(1):
+        simulate_many(scenarios[:2])  # warm: libraries compiled or loaded, regressor derived
+        run_compiled(scenarios[0].build(), progress=False, parametric_plant=True)
+        t0 = time.perf_counter()
+        old = [run_compiled(s.build(), progress=False, parametric_plant=True) for s in scenarios]
+        t_old = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        new = simulate_many(scenarios)
+        t_new = time.perf_counter() - t0
+    same = sum(
+        all(np.array_equal(getattr(a, k), getattr(b, k)) for k in ("t", "q", "I", "u"))
+        for a, b in zip(old, new, strict=True)
+    )
+    return Measurement(
+        benchmark="ensemble_sweep",
+        robot="two_link",
+        quantity=(
+            f"{points} plants ({duration:g} s runs) in this process: simulate_many / one "
+            "run_compiled each (quick: no Dask; the goal is the full run's)"
+        ),
+        value=t_new / t_old,
+        unit="ratio",
+        details={
+            "speedup": t_old / t_new,
+            "old_s": t_old,
+            "ensemble_s": t_new,
+            "identical_points": same,
+            "points": points,
+            "engine": new[0].info.get("ensemble", {}),
+        },
+    )
 
 
 def run_comparison(
