@@ -11,8 +11,7 @@ compiled sample / mj_step; the details hold compiled / pin.aba and mj_step / pin
 same run, and mj_step called from a Python loop.
 
 The same arm: the robot's URDF with its visual and collision elements removed, every joint
-rledctl locks made fixed (locked at 0: the zoo's locked joints are grippers, whose value
-does not move the arm's inertia), compiled by MuJoCo (``<mujoco><compiler
+rledctl locks made fixed at its locked value, compiled by MuJoCo (``<mujoco><compiler
 discardvisual="true" fusestatic="false" balanceinertia="false" inertiafromgeom="false"/>``);
 armature = the actuators' J (as rledctl's plant), no joint damping or friction loss,
 contacts and constraints (joint limits) disabled: the rigid-body dynamics alone, as the
@@ -53,12 +52,14 @@ def mujoco_model(robot, armature, Ts: float):
             for el in list(link.findall(tag)):
                 link.remove(el)
     actuated = set(robot.joint_names)
+    locked = dict(zip(robot.locked_joints, robot.locked_values, strict=True))
     for joint in root.iter("joint"):
         if joint.get("type") in ("revolute", "continuous", "prismatic"):
             if joint.get("name") not in actuated:
-                joint.set("type", "fixed")
-            for dyn in list(joint.findall("dynamics")):
-                joint.remove(dyn)
+                _lock(joint, float(locked.get(joint.get("name"), 0.0)))
+            for tag in ("dynamics", "mimic"):
+                for el in list(joint.findall(tag)):
+                    joint.remove(el)
     for old in list(root.findall("mujoco")):
         root.remove(old)
     ext = ET.SubElement(root, "mujoco")
@@ -86,6 +87,32 @@ def mujoco_model(robot, armature, Ts: float):
     model.dof_damping[:] = 0.0
     model.dof_frictionloss[:] = 0.0
     return model
+
+
+def _lock(joint, value: float) -> None:
+    """Make a URDF joint fixed at ``value`` [rad or m]: its motion folded into its origin."""
+    import pinocchio as pin
+
+    if value:
+        origin = joint.find("origin")
+        if origin is None:
+            origin = ET.SubElement(joint, "origin")
+        xyz = np.array([float(x) for x in origin.get("xyz", "0 0 0").split()])
+        rpy = np.array([float(x) for x in origin.get("rpy", "0 0 0").split()])
+        axis_el = joint.find("axis")
+        axis = np.array(
+            [float(x) for x in (axis_el.get("xyz") if axis_el is not None else "1 0 0").split()]
+        )
+        axis = axis / np.linalg.norm(axis)
+        R = pin.rpy.rpyToMatrix(*rpy)
+        if joint.get("type") == "prismatic":
+            xyz = xyz + R @ axis * value
+        else:
+            R = R @ pin.AngleAxis(value, axis).matrix()
+            rpy = pin.rpy.matrixToRpy(R)
+        origin.set("xyz", " ".join(repr(float(x)) for x in xyz))
+        origin.set("rpy", " ".join(repr(float(x)) for x in rpy))
+    joint.set("type", "fixed")
 
 
 def bench_closed_loop_vs_mujoco(ctx: RobotContext, settings: Settings) -> list[Measurement]:
