@@ -4,27 +4,32 @@ A Monte-Carlo robustness study runs the same loop on many plants (scaled inertia
 motor values) and often many gains. With ``parametric_plant=True`` every such run already
 shares one library (:mod:`rledctl.sim.compiled`): what differs between them is only the
 number vector p and the initial state X0. An ensemble runs M of them in one call of one
-generated function, member after member:
+generated function,
 
-    ensemble(X0 (nX × N), R, P (np × N)) → (X_end (nX × N), Z (nZ × N·blocks))
+    ensemble(X0 (nX × N), R, P (np × N)) → (X_end (nX × N), Z (nZ × N·blocks)),
 
-is ``guarded.map(N)`` (CasADi ``Function.map``, serial) of the single run's chunk
-(:func:`~rledctl.sim.chunks.closed_loop_chunk`) behind a switch on the member's sticky
+in the ``"map"`` engine ``guarded.map(N)`` (CasADi ``Function.map``, serial) of the single
+run's chunk (:func:`~rledctl.sim.chunks.closed_loop_chunk`) behind a switch on the member's sticky
 divergence code: a member whose code is set (it diverged, or it is an unused slot) is not
 stepped at all (its X passes through), so diverged members stop costing time while the
 others run on. R, the per-sample reference (t, q_d, q̇_d, q̈_d, q_d⁽³⁾, ν), is passed once
 for every member when they share the trajectory and have no current noise, else stacked
-(n_r × N·S). Each member calls exactly the single run's chunk on its own p, so its
+(n_r × N·S). Each member computes exactly the single run's step on its own p, so its
 :class:`~rledctl.sim.results.SimResult` is the one :func:`~rledctl.sim.compiled.run_compiled`
 (``parametric_plant=True``) gives for it, bit for bit (tests/test_ensemble.py); the driver
 (:func:`run_ensemble`) applies run_compiled's logging and divergence replay to each member.
 
-**Why member after member, not sample after sample** (``step.map(N)`` chained per sample):
-a member then keeps its state and its p (np ≈ 190 doubles for the paper case, 1–3 k for a
-7-dof arm) in L1 for a whole chunk, exactly like a single run, whereas stepping N members
-per sample walks N·(nX + np) doubles per sample (the L1 of 32–48 KiB overflows from N ≈ 16
-for the paper case and N ≈ 2 for a 7-dof arm); the chunk's per-block logging is unchanged
-and the switch costs once per member and chunk instead of once per sample.
+**Two engines.** (1) ``"lanes"`` (:mod:`rledctl.sim.lanes`), when the step is straight-line C
+(the paper case; arms whose symbolic ABA is a called function are not) and R is shared:
+CasADi's C of the step with every statement a loop over 8 members, X and p lane-interleaved,
+r shared, which gcc vectorises — 2.1× fewer ns per member-sample, bit for bit the scalar
+step's numbers. Its working set per group of 8 is 8·(nX + np) doubles (the paper case:
+8·(32 + 187)·8 B = 14 KB), inside L1 (32–48 KiB). (2) ``"map"``: the guarded chunk above,
+mapped member after member rather than sample after sample (``step.map(N)`` per sample):
+a member keeps its state and p (1–3 k doubles for a 7-dof arm) in L1 for a whole chunk,
+exactly like a single run, whereas N members per sample would walk N·(nX + np) doubles
+per sample and overflow L1 from N ≈ 2 for a 7-dof arm; the switch costs once per member
+and chunk instead of once per sample.
 
 **How many members per call** (:func:`member_limit`): the generated code does not grow
 with N (a C loop over members), so N is bounded by memory only: each member's whole log is
@@ -32,9 +37,9 @@ held until the ensemble ends (``LOG_BUDGET`` for all members together; the paper
 5 s logged at 1 ms is ~1.1 MB a member, panda for 20 s ~22 MB), and one call's Z (and a
 stacked R) must stay small (``CALL_BUDGET``); at most :data:`MAX_MEMBERS` (32), beyond
 which the per-call Python work is amortised already and the sweep's tasks would get too
-coarse to keep two workers busy. N is a power of two (:func:`capacity_for`), so a sweep
-compiles at most a few libraries per structure (a smaller group fills the unused slots
-with idle members, which cost nothing).
+coarse to keep two workers busy. For the map engine N is a power of two (:func:`capacity_for`), so a
+sweep compiles at most a few libraries per structure (a smaller group fills the unused
+slots with idle members, which cost nothing); the lane driver takes any N.
 
 **Which runs can share an ensemble** (:func:`structure_key`): the same robot kinematics,
 law class, name, inputs and state fields, the same names and sizes of every entry of p
