@@ -32,6 +32,12 @@ def configure(p: argparse.ArgumentParser) -> None:
     p.add_argument("--workers", type=int, metavar="N", help="local workers (default: all cores)")
     p.add_argument("--out", metavar="DIR", help="results directory (default out/sweeps/<name>)")
     p.add_argument("--json", action="store_true", help="print the summary as JSON only")
+    p.add_argument(
+        "--no-ensembles",
+        action="store_true",
+        help="one Dask task per point (compiled points that differ only in numbers otherwise "
+        "run together as ensembles)",
+    )
 
 
 def run(args: argparse.Namespace) -> int:
@@ -43,7 +49,14 @@ def run(args: argparse.Namespace) -> int:
     sweep = load_sweep(args.sweep_file)
     out = Path(args.out or Path("out") / "sweeps" / sweep.name)
     with quiet_stdout(args.json):
-        table = run_sweep(sweep, out, args.scheduler, args.workers, sys.stderr.isatty())
+        table = run_sweep(
+            sweep,
+            out,
+            args.scheduler,
+            args.workers,
+            sys.stderr.isatty(),
+            ensembles=not getattr(args, "no_ensembles", False),
+        )
     summary = json.loads(table.files["summary"].read_text())
     code = exit_code(summary["status"])
     if args.json:
