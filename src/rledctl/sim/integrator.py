@@ -46,10 +46,16 @@ def exponential_coefficients(A: np.ndarray, h: float) -> dict[str, np.ndarray]:
         X = expm(big)
         return X[:m, :m], X[:m, m : 2 * m], X[:m, 2 * m : 3 * m], X[:m, 3 * m :]
 
+    from threadpoolctl import threadpool_limits
+
+    # 12×12 matrices: a threaded BLAS only adds overhead (measured 16 ms vs 12 µs per expm
+    # with OpenBLAS threads spinning against another process)
+    with threadpool_limits(limits=1, user_api="blas"):
+        blocks_phi = [
+            (phis(h * blocks[:, :, i]), phis(0.5 * h * blocks[:, :, i])) for i in range(n)
+        ]
     for i in range(n):
-        Z = blocks[:, :, i]
-        E1, p1, p2, p3 = phis(h * Z)
-        E2, q1, _, _ = phis(0.5 * h * Z)
+        (E1, p1, p2, p3), (E2, q1, _, _) = blocks_phi[i]
         for key, value in (
             ("E1", E1),
             ("E2", E2),
