@@ -231,7 +231,7 @@ def _build_finding(setup: Setup, controller: str) -> Finding:
 
 
 def _timing_findings(setup: Setup) -> list[Finding]:
-    """Ts against min L/R of eq. (2); the RK4 substep against its stability region."""
+    """Ts against min L/R of eq. (2); the plant step against its integrator's stability region."""
     act, s, plant = setup.actuators, setup.settings, setup.plant
     tau_e = np.asarray(act.L) / np.asarray(act.R)  # electrical time constants [s]
     tmin = float(np.min(tau_e))
