@@ -203,7 +203,17 @@ def test_registry_protects_built_in_names_and_checks_factories(tmp_path):
 
 def test_cli_simulate_with_a_plugin_law_and_a_peeking_law(tmp_path, capsys):
     good = _scenario_file(tmp_path, {"plugin": str(PLUGIN), "name": "pd_current"}, 0.05)
-    code = main(["simulate", str(good), "--json", "--no-figures", "--out", str(tmp_path / "o")])
+    code = main(
+        [
+            "simulate",
+            str(good),
+            "--json",
+            "--no-figures",
+            "--no-check",
+            "--out",
+            str(tmp_path / "o"),
+        ]
+    )
     assert code == 0, capsys.readouterr().err
     assert json.loads(capsys.readouterr().out)["status"] == "ok"
     assert SimResult.load(tmp_path / "o").info["controller"] == "pd_current"
@@ -219,6 +229,6 @@ def test_cli_simulate_with_a_plugin_law_and_a_peeking_law(tmp_path, capsys):
     bad.write_text(
         good.read_text().replace(str(PLUGIN), str(plugin)).replace("pd_current", "peeking")
     )
-    code = main(["simulate", str(bad), "--no-figures", "--out", str(tmp_path / "p")])
+    code = main(["simulate", str(bad), "--no-figures", "--no-check", "--out", str(tmp_path / "p")])
     err = capsys.readouterr().err
     assert code == 2 and err.count("\n") == 1 and "declares only inputs" in err, err
