@@ -46,29 +46,30 @@ deadline of :data:`CONNECT_TIMEOUT` s and a check that the peer speaks Dask's pr
 
 The table (:class:`SweepTable`), its non-dominated front, the robustness summary and the
 files written from them are in :mod:`rledctl.studies.sweep_report` (re-exported here), which also
-defines *bounded* and *converged* runs.
+defines *bounded* and *converged* runs. The sweep file (:class:`Sweep`, :func:`load_sweep`,
+:func:`scenario_for_point`) is in :mod:`rledctl.studies.sweep_spec`, the resume keys' inputs
+(:func:`point_inputs`) and the stored runs in :mod:`rledctl.studies.sweep_resume`, the Dask
+client, progress bar and log in :mod:`rledctl.studies.sweep_dask`; all re-exported here.
 """
 
 from __future__ import annotations
 
-import contextlib
-import hashlib
-import itertools
 import json
-import math
-import os
-import re
 import time
-from collections.abc import Iterator
-from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
-from rledctl.errors import ConfigError, DivergenceError, RledError
-from rledctl.sim.scenario import Scenario, load_scenario
+from rledctl.errors import ConfigError, DivergenceError
+from rledctl.studies.sweep_dask import (  # re-exported: the scheduler check
+    CONNECT_TIMEOUT,  # noqa: F401 (public, outside __all__)
+    _Bar,
+    _client,
+    _dask_output_to,
+    _worker_count,
+    check_scheduler,
+)
 from rledctl.studies.sweep_report import (  # re-exported: the table and its reporting
     CONVERGED_RATIO,
     CONVERGED_RMS,
@@ -83,7 +84,20 @@ from rledctl.studies.sweep_report import (  # re-exported: the table and its rep
     write_pareto_figure,  # noqa: F401
     write_report,
 )
-from rledctl.yamlio import excerpt
+from rledctl.studies.sweep_resume import (  # re-exported: the resume keys' inputs
+    _end_with_newline,
+    _read_runs,
+    _rerun_reasons,
+    point_inputs,
+)
+from rledctl.studies.sweep_spec import (  # re-exported: the sweep file
+    SECTIONS,  # noqa: F401
+    Range,
+    Sweep,
+    SweepSpec,  # noqa: F401
+    load_sweep,
+    scenario_for_point,
+)
 
 __all__ = [
     "CONVERGED_RATIO",
@@ -103,189 +117,6 @@ __all__ = [
 
 RUNS_FILE = "runs.jsonl"
 LOG_FILE = "sweep.log"
-#: Seconds to connect to a ``--scheduler`` and see it answer as a Dask scheduler.
-CONNECT_TIMEOUT = 10.0
-#: String values of a scenario with these suffixes that name an existing file are inputs.
-_INPUT_SUFFIXES = (".urdf", ".yaml", ".yml", ".csv", ".py", ".json", ".xml", ".srdf", ".txt")
-SECTIONS = ("plant", "trajectory", "initial", "controller", "simulation", "measurement")
-_ALIASES = {"eta1": "eta[0]", "eta2": "eta[1]", "eta3": "eta[2]", "epsilon": "boundary_layer"}
-_CT_GAINS = {"Kp", "Kd", "current_bandwidth", "saturate_voltage"}
-_FLOAT = re.compile(r"^[-+]?(\d+\.?\d*|\.\d+)[eE][-+]?\d+$")
-_COMPONENT = re.compile(r"^([A-Za-z_][A-Za-z0-9_]*)(?:\[(\d+)\])?$")
-
-
-class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
-
-
-class Range(_Strict):
-    """A continuous axis: uniform (or log-uniform) on [low, high]; ``num`` values on a grid."""
-
-    low: float
-    high: float
-    log: bool = False
-    integer: bool = False
-    num: int | None = Field(default=None, ge=2)
-
-    @model_validator(mode="after")
-    def _ordered(self) -> Range:
-        if not (math.isfinite(self.low) and math.isfinite(self.high)) or self.high < self.low:
-            raise ValueError(f"need finite low ≤ high, got [{self.low}, {self.high}]")
-        if self.log and self.low <= 0:
-            raise ValueError(f"log: true needs low > 0, got {self.low}")
-        return self
-
-    def at(self, u: float) -> float | int:
-        """The value at quantile u ∈ [0, 1) of the (log-)uniform distribution."""
-        if self.integer and not self.log:
-            lo, hi = math.ceil(self.low), math.floor(self.high)
-            return int(min(hi, lo + math.floor(u * (hi - lo + 1))))
-        if self.log:
-            x = math.exp(math.log(self.low) + u * (math.log(self.high) - math.log(self.low)))
-        else:
-            x = self.low + u * (self.high - self.low)
-        return int(round(x)) if self.integer else float(x)
-
-    def grid(self) -> list[float | int]:
-        """``num`` values from low to high (geometric if ``log``), deduplicated if integer."""
-        f = np.geomspace if self.log else np.linspace
-        values = [float(v) for v in f(self.low, self.high, self.num)]
-        return list(dict.fromkeys(int(round(v)) for v in values)) if self.integer else values
-
-
-class SweepSpec(_Strict):
-    """The keys of a sweep file (axes are parsed separately for clearer errors)."""
-
-    name: str
-    base: str
-    description: str | None = None
-    sampling: Literal["grid", "random", "lhs"] = "grid"
-    samples: int | None = Field(default=None, ge=1)
-    seed: int = 0
-    duration: float | None = Field(default=None, gt=0)
-    backend: str = "python"
-    axes: dict[str, Any]
-    cross: list[str] = []
-    fixed: dict[str, Any] = {}
-
-
-@dataclass(frozen=True, eq=False)
-class Sweep:
-    """A validated sweep: its spec, its axes (path → values or :class:`Range`), its base."""
-
-    spec: SweepSpec
-    axes: dict[str, tuple | Range]
-    base: Scenario
-    path: Path | None = None
-
-    @property
-    def name(self) -> str:
-        return self.spec.name
-
-    def points(self) -> list[dict[str, Any]]:
-        """Every point (axis path → value, in axis order); deterministic for the file."""
-        names = list(self.axes)
-        if self.spec.sampling == "grid":
-            combos = itertools.product(*(_grid_values(self.axes[a]) for a in names))
-            return [dict(zip(names, c, strict=True)) for c in combos]
-        n, lhs = int(self.spec.samples or 0), self.spec.sampling == "lhs"
-        drawn = {
-            a: _draw(self.axes[a], n, _axis_rng(self.spec.seed, a), lhs)
-            for a in names
-            if a not in self.spec.cross
-        }
-        cross = list(self.spec.cross)
-        points = []
-        for combo in itertools.product(*(_grid_values(self.axes[a]) for a in cross)):
-            fixed = dict(zip(cross, combo, strict=True))
-            for i in range(n):
-                p = {**fixed, **{a: v[i] for a, v in drawn.items()}}
-                points.append({a: p[a] for a in names})
-        return points
-
-    def scenario(self, point: dict[str, Any]) -> Scenario:
-        """The base scenario with ``fixed``, the point and the duration override applied."""
-        return scenario_for_point(self.base, {**self.spec.fixed, **point}, self.spec.duration)
-
-    def key(self, point: dict[str, Any]) -> str:
-        """The resume key: a hash of :meth:`identity` and :func:`point_inputs` (file contents
-        and rledctl's version), so an edited input file gives a new key."""
-        return self._keyed(point)[0]
-
-    def identity(self, point: dict[str, Any]) -> str:
-        """Hash of the point's resolved scenario and backend alone (which point it is)."""
-        return _identity(self.scenario(point), self.spec.backend)
-
-    def _keyed(self, point: dict[str, Any]) -> tuple[str, str, dict[str, str]]:
-        """(key, identity, inputs) of one point."""
-        scenario = self.scenario(point)
-        ident = _identity(scenario, self.spec.backend)
-        inputs = point_inputs(scenario)
-        blob = json.dumps({"point": ident, "inputs": inputs}, sort_keys=True)
-        return hashlib.sha256(blob.encode()).hexdigest()[:16], ident, inputs
-
-
-def load_sweep(path: str | Path) -> Sweep:
-    """Read and validate a sweep file; one :class:`ConfigError` line naming file and key."""
-    from rledctl.sim.scenario import read_yaml
-
-    path = Path(path)
-    data = read_yaml(path, "sweep file")
-    if not isinstance(data, dict):
-        raise ConfigError(f"{path}: top level must be a mapping (name, base, axes, ...)")
-    spec = _validate(SweepSpec, data, str(path))
-    spec.fixed = {k: _number(v) for k, v in spec.fixed.items()}
-    try:
-        base = load_scenario((path.parent / spec.base).resolve())
-    except ConfigError as exc:
-        raise ConfigError(f"{path}: base: {exc}") from None
-    return _checked(Sweep(spec, _parse_axes(spec, str(path)), base, path.resolve()))
-
-
-def point_inputs(scenario: Scenario) -> dict[str, str]:
-    """What a run of ``scenario`` depends on besides its settings: file → content hash.
-
-    The robot's URDF (a path, bundled or zoo name), the actuator file, a ``csv``
-    trajectory's file, a controller plugin file (or the file of a plugin module), and any
-    other string of the scenario that names an existing file with a suffix of
-    :data:`_INPUT_SUFFIXES`; plus ``"rledctl"`` → its version. A file that is missing is
-    ``"missing"`` (the run itself will say so). Meshes are not inputs (dynamics need none).
-    Hashes are cached per (path, size, mtime) for the process.
-    """
-    from rledctl import __version__
-
-    spec, base = scenario.spec, scenario.base_dir
-    files: set[Path] = set()
-    source = spec.robot if isinstance(spec.robot, str) else spec.robot.source
-    if source.endswith(".urdf") and not Path(source).is_absolute():
-        source = str(base / source)
-    try:
-        from rledctl.model.robot import urdf_path
-
-        files.add(urdf_path(source))
-    except RledError:
-        files.add(Path(source))
-    files.add(base / spec.actuators)
-    traj = spec.trajectory
-    if isinstance(traj, dict) and traj.get("type") == "csv" and isinstance(traj.get("path"), str):
-        files.add(base / traj["path"])
-    plugin = getattr(spec.controller, "plugin", None)
-    if isinstance(plugin, str) and plugin:
-        if plugin.endswith(".py") or "/" in plugin:
-            files.add(base / plugin)
-        else:
-            origin = _module_file(plugin)
-            if origin is not None:
-                files.add(origin)
-    for text in _strings(spec.model_dump()):
-        if text.endswith(_INPUT_SUFFIXES):
-            cand = Path(text) if Path(text).is_absolute() else base / text
-            if cand.is_file():
-                files.add(cand)
-    out = {"rledctl": __version__}
-    for f in sorted({Path(os.path.abspath(f)) for f in files}):
-        out[str(f)] = _file_hash(f)
-    return out
 
 
 def run_sweep(
@@ -352,96 +183,6 @@ def run_sweep(
     if (out / LOG_FILE).is_file():
         table.files["log"] = out / LOG_FILE
     return table
-
-
-def check_scheduler(address: str, timeout: float = CONNECT_TIMEOUT) -> None:
-    """Check that ``address`` is a Dask scheduler answering within ``timeout`` seconds.
-
-    For ``tcp://host:port`` (or ``host:port``): connect and wait for Dask's handshake (a
-    scheduler speaks first); other schemes (``tls://``, ...) are left to Dask. Raises
-    :class:`ConfigError`: one line for a refused or timed-out connection, an unknown host,
-    or a peer that is not a Dask scheduler (an HTTP server such as the dashboard: the
-    scheduler's port is usually 8786).
-    """
-    import socket
-
-    scheme, _, rest = address.rpartition("://")
-    if scheme not in ("", "tcp"):
-        return
-    host, _, port_text = rest.rpartition(":")
-    host = host.strip("[]")
-    if not host or not port_text.isdigit():
-        raise ConfigError(f"--scheduler {address}: expected tcp://HOST:PORT")
-    deadline = time.monotonic() + timeout
-    try:
-        sock = socket.create_connection((host, int(port_text)), timeout=timeout)
-    except TimeoutError:
-        raise ConfigError(f"--scheduler {address}: no connection within {timeout:g} s") from None
-    except OSError as exc:
-        raise ConfigError(f"--scheduler {address}: cannot connect: {exc.strerror or exc}") from None
-    try:
-        greeting = _greeting(sock, deadline)
-    except OSError as exc:
-        raise ConfigError(
-            f"--scheduler {address}: the connection failed: {exc.strerror or exc}"
-        ) from None
-    finally:
-        sock.close()
-    if greeting is None:
-        raise ConfigError(
-            f"--scheduler {address}: connected, but no Dask handshake within {timeout:g} s: "
-            "not a Dask scheduler (the scheduler's port is usually 8786)"
-        )
-    if greeting.startswith(b"HTTP/"):
-        raise ConfigError(
-            f"--scheduler {address}: an HTTP server (the dashboard?), not a Dask scheduler "
-            "(its port is usually 8786; the dashboard's 8787)"
-        )
-    if b"compression" not in greeting:
-        said = greeting[:24].decode("ascii", "replace")
-        said = "".join(c if c.isprintable() else "." for c in said)
-        closed = " and closed the connection" if not greeting else ""
-        raise ConfigError(f"--scheduler {address}: not a Dask scheduler (it said {said!r}{closed})")
-
-
-def _greeting(sock: Any, deadline: float, quiet: float = 2.0) -> bytes | None:
-    """What the peer sends first (a Dask scheduler speaks at once); after ``quiet`` s of
-    silence, an HTTP request tells an HTTP server by its answer. None: silent until the
-    deadline."""
-    sock.settimeout(max(min(quiet, deadline - time.monotonic()), 0.05))
-    try:
-        return sock.recv(256)
-    except TimeoutError:
-        pass
-    if time.monotonic() >= deadline:
-        return None
-    sock.sendall(b"GET / HTTP/1.0\r\n\r\n")
-    sock.settimeout(max(deadline - time.monotonic(), 0.05))
-    try:
-        return sock.recv(256)
-    except TimeoutError:
-        return None
-
-
-def scenario_for_point(
-    base: Scenario, point: dict[str, Any], duration: float | None = None
-) -> Scenario:
-    """``base`` with each dotted path of ``point`` set (see the module docstring)."""
-    data = base.spec.model_dump()
-    for path, value in point.items():
-        _set_path(data, path, value)
-    ctrl = data["controller"]
-    if ctrl["name"] == "computed_torque":
-        ctrl["gains"] = {k: v for k, v in ctrl["gains"].items() if k in _CT_GAINS}
-    payload = data["plant"].get("payload")
-    if isinstance(payload, dict) and (payload.get("mass") or 0) <= 0:
-        data["plant"]["payload"] = None
-    elif isinstance(payload, list):
-        data["plant"]["payload"] = [p for p in payload if (p.get("mass") or 0) > 0] or None
-    if duration is not None:
-        data["simulation"]["duration"] = float(duration)
-    touched = {p.split(".")[0] for p in point} | ({"simulation"} if duration else set())
-    return base.with_updates(**{s: data[s] for s in touched | {"controller", "plant"}})
 
 
 # --------------------------------------------------------------------------- helpers
@@ -606,329 +347,10 @@ def _scenarios(sweep: Sweep, todo: dict) -> dict[str, Any]:
     return out
 
 
-def _worker_count(client) -> int:
-    try:
-        return max(1, len(client.scheduler_info().get("workers", {})))
-    except Exception:
-        return 1
-
-
-@contextlib.contextmanager
-def _client(scheduler: Any, workers: int | None) -> Iterator[Any]:
-    from distributed import Client, LocalCluster
-
-    if isinstance(scheduler, Client):
-        yield scheduler
-    elif scheduler:
-        with Client(scheduler) as client:
-            yield client
-    else:
-        n = workers or os.cpu_count() or 1
-        with (
-            LocalCluster(
-                n_workers=n, threads_per_worker=1, processes=True, dashboard_address=":0"
-            ) as cluster,
-            Client(cluster) as client,
-        ):
-            yield client
-
-
-class _Bar:
-    """Rich progress over completed runs with ok / diverged / error counts (or nothing)."""
-
-    def __init__(self, total: int, name: str, stream: Any):
-        self.total, self.name, self.stream = total, name, stream
-        self.enabled = bool(stream)
-        self.counts = {"ok": 0, "diverged": 0, "error": 0}
-
-    def __enter__(self) -> _Bar:
-        if self.enabled:
-            from rich.console import Console
-            from rich.progress import Progress
-
-            file = self.stream if hasattr(self.stream, "write") else None
-            self.bar = Progress(console=Console(file=file, stderr=file is None))
-            self.bar.start()
-            self.task = self.bar.add_task(self.name, total=self.total)
-        return self
-
-    def advance(self, status: str) -> None:
-        self.counts[status] = self.counts.get(status, 0) + 1
-        if self.enabled:
-            text = " ".join(f"{v} {k}" for k, v in self.counts.items())
-            self.bar.update(self.task, advance=1, description=f"{self.name}: {text}")
-
-    def __exit__(self, *exc: Any) -> None:
-        if self.enabled:
-            self.bar.stop()
-
-
-@contextlib.contextmanager
-def _dask_output_to(log: Path) -> Iterator[Any]:
-    """Send file descriptor 2 (Dask's logging, worker processes, tracebacks) to ``log``.
-
-    Yields a text stream on the original stderr (for the progress bar). The worker
-    processes started meanwhile inherit the redirection. ``log`` is appended to.
-    """
-    import sys
-
-    try:
-        saved = os.dup(2)
-    except OSError:  # no fd 2: nothing to redirect
-        yield sys.stderr
-        return
-    with open(log, "ab") as fh:
-        fh.write(f"--- rledctl sweep {time.strftime('%Y-%m-%d %H:%M:%S')}\n".encode())
-        fh.flush()
-        sys.stderr.flush()
-        os.dup2(fh.fileno(), 2)
-        terminal = os.fdopen(os.dup(saved), "w", encoding="utf-8", errors="replace")
-        try:
-            yield terminal
-        finally:
-            with contextlib.suppress(Exception):
-                sys.stderr.flush()
-            terminal.close()
-            os.dup2(saved, 2)
-            os.close(saved)
-
-
-def _end_with_newline(path: Path) -> None:
-    if path.is_file() and path.stat().st_size:
-        with open(path, "rb+") as fh:
-            fh.seek(-1, os.SEEK_END)
-            if fh.read(1) != b"\n":
-                fh.write(b"\n")
-
-
-def _rerun_reasons(keyed: list, done: dict[str, dict]) -> dict[str, int]:
-    """Why points finished before are run again: reason → count.
-
-    A stored row of the same point (identity) under another key had other inputs: the
-    files whose hash changed (or rledctl's version) are the reason; a row stored before
-    inputs were hashed (its key is the identity) counts as such.
-    """
-    latest: dict[str, dict] = {}
-    for row in done.values():
-        if "_point" in row and row.get("status") != "error":
-            latest[row["_point"]] = row
-    reasons: dict[str, int] = {}
-    for key, ident, inputs in keyed:
-        if key in done:
-            continue
-        old = latest.get(ident)
-        if old is not None:
-            before = old.get("_inputs") or {}
-            changed = sorted(n for n in {*before, *inputs} if before.get(n) != inputs.get(n))
-            names = [
-                f"rledctl {before.get(n)} → {inputs.get(n)}" if n == "rledctl" else Path(n).name
-                for n in changed
-            ]
-            reason = "changed: " + ", ".join(names) if names else "inputs changed"
-        elif ident in done and done[ident].get("status") != "error":
-            reason = "stored before input files were hashed"
-        else:
-            continue
-        reasons[reason] = reasons.get(reason, 0) + 1
-    return reasons
-
-
-def _identity(scenario: Scenario, backend: str) -> str:
-    spec = scenario.spec.model_dump(mode="json")
-    blob = json.dumps({"scenario": spec, "backend": backend}, sort_keys=True)
-    return hashlib.sha256(blob.encode()).hexdigest()[:16]
-
-
-_HASHES: dict[tuple[str, int, int], str] = {}
-
-
-def _file_hash(path: Path) -> str:
-    try:
-        st = path.stat()
-    except OSError:
-        return "missing"
-    memo = (str(path), st.st_size, st.st_mtime_ns)
-    if memo not in _HASHES:
-        h = hashlib.sha256()
-        try:
-            with path.open("rb") as fh:
-                for block in iter(lambda: fh.read(1 << 20), b""):
-                    h.update(block)
-        except OSError:
-            return "unreadable"
-        _HASHES[memo] = h.hexdigest()[:16]
-    return _HASHES[memo]
-
-
-def _module_file(name: str) -> Path | None:
-    import importlib.util
-
-    try:
-        spec = importlib.util.find_spec(name)
-    except (ImportError, ValueError):
-        return None
-    return Path(spec.origin) if spec is not None and spec.origin else None
-
-
-def _strings(obj: Any) -> Iterator[str]:
-    if isinstance(obj, str):
-        yield obj
-    elif isinstance(obj, dict):
-        for v in obj.values():
-            yield from _strings(v)
-    elif isinstance(obj, (list, tuple)):
-        for v in obj:
-            yield from _strings(v)
-
-
-def _read_runs(path: Path) -> dict[str, dict]:
-    """key → row of runs.jsonl (a line cut by an interrupted write is ignored)."""
-    rows: dict[str, dict] = {}
-    if path.is_file():
-        for line in path.read_text().splitlines():
-            try:
-                row = json.loads(line)
-            except json.JSONDecodeError:
-                continue
-            if isinstance(row, dict) and "key" in row and "status" in row:
-                rows[row["key"]] = row
-    return rows
-
-
 def _columns(rows: list[dict], axes: list[str]) -> list[str]:
     first = ["key", *axes, "controller", "status", "cause"]
     rest = dict.fromkeys(c for r in rows for c in r if c not in first and c != "wall_time_s")
     return [*first, *rest, "wall_time_s"]
-
-
-def _parse_axes(spec: SweepSpec, where: str) -> dict[str, tuple | Range]:
-    axes: dict[str, tuple | Range] = {}
-    for path, value in spec.axes.items():
-        head = path.split(".")[0]
-        parts = [_ALIASES.get(c, c) for c in path.split(".")]
-        if head not in SECTIONS or len(parts) < 2 or not all(_COMPONENT.match(c) for c in parts):
-            raise ConfigError(f"{where}: axes.{path}: not a dotted path into {', '.join(SECTIONS)}")
-        if isinstance(value, list) and value:
-            axes[path] = tuple(_number(v) for v in value)
-        elif isinstance(value, dict):
-            axes[path] = _validate(Range, value, where, prefix=f"axes.{path}")
-        else:
-            raise ConfigError(f"{where}: axes.{path}: a non-empty list or {{low, high}}")
-        if isinstance(axes[path], Range) and axes[path].num is None:
-            if spec.sampling == "grid" or path in spec.cross:
-                raise ConfigError(f"{where}: axes.{path}: on a grid, give a list or num:")
-    if not axes:
-        raise ConfigError(f"{where}: axes: give at least one axis")
-    for path in spec.cross:
-        if path not in axes:
-            raise ConfigError(f"{where}: cross: '{path}' is not an axis")
-    if spec.sampling == "grid" and (spec.cross or spec.samples is not None):
-        raise ConfigError(f"{where}: samples / cross: only for random or lhs sampling")
-    if spec.sampling != "grid" and spec.samples is None:
-        raise ConfigError(f"{where}: samples: missing (needed for {spec.sampling} sampling)")
-    return axes
-
-
-def _checked(sweep: Sweep) -> Sweep:
-    """Apply every axis value alone to the base (scenario schema, controller, gains)."""
-    from rledctl.control.hybrid import HybridGains
-    from rledctl.control.registry import available_laws, load_plugin
-
-    where = str(sweep.path)
-    for path, axis in [("fixed", None), *sweep.axes.items()]:
-        if axis is None:
-            values = [None]
-        else:
-            values = axis if isinstance(axis, tuple) else (axis.at(0.0), axis.at(0.999999))
-        for v in values:
-            point = {} if axis is None else {path: v}
-            try:
-                gains = (sc := sweep.scenario(point)).spec.controller.gains
-                name = sc.spec.controller.name
-                if sc.spec.controller.plugin:
-                    load_plugin(sc.spec.controller.plugin, sc.base_dir)
-                laws = available_laws()
-                if name not in laws:
-                    raise ConfigError(f"unknown controller '{name}' ({', '.join(laws)})")
-                if name in ("hybrid", "hybrid_fixed", "su1995") and isinstance(gains, dict):
-                    if not gains.get("auto"):
-                        hybrid = {k: g for k, g in gains.items() if k not in ("velocity", "auto")}
-                        HybridGains.from_dict(hybrid)
-            except ConfigError as exc:
-                msg = str(exc).removeprefix(f"{sweep.base.where()}: ")
-                shown = "" if axis is None else f" = {excerpt(v)}"
-                raise ConfigError(f"{where}: {_axis_label(path)}{shown}: {msg}") from None
-    return sweep
-
-
-def _axis_label(path: str) -> str:
-    return path if path == "fixed" else f"axes.{path}"
-
-
-def _set_path(data: dict, path: str, value: Any) -> None:
-    parts = [_ALIASES.get(c, c) for c in path.split(".")]
-    node: Any = data
-    for depth, part in enumerate(parts):
-        m = _COMPONENT.match(part)
-        if m is None:
-            raise ConfigError(f"{path}: '{part}' is not a key or key[index]")
-        name, index, last = m.group(1), m.group(2), depth == len(parts) - 1
-        if not isinstance(node, dict):
-            raise ConfigError(f"{path}: '{parts[depth - 1]}' is not a mapping")
-        if last and name in ("gamma", "gamma_sq"):
-            node.pop("gamma_sq" if name == "gamma" else "gamma", None)
-        if index is None:
-            if last:
-                node[name] = value
-            elif not isinstance(node.get(name), (dict, list)):
-                node[name] = {}
-            node = node[name]
-            continue
-        seq = node.get(name)
-        if seq is None and name in ("eta", "delta_hat0"):
-            from rledctl.control.hybrid import HybridGains
-
-            seq = list(np.asarray(getattr(HybridGains(), name), float).tolist())
-        if not isinstance(seq, list) or int(index) >= len(seq):
-            raise ConfigError(f"{path}: '{name}' is not a list with an entry {index}")
-        node[name] = seq = list(seq)
-        if last:
-            seq[int(index)] = value
-        node = seq[int(index)]
-
-
-def _number(value: Any) -> Any:
-    """YAML 1.1 reads ``1.0e4`` as a string; such a string is the float it spells."""
-    return float(value) if isinstance(value, str) and _FLOAT.match(value) else value
-
-
-def _grid_values(axis: tuple | Range) -> list:
-    return list(axis) if isinstance(axis, tuple) else axis.grid()
-
-
-def _axis_rng(seed: int, name: str) -> np.random.Generator:
-    return np.random.default_rng([seed, int(hashlib.sha256(name.encode()).hexdigest()[:8], 16)])
-
-
-def _draw(axis: tuple | Range, n: int, rng: np.random.Generator, lhs: bool) -> list:
-    """n values of one axis: LHS strata (one draw per 1/n of the range) or i.i.d."""
-    if isinstance(axis, Range):
-        u = (rng.permutation(n) + rng.random(n)) / n if lhs else rng.random(n)
-        return [axis.at(float(x)) for x in u]
-    idx = rng.permutation(np.arange(n) % len(axis)) if lhs else rng.integers(0, len(axis), n)
-    return [axis[int(i)] for i in idx]
-
-
-def _validate(model: type[BaseModel], data: dict, where: str, prefix: str = "") -> Any:
-    try:
-        return model.model_validate(data)
-    except ValidationError as exc:
-        err = exc.errors()[0]
-        loc = ".".join([prefix] * bool(prefix) + [str(x) for x in err["loc"]]) or prefix
-        kind = err["type"]
-        msg = {"extra_forbidden": "unknown key", "missing": "missing"}.get(kind)
-        msg = msg or f"{err['msg']} (got {excerpt(err.get('input'))})"
-        raise ConfigError(f"{where}: {loc}: {msg}".replace("Value error, ", "")) from None
 
 
 def _max(values: list) -> float | None:

@@ -1,0 +1,169 @@
+"""What a sweep's resume keys hash and what a rerun reuses: :func:`point_inputs` (every file a
+point reads, by content hash, and rledctl's version), the point's identity, the stored rows of
+``runs.jsonl`` and why finished points are run again."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+from rledctl.errors import RledError
+from rledctl.sim.scenario import Scenario
+
+__all__ = ["point_inputs"]
+
+
+#: String values of a scenario with these suffixes that name an existing file are inputs.
+_INPUT_SUFFIXES = (".urdf", ".yaml", ".yml", ".csv", ".py", ".json", ".xml", ".srdf", ".txt")
+
+
+def point_inputs(scenario: Scenario) -> dict[str, str]:
+    """What a run of ``scenario`` depends on besides its settings: file → content hash.
+
+    The robot's URDF (a path, bundled or zoo name), the actuator file, a ``csv``
+    trajectory's file, a controller plugin file (or the file of a plugin module), and any
+    other string of the scenario that names an existing file with a suffix of
+    :data:`_INPUT_SUFFIXES`; plus ``"rledctl"`` → its version. A file that is missing is
+    ``"missing"`` (the run itself will say so). Meshes are not inputs (dynamics need none).
+    Hashes are cached per (path, size, mtime) for the process.
+    """
+    from rledctl import __version__
+
+    spec, base = scenario.spec, scenario.base_dir
+    files: set[Path] = set()
+    source = spec.robot if isinstance(spec.robot, str) else spec.robot.source
+    if source.endswith(".urdf") and not Path(source).is_absolute():
+        source = str(base / source)
+    try:
+        from rledctl.model.robot import urdf_path
+
+        files.add(urdf_path(source))
+    except RledError:
+        files.add(Path(source))
+    files.add(base / spec.actuators)
+    traj = spec.trajectory
+    if isinstance(traj, dict) and traj.get("type") == "csv" and isinstance(traj.get("path"), str):
+        files.add(base / traj["path"])
+    plugin = getattr(spec.controller, "plugin", None)
+    if isinstance(plugin, str) and plugin:
+        if plugin.endswith(".py") or "/" in plugin:
+            files.add(base / plugin)
+        else:
+            origin = _module_file(plugin)
+            if origin is not None:
+                files.add(origin)
+    for text in _strings(spec.model_dump()):
+        if text.endswith(_INPUT_SUFFIXES):
+            cand = Path(text) if Path(text).is_absolute() else base / text
+            if cand.is_file():
+                files.add(cand)
+    out = {"rledctl": __version__}
+    for f in sorted({Path(os.path.abspath(f)) for f in files}):
+        out[str(f)] = _file_hash(f)
+    return out
+
+
+def _end_with_newline(path: Path) -> None:
+    if path.is_file() and path.stat().st_size:
+        with open(path, "rb+") as fh:
+            fh.seek(-1, os.SEEK_END)
+            if fh.read(1) != b"\n":
+                fh.write(b"\n")
+
+
+def _rerun_reasons(keyed: list, done: dict[str, dict]) -> dict[str, int]:
+    """Why points finished before are run again: reason → count.
+
+    A stored row of the same point (identity) under another key had other inputs: the
+    files whose hash changed (or rledctl's version) are the reason; a row stored before
+    inputs were hashed (its key is the identity) counts as such.
+    """
+    latest: dict[str, dict] = {}
+    for row in done.values():
+        if "_point" in row and row.get("status") != "error":
+            latest[row["_point"]] = row
+    reasons: dict[str, int] = {}
+    for key, ident, inputs in keyed:
+        if key in done:
+            continue
+        old = latest.get(ident)
+        if old is not None:
+            before = old.get("_inputs") or {}
+            changed = sorted(n for n in {*before, *inputs} if before.get(n) != inputs.get(n))
+            names = [
+                f"rledctl {before.get(n)} → {inputs.get(n)}" if n == "rledctl" else Path(n).name
+                for n in changed
+            ]
+            reason = "changed: " + ", ".join(names) if names else "inputs changed"
+        elif ident in done and done[ident].get("status") != "error":
+            reason = "stored before input files were hashed"
+        else:
+            continue
+        reasons[reason] = reasons.get(reason, 0) + 1
+    return reasons
+
+
+def _identity(scenario: Scenario, backend: str) -> str:
+    spec = scenario.spec.model_dump(mode="json")
+    blob = json.dumps({"scenario": spec, "backend": backend}, sort_keys=True)
+    return hashlib.sha256(blob.encode()).hexdigest()[:16]
+
+
+_HASHES: dict[tuple[str, int, int], str] = {}
+
+
+def _file_hash(path: Path) -> str:
+    try:
+        st = path.stat()
+    except OSError:
+        return "missing"
+    memo = (str(path), st.st_size, st.st_mtime_ns)
+    if memo not in _HASHES:
+        h = hashlib.sha256()
+        try:
+            with path.open("rb") as fh:
+                for block in iter(lambda: fh.read(1 << 20), b""):
+                    h.update(block)
+        except OSError:
+            return "unreadable"
+        _HASHES[memo] = h.hexdigest()[:16]
+    return _HASHES[memo]
+
+
+def _module_file(name: str) -> Path | None:
+    import importlib.util
+
+    try:
+        spec = importlib.util.find_spec(name)
+    except (ImportError, ValueError):
+        return None
+    return Path(spec.origin) if spec is not None and spec.origin else None
+
+
+def _strings(obj: Any) -> Iterator[str]:
+    if isinstance(obj, str):
+        yield obj
+    elif isinstance(obj, dict):
+        for v in obj.values():
+            yield from _strings(v)
+    elif isinstance(obj, (list, tuple)):
+        for v in obj:
+            yield from _strings(v)
+
+
+def _read_runs(path: Path) -> dict[str, dict]:
+    """key → row of runs.jsonl (a line cut by an interrupted write is ignored)."""
+    rows: dict[str, dict] = {}
+    if path.is_file():
+        for line in path.read_text().splitlines():
+            try:
+                row = json.loads(line)
+            except json.JSONDecodeError:
+                continue
+            if isinstance(row, dict) and "key" in row and "status" in row:
+                rows[row["key"]] = row
+    return rows
