@@ -51,43 +51,41 @@ duration, log_every and substeps. A law not defined in ``rledctl.control`` (a pl
 use a number that is not in p: for it the key also holds the hash of the whole traced step
 (exact, at the cost of one trace per run). :func:`simulate_many` groups scenarios by this
 key and runs each group of two or more as ensembles, the others alone.
+
+The structure key and the members' inputs are in :mod:`rledctl.sim.ensemble_structure`, the
+generated function and the members per call in :mod:`rledctl.sim.ensemble_function`; their
+names are re-exported here.
 """
 
 from __future__ import annotations
 
-import hashlib
-import json
 import time
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
 from typing import Any
 
-import casadi as ca
 import numpy as np
 
-from rledctl.control.law import Law
 from rledctl.errors import ConfigError
-from rledctl.sim.chunks import Layout, closed_loop_chunk
-from rledctl.sim.compiled import (
-    FLAGS,
-    SAMPLES_PER_CALL,
-    SIGNALS,
-    ClosedLoop,
-    build_closed_loop,
-    native_flags,
+from rledctl.sim.compiled import SIGNALS, build_closed_loop
+from rledctl.sim.ensemble_function import (  # re-exported: the ensemble's function
+    CALL_BUDGET,
+    LOG_BUDGET,
+    MAX_MEMBERS,
+    CompiledEnsemble,
+    capacity_for,
+    compile_ensemble,
+    ensemble_chunk,
+    member_limit,
 )
-from rledctl.sim.loop import (
-    Progress,
-    RunLog,
-    divergence_cause,
-    integrator_parameters,
-    loop_parameters,
-    run_info,
-    substeps_for,
+from rledctl.sim.ensemble_structure import (  # re-exported: which runs share an ensemble
+    EnsembleMismatch,
+    _shared_reference,
+    member_inputs,
+    structure_key,
 )
+from rledctl.sim.loop import Progress, RunLog, divergence_cause, run_info
 from rledctl.sim.results import SimResult
 from rledctl.sim.system import Setup
-from rledctl.symbolic.codegen import compile_function
 
 __all__ = [
     "CALL_BUDGET",
@@ -106,236 +104,8 @@ __all__ = [
     "structure_key",
 ]
 
-#: Most members in one ensemble call (module docstring).
-MAX_MEMBERS = 32
-#: Bytes all members' logs of one ensemble may take together (held until it ends).
-LOG_BUDGET = 512 * 2**20
-#: Bytes of one call's Z and stacked R together.
-CALL_BUDGET = 64 * 2**20
 #: Divergence code of an unused member slot (any nonzero code makes a member idle).
 IDLE = -1.0
-
-
-class EnsembleMismatch(ConfigError):
-    """A run cannot join an ensemble: its structure differs from the ensemble's."""
-
-
-# --------------------------------------------------------------------------- structure
-
-
-def structure_key(setup: Setup) -> str:
-    """A hash of everything of ``setup`` that the parametric loop's code depends on.
-
-    Runs with the same key trace to the same step (module docstring), so they can share an
-    ensemble; cheap (no tracing) for the built-in laws.
-
-    Raises:
-        ConfigError: the controller is not a Law (it has no compiled form).
-    """
-    plant, law, s = setup.plant, setup.controller, setup.settings
-    if not isinstance(law, Law):
-        raise ConfigError(
-            f"ensembles run laws (rledctl.control.Law); '{type(law).__name__}' is not one"
-        )
-    substeps = substeps_for(s, plant)
-    loop_p = loop_parameters(s, setup.measurement, plant.robot.joint_types, substeps)
-    parts: dict[str, Any] = {
-        "law": [type(law).__module__, type(law).__qualname__, law.name, list(law.inputs)],
-        "law_p": _sizes(law.parameters()),
-        "law_x": _sizes(law.initial_state()),
-        "functions": {k: _function_hash(f) for k, f in sorted(law.functions.items())}
-        if hasattr(law, "functions")
-        else {},
-        "plant_p": _sizes(plant.parameters()),
-        "loop_p": _sizes(loop_p),
-        "kinematics": _kinematics_hash(plant),
-        "joint_types": list(plant.robot.joint_types),
-        "settings": [float(s.Ts), float(s.duration), int(s.log_every), int(substeps)],
-    }
-    if not type(law).__module__.startswith("rledctl.control."):
-        step = build_closed_loop(setup, parametric_plant=True).step
-        parts["step"] = hashlib.sha256(step.serialize().encode()).hexdigest()
-    blob = json.dumps(parts, sort_keys=True)
-    return hashlib.sha256(blob.encode()).hexdigest()[:16]
-
-
-def member_inputs(loop: ClosedLoop, setup: Setup) -> tuple[np.ndarray, np.ndarray]:
-    """(X0, p) of ``setup`` in the layouts of ``loop`` (a parametric loop of the same
-    structure), computed without tracing: the numbers :func:`build_closed_loop` would put
-    in ``p_value`` and :meth:`ClosedLoop.initial_state` would give, bit for bit.
-
-    Raises:
-        EnsembleMismatch: a field of p or X is missing, extra or of another size.
-    """
-    plant, law, s = setup.plant, setup.controller, setup.settings
-    n = plant.n
-    substeps = substeps_for(s, plant)
-    if substeps != loop.substeps or n != loop.n:
-        raise EnsembleMismatch(
-            f"ensemble: {n} joints, {substeps} substeps vs the ensemble's {loop.n}, {loop.substeps}"
-        )
-    from rledctl.symbolic.regressor import full_parameters
-
-    values: dict[str, Any] = {}
-    meas = setup.measurement
-    for k, v in loop_parameters(s, meas, plant.robot.joint_types, substeps).items():
-        values["loop." + k] = v
-    for k, v in law.parameters().items():
-        values["law." + k] = v
-    q0 = np.asarray(setup.q0, float)
-    for k, v in integrator_parameters(plant, q0, s.Ts / substeps).items():
-        values["integrator." + k] = v
-    theta = full_parameters(plant.model, np.asarray(plant.model.armature, float))
-    values["plant.inertias"] = theta[: 10 * n]
-    values["plant.armature"] = theta[10 * n :]
-    for k, v in plant.parameters().items():
-        values["plant." + k] = v
-    p = _assemble(loop.params, values, "p")
-    z = np.zeros(n)
-    x = [q0, z if setup.q_dot0 is None else setup.q_dot0, z if setup.I0 is None else setup.I0]
-    state: dict[str, Any] = {
-        "x": np.concatenate([np.asarray(v, float).ravel() for v in x]),
-        "first": 1.0,
-        "u_prev": z,
-        "u_variation": z,
-        "divergence": 0.0,
-    }
-    for k, v in law.initial_state().items():
-        state["law." + k] = v
-    return _assemble(loop.state, state, "X"), p
-
-
-# --------------------------------------------------------------------------- the function
-
-
-def ensemble_chunk(
-    loop: ClosedLoop, blocks: int, members: int, shared_r: bool = True
-) -> ca.Function:
-    """``ensemble(X, R, P) → (X_end, Z)``: ``members`` guarded chunks of ``blocks`` blocks.
-
-    X (nX × N) and P (np × N) hold one member per column; R is (n_r × S), one for all, if
-    ``shared_r``, else (n_r × N·S), member j's samples in columns j·S … (j+1)·S − 1; Z is
-    (nZ × N·blocks), member j's blocks in columns j·blocks …. A member whose divergence code
-    (X's ``divergence`` field) is nonzero is not stepped: X_end = X, its Z is zero.
-    """
-    chunk = closed_loop_chunk(loop.step, loop.log_every, blocks)
-    X, R, p = chunk.mx_in()
-    i_div = loop.state.slices["divergence"].start
-    nZ = chunk.size1_out(1)
-    idle = ca.Function("rledctl_ens_idle", [X, R, p], [X, ca.MX.zeros(nZ, blocks)])
-    switch = ca.Function.conditional("rledctl_ens_switch", [chunk], idle)
-    guarded = ca.Function(
-        "rledctl_ens_member",
-        [X, R, p],
-        switch.call([X[i_div], X, R, p]),
-        ["X", "R", "p"],
-        ["X_end", "Z"],
-    )
-    return guarded.map(f"rledctl_ens{members}", "serial", members, [1] if shared_r else [], [])
-
-
-@dataclass(eq=False)
-class CompiledEnsemble:
-    """The ensemble function of a structure, compiled (or CasADi's VM as fallback).
-
-    Attributes:
-        loop: the :class:`~rledctl.sim.compiled.ClosedLoop` (parametric) of the structure.
-        chunk: ``ensemble(X, R, P) → (X_end, Z)``: :func:`ensemble_chunk` (engine
-            ``"map"``) or the lane driver of :mod:`rledctl.sim.lanes` (engine ``"lanes"``).
-        members: member slots N per call (``"lanes"``: any number, up to this one).
-        blocks: logged blocks per member and call.
-        shared_r: R is one (S, n_r) array for every member (else (N·S, n_r)).
-        compiled, build_time_s: as :class:`~rledctl.sim.compiled.CompiledLoop`.
-        engine: ``"lanes"`` (CasADi's C of the step on 8 members at once) or ``"map"``.
-    """
-
-    loop: ClosedLoop
-    chunk: Any
-    members: int
-    blocks: int
-    shared_r: bool
-    compiled: bool
-    build_time_s: float
-    engine: str = "map"
-    _buffer: Any = field(default=None, repr=False)
-
-    @property
-    def samples(self) -> int:
-        return self.blocks * self.loop.log_every
-
-    def __call__(self, X: np.ndarray, R: np.ndarray, P: np.ndarray, X_end, Z) -> None:
-        """One call in place: X, P (N, ·), R (S or N·S, n_r), Z (N·blocks, nZ), C-contiguous."""
-        if self.engine == "lanes":
-            self.chunk(X, R, P, X_end, Z)
-            return
-        if not self.compiled:
-            X_dm, Z_dm = self.chunk(X.T, R.T, P.T)
-            X_end[:] = np.asarray(X_dm).T
-            Z[:] = np.asarray(Z_dm).T
-            return
-        if self._buffer is None:
-            self._buffer = self.chunk.buffer()
-        buf, run = self._buffer
-        for i, a in enumerate((X, R, P)):
-            buf.set_arg(i, memoryview(a))
-        buf.set_res(0, memoryview(X_end))
-        buf.set_res(1, memoryview(Z))
-        run()
-
-
-def member_limit(loop: ClosedLoop, settings, shared_r: bool = True) -> int:
-    """Most members per call for this loop and run length (module docstring): bounded by
-    :data:`LOG_BUDGET`, :data:`CALL_BUDGET` and :data:`MAX_MEMBERS`, a power of two."""
-    steps = int(round(settings.duration / settings.Ts))
-    sig = loop.signals.slices
-    width = 1 + 5 * loop.n + sum(sig[k].stop - sig[k].start for k in ("alpha_hat", "delta_hat"))
-    log_bytes = 8 * width * (steps // loop.log_every + 2)
-    blocks = max(1, -(-SAMPLES_PER_CALL // loop.log_every))
-    call_bytes = 8 * blocks * (loop.state.size + loop.signals.size)
-    if not shared_r:
-        call_bytes += 8 * blocks * loop.log_every * loop.n_r
-    limit = min(MAX_MEMBERS, LOG_BUDGET // max(log_bytes, 1), CALL_BUDGET // max(call_bytes, 1))
-    return 1 << (max(int(limit), 1).bit_length() - 1)
-
-
-def capacity_for(count: int, limit: int = MAX_MEMBERS) -> int:
-    """Member slots for ``count`` runs: the smallest power of two ≥ count, at most ``limit``."""
-    slots = 1
-    while slots < min(count, limit):
-        slots *= 2
-    return min(slots, limit)
-
-
-def compile_ensemble(
-    setup: Setup,
-    members: int,
-    shared_r: bool = True,
-    samples: int = SAMPLES_PER_CALL,
-    flags: tuple[str, ...] | None = None,
-    loop: ClosedLoop | None = None,
-    lanes: bool = True,
-) -> CompiledEnsemble:
-    """Trace ``setup``'s parametric loop (or take ``loop``) and compile its ensemble
-    (cached by content, as every generated library): with ``lanes`` and a shared R the lane
-    driver (:mod:`rledctl.sim.lanes`) when the step is straight-line C, else the guarded
-    chunk mapped over ``members`` slots (:func:`ensemble_chunk`)."""
-    t0 = time.perf_counter()
-    loop = loop or build_closed_loop(setup, parametric_plant=True)
-    blocks = max(1, -(-int(samples) // loop.log_every))
-    flags = FLAGS + native_flags() if flags is None else flags
-    if lanes and shared_r:
-        from rledctl.sim.lanes import compile_lanes
-
-        i_div = loop.state.slices["divergence"].start
-        fast = compile_lanes(loop.step, i_div, loop.log_every, blocks, flags)
-        if fast is not None:
-            dt = time.perf_counter() - t0
-            return CompiledEnsemble(loop, fast, int(members), blocks, True, True, dt, "lanes")
-    fn = ensemble_chunk(loop, blocks, int(members), shared_r)
-    lib = compile_function(fn, flags)
-    return CompiledEnsemble(
-        loop, lib, int(members), blocks, shared_r, lib is not fn, time.perf_counter() - t0
-    )
 
 
 # --------------------------------------------------------------------------- running
@@ -616,92 +386,3 @@ def _fill_reference(R: np.ndarray, t: np.ndarray, trajectory, n: int) -> None:
     R[:, 0] = t
     for i, d in enumerate(trajectory.evaluate(t)):
         R[:, 1 + i * n : 1 + (i + 1) * n] = d
-
-
-def _shared_reference(setups: Sequence[Setup]) -> bool:
-    """Whether one R serves every run: no current noise and equal trajectories."""
-    if any(float(s.measurement.current_noise_std) != 0.0 for s in setups):
-        return False
-    first = setups[0].trajectory
-    return all(_same_object_state(first, s.trajectory) for s in setups[1:])
-
-
-def _same_object_state(a: Any, b: Any) -> bool:
-    if a is b:
-        return True
-    if type(a) is not type(b) or not hasattr(a, "__dict__"):
-        return False
-    da, db = vars(a), vars(b)
-    if da.keys() != db.keys():
-        return False
-    for k, va in da.items():
-        vb = db[k]
-        if isinstance(va, np.ndarray) or isinstance(vb, np.ndarray):
-            if not (
-                isinstance(va, np.ndarray)
-                and isinstance(vb, np.ndarray)
-                and va.shape == vb.shape
-                and va.dtype == vb.dtype
-                and np.array_equal(va, vb)
-            ):
-                return False
-        elif isinstance(va, (int, float, str, bool, type(None), tuple)):
-            if type(va) is not type(vb) or va != vb:
-                return False
-        elif not _same_object_state(va, vb):
-            return False
-    return True
-
-
-def _assemble(layout: Layout, values: Mapping[str, Any], what: str) -> np.ndarray:
-    names = [name for name, _ in layout.fields]
-    if set(names) != set(values):
-        missing = sorted(set(names) - set(values))
-        extra = sorted(set(values) - set(names))
-        raise EnsembleMismatch(f"ensemble: {what} fields differ (missing {missing}, extra {extra})")
-    out = np.empty(layout.size)
-    for (name, size), sl in zip(layout.fields, layout.slices.values(), strict=True):
-        v = np.atleast_1d(np.asarray(values[name], dtype=float)).ravel()
-        if v.size != size:
-            raise EnsembleMismatch(f"ensemble: {what}.{name} has {v.size} values, not {size}")
-        out[sl] = v
-    return out
-
-
-def _sizes(values: Mapping[str, Any]) -> list:
-    return [[k, int(np.asarray(v).size)] for k, v in values.items()]
-
-
-_FUNCTION_HASHES: dict[int, tuple[Any, str]] = {}
-
-
-def _function_hash(fn: Any) -> str:
-    """Hash of a law's model function by its serialised CasADi form (cached per object)."""
-    hit = _FUNCTION_HASHES.get(id(fn))
-    if hit is not None and hit[0] is fn:
-        return hit[1]
-    f = fn.casadi_function() if hasattr(fn, "casadi_function") else fn
-    digest = hashlib.sha256(f.serialize().encode()).hexdigest()
-    if len(_FUNCTION_HASHES) > 256:
-        _FUNCTION_HASHES.clear()
-    _FUNCTION_HASHES[id(fn)] = (fn, digest)
-    return digest
-
-
-def _kinematics_hash(plant) -> str:
-    """Hash of what the parametric ABA bakes in: parents, joint types, axes, placements
-    (snapped as the symbolic ABA snaps them) and gravity of the plant's model."""
-    from rledctl.symbolic.dynamics import snapped_model
-
-    model = snapped_model(plant.model)
-    h = hashlib.sha256()
-    h.update(np.asarray(model.parents, dtype=np.int64).tobytes())
-    for i in range(1, model.njoints):
-        h.update(model.joints[i].shortname().encode())
-        h.update(np.asarray(model.jointPlacements[i].homogeneous, float).tobytes())
-    h.update(np.asarray(model.gravity.linear, float).tobytes())
-    from rledctl.symbolic.rnea import joint_subspaces
-
-    for S in joint_subspaces(model):
-        h.update(np.asarray(S, float).tobytes())
-    return h.hexdigest()
