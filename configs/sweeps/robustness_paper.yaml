@@ -10,11 +10,11 @@
 name: robustness_paper
 base: ../two_link_paper.yaml
 sampling: lhs
-samples: 300                      # × 4 controllers = 1200 runs: ~10 min on 2 workers (compiled;
-                                  # python: ~13 s a run, 24 samples fit in ~10 min)
+samples: 300                      # × 4 controllers = 1200 runs: 69 s on 2 workers (compiled,
+                                  # ensembles; measured; python: ~13 s a run)
 seed: 0
 duration: 5.0                     # [s] (last quarter: 3.75–5 s)
-backend: compiled                 # each new plant compiles its loop once (~1 s)
+backend: compiled                 # one parametric library per controller; ensembles of up to 32 plants per task
 fixed:
   plant.inertia_scale: [1.0, 1.0]
 axes:
