@@ -375,3 +375,20 @@ def test_browser_link_geometry_and_divergence(browser, tmp_path):
     assert banner.is_displayed() and banner.text.startswith("DIVERGED at t = 1.5000 s")
     assert browser.find_element("id", "divmark").is_displayed()
     assert browser.execute_script("return window.rledAnim.state().t1") == pytest.approx(1.5)
+
+
+def test_animate_a_saved_run_of_a_urdf_finds_its_robot_in_the_saved_scenario(tmp_path, capsys):
+    """A URDF that is no zoo name: `rledctl animate DIR` reads the scenario.yaml that
+    `rledctl simulate --out` wrote beside the result (info.json's name alone cannot load it)."""
+    urdf = tmp_path / "my_arm.urdf"
+    text = (ROOT / "robots/two_link/two_link.urdf").read_text()
+    urdf.write_text(text.replace('<robot name="two_link">', '<robot name="my_arm">'))
+    out = tmp_path / "run"
+    argv = ["simulate", str(urdf), str(ROOT / "configs/two_link_actuators.yaml")]
+    argv += ["--duration", "0.2", "--no-figures", "--no-check", "--out", str(out)]
+    assert main(argv) == 0, capsys.readouterr().err
+    capsys.readouterr()
+    assert (out / "scenario.yaml").is_file()
+    assert main(["animate", str(out), "--json", "--fps", "10"]) == 0, capsys.readouterr().err
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["frames"] == 3 and (out / "animation.html").is_file()

@@ -1,7 +1,8 @@
 """``rledctl animate RESULT_DIR``: the 3D animation of a saved run → ``animation.html``.
 
-The robot is the scenario's (``--scenario``, which also gives the payloads), ``--robot``,
-or the one the result names (``info.json``: a zoo or bundled name). ``rledctl simulate
+The robot is the scenario's (``--scenario``, which also gives the payloads; by default the
+``scenario.yaml`` that ``rledctl simulate --out`` writes beside the result), ``--robot``, or
+the one the result names (``info.json``: a zoo or bundled name). ``rledctl simulate
 --animate`` writes the same file right after the run (:func:`write_for_run`).
 """
 
@@ -41,14 +42,17 @@ def configure(p: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from rledctl.sim.results import SimResult
+    from rledctl.sim.scenario import load_scenario
     from rledctl.viz import animate
 
     result = SimResult.load(args.result)
     scenario = None
     if args.scenario:
-        from rledctl.sim.scenario import load_scenario
-
         scenario = load_scenario(args.scenario)
+    elif args.robot is None and (Path(args.result) / "scenario.yaml").is_file():
+        # the scenario rledctl simulate --out wrote beside the result: the robot it ran (a
+        # URDF, locked joints) and its payloads, not only the name in info.json
+        scenario = load_scenario(Path(args.result) / "scenario.yaml")
     kwargs = {"fps": args.fps, "speed": args.speed, "meshes": not args.link_geometry}
     if args.max_triangles:
         kwargs["max_triangles"] = args.max_triangles
