@@ -184,10 +184,7 @@ def run_compiled(
     steps = int(round(s.duration / s.Ts))
     sig, nX = loop.signals.slices, loop.state.size
     i_div = loop.state.slices["divergence"].start
-    z = np.zeros(n)
-    X = loop.initial_state(
-        setup.q0, z if setup.q_dot0 is None else setup.q_dot0, z if setup.I0 is None else setup.I0
-    )
+    X = np.concatenate([setup.x0(), loop.x0_controller])
     X_end, p = np.empty_like(X), np.ascontiguousarray(loop.p_value, dtype=float)
     R, Z = np.zeros((S, loop.n_r)), np.empty((nb, nX + loop.signals.size))
     std = float(setup.measurement.current_noise_std)

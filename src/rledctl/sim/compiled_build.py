@@ -21,9 +21,6 @@ from rledctl.errors import ConfigError
 from rledctl.sim.chunks import Layout, Packer
 from rledctl.sim.loop import (
     closed_loop_sample,
-    integrator_parameters,
-    loop_parameters,
-    substeps_for,
 )
 from rledctl.sim.plant import rled_residual
 from rledctl.sim.system import Setup
@@ -152,7 +149,8 @@ def build_closed_loop(
             "plain Python controller: use backend='python' or write it as a Law"
         )
     n = plant.n
-    substeps = substeps_for(s, plant)
+    substeps = setup.substeps
+    values = setup.parameter_values()
     S, P = Packer("X"), Packer("p")
     x0_law = law.initial_state()
     X = {
@@ -163,22 +161,18 @@ def build_closed_loop(
         "law": {k: S.add("law." + k, v) for k, v in x0_law.items()},
         "divergence": S.add("divergence", 0.0),
     }
-    meas = setup.measurement
     p = {
-        "loop": {
-            k: P.add("loop." + k, v)
-            for k, v in loop_parameters(s, meas, plant.robot.joint_types, substeps).items()
-        },
-        "law": {k: P.add("law." + k, v) for k, v in law.parameters().items()},
+        sec: {k: P.add(f"{sec}.{k}", v) for k, v in values[sec].items()} for sec in ("loop", "law")
     }
     r = ca.SX.sym("r", 5 * n + 1)
     ref = {"t": r[0]}
     for i, k in enumerate(("q_d", "qd_dot", "qd_ddot", "qd_dddot")):
         ref[k] = r[1 + i * n : 1 + (i + 1) * n]
     nu = r[1 + 4 * n :]
-    integrator = integrator_parameters(plant, np.asarray(setup.q0, float), s.Ts / substeps)
-    p["integrator"] = {k: P.add("integrator." + k, v) for k, v in integrator.items()}
-    rhs = _plant_rhs(plant, P, p["integrator"]["KN_over_M"], inline_dynamics, parametric_plant)
+    p["integrator"] = {k: P.add("integrator." + k, v) for k, v in values["integrator"].items()}
+    rhs = _plant_rhs(
+        plant, P, values["plant"], p["integrator"]["KN_over_M"], inline_dynamics, parametric_plant
+    )
     X_next, out = closed_loop_sample(CASADI, law, X, ref, nu, p, rhs, substeps)
     check_layout(law, X_next["law"], x0_law)
     flat = [X_next["x"], X_next["first"], X_next["u_prev"], X_next["u_variation"]]
@@ -217,7 +211,7 @@ def build_closed_loop(
 # --------------------------------------------------------------------------- helpers
 
 
-def _plant_rhs(plant, P, KN_over_M, inline: bool | None, parametric: bool = False):
+def _plant_rhs(plant, P, plant_values, KN_over_M, inline: bool | None, parametric: bool = False):
     """The residual N(x, u) of eqs. (1)–(2) (:func:`~rledctl.sim.plant.rled_residual`) with the
     symbolic ABA on the plant's model and the plant's parameters added to p (``plant.*``)."""
     aba = aba_function(snapped_model(plant.model), "rledctl_cl_aba", parametric=parametric)
@@ -225,18 +219,15 @@ def _plant_rhs(plant, P, KN_over_M, inline: bool | None, parametric: bool = Fals
         args = aba.sx_in()
         aba = ca.Function(aba.name(), args, aba.call(args), {"never_inline": True})
     if parametric:
-        from rledctl.symbolic.regressor import full_parameters
-
-        n = plant.n
-        theta = full_parameters(plant.model, np.asarray(plant.model.armature, float))
-        inertias = P.add("plant.inertias", theta[: 10 * n])
-        armature = P.add("plant.armature", theta[10 * n :])
+        inertia_values, armature_values = plant.inertial_parameters()
+        inertias = P.add("plant.inertias", inertia_values)
+        armature = P.add("plant.armature", armature_values)
         dynamics = aba
 
         def aba(q, q_dot, tau):
             return dynamics(q, q_dot, tau, inertias, armature)
 
-    pp = {k: P.add("plant." + k, v) for k, v in plant.parameters().items()}
+    pp = {k: P.add("plant." + k, v) for k, v in plant_values.items()}
     pp["KN_over_M"] = KN_over_M
 
     def rhs(x, u):

@@ -16,7 +16,7 @@ from rledctl.control.law import Law
 from rledctl.errors import ConfigError
 from rledctl.sim.chunks import Layout
 from rledctl.sim.compiled import ClosedLoop, build_closed_loop
-from rledctl.sim.loop import integrator_parameters, loop_parameters, substeps_for
+from rledctl.sim.loop import loop_parameters, substeps_for
 from rledctl.sim.system import Setup
 
 __all__ = ["EnsembleMismatch", "member_inputs", "structure_key"]
@@ -41,7 +41,7 @@ def structure_key(setup: Setup) -> str:
             f"ensembles run laws (rledctl.control.Law); '{type(law).__name__}' is not one"
         )
     substeps = substeps_for(s, plant)
-    loop_p = loop_parameters(s, setup.measurement, plant.robot.joint_types, substeps)
+    loop_p = loop_parameters(s, setup.measurement, plant.robot.joint_types)
     parts: dict[str, Any] = {
         "law": [type(law).__module__, type(law).__qualname__, law.name, list(law.inputs)],
         "law_p": _sizes(law.parameters()),
@@ -77,27 +77,16 @@ def member_inputs(loop: ClosedLoop, setup: Setup) -> tuple[np.ndarray, np.ndarra
         raise EnsembleMismatch(
             f"ensemble: {n} joints, {substeps} substeps vs the ensemble's {loop.n}, {loop.substeps}"
         )
-    from rledctl.symbolic.regressor import full_parameters
-
-    values: dict[str, Any] = {}
-    meas = setup.measurement
-    for k, v in loop_parameters(s, meas, plant.robot.joint_types, substeps).items():
-        values["loop." + k] = v
-    for k, v in law.parameters().items():
-        values["law." + k] = v
-    q0 = np.asarray(setup.q0, float)
-    for k, v in integrator_parameters(plant, q0, s.Ts / substeps).items():
-        values["integrator." + k] = v
-    theta = full_parameters(plant.model, np.asarray(plant.model.armature, float))
-    values["plant.inertias"] = theta[: 10 * n]
-    values["plant.armature"] = theta[10 * n :]
-    for k, v in plant.parameters().items():
-        values["plant." + k] = v
+    values: dict[str, Any] = {
+        f"{section}.{k}": v
+        for section, fields in setup.parameter_values().items()
+        for k, v in fields.items()
+    }
+    values["plant.inertias"], values["plant.armature"] = plant.inertial_parameters()
     p = _assemble(loop.params, values, "p")
     z = np.zeros(n)
-    x = [q0, z if setup.q_dot0 is None else setup.q_dot0, z if setup.I0 is None else setup.I0]
     state: dict[str, Any] = {
-        "x": np.concatenate([np.asarray(v, float).ravel() for v in x]),
+        "x": setup.x0(),
         "first": 1.0,
         "u_prev": z,
         "u_variation": z,

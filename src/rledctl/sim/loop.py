@@ -135,12 +135,11 @@ def encoder_quantum(measurement: Measurement, joint_types) -> np.ndarray | None:
 
 
 def loop_parameters(
-    settings: LoopSettings, measurement: Measurement, joint_types, substeps: int
+    settings: LoopSettings, measurement: Measurement, joint_types
 ) -> dict[str, np.ndarray]:
-    """The loop's numbers: h = Ts/substeps [s], σ_I [A], the divergence limits and, with an
-    encoder, its resolution Δ per joint (``quantum``)."""
+    """The loop's numbers: σ_I [A], the divergence limits and, with an encoder, its
+    resolution Δ per joint (``quantum``)."""
     out = {
-        "h": np.array([settings.Ts / substeps]),
         "noise_std": np.array([float(measurement.current_noise_std)]),
         "max_velocity": np.array([float(settings.max_velocity)]),
         "max_current": np.array([float(settings.max_current)]),
@@ -201,7 +200,7 @@ def closed_loop_sample(
             ``u_variation`` (n,) [V], ``divergence`` (code), ``law`` (the law's state).
         r: the reference at t_k (``t``, ``q_d``, ``qd_dot``, ``qd_ddot``, ``qd_dddot``).
         nu: (n,) standard normal draw of the current noise.
-        p: ``loop`` (``h``, ``noise_std``, ``max_velocity``, ``max_current``, [``quantum``]),
+        p: ``loop`` (``noise_std``, ``max_velocity``, ``max_current``, [``quantum``]),
             ``law`` (the law's parameters), ``integrator`` (:func:`integrator_parameters`);
             the plant's own are inside ``rhs``.
         rhs: the residual N(x, u) of eqs. (1)–(2) (:func:`~rledctl.sim.plant.rled_residual`).

@@ -131,6 +131,25 @@ class RLEDPlant:
             )
         return out
 
+    def inertial_parameters(self) -> tuple[np.ndarray, np.ndarray]:
+        """The plant's inertial parameters (10n,) in Pinocchio's order per body and its rotor
+        inertias J (n,): the inputs of the parametric plant of the compiled loop."""
+        from rledctl.symbolic.regressor import full_parameters
+
+        theta = full_parameters(self.model, np.asarray(self.model.armature, float))
+        return theta[: 10 * self.n], theta[10 * self.n :]
+
+    def residual_function(self, KN_over_M: np.ndarray) -> Callable:
+        """N(x, u) of :func:`rled_residual` with NumPy and Pinocchio's ABA, for the exponential
+        RK4 whose linear part has K_N/M̂ = ``KN_over_M`` (:func:`~rledctl.sim.loop.
+        integrator_parameters`)."""
+        p = {**self._p, "KN_over_M": np.asarray(KN_over_M, float)}
+
+        def residual(x: np.ndarray, u: np.ndarray) -> np.ndarray:
+            return rled_residual(NUMPY, x, u, self.aba, p)
+
+        return residual
+
     def friction(self, q_dot: np.ndarray) -> np.ndarray:
         """Unmodelled joint friction τ_f(q̇) [N·m] (zero unless configured)."""
         if not self._friction:
@@ -182,7 +201,7 @@ class RLEDPlant:
         """
         n = self.n
         M = pin.crba(self.model, self._data, self.robot.to_pin_q(np.asarray(q_ref, float)))
-        M_hat = np.diag(np.triu(M) + np.triu(M, 1).T).copy()
+        M_hat = np.diag(M).copy()  # crba fills the upper triangle, the diagonal included
         p = self._p
         A = np.zeros((3, 3, n))
         A[0, 1] = 1.0
@@ -190,10 +209,6 @@ class RLEDPlant:
         A[2, 1] = -p["Ke"] * p["L_inv"]
         A[2, 2] = -p["R"] * p["L_inv"]
         return A.reshape(9 * n)
-
-    def suggested_substep(self) -> float:
-        """A stable RK4 step for the electrical time constants: 0.5·min(L/R) [s]."""
-        return 0.5 * float(np.min(np.asarray(self.actuators.L) / np.asarray(self.actuators.R)))
 
 
 def plant_model(robot: RobotModel, deviations: PlantDeviations) -> pin.Model:

@@ -19,12 +19,9 @@ from rledctl.sim.loop import (
     RunLog,
     closed_loop_sample,
     divergence_cause,
-    integrator_parameters,
-    loop_parameters,
     run_info,
-    substeps_for,
 )
-from rledctl.sim.plant import RLEDPlant, rled_residual
+from rledctl.sim.plant import RLEDPlant
 from rledctl.sim.results import SimResult
 from rledctl.sim.system import Setup
 
@@ -88,26 +85,22 @@ def run_python(setup: Setup, info: dict | None = None, progress: bool | None = N
         s = replace(s, progress=progress)
     n = plant.n
     steps = int(round(s.duration / s.Ts))
-    substeps = substeps_for(s, plant)
+    substeps = setup.substeps
     ctl = setup.controller
     law = ctl if isinstance(ctl, Law) else ProtocolLaw(ctl)
     x0_law = {k: np.array(v, dtype=float) for k, v in law.initial_state().items()}
-    p = {
-        "loop": loop_parameters(s, setup.measurement, plant.robot.joint_types, substeps),
-        "law": {k: np.asarray(v, dtype=float) for k, v in law.parameters().items()},
-    }
+    values = setup.parameter_values()
+    p = {k: values[k] for k in ("loop", "law", "integrator")}
+    rhs = plant.residual_function(p["integrator"]["KN_over_M"])
     z = np.zeros(n)
-    x0 = np.concatenate(
-        [np.asarray(setup.q0, float)]
-        + [z if v is None else np.asarray(v, float) for v in (setup.q_dot0, setup.I0)]
-    )
-    p["integrator"] = integrator_parameters(plant, x0[:n], s.Ts / substeps)
-    pp = {**plant.parameters(), "KN_over_M": p["integrator"]["KN_over_M"]}
-
-    def rhs(x, u):
-        return rled_residual(NUMPY, x, u, plant.aba, pp)
-
-    X = {"x": x0, "first": 1.0, "u_prev": z, "u_variation": z, "divergence": 0.0, "law": x0_law}
+    X = {
+        "x": setup.x0(),
+        "first": 1.0,
+        "u_prev": z,
+        "u_variation": z,
+        "divergence": 0.0,
+        "law": x0_law,
+    }
     std = float(setup.measurement.current_noise_std)
     rng = np.random.default_rng(setup.measurement.seed)
     log = None

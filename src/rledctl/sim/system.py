@@ -10,7 +10,13 @@ import numpy as np
 from rledctl.model.actuators import ActuatorSet
 from rledctl.model.robot import RobotModel
 from rledctl.model.trajectory import Trajectory
-from rledctl.sim.loop import LoopSettings, Measurement
+from rledctl.sim.loop import (
+    LoopSettings,
+    Measurement,
+    integrator_parameters,
+    loop_parameters,
+    substeps_for,
+)
 from rledctl.sim.plant import RLEDPlant
 
 __all__ = ["Setup"]
@@ -41,3 +47,37 @@ class Setup:
     settings: LoopSettings
     measurement: Measurement
     regressor: Any
+
+    @property
+    def substeps(self) -> int:
+        """Plant integration steps per sample (:func:`~rledctl.sim.loop.substeps_for`)."""
+        return substeps_for(self.settings, self.plant)
+
+    def x0(self) -> np.ndarray:
+        """The plant's state at sample 0, x = (q0, q̇0, I0) (3n,) [rad, rad/s, A]; q̇0 and
+        I0 default to zero."""
+        z = np.zeros(self.plant.n)
+        parts = [
+            self.q0,
+            z if self.q_dot0 is None else self.q_dot0,
+            z if self.I0 is None else self.I0,
+        ]
+        return np.concatenate([np.asarray(v, float).ravel() for v in parts])
+
+    def parameter_values(self) -> dict[str, dict[str, np.ndarray]]:
+        """The numbers of one run by section, as both backends (and an ensemble) feed them to
+        :func:`~rledctl.sim.loop.closed_loop_sample`: ``loop`` (Ts/substeps, noise, limits,
+        encoder), ``law`` (the law's parameters), ``integrator`` (the exponential RK4's
+        coefficients about q0) and ``plant`` (:meth:`RLEDPlant.parameters` and K_N/M̂)."""
+        s, plant = self.settings, self.plant
+        m = self.substeps
+        integrator = integrator_parameters(plant, np.asarray(self.q0, float), s.Ts / m)
+        law = self.controller
+        return {
+            "loop": loop_parameters(s, self.measurement, plant.robot.joint_types),
+            "law": {k: np.asarray(v, float) for k, v in law.parameters().items()}
+            if hasattr(law, "parameters")
+            else {},
+            "integrator": integrator,
+            "plant": plant.parameters(),
+        }

@@ -17,8 +17,7 @@ from typing import Any
 import numpy as np
 
 from rledctl.control.ops import NUMPY
-from rledctl.sim.loop import exponential_rk4, integrator_parameters, rk4, substeps_for
-from rledctl.sim.plant import rled_residual
+from rledctl.sim.loop import exponential_rk4, integrator_parameters, rk4
 from rledctl.sim.system import Setup
 
 __all__ = ["integration_error"]
@@ -45,17 +44,10 @@ def integration_error(
     if result.info["status"] != "ok":
         raise RuntimeError(f"integration_error: the run {result.info['status']}")
     plant, n, Ts = setup.plant, setup.plant.n, s.Ts
-    m = substeps or substeps_for(s, plant)
-    z = np.zeros(n)
-    x0 = np.concatenate(
-        [np.asarray(setup.q0, float)]
-        + [z if v is None else np.asarray(v, float) for v in (setup.q_dot0, setup.I0)]
-    )
+    m = substeps or setup.substeps
+    x0 = setup.x0()
     coeffs = integrator_parameters(plant, x0[:n], Ts / m)
-    pp = {**plant.parameters(), "KN_over_M": coeffs["KN_over_M"]}
-
-    def residual(x, u):
-        return rled_residual(NUMPY, x, u, plant.aba, pp)
+    residual = plant.residual_function(coeffs["KN_over_M"])
 
     x, ref = x0.copy(), x0.copy()
     worst = np.zeros(3)

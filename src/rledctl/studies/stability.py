@@ -51,8 +51,7 @@ import numpy as np
 from rledctl.control.hybrid import HybridAdaptiveRobust
 from rledctl.control.law import Inputs
 from rledctl.control.ops import NUMPY
-from rledctl.sim.loop import exponential_rk4, integrator_parameters, rk4, substeps_for
-from rledctl.sim.plant import rled_residual
+from rledctl.sim.loop import exponential_rk4, rk4
 from rledctl.sim.system import Setup
 
 __all__ = ["UNIT_TOL", "sampled_data_eigenvalues"]
@@ -124,12 +123,11 @@ class _Linearisation:
         self.plant, self.n = setup.plant, setup.robot.n
         s = setup.settings
         self.Ts = s.Ts
-        self.substeps = substeps_for(s, self.plant)
+        self.substeps = setup.substeps
         self.h = s.Ts / self.substeps
         self.law = law
-        self.coeffs = integrator_parameters(self.plant, np.asarray(setup.q0, float), self.h)
-        pp = {**self.plant.parameters(), "KN_over_M": self.coeffs["KN_over_M"]}
-        self._residual = lambda x, u: rled_residual(NUMPY, x, u, self.plant.aba, pp)
+        self.coeffs = setup.parameter_values()["integrator"]  # the simulation's own step
+        self._residual = self.plant.residual_function(self.coeffs["KN_over_M"])
         p = {k: np.asarray(v, float) for k, v in law.parameters().items()}
         p["theta_min"] = np.full(law.p, -np.inf)
         p["theta_max"] = np.full(law.p, np.inf)
