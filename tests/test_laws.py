@@ -191,7 +191,8 @@ def test_registry_protects_built_in_names_and_checks_factories(tmp_path):
     ctx = LawContext(None, None, None, None, 1e-4)
     with pytest.raises(ConfigError, match="not_a_law.*returned object, not a Law"):
         build_law("not_a_law", {}, ctx)
-    with pytest.raises(ConfigError, match="unknown controller 'nope'.*pd_current|unknown"):
+    known = r"unknown controller 'nope' \(available: hybrid, su1995, computed_torque, hybrid_fixed"
+    with pytest.raises(ConfigError, match=known):
         build_law("nope", {}, ctx)
     with pytest.raises(ConfigError, match="plugin .*missing.py: file not found"):
         load_plugin("missing.py", tmp_path)

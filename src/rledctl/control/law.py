@@ -31,6 +31,7 @@ directly and run on the python backend only.
 
 from __future__ import annotations
 
+import weakref
 from abc import abstractmethod
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
@@ -228,19 +229,18 @@ def check_layout(law: Law, x_next: Mapping[str, Any], x0: Mapping[str, Any]) -> 
             raise ConfigError(f"law '{law.name}': state field '{k}' has {got} values, not {size}")
 
 
-_REGRESSOR_FUNCTIONS: dict[int, dict[str, ModelFunction]] = {}
+_REGRESSOR_FUNCTIONS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
 
 def regressor_functions(regressor) -> dict[str, ModelFunction]:
-    """Φa(q, q̇d, q̈d) of eq. (4) and Φ̇a(q, q̇, q̇d, q̈d, qd⁽³⁾) as :class:`ModelFunction`."""
-    key = id(regressor)
-    funcs = _REGRESSOR_FUNCTIONS.get(key)
-    if funcs is None or funcs["phi_a"].numeric.__self__ is not regressor:
-        funcs = {
+    """Φa(q, q̇d, q̈d) of eq. (4) and Φ̇a(q, q̇, q̇d, q̈d, qd⁽³⁾) as :class:`ModelFunction`
+    (one pair per regressor, so every law of one arm shares them, and their hashes)."""
+    funcs = _REGRESSOR_FUNCTIONS.get(regressor)
+    if funcs is None:
+        funcs = _REGRESSOR_FUNCTIONS[regressor] = {
             "phi_a": ModelFunction("phi_a", regressor.phi_a, regressor.functions["phi_a"]),
             "phi_a_dot": ModelFunction(
                 "phi_a_dot", regressor.phi_a_dot, regressor.functions["phi_a_dot"]
             ),
         }
-        _REGRESSOR_FUNCTIONS[key] = funcs
     return funcs
