@@ -6,7 +6,7 @@ from __future__ import annotations
 import argparse
 
 from rledctl.cli.common import positive_int, print_json, quiet_stdout
-from rledctl.cli.joint_args import add_joint_arguments, apply_joint_selection, joint_selection
+from rledctl.cli.joint_args import add_joint_arguments, scenario_from_target
 
 
 def configure(p: argparse.ArgumentParser) -> None:
@@ -23,17 +23,10 @@ def configure(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from rledctl.sim.scenario import canonical_scenario_path, load_scenario, scenario_for
     from rledctl.studies.check import check_scenario
 
     with quiet_stdout(args.json):
-        sel = joint_selection(args)
-        if args.actuators is not None:
-            target = scenario_for(args.scenario, args.actuators, **sel)
-        else:
-            target = args.scenario or canonical_scenario_path()
-            if any(v is not None for v in sel.values()):
-                target = apply_joint_selection(load_scenario(target), sel)
+        target = scenario_from_target("check", args.scenario, args.actuators, args)
         report = check_scenario(target, points=args.points)
     if args.json:
         print_json(report.to_dict())

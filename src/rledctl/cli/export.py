@@ -11,6 +11,7 @@ import argparse
 from pathlib import Path
 
 from rledctl.cli.common import positive_float, print_json, quiet_stdout
+from rledctl.cli.joint_args import add_joint_arguments, scenario_from_target
 from rledctl.errors import RledError
 
 
@@ -23,6 +24,7 @@ def configure(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument("actuators", nargs="?", help="actuator YAML (with ROBOT)")
     p.add_argument("--controller", metavar="FILE", help="YAML {name: ..., gains: {...}}")
+    add_joint_arguments(p)
     p.add_argument("--out", metavar="DIR", help="artefact directory (default out/<name>_c)")
     p.add_argument("--name", help="C prefix of every symbol (default: the scenario's name)")
     p.add_argument("--force", action="store_true", help="replace a previous export in --out")
@@ -83,22 +85,7 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _scenario(args: argparse.Namespace):
-    from rledctl.sim.scenario import canonical_scenario_path, load_scenario, read_yaml, scenario_for
-
-    if args.robot is None:
-        scenario = load_scenario(canonical_scenario_path())
-    elif args.actuators is None:
-        if not args.robot.endswith((".yaml", ".yml")):
-            raise RledError(f"export {args.robot}: give the actuator YAML too (ROBOT ACTUATORS)")
-        scenario = load_scenario(args.robot)
-    else:
-        scenario = scenario_for(args.robot, args.actuators)
-    if args.controller:
-        data = read_yaml(args.controller, "controller file")
-        if not isinstance(data, dict) or "name" not in data:
-            raise RledError(f"{args.controller}: expected a mapping with 'name' and 'gains'")
-        scenario = scenario.with_updates(controller=data)
-    return scenario
+    return scenario_from_target("export", args.robot, args.actuators, args, args.controller)
 
 
 def _record(art, report) -> None:

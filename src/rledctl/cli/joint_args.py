@@ -1,8 +1,9 @@
 """``--actuated-joints`` and ``--locked NAME[=VALUE]``: which joints of a URDF are actuated.
 
-Shared by ``simulate``, ``check``, ``tune``, ``init`` and ``regressor``; they map onto
-``load_robot(source, actuated_joints=..., locked=...)`` and a scenario's
-``robot: {source, actuated_joints, locked}``.
+Shared by ``simulate``, ``check``, ``tune``, ``export``, ``init`` and ``regressor``; they map
+onto ``load_robot(source, actuated_joints=..., locked=...)`` and a scenario's
+``robot: {source, actuated_joints, locked}``. :func:`scenario_from_target` is the one reading
+of a command's ``SCENARIO | ROBOT ACTUATORS`` positionals.
 """
 
 from __future__ import annotations
@@ -13,7 +14,12 @@ from typing import Any
 
 from rledctl.errors import ConfigError
 
-__all__ = ["add_joint_arguments", "apply_joint_selection", "joint_selection"]
+__all__ = [
+    "add_joint_arguments",
+    "apply_joint_selection",
+    "joint_selection",
+    "scenario_from_target",
+]
 
 
 def add_joint_arguments(p: argparse.ArgumentParser) -> None:
@@ -85,6 +91,47 @@ def apply_joint_selection(scenario, selection: dict[str, Any]):
         if selection.get(key) is not None:
             spec[key] = selection[key]
     return scenario.with_updates(robot=spec)
+
+
+def scenario_from_target(
+    command: str,
+    target: str | None,
+    actuators: str | None,
+    args: argparse.Namespace,
+    controller_file: str | None = None,
+):
+    """The scenario a command's ``SCENARIO | ROBOT ACTUATORS`` names, with the CLI's joint
+    selection (``--actuated-joints``/``--locked``) and ``--controller FILE`` applied.
+
+    ``target`` None: the paper's canonical case; a ``.yaml`` alone: that scenario; a robot
+    (zoo/bundled name or URDF) with ``actuators``: the scenario ``rledctl simulate ROBOT
+    ACTUATORS`` runs (:func:`~rledctl.sim.scenario.scenario_for`).
+
+    Raises:
+        ConfigError: a robot without its actuator YAML, or a controller file that is not
+            ``{name: ..., gains: ...}``.
+    """
+    from rledctl.sim.scenario import (
+        canonical_scenario_path,
+        load_scenario,
+        read_yaml,
+        scenario_for,
+    )
+
+    selection = joint_selection(args)
+    if actuators is not None:
+        scenario = scenario_for(target, actuators, **selection)
+    elif target is None or target.endswith((".yaml", ".yml")):
+        path = canonical_scenario_path() if target is None else target
+        scenario = apply_joint_selection(load_scenario(path), selection)
+    else:
+        raise ConfigError(f"{command} {target}: give the actuator YAML too (ROBOT ACTUATORS)")
+    if controller_file:
+        data = read_yaml(controller_file, "file")
+        if not isinstance(data, dict) or "name" not in data:
+            raise ConfigError(f"{controller_file}: expected a mapping with 'name' and 'gains'")
+        scenario = scenario.with_updates(controller=data)
+    return scenario
 
 
 def _no_repeats(option: str, names: list[str]) -> None:

@@ -15,8 +15,7 @@ import sys
 from pathlib import Path
 
 from rledctl.cli.common import fmt, positive_float, print_json, print_table, quiet_stdout
-from rledctl.cli.joint_args import add_joint_arguments, apply_joint_selection, joint_selection
-from rledctl.errors import RledError
+from rledctl.cli.joint_args import add_joint_arguments, scenario_from_target
 from rledctl.sim.results import check_writable_result_dir
 
 
@@ -135,29 +134,10 @@ _RUN_HEADER = (
 
 
 def _scenario_from_args(args: argparse.Namespace):
-    from rledctl.sim.scenario import (
-        NAMED_TRAJECTORIES,
-        canonical_scenario_path,
-        load_scenario,
-        named_trajectory,
-        scenario_for,
-    )
+    from rledctl.sim.scenario import NAMED_TRAJECTORIES, named_trajectory
 
-    sel = joint_selection(args)
-    if args.robot is None:
-        scenario = apply_joint_selection(load_scenario(canonical_scenario_path()), sel)
-    elif args.robot.endswith((".yaml", ".yml")) and args.actuators is None:
-        scenario = apply_joint_selection(load_scenario(args.robot), sel)
-    else:
-        if args.actuators is None:
-            raise RledError(f"simulate {args.robot}: give the actuator YAML too (ROBOT ACTUATORS)")
-        scenario = scenario_for(args.robot, args.actuators, **sel)
+    scenario = scenario_from_target("simulate", args.robot, args.actuators, args, args.controller)
     updates = {}
-    if args.controller:
-        data = _read_yaml(args.controller)
-        if not isinstance(data, dict) or "name" not in data:
-            raise RledError(f"{args.controller}: expected a mapping with 'name' and 'gains'")
-        updates["controller"] = data
     if args.trajectory:
         path = Path(args.trajectory)
         if args.trajectory in NAMED_TRAJECTORIES:

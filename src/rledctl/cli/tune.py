@@ -13,7 +13,7 @@ import sys
 from pathlib import Path
 
 from rledctl.cli.common import positive_float, positive_int, print_json, quiet_stdout
-from rledctl.cli.joint_args import add_joint_arguments, apply_joint_selection, joint_selection
+from rledctl.cli.joint_args import add_joint_arguments, scenario_from_target
 from rledctl.errors import RledError
 
 
@@ -73,16 +73,9 @@ def configure(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from rledctl.sim.scenario import load_scenario, scenario_for
     from rledctl.studies.tune import TuneSettings, tune, write_tuned_scenario
 
-    sel = joint_selection(args)
-    if args.actuators is not None:
-        scenario = scenario_for(args.scenario, args.actuators, **sel)
-    elif args.scenario.endswith((".yaml", ".yml")):
-        scenario = apply_joint_selection(load_scenario(args.scenario), sel)
-    else:
-        raise RledError(f"tune {args.scenario}: give the actuator YAML too (ROBOT ACTUATORS)")
+    scenario = scenario_from_target("tune", args.scenario, args.actuators, args)
     if args.duration:
         scenario = scenario.with_updates(simulation={"duration": args.duration})
     chosen = {
