@@ -1,5 +1,6 @@
-"""The plant integrator (exponential RK4 with the per-joint electromechanics exact): accurate
-against a fine-step reference under the same voltages, and of fourth order."""
+"""The plant integrator (exponential RK4 with the electromechanics of inertia-coupled joint groups
+exact): accurate against a fine-step reference under the same voltages on every zoo scenario and
+on arms nobody tuned for, of fourth order, exact for a linear plant; the joint groups."""
 
 from __future__ import annotations
 
@@ -7,29 +8,50 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from scipy.linalg import expm
 
-from rledctl.sim.loop import exponential_coefficients, exponential_rk4
-from rledctl.sim.scenario import load_scenario
+from rledctl.control.ops import NUMPY
+from rledctl.sim.integrator import ExponentialRK4, inertia_coupling, joint_groups
+from rledctl.sim.scenario import load_scenario, scenario_for
 from rledctl.studies.accuracy import integration_error
+from rledctl.studies.sizing import init_robot
 
 CONFIGS = Path(__file__).resolve().parents[1] / "configs"
+
+#: The accuracy the loop's plant step is held to (rledctl bench reports the same over 1 s).
+Q_TOL, I_TOL = 1e-9, 1e-7
 
 
 @pytest.mark.parametrize(
     "name", ["two_link_paper", "ur5", "panda", "z1", "kinova", "double_pendulum"]
 )
 def test_one_step_per_sample_meets_the_accuracy_bound(name):
-    """Max error over the first 0.1 s (the transient, where it peaks), vs RK4 at Ts/16.
+    """Max error over the first 0.1 s (the start-up transient, where it peaks), vs RK4 at Ts/16.
 
-    Measured (one step per sample): 1.1e-11 … 1.8e-10 rad and 2.7e-8 … 2.8e-7 A (z1; ur5
-    2.5e-7 A); with two steps 7e-13 … 1.1e-11 rad and 2.4e-9 … 1.8e-8 A. The former default,
-    two classical RK4 steps, gave 6.7e-12 … 3.8e-11 rad and 1.8e-7 … 1.6e-5 A (paper case).
+    Measured (one step per sample, joint groups at c ≥ 0.2): 1.7e-14 … 1.9e-11 rad and
+    3.6e-10 … 2.4e-8 A (z1). Each joint alone (the former scheme): up to 2.8e-7 A (z1; ur5
+    2.5e-7 A); two classical RK4 steps (before that): up to 1.6e-5 A.
     """
     setup = load_scenario(CONFIGS / f"{name}.yaml").build()
     err = integration_error(setup, duration=0.1, reference_substeps=16)
     assert err["substeps"] == 1
-    assert err["q"] < 1e-9, f"{name}: max|Δq| = {err['q']:.3e} rad"
-    assert err["I"] < 5e-7, f"{name}: max|ΔI| = {err['I']:.3e} A"
+    assert err["q"] < Q_TOL, f"{name}: max|Δq| = {err['q']:.3e} rad"
+    assert err["I"] < I_TOL, f"{name}: max|ΔI| = {err['I']:.3e} A"
+
+
+def test_coupling_the_joints_is_what_makes_it_accurate():
+    """UR5: shoulder-lift and elbow are coupled at c = 0.52; integrated per joint the current
+    error is 17× larger (measured 2.5e-7 vs 1.5e-8 A), every joint together 1000× smaller."""
+    setup = load_scenario(CONFIGS / "ur5.yaml").build()
+    n = setup.plant.n
+    alone = tuple((i,) for i in range(n))
+    grouped = integration_error(setup, duration=0.05, reference_substeps=16)
+    per_joint = integration_error(setup, duration=0.05, reference_substeps=16, groups=alone)
+    together = integration_error(
+        setup, duration=0.05, reference_substeps=16, groups=(tuple(range(n)),)
+    )
+    assert grouped["joint_groups"] == [[0], [1, 2, 3], [4], [5]]
+    assert per_joint["I"] > 5.0 * grouped["I"] > 50.0 * together["I"]
 
 
 def test_the_integrator_is_fourth_order():
@@ -41,18 +63,89 @@ def test_the_integrator_is_fourth_order():
 
 
 def test_a_linear_plant_is_integrated_exactly():
-    """N = 0 (no residual): one step of the scheme is the matrix exponential, to round-off."""
-    from scipy.linalg import expm
+    """N = 0: one sample of the scheme is x(h) = e^{hA}x0 + hφ1(hA)(0, 0, u/L), to round-off,
+    with two joints coupled through M̂ and one alone."""
+    n, Ts = 3, 1e-3
+    M = np.array([[2.0, 0.6, 0.0], [0.6, 1.0, 0.0], [0.0, 0.0, 0.5]])
+    KN, Ke, R, L = [30.0, 12.0, 5.0], [30.0, 12.0, 5.0], [0.8, 1.2, 2.0], [1e-3, 2e-3, 1e-3]
+    integrator = ExponentialRK4(n, joint_groups(M))
+    assert integrator.groups == ((0, 1), (2,))
+    A = integrator.linear_part(M, KN, Ke, R, L)
+    c = integrator.coefficients(A, L, Ts)
+    x0 = np.array([0.1, -0.2, 0.3, 1.0, 0.5, -1.0, 3.0, -2.0, 1.0])
+    u = np.array([4.0, -3.0, 2.0])
+    x1 = integrator.step(NUMPY, lambda x: np.zeros(n), x0, u, c)
+    big = np.zeros((3 * n + 1, 3 * n + 1))
+    big[: 3 * n, : 3 * n] = A
+    big[2 * n : 3 * n, 3 * n] = u / np.asarray(L)
+    exact = (expm(Ts * big) @ np.append(x0, 1.0))[: 3 * n]
+    np.testing.assert_allclose(x1, exact, rtol=1e-12, atol=1e-14)
+    # the coupled block of A is the inverse of M's block times K_N; nothing across groups
+    np.testing.assert_allclose(
+        A[n : n + 2, 2 * n : 2 * n + 2], np.linalg.solve(M[:2, :2], np.diag(KN[:2]))
+    )
+    assert A[n + 2, 2 * n] == A[n, 2 * n + 2] == 0.0
 
-    n, h = 2, 1e-3
-    A = np.zeros((3, 3, n))
-    A[0, 1], A[1, 2] = 1.0, [30.0, 12.0]
-    A[2, 1], A[2, 2] = [-40.0, -25.0], [-800.0, -1200.0]
-    c = exponential_coefficients(A.reshape(-1), h)
-    from rledctl.control.ops import NUMPY
 
-    x0 = np.array([0.1, -0.2, 1.0, 0.5, 3.0, -2.0])
-    x1 = exponential_rk4(NUMPY, lambda x, u: 0.0 * x, x0, None, c, 1)
-    for i in range(n):
-        idx = [i, n + i, 2 * n + i]
-        np.testing.assert_allclose(x1[idx], expm(h * A[:, :, i]) @ x0[idx], rtol=1e-13, atol=1e-15)
+def test_the_symbolic_step_is_the_numeric_one():
+    """The same coefficients traced with CasADi (sparse SX: only the groups' nonzeros) give the
+    NumPy step's numbers."""
+    import casadi as ca
+
+    from rledctl.control.ops import CASADI
+
+    n = 3
+    M = np.array([[2.0, 0.6, 0.0], [0.6, 1.0, 0.0], [0.0, 0.0, 0.5]])
+    L = [1e-3, 2e-3, 1e-3]
+    integrator = ExponentialRK4(n, ((0, 1), (2,)))
+    c = integrator.coefficients(integrator.linear_part(M, 1.0, 1.0, 1.0, L), L, 1e-3)
+
+    def N(x):
+        return (
+            ca.sin(x[:n]) * x[n : 2 * n] if isinstance(x, ca.SX) else np.sin(x[:n]) * x[n : 2 * n]
+        )
+
+    xs, us = ca.SX.sym("x", 3 * n), ca.SX.sym("u", n)
+    cs = {k: ca.SX.sym(k, v.size) for k, v in c.items()}
+    out = integrator.step(CASADI, N, xs, us, cs)
+    f = ca.Function("f", [xs, us, *cs.values()], [out])
+    x0, u = np.linspace(-1.0, 1.0, 3 * n), np.array([1.0, -2.0, 0.5])
+    np.testing.assert_allclose(
+        np.asarray(f(x0, u, *c.values())).ravel(),
+        integrator.step(NUMPY, N, x0, u, c),
+        rtol=1e-14,
+        atol=1e-15,
+    )
+    for k in ("E1", "Q", "P"):  # the sparse coefficients have the groups' entries only
+        assert c[k].size == {"E1": 6 * (4 + 1), "Q": 3 * (4 + 1), "P": 4 + 1}[k]
+
+
+def test_joint_groups():
+    M = np.diag([1.0, 2.0, 3.0, 4.0])
+    M[0, 2] = M[2, 0] = 0.9  # couples 0 and 2 strongly (c = 0.52)
+    M[1, 3] = M[3, 1] = 0.1  # 1 and 3 weakly (c = 0.035)
+    c = inertia_coupling(M)
+    np.testing.assert_allclose(np.diag(c), 1.0)
+    assert c[0, 2] == pytest.approx(0.52, abs=0.01) and c[1, 3] < 0.05
+    assert joint_groups(M) == ((0, 2), (1,), (3,))
+    assert joint_groups(M, 0.03) == ((0, 2), (1, 3))
+    assert joint_groups(M, 0.0) == ((0, 1, 2, 3),)
+    assert joint_groups(M, 1.5) == ((0,), (1,), (2,), (3,))
+    # a joint scaling (another gear ratio) leaves the coupling as it is
+    S = np.diag([1.0, 10.0, 0.1, 3.0])
+    np.testing.assert_allclose(inertia_coupling(S @ M @ S), c, rtol=1e-12)
+    with pytest.raises(ValueError, match="partition"):
+        ExponentialRK4(3, ((0, 1),))
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(
+    "robot", ["ur3", "ur10", "xarm7", "bravo7_no_ee", "double_pendulum_continuous", "asr_twodof"]
+)
+def test_arms_nobody_tuned_for_meet_the_bound(robot, tmp_path):
+    """The zoo arms without a scenario of ours, with `rledctl init`'s motors and gains: auto."""
+    res = init_robot(robot, tmp_path / "init", voltage=48.0)
+    setup = scenario_for(robot, res["actuators"]).build()
+    err = integration_error(setup, duration=0.1, reference_substeps=16)
+    assert err["q"] < Q_TOL, f"{robot}: max|Δq| = {err['q']:.3e} rad ({err['joint_groups']})"
+    assert err["I"] < I_TOL, f"{robot}: max|ΔI| = {err['I']:.3e} A ({err['joint_groups']})"

@@ -250,7 +250,7 @@ def run_compiled(
     meta = run_info(
         "compiled",
         s,
-        loop.substeps,
+        loop.integrator,
         loop.controller,
         setup.plant.robot.name,
         status,

@@ -19,6 +19,7 @@ from rledctl.control.law import Law, check_layout
 from rledctl.control.ops import CASADI
 from rledctl.errors import ConfigError
 from rledctl.sim.chunks import Layout, Packer
+from rledctl.sim.integrator import ExponentialRK4
 from rledctl.sim.loop import (
     closed_loop_sample,
 )
@@ -97,7 +98,8 @@ class ClosedLoop:
         p_value: the numbers of p for this setup.
         x0_controller: X at sample 0 after x (flags, the law's initial state, code 0).
         controller: registry name of the law.
-        n, substeps, log_every: joints, RK4 steps per sample, samples per logged sample.
+        n, log_every: joints, samples per logged sample.
+        integrator: the plant step (its substeps and joint groups).
     """
 
     step: ca.Function
@@ -108,8 +110,13 @@ class ClosedLoop:
     x0_controller: np.ndarray
     controller: str
     n: int
-    substeps: int
+    integrator: ExponentialRK4
     log_every: int
+
+    @property
+    def substeps(self) -> int:
+        """Exponential RK4 steps per sample."""
+        return self.integrator.substeps
 
     @property
     def n_r(self) -> int:
@@ -149,7 +156,7 @@ def build_closed_loop(
             "plain Python controller: use backend='python' or write it as a Law"
         )
     n = plant.n
-    substeps = setup.substeps
+    integrator = setup.integrator
     values = setup.parameter_values()
     S, P = Packer("X"), Packer("p")
     x0_law = law.initial_state()
@@ -170,10 +177,9 @@ def build_closed_loop(
         ref[k] = r[1 + i * n : 1 + (i + 1) * n]
     nu = r[1 + 4 * n :]
     p["integrator"] = {k: P.add("integrator." + k, v) for k, v in values["integrator"].items()}
-    rhs = _plant_rhs(
-        plant, P, values["plant"], p["integrator"]["KN_over_M"], inline_dynamics, parametric_plant
-    )
-    X_next, out = closed_loop_sample(CASADI, law, X, ref, nu, p, rhs, substeps)
+    P_block = integrator.matrix(CASADI, p["integrator"]["P"], "P")
+    rhs = _plant_rhs(plant, P, values["plant"], P_block, inline_dynamics, parametric_plant)
+    X_next, out = closed_loop_sample(CASADI, law, X, ref, nu, p, rhs, integrator)
     check_layout(law, X_next["law"], x0_law)
     flat = [X_next["x"], X_next["first"], X_next["u_prev"], X_next["u_variation"]]
     flat += [X_next["law"][k] for k in x0_law] + [X_next["divergence"]]
@@ -203,7 +209,7 @@ def build_closed_loop(
         x0_controller=S.value[3 * n :],
         controller=law.name,
         n=n,
-        substeps=substeps,
+        integrator=integrator,
         log_every=int(s.log_every),
     )
 
@@ -211,8 +217,8 @@ def build_closed_loop(
 # --------------------------------------------------------------------------- helpers
 
 
-def _plant_rhs(plant, P, plant_values, KN_over_M, inline: bool | None, parametric: bool = False):
-    """The residual N(x, u) of eqs. (1)–(2) (:func:`~rledctl.sim.plant.rled_residual`) with the
+def _plant_rhs(plant, P, plant_values, P_block, inline: bool | None, parametric: bool = False):
+    """The q̈ residual N(x) of eqs. (1)–(2) (:func:`~rledctl.sim.plant.rled_residual`) with the
     symbolic ABA on the plant's model and the plant's parameters added to p (``plant.*``)."""
     aba = aba_function(snapped_model(plant.model), "rledctl_cl_aba", parametric=parametric)
     if not (aba.n_instructions() <= INLINE_ABA_MAX if inline is None else inline):
@@ -228,9 +234,9 @@ def _plant_rhs(plant, P, plant_values, KN_over_M, inline: bool | None, parametri
             return dynamics(q, q_dot, tau, inertias, armature)
 
     pp = {k: P.add("plant." + k, v) for k, v in plant_values.items()}
-    pp["KN_over_M"] = KN_over_M
+    pp["P"] = P_block
 
-    def rhs(x, u):
-        return rled_residual(CASADI, x, u, aba, pp)
+    def rhs(x):
+        return rled_residual(CASADI, x, aba, pp)
 
     return rhs

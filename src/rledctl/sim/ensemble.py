@@ -47,10 +47,12 @@ law class, name, inputs and state fields, the same names and sizes of every entr
 velocity mode — shows as a field present or absent), the same model functions of the law
 (compared by their serialised CasADi form: computed torque's true-plant RNEA bakes the
 plant's inertias in, so its runs on different plants never share), and the same Ts,
-duration, log_every and substeps. A law not defined in ``rledctl.control`` (a plugin) could
-use a number that is not in p: for it the key also holds the hash of the whole traced step
-(exact, at the cost of one trace per run). :func:`simulate_many` groups scenarios by this
-key and runs each group of two or more as ensembles, the others alone.
+duration, log_every and plant integrator (substeps, and the joints it integrates together:
+plants whose inertia couplings put the joints in other groups have another step). A law not
+defined in ``rledctl.control`` (a plugin) could use a number that is not in p: for it the key
+also holds the hash of the whole traced step (exact, at the cost of one trace per run).
+:func:`simulate_many` groups scenarios by this key and runs each group of two or more as
+ensembles, the others alone.
 
 The structure key and the members' inputs are in :mod:`rledctl.sim.ensemble_structure`, the
 generated function and the members per call in :mod:`rledctl.sim.ensemble_function`; their
@@ -230,7 +232,7 @@ def run_ensemble(
         meta = run_info(
             "compiled",
             setup.settings,
-            loop.substeps,
+            loop.integrator,
             loop.controller,
             setup.plant.robot.name,
             status[j],

@@ -16,7 +16,7 @@ from rledctl.control.law import Law
 from rledctl.errors import ConfigError
 from rledctl.sim.chunks import Layout
 from rledctl.sim.compiled import ClosedLoop, build_closed_loop
-from rledctl.sim.loop import loop_parameters, substeps_for
+from rledctl.sim.loop import loop_parameters
 from rledctl.sim.system import Setup
 
 __all__ = ["EnsembleMismatch", "member_inputs", "structure_key"]
@@ -40,7 +40,7 @@ def structure_key(setup: Setup) -> str:
         raise ConfigError(
             f"ensembles run laws (rledctl.control.Law); '{type(law).__name__}' is not one"
         )
-    substeps = substeps_for(s, plant)
+    integrator = setup.integrator
     loop_p = loop_parameters(s, setup.measurement, plant.robot.joint_types)
     parts: dict[str, Any] = {
         "law": [type(law).__module__, type(law).__qualname__, law.name, list(law.inputs)],
@@ -53,7 +53,8 @@ def structure_key(setup: Setup) -> str:
         "loop_p": _sizes(loop_p),
         "kinematics": _kinematics_hash(plant),
         "joint_types": list(plant.robot.joint_types),
-        "settings": [float(s.Ts), float(s.duration), int(s.log_every), int(substeps)],
+        "settings": [float(s.Ts), float(s.duration), int(s.log_every)],
+        "integrator": integrator.key(),  # substeps and joint groups: the step's structure
     }
     if not type(law).__module__.startswith("rledctl.control."):
         step = build_closed_loop(setup, parametric_plant=True).step
@@ -68,14 +69,17 @@ def member_inputs(loop: ClosedLoop, setup: Setup) -> tuple[np.ndarray, np.ndarra
     in ``p_value`` and :meth:`ClosedLoop.initial_state` would give, bit for bit.
 
     Raises:
-        EnsembleMismatch: a field of p or X is missing, extra or of another size.
+        EnsembleMismatch: a field of p or X is missing, extra or of another size, or the plant
+            integrator differs (substeps, joint groups).
     """
-    plant, law, s = setup.plant, setup.controller, setup.settings
+    plant, law = setup.plant, setup.controller
     n = plant.n
-    substeps = substeps_for(s, plant)
-    if substeps != loop.substeps or n != loop.n:
+    integrator = setup.integrator
+    if integrator != loop.integrator:
         raise EnsembleMismatch(
-            f"ensemble: {n} joints, {substeps} substeps vs the ensemble's {loop.n}, {loop.substeps}"
+            f"ensemble: {n} joints, {integrator.substeps} substeps, joint groups "
+            f"{integrator.groups} vs the ensemble's {loop.n}, {loop.substeps}, "
+            f"{loop.integrator.groups}"
         )
     values: dict[str, Any] = {
         f"{section}.{k}": v

@@ -1,14 +1,31 @@
 """The plant integrator of the loop, written once for both backends (NumPy and CasADi).
 
-:func:`exponential_rk4` — the exponential RK4 of Cox & Matthews (ETDRK4) with the per-joint
-linear electromechanics of eqs. (1)–(2) integrated exactly — is the plant step of every
-sample; :func:`rk4` (classical) is the fine-step reference its accuracy is measured against
-(:mod:`rledctl.studies.accuracy`) and the mechanics-only step of the stability linearisation.
+:class:`ExponentialRK4` — the exponential RK4 of Cox & Matthews (ETDRK4) with the linear
+electromechanics of eqs. (1)–(2) of inertia-coupled joint groups integrated exactly — is the
+plant step of every sample; :func:`rk4` (classical) is the fine-step reference its accuracy is
+measured against (:mod:`rledctl.studies.accuracy`) and the mechanics-only step of the stability
+linearisation.
+
+**Why joint groups.** The linear part A of eqs. (1)–(2) about a posture q0 is, in x = (q, q̇, I),
+
+    q̇' = q̇,   q̈ = M̂⁻¹ K_N I,   İ = −L⁻¹(K_e q̇ + R I)     (M̂ = D(q0) + J),
+
+stiff through the electrics (R/L) and the motor–link coupling K_N K_e/(L M̂). Its off-diagonal
+part — the inertia coupling of the joints through M̂ — is as fast as its diagonal: a shoulder
+and an elbow whose normalised coupling c_ij = |(M̂⁻¹)_ij| / √((M̂⁻¹)_ii (M̂⁻¹)_jj) is 0.5
+(UR5) leave a per-joint A's remainder an error of 2.5e-7 A per 0.1 s, the whole coupled A
+2e-10 A. The dense 3n×3n exponential costs about an ABA per stage for 7 joints, but the
+coupling is concentrated: the joints linked by c_ij ≥ ``coupling_threshold`` (default 0.2,
+:func:`joint_groups`) are integrated together, every other coupling is left to the stages.
+Measured for the zoo (per 0.1 s, vs RK4 at Ts/16): 4e-9 … 2.5e-8 A with groups of at most 3
+joints, at fewer operations per step than the per-joint scheme had (the structure of x and N is
+used: the q-column of e^{hA} is the identity and N's current part is u/L, held).
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -16,113 +33,242 @@ import numpy as np
 from rledctl.control.ops import Ops
 
 __all__ = [
-    "exponential_coefficients",
-    "exponential_rk4",
-    "integrator_parameters",
+    "COUPLING_THRESHOLD",
+    "ExponentialRK4",
+    "inertia_coupling",
+    "joint_groups",
     "rk4",
 ]
 
+#: Joints whose normalised inertia coupling c_ij reaches this are integrated together.
+COUPLING_THRESHOLD = 0.2
 
-def exponential_coefficients(A: np.ndarray, h: float) -> dict[str, np.ndarray]:
-    """The matrices of ETDRK4 for a per-joint linear part A (9n,) and step h [s], each (9n,):
 
-    E1 = e^{hA}, E2 = e^{hA/2}, Q = (h/2)·φ1(hA/2), F1 = h(φ1 − 3φ2 + 4φ3)(hA),
-    F2 = h(2φ2 − 4φ3)(hA), F3 = h(4φ3 − φ2)(hA) (Cox & Matthews' weights), with
-    φ_k(Z) = Σ_j Z^j/(j + k)!, from one matrix exponential of an augmented block matrix per
-    joint (exact to round-off at any hA, no cancellation).
-    """
-    from scipy.linalg import expm
+def inertia_coupling(M: np.ndarray) -> np.ndarray:
+    """The normalised inertia coupling c_ij = |(M⁻¹)_ij| / √((M⁻¹)_ii (M⁻¹)_jj) of a joint-space
+    inertia matrix M (n, n) [kg·m²]: 1 on the diagonal, in [0, 1) off it (dimensionless; the
+    same for M and any diagonal rescaling of its joints, e.g. the motors' K_N)."""
+    M_inv = np.linalg.inv(0.5 * (M + M.T))
+    d = np.sqrt(np.diag(M_inv))
+    return np.abs(M_inv) / np.outer(d, d)
 
-    n = A.size // 9
-    blocks = np.asarray(A, float).reshape(3, 3, n)
-    out = {k: np.zeros((3, 3, n)) for k in ("E1", "E2", "Q", "F1", "F2", "F3")}
 
-    def phis(Z):
-        m = Z.shape[0]
-        big = np.zeros((4 * m, 4 * m))
-        big[:m, :m] = Z
-        for j in range(3):
-            big[j * m : (j + 1) * m, (j + 1) * m : (j + 2) * m] = np.eye(m)
-        X = expm(big)
-        return X[:m, :m], X[:m, m : 2 * m], X[:m, 2 * m : 3 * m], X[:m, 3 * m :]
+def joint_groups(
+    M: np.ndarray, threshold: float = COUPLING_THRESHOLD
+) -> tuple[tuple[int, ...], ...]:
+    """The joints linked by a chain of couplings c_ij ≥ ``threshold`` (:func:`inertia_coupling`)
+    as groups of sorted indices, ordered by their first joint: the connected components of that
+    graph. ``threshold`` > 1 gives one group per joint, 0 one group of all joints."""
+    n = M.shape[0]
+    linked = inertia_coupling(M) >= threshold
+    group = list(range(n))
 
-    from threadpoolctl import threadpool_limits
+    def root(i: int) -> int:
+        while group[i] != i:
+            group[i] = group[group[i]]
+            i = group[i]
+        return i
 
-    # 12×12 matrices: a threaded BLAS only adds overhead (measured 16 ms vs 12 µs per expm
-    # with OpenBLAS threads spinning against another process)
-    with threadpool_limits(limits=1, user_api="blas"):
-        blocks_phi = [
-            (phis(h * blocks[:, :, i]), phis(0.5 * h * blocks[:, :, i])) for i in range(n)
-        ]
     for i in range(n):
-        (E1, p1, p2, p3), (E2, q1, _, _) = blocks_phi[i]
-        for key, value in (
-            ("E1", E1),
-            ("E2", E2),
-            ("Q", 0.5 * h * q1),
-            ("F1", h * (p1 - 3.0 * p2 + 4.0 * p3)),
-            ("F2", h * (2.0 * p2 - 4.0 * p3)),
-            ("F3", h * (4.0 * p3 - p2)),
-        ):
-            out[key][:, :, i] = value
-    return {k: v.reshape(9 * n) for k, v in out.items()}
+        for j in range(i + 1, n):
+            if linked[i, j]:
+                group[root(j)] = root(i)
+    out: dict[int, list[int]] = {}
+    for i in range(n):
+        out.setdefault(root(i), []).append(i)
+    return tuple(sorted(tuple(g) for g in out.values()))
 
 
-def _block_times(B, x, n: int, ops: Ops):
-    """(B x) for per-joint 3×3 blocks B (9n,) and x = (x0, x1, x2) of three (n,) parts."""
-    if not ops.symbolic:  # the same sums, in the same order, on (3, n) arrays at once
-        Bm, X = B.reshape(3, 3, n), x.reshape(3, n)
-        return (Bm[:, 0] * X[0] + Bm[:, 1] * X[1] + Bm[:, 2] * X[2]).reshape(3 * n)
-    parts = [x[:n], x[n : 2 * n], x[2 * n :]]
-    rows = []
-    for r in range(3):
-        acc = B[(3 * r) * n : (3 * r + 1) * n] * parts[0]
-        for c in (1, 2):
-            k = 3 * r + c
-            acc = acc + B[k * n : (k + 1) * n] * parts[c]
-        rows.append(acc)
-    return ops.concat(rows)
+@dataclass(frozen=True)
+class ExponentialRK4:
+    """``substeps`` exponential RK4 steps (Cox & Matthews' ETDRK4) per sample of
 
+        ẋ = A x + (0, N(x), u/L),   x = (q, q̇, I) (3n,),
 
-def exponential_rk4(ops: Ops, N: Callable, x, u, c: Mapping[str, Any], substeps: int):
-    """``substeps`` steps of the exponential RK4 of Cox & Matthews (ETDRK4) of ẋ = A x + N(x, u).
+    A the linear electromechanics of the joint ``groups`` (:meth:`linear_part`; block diagonal
+    after a permutation) and N (n,) the rest of q̈ (:func:`~rledctl.sim.plant.rled_residual`,
+    one ABA per evaluation, 4 per step); u held over the sample (zero-order hold). A x is
+    integrated exactly, N to fourth order; with A = 0 it is the classical RK4.
 
-    A is the per-joint linear electromechanics (:meth:`~rledctl.sim.plant.RLEDPlant.
-    electromechanics`), integrated exactly by the coefficients ``c``
-    (:func:`exponential_coefficients`); N (:func:`~rledctl.sim.plant.rled_residual`) is
-    evaluated 4 times per step (one ABA each), u held. Fourth order; with A = 0 it is the
-    classical RK4. The stiff electrics (L/R) and the motor–link coupling K_N K_e/(L M̂) no
-    longer limit the step, so one step per sample is as accurate as two classical RK4 steps
-    (rledctl bench reports the error against a fine-step reference).
+    Attributes:
+        n: joints.
+        groups: joints integrated together (:func:`joint_groups`).
+        substeps: steps per sample.
     """
-    n = x.shape[0] // 3
-    E1, E2, Q, F1, F2, F3 = (c[k] for k in ("E1", "E2", "Q", "F1", "F2", "F3"))
-    for _ in range(substeps):
-        Nx = N(x, u)
-        E2x = _block_times(E2, x, n, ops)
-        a = E2x + _block_times(Q, Nx, n, ops)
-        Na = N(a, u)
-        b = E2x + _block_times(Q, Na, n, ops)
-        Nb = N(b, u)
-        cc = _block_times(E2, a, n, ops) + _block_times(Q, 2.0 * Nb - Nx, n, ops)
-        Nc = N(cc, u)
-        x = (
-            _block_times(E1, x, n, ops)
-            + _block_times(F1, Nx, n, ops)
-            + _block_times(F2, Na + Nb, n, ops)
-            + _block_times(F3, Nc, n, ops)
+
+    n: int
+    groups: tuple[tuple[int, ...], ...]
+    substeps: int = 1
+
+    def __post_init__(self) -> None:
+        flat = sorted(i for g in self.groups for i in g)
+        if flat != list(range(self.n)):
+            raise ValueError(f"groups {self.groups} are not a partition of {self.n} joints")
+        if self.substeps < 1:
+            raise ValueError(f"substeps must be >= 1 (got {self.substeps})")
+
+    # ------------------------------------------------------------------ structure
+
+    def _pattern(self, kind: str) -> tuple[np.ndarray, np.ndarray, tuple[int, int]]:
+        """(rows, cols, shape) of a coefficient's nonzeros in column-major order: ``"E"`` acts on
+        (q̇, I) (3n × 2n), ``"N"`` on an (n,) vector of q̈ or u (3n × n), ``"P"`` is n × n."""
+        n = self.n
+        entries = []
+        for g in self.groups:
+            j = np.asarray(g)
+            rows = np.concatenate([j, n + j, 2 * n + j]) if kind != "P" else j
+            cols = {"E": np.concatenate([j, n + j]), "N": j, "P": j}[kind]
+            entries += [(c, r) for c in cols for r in rows]
+        entries.sort()
+        shape = {"E": (3 * n, 2 * n), "N": (3 * n, n), "P": (n, n)}[kind]
+        cols, rows = (np.array(v, dtype=int) for v in zip(*entries, strict=True))
+        return rows, cols, shape
+
+    def matrix(self, ops: Ops, values, kind: str):
+        """The coefficient with nonzeros ``values`` (column-major, :meth:`coefficients`) as a
+        NumPy array or a CasADi SX matrix with exactly those structural nonzeros."""
+        rows, cols, shape = self._pattern(kind)
+        if ops.symbolic:
+            import casadi as ca
+
+            sp = ca.Sparsity.triplet(shape[0], shape[1], rows.tolist(), cols.tolist())
+            return ca.SX(sp, values)
+        out = np.zeros(shape)
+        out[rows, cols] = values
+        return out
+
+    def key(self) -> list:
+        """What the generated step depends on (ensembles' structure key)."""
+        return [self.n, [list(g) for g in self.groups], self.substeps]
+
+    @classmethod
+    def for_plant(
+        cls, plant, q_ref, substeps: int = 1, threshold: float = COUPLING_THRESHOLD
+    ) -> ExponentialRK4:
+        """The integrator of a plant (:class:`~rledctl.sim.plant.RLEDPlant`) about q_ref
+        [rad]: its joints grouped by their inertia coupling there (:func:`joint_groups`)."""
+        M = plant.inertia(np.asarray(q_ref, float))
+        return cls(plant.n, joint_groups(M, threshold), int(substeps))
+
+    def parameters(self, plant, q_ref, Ts: float) -> dict[str, np.ndarray]:
+        """The coefficients (:meth:`coefficients`) of a plant's linear part about q_ref [rad]
+        with its true motors, for a sample of Ts [s]."""
+        M = plant.inertia(np.asarray(q_ref, float))
+        p = plant.parameters()
+        L = 1.0 / np.asarray(p["L_inv"], float)
+        return self.coefficients(self.linear_part(M, p["KN"], p["Ke"], p["R"], L), L, Ts)
+
+    # ------------------------------------------------------------------ numbers
+
+    def linear_part(self, M: np.ndarray, KN, Ke, R, L) -> np.ndarray:
+        """A (3n, 3n) about an inertia M = D(q0) + J [kg·m²] (n, n) for motors K_N [N·m/A],
+        K_e [V·s/rad], R [Ω], L [H] (n,): q̇' = q̇, q̈ = M̂⁻¹K_N I with M̂ the block diagonal of M
+        over the groups, İ = −L⁻¹(K_e q̇ + R I). A group of one joint has M̂_i = M_ii."""
+        n = self.n
+        KN, Ke, R, L = (np.broadcast_to(np.asarray(v, float), (n,)) for v in (KN, Ke, R, L))
+        A = np.zeros((3 * n, 3 * n))
+        A[:n, n : 2 * n] = np.eye(n)
+        for g in self.groups:
+            j = np.asarray(g)
+            M_g = 0.5 * (M[np.ix_(j, j)] + M[np.ix_(j, j)].T)
+            A[np.ix_(n + j, 2 * n + j)] = np.linalg.solve(M_g, np.diag(KN[j]))
+        A[2 * n :, n : 2 * n] = np.diag(-Ke / L)
+        A[2 * n :, 2 * n :] = np.diag(-R / L)
+        return A
+
+    def coefficients(self, A: np.ndarray, L, Ts: float) -> dict[str, np.ndarray]:
+        """The numbers of a step h = Ts/substeps [s] for the linear part A (:meth:`linear_part`)
+        and inductances L [H], as the nonzeros of :meth:`matrix`:
+
+        ``E1``, ``E2`` = e^{hA}, e^{hA/2} on (q̇, I); ``Q`` = (h/2)φ1(hA/2), ``F1`` =
+        h(φ1 − 3φ2 + 4φ3)(hA), ``F2`` = h(2φ2 − 4φ3)(hA), ``F3`` = h(4φ3 − φ2)(hA) on the q̈
+        residual (Cox & Matthews' weights); ``Qu`` = Q L⁻¹ and ``Fu`` = (F1 + 2F2 + F3) L⁻¹ on u;
+        ``P`` = the q̈-per-ampere block M̂⁻¹K_N of A (what the residual subtracts). φ_k(Z) =
+        Σ_j Z^j/(j + k)! from one matrix exponential of an augmented block matrix per group
+        (exact to round-off at any hA, no cancellation).
+        """
+        from scipy.linalg import expm
+        from threadpoolctl import threadpool_limits
+
+        n, h = self.n, float(Ts) / self.substeps
+        L_inv = 1.0 / np.broadcast_to(np.asarray(L, float), (n,))
+        full = {k: np.zeros((3 * n, 3 * n)) for k in ("E1", "E2", "Q", "F1", "F2", "F3")}
+
+        def phis(Z):
+            m = Z.shape[0]
+            big = np.zeros((4 * m, 4 * m))
+            big[:m, :m] = Z
+            for j in range(3):
+                big[j * m : (j + 1) * m, (j + 1) * m : (j + 2) * m] = np.eye(m)
+            X = expm(big)
+            return X[:m, :m], X[:m, m : 2 * m], X[:m, 2 * m : 3 * m], X[:m, 3 * m :]
+
+        # ≤ 21×21 matrices: a threaded BLAS only adds overhead (measured 16 ms vs 12 µs per
+        # expm with OpenBLAS threads spinning against another process)
+        with threadpool_limits(limits=1, user_api="blas"):
+            for g in self.groups:
+                j = np.asarray(g)
+                idx = np.concatenate([j, n + j, 2 * n + j])
+                A_g = A[np.ix_(idx, idx)]
+                E1, p1, p2, p3 = phis(h * A_g)
+                E2, q1, _, _ = phis(0.5 * h * A_g)
+                for key, value in (
+                    ("E1", E1),
+                    ("E2", E2),
+                    ("Q", 0.5 * h * q1),
+                    ("F1", h * (p1 - 3.0 * p2 + 4.0 * p3)),
+                    ("F2", h * (2.0 * p2 - 4.0 * p3)),
+                    ("F3", h * (4.0 * p3 - p2)),
+                ):
+                    full[key][np.ix_(idx, idx)] = value
+        v, i = slice(n, 2 * n), slice(2 * n, 3 * n)
+        on = {
+            "E1": full["E1"][:, n:],
+            "E2": full["E2"][:, n:],
+            "Q": full["Q"][:, v],
+            "F1": full["F1"][:, v],
+            "F2": full["F2"][:, v],
+            "F3": full["F3"][:, v],
+            "Qu": full["Q"][:, i] * L_inv,
+            "Fu": (full["F1"][:, i] + 2.0 * full["F2"][:, i] + full["F3"][:, i]) * L_inv,
+            "P": A[v, i],
+        }
+        out = {}
+        for key, value in on.items():
+            rows, cols, _ = self._pattern(
+                "E" if key in ("E1", "E2") else "P" if key == "P" else "N"
+            )
+            out[key] = value[rows, cols].copy()
+        return out
+
+    # ------------------------------------------------------------------ the step
+
+    def step(self, ops: Ops, N: Callable, x, u, c: Mapping[str, Any]):
+        """x after one sample [rad, rad/s, A]: ``substeps`` ETDRK4 steps of ẋ = A x +
+        (0, N(x), u/L) with u [V] held; ``c`` the coefficients (:meth:`coefficients`, as
+        numbers or symbols) and N(x) (n,) [rad/s²] the q̈ residual."""
+        n = self.n
+        E1, E2 = (self.matrix(ops, c[k], "E") for k in ("E1", "E2"))
+        Q, F1, F2, F3, Qu, Fu = (
+            self.matrix(ops, c[k], "N") for k in ("Q", "F1", "F2", "F3", "Qu", "Fu")
         )
-    return x
+        zero = ops.zeros(2 * n)
+        Q_u, F_u = ops.mtimes(Qu, u), ops.mtimes(Fu, u)  # u's part, the same in every stage
 
+        def e(E, x):  # e^{·A} x: the q-column of e^{·A} is the identity
+            return ops.concat([x[:n], zero]) + ops.mtimes(E, x[n:])
 
-def integrator_parameters(plant, q_ref: np.ndarray, h: float) -> dict[str, np.ndarray]:
-    """The exponential integrator's numbers for a plant: its coefficients at step h [s]
-    about the posture q_ref [rad], and K_N/M̂ for the residual (:func:`rled_residual`)."""
-    A = plant.electromechanics(q_ref)
-    n = plant.n
-    out = exponential_coefficients(A, h)
-    out["KN_over_M"] = A[5 * n : 6 * n].copy()  # block entry (1, 2): K_N,i / M̂_i
-    return out
+        for _ in range(self.substeps):
+            Nx = N(x)
+            E2x = e(E2, x)
+            a = E2x + ops.mtimes(Q, Nx) + Q_u
+            Na = N(a)
+            b = E2x + ops.mtimes(Q, Na) + Q_u
+            Nb = N(b)
+            cc = e(E2, a) + ops.mtimes(Q, 2.0 * Nb - Nx) + Q_u
+            Nc = N(cc)
+            x = e(E1, x) + ops.mtimes(F1, Nx) + ops.mtimes(F2, Na + Nb) + ops.mtimes(F3, Nc) + F_u
+        return x
 
 
 def rk4(f: Callable, x, u, h, substeps: int):

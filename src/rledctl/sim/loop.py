@@ -8,9 +8,9 @@ One sample k (t_k = k·Ts), :func:`closed_loop_sample`:
 2. the law (:class:`~rledctl.control.law.Law`): u_k from the measurements it declares;
 3. Σ_k |u_k − u_{k−1}|, the chattering measure, at every sample;
 4. the plant, eqs. (1)–(2): ``substeps`` (default 1) exponential RK4 steps
-   (:func:`exponential_rk4`) of h = Ts/substeps with u held (zero-order hold): the per-joint
-   linear electromechanics exactly, the rest (:func:`~rledctl.sim.plant.rled_residual`, one
-   ABA per stage) to fourth order;
+   (:class:`~rledctl.sim.integrator.ExponentialRK4`) of h = Ts/substeps with u held
+   (zero-order hold): the linear electromechanics of inertia-coupled joint groups exactly, the
+   rest (:func:`~rledctl.sim.plant.rled_residual`, one ABA per stage) to fourth order;
 5. divergence of x_{k+1} (:func:`divergence_code`): a sticky code (0 ok, 1 non-finite,
    2 |q̇| > max_velocity, 3 |I| > max_current; the first one stays).
 
@@ -36,12 +36,7 @@ import numpy as np
 
 from rledctl.control.law import Inputs
 from rledctl.control.ops import Ops
-from rledctl.sim.integrator import (
-    exponential_coefficients,
-    exponential_rk4,
-    integrator_parameters,
-    rk4,
-)
+from rledctl.sim.integrator import COUPLING_THRESHOLD, ExponentialRK4, joint_groups, rk4
 
 __all__ = [
     "CAUSES",
@@ -53,13 +48,13 @@ __all__ = [
     "divergence_cause",
     "divergence_code",
     "encoder_quantum",
-    "exponential_coefficients",
-    "exponential_rk4",
-    "integrator_parameters",
+    "ExponentialRK4",
+    "joint_groups",
     "loop_parameters",
     "measure",
     "rk4",
     "run_info",
+    "integrator_for",
     "substeps_for",
 ]
 
@@ -98,7 +93,9 @@ class LoopSettings:
     Attributes:
         Ts: controller sample period [s].
         duration: simulated time [s] (20 s: the paper's simulation).
-        substeps: RK4 steps per sample (None: :func:`substeps_for`).
+        substeps: exponential RK4 steps per sample (None: :func:`substeps_for`).
+        coupling_threshold: joints whose inertia coupling reaches this are integrated
+            together (:func:`~rledctl.sim.integrator.joint_groups`; > 1: each joint alone).
         log_every: log one sample in this many.
         max_velocity: |q̇| above this [rad/s] is a divergence.
         max_current: |I| above this [A] is a divergence.
@@ -108,6 +105,7 @@ class LoopSettings:
     Ts: float = 1e-4
     duration: float = 20.0
     substeps: int | None = None
+    coupling_threshold: float = COUPLING_THRESHOLD
     log_every: int = 1
     max_velocity: float = 1e3
     max_current: float = 1e5
@@ -116,8 +114,16 @@ class LoopSettings:
 
 def substeps_for(settings: LoopSettings, plant) -> int:
     """Plant integration steps per sample: ``settings.substeps`` or 1 (the exponential RK4
-    integrates the stiff linear electromechanics exactly; see :func:`exponential_rk4`)."""
+    integrates the stiff linear electromechanics exactly; see :class:`ExponentialRK4`)."""
     return settings.substeps or 1
+
+
+def integrator_for(settings: LoopSettings, plant, q0) -> ExponentialRK4:
+    """The plant integrator of a run: :func:`substeps_for` steps per sample, the joints grouped
+    by their inertia coupling at q0 [rad] (``settings.coupling_threshold``)."""
+    return ExponentialRK4.for_plant(
+        plant, q0, substeps_for(settings, plant), settings.coupling_threshold
+    )
 
 
 def encoder_quantum(measurement: Measurement, joint_types) -> np.ndarray | None:
@@ -188,7 +194,7 @@ def closed_loop_sample(
     nu,
     p: Mapping[str, Mapping[str, Any]],
     rhs: Callable,
-    substeps: int,
+    integrator: ExponentialRK4,
 ) -> tuple[dict[str, Any], dict[str, Any]]:
     """One sample of the loop (module docstring): ``(X_next, signals)``.
 
@@ -201,10 +207,10 @@ def closed_loop_sample(
         r: the reference at t_k (``t``, ``q_d``, ``qd_dot``, ``qd_ddot``, ``qd_dddot``).
         nu: (n,) standard normal draw of the current noise.
         p: ``loop`` (``noise_std``, ``max_velocity``, ``max_current``, [``quantum``]),
-            ``law`` (the law's parameters), ``integrator`` (:func:`integrator_parameters`);
+            ``law`` (the law's parameters), ``integrator`` (:meth:`ExponentialRK4.parameters`);
             the plant's own are inside ``rhs``.
-        rhs: the residual N(x, u) of eqs. (1)–(2) (:func:`~rledctl.sim.plant.rled_residual`).
-        substeps: exponential RK4 steps per sample.
+        rhs: the q̈ residual N(x) of eqs. (1)–(2) (:func:`~rledctl.sim.plant.rled_residual`).
+        integrator: the plant step (:func:`integrator_for`).
 
     Returns:
         X_next and the signals of sample k: ``x`` (x_k), ``I_des``, ``u``, ``alpha_hat``,
@@ -218,7 +224,7 @@ def closed_loop_sample(
     y = Inputs(law.name, tuple(law.inputs), {"q": q_meas, "I": I_meas, "q_dot": q_dot})
     u, signals, law_next = law.update(ops, X["law"], y, r, p["law"], first)
     u_variation = X["u_variation"] + ops.where(first, ops.zeros(n), ops.fabs(u - X["u_prev"]))
-    x_next = exponential_rk4(ops, rhs, x, u, p["integrator"], substeps)
+    x_next = integrator.step(ops, rhs, x, u, p["integrator"])
     code = divergence_code(ops, x_next, n, pl["max_velocity"], pl["max_current"])
     div = X["divergence"]
     X_next = {
@@ -273,7 +279,7 @@ class RunLog:
 def run_info(
     backend: str,
     settings: LoopSettings,
-    substeps: int,
+    integrator: ExponentialRK4,
     controller: str,
     robot: str,
     status: str,
@@ -286,7 +292,8 @@ def run_info(
     info = {
         "backend": backend,
         "Ts": settings.Ts,
-        "substeps": substeps,
+        "substeps": integrator.substeps,
+        "joint_groups": [list(g) for g in integrator.groups],
         "log_every": settings.log_every,
         "duration": settings.duration,
         "controller": controller,

@@ -139,14 +139,14 @@ class RLEDPlant:
         theta = full_parameters(self.model, np.asarray(self.model.armature, float))
         return theta[: 10 * self.n], theta[10 * self.n :]
 
-    def residual_function(self, KN_over_M: np.ndarray) -> Callable:
-        """N(x, u) of :func:`rled_residual` with NumPy and Pinocchio's ABA, for the exponential
-        RK4 whose linear part has K_N/M̂ = ``KN_over_M`` (:func:`~rledctl.sim.loop.
-        integrator_parameters`)."""
-        p = {**self._p, "KN_over_M": np.asarray(KN_over_M, float)}
+    def residual_function(self, P: np.ndarray) -> Callable:
+        """N(x) of :func:`rled_residual` with NumPy and Pinocchio's ABA, for the exponential RK4
+        whose linear part has the q̈-per-ampere block P (n, n) (``ExponentialRK4.matrix`` of
+        its ``P`` coefficients)."""
+        p = {**self._p, "P": np.asarray(P, float)}
 
-        def residual(x: np.ndarray, u: np.ndarray) -> np.ndarray:
-            return rled_residual(NUMPY, x, u, self.aba, p)
+        def residual(x: np.ndarray) -> np.ndarray:
+            return rled_residual(NUMPY, x, self.aba, p)
 
         return residual
 
@@ -190,25 +190,11 @@ class RLEDPlant:
             "potential": float(pin.computePotentialEnergy(self.model, self._data, q_pin)),
         }
 
-    def electromechanics(self, q_ref: np.ndarray) -> np.ndarray:
-        """The per-joint linear part A of eqs. (1)–(2) about the posture q_ref, (9n,).
-
-        Joint i's block acts on (q_i, q̇_i, I_i): q̇_i' = q̇_i, q̈_i ≈ K_N,i I_i / M̂_i,
-        İ_i = −(K_e,i q̇_i + R_i I_i)/L_i, with M̂_i = (D(q_ref) + J)_ii. Stored row-major
-        by block entry: ``A[(3r + c)·n + i]`` is entry (r, c) of joint i's 3×3 block. The
-        plant integrator (:func:`rledctl.sim.loop.exponential_rk4`) integrates it exactly;
-        the rest of the dynamics (:func:`rled_residual`) is what its stages evaluate.
-        """
-        n = self.n
-        M = pin.crba(self.model, self._data, self.robot.to_pin_q(np.asarray(q_ref, float)))
-        M_hat = np.diag(M).copy()  # crba fills the upper triangle, the diagonal included
-        p = self._p
-        A = np.zeros((3, 3, n))
-        A[0, 1] = 1.0
-        A[1, 2] = p["KN"] / M_hat
-        A[2, 1] = -p["Ke"] * p["L_inv"]
-        A[2, 2] = -p["R"] * p["L_inv"]
-        return A.reshape(9 * n)
+    def inertia(self, q: np.ndarray) -> np.ndarray:
+        """The joint-space inertia D(q) + J (n, n) [kg·m², kg] of the true plant (CRBA with the
+        rotor inertias as armature), symmetric."""
+        M = pin.crba(self.model, self._data, self.robot.to_pin_q(np.asarray(q, float)))
+        return np.triu(M) + np.triu(M, 1).T  # crba fills the upper triangle
 
 
 def plant_model(robot: RobotModel, deviations: PlantDeviations) -> pin.Model:
@@ -256,20 +242,21 @@ def joint_friction(ops: Ops, q_dot, p: Mapping[str, Any]):
     return p["viscous"] * q_dot + p["coulomb"] * ops.tanh(q_dot / p["coulomb_smoothing"])
 
 
-def rled_residual(ops: Ops, x, u, aba: Callable, p: Mapping[str, Any]):
-    """ẋ − A x: eqs. (1)–(2) minus their per-joint linear part A (``electromechanics``):
+def rled_residual(ops: Ops, x, aba: Callable, p: Mapping[str, Any]):
+    """The part of q̈ (n,) [rad/s²] of eqs. (1)–(2) that the exponential integrator's linear
+    part A (:class:`~rledctl.sim.integrator.ExponentialRK4`) leaves to its stages:
 
-        (0,  ABA(q, q̇, K_N I − τ_f(q̇)) − (K_N/M̂) I,  u/L)
+        N(x) = ABA(q, q̇, K_N I − τ_f(q̇)) − P I,
 
-    what the stages of the exponential integrator evaluate (``p`` holds ``KN_over_M``).
+    P = M̂⁻¹K_N the q̈-per-ampere block of A (``p["P"]``, an (n, n) matrix of ``ops``); the
+    rest of ẋ − A x is (0, ·, u/L), which the integrator applies itself.
     """
     n = x.shape[0] // 3
     q, q_dot, I = x[:n], x[n : 2 * n], x[2 * n :]
     tau = p["KN"] * I
     if "viscous" in p:
         tau = tau - joint_friction(ops, q_dot, p)
-    q_ddot = aba(q, q_dot, tau) - p["KN_over_M"] * I
-    return ops.concat([0.0 * q_dot, q_ddot, u * p["L_inv"]])
+    return aba(q, q_dot, tau) - ops.mtimes(p["P"], I)
 
 
 def rled_rhs(ops: Ops, x, u, aba: Callable, p: Mapping[str, Any]):

@@ -85,13 +85,13 @@ def run_python(setup: Setup, info: dict | None = None, progress: bool | None = N
         s = replace(s, progress=progress)
     n = plant.n
     steps = int(round(s.duration / s.Ts))
-    substeps = setup.substeps
+    integrator = setup.integrator
     ctl = setup.controller
     law = ctl if isinstance(ctl, Law) else ProtocolLaw(ctl)
     x0_law = {k: np.array(v, dtype=float) for k, v in law.initial_state().items()}
     values = setup.parameter_values()
     p = {k: values[k] for k in ("loop", "law", "integrator")}
-    rhs = plant.residual_function(p["integrator"]["KN_over_M"])
+    rhs = plant.residual_function(integrator.matrix(NUMPY, p["integrator"]["P"], "P"))
     z = np.zeros(n)
     X = {
         "x": setup.x0(),
@@ -113,7 +113,7 @@ def run_python(setup: Setup, info: dict | None = None, progress: bool | None = N
             q_d, qd_dot, qd_ddot, qd_dddot = traj.evaluate(t)
             r = {"t": t, "q_d": q_d, "qd_dot": qd_dot, "qd_ddot": qd_ddot, "qd_dddot": qd_dddot}
             nu = rng.standard_normal(n) if std != 0.0 else z
-            X_next, out = closed_loop_sample(NUMPY, law, X, r, nu, p, rhs, substeps)
+            X_next, out = closed_loop_sample(NUMPY, law, X, r, nu, p, rhs, integrator)
             if log is None:
                 check_layout(law, X_next["law"], x0_law)
                 sizes = (np.size(out["alpha_hat"]), np.size(out["delta_hat"]))
@@ -141,7 +141,7 @@ def run_python(setup: Setup, info: dict | None = None, progress: bool | None = N
     meta = run_info(
         "python",
         s,
-        substeps,
+        integrator,
         law.name,
         plant.robot.name,
         status,

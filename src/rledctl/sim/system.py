@@ -10,10 +10,11 @@ import numpy as np
 from rledctl.model.actuators import ActuatorSet
 from rledctl.model.robot import RobotModel
 from rledctl.model.trajectory import Trajectory
+from rledctl.sim.integrator import ExponentialRK4
 from rledctl.sim.loop import (
     LoopSettings,
     Measurement,
-    integrator_parameters,
+    integrator_for,
     loop_parameters,
     substeps_for,
 )
@@ -53,6 +54,12 @@ class Setup:
         """Plant integration steps per sample (:func:`~rledctl.sim.loop.substeps_for`)."""
         return substeps_for(self.settings, self.plant)
 
+    @property
+    def integrator(self) -> ExponentialRK4:
+        """The plant step of every sample (:func:`~rledctl.sim.loop.integrator_for`): its
+        substeps and the joints it integrates together, from the plant's inertia at q0."""
+        return integrator_for(self.settings, self.plant, np.asarray(self.q0, float))
+
     def x0(self) -> np.ndarray:
         """The plant's state at sample 0, x = (q0, q̇0, I0) (3n,) [rad, rad/s, A]; q̇0 and
         I0 default to zero."""
@@ -68,10 +75,9 @@ class Setup:
         """The numbers of one run by section, as both backends (and an ensemble) feed them to
         :func:`~rledctl.sim.loop.closed_loop_sample`: ``loop`` (Ts/substeps, noise, limits,
         encoder), ``law`` (the law's parameters), ``integrator`` (the exponential RK4's
-        coefficients about q0) and ``plant`` (:meth:`RLEDPlant.parameters` and K_N/M̂)."""
+        coefficients about q0) and ``plant`` (:meth:`RLEDPlant.parameters`)."""
         s, plant = self.settings, self.plant
-        m = self.substeps
-        integrator = integrator_parameters(plant, np.asarray(self.q0, float), s.Ts / m)
+        integrator = self.integrator.parameters(plant, np.asarray(self.q0, float), s.Ts)
         law = self.controller
         return {
             "loop": loop_parameters(s, self.measurement, plant.robot.joint_types),

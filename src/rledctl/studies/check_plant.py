@@ -52,14 +52,13 @@ def _timing_findings(setup: Setup) -> list[Finding]:
     substeps = substeps_for(s, plant)
     h = s.Ts / substeps
     q_star = setup.trajectory.evaluate(0.0)[0]
-    # the exponential RK4 integrates the per-joint electromechanics A exactly: what its
-    # stages see, and what limits the step, is the rest J − A of the Jacobian
-    n = plant.n
-    blocks = plant.electromechanics(np.asarray(setup.q0, float)).reshape(3, 3, n)
-    A = np.zeros((3 * n, 3 * n))
-    for r in range(3):
-        for c in range(3):
-            A[r * n : (r + 1) * n, c * n : (c + 1) * n] = np.diag(blocks[r, c])
+    # the exponential RK4 integrates the electromechanics A of its joint groups exactly: what
+    # its stages see, and what limits the step, is the rest J − A of the Jacobian
+    integrator = setup.integrator
+    p = plant.parameters()
+    A = integrator.linear_part(
+        plant.inertia(np.asarray(setup.q0, float)), p["KN"], p["Ke"], p["R"], 1.0 / p["L_inv"]
+    )
     lam = np.linalg.eigvals(_plant_jacobian(plant, q_star) - A)
     lam_h = np.abs(lam) * h
     worst = float(np.max(lam_h))
@@ -73,9 +72,10 @@ def _timing_findings(setup: Setup) -> list[Finding]:
     else:
         level, note = "pass", ""
     msg = (
-        f"plant step h = Ts/{substeps} = {h:.3g} s (exponential RK4, the per-joint "
-        f"electromechanics exact): max|λ|·h = {worst:.3g} for the fastest open-loop mode of the "
-        f"rest, |λ| = {float(np.max(np.abs(lam))):.4g} 1/s at q_d(0) "
+        f"plant step h = Ts/{substeps} = {h:.3g} s (exponential RK4, the electromechanics "
+        f"exact{_groups(integrator.groups, plant.robot.joint_names)}): max|λ|·h = {worst:.3g} "
+        f"for the fastest open-loop mode of the rest, |λ| = {float(np.max(np.abs(lam))):.4g} "
+        f"1/s at q_d(0) "
         f"(RK4 stable for |λh| ≤ {RK4_REAL_LIMIT} on the real axis){note}"
     )
     out.append(Finding("rk4_substep", level, worst, RK4_REAL_LIMIT, msg, {"substeps": substeps}))
@@ -172,3 +172,9 @@ def _plant_jacobian(plant, q: np.ndarray) -> np.ndarray:
 def _rk4_amplification(z: np.ndarray) -> np.ndarray:
     """RK4's stability function R(z) = 1 + z + z²/2 + z³/6 + z⁴/24."""
     return 1 + z + z**2 / 2 + z**3 / 6 + z**4 / 24
+
+
+def _groups(groups, names) -> str:
+    """', {a, b} together' for the joint groups of more than one joint."""
+    coupled = ["{" + ", ".join(names[i] for i in g) + "}" for g in groups if len(g) > 1]
+    return f", {' and '.join(coupled)} together" if coupled else ", per joint"

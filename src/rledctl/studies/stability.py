@@ -51,7 +51,7 @@ import numpy as np
 from rledctl.control.hybrid import HybridAdaptiveRobust
 from rledctl.control.law import Inputs
 from rledctl.control.ops import NUMPY
-from rledctl.sim.loop import exponential_rk4, rk4
+from rledctl.sim.loop import rk4
 from rledctl.sim.system import Setup
 
 __all__ = ["UNIT_TOL", "sampled_data_eigenvalues"]
@@ -126,8 +126,10 @@ class _Linearisation:
         self.substeps = setup.substeps
         self.h = s.Ts / self.substeps
         self.law = law
-        self.coeffs = setup.parameter_values()["integrator"]  # the simulation's own step
-        self._residual = self.plant.residual_function(self.coeffs["KN_over_M"])
+        self.integrator = setup.integrator  # the simulation's own plant step
+        self.coeffs = setup.parameter_values()["integrator"]
+        P = self.integrator.matrix(NUMPY, self.coeffs["P"], "P")
+        self._residual = self.plant.residual_function(P)
         p = {k: np.asarray(v, float) for k, v in law.parameters().items()}
         p["theta_min"] = np.full(law.p, -np.inf)
         p["theta_max"] = np.full(law.p, np.inf)
@@ -238,7 +240,7 @@ class _Linearisation:
         if electrics:  # the simulation's own plant step (exponential RK4)
             u = u + self.v_eq - k * (I - sig["I_d"])
             xv = np.concatenate([q, v, I])
-            plant_next = exponential_rk4(NUMPY, self._residual, xv, u, self.coeffs, self.substeps)
+            plant_next = self.integrator.step(NUMPY, self._residual, xv, u, self.coeffs)
         else:
             I1 = np.asarray(sig["I_d"], float)  # perfect current tracking: I = I_d,k held
             zero = np.zeros(n)
