@@ -71,7 +71,7 @@ class Measurement:
         robot: robot name.
         quantity: what ``value`` is, in words.
         value: the measured number, in ``unit``.
-        unit: ``"ratio"``, ``"s"``, ``"ms"`` or ``"µs"``.
+        unit: ``"ratio"``, ``"s"``, ``"ms"``, ``"µs"``, or a physical unit (``"rad"``, ``"A"``).
         goal: upper bound the value should stay under, or None (context only).
         details: the absolute times behind a ratio, and settings [µs, s, ...].
     """

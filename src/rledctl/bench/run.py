@@ -6,6 +6,7 @@ import time
 from collections.abc import Callable, Sequence
 from dataclasses import asdict
 
+from rledctl.bench.accuracy import ACCURACY_BENCHMARKS
 from rledctl.bench.core import (
     Benchmark,
     Measurement,
@@ -29,6 +30,7 @@ __all__ = ["BENCHMARKS", "format_table", "run_benchmarks", "to_json"]
 BENCHMARKS: dict[str, Benchmark] = {
     **REGRESSOR_BENCHMARKS,
     **LOOP_BENCHMARKS,
+    **ACCURACY_BENCHMARKS,  # the plant integrator's error vs fine-step RK4 (bench/accuracy.py)
     **MUJOCO_BENCHMARKS,  # the loop's sample vs MuJoCo's RK4 step (optional dependency)
     **LAW_BENCHMARKS,
     **EXPORT_BENCHMARKS,
