@@ -184,6 +184,8 @@ def test_bench_quick_json_on_two_link_is_fast_and_reports_ratios(capsys):
     assert ("derivation", "s") in rows
     assert ("phi_a_vs_pinocchio", "ratio") in rows
     assert ("compile", "ratio") in rows
+    accuracy = {r["unit"]: r for r in result["results"] if r["benchmark"] == "integration_accuracy"}
+    assert set(accuracy) == {"rad", "A"} and all(r["met"] for r in accuracy.values()), accuracy
     ratio = next(r for r in result["results"] if r["benchmark"] == "phi_a_vs_pinocchio")
     assert ratio["value"] > 0 and ratio["details"]["phi_a_us"] > 0
     assert ratio["details"]["pinocchio_us"] > 0

@@ -3,11 +3,14 @@
 ``integration_accuracy``: max|Δq| [rad] and max|ΔI| [A] of the loop's plant step (one
 exponential RK4 step per sample by default, :class:`~rledctl.sim.integrator.ExponentialRK4`)
 against classical RK4 at Ts/16 under the same voltages (:func:`rledctl.studies.accuracy.
-integration_error`), over 1 s (0.05 s with ``--quick``):
+integration_error`), over 1 s:
 
 - of the setup whose per-sample cost ``closed_loop_vs_aba`` times, for each robot (the cost is
   reported at this accuracy);
 - of every zoo scenario (``configs/*.yaml``), once, on the two_link pass.
+
+``--quick`` (a smoke run) compares the first 0.05 s of the timed setup only: the zoo's loops
+would each be compiled on a fresh machine.
 
 Goals ≤ 1e-9 rad and ≤ 1e-7 A (issue 14). The details give the joint groups the integrator
 couples and the samples compared.
@@ -62,7 +65,7 @@ def bench_integration_accuracy(ctx: RobotContext, settings: Settings) -> list[Me
         f"{what} of the closed_loop_vs_aba setup",
         integration_error(closed_loop_setup(ctx, duration), duration, reference_substeps=16),
     )
-    if ctx.name == "two_link":
+    if ctx.name == "two_link" and not quick:
         for path in zoo_scenarios():
             setup = load_scenario(path).build()
             err = integration_error(setup, duration, reference_substeps=16)
