@@ -179,6 +179,7 @@ def test_other_controllers_get_the_applicable_subset(paper):
         "urdf_limits",
         "electrical_time_constant",
         "rk4_substep",
+        "integration_accuracy",
         "hybrid_analysis",
     }
     assert "do not apply" in report.finding("hybrid_analysis").message

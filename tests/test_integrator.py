@@ -149,3 +149,20 @@ def test_arms_nobody_tuned_for_meet_the_bound(robot, tmp_path):
     err = integration_error(setup, duration=0.1, reference_substeps=16)
     assert err["q"] < Q_TOL, f"{robot}: max|Δq| = {err['q']:.3e} rad ({err['joint_groups']})"
     assert err["I"] < I_TOL, f"{robot}: max|ΔI| = {err['I']:.3e} A ({err['joint_groups']})"
+
+
+def test_check_names_the_substeps_a_coarser_sample_needs():
+    """UR5 at Ts = 4e-4 s: one step per sample misses the tolerance over the start-up
+    (measured 1.2e-6 A), two meet it (7.8e-8 A); at the shipped Ts = 1e-4 s it passes."""
+    from rledctl.studies.accuracy import accuracy_probe
+    from rledctl.studies.check_plant import _accuracy_finding
+
+    scenario = load_scenario(CONFIGS / "ur5.yaml")
+    coarse = scenario.with_updates(simulation={"Ts": 4e-4, "duration": 0.1}).build()
+    probe = accuracy_probe(coarse)
+    assert not probe["within"] and probe["error"]["I"] > I_TOL
+    assert probe["suggested_substeps"] == 2 and probe["suggested_error"]["I"] < I_TOL
+    finding = _accuracy_finding(coarse)
+    assert finding.level == "warn" and "simulation.substeps: 2" in finding.message
+    shipped = scenario.with_updates(simulation={"duration": 0.05}).build()
+    assert _accuracy_finding(shipped).level == "pass"

@@ -1,16 +1,22 @@
 """How accurately the loop integrates the plant: the error of its integrator against a
-fine-step reference under the same voltages.
+fine-step reference under the same voltages, and the tolerance it is held to.
 
 The loop's plant step (:class:`rledctl.sim.integrator.ExponentialRK4`, ``substeps`` steps
-per sample, the same scheme on both backends) is replayed with the voltages u_k a compiled run
-applied (logged at every sample), and compared with classical RK4 at ``reference_substeps``
-steps per sample from the same initial state. Replaying the voltages (rather than closing
-the loop twice) measures the integrator alone: the sgn(Ĩ) relay would amplify any difference
-— a one-ulp change of q(0) — into the closed loop's own sensitivity.
+per sample, the same scheme on both backends) is replayed with the voltages u_k a run applied
+(logged at every sample), and compared with classical RK4 at ``reference_substeps`` steps per
+sample from the same initial state. Replaying the voltages (rather than closing the loop
+twice) measures the integrator alone: the sgn(Ĩ) relay would amplify any difference — a
+one-ulp change of q(0) — into the closed loop's own sensitivity.
+
+:data:`Q_TOLERANCE` and :data:`I_TOLERANCE` are what the default step is held to on every zoo
+scenario (``tests/test_integrator.py``, ``rledctl bench``); ``rledctl check`` measures the
+start-up of any scenario against them (:func:`accuracy_probe`) and names the substeps that
+would meet them when the default does not (a larger Ts, stiffer motors).
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import replace
 from typing import Any
 
@@ -21,33 +27,51 @@ from rledctl.sim.integrator import ExponentialRK4
 from rledctl.sim.loop import rk4
 from rledctl.sim.system import Setup
 
-__all__ = ["integration_error"]
+__all__ = [
+    "I_TOLERANCE",
+    "Q_TOLERANCE",
+    "accuracy_probe",
+    "integration_error",
+    "within_tolerance",
+]
+
+#: The plant step's accuracy: max|Δq| [rad] and max|ΔI| [A] against a fine-step reference.
+Q_TOLERANCE, I_TOLERANCE = 1e-9, 1e-7
 
 
 def integration_error(
     setup: Setup,
     duration: float = 1.0,
-    reference_substeps: int = 32,
+    reference_substeps: int | None = 32,
     substeps: int | None = None,
     groups: tuple[tuple[int, ...], ...] | None = None,
+    backend: str = "compiled",
 ) -> dict[str, Any]:
     """Max |Δq| [rad], |Δq̇| [rad/s] and |ΔI| [A] over ``duration`` of the loop's plant
     integration against classical RK4 with ``reference_substeps`` steps per sample.
 
     Args:
-        setup: the run (its plant, Ts, initial state; the voltages come from a compiled run
-            of it logged at every sample).
+        setup: the run (its plant, Ts, initial state; the voltages come from a run of it
+            logged at every sample).
         duration: simulated time [s] compared.
-        reference_substeps: RK4 steps per sample of the reference.
+        reference_substeps: RK4 steps per sample of the reference; None: enough for
+            |λ|·h ≤ 0.005 on the fastest mode of the linear part, at least 16.
         substeps: the integrator's steps per sample (default: the setup's rule).
         groups: the joints it integrates together (default: the setup's, from its
             ``coupling_threshold``).
+        backend: the run that gives the voltages (``"compiled"``, or ``"python"`` — no C
+            compiler needed, and plain Python controllers).
     """
-    from rledctl.sim.compiled import run_compiled
-
     s = setup.settings
     run = replace(setup, settings=replace(s, duration=duration, log_every=1, progress=False))
-    result = run_compiled(run)
+    if backend == "compiled":
+        from rledctl.sim.compiled import run_compiled
+
+        result = run_compiled(run)
+    else:
+        from rledctl.sim.python_backend import run_python
+
+        result = run_python(run)
     if result.info["status"] != "ok":
         raise RuntimeError(f"integration_error: the run {result.info['status']}")
     plant, n, Ts = setup.plant, setup.plant.n, s.Ts
@@ -56,6 +80,13 @@ def integration_error(
     x0 = setup.x0()
     coeffs = integrator.parameters(plant, setup.q0, Ts)
     residual = plant.residual_function(integrator.matrix(NUMPY, coeffs["P"], "P"))
+    if reference_substeps is None:
+        p = plant.parameters()
+        A = integrator.linear_part(
+            plant.inertia(np.asarray(setup.q0, float)), p["KN"], p["Ke"], p["R"], 1 / p["L_inv"]
+        )
+        fastest = float(np.max(np.abs(np.linalg.eigvals(A))))
+        reference_substeps = max(16, math.ceil(Ts * fastest / 0.005))
 
     x, ref = x0.copy(), x0.copy()
     worst = np.zeros(3)
@@ -71,6 +102,46 @@ def integration_error(
         "duration": duration,
         "substeps": integrator.substeps,
         "joint_groups": [list(g) for g in integrator.groups],
-        "reference_substeps": reference_substeps,
+        "reference_substeps": int(reference_substeps),
         "samples": int(result.u.shape[0] - 1),
     }
+
+
+def within_tolerance(err: dict[str, Any]) -> bool:
+    """Whether an :func:`integration_error` result is within :data:`Q_TOLERANCE` and
+    :data:`I_TOLERANCE`."""
+    return err["q"] <= Q_TOLERANCE and err["I"] <= I_TOLERANCE
+
+
+def accuracy_probe(setup: Setup, max_substeps: int = 8) -> dict[str, Any]:
+    """The plant step's error over the start-up (where it peaks: the currents' first
+    transient), and the fewest substeps that meet the tolerance if the setup's do not.
+
+    The start-up is the first max(200 samples, 5 × the slowest L/R) of the run (at most its
+    duration); the voltages come from the python backend (no compiler, any controller).
+
+    Returns:
+        ``{"error": integration_error(...) of the setup's step, "within": bool,
+        "suggested_substeps": int | None (None: met already, or not by ``max_substeps``),
+        "suggested_error": the error at that many substeps or None, "duration": s}``.
+    """
+    s, act = setup.settings, setup.actuators
+    tau = float(np.max(np.asarray(act.L, float) / np.asarray(act.R, float)))
+    T = min(s.duration, max(200 * s.Ts, 5.0 * tau))
+    T = s.Ts * max(1, math.floor(T / s.Ts + 1e-9))  # whole samples
+    err = integration_error(setup, T, reference_substeps=None, backend="python")
+    out: dict[str, Any] = {
+        "error": err,
+        "within": within_tolerance(err),
+        "suggested_substeps": None,
+        "suggested_error": None,
+        "duration": T,
+    }
+    m = err["substeps"]
+    while not out["within"] and m < max_substeps:
+        m *= 2
+        trial = integration_error(setup, T, reference_substeps=None, substeps=m, backend="python")
+        if within_tolerance(trial):
+            out["suggested_substeps"], out["suggested_error"] = m, trial
+            break
+    return out

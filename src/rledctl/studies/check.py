@@ -43,6 +43,7 @@ from rledctl.control.hybrid import HybridAdaptiveRobust
 from rledctl.sim.scenario import Scenario, load_scenario
 from rledctl.studies.check_hybrid import _hybrid_findings, _stability_findings
 from rledctl.studies.check_plant import (
+    _accuracy_finding,
     _build_finding,
     _holding_finding,
     _timing_findings,
@@ -79,6 +80,7 @@ def check_scenario(scenario_or_path: Scenario | str | Path, points: int = 12) ->
     findings.append(_holding_finding(setup))
     findings.append(_urdf_limits_finding(setup))
     findings += _timing_findings(setup)
+    findings.append(_accuracy_finding(setup))
     ctrl = setup.controller
     if isinstance(ctrl, HybridAdaptiveRobust):
         findings += _hybrid_findings(setup, ctrl, max(1, int(points)))
@@ -109,6 +111,7 @@ def check_scenario(scenario_or_path: Scenario | str | Path, points: int = 12) ->
                 "boundary_layer",
                 "electrical_time_constant",
                 "rk4_substep",
+                "integration_accuracy",
                 "stability_perfect_current",
                 "stability_electrics",
                 "peak_current",

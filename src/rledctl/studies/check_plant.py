@@ -1,7 +1,8 @@
 """The findings of ``rledctl check`` about the plant and the trajectory, for every controller:
 ``build``, ``holding`` (gravity against the voltage limit), ``urdf_limits`` (q̇_d and the
 joint torques against the URDF's limits), ``electrical_time_constant`` and ``rk4_substep``
-(Ts against L/R, the plant step against RK4's stability region)."""
+(Ts against L/R, the plant step against RK4's stability region), ``integration_accuracy``
+(the plant step's error over the start-up against the tolerance)."""
 
 from __future__ import annotations
 
@@ -80,6 +81,38 @@ def _timing_findings(setup: Setup) -> list[Finding]:
     )
     out.append(Finding("rk4_substep", level, worst, RK4_REAL_LIMIT, msg, {"substeps": substeps}))
     return out
+
+
+def _accuracy_finding(setup: Setup) -> Finding:
+    """The plant step's error over the start-up against a fine-step RK4 (:func:`~rledctl.
+    studies.accuracy.accuracy_probe`): ``warn`` naming the substeps that would meet the
+    tolerance when the scenario's do not (the simulation, not the controller, is off)."""
+    from rledctl.studies.accuracy import I_TOLERANCE, Q_TOLERANCE, accuracy_probe
+
+    try:
+        probe = accuracy_probe(setup)
+    except RuntimeError as exc:  # the start-up itself diverged: the stability findings say why
+        return Finding("integration_accuracy", "warn", None, None, f"not measured: {exc}")
+    e, m = probe["error"], probe["error"]["substeps"]
+    msg = (
+        f"plant integration over the first {1e3 * probe['duration']:.3g} ms at Ts/{m}: "
+        f"max|Δq| = {e['q']:.2g} rad, max|ΔI| = {e['I']:.2g} A against RK4 at "
+        f"Ts/{e['reference_substeps']} (tolerance {Q_TOLERANCE:g} rad, {I_TOLERANCE:g} A)"
+    )
+    if probe["within"]:
+        level = "pass"
+    elif probe["suggested_substeps"] is not None:
+        level, k = "warn", probe["suggested_substeps"]
+        s = probe["suggested_error"]
+        msg += (
+            f": set simulation.substeps: {k} ({s['q']:.2g} rad, {s['I']:.2g} A; "
+            f"{4 * k} ABAs per sample instead of {4 * m})"
+        )
+    else:
+        level = "warn"
+        msg += ": not met with up to 8 substeps; lower Ts"
+    details = {"error": e, "suggested_substeps": probe["suggested_substeps"]}
+    return Finding("integration_accuracy", level, e["I"], I_TOLERANCE, msg, details)
 
 
 def _holding_finding(setup: Setup) -> Finding:
