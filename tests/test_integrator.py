@@ -13,13 +13,12 @@ from scipy.linalg import expm
 from rledctl.control.ops import NUMPY
 from rledctl.sim.integrator import ExponentialRK4, inertia_coupling, joint_groups
 from rledctl.sim.scenario import load_scenario, scenario_for
+from rledctl.studies.accuracy import I_TOLERANCE as I_TOL
+from rledctl.studies.accuracy import Q_TOLERANCE as Q_TOL
 from rledctl.studies.accuracy import integration_error
 from rledctl.studies.sizing import init_robot
 
 CONFIGS = Path(__file__).resolve().parents[1] / "configs"
-
-#: The accuracy the loop's plant step is held to (rledctl bench reports the same over 1 s).
-Q_TOL, I_TOL = 1e-9, 1e-7
 
 
 @pytest.mark.parametrize(

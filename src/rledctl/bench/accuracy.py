@@ -12,18 +12,17 @@ integration_error`), over 1 s:
 ``--quick`` (a smoke run) compares the first 0.05 s of the timed setup only: the zoo's loops
 would each be compiled on a fresh machine.
 
-Goals ≤ 1e-9 rad and ≤ 1e-7 A (issue 14). The details give the joint groups the integrator
-couples and the samples compared.
+Goals: the tolerance of :mod:`rledctl.studies.accuracy`, ≤ 1e-9 rad and ≤ 1e-7 A (issue 14).
+The details give the joint groups the integrator couples and the samples compared.
 """
 
 from __future__ import annotations
 
 from rledctl.bench.core import Measurement, RobotContext, Settings
+from rledctl.studies.accuracy import I_TOLERANCE as I_GOAL
+from rledctl.studies.accuracy import Q_TOLERANCE as Q_GOAL
 
 __all__ = ["ACCURACY_BENCHMARKS", "I_GOAL", "Q_GOAL", "bench_integration_accuracy"]
-
-#: Goals of the integration error: positions [rad] and currents [A] (issue 14).
-Q_GOAL, I_GOAL = 1e-9, 1e-7
 
 
 def _rows(robot: str, what: str, err: dict) -> list[Measurement]:
