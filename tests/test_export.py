@@ -2,7 +2,8 @@
 gcc -Werror, driven through ctypes inside the python backend's loop (the python plant) and
 compared with the compiled backend's log at every sample.
 
-Measured here (Ts = 1e-4 s, then two RK4 substeps per sample; relative = max|Δu| / max|u|):
+Measured here (Ts = 1e-4 s, when the plant took two RK4 substeps per sample; relative =
+max|Δu| / max|u|; with the grouped exponential RK4 the paper case gives 5.2e-8, ur5 2.2e-13):
 
 - the C law on the compiled backend's logged (q, I) (open loop, main.c and ctypes): u
   identical to the last bit (the same SX graph, the same generated arithmetic);
