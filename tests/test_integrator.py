@@ -28,8 +28,8 @@ def test_one_step_per_sample_meets_the_accuracy_bound(name):
     """Max error over the first 0.1 s (the start-up transient, where it peaks), vs RK4 at Ts/16.
 
     Measured (one step per sample, joint groups at c ≥ 0.2): 1.7e-14 … 1.9e-11 rad and
-    3.6e-10 … 2.4e-8 A (z1). Each joint alone (the former scheme): up to 2.8e-7 A (z1; ur5
-    2.5e-7 A); two classical RK4 steps (before that): up to 1.6e-5 A.
+    3.6e-10 … 3.8e-8 A (kinova; z1 2.4e-8 A). Each joint alone (the former scheme): up to
+    2.8e-7 A (z1; ur5 2.5e-7 A); two classical RK4 steps (before that): up to 1.6e-5 A.
     """
     setup = load_scenario(CONFIGS / f"{name}.yaml").build()
     err = integration_error(setup, duration=0.1, reference_substeps=16)
@@ -165,3 +165,21 @@ def test_check_names_the_substeps_a_coarser_sample_needs():
     assert finding.level == "warn" and "simulation.substeps: 2" in finding.message
     shipped = scenario.with_updates(simulation={"duration": 0.05}).build()
     assert _accuracy_finding(shipped).level == "pass"
+
+
+def test_plants_of_a_robustness_sweep_share_the_step_structure():
+    """The groups come from the nominal model (D0 + J0 at q0): plants ±30 % heavier, with a
+    payload, keep them — one generated step, one ensemble — while e^{hA} is each plant's."""
+    from rledctl.sim.ensemble_structure import structure_key
+
+    scenario = load_scenario(CONFIGS / "ur5.yaml")
+    setups = [
+        scenario.with_updates(
+            plant={"inertia_scale": scale, "payload": {"mass": mass, "frame": "tool0"}}
+        ).build()
+        for scale, mass in ((0.7, 0.1), (1.3, 2.0))
+    ]
+    assert setups[0].integrator == setups[1].integrator
+    assert structure_key(setups[0]) == structure_key(setups[1])
+    c0, c1 = (s.parameter_values()["integrator"] for s in setups)
+    assert not np.allclose(c0["P"], c1["P"])  # the true plants' q̈ per ampere differ

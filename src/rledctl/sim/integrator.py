@@ -17,9 +17,12 @@ and an elbow whose normalised coupling c_ij = |(M̂⁻¹)_ij| / √((M̂⁻¹)_i
 2e-10 A. The dense 3n×3n exponential costs about an ABA per stage for 7 joints, but the
 coupling is concentrated: the joints linked by c_ij ≥ ``coupling_threshold`` (default 0.2,
 :func:`joint_groups`) are integrated together, every other coupling is left to the stages.
-Measured for the zoo (per 0.1 s, vs RK4 at Ts/16): 4e-9 … 2.5e-8 A with groups of at most 3
-joints, at fewer operations per step than the per-joint scheme had (the structure of x and N is
-used: the q-column of e^{hA} is the identity and N's current part is u/L, held).
+Measured for the zoo (per 0.1 s, vs RK4 at Ts/16): 4e-10 … 3.8e-8 A with groups of at most 3
+joints (the structure of x and N is used: the q-column of e^{hA} is the identity and N's
+current part is u/L, held; the bench's ur5 step has 6281 SX instructions besides its ABA
+calls, 5795 per joint, and the same per-sample time within noise). The groups are structure
+(the generated code depends on them): :class:`~rledctl.sim.system.Setup` takes them from the
+nominal model, which the plants of a sweep over plant uncertainty share.
 """
 
 from __future__ import annotations
@@ -140,15 +143,6 @@ class ExponentialRK4:
     def key(self) -> list:
         """What the generated step depends on (ensembles' structure key)."""
         return [self.n, [list(g) for g in self.groups], self.substeps]
-
-    @classmethod
-    def for_plant(
-        cls, plant, q_ref, substeps: int = 1, threshold: float = COUPLING_THRESHOLD
-    ) -> ExponentialRK4:
-        """The integrator of a plant (:class:`~rledctl.sim.plant.RLEDPlant`) about q_ref
-        [rad]: its joints grouped by their inertia coupling there (:func:`joint_groups`)."""
-        M = plant.inertia(np.asarray(q_ref, float))
-        return cls(plant.n, joint_groups(M, threshold), int(substeps))
 
     def parameters(self, plant, q_ref, Ts: float) -> dict[str, np.ndarray]:
         """The coefficients (:meth:`coefficients`) of a plant's linear part about q_ref [rad]

@@ -118,12 +118,12 @@ def substeps_for(settings: LoopSettings, plant) -> int:
     return settings.substeps or 1
 
 
-def integrator_for(settings: LoopSettings, plant, q0) -> ExponentialRK4:
+def integrator_for(settings: LoopSettings, plant, M: np.ndarray) -> ExponentialRK4:
     """The plant integrator of a run: :func:`substeps_for` steps per sample, the joints grouped
-    by their inertia coupling at q0 [rad] (``settings.coupling_threshold``)."""
-    return ExponentialRK4.for_plant(
-        plant, q0, substeps_for(settings, plant), settings.coupling_threshold
-    )
+    by their coupling in the inertia M (n, n) (:func:`joint_groups` at
+    ``settings.coupling_threshold``)."""
+    groups = joint_groups(np.asarray(M, float), settings.coupling_threshold)
+    return ExponentialRK4(plant.n, groups, substeps_for(settings, plant))
 
 
 def encoder_quantum(measurement: Measurement, joint_types) -> np.ndarray | None:

@@ -57,8 +57,22 @@ class Setup:
     @property
     def integrator(self) -> ExponentialRK4:
         """The plant step of every sample (:func:`~rledctl.sim.loop.integrator_for`): its
-        substeps and the joints it integrates together, from the plant's inertia at q0."""
-        return integrator_for(self.settings, self.plant, np.asarray(self.q0, float))
+        substeps, and the joints it integrates together from their coupling in the *nominal*
+        inertia D0(q0) + J0 — the model the user declared, which every plant of a sweep over
+        plant uncertainty shares, so that they share one generated step (its numbers, e^{hA}
+        and the rest, are the true plant's)."""
+        return integrator_for(self.settings, self.plant, self.nominal_inertia(self.q0))
+
+    def nominal_inertia(self, q) -> np.ndarray:
+        """D0(q) + J0 (n, n) [kg·m²]: the nominal robot's joint-space inertia with the nominal
+        rotor inertias (the controller's model of eq. (1))."""
+        import pinocchio as pin
+
+        model = self.robot.model.copy()
+        model.armature = np.asarray(self.actuators.J0, float).copy()
+        q_pin = self.robot.to_pin_q(np.asarray(q, float))
+        M = pin.crba(model, model.createData(), q_pin)
+        return np.triu(M) + np.triu(M, 1).T  # crba fills the upper triangle
 
     def x0(self) -> np.ndarray:
         """The plant's state at sample 0, x = (q0, q̇0, I0) (3n,) [rad, rad/s, A]; q̇0 and
