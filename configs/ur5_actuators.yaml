@@ -7,6 +7,9 @@
 #           (150 N·m / 12.6 = 12 A peak), R = 0.35 Ω, L = 0.6 mH (L/R = 1.7 ms)
 #   size 1: Kt = 0.07 N·m/A, rotor 2.0e-5 kg·m², 101:1   -> KN = Ke = 7.07 N·m/A, J = 0.204 kg·m²
 #           (28 N·m / 7.07 = 4 A peak), R = 1.0 Ω, L = 1.2 mH (L/R = 1.2 ms)
+# No current_limit is given: the 10 s scenario's start-up (q̃(0) = 0.03 rad, gains: auto) draws
+# up to 55 A on the 12 A joints and 16 A on the 4 A ones. Add `current_limit: 12` (or 4) per
+# joint to have rledctl check / simulate flag it and rledctl tune respect it.
 # The reflected rotor inertia dominates the wrist inertia (D66 ≈ 0.017 kg·m²) and keeps D + J
 # well conditioned (eigenvalues 0.22 … 5.6 kg·m² at q_ref), which is what lets one set of
 # gains (scaled per joint by Γ_i ∝ M_i / K_N,i) work at Ts = 1e-4 s.

@@ -94,9 +94,12 @@ def run(args: argparse.Namespace) -> int:
 
             animation = write_for_run(result, scenario, out)
     metrics = result.metrics
+    for line in result.info.get("over_current_limit") or []:
+        print(f"rledctl: warning: {line}", file=sys.stderr)
     if args.json:
         extra = {"animation": str(animation[0])} if animation else {}
         extra["divergence"] = result.info.get("divergence")  # {t, cause} or None
+        extra["over_current_limit"] = result.info.get("over_current_limit") or []
         print_json({"scenario": scenario.name, "out": str(out), **extra, **metrics})
     else:
         _print_metrics(scenario.name, result, out, figures)

@@ -17,6 +17,7 @@ YAML format::
         Ke: 1.0              # true back-EMF constant, joint side [V·s/rad]; default = KN (SI, ideal motor)
         J: 0.05              # rotor inertia reflected to the joint [kg·m²]
         voltage_limit: 48    # optional [V]
+        current_limit: 12    # optional: the drive's peak current rating [A] (checked, not enforced)
         nominal: {L: 0.9e-3, R: 1.1, Ke: 0.95}   # controller's L0, R0, Ke0 (and optional KN, J); each defaults to the true value
       joint2:
         # alternatively a motor behind a gear: KN = Kt·N, Ke = Kb·N (Kb defaults to Kt), J = Jm·N² (+ J_gear if given)
@@ -48,7 +49,21 @@ from rledctl.model.robot import RobotModel
 
 __all__ = ["ActuatorSet", "load_actuators"]
 
-_ARRAYS = ("L", "R", "Ke", "KN", "J", "voltage_limit", "L0", "R0", "Ke0", "KN0", "J0")
+_ARRAYS = (
+    "L",
+    "R",
+    "Ke",
+    "KN",
+    "J",
+    "voltage_limit",
+    "current_limit",
+    "L0",
+    "R0",
+    "Ke0",
+    "KN0",
+    "J0",
+)
+_LIMITS = ("voltage_limit", "current_limit")  # np.inf where none is given
 
 
 @dataclass(frozen=True, eq=False)
@@ -69,6 +84,10 @@ class ActuatorSet:
     """Rotor inertia J of eq. (1) reflected to the joint side [kg·m²]."""
     voltage_limit: np.ndarray
     """Voltage limit |u_i| [V]; ``np.inf`` where none is given."""
+    current_limit: np.ndarray
+    """Peak current rating |I_i| of the motor and its drive [A]; ``np.inf`` where none is
+    given. Checked (``rledctl check``, ``rledctl simulate``, ``rledctl tune``'s candidates),
+    not enforced by the plant."""
     L0: np.ndarray
     """Nominal inductance L0 known to the controller, eq. (16) [H]."""
     R0: np.ndarray
@@ -95,7 +114,7 @@ class ActuatorSet:
                     f"{self.source}: field '{name}': expected {n} values, got {a.size}"
                 )
             ok = np.all(a >= 0.0) if name == "delta" else np.all(a > 0.0)
-            if not ok or (name != "voltage_limit" and not np.all(np.isfinite(a))):
+            if not ok or (name not in _LIMITS and not np.all(np.isfinite(a))):
                 op = ">= 0" if name == "delta" else "> 0"
                 raise ConfigError(
                     f"{self.source}: field '{name}': must be finite and {op}, got {a}"
@@ -107,6 +126,18 @@ class ActuatorSet:
     def n(self) -> int:
         """Number of actuated joints."""
         return len(self.joint_names)
+
+    def over_current_limit(self, peak_current) -> list[str]:
+        """One line per joint whose peak |I| [A] (n,) exceeds its ``current_limit``."""
+        peak = np.asarray(peak_current, float)
+        out = []
+        rating = self.current_limit
+        for i in np.flatnonzero(np.isfinite(rating) & (peak > rating)):
+            out.append(
+                f"joint '{self.joint_names[i]}': peak |I| = {peak[i]:.3g} A exceeds its "
+                f"current_limit {rating[i]:.3g} A ({peak[i] / rating[i]:.2g}×)"
+            )
+        return out
 
     def true_deviation(self) -> np.ndarray:
         """(max|L−L0|, max|R−R0|, max|Ke−Ke0|): the smallest δ of eq. (16) that holds."""
@@ -151,8 +182,9 @@ class ActuatorSet:
         joints: dict[str, Any] = {}
         for i, name in enumerate(self.joint_names):
             j = {k: float(getattr(self, k)[i]) for k in ("L", "R", "KN", "Ke", "J")}
-            if np.isfinite(self.voltage_limit[i]):
-                j["voltage_limit"] = float(self.voltage_limit[i])
+            for limit in _LIMITS:
+                if np.isfinite(getattr(self, limit)[i]):
+                    j[limit] = float(getattr(self, limit)[i])
             j["nominal"] = {
                 k: float(getattr(self, k + "0")[i]) for k in ("L", "R", "Ke", "KN", "J")
             }
@@ -239,6 +271,7 @@ class _JointSpec(_Spec):
     Ke: _Pos | None = None
     J: _Pos | None = None
     voltage_limit: _Pos | None = None
+    current_limit: _Pos | None = None
     motor: _MotorSpec | None = None
     nominal: _NominalSpec = _NominalSpec()
 
@@ -324,7 +357,9 @@ def _build(spec: _FileSpec, robot: RobotModel, source: str) -> ActuatorSet:
             cols[k].append(v)
             nom = getattr(j.nominal, k)
             cols[k + "0"].append(v if nom is None else nom)
-        cols["voltage_limit"].append(np.inf if j.voltage_limit is None else j.voltage_limit)
+        for limit in _LIMITS:
+            value = getattr(j, limit)
+            cols[limit].append(np.inf if value is None else value)
     arrays = {k: np.array(v, dtype=float) for k, v in cols.items()}
     delta = []
     for k in ("L", "R", "Ke"):

@@ -14,6 +14,8 @@ from __future__ import annotations
 
 from dataclasses import replace
 
+import numpy as np
+
 from rledctl.errors import ConfigError
 from rledctl.sim.loop import LoopSettings, Measurement
 from rledctl.sim.python_backend import run_closed_loop, run_python
@@ -45,6 +47,9 @@ def simulate(
             inertias are inputs of the generated code rather than constants, so runs that
             differ only in the plant's inertias or payloads (a sweep) share one library;
             slower per sample (ur5: +40 % ABA instructions).
+
+    ``info["over_current_limit"]`` lists the joints whose peak |I| exceeded the actuators'
+    ``current_limit`` (one line each; [] if none or no rating given).
     """
     from rledctl.sim.scenario import Scenario, load_scenario
 
@@ -59,8 +64,12 @@ def simulate(
     if backend == "compiled":
         from rledctl.sim.compiled import run_compiled
 
-        return run_compiled(setup, info=info, parametric_plant=parametric_plant)
-    return run_python(setup, info=info)
+        result = run_compiled(setup, info=info, parametric_plant=parametric_plant)
+    else:
+        result = run_python(setup, info=info)
+    peak = np.max(np.abs(result.I), axis=0) if result.I.size else np.zeros(setup.plant.n)
+    result.info["over_current_limit"] = setup.plant.actuators.over_current_limit(peak)
+    return result
 
 
 def run_setup(setup: Setup, info: dict | None = None) -> SimResult:

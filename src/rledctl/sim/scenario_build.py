@@ -96,11 +96,11 @@ def _true_actuators(act: ActuatorSet, el: ElectricalSpec | None, where: str) -> 
     if el is None:
         return act
     values = {k: v for k, v in el.model_dump().items() if v is not None}
-    limit = values.pop("voltage_limit", None)
+    limits = {k: values.pop(k) for k in ("voltage_limit", "current_limit") if k in values}
     try:
         act = act.with_true(**values) if values else act
-        if limit is not None:
-            act = replace(act, voltage_limit=np.broadcast_to(np.asarray(limit, float), (act.n,)))
+        for k, v in limits.items():
+            act = replace(act, **{k: np.broadcast_to(np.asarray(v, float), (act.n,))})
         return act
     except (RledError, ValueError) as exc:
         raise ConfigError(f"{where}: plant.electrical: {exc}") from None

@@ -78,6 +78,7 @@ class ElectricalSpec(_Strict):
     R_scale: Vector | None = None
     Ke_scale: Vector | None = None
     voltage_limit: Vector | None = None
+    current_limit: Vector | None = None  # the drives' peak current rating [A] (checked)
 
 
 class FrictionSpec(_Strict):

@@ -204,13 +204,24 @@ def _peak_finding(setup: Setup, gains, n: int) -> Finding:
         if np.all(np.isfinite(limit))
         else "no voltage limit or current rating given"
     )
-    level = "warn" if peak > max_current else "pass"
+    ratings = np.asarray(setup.actuators.current_limit, float)
+    if np.any(np.isfinite(ratings)):
+        rating += f"; current_limit {_vec(ratings)} A"
+    over = [
+        setup.robot.joint_names[i] for i in np.flatnonzero(np.isfinite(ratings) & (est > ratings))
+    ]
+    level = "warn" if peak > max_current or over else "pass"
     msg = (
-        f"{form} = {_vec(est)} A at t = 0 (information); {rating}; divergence limit "
+        f"{form} = {_vec(est)} A at t = 0; {rating}; divergence limit "
         f"max_current = {max_current:g} A"
     )
-    if level == "warn":
+    if peak > max_current:
         msg += ": the run would stop as diverged"
+    elif over:
+        msg += (
+            f": above the current rating of {', '.join(over)} (a smaller initial error q̃(0), "
+            "a smaller Γ or γ lower the start-up current)"
+        )
     return Finding("peak_current", level, peak, max_current, msg)
 
 

@@ -130,6 +130,8 @@ def _holding_finding(setup: Setup) -> Finding:
         return Finding("holding", "warn", len(anywhere), 0, msg)
     limit = np.asarray(setup.actuators.voltage_limit, float)
     what = "within the voltage limit" if np.all(np.isfinite(limit)) else "(no voltage limit)"
+    if np.any(np.isfinite(setup.actuators.current_limit)):
+        what += " and the current ratings"
     return Finding(
         "holding", "pass", 0, 0, f"every motor holds the arm against gravity {what} over its range"
     )

@@ -15,6 +15,9 @@ Sizing rule (per joint i, SI units, joint side; docs/gain_design.md):
 - R = V·K_N / (2 τ_peak): the current of the peak torque takes the other half, so holding
   the worst gravity takes at most V/6;
 - L = R · 1 ms (L/R = 1 ms = 10 samples at Ts = 1e-4 s);
+- the current of the peak torque τ_peak / K_N = V/(2R) is written as a commented
+  ``current_limit`` (a rating comes from the drive's datasheet; the voltage-limited start-up of
+  ``gains: auto`` draws up to the stall current V/R, measured 1–2.8× this on the 12 zoo arms);
 - gear ratio N = 100, Kt = K_N/N; rotor inertia J_m = c_J·Kt with c_J = 4e-4 kg·m²·A/(N·m)
   (frameless servo motors: 1e-4 kg·m² for 0.125 N·m/A, 2e-5 for 0.07), reflected
   J = J_m N² = c_J K_N N.
@@ -99,8 +102,8 @@ def suggest_actuators(report: dict[str, Any], voltage: float = 48.0) -> dict[str
 
     Returns:
         ``{"q_dot_max", "tau_peak", "KN", "Ke", "R", "L", "J", "gear_ratio", "Kt",
-        "rotor_inertia", "hold_voltage"}`` (n,) arrays in SI units, joint side (KN, Ke, J)
-        and motor side (Kt, rotor_inertia): the sizing rule of the module docstring.
+        "rotor_inertia", "hold_voltage", "current_limit"}`` (n,) arrays in SI units, joint side
+        (KN, Ke, J) and motor side (Kt, rotor_inertia): the sizing rule of the module docstring.
         ``hold_voltage`` = R·max|G|/K_N, the voltage that holds the worst gravity (≤ V/6).
     """
     if not (np.isfinite(voltage) and voltage > 0):
@@ -128,16 +131,18 @@ def suggest_actuators(report: dict[str, Any], voltage: float = 48.0) -> dict[str
         "Kt": KN / N,
         "rotor_inertia": J / N**2,
         "hold_voltage": R * G / KN,
+        "current_limit": tau_peak / KN,
     }
 
 
 def holding_problems(robot, actuators, q_samples: np.ndarray | None = None) -> list[str]:
-    """Joints whose motors cannot hold the arm against gravity within their voltage limit.
+    """Joints whose motors cannot hold the arm against gravity within their voltage limit or
+    current rating.
 
     At each q of ``q_samples`` (default: the joint ranges, :func:`joint_report`'s samples)
     the steady current holding the arm is I_i = G_i(q)/K_N,i (eq. (1) at rest) and needs
     the voltage R_i·|I_i| (eq. (2) at rest); a joint is listed when that exceeds its
-    ``voltage_limit``.
+    ``voltage_limit``, or when the current exceeds its ``current_limit``.
 
     Returns:
         One line per failing joint, naming it, the voltage needed and the limit ([] if none).
@@ -152,14 +157,23 @@ def holding_problems(robot, actuators, q_samples: np.ndarray | None = None) -> l
     KN, R = np.asarray(actuators.KN, float), np.asarray(actuators.R, float)
     limit = np.asarray(actuators.voltage_limit, float)
     need = R * G.max(axis=0) / KN
+    rating = np.asarray(getattr(actuators, "current_limit", np.full(KN.size, np.inf)), float)
+    I_hold = G.max(axis=0) / KN
     out = []
-    for i in np.flatnonzero(np.isfinite(limit) & (need > limit)):
-        out.append(
-            f"joint '{robot.joint_names[i]}': its motor cannot hold the arm against gravity: "
-            f"{G[:, i].max():.3g} N·m needs {G[:, i].max() / KN[i]:.3g} A, i.e. R·I = "
-            f"{need[i]:.3g} V > voltage limit {limit[i]:.3g} V (raise K_N or the gear ratio, "
-            "or lower R)"
-        )
+    for i in range(KN.size):
+        if np.isfinite(limit[i]) and need[i] > limit[i]:
+            out.append(
+                f"joint '{robot.joint_names[i]}': its motor cannot hold the arm against gravity: "
+                f"{G[:, i].max():.3g} N·m needs {I_hold[i]:.3g} A, i.e. R·I = "
+                f"{need[i]:.3g} V > voltage limit {limit[i]:.3g} V (raise K_N or the gear ratio, "
+                "or lower R)"
+            )
+        elif np.isfinite(rating[i]) and I_hold[i] > rating[i]:
+            out.append(
+                f"joint '{robot.joint_names[i]}': its motor cannot hold the arm against gravity: "
+                f"{G[:, i].max():.3g} N·m needs {I_hold[i]:.3g} A > current_limit "
+                f"{rating[i]:.3g} A (raise K_N or the gear ratio)"
+            )
     return out
 
 
@@ -237,6 +251,8 @@ def _actuator_yaml(robot, rep, sug, voltage: float) -> str:
         "#   R = V·K_N/(2 τ_peak),  τ_peak = max(URDF effort, 3·max|G|, 10 rad/s²·(max D_ii + J))",
         "#   L = R·1 ms;  gear ratio N = 100;  rotor inertia 4e-4·Kt, so J = 4e-4·K_N·N",
         "# so holding the worst gravity torque takes at most V/6 (hold_voltage below).",
+        "# current_limit (commented out, τ_peak/K_N shown): the drive's peak current rating [A];",
+        "# given, rledctl check / simulate / tune compare the currents with it (not enforced).",
         "# nominal: the controller's L0, R0, Ke0, here ±10 % off the true values so that the",
         "# robust term of eq. (17) has a mismatch to cover; delta (eq. (16)) is derived as",
         "# delta_margin × max|true − nominal|.",
@@ -261,6 +277,8 @@ def _actuator_yaml(robot, rep, sug, voltage: float) -> str:
             f"    L: {_g(sug['L'][i])}",
             f"    R: {_g(sug['R'][i])}",
             f"    voltage_limit: {voltage:g}",
+            f"    # current_limit: {_g(sug['current_limit'][i])}   # [A] your drive's peak rating "
+            "(τ_peak/K_N shown)",
             f"    nominal: {{L: {_g(sug['L'][i] * (1 + s * off))}, "
             f"R: {_g(sug['R'][i] * (1 - s * off))}, Ke: {_g(sug['Ke'][i] * (1 + s * off))}}}",
         ]

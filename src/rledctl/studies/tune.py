@@ -33,7 +33,8 @@ of the front (backing off to a smaller certified κ/γ on a line whose run break
 below), then σ scales and per-joint Γ steps on the best, then the scenario's own
 duration for the rule and the best ``verify`` candidates. A candidate must run (status ok),
 keep the peak |u| at or below the rule's (and the voltage limit), every joint's peak |I| at
-most ``current_slack`` above its stall current U/R (or the rule's peak, if higher) and every joint's
+most ``current_slack`` above its ``current_limit`` (its stall current U/R without one; the
+rule's peak if higher) and every joint's
 chattering TV(u)/s (Σ|Δu| per second) at or below ``chatter`` × the rule's. The best by
 worst-joint last-quarter RMS q̃ wins; if none beats the rule at full duration, the rule is
 kept and the report says so. One compiled library serves every candidate: the gains are

@@ -213,7 +213,8 @@ class _Candidates:
         return _sim_summary(result, float(duration))
 
     def sim_ok(self, sim: dict[str, Any], ref: dict[str, Any] | None) -> tuple[bool, str]:
-        """Status ok, peak |u| ≤ the rule's and the limit, |I| ≤ U/R, TV(u)/s ≤ chatter × rule's."""
+        """Status ok, peak |u| ≤ the rule's and the limit, |I| ≤ the current rating (or U/R
+        without one), TV(u)/s ≤ chatter × rule's."""
         if sim["status"] != "ok":
             return False, f"status {sim['status']}"
         u_lim = np.asarray(self.act.voltage_limit, float)
@@ -223,6 +224,8 @@ class _Candidates:
         if sim["max_abs_u"] > u_cap * (1 + 1e-9):
             return False, f"peak |u| {sim['max_abs_u']:.4g} V > {u_cap:.4g} V"
         I_cap = np.where(np.isfinite(u_lim), u_lim / np.asarray(self.act.R, float), np.inf)
+        rating = np.asarray(self.act.current_limit, float)
+        I_cap = np.where(np.isfinite(rating), rating, I_cap)
         if ref is not None and ref["status"] == "ok":
             I_cap = np.maximum(I_cap, np.asarray(ref["max_abs_I_joint"], float))
         I_cap = I_cap * (1.0 + self.S.current_slack)

@@ -27,7 +27,8 @@ class TuneSettings:
             final certificate.
         min_decay: λ_m [1/s], the decay every oscillatory mode must keep.
         chatter: bound on each joint's TV(u)/s relative to the rule's.
-        current_slack: each joint's peak |I| may exceed max(U/R, the rule's peak) by this
+        current_slack: each joint's peak |I| may exceed max(its current_limit, or U/R without
+            one, the rule's peak) by this
             fraction (a voltage-limited motor exceeds its stall current U/R only by the
             back-EMF of the motion).
         refine: run the short simulations (else: the linear optimum, not simulated).
