@@ -11,7 +11,14 @@ import pytest
 from scipy.linalg import expm
 
 from rledctl.control.ops import NUMPY
-from rledctl.sim.integrator import ExponentialRK4, inertia_coupling, joint_groups
+from rledctl.sim.integrator import (
+    ERROR_GROWTH,
+    ExponentialRK4,
+    choose_joint_groups,
+    coupling_error,
+    inertia_coupling,
+    joint_groups,
+)
 from rledctl.sim.scenario import load_scenario, scenario_for
 from rledctl.studies.accuracy import I_TOLERANCE as I_TOL
 from rledctl.studies.accuracy import Q_TOLERANCE as Q_TOL
@@ -27,9 +34,9 @@ CONFIGS = Path(__file__).resolve().parents[1] / "configs"
 def test_one_step_per_sample_meets_the_accuracy_bound(name):
     """Max error over the first 0.1 s (the start-up transient, where it peaks), vs RK4 at Ts/16.
 
-    Measured (one step per sample, joint groups at c ≥ 0.2): 1.7e-14 … 1.9e-11 rad and
-    3.6e-10 … 3.8e-8 A (kinova; z1 2.4e-8 A). Each joint alone (the former scheme): up to
-    2.8e-7 A (z1; ur5 2.5e-7 A); two classical RK4 steps (before that): up to 1.6e-5 A.
+    Measured (one step per sample, the groups chosen from the tolerance): 1.7e-14 … 6.2e-11 rad
+    and 3.6e-10 … 2.7e-8 A (the paper case, per joint; ur5 1.5e-8 A). Each joint alone: up to
+    2.8e-7 A (z1; ur5 2.5e-7 A); two classical RK4 steps (the scheme before): up to 1.6e-5 A.
     """
     setup = load_scenario(CONFIGS / f"{name}.yaml").build()
     err = integration_error(setup, duration=0.1, reference_substeps=16)
@@ -151,18 +158,22 @@ def test_arms_nobody_tuned_for_meet_the_bound(robot, tmp_path):
 
 
 def test_check_names_the_substeps_a_coarser_sample_needs():
-    """UR5 at Ts = 4e-4 s: one step per sample misses the tolerance over the start-up
-    (measured 1.2e-6 A), two meet it (7.8e-8 A); at the shipped Ts = 1e-4 s it passes."""
+    """UR5 at Ts = 1 ms: all six joints in one group (chosen), yet one step per sample misses
+    the tolerance over the start-up (measured 1.4e-6 A), two meet it (8.6e-8 A); at
+    Ts = 0.4 ms the one group suffices (1.1e-8 A) and at the shipped 0.1 ms it passes too."""
     from rledctl.studies.accuracy import accuracy_probe
     from rledctl.studies.check_plant import _accuracy_finding
 
     scenario = load_scenario(CONFIGS / "ur5.yaml")
-    coarse = scenario.with_updates(simulation={"Ts": 4e-4, "duration": 0.1}).build()
+    coarse = scenario.with_updates(simulation={"Ts": 1e-3, "duration": 0.3}).build()
+    assert coarse.integrator.groups == (tuple(range(6)),)
     probe = accuracy_probe(coarse)
     assert not probe["within"] and probe["error"]["I"] > I_TOL
     assert probe["suggested_substeps"] == 2 and probe["suggested_error"]["I"] < I_TOL
     finding = _accuracy_finding(coarse)
     assert finding.level == "warn" and "simulation.substeps: 2" in finding.message
+    medium = scenario.with_updates(simulation={"Ts": 4e-4, "duration": 0.3}).build()
+    assert accuracy_probe(medium)["within"]
     shipped = scenario.with_updates(simulation={"duration": 0.05}).build()
     assert _accuracy_finding(shipped).level == "pass"
 
@@ -183,3 +194,29 @@ def test_plants_of_a_robustness_sweep_share_the_step_structure():
     assert structure_key(setups[0]) == structure_key(setups[1])
     c0, c1 = (s.parameter_values()["integrator"] for s in setups)
     assert not np.allclose(c0["P"], c1["P"])  # the true plants' q̈ per ampere differ
+
+
+def test_the_groups_are_chosen_from_the_tolerance():
+    """The coarsest grouping whose linear one-sample error meets the tolerance: ur5 couples
+    shoulder-lift, elbow and wrist 1; with 10× faster electrics (L/R 0.17 ms, Ts = 0.1 ms)
+    every joint goes into one group; a fixed coupling_threshold overrides the choice."""
+    scenario = load_scenario(CONFIGS / "ur5.yaml")
+    setup = scenario.build()
+    a, n = setup.actuators, setup.plant.n
+    M = setup.nominal_inertia(setup.q0)
+    motors = (a.KN0, a.Ke0, a.R0, a.L0, a.voltage_limit)
+    assert (
+        choose_joint_groups(M, *motors, 1e-4)
+        == setup.integrator.groups
+        == ((0,), (1, 2, 3), (4,), (5,))
+    )
+    per_joint = tuple((i,) for i in range(n))
+    q_err, I_err = coupling_error(per_joint, M, *motors, 1e-4)
+    assert ERROR_GROWTH * I_err > I_TOL  # each joint alone: estimated too coarse ...
+    measured = integration_error(setup, duration=0.05, reference_substeps=16, groups=per_joint)
+    assert measured["I"] > I_TOL  # ... and measured so (2.5e-7 A)
+    assert 0.1 < measured["I"] / I_err < ERROR_GROWTH  # the estimate's growth factor holds
+    fast = (a.KN0, a.Ke0, a.R0, a.L0 / 10.0, a.voltage_limit)
+    assert len(choose_joint_groups(M, *fast, 1e-4)) < len(setup.integrator.groups)
+    fixed = scenario.with_updates(simulation={"coupling_threshold": 2.0}).build()
+    assert fixed.integrator.groups == per_joint

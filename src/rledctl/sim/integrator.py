@@ -15,14 +15,23 @@ part — the inertia coupling of the joints through M̂ — is as fast as its di
 and an elbow whose normalised coupling c_ij = |(M̂⁻¹)_ij| / √((M̂⁻¹)_ii (M̂⁻¹)_jj) is 0.5
 (UR5) leave a per-joint A's remainder an error of 2.5e-7 A per 0.1 s, the whole coupled A
 2e-10 A. The dense 3n×3n exponential costs about an ABA per stage for 7 joints, but the
-coupling is concentrated: the joints linked by c_ij ≥ ``coupling_threshold`` (default 0.2,
-:func:`joint_groups`) are integrated together, every other coupling is left to the stages.
-Measured for the zoo (per 0.1 s, vs RK4 at Ts/16): 4e-10 … 3.8e-8 A with groups of at most 3
-joints (the structure of x and N is used: the q-column of e^{hA} is the identity and N's
-current part is u/L, held; the bench's ur5 step has 6281 SX instructions besides its ABA
-calls, 5795 per joint, and the same per-sample time within noise). The groups are structure
-(the generated code depends on them): :class:`~rledctl.sim.system.Setup` takes them from the
-nominal model, which the plants of a sweep over plant uncertainty share.
+coupling is concentrated, so the joints are integrated in groups and every coupling across
+groups is left to the stages. Which groups: the coarsest grouping of :func:`joint_groups`
+(joints linked by c_ij ≥ a threshold) whose one-sample error on the linear electromechanics
+(:func:`coupling_error`: from rest, a voltage step on each joint, against the exact exponential
+of the fully coupled part), times :data:`ERROR_GROWTH` = 10, meets the tolerance
+:data:`Q_TOLERANCE`, :data:`I_TOLERANCE` (:func:`choose_joint_groups`); the estimate was within
+0.5–9× of the measured start-up error on 28 arms. Stiffer electrics (a smaller L/R against
+Ts) need more coupling: a random 5-joint arm goes from two groups at L/R = 1 ms to one at
+0.3 ms. ``simulation.coupling_threshold`` fixes the threshold instead. Measured for the zoo
+scenarios (per 0.1 s, vs RK4 at Ts/16): ≤ 2.7e-8 A with groups of at most 3 joints (the
+structure of x and N is used: the q-column of e^{hA} is the identity and N's current part is
+u/L, held; the bench's ur5 step has 6281 SX instructions besides its ABA calls, 5795 per
+joint, and the same per-sample time within noise). The groups are structure (the generated
+code depends on them): :class:`~rledctl.sim.system.Setup` chooses them from the nominal model
+(D0(q0) + J0, the nominal motors), which the plants of a sweep over plant uncertainty share.
+The estimate is about the start-up posture q0: ``rledctl check`` measures the start-up of
+the nonlinear plant (``integration_accuracy``) and names the substeps that a stiff plant needs.
 """
 
 from __future__ import annotations
@@ -33,11 +42,18 @@ from typing import Any
 
 import numpy as np
 
+from rledctl.control.ops import NUMPY as _NUMPY
 from rledctl.control.ops import Ops
 
 __all__ = [
     "COUPLING_THRESHOLD",
+    "ERROR_GROWTH",
+    "I_TOLERANCE",
+    "Q_TOLERANCE",
+    "UNLIMITED_VOLTAGE",
     "ExponentialRK4",
+    "choose_joint_groups",
+    "coupling_error",
     "inertia_coupling",
     "joint_groups",
     "rk4",
@@ -80,6 +96,92 @@ def joint_groups(
     for i in range(n):
         out.setdefault(root(i), []).append(i)
     return tuple(sorted(tuple(g) for g in out.values()))
+
+
+#: The plant step's accuracy: max|Δq| [rad] and max|ΔI| [A] against a fine-step reference
+#: (``rledctl bench``, ``tests/test_integrator.py``, ``rledctl check``).
+Q_TOLERANCE, I_TOLERANCE = 1e-9, 1e-7
+
+#: Global error of a run's start-up / the one-step coupling error of :func:`coupling_error`
+#: (measured 0.5 … 9 on the zoo and on random arms with L/R from 0.1 to 1.7 ms).
+ERROR_GROWTH = 10.0
+
+#: The voltage step of :func:`coupling_error` for a joint without a voltage limit [V] (the
+#: paper case's unlimited start-up peaks at 942 V).
+UNLIMITED_VOLTAGE = 1000.0
+
+
+def coupling_error(
+    groups, M: np.ndarray, KN, Ke, R, L, U, Ts: float, substeps: int = 1
+) -> tuple[float, float]:
+    """The error a grouping leaves in one sample on the linear electromechanics: max|Δq| [rad]
+    and max|ΔI| [A] of the step (:class:`ExponentialRK4` with the couplings across groups in
+    its stages) against the exact exponential of the fully coupled linear part, from rest
+    under a voltage step U_j [V] on each joint j in turn.
+
+    Args:
+        groups: the joint groups; M: the inertia D(q0) + J (n, n) [kg·m²]; KN, Ke, R, L: the
+            motors (n,) [N·m/A, V·s/rad, Ω, H]; U: the voltage steps (n,) [V]; Ts: the sample
+            [s]; substeps: steps per sample.
+    """
+    from scipy.linalg import expm
+
+    n = M.shape[0]
+    L = np.broadcast_to(np.asarray(L, float), (n,))
+    A = ExponentialRK4(n, (tuple(range(n)),)).linear_part(M, KN, Ke, R, L)
+    integrator = ExponentialRK4(n, tuple(groups), substeps)
+    c = integrator.coefficients(integrator.linear_part(M, KN, Ke, R, L), L, Ts)
+    P_rest = A[n : 2 * n, 2 * n :] - integrator.matrix(_NUMPY, c["P"], "P")
+
+    def N(x):
+        return P_rest @ x[2 * n :]
+
+    big = np.zeros((3 * n + 1, 3 * n + 1))
+    big[: 3 * n, : 3 * n] = A
+    worst_q = worst_I = 0.0
+    for j in range(n):
+        u = np.zeros(n)
+        u[j] = U[j]
+        big[2 * n : 3 * n, 3 * n] = u / L
+        exact = expm(Ts * big)[: 3 * n, 3 * n]
+        d = np.abs(integrator.step(_NUMPY, N, np.zeros(3 * n), u, c) - exact)
+        worst_q, worst_I = max(worst_q, float(d[:n].max())), max(worst_I, float(d[2 * n :].max()))
+    return worst_q, worst_I
+
+
+def choose_joint_groups(
+    M: np.ndarray, KN, Ke, R, L, U, Ts: float, substeps: int = 1
+) -> tuple[tuple[int, ...], ...]:
+    """The coarsest grouping of the joints whose :func:`coupling_error`, times
+    :data:`ERROR_GROWTH`, meets :data:`Q_TOLERANCE` and :data:`I_TOLERANCE`.
+
+    The candidates are the groupings of :func:`joint_groups` as its threshold falls through the
+    couplings c_ij (each joint alone first, one group of all joints last, which leaves no
+    coupling to the stages); the first that meets the tolerance is taken, else the last.
+    Cached on its arguments: the plants of a sweep share one nominal model.
+    """
+    arrays = [np.asarray(v, float) for v in (M, KN, Ke, R, L, U)]
+    key = tuple(a.tobytes() for a in arrays) + (float(Ts), int(substeps))
+    if key not in _GROUPS:
+        M = arrays[0]
+        c = inertia_coupling(M)
+        levels = sorted({float(v) for v in c[np.triu_indices(M.shape[0], 1)]}, reverse=True)
+        chosen = None
+        for threshold in [1.5, *levels]:
+            groups = joint_groups(M, threshold)
+            if chosen is not None and groups == chosen:
+                continue
+            chosen = groups
+            q_err, I_err = coupling_error(groups, *arrays, Ts, substeps)
+            if ERROR_GROWTH * q_err <= Q_TOLERANCE and ERROR_GROWTH * I_err <= I_TOLERANCE:
+                break
+        if len(_GROUPS) > 256:
+            _GROUPS.clear()
+        _GROUPS[key] = chosen
+    return _GROUPS[key]
+
+
+_GROUPS: dict[tuple, tuple[tuple[int, ...], ...]] = {}
 
 
 @dataclass(frozen=True)

@@ -36,7 +36,13 @@ import numpy as np
 
 from rledctl.control.law import Inputs
 from rledctl.control.ops import Ops
-from rledctl.sim.integrator import COUPLING_THRESHOLD, ExponentialRK4, joint_groups, rk4
+from rledctl.sim.integrator import (
+    UNLIMITED_VOLTAGE,
+    ExponentialRK4,
+    choose_joint_groups,
+    joint_groups,
+    rk4,
+)
 
 __all__ = [
     "CAUSES",
@@ -95,7 +101,9 @@ class LoopSettings:
         duration: simulated time [s] (20 s: the paper's simulation).
         substeps: exponential RK4 steps per sample (None: :func:`substeps_for`).
         coupling_threshold: joints whose inertia coupling reaches this are integrated
-            together (:func:`~rledctl.sim.integrator.joint_groups`; > 1: each joint alone).
+            together (:func:`~rledctl.sim.integrator.joint_groups`; > 1: each joint alone);
+            None (default): the coarsest grouping that meets the plant step's tolerance
+            (:func:`~rledctl.sim.integrator.choose_joint_groups`).
         log_every: log one sample in this many.
         max_velocity: |q̇| above this [rad/s] is a divergence.
         max_current: |I| above this [A] is a divergence.
@@ -105,7 +113,7 @@ class LoopSettings:
     Ts: float = 1e-4
     duration: float = 20.0
     substeps: int | None = None
-    coupling_threshold: float = COUPLING_THRESHOLD
+    coupling_threshold: float | None = None
     log_every: int = 1
     max_velocity: float = 1e3
     max_current: float = 1e5
@@ -118,12 +126,20 @@ def substeps_for(settings: LoopSettings, plant) -> int:
     return settings.substeps or 1
 
 
-def integrator_for(settings: LoopSettings, plant, M: np.ndarray) -> ExponentialRK4:
+def integrator_for(settings: LoopSettings, plant, M: np.ndarray, actuators) -> ExponentialRK4:
     """The plant integrator of a run: :func:`substeps_for` steps per sample, the joints grouped
-    by their coupling in the inertia M (n, n) (:func:`joint_groups` at
-    ``settings.coupling_threshold``)."""
-    groups = joint_groups(np.asarray(M, float), settings.coupling_threshold)
-    return ExponentialRK4(plant.n, groups, substeps_for(settings, plant))
+    by their coupling in the inertia M (n, n): at ``settings.coupling_threshold`` if given
+    (:func:`joint_groups`), else the coarsest grouping whose estimated error meets the
+    tolerance (:func:`choose_joint_groups`) for the actuators' nominal motors, voltage steps
+    of their voltage limit (:data:`UNLIMITED_VOLTAGE` without one) and Ts."""
+    M = np.asarray(M, float)
+    m = substeps_for(settings, plant)
+    if settings.coupling_threshold is not None:
+        return ExponentialRK4(plant.n, joint_groups(M, settings.coupling_threshold), m)
+    a = actuators
+    U = np.where(np.isfinite(a.voltage_limit), a.voltage_limit, UNLIMITED_VOLTAGE)
+    groups = choose_joint_groups(M, a.KN0, a.Ke0, a.R0, a.L0, U, settings.Ts, m)
+    return ExponentialRK4(plant.n, groups, m)
 
 
 def encoder_quantum(measurement: Measurement, joint_types) -> np.ndarray | None:

@@ -22,7 +22,6 @@ from pydantic import (
 
 from rledctl import yamlio
 from rledctl.errors import ConfigError
-from rledctl.sim.integrator import COUPLING_THRESHOLD
 
 __all__ = [
     "MAX_LOGGED_SAMPLES",
@@ -111,7 +110,7 @@ class SimulationSpec(_Strict):
     Ts: float = Field(default=1e-4, gt=0)
     duration: float = Field(default=20.0, gt=0)
     substeps: int | None = Field(default=None, ge=1)
-    coupling_threshold: float = Field(default=COUPLING_THRESHOLD, ge=0)
+    coupling_threshold: float | None = Field(default=None, ge=0)  # None: from the tolerance
     log_every: int = Field(default=1, ge=1)
     max_velocity: float = Field(default=1e3, gt=0)
     max_current: float = Field(default=1e5, gt=0)

@@ -57,11 +57,12 @@ class Setup:
     @property
     def integrator(self) -> ExponentialRK4:
         """The plant step of every sample (:func:`~rledctl.sim.loop.integrator_for`): its
-        substeps, and the joints it integrates together from their coupling in the *nominal*
-        inertia D0(q0) + J0 — the model the user declared, which every plant of a sweep over
-        plant uncertainty shares, so that they share one generated step (its numbers, e^{hA}
-        and the rest, are the true plant's)."""
-        return integrator_for(self.settings, self.plant, self.nominal_inertia(self.q0))
+        substeps, and the joints it integrates together, chosen from the *nominal* model —
+        D0(q0) + J0 and the nominal motors, which every plant of a sweep over plant
+        uncertainty shares, so that they share one generated step (its numbers, e^{hA} and the
+        rest, are the true plant's)."""
+        M = self.nominal_inertia(self.q0)
+        return integrator_for(self.settings, self.plant, M, self.actuators)
 
     def nominal_inertia(self, q) -> np.ndarray:
         """D0(q) + J0 (n, n) [kg·m²]: the nominal robot's joint-space inertia with the nominal

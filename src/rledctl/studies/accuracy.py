@@ -8,7 +8,8 @@ sample from the same initial state. Replaying the voltages (rather than closing 
 twice) measures the integrator alone: the sgn(Ĩ) relay would amplify any difference — a
 one-ulp change of q(0) — into the closed loop's own sensitivity.
 
-:data:`Q_TOLERANCE` and :data:`I_TOLERANCE` are what the default step is held to on every zoo
+:data:`Q_TOLERANCE` and :data:`I_TOLERANCE` (stated in :mod:`rledctl.sim.integrator`, whose
+choice of joint groups aims at them) are what the default step is held to on every zoo
 scenario (``tests/test_integrator.py``, ``rledctl bench``); ``rledctl check`` measures the
 start-up of any scenario against them (:func:`accuracy_probe`) and names the substeps that
 would meet them when the default does not (a larger Ts, stiffer motors).
@@ -23,7 +24,7 @@ from typing import Any
 import numpy as np
 
 from rledctl.control.ops import NUMPY
-from rledctl.sim.integrator import ExponentialRK4
+from rledctl.sim.integrator import I_TOLERANCE, Q_TOLERANCE, ExponentialRK4
 from rledctl.sim.loop import rk4
 from rledctl.sim.system import Setup
 
@@ -34,9 +35,6 @@ __all__ = [
     "integration_error",
     "within_tolerance",
 ]
-
-#: The plant step's accuracy: max|Δq| [rad] and max|ΔI| [A] against a fine-step reference.
-Q_TOLERANCE, I_TOLERANCE = 1e-9, 1e-7
 
 
 def integration_error(
