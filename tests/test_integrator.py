@@ -34,8 +34,9 @@ CONFIGS = Path(__file__).resolve().parents[1] / "configs"
 def test_one_step_per_sample_meets_the_accuracy_bound(name):
     """Max error over the first 0.1 s (the start-up transient, where it peaks), vs RK4 at Ts/16.
 
-    Measured (one step per sample, the groups chosen from the tolerance): 1.7e-14 … 6.2e-11 rad
-    and 3.6e-10 … 2.7e-8 A (the paper case, per joint; ur5 1.5e-8 A). Each joint alone: up to
+    Measured (one step per sample, the groups chosen from the tolerance): 1.7e-14 … 1.9e-11 rad
+    and 3.6e-10 … 1.5e-8 A (ur5; the paper case, without voltage limits: c ≥ 0.2, both joints
+    together, 3.6e-9 A). Each joint alone: up to
     2.8e-7 A (z1; ur5 2.5e-7 A); two classical RK4 steps (the scheme before): up to 1.6e-5 A.
     """
     setup = load_scenario(CONFIGS / f"{name}.yaml").build()

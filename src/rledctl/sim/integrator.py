@@ -23,8 +23,10 @@ of the fully coupled part), times :data:`ERROR_GROWTH` = 10, meets the tolerance
 :data:`Q_TOLERANCE`, :data:`I_TOLERANCE` (:func:`choose_joint_groups`); the estimate was within
 0.5–9× of the measured start-up error on 28 arms. Stiffer electrics (a smaller L/R against
 Ts) need more coupling: a random 5-joint arm goes from two groups at L/R = 1 ms to one at
-0.3 ms. ``simulation.coupling_threshold`` fixes the threshold instead. Measured for the zoo
-scenarios (per 0.1 s, vs RK4 at Ts/16): ≤ 2.7e-8 A with groups of at most 3 joints (the
+0.3 ms. The estimate needs a bound on the voltage step: without a voltage limit on every joint
+the groups are those of c_ij ≥ :data:`COUPLING_THRESHOLD` (0.2; the paper case: both joints,
+3.6e-9 A). ``simulation.coupling_threshold`` fixes the threshold instead. Measured for the zoo
+scenarios (per 0.1 s, vs RK4 at Ts/16): ≤ 1.5e-8 A with groups of at most 3 joints (the
 structure of x and N is used: the q-column of e^{hA} is the identity and N's current part is
 u/L, held; the bench's ur5 step has 6281 SX instructions besides its ABA calls, 5795 per
 joint, and the same per-sample time within noise). The groups are structure (the generated
@@ -50,7 +52,6 @@ __all__ = [
     "ERROR_GROWTH",
     "I_TOLERANCE",
     "Q_TOLERANCE",
-    "UNLIMITED_VOLTAGE",
     "ExponentialRK4",
     "choose_joint_groups",
     "coupling_error",
@@ -59,7 +60,8 @@ __all__ = [
     "rk4",
 ]
 
-#: Joints whose normalised inertia coupling c_ij reaches this are integrated together.
+#: Joints whose normalised inertia coupling c_ij reaches this are integrated together when the
+#: grouping cannot be chosen from the tolerance (an amplifier without a voltage limit).
 COUPLING_THRESHOLD = 0.2
 
 
@@ -105,10 +107,6 @@ Q_TOLERANCE, I_TOLERANCE = 1e-9, 1e-7
 #: Global error of a run's start-up / the one-step coupling error of :func:`coupling_error`
 #: (measured 0.5 … 9 on the zoo and on random arms with L/R from 0.1 to 1.7 ms).
 ERROR_GROWTH = 10.0
-
-#: The voltage step of :func:`coupling_error` for a joint without a voltage limit [V] (the
-#: paper case's unlimited start-up peaks at 942 V).
-UNLIMITED_VOLTAGE = 1000.0
 
 
 def coupling_error(

@@ -37,7 +37,7 @@ import numpy as np
 from rledctl.control.law import Inputs
 from rledctl.control.ops import Ops
 from rledctl.sim.integrator import (
-    UNLIMITED_VOLTAGE,
+    COUPLING_THRESHOLD,
     ExponentialRK4,
     choose_joint_groups,
     joint_groups,
@@ -103,7 +103,8 @@ class LoopSettings:
         coupling_threshold: joints whose inertia coupling reaches this are integrated
             together (:func:`~rledctl.sim.integrator.joint_groups`; > 1: each joint alone);
             None (default): the coarsest grouping that meets the plant step's tolerance
-            (:func:`~rledctl.sim.integrator.choose_joint_groups`).
+            (:func:`~rledctl.sim.integrator.choose_joint_groups`) when every joint has a
+            voltage limit, else :data:`~rledctl.sim.integrator.COUPLING_THRESHOLD`.
         log_every: log one sample in this many.
         max_velocity: |q̇| above this [rad/s] is a divergence.
         max_current: |I| above this [A] is a divergence.
@@ -129,15 +130,19 @@ def substeps_for(settings: LoopSettings, plant) -> int:
 def integrator_for(settings: LoopSettings, plant, M: np.ndarray, actuators) -> ExponentialRK4:
     """The plant integrator of a run: :func:`substeps_for` steps per sample, the joints grouped
     by their coupling in the inertia M (n, n): at ``settings.coupling_threshold`` if given
-    (:func:`joint_groups`), else the coarsest grouping whose estimated error meets the
-    tolerance (:func:`choose_joint_groups`) for the actuators' nominal motors, voltage steps
-    of their voltage limit (:data:`UNLIMITED_VOLTAGE` without one) and Ts."""
+    (:func:`joint_groups`); else, when every joint has a voltage limit, the coarsest grouping
+    whose estimated error meets the tolerance (:func:`choose_joint_groups`) for the actuators'
+    nominal motors, voltage steps of their limits and Ts; else (an unlimited amplifier: no
+    bound on the voltage step the estimate needs) at :data:`COUPLING_THRESHOLD`."""
     M = np.asarray(M, float)
     m = substeps_for(settings, plant)
-    if settings.coupling_threshold is not None:
-        return ExponentialRK4(plant.n, joint_groups(M, settings.coupling_threshold), m)
+    U = np.asarray(actuators.voltage_limit, float)
+    threshold = settings.coupling_threshold
+    if threshold is None and not np.all(np.isfinite(U)):
+        threshold = COUPLING_THRESHOLD
+    if threshold is not None:
+        return ExponentialRK4(plant.n, joint_groups(M, threshold), m)
     a = actuators
-    U = np.where(np.isfinite(a.voltage_limit), a.voltage_limit, UNLIMITED_VOLTAGE)
     groups = choose_joint_groups(M, a.KN0, a.Ke0, a.R0, a.L0, U, settings.Ts, m)
     return ExponentialRK4(plant.n, groups, m)
 
