@@ -14,26 +14,27 @@ stiff through the electrics (R/L) and the motor–link coupling K_N K_e/(L M̂).
 part — the inertia coupling of the joints through M̂ — is as fast as its diagonal: a shoulder
 and an elbow whose normalised coupling c_ij = |(M̂⁻¹)_ij| / √((M̂⁻¹)_ii (M̂⁻¹)_jj) is 0.5
 (UR5) leave a per-joint A's remainder an error of 2.5e-7 A per 0.1 s, the whole coupled A
-2e-10 A. The dense 3n×3n exponential costs about an ABA per stage for 7 joints, but the
-coupling is concentrated, so the joints are integrated in groups and every coupling across
-groups is left to the stages. Which groups: the coarsest grouping of :func:`joint_groups`
-(joints linked by c_ij ≥ a threshold) whose one-sample error on the linear electromechanics
+2e-10 A. The dense 3n×3n exponential costs about an ABA per stage for 7 joints, but the coupling is
+concentrated, so the joints are integrated in groups and every coupling across groups is left
+to the stages. Which groups: the coarsest grouping of :func:`joint_groups` (joints linked by
+c_ij ≥ a threshold) whose one-sample error on the linear electromechanics
 (:func:`coupling_error`: from rest, a voltage step on each joint, against the exact exponential
 of the fully coupled part), times :data:`ERROR_GROWTH` = 10, meets the tolerance
 :data:`Q_TOLERANCE`, :data:`I_TOLERANCE` (:func:`choose_joint_groups`); the estimate was within
-0.5–9× of the measured start-up error on 28 arms. Stiffer electrics (a smaller L/R against
-Ts) need more coupling: a random 5-joint arm goes from two groups at L/R = 1 ms to one at
-0.3 ms. The estimate needs a bound on the voltage step: without a voltage limit on every joint
-the groups are those of c_ij ≥ :data:`COUPLING_THRESHOLD` (0.2; the paper case: both joints,
-3.6e-9 A). ``simulation.coupling_threshold`` fixes the threshold instead. Measured for the zoo
-scenarios (per 0.1 s, vs RK4 at Ts/16): ≤ 1.5e-8 A with groups of at most 3 joints (the
+0.5–9× of the measured start-up error in 20 comparisons (ur5, z1, kinova, panda and random
+4–5-joint arms at L/R = 1 and 0.1 ms, each per joint and grouped). Stiffer electrics (a smaller
+L/R against Ts) need more coupling: a random 5-joint arm goes from two groups at L/R = 1 ms to
+one at 0.3 ms. The estimate needs a bound on the voltage step: without a voltage limit on every
+joint the groups are those of c_ij ≥ :data:`COUPLING_THRESHOLD` (0.2; the paper case: both
+joints, 3.6e-9 A). ``simulation.coupling_threshold`` fixes the threshold instead. Measured for
+the zoo scenarios (per 0.1 s, vs RK4 at Ts/16): ≤ 1.5e-8 A with groups of at most 3 joints (the
 structure of x and N is used: the q-column of e^{hA} is the identity and N's current part is
-u/L, held; the bench's ur5 step has 6281 SX instructions besides its ABA calls, 5795 per
-joint, and the same per-sample time within noise). The groups are structure (the generated
-code depends on them): :class:`~rledctl.sim.system.Setup` chooses them from the nominal model
+u/L, held; the bench's ur5 step has 6281 SX instructions besides its ABA calls, 5795 per joint,
+and the same per-sample time within noise). The groups are structure (the generated code
+depends on them): :class:`~rledctl.sim.system.Setup` chooses them from the nominal model
 (D0(q0) + J0, the nominal motors), which the plants of a sweep over plant uncertainty share.
-The estimate is about the start-up posture q0: ``rledctl check`` measures the start-up of
-the nonlinear plant (``integration_accuracy``) and names the substeps that a stiff plant needs.
+The estimate is about the start-up posture q0: ``rledctl check`` measures the start-up of the
+nonlinear plant (``integration_accuracy``) and names the substeps that a stiff plant needs.
 """
 
 from __future__ import annotations
