@@ -130,7 +130,8 @@ def coupling_error(
     A = ExponentialRK4(n, (tuple(range(n)),)).linear_part(M, KN, Ke, R, L)
     integrator = ExponentialRK4(n, tuple(groups), substeps)
     c = integrator.coefficients(integrator.linear_part(M, KN, Ke, R, L), L, Ts)
-    P_rest = A[n : 2 * n, 2 * n :] - integrator.matrix(_NUMPY, c["P"], "P")
+    c = integrator.matrices(_NUMPY, c)
+    P_rest = A[n : 2 * n, 2 * n :] - c["P"]
 
     def N(x):
         return P_rest @ x[2 * n :]
@@ -338,15 +339,22 @@ class ExponentialRK4:
 
     # ------------------------------------------------------------------ the step
 
+    def matrices(self, ops: Ops, c: Mapping[str, Any]) -> dict[str, Any]:
+        """The coefficients ``c`` (:meth:`coefficients`) as the matrices :meth:`step` applies,
+        built once (a NumPy run reuses them at every sample; pass the result as ``c``)."""
+        kinds = {"E1": "E", "E2": "E", "P": "P"}
+        out = {k: self.matrix(ops, c[k], kinds.get(k, "N")) for k in _COEFFICIENTS}
+        out["_matrices"] = True
+        return out
+
     def step(self, ops: Ops, N: Callable, x, u, c: Mapping[str, Any]):
         """x after one sample [rad, rad/s, A]: ``substeps`` ETDRK4 steps of ẋ = A x +
         (0, N(x), u/L) with u [V] held; ``c`` the coefficients (:meth:`coefficients`, as
-        numbers or symbols) and N(x) (n,) [rad/s²] the q̈ residual."""
+        numbers or symbols, or :meth:`matrices` of them) and N(x) (n,) [rad/s²] the q̈
+        residual."""
         n = self.n
-        E1, E2 = (self.matrix(ops, c[k], "E") for k in ("E1", "E2"))
-        Q, F1, F2, F3, Qu, Fu = (
-            self.matrix(ops, c[k], "N") for k in ("Q", "F1", "F2", "F3", "Qu", "Fu")
-        )
+        m = c if "_matrices" in c else self.matrices(ops, c)
+        E1, E2, Q, F1, F2, F3, Qu, Fu = (m[k] for k in _COEFFICIENTS[:-1])
         zero = ops.zeros(2 * n)
         Q_u, F_u = ops.mtimes(Qu, u), ops.mtimes(Fu, u)  # u's part, the same in every stage
 
@@ -364,6 +372,10 @@ class ExponentialRK4:
             Nc = N(cc)
             x = e(E1, x) + ops.mtimes(F1, Nx) + ops.mtimes(F2, Na + Nb) + ops.mtimes(F3, Nc) + F_u
         return x
+
+
+#: The coefficients of :meth:`ExponentialRK4.coefficients`, in :meth:`~ExponentialRK4.step`'s order.
+_COEFFICIENTS = ("E1", "E2", "Q", "F1", "F2", "F3", "Qu", "Fu", "P")
 
 
 def rk4(f: Callable, x, u, h, substeps: int):

@@ -90,8 +90,9 @@ def run_python(setup: Setup, info: dict | None = None, progress: bool | None = N
     law = ctl if isinstance(ctl, Law) else ProtocolLaw(ctl)
     x0_law = {k: np.array(v, dtype=float) for k, v in law.initial_state().items()}
     values = setup.parameter_values()
-    p = {k: values[k] for k in ("loop", "law", "integrator")}
-    rhs = plant.residual_function(integrator.matrix(NUMPY, p["integrator"]["P"], "P"))
+    p = {k: values[k] for k in ("loop", "law")}
+    p["integrator"] = integrator.matrices(NUMPY, values["integrator"])  # built once
+    rhs = plant.residual_function(p["integrator"]["P"])
     z = np.zeros(n)
     X = {
         "x": setup.x0(),

@@ -76,8 +76,8 @@ def integration_error(
     base = setup.integrator
     integrator = ExponentialRK4(n, groups or base.groups, substeps or base.substeps)
     x0 = setup.x0()
-    coeffs = integrator.parameters(plant, setup.q0, Ts)
-    residual = plant.residual_function(integrator.matrix(NUMPY, coeffs["P"], "P"))
+    coeffs = integrator.matrices(NUMPY, integrator.parameters(plant, setup.q0, Ts))
+    residual = plant.residual_function(coeffs["P"])
     if reference_substeps is None:
         p = plant.parameters()
         A = integrator.linear_part(

@@ -127,9 +127,8 @@ class _Linearisation:
         self.h = s.Ts / self.substeps
         self.law = law
         self.integrator = setup.integrator  # the simulation's own plant step
-        self.coeffs = setup.parameter_values()["integrator"]
-        P = self.integrator.matrix(NUMPY, self.coeffs["P"], "P")
-        self._residual = self.plant.residual_function(P)
+        self.coeffs = self.integrator.matrices(NUMPY, setup.parameter_values()["integrator"])
+        self._residual = self.plant.residual_function(self.coeffs["P"])
         p = {k: np.asarray(v, float) for k, v in law.parameters().items()}
         p["theta_min"] = np.full(law.p, -np.inf)
         p["theta_max"] = np.full(law.p, np.inf)
