@@ -4,6 +4,7 @@ on arms nobody tuned for, of fourth order, exact for a linear plant; the joint g
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 import numpy as np
@@ -221,3 +222,17 @@ def test_the_groups_are_chosen_from_the_tolerance():
     assert len(choose_joint_groups(M, *fast, 1e-4)) < len(setup.integrator.groups)
     fixed = scenario.with_updates(simulation={"coupling_threshold": 2.0}).build()
     assert fixed.integrator.groups == per_joint
+
+
+def test_simulate_warns_when_the_plant_step_misses_its_tolerance(capsys, tmp_path):
+    """`rledctl simulate` runs the start-up probe with its quick check: one stderr line naming
+    the substeps (ur5 at Ts = 1 ms), none for the shipped scenario."""
+    from rledctl.cli.main import main
+
+    base = ["simulate", str(CONFIGS / "ur5.yaml"), "--duration", "0.3", "--backend", "python"]
+    base += ["--no-figures", "--json"]
+    assert main([*base, "--ts", "1e-3", "--out", str(tmp_path / "coarse")]) == 0
+    err = capsys.readouterr().err
+    assert "set simulation.substeps: 2" in err and re.search(r"max\|ΔI\| = 1\.\de-06 A", err), err
+    assert main([*base, "--out", str(tmp_path / "shipped")]) == 0
+    assert "plant integration" not in capsys.readouterr().err

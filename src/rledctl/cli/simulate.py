@@ -47,7 +47,8 @@ def configure(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--no-check",
         action="store_true",
-        help="skip the quick stability check (holding torque, linearised sampled-data loop)",
+        help="skip the quick checks (holding torque, linearised sampled-data loop, the plant "
+        "step's accuracy over the start-up)",
     )
     p.add_argument(
         "--refuse-unstable",
@@ -74,13 +75,17 @@ def run(args: argparse.Namespace) -> int:
     # before simulating: an existing result is kept unless --force; an unwritable place fails now
     out = check_writable_result_dir(args.out or Path("out") / scenario.name, force=args.force)
     if not args.no_check:
-        from rledctl.studies.check import quick_check
+        from rledctl.studies.check import accuracy_warning, quick_check
 
         with quiet_stdout(args.json):
             predicted = quick_check(scenario)
         if predicted:
             text = "; ".join(predicted)
             print(f"rledctl: warning: check predicts divergence: {text}", file=sys.stderr)
+        with quiet_stdout(args.json):
+            inaccurate = accuracy_warning(scenario)
+        if inaccurate:
+            print(f"rledctl: warning: {inaccurate}", file=sys.stderr)
         if predicted and args.refuse_unstable:
             print("rledctl: not simulated (--refuse-unstable)", file=sys.stderr)
             return 1

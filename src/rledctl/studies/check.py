@@ -51,7 +51,7 @@ from rledctl.studies.check_plant import (
 )
 from rledctl.studies.check_report import CheckReport, Finding
 
-__all__ = ["CheckReport", "Finding", "check_scenario", "quick_check"]
+__all__ = ["CheckReport", "Finding", "accuracy_warning", "check_scenario", "quick_check"]
 
 
 def check_scenario(scenario_or_path: Scenario | str | Path, points: int = 12) -> CheckReport:
@@ -126,6 +126,14 @@ def check_scenario(scenario_or_path: Scenario | str | Path, points: int = 12) ->
         findings=findings,
         wall_time_s=time.perf_counter() - wall0,
     )
+
+
+def accuracy_warning(scenario: Scenario) -> str | None:
+    """The plant step's start-up error against its tolerance, quickly (``rledctl simulate``):
+    the ``integration_accuracy`` finding's message when it is not a pass, else None (~0.15 s
+    for 7 joints: a python-backend run of the start-up and a fine RK4 reference)."""
+    finding = _accuracy_finding(scenario.build())
+    return None if finding.level == "pass" else finding.message
 
 
 def quick_check(scenario: Scenario, points: int = 3) -> list[str]:
