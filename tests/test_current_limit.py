@@ -119,3 +119,12 @@ def test_tune_candidates_are_capped_by_the_rating():
     assert not ok and "> 50 A (joint 0)" in why
     sim["max_abs_I_joint"] = [49.0, 10.0]
     assert _Candidates.sim_ok(stub, sim, None) == (True, "")
+
+
+def test_a_scenario_limit_of_the_wrong_length_is_one_line():
+    scenario = load_scenario(CONFIGS / "ur5.yaml")
+    for key in ("voltage_limit", "current_limit"):
+        with pytest.raises(
+            ConfigError, match=rf"plant.electrical: {key}: expected 1 or 6 values, got 2"
+        ):
+            scenario.with_updates(plant={"electrical": {key: [1.0, 2.0]}}).build()

@@ -100,7 +100,10 @@ def _true_actuators(act: ActuatorSet, el: ElectricalSpec | None, where: str) -> 
     try:
         act = act.with_true(**values) if values else act
         for k, v in limits.items():
-            act = replace(act, **{k: np.broadcast_to(np.asarray(v, float), (act.n,))})
+            v = np.asarray(v, float).ravel()
+            if v.size not in (1, act.n):
+                raise ConfigError(f"{k}: expected 1 or {act.n} values, got {v.size}")
+            act = replace(act, **{k: np.broadcast_to(v, (act.n,))})
         return act
     except (RledError, ValueError) as exc:
         raise ConfigError(f"{where}: plant.electrical: {exc}") from None
