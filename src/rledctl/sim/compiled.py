@@ -75,6 +75,8 @@ __all__ = [
     "native_flags",
     "closed_loop_chunk",
     "compile_loop",
+    "fill_reference",
+    "log_chunk",
     "run_compiled",
 ]
 
@@ -183,7 +185,6 @@ def run_compiled(
     n, le, nb, S = loop.n, loop.log_every, runner.blocks, runner.samples
     steps = int(round(s.duration / s.Ts))
     sig, nX = loop.signals.slices, loop.state.size
-    i_div = loop.state.slices["divergence"].start
     X = np.concatenate([setup.x0(), loop.x0_controller])
     X_end, p = np.empty_like(X), np.ascontiguousarray(loop.p_value, dtype=float)
     R, Z = np.zeros((S, loop.n_r)), np.empty((nb, nX + loop.signals.size))
@@ -201,43 +202,14 @@ def run_compiled(
     try:
         for k0 in range(0, steps + 1, S):
             t = np.arange(k0, k0 + S) * s.Ts
-            R[:, 0] = t
-            for i, d in enumerate(setup.trajectory.evaluate(t)):
-                R[:, 1 + i * n : 1 + (i + 1) * n] = d
+            fill_reference(R, t, setup.trajectory, n)
             if std != 0.0:
                 R[:, 1 + 4 * n :] = rng.standard_normal((S, n))
             runner(X, R, p, X_end, Z)
             starts = k0 + le * np.arange(nb)
-            after = np.append(Z[1:, i_div], X_end[i_div])  # sticky code after each block
-            # blocks to replay: the first that diverged, or one holding an unlogged last sample
-            todo = np.flatnonzero((starts < steps) & ((after != 0) | (steps < starts + le)))
-            last = int(todo[0]) if todo.size else nb - 1
-            kept = np.flatnonzero(starts[: last + 1] <= steps)
-            log.add(t[kept * le], R[kept * le, 1 : 1 + n], rows(Z[kept, nX:]))
-            if todo.size:  # replay the block: the divergence in it, or the last sample
-                Xk = Z[last, :nX].copy()
-                for k in range(int(starts[last]), int(starts[last]) + le):
-                    X_next, y = (np.asarray(v).ravel() for v in loop.step(Xk, R[k - k0], p))
-                    if k == steps:
-                        if k != starts[last]:
-                            j = k - k0
-                            log.add(t[j : j + 1], R[j : j + 1, 1 : 1 + n], rows(y[None]))
-                        break
-                    if X_next[i_div] != 0:
-                        t_div = (k + 1) * s.Ts
-                        x_div = X_next[: 3 * n]
-                        cause = divergence_cause(x_div, n, s, int(X_next[i_div]))
-                        status, divergence = "diverged", {"t": t_div, "cause": cause}
-                        y[sig["x"]] = x_div  # x_{k+1} with the signals of sample k
-                        q_des = setup.trajectory.evaluate(t_div)[0][None]
-                        log.add(np.array([t_div]), q_des, rows(y[None]))
-                        break
-                    Xk = X_next
-                else:  # the VM did not reproduce the compiled divergence (it should, bit for bit)
-                    x_div = X_end[: 3 * n] if last + 1 == nb else Z[last + 1, : 3 * n]
-                    t_div = float(starts[last] + le) * s.Ts
-                    cause = divergence_cause(x_div, n, s, int(after[last]))
-                    status, divergence = "diverged", {"t": t_div, "cause": f"{cause} (block end)"}
+            end = log_chunk(loop, setup, log, p, R, Z, X_end, t, starts, k0, steps, rows)
+            if end is not None:
+                status, divergence = end
                 break
             X, X_end = X_end, X
             done = min(k0 + S, steps)
@@ -269,3 +241,50 @@ def run_compiled(
         joint_names=tuple(setup.plant.robot.joint_names),
         info=meta,
     )
+
+
+def fill_reference(R: np.ndarray, t: np.ndarray, trajectory, n: int) -> None:
+    """Fill r's columns t, q_d, q̇_d, q̈_d, q_d⁽³⁾ (:attr:`ClosedLoop.n_r`) of a chunk's R."""
+    R[:, 0] = t
+    for i, d in enumerate(trajectory.evaluate(t)):
+        R[:, 1 + i * n : 1 + (i + 1) * n] = d
+
+
+def log_chunk(loop, setup, log, p, R, Z, X_end, t, starts, k0, steps, rows):
+    """One chunk of one run (alone or an ensemble's member) after the compiled call: log its
+    blocks, replay the one it diverged in (or the block holding an unlogged last sample) in
+    CasADi's VM, bit for bit. Returns None (runs on), ``("ok", None)`` (reached the last
+    sample) or ``("diverged", {t, cause})``."""
+    s = setup.settings
+    n, le = loop.n, loop.log_every
+    sig, nX = loop.signals.slices, loop.state.size
+    i_div = loop.state.slices["divergence"].start
+    after = np.append(Z[1:, i_div], X_end[i_div])  # sticky code after each block
+    todo = np.flatnonzero((starts < steps) & ((after != 0) | (steps < starts + le)))
+    last = int(todo[0]) if todo.size else len(starts) - 1
+    kept = np.flatnonzero(starts[: last + 1] <= steps)
+    log.add(t[kept * le], R[kept * le, 1 : 1 + n], rows(Z[kept, nX:]))
+    if not todo.size:
+        return ("ok", None) if starts[-1] + le > steps else None
+    Xk = Z[last, :nX].copy()
+    for k in range(int(starts[last]), int(starts[last]) + le):
+        X_next, y = (np.asarray(v).ravel() for v in loop.step(Xk, R[k - k0], p))
+        if k == steps:
+            if k != starts[last]:
+                j = k - k0
+                log.add(t[j : j + 1], R[j : j + 1, 1 : 1 + n], rows(y[None]))
+            return ("ok", None)
+        if X_next[i_div] != 0:
+            t_div = (k + 1) * s.Ts
+            x_div = X_next[: 3 * n]
+            cause = divergence_cause(x_div, n, s, int(X_next[i_div]))
+            y[sig["x"]] = x_div  # x_{k+1} with the signals of sample k
+            q_des = setup.trajectory.evaluate(t_div)[0][None]
+            log.add(np.array([t_div]), q_des, rows(y[None]))
+            return ("diverged", {"t": t_div, "cause": cause})
+        Xk = X_next
+    # the VM did not reproduce the compiled divergence (it should, bit for bit)
+    x_div = X_end[: 3 * n] if last + 1 == len(starts) else Z[last + 1, : 3 * n]
+    t_div = float(starts[last] + le) * s.Ts
+    cause = divergence_cause(x_div, n, s, int(after[last]))
+    return ("diverged", {"t": t_div, "cause": f"{cause} (block end)"})

@@ -68,7 +68,7 @@ from typing import Any
 import numpy as np
 
 from rledctl.errors import ConfigError
-from rledctl.sim.compiled import SIGNALS, build_closed_loop
+from rledctl.sim.compiled import SIGNALS, build_closed_loop, fill_reference, log_chunk
 from rledctl.sim.ensemble_function import (  # re-exported: the ensemble's function
     CALL_BUDGET,
     LOG_BUDGET,
@@ -85,7 +85,7 @@ from rledctl.sim.ensemble_structure import (  # re-exported: which runs share an
     member_inputs,
     structure_key,
 )
-from rledctl.sim.loop import Progress, RunLog, divergence_cause, run_info
+from rledctl.sim.loop import Progress, RunLog, run_info
 from rledctl.sim.results import SimResult
 from rledctl.sim.system import Setup
 
@@ -198,11 +198,11 @@ def run_ensemble(
                 break
             t = np.arange(k0, k0 + S) * s.Ts
             if shared_r:
-                _fill_reference(R, t, base.trajectory, n)
+                fill_reference(R, t, base.trajectory, n)
             else:
                 for j in active:
                     Rj = R[j * S : (j + 1) * S]
-                    _fill_reference(Rj, t, setups[j].trajectory, n)
+                    fill_reference(Rj, t, setups[j].trajectory, n)
                     if stds[j] != 0.0:
                         Rj[:, 1 + 4 * n :] = rngs[j].standard_normal((S, n))
             runner(X, R, P, X_end, Z)
@@ -210,7 +210,7 @@ def run_ensemble(
             for j in list(active):
                 Rj = R if shared_r else R[j * S : (j + 1) * S]
                 Zj, Xe = Z[j * nb : (j + 1) * nb], X_end[j]
-                end = _member_chunk(
+                end = log_chunk(
                     loop, setups[j], logs[j], P[j], Rj, Zj, Xe, t, starts, k0, steps, rows
                 )
                 if end is not None:
@@ -342,49 +342,3 @@ def _remember(key: tuple, value: Any) -> None:
     _RUNNERS[key] = value
     while len(_RUNNERS) > _RUNNERS_KEPT:
         del _RUNNERS[next(iter(_RUNNERS))]
-
-
-def _member_chunk(loop, setup, log, p, R, Z, X_end, t, starts, k0, steps, rows):
-    """run_compiled's handling of one chunk for one member: log its blocks, replay the one
-    it diverged in (or the block holding an unlogged last sample) in CasADi's VM. Returns
-    None (runs on), ``("ok", None)`` (reached the last sample) or ``("diverged", {t,
-    cause})``."""
-    s = setup.settings
-    n, le = loop.n, loop.log_every
-    sig, nX = loop.signals.slices, loop.state.size
-    i_div = loop.state.slices["divergence"].start
-    after = np.append(Z[1:, i_div], X_end[i_div])  # sticky code after each block
-    todo = np.flatnonzero((starts < steps) & ((after != 0) | (steps < starts + le)))
-    last = int(todo[0]) if todo.size else len(starts) - 1
-    kept = np.flatnonzero(starts[: last + 1] <= steps)
-    log.add(t[kept * le], R[kept * le, 1 : 1 + n], rows(Z[kept, nX:]))
-    if not todo.size:
-        return ("ok", None) if starts[-1] + le > steps else None
-    Xk = Z[last, :nX].copy()
-    for k in range(int(starts[last]), int(starts[last]) + le):
-        X_next, y = (np.asarray(v).ravel() for v in loop.step(Xk, R[k - k0], p))
-        if k == steps:
-            if k != starts[last]:
-                j = k - k0
-                log.add(t[j : j + 1], R[j : j + 1, 1 : 1 + n], rows(y[None]))
-            return ("ok", None)
-        if X_next[i_div] != 0:
-            t_div = (k + 1) * s.Ts
-            x_div = X_next[: 3 * n]
-            cause = divergence_cause(x_div, n, s, int(X_next[i_div]))
-            y[sig["x"]] = x_div  # x_{k+1} with the signals of sample k
-            q_des = setup.trajectory.evaluate(t_div)[0][None]
-            log.add(np.array([t_div]), q_des, rows(y[None]))
-            return ("diverged", {"t": t_div, "cause": cause})
-        Xk = X_next
-    # the VM did not reproduce the compiled divergence (it should, bit for bit)
-    x_div = X_end[: 3 * n] if last + 1 == len(starts) else Z[last + 1, : 3 * n]
-    t_div = float(starts[last] + le) * s.Ts
-    cause = divergence_cause(x_div, n, s, int(after[last]))
-    return ("diverged", {"t": t_div, "cause": f"{cause} (block end)"})
-
-
-def _fill_reference(R: np.ndarray, t: np.ndarray, trajectory, n: int) -> None:
-    R[:, 0] = t
-    for i, d in enumerate(trajectory.evaluate(t)):
-        R[:, 1 + i * n : 1 + (i + 1) * n] = d
