@@ -38,7 +38,6 @@ from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
-import pinocchio as pin
 
 from rledctl.control.gain_report import (
     DESIGNED,
@@ -77,15 +76,7 @@ def joint_inertia_range(robot, J, q_samples: np.ndarray) -> dict[str, np.ndarray
         ``{"M_min", "M_max"}`` (n,) [kg·m²] and ``"coupling"``: max over the samples of
         λ_max(M_min^½ M(q)⁻¹ M_min^½) (≥ 1; 1 for a diagonal M).
     """
-    model = robot.model.copy()
-    model.armature = np.asarray(J, float).copy()
-    data = model.createData()
-    q_pin = robot.to_pin_q(np.atleast_2d(q_samples))
-    Ms = []
-    for qp in q_pin:
-        M = np.array(pin.crba(model, data, qp))
-        Ms.append(np.triu(M) + np.triu(M, 1).T)
-    Ms = np.array(Ms)
+    Ms = robot.inertia(np.atleast_2d(q_samples), J)
     diag = np.diagonal(Ms, axis1=1, axis2=2)
     M_min, M_max = diag.min(axis=0), diag.max(axis=0)
     s = np.sqrt(M_min)

@@ -135,6 +135,20 @@ class RobotModel:
         shape = (self.n,) if size is None else (size, self.n)
         return rng.uniform(lo, hi, size=shape)
 
+    def inertia(self, q: np.ndarray, armature) -> np.ndarray:
+        """The joint-space inertia D(q) + J of eq. (1) [kg·m², kg], symmetric: (n, n) for one
+        q (n,) [rad, m], (N, n, n) for a batch (N, n); ``armature`` J (n,) the rotor inertias
+        (CRBA with J as Pinocchio's armature)."""
+        model = self.model.copy()
+        model.armature = np.broadcast_to(np.asarray(armature, float), (model.nv,)).copy()
+        data = model.createData()
+        q_pin = np.atleast_2d(self.to_pin_q(np.asarray(q, float)))
+        out = []
+        for qp in q_pin:
+            M = np.array(pin.crba(model, data, qp))
+            out.append(np.triu(M) + np.triu(M, 1).T)  # crba fills the upper triangle
+        return out[0] if np.ndim(q) == 1 else np.array(out)
+
     def axis_types(self) -> tuple[str, ...]:
         """Pinocchio joint model short names, e.g. ``JointModelRZ``, per actuated joint."""
         return tuple(self.model.joints[i].shortname() for i in range(1, self.model.njoints))

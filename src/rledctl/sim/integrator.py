@@ -249,10 +249,15 @@ class ExponentialRK4:
     def parameters(self, plant, q_ref, Ts: float) -> dict[str, np.ndarray]:
         """The coefficients (:meth:`coefficients`) of a plant's linear part about q_ref [rad]
         with its true motors, for a sample of Ts [s]."""
+        L = 1.0 / np.asarray(plant.parameters()["L_inv"], float)
+        return self.coefficients(self.plant_linear_part(plant, q_ref), L, Ts)
+
+    def plant_linear_part(self, plant, q_ref) -> np.ndarray:
+        """:meth:`linear_part` of a plant (:class:`~rledctl.sim.plant.RLEDPlant`: its true
+        inertia and motors) about q_ref [rad], (3n, 3n)."""
         M = plant.inertia(np.asarray(q_ref, float))
         p = plant.parameters()
-        L = 1.0 / np.asarray(p["L_inv"], float)
-        return self.coefficients(self.linear_part(M, p["KN"], p["Ke"], p["R"], L), L, Ts)
+        return self.linear_part(M, p["KN"], p["Ke"], p["R"], 1.0 / np.asarray(p["L_inv"], float))
 
     # ------------------------------------------------------------------ numbers
 

@@ -182,8 +182,7 @@ class RLEDPlant:
     def energy(self, q: np.ndarray, q_dot: np.ndarray, I: np.ndarray) -> dict[str, float]:
         """Kinetic ½q̇ᵀ(D+J)q̇, magnetic ½IᵀLI and potential energy [J] of a state."""
         q_pin = self.robot.to_pin_q(q)
-        M = pin.crba(self.model, self._data, q_pin)
-        M = np.triu(M) + np.triu(M, 1).T
+        M = self.inertia(q)
         return {
             "kinetic": float(0.5 * q_dot @ M @ q_dot),
             "magnetic": float(0.5 * np.sum(np.asarray(self.actuators.L) * I * I)),

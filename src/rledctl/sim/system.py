@@ -67,13 +67,7 @@ class Setup:
     def nominal_inertia(self, q) -> np.ndarray:
         """D0(q) + J0 (n, n) [kg·m²]: the nominal robot's joint-space inertia with the nominal
         rotor inertias (the controller's model of eq. (1))."""
-        import pinocchio as pin
-
-        model = self.robot.model.copy()
-        model.armature = np.asarray(self.actuators.J0, float).copy()
-        q_pin = self.robot.to_pin_q(np.asarray(q, float))
-        M = pin.crba(model, model.createData(), q_pin)
-        return np.triu(M) + np.triu(M, 1).T  # crba fills the upper triangle
+        return self.robot.inertia(q, self.actuators.J0)
 
     def x0(self) -> np.ndarray:
         """The plant's state at sample 0, x = (q0, q̇0, I0) (3n,) [rad, rad/s, A]; q̇0 and

@@ -79,10 +79,7 @@ def integration_error(
     coeffs = integrator.matrices(NUMPY, integrator.parameters(plant, setup.q0, Ts))
     residual = plant.residual_function(coeffs["P"])
     if reference_substeps is None:
-        p = plant.parameters()
-        A = integrator.linear_part(
-            plant.inertia(np.asarray(setup.q0, float)), p["KN"], p["Ke"], p["R"], 1 / p["L_inv"]
-        )
+        A = integrator.plant_linear_part(plant, setup.q0)
         fastest = float(np.max(np.abs(np.linalg.eigvals(A))))
         reference_substeps = max(16, math.ceil(Ts * fastest / 0.005))
 

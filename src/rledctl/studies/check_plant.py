@@ -56,10 +56,7 @@ def _timing_findings(setup: Setup) -> list[Finding]:
     # the exponential RK4 integrates the electromechanics A of its joint groups exactly: what
     # its stages see, and what limits the step, is the rest J − A of the Jacobian
     integrator = setup.integrator
-    p = plant.parameters()
-    A = integrator.linear_part(
-        plant.inertia(np.asarray(setup.q0, float)), p["KN"], p["Ke"], p["R"], 1.0 / p["L_inv"]
-    )
+    A = integrator.plant_linear_part(plant, setup.q0)
     lam = np.linalg.eigvals(_plant_jacobian(plant, q_star) - A)
     lam_h = np.abs(lam) * h
     worst = float(np.max(lam_h))
