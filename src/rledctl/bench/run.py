@@ -5,6 +5,7 @@ from __future__ import annotations
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import asdict
+from pathlib import Path
 
 from rledctl.bench.accuracy import ACCURACY_BENCHMARKS
 from rledctl.bench.core import (
@@ -24,7 +25,7 @@ from rledctl.bench.mujoco import MUJOCO_BENCHMARKS
 from rledctl.bench.regressor import REGRESSOR_BENCHMARKS
 from rledctl.bench.tune import TUNE_BENCHMARKS
 
-__all__ = ["BENCHMARKS", "format_table", "run_benchmarks", "to_json"]
+__all__ = ["BENCHMARKS", "format_table", "run_benchmarks", "script_main", "to_json"]
 
 #: The benchmark table, in run order: name → function.
 BENCHMARKS: dict[str, Benchmark] = {
@@ -86,3 +87,35 @@ def run_benchmarks(
         "goals_met": all(r.met is not False for r in rows),
         "wall_time_s": time.perf_counter() - t0,
     }
+
+
+def script_main(
+    description: str,
+    results: Path,
+    benchmarks: Sequence[str] | None = None,
+    argv: list[str] | None = None,
+) -> int:
+    """The ``benchmarks/bench_*.py`` scripts: run ``benchmarks`` (default: all) with
+    ``--quick``, ``--robots``, ``--only`` and ``--out`` (default ``results``), print the table,
+    write the JSON. Returns 0: a report, not a gate (machines are noisy; see ``goals_met``)."""
+    import argparse
+    import sys
+
+    names = list(BENCHMARKS) if benchmarks is None else list(benchmarks)
+    parser = argparse.ArgumentParser(description=description)
+    parser.add_argument("--quick", action="store_true", help="fewer samples and repeats")
+    parser.add_argument("--robots", nargs="+", default=["two_link", "ur5", "panda"])
+    parser.add_argument("--only", nargs="+", choices=names, help="some of the benchmarks")
+    parser.add_argument("--out", type=Path, default=results, help=f"default {results}")
+    args = parser.parse_args(argv)
+    result = run_benchmarks(
+        tuple(args.robots),
+        args.quick,
+        args.only or names,
+        progress=lambda m: print(f"bench: {m}", file=sys.stderr, flush=True),
+    )
+    print(format_table(result))
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(to_json(result) + "\n")
+    print(f"\nwritten {args.out}")
+    return 0
