@@ -348,9 +348,7 @@ class ExponentialRK4:
         """The coefficients ``c`` (:meth:`coefficients`) as the matrices :meth:`step` applies,
         built once (a NumPy run reuses them at every sample; pass the result as ``c``)."""
         kinds = {"E1": "E", "E2": "E", "P": "P"}
-        out = {k: self.matrix(ops, c[k], kinds.get(k, "N")) for k in _COEFFICIENTS}
-        out["_matrices"] = True
-        return out
+        return _Matrices((k, self.matrix(ops, c[k], kinds.get(k, "N"))) for k in _COEFFICIENTS)
 
     def step(self, ops: Ops, N: Callable, x, u, c: Mapping[str, Any]):
         """x after one sample [rad, rad/s, A]: ``substeps`` ETDRK4 steps of ẋ = A x +
@@ -358,7 +356,7 @@ class ExponentialRK4:
         numbers or symbols, or :meth:`matrices` of them) and N(x) (n,) [rad/s²] the q̈
         residual."""
         n = self.n
-        m = c if "_matrices" in c else self.matrices(ops, c)
+        m = c if isinstance(c, _Matrices) else self.matrices(ops, c)
         E1, E2, Q, F1, F2, F3, Qu, Fu = (m[k] for k in _COEFFICIENTS[:-1])
         zero = ops.zeros(2 * n)
         Q_u, F_u = ops.mtimes(Qu, u), ops.mtimes(Fu, u)  # u's part, the same in every stage
@@ -377,6 +375,10 @@ class ExponentialRK4:
             Nc = N(cc)
             x = e(E1, x) + ops.mtimes(F1, Nx) + ops.mtimes(F2, Na + Nb) + ops.mtimes(F3, Nc) + F_u
         return x
+
+
+class _Matrices(dict):
+    """:meth:`ExponentialRK4.matrices`: the coefficients as the matrices a step applies."""
 
 
 #: The coefficients of :meth:`ExponentialRK4.coefficients`, in :meth:`~ExponentialRK4.step`'s order.
