@@ -27,8 +27,9 @@ from rledctl.errors import ConfigError
 from rledctl.model.actuators import ActuatorSet
 from rledctl.model.trajectory import Sinusoid
 from rledctl.sim.compiled import compile_loop, run_compiled
+from rledctl.sim.loop import LoopSettings, Measurement
 from rledctl.sim.plant import RLEDPlant
-from rledctl.sim.run import LoopSettings, Measurement, run_setup, simulate
+from rledctl.sim.run import run_setup, simulate
 from rledctl.sim.scenario import Setup, load_scenario
 from rledctl.symbolic import codegen
 from rledctl.symbolic.regressor import derive_regressor

@@ -99,7 +99,7 @@ def test_simulate_cli_warns_per_joint(capsys, tmp_path):
 
 def test_tune_candidates_are_capped_by_the_rating():
     """The filter uses the rating instead of the stall current U/R (no worse than the rule)."""
-    from rledctl.studies.tune_candidates import _Candidates
+    from rledctl.studies.tune import _Candidates
 
     robot = load_robot("two_link")
     act = load_actuators(CONFIGS / "two_link_actuators.yaml", robot)

@@ -180,8 +180,7 @@ cross: [controller.name]
 
 
 def test_plan_groups_points_that_differ_in_numbers(tmp_path):
-    from rledctl.studies.sweep import load_sweep
-    from rledctl.studies.sweep_ensemble import plan_tasks
+    from rledctl.studies.sweep import load_sweep, plan_tasks
 
     (tmp_path / "s.yaml").write_text(SWEEP.replace("samples: 10", "samples: 40"))
     sweep = load_sweep(tmp_path / "s.yaml")

@@ -20,9 +20,9 @@ from rledctl.sim.integrator import (
     inertia_coupling,
     joint_groups,
 )
+from rledctl.sim.integrator import I_TOLERANCE as I_TOL
+from rledctl.sim.integrator import Q_TOLERANCE as Q_TOL
 from rledctl.sim.scenario import load_scenario, scenario_for
-from rledctl.studies.accuracy import I_TOLERANCE as I_TOL
-from rledctl.studies.accuracy import Q_TOLERANCE as Q_TOL
 from rledctl.studies.accuracy import integration_error
 from rledctl.studies.sizing import init_robot
 
@@ -164,7 +164,7 @@ def test_check_names_the_substeps_a_coarser_sample_needs():
     the tolerance over the start-up (measured 1.4e-6 A), two meet it (8.6e-8 A); at
     Ts = 0.4 ms the one group suffices (1.1e-8 A) and at the shipped 0.1 ms it passes too."""
     from rledctl.studies.accuracy import accuracy_probe
-    from rledctl.studies.check_plant import _accuracy_finding
+    from rledctl.studies.check import _accuracy_finding
 
     scenario = load_scenario(CONFIGS / "ur5.yaml")
     coarse = scenario.with_updates(simulation={"Ts": 1e-3, "duration": 0.3}).build()
@@ -183,7 +183,7 @@ def test_check_names_the_substeps_a_coarser_sample_needs():
 def test_plants_of_a_robustness_sweep_share_the_step_structure():
     """The groups come from the nominal model (D0 + J0 at q0): plants ±30 % heavier, with a
     payload, keep them — one generated step, one ensemble — while e^{hA} is each plant's."""
-    from rledctl.sim.ensemble_structure import structure_key
+    from rledctl.sim.ensemble import structure_key
 
     scenario = load_scenario(CONFIGS / "ur5.yaml")
     setups = [

@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from rledctl.model.trajectory import Trajectory
+from rledctl.model.trajectory_base import Trajectory
 from rledctl.sim.compiled import run_compiled
 from rledctl.sim.python_backend import run_python
 from rledctl.sim.scenario import load_scenario

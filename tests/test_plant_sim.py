@@ -9,8 +9,9 @@ from conftest import robot_by_name
 
 from rledctl.model.actuators import ActuatorSet
 from rledctl.model.trajectory import Sinusoid
+from rledctl.sim.loop import LoopSettings, Measurement
 from rledctl.sim.plant import Payload, PlantDeviations, RLEDPlant, plant_model
-from rledctl.sim.run import LoopSettings, Measurement, run_closed_loop
+from rledctl.sim.python_backend import run_closed_loop
 
 
 def _actuators(robot, KN=1.0, L=2e-3, R=1.5, J=0.05) -> ActuatorSet:

@@ -9,14 +9,9 @@ import numpy as np
 import pytest
 
 from rledctl.errors import ConfigError
-from rledctl.model.trajectory import (
-    PointToPoint,
-    Sinusoid,
-    SplineTrajectory,
-    Trajectory,
-    check_within_limits,
-    trajectory_from_config,
-)
+from rledctl.model.spline import SplineTrajectory
+from rledctl.model.trajectory import PointToPoint, Sinusoid, trajectory_from_config
+from rledctl.model.trajectory_base import Trajectory, check_within_limits
 
 # Central differences with step H: the Taylor remainder of (f(t+H) − f(t−H))/(2H) − f'(t) is
 # H²/6·|f'''|. For the sinusoid (ω ≤ 2π rad/s) that is H²ω²/6 ≤ 6.6e-8 relative to f'; for

@@ -18,18 +18,18 @@ The details give the joint groups the integrator couples and the samples compare
 
 from __future__ import annotations
 
-from rledctl.bench.core import Measurement, RobotContext, Settings
-from rledctl.studies.accuracy import I_TOLERANCE as I_GOAL
-from rledctl.studies.accuracy import Q_TOLERANCE as Q_GOAL
+from rledctl.bench.core import BenchRow, RobotContext, Settings
+from rledctl.sim.integrator import I_TOLERANCE as I_GOAL
+from rledctl.sim.integrator import Q_TOLERANCE as Q_GOAL
 
-__all__ = ["ACCURACY_BENCHMARKS", "I_GOAL", "Q_GOAL", "bench_integration_accuracy"]
+__all__ = ["ACCURACY_BENCHMARKS", "bench_integration_accuracy"]
 
 
-def _rows(robot: str, what: str, err: dict) -> list[Measurement]:
+def _rows(robot: str, what: str, err: dict) -> list[BenchRow]:
     details = {k: err[k] for k in ("duration", "substeps", "joint_groups", "reference_substeps")}
     details |= {"samples": err["samples"], "q_dot_rad_s": err["q_dot"]}
     return [
-        Measurement(
+        BenchRow(
             benchmark="integration_accuracy",
             robot=robot,
             quantity=f"max|Δ{sym}| vs RK4 at Ts/{err['reference_substeps']}, {what}",
@@ -50,7 +50,7 @@ def zoo_scenarios() -> list:
     return sorted(p for p in root.glob("*.yaml") if "actuators" not in p.name)
 
 
-def bench_integration_accuracy(ctx: RobotContext, settings: Settings) -> list[Measurement]:
+def bench_integration_accuracy(ctx: RobotContext, settings: Settings) -> list[BenchRow]:
     """The plant integrator's error (module docstring) on the timed setup and the zoo."""
     from rledctl.bench.loop import closed_loop_setup
     from rledctl.sim.scenario import load_scenario

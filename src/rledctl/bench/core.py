@@ -27,7 +27,7 @@ if TYPE_CHECKING:
 
 __all__ = [
     "Benchmark",
-    "Measurement",
+    "BenchRow",
     "RobotContext",
     "Settings",
     "cache_dir",
@@ -63,7 +63,7 @@ class Settings:
 
 
 @dataclass
-class Measurement:
+class BenchRow:
     """One row of the benchmark table.
 
     Attributes:
@@ -102,7 +102,7 @@ class RobotContext:
     regressor: AugmentedRegressor
 
 
-Benchmark = Callable[[RobotContext, Settings], list[Measurement]]
+Benchmark = Callable[[RobotContext, Settings], list[BenchRow]]
 
 
 # --------------------------------------------------------------------------- reporting

@@ -30,7 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
-from rledctl.bench.core import Measurement, RobotContext, Settings
+from rledctl.bench.core import BenchRow, RobotContext, Settings
 
 __all__ = ["ENSEMBLE_BENCHMARKS", "GOAL", "bench_ensemble_sweep", "sweep_text"]
 
@@ -55,7 +55,7 @@ def sweep_text(base: Path, points: int, duration: float, name: str = "bench_ense
     )
 
 
-def bench_ensemble_sweep(ctx: RobotContext, settings: Settings) -> list[Measurement]:
+def bench_ensemble_sweep(ctx: RobotContext, settings: Settings) -> list[BenchRow]:
     """Old path / ensemble path wall time of one robustness sweep on 2 workers."""
     if ctx.name != "two_link":
         return []
@@ -64,7 +64,7 @@ def bench_ensemble_sweep(ctx: RobotContext, settings: Settings) -> list[Measurem
     return [run_comparison(300, 5.0, 2, workers=2)]
 
 
-def run_in_process(points: int, duration: float) -> Measurement:
+def run_in_process(points: int, duration: float) -> BenchRow:
     """``--quick``'s row: the same sweep's points in this process, one
     ``run_compiled(parametric_plant=True)`` each vs :func:`~rledctl.sim.ensemble.
     simulate_many` (context only: no Dask, so not the goal's measurement)."""
@@ -95,7 +95,7 @@ def run_in_process(points: int, duration: float) -> Measurement:
         all(np.array_equal(getattr(a, k), getattr(b, k)) for k in ("t", "q", "I", "u"))
         for a, b in zip(old, new, strict=True)
     )
-    return Measurement(
+    return BenchRow(
         benchmark="ensemble_sweep",
         robot="two_link",
         quantity=(
@@ -117,7 +117,7 @@ def run_in_process(points: int, duration: float) -> Measurement:
 
 def run_comparison(
     points: int, duration: float, repeats: int, workers: int = 2, say=None
-) -> Measurement:
+) -> BenchRow:
     """The measurement of :func:`bench_ensemble_sweep` for any size (also used by
     benchmarks/bench_ensemble.py)."""
     import logging
@@ -163,7 +163,7 @@ def run_comparison(
     same, worst, statuses = _compare(tables["old"].rows, tables["ensemble"].rows)
     paired = [e / o for o, e in zip(times["old"], times["ensemble"], strict=True)]
     ratio = statistics.median(paired)
-    return Measurement(
+    return BenchRow(
         benchmark="ensemble_sweep",
         robot="two_link",
         quantity=(

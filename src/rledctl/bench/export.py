@@ -18,7 +18,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from rledctl.bench.core import Measurement, RobotContext, Settings
+from rledctl.bench.core import BenchRow, RobotContext, Settings
 
 __all__ = ["EXPORT_BENCHMARKS", "STEP_GOALS", "bench_export_step_vs_aba"]
 
@@ -34,9 +34,10 @@ def _scenario_path(name: str) -> Path | None:
     return path if path.is_file() else None
 
 
-def bench_export_step_vs_aba(ctx: RobotContext, settings: Settings) -> list[Measurement]:
+def bench_export_step_vs_aba(ctx: RobotContext, settings: Settings) -> list[BenchRow]:
     """One C step of the exported controller / one pin.aba call (module docstring)."""
-    from rledctl.export.artefact import build_artefact, export_controller, measure_timing
+    from rledctl.export.artefact import export_controller
+    from rledctl.export.build import build_artefact, measure_timing
     from rledctl.sim.scenario import load_scenario
 
     path = _scenario_path(ctx.name)
@@ -57,7 +58,7 @@ def bench_export_step_vs_aba(ctx: RobotContext, settings: Settings) -> list[Meas
             art.out_dir, art.name, setup, samples=samples, repeats=max(3, settings.repeats)
         )
     return [
-        Measurement(
+        BenchRow(
             benchmark="export_step_vs_aba",
             robot=ctx.name,
             quantity="one exported C step (make timing, -O2) / one pin.aba call from Python",

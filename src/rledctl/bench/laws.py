@@ -14,7 +14,7 @@ package cannot import tests/ and may be installed without the repository; what i
 the traced sample in the generated C — does not depend on how the class was imported (the
 plugin path itself is tested in tests/test_laws.py).
 
-Each benchmark is ``bench_*(ctx, settings) -> list[Measurement]`` as in :mod:`rledctl.bench.core`.
+Each benchmark is ``bench_*(ctx, settings) -> list[BenchRow]`` as in :mod:`rledctl.bench.core`.
 """
 
 from __future__ import annotations
@@ -25,7 +25,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from rledctl.bench.core import Measurement, RobotContext, Settings
+from rledctl.bench.core import BenchRow, RobotContext, Settings
 from rledctl.bench.loop import closed_loop_setup
 from rledctl.control import Law, LawContext, build_law, register_law, regressor_functions
 
@@ -99,7 +99,7 @@ def make_pd_current(gains, ctx):
 # --------------------------------------------------------------------------- the benchmark
 
 
-def bench_custom_law_vs_redesign(ctx: RobotContext, settings: Settings) -> list[Measurement]:
+def bench_custom_law_vs_redesign(ctx: RobotContext, settings: Settings) -> list[BenchRow]:
     """Per-sample ``run_compiled`` time, user law / redesign, same setup, interleaved.
 
     CPU time of this thread (``time.thread_time``) per simulated sample, as in
@@ -184,7 +184,7 @@ def bench_custom_law_vs_redesign(ctx: RobotContext, settings: Settings) -> list[
         "clock": "thread_time",
     }
     return [
-        Measurement(
+        BenchRow(
             benchmark="custom_law_vs_redesign",
             robot=ctx.name,
             quantity="per-sample run_compiled, a user's law (pd_current) / the redesign",

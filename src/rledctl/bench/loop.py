@@ -19,7 +19,7 @@ The setups: two_link is configs/two_link_paper.yaml; ur5 and panda (7 arm joints
 actuator set (L = 1 mH, R = 1 Ω, K_N = 10 N·m/A, J = 0.5 kg·m²), sinusoids about the reference
 posture and the redesign with a boundary layer (stable on both without tuning).
 
-Each benchmark is ``bench_*(ctx, settings) -> list[Measurement]`` as in :mod:`rledctl.bench.core`.
+Each benchmark is ``bench_*(ctx, settings) -> list[BenchRow]`` as in :mod:`rledctl.bench.core`.
 """
 
 from __future__ import annotations
@@ -39,7 +39,7 @@ from pathlib import Path
 import numpy as np
 
 from rledctl.bench.core import (
-    Measurement,
+    BenchRow,
     RobotContext,
     Settings,
     cache_dir,
@@ -61,9 +61,9 @@ def closed_loop_setup(ctx: RobotContext, duration: float, **simulation):
     from rledctl.control import HybridAdaptiveRobust, HybridGains
     from rledctl.model.actuators import ActuatorSet
     from rledctl.model.trajectory import Sinusoid
+    from rledctl.sim.loop import LoopSettings
+    from rledctl.sim.loop import Measurement as Meas
     from rledctl.sim.plant import RLEDPlant
-    from rledctl.sim.run import LoopSettings
-    from rledctl.sim.run import Measurement as Meas
     from rledctl.sim.scenario import Setup, load_scenario
 
     if ctx.name == "two_link":
@@ -95,7 +95,7 @@ def closed_loop_setup(ctx: RobotContext, duration: float, **simulation):
     )
 
 
-def bench_closed_loop_vs_aba(ctx: RobotContext, settings: Settings) -> list[Measurement]:
+def bench_closed_loop_vs_aba(ctx: RobotContext, settings: Settings) -> list[BenchRow]:
     """Per-sample ``run_compiled`` time / one ``pin.aba`` call from Python, interleaved.
 
     Times are the CPU time of this thread (``time.thread_time``), so that the time slices a
@@ -178,7 +178,7 @@ def bench_closed_loop_vs_aba(ctx: RobotContext, settings: Settings) -> list[Meas
         "clock": "thread_time",
     }
     return [
-        Measurement(
+        BenchRow(
             benchmark="closed_loop_vs_aba",
             robot=ctx.name,
             quantity=(
@@ -193,7 +193,7 @@ def bench_closed_loop_vs_aba(ctx: RobotContext, settings: Settings) -> list[Meas
     ]
 
 
-def bench_compiled_vs_python(ctx: RobotContext, settings: Settings) -> list[Measurement]:
+def bench_compiled_vs_python(ctx: RobotContext, settings: Settings) -> list[BenchRow]:
     """Per-sample python backend time / compiled backend time on the same setup."""
     from rledctl.sim.compiled import compile_loop, run_compiled
     from rledctl.sim.run import run_setup
@@ -211,7 +211,7 @@ def bench_compiled_vs_python(ctx: RobotContext, settings: Settings) -> list[Meas
     speedup = statistics.median(t_p) / statistics.median(t_c)
     steps = int(round(duration / setup.settings.Ts))
     return [
-        Measurement(
+        BenchRow(
             benchmark="compiled_vs_python",
             robot=ctx.name,
             quantity="per-sample python backend / compiled backend (speed-up)",
@@ -225,7 +225,7 @@ def bench_compiled_vs_python(ctx: RobotContext, settings: Settings) -> list[Meas
     ]
 
 
-def bench_closed_loop_compile(ctx: RobotContext, settings: Settings) -> list[Measurement]:
+def bench_closed_loop_compile(ctx: RobotContext, settings: Settings) -> list[BenchRow]:
     """First build in a fresh cache and cached start-up (library copied to a second cache)."""
     from rledctl.sim.compiled import compile_loop
 
@@ -244,7 +244,7 @@ def bench_closed_loop_compile(ctx: RobotContext, settings: Settings) -> list[Mea
             compile_loop(setup)
             t_cached = time.perf_counter() - t0
     return [
-        Measurement(
+        BenchRow(
             benchmark="closed_loop_compile",
             robot=ctx.name,
             quantity="first build in a fresh cache (SX step + MX chunk + C + gcc + load)",
@@ -253,7 +253,7 @@ def bench_closed_loop_compile(ctx: RobotContext, settings: Settings) -> list[Mea
             goal=60.0 if ctx.name == "panda" else None,
             details={"step_instructions": runner.loop.step.n_instructions()},
         ),
-        Measurement(
+        BenchRow(
             benchmark="closed_loop_compile",
             robot=ctx.name,
             quantity="cached start-up (SX step + MX chunk + C + hash + load)",
@@ -283,7 +283,7 @@ print(json.dumps({"maxrss_kib": resource.getrusage(resource.RUSAGE_SELF).ru_maxr
 """
 
 
-def bench_long_run_memory(ctx: RobotContext, settings: Settings) -> list[Measurement]:
+def bench_long_run_memory(ctx: RobotContext, settings: Settings) -> list[BenchRow]:
     """Peak RSS of a 1000 s paper-case run (Ts = 1e-4 s, 1 ms logging) in a subprocess."""
     if ctx.name != "two_link":
         return []
@@ -304,7 +304,7 @@ def bench_long_run_memory(ctx: RobotContext, settings: Settings) -> list[Measure
         raise RuntimeError(f"memory benchmark failed: {proc.stderr.strip()[-500:]}")
     out = json.loads(proc.stdout.strip().splitlines()[-1])
     return [
-        Measurement(
+        BenchRow(
             benchmark="long_run_memory",
             robot=ctx.name,
             quantity=f"peak RSS of a {duration:g} s run at Ts = 1e-4 s, 1 ms logging (subprocess)",

@@ -33,7 +33,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from rledctl.bench.core import Measurement, RobotContext, Settings
+from rledctl.bench.core import BenchRow, RobotContext, Settings
 
 __all__ = ["MUJOCO_BENCHMARKS", "bench_closed_loop_vs_mujoco", "mujoco_model"]
 
@@ -115,14 +115,14 @@ def _lock(joint, value: float) -> None:
     joint.set("type", "fixed")
 
 
-def bench_closed_loop_vs_mujoco(ctx: RobotContext, settings: Settings) -> list[Measurement]:
+def bench_closed_loop_vs_mujoco(ctx: RobotContext, settings: Settings) -> list[BenchRow]:
     """Compiled closed-loop sample / MuJoCo RK4 mj_step, with pin.aba in the same run."""
     try:
         import mujoco
         from mujoco import rollout
     except ImportError as exc:
         return [
-            Measurement(
+            BenchRow(
                 benchmark=_BENCH,
                 robot=ctx.name,
                 quantity="MuJoCo is not installed (pip install 'rledctl[bench]'): not measured",
@@ -236,7 +236,7 @@ def bench_closed_loop_vs_mujoco(ctx: RobotContext, settings: Settings) -> list[M
         "clock": "thread_time",
     }
     return [
-        Measurement(
+        BenchRow(
             benchmark=_BENCH,
             robot=ctx.name,
             quantity=_QUANTITY,

@@ -6,7 +6,7 @@ both alike; absolute times are kept for context only. The one exception is the
 derivation time, whose goal (≤ 1 s for a 7-dof arm) is an absolute wall time: it is
 the median of repeats and flagged as machine-dependent.
 
-Each benchmark is one function ``(context, settings) -> list[Measurement]`` listed in
+Each benchmark is one function ``(context, settings) -> list[BenchRow]`` listed in
 :data:`REGRESSOR_BENCHMARKS`; :mod:`rledctl.bench.run` runs them with the loop's.
 """
 
@@ -30,7 +30,7 @@ import numpy as np
 if TYPE_CHECKING:
     pass
 
-from rledctl.bench.core import Measurement, RobotContext, Settings, cache_dir
+from rledctl.bench.core import BenchRow, RobotContext, Settings, cache_dir
 
 __all__ = ["REGRESSOR_BENCHMARKS", "bench_compile", "bench_derivation", "bench_phi_a_vs_pinocchio"]
 
@@ -38,7 +38,7 @@ __all__ = ["REGRESSOR_BENCHMARKS", "bench_compile", "bench_derivation", "bench_p
 # --------------------------------------------------------------------------- benchmarks
 
 
-def bench_derivation(ctx: RobotContext, settings: Settings) -> list[Measurement]:
+def bench_derivation(ctx: RobotContext, settings: Settings) -> list[BenchRow]:
     """Wall time of ``derive_regressor`` (symbolic RNEA + per-row base-parameter reduction).
 
     Goal ≤ 1 s for a 7-dof arm (an absolute, machine-dependent wall time: median of
@@ -61,7 +61,7 @@ def bench_derivation(ctx: RobotContext, settings: Settings) -> list[Measurement]
                 single.append(worker())
     single = [t for t in single if math.isfinite(t)]
     rows = [
-        Measurement(
+        BenchRow(
             benchmark="derivation",
             robot=ctx.name,
             quantity=f"derive_regressor wall time (n = {n}, absolute, machine-dependent)",
@@ -73,7 +73,7 @@ def bench_derivation(ctx: RobotContext, settings: Settings) -> list[Measurement]
     ]
     if single:
         rows.append(
-            Measurement(
+            BenchRow(
                 benchmark="derivation",
                 robot=ctx.name,
                 quantity=(
@@ -88,7 +88,7 @@ def bench_derivation(ctx: RobotContext, settings: Settings) -> list[Measurement]
     return rows
 
 
-def bench_phi_a_vs_pinocchio(ctx: RobotContext, settings: Settings) -> list[Measurement]:
+def bench_phi_a_vs_pinocchio(ctx: RobotContext, settings: Settings) -> list[BenchRow]:
     """Per-sample time of batched Φa (compiled C, N samples in one call) over
     ``pin.computeJointTorqueRegressor`` called once per sample from a Python loop.
 
@@ -148,7 +148,7 @@ def bench_phi_a_vs_pinocchio(ctx: RobotContext, settings: Settings) -> list[Meas
     ratios_blk = [p / r for p, r in zip(t_blk, t_pin, strict=True)]
     evaluator = reg.evaluator("phi_a")
     return [
-        Measurement(
+        BenchRow(
             benchmark="phi_a_vs_pinocchio",
             robot=ctx.name,
             quantity=f"per-sample batched phi_a / pin.computeJointTorqueRegressor loop (N={N})",
@@ -165,7 +165,7 @@ def bench_phi_a_vs_pinocchio(ctx: RobotContext, settings: Settings) -> list[Meas
                 "evaluator": type(evaluator).__name__,
             },
         ),
-        Measurement(
+        BenchRow(
             benchmark="phi_a_blocks_vs_pinocchio",
             robot=ctx.name,
             quantity=f"per-sample batched phi_a in block storage (Σm_i values) / pin loop (N={N})",
@@ -182,7 +182,7 @@ def bench_phi_a_vs_pinocchio(ctx: RobotContext, settings: Settings) -> list[Meas
     ]
 
 
-def bench_compile(ctx: RobotContext, settings: Settings) -> list[Measurement]:
+def bench_compile(ctx: RobotContext, settings: Settings) -> list[BenchRow]:
     """First-call time of the compiled Φa (generate C, compile, load, evaluate) in a
     fresh temporary cache, against its cached start-up (generate C, hash, load the
     library from the cache, evaluate) with the library copied to a second fresh cache
@@ -209,21 +209,21 @@ def bench_compile(ctx: RobotContext, settings: Settings) -> list[Measurement]:
             compile_batched(fn)(x, x, x)
             t_cached = time.perf_counter() - t
     return [
-        Measurement(
+        BenchRow(
             benchmark="compile",
             robot=ctx.name,
             quantity="phi_a first call in a fresh cache (generate C + compile + load)",
             value=1e3 * t_first,
             unit="ms",
         ),
-        Measurement(
+        BenchRow(
             benchmark="compile",
             robot=ctx.name,
             quantity="phi_a cached start-up (generate C + hash + load)",
             value=1e3 * t_cached,
             unit="ms",
         ),
-        Measurement(
+        BenchRow(
             benchmark="compile",
             robot=ctx.name,
             quantity="first call / cached start-up",

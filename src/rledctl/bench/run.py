@@ -10,7 +10,7 @@ from pathlib import Path
 from rledctl.bench.accuracy import ACCURACY_BENCHMARKS
 from rledctl.bench.core import (
     Benchmark,
-    Measurement,
+    BenchRow,
     RobotContext,
     Settings,
     format_table,
@@ -25,7 +25,7 @@ from rledctl.bench.mujoco import MUJOCO_BENCHMARKS
 from rledctl.bench.regressor import REGRESSOR_BENCHMARKS
 from rledctl.bench.tune import TUNE_BENCHMARKS
 
-__all__ = ["BENCHMARKS", "format_table", "run_benchmarks", "script_main", "to_json"]
+__all__ = ["BENCHMARKS", "run_benchmarks", "script_main"]
 
 #: The benchmark table, in run order: name → function.
 BENCHMARKS: dict[str, Benchmark] = {
@@ -56,7 +56,7 @@ def run_benchmarks(
 
     Returns:
         ``{"machine": machine_info(), "settings": {...}, "results": [row dicts],
-        "goals_met": bool, "wall_time_s": float}``; a row is :meth:`Measurement.as_dict`.
+        "goals_met": bool, "wall_time_s": float}``; a row is :meth:`BenchRow.as_dict`.
     """
     from rledctl.model.robot import load_robot
     from rledctl.symbolic.regressor import derive_regressor
@@ -72,7 +72,7 @@ def run_benchmarks(
         )
     say = progress or (lambda _msg: None)
     t0 = time.perf_counter()
-    rows: list[Measurement] = []
+    rows: list[BenchRow] = []
     for name in robots:
         say(f"{name}: loading and deriving the regressor")
         robot = load_robot(name)

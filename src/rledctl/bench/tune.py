@@ -17,13 +17,13 @@ import time
 from contextlib import nullcontext
 from pathlib import Path
 
-from rledctl.bench.core import Measurement, RobotContext, Settings, cache_dir
+from rledctl.bench.core import BenchRow, RobotContext, Settings, cache_dir
 
 #: Wall-time goal of one tune of a 7-dof arm [s].
 GOAL_S = 120.0
 
 
-def bench_tune(ctx: RobotContext, settings: Settings) -> list[Measurement]:
+def bench_tune(ctx: RobotContext, settings: Settings) -> list[BenchRow]:
     """Wall time of one ``tune`` of a 7-dof arm (module docstring); [] for other arms."""
     if ctx.robot.n != 7:
         return []
@@ -43,7 +43,7 @@ def bench_tune(ctx: RobotContext, settings: Settings) -> list[Measurement]:
             wall, cpu = time.perf_counter() - wall0, time.process_time() - cpu0
     r, t = rep.rule["simulation"], rep.tuned["simulation"]
     return [
-        Measurement(
+        BenchRow(
             benchmark="tune",
             robot=ctx.name,
             quantity="wall time of rledctl tune (init motors, 10 s scenario"

@@ -23,7 +23,8 @@ def configure(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from rledctl.bench.run import format_table, run_benchmarks, to_json
+    from rledctl.bench.core import format_table, to_json
+    from rledctl.bench.run import run_benchmarks
 
     def progress(msg: str) -> None:
         print(f"rledctl bench: {msg}", file=sys.stderr, flush=True)

@@ -13,7 +13,7 @@ import sys
 from collections.abc import Sequence
 from contextlib import nullcontext, redirect_stdout
 
-from rledctl.sim.results import jsonable
+from rledctl.formats import jsonable
 
 __all__ = [
     "fmt",

@@ -35,20 +35,12 @@ from typing import Any
 
 import numpy as np
 
-from rledctl.control.gains import HybridGains, theorem_conditions, with_adaptation_off
+from rledctl.control.gains import HybridGains, with_adaptation_off
 from rledctl.control.law import Law, regressor_functions
 from rledctl.control.ops import Ops
 from rledctl.errors import ConfigError
 
-__all__ = [
-    "EmbeddedCurrentLaw",
-    "HybridAdaptiveRobust",
-    "HybridGains",
-    "hybrid_fixed",
-    "projection_set",
-    "theorem_conditions",
-    "with_adaptation_off",
-]
+__all__ = ["EmbeddedCurrentLaw", "HybridAdaptiveRobust", "hybrid_fixed", "projection_set"]
 
 
 class EmbeddedCurrentLaw(Law):

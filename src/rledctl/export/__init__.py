@@ -13,12 +13,9 @@ This package sits beside ``studies``: it imports control/, sim/, symbolic/ and m
 nothing below imports it. See docs/export.md.
 """
 
-from rledctl.export.artefact import (
-    Artefact,
-    ExportedController,
-    build_artefact,
-    export_controller,
-)
+from rledctl.export.artefact import Artefact, export_controller
+from rledctl.export.build import build_artefact
+from rledctl.export.library import ExportedController
 from rledctl.export.trace import TracedLaw, trace_law
 
 __all__ = [

@@ -23,20 +23,11 @@ from rledctl.errors import ConfigError
 from rledctl.export import csource
 from rledctl.export.build import build_artefact, measure_stack, measure_timing
 from rledctl.export.library import ExportedController
-from rledctl.export.manifest import MANIFEST_VERSION, _layout_key, _manifest, _read_manifest
+from rledctl.export.manifest import artefact_manifest, layout_key, read_manifest
 from rledctl.export.readme import readme
 from rledctl.export.trace import TracedLaw, c_identifier, check_name, trace_law
 
-__all__ = [
-    "Artefact",
-    "ExportedController",
-    "build_artefact",
-    "export_controller",
-    "resolve_setup",
-    "MANIFEST_VERSION",
-    "measure_stack",
-    "measure_timing",
-]
+__all__ = ["Artefact", "export_controller", "resolve_setup"]
 
 
 def resolve_setup(target: Any):
@@ -91,7 +82,7 @@ class Artefact:
     def open(cls, out_dir: str | Path) -> Artefact:
         """An artefact directory written by :func:`export_controller` (its manifest read)."""
         out_dir = Path(out_dir)
-        manifest = _read_manifest(out_dir)
+        manifest = read_manifest(out_dir)
         built = (out_dir / f"lib{manifest['name']}.so").is_file()
         return cls(out_dir, manifest["name"], manifest, built, manifest.get("timing"))
 
@@ -128,7 +119,7 @@ def export_controller(
     out_dir = Path(out_dir)
     _prepare(out_dir, overwrite)
     desc = _description(setup, scenario_name, tl)
-    magic = int(hashlib.sha256(_layout_key(tl).encode()).hexdigest()[:7], 16) + 1
+    magic = int(hashlib.sha256(layout_key(tl).encode()).hexdigest()[:7], 16) + 1
     created = not out_dir.exists()
     out_dir.mkdir(parents=True, exist_ok=True)
     try:
@@ -137,7 +128,7 @@ def export_controller(
         if created:  # nothing half-written left behind (the next export would refuse it)
             shutil.rmtree(out_dir, ignore_errors=True)
         raise
-    manifest = _manifest(tl, desc, layout)
+    manifest = artefact_manifest(tl, desc, layout)
     art = Artefact(out_dir, name, manifest, files=files)
     _write_manifest(art)  # first: a failed build can be replaced by the next export
     if build:
@@ -160,7 +151,7 @@ def _write_sources(tl: TracedLaw, desc, magic: int, out_dir: Path):
     files = [c_law, h_law]
     # the law's and the reference's work vectors live in the state (the gains map's on the stack)
     state_work = max([w["SZ_W"] for fn, w in work.items() if fn != f"{name}_gain_map"] + [0])
-    layout = csource.Layout.of(tl, magic, state_work)
+    layout = csource.StateOffsets.of(tl, magic, state_work)
     texts = {
         f"{name}_controller.h": csource.controller_h(tl, desc, layout),
         f"{name}_controller.c": csource.controller_c(tl, desc, layout),
@@ -183,7 +174,7 @@ def _prepare(out_dir: Path, overwrite: bool) -> None:
     if not any(out_dir.iterdir()):
         return
     try:
-        _read_manifest(out_dir)
+        read_manifest(out_dir)
     except ConfigError:
         raise ConfigError(
             f"export: {out_dir} is not empty and holds no previous export: choose another --out"

@@ -30,7 +30,8 @@ import numpy as np
 from rledctl.control.law import Law
 from rledctl.control.ops import NUMPY
 from rledctl.errors import ConfigError
-from rledctl.export.artefact import Artefact, ExportedController, export_controller, resolve_setup
+from rledctl.export.artefact import Artefact, export_controller, resolve_setup
+from rledctl.export.library import ExportedController
 from rledctl.export.trace import c_identifier, trace_law
 
 __all__ = ["CLaw", "VerifyReport", "check_artefact", "closed_loop_c", "verify"]
@@ -225,7 +226,7 @@ def verify(
         art = artefact if isinstance(artefact, Artefact) else Artefact.open(artefact)
         check_artefact(art, setup)
         if not art.shared_library.is_file():
-            from rledctl.export.artefact import build_artefact
+            from rledctl.export.build import build_artefact
 
             build_artefact(art.out_dir, art.name)
     try:

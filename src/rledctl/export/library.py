@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from rledctl.errors import ConfigError, RledError
-from rledctl.export.manifest import _read_manifest
+from rledctl.export.manifest import read_manifest
 
 __all__ = ["ExportedController"]
 
@@ -31,7 +31,7 @@ class ExportedController:
 
     def __init__(self, out_dir: str | Path):
         self.out_dir = Path(out_dir)
-        self.manifest = m = _read_manifest(self.out_dir)
+        self.manifest = m = read_manifest(self.out_dir)
         self.name = P = m["name"]
         lib = self.out_dir / f"lib{P}.so"
         if not lib.is_file():

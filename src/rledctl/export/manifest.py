@@ -1,8 +1,8 @@
 """An artefact's manifest, ``<name>_controller.json``: what it records and reading it back.
 
-:func:`_manifest` writes down the export's layout (inputs, state, parameters, gains, the
-offsets of the opaque state, the magic number from :func:`_layout_key`), its origin and
-CasADi's instruction counts; :func:`_read_manifest` finds and checks it in a directory
+:func:`artefact_manifest` writes down the export's layout (inputs, state, parameters, gains, the
+offsets of the opaque state, the magic number from :func:`layout_key`), its origin and
+CasADi's instruction counts; :func:`read_manifest` finds and checks it in a directory
 (what the harness, :class:`~rledctl.export.library.ExportedController` and a re-export read).
 """
 
@@ -20,7 +20,9 @@ __all__ = ["MANIFEST_VERSION"]
 MANIFEST_VERSION = 1
 
 
-def _read_manifest(out_dir: Path) -> dict:
+def read_manifest(out_dir: Path) -> dict:
+    """The ``<name>_controller.json`` of the artefact in ``out_dir`` as a dict (one-line
+    :class:`~rledctl.errors.ConfigError` when there is none, several, or it is unreadable)."""
     found = sorted(out_dir.glob("*_controller.json")) if out_dir.is_dir() else []
     if not found:
         raise ConfigError(f"{out_dir}: no exported controller here (no *_controller.json)")
@@ -35,7 +37,9 @@ def _read_manifest(out_dir: Path) -> dict:
     return manifest
 
 
-def _layout_key(tl: TracedLaw) -> str:
+def layout_key(tl: TracedLaw) -> str:
+    """The identity of a traced law's C interface: name, n, inputs and the state and
+    parameter fields with their sizes (two artefacts with one key are call-compatible)."""
     parts = [tl.name, str(tl.n), ",".join(tl.inputs)]
     parts += [f"{f.name}:{f.size}" for f in tl.state] + ["|"]
     parts += [f"{f.name}:{f.size}" for f in tl.params]
@@ -43,7 +47,11 @@ def _layout_key(tl: TracedLaw) -> str:
     return ";".join(parts)
 
 
-def _manifest(tl: TracedLaw, desc: csource.Description, layout: csource.Layout) -> dict:
+def artefact_manifest(
+    tl: TracedLaw, desc: csource.Description, layout: csource.StateOffsets
+) -> dict:
+    """The manifest of an artefact (format :data:`MANIFEST_VERSION`): the law's name, its
+    inputs, state and parameter fields with offsets, the scenario it came from, the layout key."""
     import casadi as ca
 
     return {

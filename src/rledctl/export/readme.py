@@ -4,17 +4,11 @@ from __future__ import annotations
 
 from rledctl.export.csource import ERRORS, GAIN_DOC, INPUT_DOC, PARAM_DOC, inputs_in_c_order
 from rledctl.export.trace import TracedLaw
+from rledctl.formats import format_value as fmt
 
 __all__ = ["readme"]
 
 _UNITS = {"prismatic": ("m", "m/s"), "revolute": ("rad", "rad/s"), "continuous": ("rad", "rad/s")}
-
-
-def _fmt(values, limit: int = 4) -> str:
-    vals = [f"{float(v):.6g}" for v in values]
-    if len(vals) > limit:
-        vals = vals[:limit] + [f"… ({len(values)} values)"]
-    return ", ".join(vals)
 
 
 def readme(
@@ -37,7 +31,7 @@ def readme(
         f"| `{k}[{M}_N]` | {INPUT_DOC[k][0]} | {INPUT_DOC[k][1]} |" for k in order
     )
     params = "\n".join(
-        f"| `{f.name}` | {f.offset} | {f.size} | {_fmt(f.value)} | "
+        f"| `{f.name}` | {f.offset} | {f.size} | {fmt(f.value, 6, limit=4, brackets=False)} | "
         f"{PARAM_DOC.get(f.name, 'law parameter')} |"
         for f in tl.params
     )
@@ -159,7 +153,8 @@ def readme(
     ]
     if tl.gains is not None:
         gains = "\n".join(
-            f"| `{f.name}` | {f.size} | {_fmt(f.value)} | {GAIN_DOC.get(f.name, '')} |"
+            f"| `{f.name}` | {f.size} | {fmt(f.value, 6, limit=4, brackets=False)} | "
+            f"{GAIN_DOC.get(f.name, '')} |"
             for f in tl.gains.fields
         )
         lines += [

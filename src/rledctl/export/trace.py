@@ -19,12 +19,15 @@ then has only the ``_step_ref`` variant).
 :func:`gain_map` gives, for the redesign and su1995, ``<name>_gains(g) -> params`` from the
 raw gains (γ, κ, Γ, σ, η, ε), cross-checked against ``law.parameters()`` at export time.
 
-They live in :mod:`rledctl.export.reference`, :mod:`rledctl.export.gain_map` and (the flat
-fields and C spellings) :mod:`rledctl.export.fields`; their names are re-exported here.
+The module reads top to bottom: the flat vectors' named fields and their C spellings
+(:class:`Field`, :func:`c_identifier`, :func:`exact_literal`), the reference, the gain map,
+then :func:`trace_law`.
 """
 
 from __future__ import annotations
 
+import math
+from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
@@ -34,34 +37,278 @@ import numpy as np
 from rledctl.control.law import Inputs, Law, check_layout
 from rledctl.control.ops import CASADI
 from rledctl.errors import ConfigError
-from rledctl.export.fields import (
-    C_KEYWORDS,
-    Field,
-    _concat,
-    _fields,
-    _size,
-    c_identifier,
-    check_name,
-    exact_literal,
-)
-from rledctl.export.gain_map import GainMap, gain_map
-from rledctl.export.reference import reference_function
 
 __all__ = [
-    "Field",
-    "GainMap",
-    "TracedLaw",
-    "gain_map",
-    "reference_function",
-    "trace_law",
     "C_KEYWORDS",
+    "Field",
     "c_identifier",
     "check_name",
     "exact_literal",
+    "reference_function",
+    "GainMap",
+    "gain_map",
+    "TracedLaw",
+    "trace_law",
 ]
+
+
+@dataclass(frozen=True)
+class Field:
+    """One named block of a flat vector: ``size`` doubles at ``offset``, default ``value``."""
+
+    name: str
+    size: int
+    offset: int
+    value: np.ndarray
+
+    def as_dict(self) -> dict[str, Any]:
+        return {
+            "name": self.name,
+            "size": self.size,
+            "offset": self.offset,
+            "default": self.value.tolist(),
+        }
+
+
+#: C99 keywords (a parameter named like one could not be a struct field).
+C_KEYWORDS = frozenset(
+    "auto break case char const continue default do double else enum extern float for goto if "
+    "inline int long register restrict return short signed sizeof static struct switch typedef "
+    "union unsigned void volatile while _Bool _Complex _Imaginary".split()
+)
+
+
+def _fields(values: Mapping[str, Any], what: str, law_name: str) -> tuple[Field, ...]:
+    out, offset = [], 0
+    for key, v in values.items():
+        if not isinstance(key, str) or not (key.isidentifier() and key.isascii()):
+            raise ConfigError(f"law '{law_name}': {what} field {key!r} is not a C identifier")
+        if key in C_KEYWORDS or key.endswith("_"):
+            raise ConfigError(
+                f"law '{law_name}': {what} field '{key}' cannot be a C struct field "
+                "(a C keyword, or ending in '_'): rename it"
+            )
+        a = np.atleast_1d(np.asarray(v, dtype=float)).ravel()
+        if not np.all(np.isfinite(a)):
+            raise ConfigError(f"law '{law_name}': {what} field '{key}' is not finite: {a.tolist()}")
+        out.append(Field(key, int(a.size), offset, a.copy()))
+        offset += a.size
+    return tuple(out)
+
+
+def _size(fields: tuple[Field, ...]) -> int:
+    return sum(f.size for f in fields)
+
+
+def _concat(fields: tuple[Field, ...]) -> np.ndarray:
+    if not fields:
+        return np.zeros(0)
+    return np.concatenate([f.value for f in fields])
+
+
+def c_identifier(text: str) -> str:
+    """``text`` made a C identifier (letters, digits, underscores; not starting with a digit)."""
+    out = "".join(c if (c.isalnum() and c.isascii()) or c == "_" else "_" for c in str(text))
+    if not out or out[0].isdigit():
+        out = "c_" + out
+    return out
+
+
+def check_name(name: str) -> str:
+    """``name`` if it is a usable C prefix, else ConfigError (one line)."""
+    if not isinstance(name, str) or not name or not name.isidentifier() or not name.isascii():
+        raise ConfigError(f"export: name {name!r} is not a C identifier (letters, digits, _)")
+    if len(name) > 40:
+        raise ConfigError(f"export: name '{name}' is longer than 40 characters")
+    if name.startswith(("casadi", "_")):
+        raise ConfigError(f"export: name '{name}' may not start with 'casadi' or '_'")
+    return name
+
+
+def exact_literal(x: float) -> str:
+    """A C double literal that parses back to exactly ``x`` (shortest round trip)."""
+    x = float(x)
+    if not math.isfinite(x):
+        raise ConfigError(f"export: cannot write the non-finite number {x} into C")
+    text = repr(x)
+    if "e" not in text and "." not in text:
+        text += ".0"
+    return text
+
+
+def reference_function(trajectory: Any, name: str) -> tuple[ca.Function | None, str]:
+    """``<name>_ref(t) -> (q_d, qd_dot, qd_ddot, qd_dddot)`` and a note, or (None, why).
+
+    Only the exact classes :class:`~rledctl.model.trajectory.Sinusoid` and
+    :class:`~rledctl.model.trajectory.PointToPoint` are traced (a subclass may evaluate
+    differently); their constants are computed with NumPy exactly as ``evaluate`` does.
+    """
+    from rledctl.model.trajectory import PointToPoint, Sinusoid
+
+    t = ca.SX.sym("t")
+    if type(trajectory) is Sinusoid:
+        outs = _sinusoid(trajectory, t)
+        note = "sinusoid q_d = offset + A·sin(2πf·t + φ)"
+    elif type(trajectory) is PointToPoint:
+        outs = _point_to_point(trajectory, t)
+        note = (
+            f"septic point-to-point through {trajectory.waypoints.shape[0]} waypoints "
+            f"from t = {trajectory.t_start:g} s to {trajectory.duration:g} s"
+        )
+    else:
+        kind = type(trajectory).__name__ if trajectory is not None else "no"
+        return None, (
+            f"a {kind} trajectory cannot be traced into C: only {name}_step_ref "
+            "(the reference given at each sample) is generated"
+        )
+    outs = [ca.densify(ca.reshape(ca.SX(o), -1, 1)) for o in outs]
+    fn = ca.Function(
+        f"{name}_reference", [t], outs, ["t"], ["q_d", "qd_dot", "qd_ddot", "qd_dddot"]
+    )
+    return fn, note
+
+
+def _sinusoid(traj, t):
+    omega = 2.0 * np.pi * traj.frequency
+    a = traj.amplitude
+    c1 = a * omega  # the products evaluate() forms before multiplying by sin/cos
+    c2 = -a * omega**2
+    c3 = -a * omega**3
+    arg = t * ca.DM(omega) + ca.DM(traj.phase)
+    s, c = ca.sin(arg), ca.cos(arg)
+    return ca.DM(traj.offset) + ca.DM(a) * s, ca.DM(c1) * c, ca.DM(c2) * s, ca.DM(c3) * c
+
+
+def _point_to_point(traj, t):
+    knots, T = traj.knots, traj.durations
+    wp = traj.waypoints
+    K = T.size  # segments
+
+    def pick(values):  # the value of segment seg = clip(searchsorted(knots, t, right) − 1)
+        out = ca.DM(values[0])
+        for j in range(1, K):
+            out = ca.if_else(t >= knots[j], ca.DM(values[j]), out)
+        return out
+
+    knot = pick(knots[:K])
+    Tk = pick(T)
+    T2 = pick(T**2)
+    T3 = pick(T**3)
+    start, end = pick(wp[:K]), pick(wp[1:])
+    tau = (t - knot) / Tk
+    tau = ca.if_else(tau < 0.0, 0.0, tau)  # np.clip(·, 0, 1) as in ops.clip
+    tau = ca.if_else(tau > 1.0, 1.0, tau)
+    t2 = tau * tau
+    t3 = t2 * tau
+    t4 = t3 * tau
+    s = t4 * (35.0 + tau * (-84.0 + tau * (70.0 - 20.0 * tau)))
+    ds = t3 * (140.0 + tau * (-420.0 + tau * (420.0 - 140.0 * tau)))
+    dds = t2 * (420.0 + tau * (-1680.0 + tau * (2100.0 - 840.0 * tau)))
+    ddds = tau * (840.0 + tau * (-5040.0 + tau * (8400.0 - 4200.0 * tau)))
+    delta = end - start
+    return (
+        (1.0 - s) * start + s * end,
+        delta * ds / Tk,
+        delta * dds / T2,
+        delta * ddds / T3,
+    )
+
+
+@dataclass(frozen=True)
+class GainMap:
+    """The raw gains of an embedded-current law and the parameters they determine.
+
+    Attributes:
+        fields: the gains (``gamma``, ``kappa``, ``Gamma`` (n,), ``sigma``, ``eta`` (3,),
+            [``boundary_layer``], ``zero_w``), with the law's values as defaults.
+        targets: the parameter names ``fn`` computes, in its output order.
+        fn: ``<name>_gains(g) -> (params of targets, concatenated)``.
+        check: max relative difference to ``law.parameters()`` at the defaults.
+    """
+
+    fields: tuple[Field, ...]
+    targets: tuple[str, ...]
+    fn: ca.Function
+    check: float
+
+    @property
+    def size(self) -> int:
+        return _size(self.fields)
+
+
+def gain_map(law: Law, name: str) -> tuple[GainMap | None, str]:
+    """The raw-gains → parameters map of the redesign and su1995 (module docstring).
+
+    Returns (None, why) for other laws, or when the map does not reproduce
+    ``law.parameters()`` (then the parameters are still settable one by one).
+    """
+    from rledctl.control.hybrid import HybridAdaptiveRobust
+    from rledctl.control.su1995 import Su1995
+
+    if type(law) not in (HybridAdaptiveRobust, Su1995):
+        return None, f"law '{law.name}' has no gains map: set its parameters directly"
+    g, Ts = law.gains, float(law.Ts)
+    values: dict[str, np.ndarray] = {
+        "gamma": np.array([g.gamma]),
+        "kappa": np.array([g.kappa]),
+        "Gamma": np.asarray(law.Gamma, float),
+        "sigma": np.array([g.sigma]),
+        "eta": np.asarray(g.eta, float),
+    }
+    if g.boundary_layer is not None:
+        values["boundary_layer"] = np.array([g.boundary_layer])
+    values["zero_w"] = np.array([1.0 if g.w_bar0 == "zero_w" else 0.0])
+    fields = _fields(values, "gain", law.name)
+    sym = {f.name: ca.SX.sym(f"g_{f.name}", f.size) for f in fields}
+    gamma, kappa, Gamma = sym["gamma"], sym["kappa"], sym["Gamma"]
+    a, b = 2.0 * gamma, -2.0 * gamma**3
+    g2_Gamma = gamma * gamma * Gamma
+    derived: dict[str, Any] = {
+        "e_aTs": ca.exp(-a * Ts),
+        "c_hold": b * (-ca.expm1(-a * Ts)) / a,
+        "c_ramp": b * (a * Ts + ca.expm1(-a * Ts)) / (a * a * Ts),
+        "gamma_sq": gamma * gamma,
+        "w_bar0": ca.if_else(sym["zero_w"], -gamma * gamma, 0.0),
+        "Ts_over_gamma": Ts / gamma,
+        "kappa": kappa,
+        "sigma": sym["sigma"],
+        "minus_g2_Gamma": -g2_Gamma,
+        "g2_Gamma_g2_kappa": g2_Gamma * (gamma * gamma + kappa),
+        "eta_Ts": sym["eta"] * Ts,
+        "two_g3_Gamma": 2.0 * gamma**3 * Gamma,
+        "two_gamma": 2.0 * gamma,
+        "gamma": gamma,
+        "g2_Gamma": g2_Gamma,
+    }
+    if "boundary_layer" in sym:
+        derived["inv_eps"] = 1.0 / sym["boundary_layer"]
+    params = law.parameters()
+    targets = tuple(k for k in params if k in derived)
+    fn = ca.Function(
+        f"{name}_gain_map",
+        [ca.vertcat(*sym.values())],
+        [ca.densify(ca.vertcat(*[ca.reshape(ca.SX(derived[k]), -1, 1) for k in targets]))],
+        ["g"],
+        ["p"],
+    )
+    got = np.asarray(fn(_concat(fields))).ravel()
+    want = np.concatenate([np.atleast_1d(np.asarray(params[k], float)) for k in targets])
+    if got.size != want.size:
+        return None, "the gains map does not match the law's parameter sizes"
+    scale = np.maximum(np.abs(want), 1e-300)
+    err = float(np.max(np.abs(got - want) / scale, initial=0.0))
+    if not err <= 1e-13:
+        return None, (
+            f"the gains map differs from law.parameters() by {err:.1e} relative: "
+            "set the parameters directly"
+        )
+    return GainMap(fields, targets, fn, err), "ok"
+
 
 #: The reference inputs of a law, after its measurements (each (n,) except t).
 REFERENCE = ("t", "q_d", "qd_dot", "qd_ddot", "qd_dddot")
+
+
 #: The outputs of ``<name>_law``, in order.
 OUTPUTS = ("u", "x_next", "I_d", "alpha_hat", "delta_hat")
 

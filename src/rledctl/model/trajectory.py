@@ -29,24 +29,13 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from rledctl.errors import ConfigError
-from rledctl.model.spline import MAX_CSV_BYTES, SplineTrajectory
+from rledctl.model.spline import SplineTrajectory
 from rledctl.model.trajectory_base import (
-    DERIVATIVE_NAMES,
     Derivatives,
     Trajectory,
-    check_within_limits,
 )
 
-__all__ = [
-    "DERIVATIVE_NAMES",
-    "Trajectory",
-    "Sinusoid",
-    "PointToPoint",
-    "SplineTrajectory",
-    "trajectory_from_config",
-    "check_within_limits",
-    "MAX_CSV_BYTES",
-]
+__all__ = ["Sinusoid", "PointToPoint", "trajectory_from_config"]
 
 
 class Sinusoid(Trajectory):

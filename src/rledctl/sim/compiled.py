@@ -37,6 +37,7 @@ VM with one warning when there is no compiler) and drives it chunk by chunk.
 
 from __future__ import annotations
 
+import functools
 import time
 from dataclasses import dataclass, field
 from typing import Any
@@ -44,41 +45,350 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from rledctl.sim.chunks import Layout, closed_loop_chunk
-from rledctl.sim.compiled_build import (
-    FLAGS,
-    INLINE_ABA_MAX,
-    SIGNALS,
-    ClosedLoop,
-    build_closed_loop,
-    native_flags,
-)
-from rledctl.sim.loop import (
-    Progress,
-    RunLog,
-    divergence_cause,
-    run_info,
-)
+from rledctl.control.law import Law, check_layout
+from rledctl.control.ops import CASADI
+from rledctl.errors import ConfigError
+from rledctl.sim.integrator import ExponentialRK4
+from rledctl.sim.loop import Progress, RunLog, closed_loop_sample, divergence_cause, run_info
+from rledctl.sim.plant import rled_residual
 from rledctl.sim.results import SimResult
 from rledctl.sim.system import Setup
 from rledctl.symbolic.codegen import compile_function
+from rledctl.symbolic.dynamics import aba_function, snapped_model
 
 __all__ = [
     "ClosedLoop",
-    "CompiledLoop",
     "FLAGS",
     "INLINE_ABA_MAX",
-    "Layout",
-    "SAMPLES_PER_CALL",
     "SIGNALS",
     "build_closed_loop",
     "native_flags",
+    "Layout",
+    "Packer",
     "closed_loop_chunk",
+    "CompiledLoop",
+    "SAMPLES_PER_CALL",
     "compile_loop",
     "fill_reference",
     "log_chunk",
     "run_compiled",
 ]
+
+
+#: C compiler flags: -O3 plus hidden visibility (with the export macro kept), so CasADi's
+#: small helpers (casadi_sq, casadi_fabs, ...) are inlined instead of PLT calls, and no fused
+#: multiply-add contraction and no fast-math, so the C computes exactly what CasADi's VM
+#: computes (the replay of a block in the VM reproduces the compiled run bit for bit). The
+#: library is built on the machine that runs it: :func:`native_flags` adds this CPU's
+#: ``-march`` (resolved to its name, so the cache key tells CPUs apart).
+FLAGS: tuple[str, ...] = (
+    "-O3",
+    "-fPIC",
+    "-shared",
+    "-ffp-contract=off",
+    "-fvisibility=hidden",
+    "-DGCC_HASCLASSVISIBILITY",
+)
+
+
+@functools.cache
+def native_flags() -> tuple[str, ...]:
+    """``("-march=<this CPU>",)`` as gcc resolves ``-march=native`` (empty if it cannot)."""
+    import shutil
+    import subprocess
+
+    cc = shutil.which("gcc") or shutil.which("cc")
+    if cc is None:
+        return ()
+    try:
+        out = subprocess.run(
+            [cc, "-march=native", "-Q", "--help=target"],
+            capture_output=True,
+            text=True,
+            timeout=20,
+            check=True,
+        ).stdout
+    except (OSError, subprocess.SubprocessError):
+        return ()
+    for line in out.splitlines():
+        parts = line.split()
+        if len(parts) == 2 and parts[0] == "-march=" and parts[1].replace("-", "").isalnum():
+            return (f"-march={parts[1]}",)
+    return ()
+
+
+#: Symbolic ABAs up to this many instructions are expanded into the step at each use;
+#: larger ones are one C function called 4·substeps times (less code: faster to compile
+#: and, for 6–7 dof arms, faster to run since the step then fits the instruction cache).
+INLINE_ABA_MAX = 600
+
+
+#: The logged signals y of a sample, in order (see :func:`rledctl.sim.loop.closed_loop_sample`).
+SIGNALS = ("x", "I_des", "u", "alpha_hat", "delta_hat", "u_variation")
+
+
+@dataclass(eq=False)
+class ClosedLoop:
+    """One sample of the whole loop as an SX Function, and how to read its vectors.
+
+    Attributes:
+        step: ``step(X, r, p) → (X_next, y)`` (module docstring).
+        state, params, signals: layouts of X, p and y.
+        p_value: the numbers of p for this setup.
+        x0_controller: X at sample 0 after x (flags, the law's initial state, code 0).
+        controller: registry name of the law.
+        n, log_every: joints, samples per logged sample.
+        integrator: the plant step (its substeps and joint groups).
+    """
+
+    step: ca.Function
+    state: Layout
+    params: Layout
+    signals: Layout
+    p_value: np.ndarray
+    x0_controller: np.ndarray
+    controller: str
+    n: int
+    integrator: ExponentialRK4
+    log_every: int
+
+    @property
+    def substeps(self) -> int:
+        """Exponential RK4 steps per sample."""
+        return self.integrator.substeps
+
+    @property
+    def n_r(self) -> int:
+        """Size of r: t, q_d, q̇_d, q̈_d, q_d⁽³⁾, ν (5n + 1,)."""
+        return 5 * self.n + 1
+
+    def initial_state(self, q0: np.ndarray, q_dot0: np.ndarray, I0: np.ndarray) -> np.ndarray:
+        """X at sample 0 from the plant's q0 [rad], q̇0 [rad/s] and I0 [A]."""
+        x = [np.asarray(v, float).ravel() for v in (q0, q_dot0, I0)]
+        return np.concatenate(x + [self.x0_controller])
+
+
+def build_closed_loop(
+    setup: Setup, inline_dynamics: bool | None = None, parametric_plant: bool = False
+) -> ClosedLoop:
+    """The :class:`ClosedLoop` of a setup: step Function, layouts and parameter values.
+
+    Args:
+        setup: a :class:`~rledctl.sim.system.Setup` whose controller is a
+            :class:`~rledctl.control.law.Law`.
+        inline_dynamics: expand the ABA at each of its 4·substeps uses, or call it as one C
+            function; None: expand it if it has at most :data:`INLINE_ABA_MAX` instructions.
+        parametric_plant: the plant's inertial parameters and rotor inertias are inputs (p)
+            instead of constants, so every plant of the same robot (scaled inertias, payloads,
+            J) shares one library — what a sweep over plant uncertainty wants; the constant
+            form is faster per sample (ur5: 1606 vs 2227 ABA instructions).
+
+    Raises:
+        ConfigError: the controller is not a Law (a plain Python controller: use
+            backend='python'), or the law reads an undeclared input or a free symbol.
+    """
+    plant, law, s = setup.plant, setup.controller, setup.settings
+    if not isinstance(law, Law):
+        name = getattr(law, "name", type(law).__name__)
+        raise ConfigError(
+            f"backend 'compiled' runs laws (rledctl.control.Law); controller '{name}' is a "
+            "plain Python controller: use backend='python' or write it as a Law"
+        )
+    n = plant.n
+    integrator = setup.integrator
+    values = setup.parameter_values()
+    S, P = Packer("X"), Packer("p")
+    x0_law = law.initial_state()
+    X = {
+        "x": S.add("x", np.zeros(3 * n)),
+        "first": S.add("first", 1.0),  # 1 at sample 0 (initialise, no update), 0 after
+        "u_prev": S.add("u_prev", np.zeros(n)),
+        "u_variation": S.add("u_variation", np.zeros(n)),
+        "law": {k: S.add("law." + k, v) for k, v in x0_law.items()},
+        "divergence": S.add("divergence", 0.0),
+    }
+    p = {
+        sec: {k: P.add(f"{sec}.{k}", v) for k, v in values[sec].items()} for sec in ("loop", "law")
+    }
+    r = ca.SX.sym("r", 5 * n + 1)
+    ref = {"t": r[0]}
+    for i, k in enumerate(("q_d", "qd_dot", "qd_ddot", "qd_dddot")):
+        ref[k] = r[1 + i * n : 1 + (i + 1) * n]
+    nu = r[1 + 4 * n :]
+    p["integrator"] = {k: P.add("integrator." + k, v) for k, v in values["integrator"].items()}
+    P_block = integrator.matrix(CASADI, p["integrator"]["P"], "P")
+    rhs = _plant_rhs(plant, P, values["plant"], P_block, inline_dynamics, parametric_plant)
+    X_next, out = closed_loop_sample(CASADI, law, X, ref, nu, p, rhs, integrator)
+    check_layout(law, X_next["law"], x0_law)
+    flat = [X_next["x"], X_next["first"], X_next["u_prev"], X_next["u_variation"]]
+    flat += [X_next["law"][k] for k in x0_law] + [X_next["divergence"]]
+    sig = [(k, ca.SX(out[k]) if not isinstance(out[k], ca.SX) else out[k]) for k in SIGNALS]
+    try:
+        step = ca.Function(
+            "rledctl_cl_step",
+            [S.sym, r, P.sym],
+            [ca.vertcat(*flat), ca.vertcat(*[v for _, v in sig])],
+            ["X", "r", "p"],
+            ["X_next", "y"],
+            {"cse": True},  # common subexpressions once (the same operations: same values)
+        )
+    except RuntimeError as exc:
+        if "free" not in str(exc):
+            raise
+        raise ConfigError(
+            f"law '{law.name}' uses symbols that are not its declared inputs {law.inputs}, "
+            "state or parameters (CasADi: free variables)"
+        ) from None
+    return ClosedLoop(
+        step=step,
+        state=S.layout,
+        params=P.layout,
+        signals=Layout(tuple((name, int(v.numel())) for name, v in sig)),
+        p_value=P.value,
+        x0_controller=S.value[3 * n :],
+        controller=law.name,
+        n=n,
+        integrator=integrator,
+        log_every=int(s.log_every),
+    )
+
+
+def _plant_rhs(plant, P, plant_values, P_block, inline: bool | None, parametric: bool = False):
+    """The q̈ residual N(x) of eqs. (1)–(2) (:func:`~rledctl.sim.plant.rled_residual`) with the
+    symbolic ABA on the plant's model and the plant's parameters added to p (``plant.*``)."""
+    aba = aba_function(snapped_model(plant.model), "rledctl_cl_aba", parametric=parametric)
+    if not (aba.n_instructions() <= INLINE_ABA_MAX if inline is None else inline):
+        args = aba.sx_in()
+        aba = ca.Function(aba.name(), args, aba.call(args), {"never_inline": True})
+    if parametric:
+        inertia_values, armature_values = plant.inertial_parameters()
+        inertias = P.add("plant.inertias", inertia_values)
+        armature = P.add("plant.armature", armature_values)
+        dynamics = aba
+
+        def aba(q, q_dot, tau):
+            return dynamics(q, q_dot, tau, inertias, armature)
+
+    pp = {k: P.add("plant." + k, v) for k, v in plant_values.items()}
+    pp["P"] = P_block
+
+    def rhs(x):
+        return rled_residual(CASADI, x, aba, pp)
+
+    return rhs
+
+
+@dataclass(frozen=True)
+class Layout:
+    """Named consecutive fields of a flat vector (the loop state X, parameters p, signals y)."""
+
+    fields: tuple[tuple[str, int], ...]
+
+    @property
+    def size(self) -> int:
+        return sum(size for _, size in self.fields)
+
+    @property
+    def slices(self) -> dict[str, slice]:
+        out, start = {}, 0
+        for name, size in self.fields:
+            out[name] = slice(start, start + size)
+            start += size
+        return out
+
+
+class Packer:
+    """A flat symbolic vector built field by field, with a numeric value per field."""
+
+    def __init__(self, prefix: str):
+        self.prefix = prefix
+        self.params: dict[str, ca.SX] = {}
+        self._fields: list[tuple[str, int]] = []
+        self._values: list[np.ndarray] = []
+
+    def add(self, name: str, value) -> ca.SX:
+        if name in self.params:
+            raise ValueError(f"{self.prefix}: field {name} added twice")
+        v = np.atleast_1d(np.asarray(value, dtype=float)).ravel()
+        self.params[name] = ca.SX.sym(f"{self.prefix}_{name}", v.size)
+        self._fields.append((name, v.size))
+        self._values.append(v)
+        return self.params[name]
+
+    @property
+    def sym(self) -> ca.SX:
+        return ca.vertcat(*self.params.values())
+
+    @property
+    def layout(self) -> Layout:
+        return Layout(tuple(self._fields))
+
+    @property
+    def value(self) -> np.ndarray:
+        return np.concatenate(self._values)
+
+
+def closed_loop_chunk(
+    step: ca.Function, log_every: int, blocks: int, base: int = 10
+) -> ca.Function:
+    """``chunk(X0, R, p) → (X_end, Z)``: ``blocks`` blocks of ``log_every`` samples, in MX.
+
+    R is (n_r, S) with S = blocks·log_every, column k the r of sample k; p is shared by every
+    call; Z is (size X + size y, blocks): column j is X at the start of block j and y of that
+    block's first sample (the logged one). The other samples run a silent step (X only).
+    Calls are nested at most ``base`` per level, so the C holds the step once.
+    """
+    if log_every < 1 or blocks < 1 or base < 2:
+        raise ValueError(f"closed_loop_chunk: log_every {log_every}, blocks {blocks}, base {base}")
+    X, r, p = step.mx_in()
+    X1, y = step(X, r, p)
+    block = ca.Function("rledctl_cl_block1", [X, r, p], [X1, ca.vertcat(X, y)])
+    if log_every > 1:
+        rest = _chain(step, log_every - 1, base, "rledctl_cl_silent", collect=False)
+        R = ca.MX.sym("R", step.size1_in(1), log_every)
+        first, others = ca.horzsplit(R, [0, 1, log_every])
+        X1, z = block(X, first, p)
+        X_end = rest.call([X1, others, p])[0]
+        block = ca.Function(f"rledctl_cl_block{log_every}", [X, R, p], [X_end, z])
+    return _chain(block, blocks, base, "rledctl_cl_chunk", collect=True)
+
+
+def _chain(
+    f: ca.Function, count: int, base: int, name: str, collect: bool, memo: dict | None = None
+) -> ca.Function:
+    """``F(X, R, p) → (X_end, Z)`` (or ``X_end`` alone if not ``collect``): ``count`` chained
+    calls of ``f(X, R_f, p) → (X', z)``, R split by columns, at most ``base`` calls per level."""
+    memo = {} if memo is None else memo
+    if count in memo:
+        return memo[count]
+    if count <= base:
+        parts = [(f, 1)] * count
+    else:
+        block = base
+        while block * base < count:
+            block *= base
+        reps, rest = divmod(count, block)
+        parts = [(_chain(f, block, base, name, collect, memo), block)] * reps
+        if rest:
+            parts.append((_chain(f, rest, base, name, collect, memo), rest))
+    m = f.size2_in(1)
+    X = ca.MX.sym("X", f.size1_in(0))
+    R = ca.MX.sym("R", f.size1_in(1), count * m)
+    p = ca.MX.sym("p", f.size1_in(2))
+    cuts = np.concatenate([[0], np.cumsum([c * m for _, c in parts])]).astype(int).tolist()
+    xk, zs = X, []
+    for (fn, _), piece in zip(parts, ca.horzsplit(R, cuts), strict=True):
+        res = fn.call([xk, piece, p])
+        xk = res[0]
+        if collect:
+            zs.append(res[1])
+    outs, names = [xk], ["X_end"]
+    if collect:
+        outs, names = [xk, ca.horzcat(*zs)], ["X_end", "Z"]
+    F = ca.Function(f"{name}{count}", [X, R, p], outs, ["X", "R", "p"], names)
+    memo[count] = F
+    return F
+
 
 #: Target samples per call of the compiled chunk (rounded to whole ``log_every`` blocks).
 SAMPLES_PER_CALL = 4000

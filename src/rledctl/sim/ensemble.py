@@ -9,7 +9,7 @@ generated function,
     ensemble(X0 (nX × N), R, P (np × N)) → (X_end (nX × N), Z (nZ × N·blocks)),
 
 in the ``"map"`` engine ``guarded.map(N)`` (CasADi ``Function.map``, serial) of the single
-run's chunk (:func:`~rledctl.sim.chunks.closed_loop_chunk`) behind a switch on the member's sticky
+run's chunk (:func:`~rledctl.sim.compiled.closed_loop_chunk`) behind a switch on the member's sticky
 divergence code: a member whose code is set (it diverged, or it is an unused slot) is not
 stepped at all (its X passes through), so diverged members stop costing time while the
 others run on. R, the per-sample reference (t, q_d, q̇_d, q̈_d, q_d⁽³⁾, ν), is passed once
@@ -19,7 +19,7 @@ for every member when they share the trajectory and have no current noise, else 
 (``parametric_plant=True``) gives for it, bit for bit (tests/test_ensemble.py); the driver
 (:func:`run_ensemble`) applies run_compiled's logging and divergence replay to each member.
 
-**Two engines.** (1) ``"lanes"`` (:mod:`rledctl.sim.lanes`), when the step is straight-line C
+**Two engines.** (1) ``"lanes"`` (:func:`compile_lanes`), when the step is straight-line C
 (the paper case; arms whose symbolic ABA is a called function are not) and R is shared:
 CasADi's C of the step with every statement a loop over 8 members, X and p lane-interleaved,
 r shared, which gcc vectorises — 2.1× fewer ns per member-sample, bit for bit the scalar
@@ -54,63 +54,603 @@ also holds the hash of the whole traced step (exact, at the cost of one trace pe
 :func:`simulate_many` groups scenarios by this key and runs each group of two or more as
 ensembles, the others alone.
 
-The structure key and the members' inputs are in :mod:`rledctl.sim.ensemble_structure`, the
-generated function and the members per call in :mod:`rledctl.sim.ensemble_function`; their
-names are re-exported here.
+The module reads top to bottom: the structure key and the members' inputs, the lane
+driver, the generated function and the members per call, then the runs.
 """
 
 from __future__ import annotations
 
+import ctypes
+import hashlib
+import json
+import re
 import time
 from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
+import casadi as ca
 import numpy as np
 
+from rledctl.control.law import Law
 from rledctl.errors import ConfigError
-from rledctl.sim.compiled import SIGNALS, build_closed_loop, fill_reference, log_chunk
-from rledctl.sim.ensemble_function import (  # re-exported: the ensemble's function
-    CALL_BUDGET,
-    LOG_BUDGET,
-    MAX_MEMBERS,
-    CompiledEnsemble,
-    capacity_for,
-    compile_ensemble,
-    ensemble_chunk,
-    member_limit,
+from rledctl.sim.compiled import (
+    FLAGS,
+    SAMPLES_PER_CALL,
+    SIGNALS,
+    ClosedLoop,
+    Layout,
+    build_closed_loop,
+    closed_loop_chunk,
+    fill_reference,
+    log_chunk,
+    native_flags,
 )
-from rledctl.sim.ensemble_structure import (  # re-exported: which runs share an ensemble
-    EnsembleMismatch,
-    _shared_reference,
-    member_inputs,
-    structure_key,
-)
-from rledctl.sim.loop import Progress, RunLog, run_info
+from rledctl.sim.loop import Progress, RunLog, loop_parameters, run_info
 from rledctl.sim.results import SimResult
 from rledctl.sim.system import Setup
+from rledctl.symbolic.codegen import compile_function
 
 __all__ = [
+    "EnsembleMismatch",
+    "member_inputs",
+    "structure_key",
+    "LANES",
+    "LanesChunk",
+    "compile_lanes",
+    "lanes_source",
     "CALL_BUDGET",
     "CompiledEnsemble",
-    "EnsembleMismatch",
-    "IDLE",
     "LOG_BUDGET",
     "MAX_MEMBERS",
     "capacity_for",
     "compile_ensemble",
     "ensemble_chunk",
-    "member_inputs",
     "member_limit",
+    "IDLE",
     "run_ensemble",
     "simulate_many",
-    "structure_key",
 ]
+
+
+class EnsembleMismatch(ConfigError):
+    """A run cannot join an ensemble: its structure differs from the ensemble's."""
+
+
+def structure_key(setup: Setup) -> str:
+    """A hash of everything of ``setup`` that the parametric loop's code depends on.
+
+    Runs with the same key trace to the same step (module docstring), so they can share an
+    ensemble; cheap (no tracing) for the built-in laws.
+
+    Raises:
+        ConfigError: the controller is not a Law (it has no compiled form).
+    """
+    plant, law, s = setup.plant, setup.controller, setup.settings
+    if not isinstance(law, Law):
+        raise ConfigError(
+            f"ensembles run laws (rledctl.control.Law); '{type(law).__name__}' is not one"
+        )
+    integrator = setup.integrator
+    loop_p = loop_parameters(s, setup.measurement, plant.robot.joint_types)
+    parts: dict[str, Any] = {
+        "law": [type(law).__module__, type(law).__qualname__, law.name, list(law.inputs)],
+        "law_p": _sizes(law.parameters()),
+        "law_x": _sizes(law.initial_state()),
+        "functions": {k: _function_hash(f) for k, f in sorted(law.functions.items())}
+        if hasattr(law, "functions")
+        else {},
+        "plant_p": _sizes(plant.parameters()),
+        "loop_p": _sizes(loop_p),
+        "kinematics": _kinematics_hash(plant),
+        "joint_types": list(plant.robot.joint_types),
+        "settings": [float(s.Ts), float(s.duration), int(s.log_every)],
+        "integrator": integrator.key(),  # substeps and joint groups: the step's structure
+    }
+    if not type(law).__module__.startswith("rledctl.control."):
+        step = build_closed_loop(setup, parametric_plant=True).step
+        parts["step"] = hashlib.sha256(step.serialize().encode()).hexdigest()
+    blob = json.dumps(parts, sort_keys=True)
+    return hashlib.sha256(blob.encode()).hexdigest()[:16]
+
+
+def member_inputs(loop: ClosedLoop, setup: Setup) -> tuple[np.ndarray, np.ndarray]:
+    """(X0, p) of ``setup`` in the layouts of ``loop`` (a parametric loop of the same
+    structure), computed without tracing: the numbers :func:`build_closed_loop` would put
+    in ``p_value`` and :meth:`ClosedLoop.initial_state` would give, bit for bit.
+
+    Raises:
+        EnsembleMismatch: a field of p or X is missing, extra or of another size, or the plant
+            integrator differs (substeps, joint groups).
+    """
+    plant, law = setup.plant, setup.controller
+    n = plant.n
+    integrator = setup.integrator
+    if integrator != loop.integrator:
+        raise EnsembleMismatch(
+            f"ensemble: {n} joints, {integrator.substeps} substeps, joint groups "
+            f"{integrator.groups} vs the ensemble's {loop.n}, {loop.substeps}, "
+            f"{loop.integrator.groups}"
+        )
+    values: dict[str, Any] = {
+        f"{section}.{k}": v
+        for section, fields in setup.parameter_values().items()
+        for k, v in fields.items()
+    }
+    values["plant.inertias"], values["plant.armature"] = plant.inertial_parameters()
+    p = _assemble(loop.params, values, "p")
+    z = np.zeros(n)
+    state: dict[str, Any] = {
+        "x": setup.x0(),
+        "first": 1.0,
+        "u_prev": z,
+        "u_variation": z,
+        "divergence": 0.0,
+    }
+    for k, v in law.initial_state().items():
+        state["law." + k] = v
+    return _assemble(loop.state, state, "X"), p
+
+
+def _shared_reference(setups: Sequence[Setup]) -> bool:
+    """Whether one R serves every run: no current noise and equal trajectories."""
+    if any(float(s.measurement.current_noise_std) != 0.0 for s in setups):
+        return False
+    first = setups[0].trajectory
+    return all(_same_object_state(first, s.trajectory) for s in setups[1:])
+
+
+def _same_object_state(a: Any, b: Any) -> bool:
+    if a is b:
+        return True
+    if type(a) is not type(b) or not hasattr(a, "__dict__"):
+        return False
+    da, db = vars(a), vars(b)
+    if da.keys() != db.keys():
+        return False
+    for k, va in da.items():
+        vb = db[k]
+        if isinstance(va, np.ndarray) or isinstance(vb, np.ndarray):
+            if not (
+                isinstance(va, np.ndarray)
+                and isinstance(vb, np.ndarray)
+                and va.shape == vb.shape
+                and va.dtype == vb.dtype
+                and np.array_equal(va, vb)
+            ):
+                return False
+        elif isinstance(va, (int, float, str, bool, type(None), tuple)):
+            if type(va) is not type(vb) or va != vb:
+                return False
+        elif not _same_object_state(va, vb):
+            return False
+    return True
+
+
+def _assemble(layout: Layout, values: Mapping[str, Any], what: str) -> np.ndarray:
+    names = [name for name, _ in layout.fields]
+    if set(names) != set(values):
+        missing = sorted(set(names) - set(values))
+        extra = sorted(set(values) - set(names))
+        raise EnsembleMismatch(f"ensemble: {what} fields differ (missing {missing}, extra {extra})")
+    out = np.empty(layout.size)
+    for (name, size), sl in zip(layout.fields, layout.slices.values(), strict=True):
+        v = np.atleast_1d(np.asarray(values[name], dtype=float)).ravel()
+        if v.size != size:
+            raise EnsembleMismatch(f"ensemble: {what}.{name} has {v.size} values, not {size}")
+        out[sl] = v
+    return out
+
+
+def _sizes(values: Mapping[str, Any]) -> list:
+    return [[k, int(np.asarray(v).size)] for k, v in values.items()]
+
+
+_FUNCTION_HASHES: dict[int, tuple[Any, str]] = {}
+
+
+def _function_hash(fn: Any) -> str:
+    """Hash of a law's model function by its serialised CasADi form (cached per object)."""
+    hit = _FUNCTION_HASHES.get(id(fn))
+    if hit is not None and hit[0] is fn:
+        return hit[1]
+    f = fn.casadi_function() if hasattr(fn, "casadi_function") else fn
+    digest = hashlib.sha256(f.serialize().encode()).hexdigest()
+    if len(_FUNCTION_HASHES) > 256:
+        _FUNCTION_HASHES.clear()
+    _FUNCTION_HASHES[id(fn)] = (fn, digest)
+    return digest
+
+
+def _kinematics_hash(plant) -> str:
+    """Hash of what the parametric ABA bakes in: parents, joint types, axes, placements
+    (snapped as the symbolic ABA snaps them) and gravity of the plant's model."""
+    from rledctl.symbolic.dynamics import snapped_model
+
+    model = snapped_model(plant.model)
+    h = hashlib.sha256()
+    h.update(np.asarray(model.parents, dtype=np.int64).tobytes())
+    for i in range(1, model.njoints):
+        h.update(model.joints[i].shortname().encode())
+        h.update(np.asarray(model.jointPlacements[i].homogeneous, float).tobytes())
+    h.update(np.asarray(model.gravity.linear, float).tobytes())
+    from rledctl.symbolic.rnea import joint_subspaces
+
+    for S in joint_subspaces(model):
+        h.update(np.asarray(S, float).tobytes())
+    return h.hexdigest()
+
+
+#: Members per vector lane group. 8 doubles: one AVX-512 register or two AVX2 ones; 8 was
+#: 6 % faster per member-sample than 4 on the paper case and compiles in half the time
+#: (~2 s); a group smaller than 8 fills the other lanes with copies.
+LANES = 8
+
+
+_DECL = re.compile(r"^casadi_real (a\d+(?:, a\d+)*);$")
+
+
+_OUTPUT = re.compile(r"^if \(res\[(\d+)\]!=0\) res\[\1\]\[(\d+)\]=(a\d+);$")
+
+
+_ASSIGN = re.compile(r"^(a\d+)=(.*);$")
+
+
+_INPUT = re.compile(r"arg\[(\d+)\]\? arg\[\1\]\[(\d+)\] : 0")
+
+
+_IDENT = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
+
+
+_NUMBER = re.compile(r"(?<![A-Za-z0-9_.])\d+\.?\d*(?:[eE][-+]?\d+)?")
+
+
+#: Identifiers an expression may hold (besides work variables and the rewritten inputs).
+_ALLOWED = {
+    "casadi_sq",
+    "casadi_sign",
+    "casadi_fabs",
+    "casadi_fmin",
+    "casadi_fmax",
+    "sqrt",
+    "sin",
+    "cos",
+    "tan",
+    "exp",
+    "log",
+    "tanh",
+    "floor",
+    "ceil",
+    "fabs",
+    "fmin",
+    "fmax",
+    "atan2",
+    "pow",
+    "asin",
+    "acos",
+    "atan",
+    "sinh",
+    "cosh",
+    "expm1",
+    "log1p",
+    "erf",
+    "l",
+}
+
+
+def lanes_source(step: ca.Function, lanes: int = LANES, i_div: int = -1, log_every: int = 1):
+    """The C source of the lane step and its chunk driver, or None (module docstring).
+
+    ``step(X, r, p) → (X_next, y)`` as :class:`~rledctl.sim.compiled.ClosedLoop` has it;
+    ``i_div`` is the index of the divergence code in X; ``log_every`` samples per block.
+    """
+    cg = ca.CodeGenerator(f"{step.name()}.c", {"with_header": False, "casadi_real": "double"})
+    cg.add(step)
+    src = cg.dump()
+    start = src.find("static int casadi_f0(")
+    if start < 0 or src.find("static int casadi_f1(") >= 0:
+        return None  # more than one function: the step calls another one
+    helpers_at = src.find("casadi_real casadi_")
+    helpers = src[helpers_at : src.find("/* Configuration")] if helpers_at >= 0 else ""
+    if helpers_at > start:
+        helpers = ""
+    body = src[src.find("{", start) + 1 : src.find("\n  return 0;\n}", start)]
+    n_in = [step.nnz_in(i) for i in range(3)]
+    n_out = [step.nnz_out(j) for j in range(2)]
+    L = int(lanes)
+    out: list[str] = []
+    for raw in body.splitlines():
+        line = raw.strip()
+        if not line:
+            continue
+        m = _DECL.match(line)
+        if m:
+            names = m.group(1).split(", ")
+            out.append("  casadi_real " + ", ".join(f"{a}[{L}]" for a in names) + ";")
+            continue
+        m = _OUTPUT.match(line)
+        if m:
+            k, j, a = m.groups()
+            out.append(f"  for (l = 0; l < {L}; ++l) res{k}[{j} * {L} + l] = {a}[l];")
+            continue
+        m = _ASSIGN.match(line)
+        if m is None:
+            return None
+        target, expr = m.groups()
+
+        def _arg(mm: re.Match) -> str:
+            i, j = int(mm.group(1)), int(mm.group(2))
+            if i == 1:
+                return f"r[{j}]"  # the reference: one for every member
+            return f"arg{i}[{j} * {L} + l]"
+
+        expr = _INPUT.sub(_arg, expr)
+        expr = re.sub(r"\b(a\d+)\b", r"\1[l]", expr)
+        for ident in _IDENT.findall(_NUMBER.sub("", expr)):
+            if ident not in _ALLOWED and not re.fullmatch(r"a\d+|arg[02]|r", ident):
+                return None
+        out.append(f"  for (l = 0; l < {L}; ++l) {target}[l] = {expr};")
+    helpers = helpers.replace("casadi_real casadi_", "static inline casadi_real casadi_")
+    nX, nr, nP = n_in
+    ny = n_out[1]
+    nZ = nX + ny
+    return f"""/* rledctl: the closed-loop step on {L} lanes (sim/lanes.py) */
+#include <math.h>
+#include <string.h>
+#define casadi_real double
+{helpers}
+static void lane_step(const casadi_real* arg0, const casadi_real* r, const casadi_real* arg2,
+                      casadi_real* res0, casadi_real* res1) {{
+  int l;
+{chr(10).join(out)}
+}}
+
+#define L {L}
+#define NX {nX}
+#define NR {nr}
+#define NP {nP}
+#define NY {ny}
+#define NZ {nZ}
+#define IDIV {int(i_div)}
+#define LE {int(log_every)}
+
+__attribute__((visibility("default")))
+int rledctl_lanes_chunk(long N, long blocks, const double* X0, const double* R,
+                        const double* P, double* Xe, double* Z) {{
+  casadi_real XL[NX * L], XN[NX * L], PL[NP * L], YL[NY * L];
+  long g, m, j, b, s;
+  int l, src[L], live[L], any;
+  for (g = 0; g < N; g += L) {{
+    any = -1;
+    for (l = 0; l < L; ++l) {{
+      m = g + l;
+      live[l] = m < N && X0[m * NX + IDIV] == 0;
+      if (live[l] && any < 0) any = l;
+    }}
+    for (l = 0; l < L; ++l) {{
+      m = g + l;
+      if (m < N && !live[l]) {{  /* idle: X passes through, Z is zero */
+        memcpy(Xe + m * NX, X0 + m * NX, sizeof(double) * NX);
+        memset(Z + m * blocks * NZ, 0, sizeof(double) * blocks * NZ);
+      }}
+    }}
+    if (any < 0) continue;
+    for (l = 0; l < L; ++l) src[l] = live[l] ? (int)(g + l) : (int)(g + any);
+    for (l = 0; l < L; ++l) {{
+      for (j = 0; j < NX; ++j) XL[j * L + l] = X0[src[l] * NX + j];
+      for (j = 0; j < NP; ++j) PL[j * L + l] = P[src[l] * NP + j];
+    }}
+    for (b = 0; b < blocks; ++b) {{
+      for (s = 0; s < LE; ++s) {{
+        lane_step(XL, R + (b * LE + s) * NR, PL, XN, YL);
+        if (s == 0) {{
+          for (l = 0; l < L; ++l) {{
+            if (!live[l]) continue;
+            double* z = Z + ((g + l) * blocks + b) * NZ;
+            for (j = 0; j < NX; ++j) z[j] = XL[j * L + l];
+            for (j = 0; j < NY; ++j) z[NX + j] = YL[j * L + l];
+          }}
+        }}
+        memcpy(XL, XN, sizeof(XL));
+      }}
+    }}
+    for (l = 0; l < L; ++l) {{
+      if (!live[l]) continue;
+      for (j = 0; j < NX; ++j) Xe[(g + l) * NX + j] = XL[j * L + l];
+    }}
+  }}
+  return 0;
+}}
+"""
+
+
+@dataclass(eq=False)
+class LanesChunk:
+    """The compiled lane driver: ``chunk(X, R, P, X_end, Z)`` on C-contiguous arrays."""
+
+    library: Path
+    lanes: int
+    blocks: int
+    _fn: object = None
+
+    def __post_init__(self) -> None:
+        dll = ctypes.CDLL(str(self.library))
+        fn = dll.rledctl_lanes_chunk
+        ptr = ctypes.c_void_p
+        fn.argtypes = [ctypes.c_long, ctypes.c_long, ptr, ptr, ptr, ptr, ptr]
+        fn.restype = ctypes.c_int
+        self._dll, self._fn = dll, fn
+
+    def __call__(self, X, R, P, X_end, Z) -> None:
+        for a in (X, R, P, X_end, Z):
+            assert a.dtype == np.float64 and a.flags.c_contiguous
+        self._fn(X.shape[0], self.blocks, *(a.ctypes.data for a in (X, R, P, X_end, Z)))
+
+
+def compile_lanes(
+    step: ca.Function,
+    i_div: int,
+    log_every: int,
+    blocks: int,
+    flags: tuple[str, ...],
+    lanes: int = LANES,
+) -> LanesChunk | None:
+    """Compile (cached by content, like every generated library) the lane driver of
+    ``step``; None if its C is not straight-line code or there is no compiler."""
+    source = lanes_source(step, lanes, i_div, log_every)
+    if source is None:
+        return None
+    from rledctl.symbolic.codegen import build_library  # the one cache and compiler policy
+
+    x = ca.SX.sym("x")
+    name = ca.Function("rledctl_lanes", [x], [x])  # names the cached library
+    lib = build_library(name, source, flags, None)
+    return None if lib is None else LanesChunk(lib, int(lanes), int(blocks))
+
+
+#: Most members in one ensemble call (module docstring).
+MAX_MEMBERS = 32
+
+
+#: Bytes all members' logs of one ensemble may take together (held until it ends).
+LOG_BUDGET = 512 * 2**20
+
+
+#: Bytes of one call's Z and stacked R together.
+CALL_BUDGET = 64 * 2**20
+
+
+def ensemble_chunk(
+    loop: ClosedLoop, blocks: int, members: int, shared_r: bool = True
+) -> ca.Function:
+    """``ensemble(X, R, P) → (X_end, Z)``: ``members`` guarded chunks of ``blocks`` blocks.
+
+    X (nX × N) and P (np × N) hold one member per column; R is (n_r × S), one for all, if
+    ``shared_r``, else (n_r × N·S), member j's samples in columns j·S … (j+1)·S − 1; Z is
+    (nZ × N·blocks), member j's blocks in columns j·blocks …. A member whose divergence code
+    (X's ``divergence`` field) is nonzero is not stepped: X_end = X, its Z is zero.
+    """
+    chunk = closed_loop_chunk(loop.step, loop.log_every, blocks)
+    X, R, p = chunk.mx_in()
+    i_div = loop.state.slices["divergence"].start
+    nZ = chunk.size1_out(1)
+    idle = ca.Function("rledctl_ens_idle", [X, R, p], [X, ca.MX.zeros(nZ, blocks)])
+    switch = ca.Function.conditional("rledctl_ens_switch", [chunk], idle)
+    guarded = ca.Function(
+        "rledctl_ens_member",
+        [X, R, p],
+        switch.call([X[i_div], X, R, p]),
+        ["X", "R", "p"],
+        ["X_end", "Z"],
+    )
+    return guarded.map(f"rledctl_ens{members}", "serial", members, [1] if shared_r else [], [])
+
+
+@dataclass(eq=False)
+class CompiledEnsemble:
+    """The ensemble function of a structure, compiled (or CasADi's VM as fallback).
+
+    Attributes:
+        loop: the :class:`~rledctl.sim.compiled.ClosedLoop` (parametric) of the structure.
+        chunk: ``ensemble(X, R, P) → (X_end, Z)``: :func:`ensemble_chunk` (engine
+            ``"map"``) or the lane driver of :func:`compile_lanes` (engine ``"lanes"``).
+        members: member slots N per call (``"lanes"``: any number, up to this one).
+        blocks: logged blocks per member and call.
+        shared_r: R is one (S, n_r) array for every member (else (N·S, n_r)).
+        compiled, build_time_s: as :class:`~rledctl.sim.compiled.CompiledLoop`.
+        engine: ``"lanes"`` (CasADi's C of the step on 8 members at once) or ``"map"``.
+    """
+
+    loop: ClosedLoop
+    chunk: Any
+    members: int
+    blocks: int
+    shared_r: bool
+    compiled: bool
+    build_time_s: float
+    engine: str = "map"
+    _buffer: Any = field(default=None, repr=False)
+
+    @property
+    def samples(self) -> int:
+        return self.blocks * self.loop.log_every
+
+    def __call__(self, X: np.ndarray, R: np.ndarray, P: np.ndarray, X_end, Z) -> None:
+        """One call in place: X, P (N, ·), R (S or N·S, n_r), Z (N·blocks, nZ), C-contiguous."""
+        if self.engine == "lanes":
+            self.chunk(X, R, P, X_end, Z)
+            return
+        if not self.compiled:
+            X_dm, Z_dm = self.chunk(X.T, R.T, P.T)
+            X_end[:] = np.asarray(X_dm).T
+            Z[:] = np.asarray(Z_dm).T
+            return
+        if self._buffer is None:
+            self._buffer = self.chunk.buffer()
+        buf, run = self._buffer
+        for i, a in enumerate((X, R, P)):
+            buf.set_arg(i, memoryview(a))
+        buf.set_res(0, memoryview(X_end))
+        buf.set_res(1, memoryview(Z))
+        run()
+
+
+def member_limit(loop: ClosedLoop, settings, shared_r: bool = True) -> int:
+    """Most members per call for this loop and run length (module docstring): bounded by
+    :data:`LOG_BUDGET`, :data:`CALL_BUDGET` and :data:`MAX_MEMBERS`, a power of two."""
+    steps = int(round(settings.duration / settings.Ts))
+    sig = loop.signals.slices
+    width = 1 + 5 * loop.n + sum(sig[k].stop - sig[k].start for k in ("alpha_hat", "delta_hat"))
+    log_bytes = 8 * width * (steps // loop.log_every + 2)
+    blocks = max(1, -(-SAMPLES_PER_CALL // loop.log_every))
+    call_bytes = 8 * blocks * (loop.state.size + loop.signals.size)
+    if not shared_r:
+        call_bytes += 8 * blocks * loop.log_every * loop.n_r
+    limit = min(MAX_MEMBERS, LOG_BUDGET // max(log_bytes, 1), CALL_BUDGET // max(call_bytes, 1))
+    return 1 << (max(int(limit), 1).bit_length() - 1)
+
+
+def capacity_for(count: int, limit: int = MAX_MEMBERS) -> int:
+    """Member slots for ``count`` runs: the smallest power of two ≥ count, at most ``limit``."""
+    slots = 1
+    while slots < min(count, limit):
+        slots *= 2
+    return min(slots, limit)
+
+
+def compile_ensemble(
+    setup: Setup,
+    members: int,
+    shared_r: bool = True,
+    samples: int = SAMPLES_PER_CALL,
+    flags: tuple[str, ...] | None = None,
+    loop: ClosedLoop | None = None,
+    lanes: bool = True,
+) -> CompiledEnsemble:
+    """Trace ``setup``'s parametric loop (or take ``loop``) and compile its ensemble
+    (cached by content, as every generated library): with ``lanes`` and a shared R the lane
+    driver (:func:`compile_lanes`) when the step is straight-line C, else the guarded
+    chunk mapped over ``members`` slots (:func:`ensemble_chunk`)."""
+    t0 = time.perf_counter()
+    loop = loop or build_closed_loop(setup, parametric_plant=True)
+    blocks = max(1, -(-int(samples) // loop.log_every))
+    flags = FLAGS + native_flags() if flags is None else flags
+    if lanes and shared_r:
+        i_div = loop.state.slices["divergence"].start
+        fast = compile_lanes(loop.step, i_div, loop.log_every, blocks, flags)
+        if fast is not None:
+            dt = time.perf_counter() - t0
+            return CompiledEnsemble(loop, fast, int(members), blocks, True, True, dt, "lanes")
+    fn = ensemble_chunk(loop, blocks, int(members), shared_r)
+    lib = compile_function(fn, flags)
+    return CompiledEnsemble(
+        loop, lib, int(members), blocks, shared_r, lib is not fn, time.perf_counter() - t0
+    )
+
 
 #: Divergence code of an unused member slot (any nonzero code makes a member idle).
 IDLE = -1.0
-
-
-# --------------------------------------------------------------------------- running
 
 
 def run_ensemble(
@@ -329,11 +869,11 @@ def simulate_many(
     return out  # type: ignore[return-value]
 
 
-# --------------------------------------------------------------------------- helpers
-
 #: This process's traced loops and compiled ensembles by (structure key, slots, shared R):
 #: a sweep worker that runs several ensemble tasks of one structure builds them once.
 _RUNNERS: dict[tuple, Any] = {}
+
+
 _RUNNERS_KEPT = 8
 
 

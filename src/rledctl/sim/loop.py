@@ -41,7 +41,6 @@ from rledctl.sim.integrator import (
     ExponentialRK4,
     choose_joint_groups,
     joint_groups,
-    rk4,
 )
 
 __all__ = [
@@ -54,11 +53,8 @@ __all__ = [
     "divergence_cause",
     "divergence_code",
     "encoder_quantum",
-    "ExponentialRK4",
-    "joint_groups",
     "loop_parameters",
     "measure",
-    "rk4",
     "run_info",
     "integrator_for",
     "substeps_for",

@@ -175,7 +175,7 @@ class RLEDPlant:
 
     def rk4_step(self, x: np.ndarray, u: np.ndarray, h: float) -> np.ndarray:
         """One classical Runge–Kutta step of length h [s] with u held constant."""
-        from rledctl.sim.loop import rk4
+        from rledctl.sim.integrator import rk4
 
         return rk4(self.state_derivative, x, u, h, 1)
 

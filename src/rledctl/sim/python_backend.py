@@ -11,7 +11,7 @@ import numpy as np
 
 from rledctl.control.law import Law, check_layout
 from rledctl.control.ops import NUMPY
-from rledctl.model.trajectory import Trajectory
+from rledctl.model.trajectory_base import Trajectory
 from rledctl.sim.loop import (
     LoopSettings,
     Measurement,

@@ -8,14 +8,17 @@ dict; :meth:`SimResult.save` writes ``results.npz``, ``metrics.json``, ``info.js
 temporary sibling directory renamed into place when complete, and :meth:`SimResult.load`
 reads the first and third back after checking the manifest (an interrupted or mixed
 directory is refused with one line). The directory's mechanics (atomic replacement, the
-manifest, JSON-able values) are in :mod:`rledctl.sim.result_files`.
+manifest, JSON-able values) come first in this module.
 """
 
 from __future__ import annotations
 
+import hashlib
 import json
 import math
+import os
 import shutil
+import tempfile
 import uuid
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
@@ -27,25 +30,141 @@ import numpy as np
 from numpy.typing import NDArray
 
 from rledctl.errors import ConfigError, DivergenceError
-from rledctl.sim.result_files import (
-    MANIFEST,
-    MANIFEST_FORMAT,
-    _check_manifest,
-    _check_replaceable,
-    _digest,
-    _jsonable,
-    _replace_dir,
-    _write_json,
-    check_writable_result_dir,
-    jsonable,
-)
+from rledctl.formats import jsonable
 
-__all__ = ["MANIFEST", "SimResult", "PI_SLACK", "check_writable_result_dir", "jsonable"]
+__all__ = ["MANIFEST", "MANIFEST_FORMAT", "check_writable_result_dir", "SimResult", "PI_SLACK"]
+
+
+#: The file :meth:`SimResult.save` writes last: every file of the result, its size and hash.
+MANIFEST = "manifest.json"
+
+
+MANIFEST_FORMAT = "rledctl-result-1"
+
+
+#: Extensions of files a result directory holds; one the manifest does not list is a mix.
+_RESULT_SUFFIXES = (".npz", ".json", ".csv", ".png")
+
+
+def check_writable_result_dir(directory: str | Path, force: bool = False) -> Path:
+    """Check, before a run, that a result can be saved to ``directory``; return it.
+
+    The directory must not exist, or be empty, or (with ``force``) be a saved result (it
+    is replaced by the next :meth:`SimResult.save`); its nearest existing ancestor must be
+    a writable directory. Raises :class:`ConfigError` with one line saying which and what to do.
+    """
+    out = Path(directory)
+    empty_dir = out.is_dir() and not out.is_symlink() and not any(out.iterdir())
+    if (out.exists() or out.is_symlink()) and not empty_dir:
+        if not force:
+            what = "a saved result" if (out / MANIFEST).is_file() else "it exists"
+            raise ConfigError(
+                f"{out}: {what}; not overwritten (pass --force to replace it, or choose "
+                "another --out)"
+            )
+        _check_replaceable(out)
+    parent = out.parent
+    while not parent.exists():
+        parent = parent.parent
+    if not parent.is_dir():
+        raise ConfigError(f"{out}: cannot write the result: {parent} is not a directory")
+    try:  # a real probe: permissions, read-only file systems, /proc, ... (os.access is not)
+        os.rmdir(tempfile.mkdtemp(prefix=".rledctl-probe-", dir=parent))
+    except OSError as exc:
+        raise ConfigError(
+            f"{out}: cannot write the result: {parent}: {exc.strerror or exc}"
+        ) from None
+    return out
+
+
+def _check_replaceable(out: Path) -> None:
+    """``out`` may be replaced by a save: absent, empty, or a result directory."""
+    if out.is_symlink() or (out.exists() and not out.is_dir()):
+        raise ConfigError(f"{out}: exists and is not a directory; a result is not written over it")
+    if out.is_dir() and any(out.iterdir()) and not (out / MANIFEST).is_file():
+        if not (out / "results.npz").is_file():  # a result from before manifests is replaced
+            raise ConfigError(
+                f"{out}: a non-empty directory that is not a saved result; not replaced "
+                "(choose another output directory)"
+            )
+
+
+def _replace_dir(tmp: Path, out: Path, run_id: str) -> None:
+    """Rename the complete ``tmp`` to ``out``; an old ``out`` is moved aside, then deleted."""
+    old = None
+    if out.exists():
+        old = out.parent / f".{out.name}.old-{run_id}"
+        os.rename(out, old)
+    try:
+        os.rename(tmp, out)
+    except BaseException:
+        if old is not None:  # put the old result back
+            os.rename(old, out)
+        raise
+    if old is not None:
+        shutil.rmtree(old, ignore_errors=True)
+
+
+def _check_manifest(src: Path) -> str:
+    """Check ``src`` against its manifest (complete, one run); return the run id."""
+    path = src / MANIFEST
+    if not path.is_file():
+        raise ConfigError(
+            f"{src}: no {MANIFEST}: an incomplete save (interrupted) or not written by "
+            "SimResult.save; rerun the simulation"
+        )
+    try:
+        manifest = json.loads(path.read_text())
+        files, run_id = manifest["files"], str(manifest["run_id"])
+        assert isinstance(files, dict)
+    except (json.JSONDecodeError, KeyError, TypeError, AssertionError):
+        raise ConfigError(f"{path}: not a result manifest") from None
+    for name, expected in files.items():
+        f = src / name
+        if not f.is_file():
+            raise ConfigError(f"{src}: incomplete result: {name} (listed in {MANIFEST}) is missing")
+        if not isinstance(expected, dict) or _digest(f) != {
+            "size": expected.get("size"),
+            "sha256": expected.get("sha256"),
+        }:
+            raise ConfigError(
+                f"{src}: {name} is not the file of this run (size or SHA-256 differs from "
+                f"{MANIFEST}): a mixed or modified directory"
+            )
+    stray = sorted(
+        p.name
+        for p in src.iterdir()
+        if p.is_file()
+        and p.suffix in _RESULT_SUFFIXES
+        and p.name not in files
+        and p.name != MANIFEST
+    )
+    if stray:
+        raise ConfigError(
+            f"{src}: {stray[0]} is not part of the saved run (not in {MANIFEST}): a mixed directory"
+        )
+    return run_id
+
+
+def _digest(path: Path) -> dict[str, Any]:
+    h = hashlib.sha256()
+    with path.open("rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            h.update(block)
+    return {"size": path.stat().st_size, "sha256": h.hexdigest()}
+
+
+def _write_json(path: Path, obj: Any) -> None:
+    path.write_text(json.dumps(jsonable(obj), indent=2) + "\n")
+
 
 #: Slack [same unit as α̂] allowed when checking θ_min ≤ α̂ ≤ θ_max (round-off of Proj).
 PI_SLACK = 1e-12
 
+
 _ARRAYS = ("t", "q", "q_des", "I", "I_des", "u", "alpha_hat", "delta_hat")
+
+
 _BOUNDS = ("theta_min", "theta_max")
 
 
@@ -169,7 +288,7 @@ class SimResult:
         out["t_end"] = t_end
         out["wall_time_s"] = self.info.get("wall_time_s")
         out["n_samples"] = int(N)
-        return _jsonable(out)
+        return jsonable(out)
 
     def save(
         self,
@@ -222,7 +341,7 @@ class SimResult:
         arrays = {name: getattr(self, name) for name in (*_ARRAYS, *_BOUNDS)}
         np.savez(out / "results.npz", joint_names=np.array(self.joint_names, dtype=str), **arrays)
         _write_json(out / "metrics.json", self.metrics)
-        _write_json(out / "info.json", {**_jsonable(self.info), "run_id": run_id})
+        _write_json(out / "info.json", {**jsonable(self.info), "run_id": run_id})
         blocks = ("q", "q_des", "I", "I_des", "u")
         header = ["t"] + [f"{b}_{name}" for b in blocks for name in self.joint_names]
         table = np.column_stack([self.t, *(getattr(self, b) for b in blocks)])

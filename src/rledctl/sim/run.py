@@ -17,12 +17,11 @@ from dataclasses import replace
 import numpy as np
 
 from rledctl.errors import ConfigError
-from rledctl.sim.loop import LoopSettings, Measurement
-from rledctl.sim.python_backend import run_closed_loop, run_python
+from rledctl.sim.python_backend import run_python
 from rledctl.sim.results import SimResult
 from rledctl.sim.system import Setup
 
-__all__ = ["BACKENDS", "LoopSettings", "Measurement", "run_closed_loop", "run_setup", "simulate"]
+__all__ = ["BACKENDS", "run_setup", "simulate"]
 
 #: The backends ``simulate`` knows.
 BACKENDS = ("compiled", "python")

@@ -39,7 +39,8 @@ from rledctl import yamlio
 from rledctl.errors import ConfigError, RledError
 from rledctl.model.actuators import load_actuators
 from rledctl.model.robot import RobotModel
-from rledctl.model.trajectory import check_within_limits, trajectory_from_config
+from rledctl.model.trajectory import trajectory_from_config
+from rledctl.model.trajectory_base import check_within_limits
 from rledctl.sim.loop import LoopSettings, Measurement
 from rledctl.sim.plant import RLEDPlant
 from rledctl.sim.scenario_build import (

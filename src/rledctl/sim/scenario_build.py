@@ -18,7 +18,7 @@ import numpy as np
 from rledctl.errors import ConfigError, RledError
 from rledctl.model.actuators import ActuatorSet
 from rledctl.model.robot import RobotModel, load_robot
-from rledctl.model.trajectory import Trajectory
+from rledctl.model.trajectory_base import Trajectory
 from rledctl.sim.plant import Payload, PlantDeviations
 from rledctl.sim.scenario_spec import (
     ControllerSpec,

@@ -9,7 +9,7 @@ import numpy as np
 
 from rledctl.model.actuators import ActuatorSet
 from rledctl.model.robot import RobotModel
-from rledctl.model.trajectory import Trajectory
+from rledctl.model.trajectory_base import Trajectory
 from rledctl.sim.integrator import ExponentialRK4
 from rledctl.sim.loop import (
     LoopSettings,

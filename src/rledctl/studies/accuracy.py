@@ -24,17 +24,10 @@ from typing import Any
 import numpy as np
 
 from rledctl.control.ops import NUMPY
-from rledctl.sim.integrator import I_TOLERANCE, Q_TOLERANCE, ExponentialRK4
-from rledctl.sim.loop import rk4
+from rledctl.sim.integrator import I_TOLERANCE, Q_TOLERANCE, ExponentialRK4, rk4
 from rledctl.sim.system import Setup
 
-__all__ = [
-    "I_TOLERANCE",
-    "Q_TOLERANCE",
-    "accuracy_probe",
-    "integration_error",
-    "within_tolerance",
-]
+__all__ = ["accuracy_probe", "integration_error", "within_tolerance"]
 
 
 def integration_error(

@@ -27,31 +27,646 @@
 For controllers other than ``hybrid``/``hybrid_fixed`` only ``build`` and the Ts/L/R
 findings apply; ``hybrid_analysis`` says so.
 
-The record lives in :mod:`rledctl.studies.check_report`, the findings for every controller in
-:mod:`rledctl.studies.check_plant` and those of the redesign in
-:mod:`rledctl.studies.check_hybrid`; :class:`Finding` and :class:`CheckReport` are re-exported here.
+The module reads top to bottom: the record (:class:`Finding`, :class:`CheckReport` and their
+formatting), the findings of every controller (build, holding, URDF limits, timing, the plant
+step's accuracy), those of the redesign (gain design, theorem, Π, δ, current loop, stability,
+peak current), then :func:`check_scenario` and :func:`quick_check`, which collect them.
 """
 
 from __future__ import annotations
 
+import math
 import time
+from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
+import pinocchio as pin
 
+from rledctl.control.gains import theorem_conditions
 from rledctl.control.hybrid import HybridAdaptiveRobust
-from rledctl.sim.scenario import Scenario, load_scenario
-from rledctl.studies.check_hybrid import _hybrid_findings, _stability_findings
-from rledctl.studies.check_plant import (
-    _accuracy_finding,
-    _build_finding,
-    _holding_finding,
-    _timing_findings,
-    _urdf_limits_finding,
-)
-from rledctl.studies.check_report import CheckReport, Finding
+from rledctl.formats import format_value, jsonable
+from rledctl.sim.loop import substeps_for
+from rledctl.sim.scenario import Scenario, Setup, load_scenario
+from rledctl.studies.stability import sampled_data_eigenvalues
 
-__all__ = ["CheckReport", "Finding", "accuracy_warning", "check_scenario", "quick_check"]
+__all__ = [
+    "LEVELS",
+    "CheckReport",
+    "Finding",
+    "RK4_REAL_LIMIT",
+    "RESOLUTION_FRACTION",
+    "accuracy_warning",
+    "check_scenario",
+    "quick_check",
+]
+
+
+LEVELS = ("pass", "warn", "fail")
+
+
+@dataclass(frozen=True)
+class Finding:
+    """One checked item: ``level`` is ``"pass"``, ``"warn"`` or ``"fail"``.
+
+    ``value`` and ``bound`` are the compared numbers (units in ``message``; None if the
+    item has none); ``details`` holds further numbers for ``--json``.
+    """
+
+    name: str
+    level: str
+    value: Any
+    bound: Any
+    message: str
+    details: dict = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        if self.level not in LEVELS:
+            raise ValueError(f"Finding.level must be one of {LEVELS}, got {self.level!r}")
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-able fields (arrays as lists, non-finite numbers as strings)."""
+        return jsonable(
+            {
+                "name": self.name,
+                "level": self.level,
+                "value": self.value,
+                "bound": self.bound,
+                "message": self.message,
+                "details": self.details,
+            }
+        )
+
+
+@dataclass
+class CheckReport:
+    """The findings of :func:`check_scenario`; ``ok`` is True when none is ``"fail"``."""
+
+    scenario: str
+    path: str | None
+    controller: str
+    findings: list[Finding]
+    wall_time_s: float = 0.0
+
+    @property
+    def ok(self) -> bool:
+        return all(f.level != "fail" for f in self.findings)
+
+    def counts(self) -> dict[str, int]:
+        """Number of findings per level."""
+        return {lv: sum(f.level == lv for f in self.findings) for lv in LEVELS}
+
+    def finding(self, name: str) -> Finding:
+        """The finding called ``name`` (KeyError if absent)."""
+        for f in self.findings:
+            if f.name == name:
+                return f
+        raise KeyError(f"no finding '{name}' (have: {', '.join(f.name for f in self.findings)})")
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-able report: scenario, controller, ok, counts and every finding."""
+        return jsonable(
+            {
+                "scenario": self.scenario,
+                "path": self.path,
+                "controller": self.controller,
+                "ok": self.ok,
+                "counts": self.counts(),
+                "wall_time_s": self.wall_time_s,
+                "findings": [f.to_dict() for f in self.findings],
+            }
+        )
+
+    def format(self) -> str:
+        """Human-readable text: a header, one line per finding, a summary line."""
+        where = f" ({self.path})" if self.path else ""
+        lines = [f"check {self.scenario}{where}, controller {self.controller}"]
+        width = max((len(f.name) for f in self.findings), default=0)
+        for f in self.findings:
+            text = " ".join(f.message.split())  # one line, whatever the message holds
+            lines.append(f"  {f.level.upper():4s}  {f.name.ljust(width)}  {text}")
+        c = self.counts()
+        verdict = "ok" if self.ok else "FAILED"
+        lines.append(
+            f"{verdict}: {c['pass']} pass, {c['warn']} warn, {c['fail']} fail "
+            f"({self.wall_time_s:.2f} s)"
+        )
+        return "\n".join(lines)
+
+
+def _show(x) -> str:
+    if isinstance(x, (str, bool)) or x is None:
+        return str(x)
+    return _vec(x)
+
+
+def _vec(a) -> str:
+    return format_value(np.asarray(a, float), 3, zero_below=1e-12)
+
+
+def _s(s: complex) -> str:
+    s = complex(s)
+    if abs(s.imag) < 1e-9:
+        return f"{s.real:+.4g}"
+    return f"{s.real:+.4g} ± {abs(s.imag):.4g}j"
+
+
+def _complex(s: complex) -> list[float]:
+    return [float(complex(s).real), float(complex(s).imag)]
+
+
+RK4_REAL_LIMIT = 2.785  # RK4 is stable for real λh ∈ [−2.785, 0]
+
+
+def _build_finding(setup: Setup, controller: str) -> Finding:
+    """The scenario built: robot, actuators, trajectory inside the joint limits."""
+    robot, traj, s = setup.robot, setup.trajectory, setup.settings
+    b = traj.bounds(s.duration, samples=2001)
+    msg = (
+        f"{robot.name}: n = {robot.n} ({', '.join(robot.joint_names)}), actuators "
+        f"{Path(setup.actuators.source).name}, controller {controller}, Ts = {s.Ts:g} s; "
+        f"q_d within the joint limits over [0, {s.duration:g}] s; max|q̇_d| = "
+        f"{_vec(b['qd_dot'])} rad/s, max|q̈_d| = {_vec(b['qd_ddot'])} rad/s², "
+        f"max|q_d⁽³⁾| = {_vec(b['qd_dddot'])} rad/s³"
+    )
+    return Finding("build", "pass", robot.n, None, msg, {k: v for k, v in b.items()})
+
+
+def _timing_findings(setup: Setup) -> list[Finding]:
+    """Ts against min L/R of eq. (2); the plant step against its integrator's stability region."""
+    act, s, plant = setup.actuators, setup.settings, setup.plant
+    tau_e = np.asarray(act.L) / np.asarray(act.R)  # electrical time constants [s]
+    tmin = float(np.min(tau_e))
+    ratio = s.Ts / tmin
+    level = "pass" if ratio <= 1.0 else "warn"
+    msg = (
+        f"Ts = {s.Ts:g} s = {ratio:.3g} × min L/R = {tmin:.3g} s "
+        f"({1 / ratio:.3g} samples per electrical time constant)"
+    )
+    if level == "warn":
+        msg += ": the current is not resolved by the controller's samples"
+    out = [Finding("electrical_time_constant", level, s.Ts, tmin, msg, {"L_over_R": tau_e})]
+
+    substeps = substeps_for(s, plant)
+    h = s.Ts / substeps
+    q_star = setup.trajectory.evaluate(0.0)[0]
+    # the exponential RK4 integrates the electromechanics A of its joint groups exactly: what
+    # its stages see, and what limits the step, is the rest J − A of the Jacobian
+    integrator = setup.integrator
+    A = integrator.plant_linear_part(plant, setup.q0)
+    lam = np.linalg.eigvals(_plant_jacobian(plant, q_star) - A)
+    lam_h = np.abs(lam) * h
+    worst = float(np.max(lam_h))
+    amp = np.abs(_rk4_amplification(lam * h))
+    unstable = bool(np.any((amp > 1.0 + 1e-12) & (lam.real < 0.0)))
+    if unstable or worst > RK4_REAL_LIMIT:
+        level = "fail"
+        note = ": beyond RK4's stability region, the simulated plant diverges numerically"
+    elif worst > 0.5:
+        level, note = "warn", ": stable but coarse (max|λ|h ≤ 0.5 resolves the fastest mode)"
+    else:
+        level, note = "pass", ""
+    msg = (
+        f"plant step h = Ts/{substeps} = {h:.3g} s (exponential RK4, the electromechanics "
+        f"exact{_groups(integrator.groups, plant.robot.joint_names)}): max|λ|·h = {worst:.3g} "
+        f"for the fastest open-loop mode of the rest, |λ| = {float(np.max(np.abs(lam))):.4g} "
+        f"1/s at q_d(0) "
+        f"(RK4 stable for |λh| ≤ {RK4_REAL_LIMIT} on the real axis){note}"
+    )
+    out.append(Finding("rk4_substep", level, worst, RK4_REAL_LIMIT, msg, {"substeps": substeps}))
+    return out
+
+
+def _accuracy_finding(setup: Setup) -> Finding:
+    """The plant step's error over the start-up against a fine-step RK4 (:func:`~rledctl.
+    studies.accuracy.accuracy_probe`): ``warn`` naming the substeps that would meet the
+    tolerance when the scenario's do not (the simulation, not the controller, is off)."""
+    from rledctl.sim.integrator import I_TOLERANCE, Q_TOLERANCE
+    from rledctl.studies.accuracy import accuracy_probe
+
+    try:
+        probe = accuracy_probe(setup)
+    except RuntimeError as exc:  # the start-up itself diverged: the stability findings say why
+        return Finding("integration_accuracy", "warn", None, None, f"not measured: {exc}")
+    e, m = probe["error"], probe["error"]["substeps"]
+    msg = (
+        f"plant integration over the first {1e3 * probe['duration']:.3g} ms at Ts/{m}: "
+        f"max|Δq| = {e['q']:.2g} rad, max|ΔI| = {e['I']:.2g} A against RK4 at "
+        f"Ts/{e['reference_substeps']} (tolerance {Q_TOLERANCE:g} rad, {I_TOLERANCE:g} A)"
+    )
+    if probe["within"]:
+        level = "pass"
+    elif probe["suggested_substeps"] is not None:
+        level, k = "warn", probe["suggested_substeps"]
+        s = probe["suggested_error"]
+        msg += (
+            f": set simulation.substeps: {k} ({s['q']:.2g} rad, {s['I']:.2g} A; "
+            f"{4 * k} ABAs per sample instead of {4 * m})"
+        )
+    else:
+        level = "warn"
+        msg += ": not met with up to 8 substeps; lower Ts"
+    details = {"error": e, "suggested_substeps": probe["suggested_substeps"]}
+    return Finding("integration_accuracy", level, e["I"], I_TOLERANCE, msg, details)
+
+
+def _holding_finding(setup: Setup) -> Finding:
+    """Can every motor hold the arm against gravity within its voltage limit (eqs. (1)–(2)
+    at rest), along q_d and over the joint ranges? ``fail`` naming the joint if not."""
+    from rledctl.studies.sizing import holding_problems
+
+    q_traj = setup.trajectory.evaluate(np.linspace(0.0, setup.settings.duration, 101))[0]
+    along = holding_problems(setup.robot, setup.actuators, q_traj)
+    if along:
+        return Finding("holding", "fail", len(along), 0, "along q_d: " + "; ".join(along))
+    anywhere = holding_problems(setup.robot, setup.actuators)
+    if anywhere:
+        msg = "along q_d every motor holds the arm; elsewhere in the range: " + "; ".join(anywhere)
+        return Finding("holding", "warn", len(anywhere), 0, msg)
+    limit = np.asarray(setup.actuators.voltage_limit, float)
+    what = "within the voltage limit" if np.all(np.isfinite(limit)) else "(no voltage limit)"
+    if np.any(np.isfinite(setup.actuators.current_limit)):
+        what += " and the current ratings"
+    return Finding(
+        "holding", "pass", 0, 0, f"every motor holds the arm against gravity {what} over its range"
+    )
+
+
+def _urdf_limits_finding(setup: Setup, samples: int = 201) -> Finding:
+    """q̇_d against the URDF's velocity limits, the predicted joint torques (link side: the
+    true plant's RNEA along q_d, plus friction) against its effort limits; warn per joint."""
+    robot, plant = setup.robot, setup.plant
+    t = np.linspace(0.0, setup.settings.duration, samples)
+    q_d, qd_dot, qd_ddot, _ = setup.trajectory.evaluate(t)
+    model = plant.model.copy()
+    model.armature = np.zeros(model.nv)
+    data = model.createData()
+    tau = np.array(
+        [
+            pin.rnea(model, data, qp, v, a)
+            for qp, v, a in zip(robot.to_pin_q(q_d), qd_dot, qd_ddot, strict=True)
+        ]
+    )
+    tau = tau + plant.friction(qd_dot)
+    v_need, tau_need = np.max(np.abs(qd_dot), axis=0), np.max(np.abs(tau), axis=0)
+    v_lim = np.asarray(robot.velocity_limit, float)
+    e_lim = np.asarray(robot.effort_limit, float)
+    problems = []
+    for what, need, lim, unit in (
+        ("velocity", v_need, v_lim, "rad/s"),
+        ("effort", tau_need, e_lim, "N·m"),
+    ):
+        for i in np.flatnonzero(np.isfinite(lim) & (lim > 0) & (need > lim)):
+            problems.append(
+                f"joint '{robot.joint_names[i]}': the run needs {need[i]:.3g} {unit} > URDF "
+                f"{what} limit {lim[i]:.3g} {unit}"
+            )
+    known = int(np.sum(np.isfinite(v_lim) & (v_lim > 0)) + np.sum(np.isfinite(e_lim) & (e_lim > 0)))
+    details = {"max_qd_dot": v_need, "max_torque": tau_need}
+    if problems:
+        msg = "; ".join(problems) + " (link-side torque: D q̈_d + B q̇_d + G + friction)"
+        return Finding("urdf_limits", "warn", len(problems), 0, msg, details)
+    if not known:
+        msg = "the URDF gives no velocity or effort limits: nothing to compare"
+        return Finding("urdf_limits", "pass", 0, 0, msg, details)
+    ratio_v = np.where(np.isfinite(v_lim) & (v_lim > 0), v_need / np.where(v_lim > 0, v_lim, 1), 0)
+    ratio_e = np.where(
+        np.isfinite(e_lim) & (e_lim > 0), tau_need / np.where(e_lim > 0, e_lim, 1), 0
+    )
+    msg = (
+        f"q_d within the URDF's velocity limits (at most {100 * float(np.max(ratio_v)):.3g} %) "
+        f"and the predicted joint torques within its effort limits (at most "
+        f"{100 * float(np.max(ratio_e)):.3g} %)"
+    )
+    return Finding("urdf_limits", "pass", 0, 0, msg, details)
+
+
+def _plant_jacobian(plant, q: np.ndarray) -> np.ndarray:
+    """∂ẋ/∂x of eqs. (1)–(2) at rest at q with the gravity current, u = R I (3n, 3n)."""
+    n = plant.n
+    q_pin = plant.robot.to_pin_q(q)
+    g = np.asarray(pin.computeGeneralizedGravity(plant.model, plant.model.createData(), q_pin))
+    I0 = g / np.asarray(plant.actuators.KN, float)
+    u = np.asarray(plant.actuators.R, float) * I0
+    x0 = np.concatenate([q, np.zeros(n), I0])
+    jac = np.empty((3 * n, 3 * n))
+    for j in range(3 * n):
+        d = 1e-6 * max(1.0, abs(x0[j]))
+        xp, xm = x0.copy(), x0.copy()
+        xp[j] += d
+        xm[j] -= d
+        jac[:, j] = (plant.state_derivative(xp, u) - plant.state_derivative(xm, u)) / (2 * d)
+    return jac
+
+
+def _rk4_amplification(z: np.ndarray) -> np.ndarray:
+    """RK4's stability function R(z) = 1 + z + z²/2 + z³/6 + z⁴/24."""
+    return 1 + z + z**2 / 2 + z**3 / 6 + z**4 / 24
+
+
+def _groups(groups, names) -> str:
+    """', {a, b} together' for the joint groups of more than one joint."""
+    coupled = ["{" + ", ".join(names[i] for i in g) + "}" for g in groups if len(g) > 1]
+    return f", {' and '.join(coupled)} together" if coupled else ", per joint"
+
+
+RESOLUTION_FRACTION = 0.25  # warn when ρTs/L exceeds this fraction of the typical current
+
+
+def _hybrid_findings(setup: Setup, ctrl: HybridAdaptiveRobust, points: int) -> list[Finding]:
+    gains, reg, act = ctrl.gains, setup.regressor, setup.actuators
+    n, Ts = setup.robot.n, setup.settings.Ts
+    out = [_gain_design_finding(setup, gains)]
+    # Theorem 1)
+    cond = theorem_conditions(gains)["conditions"]
+    c1 = cond[0]
+    out.append(
+        Finding(
+            "theorem_gamma",
+            "pass" if c1["holds"] else "warn",
+            c1["lhs"],
+            c1["rhs"],
+            c1["message"] + "; condition 2) (P, Q > 0, eq. (21)) needs [16]'s A: not checked",
+        )
+    )
+    # Π of eq. (11)
+    lo, hi, alpha0 = ctrl.theta_min, ctrl.theta_max, ctrl.alpha_hat0
+    alpha_true = np.asarray(reg.alpha_ak(setup.plant.model, act), float)
+    out.append(_in_box("alpha_hat0_in_pi", "α̂(0)", alpha0, lo, hi, reg.parameter_names))
+    out.append(
+        _in_box(
+            "alpha_true_in_pi",
+            "true α_ak (plant model, true K_N, J)",
+            alpha_true,
+            lo,
+            hi,
+            reg.parameter_names,
+            alpha0,
+        )
+    )
+    out.append(_delta_finding(act, gains))
+    # the current along the trajectory at q = q_d (w = 0, so İ_p = 0): in steady state
+    # I_d ≈ I = K_N⁻¹(Φa α_a + τ_f(q̇_d)), what the true plant needs (eqs. (1), (4), (5))
+    T = setup.settings.duration
+    t_grid = np.linspace(0.0, T, 401)
+    q_d, qd_dot, qd_ddot, _ = setup.trajectory.evaluate(t_grid)
+    I_ff = np.einsum("kip,p->ki", reg.phi_a(q_d, qd_dot, qd_ddot), alpha_true)  # (N, n) [A]
+    I_ff = I_ff + setup.plant.friction(qd_dot) / np.asarray(act.KN, float)
+    d1, d2, d3 = np.asarray(gains.delta_hat0, float)
+    rho = d2 * np.linalg.norm(I_ff, axis=1) + d3 * np.linalg.norm(qd_dot, axis=1)  # [V]
+    out += _current_findings(act, gains, Ts, rho, I_ff, t_grid)
+    # linearised sampled-data stability
+    t_pts = np.linspace(0.0, T, points)
+    rho_pts = np.interp(t_pts, t_grid, rho)
+    out += _stability_findings(setup, ctrl, alpha_true, t_pts, rho_pts)
+    out.append(_peak_finding(setup, gains, n))
+    return out
+
+
+def _gain_design_finding(setup: Setup, gains) -> Finding:
+    """The ``gains: auto`` design (control/gain_design.py) against the gains used: each
+    gain it would change, with its value, the given one and the design's formula."""
+    from rledctl.control.gain_design import DESIGNED, design_gains
+
+    s = setup.settings
+    d = design_gains(
+        setup.regressor, setup.robot, setup.actuators, setup.trajectory, s.Ts, duration=s.duration
+    )
+    used = gains.to_dict()
+    used["gamma_sq"] = gains.gamma_sq
+    changes = []
+    for name in DESIGNED:
+        a, b = d.gains[name], used.get(name)
+        if name == "Gamma":
+            b = gains.Gamma_diagonal(setup.robot.n).tolist()
+        same = (
+            a == b
+            if isinstance(a, (str, bool))
+            else np.allclose(np.asarray(a, float), np.asarray(b, float), rtol=1e-6, atol=0)
+        )
+        if not same:
+            changes.append(
+                f"{name}: given {_show(b)}, auto {_show(a)} ({d.explanations[name].formula})"
+            )
+    if not changes:
+        msg = "the gains are those of gains: auto (docs/gain_design.md)"
+    else:
+        msg = f"gains: auto would change {len(changes)} gain(s): " + "; ".join(changes)
+    if d.warnings:
+        msg += "; design notes: " + "; ".join(d.warnings)
+    return Finding("gain_design", "pass", len(changes), 0, msg, {"design": d.to_dict()})
+
+
+def _in_box(key, what, alpha, lo, hi, names, alpha0=None) -> Finding:
+    """Is α inside Π = [θ_min, θ_max] of eq. (11)? Names the component nearest a bound."""
+    width = np.where(hi > lo, hi - lo, 1.0)
+    margin = np.minimum(alpha - lo, hi - alpha) / width  # 0.5: centre, < 0: outside
+    i = int(np.argmin(margin))
+    inside = bool(np.all((alpha >= lo) & (alpha <= hi)))
+    rel = ""
+    if alpha0 is not None and alpha0[i] != 0.0:
+        rel = f", {alpha[i] / alpha0[i]:.3g} × α̂(0)"
+    where = "inside" if inside else "OUTSIDE"
+    msg = (
+        f"{what} {'∈' if inside else '∉'} Π: {int(np.sum(margin >= 0))}/{alpha.size} inside; "
+        f"nearest a bound: [{i}] '{names[i]}' = {alpha[i]:.4g}{rel}, Π = [{lo[i]:.4g}, "
+        f"{hi[i]:.4g}] ({where}, margin {margin[i]:+.2f} of the width)"
+    )
+    if not inside and alpha0 is not None:
+        msg += ": the theorem assumes α_ak ∈ Π (widen Π or fix α̂(0))"
+    return Finding(key, "pass" if inside else "warn", float(margin[i]), 0.0, msg, {"alpha": alpha})
+
+
+def _delta_finding(act, gains) -> Finding:
+    """δ of eq. (16) against the true deviations max|L−L0|, max|R−R0|, max|Ke−Ke0|."""
+    dev, delta = act.true_deviation(), np.asarray(act.delta, float)
+    dh0 = np.asarray(gains.delta_hat0, float)
+    ratio = np.where(delta > 0, dev / np.where(delta > 0, delta, 1.0), np.where(dev > 0, np.inf, 0))
+    names, units = ("L", "R", "Ke"), ("H", "Ω", "V·s/rad")
+    parts = [
+        f"max|{nm}−{nm}0| = {d:.3g} {'≤' if r <= 1 else '>'} δ{k + 1} = {b:.3g} {u}"
+        for k, (nm, u, d, b, r) in enumerate(zip(names, units, dev, delta, ratio, strict=True))
+    ]
+    covered = bool(np.all(ratio <= 1.0))
+    below = [f"δ̂{k + 1}" for k in range(3) if dh0[k] < delta[k]]
+    note = f"δ̂(0) = ({', '.join(f'{x:.3g}' for x in dh0)}) vs δ: " + (
+        f"{', '.join(below)}(0) below δ (η grows them)" if below else "δ̂(0) ≥ δ"
+    )
+    msg = "; ".join(parts) + f"; {note}"
+    if not covered:
+        msg += ": eq. (16) does not hold, the robust term of (17) may be too weak"
+    return Finding("delta_bounds", "pass" if covered else "warn", float(np.max(ratio)), 1.0, msg)
+
+
+def _current_findings(act, gains, Ts, rho, I_ff, t_grid) -> list[Finding]:
+    """ρTs/L per sample against the typical current; ε ≥ ρTs/(2L) with a boundary layer."""
+    L = np.asarray(act.L, float)
+    rho_max = float(np.max(rho))
+    step = rho_max * Ts / float(np.min(L))  # [A] per sample
+    I_typ = float(np.max(np.abs(I_ff)))
+    limit = np.asarray(act.voltage_limit, float) / np.asarray(act.R, float)
+    rated = (
+        f", stall current at the voltage limit {_vec(limit)} A"
+        if np.all(np.isfinite(limit))
+        else ""
+    )
+    bound = RESOLUTION_FRACTION * I_typ
+    level = "warn" if I_typ > 0 and step > bound else "pass"
+    msg = (
+        f"ρ = δ̂(0)·(‖İ_p‖, ‖I_d‖, ‖q̇_d‖) ≤ {rho_max:.3g} V along q = q_d "
+        f"(İ_p = 0 there); sgn moves I by ρTs/L = {step:.3g} A per sample against the "
+        f"trajectory's current |I| ≤ {I_typ:.3g} A{rated} (warn above {RESOLUTION_FRACTION:g}×)"
+    )
+    out = [
+        Finding("current_resolution", level, step, bound, msg, {"rho_max": rho_max, "I_typ": I_typ})
+    ]
+    eps = gains.boundary_layer
+    need = rho_max * Ts / (2.0 * float(np.min(L)))
+    if eps is None:
+        msg = (
+            f"sgn(Ĩ) (no boundary layer): chatter ≈ ±{need:.3g} A; a boundary layer would need "
+            f"ε ≥ ρTs/(2L) = {need:.3g} A"
+        )
+        out.append(Finding("boundary_layer", "pass", None, need, msg))
+    else:
+        k_gain = rho_max / eps
+        ok = eps >= need
+        msg = (
+            f"ε = {eps:g} A {'≥' if ok else '<'} ρTs/(2L) = {need:.3g} A; equivalent gain "
+            f"ρ/ε = {k_gain:.3g} Ω, (ρ/ε)·Ts/L = {k_gain * Ts / float(np.min(L)):.3g} (< 2 needed)"
+        )
+        if not ok:
+            msg += ": the boundary-layer current loop is unstable in discrete time"
+        out.append(Finding("boundary_layer", "pass" if ok else "warn", eps, need, msg))
+    return out
+
+
+def _peak_finding(setup: Setup, gains, n: int) -> Finding:
+    """The paper's I_d(0) estimate: γ²Γ(γ²+κ)|q̃(0)| (w̄(0) = 0) or γ²Γκ|q̃(0)| (w(0) = 0)."""
+    g2, kappa = gains.gamma_sq, gains.kappa
+    Gamma = gains.Gamma_diagonal(n)
+    q_tilde0 = setup.q0 - setup.trajectory.evaluate(0.0)[0]
+    if gains.w_bar0 == "zero":
+        est, form = g2 * Gamma * (g2 + kappa) * np.abs(q_tilde0), "γ²Γ(γ²+κ)|q̃(0)| (w̄(0) = 0)"
+    else:
+        est, form = g2 * Gamma * kappa * np.abs(q_tilde0), "γ²Γκ|q̃(0)| (w(0) = 0)"
+    peak = float(np.max(est))
+    limit = np.asarray(setup.actuators.voltage_limit, float) / np.asarray(setup.actuators.R)
+    max_current = setup.settings.max_current
+    rating = (
+        f"the supply drives at most U/R = {_vec(limit)} A"
+        if np.all(np.isfinite(limit))
+        else "no voltage limit or current rating given"
+    )
+    ratings = np.asarray(setup.actuators.current_limit, float)
+    if np.any(np.isfinite(ratings)):
+        rating += f"; current_limit {_vec(ratings)} A"
+    over = [
+        setup.robot.joint_names[i] for i in np.flatnonzero(np.isfinite(ratings) & (est > ratings))
+    ]
+    level = "warn" if peak > max_current or over else "pass"
+    msg = (
+        f"{form} = {_vec(est)} A at t = 0; {rating}; divergence limit "
+        f"max_current = {max_current:g} A"
+    )
+    if peak > max_current:
+        msg += ": the run would stop as diverged"
+    elif over:
+        msg += (
+            f": above the current rating of {', '.join(over)} (a smaller initial error q̃(0), "
+            "a smaller Γ or γ lower the start-up current)"
+        )
+    return Finding("peak_current", level, peak, max_current, msg)
+
+
+def _stability_findings(setup, ctrl, alpha_true, t_pts, rho_pts) -> list[Finding]:
+    """The eigenvalues of ``sampled_data_eigenvalues`` as findings."""
+    Ts = setup.settings.Ts
+    L = np.asarray(setup.actuators.L, float)
+    eps = ctrl.gains.boundary_layer
+    results = sampled_data_eigenvalues(setup, ctrl, alpha_true, t_pts, rho_pts)
+    k_text = (
+        "sgn → k = L/Ts = " + _vec(L / Ts) + " Ω"
+        if eps is None
+        else f"sat(Ĩ/ε) → k = ρ_j/ε = {np.min(rho_pts) / eps:.3g}…{np.max(rho_pts) / eps:.3g} Ω"
+    )
+    worst0 = max(results["electrics_k0"], key=lambda r: r["max_abs_z"])
+    extra = (
+        f"; robust term omitted (k = 0): max|z| = {worst0['max_abs_z']:.7g}"
+        f" ({_mode(worst0['z_worst'], Ts)})"
+    )
+    return [
+        _stability_finding(
+            "stability_perfect_current",
+            "perfect current tracking (I = I_d held over Ts)",
+            results["perfect_current"],
+            Ts,
+            "",
+        ),
+        _stability_finding(
+            "stability_electrics", f"motor electrics, {k_text}", results["electrics"], Ts, extra
+        ),
+    ]
+
+
+def _stability_finding(key, what, res, Ts, extra) -> Finding:
+    worst = max(res, key=lambda r: r["max_abs_z"])
+    zmax = worst["max_abs_z"]
+    pairs = [r for r in res if r["fast_pair"] is not None]
+    fast = max(pairs, key=lambda r: abs(r["fast_pair"])) if pairs else None
+    omegas = [abs(np.log(r["fast_pair"]).imag) / Ts for r in pairs]
+    stable = zmax < 1.0
+    units = sorted({r["unit"] for r in res})
+    head = (
+        f"{what}: max|z| = {zmax:.7g} < 1 at all {len(res)} static points"
+        if stable
+        else f"unstable at Ts = {Ts:g} s: {what}: max|z| = {zmax:.7g} ≥ 1"
+    )
+    msg = (
+        f"{head} (worst t = {worst['t']:.3g} s, q* = {_vec(worst['q'])} rad: "
+        f"{_mode(worst['z_worst'], Ts)})"
+    )
+    if fast is not None:
+        z = fast["fast_pair"]
+        msg += (
+            f"; fast pair {_mode(z, Ts)} (|z| = {abs(z):.7g} at t = {fast['t']:.3g} s; "
+            f"ω = {min(omegas):.4g}…{max(omegas):.4g} rad/s over the points)"
+        )
+    msg += (
+        f"; {'/'.join(str(u) for u in units)} unit eigenvalues excluded per point (α̂ directions "
+        "a static point does not excite; δ̂ left out: neutral at Ĩ = 0)" + extra
+    )
+    details = {
+        "points": [
+            {
+                "t": r["t"],
+                "q_star": r["q"],
+                "max_abs_z": r["max_abs_z"],
+                "z_worst": _complex(r["z_worst"]),
+                "s_worst": _complex(np.log(complex(r["z_worst"])) / Ts),
+                "fast_pair_s": None
+                if r["fast_pair"] is None
+                else _complex(np.log(r["fast_pair"]) / Ts),
+                "unit_eigenvalues": r["unit"],
+                "equilibrium_residual": r["residual"],
+            }
+            for r in res
+        ]
+    }
+    return Finding(key, "pass" if stable else "fail", zmax, 1.0, msg, details)
+
+
+def _mode(z: complex, Ts: float) -> str:
+    """A mode of the sampled loop: s = ln z / Ts [1/s], or the sign-alternating z < 0."""
+    z = complex(z)
+    if z.imag == 0.0 and z.real < 0.0:
+        return (
+            f"z = {z.real:.5g}, a sign-alternating mode (ln|z|/Ts = {math.log(-z.real) / Ts:+.4g})"
+        )
+    if z == 0:
+        return "z = 0"
+    return f"s = {_s(np.log(z) / Ts)} 1/s"
 
 
 def check_scenario(scenario_or_path: Scenario | str | Path, points: int = 12) -> CheckReport:

@@ -32,6 +32,7 @@ import numpy as np
 import pinocchio as pin
 
 from rledctl.errors import ConfigError
+from rledctl.formats import format_value
 
 __all__ = [
     "GEAR_RATIO",
@@ -232,8 +233,8 @@ def init_robot(
 # --------------------------------------------------------------------------- writing
 
 
-def _g(x: float) -> str:
-    return f"{float(x):.4g}"
+def _v(x) -> str:
+    return format_value(x, 4)
 
 
 def _limit(x: float, unit: str) -> str:
@@ -265,22 +266,22 @@ def _actuator_yaml(robot, rep, sug, voltage: float) -> str:
         off = NOMINAL_OFFSET
         lines += [
             f"  {name}:",
-            f"    # {rep['types'][i]}; worst |G| over the range = {_g(rep['gravity_max'][i])} N·m; "
-            f"D_ii = {_g(rep['D_min'][i])} … {_g(rep['D_max'][i])} kg·m²",
+            f"    # {rep['types'][i]}; worst |G| over the range = {_v(rep['gravity_max'][i])} N·m; "
+            f"D_ii = {_v(rep['D_min'][i])} … {_v(rep['D_max'][i])} kg·m²",
             f"    # URDF effort limit {_limit(rep['effort_limit'][i], 'N·m')}, velocity limit "
             f"{_limit(rep['velocity_limit'][i], 'rad/s')}; sized for q̇_max = "
-            f"{_g(sug['q_dot_max'][i])} rad/s, τ_peak = {_g(sug['tau_peak'][i])} N·m",
-            f"    # K_N = {_g(sug['KN'][i])} N·m/A, J = {_g(sug['J'][i])} kg·m²; hold_voltage = "
-            f"{_g(sug['hold_voltage'][i])} V of {voltage:g} V",
-            f"    motor: {{Kt: {_g(sug['Kt'][i])}, rotor_inertia: {_g(sug['rotor_inertia'][i])}, "
-            f"gear_ratio: {_g(sug['gear_ratio'][i])}}}",
-            f"    L: {_g(sug['L'][i])}",
-            f"    R: {_g(sug['R'][i])}",
+            f"{_v(sug['q_dot_max'][i])} rad/s, τ_peak = {_v(sug['tau_peak'][i])} N·m",
+            f"    # K_N = {_v(sug['KN'][i])} N·m/A, J = {_v(sug['J'][i])} kg·m²; hold_voltage = "
+            f"{_v(sug['hold_voltage'][i])} V of {voltage:g} V",
+            f"    motor: {{Kt: {_v(sug['Kt'][i])}, rotor_inertia: {_v(sug['rotor_inertia'][i])}, "
+            f"gear_ratio: {_v(sug['gear_ratio'][i])}}}",
+            f"    L: {_v(sug['L'][i])}",
+            f"    R: {_v(sug['R'][i])}",
             f"    voltage_limit: {voltage:g}",
-            f"    # current_limit: {_g(sug['current_limit'][i])}   # [A] your drive's peak rating "
+            f"    # current_limit: {_v(sug['current_limit'][i])}   # [A] your drive's peak rating "
             "(τ_peak/K_N shown)",
-            f"    nominal: {{L: {_g(sug['L'][i] * (1 + s * off))}, "
-            f"R: {_g(sug['R'][i] * (1 - s * off))}, Ke: {_g(sug['Ke'][i] * (1 + s * off))}}}",
+            f"    nominal: {{L: {_v(sug['L'][i] * (1 + s * off))}, "
+            f"R: {_v(sug['R'][i] * (1 - s * off))}, Ke: {_v(sug['Ke'][i] * (1 + s * off))}}}",
         ]
     return "\n".join(lines) + "\n"
 

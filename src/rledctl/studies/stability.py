@@ -51,7 +51,7 @@ import numpy as np
 from rledctl.control.hybrid import HybridAdaptiveRobust
 from rledctl.control.law import Inputs
 from rledctl.control.ops import NUMPY
-from rledctl.sim.loop import rk4
+from rledctl.sim.integrator import rk4
 from rledctl.sim.system import Setup
 
 __all__ = ["UNIT_TOL", "sampled_data_eigenvalues"]

@@ -45,20 +45,795 @@ swapped per run).
 search log, timings); :func:`write_tuned_scenario` writes the scenario with the tuned gains
 as numbers and the certificate and report as comments.
 
-The records live in :mod:`rledctl.studies.tune_report`, a candidate's evaluation in
-:mod:`rledctl.studies.tune_candidates` and the search's stages in
-:mod:`rledctl.studies.tune_search`; :class:`TuneSettings` and :class:`TuneReport` are
+The records live in :mod:`rledctl.studies.tune`, a candidate's evaluation in
+:mod:`rledctl.studies.tune` and the search's stages in
+:mod:`rledctl.studies.tune`; :class:`TuneSettings` and :class:`TuneReport` are
 re-exported here.
 """
 
 from __future__ import annotations
 
+import math
+import time
+from dataclasses import dataclass, field, replace
 from pathlib import Path
+from typing import Any
 
-from rledctl.studies.tune_report import Knobs, TuneReport, TuneSettings, _g, _knob_args, _z
-from rledctl.studies.tune_search import _Tuner
+import numpy as np
 
-__all__ = ["TuneReport", "TuneSettings", "tune", "write_tuned_scenario"]
+from rledctl.errors import ConfigError
+from rledctl.formats import format_value as fmt
+from rledctl.formats import jsonable
+
+__all__ = ["Knobs", "TuneReport", "TuneSettings", "tune", "write_tuned_scenario"]
+
+
+@dataclass(frozen=True)
+class TuneSettings:
+    """What the search tries and what it demands (see the module docstring).
+
+    Attributes:
+        gammas: γ values (capped at 0.01/Ts by the design).
+        ratios: κ/γ values, ascending (the scan stops at the first that fails).
+        scales: Γ / Γ_rule values, ascending.
+        sigma_scales: σ / σ_rule values tried on the best candidate (1 is always kept).
+        scan_points, points: static points of q_d linearised while scanning, and for the
+            final certificate.
+        min_decay: λ_m [1/s], the decay every oscillatory mode must keep.
+        chatter: bound on each joint's TV(u)/s relative to the rule's.
+        current_slack: each joint's peak |I| may exceed max(its current_limit, or U/R without
+            one, the rule's peak) by this
+            fraction (a voltage-limited motor exceeds its stall current U/R only by the
+            back-EMF of the motion).
+        refine: run the short simulations (else: the linear optimum, not simulated).
+        refine_duration: their length [s] (at most the scenario's).
+        finalists: front candidates simulated.
+        backoff: smaller certified κ/γ tried on a finalist's line when its run breaks a
+            simulated bound (chattering, current).
+        joint_steps, joint_factor: per-joint Γ steps on the worst joint.
+        verify: best candidates re-run at the scenario's duration against the rule.
+        time_budget: wall seconds after which the search stops adding candidates (the
+            certificate and the verification always run).
+    """
+
+    gammas: tuple[float, ...] = (20.0, 30.0, 40.0)
+    ratios: tuple[float, ...] = (1.0, 1.5, 2.0, 3.0, 4.0, 6.0, 8.0, 12.0)
+    scales: tuple[float, ...] = (0.5, 0.7, 1.0, 1.4, 2.0)
+    sigma_scales: tuple[float, ...] = (1.0, 2.0, 4.0)
+    scan_points: int = 3
+    points: int = 8
+    min_decay: float = 2.0
+    chatter: float = 2.0
+    current_slack: float = 0.1
+    refine: bool = True
+    refine_duration: float = 5.0
+    finalists: int = 8
+    backoff: int = 2
+    joint_steps: int = 4
+    joint_factor: float = 1.4
+    verify: int = 2
+    time_budget: float = 90.0
+
+    @classmethod
+    def quick(cls, **overrides: Any) -> TuneSettings:
+        """A small search (``rledctl tune --quick``): γ, κ/γ and two Γ scales, few runs."""
+        values = {
+            "gammas": (20.0, 40.0),
+            "ratios": (1.0, 2.0, 4.0, 6.0),
+            "scales": (0.7, 1.0),
+            "sigma_scales": (1.0,),
+            "scan_points": 2,
+            "points": 3,
+            "finalists": 3,
+            "backoff": 1,
+            "joint_steps": 1,
+            "verify": 1,
+            "refine_duration": 2.0,
+        }
+        return cls(**{**values, **overrides})
+
+    def __post_init__(self) -> None:
+        for name in ("gammas", "ratios", "scales", "sigma_scales"):
+            values = getattr(self, name)
+            if not values or not all(
+                isinstance(v, (int, float)) and math.isfinite(v) and v > 0 for v in values
+            ):
+                raise ConfigError(f"tune: {name} must be positive numbers, got {values!r}")
+        if not (isinstance(self.current_slack, (int, float)) and self.current_slack >= 0):
+            raise ConfigError(f"tune: current_slack must be ≥ 0, got {self.current_slack!r}")
+        for name in ("min_decay", "chatter", "refine_duration", "joint_factor", "time_budget"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+                raise ConfigError(f"tune: {name} must be a positive number, got {v!r}")
+        if int(self.backoff) < 0:
+            raise ConfigError("tune: backoff must be ≥ 0")
+        for name in ("scan_points", "points", "finalists", "verify"):
+            if int(getattr(self, name)) < 1:
+                raise ConfigError(f"tune: {name} must be ≥ 1")
+        if int(self.joint_steps) < 0:
+            raise ConfigError("tune: joint_steps must be ≥ 0")
+
+
+@dataclass(frozen=True)
+class Knobs:
+    """One candidate: γ, κ/γ, Γ/Γ_rule, σ/σ_rule and the per-joint Γ factors."""
+
+    gamma: float
+    ratio: float = 1.0
+    scale: float = 1.0
+    sigma_scale: float = 1.0
+    joint: tuple[float, ...] = ()
+
+    def label(self) -> str:
+        j = (
+            ""
+            if not any(f != 1.0 for f in self.joint)
+            else (" Γ_i×(" + ", ".join(f"{f:.3g}" for f in self.joint) + ")")
+        )
+        return (
+            f"γ={self.gamma:.3g} κ/γ={self.ratio:.3g} Γ×{self.scale:.3g} "
+            f"σ×{self.sigma_scale:.3g}{j}"
+        )
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "gamma": self.gamma,
+            "kappa_over_gamma": self.ratio,
+            "Gamma_scale": self.scale,
+            "sigma_scale": self.sigma_scale,
+            "Gamma_joint_factors": list(self.joint),
+        }
+
+
+@dataclass
+class TuneReport:
+    """The result of :func:`tune`.
+
+    Attributes:
+        scenario: the scenario's name; robot, joint_names.
+        rule, tuned: ``{"knobs", "gains", "linear", "simulation"}`` each; ``linear`` holds
+            the certificate's numbers (``rate``, ``max_abs_z``, ``max_abs_z_fast``,
+            ``margin``, ``fast_decay``, ``points``), ``simulation`` the full-duration metrics
+            (worst-joint and per-joint last-quarter RMS, peak |u|, |I|, TV(u)/s, status).
+        improved: whether the tuned gains beat the rule (else ``tuned`` is the rule).
+        margin: the certified bound: ``min_decay`` [1/s] used and 1 − e^{−λ_m Ts}.
+        search: one row per candidate tried (knobs, stage, linear and simulated numbers).
+        timings: wall seconds per stage; settings: the :class:`TuneSettings` used.
+        notes: one line each (relaxed margins, fall-backs, skipped stages).
+    """
+
+    scenario: str
+    robot: str
+    joint_names: list[str]
+    rule: dict[str, Any]
+    tuned: dict[str, Any]
+    improved: bool
+    margin: dict[str, Any]
+    search: list[dict[str, Any]] = field(default_factory=list)
+    timings: dict[str, float] = field(default_factory=dict)
+    settings: dict[str, Any] = field(default_factory=dict)
+    notes: list[str] = field(default_factory=list)
+
+    @property
+    def gains(self) -> dict[str, Any]:
+        """The tuned gains (a ``controller.gains`` mapping of numbers)."""
+        return self.tuned["gains"]
+
+    def to_dict(self) -> dict[str, Any]:
+        return jsonable(
+            {
+                "scenario": self.scenario,
+                "robot": self.robot,
+                "joint_names": self.joint_names,
+                "improved": self.improved,
+                "rule": self.rule,
+                "tuned": self.tuned,
+                "margin": self.margin,
+                "search": self.search,
+                "timings": self.timings,
+                "settings": self.settings,
+                "notes": self.notes,
+            }
+        )
+
+    def table_rows(self) -> list[list[str]]:
+        """rule / tuned: knobs, rate, max|z|, fast decay, worst RMS, peaks, TV(u)/s."""
+        rows = []
+        for name, r in (("rule (gains: auto)", self.rule), ("tuned", self.tuned)):
+            lin, sim = r["linear"], r.get("simulation") or {}
+            rows.append(
+                [
+                    name,
+                    Knobs(**_knob_args(r["knobs"])).label(),
+                    f"{lin['rate']:.3g}",
+                    _z(lin["max_abs_z"]),
+                    f"{lin['fast_decay']:.3g}",
+                    fmt(sim.get("worst_rms")),
+                    fmt(sim.get("max_abs_u")),
+                    fmt(sim.get("max_abs_I")),
+                    fmt(sim.get("max_tv_per_s")),
+                    str(sim.get("status", "not simulated")),
+                ]
+            )
+        return rows
+
+    TABLE_HEADER = (
+        "gains",
+        "knobs",
+        "rate [1/s]",
+        "max|z|",
+        "fast decay [1/s]",
+        "worst RMS q̃ last ¼ [rad]",
+        "peak |u| [V]",
+        "peak |I| [A]",
+        "TV(u)/s [V/s]",
+        "status",
+    )
+
+    def format(self) -> str:
+        """A short human-readable report: the verdict, the table, per-joint RMS, notes."""
+        lines = [f"{self.scenario}: rledctl tune ({self.robot}, {len(self.joint_names)} joints)"]
+        sim_r, sim_t = self.rule.get("simulation"), self.tuned.get("simulation")
+        if sim_r and sim_t:
+            verdict = (
+                f"tuned worst-joint last-quarter RMS {fmt(sim_t['worst_rms'])} rad vs rule "
+                f"{fmt(sim_r['worst_rms'])} rad ({sim_r['duration']:g} s); peak |u| "
+                f"{fmt(sim_t['max_abs_u'])} vs {fmt(sim_r['max_abs_u'])} V"
+            )
+            if not self.improved:
+                verdict = "the rule was not beaten: tuned = rule; " + verdict
+            lines.append(verdict)
+        m = self.margin
+        lines.append(
+            f"certified at {self.tuned['linear']['points']} static points (models (a), (b)): "
+            f"max|z| = {_z(self.tuned['linear']['max_abs_z'])} < 1, oscillatory modes "
+            f"|z| ≤ {_z(self.tuned['linear']['max_abs_z_fast'])} ≤ 1 − {m['margin']:.3g} "
+            f"(decay ≥ {m['min_decay']:.3g} 1/s); convergence rate "
+            f"{self.tuned['linear']['rate']:.3g} 1/s (rule {self.rule['linear']['rate']:.3g})"
+        )
+        width = [
+            max(len(h), *(len(r[i]) for r in self.table_rows()))
+            for i, h in enumerate(self.TABLE_HEADER)
+        ]
+        for row in [list(self.TABLE_HEADER), *self.table_rows()]:
+            lines.append("  " + "  ".join(c.ljust(w) for c, w in zip(row, width, strict=True)))
+        if sim_r and sim_t:
+            lines.append("  per joint, last-quarter RMS q̃ [rad]:")
+            for j, name in enumerate(self.joint_names):
+                lines.append(
+                    f"    {name}: rule {fmt(_at(sim_r['rms_last_quarter'], j))}, tuned "
+                    f"{fmt(_at(sim_t['rms_last_quarter'], j))}"
+                )
+        t = self.timings
+        lines.append(
+            f"search: {len(self.search)} candidates, {sum(1 for s in self.search if s.get('sim'))}"
+            f" simulations; wall {t.get('total', 0):.1f} s (linear {t.get('linear', 0):.1f} s, "
+            f"simulation {t.get('simulation', 0):.1f} s, compile {t.get('compile', 0):.1f} s)"
+        )
+        lines += [f"note: {n}" for n in self.notes]
+        return "\n".join(lines)
+
+
+def _z(abs_z: float) -> str:
+    """|z| near 1 as ``1 − 3.2e-08`` (seven decimals would print 1.0000000)."""
+    d = 1.0 - float(abs_z)
+    if abs(d) < 1e-3:
+        return f"1 − {d:.2g}" if d >= 0 else f"1 + {-d:.2g}"
+    return f"{abs_z:.5f}"
+
+
+def _knob_args(d: dict[str, Any]) -> dict[str, Any]:
+    return {
+        "gamma": d["gamma"],
+        "ratio": d["kappa_over_gamma"],
+        "scale": d["Gamma_scale"],
+        "sigma_scale": d["sigma_scale"],
+        "joint": tuple(d["Gamma_joint_factors"]),
+    }
+
+
+def _at(values, j):
+    return None if values is None else values[j]
+
+
+#: Gains the tune sets; a scenario's own ``{auto: true, <these>}`` overrides are replaced.
+_KNOB_GAINS = ("gamma", "gamma_sq", "kappa", "Gamma", "sigma", "eta")
+
+
+class _Candidates:
+    """Candidates evaluated (gains, certificate, runs); :class:`_Tuner` runs the stages."""
+
+    def __init__(self, scenario, settings: TuneSettings, progress):
+        self.t_start = time.perf_counter()
+        self.S = settings
+        self.say = progress or (lambda _m: None)
+        self.timings = {"linear": 0.0, "simulation": 0.0, "compile": 0.0}
+        self.notes: list[str] = []
+        self.search: list[dict[str, Any]] = []
+        ctrl = scenario.spec.controller
+        if ctrl.name != "hybrid":
+            raise ConfigError(
+                f"{scenario.where()}: rledctl tune designs the gains of the 'hybrid' controller; "
+                f"this scenario's controller is '{ctrl.name}'"
+            )
+        from rledctl.studies.scenario_file import is_auto
+
+        given = ctrl.gains if isinstance(ctrl.gains, dict) else {}
+        self.overrides = (
+            {k: v for k, v in given.items() if k != "auto" and k not in _KNOB_GAINS}
+            if is_auto(ctrl.gains)
+            else {}
+        )
+        self.scenario0 = scenario
+        base = scenario.build()  # the robot, actuators, regressor and trajectory (cached)
+        self.regressor, self.robot, self.act = base.regressor, base.robot, base.actuators
+        self.traj, self.Ts, self.T = base.trajectory, base.settings.Ts, base.settings.duration
+        self.n = base.robot.n
+        self._bases: dict[tuple[float, float], dict] = {}
+        rule_design = self._design(overrides=self.overrides)
+        self.rule_gains = rule_design.gains
+        self.rule_knobs = Knobs(
+            gamma=math.sqrt(rule_design.gains["gamma_sq"]), joint=(1.0,) * self.n
+        )
+        # the rule as explicit numbers: every candidate shares its structure (saturation, sgn)
+        self.scenario = scenario.with_updates(
+            controller={"name": "hybrid", "gains": self.rule_gains, "plugin": ctrl.plugin}
+        )
+        self.setup = self.scenario.build()
+        self.alpha_true = np.asarray(
+            self.regressor.alpha_ak(self.setup.plant.model, self.setup.actuators), float
+        )
+        self.runner = None
+        self._sims: dict[tuple, dict[str, Any]] = {}
+        self._lins: dict[tuple, dict[str, Any]] = {}
+
+    # ------------------------------------------------------------------ gains
+
+    def _design(self, gamma: float | None = None, overrides: dict | None = None):
+        from rledctl.control.gain_design import design_gains
+
+        kw = {} if gamma is None else {"gamma": gamma}
+        return design_gains(
+            self.regressor,
+            self.robot,
+            self.act,
+            self.traj,
+            self.Ts,
+            duration=self.T,
+            overrides={**self.overrides, **(overrides or {})},
+            **kw,
+        )
+
+    def gains(self, k: Knobs) -> dict[str, Any]:
+        """The design's gains with the knobs' constants."""
+        if k == self.rule_knobs:
+            return dict(self.rule_gains)
+        key = (k.gamma, k.ratio)
+        if key not in self._bases:
+            self._bases[key] = self._design(k.gamma, {"kappa": k.ratio * k.gamma}).gains
+        base = self._bases[key]
+        gamma = math.sqrt(base["gamma_sq"])
+        joint = np.asarray(k.joint if k.joint else (1.0,) * self.n, float)
+        Gamma = k.scale * joint * np.asarray(base["Gamma"], float)
+        d = self._design(k.gamma, {"kappa": k.ratio * gamma, "Gamma": Gamma.tolist()})
+        g = dict(d.gains)
+        g["sigma"] = float(g["sigma"]) * k.sigma_scale
+        return g
+
+    def law(self, gains: dict[str, Any]):
+        from rledctl.control.registry import build_controller
+
+        s = self.setup
+        return build_controller(
+            "hybrid",
+            gains,
+            regressor=s.regressor,
+            actuators=s.actuators,
+            trajectory=s.trajectory,
+            Ts=self.Ts,
+            robot=s.robot,
+            plant=s.plant,
+        )
+
+    # ------------------------------------------------------------------ linear
+
+    def linear(self, gains: dict[str, Any], points: int) -> dict[str, Any]:
+        """The certificate's numbers for ``gains`` at ``points`` static points (memoised)."""
+        key = (_gains_key(gains), int(points))
+        if key not in self._lins:
+            self._lins[key] = self._linear(gains, points)
+        return self._lins[key]
+
+    def _linear(self, gains: dict[str, Any], points: int) -> dict[str, Any]:
+        from rledctl.studies.stability import sampled_data_eigenvalues
+
+        t0 = time.perf_counter()
+        models = ("perfect_current", "electrics")
+        t_pts = np.linspace(0.0, self.T, max(1, int(points)))
+        rho = self._rho(gains, t_pts)
+        full = sampled_data_eigenvalues(
+            self.setup, self.law(gains), self.alpha_true, t_pts, rho, models
+        )
+        frozen_gains = {**gains, "sigma": 0.0, "eta": [0.0, 0.0, 0.0]}
+        # the frozen loop's rate from model (b) alone: its slow root is (a)'s, its fast pair
+        # the electrics' (the one that binds)
+        frozen = sampled_data_eigenvalues(
+            self.setup, self.law(frozen_gains), self.alpha_true, t_pts, rho, ("electrics",)
+        )
+        z = np.concatenate([r["z"] for m in models for r in full[m]] or [np.zeros(0)])
+        zf = np.concatenate([r["z"] for r in frozen["electrics"]] or [np.zeros(0)])
+        fast = z[(np.abs(z.imag) > 1e-12) | (z.real < 0.0)]
+        az, afast = np.abs(z), np.abs(fast)
+        max_z = float(az.max()) if az.size else 0.0
+        max_fast = float(afast.max()) if afast.size else 0.0
+        max_frozen = float(np.abs(zf).max()) if zf.size else 0.0
+        self.timings["linear"] += time.perf_counter() - t0
+        return {
+            "points": int(t_pts.size),
+            "max_abs_z": max_z,
+            "max_abs_z_fast": max_fast,
+            "fast_decay": _decay(max_fast, self.Ts),
+            "slowest_decay": _decay(max_z, self.Ts),
+            "rate": _decay(max_frozen, self.Ts),
+        }
+
+    def _rho(self, gains: dict[str, Any], t_pts: np.ndarray) -> np.ndarray:
+        d = np.asarray(gains.get("delta_hat0", (0.0, 0.0, 0.0)), float)
+        q_d, qd_dot, qd_ddot, _ = self.traj.evaluate(t_pts)
+        I_ff = np.einsum("kip,p->ki", self.regressor.phi_a(q_d, qd_dot, qd_ddot), self.alpha_true)
+        return d[1] * np.linalg.norm(I_ff, axis=1) + d[2] * np.linalg.norm(qd_dot, axis=1)
+
+    def feasible(self, lin: dict[str, Any]) -> tuple[bool, str]:
+        if not lin["max_abs_z"] < 1.0:
+            return False, f"unstable: max|z| = {_z(lin['max_abs_z'])}"
+        if lin["fast_decay"] < self.min_decay:
+            return False, (
+                f"margin: an oscillatory mode decays at {lin['fast_decay']:.3g} < "
+                f"{self.min_decay:.3g} 1/s"
+            )
+        return True, ""
+
+    # ------------------------------------------------------------------ simulation
+
+    def simulate(self, gains: dict[str, Any], duration: float) -> dict[str, Any]:
+        """A compiled run of ``gains`` for ``duration`` s (one library, p swapped; memoised)."""
+        key = (_gains_key(gains), float(duration))
+        if key not in self._sims:
+            self._sims[key] = self._simulate(gains, duration)
+        return self._sims[key]
+
+    def _simulate(self, gains: dict[str, Any], duration: float) -> dict[str, Any]:
+        from rledctl.sim.compiled import compile_loop, run_compiled
+
+        if self.runner is None:
+            t0 = time.perf_counter()
+            self.say("compiling the closed loop (once; cached)")
+            self.runner = compile_loop(self.setup)
+            self.timings["compile"] += time.perf_counter() - t0
+            if not self.runner.compiled:
+                self.notes.append("no C compiler: CasADi's VM ran the simulations (slow)")
+        t0 = time.perf_counter()
+        law = self.law(gains)
+        loop = self.runner.loop
+        p = np.array(loop.p_value, dtype=float)
+        slices = loop.params.slices
+        params = law.parameters()
+        expected = {k[4:] for k in slices if k.startswith("law.")}
+        if set(params) != expected:
+            raise RuntimeError(f"tune: law parameters {sorted(params)} ≠ loop's {sorted(expected)}")
+        for key, value in params.items():
+            sl = slices["law." + key]
+            v = np.asarray(value, float).ravel()
+            if v.size != sl.stop - sl.start:
+                raise RuntimeError(f"tune: law parameter {key} changed size")
+            p[sl] = v
+        runner = replace(self.runner, loop=replace(loop, p_value=p))
+        settings = replace(self.setup.settings, duration=float(duration), progress=False)
+        setup = replace(self.setup, controller=law, settings=settings)
+        result = run_compiled(setup, runner=runner, progress=False)
+        self.timings["simulation"] += time.perf_counter() - t0
+        return _sim_summary(result, float(duration))
+
+    def sim_ok(self, sim: dict[str, Any], ref: dict[str, Any] | None) -> tuple[bool, str]:
+        """Status ok, peak |u| ≤ the rule's and the limit, |I| ≤ the current rating (or U/R
+        without one), TV(u)/s ≤ chatter × rule's."""
+        if sim["status"] != "ok":
+            return False, f"status {sim['status']}"
+        u_lim = np.asarray(self.act.voltage_limit, float)
+        u_cap = float(np.min(u_lim)) if np.all(np.isfinite(u_lim)) else math.inf
+        if ref is not None and ref["status"] == "ok":
+            u_cap = min(u_cap, ref["max_abs_u"]) if math.isfinite(u_cap) else ref["max_abs_u"]
+        if sim["max_abs_u"] > u_cap * (1 + 1e-9):
+            return False, f"peak |u| {sim['max_abs_u']:.4g} V > {u_cap:.4g} V"
+        I_cap = np.where(np.isfinite(u_lim), u_lim / np.asarray(self.act.R, float), np.inf)
+        rating = np.asarray(self.act.current_limit, float)
+        I_cap = np.where(np.isfinite(rating), rating, I_cap)
+        if ref is not None and ref["status"] == "ok":
+            I_cap = np.maximum(I_cap, np.asarray(ref["max_abs_I_joint"], float))
+        I_cap = I_cap * (1.0 + self.S.current_slack)
+        over = np.flatnonzero(np.asarray(sim["max_abs_I_joint"], float) > I_cap * (1 + 1e-9))
+        if over.size:
+            j = int(over[0])
+            return (
+                False,
+                f"peak |I| {sim['max_abs_I_joint'][j]:.4g} A > {I_cap[j]:.4g} A (joint {j})",
+            )
+        if ref is not None and ref["status"] == "ok":
+            tv_cap = self.S.chatter * np.asarray(ref["tv_per_s"], float)
+            over = np.flatnonzero(np.asarray(sim["tv_per_s"], float) > tv_cap * (1 + 1e-9))
+            if over.size:
+                j = int(over[0])
+                return False, (
+                    f"chattering TV(u)/s {sim['tv_per_s'][j]:.3g} > {self.S.chatter:g} × the "
+                    f"rule's (joint {j})"
+                )
+        return True, ""
+
+
+def _gains_key(gains: dict[str, Any]) -> str:
+    return repr(sorted((k, repr(v)) for k, v in gains.items()))
+
+
+def _sim_summary(result, duration: float) -> dict[str, Any]:
+    m = result.metrics
+    status = m["status"]
+    rms = m["rms_q_tilde_last_quarter"]
+    t_end = max(float(m["t_end"]), 1e-12)
+    ok = status == "ok" and rms is not None and all(x is not None for x in rms)
+    div = result.info.get("divergence") or {}
+    return {
+        "status": status,
+        "cause": div.get("cause") if div else None,
+        "duration": duration,
+        "worst_rms": float(max(rms)) if ok else math.inf,
+        "rms_last_quarter": rms,
+        "rms_first_second": m["rms_q_tilde_first_second"],
+        "max_abs_u": m["max_abs_u_overall"] if m["max_abs_u_overall"] is not None else math.inf,
+        "max_abs_I": m["max_abs_I_overall"] if m["max_abs_I_overall"] is not None else math.inf,
+        "max_abs_I_joint": [math.inf if x is None else x for x in m["max_abs_I"]],
+        "tv_per_s": [math.inf if x is None else x / t_end for x in m["total_variation_u"]],
+        "max_tv_per_s": max(
+            (math.inf if x is None else x / t_end for x in m["total_variation_u"]), default=0.0
+        ),
+        "wall_time_s": m["wall_time_s"],
+    }
+
+
+def _decay(abs_z: float, Ts: float) -> float:
+    return math.inf if abs_z <= 0.0 else -math.log(abs_z) / Ts
+
+
+class _Tuner(_Candidates):
+    """The search of :func:`rledctl.studies.tune.tune`: :meth:`run` the stages, :meth:`finish`."""
+
+    # ------------------------------------------------------------------ the stages
+
+    def elapsed(self) -> float:
+        return time.perf_counter() - self.t_start
+
+    def over_budget(self) -> bool:
+        return self.elapsed() > self.S.time_budget
+
+    def record(
+        self, k: Knobs, stage: str, lin=None, ok=None, why="", sim=None, sim_ok=None, sim_why=""
+    ) -> dict[str, Any]:
+        row = {"stage": stage, "knobs": k.to_dict(), "label": k.label()}
+        if lin is not None:
+            row.update(linear=lin, certified=ok, reason=why)
+        if sim is not None:
+            row.update(sim=sim, sim_ok=sim_ok, sim_reason=sim_why)
+        self.search.append(row)
+        return row
+
+    def run(self) -> TuneReport:
+        S = self.S
+        rule = self.rule_knobs
+        self.say("linearising the rule")
+        rule_lin = self.linear(self.rule_gains, S.scan_points)
+        self.rule_lin = self.linear(self.rule_gains, S.points)
+        self.min_decay = S.min_decay
+        rule_fast = min(rule_lin["fast_decay"], self.rule_lin["fast_decay"])
+        if rule_lin["max_abs_z"] < 1.0 and rule_fast < S.min_decay:
+            self.min_decay = max(rule_fast * (1 - 1e-6), 0.1 * S.min_decay)
+            self.notes.append(
+                f"margin relaxed to the rule's own: its oscillatory modes decay at "
+                f"{rule_fast:.3g} < min_decay = {S.min_decay:g} 1/s"
+            )
+        elif rule_lin["max_abs_z"] >= 1.0:
+            self.notes.append(
+                f"the rule's linearised loop is unstable (max|z| = {_z(rule_lin['max_abs_z'])})"
+            )
+        self.record(rule, "rule", rule_lin, *self.feasible(rule_lin))
+
+        # ---- linear scan: for each (γ, Γ scale) the largest certified κ/γ. The boundary is
+        # tracked: Γ scales ascending, κ/γ descending from the previous scale's boundary (a
+        # stiffer loop does not allow a larger κ/γ), so each scale costs one or two points
+        self.say("linear scan: γ × Γ scale × κ/γ")
+        front: list[tuple[Knobs, dict]] = []
+        ratios = sorted(S.ratios)
+        seen_gamma = set()
+        for gamma in S.gammas:
+            g_eff = math.sqrt(self.gains(Knobs(gamma, joint=rule.joint))["gamma_sq"])
+            if g_eff in seen_gamma:
+                continue
+            seen_gamma.add(g_eff)
+            top = len(ratios) - 1
+            for scale in sorted(S.scales):
+                best = None
+                for i in range(top, -1, -1):
+                    if self.over_budget():
+                        break
+                    k = Knobs(gamma, ratios[i], scale, 1.0, rule.joint)
+                    lin = self.linear(self.gains(k), S.scan_points)
+                    ok, why = self.feasible(lin)
+                    self.record(k, "scan", lin, ok, why)
+                    if ok:
+                        best, top = (k, lin), i
+                        break
+                if best is None:
+                    break  # a larger Γ scale fails too at this γ
+                front.append(best)
+        front.sort(key=lambda kl: (-kl[1]["rate"], -kl[0].scale))
+        if not front:
+            self.notes.append("no candidate met the certificate: the rule is kept")
+
+        if not S.refine or not front:
+            return self.finish(rule, [k for k, _ in front], simulate=S.refine)
+
+        # ---- refinement by short simulations
+        dur = min(S.refine_duration, self.T)
+        self.say(f"simulating the rule and {min(len(front), S.finalists)} candidates ({dur:g} s)")
+        ref = self.simulate(self.rule_gains, dur)
+        self.record(rule, "refine", sim=ref, sim_ok=ref["status"] == "ok")
+        if ref["status"] != "ok":
+            self.notes.append(f"the rule's {dur:g} s run did not finish: {ref['cause']}")
+        scored: list[tuple[float, Knobs]] = []
+        if ref["status"] == "ok":
+            scored.append((ref["worst_rms"], rule))
+        for k, lin0 in front[: S.finalists]:
+            # the line's largest certified κ/γ first; if its run breaks a simulated bound
+            # (chattering, current), back off along the line to a smaller certified κ/γ
+            below = [r for r in ratios if r < k.ratio][::-1][: int(S.backoff)]
+            for r in [k.ratio, *below]:
+                if self.over_budget():
+                    break
+                kk = replace(k, ratio=r)
+                lin = lin0 if r == k.ratio else self.linear(self.gains(kk), S.scan_points)
+                if r != k.ratio and not self.feasible(lin)[0]:
+                    self.record(kk, "refine", lin, *self.feasible(lin))
+                    continue
+                sim = self.simulate(self.gains(kk), dur)
+                ok, why = self.sim_ok(sim, ref)
+                self.record(kk, "refine", lin, True, "", sim, ok, why)
+                if ok:
+                    scored.append((sim["worst_rms"], kk))
+                    break
+            if self.over_budget():
+                self.notes.append("time budget reached: finalists left out")
+                break
+        scored.sort(key=lambda sk: sk[0])
+        if not scored:
+            self.notes.append("no candidate passed the simulated bounds: the rule is kept")
+            return self.finish(rule, rule, simulate=True)
+        best_rms, best = scored[0]
+
+        # σ scales on the best
+        for ss in S.sigma_scales:
+            if ss == 1.0 or self.over_budget():
+                continue
+            k = replace(best, sigma_scale=best.sigma_scale * ss)
+            lin = self.linear(self.gains(k), S.scan_points)
+            ok, why = self.feasible(lin)
+            if not ok:
+                self.record(k, "sigma", lin, ok, why)
+                continue
+            sim = self.simulate(self.gains(k), dur)
+            sok, swhy = self.sim_ok(sim, ref)
+            self.record(k, "sigma", lin, ok, why, sim, sok, swhy)
+            if sok:
+                scored.append((sim["worst_rms"], k))
+                if sim["worst_rms"] < best_rms:
+                    best_rms, best = sim["worst_rms"], k
+
+        # per-joint Γ steps on the worst joint
+        last = {row["label"]: row for row in self.search if row.get("sim")}
+        for _ in range(int(S.joint_steps)):
+            if self.over_budget():
+                break
+            rms = np.asarray(last[best.label()]["sim"]["rms_last_quarter"], float)
+            j = int(np.nanargmax(rms))
+            improved = False
+            for factor in (S.joint_factor, 1.0 / S.joint_factor):
+                joint = list(best.joint)
+                joint[j] *= factor
+                k = replace(best, joint=tuple(joint))
+                lin = self.linear(self.gains(k), S.scan_points)
+                ok, why = self.feasible(lin)
+                if not ok:
+                    self.record(k, "joint", lin, ok, why)
+                    continue
+                sim = self.simulate(self.gains(k), dur)
+                sok, swhy = self.sim_ok(sim, ref)
+                row = self.record(k, "joint", lin, ok, why, sim, sok, swhy)
+                last[k.label()] = row
+                if sok:
+                    scored.append((sim["worst_rms"], k))
+                    if sim["worst_rms"] < best_rms:
+                        best_rms, best, improved = sim["worst_rms"], k, True
+                        break
+            if not improved:
+                break
+        scored.sort(key=lambda sk: sk[0])
+        ranked: list[Knobs] = []
+        for _, k in scored:
+            if k not in ranked:
+                ranked.append(k)
+        return self.finish(rule, ranked, simulate=True)
+
+    def finish(self, rule: Knobs, ranked, simulate: bool) -> TuneReport:
+        """Certify the best at ``points``, verify at full duration against the rule, report."""
+        S = self.S
+        ranked = [ranked] if isinstance(ranked, Knobs) else list(ranked)
+        self.say(f"certifying at {S.points} points" + (" and verifying" if simulate else ""))
+        rule_lin = self.rule_lin
+        rule_sim = self.simulate(self.rule_gains, self.T) if simulate else None
+        chosen, chosen_lin, chosen_sim = rule, rule_lin, rule_sim
+        tried = 0
+        for k in ranked:
+            if k == rule:
+                continue
+            if tried >= S.verify:
+                break
+            lin = self.linear(self.gains(k), S.points)
+            ok, why = self.feasible(lin)
+            if not ok:
+                self.record(k, "certify", lin, ok, why)
+                self.notes.append(f"{k.label()} failed the {S.points}-point certificate: {why}")
+                continue
+            tried += 1
+            if not simulate:
+                chosen, chosen_lin = k, lin
+                self.record(k, "certify", lin, ok, why)
+                break
+            sim = self.simulate(self.gains(k), self.T)
+            sok, swhy = self.sim_ok(sim, rule_sim)
+            self.record(k, "verify", lin, ok, why, sim, sok, swhy)
+            if sok and (chosen_sim["status"] != "ok" or sim["worst_rms"] < chosen_sim["worst_rms"]):
+                chosen, chosen_lin, chosen_sim = k, lin, sim
+        improved = chosen != rule
+        if simulate and not improved and tried:
+            self.notes.append(
+                f"the best short-run candidates did not beat the rule over {self.T:g} s"
+            )
+        self.timings["total"] = self.elapsed()
+        return TuneReport(
+            scenario=self.scenario0.name,
+            robot=self.robot.name,
+            joint_names=list(self.robot.joint_names),
+            rule={
+                "knobs": rule.to_dict(),
+                "gains": self.rule_gains,
+                "linear": rule_lin,
+                "simulation": rule_sim,
+            },
+            tuned={
+                "knobs": chosen.to_dict(),
+                "gains": self.gains(chosen),
+                "linear": chosen_lin,
+                "simulation": chosen_sim,
+            },
+            improved=improved,
+            margin={
+                "min_decay": self.min_decay,
+                "margin": 1.0 - math.exp(-self.min_decay * self.Ts),
+                "Ts": self.Ts,
+                "points": S.points,
+            },
+            search=self.search,
+            timings=dict(self.timings),
+            settings={k: getattr(S, k) for k in S.__dataclass_fields__},
+            notes=self.notes,
+        )
 
 
 def tune(scenario, settings: TuneSettings | None = None, progress=None) -> TuneReport:
@@ -118,19 +893,16 @@ def write_tuned_scenario(scenario, report: TuneReport, path: str | Path) -> Path
     return write_scenario(scenario, path, gains=report.gains, header=header, resolve_auto=False)
 
 
-# --------------------------------------------------------------------------- helpers
-
-
 def _sim_comment(report: TuneReport) -> list[str]:
     r, t = report.rule.get("simulation"), report.tuned.get("simulation")
     if not (r and t):
         return ["not simulated (--no-sim)"]
     return [
         f"simulated (compiled backend, {t['duration']:g} s), rule → tuned:",
-        f"  worst-joint last-quarter RMS q̃ {_g(r['worst_rms'])} → {_g(t['worst_rms'])} rad; "
-        f"peak |u| {_g(r['max_abs_u'])} → {_g(t['max_abs_u'])} V; peak |I| "
-        f"{_g(r['max_abs_I'])} → {_g(t['max_abs_I'])} A; max TV(u)/s "
-        f"{_g(r['max_tv_per_s'])} → {_g(t['max_tv_per_s'])} V/s",
+        f"  worst-joint last-quarter RMS q̃ {fmt(r['worst_rms'])} → {fmt(t['worst_rms'])} rad; "
+        f"peak |u| {fmt(r['max_abs_u'])} → {fmt(t['max_abs_u'])} V; peak |I| "
+        f"{fmt(r['max_abs_I'])} → {fmt(t['max_abs_I'])} A; max TV(u)/s "
+        f"{fmt(r['max_tv_per_s'])} → {fmt(t['max_tv_per_s'])} V/s",
     ]
 
 

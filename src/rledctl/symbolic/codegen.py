@@ -71,7 +71,7 @@ def compile_function(
         with one warning if no compiler is found, the cache is unwritable or the
         compilation fails.
     """
-    lib = _build_library(fn, _generate_c(fn), flags, compiler)
+    lib = build_library(fn, _generate_c(fn), flags, compiler)
     return fn if lib is None else ca.external(fn.name(), str(lib))
 
 
@@ -136,13 +136,15 @@ def compile_batched(
         if fn.nnz_out(j) != fn.numel_out(j):
             raise ValueError(f"{fn.name()}: output {j} is sparse; densify it first")
     source = _generate_c(fn) + _batch_wrapper(fn)
-    lib = _build_library(fn, source, flags, compiler)
+    lib = build_library(fn, source, flags, compiler)
     return None if lib is None else BatchFunction(fn, lib)
 
 
-def _build_library(
+def build_library(
     fn: ca.Function, source: str, flags: tuple[str, ...], compiler: str | None
 ) -> Path | None:
+    """Compile ``source`` (the C of ``fn``) with ``flags`` into the content-hashed cache and
+    return the shared library's path, or None when no C compiler is found."""
     cc = compiler or os.environ.get("CC") or shutil.which("gcc") or shutil.which("cc")
     if not cc or not shutil.which(cc):
         _warn_once("no C compiler on PATH: running CasADi's VM (slower)")

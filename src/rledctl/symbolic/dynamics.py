@@ -14,7 +14,7 @@ import casadi as ca
 import numpy as np
 import pinocchio as pin
 
-from rledctl.symbolic.rnea import _joint_placement, joint_subspaces
+from rledctl.symbolic.rnea import joint_placement, joint_subspaces
 
 __all__ = ["aba_function", "snapped_model", "symbolic_aba"]
 
@@ -50,7 +50,7 @@ def symbolic_aba(
     vel[0] = ca.SX.zeros(6)
     for i in range(1, n + 1):
         k = i - 1
-        R, p = _joint_placement(model.jointPlacements[i], np.asarray(S[k]).ravel(), q[k])
+        R, p = joint_placement(model.jointPlacements[i], np.asarray(S[k]).ravel(), q[k])
         X[i] = _motion_transform_inv(R, p)  # ^iX_λ: parent motion → child frame
         vJ = S[k] * v[k]
         vel[i] = X[i] @ vel[model.parents[i]] + vJ

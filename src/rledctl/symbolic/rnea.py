@@ -79,7 +79,7 @@ def build_symbolic_rnea(model: pin.Model) -> SymbolicRNEA:
     acc[0] = (ca.DM(-gravity), ca.SX.zeros(3))
     for i in range(1, n + 1):
         k = i - 1
-        R, p = _joint_placement(model.jointPlacements[i], subspaces[k], q[k])
+        R, p = joint_placement(model.jointPlacements[i], subspaces[k], q[k])
         X[i] = (R, p)
         S_lin, S_ang = ca.DM(subspaces[k][:3]), ca.DM(subspaces[k][3:])
         parent = model.parents[i]
@@ -157,7 +157,7 @@ def joint_subspaces(model: pin.Model) -> list[np.ndarray]:
 # --------------------------------------------------------------------------- spatial algebra
 
 
-def _joint_placement(placement: pin.SE3, S: np.ndarray, qk: ca.SX) -> tuple[ca.SX, ca.SX]:
+def joint_placement(placement: pin.SE3, S: np.ndarray, qk: ca.SX) -> tuple[ca.SX, ca.SX]:
     """Parent ← child placement: jointPlacement · exp(S·θ) for a revolute or prismatic joint."""
     R0 = ca.DM(np.asarray(placement.rotation))
     p0 = ca.DM(np.asarray(placement.translation))

@@ -1,0 +1,80 @@
+"""Plain data and printed numbers, shared by every layer: :func:`jsonable` and :func:`format_value`.
+
+These are the only converter to JSON types and the only number formatter of rledctl (results,
+``--json``, ``rledctl check``, the gain design's explanations, tune, sweep, init and the
+exported README all print through them), so a value reads the same wherever it is shown.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+__all__ = ["format_value", "jsonable"]
+
+
+def jsonable(obj: Any) -> Any:
+    """Recursively turn NumPy scalars/arrays, paths and complex numbers into JSON types.
+
+    NaN and ±inf become None (JSON has neither); a complex number becomes [real, imag];
+    mappings become dicts with string keys, tuples lists.
+    """
+    if isinstance(obj, Mapping):
+        return {str(k): jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [jsonable(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return jsonable(obj.tolist())
+    if isinstance(obj, (bool, np.bool_)):
+        return bool(obj)
+    if isinstance(obj, (int, np.integer)):
+        return int(obj)
+    if isinstance(obj, (float, np.floating)):
+        return float(obj) if math.isfinite(obj) else None
+    if isinstance(obj, (complex, np.complexfloating)):
+        return [jsonable(obj.real), jsonable(obj.imag)]
+    if isinstance(obj, Path):
+        return str(obj)
+    return obj
+
+
+def format_value(
+    value: Any,
+    digits: int = 3,
+    *,
+    none: str = "—",
+    limit: int | None = None,
+    brackets: bool = True,
+    zero_below: float = 0.0,
+) -> str:
+    """``value`` as printed text with ``digits`` significant digits (``%.{digits}g``).
+
+    None prints as ``none``; strings and booleans as themselves; integers in full; a float
+    (``inf``/``nan`` included) with ``digits`` digits; a sequence or array of more than one
+    number as ``(a, b, c)`` (``brackets=False``: ``a, b, c``), its first ``limit`` values
+    then ``… (N values)`` when longer. Entries with ``|x| < zero_below`` print as 0
+    (round-off shown as round-off, not as a number).
+    """
+    if value is None:
+        return none
+    if isinstance(value, (str, bool, np.bool_)):
+        return str(value)
+    if isinstance(value, (int, np.integer)):
+        return str(int(value))
+    if isinstance(value, (Sequence, np.ndarray)):
+        arr = np.asarray(value, float).reshape(-1)
+        if arr.size == 1:
+            return format_value(float(arr[0]), digits, zero_below=zero_below)
+        texts = [format_value(float(x), digits, zero_below=zero_below) for x in arr]
+        if limit is not None and len(texts) > limit:
+            texts = texts[:limit] + [f"… ({arr.size} values)"]
+        joined = ", ".join(texts)
+        return f"({joined})" if brackets else joined
+    x = float(value)
+    if abs(x) < zero_below:
+        x = 0.0
+    return f"{x:.{digits}g}"
