@@ -131,3 +131,34 @@ def test_named_trajectories(name, tmp_path, capsys):
 def test_unknown_trajectory_name_is_one_line(capsys):
     assert main(["simulate", "--trajectory", "zigzag", "--duration", "0.01"]) == 2
     assert "zigzag" in capsys.readouterr().err
+
+
+def test_simulate_builds_its_scenario_and_designs_auto_gains_once(tmp_path, capsys, monkeypatch):
+    """`rledctl simulate` (quick check, accuracy probe, run, saved scenario.yaml with the
+    resolved gains) builds the scenario once, designs gains: auto once and chooses the plant
+    step's joint groups once (issue 22: it was three builds and four designs)."""
+    import rledctl.control.gain_design as gain_design
+    import rledctl.sim.system as system
+    from rledctl.sim.scenario import Scenario
+
+    counts = {"build": 0, "design": 0, "integrator": 0}
+
+    def counting(name, fn):
+        def wrapped(*args, **kwargs):
+            counts[name] += 1
+            return fn(*args, **kwargs)
+
+        return wrapped
+
+    monkeypatch.setattr(Scenario, "build", counting("build", Scenario.build))
+    monkeypatch.setattr(gain_design, "design_gains", counting("design", gain_design.design_gains))
+    monkeypatch.setattr(system, "integrator_for", counting("integrator", system.integrator_for))
+    out = tmp_path / "o"
+    code = main(
+        ["simulate", str(CONFIGS / "ur5.yaml"), "--duration", "0.05", "--out", str(out)]
+        + ["--no-figures", "--backend", "python"]
+    )
+    capsys.readouterr()
+    assert code == 0
+    assert counts == {"build": 1, "design": 1, "integrator": 1}
+    assert "gains: auto resolved to" in (out / "scenario.yaml").read_text()

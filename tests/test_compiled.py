@@ -29,7 +29,7 @@ from rledctl.model.trajectory import Sinusoid
 from rledctl.sim.compiled import compile_loop, run_compiled
 from rledctl.sim.loop import LoopSettings, Measurement
 from rledctl.sim.plant import RLEDPlant
-from rledctl.sim.run import run_setup, simulate
+from rledctl.sim.run import simulate
 from rledctl.sim.scenario import Setup, load_scenario
 from rledctl.symbolic import codegen
 from rledctl.symbolic.regressor import derive_regressor
@@ -42,7 +42,7 @@ def _scenario(name: str = "two_link_paper", **sections):
 
 
 def _python(setup):
-    return run_setup(setup)
+    return simulate(setup, backend="python")
 
 
 def _both(scenario):
@@ -234,7 +234,7 @@ def test_a_plain_python_controller_is_a_config_error_on_the_compiled_backend():
     setup.controller = Plain()
     with pytest.raises(ConfigError, match="controller 'plain' is a plain Python.*backend='python'"):
         run_compiled(setup)
-    assert run_setup(setup).info["status"] == "ok"  # the python backend runs it
+    assert simulate(setup, backend="python").info["status"] == "ok"  # the python backend runs it
 
 
 def test_a_subclass_of_a_law_compiles_and_agrees():
@@ -244,7 +244,7 @@ def test_a_subclass_of_a_law_compiles_and_agrees():
     setup = _scenario(simulation={"duration": 0.05}).build()
     c = setup.controller
     setup.controller = Custom(c.regressor, c.actuators, c.gains, c.trajectory, c.Ts)
-    a, b = run_compiled(setup), run_setup(setup)
+    a, b = run_compiled(setup), simulate(setup, backend="python")
     assert a.info["controller"] == "custom" and a.info["compiled_code"]
     np.testing.assert_allclose(a.q, b.q, rtol=0, atol=1e-12)
 

@@ -11,7 +11,8 @@ from rledctl.model.actuators import ActuatorSet
 from rledctl.model.trajectory import Sinusoid
 from rledctl.sim.loop import LoopSettings, Measurement
 from rledctl.sim.plant import Payload, PlantDeviations, RLEDPlant, plant_model
-from rledctl.sim.python_backend import run_closed_loop
+from rledctl.sim.run import simulate
+from rledctl.sim.system import Setup
 
 
 def _actuators(robot, KN=1.0, L=2e-3, R=1.5, J=0.05) -> ActuatorSet:
@@ -151,13 +152,16 @@ def test_loop_logs_every_kth_sample_and_the_controller_sees_only_sampled_q_and_I
     plant = RLEDPlant(robot, _actuators(robot))
     ctrl = OpenLoopVoltage([1.0, -1.0], 5.0)
     traj = Sinusoid(offset=0.0, amplitude=0.1, frequency=0.5, n=2)
-    res = run_closed_loop(
-        plant,
-        ctrl,
-        traj,
-        q0=np.zeros(2),
-        settings=LoopSettings(Ts=1e-3, duration=0.1, log_every=10),
-        measurement=Measurement(encoder_counts=4096),
+    res = simulate(
+        Setup.from_plant(
+            plant,
+            ctrl,
+            traj,
+            q0=np.zeros(2),
+            settings=LoopSettings(Ts=1e-3, duration=0.1, log_every=10),
+            measurement=Measurement(encoder_counts=4096),
+        ),
+        backend="python",
     )
     assert res.info["status"] == "ok"
     np.testing.assert_allclose(res.t, np.arange(11) * 1e-2, atol=1e-12)
@@ -172,13 +176,16 @@ def test_current_noise_is_seeded_and_reproducible():
     runs = []
     for seed in (1, 1, 2):
         ctrl = OpenLoopVoltage([1.0, 1.0], 3.0)
-        run_closed_loop(
-            RLEDPlant(robot, _actuators(robot)),
-            ctrl,
-            Sinusoid(0.0, 0.1, 0.5, n=2),
-            q0=np.zeros(2),
-            settings=LoopSettings(Ts=1e-3, duration=0.05),
-            measurement=Measurement(current_noise_std=0.1, seed=seed),
+        simulate(
+            Setup.from_plant(
+                RLEDPlant(robot, _actuators(robot)),
+                ctrl,
+                Sinusoid(0.0, 0.1, 0.5, n=2),
+                q0=np.zeros(2),
+                settings=LoopSettings(Ts=1e-3, duration=0.05),
+                measurement=Measurement(current_noise_std=0.1, seed=seed),
+            ),
+            backend="python",
         )
         runs.append(np.array([s[1] for s in ctrl.seen]))
     np.testing.assert_array_equal(runs[0], runs[1])
@@ -194,12 +201,15 @@ def test_divergence_stops_the_run_with_time_and_cause_and_keeps_the_log():
         def step(self, t, q_meas, I_meas):
             return np.full(2, 1e3 * (1 + t * 1e3))
 
-    res = run_closed_loop(
-        plant,
-        Runaway([0, 0], 0),
-        Sinusoid(0.0, 0.1, 0.5, n=2),
-        q0=np.zeros(2),
-        settings=LoopSettings(Ts=1e-4, duration=1.0, max_current=50.0, log_every=5),
+    res = simulate(
+        Setup.from_plant(
+            plant,
+            Runaway([0, 0], 0),
+            Sinusoid(0.0, 0.1, 0.5, n=2),
+            q0=np.zeros(2),
+            settings=LoopSettings(Ts=1e-4, duration=1.0, max_current=50.0, log_every=5),
+        ),
+        backend="python",
     )
     assert res.info["status"] == "diverged"
     div = res.info["divergence"]

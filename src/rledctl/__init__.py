@@ -2,20 +2,49 @@
 
 The public API (see README.md and docs/architecture.md): ``load_robot``,
 ``load_actuators``, ``derive_regressor``, ``HybridAdaptiveRobust`` and ``HybridGains``,
-``RLEDPlant``, ``load_scenario``, ``simulate``, ``SimResult``, and the errors
-(``rledctl.viz.animate``, the 3D animation page of a run, sits above ``sim`` as a layer
-of its own, beside ``studies``).
+``RLEDPlant``, ``load_scenario``, ``scenario_for``, ``simulate`` (one run of a scenario or a
+built ``Setup``, either backend), ``simulate_many`` (ensembles and sweeps of scenarios),
+``SimResult``, ``write_figures``, ``run_sweep`` (a sweep file on Dask), and the errors.
+``rledctl.control`` holds the law author's API, ``rledctl.viz.animate`` the 3D animation of a
+run, ``rledctl.export`` the C export.
+
+The names are imported when first used (PEP 562), so ``import rledctl`` and ``rledctl --help``
+do not pay for Pinocchio, CasADi and SciPy before a command needs them.
 """
 
-from rledctl.control import Controller, HybridAdaptiveRobust, HybridGains
-from rledctl.errors import ConfigError, DivergenceError, ModelError, RledError
-from rledctl.model.actuators import ActuatorSet, load_actuators
-from rledctl.model.robot import RobotModel, load_robot
-from rledctl.sim.plant import PlantDeviations, RLEDPlant
-from rledctl.sim.results import SimResult
-from rledctl.sim.run import simulate
-from rledctl.sim.scenario import Scenario, load_scenario
-from rledctl.symbolic.regressor import AugmentedRegressor, derive_regressor
+from __future__ import annotations
+
+import importlib
+from typing import TYPE_CHECKING, Any
+
+#: Public name → the module that defines it.
+_API = {
+    "ActuatorSet": "rledctl.model.actuators",
+    "load_actuators": "rledctl.model.actuators",
+    "AugmentedRegressor": "rledctl.symbolic.regressor",
+    "derive_regressor": "rledctl.symbolic.regressor",
+    "ConfigError": "rledctl.errors",
+    "DivergenceError": "rledctl.errors",
+    "ModelError": "rledctl.errors",
+    "RledError": "rledctl.errors",
+    "Controller": "rledctl.control.base",
+    "HybridAdaptiveRobust": "rledctl.control.hybrid",
+    "HybridGains": "rledctl.control.gains",
+    "PlantDeviations": "rledctl.sim.plant",
+    "RLEDPlant": "rledctl.sim.plant",
+    "RobotModel": "rledctl.model.robot",
+    "load_robot": "rledctl.model.robot",
+    "Scenario": "rledctl.sim.scenario",
+    "load_scenario": "rledctl.sim.scenario",
+    "scenario_for": "rledctl.sim.scenario",
+    "canonical_scenario_path": "rledctl.sim.scenario",
+    "Setup": "rledctl.sim.system",
+    "SimResult": "rledctl.sim.results",
+    "simulate": "rledctl.sim.run",
+    "simulate_many": "rledctl.sim.ensemble",
+    "write_figures": "rledctl.sim.plots",
+    "run_sweep": "rledctl.studies.sweep",
+}
 
 __all__ = [
     "ActuatorSet",
@@ -31,11 +60,48 @@ __all__ = [
     "RledError",
     "RobotModel",
     "Scenario",
+    "Setup",
     "SimResult",
+    "canonical_scenario_path",
     "derive_regressor",
     "load_actuators",
     "load_robot",
     "load_scenario",
+    "run_sweep",
+    "scenario_for",
     "simulate",
+    "simulate_many",
+    "write_figures",
 ]
 __version__ = "0.1.0"
+
+
+def __getattr__(name: str) -> Any:
+    module = _API.get(name)
+    if module is None:
+        raise AttributeError(f"module 'rledctl' has no attribute '{name}'")
+    value = getattr(importlib.import_module(module), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_API))
+
+
+if TYPE_CHECKING:  # static analysers and IDEs see the names
+    from rledctl.control.base import Controller
+    from rledctl.control.gains import HybridGains
+    from rledctl.control.hybrid import HybridAdaptiveRobust
+    from rledctl.errors import ConfigError, DivergenceError, ModelError, RledError
+    from rledctl.model.actuators import ActuatorSet, load_actuators
+    from rledctl.model.robot import RobotModel, load_robot
+    from rledctl.sim.ensemble import simulate_many
+    from rledctl.sim.plant import PlantDeviations, RLEDPlant
+    from rledctl.sim.plots import write_figures
+    from rledctl.sim.results import SimResult
+    from rledctl.sim.run import simulate
+    from rledctl.sim.scenario import Scenario, canonical_scenario_path, load_scenario, scenario_for
+    from rledctl.sim.system import Setup
+    from rledctl.studies.sweep import run_sweep
+    from rledctl.symbolic.regressor import AugmentedRegressor, derive_regressor

@@ -15,7 +15,7 @@ Both paths start warm: the cluster is started and every worker has built the sce
 loaded (or compiled) both paths' libraries before timing, so neither pays gcc or the
 imports; cluster start-up is not timed. Full mode: 300 points of 5 s, 2 repeats (the old
 path takes ~20–40 s per repeat on a shared 2-core machine). ``--quick`` measures the
-engine alone in this process instead (16 plants of 0.5 s: one ``run_compiled`` each vs
+engine alone in this process instead (16 plants of 0.5 s: one ``simulate`` each vs
 ``simulate_many``; no goal), which keeps ``rledctl bench --quick`` a smoke run.
 """
 
@@ -66,10 +66,10 @@ def bench_ensemble_sweep(ctx: RobotContext, settings: Settings) -> list[BenchRow
 
 def run_in_process(points: int, duration: float) -> BenchRow:
     """``--quick``'s row: the same sweep's points in this process, one
-    ``run_compiled(parametric_plant=True)`` each vs :func:`~rledctl.sim.ensemble.
+    ``simulate(parametric_plant=True)`` each vs :func:`~rledctl.sim.ensemble.
     simulate_many` (context only: no Dask, so not the goal's measurement)."""
-    from rledctl.sim.compiled import run_compiled
     from rledctl.sim.ensemble import simulate_many
+    from rledctl.sim.run import simulate
     from rledctl.sim.scenario import canonical_scenario_path
     from rledctl.studies.sweep import load_sweep
 
@@ -84,9 +84,9 @@ def run_in_process(points: int, duration: float) -> BenchRow:
     # process make each run's small expm (the integrator's coefficients) ~1000× slower
     with threadpool_limits(1):
         simulate_many(scenarios[:2])  # warm: libraries compiled or loaded, regressor derived
-        run_compiled(scenarios[0].build(), progress=False, parametric_plant=True)
+        simulate(scenarios[0], progress=False, parametric_plant=True)
         t0 = time.perf_counter()
-        old = [run_compiled(s.build(), progress=False, parametric_plant=True) for s in scenarios]
+        old = [simulate(s, progress=False, parametric_plant=True) for s in scenarios]
         t_old = time.perf_counter() - t0
         t0 = time.perf_counter()
         new = simulate_many(scenarios)

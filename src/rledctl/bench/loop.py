@@ -110,7 +110,7 @@ def bench_closed_loop_vs_aba(ctx: RobotContext, settings: Settings) -> list[Benc
     chunks = 2 if settings.samples < 1000 else 10
     setup = closed_loop_setup(ctx, 1.0)
     steps = chunks * SAMPLES_PER_CALL - 1
-    setup = replace(setup, settings=replace(setup.settings, duration=steps * setup.settings.Ts))
+    setup = setup.with_changes(settings=replace(setup.settings, duration=steps * setup.settings.Ts))
     runner = compile_loop(setup)
     model = setup.plant.model
     data = model.createData()
@@ -196,7 +196,7 @@ def bench_closed_loop_vs_aba(ctx: RobotContext, settings: Settings) -> list[Benc
 def bench_compiled_vs_python(ctx: RobotContext, settings: Settings) -> list[BenchRow]:
     """Per-sample python backend time / compiled backend time on the same setup."""
     from rledctl.sim.compiled import compile_loop, run_compiled
-    from rledctl.sim.run import run_setup
+    from rledctl.sim.run import simulate
 
     duration = 0.02 if settings.samples < 1000 else 0.1
     setup = closed_loop_setup(ctx, duration)
@@ -204,9 +204,9 @@ def bench_compiled_vs_python(ctx: RobotContext, settings: Settings) -> list[Benc
     t_p, t_c = [], []
     for _ in range(max(1, settings.repeats // 2)):
         s = closed_loop_setup(ctx, duration)
-        res = run_setup(s)
+        res = simulate(s, backend="python")
         t_p.append(res.info["wall_time_s"])
-        long = replace(setup, settings=replace(setup.settings, duration=20 * duration))
+        long = setup.with_changes(settings=replace(setup.settings, duration=20 * duration))
         t_c.append(run_compiled(long, progress=False, runner=runner).info["wall_time_s"] / 20)
     speedup = statistics.median(t_p) / statistics.median(t_c)
     steps = int(round(duration / setup.settings.Ts))

@@ -140,7 +140,7 @@ def bench_closed_loop_vs_mujoco(ctx: RobotContext, settings: Settings) -> list[B
     setup = closed_loop_setup(ctx, 1.0)
     Ts = setup.settings.Ts
     steps = chunks * SAMPLES_PER_CALL - 1
-    setup = replace(setup, settings=replace(setup.settings, duration=steps * Ts))
+    setup = setup.with_changes(settings=replace(setup.settings, duration=steps * Ts))
     runner = compile_loop(setup)
     robot = setup.robot
     J = np.asarray(setup.actuators.J, float)

@@ -59,7 +59,6 @@ def configure(p: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from rledctl.errors import ConfigError
-    from rledctl.sim.plots import write_figures
     from rledctl.sim.run import BACKENDS, simulate
 
     if args.backend is not None and args.backend not in BACKENDS:  # before touching --out
@@ -74,16 +73,17 @@ def run(args: argparse.Namespace) -> int:
         scenario = scenario.with_updates(simulation=sim)
     # before simulating: an existing result is kept unless --force; an unwritable place fails now
     out = check_writable_result_dir(args.out or Path("out") / scenario.name, force=args.force)
+    setup = scenario.build()  # once: the checks, the run and the saved scenario share it
     if not args.no_check:
         from rledctl.studies.check import accuracy_warning, quick_check
 
         with quiet_stdout(args.json):
-            predicted = quick_check(scenario)
+            predicted = quick_check(setup)
         if predicted:
             text = "; ".join(predicted)
             print(f"rledctl: warning: check predicts divergence: {text}", file=sys.stderr)
         with quiet_stdout(args.json):
-            inaccurate = accuracy_warning(scenario)
+            inaccurate = accuracy_warning(setup)
         if inaccurate:
             print(f"rledctl: warning: {inaccurate}", file=sys.stderr)
         if predicted and args.refuse_unstable:
@@ -91,8 +91,8 @@ def run(args: argparse.Namespace) -> int:
             return 1
     kwargs = {} if args.backend is None else {"backend": args.backend}
     with quiet_stdout(args.json):
-        result = simulate(scenario, progress=None if not args.json else False, **kwargs)
-        figures = _save(result, out, write_figures if not args.no_figures else None, scenario)
+        result = simulate(setup, progress=None if not args.json else False, **kwargs)
+        figures = _save(result, out, not args.no_figures, scenario, setup)
         animation = None
         if args.animate:
             from rledctl.cli.animate import write_for_run
@@ -118,16 +118,23 @@ def run(args: argparse.Namespace) -> int:
     return 0 if metrics["status"] == "ok" else 1
 
 
-def _save(result, out: Path, write_figures, scenario=None) -> list[Path]:
+def _save(result, out: Path, figures: bool, scenario=None, setup=None) -> list[Path]:
     """Save ``result`` with its figures and ``scenario.yaml`` (the scenario as run, gains:
-    auto's numbers as a comment) in one atomic directory write; the figure paths."""
+    auto's numbers as a comment, read from its ``setup``) in one atomic directory write; the
+    figure paths."""
     from rledctl.studies.scenario_file import write_scenario
+
+    write_figures = None
+    if figures:
+        from rledctl.sim.plots import write_figures
 
     written: list[Path] = []
 
     def also(tmp: Path) -> None:
         if scenario is not None:
-            write_scenario(scenario, tmp / "scenario.yaml", dest_dir=out, header=_RUN_HEADER)
+            write_scenario(
+                scenario, tmp / "scenario.yaml", dest_dir=out, header=_RUN_HEADER, setup=setup
+            )
         if write_figures is not None:
             written.extend(write_figures(result, tmp))
 

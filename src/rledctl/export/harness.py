@@ -170,10 +170,11 @@ def closed_loop_c(ctl: ExportedController, setup, mode: str = "step"):
     """The C controller against the python plant: :func:`~rledctl.sim.python_backend.run_python`
     of the setup with its law replaced by :class:`CLaw` — the python backend's own sample
     (measurement, integrator, substeps, divergence, logging). Returns its SimResult."""
-    from rledctl.sim.python_backend import run_python
+    from rledctl.sim.run import simulate
 
     law = CLaw(ctl, setup.controller, mode)
-    return run_python(replace(setup, controller=law), info={"export": ctl.name, "mode": mode})
+    law_setup = setup.with_changes(controller=law)
+    return simulate(law_setup, "python", info={"export": ctl.name, "mode": mode})
 
 
 def verify(
@@ -212,7 +213,7 @@ def verify(
     dur = s.duration if duration is None else float(duration)
     if not (math.isfinite(dur) and dur > 0):
         raise ConfigError(f"verify: duration must be > 0 s, got {duration}")
-    setup = replace(setup, settings=replace(s, duration=dur, log_every=1, progress=False))
+    setup = setup.with_changes(settings=replace(s, duration=dur, log_every=1, progress=False))
     tmp = None
     if artefact is None:
         if out_dir is None:
@@ -233,14 +234,9 @@ def verify(
         ctl = art.load()
         mode = mode or ("step" if ctl.has_reference else "step_ref")
         run = closed_loop_c(ctl, setup, mode)
-        if reference == "compiled":
-            from rledctl.sim.compiled import run_compiled
+        from rledctl.sim.run import simulate
 
-            ref = run_compiled(setup, progress=False)
-        else:
-            from rledctl.sim.python_backend import run_python
-
-            ref = run_python(setup)
+        ref = simulate(setup, reference, progress=False)
         K = min(len(run.u), len(ref.u))
         du = np.abs(run.u[:K] - ref.u[:K])
         dq = np.abs(run.q[:K] - ref.q[:K])

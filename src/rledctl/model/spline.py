@@ -14,7 +14,6 @@ from pathlib import Path
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.interpolate import make_interp_spline
 
 from rledctl.errors import ConfigError
 from rledctl.model.trajectory_base import Derivatives, Trajectory
@@ -64,6 +63,8 @@ class SplineTrajectory(Trajectory):
         self.joint_names = tuple(joint_names) if joint_names is not None else None
         zero = np.zeros(self.n)
         clamp = [(order, zero) for order in range(1, (degree - 1) // 2 + 1)]
+        from scipy.interpolate import make_interp_spline  # 0.5 s of import: only when used
+
         self._spline = make_interp_spline(t, y, k=degree, bc_type=(clamp, clamp), axis=0)
 
     @classmethod

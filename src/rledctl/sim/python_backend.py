@@ -11,21 +11,17 @@ import numpy as np
 
 from rledctl.control.law import Law, check_layout
 from rledctl.control.ops import NUMPY
-from rledctl.model.trajectory_base import Trajectory
 from rledctl.sim.loop import (
-    LoopSettings,
-    Measurement,
     Progress,
     RunLog,
     closed_loop_sample,
     divergence_cause,
     run_info,
 )
-from rledctl.sim.plant import RLEDPlant
 from rledctl.sim.results import SimResult
 from rledctl.sim.system import Setup
 
-__all__ = ["ProtocolLaw", "run_closed_loop", "run_python"]
+__all__ = ["ProtocolLaw", "run_python"]
 
 
 class ProtocolLaw:
@@ -158,50 +154,6 @@ def run_python(setup: Setup, info: dict | None = None, progress: bool | None = N
         joint_names=tuple(plant.robot.joint_names),
         info=meta,
     )
-
-
-def run_closed_loop(
-    plant: RLEDPlant,
-    controller,
-    trajectory: Trajectory,
-    q0: np.ndarray,
-    q_dot0: np.ndarray | None = None,
-    I0: np.ndarray | None = None,
-    settings: LoopSettings | None = None,
-    measurement: Measurement | None = None,
-    info: dict | None = None,
-) -> SimResult:
-    """Run the sampled-data loop of a plant and a controller on the python backend.
-
-    Args:
-        plant: the truth (eqs. 1–2).
-        controller: a :class:`~rledctl.control.law.Law`, or anything with
-            ``reset(t0, q0, I0)``, ``step(t, q_meas, I_meas)`` and ``log()``
-            (``needs_velocity`` controllers get q̇ as a fourth argument).
-        trajectory: the desired q_d(t) (logged as ``q_des``).
-        q0, q_dot0, I0: initial plant state [rad, rad/s, A] (velocity and current default 0).
-        settings: :class:`~rledctl.sim.loop.LoopSettings`.
-        measurement: :class:`~rledctl.sim.loop.Measurement` (default: exact sampling).
-        info: extra entries for ``SimResult.info``.
-
-    Returns:
-        :class:`~rledctl.sim.results.SimResult`; ``info["status"]`` is ``"diverged"`` with
-        ``info["divergence"] = {"t": ..., "cause": ...}`` if the run left its limits.
-    """
-    setup = Setup(
-        robot=plant.robot,
-        actuators=plant.actuators,
-        plant=plant,
-        trajectory=trajectory,
-        controller=controller,
-        q0=np.asarray(q0, float),
-        q_dot0=q_dot0,
-        I0=I0,
-        settings=settings or LoopSettings(),
-        measurement=measurement or Measurement(),
-        regressor=getattr(controller, "regressor", None),
-    )
-    return run_python(setup, info=info)
 
 
 def _row(out: dict) -> dict[str, np.ndarray]:

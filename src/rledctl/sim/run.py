@@ -12,8 +12,6 @@ one RK4, one divergence check — and agree to round-off (tests/test_compiled.py
 
 from __future__ import annotations
 
-from dataclasses import replace
-
 import numpy as np
 
 from rledctl.errors import ConfigError
@@ -21,7 +19,7 @@ from rledctl.sim.python_backend import run_python
 from rledctl.sim.results import SimResult
 from rledctl.sim.system import Setup
 
-__all__ = ["BACKENDS", "run_setup", "simulate"]
+__all__ = ["BACKENDS", "as_setup", "simulate"]
 
 #: The backends ``simulate`` knows.
 BACKENDS = ("compiled", "python")
@@ -32,11 +30,19 @@ def simulate(
     backend: str = "compiled",
     progress: bool | None = None,
     parametric_plant: bool = False,
+    info: dict | None = None,
+    compiled=None,
 ) -> SimResult:
-    """Run a scenario (a :class:`~rledctl.sim.scenario.Scenario` or a path to its YAML).
+    """Run one closed loop: a :class:`~rledctl.sim.scenario.Scenario`, a path to its YAML, or a
+    :class:`~rledctl.sim.system.Setup` already built from one (or by hand).
+
+    The one public way to run a single simulation on either backend (many runs at once:
+    :func:`rledctl.sim.ensemble.simulate_many`). A scenario is built once here; pass a built
+    Setup to reuse what a caller already derived from it (``rledctl simulate`` checks the
+    Setup it then runs).
 
     Args:
-        scenario: the scenario object or file.
+        scenario: the scenario object or file, or a built Setup.
         backend: ``"compiled"`` (default; CasADi's VM with one warning if there is no C
             compiler) or ``"python"`` (the reference, and the one for plain Python
             controllers). They run the same loop and agree to round-off, which the paper
@@ -46,32 +52,40 @@ def simulate(
             inertias are inputs of the generated code rather than constants, so runs that
             differ only in the plant's inertias or payloads (a sweep) share one library;
             slower per sample (ur5: +40 % ABA instructions).
+        info: extra entries for the result's ``info``.
+        compiled: compiled backend only: a :class:`~rledctl.sim.compiled.CompiledLoop` of
+            this setup's structure to reuse (``compile_loop``; a tune's candidates, an
+            accuracy probe), instead of tracing and loading the library again.
 
     ``info["over_current_limit"]`` lists the joints whose peak |I| exceeded the actuators'
     ``current_limit`` (one line each; [] if none or no rating given).
     """
-    from rledctl.sim.scenario import Scenario, load_scenario
-
-    if not isinstance(scenario, Scenario):
-        scenario = load_scenario(scenario)
     if backend not in BACKENDS:
         raise ConfigError(f"unknown backend '{backend}' (available: {', '.join(BACKENDS)})")
-    setup = scenario.build()
-    if progress is not None:
-        setup = replace(setup, settings=replace(setup.settings, progress=progress))
-    info = {"scenario": scenario.name}
+    setup = as_setup(scenario)
+    info = {"scenario": setup.name, **(info or {})}
     if backend == "compiled":
         from rledctl.sim.compiled import run_compiled
 
-        result = run_compiled(setup, info=info, parametric_plant=parametric_plant)
+        result = run_compiled(
+            setup, info, progress, runner=compiled, parametric_plant=parametric_plant
+        )
     else:
-        result = run_python(setup, info=info)
+        if compiled is not None:
+            raise ConfigError("simulate: a compiled loop is reused by the compiled backend only")
+        result = run_python(setup, info, progress)
     peak = np.max(np.abs(result.I), axis=0) if result.I.size else np.zeros(setup.plant.n)
     result.info["over_current_limit"] = setup.plant.actuators.over_current_limit(peak)
     return result
 
 
-def run_setup(setup: Setup, info: dict | None = None) -> SimResult:
-    """Run a :class:`~rledctl.sim.system.Setup` on the python backend (the counterpart of
-    :func:`rledctl.sim.compiled.run_compiled`)."""
-    return run_python(setup, info=info)
+def as_setup(scenario) -> Setup:
+    """``scenario`` built into a :class:`~rledctl.sim.system.Setup`: a Setup as it is, a
+    :class:`~rledctl.sim.scenario.Scenario` built, a path loaded and built."""
+    if isinstance(scenario, Setup):
+        return scenario
+    from rledctl.sim.scenario import Scenario, load_scenario
+
+    if not isinstance(scenario, Scenario):
+        scenario = load_scenario(scenario)
+    return scenario.build()

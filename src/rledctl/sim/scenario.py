@@ -185,6 +185,7 @@ class Scenario:
             settings=settings,
             measurement=Measurement(**spec.measurement.model_dump()),
             regressor=regressor,
+            name=spec.name,
         )
 
 

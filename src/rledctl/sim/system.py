@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
+from functools import cached_property
 from typing import Any
 
 import numpy as np
@@ -35,6 +36,11 @@ class Setup:
         q0, q_dot0, I0: initial plant state [rad, rad/s, A].
         settings, measurement: timing, limits and what the controller sees.
         regressor: the nominal :class:`~rledctl.symbolic.regressor.AugmentedRegressor`.
+        name: the scenario's name (the result's ``info["scenario"]``).
+
+    What a run derives from these (the plant step :attr:`integrator`: its joint groups and
+    coefficients) is computed once per Setup and kept; :func:`dataclasses.replace` makes a new
+    Setup that derives it again.
     """
 
     robot: RobotModel
@@ -48,13 +54,60 @@ class Setup:
     settings: LoopSettings
     measurement: Measurement
     regressor: Any
+    name: str = "setup"
+
+    @classmethod
+    def from_plant(
+        cls,
+        plant: RLEDPlant,
+        controller: Any,
+        trajectory: Trajectory,
+        q0: np.ndarray,
+        q_dot0: np.ndarray | None = None,
+        I0: np.ndarray | None = None,
+        settings: LoopSettings | None = None,
+        measurement: Measurement | None = None,
+        name: str = "setup",
+    ) -> Setup:
+        """The wiring of a plant and a controller by hand (no scenario file): the robot and
+        actuators are the plant's, the regressor the controller's (if it has one); settings
+        default to :class:`~rledctl.sim.loop.LoopSettings`, measurement to exact sampling.
+        q0, q_dot0, I0: initial plant state [rad, rad/s, A] (velocity and current default 0)."""
+        return cls(
+            robot=plant.robot,
+            actuators=plant.actuators,
+            plant=plant,
+            trajectory=trajectory,
+            controller=controller,
+            q0=np.asarray(q0, float),
+            q_dot0=q_dot0,
+            I0=I0,
+            settings=settings or LoopSettings(),
+            measurement=measurement or Measurement(),
+            regressor=getattr(controller, "regressor", None),
+            name=name,
+        )
+
+    def with_changes(self, **fields: Any) -> Setup:
+        """A copy with ``fields`` replaced (as :func:`dataclasses.replace`) that keeps the
+        derived plant step when its inputs are unchanged: the plant, robot, actuators and
+        q0, and the settings' Ts, substeps and coupling_threshold (a new duration, controller,
+        trajectory or measurement does not rebuild the integrator)."""
+        new = replace(self, **fields)
+        derived = self.__dict__.get("integrator")
+        if derived is None or {"robot", "actuators", "plant", "q0"} & set(fields):
+            return new
+        a, b = self.settings, new.settings
+        if (a.Ts, a.substeps, a.coupling_threshold) == (b.Ts, b.substeps, b.coupling_threshold):
+            new.__dict__["integrator"] = derived
+        return new
 
     @property
     def substeps(self) -> int:
         """Plant integration steps per sample (:func:`~rledctl.sim.loop.substeps_for`)."""
         return substeps_for(self.settings, self.plant)
 
-    @property
+    @cached_property
     def integrator(self) -> ExponentialRK4:
         """The plant step of every sample (:func:`~rledctl.sim.loop.integrator_for`): its
         substeps, and the joints it integrates together, chosen from the *nominal* model —

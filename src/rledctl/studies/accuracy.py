@@ -54,15 +54,10 @@ def integration_error(
             compiler needed, and plain Python controllers).
     """
     s = setup.settings
-    run = replace(setup, settings=replace(s, duration=duration, log_every=1, progress=False))
-    if backend == "compiled":
-        from rledctl.sim.compiled import run_compiled
+    from rledctl.sim.run import simulate
 
-        result = run_compiled(run)
-    else:
-        from rledctl.sim.python_backend import run_python
-
-        result = run_python(run)
+    run = setup.with_changes(settings=replace(s, duration=duration, log_every=1, progress=False))
+    result = simulate(run, backend)
     if result.info["status"] != "ok":
         raise RuntimeError(f"integration_error: the run {result.info['status']}")
     plant, n, Ts = setup.plant, setup.plant.n, s.Ts

@@ -48,6 +48,7 @@ from rledctl.control.gains import theorem_conditions
 from rledctl.control.hybrid import HybridAdaptiveRobust
 from rledctl.formats import format_value, jsonable
 from rledctl.sim.loop import substeps_for
+from rledctl.sim.run import as_setup
 from rledctl.sim.scenario import Scenario, Setup, load_scenario
 from rledctl.studies.stability import sampled_data_eigenvalues
 
@@ -743,15 +744,16 @@ def check_scenario(scenario_or_path: Scenario | str | Path, points: int = 12) ->
     )
 
 
-def accuracy_warning(scenario: Scenario) -> str | None:
+def accuracy_warning(scenario: Scenario | Setup) -> str | None:
     """The plant step's start-up error against its tolerance, quickly (``rledctl simulate``):
     the ``integration_accuracy`` finding's message when it is not a pass, else None (~0.15 s
-    for 7 joints: a python-backend run of the start-up and a fine RK4 reference)."""
-    finding = _accuracy_finding(scenario.build())
+    for 7 joints: a python-backend run of the start-up and a fine RK4 reference). A built
+    Setup is used as it is (the scenario is not built again)."""
+    finding = _accuracy_finding(as_setup(scenario))
     return None if finding.level == "pass" else finding.message
 
 
-def quick_check(scenario: Scenario, points: int = 3) -> list[str]:
+def quick_check(scenario: Scenario | Setup, points: int = 3) -> list[str]:
     """What :func:`check_scenario` predicts will go wrong, quickly (``rledctl simulate``).
 
     Holding against gravity (eqs. (1)–(2) at rest) and the sampled-data eigenvalues of the
@@ -761,7 +763,7 @@ def quick_check(scenario: Scenario, points: int = 3) -> list[str]:
         One line per predicted failure ([] if none): the joint that cannot be held, or
         ``the linearised sampled-data loop is unstable ... max|z| = ...``.
     """
-    setup = scenario.build()
+    setup = as_setup(scenario)
     out: list[str] = []
     hold = _holding_finding(setup)
     if hold.level == "fail":

@@ -61,15 +61,16 @@ def scenario_document(
     return doc
 
 
-def resolved_gains(scenario) -> dict[str, Any] | None:
+def resolved_gains(scenario, setup=None) -> dict[str, Any] | None:
     """The numbers a scenario's ``gains: auto`` resolves to (None if its gains are explicit).
 
-    Builds the scenario (robot and regressor are cached, the design takes ~20 ms) and returns
-    the controller's gains as a ``controller.gains`` mapping (``gamma`` given as ``gamma_sq``).
+    Reads them from ``setup`` (the scenario already built) or builds the scenario (robot and
+    regressor are cached, the design takes ~20 ms), and returns the controller's gains as a
+    ``controller.gains`` mapping (``gamma`` given as ``gamma_sq``).
     """
     if not is_auto(scenario.spec.controller.gains):
         return None
-    gains = scenario.build().controller.gains
+    gains = (setup or scenario.build()).controller.gains
     out = gains.to_dict()
     out["gamma_sq"] = float(gains.gamma_sq)
     out.pop("gamma", None)
@@ -90,19 +91,21 @@ def write_scenario(
     header: str = "",
     resolve_auto: bool = True,
     dest_dir: str | Path | None = None,
+    setup=None,
 ) -> Path:
     """Write ``scenario`` (``controller.gains`` replaced by ``gains`` if given) to ``path``.
 
     With ``resolve_auto`` and ``gains: auto``, the numbers it resolved to follow as a
     commented ``gains:`` block (uncomment it, and delete ``gains: auto``, to freeze them).
     ``dest_dir``: where the file will finally live, if not ``path``'s directory (relative
-    paths inside are written for it). Returns the path.
+    paths inside are written for it); ``setup``: the scenario as built, whose auto gains
+    are written (else it is built for them). Returns the path.
     """
     path = Path(path)
     doc = scenario_document(scenario, path.parent if dest_dir is None else dest_dir, gains)
     footer = ""
     if gains is None and resolve_auto:
-        numbers = resolved_gains(scenario)
+        numbers = resolved_gains(scenario, setup)
         if numbers is not None:
             block = yaml.safe_dump(
                 {"gains": numbers}, sort_keys=False, default_flow_style=None, allow_unicode=True

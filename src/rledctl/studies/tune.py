@@ -503,7 +503,8 @@ class _Candidates:
         return self._sims[key]
 
     def _simulate(self, gains: dict[str, Any], duration: float) -> dict[str, Any]:
-        from rledctl.sim.compiled import compile_loop, run_compiled
+        from rledctl.sim.compiled import compile_loop
+        from rledctl.sim.run import simulate
 
         if self.runner is None:
             t0 = time.perf_counter()
@@ -529,8 +530,8 @@ class _Candidates:
             p[sl] = v
         runner = replace(self.runner, loop=replace(loop, p_value=p))
         settings = replace(self.setup.settings, duration=float(duration), progress=False)
-        setup = replace(self.setup, controller=law, settings=settings)
-        result = run_compiled(setup, runner=runner, progress=False)
+        setup = self.setup.with_changes(controller=law, settings=settings)
+        result = simulate(setup, compiled=runner, progress=False)
         self.timings["simulation"] += time.perf_counter() - t0
         return _sim_summary(result, float(duration))
 
