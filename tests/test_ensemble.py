@@ -1,4 +1,4 @@
-"""Ensembles (sim/ensemble.py, sim/lanes.py) and their use by rledctl sweep.
+"""Ensembles (sim/ensemble.py: the lanes and the mapped chunk) and their use by rledctl sweep.
 
 Each member of an ensemble must get exactly the SimResult of a single
 ``run_compiled(..., parametric_plant=True)`` run (bit for bit: the same step on its own p),

@@ -8,7 +8,7 @@ returned voltage u_k (n,) [V] over [t_k, t_k + Ts) (zero-order hold). A controll
 The redesigned controller's ``step`` has no velocity parameter at all: its signature is the
 proof of "position and current only" (paper, remark 1 after eq. (20)).
 
-Following Pinocchio's model/data split (STYLE.md), a controller object describes (gains,
+Following Pinocchio's model/data split, a controller object describes (gains,
 nominal model, precomputed constants) and never changes after construction; everything that
 evolves lives in one explicit :attr:`ControllerBase.state` dataclass that ``reset`` creates
 and ``step`` advances.

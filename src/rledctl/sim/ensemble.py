@@ -395,7 +395,7 @@ def lanes_source(step: ca.Function, lanes: int = LANES, i_div: int = -1, log_eve
     nX, nr, nP = n_in
     ny = n_out[1]
     nZ = nX + ny
-    return f"""/* rledctl: the closed-loop step on {L} lanes (sim/lanes.py) */
+    return f"""/* rledctl: the closed-loop step on {L} lanes (sim/ensemble.py, compile_lanes) */
 #include <math.h>
 #include <string.h>
 #define casadi_real double

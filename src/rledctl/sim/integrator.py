@@ -47,6 +47,7 @@ import numpy as np
 
 from rledctl.control.ops import NUMPY as _NUMPY
 from rledctl.control.ops import Ops
+from rledctl.memo import LRUCache
 
 __all__ = [
     "COUPLING_THRESHOLD",
@@ -162,7 +163,8 @@ def choose_joint_groups(
     """
     arrays = [np.asarray(v, float) for v in (M, KN, Ke, R, L, U)]
     key = tuple(a.tobytes() for a in arrays) + (float(Ts), int(substeps))
-    if key not in _GROUPS:
+    hit = _GROUPS.get(key)
+    if hit is None:
         M = arrays[0]
         c = inertia_coupling(M)
         levels = sorted({float(v) for v in c[np.triu_indices(M.shape[0], 1)]}, reverse=True)
@@ -175,13 +177,12 @@ def choose_joint_groups(
             q_err, I_err = coupling_error(groups, *arrays, Ts, substeps)
             if ERROR_GROWTH * q_err <= Q_TOLERANCE and ERROR_GROWTH * I_err <= I_TOLERANCE:
                 break
-        if len(_GROUPS) > 256:
-            _GROUPS.clear()
-        _GROUPS[key] = chosen
-    return _GROUPS[key]
+        hit = _GROUPS.put(key, chosen)
+    return hit
 
 
-_GROUPS: dict[tuple, tuple[tuple[int, ...], ...]] = {}
+#: The joint groups chosen per nominal model, Ts and substeps (docs/architecture.md, Caches).
+_GROUPS: LRUCache[tuple[tuple[int, ...], ...]] = LRUCache(256)
 
 
 @dataclass(frozen=True)

@@ -7,7 +7,8 @@
   Python controllers.
 
 Both evaluate :func:`rledctl.sim.loop.closed_loop_sample` — one measurement model, one law,
-one RK4, one divergence check — and agree to round-off (tests/test_compiled.py).
+one plant step (the exponential RK4 of :mod:`rledctl.sim.integrator`), one divergence
+check — and agree to round-off (tests/test_compiled.py).
 """
 
 from __future__ import annotations

@@ -9,9 +9,9 @@ wires into a :class:`~rledctl.sim.system.Setup`.
 from __future__ import annotations
 
 import functools
+import weakref
 from dataclasses import replace
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
@@ -81,15 +81,18 @@ def _load_robot(spec: str | RobotSpec, base: Path) -> RobotModel:
     return _robot_cached(src, actuated, locked_key)
 
 
-_REGRESSORS: dict[int, Any] = {}
+#: The derived regressor of each robot alive (weak: it goes with its robot; the robots are
+#: held by ``_robot_cached``'s 16 entries and by their users).
+_REGRESSORS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
 
 def _cached_regressor(robot: RobotModel):
     from rledctl.symbolic.regressor import derive_regressor
 
-    if id(robot) not in _REGRESSORS:
-        _REGRESSORS[id(robot)] = derive_regressor(robot)
-    return _REGRESSORS[id(robot)]
+    reg = _REGRESSORS.get(robot)
+    if reg is None:
+        reg = _REGRESSORS[robot] = derive_regressor(robot)
+    return reg
 
 
 def _true_actuators(act: ActuatorSet, el: ElectricalSpec | None, where: str) -> ActuatorSet:

@@ -73,6 +73,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_valida
 
 from rledctl.errors import ConfigError, DivergenceError, RledError
 from rledctl.formats import format_value as fmt
+from rledctl.memo import LRUCache
 from rledctl.sim.scenario import Scenario, load_scenario
 from rledctl.yamlio import excerpt
 
@@ -203,7 +204,8 @@ def _identity(scenario: Scenario, backend: str) -> str:
     return hashlib.sha256(blob.encode()).hexdigest()[:16]
 
 
-_HASHES: dict[tuple[str, int, int], str] = {}
+#: Content hashes of the files a sweep's points read, by (path, size, mtime).
+_HASHES: LRUCache[str] = LRUCache(4096)
 
 
 def _file_hash(path: Path) -> str:
@@ -212,7 +214,8 @@ def _file_hash(path: Path) -> str:
     except OSError:
         return "missing"
     memo = (str(path), st.st_size, st.st_mtime_ns)
-    if memo not in _HASHES:
+    hit = _HASHES.get(memo)
+    if hit is None:
         h = hashlib.sha256()
         try:
             with path.open("rb") as fh:
@@ -220,8 +223,8 @@ def _file_hash(path: Path) -> str:
                     h.update(block)
         except OSError:
             return "unreadable"
-        _HASHES[memo] = h.hexdigest()[:16]
-    return _HASHES[memo]
+        hit = _HASHES.put(memo, h.hexdigest()[:16])
+    return hit
 
 
 def _module_file(name: str) -> Path | None:
