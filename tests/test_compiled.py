@@ -74,19 +74,8 @@ def _arm_setup(robot_name: str, duration: float, **gains) -> Setup:
     settings = LoopSettings(
         Ts=Ts, duration=duration, substeps=2, log_every=10, max_current=1e4, max_velocity=100
     )
-    return Setup(
-        robot=robot,
-        actuators=actuators,
-        plant=RLEDPlant(robot, actuators),
-        trajectory=trajectory,
-        controller=controller,
-        q0=q_d0 + 0.02,
-        q_dot0=qd_dot0,
-        I0=np.zeros(robot.n),
-        settings=settings,
-        measurement=Measurement(),
-        regressor=regressor,
-    )
+    plant = RLEDPlant(robot, actuators)
+    return Setup.from_plant(plant, controller, trajectory, q_d0 + 0.02, qd_dot0, settings=settings)
 
 
 _REGRESSORS: dict[str, object] = {}

@@ -17,26 +17,27 @@ import numpy as np
 __all__ = ["format_value", "jsonable"]
 
 
-def jsonable(obj: Any) -> Any:
-    """Recursively turn NumPy scalars/arrays, paths and complex numbers into JSON types.
+def jsonable(obj: Any, finite: bool = True) -> Any:
+    """Recursively turn NumPy scalars/arrays, paths and complex numbers into plain Python data.
 
-    NaN and ±inf become None (JSON has neither); a complex number becomes [real, imag];
-    mappings become dicts with string keys, tuples lists.
+    With ``finite`` (for JSON, which has neither) NaN and ±inf become None; without (for YAML,
+    which writes ``.inf``) they stay floats. A complex number becomes [real, imag]; mappings
+    become dicts with string keys, tuples lists.
     """
     if isinstance(obj, Mapping):
-        return {str(k): jsonable(v) for k, v in obj.items()}
+        return {str(k): jsonable(v, finite) for k, v in obj.items()}
     if isinstance(obj, (list, tuple)):
-        return [jsonable(v) for v in obj]
+        return [jsonable(v, finite) for v in obj]
     if isinstance(obj, np.ndarray):
-        return jsonable(obj.tolist())
+        return jsonable(obj.tolist(), finite)
     if isinstance(obj, (bool, np.bool_)):
         return bool(obj)
     if isinstance(obj, (int, np.integer)):
         return int(obj)
     if isinstance(obj, (float, np.floating)):
-        return float(obj) if math.isfinite(obj) else None
+        return float(obj) if math.isfinite(obj) or not finite else None
     if isinstance(obj, (complex, np.complexfloating)):
-        return [jsonable(obj.real), jsonable(obj.imag)]
+        return [jsonable(obj.real, finite), jsonable(obj.imag, finite)]
     if isinstance(obj, Path):
         return str(obj)
     return obj

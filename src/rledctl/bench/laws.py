@@ -7,12 +7,11 @@ the redesign with a boundary layer on ur5 and panda), interleaved repeats, media
 goal ≤ 1.5 (issue 11: a law written outside rledctl is not a second-class citizen of the
 generated C). The generated C alone (one chunk call, no Python driver) is in the details.
 
-The user's law is :class:`PDCurrent` below, written as a user would (a :class:`Law` subclass
-against :mod:`rledctl.control.ops`, built by name after :func:`register_law`), the same law
-as ``tests/custom_laws.py``. It is defined here rather than loaded from a file because the
-package cannot import tests/ and may be installed without the repository; what is measured —
-the traced sample in the generated C — does not depend on how the class was imported (the
-plugin path itself is tested in tests/test_laws.py).
+The user's law is :class:`~rledctl.control.examples.PDCurrent`, the example law written as a
+user would (a :class:`Law` subclass against :mod:`rledctl.control.ops`), registered under
+:data:`USER_LAW` and built by name as a scenario's ``controller: {name: ...}`` would be (the
+tests load the same law through a plugin file, tests/custom_laws.py); what is measured — the
+traced sample in the generated C — does not depend on how the class was imported.
 
 Each benchmark is ``bench_*(ctx, settings) -> list[BenchRow]`` as in :mod:`rledctl.bench.core`.
 """
@@ -27,73 +26,16 @@ import numpy as np
 
 from rledctl.bench.core import BenchRow, RobotContext, Settings
 from rledctl.bench.loop import closed_loop_setup
-from rledctl.control import Law, LawContext, build_law, register_law, regressor_functions
+from rledctl.control import LawContext, build_law
+from rledctl.control.examples import register_pd_current
 
-__all__ = ["LAW_BENCHMARKS", "PDCurrent", "USER_LAW", "bench_custom_law_vs_redesign"]
+__all__ = ["LAW_BENCHMARKS", "USER_LAW", "bench_custom_law_vs_redesign"]
 
 #: Registry name of the benchmark's user law.
 USER_LAW = "bench_pd_current"
 
 #: Goal of the per-sample ratio user law / redesign (every robot).
 GOAL = 1.5
-
-
-# --------------------------------------------------------------------------- a user's law
-# A user law, written as a user would (nothing below uses rledctl internals), registered
-# with register_law and built by name, as a scenario's `controller: {name: ...}` would be.
-
-
-class PDCurrent(Law):
-    """PD with a backward-difference velocity, the nominal inverse dynamics through Φa and a
-    proportional current loop (velocity-free: inputs q and I)::
-
-        q̇_k ≈ (q_k − q_{k−1})/Ts            (q̇_d at sample 0)
-        a = q̈d − Kd (q̇ − q̇d) − Kp q̃
-        I_d = Φa(q, q̇d, a) α_ak(nominal)
-        u = R0 I_d + Ke0 q̇ + L0 ω_c (I_d − I)
-
-    Kp [1/s²], Kd [1/s], ω_c [rad/s] (default 0.2/Ts).
-    """
-
-    name = USER_LAW
-    inputs = ("q", "I")
-
-    def __init__(self, ctx, Kp=400.0, Kd=40.0, current_bandwidth=None):
-        super().__init__(ctx.regressor.n, ctx.Ts)
-        self.trajectory = ctx.trajectory
-        act = ctx.actuators.nominal()
-        self.alpha = np.asarray(ctx.regressor.alpha_ak(ctx.robot, act), float)
-        self.R0, self.Ke0, self.L0 = (np.asarray(getattr(act, k), float) for k in ("R", "Ke", "L"))
-        self.Kp, self.Kd = float(Kp), float(Kd)
-        self.wc = 0.2 / ctx.Ts if current_bandwidth is None else float(current_bandwidth)
-        self.functions = regressor_functions(ctx.regressor)
-
-    def initial_state(self):
-        return {"q_prev": np.zeros(self.n)}
-
-    def parameters(self):
-        return {
-            "Kp": np.array([self.Kp]),
-            "Kd": np.array([self.Kd]),
-            "alpha": self.alpha,
-            "R0": self.R0,
-            "Ke0": self.Ke0,
-            "L_wc": self.L0 * self.wc,
-            "inv_Ts": np.array([1.0 / self.Ts]),
-        }
-
-    def update(self, ops, x, y, r, p, first):
-        q, I = y["q"], y["I"]
-        q_dot = ops.where(first, r["qd_dot"], (q - x["q_prev"]) * p["inv_Ts"])
-        a = r["qd_ddot"] - p["Kd"] * (q_dot - r["qd_dot"]) - p["Kp"] * (q - r["q_d"])
-        phi = ops.call(self.functions["phi_a"], q, r["qd_dot"], a)
-        I_d = ops.mtimes(phi, p["alpha"])
-        u = p["R0"] * I_d + p["Ke0"] * q_dot + p["L_wc"] * (I_d - I)
-        return u, {"I_d": I_d}, {"q_prev": q}
-
-
-def make_pd_current(gains, ctx):
-    return PDCurrent(ctx, **gains)
 
 
 # --------------------------------------------------------------------------- the benchmark
@@ -109,11 +51,11 @@ def bench_custom_law_vs_redesign(ctx: RobotContext, settings: Settings) -> list[
     """
     from rledctl.sim.compiled import SAMPLES_PER_CALL, compile_loop, run_compiled
 
-    register_law(USER_LAW, make_pd_current)  # idempotent: a re-registration replaces it
+    register_pd_current(USER_LAW)  # idempotent: a re-registration replaces it
     chunks = 2 if settings.samples < 1000 else 10
     base = closed_loop_setup(ctx, 1.0)
     steps = chunks * SAMPLES_PER_CALL - 1
-    base = replace(base, settings=replace(base.settings, duration=steps * base.settings.Ts))
+    base = base.with_changes(settings=replace(base.settings, duration=steps * base.settings.Ts))
     law_ctx = LawContext(
         base.robot,
         base.regressor or ctx.regressor,
@@ -123,7 +65,7 @@ def bench_custom_law_vs_redesign(ctx: RobotContext, settings: Settings) -> list[
         base.plant,
     )
     setups = {
-        "user": replace(base, controller=build_law(USER_LAW, {}, law_ctx)),
+        "user": base.with_changes(controller=build_law(USER_LAW, {}, law_ctx)),
         "redesign": base,
     }
     runners = {k: compile_loop(s) for k, s in setups.items()}

@@ -62,7 +62,6 @@ def closed_loop_setup(ctx: RobotContext, duration: float, **simulation):
     from rledctl.model.actuators import ActuatorSet
     from rledctl.model.trajectory import Sinusoid
     from rledctl.sim.loop import LoopSettings
-    from rledctl.sim.loop import Measurement as Meas
     from rledctl.sim.plant import RLEDPlant
     from rledctl.sim.scenario import Setup, load_scenario
 
@@ -80,19 +79,8 @@ def closed_loop_setup(ctx: RobotContext, duration: float, **simulation):
     controller = HybridAdaptiveRobust(ctx.regressor, actuators, gains, trajectory, Ts, robot)
     q_d0, qd_dot0, _, _ = trajectory.evaluate(0.0)
     settings = LoopSettings(**{"Ts": Ts, "duration": duration, "log_every": 10, **simulation})
-    return Setup(
-        robot=robot,
-        actuators=actuators,
-        plant=RLEDPlant(robot, actuators),
-        trajectory=trajectory,
-        controller=controller,
-        q0=q_d0 + 0.02,
-        q_dot0=qd_dot0,
-        I0=np.zeros(robot.n),
-        settings=settings,
-        measurement=Meas(),
-        regressor=ctx.regressor,
-    )
+    plant = RLEDPlant(robot, actuators)
+    return Setup.from_plant(plant, controller, trajectory, q_d0 + 0.02, qd_dot0, settings=settings)
 
 
 def bench_closed_loop_vs_aba(ctx: RobotContext, settings: Settings) -> list[BenchRow]:

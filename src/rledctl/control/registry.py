@@ -4,11 +4,12 @@ A factory builds a law from a scenario's ``controller.gains`` mapping and a
 :class:`LawContext` (the nominal model the law is designed on, and the true plant for the
 full-knowledge baselines)::
 
-    from rledctl.control import Law, register_law
+    from rledctl.control import register_law
+    from rledctl.control.examples import PDCurrent  # a Law subclass (or your own)
 
     @register_law("pd_current")
     def make_pd(gains, ctx):
-        return PDCurrent(ctx.regressor, ctx.actuators, ctx.Ts, ctx.trajectory, **gains)
+        return PDCurrent(ctx, **gains)
 
 A scenario then says ``controller: {name: pd_current, gains: {...}}``; when the law lives in
 a file, ``controller: {plugin: my_laws.py, name: pd_current}`` imports that file first

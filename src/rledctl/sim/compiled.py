@@ -162,9 +162,10 @@ class ClosedLoop:
         """Size of r: t, q_d, q̇_d, q̈_d, q_d⁽³⁾, ν (5n + 1,)."""
         return 5 * self.n + 1
 
-    def initial_state(self, q0: np.ndarray, q_dot0: np.ndarray, I0: np.ndarray) -> np.ndarray:
-        """X at sample 0 from the plant's q0 [rad], q̇0 [rad/s] and I0 [A]."""
-        x = [np.asarray(v, float).ravel() for v in (q0, q_dot0, I0)]
+    def initial_state(self, q0: np.ndarray, q_dot0=None, I0=None) -> np.ndarray:
+        """X at sample 0 from the plant's q0 [rad], q̇0 [rad/s] and I0 [A] (None: zero)."""
+        n = np.asarray(q0).size
+        x = [np.zeros(n) if v is None else np.asarray(v, float).ravel() for v in (q0, q_dot0, I0)]
         return np.concatenate(x + [self.x0_controller])
 
 

@@ -17,6 +17,8 @@ from typing import Any
 
 import yaml
 
+from rledctl.formats import jsonable
+
 __all__ = ["is_auto", "resolved_gains", "scenario_document", "scenario_yaml", "write_scenario"]
 
 
@@ -38,7 +40,7 @@ def scenario_document(
     Returns:
         A plain mapping (JSON/YAML types only), sections in the scenario's order.
     """
-    doc = _plain(scenario.spec.model_dump(exclude_none=True))
+    doc = jsonable(scenario.spec.model_dump(exclude_none=True), finite=False)
     base, dest = scenario.base_dir, Path(dest_dir)
 
     def moved(path: str) -> str:
@@ -57,7 +59,7 @@ def scenario_document(
     if str(ctrl.get("plugin", "")).endswith(".py"):
         ctrl["plugin"] = moved(ctrl["plugin"])
     if gains is not None:
-        ctrl["gains"] = _plain(gains)
+        ctrl["gains"] = jsonable(gains, finite=False)
     return doc
 
 
@@ -74,7 +76,7 @@ def resolved_gains(scenario, setup=None) -> dict[str, Any] | None:
     out = gains.to_dict()
     out["gamma_sq"] = float(gains.gamma_sq)
     out.pop("gamma", None)
-    return {k: v for k, v in _plain(out).items() if v is not None}
+    return {k: v for k, v in jsonable(out, finite=False).items() if v is not None}
 
 
 def scenario_yaml(doc: dict[str, Any], header: str = "", footer: str = "") -> str:
@@ -136,20 +138,3 @@ def _comment(text: str) -> str:
     if not text:
         return ""
     return "".join(f"# {line}".rstrip() + "\n" for line in text.rstrip("\n").split("\n"))
-
-
-def _plain(obj: Any) -> Any:
-    """Mappings, lists and Python scalars only (NumPy values and tuples converted)."""
-    import numpy as np
-
-    if isinstance(obj, dict):
-        return {str(k): _plain(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_plain(v) for v in obj]
-    if isinstance(obj, np.ndarray):
-        return _plain(obj.tolist())
-    if isinstance(obj, np.bool_):
-        return bool(obj)
-    if isinstance(obj, np.generic):
-        return obj.item()
-    return obj
