@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 from scipy.linalg import expm
 
-from rledctl.control.ops import NUMPY
+from rledctl.ops import NUMPY
 from rledctl.sim.integrator import (
     ERROR_GROWTH,
     ExponentialRK4,
@@ -100,7 +100,7 @@ def test_the_symbolic_step_is_the_numeric_one():
     NumPy step's numbers."""
     import casadi as ca
 
-    from rledctl.control.ops import CASADI
+    from rledctl.ops import CASADI
 
     n = 3
     M = np.array([[2.0, 0.6, 0.0], [0.6, 1.0, 0.0], [0.0, 0.0, 0.5]])

@@ -8,7 +8,7 @@ goal ≤ 1.5 (issue 11: a law written outside rledctl is not a second-class citi
 generated C). The generated C alone (one chunk call, no Python driver) is in the details.
 
 The user's law is :class:`~rledctl.control.examples.PDCurrent`, the example law written as a
-user would (a :class:`Law` subclass against :mod:`rledctl.control.ops`), registered under
+user would (a :class:`Law` subclass against :mod:`rledctl.ops`), registered under
 :data:`USER_LAW` and built by name as a scenario's ``controller: {name: ...}`` would be (the
 tests load the same law through a plugin file, tests/custom_laws.py); what is measured — the
 traced sample in the generated C — does not depend on how the class was imported.

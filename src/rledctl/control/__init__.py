@@ -1,7 +1,7 @@
 """Control laws of RLED arms: the redesign (eqs. (6)–(20)) and the baselines it is compared with.
 
 Every controller is a :class:`Law` (:mod:`rledctl.control.law`): written once against
-:mod:`rledctl.control.ops`, run with NumPy by the python backend and traced into C by the
+:mod:`rledctl.ops`, run with NumPy by the python backend and traced into C by the
 compiled one. Laws are registered by name (:mod:`rledctl.control.registry`):
 
 - ``"hybrid"``: :class:`HybridAdaptiveRobust`, position and current feedback only;
@@ -23,7 +23,6 @@ from rledctl.control.hybrid import (
     projection_set,
 )
 from rledctl.control.law import INPUTS, Law, LawState, regressor_functions
-from rledctl.control.ops import CASADI, NUMPY, ModelFunction
 from rledctl.control.projection import box_project, project
 from rledctl.control.registry import (
     LawContext,
@@ -34,6 +33,7 @@ from rledctl.control.registry import (
     register_law,
 )
 from rledctl.control.su1995 import Su1995
+from rledctl.ops import CASADI, NUMPY, ModelFunction
 
 __all__ = [
     "CASADI",

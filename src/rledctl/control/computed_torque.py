@@ -19,8 +19,8 @@ import pinocchio as pin
 from numpy.typing import ArrayLike
 
 from rledctl.control.law import Law
-from rledctl.control.ops import ModelFunction, Ops
 from rledctl.errors import ConfigError
+from rledctl.ops import ModelFunction, Ops
 
 __all__ = ["ComputedTorque", "rnea_function"]
 

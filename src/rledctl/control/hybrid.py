@@ -22,7 +22,7 @@ At sample k ≥ 1 the filter and α̂ advance with the new sample, and δ̂_k = 
 Ts·dδ̂/dt|_{k−1} (the rate of the previous sample, held with u_{k−1} over [t_{k−1}, t_k));
 u_k uses α̂_k and δ̂_k.
 
-The law (:class:`HybridAdaptiveRobust`) is written once against :mod:`rledctl.control.ops`:
+The law (:class:`HybridAdaptiveRobust`) is written once against :mod:`rledctl.ops`:
 the python backend evaluates it with NumPy, the compiled backend traces it into C. Its
 inputs are ``("q", "I")``: it cannot read q̇ on either backend.
 """
@@ -37,8 +37,8 @@ import numpy as np
 
 from rledctl.control.gains import HybridGains, with_adaptation_off
 from rledctl.control.law import Law, regressor_functions
-from rledctl.control.ops import Ops
 from rledctl.errors import ConfigError
+from rledctl.ops import Ops
 
 __all__ = ["EmbeddedCurrentLaw", "HybridAdaptiveRobust", "hybrid_fixed", "projection_set"]
 

@@ -17,7 +17,7 @@ and returns ``(u, signals, x_next)``: the voltage u_k (n,) [V] held over [t_k, t
 the signals of the sample (``"I_d"`` (n,) [A] always; ``"alpha_hat"`` and ``"delta_hat"``
 when the law has them; anything else it wants to expose) and its next state.
 
-``update`` is written against :mod:`rledctl.control.ops`, so the python backend evaluates it
+``update`` is written against :mod:`rledctl.ops`, so the python backend evaluates it
 with NumPy and the compiled backend traces it with CasADi into C: one law, both backends.
 Velocity-freeness is machine-checked in both: ``y`` holds only the declared inputs (reading
 another is a :class:`~rledctl.errors.ConfigError`), and the traced function has no other
@@ -40,8 +40,8 @@ from typing import Any
 import numpy as np
 
 from rledctl.control.base import ControllerBase
-from rledctl.control.ops import NUMPY, ModelFunction, Ops
 from rledctl.errors import ConfigError
+from rledctl.ops import NUMPY, ModelFunction, Ops
 
 __all__ = [
     "INPUTS",

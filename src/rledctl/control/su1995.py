@@ -23,8 +23,8 @@ import numpy as np
 
 from rledctl.control.gains import HybridGains
 from rledctl.control.hybrid import EmbeddedCurrentLaw
-from rledctl.control.ops import Ops
 from rledctl.errors import ConfigError
+from rledctl.ops import Ops
 
 __all__ = ["Su1995"]
 

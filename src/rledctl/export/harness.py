@@ -28,11 +28,11 @@ from typing import Any
 import numpy as np
 
 from rledctl.control.law import Law
-from rledctl.control.ops import NUMPY
 from rledctl.errors import ConfigError
 from rledctl.export.artefact import Artefact, export_controller, resolve_setup
 from rledctl.export.library import ExportedController
 from rledctl.export.trace import c_identifier, trace_law
+from rledctl.ops import NUMPY
 
 __all__ = ["CLaw", "VerifyReport", "check_artefact", "closed_loop_c", "verify"]
 

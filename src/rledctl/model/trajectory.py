@@ -34,6 +34,7 @@ from rledctl.model.trajectory_base import (
     Derivatives,
     Trajectory,
 )
+from rledctl.ops import NUMPY, Ops
 
 __all__ = ["Sinusoid", "PointToPoint", "trajectory_from_config"]
 
@@ -77,12 +78,25 @@ class Sinusoid(Trajectory):
     def _params(self) -> tuple[NDArray, NDArray, NDArray, NDArray]:
         return self.offset, self.amplitude, self.frequency, self.phase
 
-    def _evaluate(self, t: NDArray[np.float64]) -> Derivatives:
+    def describe(self) -> str:
+        return "sinusoid q_d = offset + A·sin(2πf·t + φ)"
+
+    def formula(self, ops: Ops, t) -> Derivatives:
+        """q_d = offset + A sin(ωt + φ), A ω cos, −A ω² sin, −A ω³ cos with ω = 2πf
+        (:meth:`Trajectory.formula`; the constants A ω, −A ω², −A ω³ formed in NumPy first)."""
         omega = 2.0 * np.pi * self.frequency  # rad/s, (n,)
-        arg = np.outer(t, omega) + self.phase
-        s, c = np.sin(arg), np.cos(arg)
-        a = self.amplitude
-        return (self.offset + a * s, a * omega * c, -a * omega**2 * s, -a * omega**3 * c)
+        a, const = self.amplitude, ops.constant
+        arg = t * const(omega) + const(self.phase)
+        s, c = ops.sin(arg), ops.cos(arg)
+        return (
+            const(self.offset) + const(a) * s,
+            const(a * omega) * c,
+            const(-a * omega**2) * s,
+            const(-a * omega**3) * c,
+        )
+
+    def _evaluate(self, t: NDArray[np.float64]) -> Derivatives:
+        return self.formula(NUMPY, t[:, None])
 
 
 class PointToPoint(Trajectory):
@@ -117,18 +131,38 @@ class PointToPoint(Trajectory):
         """End time [s] of the last segment (t_start + Σ durations)."""
         return float(self.knots[-1])
 
-    def _evaluate(self, t: NDArray[np.float64]) -> Derivatives:
-        seg = np.clip(np.searchsorted(self.knots, t, side="right") - 1, 0, len(self.durations) - 1)
-        T = self.durations[seg][:, None]
-        tau = np.clip((t - self.knots[seg])[:, None] / T, 0.0, 1.0)
-        delta = self.waypoints[seg + 1] - self.waypoints[seg]
-        s = _septic_blend(tau)
+    def describe(self) -> str:
         return (
-            (1.0 - s[0]) * self.waypoints[seg] + s[0] * self.waypoints[seg + 1],  # exact at ends
-            delta * s[1] / T,
-            delta * s[2] / T**2,
-            delta * s[3] / T**3,
+            f"septic point-to-point through {self.waypoints.shape[0]} waypoints "
+            f"from t = {self.t_start:g} s to {self.duration:g} s"
         )
+
+    def formula(self, ops: Ops, t) -> Derivatives:
+        """The segment's values chosen by ``ops.where`` on the knots (segment k for
+        t_k ≤ t < t_{k+1}, the first before it, the last after), τ clipped to [0, 1], then
+        p_k + Δp s(τ) and Δp s⁽ⁱ⁾(τ)/T_kⁱ (:meth:`Trajectory.formula`)."""
+        knots, T, wp, const = self.knots, self.durations, self.waypoints, ops.constant
+
+        def pick(values: NDArray[np.float64]):
+            out = const(values[0])
+            for j in range(1, T.size):
+                out = ops.where(t >= knots[j], const(values[j]), out)
+            return out
+
+        start, end = pick(wp[:-1]), pick(wp[1:])
+        Tk, T2, T3 = pick(T), pick(T**2), pick(T**3)
+        tau = ops.clip((t - pick(knots[:-1])) / Tk, 0.0, 1.0)
+        s = _septic_blend(tau)
+        delta = end - start
+        return (
+            (1.0 - s[0]) * start + s[0] * end,  # exact at both ends of a segment
+            delta * s[1] / Tk,
+            delta * s[2] / T2,
+            delta * s[3] / T3,
+        )
+
+    def _evaluate(self, t: NDArray[np.float64]) -> Derivatives:
+        return self.formula(NUMPY, t[:, None])
 
 
 def trajectory_from_config(
@@ -202,8 +236,8 @@ _ALLOWED_KEYS: dict[str, set[str]] = {
 }
 
 
-def _septic_blend(tau: NDArray[np.float64]) -> tuple[NDArray, NDArray, NDArray, NDArray]:
-    """s(τ) = 35τ⁴ − 84τ⁵ + 70τ⁶ − 20τ⁷ and its first three τ-derivatives."""
+def _septic_blend(tau):
+    """s(τ) = 35τ⁴ − 84τ⁵ + 70τ⁶ − 20τ⁷ and its first three τ-derivatives (arrays or SX)."""
     t2 = tau * tau
     t3 = t2 * tau
     t4 = t3 * tau

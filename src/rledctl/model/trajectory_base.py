@@ -69,6 +69,22 @@ class Trajectory(ABC):
             for name, d in zip(DERIVATIVE_NAMES, self.evaluate(t), strict=True)
         }
 
+    def describe(self) -> str:
+        """One line saying what the trajectory is (the exported C's comments)."""
+        return type(self).__name__
+
+    def formula(self, ops, t) -> Derivatives | None:
+        """The closed form of ``(q_d, qd_dot, qd_ddot, qd_dddot)`` written against the
+        operations facade :mod:`rledctl.ops`, or None when the trajectory has none (a spline).
+
+        With ``ops = NUMPY`` and ``t`` a column (N, 1) it returns (N, n) arrays — what
+        :meth:`evaluate` returns for a trajectory that has a formula; with ``ops = CASADI``
+        and ``t`` a scalar ``SX`` it returns the (n, 1) expressions the C export compiles
+        (``<name>_ref(t)``). One formula, so the reference in C is the NumPy one operation
+        for operation.
+        """
+        return None
+
     @abstractmethod
     def _evaluate(self, t: NDArray[np.float64]) -> Derivatives:
         """Four (N, n) arrays for t of shape (N,)."""

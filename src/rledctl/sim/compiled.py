@@ -2,7 +2,7 @@
 thousands of samples per call from Python.
 
 The sample is :func:`rledctl.sim.loop.closed_loop_sample` — the same function the python
-backend evaluates — traced with :data:`~rledctl.control.ops.CASADI`: the measurement model,
+backend evaluates — traced with :data:`~rledctl.ops.CASADI`: the measurement model,
 the law (any registered :class:`~rledctl.control.law.Law`, built-in or a user's), the
 chattering sum, ``substeps`` exponential RK4 steps of the plant with q̈ from the symbolic ABA
 (:func:`~rledctl.symbolic.dynamics.aba_function`; the python backend uses Pinocchio's: the
@@ -46,8 +46,8 @@ import casadi as ca
 import numpy as np
 
 from rledctl.control.law import Law, check_layout
-from rledctl.control.ops import CASADI
 from rledctl.errors import ConfigError
+from rledctl.ops import CASADI
 from rledctl.sim.integrator import ExponentialRK4
 from rledctl.sim.loop import Progress, RunLog, closed_loop_sample, divergence_cause, run_info
 from rledctl.sim.plant import rled_residual

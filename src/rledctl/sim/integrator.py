@@ -45,9 +45,9 @@ from typing import Any
 
 import numpy as np
 
-from rledctl.control.ops import NUMPY as _NUMPY
-from rledctl.control.ops import Ops
 from rledctl.memo import LRUCache
+from rledctl.ops import NUMPY as _NUMPY
+from rledctl.ops import Ops
 
 __all__ = [
     "COUPLING_THRESHOLD",

@@ -35,7 +35,7 @@ from typing import Any
 import numpy as np
 
 from rledctl.control.law import Inputs
-from rledctl.control.ops import Ops
+from rledctl.ops import Ops
 from rledctl.sim.integrator import (
     COUPLING_THRESHOLD,
     ExponentialRK4,
@@ -216,7 +216,7 @@ def closed_loop_sample(
     """One sample of the loop (module docstring): ``(X_next, signals)``.
 
     Args:
-        ops: :data:`~rledctl.control.ops.NUMPY` or :data:`~rledctl.control.ops.CASADI`.
+        ops: :data:`~rledctl.ops.NUMPY` or :data:`~rledctl.ops.CASADI`.
         law: the :class:`~rledctl.control.law.Law` (or the python backend's adapter of a
             plain controller).
         X: ``x`` (3n,) = (q, q̇, I) [rad, rad/s, A], ``first`` (1 at sample 0), ``u_prev``,

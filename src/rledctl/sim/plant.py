@@ -19,10 +19,10 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
-from rledctl.control.ops import NUMPY, Ops
 from rledctl.errors import ConfigError
 from rledctl.model.actuators import ActuatorSet
 from rledctl.model.robot import RobotModel
+from rledctl.ops import NUMPY, Ops
 
 __all__ = [
     "Payload",

@@ -10,7 +10,7 @@ import time
 import numpy as np
 
 from rledctl.control.law import Law, check_layout
-from rledctl.control.ops import NUMPY
+from rledctl.ops import NUMPY
 from rledctl.sim.loop import (
     Progress,
     RunLog,

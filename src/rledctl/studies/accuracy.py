@@ -23,7 +23,7 @@ from typing import Any
 
 import numpy as np
 
-from rledctl.control.ops import NUMPY
+from rledctl.ops import NUMPY
 from rledctl.sim.integrator import I_TOLERANCE, Q_TOLERANCE, ExponentialRK4, rk4
 from rledctl.sim.system import Setup
 

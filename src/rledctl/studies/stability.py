@@ -50,7 +50,7 @@ import numpy as np
 
 from rledctl.control.hybrid import HybridAdaptiveRobust
 from rledctl.control.law import Inputs
-from rledctl.control.ops import NUMPY
+from rledctl.ops import NUMPY
 from rledctl.sim.integrator import rk4
 from rledctl.sim.system import Setup
 

@@ -1,6 +1,8 @@
 """The operations a control law may use, with one NumPy and one CasADi implementation.
 
-A law (:mod:`rledctl.control.law`) is written once against this small facade, so the same
+A law (:mod:`rledctl.control.law`) — and a closed-form trajectory
+(:meth:`rledctl.model.trajectory_base.Trajectory.formula`, which the C export traces) — is
+written once against this small facade, so the same
 Python function is *evaluated* by the python backend (``NUMPY``: floats and ``ndarray``) and
 *traced* by the compiled backend (``CASADI``: ``casadi.SX``), which generates C from it.
 Nothing here dispatches through NumPy on symbols (``math.sqrt(SX)`` silently gives NaN,
@@ -20,7 +22,8 @@ own and works on both. Everything else goes through ``ops``:
 ``ops.clip(x, lo, hi)``     min(max(x, lo), hi) elementwise
 ``ops.where(c, a, b)``      a where c is non-zero, else b (c a scalar flag or elementwise)
 ``ops.exp, sqrt, tanh,``    elementwise functions
-``fabs, floor``
+``fabs, floor, sin, cos``
+``ops.constant(a)``         a NumPy constant as a value of this backend (``DM`` for CasADi)
 ``ops.all(m), ops.any(m)``  whether every / some entry of a boolean mask is true
 ``ops.outward(x, y, lo,``   the boolean mask of eq. (11)'s Proj: (x ≥ hi ∧ y > 0) ∨ (x ≤ lo ∧ y < 0)
 ``hi)``
@@ -130,6 +133,12 @@ class NumpyOps(Ops):
     tanh = staticmethod(np.tanh)
     fabs = staticmethod(np.abs)
     floor = staticmethod(np.floor)
+    sin = staticmethod(np.sin)
+    cos = staticmethod(np.cos)
+
+    @staticmethod
+    def constant(a):
+        return np.asarray(a, dtype=float)
 
     @staticmethod
     def zeros(n: int):
@@ -210,6 +219,12 @@ class CasadiOps(Ops):
     tanh = staticmethod(ca.tanh)
     fabs = staticmethod(ca.fabs)
     floor = staticmethod(ca.floor)
+    sin = staticmethod(ca.sin)
+    cos = staticmethod(ca.cos)
+
+    @staticmethod
+    def constant(a):
+        return ca.DM(np.asarray(a, dtype=float))
 
     @staticmethod
     def zeros(n: int):
