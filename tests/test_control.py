@@ -26,6 +26,7 @@ from rledctl.control import (
     HybridAdaptiveRobust,
     HybridGains,
     LawContext,
+    LawStepper,
     Su1995,
     available_laws,
     box_project,
@@ -83,6 +84,7 @@ def _by_hand(ctrl, samples, w_bar0="zero_w"):
 
 def _run(ctrl, samples):
     """reset on sample 0, step(t0) again (no advance), then step on the others; states."""
+    ctrl = LawStepper(ctrl)
     t0, q0, I0 = samples[0]
     ctrl.reset(t0, q0, I0)
     us = [ctrl.step(t0, q0, I0).copy()]
@@ -117,7 +119,8 @@ def test_two_steps_match_equations_6_to_20_by_hand(w_bar0):
 
 def test_w_bar0_zero_w_gives_w0_zero_and_zero_kicks_I_d_by_gamma4_Gamma_q_tilde0():
     t0, q0, I0 = _samples()[0]
-    a, b = _hybrid(replace(GAINS, w_bar0="zero_w")), _hybrid(replace(GAINS, w_bar0="zero"))
+    a = LawStepper(_hybrid(replace(GAINS, w_bar0="zero_w")))
+    b = LawStepper(_hybrid(replace(GAINS, w_bar0="zero")))
     a.reset(t0, q0, I0)
     b.reset(t0, q0, I0)
     q_tilde0 = q0 - TRAJ.evaluate(t0)[0]
@@ -133,7 +136,7 @@ def test_filter_8_matches_the_continuous_solution_along_a_smooth_error():
     """Exact FOH discretisation: within O(Ts²) of the ODE solution for a smooth q̃(t)."""
     _, reg, act = _arm()
     Ts, N = 2e-4, 400
-    ctrl = HybridAdaptiveRobust(reg, act, replace(GAINS, sigma=0.0), TRAJ, Ts)
+    ctrl = LawStepper(HybridAdaptiveRobust(reg, act, replace(GAINS, sigma=0.0), TRAJ, Ts))
 
     def err(t):
         return np.array([0.05 * np.sin(3.0 * t), 0.02 * np.cos(2.0 * t)])
@@ -161,7 +164,7 @@ def test_I_p_dot_equals_2_gamma3_Gamma_w_and_the_derivative_of_I_p():
     """(15): İ_p = 2γ³Γw equals dI_p/dt and γ²Γ(γ²q̃̇ − ẇ) along a smooth q(t), Ts small."""
     _, reg, act = _arm()
     Ts, N = 1e-5, 60
-    ctrl = HybridAdaptiveRobust(reg, act, replace(GAINS, sigma=0.0), TRAJ, Ts)
+    ctrl = LawStepper(HybridAdaptiveRobust(reg, act, replace(GAINS, sigma=0.0), TRAJ, Ts))
     err = [(0.05, 3.0), (0.02, 2.0)]
 
     def q_of(t):
@@ -245,7 +248,7 @@ def test_delta_hat_never_decreases_and_follows_euler():
 
 
 def test_repeated_step_at_the_same_sample_advances_nothing():
-    ctrl = _hybrid()
+    ctrl = LawStepper(_hybrid())
     (t0, q0, I0), (t1, q1, I1) = _samples()[:2]
     ctrl.reset(t0, q0, I0)
     u1 = ctrl.step(t1, q1, I1).copy()
@@ -358,7 +361,9 @@ def test_box_projection_keeps_alpha_hat_in_the_box_and_is_non_expansive(rng):
 
 
 def test_alpha_hat_of_the_controller_stays_in_the_box(rng):
-    ctrl = _hybrid(replace(GAINS, sigma=200.0, projection_margin=0.05, projection_floor=1e-3))
+    ctrl = LawStepper(
+        _hybrid(replace(GAINS, sigma=200.0, projection_margin=0.05, projection_floor=1e-3))
+    )
     t0, q0, I0 = _samples()[0]
     ctrl.reset(t0, q0, I0)
     for k in range(1, 60):
@@ -372,8 +377,10 @@ def test_alpha_hat_of_the_controller_stays_in_the_box(rng):
 
 
 def test_redesign_step_takes_position_and_current_only():
-    params = list(inspect.signature(HybridAdaptiveRobust.step).parameters)
-    assert params == ["self", "t", "q_meas", "I_meas"], params
+    # a law is a pure map: no step of its own; update sees only the declared inputs
+    assert not hasattr(HybridAdaptiveRobust, "step")
+    params = list(inspect.signature(HybridAdaptiveRobust.update).parameters)
+    assert params == ["self", "ops", "x", "y", "r", "p", "first"], params
     assert HybridAdaptiveRobust.inputs == ("q", "I")
     assert _hybrid().needs_velocity is False
     assert Su1995(*_arm()[1:], GAINS, TRAJ, TS, velocity="difference").inputs == ("q", "I")
@@ -403,7 +410,8 @@ def test_two_plants_with_the_same_samples_but_different_velocities_give_the_same
     np.testing.assert_array_equal([q_a(t) for t in times], [q_b(t) for t in times])
     assert np.min(np.abs(qdot(q_a, t0) - qdot(q_b, t0))) > 1.0, "velocities must differ"
 
-    def run(ctrl, f, velocity):
+    def run(law, f, velocity):
+        ctrl = LawStepper(law)
         ctrl.reset(t0, f(t0), currents[0])
         out = []
         for t, I in zip(times, currents, strict=True):
@@ -425,12 +433,12 @@ def test_two_plants_with_the_same_samples_but_different_velocities_give_the_same
 
 def test_su1995_voltage_uses_exact_I_d_dot_by_hand():
     _, reg, act = _arm()
-    ctrl = Su1995(reg, act, GAINS, TRAJ, TS)
+    ctrl = LawStepper(Su1995(reg, act, GAINS, TRAJ, TS))
     samples = _samples()
     q_dots = [np.array([0.3, -0.1]), np.array([0.32, -0.12]), np.array([0.28, -0.15])]
     ctrl.reset(*samples[0])
     ctrl.step(*samples[0], q_dots[0])
-    ref = _by_hand(ctrl, samples)  # the embedded part (6)–(11) is the redesign's
+    ref = _by_hand(ctrl.law, samples)  # the embedded part (6)–(11) is the redesign's
     g, Gam = GAINS.gamma, np.array([0.5, 0.8])
     for k in (1, 2):
         t, q, I = samples[k]
@@ -463,7 +471,7 @@ def test_su1995_voltage_uses_exact_I_d_dot_by_hand():
 def test_su1995_I_d_dot_is_the_derivative_of_I_d_along_a_smooth_motion():
     _, reg, act = _arm()
     Ts, N = 1e-5, 40
-    ctrl = Su1995(reg, act, replace(GAINS, sigma=0.0), TRAJ, Ts)
+    ctrl = LawStepper(Su1995(reg, act, replace(GAINS, sigma=0.0), TRAJ, Ts))
 
     def q_of(t):
         return TRAJ.evaluate(t)[0] + np.array([0.05 * np.sin(3 * t), 0.02 * np.cos(2 * t)])
@@ -488,9 +496,9 @@ def test_su1995_I_d_dot_is_the_derivative_of_I_d_along_a_smooth_motion():
 def test_su1995_difference_mode_ignores_the_given_velocity():
     _, reg, act = _arm()
     samples = _samples()
-    diff_a = Su1995(reg, act, GAINS, TRAJ, TS, velocity="difference")
-    diff_b = Su1995(reg, act, GAINS, TRAJ, TS, velocity="difference")
-    measured = Su1995(reg, act, GAINS, TRAJ, TS)
+    diff_a = LawStepper(Su1995(reg, act, GAINS, TRAJ, TS, velocity="difference"))
+    diff_b = LawStepper(Su1995(reg, act, GAINS, TRAJ, TS, velocity="difference"))
+    measured = LawStepper(Su1995(reg, act, GAINS, TRAJ, TS))
     for c in (diff_a, diff_b, measured):
         c.reset(*samples[0])
     q_prev = samples[0][1]
@@ -509,7 +517,7 @@ def test_su1995_difference_mode_ignores_the_given_velocity():
 def test_computed_torque_I_d_times_KN_equals_rnea_of_the_true_model(rng):
     robot, _, act = _arm()
     true = act.with_true(KN=[1.3, 0.7], J=[0.08, 0.02], L_scale=1.2, R_scale=0.9, Ke_scale=1.1)
-    ctrl = ComputedTorque(robot, true, TRAJ, TS)
+    ctrl = LawStepper(ComputedTorque(robot, true, TRAJ, TS))
     model = robot.model.copy()
     model.armature = np.array([0.08, 0.02])
     data = model.createData()
@@ -550,7 +558,9 @@ def test_registry_and_protocol():
         HybridAdaptiveRobust
     ]
     t0, q0, I0 = _samples()[0]
-    for ctrl in made:
+    for law in made:
+        assert not isinstance(law, Controller) and not hasattr(law, "state"), "a law is pure"
+        ctrl = LawStepper(law)
         assert isinstance(ctrl, Controller), ctrl
         ctrl.reset(t0, q0, I0)
         log = ctrl.log()
@@ -559,9 +569,11 @@ def test_registry_and_protocol():
         log["I_des"][:] = 1e9  # a copy: the state is untouched
         assert not np.any(ctrl.state.I_d == 1e9)
     assert [c.needs_velocity for c in made] == [False, True, True, False]
-    assert made[0].log()["alpha_hat"].shape == made[0].theta_min.shape == (reg.m_total,)
+    first = LawStepper(made[0])
+    first.reset(t0, q0, I0)
+    assert first.log()["alpha_hat"].shape == made[0].theta_min.shape == (reg.m_total,)
     with pytest.raises(RuntimeError, match="reset"):
-        HybridAdaptiveRobust(reg, act, GAINS, TRAJ, TS).step(0.0, q0, I0)
+        LawStepper(HybridAdaptiveRobust(reg, act, GAINS, TRAJ, TS)).step(0.0, q0, I0)
 
 
 # ------------------------------------------------------------------ gains and their checks

@@ -8,6 +8,7 @@ from dataclasses import asdict
 from pathlib import Path
 
 from rledctl.bench.accuracy import ACCURACY_BENCHMARKS
+from rledctl.bench.cli import CLI_BENCHMARKS
 from rledctl.bench.core import (
     Benchmark,
     BenchRow,
@@ -37,6 +38,7 @@ BENCHMARKS: dict[str, Benchmark] = {
     **EXPORT_BENCHMARKS,
     **TUNE_BENCHMARKS,  # rledctl tune of a 7-dof arm (bench/tune.py)
     **ENSEMBLE_BENCHMARKS,  # a 300-plant sweep: ensembles vs one task per point (two_link)
+    **CLI_BENCHMARKS,  # how fast the command line answers (ur5 row; bench/cli.py)
 }
 
 

@@ -13,7 +13,7 @@ and any law a user registers with :func:`register_law`. A plain Python object im
 the :class:`Controller` protocol (``reset``, ``step``, ``log``) runs on the python backend only.
 """
 
-from rledctl.control.base import Controller, ControllerBase, ControllerState
+from rledctl.control.base import Controller
 from rledctl.control.computed_torque import ComputedTorque
 from rledctl.control.gains import HybridGains, theorem_conditions, with_adaptation_off
 from rledctl.control.hybrid import (
@@ -22,7 +22,7 @@ from rledctl.control.hybrid import (
     hybrid_fixed,
     projection_set,
 )
-from rledctl.control.law import INPUTS, Law, LawState, regressor_functions
+from rledctl.control.law import INPUTS, Law, LawState, LawStepper, regressor_functions
 from rledctl.control.projection import box_project, project
 from rledctl.control.registry import (
     LawContext,
@@ -41,14 +41,13 @@ __all__ = [
     "NUMPY",
     "ComputedTorque",
     "Controller",
-    "ControllerBase",
-    "ControllerState",
     "EmbeddedCurrentLaw",
     "HybridAdaptiveRobust",
     "HybridGains",
     "Law",
     "LawContext",
     "LawState",
+    "LawStepper",
     "ModelFunction",
     "Su1995",
     "available_laws",

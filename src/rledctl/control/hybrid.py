@@ -239,10 +239,6 @@ class HybridAdaptiveRobust(EmbeddedCurrentLaw):
         signals.update(I_p_dot=I_p_dot, I_tilde=I_tilde, u=u)
         return u, signals, self.next_state(e, step)
 
-    def step(self, t: float, q_meas: np.ndarray, I_meas: np.ndarray) -> np.ndarray:
-        """Voltage u_k (n,) [V] of eq. (17) from the measured q_k (n,) [rad] and I_k (n,) [A]."""
-        return super().step(t, q_meas, I_meas)
-
 
 def hybrid_fixed(
     regressor, actuators, gains: HybridGains, trajectory, Ts: float, nominal_robot=None

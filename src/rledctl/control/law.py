@@ -23,23 +23,24 @@ Velocity-freeness is machine-checked in both: ``y`` holds only the declared inpu
 another is a :class:`~rledctl.errors.ConfigError`), and the traced function has no other
 input (CasADi refuses a function with free symbols).
 
-A law is also a :class:`~rledctl.control.base.Controller` for direct use (tests, notebooks):
-``reset(t0, q0, I0)``, ``step(t, q, I)`` and ``log()`` run it with NumPy on the trajectory
-it was given. Arbitrary Python controllers that are not laws implement that protocol
-directly and run on the python backend only.
+A law keeps no state of its own (its evolving quantities are x, passed in and returned).
+To run one sample by sample from Python (tests, notebooks), :class:`LawStepper` — the one
+adapter — wraps it in the :class:`~rledctl.control.base.Controller` protocol:
+``LawStepper(law).reset(t0, q0, I0)``, ``step(t, q, I)``, ``log()`` and ``state``, with NumPy
+on the law's trajectory. Arbitrary Python controllers that are not laws implement that
+protocol directly and run on the python backend only.
 """
 
 from __future__ import annotations
 
 import weakref
-from abc import abstractmethod
+from abc import ABC, abstractmethod
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
-from rledctl.control.base import ControllerBase
 from rledctl.errors import ConfigError
 from rledctl.ops import NUMPY, ModelFunction, Ops
 
@@ -48,6 +49,7 @@ __all__ = [
     "REFERENCE",
     "Law",
     "LawState",
+    "LawStepper",
     "Inputs",
     "check_layout",
     "regressor_functions",
@@ -120,16 +122,17 @@ class LawState:
         raise AttributeError(f"LawState has no signal or state field '{name}'")
 
 
-class Law(ControllerBase):
+class Law(ABC):
     """Base of every control law (subclass it; see the module docstring).
 
     Subclasses set :attr:`name` and :attr:`inputs`, call ``super().__init__(n, Ts)``, and
-    implement :meth:`initial_state`, :meth:`parameters` and :meth:`update`. Set
-    ``self.trajectory`` for ``reset``/``step`` (the simulator does not use it: it passes r).
+    implement :meth:`initial_state`, :meth:`parameters` and :meth:`update`. ``trajectory``
+    is the q_d a :class:`LawStepper` evaluates (the simulator does not use it: it passes r).
 
     Attributes:
         name: registry name.
         inputs: the measurements ``update`` reads, a subset of :data:`INPUTS`.
+        n: joints; Ts: sample period [s].
         theta_min, theta_max: Π of eq. (11) (p,) for adaptive laws, (0,) otherwise.
     """
 
@@ -137,8 +140,17 @@ class Law(ControllerBase):
     inputs: tuple[str, ...] = ("q", "I")
     trajectory: Any = None
 
+    def __init__(self, n: int, Ts: float):
+        Ts = float(Ts)
+        if not np.isfinite(Ts) or Ts <= 0.0:
+            raise ConfigError(f"{self.name}: sample period Ts must be finite and > 0 s, got {Ts}")
+        self.n = int(n)
+        self.Ts = Ts
+        self.theta_min = np.zeros(0)
+        self.theta_max = np.zeros(0)
+
     @property
-    def needs_velocity(self) -> bool:  # type: ignore[override]
+    def needs_velocity(self) -> bool:
         """True if the law declares q̇ among its inputs."""
         return "q_dot" in self.inputs
 
@@ -162,16 +174,47 @@ class Law(ControllerBase):
     ) -> tuple[Any, dict[str, Any], dict[str, Any]]:
         """One sample: ``(u (n,) [V], signals, x_next)`` (module docstring)."""
 
-    # ------------------------------------------------------------------ NumPy use
+    def __repr__(self) -> str:
+        return f"{type(self).__name__}(name={self.name!r}, n={self.n}, Ts={self.Ts:g})"
+
+
+class LawStepper:
+    """A law run sample by sample with NumPy: the :class:`~rledctl.control.base.Controller`
+    protocol around a pure law (tests, notebooks, a hand-written loop).
+
+    ``reset(t0, q0, I0)`` evaluates sample 0, ``step(t, q, I[, q_dot])`` each later sample
+    (a repeated call at the same sample recomputes it and advances nothing), ``log()`` copies
+    the last sample's ``I_des``/``alpha_hat``/``delta_hat``, :attr:`state` holds the run
+    (:class:`LawState`: ``state.w_bar``, ``state.I_d``, ... read the signals, then x).
+    The reference is ``trajectory`` (default: the law's own).
+
+    A velocity given to a law that does not declare ``"q_dot"`` never reaches it: its
+    ``update`` receives only the inputs it declares (:class:`Inputs`).
+    """
+
+    def __init__(self, law: Law, trajectory: Any = None):
+        self.law = law
+        self.trajectory = law.trajectory if trajectory is None else trajectory
+        self.state: LawState | None = None
+        self._p: dict[str, np.ndarray] = {}
+
+    name = property(lambda self: self.law.name)
+    n = property(lambda self: self.law.n)
+    Ts = property(lambda self: self.law.Ts)
+    inputs = property(lambda self: self.law.inputs)
+    needs_velocity = property(lambda self: self.law.needs_velocity)
+    theta_min = property(lambda self: self.law.theta_min)
+    theta_max = property(lambda self: self.law.theta_max)
 
     def reset(self, t0: float, q0: np.ndarray, I0: np.ndarray) -> None:
         """Sample 0 at t0 [s] from q0 (n,) [rad] and I0 (n,) [A] (q̇ taken as 0 if declared)."""
-        x0 = {k: np.array(v, dtype=float) for k, v in self.initial_state().items()}
-        self._p = {k: np.asarray(v, dtype=float) for k, v in self.parameters().items()}
+        law = self.law
+        x0 = {k: np.array(v, dtype=float) for k, v in law.initial_state().items()}
+        self._p = {k: np.asarray(v, dtype=float) for k, v in law.parameters().items()}
         self.state = LawState(t=float(t0), k=0, x=x0, x_before=x0, first_before=1.0)
-        meas = {"q": self._vector(q0, "q0"), "I": self._vector(I0, "I0"), "q_dot": np.zeros(self.n)}
+        meas = {"q": self._vector(q0, "q0"), "I": self._vector(I0, "I0"), "q_dot": np.zeros(law.n)}
         self._evaluate(t0, meas, x0, 1.0)
-        check_layout(self, self.state.x, x0)
+        check_layout(law, self.state.x, x0)
 
     def step(
         self,
@@ -181,7 +224,7 @@ class Law(ControllerBase):
         q_dot_meas: np.ndarray | None = None,
     ) -> np.ndarray:
         """Voltage u_k (n,) [V] at sample t [s] from q (n,) [rad], I (n,) [A] (and q̇ [rad/s]
-        if declared). A repeated call at the same sample advances nothing."""
+        if the law declares it). A repeated call at the same sample advances nothing."""
         s = self._require_state()
         meas = {"q": np.asarray(q_meas, float), "I": np.asarray(I_meas, float)}
         if q_dot_meas is not None:
@@ -201,13 +244,28 @@ class Law(ControllerBase):
             "delta_hat": np.array(sig.get("delta_hat", empty), dtype=float),
         }
 
+    def __repr__(self) -> str:
+        return f"LawStepper({self.law!r})"
+
+    def _require_state(self) -> LawState:
+        if self.state is None:
+            raise RuntimeError(f"{self.name}: call reset(t0, q0, I0) before step() or log()")
+        return self.state
+
+    def _vector(self, value: Any, what: str) -> np.ndarray:
+        a = np.array(value, dtype=float).reshape(-1)
+        if a.shape != (self.n,):
+            raise ValueError(f"{self.name}: {what} has {a.size} values, expected n = {self.n}")
+        return a
+
     def _evaluate(self, t, meas, x, first) -> np.ndarray:
+        law = self.law
         if self.trajectory is None:
-            raise RuntimeError(f"{self.name}: reset/step need the law's trajectory")
+            raise RuntimeError(f"{law.name}: stepping a law needs its trajectory")
         q_d, qd_dot, qd_ddot, qd_dddot = self.trajectory.evaluate(t)
         r = {"t": t, "q_d": q_d, "qd_dot": qd_dot, "qd_ddot": qd_ddot, "qd_dddot": qd_dddot}
-        y = Inputs(self.name, tuple(self.inputs), meas)
-        u, signals, x_next = self.update(NUMPY, x, y, r, self._p, first)
+        y = Inputs(law.name, tuple(law.inputs), meas)
+        u, signals, x_next = law.update(NUMPY, x, y, r, self._p, first)
         s = self.state
         s.x_before, s.first_before = x, first
         s.x = {k: np.asarray(v, dtype=float) for k, v in x_next.items()}
