@@ -89,6 +89,45 @@ def test_boundary_layer_matches_the_compiled_backend_to_round_off(
     assert rep.max_abs_dq < 1e-12, rep.format()
 
 
+def test_verify_fails_on_a_wrong_c_law_and_says_where(tmp_path):
+    """A C law that scales joint 1's voltage by 1 + 1e-4 (an edit of the generated
+    <name>_law.c, rebuilt) fails the open loop at once: verify is FAILED only when the C
+    is wrong, and a wrong C is FAILED."""
+    from rledctl.export.build import build_artefact
+
+    sc = _scenario("two_link_practical")
+    art = export_controller(sc, tmp_path / "c", timing=False)
+    good = verify(sc, artefact=art, duration=0.05)
+    assert good.ok and good.open_loop_bitwise, good.format()
+    law_c = art.out_dir / f"{art.name}_law.c"
+    text = law_c.read_text()
+    m = re.search(r"if \(res\[0\]!=0\) res\[0\]\[0\]=(a\d+);", text)
+    assert m, "the generated law writes u[0] from a temporary"
+    law_c.write_text(
+        text.replace(m.group(0), m.group(0).replace(m.group(1), f"1.0001*{m.group(1)}"))
+    )
+    build_artefact(art.out_dir, art.name)
+    bad = verify(sc, artefact=art, duration=0.05)
+    assert not bad.ok and not bad.open_loop_bitwise
+    assert 5e-5 < bad.open_loop_rel_du < 2e-4, bad.format()  # the injected 1e-4 of u_1
+    assert "FAILED" in bad.format() and "open loop" in bad.format()
+
+
+def test_verify_judges_a_relay_loop_against_its_own_round_off_floor(paper):
+    """With sgn(Ĩ) the closed loop is compared up to the first relay flip and against the
+    python backend's own distance to the compiled one (two correct implementations)."""
+    sc, art = paper
+    rep = verify(sc, artefact=art, duration=0.3)
+    assert rep.ok, rep.format()
+    assert rep.open_loop_bitwise and rep.open_loop_rel_du == 0.0
+    assert 0 < rep.floor_du < 1e-3 and rep.bound_du >= rep.tolerance * rep.scale_u
+    if rep.relay_flip_t is None:
+        assert rep.compared_steps == rep.steps + 1
+    else:
+        assert 0 < rep.relay_flip_t < 0.3 and rep.compared_steps < rep.steps + 1
+    assert rep.max_abs_du <= rep.bound_du
+
+
 def test_the_c_law_on_logged_measurements_reproduces_u_bit_for_bit(paper):
     """Open loop through ctypes, both variants: the C is the compiled backend's law."""
     sc, art = paper

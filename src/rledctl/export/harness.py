@@ -1,6 +1,12 @@
-"""``verify``: the exported C controller in closed loop with rledctl's python plant, its u
-compared with the compiled backend's log — the artefact a user deploys is the artefact
+"""``verify``: the exported C controller against the law it was generated from, open loop
+and in closed loop with rledctl's python plant — the artefact a user deploys is the artefact
 that was simulated.
+
+**Open loop** (always; :func:`open_loop`): the built library and the traced law
+``<name>_law`` (evaluated by CasADi's VM, the function the C was generated from) receive the
+same measurements at every sample (the reference run's logged q, I, q̇) and the same
+reference, each carrying its own state; their u agree bit for bit (``-ffp-contract=off``) or
+to round-off. A wrong C shows here from the first sample it matters, whatever the law.
 
 The C controller runs inside the python backend's own loop
 (:func:`~rledctl.sim.python_backend.run_python`): the law of the setup is replaced by
@@ -11,10 +17,21 @@ sample (:func:`rledctl.sim.loop.closed_loop_sample`): the scenario's measurement
 (encoder rounding, current noise from the same seeded stream), the plant of eqs. (1)–(2)
 with Pinocchio's ABA integrated with the same substeps, the divergence check, the log.
 
-The reference run is the compiled backend on the same setup with ``log_every = 1`` (or the
-python backend). The plants differ only by their ABA (symbolic vs Pinocchio), so with a
-boundary layer u agrees to round-off; with sgn(Ĩ) the relay amplifies that round-off over
-seconds (docs/architecture.md), hence the first second is what is compared.
+**Closed loop**: the reference run is the compiled backend on the same setup with
+``log_every = 1`` (or the python backend). The plants differ only by their ABA (symbolic vs
+Pinocchio), so with a boundary layer (or any continuous law) u agrees to round-off over the
+whole run. With the sgn(Ĩ) relay two things happen. A one-ulp difference decides a switch
+differently once Ĩ crosses zero within round-off, and from that sample on the two runs
+chatter apart (a u different by 2ρ is a correct output of both): the closed loop is compared
+up to the *first relay flip* — the first sample at which sign(Ĩ) of some joint differs
+between the runs — and the report says where that was. And before it, the chattering loop
+itself amplifies round-off (measured on an xArm7 sized by ``init``: ×10 every ~40 ms, so two
+correct implementations part by 1e-5 relative within 0.4 s): the C's distance to the
+reference is therefore judged against the *loop's own round-off floor*, the distance of the
+other backend (the python one, for a compiled reference) to the same reference over the same
+samples — two correct implementations of one loop. The bound is the larger of the relative
+tolerance and :data:`FLOOR_FACTOR` × that floor. FAILED means the C disagrees with the law it
+came from (the open loop), or departs from the simulated loop faster than round-off does.
 """
 
 from __future__ import annotations
@@ -34,7 +51,21 @@ from rledctl.export.library import ExportedController
 from rledctl.export.trace import c_identifier, trace_law
 from rledctl.ops import NUMPY
 
-__all__ = ["CLaw", "VerifyReport", "check_artefact", "closed_loop_c", "verify"]
+#: The closed loop may differ from the reference by this many times the loop's own round-off
+#: floor (the other backend's distance to the reference): two orders of magnitude of the
+#: same exponential growth, i.e. a few samples' head start.
+FLOOR_FACTOR = 100.0
+
+__all__ = [
+    "FLOOR_FACTOR",
+    "CLaw",
+    "VerifyReport",
+    "check_artefact",
+    "closed_loop_c",
+    "first_relay_flip",
+    "open_loop",
+    "verify",
+]
 
 
 @dataclass
@@ -46,11 +77,20 @@ class VerifyReport:
         mode: ``"step"`` (internal reference) or ``"step_ref"`` (reference passed in).
         reference: the backend compared with (``"compiled"`` or ``"python"``).
         duration, steps: simulated time [s] and samples compared (k = 0..steps).
-        max_abs_du: max_k,i |u_C − u_ref| [V]; rel_du: that / max |u_ref|.
-        max_abs_dq: max |q_C − q_ref| [rad] of the two closed loops.
+        max_abs_du: max_k,i |u_C − u_ref| [V] of the two closed loops over the samples
+            compared (all, or those before the first relay flip); rel_du: that / max |u_ref|.
+        max_abs_dq: max |q_C − q_ref| [rad] of the two closed loops over the whole run.
         status: ``"ok"`` or why the C loop stopped (non-finite u or state).
         us_per_sample: wall time of the harness per sample (Python plant + ctypes call).
-        tolerance: the relative bound ``ok`` checks.
+        tolerance: the relative bound ``ok`` checks on the closed loop.
+        open_loop_max_abs_du, open_loop_rel_du: the C against the traced law on the same
+            inputs [V] and relative; open_loop_bitwise: whether they are equal to the bit.
+        open_loop_tolerance: its relative bound.
+        compared_steps: closed-loop samples compared (k = 0..compared_steps − 1).
+        relay_flip_t: time [s] of the first relay flip, or None (none, or no relay).
+        floor_du: the loop's round-off floor [V]: max|u_other − u_ref| of the other backend
+            over the samples compared; the closed loop's bound is
+            max(tolerance·max|u_ref|, FLOOR_FACTOR·floor_du).
     """
 
     name: str
@@ -65,21 +105,59 @@ class VerifyReport:
     status: str
     us_per_sample: float
     tolerance: float
+    open_loop_max_abs_du: float = 0.0
+    open_loop_rel_du: float = 0.0
+    open_loop_bitwise: bool = True
+    open_loop_tolerance: float = 1e-12
+    compared_steps: int = 0
+    relay_flip_t: float | None = None
+    floor_du: float = 0.0
+    scale_u: float = 1.0
+
+    @property
+    def bound_du(self) -> float:
+        """The closed loop's bound on max|Δu| [V] (see ``floor_du``)."""
+        return max(self.tolerance * self.scale_u, FLOOR_FACTOR * self.floor_du)
 
     @property
     def ok(self) -> bool:
-        return self.status == "ok" and self.rel_du <= self.tolerance
+        return (
+            self.status == "ok"
+            and self.open_loop_rel_du <= self.open_loop_tolerance
+            and self.max_abs_du <= self.bound_du
+        )
 
     def as_dict(self) -> dict[str, Any]:
         return {**asdict(self), "ok": self.ok}
 
     def format(self) -> str:
         verdict = "OK" if self.ok else "FAILED"
+        same = (
+            "bit for bit"
+            if self.open_loop_bitwise
+            else (
+                f"max|du| = {self.open_loop_max_abs_du:.3e} V, "
+                f"{self.open_loop_rel_du:.2e} relative, bound {self.open_loop_tolerance:g}"
+            )
+        )
+        if self.relay_flip_t is None:
+            window = f"over {self.duration:g} s ({self.steps + 1} samples)"
+            after = f", max|dq| = {self.max_abs_dq:.3e} rad"
+        else:
+            window = (
+                f"up to the first relay flip at t = {self.relay_flip_t:.4g} s "
+                f"({self.compared_steps} of {self.steps + 1} samples)"
+            )
+            after = (
+                f"; after it the sgn relay's chatter separates the runs: max|dq| = "
+                f"{self.max_abs_dq:.3e} rad over {self.duration:g} s"
+            )
         return (
-            f"{self.name}: C controller ({self.mode}) vs {self.reference} backend over "
-            f"{self.duration:g} s ({self.steps + 1} samples): max|du| = {self.max_abs_du:.3e} V "
-            f"({self.rel_du:.2e} relative, bound {self.tolerance:g}), max|dq| = "
-            f"{self.max_abs_dq:.3e} rad; {verdict}"
+            f"{self.name}: open loop, the C against the traced law on the same inputs: {same}; "
+            f"closed loop ({self.mode}) vs the {self.reference} backend {window}: max|du| = "
+            f"{self.max_abs_du:.3e} V ({self.rel_du:.2e} relative; bound {self.bound_du:.3e} V: "
+            f"{self.tolerance:g} relative or {FLOOR_FACTOR:g} × the loop's round-off floor "
+            f"{self.floor_du:.2e} V){after}; {verdict}"
             + ("" if self.status == "ok" else f" ({self.status})")
         )
 
@@ -177,6 +255,54 @@ def closed_loop_c(ctl: ExportedController, setup, mode: str = "step"):
     return simulate(law_setup, "python", info={"export": ctl.name, "mode": mode})
 
 
+def open_loop(ctl: ExportedController, tl, setup, result) -> dict[str, Any]:
+    """The built C law and the traced law ``tl.law_fn`` (CasADi's VM) on the same inputs.
+
+    At every logged sample k of ``result`` (a run of ``setup`` with ``log_every = 1``) both
+    receive the measurements q_k, I_k (and q̇_k if declared) and the reference at t_k
+    (``_init_ref``/``_step_ref`` for the C), each advancing its own state.
+
+    Returns:
+        ``{"max_abs_du": [V], "rel_du": max|Δu|/max|u|, "bitwise": bool}``.
+    """
+    traj, n = setup.trajectory, tl.n
+    x, p = np.asarray(tl.x0, float), np.asarray(tl.p0, float)
+    meas = {"q": result.q, "I": result.I, "q_dot": getattr(result, "q_dot", None)}
+    if "q_dot" in tl.inputs and meas["q_dot"] is None:
+        meas["q_dot"] = np.gradient(result.q, result.t, axis=0)
+    K = len(result.t)
+    u_c, u_t = np.empty((K, n)), np.empty((K, n))
+    for k in range(K):
+        t = float(result.t[k])
+        ref = traj.evaluate(t)
+        ins = [meas[name][k] for name in tl.inputs]
+        first = 1.0 if k == 0 else 0.0
+        out = tl.law_fn(x, *ins, t, *ref, p, first)
+        u_t[k] = np.asarray(out[0], float).ravel()
+        x = np.asarray(out[1], float).ravel()
+        q_dot = meas["q_dot"][k] if "q_dot" in tl.inputs else None
+        if k == 0:
+            u_c[k] = ctl.init_ref(meas["q"][k], meas["I"][k], ref, q_dot)
+        else:
+            u_c[k] = ctl.step_ref(meas["q"][k], meas["I"][k], ref, q_dot)
+    du = np.abs(u_c - u_t)
+    scale = float(np.max(np.abs(u_t), initial=0.0)) or 1.0
+    worst = float(np.max(du, initial=0.0))
+    return {"max_abs_du": worst, "rel_du": worst / scale, "bitwise": bool(np.array_equal(u_c, u_t))}
+
+
+def first_relay_flip(law, run, ref) -> int | None:
+    """The first sample at which sign(Ĩ) = sign(I − I_d) of some joint differs between two
+    closed-loop runs of a sgn-relay law, or None (no flip, or not a relay law)."""
+    if _has_boundary_layer(law):
+        return None
+    K = min(len(run.t), len(ref.t))
+    s_run = np.sign(run.I[:K] - run.I_des[:K])
+    s_ref = np.sign(ref.I[:K] - ref.I_des[:K])
+    differs = np.flatnonzero(np.any(s_run != s_ref, axis=1))
+    return int(differs[0]) if differs.size else None
+
+
 def verify(
     target: Any,
     out_dir: str | Path | None = None,
@@ -198,8 +324,9 @@ def verify(
         mode: ``"step"`` (the internal reference; the default when there is one) or
             ``"step_ref"`` (the reference passed in from ``trajectory.evaluate``).
         reference: ``"compiled"`` (its log at every sample) or ``"python"``.
-        tolerance: the relative bound on max|Δu|/max|u| (default 1e-12 with a boundary
-            layer or a continuous law, 1e-6 with sgn(Ĩ) over at most 1 s).
+        tolerance: the closed loop's relative bound on max|Δu|/max|u| (default 1e-12 with a
+            boundary layer or a continuous law; 1e-6 with sgn(Ĩ), compared up to the first
+            relay flip). The open loop's bound is 1e-12.
         name: the C prefix when exporting.
 
     Raises:
@@ -237,10 +364,19 @@ def verify(
         from rledctl.sim.run import simulate
 
         ref = simulate(setup, reference, progress=False)
-        K = min(len(run.u), len(ref.u))
-        du = np.abs(run.u[:K] - ref.u[:K])
+        other = simulate(setup, "python" if reference == "compiled" else "compiled", progress=False)
+        K = min(len(run.u), len(ref.u), len(other.u))
+        flip = first_relay_flip(setup.controller, run, ref)
+        flip_other = first_relay_flip(setup.controller, other, ref)
+        Kc = K if flip is None else max(flip, 1)
+        Kf = Kc if flip_other is None else max(min(Kc, flip_other), 1)
+        floor = float(np.max(np.abs(other.u[:Kf] - ref.u[:Kf]), initial=0.0))
+        du = np.abs(run.u[:Kc] - ref.u[:Kc])
         dq = np.abs(run.q[:K] - ref.q[:K])
-        scale = float(np.max(np.abs(ref.u[:K]), initial=0.0)) or 1.0
+        scale = float(np.max(np.abs(ref.u[:Kc]), initial=0.0)) or 1.0
+        ol = open_loop(
+            art.load(), trace_law(setup.controller, setup.trajectory, art.name), setup, ref
+        )
         if tolerance is None:
             tolerance = 1e-12 if _has_boundary_layer(setup.controller) else 1e-6
         status = run.info["status"]
@@ -259,6 +395,13 @@ def verify(
             status=status,
             us_per_sample=1e6 * run.info["wall_time_s"] / max(K, 1),
             tolerance=float(tolerance),
+            open_loop_max_abs_du=ol["max_abs_du"],
+            open_loop_rel_du=ol["rel_du"],
+            open_loop_bitwise=ol["bitwise"],
+            compared_steps=Kc,
+            relay_flip_t=None if flip is None else float(ref.t[flip]),
+            floor_du=floor,
+            scale_u=scale,
         )
     finally:
         if tmp is not None:
