@@ -1,8 +1,9 @@
 """Robot loading: a source → a :class:`RobotModel` reduced to its actuated joints.
 
-The URDF is checked (:mod:`rledctl.model.urdf`) before Pinocchio sees it, so a bad file
-gets one line naming the file and the element; the source is resolved by
-:mod:`rledctl.model.zoo`. Joints that are not actuated are locked at a reference
+The source is resolved by :mod:`rledctl.model.zoo` (a xacro file is expanded to a URDF
+there); a URDF is checked (:mod:`rledctl.model.urdf`) before Pinocchio sees it, an MJCF is
+read and checked by :mod:`rledctl.model.mjcf`, so a bad file gets one line naming the file
+and the element. Joints that are not actuated are locked at a reference
 configuration with ``pin.buildReducedModel``. Outside this module every joint is one
 coordinate: a continuous joint is an angle θ here and (cos θ, sin θ) in Pinocchio's
 configuration; :meth:`RobotModel.to_pin_q` converts.
@@ -23,6 +24,7 @@ import numpy as np
 import pinocchio as pin
 
 from rledctl.errors import ModelError
+from rledctl.model.mjcf import build_mjcf_model, read_mjcf
 from rledctl.model.urdf import (
     _URDF_UNSUPPORTED,
     MAX_INERTIA,
@@ -34,8 +36,8 @@ from rledctl.model.urdf import (
 from rledctl.model.zoo import (
     ZOO_ARMS,
     ZOO_DEFAULT_LOCKED,
-    _resolve_source,
     bundled_robots,
+    resolve_source,
     urdf_path,
     zoo_robots,
 )
@@ -68,8 +70,10 @@ class RobotModel:
     """A fixed-base arm reduced to its actuated joints.
 
     Attributes:
-        name: robot name (zoo name, bundled name or URDF stem).
-        urdf_path: the URDF the model was built from.
+        name: robot name (zoo name, bundled name or the file's stem).
+        urdf_path: the description file the model was built from: a URDF (for a xacro
+            source, its expansion in the cache) or, when ``file_format`` is ``"mjcf"``, the
+            MJCF file.
         model: the reduced ``pin.Model`` (actuated joints only, others locked).
         joint_names: actuated joint names, in Pinocchio's order (length n).
         joint_types: ``"revolute"``, ``"continuous"`` or ``"prismatic"`` per joint.
@@ -78,7 +82,9 @@ class RobotModel:
             where the URDF gives none (lower = upper, as some exporters write).
         velocity_limit, effort_limit: (n,) URDF limits [rad/s or m/s], [N·m or N].
         q_reference: (n,) a reference configuration inside the limits (SRDF posture
-            for zoo robots, else the middle of the limits / zero).
+            for zoo robots, keyframe ``home`` or the joints' ``ref`` for MJCF, else zero;
+            moved to the middle of the limits where outside them).
+        file_format: ``"urdf"`` or ``"mjcf"``: what ``urdf_path`` holds.
     """
 
     name: str
@@ -94,6 +100,7 @@ class RobotModel:
     effort_limit: np.ndarray
     q_reference: np.ndarray
     _continuous: np.ndarray = field(repr=False)
+    file_format: str = "urdf"
 
     @property
     def n(self) -> int:
@@ -158,40 +165,57 @@ def load_robot(
     source: str | Path,
     actuated_joints: Iterable[str] | None = None,
     locked: Iterable[str] | Mapping[str, float] | None = None,
+    *,
+    xacro_args: Mapping[str, str] | None = None,
+    package_paths: Iterable[str | Path] = (),
 ) -> RobotModel:
     """Load a fixed-base arm and reduce it to its actuated joints.
 
     Args:
-        source: a URDF path, a bundled robot name (``"two_link"``) or an
-            example-robot-data name (``"ur5"``, ``"panda"``, ...).
+        source: a URDF, xacro (``*.xacro``) or MJCF file (root ``<mujoco>``), a bundled
+            robot name (``"two_link"``) or an example-robot-data name (``"ur5"``, ...).
         actuated_joints: names of the joints to actuate; every other movable joint is
             locked. Default: all movable joints except ``locked`` and the zoo defaults
             (Panda's fingers, Z1's gripper).
         locked: joint names to lock, or a mapping name → locked value [rad or m];
             unlisted locked joints take the reference posture (SRDF) or zero.
+        xacro_args: values of a xacro file's ``xacro:arg``s, name → value.
+        package_paths: directories searched first for ``$(find PKG)`` and ``package://``
+            (:mod:`rledctl.model.packages`).
 
     Returns:
         The :class:`RobotModel`.
 
     Raises:
-        ModelError: unknown source, unusable URDF (one line naming the file and the
-            element), unsupported joint type, unknown joint name.
+        ModelError: unknown source, unusable URDF or MJCF, failed xacro expansion (one line
+            naming the file and the element), unsupported joint type, unknown joint name.
     """
-    path, name, srdf, posture, default_locked = _resolve_source(source)
-    info = _check_urdf(path)
+    src = resolve_source(source, xacro_args, package_paths)
+    path, name, srdf, posture = src.path, src.name, src.srdf, src.posture
+    default_locked = src.default_locked
+    q_start = None
+    if src.format == "mjcf":
+        with _captured_stderr():  # Pinocchio's MJCF parser may print; its error is the line
+            info = build_mjcf_model(read_mjcf(path))
+        full = info.model
+        q_start = info.description.home
+    else:
+        info = _checked_urdf(src)
+        with _captured_stderr() as parser_output:  # urdfdom prints its errors on fd 2
+            try:
+                full = (
+                    pin.buildModelFromXML(info.xml)
+                    if info.xml
+                    else pin.buildModelFromUrdf(str(path))
+                )
+            except Exception as exc:
+                failure = exc
+            else:
+                failure = None
+        if failure is not None:  # our checks should have caught it: say what the parser said
+            said = _parser_message(parser_output.text) or _one_line(str(failure))
+            raise ModelError(f"{path}: Pinocchio could not build the model: {said}") from None
     joints = info.joints
-    with _captured_stderr() as parser_output:  # urdfdom prints its errors on fd 2
-        try:
-            full = (
-                pin.buildModelFromXML(info.xml) if info.xml else pin.buildModelFromUrdf(str(path))
-            )
-        except Exception as exc:
-            failure = exc
-        else:
-            failure = None
-    if failure is not None:  # our checks should have caught it: say what the parser said
-        said = _parser_message(parser_output.text) or _one_line(str(failure))
-        raise ModelError(f"{path}: Pinocchio could not build the model: {said}") from None
 
     movable = [full.names[i] for i in range(1, full.njoints)]
     locked_values: dict[str, float] = {}
@@ -238,7 +262,7 @@ def load_robot(
                 "the joint)"
             )
 
-    q_full = _reference_configuration(full, srdf, posture)
+    q_full = _reference_configuration(full, srdf, posture, q_start)
     for j, val in locked_values.items():
         jid = full.getJointId(j)
         jm = full.joints[jid]
@@ -296,11 +320,33 @@ def load_robot(
         effort_limit=np.array(eff),
         q_reference=np.array(qref),
         _continuous=np.array(cont, dtype=bool),
+        file_format=src.format,
     )
 
 
-def _reference_configuration(full: pin.Model, srdf: Path | None, posture: str | None) -> np.ndarray:
+def _checked_urdf(src):
+    """``_check_urdf`` of the source's URDF; an expansion's errors name the xacro file too."""
+    try:
+        return _check_urdf(src.path)
+    except ModelError as exc:
+        if src.origin is None or src.origin == src.path:
+            raise
+        text = str(exc).replace(str(src.path), f"{src.origin} (expanded to {src.path})", 1)
+        raise ModelError(text) from None
+
+
+def _reference_configuration(
+    full: pin.Model,
+    srdf: Path | None,
+    posture: str | None,
+    start: Mapping[str, float] | None = None,
+) -> np.ndarray:
+    """The full model's reference configuration: the SRDF posture, else ``start`` (joint name
+    → value), else neutral; single-coordinate joints outside their limits moved to the middle."""
     q = pin.neutral(full)
+    for jname, value in (start or {}).items():
+        if full.existJointName(jname) and full.joints[full.getJointId(jname)].nq == 1:
+            q[full.joints[full.getJointId(jname)].idx_q] = value
     if srdf is not None and srdf.is_file() and posture:
         try:
             with _captured_stderr():

@@ -1,19 +1,39 @@
-"""Where a robot comes from: a URDF path, a bundled robot or an example-robot-data name.
+"""Where a robot comes from: a robot file (URDF, xacro, MJCF) or a bundled/zoo name.
 
-:func:`urdf_path` resolves a source to its URDF (with the SRDF, reference posture and the
-joints locked by default for zoo arms) without loading it; :func:`bundled_robots` and
-:func:`zoo_robots` list the names offered.
+:func:`resolve_source` resolves a source to a :class:`RobotSource` — the description file
+Pinocchio reads and its format, with the SRDF, reference posture and the joints locked by
+default for zoo arms — without loading it: a ``*.xacro`` file is expanded to a URDF
+(:func:`rledctl.model.xacro.expand_xacro`), any other file is a URDF or an MJCF by its root
+element (``<robot>`` or ``<mujoco>``). :func:`bundled_robots` and :func:`zoo_robots` list
+the names offered.
 """
 
 from __future__ import annotations
 
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass
 from os.path import join
 from pathlib import Path
 
 from rledctl.errors import ModelError
+from rledctl.model.mjcf import is_mjcf
 from rledctl.model.urdf import MAX_URDF_BYTES
+from rledctl.model.xacro import expand_xacro, is_xacro, xacro_name
 
-__all__ = ["urdf_path", "bundled_robots", "zoo_robots", "ZOO_DEFAULT_LOCKED", "ZOO_ARMS"]
+__all__ = [
+    "ROBOT_FILE_SUFFIXES",
+    "RobotSource",
+    "is_file_source",
+    "resolve_source",
+    "urdf_path",
+    "bundled_robots",
+    "zoo_robots",
+    "ZOO_DEFAULT_LOCKED",
+    "ZOO_ARMS",
+]
+
+#: Suffixes that make a source a file path rather than a name (a path with a "/" is one too).
+ROBOT_FILE_SUFFIXES = (".urdf", ".xacro", ".xml", ".mjcf")
 
 #: Joints locked by default for zoo robots (grippers are not part of the arm).
 ZOO_DEFAULT_LOCKED: dict[str, tuple[str, ...]] = {
@@ -43,54 +63,74 @@ ZOO_ARMS: tuple[str, ...] = (
 )
 
 
-def bundled_robots() -> dict[str, Path]:
-    """Robots shipped under the project's ``robots/`` directory: name → URDF path."""
-    root = _bundled_root()
-    if root is None:
-        return {}
-    return {p.parent.name: p for p in sorted(root.glob("*/*.urdf")) if p.stem == p.parent.name}
+@dataclass(frozen=True)
+class RobotSource:
+    """What a robot source names, resolved without loading it.
 
-
-def zoo_robots() -> tuple[str, ...]:
-    """example-robot-data names offered as fixed-base arms."""
-    from example_robot_data.robots_loader import ROBOTS
-
-    return tuple(name for name in ZOO_ARMS if name in ROBOTS)
-
-
-def urdf_path(source: str | Path) -> Path:
-    """The URDF file ``source`` (a path, bundled name or example-robot-data name) names.
-
-    What :func:`load_robot` reads, resolved without loading it (sweeps hash it to notice an
-    edited robot). Raises :class:`ModelError` for an unknown source or a missing file.
+    Attributes:
+        path: the description file Pinocchio reads: a URDF (for a xacro file, its expansion
+            in the cache) or an MJCF.
+        name: the robot's name: a zoo or bundled name, else the file's stem (``arm`` for
+            ``arm.urdf.xacro``).
+        format: ``"urdf"`` or ``"mjcf"``.
+        origin: the file the user named (the ``.xacro`` for an expansion), None for a name.
+        srdf, posture: a zoo robot's SRDF and the reference posture in it.
+        default_locked: joints locked unless the caller says otherwise (zoo grippers).
     """
-    return _resolve_source(source)[0]
+
+    path: Path
+    name: str
+    format: str = "urdf"
+    origin: Path | None = None
+    srdf: Path | None = None
+    posture: str | None = None
+    default_locked: tuple[str, ...] = ()
 
 
-def _bundled_root() -> Path | None:
-    for parent in Path(__file__).resolve().parents:
-        cand = parent / "robots"
-        if (cand / "two_link").is_dir():
-            return cand
-    return None
+def is_file_source(source: str | Path) -> bool:
+    """True when ``source`` names a robot file (a suffix of :data:`ROBOT_FILE_SUFFIXES`, a
+    "/" in it, or an existing file) rather than a bundled or zoo name."""
+    text = str(source)
+    return text.endswith(ROBOT_FILE_SUFFIXES) or "/" in text or Path(text).expanduser().is_file()
 
 
-def _resolve_source(source: str | Path):
-    """→ (urdf path, name, srdf path or None, posture name, default locked joints)."""
+def resolve_source(
+    source: str | Path,
+    xacro_args: Mapping[str, str] | None = None,
+    package_paths: Iterable[str | Path] = (),
+) -> RobotSource:
+    """The :class:`RobotSource` that ``source`` names.
+
+    Args:
+        source: a URDF, xacro or MJCF file, a bundled name or an example-robot-data name.
+        xacro_args, package_paths: as :func:`~rledctl.model.xacro.expand_xacro` (a xacro
+            file only; ignored otherwise).
+
+    Raises:
+        ModelError: an unknown name, a missing or too large file, a failed xacro expansion.
+    """
     text = str(source)
     path = Path(text).expanduser()
-    if text.endswith(".urdf") or path.is_file() or "/" in text:
+    if is_file_source(text):
         if not path.is_file():
-            raise ModelError(f"{path}: URDF file not found")
+            suffix = path.suffix.lower()
+            kind = {".urdf": "URDF", ".xacro": "xacro", ".xml": "MJCF", ".mjcf": "MJCF"}
+            kind = kind.get(suffix, "robot")
+            raise ModelError(f"{path}: {kind} file not found")
         if path.stat().st_size > MAX_URDF_BYTES:
             raise ModelError(
-                f"{path}: {path.stat().st_size / 1e6:.3g} MB is too large for a URDF "
+                f"{path}: {path.stat().st_size / 1e6:.3g} MB is too large for a robot file "
                 f"(limit {MAX_URDF_BYTES / 1e6:g} MB)"
             )
-        return path.resolve(), path.stem, None, None, ()
+        path = path.resolve()
+        if is_xacro(path):
+            urdf = expand_xacro(path, xacro_args, package_paths)
+            return RobotSource(urdf, xacro_name(path), "urdf", origin=path)
+        fmt = "mjcf" if is_mjcf(path) else "urdf"
+        return RobotSource(path, path.stem, fmt, origin=path)
     bundled = bundled_robots()
     if text in bundled:
-        return bundled[text], text, None, None, ()
+        return RobotSource(bundled[text], text)
     from example_robot_data.robots_loader import ROBOTS, getModelPath
 
     if text in ROBOTS:
@@ -107,9 +147,49 @@ def _resolve_source(source: str | Path):
             if cls.srdf_filename
             else None
         )
-        return urdf, text, srdf, cls.ref_posture, ZOO_DEFAULT_LOCKED.get(text, ())
+        return RobotSource(
+            urdf,
+            text,
+            srdf=srdf,
+            posture=cls.ref_posture,
+            default_locked=ZOO_DEFAULT_LOCKED.get(text, ()),
+        )
     known = sorted(bundled) + list(zoo_robots())
     raise ModelError(
-        f"unknown robot '{text}': not a URDF file, a bundled robot or an example-robot-data "
-        f"name (try: {', '.join(known)})"
+        f"unknown robot '{text}': not a robot file (URDF, xacro, MJCF), a bundled robot or an "
+        f"example-robot-data name (try: {', '.join(known)})"
     )
+
+
+def bundled_robots() -> dict[str, Path]:
+    """Robots shipped under the project's ``robots/`` directory: name → URDF path."""
+    root = _bundled_root()
+    if root is None:
+        return {}
+    return {p.parent.name: p for p in sorted(root.glob("*/*.urdf")) if p.stem == p.parent.name}
+
+
+def zoo_robots() -> tuple[str, ...]:
+    """example-robot-data names offered as fixed-base arms."""
+    from example_robot_data.robots_loader import ROBOTS
+
+    return tuple(name for name in ZOO_ARMS if name in ROBOTS)
+
+
+def urdf_path(
+    source: str | Path,
+    xacro_args: Mapping[str, str] | None = None,
+    package_paths: Iterable[str | Path] = (),
+) -> Path:
+    """The description file ``source`` names (a URDF, a xacro file's expanded URDF, or an
+    MJCF): what :func:`load_robot` reads, resolved without loading it (sweeps hash it to
+    notice an edited robot). Raises :class:`ModelError` as :func:`resolve_source`."""
+    return resolve_source(source, xacro_args, package_paths).path
+
+
+def _bundled_root() -> Path | None:
+    for parent in Path(__file__).resolve().parents:
+        cand = parent / "robots"
+        if (cand / "two_link").is_dir():
+            return cand
+    return None

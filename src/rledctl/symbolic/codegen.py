@@ -1,9 +1,8 @@
 """CasADi → C → shared library, compiled once with the system's C compiler and cached.
 
-The cache lives in ``$RLEDCTL_CACHE_DIR``, else ``$XDG_CACHE_HOME/rledctl``, else
-``~/.cache/rledctl``. A library is keyed by the SHA-256 of the generated C source, the
-compiler, its flags and the CasADi version, so a changed robot, gain structure or
-compiler gives a new file and an unchanged one is reused. ``rledctl cache clear``
+The cache lives in :func:`rledctl.cache.cache_dir`. A library is keyed by the SHA-256 of
+the generated C source, the compiler, its flags and the CasADi version, so a changed robot,
+gain structure or compiler gives a new file and an unchanged one is reused. ``rledctl cache clear``
 (or :func:`clear_cache`) removes it. With no compiler on PATH, or an unwritable cache,
 :func:`compile_function` returns the function unchanged (CasADi's VM) with one warning.
 """
@@ -22,9 +21,10 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
+from rledctl.cache import cache_dir
+
 __all__ = [
     "BatchFunction",
-    "cache_dir",
     "clear_cache",
     "compile_batched",
     "compile_function",
@@ -33,14 +33,6 @@ __all__ = [
 
 DEFAULT_FLAGS: tuple[str, ...] = ("-O2", "-fPIC", "-shared")
 _warned: set[str] = set()
-
-
-def cache_dir() -> Path:
-    """The code-generation cache directory (not created here)."""
-    if os.environ.get("RLEDCTL_CACHE_DIR"):
-        return Path(os.environ["RLEDCTL_CACHE_DIR"]).expanduser()
-    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(Path.home(), ".cache")
-    return Path(base) / "rledctl"
 
 
 def clear_cache() -> int:
