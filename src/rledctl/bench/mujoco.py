@@ -10,7 +10,8 @@ timestep (Ts), run in C by ``mujoco.rollout`` (physics only: torques applied as
 compiled sample / mj_step; the details hold compiled / pin.aba and mj_step / pin.aba of the
 same run, and mj_step called from a Python loop.
 
-The same arm: the robot's URDF with its visual and collision elements removed, every joint
+The same arm: an MJCF arm's own file (none of its joints locked); else the robot's URDF with
+its visual and collision elements removed, every joint
 rledctl locks made fixed at its locked value, compiled by MuJoCo (``<mujoco><compiler
 discardvisual="true" fusestatic="false" balanceinertia="false" inertiafromgeom="false"/>``);
 armature = the actuators' J (as rledctl's plant), no joint damping or friction loss,
@@ -46,6 +47,41 @@ def mujoco_model(robot, armature, Ts: float):
     benchmark (module docstring): RK4 at ``Ts`` [s], ``armature`` (n,) [kg·m²]."""
     import mujoco
 
+    if robot.file_format == "mjcf":
+        model = _mjcf_model(robot)
+    else:
+        model = _urdf_model(robot)
+    names = [mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_JOINT, i) for i in range(model.njnt)]
+    if tuple(names) != tuple(robot.joint_names) or model.nv != robot.n:
+        raise RuntimeError(f"MuJoCo's joints {names} are not rledctl's {robot.joint_names}")
+    model.opt.integrator = mujoco.mjtIntegrator.mjINT_RK4
+    model.opt.timestep = float(Ts)
+    model.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONTACT) | int(
+        mujoco.mjtDisableBit.mjDSBL_CONSTRAINT
+    )
+    model.dof_armature[:] = np.asarray(armature, float)
+    model.dof_damping[:] = 0.0
+    model.dof_frictionloss[:] = 0.0
+    model.jnt_stiffness[:] = 0.0
+    return model
+
+
+def _mjcf_model(robot):
+    """An MJCF arm's own file, compiled by MuJoCo (no joint of it may be locked)."""
+    import mujoco
+
+    if robot.locked_joints:
+        raise RuntimeError(
+            f"{robot.urdf_path}: an MJCF arm with locked joints ({', '.join(robot.locked_joints)}) "
+            "is not available for the MuJoCo comparison (it locks URDF joints)"
+        )
+    return mujoco.MjModel.from_xml_path(str(robot.urdf_path))
+
+
+def _urdf_model(robot):
+    """The robot's URDF without visuals, locked joints fixed, compiled by MuJoCo."""
+    import mujoco
+
     root = ET.parse(robot.urdf_path).getroot()
     for link in root.iter("link"):
         for tag in ("visual", "collision"):
@@ -74,19 +110,7 @@ def mujoco_model(robot, armature, Ts: float):
             "autolimits": "true",
         },
     )
-    model = mujoco.MjModel.from_xml_string(ET.tostring(root, encoding="unicode"))
-    names = [mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_JOINT, i) for i in range(model.njnt)]
-    if tuple(names) != tuple(robot.joint_names) or model.nv != robot.n:
-        raise RuntimeError(f"MuJoCo's joints {names} are not rledctl's {robot.joint_names}")
-    model.opt.integrator = mujoco.mjtIntegrator.mjINT_RK4
-    model.opt.timestep = float(Ts)
-    model.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONTACT) | int(
-        mujoco.mjtDisableBit.mjDSBL_CONSTRAINT
-    )
-    model.dof_armature[:] = np.asarray(armature, float)
-    model.dof_damping[:] = 0.0
-    model.dof_frictionloss[:] = 0.0
-    return model
+    return mujoco.MjModel.from_xml_string(ET.tostring(root, encoding="unicode"))
 
 
 def _lock(joint, value: float) -> None:

@@ -19,7 +19,11 @@ __all__ = ["configure", "run", "write_for_run"]
 def configure(p: argparse.ArgumentParser) -> None:
     p.add_argument("result", metavar="RESULT_DIR", help="a directory written by rledctl simulate")
     p.add_argument("--scenario", metavar="FILE", help="scenario YAML: the robot and its payloads")
-    p.add_argument("--robot", metavar="SOURCE", help="zoo/bundled name or URDF (else info.json's)")
+    p.add_argument(
+        "--robot",
+        metavar="SOURCE",
+        help="zoo/bundled name or a URDF, xacro or MJCF file (else info.json's)",
+    )
     p.add_argument("--out", metavar="FILE", help="output file (default RESULT_DIR/animation.html)")
     p.add_argument(
         "--fps", type=positive_float, default=30.0, help="frames per simulated second (30)"

@@ -1,4 +1,4 @@
-"""``rledctl cache info|clear``: the code-generation cache (compiled libraries)."""
+"""``rledctl cache info|clear``: the cache (compiled libraries, xacro expansions)."""
 
 from __future__ import annotations
 
@@ -13,11 +13,13 @@ def configure(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from rledctl.symbolic.codegen import cache_dir, clear_cache
+    from rledctl.cache import cache_dir
+    from rledctl.model.xacro import clear_expansions, expansions
+    from rledctl.symbolic.codegen import clear_cache
 
     root = cache_dir()
     if args.action == "clear":
-        removed = clear_cache()
+        removed = clear_cache() + clear_expansions()
         out: dict = {"cache_dir": str(root), "removed": removed}
         text = f"removed {removed} file(s) from {root}"
     else:
@@ -28,8 +30,11 @@ def run(args: argparse.Namespace) -> int:
             "exists": root.is_dir(),
             "libraries": len(libs),
             "bytes": size,
+            "xacro_expansions": len(expansions()),
         }
         text = f"{root}: {len(libs)} compiled libraries, {size / 1e6:.1f} MB"
+        if out["xacro_expansions"]:
+            text += f"; {out['xacro_expansions']} xacro expansion(s)"
         if not root.is_dir():
             text = f"{root}: empty (not created yet)"
     if args.json:

@@ -19,8 +19,8 @@ def configure(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "robot",
         nargs="?",
-        help="scenario .yaml, or a robot (zoo/bundled name or URDF) followed by its actuator "
-        "YAML; omitted: the paper's canonical case",
+        help="scenario .yaml, or a robot (zoo/bundled name, or a URDF, xacro or MJCF file) "
+        "followed by its actuator YAML; omitted: the paper's canonical case",
     )
     p.add_argument("actuators", nargs="?", help="actuator YAML (with ROBOT)")
     p.add_argument("--controller", metavar="FILE", help="YAML {name: ..., gains: {...}}")

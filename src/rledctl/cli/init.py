@@ -1,8 +1,9 @@
-"""``rledctl init ROBOT|URDF [--voltage V] [--out DIR]``: a sized actuator template and a scenario.
+"""``rledctl init ROBOT|FILE [--voltage V] [--out DIR]``: a sized actuator template and a scenario.
 
 Writes ``DIR/<robot>_actuators.yaml`` (commented: actuated joints, worst gravity torque,
 D_ii range, URDF limits, the sizing) and ``DIR/<robot>.yaml`` (``gains: auto``), and prints
-the per-joint table (:mod:`rledctl.studies.sizing`). Exit 1 if the written motors could not
+the per-joint table (:mod:`rledctl.studies.sizing`) and, for an MJCF arm, what its motors
+gave (gear, armature, torque limit, damping). Exit 1 if the written motors could not
 hold the arm (one line per joint on stderr).
 """
 
@@ -16,7 +17,9 @@ from rledctl.cli.joint_args import add_joint_arguments, joint_selection
 
 
 def configure(p: argparse.ArgumentParser) -> None:
-    p.add_argument("robot", metavar="ROBOT", help="zoo name, bundled name or URDF path")
+    p.add_argument(
+        "robot", metavar="ROBOT", help="zoo or bundled name, or a URDF, xacro or MJCF file"
+    )
     p.add_argument(
         "--voltage",
         type=positive_float,
@@ -67,6 +70,8 @@ def run(args: argparse.Namespace) -> int:
             ],
             rows,
         )
+        for line in res["notes"]:
+            print(line)
         print(f"wrote {res['actuators']}")
         print(f"wrote {res['scenario']} (gains: auto)")
     for line in res["problems"]:

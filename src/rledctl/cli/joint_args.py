@@ -1,15 +1,20 @@
-"""``--actuated-joints`` and ``--locked NAME[=VALUE]``: which joints of a URDF are actuated.
+"""The robot options: which joints are actuated, and how a robot file is read.
 
-Shared by ``simulate``, ``check``, ``tune``, ``export``, ``init`` and ``regressor``; they map
-onto ``load_robot(source, actuated_joints=..., locked=...)`` and a scenario's
-``robot: {source, actuated_joints, locked}``. :func:`scenario_from_target` is the one reading
-of a command's ``SCENARIO | ROBOT ACTUATORS`` positionals.
+``--actuated-joints`` and ``--locked NAME[=VALUE]`` (which joints of the arm are actuated),
+``--xacro-arg NAME:=VALUE`` and ``--package-path DIR`` (a xacro file's arguments, and where
+``$(find PKG)`` / ``package://PKG`` look first). Shared by ``simulate``, ``check``, ``tune``,
+``export``, ``init`` and ``regressor``; they map onto ``load_robot(source,
+actuated_joints=..., locked=..., xacro_args=..., package_paths=...)`` and a scenario's
+``robot: {source, actuated_joints, locked, xacro_args, package_paths}``.
+:func:`scenario_from_target` is the one reading of a command's ``SCENARIO | ROBOT ACTUATORS``
+positionals.
 """
 
 from __future__ import annotations
 
 import argparse
 import math
+from pathlib import Path
 from typing import Any
 
 from rledctl.errors import ConfigError
@@ -36,15 +41,51 @@ def add_joint_arguments(p: argparse.ArgumentParser) -> None:
         help="lock a joint (repeat, or comma-separate), at VALUE [rad or m] if given, else at "
         "the reference posture; give a value for every locked joint or for none",
     )
+    p.add_argument(
+        "--xacro-arg",
+        metavar="NAME:=VALUE",
+        action="append",
+        help="a xacro file's argument (repeat for several); the others take their defaults",
+    )
+    p.add_argument(
+        "--package-path",
+        metavar="DIR",
+        action="append",
+        help="a directory holding ROS packages (repeat for several), searched before the robot "
+        "file's ancestors for $(find PKG) and package://PKG",
+    )
 
 
 def joint_selection(args: argparse.Namespace) -> dict[str, Any]:
-    """``{"actuated_joints": [...] | None, "locked": [...] | {name: value} | None}``.
+    """``{"actuated_joints": [...] | None, "locked": [...] | {name: value} | None,
+    "xacro_args": {name: value} | None, "package_paths": [absolute dir, ...] | None}``.
 
     Raises:
         ConfigError: an empty name, a value that is not a finite number, a joint given
-            twice, or values for some locked joints but not for others.
+            twice, values for some locked joints but not for others, a ``--xacro-arg``
+            that is not ``NAME:=VALUE`` or given twice.
     """
+    return {**_joints(args), **_source_options(args)}
+
+
+def _source_options(args: argparse.Namespace) -> dict[str, Any]:
+    """``{"xacro_args": {name: value} | None, "package_paths": [dir, ...] | None}`` from
+    ``--xacro-arg NAME:=VALUE`` (``NAME=VALUE`` too) and ``--package-path DIR`` (made
+    absolute)."""
+    xacro_args: dict[str, str] = {}
+    for item in getattr(args, "xacro_arg", None) or []:
+        sep = ":=" if ":=" in item else "="
+        name, found, value = item.partition(sep)
+        if not found or not name.strip():
+            raise ConfigError(f"--xacro-arg {item}: expected NAME:=VALUE")
+        if name.strip() in xacro_args:
+            raise ConfigError(f"--xacro-arg: '{name.strip()}' given twice")
+        xacro_args[name.strip()] = value
+    paths = [str(Path(p).expanduser().resolve()) for p in getattr(args, "package_path", None) or []]
+    return {"xacro_args": xacro_args or None, "package_paths": paths or None}
+
+
+def _joints(args: argparse.Namespace) -> dict[str, Any]:
     actuated = None
     text = getattr(args, "actuated_joints", None)
     if text is not None:
@@ -82,12 +123,14 @@ def joint_selection(args: argparse.Namespace) -> dict[str, Any]:
 
 
 def apply_joint_selection(scenario, selection: dict[str, Any]):
-    """The scenario with its robot's ``actuated_joints`` / ``locked`` replaced by the CLI's."""
-    if selection.get("actuated_joints") is None and selection.get("locked") is None:
+    """The scenario with its robot's ``actuated_joints`` / ``locked`` / ``xacro_args`` /
+    ``package_paths`` replaced by the CLI's (those given)."""
+    keys = ("actuated_joints", "locked", "xacro_args", "package_paths")
+    if all(selection.get(key) is None for key in keys):
         return scenario
     robot = scenario.spec.robot
     spec = {"source": robot} if isinstance(robot, str) else robot.model_dump(exclude_none=True)
-    for key in ("actuated_joints", "locked"):
+    for key in keys:
         if selection.get(key) is not None:
             spec[key] = selection[key]
     return scenario.with_updates(robot=spec)
@@ -101,11 +144,12 @@ def scenario_from_target(
     controller_file: str | None = None,
 ):
     """The scenario a command's ``SCENARIO | ROBOT ACTUATORS`` names, with the CLI's joint
-    selection (``--actuated-joints``/``--locked``) and ``--controller FILE`` applied.
+    selection (``--actuated-joints``/``--locked``), its ``--xacro-arg``/``--package-path`` and
+    ``--controller FILE`` applied.
 
     ``target`` None: the paper's canonical case; a ``.yaml`` alone: that scenario; a robot
-    (zoo/bundled name or URDF) with ``actuators``: the scenario ``rledctl simulate ROBOT
-    ACTUATORS`` runs (:func:`~rledctl.sim.scenario.scenario_for`).
+    (zoo/bundled name, or a URDF, xacro or MJCF file) with ``actuators``: the scenario
+    ``rledctl simulate ROBOT ACTUATORS`` runs (:func:`~rledctl.sim.scenario.scenario_for`).
 
     Raises:
         ConfigError: a robot without its actuator YAML, or a controller file that is not

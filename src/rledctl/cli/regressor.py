@@ -18,7 +18,9 @@ _CHECK_LABELS = {
 
 
 def configure(p: argparse.ArgumentParser) -> None:
-    p.add_argument("robot", metavar="ROBOT", help="zoo name, bundled name or URDF path")
+    p.add_argument(
+        "robot", metavar="ROBOT", help="zoo or bundled name, or a URDF, xacro or MJCF file"
+    )
     p.add_argument(
         "--check",
         action="store_true",
@@ -52,6 +54,7 @@ def run(args: argparse.Namespace) -> int:
     out = {
         "robot": robot.name,
         "urdf": str(robot.urdf_path),
+        "format": robot.file_format,
         "n": robot.n,
         "joint_names": list(robot.joint_names),
         "joint_types": list(robot.joint_types),

@@ -23,7 +23,7 @@ def configure(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "robot",
         nargs="?",
-        help="robot (zoo/bundled name or URDF), or a scenario .yaml; "
+        help="robot (zoo/bundled name, or a URDF, xacro or MJCF file), or a scenario .yaml; "
         "omitted: the paper's canonical case (configs/two_link_paper.yaml)",
     )
     p.add_argument("actuators", nargs="?", help="actuator YAML (with ROBOT)")

@@ -21,8 +21,9 @@ def configure(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "scenario",
         metavar="SCENARIO|ROBOT",
-        help="scenario YAML (controller hybrid), or a robot (zoo/bundled name or URDF) "
-        "followed by its actuator YAML: the scenario `rledctl simulate ROBOT ACTUATORS` runs",
+        help="scenario YAML (controller hybrid), or a robot (zoo/bundled name, or a URDF, xacro "
+        "or MJCF file) followed by its actuator YAML: the scenario `rledctl simulate ROBOT "
+        "ACTUATORS` runs",
     )
     p.add_argument("actuators", nargs="?", help="actuator YAML (with ROBOT)")
     p.add_argument(

@@ -314,6 +314,11 @@ def read_mjcf(path: str | Path) -> MjcfDescription:
         )
     if root.find("tendon") is not None:
         notes.append("tendons are not modelled by rledctl")
+    compensated = [
+        b.get("name", "?") for b in worldbody.iter("body") if _nonzero(b.get("gravcomp"))
+    ]
+    if compensated:
+        notes.append(f"gravcomp of {', '.join(compensated[:4])} is not modelled by rledctl")
     if notes:
         warnings.warn(f"{path}: {'; '.join(notes)}", UserWarning, stacklevel=3)
 
@@ -584,6 +589,13 @@ def _limit(path, where, attr, prefix, autolimits) -> float:
         return math.inf
     lo, hi = _numbers(path, f"{where} {prefix}range", attr[f"{prefix}range"], 2)
     return float(max(abs(lo), abs(hi)))
+
+
+def _nonzero(text: str | None) -> bool:
+    try:
+        return text is not None and float(text) != 0.0
+    except ValueError:
+        return True
 
 
 def _numbers(path, where: str, text: str, count: int | None) -> np.ndarray:

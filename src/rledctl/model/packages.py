@@ -101,9 +101,7 @@ def _is_package(directory: Path, name: str) -> bool:
 def _subdirectories(directory: Path) -> list[Path]:
     try:
         return sorted(
-            Path(e.path)
-            for e in os.scandir(directory)
-            if e.is_dir() and not e.name.startswith(".")
+            Path(e.path) for e in os.scandir(directory) if e.is_dir() and not e.name.startswith(".")
         )
     except OSError:
         return []

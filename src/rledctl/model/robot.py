@@ -167,7 +167,7 @@ def load_robot(
     locked: Iterable[str] | Mapping[str, float] | None = None,
     *,
     xacro_args: Mapping[str, str] | None = None,
-    package_paths: Iterable[str | Path] = (),
+    package_paths: Iterable[str | Path] | None = None,
 ) -> RobotModel:
     """Load a fixed-base arm and reduce it to its actuated joints.
 
@@ -191,6 +191,18 @@ def load_robot(
             naming the file and the element), unsupported joint type, unknown joint name.
     """
     src = resolve_source(source, xacro_args, package_paths)
+    try:
+        return _load_resolved(src, actuated_joints, locked)
+    except ModelError as exc:
+        if src.origin is None or src.origin == src.path:
+            raise
+        # an expansion's errors name the xacro file the user gave, and where it expanded to
+        text = str(exc).replace(str(src.path), f"{src.origin} (expanded to {src.path})", 1)
+        raise ModelError(text) from None
+
+
+def _load_resolved(src, actuated_joints, locked) -> RobotModel:
+    """:func:`load_robot` of a resolved :class:`~rledctl.model.zoo.RobotSource`."""
     path, name, srdf, posture = src.path, src.name, src.srdf, src.posture
     default_locked = src.default_locked
     q_start = None
@@ -200,7 +212,7 @@ def load_robot(
         full = info.model
         q_start = info.description.home
     else:
-        info = _checked_urdf(src)
+        info = _check_urdf(path)
         with _captured_stderr() as parser_output:  # urdfdom prints its errors on fd 2
             try:
                 full = (
@@ -322,17 +334,6 @@ def load_robot(
         _continuous=np.array(cont, dtype=bool),
         file_format=src.format,
     )
-
-
-def _checked_urdf(src):
-    """``_check_urdf`` of the source's URDF; an expansion's errors name the xacro file too."""
-    try:
-        return _check_urdf(src.path)
-    except ModelError as exc:
-        if src.origin is None or src.origin == src.path:
-            raise
-        text = str(exc).replace(str(src.path), f"{src.origin} (expanded to {src.path})", 1)
-        raise ModelError(text) from None
 
 
 def _reference_configuration(

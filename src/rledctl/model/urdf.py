@@ -54,7 +54,9 @@ def _check_urdf(path: Path) -> _UrdfInfo:
     except OSError as exc:
         raise ModelError(f"{path}: cannot read: {exc.strerror}") from None
     if root.tag != "robot":
-        raise ModelError(f"{path}: root element is <{root.tag}>, expected <robot>")
+        raise ModelError(
+            f"{path}: root element is <{root.tag}>, expected <robot> (URDF) or <mujoco> (MJCF)"
+        )
 
     links: dict[str, ET.Element] = {}
     for link in root.findall("link"):
@@ -253,21 +255,14 @@ def _check_limit(path: Path, jname: str, jtype: str, joint: ET.Element) -> None:
 
 def _warn_unresolved_meshes(path: Path, root: ET.Element) -> None:
     """One warning line for mesh files that cannot be found: dynamics need no meshes."""
+    from rledctl.model.packages import resolve_package_uri
+
     missing = []
     for mesh in root.iter("mesh"):
         name = mesh.get("filename", "")
-        if name.startswith("package://"):
-            # package://PKG/rest: a directory PKG among the URDF's ancestors (or beside one)
-            pkg, _, rest = name[len("package://") :].partition("/")
-            found = any(
-                (a.name == pkg and (a / rest).is_file()) or (a / pkg / rest).is_file()
-                for a in path.resolve().parents
-            )
-        elif name.startswith("file://"):
-            found = Path(name[len("file://") :]).is_file()
-        else:
-            found = (path.parent / name).is_file()
-        if not found:
+        # package://PKG/rest: PKG among the URDF's ancestors or beside one (by directory name
+        # or package.xml), as rledctl.model.packages finds ROS packages
+        if resolve_package_uri(name, path) is None:
             missing.append(name)
     if missing:
         import warnings

@@ -55,7 +55,7 @@ def xacro_name(path: str | Path) -> str:
 def expand_xacro(
     path: str | Path,
     xacro_args: Mapping[str, str] | None = None,
-    package_paths: Iterable[str | Path] = (),
+    package_paths: Iterable[str | Path] | None = None,
 ) -> Path:
     """Expand the xacro file ``path`` into a URDF file in the cache and return its path.
 
@@ -74,7 +74,7 @@ def expand_xacro(
         raise ModelError(f"{path}: xacro file not found")
     path = path.resolve()
     args = {str(k): str(v) for k, v in (xacro_args or {}).items()}
-    roots = tuple(Path(p).expanduser().resolve() for p in package_paths)
+    roots = tuple(Path(p).expanduser().resolve() for p in package_paths or ())
     for root in roots:
         if not root.is_dir():
             raise ModelError(f"{path}: --package-path {root}: not a directory")
@@ -101,6 +101,8 @@ def clear_expansions() -> int:
         count += 1
         with contextlib.suppress(OSError):
             urdf.parent.rmdir()
+    with contextlib.suppress(OSError):
+        (cache_dir() / "xacro").rmdir()
     return count
 
 
@@ -172,7 +174,10 @@ def _explain(path: Path, exc: BaseException, filestack) -> str:
             )
         if isinstance(e, OSError) and e.filename:
             return f"{where}: xacro cannot read {e.filename}: {e.strerror}"
-    return f"{where}: xacro: {_one_line(str(exc))}"
+    said = _one_line(str(exc))
+    if "xacro:arg" in said and "default" in said:
+        said += " (give every <xacro:arg> a default=...; --xacro-arg NAME:=VALUE overrides it)"
+    return f"{where}: xacro: {said}"
 
 
 def _shown(current, path: Path) -> str:

@@ -97,7 +97,7 @@ def is_file_source(source: str | Path) -> bool:
 def resolve_source(
     source: str | Path,
     xacro_args: Mapping[str, str] | None = None,
-    package_paths: Iterable[str | Path] = (),
+    package_paths: Iterable[str | Path] | None = None,
 ) -> RobotSource:
     """The :class:`RobotSource` that ``source`` names.
 
@@ -179,7 +179,7 @@ def zoo_robots() -> tuple[str, ...]:
 def urdf_path(
     source: str | Path,
     xacro_args: Mapping[str, str] | None = None,
-    package_paths: Iterable[str | Path] = (),
+    package_paths: Iterable[str | Path] | None = None,
 ) -> Path:
     """The description file ``source`` names (a URDF, a xacro file's expanded URDF, or an
     MJCF): what :func:`load_robot` reads, resolved without loading it (sweeps hash it to

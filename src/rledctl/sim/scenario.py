@@ -5,8 +5,9 @@ model, the desired trajectory, the initial state, the controller and its gains, 
 timing and the measurement model::
 
     name: two_link_paper
-    robot: two_link                      # zoo/bundled name or URDF path, or
-                                         # {source: ..., actuated_joints: [...], locked: [...]}
+    robot: two_link                      # zoo/bundled name, URDF, xacro or MJCF path, or
+                                         # {source: ..., actuated_joints: [...], locked: [...],
+                                         #  xacro_args: {name: value}, package_paths: [dir]}
     actuators: two_link_actuators.yaml   # relative to this file
     plant:
       inertia_scale: 1.0                 # on every body (or one per body)
@@ -40,6 +41,7 @@ from rledctl.errors import ConfigError, RledError
 from rledctl.model.actuators import load_actuators
 from rledctl.model.robot import RobotModel
 from rledctl.model.trajectory import check_within_limits, trajectory_from_config
+from rledctl.model.zoo import is_file_source
 from rledctl.sim.loop import LoopSettings, Measurement
 from rledctl.sim.plant import RLEDPlant
 from rledctl.sim.scenario_build import (
@@ -224,21 +226,30 @@ def scenario_for(
     name: str | None = None,
     actuated_joints: list[str] | None = None,
     locked: list[str] | dict[str, float] | None = None,
+    xacro_args: dict[str, str] | None = None,
+    package_paths: list[str] | None = None,
 ) -> Scenario:
     """A scenario for any arm from its robot source and actuator file (``rledctl simulate R A``).
 
     Defaults: the redesign with ``gains: auto`` (docs/gain_design.md); a sinusoid of 0.2 rad
     (kept inside the joint limits) about the robot's reference posture at 0.2–0.35 Hz;
     q(0) = q_d(0) + 0.02 rad; Ts = 1e-4 s for 5 s. Each section given replaces the default
-    one. ``actuated_joints`` and ``locked`` are those of :func:`~rledctl.model.robot.load_robot`.
+    one. ``actuated_joints``, ``locked``, ``xacro_args`` and ``package_paths`` are those of
+    :func:`~rledctl.model.robot.load_robot` (relative package paths: to the current directory).
     """
     act_path = Path(actuators).resolve()
     if not act_path.is_file():
         raise ConfigError(f"{actuators}: actuator file not found")
     source = str(robot)
-    if source.endswith(".urdf"):
-        source = str(Path(source).resolve())
-    robot_spec = RobotSpec(source=source, actuated_joints=actuated_joints, locked=locked)
+    if is_file_source(source):
+        source = str(Path(source).expanduser().resolve())
+    robot_spec = RobotSpec(
+        source=source,
+        actuated_joints=actuated_joints,
+        locked=locked,
+        xacro_args=xacro_args,
+        package_paths=[str(Path(p).expanduser().resolve()) for p in package_paths or ()] or None,
+    )
     rob = _load_robot(robot_spec, Path.cwd())
     if trajectory is None or isinstance(trajectory, str):
         trajectory = named_trajectory(trajectory or "sinusoid", rob)

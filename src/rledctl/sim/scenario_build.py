@@ -19,6 +19,7 @@ from rledctl.errors import ConfigError, RledError
 from rledctl.model.actuators import ActuatorSet
 from rledctl.model.robot import RobotModel, load_robot
 from rledctl.model.trajectory import Trajectory
+from rledctl.model.zoo import is_file_source
 from rledctl.sim.plant import Payload, PlantDeviations
 from rledctl.sim.scenario_spec import (
     ControllerSpec,
@@ -30,7 +31,7 @@ from rledctl.sim.scenario_spec import (
     RobotSpec,
 )
 
-__all__: list[str] = []
+__all__ = ["robot_file_options"]
 
 
 def _resolve_gains(ctrl: ControllerSpec, regressor, robot, actuators, trajectory, settings):
@@ -60,16 +61,28 @@ def _resolve_gains(ctrl: ControllerSpec, regressor, robot, actuators, trajectory
 
 
 @functools.lru_cache(maxsize=16)
-def _robot_cached(source: str, actuated: tuple | None, locked: tuple | None) -> RobotModel:
+def _robot_cached(
+    source: str,
+    actuated: tuple | None,
+    locked: tuple | None,
+    xacro_args: tuple = (),
+    package_paths: tuple = (),
+) -> RobotModel:
     locked_arg = dict(locked) if locked and isinstance(locked[0], tuple) else locked
-    return load_robot(source, actuated_joints=actuated, locked=locked_arg)
+    return load_robot(
+        source,
+        actuated_joints=actuated,
+        locked=locked_arg,
+        xacro_args=dict(xacro_args),
+        package_paths=package_paths,
+    )
 
 
 def _load_robot(spec: str | RobotSpec, base: Path) -> RobotModel:
     if isinstance(spec, str):
         spec = RobotSpec(source=spec)
     src = spec.source
-    if src.endswith(".urdf") and not Path(src).is_absolute():
+    if is_file_source(src) and not Path(src).expanduser().is_absolute():
         src = str((base / src).resolve())
     locked = spec.locked
     locked_key = (
@@ -78,7 +91,21 @@ def _load_robot(spec: str | RobotSpec, base: Path) -> RobotModel:
         else (tuple(locked) if locked else None)
     )
     actuated = tuple(spec.actuated_joints) if spec.actuated_joints else None
-    return _robot_cached(src, actuated, locked_key)
+    return _robot_cached(src, actuated, locked_key, *robot_file_options(spec, base))
+
+
+def robot_file_options(spec: RobotSpec, base: Path) -> tuple[tuple, tuple]:
+    """A robot section's ``xacro_args`` as sorted (name, text) pairs (booleans as xacro
+    writes them, ``true``/``false``) and its ``package_paths`` made absolute against
+    ``base`` (the scenario's directory)."""
+    args = tuple(
+        sorted(
+            (k, ("true" if v else "false") if isinstance(v, bool) else str(v))
+            for k, v in (spec.xacro_args or {}).items()
+        )
+    )
+    paths = tuple(str((base / Path(p).expanduser()).resolve()) for p in spec.package_paths or ())
+    return args, paths
 
 
 _REGRESSORS: dict[int, Any] = {}

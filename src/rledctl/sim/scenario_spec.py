@@ -58,6 +58,8 @@ class RobotSpec(_Strict):
     source: str
     actuated_joints: list[str] | None = None
     locked: list[str] | dict[str, float] | None = None
+    xacro_args: dict[str, str | int | float | bool] | None = None  # a xacro file's arguments
+    package_paths: list[str] | None = None  # ROS package directories (relative to the file)
 
 
 class PayloadSpec(_Strict):

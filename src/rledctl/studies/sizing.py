@@ -21,6 +21,12 @@ Sizing rule (per joint i, SI units, joint side; docs/gain_design.md):
 - gear ratio N = 100, Kt = K_N/N; rotor inertia J_m = c_J·Kt with c_J = 4e-4 kg·m²·A/(N·m)
   (frameless servo motors: 1e-4 kg·m² for 0.125 N·m/A, 2e-5 for 0.07), reflected
   J = J_m N² = c_J K_N N.
+
+An MJCF arm brings its own motor data (:func:`mjcf_actuation`), used in place of the rule:
+a ``<motor>`` (or bias-free ``<general>``) on a joint gives N = |gear| and the effort limit
+|gear|·max|ctrlrange| (already the robot's ``effort_limit``), a joint's ``armature`` gives
+J (so J_m = armature/N²), and its ``damping`` and ``frictionloss`` become the scenario's
+``plant.friction`` (viscous and Coulomb): the file's arm, not a guess. ``init`` says which.
 """
 
 from __future__ import annotations
@@ -39,6 +45,7 @@ __all__ = [
     "holding_problems",
     "init_robot",
     "joint_report",
+    "mjcf_actuation",
     "suggest_actuators",
 ]
 
@@ -93,12 +100,19 @@ def joint_report(robot, samples: int = 512, seed: int = 0) -> dict[str, Any]:
     }
 
 
-def suggest_actuators(report: dict[str, Any], voltage: float = 48.0) -> dict[str, np.ndarray]:
+def suggest_actuators(
+    report: dict[str, Any],
+    voltage: float = 48.0,
+    gear_ratio: np.ndarray | None = None,
+    J: np.ndarray | None = None,
+) -> dict[str, np.ndarray]:
     """One geared DC motor per joint that holds and moves the arm within ``voltage``.
 
     Args:
         report: :func:`joint_report`'s result.
         voltage: supply voltage V [V] (the voltage limit of every joint).
+        gear_ratio: (n,) N per joint where known (NaN: the rule's 100).
+        J: (n,) rotor inertia reflected to the joint [kg·m²] where known (NaN: c_J·K_N·N).
 
     Returns:
         ``{"q_dot_max", "tau_peak", "KN", "Ke", "R", "L", "J", "gear_ratio", "Kt",
@@ -114,8 +128,11 @@ def suggest_actuators(report: dict[str, Any], voltage: float = 48.0) -> dict[str
     effort = np.where(np.isfinite(effort), effort, 0.0)
     G, D_max = np.asarray(report["gravity_max"], float), np.asarray(report["D_max"], float)
     KN = voltage / (2.0 * q_dot_max)
-    N = np.full(G.size, GEAR_RATIO)
-    J = ROTOR_PER_KT * KN * N
+    N = np.full(G.size, GEAR_RATIO) if gear_ratio is None else np.asarray(gear_ratio, float)
+    N = np.where(np.isfinite(N) & (N > 0), N, GEAR_RATIO)
+    J_rule = ROTOR_PER_KT * KN * N
+    J = J_rule if J is None else np.asarray(J, float)
+    J = np.where(np.isfinite(J) & (J > 0), J, J_rule)
     tau_peak = np.maximum.reduce([effort, GRAVITY_MARGIN * G, ACCELERATION * (D_max + J)])
     R = voltage * KN / (2.0 * tau_peak)
     L = R * TIME_CONSTANT
@@ -177,6 +194,56 @@ def holding_problems(robot, actuators, q_samples: np.ndarray | None = None) -> l
     return out
 
 
+def mjcf_actuation(robot) -> dict[str, Any]:
+    """What an MJCF arm declares about its actuators, per actuated joint (NaN: not declared).
+
+    Returns:
+        ``{"gear_ratio" (n,) |gear| of the joint's motor, "J" (n,) joint armature [kg·m²],
+        "torque_limit" (n,) [N·m] (the robot's effort limit from gear·ctrlrange),
+        "viscous" (n,) joint damping [N·m·s/rad], "coulomb" (n,) frictionloss [N·m],
+        "motors" {joint: actuator name}, "notes" [lines saying what was used]}``.
+    """
+    import warnings
+
+    from rledctl.model.mjcf import read_mjcf
+
+    with warnings.catch_warnings():  # load_robot warned already
+        warnings.simplefilter("ignore")
+        desc = read_mjcf(robot.urdf_path)
+    names = robot.joint_names
+    joints = [desc.joints[j] for j in names]
+    motors = {j: desc.motors[j] for j in names if j in desc.motors}
+    N = np.array([abs(motors[j].gear) if j in motors else np.nan for j in names])
+    J = np.array([j.armature if j.armature > 0 else np.nan for j in joints])
+    out = {
+        "gear_ratio": N,
+        "J": J,
+        "torque_limit": np.asarray(robot.effort_limit, float),
+        "viscous": np.array([j.damping for j in joints]),
+        "coulomb": np.array([j.frictionloss for j in joints]),
+        "motors": {j: m.name for j, m in motors.items()},
+    }
+    file = robot.urdf_path.name
+    notes = []
+    if motors:
+        torque = [j for j in motors if np.isfinite(robot.effort_limit[names.index(j)])]
+        notes.append(
+            f"{file}: gear ratio from <motor gear> for {_listed(list(motors), names)}"
+            + (f"; torque limit |gear|·ctrlrange for {_listed(torque, names)}" if torque else "")
+        )
+    armed = [names[i] for i in range(len(names)) if np.isfinite(J[i])]
+    if armed:
+        notes.append(f"{file}: rotor inertia J = joint armature for {_listed(armed, names)}")
+    rest = [j for j in names if j not in motors and j not in armed]
+    if rest:
+        notes.append(f"{file}: no motor or armature for {_listed(rest, names)}: sized by the rule")
+    for key, what in (("viscous", "damping"), ("coulomb", "frictionloss")):
+        if np.any(out[key] > 0):
+            notes.append(f"{file}: joint {what} → the scenario's plant.friction.{key}")
+    out["notes"] = notes
+    return out
+
+
 def init_robot(
     source: str | Path,
     out_dir: str | Path,
@@ -184,38 +251,68 @@ def init_robot(
     *,
     actuated_joints: list[str] | None = None,
     locked: list[str] | dict[str, float] | None = None,
+    xacro_args: dict[str, str] | None = None,
+    package_paths: list[str] | None = None,
     samples: int = 512,
 ) -> dict[str, Any]:
     """Write ``<robot>_actuators.yaml`` and ``<robot>.yaml`` (``gains: auto``) into ``out_dir``.
 
     Args:
-        source: zoo/bundled name or URDF path (as :func:`~rledctl.model.robot.load_robot`).
+        source: zoo/bundled name, URDF, xacro or MJCF file (as
+            :func:`~rledctl.model.robot.load_robot`).
         out_dir: directory (created).
         voltage: supply voltage [V], every joint's ``voltage_limit``.
-        actuated_joints, locked: as :func:`~rledctl.model.robot.load_robot`.
+        actuated_joints, locked, xacro_args, package_paths: as
+            :func:`~rledctl.model.robot.load_robot` (written into the scenario's robot).
         samples: configurations of :func:`joint_report`.
 
     Returns:
         ``{"robot", "actuators" (path), "scenario" (path), "report", "suggestion",
-        "problems"}``; ``problems`` lists the joints the written file cannot hold
-        (empty by construction unless the URDF's limits contradict it).
+        "problems", "notes"}``; ``problems`` lists the joints the written file cannot hold
+        (empty by construction unless the URDF's limits contradict it); ``notes`` says
+        what an MJCF's motors gave (:func:`mjcf_actuation`), one line each.
     """
     from rledctl.model.actuators import load_actuators
     from rledctl.model.robot import load_robot
+    from rledctl.model.zoo import is_file_source
     from rledctl.sim.scenario import named_trajectory
 
-    robot = load_robot(source, actuated_joints=actuated_joints, locked=locked)
+    robot = load_robot(
+        source,
+        actuated_joints=actuated_joints,
+        locked=locked,
+        xacro_args=xacro_args,
+        package_paths=package_paths,
+    )
     report = joint_report(robot, samples=samples)
-    sug = suggest_actuators(report, voltage)
+    declared = mjcf_actuation(robot) if robot.file_format == "mjcf" else None
+    if declared is None:
+        sug = suggest_actuators(report, voltage)
+    else:
+        sug = suggest_actuators(report, voltage, declared["gear_ratio"], declared["J"])
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     act_path = out / f"{robot.name}_actuators.yaml"
-    act_path.write_text(_actuator_yaml(robot, report, sug, voltage))
-    src = str(Path(source).resolve()) if str(source).endswith(".urdf") else str(source)
+    act_path.write_text(_actuator_yaml(robot, report, sug, voltage, declared))
+    src = str(Path(source).expanduser().resolve()) if is_file_source(source) else str(source)
+    options = {
+        "actuated_joints": list(actuated_joints) if actuated_joints is not None else None,
+        "locked": locked,
+        "xacro_args": dict(xacro_args) if xacro_args else None,
+        "package_paths": [str(Path(p).expanduser().resolve()) for p in package_paths or ()] or None,
+    }
+    plant = None
+    if declared is not None and (np.any(declared["viscous"]) or np.any(declared["coulomb"])):
+        plant = {
+            "friction": {
+                "viscous": [float(x) for x in declared["viscous"]],
+                "coulomb": [float(x) for x in declared["coulomb"]],
+            }
+        }
     scen_path = out / f"{robot.name}.yaml"
     scen_path.write_text(
         _scenario_yaml(
-            robot, src, act_path.name, named_trajectory("sinusoid", robot), locked, actuated_joints
+            robot, src, act_path.name, named_trajectory("sinusoid", robot), options, plant
         )
     )
     problems = holding_problems(robot, load_actuators(act_path, robot))
@@ -226,7 +323,15 @@ def init_robot(
         "report": report,
         "suggestion": sug,
         "problems": problems,
+        "notes": declared["notes"] if declared is not None else [],
     }
+
+
+def _listed(names: list[str], every: tuple[str, ...] = (), limit: int = 4) -> str:
+    if every and list(names) == list(every):
+        return f"every joint ({len(names)})"
+    shown = ", ".join(names[:limit])
+    return shown + (f" and {len(names) - limit} more" if len(names) > limit else "")
 
 
 # --------------------------------------------------------------------------- writing
@@ -240,7 +345,8 @@ def _limit(x: float, unit: str) -> str:
     return f"{x:.4g} {unit}" if np.isfinite(x) else "none"
 
 
-def _actuator_yaml(robot, rep, sug, voltage: float) -> str:
+def _actuator_yaml(robot, rep, sug, voltage: float, declared=None) -> str:
+    fmt = "MJCF" if robot.file_format == "mjcf" else "URDF"
     lines = [
         f"# Actuators of {robot.name} ({robot.urdf_path.name}): one geared DC motor per actuated",
         f"# joint, written by `rledctl init` for a {voltage:g} V supply. A template: replace the",
@@ -256,6 +362,15 @@ def _actuator_yaml(robot, rep, sug, voltage: float) -> str:
         "# nominal: the controller's L0, R0, Ke0, here ±10 % off the true values so that the",
         "# robust term of eq. (17) has a mismatch to cover; delta (eq. (16)) is derived as",
         "# delta_margin × max|true − nominal|.",
+    ]
+    if declared is not None:
+        lines += [
+            f"# From the MJCF ({robot.urdf_path.name}): where a joint has a <motor>, gear_ratio",
+            "# = |gear| and τ_peak ≥ its torque limit |gear|·ctrlrange; where it has an armature,",
+            "# J = armature (rotor_inertia = armature/N²). Its damping and frictionloss are the",
+            "# scenario's plant.friction.",
+        ]
+    lines += [
         "delta_margin: 1.5",
         "",
         "joints:",
@@ -267,13 +382,14 @@ def _actuator_yaml(robot, rep, sug, voltage: float) -> str:
             f"  {name}:",
             f"    # {rep['types'][i]}; worst |G| over the range = {_g(rep['gravity_max'][i])} N·m; "
             f"D_ii = {_g(rep['D_min'][i])} … {_g(rep['D_max'][i])} kg·m²",
-            f"    # URDF effort limit {_limit(rep['effort_limit'][i], 'N·m')}, velocity limit "
+            f"    # {fmt} effort limit {_limit(rep['effort_limit'][i], 'N·m')}, velocity limit "
             f"{_limit(rep['velocity_limit'][i], 'rad/s')}; sized for q̇_max = "
             f"{_g(sug['q_dot_max'][i])} rad/s, τ_peak = {_g(sug['tau_peak'][i])} N·m",
             f"    # K_N = {_g(sug['KN'][i])} N·m/A, J = {_g(sug['J'][i])} kg·m²; hold_voltage = "
             f"{_g(sug['hold_voltage'][i])} V of {voltage:g} V",
-            f"    motor: {{Kt: {_g(sug['Kt'][i])}, rotor_inertia: {_g(sug['rotor_inertia'][i])}, "
-            f"gear_ratio: {_g(sug['gear_ratio'][i])}}}",
+            *_declared_comment(declared, name, i),
+            f"    motor: {{Kt: {_g6(sug['Kt'][i])}, rotor_inertia: "
+            f"{_g6(sug['rotor_inertia'][i])}, gear_ratio: {_g6(sug['gear_ratio'][i])}}}",
             f"    L: {_g(sug['L'][i])}",
             f"    R: {_g(sug['R'][i])}",
             f"    voltage_limit: {voltage:g}",
@@ -285,20 +401,37 @@ def _actuator_yaml(robot, rep, sug, voltage: float) -> str:
     return "\n".join(lines) + "\n"
 
 
-def _scenario_yaml(robot, source, act_name, traj, locked, actuated) -> str:
+def _g6(x: float) -> str:
+    return f"{float(x):.6g}"
+
+
+def _declared_comment(declared, name: str, i: int) -> list[str]:
+    """The template's comment on what the MJCF declared for joint ``name`` (or nothing)."""
+    if declared is None:
+        return []
+    said = []
+    if name in declared["motors"]:
+        said.append(
+            f"<motor name='{declared['motors'][name]}'>: gear {_g6(declared['gear_ratio'][i])}, "
+            f"torque limit {_limit(declared['torque_limit'][i], 'N·m')}"
+        )
+    if np.isfinite(declared["J"][i]):
+        said.append(f"armature {_g6(declared['J'][i])} kg·m²")
+    return [f"    # from the MJCF: {'; '.join(said)}"] if said else []
+
+
+def _scenario_yaml(robot, source, act_name, traj, options, plant=None) -> str:
     import yaml
 
     robot_entry: Any = source
-    if locked is not None or actuated is not None:
-        robot_entry = {"source": source}
-        if actuated is not None:
-            robot_entry["actuated_joints"] = list(actuated)
-        if locked is not None:
-            robot_entry["locked"] = locked
+    given = {k: v for k, v in options.items() if v is not None}
+    if given:
+        robot_entry = {"source": source, **given}
     data = {
         "name": robot.name,
         "robot": robot_entry,
         "actuators": act_name,
+        **({"plant": plant} if plant else {}),
         "trajectory": traj,
         "initial": {"q_offset": 0.02, "q_dot": "desired"},
         "controller": {"name": "hybrid", "gains": "auto"},

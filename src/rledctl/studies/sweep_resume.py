@@ -12,19 +12,34 @@ from pathlib import Path
 from typing import Any
 
 from rledctl.errors import RledError
+from rledctl.model.zoo import is_file_source, urdf_path
 from rledctl.sim.scenario import Scenario
+from rledctl.sim.scenario_build import robot_file_options
+from rledctl.sim.scenario_spec import RobotSpec
 
 __all__ = ["point_inputs"]
 
 
 #: String values of a scenario with these suffixes that name an existing file are inputs.
-_INPUT_SUFFIXES = (".urdf", ".yaml", ".yml", ".csv", ".py", ".json", ".xml", ".srdf", ".txt")
+_INPUT_SUFFIXES = (
+    ".urdf",
+    ".xacro",
+    ".yaml",
+    ".yml",
+    ".csv",
+    ".py",
+    ".json",
+    ".xml",
+    ".srdf",
+    ".txt",
+)
 
 
 def point_inputs(scenario: Scenario) -> dict[str, str]:
     """What a run of ``scenario`` depends on besides its settings: file → content hash.
 
-    The robot's URDF (a path, bundled or zoo name), the actuator file, a ``csv``
+    The robot's description file (a URDF, MJCF or a xacro file's expansion — a path, bundled
+    or zoo name), the actuator file, a ``csv``
     trajectory's file, a controller plugin file (or the file of a plugin module), and any
     other string of the scenario that names an existing file with a suffix of
     :data:`_INPUT_SUFFIXES`; plus ``"rledctl"`` → its version. A file that is missing is
@@ -35,13 +50,13 @@ def point_inputs(scenario: Scenario) -> dict[str, str]:
 
     spec, base = scenario.spec, scenario.base_dir
     files: set[Path] = set()
-    source = spec.robot if isinstance(spec.robot, str) else spec.robot.source
-    if source.endswith(".urdf") and not Path(source).is_absolute():
+    robot = RobotSpec(source=spec.robot) if isinstance(spec.robot, str) else spec.robot
+    source = robot.source
+    if is_file_source(source) and not Path(source).is_absolute():
         source = str(base / source)
     try:
-        from rledctl.model.robot import urdf_path
-
-        files.add(urdf_path(source))
+        xacro_args, package_paths = robot_file_options(robot, base)
+        files.add(urdf_path(source, dict(xacro_args), package_paths))  # a xacro: its expansion
     except RledError:
         files.add(Path(source))
     files.add(base / spec.actuators)

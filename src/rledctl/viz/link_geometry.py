@@ -2,7 +2,9 @@
 
 A capsule from the link's origin to each child joint's origin (a leaf link: to twice its
 centre of mass), a short cylinder along its moving joint's axis, a disc under the base;
-the capsule radius scales with the arm's reach (:func:`_link_radius`).
+the capsule radius scales with the arm's reach (:func:`_link_radius`). An arm without a
+URDF (an MJCF file) gets its links and joints from the Pinocchio model instead
+(:func:`links_of_model`).
 """
 
 from __future__ import annotations
@@ -10,14 +12,66 @@ from __future__ import annotations
 import xml.etree.ElementTree as ET
 
 import numpy as np
+import pinocchio as pin
 
 from rledctl.viz.meshes import MeshPart, _floats, _origin, _Urdf
 
-__all__: list[str] = []
+__all__ = ["links_of_model"]
 
 _LINK_COLOR = (0.80, 0.82, 0.86, 1.0)
 _JOINT_COLOR = (0.22, 0.24, 0.28, 1.0)
 _BASE_COLOR = (0.45, 0.47, 0.52, 1.0)
+
+
+def links_of_model(robot) -> _Urdf:
+    """The links and joints of ``robot``'s Pinocchio model as link geometry reads a URDF's.
+
+    One link per joint (its first BODY frame) and the root body; each joint's ``<origin>`` is
+    its link's placement in the parent link's frame at q = 0, its ``<axis>`` the joint's
+    motion subspace in its link's frame, each link's ``<inertial><origin>`` its centre of
+    mass. Bodies welded to a link are not links here (the link's capsule stands for them).
+    """
+    model = robot.model
+    data = model.createData()
+    q = pin.neutral(model)
+    pin.forwardKinematics(model, data, q)
+    pin.updateFramePlacements(model, data)
+    link_of: dict[int, int] = {}  # joint id → its first BODY frame
+    for fid, frame in enumerate(model.frames):
+        if frame.type == pin.FrameType.BODY and frame.parentJoint not in link_of:
+            link_of[frame.parentJoint] = fid
+    links: dict[str, ET.Element] = {}
+    joints: list[ET.Element] = []
+    for jid in sorted(link_of):
+        frame = model.frames[link_of[jid]]
+        link = ET.Element("link", name=frame.name)
+        com = frame.placement.actInv(model.inertias[jid].lever) if jid else np.zeros(3)
+        inertial = ET.SubElement(link, "inertial")
+        ET.SubElement(inertial, "origin", xyz=" ".join(repr(float(x)) for x in com))
+        links[frame.name] = link
+        if jid == 0:
+            continue
+        parent = data.oMf[link_of[model.parents[jid]]] if model.parents[jid] in link_of else None
+        placement = data.oMf[link_of[jid]]
+        M = parent.actInv(placement) if parent is not None else placement
+        S = np.array(data.joints[jid].S).ravel()
+        prismatic = np.linalg.norm(S[:3]) > np.linalg.norm(S[3:])
+        axis = frame.placement.rotation.T @ (S[:3] if prismatic else S[3:])
+        rpy = pin.rpy.matrixToRpy(M.rotation)
+        joint = ET.Element(
+            "joint", name=model.names[jid], type="prismatic" if prismatic else "revolute"
+        )
+        ET.SubElement(joint, "parent", link=model.frames[link_of[model.parents[jid]]].name)
+        ET.SubElement(joint, "child", link=frame.name)
+        ET.SubElement(
+            joint,
+            "origin",
+            xyz=" ".join(repr(float(x)) for x in M.translation),
+            rpy=" ".join(repr(float(x)) for x in rpy),
+        )
+        ET.SubElement(joint, "axis", xyz=" ".join(repr(float(x)) for x in axis))
+        joints.append(joint)
+    return _Urdf(path=robot.urdf_path, links=links, joints=joints, materials={}, has_visuals=False)
 
 
 def _child_joints(urdf: _Urdf, lname: str) -> list[ET.Element]:

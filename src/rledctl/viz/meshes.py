@@ -20,6 +20,7 @@ import numpy as np
 import pinocchio as pin
 
 from rledctl.errors import ModelError
+from rledctl.model.packages import resolve_package_uri
 
 __all__ = ["MeshPart", "resolve_mesh"]
 
@@ -105,25 +106,12 @@ def _color_of(mat: ET.Element | None) -> tuple[float, float, float, float] | Non
 def resolve_mesh(filename: str, urdf_path: Path) -> Path | None:
     """The file a URDF mesh ``filename`` names, or None when it cannot be found.
 
-    ``package://PKG/rest`` is looked up as a directory PKG among the URDF's ancestors (or
-    beside one), as :func:`rledctl.model.robot.load_robot` does; ``file://`` and absolute
+    ``package://PKG/rest`` is looked up as :func:`rledctl.model.packages.find_package` finds
+    PKG from the URDF (a directory PKG, or whose package.xml names PKG, among its ancestors
+    or beside one), as :func:`rledctl.model.robot.load_robot` does; ``file://`` and absolute
     paths as they are; anything else relative to the URDF's directory.
     """
-    urdf_path = Path(urdf_path).resolve()
-    if filename.startswith("package://"):
-        pkg, _, rest = filename[len("package://") :].partition("/")
-        for a in urdf_path.parents:
-            for cand in ((a / rest) if a.name == pkg else None, a / pkg / rest):
-                if cand is not None and cand.is_file():
-                    return cand
-        return None
-    if filename.startswith("file://"):
-        cand = Path(filename[len("file://") :])
-    else:
-        cand = Path(filename)
-        if not cand.is_absolute():
-            cand = urdf_path.parent / cand
-    return cand if cand.is_file() else None
+    return resolve_package_uri(filename, urdf_path)
 
 
 def _visual_parts(vis: ET.Element, urdf: _Urdf) -> list[MeshPart]:

@@ -30,7 +30,7 @@ import pinocchio as pin
 
 from rledctl.errors import ModelError
 from rledctl.model.robot import RobotModel
-from rledctl.viz.link_geometry import _link_geometry, _link_radius
+from rledctl.viz.link_geometry import _link_geometry, _link_radius, links_of_model
 from rledctl.viz.meshes import (
     MeshPart,
     _merge_by_color,
@@ -113,10 +113,15 @@ def robot_scene(
     Raises:
         ModelError: the URDF cannot be read, or a payload names no frame of the robot.
     """
-    urdf = _parse_urdf(Path(robot.urdf_path))
+    notes: list[str] = []
+    if robot.file_format == "mjcf":  # no URDF visuals: link geometry from the model
+        urdf = links_of_model(robot)
+        meshes = False
+        notes.append("an MJCF arm: its geoms are not drawn (link geometry from the model)")
+    else:
+        urdf = _parse_urdf(Path(robot.urdf_path))
     model = robot.model
     radius = _link_radius(urdf)
-    notes: list[str] = []
     bodies: list[Body] = []
     mesh_links: list[str] = []
     fallback_links: list[str] = []
@@ -164,7 +169,9 @@ def robot_scene(
         geometry = "meshes"
     else:
         geometry = "link geometry"
-        if not meshes:
+        if robot.file_format == "mjcf":
+            pass  # said above
+        elif not meshes:
             notes.append("link geometry requested")
         elif not urdf.has_visuals:
             notes.append("the URDF has no visual elements")
