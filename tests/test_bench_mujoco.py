@@ -8,6 +8,7 @@ import sys
 
 import numpy as np
 import pytest
+from conftest import DATA
 
 from rledctl import load_robot
 from rledctl.bench.core import RobotContext, Settings
@@ -23,7 +24,7 @@ def test_without_mujoco_the_row_says_so(monkeypatch):
     assert row.met is None
 
 
-@pytest.mark.parametrize("name", ["two_link", "ur5", "panda"])
+@pytest.mark.parametrize("name", ["two_link", "ur5", "panda", str(DATA / "mjcf/ur5_motors.xml")])
 def test_the_mujoco_model_is_the_same_arm(name):
     mujoco = pytest.importorskip("mujoco")
     import pinocchio as pin

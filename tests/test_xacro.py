@@ -200,7 +200,7 @@ def test_cli_init_then_simulate_a_xacro_arm_with_arguments(tmp_path, capsys):
 @pytest.mark.slow
 def test_xacro_arm_init_converges_over_10_s(tmp_path):
     """init + the defaults, 10 s compiled: last-quarter RMS < 1e-3 rad, ≥ 5× below the first
-    second, on every joint (measured: last quarter 4e-6 … 8e-5 rad, ratios 119 … 2256)."""
+    second, on every joint (measured: last quarter 3.7e-6 … 1.9e-5 rad, ratios ≥ 500)."""
     main(["init", str(ARM), "--out", str(tmp_path)])
     m = simulate(load_scenario(tmp_path / "demo_arm.yaml"), progress=False).metrics
     first = np.asarray(m["rms_q_tilde_first_second"])

@@ -2,8 +2,10 @@
 
 A robot description names files by package (xacro's ``$(find PKG)``, URDF meshes'
 ``package://PKG/path``). With no ROS installation to ask, :func:`find_package` looks for the
-package where a checkout keeps it: a directory is package PKG when it holds a
-``package.xml`` whose ``<name>`` is PKG, or (no ``package.xml``) when it is named PKG.
+package where a checkout keeps it: a directory is package PKG when it is named PKG or holds
+a ``package.xml`` whose ``<name>`` is PKG (both: installed data packages are not always
+consistent, e.g. example-robot-data's directory and URIs say ``example-robot-data``, its
+package.xml ``example_robot_data``).
 The search order:
 
 1. each directory of ``package_paths`` (``--package-path DIR``): DIR itself, then its
@@ -94,8 +96,7 @@ def _package_candidates(
 
 
 def _is_package(directory: Path, name: str) -> bool:
-    declared = package_name(directory)
-    return declared == name if declared is not None else directory.name == name
+    return directory.name == name or package_name(directory) == name
 
 
 def _subdirectories(directory: Path) -> list[Path]:
