@@ -208,6 +208,10 @@ _BODY = '<inertial pos="0 0 0.1" mass="1" diaginertia="0.01 0.01 0.002"/>'
             r"joint 'j' range='1 -1': lower must be < upper",
         ),
         (f"<body name='b'>{_BODY}</body>", r"no hinge or slide joint in <worldbody>"),
+        (
+            f'<body name="b"><joint name="j" class="big"/>{_BODY}</body>',
+            r"<joint class='big'>: no <default class='big'>",
+        ),
     ],
 )
 def test_what_cannot_be_represented_is_one_line_naming_the_file(tmp_path, world, expected):
@@ -276,6 +280,15 @@ def test_cli_init_then_simulate_an_mjcf_arm(tmp_path, capsys):
     metrics = json.loads(capsys.readouterr().out)
     assert metrics["status"] == "ok" and metrics["t_end"] == pytest.approx(1.0)
     assert np.all(np.asarray(metrics["rms_q_tilde_last_quarter"]) < 0.02)
+
+
+def test_cli_check_and_regressor_take_an_mjcf_arm(tmp_path, capsys):
+    assert main(["init", str(ARM), "--out", str(tmp_path)]) == 0
+    assert main(["check", str(tmp_path / "ur5_motors.yaml")]) == 0
+    assert "0 fail" in capsys.readouterr().out
+    assert main(["regressor", str(ARM), "--check", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["format"] == "mjcf" and out["n"] == 6
 
 
 def test_an_mjcf_arm_is_animated_as_link_geometry():

@@ -197,6 +197,30 @@ def test_cli_init_then_simulate_a_xacro_arm_with_arguments(tmp_path, capsys):
     assert metrics["joint_names"] == ["base_yaw", "shoulder", "elbow", "wrist_pitch"]
 
 
+def test_cli_check_and_regressor_take_a_xacro_arm(tmp_path, capsys):
+    assert main(["init", str(ARM), "--out", str(tmp_path)]) == 0
+    assert main(["check", str(tmp_path / "demo_arm.yaml")]) == 0
+    assert "0 fail" in capsys.readouterr().out
+    args = ["--xacro-arg", "prefix:=r_", "--check", "--json"]
+    assert main(["regressor", str(ARM), *args]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["joint_names"][0] == "r_base_yaw" and out["format"] == "urdf"
+    assert out["urdf"].endswith("demo_arm.urdf") and "xacro" in out["urdf"]
+
+
+def test_a_sweeps_resume_key_hashes_the_expansion_with_its_arguments(tmp_path):
+    from rledctl.studies.sweep_resume import point_inputs
+
+    main(["init", str(ARM), "--out", str(tmp_path)])
+    scenario = load_scenario(tmp_path / "demo_arm.yaml")
+    plain = point_inputs(scenario)
+    robot = {"source": str(ARM.resolve()), "xacro_args": {"payload_mass": 2}}
+    heavier = point_inputs(scenario.with_updates(robot=robot))
+    assert str(expand_xacro(ARM)) in plain and str(ARM.resolve()) in plain
+    assert str(expand_xacro(ARM, {"payload_mass": "2"})) in heavier
+    assert plain != heavier
+
+
 @pytest.mark.slow
 def test_xacro_arm_init_converges_over_10_s(tmp_path):
     """init + the defaults, 10 s compiled: last-quarter RMS < 1e-3 rad, ≥ 5× below the first

@@ -36,6 +36,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+import pinocchio as pin
 
 from rledctl.errors import ModelError
 
@@ -202,7 +203,7 @@ class MjcfModel:
         joints: ``description.urdf_joints``.
     """
 
-    model: object
+    model: pin.Model
     description: MjcfDescription
     joints: dict[str, dict]
 
@@ -304,8 +305,12 @@ def read_mjcf(path: str | Path) -> MjcfDescription:
         for child in body.findall("body"):
             visit(child, bname, childclass)
 
-    for body in worldbody.findall("body"):
-        visit(body, "world", worldbody.get("childclass", "main"))
+    try:
+        for body in worldbody.findall("body"):
+            visit(body, "world", "main")
+        motors = _motors(path, root, defaults, joints, autolimits)
+    except _UnknownClass as exc:
+        raise ModelError(f"{path}: {exc}") from None
     if not joints:
         raise ModelError(f"{path}: no hinge or slide joint in <worldbody>")
     if springs:
@@ -322,7 +327,6 @@ def read_mjcf(path: str | Path) -> MjcfDescription:
     if notes:
         warnings.warn(f"{path}: {'; '.join(notes)}", UserWarning, stacklevel=3)
 
-    motors = _motors(path, root, defaults, joints, autolimits)
     mimic = set()
     for eq in root.iter("equality"):
         for el in eq.findall("joint"):
@@ -361,8 +365,6 @@ def build_mjcf_model(desc: MjcfDescription) -> MjcfModel:
     Raises:
         ModelError: what Pinocchio's parser refused, on one line.
     """
-    import pinocchio as pin
-
     if desc.xml is None:
         source, tmp = desc.path, None
     else:  # the prepared model (no asset is read, so it can live anywhere)
@@ -424,10 +426,20 @@ class _Defaults:
             self._read(child, child.get("class", name), self.classes[name])
 
     def resolve(self, kind: str, el: ET.Element, childclass: str = "main") -> dict[str, str]:
-        """The element's attributes over its class's (``class``, else ``childclass``)."""
+        """The element's attributes over its class's (``class``, else ``childclass``).
+
+        Raises:
+            ModelError: a ``class`` that no ``<default>`` defines (the message's file is
+                filled in by :func:`read_mjcf`).
+        """
         cls = el.get("class", childclass)
-        base = self.classes.get(cls, self.classes.get("main", {})).get(kind, {})
-        return {**base, **el.attrib}
+        if cls not in self.classes and cls != "main":
+            raise _UnknownClass(f"<{el.tag} class='{cls}'>: no <default class='{cls}'>")
+        return {**self.classes.get(cls, {}).get(kind, {}), **el.attrib}
+
+
+class _UnknownClass(Exception):
+    pass
 
 
 def _inline_includes(path: Path, el: ET.Element, base: Path, depth: int) -> bool:

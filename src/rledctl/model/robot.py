@@ -207,10 +207,10 @@ def _load_resolved(src, actuated_joints, locked) -> RobotModel:
     default_locked = src.default_locked
     q_start = None
     if src.format == "mjcf":
+        description = read_mjcf(path)  # (its warnings reach the terminal)
         with _captured_stderr():  # Pinocchio's MJCF parser may print; its error is the line
-            info = build_mjcf_model(read_mjcf(path))
-        full = info.model
-        q_start = info.description.home
+            info = build_mjcf_model(description)
+        full, q_start = info.model, description.home
     else:
         info = _check_urdf(path)
         with _captured_stderr() as parser_output:  # urdfdom prints its errors on fd 2

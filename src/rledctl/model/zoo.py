@@ -114,7 +114,7 @@ def resolve_source(
     if is_file_source(text):
         if not path.is_file():
             suffix = path.suffix.lower()
-            kind = {".urdf": "URDF", ".xacro": "xacro", ".xml": "MJCF", ".mjcf": "MJCF"}
+            kind = {".urdf": "URDF", ".xacro": "xacro", ".mjcf": "MJCF"}
             kind = kind.get(suffix, "robot")
             raise ModelError(f"{path}: {kind} file not found")
         if path.stat().st_size > MAX_URDF_BYTES:
