@@ -102,9 +102,13 @@ def _args(**kw):
 
 
 def test_joint_selection_parses_names_and_values():
-    assert joint_selection(_args()) == {"actuated_joints": None, "locked": None}
+    none = {"xacro_args": None, "package_paths": None}  # the robot file's options, not given
+    assert joint_selection(_args()) == {"actuated_joints": None, "locked": None, **none}
     sel = joint_selection(_args(actuated_joints="a, b", locked=["c,d"]))
-    assert sel == {"actuated_joints": ["a", "b"], "locked": ["c", "d"]}
+    assert sel == {"actuated_joints": ["a", "b"], "locked": ["c", "d"], **none}
+    sel = joint_selection(_args(xacro_arg=["prefix:=l_", "x=a=b"], package_path=["."]))
+    assert sel["xacro_args"] == {"prefix": "l_", "x": "a=b"}
+    assert sel["package_paths"] == [str(Path.cwd().resolve())]
     assert joint_selection(_args(locked=["c=0.5", "d=-1"]))["locked"] == {"c": 0.5, "d": -1.0}
     for bad, match in (
         (["c=0.1", "d"], "every locked joint or for none"),

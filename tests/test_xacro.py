@@ -178,6 +178,15 @@ def test_cli_xacro_arguments_errors_are_one_line(tmp_path, capsys):
     assert len(err) == 1 and "--package-path" in err[0] and "not a directory" in err[0]
 
 
+def test_xacro_options_for_another_source_are_refused():
+    with pytest.raises(
+        ModelError, match=r"ur5: --xacro-arg apply to xacro files \(\*\.xacro\) only"
+    ):
+        load_robot("ur5", xacro_args={"a": "1"})
+    with pytest.raises(ModelError, match=r"ur5_motors\.xml: --package-path apply to xacro files"):
+        load_robot(DATA / "mjcf" / "ur5_motors.xml", package_paths=[EXTRA])
+
+
 def test_cli_init_then_simulate_a_xacro_arm_with_arguments(tmp_path, capsys):
     out = tmp_path / "arm"
     args = ["--xacro-arg", "payload_mass:=0.8", "--xacro-arg", "with_gripper:=true"]

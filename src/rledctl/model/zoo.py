@@ -126,8 +126,10 @@ def resolve_source(
         if is_xacro(path):
             urdf = expand_xacro(path, xacro_args, package_paths)
             return RobotSource(urdf, xacro_name(path), "urdf", origin=path)
+        _no_xacro_options(path, xacro_args, package_paths)
         fmt = "mjcf" if is_mjcf(path) else "urdf"
         return RobotSource(path, path.stem, fmt, origin=path)
+    _no_xacro_options(text, xacro_args, package_paths)
     bundled = bundled_robots()
     if text in bundled:
         return RobotSource(bundled[text], text)
@@ -185,6 +187,19 @@ def urdf_path(
     MJCF): what :func:`load_robot` reads, resolved without loading it (sweeps hash it to
     notice an edited robot). Raises :class:`ModelError` as :func:`resolve_source`."""
     return resolve_source(source, xacro_args, package_paths).path
+
+
+def _no_xacro_options(source, xacro_args, package_paths) -> None:
+    """Refuse a xacro file's options for another source (they would be ignored silently)."""
+    given = [
+        option
+        for option, value in (("--xacro-arg", xacro_args), ("--package-path", package_paths))
+        if value
+    ]
+    if given:
+        raise ModelError(
+            f"{source}: {' and '.join(given)} apply to xacro files (*.xacro) only; this is not one"
+        )
 
 
 def _bundled_root() -> Path | None:

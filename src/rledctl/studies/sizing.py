@@ -347,6 +347,7 @@ def _limit(x: float, unit: str) -> str:
 
 def _actuator_yaml(robot, rep, sug, voltage: float, declared=None) -> str:
     fmt = "MJCF" if robot.file_format == "mjcf" else "URDF"
+    fmt_n = _g if declared is None else _g6  # the MJCF's armature: J = rotor_inertia·N² kept
     lines = [
         f"# Actuators of {robot.name} ({robot.urdf_path.name}): one geared DC motor per actuated",
         f"# joint, written by `rledctl init` for a {voltage:g} V supply. A template: replace the",
@@ -388,8 +389,8 @@ def _actuator_yaml(robot, rep, sug, voltage: float, declared=None) -> str:
             f"    # K_N = {_g(sug['KN'][i])} N·m/A, J = {_g(sug['J'][i])} kg·m²; hold_voltage = "
             f"{_g(sug['hold_voltage'][i])} V of {voltage:g} V",
             *_declared_comment(declared, name, i),
-            f"    motor: {{Kt: {_g6(sug['Kt'][i])}, rotor_inertia: "
-            f"{_g6(sug['rotor_inertia'][i])}, gear_ratio: {_g6(sug['gear_ratio'][i])}}}",
+            f"    motor: {{Kt: {fmt_n(sug['Kt'][i])}, rotor_inertia: "
+            f"{fmt_n(sug['rotor_inertia'][i])}, gear_ratio: {fmt_n(sug['gear_ratio'][i])}}}",
             f"    L: {_g(sug['L'][i])}",
             f"    R: {_g(sug['R'][i])}",
             f"    voltage_limit: {voltage:g}",
