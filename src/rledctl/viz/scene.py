@@ -31,9 +31,18 @@ import numpy as np
 import pinocchio as pin
 
 from rledctl.errors import ModelError
+from rledctl.model.packages import resolve_package_uri
 from rledctl.model.robot import RobotModel
 
-__all__ = ["MeshPart", "resolve_mesh", "Body", "RobotScene", "robot_scene", "DEFAULT_MAX_TRIANGLES"]
+__all__ = [
+    "MeshPart",
+    "resolve_mesh",
+    "links_of_model",
+    "Body",
+    "RobotScene",
+    "robot_scene",
+    "DEFAULT_MAX_TRIANGLES",
+]
 
 
 _MESH_COLOR = (0.72, 0.74, 0.78, 1.0)
@@ -118,25 +127,12 @@ def _color_of(mat: ET.Element | None) -> tuple[float, float, float, float] | Non
 def resolve_mesh(filename: str, urdf_path: Path) -> Path | None:
     """The file a URDF mesh ``filename`` names, or None when it cannot be found.
 
-    ``package://PKG/rest`` is looked up as a directory PKG among the URDF's ancestors (or
-    beside one), as :func:`rledctl.model.robot.load_robot` does; ``file://`` and absolute
+    ``package://PKG/rest`` is looked up as :func:`rledctl.model.packages.find_package` finds
+    PKG from the URDF (a directory PKG, or whose package.xml names PKG, among its ancestors
+    or beside one), as :func:`rledctl.model.robot.load_robot` does; ``file://`` and absolute
     paths as they are; anything else relative to the URDF's directory.
     """
-    urdf_path = Path(urdf_path).resolve()
-    if filename.startswith("package://"):
-        pkg, _, rest = filename[len("package://") :].partition("/")
-        for a in urdf_path.parents:
-            for cand in ((a / rest) if a.name == pkg else None, a / pkg / rest):
-                if cand is not None and cand.is_file():
-                    return cand
-        return None
-    if filename.startswith("file://"):
-        cand = Path(filename[len("file://") :])
-    else:
-        cand = Path(filename)
-        if not cand.is_absolute():
-            cand = urdf_path.parent / cand
-    return cand if cand.is_file() else None
+    return resolve_package_uri(filename, urdf_path)
 
 
 def _visual_parts(vis: ET.Element, urdf: _Urdf) -> list[MeshPart]:
@@ -266,6 +262,58 @@ _JOINT_COLOR = (0.22, 0.24, 0.28, 1.0)
 
 
 _BASE_COLOR = (0.45, 0.47, 0.52, 1.0)
+
+
+def links_of_model(robot) -> _Urdf:
+    """The links and joints of ``robot``'s Pinocchio model as link geometry reads a URDF's.
+
+    One link per joint (its first BODY frame) and the root body; each joint's ``<origin>`` is
+    its link's placement in the parent link's frame at q = 0, its ``<axis>`` the joint's
+    motion subspace in its link's frame, each link's ``<inertial><origin>`` its centre of
+    mass. Bodies welded to a link are not links here (the link's capsule stands for them).
+    An arm without a URDF (an MJCF file) is drawn from these.
+    """
+    model = robot.model
+    data = model.createData()
+    q = pin.neutral(model)
+    pin.forwardKinematics(model, data, q)
+    pin.updateFramePlacements(model, data)
+    link_of: dict[int, int] = {}  # joint id → its first BODY frame
+    for fid, frame in enumerate(model.frames):
+        if frame.type == pin.FrameType.BODY and frame.parentJoint not in link_of:
+            link_of[frame.parentJoint] = fid
+    links: dict[str, ET.Element] = {}
+    joints: list[ET.Element] = []
+    for jid in sorted(link_of):
+        frame = model.frames[link_of[jid]]
+        link = ET.Element("link", name=frame.name)
+        com = frame.placement.actInv(model.inertias[jid].lever) if jid else np.zeros(3)
+        inertial = ET.SubElement(link, "inertial")
+        ET.SubElement(inertial, "origin", xyz=" ".join(repr(float(x)) for x in com))
+        links[frame.name] = link
+        if jid == 0:
+            continue
+        parent = data.oMf[link_of[model.parents[jid]]] if model.parents[jid] in link_of else None
+        placement = data.oMf[link_of[jid]]
+        M = parent.actInv(placement) if parent is not None else placement
+        S = np.array(data.joints[jid].S).ravel()
+        prismatic = np.linalg.norm(S[:3]) > np.linalg.norm(S[3:])
+        axis = frame.placement.rotation.T @ (S[:3] if prismatic else S[3:])
+        rpy = pin.rpy.matrixToRpy(M.rotation)
+        joint = ET.Element(
+            "joint", name=model.names[jid], type="prismatic" if prismatic else "revolute"
+        )
+        ET.SubElement(joint, "parent", link=model.frames[link_of[model.parents[jid]]].name)
+        ET.SubElement(joint, "child", link=frame.name)
+        ET.SubElement(
+            joint,
+            "origin",
+            xyz=" ".join(repr(float(x)) for x in M.translation),
+            rpy=" ".join(repr(float(x)) for x in rpy),
+        )
+        ET.SubElement(joint, "axis", xyz=" ".join(repr(float(x)) for x in axis))
+        joints.append(joint)
+    return _Urdf(path=robot.urdf_path, links=links, joints=joints, materials={}, has_visuals=False)
 
 
 def _child_joints(urdf: _Urdf, lname: str) -> list[ET.Element]:
@@ -405,10 +453,15 @@ def robot_scene(
     Raises:
         ModelError: the URDF cannot be read, or a payload names no frame of the robot.
     """
-    urdf = _parse_urdf(Path(robot.urdf_path))
+    notes: list[str] = []
+    if robot.file_format == "mjcf":  # no URDF visuals: link geometry from the model
+        urdf = links_of_model(robot)
+        meshes = False
+        notes.append("an MJCF arm: its geoms are not drawn (link geometry from the model)")
+    else:
+        urdf = _parse_urdf(Path(robot.urdf_path))
     model = robot.model
     radius = _link_radius(urdf)
-    notes: list[str] = []
     bodies: list[Body] = []
     mesh_links: list[str] = []
     fallback_links: list[str] = []
@@ -456,7 +509,9 @@ def robot_scene(
         geometry = "meshes"
     else:
         geometry = "link geometry"
-        if not meshes:
+        if robot.file_format == "mjcf":
+            pass  # said above
+        elif not meshes:
             notes.append("link geometry requested")
         elif not urdf.has_visuals:
             notes.append("the URDF has no visual elements")
