@@ -177,6 +177,7 @@ def test_other_controllers_get_the_applicable_subset(paper):
         "build",
         "holding",
         "urdf_limits",
+        "plant_friction",
         "electrical_time_constant",
         "rk4_substep",
         "integration_accuracy",

@@ -13,7 +13,9 @@ same run, and mj_step called from a Python loop.
 The same arm: the robot's URDF with its visual and collision elements removed, every joint
 rledctl locks made fixed at its locked value, compiled by MuJoCo (``<mujoco><compiler
 discardvisual="true" fusestatic="false" balanceinertia="false" inertiafromgeom="false"/>``);
-armature = the actuators' J (as rledctl's plant), no joint damping or friction loss,
+armature = the actuators' J (as rledctl's plant), no joint damping (unless asked:
+``mujoco_model(..., damping="urdf")`` lets MuJoCo read the URDF's ``<dynamics damping>``
+itself, the independent check of the plant's default viscous friction) or friction loss,
 contacts and constraints (joint limits) disabled: the rigid-body dynamics alone, as the
 plant's ABA computes it. ``details.qacc_relative_error`` is max |q̈_MuJoCo − q̈_pin.aba| /
 max |q̈| at random states (one ``mj_forward`` each), the check that it is the same arm
@@ -41,10 +43,20 @@ _BENCH = "closed_loop_vs_mujoco"
 _QUANTITY = "per-sample run_compiled (4 ABAs + law + logging) / one MuJoCo RK4 mj_step (C loop)"
 
 
-def mujoco_model(robot, armature, Ts: float):
+def mujoco_model(robot, armature, Ts: float, damping=None):
     """The MuJoCo model of ``robot`` (a :class:`~rledctl.model.robot.RobotModel`) for the
-    benchmark (module docstring): RK4 at ``Ts`` [s], ``armature`` (n,) [kg·m²]."""
+    benchmark (module docstring): RK4 at ``Ts`` [s], ``armature`` (n,) [kg·m²].
+
+    ``damping``: None, no joint damping (the rigid-body dynamics alone); ``"urdf"``, the
+    URDF's ``<dynamics damping>`` as MuJoCo's own URDF parser reads it (``dof_damping``:
+    q̈ = M⁻¹(τ − b·q̇ − ...), rledctl's viscous friction); or (n,) values [N·m·s/rad].
+    MuJoCo's friction loss (a constraint, not rledctl's c·tanh(q̇/ε_f)) is always off.
+    """
     import mujoco
+
+    keep_dynamics = isinstance(damping, str)
+    if keep_dynamics and damping != "urdf":
+        raise ValueError(f"damping: None, 'urdf' or (n,) values, got {damping!r}")
 
     root = ET.parse(robot.urdf_path).getroot()
     for link in root.iter("link"):
@@ -57,7 +69,7 @@ def mujoco_model(robot, armature, Ts: float):
         if joint.get("type") in ("revolute", "continuous", "prismatic"):
             if joint.get("name") not in actuated:
                 _lock(joint, float(locked.get(joint.get("name"), 0.0)))
-            for tag in ("dynamics", "mimic"):
+            for tag in ("mimic",) if keep_dynamics else ("dynamics", "mimic"):
                 for el in list(joint.findall(tag)):
                     joint.remove(el)
     for old in list(root.findall("mujoco")):
@@ -84,7 +96,8 @@ def mujoco_model(robot, armature, Ts: float):
         mujoco.mjtDisableBit.mjDSBL_CONSTRAINT
     )
     model.dof_armature[:] = np.asarray(armature, float)
-    model.dof_damping[:] = 0.0
+    if not keep_dynamics:
+        model.dof_damping[:] = 0.0 if damping is None else np.asarray(damping, float)
     model.dof_frictionloss[:] = 0.0
     return model
 

@@ -19,6 +19,12 @@ def configure(p: argparse.ArgumentParser) -> None:
     p.add_argument("actuators", nargs="?", help="actuator YAML (with ROBOT)")
     p.add_argument("--points", type=positive_int, default=12, help="trajectory points linearised")
     add_joint_arguments(p)
+    p.add_argument(
+        "--no-urdf-friction",
+        action="store_true",
+        help="the plant without the URDF's <dynamics damping friction> "
+        "(plant.friction.from_urdf: false)",
+    )
     p.add_argument("--json", action="store_true", help="print the report as JSON only")
 
 
@@ -27,6 +33,8 @@ def run(args: argparse.Namespace) -> int:
 
     with quiet_stdout(args.json):
         target = scenario_from_target("check", args.scenario, args.actuators, args)
+        if args.no_urdf_friction:
+            target = target.without_urdf_friction()
         report = check_scenario(target, points=args.points)
     if args.json:
         print_json(report.to_dict())

@@ -33,6 +33,12 @@ def configure(p: argparse.ArgumentParser) -> None:
     p.add_argument("--ts", type=positive_float, metavar="S", help="sample period Ts [s]")
     p.add_argument("--backend", default=None, help="simulation backend (python, compiled)")
     add_joint_arguments(p)
+    p.add_argument(
+        "--no-urdf-friction",
+        action="store_true",
+        help="the plant without the URDF's <dynamics damping friction> "
+        "(plant.friction.from_urdf: false)",
+    )
     p.add_argument("--out", metavar="DIR", help="output directory (default out/<scenario>)")
     p.add_argument("--no-figures", action="store_true", help="do not write the figures")
     p.add_argument(
@@ -101,10 +107,14 @@ def run(args: argparse.Namespace) -> int:
     metrics = result.metrics
     for line in result.info.get("over_current_limit") or []:
         print(f"rledctl: warning: {line}", file=sys.stderr)
+    for record in result.info.get("over_effort_limit") or []:
+        print(f"rledctl: warning: {record['message']}", file=sys.stderr)
     if args.json:
         extra = {"animation": str(animation[0])} if animation else {}
         extra["divergence"] = result.info.get("divergence")  # {t, cause} or None
         extra["over_current_limit"] = result.info.get("over_current_limit") or []
+        extra["over_effort_limit"] = result.info.get("over_effort_limit") or []
+        extra["plant_friction"] = result.info.get("plant_friction")
         print_json({"scenario": scenario.name, "out": str(out), **extra, **metrics})
     else:
         _print_metrics(scenario.name, result, out, figures)
@@ -157,7 +167,8 @@ def _scenario_from_args(args: argparse.Namespace):
             if isinstance(data, dict) and data.get("type") == "csv" and "path" in data:
                 data["path"] = str((path.parent / data["path"]).resolve())
             updates["trajectory"] = data
-    return scenario.with_updates(**updates) if updates else scenario
+    scenario = scenario.with_updates(**updates) if updates else scenario
+    return scenario.without_urdf_friction() if args.no_urdf_friction else scenario
 
 
 def _read_yaml(path: str):

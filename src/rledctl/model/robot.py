@@ -79,6 +79,11 @@ class RobotModel:
         velocity_limit, effort_limit: (n,) URDF limits [rad/s or m/s], [N·m or N].
         q_reference: (n,) a reference configuration inside the limits (SRDF posture
             for zoo robots, else the middle of the limits / zero).
+        joint_damping: (n,) the URDF's ``<dynamics damping>`` [N·m·s/rad or N·s/m], 0 where
+            absent: the plant's viscous friction b unless a scenario says otherwise
+            (``plant.friction``; the controller does not know it).
+        joint_friction: (n,) the URDF's ``<dynamics friction>`` [N·m or N], 0 where absent:
+            the plant's Coulomb friction c, likewise.
     """
 
     name: str
@@ -93,6 +98,8 @@ class RobotModel:
     velocity_limit: np.ndarray
     effort_limit: np.ndarray
     q_reference: np.ndarray
+    joint_damping: np.ndarray
+    joint_friction: np.ndarray
     _continuous: np.ndarray = field(repr=False)
 
     @property
@@ -250,7 +257,7 @@ def load_robot(
     reduced = pin.buildReducedModel(full, lock_ids, q_full) if lock_ids else full.copy()
 
     names, types, cont = [], [], []
-    lo, hi, vel, eff, qref = [], [], [], [], []
+    lo, hi, vel, eff, qref, damping, friction = [], [], [], [], [], [], []
     for jid in range(1, reduced.njoints):
         jm = reduced.joints[jid]
         short = jm.shortname()
@@ -282,6 +289,8 @@ def load_robot(
             qref.append(float(q_full[full.joints[full.getJointId(jname)].idx_q]))
         vel.append(float(reduced.velocityLimit[iv]) or np.inf)  # 0 means "not given"
         eff.append(float(reduced.effortLimit[iv]) or np.inf)
+        damping.append(float(reduced.damping[iv]))  # <dynamics damping>, 0 if absent
+        friction.append(float(reduced.friction[iv]))  # <dynamics friction>, 0 if absent
     return RobotModel(
         name=name,
         urdf_path=path,
@@ -295,6 +304,8 @@ def load_robot(
         velocity_limit=np.array(vel),
         effort_limit=np.array(eff),
         q_reference=np.array(qref),
+        joint_damping=np.array(damping),
+        joint_friction=np.array(friction),
         _continuous=np.array(cont, dtype=bool),
     )
 

@@ -42,10 +42,10 @@ def _check_urdf(path: Path) -> _UrdfInfo:
     every joint's <parent> and <child> links exist; the links form a tree (one root, no
     link the child of two joints, no loop); origins finite; the axis of every moving joint
     finite and non-zero (normalised when not unit); <limit> values numbers, velocity and
-    effort ≥ 0, lower ≤ upper; every moving joint's child has an <inertial>; masses
-    finite, ≥ 0 and ≤ :data:`MAX_MASS`; inertias finite, positive semidefinite and
-    satisfying the triangle inequality (a zero inertia, a point mass, is fine); then what
-    yourdfpy's parser checks besides (origins, attributes).
+    effort ≥ 0, lower ≤ upper; <dynamics> damping and friction finite and ≥ 0; every moving
+    joint's child has an <inertial>; masses finite, ≥ 0 and ≤ :data:`MAX_MASS`; inertias
+    finite, positive semidefinite and satisfying the triangle inequality (a zero inertia, a
+    point mass, is fine); then what yourdfpy's parser checks besides (origins, attributes).
     """
     try:
         root = ET.parse(path).getroot()
@@ -109,6 +109,7 @@ def _check_urdf(path: Path) -> _UrdfInfo:
         if jtype in _URDF_MOVING:
             normalised |= _check_axis(path, jname, joint)
             _check_limit(path, jname, jtype, joint)
+            _check_dynamics(path, jname, joint)
             if links[cname].find("inertial") is None:
                 raise ModelError(
                     f"{path}: link '{cname}' (child of moving joint '{jname}') has no <inertial>"
@@ -249,6 +250,29 @@ def _check_limit(path: Path, jname: str, jtype: str, joint: ET.Element) -> None:
             f"{path}: joint '{jname}' <limit lower='{limit.get('lower')}' "
             f"upper='{limit.get('upper')}'>: lower > upper"
         )
+
+
+def _check_dynamics(path: Path, jname: str, joint: ET.Element) -> None:
+    """``<dynamics damping friction>``: numbers, finite and ≥ 0 (the plant's viscous
+    [N·m·s/rad] and Coulomb [N·m] friction by default, :class:`~rledctl.model.robot.RobotModel`'s
+    ``joint_damping`` and ``joint_friction``)."""
+    dynamics = joint.find("dynamics")
+    if dynamics is None:
+        return
+    for attr in ("damping", "friction"):
+        text = dynamics.get(attr)
+        if text is None:
+            continue
+        try:
+            value = float(text)
+        except ValueError:
+            value = math.nan
+        if not math.isfinite(value):
+            raise ModelError(
+                f"{path}: joint '{jname}' <dynamics {attr}='{text}'>: not a finite number"
+            )
+        if value < 0:
+            raise ModelError(f"{path}: joint '{jname}' <dynamics {attr}='{text}'>: must be >= 0")
 
 
 def _warn_unresolved_meshes(path: Path, root: ET.Element) -> None:

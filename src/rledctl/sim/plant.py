@@ -6,8 +6,9 @@
 q̈ comes from Pinocchio's ABA on the plant's own model (``model.armature = J``), which
 may differ from the controller's nominal model: inertial parameters scaled, a payload
 added at a frame, electrical values set apart from nominal (through the ActuatorSet),
-and optional viscous and Coulomb joint friction τ_f the controller does not model.
-The plant knows nothing of the loop that drives it.
+and viscous and Coulomb joint friction τ_f the controller does not model (a scenario's
+plant takes the URDF's ``<dynamics damping friction>`` by default: :class:`FrictionOrigin`
+records where the numbers came from). The plant knows nothing of the loop that drives it.
 """
 
 from __future__ import annotations
@@ -25,6 +26,7 @@ from rledctl.model.actuators import ActuatorSet
 from rledctl.model.robot import RobotModel
 
 __all__ = [
+    "FrictionOrigin",
     "Payload",
     "PlantDeviations",
     "RLEDPlant",
@@ -53,6 +55,34 @@ class Payload:
 
 
 @dataclass(frozen=True)
+class FrictionOrigin:
+    """Where the plant's friction τ_f = b·q̇ + c·tanh(q̇/ε_f) came from, for the run's info
+    and ``rledctl check`` (the scenario build fills it, :mod:`rledctl.sim.scenario_build`).
+
+    Attributes:
+        viscous, coulomb: per part, ``"urdf"`` (the URDF's ``<dynamics damping>``,
+            ``<dynamics friction>``), ``"scenario"`` (``plant.friction.viscous`` /
+            ``.coulomb``) or ``"none"`` (zero).
+        urdf_damping, urdf_friction: (n,) what the URDF says, b [N·m·s/rad] and c [N·m]
+            (0 where absent), whether simulated or not.
+        from_urdf: False when the URDF's values were dropped (``plant.friction.from_urdf:
+            false``, ``--no-urdf-friction``).
+    """
+
+    viscous: str
+    coulomb: str
+    urdf_damping: tuple[float, ...]
+    urdf_friction: tuple[float, ...]
+    from_urdf: bool = True
+
+    def dropped(self) -> bool:
+        """Whether the URDF gives damping or friction that the plant does not simulate."""
+        return not self.from_urdf and any(
+            v != 0.0 for v in (*self.urdf_damping, *self.urdf_friction)
+        )
+
+
+@dataclass(frozen=True)
 class PlantDeviations:
     """How the plant differs from the nominal robot (the controller's model).
 
@@ -61,7 +91,9 @@ class PlantDeviations:
             second moments), or a per-body sequence (length n).
         payloads: payloads attached to the plant.
         viscous_friction: (n,) τ_f,v = b·q̇ [N·m·s/rad]; unmodelled by the controller.
-        coulomb_friction: (n,) τ_f,c = c·tanh(q̇/ε_f) [N·m], ε_f = ``coulomb_smoothing``.
+        coulomb_friction: (n,) τ_f,c = c·tanh(q̇/ε_f) [N·m], ε_f = ``coulomb_smoothing``
+            [rad/s]; unmodelled by the controller.
+        friction_origin: where the friction came from (None: given here directly).
     """
 
     inertia_scale: float | Sequence[float] = 1.0
@@ -69,6 +101,7 @@ class PlantDeviations:
     viscous_friction: Sequence[float] | None = None
     coulomb_friction: Sequence[float] | None = None
     coulomb_smoothing: float = 1e-3
+    friction_origin: FrictionOrigin | None = None
 
 
 @dataclass(eq=False)
@@ -156,6 +189,105 @@ class RLEDPlant:
             return np.zeros_like(q_dot)
         return joint_friction(NUMPY, q_dot, self._p)
 
+    def friction_summary(self) -> dict[str, Any]:
+        """The friction this plant simulates and where it came from (JSON-able): ``viscous``
+        b (n,) [N·m·s/rad], ``coulomb`` c (n,) [N·m], ``coulomb_smoothing`` ε_f [rad/s],
+        ``origin`` {viscous, coulomb: "urdf" | "scenario" | "none"}, the URDF's
+        ``urdf_damping``/``urdf_friction``, ``from_urdf``, ``message`` (one line) and
+        ``dropped`` (one line when the URDF's damping or friction is not simulated, else
+        None)."""
+        b, c = self._b, self._c
+        origin = self.deviations.friction_origin
+        why = "plant.friction.from_urdf: false / --no-urdf-friction"
+        if origin is None:  # PlantDeviations given directly: the robot's URDF not consulted
+            origin = FrictionOrigin(
+                "scenario" if np.any(b) else "none",
+                "scenario" if np.any(c) else "none",
+                tuple(float(x) for x in self.robot.joint_damping),
+                tuple(float(x) for x in self.robot.joint_friction),
+                from_urdf=False,
+            )
+            why = "PlantDeviations given without a friction_origin"
+        parts = []
+        for what, values, where, urdf, tag in (
+            ("viscous b", b, origin.viscous, origin.urdf_damping, "damping"),
+            ("Coulomb c", c, origin.coulomb, origin.urdf_friction, "friction"),
+        ):
+            if where == "none":
+                continue
+            unit = "N·m·s/rad" if tag == "damping" else "N·m"
+            text = f"{what} = {_numbers(values)} {unit}"
+            if where == "urdf":
+                text += f" (URDF <dynamics {tag}>)"
+            else:
+                text += " (scenario plant.friction)"
+                if any(urdf) and not np.array_equal(values, urdf) and origin.from_urdf:
+                    text += f", overriding the URDF's {_numbers(urdf)}"
+            parts.append(text)
+        if np.any(c):
+            parts.append(f"Coulomb smoothing ε_f = {self.deviations.coulomb_smoothing:g} rad/s")
+        message = (
+            "plant friction (unknown to the controller): " + "; ".join(parts)
+            if parts
+            else "plant friction: none"
+        )
+        dropped = None
+        if origin.dropped():
+            urdf = []
+            if any(origin.urdf_damping):
+                urdf.append(f"damping {_numbers(origin.urdf_damping)} N·m·s/rad")
+            if any(origin.urdf_friction):
+                urdf.append(f"friction {_numbers(origin.urdf_friction)} N·m")
+            verb = "are" if len(urdf) > 1 else "is"
+            dropped = f"the URDF's <dynamics> {' and '.join(urdf)} {verb} not simulated ({why})"
+        return {
+            "viscous": b.tolist(),
+            "coulomb": c.tolist(),
+            "coulomb_smoothing": float(self.deviations.coulomb_smoothing),
+            "origin": {"viscous": origin.viscous, "coulomb": origin.coulomb},
+            "urdf_damping": list(origin.urdf_damping),
+            "urdf_friction": list(origin.urdf_friction),
+            "from_urdf": bool(origin.from_urdf),
+            "message": message,
+            "dropped": dropped,
+        }
+
+    def over_effort_limit(self, t: np.ndarray, I: np.ndarray) -> list[dict[str, Any]]:
+        """The joints whose motor torque |K_N·I| [N·m] exceeded the URDF's ``<limit effort>``
+        on the logged samples t (N,) [s], I (N, n) [A] (true K_N): one record per joint, with
+        ``joint``, ``effort_limit`` and ``peak_torque`` [N·m], ``time_over`` [s] (each logged
+        sample held until the next one, the last counts nothing) and ``message`` (one line).
+        [] when none did, or the URDF gives no effort limit."""
+        t = np.asarray(t, float)
+        I = np.asarray(I, float).reshape(len(t), self.n)
+        limit = np.asarray(self.robot.effort_limit, float)
+        if not len(t):
+            return []
+        torque = np.abs(I * np.asarray(self.actuators.KN, float))
+        held = np.append(np.diff(t), 0.0)  # how long each logged sample stands for [s]
+        out = []
+        for i in np.flatnonzero(np.isfinite(limit) & (limit > 0)):
+            over = torque[:, i] > limit[i]
+            if not over.any():
+                continue
+            peak = float(np.max(torque[:, i]))
+            time_over = float(np.sum(held[over]))
+            name = self.robot.joint_names[i]
+            out.append(
+                {
+                    "joint": name,
+                    "effort_limit": float(limit[i]),
+                    "peak_torque": peak,
+                    "time_over": time_over,
+                    "message": (
+                        f"joint '{name}': |K_N·I| exceeded the URDF effort limit "
+                        f"{limit[i]:.3g} N·m for {time_over:.3g} s (peak {peak:.3g} N·m, "
+                        f"{peak / limit[i]:.2g}×)"
+                    ),
+                }
+            )
+        return out
+
     def aba(self, q: np.ndarray, q_dot: np.ndarray, tau: np.ndarray) -> np.ndarray:
         """q̈ = (D(q) + J)⁻¹(τ − B(q, q̇)q̇ − G(q)) [rad/s²] by Pinocchio's ABA (armature J)."""
         q_pin = self.robot.to_pin_q(q) if self._continuous else q
@@ -225,6 +357,14 @@ def plant_model(robot: RobotModel, deviations: PlantDeviations) -> pin.Model:
             placement
         )
     return model
+
+
+def _numbers(values) -> str:
+    """(n,) numbers as one number when all equal, else a list: ``0.003`` or ``[1, 2, 1]``."""
+    a = np.asarray(values, float)
+    if a.size and np.all(a == a[0]):
+        return f"{a[0]:.3g}"
+    return "[" + ", ".join(f"{x:.3g}" for x in a) + "]"
 
 
 def _per_joint(value, n: int, name: str) -> np.ndarray:

@@ -49,7 +49,13 @@ def simulate(
             slower per sample (ur5: +40 % ABA instructions).
 
     ``info["over_current_limit"]`` lists the joints whose peak |I| exceeded the actuators'
-    ``current_limit`` (one line each; [] if none or no rating given).
+    ``current_limit`` (one line each; [] if none or no rating given);
+    ``info["over_effort_limit"]`` the joints whose torque |K_N·I| exceeded the URDF's
+    ``<limit effort>`` on the logged samples (:meth:`~rledctl.sim.plant.RLEDPlant.
+    over_effort_limit`: joint, limit, peak, time over, one line; [] if none);
+    ``info["plant_friction"]`` the friction the plant simulated and where it came from
+    (:meth:`~rledctl.sim.plant.RLEDPlant.friction_summary`, with a ``dropped`` line when
+    the URDF's damping or friction was not simulated).
     """
     from rledctl.sim.scenario import Scenario, load_scenario
 
@@ -69,6 +75,8 @@ def simulate(
         result = run_python(setup, info=info)
     peak = np.max(np.abs(result.I), axis=0) if result.I.size else np.zeros(setup.plant.n)
     result.info["over_current_limit"] = setup.plant.actuators.over_current_limit(peak)
+    result.info["over_effort_limit"] = setup.plant.over_effort_limit(result.t, result.I)
+    result.info["plant_friction"] = setup.plant.friction_summary()
     return result
 
 

@@ -12,7 +12,8 @@ timing and the measurement model::
       inertia_scale: 1.0                 # on every body (or one per body)
       payload: {mass: 0.5, frame: tool, offset: [0, 0, 0], radius: 0.05}
       electrical: {L_scale: 1.1, R_scale: 0.85}   # or L: [...], R: [...], Ke: [...]
-      friction: {viscous: [0.1, 0.1], coulomb: [0.0, 0.0]}
+      friction: {viscous: [0.1, 0.1], coulomb: [0.0, 0.0]}   # absent: the URDF's <dynamics>
+                                         # damping / friction; {from_urdf: false}: none
     trajectory: {type: sinusoid, offset: [0, 0], amplitude: [0.5, 0.5], frequency: [0.2, 0.3]}
     initial: {q_offset: [0.05, -0.05]}   # q(0) = q_d(0) + offset; or q:, q_dot:, I:
     controller:
@@ -125,6 +126,14 @@ class Scenario:
                 data[key] = value
         return Scenario(_validate(data, self.where()), self.path)
 
+    def without_urdf_friction(self) -> Scenario:
+        """A copy whose plant does not take the URDF's ``<dynamics damping friction>``
+        (``plant.friction.from_urdf: false``, what ``--no-urdf-friction`` does); a
+        ``viscous`` or ``coulomb`` the scenario gives stays."""
+        friction = self.spec.plant.friction
+        given = friction.model_dump() if friction is not None else {}
+        return self.with_updates(plant={"friction": {**given, "from_urdf": False}})
+
     def build_robot(self) -> RobotModel:
         """The scenario's robot alone (cached per source, joints and locks)."""
         return _load_robot(self.spec.robot, self.base_dir)
@@ -136,7 +145,7 @@ class Scenario:
         act_path = (self.base_dir / spec.actuators).resolve()
         nominal_actuators = load_actuators(act_path, robot)
         actuators = _true_actuators(nominal_actuators, spec.plant.electrical, where)
-        plant = RLEDPlant(robot, actuators, _deviations(spec.plant, robot.n, where))
+        plant = RLEDPlant(robot, actuators, _deviations(spec.plant, robot, where))
         try:
             trajectory = trajectory_from_config(spec.trajectory, robot.n, base_dir=self.base_dir)
         except RledError as exc:

@@ -19,7 +19,7 @@ from rledctl.errors import ConfigError, RledError
 from rledctl.model.actuators import ActuatorSet
 from rledctl.model.robot import RobotModel, load_robot
 from rledctl.model.trajectory import Trajectory
-from rledctl.sim.plant import Payload, PlantDeviations
+from rledctl.sim.plant import FrictionOrigin, Payload, PlantDeviations
 from rledctl.sim.scenario_spec import (
     ControllerSpec,
     ElectricalSpec,
@@ -109,7 +109,10 @@ def _true_actuators(act: ActuatorSet, el: ElectricalSpec | None, where: str) -> 
         raise ConfigError(f"{where}: plant.electrical: {exc}") from None
 
 
-def _deviations(plant: PlantSpec, n: int, where: str) -> PlantDeviations:
+def _deviations(plant: PlantSpec, robot: RobotModel, where: str) -> PlantDeviations:
+    """The plant's deviations from ``plant``: inertia scale, payloads and the friction
+    (:func:`_friction`: the URDF's by default)."""
+    n = robot.n
     payloads = plant.payload or []
     if isinstance(payloads, PayloadSpec):
         payloads = [payloads]
@@ -124,13 +127,39 @@ def _deviations(plant: PlantSpec, n: int, where: str) -> PlantDeviations:
     for p in payloads:
         if len(p.offset) != 3:
             raise ConfigError(f"{where}: plant.payload.offset: expected 3 values")
+    viscous, coulomb, origin = _friction(fr, robot)
     return PlantDeviations(
         inertia_scale=plant.inertia_scale,
         payloads=tuple(Payload(p.mass, p.frame, tuple(p.offset), p.radius) for p in payloads),
-        viscous_friction=fr.viscous,
-        coulomb_friction=fr.coulomb,
+        viscous_friction=viscous,
+        coulomb_friction=coulomb,
         coulomb_smoothing=fr.smoothing,
+        friction_origin=origin,
     )
+
+
+def _friction(fr: FrictionSpec, robot: RobotModel):
+    """(b, c, origin): each part as ``plant.friction`` gives it, else the URDF's
+    ``<dynamics damping>`` [N·m·s/rad] / ``<dynamics friction>`` [N·m] (``robot.joint_damping``,
+    ``robot.joint_friction``) unless ``from_urdf`` is false, else None (zero)."""
+
+    def part(given, urdf: np.ndarray):
+        if given is not None:
+            return given, "scenario"
+        if fr.from_urdf and np.any(urdf):
+            return urdf.copy(), "urdf"
+        return None, "none"
+
+    viscous, viscous_origin = part(fr.viscous, robot.joint_damping)
+    coulomb, coulomb_origin = part(fr.coulomb, robot.joint_friction)
+    origin = FrictionOrigin(
+        viscous_origin,
+        coulomb_origin,
+        tuple(float(x) for x in robot.joint_damping),
+        tuple(float(x) for x in robot.joint_friction),
+        from_urdf=fr.from_urdf,
+    )
+    return viscous, coulomb, origin
 
 
 def _initial_state(init: InitialSpec, traj: Trajectory, n: int, where: str):

@@ -81,9 +81,15 @@ class ElectricalSpec(_Strict):
 
 
 class FrictionSpec(_Strict):
+    """``plant.friction``: τ_f = b·q̇ + c·tanh(q̇/ε_f), unknown to the controller. A part not
+    given (``viscous`` b [N·m·s/rad], ``coulomb`` c [N·m]) is the URDF's ``<dynamics
+    damping>`` / ``<dynamics friction>`` unless ``from_urdf: false`` (then zero);
+    ``smoothing`` is ε_f [rad/s]."""
+
     viscous: Vector | None = None
     coulomb: Vector | None = None
     smoothing: float = Field(default=1e-3, gt=0)
+    from_urdf: bool = True
 
 
 class PlantSpec(_Strict):

@@ -10,6 +10,8 @@
 - ``urdf_limits``: q̇_d against the URDF's velocity limits and the joint torques the run
   needs along q_d (the true plant's D q̈_d + B q̇_d + G + friction) against its effort
   limits (warn naming the joint);
+- ``plant_friction``: the friction the plant simulates (the URDF's ``<dynamics>`` by default,
+  unknown to the controller), its origin, and the URDF's values when they were dropped;
 - ``gain_design``: the gains ``gains: auto`` would choose, each gain it would change
   (value given, value designed, formula: docs/gain_design.md);
 - ``theorem_gamma``: Theorem 1) γ ≥ max{1, κ} (a warning: sufficient, not necessary);
@@ -45,6 +47,7 @@ from rledctl.studies.check_hybrid import _hybrid_findings, _stability_findings
 from rledctl.studies.check_plant import (
     _accuracy_finding,
     _build_finding,
+    _friction_finding,
     _holding_finding,
     _timing_findings,
     _urdf_limits_finding,
@@ -79,6 +82,7 @@ def check_scenario(scenario_or_path: Scenario | str | Path, points: int = 12) ->
     findings = [_build_finding(setup, name)]
     findings.append(_holding_finding(setup))
     findings.append(_urdf_limits_finding(setup))
+    findings.append(_friction_finding(setup))
     findings += _timing_findings(setup)
     findings.append(_accuracy_finding(setup))
     ctrl = setup.controller
@@ -102,6 +106,7 @@ def check_scenario(scenario_or_path: Scenario | str | Path, points: int = 12) ->
                 "build",
                 "holding",
                 "urdf_limits",
+                "plant_friction",
                 "gain_design",
                 "theorem_gamma",
                 "alpha_hat0_in_pi",

@@ -2,7 +2,8 @@
 ``build``, ``holding`` (gravity against the voltage limit), ``urdf_limits`` (q̇_d and the
 joint torques against the URDF's limits), ``electrical_time_constant`` and ``rk4_substep``
 (Ts against L/R, the plant step against RK4's stability region), ``integration_accuracy``
-(the plant step's error over the start-up against the tolerance)."""
+(the plant step's error over the start-up against the tolerance), ``plant_friction`` (the
+friction the plant simulates, where it came from, and the URDF's when dropped)."""
 
 from __future__ import annotations
 
@@ -181,6 +182,18 @@ def _urdf_limits_finding(setup: Setup, samples: int = 201) -> Finding:
         f"{100 * float(np.max(ratio_e)):.3g} %)"
     )
     return Finding("urdf_limits", "pass", 0, 0, msg, details)
+
+
+def _friction_finding(setup: Setup) -> Finding:
+    """The plant's friction b [N·m·s/rad], c [N·m] and its origin (URDF / scenario / none),
+    informational (``pass``); the URDF's damping and friction named when they were dropped
+    (:meth:`~rledctl.sim.plant.RLEDPlant.friction_summary`)."""
+    summary = setup.plant.friction_summary()
+    message = summary["message"]
+    if summary["dropped"]:
+        message += f"; {summary['dropped']}"
+    details = {k: v for k, v in summary.items() if k != "message"}
+    return Finding("plant_friction", "pass", None, None, message, details)
 
 
 def _plant_jacobian(plant, q: np.ndarray) -> np.ndarray:
