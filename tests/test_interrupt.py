@@ -68,6 +68,8 @@ def test_sigterm_during_rledctl_simulate_saves_the_partial_run_and_exits_130(tmp
     proc.send_signal(signal.SIGTERM)
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 130, err
-    assert "interrupted at t = " in err and err.count("\n") == 1, err
+    # one line besides the run's warnings (the paper case's K_N·I passes two_link's effort limit)
+    lines = [ln for ln in err.splitlines() if "exceeded the URDF effort limit" not in ln]
+    assert len(lines) == 1 and "interrupted at t = " in lines[0], err
     saved = SimResult.load(out)
     assert saved.info["status"] == "interrupted" and 0.0 < saved.t[-1] < 20.0
