@@ -119,8 +119,8 @@ def _qacc_against_mujoco(setup, rng, states: int = 30) -> float:
 
 @pytest.mark.parametrize("name", ["panda", "double_pendulum_continuous"])
 def test_the_urdfs_damping_matches_mujocos_joint_damping(name):
-    """Measured: 6.3e-16 (panda), 3.4e-16 (double pendulum) relative with the damping on both
-    sides; dropped on rledctl's side the difference is 1.1e-3 and 5.9e-2, and said."""
+    """Measured: 7.8e-16 (panda), 3.6e-16 (double pendulum) relative with the damping on both
+    sides; dropped on rledctl's side the difference is 5.7e-4 and 4.4e-2, and said."""
     scenario = _nominal(name)
     setup = scenario.build()
     summary = setup.plant.friction_summary()
