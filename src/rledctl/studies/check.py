@@ -10,6 +10,8 @@
 - ``urdf_limits``: q̇_d against the URDF's velocity limits and the joint torques the run
   needs along q_d (the true plant's D q̈_d + B q̇_d + G + friction) against its effort
   limits (warn naming the joint);
+- ``plant_friction``: the friction the plant simulates (the URDF's ``<dynamics>`` by default,
+  unknown to the controller), its origin, and the URDF's values when they were dropped;
 - ``gain_design``: the gains ``gains: auto`` would choose, each gain it would change
   (value given, value designed, formula: docs/gain_design.md);
 - ``theorem_gamma``: Theorem 1) γ ≥ max{1, κ} (a warning: sufficient, not necessary);
@@ -341,6 +343,18 @@ def _urdf_limits_finding(setup: Setup, samples: int = 201) -> Finding:
         f"{100 * float(np.max(ratio_e)):.3g} %)"
     )
     return Finding("urdf_limits", "pass", 0, 0, msg, details)
+
+
+def _friction_finding(setup: Setup) -> Finding:
+    """The plant's friction b [N·m·s/rad], c [N·m] and its origin (URDF / scenario / none),
+    informational (``pass``); the URDF's damping and friction named when they were dropped
+    (:meth:`~rledctl.sim.plant.RLEDPlant.friction_summary`)."""
+    summary = setup.plant.friction_summary()
+    message = summary["message"]
+    if summary["dropped"]:
+        message += f"; {summary['dropped']}"
+    details = {k: v for k, v in summary.items() if k != "message"}
+    return Finding("plant_friction", "pass", None, None, message, details)
 
 
 def _plant_jacobian(plant, q: np.ndarray) -> np.ndarray:
@@ -695,6 +709,7 @@ def check_scenario(scenario_or_path: Scenario | str | Path, points: int = 12) ->
     findings = [_build_finding(setup, name)]
     findings.append(_holding_finding(setup))
     findings.append(_urdf_limits_finding(setup))
+    findings.append(_friction_finding(setup))
     findings += _timing_findings(setup)
     findings.append(_accuracy_finding(setup))
     ctrl = setup.controller
@@ -718,6 +733,7 @@ def check_scenario(scenario_or_path: Scenario | str | Path, points: int = 12) ->
                 "build",
                 "holding",
                 "urdf_limits",
+                "plant_friction",
                 "gain_design",
                 "theorem_gamma",
                 "alpha_hat0_in_pi",
