@@ -111,13 +111,20 @@ def test_practical_gains_meet_theorem_condition_and_pass(practical_report):
     }
 
 
-def test_too_thin_boundary_layer_warns_and_destabilises_the_current_loop():
+def test_too_thin_boundary_layer_warns_without_predicting_divergence():
+    """ε = 0.1 A is below the relay's chatter: the layer's slope ρ/ε is beyond the sampled
+    current loop's stable range, but the run (10 s compiled, measured: last quarter 1.7e-4 /
+    1.1e-4 rad, as with sgn) converges: the thin layer chatters like sgn, so the electrics
+    verdict is a warning that names the relay gain that holds the loop, not a failure."""
     practical = load_scenario(PRACTICAL)
     thin = practical.with_updates(controller=_gains_with(practical, boundary_layer=0.1))
     report = check_scenario(thin, points=4)
     bl = report.finding("boundary_layer")
     assert bl.level == "warn" and bl.value < bl.bound, bl.message
-    assert report.finding("stability_electrics").level == "fail"
+    f = report.finding("stability_electrics")
+    assert f.level == "warn" and f.value > 1.0, f.message
+    assert f.message.startswith("marginal at Ts = 0.0001 s, not a prediction of divergence")
+    assert "·L/Ts max|z| = 0.9" in f.message and report.ok
 
 
 def test_alpha_hat0_and_true_alpha_in_projection_set(paper_report):

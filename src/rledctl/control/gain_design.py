@@ -369,22 +369,6 @@ def design_gains(
     Gamma = coupled_scale * omega**2 * M_min / (KN0 * hf)
     if "Gamma" in overrides:
         Gamma = np.broadcast_to(np.asarray(overrides["Gamma"], float), (n,)).copy()
-    if coupled_scale < 1.0:
-        warnings.append(
-            f"Γ scaled by 1/(f·λ_c) = {coupled_scale:.3g}: the inertia coupling λ_c = "
-            f"{coupling:.3g} lifts the coupled fast mode √λ_c above the per-joint ω"
-        )
-    omega_at_min = np.sqrt(KN0 * Gamma * hf / M_min)
-    omega_at_max = np.sqrt(KN0 * Gamma * hf / M_max)
-    stiffness = KN0 * Gamma * g2 * kappa  # low-frequency stiffness K_N γ²Γκ [N·m/rad]
-    torque_unc = uncertainty * np.max(np.abs(tau_ff), axis=0)  # [N·m]
-    static_error = torque_unc / stiffness  # [rad] before α̂ has learnt
-    for i in np.flatnonzero(omega_e < omega_Ts):
-        warnings.append(
-            f"joint '{names[i]}': fast pair held at the electrical corner R0/L0 = "
-            f"{omega_e[i]:.4g} rad/s (below the sampled-data limit {omega_Ts:.4g} rad/s)"
-        )
-
     # ---- σ: λ_a,i = σ‖Φa,i‖²/(γ³Γ_i); the α̂ stiffness σK_N‖Φa,i‖² ≤ c_a K_N γ²Γ_i(γ²+κ)
     lam_target = slow if adaptation_rate is None else float(adaptation_rate)
     safe_phi = np.where(phi_sq > 0, phi_sq, np.inf)
@@ -403,6 +387,38 @@ def design_gains(
         warnings.append(
             f"σ capped by the adaptation stiffness: {', '.join(slow_learners)} learn α̂ at "
             f"λ_a = {fmt(lam_a[excited & (lam_a < lam_target)], 4)} 1/s < {lam_target:.3g} 1/s"
+        )
+
+    # ---- the coupled fast mode with the adaptation stiffness: σK_N‖Φa,i‖² adds a_i =
+    # σ‖Φa,i‖²/(γ²Γ_i(γ²+κ)) of the fast-pair stiffness, so the coupled mode sits up to
+    # √(λ_c(1 + a_max)) above ω; s_c = min(1, 1/(f λ_c (1 + a_max))) keeps it inside the
+    # sampled-data limit. Γ and σ scale together (σ ∝ Γ by its formula): λ_a and a_i are kept.
+    stiff_ratio = np.where(excited, sigma * phi_sq / (Gamma * hf), 0.0)
+    a_max = float(np.max(stiff_ratio)) if stiff_ratio.size else 0.0
+    total_scale = min(1.0, 1.0 / (decay_fraction * coupling * (1.0 + a_max)))
+    if total_scale < coupled_scale and not ({"Gamma", "sigma"} & set(overrides)):
+        Gamma = Gamma * (total_scale / coupled_scale)
+        sigma = sigma * (total_scale / coupled_scale)
+        coupled_scale = total_scale
+        warnings.append(
+            f"Γ scaled by 1/(f·λ_c·(1 + a_max)) = {coupled_scale:.3g}: the inertia coupling "
+            f"λ_c = {coupling:.3g} and the adaptation stiffness a_max = {a_max:.3g} lift the "
+            "coupled fast mode above the per-joint ω (σ scaled alike: λ_a kept)"
+        )
+    elif coupled_scale < 1.0:
+        warnings.append(
+            f"Γ scaled by 1/(f·λ_c) = {coupled_scale:.3g}: the inertia coupling λ_c = "
+            f"{coupling:.3g} lifts the coupled fast mode √λ_c above the per-joint ω"
+        )
+    omega_at_min = np.sqrt(KN0 * Gamma * hf / M_min)
+    omega_at_max = np.sqrt(KN0 * Gamma * hf / M_max)
+    stiffness = KN0 * Gamma * g2 * kappa  # low-frequency stiffness K_N γ²Γκ [N·m/rad]
+    torque_unc = uncertainty * np.max(np.abs(tau_ff), axis=0)  # [N·m]
+    static_error = torque_unc / stiffness  # [rad] before α̂ has learnt
+    for i in np.flatnonzero(omega_e < omega_Ts):
+        warnings.append(
+            f"joint '{names[i]}': fast pair held at the electrical corner R0/L0 = "
+            f"{omega_e[i]:.4g} rad/s (below the sampled-data limit {omega_Ts:.4g} rad/s)"
         )
 
     # ---- δ̂(0), η: δ̂_k grows by delta_growth·δ_k over T under the steady chatter

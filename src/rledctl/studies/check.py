@@ -39,7 +39,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -52,7 +52,7 @@ from rledctl.formats import format_value, jsonable
 from rledctl.sim.loop import substeps_for
 from rledctl.sim.run import as_setup
 from rledctl.sim.scenario import Scenario, Setup, load_scenario
-from rledctl.studies.stability import sampled_data_eigenvalues
+from rledctl.studies.stability import RELAY_GAINS, sampled_data_eigenvalues
 
 __all__ = [
     "LEVELS",
@@ -596,11 +596,19 @@ def _peak_finding(setup: Setup, gains, n: int) -> Finding:
 
 
 def _stability_findings(setup, ctrl, alpha_true, t_pts, rho_pts) -> list[Finding]:
-    """The eigenvalues of ``sampled_data_eigenvalues`` as findings."""
+    """The eigenvalues of ``sampled_data_eigenvalues`` as findings.
+
+    ``stability_electrics`` fails only when the relay cannot hold the loop: the perfect-current
+    model is unstable too, or model (b) is unstable at every relay gain of
+    :data:`~rledctl.studies.stability.RELAY_GAINS` within reach. Unstable at the deadbeat gain
+    L/Ts alone, it warns (:func:`_relay_verdict`).
+    """
     Ts = setup.settings.Ts
     L = np.asarray(setup.actuators.L, float)
     eps = ctrl.gains.boundary_layer
-    results = sampled_data_eigenvalues(setup, ctrl, alpha_true, t_pts, rho_pts)
+    results = sampled_data_eigenvalues(
+        setup, ctrl, alpha_true, t_pts, rho_pts, relay_factors=RELAY_GAINS
+    )
     k_text = (
         "sgn → k = L/Ts = " + _vec(L / Ts) + " Ω"
         if eps is None
@@ -611,18 +619,57 @@ def _stability_findings(setup, ctrl, alpha_true, t_pts, rho_pts) -> list[Finding
         f"; robust term omitted (k = 0): max|z| = {worst0['max_abs_z']:.7g}"
         f" ({_mode(worst0['z_worst'], Ts)})"
     )
-    return [
-        _stability_finding(
-            "stability_perfect_current",
-            "perfect current tracking (I = I_d held over Ts)",
-            results["perfect_current"],
-            Ts,
-            "",
-        ),
-        _stability_finding(
-            "stability_electrics", f"motor electrics, {k_text}", results["electrics"], Ts, extra
-        ),
-    ]
+    perfect = _stability_finding(
+        "stability_perfect_current",
+        "perfect current tracking (I = I_d held over Ts)",
+        results["perfect_current"],
+        Ts,
+        "",
+    )
+    electrics = _stability_finding(
+        "stability_electrics", f"motor electrics, {k_text}", results["electrics"], Ts, extra
+    )
+    if electrics.level == "fail":
+        electrics = _relay_verdict(electrics, results["electrics"], perfect, Ts)
+    return [perfect, electrics]
+
+
+def _relay_verdict(finding: Finding, res, perfect: Finding, Ts: float) -> Finding:
+    """``stability_electrics`` unstable at the relay's deadbeat gain: a warning when the
+    perfect-current loop is stable and some relay gain c·L/Ts of its chattering range holds
+    every unstable point (a small limit cycle: the relay bounds Ĩ by its chatter), else the
+    failure it was, saying why."""
+    bad = [r for r in res if r["max_abs_z"] >= 1.0]
+    scans = [dict(r.get("relay_scan") or []) for r in bad]
+    factors = sorted(set.intersection(*(set(s) for s in scans))) if scans else []
+    holding = [c for c in factors if all(s[c] < 1.0 for s in scans)]
+    details = {**finding.details, "relay_scan": [r.get("relay_scan") for r in bad]}
+    if perfect.level == "fail":
+        msg = finding.message + "; the perfect-current loop is unstable too: no current loop holds"
+        return replace(finding, message=msg, details=details)
+    if not holding:
+        tried = ", ".join(f"{c:g}" for c in factors) or "none within reach"
+        msg = (
+            finding.message + f"; unstable at every relay gain c·L/Ts tried (c = {tried}): the "
+            "relay cannot hold it"
+        )
+        return replace(finding, message=msg, details=details)
+    c = holding[0]
+    worst = max(bad, key=lambda r: r["max_abs_z"])
+    z_c = max(s[c] for s in scans)
+    fast = worst.get("fast_pair") or worst["z_worst"]
+    omega = abs(np.log(complex(fast)).imag) / Ts
+    msg = (
+        f"marginal at Ts = {Ts:g} s, not a prediction of divergence: "
+        + finding.message.removeprefix(f"unstable at Ts = {Ts:g} s: ")
+        + f"; the deadbeat gain k = L/Ts is a describing-function approximation of the sgn "
+        f"relay, whose equivalent gain in its chattering regime spans L/Ts…2L/Ts: at "
+        f"k = {c:g}·L/Ts max|z| = {z_c:.7g} < 1 at the {len(bad)} unstable point(s), and the "
+        "perfect-current loop is stable, so the relay holds a small limit cycle near "
+        f"{omega:.4g} rad/s (its current error bounded by the chatter ρTs/(2L)); a conservative "
+        "warning: lower Γ (or σ) for margin"
+    )
+    return replace(finding, level="warn", message=msg, details=details)
 
 
 def _stability_finding(key, what, res, Ts, extra) -> Finding:

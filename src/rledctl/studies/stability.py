@@ -44,6 +44,7 @@ chatter or cycle), nor the voltage saturation.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -54,9 +55,37 @@ from rledctl.ops import NUMPY
 from rledctl.sim.integrator import rk4
 from rledctl.sim.system import Setup
 
-__all__ = ["UNIT_TOL", "sampled_data_eigenvalues"]
+__all__ = ["RELAY_GAINS", "UNIT_TOL", "ElectricsJacobian", "sampled_data_eigenvalues"]
 
 UNIT_TOL = 1e-9  # |z − 1| below this: an unexcited direction, excluded
+
+#: The relay gains c·L/Ts (c listed) at which model (b) is evaluated again when it is
+#: unstable at the deadbeat gain L/Ts: the equivalent gain of a sampled relay ρ·sgn(Ĩ) at a
+#: current error of amplitude A is about ρ/A, so in its chattering regime (A between the
+#: chatter ρTs/(2L) and ρTs/L) it ranges over [L/Ts, 2L/Ts]; a loop stable somewhere in that
+#: range holds a small limit cycle there instead of diverging (studies/check.py).
+RELAY_GAINS = (1.25, 1.5, 1.75, 1.9)
+
+
+@dataclass(frozen=True)
+class ElectricsJacobian:
+    """Model (b)'s one-sample Jacobian in parts: J(k) = J(0) − B·diag(k)·C.
+
+    Attributes:
+        J0: the Jacobian with the robust term omitted (k = 0), (m, m).
+        B: ∂F/∂u, the sample map's response to the held voltage [per V], (m, n).
+        C: ∂Ĩ/∂x, the current error's response to the state, (n, m).
+        residual: max|F(x*) − x*| at the static point.
+    """
+
+    J0: np.ndarray
+    B: np.ndarray
+    C: np.ndarray
+    residual: float
+
+    def jacobian(self, k: np.ndarray) -> np.ndarray:
+        """J(k) for the relay's linear gain k (n,) [Ω] (u = … − k·Ĩ)."""
+        return self.J0 - self.B @ (np.asarray(k, float)[:, None] * self.C)
 
 
 def sampled_data_eigenvalues(
@@ -66,6 +95,7 @@ def sampled_data_eigenvalues(
     t_pts: np.ndarray,
     rho_pts: np.ndarray,
     models: tuple[str, ...] = ("perfect_current", "electrics", "electrics_k0"),
+    relay_factors: tuple[float, ...] = (),
 ) -> dict[str, list[dict[str, Any]]]:
     """Eigenvalues z of the linearised one-sample map at the static points q* = q_d(t_j).
 
@@ -77,6 +107,9 @@ def sampled_data_eigenvalues(
         rho_pts: ρ_j (m,) [V] of eq. (17) along the trajectory at t_j; sets the gain
             k = ρ_j/ε of model (b) with a boundary layer ε (k = L/Ts with sgn).
         models: which of the three models to linearise (default all).
+        relay_factors: where model (b) is unstable at its gain k, also evaluate it at the
+            relay gains c·L/Ts for these c (:data:`RELAY_GAINS`), those within the relay's
+            reach (all with sgn; c·L/Ts ≤ ρ_j/ε with a boundary layer ε).
 
     Returns:
         ``{"perfect_current": [...], "electrics": [...], "electrics_k0": [...]}``: models
@@ -103,7 +136,15 @@ def sampled_data_eigenvalues(
         ):
             if key not in results:
                 continue
-            results[key].append({"t": float(t), "q": q_star, "k": gain, **lin.eig(model, gain)})
+            row = {"t": float(t), "q": q_star, "k": gain, **lin.eig(model, gain)}
+            if key == "electrics" and relay_factors and row["max_abs_z"] >= 1.0:
+                parts = lin.electrics_parts()
+                row["relay_scan"] = [
+                    (float(c), lin.eig_of(parts.jacobian(c * L / Ts), parts.residual)["max_abs_z"])
+                    for c in relay_factors
+                    if eps is None or np.all(c * L / Ts <= rho / eps)
+                ]
+            results[key].append(row)
     return results
 
 
@@ -152,31 +193,46 @@ class _Linearisation:
         self._u_star = self._update(self.q_star, self.I_star, self._law_state(None))[0]
         R = np.asarray(self.plant.actuators.R, float)
         self.v_eq = R * self.I_star - self._u_star  # relay's equivalent control [V]
+        self._parts: ElectricsJacobian | None = None
 
     def eig(self, model: str, k: np.ndarray | None) -> dict[str, Any]:
-        """max|z| (non-unit), that z, the fast pair z, unit-eigenvalue count, F(x*) − x*."""
-        n, r = self.n, self.B.shape[1]
-        electrics = model == "electrics"
-        x_law = self._flatten(self._law_state(None))
-        x0 = np.concatenate(
-            [self.q_star, np.zeros(n)] + ([self.I_star] if electrics else []) + [x_law]
-        )
-        scale = np.concatenate(
-            [np.full(n, 1e-6), np.full(n, 1e-5)]
-            + ([1e-5 * np.maximum(1.0, np.abs(self.I_star))] if electrics else [])
-            + [np.full(x_law.size, 1e-6)]
-        )
+        """max|z| (non-unit), that z, the fast pair z, unit-eigenvalue count, F(x*) − x*.
 
-        def fmap(x: np.ndarray) -> np.ndarray:
-            return self._map(x, electrics, k)
+        Model (b) is linear in the relay gain k: J(k) = J(0) − (∂F/∂u)·diag(k)·(∂Ĩ/∂x), so
+        its parts are differenced once (:meth:`electrics_parts`) and every k costs one
+        eigenvalue problem."""
+        if model == "electrics":
+            parts = self.electrics_parts()
+            return self.eig_of(parts.jacobian(k), parts.residual)
+        jac, residual = self._jacobian(self._x0(False), self._scale(False), self._fmap(False))
+        return self.eig_of(jac, residual)
 
-        residual = float(np.max(np.abs(fmap(x0) - x0)))
-        jac = np.empty((x0.size, x0.size))
-        for j in range(x0.size):
-            xp, xm = x0.copy(), x0.copy()
-            xp[j] += scale[j]
-            xm[j] -= scale[j]
-            jac[:, j] = (fmap(xp) - fmap(xm)) / (xp[j] - xm[j])
+    def electrics_parts(self) -> ElectricsJacobian:
+        """J(0), ∂F/∂u and ∂Ĩ/∂x of model (b) at the static point (memoised)."""
+        if self._parts is None:
+            x0, scale = self._x0(True), self._scale(True)
+            zero = np.zeros(self.n)
+            jac0, residual = self._jacobian(x0, scale, self._fmap(True, zero))
+            u_scale = 1e-4 * np.maximum(1.0, np.abs(self._u_star))
+            B = np.empty((x0.size, self.n))
+            for j in range(self.n):
+                dp, dm = zero.copy(), zero.copy()
+                dp[j], dm[j] = u_scale[j], -u_scale[j]
+                B[:, j] = (self._map(x0, True, zero, dp) - self._map(x0, True, zero, dm)) / (
+                    2 * u_scale[j]
+                )
+            C = np.empty((self.n, x0.size))
+            for j in range(x0.size):
+                xp, xm = x0.copy(), x0.copy()
+                xp[j] += scale[j]
+                xm[j] -= scale[j]
+                C[:, j] = (self._I_tilde(xp) - self._I_tilde(xm)) / (2 * scale[j])
+            self._parts = ElectricsJacobian(jac0, B, C, residual)
+        return self._parts
+
+    def eig_of(self, jac: np.ndarray, residual: float) -> dict[str, Any]:
+        """The eigenvalue summary of one Jacobian of the sampled map (see :meth:`eig`)."""
+        r = self.B.shape[1]
         z = np.linalg.eigvals(jac)
         unit = np.abs(z - 1.0) < UNIT_TOL
         zs = z[~unit]
@@ -200,6 +256,39 @@ class _Linearisation:
             "unit": n_unit,
             "residual": residual,
         }
+
+    def _x0(self, electrics: bool) -> np.ndarray:
+        x_law = self._flatten(self._law_state(None))
+        return np.concatenate(
+            [self.q_star, np.zeros(self.n)] + ([self.I_star] if electrics else []) + [x_law]
+        )
+
+    def _scale(self, electrics: bool) -> np.ndarray:
+        n = self.n
+        size = self._flatten(self._law_state(None)).size
+        return np.concatenate(
+            [np.full(n, 1e-6), np.full(n, 1e-5)]
+            + ([1e-5 * np.maximum(1.0, np.abs(self.I_star))] if electrics else [])
+            + [np.full(size, 1e-6)]
+        )
+
+    def _fmap(self, electrics: bool, k: np.ndarray | None = None):
+        def fmap(x: np.ndarray) -> np.ndarray:
+            return self._map(x, electrics, k)
+
+        return fmap
+
+    @staticmethod
+    def _jacobian(x0: np.ndarray, scale: np.ndarray, fmap) -> tuple[np.ndarray, float]:
+        """Central differences of ``fmap`` at x0, and the residual max|F(x0) − x0|."""
+        residual = float(np.max(np.abs(fmap(x0) - x0)))
+        jac = np.empty((x0.size, x0.size))
+        for j in range(x0.size):
+            xp, xm = x0.copy(), x0.copy()
+            xp[j] += scale[j]
+            xm[j] -= scale[j]
+            jac[:, j] = (fmap(xp) - fmap(xm)) / (xp[j] - xm[j])
+        return jac, residual
 
     # ------------------------------------------------------------------ helpers
 
@@ -229,8 +318,22 @@ class _Linearisation:
         y = Inputs(self.law.name, tuple(self.law.inputs), {"q": q, "I": I})
         return self.law.update(NUMPY, x_law, y, self.r, self.p, 0.0)
 
-    def _map(self, x: np.ndarray, electrics: bool, k: np.ndarray | None) -> np.ndarray:
-        """One sample: Z_k → Z_k+1, Z = (q, q̇, [I,] the law's linearised state)."""
+    def _I_tilde(self, x: np.ndarray) -> np.ndarray:
+        """Ĩ_k = I_k − I_d,k of model (b)'s state x (what the relay switches on)."""
+        n = self.n
+        q, I = x[:n], x[2 * n : 3 * n]
+        _, sig, _ = self._update(q, I, self._law_state(x[3 * n :]))
+        return I - np.asarray(sig["I_d"], float)
+
+    def _map(
+        self,
+        x: np.ndarray,
+        electrics: bool,
+        k: np.ndarray | None,
+        du: np.ndarray | None = None,
+    ) -> np.ndarray:
+        """One sample: Z_k → Z_k+1, Z = (q, q̇, [I,] the law's linearised state); ``du``
+        is added to the voltage (model (b), for ∂F/∂u)."""
         n = self.n
         q, v = x[:n], x[n : 2 * n]
         off = 3 * n if electrics else 2 * n
@@ -238,6 +341,8 @@ class _Linearisation:
         u, sig, x_next = self._update(q, I, self._law_state(x[off:]))
         if electrics:  # the simulation's own plant step (exponential RK4)
             u = u + self.v_eq - k * (I - sig["I_d"])
+            if du is not None:
+                u = u + du
             xv = np.concatenate([q, v, I])
             plant_next = self.integrator.step(NUMPY, self._residual, xv, u, self.coeffs)
         else:
