@@ -50,6 +50,7 @@ __all__ = [
     "DESIGNED",
     "GainDesign",
     "GainExplanation",
+    "UncertaintyBounds",
     "design_gains",
     "joint_inertia_range",
     "HORIZON",
@@ -230,6 +231,30 @@ def _explanations(gains, **k) -> dict[str, GainExplanation]:
     return {name: out[name] for name in DESIGNED}
 
 
+@dataclass(frozen=True)
+class UncertaintyBounds:
+    """What a declared set of plants (a scenario's ``uncertainty``: :mod:`rledctl.sim.
+    uncertainty`) tells the design, as numbers.
+
+    Attributes:
+        alpha_lo, alpha_hi: (p,) per-component hull of every declared plant's α_ak (eq. (5)).
+        alpha_vertices: (V, p) α_ak of the set's vertices; vertex_labels: their names.
+        M_min: (n,) the lightest D_ii + J over the vertices along q_d [kg·m²].
+        coupling: the largest λ_max(M_min^½ M(q)⁻¹ M_min^½) over the vertices along q_d.
+        motor_deviation: (max|L−L0|, max|R−R0|, max|Ke−Ke0|) over the set (eq. (16)).
+        payload_mass_max: the declared payload's largest mass [kg] (0: none).
+    """
+
+    alpha_lo: np.ndarray
+    alpha_hi: np.ndarray
+    alpha_vertices: np.ndarray
+    vertex_labels: tuple[str, ...]
+    M_min: np.ndarray
+    coupling: float
+    motor_deviation: np.ndarray
+    payload_mass_max: float = 0.0
+
+
 #: Shortest horizon [s] over which q_d is sampled and δ̂'s growth is stated.
 HORIZON = 10.0
 
@@ -243,8 +268,9 @@ def joint_inertia_range(robot, J, q_samples: np.ndarray) -> dict[str, np.ndarray
         q_samples: (N, n) joint coordinates [rad, m].
 
     Returns:
-        ``{"M_min", "M_max"}`` (n,) [kg·m²] and ``"coupling"``: max over the samples of
-        λ_max(M_min^½ M(q)⁻¹ M_min^½) (≥ 1; 1 for a diagonal M).
+        ``{"M_min", "M_max"}`` (n,) [kg·m²], ``"coupling"``: max over the samples of
+        λ_max(M_min^½ M(q)⁻¹ M_min^½) (≥ 1; 1 for a diagonal M), and ``"M"``: M(q) at the
+        samples (N, n, n).
     """
     Ms = robot.inertia(np.atleast_2d(q_samples), J)
     diag = np.diagonal(Ms, axis1=1, axis2=2)
@@ -253,7 +279,7 @@ def joint_inertia_range(robot, J, q_samples: np.ndarray) -> dict[str, np.ndarray
     coupling = max(
         float(np.max(np.linalg.eigvalsh(s[:, None] * np.linalg.inv(M) * s[None, :]))) for M in Ms
     )
-    return {"M_min": M_min, "M_max": M_max, "coupling": max(1.0, coupling)}
+    return {"M_min": M_min, "M_max": M_max, "coupling": max(1.0, coupling), "M": Ms}
 
 
 def design_gains(
@@ -273,6 +299,8 @@ def design_gains(
     tracking_error: float = 1e-3,
     samples: int = 200,
     overrides: Mapping[str, Any] | None = None,
+    declared: UncertaintyBounds | None = None,
+    delta_margin: float = 1.5,
 ) -> GainDesign:
     """Every gain of eqs. (6)–(20) from the nominal model, the actuators and Ts.
 
@@ -298,6 +326,12 @@ def design_gains(
         samples: points of q_d(t) sampled over [0, duration].
         overrides: HybridGains fields that replace the designed ones (``gamma`` or
             ``gamma_sq`` also re-derive what depends on γ).
+        declared: the declared set of plants (:class:`UncertaintyBounds`): the design then
+            holds for every plant of it — M_min and λ_c over its vertices, σ sized so that the
+            worst vertex's parameter error is learnt within the run (docs/gain_design.md,
+            "Designing for a declared set"), δ̂(0) covering its motor deviations, Π holding
+            the hull of its α_ak.
+        delta_margin: δ̂(0) ≥ delta_margin × the declared set's motor deviations.
 
     Returns:
         The :class:`GainDesign` (gains, explanations, per-joint numbers, warnings).
@@ -329,17 +363,23 @@ def design_gains(
     L0, R0 = np.asarray(actuators.L0, float), np.asarray(actuators.R0, float)
     J0 = np.asarray(actuators.J0, float)
     delta = np.asarray(actuators.delta, float)
+    if declared is not None:  # δ̂(0) covers every declared motor, with the file's margin
+        delta = np.maximum(delta, delta_margin * np.asarray(declared.motor_deviation, float))
     u_lim = np.asarray(actuators.voltage_limit, float)
 
     # ---- the run: q_d(t) sampled over [0, T]
     T = duration if duration is not None else trajectory.duration
     if not (T is not None and math.isfinite(T) and T > 0):
         T = HORIZON
+    T_run = float(T)  # the run's own length: the declared set's errors are learnt within it
     T = max(float(T), HORIZON)  # the design is the trajectory's, not the run's length
     t = np.linspace(0.0, float(T), max(int(samples), 2))
     q_d, qd_dot, qd_ddot, _ = trajectory.evaluate(t)
     inertia = joint_inertia_range(robot, J0, q_d)
     M_min, M_max, coupling = inertia["M_min"], inertia["M_max"], inertia["coupling"]
+    if declared is not None:  # the lightest declared plant sets the fast pair's limit
+        M_min = np.minimum(M_min, np.asarray(declared.M_min, float))
+        coupling = max(coupling, float(declared.coupling))
     phi = np.asarray(regressor.phi_a(q_d, qd_dot, qd_ddot))  # (N, n, p)
     alpha0 = np.asarray(regressor.alpha_ak(robot, actuators.nominal()), float)
     I_ff = phi @ alpha0  # (N, n) [A]: the nominal current along q_d (eqs. (4), (5))
@@ -364,9 +404,9 @@ def design_gains(
     omega_e = R0 / L0
     omega = np.minimum(omega_Ts, omega_e)
     hf = g2 * (g2 + kappa)  # γ²(γ²+κ)
-    # the coupled fast mode, up to √λ_c above ω, must stay inside the stability limit (f = 1)
-    coupled_scale = min(1.0, 1.0 / (decay_fraction * coupling))
-    Gamma = coupled_scale * omega**2 * M_min / (KN0 * hf)
+    # the coupled fast mode (up to √λ_c above ω) is held inside the limit below, with σ
+    coupled_scale = 1.0
+    Gamma = omega**2 * M_min / (KN0 * hf)
     if "Gamma" in overrides:
         Gamma = np.broadcast_to(np.asarray(overrides["Gamma"], float), (n,)).copy()
     # ---- σ: λ_a,i = σ‖Φa,i‖²/(γ³Γ_i); the α̂ stiffness σK_N‖Φa,i‖² ≤ c_a K_N γ²Γ_i(γ²+κ)
@@ -375,10 +415,26 @@ def design_gains(
     sigma_need = lam_target * gamma**3 * Gamma / safe_phi  # per joint
     sigma_cap = adaptation_stiffness * Gamma * hf / safe_phi
     excited = phi_sq > 0
+    learn = None
+    if declared is not None and np.any(excited):
+        learn = _learning_need(
+            regressor, phi, alpha0, declared, gamma, kappa, Gamma, T_run, tracking_error
+        )
+        sigma_need = np.maximum(sigma_need, learn["k_need"] * gamma**3 * Gamma)
     if np.any(excited):
         sigma = float(min(np.max(sigma_need[excited]), np.min(sigma_cap[excited])))
     else:
         sigma = 0.0
+    if learn is not None and "sigma" not in overrides:
+        short = np.flatnonzero(
+            excited & (sigma * np.ones(n) < 0.999 * learn["k_need"] * gamma**3 * Gamma)
+        )
+        if short.size:
+            warnings.append(
+                "σ capped by the adaptation stiffness below what the declared set needs on "
+                f"{', '.join(names[i] for i in short)}: its worst parameter error may not be "
+                "learnt within the run"
+            )
     if "sigma" in overrides:
         sigma = float(overrides["sigma"])
     lam_a = sigma * phi_sq / (gamma**3 * Gamma)
@@ -389,26 +445,27 @@ def design_gains(
             f"λ_a = {fmt(lam_a[excited & (lam_a < lam_target)], 4)} 1/s < {lam_target:.3g} 1/s"
         )
 
-    # ---- the coupled fast mode with the adaptation stiffness: σK_N‖Φa,i‖² adds a_i =
-    # σ‖Φa,i‖²/(γ²Γ_i(γ²+κ)) of the fast-pair stiffness, so the coupled mode sits up to
-    # √(λ_c(1 + a_max)) above ω; s_c = min(1, 1/(f λ_c (1 + a_max))) keeps it inside the
-    # sampled-data limit. Γ and σ scale together (σ ∝ Γ by its formula): λ_a and a_i are kept.
-    stiff_ratio = np.where(excited, sigma * phi_sq / (Gamma * hf), 0.0)
-    a_max = float(np.max(stiff_ratio)) if stiff_ratio.size else 0.0
-    total_scale = min(1.0, 1.0 / (decay_fraction * coupling * (1.0 + a_max)))
-    if total_scale < coupled_scale and not ({"Gamma", "sigma"} & set(overrides)):
-        Gamma = Gamma * (total_scale / coupled_scale)
-        sigma = sigma * (total_scale / coupled_scale)
-        coupled_scale = total_scale
+    # ---- the coupled fast mode with the adaptation stiffness: along q_d the fast pairs are
+    # the modes of M(q) q̈ = −K(q) q, K = diag(K_N0,i (γ²Γ_i(γ²+κ) + σ‖Φa,i(q)‖²)) (Φa's rows
+    # have disjoint parameters, so the adaptation's stiffness σK_NΦaΦaᵀ is diagonal); the
+    # highest, ω_max, must stay inside the sampled-data limit ω_Ts²/f (the delay 3Ts/2 takes
+    # the whole decay γ there). Γ and σ scale together (σ ∝ Γ by its formula, so λ_a holds).
+    phi_sq_t = np.sum(phi**2, axis=2)  # (N, n) ‖Φa,i(q_d(t))‖²
+    light = float(np.max(inertia["M_min"] / M_min))  # ≥ 1 when a declared plant is lighter
+    omega_max_sq = light * max(
+        float(np.max(np.linalg.eigvals(np.linalg.solve(M, np.diag(K))).real))
+        for M, K in zip(inertia["M"], KN0 * (Gamma * hf + sigma * phi_sq_t), strict=True)
+    )
+    limit_sq = omega_Ts**2 / decay_fraction
+    total_scale = min(1.0, limit_sq / omega_max_sq) if omega_max_sq > 0 else 1.0
+    if total_scale < 1.0 and not ({"Gamma", "sigma"} & set(overrides)):
+        Gamma = Gamma * total_scale
+        sigma = sigma * total_scale
+        coupled_scale = coupled_scale * total_scale
         warnings.append(
-            f"Γ scaled by 1/(f·λ_c·(1 + a_max)) = {coupled_scale:.3g}: the inertia coupling "
-            f"λ_c = {coupling:.3g} and the adaptation stiffness a_max = {a_max:.3g} lift the "
-            "coupled fast mode above the per-joint ω (σ scaled alike: λ_a kept)"
-        )
-    elif coupled_scale < 1.0:
-        warnings.append(
-            f"Γ scaled by 1/(f·λ_c) = {coupled_scale:.3g}: the inertia coupling λ_c = "
-            f"{coupling:.3g} lifts the coupled fast mode √λ_c above the per-joint ω"
+            f"Γ and σ scaled by {total_scale:.3g}: the coupled fast mode with the adaptation "
+            f"stiffness reaches ω_max = {math.sqrt(omega_max_sq):.4g} rad/s > the sampled-data "
+            f"limit ω_Ts/√f = {math.sqrt(limit_sq):.4g} rad/s (λ_a kept)"
         )
     omega_at_min = np.sqrt(KN0 * Gamma * hf / M_min)
     omega_at_max = np.sqrt(KN0 * Gamma * hf / M_max)
@@ -441,6 +498,9 @@ def design_gains(
     # ---- Π, saturation
     margin = 2.0 * uncertainty
     saturate = bool(np.all(np.isfinite(u_lim)))
+    theta = None
+    if declared is not None:
+        theta = _declared_box(regressor, alpha0, margin, declared)
 
     gains: dict[str, Any] = {
         "kappa": kappa,
@@ -453,6 +513,8 @@ def design_gains(
         "saturate_voltage": saturate,
         "w_bar0": "zero_w",
     }
+    if theta is not None:
+        gains["theta_min"], gains["theta_max"] = (list(map(float, t)) for t in theta)
     for key, value in overrides.items():
         if key != "gamma":
             gains[key] = value
@@ -489,6 +551,14 @@ def design_gains(
         "slow_root": -slow,
         "fast_pair_decay": -(gamma - slow / 2.0),
     }
+    if learn is not None:  # the declared set: its worst error and the rate that learns it
+        joints["declared_static_error"] = learn["initial_error"] * (
+            learn_scale := np.asarray(learn["Gamma"], float) / Gamma
+        )
+        joints["declared_worst_vertex"] = learn["worst_vertex"]
+        joints["declared_adaptation_need"] = learn["k_need"]
+        joints["declared_adaptation_rate"] = sigma / (gamma**3 * Gamma)
+        del learn_scale
     expl = _explanations(
         gains,
         gamma=gamma,
@@ -521,6 +591,77 @@ def design_gains(
         overridden=tuple(k for k in overrides if k in gains or k == "gamma"),
         warnings=tuple(warnings),
     )
+
+
+#: The declared set's worst parameter error must leave at most this share of
+#: ``tracking_error`` (RMS q̃ over the run's last quarter) when the last quarter starts.
+LEARNT_SHARE = 0.25
+
+
+def _learning_need(regressor, phi, alpha0, declared, gamma, kappa, Gamma, T_run, e) -> dict:
+    """The adaptation rate k_i = σ/(γ³Γ_i) each joint needs to learn the declared set's worst
+    parameter error within the run (docs/gain_design.md, "Designing for a declared set").
+
+    With the adaptation slow against the q̃ loop, a parameter error α̃ leaves the static error
+    q̃_i = Φa,i α̃ / (γ²Γ_iκ) (I_d's deficit over the low-frequency current stiffness) and
+    (9) learns it as dα̃/dt = −k_i Φa,iᵀΦa,i α̃. Averaged over q_d (G_i = mean Φa,iᵀΦa,i,
+    eigenpairs λ_j, e_j), the RMS of q̃_i at time τ from the error d of a vertex is
+    √(Σ_j λ_j (e_jᵀd)² e^{−2k_iλ_jτ}) / (γ²Γ_iκ). k_i is the smallest rate that brings the
+    worst vertex below ``LEARNT_SHARE`` × e at τ = ¾·T_run (bisection on log k).
+    """
+    n = phi.shape[1]
+    tau = 0.75 * T_run
+    target = LEARNT_SHARE * e
+    k_need = np.zeros(n)
+    initial = np.zeros(n)
+    worst = [""] * n
+    for i, sl in enumerate(regressor.row_slices):
+        v = phi[:, i, sl]  # (N, m_i)
+        G = v.T @ v / v.shape[0]
+        lam, vec = np.linalg.eigh(G)
+        lam = np.maximum(lam, 0.0)
+        scale = gamma * gamma * Gamma[i] * kappa  # [A/rad]
+        for label, alpha_v in zip(declared.vertex_labels, declared.alpha_vertices, strict=True):
+            c2 = (vec.T @ (np.asarray(alpha_v, float)[sl] - alpha0[sl])) ** 2 * lam
+
+            def rms(k: float, c2=c2, lam=lam, scale=scale) -> float:
+                return math.sqrt(float(np.sum(c2 * np.exp(-2.0 * k * lam * tau)))) / scale
+
+            r0 = rms(0.0)
+            if r0 > initial[i]:
+                initial[i], worst[i] = r0, label
+            if r0 <= target:
+                continue
+            lo, hi = 0.0, 1.0
+            while rms(hi) > target and hi < 1e12:
+                lo, hi = hi, hi * 10.0
+            for _ in range(60):
+                mid = math.sqrt(lo * hi) if lo > 0 else hi / 10.0
+                lo, hi = (mid, hi) if rms(mid) > target else (lo, mid)
+                if hi / max(lo, 1e-300) < 1.01:
+                    break
+            k_need[i] = max(k_need[i], hi)
+    return {
+        "k_need": k_need,
+        "initial_error": initial,
+        "worst_vertex": worst,
+        "tau": tau,
+        "Gamma": Gamma.copy(),
+    }
+
+
+def _declared_box(regressor, alpha0, margin, declared) -> tuple[np.ndarray, np.ndarray]:
+    """Π = the design's box α̂(0) ± (margin·|α̂(0)| + floor) (floor: 0.1 × the row block's
+    max|α̂(0)|, :func:`~rledctl.control.hybrid.projection_set`) joined with the declared
+    hull widened by a quarter of its width and the floor on each side."""
+    floor = np.zeros_like(alpha0)
+    fallback = 0.1 * float(np.max(np.abs(alpha0), initial=0.0)) or 1.0
+    for sl in regressor.row_slices:
+        floor[sl] = 0.1 * float(np.max(np.abs(alpha0[sl]), initial=0.0)) or fallback
+    half = margin * np.abs(alpha0) + floor
+    lo, hi = np.asarray(declared.alpha_lo, float), np.asarray(declared.alpha_hi, float)
+    pad = 0.25 * (hi - lo) + floor
+    return np.minimum(alpha0 - half, lo - pad), np.maximum(alpha0 + half, hi + pad)
 
 
 def _check_overrides(overrides: Mapping[str, Any]) -> None:

@@ -158,6 +158,7 @@ class ActuatorSet:
         L_scale: Any = None,
         R_scale: Any = None,
         Ke_scale: Any = None,
+        KN_scale: Any = None,
     ) -> ActuatorSet:
         """A copy with the plant's true values replaced (scalar or (n,)) or scaled.
 
@@ -165,7 +166,7 @@ class ActuatorSet:
         ``delta`` are unchanged. Giving a value and its scale together is an error.
         """
         values = {"L": L, "R": R, "Ke": Ke, "KN": KN, "J": J}
-        scales = {"L": L_scale, "R": R_scale, "Ke": Ke_scale}
+        scales = {"L": L_scale, "R": R_scale, "Ke": Ke_scale, "KN": KN_scale}
         changes: dict[str, np.ndarray] = {}
         for name, value in values.items():
             scale = scales.get(name)

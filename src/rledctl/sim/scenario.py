@@ -170,7 +170,7 @@ class Scenario:
         regressor = _cached_regressor(robot)
         try:
             gains = _resolve_gains(
-                spec.controller, regressor, robot, actuators, trajectory, settings
+                spec.controller, regressor, robot, actuators, trajectory, settings, spec.uncertainty
             )
             controller = build_controller(
                 spec.controller.name,

@@ -34,8 +34,11 @@ from rledctl.sim.scenario_spec import (
 __all__ = ["robot_file_options"]
 
 
-def _resolve_gains(ctrl: ControllerSpec, regressor, robot, actuators, trajectory, settings):
-    """The gains mapping: as given, or ``design_gains`` for ``auto`` / ``{auto: true, ...}``."""
+def _resolve_gains(
+    ctrl: ControllerSpec, regressor, robot, actuators, trajectory, settings, uncertainty=None
+):
+    """The gains mapping: as given, or ``design_gains`` for ``auto`` / ``{auto: true, ...}``
+    (for the scenario's declared ``uncertainty`` when it has one: :mod:`rledctl.sim.uncertainty`)."""
     gains = ctrl.gains
     if isinstance(gains, str):
         if gains != "auto":
@@ -46,8 +49,12 @@ def _resolve_gains(ctrl: ControllerSpec, regressor, robot, actuators, trajectory
     if ctrl.name not in ("hybrid", "hybrid_fixed", "su1995"):
         raise ConfigError(f"gains: auto designs the hybrid gains, not those of '{ctrl.name}'")
     from rledctl.control.gain_design import design_gains
+    from rledctl.sim.uncertainty import declared_bounds
 
     overrides = {k: v for k, v in gains.items() if k not in ("auto", "velocity")}
+    declared = declared_bounds(
+        uncertainty, regressor, robot, actuators, trajectory, settings.duration
+    )
     design = design_gains(
         regressor,
         robot,
@@ -56,6 +63,7 @@ def _resolve_gains(ctrl: ControllerSpec, regressor, robot, actuators, trajectory
         settings.Ts,
         duration=settings.duration,
         overrides=overrides,
+        declared=declared,
     )
     return {**design.gains, **({"velocity": gains["velocity"]} if "velocity" in gains else {})}
 

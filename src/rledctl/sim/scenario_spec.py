@@ -36,6 +36,7 @@ __all__ = [
     "RobotSpec",
     "ScenarioSpec",
     "SimulationSpec",
+    "UncertaintySpec",
     "Vector",
 ]
 
@@ -78,6 +79,7 @@ class ElectricalSpec(_Strict):
     L_scale: Vector | None = None
     R_scale: Vector | None = None
     Ke_scale: Vector | None = None
+    KN_scale: Vector | None = None
     voltage_limit: Vector | None = None
     current_limit: Vector | None = None  # the drives' peak current rating [A] (checked)
 
@@ -151,6 +153,80 @@ class MeasurementSpec(_Strict):
     seed: int = 0
 
 
+def _range(value: list[float], what: str, positive: bool = True) -> list[float]:
+    if len(value) != 2 or not value[0] <= value[1] or (positive and value[0] <= 0) or value[0] < 0:
+        bound = "0 < low ≤ high" if positive else "0 ≤ low ≤ high"
+        raise ValueError(f"expected [low, high] with {bound}{what}, got {value}")
+    return [float(value[0]), float(value[1])]
+
+
+class PayloadRangeSpec(_Strict):
+    """``uncertainty.payload``: an unknown payload at ``frame``: its mass anywhere in
+    [low, high] [kg], its centre of mass anywhere in the box ``com_box`` (two opposite
+    corners [m] in the frame; default the point ``offset``), a solid sphere of ``radius``."""
+
+    mass: list[float]
+    frame: str
+    com_box: list[list[float]] | None = None
+    offset: list[float] = Field(default=[0.0, 0.0, 0.0], min_length=3, max_length=3)
+    radius: float = Field(default=0.0, ge=0)
+
+    @field_validator("mass")
+    @classmethod
+    def _mass(cls, value):
+        return _range(value, " [kg]", positive=False)
+
+    @field_validator("com_box")
+    @classmethod
+    def _box(cls, value):
+        if value is None:
+            return value
+        if len(value) != 2 or any(len(c) != 3 for c in value):
+            raise ValueError("expected two corners [[x, y, z], [x, y, z]] [m]")
+        lo = [min(a, b) for a, b in zip(*value, strict=True)]
+        hi = [max(a, b) for a, b in zip(*value, strict=True)]
+        return [lo, hi]
+
+
+class MotorRangeSpec(_Strict):
+    """``uncertainty.electrical``: each joint's true L, R, Ke, K_N anywhere in
+    [low, high] × its value in the actuator file (every joint on its own)."""
+
+    L_scale: list[float] | None = None
+    R_scale: list[float] | None = None
+    Ke_scale: list[float] | None = None
+    KN_scale: list[float] | None = None
+
+    @field_validator("L_scale", "R_scale", "Ke_scale", "KN_scale")
+    @classmethod
+    def _scales(cls, value, info):
+        return None if value is None else _range(value, " (× the actuator file's value)")
+
+
+class SensorSpec(_Strict):
+    """``uncertainty.measurement``: the sensors every sampled plant is measured with."""
+
+    encoder_counts: int | None = Field(default=None, ge=2)
+    current_noise_std: float | None = Field(default=None, ge=0)
+
+
+class UncertaintySpec(_Strict):
+    """``uncertainty``: what the user does not know about the plant (studies/uncertainty:
+    ``gains: auto`` designs for it, ``rledctl tune --robust`` and sweeps sample it)."""
+
+    payload: PayloadRangeSpec | None = None
+    inertia_scale: list[float] | None = None
+    electrical: MotorRangeSpec | None = None
+    measurement: SensorSpec | None = None
+    samples: int = Field(default=48, ge=1, le=10000)
+    seed: int = 0
+
+    @field_validator("inertia_scale")
+    @classmethod
+    def _inertia(cls, value):
+        return None if value is None else _range(value, " (× each link's inertial parameters)")
+
+
 class ScenarioSpec(_Strict):
     name: str = "scenario"
     robot: str | RobotSpec
@@ -161,6 +237,7 @@ class ScenarioSpec(_Strict):
     controller: ControllerSpec = ControllerSpec()
     simulation: SimulationSpec = SimulationSpec()
     measurement: MeasurementSpec = MeasurementSpec()
+    uncertainty: UncertaintySpec | None = None
 
     @field_validator("*", mode="after")
     @classmethod
@@ -173,7 +250,7 @@ class ScenarioSpec(_Strict):
 #: Which pydantic error to report first when a value fails several ways (a union's branches).
 _ERROR_RANK = {"extra_forbidden": 0, "finite_number": 1, "value_error": 2, "missing": 3}
 #: Union branch names pydantic puts in an error's location (not keys of the file).
-_UNION_BRANCHES = {"float", "int", "str", "bool", "RobotSpec", "PayloadSpec"}
+_UNION_BRANCHES = {"float", "int", "str", "bool", "RobotSpec", "PayloadSpec", "list[float]"}
 
 
 def _validate(data: dict, where: str) -> ScenarioSpec:

@@ -17,6 +17,8 @@
 - ``theorem_gamma``: Theorem 1) γ ≥ max{1, κ} (a warning: sufficient, not necessary);
 - ``alpha_hat0_in_pi``, ``alpha_true_in_pi``: α̂(0) ∈ Π and the true α_ak of eq. (5)
   (plant model with its payload/scaling, true K_N and J) ∈ Π, as the theorem assumes;
+  ``alpha_declared_in_pi`` (with an ``uncertainty`` section): the same at every vertex of the
+  declared set of plants (:mod:`rledctl.sim.uncertainty`);
 - ``delta_bounds``: the δ of eq. (16) cover the true deviations; δ̂(0) against δ;
 - ``current_resolution``, ``boundary_layer``: ρ·Ts/L per sample, ε ≥ ρTs/(2L)
   (DESIGN.md, "Discrete-time realisation"), ρ = δ̂(0)·(‖İ_p‖, ‖I_d‖, ‖q̇_d‖) of eq. (17);
@@ -389,10 +391,16 @@ def _groups(groups, names) -> str:
 RESOLUTION_FRACTION = 0.25  # warn when ρTs/L exceeds this fraction of the typical current
 
 
-def _hybrid_findings(setup: Setup, ctrl: HybridAdaptiveRobust, points: int) -> list[Finding]:
+def _hybrid_findings(
+    setup: Setup, ctrl: HybridAdaptiveRobust, points: int, uncertainty=None
+) -> list[Finding]:
+    from rledctl.sim.uncertainty import declared_bounds
+
     gains, reg, act = ctrl.gains, setup.regressor, setup.actuators
     n, Ts = setup.robot.n, setup.settings.Ts
-    out = [_gain_design_finding(setup, gains)]
+    s = setup.settings
+    declared = declared_bounds(uncertainty, reg, setup.robot, act, setup.trajectory, s.duration)
+    out = [_gain_design_finding(setup, gains, declared)]
     # Theorem 1)
     cond = theorem_conditions(gains)["conditions"]
     c1 = cond[0]
@@ -420,6 +428,8 @@ def _hybrid_findings(setup: Setup, ctrl: HybridAdaptiveRobust, points: int) -> l
             alpha0,
         )
     )
+    if declared is not None:
+        out.append(_declared_in_pi(declared, lo, hi, reg.parameter_names))
     out.append(_delta_finding(act, gains))
     # the current along the trajectory at q = q_d (w = 0, so İ_p = 0): in steady state
     # I_d ≈ I = K_N⁻¹(Φa α_a + τ_f(q̇_d)), what the true plant needs (eqs. (1), (4), (5))
@@ -439,14 +449,43 @@ def _hybrid_findings(setup: Setup, ctrl: HybridAdaptiveRobust, points: int) -> l
     return out
 
 
-def _gain_design_finding(setup: Setup, gains) -> Finding:
+def _declared_in_pi(declared, lo, hi, names) -> Finding:
+    """Every vertex of the declared set (``uncertainty``) has its α_ak inside Π: checked at
+    the vertices, not assumed (warn naming the vertex and the parameter if not)."""
+    width = np.where(hi > lo, hi - lo, 1.0)
+    worst = (math.inf, "", 0)
+    for label, alpha in zip(declared.vertex_labels, declared.alpha_vertices, strict=True):
+        margin = np.minimum(alpha - lo, hi - alpha) / width
+        i = int(np.argmin(margin))
+        if margin[i] < worst[0]:
+            worst = (float(margin[i]), label, i)
+    m, label, i = worst
+    count = len(declared.vertex_labels)
+    inside = m >= 0.0
+    msg = (
+        f"the declared set's {count} vertices have α_ak {'∈' if inside else '∉'} Π; nearest a "
+        f"bound: {label}, [{i}] '{names[i]}' (margin {m:+.2f} of the width)"
+    )
+    if not inside:
+        msg += ": widen Π (gains: auto designs Π around the declared hull)"
+    details = {"vertices": list(declared.vertex_labels)}
+    return Finding("alpha_declared_in_pi", "pass" if inside else "warn", m, 0.0, msg, details)
+
+
+def _gain_design_finding(setup: Setup, gains, declared=None) -> Finding:
     """The ``gains: auto`` design (control/gain_design.py) against the gains used: each
     gain it would change, with its value, the given one and the design's formula."""
     from rledctl.control.gain_design import DESIGNED, design_gains
 
     s = setup.settings
     d = design_gains(
-        setup.regressor, setup.robot, setup.actuators, setup.trajectory, s.Ts, duration=s.duration
+        setup.regressor,
+        setup.robot,
+        setup.actuators,
+        setup.trajectory,
+        s.Ts,
+        duration=s.duration,
+        declared=declared,
     )
     used = gains.to_dict()
     used["gamma_sq"] = gains.gamma_sq
@@ -598,10 +637,18 @@ def _peak_finding(setup: Setup, gains, n: int) -> Finding:
 def _stability_findings(setup, ctrl, alpha_true, t_pts, rho_pts) -> list[Finding]:
     """The eigenvalues of ``sampled_data_eigenvalues`` as findings.
 
-    ``stability_electrics`` fails only when the relay cannot hold the loop: the perfect-current
-    model is unstable too, or model (b) is unstable at every relay gain of
-    :data:`~rledctl.studies.stability.RELAY_GAINS` within reach. Unstable at the deadbeat gain
-    L/Ts alone, it warns (:func:`_relay_verdict`).
+    A finding fails (predicts divergence) only for an instability nothing bounds; what the
+    nonlinearities of the law bound is a warning that says it is conservative (measured on the
+    corpus of ``benchmarks/bench_check_agreement.py``):
+
+    - model (b) unstable at the relay's deadbeat gain L/Ts but stable at a gain of its
+      chattering range (:data:`~rledctl.studies.stability.RELAY_GAINS`) with the
+      perfect-current loop stable: the relay holds a small limit cycle (:func:`_relay_verdict`);
+    - unstable only through the adaptation (the loop with σ = η = 0 is stable): the extra
+      stiffness σΦaΦaᵀ of (9) drives the mode, and the projection Π bounds α̂;
+    - unstable with the adaptation frozen but the law saturating its voltage: held in a limit
+      cycle by the supply and the relay (the run is bounded; it may not converge);
+    - otherwise (no voltage saturation): fail, the run diverges.
     """
     Ts = setup.settings.Ts
     L = np.asarray(setup.actuators.L, float)
@@ -631,7 +678,49 @@ def _stability_findings(setup, ctrl, alpha_true, t_pts, rho_pts) -> list[Finding
     )
     if electrics.level == "fail":
         electrics = _relay_verdict(electrics, results["electrics"], perfect, Ts)
-    return [perfect, electrics]
+    if "fail" not in (perfect.level, electrics.level):
+        return [perfect, electrics]
+    # what bounds the instability: the projection (adaptation-driven), or the supply
+    from rledctl.control.gains import with_adaptation_off
+
+    frozen_law = type(ctrl)(
+        ctrl.regressor, ctrl.actuators, with_adaptation_off(ctrl.gains), ctrl.trajectory, ctrl.Ts
+    )
+    models = ("perfect_current", "electrics")
+    frozen = sampled_data_eigenvalues(setup, frozen_law, alpha_true, t_pts, rho_pts, models)
+    frozen_z = {m: max(r["max_abs_z"] for r in frozen[m]) for m in models}
+    limit = np.asarray(setup.actuators.voltage_limit, float)
+    saturated = bool(ctrl.gains.saturate_voltage and np.all(np.isfinite(limit)))
+    out = []
+    for f, model in ((perfect, "perfect_current"), (electrics, "electrics")):
+        if f.level != "fail":
+            out.append(f)
+            continue
+        details = {**f.details, "max_abs_z_adaptation_frozen": frozen_z[model]}
+        head = f.message.removeprefix(f"unstable at Ts = {Ts:g} s: ")
+        if frozen_z[model] < 1.0:
+            msg = (
+                f"marginal at Ts = {Ts:g} s, not a prediction of divergence: {head}; with the "
+                f"adaptation frozen (σ = η = 0) max|z| = {frozen_z[model]:.7g} < 1: the "
+                "adaptation's stiffness σΦaΦaᵀ of (9) drives the mode and the projection Π "
+                "bounds α̂, so expect a limit cycle (a conservative warning: lower σ for margin)"
+            )
+            out.append(replace(f, level="warn", message=msg, details=details))
+        elif saturated:
+            msg = (
+                f"unstable small-signal loop at Ts = {Ts:g} s, held by the voltage limit: {head}; "
+                f"with the adaptation frozen max|z| = {frozen_z[model]:.7g}: the law's voltage "
+                "saturation and the relay bound it in a limit cycle (bounded, it may not "
+                "converge; without saturate_voltage it would diverge): lower Γ, κ or Ts"
+            )
+            out.append(replace(f, level="warn", message=msg, details=details))
+        else:
+            msg = f.message + (
+                f"; with the adaptation frozen max|z| = {frozen_z[model]:.7g} and no voltage "
+                "saturation: nothing bounds the growth, the run diverges"
+            )
+            out.append(replace(f, message=msg, details=details))
+    return out
 
 
 def _relay_verdict(finding: Finding, res, perfect: Finding, Ts: float) -> Finding:
@@ -761,7 +850,7 @@ def check_scenario(scenario_or_path: Scenario | str | Path, points: int = 12) ->
     findings.append(_accuracy_finding(setup))
     ctrl = setup.controller
     if isinstance(ctrl, HybridAdaptiveRobust):
-        findings += _hybrid_findings(setup, ctrl, max(1, int(points)))
+        findings += _hybrid_findings(setup, ctrl, max(1, int(points)), scenario.spec.uncertainty)
     else:
         findings.append(
             Finding(
@@ -785,6 +874,7 @@ def check_scenario(scenario_or_path: Scenario | str | Path, points: int = 12) ->
                 "theorem_gamma",
                 "alpha_hat0_in_pi",
                 "alpha_true_in_pi",
+                "alpha_declared_in_pi",
                 "delta_bounds",
                 "current_resolution",
                 "boundary_layer",

@@ -1,0 +1,69 @@
+"""`rledctl check`'s verdict against 10 s compiled runs over a corpus; results/check_agreement.json.
+
+Usage (from the repository root):
+
+    .venv/bin/python benchmarks/bench_check_agreement.py            # the full corpus (~50 runs)
+    .venv/bin/python benchmarks/bench_check_agreement.py --quick    # 6 cases
+
+The corpus and the classification are rledctl.bench.check_agreement (zoo arms, arms outside
+the zoo, perturbed plants, deliberately bad gains). Goals (issue 21): no divergence predicted
+for a run that converges, ≥ 90 % of the diverged runs predicted, no gains: auto design
+failing its own check. Prints one Markdown row per case and the confusion matrix.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import tempfile
+from pathlib import Path
+
+from rledctl.bench.check_agreement import corpus, run_agreement
+from rledctl.bench.core import machine_info
+from rledctl.formats import format_value as fmt
+from rledctl.formats import jsonable
+
+RESULTS = Path(__file__).resolve().parent / "results" / "check_agreement.json"
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="the small corpus (6 cases)")
+    parser.add_argument("--out", type=Path, default=RESULTS, help=f"default {RESULTS}")
+    args = parser.parse_args(argv)
+    with tempfile.TemporaryDirectory() as work:
+        cases = corpus(Path(work), quick=args.quick)
+        out = run_agreement(cases, say=lambda s: print(s, file=sys.stderr))
+    head = "| case | kind | check (a) / (b) max\\|z\\| | levels | predicts | run | RMS q̃ last ¼ |"
+    print(head)
+    print("|---|---|---|---|---|---|---|")
+    for r in out["rows"]:
+        print(
+            f"| {r['case']} | {r['kind']} | {r['max_abs_z_perfect']:.7f} / "
+            f"{r['max_abs_z_electrics']:.7f} | {r['perfect_level']}/{r['electrics_level']} | "
+            f"{'diverges' if r['predicts_divergence'] else '-'} | {r['outcome']} | "
+            f"{fmt(r.get('rms_last_quarter'))} |"
+        )
+    c = out["confusion"]
+    print()
+    kinds = list(next(iter(c["table"].values())))
+    print("| check \\ run | " + " | ".join(kinds) + " |")
+    print("|---|" + "---|" * len(kinds))
+    for pred, counts in c["table"].items():
+        print(f"| {pred} | " + " | ".join(str(counts[k]) for k in counts) + " |")
+    print(
+        f"\n{c['runs']} runs; {c['diverged_predicted']}/{c['diverged']} diverged runs predicted "
+        f"({100 * c['recall']:.0f} %, goal ≥ 90 %); divergence predicted for converged runs: "
+        f"{c['false_divergence_on_converged'] or 'none'} (goal none); auto designs failing "
+        f"their check: {c['auto_designs_failing_check'] or 'none'}; missed: "
+        f"{c['missed'] or 'none'}; {out['timings']['total_s']:.0f} s"
+    )
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(json.dumps(jsonable({"machine": machine_info(), **out}), indent=2) + "\n")
+    print(f"written {args.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

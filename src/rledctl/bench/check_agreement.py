@@ -1,0 +1,402 @@
+"""Does ``rledctl check`` agree with the run? Its verdict against 10 s compiled runs.
+
+A corpus of scenarios (:func:`corpus`) — zoo arms with ``init``'s actuators and ``gains:
+auto``, arms outside the zoo (the xacro test arm with and without its gripper and payload,
+the MJCF test arm, synthetic random URDFs, and pybullet's Panda, iiwa and xArm6 URDFs when
+``pybullet_data`` is installed), perturbed plants (payloads, inertia and motor deviations
+the controller does not know), the paper's two-link cases, and deliberately bad gains that
+should diverge (κ × 20, Γ × 20, σ × 1000, Ts × 10, a lowered rotor inertia) or that only
+look bad (a boundary layer thinner than the relay's chatter) — is checked
+(:func:`~rledctl.studies.check.check_scenario`, and ``quick_check`` as ``simulate`` runs it)
+and run (:func:`~rledctl.sim.ensemble.simulate_many`, compiled). :func:`run_agreement`
+returns one row per case and the confusion matrix of the prediction
+
+- *predicts divergence*: ``stability_perfect_current`` or ``stability_electrics`` fails
+  (what makes ``simulate`` print "check predicts divergence")
+
+against the outcome
+
+- *diverged*: the run stopped (status ``diverged``);
+- *converged*: bounded, last-quarter RMS q̃ (max over joints) below
+  :data:`~rledctl.studies.sweep.CONVERGED_RMS` and ≥
+  :data:`~rledctl.studies.sweep.CONVERGED_RATIO` × below the first second's;
+- *bounded*: neither.
+
+Goals (issue 21): no divergence predicted for a run that converges; ≥ 90 % of the diverged
+runs predicted; no ``gains: auto`` design (unperturbed plant) failing its own check.
+``benchmarks/bench_check_agreement.py`` runs it and writes the table.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+__all__ = ["Case", "corpus", "confusion", "run_agreement"]
+
+_ROOT = Path(__file__).resolve().parents[3]
+
+#: pybullet's Panda URDF: the fingers are mimic joints, locked.
+PANDA_FINGERS = ["panda_finger_joint1", "panda_finger_joint2"]
+
+
+@dataclass(frozen=True)
+class Case:
+    """One scenario of the corpus: ``kind`` is ``auto`` (gains: auto on the nominal plant),
+    ``perturbed`` (auto gains, a plant the controller does not know), ``explicit`` (a
+    scenario's own gains) or ``bad`` (gains or timing made bad on purpose)."""
+
+    name: str
+    kind: str
+    scenario: Any
+    note: str = ""
+
+
+def _init(source: str, out: Path, **kw) -> Any:
+    """``rledctl init`` into ``out`` and its scenario (10 s)."""
+    from rledctl.sim.scenario import load_scenario
+    from rledctl.studies.sizing import init_robot
+
+    res = init_robot(source, out, **kw)
+    return load_scenario(res["scenario"]).with_updates(simulation={"duration": 10.0})
+
+
+def _explicit(scenario) -> dict[str, Any]:
+    """The scenario's gains as numbers (auto resolved)."""
+    setup = scenario.build()
+    g = setup.controller.gains.to_dict()
+    g["gamma_sq"] = setup.controller.gains.gamma_sq
+    g.pop("gamma", None)
+    return {k: v for k, v in g.items() if v is not None}
+
+
+def _with_gains(scenario, **changes: Callable[[Any], Any] | Any):
+    """The scenario with its (resolved) gains changed: a value, or a function of the old."""
+    g = _explicit(scenario)
+    for k, v in changes.items():
+        g[k] = v(g.get(k)) if callable(v) else v
+    return scenario.with_updates(controller={"name": "hybrid", "gains": g})
+
+
+def _scaled(factor: float) -> Callable[[Any], Any]:
+    def f(value):
+        if isinstance(value, (list, tuple)):
+            return [float(x) * factor for x in value]
+        return float(value) * factor
+
+    return f
+
+
+def random_arm_urdf(path: Path, seed: int, links: int) -> Path:
+    """A serial arm with random lengths, masses, inertias, centre-of-mass offsets and axes."""
+    rng = np.random.default_rng(seed)
+    parts = [f'<robot name="random_arm_{seed}">', '<link name="base"/>']
+    parent, prev = "base", 0.1
+    axes = ("0 0 1", "0 1 0", "1 0 0")
+    for i in range(links):
+        m = rng.uniform(0.4, 4.0)
+        ln = rng.uniform(0.15, 0.5)
+        r = rng.uniform(0.03, 0.07)
+        ixx = m * (3 * r * r + ln * ln) / 12
+        izz = m * r * r / 2
+        c = rng.uniform(-0.02, 0.02, 2)
+        axis = axes[0] if i == 0 else axes[1 + (i + seed) % 2]
+        parts += [
+            f'<link name="l{i}"><inertial><origin xyz="{c[0]:.4f} {c[1]:.4f} {ln / 2:.4f}"/>'
+            f'<mass value="{m:.4f}"/><inertia ixx="{ixx:.5f}" iyy="{ixx + 0.5 * izz:.5f}" '
+            f'izz="{izz:.5f}" ixy="{0.01 * ixx:.6f}" ixz="0" iyz="0"/></inertial></link>',
+            f'<joint name="j{i}" type="revolute"><parent link="{parent}"/><child link="l{i}"/>'
+            f'<origin xyz="0 0 {prev:.4f}"/><axis xyz="{axis}"/>'
+            '<limit lower="-2.6" upper="2.6" effort="80" velocity="2.5"/></joint>',
+        ]
+        parent, prev = f"l{i}", ln
+    parts.append(
+        f'<link name="tool"/><joint name="tool_mount" type="fixed"><parent link="{parent}"/>'
+        f'<child link="tool"/><origin xyz="0 0 {prev:.4f}"/></joint>'
+    )
+    parts.append("</robot>")
+    path.write_text("\n".join(parts))
+    return path
+
+
+def corpus(work: Path, quick: bool = False) -> list[Case]:
+    """The cases (module docstring), their init files written under ``work``.
+
+    ``quick``: a small corpus (the xacro arm's auto design and three bad variants, the paper
+    case and a thin boundary layer) for a slow test.
+    """
+    from rledctl.sim.scenario import load_scenario
+
+    work = Path(work)
+    configs = _ROOT / "configs"
+    data = _ROOT / "tests" / "data"
+    xacro = data / "xacro" / "ws" / "src" / "demo_arm_description" / "urdf"
+    arm = xacro / "demo_arm.urdf.xacro"
+    gripper = {"payload_mass": "0.8", "with_gripper": "true"}
+    extra = [str(data / "xacro" / "extra")]
+    cases: list[Case] = []
+
+    def add(name, kind, scenario, note=""):
+        cases.append(Case(name, kind, scenario, note))
+
+    paper = load_scenario(configs / "two_link_paper.yaml").with_updates(
+        simulation={"duration": 10.0}
+    )
+    practical = load_scenario(configs / "two_link_practical.yaml").with_updates(
+        simulation={"duration": 10.0}
+    )
+    grip = _init(str(arm), work / "demo_arm_grip", xacro_args=gripper, package_paths=extra)
+    add("demo_arm+gripper+0.8kg", "auto", grip, "xacro, not in the zoo")
+    add("paper", "explicit", paper, "configs/two_link_paper.yaml")
+    add("practical ε=0.1 A", "bad", _with_gains(practical, boundary_layer=0.1), "thin layer")
+    add("demo_arm+gripper κ×20", "bad", _with_gains(grip, kappa=_scaled(20.0)))
+    add("demo_arm+gripper Γ×20", "bad", _with_gains(grip, Gamma=_scaled(20.0)))
+    add(
+        "demo_arm+gripper Ts×10",
+        "bad",
+        grip.with_updates(simulation={"Ts": 1e-3}),
+        "auto at Ts = 1e-3 s",
+    )
+    if quick:
+        return cases
+
+    # ---- zoo arms: configs/ scenarios, or init's actuators
+    zoo = {}
+    for name in ("ur5", "panda", "kinova", "z1", "double_pendulum"):
+        sc = load_scenario(configs / f"{name}.yaml").with_updates(simulation={"duration": 10.0})
+        zoo[name] = sc
+        plant = sc.spec.plant
+        kind = "perturbed" if plant.payload or plant.inertia_scale != 1.0 else "auto"
+        add(name, kind, sc, f"configs/{name}.yaml")
+    inits = {}
+    for name in ("ur3", "ur10", "xarm7", "bravo7_no_ee", "asr_twodof"):
+        inits[name] = _init(name, work / name)
+        add(f"{name} (init)", "auto", inits[name])
+    # ---- arms outside the zoo
+    add("demo_arm (init)", "auto", _init(str(arm), work / "demo_arm"), "xacro")
+    add(
+        "ur5_motors.xml (init)",
+        "auto",
+        _init(str(data / "mjcf" / "ur5_motors.xml"), work / "mjcf"),
+        "MJCF",
+    )
+    add(
+        "skew_prismatic (init)",
+        "auto",
+        _init(str(data / "skew_prismatic.urdf"), work / "skew"),
+        "prismatic joints",
+    )
+    randoms = {}
+    for seed, links in ((1, 3), (2, 5), (5, 6)):
+        urdf = random_arm_urdf(work / f"random_{seed}.urdf", seed, links)
+        randoms[seed] = _init(str(urdf), work / f"random_{seed}")
+        add(f"random_{seed} ({links} links, init)", "auto", randoms[seed], "synthetic URDF")
+    try:
+        import pybullet_data
+    except ImportError:
+        pybullet_data = None
+    if pybullet_data is not None:
+        from rledctl.errors import RledError
+
+        pb = Path(pybullet_data.getDataPath())
+        for name, rel, kw in (
+            ("panda", "franka_panda/panda.urdf", {"locked": PANDA_FINGERS}),
+            ("kuka iiwa", "kuka_iiwa/model.urdf", {}),
+            ("xarm6", "xarm/xarm6_robot.urdf", {}),  # refused: an inertia no body has
+        ):
+            try:
+                sc = _init(str(pb / rel), work / f"pb_{name.replace(' ', '_')}", **kw)
+            except RledError:
+                continue
+            add(f"pybullet {name} (init)", "auto", sc, "pybullet_data")
+    # ---- perturbed plants: auto gains designed for the nominal model
+    ur10, xarm7 = inits["ur10"], inits["xarm7"]
+    add(
+        "ur10 + 5 kg payload",
+        "perturbed",
+        ur10.with_updates(plant={"payload": {"mass": 5.0, "frame": "tool0"}}),
+    )
+    add(
+        "xarm7 + 2 kg, inertia ×1.3",
+        "perturbed",
+        xarm7.with_updates(
+            plant={"inertia_scale": 1.3, "payload": {"mass": 2.0, "frame": "link7"}}
+        ),
+    )
+    add(
+        "random_2 L×1.2 R×0.8 Ke×1.2",
+        "perturbed",
+        randoms[2].with_updates(
+            plant={"electrical": {"L_scale": 1.2, "R_scale": 0.8, "Ke_scale": 1.2}}
+        ),
+    )
+    add(
+        "demo_arm+gripper inertia ×0.7",
+        "perturbed",
+        grip.with_updates(plant={"inertia_scale": 0.7}),
+    )
+    add("practical", "explicit", practical, "configs/two_link_practical.yaml")
+    # ---- bad gains and timing
+    for base_name, base in (("ur5", zoo["ur5"]), ("xarm7", xarm7), ("random_2", randoms[2])):
+        add(f"{base_name} Γ×20", "bad", _with_gains(base, Gamma=_scaled(20.0)))
+        add(f"{base_name} κ×20", "bad", _with_gains(base, kappa=_scaled(20.0)))
+    add("ur10 σ×1000", "bad", _with_gains(ur10, sigma=_scaled(1000.0)))
+    add("bravo7 Γ×5", "bad", _with_gains(inits["bravo7_no_ee"], Gamma=_scaled(5.0)))
+    add("z1 Ts×10", "bad", zoo["z1"].with_updates(simulation={"Ts": 1e-3}), "auto at 1e-3 s")
+    add("random_1 Ts×10", "bad", randoms[1].with_updates(simulation={"Ts": 1e-3}))
+    add(
+        "paper J = 0.05",
+        "bad",
+        paper.with_updates(plant={"electrical": {"J": 0.05}}),
+        "rotor inertia lowered under the paper's gains",
+    )
+    add("paper Ts = 2e-3", "bad", paper.with_updates(simulation={"Ts": 2e-3}))
+    add("ur10 ε = 1e-4 A", "bad", _with_gains(ur10, boundary_layer=1e-4), "thin layer")
+    add("panda Γ×3", "bad", _with_gains(zoo["panda"], Gamma=_scaled(3.0)))
+    for f in (2.0, 5.0):
+        add(f"demo_arm+gripper Γ×{f:g}", "bad", _with_gains(grip, Gamma=_scaled(f)))
+        add(f"ur10 Γ×{f:g}", "bad", _with_gains(ur10, Gamma=_scaled(f)))
+    # the gains designed for Ts = 1e-4 s run at Ts = 1e-3 s
+    for base_name, base in (("demo_arm+gripper", grip), ("ur5", zoo["ur5"])):
+        g = _explicit(base)
+        for sat in (True, False):
+            sc = base.with_updates(
+                controller={"name": "hybrid", "gains": {**g, "saturate_voltage": sat}},
+                simulation={"Ts": 1e-3},
+            )
+            add(
+                f"{base_name} gains of 1e-4 s at Ts = 1e-3 s{'' if sat else ', no saturation'}",
+                "bad",
+                sc,
+            )
+    # without the voltage saturation of gains: auto nothing bounds an unstable loop
+    unsat = {"saturate_voltage": False}
+    for base_name, base in (
+        ("demo_arm+gripper", grip),
+        ("ur5", zoo["ur5"]),
+        ("random_2", randoms[2]),
+        ("xarm7", xarm7),
+    ):
+        for label, change in (
+            ("κ×20", {"kappa": _scaled(20.0)}),
+            ("Γ×5", {"Gamma": _scaled(5.0)}),
+            ("Γ×20", {"Gamma": _scaled(20.0)}),
+            ("σ×10", {"sigma": _scaled(10.0)}),
+        ):
+            add(f"{base_name} {label}, no saturation", "bad", _with_gains(base, **change, **unsat))
+    add(
+        "z1 Ts×10, no saturation",
+        "bad",
+        _with_gains(zoo["z1"], **unsat).with_updates(simulation={"Ts": 1e-3}),
+    )
+    add("demo_arm+gripper κ×5", "bad", _with_gains(grip, kappa=_scaled(5.0)))
+    add("ur5 σ×10", "bad", _with_gains(zoo["ur5"], sigma=_scaled(10.0)))
+    return cases
+
+
+def _outcome(result, limit: np.ndarray) -> tuple[str, dict[str, Any]]:
+    from rledctl.studies.sweep import CONVERGED_RATIO, CONVERGED_RMS
+
+    if isinstance(result, Exception):
+        from rledctl.errors import DivergenceError
+
+        if isinstance(result, DivergenceError):
+            return "diverged", {"cause": str(result)}
+        return "error", {"cause": f"{type(result).__name__}: {result}"}
+    m = result.metrics
+    if m["status"] != "ok":
+        div = result.info.get("divergence") or {}
+        return "diverged", {"cause": div.get("cause"), "t_end": m["t_end"]}
+    last = max(m["rms_q_tilde_last_quarter"])
+    first = max(m["rms_q_tilde_first_second"])
+    conv = last < CONVERGED_RMS and first >= CONVERGED_RATIO * last
+    info = {
+        "rms_last_quarter": last,
+        "rms_first_second": first,
+        "max_abs_u": m["max_abs_u_overall"],
+    }
+    return ("converged" if conv else "bounded"), info
+
+
+def run_agreement(cases: list[Case], say: Callable[[str], None] | None = None) -> dict[str, Any]:
+    """Check and run every case; the rows and :func:`confusion` (module docstring)."""
+    from rledctl.sim.ensemble import simulate_many
+    from rledctl.studies.check import check_scenario, quick_check
+
+    say = say or (lambda _m: None)
+    rows: list[dict[str, Any]] = []
+    limits: list[np.ndarray] = []
+    t0 = time.perf_counter()
+    for c in cases:
+        say(f"check {c.name}")
+        t = time.perf_counter()
+        report = check_scenario(c.scenario)
+        levels = {f.name: f.level for f in report.findings}
+        stab = {k: report.finding(k) for k in ("stability_perfect_current", "stability_electrics")}
+        setup = c.scenario.build()
+        quick = quick_check(setup)
+        limits.append(
+            np.broadcast_to(np.asarray(setup.actuators.voltage_limit, float), (setup.robot.n,))
+        )
+        rows.append(
+            {
+                "case": c.name,
+                "kind": c.kind,
+                "note": c.note,
+                "predicts_divergence": any(f.level == "fail" for f in stab.values()),
+                "quick_check_predicts": any("max|z|" in line for line in quick),
+                "check_ok": report.ok,
+                "failed": [k for k, v in levels.items() if v == "fail"],
+                "warned": [k for k, v in levels.items() if v == "warn"],
+                "max_abs_z_perfect": stab["stability_perfect_current"].value,
+                "max_abs_z_electrics": stab["stability_electrics"].value,
+                "electrics_level": stab["stability_electrics"].level,
+                "perfect_level": stab["stability_perfect_current"].level,
+                "check_s": time.perf_counter() - t,
+            }
+        )
+    say(f"running {len(cases)} scenarios (compiled, ensembles where they share a structure)")
+    t = time.perf_counter()
+    results = simulate_many([c.scenario for c in cases])
+    run_s = time.perf_counter() - t
+    for row, res, limit in zip(rows, results, limits, strict=True):
+        outcome, info = _outcome(res, limit)
+        row.update(outcome=outcome, **info)
+    return {
+        "rows": rows,
+        "confusion": confusion(rows),
+        "timings": {"total_s": time.perf_counter() - t0, "runs_s": run_s},
+    }
+
+
+def confusion(rows: list[dict[str, Any]]) -> dict[str, Any]:
+    """Counts of (predicts divergence, outcome), and the goals' numbers."""
+    table = {
+        pred: {o: 0 for o in ("converged", "bounded", "saturated", "diverged", "error")}
+        for pred in ("predicts divergence", "no divergence predicted")
+    }
+    for r in rows:
+        pred = "predicts divergence" if r["predicts_divergence"] else "no divergence predicted"
+        table[pred][r["outcome"]] += 1
+    diverged = [r for r in rows if r["outcome"] in ("diverged", "saturated")]
+    predicted = [r for r in diverged if r["predicts_divergence"]]
+    false_alarms = [
+        r["case"] for r in rows if r["predicts_divergence"] and r["outcome"] == "converged"
+    ]
+    auto_failing = [r["case"] for r in rows if r["kind"] == "auto" and not r["check_ok"]]
+    return {
+        "table": table,
+        "runs": len(rows),
+        "diverged": len(diverged),
+        "diverged_predicted": len(predicted),
+        "recall": len(predicted) / len(diverged) if diverged else math.nan,
+        "false_divergence_on_converged": false_alarms,
+        "auto_designs_failing_check": auto_failing,
+        "missed": [r["case"] for r in diverged if not r["predicts_divergence"]],
+    }
