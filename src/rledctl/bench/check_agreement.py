@@ -11,8 +11,8 @@ look bad (a boundary layer thinner than the relay's chatter) — is checked
 and run (:func:`~rledctl.sim.ensemble.simulate_many`, compiled). :func:`run_agreement`
 returns one row per case and the confusion matrix of the prediction
 
-- *predicts divergence*: ``stability_perfect_current`` or ``stability_electrics`` fails
-  (what makes ``simulate`` print "check predicts divergence")
+- *predicts divergence*: ``stability_perfect_current``, ``stability_electrics`` or
+  ``peak_current`` fails (what makes ``simulate`` print "check predicts divergence")
 
 against the outcome
 
@@ -338,7 +338,10 @@ def run_agreement(cases: list[Case], say: Callable[[str], None] | None = None) -
         t = time.perf_counter()
         report = check_scenario(c.scenario)
         levels = {f.name: f.level for f in report.findings}
-        stab = {k: report.finding(k) for k in ("stability_perfect_current", "stability_electrics")}
+        stab = {
+            k: report.finding(k)
+            for k in ("stability_perfect_current", "stability_electrics", "peak_current")
+        }
         setup = c.scenario.build()
         quick = quick_check(setup)
         limits.append(
@@ -350,7 +353,9 @@ def run_agreement(cases: list[Case], say: Callable[[str], None] | None = None) -
                 "kind": c.kind,
                 "note": c.note,
                 "predicts_divergence": any(f.level == "fail" for f in stab.values()),
-                "quick_check_predicts": any("max|z|" in line for line in quick),
+                "quick_check_predicts": any(
+                    line.startswith(("stability", "peak_current")) for line in quick
+                ),
                 "check_ok": report.ok,
                 "failed": [k for k, v in levels.items() if v == "fail"],
                 "warned": [k for k, v in levels.items() if v == "warn"],

@@ -300,7 +300,6 @@ def design_gains(
     samples: int = 200,
     overrides: Mapping[str, Any] | None = None,
     declared: UncertaintyBounds | None = None,
-    delta_margin: float = 1.5,
 ) -> GainDesign:
     """Every gain of eqs. (6)–(20) from the nominal model, the actuators and Ts.
 
@@ -329,9 +328,8 @@ def design_gains(
         declared: the declared set of plants (:class:`UncertaintyBounds`): the design then
             holds for every plant of it — M_min and λ_c over its vertices, σ sized so that the
             worst vertex's parameter error is learnt within the run (docs/gain_design.md,
-            "Designing for a declared set"), δ̂(0) covering its motor deviations, Π holding
-            the hull of its α_ak.
-        delta_margin: δ̂(0) ≥ delta_margin × the declared set's motor deviations.
+            "Designing for a declared set"), Π holding the hull of its α_ak; δ̂(0) stays the
+            actuator file's δ (a larger relay amplitude costs more chatter than it buys).
 
     Returns:
         The :class:`GainDesign` (gains, explanations, per-joint numbers, warnings).
@@ -363,8 +361,6 @@ def design_gains(
     L0, R0 = np.asarray(actuators.L0, float), np.asarray(actuators.R0, float)
     J0 = np.asarray(actuators.J0, float)
     delta = np.asarray(actuators.delta, float)
-    if declared is not None:  # δ̂(0) covers every declared motor, with the file's margin
-        delta = np.maximum(delta, delta_margin * np.asarray(declared.motor_deviation, float))
     u_lim = np.asarray(actuators.voltage_limit, float)
 
     # ---- the run: q_d(t) sampled over [0, T]

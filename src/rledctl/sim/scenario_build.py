@@ -38,7 +38,7 @@ def _resolve_gains(
     ctrl: ControllerSpec, regressor, robot, actuators, trajectory, settings, uncertainty=None
 ):
     """The gains mapping: as given, or ``design_gains`` for ``auto`` / ``{auto: true, ...}``
-    (for the scenario's declared ``uncertainty`` when it has one: :mod:`rledctl.sim.uncertainty`)."""
+    (for the declared ``uncertainty`` if any: :mod:`rledctl.sim.uncertainty`)."""
     gains = ctrl.gains
     if isinstance(gains, str):
         if gains != "auto":

@@ -48,6 +48,7 @@ __all__ = [
     "PlantSample",
     "declared_bounds",
     "design_bounds",
+    "sweep_axes",
     "MOTOR_VALUES",
 ]
 
@@ -416,3 +417,45 @@ def declared_bounds(
     T = max(float(duration), HORIZON)
     q = trajectory.evaluate(np.linspace(0.0, T, max(2, int(points))))[0]
     return design_bounds(DeclaredUncertainty(spec, robot.n), regressor, robot, actuators, q)
+
+
+def sweep_axes(unc: DeclaredUncertainty) -> tuple[dict[str, dict[str, float]], dict[str, Any]]:
+    """The declared set as a sweep's axes and fixed values (``uncertainty: from_scenario`` in a
+    sweep file, :mod:`rledctl.studies.sweep`): one ``{low, high}`` axis per uncertain number
+    — ``plant.payload.mass``, ``plant.payload.offset[k]`` (the centre-of-mass box),
+    ``plant.inertia_scale[i]`` per link, ``plant.electrical.<L|R|Ke|KN>_scale[i]`` per joint
+    (replacing the base's factors) — and ``fixed``: the lists and the payload those paths
+    set entries of, and the declared sensors (``measurement.*``)."""
+    box, n = unc.intervals(), unc.n
+    axes: dict[str, dict[str, float]] = {}
+    fixed: dict[str, Any] = {}
+    spec = unc.spec
+    if spec.payload is not None:
+        p = spec.payload
+        lo, hi = unc._com_box()
+        fixed["plant.payload"] = {
+            "mass": float(p.mass[1]),
+            "frame": p.frame,
+            "offset": [float(x) for x in lo],
+            "radius": float(p.radius),
+        }
+        axes["plant.payload.mass"] = {"low": p.mass[0], "high": p.mass[1]}
+        for k in range(3):
+            if hi[k] > lo[k]:
+                axes[f"plant.payload.offset[{k}]"] = {"low": float(lo[k]), "high": float(hi[k])}
+    if "inertia_scale" in box:
+        fixed["plant.inertia_scale"] = [1.0] * n
+        lo_s, hi_s = box["inertia_scale"]
+        for i in range(n):
+            axes[f"plant.inertia_scale[{i}]"] = {"low": lo_s, "high": hi_s}
+    for name in MOTOR_VALUES:
+        if f"{name}_scale" in box:
+            fixed[f"plant.electrical.{name}_scale"] = [1.0] * n
+            lo_s, hi_s = box[f"{name}_scale"]
+            for i in range(n):
+                axes[f"plant.electrical.{name}_scale[{i}]"] = {"low": lo_s, "high": hi_s}
+    if spec.measurement is not None:
+        for k, v in spec.measurement.model_dump().items():
+            if v is not None:
+                fixed[f"measurement.{k}"] = v
+    return axes, fixed

@@ -619,13 +619,23 @@ def _peak_finding(setup: Setup, gains, n: int) -> Finding:
     over = [
         setup.robot.joint_names[i] for i in np.flatnonzero(np.isfinite(ratings) & (est > ratings))
     ]
-    level = "warn" if peak > max_current or over else "pass"
+    saturated = bool(gains.saturate_voltage and np.all(np.isfinite(limit)))
+    held = saturated and float(np.max(limit)) < max_current  # the supply caps |I| near U/R
+    level = (
+        "fail"
+        if peak > max_current and not held
+        else "warn"
+        if peak > max_current or over
+        else "pass"
+    )
     msg = (
         f"{form} = {_vec(est)} A at t = 0; {rating}; divergence limit "
         f"max_current = {max_current:g} A"
     )
-    if peak > max_current:
-        msg += ": the run would stop as diverged"
+    if peak > max_current and not held:
+        msg += ": the run stops as diverged at start-up"
+    elif peak > max_current:
+        msg += ": the voltage saturation holds |I| near U/R below it"
     elif over:
         msg += (
             f": above the current rating of {', '.join(over)} (a smaller initial error q̃(0), "
@@ -676,8 +686,12 @@ def _stability_findings(setup, ctrl, alpha_true, t_pts, rho_pts) -> list[Finding
     electrics = _stability_finding(
         "stability_electrics", f"motor electrics, {k_text}", results["electrics"], Ts, extra
     )
+    limit = np.asarray(setup.actuators.voltage_limit, float)
+    saturated = bool(ctrl.gains.saturate_voltage and np.all(np.isfinite(limit)))
     if electrics.level == "fail":
-        electrics = _relay_verdict(electrics, results["electrics"], perfect, Ts)
+        electrics = _relay_verdict(
+            electrics, results["electrics"], perfect, Ts, saturated, worst0["max_abs_z"]
+        )
     if "fail" not in (perfect.level, electrics.level):
         return [perfect, electrics]
     # what bounds the instability: the projection (adaptation-driven), or the supply
@@ -689,8 +703,6 @@ def _stability_findings(setup, ctrl, alpha_true, t_pts, rho_pts) -> list[Finding
     models = ("perfect_current", "electrics")
     frozen = sampled_data_eigenvalues(setup, frozen_law, alpha_true, t_pts, rho_pts, models)
     frozen_z = {m: max(r["max_abs_z"] for r in frozen[m]) for m in models}
-    limit = np.asarray(setup.actuators.voltage_limit, float)
-    saturated = bool(ctrl.gains.saturate_voltage and np.all(np.isfinite(limit)))
     out = []
     for f, model in ((perfect, "perfect_current"), (electrics, "electrics")):
         if f.level != "fail":
@@ -723,11 +735,15 @@ def _stability_findings(setup, ctrl, alpha_true, t_pts, rho_pts) -> list[Finding
     return out
 
 
-def _relay_verdict(finding: Finding, res, perfect: Finding, Ts: float) -> Finding:
+def _relay_verdict(
+    finding: Finding, res, perfect: Finding, Ts: float, saturated: bool, k0_z: float
+) -> Finding:
     """``stability_electrics`` unstable at the relay's deadbeat gain: a warning when the
     perfect-current loop is stable and some relay gain c·L/Ts of its chattering range holds
-    every unstable point (a small limit cycle: the relay bounds Ĩ by its chatter), else the
-    failure it was, saying why."""
+    every unstable point (a small limit cycle: the relay bounds Ĩ by its chatter) — unless the
+    law does not saturate its voltage and the loop without the robust term (k = 0) is unstable
+    too: a large transient outruns the relay's slew ρ/L, the loop runs as k = 0 and nothing
+    bounds it (measured: such runs diverge). Else the failure it was, saying why."""
     bad = [r for r in res if r["max_abs_z"] >= 1.0]
     scans = [dict(r.get("relay_scan") or []) for r in bad]
     factors = sorted(set.intersection(*(set(s) for s in scans))) if scans else []
@@ -741,6 +757,13 @@ def _relay_verdict(finding: Finding, res, perfect: Finding, Ts: float) -> Findin
         msg = (
             finding.message + f"; unstable at every relay gain c·L/Ts tried (c = {tried}): the "
             "relay cannot hold it"
+        )
+        return replace(finding, message=msg, details=details)
+    if not saturated and k0_z >= 1.0:
+        msg = finding.message + (
+            f"; a relay gain holds the small-signal loop, but without voltage saturation a "
+            f"transient that outruns the relay's slew ρ/L runs the loop as k = 0 (max|z| = "
+            f"{k0_z:.7g}): nothing bounds it, the run diverges"
         )
         return replace(finding, message=msg, details=details)
     c = holding[0]
@@ -913,8 +936,9 @@ def quick_check(scenario: Scenario | Setup, points: int = 3) -> list[str]:
     linearised loop (:mod:`rledctl.studies.stability`) at ``points`` static points.
 
     Returns:
-        One line per predicted failure ([] if none): the joint that cannot be held, or
-        ``the linearised sampled-data loop is unstable ... max|z| = ...``.
+        One line per predicted failure ([] if none): the joint that cannot be held,
+        ``stability_...: max|z| = ...`` (an instability nothing bounds: :func:`_stability_findings`)
+        or ``peak_current: ...`` (the start-up current beyond ``max_current``, no saturation).
     """
     setup = as_setup(scenario)
     out: list[str] = []
@@ -933,4 +957,7 @@ def quick_check(scenario: Scenario | Setup, points: int = 3) -> list[str]:
         for f in _stability_findings(setup, ctrl, alpha_true, t_pts, rho):
             if f.level == "fail":
                 out.append(f"{f.name}: max|z| = {f.value:.7g} ≥ 1 at Ts = {setup.settings.Ts:g} s")
+        peak = _peak_finding(setup, ctrl.gains, setup.robot.n)
+        if peak.level == "fail":
+            out.append(f"peak_current: {peak.message}")
     return out

@@ -55,7 +55,13 @@ from rledctl.ops import NUMPY
 from rledctl.sim.integrator import rk4
 from rledctl.sim.system import Setup
 
-__all__ = ["RELAY_GAINS", "UNIT_TOL", "ElectricsJacobian", "sampled_data_eigenvalues"]
+__all__ = [
+    "RELAY_GAINS",
+    "UNIT_TOL",
+    "ElectricsJacobian",
+    "sampled_data_eigenvalues",
+    "without_coulomb",
+]
 
 UNIT_TOL = 1e-9  # |z − 1| below this: an unexcited direction, excluded
 
@@ -161,6 +167,7 @@ class _Linearisation:
     """
 
     def __init__(self, setup: Setup, law: HybridAdaptiveRobust, q_star, alpha_true):
+        setup = without_coulomb(setup)
         self.plant, self.n = setup.plant, setup.robot.n
         s = setup.settings
         self.Ts = s.Ts
@@ -355,6 +362,24 @@ class _Linearisation:
             plant_next = rk4(mechanics, np.concatenate([q, v]), None, self.h, self.substeps)
         x_next = {key: np.asarray(val, float) for key, val in x_next.items()}
         return np.concatenate([plant_next, self._flatten(x_next)])
+
+
+def without_coulomb(setup: Setup) -> Setup:
+    """``setup`` with the plant's Coulomb friction c·tanh(q̇/ε_f) left out (unchanged when it
+    has none). Linearised at rest its slope c/ε_f (1000 N·m·s/rad for c = 1 N·m, ε_f = 1e-3
+    rad/s) would be a damping the loop never sees: an oscillation of any visible amplitude
+    has |q̇| ≫ ε_f, where the term is a bounded torque ±c (describing-function gain → 0). At
+    rest (q̇ = 0) the term is zero, so the equilibrium is unchanged; viscous friction stays."""
+    from dataclasses import replace
+
+    from rledctl.sim.plant import RLEDPlant
+
+    plant = setup.plant
+    c = plant.deviations.coulomb_friction
+    if c is None or not np.any(np.asarray(c, float)):
+        return setup
+    deviations = replace(plant.deviations, coulomb_friction=None)
+    return setup.with_changes(plant=RLEDPlant(plant.robot, plant.actuators, deviations))
 
 
 #: Law state fields held at zero in the linearisation (δ̂ is neutral at Ĩ = 0).

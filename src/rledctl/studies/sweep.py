@@ -342,9 +342,10 @@ class SweepSpec(_Strict):
     seed: int = 0
     duration: float | None = Field(default=None, gt=0)
     backend: str = "python"
-    axes: dict[str, Any]
+    axes: dict[str, Any] = {}
     cross: list[str] = []
     fixed: dict[str, Any] = {}
+    uncertainty: Literal["from_scenario"] | None = None
 
 
 @dataclass(frozen=True, eq=False)
@@ -417,7 +418,37 @@ def load_sweep(path: str | Path) -> Sweep:
         base = load_scenario((path.parent / spec.base).resolve())
     except ConfigError as exc:
         raise ConfigError(f"{path}: base: {exc}") from None
+    if spec.uncertainty == "from_scenario":
+        spec = _declared_axes(spec, data, base, str(path))
     return _checked(Sweep(spec, _parse_axes(spec, str(path)), base, path.resolve()))
+
+
+def _declared_axes(spec: SweepSpec, data: dict, base: Scenario, where: str) -> SweepSpec:
+    """``uncertainty: from_scenario``: the base scenario's declared set as axes and fixed values
+    (:func:`rledctl.sim.uncertainty.sweep_axes`; the file's own axes and fixed win), sampled by
+    Latin hypercube unless ``sampling`` says otherwise, ``samples`` and ``seed`` the section's
+    unless given."""
+    from rledctl.sim.uncertainty import DeclaredUncertainty, sweep_axes
+
+    unc = DeclaredUncertainty.of(base)
+    if unc is None:
+        raise ConfigError(
+            f"{where}: uncertainty: from_scenario, but the base scenario {spec.base} has no "
+            "uncertainty section"
+        )
+    axes, fixed = sweep_axes(unc)
+    if not axes:
+        raise ConfigError(f"{where}: uncertainty: the base scenario's section declares no range")
+    update: dict[str, Any] = {
+        "axes": {**axes, **spec.axes},
+        "fixed": {**fixed, **spec.fixed},
+        "sampling": spec.sampling if "sampling" in data else "lhs",
+        "samples": spec.samples if spec.samples is not None else unc.spec.samples,
+        "seed": spec.seed if "seed" in data else unc.spec.seed,
+    }
+    if update["sampling"] == "grid":
+        raise ConfigError(f"{where}: uncertainty: from_scenario samples the set (random or lhs)")
+    return spec.model_copy(update=update)
 
 
 def scenario_for_point(
