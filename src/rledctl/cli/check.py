@@ -7,6 +7,7 @@ import argparse
 
 from rledctl.cli.common import positive_int, print_json, quiet_stdout
 from rledctl.cli.joint_args import add_joint_arguments, scenario_from_target
+from rledctl.cli.uncertainty_args import add_uncertainty_arguments, apply_uncertainty
 
 
 def configure(p: argparse.ArgumentParser) -> None:
@@ -20,6 +21,7 @@ def configure(p: argparse.ArgumentParser) -> None:
     p.add_argument("actuators", nargs="?", help="actuator YAML (with ROBOT)")
     p.add_argument("--points", type=positive_int, default=12, help="trajectory points linearised")
     add_joint_arguments(p)
+    add_uncertainty_arguments(p)
     p.add_argument(
         "--no-urdf-friction",
         action="store_true",
@@ -34,6 +36,7 @@ def run(args: argparse.Namespace) -> int:
 
     with quiet_stdout(args.json):
         target = scenario_from_target("check", args.scenario, args.actuators, args)
+        target = apply_uncertainty(target, args)
         if args.no_urdf_friction:
             target = target.without_urdf_friction()
         report = check_scenario(target, points=args.points)

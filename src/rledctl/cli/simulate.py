@@ -16,6 +16,7 @@ from pathlib import Path
 
 from rledctl.cli.common import fmt, positive_float, print_json, print_table, quiet_stdout
 from rledctl.cli.joint_args import add_joint_arguments, scenario_from_target
+from rledctl.cli.uncertainty_args import add_uncertainty_arguments, apply_uncertainty
 from rledctl.sim.results import check_writable_result_dir
 
 
@@ -33,6 +34,7 @@ def configure(p: argparse.ArgumentParser) -> None:
     p.add_argument("--ts", type=positive_float, metavar="S", help="sample period Ts [s]")
     p.add_argument("--backend", default=None, help="simulation backend (python, compiled)")
     add_joint_arguments(p)
+    add_uncertainty_arguments(p)
     p.add_argument(
         "--no-urdf-friction",
         action="store_true",
@@ -162,6 +164,7 @@ def _scenario_from_args(args: argparse.Namespace):
     from rledctl.sim.scenario import NAMED_TRAJECTORIES, named_trajectory
 
     scenario = scenario_from_target("simulate", args.robot, args.actuators, args, args.controller)
+    scenario = apply_uncertainty(scenario, args)
     updates = {}
     if args.trajectory:
         path = Path(args.trajectory)

@@ -14,6 +14,7 @@ from pathlib import Path
 
 from rledctl.cli.common import positive_float, positive_int, print_json, quiet_stdout
 from rledctl.cli.joint_args import add_joint_arguments, scenario_from_target
+from rledctl.cli.uncertainty_args import add_uncertainty_arguments, apply_uncertainty
 from rledctl.errors import RledError
 
 
@@ -69,6 +70,21 @@ def configure(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--quick", action="store_true", help="a small search (fewer knobs and simulations)"
     )
+    p.add_argument(
+        "--robust",
+        action="store_true",
+        help="tune over the declared uncertainty (the scenario's uncertainty: section or the "
+        "options below): each candidate runs on sampled plants and the set's vertices in "
+        "ensembles; the worst case (or --quantile) is minimised, the winner certified at the "
+        "vertices",
+    )
+    p.add_argument(
+        "--quantile",
+        type=float,
+        metavar="Q",
+        help="with --robust: minimise this quantile of the last-quarter RMS instead of the worst",
+    )
+    add_uncertainty_arguments(p)
     add_joint_arguments(p)
     p.add_argument("--json", action="store_true", help="print the report as JSON only")
 
@@ -77,8 +93,11 @@ def run(args: argparse.Namespace) -> int:
     from rledctl.studies.tune import TuneSettings, tune, write_tuned_scenario
 
     scenario = scenario_from_target("tune", args.scenario, args.actuators, args)
+    scenario = apply_uncertainty(scenario, args)
     if args.duration:
         scenario = scenario.with_updates(simulation={"duration": args.duration})
+    if args.robust:
+        return _run_robust(scenario, args)
     chosen = {
         "min_decay": args.min_decay,
         "chatter": args.chatter,
@@ -101,6 +120,37 @@ def run(args: argparse.Namespace) -> int:
     with quiet_stdout(args.json):
         report = tune(scenario, settings, progress=None if args.json else say)
         path = write_tuned_scenario(scenario, report, out)
+    if args.json:
+        print_json({"out": str(path), **report.to_dict()})
+    else:
+        print(report.format())
+        print(f"wrote {path}")
+    return 0
+
+
+def _run_robust(scenario, args: argparse.Namespace) -> int:
+    from rledctl.studies.tune import RobustTuneSettings, tune_robust, write_robust_scenario
+
+    chosen: dict = {"time_budget": args.budget}
+    if args.quantile is not None:
+        chosen["quantile"] = args.quantile
+    if args.samples is not None:
+        chosen["samples"] = args.samples
+    if args.duration:
+        chosen["duration"] = args.duration
+    if args.quick:
+        chosen.update(moves=RobustTuneSettings().moves[:2], hard=2, points=2)
+    settings = RobustTuneSettings(**chosen)
+    out = Path(args.out) if args.out else Path(f"{scenario.name}_robust.yaml")
+    if out.exists() and out.is_dir():
+        raise RledError(f"--out {out}: is a directory (give a file name)")
+
+    def say(msg: str) -> None:
+        print(f"rledctl tune --robust: {msg}", file=sys.stderr, flush=True)
+
+    with quiet_stdout(args.json):
+        report = tune_robust(scenario, settings, progress=None if args.json else say)
+        path = write_robust_scenario(scenario, report, out)
     if args.json:
         print_json({"out": str(path), **report.to_dict()})
     else:

@@ -13,9 +13,10 @@ over the run:
   sgn relay (Ts) give τ = 3Ts/2, so ω_Ts = √(4 f γ/(3 Ts)) keeps (1 − f) of the decay
   (f = ``decay_fraction``). ω_i = min(ω_Ts, R0_i/L0_i) (below the electrical corner);
 - Γ_i = s_c · ω_i² · M_min,i / (K_N0,i γ²(γ²+κ)): every joint gets the same loop at its
-  lightest posture on the run (ω never above ω_i). The inertia coupling
-  λ_c = max_t λ_max(M_min^½ M(t)⁻¹ M_min^½) lifts the coupled fast mode up to √λ_c above ω;
-  s_c = min(1, 1/(f λ_c)) keeps it inside the sampled-data stability limit (f = 1);
+  lightest posture on the run (ω never above ω_i). The inertia coupling and the adaptation's
+  stiffness σK_N‖Φa,i‖² lift the coupled fast modes above ω: the highest, ω_max (the modes of
+  M(q) q̈ = −K(q) q along q_d), is held inside the sampled-data stability limit ω_Ts/√f by
+  s_c = min(1, ω_Ts²/(f ω_max²)), applied to Γ and σ together;
 - σ: the adaptation (9) learns a constant error along row i's dominant Φa direction at
   λ_a,i ≈ σ‖Φa,i‖²/(γ³Γ_i); σ is the smallest value giving λ_a = ``adaptation_rate``
   (default the slow root) on every joint, capped so that no joint's adaptation
@@ -24,6 +25,9 @@ over the run:
   δ̂_k grows by ``delta_growth`` × δ_k over the run (eqs. (18)–(20));
 - Π: ``projection_margin`` = 2 × ``uncertainty`` (the declared relative model uncertainty),
   the per-block floor of :func:`~rledctl.control.hybrid.projection_set`;
+- with a declared set of plants (``declared``, :class:`UncertaintyBounds` from a scenario's
+  ``uncertainty`` section): M_min and the coupling over its vertices, σ sized so that the worst
+  vertex's parameter error is learnt within the run, Π joined with the hull of its α_ak;
 - ``saturate_voltage`` whenever the actuator file gives a voltage limit on every joint;
   ``w_bar0: zero_w`` (no filter kick at t = 0); plain sgn(Ĩ).
 
@@ -166,7 +170,8 @@ def _explanations(gains, **k) -> dict[str, GainExplanation]:
             "Gamma",
             gains["Gamma"],
             "Γ_i = s_c ω_i² M_min,i / (K_N0,i γ²(γ²+κ)), ω_i = min(√(4fγ/(3Ts)), R0_i/L0_i), "
-            "s_c = min(1, 1/(f λ_c))",
+            "s_c = min(1, ω_Ts²/(f ω_max²)), ω_max the highest coupled fast mode along q_d "
+            "(stiffness K_N(γ²Γ(γ²+κ) + σ‖Φa,i‖²), inertia M(q))",
             {
                 "Ts": k["Ts"],
                 "f": k["f"],
@@ -175,6 +180,8 @@ def _explanations(gains, **k) -> dict[str, GainExplanation]:
                 "M_min": k["M_min"],
                 "coupling": k["coupling"],
                 "KN0": k["KN0"],
+                "scale": k["scale"],
+                "omega_max": k["omega_max"],
             },
             f"every joint the same fast pair ω = {k['omega_Ts']:.4g} rad/s at its lightest "
             "posture on the run; the zero-order hold and the one-sample current loop "
@@ -567,6 +574,8 @@ def design_gains(
         M_min=M_min,
         coupling=coupling,
         KN0=KN0,
+        scale=coupled_scale,
+        omega_max=math.sqrt(omega_max_sq * coupled_scale),
         lam_target=lam_target,
         lam_a=lam_a,
         phi_sq=phi_sq,

@@ -140,6 +140,7 @@ def summarize(label, plants, results, limit, quantile: float = 0.9, wall: float 
                 rms=float(max(lq)) if m["status"] == "ok" and lq else math.inf,
                 max_abs_u=float(m["max_abs_u_overall"] or 0.0),
                 max_abs_u_joint=list(m["max_abs_u"] or []),
+                max_abs_I_joint=list(m["max_abs_I"] or []),
             )
         rows.append(row)
     ok = [r for r in rows if r["status"] == "ok"]

@@ -65,7 +65,17 @@ from rledctl.errors import ConfigError
 from rledctl.formats import format_value as fmt
 from rledctl.formats import jsonable
 
-__all__ = ["Knobs", "TuneReport", "TuneSettings", "tune", "write_tuned_scenario"]
+__all__ = [
+    "Knobs",
+    "RobustTuneReport",
+    "RobustTuneSettings",
+    "TuneReport",
+    "TuneSettings",
+    "tune",
+    "tune_robust",
+    "write_robust_scenario",
+    "write_tuned_scenario",
+]
 
 
 @dataclass(frozen=True)
@@ -913,3 +923,354 @@ def _short(v) -> str:
     if isinstance(v, float):
         return f"{v:.6g}"
     return str(v)
+
+
+# ---------------------------------------------------------------------------------------------
+# tune --robust: the search over a declared set of plants (ensembles of sampled plants)
+
+
+@dataclass(frozen=True)
+class RobustTuneSettings:
+    """What ``rledctl tune --robust`` tries and demands (:func:`tune_robust`).
+
+    Attributes:
+        samples: plants sampled from the declared set (Latin hypercube, the section's seed),
+            run with its vertices.
+        hard: screening set: the vertices and this many of the rule's worst sampled plants.
+        quantile: None: maximise the worst case; a level q: minimise the q-quantile of the
+            last-quarter RMS q̃ (the worst case still reported).
+        duration: each run's length [s] (at most the scenario's).
+        moves: knob moves tried from the current best, in order (greedy, coordinate-wise):
+            ``(knob, factor)`` with knob ``ratio`` (κ/γ), ``sigma`` (σ scale) or ``scale``
+            (Γ scale).
+        points: static points of the certificates (nominal plant while screening, every
+            vertex for the winner).
+        current_slack: peak |I| per joint at most max(U/R, the rule's) × (1 + this).
+        time_budget: wall seconds after which no move is tried (the final full run and the
+            vertex certificate always run).
+    """
+
+    samples: int = 32
+    hard: int = 4
+    quantile: float | None = None
+    duration: float = 5.0
+    moves: tuple[tuple[str, float], ...] = (
+        ("ratio", 2.0),
+        ("sigma", 2.0),
+        ("ratio", 1.5),
+        ("sigma", 1.5),
+        ("scale", 1.25),
+        ("scale", 0.8),
+    )
+    points: int = 3
+    current_slack: float = 0.1
+    time_budget: float = 120.0
+
+    def __post_init__(self) -> None:
+        if int(self.samples) < 1 or int(self.hard) < 0 or int(self.points) < 1:
+            raise ConfigError("tune --robust: samples, points ≥ 1 and hard ≥ 0")
+        if self.quantile is not None and not 0.0 < float(self.quantile) <= 1.0:
+            raise ConfigError(f"tune --robust: quantile must be in (0, 1], got {self.quantile}")
+        for name in ("duration", "time_budget"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+                raise ConfigError(f"tune --robust: {name} must be a positive number, got {v!r}")
+        for knob, factor in self.moves:
+            if knob not in ("ratio", "sigma", "scale") or not factor > 0:
+                raise ConfigError(f"tune --robust: unknown move ({knob!r}, {factor!r})")
+
+
+@dataclass
+class RobustTuneReport:
+    """The result of :func:`tune_robust`: the rule (``gains: auto`` for the declared set) and
+    the tuned gains on the same plants, each a :class:`~rledctl.studies.robust.RobustSummary`
+    as dict (``summary``) with its knobs, gains and certificate (``vertices``: max|z| of
+    models (a) and (b) at each vertex); ``improved``; the search log; timings; notes."""
+
+    scenario: str
+    robot: str
+    rule: dict[str, Any]
+    tuned: dict[str, Any]
+    improved: bool
+    objective: str
+    search: list[dict[str, Any]] = field(default_factory=list)
+    timings: dict[str, float] = field(default_factory=dict)
+    notes: list[str] = field(default_factory=list)
+
+    @property
+    def gains(self) -> dict[str, Any]:
+        return self.tuned["gains"]
+
+    def to_dict(self) -> dict[str, Any]:
+        return jsonable({k: getattr(self, k) for k in self.__dataclass_fields__})
+
+    def format(self) -> str:
+        """The verdict, rule vs tuned over the plants, the vertex certificate, notes."""
+        r = self.rule["summary"]
+        lines = [
+            f"{self.scenario}: rledctl tune --robust ({self.robot}, {r['runs']} plants: "
+            f"{r['runs'] - r['vertices']} sampled + {r['vertices']} vertices; objective "
+            f"{self.objective})"
+        ]
+        for name, x in (("rule (gains: auto for the set)", self.rule), ("tuned", self.tuned)):
+            s = x["summary"]
+            lines.append(
+                f"  {name}: {Knobs(**_knob_args(x['knobs'])).label()}: {s['converged']}/"
+                f"{s['runs']} converged ({100 * s['converged_share']:.1f} %), {s['bounded']} "
+                f"bounded; last-quarter RMS q̃ worst {fmt(s['worst_rms'])}, median "
+                f"{fmt(s['median_rms'])} rad; peak |u| {fmt(s['max_abs_u'])} V (limit "
+                f"{fmt(s['u_limit'])} V)"
+            )
+        cert = self.tuned.get("vertices") or []
+        if cert:
+            worst = max(c["max_abs_z"] for c in cert)
+            lines.append(
+                f"  certified at the {len(cert)} vertices ({cert[0]['points']} static points, "
+                f"models (a), (b)): max|z| = {_z(worst)} "
+                + ("< 1" if worst < 1.0 else "≥ 1: NOT certified")
+            )
+        if not self.improved:
+            lines.append("  the rule was not beaten: tuned = rule")
+        tm = self.timings
+        lines.append(
+            f"search: {len(self.search)} candidates; wall {tm.get('total', 0):.1f} s "
+            f"(ensembles {tm.get('simulation', 0):.1f} s, linear {tm.get('linear', 0):.1f} s)"
+        )
+        lines += [f"note: {n}" for n in self.notes]
+        return "\n".join(lines)
+
+
+def tune_robust(
+    scenario, settings: RobustTuneSettings | None = None, progress=None
+) -> RobustTuneReport:
+    """Search the hybrid gains for the worst case (or a quantile) over the declared set.
+
+    The scenario's ``uncertainty`` section (:mod:`rledctl.sim.uncertainty`) is the set; the
+    rule is ``gains: auto`` designed for it. Every candidate is the rule's formulas with other
+    constants (:class:`Knobs`), certified on the nominal plant (the linearised loop of
+    ``rledctl check``, models (a) and (b): max|z| < 1 and the oscillatory modes decaying at
+    ≥ min(2 1/s, the rule's own rate), as ``rledctl tune``), then run in one ensemble on the
+    screening plants (the vertices and the rule's worst samples): bounded, peak |u| within
+    the voltage limit, peak |I| within max(U/R, the rule's) × (1 + slack). Moves are greedy
+    (:attr:`RobustTuneSettings.moves`, repeated while one improves the objective). The best is
+    run on every plant and certified at every vertex; it replaces the rule only if its
+    objective over all plants is better.
+
+    Raises:
+        ConfigError: not a hybrid scenario, no ``uncertainty`` section, bad settings.
+    """
+    from rledctl.sim.scenario import Scenario, load_scenario
+
+    if not isinstance(scenario, Scenario):
+        scenario = load_scenario(scenario)
+    return _RobustTuner(scenario, settings or RobustTuneSettings(), progress).run()
+
+
+class _RobustTuner(_Tuner):
+    """:func:`tune_robust`'s search: the rule's design for the declared set, ensembles."""
+
+    def __init__(self, scenario, settings: RobustTuneSettings, progress):
+        from rledctl.sim.uncertainty import declared_bounds
+        from rledctl.studies.robust import plant_set
+
+        self.R = settings
+        duration = min(float(settings.duration), float(scenario.spec.simulation.duration))
+        scenario = scenario.with_updates(simulation={"duration": duration})
+        self.unc, self.plants = plant_set(scenario, count=settings.samples)
+        setup = scenario.build()
+        self.declared = declared_bounds(
+            scenario.spec.uncertainty,
+            setup.regressor,
+            setup.robot,
+            setup.actuators,
+            setup.trajectory,
+            duration,
+        )
+        super().__init__(scenario, TuneSettings(points=settings.points), progress)
+        self.timings["ensembles"] = 0.0
+
+    def _design(self, gamma: float | None = None, overrides: dict | None = None):
+        from rledctl.control.gain_design import design_gains
+
+        kw = {} if gamma is None else {"gamma": gamma}
+        return design_gains(
+            self.regressor,
+            self.robot,
+            self.act,
+            self.traj,
+            self.Ts,
+            duration=self.T,
+            overrides={**self.overrides, **(overrides or {})},
+            declared=getattr(self, "declared", None),
+            **kw,
+        )
+
+    def objective(self, summary) -> float:
+        q = self.R.quantile
+        return summary.worst_rms if q is None else summary.quantile_rms
+
+    def evaluate(self, gains: dict[str, Any], plants, label: str):
+        from rledctl.studies.robust import evaluate_gains
+
+        t0 = time.perf_counter()
+        s = evaluate_gains(
+            self.scenario,
+            gains,
+            plants,
+            self.unc,
+            label=label,
+            quantile=self.R.quantile or 0.9,
+        )
+        self.timings["simulation"] += time.perf_counter() - t0
+        return s
+
+    def limits_ok(self, summary, ref) -> tuple[bool, str]:
+        if summary.bounded < summary.runs:
+            return False, f"{summary.runs - summary.bounded} run(s) not bounded"
+        if not summary.within_voltage:
+            return False, f"peak |u| {summary.max_abs_u:.4g} V beyond the voltage limit"
+        u_lim = np.asarray(self.act.voltage_limit, float)
+        stall = np.where(np.isfinite(u_lim), u_lim / np.asarray(self.act.R, float), np.inf)
+        peak = {r["plant"]: np.asarray(r["max_abs_I_joint"], float) for r in summary.rows}
+        for r in ref.rows:
+            cap = np.maximum(stall, np.asarray(r["max_abs_I_joint"], float)) * (
+                1.0 + self.R.current_slack
+            )
+            got = peak.get(r["plant"])
+            if got is not None and np.any(got > cap * (1 + 1e-9)):
+                j = int(np.argmax(got - cap))
+                return False, f"peak |I| {got[j]:.4g} A > {cap[j]:.4g} A (joint {j}, {r['plant']})"
+        return True, ""
+
+    def certify_vertices(self, gains: dict[str, Any]) -> list[dict[str, Any]]:
+        """max|z| of models (a) and (b) at ``points`` static points, at every vertex."""
+        from rledctl.studies.stability import sampled_data_eigenvalues
+
+        t0 = time.perf_counter()
+        out = []
+        verts = [p for p in self.plants if p.label.startswith("vertex")]
+        t_pts = np.linspace(0.0, self.T, self.R.points)
+        for v, sc in zip(verts, self.unc.scenarios(self.scenario, verts), strict=True):
+            setup = sc.build()
+            law = self.law(gains)
+            alpha = np.asarray(setup.regressor.alpha_ak(setup.plant.model, setup.actuators))
+            rho = self._rho(gains, t_pts)
+            res = sampled_data_eigenvalues(
+                setup, law, alpha, t_pts, rho, ("perfect_current", "electrics")
+            )
+            z = max(r["max_abs_z"] for m in res.values() for r in m)
+            out.append({"vertex": v.label, "max_abs_z": z, "points": int(t_pts.size)})
+        self.timings["linear"] += time.perf_counter() - t0
+        return out
+
+    def run(self) -> RobustTuneReport:
+        S = self.R
+        rule = self.rule_knobs
+        self.say(f"running the rule on {len(self.plants)} plants ({self.T:g} s each)")
+        rule_all = self.evaluate(self.rule_gains, self.plants, "rule")
+        worst_samples = sorted(
+            (r for r in rule_all.rows if not r["plant"].startswith("vertex")),
+            key=lambda r: -r.get("rms", math.inf),
+        )[: int(S.hard)]
+        names = {r["plant"] for r in worst_samples}
+        hard = [p for p in self.plants if p.label.startswith("vertex") or p.label in names]
+        rule_hard = self.evaluate(self.rule_gains, hard, "rule (screening)")
+        rule_lin = self.linear(self.rule_gains, 2)
+        self.min_decay = min(TuneSettings().min_decay, rule_lin["fast_decay"] * (1 - 1e-6))
+        best, best_obj, best_gains = rule, self.objective(rule_hard), self.rule_gains
+        self.search.append({"knobs": rule.to_dict(), "stage": "rule", "objective": best_obj})
+        tried: set[Knobs] = {rule}
+        improved = True
+        while improved and self.elapsed() < S.time_budget:
+            improved = False
+            for knob, factor in S.moves:
+                if self.elapsed() > S.time_budget:
+                    self.notes.append("time budget reached: moves left out")
+                    break
+                k = _moved(best, knob, factor)
+                if k in tried:
+                    continue
+                tried.add(k)
+                gains = self.gains(k)
+                lin = self.linear(gains, 2)
+                row = {"knobs": k.to_dict(), "label": k.label(), "linear": lin}
+                self.search.append(row)
+                cert_ok, cert_why = self.feasible(lin)
+                if not cert_ok:
+                    row.update(stage="certificate", reason=cert_why)
+                    continue
+                self.say(f"screening {k.label()} on {len(hard)} plants")
+                s = self.evaluate(gains, hard, k.label())
+                ok, why = self.limits_ok(s, rule_hard)
+                obj = self.objective(s)
+                row.update(stage="screen", objective=obj, ok=ok, reason=why, summary=s.line())
+                if ok and obj < best_obj * (1 - 1e-3):
+                    best, best_obj, best_gains, improved = k, obj, gains, True
+                    break
+        tuned_all, cert = rule_all, []
+        chosen, chosen_gains = rule, self.rule_gains
+        if best != rule:
+            self.say(f"running {best.label()} on {len(self.plants)} plants")
+            cand = self.evaluate(best_gains, self.plants, "tuned")
+            ok, why = self.limits_ok(cand, rule_all)
+            if ok and self.objective(cand) < self.objective(rule_all):
+                tuned_all, chosen, chosen_gains = cand, best, best_gains
+            else:
+                self.notes.append(
+                    f"{best.label()} did not beat the rule over all plants "
+                    f"({why or fmt(self.objective(cand))})"
+                )
+        self.say(f"certifying at the vertices ({self.R.points} points each)")
+        cert = self.certify_vertices(chosen_gains)
+        if any(c["max_abs_z"] >= 1.0 for c in cert) and chosen != rule:
+            self.notes.append("the tuned gains fail the vertex certificate: the rule is kept")
+            tuned_all, chosen, chosen_gains = rule_all, rule, self.rule_gains
+            cert = self.certify_vertices(chosen_gains)
+        self.timings["total"] = self.elapsed()
+        objective = "worst case" if S.quantile is None else f"q{100 * S.quantile:g}"
+        return RobustTuneReport(
+            scenario=self.scenario0.name,
+            robot=self.robot.name,
+            rule={
+                "knobs": rule.to_dict(),
+                "gains": self.rule_gains,
+                "summary": rule_all.to_dict(),
+            },
+            tuned={
+                "knobs": chosen.to_dict(),
+                "gains": chosen_gains,
+                "summary": tuned_all.to_dict(),
+                "vertices": cert,
+            },
+            improved=chosen != rule,
+            objective=objective,
+            search=self.search,
+            timings=dict(self.timings),
+            notes=self.notes,
+        )
+
+
+def _moved(k: Knobs, knob: str, factor: float) -> Knobs:
+    if knob == "ratio":
+        return replace(k, ratio=k.ratio * factor)
+    if knob == "sigma":
+        return replace(k, sigma_scale=k.sigma_scale * factor)
+    return replace(k, scale=k.scale * factor)
+
+
+def write_robust_scenario(scenario, report: RobustTuneReport, path: str | Path) -> Path:
+    """Write ``scenario`` with the robust-tuned gains as numbers, the report as a comment."""
+    from rledctl import __version__
+    from rledctl.studies.scenario_file import write_scenario
+
+    path = Path(path)
+    if path.parent and not path.parent.exists():
+        path.parent.mkdir(parents=True, exist_ok=True)
+    header = "\n".join(
+        [
+            f"{report.scenario}: gains tuned by `rledctl tune --robust` (rledctl {__version__}) "
+            "over the declared uncertainty (src/rledctl/studies/tune.py).",
+            *report.format().splitlines()[1:],
+        ]
+    )
+    return write_scenario(scenario, path, gains=report.gains, header=header, resolve_auto=False)
