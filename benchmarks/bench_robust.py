@@ -95,17 +95,72 @@ def run_arm(name: str, work: Path, samples: int, duration: float) -> dict:
     return out
 
 
+def run_tune(name: str, work: Path, samples: int, duration: float, tune_samples: int) -> dict:
+    """``rledctl tune --robust`` on ``tune_samples`` plants with a fresh code cache (its wall
+    time is the goal's: < 3 min for a 7-dof arm over 32 plants), then its gains on the
+    benchmark's plants beside the rule's."""
+    import os
+
+    from rledctl.sim.scenario import load_scenario
+    from rledctl.studies.robust import evaluate_gains, plant_set
+    from rledctl.studies.sizing import init_robot
+    from rledctl.studies.tune import RobustTuneSettings, tune_robust
+
+    spec, kw, frame, rating, note = ARMS[name]
+    source = source_of(spec)
+    if source is None:
+        return {"arm": name, "skipped": "pybullet_data is not installed"}
+    res = init_robot(source, work / f"tune_{name.replace(' ', '_')}", **kw)
+    nominal = load_scenario(res["scenario"]).with_updates(simulation={"duration": duration})
+    robust = nominal.with_updates(uncertainty=declared(frame, rating, samples))
+    old = os.environ.get("RLEDCTL_CACHE_DIR")
+    os.environ["RLEDCTL_CACHE_DIR"] = str(work / "fresh_cache")
+    try:
+        t = time.perf_counter()
+        report = tune_robust(
+            robust,
+            RobustTuneSettings(samples=tune_samples, duration=duration),
+            progress=lambda m: print(f"tune {name}: {m}", file=sys.stderr, flush=True),
+        )
+        wall = time.perf_counter() - t
+    finally:
+        if old is None:
+            os.environ.pop("RLEDCTL_CACHE_DIR", None)
+        else:
+            os.environ["RLEDCTL_CACHE_DIR"] = old
+    print(report.format(), file=sys.stderr)
+    unc, plants = plant_set(robust)
+    tuned = evaluate_gains(robust, report.gains, plants, unc, label="robust-tuned")
+    print(f"{name}: {tuned.line()}", file=sys.stderr, flush=True)
+    return {
+        "arm": name,
+        "n": unc.n,
+        "payload": [0.1, rating],
+        "tune_wall_s_fresh_cache": wall,
+        "tune": report.to_dict(),
+        "robust-tuned": tuned.to_dict(),
+    }
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--arms", default=",".join(ARMS), help="comma-separated arms")
     parser.add_argument("--samples", type=int, default=48, help="sampled plants per arm")
     parser.add_argument("--duration", type=float, default=5.0, help="simulated s per run")
     parser.add_argument("--out", type=Path, default=RESULTS, help=f"default {RESULTS}")
+    parser.add_argument(
+        "--tune", default="", help="comma-separated arms to run tune --robust on as well"
+    )
+    parser.add_argument("--tune-samples", type=int, default=32, help="tune --robust's plants")
     args = parser.parse_args(argv)
     rows = []
     with tempfile.TemporaryDirectory() as work:
-        for name in args.arms.split(","):
+        for name in filter(None, args.arms.split(",")):
             rows.append(run_arm(name.strip(), Path(work), args.samples, args.duration))
+        for name in filter(None, args.tune.split(",")):
+            rows.append(
+                run_tune(name.strip(), Path(work), args.samples, args.duration, args.tune_samples)
+            )
     head = "| arm | plants | gains | converged | bounded | worst / median RMS q̃ last ¼ [rad] |"
     print(head + " peak \\|u\\| [V] |")
     print("|---|---|---|---|---|---|---|")
@@ -113,13 +168,25 @@ def main(argv: list[str] | None = None) -> int:
         if "skipped" in r:
             print(f"| {r['arm']} | – | – | skipped: {r['skipped']} | | | |")
             continue
-        for label in ("nominal auto", "robust auto"):
+        for label in ("nominal auto", "robust auto", "robust-tuned"):
+            if label not in r:
+                continue
             s = r[label]
             print(
                 f"| {r['arm']} ({r['n']} dof, payload ≤ {r['payload'][1]:g} kg) | {s['runs']} | "
                 f"{label} | {s['converged']} ({100 * s['converged_share']:.1f} %) | "
                 f"{s['bounded']} | {s['worst_rms']:.3g} / {s['median_rms']:.3g} | "
                 f"{s['max_abs_u']:.4g} (limit {s['u_limit']:g}) |"
+            )
+    for r in rows:
+        if "tune" in r:
+            t = r["tune"]
+            print(
+                f"tune --robust {r['arm']} ({r['n']} dof, {t['rule']['summary']['runs']} plants): "
+                f"{r['tune_wall_s_fresh_cache']:.0f} s with a fresh code cache; worst RMS "
+                f"{t['rule']['summary']['worst_rms']:.3g} (rule) → "
+                f"{t['tuned']['summary']['worst_rms']:.3g} rad (tuned); certified at the "
+                f"vertices: max|z| = {max(c['max_abs_z'] for c in t['tuned']['vertices']):.7f}"
             )
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(jsonable({"machine": machine_info(), "arms": rows}), indent=2))

@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import numpy as np
 import pytest
 import yaml
 
@@ -196,3 +197,130 @@ def test_other_controllers_get_the_applicable_subset(paper):
 def test_bad_scenario_raises_its_config_error(tmp_path):
     with pytest.raises(ConfigError, match="not found"):
         check_scenario(tmp_path / "missing.yaml")
+
+
+# ---- check against the run (issue 21): what bounds an instability decides the verdict
+
+DATA = Path(__file__).resolve().parent / "data"
+XACRO_ARM = DATA / "xacro/ws/src/demo_arm_description/urdf/demo_arm.urdf.xacro"
+
+
+@pytest.fixture(scope="module")
+def gripper_arm(tmp_path_factory) -> Scenario:
+    """The xacro arm with its gripper and a 0.8 kg payload, init + gains: auto (10 s)."""
+    from rledctl.studies.sizing import init_robot
+
+    res = init_robot(
+        XACRO_ARM,
+        tmp_path_factory.mktemp("grip"),
+        xacro_args={"payload_mass": "0.8", "with_gripper": "true"},
+        package_paths=[str(DATA / "xacro/extra")],
+    )
+    return load_scenario(res["scenario"])
+
+
+def _explicit_gains(scenario: Scenario, **changes) -> dict:
+    g = scenario.build().controller.gains
+    out = {k: v for k, v in g.to_dict().items() if v is not None and k != "gamma"}
+    out["gamma_sq"] = g.gamma_sq
+    for k, f in changes.items():
+        out[k] = f(out[k]) if callable(f) else f
+    return {"name": "hybrid", "gains": out}
+
+
+def test_auto_design_of_the_gripper_arm_passes_its_own_check(gripper_arm):
+    """Was max|z| = 1.000522 (electrics, deadbeat relay) with the fast pair at 688 rad/s; the
+    design now holds the coupled fast mode with the adaptation stiffness inside ω_Ts/√f."""
+    report = check_scenario(gripper_arm, points=4)
+    assert report.ok and report.counts()["warn"] == 0, report.format()
+    f = report.finding("stability_electrics")
+    assert f.value < 1.0
+    fast = max(abs(p["fast_pair_s"][1]) for p in f.details["points"])
+    assert 450 < fast < 520, fast  # ω_Ts/√f = 516 rad/s at Ts = 1e-4 s, γ = 20, f = 0.4
+
+
+def test_a_relay_marginal_loop_warns_that_the_verdict_is_conservative(gripper_arm):
+    """Γ × 2 of auto (κ, σ kept): model (b) unstable at the deadbeat gain L/Ts but stable at
+    the relay's higher equivalent gains, perfect current stable; the 10 s run converges
+    (measured 1.1e-4 rad in the last quarter, benchmarks/bench_check_agreement.py)."""
+    sc = gripper_arm.with_updates(
+        controller=_explicit_gains(gripper_arm, Gamma=lambda g: [2 * x for x in g])
+    )
+    report = check_scenario(sc, points=3)
+    assert report.finding("stability_perfect_current").level == "pass"
+    f = report.finding("stability_electrics")
+    assert f.level == "warn" and f.value > 1.0, f.message
+    assert "not a prediction of divergence" in f.message and "·L/Ts max|z| = 0.9" in f.message
+    assert report.ok
+
+
+def test_an_adaptation_driven_mode_is_marginal_and_an_unbounded_loop_fails(gripper_arm):
+    """σ × 10: unstable only through the adaptation's stiffness (stable with σ = 0), the run
+    converges (7.3e-5 rad, with or without saturation) → warn. Γ × 20 without voltage
+    saturation: unstable with the adaptation frozen and nothing bounds it (the run diverges
+    at 0.02 s) → fail; with the saturation auto designs it is held (bounded, not converged)."""
+    sigma = gripper_arm.with_updates(
+        controller=_explicit_gains(gripper_arm, sigma=lambda s: 10 * s, saturate_voltage=False)
+    )
+    f = check_scenario(sigma, points=2).finding("stability_perfect_current")
+    assert f.level == "warn" and f.value > 1.0, f.message
+    assert "adaptation frozen (σ = η = 0) max|z|" in f.message
+    for saturate, level in ((False, "fail"), (True, "warn")):
+        sc = gripper_arm.with_updates(
+            controller=_explicit_gains(
+                gripper_arm, Gamma=lambda g: [20 * x for x in g], saturate_voltage=saturate
+            )
+        )
+        f = check_scenario(sc, points=2).finding("stability_perfect_current")
+        assert f.level == level and f.value > 1.004, f.message
+    assert (
+        "nothing bounds the growth"
+        in check_scenario(
+            gripper_arm.with_updates(
+                controller=_explicit_gains(
+                    gripper_arm, Gamma=lambda g: [20 * x for x in g], saturate_voltage=False
+                )
+            ),
+            points=1,
+        )
+        .finding("stability_perfect_current")
+        .message
+    )
+
+
+def test_coulomb_friction_is_no_damping_in_the_linearisation(tmp_path):
+    """xArm7's URDF friction (c = 1 N·m, ε_f = 1e-3 rad/s) linearised at rest would be a
+    1000 N·m·s/rad damping that hid Γ × 20 (max|z| < 1); left out, the instability shows
+    (the run without saturation diverges)."""
+    from rledctl.studies.sizing import init_robot
+    from rledctl.studies.stability import without_coulomb
+
+    res = init_robot("xarm7", tmp_path)
+    sc = load_scenario(res["scenario"])
+    setup = sc.build()
+    assert np.any(setup.plant.deviations.coulomb_friction)
+    bare = without_coulomb(setup)
+    assert bare.plant.deviations.coulomb_friction is None
+    np.testing.assert_array_equal(
+        bare.plant.deviations.viscous_friction, setup.plant.deviations.viscous_friction
+    )
+    bad = sc.with_updates(
+        controller=_explicit_gains(sc, Gamma=lambda g: [20 * x for x in g], saturate_voltage=False)
+    )
+    f = check_scenario(bad, points=1).finding("stability_perfect_current")
+    assert f.level == "fail" and f.value > 1.003, f.message
+
+
+def test_a_start_up_current_beyond_max_current_fails_without_saturation(paper):
+    """κ × 20 of the paper case: I_d(0) = γ²Γκ|q̃(0)| above max_current; no voltage limit
+    holds it, so the run stops at start-up (peak_current fails; quick_check reports it)."""
+    from rledctl.studies.check import quick_check
+
+    sc = paper.with_updates(
+        controller=_gains_with(paper, kappa=160.0), simulation={"max_current": 50.0}
+    )
+    report = check_scenario(sc, points=1)
+    f = report.finding("peak_current")
+    assert f.level == "fail" and f.value > 50.0, f.message
+    assert "stops as diverged at start-up" in f.message
+    assert any(line.startswith("peak_current") for line in quick_check(sc.build(), points=1))

@@ -128,8 +128,8 @@ def random_arm_urdf(path: Path, seed: int, links: int) -> Path:
 def corpus(work: Path, quick: bool = False) -> list[Case]:
     """The cases (module docstring), their init files written under ``work``.
 
-    ``quick``: a small corpus (the xacro arm's auto design and three bad variants, the paper
-    case and a thin boundary layer) for a slow test.
+    ``quick``: a small corpus (the xacro arm's auto design and five bad variants, the paper
+    case, its lowered rotor inertia and a thin boundary layer) for a slow test.
     """
     from rledctl.sim.scenario import load_scenario
 
@@ -164,6 +164,18 @@ def corpus(work: Path, quick: bool = False) -> list[Case]:
         "auto at Ts = 1e-3 s",
     )
     if quick:
+        unsat = {"saturate_voltage": False}
+        add(
+            "demo_arm+gripper Γ×20, no saturation",
+            "bad",
+            _with_gains(grip, Gamma=_scaled(20.0), **unsat),
+        )
+        add(
+            "demo_arm+gripper σ×10, no saturation",
+            "bad",
+            _with_gains(grip, sigma=_scaled(10.0), **unsat),
+        )
+        add("paper J = 0.05", "bad", paper.with_updates(plant={"electrical": {"J": 0.05}}))
         return cases
 
     # ---- zoo arms: configs/ scenarios, or init's actuators
