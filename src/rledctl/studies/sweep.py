@@ -17,6 +17,13 @@ trade-off between the response and the control effort; a sweep is that iteration
       controller.name: [hybrid, su1995]
     cross: [controller.name]            # random / lhs: list axes crossed with the samples
     fixed: {simulation.log_every: 10}   # applied to every point
+    uncertainty: from_scenario          # optional: the base's declared set as further axes
+
+With ``uncertainty: from_scenario`` the base scenario's ``uncertainty:`` section
+(:mod:`rledctl.sim.uncertainty`) adds one ``{low, high}`` axis per uncertain number and its
+sensors as fixed values (:func:`~rledctl.sim.uncertainty.sweep_axes`; the file's own axes and
+fixed values win), sampled by Latin hypercube with the section's ``samples`` and ``seed``
+unless the file gives them; ``axes`` may then be left out.
 
 Paths: ``controller.gains.eta1`` … ``eta3`` set one entry of η, ``epsilon`` is the
 boundary layer ε, ``name[i]`` sets entry i of a list; setting ``gamma`` drops the base's
@@ -413,6 +420,8 @@ def load_sweep(path: str | Path) -> Sweep:
     if not isinstance(data, dict):
         raise ConfigError(f"{path}: top level must be a mapping (name, base, axes, ...)")
     spec = _validate(SweepSpec, data, str(path))
+    if "axes" not in data and spec.uncertainty is None:
+        raise ConfigError(f"{path}: axes: missing (or uncertainty: from_scenario)")
     spec.fixed = {k: _number(v) for k, v in spec.fixed.items()}
     try:
         base = load_scenario((path.parent / spec.base).resolve())
