@@ -43,12 +43,18 @@ swapped per run).
 
 :func:`tune` returns a :class:`TuneReport` (rule vs tuned, the certified margins, the
 search log, timings); :func:`write_tuned_scenario` writes the scenario with the tuned gains
-as numbers and the certificate and report as comments.
+as numbers and the certificate and report as comments. With an ``uncertainty`` section the
+rule is ``gains: auto`` designed for the declared set.
 
-The records live in :mod:`rledctl.studies.tune`, a candidate's evaluation in
-:mod:`rledctl.studies.tune` and the search's stages in
-:mod:`rledctl.studies.tune`; :class:`TuneSettings` and :class:`TuneReport` are
-re-exported here.
+**Robust** (:func:`tune_robust`, ``rledctl tune --robust``, at the end of the module): the same
+knobs, each candidate certified on the nominal plant and run in one ensemble on the declared
+set's vertices and the rule's worst sampled plants (:mod:`rledctl.studies.robust`), greedy
+moves on the worst case (or a quantile) under the voltage and current limits; the winner runs
+on every sampled plant and is certified at every vertex (:class:`RobustTuneReport`,
+:func:`write_robust_scenario`).
+
+The module reads top to bottom: the records, a candidate's gains, certificate and run, the
+search's stages and :func:`tune`, then the robust search.
 """
 
 from __future__ import annotations
@@ -377,6 +383,17 @@ class _Candidates:
         self.scenario0 = scenario
         base = scenario.build()  # the robot, actuators, regressor and trajectory (cached)
         self.regressor, self.robot, self.act = base.regressor, base.robot, base.actuators
+        from rledctl.sim.uncertainty import declared_bounds
+
+        # the rule is what gains: auto designs for this scenario: for its declared set if any
+        self.declared = declared_bounds(
+            scenario.spec.uncertainty,
+            base.regressor,
+            base.robot,
+            base.actuators,
+            base.trajectory,
+            base.settings.duration,
+        )
         self.traj, self.Ts, self.T = base.trajectory, base.settings.Ts, base.settings.duration
         self.n = base.robot.n
         self._bases: dict[tuple[float, float], dict] = {}
@@ -411,6 +428,7 @@ class _Candidates:
             self.Ts,
             duration=self.T,
             overrides={**self.overrides, **(overrides or {})},
+            declared=self.declared,
             **kw,
         )
 
@@ -1070,40 +1088,14 @@ class _RobustTuner(_Tuner):
     """:func:`tune_robust`'s search: the rule's design for the declared set, ensembles."""
 
     def __init__(self, scenario, settings: RobustTuneSettings, progress):
-        from rledctl.sim.uncertainty import declared_bounds
         from rledctl.studies.robust import plant_set
 
         self.R = settings
         duration = min(float(settings.duration), float(scenario.spec.simulation.duration))
         scenario = scenario.with_updates(simulation={"duration": duration})
         self.unc, self.plants = plant_set(scenario, count=settings.samples)
-        setup = scenario.build()
-        self.declared = declared_bounds(
-            scenario.spec.uncertainty,
-            setup.regressor,
-            setup.robot,
-            setup.actuators,
-            setup.trajectory,
-            duration,
-        )
         super().__init__(scenario, TuneSettings(points=settings.points), progress)
         self.timings["ensembles"] = 0.0
-
-    def _design(self, gamma: float | None = None, overrides: dict | None = None):
-        from rledctl.control.gain_design import design_gains
-
-        kw = {} if gamma is None else {"gamma": gamma}
-        return design_gains(
-            self.regressor,
-            self.robot,
-            self.act,
-            self.traj,
-            self.Ts,
-            duration=self.T,
-            overrides={**self.overrides, **(overrides or {})},
-            declared=getattr(self, "declared", None),
-            **kw,
-        )
 
     def objective(self, summary) -> float:
         q = self.R.quantile
