@@ -213,13 +213,25 @@ def _explanations(gains, **k) -> dict[str, GainExplanation]:
             "delta_hat0",
             gains["delta_hat0"],
             f"δ̂(0) = δ of {k['source']} (eq. (16))",
-            {"delta": k["delta"]},
-            "the known bound: the robust term of (17) covers the electrical mismatch from t = 0",
+            {"delta": k["delta"], "declared_motor_deviation": k["declared_dev"]},
+            "the known bound: the robust term of (17) covers the electrical mismatch from t = 0"
+            + (
+                "; kept for a declared set whose motor deviations exceed it (a larger relay "
+                "amplitude costs more chatter than it buys; η lets δ̂ grow)"
+                if k["declared_dev"] is not None
+                else ""
+            ),
         ),
         "projection_margin": E(
             "projection_margin",
             gains["projection_margin"],
-            f"2 × uncertainty = 2 × {k['uncertainty']:g}: Π = α̂(0) ± (2u|α̂(0)| + floor)",
+            f"2 × uncertainty = 2 × {k['uncertainty']:g}: Π = α̂(0) ± (2u|α̂(0)| + floor)"
+            + (
+                ", joined with the declared set's α_ak hull ± (¼ width + floor) (theta_min, "
+                "theta_max)"
+                if k["declared_dev"] is not None
+                else ""
+            ),
             {"uncertainty": k["uncertainty"]},
             "the true α_ak inside Π with a factor 2 on the declared relative uncertainty",
         ),
@@ -249,7 +261,6 @@ class UncertaintyBounds:
         M_min: (n,) the lightest D_ii + J over the vertices along q_d [kg·m²].
         coupling: the largest λ_max(M_min^½ M(q)⁻¹ M_min^½) over the vertices along q_d.
         motor_deviation: (max|L−L0|, max|R−R0|, max|Ke−Ke0|) over the set (eq. (16)).
-        payload_mass_max: the declared payload's largest mass [kg] (0: none).
     """
 
     alpha_lo: np.ndarray
@@ -259,7 +270,6 @@ class UncertaintyBounds:
     M_min: np.ndarray
     coupling: float
     motor_deviation: np.ndarray
-    payload_mass_max: float = 0.0
 
 
 #: Shortest horizon [s] over which q_d is sampled and δ̂'s growth is stated.
@@ -586,6 +596,7 @@ def design_gains(
         delta=delta,
         growth=delta_growth,
         uncertainty=uncertainty,
+        declared_dev=None if declared is None else np.asarray(declared.motor_deviation, float),
         u_lim=u_lim,
         source=getattr(actuators, "source", "<actuators>"),
     )

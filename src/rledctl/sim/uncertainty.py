@@ -353,7 +353,6 @@ def design_bounds(unc: DeclaredUncertainty, regressor, robot, actuators, q_sampl
         M_min=M_min,
         coupling=max(1.0, coupling),
         motor_deviation=np.array(dev),
-        payload_mass_max=box.get("payload_mass", (0.0, 0.0))[1],
     )
 
 
