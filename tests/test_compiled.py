@@ -30,7 +30,8 @@ from rledctl.sim.compiled import compile_loop, run_compiled
 from rledctl.sim.loop import LoopSettings, Measurement
 from rledctl.sim.plant import RLEDPlant
 from rledctl.sim.run import simulate
-from rledctl.sim.scenario import Setup, load_scenario
+from rledctl.sim.scenario import load_scenario
+from rledctl.sim.system import Setup
 from rledctl.symbolic import codegen
 from rledctl.symbolic.regressor import derive_regressor
 

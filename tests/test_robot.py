@@ -287,3 +287,36 @@ def test_the_parser_output_is_folded_into_the_one_line(tmp_path, capfd):
     assert "j1" in str(err.value) and "does not specify limits" in str(err.value)
     captured = capfd.readouterr()
     assert captured.err == "" and captured.out == ""
+
+
+def test_yourdfpy_parses_a_urdf_once_per_content(tmp_path, monkeypatch):
+    """The yourdfpy check is remembered by content (issue 22: its import costs ~0.4 s per
+    command): the same bytes are not parsed again, changed bytes are, and `rledctl cache
+    clear` forgets the markers (a file it refuses leaves no marker: it raises first)."""
+    import shutil
+
+    import yourdfpy
+
+    from rledctl.model.urdf import clear_check_markers
+    from rledctl.model.zoo import urdf_path
+
+    monkeypatch.setenv("RLEDCTL_CACHE_DIR", str(tmp_path / "cache"))
+    calls = []
+    original = yourdfpy.URDF.load
+
+    def counting(*args, **kwargs):
+        calls.append(args[0])
+        return original(*args, **kwargs)
+
+    monkeypatch.setattr(yourdfpy.URDF, "load", counting)
+    urdf = tmp_path / "arm.urdf"
+    shutil.copy(urdf_path("two_link"), urdf)
+    load_robot(str(urdf))
+    load_robot(str(urdf))
+    assert len(calls) == 1
+    urdf.write_text(urdf.read_text() + "\n<!-- edited -->\n")
+    load_robot(str(urdf))
+    assert len(calls) == 2
+    assert clear_check_markers() == 2
+    load_robot(str(urdf))
+    assert len(calls) == 3

@@ -4,7 +4,9 @@ One directory: ``$RLEDCTL_CACHE_DIR``, else ``$XDG_CACHE_HOME/rledctl``, else
 ``~/.cache/rledctl``. It holds the compiled libraries of the generated code
 (:mod:`rledctl.symbolic.codegen`, keyed by the SHA-256 of the C source, compiler, flags and
 CasADi version) and, under ``xacro/``, the URDFs expanded from xacro files
-(:mod:`rledctl.model.xacro`, named by the SHA-256 of the expanded text).
+(:mod:`rledctl.model.xacro`, named by the SHA-256 of the expanded text), and under
+``urdf-checked/`` an empty marker per URDF content that yourdfpy accepted (so the ~0.4 s of
+importing it is paid once per file, not per command).
 """
 
 from __future__ import annotations

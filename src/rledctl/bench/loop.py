@@ -63,7 +63,8 @@ def closed_loop_setup(ctx: RobotContext, duration: float, **simulation):
     from rledctl.model.trajectory import Sinusoid
     from rledctl.sim.loop import LoopSettings
     from rledctl.sim.plant import RLEDPlant
-    from rledctl.sim.scenario import Setup, load_scenario
+    from rledctl.sim.scenario import load_scenario
+    from rledctl.sim.system import Setup
 
     if ctx.name == "two_link":
         sim = {"duration": duration, **simulation}

@@ -14,12 +14,13 @@ def configure(p: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from rledctl.cache import cache_dir
+    from rledctl.model.urdf import clear_check_markers
     from rledctl.model.xacro import clear_expansions, expansions
     from rledctl.symbolic.codegen import clear_cache
 
     root = cache_dir()
     if args.action == "clear":
-        removed = clear_cache() + clear_expansions()
+        removed = clear_cache() + clear_expansions() + clear_check_markers()
         out: dict = {"cache_dir": str(root), "removed": removed}
         text = f"removed {removed} file(s) from {root}"
     else:

@@ -8,6 +8,7 @@ physical bounds a URDF must respect are here too.
 
 from __future__ import annotations
 
+import hashlib
 import math
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
@@ -17,7 +18,7 @@ import numpy as np
 
 from rledctl.errors import ModelError
 
-__all__ = ["MAX_URDF_BYTES", "MAX_MASS", "MAX_INERTIA"]
+__all__ = ["MAX_URDF_BYTES", "MAX_MASS", "MAX_INERTIA", "clear_check_markers"]
 
 _URDF_MOVING = {"revolute", "continuous", "prismatic"}
 
@@ -300,6 +301,18 @@ def _warn_unresolved_meshes(path: Path, root: ET.Element) -> None:
 
 
 def _check_with_yourdfpy(path: Path) -> None:
+    """yourdfpy's parse of the file, once per content: a file it accepted (the same bytes,
+    the same yourdfpy version) is not parsed again — a marker under
+    ``<cache>/urdf-checked/`` remembers it, as importing yourdfpy and trimesh alone costs
+    ~0.4 s of every command that loads a robot."""
+    from importlib.metadata import version
+
+    from rledctl.cache import cache_dir
+
+    key = hashlib.sha256(path.read_bytes() + version("yourdfpy").encode()).hexdigest()
+    marker = cache_dir() / "urdf-checked" / key
+    if marker.is_file():
+        return
     import logging
 
     import yourdfpy
@@ -311,6 +324,23 @@ def _check_with_yourdfpy(path: Path) -> None:
         )
     except Exception as exc:
         raise ModelError(f"{path}: yourdfpy cannot parse it: {_one_line(str(exc))}") from None
+    try:
+        marker.parent.mkdir(parents=True, exist_ok=True)
+        marker.touch()
+    except OSError:  # a read-only cache: check again next time
+        pass
+
+
+def clear_check_markers() -> int:
+    """Remove the markers of URDFs yourdfpy accepted (``rledctl cache clear``); how many."""
+    from rledctl.cache import cache_dir
+
+    root = cache_dir() / "urdf-checked"
+    removed = 0
+    for marker in root.glob("*") if root.is_dir() else []:
+        marker.unlink(missing_ok=True)
+        removed += 1
+    return removed
 
 
 def _check_inertial(path: Path, lname: str, inertial: ET.Element) -> tuple[float, float]:

@@ -165,7 +165,7 @@ def resolve_source(
 
 def bundled_robots() -> dict[str, Path]:
     """Robots shipped under the project's ``robots/`` directory: name → URDF path."""
-    root = _bundled_root()
+    root = bundled_root()
     if root is None:
         return {}
     return {p.parent.name: p for p in sorted(root.glob("*/*.urdf")) if p.stem == p.parent.name}
@@ -202,7 +202,9 @@ def _no_xacro_options(source, xacro_args, package_paths) -> None:
         )
 
 
-def _bundled_root() -> Path | None:
+def bundled_root() -> Path | None:
+    """The ``robots/`` directory of the bundled robots (beside the package or in the
+    repository), or None."""
     for parent in Path(__file__).resolve().parents:
         cand = parent / "robots"
         if (cand / "two_link").is_dir():

@@ -47,53 +47,28 @@ from rledctl.model.zoo import is_file_source
 from rledctl.sim.loop import LoopSettings, Measurement
 from rledctl.sim.plant import RLEDPlant
 from rledctl.sim.scenario_build import (
-    _cached_regressor,
-    _deviations,
-    _initial_state,
-    _load_robot,
-    _resolve_gains,
-    _true_actuators,
+    cached_regressor,
+    initial_plant_state,
+    load_scenario_robot,
+    plant_deviations,
+    resolve_gains,
+    true_actuators,
 )
 from rledctl.sim.scenario_spec import (
-    MAX_LOGGED_SAMPLES,
-    MAX_SAMPLES,
-    ControllerSpec,
-    ElectricalSpec,
-    FrictionSpec,
-    InitialSpec,
-    MeasurementSpec,
-    PayloadSpec,
-    PlantSpec,
     RobotSpec,
     ScenarioSpec,
-    SimulationSpec,
-    Vector,
-    _validate,
+    validate_spec,
 )
 from rledctl.sim.system import Setup
 
 __all__ = [
     "Scenario",
-    "Setup",
     "canonical_scenario_path",
     "load_scenario",
     "read_yaml",
     "scenario_for",
     "named_trajectory",
     "NAMED_TRAJECTORIES",
-    "MAX_LOGGED_SAMPLES",
-    "MAX_SAMPLES",
-    "ControllerSpec",
-    "ElectricalSpec",
-    "FrictionSpec",
-    "InitialSpec",
-    "MeasurementSpec",
-    "PayloadSpec",
-    "PlantSpec",
-    "RobotSpec",
-    "ScenarioSpec",
-    "SimulationSpec",
-    "Vector",
 ]
 
 
@@ -127,7 +102,7 @@ class Scenario:
                 data[key] = {**data[key], **value}
             else:
                 data[key] = value
-        return Scenario(_validate(data, self.where()), self.path)
+        return Scenario(validate_spec(data, self.where()), self.path)
 
     def without_urdf_friction(self) -> Scenario:
         """A copy whose plant does not take the URDF's ``<dynamics damping friction>``
@@ -139,16 +114,16 @@ class Scenario:
 
     def build_robot(self) -> RobotModel:
         """The scenario's robot alone (cached per source, joints and locks)."""
-        return _load_robot(self.spec.robot, self.base_dir)
+        return load_scenario_robot(self.spec.robot, self.base_dir)
 
     def build(self) -> Setup:
         """Load the robot and actuators, and build plant, trajectory, controller and state."""
         spec, where = self.spec, self.where()
-        robot = _load_robot(spec.robot, self.base_dir)
+        robot = load_scenario_robot(spec.robot, self.base_dir)
         act_path = (self.base_dir / spec.actuators).resolve()
         nominal_actuators = load_actuators(act_path, robot)
-        actuators = _true_actuators(nominal_actuators, spec.plant.electrical, where)
-        plant = RLEDPlant(robot, actuators, _deviations(spec.plant, robot, where))
+        actuators = true_actuators(nominal_actuators, spec.plant.electrical, where)
+        plant = RLEDPlant(robot, actuators, plant_deviations(spec.plant, robot, where))
         try:
             trajectory = trajectory_from_config(spec.trajectory, robot.n, base_dir=self.base_dir)
         except RledError as exc:
@@ -161,15 +136,15 @@ class Scenario:
             settings.duration,
             joint_names=robot.joint_names,
         )
-        q0, q_dot0, I0 = _initial_state(spec.initial, trajectory, robot.n, where)
+        q0, q_dot0, I0 = initial_plant_state(spec.initial, trajectory, robot.n, where)
         from rledctl.control.registry import build_controller, load_plugin
 
         if spec.controller.plugin:
             load_plugin(spec.controller.plugin, self.base_dir)
 
-        regressor = _cached_regressor(robot)
+        regressor = cached_regressor(robot)
         try:
-            gains = _resolve_gains(
+            gains = resolve_gains(
                 spec.controller, regressor, robot, actuators, trajectory, settings
             )
             controller = build_controller(
@@ -206,7 +181,7 @@ def load_scenario(path: str | Path) -> Scenario:
     data = read_yaml(path, "scenario file")
     if not isinstance(data, dict):
         raise ConfigError(f"{path}: top level must be a mapping of sections")
-    return Scenario(_validate(data, str(path)), path.resolve())
+    return Scenario(validate_spec(data, str(path)), path.resolve())
 
 
 def read_yaml(path: str | Path, what: str = "file") -> Any:
@@ -219,9 +194,9 @@ def read_yaml(path: str | Path, what: str = "file") -> Any:
 
 def canonical_scenario_path() -> Path:
     """``configs/two_link_paper.yaml``: the paper's canonical case (``rledctl simulate``)."""
-    from rledctl.model.zoo import _bundled_root
+    from rledctl.model.zoo import bundled_root
 
-    root = _bundled_root()
+    root = bundled_root()
     path = None if root is None else root.parent / "configs" / "two_link_paper.yaml"
     if path is None or not path.is_file():
         raise ConfigError("the canonical scenario configs/two_link_paper.yaml is not installed")
@@ -261,7 +236,7 @@ def scenario_for(
         xacro_args=xacro_args,
         package_paths=[str(Path(p).expanduser().resolve()) for p in package_paths or ()] or None,
     )
-    rob = _load_robot(robot_spec, Path.cwd())
+    rob = load_scenario_robot(robot_spec, Path.cwd())
     if trajectory is None or isinstance(trajectory, str):
         trajectory = named_trajectory(trajectory or "sinusoid", rob)
     data = {
@@ -273,7 +248,7 @@ def scenario_for(
         "controller": controller or {"name": "hybrid", "gains": "auto"},
         "simulation": {"Ts": 1e-4, "duration": 5.0, "log_every": 10, **(simulation or {})},
     }
-    return Scenario(_validate(data, "<scenario>"), None)
+    return Scenario(validate_spec(data, "<scenario>"), None)
 
 
 #: Trajectories ``rledctl simulate --trajectory NAME`` knows, about the reference posture.

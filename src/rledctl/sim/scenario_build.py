@@ -34,7 +34,7 @@ from rledctl.sim.scenario_spec import (
 __all__ = ["robot_file_options"]
 
 
-def _resolve_gains(ctrl: ControllerSpec, regressor, robot, actuators, trajectory, settings):
+def resolve_gains(ctrl: ControllerSpec, regressor, robot, actuators, trajectory, settings):
     """The gains mapping: as given, or ``design_gains`` for ``auto`` / ``{auto: true, ...}``."""
     gains = ctrl.gains
     if isinstance(gains, str):
@@ -78,7 +78,9 @@ def _robot_cached(
     )
 
 
-def _load_robot(spec: str | RobotSpec, base: Path) -> RobotModel:
+def load_scenario_robot(spec: str | RobotSpec, base: Path) -> RobotModel:
+    """The scenario's robot (a source string or its ``robot:`` section, paths relative to
+    ``base``), loaded once per source, joints, locks and file options (cached)."""
     if isinstance(spec, str):
         spec = RobotSpec(source=spec)
     src = spec.source
@@ -113,7 +115,9 @@ def robot_file_options(spec: RobotSpec, base: Path) -> tuple[tuple, tuple]:
 _REGRESSORS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
 
-def _cached_regressor(robot: RobotModel):
+def cached_regressor(robot: RobotModel):
+    """The derived :class:`~rledctl.symbolic.regressor.AugmentedRegressor` of ``robot``, once
+    per robot alive (the Caches of docs/architecture.md)."""
     from rledctl.symbolic.regressor import derive_regressor
 
     reg = _REGRESSORS.get(robot)
@@ -122,7 +126,9 @@ def _cached_regressor(robot: RobotModel):
     return reg
 
 
-def _true_actuators(act: ActuatorSet, el: ElectricalSpec | None, where: str) -> ActuatorSet:
+def true_actuators(act: ActuatorSet, el: ElectricalSpec | None, where: str) -> ActuatorSet:
+    """The plant's actuators: the file's true values, or those of the scenario's
+    ``plant.electrical`` section (scales, values, limits) when given."""
     if el is None:
         return act
     values = {k: v for k, v in el.model_dump().items() if v is not None}
@@ -139,7 +145,7 @@ def _true_actuators(act: ActuatorSet, el: ElectricalSpec | None, where: str) -> 
         raise ConfigError(f"{where}: plant.electrical: {exc}") from None
 
 
-def _deviations(plant: PlantSpec, robot: RobotModel, where: str) -> PlantDeviations:
+def plant_deviations(plant: PlantSpec, robot: RobotModel, where: str) -> PlantDeviations:
     """The plant's deviations from ``plant``: inertia scale, payloads and the friction
     (:func:`_friction`: the URDF's by default)."""
     n = robot.n
@@ -192,7 +198,9 @@ def _friction(fr: FrictionSpec, robot: RobotModel):
     return viscous, coulomb, origin
 
 
-def _initial_state(init: InitialSpec, traj: Trajectory, n: int, where: str):
+def initial_plant_state(init: InitialSpec, traj: Trajectory, n: int, where: str):
+    """The plant's (q0 [rad], q̇0 [rad/s] or None, I0 [A] or None) from the scenario's
+    ``initial`` section: q_d(0) plus the given offset by default, or the values given."""
     q_d0, qd_dot0, _, _ = traj.evaluate(0.0)
 
     def vec(name, value, default):

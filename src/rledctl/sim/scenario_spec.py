@@ -1,6 +1,6 @@
 """The scenario file's schema: pydantic specs of its sections, and one-line validation.
 
-Every key is checked (unknown keys are errors, every float finite) and :func:`_validate`
+Every key is checked (unknown keys are errors, every float finite) and :func:`validate_spec`
 turns pydantic's errors into one :class:`~rledctl.errors.ConfigError` line naming the file
 and the key; the bounds on one run's length (:data:`MAX_SAMPLES`,
 :data:`MAX_LOGGED_SAMPLES`) are part of the schema.
@@ -176,7 +176,9 @@ _ERROR_RANK = {"extra_forbidden": 0, "finite_number": 1, "value_error": 2, "miss
 _UNION_BRANCHES = {"float", "int", "str", "bool", "RobotSpec", "PayloadSpec"}
 
 
-def _validate(data: dict, where: str) -> ScenarioSpec:
+def validate_spec(data: dict, where: str) -> ScenarioSpec:
+    """``data`` validated into a :class:`ScenarioSpec`; a one-line ConfigError naming
+    ``where`` and the offending key otherwise."""
     try:
         return ScenarioSpec.model_validate(data)
     except ValidationError as exc:

@@ -51,7 +51,8 @@ from rledctl.control.hybrid import HybridAdaptiveRobust
 from rledctl.formats import format_value, jsonable
 from rledctl.sim.loop import substeps_for
 from rledctl.sim.run import as_setup
-from rledctl.sim.scenario import Scenario, Setup, load_scenario
+from rledctl.sim.scenario import Scenario, load_scenario
+from rledctl.sim.system import Setup
 from rledctl.studies.stability import sampled_data_eigenvalues
 
 __all__ = [

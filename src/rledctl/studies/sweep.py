@@ -411,7 +411,7 @@ def load_sweep(path: str | Path) -> Sweep:
     data = read_yaml(path, "sweep file")
     if not isinstance(data, dict):
         raise ConfigError(f"{path}: top level must be a mapping (name, base, axes, ...)")
-    spec = _validate(SweepSpec, data, str(path))
+    spec = validate_spec(SweepSpec, data, str(path))
     spec.fixed = {k: _number(v) for k, v in spec.fixed.items()}
     try:
         base = load_scenario((path.parent / spec.base).resolve())
@@ -451,7 +451,7 @@ def _parse_axes(spec: SweepSpec, where: str) -> dict[str, tuple | Range]:
         if isinstance(value, list) and value:
             axes[path] = tuple(_number(v) for v in value)
         elif isinstance(value, dict):
-            axes[path] = _validate(Range, value, where, prefix=f"axes.{path}")
+            axes[path] = validate_spec(Range, value, where, prefix=f"axes.{path}")
         else:
             raise ConfigError(f"{where}: axes.{path}: a non-empty list or {{low, high}}")
         if isinstance(axes[path], Range) and axes[path].num is None:
@@ -559,7 +559,7 @@ def _draw(axis: tuple | Range, n: int, rng: np.random.Generator, lhs: bool) -> l
     return [axis[int(i)] for i in idx]
 
 
-def _validate(model: type[BaseModel], data: dict, where: str, prefix: str = "") -> Any:
+def validate_spec(model: type[BaseModel], data: dict, where: str, prefix: str = "") -> Any:
     try:
         return model.model_validate(data)
     except ValidationError as exc:
