@@ -8,7 +8,7 @@ of its own, beside ``studies``).
 """
 
 from rledctl.control import Controller, HybridAdaptiveRobust, HybridGains
-from rledctl.errors import ConfigError, DivergenceError, ModelError, RledError
+from rledctl.errors import ConfigError, DivergenceError, ModelError, Notice, RledError
 from rledctl.model.actuators import ActuatorSet, load_actuators
 from rledctl.model.robot import RobotModel, load_robot
 from rledctl.sim.plant import PlantDeviations, RLEDPlant
@@ -26,6 +26,7 @@ __all__ = [
     "HybridAdaptiveRobust",
     "HybridGains",
     "ModelError",
+    "Notice",
     "PlantDeviations",
     "RLEDPlant",
     "RledError",

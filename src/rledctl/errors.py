@@ -4,6 +4,9 @@
 actuator YAML, CLI option), ``ModelError`` a robot description that cannot be used,
 ``DivergenceError`` a simulation whose state left its configured bounds (raised by
 ``SimResult.raise_if_diverged``; ``simulate`` itself returns the partial result).
+``Notice`` is not an error: a warning category for what rledctl decided for the user (joints
+it locked, inertias it changed on request), which the CLI prints as one ``rledctl: note:``
+line.
 """
 
 from __future__ import annotations
@@ -28,3 +31,8 @@ class DivergenceError(RledError, RuntimeError):
         super().__init__(message)
         self.t = t
         self.cause = cause
+
+
+class Notice(UserWarning):
+    """Information the user should see once: what rledctl decided for them (issued with
+    ``warnings.warn(..., Notice)``; the CLI prints ``rledctl: note: <message>``)."""

@@ -1,9 +1,11 @@
-"""``--actuated-joints`` and ``--locked NAME[=VALUE]``: which joints of a URDF are actuated.
+"""``--actuated-joints``, ``--locked NAME[=VALUE]`` and ``--balance-inertia``: how a URDF is
+loaded (which joints are actuated; inconsistent inertias projected).
 
 Shared by ``simulate``, ``check``, ``tune``, ``export``, ``init`` and ``regressor``; they map
-onto ``load_robot(source, actuated_joints=..., locked=...)`` and a scenario's
-``robot: {source, actuated_joints, locked}``. :func:`scenario_from_target` is the one reading
-of a command's ``SCENARIO | ROBOT ACTUATORS`` positionals.
+onto ``load_robot(source, actuated_joints=..., locked=..., balance_inertia=...)`` and a
+scenario's ``robot: {source, actuated_joints, locked, balance_inertia}``.
+:func:`scenario_from_target` is the one reading of a command's ``SCENARIO | ROBOT ACTUATORS``
+positionals.
 """
 
 from __future__ import annotations
@@ -23,11 +25,13 @@ __all__ = [
 
 
 def add_joint_arguments(p: argparse.ArgumentParser) -> None:
-    """Add ``--actuated-joints J1,J2,...`` and ``--locked NAME[=VALUE]`` (repeatable)."""
+    """Add ``--actuated-joints J1,J2,...``, ``--locked NAME[=VALUE]`` (repeatable) and
+    ``--balance-inertia``."""
     p.add_argument(
         "--actuated-joints",
         metavar="J1,J2,...",
-        help="actuate only these joints (comma-separated); every other movable joint is locked",
+        help="actuate only these joints (comma-separated); every other movable joint is locked "
+        "(default: all but the gripper joints, docs/robot_files.md)",
     )
     p.add_argument(
         "--locked",
@@ -36,15 +40,25 @@ def add_joint_arguments(p: argparse.ArgumentParser) -> None:
         help="lock a joint (repeat, or comma-separate), at VALUE [rad or m] if given, else at "
         "the reference posture; give a value for every locked joint or for none",
     )
+    p.add_argument(
+        "--balance-inertia",
+        action="store_true",
+        help="project each link inertia that violates the triangle inequality to the nearest "
+        "consistent one, and print the change (default: load it as given, with a warning)",
+    )
 
 
 def joint_selection(args: argparse.Namespace) -> dict[str, Any]:
-    """``{"actuated_joints": [...] | None, "locked": [...] | {name: value} | None}``.
+    """``{"actuated_joints": [...] | None, "locked": [...] | {name: value} | None}``, with
+    ``"balance_inertia": True`` when ``--balance-inertia`` is given.
 
     Raises:
         ConfigError: an empty name, a value that is not a finite number, a joint given
             twice, or values for some locked joints but not for others.
     """
+    selection = {"actuated_joints": None, "locked": None}
+    if getattr(args, "balance_inertia", False):
+        selection["balance_inertia"] = True
     actuated = None
     text = getattr(args, "actuated_joints", None)
     if text is not None:
@@ -55,7 +69,7 @@ def joint_selection(args: argparse.Namespace) -> dict[str, Any]:
     items = [s.strip() for arg in (getattr(args, "locked", None) or []) for s in arg.split(",")]
     items = [s for s in items if s]
     if not items:
-        return {"actuated_joints": actuated, "locked": None}
+        return {**selection, "actuated_joints": actuated}
     names, values = [], {}
     for item in items:
         name, sep, value = item.partition("=")
@@ -78,16 +92,18 @@ def joint_selection(args: argparse.Namespace) -> dict[str, Any]:
             f"--locked: give a value for every locked joint or for none ({', '.join(missing)} "
             f"has none; e.g. --locked {names[0]}=0.0)"
         )
-    return {"actuated_joints": actuated, "locked": values if values else names}
+    return {**selection, "actuated_joints": actuated, "locked": values if values else names}
 
 
 def apply_joint_selection(scenario, selection: dict[str, Any]):
-    """The scenario with its robot's ``actuated_joints`` / ``locked`` replaced by the CLI's."""
-    if selection.get("actuated_joints") is None and selection.get("locked") is None:
+    """The scenario with its robot's ``actuated_joints`` / ``locked`` replaced by the CLI's
+    (and ``balance_inertia`` set when the CLI asks for it)."""
+    keys = ("actuated_joints", "locked", "balance_inertia")
+    if all(selection.get(key) is None for key in keys):
         return scenario
     robot = scenario.spec.robot
     spec = {"source": robot} if isinstance(robot, str) else robot.model_dump(exclude_none=True)
-    for key in ("actuated_joints", "locked"):
+    for key in keys:
         if selection.get(key) is not None:
             spec[key] = selection[key]
     return scenario.with_updates(robot=spec)

@@ -38,7 +38,7 @@ from rledctl.cli import (
     tune,
 )
 from rledctl.cli.common import one_line
-from rledctl.errors import RledError
+from rledctl.errors import Notice, RledError
 
 __all__ = ["COMMANDS", "Command", "build_parser", "main"]
 
@@ -200,7 +200,8 @@ def _user_message(exc: BaseException) -> str:
 
 
 def _one_line_warning(message, category, filename, lineno, file=None, line=None) -> None:
-    print(f"rledctl: warning: {one_line(str(message))}", file=sys.stderr)
+    kind = "note" if issubclass(category, Notice) else "warning"
+    print(f"rledctl: {kind}: {one_line(str(message))}", file=sys.stderr)
 
 
 @contextlib.contextmanager

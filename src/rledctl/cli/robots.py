@@ -4,9 +4,11 @@ their actuated joint names (the names an actuator file and ``--locked`` use)."""
 from __future__ import annotations
 
 import argparse
+import warnings
 from collections.abc import Sequence
 
 from rledctl.cli.common import one_line, print_json, print_table, quiet_stdout
+from rledctl.errors import Notice
 
 
 def configure(p: argparse.ArgumentParser) -> None:
@@ -19,7 +21,8 @@ def run(args: argparse.Namespace) -> int:
     entries = []
     sources = [(name, "bundled") for name in bundled_robots()]
     sources += [(name, "zoo") for name in zoo_robots()]
-    with quiet_stdout(args.json):
+    with quiet_stdout(args.json), warnings.catch_warnings():
+        warnings.simplefilter("ignore", Notice)  # the table shows the locked joints
         for name, origin in sources:
             entry: dict = {"name": name, "source": origin}
             try:

@@ -15,6 +15,7 @@ import math
 import os
 import sys
 import tempfile
+import warnings
 from collections.abc import Iterable, Iterator, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -22,7 +23,9 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from rledctl.errors import ModelError
+from rledctl.errors import ModelError, Notice
+from rledctl.model.grippers import gripper_joints, mimic_chains
+from rledctl.model.inertia import InertiaBalance, TriangleViolation
 from rledctl.model.urdf import (
     _URDF_UNSUPPORTED,
     MAX_INERTIA,
@@ -33,7 +36,6 @@ from rledctl.model.urdf import (
 )
 from rledctl.model.zoo import (
     ZOO_ARMS,
-    ZOO_DEFAULT_LOCKED,
     _resolve_source,
     bundled_robots,
     urdf_path,
@@ -46,7 +48,6 @@ __all__ = [
     "urdf_path",
     "bundled_robots",
     "zoo_robots",
-    "ZOO_DEFAULT_LOCKED",
     "ZOO_ARMS",
     "MAX_URDF_BYTES",
     "MAX_MASS",
@@ -79,6 +80,12 @@ class RobotModel:
         velocity_limit, effort_limit: (n,) URDF limits [rad/s or m/s], [N·m or N].
         q_reference: (n,) a reference configuration inside the limits (SRDF posture
             for zoo robots, else the middle of the limits / zero).
+        gripper_joints: the joints the gripper rule finds (locked by default;
+            :func:`~rledctl.model.grippers.gripper_joints`).
+        mimic_relations: mimic joint → (root leader, a, b), q = a·q_root + b.
+        inertia_violations: links loaded with an inertia that breaks the triangle
+            inequality (as the file gives it).
+        inertia_balance: what ``balance_inertia`` changed, per link.
     """
 
     name: str
@@ -94,6 +101,10 @@ class RobotModel:
     effort_limit: np.ndarray
     q_reference: np.ndarray
     _continuous: np.ndarray = field(repr=False)
+    gripper_joints: tuple[str, ...] = ()
+    mimic_relations: dict[str, tuple[str, float, float]] = field(default_factory=dict)
+    inertia_violations: tuple[TriangleViolation, ...] = ()
+    inertia_balance: tuple[InertiaBalance, ...] = ()
 
     @property
     def n(self) -> int:
@@ -158,6 +169,7 @@ def load_robot(
     source: str | Path,
     actuated_joints: Iterable[str] | None = None,
     locked: Iterable[str] | Mapping[str, float] | None = None,
+    balance_inertia: bool = False,
 ) -> RobotModel:
     """Load a fixed-base arm and reduce it to its actuated joints.
 
@@ -165,21 +177,31 @@ def load_robot(
         source: a URDF path, a bundled robot name (``"two_link"``) or an
             example-robot-data name (``"ur5"``, ``"panda"``, ...).
         actuated_joints: names of the joints to actuate; every other movable joint is
-            locked. Default: all movable joints except ``locked`` and the zoo defaults
-            (Panda's fingers, Z1's gripper).
+            locked. Default: every movable joint except ``locked`` and the gripper joints
+            (:func:`~rledctl.model.grippers.gripper_joints`: fingers, jaws and their mimic
+            linkages; one :class:`~rledctl.errors.Notice` line names those locked).
         locked: joint names to lock, or a mapping name → locked value [rad or m];
-            unlisted locked joints take the reference posture (SRDF) or zero.
+            unlisted locked joints take the reference posture (SRDF) or zero (the middle of
+            the limits when zero is outside them). A locked joint in a mimic relation is
+            locked where the relation puts it: q_F = multiplier·q_L + offset, from its
+            leader's value (a value given for a follower alone sets its leader's).
+        balance_inertia: replace each link inertia that breaks the triangle inequality by
+            its nearest consistent one (:func:`~rledctl.model.inertia.nearest_consistent_inertia`)
+            and say so in one Notice line; without it such a link loads as given, with
+            one warning line naming it and by how much.
 
     Returns:
         The :class:`RobotModel`.
 
     Raises:
         ModelError: unknown source, unusable URDF (one line naming the file and the
-            element), unsupported joint type, unknown joint name.
+            element), unsupported joint type, unknown joint name, locked values that
+            contradict a mimic relation.
     """
-    path, name, srdf, posture, default_locked = _resolve_source(source)
-    info = _check_urdf(path)
+    path, name, srdf, posture = _resolve_source(source)
+    info = _check_urdf(path, balance_inertia=balance_inertia)
     joints = info.joints
+    _report_inertias(path, info)
     with _captured_stderr() as parser_output:  # urdfdom prints its errors on fd 2
         try:
             full = (
@@ -203,6 +225,8 @@ def load_robot(
     for j in locked_names:
         if j not in movable:
             raise ModelError(f"{path}: cannot lock joint '{j}': no movable joint of that name")
+    grippers = gripper_joints(joints)
+    by_rule: list[str] = []
     if actuated_joints is not None:
         actuated = list(actuated_joints)
         for j in actuated:
@@ -217,37 +241,30 @@ def load_robot(
             )
         locked_names = [j for j in movable if j not in actuated]
     else:
-        locked_names = sorted(set(locked_names) | (set(default_locked) & set(movable)))
-        locked_names = [j for j in movable if j in locked_names]
+        by_rule = [j for j in grippers if j not in locked_names]
+        locked_names = [j for j in movable if j in set(locked_names) | set(grippers)]
     actuated = [j for j in movable if j not in locked_names]
     if not actuated:
         raise ModelError(f"{path}: no actuated joint left after locking {', '.join(locked_names)}")
+    chains = mimic_chains(joints)
+    _warn_broken_mimics(path, chains, actuated, locked_names)
     for j in actuated:
         kind = joints[j]["type"]
-        if joints[j]["mimic"]:
-            raise ModelError(
-                f"{path}: joint '{j}' is a mimic joint; lock it to use this robot (--locked {j}, "
-                f"or robot: {{source: ..., locked: [{j}]}} in a scenario)"
-            )
         if kind in _URDF_UNSUPPORTED:
             raise ModelError(f"{path}: joint '{j}' is {_URDF_UNSUPPORTED[kind]}: not supported")
-        if info.moves_nothing(j):
-            raise ModelError(
-                f"{path}: joint '{j}' moves no mass: link '{joints[j]['child']}' and every "
-                "link it carries have zero mass and inertia (give them an <inertial> or lock "
-                "the joint)"
-            )
+        info.check_actuable(path, j)
 
     q_full = _reference_configuration(full, srdf, posture)
-    for j, val in locked_values.items():
-        jid = full.getJointId(j)
-        jm = full.joints[jid]
-        if jm.nq == 2:
-            q_full[jm.idx_q : jm.idx_q + 2] = (math.cos(val), math.sin(val))
-        else:
-            q_full[jm.idx_q] = val
+    for j, val in _mimic_consistent_values(path, full, q_full, chains, locked_values).items():
+        _set_joint_value(full, q_full, j, val)
     lock_ids = [full.getJointId(j) for j in locked_names]
-    reduced = pin.buildReducedModel(full, lock_ids, q_full) if lock_ids else full.copy()
+    reduced = (
+        pin.buildReducedModel(_unambiguous_joint_frames(full, lock_ids), lock_ids, q_full)
+        if lock_ids
+        else full.copy()
+    )
+    if by_rule:
+        _note_locked_grippers(path, full, q_full, by_rule, chains)
 
     names, types, cont = [], [], []
     lo, hi, vel, eff, qref = [], [], [], [], []
@@ -296,6 +313,143 @@ def load_robot(
         effort_limit=np.array(eff),
         q_reference=np.array(qref),
         _continuous=np.array(cont, dtype=bool),
+        gripper_joints=grippers,
+        mimic_relations={f: (r, a, b) for f, (r, a, b) in chains.items()},
+        inertia_violations=info.violations,
+        inertia_balance=info.balanced,
+    )
+
+
+def _unambiguous_joint_frames(full: pin.Model, lock_ids: list[int]) -> pin.Model:
+    """A copy of ``full`` in which each locked joint named like another frame (the SO-100's
+    joint and link ``gripper``) is renamed ``<name>#joint``: ``buildReducedModel`` looks the
+    joint's frame up by name and refuses an ambiguous one."""
+    model = full.copy()
+    counts: dict[str, int] = {}
+    for frame in model.frames:
+        counts[frame.name] = counts.get(frame.name, 0) + 1
+    for jid in lock_ids:
+        name = model.names[jid]
+        if counts.get(name, 0) < 2:
+            continue
+        model.names[jid] = f"{name}#joint"
+        for fid, frame in enumerate(model.frames):
+            if frame.name == name and frame.type == pin.FrameType.JOINT:
+                model.frames[fid].name = f"{name}#joint"
+    return model
+
+
+def _report_inertias(path: Path, info) -> None:
+    """One warning line for the links whose inertia breaks the triangle inequality (loaded
+    as given), or one note for those balanced."""
+    shown = 4
+    if info.violations:
+        v = info.violations
+        listed = ", ".join(x.describe() for x in v[:shown])
+        more = f" and {len(v) - shown} more" if len(v) > shown else ""
+        which = "link" if len(v) == 1 else f"{len(v)} links"
+        warnings.warn(
+            f"{path}: principal moments of {which} violate the triangle inequality: "
+            f"{listed}{more}; loaded as given (as Pinocchio, PyBullet and Gazebo do); "
+            "balance_inertia: true (--balance-inertia) projects each to the nearest "
+            "consistent inertia",
+            UserWarning,
+            stacklevel=3,
+        )
+    if info.balanced:
+        b = info.balanced
+        listed = ", ".join(x.describe() for x in b[:shown])
+        more = f" and {len(b) - shown} more" if len(b) > shown else ""
+        warnings.warn(
+            f"{path}: balance_inertia: moved the principal moments of {len(b)} link(s) to the "
+            f"nearest consistent inertia (axes, mass and centre of mass kept): {listed}{more}",
+            Notice,
+            stacklevel=3,
+        )
+
+
+def _warn_broken_mimics(path: Path, chains, actuated: list[str], locked: list[str]) -> None:
+    """One warning line when the selection breaks a mimic relation while the arm moves:
+    a locked mimic joint whose root leader is actuated (locked where the relation puts it at
+    the leader's reference value, it does not follow), an actuated one (moves on its own)."""
+    act = set(actuated)
+    held = [f"{f} (mimics {r})" for f, (r, _, _) in chains.items() if f in locked and r in act]
+    free = [f for f in chains if f in act]
+    parts = []
+    if held:
+        parts.append(
+            f"{', '.join(held)} locked where the relation puts it at the reference posture, "
+            "not following its actuated leader"
+        )
+    if free:
+        parts.append(f"{', '.join(free)} actuated on its own, the relation not enforced")
+    if parts:
+        warnings.warn(
+            f"{path}: mimic joint(s) {'; '.join(parts)} (rledctl does not couple joints: lock "
+            "a mimic joint together with its leader to keep the relation exactly)",
+            UserWarning,
+            stacklevel=3,
+        )
+
+
+def _mimic_consistent_values(
+    path: Path, full: pin.Model, q_ref: np.ndarray, chains, given: Mapping[str, float]
+) -> dict[str, float]:
+    """Joint values to set in the full configuration: the user's, and every mimic joint's
+    from its root leader (q_F = a·q_root + b). A root takes its given value, else one
+    implied by a given follower value (when a ≠ 0), else its reference value."""
+    values = dict(given)
+    roots: dict[str, float] = {}
+    for follower, (root, a, b) in chains.items():
+        if root in given or follower not in given or a == 0:
+            continue
+        implied = (given[follower] - b) / a
+        if root in roots and not math.isclose(roots[root], implied, rel_tol=1e-9, abs_tol=1e-12):
+            raise ModelError(
+                f"{path}: locked values contradict the mimic relations of joint '{root}' "
+                f"({follower} implies {implied:g}, another follower {roots[root]:g}); give "
+                f"the value of '{root}' alone"
+            )
+        roots[root] = implied
+    values.update(roots)
+    for follower, (root, a, b) in chains.items():
+        q_root = values[root] if root in values else _joint_value(full, q_ref, root)
+        value = a * q_root + b
+        if follower in given and not math.isclose(
+            given[follower], value, rel_tol=1e-9, abs_tol=1e-12
+        ):
+            raise ModelError(
+                f"{path}: joint '{follower}' locked at {given[follower]:g}, but it mimics "
+                f"'{root}' (q = {a:g}·q_{root} + {b:g} = {value:g}); give one of the two values"
+            )
+        values[follower] = value
+    return values
+
+
+def _set_joint_value(full: pin.Model, q_full: np.ndarray, jname: str, value: float) -> None:
+    jm = full.joints[full.getJointId(jname)]
+    if jm.nq == 2:
+        q_full[jm.idx_q : jm.idx_q + 2] = (math.cos(value), math.sin(value))
+    else:
+        q_full[jm.idx_q] = value
+
+
+def _note_locked_grippers(path: Path, full: pin.Model, q_full: np.ndarray, names, chains) -> None:
+    """One note: the gripper joints the default rule locked, where, and how to actuate them."""
+    parts = []
+    for j in names:
+        unit = "m" if full.joints[full.getJointId(j)].shortname() in _PRISMATIC else "rad"
+        part = f"{j} = {_joint_value(full, q_full, j):.4g} {unit}"
+        if j in chains:
+            root, a, b = chains[j]
+            part += f" (mimics {root}: {a:g}·q + {b:g})"
+        parts.append(part)
+    warnings.warn(
+        f"{path}: locked the gripper/mimic joints {', '.join(parts)} (not arm joints: "
+        "docs/robot_files.md); to actuate them, list them with the arm's in "
+        "--actuated-joints (robot: {actuated_joints: [...]})",
+        Notice,
+        stacklevel=3,
     )
 
 

@@ -16,6 +16,12 @@ from pathlib import Path
 import numpy as np
 
 from rledctl.errors import ModelError
+from rledctl.model.inertia import (
+    InertiaBalance,
+    TriangleViolation,
+    balance_link_inertia,
+    triangle_violation,
+)
 
 __all__ = ["MAX_URDF_BYTES", "MAX_MASS", "MAX_INERTIA"]
 
@@ -27,14 +33,13 @@ MAX_URDF_BYTES = 50_000_000
 MAX_MASS = 1e6
 #: Largest inertia component accepted [kg·m²].
 MAX_INERTIA = 1e8
-#: Relative tolerance of the positive-semidefinite and triangle-inequality checks (of the
-#: largest principal moment: exporters round to a few digits; a thin rod or plate sits on
-#: the boundary).
+#: Relative tolerance of the positive-semidefinite check (of the largest principal moment:
+#: exporters round to a few digits; a thin rod or plate sits on the boundary).
 _INERTIA_RTOL = 1e-6
 _URDF_UNSUPPORTED = {"floating": "free-flyer", "planar": "planar", "spherical": "spherical"}
 
 
-def _check_urdf(path: Path) -> _UrdfInfo:
+def _check_urdf(path: Path, balance_inertia: bool = False) -> _UrdfInfo:
     """Check a URDF before Pinocchio sees it; return what :func:`load_robot` needs.
 
     Checks, each failure one :class:`ModelError` line naming the file and the element:
@@ -42,10 +47,15 @@ def _check_urdf(path: Path) -> _UrdfInfo:
     every joint's <parent> and <child> links exist; the links form a tree (one root, no
     link the child of two joints, no loop); origins finite; the axis of every moving joint
     finite and non-zero (normalised when not unit); <limit> values numbers, velocity and
-    effort ≥ 0, lower ≤ upper; every moving joint's child has an <inertial>; masses
-    finite, ≥ 0 and ≤ :data:`MAX_MASS`; inertias finite, positive semidefinite and
-    satisfying the triangle inequality (a zero inertia, a point mass, is fine); then what
-    yourdfpy's parser checks besides (origins, attributes).
+    effort ≥ 0, lower ≤ upper; masses
+    finite, ≥ 0 and ≤ :data:`MAX_MASS`; inertias finite and positive semidefinite (a zero
+    inertia, a point mass, is fine); <mimic> names a movable joint, with finite multiplier
+    and offset; then what yourdfpy's parser checks besides (origins, attributes).
+
+    An inertia that breaks the triangle inequality is not refused (every rigid-body algorithm
+    runs on a positive-definite one): it is listed in ``violations``, or with
+    ``balance_inertia`` replaced in the XML by its nearest consistent inertia
+    (:func:`~rledctl.model.inertia.nearest_consistent_inertia`) and listed in ``balanced``.
     """
     try:
         root = ET.parse(path).getroot()
@@ -101,7 +111,7 @@ def _check_urdf(path: Path) -> _UrdfInfo:
             )
         joints[jname] = {
             "type": jtype,
-            "mimic": joint.find("mimic") is not None,
+            "mimic": _read_mimic(path, jname, joint) if jtype in _URDF_MOVING else None,
             "child": cname,
             "parent": pname,
         }
@@ -109,31 +119,59 @@ def _check_urdf(path: Path) -> _UrdfInfo:
         if jtype in _URDF_MOVING:
             normalised |= _check_axis(path, jname, joint)
             _check_limit(path, jname, jtype, joint)
-            if links[cname].find("inertial") is None:
-                raise ModelError(
-                    f"{path}: link '{cname}' (child of moving joint '{jname}') has no <inertial>"
-                )
+        joints[jname]["inertial"] = links[cname].find("inertial") is not None
     _check_tree(path, links, joints, parent_of)
+    _check_mimics(path, joints)
     inertia: dict[str, tuple[float, float]] = {}  # link → (mass, trace of the inertia)
+    violations: list[TriangleViolation] = []
+    balanced: list[InertiaBalance] = []
     for lname, link in links.items():
         inertial = link.find("inertial")
         if inertial is not None:
             _check_origin(path, f"link '{lname}' <inertial>", inertial)
-            inertia[lname] = _check_inertial(path, lname, inertial)
+            mass, trace, matrix = _check_inertial(path, lname, inertial)
+            inertia[lname] = (mass, trace)
+            violation = triangle_violation(lname, matrix) if matrix is not None else None
+            if violation is not None and balance_inertia:
+                new, record = balance_link_inertia(lname, matrix)
+                _write_inertia(inertial.find("inertia"), new)
+                balanced.append(record)
+            elif violation is not None:
+                violations.append(violation)
     _check_with_yourdfpy(path)  # what our element checks do not cover
     _warn_unresolved_meshes(path, root)
-    xml = ET.tostring(root, encoding="unicode") if normalised else None
-    return _UrdfInfo(joints, inertia, xml)
+    xml = ET.tostring(root, encoding="unicode") if normalised or balanced else None
+    return _UrdfInfo(joints, inertia, xml, tuple(violations), tuple(balanced))
 
 
 @dataclass(frozen=True)
 class _UrdfInfo:
-    """What :func:`_check_urdf` found: joints (name → type, mimic, child, parent), each
-    link's (mass, inertia trace), and the XML to build from when an axis was normalised."""
+    """What :func:`_check_urdf` found: joints (name → type, mimic (None or {joint,
+    multiplier, offset}), child, parent), each link's (mass, inertia trace), the XML to build
+    from when an axis was normalised or an inertia balanced, the links whose inertia breaks
+    the triangle inequality (as given) and those balanced."""
 
     joints: dict[str, dict]
     inertia: dict[str, tuple[float, float]]
     xml: str | None
+    violations: tuple[TriangleViolation, ...] = ()
+    balanced: tuple[InertiaBalance, ...] = ()
+
+    def check_actuable(self, path: Path, joint: str) -> None:
+        """Raise :class:`ModelError` (one line) when ``joint`` cannot be actuated: its child
+        link has no <inertial> (a gripper finger without one is fine while locked), or it
+        carries no mass at all."""
+        j = self.joints[joint]
+        if not j["inertial"]:
+            raise ModelError(
+                f"{path}: link '{j['child']}' (child of moving joint '{joint}') has no <inertial>"
+            )
+        if self.moves_nothing(joint):
+            raise ModelError(
+                f"{path}: joint '{joint}' moves no mass: link '{j['child']}' and every "
+                "link it carries have zero mass and inertia (give them an <inertial> or lock "
+                "the joint)"
+            )
 
     def moves_nothing(self, joint: str) -> bool:
         """True when no link carried by ``joint`` (its child and below) has mass or inertia."""
@@ -294,8 +332,11 @@ def _check_with_yourdfpy(path: Path) -> None:
         raise ModelError(f"{path}: yourdfpy cannot parse it: {_one_line(str(exc))}") from None
 
 
-def _check_inertial(path: Path, lname: str, inertial: ET.Element) -> tuple[float, float]:
-    """Check one <inertial>; return (mass, trace of the inertia)."""
+def _check_inertial(
+    path: Path, lname: str, inertial: ET.Element
+) -> tuple[float, float, np.ndarray | None]:
+    """Check one <inertial>; return (mass, trace of the inertia, the inertia (3, 3) or None
+    when the element has no <inertia>)."""
     where = f"{path}: link '{lname}' <inertial>"
     mass_el = inertial.find("mass")
     if mass_el is None or mass_el.get("value") is None:
@@ -312,7 +353,7 @@ def _check_inertial(path: Path, lname: str, inertial: ET.Element) -> tuple[float
     if inertia is None:
         if mass > 0:
             raise ModelError(f"{where}: mass {mass} kg but no <inertia>")
-        return mass, 0.0
+        return mass, 0.0, None
     keys = ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")
     try:
         v = {k: float(inertia.get(k, "0")) for k in keys}
@@ -339,12 +380,62 @@ def _check_inertial(path: Path, lname: str, inertial: ET.Element) -> tuple[float
         raise ModelError(
             f"{where} <inertia>: not positive semidefinite (eigenvalues {shown} kg·m²)"
         )
-    if eig[2] > eig[0] + eig[1] + tol:
-        raise ModelError(
-            f"{where} <inertia>: principal moments {shown} kg·m² violate the triangle "
-            "inequality (the largest exceeds the sum of the others: no body has them)"
-        )
-    return mass, max(trace, 0.0)
+    return mass, max(trace, 0.0), mat
+
+
+def _write_inertia(element: ET.Element, inertia: np.ndarray) -> None:
+    """Set an <inertia> element's six components to ``inertia`` (3, 3) [kg·m²]."""
+    for key, (i, j) in {
+        "ixx": (0, 0),
+        "ixy": (0, 1),
+        "ixz": (0, 2),
+        "iyy": (1, 1),
+        "iyz": (1, 2),
+        "izz": (2, 2),
+    }.items():
+        element.set(key, repr(float(inertia[i, j])))
+
+
+def _read_mimic(path: Path, jname: str, joint: ET.Element) -> dict | None:
+    """A joint's <mimic joint= multiplier= offset=> as {joint, multiplier, offset}, or None
+    (URDF defaults: multiplier 1, offset 0)."""
+    mimic = joint.find("mimic")
+    if mimic is None:
+        return None
+    leader = mimic.get("joint")
+    if not leader:
+        raise ModelError(f"{path}: joint '{jname}' <mimic>: no joint attribute")
+    out: dict = {"joint": leader}
+    for attr, default in (("multiplier", 1.0), ("offset", 0.0)):
+        text = mimic.get(attr)
+        try:
+            value = default if text is None else float(text)
+        except ValueError:
+            value = math.nan
+        if not math.isfinite(value):
+            raise ModelError(
+                f"{path}: joint '{jname}' <mimic {attr}='{text}'>: expected a finite number"
+            )
+        out[attr] = value
+    return out
+
+
+def _check_mimics(path: Path, joints: dict[str, dict]) -> None:
+    """Every <mimic> names another movable joint, and mimic relations form no cycle."""
+    for jname, j in joints.items():
+        if j["mimic"] is None:
+            continue
+        leader = j["mimic"]["joint"]
+        if leader == jname or leader not in joints or joints[leader]["type"] not in _URDF_MOVING:
+            raise ModelError(
+                f"{path}: joint '{jname}' <mimic joint='{leader}'>: not another movable joint"
+            )
+        seen, k = {jname}, leader
+        while joints[k]["mimic"] is not None:
+            if k in seen:
+                raise ModelError(f"{path}: joint '{jname}' <mimic>: the mimic relations loop")
+            seen.add(k)
+            k = joints[k]["mimic"]["joint"]
 
 
 def _one_line(text: str, limit: int = 300) -> str:

@@ -1,8 +1,9 @@
 """Where a robot comes from: a URDF path, a bundled robot or an example-robot-data name.
 
-:func:`urdf_path` resolves a source to its URDF (with the SRDF, reference posture and the
-joints locked by default for zoo arms) without loading it; :func:`bundled_robots` and
-:func:`zoo_robots` list the names offered.
+:func:`urdf_path` resolves a source to its URDF (with the SRDF and reference posture for
+zoo arms) without loading it; :func:`bundled_robots` and :func:`zoo_robots` list the names
+offered. No robot has special cases: the joints locked by default (grippers) follow from
+:func:`~rledctl.model.grippers.gripper_joints` for every file alike.
 """
 
 from __future__ import annotations
@@ -13,19 +14,7 @@ from pathlib import Path
 from rledctl.errors import ModelError
 from rledctl.model.urdf import MAX_URDF_BYTES
 
-__all__ = ["urdf_path", "bundled_robots", "zoo_robots", "ZOO_DEFAULT_LOCKED", "ZOO_ARMS"]
-
-#: Joints locked by default for zoo robots (grippers are not part of the arm).
-ZOO_DEFAULT_LOCKED: dict[str, tuple[str, ...]] = {
-    "panda": ("panda_finger_joint1", "panda_finger_joint2"),
-    "z1": ("jointGripper",),
-    "baxter": (  # its electric grippers (one finger mimics the other)
-        "l_gripper_l_finger_joint",
-        "l_gripper_r_finger_joint",
-        "r_gripper_l_finger_joint",
-        "r_gripper_r_finger_joint",
-    ),
-}
+__all__ = ["urdf_path", "bundled_robots", "zoo_robots", "ZOO_ARMS"]
 
 #: Zoo names offered by ``rledctl robots`` (fixed-base arms that load without meshes).
 ZOO_ARMS: tuple[str, ...] = (
@@ -76,7 +65,7 @@ def _bundled_root() -> Path | None:
 
 
 def _resolve_source(source: str | Path):
-    """→ (urdf path, name, srdf path or None, posture name, default locked joints)."""
+    """→ (urdf path, name, srdf path or None, posture name)."""
     text = str(source)
     path = Path(text).expanduser()
     if text.endswith(".urdf") or path.is_file() or "/" in text:
@@ -87,10 +76,10 @@ def _resolve_source(source: str | Path):
                 f"{path}: {path.stat().st_size / 1e6:.3g} MB is too large for a URDF "
                 f"(limit {MAX_URDF_BYTES / 1e6:g} MB)"
             )
-        return path.resolve(), path.stem, None, None, ()
+        return path.resolve(), path.stem, None, None
     bundled = bundled_robots()
     if text in bundled:
-        return bundled[text], text, None, None, ()
+        return bundled[text], text, None, None
     from example_robot_data.robots_loader import ROBOTS, getModelPath
 
     if text in ROBOTS:
@@ -107,7 +96,7 @@ def _resolve_source(source: str | Path):
             if cls.srdf_filename
             else None
         )
-        return urdf, text, srdf, cls.ref_posture, ZOO_DEFAULT_LOCKED.get(text, ())
+        return urdf, text, srdf, cls.ref_posture
     known = sorted(bundled) + list(zoo_robots())
     raise ModelError(
         f"unknown robot '{text}': not a URDF file, a bundled robot or an example-robot-data "

@@ -6,7 +6,8 @@ timing and the measurement model::
 
     name: two_link_paper
     robot: two_link                      # zoo/bundled name or URDF path, or
-                                         # {source: ..., actuated_joints: [...], locked: [...]}
+                                         # {source: ..., actuated_joints: [...], locked: [...],
+                                         #  balance_inertia: false}
     actuators: two_link_actuators.yaml   # relative to this file
     plant:
       inertia_scale: 1.0                 # on every body (or one per body)
@@ -224,13 +225,15 @@ def scenario_for(
     name: str | None = None,
     actuated_joints: list[str] | None = None,
     locked: list[str] | dict[str, float] | None = None,
+    balance_inertia: bool = False,
 ) -> Scenario:
     """A scenario for any arm from its robot source and actuator file (``rledctl simulate R A``).
 
     Defaults: the redesign with ``gains: auto`` (docs/gain_design.md); a sinusoid of 0.2 rad
     (kept inside the joint limits) about the robot's reference posture at 0.2–0.35 Hz;
     q(0) = q_d(0) + 0.02 rad; Ts = 1e-4 s for 5 s. Each section given replaces the default
-    one. ``actuated_joints`` and ``locked`` are those of :func:`~rledctl.model.robot.load_robot`.
+    one. ``actuated_joints``, ``locked`` and ``balance_inertia`` are those of
+    :func:`~rledctl.model.robot.load_robot`.
     """
     act_path = Path(actuators).resolve()
     if not act_path.is_file():
@@ -238,13 +241,18 @@ def scenario_for(
     source = str(robot)
     if source.endswith(".urdf"):
         source = str(Path(source).resolve())
-    robot_spec = RobotSpec(source=source, actuated_joints=actuated_joints, locked=locked)
+    robot_spec = RobotSpec(
+        source=source,
+        actuated_joints=actuated_joints,
+        locked=locked,
+        balance_inertia=balance_inertia,
+    )
     rob = _load_robot(robot_spec, Path.cwd())
     if trajectory is None or isinstance(trajectory, str):
         trajectory = named_trajectory(trajectory or "sinusoid", rob)
     data = {
         "name": name or f"{rob.name}_hybrid",
-        "robot": robot_spec.model_dump(exclude_none=True),
+        "robot": robot_spec.model_dump(exclude_none=True, exclude_defaults=True),
         "actuators": str(act_path),
         "trajectory": trajectory,
         "initial": {"q_offset": 0.02},

@@ -60,9 +60,13 @@ def _resolve_gains(ctrl: ControllerSpec, regressor, robot, actuators, trajectory
 
 
 @functools.lru_cache(maxsize=16)
-def _robot_cached(source: str, actuated: tuple | None, locked: tuple | None) -> RobotModel:
+def _robot_cached(
+    source: str, actuated: tuple | None, locked: tuple | None, balance_inertia: bool = False
+) -> RobotModel:
     locked_arg = dict(locked) if locked and isinstance(locked[0], tuple) else locked
-    return load_robot(source, actuated_joints=actuated, locked=locked_arg)
+    return load_robot(
+        source, actuated_joints=actuated, locked=locked_arg, balance_inertia=balance_inertia
+    )
 
 
 def _load_robot(spec: str | RobotSpec, base: Path) -> RobotModel:
@@ -78,7 +82,7 @@ def _load_robot(spec: str | RobotSpec, base: Path) -> RobotModel:
         else (tuple(locked) if locked else None)
     )
     actuated = tuple(spec.actuated_joints) if spec.actuated_joints else None
-    return _robot_cached(src, actuated, locked_key)
+    return _robot_cached(src, actuated, locked_key, spec.balance_inertia)
 
 
 _REGRESSORS: dict[int, Any] = {}

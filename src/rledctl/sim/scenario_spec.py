@@ -58,6 +58,7 @@ class RobotSpec(_Strict):
     source: str
     actuated_joints: list[str] | None = None
     locked: list[str] | dict[str, float] | None = None
+    balance_inertia: bool = False  # project inconsistent link inertias (docs/robot_files.md)
 
 
 class PayloadSpec(_Strict):

@@ -10,7 +10,11 @@ can hold the arm against gravity within its voltage limit (one line per joint th
 Sizing rule (per joint i, SI units, joint side; docs/gain_design.md):
 
 - q̇_max = the URDF velocity limit (3 rad/s if none); τ_peak = max(URDF effort limit,
-  3·max|G_i|, 10 rad/s²·(max D_ii + J)) (the effort limit is left out when it is not finite);
+  3·max|G_i|, 10 rad/s²·(max D_ii + J)) (the effort limit is left out when it is not finite,
+  and counts at most 30× the other two: an effort limit beyond that is a placeholder for "no
+  limit" — 1e4 N·m on a 0.5 kg link, 300 N·m on a wrist — and motors sized for it would make
+  the relay of eq. (17) chatter at tens of times the arm's currents; init says so in one
+  note);
 - K_N = K_e = V / (2 q̇_max): at full speed the back-EMF takes half the supply;
 - R = V·K_N / (2 τ_peak): the current of the peak torque takes the other half, so holding
   the worst gravity takes at most V/6;
@@ -34,6 +38,7 @@ import pinocchio as pin
 from rledctl.errors import ConfigError
 
 __all__ = [
+    "EFFORT_CAP",
     "GEAR_RATIO",
     "TIME_CONSTANT",
     "holding_problems",
@@ -46,6 +51,7 @@ GEAR_RATIO = 100.0  # suggested gear ratio N
 TIME_CONSTANT = 1e-3  # suggested L/R [s]
 DEFAULT_VELOCITY = 3.0  # [rad/s] when the URDF gives no velocity limit
 ACCELERATION = 10.0  # [rad/s²] the dynamic torque floor D_max·q̈ of τ_peak
+EFFORT_CAP = 30.0  # the URDF effort limit counts in τ_peak up to this many times the need
 GRAVITY_MARGIN = 3.0  # τ_peak ≥ 3·max|G|
 ROTOR_PER_KT = 4e-4  # c_J: rotor inertia per torque constant [kg·m²·A/(N·m)]
 NOMINAL_OFFSET = 0.1  # the template's nominal L0, R0, Ke0 are ±10 % off the true values
@@ -102,9 +108,11 @@ def suggest_actuators(report: dict[str, Any], voltage: float = 48.0) -> dict[str
 
     Returns:
         ``{"q_dot_max", "tau_peak", "KN", "Ke", "R", "L", "J", "gear_ratio", "Kt",
-        "rotor_inertia", "hold_voltage", "current_limit"}`` (n,) arrays in SI units, joint side
-        (KN, Ke, J) and motor side (Kt, rotor_inertia): the sizing rule of the module docstring.
-        ``hold_voltage`` = R·max|G|/K_N, the voltage that holds the worst gravity (≤ V/6).
+        "rotor_inertia", "hold_voltage", "current_limit", "effort_capped"}`` (n,) arrays in SI
+        units, joint side (KN, Ke, J) and motor side (Kt, rotor_inertia): the sizing rule of the
+        module docstring. ``hold_voltage`` = R·max|G|/K_N, the voltage that holds the worst
+        gravity (≤ V/6); ``effort_capped`` (bool): the URDF effort limit was beyond
+        :data:`EFFORT_CAP` × the need and τ_peak is the cap instead.
     """
     if not (np.isfinite(voltage) and voltage > 0):
         raise ConfigError(f"init: --voltage must be a positive number, got {voltage}")
@@ -116,7 +124,8 @@ def suggest_actuators(report: dict[str, Any], voltage: float = 48.0) -> dict[str
     KN = voltage / (2.0 * q_dot_max)
     N = np.full(G.size, GEAR_RATIO)
     J = ROTOR_PER_KT * KN * N
-    tau_peak = np.maximum.reduce([effort, GRAVITY_MARGIN * G, ACCELERATION * (D_max + J)])
+    need = np.maximum(GRAVITY_MARGIN * G, ACCELERATION * (D_max + J))
+    tau_peak = np.maximum(np.minimum(effort, EFFORT_CAP * need), need)
     R = voltage * KN / (2.0 * tau_peak)
     L = R * TIME_CONSTANT
     return {
@@ -132,6 +141,7 @@ def suggest_actuators(report: dict[str, Any], voltage: float = 48.0) -> dict[str
         "rotor_inertia": J / N**2,
         "hold_voltage": R * G / KN,
         "current_limit": tau_peak / KN,
+        "effort_capped": effort > EFFORT_CAP * need,
     }
 
 
@@ -184,6 +194,7 @@ def init_robot(
     *,
     actuated_joints: list[str] | None = None,
     locked: list[str] | dict[str, float] | None = None,
+    balance_inertia: bool = False,
     samples: int = 512,
 ) -> dict[str, Any]:
     """Write ``<robot>_actuators.yaml`` and ``<robot>.yaml`` (``gains: auto``) into ``out_dir``.
@@ -192,7 +203,8 @@ def init_robot(
         source: zoo/bundled name or URDF path (as :func:`~rledctl.model.robot.load_robot`).
         out_dir: directory (created).
         voltage: supply voltage [V], every joint's ``voltage_limit``.
-        actuated_joints, locked: as :func:`~rledctl.model.robot.load_robot`.
+        actuated_joints, locked, balance_inertia: as :func:`~rledctl.model.robot.load_robot`
+            (and written into the scenario's ``robot:`` entry).
         samples: configurations of :func:`joint_report`.
 
     Returns:
@@ -204,9 +216,12 @@ def init_robot(
     from rledctl.model.robot import load_robot
     from rledctl.sim.scenario import named_trajectory
 
-    robot = load_robot(source, actuated_joints=actuated_joints, locked=locked)
+    robot = load_robot(
+        source, actuated_joints=actuated_joints, locked=locked, balance_inertia=balance_inertia
+    )
     report = joint_report(robot, samples=samples)
     sug = suggest_actuators(report, voltage)
+    _note_capped_efforts(robot, report, sug)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     act_path = out / f"{robot.name}_actuators.yaml"
@@ -215,7 +230,13 @@ def init_robot(
     scen_path = out / f"{robot.name}.yaml"
     scen_path.write_text(
         _scenario_yaml(
-            robot, src, act_path.name, named_trajectory("sinusoid", robot), locked, actuated_joints
+            robot,
+            src,
+            act_path.name,
+            named_trajectory("sinusoid", robot),
+            locked,
+            actuated_joints,
+            balance_inertia,
         )
     )
     problems = holding_problems(robot, load_actuators(act_path, robot))
@@ -227,6 +248,28 @@ def init_robot(
         "suggestion": sug,
         "problems": problems,
     }
+
+
+def _note_capped_efforts(robot, report, sug) -> None:
+    """One note naming the joints whose URDF effort limit the sizing did not use."""
+    capped = [i for i, c in enumerate(sug["effort_capped"]) if c]
+    if not capped:
+        return
+    import warnings
+
+    from rledctl.errors import Notice
+
+    listed = ", ".join(
+        f"{report['names'][i]} {report['effort_limit'][i]:.3g} → {sug['tau_peak'][i]:.3g}"
+        for i in capped
+    )
+    warnings.warn(
+        f"init: {robot.name}: URDF effort limits beyond {EFFORT_CAP:g}× what the arm can need "
+        f"(3·max|G|, 10 rad/s²·(D_ii + J)) taken as placeholders; motors sized for τ_peak "
+        f"[N·m] {listed} (edit the written motors if the limits are real)",
+        Notice,
+        stacklevel=3,
+    )
 
 
 # --------------------------------------------------------------------------- writing
@@ -285,16 +328,18 @@ def _actuator_yaml(robot, rep, sug, voltage: float) -> str:
     return "\n".join(lines) + "\n"
 
 
-def _scenario_yaml(robot, source, act_name, traj, locked, actuated) -> str:
+def _scenario_yaml(robot, source, act_name, traj, locked, actuated, balance=False) -> str:
     import yaml
 
     robot_entry: Any = source
-    if locked is not None or actuated is not None:
+    if locked is not None or actuated is not None or balance:
         robot_entry = {"source": source}
         if actuated is not None:
             robot_entry["actuated_joints"] = list(actuated)
         if locked is not None:
             robot_entry["locked"] = locked
+        if balance:
+            robot_entry["balance_inertia"] = True
     data = {
         "name": robot.name,
         "robot": robot_entry,
