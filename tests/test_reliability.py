@@ -556,9 +556,11 @@ def test_bad_urdf_faults_are_model_errors_not_divergence(tmp_path):
         "inverted limits": ('lower="-3.14159" upper="3.14159"', 'lower="2" upper="-2"'),
         "zero axis": ('<axis xyz="0 1 0"/>', '<axis xyz="0 0 0"/>'),
         "huge mass": ('<mass value="1.0"/>', '<mass value="1e300"/>'),
-        "triangle": (
+        # a positive-definite inertia that only breaks the triangle inequality loads with
+        # one warning since issue 20 (tests/test_robot_files.py); a negative moment cannot
+        "negative moment": (
             'iyy="0.0209333" iyz="0" izz="0.0209333"',
-            'iyy="0.0002" iyz="0" izz="0.0209333"',
+            'iyy="-0.0002" iyz="0" izz="0.0209333"',
         ),
     }
     for name, (old, new) in faults.items():

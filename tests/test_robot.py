@@ -93,9 +93,18 @@ def test_unsupported_joints_and_names_are_refused_with_the_joint_named(tmp_path)
     with pytest.raises(ModelError, match="joint 'j2' is free-flyer"):
         load_robot(_urdf(tmp_path, joint_type="floating"))
     mimic = '<mimic joint="j1" multiplier="1"/>'
-    with pytest.raises(ModelError, match="joint 'j2' is a mimic joint"):
-        load_robot(_urdf(tmp_path, extra_joint=mimic))
+    # a mimic joint is locked by default (issue 20); this one mimics the arm joint j1, so
+    # one warning says it does not follow j1
+    with pytest.warns(UserWarning, match=r"j2 \(mimics j1\) locked where the relation puts"):
+        assert load_robot(_urdf(tmp_path, extra_joint=mimic)).n == 1
     assert load_robot(_urdf(tmp_path, extra_joint=mimic), locked=["j2"]).n == 1
+    bad = _edit(
+        _urdf(tmp_path, filename="bad_mimic.urdf"),
+        '<axis xyz="0 0 1"/>',
+        '<axis xyz="0 0 1"/><mimic joint="nope"/>',
+    )
+    with pytest.raises(ModelError, match=r"joint 'j1' <mimic joint='nope'>: not another mov"):
+        load_robot(bad)
     with pytest.raises(ModelError, match="cannot lock joint 'nope'"):
         load_robot("ur5", locked=["nope"])
     with pytest.raises(ModelError, match="cannot actuate joint 'nope'"):
@@ -196,9 +205,9 @@ def _edit(path, old, new, count=1):
         (
             (
                 'ixx="0.01" ixy="0" ixz="0" iyy="0.01" iyz="0" izz="0.01"',
-                'ixx="0.01" iyy="0.01" izz="0.03"',
+                'ixx="0.01" iyy="-0.01" izz="0.03"',
             ),
-            r"link 'l1' <inertial> <inertia>: principal moments .* triangle inequality",
+            r"link 'l1' <inertial> <inertia>: not positive semidefinite",
         ),
         (('<joint name="j2"', '<joint name="j1"'), r"two joints are named 'j1'"),
         (('<origin xyz="0.3 0 0"/>', '<origin xyz="0.3 0"/>'), r"joint 'j2' <origin xyz='0.3 0'>"),
@@ -213,7 +222,7 @@ def _edit(path, old, new, count=1):
         "two-roots",
         "huge-mass",
         "inf-mass",
-        "triangle-inequality",
+        "negative-moment",
         "duplicate-joint",
         "short-origin",
     ],

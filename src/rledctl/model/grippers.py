@@ -11,9 +11,12 @@ subtree) is a gripper joint — it is *distal*: it carries no arm — and at lea
 1. it mimics another joint, or another joint that it does not carry mimics it (a parallel
    finger, a linkage beside it): a coupled mechanism, as a gripper's is — a joint mimicking
    one above it in the chain is a serial coupling, which leaves the leader an arm joint;
-2. its name or the name of the link it is mounted on (its parent link) contains
-   ``finger``, ``gripper``, ``jaw``, ``claw``, ``knuckle``, ``thumb`` or ``hand``
-   (case-insensitive) — or its child link's name does, when nothing movable is below it.
+2. its name contains one of :data:`GRIPPER_WORDS` (``finger``, ``gripper``, ``jaw``,
+   ``claw``, ``knuckle``, ``thumb``; case-insensitive), or the name of the link it is mounted
+   on (its parent link) contains one of them or ``hand`` (a joint on the hand moves a
+   finger), or — when nothing movable is below it — its child link's name contains one of
+   :data:`GRIPPER_WORDS` (an unnamed finger joint moving ``left_finger``). ``hand`` alone
+   does not mark a joint or the link it moves: arms name their last link ``hand``.
 
 Distal-ness keeps a wrist out: the SO-100's ``wrist_roll`` moves a link named ``gripper``
 but carries the ``gripper`` joint, and a parallelogram arm's mimic joint carries the rest
@@ -30,10 +33,12 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 
-__all__ = ["GRIPPER_WORDS", "gripper_joints", "mimic_chains"]
+__all__ = ["GRIPPER_WORDS", "HAND_WORDS", "gripper_joints", "mimic_chains"]
 
 #: Name fragments that mark a gripper joint (matched case-insensitively as substrings).
-GRIPPER_WORDS: tuple[str, ...] = ("finger", "gripper", "jaw", "claw", "knuckle", "thumb", "hand")
+GRIPPER_WORDS: tuple[str, ...] = ("finger", "gripper", "jaw", "claw", "knuckle", "thumb")
+#: ... and that mark the link a gripper joint is mounted on.
+HAND_WORDS: tuple[str, ...] = (*GRIPPER_WORDS, "hand")
 
 _MOVING = {"revolute", "continuous", "prismatic"}
 
@@ -84,9 +89,9 @@ def gripper_joints(joints: Mapping[str, Mapping]) -> tuple[str, ...]:
         if j not in memo:
             below = movable_below(j)
             named = (
-                _named(j)
-                or _named(joints[j]["parent"])
-                or (not below and _named(joints[j]["child"]))
+                _named(j, GRIPPER_WORDS)
+                or _named(joints[j]["parent"], HAND_WORDS)
+                or (not below and _named(joints[j]["child"], GRIPPER_WORDS))
             )
             memo[j] = (j in coupled or named) and all(is_gripper(k) for k in below)
         return memo[j]
@@ -111,6 +116,6 @@ def mimic_chains(joints: Mapping[str, Mapping]) -> dict[str, tuple[str, float, f
     return out
 
 
-def _named(name: str) -> bool:
+def _named(name: str, words: tuple[str, ...]) -> bool:
     low = name.lower()
-    return any(word in low for word in GRIPPER_WORDS)
+    return any(word in low for word in words)
