@@ -204,7 +204,9 @@ def test_real_xarm6_loads_with_one_warning_and_balances_with_a_note():
     balanced, warns, notes = _caught(lambda: load_robot(path, balance_inertia=True))
     assert not warns and len(notes) == 1
     assert [b.link for b in balanced.inertia_balance] == ["link2", "link3"]
-    np.testing.assert_allclose([b.relative for b in balanced.inertia_balance], [3.2e-3, 6.5e-2], rtol=0.02)
+    np.testing.assert_allclose(
+        [b.relative for b in balanced.inertia_balance], [3.2e-3, 6.5e-2], rtol=0.02
+    )
 
 
 # --------------------------------------------------------------- grippers, mimic (part 2)
@@ -409,9 +411,7 @@ def test_bad_mimic_elements_are_one_line(tmp_path):
 # ------------------------------------------------------------------- CLI, scenario, init
 
 
-def test_init_with_balance_inertia_writes_it_into_the_scenario_and_prints_a_note(
-    tmp_path, capsys
-):
+def test_init_with_balance_inertia_writes_it_into_the_scenario_and_prints_a_note(tmp_path, capsys):
     src = CORPUS / "xarm6_robot.urdf"
     assert main(["init", str(src), "--out", str(tmp_path / "as_given")]) == 0
     err = capsys.readouterr().err
@@ -452,7 +452,10 @@ def test_init_does_not_size_motors_for_a_placeholder_effort_limit(tmp_path, caps
     need = np.maximum(3 * report["gravity_max"], 10 * (report["D_max"] + sug["J"]))
     np.testing.assert_allclose(sug["tau_peak"], [EFFORT_CAP * need[0], 12.0])
     assert list(sug["effort_capped"]) == [True, False]
-    assert main(["init", str(CORPUS / "TwoJointRobot_w_fixedJoints.urdf"), "--out", str(tmp_path)]) == 0
+    assert (
+        main(["init", str(CORPUS / "TwoJointRobot_w_fixedJoints.urdf"), "--out", str(tmp_path)])
+        == 0
+    )
     notes = [x for x in capsys.readouterr().err.splitlines() if "effort limits" in x]
     assert len(notes) == 1 and "joint_1 1e+04 → " in notes[0] and "joint_2 1e+04 → " in notes[0]
 
