@@ -109,9 +109,7 @@ def test_corpus_file_goes_init_check_simulate_and_converges(tmp_path, capsys, ca
     assert m["divergence"] is None
     last = np.asarray(m["rms_q_tilde_last_quarter"])
     first = np.asarray(m["rms_q_tilde_first_second"])
-    print(
-        f"{case}: last-quarter RMS {np.array2string(last, precision=3)} rad, "
-        f"ratio ≥ {np.min(first / last):.3g}"
-    )
+    shown = ", ".join(f"{x:.3g}" for x in last)
+    print(f"{case}: last-quarter RMS [{shown}] rad, ratio ≥ {np.min(first / last):.3g}")
     assert np.all(last < 1e-3), last
     assert np.all(first >= 5 * last), first / last

@@ -347,9 +347,9 @@ def _report_inertias(path: Path, info) -> None:
         v = info.violations
         listed = ", ".join(x.describe() for x in v[:shown])
         more = f" and {len(v) - shown} more" if len(v) > shown else ""
-        which = "link" if len(v) == 1 else f"{len(v)} links"
+        which = "1 link" if len(v) == 1 else f"{len(v)} links"
         warnings.warn(
-            f"{path}: principal moments of {which} violate the triangle inequality: "
+            f"{path}: the principal moments of {which} violate the triangle inequality: "
             f"{listed}{more}; loaded as given (as Pinocchio, PyBullet and Gazebo do); "
             "balance_inertia: true (--balance-inertia) projects each to the nearest "
             "consistent inertia",
