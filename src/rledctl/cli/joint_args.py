@@ -1,11 +1,13 @@
 """The robot options: which joints are actuated, and how a robot file is read.
 
 ``--actuated-joints`` and ``--locked NAME[=VALUE]`` (which joints of the arm are actuated),
+``--balance-inertia`` (inconsistent link inertias projected to the nearest consistent ones),
 ``--xacro-arg NAME:=VALUE`` and ``--package-path DIR`` (a xacro file's arguments, and where
 ``$(find PKG)`` / ``package://PKG`` look first). Shared by ``simulate``, ``check``, ``tune``,
 ``export``, ``init`` and ``regressor``; they map onto ``load_robot(source,
-actuated_joints=..., locked=..., xacro_args=..., package_paths=...)`` and a scenario's
-``robot: {source, actuated_joints, locked, xacro_args, package_paths}``.
+actuated_joints=..., locked=..., balance_inertia=..., xacro_args=..., package_paths=...)``
+and a scenario's ``robot: {source, actuated_joints, locked, balance_inertia, xacro_args,
+package_paths}``.
 :func:`scenario_from_target` is the one reading of a command's ``SCENARIO | ROBOT ACTUATORS``
 positionals.
 """
@@ -28,11 +30,13 @@ __all__ = [
 
 
 def add_joint_arguments(p: argparse.ArgumentParser) -> None:
-    """Add ``--actuated-joints J1,J2,...`` and ``--locked NAME[=VALUE]`` (repeatable)."""
+    """Add ``--actuated-joints J1,J2,...``, ``--locked NAME[=VALUE]`` (repeatable) and
+    ``--balance-inertia``."""
     p.add_argument(
         "--actuated-joints",
         metavar="J1,J2,...",
-        help="actuate only these joints (comma-separated); every other movable joint is locked",
+        help="actuate only these joints (comma-separated); every other movable joint is locked "
+        "(default: all but the gripper joints, docs/robot_files.md)",
     )
     p.add_argument(
         "--locked",
@@ -40,6 +44,12 @@ def add_joint_arguments(p: argparse.ArgumentParser) -> None:
         action="append",
         help="lock a joint (repeat, or comma-separate), at VALUE [rad or m] if given, else at "
         "the reference posture; give a value for every locked joint or for none",
+    )
+    p.add_argument(
+        "--balance-inertia",
+        action="store_true",
+        help="project each link inertia that violates the triangle inequality to the nearest "
+        "consistent one, and print the change (default: load it as given, with a warning)",
     )
     p.add_argument(
         "--xacro-arg",
@@ -58,14 +68,18 @@ def add_joint_arguments(p: argparse.ArgumentParser) -> None:
 
 def joint_selection(args: argparse.Namespace) -> dict[str, Any]:
     """``{"actuated_joints": [...] | None, "locked": [...] | {name: value} | None,
-    "xacro_args": {name: value} | None, "package_paths": [absolute dir, ...] | None}``.
+    "xacro_args": {name: value} | None, "package_paths": [absolute dir, ...] | None}``, with
+    ``"balance_inertia": True`` when ``--balance-inertia`` is given.
 
     Raises:
         ConfigError: an empty name, a value that is not a finite number, a joint given
             twice, values for some locked joints but not for others, a ``--xacro-arg``
             that is not ``NAME:=VALUE`` or given twice.
     """
-    return {**_joints(args), **_source_options(args)}
+    selection = {**_joints(args), **_source_options(args)}
+    if getattr(args, "balance_inertia", False):
+        selection["balance_inertia"] = True
+    return selection
 
 
 def _source_options(args: argparse.Namespace) -> dict[str, Any]:
@@ -124,8 +138,9 @@ def _joints(args: argparse.Namespace) -> dict[str, Any]:
 
 def apply_joint_selection(scenario, selection: dict[str, Any]):
     """The scenario with its robot's ``actuated_joints`` / ``locked`` / ``xacro_args`` /
-    ``package_paths`` replaced by the CLI's (those given)."""
-    keys = ("actuated_joints", "locked", "xacro_args", "package_paths")
+    ``package_paths`` replaced by the CLI's (those given; ``balance_inertia`` set when the CLI
+    asks for it)."""
+    keys = ("actuated_joints", "locked", "xacro_args", "package_paths", "balance_inertia")
     if all(selection.get(key) is None for key in keys):
         return scenario
     robot = scenario.spec.robot

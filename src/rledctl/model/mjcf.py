@@ -161,7 +161,8 @@ class MjcfDescription:
         motors: joint name → its :class:`MjcfMotor` (the first actuator on the joint).
         gravity: (3,) [m/s²] of ``<option gravity>``.
         home: name → value of keyframe ``home`` [rad or m], or of each joint's ``ref``.
-        mimic: joints that follow another through an ``<equality><joint>`` (joint2 of it).
+        mimic: joint1 of each ``<equality><joint joint1 joint2 polycoef>`` → (joint2, a1, a0):
+            q1 = a0 + a1·q2 (MuJoCo's polynomial to first order; higher terms noted).
         notes: what was read but is not modelled, one line each.
         xml: the model as Pinocchio reads it when it differs from the file: ``<include>``s
             inlined, repeated sections merged, geoms prepared (``_geoms_for_pinocchio``).
@@ -173,7 +174,7 @@ class MjcfDescription:
     motors: dict[str, MjcfMotor]
     gravity: np.ndarray
     home: dict[str, float]
-    mimic: frozenset[str] = frozenset()
+    mimic: dict[str, tuple[str, float, float]] = field(default_factory=dict)
     notes: tuple[str, ...] = ()
     xml: str | None = field(default=None, repr=False)
 
@@ -185,7 +186,12 @@ class MjcfDescription:
         return {
             j.name: {
                 "type": kind[j.type],
-                "mimic": j.name in self.mimic,
+                "mimic": None
+                if j.name not in self.mimic
+                else dict(
+                    zip(("joint", "multiplier", "offset"), self.mimic[j.name], strict=True)
+                ),
+                "inertial": True,
                 "child": j.body,
                 "parent": j.parent,
             }
@@ -206,6 +212,13 @@ class MjcfModel:
     model: pin.Model
     description: MjcfDescription
     joints: dict[str, dict]
+    violations: tuple = ()  # (the URDF checks' fields: MJCF inertias are checked by read_mjcf)
+    balanced: tuple = ()
+
+    def check_actuable(self, path: Path, joint: str) -> None:
+        """ModelError (one line) when ``joint`` moves no mass (nothing to control)."""
+        if self.moves_nothing(joint):
+            raise ModelError(f"{path}: joint '{joint}' moves no mass: lock it")
 
     def moves_nothing(self, joint: str) -> bool:
         """True when no body carried by ``joint`` (its own and below) has mass or inertia."""
@@ -327,11 +340,16 @@ def read_mjcf(path: str | Path) -> MjcfDescription:
     if notes:
         warnings.warn(f"{path}: {'; '.join(notes)}", UserWarning, stacklevel=3)
 
-    mimic = set()
+    mimic: dict[str, tuple[str, float, float]] = {}
     for eq in root.iter("equality"):
         for el in eq.findall("joint"):
-            if el.get("joint2") in joints:
-                mimic.add(el.get("joint2"))
+            j1, j2 = el.get("joint1"), el.get("joint2")
+            if j1 in joints and j2 in joints:
+                coef = [float(x) for x in (el.get("polycoef") or "0 1 0 0 0").split()]
+                coef += [0.0] * (5 - len(coef))
+                if any(coef[2:]):
+                    notes.append(f"the equality of {j1} and {j2} is kept to first order")
+                mimic[j1] = (j2, coef[1], coef[0])
     option = root.find("option")
     gravity = np.array([0.0, 0.0, -9.81])
     if option is not None and option.get("gravity") is not None:
@@ -348,7 +366,7 @@ def read_mjcf(path: str | Path) -> MjcfDescription:
         motors=motors,
         gravity=gravity,
         home=home,
-        mimic=frozenset(mimic),
+        mimic=mimic,
         notes=tuple(notes),
         xml=ET.tostring(root, encoding="unicode") if rewritten or changed[0] else None,
     )

@@ -6,6 +6,8 @@ default for zoo arms — without loading it: a ``*.xacro`` file is expanded to a
 (:func:`rledctl.model.xacro.expand_xacro`), any other file is a URDF or an MJCF by its root
 element (``<robot>`` or ``<mujoco>``). :func:`bundled_robots` and :func:`zoo_robots` list
 the names offered.
+No robot has special cases: the joints locked by default (grippers) follow from
+:func:`~rledctl.model.grippers.gripper_joints` for every file alike.
 """
 
 from __future__ import annotations
@@ -28,24 +30,12 @@ __all__ = [
     "urdf_path",
     "bundled_robots",
     "zoo_robots",
-    "ZOO_DEFAULT_LOCKED",
     "ZOO_ARMS",
 ]
 
 #: Suffixes that make a source a file path rather than a name (a path with a "/" is one too).
 ROBOT_FILE_SUFFIXES = (".urdf", ".xacro", ".xml", ".mjcf")
 
-#: Joints locked by default for zoo robots (grippers are not part of the arm).
-ZOO_DEFAULT_LOCKED: dict[str, tuple[str, ...]] = {
-    "panda": ("panda_finger_joint1", "panda_finger_joint2"),
-    "z1": ("jointGripper",),
-    "baxter": (  # its electric grippers (one finger mimics the other)
-        "l_gripper_l_finger_joint",
-        "l_gripper_r_finger_joint",
-        "r_gripper_l_finger_joint",
-        "r_gripper_r_finger_joint",
-    ),
-}
 
 #: Zoo names offered by ``rledctl robots`` (fixed-base arms that load without meshes).
 ZOO_ARMS: tuple[str, ...] = (
@@ -75,7 +65,6 @@ class RobotSource:
         format: ``"urdf"`` or ``"mjcf"``.
         origin: the file the user named (the ``.xacro`` for an expansion), None for a name.
         srdf, posture: a zoo robot's SRDF and the reference posture in it.
-        default_locked: joints locked unless the caller says otherwise (zoo grippers).
     """
 
     path: Path
@@ -84,7 +73,6 @@ class RobotSource:
     origin: Path | None = None
     srdf: Path | None = None
     posture: str | None = None
-    default_locked: tuple[str, ...] = ()
 
 
 def is_file_source(source: str | Path) -> bool:
@@ -154,7 +142,6 @@ def resolve_source(
             text,
             srdf=srdf,
             posture=cls.ref_posture,
-            default_locked=ZOO_DEFAULT_LOCKED.get(text, ()),
         )
     known = sorted(bundled) + list(zoo_robots())
     raise ModelError(

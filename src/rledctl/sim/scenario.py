@@ -7,7 +7,8 @@ timing and the measurement model::
     name: two_link_paper
     robot: two_link                      # zoo/bundled name, URDF, xacro or MJCF path, or
                                          # {source: ..., actuated_joints: [...], locked: [...],
-                                         #  xacro_args: {name: value}, package_paths: [dir]}
+                                         #  xacro_args: {name: value}, package_paths: [dir],
+                                         #  balance_inertia: false}
     actuators: two_link_actuators.yaml   # relative to this file
     plant:
       inertia_scale: 1.0                 # on every body (or one per body)
@@ -214,14 +215,16 @@ def scenario_for(
     locked: list[str] | dict[str, float] | None = None,
     xacro_args: dict[str, str] | None = None,
     package_paths: list[str] | None = None,
+    balance_inertia: bool = False,
 ) -> Scenario:
     """A scenario for any arm from its robot source and actuator file (``rledctl simulate R A``).
 
     Defaults: the redesign with ``gains: auto`` (docs/gain_design.md); a sinusoid of 0.2 rad
     (kept inside the joint limits) about the robot's reference posture at 0.2–0.35 Hz;
     q(0) = q_d(0) + 0.02 rad; Ts = 1e-4 s for 5 s. Each section given replaces the default
-    one. ``actuated_joints``, ``locked``, ``xacro_args`` and ``package_paths`` are those of
-    :func:`~rledctl.model.robot.load_robot` (relative package paths: to the current directory).
+    one. ``actuated_joints``, ``locked``, ``balance_inertia``, ``xacro_args`` and
+    ``package_paths`` are those of :func:`~rledctl.model.robot.load_robot` (relative package
+    paths: to the current directory).
     """
     act_path = Path(actuators).resolve()
     if not act_path.is_file():
@@ -233,6 +236,7 @@ def scenario_for(
         source=source,
         actuated_joints=actuated_joints,
         locked=locked,
+        balance_inertia=balance_inertia,
         xacro_args=xacro_args,
         package_paths=[str(Path(p).expanduser().resolve()) for p in package_paths or ()] or None,
     )
@@ -241,7 +245,7 @@ def scenario_for(
         trajectory = named_trajectory(trajectory or "sinusoid", rob)
     data = {
         "name": name or f"{rob.name}_hybrid",
-        "robot": robot_spec.model_dump(exclude_none=True),
+        "robot": robot_spec.model_dump(exclude_none=True, exclude_defaults=True),
         "actuators": str(act_path),
         "trajectory": trajectory,
         "initial": {"q_offset": 0.02},

@@ -67,6 +67,7 @@ def _robot_cached(
     locked: tuple | None,
     xacro_args: tuple = (),
     package_paths: tuple = (),
+    balance_inertia: bool = False,
 ) -> RobotModel:
     locked_arg = dict(locked) if locked and isinstance(locked[0], tuple) else locked
     return load_robot(
@@ -75,6 +76,7 @@ def _robot_cached(
         locked=locked_arg,
         xacro_args=dict(xacro_args),
         package_paths=package_paths,
+        balance_inertia=balance_inertia,
     )
 
 
@@ -93,7 +95,9 @@ def load_scenario_robot(spec: str | RobotSpec, base: Path) -> RobotModel:
         else (tuple(locked) if locked else None)
     )
     actuated = tuple(spec.actuated_joints) if spec.actuated_joints else None
-    return _robot_cached(src, actuated, locked_key, *robot_file_options(spec, base))
+    return _robot_cached(
+        src, actuated, locked_key, *robot_file_options(spec, base), spec.balance_inertia
+    )
 
 
 def robot_file_options(spec: RobotSpec, base: Path) -> tuple[tuple, tuple]:

@@ -60,6 +60,7 @@ class RobotSpec(_Strict):
     locked: list[str] | dict[str, float] | None = None
     xacro_args: dict[str, str | int | float | bool] | None = None  # a xacro file's arguments
     package_paths: list[str] | None = None  # ROS package directories (relative to the file)
+    balance_inertia: bool = False  # project inconsistent link inertias (docs/robot_files.md)
 
 
 class PayloadSpec(_Strict):

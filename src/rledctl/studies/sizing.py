@@ -10,7 +10,11 @@ can hold the arm against gravity within its voltage limit (one line per joint th
 Sizing rule (per joint i, SI units, joint side; docs/gain_design.md):
 
 - q̇_max = the URDF velocity limit (3 rad/s if none); τ_peak = max(URDF effort limit,
-  3·max|G_i|, 10 rad/s²·(max D_ii + J)) (the effort limit is left out when it is not finite);
+  3·max|G_i|, 10 rad/s²·(max D_ii + J)) (the effort limit is left out when it is not finite,
+  and counts at most 30× the other two: an effort limit beyond that is a placeholder for "no
+  limit" — 1e4 N·m on a 0.5 kg link, 300 N·m on a wrist — and motors sized for it would make
+  the relay of eq. (17) chatter at tens of times the arm's currents; init says so in one
+  note);
 - K_N = K_e = V / (2 q̇_max): at full speed the back-EMF takes half the supply;
 - R = V·K_N / (2 τ_peak): the current of the peak torque takes the other half, so holding
   the worst gravity takes at most V/6;
@@ -41,6 +45,7 @@ from rledctl.errors import ConfigError
 from rledctl.formats import format_value
 
 __all__ = [
+    "EFFORT_CAP",
     "GEAR_RATIO",
     "TIME_CONSTANT",
     "holding_problems",
@@ -54,6 +59,7 @@ GEAR_RATIO = 100.0  # suggested gear ratio N
 TIME_CONSTANT = 1e-3  # suggested L/R [s]
 DEFAULT_VELOCITY = 3.0  # [rad/s] when the URDF gives no velocity limit
 ACCELERATION = 10.0  # [rad/s²] the dynamic torque floor D_max·q̈ of τ_peak
+EFFORT_CAP = 30.0  # the URDF effort limit counts in τ_peak up to this many times the need
 GRAVITY_MARGIN = 3.0  # τ_peak ≥ 3·max|G|
 ROTOR_PER_KT = 4e-4  # c_J: rotor inertia per torque constant [kg·m²·A/(N·m)]
 NOMINAL_OFFSET = 0.1  # the template's nominal L0, R0, Ke0 are ±10 % off the true values
@@ -106,6 +112,7 @@ def suggest_actuators(
     voltage: float = 48.0,
     gear_ratio: np.ndarray | None = None,
     J: np.ndarray | None = None,
+    cap_effort: bool = True,
 ) -> dict[str, np.ndarray]:
     """One geared DC motor per joint that holds and moves the arm within ``voltage``.
 
@@ -114,12 +121,17 @@ def suggest_actuators(
         voltage: supply voltage V [V] (the voltage limit of every joint).
         gear_ratio: (n,) N per joint where known (NaN: the rule's 100).
         J: (n,) rotor inertia reflected to the joint [kg·m²] where known (NaN: c_J·K_N·N).
+        cap_effort: count an effort limit beyond :data:`EFFORT_CAP` × the need as a
+            placeholder (a URDF's); False when the limits are the motors' own (an MJCF's
+            declared motors).
 
     Returns:
         ``{"q_dot_max", "tau_peak", "KN", "Ke", "R", "L", "J", "gear_ratio", "Kt",
-        "rotor_inertia", "hold_voltage", "current_limit"}`` (n,) arrays in SI units, joint side
-        (KN, Ke, J) and motor side (Kt, rotor_inertia): the sizing rule of the module docstring.
-        ``hold_voltage`` = R·max|G|/K_N, the voltage that holds the worst gravity (≤ V/6).
+        "rotor_inertia", "hold_voltage", "current_limit", "effort_capped"}`` (n,) arrays in SI
+        units, joint side (KN, Ke, J) and motor side (Kt, rotor_inertia): the sizing rule of the
+        module docstring. ``hold_voltage`` = R·max|G|/K_N, the voltage that holds the worst
+        gravity (≤ V/6); ``effort_capped`` (bool): the URDF effort limit was beyond
+        :data:`EFFORT_CAP` × the need and τ_peak is the cap instead.
     """
     if not (np.isfinite(voltage) and voltage > 0):
         raise ConfigError(f"init: --voltage must be a positive number, got {voltage}")
@@ -134,7 +146,9 @@ def suggest_actuators(
     J_rule = ROTOR_PER_KT * KN * N
     J = J_rule if J is None else np.asarray(J, float)
     J = np.where(np.isfinite(J) & (J > 0), J, J_rule)
-    tau_peak = np.maximum.reduce([effort, GRAVITY_MARGIN * G, ACCELERATION * (D_max + J)])
+    need = np.maximum(GRAVITY_MARGIN * G, ACCELERATION * (D_max + J))
+    cap = EFFORT_CAP * need if cap_effort else np.inf
+    tau_peak = np.maximum(np.minimum(effort, cap), need)
     R = voltage * KN / (2.0 * tau_peak)
     L = R * TIME_CONSTANT
     return {
@@ -150,6 +164,7 @@ def suggest_actuators(
         "rotor_inertia": J / N**2,
         "hold_voltage": R * G / KN,
         "current_limit": tau_peak / KN,
+        "effort_capped": effort > cap,
     }
 
 
@@ -254,6 +269,7 @@ def init_robot(
     locked: list[str] | dict[str, float] | None = None,
     xacro_args: dict[str, str] | None = None,
     package_paths: list[str] | None = None,
+    balance_inertia: bool = False,
     samples: int = 512,
 ) -> dict[str, Any]:
     """Write ``<robot>_actuators.yaml`` and ``<robot>.yaml`` (``gains: auto``) into ``out_dir``.
@@ -263,7 +279,7 @@ def init_robot(
             :func:`~rledctl.model.robot.load_robot`).
         out_dir: directory (created).
         voltage: supply voltage [V], every joint's ``voltage_limit``.
-        actuated_joints, locked, xacro_args, package_paths: as
+        actuated_joints, locked, xacro_args, package_paths, balance_inertia: as
             :func:`~rledctl.model.robot.load_robot` (written into the scenario's robot).
         samples: configurations of :func:`joint_report`.
 
@@ -284,13 +300,17 @@ def init_robot(
         locked=locked,
         xacro_args=xacro_args,
         package_paths=package_paths,
+        balance_inertia=balance_inertia,
     )
     report = joint_report(robot, samples=samples)
     declared = mjcf_actuation(robot) if robot.file_format == "mjcf" else None
     if declared is None:
         sug = suggest_actuators(report, voltage)
     else:
-        sug = suggest_actuators(report, voltage, declared["gear_ratio"], declared["J"])
+        sug = suggest_actuators(
+            report, voltage, declared["gear_ratio"], declared["J"], cap_effort=False
+        )
+    _note_capped_efforts(robot, report, sug)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     act_path = out / f"{robot.name}_actuators.yaml"
@@ -301,6 +321,7 @@ def init_robot(
         "locked": locked,
         "xacro_args": dict(xacro_args) if xacro_args else None,
         "package_paths": [str(Path(p).expanduser().resolve()) for p in package_paths or ()] or None,
+        "balance_inertia": True if balance_inertia else None,
     }
     plant = None
     if declared is not None and (np.any(declared["viscous"]) or np.any(declared["coulomb"])):
@@ -333,6 +354,28 @@ def _listed(names: list[str], every: tuple[str, ...] = (), limit: int = 4) -> st
         return f"every joint ({len(names)})"
     shown = ", ".join(names[:limit])
     return shown + (f" and {len(names) - limit} more" if len(names) > limit else "")
+
+
+def _note_capped_efforts(robot, report, sug) -> None:
+    """One note naming the joints whose URDF effort limit the sizing did not use."""
+    capped = [i for i, c in enumerate(sug["effort_capped"]) if c]
+    if not capped:
+        return
+    import warnings
+
+    from rledctl.errors import Notice
+
+    listed = ", ".join(
+        f"{report['names'][i]} {report['effort_limit'][i]:.3g} → {sug['tau_peak'][i]:.3g}"
+        for i in capped
+    )
+    warnings.warn(
+        f"init: {robot.name}: URDF effort limits beyond {EFFORT_CAP:g}× what the arm can need "
+        f"(3·max|G|, 10 rad/s²·(D_ii + J)) taken as placeholders; motors sized for τ_peak "
+        f"[N·m] {listed} (edit the written motors if the limits are real)",
+        Notice,
+        stacklevel=3,
+    )
 
 
 # --------------------------------------------------------------------------- writing
