@@ -9,7 +9,7 @@ import pytest
 from conftest import DATA, robot_by_name
 
 from rledctl import ModelError, load_robot
-from rledctl.model.robot import bundled_robots
+from rledctl.model.zoo import bundled_robots
 
 GOOD_LINK = """
   <link name="{name}">

@@ -1,4 +1,5 @@
-"""Plain data and printed numbers, shared by every layer: :func:`jsonable` and :func:`format_value`.
+"""Plain data and printed text, shared by every layer: :func:`jsonable`, :func:`format_value`
+and :func:`one_line`.
 
 These are the only converter to JSON types and the only number formatter of rledctl (results,
 ``--json``, ``rledctl check``, the gain design's explanations, tune, sweep, init and the
@@ -14,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["format_value", "jsonable"]
+__all__ = ["format_value", "jsonable", "one_line"]
 
 
 def jsonable(obj: Any, finite: bool = True) -> Any:
@@ -79,3 +80,12 @@ def format_value(
     if abs(x) < zero_below:
         x = 0.0
     return f"{x:.{digits}g}"
+
+
+def one_line(text: str, limit: int | None = None) -> str:
+    """``text`` on one line: its non-blank lines stripped and joined by ``; `` (an error
+    message of a parser, a warning), cut to ``limit`` characters with ``...`` if given."""
+    joined = "; ".join(line.strip() for line in str(text).splitlines() if line.strip())
+    if limit is not None and len(joined) > limit:
+        return joined[: limit - 3] + "..."
+    return joined

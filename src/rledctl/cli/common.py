@@ -16,8 +16,6 @@ from contextlib import nullcontext, redirect_stdout
 from rledctl.formats import jsonable
 
 __all__ = [
-    "fmt",
-    "one_line",
     "positive_float",
     "positive_int",
     "print_json",
@@ -57,16 +55,6 @@ def print_table(header: Sequence[str], rows: Sequence[Sequence[str]]) -> None:
 def quiet_stdout(json_mode: bool):
     """In JSON mode, send anything printed while computing to stderr (stdout: JSON only)."""
     return redirect_stdout(sys.stderr) if json_mode else nullcontext()
-
-
-def one_line(text: str) -> str:
-    """The non-blank lines of ``text``, stripped and joined by ``; ``."""
-    return "; ".join(line.strip() for line in text.splitlines() if line.strip())
-
-
-def fmt(x) -> str:
-    """Three significant digits; ``—`` for a missing value."""
-    return "—" if x is None else f"{x:.3g}"
 
 
 def positive_int(text: str) -> int:

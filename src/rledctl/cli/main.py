@@ -37,8 +37,8 @@ from rledctl.cli import (
     sweep,
     tune,
 )
-from rledctl.cli.common import one_line
 from rledctl.errors import Notice, RledError
+from rledctl.formats import one_line
 
 __all__ = ["COMMANDS", "Command", "build_parser", "main"]
 

@@ -7,8 +7,9 @@ import argparse
 import warnings
 from collections.abc import Sequence
 
-from rledctl.cli.common import one_line, print_json, print_table, quiet_stdout
+from rledctl.cli.common import print_json, print_table, quiet_stdout
 from rledctl.errors import Notice
+from rledctl.formats import one_line
 
 
 def configure(p: argparse.ArgumentParser) -> None:
@@ -16,7 +17,8 @@ def configure(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from rledctl.model.robot import bundled_robots, load_robot, zoo_robots
+    from rledctl.model.robot import load_robot
+    from rledctl.model.zoo import bundled_robots, zoo_robots
 
     entries = []
     sources = [(name, "bundled") for name in bundled_robots()]

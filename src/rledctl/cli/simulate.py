@@ -14,8 +14,9 @@ import argparse
 import sys
 from pathlib import Path
 
-from rledctl.cli.common import fmt, positive_float, print_json, print_table, quiet_stdout
+from rledctl.cli.common import positive_float, print_json, print_table, quiet_stdout
 from rledctl.cli.joint_args import add_joint_arguments, scenario_from_target
+from rledctl.formats import format_value as fmt
 from rledctl.sim.results import check_writable_result_dir
 
 

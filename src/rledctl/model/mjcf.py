@@ -188,9 +188,7 @@ class MjcfDescription:
                 "type": kind[j.type],
                 "mimic": None
                 if j.name not in self.mimic
-                else dict(
-                    zip(("joint", "multiplier", "offset"), self.mimic[j.name], strict=True)
-                ),
+                else dict(zip(("joint", "multiplier", "offset"), self.mimic[j.name], strict=True)),
                 "inertial": True,
                 "child": j.body,
                 "parent": j.parent,

@@ -25,36 +25,19 @@ import numpy as np
 import pinocchio as pin
 
 from rledctl.errors import ModelError, Notice
+from rledctl.formats import one_line
 from rledctl.model.grippers import gripper_joints, mimic_chains
 from rledctl.model.inertia import InertiaBalance, TriangleViolation
 from rledctl.model.mjcf import build_mjcf_model, read_mjcf
 from rledctl.model.urdf import (
-    _URDF_UNSUPPORTED,
-    MAX_INERTIA,
-    MAX_MASS,
-    MAX_URDF_BYTES,
-    _check_urdf,
-    _one_line,
+    URDF_UNSUPPORTED,
+    check_urdf,
 )
 from rledctl.model.zoo import (
-    ZOO_ARMS,
-    bundled_robots,
     resolve_source,
-    urdf_path,
-    zoo_robots,
 )
 
-__all__ = [
-    "RobotModel",
-    "load_robot",
-    "urdf_path",
-    "bundled_robots",
-    "zoo_robots",
-    "ZOO_ARMS",
-    "MAX_URDF_BYTES",
-    "MAX_MASS",
-    "MAX_INERTIA",
-]
+__all__ = ["RobotModel", "load_robot"]
 
 _REVOLUTE = {"JointModelRX", "JointModelRY", "JointModelRZ", "JointModelRevoluteUnaligned"}
 _CONTINUOUS = {
@@ -239,7 +222,7 @@ def _load_resolved(src, actuated_joints, locked, balance_inertia: bool = False) 
             info = build_mjcf_model(description)
         full, q_start = info.model, description.home
     else:
-        info = _check_urdf(path, balance_inertia=balance_inertia)
+        info = check_urdf(path, balance_inertia=balance_inertia)
         _report_inertias(path, info)
         with _captured_stderr() as parser_output:  # urdfdom prints its errors on fd 2
             try:
@@ -253,7 +236,7 @@ def _load_resolved(src, actuated_joints, locked, balance_inertia: bool = False) 
             else:
                 failure = None
         if failure is not None:  # our checks should have caught it: say what the parser said
-            said = _parser_message(parser_output.text) or _one_line(str(failure))
+            said = _parser_message(parser_output.text) or one_line(str(failure))
             raise ModelError(f"{path}: Pinocchio could not build the model: {said}") from None
     joints = info.joints
 
@@ -292,8 +275,8 @@ def _load_resolved(src, actuated_joints, locked, balance_inertia: bool = False) 
     _warn_broken_mimics(path, chains, actuated, locked_names)
     for j in actuated:
         kind = joints[j]["type"]
-        if kind in _URDF_UNSUPPORTED:
-            raise ModelError(f"{path}: joint '{j}' is {_URDF_UNSUPPORTED[kind]}: not supported")
+        if kind in URDF_UNSUPPORTED:
+            raise ModelError(f"{path}: joint '{j}' is {URDF_UNSUPPORTED[kind]}: not supported")
         info.check_actuable(path, j)
 
     q_full = _reference_configuration(full, srdf, posture, q_start)
@@ -564,8 +547,8 @@ def _parser_message(text: str) -> str:
     lines = [line.strip() for line in text.splitlines() if line.strip()]
     for line in lines:
         if line.startswith("Error:"):
-            return _one_line(line.removeprefix("Error:"))
-    return _one_line(lines[0]) if lines else ""
+            return one_line(line.removeprefix("Error:"))
+    return one_line(lines[0]) if lines else ""
 
 
 def _joint_value(full: pin.Model, q_full: np.ndarray, jname: str) -> float:

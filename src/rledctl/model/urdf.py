@@ -1,6 +1,6 @@
 """URDF checks: what a URDF must satisfy before Pinocchio sees it.
 
-:func:`_check_urdf` reads the XML and checks it element by element (names, joint types,
+:func:`check_urdf` reads the XML and checks it element by element (names, joint types,
 the tree, origins, axes, limits, inertials, then yourdfpy's parser), so a bad file gets one
 :class:`~rledctl.errors.ModelError` line naming the file and the element; the size and
 physical bounds a URDF must respect are here too.
@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from rledctl.errors import ModelError
+from rledctl.formats import one_line
 from rledctl.model.inertia import (
     InertiaBalance,
     TriangleViolation,
@@ -24,7 +25,14 @@ from rledctl.model.inertia import (
     triangle_violation,
 )
 
-__all__ = ["MAX_URDF_BYTES", "MAX_MASS", "MAX_INERTIA", "clear_check_markers"]
+__all__ = [
+    "MAX_URDF_BYTES",
+    "MAX_MASS",
+    "MAX_INERTIA",
+    "URDF_UNSUPPORTED",
+    "check_urdf",
+    "clear_check_markers",
+]
 
 _URDF_MOVING = {"revolute", "continuous", "prismatic"}
 
@@ -37,10 +45,11 @@ MAX_INERTIA = 1e8
 #: Relative tolerance of the positive-semidefinite check (of the largest principal moment:
 #: exporters round to a few digits; a thin rod or plate sits on the boundary).
 _INERTIA_RTOL = 1e-6
-_URDF_UNSUPPORTED = {"floating": "free-flyer", "planar": "planar", "spherical": "spherical"}
+#: URDF joint types rledctl cannot actuate, with the words an error uses.
+URDF_UNSUPPORTED = {"floating": "free-flyer", "planar": "planar", "spherical": "spherical"}
 
 
-def _check_urdf(path: Path, balance_inertia: bool = False) -> _UrdfInfo:
+def check_urdf(path: Path, balance_inertia: bool = False) -> _UrdfInfo:
     """Check a URDF before Pinocchio sees it; return what :func:`load_robot` needs.
 
     Checks, each failure one :class:`ModelError` line naming the file and the element:
@@ -87,7 +96,7 @@ def _check_urdf(path: Path, balance_inertia: bool = False) -> _UrdfInfo:
         if jname in joints:
             raise ModelError(f"{path}: two joints are named '{jname}'")
         jtype = joint.get("type")
-        if jtype not in _URDF_MOVING | set(_URDF_UNSUPPORTED) | {"fixed"}:
+        if jtype not in _URDF_MOVING | set(URDF_UNSUPPORTED) | {"fixed"}:
             raise ModelError(f"{path}: joint '{jname}' has unknown type '{jtype}'")
         child = joint.find("child")
         parent = joint.find("parent")
@@ -107,9 +116,9 @@ def _check_urdf(path: Path, balance_inertia: bool = False) -> _UrdfInfo:
                 f"'{jname}': a URDF is a tree (closed kinematic loops are not supported)"
             )
         parent_of[cname] = jname
-        if jtype in _URDF_UNSUPPORTED:
+        if jtype in URDF_UNSUPPORTED:
             raise ModelError(
-                f"{path}: joint '{jname}' is {_URDF_UNSUPPORTED[jtype]} ({jtype}): rledctl "
+                f"{path}: joint '{jname}' is {URDF_UNSUPPORTED[jtype]} ({jtype}): rledctl "
                 "supports fixed-base arms with revolute, continuous and prismatic joints"
             )
         joints[jname] = {
@@ -150,7 +159,7 @@ def _check_urdf(path: Path, balance_inertia: bool = False) -> _UrdfInfo:
 
 @dataclass(frozen=True)
 class _UrdfInfo:
-    """What :func:`_check_urdf` found: joints (name → type, mimic (None or {joint,
+    """What :func:`check_urdf` found: joints (name → type, mimic (None or {joint,
     multiplier, offset}), child, parent), each link's (mass, inertia trace), the XML to build
     from when an axis was normalised or an inertia balanced, the links whose inertia breaks
     the triangle inequality (as given) and those balanced."""
@@ -361,7 +370,7 @@ def _check_with_yourdfpy(path: Path) -> None:
             str(path), build_scene_graph=False, load_meshes=False, load_collision_meshes=False
         )
     except Exception as exc:
-        raise ModelError(f"{path}: yourdfpy cannot parse it: {_one_line(str(exc))}") from None
+        raise ModelError(f"{path}: yourdfpy cannot parse it: {one_line(str(exc))}") from None
     try:
         marker.parent.mkdir(parents=True, exist_ok=True)
         marker.touch()
@@ -485,9 +494,3 @@ def _check_mimics(path: Path, joints: dict[str, dict]) -> None:
                 raise ModelError(f"{path}: joint '{jname}' <mimic>: the mimic relations loop")
             seen.add(k)
             k = joints[k]["mimic"]["joint"]
-
-
-def _one_line(text: str, limit: int = 300) -> str:
-    """``text`` on one line (blank lines dropped, ``; `` between), at most ``limit`` chars."""
-    joined = "; ".join(line.strip() for line in text.splitlines() if line.strip())
-    return joined if len(joined) <= limit else joined[: limit - 3] + "..."

@@ -34,6 +34,7 @@ from pathlib import Path
 
 from rledctl.cache import cache_dir
 from rledctl.errors import ModelError
+from rledctl.formats import one_line
 from rledctl.model.packages import find_package, resolve_package_uri
 
 __all__ = ["clear_expansions", "expand_xacro", "expansions", "is_xacro", "xacro_name"]
@@ -174,7 +175,7 @@ def _explain(path: Path, exc: BaseException, filestack) -> str:
             )
         if isinstance(e, OSError) and e.filename:
             return f"{where}: xacro cannot read {e.filename}: {e.strerror}"
-    said = _one_line(str(exc))
+    said = one_line(str(exc))
     if "xacro:arg" in said and "default" in said:
         said += " (give every <xacro:arg> a default=...; --xacro-arg NAME:=VALUE overrides it)"
     return f"{where}: xacro: {said}"
@@ -219,8 +220,3 @@ def _write_atomic(out: Path, text: str) -> None:
             f"{out.parent}: cannot write the xacro expansion: {exc.strerror} (set "
             "RLEDCTL_CACHE_DIR to a writable directory)"
         ) from None
-
-
-def _one_line(text: str, limit: int = 300) -> str:
-    joined = "; ".join(line.strip() for line in text.splitlines() if line.strip())
-    return joined if len(joined) <= limit else joined[: limit - 3] + "..."

@@ -73,6 +73,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_valida
 
 from rledctl.errors import ConfigError, DivergenceError, RledError
 from rledctl.formats import format_value as fmt
+from rledctl.formats import one_line
 from rledctl.memo import LRUCache
 from rledctl.model.zoo import is_file_source, urdf_path
 from rledctl.sim.scenario import Scenario, load_scenario
@@ -1178,9 +1179,9 @@ def _run_point(sweep: Sweep, point: dict[str, Any], key: str) -> dict[str, Any]:
             parametric_plant=sweep.spec.backend == "compiled",
         )
     except DivergenceError as exc:
-        row.update(status="diverged", cause=_one_line(str(exc)))
+        row.update(status="diverged", cause=one_line(str(exc)))
     except Exception as exc:
-        row.update(status="error", cause=_one_line(f"{type(exc).__name__}: {exc}"))
+        row.update(status="error", cause=one_line(f"{type(exc).__name__}: {exc}"))
     else:
         row.update(_result_columns(result))
     row["wall_time_s"] = time.perf_counter() - t0
@@ -1202,7 +1203,7 @@ def _run_points(sweep: Sweep, items: list[tuple[str, dict[str, Any]]]) -> list[d
             scenario = sweep.scenario(point)
             row["controller"] = scenario.spec.controller.name
         except Exception as exc:
-            row.update(status="error", cause=_one_line(f"{type(exc).__name__}: {exc}"))
+            row.update(status="error", cause=one_line(f"{type(exc).__name__}: {exc}"))
         else:
             scenarios.append(scenario)
             where.append(len(rows))
@@ -1213,9 +1214,9 @@ def _run_points(sweep: Sweep, items: list[tuple[str, dict[str, Any]]]) -> list[d
         results = [exc] * len(scenarios)
     for i, result in zip(where, results, strict=True):
         if isinstance(result, DivergenceError):
-            rows[i].update(status="diverged", cause=_one_line(str(result)))
+            rows[i].update(status="diverged", cause=one_line(str(result)))
         elif isinstance(result, Exception):
-            rows[i].update(status="error", cause=_one_line(f"{type(result).__name__}: {result}"))
+            rows[i].update(status="error", cause=one_line(f"{type(result).__name__}: {result}"))
         else:
             rows[i].update(_result_columns(result))
     wall = (time.perf_counter() - t0) / max(1, len(items))
@@ -1297,7 +1298,7 @@ def _execute(
             else:  # the task could not run (worker lost, cancelled): retried by a rerun
                 exc = fut.exception() if fut.status == "error" else None
                 what = f"{type(exc).__name__}: {exc}" if exc else f"task {fut.status}"
-                cause = _one_line(f"dask: {what}")
+                cause = one_line(f"dask: {what}")
                 for key in keys:
                     name = sweep.scenario(todo[key]).spec.controller.name
                     row = failed[key] = {"key": key, "controller": name, "status": "error"}
@@ -1326,10 +1327,6 @@ def _columns(rows: list[dict], axes: list[str]) -> list[str]:
 
 def _max(values: list) -> float | None:
     return None if not values or any(v is None for v in values) else float(max(values))
-
-
-def _one_line(text: str) -> str:
-    return "; ".join(line.strip() for line in text.splitlines() if line.strip())
 
 
 def _json_default(obj: Any) -> Any:
