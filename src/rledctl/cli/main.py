@@ -3,7 +3,7 @@
 Every subcommand is one :class:`Command` in :data:`COMMANDS` (its name, help, a
 function adding its arguments and a function running it and returning the exit
 code); each lives in its own module of :mod:`rledctl.cli` (``robots``, ``regressor``,
-``simulate``, ``animate``, ``check``, ``tune``, ``compare``, ``sweep``, ``bench``, ``cache``) as
+``simulate``, ``animate``, ``check``, ``tune``, ``excite``, ``compare``, ``sweep``, ``bench``, ``cache``) as
 ``configure(parser)`` and ``run(args)``, sharing :mod:`rledctl.cli.common`.
 
 Exit codes: 0 success; 1 a check failed (``regressor --check``), a simulation diverged,
@@ -29,6 +29,7 @@ from rledctl.cli import (
     cache,
     check,
     compare,
+    excite,
     export,
     init,
     regressor,
@@ -91,6 +92,12 @@ COMMANDS: tuple[Command, ...] = (
         "search the gains beyond gains: auto (certified, then simulated): a tuned scenario",
         tune.configure,
         tune.run,
+    ),
+    Command(
+        "excite",
+        "an optimised excitation trajectory for identification (limits checked by simulation)",
+        excite.configure,
+        excite.run,
     ),
     Command(
         "compare",

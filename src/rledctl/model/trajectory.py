@@ -7,6 +7,8 @@ returns all four analytically:
 - :class:`Sinusoid`: q_d = offset + A sin(2πft + φ) per joint, smooth for all t;
 - :class:`PointToPoint`: rest-to-rest septic segments through waypoints, so q̇_d, q̈_d
   and q_d⁽³⁾ vanish at every waypoint and q_d⁽³⁾ is continuous;
+- :class:`FourierSeries`: the finite Fourier series of the identification literature
+  (Swevers et al. 1997), periodic, what ``rledctl excite`` optimises;
 - :class:`SplineTrajectory` (:mod:`rledctl.model.spline`): a clamped B-spline through
   sampled points (also from CSV).
 
@@ -42,6 +44,7 @@ __all__ = [
     "Trajectory",
     "Sinusoid",
     "PointToPoint",
+    "FourierSeries",
     "SplineTrajectory",
     "trajectory_from_config",
     "check_within_limits",
@@ -142,6 +145,85 @@ class PointToPoint(Trajectory):
         )
 
 
+class FourierSeries(Trajectory):
+    """The finite Fourier series of Swevers et al. (1997), periodic with period 1/f_f.
+
+    Per joint i, with ω_f = 2π f_f [rad/s] and H harmonics::
+
+        q_d,i(t) = q0_i + Σ_{l=1..H} a_il/(ω_f l) sin(ω_f l t) − b_il/(ω_f l) cos(ω_f l t)
+        q̇_d,i(t) =        Σ_l a_il cos(ω_f l t) + b_il sin(ω_f l t)
+
+    ``q0`` (n,) [rad] is the offset (q_d's mean over a period), ``a`` and ``b`` (n, H)
+    [rad/s] the velocity amplitudes of harmonic l, ``base_frequency`` f_f [Hz]. The
+    derivatives up to order 3 are the series differentiated term by term (exact).
+    q_d(0) = q0 − Σ_l b_l/(ω_f l); the motion starts (and, the series being periodic, ends
+    after every whole period) at rest when Σ_l a_il = 0 (q̇_d(0) = 0) and Σ_l l b_il = 0
+    (q̈_d(0) = 0): :meth:`starts_at_rest`.
+    """
+
+    def __init__(self, base_frequency: float, q0: ArrayLike, a: ArrayLike, b: ArrayLike):
+        f = float(base_frequency)
+        if not (math.isfinite(f) and f > 0):
+            raise ConfigError(f"fourier: base_frequency must be a finite number > 0 Hz, got {f}")
+        q0_arr = np.atleast_1d(np.asarray(q0, dtype=float)).ravel()
+        n = q0_arr.size
+        coefficients = []
+        for name, x in (("a", a), ("b", b)):
+            arr = np.asarray(x, dtype=float)
+            if arr.ndim == 1 and n == 1:
+                arr = arr[None, :]
+            if arr.ndim != 2 or arr.shape[0] != n or arr.shape[1] < 1:
+                raise ConfigError(
+                    f"fourier: {name} must be (n = {n} joints, H >= 1 harmonics), got {arr.shape}"
+                )
+            coefficients.append(arr.copy())
+        a_arr, b_arr = coefficients
+        if a_arr.shape != b_arr.shape:
+            raise ConfigError(f"fourier: a {a_arr.shape} and b {b_arr.shape} differ in shape")
+        for name, arr in (("q0", q0_arr), ("a", a_arr), ("b", b_arr)):
+            if not np.all(np.isfinite(arr)):
+                raise ConfigError(f"fourier: {name} must be finite, got {arr.tolist()}")
+        self.n = n
+        self.base_frequency = f
+        self.q0, self.a, self.b = q0_arr, a_arr, b_arr
+
+    @property
+    def harmonics(self) -> int:
+        """H, the number of harmonics."""
+        return self.a.shape[1]
+
+    @property
+    def period(self) -> float:
+        """T_f = 1/f_f [s]."""
+        return 1.0 / self.base_frequency
+
+    def starts_at_rest(self, tol: float = 1e-9) -> bool:
+        """Whether q̇_d(0) = q̈_d(0) = 0 (to ``tol`` rad/s, rad/s²), hence at every k·T_f."""
+        _, v, acc, _ = self.evaluate(0.0)
+        return bool(np.all(np.abs(v) <= tol) and np.all(np.abs(acc) <= tol))
+
+    def to_config(self) -> dict[str, Any]:
+        """The scenario ``trajectory:`` section that :func:`trajectory_from_config` reads."""
+        return {
+            "type": "fourier",
+            "base_frequency": self.base_frequency,
+            "q0": self.q0.tolist(),
+            "a": self.a.tolist(),
+            "b": self.b.tolist(),
+        }
+
+    def _evaluate(self, t: NDArray[np.float64]) -> Derivatives:
+        omega = 2.0 * np.pi * self.base_frequency * np.arange(1, self.harmonics + 1)  # (H,)
+        arg = np.outer(t, omega)  # (N, H)
+        s, c = np.sin(arg), np.cos(arg)
+        a, b = self.a, self.b  # (n, H)
+        q = self.q0 + (s / omega) @ a.T - (c / omega) @ b.T
+        v = c @ a.T + s @ b.T
+        acc = (-s * omega) @ a.T + (c * omega) @ b.T
+        jerk = (-c * omega**2) @ a.T + (-s * omega**2) @ b.T
+        return q, v, acc, jerk
+
+
 def trajectory_from_config(
     cfg: Mapping[str, Any], n: int, base_dir: str | Path | None = None
 ) -> Trajectory:
@@ -150,7 +232,9 @@ def trajectory_from_config(
     ``{"type": "sinusoid", "offset", "amplitude", "frequency" [Hz], "phase"}`` (offset and
     phase default 0); ``{"type": "point_to_point", "waypoints": [[...], ...], "durations",
     "t_start"}``; ``{"type": "csv", "path", "degree"}`` with ``path`` relative to
-    ``base_dir``. Per-joint scalars broadcast to n. Errors name the offending key.
+    ``base_dir``; ``{"type": "fourier", "base_frequency" [Hz], "q0" [rad], "a", "b"
+    [rad/s]}`` with ``a`` and ``b`` n lists of H numbers (:class:`FourierSeries`; ``q0``
+    defaults to 0). Per-joint scalars broadcast to n. Errors name the offending key.
     """
     if not isinstance(cfg, Mapping):
         raise ConfigError(f"trajectory: expected a mapping, got {type(cfg).__name__}")
@@ -192,6 +276,8 @@ def trajectory_from_config(
             raise ConfigError(f"trajectory.durations: must be > 0 s, got {durations.tolist()}")
         t_start = _per_joint(cfg.get("t_start", 0.0), 1, "trajectory.t_start", what="value")
         return PointToPoint(wp, durations, t_start=float(t_start[0]))
+    if kind == "fourier":
+        return _fourier_from_config(cfg, n)
     path = cfg.get("path")
     if not isinstance(path, (str, Path)) or not str(path):
         raise ConfigError("trajectory.path: required for type 'csv' (a file name)")
@@ -210,7 +296,43 @@ _ALLOWED_KEYS: dict[str, set[str]] = {
     "sinusoid": {"offset", "amplitude", "frequency", "phase"},
     "point_to_point": {"waypoints", "durations", "t_start"},
     "csv": {"path", "degree"},
+    "fourier": {"base_frequency", "q0", "a", "b"},
 }
+
+
+def _fourier_from_config(cfg: Mapping[str, Any], n: int) -> FourierSeries:
+    """A :class:`FourierSeries` from its section; ConfigError naming the key at fault."""
+    for key in ("base_frequency", "a", "b"):
+        if key not in cfg:
+            raise ConfigError(f"trajectory.{key}: required for type 'fourier'")
+    f = _per_joint(cfg["base_frequency"], 1, "trajectory.base_frequency", what="value")[0]
+    if f <= 0:
+        raise ConfigError(f"trajectory.base_frequency: must be > 0 Hz, got {f:g}")
+    coefficients = {}
+    for key in ("a", "b"):
+        rows = cfg[key]
+        if not isinstance(rows, Sequence) or isinstance(rows, str) or len(rows) != n:
+            raise ConfigError(
+                f"trajectory.{key}: expected {n} lists (one per joint) of H numbers (one per"
+                " harmonic)"
+            )
+        first = rows[0]
+        H = len(first) if isinstance(first, Sequence) and not isinstance(first, str) else 0
+        if H < 1:
+            raise ConfigError(f"trajectory.{key}[0]: expected a list of H >= 1 numbers")
+        coefficients[key] = np.array(
+            [
+                _per_joint(r, H, f"trajectory.{key}[{i}]", what="harmonic")
+                for i, r in enumerate(rows)
+            ]
+        )
+    if coefficients["a"].shape != coefficients["b"].shape:
+        raise ConfigError(
+            f"trajectory.b: {coefficients['b'].shape[1]} harmonics, a has"
+            f" {coefficients['a'].shape[1]}"
+        )
+    q0 = _per_joint(cfg.get("q0", 0.0), n, "trajectory.q0")
+    return FourierSeries(f, q0, coefficients["a"], coefficients["b"])
 
 
 def _septic_blend(tau: NDArray[np.float64]) -> tuple[NDArray, NDArray, NDArray, NDArray]:
