@@ -34,7 +34,8 @@ derivative from the SVD, Φa's through a compiled reverse-mode CasADi function, 
 trajectory's linear in its coefficients. İ on the period's uniform grid is the spectral
 derivative of I (exact for a periodic signal up to aliasing). Constraints at every sample:
 the position range (URDF limits, a margin inside), |q̇| (URDF velocity limits), |q̈| (a
-bound), and, estimated from the nominal inverse dynamics and the motor equation
+bound) — tightened by cos(πH/N) on the grid, which bounds these trigonometric polynomials
+of degree H between the samples too (Ehlich & Zeller 1964) — and, estimated from the nominal inverse dynamics and the motor equation
 u = L0 İ + R0 I + Ke0 q̇, |u| ≤ voltage_limit, |I| ≤ current_limit and the link torque
 |K_N0 I − J0 q̈| ≤ the URDF effort limit, each at ``fraction`` of the limit (room for the
 controller's corrections and the model's error). Linear constraints in the coefficients
@@ -82,6 +83,7 @@ __all__ = [
     "Criterion",
     "Excitation",
     "ExcitationLimits",
+    "ExcitationProblem",
     "ExcitationReport",
     "design_excitation",
     "excitation_limits",
@@ -192,7 +194,11 @@ def excitation_limits(
             f" [{lo[i]:.4g}, {hi[i]:.4g}] rad (the reference posture ± {ASSUMED_SPAN:.4g})"
         )
     physical_lo, physical_hi = lo.copy(), hi.copy()
-    if span is not None:
+    if span is None:
+        assumed.append(
+            "no collision model: each joint may use its whole range (restrict it with --span)"
+        )
+    else:
         s = _per_joint(span, n, "span")
         lo, hi = np.maximum(lo, q_ref - s), np.minimum(hi, q_ref + s)
     room = hi - lo
@@ -280,6 +286,13 @@ class Criterion:
             "samples": self.samples,
             "columns": self.columns,
         }
+
+
+def coulomb_column(q_dot: ArrayLike) -> NDArray[np.float64]:
+    """sgn(q̇) [1], the Coulomb friction column, 0 where |q̇| < 1e-9 rad/s (at rest: the
+    excitation's q̇(0) = 0 evaluates to ±1e-16, which must not count as motion)."""
+    v = np.asarray(q_dot, float)
+    return np.sign(v) * (np.abs(v) >= 1e-9)
 
 
 def identification_criterion(
@@ -477,7 +490,7 @@ def design_excitation(
     if starts < 1 or time_budget <= 0 or max_iterations < 1:
         raise ConfigError("starts, time_budget and max_iterations must be positive")
     q_start = _start_posture(start, robot, limits)
-    problem = _Problem(
+    problem = ExcitationProblem(
         regressor,
         actuators,
         limits,
@@ -818,8 +831,17 @@ def write_excitation(
 # --------------------------------------------------------------------------- internals
 
 
-class _Problem:
-    """The optimisation over one period's grid: variables, objective, constraints."""
+class ExcitationProblem:
+    """The optimisation :func:`design_excitation` solves, over one period's grid of N samples.
+
+    Variables y (n·r,): per joint the free coefficients of the Fourier series after the
+    rest conditions (:meth:`trajectory` maps y to the :class:`FourierSeries`). The
+    objective (:meth:`objective`, :meth:`gradient`) is the smooth max_b log cond(W_b) (or
+    −log det(WᵀW/N)/P) of the module docstring; :meth:`exact_objective` the criterion
+    itself. The constraints g(y) ≥ 0 (:meth:`constraints`, :meth:`jacobian`) are every bound
+    at the active samples, normalised by the bound; :meth:`max_violation` checks all N.
+    Built once per design; evaluations of the last y are cached.
+    """
 
     def __init__(
         self,
@@ -861,6 +883,7 @@ class _Problem:
         self.r = self.Z.shape[1]
         self.first_harmonic = 0 if self.start is not None else 1  # y's first harmonic column
         self.D = _spectral_derivative(samples, period)
+        self.grid_factor = math.cos(math.pi * harmonics / samples)
         # constraints on a coarse grid first, samples added where the full grid is violated
         self.coarse = np.arange(0, samples, max(1, samples // _CONSTRAINT_SAMPLES))
         self.active = self.coarse
@@ -1093,10 +1116,13 @@ class _Problem:
 
         zero = np.zeros(n)
         mid, half = (lim.q_upper + lim.q_lower) / 2, (lim.q_upper - lim.q_lower) / 2
+        # q − mid, q̇, q̈ are trigonometric polynomials of degree H: bounded by b·cos(πH/N) at
+        # N equispaced samples, they are bounded by b everywhere (Ehlich & Zeller 1964)
+        c = self.grid_factor
         out = [
-            ("q", "rad from the range's centre", st["q"][samples], linear(self.Bq), mid, half),
-            ("q̇", "rad/s", st["v"][samples], linear(self.Bv), zero, lim.velocity),
-            ("q̈", "rad/s²", st["a"][samples], linear(self.Ba), zero, lim.acceleration),
+            ("q", "rad from the range's centre", st["q"][samples], linear(self.Bq), mid, c * half),
+            ("q̇", "rad/s", st["v"][samples], linear(self.Bv), zero, c * lim.velocity),
+            ("q̈", "rad/s²", st["a"][samples], linear(self.Ba), zero, c * lim.acceleration),
         ]
         if not any(np.any(np.isfinite(b)) for b in (lim.voltage, lim.current, lim.effort)):
             return out
@@ -1263,13 +1289,6 @@ def _regressor_blocks(reg, blocks, v, I, I_dot, friction) -> list[tuple[str, NDA
             W = np.column_stack([I_dot[:, i], I[:, i], v[:, i]])
             parts.append((f"electrics {names[i]}", W))
     return parts
-
-
-def coulomb_column(q_dot: ArrayLike) -> NDArray[np.float64]:
-    """sgn(q̇) [1], the Coulomb friction column, 0 where |q̇| < 1e-9 rad/s (at rest: the
-    excitation's q̇(0) = 0 evaluates to ±1e-16, which must not count as motion)."""
-    v = np.asarray(q_dot, float)
-    return np.sign(v) * (np.abs(v) >= 1e-9)
 
 
 def _soft_objective(sigmas: list[NDArray], criterion: str) -> tuple[float, list[NDArray]]:
