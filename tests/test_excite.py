@@ -12,6 +12,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 import yourdfpy
+from conftest import regressor_by_name, robot_by_name
 
 from rledctl.cli.main import main
 from rledctl.errors import ConfigError
@@ -26,8 +27,6 @@ from rledctl.studies.excite import (
     identification_criterion,
     plain_sinusoid,
 )
-
-from conftest import regressor_by_name, robot_by_name
 
 CONFIGS = Path(__file__).resolve().parents[1] / "configs"
 TWO_LINK_ACT = CONFIGS / "two_link_actuators.yaml"
@@ -123,7 +122,9 @@ def _estimated_voltage_current(robot, act, traj, t):
 
     def current(times):
         q, v, a, _ = traj.evaluate(times)
-        tau = np.array([pin.rnea(model, data, *x) for x in zip(robot.to_pin_q(q), v, a)])
+        tau = np.array(
+            [pin.rnea(model, data, *x) for x in zip(robot.to_pin_q(q), v, a, strict=True)]
+        )
         return tau / act.KN0
 
     h = 1e-5

@@ -29,18 +29,19 @@ maximises log det(WᵀW/N) instead (D-optimality, invariant to the parameters' u
 **The optimisation.** SLSQP (scipy) on the n·(2H − 1) free coefficients, from ``starts``
 seeded random starts within a wall-time budget; the smooth objective: per block
 c_b = (1/p)·log(Σσᵖ · Σσ⁻ᵖ) (≈ log cond(W_b)), then (1/p)·log Σ_b exp(p c_b) (≈ max_b,
-p = 10), with its analytic gradient — σ's
-derivative from the SVD, Φa's through a compiled reverse-mode CasADi function, the
-trajectory's linear in its coefficients. İ on the period's uniform grid is the spectral
-derivative of I (exact for a periodic signal up to aliasing). Constraints at every sample:
-the position range (URDF limits, a margin inside), |q̇| (URDF velocity limits), |q̈| (a
-bound) — tightened by cos(πH/N) on the grid, which bounds these trigonometric polynomials
-of degree H between the samples too (Ehlich & Zeller 1964) — and, estimated from the nominal inverse dynamics and the motor equation
-u = L0 İ + R0 I + Ke0 q̇, |u| ≤ voltage_limit, |I| ≤ current_limit and the link torque
-|K_N0 I − J0 q̈| ≤ the URDF effort limit, each at ``fraction`` of the limit (room for the
-controller's corrections and the model's error). Linear constraints in the coefficients
-(position, velocity, acceleration) and the nonlinear ones (voltage, current, effort) share
-one dense Jacobian.
+p = 10), with its analytic gradient — σ's derivative from the SVD, Φa's through a compiled
+reverse-mode CasADi function, the trajectory's linear in its coefficients. İ on the
+period's uniform grid of N samples is the spectral derivative of I (exact for a periodic
+signal up to aliasing). Constraints at the samples: the position range (URDF limits, a
+margin inside), |q̇| (URDF velocity limits) and |q̈| (a bound), tightened by cos(πH/N) on
+the grid, which bounds these trigonometric polynomials of degree H between the samples too
+(Ehlich & Zeller 1964); and, estimated from the nominal inverse dynamics and the motor
+equation u = L0 İ + R0 I + Ke0 q̇, |u| ≤ voltage_limit, |I| ≤ current_limit and the link
+torque |K_N0 I − J0 q̈| ≤ the URDF effort limit, each at ``fraction`` of the limit (room
+for the controller's corrections and the model's error; between samples these are
+checked, not guaranteed). SLSQP sees the constraints at 64 samples first; samples of the
+full grid that the result violates are added and SLSQP resumes (an exchange method), and a
+result still violating the full grid is scaled back onto it.
 
 :func:`design_excitation` is the design (robot + actuators → :class:`Excitation`);
 :func:`identification_criterion` evaluates W's condition number for any trajectory (with
