@@ -637,6 +637,7 @@ class ExcitationReport:
                 f" {sim['status']}, max |q̃| = {max(sim['max_abs_q_tilde']):.3g} rad:"
                 f" {sim['verdict']}"
             )
+        lines += [f"  {note}" for note in sim.get("notes", [])]
         lines += [f"note: {a}" for a in lim.assumed]
         return "\n".join(lines)
 
@@ -722,7 +723,9 @@ def simulate_excitation(scenario, excitation: Excitation, backend: str = "compil
     Returns a JSON-able mapping: ``voltage`` and ``current`` max |u| [V], |I| [A] per joint
     over the logged samples, ``qd_dot`` max |q̇| [rad/s] (the logged q differentiated),
     ``q_min``/``q_max`` [rad], ``max_abs_q_tilde`` [rad], ``status``, ``backend``,
-    ``scenario``, ``violations`` (one line per limit exceeded) and ``verdict``.
+    ``scenario``, ``violations`` (one line per limit exceeded), ``voltage_saturated_share``
+    (per joint, the share of logged samples with |u| at the voltage limit: the law clips
+    there with ``gains: auto``), ``notes`` (one line per saturating joint) and ``verdict``.
     """
     from rledctl.sim.run import simulate
 
@@ -759,14 +762,25 @@ def simulate_excitation(scenario, excitation: Excitation, backend: str = "compil
     status = result.info.get("status", "ok")
     if status != "ok":
         violations.append(f"the simulated run {status}")
-    verdict = "every simulated peak within the limits" if not violations else "; ".join(violations)
+    u_limit = lim["voltage"]
+    saturated = np.mean(np.abs(result.u) >= u_limit * (1 - 1e-9), axis=0) if q.size else 0 * u_limit
+    notes = [
+        f"joint '{names[i]}': |u| at its voltage_limit in {100 * saturated[i]:.2g} % of the logged"
+        " samples (the controller saturates; a lower --fraction leaves it more room)"
+        for i in np.flatnonzero(np.isfinite(u_limit) & (saturated > 0))
+    ]
+    verdict = "; ".join(violations) if violations else "every simulated peak within the limits"
+    if notes:
+        verdict += f" ({len(notes)} joint(s) reach the voltage limit: see notes)"
     return {
         "scenario": scenario.name,
         "backend": backend,
         "status": status,
         **{k: v.tolist() for k, v in peaks.items()},
         "max_abs_q_tilde": np.abs(result.q_tilde).max(axis=0).tolist(),
+        "voltage_saturated_share": saturated.tolist(),
         "violations": violations,
+        "notes": notes,
         "verdict": verdict,
         "log_every": result.info.get("log_every"),
     }
