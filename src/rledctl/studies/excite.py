@@ -588,7 +588,9 @@ class ExcitationReport:
             f" × {ex.periods} = {ex.duration:.4g} s, at rest at t = 0 and at the end,"
             f" q_d(0) = [{start}] rad",
             f"optimised ({ex.criterion_name}) in {opt['wall_time_s']:.1f} s: {len(opt['starts'])}"
-            f" start(s), {opt['variables']} variables, {opt['constraints']} constraints",
+            f" start(s), {opt['variables']} variables, {opt['constraints']} constraints on"
+            f" {ex.samples} samples (SLSQP saw those of at most"
+            f" {max(s['active_samples'] for s in opt['starts'])})",
             "",
             f"criterion: the identification regressor W ({ex.criterion.columns} columns, blocks"
             " per joint: mechanics [Φa,i, q̇, sgn q̇], electrics [İ, I, q̇])",
@@ -702,7 +704,9 @@ def excite(
     return ExcitationReport(excitation, excited, baselines, simulated)
 
 
-def excitation_scenario(scenario, excitation: Excitation, robot: RobotModel, actuators):
+def excitation_scenario(
+    scenario, excitation: Excitation, robot: RobotModel, actuators: ActuatorSet
+):
     """``scenario`` with the excitation as its trajectory over its duration, started on
     q_d(0) at rest with the nominal holding current I(0) = K_N0⁻¹ G(q_d(0))."""
     traj = excitation.trajectory
