@@ -241,6 +241,31 @@ def test_excitation_is_better_conditioned_than_the_plain_sinusoid_ur5(ur5_design
     assert start["objective"] < 1e-3 * start["start_objective"]
 
 
+def test_logdet_criterion_maximises_the_information(two_link_design):
+    robot, act, ex = two_link_design
+    reg = regressor_by_name("two_link")
+    d_optimal = design_excitation(
+        robot,
+        act,
+        8.0,
+        harmonics=5,
+        starts=2,
+        samples=128,
+        max_iterations=100,
+        regressor=reg,
+        seed=2,
+        criterion="logdet",
+    )
+    t = np.arange(128) * (8.0 / 128)
+    sinusoid = identification_criterion(
+        reg, act, plain_sinusoid(d_optimal.trajectory, t, ex.limits), t
+    )
+    # measured: log det(WᵀW/N) 49.5 against 43.7 (the cond design) and 38.8 (the sinusoid)
+    assert d_optimal.criterion.log_det > ex.criterion.log_det + 2.0
+    assert d_optimal.criterion.log_det > sinusoid.log_det + 5.0
+    assert d_optimal.optimisation["starts"][0]["objective"] < 0  # −log det, minimised
+
+
 def test_problem_gradient_and_jacobian_match_finite_differences():
     robot = robot_by_name("two_link")
     act = load_actuators(TWO_LINK_ACT, robot).with_true()
