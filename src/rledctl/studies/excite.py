@@ -440,7 +440,7 @@ def design_excitation(
     time_budget: float = 60.0,
     max_iterations: int = 150,
 ) -> Excitation:
-    """The Fourier-series excitation that minimises cond(W) within the limits.
+    """The Fourier-series excitation that minimises max_b cond(W_b) within the limits.
 
     Args:
         robot: the arm (its nominal inertias: the URDF's).
@@ -448,8 +448,9 @@ def design_excitation(
             ``voltage_limit`` and ``current_limit`` bound them.
         duration: total time [s], a whole number of periods.
         harmonics: H ≥ 2 (two are used by the rest conditions at t = 0).
-        periods: whole periods in ``duration`` (repeating a period averages noise); or
-        period: T_f [s] (``duration`` must be a whole multiple of it). Default: one period.
+        periods: whole periods in ``duration`` (repeating a period averages noise).
+        period: or T_f [s] itself (``duration`` must be a whole multiple of it); neither:
+            one period.
         limits: the bounds (default :func:`excitation_limits` with its defaults).
         regressor: the robot's :class:`AugmentedRegressor` (derived if not given).
         criterion: ``"cond"`` (minimise the condition number) or ``"logdet"`` (maximise
@@ -466,8 +467,9 @@ def design_excitation(
         The :class:`Excitation`.
 
     Raises:
-        ConfigError: a bad argument (one line), limits no trajectory can meet (the
-            motors cannot hold the arm at the start posture, or no start became feasible).
+        ConfigError: a bad argument (one line), or limits no trajectory meets (the motors
+            cannot hold the arm at rest at the start posture). Every start begins feasible
+            and each keeps its best feasible point, so the answer meets the bounds.
     """
     duration, harmonics = float(duration), int(harmonics)
     if not (math.isfinite(duration) and duration > 0):
