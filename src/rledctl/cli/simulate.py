@@ -36,6 +36,13 @@ def configure(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", metavar="DIR", help="output directory (default out/<scenario>)")
     p.add_argument("--no-figures", action="store_true", help="do not write the figures")
     p.add_argument(
+        "--log-csv",
+        metavar="FILE",
+        help="also write the run as an identification log (t, q, I, u per joint; the "
+        "scenario's sensing applied; every sample: sets simulation.log_every to 1; "
+        "docs/identification.md)",
+    )
+    p.add_argument(
         "--force",
         action="store_true",
         help="replace an existing result in the output directory (default: refuse)",
@@ -70,6 +77,15 @@ def run(args: argparse.Namespace) -> int:
         sim["duration"] = args.duration
     if args.ts:
         sim["Ts"] = args.ts
+    if args.log_csv:
+        log_every = scenario.spec.simulation.log_every
+        if log_every != 1:
+            print(
+                "rledctl: note: --log-csv logs every sample "
+                f"(simulation.log_every {log_every} → 1)",
+                file=sys.stderr,
+            )
+            sim["log_every"] = 1
     if sim:
         scenario = scenario.with_updates(simulation=sim)
     # before simulating: an existing result is kept unless --force; an unwritable place fails now
@@ -99,6 +115,8 @@ def run(args: argparse.Namespace) -> int:
 
             animation = write_for_run(result, scenario, out)
     metrics = result.metrics
+    if args.log_csv:
+        _write_log(result, scenario, args.log_csv)
     for line in result.info.get("over_current_limit") or []:
         print(f"rledctl: warning: {line}", file=sys.stderr)
     if args.json:
@@ -139,6 +157,29 @@ _RUN_HEADER = (
     "The scenario this run simulated (rledctl simulate): `rledctl simulate scenario.yaml`\n"
     "reproduces it; command-line options are folded in."
 )
+
+
+def _write_log(result, scenario, path: str) -> None:
+    """The run as an identification log (sensing applied), written atomically to ``path``."""
+    from rledctl.sim.logs import log_from_result, write_log_csv
+    from rledctl.sim.loop import Measurement
+
+    if result.info.get("status") != "ok":
+        print(f"rledctl: warning: the run did not complete: {path} not written", file=sys.stderr)
+        return
+    measurement = Measurement(**scenario.spec.measurement.model_dump())
+    log = log_from_result(result, measurement, scenario.build_robot().joint_types)
+    sensing = log.info["sensing"]
+    write_log_csv(
+        log,
+        path,
+        comments=(
+            f"simulated: scenario {scenario.name}, robot {result.info.get('robot')}, "
+            f"Ts {result.info.get('Ts')} s",
+            f"sensing: encoder_counts {sensing['encoder_counts']}, current_noise_std "
+            f"{sensing['current_noise_std']} A, seed {sensing['seed']}",
+        ),
+    )
 
 
 def _scenario_from_args(args: argparse.Namespace):

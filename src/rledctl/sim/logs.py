@@ -1,0 +1,489 @@
+"""Identification logs: what an arm (real or simulated) recorded, in one validated form.
+
+A log is the measured record of a run: per sample the time t [s] and per joint the
+measured position q [rad] (m for a prismatic joint), the measured armature current I [A] and
+the voltage u [V] applied from that sample to the next (zero-order hold, as the
+controller's u_k is held over [t_k, t_{k+1})). Its CSV form (docs/identification.md)::
+
+    # optional comment lines (units, robot, source)
+    t,q_<joint1>,...,q_<jointn>,I_<joint1>,...,I_<jointn>,u_<joint1>,...,u_<jointn>
+
+one column per joint and quantity, named by the robot's joint names, columns in any order;
+other columns (``q_des_<joint>`` of a result's ``signals.csv``, say) are ignored.
+
+:func:`read_log_csv` reads and validates one (:func:`validate_log`): every joint's three
+columns present, every value finite, time strictly increasing, no gap longer than
+:data:`MAX_GAP` samples, and the units plausible (positions beyond the joint limits or
+velocities beyond the URDF's by the factor 180/π are degrees; currents beyond what the
+motors can carry by :data:`UNIT_FACTOR` are mA; voltages beyond the supply are mV). Each
+failure is one :class:`~rledctl.errors.ConfigError` line naming the file and the problem.
+Irregular stamps are resampled onto a uniform grid (:func:`resample_uniform`: q and I
+interpolated linearly, u held). :func:`log_from_result` turns a simulated run into a log with
+the scenario's sensing applied (encoder rounding, current noise: the q and I the controller
+saw), and :func:`write_log_csv` writes one atomically.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import tempfile
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+
+import numpy as np
+
+from rledctl.errors import ConfigError
+
+__all__ = [
+    "MAX_GAP",
+    "MIN_SAMPLES",
+    "QUANTITIES",
+    "UNIT_FACTOR",
+    "JointLog",
+    "log_columns",
+    "log_from_result",
+    "read_log_csv",
+    "resample_uniform",
+    "validate_log",
+    "write_log_csv",
+]
+
+#: The per-joint quantities of a log and their units (column ``<quantity>_<joint>``).
+QUANTITIES = {"q": "rad", "I": "A", "u": "V"}
+#: Fewest samples a log must have.
+MIN_SAMPLES = 50
+#: Longest gap between two stamps, in median sample periods, that resampling may bridge.
+MAX_GAP = 10.0
+#: A magnitude this many times what the hardware allows reads as a wrong unit (mA, mV).
+UNIT_FACTOR = 20.0
+#: Relative spread of the sample periods below which stamps count as uniform.
+UNIFORM_TOLERANCE = 1e-3
+
+
+@dataclass(frozen=True, eq=False)
+class JointLog:
+    """Samples of one logged run (N samples, n joints).
+
+    Attributes:
+        t: (N,) sample times [s], strictly increasing.
+        q: (N, n) measured joint positions [rad] (prismatic: m).
+        I: (N, n) measured armature currents [A].
+        u: (N, n) voltages [V] applied over [t_k, t_{k+1}) (zero-order hold).
+        joint_names: the n joint names (the columns' suffixes).
+        source: the file (or run) it came from, for messages.
+        info: JSON-able metadata (e.g. the scenario and sensing of a simulated log).
+    """
+
+    t: np.ndarray
+    q: np.ndarray
+    I: np.ndarray
+    u: np.ndarray
+    joint_names: tuple[str, ...]
+    source: str = "<log>"
+    info: dict = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        t = np.asarray(self.t, float).ravel()
+        object.__setattr__(self, "t", t)
+        object.__setattr__(self, "joint_names", tuple(str(j) for j in self.joint_names))
+        n = len(self.joint_names)
+        for name in QUANTITIES:
+            a = np.asarray(getattr(self, name), float)
+            if a.ndim == 1 and n == 1:
+                a = a[:, None]
+            if a.shape != (t.size, n):
+                raise ConfigError(
+                    f"{self.source}: {name}: expected ({t.size}, {n}) samples, got {a.shape}"
+                )
+            object.__setattr__(self, name, a)
+
+    @property
+    def n(self) -> int:
+        """Number of joints."""
+        return len(self.joint_names)
+
+    @property
+    def N(self) -> int:
+        """Number of samples."""
+        return int(self.t.size)
+
+    @property
+    def Ts(self) -> float:
+        """The median sample period [s]."""
+        return float(np.median(np.diff(self.t))) if self.N > 1 else math.nan
+
+    @property
+    def duration(self) -> float:
+        """t_end − t_0 [s]."""
+        return float(self.t[-1] - self.t[0]) if self.N else 0.0
+
+    @property
+    def uniform(self) -> bool:
+        """Whether the stamps are uniform to :data:`UNIFORM_TOLERANCE` of the median period."""
+        if self.N < 2:
+            return True
+        dt = np.diff(self.t)
+        return bool(np.max(np.abs(dt - self.Ts)) <= UNIFORM_TOLERANCE * self.Ts)
+
+    def select(self, joint_names) -> JointLog:
+        """The log's columns reordered (and restricted) to ``joint_names``."""
+        index = [self.joint_names.index(j) for j in joint_names]
+        return replace(
+            self,
+            q=self.q[:, index],
+            I=self.I[:, index],
+            u=self.u[:, index],
+            joint_names=tuple(joint_names),
+        )
+
+
+def log_columns(joint_names) -> list[str]:
+    """The CSV header of a log: ``t`` then ``q_<joint>``, ``I_<joint>``, ``u_<joint>``."""
+    return ["t"] + [f"{qty}_{j}" for qty in QUANTITIES for j in joint_names]
+
+
+def write_log_csv(log: JointLog, path: str | Path, comments: tuple[str, ...] = ()) -> Path:
+    """Write ``log`` as CSV (header :func:`log_columns`, ``%.17g``) atomically: into a
+    temporary sibling renamed into place, so an interrupted write leaves no half file.
+
+    ``comments`` become ``# ...`` lines before the header (units are always written).
+    """
+    path = Path(path)
+    lines = [
+        "# rledctl identification log: t [s]; per joint q [rad], I [A], u [V] "
+        "(u held over [t_k, t_{k+1}))",
+        *(f"# {c}" for c in comments),
+        ",".join(log_columns(log.joint_names)),
+    ]
+    table = np.column_stack([log.t, log.q, log.I, log.u])
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".partial", dir=path.parent)
+    except OSError as exc:
+        raise ConfigError(f"{path}: cannot write the log: {exc.strerror or exc}") from None
+    try:
+        with os.fdopen(fd, "w") as fh:
+            fh.write("\n".join(lines) + "\n")
+            np.savetxt(fh, table, delimiter=",", fmt="%.17g")
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return path
+
+
+def read_log_csv(path: str | Path, robot, actuators=None) -> JointLog:
+    """Read a CSV log (module docstring), validate it against ``robot`` (and ``actuators``)
+    with :func:`validate_log`, and resample irregular stamps (:func:`resample_uniform`).
+
+    Args:
+        path: the CSV file.
+        robot: the :class:`~rledctl.model.robot.RobotModel` whose joints the log must have.
+        actuators: an :class:`~rledctl.model.actuators.ActuatorSet` for the current and
+            voltage unit checks (None: those checks use only the log itself).
+
+    Returns:
+        The validated :class:`JointLog`, columns in the robot's joint order, uniform stamps.
+
+    Raises:
+        ConfigError: one line naming the file and the problem.
+    """
+    path = Path(path)
+    where = str(path)
+    if not path.is_file():
+        raise ConfigError(f"{where}: log file not found")
+    try:
+        lines = path.read_text(encoding="utf-8").splitlines()
+    except UnicodeDecodeError:
+        raise ConfigError(f"{where}: not a text (UTF-8) CSV file") from None
+    except OSError as exc:
+        raise ConfigError(f"{where}: cannot read the log: {exc.strerror or exc}") from None
+    numbered = [(k + 1, s.strip()) for k, s in enumerate(lines)]
+    numbered = [(k, s) for k, s in numbered if s and not s.startswith("#")]
+    if not numbered:
+        raise ConfigError(f"{where}: empty log (no header line)")
+    header = [c.strip() for c in numbered[0][1].split(",")]
+    names = _header_columns(header, robot, where)
+    rows = numbered[1:]
+    if not rows:
+        raise ConfigError(f"{where}: the log has a header but no data rows")
+    data = _numbers(rows, len(header), where)
+    bad = ~np.isfinite(data)
+    if bad.any():
+        row, col = np.argwhere(bad)[0]
+        raise ConfigError(
+            f"{where}: line {rows[row][0]}: column {header[col]} is {float(data[row, col])} "
+            "(every value must be a finite number)"
+        )
+    index = {c: k for k, c in enumerate(header)}
+    joints = robot.joint_names
+    log = JointLog(
+        t=data[:, index["t"]],
+        q=data[:, [index[f"q_{j}"] for j in joints]],
+        I=data[:, [index[f"I_{j}"] for j in joints]],
+        u=data[:, [index[f"u_{j}"] for j in joints]],
+        joint_names=joints,
+        source=where,
+        info={"columns_ignored": [c for c in header if c not in names]},
+    )
+    return resample_uniform(validate_log(log, robot, actuators, lines=[k for k, _ in rows]))
+
+
+def validate_log(log: JointLog, robot, actuators=None, lines: list[int] | None = None) -> JointLog:
+    """Check a log against the robot (module docstring); return it in the robot's joint order.
+
+    Checks, each failing with one :class:`ConfigError` line naming ``log.source``: the
+    robot's joints all present; at least :data:`MIN_SAMPLES` samples; every value finite;
+    time strictly increasing; no gap longer than :data:`MAX_GAP` median periods; positions
+    within the joint limits (beyond them by ~180/π: degrees), velocities within
+    :data:`UNIT_FACTOR` × the URDF's (beyond them by ~180/π: degrees); currents within
+    :data:`UNIT_FACTOR` × what the motor can carry (its ``current_limit``, else the stall
+    current voltage_limit/R0, else the largest logged |u|/R0: beyond it, mA); voltages within
+    :data:`UNIT_FACTOR` × the ``voltage_limit`` (beyond it, mV). ``lines`` are the file's
+    line of each sample, for messages (None: samples are counted from 0).
+    """
+    where = log.source
+    missing = [j for j in robot.joint_names if j not in log.joint_names]
+    if missing:
+        raise ConfigError(
+            f"{where}: joint(s) {', '.join(missing)} of {robot.name} not in the log "
+            f"(it has {', '.join(log.joint_names) or 'none'})"
+        )
+    log = log.select(robot.joint_names)
+
+    def at(k: int) -> str:
+        return f"line {lines[k]}" if lines is not None else f"sample {k}"
+
+    if log.N < MIN_SAMPLES:
+        raise ConfigError(
+            f"{where}: only {log.N} samples (at least {MIN_SAMPLES} are needed to identify)"
+        )
+    for name in ("t", *QUANTITIES):
+        a = getattr(log, name)
+        bad = ~np.isfinite(a)
+        if bad.any():
+            k = int(np.argwhere(bad)[0][0])
+            col = name if a.ndim == 1 else f"{name}_{log.joint_names[np.argwhere(bad)[0][1]]}"
+            raise ConfigError(f"{where}: {at(k)}: {col} is not a finite number ({a[bad][0]!r})")
+    dt = np.diff(log.t)
+    if np.any(dt <= 0):
+        k = int(np.argmax(dt <= 0)) + 1
+        raise ConfigError(
+            f"{where}: {at(k)}: t = {log.t[k]:.9g} s is not after the previous t = "
+            f"{log.t[k - 1]:.9g} s (time must increase strictly)"
+        )
+    Ts = float(np.median(dt))
+    if np.max(dt) > MAX_GAP * Ts:
+        k = int(np.argmax(dt))
+        raise ConfigError(
+            f"{where}: {at(k + 1)}: a gap of {dt[k]:.3g} s after t = {log.t[k]:.9g} s "
+            f"({dt[k] / Ts:.3g} sample periods of {Ts:.3g} s; at most {MAX_GAP:g} can be "
+            "resampled)"
+        )
+    _check_units(log, robot, actuators)
+    return log
+
+
+def resample_uniform(log: JointLog, Ts: float | None = None) -> JointLog:
+    """The log on the uniform grid t_0 + k·Ts (default Ts: the median period) when its stamps
+    are not uniform (else the log itself): q and I linearly interpolated, u held (the value
+    of the last stamp at or before the grid time, the zero-order hold the log describes)."""
+    if Ts is None and log.uniform:
+        return log
+    Ts = log.Ts if Ts is None else float(Ts)
+    grid = log.t[0] + Ts * np.arange(int(math.floor(log.duration / Ts + 1e-9)) + 1)
+    q = np.column_stack([np.interp(grid, log.t, log.q[:, i]) for i in range(log.n)])
+    I = np.column_stack([np.interp(grid, log.t, log.I[:, i]) for i in range(log.n)])
+    held = np.clip(np.searchsorted(log.t, grid + 1e-9 * Ts, side="right") - 1, 0, log.N - 1)
+    info = {**log.info, "resampled": {"Ts": Ts, "from_samples": log.N}}
+    return replace(log, t=grid, q=q, I=I, u=log.u[held], info=info)
+
+
+def log_from_result(result, measurement, joint_types, Ts: float | None = None) -> JointLog:
+    """The identification log of a simulated run: its q and I as the controller saw them.
+
+    Args:
+        result: a :class:`~rledctl.sim.results.SimResult` logged at every controller sample
+            (``log_every`` 1: u_k is then the voltage held over the log's own interval).
+        measurement: the run's :class:`~rledctl.sim.loop.Measurement`: q is rounded to the
+            encoder (Δ·floor(q/Δ + ½)) and I gets σ_I·ν_k with ν_k the same seeded draws the
+            run's controller received (both backends draw ν_k ~ N(0, 1)ⁿ in sample order).
+        joint_types: the robot's joint types (the encoder resolution of prismatic joints).
+        Ts: the controller's sample period [s] (default ``result.info["Ts"]``).
+
+    Raises:
+        ConfigError: the run diverged or did not log every sample.
+    """
+    from rledctl.sim.loop import encoder_quantum
+
+    info = result.info
+    if info.get("status", "ok") != "ok":
+        raise ConfigError(
+            f"the run did not complete (status {info.get('status')}): not an identification log"
+        )
+    if int(info.get("log_every", 1)) != 1:
+        raise ConfigError(
+            f"the run logged one sample in {info.get('log_every')}: an identification log "
+            "needs every sample (simulation.log_every: 1), so that u is the voltage held "
+            "over each logged interval"
+        )
+    Ts = float(info.get("Ts") if Ts is None else Ts)
+    k = np.rint(result.t / Ts).astype(np.int64)
+    q = np.array(result.q, float)
+    quantum = encoder_quantum(measurement, joint_types)
+    if quantum is not None:
+        q = quantum * np.floor(q / quantum + 0.5)
+    I = np.array(result.I, float)
+    std = float(measurement.current_noise_std)
+    if std != 0.0:
+        I = I + std * _noise_draws(measurement.seed, k, result.n)
+    sensing = {
+        "encoder_counts": measurement.encoder_counts,
+        "current_noise_std": std,
+        "seed": measurement.seed,
+    }
+    return JointLog(
+        t=result.t,
+        q=q,
+        I=I,
+        u=result.u,
+        joint_names=result.joint_names,
+        source=f"<run of {info.get('robot', 'a robot')}>",
+        info={"simulated": True, "sensing": sensing, "robot": info.get("robot")},
+    )
+
+
+# --------------------------------------------------------------------------- helpers
+
+
+def _noise_draws(seed: int, k: np.ndarray, n: int) -> np.ndarray:
+    """ν_k (len(k), n) of the loop's noise stream (one N(0, 1)ⁿ draw per sample, in order)."""
+    rng = np.random.default_rng(seed)
+    out = np.empty((k.size, n))
+    chunk, start = 65536, 0
+    k_max = int(k.max(initial=-1))
+    while start <= k_max:
+        block = rng.standard_normal((min(chunk, k_max + 1 - start), n))
+        sel = (k >= start) & (k < start + block.shape[0])
+        out[sel] = block[k[sel] - start]
+        start += block.shape[0]
+    return out
+
+
+def _header_columns(header: list[str], robot, where: str) -> set[str]:
+    """The columns the log needs; ConfigError naming what is missing or doubled."""
+    seen = set()
+    for c in header:
+        if c in seen:
+            raise ConfigError(f"{where}: column {c} appears twice in the header")
+        seen.add(c)
+    need = log_columns(robot.joint_names)
+    missing = [c for c in need if c not in seen]
+    if missing:
+        joints = [j for j in robot.joint_names if any(c.endswith(f"_{j}") for c in missing)]
+        unknown = sorted(
+            c
+            for c in seen - set(need)
+            if c.split("_", 1)[0] in QUANTITIES and not c.startswith(("q_des_", "I_des_"))
+        )
+        hint = f"; columns not of {robot.name}'s joints: {', '.join(unknown)}" if unknown else ""
+        what = "t" if "t" in missing else f"joint(s) {', '.join(joints)}"
+        raise ConfigError(
+            f"{where}: missing column(s) {', '.join(missing[:6])}"
+            f"{' ...' if len(missing) > 6 else ''} ({what}; the header needs t and "
+            f"q_/I_/u_<joint> for every joint of {robot.name}){hint}"
+        )
+    return set(need)
+
+
+def _numbers(rows: list[tuple[int, str]], width: int, where: str) -> np.ndarray:
+    """The data rows (line number, text) as floats (rows × width): NumPy's parser, and on
+    failure a row-by-row pass for a ConfigError naming the line and the value."""
+    import io
+
+    try:
+        data = np.loadtxt(io.StringIO("\n".join(s for _, s in rows)), delimiter=",", ndmin=2)
+        if data.shape[1] == width:
+            return data
+    except ValueError:
+        pass
+    for lineno, text in rows:
+        cells = text.split(",")
+        if len(cells) != width:
+            raise ConfigError(
+                f"{where}: line {lineno}: {len(cells)} values, the header has {width}"
+            )
+        for c in cells:
+            if not _is_float(c):
+                raise ConfigError(f"{where}: line {lineno}: {c.strip()!r} is not a number")
+        if any(not c.strip() for c in cells):
+            k = next(k for k, c in enumerate(cells) if not c.strip())
+            raise ConfigError(f"{where}: line {lineno}: value {k + 1} is empty")
+    raise ConfigError(f"{where}: unreadable data rows")  # pragma: no cover
+
+
+def _is_float(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return not text.strip()
+    return True
+
+
+def _check_units(log: JointLog, robot, actuators) -> None:
+    """Positions, velocities, currents and voltages against what the hardware allows."""
+    where = log.source
+    deg = 180.0 / math.pi
+    lo, hi = np.asarray(robot.q_lower, float), np.asarray(robot.q_upper, float)
+    types = robot.joint_types
+    q_dot = np.diff(log.q, axis=0) / np.diff(log.t)[:, None]
+    v_lim = np.asarray(robot.velocity_limit, float)
+    for i, j in enumerate(log.joint_names):
+        qi = log.q[:, i]
+        unit = "m" if types[i] == "prismatic" else "rad"
+        if np.isfinite(lo[i]) and np.isfinite(hi[i]):
+            slack = 0.05 * (hi[i] - lo[i]) + (1e-3 if unit == "m" else 0.02)
+            below, above = qi.min() < lo[i] - slack, qi.max() > hi[i] + slack
+            if below or above:
+                as_deg = unit == "rad" and (
+                    qi.min() / deg >= lo[i] - slack and qi.max() / deg <= hi[i] + slack
+                )
+                cause = "degrees? positions must be in rad" if as_deg else "wrong joint or unit?"
+                raise ConfigError(
+                    f"{where}: joint '{j}': q spans [{qi.min():.4g}, {qi.max():.4g}] {unit}, "
+                    f"beyond its limits [{lo[i]:.4g}, {hi[i]:.4g}] ({cause})"
+                )
+        v_max = float(np.percentile(np.abs(q_dot[:, i]), 99)) if q_dot.size else 0.0
+        if np.isfinite(v_lim[i]) and v_lim[i] > 0 and v_max > UNIT_FACTOR * v_lim[i]:
+            hint = "degrees? positions must be in rad" if unit == "rad" else "wrong unit?"
+            raise ConfigError(
+                f"{where}: joint '{j}': |q̇| reaches {v_max:.4g} {unit}/s, "
+                f"{v_max / v_lim[i]:.3g}× its URDF velocity limit {v_lim[i]:.4g} ({hint})"
+            )
+    if actuators is None:
+        return
+    R0 = np.asarray(actuators.R0, float)
+    u_lim = np.asarray(actuators.voltage_limit, float)
+    i_lim = np.asarray(actuators.current_limit, float)
+    u_abs = np.max(np.abs(log.u), axis=0)
+    i_abs = np.max(np.abs(log.I), axis=0)
+    for i, j in enumerate(log.joint_names):
+        if np.isfinite(u_lim[i]) and u_abs[i] > UNIT_FACTOR * u_lim[i]:
+            raise ConfigError(
+                f"{where}: joint '{j}': |u| reaches {u_abs[i]:.4g} V, {u_abs[i] / u_lim[i]:.3g}× "
+                f"its voltage limit {u_lim[i]:.4g} V (mV? voltages must be in V)"
+            )
+        if np.isfinite(i_lim[i]):
+            bound, what = i_lim[i], f"its current_limit {i_lim[i]:.4g} A"
+        elif np.isfinite(u_lim[i]):
+            bound = u_lim[i] / R0[i]
+            what = f"its stall current voltage_limit/R0 = {bound:.4g} A"
+        else:
+            bound = max(u_abs[i], 1e-12) / R0[i]
+            what = f"the largest logged |u|/R0 = {bound:.4g} A"
+        if i_abs[i] > UNIT_FACTOR * bound:
+            raise ConfigError(
+                f"{where}: joint '{j}': |I| reaches {i_abs[i]:.4g} A, "
+                f"{i_abs[i] / bound:.3g}× {what} (mA? currents must be in A)"
+            )

@@ -1,0 +1,662 @@
+"""Identification of an RLED arm from its logs: what the controller needs, with confidence.
+
+From logs of (t, q, I, u) (:mod:`rledctl.sim.logs`), :func:`identify` estimates
+
+- **the electrics** of eq. (2) per joint, L İ + R I + K_e q̇ = u, by linear least squares on
+  filtered data. The equation is integrated over each logged interval (u is held over it):
+  L ΔI_k/Δt + R Ī_k + K_e Δq_k/Δt = u_k with Ī_k the trapezoid mean (its error, the
+  current's curvature −(R/L)İ over the interval, is corrected for); every sequence is then
+  low-pass filtered with the same zero-phase filter (a linear filter commutes with the linear
+  equation, so the relation holds exactly for the filtered sequences) and decimated;
+- **the mechanics** of eq. (1) in the current domain, row by row:
+
+      Φa,i(q, q̇, q̈) α_ak,i + (b_i/K_N,i) q̇_i + (c_i/K_N,i) tanh(q̇_i/ε) = I_i,
+
+  i.e. eq. (1) divided by K_N,i with Φa's per-row base parameters (symbolic/regressor.py),
+  so the estimate is exactly the controller's α_ak of eq. (5) (the rotor inertias J are in
+  it as armature), plus viscous and Coulomb friction. q is low-pass filtered (zero phase)
+  and differentiated for q̇, q̈; the regressor columns and I are then filtered again by one
+  parallel filter and decimated (the classic decimation procedure of robot identification);
+- the covariance of every estimate (Newey–West, so the residual's colour left by the
+  filters is accounted for), relative standard deviations, the parameters the log excites
+  poorly (named), and the log's unidentifiable combinations (an error naming them).
+
+Only the ratios α_a/K_N are identifiable from currents: scaling every inertia and the
+torque constants K_N together leaves I unchanged (and the rotor inertia J enters only
+combined with the link parameters of its row). The controller needs no more — it adapts
+α_ak. Under the ideal-motor assumption K_N = K_e (SI units), K̂_e gives a torque scale
+(:attr:`Identification.KN_ideal`), reported but not used.
+
+:meth:`Identification.projection_box` gives Π = α̂ ∓ (k·σ + margin·|α̂| + floor) and
+:meth:`Identification.delta` the bounds δ of eq. (16) around the electrical estimate;
+:func:`validate` predicts a second log; :func:`write_identification` writes the outputs
+(docs/identification.md).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+from typing import Any
+
+import numpy as np
+import scipy.signal
+
+from rledctl.errors import ConfigError
+
+__all__ = [
+    "ELECTRICAL",
+    "IdentifySettings",
+    "Identification",
+    "Validation",
+    "identify",
+    "validate",
+]
+
+#: The electrical parameters of eq. (2), in column order, and their units.
+ELECTRICAL = {"L": "H", "R": "Ω", "Ke": "V·s/rad"}
+
+
+@dataclass(frozen=True)
+class IdentifySettings:
+    """How :func:`identify` filters, fits and bounds (defaults in docs/identification.md).
+
+    Attributes:
+        electrical_cutoff: cut-off f_e [Hz] of the electrical fit's filter; None:
+            min(fs/10, max(fs/50, R0/(π L0))) — high enough to keep the band where L İ is
+            comparable to R I (the electrical corner R/(2πL)), below fs/10 so that the
+            interval differences approximate derivatives.
+        mechanical_cutoff: cut-off f_q [Hz] of the position filter; None: clip(20·f_m,
+            10 Hz, fs/20) with f_m the frequency below which 99.9 % of the variance of q
+            lies. The parallel filter of the columns and I is at f_q/2.
+        coulomb_smoothing: ε [rad/s] of the Coulomb column tanh(q̇/ε).
+        trim: seconds dropped at each end of every log (filter edges, start-up transient).
+        confidence: k of the reported confidence intervals ±k·σ (1.96: 95 %).
+        box_sigma: k of Π's statistical half-width k·σ (3: 99.7 % per parameter).
+        box_margin: relative model-error margin of Π, added to k·σ (margin·|α̂|).
+        box_floor: absolute floor of Π's half-width per parameter as a fraction of the
+            largest |α̂| in its row block.
+        delta_sigma: k of δ's statistical part (δ = max_i k·σ_i + margin·|θ̂_i|).
+        delta_margin: relative model-error margin of δ.
+        poor_threshold: a parameter whose σ exceeds this fraction of max(|θ̂|, its
+            significance floor) is flagged poorly excited; the floor is the value that
+            would carry 0.1 % of its row's RMS current.
+        rank_tolerance: a column-normalised row regressor with a singular value below this
+            × its largest is rank-deficient: the log cannot identify that combination.
+        newey_west_lags: lags of the covariance's Newey–West (Bartlett) estimate.
+    """
+
+    electrical_cutoff: float | None = None
+    mechanical_cutoff: float | None = None
+    coulomb_smoothing: float = 1e-3
+    trim: float = 0.25
+    confidence: float = 1.96
+    box_sigma: float = 3.0
+    box_margin: float = 0.05
+    box_floor: float = 0.005
+    delta_sigma: float = 3.0
+    delta_margin: float = 0.02
+    poor_threshold: float = 0.1
+    rank_tolerance: float = 1e-7
+    newey_west_lags: int = 8
+
+    def __post_init__(self) -> None:
+        for name in ("trim", "confidence", "box_sigma", "box_margin", "box_floor"):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
+                raise ConfigError(f"identify: {name} must be a number >= 0, got {value!r}")
+        for name in ("electrical_cutoff", "mechanical_cutoff"):
+            value = getattr(self, name)
+            if value is not None and not (math.isfinite(value) and value > 0):
+                raise ConfigError(f"identify: {name} must be > 0 Hz, got {value!r}")
+
+
+@dataclass(eq=False)
+class RowFit:
+    """One joint's fit: the estimate θ̂, its covariance and the residual's noise model."""
+
+    names: tuple[str, ...]
+    estimate: np.ndarray
+    covariance: np.ndarray
+    residual_std: float
+    column_rms: np.ndarray
+    target_rms: float
+    samples: int
+
+    @property
+    def std(self) -> np.ndarray:
+        """σ of every estimate (the covariance's diagonal, square-rooted)."""
+        return np.sqrt(np.maximum(np.diag(self.covariance), 0.0))
+
+
+@dataclass(eq=False)
+class Identification:
+    """The result of :func:`identify` (describes; never changes).
+
+    Attributes:
+        robot: the robot's name; ``joint_names`` its n joints.
+        parameter_names: Σm_i names of α_ak's entries (``AugmentedRegressor.parameter_names``).
+        alpha_ak: (Σm_i,) estimate of α_ak of eq. (5) [A per unit of Φa], ``alpha_ak_std`` σ.
+        alpha_ak_covariance: (Σm_i, Σm_i) block-diagonal covariance (rows are independent).
+        viscous, coulomb: (n,) friction in the current domain, b/K_N [A·s/rad] and c/K_N [A].
+        viscous_std, coulomb_std: their σ.
+        L, R, Ke: (n,) electrical estimates [H, Ω, V·s/rad]; ``electrical_std`` (n, 3) σ.
+        electrical_covariance: (n, 3, 3).
+        current_noise: (n,) residual σ of the mechanical fit [A] (the noise model).
+        voltage_noise: (n,) residual σ of the electrical fit [V].
+        poorly_excited: names of the parameters flagged poorly excited.
+        settings: the :class:`IdentifySettings`; ``cutoffs``: the filters used [Hz].
+        samples: decimated samples of the fits; ``logs``: the logs' sources.
+        consistent: details of the physically consistent estimate (None if not asked).
+    """
+
+    robot: str
+    joint_names: tuple[str, ...]
+    parameter_names: tuple[str, ...]
+    row_slices: tuple[slice, ...]
+    alpha_ak: np.ndarray
+    alpha_ak_std: np.ndarray
+    alpha_ak_covariance: np.ndarray
+    viscous: np.ndarray
+    viscous_std: np.ndarray
+    coulomb: np.ndarray
+    coulomb_std: np.ndarray
+    L: np.ndarray
+    R: np.ndarray
+    Ke: np.ndarray
+    electrical_std: np.ndarray
+    electrical_covariance: np.ndarray
+    current_noise: np.ndarray
+    voltage_noise: np.ndarray
+    poorly_excited: tuple[str, ...]
+    settings: IdentifySettings
+    cutoffs: dict[str, float]
+    samples: dict[str, int]
+    logs: tuple[str, ...]
+    consistent: dict[str, Any] | None = None
+    rows: tuple[RowFit, ...] = field(default=(), repr=False)
+
+    @property
+    def n(self) -> int:
+        return len(self.joint_names)
+
+    @property
+    def KN_ideal(self) -> np.ndarray:
+        """K_N ≈ K̂_e (n,) [N·m/A]: the ideal motor's torque constant in SI units (losses make
+        the real one smaller): the only torque scale the logs hold."""
+        return self.Ke.copy()
+
+    def confidence_interval(self, k: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """α̂_ak ∓ k·σ (default k = ``settings.confidence``), each (Σm_i,)."""
+        k = self.settings.confidence if k is None else float(k)
+        half = k * self.alpha_ak_std
+        return self.alpha_ak - half, self.alpha_ak + half
+
+    def projection_box(self) -> tuple[np.ndarray, np.ndarray]:
+        """Π = [θ_min, θ_max] of eq. (11) about α̂_ak: half-width box_sigma·σ (the confidence
+        interval) + box_margin·|α̂| (model error) + box_floor × the row block's max|α̂|."""
+        s = self.settings
+        floor = np.zeros_like(self.alpha_ak)
+        for sl in self.row_slices:
+            floor[sl] = s.box_floor * float(np.max(np.abs(self.alpha_ak[sl]), initial=0.0))
+        half = s.box_sigma * self.alpha_ak_std + s.box_margin * np.abs(self.alpha_ak) + floor
+        return self.alpha_ak - half, self.alpha_ak + half
+
+    def delta(self) -> np.ndarray:
+        """(δ1 [H], δ2 [Ω], δ3 [V·s/rad]) of eq. (16) about the estimates L̂, R̂, K̂_e:
+        max over joints of delta_sigma·σ + delta_margin·|θ̂|."""
+        s = self.settings
+        values = np.column_stack([self.L, self.R, self.Ke])
+        bound = s.delta_sigma * self.electrical_std + s.delta_margin * np.abs(values)
+        return bound.max(axis=0)
+
+    def actuators(self, nominal):
+        """An :class:`~rledctl.model.actuators.ActuatorSet` whose nominal L0, R0, Ke0 are the
+        estimates and whose δ is :meth:`delta`; K_N0, J0, limits and the true values (the
+        plant's, for simulation) are those of ``nominal``."""
+        return replace(nominal, L0=self.L, R0=self.R, Ke0=self.Ke, delta=self.delta())
+
+    def gains(self) -> dict[str, Any]:
+        """The controller's start from the estimate: ``alpha_hat0``, ``theta_min``,
+        ``theta_max`` (:meth:`projection_box`) and ``delta_hat0`` (δ), as HybridGains fields."""
+        lo, hi = self.projection_box()
+        return {
+            "alpha_hat0": self.alpha_ak.tolist(),
+            "theta_min": lo.tolist(),
+            "theta_max": hi.tolist(),
+            "delta_hat0": self.delta().tolist(),
+        }
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-able record (every estimate with its σ; the settings and cutoffs)."""
+        from dataclasses import asdict
+
+        lo, hi = self.projection_box()
+        ci_lo, ci_hi = self.confidence_interval()
+        params = [
+            {
+                "name": name,
+                "estimate": float(self.alpha_ak[j]),
+                "std": float(self.alpha_ak_std[j]),
+                "relative_std": _relative(self.alpha_ak_std[j], self.alpha_ak[j]),
+                "ci": [float(ci_lo[j]), float(ci_hi[j])],
+                "theta_min": float(lo[j]),
+                "theta_max": float(hi[j]),
+                "poorly_excited": name in self.poorly_excited,
+            }
+            for j, name in enumerate(self.parameter_names)
+        ]
+        joints = []
+        for i, name in enumerate(self.joint_names):
+            joints.append(
+                {
+                    "joint": name,
+                    **{
+                        k: {
+                            "estimate": float(getattr(self, k)[i]),
+                            "std": float(self.electrical_std[i, c]),
+                            "unit": ELECTRICAL[k],
+                        }
+                        for c, k in enumerate(ELECTRICAL)
+                    },
+                    "viscous_over_KN": {
+                        "estimate": float(self.viscous[i]),
+                        "std": float(self.viscous_std[i]),
+                        "unit": "A·s/rad",
+                    },
+                    "coulomb_over_KN": {
+                        "estimate": float(self.coulomb[i]),
+                        "std": float(self.coulomb_std[i]),
+                        "unit": "A",
+                    },
+                    "KN_ideal": float(self.KN_ideal[i]),
+                    "current_noise_A": float(self.current_noise[i]),
+                    "voltage_noise_V": float(self.voltage_noise[i]),
+                }
+            )
+        return {
+            "robot": self.robot,
+            "logs": list(self.logs),
+            "settings": asdict(self.settings),
+            "cutoffs_Hz": self.cutoffs,
+            "samples": self.samples,
+            "delta": dict(zip(ELECTRICAL, self.delta().tolist(), strict=True)),
+            "joints": joints,
+            "alpha_ak": params,
+            "poorly_excited": list(self.poorly_excited),
+            "consistent": self.consistent,
+        }
+
+
+def identify(
+    logs,
+    robot,
+    actuators_nominal,
+    *,
+    regressor=None,
+    settings: IdentifySettings | None = None,
+    consistent: bool = False,
+    prior_robot=None,
+) -> Identification:
+    """Identify the electrics, α_ak and friction of an RLED arm from logs (module docstring).
+
+    Args:
+        logs: one or more :class:`~rledctl.sim.logs.JointLog` (validated, uniform stamps).
+        robot: the :class:`~rledctl.model.robot.RobotModel` (its kinematics are trusted).
+        actuators_nominal: the :class:`~rledctl.model.actuators.ActuatorSet` of the nominal
+            motors: R0/L0 set the electrical filter, K_N0 scales the reported friction.
+        regressor: the robot's :class:`~rledctl.symbolic.regressor.AugmentedRegressor`
+            (derived if None).
+        settings: :class:`IdentifySettings` (defaults if None).
+        consistent: also compute the physically consistent estimate (per-link
+            pseudo-inertia ⪰ 0, regularised toward ``prior_robot``'s CAD values; needs cvxpy):
+            α̂ is then that estimate's α_ak.
+        prior_robot: the CAD model of the consistent estimate's regularisation (default
+            ``robot``).
+
+    Returns:
+        The :class:`Identification`.
+
+    Raises:
+        ConfigError: a log of other joints, too short after trimming, or one that does not
+            excite some parameter combination (naming them).
+    """
+    from rledctl.symbolic.regressor import derive_regressor
+
+    settings = settings or IdentifySettings()
+    logs = [logs] if not isinstance(logs, (list, tuple)) else list(logs)
+    if not logs:
+        raise ConfigError("identify: no log given")
+    for log in logs:
+        if tuple(log.joint_names) != tuple(robot.joint_names):
+            raise ConfigError(
+                f"{log.source}: joints {', '.join(log.joint_names)} are not {robot.name}'s "
+                f"({', '.join(robot.joint_names)})"
+            )
+        if not log.uniform:
+            raise ConfigError(f"{log.source}: irregular stamps: resample it first")
+    if regressor is None:
+        regressor = derive_regressor(robot)
+    n = robot.n
+    fs = min(1.0 / log.Ts for log in logs)
+    L0, R0 = np.asarray(actuators_nominal.L0, float), np.asarray(actuators_nominal.R0, float)
+    f_e = settings.electrical_cutoff
+    if f_e is None:
+        f_e = float(min(fs / 10.0, max(fs / 50.0, float(np.min(R0 / (math.pi * L0))))))
+    f_q = settings.mechanical_cutoff
+    if f_q is None:
+        f_m = max(_motion_band(log) for log in logs)
+        f_q = float(np.clip(20.0 * f_m, 10.0, fs / 20.0))
+    for name, f in (("electrical", f_e), ("mechanical", f_q)):
+        if f >= 0.5 * fs:
+            raise ConfigError(
+                f"identify: {name} cut-off {f:g} Hz is not below the log's Nyquist {fs / 2:g} Hz"
+            )
+    electrical = [_electrical_rows(log, f_e, settings) for log in logs]
+    Ts_e = max(log.Ts for log in logs)
+    mech = [_mechanical_rows(log, regressor, f_q, settings) for log in logs]
+    names = regressor.parameter_names
+    where = ", ".join(log.source for log in logs)
+
+    # ---- electrics: one LS per joint
+    el_est, el_cov, el_noise = np.zeros((n, 3)), np.zeros((n, 3, 3)), np.zeros(n)
+    for i in range(n):
+        X = np.vstack([e[0][i] for e in electrical])
+        y = np.concatenate([e[1][i] for e in electrical])
+        col_names = tuple(f"{k}[{robot.joint_names[i]}]" for k in ELECTRICAL)
+        fit = _fit(X, y, col_names, settings, where, "the electrical equation (2)")
+        el_est[i], el_cov[i], el_noise[i] = fit.estimate, fit.covariance, fit.residual_std
+        el_est[i, 0] = _trapezoid_corrected(el_est[i, 0], el_est[i, 1], Ts_e)
+
+    # ---- mechanics: one WLS per row of Φa
+    rows = []
+    for i, sl in enumerate(regressor.row_slices):
+        X = np.vstack([m[0][i] for m in mech])
+        y = np.concatenate([m[1][i] for m in mech])
+        j = robot.joint_names[i]
+        col_names = (*names[sl], f"viscous[{j}]", f"coulomb[{j}]")
+        rows.append(_fit(X, y, col_names, settings, where, "the mechanics (1)"))
+    m_total = regressor.m_total
+    alpha, cov = np.zeros(m_total), np.zeros((m_total, m_total))
+    visc, visc_sd, coul, coul_sd = (np.zeros(n) for _ in range(4))
+    poor: list[str] = []
+    for i, (sl, fit) in enumerate(zip(regressor.row_slices, rows, strict=True)):
+        m = sl.stop - sl.start
+        alpha[sl] = fit.estimate[:m]
+        cov[sl, sl] = fit.covariance[:m, :m]
+        sd = fit.std
+        visc[i], coul[i] = fit.estimate[m], fit.estimate[m + 1]
+        visc_sd[i], coul_sd[i] = sd[m], sd[m + 1]
+        floor = 1e-3 * fit.target_rms / np.maximum(fit.column_rms, 1e-300)
+        rel = sd / np.maximum(np.abs(fit.estimate), floor)
+        poor += [fit.names[k] for k in np.flatnonzero(rel > settings.poor_threshold)]
+    ident = Identification(
+        robot=robot.name,
+        joint_names=tuple(robot.joint_names),
+        parameter_names=tuple(names),
+        row_slices=tuple(regressor.row_slices),
+        alpha_ak=alpha,
+        alpha_ak_std=np.sqrt(np.maximum(np.diag(cov), 0.0)),
+        alpha_ak_covariance=cov,
+        viscous=visc,
+        viscous_std=visc_sd,
+        coulomb=coul,
+        coulomb_std=coul_sd,
+        L=el_est[:, 0].copy(),
+        R=el_est[:, 1].copy(),
+        Ke=el_est[:, 2].copy(),
+        electrical_std=np.sqrt(np.maximum(np.diagonal(el_cov, axis1=1, axis2=2), 0.0)),
+        electrical_covariance=el_cov,
+        current_noise=np.array([r.residual_std for r in rows]),
+        voltage_noise=el_noise,
+        poorly_excited=tuple(poor),
+        settings=settings,
+        cutoffs={"electrical": f_e, "position": f_q, "parallel": f_q / 2.0},
+        samples={
+            "electrical": int(sum(e[1][0].size for e in electrical)),
+            "mechanical": int(rows[0].samples),
+        },
+        logs=tuple(log.source for log in logs),
+        rows=tuple(rows),
+    )
+    for k, name in enumerate(ELECTRICAL):
+        bad = np.flatnonzero(el_est[:, k] <= 0)
+        if bad.size:
+            j = robot.joint_names[int(bad[0])]
+            raise ConfigError(
+                f"{where}: joint '{j}': the electrical fit gives {name} = "
+                f"{el_est[bad[0], k]:.3g} {ELECTRICAL[name]} ≤ 0 (the log does not excite "
+                "the electrics, or its u, I or q are not the same motor's)"
+            )
+    if consistent:
+        from rledctl.studies.identify_consistent import consistent_estimate
+
+        ident = consistent_estimate(ident, regressor, prior_robot or robot, actuators_nominal)
+    return ident
+
+
+@dataclass(eq=False)
+class Validation:
+    """Prediction of a log by an identification (:func:`validate`).
+
+    Attributes:
+        source: the log; ``t`` (N,) [s] the decimated times compared.
+        current_measured, current_predicted: (N, n) filtered I and Φa α̂_ak + friction [A].
+        voltage_measured, voltage_predicted: (M, n) filtered u and L̂İ + R̂I + K̂_e q̇ [V].
+        current_rms, voltage_rms: (n,) RMS of the prediction errors [A], [V].
+        current_noise: (n,) the identification's residual σ (the noise floor it reached).
+        KN: (n,) the K_N0 the torques are shown with [N·m/A].
+    """
+
+    source: str
+    t: np.ndarray
+    current_measured: np.ndarray
+    current_predicted: np.ndarray
+    voltage_measured: np.ndarray
+    voltage_predicted: np.ndarray
+    current_rms: np.ndarray
+    voltage_rms: np.ndarray
+    current_noise: np.ndarray
+    KN: np.ndarray
+
+    @property
+    def torque_rms(self) -> np.ndarray:
+        """RMS of the torque prediction error K_N0·(I − Î) (n,) [N·m]."""
+        return self.current_rms * self.KN
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "log": self.source,
+            "current_rms_A": self.current_rms.tolist(),
+            "torque_rms_Nm": self.torque_rms.tolist(),
+            "voltage_rms_V": self.voltage_rms.tolist(),
+            "identification_noise_A": self.current_noise.tolist(),
+            "ratio_to_noise": (self.current_rms / np.maximum(self.current_noise, 1e-300)).tolist(),
+        }
+
+
+def validate(ident: Identification, log, regressor, actuators_nominal) -> Validation:
+    """Predict ``log``'s current (eq. (1) in the current domain with α̂_ak and the friction)
+    and voltage (eq. (2) with L̂, R̂, K̂_e), through the same filters as the fit; the RMS of
+    the errors per joint against the identification's own residual σ."""
+    s = ident.settings
+    f_q, f_e = ident.cutoffs["position"], ident.cutoffs["electrical"]
+    cols, target, t = _mechanical_rows(log, regressor, f_q, s, keep_time=True)
+    n = ident.n
+    I_hat = np.zeros_like(target[0][:, None].repeat(n, 1))
+    I_meas = np.zeros_like(I_hat)
+    for i, sl in enumerate(regressor.row_slices):
+        theta = np.concatenate([ident.alpha_ak[sl], [ident.viscous[i], ident.coulomb[i]]])
+        I_hat[:, i] = cols[i] @ theta
+        I_meas[:, i] = target[i]
+    ecols, etarget = _electrical_rows(log, f_e, s)
+    u_hat = np.column_stack(
+        [ecols[i] @ np.array([ident.L[i], ident.R[i], ident.Ke[i]]) for i in range(n)]
+    )
+    u_meas = np.column_stack(etarget)
+    rms = np.sqrt(np.mean((I_meas - I_hat) ** 2, axis=0))
+    return Validation(
+        source=log.source,
+        t=t,
+        current_measured=I_meas,
+        current_predicted=I_hat,
+        voltage_measured=u_meas,
+        voltage_predicted=u_hat,
+        current_rms=rms,
+        voltage_rms=np.sqrt(np.mean((u_meas - u_hat) ** 2, axis=0)),
+        current_noise=ident.current_noise.copy(),
+        KN=np.asarray(actuators_nominal.KN0, float).copy(),
+    )
+
+
+# --------------------------------------------------------------------------- helpers
+
+
+def _trapezoid_corrected(L_fit: float, R: float, Ts: float) -> float:
+    """L from the fitted L column coefficient. With u held over an interval, Ï = −(R/L)İ
+    there, so the trapezoid ∫I dt ≈ Δt·Ī misses (Δt³/12)(R/L)İ and the fit returns
+    L + R²Δt²/(12L); this solves that for L (the larger root)."""
+    disc = L_fit * L_fit - R * R * Ts * Ts / 3.0
+    return 0.5 * (L_fit + math.sqrt(disc)) if disc > 0 and L_fit > 0 else L_fit
+
+
+def _relative(std: float, value: float) -> float | None:
+    return float(std / abs(value)) if value != 0 else None
+
+
+def _butter(cutoff: float, fs: float):
+    """A 4th-order Butterworth low-pass as second-order sections (applied forward-backward:
+    zero phase, 8th-order magnitude)."""
+    return scipy.signal.butter(4, cutoff / (0.5 * fs), output="sos")
+
+
+def _filtfilt(sos, x: np.ndarray) -> np.ndarray:
+    return scipy.signal.sosfiltfilt(sos, x, axis=0, padtype="odd")
+
+
+def _motion_band(log) -> float:
+    """The frequency [Hz] below which 99.9 % of the variance of q (mean removed) lies."""
+    x = log.q - log.q.mean(axis=0)
+    spec = np.sum(np.abs(np.fft.rfft(x, axis=0)) ** 2, axis=1)
+    spec[0] = 0.0
+    freqs = np.fft.rfftfreq(log.N, log.Ts)
+    total = spec.sum()
+    if total <= 0:
+        return 0.0
+    k = int(np.searchsorted(np.cumsum(spec) / total, 0.999))
+    return float(freqs[min(k, freqs.size - 1)])
+
+
+def _trimmed(N: int, Ts: float, settings: IdentifySettings, where: str, fc: float) -> slice:
+    edge = int(math.ceil((settings.trim + 3.0 / fc) / Ts))
+    if N - 2 * edge < 20:
+        raise ConfigError(
+            f"{where}: {N * Ts:.3g} s of log: too short once {edge * Ts:.3g} s are trimmed at "
+            "each end (filter settling and start-up; lower trim or log longer)"
+        )
+    return slice(edge, N - edge)
+
+
+def _electrical_rows(log, f_e: float, settings: IdentifySettings):
+    """Per joint: the filtered, decimated columns [ΔI/Δt, Ī, Δq/Δt] (M, 3) and u (M,)."""
+    Ts = log.Ts
+    fs = 1.0 / Ts
+    sos = _butter(f_e, fs)
+    dI = np.diff(log.I, axis=0) / Ts
+    I_mean = 0.5 * (log.I[1:] + log.I[:-1])
+    dq = np.diff(log.q, axis=0) / Ts
+    u = log.u[:-1]
+    F = [_filtfilt(sos, a) for a in (dI, I_mean, dq, u)]
+    step = max(1, int(fs / (5.0 * f_e)))
+    keep = _trimmed(u.shape[0], Ts, settings, log.source, f_e)
+    sel = slice(keep.start, keep.stop, step)
+    cols = [np.column_stack([F[0][sel, i], F[1][sel, i], F[2][sel, i]]) for i in range(log.n)]
+    return cols, [F[3][sel, i] for i in range(log.n)]
+
+
+def _mechanical_rows(log, regressor, f_q: float, settings: IdentifySettings, keep_time=False):
+    """Per row i: the filtered, decimated columns [Φa,i, q̇_i, tanh(q̇_i/ε)] and I_i.
+
+    Stage 1 (full rate): q and I through the zero-phase position filter at f_q; q̇, q̈ by
+    central differences of the filtered q. Decimated to ≈ 10·f_q, where the columns are
+    evaluated (compiled Φa blocks), then columns and I go through the parallel filter at
+    f_q/2 and are decimated to ≈ 2.5·f_q (the Nyquist rate of the parallel filter's band).
+    """
+    Ts = log.Ts
+    fs = 1.0 / Ts
+    sos = _butter(f_q, fs)
+    q_f = _filtfilt(sos, log.q)
+    q_dot = np.gradient(q_f, Ts, axis=0)
+    q_ddot = np.gradient(q_dot, Ts, axis=0)
+    I_f = _filtfilt(sos, log.I)
+    d1 = max(1, int(fs / (10.0 * f_q)))
+    q_f, q_dot, q_ddot, I_f = q_f[::d1], q_dot[::d1], q_ddot[::d1], I_f[::d1]
+    t = log.t[::d1]
+    fs1 = fs / d1
+    blocks = regressor.phi_a_blocks(q_f, q_dot, q_ddot)
+    eps = settings.coulomb_smoothing
+    sos2 = _butter(0.5 * f_q, fs1)
+    d2 = max(1, int(fs1 / (2.5 * f_q)))
+    keep = _trimmed(t.size, 1.0 / fs1, settings, log.source, 0.5 * f_q)
+    sel = slice(keep.start, keep.stop, d2)
+    cols, target = [], []
+    for i, sl in enumerate(regressor.row_slices):
+        X = np.column_stack([blocks[:, sl], q_dot[:, i], np.tanh(q_dot[:, i] / eps)])
+        cols.append(_filtfilt(sos2, X)[sel])
+        target.append(_filtfilt(sos2, I_f[:, i])[sel])
+    if keep_time:
+        return cols, target, t[sel]
+    return cols, target
+
+
+def _fit(X, y, names, settings: IdentifySettings, where: str, what: str) -> RowFit:
+    """Least squares y ≈ Xθ with a rank check, the residual σ and a Newey–West covariance."""
+    N, p = X.shape
+    if N <= p:
+        raise ConfigError(
+            f"{where}: {N} samples after filtering and decimation for {p} parameters of {what}: "
+            "log longer"
+        )
+    col_rms = np.sqrt(np.mean(X * X, axis=0))
+    scale = np.where(col_rms > 0, col_rms, 1.0)
+    Xs = X / scale
+    _, sv, Vt = np.linalg.svd(Xs, full_matrices=False)
+    tol = settings.rank_tolerance * sv[0] if sv.size and sv[0] > 0 else 0.0
+    dead = np.flatnonzero(col_rms <= 1e-12 * max(col_rms.max(initial=0.0), 1e-300))
+    if dead.size or sv[-1] <= tol:
+        if dead.size:
+            bad = [names[k] for k in dead]
+        else:
+            v = Vt[-1]
+            bad = [names[k] for k in np.flatnonzero(np.abs(v) > 0.1 * np.abs(v).max())]
+        raise ConfigError(
+            f"{where}: the log does not excite {what} enough to identify "
+            f"{', '.join(bad)} (a richer or longer excitation is needed; rledctl excite)"
+        )
+    theta_s, *_ = np.linalg.lstsq(Xs, y, rcond=None)
+    r = y - Xs @ theta_s
+    dof = max(N - p, 1)
+    sigma2 = float(r @ r) / dof
+    G_inv = np.linalg.inv(Xs.T @ Xs)
+    # Newey–West (Bartlett) estimate of the residual's long-run covariance along X
+    Z = Xs * r[:, None]
+    S = Z.T @ Z
+    L = max(0, int(settings.newey_west_lags))
+    for lag in range(1, min(L, N - 1) + 1):
+        w = 1.0 - lag / (L + 1.0)
+        G = Z[lag:].T @ Z[:-lag]
+        S += w * (G + G.T)
+    S *= N / dof
+    cov_s = G_inv @ S @ G_inv
+    cov_s = 0.5 * (cov_s + cov_s.T)
+    theta = theta_s / scale
+    cov = cov_s / np.outer(scale, scale)
+    return RowFit(
+        names=tuple(names),
+        estimate=theta,
+        covariance=cov,
+        residual_std=math.sqrt(sigma2),
+        column_rms=col_rms,
+        target_rms=float(np.sqrt(np.mean(y * y))),
+        samples=N,
+    )
