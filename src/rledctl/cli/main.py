@@ -3,7 +3,7 @@
 Every subcommand is one :class:`Command` in :data:`COMMANDS` (its name, help, a
 function adding its arguments and a function running it and returning the exit
 code); each lives in its own module of :mod:`rledctl.cli` (``robots``, ``regressor``,
-``simulate``, ``animate``, ``check``, ``tune``, ``compare``, ``sweep``, ``bench``, ``cache``) as
+``simulate``, ``animate``, ``check``, ``identify``, ``tune``, ``compare``, ``sweep``, ``bench``, ``cache``) as
 ``configure(parser)`` and ``run(args)``, sharing :mod:`rledctl.cli.common`.
 
 Exit codes: 0 success; 1 a check failed (``regressor --check``), a simulation diverged,
@@ -30,6 +30,7 @@ from rledctl.cli import (
     check,
     compare,
     export,
+    identify,
     init,
     regressor,
     robots,
@@ -85,6 +86,12 @@ COMMANDS: tuple[Command, ...] = (
         "write a sized actuator template and a gains: auto scenario for an arm",
         init.configure,
         init.run,
+    ),
+    Command(
+        "identify",
+        "identify the electrics and α_ak from logs: the controller's α̂(0), Π and δ̂(0)",
+        identify.configure,
+        identify.run,
     ),
     Command(
         "tune",

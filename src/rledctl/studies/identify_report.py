@@ -1,0 +1,249 @@
+"""What ``rledctl identify`` writes: the identified actuators, the controller's start, a report.
+
+:func:`write_identification` writes one output directory atomically (a temporary sibling
+renamed into place when complete, so a failure leaves nothing half-written):
+
+- ``identified_actuators.yaml``: the actuator file :func:`~rledctl.model.actuators.load_actuators`
+  reads, its nominal L0, R0, Ke0 the estimates and its δ of eq. (16) from their confidence
+  (:meth:`~rledctl.studies.identify.Identification.delta`); the true values (the simulated
+  plant's), K_N0, J0 and the limits are the input file's;
+- ``scenario.yaml``: the scenario with those actuators and the controller started from the
+  estimate: ``gains: {auto: true, alpha_hat0, theta_min, theta_max, delta_hat0}``
+  (:meth:`~rledctl.studies.identify.Identification.gains`);
+- ``identification.json`` (every estimate, σ, Π, the flags, the validation),
+  ``report.md`` (the same as tables), ``validation_<log>.png`` (measured vs predicted
+  current per joint) for each validation log.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import uuid
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from rledctl.errors import ConfigError
+from rledctl.sim.results import check_writable_result_dir, jsonable
+
+__all__ = ["report_markdown", "write_identification"]
+
+
+def write_identification(
+    ident,
+    out: str | Path,
+    actuators_nominal,
+    scenario=None,
+    validations=(),
+    force: bool = False,
+    figures: bool = True,
+) -> dict[str, Path]:
+    """Write the outputs of an identification (module docstring) into ``out`` atomically.
+
+    Args:
+        ident: the :class:`~rledctl.studies.identify.Identification`.
+        out: the output directory (absent, empty, or with ``force`` a previous output).
+        actuators_nominal: the input :class:`~rledctl.model.actuators.ActuatorSet`.
+        scenario: the :class:`~rledctl.sim.scenario.Scenario` the controller's start is
+            written into (None: no ``scenario.yaml``).
+        validations: :class:`~rledctl.studies.identify.Validation` of the validation logs.
+        force: replace an existing output directory.
+        figures: write the validation figures.
+
+    Returns:
+        The written files by role (``actuators``, ``scenario``, ``json``, ``report``,
+        ``figures`` …), as their final paths.
+    """
+    out = Path(out)
+    check_writable_result_dir(out, force=force)
+    if out.exists() and any(out.iterdir()) and not (out / "identification.json").is_file():
+        raise ConfigError(f"{out}: not an identification output; not replaced")
+    tag = uuid.uuid4().hex[:12]
+    tmp = out.parent / f".{out.name}.partial-{tag}"
+    try:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        tmp.mkdir()
+    except OSError as exc:
+        raise ConfigError(f"{out}: cannot write: {exc.strerror or exc}") from None
+    written: dict[str, Any] = {}
+    try:
+        identified = ident.actuators(actuators_nominal)
+        act_path = tmp / "identified_actuators.yaml"
+        header = (
+            f"# Actuators identified by rledctl identify from {', '.join(ident.logs)}.\n"
+            "# nominal L, R, Ke: the estimates; delta: their bounds (eq. 16) from the\n"
+            "# confidence intervals (docs/identification.md). True values, KN, J and limits:\n"
+            f"# those of {actuators_nominal.source}.\n"
+        )
+        act_path.write_text(
+            header + yaml.safe_dump(identified.to_dict(), sort_keys=False, allow_unicode=True)
+        )
+        written["actuators"] = act_path
+        if scenario is not None:
+            from rledctl.studies.scenario_file import write_scenario
+
+            gains = scenario.spec.controller.gains
+            start = ident.gains()
+            if isinstance(gains, str) or gains.get("auto"):
+                base = {} if isinstance(gains, str) else dict(gains)
+                new_gains = {**base, "auto": True, **start}
+            else:
+                new_gains = {**gains, **start}
+            updated = scenario.with_updates(actuators=str(out / "identified_actuators.yaml"))
+            written["scenario"] = write_scenario(
+                updated,
+                tmp / "scenario.yaml",
+                gains=new_gains,
+                dest_dir=out,
+                header=(
+                    "The controller started from the identification (rledctl identify):\n"
+                    "alpha_hat0, theta_min/theta_max (Π) and delta_hat0 from the estimate."
+                ),
+            )
+        figs = []
+        if figures:
+            for k, v in enumerate(validations):
+                figs.append(_validation_figure(v, tmp / f"validation_{k + 1}.png"))
+        record = {**ident.to_dict(), "validation": [v.to_dict() for v in validations]}
+        (tmp / "identification.json").write_text(json.dumps(jsonable(record), indent=2) + "\n")
+        written["json"] = tmp / "identification.json"
+        (tmp / "report.md").write_text(report_markdown(ident, validations, [p.name for p in figs]))
+        written["report"] = tmp / "report.md"
+        written["figures"] = figs
+        _replace(tmp, out, tag)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    final: dict[str, Any] = {}
+    for key, value in written.items():
+        final[key] = [out / p.name for p in value] if isinstance(value, list) else out / value.name
+    return final
+
+
+def report_markdown(ident, validations=(), figures=()) -> str:
+    """The identification as markdown: electrics, friction, α̂_ak with σ and Π, the flags,
+    the validation."""
+    s = ident.settings
+    lines = [
+        f"# Identification of {ident.robot}",
+        "",
+        f"Logs: {', '.join(ident.logs)}. Filters (zero-phase Butterworth): electrical "
+        f"{ident.cutoffs['electrical']:.4g} Hz, position {ident.cutoffs['position']:.4g} Hz, "
+        f"parallel {ident.cutoffs['parallel']:.4g} Hz; {ident.samples['mechanical']} "
+        f"decimated samples per joint in the mechanical fit, {ident.samples['electrical']} in "
+        "the electrical one.",
+        "",
+        "## Electrics (eq. 2) and friction",
+        "",
+        "| joint | L [H] | R [Ω] | Ke [V·s/rad] | b/K_N [A·s/rad] | c/K_N [A] | "
+        "σ_I [A] | σ_u [V] |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for i, j in enumerate(ident.joint_names):
+        sd = ident.electrical_std[i]
+        lines.append(
+            f"| {j} | {ident.L[i]:.5g} ± {sd[0]:.2g} | {ident.R[i]:.5g} ± {sd[1]:.2g} | "
+            f"{ident.Ke[i]:.5g} ± {sd[2]:.2g} | {ident.viscous[i]:.4g} ± "
+            f"{ident.viscous_std[i]:.2g} | {ident.coulomb[i]:.4g} ± {ident.coulomb_std[i]:.2g} "
+            f"| {ident.current_noise[i]:.3g} | {ident.voltage_noise[i]:.3g} |"
+        )
+    d = ident.delta()
+    lines += [
+        "",
+        f"δ of eq. (16) about the estimates ({s.delta_sigma:g}σ + {s.delta_margin:.0%} of the "
+        f"value, max over the joints): δ1 = {d[0]:.3g} H, δ2 = {d[1]:.3g} Ω, "
+        f"δ3 = {d[2]:.3g} V·s/rad (δ̂(0) of the scenario).",
+        "",
+        "## Augmented base parameters α_ak (eq. 5)",
+        "",
+        f"± is {s.confidence:g}σ. Π = α̂ ∓ ({s.box_sigma:g}σ + {s.box_margin:.0%}·|α̂| + "
+        f"{s.box_floor:.1%} of the row's max |α̂|).",
+        "",
+        "| parameter | α̂_ak | ± | rel. σ | θ_min | θ_max | |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    lo, hi = ident.projection_box()
+    for k, name in enumerate(ident.parameter_names):
+        a, sd = ident.alpha_ak[k], ident.alpha_ak_std[k]
+        rel = f"{sd / abs(a):.2%}" if a != 0 else "—"
+        flag = "poorly excited" if name in ident.poorly_excited else ""
+        lines.append(
+            f"| `{name}` | {a:.6g} | {s.confidence * sd:.2g} | {rel} | {lo[k]:.6g} | "
+            f"{hi[k]:.6g} | {flag} |"
+        )
+    lines += ["", "## Poorly excited", ""]
+    if ident.poorly_excited:
+        lines.append(
+            f"σ above {s.poor_threshold:.0%} of the estimate (and its uncertainty visible in "
+            "the current): " + ", ".join(f"`{p}`" for p in ident.poorly_excited)
+        )
+    else:
+        lines.append("none")
+    if validations:
+        lines += [
+            "",
+            "## Validation",
+            "",
+            "| log | joint | current RMS [A] | torque RMS [N·m] | voltage RMS [V] | "
+            "fit residual σ [A] |",
+            "|---|---|---|---|---|---|",
+        ]
+        for v in validations:
+            for i, j in enumerate(ident.joint_names):
+                lines.append(
+                    f"| {v.source} | {j} | {v.current_rms[i]:.3g} | {v.torque_rms[i]:.3g} | "
+                    f"{v.voltage_rms[i]:.3g} | {v.current_noise[i]:.3g} |"
+                )
+        lines += ["", *(f"![measured vs predicted]({f})" for f in figures)]
+    if ident.consistent:
+        c = ident.consistent
+        lines += [
+            "",
+            "## Physically consistent estimate",
+            "",
+            f"Solver {c.get('solver')}, status {c.get('status')}; regularisation "
+            f"{c.get('regularisation'):.3g} toward the CAD values; the scenario uses it.",
+        ]
+    return "\n".join(lines) + "\n"
+
+
+# --------------------------------------------------------------------------- helpers
+
+
+def _replace(tmp: Path, out: Path, tag: str) -> None:
+    old = None
+    if out.exists():
+        old = out.parent / f".{out.name}.old-{tag}"
+        os.rename(out, old)
+    try:
+        os.rename(tmp, out)
+    except BaseException:
+        if old is not None:
+            os.rename(old, out)
+        raise
+    if old is not None:
+        shutil.rmtree(old, ignore_errors=True)
+
+
+def _validation_figure(v, path: Path) -> Path:
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    n = v.current_measured.shape[1]
+    fig = Figure(figsize=(8, 1.8 * n + 0.6))
+    FigureCanvasAgg(fig)
+    axes = fig.subplots(n, 1, sharex=True, squeeze=False)[:, 0]
+    for i, ax in enumerate(axes):
+        ax.plot(v.t, v.current_measured[:, i], lw=1.0, label="measured (filtered)")
+        ax.plot(v.t, v.current_predicted[:, i], lw=1.0, ls="--", label="predicted")
+        ax.set_ylabel(f"I{i + 1} [A]")
+        ax.text(0.01, 0.85, f"RMS {v.current_rms[i]:.3g} A", transform=ax.transAxes, fontsize=8)
+    axes[0].legend(loc="upper right", fontsize=8)
+    axes[0].set_title(f"validation: {Path(v.source).name}")
+    axes[-1].set_xlabel("t [s]")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    return path
