@@ -3,7 +3,8 @@
 Every subcommand is one :class:`Command` in :data:`COMMANDS` (its name, help, a
 function adding its arguments and a function running it and returning the exit
 code); each lives in its own module of :mod:`rledctl.cli` (``robots``, ``regressor``,
-``simulate``, ``animate``, ``check``, ``identify``, ``tune``, ``compare``, ``sweep``, ``bench``, ``cache``) as
+``simulate``, ``animate``, ``check``, ``identify``, ``tune``, ``compare``, ``sweep``,
+``bench``, ``cache``) as
 ``configure(parser)`` and ``run(args)``, sharing :mod:`rledctl.cli.common`.
 
 Exit codes: 0 success; 1 a check failed (``regressor --check``), a simulation diverged,
