@@ -177,7 +177,9 @@ def test_cli_writes_the_outputs_and_the_scenario_starts_from_the_estimate(identi
     lo, hi = ident.projection_box()
     np.testing.assert_allclose(law.alpha_hat0, ident.alpha_ak, rtol=1e-12)
     np.testing.assert_allclose(law.theta_min, lo, rtol=1e-12)
-    np.testing.assert_allclose(law.gains.delta_hat0, ident.delta(), rtol=1e-12)
+    np.testing.assert_allclose(
+        law.gains.delta_hat0, np.maximum(ident.delta(), setup.actuators.delta), rtol=1e-12
+    )
     np.testing.assert_allclose(built.actuators.R0, ident.R, rtol=1e-12)
     # the same plant as the identification run's
     np.testing.assert_allclose(built.plant.actuators.R, setup.plant.actuators.R, rtol=1e-12)

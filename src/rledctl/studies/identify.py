@@ -63,9 +63,10 @@ class IdentifySettings:
 
     Attributes:
         electrical_cutoff: cut-off f_e [Hz] of the electrical fit's filter; None:
-            min(fs/10, max(fs/50, R0/(π L0))) — high enough to keep the band where L İ is
-            comparable to R I (the electrical corner R/(2πL)), below fs/10 so that the
-            interval differences approximate derivatives.
+            min(fs/20, 50 Hz). Not higher: in closed loop the controller reacts to the
+            current noise within the sample it is measured (the relay switches on the
+            measured Ĩ), so the noise in ΔI correlates with u and biases L̂ upward as the
+            band widens (+3–5 % at 200 Hz, < 0.6 % at 50 Hz on a 7-dof arm with 10 mA).
         mechanical_cutoff: cut-off f_q [Hz] of the position filter; None: clip(20·f_m,
             10 Hz, fs/20) with f_m the frequency below which 99.9 % of the variance of q
             lies. The parallel filter of the columns and I is at f_q/2.
@@ -216,15 +217,26 @@ class Identification:
         plant's, for simulation) are those of ``nominal``."""
         return replace(nominal, L0=self.L, R0=self.R, Ke0=self.Ke, delta=self.delta())
 
-    def gains(self) -> dict[str, Any]:
-        """The controller's start from the estimate: ``alpha_hat0``, ``theta_min``,
-        ``theta_max`` (:meth:`projection_box`) and ``delta_hat0`` (δ), as HybridGains fields."""
+    def gains(self, declared_delta=None) -> dict[str, Any]:
+        """The controller's start from the estimate as HybridGains fields: ``alpha_hat0``,
+        ``theta_min``, ``theta_max`` (:meth:`projection_box`) and ``delta_hat0``.
+
+        δ̂(0) = max(δ, ``declared_delta``) per component: δ̂ of eqs. (18)–(20) estimates
+        δ̌ = (δ1, δ2, δ3 + ζ) (the proof's eq. (33)), i.e. the relay must also dominate
+        what the law's feed-forward leaves out (L·dI_d/dt beyond L0·İ_p, K_e·q̃̇, the
+        sampled relay's own error, the noise) — which the electrical estimate does not
+        bound. So identification raises δ̂(0) where the estimate's error bound exceeds the
+        declared δ (the input actuator file's) and never lowers it below that.
+        """
         lo, hi = self.projection_box()
+        delta = self.delta()
+        if declared_delta is not None:
+            delta = np.maximum(delta, np.asarray(declared_delta, float))
         return {
             "alpha_hat0": self.alpha_ak.tolist(),
             "theta_min": lo.tolist(),
             "theta_max": hi.tolist(),
-            "delta_hat0": self.delta().tolist(),
+            "delta_hat0": delta.tolist(),
         }
 
     def to_dict(self) -> dict[str, Any]:
@@ -339,10 +351,9 @@ def identify(
         regressor = derive_regressor(robot)
     n = robot.n
     fs = min(1.0 / log.Ts for log in logs)
-    L0, R0 = np.asarray(actuators_nominal.L0, float), np.asarray(actuators_nominal.R0, float)
     f_e = settings.electrical_cutoff
     if f_e is None:
-        f_e = float(min(fs / 10.0, max(fs / 50.0, float(np.min(R0 / (math.pi * L0))))))
+        f_e = float(min(fs / 20.0, 50.0))
     f_q = settings.mechanical_cutoff
     if f_q is None:
         f_m = max(_motion_band(log) for log in logs)

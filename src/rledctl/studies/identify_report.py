@@ -9,7 +9,8 @@ renamed into place when complete, so a failure leaves nothing half-written):
   plant's), K_N0, J0 and the limits are the input file's;
 - ``scenario.yaml``: the scenario with those actuators and the controller started from the
   estimate: ``gains: {auto: true, alpha_hat0, theta_min, theta_max, delta_hat0}``
-  (:meth:`~rledctl.studies.identify.Identification.gains`);
+  (:meth:`~rledctl.studies.identify.Identification.gains`, δ̂(0) never below the input
+  file's δ);
 - ``identification.json`` (every estimate, σ, Π, the flags, the validation),
   ``report.md`` (the same as tables), ``validation_<log>.png`` (measured vs predicted
   current per joint) for each validation log.
@@ -58,9 +59,16 @@ def write_identification(
         ``figures`` …), as their final paths.
     """
     out = Path(out)
-    check_writable_result_dir(out, force=force)
-    if out.exists() and any(out.iterdir()) and not (out / "identification.json").is_file():
-        raise ConfigError(f"{out}: not an identification output; not replaced")
+    if out.is_dir() and not out.is_symlink() and any(out.iterdir()):
+        if not (out / "identification.json").is_file():
+            raise ConfigError(
+                f"{out}: a non-empty directory that is not an identification output; not "
+                "replaced (choose another --out)"
+            )
+        if not force:
+            raise ConfigError(f"{out}: exists; not overwritten (pass --force to replace it)")
+    else:
+        check_writable_result_dir(out)
     tag = uuid.uuid4().hex[:12]
     tmp = out.parent / f".{out.name}.partial-{tag}"
     try:
@@ -86,7 +94,7 @@ def write_identification(
             from rledctl.studies.scenario_file import write_scenario
 
             gains = scenario.spec.controller.gains
-            start = ident.gains()
+            start = ident.gains(actuators_nominal.delta)
             if isinstance(gains, str) or gains.get("auto"):
                 base = {} if isinstance(gains, str) else dict(gains)
                 new_gains = {**base, "auto": True, **start}
