@@ -229,3 +229,46 @@ def test_a_log_of_other_joints_is_refused(identified):
         identify(
             other, setup.robot, load_actuators(CONFIGS / "two_link_actuators.yaml", setup.robot)
         )
+
+
+def test_the_consistent_estimate_is_a_physical_arm_near_the_free_fit(identified):
+    pytest.importorskip("cvxpy")
+    import pinocchio as pin
+
+    from rledctl.studies.identify_consistent import pseudo_inertia
+
+    setup, log, _, free, _ = identified
+    ident = identify(
+        log, setup.robot, setup.actuators, regressor=setup.regressor, consistent=True
+    )
+    c = ident.consistent
+    assert c["status"] == "optimal"
+    theta = np.array(c["theta"])
+    for j in range(setup.robot.n):
+        pi = theta[10 * j : 10 * j + 10]
+        assert np.linalg.eigvalsh(pseudo_inertia(pi)).min() >= -1e-8 * max(1.0, pi[0])
+        if pi[0] > 1e-9:  # an independent check: Pinocchio's inertia of those parameters
+            inertia = pin.Inertia.FromDynamicParameters(pi)
+            assert np.linalg.eigvalsh(inertia.inertia).min() >= -1e-8
+    # α_ak is the regressor's map of those parameters, and stays near the free fit and truth
+    KN0 = setup.regressor.expand_rows(setup.actuators.KN0)
+    np.testing.assert_allclose(ident.alpha_ak, setup.regressor.combination @ theta / KN0)
+    z_free = (ident.alpha_ak - free.alpha_ak) / free.alpha_ak_std
+    assert np.max(np.abs(z_free)) < 3.0, z_free
+    z_true = (ident.alpha_ak - true_alpha_ak(setup)) / free.alpha_ak_std
+    assert np.max(np.abs(z_true)) < 4.0, z_true
+
+
+def test_the_pseudo_inertia_of_a_real_body_is_psd_and_of_a_bad_one_is_not():
+    import pinocchio as pin
+
+    from rledctl.studies.identify_consistent import pseudo_inertia
+
+    body = pin.Inertia(2.0, np.array([0.1, -0.05, 0.2]), np.diag([0.02, 0.03, 0.04]))
+    pi = np.asarray(body.toDynamicParameters())
+    assert np.linalg.eigvalsh(pseudo_inertia(pi)).min() > 0
+    bad = pi.copy()
+    bad[4] = -bad[4]  # Ixx < 0
+    assert np.linalg.eigvalsh(pseudo_inertia(bad)).min() < 0
+    thin = pin.Inertia(1.0, np.zeros(3), np.diag([0.01, 0.01, 0.03]))  # Izz > Ixx + Iyy
+    assert np.linalg.eigvalsh(pseudo_inertia(np.asarray(thin.toDynamicParameters()))).min() < 0

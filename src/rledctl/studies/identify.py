@@ -114,7 +114,8 @@ class IdentifySettings:
 
 @dataclass(eq=False)
 class RowFit:
-    """One joint's fit: the estimate θ̂, its covariance and the residual's noise model."""
+    """One joint's fit: the estimate θ̂, its covariance, the residual's noise model, and the
+    filtered regression itself (``design`` X, ``target`` y) for the consistent estimate."""
 
     names: tuple[str, ...]
     estimate: np.ndarray
@@ -123,6 +124,8 @@ class RowFit:
     column_rms: np.ndarray
     target_rms: float
     samples: int
+    design: np.ndarray = field(repr=False, default=None)
+    target: np.ndarray = field(repr=False, default=None)
 
     @property
     def std(self) -> np.ndarray:
@@ -670,4 +673,6 @@ def _fit(X, y, names, settings: IdentifySettings, where: str, what: str) -> RowF
         column_rms=col_rms,
         target_rms=float(np.sqrt(np.mean(y * y))),
         samples=N,
+        design=X,
+        target=y,
     )
