@@ -238,9 +238,7 @@ def test_the_consistent_estimate_is_a_physical_arm_near_the_free_fit(identified)
     from rledctl.studies.identify_consistent import pseudo_inertia
 
     setup, log, _, free, _ = identified
-    ident = identify(
-        log, setup.robot, setup.actuators, regressor=setup.regressor, consistent=True
-    )
+    ident = identify(log, setup.robot, setup.actuators, regressor=setup.regressor, consistent=True)
     c = ident.consistent
     assert c["status"] == "optimal"
     theta = np.array(c["theta"])

@@ -41,6 +41,7 @@ __all__ = [
     "QUANTITIES",
     "UNIT_FACTOR",
     "JointLog",
+    "decimate_log",
     "load_log",
     "log_columns",
     "log_from_result",
@@ -342,6 +343,24 @@ def resample_uniform(log: JointLog, Ts: float | None = None) -> JointLog:
     held = np.clip(np.searchsorted(log.t, grid + 1e-9 * Ts, side="right") - 1, 0, log.N - 1)
     info = {**log.info, "resampled": {"Ts": Ts, "from_samples": log.N}}
     return replace(log, t=grid, q=q, I=I, u=log.u[held], info=info)
+
+
+def decimate_log(log: JointLog, factor: int) -> JointLog:
+    """The log at 1/``factor`` of its rate, as a drive logging slower than it switches would
+    record it: q and I sampled every ``factor``-th sample, u the mean of the ``factor`` held
+    voltages of each new interval (the voltage held over it on average, so ∫u dt is kept
+    exactly). Trailing samples that do not fill an interval are dropped."""
+    factor = int(factor)
+    if factor < 1:
+        raise ConfigError(f"decimate_log: factor must be >= 1, got {factor}")
+    if factor == 1:
+        return log
+    M = (log.N - 1) // factor
+    idx = factor * np.arange(M + 1)
+    u = log.u[: M * factor].reshape(M, factor, log.n).mean(axis=1)
+    u = np.vstack([u, log.u[idx[-1]][None]])
+    info = {**log.info, "decimated": {"factor": factor, "from_Ts": log.Ts}}
+    return replace(log, t=log.t[idx], q=log.q[idx], I=log.I[idx], u=u, info=info)
 
 
 def log_from_result(result, measurement, joint_types, Ts: float | None = None) -> JointLog:

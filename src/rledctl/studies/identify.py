@@ -336,6 +336,16 @@ def identify(
         ConfigError: a log of other joints, too short after trimming, or one that does not
             excite some parameter combination (naming them).
     """
+    from threadpoolctl import threadpool_limits
+
+    # small dense problems: BLAS threads on a shared machine only add contention
+    with threadpool_limits(limits=1):
+        return _identify(
+            logs, robot, actuators_nominal, regressor, settings, consistent, prior_robot
+        )
+
+
+def _identify(logs, robot, actuators_nominal, regressor, settings, consistent, prior_robot):
     from rledctl.symbolic.regressor import derive_regressor
 
     settings = settings or IdentifySettings()
@@ -634,7 +644,7 @@ def _fit(X, y, names, settings: IdentifySettings, where: str, what: str) -> RowF
     col_rms = np.sqrt(np.mean(X * X, axis=0))
     scale = np.where(col_rms > 0, col_rms, 1.0)
     Xs = X / scale
-    _, sv, Vt = np.linalg.svd(Xs, full_matrices=False)
+    U, sv, Vt = np.linalg.svd(Xs, full_matrices=False)
     tol = settings.rank_tolerance * sv[0] if sv.size and sv[0] > 0 else 0.0
     dead = np.flatnonzero(col_rms <= 1e-12 * max(col_rms.max(initial=0.0), 1e-300))
     if dead.size or sv[-1] <= tol:
@@ -647,11 +657,11 @@ def _fit(X, y, names, settings: IdentifySettings, where: str, what: str) -> RowF
             f"{where}: the log does not excite {what} enough to identify "
             f"{', '.join(bad)} (a richer or longer excitation is needed; rledctl excite)"
         )
-    theta_s, *_ = np.linalg.lstsq(Xs, y, rcond=None)
+    theta_s = Vt.T @ ((U.T @ y) / sv)
     r = y - Xs @ theta_s
     dof = max(N - p, 1)
     sigma2 = float(r @ r) / dof
-    G_inv = np.linalg.inv(Xs.T @ Xs)
+    G_inv = (Vt.T / sv**2) @ Vt
     # Newey–West (Bartlett) estimate of the residual's long-run covariance along X
     Z = Xs * r[:, None]
     S = Z.T @ Z
