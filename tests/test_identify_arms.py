@@ -101,7 +101,9 @@ def test_identification_and_the_controller_from_the_estimate_on_a_zoo_arm(
     ]
     assert len(carrying) >= 3
     rel = np.abs(ident.alpha_ak[carrying] / truth[carrying] - 1.0)
-    assert np.all(rel < 0.05), [(reg.parameter_names[k], r) for k, r in zip(carrying, rel)]
+    assert np.all(rel < 0.05), [
+        (reg.parameter_names[k], r) for k, r in zip(carrying, rel, strict=True)
+    ]
     lo, hi = ident.projection_box()
     assert np.all((lo <= truth) & (truth <= hi))  # Π holds the plant's α_ak
 
