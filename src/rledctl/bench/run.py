@@ -19,6 +19,7 @@ from rledctl.bench.core import (
 )
 from rledctl.bench.ensemble import ENSEMBLE_BENCHMARKS
 from rledctl.bench.export import EXPORT_BENCHMARKS
+from rledctl.bench.identify import IDENTIFY_BENCHMARKS
 from rledctl.bench.laws import LAW_BENCHMARKS
 from rledctl.bench.loop import LOOP_BENCHMARKS
 from rledctl.bench.mujoco import MUJOCO_BENCHMARKS
@@ -37,6 +38,7 @@ BENCHMARKS: dict[str, Benchmark] = {
     **EXPORT_BENCHMARKS,
     **TUNE_BENCHMARKS,  # rledctl tune of a 7-dof arm (bench/tune.py)
     **ENSEMBLE_BENCHMARKS,  # a 300-plant sweep: ensembles vs one task per point (two_link)
+    **IDENTIFY_BENCHMARKS,  # rledctl identify of a 7-dof 20 s 1 kHz log, FIGAROH beside it
 }
 
 
