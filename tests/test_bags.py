@@ -17,7 +17,8 @@ from rosbags.typesys import Stores, get_typestore  # noqa: E402
 
 from rledctl.errors import ConfigError  # noqa: E402
 from rledctl.sim.bags import BagTopics, read_bag  # noqa: E402
-from rledctl.sim.logs import JointLog, load_log  # noqa: E402
+from rledctl.sim.log_sources import load_log  # noqa: E402
+from rledctl.sim.logs import JointLog  # noqa: E402
 
 CONFIGS = Path(__file__).parent.parent / "configs"
 

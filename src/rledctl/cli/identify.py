@@ -1,6 +1,6 @@
 """``rledctl identify LOG... (SCENARIO | ROBOT ACTUATORS) --out DIR [--validate LOG]``.
 
-Reads the logs (CSV, a saved result directory, or a ROS 2 bag: :func:`rledctl.sim.logs.load_log`),
+Reads the logs (CSV, a saved result directory, or a ROS 2 bag: :func:`rledctl.sim.log_sources.load_log`),
 identifies the electrics, α_ak and friction (:func:`rledctl.studies.identify.identify`),
 predicts the validation logs, and writes the identified actuators, the scenario whose
 controller starts from the estimate and the report into DIR atomically
@@ -61,7 +61,7 @@ def configure(p: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     from rledctl.errors import ConfigError
     from rledctl.model.actuators import load_actuators
-    from rledctl.sim.logs import load_log
+    from rledctl.sim.log_sources import load_log
     from rledctl.sim.scenario import load_scenario, read_yaml, scenario_for
     from rledctl.studies.identify import IdentifySettings, identify, validate
     from rledctl.studies.identify_report import write_identification

@@ -5,7 +5,7 @@ extra), a ``sensor_msgs/msg/JointState`` topic for the positions and currents an
 of voltage commands, and returns a :class:`~rledctl.sim.logs.JointLog` at the joint-state
 stamps (validate and resample it with :func:`~rledctl.sim.logs.validate_log` and
 :func:`~rledctl.sim.logs.resample_uniform`, or read it through
-:func:`~rledctl.sim.logs.load_log`). :class:`BagTopics` says where things are:
+:func:`~rledctl.sim.log_sources.load_log`). :class:`BagTopics` says where things are:
 
 - positions: ``JointState.position`` [rad], matched to the robot's joints by ``name``;
 - currents: the JointState field ``current_field`` (``effort`` by default: drives commonly

@@ -42,7 +42,6 @@ __all__ = [
     "UNIT_FACTOR",
     "JointLog",
     "decimate_log",
-    "load_log",
     "log_columns",
     "log_from_result",
     "log_from_result_dir",
@@ -231,28 +230,6 @@ def read_log_csv(path: str | Path, robot, actuators=None) -> JointLog:
         info={"columns_ignored": [c for c in header if c not in names]},
     )
     return resample_uniform(validate_log(log, robot, actuators, lines=[k for k, _ in rows]))
-
-
-def load_log(path: str | Path, robot, actuators=None, bag=None) -> JointLog:
-    """Any log rledctl reads, validated and uniform: a CSV (:func:`read_log_csv`), a saved
-    result directory (:func:`log_from_result_dir`), or a ROS 2 bag — a directory with
-    ``metadata.yaml``, a ``.db3`` or a ``.mcap`` (:func:`rledctl.sim.bags.read_bag`, read
-    with ``bag``, a :class:`~rledctl.sim.bags.BagTopics`)."""
-    p = Path(path)
-    if p.is_dir() and (p / "results.npz").is_file():
-        log = log_from_result_dir(p)
-        return resample_uniform(validate_log(log, robot, actuators))
-    if (p.is_dir() and (p / "metadata.yaml").is_file()) or p.suffix in (".db3", ".mcap"):
-        from rledctl.sim.bags import BagTopics, read_bag
-
-        log = read_bag(p, robot, bag or BagTopics())
-        return resample_uniform(validate_log(log, robot, actuators))
-    if p.is_dir():
-        raise ConfigError(
-            f"{p}: a directory that is neither a saved result (results.npz) nor a ROS 2 bag "
-            "(metadata.yaml)"
-        )
-    return read_log_csv(p, robot, actuators)
 
 
 def log_from_result_dir(directory: str | Path) -> JointLog:

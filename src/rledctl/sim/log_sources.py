@@ -1,0 +1,42 @@
+"""Which reader a log path needs: :func:`load_log` (CSV, a saved result, a ROS 2 bag).
+
+One entry point for ``rledctl identify``'s LOG arguments, over the readers of
+:mod:`rledctl.sim.logs` (CSV, result directories) and :mod:`rledctl.sim.bags` (rosbag2);
+every log it returns is validated against the robot and on uniform stamps.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from rledctl.errors import ConfigError
+from rledctl.sim.bags import BagTopics, read_bag
+from rledctl.sim.logs import (
+    JointLog,
+    log_from_result_dir,
+    read_log_csv,
+    resample_uniform,
+    validate_log,
+)
+
+__all__ = ["load_log"]
+
+
+def load_log(path: str | Path, robot, actuators=None, bag: BagTopics | None = None) -> JointLog:
+    """Any log rledctl reads, validated and uniform: a CSV (:func:`read_log_csv`), a saved
+    result directory (:func:`log_from_result_dir`), or a ROS 2 bag — a directory with
+    ``metadata.yaml``, a ``.db3`` or a ``.mcap`` (:func:`rledctl.sim.bags.read_bag`, read
+    with ``bag``, a :class:`~rledctl.sim.bags.BagTopics`)."""
+    p = Path(path)
+    if p.is_dir() and (p / "results.npz").is_file():
+        log = log_from_result_dir(p)
+        return resample_uniform(validate_log(log, robot, actuators))
+    if (p.is_dir() and (p / "metadata.yaml").is_file()) or p.suffix in (".db3", ".mcap"):
+        log = read_bag(p, robot, bag or BagTopics())
+        return resample_uniform(validate_log(log, robot, actuators))
+    if p.is_dir():
+        raise ConfigError(
+            f"{p}: a directory that is neither a saved result (results.npz) nor a ROS 2 bag "
+            "(metadata.yaml)"
+        )
+    return read_log_csv(p, robot, actuators)
