@@ -1,11 +1,11 @@
 """``rledctl identify LOG... (SCENARIO | ROBOT ACTUATORS) --out DIR [--validate LOG]``.
 
-Reads the logs (CSV, a saved result directory, or a ROS 2 bag: :func:`rledctl.sim.log_sources.load_log`),
-identifies the electrics, α_ak and friction (:func:`rledctl.studies.identify.identify`),
-predicts the validation logs, and writes the identified actuators, the scenario whose
-controller starts from the estimate and the report into DIR atomically
-(:func:`rledctl.studies.identify_report.write_identification`). A log that cannot be used
-is one line and exit 2, with nothing written.
+Reads the logs (CSV, a saved result directory, or a ROS 2 bag:
+:func:`rledctl.sim.log_sources.load_log`), identifies the electrics, α_ak and friction
+(:func:`rledctl.studies.identify.identify`), predicts the validation logs, and writes the
+identified actuators, the scenario whose controller starts from the estimate and the
+report into DIR atomically (:func:`rledctl.studies.identify_report.write_identification`).
+A log that cannot be used is one line and exit 2, with nothing written.
 """
 
 from __future__ import annotations
