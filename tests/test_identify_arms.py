@@ -31,6 +31,7 @@ ARMS = [
     ("ur5", "tool0", 5.0, "wrist_3_link"),
     ("ur10", "tool0", 10.0, "wrist_3_link"),
     ("panda", "panda_hand", 3.0, "panda_link7"),
+    ("xarm7", "link_eef", 3.5, "link7"),  # rows 1–2 hold near-degenerate URDF combinations
 ]
 
 
@@ -122,6 +123,11 @@ def test_identification_and_the_controller_from_the_estimate_on_a_zoo_arm(
     assert nominal["status"] == estimate["status"] == "ok"
     e_nominal = np.sqrt(np.mean(np.square(nominal["rms_q_tilde_last_quarter"])))
     e_estimate = np.sqrt(np.mean(np.square(estimate["rms_q_tilde_last_quarter"])))
+    print(
+        f"{name}: last-quarter RMS q̃ nominal {e_nominal:.3g} rad, from the estimate "
+        f"{e_estimate:.3g} rad ({e_nominal / e_estimate:.1f}×); structurally weak: "
+        f"{len(ident.structurally_weak)}"
+    )
     assert e_nominal >= 10.0 * e_estimate, (e_nominal, e_estimate)
     assert estimate["alpha_in_Pi"] is True
 

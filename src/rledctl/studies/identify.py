@@ -83,7 +83,12 @@ class IdentifySettings:
             significance floor) is flagged poorly excited; the floor is the value that
             would carry 0.1 % of its row's RMS current.
         rank_tolerance: a column-normalised row regressor with a singular value below this
-            × its largest is rank-deficient: the log cannot identify that combination.
+            × its largest is rank-deficient: the log cannot identify that combination —
+            an error naming it, unless Φa barely moves along it on random states too
+            (below ``structural_tolerance`` × its largest: a near-structural degeneracy of
+            the URDF, no trajectory would do better), where the combination is held at
+            the prior (the nominal model's α_ak) with a σ of ``prior_uncertainty`` × its
+            value and the parameters are reported as ``structurally_weak``.
         newey_west_lags: lags of the covariance's Newey–West (Bartlett) estimate.
     """
 
@@ -99,6 +104,8 @@ class IdentifySettings:
     delta_margin: float = 0.02
     poor_threshold: float = 0.1
     rank_tolerance: float = 1e-7
+    structural_tolerance: float = 1e-4
+    prior_uncertainty: float = 1.0
     newey_west_lags: int = 8
 
     def __post_init__(self) -> None:
@@ -126,6 +133,7 @@ class RowFit:
     samples: int
     design: np.ndarray = field(repr=False, default=None)
     target: np.ndarray = field(repr=False, default=None)
+    structural: tuple[str, ...] = ()
 
     @property
     def std(self) -> np.ndarray:
@@ -149,6 +157,9 @@ class Identification:
         current_noise: (n,) residual σ of the mechanical fit [A] (the noise model).
         voltage_noise: (n,) residual σ of the electrical fit [V].
         poorly_excited: names of the parameters flagged poorly excited.
+        structurally_weak: parameters in combinations Φa itself barely distinguishes (below
+            ``structural_tolerance`` on random states too, as near-degenerate URDF numbers
+            make them): held at the prior there, with the prior's uncertainty.
         settings: the :class:`IdentifySettings`; ``cutoffs``: the filters used [Hz].
         samples: decimated samples of the fits; ``logs``: the logs' sources.
         consistent: details of the physically consistent estimate (None if not asked).
@@ -173,6 +184,7 @@ class Identification:
     current_noise: np.ndarray
     voltage_noise: np.ndarray
     poorly_excited: tuple[str, ...]
+    structurally_weak: tuple[str, ...]
     settings: IdentifySettings
     cutoffs: dict[str, float]
     samples: dict[str, int]
@@ -299,6 +311,7 @@ class Identification:
             "joints": joints,
             "alpha_ak": params,
             "poorly_excited": list(self.poorly_excited),
+            "structurally_weak": list(self.structurally_weak),
             "consistent": self.consistent,
         }
 
@@ -393,13 +406,27 @@ def _identify(logs, robot, actuators_nominal, regressor, settings, consistent, p
         el_est[i, 0] = _trapezoid_corrected(el_est[i, 0], el_est[i, 1], Ts_e)
 
     # ---- mechanics: one WLS per row of Φa
+    prior = regressor.alpha_ak(prior_robot or robot, actuators_nominal.nominal())
+    reference = _random_state_columns(regressor, robot, settings)
     rows = []
     for i, sl in enumerate(regressor.row_slices):
         X = np.vstack([m[0][i] for m in mech])
         y = np.concatenate([m[1][i] for m in mech])
         j = robot.joint_names[i]
         col_names = (*names[sl], f"viscous[{j}]", f"coulomb[{j}]")
-        rows.append(_fit(X, y, col_names, settings, where, "the mechanics (1)"))
+        rows.append(
+            _fit(
+                X,
+                y,
+                col_names,
+                settings,
+                where,
+                "the mechanics (1)",
+                prior=np.concatenate([prior[sl], [0.0, 0.0]]),
+                reference=reference[i],
+            )
+        )
+    structural = tuple(name for fit in rows for name in fit.structural)
     m_total = regressor.m_total
     alpha, cov = np.zeros(m_total), np.zeros((m_total, m_total))
     visc, visc_sd, coul, coul_sd = (np.zeros(n) for _ in range(4))
@@ -434,6 +461,7 @@ def _identify(logs, robot, actuators_nominal, regressor, settings, consistent, p
         current_noise=np.array([r.residual_std for r in rows]),
         voltage_noise=el_noise,
         poorly_excited=tuple(poor),
+        structurally_weak=structural,
         settings=settings,
         cutoffs={"electrical": f_e, "position": f_q, "parallel": f_q / 2.0},
         samples={
@@ -571,6 +599,21 @@ def _motion_band(log) -> float:
     return float(freqs[min(k, freqs.size - 1)])
 
 
+def _random_state_columns(regressor, robot, settings: IdentifySettings) -> list[np.ndarray]:
+    """Per row, the fit's columns [Φa,i, q̇_i, tanh(q̇_i/ε)] at random states (seeded):
+    what Φa can distinguish at all, whatever the trajectory."""
+    rng = np.random.default_rng(0)
+    K = max(200, 4 * max(regressor.row_sizes) + 8)
+    q = robot.random_configuration(rng, K)
+    v, a = rng.normal(size=(K, robot.n)), rng.normal(size=(K, robot.n))
+    blocks = regressor.phi_a_blocks(q, v, a)
+    eps = settings.coulomb_smoothing
+    return [
+        np.column_stack([blocks[:, sl], v[:, i], np.tanh(v[:, i] / eps)])
+        for i, sl in enumerate(regressor.row_slices)
+    ]
+
+
 def _trimmed(N: int, Ts: float, settings: IdentifySettings, where: str, fc: float) -> slice:
     edge = int(math.ceil((settings.trim + 3.0 / fc) / Ts))
     if N - 2 * edge < 20:
@@ -633,8 +676,13 @@ def _mechanical_rows(log, regressor, f_q: float, settings: IdentifySettings, kee
     return cols, target
 
 
-def _fit(X, y, names, settings: IdentifySettings, where: str, what: str) -> RowFit:
-    """Least squares y ≈ Xθ with a rank check, the residual σ and a Newey–West covariance."""
+def _fit(
+    X, y, names, settings: IdentifySettings, where: str, what: str, prior=None, reference=None
+) -> RowFit:
+    """Least squares y ≈ Xθ with a rank check, the residual σ and a Newey–West covariance.
+
+    Directions the log does not excite are an error, except those ``reference`` (the same
+    columns on random states) does not excite either: those are held at ``prior``."""
     N, p = X.shape
     if N <= p:
         raise ConfigError(
@@ -647,21 +695,38 @@ def _fit(X, y, names, settings: IdentifySettings, where: str, what: str) -> RowF
     U, sv, Vt = np.linalg.svd(Xs, full_matrices=False)
     tol = settings.rank_tolerance * sv[0] if sv.size and sv[0] > 0 else 0.0
     dead = np.flatnonzero(col_rms <= 1e-12 * max(col_rms.max(initial=0.0), 1e-300))
-    if dead.size or sv[-1] <= tol:
+    weak = np.flatnonzero(sv <= tol)
+    held = np.zeros(0, int)
+    if weak.size and not dead.size and reference is not None and prior is not None:
+        R = reference / scale
+        s_ref = np.linalg.norm(R, 2)
+        along = np.linalg.norm(R @ Vt[weak].T, axis=0)
+        held = weak[along <= settings.structural_tolerance * s_ref]
+    missing = np.setdiff1d(weak, held)
+    if dead.size or missing.size:
         if dead.size:
             bad = [names[k] for k in dead]
         else:
-            v = Vt[-1]
+            v = Vt[missing[-1]]
             bad = [names[k] for k in np.flatnonzero(np.abs(v) > 0.1 * np.abs(v).max())]
         raise ConfigError(
             f"{where}: the log does not excite {what} enough to identify "
             f"{', '.join(bad)} (a richer or longer excitation is needed; rledctl excite)"
         )
-    theta_s = Vt.T @ ((U.T @ y) / sv)
+    keep = np.setdiff1d(np.arange(sv.size), held)
+    Vk = Vt[keep]
+    theta_s = Vk.T @ ((U[:, keep].T @ y) / sv[keep])
+    structural: list[str] = []
+    if held.size:  # the prior along the directions neither the log nor Φa distinguish
+        prior_s = np.asarray(prior, float) * scale
+        theta_s = theta_s + Vt[held].T @ (Vt[held] @ prior_s)
+        for k in held:
+            v = Vt[k]
+            structural += [names[j] for j in np.flatnonzero(np.abs(v) > 0.1 * np.abs(v).max())]
     r = y - Xs @ theta_s
-    dof = max(N - p, 1)
+    dof = max(N - keep.size, 1)
     sigma2 = float(r @ r) / dof
-    G_inv = (Vt.T / sv**2) @ Vt
+    G_inv = (Vk.T / sv[keep] ** 2) @ Vk
     # Newey–West (Bartlett) estimate of the residual's long-run covariance along X
     Z = Xs * r[:, None]
     S = Z.T @ Z
@@ -672,6 +737,9 @@ def _fit(X, y, names, settings: IdentifySettings, where: str, what: str) -> RowF
         S += w * (G + G.T)
     S *= N / dof
     cov_s = G_inv @ S @ G_inv
+    for k in held:  # the prior's uncertainty along the held directions
+        spread = settings.prior_uncertainty * abs(float(Vt[k] @ (np.asarray(prior) * scale)))
+        cov_s += spread**2 * np.outer(Vt[k], Vt[k])
     cov_s = 0.5 * (cov_s + cov_s.T)
     theta = theta_s / scale
     cov = cov_s / np.outer(scale, scale)
@@ -685,4 +753,5 @@ def _fit(X, y, names, settings: IdentifySettings, where: str, what: str) -> RowF
         samples=N,
         design=X,
         target=y,
+        structural=tuple(dict.fromkeys(structural)),
     )
