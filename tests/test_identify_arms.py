@@ -88,7 +88,8 @@ def test_identification_and_the_controller_from_the_estimate_on_a_zoo_arm(
     for k in ("L", "R", "Ke"):
         rel = np.abs(getattr(ident, k) / getattr(true, k) - 1.0)
         assert np.all(rel < 0.02), (k, rel)
-    # the base parameters carrying the payload (the last link's mass, first moments) within 5 %
+    # the base parameters carrying the payload (those led by the last link's mass or first
+    # moments, which the payload changes) within 5 %
     truth = true_alpha_ak(setup)
     reg = setup.regressor
     scale = np.concatenate(
@@ -97,9 +98,14 @@ def test_identification_and_the_controller_from_the_estimate_on_a_zoo_arm(
     carrying = [
         k
         for k, p in enumerate(reg.parameter_names)
-        if any(f"{c}[{last_link}]" in p for c in ("m", "mc_x", "mc_y", "mc_z"))
+        if p.split(": ", 1)[1].startswith(
+            tuple(f"{c}[{last_link}]" for c in ("m", "mc_x", "mc_y", "mc_z"))
+        )
         and abs(truth[k]) > 0.05 * scale[k]
+        and p not in ident.structurally_weak  # held at the prior: no log can tell them
     ]
+    weak_rows = {p.split(":")[0] for p in ident.structurally_weak}
+    assert weak_rows <= ({"tau1", "tau2"} if name == "xarm7" else set()), weak_rows
     assert len(carrying) >= 3
     rel = np.abs(ident.alpha_ak[carrying] / truth[carrying] - 1.0)
     assert np.all(rel < 0.05), [

@@ -722,7 +722,7 @@ def _fit(
         theta_s = theta_s + Vt[held].T @ (Vt[held] @ prior_s)
         for k in held:
             v = Vt[k]
-            structural += [names[j] for j in np.flatnonzero(np.abs(v) > 0.1 * np.abs(v).max())]
+            structural += [names[j] for j in np.flatnonzero(np.abs(v) > 1e-3 * np.abs(v).max())]
     r = y - Xs @ theta_s
     dof = max(N - keep.size, 1)
     sigma2 = float(r @ r) / dof
