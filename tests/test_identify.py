@@ -270,3 +270,22 @@ def test_the_pseudo_inertia_of_a_real_body_is_psd_and_of_a_bad_one_is_not():
     assert np.linalg.eigvalsh(pseudo_inertia(bad)).min() < 0
     thin = pin.Inertia(1.0, np.zeros(3), np.diag([0.01, 0.01, 0.03]))  # Izz > Ixx + Iyy
     assert np.linalg.eigvalsh(pseudo_inertia(np.asarray(thin.toDynamicParameters()))).min() < 0
+
+
+def test_cli_consistent_json_and_a_second_run_needs_force(identified, capsys):
+    pytest.importorskip("cvxpy")
+    from rledctl.cli.main import main
+
+    setup, log, _, _, tmp = identified
+    train = write_log_csv(log, tmp / "train_c.csv")
+    out = tmp / "out_c"
+    args = ["identify", str(train), str(tmp / "tl_1_0.yaml"), "--out", str(out)]
+    assert main([*args, "--consistent", "--json", "--no-figures"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["files"]["scenario"].endswith("scenario.yaml")
+    record = json.loads((out / "identification.json").read_text())
+    assert record["consistent"]["status"] == "optimal"
+    assert main(args) == 2  # an existing identification is not replaced without --force
+    assert "pass --force" in capsys.readouterr().err
+    assert main([*args, "--force"]) == 0
+    assert json.loads((out / "identification.json").read_text())["consistent"] is None

@@ -250,3 +250,30 @@ def test_simulate_log_csv_writes_a_readable_log_with_the_sensing(tmp_path):
     quantum = 2 * math.pi / 131072
     np.testing.assert_allclose(log.q / quantum, np.rint(log.q / quantum), atol=1e-6)
     assert "current_noise_std 0.01" in log_path.read_text().splitlines()[2]
+
+
+def test_a_saved_result_directory_reads_as_the_same_log_as_simulate_log_csv(tmp_path):
+    from rledctl.cli.main import main
+    from rledctl.sim.log_sources import load_log
+
+    scenario = tmp_path / "s.yaml"
+    text = (
+        (CONFIGS / "two_link_paper.yaml")
+        .read_text()
+        .replace(
+            "actuators: two_link_actuators.yaml", f"actuators: {CONFIGS}/two_link_actuators.yaml"
+        )
+    )
+    scenario.write_text(
+        text.replace("log_every: 10 ", "log_every: 1  ")
+        + "measurement: {encoder_counts: 65536, current_noise_std: 0.02, seed: 5}\n"
+    )
+    out, log_path = tmp_path / "run", tmp_path / "log.csv"
+    args = ["simulate", str(scenario), "--duration", "0.06", "--out", str(out)]
+    assert main([*args, "--no-figures", "--no-check", "--log-csv", str(log_path)]) == 0
+    robot = robot_by_name("two_link")
+    from_dir = load_log(out, robot)
+    from_csv = read_log_csv(log_path, robot)
+    for name in ("t", "q", "I", "u"):
+        np.testing.assert_array_equal(getattr(from_dir, name), getattr(from_csv, name))
+    assert from_dir.source == str(out)

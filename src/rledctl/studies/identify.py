@@ -535,12 +535,13 @@ def validate(ident: Identification, log, regressor, actuators_nominal) -> Valida
     f_q, f_e = ident.cutoffs["position"], ident.cutoffs["electrical"]
     cols, target, t = _mechanical_rows(log, regressor, f_q, s, keep_time=True)
     n = ident.n
-    I_hat = np.zeros_like(target[0][:, None].repeat(n, 1))
-    I_meas = np.zeros_like(I_hat)
-    for i, sl in enumerate(regressor.row_slices):
-        theta = np.concatenate([ident.alpha_ak[sl], [ident.viscous[i], ident.coulomb[i]]])
-        I_hat[:, i] = cols[i] @ theta
-        I_meas[:, i] = target[i]
+    I_meas = np.column_stack(target)
+    I_hat = np.column_stack(
+        [
+            cols[i] @ np.concatenate([ident.alpha_ak[sl], [ident.viscous[i], ident.coulomb[i]]])
+            for i, sl in enumerate(regressor.row_slices)
+        ]
+    )
     ecols, etarget = _electrical_rows(log, f_e, s)
     u_hat = np.column_stack(
         [ecols[i] @ np.array([ident.L[i], ident.R[i], ident.Ke[i]]) for i in range(n)]
