@@ -231,6 +231,7 @@ def _figaroh_row(ctx, log, check, ident, setup, actuators, ours) -> Measurement:
             f"figaroh not importable ({type(exc).__name__}: {exc}); pip install figaroh "
             "(it needs pandas, picos, cvxopt, ndcurves, meshcat and rospkg)"
         )
+        row.quantity = f"FIGAROH: {row.details['skipped']}: not measured"
         return row
     model = setup.plant.model  # the plant's true inertias: FIGAROH's truth for its base set
 
@@ -280,6 +281,13 @@ def _figaroh_row(ctx, log, check, ident, setup, actuators, ours) -> Measurement:
     tau2_hat = W2e[:, base_idx] @ phi_b
     err = (tau2 - tau2_hat).reshape(n, -1)
     row.value = float(np.median(rel))
+    fig_rms = float(np.max(np.sqrt(np.mean(err**2, axis=1))))
+    row.quantity = (
+        f"FIGAROH on the same data: median relative base-parameter error (rledctl "
+        f"{ours['alpha_ak_rel_error_median']:.3g}); worst-joint validation torque RMS "
+        f"{fig_rms:.3g} N·m (rledctl {max(ours['validation_torque_rms_Nm']):.3g}); "
+        f"{wall:.2g} s"
+    )
     row.details.update(
         {
             "figaroh_wall_s": wall,
