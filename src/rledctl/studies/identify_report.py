@@ -25,6 +25,7 @@ import uuid
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import yaml
 
 from rledctl.errors import ConfigError
@@ -118,7 +119,10 @@ def write_identification(
         record = {**ident.to_dict(), "validation": [v.to_dict() for v in validations]}
         (tmp / "identification.json").write_text(json.dumps(jsonable(record), indent=2) + "\n")
         written["json"] = tmp / "identification.json"
-        (tmp / "report.md").write_text(report_markdown(ident, validations, [p.name for p in figs]))
+        report = report_markdown(
+            ident, validations, [p.name for p in figs], actuators_nominal.delta
+        )
+        (tmp / "report.md").write_text(report)
         written["report"] = tmp / "report.md"
         written["figures"] = figs
         _replace(tmp, out, tag)
@@ -131,9 +135,9 @@ def write_identification(
     return final
 
 
-def report_markdown(ident, validations=(), figures=()) -> str:
+def report_markdown(ident, validations=(), figures=(), declared_delta=None) -> str:
     """The identification as markdown: electrics, friction, α̂_ak with σ and Π, the flags,
-    the validation."""
+    the validation; ``declared_delta`` the input file's δ (δ̂(0) is never below it)."""
     s = ident.settings
     lines = [
         f"# Identification of {ident.robot}",
@@ -159,11 +163,14 @@ def report_markdown(ident, validations=(), figures=()) -> str:
             f"| {ident.current_noise[i]:.3g} | {ident.voltage_noise[i]:.3g} |"
         )
     d = ident.delta()
+    start = np.asarray(ident.gains(declared_delta)["delta_hat0"])
     lines += [
         "",
         f"δ of eq. (16) about the estimates ({s.delta_sigma:g}σ + {s.delta_margin:.0%} of the "
         f"value, max over the joints): δ1 = {d[0]:.3g} H, δ2 = {d[1]:.3g} Ω, "
-        f"δ3 = {d[2]:.3g} V·s/rad (δ̂(0) of the scenario).",
+        f"δ3 = {d[2]:.3g} V·s/rad. δ̂(0) of the scenario: max(δ, the input file's δ) = "
+        f"({start[0]:.3g}, {start[1]:.3g}, {start[2]:.3g}) — the relay must also dominate "
+        "what the feed-forward leaves out (docs/identification.md).",
         "",
         "## Augmented base parameters α_ak (eq. 5)",
         "",
