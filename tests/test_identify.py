@@ -289,3 +289,12 @@ def test_cli_consistent_json_and_a_second_run_needs_force(identified, capsys):
     assert "pass --force" in capsys.readouterr().err
     assert main([*args, "--force"]) == 0
     assert json.loads((out / "identification.json").read_text())["consistent"] is None
+
+
+def test_two_logs_are_stacked_and_narrow_the_intervals(identified):
+    setup, log, check, single, _ = identified
+    both = identify([log, check], setup.robot, setup.actuators, regressor=setup.regressor)
+    assert both.samples["mechanical"] > 1.8 * single.samples["mechanical"]
+    assert np.median(both.alpha_ak_std / single.alpha_ak_std) < 0.85
+    z = (both.alpha_ak - true_alpha_ak(setup)) / both.alpha_ak_std
+    assert np.max(np.abs(z)) < 4.0, z

@@ -22,9 +22,9 @@ def configure(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "paths",
         nargs="+",
-        metavar="LOG... (SCENARIO | ROBOT ACTUATORS)",
-        help="logs (CSV, result directories, ROS 2 bags), then a scenario .yaml or a robot "
-        "and its actuator .yaml",
+        metavar="PATH",
+        help="LOG... SCENARIO.yaml, or LOG... ROBOT ACTUATORS.yaml: logs (CSV, result "
+        "directories, ROS 2 bags), then a scenario or a robot and its actuator file",
     )
     p.add_argument("--out", required=True, metavar="DIR", help="output directory")
     p.add_argument(
