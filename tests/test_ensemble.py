@@ -200,7 +200,7 @@ def test_plan_groups_points_that_differ_in_numbers(tmp_path):
 def test_sweep_with_ensembles_writes_the_same_rows_and_resumes(tmp_path):
     from distributed import Client, LocalCluster
 
-    from rledctl.studies.sweep import RUNS_FILE, load_sweep, run_sweep
+    from rledctl.studies.sweep import RUNS_FILE, TIMING_COLUMNS, load_sweep, run_sweep
 
     (tmp_path / "s.yaml").write_text(SWEEP)
     sweep = load_sweep(tmp_path / "s.yaml")
@@ -215,7 +215,7 @@ def test_sweep_with_ensembles_writes_the_same_rows_and_resumes(tmp_path):
         assert ens.ran == old.ran == 20
 
         def strip(rows):
-            return [{k: v for k, v in r.items() if k != "wall_time_s"} for r in rows]
+            return [{k: v for k, v in r.items() if k not in TIMING_COLUMNS} for r in rows]
 
         assert strip(ens.rows) == strip(old.rows)
         status = [r["status"] for r in ens.rows]

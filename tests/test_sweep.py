@@ -14,6 +14,7 @@ from rledctl.errors import ConfigError
 from rledctl.sim.scenario import load_scenario
 from rledctl.studies.sweep import (
     RMS,
+    TIMING_COLUMNS,
     format_best,
     format_robustness,
     load_sweep,
@@ -46,7 +47,7 @@ def _write(directory: Path, text: str, name: str = "sweep.yaml") -> Path:
 
 
 def _without_wall_time(rows: list[dict]) -> list[dict]:
-    return [{k: v for k, v in r.items() if k != "wall_time_s"} for r in rows]
+    return [{k: v for k, v in r.items() if k not in TIMING_COLUMNS} for r in rows]
 
 
 @pytest.fixture(scope="module")

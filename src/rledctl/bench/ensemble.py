@@ -196,13 +196,15 @@ def run_comparison(
 def _compare(old: list[dict], new: list[dict]) -> tuple[int, float, dict]:
     """(points whose rows are equal apart from wall time, the largest |difference| of a
     numeric column, status counts of the ensemble path)."""
+    from rledctl.studies.sweep import TIMING_COLUMNS
+
     by_key = {r["key"]: r for r in new}
     same, worst = 0, 0.0
     statuses: dict[str, int] = {}
     for a in old:
         b = by_key[a["key"]]
         statuses[b["status"]] = statuses.get(b["status"], 0) + 1
-        keys = (set(a) | set(b)) - {"wall_time_s"}
+        keys = (set(a) | set(b)) - set(TIMING_COLUMNS)
         equal = True
         for k in keys:
             va, vb = a.get(k), b.get(k)

@@ -164,7 +164,9 @@ def scenario_from_target(
 
     ``target`` None: the paper's canonical case; a ``.yaml`` alone: that scenario; a robot
     (zoo/bundled name, or a URDF, xacro or MJCF file) with ``actuators``: the scenario
-    ``rledctl simulate ROBOT ACTUATORS`` runs (:func:`~rledctl.sim.scenario.scenario_for`).
+    ``rledctl simulate ROBOT ACTUATORS`` runs (:func:`~rledctl.sim.scenario.scenario_for`,
+    named ``<robot>_<controller>``). A ``plugin: file.py`` in the controller file is relative
+    to that file.
 
     Raises:
         ConfigError: a robot without its actuator YAML, or a controller file that is not
@@ -178,18 +180,23 @@ def scenario_from_target(
     )
 
     selection = joint_selection(args)
+    controller = None
+    if controller_file:
+        controller = read_yaml(controller_file, "file")
+        if not isinstance(controller, dict) or "name" not in controller:
+            raise ConfigError(f"{controller_file}: expected a mapping with 'name' and 'gains'")
+        plugin = controller.get("plugin")
+        if isinstance(plugin, str) and plugin.endswith(".py"):  # relative to the file itself
+            controller["plugin"] = str((Path(controller_file).parent / plugin).resolve())
     if actuators is not None:
-        scenario = scenario_for(target, actuators, **selection)
+        scenario = scenario_for(target, actuators, controller=controller, **selection)
     elif target is None or target.endswith((".yaml", ".yml")):
         path = canonical_scenario_path() if target is None else target
         scenario = apply_joint_selection(load_scenario(path), selection)
+        if controller is not None:
+            scenario = scenario.with_updates(controller=controller)
     else:
         raise ConfigError(f"{command} {target}: give the actuator YAML too (ROBOT ACTUATORS)")
-    if controller_file:
-        data = read_yaml(controller_file, "file")
-        if not isinstance(data, dict) or "name" not in data:
-            raise ConfigError(f"{controller_file}: expected a mapping with 'name' and 'gains'")
-        scenario = scenario.with_updates(controller=data)
     return scenario
 
 

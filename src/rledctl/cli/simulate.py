@@ -244,9 +244,14 @@ def _print_metrics(name: str, result, out: Path, figures) -> None:
                 fmt(m["max_abs_I"][j]),
             ]
         )
+    wall = m.get("wall_time_s")
+    timing = "wall —" if wall is None else f"wall {wall:.3g} s"
+    build = result.info.get("build_time_s")
+    if build is not None:
+        timing += f" (+ {build:.3g} s to build or load the compiled loop)"
     print(
         f"{name}: {result.info.get('backend')} backend, Ts = {result.info.get('Ts'):g} s, "
-        f"t_end = {m['t_end']:g} s, wall {m['wall_time_s']:.1f} s, status {status}"
+        f"t_end = {m['t_end']:g} s, {timing}, status {status}"
     )
     print_table(
         [
@@ -259,5 +264,12 @@ def _print_metrics(name: str, result, out: Path, figures) -> None:
         ],
         rows,
     )
-    print(f"α̂ in Π: {m['alpha_in_Pi']}; δ̂ non-decreasing: {m['delta_hat_nondecreasing']}")
+    adaptive = []  # only what the law has: a law without α̂ or δ̂ prints neither
+    if result.alpha_hat.shape[1]:
+        inside = m["alpha_in_Pi"]
+        adaptive.append(f"α̂ in Π: {'n/a (the law declares no Π)' if inside is None else inside}")
+    if result.delta_hat.shape[1]:
+        adaptive.append(f"δ̂ non-decreasing: {m['delta_hat_nondecreasing']}")
+    if adaptive:
+        print("; ".join(adaptive))
     print(f"results in {out}/ ({len(figures)} figures)")

@@ -22,7 +22,12 @@ from rledctl.control.hybrid import (
     hybrid_fixed,
     projection_set,
 )
-from rledctl.control.law import INPUTS, Law, LawState, LawStepper, regressor_functions
+from rledctl.control.law import INPUTS, Law, LawState, LawStepper
+from rledctl.control.model_functions import (
+    ModelFunctions,
+    nominal_model_functions,
+    regressor_functions,
+)
 from rledctl.control.projection import box_project, project
 from rledctl.control.registry import (
     LawContext,
@@ -49,6 +54,7 @@ __all__ = [
     "LawState",
     "LawStepper",
     "ModelFunction",
+    "ModelFunctions",
     "Su1995",
     "available_laws",
     "box_project",
@@ -56,6 +62,7 @@ __all__ = [
     "build_law",
     "hybrid_fixed",
     "load_plugin",
+    "nominal_model_functions",
     "project",
     "projection_set",
     "regressor_functions",

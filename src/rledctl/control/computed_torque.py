@@ -13,42 +13,15 @@ from __future__ import annotations
 from collections.abc import Mapping
 from typing import Any
 
-import casadi as ca
 import numpy as np
-import pinocchio as pin
 from numpy.typing import ArrayLike
 
 from rledctl.control.law import Law
+from rledctl.control.model_functions import rnea_function
 from rledctl.errors import ConfigError
-from rledctl.ops import ModelFunction, Ops
+from rledctl.ops import Ops
 
-__all__ = ["ComputedTorque", "rnea_function"]
-
-
-def rnea_function(robot, model: pin.Model) -> ModelFunction:
-    """τ = RNEA(q, q̇, q̈) [N·m] of ``model`` (armature included) on both backends.
-
-    q is one coordinate per joint (``robot.to_pin_q`` maps it for Pinocchio); the symbolic
-    form is :func:`~rledctl.symbolic.rnea.build_symbolic_rnea` with the model's inertias
-    as constants.
-    """
-    data = model.createData()
-
-    def numeric(q, v, a):
-        return pin.rnea(model, data, robot.to_pin_q(q), np.asarray(v, float), np.asarray(a, float))
-
-    def symbolic() -> ca.Function:
-        from rledctl.symbolic.dynamics import snapped_model
-        from rledctl.symbolic.regressor import full_parameters
-        from rledctl.symbolic.rnea import build_symbolic_rnea
-
-        sym = build_symbolic_rnea(snapped_model(model))
-        theta = full_parameters(model, np.asarray(model.armature, float))
-        rnea = ca.Function("rledctl_rnea", [sym.q, sym.v, sym.a, sym.theta], [sym.tau])
-        q, v, a = (ca.SX.sym(k, robot.n) for k in ("q", "v", "a"))
-        return ca.Function("rledctl_rnea_true", [q, v, a], [rnea(q, v, a, ca.DM(theta))])
-
-    return ModelFunction("rnea", numeric, symbolic)
+__all__ = ["ComputedTorque"]
 
 
 class ComputedTorque(Law):
@@ -99,6 +72,16 @@ class ComputedTorque(Law):
         return {}
 
     def parameters(self) -> dict[str, np.ndarray]:
+        """The gains and the true motor values.
+
+        Kp: position gain per joint [1/s^2]
+        Kd: velocity gain per joint [1/s]
+        KN: torque constant per joint [N m/A]
+        R: armature resistance per joint [Ohm]
+        Ke: back-EMF constant per joint [V s/rad]
+        L_wc: L * omega_c per joint: the current loop's gain [Ohm]
+        u_max: voltage limit per joint, |u| <= u_max [V]
+        """
         a = self.actuators
         out = {
             "Kp": self.Kp,

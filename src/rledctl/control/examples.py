@@ -21,7 +21,7 @@ from typing import Any
 
 import numpy as np
 
-from rledctl.control.law import Law, regressor_functions
+from rledctl.control.law import Law
 from rledctl.control.registry import LawContext, register_law
 
 __all__ = ["PDCurrent", "register_pd_current"]
@@ -40,19 +40,30 @@ class PDCurrent(Law):
     inputs = ("q", "I")
 
     def __init__(self, ctx: LawContext, Kp=400.0, Kd=40.0, current_bandwidth=None):
-        super().__init__(ctx.regressor.n, ctx.Ts)
+        super().__init__(ctx.robot.n, ctx.Ts)
         self.trajectory = ctx.trajectory
-        act = ctx.actuators.nominal()  # what the controller believes
-        self.alpha = np.asarray(ctx.regressor.alpha_ak(ctx.robot, act), float)  # eq. (5)
-        self.R0, self.Ke0, self.L0 = (np.asarray(getattr(act, k), float) for k in ("R", "Ke", "L"))
+        act = ctx.nominal  # what the controller believes: L0, R0, Ke0, KN0, J0
+        self.alpha = ctx.alpha_ak  # eq. (5) of the nominal model
+        self.R0, self.Ke0, self.L0 = act.R, act.Ke, act.L
         self.Kp, self.Kd = float(Kp), float(Kd)
         self.wc = 0.2 / ctx.Ts if current_bandwidth is None else float(current_bandwidth)
-        self.functions = regressor_functions(ctx.regressor)
+        self.functions = {"phi_a": ctx.phi_a}
 
     def initial_state(self) -> dict[str, np.ndarray]:
+        """q_prev: the last measured q [rad], for the backward difference."""
         return {"q_prev": np.zeros(self.n)}
 
     def parameters(self) -> dict[str, np.ndarray]:
+        """The gains and the nominal model's numbers.
+
+        Kp: position gain [1/s^2]
+        Kd: velocity gain [1/s]
+        alpha: alpha_ak of eq. (5), nominal: I_d = Phi_a(q, qd_dot, a) alpha [A]
+        R0: nominal armature resistance per joint [Ohm]
+        Ke0: nominal back-EMF constant per joint [V s/rad]
+        L_wc: L0 * omega_c per joint: the current loop's gain [Ohm]
+        inv_Ts: 1/Ts [1/s] (of the backward difference)
+        """
         return {
             "Kp": np.array([self.Kp]),
             "Kd": np.array([self.Kd]),

@@ -36,7 +36,8 @@ from typing import Any
 import numpy as np
 
 from rledctl.control.gains import HybridGains, with_adaptation_off
-from rledctl.control.law import Law, regressor_functions
+from rledctl.control.law import Law
+from rledctl.control.model_functions import regressor_functions
 from rledctl.errors import ConfigError
 from rledctl.ops import Ops
 
@@ -89,7 +90,27 @@ class EmbeddedCurrentLaw(Law):
         }
 
     def parameters(self) -> dict[str, np.ndarray]:
-        """The numbers of eqs. (6)–(20) at Ts (all gains enter only through these)."""
+        """The numbers of eqs. (6)–(20) at Ts (all gains enter only through these).
+
+        e_aTs: exp(-2 gamma Ts): the w_bar filter of eq. (8) over one sample
+        c_hold: eq. (8) exact over Ts: weight of q_tilde_{k-1}
+        c_ramp: eq. (8) exact over Ts: weight of the increment of q_tilde
+        gamma_sq: gamma^2 of eq. (7)
+        w_bar0: w_bar(0) = w_bar0 * q_tilde(0) (-gamma^2: w(0) = 0; 0: w_bar(0) = 0)
+        Ts_over_gamma: Ts / gamma (the integral of z over a sample, eq. (10))
+        kappa: kappa of eqs. (6), (10)
+        sigma: sigma, the adaptation gain of eq. (9) (0: no adaptation)
+        theta_min: lower bounds of Pi, eq. (11), one per alpha_hat entry
+        theta_max: upper bounds of Pi, eq. (11), one per alpha_hat entry
+        minus_g2_Gamma: -gamma^2 Gamma per joint, eq. (13) [A/rad]
+        g2_Gamma_g2_kappa: gamma^2 Gamma (gamma^2 + kappa) per joint, eq. (6)
+        L0: nominal armature inductance per joint [H], eq. (17)
+        R0: nominal armature resistance per joint [Ohm], eq. (17)
+        Ke0: nominal back-EMF constant per joint [V s/rad], eq. (17)
+        eta_Ts: eta * Ts: the delta_hat adaptation of eqs. (18)-(20) per sample
+        inv_eps: 1/epsilon of the boundary layer sat(I_tilde/epsilon) [1/A]
+        u_max: voltage limit per joint, |u| <= u_max [V]
+        """
         g, Ts, gains = self.gains.gamma, self.Ts, self.gains
         a, b = 2.0 * g, -2.0 * g**3  # (8): dw̄/dt = −a w̄ + b q̃, exact over Ts (q̃ linear)
         g2_Gamma = g * g * self.Gamma
@@ -224,6 +245,10 @@ class HybridAdaptiveRobust(EmbeddedCurrentLaw):
         super().__init__(regressor, actuators, gains, trajectory, Ts, nominal_robot)
 
     def parameters(self) -> dict[str, np.ndarray]:
+        """The embedded-current law's numbers, and:
+
+        two_g3_Gamma: 2 gamma^3 Gamma per joint, eq. (15)
+        """
         out = super().parameters()
         out["two_g3_Gamma"] = 2.0 * self.gains.gamma**3 * self.Gamma  # 2γ³Γ of (15)
         return out

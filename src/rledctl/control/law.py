@@ -33,7 +33,8 @@ protocol directly and run on the python backend only.
 
 from __future__ import annotations
 
-import weakref
+import inspect
+import re
 from abc import ABC, abstractmethod
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
@@ -42,7 +43,7 @@ from typing import Any
 import numpy as np
 
 from rledctl.errors import ConfigError
-from rledctl.ops import NUMPY, ModelFunction, Ops
+from rledctl.ops import NUMPY, Ops
 
 __all__ = [
     "INPUTS",
@@ -52,7 +53,7 @@ __all__ = [
     "LawStepper",
     "Inputs",
     "check_layout",
-    "regressor_functions",
+    "docstring_fields",
 ]
 
 #: What the loop can measure, in this order: q [rad], I [A], q̇ [rad/s] (the plant's own).
@@ -161,6 +162,34 @@ class Law(ABC):
     @abstractmethod
     def parameters(self) -> dict[str, np.ndarray]:
         """The numeric parameters in order (vectors): inputs of the generated code."""
+
+    def parameter_docs(self) -> dict[str, str]:
+        """What each parameter means: name → one line (its unit in brackets), printed beside
+        the field in the C export's header and README.
+
+        The default reads the docstrings of :meth:`parameters` (the subclass's first, then
+        those it overrides): every line ``name: meaning`` whose name is a parameter (a
+        leading ``-`` and backquotes allowed; more deeply indented lines continue it)::
+
+            def parameters(self):
+                \"\"\"The law's numbers.
+
+                Kp: position gain per joint [1/s²]
+                Kd: velocity gain per joint [1/s]
+                \"\"\"
+
+        A parameter with no line is "undocumented" in the export. Override this method to
+        compute the texts instead.
+        """
+        names = set(self.parameters())
+        docs: dict[str, str] = {}
+        for cls in type(self).__mro__:
+            method = cls.__dict__.get("parameters")
+            doc = getattr(method, "__doc__", None)
+            for name, text in docstring_fields(doc).items():
+                if name in names:
+                    docs.setdefault(name, text)
+        return docs
 
     @abstractmethod
     def update(
@@ -273,6 +302,27 @@ class LawStepper:
         return s.u
 
 
+_FIELD = re.compile(r"^(\s*)(?:[-*]\s+)?`{0,2}([A-Za-z_]\w*)`{0,2}\s*:\s+(\S.*)$")
+
+
+def docstring_fields(doc: str | None) -> dict[str, str]:
+    """The ``name: meaning`` lines of a docstring (see :meth:`Law.parameter_docs`): name →
+    meaning, with more deeply indented lines after one joined to it."""
+    out: dict[str, str] = {}
+    current, indent = None, 0
+    for line in inspect.cleandoc(doc or "").splitlines():
+        m = _FIELD.match(line)
+        depth = len(line) - len(line.lstrip())
+        if m is not None and (current is None or depth <= indent):
+            current, indent = m.group(2), len(m.group(1))
+            out.setdefault(current, m.group(3).strip())
+        elif current is not None and line.strip() and depth > indent:
+            out[current] = f"{out[current]} {line.strip()}"
+        else:
+            current = None
+    return out
+
+
 def check_layout(law: Law, x_next: Mapping[str, Any], x0: Mapping[str, Any]) -> None:
     """ConfigError unless ``update`` returned exactly the fields of ``initial_state``."""
     if list(x_next) != list(x0):
@@ -285,20 +335,3 @@ def check_layout(law: Law, x_next: Mapping[str, Any], x0: Mapping[str, Any]) -> 
         got = int(v.numel()) if hasattr(v, "numel") else int(np.size(v))
         if got != size:
             raise ConfigError(f"law '{law.name}': state field '{k}' has {got} values, not {size}")
-
-
-_REGRESSOR_FUNCTIONS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
-
-
-def regressor_functions(regressor) -> dict[str, ModelFunction]:
-    """Φa(q, q̇d, q̈d) of eq. (4) and Φ̇a(q, q̇, q̇d, q̈d, qd⁽³⁾) as :class:`ModelFunction`
-    (one pair per regressor, so every law of one arm shares them, and their hashes)."""
-    funcs = _REGRESSOR_FUNCTIONS.get(regressor)
-    if funcs is None:
-        funcs = _REGRESSOR_FUNCTIONS[regressor] = {
-            "phi_a": ModelFunction("phi_a", regressor.phi_a, regressor.functions["phi_a"]),
-            "phi_a_dot": ModelFunction(
-                "phi_a_dot", regressor.phi_a_dot, regressor.functions["phi_a_dot"]
-            ),
-        }
-    return funcs

@@ -20,19 +20,25 @@ from __future__ import annotations
 
 import hashlib
 import importlib
+import importlib.machinery
 import importlib.util
 import sys
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, replace
+from functools import cached_property
 from pathlib import Path
 from typing import Any
+
+import numpy as np
 
 from rledctl.control.computed_torque import ComputedTorque
 from rledctl.control.gains import HybridGains
 from rledctl.control.hybrid import HybridAdaptiveRobust, hybrid_fixed
 from rledctl.control.law import Law
+from rledctl.control.model_functions import ModelFunctions, nominal_model_functions
 from rledctl.control.su1995 import Su1995
 from rledctl.errors import ConfigError
+from rledctl.ops import ModelFunction
 
 __all__ = [
     "LawContext",
@@ -47,16 +53,25 @@ __all__ = [
 
 @dataclass(frozen=True, eq=False)
 class LawContext:
-    """What a law factory may use.
+    """What a law factory may use: the nominal model the law is designed on (and, for the
+    full-knowledge baselines only, the true plant).
 
     Attributes:
         robot: the nominal :class:`~rledctl.model.robot.RobotModel`.
         regressor: its :class:`~rledctl.symbolic.regressor.AugmentedRegressor`.
         actuators: the :class:`~rledctl.model.actuators.ActuatorSet` (true and nominal values;
-            a law that does not know the truth uses only the nominal ones).
-        trajectory: the desired q_d(t) (for ``reset``/``step``; the simulator passes r).
+            a law that does not know the truth uses only :attr:`nominal`).
+        trajectory: the desired q_d(t) (for a :class:`~rledctl.control.law.LawStepper`; the
+            simulator passes r).
         Ts: sample period [s].
         plant: the true :class:`~rledctl.sim.plant.RLEDPlant` or None (full-knowledge laws).
+
+    The nominal model's quantities, each a :class:`~rledctl.ops.ModelFunction` a law calls
+    as ``ops.call(ctx.gravity, q)`` on both backends and in the C export
+    (:mod:`rledctl.control.model_functions`): :attr:`rnea`, :attr:`gravity`,
+    :attr:`inertia`, :attr:`phi_a`, :attr:`phi_a_dot` (all in :meth:`model_functions`);
+    and the numbers :attr:`nominal` (the actuators' nominal constants), :attr:`alpha_a`
+    and :attr:`alpha_ak` (eqs. (4)–(5) of the nominal model).
     """
 
     robot: Any
@@ -65,6 +80,58 @@ class LawContext:
     trajectory: Any
     Ts: float
     plant: Any = None
+
+    @cached_property
+    def nominal(self):
+        """The actuators as the controller believes them (``actuators.nominal()``): ``.L``
+        [H], ``.R`` [Ω], ``.Ke`` [V·s/rad], ``.KN`` [N·m/A], ``.J`` [kg·m²] are the nominal
+        L0, R0, Ke0, KN0, J0 (n,); ``.voltage_limit`` [V] (n,), ``np.inf`` where none."""
+        return self.actuators.nominal()
+
+    @cached_property
+    def _functions(self) -> ModelFunctions:
+        return nominal_model_functions(self.robot, self.regressor, self.actuators)
+
+    def model_functions(self) -> dict[str, ModelFunction]:
+        """``{"rnea", "gravity", "inertia", "phi_a", "phi_a_dot"}`` → the nominal model's
+        :class:`~rledctl.ops.ModelFunction` (the attributes below)."""
+        return self._functions.as_dict()
+
+    @property
+    def rnea(self) -> ModelFunction:
+        """τ = RNEA(q, q̇, q̈) = (D(q) + J0) q̈ + B(q, q̇) q̇ + G(q) [N·m], nominal (eq. (1))."""
+        return self._functions.rnea
+
+    @property
+    def gravity(self) -> ModelFunction:
+        """G(q) [N·m] (n,) of the nominal model."""
+        return self._functions.gravity
+
+    @property
+    def inertia(self) -> ModelFunction:
+        """M(q) = D(q) + diag(J0) [kg·m²] (n, n) of the nominal model."""
+        return self._functions.inertia
+
+    @property
+    def phi_a(self) -> ModelFunction:
+        """Φa(q, q̇d, q̈d) of eq. (4) (n, Σm_i): Φa·α_a = rnea(q, q̇d, q̈d)."""
+        return self._functions.phi_a
+
+    @property
+    def phi_a_dot(self) -> ModelFunction:
+        """Φ̇a(q, q̇, q̇d, q̈d, qd⁽³⁾) (n, Σm_i) (it needs q̇: for laws that declare it)."""
+        return self._functions.phi_a_dot
+
+    @cached_property
+    def alpha_a(self) -> np.ndarray:
+        """α_a of eq. (4) for the nominal model (Σm_i,): Φa(q, v, a)·α_a = rnea(q, v, a)."""
+        return np.asarray(self.regressor.alpha_a(self.robot, self.nominal), float)
+
+    @cached_property
+    def alpha_ak(self) -> np.ndarray:
+        """α_ak = K_Na⁻¹ α_a of eq. (5), nominal (Σm_i,): Φa·α_ak is the current [A] whose
+        torque K_N0·I is the nominal rnea."""
+        return np.asarray(self.regressor.alpha_ak(self.robot, self.nominal), float)
 
 
 LawFactory = Callable[[dict[str, Any], LawContext], Law]
@@ -174,8 +241,11 @@ _PLUGINS: dict[str, Any] = {}
 def load_plugin(spec: str, base_dir: str | Path | None = None):
     """Import the Python file or module ``spec`` (once), so the laws it registers exist.
 
-    A path ending in ``.py`` is relative to ``base_dir`` (a scenario's directory); anything
-    else is a module name on ``sys.path``.
+    A path ending in ``.py`` is relative to ``base_dir`` (the directory of the scenario or
+    controller file that names it; default the working directory). The file is imported as
+    a module of a package made of its own folder, so it imports the modules beside it
+    relatively (``from .helpers import gravity_pd``), and two plugin folders never share a
+    sibling's module by name. Anything else is a module name on ``sys.path``.
 
     Raises:
         ConfigError: the file or module is missing or fails to import (one line).
@@ -190,7 +260,8 @@ def load_plugin(spec: str, base_dir: str | Path | None = None):
             return _PLUGINS[key]
         if not path.is_file():
             raise ConfigError(f"controller plugin {path}: file not found")
-        mod_name = "rledctl_plugin_" + hashlib.sha1(key.encode()).hexdigest()[:12]
+        package = _folder_package(path.parent)
+        mod_name = f"{package}.{path.stem}"
         module_spec = importlib.util.spec_from_file_location(mod_name, path)
         module = importlib.util.module_from_spec(module_spec)
         sys.modules[mod_name] = module
@@ -198,7 +269,17 @@ def load_plugin(spec: str, base_dir: str | Path | None = None):
             module_spec.loader.exec_module(module)
         except Exception as exc:  # a user's file: its error is the message
             del sys.modules[mod_name]
-            raise ConfigError(f"controller plugin {path}: {type(exc).__name__}: {exc}") from None
+            hint = ""
+            missing = getattr(exc, "name", None)
+            if isinstance(exc, ModuleNotFoundError) and missing:
+                if (path.parent / f"{missing}.py").is_file():
+                    hint = (
+                        f" (a plugin imports the modules beside it relatively: "
+                        f"from .{missing} import ...)"
+                    )
+            raise ConfigError(
+                f"controller plugin {path}: {type(exc).__name__}: {exc}{hint}"
+            ) from None
         _PLUGINS[key] = module
         return module
     if spec in _PLUGINS:
@@ -209,3 +290,28 @@ def load_plugin(spec: str, base_dir: str | Path | None = None):
         raise ConfigError(f"controller plugin '{spec}': {exc}") from None
     _PLUGINS[spec] = module
     return module
+
+
+def _folder_package(folder: Path) -> str:
+    """The name of the package made of a plugin's folder (created once): its modules are
+    the folder's files, its ``__init__.py`` (if any) runs first."""
+    name = "rledctl_plugin_" + hashlib.sha1(str(folder).encode()).hexdigest()[:12]
+    if name in sys.modules:
+        return name
+    init = folder / "__init__.py"
+    if init.is_file():
+        spec = importlib.util.spec_from_file_location(
+            name, init, submodule_search_locations=[str(folder)]
+        )
+    else:
+        spec = importlib.machinery.ModuleSpec(name, None, is_package=True)
+        spec.submodule_search_locations = [str(folder)]
+    package = importlib.util.module_from_spec(spec)
+    sys.modules[name] = package
+    if spec.loader is not None:
+        try:
+            spec.loader.exec_module(package)
+        except Exception as exc:
+            del sys.modules[name]
+            raise ConfigError(f"controller plugin {init}: {type(exc).__name__}: {exc}") from None
+    return name

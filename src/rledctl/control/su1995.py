@@ -63,6 +63,13 @@ class Su1995(EmbeddedCurrentLaw):
         return {**super().initial_state(), "q_prev": np.zeros(self.n)}
 
     def parameters(self) -> dict[str, np.ndarray]:
+        """The embedded-current law's numbers, and:
+
+        two_gamma: 2 gamma (w_dot = -2 gamma w + gamma^2 q_tilde_dot)
+        gamma: gamma of eq. (10)
+        g2_Gamma: gamma^2 Gamma per joint [A/rad]
+        Ts: the sample period Ts [s] (of the backward difference)
+        """
         out = super().parameters()
         g = self.gains.gamma
         out.update(

@@ -17,6 +17,7 @@ post-processed (:func:`casadi_source`).
 from __future__ import annotations
 
 import re
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -29,7 +30,7 @@ __all__ = [
     "ERRORS",
     "GAIN_DOC",
     "INPUT_DOC",
-    "PARAM_DOC",
+    "error_codes",
     "Description",
     "StateOffsets",
     "inputs_in_c_order",
@@ -59,6 +60,15 @@ ERRORS = (
 )
 
 
+def error_codes(tl: TracedLaw) -> tuple[tuple[str, int, str], ...]:
+    """:data:`ERRORS` as they apply to ``tl``: ``ERR_VALUE`` (raised only by the gains map
+    of the redesign and su1995) is said to be unused by a law without one."""
+    if tl.gains is not None:
+        return ERRORS
+    unused = "not returned by this controller (it has no gains map)"
+    return tuple((s, v, unused if s == "ERR_VALUE" else m) for s, v, m in ERRORS)
+
+
 #: The measurements in C argument order: (name, unit, meaning).
 INPUT_DOC = {
     "q": ("rad (m for prismatic joints)", "measured joint positions q_k"),
@@ -68,40 +78,6 @@ INPUT_DOC = {
 
 
 _INPUT_ORDER = ("q", "I", "q_dot")
-
-
-#: What the parameters of the built-in laws mean (README and header comments).
-PARAM_DOC = {
-    "e_aTs": "exp(-2 gamma Ts): the w_bar filter of eq. (8) over one sample",
-    "c_hold": "eq. (8) exact over Ts: weight of q_tilde_{k-1}",
-    "c_ramp": "eq. (8) exact over Ts: weight of the increment of q_tilde",
-    "gamma_sq": "gamma^2 of eq. (7)",
-    "w_bar0": "w_bar(0) = w_bar0 * q_tilde(0) (-gamma^2: w(0) = 0; 0: w_bar(0) = 0)",
-    "Ts_over_gamma": "Ts / gamma (the integral of z over a sample, eq. (10))",
-    "kappa": "kappa of eqs. (6), (10)",
-    "sigma": "sigma, the adaptation gain of eq. (9) (0: no adaptation)",
-    "theta_min": "lower bounds of Pi, eq. (11), one per alpha_hat entry",
-    "theta_max": "upper bounds of Pi, eq. (11), one per alpha_hat entry",
-    "minus_g2_Gamma": "-gamma^2 Gamma per joint, eq. (13) [A/rad]",
-    "g2_Gamma_g2_kappa": "gamma^2 Gamma (gamma^2 + kappa) per joint, eq. (6)",
-    "L0": "nominal armature inductance per joint [H], eq. (17)",
-    "R0": "nominal armature resistance per joint [Ohm], eq. (17)",
-    "Ke0": "nominal back-EMF constant per joint [V s/rad], eq. (17)",
-    "eta_Ts": "eta * Ts: the delta_hat adaptation of eqs. (18)-(20) per sample",
-    "inv_eps": "1/epsilon of the boundary layer sat(I_tilde/epsilon) [1/A]",
-    "u_max": "voltage limit per joint, |u| <= u_max [V]",
-    "two_g3_Gamma": "2 gamma^3 Gamma per joint, eq. (15)",
-    "two_gamma": "2 gamma",
-    "gamma": "gamma",
-    "g2_Gamma": "gamma^2 Gamma per joint",
-    "Ts": "the sample period Ts [s] (of the backward difference)",
-    "Kp": "position gain per joint [1/s^2]",
-    "Kd": "velocity gain per joint [1/s]",
-    "KN": "torque constant per joint [N m/A]",
-    "R": "armature resistance per joint [Ohm]",
-    "Ke": "back-EMF constant per joint [V s/rad]",
-    "L_wc": "L * omega_c per joint: the current loop's gain [Ohm]",
-}
 
 
 #: What the raw gains of the gains map mean.
@@ -188,13 +164,13 @@ def _defines(rows) -> str:
     )
 
 
-def _struct(fields: tuple[Field, ...], doc: dict[str, str], indent: str = "  ") -> str:
+def _struct(fields: tuple[Field, ...], doc: Callable[[str], str | None], indent: str = "  ") -> str:
     rows = []
     for f in fields:
         if f.size == 0:
             continue
         decl = f"double {f.name};" if f.size == 1 else f"double {f.name}[{f.size}];"
-        meaning = doc.get(f.name, "law parameter")
+        meaning = doc(f.name) or ""
         rows.append(f"{indent}{decl:<34} /* {_c_comment(meaning)} */")
     if not rows:
         rows.append(f"{indent}double unused_;                    /* the law has none */")
@@ -214,7 +190,7 @@ def controller_h(tl: TracedLaw, desc: Description, layout: StateOffsets) -> str:
     has_ref = tl.ref_fn is not None
     gains = tl.gains
     errors = _defines(
-        [(f"{M}_{suffix}", f"({value})", meaning) for suffix, value, meaning in ERRORS]
+        [(f"{M}_{suffix}", f"({value})", meaning) for suffix, value, meaning in error_codes(tl)]
     )
     sizes = _defines(
         [
@@ -269,7 +245,7 @@ typedef struct {P}_state {{
 /* The law's parameters (the scenario's values: {P}_default_params); change them at run
  * time with {P}_get_params / {P}_set_params between two samples. */
 typedef struct {P}_params {{
-{_struct(tl.params, PARAM_DOC)}
+{_struct(tl.params, tl.param_doc)}
 }} {P}_params;
 """
     ]
@@ -279,7 +255,7 @@ typedef struct {P}_params {{
 #define {M}_N_GAINS {gains.size}
 /* The raw gains the parameters derive from (the scenario's values: {P}_default_gains). */
 typedef struct {P}_gains {{
-{_struct(gains.fields, GAIN_DOC)}
+{_struct(gains.fields, GAIN_DOC.get)}
 }} {P}_gains;
 """
         )
@@ -410,7 +386,7 @@ def controller_c(tl: TracedLaw, desc: Description, layout: StateOffsets) -> str:
     defaults = f"static const double p0_[{max(tl.np_, 1)}] = {_array(tl.p0)};"
     x0 = f"static const double x0_[{max(tl.nx, 1)}] = {_array(tl.x0)};"
     errors = "\n".join(
-        f'    case {M}_{suffix}: return "{meaning}";' for suffix, _value, meaning in ERRORS
+        f'    case {M}_{suffix}: return "{meaning}";' for suffix, _value, meaning in error_codes(tl)
     )
     parts = [
         f"""/* {P}_controller.c: the C API of the '{desc.law}' controller (see {P}_controller.h).

@@ -28,7 +28,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import casadi as ca
@@ -272,6 +272,8 @@ class TracedLaw:
         law_fn: ``<name>_law`` (module docstring).
         ref_fn: ``<name>_ref`` or None; ref_note: why there is none.
         gains: the :class:`GainMap` or None; gains_note: why there is none.
+        param_docs: parameter name → its meaning, from the law (:meth:`Law.parameter_docs`).
+        summary: the first line of the law class's own docstring ("" if it has none).
     """
 
     law: Law
@@ -287,6 +289,17 @@ class TracedLaw:
     ref_note: str
     gains: GainMap | None
     gains_note: str
+    param_docs: dict[str, str] = field(default_factory=dict)
+    summary: str = ""
+
+    def param_doc(self, name: str) -> str:
+        """The meaning of parameter ``name`` (the law's own text, or "undocumented")."""
+        text = self.param_docs.get(name)
+        return text or f"undocumented (document it in {self.law_class}.parameters)"
+
+    @property
+    def law_class(self) -> str:
+        return type(self.law).__name__
 
     @property
     def nx(self) -> int:
@@ -392,4 +405,13 @@ def trace_law(law: Any, trajectory: Any, name: str) -> TracedLaw:
         ref_note=ref_note,
         gains=gains,
         gains_note=gains_note,
+        param_docs={k: str(v) for k, v in law.parameter_docs().items()},
+        summary=_summary(law),
     )
+
+
+def _summary(law: Law) -> str:
+    """The first line of the law class's own docstring (not one inherited from Law)."""
+    doc = type(law).__dict__.get("__doc__") or ""
+    lines = [line.strip() for line in doc.strip().splitlines()]
+    return lines[0] if lines and lines[0] else ""

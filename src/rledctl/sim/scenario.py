@@ -219,11 +219,12 @@ def scenario_for(
 ) -> Scenario:
     """A scenario for any arm from its robot source and actuator file (``rledctl simulate R A``).
 
-    Defaults: the redesign with ``gains: auto`` (docs/gain_design.md); a sinusoid of 0.2 rad
+    Defaults: the redesign with ``gains: auto`` (docs/gain_design.md; also for a controller
+    of the hybrid family given without gains); a sinusoid of 0.2 rad
     (kept inside the joint limits) about the robot's reference posture at 0.2–0.35 Hz;
-    q(0) = q_d(0) + 0.02 rad; Ts = 1e-4 s for 5 s. Each section given replaces the default
-    one. ``actuated_joints``, ``locked``, ``balance_inertia``, ``xacro_args`` and
-    ``package_paths`` are those of :func:`~rledctl.model.robot.load_robot` (relative package
+    q(0) = q_d(0) + 0.02 rad; Ts = 1e-4 s for 5 s; the name ``<robot>_<controller>``. Each
+    section given replaces the default one. ``actuated_joints``, ``locked``,
+    ``balance_inertia``, ``xacro_args`` and ``package_paths`` are those of :func:`~rledctl.model.robot.load_robot` (relative package
     paths: to the current directory).
     """
     act_path = Path(actuators).resolve()
@@ -243,13 +244,16 @@ def scenario_for(
     rob = load_scenario_robot(robot_spec, Path.cwd())
     if trajectory is None or isinstance(trajectory, str):
         trajectory = named_trajectory(trajectory or "sinusoid", rob)
+    controller = {"name": "hybrid", **(controller or {})}
+    if "gains" not in controller and controller["name"] in ("hybrid", "hybrid_fixed", "su1995"):
+        controller["gains"] = "auto"
     data = {
-        "name": name or f"{rob.name}_hybrid",
+        "name": name or f"{rob.name}_{controller['name']}",
         "robot": robot_spec.model_dump(exclude_none=True, exclude_defaults=True),
         "actuators": str(act_path),
         "trajectory": trajectory,
         "initial": {"q_offset": 0.02},
-        "controller": controller or {"name": "hybrid", "gains": "auto"},
+        "controller": controller,
         "simulation": {"Ts": 1e-4, "duration": 5.0, "log_every": 10, **(simulation or {})},
     }
     return Scenario(validate_spec(data, "<scenario>"), None)

@@ -101,6 +101,7 @@ __all__ = [
     "PEAK_I",
     "PEAK_U",
     "RMS",
+    "TIMING_COLUMNS",
     "SweepTable",
     "format_best",
     "format_robustness",
@@ -852,7 +853,10 @@ class SweepTable:
     ``cause``, ``t_end`` [s], ``rms_last_quarter_max`` / ``rms_first_second_max`` [rad]
     (max over joints), ``convergence_ratio`` (their ratio), every metric of
     :attr:`SimResult.metrics` flattened per joint (``rms_q_tilde_last_quarter_0``, ...),
-    ``wall_time_s`` (the task's, build included). ``ran``: runs executed by this call;
+    ``wall_time_s`` (the point's run, build included: its Dask task's wall time), or, for a
+    point run in an ensemble task (:func:`plan_tasks`), ``ensemble_wall_time_s`` (that whole
+    task's) and ``ensemble_points`` (the points it ran) instead — a point of an ensemble has
+    no time of its own (:data:`TIMING_COLUMNS`). ``ran``: runs executed by this call;
     ``reused``: points whose run was already in runs.jsonl; ``rerun``: reason → number of
     points run again because an input file (or rledctl's version) changed since their
     stored run.
@@ -1191,7 +1195,10 @@ def _run_point(sweep: Sweep, point: dict[str, Any], key: str) -> dict[str, Any]:
 def _run_points(sweep: Sweep, items: list[tuple[str, dict[str, Any]]]) -> list[dict[str, Any]]:
     """One Dask task of several points: those of one loop structure run as ensembles
     (:func:`rledctl.sim.ensemble.simulate_many`), any other alone; one row per point, as
-    :func:`_run_point` would write it (its ``wall_time_s`` the task's share). Never raises."""
+    :func:`_run_point` would write it, except its time: a point of an ensemble task has no
+    wall time of its own (``wall_time_s`` empty), its row gives the task's
+    (``ensemble_wall_time_s``: building, compiling and running all ``ensemble_points`` of
+    them). Never raises."""
     from rledctl.sim.ensemble import simulate_many
 
     t0 = time.perf_counter()
@@ -1219,9 +1226,9 @@ def _run_points(sweep: Sweep, items: list[tuple[str, dict[str, Any]]]) -> list[d
             rows[i].update(status="error", cause=one_line(f"{type(result).__name__}: {result}"))
         else:
             rows[i].update(_result_columns(result))
-    wall = (time.perf_counter() - t0) / max(1, len(items))
+    wall = time.perf_counter() - t0
     for row in rows:
-        row["wall_time_s"] = wall
+        row.update(wall_time_s=None, ensemble_wall_time_s=wall, ensemble_points=len(items))
     return [json.loads(json.dumps(row, default=_json_default)) for row in rows]
 
 
@@ -1319,10 +1326,16 @@ def _scenarios(sweep: Sweep, todo: dict) -> dict[str, Any]:
     return out
 
 
+#: The columns that say how a point was run, not what it computed: its own wall time [s], or
+#: the wall time [s] of the ensemble task it ran in and that task's number of points.
+TIMING_COLUMNS = ("wall_time_s", "ensemble_wall_time_s", "ensemble_points")
+
+
 def _columns(rows: list[dict], axes: list[str]) -> list[str]:
     first = ["key", *axes, "controller", "status", "cause"]
-    rest = dict.fromkeys(c for r in rows for c in r if c not in first and c != "wall_time_s")
-    return [*first, *rest, "wall_time_s"]
+    rest = dict.fromkeys(c for r in rows for c in r if c not in first and c not in TIMING_COLUMNS)
+    timing = [c for c in TIMING_COLUMNS if c == "wall_time_s" or any(c in r for r in rows)]
+    return [*first, *rest, *timing]
 
 
 def _max(values: list) -> float | None:
