@@ -230,5 +230,15 @@ def test_sweep_with_ensembles_writes_the_same_rows_and_resumes(tmp_path):
         assert strip(again.rows) == strip(ens.rows)
         rerun = {json.loads(x)["key"] for x in runs.read_text().splitlines()[13:]}
         assert rerun == set(dropped)
+    # a point has its own wall time, or (in an ensemble task) the task's and its size: never
+    # an even split written as if it were the point's
+    shared = [r for r in ens.rows if r.get("wall_time_s") is None]
+    assert shared and all(r["ensemble_points"] >= 2 for r in shared)
     for r in ens.rows:
-        assert math.isfinite(r["wall_time_s"])
+        own, task = r.get("wall_time_s"), r.get("ensemble_wall_time_s")
+        assert (own is None) != (task is None) and math.isfinite(own if task is None else task)
+    assert all(math.isfinite(r["wall_time_s"]) for r in old.rows)
+    by_task: dict = {}
+    for r in shared:
+        by_task.setdefault(r["ensemble_wall_time_s"], []).append(r)
+    assert all(len(rows) == rows[0]["ensemble_points"] for rows in by_task.values()), by_task

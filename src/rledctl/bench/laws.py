@@ -1,73 +1,86 @@
-"""Benchmark of a user's law on the compiled backend (part of ``rledctl bench``).
+"""A user's law timed against the redesign on the compiled backend (``rledctl bench``).
 
-``custom_law_vs_redesign``: per robot, the per-sample CPU time of ``run_compiled`` with a
-user's law / the same with the built-in redesign, on the same arm, trajectory, initial state
-and loop settings (:func:`rledctl.bench.loop.closed_loop_setup`: the paper case on two_link,
-the redesign with a boundary layer on ur5 and panda), interleaved repeats, median ratio;
-goal ≤ 1.5 (issue 11: a law written outside rledctl is not a second-class citizen of the
-generated C). The generated C alone (one chunk call, no Python driver) is in the details.
+Both rows measure the same thing: the per-sample CPU time of ``run_compiled`` with the
+user's law / the same with the built-in redesign, on the same arm, trajectory, initial
+state and loop settings, in one run (interleaved repeats, median ratio; the generated C
+alone — one chunk call, no Python driver — is in the details). The goal, ≤ 1.5, is issue
+11's: a law written outside rledctl is not a second-class citizen of the generated C.
 
-The user's law is :class:`~rledctl.control.examples.PDCurrent`, the example law written as a
-user would (a :class:`Law` subclass against :mod:`rledctl.ops`), registered under
-:data:`USER_LAW` and built by name as a scenario's ``controller: {name: ...}`` would be (the
-tests load the same law through a plugin file, tests/custom_laws.py); what is measured — the
-traced sample in the generated C — does not depend on how the class was imported.
+- ``custom_law_vs_redesign`` (part of every ``rledctl bench``): the example law
+  :class:`~rledctl.control.examples.PDCurrent`, registered under :data:`USER_LAW`, per
+  robot on :func:`rledctl.bench.loop.closed_loop_setup` (the paper case on two_link, the
+  redesign with a boundary layer on ur5 and panda).
+- ``law_vs_redesign`` (``rledctl bench --law FILE[:NAME] [--scenario S]``,
+  :func:`bench_law`): any law — a plugin file and the name it registers, or a controller
+  file ``{plugin, name, gains}`` — on any scenario (default the paper case).
 
-Each benchmark is ``bench_*(ctx, settings) -> list[BenchRow]`` as in :mod:`rledctl.bench.core`.
+Each benchmark is ``bench_*(ctx, settings) -> list[BenchRow]`` as in :mod:`rledctl.bench.core`;
+:func:`law_timing_row` is the measurement both share.
 """
 
 from __future__ import annotations
 
 import statistics
 import time
+from collections.abc import Callable
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 
-from rledctl.bench.core import BenchRow, RobotContext, Settings
-from rledctl.bench.loop import closed_loop_setup
-from rledctl.control import LawContext, build_law
+from rledctl.bench.core import BenchRow, RobotContext, Settings, machine_info
+from rledctl.control import LawContext, available_laws, build_law, load_plugin
 from rledctl.control.examples import register_pd_current
+from rledctl.errors import ConfigError
 
-__all__ = ["LAW_BENCHMARKS", "USER_LAW", "bench_custom_law_vs_redesign"]
+__all__ = [
+    "LAW_BENCHMARKS",
+    "USER_LAW",
+    "bench_custom_law_vs_redesign",
+    "bench_law",
+    "law_controller",
+    "law_timing_row",
+]
 
-#: Registry name of the benchmark's user law.
+#: Registry name of the benchmark's example user law.
 USER_LAW = "bench_pd_current"
 
 #: Goal of the per-sample ratio user law / redesign (every robot).
 GOAL = 1.5
 
 
-# --------------------------------------------------------------------------- the benchmark
+# --------------------------------------------------------------------------- the measurement
 
 
-def bench_custom_law_vs_redesign(ctx: RobotContext, settings: Settings) -> list[BenchRow]:
-    """Per-sample ``run_compiled`` time, user law / redesign, same setup, interleaved.
+def law_timing_row(
+    user,
+    redesign,
+    settings: Settings,
+    *,
+    benchmark: str,
+    robot: str,
+    quantity: str,
+    details: dict | None = None,
+) -> BenchRow:
+    """Per-sample ``run_compiled`` CPU time of the Setup ``user`` / the Setup ``redesign``.
 
     CPU time of this thread (``time.thread_time``) per simulated sample, as in
-    :func:`rledctl.bench.loop.bench_closed_loop_vs_aba`; the run lasts a whole number of
-    chunks (2 quick, 10 full). The pair alternates its order every repeat (ABBA), so a
-    drift of the machine's load weighs on both alike.
+    :func:`rledctl.bench.loop.bench_closed_loop_vs_aba`; each run lasts a whole number of
+    chunks (2 quick, 10 full) at the setups' Ts, whatever their duration. The pair
+    alternates its order every repeat (ABBA), so a drift of the machine's load weighs on
+    both alike; a warm-up run of each comes first (first calls, the law's first trace).
+
+    Raises:
+        ConfigError: a run diverged or stopped early (one line: time it where it runs).
     """
     from rledctl.sim.compiled import SAMPLES_PER_CALL, compile_loop, run_compiled
 
-    register_pd_current(USER_LAW)  # idempotent: a re-registration replaces it
     chunks = 2 if settings.samples < 1000 else 10
-    base = closed_loop_setup(ctx, 1.0)
     steps = chunks * SAMPLES_PER_CALL - 1
-    base = base.with_changes(settings=replace(base.settings, duration=steps * base.settings.Ts))
-    law_ctx = LawContext(
-        base.robot,
-        base.regressor or ctx.regressor,
-        base.actuators,
-        base.trajectory,
-        base.settings.Ts,
-        base.plant,
-    )
-    setups = {
-        "user": base.with_changes(controller=build_law(USER_LAW, {}, law_ctx)),
-        "redesign": base,
-    }
+    setups = {}
+    for which, s in (("user", user), ("redesign", redesign)):
+        timed = replace(s.settings, duration=steps * s.settings.Ts, progress=False)
+        setups[which] = s.with_changes(settings=timed)
     runners = {k: compile_loop(s) for k, s in setups.items()}
     wall: dict[str, list[float]] = {k: [] for k in setups}
     chunk: dict[str, list[float]] = {k: [] for k in setups}
@@ -78,7 +91,13 @@ def bench_custom_law_vs_redesign(ctx: RobotContext, settings: Settings) -> list[
         res = run_compiled(setup, progress=False, runner=runner)
         t, w = time.thread_time() - t0, time.perf_counter() - w0
         if res.info["status"] != "ok" or int(res.info["steps"]) != steps:
-            raise RuntimeError(f"{ctx.name}, {which} law: {res.info['divergence']}")
+            div = res.info.get("divergence") or {}
+            raise ConfigError(
+                f"bench: the law '{setup.controller.name}' on {robot} stopped at t = "
+                f"{div.get('t', float('nan')):.4g} s ({div.get('cause', res.info['status'])}) "
+                f"within the {steps * setup.settings.Ts:.3g} s timed: time it on a scenario "
+                "where it runs"
+            )
         wall[which].append(w / steps)
         return t / steps
 
@@ -97,7 +116,7 @@ def bench_custom_law_vs_redesign(ctx: RobotContext, settings: Settings) -> list[
         runner(X, R, np.ascontiguousarray(loop.p_value, float), np.empty_like(X), Z)
         return (time.thread_time() - t0) / runner.samples
 
-    for which in setups:  # warm-up: first calls, page faults, the law's first trace
+    for which in setups:  # warm-up
         run(which), chunk_only(which)
     for values in wall.values():
         values.clear()
@@ -111,32 +130,166 @@ def bench_custom_law_vs_redesign(ctx: RobotContext, settings: Settings) -> list[
     chunk_ratios = [u / h for u, h in zip(chunk["user"], chunk["redesign"], strict=True)]
     wall_ratios = [u / h for u, h in zip(wall["user"], wall["redesign"], strict=True)]
     step = {k: r.loop.step for k, r in runners.items()}
-    details = {
-        "user_us": 1e6 * statistics.median(times["user"]),
-        "redesign_us": 1e6 * statistics.median(times["redesign"]),
-        "ratios": ratios,
-        "chunk_only_ratio": statistics.median(chunk_ratios),
-        "chunk_only_us": {k: 1e6 * statistics.median(v) for k, v in chunk.items()},
-        "wall_ratio": statistics.median(wall_ratios),
-        "step_instructions": {k: f.n_instructions() for k, f in step.items()},
-        "user_law": USER_LAW,
-        "redesign": base.controller.name,
-        "samples": steps,
-        "compiled": all(r.compiled for r in runners.values()),
-        "clock": "thread_time",
-    }
-    return [
-        BenchRow(
-            benchmark="custom_law_vs_redesign",
-            robot=ctx.name,
-            quantity="per-sample run_compiled, a user's law (pd_current) / the redesign",
-            value=statistics.median(ratios),
-            unit="ratio",
-            goal=GOAL,
-            details=details,
-        )
-    ]
+    return BenchRow(
+        benchmark=benchmark,
+        robot=robot,
+        quantity=quantity,
+        value=statistics.median(ratios),
+        unit="ratio",
+        goal=GOAL,
+        details={
+            "user_us": 1e6 * statistics.median(times["user"]),
+            "redesign_us": 1e6 * statistics.median(times["redesign"]),
+            "ratios": ratios,
+            "chunk_only_ratio": statistics.median(chunk_ratios),
+            "chunk_only_us": {k: 1e6 * statistics.median(v) for k, v in chunk.items()},
+            "wall_ratio": statistics.median(wall_ratios),
+            "step_instructions": {k: f.n_instructions() for k, f in step.items()},
+            "user_law": setups["user"].controller.name,
+            "redesign": setups["redesign"].controller.name,
+            "samples": steps,
+            "Ts": setups["user"].settings.Ts,
+            "compiled": all(r.compiled for r in runners.values()),
+            "clock": "thread_time",
+            **(details or {}),
+        },
+    )
 
 
-#: The law benchmarks, in run order: name → function.
+# --------------------------------------------------------------------------- the example law
+
+
+def bench_custom_law_vs_redesign(ctx: RobotContext, settings: Settings) -> list[BenchRow]:
+    """The example law (:class:`~rledctl.control.examples.PDCurrent`) / the redesign on
+    :func:`rledctl.bench.loop.closed_loop_setup` of the robot (:func:`law_timing_row`)."""
+    from rledctl.bench.loop import closed_loop_setup
+
+    register_pd_current(USER_LAW)  # idempotent: a re-registration replaces it
+    base = closed_loop_setup(ctx, 1.0)
+    law_ctx = LawContext(
+        base.robot,
+        base.regressor or ctx.regressor,
+        base.actuators,
+        base.trajectory,
+        base.settings.Ts,
+        base.plant,
+    )
+    user = base.with_changes(controller=build_law(USER_LAW, {}, law_ctx))
+    row = law_timing_row(
+        user,
+        base,
+        settings,
+        benchmark="custom_law_vs_redesign",
+        robot=ctx.name,
+        quantity="per-sample run_compiled, a user's law (pd_current) / the redesign",
+    )
+    return [row]
+
+
+#: The law benchmarks of every ``rledctl bench``, in run order: name → function.
 LAW_BENCHMARKS = {"custom_law_vs_redesign": bench_custom_law_vs_redesign}
+
+
+# --------------------------------------------------------------------------- any law
+
+
+def law_controller(spec: str) -> dict:
+    """The scenario ``controller`` section of ``rledctl bench --law``'s argument.
+
+    ``spec`` is a controller file (``.yaml``/``.yml``: ``{name, gains, plugin}``, the plugin
+    relative to it), or a plugin ``FILE.py[:NAME]``: the file is imported and NAME is the law
+    it registers (it may be left out when the file registers exactly one); no gains.
+
+    Raises:
+        ConfigError: the file is missing, registers no law, or several without a NAME.
+    """
+    from rledctl.sim.scenario import read_controller_file
+
+    if spec.endswith((".yaml", ".yml")):
+        return read_controller_file(spec)
+    path, _, name = spec.partition(".py:") if ".py:" in spec else (spec, "", "")
+    if name or spec.endswith(".py:"):
+        path = path + ".py"
+    if not path.endswith(".py"):
+        raise ConfigError(
+            f"bench --law {spec}: give a plugin FILE.py[:NAME] or a controller file (.yaml)"
+        )
+    before = set(available_laws())
+    load_plugin(str(Path(path).resolve()))
+    new = [n for n in available_laws() if n not in before]
+    if not name:
+        if len(new) != 1:
+            found = ", ".join(new) if new else "none it had not registered already"
+            raise ConfigError(
+                f"bench --law {spec}: the file registers {found}: name the law, {path}:NAME"
+            )
+        name = new[0]
+    if name not in available_laws():
+        raise ConfigError(
+            f"bench --law {spec}: no law '{name}' (registered: {', '.join(available_laws())})"
+        )
+    return {"plugin": str(Path(path).resolve()), "name": name}
+
+
+def bench_law(
+    law: str,
+    scenario: str | Path | None = None,
+    quick: bool = False,
+    progress: Callable[[str], None] | None = None,
+) -> dict:
+    """``rledctl bench --law``: the law ``law`` (:func:`law_controller`) / the redesign on
+    ``scenario`` (default the paper case, configs/two_link_paper.yaml), in one run.
+
+    The redesign is the scenario's own controller when it is ``hybrid``, else ``hybrid``
+    with ``gains: auto`` on the scenario; the user's law gets the scenario's gains when the
+    scenario's controller is that law, else those of ``law`` (a controller file's) or its
+    factory's defaults.
+
+    Returns:
+        The result of :func:`rledctl.bench.run.run_benchmarks` (``machine``, ``settings``,
+        ``results`` with one ``law_vs_redesign`` row, ``goals_met``, ``wall_time_s``).
+    """
+    from rledctl.sim.scenario import canonical_scenario_path, load_scenario
+
+    say = progress or (lambda _msg: None)
+    settings = Settings.for_mode(quick)
+    t0 = time.perf_counter()
+    sc = load_scenario(scenario if scenario is not None else canonical_scenario_path())
+    controller = law_controller(law)
+    own = sc.spec.controller
+    if "gains" not in controller:
+        controller["gains"] = own.gains if own.name == controller["name"] else {}
+    user_sc = sc.with_updates(controller=controller)
+    if own.name == "hybrid":
+        redesign_sc = sc
+    else:
+        redesign_sc = sc.with_updates(
+            controller={"name": "hybrid", "gains": "auto", "plugin": None}
+        )
+    say(f"{sc.name}: building the law '{controller['name']}' and the redesign")
+    user, redesign = user_sc.build(), redesign_sc.build()
+    say(f"{sc.name}: timing '{controller['name']}' against the redesign")
+    row = law_timing_row(
+        user,
+        redesign,
+        settings,
+        benchmark="law_vs_redesign",
+        robot=str(user.plant.robot.name),
+        quantity=(
+            f"per-sample run_compiled, the law '{controller['name']}' / the redesign, "
+            f"on '{sc.name}'"
+        ),
+        details={"scenario": str(sc.where()), "law_spec": law},
+    )
+    return {
+        "machine": machine_info(),
+        "settings": {
+            **{k: getattr(settings, k) for k in ("samples", "repeats", "seed")},
+            "quick": quick,
+            "law": law,
+            "scenario": str(sc.where()),
+        },
+        "results": [row.as_dict()],
+        "goals_met": row.met is not False,
+        "wall_time_s": time.perf_counter() - t0,
+    }

@@ -1,4 +1,5 @@
-"""``rledctl bench``: the symbolic pass and the loop timed against Pinocchio (ratios)."""
+"""``rledctl bench``: the symbolic pass and the loop timed against Pinocchio (ratios);
+``rledctl bench --law FILE[:NAME] [--scenario S]``: a user's law timed against the redesign."""
 
 from __future__ import annotations
 
@@ -20,6 +21,17 @@ def configure(p: argparse.ArgumentParser) -> None:
         help="robots to benchmark (default: two_link ur5 panda)",
     )
     p.add_argument("--out", type=Path, metavar="FILE", help="also write the JSON result to FILE")
+    p.add_argument(
+        "--law",
+        metavar="FILE[:NAME]",
+        help="only time this law against the redesign: a plugin file and the law it registers "
+        "(NAME may be left out if it registers one), or a controller YAML {plugin, name, gains}",
+    )
+    p.add_argument(
+        "--scenario",
+        metavar="S",
+        help="with --law: the scenario to time it on (default: the paper case)",
+    )
 
 
 def run(args: argparse.Namespace) -> int:
@@ -30,7 +42,16 @@ def run(args: argparse.Namespace) -> int:
         print(f"rledctl bench: {msg}", file=sys.stderr, flush=True)
 
     with quiet_stdout(args.json):
-        result = run_benchmarks(robots=tuple(args.robots), quick=args.quick, progress=progress)
+        if args.law is not None:
+            from rledctl.bench.laws import bench_law
+
+            result = bench_law(args.law, args.scenario, quick=args.quick, progress=progress)
+        elif args.scenario is not None:
+            from rledctl.errors import ConfigError
+
+            raise ConfigError("bench --scenario: only with --law FILE[:NAME]")
+        else:
+            result = run_benchmarks(robots=tuple(args.robots), quick=args.quick, progress=progress)
     if args.out is not None:
         args.out.parent.mkdir(parents=True, exist_ok=True)
         args.out.write_text(to_json(result) + "\n")

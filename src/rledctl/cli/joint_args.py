@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import argparse
 import math
-from pathlib import Path
 from typing import Any
 
 from rledctl.errors import ConfigError
@@ -175,19 +174,12 @@ def scenario_from_target(
     from rledctl.sim.scenario import (
         canonical_scenario_path,
         load_scenario,
-        read_yaml,
+        read_controller_file,
         scenario_for,
     )
 
     selection = joint_selection(args)
-    controller = None
-    if controller_file:
-        controller = read_yaml(controller_file, "file")
-        if not isinstance(controller, dict) or "name" not in controller:
-            raise ConfigError(f"{controller_file}: expected a mapping with 'name' and 'gains'")
-        plugin = controller.get("plugin")
-        if isinstance(plugin, str) and plugin.endswith(".py"):  # relative to the file itself
-            controller["plugin"] = str((Path(controller_file).parent / plugin).resolve())
+    controller = read_controller_file(controller_file) if controller_file else None
     if actuators is not None:
         scenario = scenario_for(target, actuators, controller=controller, **selection)
     elif target is None or target.endswith((".yaml", ".yml")):

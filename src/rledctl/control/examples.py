@@ -11,7 +11,7 @@ K_N⁻¹ of the nominal D a + C q̇_d + G), and a proportional current loop::
 
 It is velocity-free (``inputs = ("q", "I")``), so it runs on both backends, in sweeps and in
 the C export. The tests and ``rledctl bench`` use it as "a user's law"; a copy of this file
-with another name registered is how a law of your own starts (README, "Your own controller").
+with another name registered is how a law of your own starts (docs/custom_laws.md).
 Nothing is registered on import: :func:`register_pd_current` does it under a name.
 """
 
@@ -28,7 +28,9 @@ __all__ = ["PDCurrent", "register_pd_current"]
 
 
 class PDCurrent(Law):
-    """The law of the module docstring.
+    """PD with a backward-difference velocity, nominal inverse dynamics via Φa, a current loop.
+
+    The law of the module docstring (velocity-free).
 
     Args:
         ctx: the :class:`~rledctl.control.registry.LawContext` (regressor, actuators, Ts...).

@@ -1,8 +1,9 @@
 """Laws by name: the built-in ones and any a user registers (compiled, swept and exported alike).
 
 A factory builds a law from a scenario's ``controller.gains`` mapping and a
-:class:`LawContext` (the nominal model the law is designed on, and the true plant for the
-full-knowledge baselines)::
+:class:`LawContext` (the nominal model the law is designed on — its G(q), RNEA, M(q), Φa as
+functions a law calls on both backends, its nominal motor values — and the true plant for
+the full-knowledge baselines)::
 
     from rledctl.control import register_law
     from rledctl.control.examples import PDCurrent  # a Law subclass (or your own)
@@ -13,7 +14,9 @@ full-knowledge baselines)::
 
 A scenario then says ``controller: {name: pd_current, gains: {...}}``; when the law lives in
 a file, ``controller: {plugin: my_laws.py, name: pd_current}`` imports that file first
-(relative to the scenario), so a sweep's workers find it too.
+(relative to the scenario, or to the ``--controller`` file naming it), as a module of a
+package made of its folder (so it imports the modules beside it relatively), and a sweep's
+workers import it too. docs/custom_laws.md is the walk-through.
 """
 
 from __future__ import annotations

@@ -7,7 +7,7 @@ data (re-entrant: one state per controller instance) and no header beyond ``<std
 and ``<math.h>``; the only file not written here is ``<name>_law.c``/``.h``, CasADi's
 ``CodeGenerator`` output (post-processed by :func:`casadi_source`, here).
 
-The module reads top to bottom: the API's vocabulary (return codes, parameter docs,
+The module reads top to bottom: the API's vocabulary (return codes, the gains' docs,
 :class:`Description`, the state layout), ``<name>_controller.h`` (:func:`controller_h`),
 ``<name>_controller.c`` (:func:`controller_c`), ``main.c``, ``timing.c`` and the Makefile
 (:func:`example_c`, :func:`timing_c`, :func:`makefile`), and CasADi's source checked and

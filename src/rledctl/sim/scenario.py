@@ -66,6 +66,7 @@ __all__ = [
     "Scenario",
     "canonical_scenario_path",
     "load_scenario",
+    "read_controller_file",
     "read_yaml",
     "scenario_for",
     "named_trajectory",
@@ -191,6 +192,22 @@ def read_yaml(path: str | Path, what: str = "file") -> Any:
     ``malformed YAML at line N: ...`` and the like (the one reader of scenario, sweep,
     controller and trajectory files)."""
     return yamlio.read_yaml(path, what)
+
+
+def read_controller_file(path: str | Path) -> dict[str, Any]:
+    """A controller file (``--controller FILE``): the mapping ``{name: ..., gains: {...}}``
+    with an optional ``plugin: file.py``, which is made absolute relative to the file itself.
+
+    Raises:
+        ConfigError: the file is missing, malformed or not such a mapping (one line).
+    """
+    data = read_yaml(path, "file")
+    if not isinstance(data, dict) or "name" not in data:
+        raise ConfigError(f"{path}: expected a mapping with 'name' and 'gains'")
+    plugin = data.get("plugin")
+    if isinstance(plugin, str) and plugin.endswith(".py"):
+        data["plugin"] = str((Path(path).parent / plugin).resolve())
+    return data
 
 
 def canonical_scenario_path() -> Path:
