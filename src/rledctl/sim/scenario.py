@@ -241,8 +241,8 @@ def scenario_for(
     (kept inside the joint limits) about the robot's reference posture at 0.2–0.35 Hz;
     q(0) = q_d(0) + 0.02 rad; Ts = 1e-4 s for 5 s; the name ``<robot>_<controller>``. Each
     section given replaces the default one. ``actuated_joints``, ``locked``,
-    ``balance_inertia``, ``xacro_args`` and ``package_paths`` are those of :func:`~rledctl.model.robot.load_robot` (relative package
-    paths: to the current directory).
+    ``balance_inertia``, ``xacro_args`` and ``package_paths`` are those of
+    :func:`~rledctl.model.robot.load_robot` (relative package paths: to the current directory).
     """
     act_path = Path(actuators).resolve()
     if not act_path.is_file():
