@@ -22,7 +22,7 @@ from excitation import (
 from rledctl.errors import ConfigError
 from rledctl.model.actuators import load_actuators
 from rledctl.sim.logs import JointLog, write_log_csv
-from rledctl.studies.identify import IdentifySettings, identify, validate
+from rledctl.studies.identify import IdentifySettings, identify, validate_identification
 
 #: The issue's plant: link inertia ±30 %, a payload, electrics ±20 %, friction, 17-bit
 #: encoders, 10 mA current noise.
@@ -108,20 +108,20 @@ def test_every_estimate_is_within_a_few_sigma_of_the_truth(identified):
 
 def test_the_current_prediction_of_another_log_is_within_1_5x_the_floor_of_the_truth(identified):
     setup, _, check, ident, _ = identified
-    v = validate(ident, check, setup.regressor, setup.actuators)
+    v = validate_identification(ident, check, setup.regressor, setup.actuators)
     truth = dataclasses.replace(
         ident,
         alpha_ak=true_alpha_ak(setup),
         viscous=np.array([0.05, 0.03]) / setup.plant.actuators.KN,
         coulomb=np.array([0.2, 0.1]) / setup.plant.actuators.KN,
     )
-    floor = validate(truth, check, setup.regressor, setup.actuators).current_rms
+    floor = validate_identification(truth, check, setup.regressor, setup.actuators).current_rms
     assert np.all(v.current_rms <= 1.5 * floor), (v.current_rms, floor)
     # the nominal model is far worse on the same log
     nominal = dataclasses.replace(
         ident, alpha_ak=setup.regressor.alpha_ak(setup.robot, setup.actuators.nominal())
     )
-    worse = validate(nominal, check, setup.regressor, setup.actuators).current_rms
+    worse = validate_identification(nominal, check, setup.regressor, setup.actuators).current_rms
     assert np.all(worse > 5.0 * v.current_rms), (worse, v.current_rms)
 
 

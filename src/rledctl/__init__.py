@@ -4,7 +4,9 @@ The public API (see README.md and docs/architecture.md): ``load_robot``,
 ``load_actuators``, ``derive_regressor``, ``HybridAdaptiveRobust`` and ``HybridGains``,
 ``RLEDPlant``, ``load_scenario``, ``scenario_for``, ``simulate`` (one run of a scenario or a
 built ``Setup``, either backend), ``simulate_many`` (ensembles and sweeps of scenarios),
-``SimResult``, ``write_figures``, ``run_sweep`` (a sweep file on Dask), and the errors.
+``SimResult``, ``write_figures``, ``run_sweep`` (a sweep file on Dask), identification
+(``design_excitation``, ``log_from_result``, ``load_log``, ``identify``,
+``validate_identification``, ``write_identification``), and the errors.
 ``rledctl.control`` holds the law author's API, ``rledctl.viz.animate`` the 3D animation of a
 run, ``rledctl.export`` the C export.
 
@@ -45,6 +47,12 @@ _API = {
     "simulate_many": "rledctl.sim.ensemble",
     "write_figures": "rledctl.sim.plots",
     "run_sweep": "rledctl.studies.sweep",
+    "log_from_result": "rledctl.sim.logs",
+    "load_log": "rledctl.sim.log_sources",
+    "design_excitation": "rledctl.studies.excite",
+    "identify": "rledctl.studies.identify",
+    "validate_identification": "rledctl.studies.identify",
+    "write_identification": "rledctl.studies.identify_report",
 }
 
 __all__ = [
@@ -66,14 +74,20 @@ __all__ = [
     "SimResult",
     "canonical_scenario_path",
     "derive_regressor",
+    "design_excitation",
+    "identify",
     "load_actuators",
+    "load_log",
     "load_robot",
     "load_scenario",
+    "log_from_result",
     "run_sweep",
     "scenario_for",
     "simulate",
     "simulate_many",
+    "validate_identification",
     "write_figures",
+    "write_identification",
 ]
 __version__ = "0.1.0"
 
@@ -99,11 +113,16 @@ if TYPE_CHECKING:  # static analysers and IDEs see the names
     from rledctl.model.actuators import ActuatorSet, load_actuators
     from rledctl.model.robot import RobotModel, load_robot
     from rledctl.sim.ensemble import simulate_many
+    from rledctl.sim.log_sources import load_log
+    from rledctl.sim.logs import log_from_result
     from rledctl.sim.plant import PlantDeviations, RLEDPlant
     from rledctl.sim.plots import write_figures
     from rledctl.sim.results import SimResult
     from rledctl.sim.run import simulate
     from rledctl.sim.scenario import Scenario, canonical_scenario_path, load_scenario, scenario_for
     from rledctl.sim.system import Setup
+    from rledctl.studies.excite import design_excitation
+    from rledctl.studies.identify import identify, validate_identification
+    from rledctl.studies.identify_report import write_identification
     from rledctl.studies.sweep import run_sweep
     from rledctl.symbolic.regressor import AugmentedRegressor, derive_regressor

@@ -42,7 +42,7 @@ def bench_identify(ctx: RobotContext, settings: Settings) -> list[BenchRow]:
     from rledctl.model.actuators import load_actuators
     from rledctl.sim.logs import log_from_result, read_log_csv, write_log_csv
     from rledctl.sim.run import simulate
-    from rledctl.studies.identify import identify, validate
+    from rledctl.studies.identify import identify, validate_identification
     from rledctl.studies.sizing import init_robot
 
     quick = settings.samples < Settings().samples
@@ -85,7 +85,7 @@ def bench_identify(ctx: RobotContext, settings: Settings) -> list[BenchRow]:
         truth = ctx.regressor.alpha_ak(plant.model, plant.actuators)
         significant = _significant(ctx.regressor, truth)
         rel = np.abs(ident.alpha_ak[significant] / truth[significant] - 1.0)
-        v = validate(ident, check, ctx.regressor, actuators)
+        v = validate_identification(ident, check, ctx.regressor, actuators)
         ours = {
             "alpha_ak_rel_error_median": float(np.median(rel)),
             "alpha_ak_rel_error_max": float(np.max(rel)),

@@ -19,13 +19,7 @@ def configure(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument("actuators", nargs="?", help="actuator YAML (with ROBOT)")
     p.add_argument("--points", type=positive_int, default=12, help="trajectory points linearised")
-    add_joint_arguments(p)
-    p.add_argument(
-        "--no-urdf-friction",
-        action="store_true",
-        help="the plant without the URDF's <dynamics damping friction> "
-        "(plant.friction.from_urdf: false)",
-    )
+    add_joint_arguments(p, plant=True)
     p.add_argument("--json", action="store_true", help="print the report as JSON only")
 
 

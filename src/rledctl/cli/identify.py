@@ -63,7 +63,7 @@ def run(args: argparse.Namespace) -> int:
     from rledctl.model.actuators import load_actuators
     from rledctl.sim.log_sources import load_log
     from rledctl.sim.scenario import load_scenario, read_yaml, scenario_for
-    from rledctl.studies.identify import IdentifySettings, identify, validate
+    from rledctl.studies.identify import IdentifySettings, identify, validate_identification
     from rledctl.studies.identify_report import write_identification
 
     paths = list(args.paths)
@@ -107,7 +107,7 @@ def run(args: argparse.Namespace) -> int:
         settings=IdentifySettings(**settings),
         consistent=args.consistent,
     )
-    validations = [validate(ident, log, regressor, actuators) for log in checks]
+    validations = [validate_identification(ident, log, regressor, actuators) for log in checks]
     files = write_identification(
         ident,
         args.out,

@@ -29,9 +29,17 @@ __all__ = [
 ]
 
 
-def add_joint_arguments(p: argparse.ArgumentParser) -> None:
-    """Add ``--actuated-joints J1,J2,...``, ``--locked NAME[=VALUE]`` (repeatable) and
-    ``--balance-inertia``."""
+def add_joint_arguments(p: argparse.ArgumentParser, plant: bool = False) -> None:
+    """Add ``--actuated-joints J1,J2,...``, ``--locked NAME[=VALUE]`` (repeatable),
+    ``--balance-inertia``, ``--xacro-arg`` and ``--package-path``; with ``plant`` (commands
+    that build the plant) also ``--no-urdf-friction``."""
+    if plant:
+        p.add_argument(
+            "--no-urdf-friction",
+            action="store_true",
+            help="the plant without the URDF's <dynamics damping friction> "
+            "(plant.friction.from_urdf: false)",
+        )
     p.add_argument(
         "--actuated-joints",
         metavar="J1,J2,...",

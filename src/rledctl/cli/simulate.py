@@ -33,13 +33,7 @@ def configure(p: argparse.ArgumentParser) -> None:
     p.add_argument("--duration", type=positive_float, metavar="S", help="simulated time [s]")
     p.add_argument("--ts", type=positive_float, metavar="S", help="sample period Ts [s]")
     p.add_argument("--backend", default=None, help="simulation backend (python, compiled)")
-    add_joint_arguments(p)
-    p.add_argument(
-        "--no-urdf-friction",
-        action="store_true",
-        help="the plant without the URDF's <dynamics damping friction> "
-        "(plant.friction.from_urdf: false)",
-    )
+    add_joint_arguments(p, plant=True)
     p.add_argument("--out", metavar="DIR", help="output directory (default out/<scenario>)")
     p.add_argument("--no-figures", action="store_true", help="do not write the figures")
     p.add_argument(

@@ -39,6 +39,7 @@ import numpy as np
 import pinocchio as pin
 
 from rledctl.errors import ModelError
+from rledctl.model.urdf import read_xml_root
 
 __all__ = [
     "MjcfDescription",
@@ -238,12 +239,7 @@ def read_mjcf(path: str | Path) -> MjcfDescription:
         ModelError: one line naming the file and the element.
     """
     path = Path(path)
-    try:
-        root = ET.parse(path).getroot()
-    except ET.ParseError as exc:
-        raise ModelError(f"{path}: malformed XML: {exc}") from None
-    except OSError as exc:
-        raise ModelError(f"{path}: cannot read: {exc.strerror}") from None
+    root = read_xml_root(path)
     if root.tag != "mujoco":
         raise ModelError(f"{path}: root element is <{root.tag}>, expected <mujoco>")
     rewritten = _inline_includes(path, root, path.parent, depth=0)

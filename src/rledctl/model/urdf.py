@@ -31,6 +31,7 @@ __all__ = [
     "MAX_INERTIA",
     "URDF_UNSUPPORTED",
     "check_urdf",
+    "read_xml_root",
     "clear_check_markers",
 ]
 
@@ -67,12 +68,7 @@ def check_urdf(path: Path, balance_inertia: bool = False) -> _UrdfInfo:
     ``balance_inertia`` replaced in the XML by its nearest consistent inertia
     (:func:`~rledctl.model.inertia.nearest_consistent_inertia`) and listed in ``balanced``.
     """
-    try:
-        root = ET.parse(path).getroot()
-    except ET.ParseError as exc:
-        raise ModelError(f"{path}: malformed XML: {exc}") from None
-    except OSError as exc:
-        raise ModelError(f"{path}: cannot read: {exc.strerror}") from None
+    root = read_xml_root(path)
     if root.tag != "robot":
         raise ModelError(
             f"{path}: root element is <{root.tag}>, expected <robot> (URDF) or <mujoco> (MJCF)"
@@ -376,6 +372,17 @@ def _check_with_yourdfpy(path: Path) -> None:
         marker.touch()
     except OSError:  # a read-only cache: check again next time
         pass
+
+
+def read_xml_root(path: Path) -> ET.Element:
+    """The root element of the XML file ``path`` (a URDF, an MJCF); a one-line
+    :class:`ModelError` naming the file when it is malformed or unreadable."""
+    try:
+        return ET.parse(path).getroot()
+    except ET.ParseError as exc:
+        raise ModelError(f"{path}: malformed XML: {exc}") from None
+    except OSError as exc:
+        raise ModelError(f"{path}: cannot read: {exc.strerror}") from None
 
 
 def clear_check_markers() -> int:

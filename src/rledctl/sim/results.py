@@ -32,7 +32,14 @@ from numpy.typing import NDArray
 from rledctl.errors import ConfigError, DivergenceError
 from rledctl.formats import jsonable
 
-__all__ = ["MANIFEST", "MANIFEST_FORMAT", "check_writable_result_dir", "SimResult", "PI_SLACK"]
+__all__ = [
+    "MANIFEST",
+    "MANIFEST_FORMAT",
+    "check_writable_result_dir",
+    "replace_dir",
+    "SimResult",
+    "PI_SLACK",
+]
 
 
 #: The file :meth:`SimResult.save` writes last: every file of the result, its size and hash.
@@ -89,8 +96,10 @@ def _check_replaceable(out: Path) -> None:
             )
 
 
-def _replace_dir(tmp: Path, out: Path, run_id: str) -> None:
-    """Rename the complete ``tmp`` to ``out``; an old ``out`` is moved aside, then deleted."""
+def replace_dir(tmp: Path, out: Path, run_id: str) -> None:
+    """Rename the complete directory ``tmp`` to ``out`` atomically: an old ``out`` is moved
+    aside (``.<name>.old-<run_id>``) and deleted only once ``tmp`` is in place, or put back
+    if the rename fails — ``out`` is always the old result or the new one, never half."""
     old = None
     if out.exists():
         old = out.parent / f".{out.name}.old-{run_id}"
@@ -331,7 +340,7 @@ class SimResult:
                 "files": {name: _digest(tmp / name) for name in files},
             }
             _write_json(tmp / MANIFEST, manifest)
-            _replace_dir(tmp, out, run_id)
+            replace_dir(tmp, out, run_id)
         except BaseException:
             shutil.rmtree(tmp, ignore_errors=True)
             raise

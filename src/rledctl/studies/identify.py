@@ -29,7 +29,8 @@ combined with the link parameters of its row). The controller needs no more — 
 
 :meth:`Identification.projection_box` gives Π = α̂ ∓ (k·σ + margin·|α̂| + floor) and
 :meth:`Identification.delta` the bounds δ of eq. (16) around the electrical estimate;
-:func:`validate` predicts a second log; :func:`write_identification` writes the outputs
+:func:`validate_identification` predicts a second log;
+:func:`~rledctl.studies.identify_report.write_identification` writes the outputs
 (docs/identification.md).
 """
 
@@ -50,7 +51,7 @@ __all__ = [
     "Identification",
     "Validation",
     "identify",
-    "validate",
+    "validate_identification",
 ]
 
 #: The electrical parameters of eq. (2), in column order, and their units.
@@ -489,7 +490,7 @@ def _identify(logs, robot, actuators_nominal, regressor, settings, consistent, p
 
 @dataclass(eq=False)
 class Validation:
-    """Prediction of a log by an identification (:func:`validate`).
+    """Prediction of a log by an identification (:func:`validate_identification`).
 
     Attributes:
         source: the log; ``t`` (N,) [s] the decimated times compared.
@@ -527,7 +528,7 @@ class Validation:
         }
 
 
-def validate(ident: Identification, log, regressor, actuators_nominal) -> Validation:
+def validate_identification(ident: Identification, log, regressor, actuators_nominal) -> Validation:
     """Predict ``log``'s current (eq. (1) in the current domain with α̂_ak and the friction)
     and voltage (eq. (2) with L̂, R̂, K̂_e), through the same filters as the fit; the RMS of
     the errors per joint against the identification's own residual σ."""

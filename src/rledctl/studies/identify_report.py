@@ -19,7 +19,6 @@ renamed into place when complete, so a failure leaves nothing half-written):
 from __future__ import annotations
 
 import json
-import os
 import shutil
 import uuid
 from pathlib import Path
@@ -30,7 +29,7 @@ import yaml
 
 from rledctl.errors import ConfigError
 from rledctl.formats import jsonable
-from rledctl.sim.results import check_writable_result_dir
+from rledctl.sim.results import check_writable_result_dir, replace_dir
 
 __all__ = ["report_markdown", "write_identification"]
 
@@ -126,7 +125,7 @@ def write_identification(
         (tmp / "report.md").write_text(report)
         written["report"] = tmp / "report.md"
         written["figures"] = figs
-        _replace(tmp, out, tag)
+        replace_dir(tmp, out, tag)
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise
@@ -227,21 +226,6 @@ def report_markdown(ident, validations=(), figures=(), declared_delta=None) -> s
 
 
 # --------------------------------------------------------------------------- helpers
-
-
-def _replace(tmp: Path, out: Path, tag: str) -> None:
-    old = None
-    if out.exists():
-        old = out.parent / f".{out.name}.old-{tag}"
-        os.rename(out, old)
-    try:
-        os.rename(tmp, out)
-    except BaseException:
-        if old is not None:
-            os.rename(old, out)
-        raise
-    if old is not None:
-        shutil.rmtree(old, ignore_errors=True)
 
 
 def _validation_figure(v, path: Path) -> Path:
