@@ -10,6 +10,7 @@ import pytest
 
 from rledctl import load_robot
 from rledctl.symbolic.regressor import derive_regressor
+from rledctl.symbolic.validation import relative_error  # noqa: F401 (the one definition)
 
 DATA = Path(__file__).parent / "data"
 
@@ -34,7 +35,3 @@ def rng() -> np.random.Generator:
     return np.random.default_rng(20261214)
 
 
-def relative_error(x: np.ndarray, ref: np.ndarray) -> float:
-    """max |x − ref| / max |ref| (the relative error the identities are held to)."""
-    scale = max(float(np.max(np.abs(ref))), 1e-300)
-    return float(np.max(np.abs(np.asarray(x) - np.asarray(ref))) / scale)
