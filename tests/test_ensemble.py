@@ -200,7 +200,7 @@ def test_plan_groups_points_that_differ_in_numbers(tmp_path):
 def test_sweep_with_ensembles_writes_the_same_rows_and_resumes(tmp_path):
     from distributed import Client, LocalCluster
 
-    from rledctl.studies.sweep import RUNS_FILE, load_sweep, run_sweep
+    from rledctl.studies.sweep import RUNS_FILE, TIMING_COLUMNS, load_sweep, run_sweep
 
     (tmp_path / "s.yaml").write_text(SWEEP)
     sweep = load_sweep(tmp_path / "s.yaml")
@@ -215,7 +215,7 @@ def test_sweep_with_ensembles_writes_the_same_rows_and_resumes(tmp_path):
         assert ens.ran == old.ran == 20
 
         def strip(rows):
-            return [{k: v for k, v in r.items() if k != "wall_time_s"} for r in rows]
+            return [{k: v for k, v in r.items() if k not in TIMING_COLUMNS} for r in rows]
 
         assert strip(ens.rows) == strip(old.rows)
         status = [r["status"] for r in ens.rows]
@@ -230,5 +230,15 @@ def test_sweep_with_ensembles_writes_the_same_rows_and_resumes(tmp_path):
         assert strip(again.rows) == strip(ens.rows)
         rerun = {json.loads(x)["key"] for x in runs.read_text().splitlines()[13:]}
         assert rerun == set(dropped)
+    # a point has its own wall time, or (in an ensemble task) the task's and its size: never
+    # an even split written as if it were the point's
+    shared = [r for r in ens.rows if r.get("wall_time_s") is None]
+    assert shared and all(r["ensemble_points"] >= 2 for r in shared)
     for r in ens.rows:
-        assert math.isfinite(r["wall_time_s"])
+        own, task = r.get("wall_time_s"), r.get("ensemble_wall_time_s")
+        assert (own is None) != (task is None) and math.isfinite(own if task is None else task)
+    assert all(math.isfinite(r["wall_time_s"]) for r in old.rows)
+    by_task: dict = {}
+    for r in shared:
+        by_task.setdefault(r["ensemble_wall_time_s"], []).append(r)
+    assert all(len(rows) == rows[0]["ensemble_points"] for rows in by_task.values()), by_task

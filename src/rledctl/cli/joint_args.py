@@ -1,11 +1,13 @@
 """The robot options: which joints are actuated, and how a robot file is read.
 
 ``--actuated-joints`` and ``--locked NAME[=VALUE]`` (which joints of the arm are actuated),
+``--balance-inertia`` (inconsistent link inertias projected to the nearest consistent ones),
 ``--xacro-arg NAME:=VALUE`` and ``--package-path DIR`` (a xacro file's arguments, and where
 ``$(find PKG)`` / ``package://PKG`` look first). Shared by ``simulate``, ``check``, ``tune``,
 ``export``, ``init`` and ``regressor``; they map onto ``load_robot(source,
-actuated_joints=..., locked=..., xacro_args=..., package_paths=...)`` and a scenario's
-``robot: {source, actuated_joints, locked, xacro_args, package_paths}``.
+actuated_joints=..., locked=..., balance_inertia=..., xacro_args=..., package_paths=...)``
+and a scenario's ``robot: {source, actuated_joints, locked, balance_inertia, xacro_args,
+package_paths}``.
 :func:`scenario_from_target` is the one reading of a command's ``SCENARIO | ROBOT ACTUATORS``
 positionals.
 """
@@ -27,12 +29,22 @@ __all__ = [
 ]
 
 
-def add_joint_arguments(p: argparse.ArgumentParser) -> None:
-    """Add ``--actuated-joints J1,J2,...`` and ``--locked NAME[=VALUE]`` (repeatable)."""
+def add_joint_arguments(p: argparse.ArgumentParser, plant: bool = False) -> None:
+    """Add ``--actuated-joints J1,J2,...``, ``--locked NAME[=VALUE]`` (repeatable),
+    ``--balance-inertia``, ``--xacro-arg`` and ``--package-path``; with ``plant`` (commands
+    that build the plant) also ``--no-urdf-friction``."""
+    if plant:
+        p.add_argument(
+            "--no-urdf-friction",
+            action="store_true",
+            help="the plant without the URDF's <dynamics damping friction> "
+            "(plant.friction.from_urdf: false)",
+        )
     p.add_argument(
         "--actuated-joints",
         metavar="J1,J2,...",
-        help="actuate only these joints (comma-separated); every other movable joint is locked",
+        help="actuate only these joints (comma-separated); every other movable joint is locked "
+        "(default: all but the gripper joints, docs/robot_files.md)",
     )
     p.add_argument(
         "--locked",
@@ -40,6 +52,12 @@ def add_joint_arguments(p: argparse.ArgumentParser) -> None:
         action="append",
         help="lock a joint (repeat, or comma-separate), at VALUE [rad or m] if given, else at "
         "the reference posture; give a value for every locked joint or for none",
+    )
+    p.add_argument(
+        "--balance-inertia",
+        action="store_true",
+        help="project each link inertia that violates the triangle inequality to the nearest "
+        "consistent one, and print the change (default: load it as given, with a warning)",
     )
     p.add_argument(
         "--xacro-arg",
@@ -58,14 +76,18 @@ def add_joint_arguments(p: argparse.ArgumentParser) -> None:
 
 def joint_selection(args: argparse.Namespace) -> dict[str, Any]:
     """``{"actuated_joints": [...] | None, "locked": [...] | {name: value} | None,
-    "xacro_args": {name: value} | None, "package_paths": [absolute dir, ...] | None}``.
+    "xacro_args": {name: value} | None, "package_paths": [absolute dir, ...] | None}``, with
+    ``"balance_inertia": True`` when ``--balance-inertia`` is given.
 
     Raises:
         ConfigError: an empty name, a value that is not a finite number, a joint given
             twice, values for some locked joints but not for others, a ``--xacro-arg``
             that is not ``NAME:=VALUE`` or given twice.
     """
-    return {**_joints(args), **_source_options(args)}
+    selection = {**_joints(args), **_source_options(args)}
+    if getattr(args, "balance_inertia", False):
+        selection["balance_inertia"] = True
+    return selection
 
 
 def _source_options(args: argparse.Namespace) -> dict[str, Any]:
@@ -124,8 +146,9 @@ def _joints(args: argparse.Namespace) -> dict[str, Any]:
 
 def apply_joint_selection(scenario, selection: dict[str, Any]):
     """The scenario with its robot's ``actuated_joints`` / ``locked`` / ``xacro_args`` /
-    ``package_paths`` replaced by the CLI's (those given)."""
-    keys = ("actuated_joints", "locked", "xacro_args", "package_paths")
+    ``package_paths`` replaced by the CLI's (those given; ``balance_inertia`` set when the CLI
+    asks for it)."""
+    keys = ("actuated_joints", "locked", "xacro_args", "package_paths", "balance_inertia")
     if all(selection.get(key) is None for key in keys):
         return scenario
     robot = scenario.spec.robot
@@ -149,7 +172,9 @@ def scenario_from_target(
 
     ``target`` None: the paper's canonical case; a ``.yaml`` alone: that scenario; a robot
     (zoo/bundled name, or a URDF, xacro or MJCF file) with ``actuators``: the scenario
-    ``rledctl simulate ROBOT ACTUATORS`` runs (:func:`~rledctl.sim.scenario.scenario_for`).
+    ``rledctl simulate ROBOT ACTUATORS`` runs (:func:`~rledctl.sim.scenario.scenario_for`,
+    named ``<robot>_<controller>``). A ``plugin: file.py`` in the controller file is relative
+    to that file.
 
     Raises:
         ConfigError: a robot without its actuator YAML, or a controller file that is not
@@ -158,23 +183,21 @@ def scenario_from_target(
     from rledctl.sim.scenario import (
         canonical_scenario_path,
         load_scenario,
-        read_yaml,
+        read_controller_file,
         scenario_for,
     )
 
     selection = joint_selection(args)
+    controller = read_controller_file(controller_file) if controller_file else None
     if actuators is not None:
-        scenario = scenario_for(target, actuators, **selection)
+        scenario = scenario_for(target, actuators, controller=controller, **selection)
     elif target is None or target.endswith((".yaml", ".yml")):
         path = canonical_scenario_path() if target is None else target
         scenario = apply_joint_selection(load_scenario(path), selection)
+        if controller is not None:
+            scenario = scenario.with_updates(controller=controller)
     else:
         raise ConfigError(f"{command} {target}: give the actuator YAML too (ROBOT ACTUATORS)")
-    if controller_file:
-        data = read_yaml(controller_file, "file")
-        if not isinstance(data, dict) or "name" not in data:
-            raise ConfigError(f"{controller_file}: expected a mapping with 'name' and 'gains'")
-        scenario = scenario.with_updates(controller=data)
     return scenario
 
 

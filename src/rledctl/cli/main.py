@@ -3,8 +3,9 @@
 Every subcommand is one :class:`Command` in :data:`COMMANDS` (its name, help, a
 function adding its arguments and a function running it and returning the exit
 code); each lives in its own module of :mod:`rledctl.cli` (``robots``, ``regressor``,
-``simulate``, ``animate``, ``check``, ``tune``, ``compare``, ``sweep``, ``bench``, ``cache``) as
-``configure(parser)`` and ``run(args)``, sharing :mod:`rledctl.cli.common`.
+``simulate``, ``animate``, ``check``, ``tune``, ``excite``, ``identify``, ``compare``, ``sweep``,
+``bench``, ``cache``) as ``configure(parser)`` and ``run(args)``, sharing
+:mod:`rledctl.cli.common`.
 
 Exit codes: 0 success; 1 a check failed (``regressor --check``), a simulation diverged,
 or an internal error; 2 a user error (bad option, unknown robot, unreadable file, out of
@@ -29,7 +30,9 @@ from rledctl.cli import (
     cache,
     check,
     compare,
+    excite,
     export,
+    identify,
     init,
     regressor,
     robots,
@@ -37,8 +40,8 @@ from rledctl.cli import (
     sweep,
     tune,
 )
-from rledctl.cli.common import one_line
-from rledctl.errors import RledError
+from rledctl.errors import Notice, RledError
+from rledctl.formats import one_line
 
 __all__ = ["COMMANDS", "Command", "build_parser", "main"]
 
@@ -87,10 +90,22 @@ COMMANDS: tuple[Command, ...] = (
         init.run,
     ),
     Command(
+        "identify",
+        "identify the electrics and α_ak from logs: the controller's α̂(0), Π and δ̂(0)",
+        identify.configure,
+        identify.run,
+    ),
+    Command(
         "tune",
         "search the gains beyond gains: auto (certified, then simulated): a tuned scenario",
         tune.configure,
         tune.run,
+    ),
+    Command(
+        "excite",
+        "an optimised excitation trajectory for identification (limits checked by simulation)",
+        excite.configure,
+        excite.run,
     ),
     Command(
         "compare",
@@ -200,7 +215,8 @@ def _user_message(exc: BaseException) -> str:
 
 
 def _one_line_warning(message, category, filename, lineno, file=None, line=None) -> None:
-    print(f"rledctl: warning: {one_line(str(message))}", file=sys.stderr)
+    kind = "note" if issubclass(category, Notice) else "warning"
+    print(f"rledctl: {kind}: {one_line(str(message))}", file=sys.stderr)
 
 
 @contextlib.contextmanager

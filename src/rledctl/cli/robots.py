@@ -4,9 +4,12 @@ their actuated joint names (the names an actuator file and ``--locked`` use)."""
 from __future__ import annotations
 
 import argparse
+import warnings
 from collections.abc import Sequence
 
-from rledctl.cli.common import one_line, print_json, print_table, quiet_stdout
+from rledctl.cli.common import print_json, print_table, quiet_stdout
+from rledctl.errors import Notice
+from rledctl.formats import one_line
 
 
 def configure(p: argparse.ArgumentParser) -> None:
@@ -14,12 +17,14 @@ def configure(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from rledctl.model.robot import bundled_robots, load_robot, zoo_robots
+    from rledctl.model.robot import load_robot
+    from rledctl.model.zoo import bundled_robots, zoo_robots
 
     entries = []
     sources = [(name, "bundled") for name in bundled_robots()]
     sources += [(name, "zoo") for name in zoo_robots()]
-    with quiet_stdout(args.json):
+    with quiet_stdout(args.json), warnings.catch_warnings():
+        warnings.simplefilter("ignore", Notice)  # the table shows the locked joints
         for name, origin in sources:
             entry: dict = {"name": name, "source": origin}
             try:

@@ -14,9 +14,10 @@ import argparse
 import sys
 from pathlib import Path
 
-from rledctl.cli.common import fmt, positive_float, print_json, print_table, quiet_stdout
+from rledctl.cli.common import positive_float, print_json, print_table, quiet_stdout
 from rledctl.cli.joint_args import add_joint_arguments, scenario_from_target
 from rledctl.cli.uncertainty_args import add_uncertainty_arguments, apply_uncertainty
+from rledctl.formats import format_value as fmt
 from rledctl.sim.results import check_writable_result_dir
 
 
@@ -33,16 +34,17 @@ def configure(p: argparse.ArgumentParser) -> None:
     p.add_argument("--duration", type=positive_float, metavar="S", help="simulated time [s]")
     p.add_argument("--ts", type=positive_float, metavar="S", help="sample period Ts [s]")
     p.add_argument("--backend", default=None, help="simulation backend (python, compiled)")
-    add_joint_arguments(p)
+    add_joint_arguments(p, plant=True)
     add_uncertainty_arguments(p)
-    p.add_argument(
-        "--no-urdf-friction",
-        action="store_true",
-        help="the plant without the URDF's <dynamics damping friction> "
-        "(plant.friction.from_urdf: false)",
-    )
     p.add_argument("--out", metavar="DIR", help="output directory (default out/<scenario>)")
     p.add_argument("--no-figures", action="store_true", help="do not write the figures")
+    p.add_argument(
+        "--log-csv",
+        metavar="FILE",
+        help="also write the run as an identification log (t, q, I, u per joint; the "
+        "scenario's sensing applied; every sample: sets simulation.log_every to 1; "
+        "docs/identification.md)",
+    )
     p.add_argument(
         "--force",
         action="store_true",
@@ -77,6 +79,15 @@ def run(args: argparse.Namespace) -> int:
         sim["duration"] = args.duration
     if args.ts:
         sim["Ts"] = args.ts
+    if args.log_csv:
+        log_every = scenario.spec.simulation.log_every
+        if log_every != 1:
+            print(
+                "rledctl: note: --log-csv logs every sample "
+                f"(simulation.log_every {log_every} → 1)",
+                file=sys.stderr,
+            )
+            sim["log_every"] = 1
     if sim:
         scenario = scenario.with_updates(simulation=sim)
     # before simulating: an existing result is kept unless --force; an unwritable place fails now
@@ -107,6 +118,8 @@ def run(args: argparse.Namespace) -> int:
 
             animation = write_for_run(result, scenario, out)
     metrics = result.metrics
+    if args.log_csv:
+        _write_log(result, scenario, args.log_csv)
     for line in result.info.get("over_current_limit") or []:
         print(f"rledctl: warning: {line}", file=sys.stderr)
     for record in result.info.get("over_effort_limit") or []:
@@ -160,6 +173,29 @@ _RUN_HEADER = (
 )
 
 
+def _write_log(result, scenario, path: str) -> None:
+    """The run as an identification log (sensing applied), written atomically to ``path``."""
+    from rledctl.sim.logs import log_from_result, write_log_csv
+    from rledctl.sim.loop import Measurement
+
+    if result.info.get("status") != "ok":
+        print(f"rledctl: warning: the run did not complete: {path} not written", file=sys.stderr)
+        return
+    measurement = Measurement(**scenario.spec.measurement.model_dump())
+    log = log_from_result(result, measurement, scenario.build_robot().joint_types)
+    sensing = log.info["sensing"]
+    write_log_csv(
+        log,
+        path,
+        comments=(
+            f"simulated: scenario {scenario.name}, robot {result.info.get('robot')}, "
+            f"Ts {result.info.get('Ts')} s",
+            f"sensing: encoder_counts {sensing['encoder_counts']}, current_noise_std "
+            f"{sensing['current_noise_std']} A, seed {sensing['seed']}",
+        ),
+    )
+
+
 def _scenario_from_args(args: argparse.Namespace):
     from rledctl.sim.scenario import NAMED_TRAJECTORIES, named_trajectory
 
@@ -205,9 +241,14 @@ def _print_metrics(name: str, result, out: Path, figures) -> None:
                 fmt(m["max_abs_I"][j]),
             ]
         )
+    wall = m.get("wall_time_s")
+    timing = "wall —" if wall is None else f"wall {wall:.3g} s"
+    build = result.info.get("build_time_s")
+    if build is not None:
+        timing += f" (+ {build:.3g} s to build or load the compiled loop)"
     print(
         f"{name}: {result.info.get('backend')} backend, Ts = {result.info.get('Ts'):g} s, "
-        f"t_end = {m['t_end']:g} s, wall {m['wall_time_s']:.1f} s, status {status}"
+        f"t_end = {m['t_end']:g} s, {timing}, status {status}"
     )
     print_table(
         [
@@ -220,5 +261,12 @@ def _print_metrics(name: str, result, out: Path, figures) -> None:
         ],
         rows,
     )
-    print(f"α̂ in Π: {m['alpha_in_Pi']}; δ̂ non-decreasing: {m['delta_hat_nondecreasing']}")
+    adaptive = []  # only what the law has: a law without α̂ or δ̂ prints neither
+    if result.alpha_hat.shape[1]:
+        inside = m["alpha_in_Pi"]
+        adaptive.append(f"α̂ in Π: {'n/a (the law declares no Π)' if inside is None else inside}")
+    if result.delta_hat.shape[1]:
+        adaptive.append(f"δ̂ non-decreasing: {m['delta_hat_nondecreasing']}")
+    if adaptive:
+        print("; ".join(adaptive))
     print(f"results in {out}/ ({len(figures)} figures)")

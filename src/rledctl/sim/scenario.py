@@ -7,7 +7,8 @@ timing and the measurement model::
     name: two_link_paper
     robot: two_link                      # zoo/bundled name, URDF, xacro or MJCF path, or
                                          # {source: ..., actuated_joints: [...], locked: [...],
-                                         #  xacro_args: {name: value}, package_paths: [dir]}
+                                         #  xacro_args: {name: value}, package_paths: [dir],
+                                         #  balance_inertia: false}
     actuators: two_link_actuators.yaml   # relative to this file
     plant:
       inertia_scale: 1.0                 # on every body (or one per body)
@@ -47,53 +48,29 @@ from rledctl.model.zoo import is_file_source
 from rledctl.sim.loop import LoopSettings, Measurement
 from rledctl.sim.plant import RLEDPlant
 from rledctl.sim.scenario_build import (
-    _cached_regressor,
-    _deviations,
-    _initial_state,
-    _load_robot,
-    _resolve_gains,
-    _true_actuators,
+    cached_regressor,
+    initial_plant_state,
+    load_scenario_robot,
+    plant_deviations,
+    resolve_gains,
+    true_actuators,
 )
 from rledctl.sim.scenario_spec import (
-    MAX_LOGGED_SAMPLES,
-    MAX_SAMPLES,
-    ControllerSpec,
-    ElectricalSpec,
-    FrictionSpec,
-    InitialSpec,
-    MeasurementSpec,
-    PayloadSpec,
-    PlantSpec,
     RobotSpec,
     ScenarioSpec,
-    SimulationSpec,
-    Vector,
-    _validate,
+    validate_spec,
 )
 from rledctl.sim.system import Setup
 
 __all__ = [
     "Scenario",
-    "Setup",
     "canonical_scenario_path",
     "load_scenario",
+    "read_controller_file",
     "read_yaml",
     "scenario_for",
     "named_trajectory",
     "NAMED_TRAJECTORIES",
-    "MAX_LOGGED_SAMPLES",
-    "MAX_SAMPLES",
-    "ControllerSpec",
-    "ElectricalSpec",
-    "FrictionSpec",
-    "InitialSpec",
-    "MeasurementSpec",
-    "PayloadSpec",
-    "PlantSpec",
-    "RobotSpec",
-    "ScenarioSpec",
-    "SimulationSpec",
-    "Vector",
 ]
 
 
@@ -127,7 +104,7 @@ class Scenario:
                 data[key] = {**data[key], **value}
             else:
                 data[key] = value
-        return Scenario(_validate(data, self.where()), self.path)
+        return Scenario(validate_spec(data, self.where()), self.path)
 
     def without_urdf_friction(self) -> Scenario:
         """A copy whose plant does not take the URDF's ``<dynamics damping friction>``
@@ -139,16 +116,16 @@ class Scenario:
 
     def build_robot(self) -> RobotModel:
         """The scenario's robot alone (cached per source, joints and locks)."""
-        return _load_robot(self.spec.robot, self.base_dir)
+        return load_scenario_robot(self.spec.robot, self.base_dir)
 
     def build(self) -> Setup:
         """Load the robot and actuators, and build plant, trajectory, controller and state."""
         spec, where = self.spec, self.where()
-        robot = _load_robot(spec.robot, self.base_dir)
+        robot = load_scenario_robot(spec.robot, self.base_dir)
         act_path = (self.base_dir / spec.actuators).resolve()
         nominal_actuators = load_actuators(act_path, robot)
-        actuators = _true_actuators(nominal_actuators, spec.plant.electrical, where)
-        plant = RLEDPlant(robot, actuators, _deviations(spec.plant, robot, where))
+        actuators = true_actuators(nominal_actuators, spec.plant.electrical, where)
+        plant = RLEDPlant(robot, actuators, plant_deviations(spec.plant, robot, where))
         try:
             trajectory = trajectory_from_config(spec.trajectory, robot.n, base_dir=self.base_dir)
         except RledError as exc:
@@ -161,15 +138,15 @@ class Scenario:
             settings.duration,
             joint_names=robot.joint_names,
         )
-        q0, q_dot0, I0 = _initial_state(spec.initial, trajectory, robot.n, where)
+        q0, q_dot0, I0 = initial_plant_state(spec.initial, trajectory, robot.n, where)
         from rledctl.control.registry import build_controller, load_plugin
 
         if spec.controller.plugin:
             load_plugin(spec.controller.plugin, self.base_dir)
 
-        regressor = _cached_regressor(robot)
+        regressor = cached_regressor(robot)
         try:
-            gains = _resolve_gains(
+            gains = resolve_gains(
                 spec.controller, regressor, robot, actuators, trajectory, settings, spec.uncertainty
             )
             controller = build_controller(
@@ -206,7 +183,7 @@ def load_scenario(path: str | Path) -> Scenario:
     data = read_yaml(path, "scenario file")
     if not isinstance(data, dict):
         raise ConfigError(f"{path}: top level must be a mapping of sections")
-    return Scenario(_validate(data, str(path)), path.resolve())
+    return Scenario(validate_spec(data, str(path)), path.resolve())
 
 
 def read_yaml(path: str | Path, what: str = "file") -> Any:
@@ -217,11 +194,27 @@ def read_yaml(path: str | Path, what: str = "file") -> Any:
     return yamlio.read_yaml(path, what)
 
 
+def read_controller_file(path: str | Path) -> dict[str, Any]:
+    """A controller file (``--controller FILE``): the mapping ``{name: ..., gains: {...}}``
+    with an optional ``plugin: file.py``, which is made absolute relative to the file itself.
+
+    Raises:
+        ConfigError: the file is missing, malformed or not such a mapping (one line).
+    """
+    data = read_yaml(path, "file")
+    if not isinstance(data, dict) or "name" not in data:
+        raise ConfigError(f"{path}: expected a mapping with 'name' and 'gains'")
+    plugin = data.get("plugin")
+    if isinstance(plugin, str) and plugin.endswith(".py"):
+        data["plugin"] = str((Path(path).parent / plugin).resolve())
+    return data
+
+
 def canonical_scenario_path() -> Path:
     """``configs/two_link_paper.yaml``: the paper's canonical case (``rledctl simulate``)."""
-    from rledctl.model.zoo import _bundled_root
+    from rledctl.model.zoo import bundled_root
 
-    root = _bundled_root()
+    root = bundled_root()
     path = None if root is None else root.parent / "configs" / "two_link_paper.yaml"
     if path is None or not path.is_file():
         raise ConfigError("the canonical scenario configs/two_link_paper.yaml is not installed")
@@ -239,13 +232,16 @@ def scenario_for(
     locked: list[str] | dict[str, float] | None = None,
     xacro_args: dict[str, str] | None = None,
     package_paths: list[str] | None = None,
+    balance_inertia: bool = False,
 ) -> Scenario:
     """A scenario for any arm from its robot source and actuator file (``rledctl simulate R A``).
 
-    Defaults: the redesign with ``gains: auto`` (docs/gain_design.md); a sinusoid of 0.2 rad
+    Defaults: the redesign with ``gains: auto`` (docs/gain_design.md; also for a controller
+    of the hybrid family given without gains); a sinusoid of 0.2 rad
     (kept inside the joint limits) about the robot's reference posture at 0.2–0.35 Hz;
-    q(0) = q_d(0) + 0.02 rad; Ts = 1e-4 s for 5 s. Each section given replaces the default
-    one. ``actuated_joints``, ``locked``, ``xacro_args`` and ``package_paths`` are those of
+    q(0) = q_d(0) + 0.02 rad; Ts = 1e-4 s for 5 s; the name ``<robot>_<controller>``. Each
+    section given replaces the default one. ``actuated_joints``, ``locked``,
+    ``balance_inertia``, ``xacro_args`` and ``package_paths`` are those of
     :func:`~rledctl.model.robot.load_robot` (relative package paths: to the current directory).
     """
     act_path = Path(actuators).resolve()
@@ -258,22 +254,26 @@ def scenario_for(
         source=source,
         actuated_joints=actuated_joints,
         locked=locked,
+        balance_inertia=balance_inertia,
         xacro_args=xacro_args,
         package_paths=[str(Path(p).expanduser().resolve()) for p in package_paths or ()] or None,
     )
-    rob = _load_robot(robot_spec, Path.cwd())
+    rob = load_scenario_robot(robot_spec, Path.cwd())
     if trajectory is None or isinstance(trajectory, str):
         trajectory = named_trajectory(trajectory or "sinusoid", rob)
+    controller = {"name": "hybrid", **(controller or {})}
+    if "gains" not in controller and controller["name"] in ("hybrid", "hybrid_fixed", "su1995"):
+        controller["gains"] = "auto"
     data = {
-        "name": name or f"{rob.name}_hybrid",
-        "robot": robot_spec.model_dump(exclude_none=True),
+        "name": name or f"{rob.name}_{controller['name']}",
+        "robot": robot_spec.model_dump(exclude_none=True, exclude_defaults=True),
         "actuators": str(act_path),
         "trajectory": trajectory,
         "initial": {"q_offset": 0.02},
-        "controller": controller or {"name": "hybrid", "gains": "auto"},
+        "controller": controller,
         "simulation": {"Ts": 1e-4, "duration": 5.0, "log_every": 10, **(simulation or {})},
     }
-    return Scenario(_validate(data, "<scenario>"), None)
+    return Scenario(validate_spec(data, "<scenario>"), None)
 
 
 #: Trajectories ``rledctl simulate --trajectory NAME`` knows, about the reference posture.

@@ -80,6 +80,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_valida
 
 from rledctl.errors import ConfigError, DivergenceError, RledError
 from rledctl.formats import format_value as fmt
+from rledctl.formats import one_line
 from rledctl.memo import LRUCache
 from rledctl.model.zoo import is_file_source, urdf_path
 from rledctl.sim.scenario import Scenario, load_scenario
@@ -107,6 +108,7 @@ __all__ = [
     "PEAK_I",
     "PEAK_U",
     "RMS",
+    "TIMING_COLUMNS",
     "SweepTable",
     "format_best",
     "format_robustness",
@@ -419,7 +421,7 @@ def load_sweep(path: str | Path) -> Sweep:
     data = read_yaml(path, "sweep file")
     if not isinstance(data, dict):
         raise ConfigError(f"{path}: top level must be a mapping (name, base, axes, ...)")
-    spec = _validate(SweepSpec, data, str(path))
+    spec = validate_spec(SweepSpec, data, str(path))
     if "axes" not in data and spec.uncertainty is None:
         raise ConfigError(f"{path}: axes: missing (or uncertainty: from_scenario)")
     spec.fixed = {k: _number(v) for k, v in spec.fixed.items()}
@@ -491,7 +493,7 @@ def _parse_axes(spec: SweepSpec, where: str) -> dict[str, tuple | Range]:
         if isinstance(value, list) and value:
             axes[path] = tuple(_number(v) for v in value)
         elif isinstance(value, dict):
-            axes[path] = _validate(Range, value, where, prefix=f"axes.{path}")
+            axes[path] = validate_spec(Range, value, where, prefix=f"axes.{path}")
         else:
             raise ConfigError(f"{where}: axes.{path}: a non-empty list or {{low, high}}")
         if isinstance(axes[path], Range) and axes[path].num is None:
@@ -599,7 +601,7 @@ def _draw(axis: tuple | Range, n: int, rng: np.random.Generator, lhs: bool) -> l
     return [axis[int(i)] for i in idx]
 
 
-def _validate(model: type[BaseModel], data: dict, where: str, prefix: str = "") -> Any:
+def validate_spec(model: type[BaseModel], data: dict, where: str, prefix: str = "") -> Any:
     try:
         return model.model_validate(data)
     except ValidationError as exc:
@@ -891,7 +893,10 @@ class SweepTable:
     ``cause``, ``t_end`` [s], ``rms_last_quarter_max`` / ``rms_first_second_max`` [rad]
     (max over joints), ``convergence_ratio`` (their ratio), every metric of
     :attr:`SimResult.metrics` flattened per joint (``rms_q_tilde_last_quarter_0``, ...),
-    ``wall_time_s`` (the task's, build included). ``ran``: runs executed by this call;
+    ``wall_time_s`` (the point's run, build included: its Dask task's wall time), or, for a
+    point run in an ensemble task (:func:`plan_tasks`), ``ensemble_wall_time_s`` (that whole
+    task's) and ``ensemble_points`` (the points it ran) instead — a point of an ensemble has
+    no time of its own (:data:`TIMING_COLUMNS`). ``ran``: runs executed by this call;
     ``reused``: points whose run was already in runs.jsonl; ``rerun``: reason → number of
     points run again because an input file (or rledctl's version) changed since their
     stored run.
@@ -1218,9 +1223,9 @@ def _run_point(sweep: Sweep, point: dict[str, Any], key: str) -> dict[str, Any]:
             parametric_plant=sweep.spec.backend == "compiled",
         )
     except DivergenceError as exc:
-        row.update(status="diverged", cause=_one_line(str(exc)))
+        row.update(status="diverged", cause=one_line(str(exc)))
     except Exception as exc:
-        row.update(status="error", cause=_one_line(f"{type(exc).__name__}: {exc}"))
+        row.update(status="error", cause=one_line(f"{type(exc).__name__}: {exc}"))
     else:
         row.update(_result_columns(result))
     row["wall_time_s"] = time.perf_counter() - t0
@@ -1230,7 +1235,10 @@ def _run_point(sweep: Sweep, point: dict[str, Any], key: str) -> dict[str, Any]:
 def _run_points(sweep: Sweep, items: list[tuple[str, dict[str, Any]]]) -> list[dict[str, Any]]:
     """One Dask task of several points: those of one loop structure run as ensembles
     (:func:`rledctl.sim.ensemble.simulate_many`), any other alone; one row per point, as
-    :func:`_run_point` would write it (its ``wall_time_s`` the task's share). Never raises."""
+    :func:`_run_point` would write it, except its time: a point of an ensemble task has no
+    wall time of its own (``wall_time_s`` empty), its row gives the task's
+    (``ensemble_wall_time_s``: building, compiling and running all ``ensemble_points`` of
+    them). Never raises."""
     from rledctl.sim.ensemble import simulate_many
 
     t0 = time.perf_counter()
@@ -1242,7 +1250,7 @@ def _run_points(sweep: Sweep, items: list[tuple[str, dict[str, Any]]]) -> list[d
             scenario = sweep.scenario(point)
             row["controller"] = scenario.spec.controller.name
         except Exception as exc:
-            row.update(status="error", cause=_one_line(f"{type(exc).__name__}: {exc}"))
+            row.update(status="error", cause=one_line(f"{type(exc).__name__}: {exc}"))
         else:
             scenarios.append(scenario)
             where.append(len(rows))
@@ -1253,14 +1261,14 @@ def _run_points(sweep: Sweep, items: list[tuple[str, dict[str, Any]]]) -> list[d
         results = [exc] * len(scenarios)
     for i, result in zip(where, results, strict=True):
         if isinstance(result, DivergenceError):
-            rows[i].update(status="diverged", cause=_one_line(str(result)))
+            rows[i].update(status="diverged", cause=one_line(str(result)))
         elif isinstance(result, Exception):
-            rows[i].update(status="error", cause=_one_line(f"{type(result).__name__}: {result}"))
+            rows[i].update(status="error", cause=one_line(f"{type(result).__name__}: {result}"))
         else:
             rows[i].update(_result_columns(result))
-    wall = (time.perf_counter() - t0) / max(1, len(items))
+    wall = time.perf_counter() - t0
     for row in rows:
-        row["wall_time_s"] = wall
+        row.update(wall_time_s=None, ensemble_wall_time_s=wall, ensemble_points=len(items))
     return [json.loads(json.dumps(row, default=_json_default)) for row in rows]
 
 
@@ -1337,7 +1345,7 @@ def _execute(
             else:  # the task could not run (worker lost, cancelled): retried by a rerun
                 exc = fut.exception() if fut.status == "error" else None
                 what = f"{type(exc).__name__}: {exc}" if exc else f"task {fut.status}"
-                cause = _one_line(f"dask: {what}")
+                cause = one_line(f"dask: {what}")
                 for key in keys:
                     name = sweep.scenario(todo[key]).spec.controller.name
                     row = failed[key] = {"key": key, "controller": name, "status": "error"}
@@ -1358,18 +1366,20 @@ def _scenarios(sweep: Sweep, todo: dict) -> dict[str, Any]:
     return out
 
 
+#: The columns that say how a point was run, not what it computed: its own wall time [s], or
+#: the wall time [s] of the ensemble task it ran in and that task's number of points.
+TIMING_COLUMNS = ("wall_time_s", "ensemble_wall_time_s", "ensemble_points")
+
+
 def _columns(rows: list[dict], axes: list[str]) -> list[str]:
     first = ["key", *axes, "controller", "status", "cause"]
-    rest = dict.fromkeys(c for r in rows for c in r if c not in first and c != "wall_time_s")
-    return [*first, *rest, "wall_time_s"]
+    rest = dict.fromkeys(c for r in rows for c in r if c not in first and c not in TIMING_COLUMNS)
+    timing = [c for c in TIMING_COLUMNS if c == "wall_time_s" or any(c in r for r in rows)]
+    return [*first, *rest, *timing]
 
 
 def _max(values: list) -> float | None:
     return None if not values or any(v is None for v in values) else float(max(values))
-
-
-def _one_line(text: str) -> str:
-    return "; ".join(line.strip() for line in text.splitlines() if line.strip())
 
 
 def _json_default(obj: Any) -> Any:
