@@ -63,14 +63,14 @@ def declared(frame: str, rating: float, samples: int) -> dict:
     }
 
 
+CORPUS = Path(__file__).resolve().parents[1] / "tests" / "data" / "corpus"
+
+
 def source_of(spec: str) -> str | None:
-    if not spec.startswith("pybullet:"):
+    """A zoo name, or ``corpus:FILE`` (tests/data/corpus: pybullet's files, issue 20)."""
+    if not spec.startswith("corpus:"):
         return spec
-    try:
-        import pybullet_data
-    except ImportError:
-        return None
-    return str(Path(pybullet_data.getDataPath()) / spec.removeprefix("pybullet:"))
+    return str(CORPUS / spec.removeprefix("corpus:"))
 
 
 def run_arm(name: str, work: Path, samples: int, duration: float) -> dict:
@@ -81,7 +81,7 @@ def run_arm(name: str, work: Path, samples: int, duration: float) -> dict:
     spec, kw, frame, rating, note = ARMS[name]
     source = source_of(spec)
     if source is None:
-        return {"arm": name, "skipped": "pybullet_data is not installed"}
+        return {"arm": name, "skipped": "not found"}
     res = init_robot(source, work / name.replace(" ", "_"), **kw)
     nominal = load_scenario(res["scenario"]).with_updates(simulation={"duration": duration})
     robust = nominal.with_updates(uncertainty=declared(frame, rating, samples))
@@ -109,7 +109,7 @@ def run_tune(name: str, work: Path, samples: int, duration: float, tune_samples:
     spec, kw, frame, rating, note = ARMS[name]
     source = source_of(spec)
     if source is None:
-        return {"arm": name, "skipped": "pybullet_data is not installed"}
+        return {"arm": name, "skipped": "not found"}
     res = init_robot(source, work / f"tune_{name.replace(' ', '_')}", **kw)
     nominal = load_scenario(res["scenario"]).with_updates(simulation={"duration": duration})
     robust = nominal.with_updates(uncertainty=declared(frame, rating, samples))

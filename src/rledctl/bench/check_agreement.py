@@ -2,8 +2,8 @@
 
 A corpus of scenarios (:func:`corpus`) — zoo arms with ``init``'s actuators and ``gains:
 auto``, arms outside the zoo (the xacro test arm with and without its gripper and payload,
-the MJCF test arm, synthetic random URDFs, and pybullet's Panda, iiwa and xArm6 URDFs when
-``pybullet_data`` is installed), perturbed plants (payloads, inertia and motor deviations
+the MJCF test arm, synthetic random URDFs, and pybullet's Panda, iiwa and xArm6 URDFs of
+tests/data/corpus), perturbed plants (payloads, inertia and motor deviations
 the controller does not know), the paper's two-link cases, and deliberately bad gains that
 should diverge (κ × 20, Γ × 20, σ × 1000, Ts × 10, a lowered rotor inertia) or that only
 look bad (a boundary layer thinner than the relay's chatter) — is checked
@@ -41,9 +41,6 @@ import numpy as np
 __all__ = ["Case", "corpus", "confusion", "run_agreement"]
 
 _ROOT = Path(__file__).resolve().parents[3]
-
-#: pybullet's Panda URDF: the fingers are mimic joints, locked.
-PANDA_FINGERS = ["panda_finger_joint1", "panda_finger_joint2"]
 
 
 @dataclass(frozen=True)
@@ -209,24 +206,15 @@ def corpus(work: Path, quick: bool = False) -> list[Case]:
         urdf = random_arm_urdf(work / f"random_{seed}.urdf", seed, links)
         randoms[seed] = _init(str(urdf), work / f"random_{seed}")
         add(f"random_{seed} ({links} links, init)", "auto", randoms[seed], "synthetic URDF")
-    try:
-        import pybullet_data
-    except ImportError:
-        pybullet_data = None
-    if pybullet_data is not None:
-        from rledctl.errors import RledError
-
-        pb = Path(pybullet_data.getDataPath())
-        for name, rel, kw in (
-            ("panda", "franka_panda/panda.urdf", {"locked": PANDA_FINGERS}),
-            ("kuka iiwa", "kuka_iiwa/model.urdf", {}),
-            ("xarm6", "xarm/xarm6_robot.urdf", {}),  # refused: an inertia no body has
-        ):
-            try:
-                sc = _init(str(pb / rel), work / f"pb_{name.replace(' ', '_')}", **kw)
-            except RledError:
-                continue
-            add(f"pybullet {name} (init)", "auto", sc, "pybullet_data")
+    # real files other tools ship (tests/data/corpus: pybullet's, geometry removed)
+    corpus_dir = data / "corpus"
+    for name, rel, kw in (
+        ("panda", "pybullet_panda.urdf", {}),
+        ("kuka iiwa", "kuka_iiwa.urdf", {}),
+        ("xarm6", "xarm6_robot.urdf", {"balance_inertia": True}),
+    ):
+        sc = _init(str(corpus_dir / rel), work / f"pb_{name.replace(' ', '_')}", **kw)
+        add(f"pybullet {name} (init)", "auto", sc, "tests/data/corpus")
     # ---- perturbed plants: auto gains designed for the nominal model
     ur10, xarm7 = inits["ur10"], inits["xarm7"]
     add(
