@@ -34,20 +34,8 @@ ARMS = {
     "ur10": ("ur10", {}, "tool0", 10.0, "zoo"),
     "kinova": ("kinova", {}, "j2s6s200_end_effector", 2.6, "zoo"),
     "xarm7": ("xarm7", {}, "link_eef", 3.5, "zoo; URDF friction b = 2–10 N·m·s/rad, c = 1 N·m"),
-    "iiwa (pybullet)": (
-        "pybullet:kuka_iiwa/model.urdf",
-        {},
-        "lbr_iiwa_link_7",
-        7.0,
-        "not in the zoo",
-    ),
-    "panda (pybullet)": (
-        "pybullet:franka_panda/panda.urdf",
-        {"locked": ["panda_finger_joint1", "panda_finger_joint2"]},
-        "panda_hand",
-        3.0,
-        "not in the zoo",
-    ),
+    "iiwa (pybullet)": ("corpus:kuka_iiwa.urdf", {}, "lbr_iiwa_link_7", 7.0, "not in the zoo"),
+    "panda (pybullet)": ("corpus:pybullet_panda.urdf", {}, "panda_hand", 3.0, "not in the zoo"),
 }
 
 

@@ -163,3 +163,30 @@ def test_an_arm_nobody_tuned_converges(tmp_path):
     last = np.asarray(m["rms_q_tilde_last_quarter"])
     assert np.all(last < 1e-3) and np.all(first / last >= 5), (first, last)
     assert np.all(np.asarray(m["max_abs_u"]) <= 48.0 * (1 + 1e-9))
+
+
+def test_coupled_fast_mode_with_the_adaptation_stiffness_sits_at_the_sampled_data_limit():
+    """UR5: the highest frequency of M(q) q̈ = −K q along q_d, K = diag(K_N0 (γ²Γ(γ²+κ) +
+    σ‖Φa,i(q)‖²)), M by Pinocchio's CRBA with J0 as armature, equals ω_Ts/√f after the
+    design's scaling (it was 581 rad/s before it, 0.79 × ω² above the limit)."""
+    import pinocchio as pin
+
+    setup, d = _design(robot="ur5", actuators=CONFIGS / "ur5_actuators.yaml")
+    g, act, robot = d.gains, setup.actuators, setup.robot
+    t = np.linspace(0.0, 10.0, 200)
+    q, qd, qdd, _ = setup.trajectory.evaluate(t)
+    phi_sq = np.sum(np.asarray(setup.regressor.phi_a(q, qd, qdd)) ** 2, axis=2)
+    model = robot.model.copy()
+    model.armature = np.asarray(act.J0, float)
+    data = model.createData()
+    hf = g["gamma_sq"] * (g["gamma_sq"] + g["kappa"])
+    omega_max = 0.0
+    for qk, p2 in zip(robot.to_pin_q(q), phi_sq, strict=True):
+        M = pin.crba(model, data, qk)
+        M = np.triu(M) + np.triu(M, 1).T
+        K = np.asarray(act.KN0) * (np.asarray(g["Gamma"]) * hf + g["sigma"] * p2)
+        w2 = np.linalg.eigvals(np.linalg.solve(M, np.diag(K))).real.max()
+        omega_max = max(omega_max, float(np.sqrt(w2)))
+    limit = d.joints["omega_limit_Ts"] / math.sqrt(0.4)
+    assert omega_max == pytest.approx(limit, rel=1e-9), (omega_max, limit)
+    assert any("scaled by 0.789" in w for w in d.warnings), d.warnings
