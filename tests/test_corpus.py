@@ -70,9 +70,11 @@ CASES = {
     "erd_z1": (_erd("z1_description/urdf/z1.urdf"), [], ["note: ", "jointGripper = 0 rad"]),
 }
 
-#: `rledctl check` findings that fail although the run converges: the linearised
-#: electrics' prediction (relay as the gain L/Ts) is conservative on this arm at q = 0.
-CHECK_FAILS = {"pybullet_panda": {"stability_electrics"}}
+#: `rledctl check` findings that fail although the run converges. Empty since issue 21: the
+#: Panda's stability_electrics failed (max|z| = 1.000586, the relay as its deadbeat gain L/Ts)
+#: until gains: auto held the coupled fast mode with the adaptation stiffness inside the
+#: sampled-data limit; a marginal relay result is a warning now, not a failure.
+CHECK_FAILS: dict[str, set[str]] = {}
 
 
 @pytest.mark.slow
