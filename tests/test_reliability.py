@@ -250,18 +250,35 @@ def _snapshot(directory: Path) -> dict[str, bytes]:
 
 
 def test_an_interrupted_save_leaves_the_old_result_whole(tmp_path, monkeypatch):
+    """Ctrl-C while the data is written (step 1 of SimResult.save): the old result, whole."""
     out = _result(0.0).save(tmp_path / "run")
     before = _snapshot(out)
 
     def interrupted(*args, **kwargs):
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(np, "savetxt", interrupted)  # Ctrl-C while signals.csv is written
+    monkeypatch.setattr(np, "savez", interrupted)  # Ctrl-C while results.npz is written
     with pytest.raises(KeyboardInterrupt):
         _result(1.0).save(out)
     assert _snapshot(out) == before
     assert sorted(p.name for p in tmp_path.iterdir()) == ["run"]  # no partial directory left
     np.testing.assert_array_equal(SimResult.load(out).q, _result(0.0).q)
+
+
+def test_a_save_interrupted_after_its_data_leaves_the_new_data_loadable(tmp_path, monkeypatch):
+    """Ctrl-C while signals.csv is written (step 2): the new run's data is in place and
+    loadable, without the CSV; no temporary directory is left."""
+    out = _result(0.0).save(tmp_path / "run")
+
+    def interrupted(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(np, "savetxt", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        _result(1.0).save(out)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["run"]
+    assert not (out / "signals.csv").exists()
+    np.testing.assert_array_equal(SimResult.load(out).q, _result(1.0).q)
 
 
 def test_load_refuses_incomplete_or_mixed_directories(tmp_path):

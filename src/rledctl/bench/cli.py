@@ -17,13 +17,13 @@ bare interpreter beside them says how fast this machine starts Python at all).
 from __future__ import annotations
 
 import statistics
-import subprocess
 import sys
 import tempfile
 import time
 from pathlib import Path
 
 from rledctl.bench.core import BenchRow, RobotContext, Settings
+from rledctl.interrupt import run_process
 
 __all__ = ["CLI_BENCHMARKS", "bench_cli_latency"]
 
@@ -35,7 +35,7 @@ def _wall(argv: list[str], repeats: int) -> float:
     times = []
     for _ in range(repeats):
         t0 = time.perf_counter()
-        subprocess.run(argv, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        run_process(argv, check=True)  # killed with its children if interrupted
         times.append(time.perf_counter() - t0)
     return statistics.median(times)
 

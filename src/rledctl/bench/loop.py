@@ -29,7 +29,6 @@ import math
 import os
 import shutil
 import statistics
-import subprocess
 import sys
 import tempfile
 import time
@@ -44,6 +43,7 @@ from rledctl.bench.core import (
     Settings,
     cache_dir,
 )
+from rledctl.interrupt import run_process
 
 
 def _configs() -> Path:
@@ -277,7 +277,7 @@ def bench_long_run_memory(ctx: RobotContext, settings: Settings) -> list[BenchRo
     if ctx.name != "two_link":
         return []
     duration = 10.0 if settings.samples < 1000 else 1000.0
-    proc = subprocess.run(
+    proc = run_process(
         [
             sys.executable,
             "-c",
@@ -285,8 +285,6 @@ def bench_long_run_memory(ctx: RobotContext, settings: Settings) -> list[BenchRo
             str(_configs() / "two_link_paper.yaml"),
             str(duration),
         ],
-        capture_output=True,
-        text=True,
         env=dict(os.environ),
     )
     if proc.returncode != 0:

@@ -285,6 +285,9 @@ def _single_thread_worker(robot: str, enabled: bool) -> Iterator[Callable[[], fl
 
     try:
         yield derive_once
+    except BaseException:  # interrupted (or failed): the worker is not waited for
+        proc.kill()
+        raise
     finally:
         proc.stdin.close()
         try:

@@ -26,6 +26,7 @@ from rledctl.bench.loop import LOOP_BENCHMARKS
 from rledctl.bench.mujoco import MUJOCO_BENCHMARKS
 from rledctl.bench.regressor import REGRESSOR_BENCHMARKS
 from rledctl.bench.tune import TUNE_BENCHMARKS
+from rledctl.interrupt import partial_runs
 
 __all__ = ["BENCHMARKS", "run_benchmarks", "script_main"]
 
@@ -44,6 +45,7 @@ BENCHMARKS: dict[str, Benchmark] = {
 }
 
 
+@partial_runs(False)  # an interrupt ends the benchmarks (no row of a partial run)
 def run_benchmarks(
     robots: Sequence[str] = ("two_link", "ur5", "panda"),
     quick: bool = False,

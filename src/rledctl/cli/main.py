@@ -1,146 +1,127 @@
 """The ``rledctl`` command: a thin shell over the Python API.
 
-Every subcommand is one :class:`Command` in :data:`COMMANDS` (its name, help, a
-function adding its arguments and a function running it and returning the exit
-code); each lives in its own module of :mod:`rledctl.cli` (``robots``, ``regressor``,
-``simulate``, ``animate``, ``check``, ``tune``, ``excite``, ``identify``, ``compare``, ``sweep``,
-``bench``, ``cache``) as ``configure(parser)`` and ``run(args)``, sharing
-:mod:`rledctl.cli.common`.
+Every subcommand is one :class:`Command` in :data:`COMMANDS` (its name, help and the
+module of :mod:`rledctl.cli` that defines it: ``robots``, ``regressor``, ``simulate``,
+``animate``, ``check``, ``init``, ``identify``, ``tune``, ``excite``, ``compare``, ``sweep``,
+``export``, ``bench``, ``cache``, each with ``configure(parser)`` and ``run(args)``, sharing
+:mod:`rledctl.cli.common`).
+
+Interrupts: :func:`main` enters :func:`rledctl.interrupt.handling` as its first statement
+and this module imports only the standard library and :mod:`rledctl.interrupt` at import
+time (the subcommands' modules, NumPy and the rest are imported inside ``main``), so that
+Ctrl-C or SIGTERM at any moment — even while the command is still importing — ends it with
+one line on stderr and exit code 130 (SIGINT) / 143 (SIGTERM) (``rledctl simulate`` first
+saves the partial result of an interrupted run; docs/interrupts.md).
 
 Exit codes: 0 success; 1 a check failed (``regressor --check``), a simulation diverged,
 or an internal error; 2 a user error (bad option, unknown robot, unreadable file, out of
 memory: one line ``rledctl: error: ...`` on stderr, no traceback; ``--debug`` re-raises);
 3 / 4 a sweep with diverged points / points that could not run (:mod:`rledctl.cli.sweep`);
-130 interrupted; 141 stdout closed early.
+130 / 143 interrupted by SIGINT / SIGTERM; 141 stdout closed early.
 """
 
 from __future__ import annotations
 
-import argparse
-import contextlib
-import os
 import sys
-import warnings
-from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from collections.abc import Sequence
 
-from rledctl.cli import (
-    animate,
-    bench,
-    cache,
-    check,
-    compare,
-    excite,
-    export,
-    identify,
-    init,
-    regressor,
-    robots,
-    simulate,
-    sweep,
-    tune,
-)
-from rledctl.errors import Notice, RledError
-from rledctl.formats import one_line
+from rledctl import interrupt
 
 __all__ = ["COMMANDS", "Command", "build_parser", "main"]
 
 
-@dataclass(frozen=True)
 class Command:
-    """One subcommand: ``configure`` adds its arguments, ``run`` returns the exit code."""
+    """One subcommand: ``rledctl.cli.<module>`` defines ``configure(parser)``, which adds its
+    arguments, and ``run(args)``, which returns the exit code (imported when needed)."""
 
-    name: str
-    help: str
-    configure: Callable[[argparse.ArgumentParser], None]
-    run: Callable[[argparse.Namespace], int]
+    __slots__ = ("name", "help", "module")
+
+    def __init__(self, name: str, help: str, module: str | None = None):
+        self.name, self.help, self.module = name, help, module or name
+
+    def load(self):
+        """The module ``rledctl.cli.<module>``."""
+        import importlib
+
+        return importlib.import_module(f"rledctl.cli.{self.module}")
+
+    def __repr__(self) -> str:
+        return f"Command({self.name!r})"
 
 
 #: The subcommands, in ``--help`` order.
 COMMANDS: tuple[Command, ...] = (
-    Command("robots", "list the bundled robots and the zoo arms", robots.configure, robots.run),
+    Command("robots", "list the bundled robots and the zoo arms"),
+    Command("regressor", "derive the augmented regressor of a robot and optionally check it"),
+    Command("simulate", "run a closed-loop simulation (no arguments: the paper's canonical case)"),
     Command(
-        "regressor",
-        "derive the augmented regressor of a robot and optionally check it",
-        regressor.configure,
-        regressor.run,
+        "animate", "the 3D animation of a saved run: RESULT_DIR/animation.html (one offline file)"
     ),
     Command(
-        "simulate",
-        "run a closed-loop simulation (no arguments: the paper's canonical case)",
-        simulate.configure,
-        simulate.run,
+        "check", "validate a scenario: the theorem's conditions and the sampled-data stability"
     ),
+    Command("init", "write a sized actuator template and a gains: auto scenario for an arm"),
     Command(
-        "animate",
-        "the 3D animation of a saved run: RESULT_DIR/animation.html (one offline file)",
-        animate.configure,
-        animate.run,
-    ),
-    Command(
-        "check",
-        "validate a scenario: the theorem's conditions and the sampled-data stability",
-        check.configure,
-        check.run,
-    ),
-    Command(
-        "init",
-        "write a sized actuator template and a gains: auto scenario for an arm",
-        init.configure,
-        init.run,
-    ),
-    Command(
-        "identify",
-        "identify the electrics and α_ak from logs: the controller's α̂(0), Π and δ̂(0)",
-        identify.configure,
-        identify.run,
+        "identify", "identify the electrics and α_ak from logs: the controller's α̂(0), Π and δ̂(0)"
     ),
     Command(
         "tune",
         "search the gains beyond gains: auto (certified, then simulated): a tuned scenario",
-        tune.configure,
-        tune.run,
     ),
     Command(
         "excite",
         "an optimised excitation trajectory for identification (limits checked by simulation)",
-        excite.configure,
-        excite.run,
     ),
-    Command(
-        "compare",
-        "the redesign against the baselines on a scenario",
-        compare.configure,
-        compare.run,
-    ),
-    Command(
-        "sweep",
-        "gain / robustness sweep on Dask: SWEEP.yaml → results table, Pareto front",
-        sweep.configure,
-        sweep.run,
-    ),
-    Command("export", "the controller as C99 for a real-time loop", export.configure, export.run),
-    Command("bench", "benchmark the symbolic pass against Pinocchio", bench.configure, bench.run),
-    Command("cache", "the code-generation cache: info or clear", cache.configure, cache.run),
+    Command("compare", "the redesign against the baselines on a scenario"),
+    Command("sweep", "gain / robustness sweep on Dask: SWEEP.yaml → results table, Pareto front"),
+    Command("export", "the controller as C99 for a real-time loop"),
+    Command("bench", "benchmark the symbolic pass against Pinocchio"),
+    Command("cache", "the code-generation cache: info or clear"),
 )
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Run ``rledctl`` with ``argv`` (default ``sys.argv[1:]``); return the exit code."""
+    """Run ``rledctl`` with ``argv`` (default ``sys.argv[1:]``); return the exit code.
+
+    Ctrl-C / SIGTERM anywhere inside: one line on stderr, 130 / 143 (module docstring).
+    Called for the process's own command line (``argv`` None: the ``rledctl`` script), a
+    signal after the command is done ends the exit at once, silently, with 130 / 143."""
+    with interrupt.handling():  # first: nothing heavy is imported before it
+        debug = "--debug" in (sys.argv[1:] if argv is None else argv)
+        try:
+            code = _main(argv)
+        except KeyboardInterrupt:
+            interrupt.accept()  # reported here: not raised again
+            if debug:
+                raise
+            code = _interrupted()
+        if argv is None and interrupt.received() is not None:
+            # the process exits next, interrupted: skip the interpreter's last garbage
+            # collection over the CasADi / Pinocchio object graphs (~0.4 s of exit)
+            import gc
+
+            gc.freeze()
+    if argv is None:
+        interrupt.exit_on_signal()  # the interpreter's shutdown: no traceback from atexit
+    return code
+
+
+def _main(argv: Sequence[str] | None) -> int:
+    import contextlib
+    import os
+    import warnings
+
     parser = build_parser()
     try:
         args = parser.parse_args(argv)
     except SystemExit as exc:  # usage error (2), --help or --version (0): argparse printed it
         return exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 2)
     try:
-        with warnings.catch_warnings(), _sigterm_as_interrupt():
+        with warnings.catch_warnings():
             warnings.showwarning = _one_line_warning
             return args.func(args)
     except KeyboardInterrupt:
-        if args.debug:
-            raise
-        print("rledctl: interrupted", file=sys.stderr)
-        return 130
+        raise
     except BrokenPipeError:  # stdout closed early (`rledctl ... | head`): not an error
         with contextlib.suppress(OSError):
             os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
@@ -157,6 +138,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     except Exception as exc:
         if args.debug:
             raise
+        if interrupt.received() is not None:  # a failure the interrupt caused: no report
+            interrupt.accept()
+            return _interrupted()
+        from rledctl.formats import one_line
+
         if _is_user_error(exc):
             print(f"rledctl: error: {one_line(_user_message(exc))}", file=sys.stderr)
             return 2
@@ -168,8 +154,23 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 1
 
 
-def build_parser() -> argparse.ArgumentParser:
-    """The argument parser with one subparser per entry of :data:`COMMANDS`."""
+def _interrupted() -> int:
+    """The one line of an interrupted command and its exit code (130 SIGINT, 143 SIGTERM)."""
+    import signal
+
+    what = " (SIGTERM)" if interrupt.received() == signal.SIGTERM else ""
+    try:
+        print(f"rledctl: interrupted{what}", file=sys.stderr, flush=True)
+    except (OSError, ValueError):  # stderr closed: the exit code says it
+        pass
+    return interrupt.exit_code()
+
+
+def build_parser():
+    """The ``argparse.ArgumentParser`` with one subparser per entry of :data:`COMMANDS`
+    (this imports every subcommand's module)."""
+    import argparse
+
     from rledctl import __version__
 
     common = argparse.ArgumentParser(add_help=False)
@@ -187,9 +188,10 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"rledctl {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
     for cmd in COMMANDS:
+        module = cmd.load()
         p = sub.add_parser(cmd.name, help=cmd.help, description=cmd.help, parents=[common])
-        cmd.configure(p)
-        p.set_defaults(func=cmd.run)
+        module.configure(p)
+        p.set_defaults(func=module.run)
     return parser
 
 
@@ -199,6 +201,8 @@ def build_parser() -> argparse.ArgumentParser:
 def _is_user_error(exc: BaseException) -> bool:
     """A bad input rather than a bug: rledctl's errors, the OS's (missing, unreadable,
     unwritable files), text that is not UTF-8 and YAML errors."""
+    from rledctl.errors import RledError
+
     if isinstance(exc, (RledError, OSError, UnicodeError)):
         return True
     try:
@@ -215,29 +219,11 @@ def _user_message(exc: BaseException) -> str:
 
 
 def _one_line_warning(message, category, filename, lineno, file=None, line=None) -> None:
+    from rledctl.errors import Notice
+    from rledctl.formats import one_line
+
     kind = "note" if issubclass(category, Notice) else "warning"
     print(f"rledctl: {kind}: {one_line(str(message))}", file=sys.stderr)
-
-
-@contextlib.contextmanager
-def _sigterm_as_interrupt():
-    """SIGTERM raises KeyboardInterrupt while a command runs (so a run stopped by a job
-    scheduler saves what it simulated, as Ctrl-C does); the previous handler afterwards."""
-    import signal
-    import threading
-
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-
-    def handler(signum, frame):
-        raise KeyboardInterrupt
-
-    previous = signal.signal(signal.SIGTERM, handler)
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGTERM, previous)
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -5,19 +5,32 @@ Without arguments, the paper's canonical case (``configs/two_link_paper.yaml``);
 The output directory (``--out``, default ``out/<scenario name>``) is checked before the
 run: an existing result there is not replaced unless ``--force``, and the result, its
 figures and ``scenario.yaml`` (the scenario as run, ``gains: auto``'s numbers as a comment)
-are written atomically (:meth:`rledctl.sim.results.SimResult.save`).
+are written atomically (:meth:`rledctl.sim.results.SimResult.save`: the data first, then
+``signals.csv`` and the figures).
+
+Ctrl-C or SIGTERM during the run stops it and keeps what was simulated: the command says at
+once that it saves the partial result (a second signal stops it without: the directory then
+holds the previous result or nothing), writes the data (loadable as soon as it is written),
+adds ``signals.csv`` and the figures only up to :data:`PARTIAL_EXTRAS_ROWS` logged samples
+(``--partial-figures``: however many), and exits with 130 (SIGINT) / 143 (SIGTERM).
+Anywhere else (the build, the checks, compiling) the signal ends the command at once.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import sys
 from pathlib import Path
 
 from rledctl.cli.common import positive_float, print_json, print_table, quiet_stdout
 from rledctl.cli.joint_args import add_joint_arguments, scenario_from_target
 from rledctl.formats import format_value as fmt
-from rledctl.sim.results import check_writable_result_dir
+
+#: Logged samples up to which the partial result of an interrupted run also gets its
+#: ``signals.csv`` and figures (beyond: the data only, so that stopping stays quick;
+#: ``--partial-figures`` writes them anyway). ~0.5 s of CSV and figures on one core.
+PARTIAL_EXTRAS_ROWS = 20_000
 
 
 def configure(p: argparse.ArgumentParser) -> None:
@@ -36,6 +49,13 @@ def configure(p: argparse.ArgumentParser) -> None:
     add_joint_arguments(p, plant=True)
     p.add_argument("--out", metavar="DIR", help="output directory (default out/<scenario>)")
     p.add_argument("--no-figures", action="store_true", help="do not write the figures")
+    p.add_argument(
+        "--partial-figures",
+        action="store_true",
+        help="when the run is interrupted, also write signals.csv and the figures of the "
+        f"partial result however long it is (default: up to {PARTIAL_EXTRAS_ROWS} logged "
+        "samples; the data is always saved first)",
+    )
     p.add_argument(
         "--log-csv",
         metavar="FILE",
@@ -66,7 +86,9 @@ def configure(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from rledctl import interrupt
     from rledctl.errors import ConfigError
+    from rledctl.sim.results import check_writable_result_dir
     from rledctl.sim.run import BACKENDS, simulate
 
     if args.backend is not None and args.backend not in BACKENDS:  # before touching --out
@@ -108,15 +130,24 @@ def run(args: argparse.Namespace) -> int:
             return 1
     kwargs = {} if args.backend is None else {"backend": args.backend}
     with quiet_stdout(args.json):
-        result = simulate(setup, progress=None if not args.json else False, **kwargs)
-        figures = _save(result, out, not args.no_figures, scenario, setup)
+        with interrupt.partial_runs():  # Ctrl-C / SIGTERM in the run: its partial result
+            result = simulate(setup, progress=None if not args.json else False, **kwargs)
+        partial = result.info.get("status") == "interrupted"
+        saved = _save_run(result, out, args, scenario, setup, partial)
+        if saved is None:  # stopped by a second signal: the line is printed
+            return interrupt.exit_code()
+        figures, note, stopped = saved
         animation = None
-        if args.animate:
+        if args.animate and not (partial or stopped):
             from rledctl.cli.animate import write_for_run
 
-            animation = write_for_run(result, scenario, out)
+            try:
+                animation = write_for_run(result, scenario, out)
+            except KeyboardInterrupt:
+                interrupt.accept()
+                stopped, note = True, " (without the animation)"
     metrics = result.metrics
-    if args.log_csv:
+    if args.log_csv and not (partial or stopped):
         _write_log(result, scenario, args.log_csv)
     for line in result.info.get("over_current_limit") or []:
         print(f"rledctl: warning: {line}", file=sys.stderr)
@@ -133,35 +164,111 @@ def run(args: argparse.Namespace) -> int:
         _print_metrics(scenario.name, result, out, figures)
         if animation:
             print(animation[1])
-    if metrics["status"] == "interrupted":  # Ctrl-C / SIGTERM: the partial run is saved
+    if partial:  # Ctrl-C / SIGTERM during the run: exit 130 / 143
         t_end = float(result.t[-1]) if result.t.size else 0.0
-        msg = f"rledctl: interrupted at t = {t_end:.4g} s: partial result in {out}"
+        msg = f"rledctl: interrupted at t = {t_end:.4g} s: partial result in {out}{note}"
         print(msg, file=sys.stderr)
-        return 130
+        return interrupt.exit_code()
+    if stopped:  # Ctrl-C / SIGTERM while the figures (or the animation) were written
+        print(f"rledctl: interrupted: the result is in {out}{note}", file=sys.stderr)
+        return interrupt.exit_code()
     return 0 if metrics["status"] == "ok" else 1
 
 
-def _save(result, out: Path, figures: bool, scenario=None, setup=None) -> list[Path]:
-    """Save ``result`` with its figures and ``scenario.yaml`` (the scenario as run, gains:
-    auto's numbers as a comment, read from its ``setup``) in one atomic directory write; the
-    figure paths."""
+def _save_run(result, out: Path, args, scenario, setup, partial: bool):
+    """Save ``result`` (module docstring): the data, loadable as soon as it is in place, then
+    ``signals.csv`` and the figures (for a partial result only up to
+    :data:`PARTIAL_EXTRAS_ROWS` samples). A partial result's save is said at once and a
+    signal stops it; the first signal while a finished run's data is written is said too,
+    and the data is saved anyway (a second stops it).
+
+    Returns ``(figure paths, a note for the last line, whether a signal stopped the
+    saving)``, or None when a signal stopped it before the data was in place (the line
+    saying so printed)."""
+    from rledctl import interrupt
+
+    rows = int(result.t.size)
+    t_end = float(result.t[-1]) if rows else 0.0
+    what = "the partial result" if partial else "the result"
+    data_only = " (data only: interrupted before signals.csv and the figures)"
+
+    def say_saving() -> None:
+        print(
+            f"rledctl: saving {what} (t = {t_end:.4g} s, {rows} samples) to {out} …; "
+            "Ctrl-C again to stop without it",
+            file=sys.stderr,
+            flush=True,
+        )
+
+    def data() -> bool:
+        with interrupt.saving():  # a further signal stops it
+            try:
+                _save(result, out, scenario, setup)
+            except KeyboardInterrupt:
+                interrupt.accept()
+                print(f"rledctl: interrupted: {what} was not saved ({_left(out)})", file=sys.stderr)
+                return False
+        return True
+
+    if partial:
+        say_saving()
+        if not data():
+            return None
+    else:
+        try:
+            _save(result, out, scenario, setup)
+        except KeyboardInterrupt:  # while a finished run's data was written: saved anyway
+            interrupt.accept()
+            say_saving()
+            return ([], data_only, True) if data() else None
+    if partial and not args.partial_figures and rows > PARTIAL_EXTRAS_ROWS:
+        note = f" (data only: {rows} samples > {PARTIAL_EXTRAS_ROWS}; --partial-figures also "
+        return [], note + "writes signals.csv and the figures)", False
+    with interrupt.saving() if partial else contextlib.nullcontext():
+        try:
+            return _add_extras(result, out, not args.no_figures), "", False
+        except KeyboardInterrupt:
+            interrupt.accept()
+            return [], data_only, True
+
+
+def _left(out: Path) -> str:
+    from rledctl.sim.results import MANIFEST
+
+    if (out / MANIFEST).is_file():
+        return f"{out} holds the previous result"
+    return f"nothing written to {out}"
+
+
+def _save(result, out: Path, scenario=None, setup=None) -> None:
+    """Save the data of ``result`` with ``scenario.yaml`` (the scenario as run, gains: auto's
+    numbers as a comment, read from its ``setup``): one atomic directory write."""
     from rledctl.studies.scenario_file import write_scenario
-
-    write_figures = None
-    if figures:
-        from rledctl.sim.plots import write_figures
-
-    written: list[Path] = []
 
     def also(tmp: Path) -> None:
         if scenario is not None:
             write_scenario(
                 scenario, tmp / "scenario.yaml", dest_dir=out, header=_RUN_HEADER, setup=setup
             )
-        if write_figures is not None:
+
+    result.save(out, also=also, csv=False)
+
+
+def _add_extras(result, out: Path, figures: bool) -> list[Path]:
+    """Add ``signals.csv`` and (with ``figures``) the figures to the saved ``out`` (one
+    atomic step: :func:`~rledctl.sim.results.add_files`); the figure paths."""
+    from rledctl.sim.results import add_files
+
+    written: list[Path] = []
+
+    def write(tmp: Path) -> None:
+        result.write_signals_csv(tmp / "signals.csv")
+        if figures:
+            from rledctl.sim.plots import write_figures
+
             written.extend(write_figures(result, tmp))
 
-    result.save(out, also=also)
+    add_files(out, write)
     return [out / p.name for p in written]
 
 
@@ -223,7 +330,7 @@ def _read_yaml(path: str):
 def _print_metrics(name: str, result, out: Path, figures) -> None:
     m = result.metrics
     status = m["status"]
-    if status != "ok":
+    if status == "diverged":
         div = result.info.get("divergence") or {}
         print(f"{name}: DIVERGED at t = {div.get('t', float('nan')):.6g} s: {div.get('cause')}")
     rows = []

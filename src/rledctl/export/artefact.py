@@ -26,6 +26,7 @@ from rledctl.export.library import ExportedController
 from rledctl.export.manifest import artefact_manifest, layout_key, read_manifest
 from rledctl.export.readme import readme
 from rledctl.export.trace import TracedLaw, c_identifier, check_name, trace_law
+from rledctl.interrupt import deferred
 
 __all__ = ["Artefact", "export_controller", "resolve_setup"]
 
@@ -124,23 +125,28 @@ def export_controller(
     out_dir.mkdir(parents=True, exist_ok=True)
     try:
         files, layout = _write_sources(tl, desc, magic, out_dir)
-    except BaseException:
-        if created:  # nothing half-written left behind (the next export would refuse it)
-            shutil.rmtree(out_dir, ignore_errors=True)
+        manifest = artefact_manifest(tl, desc, layout)
+        art = Artefact(out_dir, name, manifest, files=files)
+        _write_manifest(art)  # first: a failed build can be replaced by the next export
+        if build:
+            art.built = build_artefact(out_dir, name)
+            if art.built:
+                manifest["stack"] = measure_stack(out_dir, name)
+            if art.built and timing:
+                art.timing = measure_timing(out_dir, name, setup)
+                manifest["timing"] = art.timing
+        _write_manifest(art)
+        (out_dir / "README.md").write_text(
+            readme(tl, desc, layout, art.timing, manifest.get("stack"))
+        )
+        art.files += [out_dir / "README.md", out_dir / f"{name}_controller.json"]
+    except BaseException as exc:
+        # nothing half-written left behind (the next export would refuse it): the sources
+        # on any failure to write them, everything on an interrupt (Ctrl-C / SIGTERM)
+        if isinstance(exc, KeyboardInterrupt) or not (out_dir / f"{name}_controller.json").exists():
+            with deferred():
+                _remove(out_dir, created)
         raise
-    manifest = artefact_manifest(tl, desc, layout)
-    art = Artefact(out_dir, name, manifest, files=files)
-    _write_manifest(art)  # first: a failed build can be replaced by the next export
-    if build:
-        art.built = build_artefact(out_dir, name)
-        if art.built:
-            manifest["stack"] = measure_stack(out_dir, name)
-        if art.built and timing:
-            art.timing = measure_timing(out_dir, name, setup)
-            manifest["timing"] = art.timing
-    _write_manifest(art)
-    (out_dir / "README.md").write_text(readme(tl, desc, layout, art.timing, manifest.get("stack")))
-    art.files += [out_dir / "README.md", out_dir / f"{name}_controller.json"]
     return art
 
 
@@ -164,6 +170,18 @@ def _write_sources(tl: TracedLaw, desc, magic: int, out_dir: Path):
         path.write_text(text)
         files.append(path)
     return files, layout
+
+
+def _remove(out_dir: Path, created: bool) -> None:
+    """Remove what an export wrote into ``out_dir`` (the directory too if it made it)."""
+    if created:
+        shutil.rmtree(out_dir, ignore_errors=True)
+        return
+    for p in out_dir.iterdir():
+        if p.is_dir() and not p.is_symlink():
+            shutil.rmtree(p, ignore_errors=True)
+        else:
+            p.unlink(missing_ok=True)
 
 
 def _prepare(out_dir: Path, overwrite: bool) -> None:

@@ -11,7 +11,6 @@ import os
 import re
 import shutil
 import statistics
-import subprocess
 import tempfile
 import time
 import warnings
@@ -20,6 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from rledctl.errors import RledError
+from rledctl.interrupt import run_process
 
 __all__ = ["build_artefact", "measure_stack", "measure_timing"]
 
@@ -44,9 +44,7 @@ def build_artefact(out_dir: str | Path, name: str, targets: tuple[str, ...] = ("
         )
         return False
     env = {**os.environ, "CC": cc}
-    proc = subprocess.run(
-        [make, "-s", "-C", str(out_dir), *targets], capture_output=True, text=True, env=env
-    )
+    proc = run_process([make, "-s", "-C", str(out_dir), *targets], env=env)
     if proc.returncode != 0:
         lines = [ln for ln in (proc.stderr + proc.stdout).splitlines() if "error" in ln.lower()]
         first = (lines or (proc.stderr.strip().splitlines() or ["?"]))[0]
@@ -60,16 +58,12 @@ def measure_timing(
     """CPU time of one step (``make timing``'s program) and, interleaved with it, of one
     ``pin.aba`` call of the plant's model from Python (the ratio is the verdict)."""
     make, _ = _tools()
-    subprocess.run(
-        [make, "-s", "-C", str(out_dir), f"{name}_timing"], check=True, capture_output=True
-    )
+    run_process([make, "-s", "-C", str(out_dir), f"{name}_timing"], check=True)
     exe = Path(out_dir) / f"{name}_timing"
     c_ns, aba_us = [], []
     aba = _aba_timer(setup) if setup is not None else None
     for _ in range(3):
-        out = subprocess.run(
-            [str(exe), str(samples), str(repeats)], capture_output=True, text=True, check=True
-        ).stdout
+        out = run_process([str(exe), str(samples), str(repeats)], check=True).stdout
         c_ns.append(float(out.split("ns_per_step=")[1].split()[0]))
         if aba is not None:
             aba_us.append(aba())
@@ -105,7 +99,7 @@ def measure_stack(out_dir: Path, name: str) -> dict | None:
     with tempfile.TemporaryDirectory(prefix="rledctl-stack-") as tmp:
         for src in (f"{name}_law.c", f"{name}_controller.c"):
             obj = Path(tmp) / (Path(src).stem + ".o")
-            proc = subprocess.run(
+            proc = run_process(
                 [
                     cc,
                     "-std=c99",
@@ -117,9 +111,7 @@ def measure_stack(out_dir: Path, name: str) -> dict | None:
                     str(Path(out_dir) / src),
                     "-o",
                     str(obj),
-                ],
-                capture_output=True,
-                text=True,
+                ]
             )
             su = obj.with_suffix(".su")
             if proc.returncode != 0 or not su.is_file():

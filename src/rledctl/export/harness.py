@@ -49,6 +49,7 @@ from rledctl.errors import ConfigError
 from rledctl.export.artefact import Artefact, export_controller, resolve_setup
 from rledctl.export.library import ExportedController
 from rledctl.export.trace import c_identifier, trace_law
+from rledctl.interrupt import partial_runs
 from rledctl.ops import NUMPY
 
 #: The closed loop may differ from the reference by this many times the loop's own round-off
@@ -303,6 +304,7 @@ def first_relay_flip(law, run, ref) -> int | None:
     return int(differs[0]) if differs.size else None
 
 
+@partial_runs(False)  # an interrupt ends the verification (not a failed comparison)
 def verify(
     target: Any,
     out_dir: str | Path | None = None,

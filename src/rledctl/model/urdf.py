@@ -358,8 +358,9 @@ def _check_with_yourdfpy(path: Path) -> None:
         return
     import logging
 
-    import yourdfpy
+    from rledctl.interrupt import import_module
 
+    yourdfpy = import_module("yourdfpy")  # trimesh's imports would swallow a Ctrl-C
     logging.getLogger("yourdfpy").setLevel(logging.CRITICAL)
     try:
         yourdfpy.URDF.load(

@@ -47,6 +47,7 @@ import numpy as np
 
 from rledctl.control.law import Law, check_layout
 from rledctl.errors import ConfigError
+from rledctl.interrupt import keep_partial, run_process, test_pause
 from rledctl.ops import CASADI
 from rledctl.sim.integrator import ExponentialRK4
 from rledctl.sim.loop import Progress, RunLog, closed_loop_sample, divergence_cause, run_info
@@ -101,13 +102,8 @@ def native_flags() -> tuple[str, ...]:
     if cc is None:
         return ()
     try:
-        out = subprocess.run(
-            [cc, "-march=native", "-Q", "--help=target"],
-            capture_output=True,
-            text=True,
-            timeout=20,
-            check=True,
-        ).stdout
+        proc = run_process([cc, "-march=native", "-Q", "--help=target"], timeout=20, check=True)
+        out = proc.stdout
     except (OSError, subprocess.SubprocessError):
         return ()
     for line in out.splitlines():
@@ -474,7 +470,8 @@ def run_compiled(
     ``log_every``-th sample and the last), divergence stops the run with its time and cause
     and keeps the log up to it (the block it happened in is replayed sample by sample with
     the step in CasADi's VM, as is the block holding the last sample if it is not logged);
-    Ctrl-C stops it with ``status = "interrupted"`` and keeps what was simulated.
+    Ctrl-C stops it with ``status = "interrupted"`` and keeps what was simulated (where
+    :func:`rledctl.interrupt.keeps_partial_runs`; else the interrupt propagates).
 
     Args:
         setup: the scenario's objects (``Scenario.build()``).
@@ -511,6 +508,7 @@ def run_compiled(
     bar = Progress(steps, s.progress if progress is None else progress)
     wall0 = time.perf_counter()
     try:
+        test_pause("compiled-run")
         for k0 in range(0, steps + 1, S):
             t = np.arange(k0, k0 + S) * s.Ts
             fill_reference(R, t, setup.trajectory, n)
@@ -525,7 +523,9 @@ def run_compiled(
             X, X_end = X_end, X
             done = min(k0 + S, steps)
             bar.update(done - done % bar.every)
-    except KeyboardInterrupt:
+    except KeyboardInterrupt:  # Ctrl-C / SIGTERM: the partial result, where it is wanted
+        if not keep_partial():
+            raise
         status = "interrupted"
     finally:
         bar.close()

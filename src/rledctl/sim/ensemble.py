@@ -75,6 +75,7 @@ import numpy as np
 
 from rledctl.control.law import Law
 from rledctl.errors import ConfigError
+from rledctl.interrupt import keep_partial
 from rledctl.sim.compiled import (
     FLAGS,
     SAMPLES_PER_CALL,
@@ -666,7 +667,8 @@ def run_ensemble(
     ``parametric_plant=True`` returns for it (same log, same divergence time and cause);
     its ``info`` adds ``ensemble`` (members, slots, index) and its ``wall_time_s`` is the
     ensemble's wall time over the members. A member that diverges stops being stepped, the
-    others run on; Ctrl-C stops all with ``status = "interrupted"``.
+    others run on; Ctrl-C stops all with ``status = "interrupted"`` (where
+    :func:`rledctl.interrupt.keeps_partial_runs`; else the interrupt propagates).
 
     Args:
         setups: the runs; at most ``runner.members`` (or :func:`member_limit`) of them.
@@ -761,7 +763,9 @@ def run_ensemble(
             X, X_end = X_end, X
             done = min(k0 + S, steps)
             bar.update(done - done % bar.every)
-    except KeyboardInterrupt:
+    except KeyboardInterrupt:  # Ctrl-C / SIGTERM: the partial results, where they are wanted
+        if not keep_partial():
+            raise
         for j in active:
             status[j] = "interrupted"
     finally:

@@ -10,6 +10,7 @@ import time
 import numpy as np
 
 from rledctl.control.law import Law, check_layout
+from rledctl.interrupt import keep_partial, test_pause
 from rledctl.ops import NUMPY
 from rledctl.sim.loop import (
     Progress,
@@ -69,7 +70,9 @@ def run_python(setup: Setup, info: dict | None = None, progress: bool | None = N
     ``update`` (or a plain controller's ``step``), the plant's exponential RK4 with
     Pinocchio's ABA.
     Divergence stops the run with its time and cause and keeps the log (the last row is
-    x_{k+1} with the signals of sample k); Ctrl-C stops it with ``status = "interrupted"``.
+    x_{k+1} with the signals of sample k); Ctrl-C (or SIGTERM on the command line) stops it
+    with ``status = "interrupted"`` where :func:`rledctl.interrupt.keeps_partial_runs` (else
+    the interrupt propagates).
 
     Returns:
         :class:`~rledctl.sim.results.SimResult`, ``info["backend"] = "python"``.
@@ -105,6 +108,7 @@ def run_python(setup: Setup, info: dict | None = None, progress: bool | None = N
     bar = Progress(steps, s.progress)
     wall0 = time.perf_counter()
     try:
+        test_pause("python-run")
         for k in range(steps + 1):
             t = k * s.Ts
             q_d, qd_dot, qd_ddot, qd_dddot = traj.evaluate(t)
@@ -129,12 +133,15 @@ def run_python(setup: Setup, info: dict | None = None, progress: bool | None = N
                 break
             X = X_next
             bar.update(k)
-    except KeyboardInterrupt:
+    except KeyboardInterrupt:  # Ctrl-C / SIGTERM: the partial result, where it is wanted
+        if not keep_partial():
+            raise
         status = "interrupted"
     finally:
         bar.close()
-    if log is None:  # interrupted before the first sample
-        log = RunLog(1, n, 0, 0)
+    theta_min = np.asarray(getattr(ctl, "theta_min", np.zeros(0)), float)
+    if log is None:  # interrupted before the first sample: no row, α̂ as wide as Π
+        log = RunLog(1, n, theta_min.size, 0)
     meta = run_info(
         "python",
         s,
@@ -149,7 +156,7 @@ def run_python(setup: Setup, info: dict | None = None, progress: bool | None = N
     meta.update(info or {})
     return SimResult(
         **log.arrays(),
-        theta_min=np.asarray(getattr(ctl, "theta_min", np.zeros(0)), float),
+        theta_min=theta_min,
         theta_max=np.asarray(getattr(ctl, "theta_max", np.zeros(0)), float),
         joint_names=tuple(plant.robot.joint_names),
         info=meta,

@@ -3,12 +3,15 @@
 A :class:`SimResult` holds the samples logged every ``info["log_every"]`` controller
 steps: times, positions, desired positions, currents, voltages and the adaptive estimates
 α̂ (eq. (9)) and δ̂ (eq. (20)). :attr:`SimResult.metrics` summarises it in a JSON-able
-dict; :meth:`SimResult.save` writes ``results.npz``, ``metrics.json``, ``info.json``,
-``signals.csv`` and last ``manifest.json`` (every file's size and SHA-256, a run id) into a
-temporary sibling directory renamed into place when complete, and :meth:`SimResult.load`
-reads the first and third back after checking the manifest (an interrupted or mixed
-directory is refused with one line). The directory's mechanics (atomic replacement, the
-manifest, JSON-able values) come first in this module.
+dict; :meth:`SimResult.save` writes ``results.npz``, ``metrics.json``, ``info.json`` and last
+``manifest.json`` (every file's size and SHA-256, a run id) into a temporary sibling
+directory renamed into place when complete — loadable from then on — and then adds
+``signals.csv`` (and figures) the same way (:func:`add_files`); :meth:`SimResult.load`
+reads the data back after checking the manifest (an interrupted or mixed directory is
+refused with one line). A signal never leaves a half-written directory: the renames run
+under :func:`rledctl.interrupt.deferred` and an interrupted step removes its temporary
+directory. The directory's mechanics (atomic replacement, the manifest, JSON-able values)
+come first in this module.
 """
 
 from __future__ import annotations
@@ -31,14 +34,16 @@ from numpy.typing import NDArray
 
 from rledctl.errors import ConfigError, DivergenceError
 from rledctl.formats import jsonable
+from rledctl.interrupt import deferred, test_pause
 
 __all__ = [
     "MANIFEST",
     "MANIFEST_FORMAT",
+    "PI_SLACK",
+    "SimResult",
+    "add_files",
     "check_writable_result_dir",
     "replace_dir",
-    "SimResult",
-    "PI_SLACK",
 ]
 
 
@@ -98,20 +103,79 @@ def _check_replaceable(out: Path) -> None:
 
 def replace_dir(tmp: Path, out: Path, run_id: str) -> None:
     """Rename the complete directory ``tmp`` to ``out`` atomically: an old ``out`` is moved
-    aside (``.<name>.old-<run_id>``) and deleted only once ``tmp`` is in place, or put back
-    if the rename fails — ``out`` is always the old result or the new one, never half."""
-    old = None
-    if out.exists():
-        old = out.parent / f".{out.name}.old-{run_id}"
-        os.rename(out, old)
+    aside (``.<name>.old-<run_id>-<id>``) and deleted only once ``tmp`` is in place, or put
+    back if the rename fails — ``out`` is always the old result or the new one, never half
+    (signals are held meanwhile: :func:`rledctl.interrupt.deferred`)."""
+    with deferred():
+        old = None
+        if out.exists():
+            old = out.parent / f".{out.name}.old-{run_id}-{uuid.uuid4().hex[:8]}"
+            os.rename(out, old)
+        try:
+            os.rename(tmp, out)
+        except BaseException:
+            if old is not None:  # put the old result back
+                os.rename(old, out)
+            raise
+        if old is not None:
+            shutil.rmtree(old, ignore_errors=True)
+
+
+def _write_atomically(
+    out: Path, run_id: str, fill: Callable[[Path], object], known: dict | None = None
+) -> None:
+    """Write a result directory: ``fill(tmp)`` writes the files into a temporary sibling
+    ``.<name>.partial-<id>``, the manifest (run ``run_id``; the digests of files in ``known``
+    reused) is written last, and ``tmp`` replaces ``out``. On any exception or interrupt the
+    temporary directory is removed (signals held meanwhile) and ``out`` is as before."""
+    tmp = out.parent / f".{out.name}.partial-{uuid.uuid4().hex[:16]}"
     try:
-        os.rename(tmp, out)
+        try:
+            out.parent.mkdir(parents=True, exist_ok=True)
+            tmp.mkdir()
+        except OSError as exc:
+            raise ConfigError(f"{out}: cannot write the result: {exc.strerror or exc}") from None
+        fill(tmp)
+        files = sorted(p.name for p in tmp.iterdir() if p.is_file() and p.name != MANIFEST)
+        known = known or {}
+        manifest = {
+            "format": MANIFEST_FORMAT,
+            "run_id": run_id,
+            "files": {name: known.get(name) or _digest(tmp / name) for name in files},
+        }
+        _write_json(tmp / MANIFEST, manifest)
+        replace_dir(tmp, out, run_id)
     except BaseException:
-        if old is not None:  # put the old result back
-            os.rename(old, out)
+        with deferred():
+            shutil.rmtree(tmp, ignore_errors=True)
         raise
-    if old is not None:
-        shutil.rmtree(old, ignore_errors=True)
+
+
+def add_files(directory: str | Path, write: Callable[[Path], object]) -> Path:
+    """Add files to a saved result, atomically: the result's files are hard-linked (copied
+    where links are not possible) into a temporary sibling, ``write(tmp)`` adds its files
+    there, a new manifest (same run id) lists them all and the copy replaces ``directory``.
+    Interrupted or failing, the result stays as it was. Returns ``directory``.
+
+    Raises :class:`ConfigError` when ``directory`` is not a saved result."""
+    src = Path(directory)
+    path = src / MANIFEST
+    try:
+        manifest = json.loads(path.read_text())
+        known, run_id = dict(manifest["files"]), str(manifest["run_id"])
+    except (OSError, json.JSONDecodeError, KeyError, TypeError):
+        raise ConfigError(f"{src}: not a saved result (no readable {MANIFEST})") from None
+
+    def fill(tmp: Path) -> None:
+        for name in known:
+            try:
+                os.link(src / name, tmp / name)
+            except OSError:
+                shutil.copy2(src / name, tmp / name)
+        write(tmp)
+
+    _write_atomically(src, run_id, fill, known)
+    return src
 
 
 def _check_manifest(src: Path) -> str:
@@ -303,18 +367,23 @@ class SimResult:
         self,
         directory: str | Path,
         also: Callable[[Path], Iterable[Path | str] | None] | None = None,
+        csv: bool = True,
+        extras: Callable[[Path], Iterable[Path | str] | None] | None = None,
     ) -> Path:
-        """Write results.npz, metrics.json, info.json, signals.csv and manifest.json atomically.
+        """Write the result into ``directory`` in two atomic steps: the data, then the rest.
 
-        Everything is written into a temporary sibling directory (``.<name>.partial-<id>``)
-        that is renamed to ``directory`` only when complete; an existing result there is
-        replaced at that moment, so an interrupted save leaves the old result (or nothing)
-        and never a mix. ``also(tmp_dir)`` may write more files (figures) into the
-        temporary directory first; the files it creates are listed in the manifest too.
-        ``manifest.json`` (written last) lists every file with its size and SHA-256 and
-        a run id, also stored in ``info.json``; :meth:`load` checks them.
-        ``signals.csv`` has the header
-        ``t,q_<name>...,q_des_<name>...,I_<name>...,I_des_<name>...,u_<name>...``.
+        1. ``results.npz``, ``metrics.json``, ``info.json``, the files ``also(tmp_dir)``
+           writes (small ones: the scenario) and ``manifest.json`` (written last: every
+           file's size and SHA-256 and a run id, also in ``info.json``; :meth:`load` checks
+           them), in a temporary sibling (``.<name>.partial-<id>``) renamed to ``directory``
+           when complete: loadable from then on;
+        2. with ``csv`` (default) or ``extras``: ``signals.csv`` (:meth:`write_signals_csv`)
+           and the files ``extras(tmp_dir)`` writes (figures), added by :func:`add_files`
+           (the data hard-linked, not rewritten).
+
+        An existing result in ``directory`` is replaced at the first rename; an interrupted
+        or failed save leaves the old result, nothing, or (in step 2) the new data: never a
+        mix, and no temporary directory.
 
         Returns the directory. Raises :class:`ConfigError` when ``directory`` exists and
         is not a saved result (a non-empty directory without a manifest, or a file), or
@@ -323,45 +392,39 @@ class SimResult:
         out = Path(directory)
         _check_replaceable(out)
         run_id = uuid.uuid4().hex[:16]
-        try:
-            out.parent.mkdir(parents=True, exist_ok=True)
-            tmp = out.parent / f".{out.name}.partial-{run_id}"
-            tmp.mkdir()
-        except OSError as exc:
-            raise ConfigError(f"{out}: cannot write the result: {exc.strerror or exc}") from None
-        try:
-            self._write_files(tmp, run_id)
+
+        def data(tmp: Path) -> None:
+            self._write_data(tmp, run_id)
             if also is not None:
                 also(tmp)
-            files = sorted(p.name for p in tmp.iterdir() if p.is_file())
-            manifest = {
-                "format": MANIFEST_FORMAT,
-                "run_id": run_id,
-                "files": {name: _digest(tmp / name) for name in files},
-            }
-            _write_json(tmp / MANIFEST, manifest)
-            replace_dir(tmp, out, run_id)
-        except BaseException:
-            shutil.rmtree(tmp, ignore_errors=True)
-            raise
+
+        _write_atomically(out, run_id, data)
+        if csv or extras is not None:
+
+            def rest(tmp: Path) -> None:
+                if csv:
+                    self.write_signals_csv(tmp / "signals.csv")
+                if extras is not None:
+                    extras(tmp)
+
+            add_files(out, rest)
         return out
 
-    def _write_files(self, out: Path, run_id: str) -> None:
+    def _write_data(self, out: Path, run_id: str) -> None:
         arrays = {name: getattr(self, name) for name in (*_ARRAYS, *_BOUNDS)}
         np.savez(out / "results.npz", joint_names=np.array(self.joint_names, dtype=str), **arrays)
+        test_pause("save")  # tests/test_interrupt.py: a signal in the middle of a save
         _write_json(out / "metrics.json", self.metrics)
         _write_json(out / "info.json", {**jsonable(self.info), "run_id": run_id})
+
+    def write_signals_csv(self, path: str | Path) -> Path:
+        """The logged signals as CSV (one row per logged sample, 17 significant digits):
+        header ``t,q_<name>...,q_des_<name>...,I_<name>...,I_des_<name>...,u_<name>...``."""
         blocks = ("q", "q_des", "I", "I_des", "u")
         header = ["t"] + [f"{b}_{name}" for b in blocks for name in self.joint_names]
         table = np.column_stack([self.t, *(getattr(self, b) for b in blocks)])
-        np.savetxt(
-            out / "signals.csv",
-            table,
-            delimiter=",",
-            header=",".join(header),
-            comments="",
-            fmt="%.17g",
-        )
+        np.savetxt(path, table, delimiter=",", header=",".join(header), comments="", fmt="%.17g")
+        return Path(path)
 
     @classmethod
     def load(cls, directory: str | Path) -> SimResult:

@@ -40,6 +40,7 @@ import numpy as np
 
 from rledctl import yamlio
 from rledctl.errors import ConfigError, RledError
+from rledctl.interrupt import test_pause
 from rledctl.model.actuators import load_actuators
 from rledctl.model.robot import RobotModel
 from rledctl.model.trajectory import trajectory_from_config
@@ -121,6 +122,7 @@ class Scenario:
     def build(self) -> Setup:
         """Load the robot and actuators, and build plant, trajectory, controller and state."""
         spec, where = self.spec, self.where()
+        test_pause("build")  # tests/test_interrupt.py: a signal during the build
         robot = load_scenario_robot(spec.robot, self.base_dir)
         act_path = (self.base_dir / spec.actuators).resolve()
         nominal_actuators = load_actuators(act_path, robot)

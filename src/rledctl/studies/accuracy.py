@@ -23,6 +23,7 @@ from typing import Any
 
 import numpy as np
 
+from rledctl.interrupt import partial_runs
 from rledctl.ops import NUMPY
 from rledctl.sim.integrator import I_TOLERANCE, Q_TOLERANCE, ExponentialRK4, rk4
 from rledctl.sim.system import Setup
@@ -30,6 +31,7 @@ from rledctl.sim.system import Setup
 __all__ = ["accuracy_probe", "integration_error", "within_tolerance"]
 
 
+@partial_runs(False)  # a probe: an interrupt ends the command, it is not a failed run
 def integration_error(
     setup: Setup,
     duration: float = 1.0,

@@ -49,6 +49,7 @@ import pinocchio as pin
 from rledctl.control.gains import theorem_conditions
 from rledctl.control.hybrid import HybridAdaptiveRobust
 from rledctl.formats import format_value, jsonable
+from rledctl.interrupt import test_pause
 from rledctl.sim.loop import substeps_for
 from rledctl.sim.run import as_setup
 from rledctl.sim.scenario import Scenario, load_scenario
@@ -781,6 +782,7 @@ def quick_check(scenario: Scenario | Setup, points: int = 3) -> list[str]:
         ``the linearised sampled-data loop is unstable ... max|z| = ...``.
     """
     setup = as_setup(scenario)
+    test_pause("check")  # tests/test_interrupt.py: a signal during the quick check
     out: list[str] = []
     hold = _holding_finding(setup)
     if hold.level == "fail":

@@ -22,6 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from rledctl.interrupt import partial_runs
 from rledctl.sim.results import SimResult
 from rledctl.sim.scenario import Scenario, load_scenario
 
@@ -51,6 +52,7 @@ class ComparisonRow:
         return d
 
 
+@partial_runs(False)  # an interrupt ends the comparison (no row of a partial run)
 def compare(
     scenario: Scenario | str,
     controllers: tuple[str, ...] = CONTROLLERS_COMPARED,

@@ -70,6 +70,7 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.optimize import minimize
 
 from rledctl.errors import ConfigError
+from rledctl.interrupt import partial_runs
 from rledctl.model.actuators import ActuatorSet
 from rledctl.model.robot import RobotModel
 from rledctl.model.trajectory import FourierSeries, Sinusoid
@@ -724,6 +725,7 @@ def excitation_scenario(
     )
 
 
+@partial_runs(False)  # an interrupt ends the check (not a run that did not complete)
 def simulate_excitation(scenario, excitation: Excitation, backend: str = "compiled") -> dict:
     """Run ``scenario`` (the excitation as its trajectory) and compare its peaks with the limits.
 

@@ -74,6 +74,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_valida
 from rledctl.errors import ConfigError, DivergenceError, RledError
 from rledctl.formats import format_value as fmt
 from rledctl.formats import one_line
+from rledctl.interrupt import deferred, received
 from rledctl.memo import LRUCache
 from rledctl.model.zoo import is_file_source, urdf_path
 from rledctl.sim.scenario import Scenario, load_scenario
@@ -663,14 +664,50 @@ def _client(scheduler: Any, workers: int | None) -> Iterator[Any]:
         with Client(scheduler) as client:
             yield client
     else:
+        import multiprocessing
+
         n = workers or os.cpu_count() or 1
-        with (
-            LocalCluster(
-                n_workers=n, threads_per_worker=1, processes=True, dashboard_address=":0"
-            ) as cluster,
-            Client(cluster) as client,
-        ):
-            yield client
+        started: list[Any] = []  # the cluster, even while its start-up is interrupted
+        others = set(multiprocessing.active_children())  # not the cluster's: left alone
+
+        class _Cluster(LocalCluster):
+            def __init__(self, *args: Any, **kwargs: Any):
+                started.append(self)
+                super().__init__(*args, **kwargs)
+
+        try:
+            with (
+                _Cluster(
+                    n_workers=n, threads_per_worker=1, processes=True, dashboard_address=":0"
+                ) as cluster,
+                Client(cluster) as client,
+            ):
+                try:
+                    yield client
+                except KeyboardInterrupt:
+                    _stop_at_once(started, others)
+                    raise
+        except KeyboardInterrupt:  # in the start-up, or after the stop above
+            _stop_at_once(started, others)
+            raise
+
+
+def _stop_at_once(clusters: list[Any], others: set) -> None:
+    """Stop local Dask clusters now (Ctrl-C / SIGTERM): kill their worker processes (the
+    children started since, not ``others``; a graceful close waits for the running tasks:
+    seconds), then close each cluster with a short timeout (0.25 s); Dask's exit hook is
+    told to leave them alone. Never raises."""
+    import multiprocessing
+
+    for cluster in clusters:
+        cluster.shutdown_on_close = False  # distributed's atexit close_clusters skips it
+    for child in set(multiprocessing.active_children()) - others:  # the nannies' workers
+        with contextlib.suppress(Exception):
+            child.kill()
+    for cluster in clusters:
+        if getattr(cluster, "status", None) is not None and cluster.status.name != "closed":
+            with contextlib.suppress(BaseException):
+                cluster.close(timeout=0.25)  # starting up, it would wait for its workers
 
 
 class _Bar:
@@ -700,6 +737,8 @@ class _Bar:
 
     def __exit__(self, *exc: Any) -> None:
         if self.enabled:
+            if exc[0] is not None and issubclass(exc[0], KeyboardInterrupt):
+                self.bar.live.transient = True  # interrupted: the one line, not the bar
             self.bar.stop()
 
 
@@ -725,12 +764,28 @@ def _dask_output_to(log: Path) -> Iterator[Any]:
         terminal = os.fdopen(os.dup(saved), "w", encoding="utf-8", errors="replace")
         try:
             yield terminal
+        except KeyboardInterrupt:
+            if received() is not None:  # the command ends: Dask's loop thread, still
+                _silence_dask()  # closing its connections, must not print on the terminal
+            raise
         finally:
             with contextlib.suppress(Exception):
                 sys.stderr.flush()
             terminal.close()
             os.dup2(saved, 2)
             os.close(saved)
+
+
+def _silence_dask() -> None:
+    """Disable the loggers of Dask, Tornado and asyncio and their children (a child logs
+    through its parent's handlers even when the parent is disabled)."""
+    import logging
+
+    prefixes = ("distributed", "tornado", "asyncio")
+    names = [*prefixes, *logging.root.manager.loggerDict]
+    for name in names:
+        if name.split(".")[0] in prefixes:
+            logging.getLogger(name).disabled = True
 
 
 #: Tasks per worker a group is split into (when its size allows).
@@ -1295,13 +1350,14 @@ def _execute(
             keys = keys_of[fut.key]
             if fut.status == "finished":
                 result = fut.result()
-                for found in result if isinstance(result, list) else [result]:
-                    key = found["key"]
-                    row = {**found, **meta[key]}
-                    fh.write(json.dumps(row, allow_nan=False) + "\n")
-                    done[key] = row
+                rows = [{**found, **meta[found["key"]]} for found in _as_list(result)]
+                lines = "".join(json.dumps(row, allow_nan=False) + "\n" for row in rows)
+                with deferred():  # a task's rows are appended whole (Ctrl-C waits for it)
+                    fh.write(lines)
+                    fh.flush()
+                for row in rows:
+                    done[row["key"]] = row
                     bar.advance(row["status"])
-                fh.flush()
             else:  # the task could not run (worker lost, cancelled): retried by a rerun
                 exc = fut.exception() if fut.status == "error" else None
                 what = f"{type(exc).__name__}: {exc}" if exc else f"task {fut.status}"
@@ -1313,6 +1369,10 @@ def _execute(
                     bar.advance(row["status"])
             fut.release()
     return failed
+
+
+def _as_list(result: Any) -> list:
+    return result if isinstance(result, list) else [result]
 
 
 def _scenarios(sweep: Sweep, todo: dict) -> dict[str, Any]:

@@ -64,6 +64,7 @@ import numpy as np
 from rledctl.errors import ConfigError
 from rledctl.formats import format_value as fmt
 from rledctl.formats import jsonable
+from rledctl.interrupt import partial_runs
 
 __all__ = ["Knobs", "TuneReport", "TuneSettings", "tune", "write_tuned_scenario"]
 
@@ -837,6 +838,7 @@ class _Tuner(_Candidates):
         )
 
 
+@partial_runs(False)  # an interrupt ends the search (not a candidate's failed run)
 def tune(scenario, settings: TuneSettings | None = None, progress=None) -> TuneReport:
     """Search the gains of a hybrid scenario beyond ``gains: auto`` (module docstring).
 

@@ -13,7 +13,6 @@ import ctypes
 import hashlib
 import os
 import shutil
-import subprocess
 import tempfile
 import warnings
 from pathlib import Path
@@ -22,6 +21,7 @@ import casadi as ca
 import numpy as np
 
 from rledctl.cache import cache_dir
+from rledctl.interrupt import run_process
 
 __all__ = [
     "BatchFunction",
@@ -155,11 +155,8 @@ def build_library(
             c_file = Path(tmp) / f"{name}.c"
             c_file.write_text(source)
             tmp_lib = Path(tmp) / lib.name
-            proc = subprocess.run(
-                [cc, *flags, str(c_file), "-o", str(tmp_lib), "-lm"],
-                capture_output=True,
-                text=True,
-            )
+            # gcc and its cc1/as are killed as a group if rledctl is interrupted meanwhile
+            proc = run_process([cc, *flags, str(c_file), "-o", str(tmp_lib), "-lm"])
             if proc.returncode != 0:
                 first = (proc.stderr.strip().splitlines() or ["?"])[0]
                 _warn_once(f"compiling {name} failed ({first}): running CasADi's VM")

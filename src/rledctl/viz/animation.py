@@ -27,6 +27,7 @@ import numpy as np
 import pinocchio as pin
 
 from rledctl.errors import ModelError, RledError
+from rledctl.interrupt import import_module
 from rledctl.model.robot import RobotModel, load_robot
 from rledctl.sim.results import SimResult
 from rledctl.viz.scene import DEFAULT_MAX_TRIANGLES, RobotScene, robot_scene
@@ -129,6 +130,7 @@ def animate(
         payloads = _scenario_payloads(scenario) if scenario is not None else ()
     _check_joints(result, robot)
     lap("robot_s")
+    import_module("trimesh")  # first, out of trimesh's own imports, which swallow a Ctrl-C
     scene = robot_scene(robot, payloads, meshes=meshes, max_triangles=max_triangles)
     lap("scene_s")
     times, q, q_des, cut = _frames(result, fps)
