@@ -1,8 +1,9 @@
 """The held-out corpus (issue 20 part 6): real arm files as other tools ship them, each driven
 through ``rledctl init`` → ``rledctl check`` → ``rledctl simulate --duration 10`` with the
-defaults, as a new user would. Done when every file converges: last-quarter RMS error
-< 1e-3 rad on every joint and ≥ 5× below its first second (tests/data/corpus/README.md says
-where each file comes from)."""
+defaults, as a new user would, then ``rledctl export --verify``. Done when every file
+converges: last-quarter RMS error < 1e-3 rad on every joint and ≥ 5× below its first
+second, and its C controller verifies (tests/data/corpus/README.md says where each file
+comes from)."""
 
 from __future__ import annotations
 
@@ -113,3 +114,12 @@ def test_corpus_file_goes_init_check_simulate_and_converges(tmp_path, capsys, ca
     print(f"{case}: last-quarter RMS [{shown}] rad, ratio ≥ {np.min(first / last):.3g}")
     assert np.all(last < 1e-3), last
     assert np.all(first >= 5 * last), first / last
+
+    # the arm's C controller: open loop bit for bit, closed loop within the loop's own
+    # round-off floor (issue 20: FAILED only when the C is wrong)
+    code = main(["export", str(scenario), "--out", str(tmp_path / "c"), "--verify", "--json"]
+                + ["--duration", "0.5"])  # fmt: skip
+    captured = capsys.readouterr()
+    assert code == 0, captured.err
+    verify = json.loads(captured.out)["verify"]
+    assert verify["ok"] and verify["open_loop_bitwise"], verify
