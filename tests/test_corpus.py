@@ -15,6 +15,7 @@ import pytest
 from conftest import DATA
 
 from rledctl.cli.main import main
+from rledctl.export import verify
 from rledctl.model.zoo import urdf_path
 
 CORPUS = DATA / "corpus"
@@ -117,9 +118,6 @@ def test_corpus_file_goes_init_check_simulate_and_converges(tmp_path, capsys, ca
 
     # the arm's C controller: open loop bit for bit, closed loop within the loop's own
     # round-off floor (issue 20: FAILED only when the C is wrong)
-    code = main(["export", str(scenario), "--out", str(tmp_path / "c"), "--verify", "--json"]
-                + ["--duration", "0.5"])  # fmt: skip
-    captured = capsys.readouterr()
-    assert code == 0, captured.err
-    verify = json.loads(captured.out)["verify"]
-    assert verify["ok"] and verify["open_loop_bitwise"], verify
+    rep = verify(scenario, tmp_path / "c", duration=0.5)
+    print(f"{case}: {rep.format()}")
+    assert rep.ok and rep.open_loop_bitwise, rep.format()
