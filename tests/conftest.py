@@ -33,5 +33,3 @@ def regressor_by_name(name: str):
 @pytest.fixture
 def rng() -> np.random.Generator:
     return np.random.default_rng(20261214)
-
-
