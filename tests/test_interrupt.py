@@ -647,6 +647,11 @@ def test_a_signal_while_an_export_builds_leaves_no_directory(tmp_path):
     latency, err = cmd.signal(signal.SIGINT)
     _one_line(cmd.proc, err, signal.SIGINT)
     assert latency <= PLAIN_BOUND, latency
+    # SIGKILLed with their process group at exit; a grandchild (cc1) may take a few ms to
+    # be scheduled and die, so "nothing left running" is checked within 1 s of the exit
+    deadline = time.monotonic() + 1.0
+    while [p for p in builders if _alive(p)] and time.monotonic() < deadline:
+        time.sleep(0.02)
     assert not [(p, _comm(p)) for p in builders if _alive(p)]
     assert not out.exists()
 
