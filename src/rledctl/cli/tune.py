@@ -110,22 +110,7 @@ def run(args: argparse.Namespace) -> int:
         settings = TuneSettings.quick(**chosen)
     else:
         settings = TuneSettings(**chosen)
-    out = Path(args.out) if args.out else Path(f"{scenario.name}_tuned.yaml")
-    if out.exists() and out.is_dir():
-        raise RledError(f"--out {out}: is a directory (give a file name)")
-
-    def say(msg: str) -> None:
-        print(f"rledctl tune: {msg}", file=sys.stderr, flush=True)
-
-    with quiet_stdout(args.json):
-        report = tune(scenario, settings, progress=None if args.json else say)
-        path = write_tuned_scenario(scenario, report, out)
-    if args.json:
-        print_json({"out": str(path), **report.to_dict()})
-    else:
-        print(report.format())
-        print(f"wrote {path}")
-    return 0
+    return _search(scenario, args, "tune", tune, settings, write_tuned_scenario, "tuned")
 
 
 def _run_robust(scenario, args: argparse.Namespace) -> int:
@@ -141,16 +126,24 @@ def _run_robust(scenario, args: argparse.Namespace) -> int:
     if args.quick:
         chosen.update(moves=RobustTuneSettings().moves[:2], hard=2, points=2)
     settings = RobustTuneSettings(**chosen)
-    out = Path(args.out) if args.out else Path(f"{scenario.name}_robust.yaml")
+    return _search(
+        scenario, args, "tune --robust", tune_robust, settings, write_robust_scenario, "robust"
+    )
+
+
+def _search(scenario, args, label: str, search, settings, write, suffix: str) -> int:
+    """Run ``search(scenario, settings, progress)``, write its scenario to ``--out`` (default
+    ``<name>_<suffix>.yaml``) with ``write``, and print the report (or ``--json``)."""
+    out = Path(args.out) if args.out else Path(f"{scenario.name}_{suffix}.yaml")
     if out.exists() and out.is_dir():
         raise RledError(f"--out {out}: is a directory (give a file name)")
 
     def say(msg: str) -> None:
-        print(f"rledctl tune --robust: {msg}", file=sys.stderr, flush=True)
+        print(f"rledctl {label}: {msg}", file=sys.stderr, flush=True)
 
     with quiet_stdout(args.json):
-        report = tune_robust(scenario, settings, progress=None if args.json else say)
-        path = write_robust_scenario(scenario, report, out)
+        report = search(scenario, settings, progress=None if args.json else say)
+        path = write(scenario, report, out)
     if args.json:
         print_json({"out": str(path), **report.to_dict()})
     else:
