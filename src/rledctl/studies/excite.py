@@ -70,6 +70,7 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.optimize import minimize
 
 from rledctl.errors import ConfigError
+from rledctl.formats import format_value
 from rledctl.interrupt import partial_runs
 from rledctl.model.actuators import ActuatorSet
 from rledctl.model.robot import RobotModel
@@ -602,10 +603,10 @@ class ExcitationReport:
         rows = [
             [
                 name,
-                _num(c.condition_number),
+                format_value(c.condition_number, 4),
                 c.weakest,
-                _num(c.stacked_condition_number),
-                _num(c.log_det),
+                format_value(c.stacked_condition_number, 4),
+                format_value(c.log_det, 4),
             ]
             for name, c in [("excitation", ex.criterion), *self.baselines.items()]
         ]
@@ -614,7 +615,7 @@ class ExcitationReport:
         )
         for name, c in self.baselines.items():
             ratio = c.condition_number / ex.criterion.condition_number
-            lines.append(f"  {name}: {_num(ratio)}× the excitation's max cond(W_b)")
+            lines.append(f"  {name}: {format_value(ratio, 4)}× the excitation's max cond(W_b)")
         lines += ["", "peaks: estimate (nominal model) / simulated closed loop / limit"]
         sim = self.simulated or {}
         p, phys = ex.peaks, lim.physical
@@ -1410,10 +1411,6 @@ def _finite_or_none(x):
     if arr.ndim == 0:
         return float(arr) if np.isfinite(arr) else None
     return [float(v) if np.isfinite(v) else None for v in arr]
-
-
-def _num(x: float) -> str:
-    return "inf" if not np.isfinite(x) else f"{x:.4g}"
 
 
 def _trio(estimate: float, simulated, i: int, limit: float) -> str:
