@@ -23,7 +23,7 @@ from rledctl.sim.integrator import (
 from rledctl.sim.integrator import I_TOLERANCE as I_TOL
 from rledctl.sim.integrator import Q_TOLERANCE as Q_TOL
 from rledctl.sim.scenario import load_scenario, scenario_for
-from rledctl.studies.accuracy import integration_error
+from rledctl.studies.accuracy import IntegrationReplay, integration_error
 from rledctl.studies.sizing import init_robot
 
 CONFIGS = Path(__file__).resolve().parents[1] / "configs"
@@ -53,19 +53,18 @@ def test_coupling_the_joints_is_what_makes_it_accurate():
     setup = load_scenario(CONFIGS / "ur5.yaml").build()
     n = setup.plant.n
     alone = tuple((i,) for i in range(n))
-    grouped = integration_error(setup, duration=0.05, reference_substeps=16)
-    per_joint = integration_error(setup, duration=0.05, reference_substeps=16, groups=alone)
-    together = integration_error(
-        setup, duration=0.05, reference_substeps=16, groups=(tuple(range(n)),)
-    )
+    replay = IntegrationReplay(setup, duration=0.05, reference_substeps=16)
+    grouped = replay.error()
+    per_joint = replay.error(groups=alone)
+    together = replay.error(groups=(tuple(range(n)),))
     assert grouped["joint_groups"] == [[0], [1, 2, 3], [4], [5]]
     assert per_joint["I"] > 5.0 * grouped["I"] > 50.0 * together["I"]
 
 
 def test_the_integrator_is_fourth_order():
     setup = load_scenario(CONFIGS / "ur5.yaml").build()
-    one = integration_error(setup, duration=0.02, reference_substeps=32, substeps=1)
-    two = integration_error(setup, duration=0.02, reference_substeps=32, substeps=2)
+    replay = IntegrationReplay(setup, duration=0.02, reference_substeps=32)
+    one, two = replay.error(substeps=1), replay.error(substeps=2)
     for key in ("q", "I"):
         assert one[key] / two[key] > 10.0, f"{key}: {one[key]:.3e} → {two[key]:.3e} (h halved)"
 
