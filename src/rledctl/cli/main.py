@@ -111,9 +111,11 @@ def _main(argv: Sequence[str] | None) -> int:
     import os
     import warnings
 
-    parser = build_parser()
+    words = list(sys.argv[1:] if argv is None else argv)
+    named = next((w for w in words if not w.startswith("-")), None)
+    parser = build_parser(named if named in {c.name for c in COMMANDS} else None)
     try:
-        args = parser.parse_args(argv)
+        args = parser.parse_args(words)
     except SystemExit as exc:  # usage error (2), --help or --version (0): argparse printed it
         return exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 2)
     try:
@@ -166,9 +168,14 @@ def _interrupted() -> int:
     return interrupt.exit_code()
 
 
-def build_parser():
-    """The ``argparse.ArgumentParser`` with one subparser per entry of :data:`COMMANDS`
-    (this imports every subcommand's module)."""
+def build_parser(command: str | None = None):
+    """The ``argparse.ArgumentParser`` with one subparser per entry of :data:`COMMANDS`.
+
+    Args:
+        command: configure only this subcommand's arguments (import only its module: what
+            a command line naming it parses the same); the others are listed with their
+            help. None: every subcommand, each module imported.
+    """
     import argparse
 
     from rledctl import __version__
@@ -188,10 +195,11 @@ def build_parser():
     parser.add_argument("--version", action="version", version=f"rledctl {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
     for cmd in COMMANDS:
-        module = cmd.load()
         p = sub.add_parser(cmd.name, help=cmd.help, description=cmd.help, parents=[common])
-        module.configure(p)
-        p.set_defaults(func=module.run)
+        if command is None or cmd.name == command:
+            module = cmd.load()
+            module.configure(p)
+            p.set_defaults(func=module.run)
     return parser
 
 
