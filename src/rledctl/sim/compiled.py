@@ -76,14 +76,22 @@ __all__ = [
 ]
 
 
-#: C compiler flags: -O3 plus hidden visibility (with the export macro kept), so CasADi's
+#: C compiler flags: -O1 plus hidden visibility (with the export macro kept), so CasADi's
 #: small helpers (casadi_sq, casadi_fabs, ...) are inlined instead of PLT calls, and no fused
 #: multiply-add contraction and no fast-math, so the C computes exactly what CasADi's VM
 #: computes (the replay of a block in the VM reproduces the compiled run bit for bit). The
 #: library is built on the machine that runs it: :func:`native_flags` adds this CPU's
 #: ``-march`` (resolved to its name, so the cache key tells CPUs apart).
+#:
+#: Why -O1: the generated C is straight-line code CasADi has already reduced (common
+#: subexpressions shared), so gcc's -O2/-O3 passes add compile time, not speed. Measured on
+#: this project's 2-core machine (the same -march): the loop runs within 5–10 % of -O3
+#: (ur5 2 s: 0.065 vs 0.059 s; panda, kinova 1 s: 0.048 vs 0.045 s), the ensemble's lanes
+#: faster (8 × 1 s ur5: 0.32 vs 0.42 s), and builds 1.7–3.6× sooner (ur5 loop 1.5 vs 4.4 s,
+#: lanes 2.2 vs 7.8 s); the results are bit-identical (IEEE arithmetic, no contraction).
+#: ``compile_loop(..., flags=...)`` takes other flags.
 FLAGS: tuple[str, ...] = (
-    "-O3",
+    "-O1",
     "-fPIC",
     "-shared",
     "-ffp-contract=off",

@@ -31,7 +31,9 @@ __all__ = [
     "DEFAULT_FLAGS",
 ]
 
-DEFAULT_FLAGS: tuple[str, ...] = ("-O2", "-fPIC", "-shared")
+#: -O1: CasADi's C is already reduced straight-line code; higher levels cost compile time,
+#: not speed (:data:`rledctl.sim.compiled.FLAGS` says the measurements).
+DEFAULT_FLAGS: tuple[str, ...] = ("-O1", "-fPIC", "-shared")
 _warned: set[str] = set()
 
 
