@@ -230,7 +230,7 @@ def test_simulate_warns_when_the_plant_step_misses_its_tolerance(capsys, tmp_pat
     the substeps (ur5 at Ts = 1 ms), none for the shipped scenario."""
     from rledctl.cli.main import main
 
-    base = ["simulate", str(CONFIGS / "ur5.yaml"), "--duration", "0.3", "--backend", "python"]
+    base = ["simulate", str(CONFIGS / "ur5.yaml"), "--duration", "0.3"]
     base += ["--no-figures", "--json"]
     assert main([*base, "--ts", "1e-3", "--out", str(tmp_path / "coarse")]) == 0
     err = capsys.readouterr().err

@@ -274,7 +274,7 @@ def test_cli_init_then_simulate_an_mjcf_arm(tmp_path, capsys):
     assert main(["init", str(ARM), "--out", str(tmp_path)]) == 0
     out = capsys.readouterr().out
     assert "ur5_motors.xml: gear ratio from <motor gear>" in out and "wrote" in out
-    run = ["--duration", "1", "--backend", "python", "--no-figures", "--json"]
+    run = ["--duration", "1", "--no-figures", "--json"]
     code = main(["simulate", str(tmp_path / "ur5_motors.yaml"), *run, "--out", str(tmp_path / "r")])
     assert code == 0
     metrics = json.loads(capsys.readouterr().out)
