@@ -125,6 +125,7 @@ def coupling_error(
             [s]; substeps: steps per sample.
     """
     from scipy.linalg import expm
+    from threadpoolctl import threadpool_limits
 
     n = M.shape[0]
     L = np.broadcast_to(np.asarray(L, float), (n,))
@@ -137,14 +138,19 @@ def coupling_error(
     def N(x):
         return P_rest @ x[2 * n :]
 
-    big = np.zeros((3 * n + 1, 3 * n + 1))
+    # the exact responses to 1 V on each joint, Ts·φ1(Ts·A)·B with B = (0, 0, diag(1/L)),
+    # from one exponential of the augmented [[A, B], [0, 0]] (4n × 4n; a threaded BLAS
+    # only adds overhead at this size, as in coefficients)
+    big = np.zeros((4 * n, 4 * n))
     big[: 3 * n, : 3 * n] = A
+    big[2 * n : 3 * n, 3 * n :] = np.diag(1.0 / L)
+    with threadpool_limits(limits=1, user_api="blas"):
+        per_volt = expm(Ts * big)[: 3 * n, 3 * n :]
     worst_q = worst_I = 0.0
     for j in range(n):
         u = np.zeros(n)
         u[j] = U[j]
-        big[2 * n : 3 * n, 3 * n] = u / L
-        exact = expm(Ts * big)[: 3 * n, 3 * n]
+        exact = per_volt[:, j] * U[j]
         d = np.abs(integrator.step(_NUMPY, N, np.zeros(3 * n), u, c) - exact)
         worst_q, worst_I = max(worst_q, float(d[:n].max())), max(worst_I, float(d[2 * n :].max()))
     return worst_q, worst_I
