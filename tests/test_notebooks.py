@@ -1,4 +1,5 @@
-"""The example notebooks run top to bottom without errors, and are stored without outputs.
+"""The example notebooks run top to bottom without errors (the slow set: CI), import only
+the public API (as the README's examples do) and are stored without outputs.
 
 Each notebook is executed with nbclient in a fresh ``python3`` kernel (ipykernel of this
 environment), with the notebooks directory as working directory and ``MPLBACKEND=Agg``.
@@ -25,6 +26,7 @@ def test_the_example_notebooks_are_there():
     assert not missing, f"missing notebooks in {NOTEBOOKS_DIR}: {', '.join(sorted(missing))}"
 
 
+@pytest.mark.slow  # each is a whole worked example (10 s runs, a Dask sweep): 3–9 s apiece
 @pytest.mark.parametrize("name", NOTEBOOKS)
 def test_notebook_runs_top_to_bottom(name, monkeypatch):
     nbformat = pytest.importorskip("nbformat")
@@ -94,3 +96,52 @@ def test_notebook_is_stored_without_outputs(name):
             assert cell.get("execution_count") is None, (
                 f"{name} ({where}): cell {i} has execution_count {cell['execution_count']}"
             )
+
+
+#: The packages whose ``__all__`` is the public API (docs/architecture.md): what the shipped
+#: notebooks and the README may import.
+PUBLIC_PACKAGES = ("rledctl", "rledctl.control", "rledctl.viz")
+
+
+def _code_blocks() -> list[tuple[str, str]]:
+    """(where, Python text) of every notebook code cell (a ``%%writefile`` cell: the file it
+    writes) and every ```python block of the README."""
+    import re
+
+    blocks = []
+    for name in NOTEBOOKS:
+        nb = json.loads((NOTEBOOKS_DIR / name).read_text(encoding="utf-8"))
+        for i, cell in enumerate(nb["cells"]):
+            if cell["cell_type"] == "code":
+                lines = "".join(cell["source"]).splitlines()
+                code = "\n".join(line for line in lines if not line.lstrip().startswith("%"))
+                blocks.append((f"{name} cell {i}", code))
+    readme = (NOTEBOOKS_DIR.parent / "README.md").read_text(encoding="utf-8")
+    for j, match in enumerate(re.finditer(r"```python\n(.*?)```", readme, re.S)):
+        blocks.append((f"README.md python block {j}", match.group(1)))
+    return blocks
+
+
+def test_notebooks_and_readme_import_only_the_public_api():
+    """Every ``rledctl`` import of the notebooks (and the plugin file notebook 03 writes) and
+    of the README's examples names a public package and a name in its ``__all__``."""
+    import ast
+    import importlib
+
+    public = {m: set(importlib.import_module(m).__all__) for m in PUBLIC_PACKAGES}
+    seen, wrong = 0, []
+    for where, code in _code_blocks():
+        for node in ast.walk(ast.parse(code)):
+            if isinstance(node, ast.ImportFrom) and (node.module or "").startswith("rledctl"):
+                seen += 1
+                for alias in node.names:
+                    if node.module not in public or alias.name not in public[node.module]:
+                        wrong.append(f"{where}: from {node.module} import {alias.name}")
+            elif isinstance(node, ast.Import):
+                for alias in node.names:
+                    if alias.name.startswith("rledctl"):
+                        seen += 1
+                        if alias.name not in public:
+                            wrong.append(f"{where}: import {alias.name}")
+    assert seen >= 15, f"only {seen} rledctl imports found: the parser missed the examples"
+    assert not wrong, "imports beyond the public API:\n" + "\n".join(wrong)
