@@ -1,6 +1,10 @@
 # The two commands a newcomer runs: `make demo` and `make test`.
 # Each creates .venv when missing and installs the project into it first.
 PYTHON ?= python3
+# Bytecode is cached (src/, tests/ __pycache__, git-ignored) even where the environment says
+# PYTHONDONTWRITEBYTECODE: else every process — each test worker, each `rledctl` a test
+# starts — compiles the project's ~200 modules again (measured: collection 3.5 → 1.8 s).
+unexport PYTHONDONTWRITEBYTECODE
 VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
