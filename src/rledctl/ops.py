@@ -45,7 +45,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-__all__ = ["CASADI", "NUMPY", "CasadiOps", "ModelFunction", "NumpyOps", "Ops"]
+__all__ = ["CASADI", "DIRECT", "NUMPY", "CasadiOps", "ModelFunction", "NumpyOps", "Ops"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -73,14 +73,40 @@ class ModelFunction:
         return fn
 
 
+#: The operations that are one library function on each backend, under their names in
+#: ``ops``: name → (the NumPy function, the CasADi function), same semantics (NaN in, NaN out).
+#: Each implementation holds the function itself (no wrapper: these are on the python
+#: backend's hot path).
+DIRECT: dict[str, tuple[Callable, Callable]] = {
+    "transpose": (np.transpose, ca.transpose),
+    "sign": (np.sign, ca.sign),
+    "exp": (np.exp, ca.exp),
+    "sqrt": (np.sqrt, ca.sqrt),
+    "tanh": (np.tanh, ca.tanh),
+    "fabs": (np.abs, ca.fabs),
+    "floor": (np.floor, ca.floor),
+    "sin": (np.sin, ca.sin),
+    "cos": (np.cos, ca.cos),
+}
+
+
 class Ops:
-    """The facade (see the module docstring); :data:`NUMPY` and :data:`CASADI` implement it."""
+    """The facade (see the module docstring); :data:`NUMPY` and :data:`CASADI` implement it.
+
+    An implementation subclasses it with ``backend=0`` (NumPy) or ``backend=1`` (CasADi),
+    which gives it the :data:`DIRECT` operations of that column, and spells out the rest.
+    """
 
     name: str = "ops"
     symbolic: bool = False
 
+    def __init_subclass__(cls, backend: int, **kwargs: Any) -> None:
+        super().__init_subclass__(**kwargs)
+        for op, functions in DIRECT.items():
+            setattr(cls, op, staticmethod(functions[backend]))
 
-class NumpyOps(Ops):
+
+class NumpyOps(Ops, backend=0):
     """Evaluation with NumPy: vectors are float ``ndarray`` (n,), matrices (n, m)."""
 
     name = "numpy"
@@ -96,15 +122,7 @@ class NumpyOps(Ops):
 
     @staticmethod
     def mtimes(A, b):
-        return A @ b
-
-    @staticmethod
-    def transpose(A):
-        return np.transpose(A)
-
-    @staticmethod
-    def sign(x):
-        return np.sign(x)
+        return A @ b  # the operator: faster than the np.matmul ufunc call
 
     @staticmethod
     def clip(x, lo, hi):
@@ -127,14 +145,6 @@ class NumpyOps(Ops):
     @staticmethod
     def outward(x, y, lo, hi):
         return ((x >= hi) & (y > 0.0)) | ((x <= lo) & (y < 0.0))
-
-    exp = staticmethod(np.exp)
-    sqrt = staticmethod(np.sqrt)
-    tanh = staticmethod(np.tanh)
-    fabs = staticmethod(np.abs)
-    floor = staticmethod(np.floor)
-    sin = staticmethod(np.sin)
-    cos = staticmethod(np.cos)
 
     @staticmethod
     def constant(a):
@@ -164,31 +174,21 @@ class NumpyOps(Ops):
         return np.asarray(fn.numeric(*args), dtype=float)
 
 
-class CasadiOps(Ops):
+class CasadiOps(Ops, backend=1):
     """Tracing with CasADi: vectors are ``SX`` columns (n, 1), matrices (n, m)."""
 
     name = "casadi"
     symbolic = True
+    dot = staticmethod(ca.dot)
+    mtimes = staticmethod(ca.mtimes)
+    where = staticmethod(ca.if_else)
+    all = staticmethod(ca.mmin)
+    any = staticmethod(ca.mmax)
+    zeros = staticmethod(ca.SX.zeros)
 
     @staticmethod
     def norm(v):
         return ca.sqrt(ca.dot(v, v))
-
-    @staticmethod
-    def dot(a, b):
-        return ca.dot(a, b)
-
-    @staticmethod
-    def mtimes(A, b):
-        return ca.mtimes(A, b)
-
-    @staticmethod
-    def transpose(A):
-        return ca.transpose(A)
-
-    @staticmethod
-    def sign(x):
-        return ca.sign(x)
 
     @staticmethod
     def clip(x, lo, hi):
@@ -197,38 +197,14 @@ class CasadiOps(Ops):
         return ca.if_else(y > hi, hi, y)
 
     @staticmethod
-    def where(c, a, b):
-        return ca.if_else(c, a, b)
-
-    @staticmethod
-    def all(mask):
-        return ca.mmin(mask)
-
-    @staticmethod
-    def any(mask):
-        return ca.mmax(mask)
-
-    @staticmethod
     def outward(x, y, lo, hi):
         return ca.logic_or(
             ca.logic_and(ca.ge(x, hi), ca.gt(y, 0.0)), ca.logic_and(ca.le(x, lo), ca.lt(y, 0.0))
         )
 
-    exp = staticmethod(ca.exp)
-    sqrt = staticmethod(ca.sqrt)
-    tanh = staticmethod(ca.tanh)
-    fabs = staticmethod(ca.fabs)
-    floor = staticmethod(ca.floor)
-    sin = staticmethod(ca.sin)
-    cos = staticmethod(ca.cos)
-
     @staticmethod
     def constant(a):
         return ca.DM(np.asarray(a, dtype=float))
-
-    @staticmethod
-    def zeros(n: int):
-        return ca.SX.zeros(n)
 
     @staticmethod
     def vector(items: Sequence[Any]):

@@ -12,12 +12,15 @@ import json
 import math
 import os
 import platform
+import shutil
 import sys
+import tempfile
+import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, TypeVar
 
 import numpy as np
 
@@ -33,6 +36,7 @@ __all__ = [
     "cache_dir",
     "format_table",
     "machine_info",
+    "time_fresh_and_cached",
     "to_json",
 ]
 
@@ -100,6 +104,12 @@ class RobotContext:
     name: str
     robot: RobotModel
     regressor: AugmentedRegressor
+
+    def row(
+        self, benchmark: str, quantity: str, value: float, unit: str, goal=None, **details
+    ) -> BenchRow:
+        """A :class:`BenchRow` of this robot (``details`` given as keywords)."""
+        return BenchRow(benchmark, self.name, quantity, value, unit, goal, details)
 
 
 Benchmark = Callable[[RobotContext, Settings], list[BenchRow]]
@@ -226,3 +236,30 @@ def cache_dir(path: Path) -> Iterator[None]:
             del os.environ["RLEDCTL_CACHE_DIR"]
         else:
             os.environ["RLEDCTL_CACHE_DIR"] = old
+
+
+T = TypeVar("T")
+
+
+def time_fresh_and_cached(
+    build: Callable[[], T], usable: Callable[[T], bool]
+) -> tuple[T, float, float] | None:
+    """Wall times [s] of ``build()`` (a compile-and-load) in a fresh temporary
+    code-generation cache, then in a second fresh cache holding a copy of the first's files
+    (so that the cached start-up really loads from disk): ``(first result, t_first,
+    t_cached)``, or None when ``usable(first result)`` is false (no compiler: nothing to
+    measure)."""
+    with tempfile.TemporaryDirectory(prefix="rledctl-bench-") as tmp:
+        first, cached = Path(tmp, "first"), Path(tmp, "cached")
+        with cache_dir(first):
+            t0 = time.perf_counter()
+            result = build()
+            t_first = time.perf_counter() - t0
+        if not usable(result):
+            return None
+        shutil.copytree(first, cached)
+        with cache_dir(cached):
+            t0 = time.perf_counter()
+            build()
+            t_cached = time.perf_counter() - t0
+    return result, t_first, t_cached

@@ -27,22 +27,15 @@ from __future__ import annotations
 import json
 import math
 import os
-import shutil
 import statistics
 import sys
-import tempfile
 import time
 from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 
-from rledctl.bench.core import (
-    BenchRow,
-    RobotContext,
-    Settings,
-    cache_dir,
-)
+from rledctl.bench.core import BenchRow, RobotContext, Settings, time_fresh_and_cached
 from rledctl.interrupt import run_process
 
 
@@ -199,17 +192,16 @@ def bench_compiled_vs_python(ctx: RobotContext, settings: Settings) -> list[Benc
         t_c.append(run_compiled(long, progress=False, runner=runner).info["wall_time_s"] / 20)
     speedup = statistics.median(t_p) / statistics.median(t_c)
     steps = int(round(duration / setup.settings.Ts))
+    python_us, compiled_us = (1e6 * statistics.median(t) / steps for t in (t_p, t_c))
+    quantity = "per-sample python backend / compiled backend (speed-up)"
     return [
-        BenchRow(
-            benchmark="compiled_vs_python",
-            robot=ctx.name,
-            quantity="per-sample python backend / compiled backend (speed-up)",
-            value=speedup,
-            unit="ratio",
-            details={
-                "python_us": 1e6 * statistics.median(t_p) / steps,
-                "compiled_us": 1e6 * statistics.median(t_c) / steps,
-            },
+        ctx.row(
+            "compiled_vs_python",
+            quantity,
+            speedup,
+            "ratio",
+            python_us=python_us,
+            compiled_us=compiled_us,
         )
     ]
 
@@ -219,35 +211,24 @@ def bench_closed_loop_compile(ctx: RobotContext, settings: Settings) -> list[Ben
     from rledctl.sim.compiled import compile_loop
 
     setup = closed_loop_setup(ctx, 0.01)
-    with tempfile.TemporaryDirectory(prefix="rledctl-bench-") as tmp:
-        first, cached = Path(tmp, "first"), Path(tmp, "cached")
-        with cache_dir(first):
-            t0 = time.perf_counter()
-            runner = compile_loop(setup)
-            t_first = time.perf_counter() - t0
-        if not runner.compiled:
-            return []
-        shutil.copytree(first, cached)
-        with cache_dir(cached):
-            t0 = time.perf_counter()
-            compile_loop(setup)
-            t_cached = time.perf_counter() - t0
+    timed = time_fresh_and_cached(lambda: compile_loop(setup), usable=lambda r: r.compiled)
+    if timed is None:
+        return []
+    runner, t_first, t_cached = timed
     return [
-        BenchRow(
-            benchmark="closed_loop_compile",
-            robot=ctx.name,
-            quantity="first build in a fresh cache (SX step + MX chunk + C + gcc + load)",
-            value=t_first,
-            unit="s",
+        ctx.row(
+            "closed_loop_compile",
+            "first build in a fresh cache (SX step + MX chunk + C + gcc + load)",
+            t_first,
+            "s",
             goal=60.0 if ctx.name == "panda" else None,
-            details={"step_instructions": runner.loop.step.n_instructions()},
+            step_instructions=runner.loop.step.n_instructions(),
         ),
-        BenchRow(
-            benchmark="closed_loop_compile",
-            robot=ctx.name,
-            quantity="cached start-up (SX step + MX chunk + C + hash + load)",
-            value=t_cached,
-            unit="s",
+        ctx.row(
+            "closed_loop_compile",
+            "cached start-up (SX step + MX chunk + C + hash + load)",
+            t_cached,
+            "s",
             goal=0.5,
         ),
     ]

@@ -14,15 +14,12 @@ from __future__ import annotations
 
 import math
 import os
-import shutil
 import statistics
 import subprocess
 import sys
-import tempfile
 import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
-from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -30,7 +27,7 @@ import numpy as np
 if TYPE_CHECKING:
     pass
 
-from rledctl.bench.core import BenchRow, RobotContext, Settings, cache_dir
+from rledctl.bench.core import BenchRow, RobotContext, Settings, time_fresh_and_cached
 
 __all__ = ["REGRESSOR_BENCHMARKS", "bench_compile", "bench_derivation", "bench_phi_a_vs_pinocchio"]
 
@@ -61,28 +58,30 @@ def bench_derivation(ctx: RobotContext, settings: Settings) -> list[BenchRow]:
                 single.append(worker())
     single = [t for t in single if math.isfinite(t)]
     rows = [
-        BenchRow(
-            benchmark="derivation",
-            robot=ctx.name,
-            quantity=f"derive_regressor wall time (n = {n}, absolute, machine-dependent)",
-            value=statistics.median(times),
-            unit="s",
+        ctx.row(
+            "derivation",
+            f"derive_regressor wall time (n = {n}, absolute, machine-dependent)",
+            statistics.median(times),
+            "s",
             goal=1.0 if n <= 7 else None,
-            details={"times_s": times, "n": n, "m_total": ctx.regressor.m_total},
+            times_s=times,
+            n=n,
+            m_total=ctx.regressor.m_total,
         )
     ]
     if single:
+        default, one = statistics.median(times), statistics.median(single)
+        quantity = (
+            f"derivation, default BLAS threads / 1 BLAS thread: {default:.3g} s vs {one:.3g} s"
+        )
         rows.append(
-            BenchRow(
-                benchmark="derivation",
-                robot=ctx.name,
-                quantity=(
-                    f"derivation, default BLAS threads / 1 BLAS thread: "
-                    f"{statistics.median(times):.3g} s vs {statistics.median(single):.3g} s"
-                ),
-                value=statistics.median(times) / statistics.median(single),
-                unit="ratio",
-                details={"times_s": times, "single_thread_times_s": single},
+            ctx.row(
+                "derivation",
+                quantity,
+                default / one,
+                "ratio",
+                times_s=times,
+                single_thread_times_s=single,
             )
         )
     return rows
@@ -144,40 +143,33 @@ def bench_phi_a_vs_pinocchio(ctx: RobotContext, settings: Settings) -> list[Benc
         t_pin.append(pin_loop())
         t_blk.append(phi_blocks())
         t_alloc.append(output_alloc())
-    ratios = [p / r for p, r in zip(t_phi, t_pin, strict=True)]
-    ratios_blk = [p / r for p, r in zip(t_blk, t_pin, strict=True)]
-    evaluator = reg.evaluator("phi_a")
+    goal = 0.5 if robot.n >= 6 else None
+    pinocchio_us = 1e6 * statistics.median(t_pin)
+
+    def ratio_row(benchmark: str, what: str, key: str, t: list[float], **details) -> BenchRow:
+        ratios = [p / r for p, r in zip(t, t_pin, strict=True)]
+        us = {key: 1e6 * statistics.median(t), "pinocchio_us": pinocchio_us, "ratios": ratios}
+        return ctx.row(
+            benchmark, f"{what} (N={N})", statistics.median(ratios), "ratio", goal, **us, **details
+        )
+
     return [
-        BenchRow(
-            benchmark="phi_a_vs_pinocchio",
-            robot=ctx.name,
-            quantity=f"per-sample batched phi_a / pin.computeJointTorqueRegressor loop (N={N})",
-            value=statistics.median(ratios),
-            unit="ratio",
-            goal=0.5 if robot.n >= 6 else None,
-            details={
-                "phi_a_us": 1e6 * statistics.median(t_phi),
-                "pinocchio_us": 1e6 * statistics.median(t_pin),
-                "ratios": ratios,
-                "output_alloc_us": 1e6 * statistics.median(t_alloc),
-                "phi_a_shape": [robot.n, reg.m_total],
-                "pinocchio_shape": [robot.n, 10 * robot.n],
-                "evaluator": type(evaluator).__name__,
-            },
+        ratio_row(
+            "phi_a_vs_pinocchio",
+            "per-sample batched phi_a / pin.computeJointTorqueRegressor loop",
+            "phi_a_us",
+            t_phi,
+            output_alloc_us=1e6 * statistics.median(t_alloc),
+            phi_a_shape=[robot.n, reg.m_total],
+            pinocchio_shape=[robot.n, 10 * robot.n],
+            evaluator=type(reg.evaluator("phi_a")).__name__,
         ),
-        BenchRow(
-            benchmark="phi_a_blocks_vs_pinocchio",
-            robot=ctx.name,
-            quantity=f"per-sample batched phi_a in block storage (Σm_i values) / pin loop (N={N})",
-            value=statistics.median(ratios_blk),
-            unit="ratio",
-            goal=0.5 if robot.n >= 6 else None,
-            details={
-                "phi_a_blocks_us": 1e6 * statistics.median(t_blk),
-                "pinocchio_us": 1e6 * statistics.median(t_pin),
-                "ratios": ratios_blk,
-                "phi_a_blocks_shape": [reg.m_total],
-            },
+        ratio_row(
+            "phi_a_blocks_vs_pinocchio",
+            "per-sample batched phi_a in block storage (Σm_i values) / pin loop",
+            "phi_a_blocks_us",
+            t_blk,
+            phi_a_blocks_shape=[reg.m_total],
         ),
     ]
 
@@ -193,43 +185,33 @@ def bench_compile(ctx: RobotContext, settings: Settings) -> list[BenchRow]:
     fn = ctx.regressor.functions["phi_a"]
     n = ctx.robot.n
     x = np.zeros((1, n))
-    with tempfile.TemporaryDirectory(prefix="rledctl-bench-") as tmp:
-        first, cached = Path(tmp, "first"), Path(tmp, "cached")
-        with cache_dir(first):
-            t = time.perf_counter()
-            batch = compile_batched(fn)
-            if batch is not None:
-                batch(x, x, x)
-            t_first = time.perf_counter() - t
-        if batch is None:  # no compiler: nothing to measure
-            return []
-        shutil.copytree(first, cached)
-        with cache_dir(cached):
-            t = time.perf_counter()
-            compile_batched(fn)(x, x, x)
-            t_cached = time.perf_counter() - t
+
+    def build():
+        batch = compile_batched(fn)
+        if batch is not None:
+            batch(x, x, x)
+        return batch
+
+    timed = time_fresh_and_cached(build, usable=lambda batch: batch is not None)
+    if timed is None:  # no compiler: nothing to measure
+        return []
+    _, t_first, t_cached = timed
+    first_ms, cached_ms = 1e3 * t_first, 1e3 * t_cached
     return [
-        BenchRow(
-            benchmark="compile",
-            robot=ctx.name,
-            quantity="phi_a first call in a fresh cache (generate C + compile + load)",
-            value=1e3 * t_first,
-            unit="ms",
+        ctx.row(
+            "compile",
+            "phi_a first call in a fresh cache (generate C + compile + load)",
+            first_ms,
+            "ms",
         ),
-        BenchRow(
-            benchmark="compile",
-            robot=ctx.name,
-            quantity="phi_a cached start-up (generate C + hash + load)",
-            value=1e3 * t_cached,
-            unit="ms",
-        ),
-        BenchRow(
-            benchmark="compile",
-            robot=ctx.name,
-            quantity="first call / cached start-up",
-            value=t_first / t_cached,
-            unit="ratio",
-            details={"first_ms": 1e3 * t_first, "cached_ms": 1e3 * t_cached},
+        ctx.row("compile", "phi_a cached start-up (generate C + hash + load)", cached_ms, "ms"),
+        ctx.row(
+            "compile",
+            "first call / cached start-up",
+            t_first / t_cached,
+            "ratio",
+            first_ms=first_ms,
+            cached_ms=cached_ms,
         ),
     ]
 

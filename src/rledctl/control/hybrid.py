@@ -56,12 +56,17 @@ class EmbeddedCurrentLaw(Law):
         trajectory: the desired q_d(t), for ``reset``/``step`` (the simulator passes r).
         Ts: sample period [s].
         nominal_robot: the model α̂(0) and Π come from (default: ``regressor.robot``).
+        name: the registry name it runs under (default: the class's ``name``).
 
     Attributes:
         gains, regressor, actuators, alpha_hat0, theta_min, theta_max, Gamma, p.
     """
 
-    def __init__(self, regressor, actuators, gains, trajectory, Ts, nominal_robot=None):
+    def __init__(
+        self, regressor, actuators, gains, trajectory, Ts, nominal_robot=None, *, name=None
+    ):
+        if name is not None:
+            self.name = name
         if not isinstance(gains, HybridGains):
             raise ConfigError(f"{self.name}: gains must be HybridGains, got {type(gains).__name__}")
         super().__init__(regressor.n, Ts)
@@ -219,7 +224,7 @@ class EmbeddedCurrentLaw(Law):
 class HybridAdaptiveRobust(EmbeddedCurrentLaw):
     """The redesigned controller (eqs. (6)–(20)): measures q and I only, never q̇ or Φ̇a.
 
-    Args: as :class:`EmbeddedCurrentLaw`, plus ``name`` (registry name, default ``"hybrid"``).
+    Args: as :class:`EmbeddedCurrentLaw` (``name`` default ``"hybrid"``).
 
     ``step(t_k, q_k, I_k)`` must be called at t_k = t0 + k·Ts; calling it again at the same
     sample (notably ``step(t0, q0, I0)`` right after ``reset(t0, q0, I0)``) advances nothing
@@ -228,21 +233,6 @@ class HybridAdaptiveRobust(EmbeddedCurrentLaw):
 
     name = "hybrid"
     inputs = ("q", "I")
-
-    def __init__(
-        self,
-        regressor,
-        actuators,
-        gains: HybridGains,
-        trajectory,
-        Ts: float,
-        nominal_robot=None,
-        *,
-        name: str | None = None,
-    ):
-        if name is not None:
-            self.name = name
-        super().__init__(regressor, actuators, gains, trajectory, Ts, nominal_robot)
 
     def parameters(self) -> dict[str, np.ndarray]:
         """The embedded-current law's numbers, and:

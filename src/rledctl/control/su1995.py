@@ -21,7 +21,6 @@ from typing import Any
 
 import numpy as np
 
-from rledctl.control.gains import HybridGains
 from rledctl.control.hybrid import EmbeddedCurrentLaw
 from rledctl.errors import ConfigError
 from rledctl.ops import Ops
@@ -40,21 +39,12 @@ class Su1995(EmbeddedCurrentLaw):
 
     name = "su1995"
 
-    def __init__(
-        self,
-        regressor,
-        actuators,
-        gains: HybridGains,
-        trajectory,
-        Ts: float,
-        nominal_robot=None,
-        velocity: str = "measured",
-    ):
+    def __init__(self, *args, velocity: str = "measured", **kwargs):
         if velocity not in _VELOCITY:
             raise ConfigError(
                 f"su1995: velocity must be one of {', '.join(_VELOCITY)}, got {velocity!r}"
             )
-        super().__init__(regressor, actuators, gains, trajectory, Ts, nominal_robot)
+        super().__init__(*args, **kwargs)
         self.velocity = velocity
         self.inputs = ("q", "I", "q_dot") if velocity == "measured" else ("q", "I")
 

@@ -74,23 +74,11 @@ def check_urdf(path: Path, balance_inertia: bool = False) -> _UrdfInfo:
             f"{path}: root element is <{root.tag}>, expected <robot> (URDF) or <mujoco> (MJCF)"
         )
 
-    links: dict[str, ET.Element] = {}
-    for link in root.findall("link"):
-        lname = link.get("name")
-        if not lname:
-            raise ModelError(f"{path}: a <link> has no name attribute")
-        if lname in links:
-            raise ModelError(f"{path}: two links are named '{lname}'")
-        links[lname] = link
+    links = _named(root, "link", path)
     joints: dict[str, dict] = {}
     parent_of: dict[str, str] = {}  # child link → joint
     normalised = False
-    for joint in root.findall("joint"):
-        jname = joint.get("name")
-        if not jname:
-            raise ModelError(f"{path}: a <joint> has no name attribute")
-        if jname in joints:
-            raise ModelError(f"{path}: two joints are named '{jname}'")
+    for jname, joint in _named(root, "joint", path).items():
         jtype = joint.get("type")
         if jtype not in _URDF_MOVING | set(URDF_UNSUPPORTED) | {"fixed"}:
             raise ModelError(f"{path}: joint '{jname}' has unknown type '{jtype}'")
@@ -191,6 +179,20 @@ class _UrdfInfo:
             grew = not below <= carried
             carried |= below
         return all(self.inertia.get(link, (0.0, 0.0)) == (0.0, 0.0) for link in carried)
+
+
+def _named(root: ET.Element, tag: str, path) -> dict[str, ET.Element]:
+    """The ``<tag>`` children of ``root`` by their name, in document order; a missing or
+    repeated name is a one-line :class:`ModelError` naming ``path``."""
+    elements: dict[str, ET.Element] = {}
+    for element in root.findall(tag):
+        name = element.get("name")
+        if not name:
+            raise ModelError(f"{path}: a <{tag}> has no name attribute")
+        if name in elements:
+            raise ModelError(f"{path}: two {tag}s are named '{name}'")
+        elements[name] = element
+    return elements
 
 
 def _check_tree(path: Path, links: dict, joints: dict, parent_of: dict[str, str]) -> None:

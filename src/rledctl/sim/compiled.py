@@ -39,6 +39,7 @@ from __future__ import annotations
 
 import functools
 import time
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -47,10 +48,10 @@ import numpy as np
 
 from rledctl.control.law import Law, check_layout
 from rledctl.errors import ConfigError
-from rledctl.interrupt import keep_partial, run_process, test_pause
+from rledctl.interrupt import run_process, test_pause
 from rledctl.ops import CASADI
 from rledctl.sim.integrator import ExponentialRK4
-from rledctl.sim.loop import Progress, RunLog, closed_loop_sample, divergence_cause, run_info
+from rledctl.sim.loop import RunLog, closed_loop_sample, divergence_cause, run_info, sample_loop
 from rledctl.sim.plant import rled_residual
 from rledctl.sim.results import SimResult
 from rledctl.sim.system import Setup
@@ -71,6 +72,7 @@ __all__ = [
     "SAMPLES_PER_CALL",
     "compile_loop",
     "fill_reference",
+    "in_place_call",
     "log_chunk",
     "run_compiled",
 ]
@@ -423,13 +425,25 @@ class CompiledLoop:
             Z[:] = np.asarray(Z_dm).T
             return
         if self._buffer is None:
-            self._buffer = self.chunk.buffer()
-        buf, run = self._buffer
-        for i, a in enumerate((X0, R, p)):
+            self._buffer = in_place_call(self.chunk)
+        self._buffer((X0, R, p), (X_end, Z))
+
+
+def in_place_call(fn: ca.Function) -> Callable[[Sequence[np.ndarray], Sequence[np.ndarray]], None]:
+    """``fn`` (a compiled ``casadi.external``) evaluated in place through CasADi's buffer
+    interface (~1–3 µs a call, no copy): the returned ``call(args, results)`` reads each
+    argument from and writes each result into a C-contiguous float64 array (column-major
+    as CasADi stores it), in ``fn``'s input and output order."""
+    buf, run = fn.buffer()
+
+    def call(args: Sequence[np.ndarray], results: Sequence[np.ndarray]) -> None:
+        for i, a in enumerate(args):
             buf.set_arg(i, memoryview(a))
-        buf.set_res(0, memoryview(X_end))
-        buf.set_res(1, memoryview(Z))
+        for i, r in enumerate(results):
+            buf.set_res(i, memoryview(r))
         run()
+
+    return call
 
 
 def compile_loop(
@@ -505,9 +519,8 @@ def run_compiled(
         return {k: Y[:, sig[k]] for k in SIGNALS}
 
     status, divergence = "ok", None
-    bar = Progress(steps, s.progress if progress is None else progress)
     wall0 = time.perf_counter()
-    try:
+    with sample_loop(steps, s.progress if progress is None else progress) as run:
         test_pause("compiled-run")
         for k0 in range(0, steps + 1, S):
             t = np.arange(k0, k0 + S) * s.Ts
@@ -522,13 +535,9 @@ def run_compiled(
                 break
             X, X_end = X_end, X
             done = min(k0 + S, steps)
-            bar.update(done - done % bar.every)
-    except KeyboardInterrupt:  # Ctrl-C / SIGTERM: the partial result, where it is wanted
-        if not keep_partial():
-            raise
+            run.bar.update(done - done % run.bar.every)
+    if run.interrupted:  # Ctrl-C / SIGTERM: the partial result
         status = "interrupted"
-    finally:
-        bar.close()
     ctl = setup.controller
     meta = run_info(
         "compiled",

@@ -75,7 +75,6 @@ import numpy as np
 
 from rledctl.control.law import Law
 from rledctl.errors import ConfigError
-from rledctl.interrupt import keep_partial
 from rledctl.sim.compiled import (
     FLAGS,
     SAMPLES_PER_CALL,
@@ -85,10 +84,11 @@ from rledctl.sim.compiled import (
     build_closed_loop,
     closed_loop_chunk,
     fill_reference,
+    in_place_call,
     log_chunk,
     native_flags,
 )
-from rledctl.sim.loop import Progress, RunLog, loop_parameters, run_info
+from rledctl.sim.loop import RunLog, loop_parameters, run_info, sample_loop
 from rledctl.sim.results import SimResult
 from rledctl.sim.system import Setup
 from rledctl.symbolic.codegen import compile_function
@@ -588,13 +588,8 @@ class CompiledEnsemble:
             Z[:] = np.asarray(Z_dm).T
             return
         if self._buffer is None:
-            self._buffer = self.chunk.buffer()
-        buf, run = self._buffer
-        for i, a in enumerate((X, R, P)):
-            buf.set_arg(i, memoryview(a))
-        buf.set_res(0, memoryview(X_end))
-        buf.set_res(1, memoryview(Z))
-        run()
+            self._buffer = in_place_call(self.chunk)
+        self._buffer((X, R, P), (X_end, Z))
 
 
 def member_limit(loop: ClosedLoop, settings, shared_r: bool = True) -> int:
@@ -732,9 +727,8 @@ def run_ensemble(
     def rows(Y: np.ndarray) -> dict[str, np.ndarray]:
         return {k: Y[:, sig[k]] for k in SIGNALS}
 
-    bar = Progress(steps, s.progress if progress is None else progress)
     wall0 = time.perf_counter()
-    try:
+    with sample_loop(steps, s.progress if progress is None else progress) as run:
         for k0 in range(0, steps + 1, S):
             if not active:
                 break
@@ -762,14 +756,10 @@ def run_ensemble(
                         X_end[j, i_div] = X_end[j, i_div] or IDLE  # idle from now on
             X, X_end = X_end, X
             done = min(k0 + S, steps)
-            bar.update(done - done % bar.every)
-    except KeyboardInterrupt:  # Ctrl-C / SIGTERM: the partial results, where they are wanted
-        if not keep_partial():
-            raise
+            run.bar.update(done - done % run.bar.every)
+    if run.interrupted:  # Ctrl-C / SIGTERM: the partial results
         for j in active:
             status[j] = "interrupted"
-    finally:
-        bar.close()
     wall = (time.perf_counter() - wall0) / M
     results = []
     for j, setup in enumerate(setups):

@@ -28,13 +28,15 @@ from __future__ import annotations
 import math
 import sys
 import time
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Iterator, Mapping
+from contextlib import contextmanager
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
 from rledctl.control.law import Inputs
+from rledctl.interrupt import keep_partial
 from rledctl.ops import Ops
 from rledctl.sim.integrator import (
     COUPLING_THRESHOLD,
@@ -49,6 +51,7 @@ __all__ = [
     "Measurement",
     "Progress",
     "RunLog",
+    "SampleLoop",
     "closed_loop_sample",
     "divergence_cause",
     "divergence_code",
@@ -56,6 +59,7 @@ __all__ = [
     "loop_parameters",
     "measure",
     "run_info",
+    "sample_loop",
     "integrator_for",
     "substeps_for",
 ]
@@ -352,3 +356,30 @@ class Progress:
     def close(self) -> None:
         if self.bar is not None:
             self.bar.stop()
+
+
+@dataclass
+class SampleLoop:
+    """A backend's sample loop in progress: its progress ``bar``, and whether Ctrl-C /
+    SIGTERM ``interrupted`` it (its partial result kept)."""
+
+    bar: Progress
+    interrupted: bool = False
+
+
+@contextmanager
+def sample_loop(steps: int, progress: bool | None) -> Iterator[SampleLoop]:
+    """The block of a backend's sample loop over ``steps`` samples: a :class:`Progress`
+    bar (``progress``: shown, hidden, None automatic), closed however the block ends; Ctrl-C /
+    SIGTERM in the block ends it with ``interrupted`` set where the run is to return its
+    partial result (:func:`rledctl.interrupt.keep_partial`; otherwise the interrupt goes
+    on)."""
+    run = SampleLoop(Progress(steps, progress))
+    try:
+        yield run
+    except KeyboardInterrupt:
+        if not keep_partial():
+            raise
+        run.interrupted = True
+    finally:
+        run.bar.close()

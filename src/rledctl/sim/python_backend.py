@@ -10,15 +10,9 @@ import time
 import numpy as np
 
 from rledctl.control.law import Law, check_layout
-from rledctl.interrupt import keep_partial, test_pause
+from rledctl.interrupt import test_pause
 from rledctl.ops import NUMPY
-from rledctl.sim.loop import (
-    Progress,
-    RunLog,
-    closed_loop_sample,
-    divergence_cause,
-    run_info,
-)
+from rledctl.sim.loop import RunLog, closed_loop_sample, divergence_cause, run_info, sample_loop
 from rledctl.sim.results import SimResult
 from rledctl.sim.system import Setup
 
@@ -105,9 +99,8 @@ def run_python(setup: Setup, info: dict | None = None, progress: bool | None = N
     rng = np.random.default_rng(setup.measurement.seed)
     log = None
     status, divergence = "ok", None
-    bar = Progress(steps, s.progress)
     wall0 = time.perf_counter()
-    try:
+    with sample_loop(steps, s.progress) as run:
         test_pause("python-run")
         for k in range(steps + 1):
             t = k * s.Ts
@@ -132,13 +125,9 @@ def run_python(setup: Setup, info: dict | None = None, progress: bool | None = N
                 log.add(np.array([t_div]), traj.evaluate(t_div)[0][None], _row(out))
                 break
             X = X_next
-            bar.update(k)
-    except KeyboardInterrupt:  # Ctrl-C / SIGTERM: the partial result, where it is wanted
-        if not keep_partial():
-            raise
+            run.bar.update(k)
+    if run.interrupted:  # Ctrl-C / SIGTERM: the partial result
         status = "interrupted"
-    finally:
-        bar.close()
     theta_min = np.asarray(getattr(ctl, "theta_min", np.zeros(0)), float)
     if log is None:  # interrupted before the first sample: no row, α̂ as wide as Π
         log = RunLog(1, n, theta_min.size, 0)
