@@ -134,40 +134,30 @@ def _estimated_voltage_current(robot, act, traj, t):
     return act.L0 * I_dot + act.R0 * I + act.Ke0 * v, I
 
 
+#: The designs the tests share: robot → (actuator file, duration [s], design options).
+DESIGNS = {
+    "two_link": (TWO_LINK_ACT, 8.0, dict(harmonics=5, starts=2, max_iterations=100, seed=2)),
+    "ur5": (UR5_ACT, 10.0, dict(harmonics=3, starts=1, max_iterations=40, seed=0)),
+}
+
+
+def _design(name: str, **changes):
+    """(robot, actuators, design_excitation of DESIGNS[name] at 128 samples, with changes)."""
+    path, duration, options = DESIGNS[name]
+    robot = robot_by_name(name)
+    act = load_actuators(path, robot)
+    options = {**options, "samples": 128, "regressor": regressor_by_name(name), **changes}
+    return robot, act, design_excitation(robot, act, duration, **options)
+
+
 @pytest.fixture(scope="module")
 def two_link_design():
-    robot = robot_by_name("two_link")
-    act = load_actuators(TWO_LINK_ACT, robot)
-    ex = design_excitation(
-        robot,
-        act,
-        8.0,
-        harmonics=5,
-        starts=2,
-        samples=128,
-        max_iterations=100,
-        regressor=regressor_by_name("two_link"),
-        seed=2,
-    )
-    return robot, act, ex
+    return _design("two_link")
 
 
 @pytest.fixture(scope="module")
 def ur5_design():
-    robot = robot_by_name("ur5")
-    act = load_actuators(UR5_ACT, robot)
-    ex = design_excitation(
-        robot,
-        act,
-        10.0,
-        harmonics=3,
-        starts=1,
-        samples=128,
-        max_iterations=40,
-        regressor=regressor_by_name("ur5"),
-        seed=0,
-    )
-    return robot, act, ex
+    return _design("ur5")
 
 
 @pytest.mark.parametrize("design", ["two_link_design", "ur5_design"])
@@ -204,12 +194,19 @@ def test_excitation_stays_within_the_urdf_and_motor_limits_sampled_densely(desig
     assert np.all(use > 0.5), use
 
 
-def test_excitation_is_better_conditioned_than_the_plain_sinusoid_two_link(two_link_design):
-    robot, act, ex = two_link_design
-    reg = regressor_by_name("two_link")
+def _criteria(name: str, design):
+    """The plain sinusoid's criterion and the design's, on 1024 samples of its period."""
+    _, act, ex = design
+    reg = regressor_by_name(name)
     t = np.arange(1024) * (ex.duration / 1024)
     sinusoid = identification_criterion(reg, act, plain_sinusoid(ex.trajectory, t, ex.limits), t)
-    optimised = identification_criterion(reg, act, ex.trajectory, t)
+    return sinusoid, identification_criterion(reg, act, ex.trajectory, t)
+
+
+def test_excitation_is_better_conditioned_than_the_plain_sinusoid_two_link(two_link_design):
+    _, act, ex = two_link_design
+    reg = regressor_by_name("two_link")
+    sinusoid, optimised = _criteria("two_link", two_link_design)
     # on the design's own grid, the criterion with İ exact is the optimiser's (İ spectral)
     grid = np.arange(ex.samples) * (ex.duration / ex.samples)
     again = identification_criterion(reg, act, ex.trajectory, grid)
@@ -227,35 +224,20 @@ def test_excitation_is_better_conditioned_than_the_plain_sinusoid_two_link(two_l
 
 
 def test_excitation_is_better_conditioned_than_the_plain_sinusoid_ur5(ur5_design):
-    robot, act, ex = ur5_design
-    reg = regressor_by_name("ur5")
-    t = np.arange(1024) * (ex.duration / 1024)
-    sinusoid = identification_criterion(reg, act, plain_sinusoid(ex.trajectory, t, ex.limits), t)
-    optimised = identification_criterion(reg, act, ex.trajectory, t)
+    sinusoid, optimised = _criteria("ur5", ur5_design)
     # measured: 3.9e2 against 2.0e7 (5e4×; 4.5e3–5e4× over seeds 0–2), the random start 4.8e9
     assert sinusoid.condition_number > 1000 * optimised.condition_number, (
         sinusoid.condition_number,
         optimised.condition_number,
     )
-    start = ex.optimisation["starts"][0]
+    start = ur5_design[2].optimisation["starts"][0]
     assert start["objective"] < 1e-3 * start["start_objective"]
 
 
 def test_logdet_criterion_maximises_the_information(two_link_design):
     robot, act, ex = two_link_design
     reg = regressor_by_name("two_link")
-    d_optimal = design_excitation(
-        robot,
-        act,
-        8.0,
-        harmonics=5,
-        starts=2,
-        samples=128,
-        max_iterations=100,
-        regressor=reg,
-        seed=2,
-        criterion="logdet",
-    )
+    _, _, d_optimal = _design("two_link", criterion="logdet")
     t = np.arange(128) * (8.0 / 128)
     sinusoid = identification_criterion(
         reg, act, plain_sinusoid(d_optimal.trajectory, t, ex.limits), t
@@ -299,19 +281,9 @@ def _with_voltage_limit(act, volts: float):
     return replace(act, voltage_limit=np.full(act.n, volts))
 
 
-def test_fixed_start_begins_at_the_reference_posture_at_rest(two_link_design):
-    robot, act, _ = two_link_design
-    ex = design_excitation(
-        robot,
-        act,
-        8.0,
-        harmonics=3,
-        starts=1,
-        samples=128,
-        max_iterations=30,
-        start=[0.3, -0.2],
-        regressor=regressor_by_name("two_link"),
-    )
+def test_fixed_start_begins_at_the_reference_posture_at_rest():
+    changes = dict(harmonics=3, starts=1, max_iterations=30, seed=0, start=[0.3, -0.2])
+    _, _, ex = _design("two_link", **changes)
     q, v, acc, _ = ex.trajectory.evaluate(0.0)
     np.testing.assert_allclose(q, [0.3, -0.2], atol=1e-12)
     np.testing.assert_allclose(np.r_[v, acc], 0.0, atol=1e-12)

@@ -15,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from sweep_cli import kp_sweep
 
 from rledctl.cli.main import main
 from rledctl.control import Law, load_plugin
@@ -121,16 +122,8 @@ def test_a_sweeps_worker_imports_a_plugin_with_a_sibling(tmp_path, capsys):
     folder = tmp_path / "law"
     _law_folder(folder, "sibling_sweep")
     _scenario(folder, "sibling_sweep", 0.02)
-    sweep = folder / "sweep.yaml"
-    sweep.write_text(
-        "name: s\nbase: scenario.yaml\nsampling: grid\nduration: 0.02\nbackend: python\n"
-        "axes:\n  controller.gains.Kp: [100.0, 300.0]\n"
-    )
-    out = tmp_path / "out"
-    code = main(["sweep", str(sweep), "--out", str(out), "--workers", "1", "--json"])
-    summary = json.loads(capsys.readouterr().out)
-    assert code == 0 and summary["status"]["ok"] == 2, summary
-    rows = [json.loads(x) for x in (out / "runs.jsonl").read_text().splitlines()]
+    sweep, out = folder / "sweep.yaml", tmp_path / "out"
+    rows = kp_sweep(sweep, "scenario.yaml", 0.02, "python", [100.0, 300.0], out, capsys)
     assert {r["controller"] for r in rows} == {"sibling_sweep"}
     assert all(r["wall_time_s"] > 0 for r in rows)  # one task per point: its own time
 

@@ -12,6 +12,7 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 import pytest
+from sweep_cli import kp_sweep
 
 from rledctl.cli.main import main
 from rledctl.control import Law, LawContext, build_law, load_plugin, register_law
@@ -64,16 +65,8 @@ def test_a_user_law_from_a_test_file_runs_compiled_and_agrees_with_python(tmp_pa
 
 def test_a_user_law_runs_in_rledctl_sweep_on_the_compiled_backend(tmp_path, capsys):
     base = _scenario_file(tmp_path, {"plugin": str(PLUGIN), "name": "pd_current"}, 0.2)
-    sweep = tmp_path / "sweep.yaml"
-    sweep.write_text(
-        f"name: pd\nbase: {base}\nsampling: grid\nduration: 0.2\nbackend: compiled\n"
-        "axes:\n  controller.gains.Kp: [100.0, 400.0]\n"
-    )
-    out = tmp_path / "out"
-    code = main(["sweep", str(sweep), "--out", str(out), "--workers", "1", "--json"])
-    summary = json.loads(capsys.readouterr().out)
-    assert code == 0 and summary["status"]["ok"] == 2, summary
-    rows = [json.loads(line) for line in (out / "runs.jsonl").read_text().splitlines()]
+    sweep, out = tmp_path / "sweep.yaml", tmp_path / "out"
+    rows = kp_sweep(sweep, base, 0.2, "compiled", [100.0, 400.0], out, capsys)
     assert len(rows) == 2 and {r["controller"] for r in rows} == {"pd_current"}, rows
     assert rows[0]["rms_last_quarter_max"] != rows[1]["rms_last_quarter_max"]
 
