@@ -6,21 +6,13 @@ from __future__ import annotations
 import argparse
 
 from rledctl.cli.common import positive_int, print_json, quiet_stdout
-from rledctl.cli.joint_args import add_joint_arguments, scenario_from_target
+from rledctl.cli.joint_args import add_target_arguments, scenario_from_target
 from rledctl.cli.uncertainty_args import add_uncertainty_arguments, apply_uncertainty
 
 
 def configure(p: argparse.ArgumentParser) -> None:
-    p.add_argument(
-        "scenario",
-        nargs="?",
-        help="scenario YAML (default: the paper case), or a robot (zoo/bundled name, or a URDF, "
-        "xacro or MJCF file) followed by its actuator YAML: the scenario `rledctl simulate ROBOT "
-        "ACTUATORS` runs",
-    )
-    p.add_argument("actuators", nargs="?", help="actuator YAML (with ROBOT)")
+    add_target_arguments(p, plant=True)
     p.add_argument("--points", type=positive_int, default=12, help="trajectory points linearised")
-    add_joint_arguments(p, plant=True)
     add_uncertainty_arguments(p)
     p.add_argument("--json", action="store_true", help="print the report as JSON only")
 
@@ -29,7 +21,7 @@ def run(args: argparse.Namespace) -> int:
     from rledctl.studies.check import check_scenario
 
     with quiet_stdout(args.json):
-        target = scenario_from_target("check", args.scenario, args.actuators, args)
+        target = scenario_from_target("check", args)
         target = apply_uncertainty(target, args)
         if args.no_urdf_friction:
             target = target.without_urdf_friction()

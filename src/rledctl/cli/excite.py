@@ -14,16 +14,11 @@ import argparse
 import sys
 
 from rledctl.cli.common import positive_float, positive_int, print_json, quiet_stdout
-from rledctl.cli.joint_args import add_joint_arguments, scenario_from_target
+from rledctl.cli.joint_args import add_target_arguments, scenario_from_target
 
 
 def configure(p: argparse.ArgumentParser) -> None:
-    p.add_argument(
-        "scenario",
-        metavar="SCENARIO|ROBOT",
-        help="scenario YAML, or a robot (zoo/bundled name or URDF) followed by its actuator YAML",
-    )
-    p.add_argument("actuators", nargs="?", help="actuator YAML (with ROBOT)")
+    add_target_arguments(p, required=True)
     p.add_argument(
         "--duration", type=positive_float, required=True, metavar="T", help="total time [s]"
     )
@@ -113,14 +108,13 @@ def configure(p: argparse.ArgumentParser) -> None:
         metavar="S",
         help="sample period of excitation.csv [s] (default the scenario's Ts)",
     )
-    add_joint_arguments(p)
     p.add_argument("--json", action="store_true", help="print the report as JSON only")
 
 
 def run(args: argparse.Namespace) -> int:
     from rledctl.studies.excite import excite, write_excitation
 
-    scenario = scenario_from_target("excite", args.scenario, args.actuators, args)
+    scenario = scenario_from_target("excite", args)
 
     def say(msg: str) -> None:
         print(f"rledctl excite: {msg}", file=sys.stderr, flush=True)

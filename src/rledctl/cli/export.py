@@ -11,20 +11,12 @@ import argparse
 from pathlib import Path
 
 from rledctl.cli.common import positive_float, print_json, quiet_stdout
-from rledctl.cli.joint_args import add_joint_arguments, scenario_from_target
+from rledctl.cli.joint_args import add_target_arguments, scenario_from_target
 from rledctl.errors import RledError
 
 
 def configure(p: argparse.ArgumentParser) -> None:
-    p.add_argument(
-        "robot",
-        nargs="?",
-        help="scenario .yaml, or a robot (zoo/bundled name, or a URDF, xacro or MJCF file) "
-        "followed by its actuator YAML; omitted: the paper's canonical case",
-    )
-    p.add_argument("actuators", nargs="?", help="actuator YAML (with ROBOT)")
-    p.add_argument("--controller", metavar="FILE", help="YAML {name: ..., gains: {...}}")
-    add_joint_arguments(p)
+    add_target_arguments(p, controller=True)
     p.add_argument("--out", metavar="DIR", help="artefact directory (default out/<name>_c)")
     p.add_argument("--name", help="C prefix of every symbol (default: the scenario's name)")
     p.add_argument("--force", action="store_true", help="replace a previous export in --out")
@@ -85,7 +77,7 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _scenario(args: argparse.Namespace):
-    return scenario_from_target("export", args.robot, args.actuators, args, args.controller)
+    return scenario_from_target("export", args)
 
 
 def _record(art, report) -> None:

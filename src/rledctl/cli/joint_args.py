@@ -8,8 +8,9 @@
 actuated_joints=..., locked=..., balance_inertia=..., xacro_args=..., package_paths=...)``
 and a scenario's ``robot: {source, actuated_joints, locked, balance_inertia, xacro_args,
 package_paths}``.
-:func:`scenario_from_target` is the one reading of a command's ``SCENARIO | ROBOT ACTUATORS``
-positionals.
+:func:`add_target_arguments` declares a command's ``SCENARIO | ROBOT ACTUATORS`` positionals
+(with these options, and ``--controller FILE`` where the command takes one) and
+:func:`scenario_from_target` is their one reading.
 """
 
 from __future__ import annotations
@@ -23,10 +24,37 @@ from rledctl.errors import ConfigError
 
 __all__ = [
     "add_joint_arguments",
+    "add_target_arguments",
     "apply_joint_selection",
     "joint_selection",
     "scenario_from_target",
 ]
+
+
+def add_target_arguments(
+    p: argparse.ArgumentParser,
+    *,
+    required: bool = False,
+    controller: bool = False,
+    plant: bool = False,
+    note: str = "",
+) -> None:
+    """Add what :func:`scenario_from_target` reads: the ``SCENARIO | ROBOT ACTUATORS``
+    positionals (``args.target``, ``args.actuators``; unless ``required``, omitted means the
+    paper's canonical case; ``note``: what the scenario must be, in its help), with
+    ``controller`` a ``--controller FILE``, and the robot options of
+    :func:`add_joint_arguments` (``plant``: with ``--no-urdf-friction``)."""
+    what = (
+        f"a scenario YAML{note}, or a robot (zoo/bundled name, or a URDF, xacro or MJCF file) "
+        "followed by its actuator YAML: the scenario `rledctl simulate ROBOT ACTUATORS` runs"
+    )
+    if not required:
+        what += "; omitted: the paper's canonical case (configs/two_link_paper.yaml)"
+    p.add_argument("target", metavar="SCENARIO|ROBOT", nargs=None if required else "?", help=what)
+    p.add_argument("actuators", nargs="?", help="actuator YAML (with ROBOT)")
+    if controller:
+        p.add_argument("--controller", metavar="FILE", help="YAML {name: ..., gains: {...}}")
+    add_joint_arguments(p, plant=plant)
 
 
 def add_joint_arguments(p: argparse.ArgumentParser, plant: bool = False) -> None:
@@ -159,16 +187,11 @@ def apply_joint_selection(scenario, selection: dict[str, Any]):
     return scenario.with_updates(robot=spec)
 
 
-def scenario_from_target(
-    command: str,
-    target: str | None,
-    actuators: str | None,
-    args: argparse.Namespace,
-    controller_file: str | None = None,
-):
-    """The scenario a command's ``SCENARIO | ROBOT ACTUATORS`` names, with the CLI's joint
-    selection (``--actuated-joints``/``--locked``), its ``--xacro-arg``/``--package-path`` and
-    ``--controller FILE`` applied.
+def scenario_from_target(command: str, args: argparse.Namespace):
+    """The scenario a command's ``SCENARIO | ROBOT ACTUATORS`` names (``args.target``,
+    ``args.actuators``: :func:`add_target_arguments`), with the CLI's joint selection
+    (``--actuated-joints``/``--locked``), its ``--xacro-arg``/``--package-path`` and
+    ``--controller FILE`` (where the command has it) applied.
 
     ``target`` None: the paper's canonical case; a ``.yaml`` alone: that scenario; a robot
     (zoo/bundled name, or a URDF, xacro or MJCF file) with ``actuators``: the scenario
@@ -187,7 +210,9 @@ def scenario_from_target(
         scenario_for,
     )
 
+    target, actuators = args.target, args.actuators
     selection = joint_selection(args)
+    controller_file = getattr(args, "controller", None)
     controller = read_controller_file(controller_file) if controller_file else None
     if actuators is not None:
         scenario = scenario_for(target, actuators, controller=controller, **selection)

@@ -24,7 +24,7 @@ import sys
 from pathlib import Path
 
 from rledctl.cli.common import positive_float, print_json, print_table, quiet_stdout
-from rledctl.cli.joint_args import add_joint_arguments, scenario_from_target
+from rledctl.cli.joint_args import add_target_arguments, scenario_from_target
 from rledctl.cli.uncertainty_args import add_uncertainty_arguments, apply_uncertainty
 from rledctl.formats import format_value as fmt
 
@@ -35,19 +35,11 @@ PARTIAL_EXTRAS_ROWS = 20_000
 
 
 def configure(p: argparse.ArgumentParser) -> None:
-    p.add_argument(
-        "robot",
-        nargs="?",
-        help="robot (zoo/bundled name, or a URDF, xacro or MJCF file), or a scenario .yaml; "
-        "omitted: the paper's canonical case (configs/two_link_paper.yaml)",
-    )
-    p.add_argument("actuators", nargs="?", help="actuator YAML (with ROBOT)")
-    p.add_argument("--controller", metavar="FILE", help="YAML {name: ..., gains: {...}}")
+    add_target_arguments(p, controller=True, plant=True)
     p.add_argument("--trajectory", metavar="FILE|NAME", help="trajectory YAML or waypoint CSV")
     p.add_argument("--duration", type=positive_float, metavar="S", help="simulated time [s]")
     p.add_argument("--ts", type=positive_float, metavar="S", help="sample period Ts [s]")
     p.add_argument("--backend", default=None, help="simulation backend (python, compiled)")
-    add_joint_arguments(p, plant=True)
     add_uncertainty_arguments(p)
     p.add_argument("--out", metavar="DIR", help="output directory (default out/<scenario>)")
     p.add_argument("--no-figures", action="store_true", help="do not write the figures")
@@ -306,7 +298,7 @@ def _write_log(result, scenario, path: str) -> None:
 def _scenario_from_args(args: argparse.Namespace):
     from rledctl.sim.scenario import NAMED_TRAJECTORIES, named_trajectory
 
-    scenario = scenario_from_target("simulate", args.robot, args.actuators, args, args.controller)
+    scenario = scenario_from_target("simulate", args)
     scenario = apply_uncertainty(scenario, args)
     updates = {}
     if args.trajectory:

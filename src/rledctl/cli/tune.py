@@ -13,20 +13,13 @@ import sys
 from pathlib import Path
 
 from rledctl.cli.common import positive_float, positive_int, print_json, quiet_stdout
-from rledctl.cli.joint_args import add_joint_arguments, scenario_from_target
+from rledctl.cli.joint_args import add_target_arguments, scenario_from_target
 from rledctl.cli.uncertainty_args import add_uncertainty_arguments, apply_uncertainty
 from rledctl.errors import RledError
 
 
 def configure(p: argparse.ArgumentParser) -> None:
-    p.add_argument(
-        "scenario",
-        metavar="SCENARIO|ROBOT",
-        help="scenario YAML (controller hybrid), or a robot (zoo/bundled name, or a URDF, xacro "
-        "or MJCF file) followed by its actuator YAML: the scenario `rledctl simulate ROBOT "
-        "ACTUATORS` runs",
-    )
-    p.add_argument("actuators", nargs="?", help="actuator YAML (with ROBOT)")
+    add_target_arguments(p, required=True, note=" (controller hybrid)")
     p.add_argument(
         "--out",
         metavar="F.yaml",
@@ -85,14 +78,13 @@ def configure(p: argparse.ArgumentParser) -> None:
         help="with --robust: minimise this quantile of the last-quarter RMS instead of the worst",
     )
     add_uncertainty_arguments(p)
-    add_joint_arguments(p)
     p.add_argument("--json", action="store_true", help="print the report as JSON only")
 
 
 def run(args: argparse.Namespace) -> int:
     from rledctl.studies.tune import TuneSettings, tune, write_tuned_scenario
 
-    scenario = scenario_from_target("tune", args.scenario, args.actuators, args)
+    scenario = scenario_from_target("tune", args)
     scenario = apply_uncertainty(scenario, args)
     if args.duration:
         scenario = scenario.with_updates(simulation={"duration": args.duration})
