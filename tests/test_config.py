@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
+from file_errors import check_file_errors
 
 from rledctl.errors import ConfigError, RledError
 from rledctl.sim.plots import write_figures
@@ -82,15 +83,12 @@ def test_bad_scenarios_get_one_line_naming_the_file_and_the_key(tmp_path, change
 
 
 def test_missing_and_malformed_scenario_files(tmp_path):
-    with pytest.raises(ConfigError, match="scenario file not found"):
-        load_scenario(tmp_path / "none.yaml")
-    bad = tmp_path / "bad.yaml"
-    bad.write_text("name: [unclosed\n")
-    with pytest.raises(ConfigError, match=r"bad\.yaml: malformed YAML at line"):
-        load_scenario(bad)
-    bad.write_text("- a list\n")
-    with pytest.raises(ConfigError, match="top level must be a mapping"):
-        load_scenario(bad)
+    cases = [
+        ("none.yaml", None, "scenario file not found"),
+        ("bad.yaml", "name: [unclosed\n", r"bad\.yaml: malformed YAML at line"),
+        ("bad.yaml", "- a list\n", "top level must be a mapping"),
+    ]
+    check_file_errors(load_scenario, ConfigError, tmp_path, cases)
 
 
 def test_simulate_save_load_and_figures(tmp_path):

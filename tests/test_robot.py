@@ -7,6 +7,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 from conftest import DATA, robot_by_name
+from file_errors import check_file_errors
 
 from rledctl import ModelError, load_robot
 from rledctl.model.zoo import bundled_robots
@@ -134,16 +135,16 @@ def test_unusable_urdf_gets_one_line_naming_the_file_and_the_element(tmp_path, k
 
 
 def test_missing_and_malformed_files(tmp_path):
-    with pytest.raises(ModelError, match="URDF file not found"):
-        load_robot(tmp_path / "missing.urdf")
-    bad = tmp_path / "bad.urdf"
-    bad.write_text("<robot name='x'><link name='a'></robot>")
-    with pytest.raises(ModelError, match=r"bad.urdf: malformed XML: mismatched tag: line 1"):
-        load_robot(bad)
-    other = tmp_path / "other.urdf"
-    other.write_text("<sdf/>")
-    with pytest.raises(ModelError, match="root element is <sdf>"):
-        load_robot(other)
+    cases = [
+        ("missing.urdf", None, "URDF file not found"),
+        (
+            "bad.urdf",
+            "<robot name='x'><link name='a'></robot>",
+            r"bad.urdf: malformed XML: mismatched tag: line 1",
+        ),
+        ("other.urdf", "<sdf/>", "root element is <sdf>"),
+    ]
+    check_file_errors(load_robot, ModelError, tmp_path, cases)
 
 
 def test_random_configuration_respects_limits(rng):

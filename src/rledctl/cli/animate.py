@@ -12,6 +12,7 @@ import argparse
 from pathlib import Path
 
 from rledctl.cli.common import positive_float, positive_int, print_json
+from rledctl.cli.output_args import add_output_arguments
 
 __all__ = ["configure", "run", "write_for_run"]
 
@@ -24,7 +25,6 @@ def configure(p: argparse.ArgumentParser) -> None:
         metavar="SOURCE",
         help="zoo/bundled name or a URDF, xacro or MJCF file (else info.json's)",
     )
-    p.add_argument("--out", metavar="FILE", help="output file (default RESULT_DIR/animation.html)")
     p.add_argument(
         "--fps", type=positive_float, default=30.0, help="frames per simulated second (30)"
     )
@@ -41,7 +41,9 @@ def configure(p: argparse.ArgumentParser) -> None:
         metavar="N",
         help="triangle budget of the meshes (default 30000)",
     )
-    p.add_argument("--json", action="store_true", help="print what was written as JSON")
+    add_output_arguments(
+        p, "what was written", "output file (default RESULT_DIR/animation.html)", metavar="FILE"
+    )
 
 
 def run(args: argparse.Namespace) -> int:

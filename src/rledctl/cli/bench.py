@@ -8,10 +8,10 @@ import sys
 from pathlib import Path
 
 from rledctl.cli.common import print_json, quiet_stdout
+from rledctl.cli.output_args import add_output_arguments
 
 
 def configure(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--json", action="store_true", help="one JSON object on stdout")
     p.add_argument("--quick", action="store_true", help="fewer samples and repeats")
     p.add_argument(
         "--robots",
@@ -20,7 +20,9 @@ def configure(p: argparse.ArgumentParser) -> None:
         metavar="ROBOT",
         help="robots to benchmark (default: two_link ur5 panda)",
     )
-    p.add_argument("--out", type=Path, metavar="FILE", help="also write the JSON result to FILE")
+    add_output_arguments(
+        p, "the result", "also write the JSON result to FILE", type=Path, metavar="FILE"
+    )
     p.add_argument(
         "--law",
         metavar="FILE[:NAME]",

@@ -5,11 +5,12 @@ from __future__ import annotations
 import argparse
 
 from rledctl.cli.common import print_json
+from rledctl.cli.output_args import add_output_arguments
 
 
 def configure(p: argparse.ArgumentParser) -> None:
     p.add_argument("action", choices=("info", "clear"), help="show or empty the cache")
-    p.add_argument("--json", action="store_true", help="one JSON object on stdout")
+    add_output_arguments(p, "the cache's description")
 
 
 def run(args: argparse.Namespace) -> int:

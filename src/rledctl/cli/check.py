@@ -7,6 +7,7 @@ import argparse
 
 from rledctl.cli.common import positive_int, print_json, quiet_stdout
 from rledctl.cli.joint_args import add_target_arguments, scenario_from_target
+from rledctl.cli.output_args import add_output_arguments
 from rledctl.cli.uncertainty_args import add_uncertainty_arguments, apply_uncertainty
 
 
@@ -14,7 +15,7 @@ def configure(p: argparse.ArgumentParser) -> None:
     add_target_arguments(p, plant=True)
     p.add_argument("--points", type=positive_int, default=12, help="trajectory points linearised")
     add_uncertainty_arguments(p)
-    p.add_argument("--json", action="store_true", help="print the report as JSON only")
+    add_output_arguments(p, "the report")
 
 
 def run(args: argparse.Namespace) -> int:

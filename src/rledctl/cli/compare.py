@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 
 from rledctl.cli.common import positive_float, print_json, quiet_stdout
+from rledctl.cli.output_args import add_output_arguments
 
 
 def configure(p: argparse.ArgumentParser) -> None:
@@ -17,7 +18,7 @@ def configure(p: argparse.ArgumentParser) -> None:
         default="both",
         help="clean sampling, realistic (2^16 encoder, 1 %% current noise) or both",
     )
-    p.add_argument("--json", action="store_true", help="print the rows as JSON only")
+    add_output_arguments(p, "the rows")
 
 
 def run(args: argparse.Namespace) -> int:

@@ -15,6 +15,25 @@ import sys
 
 from rledctl.cli.common import positive_float, positive_int, print_json, quiet_stdout
 from rledctl.cli.joint_args import add_target_arguments, scenario_from_target
+from rledctl.cli.output_args import add_output_arguments
+
+#: The options handed to :func:`rledctl.studies.excite.excite` as given: each one's ``dest``
+#: is the keyword it fills there (``--margin`` → ``position_margin``, ``--budget`` →
+#: ``time_budget``).
+PASSED = (
+    "backend",
+    "position_margin",
+    "fraction",
+    "max_acceleration",
+    "span",
+    "harmonics",
+    "periods",
+    "period",
+    "criterion",
+    "starts",
+    "seed",
+    "time_budget",
+)
 
 
 def configure(p: argparse.ArgumentParser) -> None:
@@ -22,7 +41,6 @@ def configure(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--duration", type=positive_float, required=True, metavar="T", help="total time [s]"
     )
-    p.add_argument("--out", required=True, metavar="DIR", help="directory for the files")
     periods = p.add_mutually_exclusive_group()
     periods.add_argument(
         "--periods",
@@ -45,6 +63,7 @@ def configure(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument(
         "--budget",
+        dest="time_budget",
         type=positive_float,
         default=60.0,
         metavar="S",
@@ -78,6 +97,7 @@ def configure(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument(
         "--margin",
+        dest="position_margin",
         type=float,
         default=0.05,
         metavar="M",
@@ -108,7 +128,7 @@ def configure(p: argparse.ArgumentParser) -> None:
         metavar="S",
         help="sample period of excitation.csv [s] (default the scenario's Ts)",
     )
-    p.add_argument("--json", action="store_true", help="print the report as JSON only")
+    add_output_arguments(p, "the report", "directory for the files", required=True)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -124,21 +144,10 @@ def run(args: argparse.Namespace) -> int:
             scenario,
             args.duration,
             simulate=not args.no_sim,
-            backend=args.backend,
-            position_margin=args.margin,
-            fraction=args.fraction,
-            max_acceleration=args.max_acceleration,
-            span=args.span,
-            harmonics=args.harmonics,
-            periods=args.periods,
-            period=args.period,
-            criterion=args.criterion,
             start=None if args.start == "free" else args.start,
             electrical=not args.no_electrical,
-            starts=args.starts,
-            seed=args.seed,
-            time_budget=args.budget,
             progress=None if args.json else say,
+            **{name: getattr(args, name) for name in PASSED},
         )
         paths = write_excitation(report, args.out, csv_period=args.csv_period)
     if args.json:

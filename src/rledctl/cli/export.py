@@ -12,14 +12,13 @@ from pathlib import Path
 
 from rledctl.cli.common import positive_float, print_json, quiet_stdout
 from rledctl.cli.joint_args import add_target_arguments, scenario_from_target
+from rledctl.cli.output_args import add_output_arguments
 from rledctl.errors import RledError
 
 
 def configure(p: argparse.ArgumentParser) -> None:
     add_target_arguments(p, controller=True)
-    p.add_argument("--out", metavar="DIR", help="artefact directory (default out/<name>_c)")
     p.add_argument("--name", help="C prefix of every symbol (default: the scenario's name)")
-    p.add_argument("--force", action="store_true", help="replace a previous export in --out")
     p.add_argument("--no-build", action="store_true", help="write the sources only")
     p.add_argument("--verify", action="store_true", help="closed-loop check against the plant")
     p.add_argument(
@@ -34,7 +33,8 @@ def configure(p: argparse.ArgumentParser) -> None:
         choices=("step", "step_ref"),
         help="--verify through NAME_step (internal reference) or NAME_step_ref",
     )
-    p.add_argument("--json", action="store_true", help="print the result as JSON only")
+    out = "artefact directory (default out/<name>_c)"
+    add_output_arguments(p, "the result", out, force="replace a previous export in --out")
 
 
 def run(args: argparse.Namespace) -> int:

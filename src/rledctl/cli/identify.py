@@ -14,6 +14,7 @@ import argparse
 from pathlib import Path
 
 from rledctl.cli.common import positive_float, print_json
+from rledctl.cli.output_args import add_output_arguments
 
 _LOG_SUFFIXES = (".csv", ".db3", ".mcap")
 
@@ -26,7 +27,6 @@ def configure(p: argparse.ArgumentParser) -> None:
         help="LOG... SCENARIO.yaml, or LOG... ROBOT ACTUATORS.yaml: logs (CSV, result "
         "directories, ROS 2 bags), then a scenario or a robot and its actuator file",
     )
-    p.add_argument("--out", required=True, metavar="DIR", help="output directory")
     p.add_argument(
         "--validate", action="append", default=[], metavar="LOG", help="a validation log"
     )
@@ -36,9 +36,14 @@ def configure(p: argparse.ArgumentParser) -> None:
         help="physically consistent estimate (pseudo-inertia ⪰ 0 per link, regularised toward "
         "the CAD values; needs the 'identify' extra: cvxpy, clarabel)",
     )
-    p.add_argument("--force", action="store_true", help="replace an existing output")
-    p.add_argument("--no-figures", action="store_true", help="do not write the figures")
-    p.add_argument("--json", action="store_true", help="print the summary as JSON")
+    add_output_arguments(
+        p,
+        "the summary",
+        "output directory",
+        required=True,
+        force="replace an existing output",
+        figures=True,
+    )
     p.add_argument("--trim", type=float, metavar="S", help="seconds dropped at each log end")
     p.add_argument(
         "--electrical-cutoff", type=positive_float, metavar="HZ", help="electrical filter"

@@ -14,6 +14,7 @@ import sys
 
 from rledctl.cli.common import positive_float, print_json, print_table, quiet_stdout
 from rledctl.cli.joint_args import add_joint_arguments, joint_selection
+from rledctl.cli.output_args import add_output_arguments
 
 
 def configure(p: argparse.ArgumentParser) -> None:
@@ -27,9 +28,8 @@ def configure(p: argparse.ArgumentParser) -> None:
         metavar="V",
         help="supply voltage, every joint's voltage_limit (default 48)",
     )
-    p.add_argument("--out", default=".", metavar="DIR", help="output directory (default .)")
     add_joint_arguments(p)
-    p.add_argument("--json", action="store_true", help="one JSON object on stdout")
+    add_output_arguments(p, "what was written", "output directory (default .)", default=".")
 
 
 def run(args: argparse.Namespace) -> int:

@@ -7,6 +7,7 @@ import sys
 
 from rledctl.cli.common import positive_int, print_json, quiet_stdout
 from rledctl.cli.joint_args import add_joint_arguments, joint_selection
+from rledctl.cli.output_args import add_output_arguments
 from rledctl.symbolic.validation import CHECK_TOL, check_regressor
 
 _CHECK_LABELS = {
@@ -35,7 +36,7 @@ def configure(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument("--seed", type=int, default=0, help="seed of the check's samples (default 0)")
     add_joint_arguments(p)
-    p.add_argument("--json", action="store_true", help="one JSON object on stdout")
+    add_output_arguments(p, "the result")
 
 
 def run(args: argparse.Namespace) -> int:

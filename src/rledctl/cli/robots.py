@@ -8,12 +8,13 @@ import warnings
 from collections.abc import Sequence
 
 from rledctl.cli.common import print_json, print_table, quiet_stdout
+from rledctl.cli.output_args import add_output_arguments
 from rledctl.errors import Notice
 from rledctl.formats import one_line
 
 
 def configure(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--json", action="store_true", help="one JSON object on stdout")
+    add_output_arguments(p, "the robots")
 
 
 def run(args: argparse.Namespace) -> int:

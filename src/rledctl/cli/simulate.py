@@ -25,6 +25,7 @@ from pathlib import Path
 
 from rledctl.cli.common import positive_float, print_json, print_table, quiet_stdout
 from rledctl.cli.joint_args import add_target_arguments, scenario_from_target
+from rledctl.cli.output_args import add_output_arguments
 from rledctl.cli.uncertainty_args import add_uncertainty_arguments, apply_uncertainty
 from rledctl.formats import format_value as fmt
 
@@ -41,8 +42,13 @@ def configure(p: argparse.ArgumentParser) -> None:
     p.add_argument("--ts", type=positive_float, metavar="S", help="sample period Ts [s]")
     p.add_argument("--backend", default=None, help="simulation backend (python, compiled)")
     add_uncertainty_arguments(p)
-    p.add_argument("--out", metavar="DIR", help="output directory (default out/<scenario>)")
-    p.add_argument("--no-figures", action="store_true", help="do not write the figures")
+    add_output_arguments(
+        p,
+        "the metrics",
+        "output directory (default out/<scenario>)",
+        force="replace an existing result in the output directory (default: refuse)",
+        figures=True,
+    )
     p.add_argument(
         "--partial-figures",
         action="store_true",
@@ -57,12 +63,6 @@ def configure(p: argparse.ArgumentParser) -> None:
         "scenario's sensing applied; every sample: sets simulation.log_every to 1; "
         "docs/identification.md)",
     )
-    p.add_argument(
-        "--force",
-        action="store_true",
-        help="replace an existing result in the output directory (default: refuse)",
-    )
-    p.add_argument("--json", action="store_true", help="print the metrics as JSON only")
     p.add_argument(
         "--animate", action="store_true", help="also write OUT/animation.html (3D, offline)"
     )

@@ -18,6 +18,7 @@ import sys
 from pathlib import Path
 
 from rledctl.cli.common import print_json, quiet_stdout
+from rledctl.cli.output_args import add_output_arguments
 from rledctl.errors import ConfigError
 
 #: Exit code when some points diverged and every point ran.
@@ -30,8 +31,7 @@ def configure(p: argparse.ArgumentParser) -> None:
     p.add_argument("sweep_file", metavar="SWEEP.yaml", help="sweep file (rledctl.studies.sweep)")
     p.add_argument("--scheduler", metavar="ADDRESS", help="a running Dask scheduler's address")
     p.add_argument("--workers", type=int, metavar="N", help="local workers (default: all cores)")
-    p.add_argument("--out", metavar="DIR", help="results directory (default out/sweeps/<name>)")
-    p.add_argument("--json", action="store_true", help="print the summary as JSON only")
+    add_output_arguments(p, "the summary", "results directory (default out/sweeps/<name>)")
     p.add_argument(
         "--no-ensembles",
         action="store_true",

@@ -14,17 +14,13 @@ from pathlib import Path
 
 from rledctl.cli.common import positive_float, positive_int, print_json, quiet_stdout
 from rledctl.cli.joint_args import add_target_arguments, scenario_from_target
+from rledctl.cli.output_args import add_output_arguments
 from rledctl.cli.uncertainty_args import add_uncertainty_arguments, apply_uncertainty
 from rledctl.errors import RledError
 
 
 def configure(p: argparse.ArgumentParser) -> None:
     add_target_arguments(p, required=True, note=" (controller hybrid)")
-    p.add_argument(
-        "--out",
-        metavar="F.yaml",
-        help="the tuned scenario (default <scenario name>_tuned.yaml in the current directory)",
-    )
     p.add_argument("--duration", type=positive_float, metavar="S", help="simulated time [s]")
     p.add_argument(
         "--min-decay",
@@ -78,7 +74,12 @@ def configure(p: argparse.ArgumentParser) -> None:
         help="with --robust: minimise this quantile of the last-quarter RMS instead of the worst",
     )
     add_uncertainty_arguments(p)
-    p.add_argument("--json", action="store_true", help="print the report as JSON only")
+    add_output_arguments(
+        p,
+        "the report",
+        "the tuned scenario (default <scenario name>_tuned.yaml in the current directory)",
+        metavar="F.yaml",
+    )
 
 
 def run(args: argparse.Namespace) -> int:
