@@ -205,24 +205,16 @@ def with_adaptation_off(gains: HybridGains) -> HybridGains:
 
 
 def _scalar(name: str, value: Any, strict: bool | None = False) -> float:
-    """A finite float; > 0 if strict, ≥ 0 if not strict; ConfigError naming the field."""
-    try:
-        if isinstance(value, (bool, str)) or value is None:
-            raise TypeError
-        x = float(value)
-    except (TypeError, ValueError):
-        raise ConfigError(f"HybridGains.{name}: expected a number, got {value!r}") from None
-    if not math.isfinite(x):
-        raise ConfigError(f"HybridGains.{name}: must be finite, got {x}")
-    if strict and x <= 0.0:
-        raise ConfigError(f"HybridGains.{name}: must be > 0, got {x:g}")
-    if strict is False and x < 0.0:
-        raise ConfigError(f"HybridGains.{name}: must be >= 0, got {x:g}")
-    return x
+    """A finite float; > 0 if strict, ≥ 0 if not strict (None: any sign): :func:`_array`'s
+    checks on one value; ConfigError naming the field."""
+    if isinstance(value, (bool, str)) or value is None or np.ndim(value) != 0:
+        raise ConfigError(f"HybridGains.{name}: expected a number, got {value!r}")
+    return float(_array(name, value, 1, strict)[0])
 
 
 def _array(name: str, value: Any, size: int | None, strict: bool | None) -> np.ndarray:
-    """A finite read-only 1-D float array (of ``size`` if given), sign-checked like _scalar."""
+    """A finite read-only 1-D float array (of ``size`` if given); > 0 if strict, ≥ 0 if not
+    strict (None: any sign); ConfigError naming the field."""
     try:
         if isinstance(value, (bool, str)) or value is None:
             raise TypeError
@@ -233,11 +225,12 @@ def _array(name: str, value: Any, size: int | None, strict: bool | None) -> np.n
         raise ConfigError(f"HybridGains.{name}: expected {size} values, got {a.size}")
     if a.size == 0:
         raise ConfigError(f"HybridGains.{name}: expected at least one value")
+    got = f"{a[0]:g}" if np.ndim(value) == 0 else a.tolist()
     if not np.all(np.isfinite(a)):
-        raise ConfigError(f"HybridGains.{name}: must be finite, got {a.tolist()}")
+        raise ConfigError(f"HybridGains.{name}: must be finite, got {got}")
     if strict and np.any(a <= 0.0):
-        raise ConfigError(f"HybridGains.{name}: must be > 0, got {a.tolist()}")
+        raise ConfigError(f"HybridGains.{name}: must be > 0, got {got}")
     if strict is False and np.any(a < 0.0):
-        raise ConfigError(f"HybridGains.{name}: must be >= 0, got {a.tolist()}")
+        raise ConfigError(f"HybridGains.{name}: must be >= 0, got {got}")
     a.setflags(write=False)
     return a
