@@ -50,6 +50,14 @@ def _auto(eps: float):
     return {"name": "hybrid", "gains": {"auto": True, "boundary_layer": eps}}
 
 
+def _verified_header(sc, out: Path, name: str, **options) -> str:
+    """Export ``sc`` into ``out`` and verify it (agreement to round-off, 1e-12 relative);
+    the text of its ``<name>_controller.h``."""
+    rep = verify(sc, out, name=name, **options)
+    assert rep.status == "ok" and rep.rel_du <= 1e-12, rep.format()
+    return (out / f"{name}_controller.h").read_text()
+
+
 @pytest.fixture(scope="module")
 def paper(tmp_path_factory):
     """The paper case (sgn) exported and built, and its scenario."""
@@ -64,6 +72,9 @@ def paper(tmp_path_factory):
 def test_paper_case_with_sgn_matches_the_compiled_backend_over_1_s(paper):
     sc, art = paper
     assert art.built and art.shared_library.is_file() and art.static_library.is_file()
+    # exported with timing=False: neither timed nor its stack measured (the CLI's export is)
+    assert art.timing is None and "stack" not in art.manifest
+    assert "Timing and stack not measured at export" in (art.out_dir / "README.md").read_text()
     rep = verify(sc, artefact=art, duration=1.0)
     assert rep.status == "ok" and rep.steps == 10000 and rep.mode == "step"
     assert rep.rel_du < 1e-6, rep.format()  # measured 1.6e-8 (relay growth of round-off)
@@ -197,9 +208,7 @@ def test_su1995_exports_with_a_q_dot_argument_and_matches(tmp_path):
             "gains": _paper_gains(velocity="measured", boundary_layer=25.0),
         },
     )
-    rep = verify(sc, tmp_path / "c", duration=0.3, mode="step_ref")
-    assert rep.status == "ok" and rep.rel_du <= 1e-12, rep.format()
-    header = (tmp_path / "c" / "two_link_paper_controller.h").read_text()
+    header = _verified_header(sc, tmp_path / "c", "two_link_paper", duration=0.3, mode="step_ref")
     assert re.search(
         r"_step\(two_link_paper_state \*s, long long k, const double q\[\w+\], "
         r"const double I\[\w+\], const double q_dot\[\w+\], double u\[\w+\]\)",
@@ -256,9 +265,7 @@ def _make_pd(gains, ctx):
 
 def test_a_registered_law_exports_with_exactly_its_declared_inputs(tmp_path):
     sc = _scenario("two_link_paper", controller={"name": "test_export_pd", "gains": {}})
-    rep = verify(sc, tmp_path / "c", duration=0.5, name="pd")
-    assert rep.status == "ok" and rep.rel_du <= 1e-12, rep.format()
-    header = (tmp_path / "c" / "pd_controller.h").read_text()
+    header = _verified_header(sc, tmp_path / "c", "pd", duration=0.5)
     assert re.search(
         r"int pd_step\(pd_state \*s, long long k, const double q\[PD_N\], "
         r"double u\[PD_N\]\);",
@@ -269,6 +276,46 @@ def test_a_registered_law_exports_with_exactly_its_declared_inputs(tmp_path):
     ctl.init(np.zeros(2), None)
     assert ctl.alpha_hat().size == 0 and ctl.delta_hat().size == 0
     assert ctl.get_params()[:2].tolist() == [30.0, 3.0 / 1e-4]
+
+
+# --------------------------------------------------------------------------- the build cache
+
+
+def test_an_export_of_the_same_sources_reuses_the_build_and_make_sees_it_done(
+    tmp_path, monkeypatch
+):
+    """The second export of the same law (another directory) copies the first's build from
+    the cache instead of running make: the same bytes, newer than the sources (``make -q``
+    finds nothing to do), a library that gives the same u; ``cache clear`` empties it.
+    (An edited source is another key: test_verify_fails_on_a_wrong_c_law_and_says_where.)"""
+    from rledctl.export import build
+    from rledctl.export.csource import build_outputs
+
+    monkeypatch.setenv("RLEDCTL_CACHE_DIR", str(tmp_path / "cache"))
+    commands = []
+    run = build.run_process
+    monkeypatch.setattr(
+        build, "run_process", lambda cmd, **kw: commands.append(cmd) or run(cmd, **kw)
+    )
+    sc = _scenario("two_link_paper", controller={"name": "test_export_pd", "gains": {}})
+    first = export_controller(sc, tmp_path / "a", name="pd", timing=False)
+    assert any(Path(c[0]).name == "make" for c in commands)
+    assert len(list((tmp_path / "cache" / "export").iterdir())) == 1
+    commands.clear()
+    second = export_controller(sc, tmp_path / "b", name="pd", timing=False)
+    assert second.built and not any(Path(c[0]).name == "make" for c in commands), commands
+    outputs = build_outputs("pd")
+    for f in outputs:
+        assert (second.out_dir / f).read_bytes() == (first.out_dir / f).read_bytes(), f
+    make = shutil.which("make")
+    up_to_date = subprocess.run([make, "-q", "-C", str(second.out_dir), *outputs[3:]])
+    assert up_to_date.returncode == 0
+    q, I = np.array([0.6, 0.15]), np.zeros(2)
+    a, b = first.load(), second.load()
+    np.testing.assert_array_equal(a.init(q, I), b.init(q, I))
+    np.testing.assert_array_equal(a.step(1, q + 1e-3, I), b.step(1, q + 1e-3, I))
+    assert build.clear_builds() == len(outputs)
+    assert list((tmp_path / "cache" / "export").iterdir()) == []
 
 
 # --------------------------------------------------------------------------- C API
@@ -511,7 +558,17 @@ def test_cli_export_verify_reports_the_agreement(tmp_path, capsys):
     report = json.loads(capsys.readouterr().out)
     assert report["verify"]["ok"] and report["verify"]["rel_du"] <= 1e-12
     assert report["timing"]["ns_per_step"] > 0 and "ratio_to_pin_aba" in report["timing"]
-    assert "Verified by `rledctl export --verify`" in (out / "README.md").read_text()
+    readme = (out / "README.md").read_text()
+    assert "Verified by `rledctl export --verify`" in readme
+    # the stack of one step, bounded at export (gcc -fstack-usage): the frames it can reach
+    stack = json.loads((out / "two_link_practical_controller.json").read_text())["stack"]
+    frames = stack["frames"]
+    assert stack["function"] == "two_link_practical_step"
+    assert {"two_link_practical_step", "two_link_practical_law"} <= set(frames)
+    assert not any("gain" in f or f.endswith("_init") for f in frames), frames
+    assert stack["bound_bytes"] == sum(frames.values()) > 0
+    assert 0 < stack["largest_frame_bytes"] == max(frames.values())
+    assert f"Stack: at most **{stack['bound_bytes']} bytes** per" in readme
 
 
 def test_sources_are_c99_without_heap_and_include_only_libm(paper):

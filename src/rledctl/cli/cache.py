@@ -1,4 +1,5 @@
-"""``rledctl cache info|clear``: the cache (compiled libraries, xacro expansions)."""
+"""``rledctl cache info|clear``: the cache (compiled libraries, export builds, xacro
+expansions)."""
 
 from __future__ import annotations
 
@@ -20,7 +21,9 @@ def run(args: argparse.Namespace) -> int:
 
     root = cache_dir()
     if args.action == "clear":
-        removed = clear_cache() + clear_expansions() + clear_check_markers()
+        from rledctl.export.build import clear_builds
+
+        removed = clear_cache() + clear_expansions() + clear_check_markers() + clear_builds()
         out: dict = {"cache_dir": str(root), "removed": removed}
         text = f"removed {removed} file(s) from {root}"
     else:

@@ -107,7 +107,9 @@ def export_controller(
         name: the C prefix (default: the scenario's name made a C identifier).
         build: run ``make all shared`` (needs make and a C compiler; without them the
             sources are written and one warning says so).
-        timing: also run ``make timing`` and measure one ``pin.aba`` call for the README.
+        timing: measure for the README: run ``make timing``, time one ``pin.aba`` call and
+            bound the stack of one step (gcc ``-fstack-usage``); False (as :func:`verify`
+            does) builds only, and the README says nothing of time or stack.
         overwrite: replace a previous export in ``out_dir``.
 
     Raises:
@@ -130,9 +132,8 @@ def export_controller(
         _write_manifest(art)  # first: a failed build can be replaced by the next export
         if build:
             art.built = build_artefact(out_dir, name)
-            if art.built:
+            if art.built and timing:  # the README's measurements, only when asked for
                 manifest["stack"] = measure_stack(out_dir, name)
-            if art.built and timing:
                 art.timing = measure_timing(out_dir, name, setup)
                 manifest["timing"] = art.timing
         _write_manifest(art)

@@ -1,12 +1,22 @@
 """Building an artefact with its Makefile, and measuring what its README reports.
 
-:func:`build_artefact` runs ``make`` (one warning without make or a C compiler);
-:func:`measure_timing` times one step against one ``pin.aba`` call; :func:`measure_stack`
-bounds the stack of one step from gcc's ``-fstack-usage``.
+:func:`build_artefact` runs ``make`` (one warning without make or a C compiler), or restores
+the same build from the cache; :func:`measure_timing` times one step against one ``pin.aba``
+call; :func:`measure_stack` bounds the stack of one step from gcc's ``-fstack-usage``.
+
+**The build cache.** ``make all shared`` of an artefact is a function of its C sources, its
+Makefile and the compiler, so its outputs (:func:`~rledctl.export.csource.build_outputs`)
+are kept in ``<cache_dir>/export/<key>/``, keyed by the SHA-256 of every ``.c``/``.h`` file
+and the Makefile (names and bytes), the compiler command and its ``--version`` text, ``AR``
+and ``EXTRA_CFLAGS``. An export of the same sources (the same law, gains, trajectory and
+prefix, in any directory) copies them in instead of compiling: the same bytes ``make``
+wrote when it built them, with ``-Werror``; any edit of a source is another key and a real
+build. ``rledctl cache clear`` (:func:`clear_builds`) empties it.
 """
 
 from __future__ import annotations
 
+import hashlib
 import os
 import re
 import shutil
@@ -18,10 +28,17 @@ from pathlib import Path
 
 import numpy as np
 
+from rledctl.cache import cache_dir
 from rledctl.errors import RledError
+from rledctl.export.csource import build_outputs
 from rledctl.interrupt import run_process
 
-__all__ = ["build_artefact", "measure_stack", "measure_timing"]
+__all__ = ["build_artefact", "clear_builds", "measure_stack", "measure_timing"]
+
+#: The make targets whose outputs the build cache holds.
+CACHED_TARGETS = ("all", "shared")
+
+_COMPILER_VERSIONS: dict[str, str] = {}
 
 
 def _tools() -> tuple[str | None, str | None]:
@@ -29,8 +46,9 @@ def _tools() -> tuple[str | None, str | None]:
     return shutil.which("make"), (cc if cc and shutil.which(cc) else None)
 
 
-def build_artefact(out_dir: str | Path, name: str, targets: tuple[str, ...] = ("all", "shared")):
-    """Run the artefact's Makefile; True when built, False (one warning) without make or cc.
+def build_artefact(out_dir: str | Path, name: str, targets: tuple[str, ...] = CACHED_TARGETS):
+    """Run the artefact's Makefile (or restore the same build from the cache: module
+    docstring); True when built, False (one warning) without make or cc.
 
     Raises:
         RledError: the build failed (the compiler's first error line).
@@ -43,13 +61,92 @@ def build_artefact(out_dir: str | Path, name: str, targets: tuple[str, ...] = ("
             stacklevel=2,
         )
         return False
+    out_dir = Path(out_dir)
+    key = _build_key(out_dir, cc) if tuple(targets) == CACHED_TARGETS else None
+    if key is not None and _restore_build(out_dir, name, key):
+        return True
     env = {**os.environ, "CC": cc}
     proc = run_process([make, "-s", "-C", str(out_dir), *targets], env=env)
     if proc.returncode != 0:
         lines = [ln for ln in (proc.stderr + proc.stdout).splitlines() if "error" in ln.lower()]
         first = (lines or (proc.stderr.strip().splitlines() or ["?"]))[0]
         raise RledError(f"export: building {name} failed: {first.strip()}")
+    if key is not None:
+        _store_build(out_dir, name, key)
     return True
+
+
+def clear_builds() -> int:
+    """Remove every cached artefact build (``rledctl cache clear``); how many files."""
+    root = cache_dir() / "export"
+    removed = 0
+    for entry in root.iterdir() if root.is_dir() else []:
+        removed += sum(1 for p in entry.iterdir()) if entry.is_dir() else 1
+        if entry.is_dir():
+            shutil.rmtree(entry, ignore_errors=True)
+        else:
+            entry.unlink(missing_ok=True)
+    return removed
+
+
+def _compiler_version(cc: str) -> str:
+    """``cc --version``'s text (once per compiler in a process; "" if it says nothing)."""
+    if cc not in _COMPILER_VERSIONS:
+        proc = run_process([cc, "--version"])
+        _COMPILER_VERSIONS[cc] = proc.stdout if proc.returncode == 0 else ""
+    return _COMPILER_VERSIONS[cc]
+
+
+def _build_key(out_dir: Path, cc: str) -> str:
+    """The cache key of ``make all shared`` in ``out_dir`` (module docstring)."""
+    h = hashlib.sha256()
+    env = [os.environ.get(v, "") for v in ("AR", "EXTRA_CFLAGS")]
+    for part in ("rledctl-export-build-1", cc, _compiler_version(cc), *env, *CACHED_TARGETS):
+        h.update(part.encode() + b"\0")
+    sources = sorted(
+        p
+        for p in out_dir.iterdir()
+        if p.is_file() and (p.suffix in (".c", ".h") or p.name == "Makefile")
+    )
+    for p in sources:
+        h.update(p.name.encode() + b"\0" + p.read_bytes() + b"\0")
+    return h.hexdigest()[:32]
+
+
+def _restore_build(out_dir: Path, name: str, key: str) -> bool:
+    """Copy a cached build into ``out_dir`` (newer than its sources, so make sees it up to
+    date); False when there is none (or it is incomplete)."""
+    entry = cache_dir() / "export" / key
+    files = [entry / f for f in build_outputs(name)]
+    if not all(f.is_file() for f in files):
+        return False
+    try:
+        for f in files:  # in build order: each output after the ones it is made from
+            shutil.copy(f, out_dir / f.name)
+    except OSError:
+        return False
+    return True
+
+
+def _store_build(out_dir: Path, name: str, key: str) -> None:
+    """Keep the outputs of a build in the cache (atomically; nothing on any failure)."""
+    files = [out_dir / f for f in build_outputs(name)]
+    root = cache_dir() / "export"
+    if not all(f.is_file() for f in files) or (root / key).is_dir():
+        return
+    tmp = None
+    try:
+        root.mkdir(parents=True, exist_ok=True)
+        tmp = Path(tempfile.mkdtemp(dir=root, prefix="tmp-"))
+        for f in files:
+            shutil.copy2(f, tmp / f.name)
+        os.replace(tmp, root / key)  # a concurrent builder's entry stays: same bytes
+        tmp = None
+    except OSError:
+        pass
+    finally:
+        if tmp is not None:
+            shutil.rmtree(tmp, ignore_errors=True)
 
 
 def measure_timing(

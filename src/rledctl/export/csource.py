@@ -10,8 +10,8 @@ and ``<math.h>``; the only file not written here is ``<name>_law.c``/``.h``, Cas
 The module reads top to bottom: the API's vocabulary (return codes, the gains' docs,
 :class:`Description`, the state layout), ``<name>_controller.h`` (:func:`controller_h`),
 ``<name>_controller.c`` (:func:`controller_c`), ``main.c``, ``timing.c`` and the Makefile
-(:func:`example_c`, :func:`timing_c`, :func:`makefile`), and CasADi's source checked and
-post-processed (:func:`casadi_source`).
+(:func:`example_c`, :func:`timing_c`, :func:`makefile`, what it builds: :func:`build_outputs`),
+and CasADi's source checked and post-processed (:func:`casadi_source`).
 """
 
 from __future__ import annotations
@@ -38,6 +38,7 @@ __all__ = [
     "controller_c",
     "example_c",
     "makefile",
+    "build_outputs",
     "timing_c",
     "casadi_source",
 ]
@@ -329,28 +330,20 @@ def _array(values, per_line: int = 4) -> str:
     return "{\n  " + ",\n  ".join(rows) + "\n}"
 
 
-def _pack(fields: tuple[Field, ...], src: str, dst: str) -> str:
-    """C statements copying struct ``src->field`` into the flat ``dst[offset + i]``."""
+def _copy_fields(fields: tuple[Field, ...], struct: str, flat: str, to_flat: bool) -> str:
+    """C statements copying each field between the struct ``struct->field`` and the flat
+    ``flat[offset + i]``: into the flat vector (``to_flat``) or back into the struct."""
     out = []
     for f in fields:
         if f.size == 1:
-            out.append(f"  {dst}[{f.offset}] = {src}->{f.name};")
+            pair = (f"{struct}->{f.name}", f"{flat}[{f.offset}]")
         elif f.size > 1:
-            out.append(
-                f"  for (i = 0; i < {f.size}; ++i) {dst}[{f.offset} + i] = {src}->{f.name}[i];"
-            )
-    return "\n".join(out)
-
-
-def _unpack(fields: tuple[Field, ...], src: str, dst: str) -> str:
-    out = []
-    for f in fields:
-        if f.size == 1:
-            out.append(f"  {dst}->{f.name} = {src}[{f.offset}];")
-        elif f.size > 1:
-            out.append(
-                f"  for (i = 0; i < {f.size}; ++i) {dst}->{f.name}[i] = {src}[{f.offset} + i];"
-            )
+            pair = (f"{struct}->{f.name}[i]", f"{flat}[{f.offset} + i]")
+        else:
+            continue
+        src, dst = pair if to_flat else pair[::-1]
+        loop = f"for (i = 0; i < {f.size}; ++i) " if f.size > 1 else ""
+        out.append(f"  {loop}{dst} = {src};")
     return "\n".join(out)
 
 
@@ -381,8 +374,8 @@ def controller_c(tl: TracedLaw, desc: Description, layout: StateOffsets) -> str:
     meas0_names = ", ".join(f"{k}0" for k in order)
     set_meas = "\n".join(f"  arg[{arg_index[k]}] = {k};" for k in order)
     i_decl_p = "  int i;\n" if _uses_i(tl.params) else ""
-    pack_p = _pack(tl.params, "p", "d")
-    unpack_p = _unpack(tl.params, "d", "p")
+    pack_p = _copy_fields(tl.params, "p", "d", to_flat=True)
+    unpack_p = _copy_fields(tl.params, "p", "d", to_flat=False)
     defaults = f"static const double p0_[{max(tl.np_, 1)}] = {_array(tl.p0)};"
     x0 = f"static const double x0_[{max(tl.nx, 1)}] = {_array(tl.x0)};"
     errors = "\n".join(
@@ -665,7 +658,7 @@ void {P}_default_gains({P}_gains *g) {{
   const double *d = g0_;
 {"  int i;" if _uses_i(gm.fields) else ""}
   if (!g) return;
-{_unpack(gm.fields, "d", "g")}
+{_copy_fields(gm.fields, "g", "d", to_flat=False)}
 }}
 
 int {P}_params_from_gains(const {P}_gains *g, {P}_params *p) {{
@@ -678,7 +671,7 @@ int {P}_params_from_gains(const {P}_gains *g, {P}_params *p) {{
   int i;
   if (!g || !p) return {M}_ERR_NULL;
 {chr(10).join(checks)}
-{_pack(gm.fields, "g", "d")}
+{_copy_fields(gm.fields, "g", "d", to_flat=True)}
   if (!finite_(flat, {M}_N_GAINS)) return {M}_ERR_VALUE;
   arg[0] = flat;
   res[0] = out;
@@ -868,6 +861,19 @@ int main(int argc, char **argv) {{
   return 0;
 }}
 """
+
+
+def build_outputs(name: str) -> tuple[str, ...]:
+    """The files ``make all shared`` of :func:`makefile` writes for prefix ``name``, each
+    after the files it is made from (the objects, then the libraries and the example)."""
+    return (
+        f"{name}_law.o",
+        f"{name}_controller.o",
+        "main.o",
+        f"lib{name}.a",
+        f"lib{name}.so",
+        f"{name}_example",
+    )
 
 
 def makefile(tl: TracedLaw) -> str:

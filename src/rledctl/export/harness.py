@@ -48,7 +48,7 @@ from rledctl.control.law import Law
 from rledctl.errors import ConfigError
 from rledctl.export.artefact import Artefact, export_controller, resolve_setup
 from rledctl.export.library import ExportedController
-from rledctl.export.trace import c_identifier, trace_law
+from rledctl.export.trace import TracedLaw, c_identifier, trace_law
 from rledctl.interrupt import partial_runs
 from rledctl.ops import NUMPY
 
@@ -163,9 +163,10 @@ class VerifyReport:
         )
 
 
-def check_artefact(artefact: Artefact, setup) -> None:
+def check_artefact(artefact: Artefact, setup) -> TracedLaw:
     """ConfigError (one line) unless ``artefact`` was exported for the setup's law: the same
-    joints, inputs, state and parameter sizes, initial state and default parameters."""
+    joints, inputs, state and parameter sizes, initial state and default parameters.
+    Returns the setup's law traced under the artefact's prefix."""
     m = artefact.manifest
     tl = trace_law(setup.controller, setup.trajectory, m["name"])
     where = f"export: {artefact.out_dir} ({m['name']}, law '{m['law']}')"
@@ -194,6 +195,7 @@ def check_artefact(artefact: Artefact, setup) -> None:
             f"{where} runs at Ts = {m['Ts']:g} s, the scenario at "
             f"{setup.settings.Ts:g} s: re-export it"
         )
+    return tl
 
 
 class CLaw(Law):
@@ -261,26 +263,26 @@ def open_loop(ctl: ExportedController, tl, setup, result) -> dict[str, Any]:
 
     At every logged sample k of ``result`` (a run of ``setup`` with ``log_every = 1``) both
     receive the measurements q_k, I_k (and q̇_k if declared) and the reference at t_k
-    (``_init_ref``/``_step_ref`` for the C), each advancing its own state.
+    (``trajectory.evaluate`` of the logged times; ``_init_ref``/``_step_ref`` for the C),
+    each advancing its own state. The traced law is evaluated sample by sample through a
+    CasADi function buffer (the VM's own evaluation, without converting arguments).
 
     Returns:
         ``{"max_abs_du": [V], "rel_du": max|Δu|/max|u|, "bitwise": bool}``.
     """
-    traj, n = setup.trajectory, tl.n
-    x, p = np.asarray(tl.x0, float), np.asarray(tl.p0, float)
+    n = tl.n
     meas = {"q": result.q, "I": result.I, "q_dot": getattr(result, "q_dot", None)}
     if "q_dot" in tl.inputs and meas["q_dot"] is None:
         meas["q_dot"] = np.gradient(result.q, result.t, axis=0)
-    K = len(result.t)
+    t = np.asarray(result.t, float)
+    refs = [np.ascontiguousarray(r, dtype=float) for r in setup.trajectory.evaluate(t)]
+    K = len(t)
+    rows = [np.ascontiguousarray(meas[name], dtype=float) for name in tl.inputs]
+    law = _TracedStep(tl)
     u_c, u_t = np.empty((K, n)), np.empty((K, n))
     for k in range(K):
-        t = float(result.t[k])
-        ref = traj.evaluate(t)
-        ins = [meas[name][k] for name in tl.inputs]
-        first = 1.0 if k == 0 else 0.0
-        out = tl.law_fn(x, *ins, t, *ref, p, first)
-        u_t[k] = np.asarray(out[0], float).ravel()
-        x = np.asarray(out[1], float).ravel()
+        ref = tuple(r[k] for r in refs)
+        u_t[k] = law(k == 0, [a[k] for a in rows], t[k], ref)
         q_dot = meas["q_dot"][k] if "q_dot" in tl.inputs else None
         if k == 0:
             u_c[k] = ctl.init_ref(meas["q"][k], meas["I"][k], ref, q_dot)
@@ -290,6 +292,38 @@ def open_loop(ctl: ExportedController, tl, setup, result) -> dict[str, Any]:
     scale = float(np.max(np.abs(u_t), initial=0.0)) or 1.0
     worst = float(np.max(du, initial=0.0))
     return {"max_abs_du": worst, "rel_du": worst / scale, "bitwise": bool(np.array_equal(u_c, u_t))}
+
+
+class _TracedStep:
+    """``tl.law_fn`` carried from sample to sample with its own state, evaluated through a
+    CasADi function buffer: the inputs are copied into fixed arrays, no conversion per call."""
+
+    def __init__(self, tl):
+        fn = tl.law_fn
+        self.args = [np.zeros(fn.nnz_in(i)) for i in range(fn.n_in())]
+        self.res = [np.zeros(fn.nnz_out(j)) for j in range(fn.n_out())]
+        self.buf, self.run = fn.buffer()
+        for i, a in enumerate(self.args):
+            self.buf.set_arg(i, memoryview(a))
+        for j, r in enumerate(self.res):
+            self.buf.set_res(j, memoryview(r))
+        self.args[0][:] = tl.x0
+        self.args[-2][:] = tl.p0
+        self.n_inputs = len(tl.inputs)
+
+    def __call__(self, first: bool, inputs, t: float, ref) -> np.ndarray:
+        """u [V] of one sample (and the state advanced): ``first`` at sample 0."""
+        a = self.args
+        for i, v in enumerate(inputs, start=1):
+            a[i][:] = v
+        j = 1 + self.n_inputs
+        a[j][0] = t
+        for i, v in enumerate(ref, start=j + 1):
+            a[i][:] = v
+        a[-1][0] = 1.0 if first else 0.0
+        self.run()
+        a[0][:] = self.res[1]  # x_next
+        return self.res[0].copy()
 
 
 def first_relay_flip(law, run, ref) -> int | None:
@@ -352,9 +386,10 @@ def verify(
         art = export_controller(setup, out_dir, name=name, timing=False, overwrite=True)
         if not art.built:
             raise ConfigError("verify: the artefact could not be built (no make or C compiler)")
+        tl = trace_law(setup.controller, setup.trajectory, art.name)
     else:
         art = artefact if isinstance(artefact, Artefact) else Artefact.open(artefact)
-        check_artefact(art, setup)
+        tl = check_artefact(art, setup)
         if not art.shared_library.is_file():
             from rledctl.export.build import build_artefact
 
@@ -376,9 +411,7 @@ def verify(
         du = np.abs(run.u[:Kc] - ref.u[:Kc])
         dq = np.abs(run.q[:K] - ref.q[:K])
         scale = float(np.max(np.abs(ref.u[:Kc]), initial=0.0)) or 1.0
-        ol = open_loop(
-            art.load(), trace_law(setup.controller, setup.trajectory, art.name), setup, ref
-        )
+        ol = open_loop(art.load(), tl, setup, ref)
         if tolerance is None:
             tolerance = 1e-12 if _has_boundary_layer(setup.controller) else 1e-6
         status = run.info["status"]

@@ -77,6 +77,11 @@ class ExportedController:
         self._ptr = {k: v.ctypes.data_as(D) for k, v in self._buf.items()}
         self._u_ptr = self.u.ctypes.data_as(D)
         self._state_ptr = ctypes.cast(self.state, V)
+        # the signals' output buffers (at least one double: a NULL-free pointer), made once
+        sizes = {"alpha_hat": self.n_alpha, "delta_hat": self.n_delta, "current_demand": n}
+        self._sig = {k: np.zeros(max(size, 1)) for k, size in sizes.items()}
+        self._sig_ptr = {k: v.ctypes.data_as(D) for k, v in self._sig.items()}
+        self._sig_size = sizes
         self.last_rc = 0
 
     # -- calls
@@ -174,20 +179,18 @@ class ExportedController:
             self._fn["set_param_vector"](self._state_ptr, vec.ctypes.data_as(D), vec.size),
         )
 
-    def _signal(self, key: str, size: int) -> np.ndarray:
-        out = np.zeros(max(size, 1))
-        D = ctypes.POINTER(ctypes.c_double)
-        self._check(key, self._fn[key](self._state_ptr, out.ctypes.data_as(D)))
-        return out[:size]
+    def _signal(self, key: str) -> np.ndarray:
+        self._check(key, self._fn[key](self._state_ptr, self._sig_ptr[key]))
+        return self._sig[key][: self._sig_size[key]].copy()
 
     def alpha_hat(self) -> np.ndarray:
-        return self._signal("alpha_hat", self.n_alpha)
+        return self._signal("alpha_hat")
 
     def delta_hat(self) -> np.ndarray:
-        return self._signal("delta_hat", self.n_delta)
+        return self._signal("delta_hat")
 
     def current_demand(self) -> np.ndarray:
-        return self._signal("current_demand", self.n)
+        return self._signal("current_demand")
 
     @property
     def sample(self) -> int:

@@ -218,7 +218,7 @@ def readme(
             "",
         ]
     else:
-        lines += ["Timing not measured (no build): run `make timing`.", ""]
+        lines += ["Timing and stack not measured at export: run `make timing`.", ""]
     if stack:
         lines += [
             f"Stack: at most **{stack['bound_bytes']} bytes** per `{stack['function']}` call "
