@@ -45,7 +45,7 @@ from typing import Any
 import numpy as np
 
 from rledctl.control.law import Law
-from rledctl.errors import ConfigError
+from rledctl.errors import ConfigError, RledError
 from rledctl.export.artefact import Artefact, export_controller, resolve_setup
 from rledctl.export.library import ExportedController
 from rledctl.export.trace import TracedLaw, c_identifier, trace_law
@@ -296,7 +296,9 @@ def open_loop(ctl: ExportedController, tl, setup, result) -> dict[str, Any]:
 
 class _TracedStep:
     """``tl.law_fn`` carried from sample to sample with its own state, evaluated through a
-    CasADi function buffer: the inputs are copied into fixed arrays, no conversion per call."""
+    CasADi function buffer: the inputs are copied into fixed arrays, no conversion per call.
+    Its arguments are ``(x, <inputs...>, t, q_d, qd_dot, qd_ddot, qd_dddot, p, first)`` and
+    its first two results ``(u, x_next)`` (:mod:`rledctl.export.trace`)."""
 
     def __init__(self, tl):
         fn = tl.law_fn
@@ -322,6 +324,8 @@ class _TracedStep:
             a[i][:] = v
         a[-1][0] = 1.0 if first else 0.0
         self.run()
+        if self.buf.ret() != 0:
+            raise RledError(f"verify: evaluating the traced law failed (code {self.buf.ret()})")
         a[0][:] = self.res[1]  # x_next
         return self.res[0].copy()
 
