@@ -6,7 +6,9 @@ One directory: ``$RLEDCTL_CACHE_DIR``, else ``$XDG_CACHE_HOME/rledctl``, else
 CasADi version) and, under ``xacro/``, the URDFs expanded from xacro files
 (:mod:`rledctl.model.xacro`, named by the SHA-256 of the expanded text), and under
 ``urdf-checked/`` an empty marker per URDF content that yourdfpy accepted (so the ~0.4 s of
-importing it is paid once per file, not per command).
+importing it is paid once per file, not per command), and under ``export/`` the outputs of an
+exported artefact's ``make`` keyed by its sources, compiler and flags
+(:mod:`rledctl.export.build`).
 """
 
 from __future__ import annotations
