@@ -33,3 +33,24 @@ def regressor_by_name(name: str):
 @pytest.fixture
 def rng() -> np.random.Generator:
     return np.random.default_rng(20261214)
+
+
+# --- Dask: one warm cluster per test process --------------------------------------------------
+
+
+@pytest.fixture(scope="session")
+def dask_cluster():
+    """A scheduler and two one-thread worker processes on loopback, shared by the sweep tests
+    of the session (test_sweep, test_reliability, test_ensemble) that need any scheduler, not
+    a fresh one: started once, its workers warm (imports, robots) after the first sweep. A
+    test that kills a worker starts its own cluster."""
+    from distributed import LocalCluster
+
+    with LocalCluster(
+        n_workers=2,
+        threads_per_worker=1,
+        processes=True,
+        host="127.0.0.1",
+        dashboard_address=None,
+    ) as cluster:
+        yield cluster

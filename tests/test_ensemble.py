@@ -197,19 +197,14 @@ def test_plan_groups_points_that_differ_in_numbers(tmp_path):
     assert all(len(t) == 1 for t in python)
 
 
-def test_sweep_with_ensembles_writes_the_same_rows_and_resumes(tmp_path):
-    from distributed import Client, LocalCluster
+def test_sweep_with_ensembles_writes_the_same_rows_and_resumes(tmp_path, dask_cluster):
+    from distributed import Client
 
     from rledctl.studies.sweep import RUNS_FILE, TIMING_COLUMNS, load_sweep, run_sweep
 
     (tmp_path / "s.yaml").write_text(SWEEP)
     sweep = load_sweep(tmp_path / "s.yaml")
-    with (
-        LocalCluster(
-            n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
-        ) as cluster,
-        Client(cluster) as client,
-    ):
+    with Client(dask_cluster.scheduler_address) as client:  # conftest.py's two workers
         ens = run_sweep(sweep, tmp_path / "ens", client, progress=False)
         old = run_sweep(sweep, tmp_path / "old", client, progress=False, ensembles=False)
         assert ens.ran == old.ran == 20

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -183,10 +184,14 @@ def test_a_ctrl_c_inside_trimeshs_imports_is_not_lost(how):
 
 def test_a_signal_while_a_clean_up_hangs_ends_the_process_at_once(tmp_path):
     """Signals during the unwinding are ignored (the clean-up is not cut short), but one
-    :data:`~rledctl.interrupt.STUCK_AFTER` s after the first ends a stuck command at once."""
-    code = """
+    :data:`~rledctl.interrupt.STUCK_AFTER` s after the first ends a stuck command at once.
+    (STUCK_AFTER is 1 s in the child instead of 2 s: the ignored signal is sent as soon as
+    the child says it is cleaning up, well within that.)"""
+    stuck_after = 1.0
+    code = f"""
 import os, signal, time
 from rledctl import interrupt
+interrupt.STUCK_AFTER = {stuck_after}
 with interrupt.handling():
     try:
         os.kill(os.getpid(), signal.SIGINT)
@@ -203,7 +208,7 @@ with interrupt.handling():
     )
     assert proc.stdout.readline().strip() == "cleaning up"
     proc.send_signal(signal.SIGINT)  # ignored: the clean-up goes on
-    time.sleep(2.5)
+    time.sleep(stuck_after + 0.5)
     assert proc.poll() is None
     t0 = time.monotonic()
     proc.send_signal(signal.SIGINT)
@@ -231,22 +236,33 @@ except KeyboardInterrupt:
 
 
 def test_run_process_kills_the_whole_process_group_when_interrupted(tmp_path):
-    """gcc's cc1 and as, make's jobs: the child's own children die with it."""
+    """gcc's cc1 and as, make's jobs: the child's own children die with it. The signal comes
+    once the shell has started its child and written both pids."""
     pids = tmp_path / "pids"
     proc = _python(
         f"""
-import os, signal, threading, time
+import os, pathlib, signal, threading, time
 from rledctl import interrupt
-threading.Timer(1.0, lambda: os.kill(os.getpid(), signal.SIGINT)).start()
+pids, sent = pathlib.Path({str(pids)!r}), []
+
+def interrupt_once_started():
+    deadline = time.monotonic() + 20
+    while time.monotonic() < deadline and len(
+        pids.read_text().split() if pids.is_file() else ()
+    ) < 2:
+        time.sleep(0.01)
+    sent.append(time.monotonic())
+    os.kill(os.getpid(), signal.SIGINT)
+
+threading.Thread(target=interrupt_once_started, daemon=True).start()
 with interrupt.handling():
-    t0 = time.monotonic()
     try:
         interrupt.run_process(["sh", "-c", "sleep 30 & echo $! $$ > {pids}; wait"])
     except KeyboardInterrupt:
-        print(round(time.monotonic() - t0, 2))
+        print(round(time.monotonic() - sent[0], 2))
 """
     )
-    assert proc.returncode == 0 and float(proc.stdout) < 1.0 + PLAIN_BOUND, proc.stderr
+    assert proc.returncode == 0 and float(proc.stdout) < PLAIN_BOUND, proc.stdout + proc.stderr
     for pid in map(int, pids.read_text().split()):
         assert not _alive(pid), pid
 
@@ -299,6 +315,13 @@ class _Command:
 
         self.wait_for(marked, f"the {phase} pause", timeout)
 
+    def wait_cpu(self, seconds: float, what: str, timeout: float = 60.0) -> None:
+        """Until the command has used ``seconds`` more CPU time than now: that much work done
+        in the phase it is in (a fixed sleep is idle time on a quiet machine and may be too
+        little on a loaded one)."""
+        start = _cpu_seconds(self.proc.pid)
+        self.wait_for(lambda: _cpu_seconds(self.proc.pid) - start >= seconds, what, timeout)
+
     def wait_handlers(self) -> None:
         """Until rledctl's handlers are in place (SIGTERM caught: only rledctl catches it)."""
         self.wait_for(lambda: _catches(self.proc.pid, signal.SIGTERM), "the handlers", 30)
@@ -348,6 +371,15 @@ def _catches(pid: int, signum: int) -> bool:
     except OSError:
         pass
     return False
+
+
+def _cpu_seconds(pid: int) -> float:
+    """User + system CPU seconds process ``pid`` has used (all its threads); 0 if gone."""
+    try:
+        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    except (OSError, IndexError):
+        return 0.0
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
 def _descendants(pid: int) -> list[int]:
@@ -438,8 +470,14 @@ def test_a_signal_before_the_run_ends_the_command_at_once(tmp_path, phase, backe
 @pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM])
 def test_a_signal_during_the_compile_kills_the_compiler_and_leaves_no_file(tmp_path, signum):
     """gcc (and its cc1, as) in the code-generation cache's temporary directory: killed,
-    waited for, the temporary directory removed."""
+    waited for, the temporary directory removed. (The cache has no compiled library; it
+    gets the shared cache's markers of URDFs yourdfpy accepted, which only spare the command
+    yourdfpy's import on its way to the compiler.)"""
+    from rledctl.cache import cache_dir
+
     cache = tmp_path / "cache"
+    if (cache_dir() / "urdf-checked").is_dir():
+        shutil.copytree(cache_dir() / "urdf-checked", cache / "urdf-checked")
     args = ["simulate", CONFIGS / "ur5.yaml", "--duration", "1", "--out", tmp_path / "run"]
     cmd = _Command(args, tmp_path, env={"RLEDCTL_CACHE_DIR": str(cache)})
 
@@ -459,12 +497,13 @@ def test_a_signal_during_the_compile_kills_the_compiler_and_leaves_no_file(tmp_p
 
 @pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM])
 def test_a_signal_during_a_long_run_saves_the_partial_result_quickly(tmp_path, signum):
-    """The python backend's 200 s run, interrupted after 1 s: said at once, the data, the
-    CSV and the figures (few samples: cheap) saved, loadable; exit 130 / 143."""
+    """The python backend's 200 s run, interrupted after 0.3 s of its work (CPU time: some
+    600 samples): said at once, the data, the CSV and the figures (few samples: cheap)
+    saved, loadable; exit 130 / 143."""
     out = tmp_path / "run"
     cmd = _Command(_simulate(out, "--backend", "python", "--no-check"), tmp_path, "python-run=0")
     cmd.wait_mark("python-run")
-    time.sleep(1.0)
+    cmd.wait_cpu(0.3, "0.3 s of the run")
     latency, err = cmd.signal(signum)
     assert cmd.proc.returncode == _expected(signum), err
     lines = _lines(err)
@@ -490,7 +529,7 @@ def test_a_second_signal_during_the_save_leaves_the_previous_result(tmp_path):
     args = _simulate(out, "--backend", "python", "--no-check", "--force")
     cmd = _Command(args, tmp_path, pause="python-run=0,save")
     cmd.wait_mark("python-run")
-    time.sleep(0.5)
+    cmd.wait_cpu(0.2, "0.2 s of the run")
     cmd.again(signal.SIGINT)
     cmd.wait_mark("save")
     latency, err = cmd.signal(signal.SIGINT)

@@ -371,21 +371,6 @@ axes:
 """
 
 
-@pytest.fixture(scope="module")
-def cluster():
-    """A scheduler and two worker processes on loopback, shared by the sweep tests."""
-    from distributed import LocalCluster
-
-    with LocalCluster(
-        n_workers=2,
-        threads_per_worker=1,
-        processes=True,
-        host="127.0.0.1",
-        dashboard_address=":0",
-    ) as c:
-        yield c
-
-
 def _sweep_dir(tmp_path: Path, sweep: str = SWEEP) -> Path:
     (tmp_path / "two_link_actuators.yaml").write_text(ACTUATORS)
     (tmp_path / "base.yaml").write_text(SCENARIO)
@@ -394,19 +379,20 @@ def _sweep_dir(tmp_path: Path, sweep: str = SWEEP) -> Path:
     return path
 
 
-def test_a_changed_input_file_reruns_its_points_and_says_why(tmp_path, cluster, capsys):
+def test_a_changed_input_file_reruns_its_points_and_says_why(tmp_path, dask_cluster, capsys):
     from rledctl.studies.sweep import load_sweep, run_sweep
 
+    address = dask_cluster.scheduler_address  # conftest.py: the session's two workers
     path = _sweep_dir(tmp_path)
     out = tmp_path / "out"
-    first = run_sweep(load_sweep(path), out, scheduler=cluster.scheduler_address, progress=False)
+    first = run_sweep(load_sweep(path), out, scheduler=address, progress=False)
     assert (first.ran, first.reused, first.rerun) == (4, 0, {})
-    again = run_sweep(load_sweep(path), out, scheduler=cluster.scheduler_address, progress=False)
+    again = run_sweep(load_sweep(path), out, scheduler=address, progress=False)
     assert (again.ran, again.reused) == (0, 4)
     # the true resistance of joint 1 changes: every point depends on it
     act = tmp_path / "two_link_actuators.yaml"
     act.write_text(ACTUATORS.replace("R: 1.0        # true", "R: 1.2        # true", 1))
-    code = main(["sweep", str(path), "--out", str(out), "--scheduler", cluster.scheduler_address])
+    code = main(["sweep", str(path), "--out", str(out), "--scheduler", address])
     assert code == 3  # the two max_current = 1 A points diverge (a result, not a failure)
     captured = capsys.readouterr()
     assert "(4 run, 0 reused)" in captured.out
@@ -415,7 +401,7 @@ def test_a_changed_input_file_reruns_its_points_and_says_why(tmp_path, cluster, 
         line for line in captured.err.strip().splitlines() if line.startswith("rledctl: ")
     ]
     assert "2 row(s) failed: 2 diverged" in captured.err and "Traceback" not in captured.err
-    rerun = run_sweep(load_sweep(path), out, scheduler=cluster.scheduler_address, progress=False)
+    rerun = run_sweep(load_sweep(path), out, scheduler=address, progress=False)
     assert (rerun.ran, rerun.reused) == (0, 4)
     ok_before = [r for r in first if r["status"] == "ok"]
     ok_after = [r for r in rerun if r["status"] == "ok"]
@@ -444,7 +430,7 @@ def test_inputs_cover_urdf_actuators_csv_and_version(tmp_path):
 
 
 def test_a_point_that_cannot_run_exits_4_and_keeps_dask_out_of_the_terminal(
-    tmp_path, cluster, capfd
+    tmp_path, dask_cluster, capfd
 ):
     bad = SWEEP.replace(
         "  simulation.max_current: [1.0, 1.0e4]\n",
@@ -453,7 +439,8 @@ def test_a_point_that_cannot_run_exits_4_and_keeps_dask_out_of_the_terminal(
     )
     path = _sweep_dir(tmp_path, bad)
     out = tmp_path / "out"
-    code = main(["sweep", str(path), "--out", str(out), "--scheduler", cluster.scheduler_address])
+    address = dask_cluster.scheduler_address
+    code = main(["sweep", str(path), "--out", str(out), "--scheduler", address])
     captured = capfd.readouterr()
     assert code == 4, captured.err
     err = captured.err.strip().splitlines()
@@ -469,7 +456,12 @@ class _QuietHTTP(http.server.SimpleHTTPRequestHandler):
         pass
 
 
-def test_scheduler_address_that_is_not_a_dask_scheduler_is_one_line(tmp_path, capsys):
+def test_scheduler_address_that_is_not_a_dask_scheduler_is_one_line(tmp_path, capsys, monkeypatch):
+    import rledctl.studies.sweep
+
+    # the silence after which the peer is asked in HTTP: 2 s for a remote scheduler; an HTTP
+    # server never speaks first, so a quarter of a second tells the same here
+    monkeypatch.setattr(rledctl.studies.sweep, "HANDSHAKE_QUIET", 0.25)
     server = socketserver.TCPServer(("127.0.0.1", 0), _QuietHTTP)
     threading.Thread(target=server.serve_forever, daemon=True).start()
     try:
@@ -481,7 +473,7 @@ def test_scheduler_address_that_is_not_a_dask_scheduler_is_one_line(tmp_path, ca
     finally:
         server.shutdown()
         server.server_close()
-    assert code == 2 and elapsed < 10, elapsed  # measured: ~2 s (was: a hang)
+    assert code == 2 and elapsed < 10, elapsed  # measured: ~0.3 s (was: a hang)
     assert "an HTTP server (the dashboard?), not a Dask scheduler" in _one_error_line(capsys)
     import socket
 
@@ -492,11 +484,13 @@ def test_scheduler_address_that_is_not_a_dask_scheduler_is_one_line(tmp_path, ca
     assert "cannot connect" in _one_error_line(capsys)
 
 
+#: 8 points of 0.1 s (python backend: ~0.25 s of work each): long enough for the kill and
+#: the interrupt to land while points are pending, short enough to be cheap.
 CHAOS = """
 name: chaos
 base: base.yaml
 sampling: grid
-duration: 0.3
+duration: 0.1
 backend: python
 axes:
   controller.gains.kappa: [5, 6, 7, 8]
@@ -510,45 +504,50 @@ run_sweep(load_sweep(sys.argv[1]), sys.argv[2], scheduler=sys.argv[3], progress=
 """
 
 
-def test_chaos_a_killed_worker_and_an_interrupted_client_lose_nothing(tmp_path, cluster):
-    """Bounded (loopback, 8 points of 0.3 s): kill one worker after the first finished run,
-    interrupt the client after the second; resuming gives every point once, with metrics
-    equal to an uninterrupted sweep's."""
-    from distributed import Client
+def test_chaos_a_killed_worker_and_an_interrupted_client_lose_nothing(tmp_path, dask_cluster):
+    """Bounded (loopback, 8 points of 0.1 s, on a cluster of its own: a worker of it is
+    killed): kill one worker after the first finished run, interrupt the client after the
+    third; resuming gives every point once, with metrics equal to an uninterrupted sweep's
+    (run on the session's cluster)."""
+    from distributed import Client, LocalCluster
 
     from rledctl.studies.sweep import RUNS_FILE, load_sweep, run_sweep
 
     path = _sweep_dir(tmp_path, CHAOS)
-    address = cluster.scheduler_address
-    reference = run_sweep(load_sweep(path), tmp_path / "ref", scheduler=address, progress=False)
+    shared = dask_cluster.scheduler_address
+    reference = run_sweep(load_sweep(path), tmp_path / "ref", scheduler=shared, progress=False)
     assert reference.ran == 8
 
     out = tmp_path / "chaos"
     runs = out / RUNS_FILE
-    proc = subprocess.Popen([sys.executable, "-c", _CLIENT, str(path), str(out), address])
-    killed = False
-    try:
-        deadline = time.monotonic() + 45
-        while time.monotonic() < deadline and proc.poll() is None:
-            done = len(runs.read_text().splitlines()) if runs.is_file() else 0
-            if done >= 1 and not killed:
-                with Client(address, timeout=10) as c:
-                    pids = c.run(os.getpid)
-                os.kill(next(iter(pids.values())), signal.SIGKILL)
-                killed = True
-            if done >= 3:
-                proc.send_signal(signal.SIGINT)
-                break
-            time.sleep(0.05)
-        proc.wait(timeout=30)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-    assert killed
-    stored = [json.loads(line) for line in runs.read_text().splitlines() if line.strip()]
-    assert 1 <= len(stored) <= 8
+    with LocalCluster(
+        n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1", dashboard_address=None
+    ) as cluster:
+        address = cluster.scheduler_address
+        with Client(address, timeout=10) as c:
+            pids = c.run(os.getpid)  # asked before the sweep: the kill below is immediate
+        proc = subprocess.Popen([sys.executable, "-c", _CLIENT, str(path), str(out), address])
+        killed = False
+        try:
+            deadline = time.monotonic() + 45
+            while time.monotonic() < deadline and proc.poll() is None:
+                done = len(runs.read_text().splitlines()) if runs.is_file() else 0
+                if done >= 1 and not killed:
+                    os.kill(next(iter(pids.values())), signal.SIGKILL)
+                    killed = True
+                if done >= 3:
+                    proc.send_signal(signal.SIGINT)
+                    break
+                time.sleep(0.05)
+            proc.wait(timeout=30)
+        finally:
+            if proc.poll() is None:
+                proc.kill()
+        assert killed
+        stored = [json.loads(line) for line in runs.read_text().splitlines() if line.strip()]
+        assert 1 <= len(stored) <= 8
 
-    resumed = run_sweep(load_sweep(path), out, scheduler=address, progress=False)
+        resumed = run_sweep(load_sweep(path), out, scheduler=address, progress=False)
     keys = [r["key"] for r in resumed]
     assert len(keys) == len(set(keys)) == 8
     assert resumed.reused == len({r["key"] for r in stored}) and resumed.ran == 8 - resumed.reused

@@ -96,17 +96,12 @@ def test_diverging_point_is_recorded_with_its_cause_and_the_others_complete(smal
             assert r["status"] == "ok" and r["cause"] is None, r
 
 
-def test_same_sweep_gives_the_same_table_twice(small, tmp_path):
-    """Seeded runs are bit-identical; this also runs through a scheduler address."""
-    from distributed import LocalCluster
-
+def test_same_sweep_gives_the_same_table_twice(small, tmp_path, dask_cluster):
+    """Seeded runs are bit-identical; this also runs through a scheduler address (another
+    cluster's: conftest.py's, shared by the session)."""
     sweep_file, _, table = small
-    with LocalCluster(
-        n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
-    ) as cluster:
-        twice = run_sweep(
-            load_sweep(sweep_file), tmp_path, scheduler=cluster.scheduler_address, progress=False
-        )
+    address = dask_cluster.scheduler_address
+    twice = run_sweep(load_sweep(sweep_file), tmp_path, scheduler=address, progress=False)
     assert twice.ran == 4
     assert twice.columns == table.columns
     assert _without_wall_time(twice.rows) == _without_wall_time(table.rows)

@@ -98,6 +98,7 @@ __all__ = [
     "load_sweep",
     "scenario_for_point",
     "CONNECT_TIMEOUT",
+    "HANDSHAKE_QUIET",
     "check_scheduler",
     "MIN_MEMBERS",
     "TASKS_PER_WORKER",
@@ -617,6 +618,10 @@ def validate_spec(model: type[BaseModel], data: dict, where: str, prefix: str = 
 #: Seconds to connect to a ``--scheduler`` and see it answer as a Dask scheduler.
 CONNECT_TIMEOUT = 10.0
 
+#: Seconds of silence after connecting to a ``--scheduler`` (a Dask scheduler speaks at
+#: once) before :func:`check_scheduler` asks the peer in HTTP whether it is a web server.
+HANDSHAKE_QUIET = 2.0
+
 
 def check_scheduler(address: str, timeout: float = CONNECT_TIMEOUT) -> None:
     """Check that ``address`` is a Dask scheduler answering within ``timeout`` seconds.
@@ -668,11 +673,11 @@ def check_scheduler(address: str, timeout: float = CONNECT_TIMEOUT) -> None:
         raise ConfigError(f"--scheduler {address}: not a Dask scheduler (it said {said!r}{closed})")
 
 
-def _greeting(sock: Any, deadline: float, quiet: float = 2.0) -> bytes | None:
-    """What the peer sends first (a Dask scheduler speaks at once); after ``quiet`` s of
-    silence, an HTTP request tells an HTTP server by its answer. None: silent until the
-    deadline."""
-    sock.settimeout(max(min(quiet, deadline - time.monotonic()), 0.05))
+def _greeting(sock: Any, deadline: float) -> bytes | None:
+    """What the peer sends first (a Dask scheduler speaks at once); after
+    :data:`HANDSHAKE_QUIET` s of silence, an HTTP request tells an HTTP server by its
+    answer. None: silent until the deadline."""
+    sock.settimeout(max(min(HANDSHAKE_QUIET, deadline - time.monotonic()), 0.05))
     try:
         return sock.recv(256)
     except TimeoutError:
