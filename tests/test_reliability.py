@@ -504,11 +504,14 @@ run_sweep(load_sweep(sys.argv[1]), sys.argv[2], scheduler=sys.argv[3], progress=
 """
 
 
-def test_chaos_a_killed_worker_and_an_interrupted_client_lose_nothing(tmp_path, dask_cluster):
+def test_chaos_a_killed_worker_and_an_interrupted_client_lose_nothing(
+    tmp_path, dask_cluster, dask_forkserver
+):
     """Bounded (loopback, 8 points of 0.1 s, on a cluster of its own: a worker of it is
     killed): kill one worker after the first finished run, interrupt the client after the
     third; resuming gives every point once, with metrics equal to an uninterrupted sweep's
     (run on the session's cluster)."""
+    import dask
     from distributed import Client, LocalCluster
 
     from rledctl.studies.sweep import RUNS_FILE, load_sweep, run_sweep
@@ -520,9 +523,16 @@ def test_chaos_a_killed_worker_and_an_interrupted_client_lose_nothing(tmp_path, 
 
     out = tmp_path / "chaos"
     runs = out / RUNS_FILE
-    with LocalCluster(
-        n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1", dashboard_address=None
-    ) as cluster:
+    with (
+        dask.config.set(dask_forkserver),  # the killed worker's restart too: forked
+        LocalCluster(
+            n_workers=2,
+            threads_per_worker=1,
+            processes=True,
+            host="127.0.0.1",
+            dashboard_address=None,
+        ) as cluster,
+    ):
         address = cluster.scheduler_address
         with Client(address, timeout=10) as c:
             pids = c.run(os.getpid)  # asked before the sweep: the kill below is immediate

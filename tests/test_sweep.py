@@ -51,12 +51,16 @@ def _without_wall_time(rows: list[dict]) -> list[dict]:
 
 
 @pytest.fixture(scope="module")
-def small(tmp_path_factory):
-    """The small sweep, run once on a LocalCluster of 2 worker processes."""
+def small(tmp_path_factory, dask_forkserver):
+    """The small sweep, run once on a LocalCluster of 2 worker processes (run_sweep's own;
+    its workers forked warm: conftest.py's dask_forkserver)."""
+    import dask
+
     root = tmp_path_factory.mktemp("sweep")
     sweep_file = _write(root, SMALL)
     out = root / "out"
-    table = run_sweep(load_sweep(sweep_file), out, workers=2, progress=False)
+    with dask.config.set(dask_forkserver):
+        table = run_sweep(load_sweep(sweep_file), out, workers=2, progress=False)
     return sweep_file, out, table
 
 
