@@ -237,7 +237,7 @@ except KeyboardInterrupt:
 
 def test_run_process_kills_the_whole_process_group_when_interrupted(tmp_path):
     """gcc's cc1 and as, make's jobs: the child's own children die with it. The signal comes
-    once the shell has started its child and written both pids."""
+    once the shell's child sleeps (it has written both pids, its child is in ``sleep``)."""
     pids = tmp_path / "pids"
     proc = _python(
         f"""
@@ -245,16 +245,24 @@ import os, pathlib, signal, threading, time
 from rledctl import interrupt
 pids, sent = pathlib.Path({str(pids)!r}), []
 
-def interrupt_once_started():
+def sleeping():
+    words = pids.read_text().split() if pids.is_file() else []
+    if len(words) < 2:
+        return False
+    try:  # "PID (sleep) S ...": exec'ed and sleeping
+        stat = pathlib.Path(f"/proc/{{words[0]}}/stat").read_text()
+    except OSError:
+        return False
+    return "(sleep) S" in stat
+
+def interrupt_once_sleeping():
     deadline = time.monotonic() + 20
-    while time.monotonic() < deadline and len(
-        pids.read_text().split() if pids.is_file() else ()
-    ) < 2:
+    while time.monotonic() < deadline and not sleeping():
         time.sleep(0.01)
     sent.append(time.monotonic())
     os.kill(os.getpid(), signal.SIGINT)
 
-threading.Thread(target=interrupt_once_started, daemon=True).start()
+threading.Thread(target=interrupt_once_sleeping, daemon=True).start()
 with interrupt.handling():
     try:
         interrupt.run_process(["sh", "-c", "sleep 30 & echo $! $$ > {pids}; wait"])

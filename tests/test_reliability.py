@@ -530,7 +530,7 @@ def test_chaos_a_killed_worker_and_an_interrupted_client_lose_nothing(
             threads_per_worker=1,
             processes=True,
             host="127.0.0.1",
-            dashboard_address=None,
+            dashboard_address=":0",  # no dashboard without bokeh; a free port for its HTTP
         ) as cluster,
     ):
         address = cluster.scheduler_address
