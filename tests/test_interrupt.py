@@ -208,7 +208,7 @@ with interrupt.handling():
     )
     assert proc.stdout.readline().strip() == "cleaning up"
     proc.send_signal(signal.SIGINT)  # ignored: the clean-up goes on
-    time.sleep(stuck_after + 0.5)
+    time.sleep(stuck_after + 0.1)  # the next one comes > STUCK_AFTER s after the first
     assert proc.poll() is None
     t0 = time.monotonic()
     proc.send_signal(signal.SIGINT)
