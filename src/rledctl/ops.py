@@ -128,19 +128,24 @@ class NumpyOps(Ops, backend=0):
     def clip(x, lo, hi):
         return np.minimum(np.maximum(x, lo), hi)
 
+    # where, all, any: the python backend calls them ~20 times a sample; the type tests skip
+    # NumPy's generic dispatch (np.ndim, np.any) for the common cases, same results
+
     @staticmethod
     def where(c, a, b):
-        if np.ndim(c) == 0:
+        if isinstance(c, np.ndarray):
+            return np.where(c != 0, a, b) if c.ndim else (a if c else b)
+        if isinstance(c, (float, int)) or np.ndim(c) == 0:
             return a if c else b
         return np.where(np.asarray(c) != 0, a, b)
 
     @staticmethod
     def all(mask):
-        return bool(np.all(mask))
+        return bool(mask.all() if isinstance(mask, np.ndarray) else np.all(mask))
 
     @staticmethod
     def any(mask):
-        return bool(np.any(mask))
+        return bool(mask.any() if isinstance(mask, np.ndarray) else np.any(mask))
 
     @staticmethod
     def outward(x, y, lo, hi):
