@@ -356,6 +356,7 @@ def test_browser_paper_case(browser, tmp_path):
     browser.save_screenshot(str(tmp_path / "paper.png"))
 
 
+@pytest.mark.slow  # the paper case's page runs in make test; the meshes here, in CI
 def test_browser_ur5(browser, tmp_path):
     result, scenario = ur5_run()
     anim = animate(result, scenario=scenario)
@@ -363,6 +364,7 @@ def test_browser_ur5(browser, tmp_path):
     _check_page(browser, anim.save(tmp_path), n_joints=6)
 
 
+@pytest.mark.slow  # as test_browser_ur5: a second whole page in the browser
 def test_browser_link_geometry_and_divergence(browser, tmp_path):
     robot = load_quietly(meshless_urdf(tmp_path))
     result, _ = paper_run()

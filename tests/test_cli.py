@@ -170,6 +170,7 @@ def test_cache_info_and_clear_work_on_the_configured_cache(capsys, monkeypatch, 
     assert code == 0 and "0 compiled libraries" in out
 
 
+@pytest.mark.slow  # its compile rows build two libraries in a fresh cache on every run
 def test_bench_quick_json_on_two_link_reports_ratios(capsys):
     # (how long it takes is the bench's own wall_time_s, not an assertion: a cold
     # code-generation cache compiles its libraries first)

@@ -112,6 +112,7 @@ def _check_total_variation(compiled, python, rtol: float = 1e-9) -> None:
         np.testing.assert_allclose(compiled.info["u_total_variation"], tv_p, rtol=rtol)
 
 
+@pytest.mark.slow  # 2 s on the python backend; the paper case (1 s) and ur5 agree in make test
 def test_boundary_layer_case_agrees_to_round_off():
     compiled, python = _both(_scenario("two_link_practical", simulation={"duration": 2.0}))
     dq, dI = _max_diff(compiled, python), _max_diff(compiled, python, "I")

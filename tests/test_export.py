@@ -83,7 +83,12 @@ def test_paper_case_with_sgn_matches_the_compiled_backend_over_1_s(paper):
 @pytest.mark.parametrize(
     ("config", "controller", "duration"),
     [
-        ("two_link_paper", {"name": "hybrid", "gains": _paper_gains(boundary_layer=25.0)}, 1.0),
+        pytest.param(  # 1 s of the python floor run: the slow set (ur5, panda cover it here)
+            "two_link_paper",
+            {"name": "hybrid", "gains": _paper_gains(boundary_layer=25.0)},
+            1.0,
+            marks=pytest.mark.slow,
+        ),
         ("ur5", _auto(10.0), 0.3),
         ("panda", _auto(10.0), 0.2),
     ],

@@ -504,6 +504,7 @@ run_sweep(load_sweep(sys.argv[1]), sys.argv[2], scheduler=sys.argv[3], progress=
 """
 
 
+@pytest.mark.slow  # its own cluster, a killed worker's restart and a resumed sweep: ~4 s
 def test_chaos_a_killed_worker_and_an_interrupted_client_lose_nothing(
     tmp_path, dask_cluster, dask_forkserver
 ):
