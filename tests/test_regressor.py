@@ -178,6 +178,13 @@ def test_batched_and_single_evaluations_agree_and_vm_equals_compiled(rng):
     batch = reg.phi_a(q, v, a)
     for k in range(7):
         np.testing.assert_array_equal(reg.phi_a(q[k], v[k], a[k]), batch[k])
+    # one sample (the python backend's path): the batch's layout, so a product with it rounds
+    # as the batch's does; a wrong size is named
+    single, alpha = reg.phi_a(q[0], v[0], a[0]), rng.standard_normal(batch.shape[-1])
+    assert single.flags.f_contiguous == batch[0].flags.f_contiguous
+    np.testing.assert_array_equal(single @ alpha, batch[0] @ alpha)
+    with pytest.raises(ValueError, match=r"input of shape \(5,\), expected \(6,\)"):
+        reg.evaluator("phi_a").one(q[0][:5], v[0], a[0])
     np.testing.assert_allclose(vm.phi_a(q, v, a), batch, rtol=1e-13, atol=1e-13)
     np.testing.assert_allclose(vm.phi_a(q[0], v[0], a[0]), batch[0], rtol=1e-13, atol=1e-13)
     assert vm.row_sizes == reg.row_sizes

@@ -14,6 +14,7 @@ import hashlib
 import os
 import shutil
 import tempfile
+import threading
 import warnings
 from pathlib import Path
 
@@ -89,6 +90,7 @@ class BatchFunction:
             ctypes.POINTER(ctypes.c_void_p),
         ]
         self.library = lib
+        self._local = threading.local()  # :meth:`one`'s buffers, one set per thread
 
     def __call__(
         self, *arrays: np.ndarray, out: list[np.ndarray] | None = None
@@ -116,6 +118,29 @@ class BatchFunction:
             raise RuntimeError(f"{self.name}: evaluation failed")
         res = [o.transpose(0, 2, 1) for o in outs]
         return [r[0] for r in res] if single else res
+
+    def one(self, *vectors: np.ndarray) -> list[np.ndarray]:
+        """One sample (the python backend's per-sample call): the outputs (rows, cols) for
+        (size_in_i,) inputs, the same numbers as ``self(*vectors)`` through input, output
+        and pointer buffers made once per thread (no per-call allocation but the results)."""
+        buffers = getattr(self._local, "buffers", None)
+        if buffers is None:
+            ins = [np.empty(size) for size in self.n_in]
+            outs = [np.empty((c, r)) for (r, c) in self.shape_out]  # column-major
+            in_ptrs = (ctypes.c_void_p * len(ins))(*[a.ctypes.data for a in ins])
+            out_ptrs = (ctypes.c_void_p * len(outs))(*[o.ctypes.data for o in outs])
+            buffers = self._local.buffers = (ins, outs, in_ptrs, out_ptrs)
+        ins, outs, in_ptrs, out_ptrs = buffers
+        for buf, v, size in zip(ins, vectors, self.n_in, strict=True):
+            v = np.asarray(v, dtype=np.float64)
+            if v.shape != (size,):
+                raise ValueError(f"{self.name}: input of shape {v.shape}, expected ({size},)")
+            buf[:] = v
+        if self._batch(1, in_ptrs, out_ptrs) != 0:
+            raise RuntimeError(f"{self.name}: evaluation failed")
+        # (rows, cols) in CasADi's column-major layout, as ``self(...)`` returns them (a
+        # product with it then takes the same BLAS path: the same round-off)
+        return [o.T.copy(order="K") for o in outs]
 
 
 def compile_batched(
