@@ -30,7 +30,13 @@ CONFIGS = Path(__file__).resolve().parents[1] / "configs"
 
 
 @pytest.mark.parametrize(
-    "name", ["two_link_paper", "ur5", "panda", "z1", "kinova", "double_pendulum"]
+    "name",
+    # make test: the paper case, ur5 and z1 (the zoo's strongest couplings, 0.52 and 0.68);
+    # the slow set: the rest of the zoo
+    [
+        *("two_link_paper", "ur5", "z1"),
+        *(pytest.param(n, marks=pytest.mark.slow) for n in ("panda", "kinova", "double_pendulum")),
+    ],
 )
 def test_one_step_per_sample_meets_the_accuracy_bound(name):
     """Max error over the first 0.1 s (the start-up transient, where it peaks), vs RK4 at Ts/16.
