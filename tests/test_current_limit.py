@@ -89,7 +89,7 @@ def test_check_and_simulate_compare_the_currents_with_the_rating():
 
 def test_simulate_cli_warns_per_joint(capsys, tmp_path):
     actuators = _two_link_yaml(tmp_path, "100")
-    argv = ["simulate", "two_link", str(actuators), "--duration", "0.2", "--json"]
+    argv = ["simulate", "two_link", str(actuators), "--duration", "0.2", "--json", "--no-figures"]
     code = main([*argv, "--out", str(tmp_path / "out"), "--no-check"])
     out, err = capsys.readouterr()
     assert code == 0, err
