@@ -176,10 +176,10 @@ def test_check_names_the_substeps_a_coarser_sample_needs():
     scenario = load_scenario(CONFIGS / "ur5.yaml")
     coarse = scenario.with_updates(simulation={"Ts": 1e-3, "duration": 0.3}).build()
     assert coarse.integrator.groups == (tuple(range(6)),)
-    probe = accuracy_probe(coarse)
+    finding = _accuracy_finding(coarse)  # the check's item: accuracy_probe's numbers
+    probe = finding.details
     assert not probe["within"] and probe["error"]["I"] > I_TOL
     assert probe["suggested_substeps"] == 2 and probe["suggested_error"]["I"] < I_TOL
-    finding = _accuracy_finding(coarse)
     assert finding.level == "warn" and "simulation.substeps: 2" in finding.message
     medium = scenario.with_updates(simulation={"Ts": 4e-4, "duration": 0.3}).build()
     assert accuracy_probe(medium)["within"]

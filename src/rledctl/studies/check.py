@@ -274,7 +274,12 @@ def _accuracy_finding(setup: Setup) -> Finding:
     else:
         level = "warn"
         msg += ": not met with up to 8 substeps; lower Ts"
-    details = {"error": e, "suggested_substeps": probe["suggested_substeps"]}
+    details = {
+        "error": e,
+        "within": probe["within"],
+        "suggested_substeps": probe["suggested_substeps"],
+        "suggested_error": probe["suggested_error"],
+    }
     return Finding("integration_accuracy", level, e["I"], I_TOLERANCE, msg, details)
 
 
