@@ -143,6 +143,31 @@ with interrupt.handling():
     assert float(elapsed) <= 1.0, elapsed
 
 
+def test_an_interrupt_a_library_turns_into_its_import_error_is_one_line():
+    """NumPy wraps what its C modules' imports raise in an ImportError ("Original error was:
+    ...") — a signal inside that import came out as a traceback and exit 1 (CI saw it in a
+    fresh venv, where the first imports compile their bytecode). The command's import
+    reports the interrupt: one line, 143."""
+    proc = _python(
+        """
+import os, signal, sys, time
+import rledctl.cli.main as cli
+
+def build_parser(command=None):  # an import that turns the interrupt into its own error
+    try:
+        os.kill(os.getpid(), signal.SIGTERM)
+        time.sleep(5)
+    except KeyboardInterrupt as exc:
+        raise ImportError("numpy import failed. Original error was: interrupted") from exc
+
+cli.build_parser = build_parser
+sys.exit(cli.main(["simulate"]))
+"""
+    )
+    assert proc.returncode == 143, (proc.returncode, proc.stderr)
+    assert proc.stderr.strip() == "rledctl: interrupted (SIGTERM)", proc.stderr
+
+
 _TRIMESH = """
 import importlib.abc, os, signal, sys, time
 from rledctl import interrupt

@@ -113,7 +113,15 @@ def _main(argv: Sequence[str] | None) -> int:
 
     words = list(sys.argv[1:] if argv is None else argv)
     named = next((w for w in words if not w.startswith("-")), None)
-    parser = build_parser(named if named in {c.name for c in COMMANDS} else None)
+    try:  # imports the command's module, hence NumPy & co.
+        parser = build_parser(named if named in {c.name for c in COMMANDS} else None)
+    except Exception:
+        # an interrupt inside a library's import can come out as its ImportError (NumPy
+        # wraps whatever its C modules' imports raise): the interrupt is what happened
+        if interrupt.received() is not None:
+            interrupt.accept()
+            return _interrupted()
+        raise
     try:
         args = parser.parse_args(words)
     except SystemExit as exc:  # usage error (2), --help or --version (0): argparse printed it
