@@ -296,8 +296,7 @@ with interrupt.handling():
 """
     )
     assert proc.returncode == 0 and float(proc.stdout) < PLAIN_BOUND, proc.stdout + proc.stderr
-    for pid in map(int, pids.read_text().split()):
-        assert not _alive(pid), pid
+    assert not _still_alive(list(map(int, pids.read_text().split())))
 
 
 # ----------------------------------------------------------------------------- the CLI
@@ -432,6 +431,18 @@ def _descendants(pid: int) -> list[int]:
     return out
 
 
+def _still_alive(pids: list[int], within: float = 1.0) -> list[tuple[int, str]]:
+    """(pid, name) of those still running ``within`` s from now: a SIGKILLed process may take
+    a few ms to be scheduled and die on a loaded machine (CI saw a killed ``sleep`` alive at
+    the instant of the check); one that was not killed is still running then."""
+    deadline = time.monotonic() + within
+    while True:
+        alive = [(p, _comm(p)) for p in pids if _alive(p)]
+        if not alive or time.monotonic() > deadline:
+            return alive
+        time.sleep(0.01)
+
+
 def _alive(pid: int) -> bool:
     """Running (not a zombie waiting for its reaper)."""
     try:
@@ -522,7 +533,7 @@ def test_a_signal_during_the_compile_kills_the_compiler_and_leaves_no_file(tmp_p
     latency, err = cmd.signal(signum)
     _one_line(cmd.proc, err, signum)
     assert latency <= PLAIN_BOUND, latency
-    alive = [(p, _comm(p)) for p in compilers if _alive(p)]
+    alive = _still_alive(compilers)
     assert not alive, alive
     # the code cache's temporary build directories (tempfile's tmp*) are gone
     assert not cache.exists() or [p.name for p in cache.glob("tmp*")] == []
@@ -641,13 +652,7 @@ def _sweep_file(tmp_path: Path) -> Path:
 
 
 def _workers_gone(pids: list[int]) -> list[tuple[int, str]]:
-    deadline = time.monotonic() + 2.0  # the resource tracker exits once its pipe closes
-    while time.monotonic() < deadline:
-        alive = [(p, _comm(p)) for p in pids if _alive(p)]
-        if not alive:
-            return []
-        time.sleep(0.05)
-    return alive
+    return _still_alive(pids, within=2.0)  # the resource tracker exits once its pipe closes
 
 
 @pytest.mark.slow
@@ -719,12 +724,7 @@ def test_a_signal_while_an_export_builds_leaves_no_directory(tmp_path):
     latency, err = cmd.signal(signal.SIGINT)
     _one_line(cmd.proc, err, signal.SIGINT)
     assert latency <= PLAIN_BOUND, latency
-    # SIGKILLed with their process group at exit; a grandchild (cc1) may take a few ms to
-    # be scheduled and die, so "nothing left running" is checked within 1 s of the exit
-    deadline = time.monotonic() + 1.0
-    while [p for p in builders if _alive(p)] and time.monotonic() < deadline:
-        time.sleep(0.02)
-    assert not [(p, _comm(p)) for p in builders if _alive(p)]
+    assert not _still_alive(builders)  # SIGKILLed with their process group at exit
     assert not out.exists()
 
 
