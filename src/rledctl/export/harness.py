@@ -45,12 +45,13 @@ from typing import Any
 import numpy as np
 
 from rledctl.control.law import Law
-from rledctl.errors import ConfigError, RledError
+from rledctl.errors import ConfigError
 from rledctl.export.artefact import Artefact, export_controller, resolve_setup
 from rledctl.export.library import ExportedController
 from rledctl.export.trace import TracedLaw, c_identifier, trace_law
 from rledctl.interrupt import partial_runs
 from rledctl.ops import NUMPY
+from rledctl.sim.compiled import in_place_call
 
 #: The closed loop may differ from the reference by this many times the loop's own round-off
 #: floor (the other backend's distance to the reference): two orders of magnitude of the
@@ -295,20 +296,17 @@ def open_loop(ctl: ExportedController, tl, setup, result) -> dict[str, Any]:
 
 
 class _TracedStep:
-    """``tl.law_fn`` carried from sample to sample with its own state, evaluated through a
-    CasADi function buffer: the inputs are copied into fixed arrays, no conversion per call.
-    Its arguments are ``(x, <inputs...>, t, q_d, qd_dot, qd_ddot, qd_dddot, p, first)`` and
-    its first two results ``(u, x_next)`` (:mod:`rledctl.export.trace`)."""
+    """``tl.law_fn`` carried from sample to sample with its own state, evaluated in place
+    (:func:`rledctl.sim.compiled.in_place_call`): the inputs are copied into fixed arrays, no
+    conversion per call. Its arguments are ``(x, <inputs...>, t, q_d, qd_dot, qd_ddot,
+    qd_dddot, p, first)`` and its first two results ``(u, x_next)`` (:mod:`rledctl.export.
+    trace`)."""
 
     def __init__(self, tl):
         fn = tl.law_fn
         self.args = [np.zeros(fn.nnz_in(i)) for i in range(fn.n_in())]
         self.res = [np.zeros(fn.nnz_out(j)) for j in range(fn.n_out())]
-        self.buf, self.run = fn.buffer()
-        for i, a in enumerate(self.args):
-            self.buf.set_arg(i, memoryview(a))
-        for j, r in enumerate(self.res):
-            self.buf.set_res(j, memoryview(r))
+        self.call = in_place_call(fn)
         self.args[0][:] = tl.x0
         self.args[-2][:] = tl.p0
         self.n_inputs = len(tl.inputs)
@@ -323,9 +321,7 @@ class _TracedStep:
         for i, v in enumerate(ref, start=j + 1):
             a[i][:] = v
         a[-1][0] = 1.0 if first else 0.0
-        self.run()
-        if self.buf.ret() != 0:
-            raise RledError(f"verify: evaluating the traced law failed (code {self.buf.ret()})")
+        self.call(a, self.res)
         a[0][:] = self.res[1]  # x_next
         return self.res[0].copy()
 

@@ -441,7 +441,8 @@ def in_place_call(fn: ca.Function) -> Callable[[Sequence[np.ndarray], Sequence[n
     """``fn`` (a compiled ``casadi.external``) evaluated in place through CasADi's buffer
     interface (~1–3 µs a call, no copy): the returned ``call(args, results)`` reads each
     argument from and writes each result into a C-contiguous float64 array (column-major
-    as CasADi stores it), in ``fn``'s input and output order."""
+    as CasADi stores it), in ``fn``'s input and output order; RuntimeError if the evaluation
+    returns a failure code."""
     buf, run = fn.buffer()
 
     def call(args: Sequence[np.ndarray], results: Sequence[np.ndarray]) -> None:
@@ -450,6 +451,8 @@ def in_place_call(fn: ca.Function) -> Callable[[Sequence[np.ndarray], Sequence[n
         for i, r in enumerate(results):
             buf.set_res(i, memoryview(r))
         run()
+        if buf.ret() != 0:
+            raise RuntimeError(f"{fn.name()}: evaluation failed (code {buf.ret()})")
 
     return call
 

@@ -95,7 +95,10 @@ class BatchFunction:
     def __call__(
         self, *arrays: np.ndarray, out: list[np.ndarray] | None = None
     ) -> list[np.ndarray]:
-        """Evaluate; ``out`` (optional) are C-contiguous (N, cols, rows) buffers to reuse."""
+        """Evaluate; ``out`` (optional) are C-contiguous (N, cols, rows) buffers to reuse.
+        One sample (1-D inputs, no ``out``) goes through :meth:`one`."""
+        if out is None and all(np.ndim(a) == 1 for a in arrays):
+            return self.one(*arrays)
         ins = [np.ascontiguousarray(a, dtype=np.float64) for a in arrays]
         single = ins[0].ndim == 1
         ins = [a.reshape(-1, a.shape[-1]) for a in ins]

@@ -177,8 +177,6 @@ class AugmentedRegressor:
         arrs = [np.asarray(x, dtype=float) for x in arrays]
         fn = self.evaluator(name)
         if isinstance(fn, BatchFunction):
-            if all(a.ndim == 1 for a in arrs):
-                return fn.one(*arrs)[0]
             return fn(*arrs)[0]
         if arrs[0].ndim == 1:
             return np.array(fn(*arrs))
