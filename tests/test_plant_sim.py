@@ -132,7 +132,7 @@ def test_plant_errors_name_the_bad_field():
         plant_model(robot, PlantDeviations(payloads=(Payload(1.0, "nowhere"),)))
     with pytest.raises(ConfigError, match="inertia_scale"):
         plant_model(robot, PlantDeviations(inertia_scale=-1.0))
-    with pytest.raises(ConfigError, match="viscous_friction"):
+    with pytest.raises(ConfigError, match="plant.viscous must be finite and >= 0"):
         RLEDPlant(robot, _actuators(robot), PlantDeviations(viscous_friction=[-1.0, 0.0]))
 
 

@@ -147,7 +147,12 @@ def test_the_urdfs_coulomb_friction_is_c_tanh_on_pinocchios_aba(smoothing):
     setup = scenario.build()
     plant, robot = setup.plant, setup.robot
     b, c = _urdf_dynamics(robot)
-    eps = 1e-3 if smoothing is None else smoothing
+    # smoothing: auto (the default) chooses ε_f per joint for the plant step (tested below)
+    eps = np.asarray(plant.friction_summary()["coulomb_smoothing"], float)
+    if smoothing is not None:
+        assert np.all(eps == smoothing)
+    else:
+        assert eps.shape == (robot.n,) and np.all(eps >= 1e-3) and np.any(eps > 1e-3)
     assert plant.friction_summary()["origin"] == {"viscous": "urdf", "coulomb": "urdf"}
     model = robot.model.copy()
     model.armature = np.asarray(plant.actuators.J, float).copy()

@@ -280,8 +280,10 @@ def projection_set(
 
     α̂(0) = ``gains.alpha_hat0`` or α_ak (eq. (5)) of the nominal model: ``nominal_robot``
     (default ``regressor.robot``) with the nominal rotor inertias J0 and torque constants
-    KN0. Unless given explicitly, θ = α̂(0) ∓ (margin·|α̂(0)| + floor), the floor being
-    ``gains.projection_floor`` or 0.1 × max|α̂(0)| over the parameter's row block.
+    KN0 (and the nominal friction in a friction regressor's entries). Unless given
+    explicitly, θ = α̂(0) ∓ (margin·|α̂(0)| + floor), the floor being
+    ``gains.projection_floor`` or 0.1 × max|α̂(0)| over the parameter's row block; the
+    viscous and Coulomb entries' lower bound is at least 0 (friction does not push).
 
     Raises:
         ConfigError: a given array has the wrong length, or α̂(0) ∉ Π (naming the parameter).
@@ -300,7 +302,12 @@ def projection_set(
     else:
         floor = np.full(p, gains.projection_floor)
     half = gains.projection_margin * np.abs(alpha0) + floor
-    lo = alpha0 - half if gains.theta_min is None else _sized("theta_min", gains.theta_min, p)
+    lo = alpha0 - half
+    for term in ("viscous", "coulomb"):  # b, c ≥ 0: Π need not hold negative friction
+        if term in regressor.friction_terms:
+            i = regressor.friction_index(term)
+            lo[i] = np.minimum(alpha0[i], np.maximum(lo[i], 0.0))
+    lo = lo if gains.theta_min is None else _sized("theta_min", gains.theta_min, p)
     hi = alpha0 + half if gains.theta_max is None else _sized("theta_max", gains.theta_max, p)
     names = regressor.parameter_names
     for i in range(p):

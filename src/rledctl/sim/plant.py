@@ -6,9 +6,9 @@
 q̈ comes from Pinocchio's ABA on the plant's own model (``model.armature = J``), which
 may differ from the controller's nominal model: inertial parameters scaled, a payload
 added at a frame, electrical values set apart from nominal (through the ActuatorSet),
-and viscous and Coulomb joint friction τ_f the controller does not model (a scenario's
-plant takes the URDF's ``<dynamics damping friction>`` by default: :class:`FrictionOrigin`
-records where the numbers came from). The plant knows nothing of the loop that drives it.
+and joint friction τ_f (viscous, Coulomb — asymmetric —, Stribeck, an offset:
+:mod:`rledctl.model.friction`; a scenario's plant takes the URDF's ``<dynamics damping
+friction>`` by default: :class:`FrictionOrigin` records where the numbers came from). The plant knows nothing of the loop that drives it.
 """
 
 from __future__ import annotations
@@ -22,6 +22,7 @@ import pinocchio as pin
 
 from rledctl.errors import ConfigError
 from rledctl.model.actuators import ActuatorSet
+from rledctl.model.friction import JointFriction, friction_torque
 from rledctl.model.robot import RobotModel
 from rledctl.ops import NUMPY, Ops
 
@@ -30,7 +31,6 @@ __all__ = [
     "Payload",
     "PlantDeviations",
     "RLEDPlant",
-    "joint_friction",
     "plant_model",
     "rled_residual",
     "rled_rhs",
@@ -90,9 +90,14 @@ class PlantDeviations:
         inertia_scale: factor on every body's inertial parameters (mass, first and
             second moments), or a per-body sequence (length n).
         payloads: payloads attached to the plant.
-        viscous_friction: (n,) τ_f,v = b·q̇ [N·m·s/rad]; unmodelled by the controller.
-        coulomb_friction: (n,) τ_f,c = c·tanh(q̇/ε_f) [N·m], ε_f = ``coulomb_smoothing``
-            [rad/s]; unmodelled by the controller.
+        viscous_friction: (n,) b of τ_f = b·q̇ + ... [N·m·s/rad] (:mod:`rledctl.model.friction`).
+        coulomb_friction: (n,) c⁺, the Coulomb level for q̇ > 0 (both directions unless
+            ``coulomb_negative``) [N·m], regularised as tanh(q̇/ε_f), ε_f =
+            ``coulomb_smoothing`` [rad/s] (a number or (n,)).
+        coulomb_negative: (n,) c⁻, the Coulomb level for q̇ < 0 [N·m] (asymmetric Coulomb).
+        stribeck, stribeck_velocity: (n,) the static excess Δ [N·m] and its velocity v_s
+            [rad/s] (the Stribeck term Δ·e^{−(q̇/v_s)²}·tanh(q̇/ε_f)).
+        friction_offset: (n,) a constant τ_0 [N·m].
         friction_origin: where the friction came from (None: given here directly).
     """
 
@@ -100,8 +105,12 @@ class PlantDeviations:
     payloads: tuple[Payload, ...] = ()
     viscous_friction: Sequence[float] | None = None
     coulomb_friction: Sequence[float] | None = None
-    coulomb_smoothing: float = 1e-3
+    coulomb_smoothing: float | Sequence[float] = 1e-3
     friction_origin: FrictionOrigin | None = None
+    coulomb_negative: Sequence[float] | None = None
+    stribeck: Sequence[float] | None = None
+    stribeck_velocity: Sequence[float] | None = None
+    friction_offset: Sequence[float] | None = None
 
 
 @dataclass(eq=False)
@@ -136,9 +145,24 @@ class RLEDPlant:
         self._data = self.model.createData()
         n = self.n
         dev = self.deviations
-        self._b = _per_joint(dev.viscous_friction, n, "viscous_friction")
-        self._c = _per_joint(dev.coulomb_friction, n, "coulomb_friction")
-        self._friction = bool(np.any(self._b) or np.any(self._c))
+        self.friction_model = JointFriction.build(
+            n,
+            viscous=dev.viscous_friction,
+            coulomb=dev.coulomb_friction,
+            coulomb_negative=dev.coulomb_negative,
+            stribeck=dev.stribeck,
+            stribeck_velocity=dev.stribeck_velocity,
+            offset=dev.friction_offset,
+            where="plant",
+        )
+        self._b, self._c = self.friction_model.viscous, self.friction_model.coulomb
+        self._friction = self.friction_model.any()
+        eps = np.asarray(dev.coulomb_smoothing, float)
+        if eps.size not in (1, n) or not np.all(np.isfinite(eps)) or np.any(eps <= 0):
+            raise ConfigError(
+                f"plant.coulomb_smoothing must be > 0 [rad/s], one value or {n} "
+                f"(got {eps.tolist()})"
+            )
         self._p = self.parameters()
         self._continuous = any(t == "continuous" for t in self.robot.joint_types)
 
@@ -157,11 +181,7 @@ class RLEDPlant:
             "L_inv": 1.0 / np.asarray(a.L, float),
         }
         if self._friction:
-            out.update(
-                viscous=self._b.copy(),
-                coulomb=self._c.copy(),
-                coulomb_smoothing=np.array([float(self.deviations.coulomb_smoothing)]),
-            )
+            out.update(self.friction_model.plant_parameters(self.deviations.coulomb_smoothing))
         return out
 
     def inertial_parameters(self) -> tuple[np.ndarray, np.ndarray]:
@@ -187,7 +207,7 @@ class RLEDPlant:
         """Unmodelled joint friction τ_f(q̇) [N·m] (zero unless configured)."""
         if not self._friction:
             return np.zeros_like(q_dot)
-        return joint_friction(NUMPY, q_dot, self._p)
+        return friction_torque(NUMPY, q_dot, self._p)
 
     def friction_summary(self) -> dict[str, Any]:
         """The friction this plant simulates and where it came from (JSON-able): ``viscous``
@@ -224,10 +244,22 @@ class RLEDPlant:
                 if any(urdf) and not np.array_equal(values, urdf) and origin.from_urdf:
                     text += f", overriding the URDF's {_numbers(urdf)}"
             parts.append(text)
-        if np.any(c):
-            parts.append(f"Coulomb smoothing ε_f = {self.deviations.coulomb_smoothing:g} rad/s")
+        f = self.friction_model
+        if np.any(f.coulomb != f.coulomb_negative):
+            parts.append(f"Coulomb for q̇ < 0 c⁻ = {_numbers(f.coulomb_negative)} N·m")
+        if np.any(f.stribeck):
+            parts.append(
+                f"Stribeck excess {_numbers(f.stribeck)} N·m over "
+                f"{_numbers(f.stribeck_velocity)} rad/s"
+            )
+        if np.any(f.offset):
+            parts.append(f"offset τ_0 = {_numbers(f.offset)} N·m")
+        if np.any(c) or np.any(f.stribeck):
+            parts.append(
+                f"Coulomb smoothing ε_f = {_numbers(self.deviations.coulomb_smoothing)} rad/s"
+            )
         message = (
-            "plant friction (unknown to the controller): " + "; ".join(parts)
+            "plant friction: " + "; ".join(parts)
             if parts
             else "plant friction: none"
         )
@@ -243,7 +275,11 @@ class RLEDPlant:
         return {
             "viscous": b.tolist(),
             "coulomb": c.tolist(),
-            "coulomb_smoothing": float(self.deviations.coulomb_smoothing),
+            "coulomb_negative": f.coulomb_negative.tolist(),
+            "stribeck": f.stribeck.tolist(),
+            "stribeck_velocity": f.stribeck_velocity.tolist(),
+            "offset": f.offset.tolist(),
+            "coulomb_smoothing": _smoothing(self.deviations.coulomb_smoothing),
             "origin": {"viscous": origin.viscous, "coulomb": origin.coulomb},
             "urdf_damping": list(origin.urdf_damping),
             "urdf_friction": list(origin.urdf_friction),
@@ -361,24 +397,15 @@ def plant_model(robot: RobotModel, deviations: PlantDeviations) -> pin.Model:
 
 def _numbers(values) -> str:
     """(n,) numbers as one number when all equal, else a list: ``0.003`` or ``[1, 2, 1]``."""
-    a = np.asarray(values, float)
+    a = np.atleast_1d(np.asarray(values, float))
     if a.size and np.all(a == a[0]):
         return f"{a[0]:.3g}"
     return "[" + ", ".join(f"{x:.3g}" for x in a) + "]"
 
 
-def _per_joint(value, n: int, name: str) -> np.ndarray:
-    if value is None:
-        return np.zeros(n)
-    arr = np.broadcast_to(np.asarray(value, float), (n,)).copy()
-    if not np.all(np.isfinite(arr)) or np.any(arr < 0):
-        raise ConfigError(f"plant.{name} must be finite and >= 0 (got {arr.tolist()})")
-    return arr
-
-
-def joint_friction(ops: Ops, q_dot, p: Mapping[str, Any]):
-    """τ_f = b·q̇ + c·tanh(q̇/ε_f) [N·m] (viscous and smoothed Coulomb friction)."""
-    return p["viscous"] * q_dot + p["coulomb"] * ops.tanh(q_dot / p["coulomb_smoothing"])
+def _smoothing(value) -> float | list[float]:
+    a = np.atleast_1d(np.asarray(value, float))
+    return float(a[0]) if a.size == 1 else a.tolist()
 
 
 def rled_residual(ops: Ops, x, aba: Callable, p: Mapping[str, Any]):
@@ -394,7 +421,7 @@ def rled_residual(ops: Ops, x, aba: Callable, p: Mapping[str, Any]):
     q, q_dot, I = x[:n], x[n : 2 * n], x[2 * n :]
     tau = p["KN"] * I
     if "viscous" in p:
-        tau = tau - joint_friction(ops, q_dot, p)
+        tau = tau - friction_torque(ops, q_dot, p)
     return aba(q, q_dot, tau) - ops.mtimes(p["P"], I)
 
 
@@ -410,7 +437,7 @@ def rled_rhs(ops: Ops, x, u, aba: Callable, p: Mapping[str, Any]):
     q, q_dot, I = x[:n], x[n : 2 * n], x[2 * n :]
     tau = p["KN"] * I
     if "viscous" in p:
-        tau = tau - joint_friction(ops, q_dot, p)
+        tau = tau - friction_torque(ops, q_dot, p)
     I_dot = (u - p["R"] * I - p["Ke"] * q_dot) * p["L_inv"]
     return ops.concat([q_dot, aba(q, q_dot, tau), I_dot])
 

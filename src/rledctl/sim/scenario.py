@@ -51,6 +51,7 @@ from rledctl.sim.plant import RLEDPlant
 from rledctl.sim.scenario_build import (
     cached_regressor,
     initial_plant_state,
+    law_friction,
     load_scenario_robot,
     plant_deviations,
     resolve_gains,
@@ -127,12 +128,14 @@ class Scenario:
         act_path = (self.base_dir / spec.actuators).resolve()
         nominal_actuators = load_actuators(act_path, robot)
         actuators = true_actuators(nominal_actuators, spec.plant.electrical, where)
-        plant = RLEDPlant(robot, actuators, plant_deviations(spec.plant, robot, where))
+        settings = LoopSettings(**spec.simulation.model_dump())
+        step = settings.Ts / (settings.substeps or 1)
+        deviations = plant_deviations(spec.plant, robot, where, actuators, step)
+        plant = RLEDPlant(robot, actuators, deviations)
         try:
             trajectory = trajectory_from_config(spec.trajectory, robot.n, base_dir=self.base_dir)
         except RledError as exc:
             raise ConfigError(f"{where}: {exc}") from None
-        settings = LoopSettings(**spec.simulation.model_dump())
         check_within_limits(
             trajectory,
             robot.q_lower,
@@ -146,7 +149,10 @@ class Scenario:
         if spec.controller.plugin:
             load_plugin(spec.controller.plugin, self.base_dir)
 
-        regressor = cached_regressor(robot)
+        terms, smoothing, nominal_friction = law_friction(
+            spec.controller, robot, spec.uncertainty, where
+        )
+        regressor = cached_regressor(robot).with_friction(terms, smoothing, nominal_friction)
         try:
             gains = resolve_gains(
                 spec.controller, regressor, robot, actuators, trajectory, settings, spec.uncertainty

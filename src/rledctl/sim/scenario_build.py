@@ -17,6 +17,12 @@ import numpy as np
 
 from rledctl.errors import ConfigError, RledError
 from rledctl.model.actuators import ActuatorSet
+from rledctl.model.friction import (
+    MIN_SMOOTHING,
+    JointFriction,
+    coulomb_smoothing_for,
+    parse_friction_terms,
+)
 from rledctl.model.robot import RobotModel, load_robot
 from rledctl.model.trajectory_base import Trajectory
 from rledctl.model.zoo import is_file_source
@@ -26,6 +32,7 @@ from rledctl.sim.scenario_spec import (
     ElectricalSpec,
     FrictionSpec,
     InitialSpec,
+    LawFrictionSpec,
     PayloadSpec,
     PlantSpec,
     RobotSpec,
@@ -157,9 +164,13 @@ def true_actuators(act: ActuatorSet, el: ElectricalSpec | None, where: str) -> A
         raise ConfigError(f"{where}: plant.electrical: {exc}") from None
 
 
-def plant_deviations(plant: PlantSpec, robot: RobotModel, where: str) -> PlantDeviations:
+def plant_deviations(
+    plant: PlantSpec, robot: RobotModel, where: str, actuators=None, step: float | None = None
+) -> PlantDeviations:
     """The plant's deviations from ``plant``: inertia scale, payloads and the friction
-    (:func:`_friction`: the URDF's by default)."""
+    (:func:`_friction`: the URDF's by default). ``smoothing: auto`` chooses ε_f for the plant
+    step ``step`` [s] (Ts / substeps) and the rotor inertias of ``actuators``
+    (:func:`plant_smoothing`); without them it is ``MIN_SMOOTHING``."""
     n = robot.n
     payloads = plant.payload or []
     if isinstance(payloads, PayloadSpec):
@@ -169,6 +180,10 @@ def plant_deviations(plant: PlantSpec, robot: RobotModel, where: str) -> PlantDe
         ("inertia_scale", plant.inertia_scale),
         ("friction.viscous", fr.viscous),
         ("friction.coulomb", fr.coulomb),
+        ("friction.coulomb_negative", fr.coulomb_negative),
+        ("friction.stribeck", fr.stribeck),
+        ("friction.stribeck_velocity", fr.stribeck_velocity),
+        ("friction.offset", fr.offset),
     ):
         if isinstance(value, list) and len(value) != n:
             raise ConfigError(f"{where}: plant.{key}: expected {n} values, got {len(value)}")
@@ -176,14 +191,100 @@ def plant_deviations(plant: PlantSpec, robot: RobotModel, where: str) -> PlantDe
         if len(p.offset) != 3:
             raise ConfigError(f"{where}: plant.payload.offset: expected 3 values")
     viscous, coulomb, origin = _friction(fr, robot)
+    try:
+        friction = JointFriction.build(
+            n,
+            viscous=viscous,
+            coulomb=coulomb,
+            coulomb_negative=fr.coulomb_negative,
+            stribeck=fr.stribeck,
+            stribeck_velocity=fr.stribeck_velocity,
+            offset=fr.offset,
+            where="plant.friction",
+        )
+    except RledError as exc:
+        raise ConfigError(f"{where}: {exc}") from None
+    smoothing = fr.smoothing
+    if smoothing == "auto":
+        smoothing = (
+            MIN_SMOOTHING
+            if actuators is None or step is None
+            else plant_smoothing(robot, actuators.J, friction, step)
+        )
     return PlantDeviations(
         inertia_scale=plant.inertia_scale,
         payloads=tuple(Payload(p.mass, p.frame, tuple(p.offset), p.radius) for p in payloads),
         viscous_friction=viscous,
         coulomb_friction=coulomb,
-        coulomb_smoothing=fr.smoothing,
+        coulomb_smoothing=smoothing,
         friction_origin=origin,
+        coulomb_negative=fr.coulomb_negative,
+        stribeck=fr.stribeck,
+        stribeck_velocity=fr.stribeck_velocity,
+        friction_offset=fr.offset,
     )
+
+
+def plant_smoothing(robot: RobotModel, J, friction: JointFriction, step: float):
+    """ε_f (n,) [rad/s] of ``smoothing: auto``: :func:`~rledctl.model.friction.
+    coulomb_smoothing_for` with the largest (D(q) + J)⁻¹_ii over 32 postures within the
+    joint limits (seeded; the nominal links, so a payload only makes the choice safer) and
+    the largest rest slope c⁺, c⁻ + Δ; ``MIN_SMOOTHING`` (scalar) without Coulomb friction."""
+    peak = np.maximum(friction.coulomb, friction.coulomb_negative) + friction.stribeck
+    if not np.any(peak):
+        return MIN_SMOOTHING
+    qs = robot.random_configuration(np.random.default_rng(0), 32)
+    M = robot.inertia(qs, J)
+    m_inv = np.max(np.diagonal(np.linalg.inv(M), axis1=-2, axis2=-1), axis=0)
+    return coulomb_smoothing_for(peak, m_inv, step)
+
+
+def law_friction(ctrl: ControllerSpec, robot: RobotModel, uncertainty=None, where="scenario"):
+    """The law's friction columns from ``controller.friction``: (terms, ε_d [rad/s], nominal
+    :class:`~rledctl.model.friction.JointFriction` or None for the robot file's).
+
+    ``auto`` (the default): viscous and Coulomb columns when the robot file's ``<dynamics>``,
+    ``controller.friction``'s values or ``uncertainty.friction`` give friction, else none —
+    so an arm without friction (the paper's) keeps the rigid-body regressor of eq. (4).
+    """
+    spec = ctrl.friction
+    n = robot.n
+    if isinstance(spec, str) or isinstance(spec, list):
+        spec = LawFrictionSpec(terms=None if spec == "auto" else ([] if spec == "none" else spec))
+    nominal = None
+    values = {
+        k: getattr(spec, k) for k in ("viscous", "coulomb", "coulomb_negative", "offset")
+    }
+    try:
+        if any(v is not None for v in values.values()):
+            nominal = JointFriction.build(
+                n,
+                viscous=robot.joint_damping if values["viscous"] is None else values["viscous"],
+                coulomb=robot.joint_friction if values["coulomb"] is None else values["coulomb"],
+                coulomb_negative=values["coulomb_negative"],
+                offset=values["offset"],
+                where="controller.friction",
+            )
+        if spec.terms is not None:
+            terms = parse_friction_terms(spec.terms, "controller.friction.terms")
+        else:
+            declared = uncertainty is not None and uncertainty.friction is not None
+            has = (
+                np.any(robot.joint_damping)
+                or np.any(robot.joint_friction)
+                or (nominal is not None and nominal.any())
+                or declared
+            )
+            terms = ("viscous", "coulomb") if has else ()
+            if nominal is not None:
+                if np.any(nominal.coulomb != nominal.coulomb_negative):
+                    terms = (*terms, "coulomb_asymmetry")
+                if np.any(nominal.offset):
+                    terms = (*terms, "offset")
+                terms = parse_friction_terms(terms)
+    except RledError as exc:
+        raise ConfigError(f"{where}: {exc}") from None
+    return terms, float(spec.smoothing), nominal
 
 
 def _friction(fr: FrictionSpec, robot: RobotModel):

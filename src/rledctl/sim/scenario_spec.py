@@ -9,7 +9,7 @@ and the key; the bounds on one run's length (:data:`MAX_SAMPLES`,
 from __future__ import annotations
 
 import math
-from typing import Any
+from typing import Any, Literal
 
 from pydantic import (
     BaseModel,
@@ -86,15 +86,44 @@ class ElectricalSpec(_Strict):
 
 
 class FrictionSpec(_Strict):
-    """``plant.friction``: τ_f = b·q̇ + c·tanh(q̇/ε_f), unknown to the controller. A part not
-    given (``viscous`` b [N·m·s/rad], ``coulomb`` c [N·m]) is the URDF's ``<dynamics
-    damping>`` / ``<dynamics friction>`` unless ``from_urdf: false`` (then zero);
-    ``smoothing`` is ε_f [rad/s]."""
+    """``plant.friction`` (:mod:`rledctl.model.friction`): τ_f = b·q̇ + Coulomb (c⁺ for q̇ > 0,
+    c⁻ = ``coulomb_negative`` for q̇ < 0, regularised by tanh(q̇/ε_f)) + a Stribeck excess
+    Δ·e^{−(q̇/v_s)²} + an offset τ_0. A part not given (``viscous`` b [N·m·s/rad], ``coulomb``
+    c [N·m]) is the URDF's ``<dynamics damping>`` / ``<dynamics friction>`` unless
+    ``from_urdf: false`` (then zero); ``smoothing`` is ε_f [rad/s], or ``auto`` (the
+    default): the smallest ε_f ≥ 1e-3 rad/s whose rest mode the plant step resolves
+    (:func:`~rledctl.model.friction.coulomb_smoothing_for`)."""
 
     viscous: Vector | None = None
     coulomb: Vector | None = None
-    smoothing: float = Field(default=1e-3, gt=0)
+    coulomb_negative: Vector | None = None
+    stribeck: Vector | None = None
+    stribeck_velocity: Vector | None = None
+    offset: Vector | None = None
+    smoothing: float | Literal["auto"] = "auto"
     from_urdf: bool = True
+
+    @field_validator("smoothing")
+    @classmethod
+    def _smoothing(cls, value):
+        if value != "auto" and not value > 0:
+            raise ValueError(f"expected 'auto' or a value > 0 [rad/s], got {value!r}")
+        return value
+
+
+class LawFrictionSpec(_Strict):
+    """``controller.friction``: the friction columns of the law's regressor
+    (:meth:`~rledctl.symbolic.regressor.AugmentedRegressor.with_friction`): ``terms`` (a
+    subset of viscous, coulomb, coulomb_asymmetry, offset), ``smoothing`` ε_d [rad/s] of
+    tanh(q̇_d/ε_d), and nominal values (``viscous`` b, ``coulomb`` c⁺, ``coulomb_negative``
+    c⁻, ``offset`` τ_0) that replace the robot file's ``<dynamics>`` in α̂(0)."""
+
+    terms: list[str] | None = None
+    smoothing: float = Field(default=1e-3, gt=0)
+    viscous: Vector | None = None
+    coulomb: Vector | None = None
+    coulomb_negative: Vector | None = None
+    offset: Vector | None = None
 
 
 class PlantSpec(_Strict):
@@ -115,6 +144,9 @@ class ControllerSpec(_Strict):
     name: str = "hybrid"
     plugin: str | None = None  # a .py file (relative to the scenario) or module registering laws
     gains: dict[str, Any] | str = {}  # or "auto" / {auto: true, ...}: control/gain_design.py
+    # "auto": viscous + coulomb columns when the robot file, controller.friction or the
+    # uncertainty section gives friction; "none"; a list of terms; or LawFrictionSpec
+    friction: Literal["auto", "none"] | list[str] | LawFrictionSpec = "auto"
 
 
 class SimulationSpec(_Strict):
@@ -211,6 +243,28 @@ class SensorSpec(_Strict):
     current_noise_std: float | None = Field(default=None, ge=0)
 
 
+class FrictionRangeSpec(_Strict):
+    """``uncertainty.friction``: each joint's true friction anywhere in the declared range:
+    ``viscous_scale`` / ``coulomb_scale`` [low, high] × the plant's (or the robot file's)
+    values, or absolute ranges ``viscous`` [N·m·s/rad] / ``coulomb`` [N·m] [low, high] (every
+    joint on its own)."""
+
+    viscous_scale: list[float] | None = None
+    coulomb_scale: list[float] | None = None
+    viscous: list[float] | None = None
+    coulomb: list[float] | None = None
+
+    @field_validator("viscous_scale", "coulomb_scale")
+    @classmethod
+    def _scales(cls, value):
+        return None if value is None else _range(value, " (× the file's friction)")
+
+    @field_validator("viscous", "coulomb")
+    @classmethod
+    def _absolute(cls, value):
+        return None if value is None else _range(value, " [N·m·s/rad or N·m]", positive=False)
+
+
 class UncertaintySpec(_Strict):
     """``uncertainty``: what the user does not know about the plant (studies/uncertainty:
     ``gains: auto`` designs for it, ``rledctl tune --robust`` and sweeps sample it)."""
@@ -219,6 +273,7 @@ class UncertaintySpec(_Strict):
     inertia_scale: list[float] | None = None
     electrical: MotorRangeSpec | None = None
     measurement: SensorSpec | None = None
+    friction: FrictionRangeSpec | None = None
     samples: int = Field(default=48, ge=1, le=10000)
     seed: int = 0
 

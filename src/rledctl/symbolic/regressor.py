@@ -19,15 +19,25 @@ arrays, which runs in one call of a mapped (and, by default, compiled) CasADi Fu
 
 from __future__ import annotations
 
+import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import casadi as ca
 import numpy as np
 import pinocchio as pin
 import scipy.linalg
 
+from rledctl.errors import ConfigError
+from rledctl.model.friction import (
+    JointFriction,
+    friction_column_rates,
+    friction_columns,
+    friction_parameters,
+    parse_friction_terms,
+)
 from rledctl.model.robot import RobotModel
+from rledctl.ops import CASADI
 from rledctl.symbolic.codegen import BatchFunction, compile_batched
 from rledctl.symbolic.rnea import PARAMETER_ORDER, build_symbolic_rnea, christoffel_terms
 
@@ -49,6 +59,12 @@ class AugmentedRegressor:
         combination: (Σm_i, 11·n) E, stacked E_i: α_a = E · [π; J].
         parameter_names: (Σm_i) readable names of the base combinations.
         derivation_time_s: wall time of the symbolic pass and the reduction [s].
+        friction_terms: the friction terms whose columns end each row's block
+            (:meth:`with_friction`; () for the rigid-body regressor of eq. (4)).
+        friction_smoothing: ε_d [rad/s] of the Coulomb columns' tanh(q̇_d/ε_d).
+        base: the rigid-body regressor a friction regressor extends (None for itself).
+        nominal_friction: the friction the controller believes (α_a's friction entries for
+            the nominal robot), or None for the robot file's ``<dynamics>``.
     """
 
     robot: RobotModel
@@ -62,6 +78,10 @@ class AugmentedRegressor:
     symbols: dict = field(repr=False)
     functions: dict = field(repr=False)
     compiled: bool = True
+    friction_terms: tuple[str, ...] = ()
+    friction_smoothing: float = 0.0
+    base: AugmentedRegressor | None = field(default=None, repr=False)
+    nominal_friction: JointFriction | None = field(default=None, repr=False)
     _runtime: dict = field(default_factory=dict, repr=False)
 
     @property
@@ -137,22 +157,82 @@ class AugmentedRegressor:
 
     # ---------------------------------------------------------------- parameters
 
-    def alpha_a(self, robot: RobotModel | pin.Model, actuators=None) -> np.ndarray:
-        """α_a of eq. (4) for a model: E·[π; J] (Σm_i,) with J the rotor inertias.
+    def alpha_a(self, robot: RobotModel | pin.Model, actuators=None, friction=None) -> np.ndarray:
+        """α_a of eq. (4) for a model: E·[π; J] (Σm_i,) with J the rotor inertias, and the
+        friction parameters (b, c̄, a, τ_0 per :attr:`friction_terms`) in their entries.
 
         Args:
             robot: the model whose inertias are used (the nominal robot, or the plant's
                 model with a payload or scaled inertias: same kinematics required).
             actuators: an ActuatorSet (its true ``J``) or None for zero armature.
+            friction: a :class:`~rledctl.model.friction.JointFriction` (the plant's, or an
+                estimate) for the friction entries; None: when ``robot`` is a
+                :class:`RobotModel`, :attr:`nominal_friction` or else the robot file's
+                ``<dynamics damping friction>``; for a bare ``pin.Model``, zero.
         """
         model = robot.model if isinstance(robot, RobotModel) else robot
         J = np.zeros(self.n) if actuators is None else np.asarray(actuators.J, float)
-        return self.combination @ full_parameters(model, J)
+        alpha = self.combination @ full_parameters(model, J)
+        if self.friction_terms:
+            if friction is None and isinstance(robot, RobotModel):
+                friction = self.nominal_friction or JointFriction.build(
+                    self.n, viscous=robot.joint_damping, coulomb=robot.joint_friction
+                )
+            values = friction_parameters(self.friction_terms, friction, self.n)
+            for k, term in enumerate(self.friction_terms):
+                alpha[self.friction_index(term)] = values[term]
+        return alpha
 
-    def alpha_ak(self, robot: RobotModel | pin.Model, actuators) -> np.ndarray:
+    def alpha_ak(self, robot: RobotModel | pin.Model, actuators, friction=None) -> np.ndarray:
         """α_ak = K_Na⁻¹ α_a of eq. (5): row i's block divided by k_Ni (Σm_i,)."""
-        alpha = self.alpha_a(robot, actuators)
+        alpha = self.alpha_a(robot, actuators, friction)
         return alpha / self.expand_rows(np.asarray(actuators.KN, float))
+
+    def friction_index(self, term: str) -> np.ndarray:
+        """(n,) the entries of α holding ``term``'s parameter of each joint."""
+        k = self.friction_terms.index(term)
+        width = len(self.friction_terms)
+        return np.array([sl.stop - width + k for sl in self.row_slices], dtype=int)
+
+    def rigid_index(self) -> np.ndarray:
+        """The entries of α that are rigid-body combinations (E·[π; J]), in order."""
+        width = len(self.friction_terms)
+        return np.concatenate(
+            [np.arange(sl.start, sl.stop - width) for sl in self.row_slices]
+        ).astype(int)
+
+    def with_friction(
+        self, terms, smoothing: float = 1e-3, nominal: JointFriction | None = None
+    ) -> AugmentedRegressor:
+        """This regressor with friction columns at the end of each row's block.
+
+        Row i gains one column per term, evaluated on the desired motion (velocity-free):
+        q̇_d,i (viscous), tanh(q̇_d,i/ε_d) (Coulomb), its square (Coulomb asymmetry) and 1
+        (offset) — :func:`~rledctl.model.friction.friction_columns` — so that
+        Φa α_a = (D+J)q̈_d + B q̇_d + G + τ_f,d with τ_f,d the friction on q̇_d (eq. (4)
+        extended); their α_ak entries are b/K_N, c̄/K_N, a/K_N, τ_0/K_N (eq. (5)). Φ̇a gains
+        the columns' time derivatives. The result is cached on this regressor.
+
+        Args:
+            terms: a subset of :data:`~rledctl.model.friction.FRICTION_TERMS` (() returns the
+                rigid-body regressor itself).
+            smoothing: ε_d [rad/s] of tanh(q̇_d/ε_d), > 0.
+            nominal: the friction the controller believes (:attr:`nominal_friction`).
+        """
+        base = self.base or self
+        terms = parse_friction_terms(terms)
+        if not terms:
+            return base
+        smoothing = float(smoothing)
+        if not (math.isfinite(smoothing) and smoothing > 0):
+            raise ConfigError(f"friction smoothing must be > 0 [rad/s], got {smoothing!r}")
+        key = ("friction", terms, smoothing)
+        if key not in base._runtime:
+            base._runtime[key] = _with_friction(base, terms, smoothing)
+        out = base._runtime[key]
+        if nominal is None:
+            return out
+        return replace(out, nominal_friction=nominal, _runtime=out._runtime)
 
     def expand_rows(self, per_joint: np.ndarray) -> np.ndarray:
         """Repeat a per-joint value over its row block: (n,) → (Σm_i,) (K_Na's diagonal)."""
@@ -310,6 +390,78 @@ def _derive(
         },
         functions=functions,
         compiled=compiled,
+    )
+
+
+def _with_friction(base: AugmentedRegressor, terms: tuple, eps: float) -> AugmentedRegressor:
+    """:meth:`AugmentedRegressor.with_friction`: the base's functions called on its own
+    symbols, each row's block followed by the friction columns."""
+    n, k = base.n, len(terms)
+    sym = base.symbols["rnea"]
+    q, v, a = sym.q, sym.v, sym.a
+    q_dot, qd_dddot = base.symbols["q_dot"], base.symbols["qd_dddot"]
+    phi_r = base.functions["phi_a"](q, v, a)
+    blocks_r = base.functions["phi_a_blocks"](q, v, a)
+    dot_r = base.functions["phi_a_dot"](q, q_dot, v, a, qd_dddot)
+    cols = friction_columns(CASADI, v, terms, 1.0 / eps)
+    rates = friction_column_rates(CASADI, v, a, terms, 1.0 / eps)
+    sizes = tuple(m + k for m in base.row_sizes)
+    offsets = np.concatenate([[0], np.cumsum(sizes)]).astype(int)
+    slices = tuple(slice(int(offsets[i]), int(offsets[i + 1])) for i in range(n))
+    p = int(offsets[-1])
+    phi, phi_dot = ca.SX.zeros(n, p), ca.SX.zeros(n, p)
+    blocks, combination, names = [], np.zeros((p, base.combination.shape[1])), []
+    joints = base.robot.joint_names
+    for i, (old, new) in enumerate(zip(base.row_slices, slices, strict=True)):
+        m = old.stop - old.start
+        phi[i, new.start : new.start + m] = phi_r[i, old]
+        phi_dot[i, new.start : new.start + m] = dot_r[i, old]
+        blocks.append(blocks_r[old.start : old.stop])
+        combination[new.start : new.start + m] = base.combination[old]
+        names += list(base.parameter_names[old])
+        for j, term in enumerate(terms):
+            phi[i, new.start + m + j] = cols[j][i]
+            phi_dot[i, new.start + m + j] = rates[j][i]
+            blocks.append(cols[j][i])
+            names.append(f"tau{i + 1}: {term}[{joints[i]}]")
+    phi, phi_dot = ca.densify(phi), ca.densify(phi_dot)
+    blocks_sx = ca.densify(ca.vertcat(*blocks))
+    tag = "_".join(terms)
+    functions = {
+        **base.functions,
+        "phi_a": ca.Function(
+            f"rledctl_phi_a_{tag}", [q, v, a], [phi], ["q", "qd_dot", "qd_ddot"], ["phi_a"]
+        ),
+        "phi_a_blocks": ca.Function(
+            f"rledctl_phi_a_blocks_{tag}",
+            [q, v, a],
+            [blocks_sx],
+            ["q", "qd_dot", "qd_ddot"],
+            ["phi_a_blocks"],
+        ),
+        "phi_a_dot": ca.Function(
+            f"rledctl_phi_a_dot_{tag}",
+            [q, q_dot, v, a, qd_dddot],
+            [phi_dot],
+            ["q", "q_dot", "qd_dot", "qd_ddot", "qd_dddot"],
+            ["phi_a_dot"],
+        ),
+    }
+    return AugmentedRegressor(
+        robot=base.robot,
+        n=n,
+        full_names=base.full_names,
+        row_sizes=sizes,
+        row_slices=slices,
+        combination=combination,
+        parameter_names=tuple(names),
+        derivation_time_s=base.derivation_time_s,
+        symbols={**base.symbols, "phi_a": phi, "phi_a_dot": phi_dot},
+        functions=functions,
+        compiled=base.compiled,
+        friction_terms=terms,
+        friction_smoothing=eps,
+        base=base,
     )
 
 
