@@ -28,13 +28,10 @@ plant:
   inertia_scale: 1.1
   payload: {mass: 0.2, frame: link06}
   electrical: {voltage_limit: 24.0}
-  # The Z1 URDF's <dynamics damping="1" friction="1"/> (2 and 2 on joint 2) are dropped here:
-  # the controller does not compensate friction, and Coulomb c = 1–2 N·m smoothed at
-  # ε_f = 1e-3 rad/s is beyond the plant step's RK4 region at Ts = 1e-4 s (rledctl check:
-  # rk4_substep fails, the start-up integration error is 1.5e-3 A against 1e-7 A). With them
-  # (plant.friction absent) the 3 s run ends at last-quarter RMS 7.3e-3 rad on joint 6
-  # (above this scenario's bound 3e-3; configs/README.md, "The URDF's friction").
-  friction: {from_urdf: false}
+  # The Z1 URDF's <dynamics damping="1" friction="1"/> (2 and 2 on joint 2) are simulated
+  # (plant.friction absent: the URDF's, Coulomb smoothed at the ε_f the plant step resolves,
+  # smoothing: auto) and compensated by the law's friction columns (controller.friction:
+  # auto; docs/friction.md).
 trajectory:
   type: sinusoid
   offset: [0.0, 0.26178, -0.26178, 0.0, 0.0, 0.0]   # q_reference

@@ -131,7 +131,7 @@ def test_alpha_hull_holds_every_sampled_plant(scenario, unc):
     reg, robot, act = setup.regressor, setup.robot, setup.actuators
     b = declared_bounds(scenario.spec.uncertainty, reg, robot, act, setup.trajectory, 10.0)
     width = b.alpha_hi - b.alpha_lo
-    assert np.all(width > 0)
+    assert np.all(width[reg.rigid_index()] > 0)  # (its friction entries: b/K_N over K_N)
     for s in unc.sample(count=40, seed=3):
         dev = unc.deviations(s)
         alpha = reg.alpha_ak(plant_model(robot, dev), unc.actuators(s, act))

@@ -150,12 +150,19 @@ class Scenario:
             load_plugin(spec.controller.plugin, self.base_dir)
 
         terms, smoothing, nominal_friction = law_friction(
-            spec.controller, robot, spec.uncertainty, where
+            spec.controller, robot, spec.uncertainty, where, spec.plant
         )
         regressor = cached_regressor(robot).with_friction(terms, smoothing, nominal_friction)
         try:
             gains = resolve_gains(
-                spec.controller, regressor, robot, actuators, trajectory, settings, spec.uncertainty
+                spec.controller,
+                regressor,
+                robot,
+                actuators,
+                trajectory,
+                settings,
+                spec.uncertainty,
+                plant.friction_model,
             )
             controller = build_controller(
                 spec.controller.name,

@@ -42,10 +42,18 @@ __all__ = ["robot_file_options"]
 
 
 def resolve_gains(
-    ctrl: ControllerSpec, regressor, robot, actuators, trajectory, settings, uncertainty=None
+    ctrl: ControllerSpec,
+    regressor,
+    robot,
+    actuators,
+    trajectory,
+    settings,
+    uncertainty=None,
+    base_friction=None,
 ):
     """The gains mapping: as given, or ``design_gains`` for ``auto`` / ``{auto: true, ...}``
-    (for the declared ``uncertainty`` if any: :mod:`rledctl.sim.uncertainty`)."""
+    (for the declared ``uncertainty`` if any: :mod:`rledctl.sim.uncertainty`; its friction
+    scales multiply ``base_friction``, the plant's)."""
     gains = ctrl.gains
     if isinstance(gains, str):
         if gains != "auto":
@@ -60,7 +68,13 @@ def resolve_gains(
 
     overrides = {k: v for k, v in gains.items() if k not in ("auto", "velocity")}
     declared = declared_bounds(
-        uncertainty, regressor, robot, actuators, trajectory, settings.duration
+        uncertainty,
+        regressor,
+        robot,
+        actuators,
+        trajectory,
+        settings.duration,
+        base_friction=base_friction,
     )
     design = design_gains(
         regressor,
@@ -239,13 +253,22 @@ def plant_smoothing(robot: RobotModel, J, friction: JointFriction, step: float):
     return coulomb_smoothing_for(peak, m_inv, step)
 
 
-def law_friction(ctrl: ControllerSpec, robot: RobotModel, uncertainty=None, where="scenario"):
+def law_friction(
+    ctrl: ControllerSpec,
+    robot: RobotModel,
+    uncertainty=None,
+    where="scenario",
+    plant: PlantSpec | None = None,
+):
     """The law's friction columns from ``controller.friction``: (terms, ε_d [rad/s], nominal
     :class:`~rledctl.model.friction.JointFriction` or None for the robot file's).
 
-    ``auto`` (the default): viscous and Coulomb columns when the robot file's ``<dynamics>``,
-    ``controller.friction``'s values or ``uncertainty.friction`` give friction, else none —
-    so an arm without friction (the paper's) keeps the rigid-body regressor of eq. (4).
+    ``auto`` (the default): a viscous column when the robot file's ``<dynamics damping>``,
+    ``controller.friction.viscous`` or ``uncertainty.friction`` gives viscous friction, a
+    Coulomb column likewise (``friction``, ``coulomb``), an asymmetry and an offset column
+    when the nominal values have them; none otherwise — so an arm without friction (the
+    paper's) keeps the rigid-body regressor of eq. (4). The robot file's values count only
+    while the plant takes them (``plant.friction.from_urdf``, ``--no-urdf-friction``).
     """
     spec = ctrl.friction
     n = robot.n
@@ -268,14 +291,17 @@ def law_friction(ctrl: ControllerSpec, robot: RobotModel, uncertainty=None, wher
         if spec.terms is not None:
             terms = parse_friction_terms(spec.terms, "controller.friction.terms")
         else:
-            declared = uncertainty is not None and uncertainty.friction is not None
-            has = (
-                np.any(robot.joint_damping)
-                or np.any(robot.joint_friction)
-                or (nominal is not None and nominal.any())
-                or declared
-            )
-            terms = ("viscous", "coulomb") if has else ()
+            declared = None if uncertainty is None else uncertainty.friction
+            from_file = plant is None or plant.friction is None or plant.friction.from_urdf
+            b = robot.joint_damping if from_file else np.zeros(n)
+            c = robot.joint_friction if from_file else np.zeros(n)
+            if nominal is not None:
+                b, c = nominal.viscous, nominal.coulomb
+            terms = ()
+            if np.any(b) or (declared and (declared.viscous or declared.viscous_scale)):
+                terms = ("viscous",)
+            if np.any(c) or (declared and (declared.coulomb or declared.coulomb_scale)):
+                terms = (*terms, "coulomb")
             if nominal is not None:
                 if np.any(nominal.coulomb != nominal.coulomb_negative):
                     terms = (*terms, "coulomb_asymmetry")

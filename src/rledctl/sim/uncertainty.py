@@ -8,6 +8,8 @@ UncertaintySpec`) states what is not known::
       inertia_scale: [0.7, 1.3]          # each link's inertial parameters × a factor in here
       electrical: {L_scale: [0.8, 1.2], R_scale: [0.8, 1.2], Ke_scale: [0.8, 1.2],
                    KN_scale: [0.9, 1.1]}  # each joint's true value × a factor in here
+      friction: {viscous_scale: [0.5, 1.5], coulomb_scale: [0.5, 1.5]}  # × the file's b, c
+                                         # (or absolute: viscous: [2, 10], coulomb: [0.5, 1.5])
       measurement: {encoder_counts: 131072, current_noise_std: 0.01}   # every plant's sensors
       samples: 48                        # plants a robustness study samples
       seed: 0
@@ -16,7 +18,8 @@ The set is a box: the payload mass and its centre of mass, one inertia factor pe
 one factor per joint and motor value, each anywhere in its interval, independently.
 :class:`DeclaredUncertainty` draws plants from it (:meth:`~DeclaredUncertainty.sample`: Latin
 hypercube, seeded) and lists its *vertices* (:meth:`~DeclaredUncertainty.vertices`, 8):
-payload mass {low, high} × inertia {low, high} (all links) × motors {fast, slow}, where the
+payload mass {low, high} × inertia {low, high} (all links) × motors {fast, slow} (× friction
+{low, high}, all joints, when declared), where the
 *fast* motor corner (K_N high, L low, R high, Ke high) gives the stiffest, quickest loop and the
 *slow* one (K_N low, L high, R low, Ke low) the weakest; the payload's centre of mass at the
 box's corner farthest from the frame. :meth:`~DeclaredUncertainty.scenarios` turns plants into
@@ -34,12 +37,13 @@ deviations δ of eq. (16) over the set.
 from __future__ import annotations
 
 import itertools
-from dataclasses import dataclass
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
 
 from rledctl.errors import ConfigError
+from rledctl.model.friction import JointFriction
 from rledctl.sim.plant import Payload, PlantDeviations, plant_model
 from rledctl.sim.scenario_spec import UncertaintySpec
 
@@ -48,6 +52,7 @@ __all__ = [
     "PlantSample",
     "declared_bounds",
     "design_bounds",
+    "friction_of",
     "sweep_axes",
     "MOTOR_VALUES",
 ]
@@ -69,6 +74,8 @@ class PlantSample:
         inertia_scale: (n,) factor per link.
         motor_scale: ``{"L": (n,), "R": ..., "Ke": ..., "KN": ...}`` factors on the actuator
             file's true values (only those the set declares).
+        friction: ``{"viscous": (n,), "coulomb": (n,)}`` the plant's b [N·m·s/rad] and c
+            [N·m] (only those the set declares).
     """
 
     label: str
@@ -76,6 +83,7 @@ class PlantSample:
     payload_com: tuple[float, float, float]
     inertia_scale: tuple[float, ...]
     motor_scale: dict[str, tuple[float, ...]]
+    friction: dict[str, tuple[float, ...]] = field(default_factory=dict)
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -84,6 +92,7 @@ class PlantSample:
             "payload_com": list(self.payload_com),
             "inertia_scale": list(self.inertia_scale),
             **{f"{k}_scale": list(v) for k, v in self.motor_scale.items()},
+            **{k: list(v) for k, v in self.friction.items()},
         }
 
 
@@ -93,14 +102,39 @@ class DeclaredUncertainty:
 
     spec: UncertaintySpec
     n: int
+    base_friction: JointFriction | None = None
 
     @classmethod
     def of(cls, scenario) -> DeclaredUncertainty | None:
-        """The scenario's declared set (None without an ``uncertainty`` section)."""
+        """The scenario's declared set (None without an ``uncertainty`` section); friction
+        scales apply to the scenario's plant friction (the robot file's by default)."""
+        from rledctl.sim.scenario_build import plant_deviations
+
         spec = scenario.spec.uncertainty
         if spec is None:
             return None
-        return cls(spec, scenario.build_robot().n)
+        robot = scenario.build_robot()
+        base = None
+        if spec.friction is not None:
+            dev = plant_deviations(scenario.spec.plant, robot, scenario.where())
+            base = friction_of(dev, robot.n)
+        return cls(spec, robot.n, base)
+
+    def friction_intervals(self) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+        """``viscous`` / ``coulomb`` → ((n,) low, (n,) high) of the plant's b, c: the
+        declared absolute range, or the scale range × the base friction."""
+        f = self.spec.friction
+        out: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+        if f is None:
+            return out
+        base = self.base_friction or JointFriction.build(self.n)
+        for name, values in (("viscous", base.viscous), ("coulomb", base.coulomb)):
+            absolute, scale = getattr(f, name), getattr(f, f"{name}_scale")
+            if absolute is not None:
+                out[name] = (np.full(self.n, absolute[0]), np.full(self.n, absolute[1]))
+            elif scale is not None:
+                out[name] = (scale[0] * values, scale[1] * values)
+        return out
 
     # ------------------------------------------------------------------ the box
 
@@ -120,6 +154,8 @@ class DeclaredUncertainty:
                 r = getattr(s.electrical, f"{name}_scale")
                 if r is not None:
                     out[f"{name}_scale"] = tuple(r)
+        for name in self.friction_intervals():
+            out[f"friction_{name}"] = (0.0, 1.0)  # a quantile of each joint's own range
         return out
 
     def _com_box(self) -> tuple[np.ndarray, np.ndarray]:
@@ -162,7 +198,11 @@ class DeclaredUncertainty:
             for name in MOTOR_VALUES
             if f"{name}_scale" in box
         }
-        return PlantSample(label, mass, com, inertia, motors)
+        friction = {}
+        for name, (lo, hi) in self.friction_intervals().items():
+            q = np.broadcast_to(np.asarray(u[f"friction_{name}"], float), (n,))
+            friction[name] = tuple(float(x) for x in lo + q * (hi - lo))
+        return PlantSample(label, mass, com, inertia, motors, friction)
 
     def vertices(self) -> list[PlantSample]:
         """The set's 8 vertices (module docstring), fewer when a part is not declared."""
@@ -171,8 +211,9 @@ class DeclaredUncertainty:
         masses = [0.0, 1.0] if "payload_mass" in box else [None]
         inertias = [0.0, 1.0] if "inertia_scale" in box else [None]
         motors = ["fast", "slow"] if any(f"{m}_scale" in box for m in MOTOR_VALUES) else [None]
+        frictions = [0.0, 1.0] if self.friction_intervals() else [None]
         out = []
-        for m, s, e in itertools.product(masses, inertias, motors):
+        for m, s, e, f in itertools.product(masses, inertias, motors, frictions):
             u: dict[str, Any] = {}
             tags = []
             if m is not None:
@@ -188,6 +229,10 @@ class DeclaredUncertainty:
                     sign = _FAST[name] if e == "fast" else -_FAST[name]
                     u[f"{name}_scale"] = 1.0 if sign > 0 else 0.0
                 tags.append(f"motors {e}")
+            if f is not None:
+                for name in self.friction_intervals():
+                    u[f"friction_{name}"] = f
+                tags.append(f"friction {'high' if f else 'low'}")
             out.append(self._plant("vertex " + ", ".join(tags), u))
         return out
 
@@ -211,6 +256,8 @@ class DeclaredUncertainty:
             "com_z": 1,
             "inertia_scale": self.n,
             **{f"{m}_scale": self.n for m in MOTOR_VALUES},
+            "friction_viscous": self.n,
+            "friction_coulomb": self.n,
         }
         draws: dict[str, np.ndarray] = {}
         for name in self._names():
@@ -233,13 +280,12 @@ class DeclaredUncertainty:
         if self.spec.payload is not None and sample.payload_mass > 0:
             p = self.spec.payload
             payloads = (Payload(sample.payload_mass, p.frame, sample.payload_com, p.radius),)
-        return PlantDeviations(
+        return replace(
+            base,
             inertia_scale=tuple(sample.inertia_scale),
             payloads=payloads,
-            viscous_friction=base.viscous_friction,
-            coulomb_friction=base.coulomb_friction,
-            coulomb_smoothing=base.coulomb_smoothing,
-            friction_origin=base.friction_origin,
+            viscous_friction=sample.friction.get("viscous", base.viscous_friction),
+            coulomb_friction=sample.friction.get("coulomb", base.coulomb_friction),
         )
 
     def actuators(self, sample: PlantSample, actuators):
@@ -283,6 +329,11 @@ class DeclaredUncertainty:
                 factor = np.asarray(v, float) * (1.0 if given is None else np.asarray(given, float))
                 electrical[f"{k}_scale"] = [float(x) for x in np.broadcast_to(factor, (self.n,))]
             plant["electrical"] = electrical or None
+            if s.friction:
+                plant["friction"] = {
+                    **(base.get("friction") or {}),
+                    **{k: list(v) for k, v in s.friction.items()},
+                }
             sections: dict[str, Any] = {"plant": plant, "name": f"{scenario.name} [{s.label}]"}
             if measurement:
                 sections["measurement"] = measurement
@@ -307,12 +358,19 @@ def design_bounds(unc: DeclaredUncertainty, regressor, robot, actuators, q_sampl
     from rledctl.control.gain_design import UncertaintyBounds
 
     verts = unc.vertices()
-    alphas = np.array(
-        [
-            regressor.alpha_ak(plant_model(robot, unc.deviations(v)), unc.actuators(v, actuators))
-            for v in verts
-        ]
+    base = PlantDeviations(
+        viscous_friction=None if unc.base_friction is None else unc.base_friction.viscous,
+        coulomb_friction=None if unc.base_friction is None else unc.base_friction.coulomb,
     )
+    alphas = []
+    for v in verts:
+        dev = unc.deviations(v, base)
+        alphas.append(
+            regressor.alpha_ak(
+                plant_model(robot, dev), unc.actuators(v, actuators), friction_of(dev, robot.n)
+            )
+        )
+    alphas = np.array(alphas)
     lo, hi = _alpha_hull(unc, regressor, robot, actuators)
     lo, hi = np.minimum(lo, alphas.min(axis=0)), np.maximum(hi, alphas.max(axis=0))
     # the joint inertias along q_d at every vertex: the lightest, and the coupling
@@ -390,6 +448,13 @@ def _alpha_hull(unc: DeclaredUncertainty, regressor, robot, actuators):
         extra = np.array(extra)
         lo += np.minimum(extra.min(axis=0), 0.0)
         hi += np.maximum(extra.max(axis=0), 0.0)
+    if regressor.friction_terms:  # the friction entries: the declared ranges (or the base)
+        f0 = unc.base_friction or JointFriction.build(n)
+        ranges = unc.friction_intervals()
+        for term, value in (("viscous", f0.viscous), ("coulomb", f0.coulomb_mean)):
+            if term in regressor.friction_terms:
+                i = regressor.friction_index(term)
+                lo[i], hi[i] = ranges.get(term, (value, value))
     KN = np.asarray(actuators.KN, float)
     k_lo, k_hi = box.get("KN_scale", (1.0, 1.0))
     rows = [regressor.expand_rows(KN * f) for f in (k_lo, k_hi)]
@@ -405,17 +470,34 @@ def declared_bounds(
     trajectory,
     duration: float,
     points: int = 50,
+    base_friction: JointFriction | None = None,
 ):
     """:func:`design_bounds` of a scenario's ``uncertainty`` section along q_d(t) sampled at
     ``points`` times over [0, max(duration, 10 s)] (the horizon of ``gains: auto``); None
-    without a section. What ``gains: auto`` and ``rledctl check`` use."""
+    without a section. What ``gains: auto`` and ``rledctl check`` use. ``base_friction``: the
+    plant friction the section's friction scales multiply (the scenario's plant's)."""
     if spec is None:
         return None
     from rledctl.control.gain_design import HORIZON
 
     T = max(float(duration), HORIZON)
     q = trajectory.evaluate(np.linspace(0.0, T, max(2, int(points))))[0]
-    return design_bounds(DeclaredUncertainty(spec, robot.n), regressor, robot, actuators, q)
+    unc = DeclaredUncertainty(spec, robot.n, base_friction)
+    return design_bounds(unc, regressor, robot, actuators, q)
+
+
+def friction_of(deviations: PlantDeviations, n: int) -> JointFriction:
+    """The :class:`~rledctl.model.friction.JointFriction` of a plant's deviations."""
+    d = deviations
+    return JointFriction.build(
+        n,
+        viscous=d.viscous_friction,
+        coulomb=d.coulomb_friction,
+        coulomb_negative=d.coulomb_negative,
+        stribeck=d.stribeck,
+        stribeck_velocity=d.stribeck_velocity,
+        offset=d.friction_offset,
+    )
 
 
 def sweep_axes(unc: DeclaredUncertainty) -> tuple[dict[str, dict[str, float]], dict[str, Any]]:
@@ -453,6 +535,11 @@ def sweep_axes(unc: DeclaredUncertainty) -> tuple[dict[str, dict[str, float]], d
             lo_s, hi_s = box[f"{name}_scale"]
             for i in range(n):
                 axes[f"plant.electrical.{name}_scale[{i}]"] = {"low": lo_s, "high": hi_s}
+    for name, (lo, hi) in unc.friction_intervals().items():
+        fixed[f"plant.friction.{name}"] = [float(x) for x in lo]
+        for i in range(n):
+            if hi[i] > lo[i]:
+                axes[f"plant.friction.{name}[{i}]"] = {"low": float(lo[i]), "high": float(hi[i])}
     if spec.measurement is not None:
         for k, v in spec.measurement.model_dump().items():
             if v is not None:

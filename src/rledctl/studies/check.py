@@ -56,7 +56,7 @@ from rledctl.sim.loop import substeps_for
 from rledctl.sim.run import as_setup
 from rledctl.sim.scenario import Scenario, load_scenario
 from rledctl.sim.system import Setup
-from rledctl.studies.stability import RELAY_GAINS, sampled_data_eigenvalues
+from rledctl.studies.stability import RELAY_GAINS, relay_amplitude, sampled_data_eigenvalues
 
 __all__ = [
     "LEVELS",
@@ -406,7 +406,15 @@ def _hybrid_findings(
     gains, reg, act = ctrl.gains, setup.regressor, setup.actuators
     n, Ts = setup.robot.n, setup.settings.Ts
     s = setup.settings
-    declared = declared_bounds(uncertainty, reg, setup.robot, act, setup.trajectory, s.duration)
+    declared = declared_bounds(
+        uncertainty,
+        reg,
+        setup.robot,
+        act,
+        setup.trajectory,
+        s.duration,
+        base_friction=setup.plant.friction_model,
+    )
     out = [_gain_design_finding(setup, gains, declared)]
     # Theorem 1)
     cond = theorem_conditions(gains)["conditions"]
@@ -422,7 +430,9 @@ def _hybrid_findings(
     )
     # Π of eq. (11)
     lo, hi, alpha0 = ctrl.theta_min, ctrl.theta_max, ctrl.alpha_hat0
-    alpha_true = np.asarray(reg.alpha_ak(setup.plant.model, act), float)
+    alpha_true = np.asarray(
+        reg.alpha_ak(setup.plant.model, act, setup.plant.friction_model), float
+    )
     out.append(_in_box("alpha_hat0_in_pi", "α̂(0)", alpha0, lo, hi, reg.parameter_names))
     out.append(
         _in_box(
@@ -442,11 +452,7 @@ def _hybrid_findings(
     # I_d ≈ I = K_N⁻¹(Φa α_a + τ_f(q̇_d)), what the true plant needs (eqs. (1), (4), (5))
     T = setup.settings.duration
     t_grid = np.linspace(0.0, T, 401)
-    q_d, qd_dot, qd_ddot, _ = setup.trajectory.evaluate(t_grid)
-    I_ff = np.einsum("kip,p->ki", reg.phi_a(q_d, qd_dot, qd_ddot), alpha_true)  # (N, n) [A]
-    I_ff = I_ff + setup.plant.friction(qd_dot) / np.asarray(act.KN, float)
-    d1, d2, d3 = np.asarray(gains.delta_hat0, float)
-    rho = d2 * np.linalg.norm(I_ff, axis=1) + d3 * np.linalg.norm(qd_dot, axis=1)  # [V]
+    rho, I_ff = relay_amplitude(setup, gains.delta_hat0, t_grid)  # [V], (N, n) [A]
     out += _current_findings(act, gains, Ts, rho, I_ff, t_grid)
     # linearised sampled-data stability
     t_pts = np.linspace(0.0, T, points)
@@ -955,13 +961,14 @@ def quick_check(scenario: Scenario | Setup, points: int = 3) -> list[str]:
         out.append(hold.message)
     ctrl = setup.controller
     if isinstance(ctrl, HybridAdaptiveRobust):
-        alpha_true = np.asarray(setup.regressor.alpha_ak(setup.plant.model, setup.actuators))
+        alpha_true = np.asarray(
+            setup.regressor.alpha_ak(
+                setup.plant.model, setup.actuators, setup.plant.friction_model
+            )
+        )
         T = setup.settings.duration
         t_pts = np.linspace(0.0, T, max(1, int(points)))
-        d = np.asarray(ctrl.gains.delta_hat0, float)
-        q_d, qd_dot, qd_ddot, _ = setup.trajectory.evaluate(t_pts)
-        I_ff = np.einsum("kip,p->ki", setup.regressor.phi_a(q_d, qd_dot, qd_ddot), alpha_true)
-        rho = d[1] * np.linalg.norm(I_ff, axis=1) + d[2] * np.linalg.norm(qd_dot, axis=1)
+        rho, _ = relay_amplitude(setup, ctrl.gains.delta_hat0, t_pts)
         for f in _stability_findings(setup, ctrl, alpha_true, t_pts, rho):
             if f.level == "fail":
                 out.append(f"{f.name}: max|z| = {f.value:.7g} ≥ 1 at Ts = {setup.settings.Ts:g} s")

@@ -674,7 +674,8 @@ def excite(
     """
     say = progress or (lambda _msg: None)
     setup = scenario.build()
-    robot, actuators, regressor = setup.robot, setup.actuators, setup.regressor
+    robot, actuators = setup.robot, setup.actuators
+    regressor = setup.regressor.base or setup.regressor  # identification: rigid body + its own friction
     limits = excitation_limits(
         robot,
         actuators,

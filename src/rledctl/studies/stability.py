@@ -57,6 +57,7 @@ from rledctl.sim.system import Setup
 
 __all__ = [
     "RELAY_GAINS",
+    "relay_amplitude",
     "UNIT_TOL",
     "ElectricsJacobian",
     "sampled_data_eigenvalues",
@@ -375,11 +376,42 @@ def without_coulomb(setup: Setup) -> Setup:
     from rledctl.sim.plant import RLEDPlant
 
     plant = setup.plant
-    c = plant.deviations.coulomb_friction
-    if c is None or not np.any(np.asarray(c, float)):
+    f = plant.friction_model
+    if not (np.any(f.coulomb) or np.any(f.coulomb_negative) or np.any(f.stribeck)):
         return setup
-    deviations = replace(plant.deviations, coulomb_friction=None)
+    deviations = replace(
+        plant.deviations, coulomb_friction=None, coulomb_negative=None, stribeck=None
+    )
     return setup.with_changes(plant=RLEDPlant(plant.robot, plant.actuators, deviations))
+
+
+def relay_amplitude(setup: Setup, delta_hat0, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The robust term's amplitude ρ of eq. (17) along q = q_d(t), the one definition that
+    ``rledctl check``, the quick check before a run and ``rledctl tune`` linearise:
+
+        ρ(t) = δ̂1‖İ_p‖ + δ̂2‖I_ff‖ + δ̂3‖q̇_d‖,   İ_p = 0 at q = q_d (w = 0),
+        I_ff = K_N⁻¹ (rnea_true(q_d, q̇_d, q̈_d) + τ_f(q̇_d))
+
+    — in steady state I_d ≈ I = I_ff, the current the true plant needs, its friction
+    (the plant's whole model, Stribeck and offset included) at the desired velocity.
+
+    Args:
+        setup: the run's wiring (its plant is the truth).
+        delta_hat0: δ̂(0) (3,) [H, Ω, V·s/rad].
+        t: (N,) times [s].
+
+    Returns:
+        (ρ (N,) [V], I_ff (N, n) [A]).
+    """
+    reg = setup.regressor.base or setup.regressor
+    plant, act = setup.plant, setup.actuators
+    q_d, qd_dot, qd_ddot, _ = setup.trajectory.evaluate(np.asarray(t, float))
+    alpha = np.asarray(reg.alpha_ak(plant.model, act), float)  # rigid body: no friction
+    I_ff = np.einsum("kip,p->ki", reg.phi_a(q_d, qd_dot, qd_ddot), alpha)
+    I_ff = I_ff + plant.friction(qd_dot) / np.asarray(act.KN, float)
+    d = np.asarray(delta_hat0, float)
+    rho = d[1] * np.linalg.norm(I_ff, axis=1) + d[2] * np.linalg.norm(qd_dot, axis=1)
+    return rho, I_ff
 
 
 #: Law state fields held at zero in the linearisation (δ̂ is neutral at Ĩ = 0).

@@ -394,6 +394,7 @@ class _Candidates:
             base.actuators,
             base.trajectory,
             base.settings.duration,
+            base_friction=base.plant.friction_model,
         )
         self.traj, self.Ts, self.T = base.trajectory, base.settings.Ts, base.settings.duration
         self.n = base.robot.n
@@ -409,7 +410,10 @@ class _Candidates:
         )
         self.setup = self.scenario.build()
         self.alpha_true = np.asarray(
-            self.regressor.alpha_ak(self.setup.plant.model, self.setup.actuators), float
+            self.regressor.alpha_ak(
+                self.setup.plant.model, self.setup.actuators, self.setup.plant.friction_model
+            ),
+            float,
         )
         self.runner = None
         self._sims: dict[tuple, dict[str, Any]] = {}
@@ -507,10 +511,10 @@ class _Candidates:
         }
 
     def _rho(self, gains: dict[str, Any], t_pts: np.ndarray) -> np.ndarray:
-        d = np.asarray(gains.get("delta_hat0", (0.0, 0.0, 0.0)), float)
-        q_d, qd_dot, qd_ddot, _ = self.traj.evaluate(t_pts)
-        I_ff = np.einsum("kip,p->ki", self.regressor.phi_a(q_d, qd_dot, qd_ddot), self.alpha_true)
-        return d[1] * np.linalg.norm(I_ff, axis=1) + d[2] * np.linalg.norm(qd_dot, axis=1)
+        from rledctl.studies.stability import relay_amplitude
+
+        d = gains.get("delta_hat0", (0.0, 0.0, 0.0))
+        return relay_amplitude(self.setup, d, t_pts)[0]
 
     def feasible(self, lin: dict[str, Any]) -> tuple[bool, str]:
         if not lin["max_abs_z"] < 1.0:
@@ -1138,7 +1142,7 @@ class _RobustTuner(_Tuner):
 
     def certify_vertices(self, gains: dict[str, Any]) -> list[dict[str, Any]]:
         """max|z| of models (a) and (b) at ``points`` static points, at every vertex."""
-        from rledctl.studies.stability import sampled_data_eigenvalues
+        from rledctl.studies.stability import relay_amplitude, sampled_data_eigenvalues
 
         t0 = time.perf_counter()
         out = []
@@ -1147,8 +1151,12 @@ class _RobustTuner(_Tuner):
         for v, sc in zip(verts, self.unc.scenarios(self.scenario, verts), strict=True):
             setup = sc.build()
             law = self.law(gains)
-            alpha = np.asarray(setup.regressor.alpha_ak(setup.plant.model, setup.actuators))
-            rho = self._rho(gains, t_pts)
+            alpha = np.asarray(
+                setup.regressor.alpha_ak(
+                    setup.plant.model, setup.actuators, setup.plant.friction_model
+                )
+            )
+            rho = relay_amplitude(setup, gains.get("delta_hat0", (0.0, 0.0, 0.0)), t_pts)[0]
             res = sampled_data_eigenvalues(
                 setup, law, alpha, t_pts, rho, ("perfect_current", "electrics")
             )
