@@ -1,6 +1,7 @@
 """Perfect-model computed torque with a high-gain current loop, as a law (full knowledge).
 
-    τ_d = rnea_true(q, q̇, q̈d − Kd q̃̇ − Kp q̃)    (true inertias, armature = true J)
+    τ_d = rnea_true(q, q̇, q̈d − Kd q̃̇ − Kp q̃) + τ_f(q̇)    (true inertias, armature = true J;
+                                                 τ_f the friction model it is given)
     I_d = K_N⁻¹ τ_d                              (true K_N)
     u = R I_d + Ke q̇ + L ω_c (I_d − I)            (true L, R, Ke)
 
@@ -19,6 +20,7 @@ from numpy.typing import ArrayLike
 from rledctl.control.law import Law
 from rledctl.control.model_functions import rnea_function
 from rledctl.errors import ConfigError
+from rledctl.model.friction import MIN_SMOOTHING, JointFriction, friction_torque
 from rledctl.ops import Ops
 
 __all__ = ["ComputedTorque"]
@@ -35,6 +37,9 @@ class ComputedTorque(Law):
         Kp, Kd: scalar or (n,) gains [1/s², 1/s]; default ω², 2ω with ω = 20 rad/s.
         current_bandwidth: ω_c [rad/s]; default 0.2/Ts.
         saturate_voltage: clip u to ± the actuators' ``voltage_limit``.
+        friction: a :class:`~rledctl.model.friction.JointFriction` compensated with the
+            measured q̇ (the plant's when the law is built with it), or None.
+        friction_smoothing: ε_f [rad/s] of its Coulomb term (a number or (n,)).
     """
 
     name = "computed_torque"
@@ -50,6 +55,8 @@ class ComputedTorque(Law):
         Kd: ArrayLike | None = None,
         current_bandwidth: float | None = None,
         saturate_voltage: bool = False,
+        friction: JointFriction | None = None,
+        friction_smoothing=MIN_SMOOTHING,
     ):
         super().__init__(robot_true.n, Ts)
         n = self.n
@@ -65,6 +72,8 @@ class ComputedTorque(Law):
         self.model = robot_true.model.copy()
         self.model.armature = np.array(actuators.J, dtype=float)
         self.saturate_voltage = bool(saturate_voltage)
+        self.friction = friction if friction is not None and friction.any() else None
+        self.friction_smoothing = friction_smoothing
         self.functions = {"rnea": rnea_function(robot_true, self.model)}
 
     def initial_state(self) -> dict[str, np.ndarray]:
@@ -93,6 +102,9 @@ class ComputedTorque(Law):
         }
         if self.saturate_voltage:
             out["u_max"] = np.broadcast_to(np.asarray(a.voltage_limit, float), (self.n,)).copy()
+        if self.friction is not None:
+            fp = self.friction.plant_parameters(self.friction_smoothing)
+            out.update({f"friction_{k}": v for k, v in fp.items()})
         return out
 
     def update(self, ops: Ops, x, y: Mapping[str, Any], r, p, first):
@@ -102,6 +114,9 @@ class ComputedTorque(Law):
         q_tilde_dot = q_dot - r["qd_dot"]
         a = r["qd_ddot"] - p["Kd"] * q_tilde_dot - p["Kp"] * q_tilde
         tau_d = ops.call(self.functions["rnea"], q, q_dot, a)
+        if self.friction is not None:  # the friction model, on the measured q̇
+            fp = {k[len("friction_") :]: v for k, v in p.items() if k.startswith("friction_")}
+            tau_d = tau_d + friction_torque(ops, q_dot, fp)
         I_d = tau_d / p["KN"]
         u = p["R"] * I_d + p["Ke"] * q_dot + p["L_wc"] * (I_d - I)
         if "u_max" in p:

@@ -49,6 +49,7 @@ from rledctl.control.gains import HybridGains
 from rledctl.errors import ConfigError
 from rledctl.formats import format_value as fmt
 from rledctl.formats import jsonable
+from rledctl.model.friction import JointFriction, uncompensated_torque
 
 __all__ = [
     "DESIGNED",
@@ -485,6 +486,24 @@ def design_gains(
     stiffness = KN0 * Gamma * g2 * kappa  # low-frequency stiffness K_N γ²Γκ [N·m/rad]
     torque_unc = uncertainty * np.max(np.abs(tau_ff), axis=0)  # [N·m]
     static_error = torque_unc / stiffness  # [rad] before α̂ has learnt
+    # the friction the law's columns leave (docs/friction.md): its columns' share known to
+    # the declared relative uncertainty, the rest whole; over the static stiffness
+    nominal_f = regressor.friction_from(alpha0, KN0) if regressor.friction_terms else None
+    file_f = JointFriction.build(n, viscous=robot.joint_damping, coulomb=robot.joint_friction)
+    believed = nominal_f or file_f
+    friction_torque = uncompensated_torque(
+        believed.scaled(1.0 + uncertainty, 1.0 + uncertainty),
+        regressor.friction_terms,
+        believed,
+        np.max(np.abs(qd_dot), axis=0),
+    )
+    friction_error = friction_torque / stiffness
+    for i in np.flatnonzero(friction_error > tracking_error):
+        warnings.append(
+            f"joint '{names[i]}': friction the law does not compensate ({friction_torque[i]:.3g} "
+            f"N·m) leaves ≈ {friction_error[i]:.3g} rad of static error > {tracking_error:g} rad "
+            "(controller.friction: [viscous, coulomb] compensates it)"
+        )
     for i in np.flatnonzero(omega_e < omega_Ts):
         warnings.append(
             f"joint '{names[i]}': fast pair held at the electrical corner R0/L0 = "
@@ -555,6 +574,8 @@ def design_gains(
         "stiffness": stiffness,
         "torque_uncertainty": torque_unc,
         "static_error": static_error,
+        "friction_torque": friction_torque,
+        "friction_static_error": friction_error,
         "phi_sq": phi_sq,
         "adaptation_rate": lam_a,
         "chatter_current": chatter,

@@ -41,6 +41,7 @@ from rledctl.control.law import Law
 from rledctl.control.model_functions import ModelFunctions, nominal_model_functions
 from rledctl.control.su1995 import Su1995
 from rledctl.errors import ConfigError
+from rledctl.model.friction import MIN_SMOOTHING, JointFriction
 from rledctl.ops import ModelFunction
 
 __all__ = [
@@ -126,6 +127,21 @@ class LawContext:
         return self._functions.phi_a_dot
 
     @cached_property
+    def friction(self):
+        """The nominal joint friction (:class:`~rledctl.model.friction.JointFriction`): the
+        regressor's nominal (``controller.friction`` values, or the estimate ``identify``
+        wrote) or the robot file's ``<dynamics damping friction>``. The law's friction
+        columns are ``friction_columns(ops, r["qd_dot"], ctx.regressor.friction_terms,
+        1 / ctx.regressor.friction_smoothing)`` (:mod:`rledctl.model.friction`); they are
+        already in :attr:`phi_a` and :attr:`alpha_ak` when the regressor has them."""
+        nominal = getattr(self.regressor, "nominal_friction", None)
+        if nominal is not None:
+            return nominal
+        return JointFriction.build(
+            self.robot.n, viscous=self.robot.joint_damping, coulomb=self.robot.joint_friction
+        )
+
+    @cached_property
     def alpha_a(self) -> np.ndarray:
         """α_a of eq. (4) for the nominal model (Σm_i,): Φa(q, v, a)·α_a = rnea(q, v, a)."""
         return np.asarray(self.regressor.alpha_a(self.robot, self.nominal), float)
@@ -163,7 +179,20 @@ def _computed_torque(gains: dict[str, Any], ctx: LawContext) -> Law:
                 f"computed_torque.{key}: unknown gain (known: {', '.join(sorted(known))})"
             )
     robot = ctx.robot if ctx.plant is None else replace(ctx.robot, model=ctx.plant.model)
-    return ComputedTorque(robot, ctx.actuators, ctx.trajectory, ctx.Ts, **gains)
+    if ctx.plant is not None:  # full knowledge: the plant's friction, as it simulates it
+        friction = ctx.plant.friction_model
+        smoothing = ctx.plant.deviations.coulomb_smoothing
+    else:
+        friction, smoothing = ctx.friction, MIN_SMOOTHING
+    return ComputedTorque(
+        robot,
+        ctx.actuators,
+        ctx.trajectory,
+        ctx.Ts,
+        friction=friction,
+        friction_smoothing=smoothing,
+        **gains,
+    )
 
 
 _LAWS: dict[str, LawFactory] = {

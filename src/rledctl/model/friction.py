@@ -59,6 +59,7 @@ __all__ = [
     "friction_parameters",
     "friction_torque",
     "parse_friction_terms",
+    "uncompensated_torque",
 ]
 
 #: The law's friction terms, in the order their columns follow a row's rigid-body block.
@@ -305,3 +306,36 @@ def friction_parameters(terms: Sequence[str], friction: JointFriction | None, n:
         "offset": friction.offset,
     }
     return {t: np.asarray(values[t], float) for t in terms}
+
+
+def uncompensated_torque(
+    true: JointFriction,
+    terms: Sequence[str],
+    estimate: JointFriction | None,
+    velocity_peak,
+) -> np.ndarray:
+    """The friction torque (n,) [N·m] the law's columns leave to the feedback, at worst along
+    the run, before α̂ has learnt anything: per joint the Coulomb level c̄ + |a| + Δ without a
+    ``coulomb`` column, else |c̄ − ĉ| (+ |a − â| or |a|) + Δ (Stribeck's excess has no
+    column); the viscous b·|q̇_d|max without a ``viscous`` column, else |b − b̂|·|q̇_d|max; the
+    offset |τ_0| (|τ_0 − τ̂_0| with its column). Divided by the loop's static stiffness it is
+    the static error friction leaves (``rledctl check``'s ``friction_error``, docs/friction.md).
+
+    Args:
+        true: the plant's friction. terms: the law's friction terms.
+        estimate: the friction the law starts from (α̂(0)'s entries × K_N0; None: zero).
+        velocity_peak: (n,) max |q̇_d| over the run [rad/s].
+    """
+    est = estimate or JointFriction.build(true.n)
+    v = np.asarray(velocity_peak, float)
+    if "coulomb" in terms:
+        coulomb = np.abs(true.coulomb_mean - est.coulomb_mean)
+        asym = true.coulomb_asymmetry - (
+            est.coulomb_asymmetry if "coulomb_asymmetry" in terms else 0.0
+        )
+        coulomb = coulomb + np.abs(asym)
+    else:
+        coulomb = true.coulomb_mean + np.abs(true.coulomb_asymmetry)
+    viscous = np.abs(true.viscous - est.viscous) if "viscous" in terms else true.viscous
+    offset = np.abs(true.offset - est.offset) if "offset" in terms else np.abs(true.offset)
+    return coulomb + true.stribeck + viscous * v + offset

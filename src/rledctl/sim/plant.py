@@ -8,7 +8,8 @@ may differ from the controller's nominal model: inertial parameters scaled, a pa
 added at a frame, electrical values set apart from nominal (through the ActuatorSet),
 and joint friction τ_f (viscous, Coulomb — asymmetric —, Stribeck, an offset:
 :mod:`rledctl.model.friction`; a scenario's plant takes the URDF's ``<dynamics damping
-friction>`` by default: :class:`FrictionOrigin` records where the numbers came from). The plant knows nothing of the loop that drives it.
+friction>`` by default: :class:`FrictionOrigin` records where the numbers came from).
+The plant knows nothing of the loop that drives it.
 """
 
 from __future__ import annotations
@@ -112,6 +113,19 @@ class PlantDeviations:
     stribeck_velocity: Sequence[float] | None = None
     friction_offset: Sequence[float] | None = None
 
+    def joint_friction(self, n: int) -> JointFriction:
+        """Its friction as a :class:`~rledctl.model.friction.JointFriction` of n joints."""
+        return JointFriction.build(
+            n,
+            viscous=self.viscous_friction,
+            coulomb=self.coulomb_friction,
+            coulomb_negative=self.coulomb_negative,
+            stribeck=self.stribeck,
+            stribeck_velocity=self.stribeck_velocity,
+            offset=self.friction_offset,
+            where="plant",
+        )
+
 
 @dataclass(eq=False)
 class RLEDPlant:
@@ -145,16 +159,7 @@ class RLEDPlant:
         self._data = self.model.createData()
         n = self.n
         dev = self.deviations
-        self.friction_model = JointFriction.build(
-            n,
-            viscous=dev.viscous_friction,
-            coulomb=dev.coulomb_friction,
-            coulomb_negative=dev.coulomb_negative,
-            stribeck=dev.stribeck,
-            stribeck_velocity=dev.stribeck_velocity,
-            offset=dev.friction_offset,
-            where="plant",
-        )
+        self.friction_model = dev.joint_friction(n)
         self._b, self._c = self.friction_model.viscous, self.friction_model.coulomb
         self._friction = self.friction_model.any()
         eps = np.asarray(dev.coulomb_smoothing, float)
@@ -258,11 +263,7 @@ class RLEDPlant:
             parts.append(
                 f"Coulomb smoothing ε_f = {_numbers(self.deviations.coulomb_smoothing)} rad/s"
             )
-        message = (
-            "plant friction: " + "; ".join(parts)
-            if parts
-            else "plant friction: none"
-        )
+        message = "plant friction: " + "; ".join(parts) if parts else "plant friction: none"
         dropped = None
         if origin.dropped():
             urdf = []

@@ -42,6 +42,7 @@ from rledctl import yamlio
 from rledctl.errors import ConfigError, RledError
 from rledctl.interrupt import test_pause
 from rledctl.model.actuators import load_actuators
+from rledctl.model.friction import JointFriction
 from rledctl.model.robot import RobotModel
 from rledctl.model.trajectory import trajectory_from_config
 from rledctl.model.trajectory_base import check_within_limits
@@ -115,6 +116,12 @@ class Scenario:
         friction = self.spec.plant.friction
         given = friction.model_dump() if friction is not None else {}
         return self.with_updates(plant={"friction": {**given, "from_urdf": False}})
+
+    def plant_friction(self) -> JointFriction:
+        """The friction the scenario's plant simulates (the robot file's ``<dynamics>``
+        unless its ``plant.friction`` says otherwise), without building the run."""
+        robot = self.build_robot()
+        return plant_deviations(self.spec.plant, robot, self.where()).joint_friction(robot.n)
 
     def build_robot(self) -> RobotModel:
         """The scenario's robot alone (cached per source, joints and locks)."""

@@ -275,9 +275,7 @@ def law_friction(
     if isinstance(spec, str) or isinstance(spec, list):
         spec = LawFrictionSpec(terms=None if spec == "auto" else ([] if spec == "none" else spec))
     nominal = None
-    values = {
-        k: getattr(spec, k) for k in ("viscous", "coulomb", "coulomb_negative", "offset")
-    }
+    values = {k: getattr(spec, k) for k in ("viscous", "coulomb", "coulomb_negative", "offset")}
     try:
         if any(v is not None for v in values.values()):
             nominal = JointFriction.build(

@@ -52,7 +52,6 @@ __all__ = [
     "PlantSample",
     "declared_bounds",
     "design_bounds",
-    "friction_of",
     "sweep_axes",
     "MOTOR_VALUES",
 ]
@@ -108,17 +107,11 @@ class DeclaredUncertainty:
     def of(cls, scenario) -> DeclaredUncertainty | None:
         """The scenario's declared set (None without an ``uncertainty`` section); friction
         scales apply to the scenario's plant friction (the robot file's by default)."""
-        from rledctl.sim.scenario_build import plant_deviations
-
         spec = scenario.spec.uncertainty
         if spec is None:
             return None
-        robot = scenario.build_robot()
-        base = None
-        if spec.friction is not None:
-            dev = plant_deviations(scenario.spec.plant, robot, scenario.where())
-            base = friction_of(dev, robot.n)
-        return cls(spec, robot.n, base)
+        base = scenario.plant_friction() if spec.friction is not None else None
+        return cls(spec, scenario.build_robot().n, base)
 
     def friction_intervals(self) -> dict[str, tuple[np.ndarray, np.ndarray]]:
         """``viscous`` / ``coulomb`` → ((n,) low, (n,) high) of the plant's b, c: the
@@ -367,7 +360,7 @@ def design_bounds(unc: DeclaredUncertainty, regressor, robot, actuators, q_sampl
         dev = unc.deviations(v, base)
         alphas.append(
             regressor.alpha_ak(
-                plant_model(robot, dev), unc.actuators(v, actuators), friction_of(dev, robot.n)
+                plant_model(robot, dev), unc.actuators(v, actuators), dev.joint_friction(robot.n)
             )
         )
     alphas = np.array(alphas)
@@ -484,20 +477,6 @@ def declared_bounds(
     q = trajectory.evaluate(np.linspace(0.0, T, max(2, int(points))))[0]
     unc = DeclaredUncertainty(spec, robot.n, base_friction)
     return design_bounds(unc, regressor, robot, actuators, q)
-
-
-def friction_of(deviations: PlantDeviations, n: int) -> JointFriction:
-    """The :class:`~rledctl.model.friction.JointFriction` of a plant's deviations."""
-    d = deviations
-    return JointFriction.build(
-        n,
-        viscous=d.viscous_friction,
-        coulomb=d.coulomb_friction,
-        coulomb_negative=d.coulomb_negative,
-        stribeck=d.stribeck,
-        stribeck_velocity=d.stribeck_velocity,
-        offset=d.friction_offset,
-    )
 
 
 def sweep_axes(unc: DeclaredUncertainty) -> tuple[dict[str, dict[str, float]], dict[str, Any]]:

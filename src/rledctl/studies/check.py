@@ -10,8 +10,8 @@
 - ``urdf_limits``: q̇_d against the URDF's velocity limits and the joint torques the run
   needs along q_d (the true plant's D q̈_d + B q̇_d + G + friction) against its effort
   limits (warn naming the joint);
-- ``plant_friction``: the friction the plant simulates (the URDF's ``<dynamics>`` by default,
-  unknown to the controller), its origin, and the URDF's values when they were dropped;
+- ``plant_friction``: the friction the plant simulates (the URDF's ``<dynamics>`` by default),
+  its origin, and the URDF's values when they were dropped;
 - ``gain_design``: the gains ``gains: auto`` would choose, each gain it would change
   (value given, value designed, formula: docs/gain_design.md);
 - ``theorem_gamma``: Theorem 1) γ ≥ max{1, κ} (a warning: sufficient, not necessary);
@@ -20,6 +20,8 @@
   ``alpha_declared_in_pi`` (with an ``uncertainty`` section): the same at every vertex of the
   declared set of plants (:mod:`rledctl.sim.uncertainty`);
 - ``delta_bounds``: the δ of eq. (16) cover the true deviations; δ̂(0) against δ;
+- ``friction_error``: the static error the plant's friction leaves (what the law's friction
+  columns do not compensate, over the loop's static stiffness) against the accuracy goal;
 - ``current_resolution``, ``boundary_layer``: ρ·Ts/L per sample, ε ≥ ρTs/(2L)
   (DESIGN.md, "Discrete-time realisation"), ρ = δ̂(0)·(‖İ_p‖, ‖I_d‖, ‖q̇_d‖) of eq. (17);
 - ``electrical_time_constant``, ``rk4_substep``: Ts against L/R, the plant substep
@@ -64,8 +66,10 @@ __all__ = [
     "Finding",
     "RK4_REAL_LIMIT",
     "RESOLUTION_FRACTION",
+    "ACCURACY_GOAL",
     "accuracy_warning",
     "check_scenario",
+    "friction_error_finding",
     "quick_check",
 ]
 
@@ -366,6 +370,57 @@ def _friction_finding(setup: Setup) -> Finding:
     return Finding("plant_friction", "pass", None, None, message, details)
 
 
+#: The accuracy goal [rad] the friction finding compares the static error with (as
+#: ``design_gains``' ``tracking_error``).
+ACCURACY_GOAL = 1e-3
+
+
+def friction_error_finding(setup: Setup, ctrl: HybridAdaptiveRobust) -> Finding:
+    """``friction_error``: the static error the plant's friction leaves, per joint, before α̂
+    learns — the torque the law's friction columns do not compensate
+    (:func:`~rledctl.model.friction.uncompensated_torque`: the true friction against α̂(0)'s
+    friction entries) over the loop's static stiffness K_i = K_N0,i γ²Γ_i κ (eq. (6) at low
+    frequency, I = I_d). ``warn`` where it exceeds :data:`ACCURACY_GOAL`: the design cannot
+    reach the goal without friction compensation (``controller.friction``) or a stiffer loop;
+    ``pass`` otherwise (``pass`` with no number when the plant has no friction)."""
+    from rledctl.model.friction import uncompensated_torque
+
+    plant, reg, gains = setup.plant, setup.regressor, ctrl.gains
+    true = plant.friction_model
+    names = setup.robot.joint_names
+    if not true.any():
+        return Finding("friction_error", "pass", None, None, "plant friction: none to compensate")
+    KN0 = np.asarray(setup.actuators.KN0, float)
+    estimate = reg.friction_from(ctrl.alpha_hat0, KN0) if reg.friction_terms else None
+    t = np.linspace(0.0, setup.settings.duration, 401)
+    v_peak = np.max(np.abs(setup.trajectory.evaluate(t)[1]), axis=0)
+    torque = uncompensated_torque(true, reg.friction_terms, estimate, v_peak)
+    stiffness = KN0 * gains.gamma_sq * ctrl.Gamma * gains.kappa  # [N·m/rad]
+    error = torque / stiffness
+    i = int(np.argmax(error))
+    columns = ", ".join(reg.friction_terms) if reg.friction_terms else "none"
+    text = (
+        f"friction left to the feedback ≤ {format_value(torque[i], 3)} N·m on '{names[i]}' "
+        f"(the law's friction columns: {columns}) → static error ≈ torque / (K_N γ²Γκ = "
+        f"{format_value(stiffness[i], 4)} N·m/rad) = {format_value(error[i], 3)} rad"
+    )
+    level = "pass"
+    if error[i] > ACCURACY_GOAL:
+        level = "warn"
+        text += (
+            f" > the accuracy goal {ACCURACY_GOAL:g} rad: compensate it (controller.friction: "
+            "[viscous, coulomb]) or stiffen the loop (docs/friction.md)"
+        )
+    details = {
+        "joints": list(names),
+        "uncompensated_torque": torque,
+        "stiffness": stiffness,
+        "static_error": error,
+        "terms": list(reg.friction_terms),
+    }
+    return Finding("friction_error", level, float(error[i]), ACCURACY_GOAL, text, details)
+
+
 def _plant_jacobian(plant, q: np.ndarray) -> np.ndarray:
     """∂ẋ/∂x of eqs. (1)–(2) at rest at q with the gravity current, u = R I (3n, 3n)."""
     n = plant.n
@@ -430,9 +485,7 @@ def _hybrid_findings(
     )
     # Π of eq. (11)
     lo, hi, alpha0 = ctrl.theta_min, ctrl.theta_max, ctrl.alpha_hat0
-    alpha_true = np.asarray(
-        reg.alpha_ak(setup.plant.model, act, setup.plant.friction_model), float
-    )
+    alpha_true = np.asarray(reg.alpha_ak(setup.plant.model, act, setup.plant.friction_model), float)
     out.append(_in_box("alpha_hat0_in_pi", "α̂(0)", alpha0, lo, hi, reg.parameter_names))
     out.append(
         _in_box(
@@ -448,6 +501,7 @@ def _hybrid_findings(
     if declared is not None:
         out.append(_declared_in_pi(declared, lo, hi, reg.parameter_names))
     out.append(_delta_finding(act, gains))
+    out.append(friction_error_finding(setup, ctrl))
     # the current along the trajectory at q = q_d (w = 0, so İ_p = 0): in steady state
     # I_d ≈ I = K_N⁻¹(Φa α_a + τ_f(q̇_d)), what the true plant needs (eqs. (1), (4), (5))
     T = setup.settings.duration
@@ -912,6 +966,7 @@ def check_scenario(scenario_or_path: Scenario | str | Path, points: int = 12) ->
                 "alpha_true_in_pi",
                 "alpha_declared_in_pi",
                 "delta_bounds",
+                "friction_error",
                 "current_resolution",
                 "boundary_layer",
                 "electrical_time_constant",
@@ -962,9 +1017,7 @@ def quick_check(scenario: Scenario | Setup, points: int = 3) -> list[str]:
     ctrl = setup.controller
     if isinstance(ctrl, HybridAdaptiveRobust):
         alpha_true = np.asarray(
-            setup.regressor.alpha_ak(
-                setup.plant.model, setup.actuators, setup.plant.friction_model
-            )
+            setup.regressor.alpha_ak(setup.plant.model, setup.actuators, setup.plant.friction_model)
         )
         T = setup.settings.duration
         t_pts = np.linspace(0.0, T, max(1, int(points)))

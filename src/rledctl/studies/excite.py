@@ -675,7 +675,8 @@ def excite(
     say = progress or (lambda _msg: None)
     setup = scenario.build()
     robot, actuators = setup.robot, setup.actuators
-    regressor = setup.regressor.base or setup.regressor  # identification: rigid body + its own friction
+    # identification fits the rigid body and friction on its own columns: the base regressor
+    regressor = setup.regressor.base or setup.regressor
     limits = excitation_limits(
         robot,
         actuators,

@@ -179,7 +179,7 @@ class AugmentedRegressor:
                     self.n, viscous=robot.joint_damping, coulomb=robot.joint_friction
                 )
             values = friction_parameters(self.friction_terms, friction, self.n)
-            for k, term in enumerate(self.friction_terms):
+            for term in self.friction_terms:
                 alpha[self.friction_index(term)] = values[term]
         return alpha
 
@@ -187,6 +187,24 @@ class AugmentedRegressor:
         """α_ak = K_Na⁻¹ α_a of eq. (5): row i's block divided by k_Ni (Σm_i,)."""
         alpha = self.alpha_a(robot, actuators, friction)
         return alpha / self.expand_rows(np.asarray(actuators.KN, float))
+
+    def friction_from(self, alpha_ak: np.ndarray, KN) -> JointFriction:
+        """The friction a parameter vector α_ak (Σm_i,) holds, in torque units: b, c̄ ± a,
+        τ_0 = its friction entries × K_N (zero for the terms without a column)."""
+        KN = np.asarray(KN, float)
+        alpha = np.asarray(alpha_ak, float)
+        v = {
+            t: alpha[self.friction_index(t)] * KN if t in self.friction_terms else np.zeros(self.n)
+            for t in ("viscous", "coulomb", "coulomb_asymmetry", "offset")
+        }
+        c, a = v["coulomb"], v["coulomb_asymmetry"]
+        return JointFriction.build(
+            self.n,
+            viscous=np.maximum(v["viscous"], 0.0),
+            coulomb=np.maximum(c + a, 0.0),
+            coulomb_negative=np.maximum(c - a, 0.0),
+            offset=v["offset"],
+        )
 
     def friction_index(self, term: str) -> np.ndarray:
         """(n,) the entries of α holding ``term``'s parameter of each joint."""
