@@ -208,6 +208,17 @@ class RLEDPlant:
 
         return residual
 
+    def file_friction(self) -> JointFriction:
+        """The robot file's ``<dynamics damping friction>`` as this plant takes them (zero
+        when they were dropped): what ``uncertainty.friction``'s scales multiply — never the
+        plant's own (sampled) values, which the controller's design must not see."""
+        origin = self.deviations.friction_origin
+        if origin is not None and not origin.from_urdf:
+            return JointFriction.build(self.n)
+        return JointFriction.build(
+            self.n, viscous=self.robot.joint_damping, coulomb=self.robot.joint_friction
+        )
+
     def friction(self, q_dot: np.ndarray) -> np.ndarray:
         """Unmodelled joint friction τ_f(q̇) [N·m] (zero unless configured)."""
         if not self._friction:

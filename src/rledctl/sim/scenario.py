@@ -117,11 +117,17 @@ class Scenario:
         given = friction.model_dump() if friction is not None else {}
         return self.with_updates(plant={"friction": {**given, "from_urdf": False}})
 
-    def plant_friction(self) -> JointFriction:
-        """The friction the scenario's plant simulates (the robot file's ``<dynamics>``
-        unless its ``plant.friction`` says otherwise), without building the run."""
+    def file_friction(self) -> JointFriction:
+        """The robot file's ``<dynamics damping friction>`` as the scenario's plant takes
+        them (zero with ``plant.friction.from_urdf: false``), without building the run:
+        what ``uncertainty.friction``'s scales multiply."""
         robot = self.build_robot()
-        return plant_deviations(self.spec.plant, robot, self.where()).joint_friction(robot.n)
+        fr = self.spec.plant.friction
+        if fr is not None and not fr.from_urdf:
+            return JointFriction.build(robot.n)
+        return JointFriction.build(
+            robot.n, viscous=robot.joint_damping, coulomb=robot.joint_friction
+        )
 
     def build_robot(self) -> RobotModel:
         """The scenario's robot alone (cached per source, joints and locks)."""
@@ -157,7 +163,7 @@ class Scenario:
             load_plugin(spec.controller.plugin, self.base_dir)
 
         terms, smoothing, nominal_friction = law_friction(
-            spec.controller, robot, spec.uncertainty, where, spec.plant
+            spec.controller, robot, spec.uncertainty, where, spec.plant, plant.file_friction()
         )
         regressor = cached_regressor(robot).with_friction(terms, smoothing, nominal_friction)
         try:
@@ -169,7 +175,7 @@ class Scenario:
                 trajectory,
                 settings,
                 spec.uncertainty,
-                plant.friction_model,
+                plant.file_friction(),
             )
             controller = build_controller(
                 spec.controller.name,

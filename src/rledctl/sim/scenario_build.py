@@ -241,16 +241,17 @@ def plant_deviations(
 
 def plant_smoothing(robot: RobotModel, J, friction: JointFriction, step: float):
     """ε_f (n,) [rad/s] of ``smoothing: auto``: :func:`~rledctl.model.friction.
-    coulomb_smoothing_for` with the largest (D(q) + J)⁻¹_ii over 32 postures within the
-    joint limits (seeded; the nominal links, so a payload only makes the choice safer) and
-    the largest rest slope c⁺, c⁻ + Δ; ``MIN_SMOOTHING`` (scalar) without Coulomb friction."""
+    coulomb_smoothing_for` with 1.2 × the largest (D(q) + J)⁻¹_ii over 128 postures within
+    the joint limits (seeded; the factor for the postures between them; the nominal links,
+    so a payload only makes the choice safer) and the largest rest slope c⁺, c⁻ + Δ;
+    ``MIN_SMOOTHING`` (scalar) without Coulomb friction."""
     peak = np.maximum(friction.coulomb, friction.coulomb_negative) + friction.stribeck
     if not np.any(peak):
         return MIN_SMOOTHING
-    qs = robot.random_configuration(np.random.default_rng(0), 32)
+    qs = robot.random_configuration(np.random.default_rng(0), 128)
     M = robot.inertia(qs, J)
     m_inv = np.max(np.diagonal(np.linalg.inv(M), axis1=-2, axis2=-1), axis=0)
-    return coulomb_smoothing_for(peak, m_inv, step)
+    return coulomb_smoothing_for(peak, 1.2 * m_inv, step)
 
 
 def law_friction(
@@ -259,6 +260,7 @@ def law_friction(
     uncertainty=None,
     where="scenario",
     plant: PlantSpec | None = None,
+    plant_friction: JointFriction | None = None,
 ):
     """The law's friction columns from ``controller.friction``: (terms, ε_d [rad/s], nominal
     :class:`~rledctl.model.friction.JointFriction` or None for the robot file's).
@@ -269,6 +271,11 @@ def law_friction(
     when the nominal values have them; none otherwise — so an arm without friction (the
     paper's) keeps the rigid-body regressor of eq. (4). The robot file's values count only
     while the plant takes them (``plant.friction.from_urdf``, ``--no-urdf-friction``).
+
+    The nominal friction (α̂(0)'s friction entries) is ``controller.friction``'s values when
+    given, else the middle of ``uncertainty.friction``'s ranges when declared (its scales
+    multiply ``plant_friction``, the robot file's as the plant takes it), else the
+    robot file's.
     """
     spec = ctrl.friction
     n = robot.n
@@ -294,6 +301,15 @@ def law_friction(
             b = robot.joint_damping if from_file else np.zeros(n)
             c = robot.joint_friction if from_file else np.zeros(n)
             if nominal is not None:
+                b, c = nominal.viscous, nominal.coulomb
+            if nominal is None and declared is not None:
+                from rledctl.sim.uncertainty import DeclaredUncertainty
+
+                ranges = DeclaredUncertainty(uncertainty, n, plant_friction).friction_intervals()
+                middle = {k: 0.5 * (lo + hi) for k, (lo, hi) in ranges.items()}
+                nominal = JointFriction.build(
+                    n, viscous=middle.get("viscous", b), coulomb=middle.get("coulomb", c)
+                )
                 b, c = nominal.viscous, nominal.coulomb
             terms = ()
             if np.any(b) or (declared and (declared.viscous or declared.viscous_scale)):

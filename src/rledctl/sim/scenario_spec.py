@@ -245,7 +245,7 @@ class SensorSpec(_Strict):
 
 class FrictionRangeSpec(_Strict):
     """``uncertainty.friction``: each joint's true friction anywhere in the declared range:
-    ``viscous_scale`` / ``coulomb_scale`` [low, high] × the plant's (or the robot file's)
+    ``viscous_scale`` / ``coulomb_scale`` [low, high] × the robot file's ``<dynamics>``
     values, or absolute ranges ``viscous`` [N·m·s/rad] / ``coulomb`` [N·m] [low, high] (every
     joint on its own)."""
 

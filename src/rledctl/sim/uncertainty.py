@@ -106,11 +106,11 @@ class DeclaredUncertainty:
     @classmethod
     def of(cls, scenario) -> DeclaredUncertainty | None:
         """The scenario's declared set (None without an ``uncertainty`` section); friction
-        scales apply to the scenario's plant friction (the robot file's by default)."""
+        scales apply to the robot file's friction (:meth:`Scenario.file_friction`)."""
         spec = scenario.spec.uncertainty
         if spec is None:
             return None
-        base = scenario.plant_friction() if spec.friction is not None else None
+        base = scenario.file_friction() if spec.friction is not None else None
         return cls(spec, scenario.build_robot().n, base)
 
     def friction_intervals(self) -> dict[str, tuple[np.ndarray, np.ndarray]]:

@@ -468,7 +468,7 @@ def _hybrid_findings(
         act,
         setup.trajectory,
         s.duration,
-        base_friction=setup.plant.friction_model,
+        base_friction=setup.plant.file_friction(),
     )
     out = [_gain_design_finding(setup, gains, declared)]
     # Theorem 1)

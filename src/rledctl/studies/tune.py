@@ -394,7 +394,7 @@ class _Candidates:
             base.actuators,
             base.trajectory,
             base.settings.duration,
-            base_friction=base.plant.friction_model,
+            base_friction=base.plant.file_friction(),
         )
         self.traj, self.Ts, self.T = base.trajectory, base.settings.Ts, base.settings.duration
         self.n = base.robot.n
