@@ -46,7 +46,10 @@ def test_one_step_per_sample_meets_the_accuracy_bound(name):
     together, 3.6e-9 A). Each joint alone: up to
     2.8e-7 A (z1; ur5 2.5e-7 A); two classical RK4 steps (the scheme before): up to 1.6e-5 A.
     """
-    setup = load_scenario(CONFIGS / f"{name}.yaml").build()
+    scenario = load_scenario(CONFIGS / f"{name}.yaml")
+    # z1 simulates its URDF's Coulomb friction, whose switching where q̇ crosses 0 no fixed
+    # step resolves (docs/friction.md; check judges the integrator without it, as here)
+    setup = scenario.without_urdf_friction().build()
     err = integration_error(setup, duration=0.1, reference_substeps=16)
     assert err["substeps"] == 1
     assert err["q"] < Q_TOL, f"{name}: max|Δq| = {err['q']:.3e} rad"

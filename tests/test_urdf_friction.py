@@ -223,8 +223,13 @@ def test_plant_friction_overrides_and_drop():
     plant = kept.build().plant
     np.testing.assert_array_equal(plant.parameters()["coulomb"], np.full(6, 0.3))
     np.testing.assert_array_equal(plant.parameters()["viscous"], np.zeros(6))
-    # the friction is a plant deviation: the controller's parameters do not change with it
-    ctrl_default = default.parameter_values()["law"]
+    # the friction is a plant deviation: with its friction columns off (controller.friction:
+    # none) the controller's parameters do not change with it; by default (auto) the law
+    # compensates the file's friction while the plant takes it, and not once it is dropped
+    assert default.regressor.friction_terms == ("viscous", "coulomb")
+    assert dropped.regressor.friction_terms == ()
+    rigid = base.with_updates(controller={"friction": "none"}).build()
+    ctrl_default = rigid.parameter_values()["law"]
     ctrl_dropped = dropped.parameter_values()["law"]
     assert ctrl_default.keys() == ctrl_dropped.keys()
     for key in ctrl_default:

@@ -255,17 +255,29 @@ def _accuracy_finding(setup: Setup) -> Finding:
     tolerance when the scenario's do not (the simulation, not the controller, is off)."""
     from rledctl.sim.integrator import I_TOLERANCE, Q_TOLERANCE
     from rledctl.studies.accuracy import accuracy_probe
+    from rledctl.studies.stability import without_coulomb
 
+    # Coulomb friction switches within a step where q̇ crosses zero (its tanh spans 2ε_f):
+    # any fixed step resolves such a crossing only to ~c·h²/M, whatever the substeps, so the
+    # integrator is judged on the plant without it and the switching's error is reported
+    smooth = without_coulomb(setup)
     try:
-        probe = accuracy_probe(setup)
+        probe = accuracy_probe(smooth)
+        switching = accuracy_probe(setup)["error"] if smooth is not setup else None
     except RuntimeError as exc:  # the start-up itself diverged: the stability findings say why
         return Finding("integration_accuracy", "warn", None, None, f"not measured: {exc}")
     e, m = probe["error"], probe["error"]["substeps"]
+    without = " (the plant without its Coulomb friction)" if switching is not None else ""
     msg = (
-        f"plant integration over the first {1e3 * probe['duration']:.3g} ms at Ts/{m}: "
+        f"plant integration over the first {1e3 * probe['duration']:.3g} ms at Ts/{m}{without}: "
         f"max|Δq| = {e['q']:.2g} rad, max|ΔI| = {e['I']:.2g} A against RK4 at "
         f"Ts/{e['reference_substeps']} (tolerance {Q_TOLERANCE:g} rad, {I_TOLERANCE:g} A)"
     )
+    if switching is not None:
+        msg += (
+            f"; with it max|Δq| = {switching['q']:.2g} rad, max|ΔI| = {switching['I']:.2g} A "
+            "(its switching where q̇ crosses 0, resolved by no fixed step: docs/friction.md)"
+        )
     if probe["within"]:
         level = "pass"
     elif probe["suggested_substeps"] is not None:
@@ -280,6 +292,7 @@ def _accuracy_finding(setup: Setup) -> Finding:
         msg += ": not met with up to 8 substeps; lower Ts"
     details = {
         "error": e,
+        "coulomb_switching_error": switching,
         "within": probe["within"],
         "suggested_substeps": probe["suggested_substeps"],
         "suggested_error": probe["suggested_error"],

@@ -335,7 +335,7 @@ def identify(
         actuators_nominal: the :class:`~rledctl.model.actuators.ActuatorSet` of the nominal
             motors: R0/L0 set the electrical filter, K_N0 scales the reported friction.
         regressor: the robot's :class:`~rledctl.symbolic.regressor.AugmentedRegressor`
-            (derived if None).
+            (derived if None; a law's friction regressor stands for its rigid-body base).
         settings: :class:`IdentifySettings` (defaults if None).
         consistent: also compute the physically consistent estimate (per-link
             pseudo-inertia ⪰ 0, regularised toward ``prior_robot``'s CAD values; needs cvxpy):
@@ -376,6 +376,7 @@ def _identify(logs, robot, actuators_nominal, regressor, settings, consistent, p
             raise ConfigError(f"{log.source}: irregular stamps: resample it first")
     if regressor is None:
         regressor = derive_regressor(robot)
+    regressor = regressor.base or regressor  # the rigid body: friction has its own columns here
     n = robot.n
     fs = min(1.0 / log.Ts for log in logs)
     f_e = settings.electrical_cutoff
@@ -532,6 +533,7 @@ def validate_identification(ident: Identification, log, regressor, actuators_nom
     """Predict ``log``'s current (eq. (1) in the current domain with α̂_ak and the friction)
     and voltage (eq. (2) with L̂, R̂, K̂_e), through the same filters as the fit; the RMS of
     the errors per joint against the identification's own residual σ."""
+    regressor = regressor.base or regressor  # the rigid body, as identify fitted it
     s = ident.settings
     f_q, f_e = ident.cutoffs["position"], ident.cutoffs["electrical"]
     cols, target, t = _mechanical_rows(log, regressor, f_q, s, keep_time=True)
