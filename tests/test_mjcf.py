@@ -96,7 +96,9 @@ def test_mjcf_limits_motors_gravity_and_home_are_the_files():
     assert not np.any(robot.model.armature) and not np.any(robot.model.damping)
     desc = read_mjcf(ARM)
     assert [j.armature for j in desc.joints.values()] == [0.18362] * 3 + [0.061206] * 3
-    assert desc.motors["wrist_3_joint"].kind == "general" and desc.motors["elbow_joint"].gear == 101
+    wrist_3, elbow = desc.motors["wrist_3_joint"], desc.motors["elbow_joint"]
+    assert (wrist_3.kind, wrist_3.gain, wrist_3.name) == ("torque", 1.0, "wrist_3")
+    assert elbow.gear == 101
 
 
 def test_the_mjcf_arm_is_the_urdf_ur5_without_its_tool(tmp_path):
@@ -182,7 +184,10 @@ _BODY = '<inertial pos="0 0 0.1" mass="1" diaginertia="0.01 0.01 0.002"/>'
 @pytest.mark.parametrize(
     ("world", "expected"),
     [
-        (f'<body name="b"><freejoint/>{_BODY}</body>', r"body 'b' has a <freejoint>: .*fixed-base"),
+        (
+            f'<body name="b"><freejoint/>{_BODY}</body>',
+            r"body 'b' has a free joint \(<freejoint>\): .*fixed-base",
+        ),
         (
             f'<body name="b"><joint name="j" type="ball"/>{_BODY}</body>',
             r"joint 'j' in body 'b' is a ball joint: rledctl supports hinge and slide joints",
@@ -192,44 +197,51 @@ _BODY = '<inertial pos="0 0 0.1" mass="1" diaginertia="0.01 0.01 0.002"/>'
             r"body 'b' has 2 joints \(j1, j2\): rledctl needs one joint per body",
         ),
         (
-            f'<frame pos="0 0 1"><body name="b"><joint name="j"/>{_BODY}</body></frame>',
-            r"<frame> elements are not supported by Pinocchio's MJCF parser \(fold",
-        ),
-        (
             f'<body name="b"><joint axis="0 0 1"/>{_BODY}</body>',
             r"body 'b' has a <joint> without a name \(name it",
         ),
-        (
+        (  # a mesh MuJoCo cannot read: MuJoCo's own message, on one line
             '<body name="b"><joint name="j"/><geom type="mesh" mesh="m"/></body>',
-            r"body 'b' has no <inertial> and a mesh geom: .*give the body an <inertial>",
-        ),
-        (
-            f'<body name="b"><joint name="j" range="1 -1"/>{_BODY}</body>',
-            r"joint 'j' range='1 -1': lower must be < upper",
+            r"MuJoCo cannot compile it: .*'m\.stl'",
         ),
         (f"<body name='b'>{_BODY}</body>", r"no hinge or slide joint in <worldbody>"),
         (
             f'<body name="b"><joint name="j" class="big"/>{_BODY}</body>',
-            r"<joint class='big'>: no <default class='big'>",
+            r"MuJoCo cannot compile it: .*unknown default class name 'big'",
         ),
     ],
 )
 def test_what_cannot_be_represented_is_one_line_naming_the_file(tmp_path, world, expected):
     path = tmp_path / "arm.xml"
-    path.write_text(
-        '<mujoco><asset><mesh name="m" file="m.stl"/></asset>'
-        f"<worldbody>{world}</worldbody></mujoco>"
-    )
+    asset = '<asset><mesh name="m" file="m.stl"/></asset>' if "mesh=" in world else ""
+    path.write_text(f"<mujoco>{asset}<worldbody>{world}</worldbody></mujoco>")
     with pytest.raises(ModelError, match=expected) as err:
         load_robot(path)
     assert "\n" not in str(err.value) and str(path) in str(err.value)
 
 
-def test_inertiafromgeom_true_and_malformed_files_are_one_line(tmp_path):
+def test_frames_and_inertiafromgeom_true_load_as_mujoco_compiles_them(tmp_path):
+    """What Pinocchio's MJCF parser could not read (a <frame>, inertias from geoms with
+    inertiafromgeom="true" over a given <inertial>) loads as MuJoCo compiles it."""
     path = tmp_path / "arm.xml"
-    path.write_text('<mujoco><compiler inertiafromgeom="true"/><worldbody/></mujoco>')
-    with pytest.raises(ModelError, match=r"inertiafromgeom='true'.*give bodies <inertial>"):
-        load_robot(path)
+    path.write_text(
+        '<mujoco><compiler inertiafromgeom="true"/><worldbody>'
+        '<frame pos="0 0 1" euler="0.3 0 0.2"><body name="b"><joint name="j" axis="0 1 0"/>'
+        f'{_BODY}<geom type="capsule" fromto="0 0 0 0.3 0 0" size="0.04"/>'
+        '<body name="c" pos="0.3 0 0"><joint name="k" axis="1 1 0"/>'
+        '<geom type="box" size="0.05 0.02 0.03" pos="0.05 0 0"/></body></body></frame>'
+        "</worldbody></mujoco>"
+    )
+    _mujoco_, m, _ = _mujoco(path)
+    assert m.body_mass[1] == pytest.approx(1000 * np.pi * 0.04**2 * (0.3 + 4 / 3 * 0.04))  # capsule
+    robot = load_robot(path)
+    assert sum(i.mass for i in robot.model.inertias) == pytest.approx(sum(m.body_mass), 1e-14)
+    worst = _agreement(path, samples=10)
+    assert max(worst.values()) < 1e-11, worst
+
+
+def test_malformed_files_are_one_line(tmp_path):
+    path = tmp_path / "arm.xml"
     path.write_text("<mujoco><worldbody></mujoco>")
     with pytest.raises(ModelError, match=r"arm\.xml: malformed XML"):
         load_robot(path)

@@ -1,45 +1,44 @@
-"""MJCF (MuJoCo's XML) arms: checks, what Pinocchio's parser leaves out, and the motors.
+"""MJCF (MuJoCo's XML) arms, compiled by MuJoCo itself.
 
-:func:`read_mjcf` reads an MJCF file into an :class:`MjcfDescription` — its joints with the
-attributes MuJoCo would give them (element, then its ``class`` or the enclosing bodies'
-``childclass``, then the ``main`` default), its torque motors, gravity and home posture —
-and refuses, one :class:`~rledctl.errors.ModelError` line each, what rledctl or Pinocchio's
-MJCF parser cannot represent faithfully. :func:`build_mjcf_model` builds the Pinocchio model
-with ``pin.buildModelFromMJCF`` (kinematics, ``<inertial>`` with ``diaginertia`` or
-``fullinertia``, and inertias of primitive geoms) and corrects what that parser gets wrong or
-ignores: joint limits (it converts a slide joint's range as if in degrees and shifts every
-range by the joint's ``ref``; MuJoCo's ``limited``/``autolimits`` are honoured here), gravity
-(``<option gravity>``) and the effort limits (from the motors). The rigid-body model keeps no
+:func:`read_mjcf` compiles an MJCF file with MuJoCo (``mujoco.MjModel.from_xml_path``: its
+``<include>``s, ``<default>`` classes, ``childclass``, ``<frame>``s, compiler options
+(``angle``, ``autolimits``, ``inertiafromgeom``, ``inertiagrouprange``, ``fusestatic``,
+``boundmass`` ...) and the inertias of mesh and primitive geoms all as MuJoCo computes them)
+into an :class:`MjcfDescription` — the compiled model, its joints, torque motors, gravity and
+home posture — and refuses, one :class:`~rledctl.errors.ModelError` line each, what rledctl
+cannot represent. :func:`build_mjcf_model` builds the Pinocchio model joint by joint from
+what MuJoCo compiled (``body_pos``/``body_quat``, ``jnt_pos``/``jnt_axis``, ``qpos0``,
+``body_mass``/``body_inertia`` in the body's inertial frame ``body_ipos``/``body_iquat``,
+``jnt_range``, the actuators' gear and ctrlrange), so M(q) and the RNEA are MuJoCo's to
+round-off: Pinocchio's configuration is MuJoCo's ``qpos``. The rigid-body model keeps no
 armature, damping or friction: rledctl's rotor inertia lives in the actuator file and
 friction in the scenario's plant (``rledctl init`` writes both from the MJCF).
 
-Supported: fixed-base trees of hinge and slide joints (one joint per body) in
-``<worldbody>``; ``<include>`` (inlined first); ``<default>`` classes; ``pos`` with
-``quat``, ``euler``, ``axisangle``, ``xyaxes`` or ``zaxis``; ``compiler angle``; joint
-``range``, ``limited``, ``ref``, ``armature``, ``damping``, ``frictionloss``; ``<motor>``
-and ``<general>`` actuators without bias on a joint (``gear``, ``ctrlrange``,
-``forcerange``) and the torque limit of any actuator's ``forcerange``; keyframe ``home``.
-Refused: free and ball joints, several joints in one body, ``<frame>``, ``<replicate>``,
-``<attach>``, composites and flexes, unnamed joints, ``inertiafromgeom="true"`` and bodies
-whose inertia would come from mesh geoms (Pinocchio's parser gives them 1 kg and a unit
-inertia). Joint stiffness (springs) and tendons are not modelled (one warning).
+Supported: fixed-base trees of hinge and slide joints (one joint per body); bodies without a
+joint are welded to their parent (their inertia joins it). Torque actuators (``<motor>``,
+``<general>`` without bias or dynamics) on a joint give the effort limit |gear|·ctrlrange
+(and ``forcerange``, joint ``actuatorfrcrange``); keyframe ``home`` the reference posture.
+Refused: free and ball joints, several joints in one body, unnamed joints, flexes and
+composites, files MuJoCo does not compile (a missing mesh, an unknown class: MuJoCo's message
+on one line). Noted as not modelled (one warning): joint stiffness (springs), tendons,
+gravcomp, equality constraints other than joint couplings (kept as mimic relations).
 """
 
 from __future__ import annotations
 
 import math
-import os
-import tempfile
 import warnings
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pinocchio as pin
 
 from rledctl.errors import ModelError
-from rledctl.model.urdf import read_xml_root
+from rledctl.formats import one_line
+from rledctl.model.urdf import links_moved_by, read_xml_root
 
 __all__ = [
     "MjcfDescription",
@@ -50,36 +49,6 @@ __all__ = [
     "is_mjcf",
     "read_mjcf",
 ]
-
-#: Elements of <worldbody> Pinocchio's parser does not read → what to do instead.
-_REFUSED_ELEMENTS = {
-    "frame": "fold the frame's pos and orientation into its bodies",
-    "replicate": "write the copies out",
-    "attach": "inline the attached model",
-    "composite": "rledctl supports rigid arms",
-    "flexcomp": "rledctl supports rigid arms",
-}
-_JOINT_DEFAULTS = {
-    "type": "hinge",
-    "limited": "auto",
-    "armature": "0",
-    "damping": "0",
-    "frictionloss": "0",
-    "stiffness": "0",
-    "ref": "0",
-    "actuatorfrclimited": "auto",
-}
-_ACTUATOR_TAGS = (
-    "general",
-    "motor",
-    "position",
-    "velocity",
-    "intvelocity",
-    "damper",
-    "cylinder",
-    "muscle",
-    "adhesion",
-)
 
 
 def is_mjcf(path: str | Path) -> bool:
@@ -106,6 +75,10 @@ class MjcfJoint:
         frictionloss: dry friction [N·m or N].
         stiffness: spring stiffness [N·m/rad or N/m] (not modelled by rledctl).
         force_limit: the joint's ``actuatorfrcrange`` as max |·| [N·m or N], inf if none.
+        axis: the unit axis in the body's frame (``jnt_axis``).
+        anchor: a hinge's anchor in the body's frame [m] (``jnt_pos``).
+        body_id: the body's index in the compiled model.
+        qpos_address: the joint's index in MuJoCo's ``qpos``.
     """
 
     name: str
@@ -119,6 +92,10 @@ class MjcfJoint:
     frictionloss: float
     stiffness: float
     force_limit: float
+    axis: tuple[float, float, float] = (0.0, 0.0, 1.0)
+    anchor: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    body_id: int = -1
+    qpos_address: int = -1
 
 
 @dataclass(frozen=True)
@@ -126,12 +103,12 @@ class MjcfMotor:
     """A torque actuator on one joint: torque = gain · gear · ctrl (clamped by forcerange).
 
     Attributes:
-        name: the actuator's name (or ``<tag>#k``).
+        name: the actuator's name (or ``actuator#k``).
         joint: the joint it drives.
-        kind: its element (``motor``, ``general``, or a servo's tag).
+        kind: ``"torque"`` (no dynamics, a fixed gain, no bias: ``<motor>``, such a
+            ``<general>``) or ``"servo"`` (position, velocity, ... : its control is no torque).
         gear: the transmission's first gear component (the reduction).
-        gain: the gain of a torque motor (``general``'s ``gainprm[0]``, 1 for ``motor``);
-            None for a servo (position, velocity, general with bias): its control is no torque.
+        gain: the gain of a torque motor (``gainprm[0]``, 1 for ``<motor>``); None for a servo.
         ctrl_limit: max |ctrlrange| when control-limited, else inf.
         force_limit: max |forcerange| when force-limited, else inf (actuator units).
     """
@@ -158,15 +135,15 @@ class MjcfDescription:
     Attributes:
         path: the file.
         name: ``<mujoco model=...>`` or the file's stem.
-        joints: name → :class:`MjcfJoint`, in document order (Pinocchio's order).
+        joints: name → :class:`MjcfJoint`, in MuJoCo's order (its ``qpos``, Pinocchio's q).
         motors: joint name → its :class:`MjcfMotor` (the first actuator on the joint).
         gravity: (3,) [m/s²] of ``<option gravity>``.
         home: name → value of keyframe ``home`` [rad or m], or of each joint's ``ref``.
-        mimic: joint1 of each ``<equality><joint joint1 joint2 polycoef>`` → (joint2, a1, a0):
-            q1 = a0 + a1·q2 (MuJoCo's polynomial to first order; higher terms noted).
+        mimic: joint1 of each ``<equality><joint joint1 joint2 polycoef>`` → (joint2, a, b):
+            q1 = a·q2 + b (MuJoCo's polynomial about ``qpos0`` to first order; higher terms
+            noted).
         notes: what was read but is not modelled, one line each.
-        xml: the model as Pinocchio reads it when it differs from the file: ``<include>``s
-            inlined, repeated sections merged, geoms prepared (``_geoms_for_pinocchio``).
+        compiled: MuJoCo's compiled model (``mujoco.MjModel``).
     """
 
     path: Path
@@ -177,7 +154,13 @@ class MjcfDescription:
     home: dict[str, float]
     mimic: dict[str, tuple[str, float, float]] = field(default_factory=dict)
     notes: tuple[str, ...] = ()
-    xml: str | None = field(default=None, repr=False)
+    compiled: Any = field(default=None, repr=False, compare=False)
+
+    @property
+    def body_names(self) -> list[str]:
+        """The compiled model's body names by index (``body#k`` for an unnamed one)."""
+        m = self.compiled
+        return [m.body(b).name or f"body#{b}" for b in range(m.nbody)]
 
     @property
     def urdf_joints(self) -> dict[str, dict]:
@@ -203,7 +186,7 @@ class MjcfModel:
     """Pinocchio's model of an MJCF arm (:func:`build_mjcf_model`) and what it was built from.
 
     Attributes:
-        model: the full ``pin.Model`` (every hinge and slide joint), corrected.
+        model: the full ``pin.Model`` (every hinge and slide joint).
         description: the :class:`MjcfDescription` it was built from.
         joints: ``description.urdf_joints``.
     """
@@ -211,8 +194,13 @@ class MjcfModel:
     model: pin.Model
     description: MjcfDescription
     joints: dict[str, dict]
-    violations: tuple = ()  # (the URDF checks' fields: MJCF inertias are checked by read_mjcf)
+    violations: tuple = ()  # (the URDF checks' fields: MuJoCo compiled the inertias)
     balanced: tuple = ()
+    defects: dict = field(default_factory=dict)
+
+    def moved_links(self, actuated) -> set[str]:
+        """The bodies that an ``actuated`` joint moves (its own and every one below it)."""
+        return links_moved_by(self.joints, actuated)
 
     def check_actuable(self, path: Path, joint: str) -> None:
         """ModelError (one line) when ``joint`` moves no mass (nothing to control)."""
@@ -233,177 +221,161 @@ class MjcfModel:
 
 
 def read_mjcf(path: str | Path) -> MjcfDescription:
-    """Read and check an MJCF arm (module docstring: what is supported and refused).
+    """Compile an MJCF arm with MuJoCo and check it (module docstring: what is supported).
 
     Raises:
-        ModelError: one line naming the file and the element.
+        ModelError: one line naming the file and the element (or MuJoCo's message).
     """
     path = Path(path)
     root = read_xml_root(path)
     if root.tag != "mujoco":
         raise ModelError(f"{path}: root element is <{root.tag}>, expected <mujoco>")
-    rewritten = _inline_includes(path, root, path.parent, depth=0)
-    rewritten |= _merge_sections(root)  # (before the bodies are read: one <worldbody>)
-    compiler = {}
-    for el in root.iter("compiler"):
-        compiler.update(el.attrib)
-    degrees = compiler.get("angle", "degree") == "degree"
-    autolimits = compiler.get("autolimits", "true") == "true"
-    if compiler.get("inertiafromgeom") == "true":
-        raise ModelError(
-            f"{path}: <compiler inertiafromgeom='true'>: Pinocchio's MJCF parser does not "
-            "compute inertias as MuJoCo does then (remove it and give bodies <inertial>)"
-        )
-    defaults = _Defaults(root)
-    worldbody = root.find("worldbody")
-    if worldbody is None:
-        raise ModelError(f"{path}: no <worldbody>")
-    for tag, fix in _REFUSED_ELEMENTS.items():
-        if worldbody.find(f".//{tag}") is not None:
-            raise ModelError(
-                f"{path}: <{tag}> elements are not supported by Pinocchio's MJCF parser ({fix})"
-            )
-
-    groups = _numbers(
-        path, "<compiler inertiagrouprange>", compiler.get("inertiagrouprange", "0 5"), 2
-    )
-    joints: dict[str, MjcfJoint] = {}
-    notes: list[str] = []
-    changed = [False]
-    springs: list[str] = []
-
-    def visit(body: ET.Element, parent: str, childclass: str) -> None:
-        bname = body.get("name") or f"body#{len(joints)}"
-        childclass = body.get("childclass", childclass)
-        if body.find("freejoint") is not None:
-            raise ModelError(
-                f"{path}: body '{bname}' has a <freejoint>: rledctl supports fixed-base arms "
-                "(remove it to weld the base to the world)"
-            )
-        elements = body.findall("joint")
-        if len(elements) > 1:
-            names = ", ".join(j.get("name", "?") for j in elements)
-            raise ModelError(
-                f"{path}: body '{bname}' has {len(elements)} joints ({names}): rledctl needs "
-                "one joint per body (split it into bodies with one joint each)"
-            )
-        for el in elements:
-            attr = defaults.resolve("joint", el, childclass)
-            jname = el.get("name")
-            jtype = attr.get("type", "hinge")
-            if jtype in ("free", "ball"):
-                raise ModelError(
-                    f"{path}: joint '{jname or '?'}' in body '{bname}' is a {jtype} joint: "
-                    "rledctl supports hinge and slide joints"
-                )
-            if jtype not in ("hinge", "slide"):
-                raise ModelError(f"{path}: joint '{jname}' has unknown type '{jtype}'")
-            if not jname:
-                raise ModelError(
-                    f"{path}: body '{bname}' has a <joint> without a name (name it: rledctl's "
-                    "files refer to joints by name)"
-                )
-            if jname in joints:
-                raise ModelError(f"{path}: two joints are named '{jname}'")
-            joints[jname] = _joint(path, jname, jtype, bname, parent, attr, degrees, autolimits)
-            if joints[jname].stiffness:
-                springs.append(jname)
-        changed[0] |= _geoms_for_pinocchio(path, body, bname, childclass, defaults, groups)
-        for child in body.findall("body"):
-            visit(child, bname, childclass)
+    import mujoco
 
     try:
-        for body in worldbody.findall("body"):
-            visit(body, "world", "main")
-        motors = _motors(path, root, defaults, joints, autolimits)
-    except _UnknownClass as exc:
-        raise ModelError(f"{path}: {exc}") from None
+        m = mujoco.MjModel.from_xml_path(str(path))
+    except Exception as exc:
+        raise ModelError(f"{path}: MuJoCo cannot compile it: {one_line(str(exc))}") from None
+    if m.nflex:
+        raise ModelError(f"{path}: {m.nflex} flex(es) or composites: rledctl supports rigid arms")
+    hinge, slide = int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE)
+    kinds = {hinge: "hinge", slide: "slide", int(mujoco.mjtJoint.mjJNT_BALL): "ball"}
+    bodies = [m.body(b).name or f"body#{b}" for b in range(m.nbody)]
+    joints: dict[str, MjcfJoint] = {}
+    for b in range(1, m.nbody):
+        count, first = int(m.body_jntnum[b]), int(m.body_jntadr[b])
+        ids = range(first, first + count)
+        if any(m.jnt_type[j] == mujoco.mjtJoint.mjJNT_FREE for j in ids):
+            raise ModelError(
+                f"{path}: body '{bodies[b]}' has a free joint (<freejoint>): rledctl supports "
+                "fixed-base arms (remove it to weld the base to the world)"
+            )
+        if count > 1:
+            names = ", ".join(m.joint(j).name or "?" for j in ids)
+            raise ModelError(
+                f"{path}: body '{bodies[b]}' has {count} joints ({names}): rledctl needs "
+                "one joint per body (split it into bodies with one joint each)"
+            )
+        for j in ids:
+            jname = m.joint(j).name
+            jtype = int(m.jnt_type[j])
+            if jtype not in (hinge, slide):
+                raise ModelError(
+                    f"{path}: joint '{jname or '?'}' in body '{bodies[b]}' is a "
+                    f"{kinds.get(jtype, str(jtype))} joint: rledctl supports hinge and slide joints"
+                )
+            if not jname:
+                raise ModelError(
+                    f"{path}: body '{bodies[b]}' has a <joint> without a name (name it: "
+                    "rledctl's files refer to joints by name)"
+                )
+            joints[jname] = _joint(m, j, kinds[jtype], bodies)
     if not joints:
         raise ModelError(f"{path}: no hinge or slide joint in <worldbody>")
+    names = list(joints)
+    notes: list[str] = []
+    springs = [j.name for j in joints.values() if j.stiffness]
     if springs:
         notes.append(
             f"joint stiffness (springs) of {', '.join(springs)} is not modelled by rledctl"
         )
-    if root.find("tendon") is not None:
+    if m.ntendon:
         notes.append("tendons are not modelled by rledctl")
-    compensated = [
-        b.get("name", "?") for b in worldbody.iter("body") if _nonzero(b.get("gravcomp"))
-    ]
+    compensated = [bodies[b] for b in range(1, m.nbody) if m.body_gravcomp[b]]
     if compensated:
         notes.append(f"gravcomp of {', '.join(compensated[:4])} is not modelled by rledctl")
+    mimic: dict[str, tuple[str, float, float]] = {}
+    others = 0
+    for e in range(m.neq):
+        if not m.eq_active0[e]:
+            continue
+        j1, j2 = int(m.eq_obj1id[e]), int(m.eq_obj2id[e])
+        if m.eq_type[e] != mujoco.mjtEq.mjEQ_JOINT or j2 < 0:
+            others += 1
+            continue
+        coef = np.asarray(m.eq_data[e, :5], float)
+        n1, n2 = m.joint(j1).name, m.joint(j2).name
+        if any(coef[2:]):
+            notes.append(f"the equality of {n1} and {n2} is kept to first order")
+        # MuJoCo: q1 − q1₀ = a0 + a1·(q2 − q2₀), the ₀ at qpos0
+        q10, q20 = joints[n1].ref, joints[n2].ref
+        mimic[n1] = (n2, float(coef[1]), float(q10 + coef[0] - coef[1] * q20))
+    if others:
+        notes.append(f"{others} equality constraint(s) other than joint couplings not modelled")
     if notes:
         warnings.warn(f"{path}: {'; '.join(notes)}", UserWarning, stacklevel=3)
-
-    mimic: dict[str, tuple[str, float, float]] = {}
-    for eq in root.iter("equality"):
-        for el in eq.findall("joint"):
-            j1, j2 = el.get("joint1"), el.get("joint2")
-            if j1 in joints and j2 in joints:
-                coef = [float(x) for x in (el.get("polycoef") or "0 1 0 0 0").split()]
-                coef += [0.0] * (5 - len(coef))
-                if any(coef[2:]):
-                    notes.append(f"the equality of {j1} and {j2} is kept to first order")
-                mimic[j1] = (j2, coef[1], coef[0])
-    option = root.find("option")
-    gravity = np.array([0.0, 0.0, -9.81])
-    if option is not None and option.get("gravity") is not None:
-        gravity = _numbers(path, "<option gravity>", option.get("gravity"), 3)
     home = {j.name: j.ref for j in joints.values()}
-    for key in root.iter("key"):
-        if key.get("name") == "home" and key.get("qpos"):
-            qpos = _numbers(path, "keyframe 'home' qpos", key.get("qpos"), len(joints))
-            home = dict(zip(joints, map(float, qpos), strict=True))
+    for k in range(m.nkey):
+        if m.key(k).name == "home":
+            home = {jn: float(m.key_qpos[k][joints[jn].qpos_address]) for jn in names}
     return MjcfDescription(
         path=path,
-        name=root.get("model") or path.stem,
+        name=m.names[: m.names.index(b"\0")].decode() or path.stem,
         joints=joints,
-        motors=motors,
-        gravity=gravity,
+        motors=_motors(m, joints),
+        gravity=np.array(m.opt.gravity, dtype=float),
         home=home,
         mimic=mimic,
         notes=tuple(notes),
-        xml=ET.tostring(root, encoding="unicode") if rewritten or changed[0] else None,
+        compiled=m,
     )
 
 
 def build_mjcf_model(desc: MjcfDescription) -> MjcfModel:
-    """The Pinocchio model of ``desc``'s arm (``pin.buildModelFromMJCF``), corrected.
+    """The Pinocchio model of MuJoCo's compiled model ``desc.compiled``, joint by joint.
 
-    Joint limits are ``desc``'s (±inf where a joint is not limited), effort limits the
+    Each hinge (slide) joint is a Pinocchio revolute (prismatic) joint about (along)
+    ``jnt_axis``, its frame at the joint's anchor ``jnt_pos`` with the body's orientation,
+    turned by −``qpos0`` about the axis so that Pinocchio's q is MuJoCo's ``qpos``; each
+    body's inertia (``body_mass``, principal ``body_inertia`` [kg·m²] in the inertial frame
+    ``body_ipos``/``body_iquat``) joins the joint that moves the body (bodies without a joint
+    join their parent's; those welded to the world, the universe). One BODY frame per
+    MuJoCo body. Joint limits ``jnt_range`` (±inf where not limited), effort limits the
     motors' torque limits (and joint ``actuatorfrcrange``; inf without either), gravity
-    ``<option gravity>``; armature, damping and friction are zero (module docstring).
-    Velocity limits are inf (MJCF has none).
-
-    Raises:
-        ModelError: what Pinocchio's parser refused, on one line.
+    ``opt.gravity``; armature, damping and friction zero (module docstring); velocity
+    limits inf (MJCF has none).
     """
-    if desc.xml is None:
-        source, tmp = desc.path, None
-    else:  # the prepared model (no asset is read, so it can live anywhere)
-        fd, tmp = tempfile.mkstemp(suffix=".xml", prefix="rledctl-mjcf-")
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            fh.write(desc.xml)
-        source = Path(tmp)
-    try:
-        model = pin.buildModelFromMJCF(str(source))
-    except Exception as exc:
-        said = " ".join(str(exc).split())[:300]
-        raise ModelError(f"{desc.path}: Pinocchio could not build the model: {said}") from None
-    finally:
-        if tmp is not None:
-            os.unlink(tmp)
+    m = desc.compiled
+    model = pin.Model()
+    model.name = desc.name
+    by_body = {j.body_id: j for j in desc.joints.values()}
+    carrier: dict[int, tuple[int, pin.SE3]] = {0: (0, pin.SE3.Identity())}
+    frame_of = {0: 0}
+    for b in range(1, m.nbody):
+        parent = int(m.body_parentid[b])
+        pj, X_parent = carrier[parent]
+        X = X_parent * _se3(m.body_quat[b], m.body_pos[b])  # the body in pj's frame, at qpos0
+        joint = by_body.get(b)
+        previous = frame_of[parent]
+        if joint is None:
+            carrier[b] = (pj, X)
+        else:
+            axis = np.asarray(joint.axis, float)
+            if joint.type == "hinge":
+                anchor = np.asarray(joint.anchor, float)
+                turn = pin.SE3(pin.AngleAxis(-joint.ref, axis).matrix(), np.zeros(3))
+                placement = X * pin.SE3(np.eye(3), anchor) * turn
+                jmodel = _revolute(axis)
+                offset = pin.SE3(np.eye(3), -anchor)  # the body frame in the joint's frame
+            else:
+                placement = X * pin.SE3(np.eye(3), -joint.ref * axis)
+                jmodel = _prismatic(axis)
+                offset = pin.SE3.Identity()
+            jid = model.addJoint(pj, jmodel, placement, joint.name)
+            previous = model.addJointFrame(jid, previous)
+            carrier[b] = (jid, offset)
+        jid, X_body = carrier[b]
+        if m.body_mass[b] > 0 or np.any(m.body_inertia[b]):
+            inertial = X_body * _se3(m.body_iquat[b], m.body_ipos[b])
+            Y = pin.Inertia(float(m.body_mass[b]), np.zeros(3), np.diag(m.body_inertia[b]))
+            model.appendBodyToJoint(jid, Y, inertial)
+        frame_of[b] = model.addBodyFrame(desc.body_names[b], jid, X_body, previous)
     for jid in range(1, model.njoints):
-        jname = model.names[jid]
-        if jname not in desc.joints:
-            raise ModelError(
-                f"{desc.path}: Pinocchio built joint '{jname}' that is not a named hinge or "
-                "slide joint of the file"
-            )
-        joint = desc.joints[jname]
+        joint = desc.joints[model.names[jid]]
         iq, iv = model.joints[jid].idx_q, model.joints[jid].idx_v
         lo, hi = joint.range if joint.range is not None else (-np.inf, np.inf)
         model.lowerPositionLimit[iq], model.upperPositionLimit[iq] = lo, hi
-        motor = desc.motors.get(jname)
+        motor = desc.motors.get(joint.name)
         model.effortLimit[iv] = min(joint.force_limit, motor.torque_limit if motor else np.inf)
         model.velocityLimit[iv] = np.inf
     model.armature = np.zeros(model.nv)
@@ -416,220 +388,80 @@ def build_mjcf_model(desc: MjcfDescription) -> MjcfModel:
 # --------------------------------------------------------------------------- reading
 
 
-class _Defaults:
-    """MuJoCo's ``<default>`` classes: class → element kind → attributes (inherited)."""
-
-    def __init__(self, root: ET.Element):
-        self.classes: dict[str, dict[str, dict[str, str]]] = {}
-        for top in root.findall("default"):
-            self._read(top, "main", {})
-
-    def _read(self, el: ET.Element, name: str, inherited: dict[str, dict[str, str]]) -> None:
-        own = {kind: dict(attrs) for kind, attrs in inherited.items()}
-        for child in el:
-            if child.tag == "default":
-                continue
-            kind = "actuator" if child.tag in _ACTUATOR_TAGS else child.tag
-            own.setdefault(kind, {}).update(child.attrib)
-        existing = self.classes.setdefault(name, {})
-        for kind, attrs in own.items():
-            existing.setdefault(kind, {}).update(attrs)
-        for child in el.findall("default"):
-            self._read(child, child.get("class", name), self.classes[name])
-
-    def resolve(self, kind: str, el: ET.Element, childclass: str = "main") -> dict[str, str]:
-        """The element's attributes over its class's (``class``, else ``childclass``).
-
-        Raises:
-            ModelError: a ``class`` that no ``<default>`` defines (the message's file is
-                filled in by :func:`read_mjcf`).
-        """
-        cls = el.get("class", childclass)
-        if cls not in self.classes and cls != "main":
-            raise _UnknownClass(f"<{el.tag} class='{cls}'>: no <default class='{cls}'>")
-        return {**self.classes.get(cls, {}).get(kind, {}), **el.attrib}
+def _se3(quat, pos) -> pin.SE3:
+    """MuJoCo's (w, x, y, z) quaternion and position → a ``pin.SE3``."""
+    w, x, y, z = (float(v) for v in quat)
+    return pin.SE3(pin.Quaternion(w, x, y, z).normalized().matrix(), np.asarray(pos, float))
 
 
-class _UnknownClass(Exception):
-    pass
+def _revolute(axis: np.ndarray):
+    for k, jm in enumerate((pin.JointModelRX, pin.JointModelRY, pin.JointModelRZ)):
+        if np.array_equal(axis, np.eye(3)[k]):
+            return jm()
+    return pin.JointModelRevoluteUnaligned(axis)
 
 
-def _inline_includes(path: Path, el: ET.Element, base: Path, depth: int) -> bool:
-    """Replace every ``<include file=...>`` under ``el`` by the included file's children."""
-    if depth > 8:
-        raise ModelError(f"{path}: <include> nested more than 8 deep (a cycle?)")
-    found = False
-    for i, child in list(enumerate(el)):
-        if child.tag != "include":
-            found |= _inline_includes(path, child, base, depth)
-            continue
-        name = child.get("file")
-        target = base / name if name else None
-        if target is None or not target.is_file():
-            raise ModelError(f"{path}: <include file='{name}'>: file not found")
-        try:
-            included = ET.parse(target).getroot()
-        except ET.ParseError as exc:
-            raise ModelError(f"{target}: malformed XML: {exc}") from None
-        _inline_includes(target, included, base, depth + 1)
-        el.remove(child)
-        for k, grandchild in enumerate(list(included)):
-            el.insert(i + k, grandchild)
-        found = True
-    return found
+def _prismatic(axis: np.ndarray):
+    for k, jm in enumerate((pin.JointModelPX, pin.JointModelPY, pin.JointModelPZ)):
+        if np.array_equal(axis, np.eye(3)[k]):
+            return jm()
+    return pin.JointModelPrismaticUnaligned(axis)
 
 
-def _merge_sections(root: ET.Element) -> bool:
-    """Merge repeated top-level sections (``<worldbody>``, ``<default>``, ...) into the
-    first of each tag, as MuJoCo reads them (Pinocchio's parser reads the first one twice)."""
-    first: dict[str, ET.Element] = {}
-    merged = False
-    for el in list(root):
-        if el.tag not in first:
-            first[el.tag] = el
-            continue
-        keep = first[el.tag]
-        for key, value in el.attrib.items():
-            keep.set(key, value)
-        keep.extend(list(el))
-        root.remove(el)
-        merged = True
-    return merged
-
-
-def _joint(path, jname, jtype, bname, parent, attr, degrees, autolimits) -> MjcfJoint:
-    where = f"{path}: joint '{jname}'"
-    scale = math.pi / 180 if (degrees and jtype == "hinge") else 1.0
-    limited = attr.get("limited", "auto")
-    has_range = attr.get("range") is not None
-    if limited == "auto":
-        limited = "true" if (autolimits and has_range) else "false"
-    range_ = None
-    if limited == "true":
-        if not has_range:
-            raise ModelError(f"{where}: limited='true' but no range")
-        lo, hi = _numbers(path, f"joint '{jname}' range", attr["range"], 2) * scale
-        if not lo < hi:
-            raise ModelError(f"{where} range='{attr['range']}': lower must be < upper")
-        range_ = (float(lo), float(hi))
-    values = {}
-    for key in ("ref", "armature", "damping", "frictionloss", "stiffness"):
-        values[key] = float(_numbers(path, f"joint '{jname}' {key}", attr.get(key, "0"), 1)[0])
-        if key != "ref" and values[key] < 0:
-            raise ModelError(f"{where} {key}='{attr[key]}': must be >= 0")
-    force_limit = math.inf
-    frc_limited = attr.get("actuatorfrclimited", "auto")
-    if frc_limited == "auto":
-        frc_limited = "true" if (autolimits and "actuatorfrcrange" in attr) else "false"
-    if frc_limited == "true" and "actuatorfrcrange" in attr:
-        lo, hi = _numbers(path, f"joint '{jname}' actuatorfrcrange", attr["actuatorfrcrange"], 2)
-        force_limit = float(max(abs(lo), abs(hi)))
+def _joint(m, j: int, jtype: str, bodies: list[str]) -> MjcfJoint:
+    """Joint ``j`` of the compiled model ``m``."""
+    b = int(m.jnt_bodyid[j])
+    qadr, vadr = int(m.jnt_qposadr[j]), int(m.jnt_dofadr[j])
+    range_ = tuple(float(x) for x in m.jnt_range[j]) if m.jnt_limited[j] else None
+    force_limit = (
+        float(np.max(np.abs(m.jnt_actfrcrange[j]))) if m.jnt_actfrclimited[j] else math.inf
+    )
     return MjcfJoint(
-        name=jname,
+        name=m.joint(j).name,
         type=jtype,
-        body=bname,
-        parent=parent,
+        body=bodies[b],
+        parent=bodies[int(m.body_parentid[b])] if m.body_parentid[b] else "world",
         range=range_,
-        ref=values["ref"] * scale,
-        armature=values["armature"],
-        damping=values["damping"],
-        frictionloss=values["frictionloss"],
-        stiffness=values["stiffness"],
+        ref=float(m.qpos0[qadr]),
+        armature=float(m.dof_armature[vadr]),
+        damping=float(m.dof_damping[vadr]),
+        frictionloss=float(m.dof_frictionloss[vadr]),
+        stiffness=float(m.jnt_stiffness[j]),
         force_limit=force_limit,
+        axis=tuple(float(x) for x in m.jnt_axis[j]),
+        anchor=tuple(float(x) for x in m.jnt_pos[j]),
+        body_id=b,
+        qpos_address=qadr,
     )
 
 
-def _geoms_for_pinocchio(path, body, bname, childclass, defaults, groups) -> bool:
-    """Make the geoms of a body without <inertial> weigh in Pinocchio as in MuJoCo.
+def _motors(m, joints: dict[str, MjcfJoint]) -> dict[str, MjcfMotor]:
+    """The first actuator on each joint of the compiled model ``m``."""
+    import mujoco
 
-    MuJoCo infers such a body's inertia from all its geoms whose ``group`` is within
-    ``<compiler inertiagrouprange>``; Pinocchio's parser skips geoms with ``contype`` and
-    ``conaffinity`` both 0 (as visual) and ignores the group range. So geoms outside the
-    range are removed, and visual ones marked ``contype="1"`` (rledctl has no contacts).
-    A mesh geom that would weigh is refused (Pinocchio gives it 1 kg and a unit inertia).
-    Returns True when the body was changed.
-    """
-    if body.find("inertial") is not None:
-        return False
-    changed = False
-    for geom in body.findall("geom"):
-        attr = defaults.resolve("geom", geom, childclass)
-        weight = attr.get("mass", attr.get("density", "1000"))
-        group = int(float(attr.get("group", "0")))
-        try:
-            heavy = float(weight) > 0.0
-        except ValueError:
-            heavy = True
-        if not groups[0] <= group <= groups[1]:
-            body.remove(geom)
-            changed = True
-            continue
-        if heavy and (attr.get("type") == "mesh" or "mesh" in attr):
-            raise ModelError(
-                f"{path}: body '{bname}' has no <inertial> and a mesh geom: Pinocchio's MJCF "
-                "parser does not compute mesh inertias (it gives 1 kg and a unit inertia); "
-                "give the body an <inertial>"
-            )
-        if heavy and attr.get("contype", "1") == "0" and attr.get("conaffinity", "1") == "0":
-            geom.set("contype", "1")
-            changed = True
-    return changed
-
-
-def _motors(path, root, defaults, joints, autolimits) -> dict[str, MjcfMotor]:
     motors: dict[str, MjcfMotor] = {}
-    for section in root.findall("actuator"):
-        for k, el in enumerate(section):
-            if el.tag not in _ACTUATOR_TAGS:
-                continue
-            attr = defaults.resolve("actuator", el)
-            joint = attr.get("joint")
-            name = el.get("name") or f"{el.tag}#{k}"
-            if joint is None or joint not in joints or joint in motors:
-                continue
-            where = f"actuator '{name}'"
-            gear = float(_numbers(path, f"{where} gear", attr.get("gear", "1"), None)[0])
-            gain: float | None = None  # a servo: its control is no torque
-            if el.tag == "motor":
-                gain = 1.0
-            elif el.tag == "general" and all(
-                attr.get(key, "none" if key != "gaintype" else "fixed") == value
-                for key, value in (("biastype", "none"), ("gaintype", "fixed"), ("dyntype", "none"))
-            ):
-                gainprm = attr.get("gainprm", "1")
-                gain = float(_numbers(path, f"{where} gainprm", gainprm, None)[0])
-            ctrl = _limit(path, where, attr, "ctrl", autolimits)
-            force = _limit(path, where, attr, "force", autolimits)
-            motors[joint] = MjcfMotor(name, joint, el.tag, gear, gain, ctrl, force)
+    for a in range(m.nu):
+        if m.actuator_trntype[a] != mujoco.mjtTrn.mjTRN_JOINT:
+            continue
+        joint = m.joint(int(m.actuator_trnid[a, 0])).name
+        if joint not in joints or joint in motors:
+            continue
+        torque = (
+            m.actuator_dyntype[a] == mujoco.mjtDyn.mjDYN_NONE
+            and m.actuator_gaintype[a] == mujoco.mjtGain.mjGAIN_FIXED
+            and m.actuator_biastype[a] == mujoco.mjtBias.mjBIAS_NONE
+        )
+        motors[joint] = MjcfMotor(
+            name=m.actuator(a).name or f"actuator#{a}",
+            joint=joint,
+            kind="torque" if torque else "servo",
+            gear=float(m.actuator_gear[a, 0]),
+            gain=float(m.actuator_gainprm[a, 0]) if torque else None,
+            ctrl_limit=_limit(m.actuator_ctrllimited[a], m.actuator_ctrlrange[a]),
+            force_limit=_limit(m.actuator_forcelimited[a], m.actuator_forcerange[a]),
+        )
     return motors
 
 
-def _limit(path, where, attr, prefix, autolimits) -> float:
-    limited = attr.get(f"{prefix}limited", "auto")
-    given = f"{prefix}range" in attr
-    if limited == "auto":
-        limited = "true" if (autolimits and given) else "false"
-    if limited != "true" or not given:
-        return math.inf
-    lo, hi = _numbers(path, f"{where} {prefix}range", attr[f"{prefix}range"], 2)
-    return float(max(abs(lo), abs(hi)))
-
-
-def _nonzero(text: str | None) -> bool:
-    try:
-        return text is not None and float(text) != 0.0
-    except ValueError:
-        return True
-
-
-def _numbers(path, where: str, text: str, count: int | None) -> np.ndarray:
-    try:
-        values = np.array([float(x) for x in text.split()], dtype=float)
-    except ValueError:
-        values = np.array([])
-    if (count is not None and values.size != count) or values.size == 0:
-        want = f"{count} numbers" if count else "numbers"
-        raise ModelError(f"{path}: {where}='{text}': expected {want}")
-    if not np.all(np.isfinite(values)):
-        raise ModelError(f"{path}: {where}='{text}': must be finite")
-    return values
+def _limit(limited, bounds) -> float:
+    return float(np.max(np.abs(bounds))) if limited else math.inf

@@ -225,7 +225,6 @@ def _load_resolved(src, actuated_joints, locked, balance_inertia: bool = False) 
         full, q_start = info.model, description.home
     else:
         info = check_urdf(path, balance_inertia=balance_inertia)
-        _report_inertias(path, info)
         with _captured_stderr() as parser_output:  # urdfdom prints its errors on fd 2
             try:
                 full = (
@@ -280,6 +279,8 @@ def _load_resolved(src, actuated_joints, locked, balance_inertia: bool = False) 
         if kind in URDF_UNSUPPORTED:
             raise ModelError(f"{path}: joint '{j}' is {URDF_UNSUPPORTED[kind]}: not supported")
         info.check_actuable(path, j)
+    moved = info.moved_links(actuated)
+    _report_inertias(path, info, moved)
 
     q_full = _reference_configuration(full, srdf, posture, q_start)
     for j, val in _mimic_consistent_values(path, full, q_full, chains, locked_values).items():
@@ -347,7 +348,7 @@ def _load_resolved(src, actuated_joints, locked, balance_inertia: bool = False) 
         file_format=src.format,
         gripper_joints=grippers,
         mimic_relations={f: (r, a, b) for f, (r, a, b) in chains.items()},
-        inertia_violations=info.violations,
+        inertia_violations=tuple(v for v in info.violations if v.link in moved),
         inertia_balance=info.balanced,
     )
 
@@ -371,12 +372,28 @@ def _unambiguous_joint_frames(full: pin.Model, lock_ids: list[int]) -> pin.Model
     return model
 
 
-def _report_inertias(path: Path, info) -> None:
-    """One warning line for the links whose inertia breaks the triangle inequality (loaded
-    as given), or one note for those balanced."""
+def _report_inertias(path: Path, info, moved: set[str]) -> None:
+    """What the file's inertias need said, given the links an actuated joint ``moves``:
+    a ModelError for an inertia defect (not positive semidefinite, a mass without inertia) on
+    a moved link; one Notice for the defects on links welded to the base (their inertia
+    ignored: no actuated joint moves them); one warning line for the moved links whose
+    inertia breaks the triangle inequality (loaded as given), or one note for those balanced."""
     shown = 4
-    if info.violations:
-        v = info.violations
+    refused = [message for link, message in info.defects.items() if link in moved]
+    if refused:
+        raise ModelError(refused[0])
+    if info.defects:
+        d = list(info.defects)
+        more = f" and {len(d) - shown} more" if len(d) > shown else ""
+        warnings.warn(
+            f"{path}: ignored the inertia defects of {', '.join(d[:shown])}{more} (e.g. "
+            f"{info.defects[d[0]].removeprefix(f'{path}: ')}): no actuated joint moves "
+            f"{'it' if len(d) == 1 else 'them'}",
+            Notice,
+            stacklevel=3,
+        )
+    v = [x for x in info.violations if x.link in moved]
+    if v:
         listed = ", ".join(x.describe() for x in v[:shown])
         more = f" and {len(v) - shown} more" if len(v) > shown else ""
         which = "1 link" if len(v) == 1 else f"{len(v)} links"

@@ -11,7 +11,7 @@ from __future__ import annotations
 import hashlib
 import math
 import xml.etree.ElementTree as ET
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -31,6 +31,7 @@ __all__ = [
     "MAX_INERTIA",
     "URDF_UNSUPPORTED",
     "check_urdf",
+    "links_moved_by",
     "read_xml_root",
     "clear_check_markers",
 ]
@@ -67,6 +68,12 @@ def check_urdf(path: Path, balance_inertia: bool = False) -> _UrdfInfo:
     runs on a positive-definite one): it is listed in ``violations``, or with
     ``balance_inertia`` replaced in the XML by its nearest consistent inertia
     (:func:`~rledctl.model.inertia.nearest_consistent_inertia`) and listed in ``balanced``.
+
+    An inertia that is not positive semidefinite, or a mass without an ``<inertia>``, is a
+    *defect*: whether it is refused depends on which joints are actuated, so it is not
+    refused here but listed in ``defects`` (link → the one-line message) and the link's
+    inertia written as zero in the XML Pinocchio reads; :func:`~rledctl.model.robot.load_robot`
+    refuses it when an actuated joint moves the link and ignores it (one Notice) otherwise.
     """
     root = read_xml_root(path)
     if root.tag != "robot":
@@ -122,11 +129,21 @@ def check_urdf(path: Path, balance_inertia: bool = False) -> _UrdfInfo:
     inertia: dict[str, tuple[float, float]] = {}  # link → (mass, trace of the inertia)
     violations: list[TriangleViolation] = []
     balanced: list[InertiaBalance] = []
+    defects: dict[str, str] = {}
     for lname, link in links.items():
         inertial = link.find("inertial")
         if inertial is not None:
             _check_origin(path, f"link '{lname}' <inertial>", inertial)
-            mass, trace, matrix = _check_inertial(path, lname, inertial)
+            try:
+                mass, trace, matrix = _check_inertial(path, lname, inertial)
+            except _InertiaDefect as defect:
+                defects[lname] = str(defect)
+                element = inertial.find("inertia")
+                if element is None:
+                    element = ET.SubElement(inertial, "inertia")
+                _write_inertia(element, np.zeros((3, 3)))
+                inertia[lname] = (defect.mass, 0.0)
+                continue
             inertia[lname] = (mass, trace)
             violation = triangle_violation(lname, matrix) if matrix is not None else None
             if violation is not None and balance_inertia:
@@ -137,22 +154,28 @@ def check_urdf(path: Path, balance_inertia: bool = False) -> _UrdfInfo:
                 violations.append(violation)
     _check_with_yourdfpy(path)  # what our element checks do not cover
     _warn_unresolved_meshes(path, root)
-    xml = ET.tostring(root, encoding="unicode") if normalised or balanced else None
-    return _UrdfInfo(joints, inertia, xml, tuple(violations), tuple(balanced))
+    xml = ET.tostring(root, encoding="unicode") if normalised or balanced or defects else None
+    return _UrdfInfo(joints, inertia, xml, tuple(violations), tuple(balanced), defects)
 
 
 @dataclass(frozen=True)
 class _UrdfInfo:
     """What :func:`check_urdf` found: joints (name → type, mimic (None or {joint,
     multiplier, offset}), child, parent), each link's (mass, inertia trace), the XML to build
-    from when an axis was normalised or an inertia balanced, the links whose inertia breaks
-    the triangle inequality (as given) and those balanced."""
+    from when an axis was normalised, an inertia balanced or a defect zeroed, the links whose
+    inertia breaks the triangle inequality (as given) and those balanced, and the inertia
+    defects (link → the one-line message; the link's inertia zeroed in ``xml``)."""
 
     joints: dict[str, dict]
     inertia: dict[str, tuple[float, float]]
     xml: str | None
     violations: tuple[TriangleViolation, ...] = ()
     balanced: tuple[InertiaBalance, ...] = ()
+    defects: dict[str, str] = field(default_factory=dict)
+
+    def moved_links(self, actuated: list[str] | tuple[str, ...]) -> set[str]:
+        """The links that an ``actuated`` joint moves (:func:`links_moved_by`)."""
+        return links_moved_by(self.joints, actuated)
 
     def check_actuable(self, path: Path, joint: str) -> None:
         """Raise :class:`ModelError` (one line) when ``joint`` cannot be actuated: its child
@@ -179,6 +202,19 @@ class _UrdfInfo:
             grew = not below <= carried
             carried |= below
         return all(self.inertia.get(link, (0.0, 0.0)) == (0.0, 0.0) for link in carried)
+
+
+def links_moved_by(joints: dict[str, dict], actuated) -> set[str]:
+    """The links (bodies) that the ``actuated`` joints move: each one's child and every link
+    below it, through any joint (locked or fixed); the others are welded to the base.
+    ``joints``: name → {child, parent, ...} (every joint of the file, fixed ones too)."""
+    moved = {joints[j]["child"] for j in actuated}
+    grew = True
+    while grew:
+        below = {j["child"] for j in joints.values() if j["parent"] in moved}
+        grew = not below <= moved
+        moved |= below
+    return moved
 
 
 def _named(root: ET.Element, tag: str, path) -> dict[str, ET.Element]:
@@ -420,7 +456,7 @@ def _check_inertial(
     inertia = inertial.find("inertia")
     if inertia is None:
         if mass > 0:
-            raise ModelError(f"{where}: mass {mass} kg but no <inertia>")
+            raise _InertiaDefect(f"{where}: mass {mass} kg but no <inertia>", mass)
         return mass, 0.0, None
     keys = ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")
     try:
@@ -445,10 +481,19 @@ def _check_inertial(
     tol = _INERTIA_RTOL * max(float(np.max(np.abs(eig))), 0.0)
     shown = ", ".join(f"{e:.3g}" for e in eig)
     if eig.min() < -tol:
-        raise ModelError(
-            f"{where} <inertia>: not positive semidefinite (eigenvalues {shown} kg·m²)"
+        raise _InertiaDefect(
+            f"{where} <inertia>: not positive semidefinite (eigenvalues {shown} kg·m²)", mass
         )
     return mass, max(trace, 0.0), mat
+
+
+class _InertiaDefect(ModelError):
+    """An ``<inertial>`` no dynamics can use (not positive semidefinite, or a mass without an
+    ``<inertia>``): refused only where an actuated joint moves the link."""
+
+    def __init__(self, message: str, mass: float):
+        super().__init__(message)
+        self.mass = mass
 
 
 def _write_inertia(element: ET.Element, inertia: np.ndarray) -> None:
