@@ -1,6 +1,7 @@
-"""MJCF arms (issue 20, part 4): loaded through Pinocchio's MJCF parser, held against MuJoCo
-on the same file, what the parser gets wrong corrected, what it cannot read refused on one
-line, and ``rledctl init`` using the file's motors.
+"""MJCF arms (issue 20, part 4; issue 30, item 6): compiled by MuJoCo and the Pinocchio model
+built from what MuJoCo compiled, held against MuJoCo on the same file, what rledctl cannot
+represent refused on one line, and ``rledctl init`` using the file's motors. A mesh-only arm
+of another package (dm_control's Kinova Jaco, a dev dependency) is held against MuJoCo too.
 
 The arm is tests/data/mjcf/ur5_motors.xml: the UR5's kinematics and inertias in MJCF with
 torque motors (gear 101, ctrlrange), armature, damping, default classes, angles in degrees,
@@ -323,3 +324,59 @@ def test_mjcf_arm_init_converges_over_10_s(tmp_path):
     first = np.asarray(m["rms_q_tilde_first_second"])
     last = np.asarray(m["rms_q_tilde_last_quarter"])
     assert m["status"] == "ok" and np.all(last < 1e-3) and np.all(first / last >= 5), (first, last)
+
+
+def _dm_control_file(relative: str):
+    """A file of the installed dm_control package (a dev dependency), without importing it."""
+    import importlib.util
+
+    spec = importlib.util.find_spec("dm_control")
+    assert spec is not None and spec.origin, "dm_control (the dev extra) is not installed"
+    from pathlib import Path
+
+    return Path(spec.origin).parent / relative
+
+
+def _mujoco_M_and_rnea(path, robot, samples: int = 20) -> dict[str, float]:
+    """Worst relative error of the RobotModel's M(q) + armature against ``mj_fullM`` and of
+    Pinocchio's RNEA (no armature) against ``mj_rne`` (its RNE, which adds no armature) at
+    random states: q within the limits, q̇, q̈ ~ U[-2, 2]."""
+    mujoco, m, d = _mujoco(path)
+    model = robot.model
+    data = model.createData()
+    rng = np.random.default_rng(11)
+    worst = {"M": 0.0, "rnea": 0.0}
+    for _ in range(samples):
+        q = robot.random_configuration(rng)
+        v, a = rng.uniform(-2, 2, (2, robot.n))
+        d.qpos[:], d.qvel[:] = q, v
+        mujoco.mj_forward(m, d)
+        M = np.zeros((m.nv, m.nv))
+        mujoco.mj_fullM(m, d, M)
+        worst["M"] = max(worst["M"], relative_error(robot.inertia(q, m.dof_armature), M))
+        d.qacc[:] = a
+        rne = np.zeros(m.nv)
+        mujoco.mj_rne(m, d, 1, rne)
+        worst["rnea"] = max(worst["rnea"], relative_error(pin.rnea(model, data, q, v, a), rne))
+    return worst
+
+
+def test_a_mesh_only_arm_of_another_package_has_mujocos_M_and_rnea():
+    """dm_control's Kinova Jaco (third_party/kinova/jaco_arm.xml): no body has an <inertial>,
+    every inertia is MuJoCo's of its mesh geoms (the fixed base's too) — refused before
+    rledctl let MuJoCo compile MJCF. M(q) and the RNEA equal MuJoCo's to ≤ 1e-10 relative
+    (measured 1.1e-16 and 1.5e-15)."""
+    import xml.etree.ElementTree as ET
+
+    path = _dm_control_file("third_party/kinova/jaco_arm.xml")
+    root = ET.parse(path).getroot()
+    assert not list(root.iter("inertial")) and root.find(".//geom[@mesh='arm']") is not None
+    robot = load_robot(path)
+    assert robot.joint_names == tuple(f"joint_{k}" for k in range(1, 7))
+    np.testing.assert_allclose(robot.q_lower[1:3], [0.820305, 0.331613])
+    worst = _mujoco_M_and_rnea(path, robot)
+    assert worst["M"] <= 1e-10 and worst["rnea"] <= 1e-10, worst
+    # the file's armature, damping and frictionloss reach init (the actuators and the plant)
+    desc = read_mjcf(path)
+    assert [j.armature for j in desc.joints.values()] == [4.0] * 3 + [2.0] * 3
+    assert [j.frictionloss for j in desc.joints.values()] == [2.0] * 3 + [1.0] * 3

@@ -474,3 +474,110 @@ def test_corpus_files_are_the_packaged_ones_without_geometry():
         assert not list(root.iter("visual")) and not list(root.iter("collision")), path
         assert list(root.iter("inertial")), path
     assert (CORPUS / "README.md").is_file() and (CORPUS / "LICENSE.pybullet.txt").is_file()
+
+
+# ----------------------------------------------------------- issue 30, item 6: files real arms
+
+
+def _with_camera(path, joint_type: str = "fixed", parent: str = "base", inertia: str = ""):
+    """``path``'s arm with a 'camera' link on ``parent`` whose inertia is not positive
+    semidefinite (as tiago's antennas: −3.5e-8 kg·m²), through a joint of ``joint_type``."""
+    bad = inertia or 'ixx="1e-7" ixy="0" ixz="0" iyy="-4e-8" iyz="0" izz="1e-7"'
+    limit = '<limit lower="-1" upper="1" effort="5" velocity="1"/>' if joint_type != "fixed" else ""
+    text = path.read_text().replace(
+        "</robot>",
+        f'<joint name="camera_mount" type="{joint_type}"><parent link="{parent}"/>'
+        f'<child link="camera"/><origin xyz="0.1 0 0.05"/><axis xyz="0 0 1"/>{limit}</joint>'
+        f'<link name="camera"><inertial><mass value="0.01"/><inertia {bad}/></inertial>'
+        "</link></robot>",
+    )
+    path.write_text(text)
+    return path
+
+
+def test_an_inertia_defect_no_actuated_joint_moves_is_one_notice_and_ignored(tmp_path):
+    """A non-PSD inertia on a link welded to the base (a fixed joint, or a locked revolute
+    joint on the base) loads with one Notice naming it; the arm's dynamics are the file's
+    without that link (Pinocchio on the file with the camera removed)."""
+    clean = _arm_urdf(tmp_path / "clean.urdf", np.diag([0.004, 0.005, 0.006]))
+    oracle = load_robot(clean)
+    for joint_type, locked in (("fixed", None), ("revolute", ["camera_mount"])):
+        path = _with_camera(
+            _arm_urdf(tmp_path / "arm.urdf", np.diag([0.004, 0.005, 0.006])), joint_type
+        )
+        robot, warns, notes = _caught(lambda p=path, lk=locked: load_robot(p, locked=lk))
+        assert robot.joint_names == ("shoulder", "elbow", "wrist") and not warns
+        assert len(notes) == 1 and "\n" not in notes[0], notes
+        assert "ignored the inertia defects of camera" in notes[0]
+        assert "not positive semidefinite" in notes[0] and "no actuated joint moves it" in notes[0]
+        q = np.array([0.3, -0.7, 1.1])
+        np.testing.assert_allclose(robot.inertia(q, 0), oracle.inertia(q, 0), rtol=1e-14)
+        for r in (robot, oracle):
+            r.model.gravity.linear = np.array([0.0, 0.0, -9.81])
+        g = [
+            pin.computeGeneralizedGravity(r.model, r.model.createData(), q) for r in (robot, oracle)
+        ]
+        np.testing.assert_allclose(g[0], g[1], rtol=1e-14)
+
+
+def test_an_inertia_defect_an_actuated_joint_moves_is_still_refused(tmp_path):
+    """The same defect on a link an actuated joint moves — actuated itself, fixed to a moving
+    link, or below a locked joint that an actuated one carries — is refused in one line."""
+    diag = np.diag([0.004, 0.005, 0.006])
+    cases = [
+        (_with_camera(_arm_urdf(tmp_path / "a.urdf", diag), "revolute"), None),
+        (_with_camera(_arm_urdf(tmp_path / "b.urdf", diag), "fixed", "forearm"), None),
+        (_with_camera(_arm_urdf(tmp_path / "c.urdf", diag), "revolute", "upper"), ["camera_mount"]),
+    ]
+    for path, locked in cases:
+        with pytest.raises(ModelError, match=r"link 'camera' <inertial> <inertia>: not positive"):
+            load_robot(path, locked=locked)
+    # a mass without an <inertia> is a defect of the same kind
+    path = _arm_urdf(tmp_path / "d.urdf", diag)
+    path.write_text(
+        path.read_text().replace(
+            "</robot>",
+            '<joint name="m" type="fixed"><parent '
+            'link="base"/><child link="plate"/></joint><link name="plate"><inertial><mass '
+            'value="2"/></inertial></link></robot>',
+        )
+    )
+    robot, _, notes = _caught(lambda: load_robot(path))
+    assert robot.n == 3 and "mass 2.0 kg but no <inertia>" in notes[0]
+    path.write_text(
+        path.read_text().replace(
+            '<parent link="base"/><child link="plate"/>',
+            '<parent link="hand_link"/><child link="plate"/>',
+        )
+    )
+    with pytest.raises(ModelError, match=r"link 'plate' <inertial>: mass 2.0 kg but no <inertia>"):
+        load_robot(path)
+
+
+def test_zoo_tiago_loads_and_its_regressor_identities_hold(capsys):
+    """example-robot-data's tiago and tiago_no_hand (non-PSD antennas fixed to the base):
+    they load with a Notice, and `rledctl regressor tiago --check` passes."""
+    for name in ("tiago", "tiago_no_hand"):
+        robot, warns, notes = _caught(lambda n=name: load_robot(n))
+        assert "torso_lift_joint" in robot.joint_names and "arm_7_joint" in robot.joint_names
+        defect = [n for n in notes if "inertia defects" in n]
+        assert len(defect) == 1 and "base_antenna_left_link" in defect[0], notes
+    assert main(["regressor", "tiago", "--check", "--json"]) == 0
+    import json
+
+    out = json.loads(capsys.readouterr().out)
+    assert out["n"] == 12 and out["check"]["ok"] is True, out["check"]
+
+
+def test_a_zoo_arm_whose_loader_adds_a_free_flyer_loads_fixed_base():
+    """so101: example-robot-data's loader adds a free flyer to a fixed-base URDF; rledctl
+    loads that URDF fixed to the world, says so, and the model is Pinocchio's of the URDF."""
+    robot, _, notes = _caught(lambda: load_robot("so101"))
+    assert any("adds a free flyer to so101.urdf" in n and "base fixed" in n for n in notes)
+    assert robot.n == 5 and robot.model.nq == 5 and "gripper" in robot.locked_joints
+    full = pin.buildModelFromUrdf(str(urdf_path("so101")))
+    assert full.joints[1].shortname() != "JointModelFreeFlyer"
+    q = np.array([0.2, -0.4, 0.6, -0.3, 0.5])
+    reduced = pin.buildReducedModel(full, [full.getJointId("gripper")], pin.neutral(full))
+    M = pin.crba(reduced, reduced.createData(), q)
+    np.testing.assert_allclose(robot.inertia(q, 0), np.triu(M) + np.triu(M, 1).T, rtol=1e-13)

@@ -218,6 +218,13 @@ def _load_resolved(src, actuated_joints, locked, balance_inertia: bool = False) 
     """:func:`load_robot` of a resolved :class:`~rledctl.model.zoo.RobotSource`."""
     path, name, srdf, posture = src.path, src.name, src.srdf, src.posture
     q_start = None
+    if src.free_flyer:
+        warnings.warn(
+            f"robot '{name}': example-robot-data's loader adds a free flyer to {path.name}; "
+            "rledctl loads that URDF with its base fixed to the world (fixed-base arms only)",
+            Notice,
+            stacklevel=3,
+        )
     if src.format == "mjcf":
         description = read_mjcf(path)  # (its warnings reach the terminal)
         with _captured_stderr():  # Pinocchio's MJCF parser may print; its error is the line

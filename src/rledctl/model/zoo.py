@@ -65,6 +65,9 @@ class RobotSource:
         format: ``"urdf"`` or ``"mjcf"``.
         origin: the file the user named (the ``.xacro`` for an expansion), None for a name.
         srdf, posture: a zoo robot's SRDF and the reference posture in it.
+        free_flyer: True for a zoo robot whose example-robot-data loader adds a free flyer
+            to its (fixed-base) URDF: rledctl loads the URDF with its base fixed to the world
+            and says so (:func:`~rledctl.model.robot.load_robot`).
     """
 
     path: Path
@@ -73,6 +76,7 @@ class RobotSource:
     origin: Path | None = None
     srdf: Path | None = None
     posture: str | None = None
+    free_flyer: bool = False
 
 
 def is_file_source(source: str | Path) -> bool:
@@ -127,8 +131,6 @@ def resolve_source(
         cls = ROBOTS[text]
         if not cls.urdf_filename:
             raise ModelError(f"robot '{text}': example-robot-data ships it as SDF only")
-        if cls.free_flyer:
-            raise ModelError(f"robot '{text}': floating-base robots are not supported")
         rel = join(cls.path, cls.urdf_subpath, cls.urdf_filename)
         root = getModelPath(rel)
         urdf = Path(join(root, rel)).resolve()
@@ -142,6 +144,7 @@ def resolve_source(
             text,
             srdf=srdf,
             posture=cls.ref_posture,
+            free_flyer=bool(cls.free_flyer),
         )
     known = sorted(bundled) + list(zoo_robots())
     raise ModelError(
