@@ -581,3 +581,21 @@ def test_a_zoo_arm_whose_loader_adds_a_free_flyer_loads_fixed_base():
     reduced = pin.buildReducedModel(full, [full.getJointId("gripper")], pin.neutral(full))
     M = pin.crba(reduced, reduced.createData(), q)
     np.testing.assert_allclose(robot.inertia(q, 0), np.triu(M) + np.triu(M, 1).T, rtol=1e-13)
+
+
+def test_init_reports_a_prismatic_joint_in_its_units(tmp_path, capsys):
+    """tests/data/lift_arm.urdf: a prismatic lift (4 kg carriage + a 1.5 kg link: G = 5.5 kg ·
+    9.81 m/s² = 54 N) under a revolute shoulder. init's table and the actuator file say N, kg,
+    m/s, N/A for the lift and N·m, kg·m², rad/s for the shoulder."""
+    assert main(["init", str(DATA / "lift_arm.urdf"), "--out", str(tmp_path)]) == 0
+    rows = {line.split()[0]: line for line in capsys.readouterr().out.splitlines() if line}
+    lift, shoulder = rows["lift"].split(), rows["shoulder"].split()
+    assert lift[1:3] == ["54", "N"] and lift[3:7] == ["5.5", "…", "5.5", "kg"], lift
+    assert "m/s" in lift and "N/A" in lift and "N·m" not in rows["lift"]
+    assert not any(unit in shoulder for unit in ("N", "kg", "m/s", "N/A"))
+    text = (tmp_path / "lift_arm_actuators.yaml").read_text()
+    lift_block = text[text.index("  lift:") : text.index("  shoulder:")]
+    assert "prismatic; worst |G| over the range = 53.96 N; D_ii = 5.5 … 5.5 kg" in lift_block
+    assert "velocity limit 0.3 m/s" in lift_block and "K_N = 80 N/A" in lift_block
+    assert "rad" not in lift_block and "N·m" not in lift_block
+    assert "N·m; D_ii" in text[text.index("  shoulder:") :]

@@ -44,12 +44,12 @@ def run(args: argparse.Namespace) -> int:
         rows = [
             [
                 name,
-                f"{rep['gravity_max'][i]:.3g}",
-                f"{rep['D_min'][i]:.3g} … {rep['D_max'][i]:.3g}",
-                f"{rep['effort_limit'][i]:.3g}",
-                f"{rep['velocity_limit'][i]:.3g}",
-                f"{sug['KN'][i]:.3g}",
-                f"{sug['J'][i]:.3g}",
+                _cell(f"{rep['gravity_max'][i]:.3g}", rep["types"][i], "effort"),
+                _cell(f"{rep['D_min'][i]:.3g} … {rep['D_max'][i]:.3g}", rep["types"][i], "inertia"),
+                _cell(f"{rep['effort_limit'][i]:.3g}", rep["types"][i], "effort"),
+                _cell(f"{rep['velocity_limit'][i]:.3g}", rep["types"][i], "q_dot"),
+                _cell(f"{sug['KN'][i]:.3g}", rep["types"][i], "K_N"),
+                _cell(f"{sug['J'][i]:.3g}", rep["types"][i], "inertia"),
                 f"{sug['R'][i]:.3g}",
                 f"{sug['hold_voltage'][i]:.3g}",
             ]
@@ -77,3 +77,11 @@ def run(args: argparse.Namespace) -> int:
     for line in res["problems"]:
         print(f"rledctl: {line}", file=sys.stderr)
     return 1 if res["problems"] else 0
+
+
+def _cell(text: str, joint_type: str, quantity: str) -> str:
+    """A table cell: the headers give a revolute joint's units; a prismatic joint's cell
+    says its own (N, kg, m/s, N/A)."""
+    from rledctl.model.robot import joint_unit
+
+    return f"{text} {joint_unit(joint_type, quantity)}" if joint_type == "prismatic" else text

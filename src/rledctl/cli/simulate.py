@@ -155,7 +155,7 @@ def run(args: argparse.Namespace) -> int:
         extra["plant_friction"] = result.info.get("plant_friction")
         print_json({"scenario": scenario.name, "out": str(out), **extra, **metrics})
     else:
-        _print_metrics(scenario.name, result, out, figures)
+        _print_metrics(scenario.name, result, out, figures, scenario.build_robot().joint_types)
         if animation:
             print(animation[1])
     if partial:  # Ctrl-C / SIGTERM during the run: exit 130 / 143
@@ -322,8 +322,10 @@ def _read_yaml(path: str):
     return read_yaml(path, "file")
 
 
-def _print_metrics(name: str, result, out: Path, figures) -> None:
+def _print_metrics(name: str, result, out: Path, figures, joint_types=()) -> None:
+    """The run's table; the q̃ columns of a prismatic joint say m (the headers, rad)."""
     m = result.metrics
+    linear = [t == "prismatic" for t in joint_types] or [False] * len(m["joint_names"])
     status = m["status"]
     if status == "diverged":
         div = result.info.get("divergence") or {}
@@ -333,9 +335,14 @@ def _print_metrics(name: str, result, out: Path, figures) -> None:
         rows.append(
             [
                 joint,
-                fmt(m["rms_q_tilde_first_second"][j]),
-                fmt(m["rms_q_tilde_last_quarter"][j]),
-                fmt(m["max_abs_q_tilde_last_quarter"][j]),
+                *(
+                    fmt(m[key][j]) + (" m" if linear[j] else "")
+                    for key in (
+                        "rms_q_tilde_first_second",
+                        "rms_q_tilde_last_quarter",
+                        "max_abs_q_tilde_last_quarter",
+                    )
+                ),
                 fmt(m["max_abs_u"][j]),
                 fmt(m["max_abs_I"][j]),
             ]

@@ -38,7 +38,39 @@ from rledctl.model.zoo import (
     resolve_source,
 )
 
-__all__ = ["RobotModel", "load_robot"]
+__all__ = ["JOINT_UNITS", "RobotModel", "joint_unit", "load_robot"]
+
+#: The unit of a per-joint quantity by joint kind (a prismatic joint's are linear).
+JOINT_UNITS: dict[str, dict[str, str]] = {
+    "angular": {
+        "q": "rad",
+        "q_dot": "rad/s",
+        "q_ddot": "rad/s²",
+        "effort": "N·m",
+        "inertia": "kg·m²",
+        "K_N": "N·m/A",
+        "Ke": "V·s/rad",
+        "damping": "N·m·s/rad",
+    },
+    "linear": {
+        "q": "m",
+        "q_dot": "m/s",
+        "q_ddot": "m/s²",
+        "effort": "N",
+        "inertia": "kg",
+        "K_N": "N/A",
+        "Ke": "V·s/m",
+        "damping": "N·s/m",
+    },
+}
+
+
+def joint_unit(joint_type: str, quantity: str) -> str:
+    """The unit of ``quantity`` (a key of :data:`JOINT_UNITS`: q, q_dot, q_ddot, effort,
+    inertia, K_N, Ke, damping) for a joint of ``joint_type`` (revolute, continuous: angular;
+    prismatic: linear)."""
+    return JOINT_UNITS["linear" if joint_type == "prismatic" else "angular"][quantity]
+
 
 _REVOLUTE = {"JointModelRX", "JointModelRY", "JointModelRZ", "JointModelRevoluteUnaligned"}
 _CONTINUOUS = {

@@ -43,6 +43,7 @@ import pinocchio as pin
 
 from rledctl.errors import ConfigError
 from rledctl.formats import format_value
+from rledctl.model.robot import joint_unit
 
 __all__ = [
     "EFFORT_CAP",
@@ -194,17 +195,18 @@ def holding_problems(robot, actuators, q_samples: np.ndarray | None = None) -> l
     I_hold = G.max(axis=0) / KN
     out = []
     for i in range(KN.size):
+        effort = joint_unit(robot.joint_types[i], "effort")
         if np.isfinite(limit[i]) and need[i] > limit[i]:
             out.append(
                 f"joint '{robot.joint_names[i]}': its motor cannot hold the arm against gravity: "
-                f"{G[:, i].max():.3g} N·m needs {I_hold[i]:.3g} A, i.e. R·I = "
+                f"{G[:, i].max():.3g} {effort} needs {I_hold[i]:.3g} A, i.e. R·I = "
                 f"{need[i]:.3g} V > voltage limit {limit[i]:.3g} V (raise K_N or the gear ratio, "
                 "or lower R)"
             )
         elif np.isfinite(rating[i]) and I_hold[i] > rating[i]:
             out.append(
                 f"joint '{robot.joint_names[i]}': its motor cannot hold the arm against gravity: "
-                f"{G[:, i].max():.3g} N·m needs {I_hold[i]:.3g} A > current_limit "
+                f"{G[:, i].max():.3g} {effort} needs {I_hold[i]:.3g} A > current_limit "
                 f"{rating[i]:.3g} A (raise K_N or the gear ratio)"
             )
     return out
@@ -423,16 +425,22 @@ def _actuator_yaml(robot, rep, sug, voltage: float, declared=None) -> str:
     for i, name in enumerate(rep["names"]):
         s = 1.0 if i % 2 == 0 else -1.0
         off = NOMINAL_OFFSET
+
+        def u(quantity: str, kind: str = rep["types"][i]) -> str:
+            return joint_unit(kind, quantity)
+
         lines += [
             f"  {name}:",
-            f"    # {rep['types'][i]}; worst |G| over the range = {_v(rep['gravity_max'][i])} N·m; "
-            f"D_ii = {_v(rep['D_min'][i])} … {_v(rep['D_max'][i])} kg·m²",
-            f"    # {fmt} effort limit {_limit(rep['effort_limit'][i], 'N·m')}, velocity limit "
-            f"{_limit(rep['velocity_limit'][i], 'rad/s')}; sized for q̇_max = "
-            f"{_v(sug['q_dot_max'][i])} rad/s, τ_peak = {_v(sug['tau_peak'][i])} N·m",
-            f"    # K_N = {_v(sug['KN'][i])} N·m/A, J = {_v(sug['J'][i])} kg·m²; hold_voltage = "
-            f"{_v(sug['hold_voltage'][i])} V of {voltage:g} V",
-            *_declared_comment(declared, name, i),
+            f"    # {rep['types'][i]}; worst |G| over the range = {_v(rep['gravity_max'][i])} "
+            f"{u('effort')}; D_ii = {_v(rep['D_min'][i])} … {_v(rep['D_max'][i])} "
+            f"{u('inertia')}",
+            f"    # {fmt} effort limit {_limit(rep['effort_limit'][i], u('effort'))}, velocity "
+            f"limit {_limit(rep['velocity_limit'][i], u('q_dot'))}; sized for q̇_max = "
+            f"{_v(sug['q_dot_max'][i])} {u('q_dot')}, τ_peak = {_v(sug['tau_peak'][i])} "
+            f"{u('effort')}",
+            f"    # K_N = {_v(sug['KN'][i])} {u('K_N')}, J = {_v(sug['J'][i])} {u('inertia')}; "
+            f"hold_voltage = {_v(sug['hold_voltage'][i])} V of {voltage:g} V",
+            *_declared_comment(declared, name, i, rep["types"][i]),
             f"    motor: {{Kt: {fmt_n(sug['Kt'][i])}, rotor_inertia: "
             f"{fmt_n(sug['rotor_inertia'][i])}, gear_ratio: {fmt_n(sug['gear_ratio'][i])}}}",
             f"    L: {_v(sug['L'][i])}",
@@ -450,18 +458,20 @@ def _g6(x: float) -> str:
     return format_value(x, 6)
 
 
-def _declared_comment(declared, name: str, i: int) -> list[str]:
+def _declared_comment(declared, name: str, i: int, joint_type: str) -> list[str]:
     """The template's comment on what the MJCF declared for joint ``name`` (or nothing)."""
     if declared is None:
         return []
     said = []
     if name in declared["motors"]:
+        limit = _limit(declared["torque_limit"][i], joint_unit(joint_type, "effort"))
+        what = "force" if joint_type == "prismatic" else "torque"
         said.append(
             f"<motor name='{declared['motors'][name]}'>: gear {_g6(declared['gear_ratio'][i])}, "
-            f"torque limit {_limit(declared['torque_limit'][i], 'N·m')}"
+            f"{what} limit {limit}"
         )
     if np.isfinite(declared["J"][i]):
-        said.append(f"armature {_g6(declared['J'][i])} kg·m²")
+        said.append(f"armature {_g6(declared['J'][i])} {joint_unit(joint_type, 'inertia')}")
     return [f"    # from the MJCF: {'; '.join(said)}"] if said else []
 
 
