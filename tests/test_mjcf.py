@@ -380,3 +380,39 @@ def test_a_mesh_only_arm_of_another_package_has_mujocos_M_and_rnea():
     desc = read_mjcf(path)
     assert [j.armature for j in desc.joints.values()] == [4.0] * 3 + [2.0] * 3
     assert [j.frictionloss for j in desc.joints.values()] == [2.0] * 3 + [1.0] * 3
+
+
+ROBOSUITE = DATA / "corpus" / "mjcf"
+
+
+def test_init_takes_a_gear_of_one_as_no_reduction(tmp_path):
+    """robosuite's arms write <motor gear="1" ctrlrange="-80 80">: the control is the joint
+    torque and no reduction is stated. init keeps the torque limits (80 … 9 N·m) and sizes
+    the reduction by the rule (N = 100, so J = 4e-4·K_N·N = 0.32 kg·m²), not N = 1 (J 100×
+    smaller: the arm's own inertia then dominates and the loop converged 20–250× worse)."""
+    res = init_robot(ROBOSUITE / "robosuite_sawyer.xml", tmp_path)
+    sug = res["suggestion"]
+    np.testing.assert_array_equal(sug["gear_ratio"], 100.0)
+    np.testing.assert_allclose(sug["J"], 4e-4 * sug["KN"] * 100.0, rtol=1e-14)
+    robot = load_robot(ROBOSUITE / "robosuite_sawyer.xml")
+    np.testing.assert_array_equal(robot.effort_limit, [80, 80, 40, 40, 9, 9, 9])
+    notes = " | ".join(res["notes"])
+    assert "gear 1 (control = joint torque, no reduction stated) for every joint (7)" in notes
+    assert "gear ratio by the rule (100)" in notes and "torque limit |gear|·ctrlrange" in notes
+    # a real gear stays the gear ratio (ur5_motors.xml: 101, test_init_uses_the_mjcf_motors...)
+    np.testing.assert_array_equal(
+        init_robot(ARM, tmp_path / "ur5")["suggestion"]["gear_ratio"], 101
+    )
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ["robosuite_sawyer", "robosuite_jaco"])
+def test_robosuite_arms_converge_through_init_and_simulate(tmp_path, name):
+    """init + the defaults, 10 s compiled: last-quarter RMS < 1e-3 rad and ≥ 20× below the
+    first second on every joint (measured: Sawyer ≤ 1.6e-4 rad, ratios ≥ 60; Jaco ≤ 1.9e-5,
+    ratios ≥ 520; with N = |gear| = 1 before: 4.1e-3 and 4.3e-3 rad, ratios down to 3 and 2.5)."""
+    res = init_robot(ROBOSUITE / f"{name}.xml", tmp_path)
+    m = simulate(load_scenario(res["scenario"]), progress=False).metrics
+    first = np.asarray(m["rms_q_tilde_first_second"])
+    last = np.asarray(m["rms_q_tilde_last_quarter"])
+    assert m["status"] == "ok" and np.all(last < 1e-3) and np.all(first / last >= 20), (first, last)

@@ -27,10 +27,12 @@ Sizing rule (per joint i, SI units, joint side; docs/gain_design.md):
   J = J_m N² = c_J K_N N.
 
 An MJCF arm brings its own motor data (:func:`mjcf_actuation`), used in place of the rule:
-a ``<motor>`` (or bias-free ``<general>``) on a joint gives N = |gear| and the effort limit
-|gear|·max|ctrlrange| (already the robot's ``effort_limit``), a joint's ``armature`` gives
-J (so J_m = armature/N²), and its ``damping`` and ``frictionloss`` become the scenario's
-``plant.friction`` (viscous and Coulomb): the file's arm, not a guess. ``init`` says which.
+a ``<motor>`` (or bias-free ``<general>``) on a joint gives N = |gear| (a gear of 1 states no
+reduction — the control is the joint torque, as in robosuite's arms — and N is the rule's)
+and the effort limit |gear|·max|ctrlrange| (already the robot's ``effort_limit``), a joint's
+``armature`` gives J (so J_m = armature/N²), and its ``damping`` and ``frictionloss`` become
+the scenario's ``plant.friction`` (viscous and Coulomb): the file's arm, not a guess. ``init``
+says which.
 """
 
 from __future__ import annotations
@@ -231,7 +233,9 @@ def mjcf_actuation(robot) -> dict[str, Any]:
     names = robot.joint_names
     joints = [desc.joints[j] for j in names]
     motors = {j: desc.motors[j] for j in names if j in desc.motors}
+    # |gear| = 1 maps the control to the joint torque: no reduction stated (robosuite's arms)
     N = np.array([abs(motors[j].gear) if j in motors else np.nan for j in names])
+    N = np.where(N == 1.0, np.nan, N)
     J = np.array([j.armature if j.armature > 0 else np.nan for j in joints])
     out = {
         "gear_ratio": N,
@@ -245,10 +249,19 @@ def mjcf_actuation(robot) -> dict[str, Any]:
     notes = []
     if motors:
         torque = [j for j in motors if np.isfinite(robot.effort_limit[names.index(j)])]
-        notes.append(
-            f"{file}: gear ratio from <motor gear> for {_listed(list(motors), names)}"
-            + (f"; torque limit |gear|·ctrlrange for {_listed(torque, names)}" if torque else "")
-        )
+        geared = [j for j in motors if np.isfinite(N[names.index(j)])]
+        unit = [j for j in motors if j not in geared]
+        said = []
+        if geared:
+            said.append(f"gear ratio from <motor gear> for {_listed(geared, names)}")
+        if unit:
+            said.append(
+                f"gear 1 (control = joint torque, no reduction stated) for "
+                f"{_listed(unit, names)}: gear ratio by the rule ({GEAR_RATIO:g})"
+            )
+        if torque:
+            said.append(f"torque limit |gear|·ctrlrange for {_listed(torque, names)}")
+        notes.append(f"{file}: " + "; ".join(said))
     armed = [names[i] for i in range(len(names)) if np.isfinite(J[i])]
     if armed:
         notes.append(f"{file}: rotor inertia J = joint armature for {_listed(armed, names)}")
