@@ -1,6 +1,7 @@
-"""MJCF arms (issue 20, part 4): loaded through Pinocchio's MJCF parser, held against MuJoCo
-on the same file, what the parser gets wrong corrected, what it cannot read refused on one
-line, and ``rledctl init`` using the file's motors.
+"""MJCF arms (issue 20, part 4; issue 30, item 6): compiled by MuJoCo and the Pinocchio model
+built from what MuJoCo compiled, held against MuJoCo on the same file, what rledctl cannot
+represent refused on one line, and ``rledctl init`` using the file's motors. A mesh-only arm
+of another package (dm_control's Kinova Jaco, a dev dependency) is held against MuJoCo too.
 
 The arm is tests/data/mjcf/ur5_motors.xml: the UR5's kinematics and inertias in MJCF with
 torque motors (gear 101, ctrlrange), armature, damping, default classes, angles in degrees,
@@ -96,7 +97,9 @@ def test_mjcf_limits_motors_gravity_and_home_are_the_files():
     assert not np.any(robot.model.armature) and not np.any(robot.model.damping)
     desc = read_mjcf(ARM)
     assert [j.armature for j in desc.joints.values()] == [0.18362] * 3 + [0.061206] * 3
-    assert desc.motors["wrist_3_joint"].kind == "general" and desc.motors["elbow_joint"].gear == 101
+    wrist_3, elbow = desc.motors["wrist_3_joint"], desc.motors["elbow_joint"]
+    assert (wrist_3.kind, wrist_3.gain, wrist_3.name) == ("torque", 1.0, "wrist_3")
+    assert elbow.gear == 101
 
 
 def test_the_mjcf_arm_is_the_urdf_ur5_without_its_tool(tmp_path):
@@ -182,7 +185,10 @@ _BODY = '<inertial pos="0 0 0.1" mass="1" diaginertia="0.01 0.01 0.002"/>'
 @pytest.mark.parametrize(
     ("world", "expected"),
     [
-        (f'<body name="b"><freejoint/>{_BODY}</body>', r"body 'b' has a <freejoint>: .*fixed-base"),
+        (
+            f'<body name="b"><freejoint/>{_BODY}</body>',
+            r"body 'b' has a free joint \(<freejoint>\): .*fixed-base",
+        ),
         (
             f'<body name="b"><joint name="j" type="ball"/>{_BODY}</body>',
             r"joint 'j' in body 'b' is a ball joint: rledctl supports hinge and slide joints",
@@ -192,44 +198,51 @@ _BODY = '<inertial pos="0 0 0.1" mass="1" diaginertia="0.01 0.01 0.002"/>'
             r"body 'b' has 2 joints \(j1, j2\): rledctl needs one joint per body",
         ),
         (
-            f'<frame pos="0 0 1"><body name="b"><joint name="j"/>{_BODY}</body></frame>',
-            r"<frame> elements are not supported by Pinocchio's MJCF parser \(fold",
-        ),
-        (
             f'<body name="b"><joint axis="0 0 1"/>{_BODY}</body>',
             r"body 'b' has a <joint> without a name \(name it",
         ),
-        (
+        (  # a mesh MuJoCo cannot read: MuJoCo's own message, on one line
             '<body name="b"><joint name="j"/><geom type="mesh" mesh="m"/></body>',
-            r"body 'b' has no <inertial> and a mesh geom: .*give the body an <inertial>",
-        ),
-        (
-            f'<body name="b"><joint name="j" range="1 -1"/>{_BODY}</body>',
-            r"joint 'j' range='1 -1': lower must be < upper",
+            r"MuJoCo cannot compile it: .*'m\.stl'",
         ),
         (f"<body name='b'>{_BODY}</body>", r"no hinge or slide joint in <worldbody>"),
         (
             f'<body name="b"><joint name="j" class="big"/>{_BODY}</body>',
-            r"<joint class='big'>: no <default class='big'>",
+            r"MuJoCo cannot compile it: .*unknown default class name 'big'",
         ),
     ],
 )
 def test_what_cannot_be_represented_is_one_line_naming_the_file(tmp_path, world, expected):
     path = tmp_path / "arm.xml"
-    path.write_text(
-        '<mujoco><asset><mesh name="m" file="m.stl"/></asset>'
-        f"<worldbody>{world}</worldbody></mujoco>"
-    )
+    asset = '<asset><mesh name="m" file="m.stl"/></asset>' if "mesh=" in world else ""
+    path.write_text(f"<mujoco>{asset}<worldbody>{world}</worldbody></mujoco>")
     with pytest.raises(ModelError, match=expected) as err:
         load_robot(path)
     assert "\n" not in str(err.value) and str(path) in str(err.value)
 
 
-def test_inertiafromgeom_true_and_malformed_files_are_one_line(tmp_path):
+def test_frames_and_inertiafromgeom_true_load_as_mujoco_compiles_them(tmp_path):
+    """What Pinocchio's MJCF parser could not read (a <frame>, inertias from geoms with
+    inertiafromgeom="true" over a given <inertial>) loads as MuJoCo compiles it."""
     path = tmp_path / "arm.xml"
-    path.write_text('<mujoco><compiler inertiafromgeom="true"/><worldbody/></mujoco>')
-    with pytest.raises(ModelError, match=r"inertiafromgeom='true'.*give bodies <inertial>"):
-        load_robot(path)
+    path.write_text(
+        '<mujoco><compiler inertiafromgeom="true"/><worldbody>'
+        '<frame pos="0 0 1" euler="0.3 0 0.2"><body name="b"><joint name="j" axis="0 1 0"/>'
+        f'{_BODY}<geom type="capsule" fromto="0 0 0 0.3 0 0" size="0.04"/>'
+        '<body name="c" pos="0.3 0 0"><joint name="k" axis="1 1 0"/>'
+        '<geom type="box" size="0.05 0.02 0.03" pos="0.05 0 0"/></body></body></frame>'
+        "</worldbody></mujoco>"
+    )
+    _mujoco_, m, _ = _mujoco(path)
+    assert m.body_mass[1] == pytest.approx(1000 * np.pi * 0.04**2 * (0.3 + 4 / 3 * 0.04))  # capsule
+    robot = load_robot(path)
+    assert sum(i.mass for i in robot.model.inertias) == pytest.approx(sum(m.body_mass), 1e-14)
+    worst = _agreement(path, samples=10)
+    assert max(worst.values()) < 1e-11, worst
+
+
+def test_malformed_files_are_one_line(tmp_path):
+    path = tmp_path / "arm.xml"
     path.write_text("<mujoco><worldbody></mujoco>")
     with pytest.raises(ModelError, match=r"arm\.xml: malformed XML"):
         load_robot(path)
@@ -311,3 +324,95 @@ def test_mjcf_arm_init_converges_over_10_s(tmp_path):
     first = np.asarray(m["rms_q_tilde_first_second"])
     last = np.asarray(m["rms_q_tilde_last_quarter"])
     assert m["status"] == "ok" and np.all(last < 1e-3) and np.all(first / last >= 5), (first, last)
+
+
+def _dm_control_file(relative: str):
+    """A file of the installed dm_control package (a dev dependency), without importing it."""
+    import importlib.util
+
+    spec = importlib.util.find_spec("dm_control")
+    assert spec is not None and spec.origin, "dm_control (the dev extra) is not installed"
+    from pathlib import Path
+
+    return Path(spec.origin).parent / relative
+
+
+def _mujoco_M_and_rnea(path, robot, samples: int = 20) -> dict[str, float]:
+    """Worst relative error of the RobotModel's M(q) + armature against ``mj_fullM`` and of
+    Pinocchio's RNEA (no armature) against ``mj_rne`` (its RNE, which adds no armature) at
+    random states: q within the limits, q̇, q̈ ~ U[-2, 2]."""
+    mujoco, m, d = _mujoco(path)
+    model = robot.model
+    data = model.createData()
+    rng = np.random.default_rng(11)
+    worst = {"M": 0.0, "rnea": 0.0}
+    for _ in range(samples):
+        q = robot.random_configuration(rng)
+        v, a = rng.uniform(-2, 2, (2, robot.n))
+        d.qpos[:], d.qvel[:] = q, v
+        mujoco.mj_forward(m, d)
+        M = np.zeros((m.nv, m.nv))
+        mujoco.mj_fullM(m, d, M)
+        worst["M"] = max(worst["M"], relative_error(robot.inertia(q, m.dof_armature), M))
+        d.qacc[:] = a
+        rne = np.zeros(m.nv)
+        mujoco.mj_rne(m, d, 1, rne)
+        worst["rnea"] = max(worst["rnea"], relative_error(pin.rnea(model, data, q, v, a), rne))
+    return worst
+
+
+def test_a_mesh_only_arm_of_another_package_has_mujocos_M_and_rnea():
+    """dm_control's Kinova Jaco (third_party/kinova/jaco_arm.xml): no body has an <inertial>,
+    every inertia is MuJoCo's of its mesh geoms (the fixed base's too) — refused before
+    rledctl let MuJoCo compile MJCF. M(q) and the RNEA equal MuJoCo's to ≤ 1e-10 relative
+    (measured 1.1e-16 and 1.5e-15)."""
+    import xml.etree.ElementTree as ET
+
+    path = _dm_control_file("third_party/kinova/jaco_arm.xml")
+    root = ET.parse(path).getroot()
+    assert not list(root.iter("inertial")) and root.find(".//geom[@mesh='arm']") is not None
+    robot = load_robot(path)
+    assert robot.joint_names == tuple(f"joint_{k}" for k in range(1, 7))
+    np.testing.assert_allclose(robot.q_lower[1:3], [0.820305, 0.331613])
+    worst = _mujoco_M_and_rnea(path, robot)
+    assert worst["M"] <= 1e-10 and worst["rnea"] <= 1e-10, worst
+    # the file's armature, damping and frictionloss reach init (the actuators and the plant)
+    desc = read_mjcf(path)
+    assert [j.armature for j in desc.joints.values()] == [4.0] * 3 + [2.0] * 3
+    assert [j.frictionloss for j in desc.joints.values()] == [2.0] * 3 + [1.0] * 3
+
+
+ROBOSUITE = DATA / "corpus" / "mjcf"
+
+
+def test_init_takes_a_gear_of_one_as_no_reduction(tmp_path):
+    """robosuite's arms write <motor gear="1" ctrlrange="-80 80">: the control is the joint
+    torque and no reduction is stated. init keeps the torque limits (80 … 9 N·m) and sizes
+    the reduction by the rule (N = 100, so J = 4e-4·K_N·N = 0.32 kg·m²), not N = 1 (J 100×
+    smaller: the arm's own inertia then dominates and the loop converged 20–250× worse)."""
+    res = init_robot(ROBOSUITE / "robosuite_sawyer.xml", tmp_path)
+    sug = res["suggestion"]
+    np.testing.assert_array_equal(sug["gear_ratio"], 100.0)
+    np.testing.assert_allclose(sug["J"], 4e-4 * sug["KN"] * 100.0, rtol=1e-14)
+    robot = load_robot(ROBOSUITE / "robosuite_sawyer.xml")
+    np.testing.assert_array_equal(robot.effort_limit, [80, 80, 40, 40, 9, 9, 9])
+    notes = " | ".join(res["notes"])
+    assert "gear 1 (control = joint torque, no reduction stated) for every joint (7)" in notes
+    assert "gear ratio by the rule (100)" in notes and "torque limit |gear|·ctrlrange" in notes
+    # a real gear stays the gear ratio (ur5_motors.xml: 101, test_init_uses_the_mjcf_motors...)
+    np.testing.assert_array_equal(
+        init_robot(ARM, tmp_path / "ur5")["suggestion"]["gear_ratio"], 101
+    )
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ["robosuite_sawyer", "robosuite_jaco"])
+def test_robosuite_arms_converge_through_init_and_simulate(tmp_path, name):
+    """init + the defaults, 10 s compiled: last-quarter RMS < 1e-3 rad and ≥ 20× below the
+    first second on every joint (measured: Sawyer ≤ 1.6e-4 rad, ratios ≥ 60; Jaco ≤ 1.9e-5,
+    ratios ≥ 520; with N = |gear| = 1 before: 4.1e-3 and 4.3e-3 rad, ratios down to 3 and 2.5)."""
+    res = init_robot(ROBOSUITE / f"{name}.xml", tmp_path)
+    m = simulate(load_scenario(res["scenario"]), progress=False).metrics
+    first = np.asarray(m["rms_q_tilde_first_second"])
+    last = np.asarray(m["rms_q_tilde_last_quarter"])
+    assert m["status"] == "ok" and np.all(last < 1e-3) and np.all(first / last >= 20), (first, last)
