@@ -312,23 +312,26 @@ def test_over_effort_limit_by_hand():
 
 
 def test_a_run_beyond_the_effort_limit_reports_duration_and_peak(tmp_path, capsys):
-    """The paper case starts with |I| of 397 / 452 A at K_N = 1 against two_link's 100 N·m:
-    both joints are reported, time and peak as computed here from the logged I; with the
-    limit at 1000 N·m nothing is."""
+    """The paper case starts with |I| of 412 / 479 A at K_N = 1 against two_link's 100 N·m:
+    both joints are reported, time and peak over every controller sample — as computed here
+    from the I of a run that logs every sample, while the run itself logs one in ten; with
+    the limit at 1000 N·m nothing is."""
     paper = load_scenario(CONFIGS / "two_link_paper.yaml").with_updates(
         simulation={"duration": 0.2}
     )
     result = simulate(paper, progress=False)
+    assert result.info["log_every"] == 10
+    every = simulate(paper.with_updates(simulation={"log_every": 1}), progress=False)
     KN = np.asarray(paper.build().plant.actuators.KN, float)
-    torque = np.abs(result.I * KN)
-    held = np.diff(result.t)
+    torque = np.abs(every.I * KN)
+    held = np.diff(every.t)
     records = {r["joint"]: r for r in result.info["over_effort_limit"]}
     assert sorted(records) == ["joint1", "joint2"]
     for i, name in enumerate(result.joint_names):
         over = torque[:-1, i] > 100.0
         assert 0.0 < held[over].sum() < 0.2
-        assert records[name]["time_over"] == pytest.approx(held[over].sum(), rel=1e-12)
-        assert records[name]["peak_torque"] == pytest.approx(torque[:, i].max(), rel=1e-15)
+        assert records[name]["time_over"] == pytest.approx(held[over].sum(), rel=1e-9)
+        assert records[name]["peak_torque"] == torque[:, i].max()
         assert records[name]["effort_limit"] == 100.0
 
     urdf = _two_link_urdf(tmp_path, effort="1000")

@@ -127,16 +127,20 @@ class ActuatorSet:
         """Number of actuated joints."""
         return len(self.joint_names)
 
-    def over_current_limit(self, peak_current) -> list[str]:
-        """One line per joint whose peak |I| [A] (n,) exceeds its ``current_limit``."""
+    def over_current_limit(self, peak_current, time_over=None) -> list[str]:
+        """One line per joint whose peak |I| [A] (n,) exceeds its ``current_limit``, with the
+        time [s] (n,) it spent above it when ``time_over`` is given."""
         peak = np.asarray(peak_current, float)
         out = []
         rating = self.current_limit
         for i in np.flatnonzero(np.isfinite(rating) & (peak > rating)):
-            out.append(
+            line = (
                 f"joint '{self.joint_names[i]}': peak |I| = {peak[i]:.3g} A exceeds its "
                 f"current_limit {rating[i]:.3g} A ({peak[i] / rating[i]:.2g}×)"
             )
+            if time_over is not None:
+                line += f" for {float(time_over[i]):.3g} s"
+            out.append(line)
         return out
 
     def true_deviation(self) -> np.ndarray:

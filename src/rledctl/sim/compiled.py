@@ -10,13 +10,15 @@ independent pair) and the sticky divergence code.
 
 :func:`build_closed_loop` makes it an SX Function ``step(X, r, p) → (X_next, y)``:
 
-- X: the loop state: x = (q, q̇, I) [rad, rad/s, A], the sample-0 flag, u_{k−1}, Σ|Δu|,
-  the law's state fields (``law.<name>``) and the divergence code;
+- X: the loop state: x = (q, q̇, I) [rad, rad/s, A], the sample-0 flag, u_{k−1}, Σ|Δu|, the
+  peaks (:data:`~rledctl.sim.loop.PEAKS`), the law's state fields (``law.<name>``) and the
+  divergence code;
 - r: (5n + 1,) per-sample inputs t_k, q_d, q̇_d, q̈_d, q_d⁽³⁾ at t_k
   (``trajectory.evaluate`` in Python, so any Trajectory works) and ν_k;
 - p: the loop's, the plant's and the law's parameters as numbers (``loop.*``, ``plant.*``,
   ``law.*``): inputs, not constants in the code, so a sweep over them reuses one library;
-- y: the logged signals of sample k: x_k, I_d,k [A], u_k [V], α̂_k, δ̂_k, Σ|Δu|.
+- y: the logged signals of sample k: x_k, I_d,k [A], u_k [V], α̂_k, δ̂_k, Σ|Δu|, the peaks,
+  and the law's other signals (``law.<name>``, each flattened column-major).
 
 The traced function has exactly these inputs: a law that reads a measurement it did not
 declare fails while tracing (:class:`~rledctl.control.law.Inputs`), and one that smuggles a
@@ -51,7 +53,14 @@ from rledctl.errors import ConfigError
 from rledctl.interrupt import run_process, test_pause
 from rledctl.ops import CASADI
 from rledctl.sim.integrator import ExponentialRK4
-from rledctl.sim.loop import RunLog, closed_loop_sample, divergence_cause, run_info, sample_loop
+from rledctl.sim.loop import (
+    RunLog,
+    closed_loop_sample,
+    divergence_cause,
+    loop_accumulators,
+    run_info,
+    sample_loop,
+)
 from rledctl.sim.plant import rled_residual
 from rledctl.sim.results import SimResult
 from rledctl.sim.system import Setup
@@ -129,8 +138,9 @@ def native_flags() -> tuple[str, ...]:
 INLINE_ABA_MAX = 600
 
 
-#: The logged signals y of a sample, in order (see :func:`rledctl.sim.loop.closed_loop_sample`).
-SIGNALS = ("x", "I_des", "u", "alpha_hat", "delta_hat", "u_variation")
+#: The logged signals y of a sample, in order (see :func:`rledctl.sim.loop.closed_loop_sample`);
+#: the law's other signals follow, as ``law.<name>`` (:attr:`ClosedLoop.law_signals`).
+SIGNALS = ("x", "I_des", "u", "alpha_hat", "delta_hat", "u_variation", "peaks")
 
 
 @dataclass(eq=False)
@@ -162,6 +172,16 @@ class ClosedLoop:
     def substeps(self) -> int:
         """Exponential RK4 steps per sample."""
         return self.integrator.substeps
+
+    @property
+    def law_signals(self) -> dict[str, int]:
+        """The law's other signals in y (name → size), in the order it returns them."""
+        prefix = "law."
+        return {k[len(prefix) :]: m for k, m in self.signals.fields if k.startswith(prefix)}
+
+    def rows(self, Y: np.ndarray) -> dict[str, np.ndarray]:
+        """The signals of y rows Y (m, size y) by name, as :meth:`RunLog.add` takes them."""
+        return {k: Y[:, sl] for k, sl in self.signals.slices.items()}
 
     @property
     def n_r(self) -> int:
@@ -209,8 +229,7 @@ def build_closed_loop(
     X = {
         "x": S.add("x", np.zeros(3 * n)),
         "first": S.add("first", 1.0),  # 1 at sample 0 (initialise, no update), 0 after
-        "u_prev": S.add("u_prev", np.zeros(n)),
-        "u_variation": S.add("u_variation", np.zeros(n)),
+        **{k: S.add(k, v) for k, v in loop_accumulators(n).items()},
         "law": {k: S.add("law." + k, v) for k, v in x0_law.items()},
         "divergence": S.add("divergence", 0.0),
     }
@@ -224,12 +243,15 @@ def build_closed_loop(
     nu = r[1 + 4 * n :]
     p["integrator"] = {k: P.add("integrator." + k, v) for k, v in values["integrator"].items()}
     P_block = integrator.matrix(CASADI, p["integrator"]["P"], "P")
-    rhs = _plant_rhs(plant, P, values["plant"], P_block, inline_dynamics, parametric_plant)
+    rhs, p["plant"] = _plant_rhs(
+        plant, P, values["plant"], P_block, inline_dynamics, parametric_plant
+    )
     X_next, out = closed_loop_sample(CASADI, law, X, ref, nu, p, rhs, integrator)
     check_layout(law, X_next["law"], x0_law)
     flat = [X_next["x"], X_next["first"], X_next["u_prev"], X_next["u_variation"]]
-    flat += [X_next["law"][k] for k in x0_law] + [X_next["divergence"]]
+    flat += [X_next["peaks"]] + [X_next["law"][k] for k in x0_law] + [X_next["divergence"]]
     sig = [(k, ca.SX(out[k]) if not isinstance(out[k], ca.SX) else out[k]) for k in SIGNALS]
+    sig += [("law." + k, _signal_vector(law, k, v)) for k, v in out["law"].items()]
     try:
         step = ca.Function(
             "rledctl_cl_step",
@@ -261,8 +283,9 @@ def build_closed_loop(
 
 
 def _plant_rhs(plant, P, plant_values, P_block, inline: bool | None, parametric: bool = False):
-    """The q̈ residual N(x) of eqs. (1)–(2) (:func:`~rledctl.sim.plant.rled_residual`) with the
-    symbolic ABA on the plant's model and the plant's parameters added to p (``plant.*``)."""
+    """(N, its parameters): the q̈ residual N(x) of eqs. (1)–(2)
+    (:func:`~rledctl.sim.plant.rled_residual`) with the symbolic ABA on the plant's model, and
+    the plant's parameters added to p (``plant.*``) by name."""
     aba = aba_function(snapped_model(plant.model), "rledctl_cl_aba", parametric=parametric)
     if not (aba.n_instructions() <= INLINE_ABA_MAX if inline is None else inline):
         args = aba.sx_in()
@@ -282,7 +305,17 @@ def _plant_rhs(plant, P, plant_values, P_block, inline: bool | None, parametric:
     def rhs(x):
         return rled_residual(CASADI, x, aba, pp)
 
-    return rhs
+    return rhs, pp
+
+
+def _signal_vector(law, name: str, value) -> ca.SX:
+    """A law's signal as an SX column (a matrix flattened column-major)."""
+    try:
+        return ca.vec(ca.densify(ca.SX(value)))
+    except (NotImplementedError, TypeError, RuntimeError):
+        raise ConfigError(
+            f"law '{law.name}': signal '{name}' is not numeric ({type(value).__name__})"
+        ) from None
 
 
 @dataclass(frozen=True)
@@ -524,10 +557,8 @@ def run_compiled(
     std = float(setup.measurement.current_noise_std)
     rng = np.random.default_rng(setup.measurement.seed)  # the python backend's noise stream
     size = {k: sig[k].stop - sig[k].start for k in ("alpha_hat", "delta_hat")}
-    log = RunLog(steps // le + 2, n, size["alpha_hat"], size["delta_hat"])
-
-    def rows(Y: np.ndarray) -> dict[str, np.ndarray]:
-        return {k: Y[:, sig[k]] for k in SIGNALS}
+    log = RunLog(steps // le + 2, n, size["alpha_hat"], size["delta_hat"], loop.law_signals)
+    rows = loop.rows
 
     status, divergence = "ok", None
     wall0 = time.perf_counter()
@@ -560,6 +591,7 @@ def run_compiled(
         divergence,
         time.perf_counter() - wall0,
         log.last_u_variation,
+        log.last_peaks,
         compiled_code=runner.compiled,
         build_time_s=runner.build_time_s,
         samples_per_call=S,
@@ -610,6 +642,7 @@ def log_chunk(loop, setup, log, p, R, Z, X_end, t, starts, k0, steps, rows):
             x_div = X_next[: 3 * n]
             cause = divergence_cause(x_div, n, s, int(X_next[i_div]))
             y[sig["x"]] = x_div  # x_{k+1} with the signals of sample k
+            y[sig["peaks"]] = X_next[loop.state.slices["peaks"]]  # time over up to t_{k+1}
             q_des = setup.trajectory.evaluate(t_div)[0][None]
             log.add(np.array([t_div]), q_des, rows(y[None]))
             return ("diverged", {"t": t_div, "cause": cause})

@@ -78,7 +78,6 @@ from rledctl.errors import ConfigError
 from rledctl.sim.compiled import (
     FLAGS,
     SAMPLES_PER_CALL,
-    SIGNALS,
     ClosedLoop,
     Layout,
     build_closed_loop,
@@ -88,7 +87,7 @@ from rledctl.sim.compiled import (
     log_chunk,
     native_flags,
 )
-from rledctl.sim.loop import RunLog, loop_parameters, run_info, sample_loop
+from rledctl.sim.loop import RunLog, loop_accumulators, loop_parameters, run_info, sample_loop
 from rledctl.sim.results import SimResult
 from rledctl.sim.system import Setup
 from rledctl.symbolic.codegen import compile_function
@@ -134,7 +133,7 @@ def structure_key(setup: Setup) -> str:
             f"ensembles run laws (rledctl.control.Law); '{type(law).__name__}' is not one"
         )
     integrator = setup.integrator
-    loop_p = loop_parameters(s, setup.measurement, plant.robot.joint_types)
+    loop_p = loop_parameters(s, setup.measurement, plant)
     parts: dict[str, Any] = {
         "law": [type(law).__module__, type(law).__qualname__, law.name, list(law.inputs)],
         "law_p": _sizes(law.parameters()),
@@ -181,12 +180,10 @@ def member_inputs(loop: ClosedLoop, setup: Setup) -> tuple[np.ndarray, np.ndarra
     }
     values["plant.inertias"], values["plant.armature"] = plant.inertial_parameters()
     p = _assemble(loop.params, values, "p")
-    z = np.zeros(n)
     state: dict[str, Any] = {
         "x": setup.x0(),
         "first": 1.0,
-        "u_prev": z,
-        "u_variation": z,
+        **loop_accumulators(n),
         "divergence": 0.0,
     }
     for k, v in law.initial_state().items():
@@ -597,7 +594,8 @@ def member_limit(loop: ClosedLoop, settings, shared_r: bool = True) -> int:
     :data:`LOG_BUDGET`, :data:`CALL_BUDGET` and :data:`MAX_MEMBERS`, a power of two."""
     steps = int(round(settings.duration / settings.Ts))
     sig = loop.signals.slices
-    width = 1 + 5 * loop.n + sum(sig[k].stop - sig[k].start for k in ("alpha_hat", "delta_hat"))
+    logged = ("alpha_hat", "delta_hat", *("law." + k for k in loop.law_signals))
+    width = 1 + 5 * loop.n + sum(sig[k].stop - sig[k].start for k in logged)
     log_bytes = 8 * width * (steps // loop.log_every + 2)
     blocks = max(1, -(-SAMPLES_PER_CALL // loop.log_every))
     call_bytes = 8 * blocks * (loop.state.size + loop.signals.size)
@@ -719,14 +717,15 @@ def run_ensemble(
     stds = [float(m.measurement.current_noise_std) for m in setups]
     rngs = [np.random.default_rng(m.measurement.seed) for m in setups]  # run_compiled's streams
     size = {k: sig[k].stop - sig[k].start for k in ("alpha_hat", "delta_hat")}
-    logs = [RunLog(steps // le + 2, n, size["alpha_hat"], size["delta_hat"]) for _ in setups]
+    logs = [
+        RunLog(steps // le + 2, n, size["alpha_hat"], size["delta_hat"], loop.law_signals)
+        for _ in setups
+    ]
     status: list[str] = ["ok"] * M
     divergence: list[dict | None] = [None] * M
     active = list(range(M))
 
-    def rows(Y: np.ndarray) -> dict[str, np.ndarray]:
-        return {k: Y[:, sig[k]] for k in SIGNALS}
-
+    rows = loop.rows
     wall0 = time.perf_counter()
     with sample_loop(steps, s.progress if progress is None else progress) as run:
         for k0 in range(0, steps + 1, S):
@@ -773,6 +772,7 @@ def run_ensemble(
             divergence[j],
             wall,
             logs[j].last_u_variation,
+            logs[j].last_peaks,
             compiled_code=runner.compiled,
             build_time_s=runner.build_time_s,
             samples_per_call=S,

@@ -6,7 +6,9 @@ One sample k (t_k = k·Ts), :func:`closed_loop_sample`:
    Δ (round half up, on both backends), I_meas = I + σ_I·ν_k with ν_k ~ N(0, 1) from the
    scenario's seeded stream (drawn in Python, sample by sample, an input of the sample);
 2. the law (:class:`~rledctl.control.law.Law`): u_k from the measurements it declares;
-3. Σ_k |u_k − u_{k−1}|, the chattering measure, at every sample;
+3. Σ_k |u_k − u_{k−1}|, the chattering measure, and the peaks (max_k |I_k|, max_k |u_k|,
+   the samples with |I_k| above the drive's ``current_limit`` and |K_N·I_k| above the URDF's
+   effort limit: :data:`PEAKS`) at every sample, not on the logged samples only;
 4. the plant, eqs. (1)–(2): ``substeps`` (default 1) exponential RK4 steps
    (:class:`~rledctl.sim.integrator.ExponentialRK4`) of h = Ts/substeps with u held
    (zero-order hold): the linear electromechanics of inertia-coupled joint groups exactly, the
@@ -47,6 +49,8 @@ from rledctl.sim.integrator import (
 
 __all__ = [
     "CAUSES",
+    "LAW_SIGNALS",
+    "PEAKS",
     "LoopSettings",
     "Measurement",
     "Progress",
@@ -56,6 +60,7 @@ __all__ = [
     "divergence_cause",
     "divergence_code",
     "encoder_quantum",
+    "loop_accumulators",
     "loop_parameters",
     "measure",
     "run_info",
@@ -162,19 +167,38 @@ def encoder_quantum(measurement: Measurement, joint_types) -> np.ndarray | None:
 
 
 def loop_parameters(
-    settings: LoopSettings, measurement: Measurement, joint_types
+    settings: LoopSettings, measurement: Measurement, plant
 ) -> dict[str, np.ndarray]:
-    """The loop's numbers: σ_I [A], the divergence limits and, with an encoder, its
-    resolution Δ per joint (``quantum``)."""
+    """The loop's numbers: σ_I [A], the divergence limits, the limits the peaks are counted
+    against (``current_limit`` [A], the drives' ratings, and ``effort_limit`` [N·m or N], the
+    URDF's, per joint; inf where none is given) and, with an encoder, its resolution Δ per
+    joint (``quantum``)."""
+    effort = np.asarray(plant.robot.effort_limit, float)
     out = {
         "noise_std": np.array([float(measurement.current_noise_std)]),
         "max_velocity": np.array([float(settings.max_velocity)]),
         "max_current": np.array([float(settings.max_current)]),
+        "current_limit": np.asarray(plant.actuators.current_limit, float).copy(),
+        "effort_limit": np.where(np.isfinite(effort) & (effort > 0), effort, np.inf),
     }
-    quantum = encoder_quantum(measurement, joint_types)
+    quantum = encoder_quantum(measurement, plant.robot.joint_types)
     if quantum is not None:
         out["quantum"] = quantum
     return out
+
+
+#: The peaks a sample accumulates (``X["peaks"]``, 4n values, joint order within each): max |I|
+#: [A], max |u| [V], and the number of samples at which |I| > ``current_limit`` and
+#: |K_N·I| > ``effort_limit`` (true K_N). In a sample's signal ``peaks`` the maxima include
+#: the sample and the counts do not (samples before t_k: Ts × count is the time over a limit
+#: in [0, t_k), the last sample of a run standing for no time).
+PEAKS = ("max_abs_I", "max_abs_u", "samples_over_current_limit", "samples_over_effort_limit")
+
+
+def loop_accumulators(n: int) -> dict[str, np.ndarray]:
+    """The loop state's accumulators at sample 0: ``u_prev``, ``u_variation`` (n,) and
+    ``peaks`` (4n,), zero (:data:`PEAKS`)."""
+    return {"u_prev": np.zeros(n), "u_variation": np.zeros(n), "peaks": np.zeros(4 * n)}
 
 
 def measure(ops: Ops, q, I, nu, p: Mapping[str, Any]):
@@ -224,18 +248,22 @@ def closed_loop_sample(
         law: the :class:`~rledctl.control.law.Law` (or the python backend's adapter of a
             plain controller).
         X: ``x`` (3n,) = (q, q̇, I) [rad, rad/s, A], ``first`` (1 at sample 0), ``u_prev``,
-            ``u_variation`` (n,) [V], ``divergence`` (code), ``law`` (the law's state).
+            ``u_variation`` (n,) [V], ``peaks`` (4n,) (:data:`PEAKS`), ``divergence`` (code),
+            ``law`` (the law's state).
         r: the reference at t_k (``t``, ``q_d``, ``qd_dot``, ``qd_ddot``, ``qd_dddot``).
         nu: (n,) standard normal draw of the current noise.
-        p: ``loop`` (``noise_std``, ``max_velocity``, ``max_current``, [``quantum``]),
-            ``law`` (the law's parameters), ``integrator`` (:meth:`ExponentialRK4.parameters`);
-            the plant's own are inside ``rhs``.
+        p: ``loop`` (:func:`loop_parameters`), ``law`` (the law's parameters),
+            ``integrator`` (:meth:`ExponentialRK4.parameters`), ``plant``
+            (:meth:`~rledctl.sim.plant.RLEDPlant.parameters`: its ``KN`` for the effort; the
+            plant step reads its own inside ``rhs``).
         rhs: the q̈ residual N(x) of eqs. (1)–(2) (:func:`~rledctl.sim.plant.rled_residual`).
         integrator: the plant step (:func:`integrator_for`).
 
     Returns:
         X_next and the signals of sample k: ``x`` (x_k), ``I_des``, ``u``, ``alpha_hat``,
-        ``delta_hat`` ((0,) if the law has none) and ``u_variation`` (after sample k).
+        ``delta_hat`` ((0,) if the law has none), ``u_variation`` (after sample k), ``peaks``
+        (:data:`PEAKS`) and ``law`` (the law's other signals, by name: what it returns
+        besides ``I_d``, ``alpha_hat``, ``delta_hat``).
     """
     x, first = X["x"], X["first"]
     n = x.shape[0] // 3
@@ -245,6 +273,7 @@ def closed_loop_sample(
     y = Inputs(law.name, tuple(law.inputs), {"q": q_meas, "I": I_meas, "q_dot": q_dot})
     u, signals, law_next = law.update(ops, X["law"], y, r, p["law"], first)
     u_variation = X["u_variation"] + ops.where(first, ops.zeros(n), ops.fabs(u - X["u_prev"]))
+    peaks, peaks_signal = _accumulate_peaks(ops, X["peaks"], I, u, n, pl, p["plant"]["KN"])
     x_next = integrator.step(ops, rhs, x, u, p["integrator"])
     code = divergence_code(ops, x_next, n, pl["max_velocity"], pl["max_current"])
     div = X["divergence"]
@@ -253,6 +282,7 @@ def closed_loop_sample(
         "first": 0.0 * first,
         "u_prev": u,
         "u_variation": u_variation,
+        "peaks": peaks,
         "divergence": ops.where(div, div, code),
         "law": law_next,
     }
@@ -263,25 +293,56 @@ def closed_loop_sample(
         "alpha_hat": signals.get("alpha_hat", ops.empty()),
         "delta_hat": signals.get("delta_hat", ops.empty()),
         "u_variation": u_variation,
+        "peaks": peaks_signal,
+        "law": {k: v for k, v in signals.items() if k not in LAW_SIGNALS},
     }
     return X_next, out
 
 
+#: The signals of a law the loop logs under their own names (``I_d`` as ``I_des``); the
+#: others are logged by name as the law's (``SimResult.law_signals``).
+LAW_SIGNALS = ("I_d", "alpha_hat", "delta_hat")
+
+
+def _accumulate_peaks(ops: Ops, peaks, I, u, n: int, pl, KN):
+    """(X_next's peaks, the sample's signal) of :data:`PEAKS` after sample k (x_k's I, u_k)."""
+    I_abs, u_abs = ops.fabs(I), ops.fabs(u)
+    peak_I, peak_u = peaks[:n], peaks[n : 2 * n]
+    peak_I = ops.where(I_abs > peak_I, I_abs, peak_I)
+    peak_u = ops.where(u_abs > peak_u, u_abs, peak_u)
+    before = peaks[2 * n :]
+    over_current = before[:n] + (I_abs > pl["current_limit"])
+    over_effort = before[n:] + (KN * I_abs > pl["effort_limit"])
+    return (
+        ops.concat([peak_I, peak_u, over_current, over_effort]),
+        ops.concat([peak_I, peak_u, before]),
+    )
+
+
 class RunLog:
-    """The logged rows of a run, preallocated (both backends log into one of these)."""
+    """The logged rows of a run, preallocated (both backends log into one of these), and the
+    loop's accumulators as of its last row (Σ|Δu| and :data:`PEAKS`).
+
+    Args:
+        size: rows; n: joints; p, nd: sizes of α̂ and δ̂; law: the sizes of the law's other
+            signals by name (logged into ``law_signals``).
+    """
 
     KEYS = ("q", "q_des", "I", "I_des", "u", "alpha_hat", "delta_hat")
 
-    def __init__(self, size: int, n: int, p: int, nd: int):
+    def __init__(self, size: int, n: int, p: int, nd: int, law: Mapping[str, int] | None = None):
         self.j, self.n = 0, n
         self.t = np.empty(size)
         width = {"alpha_hat": p, "delta_hat": nd}
         self.data = {k: np.empty((size, width.get(k, n))) for k in self.KEYS}
+        self.law = {k: np.empty((size, int(m))) for k, m in (law or {}).items()}
         self.last_u_variation = np.zeros(n)
+        self.last_peaks = np.zeros(4 * n)
 
     def add(self, t: np.ndarray, q_des: np.ndarray, rows: Mapping[str, np.ndarray]) -> None:
         """Rows at times t (m,) [s] with q_d (m, n) and signals ``rows[key]`` (m, size):
-        ``x`` (q, q̇, I), ``I_des``, ``u``, ``alpha_hat``, ``delta_hat``, ``u_variation``."""
+        ``x`` (q, q̇, I), ``I_des``, ``u``, ``alpha_hat``, ``delta_hat``, ``u_variation``,
+        ``peaks`` and ``law.<name>`` for each of the law's other signals."""
         j, m, n = self.j, len(t), self.n
         x = rows["x"]
         self.t[j : j + m] = t
@@ -290,11 +351,18 @@ class RunLog:
         self.data["I"][j : j + m] = x[:, 2 * n :]
         for key in ("I_des", "u", "alpha_hat", "delta_hat"):
             self.data[key][j : j + m] = rows[key]
+        for key, data in self.law.items():
+            data[j : j + m] = rows["law." + key]
         self.j += m
         self.last_u_variation = np.array(rows["u_variation"][-1], dtype=float)
+        self.last_peaks = np.array(rows["peaks"][-1], dtype=float)
 
-    def arrays(self) -> dict[str, np.ndarray]:
-        return {"t": self.t[: self.j], **{k: v[: self.j] for k, v in self.data.items()}}
+    def arrays(self) -> dict[str, Any]:
+        """``SimResult``'s arrays: ``t``, the :attr:`KEYS` and ``law_signals``."""
+        out: dict[str, Any] = {"t": self.t[: self.j]}
+        out.update((k, v[: self.j]) for k, v in self.data.items())
+        out["law_signals"] = {k: v[: self.j] for k, v in self.law.items()}
+        return out
 
 
 def run_info(
@@ -307,9 +375,15 @@ def run_info(
     divergence: dict | None,
     wall_time_s: float,
     u_total_variation: np.ndarray,
+    peaks: np.ndarray | None = None,
     **extra: Any,
 ) -> dict[str, Any]:
-    """``SimResult.info`` of a run (the same keys on both backends, plus ``extra``)."""
+    """``SimResult.info`` of a run (the same keys on both backends, plus ``extra``).
+
+    ``peaks`` (4n,) are the loop's :data:`PEAKS` as of the last logged row: they give
+    ``peak_abs_I`` [A] and ``peak_abs_u`` [V] over every sample (n,), and
+    ``time_over_current_limit`` and ``time_over_effort_limit`` [s] (n,), Ts per sample over
+    the limit."""
     info = {
         "backend": backend,
         "Ts": settings.Ts,
@@ -325,6 +399,13 @@ def run_info(
         "steps": int(round(settings.duration / settings.Ts)),
         "u_total_variation": np.asarray(u_total_variation, float).tolist(),
     }
+    if peaks is not None:
+        peaks = np.asarray(peaks, float)
+        n = peaks.size // 4
+        info["peak_abs_I"] = peaks[:n].tolist()
+        info["peak_abs_u"] = peaks[n : 2 * n].tolist()
+        info["time_over_current_limit"] = (peaks[2 * n : 3 * n] * settings.Ts).tolist()
+        info["time_over_effort_limit"] = (peaks[3 * n :] * settings.Ts).tolist()
     info.update(extra)
     return info
 

@@ -253,36 +253,42 @@ class RLEDPlant:
         }
 
     def over_effort_limit(self, t: np.ndarray, I: np.ndarray) -> list[dict[str, Any]]:
-        """The joints whose motor torque |K_N·I| [N·m] exceeded the URDF's ``<limit effort>``
-        on the logged samples t (N,) [s], I (N, n) [A] (true K_N): one record per joint, with
-        ``joint``, ``effort_limit`` and ``peak_torque`` [N·m], ``time_over`` [s] (each logged
-        sample held until the next one, the last counts nothing) and ``message`` (one line).
-        [] when none did, or the URDF gives no effort limit."""
+        """:meth:`effort_limit_records` of a log: the peak |K_N·I| [N·m] (true K_N) over the
+        samples t (N,) [s], I (N, n) [A], and the time over the limit with each sample held
+        until the next one (the last counts nothing). A run's own (``simulate``'s
+        ``info["over_effort_limit"]``) counts every controller sample instead of the logged
+        ones (:data:`rledctl.sim.loop.PEAKS`)."""
         t = np.asarray(t, float)
         I = np.asarray(I, float).reshape(len(t), self.n)
-        limit = np.asarray(self.robot.effort_limit, float)
         if not len(t):
             return []
         torque = np.abs(I * np.asarray(self.actuators.KN, float))
         held = np.append(np.diff(t), 0.0)  # how long each logged sample stands for [s]
+        limit = np.asarray(self.robot.effort_limit, float)
+        time_over = np.array([np.sum(held[torque[:, i] > limit[i]]) for i in range(self.n)])
+        return self.effort_limit_records(np.max(torque, axis=0), time_over)
+
+    def effort_limit_records(self, peak_torque, time_over) -> list[dict[str, Any]]:
+        """The joints whose peak motor torque |K_N·I| [N·m] (n,) exceeded the URDF's ``<limit
+        effort>``: one record per joint, with ``joint``, ``effort_limit`` and ``peak_torque``
+        [N·m], ``time_over`` [s] (from ``time_over`` (n,)) and ``message`` (one line). []
+        when none did, or the URDF gives no effort limit."""
+        peak = np.asarray(peak_torque, float)
+        limit = np.asarray(self.robot.effort_limit, float)
         out = []
-        for i in np.flatnonzero(np.isfinite(limit) & (limit > 0)):
-            over = torque[:, i] > limit[i]
-            if not over.any():
-                continue
-            peak = float(np.max(torque[:, i]))
-            time_over = float(np.sum(held[over]))
+        for i in np.flatnonzero(np.isfinite(limit) & (limit > 0) & (peak > limit)):
             name = self.robot.joint_names[i]
+            over = float(time_over[i])
             out.append(
                 {
                     "joint": name,
                     "effort_limit": float(limit[i]),
-                    "peak_torque": peak,
-                    "time_over": time_over,
+                    "peak_torque": float(peak[i]),
+                    "time_over": over,
                     "message": (
                         f"joint '{name}': |K_N·I| exceeded the URDF effort limit "
-                        f"{limit[i]:.3g} N·m for {time_over:.3g} s (peak {peak:.3g} N·m, "
-                        f"{peak / limit[i]:.2g}×)"
+                        f"{limit[i]:.3g} N·m for {over:.3g} s (peak {peak[i]:.3g} N·m, "
+                        f"{peak[i] / limit[i]:.2g}×)"
                     ),
                 }
             )

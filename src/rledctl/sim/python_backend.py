@@ -12,7 +12,14 @@ import numpy as np
 from rledctl.control.law import Law, check_layout
 from rledctl.interrupt import test_pause
 from rledctl.ops import NUMPY
-from rledctl.sim.loop import RunLog, closed_loop_sample, divergence_cause, run_info, sample_loop
+from rledctl.sim.loop import (
+    RunLog,
+    closed_loop_sample,
+    divergence_cause,
+    loop_accumulators,
+    run_info,
+    sample_loop,
+)
 from rledctl.sim.results import SimResult
 from rledctl.sim.system import Setup
 
@@ -83,18 +90,11 @@ def run_python(setup: Setup, info: dict | None = None, progress: bool | None = N
     law = ctl if isinstance(ctl, Law) else ProtocolLaw(ctl)
     x0_law = {k: np.array(v, dtype=float) for k, v in law.initial_state().items()}
     values = setup.parameter_values()
-    p = {k: values[k] for k in ("loop", "law")}
+    p = {k: values[k] for k in ("loop", "law", "plant")}
     p["integrator"] = integrator.matrices(NUMPY, values["integrator"])  # built once
     rhs = plant.residual_function(p["integrator"]["P"])
     z = np.zeros(n)
-    X = {
-        "x": setup.x0(),
-        "first": 1.0,
-        "u_prev": z,
-        "u_variation": z,
-        "divergence": 0.0,
-        "law": x0_law,
-    }
+    X = {"x": setup.x0(), "first": 1.0, **loop_accumulators(n), "divergence": 0.0, "law": x0_law}
     std = float(setup.measurement.current_noise_std)
     rng = np.random.default_rng(setup.measurement.seed)
     log = None
@@ -111,7 +111,8 @@ def run_python(setup: Setup, info: dict | None = None, progress: bool | None = N
             if log is None:
                 check_layout(law, X_next["law"], x0_law)
                 sizes = (np.size(out["alpha_hat"]), np.size(out["delta_hat"]))
-                log = RunLog(steps // s.log_every + 2, n, *sizes)
+                extra = {k: np.size(v) for k, v in out["law"].items()}
+                log = RunLog(steps // s.log_every + 2, n, *sizes, extra)
             if k % s.log_every == 0 or k == steps:
                 log.add(np.array([t]), q_d[None], _row(out))
             if k == steps:
@@ -122,6 +123,7 @@ def run_python(setup: Setup, info: dict | None = None, progress: bool | None = N
                 cause = divergence_cause(X_next["x"], n, s, code)
                 status, divergence = "diverged", {"t": t_div, "cause": cause}
                 out["x"] = X_next["x"]  # x_{k+1} with the signals of sample k
+                out["peaks"] = X_next["peaks"]  # and the time over the limits up to t_{k+1}
                 log.add(np.array([t_div]), traj.evaluate(t_div)[0][None], _row(out))
                 break
             X = X_next
@@ -141,6 +143,7 @@ def run_python(setup: Setup, info: dict | None = None, progress: bool | None = N
         divergence,
         time.perf_counter() - wall0,
         log.last_u_variation,
+        log.last_peaks,
     )
     meta.update(info or {})
     return SimResult(
@@ -153,4 +156,9 @@ def run_python(setup: Setup, info: dict | None = None, progress: bool | None = N
 
 
 def _row(out: dict) -> dict[str, np.ndarray]:
-    return {k: np.atleast_1d(np.asarray(v, dtype=float))[None] for k, v in out.items()}
+    """One log row of a sample's signals (the law's own as ``law.<name>``, column-major as
+    the compiled backend flattens them)."""
+    row = {k: np.atleast_1d(np.asarray(v, dtype=float))[None] for k, v in out.items() if k != "law"}
+    for k, v in out["law"].items():
+        row["law." + k] = np.asarray(v, dtype=float).ravel(order="F")[None]
+    return row

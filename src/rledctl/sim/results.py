@@ -241,6 +241,10 @@ _ARRAYS = ("t", "q", "q_des", "I", "I_des", "u", "alpha_hat", "delta_hat")
 _BOUNDS = ("theta_min", "theta_max")
 
 
+#: Prefix of the law's signals in ``results.npz``.
+_LAW_SIGNAL = "law_signal."
+
+
 @dataclass(eq=False)
 class SimResult:
     """Samples of one run (N logged samples, n joints, p adapted parameters).
@@ -251,7 +255,11 @@ class SimResult:
     the robust gains δ̂ of eq. (20), or (N, 0) for controllers without δ̂.
     ``theta_min``/``theta_max``: (p,) bounds of the projection box Π (empty if unknown).
     ``joint_names``: n names. ``info``: JSON-able (robot, controller, backend, Ts,
-    log_every, status "ok"/"diverged", divergence {"t", "cause"} or None, wall_time_s, ...).
+    log_every, status "ok"/"diverged", divergence {"t", "cause"} or None, wall_time_s, the
+    peaks over every sample ``peak_abs_I``, ``peak_abs_u``, ``time_over_current_limit``,
+    ``time_over_effort_limit`` (:func:`rledctl.sim.loop.run_info`), ...).
+    ``law_signals``: the law's other signals by name (what its ``update`` returns besides
+    ``I_d``, ``alpha_hat``, ``delta_hat``), each (N, size) at the logged samples.
     """
 
     t: NDArray[np.float64]
@@ -266,6 +274,7 @@ class SimResult:
     theta_max: NDArray[np.float64] | None = None
     joint_names: tuple[str, ...] = ()
     info: dict[str, Any] = field(default_factory=dict)
+    law_signals: dict[str, NDArray[np.float64]] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         self.t = np.asarray(self.t, dtype=float).ravel()
@@ -291,6 +300,9 @@ class SimResult:
         if len(self.joint_names) != n:
             raise ValueError(f"SimResult.joint_names: {len(self.joint_names)} names, n = {n}")
         self.info = dict(self.info)
+        self.law_signals = {
+            str(k): _as_2d(v, N, f"law_signals[{k!r}]") for k, v in (self.law_signals or {}).items()
+        }
 
     @property
     def n(self) -> int:
@@ -313,6 +325,18 @@ class SimResult:
             raise DivergenceError(f"run diverged{where}: {cause}", t=t, cause=cause)
         return self
 
+    def peak_abs(self, name: str) -> NDArray[np.float64]:
+        """max |I| [A] (``name="I"``) or max |u| [V] (``"u"``) per joint (n,) over every
+        controller sample when the loop counted it (``info["peak_abs_I"]``, ``["peak_abs_u"]``:
+        not only the logged samples), joined with the logged rows (a diverged run's last row,
+        x_{k+1}, is not a sample); NaN if a logged value is NaN or nothing was logged."""
+        logged = getattr(self, name)
+        peak = np.max(np.abs(logged), axis=0) if logged.shape[0] else np.full(self.n, math.nan)
+        every = self.info.get(f"peak_abs_{name}")
+        if every is None or len(every) != self.n:
+            return peak
+        return np.maximum(peak, np.array([math.nan if v is None else v for v in every], float))
+
     @property
     def q_tilde(self) -> NDArray[np.float64]:
         """Tracking error q̃ = q − q_d: (N, n) rad."""
@@ -325,9 +349,11 @@ class SimResult:
         ``rms_q_tilde`` / ``max_abs_q_tilde`` [rad] over the whole run, ``*_last_quarter``
         over t ≥ t0 + 0.75 (t_end − t0), ``*_first_second`` over t ≤ t0 + 1 s;
         ``max_abs_u`` [V] per joint and ``max_abs_u_overall``; ``max_abs_I`` [A] per joint
-        and overall; ``total_variation_u`` [V] Σ_k |u_{k+1} − u_k| per joint, a chattering
-        measure over every controller sample (``info["u_total_variation"]``, counted by the
-        loop) or, when the loop did not count it, over the logged samples; ``alpha_in_Pi``
+        and overall, over every controller sample (:meth:`peak_abs`; the logged samples of a
+        result saved before the loop counted them); ``total_variation_u`` [V]
+        Σ_k |u_{k+1} − u_k| per joint, a chattering measure over every controller sample
+        (``info["u_total_variation"]``, counted by the loop) or, when the loop did not count
+        it, over the logged samples; ``alpha_in_Pi``
         (θ_min − 1e-12 ≤ α̂ ≤ θ_max + 1e-12 at every sample; None if p = 0 or Π unknown);
         ``delta_hat_nondecreasing`` (None without δ̂); ``status``, ``t_end`` [s],
         ``wall_time_s``, ``n_samples``.
@@ -342,10 +368,10 @@ class SimResult:
         for suffix, mask in (("", slice(None)), ("_last_quarter", last), ("_first_second", first)):
             out[f"rms_q_tilde{suffix}"] = _rms(e[mask])
             out[f"max_abs_q_tilde{suffix}"] = _maxabs(e[mask])
-        out["max_abs_u"] = _maxabs(self.u)
-        out["max_abs_u_overall"] = _overall(self.u)
-        out["max_abs_I"] = _maxabs(self.I)
-        out["max_abs_I_overall"] = _overall(self.I)
+        for name in ("u", "I"):
+            peak = self.peak_abs(name)
+            out[f"max_abs_{name}"] = peak.tolist()
+            out[f"max_abs_{name}_overall"] = float(np.max(peak))
         # Σ|u_{k+1} − u_k| at every controller sample when the loop counted it, else on the log
         tv = self.info.get("u_total_variation")
         if tv is None or len(tv) != self.n:
@@ -412,6 +438,7 @@ class SimResult:
 
     def _write_data(self, out: Path, run_id: str) -> None:
         arrays = {name: getattr(self, name) for name in (*_ARRAYS, *_BOUNDS)}
+        arrays.update((_LAW_SIGNAL + k, v) for k, v in self.law_signals.items())
         np.savez(out / "results.npz", joint_names=np.array(self.joint_names, dtype=str), **arrays)
         test_pause("save")  # tests/test_interrupt.py: a signal in the middle of a save
         _write_json(out / "metrics.json", self.metrics)
@@ -419,10 +446,16 @@ class SimResult:
 
     def write_signals_csv(self, path: str | Path) -> Path:
         """The logged signals as CSV (one row per logged sample, 17 significant digits):
-        header ``t,q_<name>...,q_des_<name>...,I_<name>...,I_des_<name>...,u_<name>...``."""
+        header ``t,q_<name>...,q_des_<name>...,I_<name>...,I_des_<name>...,u_<name>...``, then
+        the law's other signals, ``law_<signal>_<joint name>`` for a signal of n values, else
+        ``law_<signal>_<i>`` (i from 0)."""
         blocks = ("q", "q_des", "I", "I_des", "u")
         header = ["t"] + [f"{b}_{name}" for b in blocks for name in self.joint_names]
-        table = np.column_stack([self.t, *(getattr(self, b) for b in blocks)])
+        for key, value in self.law_signals.items():
+            names = self.joint_names if value.shape[1] == self.n else range(value.shape[1])
+            header += [f"law_{key}_{name}" for name in names]
+        columns = [getattr(self, b) for b in blocks] + list(self.law_signals.values())
+        table = np.column_stack([self.t, *columns])
         np.savetxt(path, table, delimiter=",", header=",".join(header), comments="", fmt="%.17g")
         return Path(path)
 
@@ -445,6 +478,9 @@ class SimResult:
             with np.load(npz, allow_pickle=False) as data:
                 arrays = {name: data[name] for name in (*_ARRAYS, *_BOUNDS)}
                 names = tuple(str(s) for s in data["joint_names"])
+                law = {
+                    k[len(_LAW_SIGNAL) :]: data[k] for k in data.files if k.startswith(_LAW_SIGNAL)
+                }
         except (OSError, ValueError, KeyError) as exc:
             raise ConfigError(f"{npz}: not a readable SimResult array file ({exc})") from None
         try:
@@ -455,7 +491,7 @@ class SimResult:
             raise ConfigError(
                 f"{src}: info.json is not from the run of manifest.json (a mixed directory)"
             )
-        return cls(**arrays, joint_names=names, info=info)
+        return cls(**arrays, joint_names=names, info=info, law_signals=law)
 
     def _alpha_in_pi(self) -> bool | None:
         if self.p == 0 or self.theta_min.size == 0 or self.theta_max.size == 0:
@@ -485,7 +521,3 @@ def _maxabs(x: NDArray) -> list[float]:
     if x.shape[0] == 0:
         return [math.nan] * x.shape[1]
     return np.max(np.abs(x), axis=0).tolist()
-
-
-def _overall(x: NDArray) -> float:
-    return float(np.max(np.abs(x))) if x.size else math.nan

@@ -20,7 +20,7 @@ from rledctl.sim.python_backend import run_python
 from rledctl.sim.results import SimResult
 from rledctl.sim.system import Setup
 
-__all__ = ["BACKENDS", "as_setup", "simulate"]
+__all__ = ["BACKENDS", "as_setup", "limit_reports", "simulate"]
 
 #: The backends ``simulate`` knows.
 BACKENDS = ("compiled", "python")
@@ -58,11 +58,12 @@ def simulate(
             this setup's structure to reuse (``compile_loop``; a tune's candidates, an
             accuracy probe), instead of tracing and loading the library again.
 
-    ``info["over_current_limit"]`` lists the joints whose peak |I| exceeded the actuators'
-    ``current_limit`` (one line each; [] if none or no rating given);
-    ``info["over_effort_limit"]`` the joints whose torque |K_N·I| exceeded the URDF's
-    ``<limit effort>`` on the logged samples (:meth:`~rledctl.sim.plant.RLEDPlant.
-    over_effort_limit`: joint, limit, peak, time over, one line; [] if none);
+    The peaks are those of every controller sample, not of the logged ones
+    (:data:`~rledctl.sim.loop.PEAKS`): ``info["over_current_limit"]`` lists the joints
+    whose peak |I| exceeded the actuators' ``current_limit`` and for how long (one line
+    each; [] if none or no rating given); ``info["over_effort_limit"]`` the joints whose
+    torque |K_N·I| exceeded the URDF's ``<limit effort>`` (:func:`limit_reports`: joint,
+    limit, peak, time over, one line; [] if none);
     ``info["plant_friction"]`` the friction the plant simulated and where it came from
     (:meth:`~rledctl.sim.plant.RLEDPlant.friction_summary`, with a ``dropped`` line when
     the URDF's damping or friction was not simulated).
@@ -81,11 +82,26 @@ def simulate(
         if compiled is not None:
             raise ConfigError("simulate: a compiled loop is reused by the compiled backend only")
         result = run_python(setup, info, progress)
-    peak = np.max(np.abs(result.I), axis=0) if result.I.size else np.zeros(setup.plant.n)
-    result.info["over_current_limit"] = setup.plant.actuators.over_current_limit(peak)
-    result.info["over_effort_limit"] = setup.plant.over_effort_limit(result.t, result.I)
+    result.info.update(limit_reports(setup.plant, result))
     result.info["plant_friction"] = setup.plant.friction_summary()
     return result
+
+
+def limit_reports(plant, result: SimResult) -> dict[str, list]:
+    """``over_current_limit`` (lines, :meth:`~rledctl.model.actuators.ActuatorSet.
+    over_current_limit`) and ``over_effort_limit`` (records, :meth:`~rledctl.sim.plant.
+    RLEDPlant.effort_limit_records`) of a run on ``plant``: the peak |I| [A] and |K_N·I|
+    [N·m] (true K_N) over every controller sample (:meth:`SimResult.peak_abs`) and the time
+    [s] over each limit the loop counted (``info["time_over_*_limit"]``; zero if absent)."""
+    peak = result.peak_abs("I")
+    zero = [0.0] * plant.n
+    over_current = result.info.get("time_over_current_limit") or zero
+    over_effort = result.info.get("time_over_effort_limit") or zero
+    KN = np.asarray(plant.actuators.KN, float)
+    return {
+        "over_current_limit": plant.actuators.over_current_limit(peak, over_current),
+        "over_effort_limit": plant.effort_limit_records(KN * peak, over_effort),
+    }
 
 
 def as_setup(scenario) -> Setup:

@@ -142,7 +142,7 @@ class Setup:
         integrator = self.integrator.parameters(plant, np.asarray(self.q0, float), s.Ts)
         law = self.controller
         return {
-            "loop": loop_parameters(s, self.measurement, plant.robot.joint_types),
+            "loop": loop_parameters(s, self.measurement, plant),
             "law": {k: np.asarray(v, float) for k, v in law.parameters().items()}
             if hasattr(law, "parameters")
             else {},
