@@ -63,6 +63,9 @@ def _assert_same(ens, single) -> None:
         a, b = getattr(ens, k), getattr(single, k)
         assert a.shape == b.shape, (k, a.shape, b.shape)
         assert np.array_equal(a, b), (k, float(np.max(np.abs(a - b))))
+    assert list(ens.law_signals) == list(single.law_signals)
+    for k, a in ens.law_signals.items():
+        assert np.array_equal(a, single.law_signals[k]), k
     info_e = {k: v for k, v in ens.info.items() if k not in TIMING}
     info_s = {k: v for k, v in single.info.items() if k not in TIMING}
     assert info_e == info_s
@@ -105,6 +108,27 @@ def test_diverged_members_stop_and_the_others_run_on(members):
     assert results[0].t[-1] == pytest.approx(0.3) and results[5].t[-1] < 0.01
     for ens, single in zip(results, singles, strict=True):
         _assert_same(ens, single)
+
+
+@pytest.mark.parametrize("engine", ["lanes", "map"])
+def test_members_peaks_are_those_of_every_sample(members, engine):
+    """Peaks from every sample, not the logged ones (log_every 10 here): a member's
+    max |I|, max |u| and time over its URDF effort limit are what a single run that logs
+    every sample gives from its log — member 5 diverges (its last row, x_{k+1}, counts in
+    the peak and not in the time)."""
+    scenarios, _ = members
+    setups = [s.build() for s in scenarios]
+    runner = compile_ensemble(setups[0], 8, samples=20, lanes=engine == "lanes")
+    results = run_ensemble(setups, runner=runner)
+    for j in (0, 5):
+        assert results[j].info["log_every"] == 10
+        every = scenarios[j].with_updates(simulation={"log_every": 1})
+        fine = run_compiled(every.build(), progress=False, parametric_plant=True)
+        assert results[j].metrics["max_abs_I"] == np.max(np.abs(fine.I), axis=0).tolist()
+        assert results[j].metrics["max_abs_u"] == np.max(np.abs(fine.u), axis=0).tolist()
+        over = np.sum(np.abs(fine.I[:-1]) > 100.0, axis=0) * fine.info["Ts"]  # K_N = 1
+        assert results[j].info["time_over_effort_limit"] == over.tolist()
+        assert np.any(np.max(np.abs(results[j].I), axis=0) < np.max(np.abs(fine.I), axis=0))
 
 
 def test_member_inputs_are_build_closed_loops_numbers(members):
