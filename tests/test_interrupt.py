@@ -1,7 +1,9 @@
 """Ctrl-C (SIGINT) and SIGTERM stop any command at any moment, at once, with one line.
 
-In the Python API an interrupted run keeps what it simulated (``status = "interrupted"``)
-while a probe, a tuning candidate or a comparison re-raises. The command-line tests send the
+In the Python API an interrupted run re-raises KeyboardInterrupt (a caller's loop of runs
+stops) unless the caller opts in to its partial result (``simulate(..., keep_partial=True)``,
+``interrupt.partial_runs()``: ``status = "interrupted"``), which a probe, a tuning candidate
+or a comparison never does. The command-line tests send the
 signals to a real ``rledctl`` subprocess started with the default SIGINT disposition (a
 shell's background job ignores SIGINT and a child inherits that), at named moments
 (``RLEDCTL_TEST_PAUSE``, :func:`rledctl.interrupt.test_pause`; or the moment a compiler, a
@@ -69,17 +71,61 @@ def _practical_setup(duration: float = 2.0, t_stop: float = 0.5):
 @pytest.mark.parametrize("backend", ["python", "compiled"])
 def test_an_interrupted_run_keeps_its_samples_and_says_so(backend):
     # the compiled backend asks for 4000 samples (0.4 s) at a time: stop in the second chunk
-    setup = _practical_setup()
-    run = run_python if backend == "python" else run_compiled
-    result = run(setup)
+    from rledctl import simulate
+
+    result = simulate(_practical_setup(), backend=backend, progress=False, keep_partial=True)
     assert result.info["status"] == "interrupted" and result.info["divergence"] is None
     assert 0.3 < result.t[-1] < 0.5, result.t[-1]
     assert np.all(np.isfinite(result.q)) and result.q.shape[0] == result.t.size
     assert result.metrics["status"] == "interrupted"
 
 
+@pytest.mark.parametrize("backend", ["python", "compiled"])
+def test_the_python_api_re_raises_an_interrupt_by_default(backend):
+    """Three runs in a loop, the first interrupted: the loop stops there (it used to go on,
+    the first run's result saying "interrupted"); run_python / run_compiled alike."""
+    from rledctl import simulate
+
+    done = []
+    with pytest.raises(KeyboardInterrupt):
+        for i in range(3):
+            setup = _practical_setup(duration=0.2, t_stop=0.05 if i == 0 else 1.0)
+            done.append(simulate(setup, backend=backend, progress=False).info["status"])
+    assert done == []
+    run = run_python if backend == "python" else run_compiled
+    with pytest.raises(KeyboardInterrupt):
+        run(_practical_setup(t_stop=0.05))
+
+
+def test_simulate_keep_partial_false_re_raises_inside_partial_runs():
+    from rledctl import simulate
+    from rledctl.interrupt import partial_runs
+
+    with partial_runs(), pytest.raises(KeyboardInterrupt):
+        simulate(_practical_setup(t_stop=0.05), backend="python", keep_partial=False)
+    with partial_runs():  # the context opts in when simulate does not say
+        result = simulate(_practical_setup(t_stop=0.05), backend="python", progress=False)
+    assert result.info["status"] == "interrupted"
+
+
+def test_an_ensemble_re_raises_by_default_and_keeps_its_members_when_asked():
+    from rledctl.interrupt import partial_runs
+    from rledctl.sim.ensemble import run_ensemble
+
+    setups = [_practical_setup(duration=1.0, t_stop=0.5) for _ in range(2)]
+    with pytest.raises(KeyboardInterrupt):
+        run_ensemble(setups, progress=False)
+    with partial_runs():
+        results = run_ensemble(setups, progress=False)
+    assert [r.info["status"] for r in results] == ["interrupted", "interrupted"]
+    assert all(0.3 < r.t[-1] < 0.5 for r in results)
+
+
 def test_a_run_interrupted_before_its_first_sample_is_an_empty_saveable_result(tmp_path):
-    result = run_python(_practical_setup(t_stop=0.0))
+    from rledctl.interrupt import partial_runs
+
+    with partial_runs():
+        result = run_python(_practical_setup(t_stop=0.0))
     assert result.info["status"] == "interrupted" and result.t.size == 0
     assert SimResult.load(result.save(tmp_path / "run")).alpha_hat.shape == (0, result.p)
 

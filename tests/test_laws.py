@@ -191,7 +191,7 @@ def test_registry_protects_built_in_names_and_checks_factories(tmp_path):
         load_plugin("missing.py", tmp_path)
     bad = tmp_path / "bad_law.py"
     bad.write_text("raise ValueError('broken on purpose')\n")
-    with pytest.raises(ConfigError, match="bad_law.py: ValueError: broken on purpose"):
+    with pytest.raises(ConfigError, match="bad_law.py:1: ValueError: broken on purpose"):
         load_plugin(str(bad))
 
 

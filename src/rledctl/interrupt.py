@@ -25,15 +25,16 @@ statement, before it imports anything heavy; from then on
   does not start (also outside the command line, for Ctrl-C in a notebook).
 
 A run interrupted by a signal returns its partial result (``status = "interrupted"``) only
-where that result is wanted (:func:`keep_partial`, which the backends ask): by default in the
-Python API (a notebook's Ctrl-C keeps what was simulated) and, on the command line, only
-inside :func:`partial_runs` (``rledctl simulate``'s run); anywhere else — a check's probe, a
-tuning candidate, a comparison, a sweep — the interrupt propagates and ends the command.
-Studies that run simulations as steps of a larger computation are ``@partial_runs(False)``
-so that the same holds in the Python API. Code that reports an interrupt it caught calls
-:func:`accept` (no re-delivery); :func:`check` raises a received interrupt after a call that
-may have swallowed it; :func:`import_module` imports a library that swallows interrupts in
-its own imports (:data:`SWALLOWED_IMPORTS`: trimesh, through yourdfpy) without losing one.
+where that result is asked for (:func:`keep_partial`, which the backends ask): inside
+:func:`partial_runs` (``rledctl simulate``'s run; ``simulate(..., keep_partial=True)`` in the
+Python API). Anywhere else — a script's or a notebook's loop of runs, a check's probe, a
+tuning candidate, a comparison, a sweep — the interrupt propagates (a caller's loop stops;
+the command ends). Studies that run simulations as steps of a larger computation are
+``@partial_runs(False)``, so that a caller's ``partial_runs()`` does not reach their steps.
+Code that reports an interrupt it caught calls :func:`accept` (no re-delivery); :func:`check`
+raises a received interrupt after a call that may have swallowed it; :func:`import_module`
+imports a library that swallows interrupts in its own imports (:data:`SWALLOWED_IMPORTS`:
+trimesh, through yourdfpy) without losing one.
 
 :func:`run_process` runs an external program (gcc, make) in its own process group and kills
 the whole group when interrupted, so no compiler outlives rledctl. :func:`test_pause` is the
@@ -292,9 +293,8 @@ def partial_runs(keep: bool = True) -> Iterator[None]:
 def keeps_partial_runs() -> bool:
     """Whether a run interrupted now returns its partial result (``status =
     "interrupted"``) rather than re-raising: the innermost :func:`partial_runs`; outside
-    any, True in the Python API and False under :func:`handling` (the command line)."""
-    keep = _KEEP.get()
-    return (not _installed) if keep is None else keep
+    any, False (the interrupt propagates, in the Python API as on the command line)."""
+    return bool(_KEEP.get())
 
 
 @contextlib.contextmanager

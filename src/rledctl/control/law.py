@@ -23,7 +23,14 @@ Velocity-freeness is machine-checked in both: ``y`` holds only the declared inpu
 another is a :class:`~rledctl.errors.ConfigError`), and the traced function has no other
 input (CasADi refuses a function with free symbols).
 
-A law keeps no state of its own (its evolving quantities are x, passed in and returned).
+A law keeps no state of its own (its evolving quantities are x, passed in and returned):
+both backends enforce it (:func:`checked_update`: a law whose ``update`` writes to one of its
+attributes is refused with one line naming it, where it is traced and where NumPy steps it).
+An error that comes from a user's law — its ``update`` on either backend, its
+``parameters()``, its factory, its plugin's import — is one line naming the user's file and
+line (:func:`user_error`); Python control flow on a traced symbol (``if x > 0:``) is refused
+with that line and ``ops.where`` as the way.
+
 To run one sample by sample from Python (tests, notebooks), :class:`LawStepper` — the one
 adapter — wraps it in the :class:`~rledctl.control.base.Controller` protocol:
 ``LawStepper(law).reset(t0, q0, I0)``, ``step(t, q, I)``, ``log()`` and ``state``, with NumPy
@@ -33,16 +40,22 @@ protocol directly and run on the python backend only.
 
 from __future__ import annotations
 
+import functools
 import inspect
+import os
 import re
+import sys
+import sysconfig
+import traceback
 from abc import ABC, abstractmethod
 from collections.abc import Iterator, Mapping
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
-from rledctl.errors import ConfigError
+from rledctl.errors import ConfigError, RledError
 from rledctl.ops import NUMPY, Ops
 
 __all__ = [
@@ -53,7 +66,9 @@ __all__ = [
     "LawStepper",
     "Inputs",
     "check_layout",
+    "checked_update",
     "docstring_fields",
+    "user_error",
 ]
 
 #: What the loop can measure, in this order: q [rad], I [A], q̇ [rad/s] (the plant's own).
@@ -294,7 +309,10 @@ class LawStepper:
         q_d, qd_dot, qd_ddot, qd_dddot = self.trajectory.evaluate(t)
         r = {"t": t, "q_d": q_d, "qd_dot": qd_dot, "qd_ddot": qd_ddot, "qd_dddot": qd_dddot}
         y = Inputs(law.name, tuple(law.inputs), meas)
-        u, signals, x_next = law.update(NUMPY, x, y, r, self._p, first)
+        if self.state.k <= 1:  # the contract, at sample 0 and 1 (a copy of the law's arrays)
+            u, signals, x_next = checked_update(law, NUMPY, x, y, r, self._p, first)
+        else:
+            u, signals, x_next = law.update(NUMPY, x, y, r, self._p, first)
         s = self.state
         s.x_before, s.first_before = x, first
         s.x = {k: np.asarray(v, dtype=float) for k, v in x_next.items()}
@@ -335,3 +353,201 @@ def check_layout(law: Law, x_next: Mapping[str, Any], x0: Mapping[str, Any]) -> 
         got = int(v.numel()) if hasattr(v, "numel") else int(np.size(v))
         if got != size:
             raise ConfigError(f"law '{law.name}': state field '{k}' has {got} values, not {size}")
+
+
+def checked_update(law: Law, ops: Ops, x, y, r, p, first) -> tuple[Any, dict[str, Any], dict]:
+    """``law.update(ops, x, y, r, p, first)`` under the law contract: what it returns, or a
+    one-line :class:`~rledctl.errors.ConfigError`
+
+    - when ``update`` writes to the law itself (``self.acc += ...``: an attribute rebound,
+      added or deleted, or an array attribute — or an array in a dict attribute — changed in
+      place), naming the law and the attribute: a law keeps its state in x (the trace of the
+      compiled backend would freeze one sample of it, NumPy would carry it on);
+    - when it fails in a user's file (:func:`user_error`: that file and line), and when
+      Python control flow meets a traced symbol (CasADi's "truth value" error: use
+      ``ops.where``).
+
+    The check copies the law's attributes around one call: both backends call it at the
+    samples that check (the trace; NumPy's samples 0 and 1), not at every sample.
+    """
+    before = _attributes(law)
+    try:
+        with _guarded(law):
+            out = law.update(ops, x, y, r, p, first)
+    except _SelfWrite:
+        raise
+    except Exception as exc:
+        error = user_error(f"law '{law.name}' update", exc, traced=getattr(ops, "symbolic", False))
+        if error is None:
+            raise
+        raise error from exc
+    written = _written(law, before)
+    if written:
+        where = _source_line(type(law).update)
+        raise ConfigError(
+            f"law '{law.name}'{where} writes to itself in update: self.{written} (a law keeps "
+            "no state of its own: declare it in initial_state() and return it in x_next)"
+        )
+    return out
+
+
+class _SelfWrite(ConfigError):
+    """A law's ``update`` set or deleted one of its attributes (:func:`checked_update`)."""
+
+
+@contextmanager
+def _guarded(law: Any) -> Iterator[None]:
+    """While the block runs, ``law``'s class is a subclass of its own whose ``__setattr__``
+    and ``__delattr__`` raise :class:`_SelfWrite` naming the attribute and the line that
+    wrote it (an augmented ``self.acc += ...`` sets the attribute too); a class whose
+    instances cannot change class (slots, extension types) runs unguarded."""
+    cls = type(law)
+
+    def refuse(self, name, *value):
+        caller = sys._getframe(1)
+        where = f"{_shown_path(caller.f_code.co_filename)}:{caller.f_lineno}"
+        raise _SelfWrite(
+            f"law '{law.name}' writes to itself in update: self.{name} ({where}; a law keeps "
+            "no state of its own: declare it in initial_state() and return it in x_next)"
+        )
+
+    namespace = {"__setattr__": refuse, "__delattr__": refuse, "__module__": cls.__module__}
+    namespace["__qualname__"] = cls.__qualname__
+    try:
+        guard = type(cls.__name__, (cls,), namespace)
+        object.__setattr__(law, "__class__", guard)
+    except TypeError:
+        yield
+        return
+    try:
+        yield
+    finally:
+        object.__setattr__(law, "__class__", cls)
+
+
+def _attributes(law: Any) -> dict[str, tuple[int, Any]]:
+    """The law's attributes: name → (identity, a copy of an array / of a dict's arrays)."""
+    out = {}
+    for k, v in vars(law).items():
+        if isinstance(v, np.ndarray):
+            copy: Any = v.copy()
+        elif isinstance(v, dict):
+            copy = {
+                kk: (id(vv), vv.copy() if isinstance(vv, np.ndarray) else None)
+                for kk, vv in v.items()
+            }
+        else:
+            copy = None
+        out[k] = (id(v), copy)
+    return out
+
+
+def _written(law: Any, before: dict[str, tuple[int, Any]]) -> str | None:
+    """The first attribute ``update`` wrote (rebound, added, deleted or changed in place)."""
+    now = vars(law)
+    cls = type(law)
+    for k in now.keys() - before.keys():  # added: a cached_property's first use is not a write
+        if not isinstance(inspect.getattr_static(cls, k, None), functools.cached_property):
+            return k
+    for k, (ident, copy) in before.items():
+        if k not in now or id(now[k]) != ident:
+            return k
+        v = now[k]
+        if isinstance(copy, np.ndarray) and not _same_array(v, copy):
+            return k
+        if isinstance(copy, dict):
+            if v.keys() != copy.keys():
+                return f"{k}[...]"
+            for kk, (ii, cc) in copy.items():
+                if id(v[kk]) != ii or (cc is not None and not _same_array(v[kk], cc)):
+                    return f"{k}[{kk!r}]"
+    return None
+
+
+def _same_array(a: np.ndarray, b: np.ndarray) -> bool:
+    if a.shape != b.shape or a.dtype != b.dtype:
+        return False
+    try:
+        return bool(np.array_equal(a, b, equal_nan=a.dtype.kind in "fc"))
+    except TypeError:
+        return bool(np.array_equal(a, b))
+
+
+def user_error(what: str, exc: BaseException, traced: bool = False) -> ConfigError | None:
+    """A one-line :class:`~rledctl.errors.ConfigError` for ``exc`` raised in a user's code:
+    ``"<what> <file>:<line>: <Type>: <message>"`` at the traceback's last frame in a user's
+    file (neither rledctl's, nor the standard library's, nor an installed package's; a
+    SyntaxError's own file and line), the file relative to the working directory when inside
+    it; an :class:`~rledctl.errors.RledError` keeps its message with ``(<file>:<line>)``
+    added. With ``traced`` (a law's ``update`` under CasADi), CasADi's "truth value" error
+    says that Python control flow met a symbol and to use ``ops.where``. None when no frame of
+    the traceback is a user's (an error of rledctl itself: not rewritten)."""
+    where = _user_frame(exc)
+    if where is None:
+        return None
+    text = str(exc).strip().splitlines()[0] if str(exc).strip() else ""
+    if isinstance(exc, RledError):
+        return ConfigError(f"{text} ({where})")
+    if traced and "truth value" in str(exc):
+        return ConfigError(
+            f"{what} {where}: Python control flow on a traced symbol (an if, while, and/or, "
+            "bool() or min/max of a value that depends on x, y, r, p or first): the compiled "
+            "backend traces update with CasADi symbols; use ops.where(condition, a, b)"
+        )
+    name = type(exc).__name__
+    return ConfigError(f"{what} {where}: {name}: {text}" if text else f"{what} {where}: {name}")
+
+
+def _user_frame(exc: BaseException) -> str | None:
+    """``"<file>:<line>"`` of the last frame of ``exc``'s traceback in a user's file."""
+    last = None
+    for frame in traceback.extract_tb(exc.__traceback__):
+        if _is_user_file(frame.filename):
+            last = (frame.filename, frame.lineno)
+    if last is None and isinstance(exc, SyntaxError) and exc.filename:
+        if _is_user_file(exc.filename):
+            last = (exc.filename, exc.lineno)
+    if last is None:
+        return None
+    return f"{_shown_path(last[0])}:{last[1]}"
+
+
+@functools.cache
+def _library_dirs() -> tuple[str, ...]:
+    """rledctl's package, the standard library and the installed packages' folders."""
+    dirs = {os.path.dirname(os.path.dirname(os.path.abspath(__file__)))}  # src/rledctl
+    paths = sysconfig.get_paths()
+    for key in ("stdlib", "platstdlib", "purelib", "platlib"):
+        if paths.get(key):
+            dirs.add(paths[key])
+    for prefix in {sys.prefix, sys.base_prefix, sys.exec_prefix}:
+        dirs.add(os.path.join(prefix, "lib"))
+    return tuple(os.path.realpath(d) + os.sep for d in dirs)
+
+
+def _is_user_file(filename: str) -> bool:
+    if not filename or filename.startswith("<frozen"):
+        return False
+    if filename.startswith("<"):  # a notebook cell, an exec'd string: the user's
+        return True
+    path = os.path.realpath(filename)
+    return not any(path.startswith(d) for d in _library_dirs())
+
+
+def _shown_path(filename: str) -> str:
+    if filename.startswith("<"):
+        return filename
+    try:
+        rel = os.path.relpath(filename)
+    except ValueError:
+        return filename
+    return filename if rel.startswith(os.pardir) else rel
+
+
+def _source_line(fn: Any) -> str:
+    """`` (<file>:<line>)`` of a function's definition, or "" if unknown."""
+    try:
+        lines, line = inspect.getsourcelines(fn)
+        return f" ({_shown_path(inspect.getsourcefile(fn) or '?')}:{line})"
+    except (OSError, TypeError):
+        return ""

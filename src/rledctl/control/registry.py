@@ -37,10 +37,10 @@ import numpy as np
 from rledctl.control.computed_torque import ComputedTorque
 from rledctl.control.gains import HybridGains
 from rledctl.control.hybrid import HybridAdaptiveRobust, hybrid_fixed
-from rledctl.control.law import Law
+from rledctl.control.law import Law, user_error
 from rledctl.control.model_functions import ModelFunctions, nominal_model_functions
 from rledctl.control.su1995 import Su1995
-from rledctl.errors import ConfigError
+from rledctl.errors import ConfigError, RledError
 from rledctl.ops import ModelFunction
 
 __all__ = [
@@ -206,20 +206,38 @@ def available_laws() -> tuple[str, ...]:
 
 
 def build_law(name: str, gains: Mapping[str, Any] | None, ctx: LawContext) -> Law:
-    """The law ``name`` built by its factory from a gains mapping.
+    """The law ``name`` built by its factory from a gains mapping, its ``initial_state()`` and
+    ``parameters()`` called once (so that a user's error there shows here, with its line).
 
     Raises:
-        ConfigError: unknown name, or the factory did not return a :class:`Law`.
+        ConfigError: unknown name, the factory did not return a :class:`Law`, or a user's
+            factory, ``initial_state()`` or ``parameters()`` failed (one line naming the
+            user's file and line: :func:`~rledctl.control.law.user_error`).
     """
     factory = _LAWS.get(name)
     if factory is None:
         raise ConfigError(f"unknown controller '{name}' (available: {', '.join(_LAWS)})")
-    law = factory(dict(gains or {}), ctx)
+    law = _located(f"controller '{name}' factory", factory, dict(gains or {}), ctx)
     if not isinstance(law, Law):
         raise ConfigError(
             f"controller '{name}': its factory returned {type(law).__name__}, not a Law"
         )
+    for method in ("initial_state", "parameters"):
+        _located(f"law '{law.name}' {method}()", getattr(law, method))
     return law
+
+
+def _located(what: str, fn: Callable, *args: Any) -> Any:
+    """``fn(*args)``; an error in a user's file is one line with that file and line."""
+    try:
+        return fn(*args)
+    except RledError:
+        raise
+    except Exception as exc:
+        error = user_error(what, exc)
+        if error is None:
+            raise
+        raise error from exc
 
 
 def build_controller(
@@ -270,7 +288,7 @@ def load_plugin(spec: str, base_dir: str | Path | None = None):
         sys.modules[mod_name] = module
         try:
             module_spec.loader.exec_module(module)
-        except Exception as exc:  # a user's file: its error is the message
+        except Exception as exc:  # a user's file: its error is the message, with its line
             del sys.modules[mod_name]
             hint = ""
             missing = getattr(exc, "name", None)
@@ -280,9 +298,7 @@ def load_plugin(spec: str, base_dir: str | Path | None = None):
                         f" (a plugin imports the modules beside it relatively: "
                         f"from .{missing} import ...)"
                     )
-            raise ConfigError(
-                f"controller plugin {path}: {type(exc).__name__}: {exc}{hint}"
-            ) from None
+            raise _plugin_error(path, exc, hint) from exc
         _PLUGINS[key] = module
         return module
     if spec in _PLUGINS:
@@ -290,9 +306,23 @@ def load_plugin(spec: str, base_dir: str | Path | None = None):
     try:
         module = importlib.import_module(spec)
     except ImportError as exc:
-        raise ConfigError(f"controller plugin '{spec}': {exc}") from None
+        if exc.name == spec:  # not found (rather than an import inside it failing)
+            raise ConfigError(f"controller plugin '{spec}': {exc}") from None
+        raise _plugin_error(spec, exc) from exc
+    except Exception as exc:
+        raise _plugin_error(spec, exc) from exc
     _PLUGINS[spec] = module
     return module
+
+
+def _plugin_error(path, exc: BaseException, hint: str = "") -> ConfigError:
+    """The one line of a plugin that failed to import: ``controller plugin <file>:<line>:
+    <Type>: <message>`` at the last frame in the user's files (the plugin itself or a module
+    it imports), else the plugin's path and the error."""
+    located = user_error("controller plugin", exc)
+    if located is not None and not isinstance(exc, RledError):
+        return ConfigError(f"{located}{hint}")
+    return ConfigError(f"controller plugin {path}: {type(exc).__name__}: {exc}{hint}")
 
 
 def _folder_package(folder: Path) -> str:
@@ -316,5 +346,5 @@ def _folder_package(folder: Path) -> str:
             spec.loader.exec_module(package)
         except Exception as exc:
             del sys.modules[name]
-            raise ConfigError(f"controller plugin {init}: {type(exc).__name__}: {exc}") from None
+            raise _plugin_error(init, exc) from exc
     return name

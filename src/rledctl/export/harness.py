@@ -204,8 +204,8 @@ class CLaw(Law):
 
     ``update`` (NumPy only) calls ``<name>_init`` at the first sample and ``<name>_step``
     (k = 1, 2, ...) after, or the ``_ref`` variants with the reference the loop passes;
-    its signals are the library's getters (I_d, α̂, δ̂). Its own state lives in the C
-    state buffer: one run at a time.
+    its signals are the library's getters (I_d, α̂, δ̂), k is t_k / Ts. Its own state lives in
+    the C state buffer: one run at a time.
     """
 
     def __init__(self, ctl: ExportedController, law: Law, mode: str = "step"):
@@ -217,7 +217,7 @@ class CLaw(Law):
         self.name = law.name
         super().__init__(law.n, law.Ts)
         self.inputs = tuple(law.inputs)
-        self.ctl, self.mode, self.k = ctl, mode, -1
+        self.ctl, self.mode = ctl, mode
         self.theta_min = np.asarray(getattr(law, "theta_min", np.zeros(0)), float)
         self.theta_max = np.asarray(getattr(law, "theta_max", np.zeros(0)), float)
 
@@ -235,9 +235,9 @@ class CLaw(Law):
         args = (meas.get("q"), meas.get("I"))
         q_dot = meas.get("q_dot")
         ref = (r["q_d"], r["qd_dot"], r["qd_ddot"], r["qd_dddot"])
-        self.k = 0 if first else self.k + 1
+        k = int(round(float(r["t"]) / self.Ts))  # the sample's index (t_k = k·Ts)
         if self.mode == "step":
-            u = c.init(*args, q_dot) if first else c.step(self.k, *args, q_dot)
+            u = c.init(*args, q_dot) if first else c.step(k, *args, q_dot)
         else:
             u = c.init_ref(*args, ref, q_dot) if first else c.step_ref(*args, ref, q_dot)
         signals = {

@@ -34,7 +34,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from rledctl.control.law import Inputs, Law, check_layout
+from rledctl.control.law import Inputs, Law, check_layout, checked_update
 from rledctl.errors import ConfigError
 from rledctl.ops import CASADI
 
@@ -356,7 +356,7 @@ def trace_law(law: Any, trajectory: Any, name: str) -> TracedLaw:
     for k in REFERENCE[1:]:
         r[k] = ca.SX.sym(k, n)
     first = ca.SX.sym("first")
-    u, signals, x_next = law.update(CASADI, xs, Inputs(law.name, inputs, ys), r, ps, first)
+    u, signals, x_next = checked_update(law, CASADI, xs, Inputs(law.name, inputs, ys), r, ps, first)
     check_layout(law, x_next, x0)
     for key in ("I_d",):
         if key not in signals:

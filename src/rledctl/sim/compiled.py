@@ -246,7 +246,7 @@ def build_closed_loop(
     rhs, p["plant"] = _plant_rhs(
         plant, P, values["plant"], P_block, inline_dynamics, parametric_plant
     )
-    X_next, out = closed_loop_sample(CASADI, law, X, ref, nu, p, rhs, integrator)
+    X_next, out = closed_loop_sample(CASADI, law, X, ref, nu, p, rhs, integrator, checked=True)
     check_layout(law, X_next["law"], x0_law)
     flat = [X_next["x"], X_next["first"], X_next["u_prev"], X_next["u_variation"]]
     flat += [X_next["peaks"]] + [X_next["law"][k] for k in x0_law] + [X_next["divergence"]]

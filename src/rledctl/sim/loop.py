@@ -27,6 +27,7 @@ bar, shared by both backends.
 
 from __future__ import annotations
 
+import functools
 import math
 import sys
 import time
@@ -37,7 +38,7 @@ from typing import Any
 
 import numpy as np
 
-from rledctl.control.law import Inputs
+from rledctl.control.law import Inputs, checked_update
 from rledctl.interrupt import keep_partial
 from rledctl.ops import Ops
 from rledctl.sim.integrator import (
@@ -240,6 +241,7 @@ def closed_loop_sample(
     p: Mapping[str, Mapping[str, Any]],
     rhs: Callable,
     integrator: ExponentialRK4,
+    checked: bool = False,
 ) -> tuple[dict[str, Any], dict[str, Any]]:
     """One sample of the loop (module docstring): ``(X_next, signals)``.
 
@@ -258,6 +260,9 @@ def closed_loop_sample(
             plant step reads its own inside ``rhs``).
         rhs: the q̈ residual N(x) of eqs. (1)–(2) (:func:`~rledctl.sim.plant.rled_residual`).
         integrator: the plant step (:func:`integrator_for`).
+        checked: call the law under its contract
+            (:func:`~rledctl.control.law.checked_update`: no writes to itself, a user's errors
+            with their file and line): the trace, and NumPy's first samples.
 
     Returns:
         X_next and the signals of sample k: ``x`` (x_k), ``I_des``, ``u``, ``alpha_hat``,
@@ -271,7 +276,8 @@ def closed_loop_sample(
     pl = p["loop"]
     q_meas, I_meas = measure(ops, q, I, nu, pl)
     y = Inputs(law.name, tuple(law.inputs), {"q": q_meas, "I": I_meas, "q_dot": q_dot})
-    u, signals, law_next = law.update(ops, X["law"], y, r, p["law"], first)
+    update = functools.partial(checked_update, law) if checked else law.update
+    u, signals, law_next = update(ops, X["law"], y, r, p["law"], first)
     u_variation = X["u_variation"] + ops.where(first, ops.zeros(n), ops.fabs(u - X["u_prev"]))
     peaks, peaks_signal = _accumulate_peaks(ops, X["peaks"], I, u, n, pl, p["plant"]["KN"])
     x_next = integrator.step(ops, rhs, x, u, p["integrator"])

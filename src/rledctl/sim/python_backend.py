@@ -9,7 +9,8 @@ import time
 
 import numpy as np
 
-from rledctl.control.law import Law, check_layout
+from rledctl.control.law import Law, check_layout, user_error
+from rledctl.errors import RledError
 from rledctl.interrupt import test_pause
 from rledctl.ops import NUMPY
 from rledctl.sim.loop import (
@@ -102,32 +103,42 @@ def run_python(setup: Setup, info: dict | None = None, progress: bool | None = N
     wall0 = time.perf_counter()
     with sample_loop(steps, s.progress) as run:
         test_pause("python-run")
-        for k in range(steps + 1):
-            t = k * s.Ts
-            q_d, qd_dot, qd_ddot, qd_dddot = traj.evaluate(t)
-            r = {"t": t, "q_d": q_d, "qd_dot": qd_dot, "qd_ddot": qd_ddot, "qd_dddot": qd_dddot}
-            nu = rng.standard_normal(n) if std != 0.0 else z
-            X_next, out = closed_loop_sample(NUMPY, law, X, r, nu, p, rhs, integrator)
-            if log is None:
-                check_layout(law, X_next["law"], x0_law)
-                sizes = (np.size(out["alpha_hat"]), np.size(out["delta_hat"]))
-                extra = {k: np.size(v) for k, v in out["law"].items()}
-                log = RunLog(steps // s.log_every + 2, n, *sizes, extra)
-            if k % s.log_every == 0 or k == steps:
-                log.add(np.array([t]), q_d[None], _row(out))
-            if k == steps:
-                break
-            code = int(X_next["divergence"])
-            if code:
-                t_div = (k + 1) * s.Ts
-                cause = divergence_cause(X_next["x"], n, s, code)
-                status, divergence = "diverged", {"t": t_div, "cause": cause}
-                out["x"] = X_next["x"]  # x_{k+1} with the signals of sample k
-                out["peaks"] = X_next["peaks"]  # and the time over the limits up to t_{k+1}
-                log.add(np.array([t_div]), traj.evaluate(t_div)[0][None], _row(out))
-                break
-            X = X_next
-            run.bar.update(k)
+        try:
+            for k in range(steps + 1):
+                t = k * s.Ts
+                q_d, qd_dot, qd_ddot, qd_dddot = traj.evaluate(t)
+                r = {"t": t, "q_d": q_d, "qd_dot": qd_dot, "qd_ddot": qd_ddot, "qd_dddot": qd_dddot}
+                nu = rng.standard_normal(n) if std != 0.0 else z
+                checked = k <= 1 and isinstance(law, Law)  # the law contract, at samples 0 and 1
+                X_next, out = closed_loop_sample(NUMPY, law, X, r, nu, p, rhs, integrator, checked)
+                if log is None:
+                    check_layout(law, X_next["law"], x0_law)
+                    sizes = (np.size(out["alpha_hat"]), np.size(out["delta_hat"]))
+                    extra = {name: np.size(v) for name, v in out["law"].items()}
+                    log = RunLog(steps // s.log_every + 2, n, *sizes, extra)
+                if k % s.log_every == 0 or k == steps:
+                    log.add(np.array([t]), q_d[None], _row(out))
+                if k == steps:
+                    break
+                code = int(X_next["divergence"])
+                if code:
+                    t_div = (k + 1) * s.Ts
+                    cause = divergence_cause(X_next["x"], n, s, code)
+                    status, divergence = "diverged", {"t": t_div, "cause": cause}
+                    out["x"] = X_next["x"]  # x_{k+1} with the signals of sample k
+                    out["peaks"] = X_next["peaks"]  # and the time over the limits up to t_{k+1}
+                    log.add(np.array([t_div]), traj.evaluate(t_div)[0][None], _row(out))
+                    break
+                X = X_next
+                run.bar.update(k)
+        except Exception as exc:  # a user's law or controller: its file and line
+            what = (
+                f"law '{law.name}' update" if isinstance(law, Law) else f"controller '{law.name}'"
+            )
+            error = None if isinstance(exc, RledError) else user_error(what, exc)
+            if error is None:
+                raise
+            raise error from exc
     if run.interrupted:  # Ctrl-C / SIGTERM: the partial result
         status = "interrupted"
     theta_min = np.asarray(getattr(ctl, "theta_min", np.zeros(0)), float)

@@ -33,6 +33,7 @@ def simulate(
     parametric_plant: bool = False,
     info: dict | None = None,
     compiled=None,
+    keep_partial: bool | None = None,
 ) -> SimResult:
     """Run one closed loop: a :class:`~rledctl.sim.scenario.Scenario`, a path to its YAML, or a
     :class:`~rledctl.sim.system.Setup` already built from one (or by hand).
@@ -57,6 +58,11 @@ def simulate(
         compiled: compiled backend only: a :class:`~rledctl.sim.compiled.CompiledLoop` of
             this setup's structure to reuse (``compile_loop``; a tune's candidates, an
             accuracy probe), instead of tracing and loading the library again.
+        keep_partial: on Ctrl-C (KeyboardInterrupt) or SIGTERM during the run: True returns
+            the partial result (``info["status"] = "interrupted"``), False re-raises; None
+            (default) as the enclosing :func:`rledctl.interrupt.partial_runs` says, and
+            outside one re-raise, so that a caller's loop of runs stops (``rledctl
+            simulate`` opts in).
 
     The peaks are those of every controller sample, not of the logged ones
     (:data:`~rledctl.sim.loop.PEAKS`): ``info["over_current_limit"]`` lists the joints
@@ -72,6 +78,18 @@ def simulate(
         raise ConfigError(f"unknown backend '{backend}' (available: {', '.join(BACKENDS)})")
     setup = as_setup(scenario)
     info = {"scenario": setup.name, **(info or {})}
+    if keep_partial is not None:
+        from rledctl.interrupt import partial_runs
+
+        with partial_runs(bool(keep_partial)):
+            return simulate(
+                scenario=setup,
+                backend=backend,
+                progress=progress,
+                parametric_plant=parametric_plant,
+                info=info,
+                compiled=compiled,
+            )
     if backend == "compiled":
         from rledctl.sim.compiled import run_compiled
 
