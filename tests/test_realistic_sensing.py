@@ -1,10 +1,11 @@
 """The redesign under realistic sensing (the controller issue's comparison conditions):
 a 2¹⁶-count encoder and current noise of 1 % of the clean run's peak |I|.
 
-Measured (README, six noise seeds): the redesign's last-quarter RMS is 3.7–4.5e-4 rad on joint 1
-and 6.5–9.2e-4 rad on joint 2, at least 40× below its first second. ``su1995`` with a
-differenced velocity did better on every seed (2.7–2.9e-4 and 2.1–2.3e-4 rad): that is the
-direction we measured consistently, so it is the one asserted.
+Measured (README, six noise seeds; σ from the peak over every sample, 4.79 A): the redesign's
+last-quarter RMS is 4.1–4.9e-4 rad on joint 1 and 8.0–10.5e-4 rad on joint 2, at least 35×
+below its first second. ``su1995`` with a differenced velocity did better on every seed
+(2.7–2.8e-4 and 2.1–2.3e-4 rad): that is the direction we measured consistently, so it is the
+one asserted.
 """
 
 from __future__ import annotations

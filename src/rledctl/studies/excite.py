@@ -749,8 +749,8 @@ def simulate_excitation(scenario, excitation: Excitation, backend: str = "compil
         else np.zeros(q.shape[1])
     )
     peaks = {
-        "voltage": np.abs(result.u).max(axis=0),
-        "current": np.abs(result.I).max(axis=0),
+        "voltage": result.peak_abs("u"),  # every controller sample, not the logged ones
+        "current": result.peak_abs("I"),
         "qd_dot": qd_dot,
         "q_min": q.min(axis=0),
         "q_max": q.max(axis=0),
