@@ -69,8 +69,8 @@ def test_holding_needs_the_current_within_the_rating():
 
 
 def test_check_and_simulate_compare_the_currents_with_the_rating():
-    """The paper case starts with |I| in the hundreds of amperes (412/479 A over every sample): a 100 A
-    rating shows in check's peak_current, in SimResult.info and on simulate's stderr."""
+    """The paper case starts with |I| in the hundreds of amperes (412/479 A over every sample):
+    a 100 A rating shows in check's peak_current, in SimResult.info and on simulate's stderr."""
     base = load_scenario(CONFIGS / "two_link_paper.yaml")
     rated = base.with_updates(
         plant={"electrical": {"current_limit": 100.0}}, simulation={"duration": 0.2}
