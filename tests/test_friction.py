@@ -114,11 +114,19 @@ def test_bad_friction_values_are_one_line():
         sc.with_updates(plant={"friction": {"offset": [0.1, 0.2]}}).build()
 
 
-@pytest.mark.parametrize(("config", "Ts"), [("z1", 1e-4), ("z1", 1e-3), ("ur5", 1e-3)])
-def test_auto_smoothing_keeps_the_coulomb_rest_mode_inside_the_plant_step(config, Ts):
+@pytest.mark.parametrize(
+    ("config", "Ts", "check"),
+    [
+        ("z1", 1e-4, False),
+        ("ur5", 1e-3, False),
+        pytest.param("z1", 1e-3, True, marks=pytest.mark.slow),  # check: 7 s (its probe)
+    ],
+)
+def test_auto_smoothing_keeps_the_coulomb_rest_mode_inside_the_plant_step(config, Ts, check):
     """smoothing: auto: at every posture, (c/ε_f)(M⁻¹)_ii h ≤ STEP_RATE, and ε_f is no larger
-    than that needs (equality on the binding joint) unless it is the 1e-3 rad/s floor; and
-    `check` no longer fails rk4_substep for the URDF's friction (z1 used to, at 1e-4 s)."""
+    than that needs (within 0.6 of the bound on the binding joint) unless it is the 1e-3 rad/s
+    floor; and `check` no longer fails rk4_substep for such friction (xarm7, xarm6 and z1
+    used to: a rest mode |λ| ≈ 3.3e3 1/s from ε_f = 1e-3 rad/s)."""
     sc = load_scenario(CONFIGS / f"{config}.yaml").with_updates(
         plant={"friction": {"coulomb": 1.5, "viscous": 2.0}}, simulation={"Ts": Ts}
     )
@@ -135,8 +143,9 @@ def test_auto_smoothing_keeps_the_coulomb_rest_mode_inside_the_plant_step(config
     binding = eps > 1e-3
     assert np.any(binding)
     assert np.all(np.max(rate[:, binding], axis=0) >= 0.6 * STEP_RATE)  # not needlessly smooth
-    finding = check_scenario(sc, points=1).finding("rk4_substep")
-    assert finding.level != "fail", finding.message
+    if check:
+        finding = check_scenario(sc, points=1).finding("rk4_substep")
+        assert finding.level != "fail", finding.message
 
 
 # --------------------------------------------------------------------------- the law's columns

@@ -499,10 +499,19 @@ def design_gains(
     )
     friction_error = friction_torque / stiffness
     for i in np.flatnonzero(friction_error > tracking_error):
+        what = (
+            f"friction its columns leave until α̂ learns it (±{uncertainty:g} of the nominal)"
+            if regressor.friction_terms
+            else "friction the law does not compensate"
+        )
+        advice = (
+            "α̂ must learn it within the run (σ) or the loop be stiffer"
+            if regressor.friction_terms
+            else "controller.friction: [viscous, coulomb] compensates it"
+        )
         warnings.append(
-            f"joint '{names[i]}': friction the law does not compensate ({friction_torque[i]:.3g} "
-            f"N·m) leaves ≈ {friction_error[i]:.3g} rad of static error > {tracking_error:g} rad "
-            "(controller.friction: [viscous, coulomb] compensates it)"
+            f"joint '{names[i]}': {what}, {friction_torque[i]:.3g} N·m, leaves ≈ "
+            f"{friction_error[i]:.3g} rad of static error > {tracking_error:g} rad ({advice})"
         )
     for i in np.flatnonzero(omega_e < omega_Ts):
         warnings.append(

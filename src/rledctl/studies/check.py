@@ -420,10 +420,13 @@ def friction_error_finding(setup: Setup, ctrl: HybridAdaptiveRobust) -> Finding:
     level = "pass"
     if error[i] > ACCURACY_GOAL:
         level = "warn"
-        text += (
-            f" > the accuracy goal {ACCURACY_GOAL:g} rad: compensate it (controller.friction: "
-            "[viscous, coulomb]) or stiffen the loop (docs/friction.md)"
+        advice = (
+            "α̂(0)'s friction entries are that far off: α̂ must learn them (σ), or start "
+            "closer (controller.friction values, rledctl identify)"
+            if reg.friction_terms
+            else "compensate it (controller.friction: [viscous, coulomb]) or stiffen the loop"
         )
+        text += f" > the accuracy goal {ACCURACY_GOAL:g} rad: {advice} (docs/friction.md)"
     details = {
         "joints": list(names),
         "uncompensated_torque": torque,

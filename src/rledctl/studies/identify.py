@@ -255,6 +255,46 @@ class Identification:
             "delta_hat0": delta.tolist(),
         }
 
+    def friction_start(self, regressor, declared_delta=None) -> tuple[dict, dict]:
+        """The controller's start with the friction estimate: (``controller.friction``,
+        the HybridGains fields) for ``regressor``'s friction regressor with viscous and
+        Coulomb columns (:meth:`~rledctl.symbolic.regressor.AugmentedRegressor.with_friction`):
+        α̂(0)'s rigid-body entries and Π as :meth:`gains`, its friction entries b/K_N and c/K_N
+        as estimated, with Π = estimate ∓ (box_sigma·σ + box_margin·|estimate| + box_floor ×
+        the row block's max|α̂|), never below 0; ``controller.friction``'s nominal values are
+        the estimates × K_N0 [N·m·s/rad, N·m] (what ``gains: auto`` believes)."""
+        terms = ("viscous", "coulomb")
+        reg = (regressor.base or regressor).with_friction(terms)
+        base = self.gains(declared_delta)
+        s = self.settings
+        p = reg.m_total
+        alpha, lo, hi = np.zeros(p), np.zeros(p), np.zeros(p)
+        rigid = reg.rigid_index()
+        alpha[rigid] = base["alpha_hat0"]
+        lo[rigid], hi[rigid] = base["theta_min"], base["theta_max"]
+        for term, est, std in (
+            ("viscous", self.viscous, self.viscous_std),
+            ("coulomb", self.coulomb, self.coulomb_std),
+        ):
+            idx = reg.friction_index(term)
+            floor = np.array(
+                [
+                    s.box_floor * float(np.max(np.abs(self.alpha_ak[sl]), initial=0.0))
+                    for sl in self.row_slices
+                ]
+            )
+            half = s.box_sigma * std + s.box_margin * np.abs(est) + floor
+            alpha[idx] = np.maximum(est, 0.0)
+            lo[idx] = np.maximum(est - half, 0.0)
+            hi[idx] = np.maximum(est + half, alpha[idx])
+        gains = {
+            **base,
+            "alpha_hat0": alpha.tolist(),
+            "theta_min": lo.tolist(),
+            "theta_max": hi.tolist(),
+        }
+        return {"terms": list(terms)}, gains
+
     def to_dict(self) -> dict[str, Any]:
         """JSON-able record (every estimate with its σ; the settings and cutoffs)."""
         from dataclasses import asdict

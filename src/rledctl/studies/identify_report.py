@@ -9,8 +9,9 @@ renamed into place when complete, so a failure leaves nothing half-written):
   plant's), K_N0, J0 and the limits are the input file's;
 - ``scenario.yaml``: the scenario with those actuators and the controller started from the
   estimate: ``gains: {auto: true, alpha_hat0, theta_min, theta_max, delta_hat0}``
-  (:meth:`~rledctl.studies.identify.Identification.gains`, δ̂(0) never below the input
-  file's δ);
+  (:meth:`~rledctl.studies.identify.Identification.friction_start`, δ̂(0) never below the
+  input file's δ) for the law's friction regressor, ``controller.friction: {terms: [viscous,
+  coulomb], viscous, coulomb}`` the friction estimate (docs/friction.md);
 - ``identification.json`` (every estimate, σ, Π, the flags, the validation),
   ``report.md`` (the same as tables), ``validation_<log>.png`` (measured vs predicted
   current per joint) for each validation log.
@@ -94,14 +95,25 @@ def write_identification(
         if scenario is not None:
             from rledctl.studies.scenario_file import write_scenario
 
+            from rledctl.sim.scenario_build import cached_regressor
+
             gains = scenario.spec.controller.gains
-            start = ident.gains(actuators_nominal.delta)
+            regressor = cached_regressor(scenario.build_robot())
+            law_friction, start = ident.friction_start(regressor, actuators_nominal.delta)
+            KN0 = np.asarray(actuators_nominal.KN0, float)
+            law_friction.update(
+                viscous=(np.maximum(ident.viscous, 0.0) * KN0).tolist(),
+                coulomb=(np.maximum(ident.coulomb, 0.0) * KN0).tolist(),
+            )
             if isinstance(gains, str) or gains.get("auto"):
                 base = {} if isinstance(gains, str) else dict(gains)
                 new_gains = {**base, "auto": True, **start}
             else:
                 new_gains = {**gains, **start}
-            updated = scenario.with_updates(actuators=str(out / "identified_actuators.yaml"))
+            updated = scenario.with_updates(
+                actuators=str(out / "identified_actuators.yaml"),
+                controller={"friction": law_friction},
+            )
             written["scenario"] = write_scenario(
                 updated,
                 tmp / "scenario.yaml",
@@ -109,7 +121,8 @@ def write_identification(
                 dest_dir=out,
                 header=(
                     "The controller started from the identification (rledctl identify):\n"
-                    "alpha_hat0, theta_min/theta_max (Π) and delta_hat0 from the estimate."
+                    "alpha_hat0, theta_min/theta_max (Π) and delta_hat0 from the estimate,\n"
+                    "its friction entries (controller.friction: viscous, coulomb) too."
                 ),
             )
         figs = []
