@@ -65,5 +65,7 @@ def identification_run(scenario: Scenario, backend: str = "compiled"):
 
 
 def true_alpha_ak(setup) -> np.ndarray:
-    """α_ak of eq. (5) of the simulated plant (its inertias, payload, J and K_N)."""
-    return setup.regressor.alpha_ak(setup.plant.model, setup.plant.actuators)
+    """α_ak of eq. (5) of the simulated plant (its inertias, payload, J and K_N) over the
+    rigid-body regressor (the one identify fits; a law's friction columns are not in it)."""
+    reg = setup.regressor.base or setup.regressor
+    return reg.alpha_ak(setup.plant.model, setup.plant.actuators)

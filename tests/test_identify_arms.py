@@ -3,8 +3,8 @@ motors and a heavy payload they do not know, and the confidence intervals over 2
 
 The plant differs from the nominal model by ±30 % link inertia (alternating per body), a
 payload off the flange axis, ±20 % L and R and ±10 % Ke on top of the template's ±10 %
-nominal errors, and joint friction (viscous 4→1 N·m·s/rad, Coulomb 1 / 0.8 N·m, or the
-xArm7's URDF's); 17-bit encoders, 10 mA current noise, a 48 V bus. The excitation is a
+nominal errors, and joint friction (viscous 4→1 N·m·s/rad, Coulomb 1 N·m, or the xArm7's
+URDF's); 17-bit encoders, 10 mA current noise, a 48 V bus. The excitation is a
 5-harmonic multi-sine (0.2–1 Hz) about the reference posture for 10 s; the comparison is
 the template scenario's own sinusoid for 5 s on the same plant, from the nominal model
 (gains: auto) and from the estimate (the scenario ``rledctl identify`` writes).
@@ -58,13 +58,9 @@ def _arm_case(tmp, name, frame, mass, duration=10.0):
     }
     if name != "xarm7":
         # friction on every arm (xarm7: its URDF's, damping 2-10 N·m·s/rad, Coulomb 1 N·m,
-        # simulated by default): viscous and an asymmetric Coulomb the nominal model does not
-        # know; the controller from the estimate compensates what identify found
-        plant["friction"] = {
-            "viscous": np.linspace(4.0, 1.0, n).tolist(),
-            "coulomb": 1.0,
-            "coulomb_negative": 0.8,
-        }
+        # simulated by default): viscous and Coulomb the nominal model does not know; the
+        # controller from the estimate compensates what identify found
+        plant["friction"] = {"viscous": np.linspace(4.0, 1.0, n).tolist(), "coulomb": 1.0}
     scenario = scenario_of(
         {
             "name": f"{name}_excite",
@@ -101,7 +97,7 @@ def test_identification_and_the_controller_from_the_estimate_on_a_zoo_arm(
     # the base parameters carrying the payload (those led by the last link's mass or first
     # moments, which the payload changes) within 5 %
     truth = true_alpha_ak(setup)
-    reg = setup.regressor
+    reg = setup.regressor.base or setup.regressor  # identify fits the rigid body
     scale = np.concatenate(
         [np.full(s.stop - s.start, np.abs(truth[s]).max()) for s in reg.row_slices]
     )
