@@ -382,3 +382,70 @@ def test_check_predicts_the_friction_limited_error_of_a_rigid_law(tmp_path):
     assert np.max(rms_on) <= 2e-4 and n == 7
     first = np.asarray(good["rms_q_tilde_first_second"])
     assert np.all(first / rms_on >= 20.0)
+
+
+# --------------------------------------------------------------------------- arms nobody tuned for
+
+
+def with_friction_tags(src: Path, dst: Path, b=(10.0, 2.0), c=1.0) -> Path:
+    """``src`` with ``<dynamics damping friction>`` on every revolute joint: damping from b[0]
+    down to b[1] [N·m·s/rad] along the chain, friction c [N·m] (an arm file as real arms'
+    come: friction-dominated)."""
+    root = ET.parse(src).getroot()
+    joints = [j for j in root.iter("joint") if j.get("type") in ("revolute", "continuous")]
+    for joint, damping in zip(joints, np.linspace(b[0], b[1], len(joints)), strict=True):
+        for old in joint.findall("dynamics"):
+            joint.remove(old)
+        ET.SubElement(joint, "dynamics", damping=f"{damping:g}", friction=f"{c:g}")
+    dst.write_text(ET.tostring(root, encoding="unicode"))
+    return dst
+
+
+def declared_arm(tmp_path: Path, source, frame: str, payload: float, samples: int):
+    """``rledctl init`` of ``source`` and its scenario with the issue's declared set: payload
+    0.1 kg to the rating at ``frame``, inertia ±30 %, motors ±20 %, friction ×0.5–1.5 of the
+    file's, 17-bit encoders, 10 mA; 5 s."""
+    import yaml
+
+    from rledctl.studies.sizing import init_robot
+
+    init_robot(str(source), tmp_path)
+    path = next(p for p in tmp_path.glob("*.yaml") if not p.name.endswith("_actuators.yaml"))
+    data = yaml.safe_load(path.read_text())
+    data["simulation"]["duration"] = 5.0
+    data["uncertainty"] = {
+        "payload": {"mass": [0.1, payload], "frame": frame},
+        "inertia_scale": [0.7, 1.3],
+        "electrical": {"L_scale": [0.8, 1.2], "R_scale": [0.8, 1.2], "Ke_scale": [0.8, 1.2]},
+        "friction": {"viscous_scale": [0.5, 1.5], "coulomb_scale": [0.5, 1.5]},
+        "measurement": {"encoder_counts": 131072, "current_noise_std": 0.01},
+        "samples": samples,
+        "seed": 0,
+    }
+    path.write_text(yaml.safe_dump(data, sort_keys=False))
+    return load_scenario(path)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(
+    ("name", "frame", "payload"), [("xarm7", "link_eef", 3.0), ("ur10", "tool0", 10.0)]
+)
+def test_declared_design_converges_on_uncertain_friction_dominated_plants(
+    tmp_path, name, frame, payload
+):
+    """32 plants of the declared set (and its vertices) with the gains: auto design for it:
+    ≥ 95 % converge (last quarter < 1e-3 rad). The zoo xArm7 carries its URDF's friction
+    (viscous 2–10, Coulomb 1); the UR10's URDF gets viscous 10→2 and Coulomb 1 added.
+    Measured with 64 plants: 64/64 each (before the friction columns: 0/64 on the xArm7)."""
+    from rledctl.model.zoo import urdf_path
+    from rledctl.studies.robust import evaluate_gains, plant_set
+
+    source = name
+    if name == "ur10":
+        source = with_friction_tags(urdf_path("ur10"), tmp_path / "ur10_friction.urdf")
+    sc = declared_arm(tmp_path, source, frame, payload, samples=32)
+    assert sc.build().regressor.friction_terms == ("viscous", "coulomb")
+    unc, plants = plant_set(sc)
+    summary = evaluate_gains(sc, "auto", plants, unc, label=name)
+    assert summary.bounded == summary.runs, summary.line()
+    assert summary.converged >= 0.95 * summary.runs, summary.line()
