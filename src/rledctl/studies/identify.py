@@ -50,8 +50,10 @@ __all__ = [
     "IdentifySettings",
     "Identification",
     "Validation",
+    "electrical_prediction",
     "identify",
     "validate_identification",
+    "zoh_lag",
 ]
 
 #: The electrical parameters of eq. (2), in column order, and their units.
@@ -391,20 +393,24 @@ def _identify(logs, robot, actuators_nominal, regressor, settings, consistent, p
                 f"identify: {name} cut-off {f:g} Hz is not below the log's Nyquist {fs / 2:g} Hz"
             )
     electrical = [_electrical_rows(log, f_e, settings) for log in logs]
-    Ts_e = max(log.Ts for log in logs)
     mech = [_mechanical_rows(log, regressor, f_q, settings) for log in logs]
     names = regressor.parameter_names
     where = ", ".join(log.source for log in logs)
 
-    # ---- electrics: one LS per joint
+    # ---- electrics per joint: R, K_e from the band of the motion, L from the whole band
     el_est, el_cov, el_noise = np.zeros((n, 3)), np.zeros((n, 3, 3)), np.zeros(n)
+    L0 = np.asarray(actuators_nominal.L0, float)
     for i in range(n):
-        X = np.vstack([e[0][i] for e in electrical])
-        y = np.concatenate([e[1][i] for e in electrical])
         col_names = tuple(f"{k}[{robot.joint_names[i]}]" for k in ELECTRICAL)
-        fit = _fit(X, y, col_names, settings, where, "the electrical equation (2)")
-        el_est[i], el_cov[i], el_noise[i] = fit.estimate, fit.covariance, fit.residual_std
-        el_est[i, 0] = _trapezoid_corrected(el_est[i, 0], el_est[i, 1], Ts_e)
+        el_est[i], el_cov[i], el_noise[i] = _electrics(
+            [e[0][i] for e in electrical],
+            [e[1][i] for e in electrical],
+            [_current_series(log, i) for log in logs],
+            float(L0[i]),
+            col_names,
+            settings,
+            where,
+        )
 
     # ---- mechanics: one WLS per row of Φa
     prior = regressor.alpha_ak(prior_robot or robot, actuators_nominal.nominal())
@@ -545,7 +551,10 @@ def validate_identification(ident: Identification, log, regressor, actuators_nom
     )
     ecols, etarget = _electrical_rows(log, f_e, s)
     u_hat = np.column_stack(
-        [ecols[i] @ np.array([ident.L[i], ident.R[i], ident.Ke[i]]) for i in range(n)]
+        [
+            electrical_prediction((ident.L[i], ident.R[i], ident.Ke[i]), ecols[i], log.Ts)[0]
+            for i in range(n)
+        ]
     )
     u_meas = np.column_stack(etarget)
     rms = np.sqrt(np.mean((I_meas - I_hat) ** 2, axis=0))
@@ -566,12 +575,51 @@ def validate_identification(ident: Identification, log, regressor, actuators_nom
 # --------------------------------------------------------------------------- helpers
 
 
-def _trapezoid_corrected(L_fit: float, R: float, Ts: float) -> float:
-    """L from the fitted L column coefficient. With u held over an interval, Ï = −(R/L)İ
-    there, so the trapezoid ∫I dt ≈ Δt·Ī misses (Δt³/12)(R/L)İ and the fit returns
-    L + R²Δt²/(12L); this solves that for L (the larger root)."""
-    disc = L_fit * L_fit - R * R * Ts * Ts / 3.0
-    return 0.5 * (L_fit + math.sqrt(disc)) if disc > 0 and L_fit > 0 else L_fit
+def zoh_lag(x):
+    """g(x) = ½ + 1/(eˣ − 1) − 1/x and its derivative g'(x) (dimensionless), x = R·Ts/L ≥ 0.
+
+    With u held over a sample of length Ts and q̇ linear in it, the current's exact path
+    (L İ + R I = u − K_e q̇) makes the sample's mean current ∫I dt/Ts differ from the trapezoid
+    Ī = (I_k + I_{k+1})/2 by g(x)·(ΔI + K_e Δq̇/R) (docs/identification.md, "Electrics"):
+    x/12 − x³/720 + … for a slow motor, 0.082 at x = 1, → ½ for x → ∞ (I then settles inside
+    the sample and its end value is its mean)."""
+    x = np.asarray(x, float)
+    small = x < 1e-2
+    xs = np.where(small, 1.0, x)
+    em1 = np.expm1(xs)
+    g = np.where(small, x / 12.0 - x**3 / 720.0 + x**5 / 30240.0, 0.5 + 1.0 / em1 - 1.0 / xs)
+    dg = np.where(
+        small,
+        1.0 / 12.0 - x**2 / 240.0 + x**4 / 6048.0,
+        1.0 / xs**2 - (em1 + 1.0) / em1**2,
+    )
+    return g, dg
+
+
+def electrical_prediction(theta, columns: np.ndarray, Ts) -> tuple[np.ndarray, np.ndarray]:
+    """The voltage of the exact zero-order-hold relation of eq. (2) over each sample and its
+    Jacobian in θ = (L, R, K_e).
+
+    ``columns`` (M, 4) are [ΔI/Ts [A/s], Ī [A], Δq/Ts [rad/s], Δq̇/Ts [rad/s²]] per sample
+    (the trapezoid mean Ī, the mean velocity over the sample, its change over the sample),
+    ``Ts`` the sample period [s] (scalar or (M,)). Integrating L İ + R I + K_e q̇ = u_k over
+    the sample with u_k held and I on its exact (exponential) path,
+
+        u_k = L ΔI/Ts + R Ī + K_e Δq/Ts + g(R·Ts/L)·(R ΔI + K_e Δq̇)        [V],
+
+    exact for q̇ linear inside the sample (:func:`zoh_lag`). Returns (û (M,) [V], ∂û/∂θ (M, 3)).
+    """
+    L, R, Ke = (float(v) for v in theta)
+    dI, Ib, v, a = columns.T
+    Ts = np.asarray(Ts, float)
+    x = R * Ts / L
+    g, dg = zoh_lag(x)
+    lag = Ts * (R * dI + Ke * a)  # R ΔI + K_e Δq̇ [V]
+    u = L * dI + R * Ib + Ke * v + g * lag
+    jac = np.column_stack(
+        [dI - lag * dg * x / L, Ib + g * Ts * dI + lag * dg * x / R, v + g * Ts * a]
+    )
+    return u, jac
 
 
 def _relative(std: float, value: float) -> float | None:
@@ -627,20 +675,188 @@ def _trimmed(N: int, Ts: float, settings: IdentifySettings, where: str, fc: floa
 
 
 def _electrical_rows(log, f_e: float, settings: IdentifySettings):
-    """Per joint: the filtered, decimated columns [ΔI/Δt, Ī, Δq/Δt] (M, 3) and u (M,)."""
+    """Per joint: the filtered, decimated columns [ΔI/Δt, Ī, Δq/Δt, Δq̇/Δt] (M, 4) of
+    :func:`electrical_prediction` and u (M,). Δq̇ over sample k is the central difference of
+    the mean velocities Δq/Δt of the samples around it (the velocity at its ends is not
+    logged; the term it enters is a correction of a few 1e-4 of K_e q̇)."""
     Ts = log.Ts
     fs = 1.0 / Ts
     sos = _butter(f_e, fs)
     dI = np.diff(log.I, axis=0) / Ts
     I_mean = 0.5 * (log.I[1:] + log.I[:-1])
     dq = np.diff(log.q, axis=0) / Ts
+    ddq = np.gradient(dq, Ts, axis=0)
     u = log.u[:-1]
-    F = [_filtfilt(sos, a) for a in (dI, I_mean, dq, u)]
+    F = [_filtfilt(sos, a) for a in (dI, I_mean, dq, ddq, u)]
     step = max(1, int(fs / (5.0 * f_e)))
     keep = _trimmed(u.shape[0], Ts, settings, log.source, f_e)
     sel = slice(keep.start, keep.stop, step)
-    cols = [np.column_stack([F[0][sel, i], F[1][sel, i], F[2][sel, i]]) for i in range(log.n)]
-    return cols, [F[3][sel, i] for i in range(log.n)]
+    cols = [np.column_stack([F[c][sel, i] for c in range(4)]) for i in range(log.n)]
+    return cols, [F[4][sel, i] for i in range(log.n)]
+
+
+def _electrical_fit(C, y, Ts, names, settings: IdentifySettings, where: str, L=None) -> RowFit:
+    """L, R, K_e (or R, K_e with ``L`` given) of one joint from the filtered exact ZOH
+    relation (:func:`electrical_prediction`), nonlinear in L/R only through the small lag
+    term: Gauss–Newton from the trapezoid fit (the lag term dropped), each step one linear
+    least squares of the Jacobian, to 1e-12 relative (3–5 steps); the covariance is the last
+    step's (Newey–West). With ``L`` given, ``estimate`` is (R, K_e) and ``design`` the
+    Jacobian's L column (for the sensitivity of (R̂, K̂_e) to L)."""
+    what = "the electrical equation (2)"
+    free = slice(0, 3) if L is None else slice(1, 3)
+    names = names[free]
+    if L is None:
+        fit = _fit(C[:, :3], y, names, settings, where, what)
+    else:
+        fit = _fit(C[:, 1:3], y - L * C[:, 0], names, settings, where, what)
+    theta = fit.estimate
+    full = (lambda th: th) if L is None else (lambda th: np.concatenate([[L], th]))  # noqa: E731
+    for _ in range(30):
+        th = full(theta)
+        if th[0] <= 0 or th[1] <= 0:
+            break  # reported by the caller's sign check
+        u_hat, jac = electrical_prediction(th, C, Ts)
+        fit = _fit(jac[:, free], y - u_hat + jac[:, free] @ theta, names, settings, where, what)
+        step = fit.estimate - theta
+        theta = fit.estimate
+        if np.all(np.abs(step) <= 1e-12 * np.maximum(np.abs(theta), 1e-300)):
+            break
+    th = full(theta)
+    if th[0] > 0 and th[1] > 0:  # the residual of the model itself, not of the last step
+        u_hat, jac = electrical_prediction(th, C, Ts)
+        r = y - u_hat
+        fit.residual_std = float(np.sqrt(r @ r / max(y.size - theta.size, 1)))
+        fit.design, fit.target = jac, y
+    return fit
+
+
+def _current_series(log, i: int) -> dict[str, np.ndarray]:
+    """Joint i's unfiltered samples for the current simulation of :func:`_inductance_fit`:
+    u_k, the mean velocity Δq_k/Ts and its change Δq̇_k over each sample, I_{k+1}, Ts."""
+    Ts = log.Ts
+    v = np.diff(log.q[:, i]) / Ts
+    return {
+        "u": log.u[:-1, i],
+        "v": v,
+        "dv": np.gradient(v),
+        "I_next": log.I[1:, i],
+        "Ts": Ts,
+    }
+
+
+def _simulated_current_residual(series, L: float, R: float, Ke: float) -> np.ndarray:
+    """I_{k+1} − Î_{k+1} of one log, Î from the exact ZOH solution of eq. (2) over each
+    sample, Î_{k+1} = a Î_k + (1 − a)/R·(u_k − K_e (Δq_k/Ts + g(x) Δq̇_k)), a = e^{−x},
+    x = R·Ts/L (:func:`zoh_lag`), the initial current Î_0 fitted (least squares)."""
+    x = R * series["Ts"] / L
+    a = math.exp(-x)
+    g, _ = zoh_lag(x)
+    drive = series["u"] - Ke * (series["v"] + g * series["dv"])
+    r = series["I_next"] - (-math.expm1(-x) / R) * scipy.signal.lfilter([1.0], [1.0, -a], drive)
+    decay = a ** np.arange(1, r.size + 1)
+    return r - decay * (decay @ r) / max(decay @ decay, 1e-300)
+
+
+def _inductance_fit(series, R: float, Ke: float, L0: float, settings, where: str, name: str):
+    """L of one joint, given R and K_e: the minimiser of the simulated current's squared
+    error Σ(I_{k+1} − Î_{k+1})² over every sample of every log (the output error of
+    :func:`_simulated_current_residual`), a 1-D search over ln L (a grid over L0/50 … 50·L0,
+    then Brent's method about its best point).
+
+    Unfiltered and simulated, not regressed on the measured current: the current noise ε_k
+    is in the target only, and Î_{k+1} depends on the noise only through u_{≤k} (the
+    controller reacts to ε_{≤k}), which is independent of ε_{k+1} — the estimate is
+    consistent in closed loop, where a regression on the measured ΔI (whose noise the relay
+    turns into u) is not. Returns (L̂, var(ln L̂), ∂ln L̂/∂(R, K_e), σ of the residual [A]).
+    """
+    from scipy.optimize import minimize_scalar
+
+    def rss(lnL: float) -> float:
+        return sum(
+            float(np.sum(_simulated_current_residual(s, math.exp(lnL), R, Ke) ** 2)) for s in series
+        )
+
+    lo, hi = math.log(L0 / 50.0), math.log(L0 * 50.0)
+    grid = np.linspace(lo, hi, 41)
+    values = [rss(v) for v in grid]
+    k = int(np.argmin(values))
+    if k in (0, grid.size - 1):
+        raise ConfigError(
+            f"{where}: {name}: the current's response to the voltage puts L at the end of the "
+            f"search range ({math.exp(grid[k]):.3g} H; nominal {L0:.3g} H): the log's u and I "
+            "do not determine L (is u the voltage held over each logged interval?)"
+        )
+    res = minimize_scalar(
+        rss,
+        bounds=(grid[k - 1], grid[k + 1]),
+        method="bounded",
+        options={"xatol": 1e-10},
+    )
+    lnL = float(res.x)
+    L = math.exp(lnL)
+    # sensitivities of the residual (central differences) for the covariance and ∂ln L̂/∂(R, Ke)
+    r = np.concatenate([_simulated_current_residual(s, L, R, Ke) for s in series])
+
+    def d(f, h):
+        return (f(h) - f(-h)) / (2.0 * h)
+
+    def res_at(lnL_, R_, Ke_):
+        return np.concatenate(
+            [_simulated_current_residual(s, math.exp(lnL_), R_, Ke_) for s in series]
+        )
+
+    hL, hR, hK = 1e-5, 1e-6 * R, 1e-7 * abs(Ke)
+    J_L = d(lambda h: res_at(lnL + h, R, Ke), hL)
+    J_R = d(lambda h: res_at(lnL, R + h, Ke), hR)
+    J_K = d(lambda h: res_at(lnL, R, Ke + h), hK)
+    curvature = float(J_L @ J_L)
+    sens = -np.array([J_L @ J_R, J_L @ J_K]) / max(curvature, 1e-300)
+    step = _fit(-J_L[:, None], r, (f"ln {name}",), settings, where, "the current's response")
+    sigma = float(np.sqrt(r @ r / max(r.size - 1, 1)))
+    return L, float(step.covariance[0, 0]), sens, sigma
+
+
+def _electrics(cols, targets, series, L0: float, names, settings, where: str):
+    """(L, R, K_e) (3,), their covariance (3, 3) and the voltage residual σ [V] of one joint.
+
+    R and K_e from the band of the motion: the filtered exact ZOH relation
+    (:func:`_electrical_fit`; its L̂ there is weak — in that band L İ is a small part of u —
+    and biased by the current noise the relay feeds into u); L from the whole band, where the
+    relay's switching drives the current hardest: the output-error fit of the simulated
+    current (:func:`_inductance_fit`) with R̂, K̂_e held. The two alternate (L held in the
+    band fit) until L̂ moves less than 1e-9 (2–3 rounds). The covariance propagates both fits'
+    (the simulated current's ln L̂ noise n₁, the band fit's (R̂, K̂_e) noise n₂) through their
+    coupling: dL = L(n₁ + s·dRK), dRK = n₂ − b·dL, with s = ∂ln L̂/∂(R, K_e) and
+    b = ∂(R̂, K̂_e)/∂L.
+    """
+    C = np.vstack(cols)
+    y = np.concatenate(targets)
+    Ts = np.concatenate([np.full(t.size, s["Ts"]) for t, s in zip(targets, series, strict=True)])
+    fit = _electrical_fit(C, y, Ts, names, settings, where)
+    L, R, Ke = (float(v) for v in fit.estimate)
+    if R <= 0 or Ke <= 0:  # nothing to simulate the current with: the caller's sign check
+        return fit.estimate, fit.covariance, fit.residual_std
+    for _ in range(6):
+        L_new, var_ln, sens, _ = _inductance_fit(series, R, Ke, L0, settings, where, names[0])
+        band = _electrical_fit(C, y, Ts, names, settings, where, L=L_new)
+        moved = abs(L_new / L - 1.0)
+        L = L_new
+        R, Ke = (float(v) for v in band.estimate)
+        if R <= 0 or moved < 1e-9:
+            break
+    # dRK/dL of the band fit: −(JᵀJ)⁻¹Jᵀ ∂û/∂L over the free columns of its Jacobian
+    jac = band.design
+    b = -np.linalg.lstsq(jac[:, 1:], jac[:, 0], rcond=None)[0]
+    c = L / (1.0 + L * float(sens @ b))
+    T = np.zeros((3, 3))
+    T[0] = [c, c * sens[0], c * sens[1]]
+    T[1:, 0] = -b * c
+    T[1:, 1:] = np.eye(2) - np.outer(b, c * sens)
+    noise = np.zeros((3, 3))
+    noise[0, 0] = var_ln
+    noise[1:, 1:] = band.covariance
+    cov = T @ noise @ T.T
+    return np.array([L, R, Ke]), 0.5 * (cov + cov.T), band.residual_std
 
 
 def _mechanical_rows(log, regressor, f_q: float, settings: IdentifySettings, keep_time=False):
