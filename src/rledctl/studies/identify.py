@@ -47,14 +47,21 @@ from rledctl.errors import ConfigError
 
 __all__ = [
     "ELECTRICAL",
+    "ENCODER_CORRECTION_UNCERTAINTY",
     "IdentifySettings",
     "Identification",
     "Validation",
     "electrical_prediction",
+    "encoder_quantum",
     "identify",
     "validate_identification",
     "zoh_lag",
 ]
+
+#: The share of its own effect by which the encoder correction of L̂ (the expected energy of the
+#: rounding error's path through the back-EMF, :func:`encoder_quantum`) is taken as uncertain:
+#: σ(ln L̂) includes this fraction of how far the correction moved ln L̂.
+ENCODER_CORRECTION_UNCERTAINTY = 0.2
 
 #: The electrical parameters of eq. (2), in column order, and their units.
 ELECTRICAL = {"L": "H", "R": "Ω", "Ke": "V·s/rad"}
@@ -732,16 +739,45 @@ def _electrical_fit(C, y, Ts, names, settings: IdentifySettings, where: str, L=N
 
 def _current_series(log, i: int) -> dict[str, np.ndarray]:
     """Joint i's unfiltered samples for the current simulation of :func:`_inductance_fit`:
-    u_k, the mean velocity Δq_k/Ts and its change Δq̇_k over each sample, I_{k+1}, Ts."""
+    u_k, the mean velocity Δq_k/Ts and its change Δq̇_k over each sample, I_{k+1}, Ts, and
+    the variance [rad²] of the encoder's error in each Δq_k (:func:`encoder_quantum`)."""
     Ts = log.Ts
-    v = np.diff(log.q[:, i]) / Ts
+    q = log.q[:, i]
+    v = np.diff(q) / Ts
+    quantum = encoder_quantum(q)
+    if quantum > 0:
+        # the rounding error of Δq_k: with the true increment d = |Δq| and its fraction
+        # f = d mod Δ (the phase uniform), f·(Δ − f); d from the smoothed motion
+        smooth = _filtfilt(_butter(min(0.05 / Ts, 50.0), 1.0 / Ts), v) if v.size > 30 else v
+        f = np.mod(np.abs(smooth) * Ts, quantum)
+        error_variance = f * (quantum - f)
+    else:
+        error_variance = np.zeros_like(v)
     return {
         "u": log.u[:-1, i],
         "v": v,
         "dv": np.gradient(v),
         "I_next": log.I[1:, i],
         "Ts": Ts,
+        "dq_variance": error_variance,
     }
+
+
+def encoder_quantum(q: np.ndarray) -> float:
+    """The resolution Δ [rad or m] of a logged position channel (N,) when its values are
+    whole multiples of one step (an encoder's counts, up to an offset): the smallest step
+    between its distinct values if every logged increment is a whole number of it (to 1e-6);
+    0.0 when the values are not quantised (or move less than two steps)."""
+    values = np.unique(np.asarray(q, float))
+    if values.size < 3:
+        return 0.0
+    step = float(np.min(np.diff(values)))
+    if not step > 0:
+        return 0.0
+    dq = np.diff(q) / step
+    if np.max(np.abs(dq - np.rint(dq))) > 1e-6 * max(1.0, float(np.max(np.abs(dq)))):
+        return 0.0
+    return step
 
 
 def _simulated_current_residual(series, L: float, R: float, Ke: float) -> np.ndarray:
@@ -771,28 +807,50 @@ def _inductance_fit(series, R: float, Ke: float, L0: float, settings, where: str
     """
     from scipy.optimize import minimize_scalar
 
-    def rss(lnL: float) -> float:
-        return sum(
-            float(np.sum(_simulated_current_residual(s, math.exp(lnL), R, Ke) ** 2)) for s in series
-        )
+    def rss(lnL: float, corrected: bool = True) -> float:
+        L = math.exp(lnL)
+        total = 0.0
+        for s in series:
+            total += float(np.sum(_simulated_current_residual(s, L, R, Ke) ** 2))
+            if corrected:
+                # less the encoder's share: its rounding error in Δq_k enters Î through the
+                # back-EMF, −β·K_e·F_a(δq/Ts); its expected energy, which shrinks as L grows
+                # and would pull L̂ up, is Σ_k (β K_e/Ts)² var(δq_k)/(1 + a) (white errors)
+                a = math.exp(-R * s["Ts"] / L)
+                beta = -math.expm1(-R * s["Ts"] / L) / R
+                total -= (beta * Ke / s["Ts"]) ** 2 * float(np.sum(s["dq_variance"])) / (1 + a)
+        return total
 
     lo, hi = math.log(L0 / 50.0), math.log(L0 * 50.0)
     grid = np.linspace(lo, hi, 41)
-    values = [rss(v) for v in grid]
-    k = int(np.argmin(values))
-    if k in (0, grid.size - 1):
-        raise ConfigError(
-            f"{where}: {name}: the current's response to the voltage puts L at the end of the "
-            f"search range ({math.exp(grid[k]):.3g} H; nominal {L0:.3g} H): the log's u and I "
-            "do not determine L (is u the voltage held over each logged interval?)"
+    optimum = {}
+    for corrected in (True, False):
+        values = [rss(v, corrected) for v in grid]
+        k = int(np.argmin(values))
+        if k in (0, grid.size - 1):
+            if not corrected:
+                optimum[corrected] = grid[k]
+                continue
+            raise ConfigError(
+                f"{where}: {name}: the current's response to the voltage puts L at the end of "
+                f"the search range ({math.exp(grid[k]):.3g} H; nominal {L0:.3g} H): the log's "
+                "u and I do not determine L (is u the voltage held over each logged interval?)"
+            )
+        res = minimize_scalar(
+            lambda v, c=corrected: rss(v, c),
+            bounds=(grid[k - 1], grid[k + 1]),
+            method="bounded",
+            options={"xatol": 1e-10},
         )
-    res = minimize_scalar(
-        rss,
-        bounds=(grid[k - 1], grid[k + 1]),
-        method="bounded",
-        options={"xatol": 1e-10},
-    )
-    lnL = float(res.x)
+        optimum[corrected] = float(res.x)
+        if not any(s["dq_variance"].any() for s in series):
+            optimum[False] = optimum[True]
+            break
+    res_x = optimum[True]
+    # how far the encoder's correction moved ln L̂: its model (white rounding errors of a
+    # known variance) is taken as good to ENCODER_CORRECTION_UNCERTAINTY of that shift
+    shift = abs(optimum[True] - optimum[False])
+    lnL = float(res_x)
     L = math.exp(lnL)
     # sensitivities of the residual (central differences) for the covariance and ∂ln L̂/∂(R, Ke)
     r = np.concatenate([_simulated_current_residual(s, L, R, Ke) for s in series])
@@ -813,7 +871,8 @@ def _inductance_fit(series, R: float, Ke: float, L0: float, settings, where: str
     sens = -np.array([J_L @ J_R, J_L @ J_K]) / max(curvature, 1e-300)
     step = _fit(-J_L[:, None], r, (f"ln {name}",), settings, where, "the current's response")
     sigma = float(np.sqrt(r @ r / max(r.size - 1, 1)))
-    return L, float(step.covariance[0, 0]), sens, sigma
+    var = float(step.covariance[0, 0]) + (ENCODER_CORRECTION_UNCERTAINTY * shift) ** 2
+    return L, var, sens, sigma
 
 
 def _electrics(cols, targets, series, L0: float, names, settings, where: str):

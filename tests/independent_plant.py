@@ -1,0 +1,155 @@
+"""An RLED arm and its controller written independently of rledctl, for identification tests.
+
+Nothing here uses rledctl's plant, loop, integrator, sensing or laws: the arm is Pinocchio's
+ABA on a model built from the URDF by Pinocchio itself (with the plant's own inertia
+scaling, payload, rotor inertias as armature, friction), the motors L İ + R I + K_e q̇ = u
+per joint, integrated by classical RK4 at ``substeps`` steps per controller sample with the
+voltage held (zero-order hold); the controller is this file's own, a PD + feed-forward on the
+nominal model in the torque domain, turned into a voltage with a proportional current loop:
+
+    τ_d = RNEA_nom(q_d, q̇_d, q̈_d) + K_p (q_d − q_m) + K_d (q̇_d − v_f),   I_d = τ_d / K_N0,
+    u_k = L0 ΔI_d/Ts + R0 I_d + K_e0 v_f + k_I (I_d − I_m) + d_k,   |u| ≤ u_max,
+
+at the sample period Ts, from the sensed q_m (encoder rounding) and I_m (white noise), v_f the
+encoder's differences through a first-order low-pass (``velocity_filter`` Hz, as drives filter
+a differentiated encoder), d_k a white binary dither ±``dither`` V (the excitation of the
+electrics that a smooth law lacks — rledctl's relay switches every sample): the current noise
+reaches u through k_I; R0, L0, K_e0 are the nominal motor's.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+
+@dataclass
+class Motors:
+    """Per joint (n,) arrays: L [H], R [Ω], Ke [V·s/rad], KN [N·m/A], J [kg·m²]."""
+
+    L: np.ndarray
+    R: np.ndarray
+    Ke: np.ndarray
+    KN: np.ndarray
+    J: np.ndarray
+
+    def scaled(self, L=1.0, R=1.0, Ke=1.0, KN=1.0) -> Motors:
+        return Motors(self.L * L, self.R * R, self.Ke * Ke, self.KN * KN, self.J.copy())
+
+
+def plant_model(urdf: str, inertia_scale=1.0, payload=None) -> pin.Model:
+    """Pinocchio's model of the URDF, every body's inertia × ``inertia_scale`` (per joint),
+    and ``payload`` = (mass [kg], lever (3,) [m] in the last joint's frame) added."""
+    model = pin.buildModelFromUrdf(urdf)
+    scale = np.broadcast_to(np.asarray(inertia_scale, float), (model.nv,))
+    for j in range(1, model.njoints):
+        Y = model.inertias[j]
+        model.inertias[j] = pin.Inertia(Y.mass * scale[j - 1], Y.lever, Y.inertia * scale[j - 1])
+    if payload is not None:
+        mass, lever = payload
+        model.inertias[model.njoints - 1] += pin.Inertia(
+            float(mass), np.asarray(lever, float), 1e-4 * float(mass) * np.eye(3)
+        )
+    return model
+
+
+class MultiSine:
+    """q_d(t) = q0 + Σ_k c_ik (1 − cos ω_ik t) per joint: at rest at q0 at t = 0, analytic
+    derivatives. ω_ik = 2π f0 k (1 + 0.17 i); c_ik ∝ 1/k² scaled to ``amplitude`` (peak)."""
+
+    def __init__(self, q0, amplitude, f0=0.3, harmonics=4, seed=0):
+        rng = np.random.default_rng(seed)
+        self.q0 = np.asarray(q0, float)
+        n = self.q0.size
+        k = np.arange(1, harmonics + 1)
+        self.w = 2 * np.pi * f0 * np.outer(1 + 0.17 * np.arange(n), k)
+        c = rng.uniform(0.5, 1.0, (n, harmonics)) * rng.choice([-1, 1], (n, harmonics)) / k**2
+        self.c = c * (np.asarray(amplitude, float) / (2 * np.abs(c).sum(axis=1)))[:, None]
+
+    def __call__(self, t: float):
+        arg = self.w * t
+        q = self.q0 + np.sum(self.c * (1 - np.cos(arg)), axis=1)
+        v = np.sum(self.c * self.w * np.sin(arg), axis=1)
+        a = np.sum(self.c * self.w**2 * np.cos(arg), axis=1)
+        return q, v, a
+
+
+def simulate_log(
+    true_model: pin.Model,
+    true: Motors,
+    nominal_model: pin.Model,
+    nominal: Motors,
+    trajectory,
+    Ts: float = 1e-3,
+    duration: float = 4.0,
+    substeps: int = 10,
+    encoder_counts: int = 2**17,
+    current_noise: float = 0.01,
+    viscous=0.0,
+    coulomb=0.0,
+    u_max: float = 48.0,
+    bandwidth: float = 4.0,
+    velocity_filter: float = 50.0,
+    dither: float = 0.5,
+    seed: int = 0,
+):
+    """Run the arm under this file's controller (module docstring) and return the log
+    (t (N,), q_m, I_m, u (N, n)) with u_k held over [t_k, t_{k+1}), and the true state
+    ({"q", "v"}: (N, n) each, at the samples)."""
+    n = true_model.nv
+    rng = np.random.default_rng(seed)
+    true_model = true_model.copy()
+    true_model.armature = np.asarray(true.J, float)
+    nominal_model = nominal_model.copy()
+    nominal_model.armature = np.asarray(nominal.J, float)
+    dt, dn = true_model.createData(), nominal_model.createData()
+    b = np.broadcast_to(np.asarray(viscous, float), (n,))
+    c = np.broadcast_to(np.asarray(coulomb, float), (n,))
+    quantum = 2 * np.pi / encoder_counts
+    q0, v0, a0 = trajectory(0.0)
+    M = pin.crba(nominal_model, dn, q0)
+    m = np.diag(M)
+    omega = 2 * np.pi * bandwidth
+    Kp, Kd = m * omega**2, 2 * 0.8 * omega * m
+    x0 = nominal.R * Ts / nominal.L
+    kI = 0.5 * np.exp(-x0) * nominal.R / -np.expm1(-x0)
+
+    def rhs(q, v, I, u):
+        tau = true.KN * I - b * v - c * np.tanh(v / 1e-2)
+        return v, pin.aba(true_model, dt, q, v, tau), (u - true.R * I - true.Ke * v) / true.L
+
+    steps = int(round(duration / Ts)) + 1
+    t = Ts * np.arange(steps)
+    log_q, log_I, log_u, true_q, true_v = (np.empty((steps, n)) for _ in range(5))
+    q, v = q0.copy(), v0.copy()
+    I = pin.rnea(true_model, dt, q0, v0, a0) / true.KN
+    q_prev, Id_prev, v_f = None, None, v0.copy()
+    # first-order filter per sample (None: the raw differences)
+    smooth = 1.0 if velocity_filter is None else -np.expm1(-2 * np.pi * velocity_filter * Ts)
+    h = Ts / substeps
+    for k in range(steps):
+        q_m = quantum * np.floor(q / quantum + 0.5)
+        I_m = I + current_noise * rng.standard_normal(n)
+        qd, vd, ad = trajectory(t[k])
+        if q_prev is not None:
+            v_f = v_f + smooth * ((q_m - q_prev) / Ts - v_f)
+        tau = pin.rnea(nominal_model, dn, qd, vd, ad) + Kp * (qd - q_m) + Kd * (vd - v_f)
+        Id = tau / nominal.KN
+        dId = np.zeros(n) if Id_prev is None else (Id - Id_prev) / Ts
+        u = nominal.L * dId + nominal.R * Id + nominal.Ke * v_f + kI * (Id - I_m)
+        u = np.clip(u + dither * rng.choice([-1.0, 1.0], n), -u_max, u_max)
+        log_q[k], log_I[k], log_u[k], true_q[k], true_v[k] = q_m, I_m, u, q, v
+        q_prev, Id_prev = q_m, Id
+        for _ in range(substeps):  # classical RK4, u held
+            k1 = rhs(q, v, I, u)
+            k2 = rhs(q + 0.5 * h * k1[0], v + 0.5 * h * k1[1], I + 0.5 * h * k1[2], u)
+            k3 = rhs(q + 0.5 * h * k2[0], v + 0.5 * h * k2[1], I + 0.5 * h * k2[2], u)
+            k4 = rhs(q + h * k3[0], v + h * k3[1], I + h * k3[2], u)
+            q = q + h / 6 * (k1[0] + 2 * k2[0] + 2 * k3[0] + k4[0])
+            v = v + h / 6 * (k1[1] + 2 * k2[1] + 2 * k3[1] + k4[1])
+            I = I + h / 6 * (k1[2] + 2 * k2[2] + 2 * k3[2] + k4[2])
+        if not np.all(np.isfinite(v)) or np.max(np.abs(v)) > 50:
+            raise RuntimeError(f"the independent plant diverged at t = {t[k]:.3f} s")
+    return t, log_q, log_I, log_u, {"q": true_q, "v": true_v}
