@@ -780,6 +780,15 @@ def encoder_quantum(q: np.ndarray) -> float:
     return step
 
 
+def _one_sided(v: np.ndarray, side: str) -> np.ndarray:
+    """Δq̇_k from the mean velocities v (M,) by the forward (v_{k+1} − v_k) or backward
+    (v_k − v_{k−1}) difference, the end repeated."""
+    d = np.diff(v)
+    if side == "forward":
+        return np.concatenate([d, d[-1:]])
+    return np.concatenate([d[:1], d])
+
+
 def _simulated_current_residual(series, L: float, R: float, Ke: float) -> np.ndarray:
     """I_{k+1} − Î_{k+1} of one log, Î from the exact ZOH solution of eq. (2) over each
     sample, Î_{k+1} = a Î_k + (1 − a)/R·(u_k − K_e (Δq_k/Ts + g(x) Δq̇_k)), a = e^{−x},
@@ -871,7 +880,28 @@ def _inductance_fit(series, R: float, Ke: float, L0: float, settings, where: str
     sens = -np.array([J_L @ J_R, J_L @ J_K]) / max(curvature, 1e-300)
     step = _fit(-J_L[:, None], r, (f"ln {name}",), settings, where, "the current's response")
     sigma = float(np.sqrt(r @ r / max(r.size - 1, 1)))
-    var = float(step.covariance[0, 0]) + (ENCODER_CORRECTION_UNCERTAINTY * shift) ** 2
+    # the velocity's change inside each sample is not logged: ln L̂ with it taken from the
+    # forward and from the backward difference (instead of the central one) bounds what that
+    # costs; half their spread is counted as a σ
+    bracket = []
+    for shifted in ("forward", "backward"):
+        alt = [{**s, "dv": _one_sided(s["v"], shifted)} for s in series]
+        bracket.append(
+            minimize_scalar(
+                lambda v, alt=alt: (
+                    sum(
+                        float(np.sum(_simulated_current_residual(a, math.exp(v), R, Ke) ** 2))
+                        for a in alt
+                    )
+                    - (rss(v, False) - rss(v, True))
+                ),
+                bounds=(lnL - 0.2, lnL + 0.2),
+                method="bounded",
+                options={"xatol": 1e-8},
+            ).x
+        )
+    spread = 0.5 * abs(bracket[0] - bracket[1])
+    var = float(step.covariance[0, 0]) + (ENCODER_CORRECTION_UNCERTAINTY * shift) ** 2 + spread**2
     return L, var, sens, sigma
 
 
