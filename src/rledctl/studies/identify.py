@@ -2,12 +2,14 @@
 
 From logs of (t, q, I, u) (:mod:`rledctl.sim.logs`), :func:`identify` estimates
 
-- **the electrics** of eq. (2) per joint, L İ + R I + K_e q̇ = u, by linear least squares on
-  filtered data. The equation is integrated over each logged interval (u is held over it):
-  L ΔI_k/Δt + R Ī_k + K_e Δq_k/Δt = u_k with Ī_k the trapezoid mean (its error, the
-  current's curvature −(R/L)İ over the interval, is corrected for); every sequence is then
-  low-pass filtered with the same zero-phase filter (a linear filter commutes with the linear
-  equation, so the relation holds exactly for the filtered sequences) and decimated;
+- **the electrics** of eq. (2) per joint, L İ + R I + K_e q̇ = u, from the relation that is
+  exact over a sample with u held (zero-order hold) and the current on its exponential path,
+  u_k = L ΔI_k/Ts + R Ī_k + K_e Δq_k/Ts + g(R·Ts/L)·(R ΔI_k + K_e Δq̇_k)
+  (:func:`electrical_prediction`, :func:`zoh_lag`): R and K_e from it filtered to the band
+  of the motion (zero phase; a linear filter commutes with the relation) by Gauss–Newton, L
+  from the whole band as the minimiser of the simulated current's output error (consistent
+  in closed loop, the encoder's rounding path through the back-EMF corrected for), the two
+  alternated;
 - **the mechanics** of eq. (1) in the current domain, row by row:
 
       Φa,i(q, q̇, q̈) α_ak,i + (b_i/K_N,i) q̇_i + (c_i/K_N,i) tanh(q̇_i/ε) = I_i,
