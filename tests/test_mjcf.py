@@ -416,3 +416,19 @@ def test_robosuite_arms_converge_through_init_and_simulate(tmp_path, name):
     first = np.asarray(m["rms_q_tilde_first_second"])
     last = np.asarray(m["rms_q_tilde_last_quarter"])
     assert m["status"] == "ok" and np.all(last < 1e-3) and np.all(first / last >= 20), (first, last)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(
+    "relative", ["third_party/kinova/jaco_arm.xml", "mjcf/test_assets/robot_arm.xml"]
+)
+def test_dm_control_arms_converge_through_init_and_simulate(tmp_path, relative):
+    """dm_control's Kinova Jaco (mesh-only bodies, MuJoCo's mesh inertias) and its test robot
+    arm, as a user would: init + the defaults (their joints' damping in the plant and in the
+    law's friction columns), 10 s compiled: last-quarter RMS < 1e-3 rad and ≥ 20× below the
+    first second on every joint (measured: ≤ 7.7e-5 and ≤ 3.4e-5 rad, ratios ≥ 120)."""
+    res = init_robot(_dm_control_file(relative), tmp_path)
+    m = simulate(load_scenario(res["scenario"]), progress=False).metrics
+    first = np.asarray(m["rms_q_tilde_first_second"])
+    last = np.asarray(m["rms_q_tilde_last_quarter"])
+    assert m["status"] == "ok" and np.all(last < 1e-3) and np.all(first / last >= 20), (first, last)

@@ -1,0 +1,94 @@
+"""Benchmark friction compensation on uncertain, friction-dominated arms (issue 29).
+
+Usage (from the repository root):
+
+    .venv/bin/python benchmarks/bench_friction.py                 # 64 plants per arm, 5 s
+    .venv/bin/python benchmarks/bench_friction.py --samples 16 --arms xarm7
+
+For each arm, ``rledctl init`` sizes its motors and writes a scenario (gains: auto); its
+``uncertainty`` section declares the issue's set — payload 0.1 kg to the rating at the
+flange, inertia ×0.7–1.3, L/R/Ke ×0.8–1.2, friction ×0.5–1.5 of the file's, 17-bit
+encoders, 10 mA — and the design for that set runs on ``--samples`` plants drawn from it
+(and its vertices), with the law's friction columns (the default) and without them
+(``controller.friction: none``). The zoo xArm7 carries its URDF's friction (viscous 2–10,
+Coulomb 1); the UR10's and the KUKA iiwa's files (the zoo's, the test corpus's) get viscous
+10→2 N·m·s/rad and Coulomb 1 N·m added to every joint. Reported per arm and law: the share
+of plants that converge (last quarter < 1e-3 rad), the median and worst last-quarter RMS, and
+the wall time. Writes benchmarks/results/friction.json. This is not a test: nothing fails.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "tests"))
+RESULTS = ROOT / "benchmarks" / "results" / "friction.json"
+
+ARMS = {  # name: (source, flange frame, rated payload [kg], friction tags added)
+    "xarm7": ("xarm7", "link_eef", 3.0, False),
+    "ur10": ("ur10", "tool0", 10.0, True),
+    "iiwa": (
+        str(ROOT / "tests" / "data" / "corpus" / "kuka_iiwa.urdf"),
+        "lbr_iiwa_link_7",
+        7.0,
+        True,
+    ),
+}
+
+
+def bench_arm(name: str, samples: int, tmp: Path) -> list[dict]:
+    from test_friction import declared_arm, with_friction_tags
+
+    from rledctl.model.zoo import urdf_path
+    from rledctl.studies.robust import evaluate_gains, plant_set
+
+    source, frame, payload, tags = ARMS[name]
+    if tags:
+        src = Path(source) if source.endswith(".urdf") else urdf_path(source)
+        source = with_friction_tags(src, tmp / f"{name}_friction.urdf")
+    scenario = declared_arm(tmp, source, frame, payload, samples)
+    unc, plants = plant_set(scenario)
+    rows = []
+    for label, sc in (
+        ("friction columns", scenario),
+        ("rigid-body law", scenario.with_updates(controller={"friction": "none"})),
+    ):
+        t0 = time.perf_counter()
+        s = evaluate_gains(sc, "auto", plants, unc, label=f"{name}: {label}")
+        rows.append(
+            {
+                "arm": name,
+                "law": label,
+                "plants": s.runs,
+                "converged": s.converged,
+                "converged_share": s.converged_share,
+                "median_rms": s.median_rms,
+                "worst_rms": s.worst_rms,
+                "wall_s": time.perf_counter() - t0,
+            }
+        )
+        print(s.line(), flush=True)
+    return rows
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--samples", type=int, default=64)
+    parser.add_argument("--arms", nargs="+", default=list(ARMS), choices=list(ARMS))
+    args = parser.parse_args()
+    rows = []
+    for name in args.arms:
+        with tempfile.TemporaryDirectory() as tmp:
+            rows += bench_arm(name, args.samples, Path(tmp))
+    RESULTS.parent.mkdir(parents=True, exist_ok=True)
+    RESULTS.write_text(json.dumps(rows, indent=2) + "\n")
+
+
+if __name__ == "__main__":
+    main()
