@@ -3,7 +3,9 @@
 The public API (see README.md and docs/architecture.md): ``load_robot``,
 ``load_actuators``, ``derive_regressor``, ``HybridAdaptiveRobust`` and ``HybridGains``,
 ``RLEDPlant``, ``load_scenario``, ``scenario_for``, ``simulate`` (one run of a scenario or a
-built ``Setup``, either backend), ``simulate_many`` (ensembles and sweeps of scenarios),
+built ``Setup``, either backend), ``Simulator`` (a compiled run stepped: ``advance_to(t)``,
+its state read and set, a monitor), ``simulate_many`` (ensembles and sweeps of scenarios),
+``JointFriction`` (docs/friction.md),
 ``SimResult``, ``write_figures``, ``run_sweep`` (a sweep file on Dask), identification
 (``design_excitation``, ``log_from_result``, ``load_log``, ``identify``,
 ``validate_identification``, ``write_identification``), and the errors.
@@ -44,6 +46,8 @@ _API = {
     "Setup": "rledctl.sim.system",
     "SimResult": "rledctl.sim.results",
     "simulate": "rledctl.sim.run",
+    "Simulator": "rledctl.sim.compiled",
+    "JointFriction": "rledctl.model.friction",
     "simulate_many": "rledctl.sim.ensemble",
     "write_figures": "rledctl.sim.plots",
     "run_sweep": "rledctl.studies.sweep",
@@ -85,6 +89,8 @@ __all__ = [
     "scenario_for",
     "simulate",
     "simulate_many",
+    "Simulator",
+    "JointFriction",
     "validate_identification",
     "write_figures",
     "write_identification",
@@ -112,6 +118,8 @@ if TYPE_CHECKING:  # static analysers and IDEs see the names
     from rledctl.errors import ConfigError, DivergenceError, ModelError, RledError
     from rledctl.model.actuators import ActuatorSet, load_actuators
     from rledctl.model.robot import RobotModel, load_robot
+    from rledctl.model.friction import JointFriction
+    from rledctl.sim.compiled import Simulator
     from rledctl.sim.ensemble import simulate_many
     from rledctl.sim.log_sources import load_log
     from rledctl.sim.logs import log_from_result

@@ -84,6 +84,7 @@ __all__ = [
     "in_place_call",
     "log_chunk",
     "run_compiled",
+    "Simulator",
 ]
 
 
@@ -515,6 +516,253 @@ def compile_loop(
     return CompiledLoop(loop, fn, blocks, fn is not chunk, time.perf_counter() - t0)
 
 
+class Simulator:
+    """Step a :class:`~rledctl.sim.system.Setup` through its compiled loop: the stepping API
+    (in the manner of Drake's ``Simulator.Initialize()`` / ``AdvanceTo(t)``).
+
+    ``initialize()`` puts the loop at sample 0 (x = (q0, q̇0, I0), the law's initial state);
+    ``advance_to(t)`` runs samples k = current … round(t/Ts) − 1 and stops *before* the sample
+    at t (so the state at t can be read or changed first); at the run's end (t = duration)
+    the last sample is evaluated for its log row. ``x`` is the plant state (q, q̇, I) (3n,)
+    [rad, rad/s, A] at the current time, settable (a disturbance: it changes only what
+    follows); ``state`` the whole loop state X (the law's state, the accumulators);
+    ``result()`` the :class:`~rledctl.sim.results.SimResult` of what ran. Stepping in pieces
+    is bit-identical to one uninterrupted run (:func:`run_compiled` is one ``advance_to``):
+    the samples are the same compiled blocks or CasADi's VM replaying them (bit for bit, see
+    :data:`FLAGS`), the current noise the same stream, sample by sample.
+
+    Args:
+        setup: the run's wiring.
+        runner: a :class:`CompiledLoop` of this setup to reuse (default: :func:`compile_loop`).
+        parametric_plant: see :func:`build_closed_loop` (ignored with ``runner``).
+        monitor: ``monitor(simulator) -> str | None``, called after every compiled block of
+            samples and at the end of each ``advance_to``: a string stops the run with that
+            status (e.g. ``"stopped"``), what the divergence code does for a diverged state.
+    """
+
+    def __init__(
+        self,
+        setup: Setup,
+        runner: CompiledLoop | None = None,
+        parametric_plant: bool = False,
+        monitor: Callable[[Simulator], str | None] | None = None,
+    ):
+        self.setup = setup
+        self.runner = runner or compile_loop(setup, parametric_plant=parametric_plant)
+        self.monitor = monitor
+        self.initialize()
+
+    # ------------------------------------------------------------------ state
+
+    def initialize(self) -> Simulator:
+        """Back to sample 0: the initial state, an empty log, the noise stream restarted."""
+        setup, loop, s = self.setup, self.runner.loop, self.setup.settings
+        n, le = loop.n, loop.log_every
+        self.steps = int(round(s.duration / s.Ts))
+        self.k = 0
+        self.X = np.concatenate([setup.x0(), loop.x0_controller])
+        self.p = np.ascontiguousarray(loop.p_value, dtype=float)
+        sig = loop.signals.slices
+        size = {k: sig[k].stop - sig[k].start for k in ("alpha_hat", "delta_hat")}
+        self.log = RunLog(
+            self.steps // le + 2, n, size["alpha_hat"], size["delta_hat"], loop.law_signals
+        )
+        self.status, self.divergence = "running", None
+        self.wall_time_s = 0.0
+        self._std = float(setup.measurement.current_noise_std)
+        self._rng = np.random.default_rng(setup.measurement.seed)  # the python backend's stream
+        self._drawn, self._drawn_from = np.zeros((0, n)), 0
+        S = self.runner.samples
+        self._R = np.zeros((S, loop.n_r))
+        self._Z = np.empty((self.runner.blocks, loop.state.size + loop.signals.size))
+        self._X_end = np.empty_like(self.X)
+        return self
+
+    @property
+    def time(self) -> float:
+        """The current time k·Ts [s] (the next sample's)."""
+        return self.k * self.setup.settings.Ts
+
+    @property
+    def finished(self) -> bool:
+        """Whether the run has ended (its last sample done, diverged or stopped)."""
+        return self.status != "running"
+
+    @property
+    def x(self) -> np.ndarray:
+        """The plant state (q, q̇, I) (3n,) [rad, rad/s, A] at :attr:`time` (a copy)."""
+        return self.X[: 3 * self.runner.loop.n].copy()
+
+    @x.setter
+    def x(self, value) -> None:
+        n3 = 3 * self.runner.loop.n
+        value = np.asarray(value, float).ravel()
+        if value.shape != (n3,) or not np.all(np.isfinite(value)):
+            raise ConfigError(f"Simulator.x: expected {n3} finite numbers (q, q̇, I)")
+        self.X[:n3] = value
+
+    @property
+    def state(self) -> np.ndarray:
+        """The whole loop state X at :attr:`time` (layout: ``runner.loop.state``; a copy)."""
+        return self.X.copy()
+
+    @state.setter
+    def state(self, value) -> None:
+        value = np.asarray(value, float).ravel()
+        if value.shape != self.X.shape:
+            raise ConfigError(f"Simulator.state: expected {self.X.size} numbers")
+        self.X[:] = value
+
+    # ------------------------------------------------------------------ running
+
+    def advance_to(self, t: float, progress: bool | None = False) -> str:
+        """Run up to time ``t`` [s] (rounded to a sample, at most the duration); returns the
+        status: ``"running"``, ``"ok"`` (the run's end reached), ``"diverged"``,
+        ``"interrupted"`` (Ctrl-C where partial runs are kept) or the monitor's."""
+        s = self.setup.settings
+        if self.finished:
+            return self.status
+        K = min(self.steps, int(round(float(t) / s.Ts)))
+        if K < self.k:
+            raise ConfigError(
+                f"Simulator.advance_to({t:g}): the run is at t = {self.time:g} s (no going back: "
+                "initialize() restarts it)"
+            )
+        wall0 = time.perf_counter()
+        with sample_loop(K - self.k, progress) as run:
+            test_pause("compiled-run")
+            start = self.k
+            while self.k < K and not self.finished:
+                self._advance(K)
+                if self.monitor is not None and not self.finished:
+                    stop = self.monitor(self)
+                    if stop:
+                        self.status = str(stop)
+                done = self.k - start
+                run.bar.update(done - done % run.bar.every)
+            if self.k == self.steps and not self.finished:
+                self._last_sample()
+        if run.interrupted:  # Ctrl-C / SIGTERM: the partial result
+            self.status = "interrupted"
+        self.wall_time_s += time.perf_counter() - wall0
+        return self.status
+
+    def result(self, info: dict | None = None) -> SimResult:
+        """The :class:`~rledctl.sim.results.SimResult` of the samples run so far
+        (``info["backend"] = "compiled"``; status ``"running"`` before the end)."""
+        setup, runner = self.setup, self.runner
+        loop, ctl = runner.loop, setup.controller
+        meta = run_info(
+            "compiled",
+            setup.settings,
+            loop.integrator,
+            loop.controller,
+            setup.plant.robot.name,
+            self.status,
+            self.divergence,
+            self.wall_time_s,
+            self.log.last_u_variation,
+            self.log.last_peaks,
+            compiled_code=runner.compiled,
+            build_time_s=runner.build_time_s,
+            samples_per_call=runner.samples,
+        )
+        meta.update(info or {})
+        return SimResult(
+            **self.log.arrays(),
+            theta_min=np.asarray(getattr(ctl, "theta_min", np.zeros(0)), float),
+            theta_max=np.asarray(getattr(ctl, "theta_max", np.zeros(0)), float),
+            joint_names=tuple(setup.plant.robot.joint_names),
+            info=meta,
+        )
+
+    # ------------------------------------------------------------------ internals
+
+    def _noise(self, k: int, m: int) -> np.ndarray:
+        """ν for samples k … k+m−1 (m, n), drawn once each in sample order from the stream."""
+        n = self.runner.loop.n
+        drop = k - self._drawn_from
+        self._drawn, self._drawn_from = self._drawn[drop:], k
+        need = m - self._drawn.shape[0]
+        if need > 0:
+            self._drawn = np.concatenate([self._drawn, self._rng.standard_normal((need, n))])
+        return self._drawn[:m]
+
+    def _reference(self, k: int, m: int) -> np.ndarray:
+        loop, s = self.runner.loop, self.setup.settings
+        R = self._R[:m] if m <= self._R.shape[0] else np.zeros((m, loop.n_r))
+        t = np.arange(k, k + m) * s.Ts
+        fill_reference(R, t, self.setup.trajectory, loop.n)
+        if self._std != 0.0:
+            R[:, 1 + 4 * loop.n :] = self._noise(k, m)
+        return R
+
+    def _advance(self, K: int) -> None:
+        """Samples from k toward K: one compiled chunk where whole blocks fit (k on the
+        log_every grid), else CasADi's VM sample by sample (the chunk's samples bit for bit)."""
+        runner, loop = self.runner, self.runner.loop
+        le, nb, S, k0 = loop.log_every, runner.blocks, runner.samples, self.k
+        s = self.setup.settings
+        if k0 % le or K - k0 < le:
+            self._vm_samples(min(K, k0 + le - k0 % le) - k0)
+            return
+        R = self._reference(k0, S)
+        runner(self.X, R, self.p, self._X_end, self._Z)
+        accept = min(nb, (K - k0) // le)  # whole blocks before K
+        nX = loop.state.size
+        X_next = self._X_end if accept == nb else self._Z[accept, :nX]
+        t = np.arange(k0, k0 + S) * s.Ts
+        starts = k0 + le * np.arange(accept)
+        Z = self._Z[:accept]
+        end = log_chunk(
+            loop, self.setup, self.log, self.p, R, Z, X_next, t, starts, k0, self.steps, loop.rows
+        )
+        if end is not None:
+            self.status, self.divergence = end
+            return
+        self.X = np.array(X_next, dtype=float)
+        self.k = k0 + le * accept
+
+    def _vm_samples(self, m: int) -> None:
+        """m samples in CasADi's VM, logged on the log_every grid, the divergence stopped."""
+        loop, s = self.runner.loop, self.setup.settings
+        n, le = loop.n, loop.log_every
+        R = self._reference(self.k, m).copy()
+        i_div = loop.state.slices["divergence"].start
+        for j in range(m):
+            k = self.k
+            X_next, y = (np.asarray(v).ravel() for v in loop.step(self.X, R[j], self.p))
+            if k % le == 0:
+                self.log.add(np.array([k * s.Ts]), R[j : j + 1, 1 : 1 + n], loop.rows(y[None]))
+            if X_next[i_div] != 0:
+                self._diverged(k, X_next, y)
+                return
+            self.X, self.k = X_next, k + 1
+
+    def _last_sample(self) -> None:
+        """The run's last sample (k = steps): its log row, then the run is over."""
+        loop, s = self.runner.loop, self.setup.settings
+        n = loop.n
+        R = self._reference(self.k, 1)
+        y = np.asarray(loop.step(self.X, R[0], self.p)[1]).ravel()
+        self.log.add(np.array([self.k * s.Ts]), R[:1, 1 : 1 + n], loop.rows(y[None]))
+        self.status = "ok"
+
+    def _diverged(self, k: int, X_next: np.ndarray, y: np.ndarray) -> None:
+        loop, s = self.runner.loop, self.setup.settings
+        n, sig = loop.n, loop.signals.slices
+        i_div = loop.state.slices["divergence"].start
+        t_div = (k + 1) * s.Ts
+        x_div = X_next[: 3 * n]
+        cause = divergence_cause(x_div, n, s, int(X_next[i_div]))
+        y = y.copy()
+        y[sig["x"]] = x_div  # x_{k+1} with the signals of sample k
+        y[sig["peaks"]] = X_next[loop.state.slices["peaks"]]  # time over up to t_{k+1}
+        q_des = self.setup.trajectory.evaluate(t_div)[0][None]
+        self.log.add(np.array([t_div]), q_des, loop.rows(y[None]))
+        self.status, self.divergence = "diverged", {"t": t_div, "cause": cause}
+
+
 def run_compiled(
     setup: Setup,
     info: dict | None = None,
@@ -522,13 +770,14 @@ def run_compiled(
     runner: CompiledLoop | None = None,
     parametric_plant: bool = False,
 ) -> SimResult:
-    """Run a :class:`~rledctl.sim.system.Setup` through the compiled loop.
+    """Run a :class:`~rledctl.sim.system.Setup` through the compiled loop: one
+    :class:`Simulator` advanced to the duration.
 
     Same semantics as :func:`rledctl.sim.python_backend.run_python`: the same log times (every
     ``log_every``-th sample and the last), divergence stops the run with its time and cause
     and keeps the log up to it (the block it happened in is replayed sample by sample with
-    the step in CasADi's VM, as is the block holding the last sample if it is not logged);
-    Ctrl-C stops it with ``status = "interrupted"`` and keeps what was simulated (where
+    the step in CasADi's VM, as are the samples of a last, partial block); Ctrl-C stops it
+    with ``status = "interrupted"`` and keeps what was simulated (where
     :func:`rledctl.interrupt.keeps_partial_runs`; else the interrupt propagates).
 
     Args:
@@ -546,64 +795,9 @@ def run_compiled(
         ConfigError: the controller has no compiled form (use backend='python').
     """
     s = setup.settings
-    runner = runner or compile_loop(setup, parametric_plant=parametric_plant)
-    loop = runner.loop
-    n, le, nb, S = loop.n, loop.log_every, runner.blocks, runner.samples
-    steps = int(round(s.duration / s.Ts))
-    sig, nX = loop.signals.slices, loop.state.size
-    X = np.concatenate([setup.x0(), loop.x0_controller])
-    X_end, p = np.empty_like(X), np.ascontiguousarray(loop.p_value, dtype=float)
-    R, Z = np.zeros((S, loop.n_r)), np.empty((nb, nX + loop.signals.size))
-    std = float(setup.measurement.current_noise_std)
-    rng = np.random.default_rng(setup.measurement.seed)  # the python backend's noise stream
-    size = {k: sig[k].stop - sig[k].start for k in ("alpha_hat", "delta_hat")}
-    log = RunLog(steps // le + 2, n, size["alpha_hat"], size["delta_hat"], loop.law_signals)
-    rows = loop.rows
-
-    status, divergence = "ok", None
-    wall0 = time.perf_counter()
-    with sample_loop(steps, s.progress if progress is None else progress) as run:
-        test_pause("compiled-run")
-        for k0 in range(0, steps + 1, S):
-            t = np.arange(k0, k0 + S) * s.Ts
-            fill_reference(R, t, setup.trajectory, n)
-            if std != 0.0:
-                R[:, 1 + 4 * n :] = rng.standard_normal((S, n))
-            runner(X, R, p, X_end, Z)
-            starts = k0 + le * np.arange(nb)
-            end = log_chunk(loop, setup, log, p, R, Z, X_end, t, starts, k0, steps, rows)
-            if end is not None:
-                status, divergence = end
-                break
-            X, X_end = X_end, X
-            done = min(k0 + S, steps)
-            run.bar.update(done - done % run.bar.every)
-    if run.interrupted:  # Ctrl-C / SIGTERM: the partial result
-        status = "interrupted"
-    ctl = setup.controller
-    meta = run_info(
-        "compiled",
-        s,
-        loop.integrator,
-        loop.controller,
-        setup.plant.robot.name,
-        status,
-        divergence,
-        time.perf_counter() - wall0,
-        log.last_u_variation,
-        log.last_peaks,
-        compiled_code=runner.compiled,
-        build_time_s=runner.build_time_s,
-        samples_per_call=S,
-    )
-    meta.update(info or {})
-    return SimResult(
-        **log.arrays(),
-        theta_min=np.asarray(getattr(ctl, "theta_min", np.zeros(0)), float),
-        theta_max=np.asarray(getattr(ctl, "theta_max", np.zeros(0)), float),
-        joint_names=tuple(setup.plant.robot.joint_names),
-        info=meta,
-    )
+    sim = Simulator(setup, runner, parametric_plant)
+    sim.advance_to(s.duration, s.progress if progress is None else progress)
+    return sim.result(info)
 
 
 def fill_reference(R: np.ndarray, t: np.ndarray, trajectory, n: int) -> None:
