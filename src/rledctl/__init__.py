@@ -117,8 +117,8 @@ if TYPE_CHECKING:  # static analysers and IDEs see the names
     from rledctl.control.hybrid import HybridAdaptiveRobust
     from rledctl.errors import ConfigError, DivergenceError, ModelError, RledError
     from rledctl.model.actuators import ActuatorSet, load_actuators
-    from rledctl.model.robot import RobotModel, load_robot
     from rledctl.model.friction import JointFriction
+    from rledctl.model.robot import RobotModel, load_robot
     from rledctl.sim.compiled import Simulator
     from rledctl.sim.ensemble import simulate_many
     from rledctl.sim.log_sources import load_log
