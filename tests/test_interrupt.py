@@ -542,10 +542,13 @@ def test_a_signal_during_the_compile_kills_the_compiler_and_leaves_no_file(tmp_p
 @pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM])
 def test_a_signal_during_a_long_run_saves_the_partial_result_quickly(tmp_path, signum):
     """The python backend's 200 s run, interrupted after 0.3 s of its work (CPU time: some
-    600 samples): said at once, the data, the CSV and the figures (few samples: cheap)
-    saved, loadable; exit 130 / 143."""
+    600 samples): said at once, the data and the CSV (few samples: cheap) saved, loadable,
+    the figures skipped — with SIGTERM the run asks for them (``--partial-figures``) and they
+    are written; exit 130 / 143."""
     out = tmp_path / "run"
-    cmd = _Command(_simulate(out, "--backend", "python", "--no-check"), tmp_path, "python-run=0")
+    figures = ("--partial-figures",) if signum == signal.SIGTERM else ()
+    args = _simulate(out, "--backend", "python", "--no-check", *figures)
+    cmd = _Command(args, tmp_path, "python-run=0")
     cmd.wait_mark("python-run")
     cmd.wait_cpu(0.3, "0.3 s of the run")
     latency, err = cmd.signal(signum)
@@ -557,8 +560,9 @@ def test_a_signal_during_a_long_run_saves_the_partial_result_quickly(tmp_path, s
     assert latency <= SAVE_BOUND, latency
     saved = SimResult.load(out)
     assert saved.info["status"] == "interrupted" and 0.0 < saved.t[-1] < 200.0
-    assert (out / "signals.csv").is_file() and (out / "fig1_tracking_error_joint1.png").is_file()
-    assert (out / "scenario.yaml").is_file()
+    assert (out / "signals.csv").is_file() and (out / "scenario.yaml").is_file()
+    assert (out / "fig1_tracking_error_joint1.png").is_file() == bool(figures)
+    assert ("without the figures" in lines[1]) != bool(figures), lines[1]
     _no_temporary_directories(tmp_path)
 
 

@@ -11,8 +11,9 @@ are written atomically (:meth:`rledctl.sim.results.SimResult.save`: the data fir
 Ctrl-C or SIGTERM during the run stops it and keeps what was simulated: the command says at
 once that it saves the partial result (a second signal stops it without: the directory then
 holds the previous result or nothing), writes the data (loadable as soon as it is written),
-adds ``signals.csv`` and the figures only up to :data:`PARTIAL_EXTRAS_ROWS` logged samples
-(``--partial-figures``: however many), and exits with 130 (SIGINT) / 143 (SIGTERM).
+adds ``signals.csv`` only up to :data:`PARTIAL_EXTRAS_ROWS` logged samples and no figures
+(``--partial-figures``: both, however many samples), and exits with 130 (SIGINT) / 143
+(SIGTERM). A signal while a finished run's figures are drawn stops the drawing at once.
 Anywhere else (the build, the checks, compiling) the signal ends the command at once.
 """
 
@@ -30,8 +31,9 @@ from rledctl.cli.uncertainty_args import add_uncertainty_arguments, apply_uncert
 from rledctl.formats import format_value as fmt
 
 #: Logged samples up to which the partial result of an interrupted run also gets its
-#: ``signals.csv`` and figures (beyond: the data only, so that stopping stays quick;
-#: ``--partial-figures`` writes them anyway). ~0.5 s of CSV and figures on one core.
+#: ``signals.csv`` (beyond: the data only, so that stopping stays quick; ``--partial-figures``
+#: writes it anyway, and the figures, which an interrupted run otherwise skips). ~0.2 s of
+#: CSV on one core.
 PARTIAL_EXTRAS_ROWS = 20_000
 
 
@@ -52,9 +54,9 @@ def configure(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--partial-figures",
         action="store_true",
-        help="when the run is interrupted, also write signals.csv and the figures of the "
-        f"partial result however long it is (default: up to {PARTIAL_EXTRAS_ROWS} logged "
-        "samples; the data is always saved first)",
+        help="when the run is interrupted, also write the figures of the partial result, and "
+        f"signals.csv however long it is (default: no figures, signals.csv up to "
+        f"{PARTIAL_EXTRAS_ROWS} logged samples; the data is always saved first)",
     )
     p.add_argument(
         "--log-csv",
@@ -178,7 +180,8 @@ def _save_run(result, out: Path, args, scenario, setup, partial: bool):
 
     Returns ``(figure paths, a note for the last line, whether a signal stopped the
     saving)``, or None when a signal stopped it before the data was in place (the line
-    saying so printed)."""
+    saying so printed). An interrupted run's figures are skipped unless
+    ``--partial-figures``: stopping never waits for them."""
     from rledctl import interrupt
 
     rows = int(result.t.size)
@@ -218,9 +221,13 @@ def _save_run(result, out: Path, args, scenario, setup, partial: bool):
     if partial and not args.partial_figures and rows > PARTIAL_EXTRAS_ROWS:
         note = f" (data only: {rows} samples > {PARTIAL_EXTRAS_ROWS}; --partial-figures also "
         return [], note + "writes signals.csv and the figures)", False
+    figures = not args.no_figures and (args.partial_figures or not partial)
+    note = ""
+    if partial and not figures and not args.no_figures:
+        note = " (without the figures: --partial-figures writes them)"
     with interrupt.saving() if partial else contextlib.nullcontext():
         try:
-            return _add_extras(result, out, not args.no_figures), "", False
+            return _add_extras(result, out, figures), note, False
         except KeyboardInterrupt:
             interrupt.accept()
             return [], data_only, True

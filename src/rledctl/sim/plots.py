@@ -1,30 +1,59 @@
 """Figures of a :class:`~rledctl.sim.results.SimResult`, written as PNG files.
 
-Figures are built as ``matplotlib.figure.Figure`` objects on an Agg canvas, so nothing
-touches pyplot's global state or needs a display; each figure is cleared after saving.
+The figures are time series on stacked panels that share the t axis, drawn straight into an
+image with Pillow: a figure costs a few milliseconds, where matplotlib's import alone took
+longer than the rest of a short ``rledctl simulate`` (issue 32: the eleven matplotlib figures
+of a warm 1 s UR5 run were 65–70 % of the command). Each trace is decimated to its panel's
+pixel columns first (the minimum and the maximum of the samples each column covers, so a
+chattering voltage keeps its envelope), the lines are drawn at twice the resolution and
+reduced (antialiasing), and the text uses the DejaVu Sans that matplotlib ships.
+
 :func:`plot_tracking_error` draws the paper's Fig. 1 / Fig. 2 (q̃_j(t) [rad] against t [s]);
-:func:`write_figures` writes those for every joint plus positions, currents, voltages,
-α̂ and δ̂. Per-joint figures stack one subplot per joint (readable up to n = 7).
+:func:`write_figures` writes one figure per concept: the tracking errors, positions,
+currents, voltages, α̂ and δ̂.
 """
 
 from __future__ import annotations
 
+import importlib.util
+import math
 from collections.abc import Sequence
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-from matplotlib.backends.backend_agg import FigureCanvasAgg
-from matplotlib.figure import Figure
 from numpy.typing import NDArray
 
 from rledctl.sim.results import SimResult
 
-__all__ = ["plot_tracking_error", "write_figures", "MAX_PARAMS_WITH_BOUNDS"]
+__all__ = ["MAX_PARAMS_WITH_BOUNDS", "plot_tracking_error", "write_figures"]
 
 #: Up to this many α̂ entries, the bounds of Π are drawn dashed next to each trace.
 MAX_PARAMS_WITH_BOUNDS = 30
 
-_DPI = 120
+#: Up to this many joints, the tracking errors are one figure per joint, as the paper's
+#: Fig. 1 and Fig. 2; beyond, one figure with a panel per joint.
+PER_JOINT_TRACKING_FIGURES = 2
+
+#: The colours of the traces (matplotlib's tab10).
+PALETTE = (
+    "#1f77b4",
+    "#ff7f0e",
+    "#2ca02c",
+    "#d62728",
+    "#9467bd",
+    "#8c564b",
+    "#e377c2",
+    "#7f7f7f",
+    "#bcbd22",
+    "#17becf",
+)
+
+_WIDTH = 800  # px, every figure
+_LEFT, _RIGHT, _TOP, _BOTTOM, _GAP = 86, 16, 36, 44, 12  # px margins and gap between panels
+_SUPER = 2  # lines drawn at _SUPER × the resolution, then reduced (antialiasing)
+_REFERENCE = "#a0a0a0"  # desired signals: wide and grey under the actual one
+_PNG_COMPRESSION = 3  # zlib level: 3 is a third of the time of the default 6, ~10 % larger
 
 
 def plot_tracking_error(result: SimResult, joint: int, path: str | Path) -> Path:
@@ -35,35 +64,47 @@ def plot_tracking_error(result: SimResult, joint: int, path: str | Path) -> Path
     """
     if not 0 <= joint < result.n:
         raise IndexError(f"joint index {joint} out of range for n = {result.n}")
-    fig = _figure(6.4, 3.6)
-    ax = fig.add_subplot(1, 1, 1)
-    ax.plot(result.t, result.q_tilde[:, joint], lw=1.0)
-    ax.axhline(0.0, color="0.6", lw=0.6)
-    _mark_divergence(ax, result)
-    ax.set_title(f"Tracking error of joint {joint + 1}")
-    ax.set_xlabel("t [s]")
-    ax.set_ylabel(rf"$\tilde{{q}}_{{{joint + 1}}}$ ({result.joint_names[joint]}) [rad]")
-    ax.grid(True, alpha=0.3)
-    return _save(fig, path)
+    fig = _Figure(f"Tracking error of joint {joint + 1}", result.t, [260], _divergence(result))
+    fig.panel(
+        0,
+        f"q̃{_subscript(joint + 1)} ({result.joint_names[joint]}) [rad]",
+        [_Trace(result.q_tilde[:, joint], PALETTE[0], 1.2)],
+        hlines=[_HLine(0.0, "#999999")],
+    )
+    return fig.save(path)
 
 
 def write_figures(result: SimResult, out_dir: str | Path) -> list[Path]:
-    """Write all figures of ``result`` into ``out_dir`` (created); return their paths.
+    """Write the figures of ``result`` into ``out_dir`` (created); return their paths.
 
-    ``fig{j}_tracking_error_joint{j}.png`` for j = 1 … n, ``positions.png`` (q_d and q),
+    The tracking errors: ``fig{j}_tracking_error_joint{j}.png`` for j = 1 … n when n ≤
+    :data:`PER_JOINT_TRACKING_FIGURES` (the paper's Fig. 1 and Fig. 2), else
+    ``tracking_error.png`` with one panel per joint; then ``positions.png`` (q_d and q),
     ``currents.png`` (I_d and I), ``voltages.png`` (u), ``alpha_hat.png`` (only if p > 0)
     and ``delta_hat.png`` (only if the controller has δ̂).
     """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    paths = [
-        plot_tracking_error(result, j, out / f"fig{j + 1}_tracking_error_joint{j + 1}.png")
-        for j in range(result.n)
-    ]
+    if result.n <= PER_JOINT_TRACKING_FIGURES:
+        paths = [
+            plot_tracking_error(result, j, out / f"fig{j + 1}_tracking_error_joint{j + 1}.png")
+            for j in range(result.n)
+        ]
+    else:
+        paths = [
+            _per_joint_figure(
+                result,
+                [(result.q_tilde, None, "q̃")],
+                "Tracking errors q̃ = q − q_d",
+                "rad",
+                out / "tracking_error.png",
+                zero=True,
+            )
+        ]
     paths.append(
         _per_joint_figure(
             result,
-            [(result.q_des, "q_d", "--"), (result.q, "q", "-")],
+            [(result.q_des, _REFERENCE, "q_d"), (result.q, None, "q")],
             "Desired and actual joint positions",
             "rad",
             out / "positions.png",
@@ -72,14 +113,14 @@ def write_figures(result: SimResult, out_dir: str | Path) -> list[Path]:
     paths.append(
         _per_joint_figure(
             result,
-            [(result.I_des, "I_d", "--"), (result.I, "I", "-")],
+            [(result.I_des, _REFERENCE, "I_d"), (result.I, None, "I")],
             "Desired and actual armature currents",
             "A",
             out / "currents.png",
         )
     )
     paths.append(
-        _per_joint_figure(result, [(result.u, "u", "-")], "Voltages", "V", out / "voltages.png")
+        _per_joint_figure(result, [(result.u, None, "u")], "Voltages", "V", out / "voltages.png")
     )
     if result.p > 0:
         paths.append(_alpha_figure(result, out / "alpha_hat.png"))
@@ -88,51 +129,36 @@ def write_figures(result: SimResult, out_dir: str | Path) -> list[Path]:
     return paths
 
 
-# --- helpers -------------------------------------------------------------------------------
-
-
-def _figure(width: float, height: float) -> Figure:
-    fig = Figure(figsize=(width, height), dpi=_DPI, layout="constrained")
-    FigureCanvasAgg(fig)
-    return fig
-
-
-def _save(fig: Figure, path: str | Path) -> Path:
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=_DPI)
-    fig.clear()
-    return path
-
-
-def _mark_divergence(ax, result: SimResult) -> None:
-    div = result.info.get("divergence")
-    if isinstance(div, dict) and div.get("t") is not None:
-        ax.axvline(float(div["t"]), color="tab:red", ls=":", lw=1.0, label="diverged")
+# --- the figures ------------------------------------------------------------------------------
 
 
 def _per_joint_figure(
     result: SimResult,
-    series: Sequence[tuple[NDArray, str, str]],
+    series: Sequence[tuple[NDArray, str | None, str]],
     title: str,
     unit: str,
     path: Path,
+    zero: bool = False,
 ) -> Path:
-    """One subplot per joint (stacked, shared t axis), each with every (data, label, ls)."""
+    """One panel per joint (stacked, shared t axis), each with every (data, colour, label):
+    a colour (the reference) is drawn wide under the others, None is the actual signal (C0)."""
     n = result.n
-    fig = _figure(7.0, 1.2 + 1.5 * n)
-    axes = fig.subplots(n, 1, sharex=True, squeeze=False)[:, 0]
-    for j, ax in enumerate(axes):
-        for data, label, ls in series:
-            ax.plot(result.t, data[:, j], ls=ls, lw=1.0, label=label)
-        _mark_divergence(ax, result)
-        ax.set_ylabel(f"{result.joint_names[j]} [{unit}]")
-        ax.grid(True, alpha=0.3)
-    if len(series) > 1:
-        axes[0].legend(loc="upper right", fontsize="small", ncol=len(series))
-    axes[-1].set_xlabel("t [s]")
-    fig.suptitle(title)
-    return _save(fig, path)
+    fig = _Figure(title, result.t, [150 if n > 3 else 200] * n, _divergence(result))
+    for j in range(n):
+        traces = [
+            _Trace(data[:, j], colour, 3.0) if colour else _Trace(data[:, j], PALETTE[0], 1.2)
+            for data, colour, _ in series
+        ]
+        fig.panel(
+            j,
+            f"{result.joint_names[j]} [{unit}]",
+            traces,
+            hlines=[_HLine(0.0, "#999999")] if zero else [],
+            legend=[(t.colour, label) for t, (_, _, label) in zip(traces, series, strict=True)]
+            if j == 0 and len(series) > 1
+            else [],
+        )
+    return fig.save(path)
 
 
 def _alpha_figure(result: SimResult, path: Path) -> Path:
@@ -146,46 +172,329 @@ def _alpha_figure(result: SimResult, path: Path) -> Path:
     known = lo.size == p and hi.size == p
     with_bounds = known and p <= MAX_PARAMS_WITH_BOUNDS
     normalised = known and bool(np.all(np.isfinite(lo)) and np.all(np.isfinite(hi)))
-    fig = _figure(7.0, 7.5 if normalised else 4.5)
-    axes = fig.subplots(2 if normalised else 1, 1, sharex=True, squeeze=False)[:, 0]
-    ax = axes[0]
-    colors = [f"C{i % 10}" for i in range(p)]
+    title = f"Parameter estimates α̂ ({p} entries)" + (", bounds of Π dashed" if with_bounds else "")
+    fig = _Figure(title, result.t, [300, 300] if normalised else [360], _divergence(result))
+    colours = [PALETTE[i % len(PALETTE)] for i in range(p)]
     lw = 1.0 if p <= MAX_PARAMS_WITH_BOUNDS else 0.6
-    for i in range(p):
-        ax.plot(result.t, result.alpha_hat[:, i], color=colors[i], lw=lw)
-        if with_bounds:
-            for bound in (lo[i], hi[i]):
-                if np.isfinite(bound):
-                    ax.axhline(bound, color=colors[i], ls="--", lw=0.7, alpha=0.7)
-    ax.set_title(
-        rf"Parameter estimates $\hat{{\alpha}}$ ({p} entries)"
-        + (r", bounds of $\Pi$ dashed" if with_bounds else "")
-    )
-    ax.set_ylabel(r"$\hat{\alpha}$ [SI]")
+    bounds = []
+    if with_bounds:
+        bounds = [
+            _HLine(float(b), colours[i], dashed=True)
+            for i in range(p)
+            for b in (lo[i], hi[i])
+            if np.isfinite(b)
+        ]
+    fig.panel(0, "α̂ [SI]", [_Trace(result.alpha_hat, colours, lw)], hlines=bounds)
     if normalised:
         width = np.where(hi > lo, hi - lo, 1.0)
         scaled = (result.alpha_hat - lo) / width
-        for i in range(p):
-            axes[1].plot(result.t, scaled[:, i], color=colors[i], lw=lw)
-        for bound in (0.0, 1.0):
-            axes[1].axhline(bound, color="k", ls="--", lw=0.8)
-        axes[1].set_ylabel(r"$(\hat{\alpha}-\theta_{min})/(\theta_{max}-\theta_{min})$")
-    for a in axes:
-        _mark_divergence(a, result)
-        a.grid(True, alpha=0.3)
-    axes[-1].set_xlabel("t [s]")
-    return _save(fig, path)
+        fig.panel(
+            1,
+            "(α̂ − θ_min)/(θ_max − θ_min)",
+            [_Trace(scaled, colours, lw)],
+            hlines=[_HLine(0.0, "#000000", dashed=True), _HLine(1.0, "#000000", dashed=True)],
+        )
+    return fig.save(path)
 
 
 def _delta_figure(result: SimResult, path: Path) -> Path:
-    """δ̂(t) entries stacked, one subplot each."""
+    """δ̂(t) entries stacked, one panel each."""
     k = result.delta_hat.shape[1]
-    fig = _figure(7.0, 1.2 + 1.5 * k)
-    axes = fig.subplots(k, 1, sharex=True, squeeze=False)[:, 0]
-    for i, ax in enumerate(axes):
-        ax.plot(result.t, result.delta_hat[:, i], lw=1.0)
-        ax.set_ylabel(rf"$\hat{{\delta}}_{{{i + 1}}}$")
-        ax.grid(True, alpha=0.3)
-    axes[-1].set_xlabel("t [s]")
-    fig.suptitle(r"Robust gain estimates $\hat{\delta}$ (eq. (20))")
-    return _save(fig, path)
+    fig = _Figure(
+        "Robust gain estimates δ̂ (eq. (20))",
+        result.t,
+        [150 if k > 3 else 200] * k,
+        _divergence(result),
+    )
+    for i in range(k):
+        fig.panel(i, f"δ̂{_subscript(i + 1)}", [_Trace(result.delta_hat[:, i], PALETTE[0], 1.2)])
+    return fig.save(path)
+
+
+def _divergence(result: SimResult) -> float | None:
+    div = result.info.get("divergence")
+    if isinstance(div, dict) and div.get("t") is not None:
+        return float(div["t"])
+    return None
+
+
+def _subscript(k: int) -> str:
+    return str(k).translate(str.maketrans("0123456789", "₀₁₂₃₄₅₆₇₈₉"))
+
+
+# --- drawing ----------------------------------------------------------------------------------
+
+
+@dataclass
+class _Trace:
+    """Samples y: (N,) or (N, k) (k traces) in the panel's unit; a colour (or one per
+    trace) and a line width [px]."""
+
+    y: NDArray
+    colour: str | list[str]
+    width: float
+
+
+@dataclass
+class _HLine:
+    """A horizontal line at ``y`` (part of the panel's limits when finite)."""
+
+    y: float
+    colour: str
+    dashed: bool = False
+
+
+@dataclass
+class _Figure:
+    """A figure of stacked panels (``heights`` [px]) over the samples ``t`` [s]: the lines
+    of every panel are drawn on one supersampled layer, the frames and text after the
+    reduction. ``divergence``: the time [s] marked by a red dotted line in every panel."""
+
+    title: str
+    t: NDArray
+    heights: list[int]
+    divergence: float | None = None
+    _panels: dict = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        from PIL import Image, ImageDraw
+
+        self.t = np.asarray(self.t, dtype=float)
+        self.size = (_WIDTH, _TOP + sum(self.heights) + _GAP * (len(self.heights) - 1) + _BOTTOM)
+        self._lines = Image.new("RGB", (self.size[0] * _SUPER, self.size[1] * _SUPER), "white")
+        self._draw = ImageDraw.Draw(self._lines)
+        t_ok = self.t[np.isfinite(self.t)]
+        t0, t1 = (float(t_ok[0]), float(t_ok[-1])) if t_ok.size else (0.0, 1.0)
+        self.xlim = (t0, t1) if t1 > t0 else (t0 - 0.5, t0 + 0.5)
+        self.xticks = _ticks(*self.xlim, target=8)
+
+    def _box(self, i: int) -> tuple[int, int, int, int]:
+        y0 = _TOP + sum(self.heights[:i]) + _GAP * i
+        return _LEFT, y0, self.size[0] - _RIGHT, y0 + self.heights[i]
+
+    def _x(self, t: NDArray) -> NDArray:
+        x0, _, x1, _ = self._box(0)
+        return x0 + (t - self.xlim[0]) / (self.xlim[1] - self.xlim[0]) * (x1 - x0)
+
+    def panel(
+        self,
+        i: int,
+        ylabel: str,
+        traces: Sequence[_Trace],
+        hlines: Sequence[_HLine] = (),
+        legend: Sequence[tuple[str, str]] = (),
+    ) -> None:
+        """Draw panel ``i``'s traces (decimated to its pixel columns) and lines."""
+        x0, y0, x1, y1 = self._box(i)
+        columns = x1 - x0
+        data = [(tr, _decimate(self.t, tr.y.reshape(self.t.size, -1), columns)) for tr in traces]
+        ylim = _limits(
+            [y for _, (_, y) in data] + [np.array([h.y]) for h in hlines if np.isfinite(h.y)]
+        )
+        yticks = _ticks(*ylim, target=max(3, (y1 - y0) // 45))
+        self._panels[i] = (ylabel, ylim, yticks, hlines, legend)
+
+        def to_y(v: NDArray) -> NDArray:
+            z = y1 - (v - ylim[0]) / (ylim[1] - ylim[0]) * (y1 - y0)
+            return np.clip(z, y0 - 2, y1 + 2)  # a line never leaves its panel
+
+        s = _SUPER
+        for v in yticks:  # the grid, under the data
+            self._draw.line([(x0 * s, to_y(v) * s), (x1 * s, to_y(v) * s)], "#ebebeb", s)
+        for v in self.xticks:
+            xv = float(self._x(np.array(v)))
+            self._draw.line([(xv * s, y0 * s), (xv * s, y1 * s)], "#ebebeb", s)
+        for h in hlines:
+            if np.isfinite(h.y):
+                self._hline(float(to_y(np.array(h.y))), x0, x1, h.colour, h.dashed)
+        for tr, (t, y) in data:
+            xs = self._x(t) * s
+            colours = tr.colour if isinstance(tr.colour, list) else [tr.colour] * y.shape[1]
+            width = max(1, round(tr.width * s))
+            for k in range(y.shape[1]):
+                self._polyline(xs, to_y(y[:, k]) * s, colours[k], width)
+        if self.divergence is not None and self.xlim[0] <= self.divergence <= self.xlim[1]:
+            xd = float(self._x(np.array(self.divergence)))
+            for yy in range(y0, y1, 6):
+                self._draw.line([(xd * s, yy * s), (xd * s, min(yy + 3, y1) * s)], "#d62728", s)
+
+    def _polyline(self, xs: NDArray, ys: NDArray, colour: str, width: int) -> None:
+        """Lines through the finite points (a NaN or inf breaks the line)."""
+        ok = np.isfinite(ys)
+        if ok.all():
+            runs = [(0, ys.size)]
+        else:
+            edges = np.flatnonzero(np.diff(np.r_[0, ok.astype(np.int8), 0]))
+            runs = list(zip(edges[::2], edges[1::2], strict=True))
+        for a, b in runs:
+            pts = np.column_stack([xs[a:b], ys[a:b]]).ravel().tolist()
+            if b - a == 1:
+                self._draw.point(pts, colour)
+            else:
+                self._draw.line(pts, colour, width)
+
+    def _hline(self, y: float, x0: int, x1: int, colour: str, dashed: bool) -> None:
+        s = _SUPER
+        if not dashed:
+            self._draw.line([(x0 * s, y * s), (x1 * s, y * s)], colour, s)
+            return
+        for xa in range(x0, x1, 8):
+            self._draw.line([(xa * s, y * s), (min(xa + 4, x1) * s, y * s)], colour, s)
+
+    def save(self, path: str | Path) -> Path:
+        """Reduce the lines, draw frames, ticks, labels, legends and the title; write the
+        PNG to ``path``."""
+        from PIL import Image, ImageDraw
+
+        img = self._lines.reduce(_SUPER)
+        draw = ImageDraw.Draw(img)
+        font, small, big = _font(13), _font(12), _font(15)
+        draw.text((self.size[0] // 2, 8), self.title, "black", big, anchor="ma")
+        last = max(self._panels) if self._panels else -1
+        for i, (ylabel, ylim, yticks, _, legend) in sorted(self._panels.items()):
+            x0, y0, x1, y1 = self._box(i)
+            draw.rectangle((x0, y0, x1, y1), outline="#333333")
+            offset = _offset(ylim)
+            step = yticks[1] - yticks[0] if len(yticks) > 1 else 1.0
+            for v in yticks:
+                yv = round(y1 - (v - ylim[0]) / (ylim[1] - ylim[0]) * (y1 - y0))
+                draw.line([(x0 - 4, yv), (x0, yv)], "#333333")
+                shown = round((v - offset) / step) * step  # the offset's round-off dropped
+                draw.text((x0 - 6, yv), _tick_label(shown, step), "black", small, anchor="rm")
+            if offset:
+                text = f"{offset:+.12g}".replace("-", "−")
+                draw.text((x0 + 4, y0 + 2), text, "#333333", small)
+            for v in self.xticks:
+                xv = round(float(self._x(np.array(v))))
+                draw.line([(xv, y1), (xv, y1 + 4)], "#333333")
+                if i == last:
+                    step_x = self.xticks[1] - self.xticks[0] if len(self.xticks) > 1 else 1.0
+                    draw.text((xv, y1 + 6), _tick_label(v, step_x), "black", small, anchor="ma")
+            label = _rotated(ylabel, font)
+            top = (y0 + y1) // 2 - label.size[1] // 2
+            img.paste("black", (4, max(0, top)), label)
+            if legend:
+                self._legend(draw, legend, x1, y0, small)
+        if last >= 0:
+            draw.text((self.size[0] // 2, self.size[1] - 4), "t [s]", "black", font, anchor="md")
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        img.save(path, format="PNG", compress_level=_PNG_COMPRESSION)
+        self._lines = Image.new("RGB", (1, 1))  # the large layer is not kept
+        return path
+
+    @staticmethod
+    def _legend(draw, entries: Sequence[tuple[str, str]], x1: int, y0: int, font) -> None:
+        widths = [24 + 6 + round(font.getlength(label)) + 12 for _, label in entries]
+        x = x1 - 6 - sum(widths)
+        draw.rectangle((x - 4, y0 + 5, x1 - 6, y0 + 25), fill="white", outline="#cccccc")
+        for (colour, label), w in zip(entries, widths, strict=True):
+            draw.line([(x, y0 + 15), (x + 24, y0 + 15)], colour, 3 if colour == _REFERENCE else 2)
+            draw.text((x + 30, y0 + 15), label, "black", font, anchor="lm")
+            x += w
+
+
+def _decimate(t: NDArray, y: NDArray, columns: int) -> tuple[NDArray, NDArray]:
+    """(t, y) with at most 2·``columns`` points: for N > 2·columns samples, the minimum and
+    the maximum of the samples of each of ``columns`` equal bins, at the bin's first time
+    (NaN where a bin has no finite sample). y: (N, k)."""
+    N = t.size
+    if N <= 2 * columns:
+        return t, y
+    starts = np.linspace(0, N, columns + 1).astype(np.intp)[:-1]
+    with np.errstate(invalid="ignore"):
+        lo = np.fmin.reduceat(y, starts, axis=0)
+        hi = np.fmax.reduceat(y, starts, axis=0)
+    both = np.empty((2 * columns, y.shape[1]))
+    both[0::2], both[1::2] = lo, hi
+    return np.repeat(t[starts], 2), both
+
+
+def _limits(arrays: Sequence[NDArray]) -> tuple[float, float]:
+    """The y range of every finite value in ``arrays``, padded by 5 %."""
+    finite = [a[np.isfinite(a)] for a in arrays]
+    finite = [a for a in finite if a.size]
+    if not finite:
+        return -1.0, 1.0
+    lo = min(float(a.min()) for a in finite)
+    hi = max(float(a.max()) for a in finite)
+    span = hi - lo
+    if span <= 1e-12 * max(abs(lo), abs(hi), 1e-300):
+        pad = 0.05 * abs(lo) if lo != 0 else 1.0
+        return lo - pad, hi + pad
+    return lo - 0.05 * span, hi + 0.05 * span
+
+
+def _ticks(lo: float, hi: float, target: int = 5) -> list[float]:
+    """Round values (1, 2, 2.5 or 5 × 10^k apart) inside [lo, hi], about ``target`` of them."""
+    raw = (hi - lo) / max(target, 1)
+    if not raw > 0 or not math.isfinite(raw):
+        return [lo]
+    mag = 10.0 ** math.floor(math.log10(raw))
+    step = next(m * mag for m in (1.0, 2.0, 2.5, 5.0, 10.0) if m * mag >= raw * 0.999)
+    first = math.ceil(lo / step - 1e-9)
+    last = math.floor(hi / step + 1e-9)
+    return [k * step for k in range(first, last + 1)]
+
+
+def _offset(ylim: tuple[float, float]) -> float:
+    """A value subtracted from the tick labels when the range is tiny against its level
+    (matplotlib's offset: labels that would need more than four significant digits)."""
+    lo, hi = ylim
+    mid = 0.5 * (lo + hi)
+    if mid == 0 or (hi - lo) > 1e-3 * abs(mid):
+        return 0.0
+    digits = -math.floor(math.log10(hi - lo)) + 1
+    return round(mid, digits) if digits < 300 else 0.0
+
+
+def _tick_label(v: float, step: float) -> str:
+    """``v`` with as many decimals as the tick step ``step`` needs (scientific beyond
+    10⁵ or under 10⁻⁴); a Unicode minus."""
+    if abs(v) < 1e-9 * abs(step):
+        return "0"
+    if abs(step) < 1e-4 or abs(v) >= 1e5:
+        text = f"{v:.3g}"
+    else:
+        mant = step / 10.0 ** math.floor(math.log10(step))
+        decimals = max(0, -math.floor(math.log10(step)) + (1 if abs(mant - 2.5) < 1e-6 else 0))
+        text = f"{v:.{decimals}f}"
+    return text.replace("-", "−")
+
+
+_FONTS: dict[int, object] = {}
+
+
+def _font(size: int):
+    """DejaVu Sans at ``size`` px (matplotlib's copy, else the system's, else Pillow's own)."""
+    if size not in _FONTS:
+        from PIL import ImageFont
+
+        font = None
+        for path in _font_paths():
+            try:
+                font = ImageFont.truetype(str(path), size)
+                break
+            except OSError:
+                continue
+        _FONTS[size] = font or ImageFont.load_default(size)
+    return _FONTS[size]
+
+
+def _font_paths() -> list[Path]:
+    paths = []
+    spec = importlib.util.find_spec("matplotlib")  # located, not imported
+    for root in (spec.submodule_search_locations or []) if spec else []:
+        paths.append(Path(root) / "mpl-data" / "fonts" / "ttf" / "DejaVuSans.ttf")
+    paths.append(Path("/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf"))
+    return paths
+
+
+def _rotated(text: str, font):
+    """``text`` as a mask turned 90° counter-clockwise (a y-axis label)."""
+    from PIL import Image, ImageDraw
+
+    box = font.getbbox(text)
+    mask = Image.new("L", (max(1, box[2] - box[0] + 2), max(1, box[3] - box[1] + 2)), 0)
+    ImageDraw.Draw(mask).text((1 - box[0], 1 - box[1]), text, 255, font)
+    return mask.rotate(90, expand=True)

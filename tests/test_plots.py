@@ -1,0 +1,117 @@
+"""The figures draw the data where it is: traces read back from the PNG pixels."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+from PIL import Image
+
+from rledctl.sim.plots import plot_tracking_error, write_figures
+from rledctl.sim.results import SimResult
+
+FRAME = (51, 51, 51)  # the panels' outline (#333333)
+
+
+def _result(t: np.ndarray, q_tilde: np.ndarray, u: np.ndarray | None = None, **info) -> SimResult:
+    N, n = q_tilde.shape
+    q_des = np.zeros((N, n))
+    return SimResult(
+        t=t,
+        q=q_des + q_tilde,
+        q_des=q_des,
+        I=np.zeros((N, n)),
+        I_des=np.zeros((N, n)),
+        u=np.zeros((N, n)) if u is None else u,
+        alpha_hat=np.zeros((N, 0)),
+        delta_hat=None,
+        joint_names=tuple(f"j{k + 1}" for k in range(n)),
+        info={"status": "ok", "divergence": None, **info},
+    )
+
+
+def _panels(path: Path) -> tuple[np.ndarray, list[tuple[int, int, int, int]]]:
+    """The image (H, W, 3) and each panel's frame (x0, y0, x1, y1), found from the outline."""
+    img = np.asarray(Image.open(path).convert("RGB")).astype(int)
+    dark = np.all(img == FRAME, axis=2)
+    rows = np.flatnonzero(dark.sum(axis=1) > 0.5 * img.shape[1])
+    cols = np.flatnonzero(dark.sum(axis=0) > 0.3 * img.shape[0] / max(1, rows.size // 2))
+    x0, x1 = int(cols.min()), int(cols.max())
+    assert rows.size % 2 == 0, rows
+    return img, [(x0, int(a), x1, int(b)) for a, b in zip(rows[::2], rows[1::2], strict=True)]
+
+
+def _blue(img: np.ndarray) -> np.ndarray:
+    """Pixels of the first palette colour (#1f77b4) and its antialiased edges."""
+    r, b = img[..., 0], img[..., 2]
+    return (b - r > 60) & (b > 120)
+
+
+def test_a_ramp_is_drawn_on_the_line_its_limits_give(tmp_path: Path) -> None:
+    """q̃ from 0 to 1 rad: limits padded by 5 % of the span, so its first and last columns
+    sit 0.05/1.1 of the panel height inside the frame, and every column between on the line."""
+    t = np.linspace(0.0, 2.0, 5001)
+    path = plot_tracking_error(_result(t, (t / 2.0)[:, None]), 0, tmp_path / "ramp.png")
+    img, [(x0, y0, x1, y1)] = _panels(path)
+    blue = _blue(img)
+    h = y1 - y0
+    xs = np.arange(x0 + 3, x1 - 2)
+    edges = [np.flatnonzero(blue[y0 + 1 : y1, x])[[0, -1]] for x in xs]
+    mean_rows = np.array([e.mean() for e in edges]) + y0 + 1
+    expected = y1 - h * (0.05 + (xs - x0) / (x1 - x0)) / 1.1
+    assert np.max(np.abs(mean_rows - expected)) < 1.5, np.max(np.abs(mean_rows - expected))
+
+
+def test_chattering_keeps_its_envelope_in_every_pixel_column(tmp_path: Path) -> None:
+    """u alternating ±1 V every sample over 10⁵ samples (far more than the panel's pixels):
+    every column of the voltage panel reaches both +1 and −1 (a decimation that kept every
+    k-th sample would draw one flat line)."""
+    N = 100_000
+    t = np.linspace(0.0, 10.0, N)
+    u = np.where(np.arange(N) % 2 == 0, 1.0, -1.0)[:, None]
+    paths = write_figures(_result(t, np.zeros((N, 1)), u=u), tmp_path / "figs")
+    img, [(x0, y0, x1, y1)] = _panels(next(p for p in paths if p.name == "voltages.png"))
+    blue = _blue(img)
+    h = y1 - y0
+    top, bottom = y0 + h * 0.05 / 1.1, y1 - h * 0.05 / 1.1  # +1 V and −1 V
+    for x in range(x0 + 3, x1 - 2):
+        rows = np.flatnonzero(blue[y0 + 1 : y1, x]) + y0 + 1
+        assert rows.size and rows.min() <= top + 2 and rows.max() >= bottom - 2, (x, rows)
+
+
+def test_an_arm_of_more_than_two_joints_gets_one_tracking_error_figure(tmp_path: Path) -> None:
+    """n = 3: tracking_error.png with three panels, each trace at its own constant q̃."""
+    t = np.linspace(0.0, 1.0, 201)
+    q_tilde = np.tile([0.1, -0.2, 0.3], (t.size, 1))
+    paths = write_figures(_result(t, q_tilde), tmp_path / "figs")
+    assert [p.name for p in paths] == [
+        "tracking_error.png",
+        "positions.png",
+        "currents.png",
+        "voltages.png",
+    ]
+    img, panels = _panels(paths[0])
+    assert len(panels) == 3
+    blue = _blue(img)
+    for (x0, y0, x1, y1), value in zip(panels, (0.1, -0.2, 0.3), strict=True):
+        lo, hi = min(0.0, value), max(0.0, value)  # the zero line is part of the limits
+        pad = 0.05 * (hi - lo)
+        row = y1 - (value - (lo - pad)) / (hi - lo + 2 * pad) * (y1 - y0)
+        rows = np.flatnonzero(blue[y0 + 1 : y1, (x0 + x1) // 2]) + y0 + 1
+        assert rows.size and abs(rows.mean() - row) < 1.5, (value, rows, row)
+
+
+def test_a_diverged_run_with_non_finite_samples_is_drawn(tmp_path: Path) -> None:
+    """NaN and inf samples break the line; the finite ones set the limits."""
+    t = np.linspace(0.0, 1.0, 101)
+    q_tilde = np.sin(t)[:, None].copy()
+    q_tilde[60], q_tilde[80:] = np.nan, np.inf
+    result = _result(t, q_tilde, divergence={"t": 0.8, "cause": "inf"})
+    path = plot_tracking_error(result, 0, tmp_path / "div.png")
+    img, [(x0, y0, x1, y1)] = _panels(path)
+    blue = _blue(img)
+    x_div = x0 + 0.8 * (x1 - x0)
+    assert blue[y0:y1, x0 + 3 : int(x_div) - 2].any(axis=0).mean() > 0.95  # drawn before
+    assert not blue[y0:y1, int(x_div) + 3 : x1 - 2].any()  # nothing after the divergence
+    red = (img[..., 0] > 180) & (img[..., 1] < 90)
+    assert red[y0:y1, int(x_div) - 1 : int(x_div) + 2].any()  # the divergence marked
