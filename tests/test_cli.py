@@ -162,12 +162,13 @@ def test_cache_info_and_clear_work_on_the_configured_cache(capsys, monkeypatch, 
     code, out, _ = _run(capsys, "cache", "info", "--json")
     assert code == 0
     info = json.loads(out)
-    assert info["cache_dir"] == str(tmp_path) and info["libraries"] == 1 and info["bytes"] == 2048
+    assert info["cache_dir"] == str(tmp_path) and info["kinds"]["compiled"]["entries"] == 1
+    assert info["bytes"] == 2048
     code, out, _ = _run(capsys, "cache", "clear")
     assert code == 0 and "removed 1 file(s)" in out
     assert [p.name for p in tmp_path.iterdir()] == ["keep.txt"]
     code, out, _ = _run(capsys, "cache", "info")
-    assert code == 0 and "0 compiled libraries" in out
+    assert code == 0 and "0 file(s), 0.0 MB" in out
 
 
 @pytest.mark.slow  # its compile rows build two libraries in a fresh cache on every run

@@ -320,7 +320,7 @@ def test_an_export_of_the_same_sources_reuses_the_build_and_make_sees_it_done(
     np.testing.assert_array_equal(a.init(q, I), b.init(q, I))
     np.testing.assert_array_equal(a.step(1, q + 1e-3, I), b.step(1, q + 1e-3, I))
     assert build.clear_builds() == len(outputs)
-    assert list((tmp_path / "cache" / "export").iterdir()) == []
+    assert not (tmp_path / "cache" / "export").exists()  # emptied and removed
 
 
 # --------------------------------------------------------------------------- C API

@@ -1,22 +1,72 @@
-"""Where rledctl caches what it derives from its inputs (``rledctl cache info|clear``).
+"""Where rledctl caches what it derives from its inputs, and how the cache stays bounded
+(``rledctl cache info|clear``).
 
 One directory: ``$RLEDCTL_CACHE_DIR``, else ``$XDG_CACHE_HOME/rledctl``, else
-``~/.cache/rledctl``. It holds the compiled libraries of the generated code
-(:mod:`rledctl.symbolic.codegen`, keyed by the SHA-256 of the C source, compiler, flags and
-CasADi version) and, under ``xacro/``, the URDFs expanded from xacro files
-(:mod:`rledctl.model.xacro`, named by the SHA-256 of the expanded text), and under
-``urdf-checked/`` an empty marker per URDF content that yourdfpy accepted (so the ~0.4 s of
-importing it is paid once per file, not per command), and under ``export/`` the outputs of an
-exported artefact's ``make`` keyed by its sources, compiler and flags
-(:mod:`rledctl.export.build`).
+``~/.cache/rledctl``. It holds, by kind (:data:`KINDS`):
+
+- ``compiled``: the shared libraries of the generated code, at the top level
+  (:mod:`rledctl.symbolic.codegen`, keyed by the SHA-256 of the C source, compiler, flags and
+  CasADi version);
+- ``export``: under ``export/<key>/``, the outputs of an exported artefact's ``make`` keyed by
+  its sources, compiler and flags (:mod:`rledctl.export.build`);
+- ``xacro``: under ``xacro/<sha>/``, the URDFs expanded from xacro files
+  (:mod:`rledctl.model.xacro`, named by the SHA-256 of the expanded text);
+- ``urdf_checked``: under ``urdf-checked/``, an empty marker per URDF content that yourdfpy
+  accepted (so the ~0.4 s of importing it is paid once per file, not per command);
+- ``other``: what a build leaves behind when it is killed (its ``tmp*`` directory).
+
+Files in the directory that rledctl does not write (other names) are counted by
+``rledctl cache info`` as ``foreign`` and never removed, so a cache pointed at a shared
+directory loses nothing of anyone else's.
+
+**The bound.** The cache holds at most ``$RLEDCTL_CACHE_MAX_MB`` megabytes (default
+:data:`DEFAULT_MAX_MB`; ``0``: no bound). Each of the modules above marks an entry it reuses
+(:func:`used`: its mtime set to now) and, after writing one, calls :func:`stored`, which
+removes the least recently used entries (oldest mtime first) until the cache fits, never the
+entry just written and never a temporary directory younger than an hour (a build under way).
+An entry is a top-level file, or one item of ``export/``, ``xacro/`` or ``urdf-checked/``.
 """
 
 from __future__ import annotations
 
 import os
+import shutil
+import time
+from dataclasses import dataclass
 from pathlib import Path
 
-__all__ = ["cache_dir"]
+__all__ = [
+    "CACHE_MAX_MB_ENV",
+    "DEFAULT_MAX_MB",
+    "FOREIGN",
+    "KINDS",
+    "CacheEntry",
+    "cache_dir",
+    "clear",
+    "entries",
+    "max_bytes",
+    "stored",
+    "usage",
+    "used",
+]
+
+#: The environment variable of the size cap [MB] (10⁶ bytes); 0 means no cap.
+CACHE_MAX_MB_ENV = "RLEDCTL_CACHE_MAX_MB"
+
+#: The size cap [MB] when :data:`CACHE_MAX_MB_ENV` is not set.
+DEFAULT_MAX_MB = 2000.0
+
+#: The kinds of entries, in the order ``rledctl cache info`` lists them.
+KINDS = ("compiled", "export", "xacro", "urdf_checked", "other")
+
+#: The kind of what the cache directory holds that rledctl did not write (never removed).
+FOREIGN = "foreign"
+
+#: Sub-directories whose items are entries, and the kind of those entries.
+_GROUPS = {"export": "export", "xacro": "xacro", "urdf-checked": "urdf_checked"}
+
+#: A temporary directory younger than this [s] is a build under way: never evicted.
+_IN_PROGRESS_S = 3600.0
 
 
 def cache_dir() -> Path:
@@ -25,3 +75,194 @@ def cache_dir() -> Path:
         return Path(os.environ["RLEDCTL_CACHE_DIR"]).expanduser()
     base = os.environ.get("XDG_CACHE_HOME") or os.path.join(Path.home(), ".cache")
     return Path(base) / "rledctl"
+
+
+def max_bytes() -> int | None:
+    """The size cap [bytes] (:data:`CACHE_MAX_MB_ENV`, else :data:`DEFAULT_MAX_MB`); None
+    when the variable is 0 (no cap). A value that is not a number ≥ 0 gives one warning and
+    the default."""
+    text = os.environ.get(CACHE_MAX_MB_ENV, "").strip()
+    try:
+        mb = float(text) if text else DEFAULT_MAX_MB
+        if not mb >= 0.0:
+            raise ValueError
+    except ValueError:
+        import warnings
+
+        warnings.warn(
+            f"rledctl: {CACHE_MAX_MB_ENV}={text!r} is not a size in MB (a number ≥ 0; 0: no "
+            f"cap): the cache is capped at {DEFAULT_MAX_MB:g} MB",
+            RuntimeWarning,
+            stacklevel=2,
+        )
+        mb = DEFAULT_MAX_MB
+    return None if mb == 0.0 else int(mb * 1e6)
+
+
+@dataclass(frozen=True)
+class CacheEntry:
+    """One entry of the cache: a file or a directory of files.
+
+    Attributes:
+        path: the file or directory.
+        kind: one of :data:`KINDS`, or :data:`FOREIGN`.
+        files: how many files it holds.
+        bytes: their total size [bytes].
+        last_used: its mtime [s since the epoch] (set by :func:`used` when reused).
+    """
+
+    path: Path
+    kind: str
+    files: int
+    bytes: int
+    last_used: float
+
+
+def entries(foreign: bool = False) -> list[CacheEntry]:
+    """Every entry of the cache, least recently used first (with ``foreign``, also what
+    rledctl did not write: kind :data:`FOREIGN`)."""
+    root = cache_dir()
+    found: list[CacheEntry] = []
+    for item in _children(root):
+        group = _GROUPS.get(item.name) if item.is_dir() else None
+        if group is not None:
+            found += [e for e in (_entry(p, group) for p in _children(item)) if e]
+            continue
+        if item.suffix in (".so", ".c") and item.is_file():
+            kind = "compiled"
+        elif _temporary(item):
+            kind = "other"
+        elif foreign:
+            kind = FOREIGN
+        else:
+            continue
+        entry = _entry(item, kind)
+        if entry:
+            found.append(entry)
+    return sorted(found, key=lambda e: e.last_used)
+
+
+def usage() -> dict[str, dict[str, int]]:
+    """``{kind: {"entries", "files", "bytes"}}`` for every kind of :data:`KINDS`,
+    ``"total"`` (their sum: what the cap bounds) and :data:`FOREIGN`."""
+    out = {k: {"entries": 0, "files": 0, "bytes": 0} for k in (*KINDS, "total", FOREIGN)}
+    for e in entries(foreign=True):
+        for k in (e.kind,) if e.kind == FOREIGN else (e.kind, "total"):
+            out[k]["entries"] += 1
+            out[k]["files"] += e.files
+            out[k]["bytes"] += e.bytes
+    return out
+
+
+def used(path: str | Path) -> Path:
+    """Mark the entry holding ``path`` (a file or directory in the cache) as just used:
+    its mtime set to now, so least-recently-used eviction keeps it longest. A read-only
+    cache is left as it is. Returns ``path``."""
+    entry = _entry_path(Path(path))
+    if entry is not None:
+        try:
+            os.utime(entry)
+        except OSError:
+            pass
+    return Path(path)
+
+
+def stored(path: str | Path) -> list[Path]:
+    """After ``path`` was written into the cache: mark it used (:func:`used`) and remove the
+    least recently used entries until the cache holds at most :func:`max_bytes`, never the
+    entry of ``path`` nor a temporary directory younger than an hour. Returns the removed
+    entries' paths."""
+    used(path)
+    cap = max_bytes()
+    if cap is None:
+        return []
+    keep = _entry_path(Path(path))
+    listed = entries()
+    total = sum(e.bytes for e in listed)
+    removed: list[Path] = []
+    now = time.time()
+    for e in listed:
+        if total <= cap:
+            break
+        if e.path == keep or (_temporary(e.path) and now - e.last_used < _IN_PROGRESS_S):
+            continue
+        _remove(e.path)
+        total -= e.bytes
+        removed.append(e.path)
+    return removed
+
+
+def clear(kind: str | None = None) -> int:
+    """Remove every entry (of ``kind``, one of :data:`KINDS`, if given; never a foreign
+    file); how many files."""
+    removed = 0
+    for e in entries():
+        if kind is None or e.kind == kind:
+            _remove(e.path)
+            removed += e.files
+    root = cache_dir()
+    for group in _GROUPS:  # the empty group directories
+        try:
+            (root / group).rmdir()
+        except OSError:
+            pass
+    return removed
+
+
+# --- helpers -------------------------------------------------------------------------------
+
+
+def _children(directory: Path) -> list[Path]:
+    try:
+        return list(directory.iterdir())
+    except OSError:  # absent, or not a directory
+        return []
+
+
+def _entry(path: Path, kind: str) -> CacheEntry | None:
+    try:
+        st = path.lstat()
+        if path.is_dir() and not path.is_symlink():
+            files, size = 0, 0
+            for dirpath, _, names in os.walk(path):
+                for name in names:
+                    try:
+                        size += os.lstat(os.path.join(dirpath, name)).st_size
+                        files += 1
+                    except OSError:
+                        pass
+        else:
+            files, size = 1, st.st_size
+    except OSError:  # removed meanwhile (another process)
+        return None
+    return CacheEntry(path, kind, files, size, st.st_mtime)
+
+
+def _entry_path(path: Path) -> Path | None:
+    """The entry ``path`` belongs to: its first component below the cache, or its second
+    below a group directory; None outside the cache."""
+    root = cache_dir()
+    try:
+        parts = path.resolve().relative_to(root.resolve()).parts
+    except (ValueError, OSError):
+        return None
+    if not parts:
+        return None
+    if parts[0] in _GROUPS and len(parts) > 1:
+        return root / parts[0] / parts[1]
+    return root / parts[0]
+
+
+def _temporary(path: Path) -> bool:
+    """A build's temporary directory (``tempfile``'s ``tmp*``; ``export/tmp-*``)."""
+    return path.name.startswith("tmp") and path.is_dir()
+
+
+def _remove(path: Path) -> None:
+    if path.is_dir() and not path.is_symlink():
+        shutil.rmtree(path, ignore_errors=True)
+    else:
+        try:
+            path.unlink()
+        except OSError:
+            pass

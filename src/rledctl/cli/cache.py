@@ -1,5 +1,5 @@
 """``rledctl cache info|clear``: the cache (compiled libraries, export builds, xacro
-expansions)."""
+expansions, URDF check markers, anything else in it) by kind, its size and cap; or empty it."""
 
 from __future__ import annotations
 
@@ -10,38 +10,52 @@ from rledctl.cli.output_args import add_output_arguments
 
 
 def configure(p: argparse.ArgumentParser) -> None:
-    p.add_argument("action", choices=("info", "clear"), help="show or empty the cache")
+    p.add_argument(
+        "action",
+        choices=("info", "clear"),
+        help="show what the cache holds (by kind, with its size cap: $RLEDCTL_CACHE_MAX_MB) "
+        "or empty it",
+    )
     add_output_arguments(p, "the cache's description")
 
 
 def run(args: argparse.Namespace) -> int:
-    from rledctl.cache import cache_dir
-    from rledctl.model.urdf import clear_check_markers
-    from rledctl.model.xacro import clear_expansions, expansions
-    from rledctl.symbolic.codegen import clear_cache
+    from rledctl.cache import FOREIGN, KINDS, cache_dir, clear, max_bytes, usage
 
     root = cache_dir()
     if args.action == "clear":
-        from rledctl.export.build import clear_builds
-
-        removed = clear_cache() + clear_expansions() + clear_check_markers() + clear_builds()
+        removed = clear()
         out: dict = {"cache_dir": str(root), "removed": removed}
         text = f"removed {removed} file(s) from {root}"
     else:
-        libs = sorted(root.glob("*.so")) if root.is_dir() else []
-        size = sum(p.stat().st_size for p in libs)
+        kinds = usage()
+        cap = max_bytes()
+        total, foreign = kinds.pop("total"), kinds.pop(FOREIGN)
         out = {
             "cache_dir": str(root),
             "exists": root.is_dir(),
-            "libraries": len(libs),
-            "bytes": size,
-            "xacro_expansions": len(expansions()),
+            "bytes": total["bytes"],
+            "files": total["files"],
+            "max_bytes": cap,
+            "kinds": kinds,
+            "foreign": foreign,
         }
-        text = f"{root}: {len(libs)} compiled libraries, {size / 1e6:.1f} MB"
-        if out["xacro_expansions"]:
-            text += f"; {out['xacro_expansions']} xacro expansion(s)"
+        cap_text = "no cap" if cap is None else f"cap {cap / 1e6:.0f} MB"
+        text = f"{root}: {total['files']} file(s), {total['bytes'] / 1e6:.1f} MB ({cap_text})"
+        for kind in KINDS:
+            k = kinds[kind]
+            if k["entries"]:
+                text += (
+                    f"\n  {kind}: {k['entries']} entr{'y' if k['entries'] == 1 else 'ies'}, "
+                    f"{k['files']} file(s), {k['bytes'] / 1e6:.1f} MB"
+                )
+        if foreign["entries"]:
+            text += (
+                f"\n  and {foreign['files']} file(s), {foreign['bytes'] / 1e6:.1f} MB not "
+                "written by rledctl (never removed)"
+            )
         if not root.is_dir():
-            text = f"{root}: empty (not created yet)"
+            text = f"{root}: empty (not created yet; {cap_text})"
     if args.json:
         print_json(out)
     else:

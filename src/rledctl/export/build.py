@@ -11,7 +11,8 @@ and the Makefile (names and bytes), the compiler command and its ``--version`` t
 and ``EXTRA_CFLAGS``. An export of the same sources (the same law, gains, trajectory and
 prefix, in any directory) copies them in instead of compiling: the same bytes ``make``
 wrote when it built them, with ``-Werror``; any edit of a source is another key and a real
-build. ``rledctl cache clear`` (:func:`clear_builds`) empties it.
+build. An entry restored is marked used and the cache stays under its bound, least recently
+used out (:mod:`rledctl.cache`). ``rledctl cache clear`` (:func:`clear_builds`) empties it.
 """
 
 from __future__ import annotations
@@ -28,7 +29,7 @@ from pathlib import Path
 
 import numpy as np
 
-from rledctl.cache import cache_dir
+from rledctl.cache import cache_dir, clear, stored, used
 from rledctl.errors import RledError
 from rledctl.export.csource import build_outputs
 from rledctl.interrupt import run_process
@@ -78,15 +79,7 @@ def build_artefact(out_dir: str | Path, name: str, targets: tuple[str, ...] = CA
 
 def clear_builds() -> int:
     """Remove every cached artefact build (``rledctl cache clear``); how many files."""
-    root = cache_dir() / "export"
-    removed = 0
-    for entry in root.iterdir() if root.is_dir() else []:
-        removed += sum(1 for p in entry.iterdir()) if entry.is_dir() else 1
-        if entry.is_dir():
-            shutil.rmtree(entry, ignore_errors=True)
-        else:
-            entry.unlink(missing_ok=True)
-    return removed
+    return clear("export")
 
 
 def _compiler_version(cc: str) -> str:
@@ -125,6 +118,7 @@ def _restore_build(out_dir: Path, name: str, key: str) -> bool:
             shutil.copy(f, out_dir / f.name)
     except OSError:
         return False
+    used(entry)
     return True
 
 
@@ -142,6 +136,7 @@ def _store_build(out_dir: Path, name: str, key: str) -> None:
             shutil.copy2(f, tmp / f.name)
         os.replace(tmp, root / key)  # a concurrent builder's entry stays: same bytes
         tmp = None
+        stored(root / key)
     except OSError:
         pass
     finally:

@@ -12,7 +12,9 @@ The expansion is written to ``<cache>/xacro/<sha>/<name>.urdf`` (:func:`rledctl.
 ``<sha>`` the first 16 hex digits of the SHA-256 of the expanded text: the same inputs give
 the same path (so a sweep's resume keys, which hash the URDF, stay stable), edited inputs a
 new one; nothing is reused without expanding again, so the cache cannot be stale.
-``rledctl cache clear`` removes the expansions (:func:`clear_expansions`).
+An expansion reused is marked used, and the cache stays under its bound, least recently used
+out (:mod:`rledctl.cache`); ``rledctl cache clear`` removes the expansions
+(:func:`clear_expansions`).
 
 Errors are one :class:`~rledctl.errors.ModelError` line naming the xacro file: malformed
 XML, an ``xacro:arg`` with no value, a package that cannot be found, a missing include, or
@@ -32,7 +34,7 @@ import xml.etree.ElementTree as ET
 from collections.abc import Iterable, Mapping
 from pathlib import Path
 
-from rledctl.cache import cache_dir
+from rledctl.cache import cache_dir, clear, stored, used
 from rledctl.errors import ModelError
 from rledctl.formats import one_line
 from rledctl.model.packages import find_package, resolve_package_uri
@@ -83,8 +85,10 @@ def expand_xacro(
     text = _absolute_meshes(path, text, roots)
     digest = hashlib.sha256(text.encode()).hexdigest()[:16]
     out = cache_dir() / "xacro" / digest / f"{xacro_name(path)}.urdf"
-    if not out.is_file():
-        _write_atomic(out, text)
+    if out.is_file():
+        return used(out)
+    _write_atomic(out, text)
+    stored(out)
     return out
 
 
@@ -96,15 +100,7 @@ def expansions() -> list[Path]:
 
 def clear_expansions() -> int:
     """Remove every expanded URDF from the cache; return how many files were removed."""
-    count = 0
-    for urdf in expansions():
-        urdf.unlink(missing_ok=True)
-        count += 1
-        with contextlib.suppress(OSError):
-            urdf.parent.rmdir()
-    with contextlib.suppress(OSError):
-        (cache_dir() / "xacro").rmdir()
-    return count
+    return clear("xacro")
 
 
 class _PackageNotFound(Exception):

@@ -2,7 +2,8 @@
 
 The cache lives in :func:`rledctl.cache.cache_dir`. A library is keyed by the SHA-256 of
 the generated C source, the compiler, its flags and the CasADi version, so a changed robot,
-gain structure or compiler gives a new file and an unchanged one is reused. ``rledctl cache clear``
+gain structure or compiler gives a new file and an unchanged one is reused (and marked used:
+the cache is bounded, least recently used out, :mod:`rledctl.cache`). ``rledctl cache clear``
 (or :func:`clear_cache`) removes it. With no compiler on PATH, or an unwritable cache,
 :func:`compile_function` returns the function unchanged (CasADi's VM) with one warning.
 """
@@ -21,7 +22,7 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
-from rledctl.cache import cache_dir
+from rledctl.cache import cache_dir, clear, stored, used
 from rledctl.interrupt import run_process
 
 __all__ = [
@@ -40,15 +41,7 @@ _warned: set[str] = set()
 
 def clear_cache() -> int:
     """Remove every cached library; return how many files were removed."""
-    root = cache_dir()
-    if not root.is_dir():
-        return 0
-    count = 0
-    for p in root.iterdir():
-        if p.suffix in {".so", ".c"}:
-            p.unlink(missing_ok=True)
-            count += 1
-    return count
+    return clear("compiled")
 
 
 def compile_function(
@@ -178,7 +171,7 @@ def build_library(
     root = cache_dir()
     lib = root / f"{name}_{key}.so"
     if lib.is_file():
-        return lib
+        return used(lib)
     try:
         root.mkdir(parents=True, exist_ok=True)
         with tempfile.TemporaryDirectory(dir=root) as tmp:
@@ -192,6 +185,7 @@ def build_library(
                 _warn_once(f"compiling {name} failed ({first}): running CasADi's VM")
                 return None
             os.replace(tmp_lib, lib)  # atomic: concurrent builders do not clash
+        stored(lib)  # the cache's bound: least recently used libraries out
     except OSError as exc:
         _warn_once(f"code cache {root} unusable ({exc.strerror}): running CasADi's VM")
         return None

@@ -1,0 +1,133 @@
+"""The disk cache's bound: least recently used entries out after a write, the cap respected,
+every kind counted by ``rledctl cache info`` and removed by ``cache clear``."""
+
+from __future__ import annotations
+
+import json
+import os
+import time
+from pathlib import Path
+
+import casadi as ca
+import pytest
+
+from rledctl import cache
+from rledctl.cli.main import main
+
+KB = 1000
+
+
+@pytest.fixture
+def root(tmp_path, monkeypatch) -> Path:
+    monkeypatch.setenv("RLEDCTL_CACHE_DIR", str(tmp_path / "cache"))
+    monkeypatch.setenv(cache.CACHE_MAX_MB_ENV, "0.010")  # 10 kB
+    (tmp_path / "cache").mkdir()
+    return tmp_path / "cache"
+
+
+def _file(path: Path, size: int, age: float) -> Path:
+    """A file of ``size`` bytes last used ``age`` seconds ago (its entry too)."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_bytes(b"\0" * size)
+    when = time.time() - age
+    os.utime(path, (when, when))
+    if path.parent.name not in ("cache", "urdf-checked"):  # an entry directory
+        os.utime(path.parent, (when, when))
+    return path
+
+
+def _names(root: Path) -> set[str]:
+    return {str(e.path.relative_to(root)) for e in cache.entries()}
+
+
+def test_a_write_evicts_the_least_recently_used_entries_until_the_cap_holds(root):
+    """15 kB in four entries of three kinds, then a 3 kB library written under a 10 kB cap:
+    the two oldest entries go (4 kB + 4 kB: 18 → 10 kB), the newer two and the new one stay."""
+    _file(root / "a_old.so", 4 * KB, age=400)
+    _file(root / "export" / "k1" / "lib.a", 2 * KB, age=300)
+    _file(root / "export" / "k1" / "lib.so", 2 * KB, age=300)
+    _file(root / "xacro" / "d1" / "arm.urdf", 3 * KB, age=200)
+    _file(root / "b.so", 4 * KB, age=100)
+    new = _file(root / "c_new.so", 3 * KB, age=0)
+    removed = cache.stored(new)
+    assert [p.name for p in removed] == ["a_old.so", "k1"]
+    assert _names(root) == {"xacro/d1", "b.so", "c_new.so"}
+    assert sum(e.bytes for e in cache.entries()) == 10 * KB <= cache.max_bytes()
+
+
+def test_using_an_entry_keeps_it_longer(root):
+    """The xacro expansion is the oldest, but used (touched) it outlives an untouched library;
+    marking a file inside an entry directory marks the entry."""
+    urdf = _file(root / "xacro" / "d1" / "arm.urdf", 4 * KB, age=500)
+    _file(root / "b.so", 4 * KB, age=100)
+    cache.used(urdf)
+    assert [e.path.name for e in cache.entries()] == ["b.so", "d1"]  # oldest first
+    removed = cache.stored(_file(root / "c_new.so", 4 * KB, age=0))
+    assert [p.name for p in removed] == ["b.so"]
+    assert _names(root) == {"xacro/d1", "c_new.so"}
+
+
+def test_the_entry_just_written_a_build_under_way_and_foreign_files_stay(root):
+    """An entry larger than the cap is kept (it was just written); a young temporary build
+    directory and a file rledctl did not write are never removed; an old leftover is."""
+    _file(root / "tmpbuilding" / "x.c", 5 * KB, age=10)  # a concurrent build
+    _file(root / "tmpleftover" / "x.c", 5 * KB, age=7200)  # a killed build, 2 h ago
+    _file(root / "notes.txt", 50 * KB, age=9000)  # someone else's
+    big = _file(root / "huge.so", 20 * KB, age=0)
+    removed = cache.stored(big)
+    assert [p.name for p in removed] == ["tmpleftover"]
+    assert (root / "notes.txt").is_file() and big.is_file() and (root / "tmpbuilding").is_dir()
+
+
+def test_no_cap_when_the_variable_is_zero_and_a_bad_value_warns(root, monkeypatch):
+    _file(root / "a.so", 40 * KB, age=100)
+    monkeypatch.setenv(cache.CACHE_MAX_MB_ENV, "0")
+    assert cache.max_bytes() is None and cache.stored(_file(root / "b.so", 1, 0)) == []
+    monkeypatch.setenv(cache.CACHE_MAX_MB_ENV, "lots")
+    with pytest.warns(RuntimeWarning, match="RLEDCTL_CACHE_MAX_MB"):
+        assert cache.max_bytes() == cache.DEFAULT_MAX_MB * 1e6
+
+
+def test_cache_info_counts_every_kind_and_clear_removes_all_of_them(root, capsys):
+    _file(root / "rledctl_phi_a_0123.so", 2048, age=50)
+    _file(root / "export" / "k1" / "lib.a", 100, age=40)
+    _file(root / "export" / "k1" / "lib.so", 200, age=40)
+    _file(root / "xacro" / "d1" / "arm.urdf", 300, age=30)
+    _file(root / "urdf-checked" / "abc", 0, age=20)
+    _file(root / "tmpold" / "x.c", 400, age=7200)
+    _file(root / "keep.txt", 7, age=10)
+    assert main(["cache", "info", "--json"]) == 0
+    info = json.loads(capsys.readouterr().out)
+    kinds = {k: (v["entries"], v["files"], v["bytes"]) for k, v in info["kinds"].items()}
+    assert kinds == {
+        "compiled": (1, 1, 2048),
+        "export": (1, 2, 300),
+        "xacro": (1, 1, 300),
+        "urdf_checked": (1, 1, 0),
+        "other": (1, 1, 400),
+    }
+    assert info["bytes"] == 3048 and info["files"] == 6 and info["max_bytes"] == 10 * KB
+    assert (info["foreign"]["files"], info["foreign"]["bytes"]) == (1, 7)
+    assert main(["cache", "info"]) == 0
+    text = capsys.readouterr().out
+    assert "6 file(s), 0.0 MB (cap 0 MB)" in text and "export: 1 entry, 2 file(s)" in text
+    assert main(["cache", "clear"]) == 0
+    assert "removed 6 file(s)" in capsys.readouterr().out
+    assert [p.name for p in root.iterdir()] == ["keep.txt"]
+
+
+def test_a_compiled_library_is_stored_through_the_bound(root, monkeypatch):
+    """codegen writes through :func:`rledctl.cache.stored`: an old library beyond a tiny cap
+    is evicted when a new one is compiled, and a reused library is marked used."""
+    from rledctl.symbolic.codegen import compile_function
+
+    old = _file(root / "stale_0000.so", 10 * KB, age=1000)
+    x = ca.SX.sym("x")
+    f = compile_function(ca.Function("rledctl_test_cache_sq", [x], [x * x]))
+    assert float(f(3.0)) == 9.0
+    libs = [p for p in root.glob("rledctl_test_cache_sq_*.so")]
+    assert len(libs) == 1 and not old.exists()
+    when = time.time() - 600
+    os.utime(libs[0], (when, when))
+    compile_function(ca.Function("rledctl_test_cache_sq", [x], [x * x]))  # reused
+    assert time.time() - libs[0].stat().st_mtime < 60
