@@ -175,11 +175,12 @@ def test_cache_info_and_clear_work_on_the_configured_cache(capsys, monkeypatch, 
 def test_bench_quick_json_on_two_link_reports_ratios(capsys):
     # (how long it takes is the bench's own wall_time_s, not an assertion: a cold
     # code-generation cache compiles its libraries first)
-    code, out, err = _run(capsys, "bench", "--quick", "--json", "--robots", "two_link")
+    code, out, err = _run(capsys, "bench", "--json", "--robots", "two_link")  # quick: default
     assert code == 0, err
     result = json.loads(out)
     assert {"machine", "settings", "results", "goals_met", "wall_time_s"} <= set(result)
-    assert result["wall_time_s"] > 0 and result["settings"]["samples"] < 1000  # --quick
+    assert result["wall_time_s"] > 0 and result["settings"]["samples"] < 1000
+    assert result["settings"]["quick"] and not result["settings"]["full"]
     assert {"cpu", "cores", "python", "pinocchio", "casadi"} <= set(result["machine"])
     rows = {(r["benchmark"], r["unit"]) for r in result["results"]}
     assert ("derivation", "s") in rows
@@ -190,6 +191,11 @@ def test_bench_quick_json_on_two_link_reports_ratios(capsys):
     ratio = next(r for r in result["results"] if r["benchmark"] == "phi_a_vs_pinocchio")
     assert ratio["value"] > 0 and ratio["details"]["phi_a_us"] > 0
     assert ratio["details"]["pinocchio_us"] > 0
+
+
+def test_bench_full_and_quick_exclude_each_other(capsys):
+    code, _, err = _run(capsys, "bench", "--full", "--quick")
+    assert code == 2 and "not allowed with argument" in err
 
 
 def test_installed_console_script_lists_the_robots():

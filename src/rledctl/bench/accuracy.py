@@ -9,8 +9,8 @@ integration_error`), over 1 s:
   reported at this accuracy);
 - of every zoo scenario (``configs/*.yaml``), once, on the two_link pass.
 
-``--quick`` (a smoke run) compares the first 0.05 s of the timed setup only: the zoo's loops
-would each be compiled on a fresh machine.
+The quick run (``rledctl bench``'s default) compares the first 0.02 s of the timed setup
+only: the zoo's loops would each be compiled on a fresh machine.
 
 Goals: the tolerance of :mod:`rledctl.studies.accuracy`, ≤ 1e-9 rad and ≤ 1e-7 A (issue 14).
 The details give the joint groups the integrator couples and the samples compared.
@@ -56,8 +56,8 @@ def bench_integration_accuracy(ctx: RobotContext, settings: Settings) -> list[Be
     from rledctl.sim.scenario import load_scenario
     from rledctl.studies.accuracy import integration_error
 
-    quick = settings.samples < 1000
-    duration = 0.05 if quick else 1.0
+    quick = settings.quick
+    duration = 0.02 if quick else 1.0
     what = f"{duration:g} s"
     rows = _rows(
         ctx.name,

@@ -8,7 +8,11 @@ includes):
 - ``import rledctl`` beyond a bare interpreter (goal ≤ 0.4 s);
 - ``rledctl --help`` (goal ≤ 0.5 s);
 - ``rledctl simulate configs/ur5.yaml --duration 1 --no-figures``, warm: the compiled library
-  is in the cache from a first run (goal ≤ 1.2 s).
+  is in the cache from a first run (goal ≤ 1.2 s);
+- the same with its figures (goal ≤ 1.2 s, issue 32), timed interleaved with the one before
+  (at least 5 pairs: the difference is small against a loaded machine's noise);
+- the figures' share of that command, (with − without) / with, the median of the paired
+  repetitions' ratios (goal ≤ 0.2: a run's figures cost at most a fifth of it).
 
 Wall times of whole commands are what a user waits for, so these goals are absolute (the
 bare interpreter beside them says how fast this machine starts Python at all).
@@ -27,43 +31,53 @@ from rledctl.interrupt import run_process
 
 __all__ = ["CLI_BENCHMARKS", "bench_cli_latency"]
 
-#: Goals [s] (issue 22).
-GOALS = {"import": 0.4, "help": 0.5, "simulate": 1.2}
+#: Goals [s] (issues 22 and 32; the figures' share is a ratio).
+GOALS = {"import": 0.4, "help": 0.5, "simulate": 1.2, "simulate_figures": 1.2, "figures": 0.2}
+
+
+def _once(argv: list[str]) -> float:
+    t0 = time.perf_counter()
+    run_process(argv, check=True)  # killed with its children if interrupted
+    return time.perf_counter() - t0
 
 
 def _wall(argv: list[str], repeats: int) -> float:
-    times = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        run_process(argv, check=True)  # killed with its children if interrupted
-        times.append(time.perf_counter() - t0)
-    return statistics.median(times)
+    return statistics.median(_once(argv) for _ in range(repeats))
 
 
 def bench_cli_latency(ctx: RobotContext, settings: Settings) -> list[BenchRow]:
-    """Wall times of ``import rledctl``, ``rledctl --help`` and a warm 1 s UR5 simulation."""
+    """Wall times of ``import rledctl``, ``rledctl --help`` and a warm 1 s UR5 simulation
+    without and with its figures, and the figures' share of the latter."""
     from rledctl.sim.scenario import canonical_scenario_path
 
     ur5 = canonical_scenario_path().parent / "ur5.yaml"
     if ctx.name != "ur5" or not ur5.is_file():
         return []
-    repeats = 3 if settings.samples < Settings().samples else 5
+    repeats = 3 if settings.quick else 5
     py = sys.executable
     cli = [py, "-m", "rledctl.cli.main"]
     bare = _wall([py, "-c", "pass"], repeats)
     with tempfile.TemporaryDirectory(prefix="rledctl-bench-cli-") as tmp:
-        run = cli + ["simulate", str(ur5), "--duration", "1", "--no-figures", "--force"]
-        run += ["--out", str(Path(tmp) / "run")]
-        _wall(run, 1)  # warm: the library compiled (or loaded) once
+        run = cli + ["simulate", str(ur5), "--duration", "1", "--force"]
+        bare_run = run + ["--no-figures", "--out", str(Path(tmp) / "run")]
+        figures_run = run + ["--out", str(Path(tmp) / "figures")]
+        _once(bare_run)  # warm: the library compiled (or loaded) once
         walls = {
             "import": _wall([py, "-c", "import rledctl"], repeats) - bare,
             "help": _wall(cli + ["--help"], repeats),
-            "simulate": _wall(run, repeats),
         }
+        pairs = [(_once(bare_run), _once(figures_run)) for _ in range(max(5, repeats))]
+        walls["simulate"] = statistics.median(p[0] for p in pairs)
+        walls["simulate_figures"] = statistics.median(p[1] for p in pairs)
+        walls["figures"] = statistics.median((f - b) / f for b, f in pairs)
+        figures = sorted(p.name for p in (Path(tmp) / "figures").glob("*.png"))
+    command = "`rledctl simulate configs/ur5.yaml --duration 1"
     quantities = {
         "import": "wall time of `import rledctl` beyond a bare `python -c pass`",
         "help": "wall time of `rledctl --help`",
-        "simulate": "wall time of a warm `rledctl simulate configs/ur5.yaml --duration 1`",
+        "simulate": f"wall time of a warm {command} --no-figures`",
+        "simulate_figures": f"wall time of a warm {command}` with its {len(figures)} figures",
+        "figures": f"the figures' share of a warm {command}`: (with − --no-figures) / with",
     }
     return [
         BenchRow(
@@ -71,9 +85,14 @@ def bench_cli_latency(ctx: RobotContext, settings: Settings) -> list[BenchRow]:
             robot=ctx.name,
             quantity=quantities[k],
             value=v,
-            unit="s",
+            unit="ratio" if k == "figures" else "s",
             goal=GOALS[k],
-            details={"bare_python_s": bare, "repeats": repeats, "ratio_to_bare": (v / bare)},
+            details={
+                "bare_python_s": bare,
+                "repeats": repeats if k in ("import", "help") else len(pairs),
+            }
+            | ({"pairs_s": pairs, "figures": figures} if k == "figures" else {})
+            | ({} if k == "figures" else {"ratio_to_bare": v / bare}),
         )
         for k, v in walls.items()
     ]

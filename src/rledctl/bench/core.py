@@ -36,6 +36,7 @@ __all__ = [
     "cache_dir",
     "format_table",
     "machine_info",
+    "not_in_quick_run",
     "time_fresh_and_cached",
     "to_json",
 ]
@@ -51,6 +52,9 @@ class Settings:
         derivation_repeats: derivations per robot (median taken).
         blas_single_thread: also time the derivation with BLAS limited to one thread.
         seed: seed of the random states.
+        quick: the quick run (``rledctl bench``'s default; ``--full`` is the long one): each
+            benchmark also shortens what it simulates, or skips what takes minutes, and says
+            so in its rows.
     """
 
     samples: int = 2000
@@ -58,11 +62,14 @@ class Settings:
     derivation_repeats: int = 3
     blas_single_thread: bool = True
     seed: int = 0
+    quick: bool = False
 
     @classmethod
     def for_mode(cls, quick: bool) -> Settings:
         if quick:
-            return cls(samples=200, repeats=3, derivation_repeats=1, blas_single_thread=False)
+            return cls(
+                samples=200, repeats=3, derivation_repeats=1, blas_single_thread=False, quick=True
+            )
         return cls()
 
 
@@ -113,6 +120,13 @@ class RobotContext:
 
 
 Benchmark = Callable[[RobotContext, Settings], list[BenchRow]]
+
+
+def not_in_quick_run(ctx: RobotContext, benchmark: str, what: str) -> list[BenchRow]:
+    """The row of a benchmark that only the full run runs (a workflow of tens of seconds):
+    value NaN, its quantity saying what ``rledctl bench --full`` measures there."""
+    quantity = f"{what}: not run in the quick run (rledctl bench --full runs it)"
+    return [BenchRow(benchmark, ctx.name, quantity, float("nan"), "s")]
 
 
 # --------------------------------------------------------------------------- reporting

@@ -14,9 +14,9 @@ compared (``details.identical_points``, ``details.max_abs_metric_difference``).
 Both paths start warm: the cluster is started and every worker has built the scenario and
 loaded (or compiled) both paths' libraries before timing, so neither pays gcc or the
 imports; cluster start-up is not timed. Full mode: 300 points of 5 s, 2 repeats (the old
-path takes ~20–40 s per repeat on a shared 2-core machine). ``--quick`` measures the
+path takes ~20–40 s per repeat on a shared 2-core machine). The quick run measures the
 engine alone in this process instead (16 plants of 0.5 s: one ``simulate`` each vs
-``simulate_many``; no goal), which keeps ``rledctl bench --quick`` a smoke run.
+``simulate_many``; no goal), which keeps ``rledctl bench`` (quick by default) short.
 """
 
 from __future__ import annotations
@@ -59,13 +59,13 @@ def bench_ensemble_sweep(ctx: RobotContext, settings: Settings) -> list[BenchRow
     """Old path / ensemble path wall time of one robustness sweep on 2 workers."""
     if ctx.name != "two_link":
         return []
-    if settings.samples < 1000:  # quick: the engine alone, in this process (no cluster)
+    if settings.quick:  # quick: the engine alone, in this process (no cluster)
         return [run_in_process(16, 0.5)]
     return [run_comparison(300, 5.0, 2, workers=2)]
 
 
 def run_in_process(points: int, duration: float) -> BenchRow:
-    """``--quick``'s row: the same sweep's points in this process, one
+    """The quick run's row: the same sweep's points in this process, one
     ``simulate(parametric_plant=True)`` each vs :func:`~rledctl.sim.ensemble.
     simulate_many` (context only: no Dask, so not the goal's measurement)."""
     from rledctl.sim.ensemble import simulate_many

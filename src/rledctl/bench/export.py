@@ -45,7 +45,7 @@ def bench_export_step_vs_aba(ctx: RobotContext, settings: Settings) -> list[Benc
         return []
     scenario = load_scenario(path)
     setup = scenario.build()
-    samples = 20000 if settings.samples < 1000 else 200000
+    samples = 20000 if settings.quick else 200000
     with tempfile.TemporaryDirectory(prefix="rledctl-bench-export-") as tmp:
         t0 = time.perf_counter()
         art = export_controller(setup, Path(tmp) / "c", name="bench", build=False)
@@ -61,7 +61,8 @@ def bench_export_step_vs_aba(ctx: RobotContext, settings: Settings) -> list[Benc
         BenchRow(
             benchmark="export_step_vs_aba",
             robot=ctx.name,
-            quantity="one exported C step (make timing, -O2) / one pin.aba call from Python",
+            quantity=f"one exported C step (make timing, -O2, {samples} steps) / one pin.aba "
+            "call from Python",
             value=timing["ratio_to_pin_aba"],
             unit="ratio",
             goal=STEP_GOALS.get(ctx.name),

@@ -29,7 +29,7 @@ from pathlib import Path
 
 import numpy as np
 
-from rledctl.bench.core import BenchRow, RobotContext, Settings
+from rledctl.bench.core import BenchRow, RobotContext, Settings, not_in_quick_run
 
 #: Wall-time goal of identifying a 7-dof, 20 s, 1 kHz log [s].
 GOAL_S = 10.0
@@ -45,9 +45,11 @@ def bench_identify(ctx: RobotContext, settings: Settings) -> list[BenchRow]:
     from rledctl.studies.identify import identify, validate_identification
     from rledctl.studies.sizing import init_robot
 
-    quick = settings.samples < Settings().samples
-    duration = 4.0 if quick else 20.0
-    repeats = 1 if quick else max(3, settings.repeats)
+    if settings.quick:
+        what = "wall time of read_log_csv + identify, 20 s log at 1 kHz (and FIGAROH)"
+        return not_in_quick_run(ctx, "identify", what)
+    duration = 20.0
+    repeats = max(3, settings.repeats)
     rows: list[BenchRow] = []
     with tempfile.TemporaryDirectory(prefix="rledctl-bench-identify-") as tmp:
         tmp = Path(tmp)
@@ -106,7 +108,7 @@ def bench_identify(ctx: RobotContext, settings: Settings) -> list[BenchRow]:
                 quantity=f"wall time of read_log_csv + identify, {duration:g} s log at 1 kHz",
                 value=statistics.median(times),
                 unit="s",
-                goal=None if quick else GOAL_S,
+                goal=GOAL_S,
                 details={
                     "times_s": times,
                     "samples": int(log.N),

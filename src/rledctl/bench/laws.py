@@ -75,7 +75,7 @@ def law_timing_row(
     """
     from rledctl.sim.compiled import SAMPLES_PER_CALL, compile_loop, run_compiled
 
-    chunks = 2 if settings.samples < 1000 else 10
+    chunks = 2 if settings.quick else 10
     steps = chunks * SAMPLES_PER_CALL - 1
     setups = {}
     for which, s in (("user", user), ("redesign", redesign)):
@@ -133,7 +133,7 @@ def law_timing_row(
     return BenchRow(
         benchmark=benchmark,
         robot=robot,
-        quantity=quantity,
+        quantity=f"{quantity}, {steps} samples, median of {settings.repeats}",
         value=statistics.median(ratios),
         unit="ratio",
         goal=GOAL,

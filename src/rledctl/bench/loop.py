@@ -89,7 +89,7 @@ def bench_closed_loop_vs_aba(ctx: RobotContext, settings: Settings) -> list[Benc
 
     from rledctl.sim.compiled import SAMPLES_PER_CALL, compile_loop, run_compiled
 
-    chunks = 2 if settings.samples < 1000 else 10
+    chunks = 2 if settings.quick else 10
     setup = closed_loop_setup(ctx, 1.0)
     steps = chunks * SAMPLES_PER_CALL - 1
     setup = setup.with_changes(settings=replace(setup.settings, duration=steps * setup.settings.Ts))
@@ -165,7 +165,7 @@ def bench_closed_loop_vs_aba(ctx: RobotContext, settings: Settings) -> list[Benc
             robot=ctx.name,
             quantity=(
                 f"per-sample run_compiled ({4 * runner.loop.substeps} ABAs + controller + "
-                "logging) / one pin.aba call"
+                f"logging; {steps} samples) / one pin.aba call, median of {settings.repeats}"
             ),
             value=statistics.median(ratios),
             unit="ratio",
@@ -180,7 +180,7 @@ def bench_compiled_vs_python(ctx: RobotContext, settings: Settings) -> list[Benc
     from rledctl.sim.compiled import compile_loop, run_compiled
     from rledctl.sim.run import simulate
 
-    duration = 0.02 if settings.samples < 1000 else 0.1
+    duration = 0.02 if settings.quick else 0.1
     setup = closed_loop_setup(ctx, duration)
     runner = compile_loop(setup)
     t_p, t_c = [], []
@@ -193,7 +193,10 @@ def bench_compiled_vs_python(ctx: RobotContext, settings: Settings) -> list[Benc
     speedup = statistics.median(t_p) / statistics.median(t_c)
     steps = int(round(duration / setup.settings.Ts))
     python_us, compiled_us = (1e6 * statistics.median(t) / steps for t in (t_p, t_c))
-    quantity = "per-sample python backend / compiled backend (speed-up)"
+    quantity = (
+        f"per-sample python backend ({duration:g} s run) / compiled backend "
+        f"({20 * duration:g} s run) (speed-up)"
+    )
     return [
         ctx.row(
             "compiled_vs_python",
@@ -257,7 +260,7 @@ def bench_long_run_memory(ctx: RobotContext, settings: Settings) -> list[BenchRo
     """Peak RSS of a 1000 s paper-case run (Ts = 1e-4 s, 1 ms logging) in a subprocess."""
     if ctx.name != "two_link":
         return []
-    duration = 10.0 if settings.samples < 1000 else 1000.0
+    duration = 10.0 if settings.quick else 1000.0
     proc = run_process(
         [
             sys.executable,

@@ -173,7 +173,7 @@ def bench_closed_loop_vs_mujoco(ctx: RobotContext, settings: Settings) -> list[B
     from rledctl.bench.loop import closed_loop_setup
     from rledctl.sim.compiled import SAMPLES_PER_CALL, compile_loop, run_compiled
 
-    chunks = 2 if settings.samples < 1000 else 10
+    chunks = 2 if settings.quick else 10
     setup = closed_loop_setup(ctx, 1.0)
     Ts = setup.settings.Ts
     steps = chunks * SAMPLES_PER_CALL - 1
@@ -276,7 +276,7 @@ def bench_closed_loop_vs_mujoco(ctx: RobotContext, settings: Settings) -> list[B
         BenchRow(
             benchmark=_BENCH,
             robot=ctx.name,
-            quantity=_QUANTITY,
+            quantity=f"{_QUANTITY}; {steps} samples, median of {settings.repeats}",
             value=statistics.median(ratios),
             unit="ratio",
             details=details,

@@ -1,4 +1,5 @@
-"""``rledctl bench``: every benchmark (regressor and closed loop) on every robot, in one run."""
+"""``rledctl bench``: every benchmark (regressor and closed loop) on every robot, in one run:
+quick by default (under a minute), the long one with ``full``."""
 
 from __future__ import annotations
 
@@ -48,7 +49,7 @@ BENCHMARKS: dict[str, Benchmark] = {
 @partial_runs(False)  # an interrupt ends the benchmarks (no row of a partial run)
 def run_benchmarks(
     robots: Sequence[str] = ("two_link", "ur5", "panda"),
-    quick: bool = False,
+    full: bool = False,
     benchmarks: Sequence[str] | None = None,
     progress: Callable[[str], None] | None = None,
 ) -> dict:
@@ -56,7 +57,9 @@ def run_benchmarks(
 
     Args:
         robots: robot names or URDF paths (``load_robot``).
-        quick: fewer samples and repeats (for tests and smoke runs).
+        full: the long run (``rledctl bench --full``: N = 2000, 5 repeats, the 300-plant
+            sweep on 2 workers, tune with a fresh cache, ...); default the quick one
+            (:meth:`Settings.for_mode`; each row says what it ran).
         benchmarks: names of the benchmarks to run (default: all, in table order).
         progress: called with a short message before each step (e.g. print to stderr).
 
@@ -67,6 +70,7 @@ def run_benchmarks(
     from rledctl.model.robot import load_robot
     from rledctl.symbolic.regressor import derive_regressor
 
+    quick = not full
     settings = Settings.for_mode(quick)
     names = list(BENCHMARKS) if benchmarks is None else list(benchmarks)
     unknown = [b for b in names if b not in BENCHMARKS]
@@ -88,7 +92,7 @@ def run_benchmarks(
             rows += BENCHMARKS[bench](ctx, settings)
     return {
         "machine": machine_info(),
-        "settings": {**asdict(settings), "quick": quick, "robots": [str(r) for r in robots]},
+        "settings": {**asdict(settings), "full": full, "robots": [str(r) for r in robots]},
         "results": [r.as_dict() for r in rows],
         "goals_met": all(r.met is not False for r in rows),
         "wall_time_s": time.perf_counter() - t0,
@@ -103,7 +107,8 @@ def script_main(
 ) -> int:
     """The ``benchmarks/bench_*.py`` scripts: run ``benchmarks`` (default: all) with
     ``--quick``, ``--robots``, ``--only`` and ``--out`` (default ``results``), print the table,
-    write the JSON. Returns 0: a report, not a gate (machines are noisy; see ``goals_met``)."""
+    write the JSON. A script measures what it is for: the full run unless ``--quick``.
+    Returns 0: a report, not a gate (machines are noisy; see ``goals_met``)."""
     import argparse
     import sys
 
@@ -116,7 +121,7 @@ def script_main(
     args = parser.parse_args(argv)
     result = run_benchmarks(
         tuple(args.robots),
-        args.quick,
+        not args.quick,
         args.only or names,
         progress=lambda m: print(f"bench: {m}", file=sys.stderr, flush=True),
     )

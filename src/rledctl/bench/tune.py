@@ -7,17 +7,16 @@ On each 7-dof robot of the run (panda by default; the others are skipped): ``rle
 ``RLEDCTL_CACHE_DIR`` so that the time includes generating and compiling the closed loop
 (what a user waits for on a new arm). Reported: wall time (goal ≤ 120 s) with the CPU time,
 the stages' times, the candidates and simulations, and rule vs tuned worst-joint
-last-quarter RMS. ``--quick``: the CLI's ``--quick`` search, cached compilation, no goal.
+last-quarter RMS. The quick run (``rledctl bench``'s default) does not run it: its row says so.
 """
 
 from __future__ import annotations
 
 import tempfile
 import time
-from contextlib import nullcontext
 from pathlib import Path
 
-from rledctl.bench.core import BenchRow, RobotContext, Settings, cache_dir
+from rledctl.bench.core import BenchRow, RobotContext, Settings, cache_dir, not_in_quick_run
 
 #: Wall-time goal of one tune of a 7-dof arm [s].
 GOAL_S = 120.0
@@ -31,13 +30,15 @@ def bench_tune(ctx: RobotContext, settings: Settings) -> list[BenchRow]:
     from rledctl.studies.sizing import init_robot
     from rledctl.studies.tune import TuneSettings, tune
 
-    quick = settings.samples < Settings().samples
-    tune_settings = TuneSettings.quick() if quick else TuneSettings()
+    if settings.quick:
+        what = "wall time of rledctl tune (init motors, 10 s scenario, fresh compile cache)"
+        return not_in_quick_run(ctx, "tune", what)
+    tune_settings = TuneSettings()
     with tempfile.TemporaryDirectory(prefix="rledctl-bench-tune-") as tmp:
         res = init_robot(ctx.name, tmp)
         sc = scenario_for(ctx.name, res["actuators"]).with_updates(simulation={"duration": 10.0})
         fresh = Path(tmp) / "cache"
-        with cache_dir(fresh) if not quick else nullcontext():
+        with cache_dir(fresh):
             wall0, cpu0 = time.perf_counter(), time.process_time()
             rep = tune(sc, tune_settings)
             wall, cpu = time.perf_counter() - wall0, time.process_time() - cpu0
@@ -46,11 +47,10 @@ def bench_tune(ctx: RobotContext, settings: Settings) -> list[BenchRow]:
         BenchRow(
             benchmark="tune",
             robot=ctx.name,
-            quantity="wall time of rledctl tune (init motors, 10 s scenario"
-            + (", --quick search, cached compile)" if quick else ", fresh compile cache)"),
+            quantity="wall time of rledctl tune (init motors, 10 s scenario, fresh compile cache)",
             value=wall,
             unit="s",
-            goal=None if quick else GOAL_S,
+            goal=GOAL_S,
             details={
                 "cpu_s": cpu,
                 "stages_s": rep.timings,

@@ -1,5 +1,6 @@
-"""``rledctl bench``: the symbolic pass and the loop timed against Pinocchio (ratios);
-``rledctl bench --law FILE[:NAME] [--scenario S]``: a user's law timed against the redesign."""
+"""``rledctl bench``: the symbolic pass and the loop timed against Pinocchio (ratios), quick
+(under a minute; ``--full``: the long run, ~10 minutes); ``rledctl bench --law FILE[:NAME]
+[--scenario S]``: a user's law timed against the redesign."""
 
 from __future__ import annotations
 
@@ -12,7 +13,15 @@ from rledctl.cli.output_args import add_output_arguments
 
 
 def configure(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--quick", action="store_true", help="fewer samples and repeats")
+    mode = p.add_mutually_exclusive_group()
+    mode.add_argument(
+        "--full",
+        action="store_true",
+        help="the long run (~10 min on 2 cores): N = 2000 samples, 5 repeats, the 300-plant "
+        "sweep on 2 workers, tune with a fresh compile cache, 1000 s of peak memory, ... "
+        "(default: the quick run, under a minute; every row says what it ran)",
+    )
+    mode.add_argument("--quick", action="store_true", help="the quick run (the default)")
     p.add_argument(
         "--robots",
         nargs="+",
@@ -47,13 +56,13 @@ def run(args: argparse.Namespace) -> int:
         if args.law is not None:
             from rledctl.bench.laws import bench_law
 
-            result = bench_law(args.law, args.scenario, quick=args.quick, progress=progress)
+            result = bench_law(args.law, args.scenario, quick=not args.full, progress=progress)
         elif args.scenario is not None:
             from rledctl.errors import ConfigError
 
             raise ConfigError("bench --scenario: only with --law FILE[:NAME]")
         else:
-            result = run_benchmarks(robots=tuple(args.robots), quick=args.quick, progress=progress)
+            result = run_benchmarks(robots=tuple(args.robots), full=args.full, progress=progress)
     if args.out is not None:
         args.out.parent.mkdir(parents=True, exist_ok=True)
         args.out.write_text(to_json(result) + "\n")
