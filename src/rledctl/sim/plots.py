@@ -6,7 +6,8 @@ longer than the rest of a short ``rledctl simulate`` (issue 32: the eleven matpl
 of a warm 1 s UR5 run were 65–70 % of the command). Each trace is decimated to its panel's
 pixel columns first (the minimum and the maximum of the samples each column covers, so a
 chattering voltage keeps its envelope), the lines are drawn at twice the resolution and
-reduced (antialiasing), and the text uses the DejaVu Sans that matplotlib ships.
+reduced (antialiasing), the text uses the DejaVu Sans that matplotlib ships, and the PNG is a
+128-colour palette image.
 
 :func:`plot_tracking_error` draws the paper's Fig. 1 / Fig. 2 (q̃_j(t) [rad] against t [s]);
 :func:`write_figures` writes one figure per concept: the tracking errors, positions,
@@ -54,6 +55,7 @@ _LEFT, _RIGHT, _TOP, _BOTTOM, _GAP = 86, 16, 36, 44, 12  # px margins and gap be
 _SUPER = 2  # lines drawn at _SUPER × the resolution, then reduced (antialiasing)
 _REFERENCE = "#a0a0a0"  # desired signals: wide and grey under the actual one
 _PNG_COMPRESSION = 3  # zlib level: 3 is a third of the time of the default 6, ~10 % larger
+_PNG_COLOURS = 128  # a palette image (fast octree): a quarter faster to write, half the bytes
 
 
 def plot_tracking_error(result: SimResult, joint: int, path: str | Path) -> Path:
@@ -291,7 +293,7 @@ class _Figure:
         ylim = _limits(
             [y for _, (_, y) in data] + [np.array([h.y]) for h in hlines if np.isfinite(h.y)]
         )
-        yticks = _ticks(*ylim, target=max(3, (y1 - y0) // 45))
+        yticks = _ticks(*ylim, target=max(4, (y1 - y0) // 35))
         self._panels[i] = (ylabel, ylim, yticks, hlines, legend)
 
         def to_y(v: NDArray) -> NDArray:
@@ -379,7 +381,8 @@ class _Figure:
             draw.text((self.size[0] // 2, self.size[1] - 4), "t [s]", "black", font, anchor="md")
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
-        img.save(path, format="PNG", compress_level=_PNG_COMPRESSION)
+        palette = img.quantize(_PNG_COLOURS, method=Image.Quantize.FASTOCTREE)
+        palette.save(path, format="PNG", compress_level=_PNG_COMPRESSION)
         self._lines = Image.new("RGB", (1, 1))  # the large layer is not kept
         return path
 
