@@ -456,8 +456,9 @@ def _tick_label(v: float, step: float) -> str:
     10⁵ or under 10⁻⁴); a Unicode minus."""
     if abs(v) < 1e-9 * abs(step):
         return "0"
-    if abs(step) < 1e-4 or abs(v) >= 1e5:
-        text = f"{v:.3g}"
+    if abs(step) < 1e-4 or abs(v) >= 1e5:  # as many significant digits as the step needs
+        digits = max(0, math.floor(math.log10(abs(v))) - math.floor(math.log10(abs(step))))
+        text = f"{v:.{digits}e}"
     else:
         mant = step / 10.0 ** math.floor(math.log10(step))
         decimals = max(0, -math.floor(math.log10(step)) + (1 if abs(mant - 2.5) < 1e-6 else 0))
