@@ -69,14 +69,17 @@ def test_using_an_entry_keeps_it_longer(root):
 
 def test_the_entry_just_written_a_build_under_way_and_foreign_files_stay(root):
     """An entry larger than the cap is kept (it was just written); a young temporary build
-    directory and a file rledctl did not write are never removed; an old leftover is."""
+    directory, an empty marker and a file rledctl did not write are never removed; an old
+    leftover is."""
     _file(root / "tmpbuilding" / "x.c", 5 * KB, age=10)  # a concurrent build
     _file(root / "tmpleftover" / "x.c", 5 * KB, age=7200)  # a killed build, 2 h ago
     _file(root / "notes.txt", 50 * KB, age=9000)  # someone else's
+    _file(root / "urdf-checked" / "abc", 0, age=8000)  # an empty marker: frees nothing
     big = _file(root / "huge.so", 20 * KB, age=0)
     removed = cache.stored(big)
     assert [p.name for p in removed] == ["tmpleftover"]
     assert (root / "notes.txt").is_file() and big.is_file() and (root / "tmpbuilding").is_dir()
+    assert (root / "urdf-checked" / "abc").is_file()
 
 
 def test_no_cap_when_the_variable_is_zero_and_a_bad_value_warns(root, monkeypatch):

@@ -23,7 +23,8 @@ directory loses nothing of anyone else's.
 :data:`DEFAULT_MAX_MB`; ``0``: no bound). Each of the modules above marks an entry it reuses
 (:func:`used`: its mtime set to now) and, after writing one, calls :func:`stored`, which
 removes the least recently used entries (oldest mtime first) until the cache fits, never the
-entry just written and never a temporary directory younger than an hour (a build under way).
+entry just written, an empty marker (it frees nothing) or a temporary directory younger than an
+hour (a build under way).
 An entry is a top-level file, or one item of ``export/``, ``xacro/`` or ``urdf-checked/``.
 """
 
@@ -170,8 +171,8 @@ def used(path: str | Path) -> Path:
 def stored(path: str | Path) -> list[Path]:
     """After ``path`` was written into the cache: mark it used (:func:`used`) and remove the
     least recently used entries until the cache holds at most :func:`max_bytes`, never the
-    entry of ``path`` nor a temporary directory younger than an hour. Returns the removed
-    entries' paths."""
+    entry of ``path``, an empty one, nor a temporary directory younger than an hour. Returns
+    the removed entries' paths."""
     used(path)
     cap = max_bytes()
     if cap is None:
@@ -184,7 +185,9 @@ def stored(path: str | Path) -> list[Path]:
     for e in listed:
         if total <= cap:
             break
-        if e.path == keep or (_temporary(e.path) and now - e.last_used < _IN_PROGRESS_S):
+        if e.bytes == 0 or e.path == keep:  # an empty marker frees nothing
+            continue
+        if _temporary(e.path) and now - e.last_used < _IN_PROGRESS_S:
             continue
         _remove(e.path)
         total -= e.bytes
