@@ -4,9 +4,9 @@ and write benchmarks/results/identify.json.
 Usage (from the repository root):
 
     .venv/bin/python benchmarks/bench_identify.py --robots panda  # the 7-dof arms only
-    .venv/bin/python benchmarks/bench_identify.py --quick
 
-The same function as ``rledctl bench --only identify`` (:mod:`rledctl.bench.identify`);
+(``--quick`` only says that the quick run does not run it.) The same function as the identify
+row of ``rledctl bench --full`` (:mod:`rledctl.bench.identify`);
 FIGAROH is optional (``pip install figaroh``): without it the second row says why.
 """
 
