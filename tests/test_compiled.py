@@ -243,8 +243,10 @@ def test_a_subclass_of_a_law_compiles_and_agrees():
 # --------------------------------------------------------------------------- the cache
 
 
-def _libraries(root: Path) -> dict[str, float]:
-    return {p.name: p.stat().st_mtime_ns for p in root.glob("*.so")}
+def _libraries(root: Path) -> dict[str, int]:
+    """Each library's inode: a rebuild replaces the file (a new inode), a reuse only touches
+    it (its mtime is the cache's least-recently-used order)."""
+    return {p.name: p.stat().st_ino for p in root.glob("*.so")}
 
 
 def test_library_is_reused_and_rebuilt_only_when_the_structure_changes(tmp_path, monkeypatch):
