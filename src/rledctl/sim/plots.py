@@ -361,6 +361,8 @@ class _Figure:
             for v in yticks:
                 yv = round(y1 - (v - ylim[0]) / (ylim[1] - ylim[0]) * (y1 - y0))
                 draw.line([(x0 - 4, yv), (x0, yv)], "#333333")
+                if i > 0 and yv - y0 < 7:  # it would touch the label below the panel above
+                    continue
                 shown = round((v - offset) / step) * step  # the offset's round-off dropped
                 draw.text((x0 - 6, yv), _tick_label(shown, step), "black", small, anchor="rm")
             if offset:
@@ -373,6 +375,11 @@ class _Figure:
                     step_x = self.xticks[1] - self.xticks[0] if len(self.xticks) > 1 else 1.0
                     draw.text((xv, y1 + 6), _tick_label(v, step_x), "black", small, anchor="ma")
             label = _rotated(ylabel, font)
+            keep = len(ylabel)
+            while label.size[1] > y1 - y0 + _GAP and keep > 4:  # a long joint name: its middle
+                keep -= 2
+                head = ylabel[: keep // 2] + "…" + ylabel[len(ylabel) - (keep - keep // 2) :]
+                label = _rotated(head, small)
             top = (y0 + y1) // 2 - label.size[1] // 2
             img.paste("black", (4, max(0, top)), label)
             if legend:
