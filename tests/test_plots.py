@@ -115,3 +115,15 @@ def test_a_diverged_run_with_non_finite_samples_is_drawn(tmp_path: Path) -> None
     assert not blue[y0:y1, int(x_div) + 3 : x1 - 2].any()  # nothing after the divergence
     red = (img[..., 0] > 180) & (img[..., 1] < 90)
     assert red[y0:y1, int(x_div) - 1 : int(x_div) + 2].any()  # the divergence marked
+
+
+def test_a_result_of_no_or_one_sample_still_gets_its_figures(tmp_path: Path) -> None:
+    """An interrupted run at t = 0 (--partial-figures) logs zero or one sample: every figure
+    is written, frames without traces."""
+    for N in (0, 1):
+        t = np.zeros(N)
+        paths = write_figures(_result(t, np.zeros((N, 3))), tmp_path / f"n{N}")
+        assert [p.name for p in paths][0] == "tracking_error.png" and len(paths) == 4
+        img, panels = _panels(paths[0])
+        assert len(panels) == 3
+        assert N == 1 or not _blue(img).any()  # nothing to draw

@@ -289,7 +289,7 @@ class _Figure:
         """Draw panel ``i``'s traces (decimated to its pixel columns) and lines."""
         x0, y0, x1, y1 = self._box(i)
         columns = x1 - x0
-        data = [(tr, _decimate(self.t, tr.y.reshape(self.t.size, -1), columns)) for tr in traces]
+        data = [(tr, _decimate(self.t, _columns(tr.y, self.t.size), columns)) for tr in traces]
         ylim = _limits(
             [y for _, (_, y) in data] + [np.array([h.y]) for h in hlines if np.isfinite(h.y)]
         )
@@ -402,6 +402,12 @@ class _Figure:
             draw.line([(x, y0 + 15), (x + 24, y0 + 15)], colour, 3 if colour == _REFERENCE else 2)
             draw.text((x + 30, y0 + 15), label, "black", font, anchor="lm")
             x += w
+
+
+def _columns(y: NDArray, N: int) -> NDArray:
+    """``y`` as (N, k): a (N,) trace is one column."""
+    y = np.asarray(y, dtype=float)
+    return y.reshape(N, 1) if y.ndim == 1 else y.reshape(N, y.shape[-1])
 
 
 def _decimate(t: NDArray, y: NDArray, columns: int) -> tuple[NDArray, NDArray]:
