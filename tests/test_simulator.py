@@ -90,3 +90,50 @@ def test_a_monitor_stops_the_run_with_its_status(noisy):
     again.advance_to(0.2)
     with pytest.raises(ConfigError, match="no going back"):
         again.advance_to(0.1)
+
+
+# --------------------------------------------------------------------------- the batch API
+
+
+@pytest.mark.parametrize(("config", "duration"), [("two_link_paper", 0.3), ("ur5", 0.1)])
+def test_rollout_of_gain_vectors_is_each_gains_own_run(config, duration):
+    """An optimiser's gain vectors through ``rollout`` (one build; the paper case in lanes,
+    the UR5 mapped) give each vector's own run bit for bit, and the initial states too."""
+    from rledctl.control.gains import HybridGains
+    from rledctl.sim.ensemble import law_parameters_for, rollout
+
+    setup = (
+        load_scenario(CONFIGS / f"{config}.yaml")
+        .with_updates(simulation={"duration": duration})
+        .build()
+    )
+    g = setup.controller.gains.to_dict()
+    g["gamma_sq"] = setup.controller.gains.gamma_sq
+    base = {k: v for k, v in g.items() if v is not None and k != "gamma"}
+    rng = np.random.default_rng(4)
+    gains = [{**base, "sigma": float(base["sigma"]) * f} for f in rng.uniform(0.3, 3.0, 5)]
+    gains[1]["kappa"] = 0.7 * float(base["kappa"])
+    x0 = np.tile(setup.x0(), (5, 1))
+    x0[3, 0] += 0.02
+    results = rollout(setup, [law_parameters_for(setup, gi) for gi in gains], x0=x0)
+    assert len(results) == 5
+    from rledctl.control.registry import LawContext, build_law
+
+    ctx = LawContext(
+        setup.robot,
+        setup.regressor,
+        setup.actuators,
+        setup.trajectory,
+        setup.settings.Ts,
+        setup.plant,
+    )
+    for j, gi in enumerate(gains):
+        law = build_law(setup.controller.name, gi, ctx)
+        assert isinstance(law.gains, HybridGains)
+        alone = setup.with_changes(controller=law, q0=x0[j][: setup.robot.n])
+        own = run_compiled(alone, progress=False, parametric_plant=True)
+        _same(results[j], own)
+    with pytest.raises(ConfigError, match="'sigmaa' is not a parameter of"):
+        rollout(setup, [{"sigmaa": 1.0}])
+    with pytest.raises(ConfigError, match="different N"):
+        rollout(setup, [{}, {}], x0=x0)

@@ -93,6 +93,8 @@ from rledctl.sim.system import Setup
 from rledctl.symbolic.codegen import compile_function
 
 __all__ = [
+    "law_parameters_for",
+    "rollout",
     "EnsembleMismatch",
     "member_inputs",
     "structure_key",
@@ -653,6 +655,7 @@ def run_ensemble(
     runner: CompiledEnsemble | None = None,
     progress: bool | None = None,
     checked: bool = False,
+    inputs: Sequence[tuple[np.ndarray, np.ndarray]] | None = None,
 ) -> list[SimResult]:
     """Run every setup (one structure: :func:`structure_key`) in one ensemble.
 
@@ -670,6 +673,8 @@ def run_ensemble(
             :func:`capacity_for` slots).
         progress: a progress bar over the samples (None: automatic).
         checked: the caller has grouped the setups by :func:`structure_key` already.
+        inputs: each member's (X0, p) in the loop's layouts instead of its setup's
+            (:func:`member_inputs`): what :func:`rollout` varies.
 
     Raises:
         EnsembleMismatch: a setup's structure differs from the first one's.
@@ -708,7 +713,7 @@ def run_ensemble(
     X = np.empty((N, nX))
     P = np.empty((N, loop.params.size))
     for j, setup in enumerate(setups):
-        X[j], P[j] = member_inputs(loop, setup)
+        X[j], P[j] = member_inputs(loop, setup) if inputs is None else inputs[j]
     X[M:], P[M:] = X[0], P[0]
     X[M:, i_div] = IDLE
     X_end = np.empty_like(X)
@@ -790,6 +795,97 @@ def run_ensemble(
             )
         )
     return results
+
+
+def law_parameters_for(setup: Setup, gains: Mapping[str, Any]) -> dict[str, np.ndarray]:
+    """The numbers ``parameters()`` of ``setup``'s law built with ``gains`` (its registry
+    factory on the setup's model; no scenario is rebuilt): one row of :func:`rollout`'s
+    ``law_parameters`` for a gain vector an optimiser proposes."""
+    from rledctl.control.registry import LawContext, build_law
+
+    law = setup.controller
+    ctx = LawContext(
+        setup.robot,
+        setup.regressor,
+        setup.actuators,
+        setup.trajectory,
+        setup.settings.Ts,
+        setup.plant,
+    )
+    built = build_law(law.name, dict(gains), ctx)
+    return {k: np.asarray(v, float) for k, v in built.parameters().items()}
+
+
+def rollout(
+    setup: Setup,
+    law_parameters: Sequence[Mapping[str, Any]] | None = None,
+    x0: np.ndarray | None = None,
+    progress: bool | None = None,
+) -> list[SimResult]:
+    """N runs of one Setup that differ only in numbers, in one build: the batch API for an
+    optimiser (gain vectors) or a study of initial states (in the manner of MuJoCo's
+    ``rollout``). Member j's result is :func:`~rledctl.sim.compiled.run_compiled`
+    (``parametric_plant=True``) of ``setup`` with its law's parameters and initial state
+    replaced, bit for bit; the members run as ensembles of one compiled library (at most
+    :data:`MAX_MEMBERS` per call).
+
+    Args:
+        setup: the run's wiring (its law's parameters are the default of every member).
+        law_parameters: N mappings name → value of the law's ``parameters()`` (a subset;
+            :func:`law_parameters_for` turns gains into them), or None.
+        x0: (N, 3n) initial plant states (q, q̇, I) [rad, rad/s, A], or None.
+        progress: a progress bar per ensemble (None: automatic).
+
+    Raises:
+        ConfigError: N differs between the arguments, or a name or size is not the law's
+            (naming it and the known ones).
+    """
+    counts = {len(law_parameters) if law_parameters is not None else None}
+    if x0 is not None:
+        x0 = np.asarray(x0, float)
+        n3 = 3 * setup.plant.n
+        if x0.ndim != 2 or x0.shape[1] != n3:
+            raise ConfigError(f"rollout: x0 must be (N, {n3}), got {x0.shape}")
+        counts.add(x0.shape[0])
+    counts.discard(None)
+    if len(counts) != 1:
+        raise ConfigError(f"rollout: law_parameters and x0 give different N: {sorted(counts)}")
+    N = counts.pop()
+    loop = build_closed_loop(setup, parametric_plant=True)
+    X0, P0 = member_inputs(loop, setup)
+    slices = loop.params.slices
+    names = sorted(k[len("law.") :] for k in slices if k.startswith("law."))
+    inputs = []
+    for j in range(N):
+        X, P = X0.copy(), P0.copy()
+        for name, value in (law_parameters[j] if law_parameters is not None else {}).items():
+            sl = slices.get(f"law.{name}")
+            if sl is None:
+                raise ConfigError(
+                    f"rollout: law_parameters[{j}]: '{name}' is not a parameter of "
+                    f"{setup.controller.name} (known: {', '.join(names)})"
+                )
+            v = np.asarray(value, float).ravel()
+            if v.size != sl.stop - sl.start or not np.all(np.isfinite(v)):
+                raise ConfigError(
+                    f"rollout: law_parameters[{j}].{name}: {v.size} values, the law has "
+                    f"{sl.stop - sl.start} (finite)"
+                )
+            P[sl] = v
+        if x0 is not None:
+            X[: x0.shape[1]] = x0[j]
+        inputs.append((X, P))
+    shared_r = _shared_reference([setup])
+    slots = capacity_for(min(N, MAX_MEMBERS), member_limit(loop, setup.settings, shared_r))
+    runner = compile_ensemble(setup, slots, shared_r, loop=loop)
+    out: list[SimResult] = []
+    per = runner.members if runner.engine != "lanes" else slots
+    for j0 in range(0, N, per):
+        part = inputs[j0 : j0 + per]
+        out += run_ensemble(
+            [setup] * len(part), runner=runner, progress=progress, checked=True, inputs=part
+        )
+    return out
 
 
 def simulate_many(
