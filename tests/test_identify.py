@@ -175,8 +175,17 @@ def test_cli_writes_the_outputs_and_the_scenario_starts_from_the_estimate(identi
     built = scenario.build()
     law = built.controller
     lo, hi = ident.projection_box()
-    np.testing.assert_allclose(law.alpha_hat0, ident.alpha_ak, rtol=1e-12)
-    np.testing.assert_allclose(law.theta_min, lo, rtol=1e-12)
+    # the law starts its rigid-body entries from the estimate and its friction columns
+    # (viscous, Coulomb) from the friction estimate b/K_N, c/K_N (docs/friction.md)
+    reg = built.regressor
+    assert reg.friction_terms == ("viscous", "coulomb")
+    rigid = reg.rigid_index()
+    np.testing.assert_allclose(law.alpha_hat0[rigid], ident.alpha_ak, rtol=1e-12)
+    np.testing.assert_allclose(law.theta_min[rigid], lo, rtol=1e-12)
+    for term, estimate in (("viscous", ident.viscous), ("coulomb", ident.coulomb)):
+        i = reg.friction_index(term)
+        np.testing.assert_allclose(law.alpha_hat0[i], np.maximum(estimate, 0.0), rtol=1e-12)
+        assert np.all(law.theta_min[i] >= 0.0) and np.all(law.theta_max[i] >= law.alpha_hat0[i])
     np.testing.assert_allclose(
         law.gains.delta_hat0, np.maximum(ident.delta(), setup.actuators.delta), rtol=1e-12
     )
