@@ -4,6 +4,9 @@ Also run alone by ``benchmarks/bench_closed_loop.py`` (writes benchmarks/results
 
 Per robot, as ratios measured in the same run and interleaved (rledctl.bench.core):
 
+- ``step_causes`` (full run): the per-sample cost of the step with one change at a time
+  (-O3, logging every sample / every 100th, one joint group / each joint alone, plant
+  friction, the law's friction columns) over the base step's: what a regression is made of;
 - ``closed_loop_vs_aba``: per-sample CPU time of ``run_compiled`` (measurement, controller,
   ``substeps`` exponential RK4 steps of the plant = 4·substeps ABAs — one step, 4 ABAs, by
   default —, logging, the Python driver per chunk) / one ``pin.aba`` call from a Python
@@ -35,7 +38,13 @@ from pathlib import Path
 
 import numpy as np
 
-from rledctl.bench.core import BenchRow, RobotContext, Settings, time_fresh_and_cached
+from rledctl.bench.core import (
+    BenchRow,
+    RobotContext,
+    Settings,
+    not_in_quick_run,
+    time_fresh_and_cached,
+)
 from rledctl.interrupt import run_process
 
 
@@ -287,9 +296,103 @@ def bench_long_run_memory(ctx: RobotContext, settings: Settings) -> list[BenchRo
     ]
 
 
+def _chunk_cost(runner, setup) -> float:
+    """CPU seconds per sample of one compiled chunk of ``runner`` (as ``chunk_only``)."""
+    X = runner.loop.initial_state(setup.q0, setup.q_dot0, setup.I0)
+    R = np.zeros((runner.samples, runner.loop.n_r))
+    t = np.arange(runner.samples) * setup.settings.Ts
+    n = setup.robot.n
+    R[:, 0] = t
+    for i, d in enumerate(setup.trajectory.evaluate(t)):
+        R[:, 1 + i * n : 1 + (i + 1) * n] = d
+    Z = np.empty((runner.blocks, runner.loop.state.size + runner.loop.signals.size))
+    t0 = time.thread_time()
+    runner(X, R, runner.loop.p_value, np.empty_like(X), Z)
+    return (time.thread_time() - t0) / runner.samples
+
+
+def bench_step_causes(ctx: RobotContext, settings: Settings) -> list[BenchRow]:
+    """What the per-sample cost is made of: the benchmark's step (``closed_loop_vs_aba``'s)
+    against one change at a time, each compiled on its own, timed interleaved (CPU time of a
+    whole chunk) — the compiler's -O3 instead of -O1, logging every sample or every 100th
+    instead of every 10th, all joints in one integration group or each joint on its own,
+    viscous + Coulomb friction in the plant (b = 2 N·m·s/rad, c = 1 N·m), and the law's
+    friction columns. One row per change: its per-sample cost over the base step's (issue 32:
+    name what moved). Full run only (seven libraries to build)."""
+    if settings.quick:
+        return not_in_quick_run(
+            ctx, "step_causes", "per-sample cost of -O3, logging, joint groups, friction"
+        )
+    from rledctl.control import HybridAdaptiveRobust
+    from rledctl.sim.compiled import FLAGS, compile_loop, native_flags
+    from rledctl.sim.plant import PlantDeviations, RLEDPlant
+
+    base = closed_loop_setup(ctx, 1.0)
+    s = base.settings
+    plant = RLEDPlant(
+        base.robot, base.actuators, PlantDeviations(viscous_friction=2.0, coulomb_friction=1.0)
+    )
+    law = base.controller
+    friction_law = HybridAdaptiveRobust(
+        ctx.regressor.with_friction(("viscous", "coulomb")),
+        law.actuators,
+        law.gains,
+        law.trajectory,
+        law.Ts,
+        base.robot,
+    )
+    o3 = tuple("-O3" if f == "-O1" else f for f in FLAGS) + native_flags()
+    variants = {
+        "base": (base, None),
+        "-O3": (base, o3),
+        "log every sample": (base.with_changes(settings=replace(s, log_every=1)), None),
+        "log every 100th": (base.with_changes(settings=replace(s, log_every=100)), None),
+        "one joint group": (base.with_changes(settings=replace(s, coupling_threshold=0.0)), None),
+        "joints alone": (base.with_changes(settings=replace(s, coupling_threshold=1e9)), None),
+        "plant friction": (base.with_changes(plant=plant), None),
+        "law friction columns": (base.with_changes(controller=friction_law), None),
+    }
+    runners = {
+        k: (compile_loop(setup, flags=flags), setup) for k, (setup, flags) in variants.items()
+    }
+    times: dict[str, list[float]] = {k: [] for k in runners}
+    for runner, setup in runners.values():  # warm-up
+        _chunk_cost(runner, setup)
+    for _ in range(settings.repeats):
+        for k, (runner, setup) in runners.items():
+            times[k].append(_chunk_cost(runner, setup))
+    med = {k: statistics.median(v) for k, v in times.items()}
+    rows = []
+    for k, v in med.items():
+        if k == "base":
+            continue
+        runner = runners[k][0]
+        rows.append(
+            BenchRow(
+                benchmark="step_causes",
+                robot=ctx.name,
+                quantity=(
+                    f"per-sample chunk cost with {k} / the base step's (-O1, log every 10th, "
+                    f"joint groups from the tolerance, no friction), median of {settings.repeats}"
+                ),
+                value=v / med["base"],
+                unit="ratio",
+                details={
+                    "us": 1e6 * v,
+                    "base_us": 1e6 * med["base"],
+                    "step_instructions": runner.loop.step.n_instructions(),
+                    "base_step_instructions": runners["base"][0].loop.step.n_instructions(),
+                    "joint_groups": [list(g) for g in runner.loop.integrator.groups],
+                },
+            )
+        )
+    return rows
+
+
 #: The closed-loop benchmarks, in run order: name → function.
 LOOP_BENCHMARKS = {
     "closed_loop_vs_aba": bench_closed_loop_vs_aba,
+    "step_causes": bench_step_causes,
     "compiled_vs_python": bench_compiled_vs_python,
     "closed_loop_compile": bench_closed_loop_compile,
     "long_run_memory": bench_long_run_memory,
