@@ -484,6 +484,33 @@ def test_scheduler_address_that_is_not_a_dask_scheduler_is_one_line(tmp_path, ca
     assert "cannot connect" in _one_error_line(capsys)
 
 
+@pytest.mark.parametrize(
+    ("address", "said"),
+    [
+        ("udp://127.0.0.1:9", "'udp' is not a Dask transport"),
+        ("tls://127.0.0.1:9", "Dask's 'tls' transport needs its configuration"),
+        ("tcp://127.0.0.1:{closed}", "cannot connect"),
+    ],
+)
+def test_a_scheduler_that_cannot_serve_is_one_line_and_leaves_nothing(
+    tmp_path, capsys, address, said
+):
+    """issue 31: udp:// was `internal error: ValueError` (exit 1) and tls:// `internal error:
+    TypeError`, both leaving OUT/sweep.log; a refused tcp port left an empty OUT."""
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        closed = s.getsockname()[1]
+    address = address.format(closed=closed)
+    path = _sweep_dir(tmp_path)
+    out = tmp_path / "o"
+    assert main(["sweep", str(path), "--out", str(out), "--scheduler", address]) == 2
+    line = _one_error_line(capsys)
+    assert f"--scheduler {address}: " in line and said in line, line
+    assert not out.exists(), sorted(p.name for p in out.iterdir())
+
+
 #: 8 points of 0.1 s (python backend: ~0.25 s of work each): long enough for the kill and
 #: the interrupt to land while points are pending, short enough to be cheap.
 CHAOS = """

@@ -627,16 +627,28 @@ def check_scheduler(address: str, timeout: float = CONNECT_TIMEOUT) -> None:
     """Check that ``address`` is a Dask scheduler answering within ``timeout`` seconds.
 
     For ``tcp://host:port`` (or ``host:port``): connect and wait for Dask's handshake (a
-    scheduler speaks first); other schemes (``tls://``, ...) are left to Dask. Raises
-    :class:`ConfigError`: one line for a refused or timed-out connection, an unknown host,
-    or a peer that is not a Dask scheduler (an HTTP server such as the dashboard: the
+    scheduler speaks first). Raises :class:`ConfigError`: one line for another scheme
+    (``tls://`` needs Dask's security objects, ``ws://``, ``ucx://`` their transports, and
+    ``udp://`` is none of Dask's: pass a configured ``distributed.Client`` to
+    :func:`run_sweep` instead), a refused or timed-out connection, an unknown host, or a
+    peer that is not a Dask scheduler (an HTTP server such as the dashboard: the
     scheduler's port is usually 8786).
     """
     import socket
 
     scheme, _, rest = address.rpartition("://")
     if scheme not in ("", "tcp"):
-        return
+        known = scheme in ("tls", "ws", "wss", "ucx", "inproc")
+        why = (
+            f"Dask's '{scheme}' transport needs its configuration (TLS certificates, ...)"
+            if known
+            else f"'{scheme}' is not a Dask transport"
+        )
+        raise ConfigError(
+            f"--scheduler {address}: {why}; rledctl sweep connects to tcp://HOST:PORT "
+            "(other transports: pass a configured distributed.Client to "
+            "rledctl.studies.sweep.run_sweep)"
+        )
     host, _, port_text = rest.rpartition(":")
     host = host.strip("[]")
     if not host or not port_text.isdigit():
@@ -1233,10 +1245,6 @@ def run_sweep(
     """
     sweep = sweep if isinstance(sweep, Sweep) else load_sweep(sweep)
     out = Path(out_dir)
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise ConfigError(f"{out}: cannot create the sweep directory: {exc.strerror}") from None
     points = sweep.points()
     keyed = [sweep._keyed(p) for p in points]
     keys = [k for k, _, _ in keyed]
@@ -1244,10 +1252,14 @@ def run_sweep(
     todo = {k: p for (k, _, _), p in zip(keyed, points, strict=True) if k not in done}
     meta = {k: {"_point": ident, "_inputs": inputs} for k, ident, inputs in keyed if k in todo}
     rerun = _rerun_reasons(keyed, done)
+    if todo and isinstance(scheduler, str):  # before anything is written to out_dir
+        check_scheduler(scheduler)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise ConfigError(f"{out}: cannot create the sweep directory: {exc.strerror}") from None
     failed: dict[str, dict] = {}
     if todo:
-        if isinstance(scheduler, str):
-            check_scheduler(scheduler)
         with _dask_output_to(out / LOG_FILE) as terminal, _client(scheduler, workers) as client:
             failed = _execute(
                 client, sweep, todo, meta, out / RUNS_FILE, done, progress and terminal, ensembles
