@@ -576,6 +576,51 @@ def test_cli_export_verify_reports_the_agreement(tmp_path, capsys):
     assert f"Stack: at most **{stack['bound_bytes']} bytes** per" in readme
 
 
+_NAN_LAW = """
+import numpy as np
+from rledctl.control import Law, register_law
+
+
+class NaNLaw(Law):
+    name = "nan_law"
+    inputs = ("q", "I")
+
+    def __init__(self, ctx):
+        super().__init__(ctx.robot.n, ctx.Ts)
+
+    def initial_state(self):
+        return {}
+
+    def parameters(self):
+        \"\"\"z: zero\"\"\"
+        return {"z": np.zeros(1)}
+
+    def update(self, ops, x, y, r, p, first):
+        return y["q"] * 0.0 + ops.sqrt(p["z"] - 1.0), {"I_d": y["I"]}, {}
+
+
+register_law("nan_law", lambda gains, ctx: NaNLaw(ctx))
+"""
+
+
+def test_export_verify_of_a_law_that_returns_nan_is_one_line_and_leaves_nothing(
+    tmp_path, capsys
+):
+    """issue 31: `internal error: CalledProcessError` (the timing program's exit status), exit
+    1, and 16 files left in --out. Now: one line naming the law and its file, exit 2, no
+    --out."""
+    (tmp_path / "nan_law.py").write_text(_NAN_LAW)
+    ctl = tmp_path / "ctl.yaml"
+    ctl.write_text("name: nan_law\nplugin: nan_law.py\ngains: {}\n")
+    out = tmp_path / "o"
+    args = ["export", "--controller", str(ctl), "--out", str(out), "--verify"]
+    assert main([*args, "--duration", "0.01"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("rledctl: error: export: law 'nan_law' ("), err
+    assert str(tmp_path / "nan_law.py") in err[0] and "u is not finite" in err[0], err
+    assert not out.exists()
+
+
 def test_sources_are_c99_without_heap_and_include_only_libm(paper):
     _, art = paper
     name = art.name

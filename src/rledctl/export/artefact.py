@@ -143,8 +143,10 @@ def export_controller(
         art.files += [out_dir / "README.md", out_dir / f"{name}_controller.json"]
     except BaseException as exc:
         # nothing half-written left behind (the next export would refuse it): the sources
-        # on any failure to write them, everything on an interrupt (Ctrl-C / SIGTERM)
-        if isinstance(exc, KeyboardInterrupt) or not (out_dir / f"{name}_controller.json").exists():
+        # on any failure to write them, everything on an interrupt (Ctrl-C / SIGTERM) or
+        # when the export is refused (a ConfigError: the law's C step fails)
+        refused = isinstance(exc, (KeyboardInterrupt, ConfigError))
+        if refused or not (out_dir / f"{name}_controller.json").exists():
             with deferred():
                 _remove(out_dir, created)
         raise

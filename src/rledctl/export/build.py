@@ -29,7 +29,7 @@ from pathlib import Path
 import numpy as np
 
 from rledctl.cache import cache_dir
-from rledctl.errors import RledError
+from rledctl.errors import ConfigError, RledError
 from rledctl.export.csource import build_outputs
 from rledctl.interrupt import run_process
 
@@ -160,7 +160,10 @@ def measure_timing(
     c_ns, aba_us = [], []
     aba = _aba_timer(setup) if setup is not None else None
     for _ in range(3):
-        out = run_process([str(exe), str(samples), str(repeats)], check=True).stdout
+        proc = run_process([str(exe), str(samples), str(repeats)])
+        if proc.returncode != 0:
+            raise _timing_failure(proc, name, setup)
+        out = proc.stdout
         c_ns.append(float(out.split("ns_per_step=")[1].split()[0]))
         if aba is not None:
             aba_us.append(aba())
@@ -175,6 +178,28 @@ def measure_timing(
         res["pin_aba_us"] = statistics.median(aba_us)
         res["ratio_to_pin_aba"] = res["ns_per_step"] / 1e3 / res["pin_aba_us"]
     return res
+
+
+def _timing_failure(proc, name: str, setup) -> RledError:
+    """The one line of a timing program that stopped: a step that returned an error (a
+    non-finite u: the law's fault, as a :class:`ConfigError` naming it and its file)."""
+    said = (proc.stderr.strip().splitlines() or [f"exit status {proc.returncode}"])[-1]
+    law = getattr(setup, "controller", None)
+    if law is None or "code=" not in said:
+        return RledError(f"export: {name}_timing failed: {said}")
+    import inspect
+
+    try:
+        where = f" ({inspect.getsourcefile(type(law))})"
+    except TypeError:
+        where = ""
+    sample, _, meaning = said.split("sample=", 1)[1].partition(": ")
+    meaning = meaning.split(";")[0]
+    return ConfigError(
+        f"export: law '{law.name}'{where}: its C step fails on the timing program's inputs "
+        f"(q, I = 0.01·sin(0.1·j + i)) at sample {sample}: {meaning}; export refused, "
+        "nothing kept"
+    )
 
 
 _NOT_ON_STEP = re.compile(

@@ -833,7 +833,7 @@ int main(int argc, char **argv) {{
   double ref[{M}_N] = {{0}}, u[{M}_N], times[64], sink = 0.0;
   {P}_state s;
   long long k = 0, samples = argc > 1 ? atoll(argv[1]) : 100000;
-  int repeats = argc > 2 ? atoi(argv[2]) : 7, r, i, j;
+  int repeats = argc > 2 ? atoi(argv[2]) : 7, r, i, j, code;
   if (samples < 1) samples = 1;
   if (repeats < 1) repeats = 1;
   if (repeats > 64) repeats = 64;
@@ -844,13 +844,19 @@ int main(int argc, char **argv) {{
   for (r = 0; r < repeats; ++r) {{
     double t0;
     long long m;
-    if ({first} != {M}_OK) return 1;
+    if ((code = {first}) != {M}_OK) {{
+      fprintf(stderr, "code=%d sample=0: %s\\n", code, {P}_strerror(code));
+      return 1;
+    }}
     k = 0;
     t0 = now_();
     for (m = 0; m < samples; ++m) {{
       j = (int) (m % BLOCK_);
       ++k;
-      if ({step} < {M}_ERR_SAMPLE) return 1;
+      if ((code = {step}) < {M}_ERR_SAMPLE) {{
+        fprintf(stderr, "code=%d sample=%lld: %s\\n", code, k, {P}_strerror(code));
+        return 1;
+      }}
       sink += u[0];
     }}
     times[r] = (now_() - t0) / (double) samples;
