@@ -251,6 +251,24 @@ def test_malformed_files_are_one_line(tmp_path):
         load_robot(path)
 
 
+def test_a_motor_on_a_joint_that_does_not_exist_is_refused_naming_both(tmp_path, capsys):
+    """issue 31: ``<motor joint="no_such_joint">`` was dropped without a word (the run said ok
+    and check passed). MuJoCo refuses such a file, and so does rledctl since it compiles the
+    file with MuJoCo: one line naming the file, the motor and the joint; exit 2 on the CLI."""
+    path = tmp_path / "arm.xml"
+    path.write_text(ARM.read_text().replace('joint="wrist_2_joint"', 'joint="no_such_joint"'))
+    with pytest.raises(ModelError) as info:
+        load_robot(path)
+    text = str(info.value)
+    assert text.startswith(str(path)) and "\n" not in text
+    assert "'no_such_joint'" in text and "'wrist_2'" in text, text
+    act = tmp_path / "act.yaml"
+    act.write_text("L: 0.001\nR: 1\nKe: 0.1\nKN: 0.1\nJ: 0.0001\n")
+    assert main(["check", str(path), str(act)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "no_such_joint" in err[0] and "wrist_2" in err[0], err
+
+
 def test_springs_are_said_to_be_unmodelled(tmp_path):
     path = tmp_path / "arm.xml"
     path.write_text(
