@@ -623,3 +623,35 @@ def test_bad_urdf_faults_are_model_errors_not_divergence(tmp_path):
         with pytest.raises(ModelError) as err:
             load_robot(path)
         assert str(err.value).startswith(str(path)) and "\n" not in str(err.value), name
+
+
+# --- payload frames: refused at build, naming the file and key ---------------------------------
+
+
+@pytest.mark.parametrize(
+    ("added", "key"),
+    [
+        ("uncertainty:\n  payload: {mass: [0, 1], frame: no_such_frame}\n", "uncertainty.payload"),
+        (None, "plant.payload"),
+    ],
+    ids=["uncertainty", "plant"],
+)
+@pytest.mark.parametrize("command", ["simulate", "check"])
+def test_a_payload_frame_the_robot_lacks_is_refused_at_build_naming_file_and_key(
+    tmp_path, capsys, added, key, command
+):
+    """issue 31: ``uncertainty.payload.frame: no_such_frame`` ran under ``simulate`` (exit 0)
+    and ``check`` refused it without the file or key (a plant payload's too)."""
+    if added is None:
+        path = _scenario(tmp_path, edits={"frame: tool}": "frame: no_such_frame}"})
+    else:
+        path = _scenario(tmp_path, SCENARIO + added)
+    out = tmp_path / "o"
+    args = [command, str(path)]
+    if command == "simulate":
+        args += ["--duration", "0.01", "--no-check", "--no-figures", "--out", str(out)]
+    assert main(args) == 2
+    line = _one_error_line(capsys)
+    assert line.startswith(f"rledctl: error: {path}: {key}.frame: 'no_such_frame' is not a "), line
+    assert "(frames: base_link, " in line
+    assert not out.exists()

@@ -51,6 +51,7 @@ from rledctl.sim.loop import LoopSettings, Measurement
 from rledctl.sim.plant import RLEDPlant
 from rledctl.sim.scenario_build import (
     cached_regressor,
+    check_payload_frames,
     initial_plant_state,
     law_friction,
     load_scenario_robot,
@@ -138,6 +139,7 @@ class Scenario:
         spec, where = self.spec, self.where()
         test_pause("build")  # tests/test_interrupt.py: a signal during the build
         robot = load_scenario_robot(spec.robot, self.base_dir)
+        check_payload_frames(spec, robot, where)
         act_path = (self.base_dir / spec.actuators).resolve()
         nominal_actuators = load_actuators(act_path, robot)
         actuators = true_actuators(nominal_actuators, spec.plant.electrical, where)

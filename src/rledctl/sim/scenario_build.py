@@ -38,7 +38,7 @@ from rledctl.sim.scenario_spec import (
     RobotSpec,
 )
 
-__all__ = ["robot_file_options"]
+__all__ = ["check_payload_frames", "robot_file_options"]
 
 
 def resolve_gains(
@@ -157,6 +157,35 @@ def cached_regressor(robot: RobotModel):
     if reg is None:
         reg = _REGRESSORS[robot] = derive_regressor(robot)
     return reg
+
+
+def check_payload_frames(spec, robot: RobotModel, where: str) -> None:
+    """Refuse a payload frame the robot does not have or that is on its fixed base, in the
+    scenario ``spec``'s ``plant.payload`` and ``uncertainty.payload`` (one line naming the
+    scenario file ``where``, the key and the robot's frames), at build — before a study
+    that samples the declared payload would.
+
+    Raises:
+        ConfigError: ``<file>: uncertainty.payload.frame: 'x' is not a frame of the robot
+            (frames: ...)`` or ``...: is on the fixed base``.
+    """
+    keys: list[tuple[str, str]] = []
+    payloads = spec.plant.payload
+    if isinstance(payloads, PayloadSpec):
+        keys.append(("plant.payload.frame", payloads.frame))
+    elif payloads:
+        keys += [(f"plant.payload[{i}].frame", p.frame) for i, p in enumerate(payloads)]
+    if spec.uncertainty is not None and spec.uncertainty.payload is not None:
+        keys.append(("uncertainty.payload.frame", spec.uncertainty.payload.frame))
+    model = robot.model
+    for key, frame in keys:
+        if not model.existFrame(frame):
+            frames = ", ".join(f.name for f in model.frames if f.name != "universe")
+            raise ConfigError(
+                f"{where}: {key}: '{frame}' is not a frame of the robot (frames: {frames})"
+            )
+        if model.frames[model.getFrameId(frame)].parentJoint == 0:
+            raise ConfigError(f"{where}: {key}: '{frame}' is on the fixed base (nothing moves it)")
 
 
 def true_actuators(act: ActuatorSet, el: ElectricalSpec | None, where: str) -> ActuatorSet:
