@@ -413,6 +413,34 @@ def test_cli_bad_inputs_are_one_line(tmp_path, capsys, args, needle):
     assert not (tmp_path / "x").exists()
 
 
+def test_an_acceleration_bound_that_leaves_the_arm_unmoved_is_refused_with_the_numbers(
+    tmp_path, capsys
+):
+    """issue 31: ``--max-acceleration 1e-9`` wrote a trajectory of 1e-10 rad (cond 2.9e16)
+    with exit 0 and no warning. A periodic q with |q̈| ≤ a over a period T moves at most
+    a·T²/4 (|q̇| ≤ a·T/2, as q̇ has zero mean): 4e-9 rad here, so W is singular to the last
+    digit: refused, one line with the condition number and the move; nothing written."""
+    out = tmp_path / "x"
+    args = ["excite", "two_link", str(TWO_LINK_ACT), "--out", str(out), "--duration", "4"]
+    code = main([*args, "--max-acceleration", "1e-9", "--starts", "1", "--no-sim"])
+    _, err = capsys.readouterr()
+    assert code == 2 and not out.exists(), err
+    (line,) = _error_lines(err)
+    assert "no identifiable excitation" in line and "max cond(W_b) = " in line, line
+    assert "|q̈| ≤ 1e-09 rad/s² (--max-acceleration)" in line, line
+    moved = float(line.split("' ")[1].split(" rad")[0])
+    assert 0 <= moved <= 1e-9 * 4**2 / 4, line
+    # 1e-3 rad/s²: it moves ~4e-4 rad, cond ~6e7: written, with a warning giving the number
+    code = main([*args, "--max-acceleration", "1e-3", "--starts", "1", "--no-sim"])
+    _, err = capsys.readouterr()
+    warned = [w for w in err.splitlines() if w.startswith("rledctl: warning: excite: a poor")]
+    assert code == 0 and len(warned) == 1, err
+    cond = float(warned[0].split("max cond(W_b) = ")[1].split()[0])
+    assert cond > 1e4
+    report = json.loads((out / "report.json").read_text())
+    assert report["criterion"]["condition_number"] == pytest.approx(cond, rel=1e-2)
+
+
 def test_cli_infeasible_voltage_is_one_line(tmp_path, capsys):
     text = TWO_LINK_ACT.read_text().replace("    R: 1.0 ", "    voltage_limit: 0.5\n    R: 1.0 ")
     act = tmp_path / "weak.yaml"

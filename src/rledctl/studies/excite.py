@@ -58,6 +58,7 @@ from __future__ import annotations
 import math
 import os
 import time
+import warnings
 import weakref
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -109,6 +110,14 @@ ASSUMED_VELOCITY = 2.0
 ASSUMED_SPAN = math.pi
 #: The criteria :func:`design_excitation` minimises.
 CRITERIA = ("cond", "logdet")
+#: The largest max_b cond(W_b) of an excitation :func:`excite` accepts: above it the least
+#: squares of identification amplify the measurements' relative noise by more than 10⁸ (an
+#: optimised excitation of the zoo's arms is 10–100; a plain sinusoid ~10³), i.e. the limits
+#: (a tiny ``max_acceleration``, ``span`` or duration) leave the arm all but unmoved.
+UNIDENTIFIABLE_CONDITION = 1e8
+#: Above this max_b cond(W_b) (ten times a plain sinusoid's) :func:`excite` warns that the
+#: excitation is poor, with the number.
+POOR_CONDITION = 1e4
 
 _SOFTNESS = 10.0  # p of the soft condition number (1/p)·log(Σσᵖ·Σσ⁻ᵖ)
 _FEASIBLE = 1e-6  # largest normalised constraint violation of an accepted optimum
@@ -689,6 +698,7 @@ def excite(
     excitation = design_excitation(
         robot, actuators, duration, limits=limits, regressor=regressor, **design
     )
+    _refuse_unidentifiable(excitation, max_acceleration)
     traj = excitation.trajectory
     t = np.arange(excitation.samples * excitation.periods) * (
         excitation.duration / (excitation.samples * excitation.periods)
@@ -709,6 +719,38 @@ def excite(
         say(f"simulating {excitation.duration:g} s of the excitation ({backend} backend)")
         simulated = simulate_excitation(excited, excitation, backend)
     return ExcitationReport(excitation, excited, baselines, simulated)
+
+
+def _refuse_unidentifiable(excitation: Excitation, max_acceleration) -> None:
+    """One line when the best excitation within the limits identifies nothing (a
+    ConfigError: max_b cond(W_b) above :data:`UNIDENTIFIABLE_CONDITION` or infinite) or
+    identifies poorly (a warning: above :data:`POOR_CONDITION`), with how far it moves the
+    least moved joint and the acceleration bound it was held to."""
+    crit = excitation.criterion
+    if crit.condition_number <= POOR_CONDITION:
+        return
+    peaks, names = excitation.peaks, excitation.limits.joint_names
+    moves = np.asarray(peaks["q_max"], float) - np.asarray(peaks["q_min"], float)
+    j = int(np.argmin(moves))
+    acc = format_value(float(np.min(excitation.limits.acceleration)), 3)
+    given = " (--max-acceleration)" if max_acceleration is not None else ""
+    what = (
+        f"max cond(W_b) = {format_value(crit.condition_number, 3)} ({crit.weakest}): with "
+        f"|q̈| ≤ {acc} rad/s²{given} over {excitation.duration:g} s the trajectory moves joint "
+        f"'{names[j]}' {format_value(float(moves[j]), 3)} rad"
+    )
+    advice = "raise the acceleration bound, the span or the duration"
+    if not crit.condition_number <= UNIDENTIFIABLE_CONDITION:
+        raise ConfigError(
+            f"excite: no identifiable excitation within the limits: {what} (above "
+            f"{UNIDENTIFIABLE_CONDITION:.0e}); {advice}"
+        )
+    warnings.warn(
+        f"excite: a poor excitation: {what} (above {POOR_CONDITION:.0e}, ten times a plain "
+        f"sinusoid's); {advice}",
+        UserWarning,
+        stacklevel=3,
+    )
 
 
 def excitation_scenario(
