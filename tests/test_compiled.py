@@ -286,6 +286,27 @@ def test_without_a_compiler_the_run_completes_in_the_vm_with_one_warning(tmp_pat
     assert _max_diff(vm, reference) == 0.0, "the VM and the generated C differ"
 
 
+def test_cli_without_a_compiler_says_so_once_and_labels_the_vm(tmp_path, monkeypatch, capsys):
+    """issue 31: ``rledctl: warning: rledctl: no C compiler on PATH`` (the prefix twice), and
+    the result line said "compiled backend" although CasADi's VM ran the loop."""
+    from rledctl.cli.main import main
+
+    monkeypatch.setenv("RLEDCTL_CACHE_DIR", str(tmp_path / "cache"))
+    monkeypatch.delenv("CC", raising=False)
+    monkeypatch.setattr(codegen.shutil, "which", lambda _name, **_kw: None)
+    monkeypatch.setattr(codegen, "_warned", set())
+    args = ["simulate", "--duration", "0.01", "--no-check", "--no-figures"]
+    assert main([*args, "--out", str(tmp_path / "o")]) == 0
+    captured = capsys.readouterr()
+    compiler = [line for line in captured.err.splitlines() if "compiler" in line]
+    assert compiler == [
+        "rledctl: warning: no C compiler on PATH: running CasADi's VM (slower)"
+    ], captured.err
+    head = captured.out.splitlines()[0]
+    assert "compiled backend (CasADi's VM: no compiled code)" in head, head
+    assert "to build the loop" in head and "compiled loop" not in head, head
+
+
 def test_parametric_plant_shares_one_library_across_plants_and_agrees(tmp_path, monkeypatch):
     """With the plant's inertias as inputs, a heavier payload or scaled inertias reuse the same
     compiled library and give the same run as the constant form (which builds one per plant)."""

@@ -182,6 +182,35 @@ def test_a_scenario_that_cannot_build_fails_alone():
     assert out[0].info["ensemble"]["members"] == 2
 
 
+def test_an_ensemble_that_fails_as_a_whole_says_so_once_naming_the_cause(monkeypatch):
+    """issue 31: any ensemble failure fell back to one run per member without a word (the
+    speed-up gone unseen). Now one Notice names the cause; the runs are the single runs."""
+    import warnings
+
+    import rledctl.sim.ensemble as ensemble
+    from rledctl.errors import Notice
+
+    def broken(*_args, **_kwargs):
+        raise RuntimeError("the lanes' C did not compile (test)")
+
+    monkeypatch.setattr(ensemble, "compile_ensemble", broken)
+    monkeypatch.setattr(ensemble, "_RUNNERS", {})
+    base = _base(0.02)
+    scenarios = [base.with_updates(plant={"inertia_scale": s}) for s in (0.9, 1.0, 1.1)]
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        out = simulate_many(scenarios)
+    notes = [str(w.message) for w in caught if issubclass(w.category, Notice)]
+    assert notes == [
+        "an ensemble of 3 runs failed as a whole (RuntimeError: the lanes' C did not compile "
+        "(test)): each run ran alone instead (correct, slower)"
+    ], notes
+    for sc, res in zip(scenarios, out, strict=True):
+        assert "ensemble" not in res.info and res.info["ensemble_fallback"].startswith("Runtime")
+        single = run_compiled(sc.build(), progress=False, parametric_plant=True)
+        assert np.array_equal(res.q, single.q) and np.array_equal(res.u, single.u)
+
+
 # --------------------------------------------------------------------------- sweeps
 
 SWEEP = f"""

@@ -350,10 +350,15 @@ def _print_metrics(name: str, result, out: Path, figures, joint_types=()) -> Non
     wall = m.get("wall_time_s")
     timing = "wall —" if wall is None else f"wall {wall:.3g} s"
     build = result.info.get("build_time_s")
+    backend = f"{result.info.get('backend')} backend"
+    vm = result.info.get("compiled_code") is False  # no C compiler: CasADi's VM ran the loop
+    if vm:
+        backend += " (CasADi's VM: no compiled code)"
     if build is not None:
-        timing += f" (+ {build:.3g} s to build or load the compiled loop)"
+        loop = "the loop" if vm else "or load the compiled loop"
+        timing += f" (+ {build:.3g} s to build {loop})"
     print(
-        f"{name}: {result.info.get('backend')} backend, Ts = {result.info.get('Ts'):g} s, "
+        f"{name}: {backend}, Ts = {result.info.get('Ts'):g} s, "
         f"t_end = {m['t_end']:g} s, {timing}, status {status}"
     )
     print_table(

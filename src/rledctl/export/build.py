@@ -56,7 +56,7 @@ def build_artefact(out_dir: str | Path, name: str, targets: tuple[str, ...] = CA
     make, cc = _tools()
     if make is None or cc is None:
         warnings.warn(
-            "rledctl: export: no make or C compiler on PATH: sources written, not built",
+            "export: no make or C compiler on PATH: sources written, not built",
             RuntimeWarning,
             stacklevel=2,
         )

@@ -65,6 +65,7 @@ import hashlib
 import json
 import re
 import time
+import warnings
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -74,7 +75,8 @@ import casadi as ca
 import numpy as np
 
 from rledctl.control.law import Law
-from rledctl.errors import ConfigError
+from rledctl.errors import ConfigError, Notice
+from rledctl.formats import one_line
 from rledctl.sim.compiled import (
     FLAGS,
     SAMPLES_PER_CALL,
@@ -800,7 +802,10 @@ def simulate_many(
 
     Never raises for one scenario: a scenario that cannot be built or run gives its
     exception in its place. An ensemble that fails as a whole (e.g. it cannot be compiled)
-    is retried as single runs, so a failure stays with the scenario that causes it.
+    is retried as single runs, so a failure stays with the scenario that causes it; that
+    fallback is said once per call (one :class:`~rledctl.errors.Notice` naming the first
+    cause and how many runs it concerns) and in each such result's
+    ``info["ensemble_fallback"]`` (the cause).
     """
     from rledctl.sim.compiled import run_compiled
 
@@ -825,6 +830,7 @@ def simulate_many(
         except Exception as exc:
             out[i] = exc
 
+    fallbacks: list[tuple[str, int]] = []  # (cause, members) of the ensembles that failed
     for members in groups.values():
         if len(members) < 2:
             alone(members[0])
@@ -856,10 +862,23 @@ def simulate_many(
                 )
                 for i, res in zip(part, results, strict=True):
                     out[i] = res
-        except Exception:
+        except Exception as exc:  # the whole ensemble: its members run alone, said once
+            cause = one_line(f"{type(exc).__name__}: {exc}")
+            fallbacks.append((cause, len(members)))
             for i in members:
                 if out[i] is None:
                     alone(i)
+                    if isinstance(out[i], SimResult):
+                        out[i].info["ensemble_fallback"] = cause
+    if fallbacks:
+        runs = sum(m for _, m in fallbacks)
+        groups_text = "an ensemble" if len(fallbacks) == 1 else f"{len(fallbacks)} ensembles"
+        warnings.warn(
+            f"{groups_text} of {runs} runs failed as a whole ({fallbacks[0][0]}): each run "
+            "ran alone instead (correct, slower)",
+            Notice,
+            stacklevel=2,
+        )
     return out  # type: ignore[return-value]
 
 

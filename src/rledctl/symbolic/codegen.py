@@ -232,4 +232,4 @@ def _generate_c(fn: ca.Function) -> str:
 def _warn_once(message: str) -> None:
     if message not in _warned:
         _warned.add(message)
-        warnings.warn(f"rledctl: {message}", RuntimeWarning, stacklevel=3)
+        warnings.warn(message, RuntimeWarning, stacklevel=3)  # the CLI adds "rledctl: "
