@@ -330,3 +330,42 @@ def test_yourdfpy_parses_a_urdf_once_per_content(tmp_path, monkeypatch):
     assert clear_check_markers() == 2
     load_robot(str(urdf))
     assert len(calls) == 3
+
+
+@pytest.mark.parametrize(
+    ("srdf", "said"),
+    [
+        ("<robot name='panda'><group_state name='x' group='all'>", "unexpected end of data"),
+        ("<robot name='panda'></robot>", "it has no posture 'default' (postures: none)"),
+        (None, "file not found"),
+    ],
+    ids=["malformed", "no-posture", "missing"],
+)
+def test_an_srdf_that_loses_the_reference_posture_is_said_naming_the_file(
+    tmp_path, monkeypatch, srdf, said
+):
+    """issue 31: a broken SRDF silently lost the reference posture (the arm's q_reference, the
+    locked joints' values, init's start). The posture is still lost, but one Notice names
+    the file and why."""
+    import dataclasses
+    import warnings
+
+    import rledctl.model.robot as robot_module
+    from rledctl.errors import Notice
+    from rledctl.model.zoo import resolve_source
+
+    good = load_robot("panda").q_reference  # the SRDF's 'default' posture
+    path = tmp_path / "panda.srdf"
+    if srdf is not None:
+        path.write_text(srdf)
+    source = dataclasses.replace(resolve_source("panda"), srdf=path)
+    monkeypatch.setattr(robot_module, "resolve_source", lambda *_a, **_k: source)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        robot = load_robot("panda")
+    notes = [str(w.message) for w in caught if issubclass(w.category, Notice)]
+    notes = [m for m in notes if ".srdf" in m]
+    assert len(notes) == 1 and notes[0].startswith(f"{path}: the reference posture 'default'")
+    assert said in notes[0], notes
+    # what was lost: the SRDF's posture (joint 2 at -0.785 rad) for the neutral one
+    assert good[1] == pytest.approx(-0.785398) and robot.q_reference[1] == 0.0

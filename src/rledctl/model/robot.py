@@ -553,14 +553,28 @@ def _reference_configuration(
     for jname, value in (start or {}).items():
         if full.existJointName(jname) and full.joints[full.getJointId(jname)].nq == 1:
             q[full.joints[full.getJointId(jname)].idx_q] = value
-    if srdf is not None and srdf.is_file() and posture:
+    if srdf is not None and posture:
+        lost, said = None, _Captured()
         try:
-            with _captured_stderr():
+            if not srdf.is_file():
+                raise FileNotFoundError("file not found")
+            with _captured_stderr() as said:
                 pin.loadReferenceConfigurations(full, str(srdf), False)
             if posture in full.referenceConfigurations:
                 q = np.array(full.referenceConfigurations[posture], dtype=float)
-        except Exception:  # a broken SRDF only loses the posture, not the robot
-            pass
+            else:
+                known = ", ".join(sorted(full.referenceConfigurations)) or "none"
+                lost = f"it has no posture '{posture}' (postures: {known})"
+        except Exception as exc:  # a broken SRDF only loses the posture, not the robot
+            lost = _parser_message(said.text) or one_line(str(exc)) or type(exc).__name__
+        if lost is not None:
+            warnings.warn(
+                f"{srdf}: the reference posture '{posture}' is not read from this SRDF "
+                f"({lost}): the reference configuration is the neutral one (a joint's mid-range "
+                "where zero is outside its limits)",
+                Notice,
+                stacklevel=4,
+            )
     for jid in range(1, full.njoints):
         jm = full.joints[jid]
         if jm.nq == 1:
