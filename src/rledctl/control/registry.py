@@ -25,6 +25,7 @@ import hashlib
 import importlib
 import importlib.machinery
 import importlib.util
+import os
 import sys
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, replace
@@ -285,11 +286,14 @@ def build_controller(
     return build_law(name, gains, ctx)
 
 
+#: Imported plugins: a file's path → (the stamps of its files, the module), re-imported when
+#: the file or a sibling it imported changes (:func:`_plugin_stamps`); a module name → module.
 _PLUGINS: dict[str, Any] = {}
 
 
 def load_plugin(spec: str, base_dir: str | Path | None = None):
-    """Import the Python file or module ``spec`` (once), so the laws it registers exist.
+    """Import the Python file or module ``spec`` (once while its files are unchanged), so
+    the laws it registers exist.
 
     A path ending in ``.py`` is relative to ``base_dir`` (the directory of the scenario or
     controller file that names it; default the working directory). The file is imported as
@@ -306,11 +310,15 @@ def load_plugin(spec: str, base_dir: str | Path | None = None):
             path = Path(base_dir) / path
         path = path.resolve()
         key = str(path)
-        if key in _PLUGINS:
-            return _PLUGINS[key]
         if not path.is_file():
             raise ConfigError(f"controller plugin {path}: file not found")
         package = _folder_package(path.parent)
+        hit = _PLUGINS.get(key)
+        if hit is not None:
+            stamps, module = hit
+            if stamps == _plugin_stamps(path, package):
+                return module
+            _forget_package_modules(package)  # edited: the plugin and its siblings again
         mod_name = f"{package}.{path.stem}"
         module_spec = importlib.util.spec_from_file_location(mod_name, path)
         module = importlib.util.module_from_spec(module_spec)
@@ -328,7 +336,7 @@ def load_plugin(spec: str, base_dir: str | Path | None = None):
                         f"from .{missing} import ...)"
                     )
             raise _plugin_error(path, exc, hint) from exc
-        _PLUGINS[key] = module
+        _PLUGINS[key] = (_plugin_stamps(path, package), module)
         return module
     if spec in _PLUGINS:
         return _PLUGINS[spec]
@@ -342,6 +350,33 @@ def load_plugin(spec: str, base_dir: str | Path | None = None):
         raise _plugin_error(spec, exc) from exc
     _PLUGINS[spec] = module
     return module
+
+
+def _plugin_stamps(path: Path, package: str) -> tuple:
+    """(file, mtime_ns, size) of a plugin file and of the modules of its folder's package
+    imported so far (its siblings): what its entry of ``_PLUGINS`` is valid for."""
+    files = {str(path)}
+    prefix = package + "."
+    for name, module in list(sys.modules.items()):
+        if name.startswith(prefix) and getattr(module, "__file__", None):
+            files.add(module.__file__)
+    stamps = []
+    for f in sorted(files):
+        try:
+            st = os.stat(f)
+        except OSError:
+            stamps.append((f, None, None))
+            continue
+        stamps.append((f, st.st_mtime_ns, st.st_size))
+    return tuple(stamps)
+
+
+def _forget_package_modules(package: str) -> None:
+    """Drop the modules of a plugin folder's package from ``sys.modules`` (not the package),
+    so that an edited plugin and the siblings it imports are imported again."""
+    prefix = package + "."
+    for name in [n for n in sys.modules if n.startswith(prefix)]:
+        del sys.modules[name]
 
 
 def _plugin_error(path, exc: BaseException, hint: str = "") -> ConfigError:

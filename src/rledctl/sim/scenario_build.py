@@ -8,7 +8,6 @@ wires into a :class:`~rledctl.sim.system.Setup`.
 
 from __future__ import annotations
 
-import functools
 import weakref
 from dataclasses import replace
 from pathlib import Path
@@ -16,6 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from rledctl.errors import ConfigError, RledError
+from rledctl.memo import LRUCache
 from rledctl.model.actuators import ActuatorSet
 from rledctl.model.friction import (
     MIN_SMOOTHING,
@@ -38,7 +38,7 @@ from rledctl.sim.scenario_spec import (
     RobotSpec,
 )
 
-__all__ = ["check_payload_frames", "robot_file_options"]
+__all__ = ["check_payload_frames", "robot_file_options", "source_stamps"]
 
 
 def resolve_gains(
@@ -89,7 +89,32 @@ def resolve_gains(
     return {**design.gains, **({"velocity": gains["velocity"]} if "velocity" in gains else {})}
 
 
-@functools.lru_cache(maxsize=16)
+#: Loaded robots, by source, joints, locks and file options, with the stamps of the files
+#: they were read from (:func:`source_stamps`): an edited file is loaded again.
+_ROBOTS: LRUCache[tuple[tuple, RobotModel]] = LRUCache(16)
+
+
+def source_stamps(source: str) -> tuple:
+    """What a robot file source's in-process cache entry is valid for: (name, mtime_ns, size)
+    of the file and of every file beside it (a xacro's or an MJCF's includes usually are);
+    ``()`` for a bundled or zoo name (installed files). Stat calls only: no file is read."""
+    if not is_file_source(source):
+        return ()
+    path = Path(source).expanduser()
+    stamps = []
+    try:
+        files = sorted(p for p in path.parent.iterdir() if p.is_file())
+    except OSError:
+        files = [path]
+    for f in files:
+        try:
+            st = f.stat()
+        except OSError:
+            continue
+        stamps.append((f.name, st.st_mtime_ns, st.st_size))
+    return tuple(stamps)
+
+
 def _robot_cached(
     source: str,
     actuated: tuple | None,
@@ -98,8 +123,13 @@ def _robot_cached(
     package_paths: tuple = (),
     balance_inertia: bool = False,
 ) -> RobotModel:
+    key = (source, actuated, locked, xacro_args, package_paths, balance_inertia)
+    stamps = source_stamps(source)
+    hit = _ROBOTS.get(key)
+    if hit is not None and hit[0] == stamps:
+        return hit[1]
     locked_arg = dict(locked) if locked and isinstance(locked[0], tuple) else locked
-    return load_robot(
+    robot = load_robot(
         source,
         actuated_joints=actuated,
         locked=locked_arg,
@@ -107,11 +137,14 @@ def _robot_cached(
         package_paths=package_paths,
         balance_inertia=balance_inertia,
     )
+    _ROBOTS.put(key, (stamps, robot))
+    return robot
 
 
 def load_scenario_robot(spec: str | RobotSpec, base: Path) -> RobotModel:
     """The scenario's robot (a source string or its ``robot:`` section, paths relative to
-    ``base``), loaded once per source, joints, locks and file options (cached)."""
+    ``base``), loaded once per source, joints, locks and file options while its files are
+    unchanged (cached: :func:`source_stamps`)."""
     if isinstance(spec, str):
         spec = RobotSpec(source=spec)
     src = spec.source
@@ -144,7 +177,7 @@ def robot_file_options(spec: RobotSpec, base: Path) -> tuple[tuple, tuple]:
 
 
 #: The derived regressor of each robot alive (weak: it goes with its robot; the robots are
-#: held by ``_robot_cached``'s 16 entries and by their users).
+#: held by ``_ROBOTS``' 16 entries and by their users): a reloaded robot derives its own.
 _REGRESSORS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
 
