@@ -72,14 +72,14 @@ def test_regressor_check_json_reports_all_identities_to_round_off(capsys):
 
 
 def test_regressor_check_fails_with_exit_code_1_when_an_identity_breaks(capsys, monkeypatch):
-    import rledctl.cli.regressor
+    import rledctl.symbolic.validation
 
     def broken(reg, samples=200, seed=0):
         errors = dict.fromkeys(("Y_vs_regressor", "Y_pi_vs_rnea", "phi_alpha_vs_rnea"), 0.0)
         errors["phi_outside_blocks"] = 1e-3
         return {"samples": samples, "seed": seed, "tolerance": TOL, "errors": errors, "ok": False}
 
-    monkeypatch.setattr(rledctl.cli.regressor, "check_regressor", broken)
+    monkeypatch.setattr(rledctl.symbolic.validation, "check_regressor", broken)
     code, out, err = _run(capsys, "regressor", "two_link", "--check")
     assert code == 1
     assert "CHECK FAILED" in out

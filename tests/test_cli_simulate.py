@@ -162,3 +162,59 @@ def test_simulate_builds_its_scenario_and_designs_auto_gains_once(tmp_path, caps
     assert code == 0
     assert counts == {"build": 1, "design": 1, "integrator": 1}
     assert "gains: auto resolved to" in (out / "scenario.yaml").read_text()
+
+
+def test_the_sensing_flags_set_the_runs_measurement_and_change_its_metrics(tmp_path, capsys):
+    """issue 31: ``--current-noise 5 --encoder-counts 1024`` gave metrics bit-identical to the
+    clean run (they only declared an uncertainty: set). Now they are the run's sensing: the
+    run equals the API's run of the scenario with that measurement: section, bit for bit;
+    the declaring flags are spelt --declare-...; the saved scenario says which is which."""
+    import yaml
+
+    from rledctl.sim.results import SimResult
+    from rledctl.sim.run import simulate
+    from rledctl.sim.scenario import canonical_scenario_path, load_scenario
+
+    base = ["simulate", "--duration", "0.05", "--no-check", "--no-figures", "--json"]
+    sensing = ["--current-noise", "5", "--encoder-counts", "1024", "--noise-seed", "3"]
+    runs = {}
+    for name, extra in (
+        ("clean", []),
+        ("sensed", sensing),
+        ("declared", ["--declare-current-noise", "5", "--declare-encoder-counts", "1024"]),
+    ):
+        assert main([*base, *extra, "--out", str(tmp_path / name)]) == 0
+        capsys.readouterr()
+        runs[name] = SimResult.load(tmp_path / name)
+    expected = simulate(
+        load_scenario(canonical_scenario_path())
+        .with_updates(simulation={"duration": 0.05})
+        .with_updates(measurement={"current_noise_std": 5.0, "encoder_counts": 1024, "seed": 3}),
+        progress=False,
+    )
+    assert (runs["sensed"].u == expected.u).all() and (runs["sensed"].q == expected.q).all()
+    assert abs(runs["sensed"].u - runs["clean"].u).max() > 1.0  # 5 A of noise: volts apart
+    # declared only (the paper gains are not auto): the run's sensing is the clean one
+    assert (runs["declared"].u == runs["clean"].u).all()
+    saved = yaml.safe_load((tmp_path / "sensed" / "scenario.yaml").read_text())
+    assert saved["measurement"]["current_noise_std"] == 5.0
+    assert saved["measurement"]["encoder_counts"] == 1024 and saved["measurement"]["seed"] == 3
+    declared = yaml.safe_load((tmp_path / "declared" / "scenario.yaml").read_text())
+    assert declared["uncertainty"]["measurement"]["current_noise_std"] == 5.0
+
+
+@pytest.mark.parametrize(
+    ("argv", "hint"),
+    [
+        (["simulate", "--seed", "3"], "--noise-seed N (the run's measurement noise) or --sample"),
+        (["check", "--seed", "3"], "--noise-seed N"),
+        (["regressor", "two_link", "--check", "--seed", "1"], "--check-seed N"),
+        (["excite", "two_link", "x.yaml", "--duration", "1", "--seed", "1"], "--excitation-seed"),
+    ],
+)
+def test_the_old_seed_option_is_refused_with_the_names_that_replace_it(argv, hint, capsys):
+    """issue 31: ``--seed`` meant three things (the sampled plants' seed in simulate, check and
+    tune; the regressor check's states; excite's random starts): each has its own name now."""
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert "error: --seed was renamed: " in err and hint in err, err

@@ -299,9 +299,9 @@ def test_cli_without_a_compiler_says_so_once_and_labels_the_vm(tmp_path, monkeyp
     assert main([*args, "--out", str(tmp_path / "o")]) == 0
     captured = capsys.readouterr()
     compiler = [line for line in captured.err.splitlines() if "compiler" in line]
-    assert compiler == [
-        "rledctl: warning: no C compiler on PATH: running CasADi's VM (slower)"
-    ], captured.err
+    assert compiler == ["rledctl: warning: no C compiler on PATH: running CasADi's VM (slower)"], (
+        captured.err
+    )
     head = captured.out.splitlines()[0]
     assert "compiled backend (CasADi's VM: no compiled code)" in head, head
     assert "to build the loop" in head and "compiled loop" not in head, head

@@ -603,9 +603,7 @@ register_law("nan_law", lambda gains, ctx: NaNLaw(ctx))
 """
 
 
-def test_export_verify_of_a_law_that_returns_nan_is_one_line_and_leaves_nothing(
-    tmp_path, capsys
-):
+def test_export_verify_of_a_law_that_returns_nan_is_one_line_and_leaves_nothing(tmp_path, capsys):
     """issue 31: `internal error: CalledProcessError` (the timing program's exit status), exit
     1, and 16 files left in --out. Now: one line naming the law and its file, exit 2, no
     --out."""

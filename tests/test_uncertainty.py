@@ -233,13 +233,13 @@ def test_cli_options_build_the_section():
         "L=0.9:1.1",
         "--motor-range",
         "KN=0.95:1.05",
-        "--encoder-counts",
+        "--declare-encoder-counts",
         "4096",
-        "--current-noise",
+        "--declare-current-noise",
         "0.02",
         "--samples",
         "5",
-        "--seed",
+        "--sample-seed",
         "3",
     )
     u = apply_uncertainty(base, args).spec.uncertainty

@@ -13,8 +13,6 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 __all__ = ["format_value", "jsonable", "one_line"]
 
 
@@ -25,6 +23,8 @@ def jsonable(obj: Any, finite: bool = True) -> Any:
     which writes ``.inf``) they stay floats. A complex number becomes [real, imag]; mappings
     become dicts with string keys, tuples lists.
     """
+    import numpy as np  # here, not at import: `rledctl --help` loads no numerics
+
     if isinstance(obj, Mapping):
         return {str(k): jsonable(v, finite) for k, v in obj.items()}
     if isinstance(obj, (list, tuple)):
@@ -61,6 +61,8 @@ def format_value(
     then ``… (N values)`` when longer. Entries with ``|x| < zero_below`` print as 0
     (round-off shown as round-off, not as a number).
     """
+    import numpy as np  # here, not at import: `rledctl --help` loads no numerics
+
     if value is None:
         return none
     if isinstance(value, (str, bool, np.bool_)):

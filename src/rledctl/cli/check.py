@@ -8,12 +8,14 @@ import argparse
 from rledctl.cli.common import positive_int, print_json, quiet_stdout
 from rledctl.cli.joint_args import add_target_arguments, scenario_from_target
 from rledctl.cli.output_args import add_output_arguments
+from rledctl.cli.sensing_args import add_sensing_arguments, apply_sensing
 from rledctl.cli.uncertainty_args import add_uncertainty_arguments, apply_uncertainty
 
 
 def configure(p: argparse.ArgumentParser) -> None:
     add_target_arguments(p, plant=True)
     p.add_argument("--points", type=positive_int, default=12, help="trajectory points linearised")
+    add_sensing_arguments(p)
     add_uncertainty_arguments(p)
     add_output_arguments(p, "the report")
 
@@ -23,7 +25,7 @@ def run(args: argparse.Namespace) -> int:
 
     with quiet_stdout(args.json):
         target = scenario_from_target("check", args)
-        target = apply_uncertainty(target, args)
+        target = apply_sensing(apply_uncertainty(target, args), args)
         if args.no_urdf_friction:
             target = target.without_urdf_friction()
         report = check_scenario(target, points=args.points)

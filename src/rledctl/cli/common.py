@@ -16,6 +16,7 @@ from contextlib import nullcontext, redirect_stdout
 from rledctl.formats import jsonable
 
 __all__ = [
+    "add_renamed_option",
     "positive_float",
     "positive_int",
     "print_json",
@@ -77,3 +78,15 @@ def positive_float(text: str) -> float:
     if not (math.isfinite(value) and value > 0):
         raise argparse.ArgumentTypeError(f"must be a positive number, got {text}")
     return value
+
+
+def add_renamed_option(p: argparse.ArgumentParser, old: str, hint: str) -> None:
+    """Refuse the option ``old`` of an earlier release with ``hint`` (its new name or names):
+    a usage error (``rledctl CMD: error: --seed was renamed: ...``, exit 2); not in --help."""
+
+    class Renamed(argparse.Action):
+        def __call__(self, parser, namespace, values, option_string=None):
+            parser.error(f"{option_string} was renamed: {hint}")
+
+    dest = "renamed_" + old.lstrip("-").replace("-", "_")
+    p.add_argument(old, nargs="?", action=Renamed, dest=dest, help=argparse.SUPPRESS)

@@ -13,7 +13,13 @@ from __future__ import annotations
 import argparse
 import sys
 
-from rledctl.cli.common import positive_float, positive_int, print_json, quiet_stdout
+from rledctl.cli.common import (
+    add_renamed_option,
+    positive_float,
+    positive_int,
+    print_json,
+    quiet_stdout,
+)
 from rledctl.cli.joint_args import add_target_arguments, scenario_from_target
 from rledctl.cli.output_args import add_output_arguments
 
@@ -57,7 +63,15 @@ def configure(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--harmonics", type=positive_int, default=5, metavar="H", help="harmonics (default 5)"
     )
-    p.add_argument("--seed", type=int, default=0, metavar="S", help="random starts' seed")
+    p.add_argument(
+        "--excitation-seed",
+        dest="seed",
+        type=int,
+        default=0,
+        metavar="S",
+        help="seed of the optimisation's random starts (default 0)",
+    )
+    add_renamed_option(p, "--seed", "--excitation-seed S (the optimisation's random starts)")
     p.add_argument(
         "--starts", type=positive_int, default=4, metavar="N", help="random starts (default 4)"
     )

@@ -5,10 +5,9 @@ from __future__ import annotations
 import argparse
 import sys
 
-from rledctl.cli.common import positive_int, print_json, quiet_stdout
+from rledctl.cli.common import add_renamed_option, positive_int, print_json, quiet_stdout
 from rledctl.cli.joint_args import add_joint_arguments, joint_selection
 from rledctl.cli.output_args import add_output_arguments
-from rledctl.symbolic.validation import CHECK_TOL, check_regressor
 
 _CHECK_LABELS = {
     "Y_vs_regressor": "Y vs pin.computeJointTorqueRegressor (first 10n columns)",
@@ -25,7 +24,9 @@ def configure(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--check",
         action="store_true",
-        help=f"check Y, Y·π and Φa·α_a against Pinocchio (tolerance {CHECK_TOL:g})",
+        # the number is rledctl.symbolic.validation.CHECK_TOL (not imported here: `rledctl
+        # --help` loads no numerics; tests/test_docs.py holds the two equal)
+        help="check Y, Y·π and Φa·α_a against Pinocchio (tolerance 1e-10)",
     )
     p.add_argument(
         "--samples",
@@ -34,7 +35,14 @@ def configure(p: argparse.ArgumentParser) -> None:
         metavar="N",
         help="random (q, v, a) of the check (default 200)",
     )
-    p.add_argument("--seed", type=int, default=0, help="seed of the check's samples (default 0)")
+    p.add_argument(
+        "--check-seed",
+        type=int,
+        default=0,
+        metavar="N",
+        help="seed of the check's random states (default 0)",
+    )
+    add_renamed_option(p, "--seed", "--check-seed N (the check's random states)")
     add_joint_arguments(p)
     add_output_arguments(p, "the result")
 
@@ -42,11 +50,12 @@ def configure(p: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     from rledctl.model.robot import load_robot
     from rledctl.symbolic.regressor import derive_regressor
+    from rledctl.symbolic.validation import CHECK_TOL, check_regressor
 
     with quiet_stdout(args.json):
         robot = load_robot(args.robot, **joint_selection(args))
         reg = derive_regressor(robot)
-        check = check_regressor(reg, args.samples, args.seed) if args.check else None
+        check = check_regressor(reg, args.samples, args.check_seed) if args.check else None
     rows = []
     for i, sl in enumerate(reg.row_slices):
         prefix = f"tau{i + 1}: "

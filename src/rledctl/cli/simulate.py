@@ -26,8 +26,8 @@ from pathlib import Path
 from rledctl.cli.common import positive_float, print_json, print_table, quiet_stdout
 from rledctl.cli.joint_args import add_target_arguments, scenario_from_target
 from rledctl.cli.output_args import add_output_arguments
+from rledctl.cli.sensing_args import add_sensing_arguments, apply_sensing
 from rledctl.cli.uncertainty_args import add_uncertainty_arguments, apply_uncertainty
-from rledctl.formats import format_value as fmt
 
 #: Logged samples up to which the partial result of an interrupted run also gets its
 #: ``signals.csv`` and figures (beyond: the data only, so that stopping stays quick;
@@ -41,6 +41,7 @@ def configure(p: argparse.ArgumentParser) -> None:
     p.add_argument("--duration", type=positive_float, metavar="S", help="simulated time [s]")
     p.add_argument("--ts", type=positive_float, metavar="S", help="sample period Ts [s]")
     p.add_argument("--backend", default=None, help="simulation backend (python, compiled)")
+    add_sensing_arguments(p)
     add_uncertainty_arguments(p)
     add_output_arguments(
         p,
@@ -299,7 +300,7 @@ def _scenario_from_args(args: argparse.Namespace):
     from rledctl.sim.scenario import NAMED_TRAJECTORIES, named_trajectory
 
     scenario = scenario_from_target("simulate", args)
-    scenario = apply_uncertainty(scenario, args)
+    scenario = apply_sensing(apply_uncertainty(scenario, args), args)
     updates = {}
     if args.trajectory:
         path = Path(args.trajectory)
@@ -324,6 +325,8 @@ def _read_yaml(path: str):
 
 def _print_metrics(name: str, result, out: Path, figures, joint_types=()) -> None:
     """The run's table; the q̃ columns of a prismatic joint say m (the headers, rad)."""
+    from rledctl.formats import format_value as fmt
+
     m = result.metrics
     linear = [t == "prismatic" for t in joint_types] or [False] * len(m["joint_names"])
     status = m["status"]

@@ -15,6 +15,7 @@ from pathlib import Path
 from rledctl.cli.common import positive_float, positive_int, print_json, quiet_stdout
 from rledctl.cli.joint_args import add_target_arguments, scenario_from_target
 from rledctl.cli.output_args import add_output_arguments
+from rledctl.cli.sensing_args import add_sensing_arguments, apply_sensing
 from rledctl.cli.uncertainty_args import add_uncertainty_arguments, apply_uncertainty
 from rledctl.errors import RledError
 
@@ -73,6 +74,7 @@ def configure(p: argparse.ArgumentParser) -> None:
         metavar="Q",
         help="with --robust: minimise this quantile of the last-quarter RMS instead of the worst",
     )
+    add_sensing_arguments(p)
     add_uncertainty_arguments(p)
     add_output_arguments(
         p,
@@ -86,7 +88,7 @@ def run(args: argparse.Namespace) -> int:
     from rledctl.studies.tune import TuneSettings, tune, write_tuned_scenario
 
     scenario = scenario_from_target("tune", args)
-    scenario = apply_uncertainty(scenario, args)
+    scenario = apply_sensing(apply_uncertainty(scenario, args), args)
     if args.duration:
         scenario = scenario.with_updates(simulation={"duration": args.duration})
     if args.robust:

@@ -5,11 +5,15 @@
     --com-box -0.02,-0.02,0:0.02,0.02,0.1   its centre of mass anywhere in this box [m]
     --inertia-range 0.7:1.3          each link's inertial parameters × 0.7–1.3
     --motor-range L=0.8:1.2          each joint's true L × 0.8–1.2 (repeat: R, Ke, KN)
-    --encoder-counts 131072 --current-noise 0.01   the sampled plants' sensors
-    --samples 48 --seed 0            plants a robustness study samples
+    --declare-encoder-counts 131072 --declare-current-noise 0.01   the sampled plants'
+                                     sensors (the run's own: --encoder-counts, --current-noise
+                                     of rledctl.cli.sensing_args)
+    --samples 48 --sample-seed 0     plants a robustness study samples, and their seed
 
 Each option replaces its part of the scenario's section; an option given creates the section.
-A malformed value is a one-line error naming the option and the expected form.
+A malformed value is a one-line error naming the option and the expected form. None of them
+changes the run's plant or sensors: they declare what the controller does not know (``gains:
+auto`` designs for it, ``tune --robust`` samples it).
 """
 
 from __future__ import annotations
@@ -38,10 +42,24 @@ def add_uncertainty_arguments(p: argparse.ArgumentParser) -> None:
         action="append",
         help="factor on each joint's true L, R, Ke or KN (repeat)",
     )
-    g.add_argument("--encoder-counts", type=int, metavar="N", help="sampled plants' encoders")
-    g.add_argument("--current-noise", type=float, metavar="A", help="current noise std [A]")
+    g.add_argument(
+        "--declare-encoder-counts",
+        type=int,
+        metavar="N",
+        help="the sampled plants' encoder counts (uncertainty.measurement; the run's own: "
+        "--encoder-counts)",
+    )
+    g.add_argument(
+        "--declare-current-noise",
+        type=float,
+        metavar="A",
+        help="the sampled plants' current noise std [A] (uncertainty.measurement; the run's "
+        "own: --current-noise)",
+    )
     g.add_argument("--samples", type=int, metavar="N", help="plants sampled (default 48)")
-    g.add_argument("--seed", type=int, metavar="N", help="seed of the sampled plants")
+    g.add_argument(
+        "--sample-seed", type=int, metavar="N", help="seed of the sampled plants (uncertainty.seed)"
+    )
 
 
 def _range(option: str, text: str, unit: str = "") -> list[float]:
@@ -99,16 +117,16 @@ def apply_uncertainty(scenario, args: argparse.Namespace):
         electrical[f"{name}_scale"] = _range("--motor-range", text)
         section["electrical"], given = electrical, True
     sensors = {}
-    if getattr(args, "encoder_counts", None) is not None:
-        sensors["encoder_counts"] = args.encoder_counts
-    if getattr(args, "current_noise", None) is not None:
-        sensors["current_noise_std"] = args.current_noise
+    if getattr(args, "declare_encoder_counts", None) is not None:
+        sensors["encoder_counts"] = args.declare_encoder_counts
+    if getattr(args, "declare_current_noise", None) is not None:
+        sensors["current_noise_std"] = args.declare_current_noise
     if sensors:
         section["measurement"] = {**(section.get("measurement") or {}), **sensors}
         given = True
-    for key in ("samples", "seed"):
-        if getattr(args, key, None) is not None:
-            section[key], given = getattr(args, key), True
+    for key, option in (("samples", "samples"), ("seed", "sample_seed")):
+        if getattr(args, option, None) is not None:
+            section[key], given = getattr(args, option), True
     if not given:
         return scenario
     return scenario.with_updates(uncertainty=section)
