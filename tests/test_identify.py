@@ -298,3 +298,40 @@ def test_two_logs_are_stacked_and_narrow_the_intervals(identified):
     assert np.median(both.alpha_ak_std / single.alpha_ak_std) < 0.85
     z = (both.alpha_ak - true_alpha_ak(setup)) / both.alpha_ak_std
     assert np.max(np.abs(z)) < 4.0, z
+
+
+def test_projection_box_half_width_is_k_sigma_plus_margin_plus_floor_by_hand():
+    """Π of eq. (11) about α̂_ak, numbers by hand (issue 31: dropping the margin term
+    box_margin·|α̂| survived the suite, which only checked that the truth is inside and
+    compared the CLI against the same function). Two row blocks, k = 3, margin 0.05,
+    floor 0.01 × the block's max|α̂| (0.02 in the first block, 0.04 in the second):
+
+        α̂       σ      3σ + 0.05|α̂| + floor        Π
+        2.0     0.1    0.3 + 0.1   + 0.02 = 0.42    [1.58, 2.42]
+       -0.5     0.02   0.06 + 0.025 + 0.02 = 0.105  [-0.605, -0.395]
+        0.1     0      0   + 0.005 + 0.02 = 0.025   [0.075, 0.125]
+        4.0     0.3    0.9 + 0.2   + 0.04 = 1.14    [2.86, 5.14]
+        0.0     0.01   0.03 + 0    + 0.04 = 0.07    [-0.07, 0.07]
+    """
+    from rledctl.studies.identify import Identification, IdentifySettings
+
+    names = {f.name for f in dataclasses.fields(Identification)}
+    values = {name: None for name in names}
+    values.update(
+        robot="by_hand",
+        joint_names=("a", "b"),
+        row_slices=(slice(0, 3), slice(3, 5)),
+        alpha_ak=np.array([2.0, -0.5, 0.1, 4.0, 0.0]),
+        alpha_ak_std=np.array([0.1, 0.02, 0.0, 0.3, 0.01]),
+        settings=IdentifySettings(box_sigma=3.0, box_margin=0.05, box_floor=0.01),
+        L=np.ones(2),
+        R=np.ones(2),
+        Ke=np.ones(2),
+        electrical_std=np.zeros((2, 3)),
+    )
+    ident = Identification(**values)
+    lo, hi = ident.projection_box()
+    np.testing.assert_allclose(lo, [1.58, -0.605, 0.075, 2.86, -0.07], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(hi, [2.42, -0.395, 0.125, 5.14, 0.07], rtol=0, atol=1e-12)
+    gains = ident.gains()  # what the identified scenario's controller starts from
+    assert gains["theta_min"] == lo.tolist() and gains["theta_max"] == hi.tolist()
