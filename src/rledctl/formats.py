@@ -1,9 +1,11 @@
 """Plain data and printed text, shared by every layer: :func:`jsonable`, :func:`format_value`
 and :func:`one_line`.
 
-These are the only converter to JSON types and the only number formatter of rledctl (results,
-``--json``, ``rledctl check``, the gain design's explanations, tune, sweep, init and the
-exported README all print through them), so a value reads the same wherever it is shown.
+:func:`jsonable` is the one converter to JSON types; :func:`format_value` the shared number
+formatter of the results, ``rledctl check``, the gain design's explanations, tune, sweep,
+init, excite and the exported README (short messages also format inline with f-strings).
+NumPy is imported when a value is converted, not with this module (``rledctl --help`` loads
+no numerics).
 """
 
 from __future__ import annotations

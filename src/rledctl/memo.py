@@ -1,7 +1,9 @@
 """Bounded in-process memo tables (least recently used out first).
 
 Every cache rledctl keeps in a process is bounded; docs/architecture.md ("Caches") lists them
-all with their bounds. On disk there is only the generated-code cache (``rledctl cache``).
+all with their bounds, and which of them are valid only while a file is unchanged. On disk
+there is the one cache directory (:func:`rledctl.cache.cache_dir`: compiled code, export
+builds, xacro expansions, the URDFs yourdfpy accepted; ``rledctl cache clear``).
 """
 
 from __future__ import annotations

@@ -12,7 +12,8 @@ Voltage (eqs. (13)–(20)), from I and the embedded signals (no Φ̇a, no q̇):
     u = L0 İ_p + R0 I_d + Ke0 q̇d − (δ̂1‖İ_p‖ + δ̂2‖I_d‖ + δ̂3‖q̇d‖) sgn(Ĩ)    (17)
     dδ̂/dt = (η1‖İ_p‖, η2‖I_d‖, η3‖q̇d‖)·‖Ĩ‖,   Ĩ = I − I_d                 (18)–(20)
 
-Discrete-time realisation at sample t_k (DESIGN.md): (8) is integrated exactly with q̃
+Discrete-time realisation at sample t_k (docs/architecture.md, "The discrete-time
+realisation of the redesign"): (8) is integrated exactly with q̃
 linear between samples; ∫Φaᵀz dt over a sample is Φa,kᵀ[Δq̃_k + (Ts/γ)(κq̃_k − w_k)] with
 Δq̃_k = q̃_k − q̃_{k−1} (position increments: no velocity measured or differentiated),
 followed by the box projection onto Π; (18)–(20) are integrated by explicit Euler.

@@ -20,9 +20,9 @@ The python backend evaluates it with NumPy (q̈ from Pinocchio's ABA), the compi
 traces it with CasADi (q̈ from the symbolic ABA) into C: the only difference between the two
 is that independent pair of ABAs, and the summation order of the arithmetic.
 
-Also here: the substep rule (:func:`substeps_for`), the classical :func:`rk4` (the
-reference of the integrator's accuracy), the run log, the run's metadata and the progress
-bar, shared by both backends.
+Also here: the substep rule (:func:`substeps_for`), the run log, the run's metadata and the
+progress bar, shared by both backends (the classical RK4, the reference of the integrator's
+accuracy, is :func:`rledctl.sim.integrator.rk4`).
 """
 
 from __future__ import annotations
