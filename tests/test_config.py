@@ -53,7 +53,10 @@ def test_the_canonical_scenario_builds_the_paper_setup():
         ({"trajectory": None}, r"trajectory: missing"),
         ({"actuators": "nowhere.yaml"}, r"nowhere\.yaml"),
         ({"robot": "not_a_robot"}, r"unknown robot 'not_a_robot'"),
-        ({"plant": {"payload": {"mass": 1.0, "frame": "nowhere"}}}, r"payload frame 'nowhere'"),
+        (
+            {"plant": {"payload": {"mass": 1.0, "frame": "nowhere"}}},
+            r"plant\.payload\.frame: 'nowhere' is not a frame",
+        ),
         ({"plant": {"payload": {"mass": -1.0, "frame": "tool"}}}, r"plant\.payload.*mass"),
         ({"plant": {"inertia_scale": [1.0, 1.0, 1.0]}}, r"plant\.inertia_scale: expected 2"),
         ({"initial": {"q_offset": [0.1, 0.2, 0.3]}}, r"initial\.q_offset: expected 2"),
