@@ -1,9 +1,11 @@
 """Plain data and printed text, shared by every layer: :func:`jsonable`, :func:`format_value`
 and :func:`one_line`.
 
-These are the only converter to JSON types and the only number formatter of rledctl (results,
-``--json``, ``rledctl check``, the gain design's explanations, tune, sweep, init and the
-exported README all print through them), so a value reads the same wherever it is shown.
+:func:`jsonable` is the one converter to JSON types; :func:`format_value` the shared number
+formatter of the results, ``rledctl check``, the gain design's explanations, tune, sweep,
+init, excite and the exported README (short messages also format inline with f-strings).
+NumPy is imported when a value is converted, not with this module (``rledctl --help`` loads
+no numerics).
 """
 
 from __future__ import annotations
@@ -12,8 +14,6 @@ import math
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
-
-import numpy as np
 
 __all__ = ["format_value", "jsonable", "one_line"]
 
@@ -25,6 +25,8 @@ def jsonable(obj: Any, finite: bool = True) -> Any:
     which writes ``.inf``) they stay floats. A complex number becomes [real, imag]; mappings
     become dicts with string keys, tuples lists.
     """
+    import numpy as np  # here, not at import: `rledctl --help` loads no numerics
+
     if isinstance(obj, Mapping):
         return {str(k): jsonable(v, finite) for k, v in obj.items()}
     if isinstance(obj, (list, tuple)):
@@ -61,6 +63,8 @@ def format_value(
     then ``… (N values)`` when longer. Entries with ``|x| < zero_below`` print as 0
     (round-off shown as round-off, not as a number).
     """
+    import numpy as np  # here, not at import: `rledctl --help` loads no numerics
+
     if value is None:
         return none
     if isinstance(value, (str, bool, np.bool_)):

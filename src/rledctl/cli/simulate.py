@@ -27,8 +27,8 @@ from pathlib import Path
 from rledctl.cli.common import positive_float, print_json, print_table, quiet_stdout
 from rledctl.cli.joint_args import add_target_arguments, scenario_from_target
 from rledctl.cli.output_args import add_output_arguments
+from rledctl.cli.sensing_args import add_sensing_arguments, apply_sensing
 from rledctl.cli.uncertainty_args import add_uncertainty_arguments, apply_uncertainty
-from rledctl.formats import format_value as fmt
 
 #: Logged samples up to which the partial result of an interrupted run also gets its
 #: ``signals.csv`` (beyond: the data only, so that stopping stays quick; ``--partial-figures``
@@ -43,6 +43,7 @@ def configure(p: argparse.ArgumentParser) -> None:
     p.add_argument("--duration", type=positive_float, metavar="S", help="simulated time [s]")
     p.add_argument("--ts", type=positive_float, metavar="S", help="sample period Ts [s]")
     p.add_argument("--backend", default=None, help="simulation backend (python, compiled)")
+    add_sensing_arguments(p)
     add_uncertainty_arguments(p)
     add_output_arguments(
         p,
@@ -306,7 +307,7 @@ def _scenario_from_args(args: argparse.Namespace):
     from rledctl.sim.scenario import NAMED_TRAJECTORIES, named_trajectory
 
     scenario = scenario_from_target("simulate", args)
-    scenario = apply_uncertainty(scenario, args)
+    scenario = apply_sensing(apply_uncertainty(scenario, args), args)
     updates = {}
     if args.trajectory:
         path = Path(args.trajectory)
@@ -331,6 +332,8 @@ def _read_yaml(path: str):
 
 def _print_metrics(name: str, result, out: Path, figures, joint_types=()) -> None:
     """The run's table; the q̃ columns of a prismatic joint say m (the headers, rad)."""
+    from rledctl.formats import format_value as fmt
+
     m = result.metrics
     linear = [t == "prismatic" for t in joint_types] or [False] * len(m["joint_names"])
     status = m["status"]
@@ -357,10 +360,15 @@ def _print_metrics(name: str, result, out: Path, figures, joint_types=()) -> Non
     wall = m.get("wall_time_s")
     timing = "wall —" if wall is None else f"wall {wall:.3g} s"
     build = result.info.get("build_time_s")
+    backend = f"{result.info.get('backend')} backend"
+    vm = result.info.get("compiled_code") is False  # no C compiler: CasADi's VM ran the loop
+    if vm:
+        backend += " (CasADi's VM: no compiled code)"
     if build is not None:
-        timing += f" (+ {build:.3g} s to build or load the compiled loop)"
+        loop = "the loop" if vm else "or load the compiled loop"
+        timing += f" (+ {build:.3g} s to build {loop})"
     print(
-        f"{name}: {result.info.get('backend')} backend, Ts = {result.info.get('Ts'):g} s, "
+        f"{name}: {backend}, Ts = {result.info.get('Ts'):g} s, "
         f"t_end = {m['t_end']:g} s, {timing}, status {status}"
     )
     print_table(
