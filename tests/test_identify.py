@@ -175,8 +175,9 @@ def test_cli_writes_the_outputs_and_the_scenario_starts_from_the_estimate(identi
     built = scenario.build()
     law = built.controller
     lo, hi = ident.projection_box()
-    np.testing.assert_allclose(law.alpha_hat0, ident.alpha_ak, rtol=1e-12)
-    np.testing.assert_allclose(law.theta_min, lo, rtol=1e-12)
+    rigid = law.regressor.rigid_index()  # the law's friction entries follow its rigid body
+    np.testing.assert_allclose(law.alpha_hat0[rigid], ident.alpha_ak, rtol=1e-12)
+    np.testing.assert_allclose(law.theta_min[rigid], lo, rtol=1e-12)
     np.testing.assert_allclose(
         law.gains.delta_hat0, np.maximum(ident.delta(), setup.actuators.delta), rtol=1e-12
     )

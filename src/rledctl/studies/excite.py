@@ -326,7 +326,8 @@ def identification_criterion(
         tau, tau_dot = _inverse_dynamics(regressor.robot, actuators, q, v, a, j)
         KN = np.asarray(actuators.KN0, float)
         I, I_dot = tau / KN, tau_dot / KN
-    parts = _regressor_blocks(regressor, blocks, v, I, I_dot, friction)
+    kept = _identifiable_columns(regressor)
+    parts = _regressor_blocks(regressor, blocks, v, I, I_dot, friction, kept)
     sigmas = [np.linalg.svd(W, compute_uv=False) for _, W in parts]
     return _criterion_from_sigmas([name for name, _ in parts], sigmas, t.size)
 
@@ -892,6 +893,7 @@ class ExcitationProblem:
         self.Ke, self.KN = np.asarray(actuators.Ke0, float), np.asarray(actuators.KN0, float)
         self.J = np.asarray(actuators.J0, float)
         self.vjp = _vjp_evaluator(regressor)
+        self.kept = _identifiable_columns(regressor)
         omega = 2 * np.pi / period * np.arange(1, harmonics + 1)
         t = np.arange(samples) * (period / samples)
         arg = np.outer(t, omega)
@@ -1065,7 +1067,9 @@ class ExcitationProblem:
     def _parts(self, st) -> list[tuple[str, NDArray]]:
         I = st["I"] if self.electrical else None
         I_dot = st["I_dot"] if self.electrical else None
-        return _regressor_blocks(self.reg, st["blocks"], st["v"], I, I_dot, self.friction)
+        return _regressor_blocks(
+            self.reg, st["blocks"], st["v"], I, I_dot, self.friction, self.kept
+        )
 
     def _svds(self, st):
         if "svd" not in st:
@@ -1096,8 +1100,9 @@ class ExcitationProblem:
             joint = i % n
             if i < n:  # mechanics block [Φa,i, (q̇_i, sgn q̇_i)]
                 sl = self.reg.row_slices[joint]
-                m = sl.stop - sl.start
-                G_blocks[:, sl] = G[:, :m]
+                kept = self.kept[joint]
+                m = kept.size
+                G_blocks[:, sl.start + kept] = G[:, :m]
                 if self.friction:
                     G_v[:, joint] += G[:, m]  # sgn has zero derivative almost everywhere
             else:  # electrics block [İ_i, I_i, q̇_i]
@@ -1302,12 +1307,26 @@ def _spectral_derivative(N: int, period: float) -> NDArray:
     return np.real(np.fft.ifft(1j * omega[:, None] * np.fft.fft(np.eye(N), axis=0), axis=0))
 
 
-def _regressor_blocks(reg, blocks, v, I, I_dot, friction) -> list[tuple[str, NDArray]]:
-    """W's blocks: n mechanics [Φa,i, q̇_i, sgn q̇_i], then n electrics [İ_i, I_i, q̇_i]."""
+def _identifiable_columns(reg) -> tuple[NDArray, ...]:
+    """Per row, the columns of Φa,i's block the criterion keeps: all but the structurally
+    zero ones (:func:`~rledctl.studies.identify.structurally_zero_columns`, the absolute rank
+    test on random states), which ``identify`` never estimates and no trajectory excites."""
+    from rledctl.studies.identify import structurally_zero_columns
+
+    zero = structurally_zero_columns(reg)
+    return tuple(
+        np.setdiff1d(np.arange(sl.stop - sl.start), z)
+        for sl, z in zip(reg.row_slices, zero, strict=True)
+    )
+
+
+def _regressor_blocks(reg, blocks, v, I, I_dot, friction, kept) -> list[tuple[str, NDArray]]:
+    """W's blocks: n mechanics [Φa,i (its ``kept`` columns), q̇_i, sgn q̇_i], then n
+    electrics [İ_i, I_i, q̇_i]."""
     names = reg.robot.joint_names
     parts = []
     for i, sl in enumerate(reg.row_slices):
-        cols = [blocks[:, sl]]
+        cols = [blocks[:, sl][:, kept[i]]]
         if friction:
             cols += [v[:, i : i + 1], coulomb_column(v[:, i : i + 1])]
         parts.append((f"mechanics {names[i]}", np.hstack(cols)))

@@ -43,6 +43,7 @@ from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
+import scipy.linalg
 import scipy.signal
 
 from rledctl.errors import ConfigError
@@ -54,8 +55,10 @@ __all__ = [
     "Identification",
     "Validation",
     "electrical_prediction",
+    "dependent_columns",
     "encoder_quantum",
     "identify",
+    "structurally_zero_columns",
     "validate_identification",
     "zoh_lag",
 ]
@@ -102,6 +105,15 @@ class IdentifySettings:
             the prior (the nominal model's α_ak) with a σ of ``prior_uncertainty`` × its
             value and the parameters are reported as ``structurally_weak``.
         newey_west_lags: lags of the covariance's Newey–West (Bartlett) estimate.
+        zero_tolerance: the ABSOLUTE rank tolerance of a row's columns (not normalised
+            column by column): a column whose part independent of the others (the pivot of a
+            QR with column pivoting on the unscaled columns) is below this × the row's
+            largest column norm is removed, never estimated — on random states
+            (``structurally_zero``: the regressor's own round-off, e.g. a 1e-11 column of a
+            symbolic identity) or on the log (``unexcited``: a joint that does not move, a
+            dead channel) — and held at the nominal model's value with the nominal Π.
+        held_margin, held_floor: Π of a held parameter, the box ``gains: auto`` gives the
+            nominal model: α_nom ∓ (held_margin·|α_nom| + held_floor × the row's max|α̂|).
     """
 
     electrical_cutoff: float | None = None
@@ -119,6 +131,9 @@ class IdentifySettings:
     structural_tolerance: float = 1e-4
     prior_uncertainty: float = 1.0
     newey_west_lags: int = 8
+    zero_tolerance: float = 1e-8
+    held_margin: float = 1.0
+    held_floor: float = 0.1
 
     def __post_init__(self) -> None:
         for name in ("trim", "confidence", "box_sigma", "box_margin", "box_floor"):
@@ -146,6 +161,9 @@ class RowFit:
     design: np.ndarray = field(repr=False, default=None)
     target: np.ndarray = field(repr=False, default=None)
     structural: tuple[str, ...] = ()
+    zero: tuple[str, ...] = ()
+    unexcited: tuple[str, ...] = ()
+    held: np.ndarray = field(repr=False, default=None)
 
     @property
     def std(self) -> np.ndarray:
@@ -172,6 +190,12 @@ class Identification:
         structurally_weak: parameters in combinations Φa itself barely distinguishes (below
             ``structural_tolerance`` on random states too, as near-degenerate URDF numbers
             make them): held at the prior there, with the prior's uncertainty.
+        structurally_zero: parameters whose columns Φa does not move at all (the absolute
+            rank test on random states, :func:`structurally_zero_columns`): never estimated,
+            α̂ their nominal value with the nominal Π.
+        unexcited: parameters whose columns the logs do not move (the absolute rank test on
+            the log: a joint at rest, a dead effort channel): held the same way.
+        held: (Σm_i,) bool, the α_ak entries held at the nominal value (the two lists above).
         settings: the :class:`IdentifySettings`; ``cutoffs``: the filters used [Hz].
         samples: decimated samples of the fits; ``logs``: the logs' sources.
         consistent: details of the physically consistent estimate (None if not asked).
@@ -203,6 +227,9 @@ class Identification:
     logs: tuple[str, ...]
     consistent: dict[str, Any] | None = None
     rows: tuple[RowFit, ...] = field(default=(), repr=False)
+    structurally_zero: tuple[str, ...] = ()
+    unexcited: tuple[str, ...] = ()
+    held: np.ndarray | None = None
 
     @property
     def n(self) -> int:
@@ -222,12 +249,19 @@ class Identification:
 
     def projection_box(self) -> tuple[np.ndarray, np.ndarray]:
         """Π = [θ_min, θ_max] of eq. (11) about α̂_ak: half-width box_sigma·σ (the confidence
-        interval) + box_margin·|α̂| (model error) + box_floor × the row block's max|α̂|."""
+        interval) + box_margin·|α̂| (model error) + box_floor × the row block's max|α̂|; a
+        held entry (:attr:`held`: structurally zero or unexcited, α̂ its nominal value) has
+        the nominal model's box, held_margin·|α̂| + held_floor × the row block's max|α̂|."""
         s = self.settings
         floor = np.zeros_like(self.alpha_ak)
+        row_max = np.zeros_like(self.alpha_ak)
         for sl in self.row_slices:
-            floor[sl] = s.box_floor * float(np.max(np.abs(self.alpha_ak[sl]), initial=0.0))
+            row_max[sl] = float(np.max(np.abs(self.alpha_ak[sl]), initial=0.0))
+        floor = s.box_floor * row_max
         half = s.box_sigma * self.alpha_ak_std + s.box_margin * np.abs(self.alpha_ak) + floor
+        if self.held is not None and self.held.any():
+            nominal = s.held_margin * np.abs(self.alpha_ak) + s.held_floor * row_max
+            half = np.where(self.held, nominal, half)
         return self.alpha_ak - half, self.alpha_ak + half
 
     def delta(self) -> np.ndarray:
@@ -322,6 +356,7 @@ class Identification:
                 "theta_min": float(lo[j]),
                 "theta_max": float(hi[j]),
                 "poorly_excited": name in self.poorly_excited,
+                "held_at_nominal": bool(self.held is not None and self.held[j]),
             }
             for j, name in enumerate(self.parameter_names)
         ]
@@ -364,6 +399,8 @@ class Identification:
             "alpha_ak": params,
             "poorly_excited": list(self.poorly_excited),
             "structurally_weak": list(self.structurally_weak),
+            "structurally_zero": list(self.structurally_zero),
+            "unexcited": list(self.unexcited),
             "consistent": self.consistent,
         }
 
@@ -486,17 +523,22 @@ def _identify(logs, robot, actuators_nominal, regressor, settings, consistent, p
     structural = tuple(name for fit in rows for name in fit.structural)
     m_total = regressor.m_total
     alpha, cov = np.zeros(m_total), np.zeros((m_total, m_total))
+    held = np.zeros(m_total, bool)
     visc, visc_sd, coul, coul_sd = (np.zeros(n) for _ in range(4))
     poor: list[str] = []
     for i, (sl, fit) in enumerate(zip(regressor.row_slices, rows, strict=True)):
         m = sl.stop - sl.start
         alpha[sl] = fit.estimate[:m]
         cov[sl, sl] = fit.covariance[:m, :m]
+        if fit.held is not None:
+            held[sl] = fit.held[:m]
         sd = fit.std
         visc[i], coul[i] = fit.estimate[m], fit.estimate[m + 1]
         visc_sd[i], coul_sd[i] = sd[m], sd[m + 1]
         floor = 1e-3 * fit.target_rms / np.maximum(fit.column_rms, 1e-300)
         rel = sd / np.maximum(np.abs(fit.estimate), floor)
+        if fit.held is not None:
+            rel = np.where(fit.held, 0.0, rel)  # named as held, not as poorly excited
         poor += [fit.names[k] for k in np.flatnonzero(rel > settings.poor_threshold)]
     ident = Identification(
         robot=robot.name,
@@ -527,6 +569,9 @@ def _identify(logs, robot, actuators_nominal, regressor, settings, consistent, p
         },
         logs=tuple(log.source for log in logs),
         rows=tuple(rows),
+        structurally_zero=tuple(name for fit in rows for name in fit.zero),
+        unexcited=tuple(name for fit in rows for name in fit.unexcited),
+        held=held,
     )
     for k, name in enumerate(ELECTRICAL):
         bad = np.flatnonzero(el_est[:, k] <= 0)
@@ -1028,6 +1073,90 @@ def _mechanical_rows(log, regressor, f_q: float, settings: IdentifySettings, kee
 
 
 def _fit(
+    X, y, names, settings: IdentifySettings, where: str, what: str, prior=None, reference=None
+) -> RowFit:
+    """Least squares y ≈ Xθ (:func:`_fit_columns`) after the absolute rank check: with a
+    ``prior``, the columns that are zero or dependent to ``zero_tolerance`` × the largest
+    column norm (:func:`dependent_columns`, unscaled) on ``reference`` (random states:
+    structurally zero) or on X itself (the log: unexcited) are held at the prior and never
+    estimated; their σ is ``prior_uncertainty`` × |prior|."""
+    p = X.shape[1]
+    if prior is None:
+        return _fit_columns(X, y, names, settings, where, what)
+    prior = np.asarray(prior, float)
+    tol = settings.zero_tolerance
+    zero = dependent_columns(reference, tol) if reference is not None else np.zeros(0, int)
+    rest = np.setdiff1d(np.arange(p), zero)
+    unexcited = rest[dependent_columns(X[:, rest], tol)]
+    held = np.union1d(zero, unexcited)
+    if not held.size:
+        return _fit_columns(X, y, names, settings, where, what, prior, reference)
+    free = np.setdiff1d(np.arange(p), held)
+    sub = _fit_columns(
+        X[:, free],
+        y - X[:, held] @ prior[held],
+        tuple(names[k] for k in free),
+        settings,
+        where,
+        what,
+        prior[free],
+        None if reference is None else reference[:, free],
+    )
+    estimate, cov = prior.copy(), np.zeros((p, p))
+    estimate[free] = sub.estimate
+    cov[np.ix_(free, free)] = sub.covariance
+    cov[held, held] = (settings.prior_uncertainty * np.abs(prior[held])) ** 2
+    col_rms = np.sqrt(np.mean(X * X, axis=0))
+    mask = np.zeros(p, bool)
+    mask[held] = True
+    return replace(
+        sub,
+        names=tuple(names),
+        estimate=estimate,
+        covariance=cov,
+        column_rms=col_rms,
+        target_rms=float(np.sqrt(np.mean(y * y))),
+        design=X,
+        target=y,
+        zero=tuple(names[k] for k in zero),
+        unexcited=tuple(names[k] for k in unexcited),
+        held=mask,
+    )
+
+
+def dependent_columns(X: np.ndarray, tolerance: float) -> np.ndarray:
+    """The columns of X (K, p) removed by an ABSOLUTE rank test: a QR factorisation with
+    column pivoting of the unscaled columns, the pivots after the first whose |R_kk| (the
+    part of that column independent of the columns before it) is at most ``tolerance`` × the
+    largest column norm. Not normalised column by column, so a numerically zero column
+    (norm 1e-11 beside 6) is found however it is scaled. Returns the indices (sorted)."""
+    X = np.asarray(X, float)
+    p = X.shape[1]
+    top = float(np.max(np.linalg.norm(X, axis=0), initial=0.0)) if X.size else 0.0
+    if p == 0 or not top > 0:
+        return np.arange(p)
+    _, R, piv = scipy.linalg.qr(X, mode="economic", pivoting=True)
+    diag = np.abs(np.diag(R))
+    rank = int(np.sum(diag > tolerance * top))
+    return np.sort(piv[rank:]).astype(int)
+
+
+def structurally_zero_columns(regressor, tolerance: float = 1e-8) -> tuple[np.ndarray, ...]:
+    """Per row i, the indices (within row i's block of Φa) of the columns removed by the
+    absolute rank test (:func:`dependent_columns`) on seeded random states (q from the
+    robot's random configurations, q̇, q̈ ~ N(0, 1)): combinations Φa does not move at all
+    (e.g. a column of 1e-11 left by a symbolic identity), which no trajectory excites and
+    :func:`identify` and :mod:`rledctl.studies.excite` ignore."""
+    rng = np.random.default_rng(0)
+    K = max(200, 4 * max(regressor.row_sizes) + 8)
+    robot = regressor.robot
+    q = robot.random_configuration(rng, K)
+    v, a = rng.normal(size=(K, robot.n)), rng.normal(size=(K, robot.n))
+    blocks = regressor.phi_a_blocks(q, v, a)
+    return tuple(dependent_columns(blocks[:, sl], tolerance) for sl in regressor.row_slices)
+
+
+def _fit_columns(
     X, y, names, settings: IdentifySettings, where: str, what: str, prior=None, reference=None
 ) -> RowFit:
     """Least squares y ≈ Xθ with a rank check, the residual σ and a Newey–West covariance.
