@@ -14,6 +14,11 @@ stamps (validate and resample it with :func:`~rledctl.sim.logs.validate_log` and
   ``std_msgs/msg/Float64MultiArray`` (``data`` in the robot's joint order), times
   ``voltage_scale``. A command is held until the next one: each joint-state sample gets the
   last command at or before its stamp (samples before the first command are dropped).
+  ``voltage_topic=None``: a bag of what real arms publish, positions and effort only (the
+  mechanics-only identification); the effort is then current or torque as the reader's
+  :class:`~rledctl.sim.logs.EffortSpec` says;
+- velocities: the JointState's ``velocity`` when every message has one per joint (else
+  none: the identification differentiates the positions).
 
 Stamps are the messages' ``header.stamp`` (the bag's receive time where a stamp is zero);
 with Float64MultiArray voltages (no header) every topic is timed by the bag's receive time,
@@ -46,7 +51,8 @@ class BagTopics:
         joint_states: the JointState topic of the positions and currents.
         current_field: the JointState field of the currents (``effort`` or ``velocity``).
         current_scale: factor from the field's unit to A.
-        voltage_topic: the topic of the voltage commands (JointState or Float64MultiArray).
+        voltage_topic: the topic of the voltage commands (JointState or Float64MultiArray),
+            or None (no voltages: the mechanics-only identification).
         voltage_field: the JointState field of the voltages (when the topic is a JointState).
         voltage_scale: factor from the topic's unit to V.
     """
@@ -54,7 +60,7 @@ class BagTopics:
     joint_states: str = "/joint_states"
     current_field: str = "effort"
     current_scale: float = 1.0
-    voltage_topic: str = "/voltage_commands"
+    voltage_topic: str | None = "/voltage_commands"
     voltage_field: str = "effort"
     voltage_scale: float = 1.0
 
@@ -104,10 +110,10 @@ def read_bag(path: str | Path, robot, topics: BagTopics | None = None) -> JointL
     try:
         by_topic = {c.topic: c for c in reader.connections}
         listed = ", ".join(sorted(by_topic)) or "none"
-        for topic, kinds in (
-            (topics.joint_states, (JOINT_STATE,)),
-            (topics.voltage_topic, (JOINT_STATE, FLOAT_ARRAY)),
-        ):
+        wanted = [(topics.joint_states, (JOINT_STATE,))]
+        if topics.voltage_topic is not None:
+            wanted.append((topics.voltage_topic, (JOINT_STATE, FLOAT_ARRAY)))
+        for topic, kinds in wanted:
             if topic not in by_topic:
                 raise ConfigError(f"{where}: no topic '{topic}' in the bag (topics: {listed})")
             if by_topic[topic].msgtype not in kinds:
@@ -115,16 +121,32 @@ def read_bag(path: str | Path, robot, topics: BagTopics | None = None) -> JointL
                     f"{where}: topic '{topic}' is {by_topic[topic].msgtype}, expected "
                     f"{' or '.join(kinds)}"
                 )
-        header = by_topic[topics.voltage_topic].msgtype == JOINT_STATE
+        header = (
+            topics.voltage_topic is None or by_topic[topics.voltage_topic].msgtype == JOINT_STATE
+        )
         states = _read_joint_states(
             reader, by_topic[topics.joint_states], typestore, robot, topics, where, header
         )
-        volts = _read_voltages(
-            reader, by_topic[topics.voltage_topic], typestore, robot, topics, where
-        )
+        volts = None
+        if topics.voltage_topic is not None:
+            volts = _read_voltages(
+                reader, by_topic[topics.voltage_topic], typestore, robot, topics, where
+            )
     finally:
         reader.close()
-    t, q, I = states
+    t, q, I, v = states
+    if volts is None:
+        t0 = int(t[0])
+        return JointLog(
+            t=1e-9 * (t - t0).astype(float),
+            q=q,
+            I=I,
+            u=None,
+            joint_names=robot.joint_names,
+            source=where,
+            info={"bag": {"topics": dict(topics.__dict__), "t0_stamp_ns": t0}},
+            v=v,
+        )
     tv, u = volts
     held = np.searchsorted(tv, t, side="right") - 1
     keep = held >= 0
@@ -141,6 +163,7 @@ def read_bag(path: str | Path, robot, topics: BagTopics | None = None) -> JointL
         joint_names=robot.joint_names,
         source=where,
         info={"bag": {"topics": dict(topics.__dict__), "t0_stamp_ns": t0}},
+        v=None if v is None else v[keep],
     )
 
 
@@ -177,8 +200,9 @@ def _field(msg, name: str, index, where: str, topic: str) -> np.ndarray:
 
 
 def _read_joint_states(reader, conn, typestore, robot, topics, where: str, use_header: bool):
-    t, q, I = [], [], []
+    t, q, I, v = [], [], [], []
     names, index = None, None
+    velocity = topics.current_field != "velocity"
     for _, timestamp, raw in reader.messages(connections=[conn]):
         msg = typestore.deserialize_cdr(raw, conn.msgtype)
         if msg.name != names:
@@ -186,6 +210,10 @@ def _read_joint_states(reader, conn, typestore, robot, topics, where: str, use_h
         t.append(_stamp(msg, timestamp, use_header))
         q.append(_field(msg, "position", index, where, conn.topic))
         I.append(_field(msg, topics.current_field, index, where, conn.topic))
+        if velocity and np.asarray(msg.velocity).size > max(index):
+            v.append(np.asarray(msg.velocity, float)[index])
+        else:
+            velocity = False
     if not t:
         raise ConfigError(f"{where}: topic '{conn.topic}' has no messages")
     order = np.argsort(np.asarray(t, np.int64), kind="stable")
@@ -193,6 +221,7 @@ def _read_joint_states(reader, conn, typestore, robot, topics, where: str, use_h
         np.asarray(t, np.int64)[order],
         np.asarray(q)[order],
         np.asarray(I)[order] * topics.current_scale,
+        np.asarray(v)[order] if velocity else None,
     )
 
 

@@ -11,6 +11,12 @@ controller's u_k is held over [t_k, t_{k+1})). Its CSV form (docs/identification
 one column per joint and quantity, named by the robot's joint names, columns in any order;
 other columns (``q_des_<joint>`` of a result's ``signals.csv``, say) are ignored.
 
+What real arms log (no voltage) reads with ``mechanics_only=True``: ``t``, ``q_<joint>``,
+the effort — ``I_<joint>`` [A] (current), ``tau_<joint>`` [N·m] (torque) or ``effort_<joint>``
+(either, as :class:`EffortSpec` declares) — and optionally ``qd_<joint>`` [rad/s], the logged
+velocity. :class:`EffortSpec` gives the effort's kind and its per-joint scale and sign to
+SI units; a torque is turned into the current domain by the actuator file's K_N0.
+
 :func:`read_log_csv` reads and validates one (:func:`validate_log`): every joint's three
 columns present, every value finite, time strictly increasing, no gap longer than
 :data:`MAX_GAP` samples, and the units plausible (positions beyond the joint limits or
@@ -36,10 +42,12 @@ import numpy as np
 from rledctl.errors import ConfigError
 
 __all__ = [
+    "EFFORT_KINDS",
     "MAX_GAP",
     "MIN_SAMPLES",
     "QUANTITIES",
     "UNIT_FACTOR",
+    "EffortSpec",
     "JointLog",
     "decimate_log",
     "log_columns",
@@ -61,6 +69,45 @@ MAX_GAP = 10.0
 UNIT_FACTOR = 20.0
 #: Relative spread of the sample periods below which stamps count as uniform.
 UNIFORM_TOLERANCE = 1e-3
+#: The kinds of logged effort and their units.
+EFFORT_KINDS = {"current": "A", "torque": "N·m"}
+
+
+@dataclass(frozen=True)
+class EffortSpec:
+    """What a log's effort channels hold: ``kind`` ``"current"`` [A] or ``"torque"`` [N·m]
+    (the motor's torque at the joint, K_N·I), and ``scale``: one factor or one per joint
+    (the sign included) from the logged unit to A or N·m — e.g. 0.001 for mA, −1 for a joint
+    whose drive counts the other way. A torque is divided by K_N0 (the actuator file's) into
+    the current domain the identification works in (then α̂ = α_a/K_N0)."""
+
+    kind: str = "current"
+    scale: float | tuple[float, ...] = 1.0
+
+    def __post_init__(self) -> None:
+        if self.kind not in EFFORT_KINDS:
+            raise ConfigError(
+                f"effort: kind must be one of {', '.join(EFFORT_KINDS)}, got {self.kind!r}"
+            )
+        scale = np.atleast_1d(np.asarray(self.scale, float))
+        if not np.all(np.isfinite(scale)) or np.any(scale == 0):
+            raise ConfigError(f"effort: scale must be finite and non-zero, got {self.scale!r}")
+
+    def factors(self, n: int) -> np.ndarray:
+        """The scale per joint (n,)."""
+        scale = np.atleast_1d(np.asarray(self.scale, float))
+        if scale.size not in (1, n):
+            raise ConfigError(f"effort: {scale.size} scale factors for {n} joints (give 1 or {n})")
+        return np.broadcast_to(scale, (n,)).astype(float)
+
+    def to_current(self, effort: np.ndarray, actuators, where: str) -> np.ndarray:
+        """The logged effort (N, n) in amperes: × the scale, a torque ÷ K_N0."""
+        effort = np.asarray(effort, float) * self.factors(effort.shape[1])
+        if self.kind == "current":
+            return effort
+        if actuators is None:
+            raise ConfigError(f"{where}: a torque effort needs the actuator file's K_N0")
+        return effort / np.asarray(actuators.KN0, float)
 
 
 @dataclass(frozen=True, eq=False)
@@ -70,27 +117,36 @@ class JointLog:
     Attributes:
         t: (N,) sample times [s], strictly increasing.
         q: (N, n) measured joint positions [rad] (prismatic: m).
-        I: (N, n) measured armature currents [A].
-        u: (N, n) voltages [V] applied over [t_k, t_{k+1}) (zero-order hold).
+        I: (N, n) measured armature currents [A] (a logged torque divided by K_N0).
+        u: (N, n) voltages [V] applied over [t_k, t_{k+1}) (zero-order hold), or None
+            (a log of the mechanics only: what real arms give).
         joint_names: the n joint names (the columns' suffixes).
         source: the file (or run) it came from, for messages.
         info: JSON-able metadata (e.g. the scenario and sensing of a simulated log).
+        v: (N, n) logged joint velocities [rad/s], or None (then differentiated from q).
+        dead: joints whose effort channel is dead (mostly exact zeros,
+            :func:`~rledctl.sim.conditioning.dead_channels`): their rows are left out of the
+            fit and the score, their motion is kept.
     """
 
     t: np.ndarray
     q: np.ndarray
     I: np.ndarray
-    u: np.ndarray
+    u: np.ndarray | None
     joint_names: tuple[str, ...]
     source: str = "<log>"
     info: dict = field(default_factory=dict)
+    v: np.ndarray | None = None
+    dead: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
         t = np.asarray(self.t, float).ravel()
         object.__setattr__(self, "t", t)
         object.__setattr__(self, "joint_names", tuple(str(j) for j in self.joint_names))
         n = len(self.joint_names)
-        for name in QUANTITIES:
+        for name in (*QUANTITIES, "v"):
+            if name in ("u", "v") and getattr(self, name) is None:
+                continue
             a = np.asarray(getattr(self, name), float)
             if a.ndim == 1 and n == 1:
                 a = a[:, None]
@@ -135,9 +191,16 @@ class JointLog:
             self,
             q=self.q[:, index],
             I=self.I[:, index],
-            u=self.u[:, index],
+            u=None if self.u is None else self.u[:, index],
+            v=None if self.v is None else self.v[:, index],
             joint_names=tuple(joint_names),
+            dead=tuple(j for j in self.dead if j in joint_names),
         )
+
+    @property
+    def has_voltage(self) -> bool:
+        """Whether the log holds the voltages (the electrics can be identified)."""
+        return self.u is not None
 
 
 def log_columns(joint_names) -> list[str]:
@@ -152,13 +215,21 @@ def write_log_csv(log: JointLog, path: str | Path, comments: tuple[str, ...] = (
     ``comments`` become ``# ...`` lines before the header (units are always written).
     """
     path = Path(path)
+    header = ["t"] + [f"{qty}_{j}" for qty in ("q", "I") for j in log.joint_names]
+    parts = [log.t, log.q, log.I]
+    if log.u is not None:
+        header += [f"u_{j}" for j in log.joint_names]
+        parts.append(log.u)
+    if log.v is not None:
+        header += [f"qd_{j}" for j in log.joint_names]
+        parts.append(log.v)
     lines = [
         "# rledctl identification log: t [s]; per joint q [rad], I [A], u [V] "
-        "(u held over [t_k, t_{k+1}))",
+        "(u held over [t_k, t_{k+1}))" + ("" if log.v is None else ", qd [rad/s]"),
         *(f"# {c}" for c in comments),
-        ",".join(log_columns(log.joint_names)),
+        ",".join(header),
     ]
-    table = np.column_stack([log.t, log.q, log.I, log.u])
+    table = np.column_stack(parts)
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
         fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".partial", dir=path.parent)
@@ -175,15 +246,29 @@ def write_log_csv(log: JointLog, path: str | Path, comments: tuple[str, ...] = (
     return path
 
 
-def read_log_csv(path: str | Path, robot, actuators=None) -> JointLog:
+def read_log_csv(
+    path: str | Path,
+    robot,
+    actuators=None,
+    *,
+    effort: EffortSpec | None = None,
+    mechanics_only: bool = False,
+    condition: bool = False,
+) -> JointLog:
     """Read a CSV log (module docstring), validate it against ``robot`` (and ``actuators``)
-    with :func:`validate_log`, and resample irregular stamps (:func:`resample_uniform`).
+    with :func:`validate_log`, and resample irregular stamps (:func:`resample_uniform`, or
+    with ``condition`` the data conditioning of :func:`~rledctl.sim.conditioning.condition_log`).
 
     Args:
         path: the CSV file.
         robot: the :class:`~rledctl.model.robot.RobotModel` whose joints the log must have.
         actuators: an :class:`~rledctl.model.actuators.ActuatorSet` for the current and
             voltage unit checks (None: those checks use only the log itself).
+        effort: what the effort columns hold (:class:`EffortSpec`; default current [A],
+            ``I_<joint>``).
+        mechanics_only: the voltage columns are not needed (read when all are there).
+        condition: condition the log (clock, velocity lag, dead channels) instead of the
+            plain resampling.
 
     Returns:
         The validated :class:`JointLog`, columns in the robot's joint order, uniform stamps.
@@ -206,7 +291,8 @@ def read_log_csv(path: str | Path, robot, actuators=None) -> JointLog:
     if not numbered:
         raise ConfigError(f"{where}: empty log (no header line)")
     header = [c.strip() for c in numbered[0][1].split(",")]
-    names = _header_columns(header, robot, where)
+    effort = effort or EffortSpec()
+    names, columns = _header_columns(header, robot, where, effort, mechanics_only)
     rows = numbered[1:]
     if not rows:
         raise ConfigError(f"{where}: the log has a header but no data rows")
@@ -219,17 +305,30 @@ def read_log_csv(path: str | Path, robot, actuators=None) -> JointLog:
             "(every value must be a finite number)"
         )
     index = {c: k for k, c in enumerate(header)}
-    joints = robot.joint_names
+
+    def block(prefix):
+        cols = columns.get(prefix)
+        return None if cols is None else data[:, [index[c] for c in cols]]
+
     log = JointLog(
         t=data[:, index["t"]],
-        q=data[:, [index[f"q_{j}"] for j in joints]],
-        I=data[:, [index[f"I_{j}"] for j in joints]],
-        u=data[:, [index[f"u_{j}"] for j in joints]],
-        joint_names=joints,
+        q=block("q"),
+        I=effort.to_current(block("effort"), actuators, where),
+        u=block("u"),
+        joint_names=robot.joint_names,
         source=where,
-        info={"columns_ignored": [c for c in header if c not in names]},
+        info={
+            "columns_ignored": [c for c in header if c not in names],
+            "effort": {"kind": effort.kind, "scale": effort.factors(robot.n).tolist()},
+        },
+        v=block("qd"),
     )
-    return resample_uniform(validate_log(log, robot, actuators, lines=[k for k, _ in rows]))
+    log = validate_log(log, robot, actuators, lines=[k for k, _ in rows])
+    if condition:
+        from rledctl.sim.conditioning import condition_log
+
+        return condition_log(log)
+    return resample_uniform(log)
 
 
 def log_from_result_dir(directory: str | Path) -> JointLog:
@@ -281,8 +380,10 @@ def validate_log(log: JointLog, robot, actuators=None, lines: list[int] | None =
         raise ConfigError(
             f"{where}: only {log.N} samples (at least {MIN_SAMPLES} are needed to identify)"
         )
-    for name in ("t", *QUANTITIES):
+    for name in ("t", *QUANTITIES, "v"):
         a = getattr(log, name)
+        if a is None:
+            continue
         bad = ~np.isfinite(a)
         if bad.any():
             k = int(np.argwhere(bad)[0][0])
@@ -315,11 +416,16 @@ def resample_uniform(log: JointLog, Ts: float | None = None) -> JointLog:
         return log
     Ts = log.Ts if Ts is None else float(Ts)
     grid = log.t[0] + Ts * np.arange(int(math.floor(log.duration / Ts + 1e-9)) + 1)
-    q = np.column_stack([np.interp(grid, log.t, log.q[:, i]) for i in range(log.n)])
-    I = np.column_stack([np.interp(grid, log.t, log.I[:, i]) for i in range(log.n)])
+
+    def interp(x):
+        if x is None:
+            return None
+        return np.column_stack([np.interp(grid, log.t, x[:, i]) for i in range(log.n)])
+
     held = np.clip(np.searchsorted(log.t, grid + 1e-9 * Ts, side="right") - 1, 0, log.N - 1)
-    info = {**log.info, "resampled": {"Ts": Ts, "from_samples": log.N}}
-    return replace(log, t=grid, q=q, I=I, u=log.u[held], info=info)
+    info = {**log.info, "resampled": {"Ts": Ts, "from_samples": log.N, "method": "interpolated"}}
+    u = None if log.u is None else log.u[held]
+    return replace(log, t=grid, q=interp(log.q), I=interp(log.I), u=u, v=interp(log.v), info=info)
 
 
 def decimate_log(log: JointLog, factor: int) -> JointLog:
@@ -332,12 +438,15 @@ def decimate_log(log: JointLog, factor: int) -> JointLog:
         raise ConfigError(f"decimate_log: factor must be >= 1, got {factor}")
     if factor == 1:
         return log
+    if log.u is None:
+        raise ConfigError(f"{log.source}: decimate_log needs the voltages (u)")
     M = (log.N - 1) // factor
     idx = factor * np.arange(M + 1)
     u = log.u[: M * factor].reshape(M, factor, log.n).mean(axis=1)
     u = np.vstack([u, log.u[idx[-1]][None]])
     info = {**log.info, "decimated": {"factor": factor, "from_Ts": log.Ts}}
-    return replace(log, t=log.t[idx], q=log.q[idx], I=log.I[idx], u=u, info=info)
+    v = None if log.v is None else log.v[idx]
+    return replace(log, t=log.t[idx], q=log.q[idx], I=log.I[idx], u=u, v=v, info=info)
 
 
 def log_from_result(result, measurement, joint_types, Ts: float | None = None) -> JointLog:
@@ -411,15 +520,61 @@ def _noise_draws(seed: int, k: np.ndarray, n: int) -> np.ndarray:
     return out
 
 
-def _header_columns(header: list[str], robot, where: str) -> set[str]:
-    """The columns the log needs; ConfigError naming what is missing or doubled."""
+def _header_columns(
+    header: list[str], robot, where: str, effort: EffortSpec, mechanics_only: bool
+) -> tuple[set[str], dict[str, list[str]]]:
+    """The columns the log needs and where each quantity is (``{"q", "effort", "u", "qd"}``
+    → the columns in joint order; ``u`` and ``qd`` only when every joint has one); a
+    ConfigError naming what is missing or doubled, one line."""
     seen = set()
     for c in header:
         if c in seen:
             raise ConfigError(f"{where}: column {c} appears twice in the header")
         seen.add(c)
-    need = log_columns(robot.joint_names)
-    missing = [c for c in need if c not in seen]
+    joints = robot.joint_names
+    need = log_columns(joints)
+    generic = all(f"effort_{j}" in seen for j in joints)
+    if not mechanics_only and effort.kind == "current" and not generic:
+        missing = [c for c in need if c not in seen]
+        if any(not c.startswith("u_") for c in missing):
+            _missing(missing, seen, robot, where, need)
+    if "t" not in seen or not all(f"q_{j}" in seen for j in joints):
+        missing = [c for c in ["t"] + [f"q_{j}" for j in joints] if c not in seen]
+        return _missing(missing, seen, robot, where, need), {}
+    prefix = {"current": "I", "torque": "tau"}[effort.kind]
+    columns: dict[str, list[str]] = {"q": [f"q_{j}" for j in joints]}
+    for p in (prefix, "effort"):
+        if all(f"{p}_{j}" in seen for j in joints):
+            columns["effort"] = [f"{p}_{j}" for j in joints]
+            break
+    else:
+        have = "torque (tau_)" if prefix == "I" and any(c.startswith("tau_") for c in seen) else ""
+        if not have and prefix == "tau" and any(c.startswith("I_") for c in seen):
+            have = "current (I_)"
+        hint = f"; the log has {have} columns: declare the effort's kind" if have else ""
+        miss = [f"{prefix}_{j}" for j in joints if f"{prefix}_{j}" not in seen]
+        raise ConfigError(
+            f"{where}: no {effort.kind} column for joint(s) "
+            f"{', '.join(m.split('_', 1)[1] for m in miss[:6])} ({prefix}_<joint> or "
+            f"effort_<joint>, {EFFORT_KINDS[effort.kind]}){hint}"
+        )
+    if all(f"u_{j}" in seen for j in joints):
+        columns["u"] = [f"u_{j}" for j in joints]
+    elif not mechanics_only:
+        miss = [f"u_{j}" for j in joints if f"u_{j}" not in seen]
+        raise ConfigError(
+            f"{where}: missing column(s) {', '.join(miss[:6])}{' ...' if len(miss) > 6 else ''}"
+            " (the voltages the electrics of eq. (2) are identified from; a log without "
+            "them: identify the mechanics alone, --mechanics-only)"
+        )
+    if all(f"qd_{j}" in seen for j in joints):
+        columns["qd"] = [f"qd_{j}" for j in joints]
+    names = {"t", *(c for cols in columns.values() for c in cols)}
+    return names, columns
+
+
+def _missing(missing, seen, robot, where, need):
+    """The one-line error of a header without t or some q_<joint>."""
     if missing:
         joints = [j for j in robot.joint_names if any(c.endswith(f"_{j}") for c in missing)]
         unknown = sorted(
@@ -434,7 +589,7 @@ def _header_columns(header: list[str], robot, where: str) -> set[str]:
             f"{' ...' if len(missing) > 6 else ''} ({what}; the header needs t and "
             f"q_/I_/u_<joint> for every joint of {robot.name}){hint}"
         )
-    return set(need)
+    return set(need)  # pragma: no cover
 
 
 def _numbers(rows: list[tuple[int, str]], width: int, where: str) -> np.ndarray:
@@ -506,10 +661,10 @@ def _check_units(log: JointLog, robot, actuators) -> None:
     R0 = np.asarray(actuators.R0, float)
     u_lim = np.asarray(actuators.voltage_limit, float)
     i_lim = np.asarray(actuators.current_limit, float)
-    u_abs = np.max(np.abs(log.u), axis=0)
+    u_abs = np.max(np.abs(log.u), axis=0) if log.u is not None else np.zeros(log.n)
     i_abs = np.max(np.abs(log.I), axis=0)
     for i, j in enumerate(log.joint_names):
-        if np.isfinite(u_lim[i]) and u_abs[i] > UNIT_FACTOR * u_lim[i]:
+        if log.u is not None and np.isfinite(u_lim[i]) and u_abs[i] > UNIT_FACTOR * u_lim[i]:
             raise ConfigError(
                 f"{where}: joint '{j}': |u| reaches {u_abs[i]:.4g} V, {u_abs[i] / u_lim[i]:.3g}× "
                 f"its voltage limit {u_lim[i]:.4g} V (mV? voltages must be in V)"

@@ -114,6 +114,9 @@ class IdentifySettings:
             dead channel) — and held at the nominal model's value with the nominal Π.
         held_margin, held_floor: Π of a held parameter, the box ``gains: auto`` gives the
             nominal model: α_nom ∓ (held_margin·|α_nom| + held_floor × the row's max|α̂|).
+        holdout: the share of each log (its end) held out of the mechanical fit and
+            predicted instead (:attr:`Identification.holdout`, on its moving samples, beside
+            the noise floor); 0: none.
     """
 
     electrical_cutoff: float | None = None
@@ -134,12 +137,15 @@ class IdentifySettings:
     zero_tolerance: float = 1e-8
     held_margin: float = 1.0
     held_floor: float = 0.1
+    holdout: float = 0.0
 
     def __post_init__(self) -> None:
         for name in ("trim", "confidence", "box_sigma", "box_margin", "box_floor"):
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
                 raise ConfigError(f"identify: {name} must be a number >= 0, got {value!r}")
+        if not (isinstance(self.holdout, (int, float)) and 0 <= self.holdout < 0.9):
+            raise ConfigError(f"identify: holdout must be in [0, 0.9), got {self.holdout!r}")
         for name in ("electrical_cutoff", "mechanical_cutoff"):
             value = getattr(self, name)
             if value is not None and not (math.isfinite(value) and value > 0):
@@ -195,7 +201,18 @@ class Identification:
             α̂ their nominal value with the nominal Π.
         unexcited: parameters whose columns the logs do not move (the absolute rank test on
             the log: a joint at rest, a dead effort channel): held the same way.
-        held: (Σm_i,) bool, the α_ak entries held at the nominal value (the two lists above).
+        held: (Σm_i,) bool, the α_ak entries held at the nominal value (the two lists above,
+            and every entry of a dead channel's row).
+        mechanics_only: identified from q and effort alone (no voltages).
+        electrics_from_file: (n,) bool, joints whose L, R, K_e are the actuator file's nominal
+            values with δ its declared tolerances (``declared_delta``): every joint without
+            voltages, a joint whose current channel is dead.
+        dead: joints whose effort channel is dead in every log: their rows are held at the
+            nominal model and left out of the score.
+        effort_scale: (n,) the logged effort over the nominal model's prediction (about 1;
+            far from it: a warning; negative: refused).
+        warnings: one line each (implausible effort scales, dead channels).
+        holdout: :class:`Validation` of each log's held-out end (``settings.holdout``).
         settings: the :class:`IdentifySettings`; ``cutoffs``: the filters used [Hz].
         samples: decimated samples of the fits; ``logs``: the logs' sources.
         consistent: details of the physically consistent estimate (None if not asked).
@@ -230,6 +247,13 @@ class Identification:
     structurally_zero: tuple[str, ...] = ()
     unexcited: tuple[str, ...] = ()
     held: np.ndarray | None = None
+    mechanics_only: bool = False
+    electrics_from_file: np.ndarray | None = None
+    declared_delta: np.ndarray | None = None
+    dead: tuple[str, ...] = ()
+    effort_scale: np.ndarray | None = None
+    warnings: tuple[str, ...] = ()
+    holdout: list | None = None
 
     @property
     def n(self) -> int:
@@ -266,10 +290,13 @@ class Identification:
 
     def delta(self) -> np.ndarray:
         """(δ1 [H], δ2 [Ω], δ3 [V·s/rad]) of eq. (16) about the estimates L̂, R̂, K̂_e:
-        max over joints of delta_sigma·σ + delta_margin·|θ̂|."""
+        max over joints of delta_sigma·σ + delta_margin·|θ̂|; a joint whose electrics are the
+        actuator file's (:attr:`electrics_from_file`) counts with the file's declared δ."""
         s = self.settings
         values = np.column_stack([self.L, self.R, self.Ke])
         bound = s.delta_sigma * self.electrical_std + s.delta_margin * np.abs(values)
+        if self.electrics_from_file is not None and self.declared_delta is not None:
+            bound[self.electrics_from_file] = self.declared_delta
         return bound.max(axis=0)
 
     def actuators(self, nominal):
@@ -401,6 +428,18 @@ class Identification:
             "structurally_weak": list(self.structurally_weak),
             "structurally_zero": list(self.structurally_zero),
             "unexcited": list(self.unexcited),
+            "mechanics_only": self.mechanics_only,
+            "electrics_from_file": [
+                j
+                for j, f in zip(self.joint_names, self.electrics_from_file, strict=True)
+                if f
+            ]
+            if self.electrics_from_file is not None
+            else [],
+            "dead_effort_channels": list(self.dead),
+            "effort_scale": None if self.effort_scale is None else self.effort_scale.tolist(),
+            "warnings": list(self.warnings),
+            "holdout": None if self.holdout is None else [v.to_dict() for v in self.holdout],
             "consistent": self.consistent,
         }
 
@@ -414,6 +453,7 @@ def identify(
     settings: IdentifySettings | None = None,
     consistent: bool = False,
     prior_robot=None,
+    mechanics_only: bool = False,
 ) -> Identification:
     """Identify the electrics, α_ak and friction of an RLED arm from logs (module docstring).
 
@@ -425,6 +465,9 @@ def identify(
         regressor: the robot's :class:`~rledctl.symbolic.regressor.AugmentedRegressor`
             (derived if None; a law's friction regressor stands for its rigid-body base).
         settings: :class:`IdentifySettings` (defaults if None).
+        mechanics_only: identify from q (q̇ where logged) and the effort alone, no voltages:
+            L, R, K_e are then the actuator file's nominal values with δ its declared
+            tolerances (a log without voltages is refused otherwise).
         consistent: also compute the physically consistent estimate (per-link
             pseudo-inertia ⪰ 0, regularised toward ``prior_robot``'s CAD values; needs cvxpy):
             α̂ is then that estimate's α_ak.
@@ -443,11 +486,20 @@ def identify(
     # small dense problems: BLAS threads on a shared machine only add contention
     with threadpool_limits(limits=1):
         return _identify(
-            logs, robot, actuators_nominal, regressor, settings, consistent, prior_robot
+            logs,
+            robot,
+            actuators_nominal,
+            regressor,
+            settings,
+            consistent,
+            prior_robot,
+            mechanics_only,
         )
 
 
-def _identify(logs, robot, actuators_nominal, regressor, settings, consistent, prior_robot):
+def _identify(
+    logs, robot, actuators_nominal, regressor, settings, consistent, prior_robot, mechanics_only
+):
     from rledctl.symbolic.regressor import derive_regressor
 
     settings = settings or IdentifySettings()
@@ -462,10 +514,16 @@ def _identify(logs, robot, actuators_nominal, regressor, settings, consistent, p
             )
         if not log.uniform:
             raise ConfigError(f"{log.source}: irregular stamps: resample it first")
+        if not mechanics_only and log.u is None:
+            raise ConfigError(
+                f"{log.source}: no voltages in the log: the electrics of eq. (2) need them "
+                "(identify the mechanics alone: mechanics_only=True, --mechanics-only)"
+            )
     if regressor is None:
         regressor = derive_regressor(robot)
     regressor = regressor.base or regressor  # the rigid body: friction has its own columns here
     n = robot.n
+    joints = robot.joint_names
     fs = min(1.0 / log.Ts for log in logs)
     f_e = settings.electrical_cutoff
     if f_e is None:
@@ -479,35 +537,57 @@ def _identify(logs, robot, actuators_nominal, regressor, settings, consistent, p
             raise ConfigError(
                 f"identify: {name} cut-off {f:g} Hz is not below the log's Nyquist {fs / 2:g} Hz"
             )
-    electrical = [_electrical_rows(log, f_e, settings) for log in logs]
-    mech = [_mechanical_rows(log, regressor, f_q, settings) for log in logs]
+    # a joint's effort channel counts in the logs where it is alive (sim/conditioning.py)
+    alive = [[j not in log.dead for log in logs] for j in joints]
+    dead = tuple(j for j, a in zip(joints, alive, strict=True) if not any(a))
     names = regressor.parameter_names
     where = ", ".join(log.source for log in logs)
+    mech = [_mechanical_rows(log, regressor, f_q, settings, keep_time=True) for log in logs]
+    holdout = [_holdout_split(m[2], settings, f_q) for m in mech]
+    warnings: list[str] = []
 
-    # ---- electrics per joint: R, K_e from the band of the motion, L from the whole band
-    el_est, el_cov, el_noise = np.zeros((n, 3)), np.zeros((n, 3, 3)), np.zeros(n)
+    # ---- electrics per joint: R, K_e from the band of the motion, L from the whole band;
+    # from the actuator file (δ its declared tolerances) without voltages or current
     L0 = np.asarray(actuators_nominal.L0, float)
+    from_file = np.array([mechanics_only or not any(a) for a in alive])
+    el_est = np.column_stack([actuators_nominal.L0, actuators_nominal.R0, actuators_nominal.Ke0])
+    el_est = np.asarray(el_est, float).copy()
+    declared = np.asarray(actuators_nominal.delta, float)
+    el_cov = np.zeros((n, 3, 3))
     for i in range(n):
-        col_names = tuple(f"{k}[{robot.joint_names[i]}]" for k in ELECTRICAL)
+        el_cov[i] = np.diag((declared / settings.delta_sigma) ** 2)
+    el_noise = np.full(n, np.nan)
+    if not from_file.all():
+        electrical = [_electrical_rows(log, f_e, settings) for log in logs]
+    for i in np.flatnonzero(~from_file):
+        use = [k for k, a in enumerate(alive[i]) if a]
+        col_names = tuple(f"{k}[{joints[i]}]" for k in ELECTRICAL)
         el_est[i], el_cov[i], el_noise[i] = _electrics(
-            [e[0][i] for e in electrical],
-            [e[1][i] for e in electrical],
-            [_current_series(log, i) for log in logs],
+            [electrical[k][0][i] for k in use],
+            [electrical[k][1][i] for k in use],
+            [_current_series(logs[k], i) for k in use],
             float(L0[i]),
             col_names,
             settings,
             where,
         )
 
-    # ---- mechanics: one WLS per row of Φa
+    # ---- mechanics: one WLS per row of Φa, its effort checked against the nominal model
     prior = regressor.alpha_ak(prior_robot or robot, actuators_nominal.nominal())
     reference = _random_state_columns(regressor, robot, settings)
     rows = []
+    effort_scale = np.full(n, np.nan)
     for i, sl in enumerate(regressor.row_slices):
-        X = np.vstack([m[0][i] for m in mech])
-        y = np.concatenate([m[1][i] for m in mech])
-        j = robot.joint_names[i]
+        j = joints[i]
         col_names = (*names[sl], f"viscous[{j}]", f"coulomb[{j}]")
+        row_prior = np.concatenate([prior[sl], [0.0, 0.0]])
+        use = [k for k, a in enumerate(alive[i]) if a]
+        if not use:  # a dead channel everywhere: the row is not fitted, held at the prior
+            rows.append(_held_row(col_names, row_prior, settings))
+            continue
+        X = np.vstack([mech[k][0][i][holdout[k][0]] for k in use])
+        y = np.concatenate([mech[k][1][i][holdout[k][0]] for k in use])
+        effort_scale[i] = _effort_scale(X, y, row_prior, j, where, warnings)
         rows.append(
             _fit(
                 X,
@@ -516,7 +596,7 @@ def _identify(logs, robot, actuators_nominal, regressor, settings, consistent, p
                 settings,
                 where,
                 "the mechanics (1)",
-                prior=np.concatenate([prior[sl], [0.0, 0.0]]),
+                prior=row_prior,
                 reference=reference[i],
             )
         )
@@ -535,14 +615,21 @@ def _identify(logs, robot, actuators_nominal, regressor, settings, consistent, p
         sd = fit.std
         visc[i], coul[i] = fit.estimate[m], fit.estimate[m + 1]
         visc_sd[i], coul_sd[i] = sd[m], sd[m + 1]
+        if joints[i] in dead:
+            continue
         floor = 1e-3 * fit.target_rms / np.maximum(fit.column_rms, 1e-300)
         rel = sd / np.maximum(np.abs(fit.estimate), floor)
         if fit.held is not None:
             rel = np.where(fit.held, 0.0, rel)  # named as held, not as poorly excited
         poor += [fit.names[k] for k in np.flatnonzero(rel > settings.poor_threshold)]
+    for j in dead:
+        warnings.append(
+            f"joint '{j}': its effort channel is dead (mostly exact zeros): its row is not "
+            "identified, α̂ and Π are the nominal model's"
+        )
     ident = Identification(
         robot=robot.name,
-        joint_names=tuple(robot.joint_names),
+        joint_names=tuple(joints),
         parameter_names=tuple(names),
         row_slices=tuple(regressor.row_slices),
         alpha_ak=alpha,
@@ -564,19 +651,27 @@ def _identify(logs, robot, actuators_nominal, regressor, settings, consistent, p
         settings=settings,
         cutoffs={"electrical": f_e, "position": f_q, "parallel": f_q / 2.0},
         samples={
-            "electrical": int(sum(e[1][0].size for e in electrical)),
-            "mechanical": int(rows[0].samples),
+            "electrical": int(
+                sum(e[1][0].size for e in electrical) if not from_file.all() else 0
+            ),
+            "mechanical": int(max(r.samples for r in rows)),
         },
         logs=tuple(log.source for log in logs),
         rows=tuple(rows),
         structurally_zero=tuple(name for fit in rows for name in fit.zero),
         unexcited=tuple(name for fit in rows for name in fit.unexcited),
         held=held,
+        mechanics_only=bool(mechanics_only),
+        electrics_from_file=from_file,
+        declared_delta=declared.copy(),
+        dead=dead,
+        effort_scale=effort_scale,
+        warnings=tuple(warnings),
     )
     for k, name in enumerate(ELECTRICAL):
         bad = np.flatnonzero(el_est[:, k] <= 0)
         if bad.size:
-            j = robot.joint_names[int(bad[0])]
+            j = joints[int(bad[0])]
             raise ConfigError(
                 f"{where}: joint '{j}': the electrical fit gives {name} = "
                 f"{el_est[bad[0], k]:.3g} {ELECTRICAL[name]} ≤ 0 (the log does not excite "
@@ -586,7 +681,74 @@ def _identify(logs, robot, actuators_nominal, regressor, settings, consistent, p
         from rledctl.studies.identify_consistent import consistent_estimate
 
         ident = consistent_estimate(ident, regressor, prior_robot or robot, actuators_nominal)
+    if settings.holdout > 0:
+        checks = [
+            _validation_of(
+                ident, logs[k], regressor, actuators_nominal, (*mech[k], holdout[k][1])
+            )
+            for k in range(len(logs))
+        ]
+        ident = replace(ident, holdout=checks)
     return ident
+
+
+def _held_row(names, prior, settings) -> RowFit:
+    """A row that is not fitted (its effort channel is dead): the prior, σ its uncertainty."""
+    p = len(names)
+    return RowFit(
+        names=tuple(names),
+        estimate=np.asarray(prior, float).copy(),
+        covariance=np.diag((settings.prior_uncertainty * np.abs(prior)) ** 2),
+        residual_std=math.nan,
+        column_rms=np.zeros(p),
+        target_rms=0.0,
+        samples=0,
+        design=np.zeros((0, p)),
+        target=np.zeros(0),
+        held=np.ones(p, bool),
+    )
+
+
+def _effort_scale(X, y, prior, joint: str, where: str, warnings: list[str]) -> float:
+    """The logged effort of one row against the nominal model's: k of y ≈ k·(Φa,i α_nom) +
+    b q̇ + c tanh(q̇/ε) (least squares on the filtered row). A k clearly negative (k/σ_k < −5)
+    is a sign flipped: ConfigError; outside [0.5, 2]: a warning (a wrong scale or unit)."""
+    m = X.shape[1] - 2
+    nominal = X[:, :m] @ prior[:m]
+    A = np.column_stack([nominal, X[:, m:]])
+    if not np.any(nominal):
+        return math.nan
+    coef, *_ = np.linalg.lstsq(A, y, rcond=None)
+    r = y - A @ coef
+    dof = max(y.size - A.shape[1], 1)
+    G = np.linalg.pinv(A.T @ A)
+    sd = math.sqrt(max(float(r @ r) / dof * G[0, 0], 0.0))
+    k = float(coef[0])
+    if k < 0 and k < -5.0 * sd:
+        raise ConfigError(
+            f"{where}: joint '{joint}': the logged effort is {k:.3g}× what the nominal model "
+            "predicts (negative: its sign is flipped? declare it in the effort's scale, "
+            "--effort KIND*s1,s2,... with -1 for that joint)"
+        )
+    if not 0.5 <= k <= 2.0:
+        warnings.append(
+            f"joint '{joint}': the logged effort is {k:.3g}× what the nominal model predicts "
+            "(a wrong scale or unit? expected about 1)"
+        )
+    return k
+
+
+def _holdout_split(t: np.ndarray, settings, f_q: float) -> tuple[np.ndarray, np.ndarray]:
+    """The decimated samples (indices) of one log that are fitted, and those held out for
+    validation: the last ``holdout`` share of the log, less a guard of 3 time constants of
+    the parallel filter between the two."""
+    N = t.size
+    if settings.holdout <= 0:
+        return np.arange(N), np.zeros(0, int)
+    dt = float(np.median(np.diff(t))) if N > 1 else 1.0
+    start = int(round((1.0 - settings.holdout) * N))
+    guard = int(math.ceil(3.0 / (0.5 * f_q) / dt))
+    return np.arange(max(start - guard, 0)), np.arange(min(start, N), N)
 
 
 @dataclass(eq=False)
@@ -596,10 +758,18 @@ class Validation:
     Attributes:
         source: the log; ``t`` (N,) [s] the decimated times compared.
         current_measured, current_predicted: (N, n) filtered I and Φa α̂_ak + friction [A].
-        voltage_measured, voltage_predicted: (M, n) filtered u and L̂İ + R̂I + K̂_e q̇ [V].
-        current_rms, voltage_rms: (n,) RMS of the prediction errors [A], [V].
+        voltage_measured, voltage_predicted: (M, n) filtered u and L̂İ + R̂I + K̂_e q̇ [V]
+            (empty without voltages).
+        current_rms, voltage_rms: (n,) RMS of the prediction errors [A], [V] over the
+            samples where the arm moves (``moving``); NaN for a dead channel (not scored)
+            or without voltages.
         current_noise: (n,) the identification's residual σ (the noise floor it reached).
         KN: (n,) the K_N0 the torques are shown with [N·m/A].
+        moving: (N,) bool, the samples scored: some joint faster than 5 % of its peak |q̇|.
+        noise_floor: (n,) [A] the effort's noise in the fit's band: its high-frequency
+            level (the median periodogram above 5·f_q, white assumed) through the fit's
+            filters (their noise-equivalent bandwidth) — the RMS no model can go below.
+        measured_rms: (n,) RMS of the measured (filtered) effort over the moving samples [A].
     """
 
     source: str
@@ -612,11 +782,24 @@ class Validation:
     voltage_rms: np.ndarray
     current_noise: np.ndarray
     KN: np.ndarray
+    moving: np.ndarray | None = None
+    noise_floor: np.ndarray | None = None
+    measured_rms: np.ndarray | None = None
 
     @property
     def torque_rms(self) -> np.ndarray:
         """RMS of the torque prediction error K_N0·(I − Î) (n,) [N·m]."""
         return self.current_rms * self.KN
+
+    @property
+    def normalised_rms(self) -> np.ndarray:
+        """RMS of the error over the RMS of the measured effort (n,) (moving samples)."""
+        return self.current_rms / np.maximum(self.measured_rms, 1e-300)
+
+    @property
+    def normalised_floor(self) -> np.ndarray:
+        """The noise floor over the RMS of the measured effort (n,)."""
+        return self.noise_floor / np.maximum(self.measured_rms, 1e-300)
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -626,46 +809,105 @@ class Validation:
             "voltage_rms_V": self.voltage_rms.tolist(),
             "identification_noise_A": self.current_noise.tolist(),
             "ratio_to_noise": (self.current_rms / np.maximum(self.current_noise, 1e-300)).tolist(),
+            "moving_samples": int(np.sum(self.moving)) if self.moving is not None else None,
+            "noise_floor_A": None if self.noise_floor is None else self.noise_floor.tolist(),
+            "normalised_rms": self.normalised_rms.tolist(),
+            "normalised_noise_floor": self.normalised_floor.tolist(),
+            "ratio_to_floor": (
+                self.current_rms / np.maximum(self.noise_floor, 1e-300)
+            ).tolist(),
         }
 
 
 def validate_identification(ident: Identification, log, regressor, actuators_nominal) -> Validation:
     """Predict ``log``'s current (eq. (1) in the current domain with α̂_ak and the friction)
-    and voltage (eq. (2) with L̂, R̂, K̂_e), through the same filters as the fit; the RMS of
-    the errors per joint against the identification's own residual σ."""
+    and voltage (eq. (2) with L̂, R̂, K̂_e, when the log has voltages), through the same
+    filters as the fit; the RMS of the errors per joint over the samples where the arm moves,
+    against the identification's residual σ and the log's noise floor. A dead effort channel
+    (``log.dead``) is not scored (NaN)."""
     regressor = regressor.base or regressor  # the rigid body, as identify fitted it
+    rows = _mechanical_rows(log, regressor, ident.cutoffs["position"], ident.settings, True)
+    return _validation_of(ident, log, regressor, actuators_nominal, rows)
+
+
+def _validation_of(ident, log, regressor, actuators_nominal, rows) -> Validation:
+    """:func:`validate_identification` on the filtered rows (cols, target, t[, samples]) of
+    ``log`` (``samples``: the indices scored, e.g. a held-out end)."""
+    cols, target, t = rows[:3]
+    sel = rows[3] if len(rows) > 3 else np.arange(t.size)
     s = ident.settings
     f_q, f_e = ident.cutoffs["position"], ident.cutoffs["electrical"]
-    cols, target, t = _mechanical_rows(log, regressor, f_q, s, keep_time=True)
     n = ident.n
-    I_meas = np.column_stack(target)
+    I_meas = np.column_stack(target)[sel]
     I_hat = np.column_stack(
         [
             cols[i] @ np.concatenate([ident.alpha_ak[sl], [ident.viscous[i], ident.coulomb[i]]])
             for i, sl in enumerate(regressor.row_slices)
         ]
-    )
-    ecols, etarget = _electrical_rows(log, f_e, s)
-    u_hat = np.column_stack(
-        [
-            electrical_prediction((ident.L[i], ident.R[i], ident.Ke[i]), ecols[i], log.Ts)[0]
-            for i in range(n)
-        ]
-    )
-    u_meas = np.column_stack(etarget)
-    rms = np.sqrt(np.mean((I_meas - I_hat) ** 2, axis=0))
+    )[sel]
+    speed = np.column_stack(
+        [np.abs(cols[i][:, sl.stop - sl.start]) for i, sl in enumerate(regressor.row_slices)]
+    )[sel]
+    peak = np.maximum(speed.max(axis=0, initial=0.0), 1e-300)
+    moving = np.any(speed > 0.05 * peak, axis=1)
+    if not moving.any():
+        raise ConfigError(f"{log.source}: the arm does not move in the samples validated")
+    err = (I_meas - I_hat)[moving]
+    rms = np.sqrt(np.mean(err**2, axis=0))
+    measured = np.sqrt(np.mean(I_meas[moving] ** 2, axis=0))
+    floor = _noise_floor(log, f_q)
+    dead = np.array([j in log.dead or j in ident.dead for j in ident.joint_names])
+    rms[dead] = np.nan
+    u_meas = u_hat = np.zeros((0, n))
+    u_rms = np.full(n, np.nan)
+    if log.u is not None and not (ident.electrics_from_file is not None and ident.mechanics_only):
+        ecols, etarget = _electrical_rows(log, f_e, s)
+        u_hat = np.column_stack(
+            [
+                electrical_prediction((ident.L[i], ident.R[i], ident.Ke[i]), ecols[i], log.Ts)[0]
+                for i in range(n)
+            ]
+        )
+        u_meas = np.column_stack(etarget)
+        u_rms = np.sqrt(np.mean((u_meas - u_hat) ** 2, axis=0))
     return Validation(
         source=log.source,
-        t=t,
+        t=t[sel],
         current_measured=I_meas,
         current_predicted=I_hat,
         voltage_measured=u_meas,
         voltage_predicted=u_hat,
         current_rms=rms,
-        voltage_rms=np.sqrt(np.mean((u_meas - u_hat) ** 2, axis=0)),
+        voltage_rms=u_rms,
         current_noise=ident.current_noise.copy(),
         KN=np.asarray(actuators_nominal.KN0, float).copy(),
+        moving=moving,
+        noise_floor=floor,
+        measured_rms=measured,
     )
+
+
+def _noise_floor(log, f_q: float) -> np.ndarray:
+    """Per joint, the effort noise [A] left in the fit's band: the raw effort's one-sided
+    PSD level S [A²/Hz] above 5·f_q (the median of its periodogram / ln 2, robust to the
+    motion's and the relay's lines; white noise assumed) times the noise-equivalent bandwidth
+    of the fit's filter chain (the position filter at f_q, then the parallel one at f_q/2,
+    each forward and backward), square-rooted."""
+    fs = 1.0 / log.Ts
+    x = log.I - log.I.mean(axis=0)
+    P = 2.0 * np.abs(np.fft.rfft(x, axis=0)) ** 2 / (fs * log.N)
+    f = np.fft.rfftfreq(log.N, log.Ts)
+    band = (f >= min(5.0 * f_q, 0.25 * fs)) & (f < 0.5 * fs)
+    if band.sum() < 8:
+        return np.full(log.n, np.nan)
+    level = np.median(P[band], axis=0) / math.log(2.0)
+    grid = np.linspace(0.0, 0.5 * fs, 4097)
+    gain = np.ones_like(grid)
+    for fc in (f_q, 0.5 * f_q):
+        _, h = scipy.signal.sosfreqz(_butter(fc, fs), worN=grid, fs=fs)
+        gain = gain * np.abs(h) ** 4  # forward-backward: |H|² in amplitude, |H|⁴ in power
+    enbw = float(np.trapezoid(gain, grid))
+    return np.sqrt(level * enbw)
 
 
 # --------------------------------------------------------------------------- helpers
@@ -1049,7 +1291,8 @@ def _mechanical_rows(log, regressor, f_q: float, settings: IdentifySettings, kee
     fs = 1.0 / Ts
     sos = _butter(f_q, fs)
     q_f = _filtfilt(sos, log.q)
-    q_dot = np.gradient(q_f, Ts, axis=0)
+    # the logged velocity where there is one (its lag corrected: sim/conditioning.py)
+    q_dot = np.gradient(q_f, Ts, axis=0) if log.v is None else _filtfilt(sos, log.v)
     q_ddot = np.gradient(q_dot, Ts, axis=0)
     I_f = _filtfilt(sos, log.I)
     d1 = max(1, int(fs / (10.0 * f_q)))

@@ -1,0 +1,204 @@
+"""Data conditioning of real logs: a uniform clock, the velocity channel's lag, dead channels.
+
+What a real arm's log needs before identification (docs/identification.md, "Conditioning"),
+each step measured and recorded in ``log.info["conditioning"]``, each refusal one
+:class:`~rledctl.errors.ConfigError` line with the number:
+
+- :func:`uniform_clock`: stamps that jitter are put on a uniform clock. The clock is the
+  least-squares line t ≈ a + b·k through the stamps, k each stamp's slot (rounded); the
+  jitter σ is the stamps' RMS deviation from it. Two readings of a jittered log: the samples
+  were taken on the uniform clock and their *stamps* jitter (a receive time), or the samples
+  were taken at their stamps (a loop that jitters). The first puts every sample on its slot
+  (missing slots interpolated), the second interpolates linearly at the exact stamps; the one
+  whose positions are smoother (the smaller Σ(Δ²q)²/Σ(Δq)² over the joints: the wrong
+  reading adds q̇·δt of white roughness) is taken. A jitter σ above :data:`MAX_JITTER` of
+  the period is refused.
+- :func:`velocity_lag`: a logged velocity channel against the derivative of the position
+  (both through one zero-phase low-pass): the lag of the peak of their cross-correlation
+  per joint (parabolic sub-sample refinement). A lag is corrected by shifting the velocity
+  (linear interpolation); a peak correlation below :data:`MIN_VELOCITY_CORRELATION` or a lag
+  beyond :data:`MAX_LAG` seconds is refused.
+- :func:`dead_channels`: an effort channel with at least :data:`DEAD_ZERO_SHARE` exact zeros
+  is dead: its joint's row is left out of the fit and the score, its motion kept.
+
+:func:`condition_log` runs the three.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+import numpy as np
+import scipy.signal
+
+from rledctl.errors import ConfigError
+from rledctl.sim.logs import JointLog
+
+__all__ = [
+    "DEAD_ZERO_SHARE",
+    "MAX_JITTER",
+    "MAX_LAG",
+    "MIN_VELOCITY_CORRELATION",
+    "condition_log",
+    "dead_channels",
+    "uniform_clock",
+    "velocity_lag",
+]
+
+#: Largest stamp jitter σ, as a fraction of the sample period, put on a uniform clock.
+MAX_JITTER = 0.2
+#: Largest velocity-channel lag [s] corrected.
+MAX_LAG = 1.0
+#: Smallest peak correlation of the velocity channel with the position's derivative.
+MIN_VELOCITY_CORRELATION = 0.9
+#: Share of exact zeros from which an effort channel is dead.
+DEAD_ZERO_SHARE = 0.8
+
+
+def condition_log(log: JointLog) -> JointLog:
+    """:func:`uniform_clock`, then the velocity channel's lag corrected (:func:`velocity_lag`),
+    then the dead effort channels marked (:func:`dead_channels`, ``log.dead``); what was done
+    is in ``info["conditioning"]``."""
+    log = uniform_clock(log)
+    record = dict(log.info.get("conditioning", {}))
+    if log.v is not None:
+        lags, corr = velocity_lag(log)
+        record["velocity_lag_s"] = dict(zip(log.joint_names, lags.tolist(), strict=True))
+        record["velocity_correlation"] = dict(zip(log.joint_names, corr.tolist(), strict=True))
+        v = log.v.copy()
+        for i, lag in enumerate(lags):
+            if abs(lag) > 0.5 * log.Ts:  # v(t) logs q̇(t − lag): shift it back by lag
+                v[:, i] = np.interp(log.t + lag, log.t, log.v[:, i])
+        log = replace(log, v=v)
+    dead = dead_channels(log)
+    record["dead_effort"] = list(dead)
+    return replace(log, dead=dead, info={**log.info, "conditioning": record})
+
+
+def uniform_clock(log: JointLog, max_jitter: float = MAX_JITTER) -> JointLog:
+    """The log on a uniform clock (module docstring): its own if the stamps are uniform
+    (``log.uniform``), else the least-squares clock with the samples on their slots or
+    interpolated at their stamps, whichever leaves q smoother; ``info["conditioning"]["clock"]``
+    says which, with the jitter σ and max [s].
+
+    Raises:
+        ConfigError: a jitter σ above ``max_jitter`` × the period (the number in the line).
+    """
+    if log.uniform:
+        return log
+    t = log.t
+    Ts = log.Ts
+    b = Ts
+    for _ in range(3):  # slots by each interval's whole number of periods, then the line
+        k = np.concatenate([[0.0], np.cumsum(np.maximum(1.0, np.rint(np.diff(t) / b)))])
+        A = np.column_stack([np.ones_like(k), k])
+        (a, b), *_ = np.linalg.lstsq(A, t, rcond=None)
+    r = t - (a + b * k)
+    sigma, worst = float(np.sqrt(np.mean(r * r))), float(np.max(np.abs(r)))
+    if sigma > max_jitter * b:
+        raise ConfigError(
+            f"{log.source}: the stamps jitter σ = {1e3 * sigma:.3g} ms (max {1e3 * worst:.3g} "
+            f"ms) about a uniform {1e3 * b:.4g} ms clock, {sigma / b:.0%} of the period: beyond "
+            f"{max_jitter:.0%} the samples cannot be placed on a uniform clock"
+        )
+    slots = np.unique(k).size == k.size and np.all(np.diff(k) > 0)
+    M = int(k[-1] - k[0]) + 1
+    grid = a + b * (k[0] + np.arange(M))
+    grid_t = grid - grid[0] + t[0]
+    slot = k - k[0]
+
+    def on_slots(x):
+        return np.column_stack([np.interp(np.arange(M), slot, x[:, i]) for i in range(log.n)])
+
+    def at_stamps(x):
+        return np.column_stack([np.interp(grid, t, x[:, i]) for i in range(log.n)])
+
+    def roughness(Q):
+        d1, d2 = np.diff(Q, axis=0), np.diff(Q, 2, axis=0)
+        moving = np.sum(d1 * d1, axis=0) > 0
+        return float(np.sum(np.sum(d2 * d2, axis=0)[moving] / np.sum(d1 * d1, axis=0)[moving]))
+
+    snapped = on_slots(log.q) if slots else None
+    interpolated = at_stamps(log.q)
+    use_slots = snapped is not None and roughness(snapped) <= roughness(interpolated)
+    resample = on_slots if use_slots else at_stamps
+    if log.u is not None:  # held: the last command at or before each clock time
+        ref = slot if use_slots else (t - a) / b - k[0]
+        held = np.clip(np.searchsorted(ref, np.arange(M) + 1e-9, side="right") - 1, 0, log.N - 1)
+        u = log.u[held]
+    else:
+        u = None
+    clock = {
+        "method": "samples on the clock's slots" if use_slots else "interpolated at the stamps",
+        "period_s": float(b),
+        "jitter_std_s": sigma,
+        "jitter_max_s": worst,
+        "missing_slots": int(M - log.N),
+        "from_samples": log.N,
+    }
+    info = {**log.info, "conditioning": {**log.info.get("conditioning", {}), "clock": clock}}
+    return replace(
+        log,
+        t=grid_t,
+        q=snapped if use_slots else interpolated,
+        I=resample(log.I),
+        u=u,
+        v=None if log.v is None else resample(log.v),
+        info=info,
+    )
+
+
+def velocity_lag(log: JointLog, max_lag: float = MAX_LAG) -> tuple[np.ndarray, np.ndarray]:
+    """Per joint, the lag [s] of the logged velocity behind the derivative of the logged
+    position (the logged q̇(t) is q̇(t − lag)) and the peak correlation of the two (n,) each:
+    both through one zero-phase 4th-order Butterworth at min(fs/10, 20 Hz), the
+    cross-correlation's peak within ±``max_lag`` s refined by a parabola. A joint that
+    does not move gets lag 0 and correlation 1.
+
+    Raises:
+        ConfigError: a moving joint whose peak correlation is below
+            :data:`MIN_VELOCITY_CORRELATION` (not that joint's velocity), or whose lag is at
+            the ±``max_lag`` edge.
+    """
+    Ts = log.Ts
+    fs = 1.0 / Ts
+    sos = scipy.signal.butter(4, min(fs / 10.0, 20.0) / (0.5 * fs), output="sos")
+    dq = np.gradient(scipy.signal.sosfiltfilt(sos, log.q, axis=0), Ts, axis=0)
+    v = scipy.signal.sosfiltfilt(sos, log.v, axis=0)
+    K = int(min(round(max_lag / Ts), log.N // 4))
+    lags, corr = np.zeros(log.n), np.ones(log.n)
+    for i, joint in enumerate(log.joint_names):
+        x, y = dq[:, i] - dq[:, i].mean(), v[:, i] - v[:, i].mean()
+        norm = math.sqrt(float(x @ x) * float(y @ y))
+        if not norm > 0 or float(x @ x) < 1e-12 * log.N:
+            continue
+        c = scipy.signal.correlate(y, x, mode="full", method="fft") / norm
+        mid = x.size - 1
+        window = c[mid - K : mid + K + 1]
+        j = int(np.argmax(window))
+        corr[i] = float(window[j])
+        if corr[i] < MIN_VELOCITY_CORRELATION:
+            raise ConfigError(
+                f"{log.source}: joint '{joint}': the velocity channel does not follow the "
+                f"derivative of the position (peak correlation {corr[i]:.2f} at "
+                f"{1e3 * (j - K) * Ts:.4g} ms; at least {MIN_VELOCITY_CORRELATION:g}): not "
+                "this joint's velocity, or another unit?"
+            )
+        if j in (0, window.size - 1):
+            raise ConfigError(
+                f"{log.source}: joint '{joint}': the velocity channel lags the position by "
+                f"{1e3 * (j - K) * Ts:.4g} ms or more (at least {max_lag:g} s: not corrected)"
+            )
+        y0, y1, y2 = window[j - 1], window[j], window[j + 1]
+        den = y0 - 2 * y1 + y2
+        frac = 0.5 * (y0 - y2) / den if den < 0 else 0.0
+        lags[i] = (j - K + frac) * Ts
+    return lags, corr
+
+
+def dead_channels(log: JointLog, zero_share: float = DEAD_ZERO_SHARE) -> tuple[str, ...]:
+    """The joints whose effort channel holds at least ``zero_share`` exact zeros (a channel
+    that is not published or not wired)."""
+    share = np.mean(log.I == 0.0, axis=0)
+    return tuple(j for j, s in zip(log.joint_names, share, strict=True) if s >= zero_share)
