@@ -11,6 +11,7 @@ A log that cannot be used is one line and exit 2, with nothing written.
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 
 from rledctl.cli.common import positive_float, print_json
@@ -43,6 +44,26 @@ def configure(p: argparse.ArgumentParser) -> None:
         required=True,
         force="replace an existing output",
         figures=True,
+    )
+    p.add_argument(
+        "--mechanics-only",
+        action="store_true",
+        help="identify from q (q̇ where logged) and the effort alone, no voltages: the "
+        "electrics are the actuator file's with its declared δ",
+    )
+    p.add_argument(
+        "--effort",
+        metavar="KIND[*SCALE[,SCALE...]]",
+        help="what the logs' effort holds: current [A] (I_<joint>) or torque [N·m] "
+        "(tau_<joint>), or effort_<joint> either way, times one factor or one per joint "
+        "(the sign included), e.g. current*0.001 or torque*1,-1,1",
+    )
+    p.add_argument(
+        "--holdout",
+        type=float,
+        metavar="F",
+        help="share of each log's end held out of the fit and predicted (moving samples, "
+        "beside the noise floor)",
     )
     p.add_argument("--trim", type=float, metavar="S", help="seconds dropped at each log end")
     p.add_argument(
@@ -95,12 +116,13 @@ def run(args: argparse.Namespace) -> int:
     actuators = load_actuators((scenario.base_dir / scenario.spec.actuators).resolve(), robot)
     bag = _bag_topics(args)
     settings = {}
-    for key in ("trim", "electrical_cutoff", "mechanical_cutoff"):
+    for key in ("trim", "electrical_cutoff", "mechanical_cutoff", "holdout"):
         if getattr(args, key) is not None:
             settings[key] = getattr(args, key)
     # everything is read and computed before anything is written
-    train = [load_log(p, robot, actuators, bag) for p in logs]
-    checks = [load_log(p, robot, actuators, bag) for p in args.validate]
+    read = {"effort": _effort(args.effort), "mechanics_only": args.mechanics_only}
+    train = [load_log(p, robot, actuators, bag, **read) for p in logs]
+    checks = [load_log(p, robot, actuators, bag, **read) for p in args.validate]
     from rledctl.symbolic.regressor import derive_regressor
 
     regressor = derive_regressor(robot)
@@ -111,7 +133,10 @@ def run(args: argparse.Namespace) -> int:
         regressor=regressor,
         settings=IdentifySettings(**settings),
         consistent=args.consistent,
+        mechanics_only=args.mechanics_only,
     )
+    for line in ident.warnings:
+        print(f"warning: {line}", file=sys.stderr)
     validations = [validate_identification(ident, log, regressor, actuators) for log in checks]
     files = write_identification(
         ident,
@@ -131,6 +156,10 @@ def run(args: argparse.Namespace) -> int:
                     for k, v in files.items()
                 },
                 "poorly_excited": list(ident.poorly_excited),
+                "structurally_zero": list(ident.structurally_zero),
+                "unexcited": list(ident.unexcited),
+                "warnings": list(ident.warnings),
+                "holdout": [v.to_dict() for v in ident.holdout or []],
                 "delta": ident.delta().tolist(),
                 "validation": [v.to_dict() for v in validations],
             }
@@ -138,6 +167,21 @@ def run(args: argparse.Namespace) -> int:
         return 0
     _print_summary(ident, validations, files)
     return 0
+
+
+def _effort(text):
+    """``KIND[*SCALE[,SCALE...]]`` → an EffortSpec (None when not given)."""
+    if not text:
+        return None
+    from rledctl.errors import ConfigError
+    from rledctl.sim.logs import EffortSpec
+
+    kind, _, scale = text.partition("*")
+    try:
+        factors = tuple(float(x) for x in scale.split(",")) if scale else (1.0,)
+    except ValueError:
+        raise ConfigError(f"--effort: {scale!r} is not a factor or a list of them") from None
+    return EffortSpec(kind.strip(), factors if len(factors) > 1 else factors[0])
 
 
 def _bag_topics(args):
@@ -181,9 +225,14 @@ def _print_summary(ident, validations, files) -> None:
         f"α_ak: {m} parameters; poorly excited: "
         + (", ".join(ident.poorly_excited) if ident.poorly_excited else "none")
     )
-    for v in validations:
+    for word in ("structurally_zero", "unexcited"):
+        held = getattr(ident, word)
+        if held:
+            print(f"{word.replace('_', ' ')} (held at the nominal model): {len(held)}")
+    for v in [*validations, *(ident.holdout or [])]:
         ratio = ", ".join(fmt(x) for x in v.current_rms)
-        print(f"validation {v.source}: current RMS per joint [A]: {ratio}")
+        floor = ", ".join(fmt(x) for x in v.noise_floor)
+        print(f"validation {v.source}: current RMS per joint [A]: {ratio} (noise floor {floor})")
     print(f"written: {files['actuators'].parent}/ ({', '.join(p.name for p in _flat(files))})")
 
 

@@ -688,7 +688,8 @@ def _identify(
             )
             for k in range(len(logs))
         ]
-        ident = replace(ident, holdout=checks)
+        held_out = [replace(v, source=f"{v.source} (held-out end)") for v in checks]
+        ident = replace(ident, holdout=held_out)
     return ident
 
 
@@ -766,9 +767,11 @@ class Validation:
         current_noise: (n,) the identification's residual σ (the noise floor it reached).
         KN: (n,) the K_N0 the torques are shown with [N·m/A].
         moving: (N,) bool, the samples scored: some joint faster than 5 % of its peak |q̇|.
-        noise_floor: (n,) [A] the effort's noise in the fit's band: its high-frequency
-            level (the median periodogram above 5·f_q, white assumed) through the fit's
-            filters (their noise-equivalent bandwidth) — the RMS no model can go below.
+        noise_floor: (n,) [A] the noise floor in the fit's band, estimated by the fit's own
+            residual σ on the samples it fitted (RSS/(N − p): the effort's noise in that band
+            when the model class holds) — what a held-out prediction can at best reach. (The
+            effort's own high-frequency level is no estimate in closed loop: the current a
+            dither or a relay drives moves the arm, and the fit explains it.)
         measured_rms: (n,) RMS of the measured (filtered) effort over the moving samples [A].
     """
 
@@ -836,7 +839,7 @@ def _validation_of(ident, log, regressor, actuators_nominal, rows) -> Validation
     cols, target, t = rows[:3]
     sel = rows[3] if len(rows) > 3 else np.arange(t.size)
     s = ident.settings
-    f_q, f_e = ident.cutoffs["position"], ident.cutoffs["electrical"]
+    f_e = ident.cutoffs["electrical"]
     n = ident.n
     I_meas = np.column_stack(target)[sel]
     I_hat = np.column_stack(
@@ -855,7 +858,7 @@ def _validation_of(ident, log, regressor, actuators_nominal, rows) -> Validation
     err = (I_meas - I_hat)[moving]
     rms = np.sqrt(np.mean(err**2, axis=0))
     measured = np.sqrt(np.mean(I_meas[moving] ** 2, axis=0))
-    floor = _noise_floor(log, f_q)
+    floor = ident.current_noise.copy()
     dead = np.array([j in log.dead or j in ident.dead for j in ident.joint_names])
     rms[dead] = np.nan
     u_meas = u_hat = np.zeros((0, n))
@@ -885,29 +888,6 @@ def _validation_of(ident, log, regressor, actuators_nominal, rows) -> Validation
         noise_floor=floor,
         measured_rms=measured,
     )
-
-
-def _noise_floor(log, f_q: float) -> np.ndarray:
-    """Per joint, the effort noise [A] left in the fit's band: the raw effort's one-sided
-    PSD level S [A²/Hz] above 5·f_q (the median of its periodogram / ln 2, robust to the
-    motion's and the relay's lines; white noise assumed) times the noise-equivalent bandwidth
-    of the fit's filter chain (the position filter at f_q, then the parallel one at f_q/2,
-    each forward and backward), square-rooted."""
-    fs = 1.0 / log.Ts
-    x = log.I - log.I.mean(axis=0)
-    P = 2.0 * np.abs(np.fft.rfft(x, axis=0)) ** 2 / (fs * log.N)
-    f = np.fft.rfftfreq(log.N, log.Ts)
-    band = (f >= min(5.0 * f_q, 0.25 * fs)) & (f < 0.5 * fs)
-    if band.sum() < 8:
-        return np.full(log.n, np.nan)
-    level = np.median(P[band], axis=0) / math.log(2.0)
-    grid = np.linspace(0.0, 0.5 * fs, 4097)
-    gain = np.ones_like(grid)
-    for fc in (f_q, 0.5 * f_q):
-        _, h = scipy.signal.sosfreqz(_butter(fc, fs), worN=grid, fs=fs)
-        gain = gain * np.abs(h) ** 4  # forward-backward: |H|² in amplitude, |H|⁴ in power
-    enbw = float(np.trapezoid(gain, grid))
-    return np.sqrt(level * enbw)
 
 
 # --------------------------------------------------------------------------- helpers
