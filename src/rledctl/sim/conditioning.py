@@ -15,7 +15,8 @@ each step measured and recorded in ``log.info["conditioning"]``, each refusal on
   the period is refused.
 - :func:`velocity_lag`: a logged velocity channel against the derivative of the position
   (both through one zero-phase low-pass): the lag of the peak of their cross-correlation
-  per joint (parabolic sub-sample refinement). A lag is corrected by shifting the velocity
+  per joint, refined to the sub-sample shift of the velocity that best matches the
+  derivative (least squares). A lag is corrected by shifting the velocity
   (linear interpolation); a peak correlation below :data:`MIN_VELOCITY_CORRELATION` or a lag
   beyond :data:`MAX_LAG` seconds is refused.
 - :func:`dead_channels`: an effort channel with at least :data:`DEAD_ZERO_SHARE` exact zeros
@@ -31,6 +32,7 @@ from dataclasses import replace
 
 import numpy as np
 import scipy.signal
+from scipy.optimize import minimize_scalar
 
 from rledctl.errors import ConfigError
 from rledctl.sim.logs import JointLog
@@ -89,11 +91,20 @@ def uniform_clock(log: JointLog, max_jitter: float = MAX_JITTER) -> JointLog:
         return log
     t = log.t
     Ts = log.Ts
-    b = Ts
-    for _ in range(3):  # slots by each interval's whole number of periods, then the line
-        k = np.concatenate([[0.0], np.cumsum(np.maximum(1.0, np.rint(np.diff(t) / b)))])
-        A = np.column_stack([np.ones_like(k), k])
-        (a, b), *_ = np.linalg.lstsq(A, t, rcond=None)
+    # slots: one per sample (no gap), or each interval's whole number of periods (gaps),
+    # whichever leaves the stamps closer to their least-squares line t ≈ a + b·k
+    best = None
+    for counted in (False, True):
+        b = Ts
+        for _ in range(3 if counted else 1):
+            steps = np.maximum(1.0, np.rint(np.diff(t) / b)) if counted else np.ones(t.size - 1)
+            k = np.concatenate([[0.0], np.cumsum(steps)])
+            A = np.column_stack([np.ones_like(k), k])
+            (a, b), *_ = np.linalg.lstsq(A, t, rcond=None)
+        spread = float(np.sqrt(np.mean((t - a - b * k) ** 2)))
+        if best is None or spread < best[0]:
+            best = (spread, a, b, k)
+    _, a, b, k = best
     r = t - (a + b * k)
     sigma, worst = float(np.sqrt(np.mean(r * r))), float(np.max(np.abs(r)))
     if sigma > max_jitter * b:
@@ -153,7 +164,8 @@ def velocity_lag(log: JointLog, max_lag: float = MAX_LAG) -> tuple[np.ndarray, n
     """Per joint, the lag [s] of the logged velocity behind the derivative of the logged
     position (the logged q̇(t) is q̇(t − lag)) and the peak correlation of the two (n,) each:
     both through one zero-phase 4th-order Butterworth at min(fs/10, 20 Hz), the
-    cross-correlation's peak within ±``max_lag`` s refined by a parabola. A joint that
+    cross-correlation's peak within ±``max_lag`` s, refined by the sub-sample shift (±2
+    samples, linear interpolation) that best matches the derivative in least squares. A joint that
     does not move gets lag 0 and correlation 1.
 
     Raises:
@@ -190,10 +202,19 @@ def velocity_lag(log: JointLog, max_lag: float = MAX_LAG) -> tuple[np.ndarray, n
                 f"{log.source}: joint '{joint}': the velocity channel lags the position by "
                 f"{1e3 * (j - K) * Ts:.4g} ms or more (at least {max_lag:g} s: not corrected)"
             )
-        y0, y1, y2 = window[j - 1], window[j], window[j + 1]
-        den = y0 - 2 * y1 + y2
-        frac = 0.5 * (y0 - y2) / den if den < 0 else 0.0
-        lags[i] = (j - K + frac) * Ts
+        # refined: the shift of v that best matches dq (least squares over the interior)
+        coarse = (j - K) * Ts
+        edge = int(abs(j - K)) + int(0.1 * log.N)
+        inner = slice(edge, log.N - edge)
+
+        def mismatch(lag, i=i, inner=inner):
+            shifted = np.interp(log.t + lag, log.t, v[:, i])
+            return float(np.mean((shifted - dq[:, i])[inner] ** 2))
+
+        best = minimize_scalar(
+            mismatch, bounds=(coarse - 2 * Ts, coarse + 2 * Ts), method="bounded"
+        )
+        lags[i] = float(best.x)
     return lags, corr
 
 

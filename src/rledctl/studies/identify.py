@@ -430,9 +430,7 @@ class Identification:
             "unexcited": list(self.unexcited),
             "mechanics_only": self.mechanics_only,
             "electrics_from_file": [
-                j
-                for j, f in zip(self.joint_names, self.electrics_from_file, strict=True)
-                if f
+                j for j, f in zip(self.joint_names, self.electrics_from_file, strict=True) if f
             ]
             if self.electrics_from_file is not None
             else [],
@@ -651,9 +649,7 @@ def _identify(
         settings=settings,
         cutoffs={"electrical": f_e, "position": f_q, "parallel": f_q / 2.0},
         samples={
-            "electrical": int(
-                sum(e[1][0].size for e in electrical) if not from_file.all() else 0
-            ),
+            "electrical": int(sum(e[1][0].size for e in electrical) if not from_file.all() else 0),
             "mechanical": int(max(r.samples for r in rows)),
         },
         logs=tuple(log.source for log in logs),
@@ -683,9 +679,7 @@ def _identify(
         ident = consistent_estimate(ident, regressor, prior_robot or robot, actuators_nominal)
     if settings.holdout > 0:
         checks = [
-            _validation_of(
-                ident, logs[k], regressor, actuators_nominal, (*mech[k], holdout[k][1])
-            )
+            _validation_of(ident, logs[k], regressor, actuators_nominal, (*mech[k], holdout[k][1]))
             for k in range(len(logs))
         ]
         held_out = [replace(v, source=f"{v.source} (held-out end)") for v in checks]
@@ -816,9 +810,7 @@ class Validation:
             "noise_floor_A": None if self.noise_floor is None else self.noise_floor.tolist(),
             "normalised_rms": self.normalised_rms.tolist(),
             "normalised_noise_floor": self.normalised_floor.tolist(),
-            "ratio_to_floor": (
-                self.current_rms / np.maximum(self.noise_floor, 1e-300)
-            ).tolist(),
+            "ratio_to_floor": (self.current_rms / np.maximum(self.noise_floor, 1e-300)).tolist(),
         }
 
 

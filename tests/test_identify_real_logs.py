@@ -1,0 +1,350 @@
+"""Identification from what real arms log (issue 30 items 1, 2 and 5), on logs of a plant
+written independently of rledctl (tests/independent_plant.py: Pinocchio ABA + RK4, its own
+1 kHz PD + feed-forward voltage law): no voltage, effort as torque or as current with a
+per-joint sign flip, jittered stamps, a late velocity channel, a dead effort channel, a
+held-out end; and the KUKA iiwa's structurally zero column (never estimated, ignored by
+excite's criterion)."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+from independent_plant import Motors, MultiSine, plant_model, simulate_log
+from test_identify_rates import MOTORS, TWO_LINK_URDF
+
+from rledctl.errors import ConfigError
+from rledctl.model.actuators import load_actuators
+from rledctl.model.robot import load_robot
+from rledctl.sim.conditioning import condition_log, uniform_clock, velocity_lag
+from rledctl.sim.logs import JointLog
+from rledctl.studies.identify import IdentifySettings, identify
+from rledctl.symbolic.regressor import derive_regressor
+
+IIWA = Path(__file__).parent / "data" / "corpus" / "kuka_iiwa.urdf"
+#: the independent plant: link inertia ±30 %, a 0.4 kg payload off the axis, motors 10–20 %
+#: off (K_N too: a torque log divided by K_N0 is then α_a/K_N0), friction, 17-bit, 10 mA
+INERTIA, PAYLOAD = [1.3, 0.7], (0.4, [0.5, 0.02, 0.01])
+
+
+@pytest.fixture(scope="module")
+def plant(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("real")
+    robot = load_robot("two_link")
+    (tmp / "motors.yaml").write_text(yaml.safe_dump(MOTORS))
+    actuators = load_actuators(tmp / "motors.yaml", robot)
+    nominal = Motors(
+        *(np.asarray(getattr(actuators, k), float) for k in ("L0", "R0", "Ke0", "KN0", "J0"))
+    )
+    true = Motors(
+        nominal.L * [1.2, 0.8], nominal.R * [0.8, 1.2], nominal.Ke * [1.1, 0.9],
+        nominal.KN * [1.1, 0.9], nominal.J,
+    )  # fmt: skip
+    model = plant_model(TWO_LINK_URDF, INERTIA, PAYLOAD)
+    t, q, I, u, state = simulate_log(
+        model,
+        true,
+        plant_model(TWO_LINK_URDF),
+        nominal,
+        MultiSine([0.5, 0.25], [1.2, 1.0], f0=0.4, seed=1),
+        Ts=1e-3,
+        duration=4.0,
+        viscous=[0.05, 0.03],
+        coulomb=[0.2, 0.1],
+        dither=2.0,
+    )
+    reg = derive_regressor(robot)
+    # the truth in the current domain of each kind of log: α_a/K_N (current), α_a/K_N0 (torque)
+    alpha_a = reg.alpha_a(model, dataclasses.replace(actuators, J=true.J))
+    return {
+        "tmp": tmp,
+        "robot": robot,
+        "actuators": actuators,
+        "regressor": reg,
+        "true": true,
+        "t": t,
+        "q": q,
+        "I": I,
+        "v": state["v"],
+        "alpha_current": alpha_a / reg.expand_rows(true.KN),
+        "alpha_torque": alpha_a / reg.expand_rows(nominal.KN),
+    }
+
+
+def _log(p, **kw):
+    fields = {"t": p["t"], "q": p["q"], "I": p["I"], "u": None, "source": "<independent>"}
+    fields.update(kw)
+    return JointLog(joint_names=p["robot"].joint_names, **fields)
+
+
+def _carrying(p):
+    """Indices of α's entries led by link 2's mass or first moments (what the payload moves)."""
+    names = p["regressor"].parameter_names
+    truth = p["alpha_current"]
+    return [
+        k
+        for k, name in enumerate(names)
+        if name.split(": ", 1)[1].startswith(("m[link2]", "mc_x[link2]", "mc_z[link2]"))
+        and abs(truth[k]) > 0.05 * np.max(np.abs(truth))
+    ]
+
+
+def _csv(path, p, effort_name, effort, velocity=None):
+    joints = p["robot"].joint_names
+    cols = [p["t"], p["q"], effort] + ([velocity] if velocity is not None else [])
+    header = ["t", *(f"q_{j}" for j in joints), *(f"{effort_name}_{j}" for j in joints)]
+    if velocity is not None:
+        header += [f"qd_{j}" for j in joints]
+    np.savetxt(path, np.column_stack(cols), delimiter=",", header=",".join(header), comments="")
+    return path
+
+
+# ------------------------------------------------------------------ mechanics only (item 1)
+
+
+def test_mechanics_only_from_a_torque_log_and_the_controller_from_it_runs(plant, capsys):
+    """q and the motor torque K_N·I only (no voltage): α̂ = α_a/K_N0 within 3 % on the
+    payload-carrying entries, the electrics the file's with its declared δ; the written
+    scenario's controller runs and tracks."""
+    from rledctl.cli.main import main
+    from rledctl.sim.run import simulate
+    from rledctl.sim.scenario import load_scenario
+
+    p, tmp = plant, plant["tmp"]
+    torque = p["I"] * p["true"].KN
+    log = _csv(tmp / "torque.csv", p, "tau", torque)
+    out = tmp / "ident_torque"
+    args = ["identify", str(log), "two_link", str(tmp / "motors.yaml"), "--out", str(out)]
+    # the default mode needs the voltages: one line, exit 2, nothing written
+    assert main([*args, "--effort", "torque"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "missing column(s) u_joint1" in err, err
+    assert "--mechanics-only" in err and not out.exists()
+    assert main([*args, "--effort", "torque", "--mechanics-only", "--json", "--no-figures"]) == 0
+    capsys.readouterr()
+    record = json.loads((out / "identification.json").read_text())
+    assert record["mechanics_only"] and record["electrics_from_file"] == ["joint1", "joint2"]
+    estimate = np.array([a["estimate"] for a in record["alpha_ak"]])
+    carrying = _carrying(p)
+    assert len(carrying) >= 2
+    rel = np.abs(estimate[carrying] / p["alpha_torque"][carrying] - 1)
+    assert np.all(rel < 0.03), rel
+    np.testing.assert_allclose(list(record["delta"].values()), p["actuators"].delta)
+    scenario = load_scenario(out / "scenario.yaml").with_updates(
+        simulation={"duration": 1.0, "log_every": 10}
+    )
+    metrics = simulate(scenario, progress=False).metrics
+    assert metrics["status"] == "ok" and metrics["alpha_in_Pi"] is True
+    assert max(metrics["rms_q_tilde_last_quarter"]) < 1e-2, metrics["rms_q_tilde_last_quarter"]
+
+
+def test_a_current_log_with_a_sign_flipped_joint_is_refused_then_declared(plant, capsys):
+    """Joint 2's drive counts the other way: undeclared, the effort is −1.4× the nominal
+    model's (one line naming the joint); declared (current*1,-1), α̂ = α_a/K_N within 3 %."""
+    from rledctl.cli.main import main
+
+    p, tmp = plant, plant["tmp"]
+    flipped = p["I"] * [1.0, -1.0]
+    log = _csv(tmp / "flipped.csv", p, "I", flipped)
+    base = ["identify", str(log), "two_link", str(tmp / "motors.yaml"), "--mechanics-only"]
+    assert main([*base, "--out", str(tmp / "bad")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "joint 'joint2'" in err and "sign" in err, err
+    assert not (tmp / "bad").exists()
+    out = tmp / "ident_flip"
+    assert main([*base, "--out", str(out), "--effort", "current*1,-1", "--no-figures"]) == 0
+    record = json.loads((out / "identification.json").read_text())
+    scale = np.array(record["effort_scale"])
+    assert np.all((scale > 0.8) & (scale < 1.6)), scale  # the nominal model's within 60 %
+    estimate = np.array([a["estimate"] for a in record["alpha_ak"]])
+    carrying = _carrying(p)
+    rel = np.abs(estimate[carrying] / p["alpha_current"][carrying] - 1)
+    assert np.all(rel < 0.03), rel
+
+
+# ------------------------------------------------------------------ conditioning (item 5)
+
+
+def test_jittered_stamps_are_put_back_on_the_uniform_clock(plant):
+    """Stamps of a 1 kHz log jittering σ = 5 % of the period (a receive time): the samples
+    go back on their slots (the smoother reading), the clock within 1e-6 s of the true one,
+    and the estimate equals the clean log's; σ = 30 % is refused with the number."""
+    p = plant
+    rng = np.random.default_rng(4)
+    stamps = p["t"] + 0.05e-3 * rng.standard_normal(p["t"].size)
+    clean = identify(_log(p), p["robot"], p["actuators"], mechanics_only=True)
+    log = uniform_clock(_log(p, t=stamps))
+    clock = log.info["conditioning"]["clock"]
+    assert clock["method"] == "samples on the clock's slots", clock
+    assert clock["jitter_std_s"] == pytest.approx(0.05e-3, rel=0.1)
+    assert np.max(np.abs((log.t - log.t[0]) - (p["t"] - p["t"][0]))) < 1e-6
+    ident = identify(log, p["robot"], p["actuators"], mechanics_only=True)
+    z = (ident.alpha_ak - clean.alpha_ak) / clean.alpha_ak_std
+    assert np.max(np.abs(z)) < 0.1, z  # the clean log's estimate to a tenth of its σ
+    wild = p["t"] + 0.3e-3 * rng.standard_normal(p["t"].size)
+    wild = np.sort(wild)
+    with pytest.raises(ConfigError, match=r"jitter σ = 0\.\d+ ms .*, [23]\d% of the period"):
+        uniform_clock(_log(p, t=wild))
+
+
+def test_a_late_velocity_channel_is_detected_and_corrected(plant):
+    """The logged q̇ 150 ms behind q (and noisy): the cross-correlation finds 150 ± 1 ms on
+    both joints, the corrected channel matches q̇ to its noise; a channel of the other joint
+    is refused with its correlation."""
+    p = plant
+    rng = np.random.default_rng(5)
+    lag = 0.150
+    late = np.column_stack(
+        [np.interp(p["t"] - lag, p["t"], p["v"][:, i]) for i in range(2)]
+    ) + 0.002 * rng.standard_normal(p["v"].shape)
+    lags, corr = velocity_lag(_log(p, v=late))
+    np.testing.assert_allclose(lags, lag, atol=1e-3)
+    assert np.all(corr > 0.95)
+    fixed = condition_log(_log(p, v=late))
+    inner = slice(200, -200)
+    assert np.sqrt(np.mean((fixed.v - p["v"])[inner] ** 2)) < 0.005
+    swapped = p["v"][:, ::-1].copy()
+    with pytest.raises(ConfigError, match=r"joint 'joint\d': the velocity channel does not"):
+        velocity_lag(_log(p, v=swapped))
+
+
+def test_a_dead_effort_channel_is_left_out_and_its_motion_kept(plant):
+    """Joint 2's effort 90 % exact zeros: its row is held at the nominal model (named, not
+    scored), joint 1's row — whose columns carry joint 2's motion — matches the clean fit."""
+    p = plant
+    dead = p["I"].copy()
+    dead[np.random.default_rng(6).random(dead.shape[0]) < 0.9, 1] = 0.0
+    log = condition_log(_log(p, I=dead))
+    assert log.dead == ("joint2",)
+    ident = identify(log, p["robot"], p["actuators"], mechanics_only=True)
+    clean = identify(_log(p), p["robot"], p["actuators"], mechanics_only=True)
+    reg = p["regressor"]
+    row1, row2 = reg.row_slices
+    np.testing.assert_allclose(ident.alpha_ak[row1], clean.alpha_ak[row1], rtol=1e-9)
+    nominal = reg.alpha_ak(p["robot"], p["actuators"].nominal())
+    np.testing.assert_array_equal(ident.alpha_ak[row2], nominal[row2])
+    assert ident.dead == ("joint2",) and any("joint2" in w for w in ident.warnings)
+    check = identify(
+        log,
+        p["robot"],
+        p["actuators"],
+        mechanics_only=True,
+        settings=IdentifySettings(holdout=0.25),
+    ).holdout[0]
+    assert np.isnan(check.current_rms[1]) and np.isfinite(check.current_rms[0])
+
+
+def test_the_held_out_moving_end_is_predicted_at_the_noise_floor(plant):
+    """The last 25 % held out of the fit: its moving samples predicted within 1.3× the
+    noise floor (the fit's residual σ), reported in the JSON; the nominal model is far
+    above it."""
+    p = plant
+    settings = IdentifySettings(holdout=0.25)
+    ident = identify(_log(p), p["robot"], p["actuators"], mechanics_only=True, settings=settings)
+    (check,) = ident.holdout
+    assert check.moving.mean() > 0.5
+    ratio = check.current_rms / check.noise_floor
+    assert np.all(ratio < 1.3), ratio
+    record = ident.to_dict()["holdout"][0]
+    assert record["noise_floor_A"] == pytest.approx(check.noise_floor.tolist())
+    nominal = dataclasses.replace(
+        ident, alpha_ak=p["regressor"].alpha_ak(p["robot"], p["actuators"].nominal())
+    )
+    from rledctl.studies.identify import validate_identification
+
+    worse = validate_identification(nominal, _log(p), p["regressor"], p["actuators"])
+    assert np.all(worse.current_rms > 5 * check.noise_floor), worse.current_rms
+
+
+# ------------------------------------------------------------------ structural zeros (item 2)
+
+
+@pytest.fixture(scope="module")
+def iiwa(tmp_path_factory):
+    from rledctl.studies.sizing import init_robot
+
+    tmp = tmp_path_factory.mktemp("iiwa")
+    info = init_robot(IIWA, tmp)
+    robot = load_robot(str(IIWA))
+    return robot, load_actuators(info["actuators"], robot), derive_regressor(robot), tmp
+
+
+def test_excites_criterion_ignores_the_iiwas_structurally_zero_column(iiwa):
+    """tau1's `Izz[lbr_iiwa_link_2] + …` column is 1e-12 of the row's largest: found by the
+    absolute rank test, and the criterion of a sinusoid is that of the arm's real blocks
+    (1.8e5), not 3e13."""
+    from rledctl.model.trajectory import Sinusoid
+    from rledctl.studies.excite import identification_criterion
+    from rledctl.studies.identify import structurally_zero_columns
+
+    robot, actuators, reg, _ = iiwa
+    zero = structurally_zero_columns(reg)
+    assert [z.size for z in zero] == [1, 0, 0, 0, 0, 0, 0]
+    name = reg.parameter_names[reg.row_slices[0]][zero[0][0]]
+    assert name.startswith("tau1: Izz[lbr_iiwa_link_2]"), name
+    n = robot.n
+    traj = Sinusoid(
+        offset=robot.q_reference, amplitude=np.full(n, 0.8), frequency=np.linspace(0.2, 0.5, n)
+    )
+    c = identification_criterion(reg, actuators, traj, np.linspace(0, 10, 512))
+    assert c.condition_number < 1e7, (c.condition_number, c.weakest)
+    assert c.blocks["mechanics lbr_iiwa_joint_1"] < 1e5, c.blocks
+
+
+@pytest.mark.slow
+def test_the_iiwas_structurally_zero_column_is_never_estimated(iiwa):
+    """An independent 7-dof log (payload 3 kg off the flange axis, inertia ±30 %, motors
+    ±20 %, friction, 17-bit, 10 mA, 1 kHz): the old code refused the log (or, where the
+    column's RMS was 1.4e-11, wrote α̂ = −2.3e7); now the column is named structurally zero,
+    α̂ is its nominal value, Π the nominal box, and every other α̂ a number of the arm."""
+    from rledctl.sim.scenario import scenario_for
+    from rledctl.studies.identify_report import write_identification
+
+    robot, actuators, reg, tmp = iiwa
+    nom = Motors(
+        *(np.asarray(getattr(actuators, k), float) for k in ("L0", "R0", "Ke0", "KN0", "J0"))
+    )
+    n = robot.n
+    sign = np.where(np.arange(n) % 2 == 0, 1.0, -1.0)
+    true = Motors(
+        nom.L * (1 + 0.2 * sign), nom.R * (1 - 0.2 * sign), nom.Ke * (1 + 0.1 * sign),
+        nom.KN * (1 + 0.1 * sign), nom.J,
+    )  # fmt: skip
+    model = plant_model(str(IIWA), 1 + 0.3 * sign, (3.0, [0.1, 0.0, 0.1]))
+    t, q, I, u, _ = simulate_log(
+        model,
+        true,
+        plant_model(str(IIWA)),
+        nom,
+        MultiSine(robot.q_reference, np.full(n, 0.6), f0=0.25, seed=1),
+        Ts=1e-3,
+        duration=6.0,
+        substeps=4,
+        viscous=np.linspace(2.0, 0.5, n),
+        coulomb=0.5,
+        dither=2.0,
+    )
+    log = JointLog(t=t, q=q, I=I, u=u, joint_names=robot.joint_names, source="<iiwa>")
+    ident = identify(log, robot, actuators, regressor=reg)
+    (zero,) = ident.structurally_zero
+    assert zero.startswith("tau1: Izz[lbr_iiwa_link_2]")
+    k = reg.parameter_names.index(zero)
+    nominal = reg.alpha_ak(robot, actuators.nominal())
+    assert ident.alpha_ak[k] == nominal[k]
+    lo, hi = ident.projection_box()
+    row = reg.row_slices[0]
+    half = 1.0 * abs(nominal[k]) + 0.1 * np.max(np.abs(ident.alpha_ak[row]))
+    assert lo[k] == pytest.approx(nominal[k] - half) and hi[k] == pytest.approx(nominal[k] + half)
+    truth = reg.alpha_a(model, dataclasses.replace(actuators, J=true.J)) / reg.expand_rows(true.KN)
+    assert np.max(np.abs(ident.alpha_ak)) < 10 * np.max(np.abs(truth))
+    for name, what in (("L", true.L), ("R", true.R), ("Ke", true.Ke)):
+        assert np.all(np.abs(getattr(ident, name) / what - 1) < 0.02), name
+    scenario = scenario_for(str(IIWA), str(tmp / "kuka_iiwa_actuators.yaml"))
+    write_identification(ident, tmp / "out", actuators, scenario=scenario, figures=False)
+    record = json.loads((tmp / "out" / "identification.json").read_text())
+    assert record["structurally_zero"] == [zero]
+    assert [a["held_at_nominal"] for a in record["alpha_ak"]].count(True) == 1
