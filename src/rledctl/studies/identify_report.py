@@ -197,10 +197,48 @@ def report_markdown(ident, validations=(), figures=(), declared_delta=None) -> s
         a, sd = ident.alpha_ak[k], ident.alpha_ak_std[k]
         rel = f"{sd / abs(a):.2%}" if a != 0 else "—"
         flag = "poorly excited" if name in ident.poorly_excited else ""
+        if ident.held is not None and ident.held[k]:
+            flag = "held at the nominal value"
         lines.append(
             f"| `{name}` | {a:.6g} | {s.confidence * sd:.2g} | {rel} | {lo[k]:.6g} | "
             f"{hi[k]:.6g} | {flag} |"
         )
+    held = [*ident.structurally_zero, *ident.unexcited]
+    lines += ["", "## Held at the nominal model (never estimated)", ""]
+    if held or ident.dead:
+        lines.append(
+            "The absolute rank test (pivots ≤ "
+            f"{s.zero_tolerance:g} × the row's largest column norm, unscaled) removed these; "
+            "α̂ is the nominal value, Π the nominal box:"
+        )
+        lines += [f"- structurally zero: `{p}`" for p in ident.structurally_zero]
+        lines += [f"- not excited by the logs: `{p}`" for p in ident.unexcited]
+        lines += [f"- dead effort channel: joint `{j}` (its whole row)" for j in ident.dead]
+    else:
+        lines.append("none")
+    if ident.mechanics_only:
+        lines += [
+            "",
+            "Identified from q and the effort alone (no voltages): L, R, K_e are the actuator "
+            "file's nominal values and δ its declared tolerances.",
+        ]
+    if ident.warnings:
+        lines += ["", "## Warnings", "", *(f"- {w}" for w in ident.warnings)]
+    if ident.holdout:
+        lines += [
+            "",
+            "## Held-out end (moving samples)",
+            "",
+            "| log | joint | current RMS [A] | noise floor [A] | normalised RMS | "
+            "normalised floor |",
+            "|---|---|---|---|---|---|",
+        ]
+        for v in ident.holdout:
+            for i, j in enumerate(ident.joint_names):
+                lines.append(
+                    f"| {v.source} | {j} | {v.current_rms[i]:.3g} | {v.noise_floor[i]:.3g} | "
+                    f"{v.normalised_rms[i]:.3g} | {v.normalised_floor[i]:.3g} |"
+                )
     lines += ["", "## Poorly excited", ""]
     if ident.poorly_excited:
         lines.append(
