@@ -43,6 +43,7 @@ from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
+import scipy.linalg
 import scipy.signal
 
 from rledctl.errors import ConfigError
@@ -54,8 +55,10 @@ __all__ = [
     "Identification",
     "Validation",
     "electrical_prediction",
+    "dependent_columns",
     "encoder_quantum",
     "identify",
+    "structurally_zero_columns",
     "validate_identification",
     "zoh_lag",
 ]
@@ -102,6 +105,18 @@ class IdentifySettings:
             the prior (the nominal model's α_ak) with a σ of ``prior_uncertainty`` × its
             value and the parameters are reported as ``structurally_weak``.
         newey_west_lags: lags of the covariance's Newey–West (Bartlett) estimate.
+        zero_tolerance: the ABSOLUTE rank tolerance of a row's columns (not normalised
+            column by column): a column whose part independent of the others (the pivot of a
+            QR with column pivoting on the unscaled columns) is below this × the row's
+            largest column norm is removed, never estimated — on random states
+            (``structurally_zero``: the regressor's own round-off, e.g. a 1e-11 column of a
+            symbolic identity) or on the log (``unexcited``: a joint that does not move, a
+            dead channel) — and held at the nominal model's value with the nominal Π.
+        held_margin, held_floor: Π of a held parameter, the box ``gains: auto`` gives the
+            nominal model: α_nom ∓ (held_margin·|α_nom| + held_floor × the row's max|α̂|).
+        holdout: the share of each log (its end) held out of the mechanical fit and
+            predicted instead (:attr:`Identification.holdout`, on its moving samples, beside
+            the noise floor); 0: none.
     """
 
     electrical_cutoff: float | None = None
@@ -119,12 +134,18 @@ class IdentifySettings:
     structural_tolerance: float = 1e-4
     prior_uncertainty: float = 1.0
     newey_west_lags: int = 8
+    zero_tolerance: float = 1e-8
+    held_margin: float = 1.0
+    held_floor: float = 0.1
+    holdout: float = 0.0
 
     def __post_init__(self) -> None:
         for name in ("trim", "confidence", "box_sigma", "box_margin", "box_floor"):
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
                 raise ConfigError(f"identify: {name} must be a number >= 0, got {value!r}")
+        if not (isinstance(self.holdout, (int, float)) and 0 <= self.holdout < 0.9):
+            raise ConfigError(f"identify: holdout must be in [0, 0.9), got {self.holdout!r}")
         for name in ("electrical_cutoff", "mechanical_cutoff"):
             value = getattr(self, name)
             if value is not None and not (math.isfinite(value) and value > 0):
@@ -146,6 +167,9 @@ class RowFit:
     design: np.ndarray = field(repr=False, default=None)
     target: np.ndarray = field(repr=False, default=None)
     structural: tuple[str, ...] = ()
+    zero: tuple[str, ...] = ()
+    unexcited: tuple[str, ...] = ()
+    held: np.ndarray = field(repr=False, default=None)
 
     @property
     def std(self) -> np.ndarray:
@@ -172,6 +196,23 @@ class Identification:
         structurally_weak: parameters in combinations Φa itself barely distinguishes (below
             ``structural_tolerance`` on random states too, as near-degenerate URDF numbers
             make them): held at the prior there, with the prior's uncertainty.
+        structurally_zero: parameters whose columns Φa does not move at all (the absolute
+            rank test on random states, :func:`structurally_zero_columns`): never estimated,
+            α̂ their nominal value with the nominal Π.
+        unexcited: parameters whose columns the logs do not move (the absolute rank test on
+            the log: a joint at rest, a dead effort channel): held the same way.
+        held: (Σm_i,) bool, the α_ak entries held at the nominal value (the two lists above,
+            and every entry of a dead channel's row).
+        mechanics_only: identified from q and effort alone (no voltages).
+        electrics_from_file: (n,) bool, joints whose L, R, K_e are the actuator file's nominal
+            values with δ its declared tolerances (``declared_delta``): every joint without
+            voltages, a joint whose current channel is dead.
+        dead: joints whose effort channel is dead in every log: their rows are held at the
+            nominal model and left out of the score.
+        effort_scale: (n,) the logged effort over the nominal model's prediction (about 1;
+            far from it: a warning; negative: refused).
+        warnings: one line each (implausible effort scales, dead channels).
+        holdout: :class:`Validation` of each log's held-out end (``settings.holdout``).
         settings: the :class:`IdentifySettings`; ``cutoffs``: the filters used [Hz].
         samples: decimated samples of the fits; ``logs``: the logs' sources.
         consistent: details of the physically consistent estimate (None if not asked).
@@ -203,6 +244,16 @@ class Identification:
     logs: tuple[str, ...]
     consistent: dict[str, Any] | None = None
     rows: tuple[RowFit, ...] = field(default=(), repr=False)
+    structurally_zero: tuple[str, ...] = ()
+    unexcited: tuple[str, ...] = ()
+    held: np.ndarray | None = None
+    mechanics_only: bool = False
+    electrics_from_file: np.ndarray | None = None
+    declared_delta: np.ndarray | None = None
+    dead: tuple[str, ...] = ()
+    effort_scale: np.ndarray | None = None
+    warnings: tuple[str, ...] = ()
+    holdout: list | None = None
 
     @property
     def n(self) -> int:
@@ -222,20 +273,30 @@ class Identification:
 
     def projection_box(self) -> tuple[np.ndarray, np.ndarray]:
         """Π = [θ_min, θ_max] of eq. (11) about α̂_ak: half-width box_sigma·σ (the confidence
-        interval) + box_margin·|α̂| (model error) + box_floor × the row block's max|α̂|."""
+        interval) + box_margin·|α̂| (model error) + box_floor × the row block's max|α̂|; a
+        held entry (:attr:`held`: structurally zero or unexcited, α̂ its nominal value) has
+        the nominal model's box, held_margin·|α̂| + held_floor × the row block's max|α̂|."""
         s = self.settings
         floor = np.zeros_like(self.alpha_ak)
+        row_max = np.zeros_like(self.alpha_ak)
         for sl in self.row_slices:
-            floor[sl] = s.box_floor * float(np.max(np.abs(self.alpha_ak[sl]), initial=0.0))
+            row_max[sl] = float(np.max(np.abs(self.alpha_ak[sl]), initial=0.0))
+        floor = s.box_floor * row_max
         half = s.box_sigma * self.alpha_ak_std + s.box_margin * np.abs(self.alpha_ak) + floor
+        if self.held is not None and self.held.any():
+            nominal = s.held_margin * np.abs(self.alpha_ak) + s.held_floor * row_max
+            half = np.where(self.held, nominal, half)
         return self.alpha_ak - half, self.alpha_ak + half
 
     def delta(self) -> np.ndarray:
         """(δ1 [H], δ2 [Ω], δ3 [V·s/rad]) of eq. (16) about the estimates L̂, R̂, K̂_e:
-        max over joints of delta_sigma·σ + delta_margin·|θ̂|."""
+        max over joints of delta_sigma·σ + delta_margin·|θ̂|; a joint whose electrics are the
+        actuator file's (:attr:`electrics_from_file`) counts with the file's declared δ."""
         s = self.settings
         values = np.column_stack([self.L, self.R, self.Ke])
         bound = s.delta_sigma * self.electrical_std + s.delta_margin * np.abs(values)
+        if self.electrics_from_file is not None and self.declared_delta is not None:
+            bound[self.electrics_from_file] = self.declared_delta
         return bound.max(axis=0)
 
     def actuators(self, nominal):
@@ -322,6 +383,7 @@ class Identification:
                 "theta_min": float(lo[j]),
                 "theta_max": float(hi[j]),
                 "poorly_excited": name in self.poorly_excited,
+                "held_at_nominal": bool(self.held is not None and self.held[j]),
             }
             for j, name in enumerate(self.parameter_names)
         ]
@@ -364,6 +426,18 @@ class Identification:
             "alpha_ak": params,
             "poorly_excited": list(self.poorly_excited),
             "structurally_weak": list(self.structurally_weak),
+            "structurally_zero": list(self.structurally_zero),
+            "unexcited": list(self.unexcited),
+            "mechanics_only": self.mechanics_only,
+            "electrics_from_file": [
+                j for j, f in zip(self.joint_names, self.electrics_from_file, strict=True) if f
+            ]
+            if self.electrics_from_file is not None
+            else [],
+            "dead_effort_channels": list(self.dead),
+            "effort_scale": None if self.effort_scale is None else self.effort_scale.tolist(),
+            "warnings": list(self.warnings),
+            "holdout": None if self.holdout is None else [v.to_dict() for v in self.holdout],
             "consistent": self.consistent,
         }
 
@@ -377,6 +451,7 @@ def identify(
     settings: IdentifySettings | None = None,
     consistent: bool = False,
     prior_robot=None,
+    mechanics_only: bool = False,
 ) -> Identification:
     """Identify the electrics, α_ak and friction of an RLED arm from logs (module docstring).
 
@@ -388,6 +463,9 @@ def identify(
         regressor: the robot's :class:`~rledctl.symbolic.regressor.AugmentedRegressor`
             (derived if None; a law's friction regressor stands for its rigid-body base).
         settings: :class:`IdentifySettings` (defaults if None).
+        mechanics_only: identify from q (q̇ where logged) and the effort alone, no voltages:
+            L, R, K_e are then the actuator file's nominal values with δ its declared
+            tolerances (a log without voltages is refused otherwise).
         consistent: also compute the physically consistent estimate (per-link
             pseudo-inertia ⪰ 0, regularised toward ``prior_robot``'s CAD values; needs cvxpy):
             α̂ is then that estimate's α_ak.
@@ -406,11 +484,20 @@ def identify(
     # small dense problems: BLAS threads on a shared machine only add contention
     with threadpool_limits(limits=1):
         return _identify(
-            logs, robot, actuators_nominal, regressor, settings, consistent, prior_robot
+            logs,
+            robot,
+            actuators_nominal,
+            regressor,
+            settings,
+            consistent,
+            prior_robot,
+            mechanics_only,
         )
 
 
-def _identify(logs, robot, actuators_nominal, regressor, settings, consistent, prior_robot):
+def _identify(
+    logs, robot, actuators_nominal, regressor, settings, consistent, prior_robot, mechanics_only
+):
     from rledctl.symbolic.regressor import derive_regressor
 
     settings = settings or IdentifySettings()
@@ -425,10 +512,16 @@ def _identify(logs, robot, actuators_nominal, regressor, settings, consistent, p
             )
         if not log.uniform:
             raise ConfigError(f"{log.source}: irregular stamps: resample it first")
+        if not mechanics_only and log.u is None:
+            raise ConfigError(
+                f"{log.source}: no voltages in the log: the electrics of eq. (2) need them "
+                "(identify the mechanics alone: mechanics_only=True, --mechanics-only)"
+            )
     if regressor is None:
         regressor = derive_regressor(robot)
     regressor = regressor.base or regressor  # the rigid body: friction has its own columns here
     n = robot.n
+    joints = robot.joint_names
     fs = min(1.0 / log.Ts for log in logs)
     f_e = settings.electrical_cutoff
     if f_e is None:
@@ -442,35 +535,57 @@ def _identify(logs, robot, actuators_nominal, regressor, settings, consistent, p
             raise ConfigError(
                 f"identify: {name} cut-off {f:g} Hz is not below the log's Nyquist {fs / 2:g} Hz"
             )
-    electrical = [_electrical_rows(log, f_e, settings) for log in logs]
-    mech = [_mechanical_rows(log, regressor, f_q, settings) for log in logs]
+    # a joint's effort channel counts in the logs where it is alive (sim/conditioning.py)
+    alive = [[j not in log.dead for log in logs] for j in joints]
+    dead = tuple(j for j, a in zip(joints, alive, strict=True) if not any(a))
     names = regressor.parameter_names
     where = ", ".join(log.source for log in logs)
+    mech = [_mechanical_rows(log, regressor, f_q, settings, keep_time=True) for log in logs]
+    holdout = [_holdout_split(m[2], settings, f_q) for m in mech]
+    warnings: list[str] = []
 
-    # ---- electrics per joint: R, K_e from the band of the motion, L from the whole band
-    el_est, el_cov, el_noise = np.zeros((n, 3)), np.zeros((n, 3, 3)), np.zeros(n)
+    # ---- electrics per joint: R, K_e from the band of the motion, L from the whole band;
+    # from the actuator file (δ its declared tolerances) without voltages or current
     L0 = np.asarray(actuators_nominal.L0, float)
+    from_file = np.array([mechanics_only or not any(a) for a in alive])
+    el_est = np.column_stack([actuators_nominal.L0, actuators_nominal.R0, actuators_nominal.Ke0])
+    el_est = np.asarray(el_est, float).copy()
+    declared = np.asarray(actuators_nominal.delta, float)
+    el_cov = np.zeros((n, 3, 3))
     for i in range(n):
-        col_names = tuple(f"{k}[{robot.joint_names[i]}]" for k in ELECTRICAL)
+        el_cov[i] = np.diag((declared / settings.delta_sigma) ** 2)
+    el_noise = np.full(n, np.nan)
+    if not from_file.all():
+        electrical = [_electrical_rows(log, f_e, settings) for log in logs]
+    for i in np.flatnonzero(~from_file):
+        use = [k for k, a in enumerate(alive[i]) if a]
+        col_names = tuple(f"{k}[{joints[i]}]" for k in ELECTRICAL)
         el_est[i], el_cov[i], el_noise[i] = _electrics(
-            [e[0][i] for e in electrical],
-            [e[1][i] for e in electrical],
-            [_current_series(log, i) for log in logs],
+            [electrical[k][0][i] for k in use],
+            [electrical[k][1][i] for k in use],
+            [_current_series(logs[k], i) for k in use],
             float(L0[i]),
             col_names,
             settings,
             where,
         )
 
-    # ---- mechanics: one WLS per row of Φa
+    # ---- mechanics: one WLS per row of Φa, its effort checked against the nominal model
     prior = regressor.alpha_ak(prior_robot or robot, actuators_nominal.nominal())
     reference = _random_state_columns(regressor, robot, settings)
     rows = []
+    effort_scale = np.full(n, np.nan)
     for i, sl in enumerate(regressor.row_slices):
-        X = np.vstack([m[0][i] for m in mech])
-        y = np.concatenate([m[1][i] for m in mech])
-        j = robot.joint_names[i]
+        j = joints[i]
         col_names = (*names[sl], f"viscous[{j}]", f"coulomb[{j}]")
+        row_prior = np.concatenate([prior[sl], [0.0, 0.0]])
+        use = [k for k, a in enumerate(alive[i]) if a]
+        if not use:  # a dead channel everywhere: the row is not fitted, held at the prior
+            rows.append(_held_row(col_names, row_prior, settings))
+            continue
+        X = np.vstack([mech[k][0][i][holdout[k][0]] for k in use])
+        y = np.concatenate([mech[k][1][i][holdout[k][0]] for k in use])
+        effort_scale[i] = _effort_scale(X, y, row_prior, j, where, warnings)
         rows.append(
             _fit(
                 X,
@@ -479,28 +594,40 @@ def _identify(logs, robot, actuators_nominal, regressor, settings, consistent, p
                 settings,
                 where,
                 "the mechanics (1)",
-                prior=np.concatenate([prior[sl], [0.0, 0.0]]),
+                prior=row_prior,
                 reference=reference[i],
             )
         )
     structural = tuple(name for fit in rows for name in fit.structural)
     m_total = regressor.m_total
     alpha, cov = np.zeros(m_total), np.zeros((m_total, m_total))
+    held = np.zeros(m_total, bool)
     visc, visc_sd, coul, coul_sd = (np.zeros(n) for _ in range(4))
     poor: list[str] = []
     for i, (sl, fit) in enumerate(zip(regressor.row_slices, rows, strict=True)):
         m = sl.stop - sl.start
         alpha[sl] = fit.estimate[:m]
         cov[sl, sl] = fit.covariance[:m, :m]
+        if fit.held is not None:
+            held[sl] = fit.held[:m]
         sd = fit.std
         visc[i], coul[i] = fit.estimate[m], fit.estimate[m + 1]
         visc_sd[i], coul_sd[i] = sd[m], sd[m + 1]
+        if joints[i] in dead:
+            continue
         floor = 1e-3 * fit.target_rms / np.maximum(fit.column_rms, 1e-300)
         rel = sd / np.maximum(np.abs(fit.estimate), floor)
+        if fit.held is not None:
+            rel = np.where(fit.held, 0.0, rel)  # named as held, not as poorly excited
         poor += [fit.names[k] for k in np.flatnonzero(rel > settings.poor_threshold)]
+    for j in dead:
+        warnings.append(
+            f"joint '{j}': its effort channel is dead (mostly exact zeros): its row is not "
+            "identified, α̂ and Π are the nominal model's"
+        )
     ident = Identification(
         robot=robot.name,
-        joint_names=tuple(robot.joint_names),
+        joint_names=tuple(joints),
         parameter_names=tuple(names),
         row_slices=tuple(regressor.row_slices),
         alpha_ak=alpha,
@@ -522,16 +649,25 @@ def _identify(logs, robot, actuators_nominal, regressor, settings, consistent, p
         settings=settings,
         cutoffs={"electrical": f_e, "position": f_q, "parallel": f_q / 2.0},
         samples={
-            "electrical": int(sum(e[1][0].size for e in electrical)),
-            "mechanical": int(rows[0].samples),
+            "electrical": int(sum(e[1][0].size for e in electrical) if not from_file.all() else 0),
+            "mechanical": int(max(r.samples for r in rows)),
         },
         logs=tuple(log.source for log in logs),
         rows=tuple(rows),
+        structurally_zero=tuple(name for fit in rows for name in fit.zero),
+        unexcited=tuple(name for fit in rows for name in fit.unexcited),
+        held=held,
+        mechanics_only=bool(mechanics_only),
+        electrics_from_file=from_file,
+        declared_delta=declared.copy(),
+        dead=dead,
+        effort_scale=effort_scale,
+        warnings=tuple(warnings),
     )
     for k, name in enumerate(ELECTRICAL):
         bad = np.flatnonzero(el_est[:, k] <= 0)
         if bad.size:
-            j = robot.joint_names[int(bad[0])]
+            j = joints[int(bad[0])]
             raise ConfigError(
                 f"{where}: joint '{j}': the electrical fit gives {name} = "
                 f"{el_est[bad[0], k]:.3g} {ELECTRICAL[name]} ≤ 0 (the log does not excite "
@@ -541,7 +677,73 @@ def _identify(logs, robot, actuators_nominal, regressor, settings, consistent, p
         from rledctl.studies.identify_consistent import consistent_estimate
 
         ident = consistent_estimate(ident, regressor, prior_robot or robot, actuators_nominal)
+    if settings.holdout > 0:
+        checks = [
+            _validation_of(ident, logs[k], regressor, actuators_nominal, (*mech[k], holdout[k][1]))
+            for k in range(len(logs))
+        ]
+        held_out = [replace(v, source=f"{v.source} (held-out end)") for v in checks]
+        ident = replace(ident, holdout=held_out)
     return ident
+
+
+def _held_row(names, prior, settings) -> RowFit:
+    """A row that is not fitted (its effort channel is dead): the prior, σ its uncertainty."""
+    p = len(names)
+    return RowFit(
+        names=tuple(names),
+        estimate=np.asarray(prior, float).copy(),
+        covariance=np.diag((settings.prior_uncertainty * np.abs(prior)) ** 2),
+        residual_std=math.nan,
+        column_rms=np.zeros(p),
+        target_rms=0.0,
+        samples=0,
+        design=np.zeros((0, p)),
+        target=np.zeros(0),
+        held=np.ones(p, bool),
+    )
+
+
+def _effort_scale(X, y, prior, joint: str, where: str, warnings: list[str]) -> float:
+    """The logged effort of one row against the nominal model's: k of y ≈ k·(Φa,i α_nom) +
+    b q̇ + c tanh(q̇/ε) (least squares on the filtered row). A k clearly negative (k/σ_k < −5)
+    is a sign flipped: ConfigError; outside [0.5, 2]: a warning (a wrong scale or unit)."""
+    m = X.shape[1] - 2
+    nominal = X[:, :m] @ prior[:m]
+    A = np.column_stack([nominal, X[:, m:]])
+    if not np.any(nominal):
+        return math.nan
+    coef, *_ = np.linalg.lstsq(A, y, rcond=None)
+    r = y - A @ coef
+    dof = max(y.size - A.shape[1], 1)
+    G = np.linalg.pinv(A.T @ A)
+    sd = math.sqrt(max(float(r @ r) / dof * G[0, 0], 0.0))
+    k = float(coef[0])
+    if k < 0 and k < -5.0 * sd:
+        raise ConfigError(
+            f"{where}: joint '{joint}': the logged effort is {k:.3g}× what the nominal model "
+            "predicts (negative: its sign is flipped? declare it in the effort's scale, "
+            "--effort KIND*s1,s2,... with -1 for that joint)"
+        )
+    if not 0.5 <= k <= 2.0:
+        warnings.append(
+            f"joint '{joint}': the logged effort is {k:.3g}× what the nominal model predicts "
+            "(a wrong scale or unit? expected about 1)"
+        )
+    return k
+
+
+def _holdout_split(t: np.ndarray, settings, f_q: float) -> tuple[np.ndarray, np.ndarray]:
+    """The decimated samples (indices) of one log that are fitted, and those held out for
+    validation: the last ``holdout`` share of the log, less a guard of 3 time constants of
+    the parallel filter between the two."""
+    N = t.size
+    if settings.holdout <= 0:
+        return np.arange(N), np.zeros(0, int)
+    dt = float(np.median(np.diff(t))) if N > 1 else 1.0
+    start = int(round((1.0 - settings.holdout) * N))
+    guard = int(math.ceil(3.0 / (0.5 * f_q) / dt))
+    return np.arange(max(start - guard, 0)), np.arange(min(start, N), N)
 
 
 @dataclass(eq=False)
@@ -551,10 +753,20 @@ class Validation:
     Attributes:
         source: the log; ``t`` (N,) [s] the decimated times compared.
         current_measured, current_predicted: (N, n) filtered I and Φa α̂_ak + friction [A].
-        voltage_measured, voltage_predicted: (M, n) filtered u and L̂İ + R̂I + K̂_e q̇ [V].
-        current_rms, voltage_rms: (n,) RMS of the prediction errors [A], [V].
+        voltage_measured, voltage_predicted: (M, n) filtered u and L̂İ + R̂I + K̂_e q̇ [V]
+            (empty without voltages).
+        current_rms, voltage_rms: (n,) RMS of the prediction errors [A], [V] over the
+            samples where the arm moves (``moving``); NaN for a dead channel (not scored)
+            or without voltages.
         current_noise: (n,) the identification's residual σ (the noise floor it reached).
         KN: (n,) the K_N0 the torques are shown with [N·m/A].
+        moving: (N,) bool, the samples scored: some joint faster than 5 % of its peak |q̇|.
+        noise_floor: (n,) [A] the noise floor in the fit's band, estimated by the fit's own
+            residual σ on the samples it fitted (RSS/(N − p): the effort's noise in that band
+            when the model class holds) — what a held-out prediction can at best reach. (The
+            effort's own high-frequency level is no estimate in closed loop: the current a
+            dither or a relay drives moves the arm, and the fit explains it.)
+        measured_rms: (n,) RMS of the measured (filtered) effort over the moving samples [A].
     """
 
     source: str
@@ -567,11 +779,24 @@ class Validation:
     voltage_rms: np.ndarray
     current_noise: np.ndarray
     KN: np.ndarray
+    moving: np.ndarray | None = None
+    noise_floor: np.ndarray | None = None
+    measured_rms: np.ndarray | None = None
 
     @property
     def torque_rms(self) -> np.ndarray:
         """RMS of the torque prediction error K_N0·(I − Î) (n,) [N·m]."""
         return self.current_rms * self.KN
+
+    @property
+    def normalised_rms(self) -> np.ndarray:
+        """RMS of the error over the RMS of the measured effort (n,) (moving samples)."""
+        return self.current_rms / np.maximum(self.measured_rms, 1e-300)
+
+    @property
+    def normalised_floor(self) -> np.ndarray:
+        """The noise floor over the RMS of the measured effort (n,)."""
+        return self.noise_floor / np.maximum(self.measured_rms, 1e-300)
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -581,45 +806,79 @@ class Validation:
             "voltage_rms_V": self.voltage_rms.tolist(),
             "identification_noise_A": self.current_noise.tolist(),
             "ratio_to_noise": (self.current_rms / np.maximum(self.current_noise, 1e-300)).tolist(),
+            "moving_samples": int(np.sum(self.moving)) if self.moving is not None else None,
+            "noise_floor_A": None if self.noise_floor is None else self.noise_floor.tolist(),
+            "normalised_rms": self.normalised_rms.tolist(),
+            "normalised_noise_floor": self.normalised_floor.tolist(),
+            "ratio_to_floor": (self.current_rms / np.maximum(self.noise_floor, 1e-300)).tolist(),
         }
 
 
 def validate_identification(ident: Identification, log, regressor, actuators_nominal) -> Validation:
     """Predict ``log``'s current (eq. (1) in the current domain with α̂_ak and the friction)
-    and voltage (eq. (2) with L̂, R̂, K̂_e), through the same filters as the fit; the RMS of
-    the errors per joint against the identification's own residual σ."""
+    and voltage (eq. (2) with L̂, R̂, K̂_e, when the log has voltages), through the same
+    filters as the fit; the RMS of the errors per joint over the samples where the arm moves,
+    against the identification's residual σ and the log's noise floor. A dead effort channel
+    (``log.dead``) is not scored (NaN)."""
     regressor = regressor.base or regressor  # the rigid body, as identify fitted it
+    rows = _mechanical_rows(log, regressor, ident.cutoffs["position"], ident.settings, True)
+    return _validation_of(ident, log, regressor, actuators_nominal, rows)
+
+
+def _validation_of(ident, log, regressor, actuators_nominal, rows) -> Validation:
+    """:func:`validate_identification` on the filtered rows (cols, target, t[, samples]) of
+    ``log`` (``samples``: the indices scored, e.g. a held-out end)."""
+    cols, target, t = rows[:3]
+    sel = rows[3] if len(rows) > 3 else np.arange(t.size)
     s = ident.settings
-    f_q, f_e = ident.cutoffs["position"], ident.cutoffs["electrical"]
-    cols, target, t = _mechanical_rows(log, regressor, f_q, s, keep_time=True)
+    f_e = ident.cutoffs["electrical"]
     n = ident.n
-    I_meas = np.column_stack(target)
+    I_meas = np.column_stack(target)[sel]
     I_hat = np.column_stack(
         [
             cols[i] @ np.concatenate([ident.alpha_ak[sl], [ident.viscous[i], ident.coulomb[i]]])
             for i, sl in enumerate(regressor.row_slices)
         ]
-    )
-    ecols, etarget = _electrical_rows(log, f_e, s)
-    u_hat = np.column_stack(
-        [
-            electrical_prediction((ident.L[i], ident.R[i], ident.Ke[i]), ecols[i], log.Ts)[0]
-            for i in range(n)
-        ]
-    )
-    u_meas = np.column_stack(etarget)
-    rms = np.sqrt(np.mean((I_meas - I_hat) ** 2, axis=0))
+    )[sel]
+    speed = np.column_stack(
+        [np.abs(cols[i][:, sl.stop - sl.start]) for i, sl in enumerate(regressor.row_slices)]
+    )[sel]
+    peak = np.maximum(speed.max(axis=0, initial=0.0), 1e-300)
+    moving = np.any(speed > 0.05 * peak, axis=1)
+    if not moving.any():
+        raise ConfigError(f"{log.source}: the arm does not move in the samples validated")
+    err = (I_meas - I_hat)[moving]
+    rms = np.sqrt(np.mean(err**2, axis=0))
+    measured = np.sqrt(np.mean(I_meas[moving] ** 2, axis=0))
+    floor = ident.current_noise.copy()
+    dead = np.array([j in log.dead or j in ident.dead for j in ident.joint_names])
+    rms[dead] = np.nan
+    u_meas = u_hat = np.zeros((0, n))
+    u_rms = np.full(n, np.nan)
+    if log.u is not None and not (ident.electrics_from_file is not None and ident.mechanics_only):
+        ecols, etarget = _electrical_rows(log, f_e, s)
+        u_hat = np.column_stack(
+            [
+                electrical_prediction((ident.L[i], ident.R[i], ident.Ke[i]), ecols[i], log.Ts)[0]
+                for i in range(n)
+            ]
+        )
+        u_meas = np.column_stack(etarget)
+        u_rms = np.sqrt(np.mean((u_meas - u_hat) ** 2, axis=0))
     return Validation(
         source=log.source,
-        t=t,
+        t=t[sel],
         current_measured=I_meas,
         current_predicted=I_hat,
         voltage_measured=u_meas,
         voltage_predicted=u_hat,
         current_rms=rms,
-        voltage_rms=np.sqrt(np.mean((u_meas - u_hat) ** 2, axis=0)),
+        voltage_rms=u_rms,
         current_noise=ident.current_noise.copy(),
         KN=np.asarray(actuators_nominal.KN0, float).copy(),
+        moving=moving,
+        noise_floor=floor,
+        measured_rms=measured,
     )
 
 
@@ -1004,7 +1263,8 @@ def _mechanical_rows(log, regressor, f_q: float, settings: IdentifySettings, kee
     fs = 1.0 / Ts
     sos = _butter(f_q, fs)
     q_f = _filtfilt(sos, log.q)
-    q_dot = np.gradient(q_f, Ts, axis=0)
+    # the logged velocity where there is one (its lag corrected: sim/conditioning.py)
+    q_dot = np.gradient(q_f, Ts, axis=0) if log.v is None else _filtfilt(sos, log.v)
     q_ddot = np.gradient(q_dot, Ts, axis=0)
     I_f = _filtfilt(sos, log.I)
     d1 = max(1, int(fs / (10.0 * f_q)))
@@ -1028,6 +1288,90 @@ def _mechanical_rows(log, regressor, f_q: float, settings: IdentifySettings, kee
 
 
 def _fit(
+    X, y, names, settings: IdentifySettings, where: str, what: str, prior=None, reference=None
+) -> RowFit:
+    """Least squares y ≈ Xθ (:func:`_fit_columns`) after the absolute rank check: with a
+    ``prior``, the columns that are zero or dependent to ``zero_tolerance`` × the largest
+    column norm (:func:`dependent_columns`, unscaled) on ``reference`` (random states:
+    structurally zero) or on X itself (the log: unexcited) are held at the prior and never
+    estimated; their σ is ``prior_uncertainty`` × |prior|."""
+    p = X.shape[1]
+    if prior is None:
+        return _fit_columns(X, y, names, settings, where, what)
+    prior = np.asarray(prior, float)
+    tol = settings.zero_tolerance
+    zero = dependent_columns(reference, tol) if reference is not None else np.zeros(0, int)
+    rest = np.setdiff1d(np.arange(p), zero)
+    unexcited = rest[dependent_columns(X[:, rest], tol)]
+    held = np.union1d(zero, unexcited)
+    if not held.size:
+        return _fit_columns(X, y, names, settings, where, what, prior, reference)
+    free = np.setdiff1d(np.arange(p), held)
+    sub = _fit_columns(
+        X[:, free],
+        y - X[:, held] @ prior[held],
+        tuple(names[k] for k in free),
+        settings,
+        where,
+        what,
+        prior[free],
+        None if reference is None else reference[:, free],
+    )
+    estimate, cov = prior.copy(), np.zeros((p, p))
+    estimate[free] = sub.estimate
+    cov[np.ix_(free, free)] = sub.covariance
+    cov[held, held] = (settings.prior_uncertainty * np.abs(prior[held])) ** 2
+    col_rms = np.sqrt(np.mean(X * X, axis=0))
+    mask = np.zeros(p, bool)
+    mask[held] = True
+    return replace(
+        sub,
+        names=tuple(names),
+        estimate=estimate,
+        covariance=cov,
+        column_rms=col_rms,
+        target_rms=float(np.sqrt(np.mean(y * y))),
+        design=X,
+        target=y,
+        zero=tuple(names[k] for k in zero),
+        unexcited=tuple(names[k] for k in unexcited),
+        held=mask,
+    )
+
+
+def dependent_columns(X: np.ndarray, tolerance: float) -> np.ndarray:
+    """The columns of X (K, p) removed by an ABSOLUTE rank test: a QR factorisation with
+    column pivoting of the unscaled columns, the pivots after the first whose |R_kk| (the
+    part of that column independent of the columns before it) is at most ``tolerance`` × the
+    largest column norm. Not normalised column by column, so a numerically zero column
+    (norm 1e-11 beside 6) is found however it is scaled. Returns the indices (sorted)."""
+    X = np.asarray(X, float)
+    p = X.shape[1]
+    top = float(np.max(np.linalg.norm(X, axis=0), initial=0.0)) if X.size else 0.0
+    if p == 0 or not top > 0:
+        return np.arange(p)
+    _, R, piv = scipy.linalg.qr(X, mode="economic", pivoting=True)
+    diag = np.abs(np.diag(R))
+    rank = int(np.sum(diag > tolerance * top))
+    return np.sort(piv[rank:]).astype(int)
+
+
+def structurally_zero_columns(regressor, tolerance: float = 1e-8) -> tuple[np.ndarray, ...]:
+    """Per row i, the indices (within row i's block of Φa) of the columns removed by the
+    absolute rank test (:func:`dependent_columns`) on seeded random states (q from the
+    robot's random configurations, q̇, q̈ ~ N(0, 1)): combinations Φa does not move at all
+    (e.g. a column of 1e-11 left by a symbolic identity), which no trajectory excites and
+    :func:`identify` and :mod:`rledctl.studies.excite` ignore."""
+    rng = np.random.default_rng(0)
+    K = max(200, 4 * max(regressor.row_sizes) + 8)
+    robot = regressor.robot
+    q = robot.random_configuration(rng, K)
+    v, a = rng.normal(size=(K, robot.n)), rng.normal(size=(K, robot.n))
+    blocks = regressor.phi_a_blocks(q, v, a)
+    return tuple(dependent_columns(blocks[:, sl], tolerance) for sl in regressor.row_slices)
+
+
+def _fit_columns(
     X, y, names, settings: IdentifySettings, where: str, what: str, prior=None, reference=None
 ) -> RowFit:
     """Least squares y ≈ Xθ with a rank check, the residual σ and a Newey–West covariance.
