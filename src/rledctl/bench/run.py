@@ -64,7 +64,7 @@ def run_benchmarks(
         progress: called with a short message before each step (e.g. print to stderr).
 
     Returns:
-        ``{"machine": machine_info(), "settings": {...}, "results": [row dicts],
+        dict: ``{"machine": machine_info(), "settings": {...}, "results": [row dicts],
         "goals_met": bool, "wall_time_s": float}``; a row is :meth:`BenchRow.as_dict`.
     """
     from rledctl.model.robot import load_robot

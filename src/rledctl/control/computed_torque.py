@@ -1,4 +1,4 @@
-"""Perfect-model computed torque with a high-gain current loop, as a law (full knowledge).
+"""Perfect-model computed torque with a high-gain current loop, as a law (full knowledge)::
 
     τ_d = rnea_true(q, q̇, q̈d − Kd q̃̇ − Kp q̃) + τ_f(q̇)    (true inertias, armature = true J;
                                                  τ_f the friction model it is given)

@@ -159,7 +159,7 @@ def theorem_conditions(gains: HybridGains) -> dict[str, Any]:
     needs the A matrix of [16] and bounds on the closed loop: reported as not checked.
 
     Returns:
-        ``{"ok": bool, "level": "ok" | "warning", "conditions": [{"name", "holds", "level",
+        dict: ``{"ok": bool, "level": "ok" | "warning", "conditions": [{"name", "holds", "level",
         "lhs", "rhs", "message"}, ...], "messages": [str, ...]}`` (JSON-able).
     """
     g, k = float(gains.gamma), float(gains.kappa)

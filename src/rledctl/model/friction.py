@@ -22,14 +22,14 @@ c/ε_f is a stiff damping mode of rate λ = (c/ε_f)(M⁻¹)_ii that the plant s
 <rledctl.symbolic.regressor.AugmentedRegressor.with_friction>`), evaluated on the *desired*
 motion so that the law stays velocity-free, with s_d = tanh(q̇_d,i/ε_d):
 
-==================== ============== ==================================
-term                 column         parameter (α_ak entry, [A] scale)
-==================== ============== ==================================
-``viscous``          q̇_d,i          b_i / K_N,i
-``coulomb``          s_d            c̄_i / K_N,i
-``coulomb_asymmetry`` s_d²          a_i / K_N,i
-``offset``           1              τ_0,i / K_N,i
-==================== ============== ==================================
+===================== ============== ==================================
+term                  column         parameter (α_ak entry, [A] scale)
+===================== ============== ==================================
+``viscous``           q̇_d,i          b_i / K_N,i
+``coulomb``           s_d            c̄_i / K_N,i
+``coulomb_asymmetry`` s_d²           a_i / K_N,i
+``offset``            1              τ_0,i / K_N,i
+===================== ============== ==================================
 
 Friction of joint i enters row i only, so the columns extend row i's block of Φa and the
 block structure of eq. (4) is kept. What the columns leave, b(q̇ − q̇_d) and the Coulomb

@@ -218,7 +218,7 @@ def load_robot(
             the limits when zero is outside them). A locked joint in a mimic relation is
             locked where the relation puts it: q_F = multiplier·q_L + offset, from its
             leader's value (a value given for a follower alone sets its leader's).
-        xacro_args: values of a xacro file's ``xacro:arg``s, name → value.
+        xacro_args: values of a xacro file's arguments (``xacro:arg``), name → value.
         package_paths: directories searched first for ``$(find PKG)`` and ``package://``
             (:mod:`rledctl.model.packages`).
         balance_inertia: replace each link inertia that breaks the triangle inequality by

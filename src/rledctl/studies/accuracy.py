@@ -156,7 +156,7 @@ def accuracy_probe(setup: Setup, max_substeps: int = 8) -> dict[str, Any]:
     duration); the voltages come from the python backend (no compiler, any controller).
 
     Returns:
-        ``{"error": integration_error(...) of the setup's step, "within": bool,
+        dict: ``{"error": integration_error(...) of the setup's step, "within": bool,
         "suggested_substeps": int | None (None: met already, or not by ``max_substeps``),
         "suggested_error": the error at that many substeps or None, "duration": s}``.
     """

@@ -5,7 +5,7 @@ its values may belong to no physical arm (a link of negative mass, an inertia vi
 triangle inequalities). Here the full parameters θ = [π; J] (ten per link in Pinocchio's
 order, the inertia about the link frame's origin, then the rotor inertias) are estimated
 instead, through the regressor's own map α_a = E·θ (symbolic/regressor.py,
-``AugmentedRegressor.combination``) and α_ak,i = α_a,i / K_N0,i (eq. (5)):
+``AugmentedRegressor.combination``) and α_ak,i = α_a,i / K_N0,i (eq. (5))::
 
     min  Σ_i ‖(X_i [E_i θ / K_N0,i; f_i] − y_i) / σ_i‖² / N_i
          + ρ · λ̄ · ‖(θ − θ_CAD) / s‖²
