@@ -41,6 +41,9 @@ autodoc_member_order = "bysource"
 autodoc_typehints = "signature"
 autodoc_preserve_defaults = True
 autosummary_generate = False  # the tables link to the entries apigen writes; no stubs
+# the objects are not entries of the site's table of contents (furo copies that tree into
+# every page's navigation: with ~600 objects it was half of the build's time)
+toc_object_entries = False
 # napoleon: the docstrings are Google style (Args/Returns/Raises/Attributes); instance
 # attributes as fields of their class, so that a dataclass's documented fields are not
 # described twice
@@ -58,7 +61,7 @@ html_title = "rledctl"
 # ------------------------------------------------------------------ docstrings as written
 # The docstrings are written to be read as plain text too (``help()``, an editor): they
 # write |x| for a magnitude and ‖x‖ for a norm, and "formula: meaning" on the first line of
-# a property. Two hooks, run before napoleon's (priority 500), keep them as written.
+# a property. Hooks around napoleon's (priority 500) keep them as written.
 
 _MARKUP = re.compile(r"``|`|\|")
 
@@ -97,18 +100,47 @@ def _escape_bars(lines: list[str]) -> None:
             in_literal = in_role = False
 
 
+_AS_WRITTEN: dict[tuple[str, str], list[str]] = {}
+
+
 def _process_docstring(app, what, name, obj, options, lines) -> None:
     # a data value without a docstring of its own shows its type's (dict's, float's): none
     if what in ("data", "attribute") and lines:
         type_doc = inspect.getdoc(type(obj)) or ""
         if type_doc and "\n".join(lines).strip() == type_doc.strip():
             lines[:] = []
-            return
     _escape_bars(lines)
-    # napoleon reads a property's or data's first line as "type: description"; here that
-    # line is "formula (shape) [unit]: meaning", so it gets no type line to split
-    if what in ("attribute", "data", "property") and lines:
-        lines.insert(0, "")
+    if what in ("attribute", "data", "property"):
+        _AS_WRITTEN[what, name] = list(lines)
+
+
+_IVARS = re.compile(r"^(\s*):ivar ([\w]+(?:, [\w]+)+): (.*)$")
+
+
+def _after_napoleon(app, what, name, obj, options, lines) -> None:
+    # napoleon reads the first line of a property's or a value's docstring as "type:
+    # description" (its only change to those); here that line is "formula (shape) [unit]:
+    # meaning", so the docstring is put back as it was written
+    if (what, name) in _AS_WRITTEN:
+        lines[:] = _AS_WRITTEN.pop((what, name))
+        return
+    # "Attributes:" entries of several names ("q_lower, q_upper: ...") are one field per
+    # name, as napoleon does for "Args:" (reST would read the first name as a type)
+    out, k = [], 0
+    while k < len(lines):
+        m = _IVARS.match(lines[k])
+        if not m:
+            out.append(lines[k])
+            k += 1
+            continue
+        indent, names, first = m.groups()
+        rest, k = [], k + 1
+        while k < len(lines) and lines[k].startswith(indent + " ") and lines[k].strip():
+            rest.append(lines[k])
+            k += 1
+        for one in names.split(", "):
+            out += [f"{indent}:ivar {one}: {first}", *rest]
+    lines[:] = out
 
 
 def _skip_member(app, what, name, obj, skip, options):
@@ -123,4 +155,5 @@ def _skip_member(app, what, name, obj, skip, options):
 
 def setup(app):
     app.connect("autodoc-process-docstring", _process_docstring, priority=400)
+    app.connect("autodoc-process-docstring", _after_napoleon, priority=600)
     app.connect("autodoc-skip-member", _skip_member)

@@ -32,7 +32,9 @@ print(f"{urdf.name}: {robot.n} actuated joints {', '.join(robot.joint_names)}")
 scenario = scenario_for(urdf, actuators, simulation={"Ts": 1e-4, "duration": 0.5})
 setup = scenario.build()  # the regressor, the gains, the plant: what simulate runs
 gains = setup.controller.gains
-print(f"gains: auto -> kappa {gains.kappa:.3g}, gamma^2 {gains.gamma_sq:.3g}, sigma {gains.sigma:.3g}")
+print(
+    f"gains: auto -> kappa {gains.kappa:.3g}, gamma^2 {gains.gamma_sq:.3g}, sigma {gains.sigma:.3g}"
+)
 
 result = simulate(setup, progress=False)
 m = result.metrics

@@ -73,5 +73,8 @@ python = simulate(scenario, backend="python", progress=False)  # the same law wi
 
 m = compiled.metrics
 print(f"gravity_pd on {scenario.spec.robot}: status {m['status']}")
-print("RMS q~ over the last quarter [rad]:", ", ".join(f"{v:.2e}" for v in m["rms_q_tilde_last_quarter"]))
+print(
+    "RMS q~ over the last quarter [rad]:",
+    ", ".join(f"{v:.2e}" for v in m["rms_q_tilde_last_quarter"]),
+)
 print(f"compiled vs python backend: max |dq| = {np.abs(compiled.q - python.q).max():.1e} rad")

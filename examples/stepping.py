@@ -36,8 +36,10 @@ kicked = sim.result()
 before, after = reference.t < 1.0, reference.t >= 1.0
 print(f"before the kick: identical = {np.array_equal(kicked.q[before], reference.q[before])}")
 dq = np.abs(kicked.q[after] - reference.q[after]).max()
-print(f"after it: max |dq| = {dq:.2e} rad; max |q~| over the last 0.25 s = "
-      f"{np.abs(kicked.q_tilde[kicked.t >= 1.75]).max():.2e} rad")
+print(
+    f"after it: max |dq| = {dq:.2e} rad; max |q~| over the last 0.25 s = "
+    f"{np.abs(kicked.q_tilde[kicked.t >= 1.75]).max():.2e} rad"
+)
 
 
 # a monitor: stop once the tracking error has settled below 5 mrad
