@@ -5,8 +5,8 @@ docstring (``automodule``), then one autodoc entry per public name whose home it
 names of its ``__all__`` defined there, and any name another module's ``__all__`` (or the
 top level's lazy ``_API``) re-exports from it — and a table linking the names it re-exports
 to their home pages. A package's page lists its modules. The modules are read with
-:mod:`ast`, not imported, so ``tests/test_docs_site.py`` runs this without Sphinx in a few
-milliseconds and checks every ``__all__`` name against the pages.
+:mod:`ast`, not imported (a fraction of a second); ``tests/test_docs_site.py`` runs this
+without Sphinx and checks the pages against every imported module's ``__all__``.
 
 Usage (what conf.py does)::
 

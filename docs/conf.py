@@ -8,6 +8,7 @@ imported for real (Pinocchio, CasADi, ... are installed): nothing is mocked.
 
 from __future__ import annotations
 
+import importlib.metadata
 import inspect
 import re
 import sys
@@ -24,7 +25,7 @@ apigen.write_pages(ROOT / "src" / "rledctl", HERE / "api")
 project = "rledctl"
 author = "the rledctl authors"
 copyright = "the rledctl authors (BSD-3-Clause)"
-release = version = "0.1.0"
+release = version = importlib.metadata.version("rledctl")
 
 extensions = [
     "myst_parser",

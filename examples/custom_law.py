@@ -66,7 +66,7 @@ register_law("gravity_pd", lambda gains, ctx: GravityPD(ctx, **gains))
 
 scenario = load_scenario(canonical_scenario_path()).with_updates(
     controller={"name": "gravity_pd", "gains": {"Kp": 900.0, "Kd": 60.0}},
-    simulation={"duration": 1.0},
+    simulation={"duration": 0.5},
 )
 compiled = simulate(scenario, progress=False)  # traced into C, compiled once, cached
 python = simulate(scenario, backend="python", progress=False)  # the same law with NumPy
