@@ -4,6 +4,9 @@ Usage (from the repository root):
 
     .venv/bin/python benchmarks/bench_check_agreement.py            # the full corpus (~50 runs)
     .venv/bin/python benchmarks/bench_check_agreement.py --quick    # 6 cases
+    .venv/bin/python benchmarks/bench_check_agreement.py --laws     # issue 31's corpus: 7 arms
+        × (auto, Γ×3, Γ×10, κ×10, Ts×10 with and without saturation, a thin boundary layer,
+        a 1 V supply) + su1995, computed torque and a user's PD on each, 2 s runs
 
 The corpus and the classification are rledctl.bench.check_agreement (zoo arms, arms outside
 the zoo, perturbed plants, deliberately bad gains). Goals (issue 21): no divergence predicted
@@ -19,7 +22,7 @@ import sys
 import tempfile
 from pathlib import Path
 
-from rledctl.bench.check_agreement import corpus, run_agreement
+from rledctl.bench.check_agreement import LAW_ARMS, corpus, law_corpus, run_agreement
 from rledctl.bench.core import machine_info
 from rledctl.formats import format_value as fmt
 from rledctl.formats import jsonable
@@ -30,18 +33,25 @@ RESULTS = Path(__file__).resolve().parent / "results" / "check_agreement.json"
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="the small corpus (6 cases)")
-    parser.add_argument("--out", type=Path, default=RESULTS, help=f"default {RESULTS}")
+    parser.add_argument("--laws", action="store_true", help="issue 31's corpus (every law)")
+    parser.add_argument("--arms", default=",".join(LAW_ARMS), help="--laws: the arms")
+    parser.add_argument("--out", type=Path, default=None, help=f"default {RESULTS}")
     args = parser.parse_args(argv)
+    if args.out is None:
+        args.out = RESULTS.with_name("check_laws.json") if args.laws else RESULTS
     with tempfile.TemporaryDirectory() as work:
-        cases = corpus(Path(work), quick=args.quick)
+        if args.laws:
+            cases = law_corpus(Path(work), tuple(args.arms.split(",")))
+        else:
+            cases = corpus(Path(work), quick=args.quick)
         out = run_agreement(cases, say=lambda s: print(s, file=sys.stderr))
-    head = "| case | kind | check (a) / (b) max\\|z\\| | levels | predicts | run | RMS q̃ last ¼ |"
+    head = "| case | kind | check (a) / (b) max\\|z\\| | verdict | predicts | run | RMS q̃ last ¼ |"
     print(head)
     print("|---|---|---|---|---|---|---|")
     for r in out["rows"]:
         print(
-            f"| {r['case']} | {r['kind']} | {r['max_abs_z_perfect']:.7f} / "
-            f"{r['max_abs_z_electrics']:.7f} | {r['perfect_level']}/{r['electrics_level']} | "
+            f"| {r['case']} | {r['kind']} | {fmt(r['max_abs_z_perfect'])} / "
+            f"{fmt(r['max_abs_z_electrics'])} | {r['stability_verdict']} | "
             f"{'diverges' if r['predicts_divergence'] else '-'} | {r['outcome']} | "
             f"{fmt(r.get('rms_last_quarter'))} |"
         )
@@ -58,6 +68,11 @@ def main(argv: list[str] | None = None) -> int:
         f"{c['false_divergence_on_converged'] or 'none'} (goal none); auto designs failing "
         f"their check: {c['auto_designs_failing_check'] or 'none'}; missed: "
         f"{c['missed'] or 'none'}; {out['timings']['total_s']:.0f} s"
+    )
+    print(
+        f"predicted diverging, run not diverged (false 'diverges'): {c['false_diverges'] or 'none'}"
+        f"; quick check ≠ check: {c['quick_check_disagrees'] or 'none'}; stability verdicts per "
+        f"law: {c['verdicts_per_law']}"
     )
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(jsonable({"machine": machine_info(), **out}), indent=2) + "\n")

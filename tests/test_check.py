@@ -190,8 +190,15 @@ def test_other_controllers_get_the_applicable_subset(paper):
         "rk4_substep",
         "integration_accuracy",
         "hybrid_analysis",
+        "stability_electrics",
     }
-    assert "do not apply" in report.finding("hybrid_analysis").message
+    # the redesign's own conditions are not run: said so, never a pass
+    f = report.finding("hybrid_analysis")
+    assert f.level == "warn" and f.message.startswith("not analysed:"), f.message
+    # the sampled-data stability is analysed from the law's exact trace
+    f = report.finding("stability_electrics")
+    assert f.level == "pass" and 0.9 < f.value < 1.0, f.message
+    assert len(f.details["points"]) == 12
 
 
 def test_bad_scenario_raises_its_config_error(tmp_path):

@@ -38,7 +38,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["Case", "corpus", "confusion", "run_agreement"]
+__all__ = ["LAW_ARMS", "Case", "corpus", "confusion", "law_corpus", "run_agreement"]
 
 _ROOT = Path(__file__).resolve().parents[3]
 
@@ -300,6 +300,79 @@ def corpus(work: Path, quick: bool = False) -> list[Case]:
     return cases
 
 
+#: The arms of :func:`law_corpus` (zoo names, ``rledctl init``'s actuators).
+LAW_ARMS = ("ur5", "panda", "kinova", "z1", "xarm7", "double_pendulum", "two_link")
+
+
+def law_corpus(
+    work: Path, arms: tuple[str, ...] = LAW_ARMS, duration: float = 2.0, laws: bool = True
+) -> list[Case]:
+    """The corpus of issue 31: on every arm (``rledctl init``'s motors, ``gains: auto``) the
+    auto design and its variants Γ×3, Γ×10, κ×10, Ts×10 (each with and without voltage
+    saturation), a boundary layer 0.01 × the relay's chatter ρTs/(2L), a 1 V supply; and,
+    with ``laws``, the other laws on the same arm: su1995 (the auto gains), computed torque
+    and a user's PD (:class:`~rledctl.control.examples.PDCurrent`, tests/custom_laws.py as a
+    plugin). Runs of ``duration`` seconds. Arms whose init fails are left out (said in the
+    first case's note)."""
+    from rledctl.studies.stability import relay_amplitude
+
+    work = Path(work)
+    cases: list[Case] = []
+    unsat = {"saturate_voltage": False}
+    plugin = str(_ROOT / "tests" / "custom_laws.py")
+    for arm in arms:
+        base = _init(arm, work / arm).with_updates(simulation={"duration": float(duration)})
+        setup = base.build()
+        g = setup.controller.gains
+        rho = relay_amplitude(setup, g.delta_hat0, np.linspace(0.0, duration, 201))[0]
+        L_min = float(np.min(setup.actuators.L))
+        chatter = float(np.max(rho)) * setup.settings.Ts / (2.0 * L_min)
+
+        def add(label, kind, sc, note="", arm=arm):
+            cases.append(Case(f"{arm} {label}", kind, sc, note))
+
+        add("auto", "auto", base)
+        for label, change in (
+            ("Γ×3", {"Gamma": _scaled(3.0)}),
+            ("Γ×10", {"Gamma": _scaled(10.0)}),
+            ("κ×10", {"kappa": _scaled(10.0)}),
+        ):
+            add(label, "bad", _with_gains(base, **change))
+            add(f"{label}, no saturation", "bad", _with_gains(base, **change, **unsat))
+        slow = base.with_updates(simulation={"Ts": 10 * setup.settings.Ts})
+        add("Ts×10", "bad", slow, "auto's gains at 10 Ts")
+        add(
+            "Ts×10, no saturation",
+            "bad",
+            _with_gains(base, **unsat).with_updates(simulation={"Ts": 10 * setup.settings.Ts}),
+        )
+        add("ε = 0.01·ρTs/(2L)", "bad", _with_gains(base, boundary_layer=0.01 * chatter))
+        add(
+            "1 V supply",
+            "bad",
+            base.with_updates(plant={"electrical": {"voltage_limit": 1.0}}),
+            "the motors cannot hold the arm",
+        )
+        if not laws:
+            continue
+        add(
+            "su1995",
+            "law",
+            _with_gains(base).with_updates(controller={"name": "su1995", "gains": _explicit(base)}),
+        )
+        add(
+            "computed_torque",
+            "law",
+            base.with_updates(controller={"name": "computed_torque", "gains": {}}),
+        )
+        add(
+            "user PD (pd_current)",
+            "law",
+            base.with_updates(controller={"plugin": plugin, "name": "pd_current", "gains": {}}),
+        )
+    return cases
+
+
 def _outcome(result, limit: np.ndarray) -> tuple[str, dict[str, Any]]:
     from rledctl.studies.sweep import CONVERGED_RATIO, CONVERGED_RMS
 
@@ -337,21 +410,34 @@ def run_agreement(cases: list[Case], say: Callable[[str], None] | None = None) -
         say(f"check {c.name}")
         t = time.perf_counter()
         report = check_scenario(c.scenario)
+        check_s = time.perf_counter() - t
         levels = {f.name: f.level for f in report.findings}
         stab = {
-            k: report.finding(k)
-            for k in ("stability_perfect_current", "stability_electrics", "peak_current")
+            f.name: f
+            for f in report.findings
+            if f.name.startswith("stability") or f.name == "peak_current"
         }
         setup = c.scenario.build()
         quick = quick_check(setup)
         limits.append(
             np.broadcast_to(np.asarray(setup.actuators.voltage_limit, float), (setup.robot.n,))
         )
+        electrics = stab.get("stability_electrics")
+        perfect = stab.get("stability_perfect_current")
+        verdict = "none"
+        if electrics is not None:
+            verdict = (
+                "not analysed"
+                if electrics.message.startswith("not analysed")
+                else {"pass": "stable", "warn": "marginal", "fail": "diverges"}[electrics.level]
+            )
+        diag = (electrics.details if electrics is not None else {}) or {}
         rows.append(
             {
                 "case": c.name,
                 "kind": c.kind,
                 "note": c.note,
+                "controller": report.controller,
                 "predicts_divergence": any(f.level == "fail" for f in stab.values()),
                 "quick_check_predicts": any(
                     line.startswith(("stability", "peak_current")) for line in quick
@@ -359,11 +445,13 @@ def run_agreement(cases: list[Case], say: Callable[[str], None] | None = None) -
                 "check_ok": report.ok,
                 "failed": [k for k, v in levels.items() if v == "fail"],
                 "warned": [k for k, v in levels.items() if v == "warn"],
-                "max_abs_z_perfect": stab["stability_perfect_current"].value,
-                "max_abs_z_electrics": stab["stability_electrics"].value,
-                "electrics_level": stab["stability_electrics"].level,
-                "perfect_level": stab["stability_perfect_current"].level,
-                "check_s": time.perf_counter() - t,
+                "stability_verdict": verdict,
+                "max_abs_z_perfect": None if perfect is None else perfect.value,
+                "max_abs_z_electrics": None if electrics is None else electrics.value,
+                "electrics_level": None if electrics is None else electrics.level,
+                "perfect_level": None if perfect is None else perfect.level,
+                "diagnosis": {k: v for k, v in diag.items() if k.startswith(("max_abs", "sat"))},
+                "check_s": check_s,
             }
         )
     say(f"running {len(cases)} scenarios (compiled, ensembles where they share a structure)")
@@ -395,7 +483,21 @@ def confusion(rows: list[dict[str, Any]]) -> dict[str, Any]:
         r["case"] for r in rows if r["predicts_divergence"] and r["outcome"] == "converged"
     ]
     auto_failing = [r["case"] for r in rows if r["kind"] == "auto" and not r["check_ok"]]
+    false_diverges = [
+        r["case"] for r in rows if r["predicts_divergence"] and r["outcome"] != "diverged"
+    ]
+    per_law: dict[str, dict[str, int]] = {}
+    for r in rows:
+        counts = per_law.setdefault(r.get("controller", "?"), {})
+        v = r.get("stability_verdict", "none")
+        counts[v] = counts.get(v, 0) + 1
+    quick_disagrees = [
+        r["case"] for r in rows if r.get("quick_check_predicts") != r["predicts_divergence"]
+    ]
     return {
+        "false_diverges": false_diverges,
+        "verdicts_per_law": per_law,
+        "quick_check_disagrees": quick_disagrees,
         "table": table,
         "runs": len(rows),
         "diverged": len(diverged),

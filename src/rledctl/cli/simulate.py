@@ -108,10 +108,13 @@ def run(args: argparse.Namespace) -> int:
     out = check_writable_result_dir(args.out or Path("out") / scenario.name, force=args.force)
     setup = scenario.build()  # once: the checks, the run and the saved scenario share it
     if not args.no_check:
-        from rledctl.studies.check import accuracy_warning, quick_check
+        from rledctl.studies.check import accuracy_warning, holding_warning, quick_check
 
         with quiet_stdout(args.json):
+            unheld = holding_warning(setup)
             predicted = quick_check(setup)
+        if unheld:
+            print(f"rledctl: warning: the motors cannot hold the arm: {unheld}", file=sys.stderr)
         if predicted:
             text = "; ".join(predicted)
             print(f"rledctl: warning: check predicts divergence: {text}", file=sys.stderr)

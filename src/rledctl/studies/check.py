@@ -51,14 +51,19 @@ import numpy as np
 import pinocchio as pin
 
 from rledctl.control.gains import theorem_conditions
-from rledctl.control.hybrid import HybridAdaptiveRobust
+from rledctl.control.hybrid import EmbeddedCurrentLaw, HybridAdaptiveRobust
 from rledctl.formats import format_value, jsonable
 from rledctl.interrupt import test_pause
 from rledctl.sim.loop import substeps_for
 from rledctl.sim.run import as_setup
 from rledctl.sim.scenario import Scenario, load_scenario
 from rledctl.sim.system import Setup
-from rledctl.studies.stability import RELAY_GAINS, relay_amplitude, sampled_data_eigenvalues
+from rledctl.studies.stability import (
+    RELAY_GAINS,
+    linearize,
+    relay_amplitude,
+    sampled_data_eigenvalues,
+)
 
 __all__ = [
     "LEVELS",
@@ -69,7 +74,10 @@ __all__ = [
     "ACCURACY_GOAL",
     "accuracy_warning",
     "check_scenario",
+    "POINTS",
+    "divergence_findings",
     "friction_error_finding",
+    "holding_warning",
     "quick_check",
 ]
 
@@ -475,7 +483,7 @@ def _hybrid_findings(
     from rledctl.sim.uncertainty import declared_bounds
 
     gains, reg, act = ctrl.gains, setup.regressor, setup.actuators
-    n, Ts = setup.robot.n, setup.settings.Ts
+    Ts = setup.settings.Ts
     s = setup.settings
     declared = declared_bounds(
         uncertainty,
@@ -524,11 +532,8 @@ def _hybrid_findings(
     t_grid = np.linspace(0.0, T, 401)
     rho, I_ff = relay_amplitude(setup, gains.delta_hat0, t_grid)  # [V], (N, n) [A]
     out += _current_findings(act, gains, Ts, rho, I_ff, t_grid)
-    # linearised sampled-data stability
-    t_pts = np.linspace(0.0, T, points)
-    rho_pts = np.interp(t_pts, t_grid, rho)
-    out += _stability_findings(setup, ctrl, alpha_true, t_pts, rho_pts)
-    out.append(_peak_finding(setup, gains, n))
+    # linearised sampled-data stability and the start-up current: what predicts divergence
+    out += divergence_findings(setup, points)
     return out
 
 
@@ -754,6 +759,13 @@ def _stability_findings(setup, ctrl, alpha_true, t_pts, rho_pts) -> list[Finding
         if eps is None
         else f"sat(Ĩ/ε) → k = ρ_j/ε = {np.min(rho_pts) / eps:.3g}…{np.max(rho_pts) / eps:.3g} Ω"
     )
+    missing = [r for m in results.values() for r in m if r.get("reason")]
+    if missing:
+        reason = missing[0]["reason"]
+        return [
+            Finding(key, "warn", None, None, f"not analysed: {reason}")
+            for key in ("stability_perfect_current", "stability_electrics")
+        ]
     worst0 = max(results["electrics_k0"], key=lambda r: r["max_abs_z"])
     extra = (
         f"; robust term omitted (k = 0): max|z| = {worst0['max_abs_z']:.7g}"
@@ -775,17 +787,24 @@ def _stability_findings(setup, ctrl, alpha_true, t_pts, rho_pts) -> list[Finding
         electrics = _relay_verdict(
             electrics, results["electrics"], perfect, Ts, saturated, worst0["max_abs_z"]
         )
+    k0_z = worst0["max_abs_z"]
+    diagnosis = {"max_abs_z_k0": k0_z, "saturated": saturated}
+    unstable = max(perfect.value, electrics.value, k0_z) >= 1.0
+    if not unstable:
+        electrics = replace(electrics, details={**electrics.details, **diagnosis})
+    if "fail" not in (perfect.level, electrics.level) and not unstable:
+        return [perfect, electrics]
+    # what bounds the instability: the projection (adaptation-driven), or the supply; the
+    # adaptation frozen is the same trace with σ = η = 0
+    models = ("perfect_current", "electrics")
+    frozen = sampled_data_eigenvalues(
+        setup, ctrl, alpha_true, t_pts, rho_pts, models, parameters={"sigma": 0.0}
+    )
+    frozen_z = {m: max(r["max_abs_z"] for r in frozen[m]) for m in models}
+    diagnosis.update({f"max_abs_z_frozen_{m}": frozen_z[m] for m in models})
+    electrics = replace(electrics, details={**electrics.details, **diagnosis})
     if "fail" not in (perfect.level, electrics.level):
         return [perfect, electrics]
-    # what bounds the instability: the projection (adaptation-driven), or the supply
-    from rledctl.control.gains import with_adaptation_off
-
-    frozen_law = type(ctrl)(
-        ctrl.regressor, ctrl.actuators, with_adaptation_off(ctrl.gains), ctrl.trajectory, ctrl.Ts
-    )
-    models = ("perfect_current", "electrics")
-    frozen = sampled_data_eigenvalues(setup, frozen_law, alpha_true, t_pts, rho_pts, models)
-    frozen_z = {m: max(r["max_abs_z"] for r in frozen[m]) for m in models}
     out = []
     for f, model in ((perfect, "perfect_current"), (electrics, "electrics")):
         if f.level != "fail":
@@ -867,7 +886,10 @@ def _relay_verdict(
     return replace(finding, level="warn", message=msg, details=details)
 
 
-def _stability_finding(key, what, res, Ts, extra) -> Finding:
+_NEUTRAL = "α̂ directions a static point does not excite; δ̂ left out: neutral at Ĩ = 0"
+
+
+def _stability_finding(key, what, res, Ts, extra, neutral: str = _NEUTRAL) -> Finding:
     worst = max(res, key=lambda r: r["max_abs_z"])
     zmax = worst["max_abs_z"]
     pairs = [r for r in res if r["fast_pair"] is not None]
@@ -890,10 +912,8 @@ def _stability_finding(key, what, res, Ts, extra) -> Finding:
             f"; fast pair {_mode(z, Ts)} (|z| = {abs(z):.7g} at t = {fast['t']:.3g} s; "
             f"ω = {min(omegas):.4g}…{max(omegas):.4g} rad/s over the points)"
         )
-    msg += (
-        f"; {'/'.join(str(u) for u in units)} unit eigenvalues excluded per point (α̂ directions "
-        "a static point does not excite; δ̂ left out: neutral at Ĩ = 0)" + extra
-    )
+    msg += f"; {'/'.join(str(u) for u in units)} unit eigenvalues excluded per point ({neutral})"
+    msg += extra
     details = {
         "points": [
             {
@@ -926,7 +946,12 @@ def _mode(z: complex, Ts: float) -> str:
     return f"s = {_s(np.log(z) / Ts)} 1/s"
 
 
-def check_scenario(scenario_or_path: Scenario | str | Path, points: int = 12) -> CheckReport:
+#: Static points of the linearised stability check, for ``check`` and the quick check
+#: before ``simulate`` alike (one function, one answer: :func:`divergence_findings`).
+POINTS = 12
+
+
+def check_scenario(scenario_or_path: Scenario | str | Path, points: int = POINTS) -> CheckReport:
     """Check a scenario (object or YAML path) without simulating it.
 
     Args:
@@ -961,13 +986,15 @@ def check_scenario(scenario_or_path: Scenario | str | Path, points: int = 12) ->
         findings.append(
             Finding(
                 "hybrid_analysis",
-                "pass",
+                "warn",
                 None,
                 None,
-                f"controller '{name}': the theorem, Π, δ, current-loop and linearised "
-                "stability checks are for hybrid/hybrid_fixed and do not apply",
+                f"not analysed: controller '{name}': the theorem, Π, δ and current-loop checks "
+                "are the redesign's (hybrid/hybrid_fixed); the sampled-data stability is "
+                "analysed for every law (stability_electrics)",
             )
         )
+        findings += divergence_findings(setup, points)
     order = {
         n: i
         for i, n in enumerate(
@@ -1013,35 +1040,97 @@ def accuracy_warning(scenario: Scenario | Setup) -> str | None:
     return None if finding.level == "pass" else finding.message
 
 
-def quick_check(scenario: Scenario | Setup, points: int = 3) -> list[str]:
-    """What :func:`check_scenario` predicts will go wrong, quickly (``rledctl simulate``).
+def divergence_findings(scenario: Scenario | Setup, points: int = POINTS) -> list[Finding]:
+    """The findings that predict divergence, for any controller: what :func:`check_scenario`
+    reports and :func:`quick_check` repeats (one function, one answer).
 
-    Holding against gravity (eqs. (1)–(2) at rest) and the sampled-data eigenvalues of the
-    linearised loop (:mod:`rledctl.studies.stability`) at ``points`` static points.
+    - the redesign's family (hybrid, hybrid_fixed, su1995: the relay of (17)):
+      ``stability_perfect_current`` and ``stability_electrics`` (models (a), (b) of
+      :func:`~rledctl.studies.stability.sampled_data_eigenvalues` at α̂ = α_ak, the verdicts of
+      :func:`_stability_findings`) and ``peak_current``;
+    - any other :class:`~rledctl.control.law.Law` (computed torque, a user's law):
+      ``stability_electrics`` from :func:`~rledctl.studies.stability.linearize` of its exact
+      trace — fail when unstable (nothing the analysis knows bounds it), warn "not analysed:
+      ..." when it has no equilibrium near q_d or no trace;
 
-    Returns:
-        One line per predicted failure ([] if none): the joint that cannot be held,
-        ``stability_...: max|z| = ...`` (an instability nothing bounds: :func:`_stability_findings`)
-        or ``peak_current: ...`` (the start-up current beyond ``max_current``, no saturation).
+    at ``points`` static points q_d(t_j), t_j evenly spread over the run.
+    """
+    setup = as_setup(scenario)
+    ctrl = setup.controller
+    t_pts = np.linspace(0.0, setup.settings.duration, max(1, int(points)))
+    if isinstance(ctrl, EmbeddedCurrentLaw):
+        alpha_true = np.asarray(
+            setup.regressor.alpha_ak(setup.plant.model, setup.actuators, setup.plant.friction_model)
+        )
+        rho, _ = relay_amplitude(setup, ctrl.gains.delta_hat0, t_pts)
+        out = _stability_findings(setup, ctrl, alpha_true, t_pts, rho)
+        return out + [_peak_finding(setup, ctrl.gains, setup.robot.n)]
+    return [_law_stability_finding(setup, t_pts)]
+
+
+def _law_stability_finding(setup: Setup, t_pts: np.ndarray) -> Finding:
+    """``stability_electrics`` of a law outside the redesign's family: the eigenvalues of its
+    exact trace with the plant (:func:`~rledctl.studies.stability.linearize`, motor electrics,
+    the equilibrium found by Newton's method), the equilibrium's static error q − q*."""
+    Ts = setup.settings.Ts
+    name = getattr(setup.controller, "name", type(setup.controller).__name__)
+    points = linearize(setup, t_pts)
+    missing = [p for p in points if not p.analysed]
+    if missing:
+        p = missing[0]
+        msg = f"not analysed: {p.reason}"
+        if len(missing) < len(points):
+            msg += f" ({len(missing)} of {len(points)} static points)"
+        return Finding("stability_electrics", "warn", None, None, msg)
+    rows = [{"t": p.t, "q": p.q_star, **p.eigenvalues()} for p in points]
+    offset = np.array([np.max(np.abs(p.q - p.q_star)) for p in points])
+    j = int(np.argmax(offset))
+    extra = (
+        f"; the equilibrium's static error max|q − q*| = {offset[j]:.3g} rad "
+        f"(t = {points[j].t:.3g} s)"
+    )
+    f = _stability_finding(
+        "stability_electrics",
+        f"law '{name}' with the motor electrics (its exact trace)",
+        rows,
+        Ts,
+        extra,
+        "directions that do not move: integrators the static point does not excite",
+    )
+    details = {**f.details, "static_error": offset}
+    if f.level == "fail":
+        msg = f.message + (
+            "; the law has no relay or voltage limit the analysis models, nothing bounds the "
+            "growth: the run diverges"
+        )
+        return replace(f, message=msg, details=details)
+    return replace(f, details=details)
+
+
+def holding_warning(scenario: Scenario | Setup) -> str | None:
+    """The ``holding`` finding's message when it fails (a motor cannot hold the arm along q_d
+    within its voltage limit: the run sags, which is no divergence), else None."""
+    hold = _holding_finding(as_setup(scenario))
+    return hold.message if hold.level == "fail" else None
+
+
+def quick_check(scenario: Scenario | Setup, points: int = POINTS) -> list[str]:
+    """What :func:`check_scenario` predicts will diverge (``rledctl simulate`` runs it first).
+
+    The failing findings of :func:`divergence_findings` — the same function and the same
+    ``points`` as the check, so the two give one answer — as one line each: ``stability_...:
+    max|z| = ...`` (an instability nothing bounds: :func:`_stability_findings`) or
+    ``peak_current: ...`` (the start-up current beyond ``max_current``, no saturation).
+    [] if none. (A motor that cannot hold the arm is :func:`holding_warning`.)
     """
     setup = as_setup(scenario)
     test_pause("check")  # tests/test_interrupt.py: a signal during the quick check
     out: list[str] = []
-    hold = _holding_finding(setup)
-    if hold.level == "fail":
-        out.append(hold.message)
-    ctrl = setup.controller
-    if isinstance(ctrl, HybridAdaptiveRobust):
-        alpha_true = np.asarray(
-            setup.regressor.alpha_ak(setup.plant.model, setup.actuators, setup.plant.friction_model)
-        )
-        T = setup.settings.duration
-        t_pts = np.linspace(0.0, T, max(1, int(points)))
-        rho, _ = relay_amplitude(setup, ctrl.gains.delta_hat0, t_pts)
-        for f in _stability_findings(setup, ctrl, alpha_true, t_pts, rho):
-            if f.level == "fail":
-                out.append(f"{f.name}: max|z| = {f.value:.7g} ≥ 1 at Ts = {setup.settings.Ts:g} s")
-        peak = _peak_finding(setup, ctrl.gains, setup.robot.n)
-        if peak.level == "fail":
-            out.append(f"peak_current: {peak.message}")
+    for f in divergence_findings(setup, points):
+        if f.level != "fail":
+            continue
+        if f.name.startswith("stability"):
+            out.append(f"{f.name}: max|z| = {f.value:.7g} ≥ 1 at Ts = {setup.settings.Ts:g} s")
+        else:
+            out.append(f"{f.name}: {f.message}")
     return out

@@ -1,70 +1,93 @@
-"""Sampled-data stability of the hybrid loop: the closed loop linearised over one sample Ts.
+"""Sampled-data stability: the closed loop linearised over one sample Ts, for any law.
 
-:func:`sampled_data_eigenvalues` returns, at static points q_d(t_j), the eigenvalues of
-the one-sample map (controller ``step``, plant RK4 over Ts, ``step``) for the models (a),
-(b) and (b) with k = 0 below; :func:`rledctl.studies.check.check_scenario` turns them into its
-``stability_perfect_current`` and ``stability_electrics`` findings.
+:func:`linearize` returns, at static points q_d(t_j), the exact Jacobian of the loop's
+one-sample map and its eigenvalues; :func:`sampled_data_eigenvalues` applies it to the
+redesign's models (a), (b) and (b) with k = 0 below; :func:`rledctl.studies.check.
+check_scenario` turns them into its ``stability_perfect_current`` and ``stability_electrics``
+findings (every law gets ``stability_electrics``, or "not analysed").
 
-Method. At ``points`` times t_j evenly spread over the run (``check_scenario``),
-the loop is linearised about the *static* point q* = q_d(t_j) with the controller's
-trajectory frozen at q_d ≡ q*, q̇_d = q̈_d = 0 (as in robots/two_link/README.md). This
-is an exact equilibrium of the sampled loop: q̇ = 0, I* = Φa(q*, 0, 0) α_ak (the true
-gravity current, K_N I* = G(q*)), q̃ = 0, w̄ = 0, α̂ = α_ak (in the interior of Π: the
-projection is inactive). The speed-dependent terms of the moving trajectory (B(q, q̇_d),
-K_e q̇_d, the q̇_d, q̈_d columns of Φa) are left out; they are small against the fast
-mode and a moving "equilibrium" would be only approximate. The one-sample map
-(controller ``step`` at t_k, u held, the plant over Ts with the simulation's own integrator,
-``step`` at t_k+1) is differentiated by central differences on the actual Python
-plant (Pinocchio ABA) and controller code. Two models:
+Method. At ``points`` times t_j evenly spread over the run, the loop is linearised about
+a *static* point: the reference frozen at q_d ≡ q* = q_d(t_j), q̇_d = q̈_d = q_d⁽³⁾ = 0 (as
+in robots/two_link/README.md). The map is differentiated exactly by CasADi (``jacobian``)
+on its trace — no finite differences:
 
-(a) perfect current tracking: I = I_d,k held over Ts; state (q, q̇, w̄, α̂);
-(b) motor electrics (2) with the robust term of (17) replaced by a linear gain,
-    u = L0 İ_p + R0 I_d + v_eq − k (I − I_d); state (q, q̇, I, w̄, α̂). v_eq = (R − R0) I*
-    is the relay's equivalent control at the equilibrium (a constant: no effect on the
-    Jacobian). With a boundary layer ε, k = ρ_j/ε (its slope, ρ_j along the trajectory at
-    t_j). With sgn, k_i = L_i/Ts: in discrete time a relay with enough amplitude ρ flips
-    Ĩ's sign every sample, so the mean current follows I_d within about one sample — a
-    deadbeat gain, the middle of the sampled current loop's stable range 0 < k < 2L/Ts.
-    (The describing function at the chatter amplitude ρTs/(2L), 8L/(πTs), lies beyond
-    that range and is no small-signal gain.) The same model with k = 0 (robust term
-    omitted) is reported alongside.
+(b) ``model="electrics"``: the loop's own sample, :func:`rledctl.sim.compiled.
+    build_closed_loop` (:func:`rledctl.sim.loop.closed_loop_sample`: the law's ``update``
+    traced with CasADi, then ``substeps`` steps of the run's own exponential RK4 of
+    eqs. (1)–(2) with the symbolic ABA), with exact measurements (no encoder rounding, no
+    noise: their small-signal gain is 1) and the plant's Coulomb friction left out
+    (:func:`without_coulomb`). State: the plant's x = (q, q̇, I) and the law's own state
+    fields, as ``update`` receives and returns them.
+(a) ``model="perfect_current"``: perfect current tracking, I = I_d,k held over Ts: the law
+    traced on (q, I*), then classical RK4 of the mechanics (1) under K_N I_d,k with the
+    symbolic ABA; state (q, q̇, the law's state).
 
-α̂ enters the map only through Φa(q*, 0, 0) α̂ and Φa(q*, 0, 0)ᵀ z at first order, so
-the α̂ directions in the null space of Φa(q*, 0, 0) are exact unit eigenvalues
-(parameter directions a static point does not excite); they are removed analytically
-(all p of them when σ = 0), δ̂ is neutral at Ĩ = 0 and left out, and any remaining
-|z − 1| < 1e-9 is excluded too. Reported: max |z| over the other eigenvalues (PASS if
-< 1 at every point, FAIL "unstable at Ts = …" otherwise), s = ln z / Ts of that mode
-and of the "fast pair", the fastest lightly damped oscillatory pair (:func:`_fast_pair`).
-The excited α̂ directions are kept: the Δq̃ part of the update (9) makes Φa α̂ carry
-−σΦaΦaᵀq̃, an extra stiffness that dominates γ²Γ(γ²+κ) when σ is large. The
-linearisation cannot see the relay's slew limit ρ/L (a large transient may still
-chatter or cycle), nor the voltage saturation.
+The equilibrium is found, not assumed: Newton's method on F(X) − X = 0 (least-squares steps,
+so a manifold of equilibria — the α̂ directions a static point does not excite — is no
+obstacle) from X = (q*, 0, I_g, the law's state), I_g = K_N⁻¹G(q*) the plant's gravity
+current. A law whose sampled loop has no equilibrium there (an integrator of a constant, a
+law that never settles) is *not analysed*, with the residual it got to; so is a plain Python
+controller (no trace) and a law whose trace fails.
+
+A switching law (the redesign's sgn relay of (17)) has no derivative at Ĩ = 0; with
+``equivalent_control`` the equilibrium is the sliding one instead: u gets an unknown
+constant v_eq (the relay's equivalent control) and the equations Ĩ = I − I_d = 0, and the
+Jacobian is returned in parts J(k) = J0 − B·diag(k)·C (B = ∂F/∂u, C = ∂Ĩ/∂X), exact at
+Ĩ = 0 for a linear gain k replacing the relay: with a boundary layer ε, k = ρ_j/ε (its slope,
+ρ_j of eq. (17) along the trajectory at t_j: :func:`relay_amplitude`); with sgn, k_i = L_i/Ts:
+in discrete time a relay with enough amplitude ρ flips Ĩ's sign every sample, so the mean
+current follows I_d within about one sample — a deadbeat gain, the middle of the sampled
+current loop's stable range 0 < k < 2L/Ts. (The describing function at the chatter amplitude
+ρTs/(2L), 8L/(πTs), lies beyond that range and is no small-signal gain.) The same model with
+k = 0 (robust term omitted) is reported alongside. For the redesign the robust term is then
+held out of the trace (δ̂ = 0, η = 0: δ̂ is neutral at Ĩ = 0), Π is unbounded and the voltage
+unsaturated (interior linearisation: ``interior_parameters``).
+
+Eigenvalues with |z − 1| < :data:`UNIT_TOL` are neutral directions (the α̂ directions in the
+null space of Φa(q*, 0, 0), exact unit eigenvalues: parameter directions a static point does
+not excite; a neutral δ̂) and are excluded and counted. Reported: max |z| over the others
+(stable if < 1 at every point), s = ln z / Ts of that mode and of the "fast pair", the fastest
+lightly damped oscillatory pair (:func:`fast_pair`). The excited α̂ directions are kept: the
+Δq̃ part of the update (9) makes Φa α̂ carry −σΦaΦaᵀq̃, an extra stiffness that dominates
+γ²Γ(γ²+κ) when σ is large. The linearisation cannot see the relay's slew limit ρ/L (a large
+transient may still chatter or cycle), nor the voltage saturation: the check's verdicts
+(studies/check.py) say what bounds what it finds unstable.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from collections import OrderedDict
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, replace
 from typing import Any
 
+import casadi as ca
 import numpy as np
+import pinocchio as pin
 
-from rledctl.control.hybrid import HybridAdaptiveRobust
-from rledctl.control.law import Inputs
-from rledctl.ops import NUMPY
-from rledctl.sim.integrator import rk4
+from rledctl.control.hybrid import EmbeddedCurrentLaw
+from rledctl.control.law import Inputs, Law
+from rledctl.errors import RledError
+from rledctl.ops import CASADI
+from rledctl.sim.loop import Measurement
 from rledctl.sim.system import Setup
 
 __all__ = [
     "RELAY_GAINS",
-    "relay_amplitude",
     "UNIT_TOL",
-    "ElectricsJacobian",
+    "MODELS",
+    "StaticPoint",
+    "eigen_summary",
+    "excited_directions",
+    "fast_pair",
+    "interior_parameters",
+    "linearize",
+    "relay_amplitude",
     "sampled_data_eigenvalues",
     "without_coulomb",
 ]
 
-UNIT_TOL = 1e-9  # |z − 1| below this: an unexcited direction, excluded
+UNIT_TOL = 1e-9  # |z − 1| below this: a neutral (unexcited) direction, excluded
 
 #: The relay gains c·L/Ts (c listed) at which model (b) is evaluated again when it is
 #: unstable at the deadbeat gain L/Ts: the equivalent gain of a sampled relay ρ·sgn(Ĩ) at a
@@ -73,43 +96,250 @@ UNIT_TOL = 1e-9  # |z − 1| below this: an unexcited direction, excluded
 #: range holds a small limit cycle there instead of diverging (studies/check.py).
 RELAY_GAINS = (1.25, 1.5, 1.75, 1.9)
 
+#: The models :func:`linearize` traces (module docstring).
+MODELS = ("electrics", "perfect_current")
 
-@dataclass(frozen=True)
-class ElectricsJacobian:
-    """Model (b)'s one-sample Jacobian in parts: J(k) = J(0) − B·diag(k)·C.
+#: Newton's method on F(X) − X = 0: iterations, and the tolerance per component
+#: |F_i − X_i| ≤ tol·(1 + |X_i|).
+NEWTON_ITERATIONS = 25
+#: "Unbounded" for Π and u_max in the interior linearisation: finite, so that the trace's
+#: derivatives of clip(·, −b, b) hold no 0·inf.
+_FAR = 1e200
+NEWTON_TOL = 1e-9
+
+
+@dataclass(frozen=True, eq=False)
+class StaticPoint:
+    """The sampled loop linearised at one static point (:func:`linearize`).
 
     Attributes:
-        J0: the Jacobian with the robust term omitted (k = 0), (m, m).
-        B: ∂F/∂u, the sample map's response to the held voltage [per V], (m, n).
-        C: ∂Ĩ/∂x, the current error's response to the state, (n, m).
-        residual: max|F(x*) − x*| at the static point.
+        t: t_j [s]; q_star: q_d(t_j) (n,) [rad]; model: ``"electrics"`` or
+            ``"perfect_current"``; Ts: the sample period [s].
+        fields: the state's layout, (name, size) in order: ``x`` (q, q̇, I) or ``q``,
+            ``q_dot``, then ``law.<field>`` for each of the law's state fields.
+        state: the equilibrium X* (m,) (None if not analysed).
+        J0: ∂F/∂X at X* (m, m); with ``equivalent_control``, at k = 0.
+        B, C: ∂F/∂u (m, n) [per V] and ∂Ĩ/∂X (n, m) (``equivalent_control``; else None).
+        v_eq: the equivalent control (n,) [V] added to u at X* (None without).
+        residual: max|F(X*) − X*| (and |Ĩ| with ``equivalent_control``).
+        iterations: Newton's iterations.
+        excluded: neutral directions left out of the state by ``directions`` (counted with
+            the unit eigenvalues).
+        reason: why the point is not analysed (None when it is).
     """
 
-    J0: np.ndarray
-    B: np.ndarray
-    C: np.ndarray
+    t: float
+    q_star: np.ndarray
+    model: str
+    Ts: float
+    fields: tuple[tuple[str, int], ...]
+    state: np.ndarray | None
+    J0: np.ndarray | None
+    B: np.ndarray | None
+    C: np.ndarray | None
+    v_eq: np.ndarray | None
     residual: float
+    iterations: int
+    excluded: int = 0
+    reason: str | None = None
 
-    def jacobian(self, k: np.ndarray) -> np.ndarray:
-        """J(k) for the relay's linear gain k (n,) [Ω] (u = … − k·Ĩ)."""
+    @property
+    def analysed(self) -> bool:
+        return self.reason is None
+
+    @property
+    def q(self) -> np.ndarray | None:
+        """The equilibrium's joint angles (n,) [rad] (q* for a law without static error)."""
+        return None if self.state is None else self.state[: self.q_star.size]
+
+    def jacobian(self, k: np.ndarray | None = None) -> np.ndarray:
+        """J(k) = J0 − B·diag(k)·C for a linear relay gain k (n,) [Ω] (u = … − k·Ĩ); J0 when
+        k is None."""
+        if self.J0 is None:
+            raise ValueError(f"static point t = {self.t:g} s not analysed: {self.reason}")
+        if k is None:
+            return self.J0
+        if self.B is None:
+            raise ValueError("jacobian(k) needs linearize(..., equivalent_control=True)")
         return self.J0 - self.B @ (np.asarray(k, float)[:, None] * self.C)
+
+    def eigenvalues(self, k: np.ndarray | None = None) -> dict[str, Any]:
+        """:func:`eigen_summary` of :meth:`jacobian`."""
+        out = eigen_summary(self.jacobian(k), self.Ts, self.residual)
+        out["unit"] += self.excluded
+        return out
+
+
+def eigen_summary(jac: np.ndarray, Ts: float, residual: float = 0.0) -> dict[str, Any]:
+    """The eigenvalues z of a one-sample Jacobian: ``max_abs_z`` over the non-neutral ones
+    (|z − 1| ≥ :data:`UNIT_TOL`), that ``z_worst``, the ``fast_pair`` (:func:`fast_pair`,
+    None if none), ``z`` (every non-neutral z), ``unit`` (neutral ones excluded) and
+    ``residual``."""
+    z = np.linalg.eigvals(jac) if jac.size else np.zeros(0, complex)
+    unit = np.abs(z - 1.0) < UNIT_TOL
+    zs = z[~unit]
+    out: dict[str, Any] = {"z": zs, "unit": int(np.sum(unit)), "residual": float(residual)}
+    if zs.size == 0:
+        return {**out, "max_abs_z": 0.0, "z_worst": 0j, "fast_pair": None}
+    i = int(np.argmax(np.abs(zs)))
+    return {
+        **out,
+        "max_abs_z": float(np.abs(zs[i])),
+        "z_worst": complex(zs[i]),
+        "fast_pair": fast_pair(zs, Ts),
+    }
+
+
+def interior_parameters(law: Law) -> dict[str, np.ndarray]:
+    """The parameter values that linearise the redesign's family
+    (:class:`~rledctl.control.hybrid.EmbeddedCurrentLaw`: hybrid, hybrid_fixed, su1995) in the
+    interior: Π unbounded (θ = ∓1e200: the projection inactive), the voltage unsaturated
+    (u_max = 1e200) and the robust term's adaptation off (η = 0: δ̂ stays 0, model (b)'s explicit
+    gain k replaces the relay). {} for other laws (their trace is linearised as it is)."""
+    if not isinstance(law, EmbeddedCurrentLaw):
+        return {}
+    p = law.parameters()
+    out = {
+        "theta_min": np.full(law.p, -_FAR),
+        "theta_max": np.full(law.p, _FAR),
+        "eta_Ts": np.zeros(3),
+    }
+    if "u_max" in p:
+        out["u_max"] = np.full(law.n, _FAR)
+    return out
+
+
+def linearize(
+    setup: Setup,
+    t_points,
+    *,
+    model: str = "electrics",
+    law: Law | None = None,
+    law_state: Mapping[str, Any] | None = None,
+    held: tuple[str, ...] = (),
+    directions: Callable[[np.ndarray], Mapping[str, np.ndarray]] | None = None,
+    parameters: Mapping[str, Any] | None = None,
+    parameter_values: Mapping[str, Any] | None = None,
+    equivalent_control: bool = False,
+) -> list[StaticPoint]:
+    """The one-sample map of the sampled loop linearised at the static points q* = q_d(t_j)
+    (module docstring), for any :class:`~rledctl.control.law.Law`.
+
+    Args:
+        setup: the built scenario (plant, trajectory, Ts, substeps, integrator).
+        t_points: the times t_j (m,) [s].
+        model: ``"electrics"`` (the loop's own sample) or ``"perfect_current"`` (I = I_d).
+        law: the law (default ``setup.controller``); it is not changed.
+        law_state: values of the law's state fields where Newton starts (default its
+            ``initial_state()``), e.g. ``{"alpha_hat": α_ak}``: the true parameters, the point
+            of the manifold of equilibria the analysis is about.
+        held: the law's state fields held at their ``law_state`` values: constants of the
+            trace, not part of the linearised state (the redesign's δ̂, neutral at Ĩ = 0).
+        directions: q* ↦ {field: basis (size, r)}: the law's state fields linearised along
+            r orthonormal directions only (the field = its ``law_state`` value + basis·c, c in
+            the state), the complement left out as neutral — exact when the map leaves it
+            invariant: the redesign's α̂ outside range(Φa(q*, 0, 0)ᵀ) (module docstring); r
+            the same at every point.
+        parameters: values replacing the law's parameters of the same name, constants of
+            the trace (:func:`interior_parameters`, a frozen adaptation σ = 0); the others
+            are inputs, so a law of the same structure with other gains reuses the trace.
+        parameter_values: values of the law's parameters that stay inputs of the trace
+            (a frozen adaptation σ = 0 on the same trace).
+        equivalent_control: the sliding equilibrium Ĩ = 0 with an unknown constant voltage
+            v_eq, and the Jacobian in parts J(k) = J0 − B·diag(k)·C (module docstring).
+
+    Returns:
+        One :class:`StaticPoint` per t_j (with its ``reason`` when not analysed).
+    """
+    if model not in MODELS:
+        raise ValueError(f"linearize: model must be one of {MODELS}, got {model!r}")
+    law = setup.controller if law is None else law
+    t_points = np.atleast_1d(np.asarray(t_points, float))
+    Ts = setup.settings.Ts
+    q_stars = [np.asarray(setup.trajectory.evaluate(float(t))[0], float) for t in t_points]
+
+    def unanalysed(reason: str) -> list[StaticPoint]:
+        return [
+            StaticPoint(
+                float(t), q, model, Ts, (), None, None, None, None, None, np.inf, 0, reason=reason
+            )
+            for t, q in zip(t_points, q_stars, strict=True)
+        ]
+
+    if not isinstance(law, Law):
+        name = getattr(law, "name", type(law).__name__)
+        return unanalysed(f"controller '{name}' is a plain Python controller, not a Law: no trace")
+    seed = {k: np.asarray(v, float) for k, v in law.initial_state().items()}
+    for name, value in dict(law_state or {}).items():
+        if name not in seed:
+            raise ValueError(f"linearize: law '{law.name}' has no state field '{name}'")
+        seed[name] = np.broadcast_to(np.asarray(value, float), seed[name].shape).copy()
+    law_p = {k: np.asarray(v, float) for k, v in law.parameters().items()}
+    for name, value in dict(parameter_values or {}).items():
+        if name not in law_p:
+            raise ValueError(f"linearize: law '{law.name}' has no parameter '{name}'")
+        law_p[name] = np.broadcast_to(np.asarray(value, float), law_p[name].shape).copy()
+    fixed = {}
+    for name, value in dict(parameters or {}).items():
+        if name not in law_p:
+            raise ValueError(f"linearize: law '{law.name}' has no parameter '{name}'")
+        fixed[name] = np.broadcast_to(np.asarray(value, float), law_p[name].shape).copy()
+    held_values = {k: seed[k] for k in held}
+    bases = [None if directions is None else dict(directions(q)) for q in q_stars]
+    ranks = {k: int(np.shape(v)[1]) for k, v in (bases[0] or {}).items()}
+    for name, value in (bases[0] or {}).items():
+        if name not in seed or np.shape(value)[0] != seed[name].size:
+            raise ValueError(f"linearize: directions of '{name}' do not fit the law's state")
+    try:
+        trace = _trace(setup, law, model, held_values, fixed, ranks)
+    except (RledError, RuntimeError, NotImplementedError, TypeError) as exc:
+        return unanalysed(f"the law's trace failed: {' '.join(str(exc).split())[:300]}")
+    p = trace.p_value.copy()
+    for name, value in law_p.items():
+        if name in trace.p_slices:  # (a fixed one may be a constant only)
+            p[trace.p_slices[name]] = value.ravel()
+    X0 = np.zeros(trace.size)
+    for name, sl in trace.slices.items():
+        if name.startswith("law.") and name[4:] not in ranks:
+            X0[sl] = seed[name[4:]].ravel()  # a directed field starts at its seed: c = 0
+    gravity = _gravity_current(setup)
+    out = []
+    for t, q, basis in zip(t_points, q_stars, bases, strict=True):
+        d = (
+            np.concatenate(
+                [
+                    np.concatenate([seed[k].ravel(), np.asarray(basis[k], float).ravel("F")])
+                    for k in ranks
+                ]
+            )
+            if ranks
+            else np.zeros(0)
+        )
+        excluded = sum(seed[k].size - r for k, r in ranks.items())
+        pt = _static_point(trace, X0, p, d, float(t), q, gravity(q), Ts, equivalent_control)
+        out.append(replace(pt, excluded=excluded))
+    return out
 
 
 def sampled_data_eigenvalues(
     setup: Setup,
-    ctrl: HybridAdaptiveRobust,
+    ctrl: EmbeddedCurrentLaw,
     alpha_true: np.ndarray,
     t_pts: np.ndarray,
     rho_pts: np.ndarray,
     models: tuple[str, ...] = ("perfect_current", "electrics", "electrics_k0"),
     relay_factors: tuple[float, ...] = (),
+    parameters: Mapping[str, Any] | None = None,
 ) -> dict[str, list[dict[str, Any]]]:
-    """Eigenvalues z of the linearised one-sample map at the static points q* = q_d(t_j).
+    """Eigenvalues z of the redesign's linearised one-sample map at the static points
+    q* = q_d(t_j): models (a), (b) and (b) with k = 0 (:func:`linearize`, equilibrium
+    α̂ = α_ak, δ̂ = 0, :func:`interior_parameters`).
 
     Args:
         setup: the built scenario (plant, regressor, trajectory, Ts and substeps).
-        ctrl: its hybrid controller; a shallow copy is linearised, ``ctrl`` is not touched.
-        alpha_true: the true α_ak (p,) of eq. (5), the equilibrium α̂ = α_ak.
+        ctrl: its law (hybrid, hybrid_fixed, su1995); it is not touched.
+        alpha_true: the true α_ak (p,) of eq. (5), where α̂ starts on the manifold of
+            equilibria.
         t_pts: the times t_j (m,) [s] of the static points.
         rho_pts: ρ_j (m,) [V] of eq. (17) along the trajectory at t_j; sets the gain
             k = ρ_j/ε of model (b) with a boundary layer ε (k = L/Ts with sgn).
@@ -117,252 +347,454 @@ def sampled_data_eigenvalues(
         relay_factors: where model (b) is unstable at its gain k, also evaluate it at the
             relay gains c·L/Ts for these c (:data:`RELAY_GAINS`), those within the relay's
             reach (all with sgn; c·L/Ts ≤ ρ_j/ε with a boundary layer ε).
+        parameters: other values of the law's parameters (e.g. σ = 0: the adaptation frozen;
+            the same trace).
 
     Returns:
         ``{"perfect_current": [...], "electrics": [...], "electrics_k0": [...]}``: models
         (a), (b) and (b) with k = 0 (those asked for), one dict per point with ``t`` [s],
         ``q`` = q* (n,) [rad], ``k`` (n,) [Ω] (None for (a)), ``max_abs_z`` (over the
-        non-unit z), ``z_worst`` (that z), ``fast_pair`` (:func:`_fast_pair`, None if no
-        pair), ``z`` (every non-unit z), ``unit`` (unit eigenvalues excluded) and
-        ``residual`` = max|F(x*) − x*|.
+        non-neutral z; inf where the point is not analysed), ``z_worst`` (that z),
+        ``fast_pair`` (:func:`fast_pair`, None if no pair), ``z`` (every non-neutral z),
+        ``unit`` (neutral eigenvalues excluded), ``residual`` = max|F(x*) − x*| and
+        ``reason`` (None, or why the point is not analysed).
     """
+    if set(models) - {"perfect_current", "electrics", "electrics_k0"}:
+        raise ValueError(f"sampled_data_eigenvalues: unknown model in {models}")
     Ts = setup.settings.Ts
     L = np.asarray(setup.actuators.L, float)
     eps = ctrl.gains.boundary_layer
+    seed = {"alpha_hat": np.asarray(alpha_true, float)}
+    held = tuple(k for k in ("delta_hat", "delta_hat_step") if k in ctrl.initial_state())
+    seed.update((k, 0.0) for k in held)
+    values = interior_parameters(ctrl)
     results: dict[str, list[dict[str, Any]]] = {key: [] for key in models}
-    if set(models) - {"perfect_current", "electrics", "electrics_k0"}:
-        raise ValueError(f"sampled_data_eigenvalues: unknown model in {models}")
-    for t, rho in zip(t_pts, rho_pts, strict=True):
-        q_star = setup.trajectory.evaluate(float(t))[0]
-        lin = _Linearisation(setup, ctrl, q_star, alpha_true)
-        k = L / Ts if eps is None else np.full(L.size, rho / eps)
-        for key, model, gain in (
-            ("perfect_current", "current", None),
-            ("electrics", "electrics", k),
-            ("electrics_k0", "electrics", np.zeros(L.size)),
-        ):
-            if key not in results:
-                continue
-            row = {"t": float(t), "q": q_star, "k": gain, **lin.eig(model, gain)}
-            if key == "electrics" and relay_factors and row["max_abs_z"] >= 1.0:
-                parts = lin.electrics_parts()
-                row["relay_scan"] = [
-                    (float(c), lin.eig_of(parts.jacobian(c * L / Ts), parts.residual)["max_abs_z"])
-                    for c in relay_factors
-                    if eps is None or np.all(c * L / Ts <= rho / eps)
-                ]
-            results[key].append(row)
+    kw = {
+        "law": ctrl,
+        "law_state": seed,
+        "held": held,
+        "parameters": values,
+        "parameter_values": parameters,
+        "directions": lambda q: {"alpha_hat": excited_directions(ctrl.regressor, q)},
+    }
+    if "perfect_current" in models:
+        for pt in linearize(setup, t_pts, model="perfect_current", **kw):
+            row = _row(pt, None)
+            results["perfect_current"].append(row)
+    if {"electrics", "electrics_k0"} & set(models):
+        points = linearize(setup, t_pts, model="electrics", equivalent_control=True, **kw)
+        for pt, rho in zip(points, rho_pts, strict=True):
+            k = L / Ts if eps is None else np.full(L.size, rho / eps)
+            if "electrics" in results:
+                row = _row(pt, k)
+                if relay_factors and pt.analysed and row["max_abs_z"] >= 1.0:
+                    row["relay_scan"] = [
+                        (float(c), pt.eigenvalues(c * L / Ts)["max_abs_z"])
+                        for c in relay_factors
+                        if eps is None or np.all(c * L / Ts <= rho / eps)
+                    ]
+                results["electrics"].append(row)
+            if "electrics_k0" in results:
+                results["electrics_k0"].append(_row(pt, np.zeros(L.size)))
     return results
 
 
-class _Linearisation:
-    """The sampled closed loop about the static point q* (module docstring), by finite differences.
+def excited_directions(regressor, q_star: np.ndarray) -> np.ndarray:
+    """An orthonormal basis (p, n) of the α̂ directions a static point q* excites:
+    range(Φa(q*, 0, 0)ᵀ) (rank ≤ n), completed to n columns from its null space. α̂ enters the
+    map only through Φa(q*, 0, 0) α̂ and Φa(q*, 0, 0)ᵀ z at first order, so the other p − n
+    directions are exact unit eigenvalues, decoupled both ways (module docstring)."""
+    n = regressor.n
+    z = np.zeros(n)
+    phi = np.asarray(regressor.phi_a(np.asarray(q_star, float), z, z), float)
+    _, _, Vt = np.linalg.svd(phi, full_matrices=True)
+    return Vt[:n].T.copy()
 
-    The map is the loop's own sample (:func:`rledctl.sim.loop.closed_loop_sample`'s order):
-    the law's ``update`` at t_k with NumPy on its state x_{k−1} and the measurements of x_k,
-    then the plant over Ts. Its state is (q, q̇, [I,] q̃_{k−1}, w̄_{k−1}, c), α̂ = α* + B c:
-    the law's own state fields, with α̂ restricted to the excited directions and δ̂ held at
-    0 (the robust term is replaced by the explicit gain of model (b)). The law's parameters
-    get an unbounded Π (interior linearisation) and no voltage saturation; the trajectory is
-    frozen at q_d ≡ q*. The scenario's law is not touched.
-    """
 
-    def __init__(self, setup: Setup, law: HybridAdaptiveRobust, q_star, alpha_true):
-        setup = without_coulomb(setup)
-        self.plant, self.n = setup.plant, setup.robot.n
-        s = setup.settings
-        self.Ts = s.Ts
-        self.substeps = setup.substeps
-        self.h = s.Ts / self.substeps
-        self.law = law
-        self.integrator = setup.integrator  # the simulation's own plant step
-        self.coeffs = self.integrator.matrices(NUMPY, setup.parameter_values()["integrator"])
-        self._residual = self.plant.residual_function(self.coeffs["P"])
-        p = {k: np.asarray(v, float) for k, v in law.parameters().items()}
-        p["theta_min"] = np.full(law.p, -np.inf)
-        p["theta_max"] = np.full(law.p, np.inf)
-        p.pop("u_max", None)  # no voltage saturation
-        p["eta_Ts"] = np.zeros(3)  # δ̂ ≡ 0
-        self.p = p
-        self.q_star, self.alpha_star = np.asarray(q_star, float), alpha_true
-        n = self.n
-        z = np.zeros(n)
-        self.r = {"t": 1.0, "q_d": self.q_star, "qd_dot": z, "qd_ddot": z, "qd_dddot": z}
-        phi = np.asarray(setup.regressor.phi_a(q_star, z, z))
-        self.I_star = phi @ alpha_true  # K_N I* = G(q*) of the plant [A]
-        # excited α̂ directions: an orthonormal basis of range(Φa(q*, 0, 0)ᵀ)
-        if law.gains.sigma == 0.0:
-            self.B = np.zeros((law.p, 0))
-        else:
-            _, sv, Vt = np.linalg.svd(phi, full_matrices=False)
-            r = int(np.sum(sv > 1e-10 * max(float(sv[0]) if sv.size else 0.0, 1e-300)))
-            self.B = Vt[:r].T
-        self.fields = [k for k in law.initial_state() if k not in _HELD]
-        self._u_star = self._update(self.q_star, self.I_star, self._law_state(None))[0]
-        R = np.asarray(self.plant.actuators.R, float)
-        self.v_eq = R * self.I_star - self._u_star  # relay's equivalent control [V]
-        self._parts: ElectricsJacobian | None = None
-
-    def eig(self, model: str, k: np.ndarray | None) -> dict[str, Any]:
-        """max|z| (non-unit), that z, the fast pair z, unit-eigenvalue count, F(x*) − x*.
-
-        Model (b) is linear in the relay gain k: J(k) = J(0) − (∂F/∂u)·diag(k)·(∂Ĩ/∂x), so
-        its parts are differenced once (:meth:`electrics_parts`) and every k costs one
-        eigenvalue problem."""
-        if model == "electrics":
-            parts = self.electrics_parts()
-            return self.eig_of(parts.jacobian(k), parts.residual)
-        jac, residual = self._jacobian(self._x0(False), self._scale(False), self._fmap(False))
-        return self.eig_of(jac, residual)
-
-    def electrics_parts(self) -> ElectricsJacobian:
-        """J(0), ∂F/∂u and ∂Ĩ/∂x of model (b) at the static point (memoised)."""
-        if self._parts is None:
-            x0, scale = self._x0(True), self._scale(True)
-            zero = np.zeros(self.n)
-            jac0, residual = self._jacobian(x0, scale, self._fmap(True, zero))
-            u_scale = 1e-4 * np.maximum(1.0, np.abs(self._u_star))
-            B = np.empty((x0.size, self.n))
-            for j in range(self.n):
-                dp, dm = zero.copy(), zero.copy()
-                dp[j], dm[j] = u_scale[j], -u_scale[j]
-                B[:, j] = (self._map(x0, True, zero, dp) - self._map(x0, True, zero, dm)) / (
-                    2 * u_scale[j]
-                )
-            C = np.empty((self.n, x0.size))
-            for j in range(x0.size):
-                xp, xm = x0.copy(), x0.copy()
-                xp[j] += scale[j]
-                xm[j] -= scale[j]
-                C[:, j] = (self._I_tilde(xp) - self._I_tilde(xm)) / (2 * scale[j])
-            self._parts = ElectricsJacobian(jac0, B, C, residual)
-        return self._parts
-
-    def eig_of(self, jac: np.ndarray, residual: float) -> dict[str, Any]:
-        """The eigenvalue summary of one Jacobian of the sampled map (see :meth:`eig`)."""
-        r = self.B.shape[1]
-        z = np.linalg.eigvals(jac)
-        unit = np.abs(z - 1.0) < UNIT_TOL
-        zs = z[~unit]
-        n_unit = int(np.sum(unit)) + (self.law.p - r)
-        if zs.size == 0:
-            return {
-                "max_abs_z": 0.0,
-                "z_worst": 0j,
-                "fast_pair": None,
-                "z": zs,
-                "unit": n_unit,
-                "residual": residual,
-            }
-        i = int(np.argmax(np.abs(zs)))
-        fast = _fast_pair(zs, self.Ts)
+def _row(pt: StaticPoint, k: np.ndarray | None) -> dict[str, Any]:
+    """One point of :func:`sampled_data_eigenvalues`."""
+    base = {"t": pt.t, "q": pt.q_star, "k": k, "reason": pt.reason}
+    if not pt.analysed:
         return {
-            "max_abs_z": float(np.abs(zs[i])),
-            "z_worst": complex(zs[i]),
-            "fast_pair": fast,
-            "z": zs,
-            "unit": n_unit,
-            "residual": residual,
+            **base,
+            "max_abs_z": np.inf,
+            "z_worst": complex(np.inf),
+            "fast_pair": None,
+            "z": np.zeros(0, complex),
+            "unit": 0,
+            "residual": pt.residual,
         }
+    return {**base, **pt.eigenvalues(k)}
 
-    def _x0(self, electrics: bool) -> np.ndarray:
-        x_law = self._flatten(self._law_state(None))
-        return np.concatenate(
-            [self.q_star, np.zeros(self.n)] + ([self.I_star] if electrics else []) + [x_law]
-        )
 
-    def _scale(self, electrics: bool) -> np.ndarray:
-        n = self.n
-        size = self._flatten(self._law_state(None)).size
-        return np.concatenate(
-            [np.full(n, 1e-6), np.full(n, 1e-5)]
-            + ([1e-5 * np.maximum(1.0, np.abs(self.I_star))] if electrics else [])
-            + [np.full(size, 1e-6)]
-        )
+# ---------------------------------------------------------------------- the traced map
 
-    def _fmap(self, electrics: bool, k: np.ndarray | None = None):
-        def fmap(x: np.ndarray) -> np.ndarray:
-            return self._map(x, electrics, k)
 
-        return fmap
+@dataclass(frozen=True, eq=False)
+class _Trace:
+    """A traced one-sample map: ``fn(X, r, p, d) → (F, Ĩ, J0, B, C)`` on the linearised state X
+    (its layout ``fields``: the plant's, then the law's fields not held), r of
+    :attr:`~rledctl.sim.compiled.ClosedLoop.n_r` and the parameters p (``p_value``, the law's
+    by name in ``p_slices``; the held fields and fixed parameters are constants inside) and the
+    directed fields' origins and bases d (column-major, in ``directions``' order)."""
 
-    @staticmethod
-    def _jacobian(x0: np.ndarray, scale: np.ndarray, fmap) -> tuple[np.ndarray, float]:
-        """Central differences of ``fmap`` at x0, and the residual max|F(x0) − x0|."""
-        residual = float(np.max(np.abs(fmap(x0) - x0)))
-        jac = np.empty((x0.size, x0.size))
-        for j in range(x0.size):
-            xp, xm = x0.copy(), x0.copy()
-            xp[j] += scale[j]
-            xm[j] -= scale[j]
-            jac[:, j] = (fmap(xp) - fmap(xm)) / (xp[j] - xm[j])
-        return jac, residual
+    fn: ca.Function
+    fields: tuple[tuple[str, int], ...]
+    p_value: np.ndarray
+    p_slices: dict[str, slice]
+    n: int
 
-    # ------------------------------------------------------------------ helpers
+    @property
+    def size(self) -> int:
+        return sum(m for _, m in self.fields)
 
-    def _law_state(self, flat: np.ndarray | None) -> dict[str, np.ndarray]:
-        """The law's state from its flat linearised part (None: the equilibrium)."""
-        x = {k: np.zeros_like(np.asarray(v, float)) for k, v in self.law.initial_state().items()}
-        x["alpha_hat"] = self.alpha_star.copy()
-        if flat is None:
-            return x
-        i = 0
-        for key in self.fields:
-            m = self.B.shape[1] if key == "alpha_hat" else x[key].size
-            part = flat[i : i + m]
-            x[key] = self.alpha_star + self.B @ part if key == "alpha_hat" else part.copy()
+    @property
+    def slices(self) -> dict[str, slice]:
+        out, i = {}, 0
+        for name, m in self.fields:
+            out[name] = slice(i, i + m)
             i += m
-        return x
+        return out
 
-    def _flatten(self, x: dict[str, np.ndarray]) -> np.ndarray:
-        parts = [
-            self.B.T @ (x[k] - self.alpha_star) if k == "alpha_hat" else np.asarray(x[k], float)
-            for k in self.fields
-        ]
-        return np.concatenate(parts) if parts else np.zeros(0)
 
-    def _update(self, q, I, x_law):
-        """u_k (δ̂ = 0: no robust term), the signals and the law's state after sample k."""
-        y = Inputs(self.law.name, tuple(self.law.inputs), {"q": q, "I": I})
-        return self.law.update(NUMPY, x_law, y, self.r, self.p, 0.0)
+#: Traced maps, newest last: (setup, law structure, model, constants) → (setup, law, _Trace).
+_TRACES: OrderedDict = OrderedDict()
+_TRACES_MAX = 8
+_V_EQ = "linearize_v_eq"  # the equivalent control's parameter in the traced voltage
+_I_MEAS = "linearize_I_meas"  # model (a)'s measured current
 
-    def _I_tilde(self, x: np.ndarray) -> np.ndarray:
-        """Ĩ_k = I_k − I_d,k of model (b)'s state x (what the relay switches on)."""
-        n = self.n
-        q, I = x[:n], x[2 * n : 3 * n]
-        _, sig, _ = self._update(q, I, self._law_state(x[3 * n :]))
-        return I - np.asarray(sig["I_d"], float)
 
-    def _map(
-        self,
-        x: np.ndarray,
-        electrics: bool,
-        k: np.ndarray | None,
-        du: np.ndarray | None = None,
-    ) -> np.ndarray:
-        """One sample: Z_k → Z_k+1, Z = (q, q̇, [I,] the law's linearised state); ``du``
-        is added to the voltage (model (b), for ∂F/∂u)."""
-        n = self.n
-        q, v = x[:n], x[n : 2 * n]
-        off = 3 * n if electrics else 2 * n
-        I = x[2 * n : 3 * n] if electrics else self.I_star
-        u, sig, x_next = self._update(q, I, self._law_state(x[off:]))
-        if electrics:  # the simulation's own plant step (exponential RK4)
-            u = u + self.v_eq - k * (I - sig["I_d"])
-            if du is not None:
-                u = u + du
-            xv = np.concatenate([q, v, I])
-            plant_next = self.integrator.step(NUMPY, self._residual, xv, u, self.coeffs)
+def _structure_key(law: Law) -> tuple:
+    """What a trace depends on besides parameter values: for the redesign's family its
+    class, name, regressor, inputs and the layouts of its parameters and state (its gains
+    enter only as parameters, so a law of other gains reuses the trace: ``rledctl tune``);
+    for any other law the object itself."""
+    if isinstance(law, EmbeddedCurrentLaw):
+
+        def layout(d):
+            return tuple((k, int(np.size(v))) for k, v in d.items())
+
+        return (
+            type(law),
+            law.name,
+            id(law.regressor),
+            tuple(law.inputs),
+            layout(law.parameters()),
+            layout(law.initial_state()),
+        )
+    return ("law", id(law))
+
+
+def _trace(
+    setup: Setup, law: Law, model: str, held: dict, fixed: dict, ranks: dict[str, int]
+) -> _Trace:
+    """The traced map of ``law`` on ``setup``'s plant (memoised, :data:`_TRACES`)."""
+
+    def constants(d):
+        return tuple((k, np.asarray(v, float).tobytes()) for k, v in sorted(d.items()))
+
+    key = (
+        id(setup),
+        _structure_key(law),
+        model,
+        constants(held),
+        constants(fixed),
+        tuple(ranks.items()),
+    )
+    hit = _TRACES.get(key)
+    if hit is not None:
+        _TRACES.move_to_end(key)
+        return hit[2]
+    lin = without_coulomb(setup).with_changes(measurement=Measurement())
+    make = _trace_electrics if model == "electrics" else _trace_perfect
+    trace = make(lin, law, held, fixed, ranks)
+    _TRACES[key] = (setup, law, trace)  # the objects keep their ids while the entry lives
+    while len(_TRACES) > _TRACES_MAX:
+        _TRACES.popitem(last=False)
+    return trace
+
+
+class _VoltageOffset(Law):
+    """``law`` with a constant voltage v_eq added to its u (parameter ``linearize_v_eq``):
+    the equivalent control of model (b)'s sliding equilibrium, and B = ∂F/∂u."""
+
+    def __init__(self, law: Law):
+        self.name, self.inputs = law.name, tuple(law.inputs)
+        super().__init__(law.n, law.Ts)
+        self.law = law
+
+    def initial_state(self) -> dict[str, np.ndarray]:
+        return self.law.initial_state()
+
+    def parameters(self) -> dict[str, np.ndarray]:
+        return {**self.law.parameters(), _V_EQ: np.zeros(self.n)}
+
+    def update(self, ops, x, y, r, p, first):
+        inner = {k: v for k, v in p.items() if k != _V_EQ}
+        u, signals, x_next = self.law.update(ops, x, y, r, inner, first)
+        return u + p[_V_EQ], signals, x_next
+
+
+class _LawState:
+    """The law's state in a trace: held fields constant, directed fields origin + basis·c,
+    the others symbols; ``state`` the linearised coordinates, ``d`` the origins and bases."""
+
+    def __init__(self, x0: Mapping[str, np.ndarray], held: dict, ranks: dict[str, int]):
+        self.values, self.fields, self.ranks = {}, [], ranks
+        states, data, self.origin, self.basis = [], [], {}, {}
+        for k, v in x0.items():
+            size = int(np.size(v))
+            if k in held:
+                self.values[k] = ca.SX(ca.DM(np.asarray(held[k], float).ravel()))
+            elif k in ranks:
+                o, B = ca.SX.sym(f"o_{k}", size), ca.SX.sym(f"B_{k}", size, ranks[k])
+                c = ca.SX.sym(f"c_{k}", ranks[k])
+                self.values[k], self.origin[k], self.basis[k] = o + ca.mtimes(B, c), o, B
+                states.append(c)
+                data += [o, ca.vec(B)]
+                self.fields.append(("law." + k, ranks[k]))
+            else:
+                self.values[k] = ca.SX.sym(f"x_{k}", size)
+                states.append(self.values[k])
+                self.fields.append(("law." + k, size))
+        self.state = ca.vertcat(*states) if states else ca.SX(0, 1)
+        self.d = ca.vertcat(*data) if data else ca.SX.sym("d", 0)
+
+    def next(self, x_next: Mapping[str, Any]) -> list:
+        """The linearised coordinates after the sample (c_next = Bᵀ(field − origin))."""
+        out = []
+        for name, _ in self.fields:
+            k = name[4:]
+            v = ca.SX(x_next[k])
+            if k in self.ranks:
+                v = ca.mtimes(self.basis[k].T, v - self.origin[k])
+            out.append(v)
+        return out
+
+
+def _trace_electrics(
+    setup: Setup, law: Law, held: dict, fixed: dict, ranks: dict[str, int]
+) -> _Trace:
+    """Model (b): :func:`~rledctl.sim.compiled.build_closed_loop`'s step, differentiated."""
+    from rledctl.sim.compiled import build_closed_loop
+
+    loop = build_closed_loop(setup.with_changes(controller=_VoltageOffset(law)))
+    n = loop.n
+    X_slices, p_slices = loop.state.slices, loop.params.slices
+    template = np.concatenate([np.zeros(3 * n), loop.x0_controller])
+    template[X_slices["first"]] = 0.0  # a sample after the first
+    x = ca.SX.sym("x", 3 * n)
+    ls = _LawState(law.initial_state(), held, ranks)
+    parts = []
+    for name, sl in X_slices.items():
+        if name == "x":
+            parts.append(x)
+        elif name.startswith("law."):
+            parts.append(ls.values[name[4:]])
         else:
-            I1 = np.asarray(sig["I_d"], float)  # perfect current tracking: I = I_d,k held
-            zero = np.zeros(n)
+            parts.append(ca.SX(ca.DM(template[sl])))
+    X = ca.vertcat(*parts)
+    p_value = loop.p_value.copy()
+    for name, value in fixed.items():
+        p_value[p_slices["law." + name]] = np.asarray(value, float).ravel()
+    p_sym = ca.SX.sym("p", loop.params.size)
+    p_parts = []
+    for name, sl in p_slices.items():
+        if name.startswith("law.") and name[4:] in fixed:
+            p_parts.append(ca.SX(ca.DM(p_value[sl])))
+        else:
+            p_parts.append(p_sym[sl.start : sl.stop])
+    r = ca.SX.sym("r", loop.n_r)
+    X_next, y = loop.step(X, r, ca.vertcat(*p_parts))
+    Xs = ca.vertcat(x, ls.state)
+    F = ca.vertcat(X_next[: 3 * n], *ls.next(_fields(X_next, X_slices)))
+    sig = loop.signals.slices
+    x_k = y[sig["x"].start : sig["x"].stop]
+    I_tilde = x_k[2 * n : 3 * n] - y[sig["I_des"].start : sig["I_des"].stop]
+    v_sl = p_slices["law." + _V_EQ]
+    v_eq = p_sym[v_sl.start : v_sl.stop]
+    outs = [F, I_tilde, ca.jacobian(F, Xs), ca.jacobian(F, v_eq), ca.jacobian(I_tilde, Xs)]
+    fn = ca.Function("rledctl_linearized", [Xs, r, p_sym, ls.d], outs)
+    fields = (("x", 3 * n), *ls.fields)
+    law_p = {k[4:]: v for k, v in p_slices.items() if k.startswith("law.")}
+    return _Trace(fn, fields, p_value, law_p, n)
 
-            def mechanics(z, _u):
-                return np.concatenate([z[n:], self.plant.dynamics(z[:n], z[n:], I1, zero)[0]])
 
-            plant_next = rk4(mechanics, np.concatenate([q, v]), None, self.h, self.substeps)
-        x_next = {key: np.asarray(val, float) for key, val in x_next.items()}
-        return np.concatenate([plant_next, self._flatten(x_next)])
+def _fields(X_next, slices: dict[str, slice]) -> dict[str, Any]:
+    """The law's fields of the loop state X_next by name."""
+    return {k[4:]: X_next[sl.start : sl.stop] for k, sl in slices.items() if k.startswith("law.")}
+
+
+def _trace_perfect(
+    setup: Setup, law: Law, held: dict, fixed: dict, ranks: dict[str, int]
+) -> _Trace:
+    """Model (a): the law on (q, I*) and RK4 of the mechanics under K_N I_d, in SX."""
+    from rledctl.control.law import checked_update
+    from rledctl.sim.compiled import Packer
+    from rledctl.sim.integrator import rk4
+    from rledctl.sim.plant import rled_rhs
+    from rledctl.symbolic.dynamics import aba_function, snapped_model
+
+    n, plant = setup.robot.n, setup.plant
+    q, v = ca.SX.sym("q", n), ca.SX.sym("q_dot", n)
+    ls = _LawState(law.initial_state(), held, ranks)
+    P = Packer("p")
+    p_law = {
+        k: ca.SX(ca.DM(np.asarray(fixed[k], float).ravel()))
+        if k in fixed
+        else P.add("law." + k, val)
+        for k, val in law.parameters().items()
+    }
+    I_meas = P.add(_I_MEAS, np.zeros(n))
+    r = ca.SX.sym("r", 5 * n + 1)
+    ref = {"t": r[0]}
+    for i, key in enumerate(("q_d", "qd_dot", "qd_ddot", "qd_dddot")):
+        ref[key] = r[1 + i * n : 1 + (i + 1) * n]
+    y = Inputs(law.name, tuple(law.inputs), {"q": q, "I": I_meas, "q_dot": v})
+    _, signals, x_next = checked_update(law, CASADI, ls.values, y, ref, p_law, ca.SX(0.0))
+    I_d = ca.SX(signals["I_d"])
+    aba = aba_function(snapped_model(plant.model), "rledctl_lin_aba")
+    pp = plant.parameters()
+
+    def mechanics(z, _u):
+        return rled_rhs(CASADI, ca.vertcat(z, I_d), ca.SX.zeros(n), aba, pp)[: 2 * n]
+
+    substeps = setup.integrator.substeps
+    plant_next = rk4(mechanics, ca.vertcat(q, v), None, setup.settings.Ts / substeps, substeps)
+    F = ca.vertcat(plant_next, *ls.next(x_next))
+    Xs = ca.vertcat(q, v, ls.state)
+    m = Xs.numel()
+    outs = [F, ca.SX(0, 1), ca.jacobian(F, Xs), ca.SX(m, 0), ca.SX(0, m)]
+    fn = ca.Function("rledctl_linearized_a", [Xs, r, P.sym, ls.d], outs)
+    p_slices = {k[4:] if k.startswith("law.") else k: sl for k, sl in P.layout.slices.items()}
+    return _Trace(fn, (("q", n), ("q_dot", n), *ls.fields), P.value, p_slices, n)
+
+
+def _gravity_current(setup: Setup):
+    """q ↦ I_g = K_N⁻¹G(q) (n,) [A]: the plant's gravity current (true model, true K_N)."""
+    plant = setup.plant
+    model = plant.model
+    data = model.createData()
+    KN = np.asarray(plant.actuators.KN, float)
+
+    def current(q: np.ndarray) -> np.ndarray:
+        g = pin.computeGeneralizedGravity(model, data, plant.robot.to_pin_q(q))
+        return np.asarray(g, float) / KN
+
+    return current
+
+
+def _static_point(
+    trace: _Trace,
+    X0: np.ndarray,
+    p: np.ndarray,
+    d: np.ndarray,
+    t: float,
+    q_star: np.ndarray,
+    I_g: np.ndarray,
+    Ts: float,
+    equivalent_control: bool,
+) -> StaticPoint:
+    """Newton's method for the equilibrium near (q*, 0, I_g), and the Jacobian there."""
+    n = trace.n
+    X, p = X0.copy(), p.copy()
+    sl = trace.slices
+    electrics = "x" in sl
+    model = "electrics" if electrics else "perfect_current"
+    if electrics:
+        X[:n], X[n : 2 * n], X[2 * n : 3 * n] = q_star, 0.0, I_g
+    else:
+        X[sl["q"]], X[sl["q_dot"]] = q_star, 0.0
+        p[trace.p_slices[_I_MEAS]] = I_g
+    r = np.concatenate([[t], q_star, np.zeros(4 * n)])
+    m = X.size
+    v_eq = np.zeros(n) if equivalent_control else None
+    v_sl = trace.p_slices.get(_V_EQ)
+    fail = None
+    residual = np.inf
+    for it in range(NEWTON_ITERATIONS + 1):
+        if v_eq is not None:
+            p[v_sl] = v_eq
+        F, It, J0, B, C = (np.asarray(a, float) for a in trace.fn(X, r, p, d))
+        g = F.ravel() - X
+        e, scale = g, 1.0 + np.abs(X)
+        if v_eq is not None:
+            e = np.concatenate([g, It.ravel()])
+            scale = np.concatenate([scale, 1.0 + np.abs(X[2 * n : 3 * n])])
+        residual = float(np.max(np.abs(e), initial=0.0))
+        if not np.all(np.isfinite(e)):
+            fail = f"the map is not finite near q* (after {it} Newton steps)"
+            break
+        if not np.all(np.isfinite(J0)) or not np.all(np.isfinite(B)) or not np.all(np.isfinite(C)):
+            bad = sorted(
+                {_field_of(trace.fields, int(j)) for j in np.argwhere(~np.isfinite(J0))[:, 1]}
+            )
+            fail = (
+                "the map has no derivative at the equilibrium (NaN in its Jacobian"
+                + (f", with respect to {', '.join(bad)}" if bad else "")
+                + ": a norm or switch at 0)"
+            )
+            break
+        if np.all(np.abs(e) <= NEWTON_TOL * scale):
+            keep = v_eq is not None
+            return StaticPoint(
+                t,
+                q_star,
+                model,
+                Ts,
+                trace.fields,
+                X.copy(),
+                J0,
+                B if keep else None,
+                C if keep else None,
+                v_eq.copy() if keep else None,
+                residual,
+                it,
+            )
+        if it == NEWTON_ITERATIONS:
+            break
+        A = J0 - np.eye(m)
+        if v_eq is not None:
+            A = np.block([[A, B], [C, np.zeros((n, n))]])
+        step = np.linalg.lstsq(A, -e, rcond=None)[0]
+        X += step[:m]
+        if v_eq is not None:
+            v_eq = v_eq + step[m:]
+    reason = fail or (
+        f"no equilibrium of the sampled loop near q_d(t = {t:.3g} s) = {_fmt(q_star)} rad: "
+        f"Newton's method left max|F(x) − x| = {residual:.3g} after {NEWTON_ITERATIONS} steps"
+    )
+    return StaticPoint(
+        t,
+        q_star,
+        model,
+        Ts,
+        trace.fields,
+        None,
+        None,
+        None,
+        None,
+        None,
+        residual,
+        it,
+        reason=reason,
+    )
+
+
+def _field_of(fields, j: int) -> str:
+    """The name of the state field holding entry j."""
+    i = 0
+    for name, m in fields:
+        if j < i + m:
+            return name
+        i += m
+    return "?"
+
+
+def _fmt(a) -> str:
+    from rledctl.formats import format_value
+
+    return format_value(np.asarray(a, float), 3, zero_below=1e-12)
 
 
 def without_coulomb(setup: Setup) -> Setup:
@@ -414,11 +846,7 @@ def relay_amplitude(setup: Setup, delta_hat0, t: np.ndarray) -> tuple[np.ndarray
     return rho, I_ff
 
 
-#: Law state fields held at zero in the linearisation (δ̂ is neutral at Ĩ = 0).
-_HELD = ("delta_hat", "delta_hat_step")
-
-
-def _fast_pair(z: np.ndarray, Ts: float) -> complex | None:
+def fast_pair(z: np.ndarray, Ts: float) -> complex | None:
     """The "fast pair": of the oscillatory z (Im z > 0) with s = ln z / Ts below half the
     Nyquist frequency (|Im s| < π/(2Ts)) and lightly damped (ζ = −Re s/|s| < 0.5), the one
     of highest frequency; if none is, the least damped oscillatory z. None if z has no pair.
