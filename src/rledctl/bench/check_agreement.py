@@ -339,7 +339,7 @@ def law_corpus(
         ):
             add(label, "bad", _with_gains(base, **change))
             add(f"{label}, no saturation", "bad", _with_gains(base, **change, **unsat))
-        slow = base.with_updates(simulation={"Ts": 10 * setup.settings.Ts})
+        slow = _with_gains(base).with_updates(simulation={"Ts": 10 * setup.settings.Ts})
         add("Ts×10", "bad", slow, "auto's gains at 10 Ts")
         add(
             "Ts×10, no saturation",

@@ -833,8 +833,36 @@ def _stability_findings(setup, ctrl, alpha_true, t_pts, rho_pts) -> list[Finding
                 f"; with the adaptation frozen max|z| = {frozen_z[model]:.7g} and no voltage "
                 "saturation: nothing bounds the growth, the run diverges"
             )
+            details["growth_z"] = frozen_z[model]
             out.append(replace(f, message=msg, details=details))
-    return out
+    T = setup.settings.duration
+    return [_within_the_run(f, Ts, T) for f in out]
+
+
+#: An instability nothing bounds fails (predicts divergence) when its mode grows more than
+#: this over the run's duration (the start-up's error to a runaway); a slower one warns.
+DIVERGENCE_GROWTH = 1e3
+
+
+def _within_the_run(f: Finding, Ts: float, duration: float) -> Finding:
+    """A failing stability finding whose unbounded mode (``details["growth_z"]``, else its
+    max|z|) grows less than :data:`DIVERGENCE_GROWTH` × over ``duration``: a warning that
+    says so (a longer run diverges), not a prediction of divergence within this run."""
+    if f.level != "fail" or f.value is None:
+        return f
+    z = float(f.details.get("growth_z", f.value))
+    rate = math.log(z) / Ts if z > 0 else math.inf  # [1/s]
+    growth = math.exp(min(rate * duration, 700.0))
+    details = {**f.details, "growth_rate": rate, "growth_over_run": growth}
+    if growth >= DIVERGENCE_GROWTH:
+        msg = f.message + f" (its mode grows ×{growth:.3g} over the run's {duration:g} s)"
+        return replace(f, message=msg, details=details)
+    msg = (
+        f"slowly unstable, not a prediction of divergence within the run: {f.message}; but "
+        f"the unbounded mode grows at {rate:.3g} 1/s, ×{growth:.3g} over the run's "
+        f"{duration:g} s (< {DIVERGENCE_GROWTH:g}×): a longer run diverges"
+    )
+    return replace(f, level="warn", message=msg, details=details)
 
 
 def _relay_verdict(
@@ -867,7 +895,7 @@ def _relay_verdict(
             f"transient that outruns the relay's slew ρ/L runs the loop as k = 0 (max|z| = "
             f"{k0_z:.7g}): nothing bounds it, the run diverges"
         )
-        return replace(finding, message=msg, details=details)
+        return replace(finding, message=msg, details={**details, "growth_z": k0_z})
     c = holding[0]
     worst = max(bad, key=lambda r: r["max_abs_z"])
     z_c = max(s[c] for s in scans)
@@ -1103,7 +1131,8 @@ def _law_stability_finding(setup: Setup, t_pts: np.ndarray) -> Finding:
             "; the law has no relay or voltage limit the analysis models, nothing bounds the "
             "growth: the run diverges"
         )
-        return replace(f, message=msg, details=details)
+        f = replace(f, message=msg, details=details)
+        return _within_the_run(f, Ts, setup.settings.duration)
     return replace(f, details=details)
 
 
