@@ -27,11 +27,17 @@
 - ``electrical_time_constant``, ``rk4_substep``: Ts against L/R, the plant substep
   against RK4's stability region;
 - ``stability_perfect_current``, ``stability_electrics``: eigenvalues of the sampled
-  closed loop linearised at Ts (method: :mod:`rledctl.studies.stability`);
+  closed loop linearised at Ts (method: :mod:`rledctl.studies.stability`, the exact CasADi
+  trace of the law and the plant): for the redesign's family (hybrid, hybrid_fixed, su1995)
+  models (a) and (b), for any other law (computed torque, a user's) ``stability_electrics``
+  from its own trace — or "not analysed: <why>" (warn) where the loop has no equilibrium
+  near q_d or no trace, never a pass;
 - ``peak_current``: the paper's initial-current estimate against the ratings.
 
-For controllers other than ``hybrid``/``hybrid_fixed`` only ``build`` and the Ts/L/R
-findings apply; ``hybrid_analysis`` says so.
+For controllers other than ``hybrid``/``hybrid_fixed`` the theorem, Π, δ and current-loop
+findings are not run; ``hybrid_analysis`` says "not analysed" (warn). What predicts divergence
+(:func:`divergence_findings`) is one function for :func:`check_scenario` and
+:func:`quick_check`, at the same :data:`POINTS`.
 
 The module reads top to bottom: the record (:class:`Finding`, :class:`CheckReport` and their
 formatting), the findings of every controller (build, holding, URDF limits, timing, the plant
