@@ -505,6 +505,7 @@ def _trace(
     if hit is not None:
         _TRACES.move_to_end(key)
         return hit[2]
+    _ = setup.integrator  # derived once: the copies below share it (when the plant is unchanged)
     lin = without_coulomb(setup).with_changes(measurement=Measurement())
     make = _trace_electrics if model == "electrics" else _trace_perfect
     trace = make(lin, law, held, fixed, ranks)
