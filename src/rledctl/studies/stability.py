@@ -803,7 +803,11 @@ def without_coulomb(setup: Setup) -> Setup:
     has none). Linearised at rest its slope c/ε_f (1000 N·m·s/rad for c = 1 N·m, ε_f = 1e-3
     rad/s) would be a damping the loop never sees: an oscillation of any visible amplitude
     has |q̇| ≫ ε_f, where the term is a bounded torque ±c (describing-function gain → 0). At
-    rest (q̇ = 0) the term is zero, so the equilibrium is unchanged; viscous friction stays."""
+    rest (q̇ = 0) the term is zero, so the equilibrium is unchanged; viscous friction stays.
+    A law that compensates the plant's friction on the measured q̇ (``computed_torque``: its
+    ``friction``) loses its Coulomb part too — kept alone, its rest slope would be a negative
+    damping c/ε_f that the plant's own term cancels at every velocity."""
+    import copy
     from dataclasses import replace
 
     from rledctl.sim.plant import RLEDPlant
@@ -815,7 +819,14 @@ def without_coulomb(setup: Setup) -> Setup:
     deviations = replace(
         plant.deviations, coulomb_friction=None, coulomb_negative=None, stribeck=None
     )
-    return setup.with_changes(plant=RLEDPlant(plant.robot, plant.actuators, deviations))
+    changes: dict = {"plant": RLEDPlant(plant.robot, plant.actuators, deviations)}
+    law_friction = getattr(setup.controller, "friction", None)
+    if law_friction is not None and hasattr(law_friction, "scaled"):
+        law = copy.copy(setup.controller)
+        viscous_only = law_friction.scaled(1.0, 0.0)
+        law.friction = viscous_only if viscous_only.any() else None
+        changes["controller"] = law
+    return setup.with_changes(**changes)
 
 
 def relay_amplitude(setup: Setup, delta_hat0, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
