@@ -29,13 +29,16 @@ from __future__ import annotations
 
 import math
 from dataclasses import replace
+from typing import TYPE_CHECKING
 
 import numpy as np
 import scipy.signal
 from scipy.optimize import minimize_scalar
 
 from rledctl.errors import ConfigError
-from rledctl.sim.logs import JointLog
+
+if TYPE_CHECKING:  # annotations only: sim/logs.py calls this module (no import cycle)
+    from rledctl.sim.logs import JointLog
 
 __all__ = [
     "DEAD_ZERO_SHARE",

@@ -252,7 +252,6 @@ def _merge_by_color(parts: list[MeshPart]) -> list[MeshPart]:
     return merged
 
 
-
 _LINK_COLOR = (0.80, 0.82, 0.86, 1.0)
 
 
