@@ -269,6 +269,9 @@ def linearize(
     if not isinstance(law, Law):
         name = getattr(law, "name", type(law).__name__)
         return unanalysed(f"controller '{name}' is a plain Python controller, not a Law: no trace")
+    f = setup.plant.friction_model
+    if np.any(f.coulomb) or np.any(f.coulomb_negative) or np.any(f.stribeck):
+        law = _law_without_coulomb(law)  # as the plant is linearised (:func:`without_coulomb`)
     seed = {k: np.asarray(v, float) for k, v in law.initial_state().items()}
     for name, value in dict(law_state or {}).items():
         if name not in seed:
@@ -508,7 +511,7 @@ def _trace(
     _ = setup.integrator  # derived once: the copies below share it (when the plant is unchanged)
     lin = without_coulomb(setup).with_changes(measurement=Measurement())
     make = _trace_electrics if model == "electrics" else _trace_perfect
-    trace = make(lin, law, held, fixed, ranks)
+    trace = make(lin, _law_without_coulomb(law, lin), held, fixed, ranks)
     _TRACES[key] = (setup, law, trace)  # the objects keep their ids while the entry lives
     while len(_TRACES) > _TRACES_MAX:
         _TRACES.popitem(last=False)
@@ -807,7 +810,6 @@ def without_coulomb(setup: Setup) -> Setup:
     A law that compensates the plant's friction on the measured q̇ (``computed_torque``: its
     ``friction``) loses its Coulomb part too — kept alone, its rest slope would be a negative
     damping c/ε_f that the plant's own term cancels at every velocity."""
-    import copy
     from dataclasses import replace
 
     from rledctl.sim.plant import RLEDPlant
@@ -820,13 +822,27 @@ def without_coulomb(setup: Setup) -> Setup:
         plant.deviations, coulomb_friction=None, coulomb_negative=None, stribeck=None
     )
     changes: dict = {"plant": RLEDPlant(plant.robot, plant.actuators, deviations)}
-    law_friction = getattr(setup.controller, "friction", None)
-    if law_friction is not None and hasattr(law_friction, "scaled"):
-        law = copy.copy(setup.controller)
-        viscous_only = law_friction.scaled(1.0, 0.0)
-        law.friction = viscous_only if viscous_only.any() else None
+    law = _law_without_coulomb(setup.controller)
+    if law is not setup.controller:
         changes["controller"] = law
     return setup.with_changes(**changes)
+
+
+def _law_without_coulomb(law, lin: Setup | None = None):
+    """``law``, or a copy whose friction compensation on the measured q̇ (``computed_torque``'s
+    ``friction``) keeps only its viscous part and offset (:func:`without_coulomb`), when the
+    plant it is linearised with (``lin``) has lost its Coulomb term."""
+    import copy
+
+    friction = getattr(law, "friction", None)
+    if friction is None or not hasattr(friction, "scaled"):
+        return law
+    if lin is not None and lin.plant.friction_model.coulomb.any():
+        return law
+    out = copy.copy(law)
+    viscous_only = friction.scaled(1.0, 0.0)
+    out.friction = viscous_only if viscous_only.any() else None
+    return out
 
 
 def relay_amplitude(setup: Setup, delta_hat0, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
