@@ -1,5 +1,5 @@
 """The declared-uncertainty options of ``simulate``, ``check`` and ``tune``: the
-``uncertainty:`` section of a scenario (:mod:`rledctl.sim.uncertainty`) from the command line.
+``uncertainty:`` section of a scenario (:mod:`rledctl.sim.uncertainty`) from the command line::
 
     --payload-range 0.1:3@tool0      a payload of 0.1–3 kg at frame tool0
     --com-box -0.02,-0.02,0:0.02,0.02,0.1   its centre of mass anywhere in this box [m]

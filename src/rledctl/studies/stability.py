@@ -18,6 +18,7 @@ on its trace — no finite differences:
     noise: their small-signal gain is 1) and the plant's Coulomb friction left out
     (:func:`without_coulomb`). State: the plant's x = (q, q̇, I) and the law's own state
     fields, as ``update`` receives and returns them.
+
 (a) ``model="perfect_current"``: perfect current tracking, I = I_d,k held over Ts: the law
     traced on (q, I*), then classical RK4 of the mechanics (1) under K_N I_d,k with the
     symbolic ABA; state (q, q̇, the law's state).
