@@ -21,11 +21,11 @@ workers import it too. docs/custom_laws.md is the walk-through.
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import importlib
 import importlib.machinery
 import importlib.util
-import os
 import sys
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, replace
@@ -319,6 +319,10 @@ def load_plugin(spec: str, base_dir: str | Path | None = None):
             if stamps == _plugin_stamps(path, package):
                 return module
             _forget_package_modules(package)  # edited: the plugin and its siblings again
+            for f, _digest in stamps:  # their bytecode too: Python's pyc check is by the
+                # source's whole-second mtime and size, blind to a same-size edit within it
+                with contextlib.suppress(OSError, ValueError):
+                    Path(importlib.util.cache_from_source(f)).unlink()
         mod_name = f"{package}.{path.stem}"
         module_spec = importlib.util.spec_from_file_location(mod_name, path)
         module = importlib.util.module_from_spec(module_spec)
@@ -353,8 +357,9 @@ def load_plugin(spec: str, base_dir: str | Path | None = None):
 
 
 def _plugin_stamps(path: Path, package: str) -> tuple:
-    """(file, mtime_ns, size) of a plugin file and of the modules of its folder's package
-    imported so far (its siblings): what its entry of ``_PLUGINS`` is valid for."""
+    """(file, SHA-256 of its bytes) of a plugin file and of the modules of its folder's
+    package imported so far (its siblings): what its entry of ``_PLUGINS`` is valid for (by
+    content: a same-size edit within the file system's timestamp granularity counts)."""
     files = {str(path)}
     prefix = package + "."
     for name, module in list(sys.modules.items()):
@@ -363,11 +368,10 @@ def _plugin_stamps(path: Path, package: str) -> tuple:
     stamps = []
     for f in sorted(files):
         try:
-            st = os.stat(f)
+            digest = hashlib.sha256(Path(f).read_bytes()).hexdigest()
         except OSError:
-            stamps.append((f, None, None))
-            continue
-        stamps.append((f, st.st_mtime_ns, st.st_size))
+            digest = None
+        stamps.append((f, digest))
     return tuple(stamps)
 
 

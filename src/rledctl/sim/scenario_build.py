@@ -8,6 +8,7 @@ wires into a :class:`~rledctl.sim.system.Setup`.
 
 from __future__ import annotations
 
+import hashlib
 import weakref
 from dataclasses import replace
 from pathlib import Path
@@ -95,9 +96,10 @@ _ROBOTS: LRUCache[tuple[tuple, RobotModel]] = LRUCache(16)
 
 
 def source_stamps(source: str) -> tuple:
-    """What a robot file source's in-process cache entry is valid for: (name, mtime_ns, size)
-    of the file and of every file beside it (a xacro's or an MJCF's includes usually are);
-    ``()`` for a bundled or zoo name (installed files). Stat calls only: no file is read."""
+    """What a robot file source's in-process cache entry is valid for: the SHA-256 of the
+    file's bytes (a same-size edit within the file system's timestamp granularity counts),
+    and (name, mtime_ns, size) of every file beside it (a xacro's or an MJCF's includes
+    usually are; stat calls only); ``()`` for a bundled or zoo name (installed files)."""
     if not is_file_source(source):
         return ()
     path = Path(source).expanduser()
@@ -112,6 +114,10 @@ def source_stamps(source: str) -> tuple:
         except OSError:
             continue
         stamps.append((f.name, st.st_mtime_ns, st.st_size))
+    try:
+        stamps.append(("sha256", hashlib.sha256(path.read_bytes()).hexdigest()))
+    except OSError:
+        pass
     return tuple(stamps)
 
 
