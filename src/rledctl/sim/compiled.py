@@ -74,6 +74,7 @@ __all__ = [
     "SIGNALS",
     "build_closed_loop",
     "native_flags",
+    "native_target",
     "Layout",
     "Packer",
     "closed_loop_chunk",
@@ -115,22 +116,32 @@ FLAGS: tuple[str, ...] = (
 @functools.cache
 def native_flags() -> tuple[str, ...]:
     """``("-march=<this CPU>",)`` as gcc resolves ``-march=native`` (empty if it cannot)."""
+    arch = native_target().get("-march=", "")
+    return (f"-march={arch}",) if arch.replace("-", "").isalnum() else ()
+
+
+@functools.cache
+def native_target() -> dict[str, str]:
+    """gcc's target options under ``-march=native`` (``gcc -march=native -Q --help=target``):
+    option → value, e.g. ``{"-march=": "znver3", "-mavx512f": "[enabled]", ...}`` (empty
+    without gcc). The name of ``-march`` may not say every extension the CPU has (gcc 12
+    names a Zen 4 ``znver3``, whose AVX-512 it enables under ``native`` only)."""
     import shutil
     import subprocess
 
     cc = shutil.which("gcc") or shutil.which("cc")
     if cc is None:
-        return ()
+        return {}
     try:
         proc = run_process([cc, "-march=native", "-Q", "--help=target"], timeout=20, check=True)
-        out = proc.stdout
     except (OSError, subprocess.SubprocessError):
-        return ()
-    for line in out.splitlines():
+        return {}
+    out: dict[str, str] = {}
+    for line in proc.stdout.splitlines():
         parts = line.split()
-        if len(parts) == 2 and parts[0] == "-march=" and parts[1].replace("-", "").isalnum():
-            return (f"-march={parts[1]}",)
-    return ()
+        if len(parts) == 2 and parts[0].startswith("-m"):
+            out.setdefault(parts[0], parts[1])
+    return out
 
 
 #: Symbolic ABAs up to this many instructions are expanded into the step at each use;

@@ -61,6 +61,7 @@ driver, the generated function and the members per call, then the runs.
 from __future__ import annotations
 
 import ctypes
+import functools
 import hashlib
 import json
 import re
@@ -86,6 +87,7 @@ from rledctl.sim.compiled import (
     in_place_call,
     log_chunk,
     native_flags,
+    native_target,
 )
 from rledctl.sim.loop import RunLog, loop_accumulators, loop_parameters, run_info, sample_loop
 from rledctl.sim.results import SimResult
@@ -99,6 +101,7 @@ __all__ = [
     "member_inputs",
     "structure_key",
     "LANES",
+    "lane_width",
     "LanesChunk",
     "compile_lanes",
     "lanes_source",
@@ -194,9 +197,13 @@ def member_inputs(loop: ClosedLoop, setup: Setup) -> tuple[np.ndarray, np.ndarra
 
 
 def _shared_reference(setups: Sequence[Setup]) -> bool:
-    """Whether one R serves every run: no current noise and equal trajectories."""
-    if any(float(s.measurement.current_noise_std) != 0.0 for s in setups):
-        return False
+    """Whether one R serves every run: equal trajectories, and no current noise or the same
+    noise stream ν for all (every run noisy with the same seed: ν is drawn before it is
+    scaled by the run's own standard deviation, a number of p)."""
+    stds = [float(s.measurement.current_noise_std) for s in setups]
+    if any(stds):
+        if not all(stds) or len({int(s.measurement.seed) for s in setups}) > 1:
+            return False
     first = setups[0].trajectory
     return all(_same_object_state(first, s.trajectory) for s in setups[1:])
 
@@ -282,186 +289,244 @@ def _kinematics_hash(plant) -> str:
     return h.hexdigest()
 
 
-#: Members per vector lane group. 8 doubles: one AVX-512 register or two AVX2 ones; 8 was
-#: 6 % faster per member-sample than 4 on the paper case and compiles in half the time
-#: (~2 s); a group smaller than 8 fills the other lanes with copies.
+#: Members per vector lane group where the CPU has AVX-512 (one register of 8 doubles per
+#: scalar of the step, :func:`lanes_source`); :func:`lane_width` chooses.
 LANES = 8
 
 
-_DECL = re.compile(r"^casadi_real (a\d+(?:, a\d+)*);$")
+#: The AVX-512 extensions the lanes' code may use (those the CPU has, :func:`lane_width`).
+_AVX512 = ("-mavx512f", "-mavx512dq", "-mavx512vl", "-mavx512bw")
 
 
-_OUTPUT = re.compile(r"^if \(res\[(\d+)\]!=0\) res\[\1\]\[(\d+)\]=(a\d+);$")
+@functools.cache
+def lane_width() -> tuple[int, tuple[str, ...]]:
+    """(members per vector, the compiler flags that enable it) on this CPU: 8 with AVX-512
+    (gcc's ``-march=`` name may leave it out: :func:`~rledctl.sim.compiled.native_target`),
+    4 with AVX (AVX2's 4 doubles), else 2 (SSE2 / NEON). A vector wider than the CPU's
+    registers is emulated in memory: measured on the Panda step (Zen 4, -O1) 8 lanes with
+    AVX-512 3.1 µs a member-sample, 4 with AVX2 3.9 µs, 8 on AVX2 alone several times
+    slower to compile (its vectors live on the stack)."""
+    target = native_target()
+    if target.get("-mavx512f") == "[enabled]":
+        return LANES, tuple(f for f in _AVX512 if target.get(f) == "[enabled]")
+    if target.get("-mavx") == "[enabled]":
+        return 4, ()
+    return 2, ()
 
 
-_ASSIGN = re.compile(r"^(a\d+)=(.*);$")
+#: The C of one CasADi function: ``static int casadi_f<k>(arg, res, iw, w, mem) { ... }``.
+_FUNCTION = re.compile(
+    r"^static int casadi_f(\d+)\(const casadi_real\*\* arg, casadi_real\*\* res, "
+    r"casadi_int\* iw, casadi_real\* w, int mem\) \{\n(.*?)\n  return 0;\n\}",
+    re.M | re.S,
+)
+_OPERAND = r"(a\d+|-?\d+\.?\d*(?:[eE][-+]?\d+)?)"
+_A = r"(a\d+)"
+#: The statement forms of CasADi's SX code (one operation each) as (pattern, vector form,
+#: whether the groups after the target are operands): moves and calls first, then operations.
+_LANE_FORMS: tuple[tuple[re.Pattern, str, bool], ...] = tuple(
+    (re.compile("^" + p + "$"), v, i >= 8)
+    for i, (p, v) in enumerate(
+        (
+            (r"casadi_real (a\d+(?:, a\d+)*);", "rv {0};"),
+            (rf"if \(res\[(\d+)\]!=0\) res\[\1\]\[(\d+)\]={_A};", "res[{0}][{1}]={2};"),
+            (
+                r"(arg|res)\[(\d+)\] = \1\[(\d+)\]\? \1\[\3\] \+ (\d+) : 0;",
+                "{0}[{1}]={0}[{2}]+{3};",
+            ),
+            (r"(arg|res)\[(\d+)\]=w\+(\d+);", "{0}[{1}]=w+{2};"),
+            (rf"w\[(\d+)\] = {_A};", "w[{0}]={1};"),
+            (rf"{_A} = w\[(\d+)\];", "{0}=w[{1}];"),
+            (
+                r"if \(casadi_f(\d+)\(arg\+(\d+), res\+(\d+), iw, w\+(\d+), 0\)\) return 1;",
+                "lane_f{0}(arg+{1}, res+{2}, w+{3});",
+            ),
+            (rf"{_A}=arg\[(\d+)\]\? arg\[\2\]\[(\d+)\] : 0;", "{0}=arg[{1}][{2}];"),
+            (rf"{_A}=\({_OPERAND}([-+*/]){_OPERAND}\);", "{0}=({1}{2}{3});"),
+            (rf"{_A}=\({_OPERAND}(<|<=|==|!=|>|>=){_OPERAND}\);", "{0}=B({1}{2}{3});"),
+            (rf"{_A}=\({_OPERAND}&&{_OPERAND}\);", "{0}=B(({1}!=Z0)&({2}!=Z0));"),
+            (rf"{_A}=\({_OPERAND}\|\|{_OPERAND}\);", "{0}=B(({1}!=Z0)|({2}!=Z0));"),
+            (rf"{_A}=\(!{_OPERAND}\);", "{0}=B({1}==Z0);"),
+            (rf"{_A}=\(-{_A}\);", "{0}=(-{1});"),
+            (rf"{_A}=\({_OPERAND}\?{_OPERAND}:0\);", "{0}=(rv)(((rl){2})&({1}!=Z0));"),
+            (
+                rf"{_A}=\({_OPERAND}\?{_OPERAND}:{_OPERAND}\);",
+                "{0}=(rv)((((rl){2})&({1}!=Z0))|(((rl){3})&({1}==Z0)));",
+            ),
+            (rf"{_A}=casadi_sq\({_OPERAND}\);", "{0}=({1}*{1});"),
+            (rf"{_A}=casadi_fabs\({_OPERAND}\);", "{0}=(rv)(((rl){1})&ABS);"),
+            (rf"{_A}={_OPERAND};", "{0}={1};"),
+        )
+    )
+)
+#: Functions evaluated lane by lane with the scalar C library (the scalar step's own calls:
+#: the same numbers).
+_LANE_CALLS = re.compile(
+    rf"^{_A}=(casadi_sign|casadi_fmin|casadi_fmax|sqrt|sin|cos|tan|asin|acos|atan|atan2|"
+    rf"sinh|cosh|tanh|exp|log|expm1|log1p|erf|floor|ceil|fmod|pow)\({_OPERAND}(?:,{_OPERAND})?\);$"
+)
+_CONSTANT = re.compile(r"^-?\d+\.?\d*(?:[eE][-+]?\d+)?$")
 
 
-_INPUT = re.compile(r"arg\[(\d+)\]\? arg\[\1\]\[(\d+)\] : 0")
+def lanes_source(
+    step: ca.Function,
+    lanes: int = LANES,
+    i_div: int = -1,
+    log_every: int = 1,
+    shared_r: bool = True,
+) -> str | None:
+    """The C source of the step on ``lanes`` members at once and its chunk driver, or None
+    when the step's C holds a statement the rewriter does not know (module docstring).
 
-
-_IDENT = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
-
-
-_NUMBER = re.compile(r"(?<![A-Za-z0-9_.])\d+\.?\d*(?:[eE][-+]?\d+)?")
-
-
-#: Identifiers an expression may hold (besides work variables and the rewritten inputs).
-_ALLOWED = {
-    "casadi_sq",
-    "casadi_sign",
-    "casadi_fabs",
-    "casadi_fmin",
-    "casadi_fmax",
-    "sqrt",
-    "sin",
-    "cos",
-    "tan",
-    "exp",
-    "log",
-    "tanh",
-    "floor",
-    "ceil",
-    "fabs",
-    "fmin",
-    "fmax",
-    "atan2",
-    "pow",
-    "asin",
-    "acos",
-    "atan",
-    "sinh",
-    "cosh",
-    "expm1",
-    "log1p",
-    "erf",
-    "l",
-}
-
-
-def lanes_source(step: ca.Function, lanes: int = LANES, i_div: int = -1, log_every: int = 1):
-    """The C source of the lane step and its chunk driver, or None (module docstring).
-
-    ``step(X, r, p) → (X_next, y)`` as :class:`~rledctl.sim.compiled.ClosedLoop` has it;
-    ``i_div`` is the index of the divergence code in X; ``log_every`` samples per block.
+    Every scalar ``casadi_real`` of CasADi's C of ``step(X, r, p) → (X_next, y)`` (and of
+    every function it calls, e.g. the ABA of a 7-dof arm) becomes a GCC vector of ``lanes``
+    doubles: + − × ÷ and negation are the vector instructions (IEEE, per lane: the scalar
+    results), comparisons, ``!``, ``&&``, ``c ? x : 0`` and ``fabs`` bit masks of the same
+    values, ``casadi_sq`` a product, and the library functions (sin, tanh, fmin, ...) the
+    scalar call once per lane — so each lane computes the scalar step's numbers bit for bit.
+    ``i_div`` is the index of the divergence code in X; ``log_every`` samples per block;
+    ``shared_r``: R is one (S, n_r) array for all members, else (N·S, n_r), member m's
+    samples in rows m·S … (:func:`ensemble_chunk`'s layout).
     """
     cg = ca.CodeGenerator(f"{step.name()}.c", {"with_header": False, "casadi_real": "double"})
     cg.add(step)
     src = cg.dump()
-    start = src.find("static int casadi_f0(")
-    if start < 0 or src.find("static int casadi_f1(") >= 0:
-        return None  # more than one function: the step calls another one
-    helpers_at = src.find("casadi_real casadi_")
-    helpers = src[helpers_at : src.find("/* Configuration")] if helpers_at >= 0 else ""
-    if helpers_at > start:
-        helpers = ""
-    body = src[src.find("{", start) + 1 : src.find("\n  return 0;\n}", start)]
-    n_in = [step.nnz_in(i) for i in range(3)]
-    n_out = [step.nnz_out(j) for j in range(2)]
+    bodies = {int(m.group(1)): m.group(2) for m in _FUNCTION.finditer(src)}
+    if 0 not in bodies or src.count("static int casadi_f") != len(bodies):
+        return None  # a function of another form (not SX code)
+    helpers_at, config_at = src.find("casadi_real casadi_"), src.find("/* Configuration")
+    helpers = src[helpers_at:config_at] if 0 <= helpers_at < config_at else ""
+    helpers = helpers.replace("casadi_real casadi_", "static inline casadi_real casadi_")
     L = int(lanes)
+    functions: list[str] = []
+    for k in sorted(bodies, reverse=True):  # callees first (casadi_f1 … before casadi_f0)
+        out = _lane_body(bodies[k], L)
+        if out is None:
+            return None
+        functions.append(f"static void lane_f{k}(const rv** arg, rv** res, rv* w) {{\n{out}\n}}\n")
+    nX, nr, nP = (step.nnz_in(i) for i in range(3))
+    ny = step.nnz_out(1)
+    sizes = {"SZ_ARG": step.sz_arg(), "SZ_RES": step.sz_res(), "SZ_W": max(step.sz_w(), 1)}
+    defines = {
+        "L": L, "NX": nX, "NR": nr, "NP": nP, "NY": ny, "NZ": nX + ny,
+        "IDIV": int(i_div), "LE": int(log_every), "SHARED_R": int(bool(shared_r)), **sizes,
+    }  # fmt: skip
+    one = "0x3FF0000000000000L"  # the bits of 1.0
+    absmask = "0x7FFFFFFFFFFFFFFFL"
+    return (
+        f"/* rledctl: the closed-loop step on {L} lanes (sim/ensemble.py, lanes_source) */\n"
+        "#include <math.h>\n#include <stdlib.h>\n#include <string.h>\n"
+        "#define casadi_real double\n#define casadi_int long long\n"
+        + "".join(f"#define {k} {v}\n" for k, v in defines.items())
+        + f"typedef double rv __attribute__((vector_size({8 * L})));\n"
+        f"typedef long rl __attribute__((vector_size({8 * L})));\n"
+        f"#define Z0 ((rv){{0}})\n#define ONE ((rl){{{', '.join([one] * L)}}})\n"
+        f"#define ABS ((rl){{{', '.join([absmask] * L)}}})\n"
+        "#define B(m) ((rv)((m) & ONE))  /* a comparison's mask as 1.0 / 0.0 */\n"
+        + helpers
+        + "\n".join(functions)
+        + _LANES_DRIVER
+    )
+
+
+def _lane_body(body: str, L: int) -> str | None:
+    """One CasADi function body in vector form (:func:`lanes_source`), or None."""
     out: list[str] = []
     for raw in body.splitlines():
         line = raw.strip()
         if not line:
             continue
-        m = _DECL.match(line)
-        if m:
-            names = m.group(1).split(", ")
-            out.append("  casadi_real " + ", ".join(f"{a}[{L}]" for a in names) + ";")
-            continue
-        m = _OUTPUT.match(line)
-        if m:
-            k, j, a = m.groups()
-            out.append(f"  for (l = 0; l < {L}; ++l) res{k}[{j} * {L} + l] = {a}[l];")
-            continue
-        m = _ASSIGN.match(line)
-        if m is None:
-            return None
-        target, expr = m.groups()
-
-        def _arg(mm: re.Match) -> str:
-            i, j = int(mm.group(1)), int(mm.group(2))
-            if i == 1:
-                return f"r[{j}]"  # the reference: one for every member
-            return f"arg{i}[{j} * {L} + l]"
-
-        expr = _INPUT.sub(_arg, expr)
-        expr = re.sub(r"\b(a\d+)\b", r"\1[l]", expr)
-        for ident in _IDENT.findall(_NUMBER.sub("", expr)):
-            if ident not in _ALLOWED and not re.fullmatch(r"a\d+|arg[02]|r", ident):
+        for pattern, form, operands in _LANE_FORMS:
+            m = pattern.match(line)
+            if m:
+                groups = [_lane_operand(g, L) if operands else g for g in m.groups()]
+                out.append("  " + form.format(*groups))
+                break
+        else:
+            m = _LANE_CALLS.match(line)
+            if m is None:
                 return None
-        out.append(f"  for (l = 0; l < {L}; ++l) {target}[l] = {expr};")
-    helpers = helpers.replace("casadi_real casadi_", "static inline casadi_real casadi_")
-    nX, nr, nP = n_in
-    ny = n_out[1]
-    nZ = nX + ny
-    return f"""/* rledctl: the closed-loop step on {L} lanes (sim/ensemble.py, compile_lanes) */
-#include <math.h>
-#include <string.h>
-#define casadi_real double
-{helpers}
-static void lane_step(const casadi_real* arg0, const casadi_real* r, const casadi_real* arg2,
-                      casadi_real* res0, casadi_real* res1) {{
-  int l;
-{chr(10).join(out)}
-}}
+            target, fn, *args = m.groups()
+            args = [a for a in args if a is not None]
+            lanes = ", ".join(
+                f"{fn}({', '.join(a if _CONSTANT.match(a) else f'{a}[{i}]' for a in args)})"
+                for i in range(L)
+            )
+            out.append(f"  {target}=(rv){{{lanes}}};")
+    return "\n".join(out)
 
-#define L {L}
-#define NX {nX}
-#define NR {nr}
-#define NP {nP}
-#define NY {ny}
-#define NZ {nZ}
-#define IDIV {int(i_div)}
-#define LE {int(log_every)}
 
+def _lane_operand(text: str, L: int) -> str:
+    """A constant operand as a vector of it (the same double in every lane); others as is."""
+    if text is not None and _CONSTANT.match(text):
+        value = text if any(c in text for c in ".eE") else text + "."
+        return "((rv){" + ", ".join([value] * L) + "})"
+    return text
+
+
+#: The chunk driver of :func:`lanes_source`: members in groups of L (an idle or missing
+#: member's lane computes a copy of a live one, its results dropped), X, p and r gathered
+#: lane-interleaved (r broadcast when shared), the step chained over the chunk's samples,
+#: X and the logged y of each block's first sample written per member.
+_LANES_DRIVER = r"""
 __attribute__((visibility("default")))
 int rledctl_lanes_chunk(long N, long blocks, const double* X0, const double* R,
-                        const double* P, double* Xe, double* Z) {{
-  casadi_real XL[NX * L], XN[NX * L], PL[NP * L], YL[NY * L];
-  long g, m, j, b, s;
+                        const double* P, double* Xe, double* Z) {
+  rv *XA, *XB, *XT, *PL, *YL, *RV, *W;
+  const rv* arg[SZ_ARG + 3];
+  rv* res[SZ_RES + 2];
+  long g, m, j, b, s, k, S = blocks * LE;
   int l, src[L], live[L], any;
-  for (g = 0; g < N; g += L) {{
+  void* mem;
+  if (posix_memalign(&mem, 64, sizeof(rv) * (2 * NX + NP + NY + NR + SZ_W))) return 1;
+  XA = (rv*)mem; XB = XA + NX; PL = XB + NX; YL = PL + NP; RV = YL + NY; W = RV + NR;
+  for (g = 0; g < N; g += L) {
     any = -1;
-    for (l = 0; l < L; ++l) {{
+    for (l = 0; l < L; ++l) {
       m = g + l;
       live[l] = m < N && X0[m * NX + IDIV] == 0;
       if (live[l] && any < 0) any = l;
-    }}
-    for (l = 0; l < L; ++l) {{
+    }
+    for (l = 0; l < L; ++l) {
       m = g + l;
-      if (m < N && !live[l]) {{  /* idle: X passes through, Z is zero */
+      if (m < N && !live[l]) {  /* idle: X passes through, Z is zero */
         memcpy(Xe + m * NX, X0 + m * NX, sizeof(double) * NX);
         memset(Z + m * blocks * NZ, 0, sizeof(double) * blocks * NZ);
-      }}
-    }}
+      }
+    }
     if (any < 0) continue;
     for (l = 0; l < L; ++l) src[l] = live[l] ? (int)(g + l) : (int)(g + any);
-    for (l = 0; l < L; ++l) {{
-      for (j = 0; j < NX; ++j) XL[j * L + l] = X0[src[l] * NX + j];
-      for (j = 0; j < NP; ++j) PL[j * L + l] = P[src[l] * NP + j];
-    }}
-    for (b = 0; b < blocks; ++b) {{
-      for (s = 0; s < LE; ++s) {{
-        lane_step(XL, R + (b * LE + s) * NR, PL, XN, YL);
-        if (s == 0) {{
-          for (l = 0; l < L; ++l) {{
+    for (l = 0; l < L; ++l) {
+      for (j = 0; j < NX; ++j) XA[j][l] = X0[src[l] * NX + j];
+      for (j = 0; j < NP; ++j) PL[j][l] = P[src[l] * NP + j];
+    }
+    for (b = 0; b < blocks; ++b) {
+      for (s = 0; s < LE; ++s) {
+        k = b * LE + s;
+        for (j = 0; j < NR; ++j)
+          for (l = 0; l < L; ++l)
+            RV[j][l] = SHARED_R ? R[k * NR + j] : R[(src[l] * S + k) * NR + j];
+        arg[0] = XA; arg[1] = RV; arg[2] = PL; res[0] = XB; res[1] = YL;
+        lane_f0(arg, res, W);
+        if (s == 0) {
+          for (l = 0; l < L; ++l) {
             if (!live[l]) continue;
             double* z = Z + ((g + l) * blocks + b) * NZ;
-            for (j = 0; j < NX; ++j) z[j] = XL[j * L + l];
-            for (j = 0; j < NY; ++j) z[NX + j] = YL[j * L + l];
-          }}
-        }}
-        memcpy(XL, XN, sizeof(XL));
-      }}
-    }}
-    for (l = 0; l < L; ++l) {{
+            for (j = 0; j < NX; ++j) z[j] = XA[j][l];
+            for (j = 0; j < NY; ++j) z[NX + j] = YL[j][l];
+          }
+        }
+        XT = XA; XA = XB; XB = XT;
+      }
+    }
+    for (l = 0; l < L; ++l) {
       if (!live[l]) continue;
-      for (j = 0; j < NX; ++j) Xe[(g + l) * NX + j] = XL[j * L + l];
-    }}
-  }}
+      for (j = 0; j < NX; ++j) Xe[(g + l) * NX + j] = XA[j][l];
+    }
+  }
+  free(mem);
   return 0;
-}}
+}
 """
 
 
@@ -472,6 +537,7 @@ class LanesChunk:
     library: Path
     lanes: int
     blocks: int
+    shared_r: bool = True
     _fn: object = None
 
     def __post_init__(self) -> None:
@@ -485,7 +551,8 @@ class LanesChunk:
     def __call__(self, X, R, P, X_end, Z) -> None:
         for a in (X, R, P, X_end, Z):
             assert a.dtype == np.float64 and a.flags.c_contiguous
-        self._fn(X.shape[0], self.blocks, *(a.ctypes.data for a in (X, R, P, X_end, Z)))
+        if self._fn(X.shape[0], self.blocks, *(a.ctypes.data for a in (X, R, P, X_end, Z))):
+            raise MemoryError("rledctl_lanes_chunk: no memory for the lanes' buffers")
 
 
 def compile_lanes(
@@ -494,11 +561,17 @@ def compile_lanes(
     log_every: int,
     blocks: int,
     flags: tuple[str, ...],
-    lanes: int = LANES,
+    lanes: int | None = None,
+    shared_r: bool = True,
 ) -> LanesChunk | None:
     """Compile (cached by content, like every generated library) the lane driver of
-    ``step``; None if its C is not straight-line code or there is no compiler."""
-    source = lanes_source(step, lanes, i_div, log_every)
+    ``step`` (:func:`lanes_source`; ``lanes`` None: :func:`lane_width`'s, with its flags
+    added to ``flags``); None if its C has a statement the rewriter does not know or there
+    is no compiler."""
+    if lanes is None:
+        lanes, extra = lane_width()
+        flags = (*flags, *extra)
+    source = lanes_source(step, lanes, i_div, log_every, shared_r)
     if source is None:
         return None
     from rledctl.symbolic.codegen import build_library  # the one cache and compiler policy
@@ -506,7 +579,7 @@ def compile_lanes(
     x = ca.SX.sym("x")
     name = ca.Function("rledctl_lanes", [x], [x])  # names the cached library
     lib = build_library(name, source, flags, None)
-    return None if lib is None else LanesChunk(lib, int(lanes), int(blocks))
+    return None if lib is None else LanesChunk(lib, int(lanes), int(blocks), bool(shared_r))
 
 
 #: Most members in one ensemble call (module docstring).
@@ -632,12 +705,14 @@ def compile_ensemble(
     loop = loop or build_closed_loop(setup, parametric_plant=True)
     blocks = max(1, -(-int(samples) // loop.log_every))
     flags = FLAGS + native_flags() if flags is None else flags
-    if lanes and shared_r:
+    if lanes:
         i_div = loop.state.slices["divergence"].start
-        fast = compile_lanes(loop.step, i_div, loop.log_every, blocks, flags)
+        fast = compile_lanes(loop.step, i_div, loop.log_every, blocks, flags, shared_r=shared_r)
         if fast is not None:
             dt = time.perf_counter() - t0
-            return CompiledEnsemble(loop, fast, int(members), blocks, True, True, dt, "lanes")
+            return CompiledEnsemble(
+                loop, fast, int(members), blocks, bool(shared_r), True, dt, "lanes"
+            )
     fn = ensemble_chunk(loop, blocks, int(members), shared_r)
     lib = compile_function(fn, flags)
     return CompiledEnsemble(
@@ -720,7 +795,8 @@ def run_ensemble(
     R = np.zeros((S if shared_r else N * S, loop.n_r))
     Z = np.empty((N * nb, nX + loop.signals.size))
     stds = [float(m.measurement.current_noise_std) for m in setups]
-    rngs = [np.random.default_rng(m.measurement.seed) for m in setups]  # run_compiled's streams
+    streams = setups[:1] if shared_r else setups
+    rngs = [np.random.default_rng(m.measurement.seed) for m in streams]  # run_compiled's
     size = {k: sig[k].stop - sig[k].start for k in ("alpha_hat", "delta_hat")}
     logs = [
         RunLog(steps // le + 2, n, size["alpha_hat"], size["delta_hat"], loop.law_signals)
@@ -739,6 +815,8 @@ def run_ensemble(
             t = np.arange(k0, k0 + S) * s.Ts
             if shared_r:
                 fill_reference(R, t, base.trajectory, n)
+                if stds[0] != 0.0:  # one stream for all (_shared_reference)
+                    R[:, 1 + 4 * n :] = rngs[0].standard_normal((S, n))
             else:
                 for j in active:
                     Rj = R[j * S : (j + 1) * S]
@@ -936,13 +1014,13 @@ def simulate_many(
                 part = members[a : a + limit]
                 shared = shared_all or _shared_reference([setups[i] for i in part])
                 slots = capacity_for(len(part), member_limit(loop, first.settings, shared))
-                runner = (shared and _RUNNERS.get((key, "lanes"))) or _RUNNERS.get(
+                runner = _RUNNERS.get((key, "lanes", shared)) or _RUNNERS.get(
                     (key, slots, shared)
                 )
                 if runner is None:
                     runner = compile_ensemble(first, slots, shared, loop=loop)
                     lanes = runner.engine == "lanes"
-                    _remember((key, "lanes") if lanes else (key, slots, shared), runner)
+                    _remember((key, "lanes", shared) if lanes else (key, slots, shared), runner)
                 results = run_ensemble(
                     [setups[i] for i in part],
                     [info(i) for i in part],

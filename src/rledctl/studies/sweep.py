@@ -433,7 +433,36 @@ def load_sweep(path: str | Path) -> Sweep:
         raise ConfigError(f"{path}: base: {exc}") from None
     if spec.uncertainty == "from_scenario":
         spec = _declared_axes(spec, data, base, str(path))
+        base = _designed_once(spec, base, str(path))
     return _checked(Sweep(spec, _parse_axes(spec, str(path)), base, path.resolve()))
+
+
+#: Paths ``gains: auto`` designs from (besides the nominal model and the declared set): a
+#: sweep over the declared set that sets one of them designs per point.
+_DESIGN_PATHS = ("controller.", "trajectory.", "simulation.Ts", "uncertainty.")
+
+
+def _designed_once(spec: SweepSpec, base: Scenario, where: str) -> Scenario:
+    """``uncertainty: from_scenario`` with ``gains: auto``: the base with the gains designed
+    once for its declared set (on the base as the sweep runs it: its plant, the sweep's
+    duration), so every sampled plant meets the same controller — a robustness study of one
+    design, as ``rledctl tune --robust`` evaluates it (:mod:`rledctl.studies.robust`) —
+    instead of a design per point from that point's true motor values; unchanged when the
+    gains are explicit or an axis or fixed value sets what the design reads."""
+    from rledctl.studies.scenario_file import is_auto, resolved_gains
+
+    if not is_auto(base.spec.controller.gains):
+        return base
+    if any(p.startswith(_DESIGN_PATHS) for p in [*spec.axes, *spec.fixed]):
+        return base
+    design = base
+    if spec.duration is not None:
+        design = base.with_updates(simulation={"duration": float(spec.duration)})
+    try:
+        gains = resolved_gains(design)
+    except RledError as exc:
+        raise ConfigError(f"{where}: base: gains: auto: {exc}") from None
+    return base.with_updates(controller={"name": base.spec.controller.name, "gains": gains})
 
 
 def _declared_axes(spec: SweepSpec, data: dict, base: Scenario, where: str) -> SweepSpec:
