@@ -18,6 +18,7 @@ import pytest
 
 from rledctl.sim.compiled import run_compiled
 from rledctl.sim.ensemble import (
+    CompiledEnsemble,
     EnsembleMismatch,
     compile_ensemble,
     member_inputs,
@@ -172,6 +173,68 @@ def test_structural_options_split_ensembles_and_each_part_is_exact():
         _assert_same(res, single)
 
 
+def _noisy(n: int, seeds) -> list:
+    """n paper-case plants with 10 mA current noise, member i seeded seeds[i]."""
+    return [
+        sc.with_updates(measurement={"current_noise_std": 0.01, "seed": int(seed)})
+        for sc, seed in zip(_plants(n, 0.1), seeds, strict=True)
+    ]
+
+
+@pytest.mark.parametrize("seeds", [[1, 2, 3, 4, 5], [7, 7, 7, 7, 7]], ids=["own", "one"])
+def test_lanes_take_current_noise_per_member_or_one_stream_for_all(seeds):
+    """Current noise in the lanes: each member's own ν stacked (seeds differ) or one ν for
+    all (one seed: ν is drawn before the member's σ scales it); 5 members, so 3 lanes of
+    the group are copies whose results are dropped."""
+    from rledctl.sim.ensemble import _shared_reference
+
+    scenarios = _noisy(5, seeds)
+    setups = [s.build() for s in scenarios]
+    shared = len(set(seeds)) == 1
+    assert _shared_reference(setups) is shared
+    runner = compile_ensemble(setups[0], 8, shared_r=shared, samples=40)
+    assert runner.engine == "lanes" and runner.shared_r is shared
+    results = run_ensemble(setups, runner=runner)
+    for sc, ens in zip(scenarios, results, strict=True):
+        single = run_compiled(sc.build(), progress=False, parametric_plant=True)
+        _assert_same(ens, single)
+    clean = run_compiled(_plants(1, 0.1)[0].build(), progress=False, parametric_plant=True)
+    assert not np.array_equal(results[0].I, clean.I)  # the noise is in
+
+
+def test_lanes_run_a_step_that_calls_a_function():
+    """A 7-dof arm's step calls its ABA (larger than INLINE_ABA_MAX): the paper case's loop
+    built that way runs in the lanes too, each member the scalar step's numbers bit for bit
+    (the mapped chunk of the same loop), a diverging member included."""
+    from rledctl.sim.compiled import build_closed_loop
+    from rledctl.sim.ensemble import lanes_source
+
+    setups = [s.build() for s in _plants(8, 0.05)]
+    called = build_closed_loop(setups[0], inline_dynamics=False, parametric_plant=True)
+    source = lanes_source(called.step)
+    assert source is not None and "lane_f1(" in source  # the ABA: a lane function, called
+    lanes = compile_ensemble(setups[0], 8, samples=20, loop=called)
+    mapped = compile_ensemble(setups[0], 8, samples=20, loop=called, lanes=False)
+    assert (lanes.engine, mapped.engine) == ("lanes", "map")
+    ours, theirs = run_ensemble(setups, runner=lanes), run_ensemble(setups, runner=mapped)
+    for a, b in zip(ours, theirs, strict=True):
+        _assert_same(a, b)
+    assert [r.info["status"] for r in ours].count("diverged") == 2
+
+
+def test_lanes_source_refuses_a_statement_it_does_not_know():
+    import casadi as ca
+
+    from rledctl.sim.ensemble import lanes_source
+
+    X, r, p = ca.SX.sym("X", 2), ca.SX.sym("r", 1), ca.SX.sym("p", 1)
+    known = ca.Function("s", [X, r, p], [X * p + ca.sin(r), ca.fmin(X[0], X[1])])
+    assert lanes_source(known) is not None
+    # a CasADi operation without a lane form (erfinv): no lanes (the mapped chunk runs)
+    unknown = ca.Function("s", [X, r, p], [ca.erfinv(X) * p, X[0]])
+    assert lanes_source(unknown) is None
+
+
 def test_a_scenario_that_cannot_build_fails_alone():
     base = _base(0.05)
     gains = {**base.spec.controller.gains, "Gamma": [1.0, 2.0, 3.0]}
@@ -180,6 +243,67 @@ def test_a_scenario_that_cannot_build_fails_alone():
     assert isinstance(out[1], Exception) and "3 values for 2 joints" in str(out[1])
     assert out[0].info["status"] == out[2].info["status"] == "ok"
     assert out[0].info["ensemble"]["members"] == 2
+
+
+PANDA_SWEEP = CONFIGS / "sweeps" / "panda_monte_carlo.yaml"
+
+
+@pytest.mark.slow
+def test_panda_monte_carlo_members_in_lanes_are_their_single_runs():
+    """The issue's workload, short: 9 plants of the Panda set (payload, inertia and motor
+    factors, 17-bit encoders, 10 mA noise; one noise stream) in the lanes — a step that calls
+    the 7-dof ABA, two lane groups, the second with 7 idle lanes — each its single
+    parametric run bit for bit; and with the members' own noise seeds."""
+    from rledctl.studies.sweep import load_sweep
+
+    sweep = load_sweep(PANDA_SWEEP)
+    scenarios = [
+        sweep.scenario(p).with_updates(simulation={"duration": 0.02}) for p in sweep.points()[:9]
+    ]
+    for own_seeds in (False, True):
+        if own_seeds:
+            scenarios = [sc.with_updates(measurement={"seed": i}) for i, sc in enumerate(scenarios)]
+        setups = [s.build() for s in scenarios]
+        results = simulate_many(scenarios)
+        assert results[0].info["ensemble"]["members"] == 9
+        assert all(r.info["status"] == "ok" for r in results)
+        for sc, setup, ens in zip(scenarios, setups, results, strict=True):
+            info = {"scenario": sc.name}
+            _assert_same(ens, run_compiled(setup, info=info, progress=False, parametric_plant=True))
+    from rledctl.sim.ensemble import _RUNNERS
+
+    engines = {k[1:]: r.engine for k, r in _RUNNERS.items() if isinstance(r, CompiledEnsemble)}
+    assert engines == {("lanes", True): "lanes", ("lanes", False): "lanes"}, engines
+
+
+def test_a_declared_set_sweep_runs_one_design_on_every_plant(tmp_path):
+    """``uncertainty: from_scenario`` with ``gains: auto``: the gains are designed once on the
+    base (with the sweep's duration) and every point runs those numbers, whatever its
+    sampled motor values (not ~0.25 s of design per Panda point); a sweep that sets what the
+    design reads (a gain) designs per point."""
+    from rledctl.studies.scenario_file import resolved_gains
+    from rledctl.studies.sweep import load_sweep
+
+    text = (CONFIGS / "double_pendulum.yaml").read_text()
+    text = text.replace(
+        "double_pendulum_actuators.yaml", str(CONFIGS / "double_pendulum_actuators.yaml")
+    )
+    text += (
+        "uncertainty:\n  inertia_scale: [0.8, 1.2]\n"
+        "  electrical: {L_scale: [0.8, 1.2], R_scale: [0.8, 1.2]}\n  samples: 4\n"
+    )
+    (tmp_path / "base.yaml").write_text(text)
+    sweep_text = "name: s\nbase: base.yaml\nuncertainty: from_scenario\nduration: 2.0\n"
+    (tmp_path / "s.yaml").write_text(sweep_text)
+    sweep = load_sweep(tmp_path / "s.yaml")
+    base = load_scenario(tmp_path / "base.yaml").with_updates(simulation={"duration": 2.0})
+    designed = resolved_gains(base)
+    assert sweep.base.spec.controller.gains == designed
+    a, b = (sweep.scenario(p) for p in sweep.points()[:2])
+    assert a.spec.plant.electrical.L_scale != b.spec.plant.electrical.L_scale
+    assert a.spec.controller.gains == b.spec.controller.gains == designed
+    (tmp_path / "g.yaml").write_text(sweep_text + "axes:\n  controller.gains.kappa: [4, 5]\n")
+    assert load_sweep(tmp_path / "g.yaml").base.spec.controller.gains == "auto"
 
 
 # --------------------------------------------------------------------------- sweeps

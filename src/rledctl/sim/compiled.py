@@ -830,8 +830,8 @@ def log_chunk(loop, setup, log, p, R, Z, X_end, t, starts, k0, steps, rows):
     after = np.append(Z[1:, i_div], X_end[i_div])  # sticky code after each block
     todo = np.flatnonzero((starts < steps) & ((after != 0) | (steps < starts + le)))
     last = int(todo[0]) if todo.size else len(starts) - 1
-    kept = np.flatnonzero(starts[: last + 1] <= steps)
-    log.add(t[kept * le], R[kept * le, 1 : 1 + n], rows(Z[kept, nX:]))
+    m = int(np.count_nonzero(starts[: last + 1] <= steps))  # blocks 0 … m − 1 (starts grow)
+    log.add(t[: m * le : le], R[: m * le : le, 1 : 1 + n], rows(Z[:m, nX:]))  # views
     if not todo.size:
         return ("ok", None) if starts[-1] + le > steps else None
     Xk = Z[last, :nX].copy()

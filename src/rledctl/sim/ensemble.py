@@ -1014,9 +1014,7 @@ def simulate_many(
                 part = members[a : a + limit]
                 shared = shared_all or _shared_reference([setups[i] for i in part])
                 slots = capacity_for(len(part), member_limit(loop, first.settings, shared))
-                runner = _RUNNERS.get((key, "lanes", shared)) or _RUNNERS.get(
-                    (key, slots, shared)
-                )
+                runner = _RUNNERS.get((key, "lanes", shared)) or _RUNNERS.get((key, slots, shared))
                 if runner is None:
                     runner = compile_ensemble(first, slots, shared, loop=loop)
                     lanes = runner.engine == "lanes"

@@ -39,6 +39,7 @@ nonlinear plant (``integration_accuracy``) and names the substeps that a stiff p
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any
@@ -125,7 +126,6 @@ def coupling_error(
             [s]; substeps: steps per sample.
     """
     from scipy.linalg import expm
-    from threadpoolctl import threadpool_limits
 
     n = M.shape[0]
     L = np.broadcast_to(np.asarray(L, float), (n,))
@@ -144,7 +144,7 @@ def coupling_error(
     big = np.zeros((4 * n, 4 * n))
     big[: 3 * n, : 3 * n] = A
     big[2 * n : 3 * n, 3 * n :] = np.diag(1.0 / L)
-    with threadpool_limits(limits=1, user_api="blas"):
+    with _one_blas_thread():
         per_volt = expm(Ts * big)[: 3 * n, 3 * n :]
     worst_q = worst_I = 0.0
     for j in range(n):
@@ -296,7 +296,6 @@ class ExponentialRK4:
         (exact to round-off at any hA, no cancellation).
         """
         from scipy.linalg import expm
-        from threadpoolctl import threadpool_limits
 
         n, h = self.n, float(Ts) / self.substeps
         L_inv = 1.0 / np.broadcast_to(np.asarray(L, float), (n,))
@@ -313,7 +312,7 @@ class ExponentialRK4:
 
         # ≤ 21×21 matrices: a threaded BLAS only adds overhead (measured 16 ms vs 12 µs per
         # expm with OpenBLAS threads spinning against another process)
-        with threadpool_limits(limits=1, user_api="blas"):
+        with _one_blas_thread():
             for g in self.groups:
                 j = np.asarray(g)
                 idx = np.concatenate([j, n + j, 2 * n + j])
@@ -401,3 +400,18 @@ def rk4(f: Callable, x, u, h, substeps: int):
         k4 = f(x + h * k3, u)
         x = x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
     return x
+
+
+def _one_blas_thread():
+    """A context manager holding BLAS at one thread (the small matrices here: a threaded
+    BLAS only adds overhead), through one process-wide threadpoolctl controller: making one
+    scans the loaded libraries (~5–8 ms, once per plant before: the Monte-Carlo sweep's
+    members each built their coefficients)."""
+    return _blas_controller().limit(limits=1, user_api="blas")
+
+
+@functools.cache
+def _blas_controller():
+    from threadpoolctl import ThreadpoolController
+
+    return ThreadpoolController()

@@ -102,6 +102,7 @@ __all__ = [
     "check_scheduler",
     "MIN_MEMBERS",
     "TASKS_PER_WORKER",
+    "WORKER_ENVIRON",
     "group_key",
     "members_per_task",
     "plan_tasks",
@@ -445,10 +446,12 @@ _DESIGN_PATHS = ("controller.", "trajectory.", "simulation.Ts", "uncertainty.")
 def _designed_once(spec: SweepSpec, base: Scenario, where: str) -> Scenario:
     """``uncertainty: from_scenario`` with ``gains: auto``: the base with the gains designed
     once for its declared set (on the base as the sweep runs it: its plant, the sweep's
-    duration), so every sampled plant meets the same controller — a robustness study of one
-    design, as ``rledctl tune --robust`` evaluates it (:mod:`rledctl.studies.robust`) —
-    instead of a design per point from that point's true motor values; unchanged when the
-    gains are explicit or an axis or fixed value sets what the design reads."""
+    duration), so every sampled plant meets one controller — a robustness study of one
+    design, as ``rledctl tune --robust`` evaluates it (:mod:`rledctl.studies.robust`). A
+    design per point reads the point's plant only through the true motor values δ of
+    eq. (16) is taken over (the shipped Panda set: the same numbers, measured) and took
+    ~0.25 s a Panda point (1000 points: 250 core·s, more than their simulation). Unchanged
+    when the gains are explicit or an axis or fixed value sets what the design reads."""
     from rledctl.studies.scenario_file import is_auto, resolved_gains
 
     if not is_auto(base.spec.controller.gains):
@@ -728,6 +731,16 @@ def _worker_count(client) -> int:
         return 1
 
 
+#: The environment of the local workers a sweep starts, over Dask's (its nanny's
+#: ``pre-spawn-environ``): glibc's malloc keeps freed memory for the next task. Dask sets
+#: ``MALLOC_TRIM_THRESHOLD_=65536``, which also fixes the mmap threshold at 128 KiB, so every
+#: array a task frees goes back to the system and the next task faults its memory in afresh
+#: — an ensemble task's member logs (Panda, 32 members of 5 s: ~320 MB) cost 0.4–0.7 s of a
+#: 3 s task that way (measured; ~0.07 s reused). Arrays up to 32 MiB now come from the heap,
+#: which keeps up to 1 GiB free: a worker's memory stays at its largest task's.
+WORKER_ENVIRON = {"MALLOC_TRIM_THRESHOLD_": 1 << 30, "MALLOC_MMAP_THRESHOLD_": 1 << 25}
+
+
 @contextlib.contextmanager
 def _client(scheduler: Any, workers: int | None) -> Iterator[Any]:
     from distributed import Client, LocalCluster
@@ -749,8 +762,12 @@ def _client(scheduler: Any, workers: int | None) -> Iterator[Any]:
                 started.append(self)
                 super().__init__(*args, **kwargs)
 
+        import dask
+
+        environ = {**dask.config.get("distributed.nanny.pre-spawn-environ"), **WORKER_ENVIRON}
         try:
             with (
+                dask.config.set({"distributed.nanny.pre-spawn-environ": environ}),
                 _Cluster(
                     n_workers=n, threads_per_worker=1, processes=True, dashboard_address=":0"
                 ) as cluster,
@@ -902,11 +919,20 @@ def group_key(scenario: Any) -> str:
 
 
 def members_per_task(count: int, workers: int) -> int:
-    """Points per ensemble task for a group of ``count`` on ``workers`` workers."""
-    from rledctl.sim.ensemble import MAX_MEMBERS
+    """Points per ensemble task for a group of ``count`` on ``workers`` workers: about
+    :data:`TASKS_PER_WORKER` tasks per worker (so the last tasks leave no worker idle for
+    long), at least :data:`MIN_MEMBERS` (the build amortised) and at most
+    :data:`~rledctl.sim.ensemble.MAX_MEMBERS` (the members' logs in memory), in whole
+    vector lane groups (:func:`~rledctl.sim.ensemble.lane_width`: a task of 31 would leave
+    a lane of its last group idle)."""
+    from rledctl.sim.ensemble import MAX_MEMBERS, lane_width
 
+    lanes = lane_width()[0]
     target = math.ceil(count / max(1, workers * TASKS_PER_WORKER))
-    return max(1, min(MAX_MEMBERS, max(MIN_MEMBERS, target), count))
+    per = max(1, min(MAX_MEMBERS, max(MIN_MEMBERS, target), count))
+    if per > lanes and MAX_MEMBERS % lanes == 0:
+        per = min(MAX_MEMBERS, -(-per // lanes) * lanes)
+    return per
 
 
 def plan_tasks(
@@ -920,8 +946,9 @@ def plan_tasks(
         workers: workers the tasks are spread over.
         backend: only ``"compiled"`` points are grouped.
 
-    A group (same :func:`group_key`) of two or more is split evenly into tasks of
-    :func:`members_per_task` points; every other point is a task of its own.
+    A group (same :func:`group_key`) of two or more is split into tasks of
+    :func:`members_per_task` points and one of the rest (run last: the smallest); every
+    other point is a task of its own.
     """
     if backend != "compiled":
         return [[k] for k in scenarios]
@@ -936,13 +963,7 @@ def plan_tasks(
         groups.setdefault(g, []).append(key)
     for keys in groups.values():
         per = members_per_task(len(keys), workers)
-        count = math.ceil(len(keys) / per)
-        size, extra = divmod(len(keys), count)
-        start = 0
-        for i in range(count):
-            stop = start + size + (i < extra)
-            tasks.append(keys[start:stop])
-            start = stop
+        tasks += [keys[a : a + per] for a in range(0, len(keys), per)]
     return sorted(tasks, key=len, reverse=True)
 
 
