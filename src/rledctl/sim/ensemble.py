@@ -13,23 +13,32 @@ run's chunk (:func:`~rledctl.sim.compiled.closed_loop_chunk`) behind a switch on
 divergence code: a member whose code is set (it diverged, or it is an unused slot) is not
 stepped at all (its X passes through), so diverged members stop costing time while the
 others run on. R, the per-sample reference (t, q_d, q̇_d, q̈_d, q_d⁽³⁾, ν), is passed once
-for every member when they share the trajectory and have no current noise, else stacked
-(n_r × N·S). Each member computes exactly the single run's step on its own p, so its
-:class:`~rledctl.sim.results.SimResult` is the one :func:`~rledctl.sim.compiled.run_compiled`
-(``parametric_plant=True``) gives for it, bit for bit (tests/test_ensemble.py); the driver
-(:func:`run_ensemble`) applies run_compiled's logging and divergence replay to each member.
+for every member when they share the trajectory and the current noise stream (no noise, or
+every member noisy with one seed: ν is drawn before the member's σ, a number of p, scales
+it), else stacked (n_r × N·S). Each member computes exactly the single run's step on its own
+p, so its :class:`~rledctl.sim.results.SimResult` is the one
+:func:`~rledctl.sim.compiled.run_compiled` (``parametric_plant=True``) gives for it, bit for
+bit (tests/test_ensemble.py); the driver (:func:`run_ensemble`) applies run_compiled's
+logging and divergence replay to each member.
 
-**Two engines.** (1) ``"lanes"`` (:func:`compile_lanes`), when the step is straight-line C
-(the paper case; arms whose symbolic ABA is a called function are not) and R is shared:
-CasADi's C of the step with every statement a loop over 8 members, X and p lane-interleaved,
-r shared, which gcc vectorises — 2.1× fewer ns per member-sample, bit for bit the scalar
-step's numbers. Its working set per group of 8 is 8·(nX + np) doubles (the paper case:
-8·(32 + 187)·8 B = 14 KB), inside L1 (32–48 KiB). (2) ``"map"``: the guarded chunk above,
-mapped member after member rather than sample after sample (``step.map(N)`` per sample):
-a member keeps its state and p (1–3 k doubles for a 7-dof arm) in L1 for a whole chunk,
-exactly like a single run, whereas N members per sample would walk N·(nX + np) doubles
-per sample and overflow L1 from N ≈ 2 for a 7-dof arm; the switch costs once per member
-and chunk instead of once per sample.
+**Two engines.** (1) ``"lanes"`` (:func:`compile_lanes`, :func:`lanes_source`): CasADi's C
+of the step — and of every function it calls, such as the symbolic ABA of a 6–7 dof arm
+(larger than :data:`~rledctl.sim.compiled.INLINE_ABA_MAX`, so called 4·substeps times) —
+with every ``casadi_real`` a GCC vector of one double per member (:func:`lane_width`: 8
+with AVX-512, 4 with AVX), X, p and r lane-interleaved (r broadcast when shared, gathered
+per member when not): + − × ÷ are the vector instructions, comparisons, ``c ? x : 0`` and
+fabs bit masks, the library functions (sin/cos — gcc's sincos —, tanh, fmin, sqrt, ...) the
+scalar call per lane — bit for bit the scalar step's numbers. Measured on this 2-core
+machine (Zen, AVX-512, -O1), in one run: the Panda step 1.3 µs a member-sample in C (0.76
+without its 30 sincos, 28 tanh and 32 fmin/fmax calls a sample), 3× fewer core·s per 5 s
+Panda run than the mapped chunk in a whole sweep task (0.11 vs 0.32); compiling it ~4 s
+(as the mapped chunk); 8 lanes on AVX2 alone (vectors held in memory) compiled 4× slower
+and ran slower than 4 lanes. The old form (each statement a loop over the lanes, left to
+gcc's vectoriser) took 340 s to compile for the Panda step with its ABA inlined and ran 9×
+slower than the mapped chunk. (2) ``"map"``: the guarded chunk above, mapped member after
+member rather than sample after sample (``step.map(N)`` per sample): a member keeps its
+state and p in L1 for a whole chunk, exactly like a single run; the fallback when the step
+holds a statement :func:`lanes_source` has no lane form for.
 
 **How many members per call** (:func:`member_limit`): the generated code does not grow
 with N (a C loop over members), so N is bounded by memory only: each member's whole log is
@@ -967,10 +976,14 @@ def rollout(
 
 
 def simulate_many(
-    scenarios: Sequence[Any], ensembles: bool = True, infos: Sequence[dict] | None = None
+    scenarios: Sequence[Any],
+    ensembles: bool = True,
+    infos: Sequence[dict] | None = None,
+    lanes: bool = True,
 ) -> list[SimResult | Exception]:
     """Run scenarios on the compiled backend (``parametric_plant=True``), those of one
-    structure together in ensembles (:func:`structure_key`), the others alone.
+    structure together in ensembles (:func:`structure_key`), the others alone; ``lanes``
+    False runs every ensemble on the mapped chunk (the ``"map"`` engine, e.g. to compare).
 
     Never raises for one scenario: a scenario that cannot be built or run gives its
     exception in its place. An ensemble that fails as a whole (e.g. it cannot be compiled)
@@ -1014,11 +1027,13 @@ def simulate_many(
                 part = members[a : a + limit]
                 shared = shared_all or _shared_reference([setups[i] for i in part])
                 slots = capacity_for(len(part), member_limit(loop, first.settings, shared))
-                runner = _RUNNERS.get((key, "lanes", shared)) or _RUNNERS.get((key, slots, shared))
+                runner = (lanes and _RUNNERS.get((key, "lanes", shared))) or _RUNNERS.get(
+                    (key, slots, shared)
+                )
                 if runner is None:
-                    runner = compile_ensemble(first, slots, shared, loop=loop)
-                    lanes = runner.engine == "lanes"
-                    _remember((key, "lanes", shared) if lanes else (key, slots, shared), runner)
+                    runner = compile_ensemble(first, slots, shared, loop=loop, lanes=lanes)
+                    kind = "lanes" if runner.engine == "lanes" else slots
+                    _remember((key, kind, shared), runner)
                 results = run_ensemble(
                     [setups[i] for i in part],
                     [info(i) for i in part],

@@ -23,7 +23,9 @@ With ``uncertainty: from_scenario`` the base scenario's ``uncertainty:`` section
 (:mod:`rledctl.sim.uncertainty`) adds one ``{low, high}`` axis per uncertain number and its
 sensors as fixed values (:func:`~rledctl.sim.uncertainty.sweep_axes`; the file's own axes and
 fixed values win), sampled by Latin hypercube with the section's ``samples`` and ``seed``
-unless the file gives them; ``axes`` may then be left out.
+unless the file gives them; ``axes`` may then be left out. A base with ``gains: auto`` is
+designed once, for its declared set, and every point runs that one design (unless the
+file's axes or fixed values set what the design reads: the controller, the trajectory, Ts).
 
 Paths: ``controller.gains.eta1`` … ``eta3`` set one entry of η, ``epsilon`` is the
 boundary layer ε, ``name[i]`` sets entry i of a list; setting ``gamma`` drops the base's
@@ -36,8 +38,10 @@ range into ``samples`` equal strata with one draw in each, and spreads categorie
 
 :func:`run_sweep` runs each point as one Dask task (a ``LocalCluster`` of one-thread
 worker processes, or a running scheduler) — or, on the compiled backend, points that differ
-only in numbers (plant, gains, initial state) as ensembles of up to 32 per task in one
-generated function (:func:`plan_tasks`, :mod:`rledctl.sim.ensemble`),
+only in numbers (plant, gains, initial state) as ensembles of up to 32 per task (whole
+vector lane groups, about four tasks per worker) in one generated function
+(:func:`plan_tasks`, :mod:`rledctl.sim.ensemble`; local workers keep freed memory between
+tasks, :data:`WORKER_ENVIRON`),
 each still its own row and key —, appends each finished run to
 ``out_dir/runs.jsonl`` and writes ``results.csv``, ``results.parquet``, ``pareto.png`` and
 ``summary.json``. The resume key of a point hashes its resolved scenario, the backend,
