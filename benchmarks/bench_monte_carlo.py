@@ -18,12 +18,14 @@ Three measurements, each ratio from one run:
 2. **Compile times** of the lanes' library and of the mapped chunk (fresh, in a temporary
    cache: what a sweep's first run pays, on each worker).
 3. **The sweep**: :func:`rledctl.studies.sweep.run_sweep` of ``--samples`` points on a
-   ``--workers`` LocalCluster into a fresh directory (the shared code cache warm: a second
-   sweep's time), wall time from the call to the table written. Goal: 1000 points ≤ 60 s.
+   ``--workers`` LocalCluster (as the sweep starts its own) into a fresh directory (the
+   shared code cache warm: a second sweep's time): the cluster's start, the wall time from
+   the call to the table written, the client's and each worker's CPU time. Goal: 1000
+   points ≤ 60 s, start included.
 
 On a loaded machine the wall time grows with the load (recorded before and after); the
-core·s per run times the points over the workers, plus the fixed part (cluster start-up,
-the design, the report), say what a quiet machine gives.
+estimate for free cores is the start, the client's CPU (keys, plan, report: serial) and the
+busiest worker's CPU.
 """
 
 from __future__ import annotations
@@ -74,11 +76,15 @@ def main(argv: list[str] | None = None) -> int:
     ]
     if "sweep" in out:
         sw = out["sweep"]
+        total, start = sw["cluster_start_s"] + sw["wall_s"], sw["cluster_start_s"]
+        verdict = "met" if sw["met"] else "NOT met"
         lines.append(
-            f"sweep {sw['points']} points on {args.workers} workers: {sw['wall_s']:.1f} s "
-            f"(goal ≤ {GOAL_S:g} s for 1000: {'met' if sw['met'] else 'NOT met'}); "
-            f"{sw['ok']} ok; load {out['load_average_before'][0]:.1f} → "
-            f"{out['load_average_after'][0]:.1f}"
+            f"sweep {sw['points']} points on {args.workers} workers: {total:.1f} s (cluster "
+            f"start {start:.1f} s; goal ≤ {GOAL_S:g} s for 1000: {verdict}); {sw['ok']} ok;"
+            f" workers {sw['worker_core_s_per_run']:.3f} core·s a run, client "
+            f"{sw['client_cpu_s']:.1f} s CPU: on {args.workers} free cores "
+            f"≈ {sw['quiet_estimate_s']:.0f} s (start + client CPU + the busiest worker's CPU); "
+            f"load {out['load_average_before'][0]:.1f} → {out['load_average_after'][0]:.1f}"
         )
     print("\n".join(lines))
     args.out.parent.mkdir(parents=True, exist_ok=True)
@@ -161,26 +167,52 @@ def _compile_times(say) -> dict:
 
 
 def _sweep(samples: int, workers: int, say) -> dict:
-    from rledctl.studies.sweep import run_sweep
+    """The sweep on a LocalCluster started here as ``run_sweep`` starts its own (one-thread
+    worker processes, :data:`~rledctl.studies.sweep.WORKER_ENVIRON`), so the workers' CPU
+    time can be read before and after: wall, client CPU and worker CPU [s]."""
+    import dask
+    from distributed import Client, LocalCluster
 
+    from rledctl.studies.sweep import WORKER_ENVIRON, run_sweep
+
+    environ = {**dask.config.get("distributed.nanny.pre-spawn-environ"), **WORKER_ENVIRON}
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / "mc.yaml"
         text = SWEEP.read_text().replace("base: ../", f"base: {SWEEP.parents[1]}/")
         path.write_text(text + f"samples: {samples}\n")
         say(f"sweep: {samples} points on {workers} workers ...")
         t0 = time.perf_counter()
-        table = run_sweep(path, Path(tmp) / "out", workers=workers, progress=False)
-        wall = time.perf_counter() - t0
+        with (
+            dask.config.set({"distributed.nanny.pre-spawn-environ": environ}),
+            LocalCluster(
+                n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None
+            ) as cluster,
+            Client(cluster) as client,
+        ):
+            start = time.perf_counter() - t0
+            before = client.run(time.process_time)
+            t1, c1 = time.perf_counter(), time.process_time()
+            table = run_sweep(path, Path(tmp) / "out", scheduler=client, progress=False)
+            wall, client_cpu = time.perf_counter() - t1, time.process_time() - c1
+            after = client.run(time.process_time)
     status = [r["status"] for r in table.rows]
     tasks = {r.get("ensemble_wall_time_s"): r.get("ensemble_points") for r in table.rows}
+    cpu = {w: after[w] - before[w] for w in after}
+    worker_cpu = sum(cpu.values())
+    quiet = start + client_cpu + max(cpu.values())
     return {
         "points": samples,
         "workers": workers,
+        "cluster_start_s": start,
         "wall_s": wall,
+        "client_cpu_s": client_cpu,
+        "worker_cpu_s": cpu,
+        "worker_core_s_per_run": worker_cpu / samples,
+        "quiet_estimate_s": quiet,
         "ok": status.count("ok"),
         "tasks": len(tasks),
         "task_wall_s_sum": sum(t for t in tasks if t),
-        "met": samples >= 1000 and wall <= GOAL_S,
+        "met": samples >= 1000 and start + wall <= GOAL_S,
     }
 
 
