@@ -269,14 +269,18 @@ def _module_file(name: str) -> Path | None:
 
 
 def _strings(obj: Any) -> Iterator[str]:
+    """Every string of a nested value (numbers skipped without a call each: a point's gains
+    hold Π's bounds, hundreds of numbers)."""
     if isinstance(obj, str):
         yield obj
-    elif isinstance(obj, dict):
-        for v in obj.values():
-            yield from _strings(v)
-    elif isinstance(obj, (list, tuple)):
-        for v in obj:
-            yield from _strings(v)
+        return
+    values = obj.values() if isinstance(obj, dict) else obj
+    if isinstance(obj, (dict, list, tuple)):
+        for v in values:
+            if isinstance(v, str):
+                yield v
+            elif isinstance(v, (dict, list, tuple)):
+                yield from _strings(v)
 
 
 def _read_runs(path: Path) -> dict[str, dict]:
@@ -980,7 +984,10 @@ def _masked(value: Any) -> Any:
     if isinstance(value, dict):
         return {k: _masked(v) for k, v in value.items()}
     if isinstance(value, (list, tuple)):
-        return [_masked(v) for v in value]
+        return [
+            "#" if isinstance(v, (int, float)) and not isinstance(v, bool) else _masked(v)
+            for v in value
+        ]
     return value
 
 
