@@ -23,7 +23,9 @@ With ``uncertainty: from_scenario`` the base scenario's ``uncertainty:`` section
 (:mod:`rledctl.sim.uncertainty`) adds one ``{low, high}`` axis per uncertain number and its
 sensors as fixed values (:func:`~rledctl.sim.uncertainty.sweep_axes`; the file's own axes and
 fixed values win), sampled by Latin hypercube with the section's ``samples`` and ``seed``
-unless the file gives them; ``axes`` may then be left out.
+unless the file gives them; ``axes`` may then be left out. A base with ``gains: auto`` is
+designed once, for its declared set, and every point runs that one design (unless the
+file's axes or fixed values set what the design reads: the controller, the trajectory, Ts).
 
 Paths: ``controller.gains.eta1`` … ``eta3`` set one entry of η, ``epsilon`` is the
 boundary layer ε, ``name[i]`` sets entry i of a list; setting ``gamma`` drops the base's
@@ -36,8 +38,10 @@ range into ``samples`` equal strata with one draw in each, and spreads categorie
 
 :func:`run_sweep` runs each point as one Dask task (a ``LocalCluster`` of one-thread
 worker processes, or a running scheduler) — or, on the compiled backend, points that differ
-only in numbers (plant, gains, initial state) as ensembles of up to 32 per task in one
-generated function (:func:`plan_tasks`, :mod:`rledctl.sim.ensemble`),
+only in numbers (plant, gains, initial state) as ensembles of up to 32 per task (whole
+vector lane groups, about four tasks per worker) in one generated function
+(:func:`plan_tasks`, :mod:`rledctl.sim.ensemble`; local workers keep freed memory between
+tasks, :data:`WORKER_ENVIRON`),
 each still its own row and key —, appends each finished run to
 ``out_dir/runs.jsonl`` and writes ``results.csv``, ``results.parquet``, ``pareto.png`` and
 ``summary.json``. The resume key of a point hashes its resolved scenario, the backend,
@@ -102,6 +106,7 @@ __all__ = [
     "check_scheduler",
     "MIN_MEMBERS",
     "TASKS_PER_WORKER",
+    "WORKER_ENVIRON",
     "group_key",
     "members_per_task",
     "plan_tasks",
@@ -264,14 +269,18 @@ def _module_file(name: str) -> Path | None:
 
 
 def _strings(obj: Any) -> Iterator[str]:
+    """Every string of a nested value (numbers skipped without a call each: a point's gains
+    hold Π's bounds, hundreds of numbers)."""
     if isinstance(obj, str):
         yield obj
-    elif isinstance(obj, dict):
-        for v in obj.values():
-            yield from _strings(v)
-    elif isinstance(obj, (list, tuple)):
-        for v in obj:
-            yield from _strings(v)
+        return
+    values = obj.values() if isinstance(obj, dict) else obj
+    if isinstance(obj, (dict, list, tuple)):
+        for v in values:
+            if isinstance(v, str):
+                yield v
+            elif isinstance(v, (dict, list, tuple)):
+                yield from _strings(v)
 
 
 def _read_runs(path: Path) -> dict[str, dict]:
@@ -433,7 +442,38 @@ def load_sweep(path: str | Path) -> Sweep:
         raise ConfigError(f"{path}: base: {exc}") from None
     if spec.uncertainty == "from_scenario":
         spec = _declared_axes(spec, data, base, str(path))
+        base = _designed_once(spec, base, str(path))
     return _checked(Sweep(spec, _parse_axes(spec, str(path)), base, path.resolve()))
+
+
+#: Paths ``gains: auto`` designs from (besides the nominal model and the declared set): a
+#: sweep over the declared set that sets one of them designs per point.
+_DESIGN_PATHS = ("controller.", "trajectory.", "simulation.Ts", "uncertainty.")
+
+
+def _designed_once(spec: SweepSpec, base: Scenario, where: str) -> Scenario:
+    """``uncertainty: from_scenario`` with ``gains: auto``: the base with the gains designed
+    once for its declared set (on the base as the sweep runs it: its plant, the sweep's
+    duration), so every sampled plant meets one controller — a robustness study of one
+    design, as ``rledctl tune --robust`` evaluates it (:mod:`rledctl.studies.robust`). A
+    design per point reads the point's plant only through the true motor values δ of
+    eq. (16) is taken over (the shipped Panda set: the same numbers, measured) and took
+    ~0.25 s a Panda point (1000 points: 250 core·s, more than their simulation). Unchanged
+    when the gains are explicit or an axis or fixed value sets what the design reads."""
+    from rledctl.studies.scenario_file import is_auto, resolved_gains
+
+    if not is_auto(base.spec.controller.gains):
+        return base
+    if any(p.startswith(_DESIGN_PATHS) for p in [*spec.axes, *spec.fixed]):
+        return base
+    design = base
+    if spec.duration is not None:
+        design = base.with_updates(simulation={"duration": float(spec.duration)})
+    try:
+        gains = resolved_gains(design)
+    except RledError as exc:
+        raise ConfigError(f"{where}: base: gains: auto: {exc}") from None
+    return base.with_updates(controller={"name": base.spec.controller.name, "gains": gains})
 
 
 def _declared_axes(spec: SweepSpec, data: dict, base: Scenario, where: str) -> SweepSpec:
@@ -711,6 +751,16 @@ def _worker_count(client) -> int:
         return 1
 
 
+#: The environment of the local workers a sweep starts, over Dask's (its nanny's
+#: ``pre-spawn-environ``): glibc's malloc keeps freed memory for the next task. Dask sets
+#: ``MALLOC_TRIM_THRESHOLD_=65536``, which also fixes the mmap threshold at 128 KiB, so every
+#: array a task frees goes back to the system and the next task faults its memory in afresh
+#: — an ensemble task's member logs (Panda, 32 members of 5 s: ~320 MB) cost 0.4–0.7 s of a
+#: 3 s task that way (measured; ~0.07 s reused). Arrays up to 32 MiB now come from the heap,
+#: which keeps up to 1 GiB free: a worker's memory stays at its largest task's.
+WORKER_ENVIRON = {"MALLOC_TRIM_THRESHOLD_": 1 << 30, "MALLOC_MMAP_THRESHOLD_": 1 << 25}
+
+
 @contextlib.contextmanager
 def _client(scheduler: Any, workers: int | None) -> Iterator[Any]:
     from distributed import Client, LocalCluster
@@ -732,8 +782,12 @@ def _client(scheduler: Any, workers: int | None) -> Iterator[Any]:
                 started.append(self)
                 super().__init__(*args, **kwargs)
 
+        import dask
+
+        environ = {**dask.config.get("distributed.nanny.pre-spawn-environ"), **WORKER_ENVIRON}
         try:
             with (
+                dask.config.set({"distributed.nanny.pre-spawn-environ": environ}),
                 _Cluster(
                     n_workers=n, threads_per_worker=1, processes=True, dashboard_address=":0"
                 ) as cluster,
@@ -885,11 +939,20 @@ def group_key(scenario: Any) -> str:
 
 
 def members_per_task(count: int, workers: int) -> int:
-    """Points per ensemble task for a group of ``count`` on ``workers`` workers."""
-    from rledctl.sim.ensemble import MAX_MEMBERS
+    """Points per ensemble task for a group of ``count`` on ``workers`` workers: about
+    :data:`TASKS_PER_WORKER` tasks per worker (so the last tasks leave no worker idle for
+    long), at least :data:`MIN_MEMBERS` (the build amortised) and at most
+    :data:`~rledctl.sim.ensemble.MAX_MEMBERS` (the members' logs in memory), in whole
+    vector lane groups (:func:`~rledctl.sim.ensemble.lane_width`: a task of 31 would leave
+    a lane of its last group idle)."""
+    from rledctl.sim.ensemble import MAX_MEMBERS, lane_width
 
+    lanes = lane_width()[0]
     target = math.ceil(count / max(1, workers * TASKS_PER_WORKER))
-    return max(1, min(MAX_MEMBERS, max(MIN_MEMBERS, target), count))
+    per = max(1, min(MAX_MEMBERS, max(MIN_MEMBERS, target), count))
+    if per > lanes and MAX_MEMBERS % lanes == 0:
+        per = min(MAX_MEMBERS, -(-per // lanes) * lanes)
+    return per
 
 
 def plan_tasks(
@@ -903,8 +966,9 @@ def plan_tasks(
         workers: workers the tasks are spread over.
         backend: only ``"compiled"`` points are grouped.
 
-    A group (same :func:`group_key`) of two or more is split evenly into tasks of
-    :func:`members_per_task` points; every other point is a task of its own.
+    A group (same :func:`group_key`) of two or more is split into tasks of
+    :func:`members_per_task` points and one of the rest (run last: the smallest); every
+    other point is a task of its own.
     """
     if backend != "compiled":
         return [[k] for k in scenarios]
@@ -919,13 +983,7 @@ def plan_tasks(
         groups.setdefault(g, []).append(key)
     for keys in groups.values():
         per = members_per_task(len(keys), workers)
-        count = math.ceil(len(keys) / per)
-        size, extra = divmod(len(keys), count)
-        start = 0
-        for i in range(count):
-            stop = start + size + (i < extra)
-            tasks.append(keys[start:stop])
-            start = stop
+        tasks += [keys[a : a + per] for a in range(0, len(keys), per)]
     return sorted(tasks, key=len, reverse=True)
 
 
@@ -938,7 +996,10 @@ def _masked(value: Any) -> Any:
     if isinstance(value, dict):
         return {k: _masked(v) for k, v in value.items()}
     if isinstance(value, (list, tuple)):
-        return [_masked(v) for v in value]
+        return [
+            "#" if isinstance(v, (int, float)) and not isinstance(v, bool) else _masked(v)
+            for v in value
+        ]
     return value
 
 
