@@ -377,7 +377,7 @@ def test_check_predicts_the_friction_limited_error_of_a_rigid_law(tmp_path):
     on = check_scenario(sc, points=2).finding("friction_error")
     assert on.level == "pass", on.message
     good = simulate(sc).metrics
-    assert good["status"] if "status" in good else True
+    assert good["status"] == "ok"
     rms_on = np.asarray(good["rms_q_tilde_last_quarter"])
     assert np.max(rms_on) <= 2e-4 and n == 7
     first = np.asarray(good["rms_q_tilde_first_second"])

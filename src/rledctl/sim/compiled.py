@@ -41,7 +41,7 @@ from __future__ import annotations
 
 import functools
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -84,6 +84,8 @@ __all__ = [
     "fill_reference",
     "in_place_call",
     "log_chunk",
+    "log_divergence",
+    "compiled_result",
     "run_compiled",
     "Simulator",
 ]
@@ -661,30 +663,14 @@ class Simulator:
     def result(self, info: dict | None = None) -> SimResult:
         """The :class:`~rledctl.sim.results.SimResult` of the samples run so far
         (``info["backend"] = "compiled"``; status ``"running"`` before the end)."""
-        setup, runner = self.setup, self.runner
-        loop, ctl = runner.loop, setup.controller
-        meta = run_info(
-            "compiled",
-            setup.settings,
-            loop.integrator,
-            loop.controller,
-            setup.plant.robot.name,
+        return compiled_result(
+            self.setup,
+            self.runner,
+            self.log,
             self.status,
             self.divergence,
             self.wall_time_s,
-            self.log.last_u_variation,
-            self.log.last_peaks,
-            compiled_code=runner.compiled,
-            build_time_s=runner.build_time_s,
-            samples_per_call=runner.samples,
-        )
-        meta.update(info or {})
-        return SimResult(
-            **self.log.arrays(),
-            theta_min=np.asarray(getattr(ctl, "theta_min", np.zeros(0)), float),
-            theta_max=np.asarray(getattr(ctl, "theta_max", np.zeros(0)), float),
-            joint_names=tuple(setup.plant.robot.joint_names),
-            info=meta,
+            info,
         )
 
     # ------------------------------------------------------------------ internals
@@ -760,18 +746,63 @@ class Simulator:
         self.status = "ok"
 
     def _diverged(self, k: int, X_next: np.ndarray, y: np.ndarray) -> None:
-        loop, s = self.runner.loop, self.setup.settings
-        n, sig = loop.n, loop.signals.slices
-        i_div = loop.state.slices["divergence"].start
-        t_div = (k + 1) * s.Ts
-        x_div = X_next[: 3 * n]
-        cause = divergence_cause(x_div, n, s, int(X_next[i_div]))
-        y = y.copy()
-        y[sig["x"]] = x_div  # x_{k+1} with the signals of sample k
-        y[sig["peaks"]] = X_next[loop.state.slices["peaks"]]  # time over up to t_{k+1}
-        q_des = self.setup.trajectory.evaluate(t_div)[0][None]
-        self.log.add(np.array([t_div]), q_des, loop.rows(y[None]))
-        self.status, self.divergence = "diverged", {"t": t_div, "cause": cause}
+        loop = self.runner.loop
+        self.divergence = log_divergence(loop, self.setup, self.log, k, X_next, y.copy())
+        self.status = "diverged"
+
+
+def compiled_result(
+    setup: Setup,
+    runner,
+    log: RunLog,
+    status: str,
+    divergence: dict | None,
+    wall_time_s: float,
+    info: Mapping[str, Any] | None = None,
+) -> SimResult:
+    """The :class:`~rledctl.sim.results.SimResult` of one compiled run — alone
+    (:class:`Simulator`) or an ensemble's member — from its log: :func:`run_info` of the
+    runner (a :class:`CompiledLoop` or an ensemble's, with ``loop``, ``compiled``,
+    ``build_time_s``, ``samples``), then ``info``."""
+    loop, ctl = runner.loop, setup.controller
+    meta = run_info(
+        "compiled",
+        setup.settings,
+        loop.integrator,
+        loop.controller,
+        setup.plant.robot.name,
+        status,
+        divergence,
+        wall_time_s,
+        log.last_u_variation,
+        log.last_peaks,
+        compiled_code=runner.compiled,
+        build_time_s=runner.build_time_s,
+        samples_per_call=runner.samples,
+    )
+    meta.update(info or {})
+    return SimResult(
+        **log.arrays(),
+        theta_min=np.asarray(getattr(ctl, "theta_min", np.zeros(0)), float),
+        theta_max=np.asarray(getattr(ctl, "theta_max", np.zeros(0)), float),
+        joint_names=tuple(setup.plant.robot.joint_names),
+        info=meta,
+    )
+
+
+def log_divergence(loop: ClosedLoop, setup: Setup, log: RunLog, k: int, X_next, y) -> dict:
+    """Log the row of a run that diverged at sample k (its state x_{k+1} with the signals y
+    of sample k, the time over the limits up to t_{k+1}; ``y`` is written into) and return
+    the divergence record ``{"t": t_{k+1}, "cause": ...}``."""
+    s, n, sig = setup.settings, loop.n, loop.signals.slices
+    t_div = (k + 1) * s.Ts
+    x_div = X_next[: 3 * n]
+    cause = divergence_cause(x_div, n, s, int(X_next[loop.state.slices["divergence"].start]))
+    y[sig["x"]] = x_div  # x_{k+1} with the signals of sample k
+    y[sig["peaks"]] = X_next[loop.state.slices["peaks"]]  # time over up to t_{k+1}
+    q_des = setup.trajectory.evaluate(t_div)[0][None]
+    log.add(np.array([t_div]), q_des, loop.rows(y[None]))
+    return {"t": t_div, "cause": cause}
 
 
 def run_compiled(
@@ -825,7 +856,7 @@ def log_chunk(loop, setup, log, p, R, Z, X_end, t, starts, k0, steps, rows):
     sample) or ``("diverged", {t, cause})``."""
     s = setup.settings
     n, le = loop.n, loop.log_every
-    sig, nX = loop.signals.slices, loop.state.size
+    nX = loop.state.size
     i_div = loop.state.slices["divergence"].start
     after = np.append(Z[1:, i_div], X_end[i_div])  # sticky code after each block
     todo = np.flatnonzero((starts < steps) & ((after != 0) | (steps < starts + le)))
@@ -843,14 +874,7 @@ def log_chunk(loop, setup, log, p, R, Z, X_end, t, starts, k0, steps, rows):
                 log.add(t[j : j + 1], R[j : j + 1, 1 : 1 + n], rows(y[None]))
             return ("ok", None)
         if X_next[i_div] != 0:
-            t_div = (k + 1) * s.Ts
-            x_div = X_next[: 3 * n]
-            cause = divergence_cause(x_div, n, s, int(X_next[i_div]))
-            y[sig["x"]] = x_div  # x_{k+1} with the signals of sample k
-            y[sig["peaks"]] = X_next[loop.state.slices["peaks"]]  # time over up to t_{k+1}
-            q_des = setup.trajectory.evaluate(t_div)[0][None]
-            log.add(np.array([t_div]), q_des, rows(y[None]))
-            return ("diverged", {"t": t_div, "cause": cause})
+            return ("diverged", log_divergence(loop, setup, log, k, X_next, y))
         Xk = X_next
     # the VM did not reproduce the compiled divergence (it should, bit for bit)
     x_div = X_end[: 3 * n] if last + 1 == len(starts) else Z[last + 1, : 3 * n]

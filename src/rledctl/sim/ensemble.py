@@ -94,13 +94,14 @@ from rledctl.sim.compiled import (
     Layout,
     build_closed_loop,
     closed_loop_chunk,
+    compiled_result,
     fill_reference,
     in_place_call,
     log_chunk,
     native_flags,
     native_target,
 )
-from rledctl.sim.loop import RunLog, loop_accumulators, loop_parameters, run_info, sample_loop
+from rledctl.sim.loop import RunLog, loop_accumulators, loop_parameters, sample_loop
 from rledctl.sim.results import SimResult
 from rledctl.sim.system import Setup
 from rledctl.symbolic.codegen import compile_function
@@ -856,32 +857,12 @@ def run_ensemble(
     wall = (time.perf_counter() - wall0) / M
     results = []
     for j, setup in enumerate(setups):
-        meta = run_info(
-            "compiled",
-            setup.settings,
-            loop.integrator,
-            loop.controller,
-            setup.plant.robot.name,
-            status[j],
-            divergence[j],
-            wall,
-            logs[j].last_u_variation,
-            logs[j].last_peaks,
-            compiled_code=runner.compiled,
-            build_time_s=runner.build_time_s,
-            samples_per_call=S,
-        )
-        meta["ensemble"] = {"members": M, "slots": N, "index": j}
-        meta.update((infos[j] if infos else None) or {})
-        ctl = setup.controller
+        info = {
+            "ensemble": {"members": M, "slots": N, "index": j},
+            **((infos[j] if infos else None) or {}),
+        }
         results.append(
-            SimResult(
-                **logs[j].arrays(),
-                theta_min=np.asarray(getattr(ctl, "theta_min", np.zeros(0)), float),
-                theta_max=np.asarray(getattr(ctl, "theta_max", np.zeros(0)), float),
-                joint_names=tuple(setup.plant.robot.joint_names),
-                info=meta,
-            )
+            compiled_result(setup, runner, logs[j], status[j], divergence[j], wall, info)
         )
     return results
 

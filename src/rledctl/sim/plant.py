@@ -160,7 +160,6 @@ class RLEDPlant:
         n = self.n
         dev = self.deviations
         self.friction_model = dev.joint_friction(n)
-        self._b, self._c = self.friction_model.viscous, self.friction_model.coulomb
         self._friction = self.friction_model.any()
         eps = np.asarray(dev.coulomb_smoothing, float)
         if eps.size not in (1, n) or not np.all(np.isfinite(eps)) or np.any(eps <= 0):
@@ -232,7 +231,7 @@ class RLEDPlant:
         ``urdf_damping``/``urdf_friction``, ``from_urdf``, ``message`` (one line) and
         ``dropped`` (one line when the URDF's damping or friction is not simulated, else
         None)."""
-        b, c = self._b, self._c
+        b, c = self.friction_model.viscous, self.friction_model.coulomb
         origin = self.deviations.friction_origin
         why = "plant.friction.from_urdf: false / --no-urdf-friction"
         if origin is None:  # PlantDeviations given directly: the robot's URDF not consulted

@@ -512,7 +512,7 @@ def _trace(
     _ = setup.integrator  # derived once: the copies below share it (when the plant is unchanged)
     lin = without_coulomb(setup).with_changes(measurement=Measurement())
     make = _trace_electrics if model == "electrics" else _trace_perfect
-    trace = make(lin, _law_without_coulomb(law, lin), held, fixed, ranks)
+    trace = make(lin, law, held, fixed, ranks)  # law: as linearize stripped it
     _TRACES[key] = (setup, law, trace)  # the objects keep their ids while the entry lives
     while len(_TRACES) > _TRACES_MAX:
         _TRACES.popitem(last=False)
@@ -829,16 +829,14 @@ def without_coulomb(setup: Setup) -> Setup:
     return setup.with_changes(**changes)
 
 
-def _law_without_coulomb(law, lin: Setup | None = None):
+def _law_without_coulomb(law):
     """``law``, or a copy whose friction compensation on the measured q̇ (``computed_torque``'s
-    ``friction``) keeps only its viscous part and offset (:func:`without_coulomb`), when the
-    plant it is linearised with (``lin``) has lost its Coulomb term."""
+    ``friction``) keeps only its viscous part and offset, for a plant linearised without its
+    Coulomb term (:func:`without_coulomb`; :func:`linearize` applies it once)."""
     import copy
 
     friction = getattr(law, "friction", None)
     if friction is None or not hasattr(friction, "scaled"):
-        return law
-    if lin is not None and lin.plant.friction_model.coulomb.any():
         return law
     out = copy.copy(law)
     viscous_only = friction.scaled(1.0, 0.0)
