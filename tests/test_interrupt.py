@@ -6,7 +6,8 @@ stops) unless the caller opts in to its partial result (``simulate(..., keep_par
 or a comparison never does. The command-line tests send the
 signals to a real ``rledctl`` subprocess started with the default SIGINT disposition (a
 shell's background job ignores SIGINT and a child inherits that), at named moments
-(``RLEDCTL_TEST_PAUSE``, :func:`rledctl.interrupt.test_pause`; or the moment a compiler, a
+(:func:`rledctl.interrupt.phase`, watched by ``tests/phase_driver.py``'s observer; or the
+moment a compiler, a
 ``make`` or a Dask worker process appears), and check the exit code (130 SIGINT, 143
 SIGTERM), the one line on stderr, the latency from the signal to the exit and what is on
 disk (a loadable partial result or nothing; never a temporary directory; no child left).
@@ -37,6 +38,7 @@ from rledctl.sim.results import SimResult
 from rledctl.sim.scenario import load_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
+PHASE_DRIVER = Path(__file__).with_name("phase_driver.py")
 CONFIGS = ROOT / "configs"
 PAPER = CONFIGS / "two_link_paper.yaml"
 
@@ -368,10 +370,11 @@ class _Command:
         self.mark = tmp_path / "pause-mark"
         environment = {**os.environ, **(env or {})}
         environment.setdefault("PYTHONPATH", str(ROOT / "src"))
-        if pause:
-            environment.update(RLEDCTL_TEST_PAUSE=pause, RLEDCTL_TEST_PAUSE_FILE=str(self.mark))
+        command = [*_rledctl(), *map(str, args)]
+        if pause:  # the same main() behind an observer that waits at the phase
+            command = [sys.executable, str(PHASE_DRIVER), pause, str(self.mark), *map(str, args)]
         self.proc = subprocess.Popen(
-            [*_rledctl(), *map(str, args)],
+            command,
             stdout=subprocess.PIPE,
             stderr=subprocess.PIPE,
             text=True,

@@ -37,9 +37,10 @@ imports a library that swallows interrupts in its own imports (:data:`SWALLOWED_
 trimesh, through yourdfpy) without losing one.
 
 :func:`run_process` runs an external program (gcc, make) in its own process group and kills
-the whole group when interrupted, so no compiler outlives rledctl. :func:`test_pause` is the
-hook ``tests/test_interrupt.py`` stops a command with at a named moment
-(``RLEDCTL_TEST_PAUSE``; unset, it does nothing). docs/interrupts.md describes the behaviour
+the whole group when interrupted, so no compiler outlives rledctl. :func:`phase` marks a
+command's named moments (:data:`PHASES`) for the observers a caller adds
+(:func:`add_phase_observer`; ``tests/test_interrupt.py`` waits there to signal at exactly
+that moment; no environment variable is read). docs/interrupts.md describes the behaviour
 a user sees.
 
 This module imports only the standard library (``signal``, ``os``, ``sys``, ``time``,
@@ -54,7 +55,7 @@ import os
 import signal
 import sys
 import time
-from collections.abc import Iterator, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from typing import Any
 
 __all__ = [
@@ -62,7 +63,7 @@ __all__ = [
     "SIGNALS",
     "STUCK_AFTER",
     "SWALLOWED_IMPORTS",
-    "TEST_PAUSE_SECONDS",
+    "PHASES",
     "Terminated",
     "accept",
     "check",
@@ -77,7 +78,8 @@ __all__ = [
     "received",
     "run_process",
     "saving",
-    "test_pause",
+    "add_phase_observer",
+    "phase",
 ]
 
 #: The signals :func:`handling` turns into an interrupt.
@@ -451,39 +453,33 @@ def run_process(
     return subprocess.CompletedProcess(args, proc.returncode, out, err)
 
 
-# ----------------------------------------------------------------------------- test hook
+# ----------------------------------------------------------------------------- phases
 
-#: Seconds :func:`test_pause` waits at a named moment (a test's signal ends it sooner).
-TEST_PAUSE_SECONDS = 60.0
+#: The named moments of a command (:func:`phase`): a robot loads, a scenario builds, the
+#: quick check runs, a run's python / compiled samples go, a result is saved.
+PHASES = ("robot", "build", "check", "python-run", "compiled-run", "save")
 
-_paused: set[str] = set()  # the phases test_pause has paused at (once each)
+_phase_observers: list[Callable[[str], None]] = []
 
 
-def test_pause(phase: str) -> None:
-    """Wait at the moment ``phase`` when the environment asks for it (tests only).
+def add_phase_observer(observer: Callable[[str], None]) -> Callable[[], None]:
+    """Call ``observer(name)`` at every :func:`phase` of this process; returns its remover.
 
-    ``RLEDCTL_TEST_PAUSE`` is a comma-separated list of ``phase`` or ``phase=SECONDS`` (the
-    names passed here: ``robot``, ``build``, ``check``, ``python-run``, ``compiled-run``,
-    ``save``);
-    the first time ``phase`` is reached and it is in the list, the phase is appended to the
-    file ``RLEDCTL_TEST_PAUSE_FILE`` (if set) and the process sleeps SECONDS (default
-    :data:`TEST_PAUSE_SECONDS`; 0: only the mark), so that ``tests/test_interrupt.py`` can
-    send a signal at exactly that moment. Unset (always, outside those tests), it does
-    nothing."""
-    wanted = os.environ.get("RLEDCTL_TEST_PAUSE")
-    if not wanted or phase in _paused:
-        return
-    for entry in wanted.split(","):
-        name, _, seconds = entry.partition("=")
-        if name.strip() == phase:
-            break
-    else:
-        return
-    _paused.add(phase)
-    mark = os.environ.get("RLEDCTL_TEST_PAUSE_FILE")
-    if mark:
-        with open(mark, "a") as fh:
-            fh.write(phase + "\n")
-    deadline = time.monotonic() + (float(seconds) if seconds else TEST_PAUSE_SECONDS)
-    while time.monotonic() < deadline:
-        time.sleep(0.05)
+    The one seam through which a caller watches a command's progress (``tests/
+    test_interrupt.py`` registers one that waits at a phase so a signal lands exactly
+    there; ``tests/phase_driver.py`` is that observer). Nothing in rledctl registers one."""
+    _phase_observers.append(observer)
+
+    def remove() -> None:
+        with contextlib.suppress(ValueError):
+            _phase_observers.remove(observer)
+
+    return remove
+
+
+def phase(name: str) -> None:
+    """The command reaches the moment ``name`` (one of :data:`PHASES`): tell the observers.
+
+    Without observers (always, unless a caller added one) it does nothing."""
+    for observer in tuple(_phase_observers):
+        observer(name)

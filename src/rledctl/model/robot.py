@@ -26,7 +26,7 @@ import pinocchio as pin
 
 from rledctl.errors import ModelError, Notice
 from rledctl.formats import one_line
-from rledctl.interrupt import test_pause
+from rledctl.interrupt import phase
 from rledctl.model.grippers import gripper_joints, mimic_chains
 from rledctl.model.inertia import InertiaBalance, TriangleViolation
 from rledctl.model.mjcf import build_mjcf_model, read_mjcf
@@ -234,7 +234,7 @@ def load_robot(
             naming the file and the element), unsupported joint type, unknown joint name,
             locked values that contradict a mimic relation.
     """
-    test_pause("robot")  # tests/test_interrupt.py: a signal while a robot loads
+    phase("robot")  # an observer (tests/test_interrupt.py): a signal while a robot loads
     src = resolve_source(source, xacro_args, package_paths)
     try:
         return _load_resolved(src, actuated_joints, locked, balance_inertia)

@@ -50,7 +50,7 @@ import numpy as np
 
 from rledctl.control.law import Law, check_layout
 from rledctl.errors import ConfigError
-from rledctl.interrupt import run_process, test_pause
+from rledctl.interrupt import phase, run_process
 from rledctl.ops import CASADI
 from rledctl.sim.integrator import ExponentialRK4
 from rledctl.sim.loop import (
@@ -643,7 +643,7 @@ class Simulator:
             )
         wall0 = time.perf_counter()
         with sample_loop(K - self.k, progress) as run:
-            test_pause("compiled-run")
+            phase("compiled-run")
             start = self.k
             while self.k < K and not self.finished:
                 self._advance(K)

@@ -11,7 +11,7 @@ import numpy as np
 
 from rledctl.control.law import Law, check_layout, user_error
 from rledctl.errors import RledError
-from rledctl.interrupt import test_pause
+from rledctl.interrupt import phase
 from rledctl.ops import NUMPY
 from rledctl.sim.loop import (
     RunLog,
@@ -102,7 +102,7 @@ def run_python(setup: Setup, info: dict | None = None, progress: bool | None = N
     status, divergence = "ok", None
     wall0 = time.perf_counter()
     with sample_loop(steps, s.progress) as run:
-        test_pause("python-run")
+        phase("python-run")
         try:
             for k in range(steps + 1):
                 t = k * s.Ts

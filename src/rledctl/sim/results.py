@@ -34,7 +34,7 @@ from numpy.typing import NDArray
 
 from rledctl.errors import ConfigError, DivergenceError
 from rledctl.formats import jsonable
-from rledctl.interrupt import deferred, test_pause
+from rledctl.interrupt import deferred, phase
 
 __all__ = [
     "MANIFEST",
@@ -440,7 +440,7 @@ class SimResult:
         arrays = {name: getattr(self, name) for name in (*_ARRAYS, *_BOUNDS)}
         arrays.update((_LAW_SIGNAL + k, v) for k, v in self.law_signals.items())
         np.savez(out / "results.npz", joint_names=np.array(self.joint_names, dtype=str), **arrays)
-        test_pause("save")  # tests/test_interrupt.py: a signal in the middle of a save
+        phase("save")  # an observer (tests/test_interrupt.py): a signal in the middle of a save
         _write_json(out / "metrics.json", self.metrics)
         _write_json(out / "info.json", {**jsonable(self.info), "run_id": run_id})
 

@@ -40,7 +40,7 @@ import numpy as np
 
 from rledctl import yamlio
 from rledctl.errors import ConfigError, RledError
-from rledctl.interrupt import test_pause
+from rledctl.interrupt import phase
 from rledctl.model.actuators import load_actuators
 from rledctl.model.friction import JointFriction
 from rledctl.model.robot import RobotModel
@@ -137,7 +137,7 @@ class Scenario:
     def build(self) -> Setup:
         """Load the robot and actuators, and build plant, trajectory, controller and state."""
         spec, where = self.spec, self.where()
-        test_pause("build")  # tests/test_interrupt.py: a signal during the build
+        phase("build")  # an observer (tests/test_interrupt.py): a signal during the build
         robot = load_scenario_robot(spec.robot, self.base_dir)
         check_payload_frames(spec, robot, where)
         act_path = (self.base_dir / spec.actuators).resolve()

@@ -59,7 +59,7 @@ import pinocchio as pin
 from rledctl.control.gains import theorem_conditions
 from rledctl.control.hybrid import EmbeddedCurrentLaw, HybridAdaptiveRobust
 from rledctl.formats import format_value, jsonable
-from rledctl.interrupt import test_pause
+from rledctl.interrupt import phase
 from rledctl.sim.loop import substeps_for
 from rledctl.sim.run import as_setup
 from rledctl.sim.scenario import Scenario, load_scenario
@@ -1159,7 +1159,7 @@ def quick_check(scenario: Scenario | Setup, points: int = POINTS) -> list[str]:
     [] if none. (A motor that cannot hold the arm is :func:`holding_warning`.)
     """
     setup = as_setup(scenario)
-    test_pause("check")  # tests/test_interrupt.py: a signal during the quick check
+    phase("check")  # an observer (tests/test_interrupt.py): a signal during the quick check
     out: list[str] = []
     for f in divergence_findings(setup, points):
         if f.level != "fail":
