@@ -134,3 +134,95 @@ def test_a_compiled_library_is_stored_through_the_bound(root, monkeypatch):
     os.utime(libs[0], (when, when))
     compile_function(ca.Function("rledctl_test_cache_sq", [x], [x * x]))  # reused
     assert time.time() - libs[0].stat().st_mtime < 60
+
+
+# ----------------------------------------------------------------------------- in a process
+
+#: Every in-process table rledctl keeps (docs/architecture.md "Caches"): name → bound
+#: (None: one entry per key object alive).
+TABLES = {
+    "control.model_functions.nominal": None,
+    "control.model_functions.regressor": None,
+    "control.registry.plugins": 64,
+    "export.build.compiler_versions": 16,
+    "sim.ensemble.function_hashes": 256,
+    "sim.ensemble.runners": 8,
+    "sim.integrator.joint_groups": 256,
+    "sim.plots.fonts": 16,
+    "sim.scenario_build.regressors": None,
+    "sim.scenario_build.robots": 16,
+    "studies.excite.vjp": None,
+    "studies.stability.traces": 8,
+    "studies.sweep.file_hashes": 4096,
+}
+
+#: Module-level mutable containers that are state, not caches (named, with why).
+STATE = {
+    ("cache.py", "_TABLES"),  # the registry of the tables themselves
+    ("interrupt.py", "_alarm"),  # SIGALRM's previous handler while re-delivery is armed
+    ("interrupt.py", "_children"),  # process groups of running children (killed on a signal)
+    ("interrupt.py", "_phase_observers"),  # the one seam a caller watches phases through
+    ("symbolic/codegen.py", "_warned"),  # a warning said once per process
+}
+
+
+def test_every_memo_table_is_registered_bounded_and_cleared_by_the_one_path():
+    import rledctl.control.model_functions  # noqa: F401  (every module that keeps a table)
+    import rledctl.control.registry  # noqa: F401
+    import rledctl.export.build  # noqa: F401
+    import rledctl.sim.ensemble  # noqa: F401
+    import rledctl.sim.plots  # noqa: F401
+    import rledctl.sim.scenario_build  # noqa: F401
+    import rledctl.studies.excite  # noqa: F401
+    import rledctl.studies.stability  # noqa: F401
+    import rledctl.studies.sweep  # noqa: F401
+    from rledctl.sim.scenario import load_scenario
+
+    assert {k: b for k, (_, b) in cache.memo_tables().items()} == TABLES
+    load_scenario(Path(__file__).parents[1] / "configs" / "two_link_paper.yaml").build()
+    filled = {k for k, (n, _) in cache.memo_tables().items() if n}
+    assert {"sim.scenario_build.robots", "sim.scenario_build.regressors"} <= filled
+    assert cache.clear(cache.MEMORY) == 0  # the process's tables only: nothing on disk
+    assert all(n == 0 for n, _ in cache.memo_tables().values()), cache.memo_tables()
+
+
+def test_an_lru_table_drops_the_least_recently_used_beyond_its_bound():
+    table = cache.LRUCache(3)
+    for k in "abc":
+        table.put(k, k.upper())
+    assert table.get("a") == "A"  # a is now the most recent: b goes first
+    table.put("d", "D")
+    assert "b" not in table and {"a", "c", "d"} <= {k for k in "abcd" if k in table}
+    assert table.get_or_compute("e", lambda: "E") == "E" and len(table) == 3
+    with pytest.raises(ValueError):
+        cache.LRUCache(0)
+
+
+def test_no_module_keeps_an_unregistered_cache():
+    """A module-level dict, set, list or weak dictionary in src/ is a cache outside the one
+    idiom (unbounded, not cleared by cache.clear) unless it is named process state."""
+    import ast
+
+    src = Path(cache.__file__).parent
+    empty = {"dict", "set", "list", "OrderedDict", "WeakKeyDictionary", "WeakValueDictionary"}
+    found = set()
+    for path in src.rglob("*.py"):
+        for node in ast.parse(path.read_text()).body:
+            target, value = None, None
+            if isinstance(node, ast.Assign) and len(node.targets) == 1:
+                target, value = node.targets[0], node.value
+            elif isinstance(node, ast.AnnAssign) and node.value is not None:
+                target, value = node.target, node.value
+            if not isinstance(target, ast.Name):
+                continue
+            is_empty = (
+                isinstance(value, (ast.Dict, ast.Set, ast.List))
+                and not (getattr(value, "keys", None) or getattr(value, "elts", None))
+            ) or (
+                isinstance(value, ast.Call)
+                and not value.args
+                and (getattr(value.func, "id", None) or getattr(value.func, "attr", None)) in empty
+            )
+            if is_empty:
+                found.add((str(path.relative_to(src)), target.id))
+    assert found == STATE, found ^ STATE

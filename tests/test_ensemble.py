@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from rledctl.cache import LRUCache
 from rledctl.sim.compiled import run_compiled
 from rledctl.sim.ensemble import (
     CompiledEnsemble,
@@ -257,7 +258,7 @@ def test_an_ensemble_that_fails_as_a_whole_says_so_once_naming_the_cause(monkeyp
         raise RuntimeError("the lanes' C did not compile (test)")
 
     monkeypatch.setattr(ensemble, "compile_ensemble", broken)
-    monkeypatch.setattr(ensemble, "_RUNNERS", {})
+    monkeypatch.setattr(ensemble, "_RUNNERS", LRUCache(8))  # nothing compiled before
     base = _base(0.02)
     scenarios = [base.with_updates(plant={"inertia_scale": s}) for s in (0.9, 1.0, 1.1)]
     with warnings.catch_warnings(record=True) as caught:
@@ -299,9 +300,10 @@ def test_panda_monte_carlo_members_in_lanes_are_their_single_runs():
         for sc, setup, ens in zip(scenarios, setups, results, strict=True):
             info = {"scenario": sc.name}
             _assert_same(ens, run_compiled(setup, info=info, progress=False, parametric_plant=True))
-    from rledctl.sim.ensemble import _RUNNERS
+    from rledctl.sim.ensemble import _RUNNERS  # the sweep worker's table of compiled ensembles
 
-    engines = {k[1:]: r.engine for k, r in _RUNNERS.items() if isinstance(r, CompiledEnsemble)}
+    runners = _RUNNERS.items()
+    engines = {k[1:]: r.engine for k, r in runners if isinstance(r, CompiledEnsemble)}
     assert engines == {("lanes", True): "lanes", ("lanes", False): "lanes"}, engines
 
 

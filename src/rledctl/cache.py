@@ -1,7 +1,15 @@
-"""Where rledctl caches what it derives from its inputs, and how the cache stays bounded
+"""Every cache rledctl keeps, on disk and in a process, and how each stays bounded
 (``rledctl cache info|clear``).
 
-One directory: ``$RLEDCTL_CACHE_DIR``, else ``$XDG_CACHE_HOME/rledctl``, else
+**In a process** every memo table is one of this module's two bounded idioms, registered by
+name when it is made (:func:`memo_table`: an :class:`LRUCache`, least recently used out
+first; :func:`weak_memo_table`: a :class:`WeakMemo`, an entry per key object alive, gone
+with it), so that :func:`memo_tables` lists them with their sizes and bounds and one call
+clears them all (:func:`clear`; ``kind="memory"`` for the process's tables alone).
+docs/architecture.md ("Caches") lists them and which are valid only while a file is
+unchanged.
+
+**On disk** there is one directory: ``$RLEDCTL_CACHE_DIR``, else ``$XDG_CACHE_HOME/rledctl``, else
 ``~/.cache/rledctl``. It holds, by kind (:data:`KINDS`):
 
 - ``compiled``: the shared libraries of the generated code, at the top level
@@ -33,19 +41,29 @@ from __future__ import annotations
 import os
 import shutil
 import time
+import weakref
+from collections import OrderedDict
+from collections.abc import Callable, Hashable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any, Generic, TypeVar
 
 __all__ = [
     "CACHE_MAX_MB_ENV",
     "DEFAULT_MAX_MB",
     "FOREIGN",
     "KINDS",
+    "MEMORY",
     "CacheEntry",
+    "LRUCache",
+    "WeakMemo",
     "cache_dir",
     "clear",
     "entries",
     "max_bytes",
+    "memo_table",
+    "memo_tables",
+    "weak_memo_table",
     "stored",
     "usage",
     "used",
@@ -62,6 +80,9 @@ KINDS = ("compiled", "export", "xacro", "urdf_checked", "other")
 
 #: The kind of what the cache directory holds that rledctl did not write (never removed).
 FOREIGN = "foreign"
+
+#: The ``kind`` of :func:`clear` for the process's memo tables alone.
+MEMORY = "memory"
 
 #: Sub-directories whose items are entries, and the kind of those entries.
 _GROUPS = {"export": "export", "xacro": "xacro", "urdf-checked": "urdf_checked"}
@@ -196,8 +217,14 @@ def stored(path: str | Path) -> list[Path]:
 
 
 def clear(kind: str | None = None) -> int:
-    """Remove every entry (of ``kind``, one of :data:`KINDS`, if given; never a foreign
-    file); how many files."""
+    """Empty the caches: every memo table of this process and every disk entry (never a
+    foreign file), or only the process's tables (``kind`` :data:`MEMORY`) or only the disk
+    entries of one of :data:`KINDS`; how many disk files were removed."""
+    if kind is None or kind == MEMORY:
+        for table in _TABLES.values():
+            table.clear()
+        if kind == MEMORY:
+            return 0
     removed = 0
     for e in entries():
         if kind is None or e.kind == kind:
@@ -210,6 +237,116 @@ def clear(kind: str | None = None) -> int:
         except OSError:
             pass
     return removed
+
+
+# --- in-process memo tables ---------------------------------------------------------------
+
+V = TypeVar("V")
+
+
+class LRUCache(Generic[V]):
+    """A mapping of at most ``maxsize`` entries; the least recently used goes first.
+
+    ``get_or_compute(key, compute)`` returns the stored value or stores ``compute()``.
+    Made by :func:`memo_table` (registered, so :func:`clear` reaches it)."""
+
+    def __init__(self, maxsize: int) -> None:
+        if maxsize < 1:
+            raise ValueError("LRUCache: maxsize must be ≥ 1")
+        self.maxsize = int(maxsize)
+        self._data: OrderedDict[Hashable, V] = OrderedDict()
+
+    def __len__(self) -> int:
+        return len(self._data)
+
+    def __contains__(self, key: Hashable) -> bool:
+        return key in self._data
+
+    def get(self, key: Hashable) -> V | None:
+        """The value stored under ``key`` (now the most recently used), or None."""
+        if key not in self._data:
+            return None
+        self._data.move_to_end(key)
+        return self._data[key]
+
+    def put(self, key: Hashable, value: V) -> V:
+        """Store ``value`` under ``key``, dropping the least recently used beyond maxsize."""
+        self._data[key] = value
+        self._data.move_to_end(key)
+        while len(self._data) > self.maxsize:
+            self._data.popitem(last=False)
+        return value
+
+    def items(self) -> list[tuple[Hashable, V]]:
+        """(key, value) pairs, least recently used first (their use not counted)."""
+        return list(self._data.items())
+
+    def get_or_compute(self, key: Hashable, compute: Callable[[], V]) -> V:
+        """The stored value of ``key``, or ``compute()`` stored under it."""
+        if key in self._data:
+            self._data.move_to_end(key)
+            return self._data[key]
+        return self.put(key, compute())
+
+    def clear(self) -> None:
+        self._data.clear()
+
+
+class WeakMemo(Generic[V]):
+    """A value per key object while that object is alive (weak keys: bounded by the objects
+    alive, e.g. one derived regressor per loaded robot). Made by :func:`weak_memo_table`."""
+
+    maxsize = None
+
+    def __init__(self) -> None:
+        self._data: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+    def __len__(self) -> int:
+        return len(self._data)
+
+    def __contains__(self, key: Any) -> bool:
+        return key in self._data
+
+    def get(self, key: Any) -> V | None:
+        """The value stored for ``key``, or None."""
+        return self._data.get(key)
+
+    def put(self, key: Any, value: V) -> V:
+        """Store ``value`` for ``key`` (dropped when ``key`` is garbage-collected)."""
+        self._data[key] = value
+        return value
+
+    def get_or_compute(self, key: Any, compute: Callable[[], V]) -> V:
+        """The value stored for ``key``, or ``compute()`` stored for it."""
+        hit = self._data.get(key)
+        return hit if hit is not None else self.put(key, compute())
+
+    def clear(self) -> None:
+        self._data.clear()
+
+
+_TABLES: dict[str, LRUCache | WeakMemo] = {}
+
+
+def memo_table(name: str, maxsize: int) -> LRUCache:
+    """A new bounded in-process table (``maxsize`` entries, LRU out), registered as ``name``
+    (``"<module>.<table>"``)."""
+    return _register(name, LRUCache(maxsize))
+
+
+def weak_memo_table(name: str) -> WeakMemo:
+    """A new weak-keyed in-process table, registered as ``name``."""
+    return _register(name, WeakMemo())
+
+
+def memo_tables() -> dict[str, tuple[int, int | None]]:
+    """Every in-process table: name → (entries now, bound; None: one per key object alive)."""
+    return {name: (len(t), t.maxsize) for name, t in sorted(_TABLES.items())}
+
+
+def _register(name: str, table):
+    _TABLES[name] = table  # a reloaded module's table replaces its old one
+    return table
 
 
 # --- helpers -------------------------------------------------------------------------------

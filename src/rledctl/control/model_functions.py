@@ -29,13 +29,13 @@ per regressor and J0), so the laws of a sweep's points share them and their hash
 
 from __future__ import annotations
 
-import weakref
 from dataclasses import dataclass
 
 import casadi as ca
 import numpy as np
 import pinocchio as pin
 
+from rledctl.cache import LRUCache, WeakMemo, weak_memo_table
 from rledctl.ops import ModelFunction
 
 __all__ = [
@@ -132,21 +132,21 @@ def _symbolic_rnea(robot, model: pin.Model) -> tuple[ca.SX, ca.SX, ca.SX, ca.SX]
     return q, v, a, rnea(q, v, a, ca.DM(theta))
 
 
-_REGRESSOR_FUNCTIONS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+_REGRESSOR_FUNCTIONS: WeakMemo = weak_memo_table("control.model_functions.regressor")
 
 
 def regressor_functions(regressor) -> dict[str, ModelFunction]:
     """Φa(q, q̇d, q̈d) of eq. (4) and Φ̇a(q, q̇, q̇d, q̈d, qd⁽³⁾) as :class:`ModelFunction`
     (one pair per regressor, so every law of one arm shares them, and their hashes)."""
-    funcs = _REGRESSOR_FUNCTIONS.get(regressor)
-    if funcs is None:
-        funcs = _REGRESSOR_FUNCTIONS[regressor] = {
+    return _REGRESSOR_FUNCTIONS.get_or_compute(
+        regressor,
+        lambda: {
             "phi_a": ModelFunction("phi_a", regressor.phi_a, regressor.functions["phi_a"]),
             "phi_a_dot": ModelFunction(
                 "phi_a_dot", regressor.phi_a_dot, regressor.functions["phi_a_dot"]
             ),
-        }
-    return funcs
+        },
+    )
 
 
 @dataclass(frozen=True, eq=False)
@@ -169,7 +169,7 @@ class ModelFunctions:
         return {k: getattr(self, k) for k in ("rnea", "gravity", "inertia", "phi_a", "phi_a_dot")}
 
 
-_NOMINAL: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+_NOMINAL: WeakMemo = weak_memo_table("control.model_functions.nominal")
 
 
 def nominal_model_functions(robot, regressor, actuators) -> ModelFunctions:
@@ -183,14 +183,12 @@ def nominal_model_functions(robot, regressor, actuators) -> ModelFunctions:
     """
     J0 = np.asarray(actuators.J0, float)
     key = (id(robot), J0.tobytes())
-    per_regressor = _NOMINAL.setdefault(regressor, {})
+    per_regressor = _NOMINAL.get_or_compute(regressor, lambda: LRUCache(8))
     hit = per_regressor.get(key)
     if hit is not None and hit[0] is robot:
         return hit[1]
     model = robot.model.copy()
     model.armature = J0.copy()
     funcs = ModelFunctions(**_dynamics_functions(robot, model), **regressor_functions(regressor))
-    if len(per_regressor) >= 8:
-        per_regressor.clear()
-    per_regressor[key] = (robot, funcs)
+    per_regressor.put(key, (robot, funcs))
     return funcs

@@ -35,6 +35,7 @@ from typing import Any
 
 import numpy as np
 
+from rledctl.cache import LRUCache, memo_table
 from rledctl.control.computed_torque import ComputedTorque
 from rledctl.control.gains import HybridGains
 from rledctl.control.hybrid import HybridAdaptiveRobust, hybrid_fixed
@@ -288,7 +289,7 @@ def build_controller(
 
 #: Imported plugins: a file's path → (the stamps of its files, the module), re-imported when
 #: the file or a sibling it imported changes (:func:`_plugin_stamps`); a module name → module.
-_PLUGINS: dict[str, Any] = {}
+_PLUGINS: LRUCache[Any] = memo_table("control.registry.plugins", 64)
 
 
 def load_plugin(spec: str, base_dir: str | Path | None = None):
@@ -340,10 +341,10 @@ def load_plugin(spec: str, base_dir: str | Path | None = None):
                         f"from .{missing} import ...)"
                     )
             raise _plugin_error(path, exc, hint) from exc
-        _PLUGINS[key] = (_plugin_stamps(path, package), module)
+        _PLUGINS.put(key, (_plugin_stamps(path, package), module))
         return module
     if spec in _PLUGINS:
-        return _PLUGINS[spec]
+        return _PLUGINS.get(spec)
     try:
         module = importlib.import_module(spec)
     except ImportError as exc:
@@ -352,7 +353,7 @@ def load_plugin(spec: str, base_dir: str | Path | None = None):
         raise _plugin_error(spec, exc) from exc
     except Exception as exc:
         raise _plugin_error(spec, exc) from exc
-    _PLUGINS[spec] = module
+    _PLUGINS.put(spec, module)
     return module
 
 

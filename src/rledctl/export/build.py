@@ -29,7 +29,7 @@ from pathlib import Path
 
 import numpy as np
 
-from rledctl.cache import cache_dir, clear, stored, used
+from rledctl.cache import LRUCache, cache_dir, clear, memo_table, stored, used
 from rledctl.errors import ConfigError, RledError
 from rledctl.export.csource import build_outputs
 from rledctl.interrupt import run_process
@@ -39,7 +39,7 @@ __all__ = ["build_artefact", "clear_builds", "measure_stack", "measure_timing"]
 #: The make targets whose outputs the build cache holds.
 CACHED_TARGETS = ("all", "shared")
 
-_COMPILER_VERSIONS: dict[str, str] = {}
+_COMPILER_VERSIONS: LRUCache[str] = memo_table("export.build.compiler_versions", 16)
 
 
 def _tools() -> tuple[str | None, str | None]:
@@ -84,10 +84,12 @@ def clear_builds() -> int:
 
 def _compiler_version(cc: str) -> str:
     """``cc --version``'s text (once per compiler in a process; "" if it says nothing)."""
-    if cc not in _COMPILER_VERSIONS:
+
+    def version() -> str:
         proc = run_process([cc, "--version"])
-        _COMPILER_VERSIONS[cc] = proc.stdout if proc.returncode == 0 else ""
-    return _COMPILER_VERSIONS[cc]
+        return proc.stdout if proc.returncode == 0 else ""
+
+    return _COMPILER_VERSIONS.get_or_compute(cc, version)
 
 
 def _build_key(out_dir: Path, cc: str) -> str:

@@ -84,6 +84,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
+from rledctl.cache import LRUCache, memo_table
 from rledctl.control.law import Law
 from rledctl.errors import ConfigError, Notice
 from rledctl.formats import one_line
@@ -266,7 +267,7 @@ def _sizes(values: Mapping[str, Any]) -> list:
     return [[k, int(np.asarray(v).size)] for k, v in values.items()]
 
 
-_FUNCTION_HASHES: dict[int, tuple[Any, str]] = {}
+_FUNCTION_HASHES: LRUCache[tuple[Any, str]] = memo_table("sim.ensemble.function_hashes", 256)
 
 
 def _function_hash(fn: Any) -> str:
@@ -276,9 +277,7 @@ def _function_hash(fn: Any) -> str:
         return hit[1]
     f = fn.casadi_function() if hasattr(fn, "casadi_function") else fn
     digest = hashlib.sha256(f.serialize().encode()).hexdigest()
-    if len(_FUNCTION_HASHES) > 256:
-        _FUNCTION_HASHES.clear()
-    _FUNCTION_HASHES[id(fn)] = (fn, digest)
+    _FUNCTION_HASHES.put(id(fn), (fn, digest))
     return digest
 
 
@@ -1007,7 +1006,7 @@ def simulate_many(
         key = structure_key(first)
         try:
             loop = _RUNNERS.get((key, "loop")) or build_closed_loop(first, parametric_plant=True)
-            _remember((key, "loop"), loop)
+            _RUNNERS.put((key, "loop"), loop)
             shared_all = _shared_reference([setups[i] for i in members])
             limit = member_limit(loop, first.settings, shared_all)
             for a in range(0, len(members), limit):
@@ -1020,7 +1019,7 @@ def simulate_many(
                 if runner is None:
                     runner = compile_ensemble(first, slots, shared, loop=loop, lanes=lanes)
                     kind = "lanes" if runner.engine == "lanes" else slots
-                    _remember((key, kind, shared), runner)
+                    _RUNNERS.put((key, kind, shared), runner)
                 results = run_ensemble(
                     [setups[i] for i in part],
                     [info(i) for i in part],
@@ -1052,14 +1051,4 @@ def simulate_many(
 
 #: This process's traced loops and compiled ensembles by (structure key, slots, shared R):
 #: a sweep worker that runs several ensemble tasks of one structure builds them once.
-_RUNNERS: dict[tuple, Any] = {}
-
-
-_RUNNERS_KEPT = 8
-
-
-def _remember(key: tuple, value: Any) -> None:
-    _RUNNERS.pop(key, None)
-    _RUNNERS[key] = value
-    while len(_RUNNERS) > _RUNNERS_KEPT:
-        del _RUNNERS[next(iter(_RUNNERS))]
+_RUNNERS: LRUCache[Any] = memo_table("sim.ensemble.runners", 8)

@@ -46,7 +46,7 @@ from typing import Any
 
 import numpy as np
 
-from rledctl.memo import LRUCache
+from rledctl.cache import LRUCache, memo_table
 from rledctl.ops import NUMPY as _NUMPY
 from rledctl.ops import Ops
 
@@ -188,7 +188,7 @@ def choose_joint_groups(
 
 
 #: The joint groups chosen per nominal model, Ts and substeps (docs/architecture.md, Caches).
-_GROUPS: LRUCache[tuple[tuple[int, ...], ...]] = LRUCache(256)
+_GROUPS: LRUCache[tuple[tuple[int, ...], ...]] = memo_table("sim.integrator.joint_groups", 256)
 
 
 @dataclass(frozen=True)

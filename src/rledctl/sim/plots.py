@@ -25,6 +25,7 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
+from rledctl.cache import LRUCache, memo_table
 from rledctl.sim.results import SimResult
 
 __all__ = ["MAX_PARAMS_WITH_BOUNDS", "plot_tracking_error", "write_figures"]
@@ -479,23 +480,23 @@ def _tick_label(v: float, step: float) -> str:
     return text.replace("-", "−")
 
 
-_FONTS: dict[int, object] = {}
+_FONTS: LRUCache[object] = memo_table("sim.plots.fonts", 16)
 
 
 def _font(size: int):
     """DejaVu Sans at ``size`` px (matplotlib's copy, else the system's, else Pillow's own)."""
-    if size not in _FONTS:
+
+    def load():
         from PIL import ImageFont
 
-        font = None
         for path in _font_paths():
             try:
-                font = ImageFont.truetype(str(path), size)
-                break
+                return ImageFont.truetype(str(path), size)
             except OSError:
                 continue
-        _FONTS[size] = font or ImageFont.load_default(size)
-    return _FONTS[size]
+        return ImageFont.load_default(size)
+
+    return _FONTS.get_or_compute(size, load)
 
 
 def _font_paths() -> list[Path]:

@@ -9,14 +9,13 @@ wires into a :class:`~rledctl.sim.system.Setup`.
 from __future__ import annotations
 
 import hashlib
-import weakref
 from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 
+from rledctl.cache import LRUCache, WeakMemo, memo_table, weak_memo_table
 from rledctl.errors import ConfigError, RledError
-from rledctl.memo import LRUCache
 from rledctl.model.actuators import ActuatorSet
 from rledctl.model.friction import (
     MIN_SMOOTHING,
@@ -92,7 +91,7 @@ def resolve_gains(
 
 #: Loaded robots, by source, joints, locks and file options, with the stamps of the files
 #: they were read from (:func:`source_stamps`): an edited file is loaded again.
-_ROBOTS: LRUCache[tuple[tuple, RobotModel]] = LRUCache(16)
+_ROBOTS: LRUCache[tuple[tuple, RobotModel]] = memo_table("sim.scenario_build.robots", 16)
 
 
 def source_stamps(source: str) -> tuple:
@@ -184,7 +183,7 @@ def robot_file_options(spec: RobotSpec, base: Path) -> tuple[tuple, tuple]:
 
 #: The derived regressor of each robot alive (weak: it goes with its robot; the robots are
 #: held by ``_ROBOTS``' 16 entries and by their users): a reloaded robot derives its own.
-_REGRESSORS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+_REGRESSORS: WeakMemo = weak_memo_table("sim.scenario_build.regressors")
 
 
 def cached_regressor(robot: RobotModel):
@@ -194,7 +193,7 @@ def cached_regressor(robot: RobotModel):
 
     reg = _REGRESSORS.get(robot)
     if reg is None:
-        reg = _REGRESSORS[robot] = derive_regressor(robot)
+        reg = _REGRESSORS.put(robot, derive_regressor(robot))
     return reg
 
 

@@ -59,7 +59,6 @@ import math
 import os
 import time
 import warnings
-import weakref
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -70,6 +69,7 @@ import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
 from scipy.optimize import minimize
 
+from rledctl.cache import WeakMemo, weak_memo_table
 from rledctl.errors import ConfigError
 from rledctl.formats import format_value
 from rledctl.interrupt import partial_runs
@@ -1432,15 +1432,16 @@ def _inverse_dynamics(robot, actuators, q, v, a, j) -> tuple[NDArray, NDArray]:
     return tau, tau_dot
 
 
-_VJP: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+_VJP: WeakMemo = weak_memo_table("studies.excite.vjp")
 
 
 def _vjp_evaluator(reg: AugmentedRegressor):
     """(q, v, a, w) (N, ·) each → ∇_{q,v,a} wᵀ Φa-blocks (N, 3n): a reverse pass through
     Φa, compiled with a C loop over samples (cached per regressor; CasADi's VM without a
     compiler)."""
-    if reg in _VJP:
-        return _VJP[reg]
+    hit = _VJP.get(reg)
+    if hit is not None:
+        return hit
     n, m = reg.n, reg.m_total
     q, v, a = (ca.SX.sym(s, n) for s in ("q", "v", "a"))
     w = ca.SX.sym("w", m)
@@ -1455,7 +1456,7 @@ def _vjp_evaluator(reg: AugmentedRegressor):
         out = fn.map(q_.shape[0], "serial")(q_.T, v_.T, a_.T, w_.T)
         return np.array(out).T
 
-    _VJP[reg] = evaluate
+    _VJP.put(reg, evaluate)
     return evaluate
 
 

@@ -57,7 +57,6 @@ transient may still chatter or cycle), nor the voltage saturation: the check's v
 
 from __future__ import annotations
 
-from collections import OrderedDict
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, replace
 from typing import Any
@@ -66,6 +65,7 @@ import casadi as ca
 import numpy as np
 import pinocchio as pin
 
+from rledctl.cache import LRUCache, memo_table
 from rledctl.control.hybrid import EmbeddedCurrentLaw
 from rledctl.control.law import Inputs, Law
 from rledctl.errors import RledError
@@ -462,8 +462,7 @@ class _Trace:
 
 
 #: Traced maps, newest last: (setup, law structure, model, constants) → (setup, law, _Trace).
-_TRACES: OrderedDict = OrderedDict()
-_TRACES_MAX = 8
+_TRACES: LRUCache[tuple] = memo_table("studies.stability.traces", 8)
 _V_EQ = "linearize_v_eq"  # the equivalent control's parameter in the traced voltage
 _I_MEAS = "linearize_I_meas"  # model (a)'s measured current
 
@@ -507,15 +506,12 @@ def _trace(
     )
     hit = _TRACES.get(key)
     if hit is not None:
-        _TRACES.move_to_end(key)
         return hit[2]
     _ = setup.integrator  # derived once: the copies below share it (when the plant is unchanged)
     lin = without_coulomb(setup).with_changes(measurement=Measurement())
     make = _trace_electrics if model == "electrics" else _trace_perfect
     trace = make(lin, law, held, fixed, ranks)  # law: as linearize stripped it
-    _TRACES[key] = (setup, law, trace)  # the objects keep their ids while the entry lives
-    while len(_TRACES) > _TRACES_MAX:
-        _TRACES.popitem(last=False)
+    _TRACES.put(key, (setup, law, trace))  # the objects keep their ids while the entry lives
     return trace
 
 

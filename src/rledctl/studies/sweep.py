@@ -82,11 +82,11 @@ from typing import Any, Literal
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
+from rledctl.cache import LRUCache, memo_table
 from rledctl.errors import ConfigError, DivergenceError, RledError
 from rledctl.formats import format_value as fmt
 from rledctl.formats import one_line
 from rledctl.interrupt import deferred, received
-from rledctl.memo import LRUCache
 from rledctl.model.zoo import is_file_source, urdf_path
 from rledctl.sim.scenario import Scenario, load_scenario
 from rledctl.sim.scenario_build import robot_file_options
@@ -236,7 +236,7 @@ def _identity(scenario: Scenario, backend: str) -> str:
 
 
 #: Content hashes of the files a sweep's points read, by (path, size, mtime).
-_HASHES: LRUCache[str] = LRUCache(4096)
+_HASHES: LRUCache[str] = memo_table("studies.sweep.file_hashes", 4096)
 
 
 def _file_hash(path: Path) -> str:
