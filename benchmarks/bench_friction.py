@@ -45,7 +45,7 @@ ARMS = {  # name: (source, flange frame, rated payload [kg], friction tags added
 def bench_arm(name: str, samples: int, tmp: Path) -> list[dict]:
     from test_friction import declared_arm, with_friction_tags
 
-    from rledctl.model.zoo import urdf_path
+    from rledctl.model.sources import urdf_path
     from rledctl.studies.robust import evaluate_gains, plant_set
 
     source, frame, payload, tags = ARMS[name]

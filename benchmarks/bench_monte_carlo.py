@@ -97,7 +97,7 @@ def _per_run(members: int, say) -> dict:
     import numpy as np
 
     from rledctl.sim.ensemble import simulate_many
-    from rledctl.studies.sweep import load_sweep
+    from rledctl.studies.sweep_file import load_sweep
 
     sweep = load_sweep(SWEEP)
     points = sweep.points()
@@ -142,7 +142,7 @@ def _per_run(members: int, say) -> dict:
 def _compile_times(say) -> dict:
     from rledctl.sim.compiled import build_closed_loop
     from rledctl.sim.ensemble import compile_ensemble, lane_width
-    from rledctl.studies.sweep import load_sweep
+    from rledctl.studies.sweep_file import load_sweep
 
     sweep = load_sweep(SWEEP)
     setup = sweep.scenario(sweep.points()[0]).build()
@@ -168,12 +168,13 @@ def _compile_times(say) -> dict:
 
 def _sweep(samples: int, workers: int, say) -> dict:
     """The sweep on a LocalCluster started here as ``run_sweep`` starts its own (one-thread
-    worker processes, :data:`~rledctl.studies.sweep.WORKER_ENVIRON`), so the workers' CPU
+    worker processes, :data:`~rledctl.studies.dask_cluster.WORKER_ENVIRON`), so the workers' CPU
     time can be read before and after: wall, client CPU and worker CPU [s]."""
     import dask
     from distributed import Client, LocalCluster
 
-    from rledctl.studies.sweep import WORKER_ENVIRON, run_sweep
+    from rledctl.studies.dask_cluster import WORKER_ENVIRON
+    from rledctl.studies.sweep import run_sweep
 
     environ = {**dask.config.get("distributed.nanny.pre-spawn-environ"), **WORKER_ENVIRON}
     with tempfile.TemporaryDirectory() as tmp:

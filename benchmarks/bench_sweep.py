@@ -29,7 +29,8 @@ import tempfile
 import time
 from pathlib import Path
 
-from rledctl.studies.sweep import load_sweep, run_sweep
+from rledctl.studies.sweep import run_sweep
+from rledctl.studies.sweep_file import load_sweep
 
 RESULTS = Path(__file__).resolve().parent / "results" / "sweep.json"
 BASE = Path(__file__).resolve().parents[1] / "configs" / "two_link_paper.yaml"

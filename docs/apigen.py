@@ -26,6 +26,7 @@ PACKAGE_ORDER = (
     "rledctl.symbolic",
     "rledctl.control",
     "rledctl.sim",
+    "rledctl.logs",
     "rledctl.studies",
     "rledctl.viz",
     "rledctl.export",

@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from rledctl.sim.logs import log_from_result
+from rledctl.logs.joint_log import log_from_result
 from rledctl.sim.run import simulate
 from rledctl.sim.scenario import Scenario, load_scenario
 

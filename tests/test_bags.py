@@ -1,4 +1,4 @@
-"""ROS 2 bags (sim/bags.py) written with rosbags' own writer: JointState positions and
+"""ROS 2 bags (logs/bags.py) written with rosbags' own writer: JointState positions and
 currents (in mA, scaled), voltage commands held between messages, jittered stamps
 resampled; SQLite3 and MCAP; a bag without the topic is one line."""
 
@@ -16,9 +16,9 @@ from rosbags.rosbag2 import StoragePlugin, Writer  # noqa: E402
 from rosbags.typesys import Stores, get_typestore  # noqa: E402
 
 from rledctl.errors import ConfigError  # noqa: E402
-from rledctl.sim.bags import BagTopics, read_bag  # noqa: E402
-from rledctl.sim.log_sources import load_log  # noqa: E402
-from rledctl.sim.logs import JointLog  # noqa: E402
+from rledctl.logs.bags import BagTopics, read_bag  # noqa: E402
+from rledctl.logs.joint_log import JointLog  # noqa: E402
+from rledctl.logs.readers import load_log  # noqa: E402
 
 CONFIGS = Path(__file__).parent.parent / "configs"
 

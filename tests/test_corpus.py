@@ -16,7 +16,7 @@ from conftest import DATA
 
 from rledctl.cli.main import main
 from rledctl.export import verify
-from rledctl.model.zoo import urdf_path
+from rledctl.model.sources import urdf_path
 
 CORPUS = DATA / "corpus"
 

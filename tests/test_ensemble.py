@@ -284,7 +284,7 @@ def test_panda_monte_carlo_members_in_lanes_are_their_single_runs():
     factors, 17-bit encoders, 10 mA noise; one noise stream) in the lanes — a step that calls
     the 7-dof ABA, two lane groups, the second with 7 idle lanes — each its single
     parametric run bit for bit; and with the members' own noise seeds."""
-    from rledctl.studies.sweep import load_sweep
+    from rledctl.studies.sweep_file import load_sweep
 
     sweep = load_sweep(PANDA_SWEEP)
     scenarios = [
@@ -312,8 +312,8 @@ def test_a_declared_set_sweep_runs_one_design_on_every_plant(tmp_path):
     base (with the sweep's duration) and every point runs those numbers, whatever its
     sampled motor values (not ~0.25 s of design per Panda point); a sweep that sets what the
     design reads (a gain) designs per point."""
-    from rledctl.studies.scenario_file import resolved_gains
-    from rledctl.studies.sweep import load_sweep
+    from rledctl.sim.scenario_file import resolved_gains
+    from rledctl.studies.sweep_file import load_sweep
 
     text = (CONFIGS / "double_pendulum.yaml").read_text()
     text = text.replace(
@@ -359,7 +359,8 @@ cross: [controller.name]
 
 
 def test_plan_groups_points_that_differ_in_numbers(tmp_path):
-    from rledctl.studies.sweep import load_sweep, plan_tasks
+    from rledctl.studies.sweep import plan_tasks
+    from rledctl.studies.sweep_file import load_sweep
 
     (tmp_path / "s.yaml").write_text(SWEEP.replace("samples: 10", "samples: 40"))
     sweep = load_sweep(tmp_path / "s.yaml")
@@ -379,7 +380,8 @@ def test_plan_groups_points_that_differ_in_numbers(tmp_path):
 def test_sweep_with_ensembles_writes_the_same_rows_and_resumes(tmp_path, dask_cluster):
     from distributed import Client
 
-    from rledctl.studies.sweep import RUNS_FILE, TIMING_COLUMNS, load_sweep, run_sweep
+    from rledctl.studies.sweep import RUNS_FILE, TIMING_COLUMNS, run_sweep
+    from rledctl.studies.sweep_file import load_sweep
 
     (tmp_path / "s.yaml").write_text(SWEEP)
     sweep = load_sweep(tmp_path / "s.yaml")

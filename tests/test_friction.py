@@ -61,12 +61,7 @@ def test_the_plants_friction_models_on_pinocchios_aba_by_hand(rng):
     KN = np.asarray(act.KN, float)
     f = _friction(robot.n, rng)
     dev = PlantDeviations(
-        viscous_friction=f.viscous,
-        coulomb_friction=f.coulomb,
-        coulomb_negative=f.coulomb_negative,
-        stribeck=f.stribeck,
-        stribeck_velocity=f.stribeck_velocity,
-        friction_offset=f.offset,
+        **PlantDeviations.friction_fields(f),
         coulomb_smoothing=0.004,
     )
     plant = RLEDPlant(robot, act, dev)
@@ -437,7 +432,7 @@ def test_declared_design_converges_on_uncertain_friction_dominated_plants(
     ≥ 95 % converge (last quarter < 1e-3 rad). The zoo xArm7 carries its URDF's friction
     (viscous 2–10, Coulomb 1); the UR10's URDF gets viscous 10→2 and Coulomb 1 added.
     Measured with 64 plants: 64/64 each (before the friction columns: 0/64 on the xArm7)."""
-    from rledctl.model.zoo import urdf_path
+    from rledctl.model.sources import urdf_path
     from rledctl.studies.robust import evaluate_gains, plant_set
 
     source = name

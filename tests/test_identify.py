@@ -20,8 +20,8 @@ from excitation import (
 )
 
 from rledctl.errors import ConfigError
+from rledctl.logs.joint_log import JointLog, write_log_csv
 from rledctl.model.actuators import load_actuators
-from rledctl.sim.logs import JointLog, write_log_csv
 from rledctl.studies.identify import IdentifySettings, identify, validate_identification
 
 #: The issue's plant: link inertia ±30 %, a payload, electrics ±20 %, friction, 17-bit

@@ -15,9 +15,9 @@ from excitation import identification_run, multisine_csv, scenario_of
 from independent_plant import Motors, MultiSine, plant_model, simulate_log
 from scipy.integrate import solve_ivp
 
+from rledctl.logs.joint_log import JointLog
 from rledctl.model.actuators import load_actuators
 from rledctl.model.robot import load_robot
-from rledctl.sim.logs import JointLog
 from rledctl.studies.identify import electrical_prediction, encoder_quantum, identify, zoh_lag
 
 TWO_LINK_URDF = str(Path(__file__).parent.parent / "robots" / "two_link" / "two_link.urdf")

@@ -18,10 +18,10 @@ from independent_plant import Motors, MultiSine, plant_model, simulate_log
 from test_identify_rates import MOTORS, TWO_LINK_URDF
 
 from rledctl.errors import ConfigError
+from rledctl.logs.conditioning import condition_log, uniform_clock, velocity_lag
+from rledctl.logs.joint_log import JointLog
 from rledctl.model.actuators import load_actuators
 from rledctl.model.robot import load_robot
-from rledctl.sim.conditioning import condition_log, uniform_clock, velocity_lag
-from rledctl.sim.logs import JointLog
 from rledctl.studies.identify import IdentifySettings, identify
 from rledctl.symbolic.regressor import derive_regressor
 

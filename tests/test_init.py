@@ -19,7 +19,7 @@ import pytest
 from rledctl.cli.main import main
 from rledctl.model.actuators import load_actuators
 from rledctl.model.robot import load_robot
-from rledctl.model.zoo import bundled_robots, zoo_robots
+from rledctl.model.sources import bundled_robots, zoo_robots
 from rledctl.sim.run import simulate
 from rledctl.sim.scenario import load_scenario, scenario_for
 from rledctl.studies.sizing import holding_problems, init_robot, joint_report, suggest_actuators

@@ -731,7 +731,8 @@ def test_a_signal_during_a_sweeps_start_up_stops_client_and_workers(tmp_path, si
 def test_an_interrupted_sweep_keeps_whole_rows_and_a_rerun_resumes(tmp_path):
     """Interrupted while rows run (before: 4 s for Dask's graceful close): runs.jsonl holds
     whole rows only, and a rerun runs exactly the points that are not in it."""
-    from rledctl.studies.sweep import load_sweep, run_sweep
+    from rledctl.studies.sweep import run_sweep
+    from rledctl.studies.sweep_file import load_sweep
 
     out = tmp_path / "out"
     path = _sweep_file(tmp_path)

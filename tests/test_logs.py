@@ -1,4 +1,4 @@
-"""Identification logs (sim/logs.py): the CSV format, its validation, resampling, and a
+"""Identification logs (logs/joint_log.py): the CSV format, its validation, resampling, and a
 simulated run's log carrying exactly the q and I its controller saw."""
 
 from __future__ import annotations
@@ -12,8 +12,7 @@ from conftest import robot_by_name
 
 from rledctl.control import LawStepper
 from rledctl.errors import ConfigError
-from rledctl.model.actuators import load_actuators
-from rledctl.sim.logs import (
+from rledctl.logs.joint_log import (
     JointLog,
     log_columns,
     log_from_result,
@@ -21,6 +20,7 @@ from rledctl.sim.logs import (
     resample_uniform,
     write_log_csv,
 )
+from rledctl.model.actuators import load_actuators
 from rledctl.sim.loop import Measurement
 from rledctl.sim.run import simulate
 from rledctl.sim.scenario import load_scenario
@@ -255,7 +255,7 @@ def test_simulate_log_csv_writes_a_readable_log_with_the_sensing(tmp_path):
 
 def test_a_saved_result_directory_reads_as_the_same_log_as_simulate_log_csv(tmp_path):
     from rledctl.cli.main import main
-    from rledctl.sim.log_sources import load_log
+    from rledctl.logs.readers import load_log
 
     scenario = tmp_path / "s.yaml"
     text = (

@@ -380,7 +380,8 @@ def _sweep_dir(tmp_path: Path, sweep: str = SWEEP) -> Path:
 
 
 def test_a_changed_input_file_reruns_its_points_and_says_why(tmp_path, dask_cluster, capsys):
-    from rledctl.studies.sweep import load_sweep, run_sweep
+    from rledctl.studies.sweep import run_sweep
+    from rledctl.studies.sweep_file import load_sweep
 
     address = dask_cluster.scheduler_address  # conftest.py: the session's two workers
     path = _sweep_dir(tmp_path)
@@ -411,7 +412,7 @@ def test_a_changed_input_file_reruns_its_points_and_says_why(tmp_path, dask_clus
 
 def test_inputs_cover_urdf_actuators_csv_and_version(tmp_path):
     from rledctl import __version__
-    from rledctl.studies.sweep import point_inputs
+    from rledctl.studies.sweep_resume import point_inputs
 
     urdf = tmp_path / "arm.urdf"
     urdf.write_text((ROOT / "robots" / "two_link" / "two_link.urdf").read_text())
@@ -542,7 +543,8 @@ def test_chaos_a_killed_worker_and_an_interrupted_client_lose_nothing(
     import dask
     from distributed import Client, LocalCluster
 
-    from rledctl.studies.sweep import RUNS_FILE, load_sweep, run_sweep
+    from rledctl.studies.sweep import RUNS_FILE, run_sweep
+    from rledctl.studies.sweep_file import load_sweep
 
     path = _sweep_dir(tmp_path, CHAOS)
     shared = dask_cluster.scheduler_address

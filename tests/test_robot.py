@@ -10,7 +10,7 @@ from conftest import DATA, robot_by_name
 from file_errors import check_file_errors
 
 from rledctl import ModelError, load_robot
-from rledctl.model.zoo import bundled_robots
+from rledctl.model.sources import bundled_robots
 
 GOOD_LINK = """
   <link name="{name}">
@@ -307,8 +307,8 @@ def test_yourdfpy_parses_a_urdf_once_per_content(tmp_path, monkeypatch):
 
     import yourdfpy
 
+    from rledctl.model.sources import urdf_path
     from rledctl.model.urdf import clear_check_markers
-    from rledctl.model.zoo import urdf_path
 
     monkeypatch.setenv("RLEDCTL_CACHE_DIR", str(tmp_path / "cache"))
     calls = []
@@ -352,7 +352,7 @@ def test_an_srdf_that_loses_the_reference_posture_is_said_naming_the_file(
 
     import rledctl.model.robot as robot_module
     from rledctl.errors import Notice
-    from rledctl.model.zoo import resolve_source
+    from rledctl.model.sources import resolve_source
 
     good = load_robot("panda").q_reference  # the SRDF's 'default' posture
     path = tmp_path / "panda.srdf"

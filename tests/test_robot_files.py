@@ -15,7 +15,7 @@ from conftest import DATA
 from rledctl import ModelError, Notice, load_robot
 from rledctl.cli.main import main
 from rledctl.model.inertia import nearest_consistent_inertia
-from rledctl.model.zoo import urdf_path
+from rledctl.model.sources import urdf_path
 from rledctl.studies.sizing import EFFORT_CAP, suggest_actuators
 
 CORPUS = DATA / "corpus"
@@ -347,7 +347,7 @@ def test_an_arm_whose_last_link_is_named_hand_keeps_its_wrist(tmp_path):
 
 
 def test_the_zoo_has_no_special_cases_the_rule_locks_its_grippers():
-    import rledctl.model.zoo as zoo
+    import rledctl.model.sources as zoo
 
     assert not hasattr(zoo, "ZOO_DEFAULT_LOCKED")
     with warnings.catch_warnings():

@@ -117,16 +117,9 @@ def test_rollout_of_gain_vectors_is_each_gains_own_run(config, duration):
     x0[3, 0] += 0.02
     results = rollout(setup, [law_parameters_for(setup, gi) for gi in gains], x0=x0)
     assert len(results) == 5
-    from rledctl.control.registry import LawContext, build_law
+    from rledctl.control.registry import build_law
 
-    ctx = LawContext(
-        setup.robot,
-        setup.regressor,
-        setup.actuators,
-        setup.trajectory,
-        setup.settings.Ts,
-        setup.plant,
-    )
+    ctx = setup.law_context()
     for j, gi in enumerate(gains):
         law = build_law(setup.controller.name, gi, ctx)
         assert isinstance(law.gains, HybridGains)

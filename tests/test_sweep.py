@@ -12,15 +12,13 @@ import pytest
 from rledctl.cli.main import main
 from rledctl.errors import ConfigError
 from rledctl.sim.scenario import load_scenario
-from rledctl.studies.sweep import (
+from rledctl.studies.sweep import TIMING_COLUMNS, run_sweep
+from rledctl.studies.sweep_file import load_sweep, scenario_for_point
+from rledctl.studies.sweep_table import (
     RMS,
-    TIMING_COLUMNS,
     format_best,
     format_robustness,
-    load_sweep,
     pareto_front,
-    run_sweep,
-    scenario_for_point,
     summarize_robustness,
 )
 

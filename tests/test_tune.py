@@ -16,8 +16,8 @@ import numpy as np
 import pytest
 import yaml
 
-from rledctl.cli.joint_args import joint_selection
 from rledctl.cli.main import main
+from rledctl.cli.robot_args import joint_selection
 from rledctl.errors import ConfigError
 from rledctl.model.robot import load_robot
 from rledctl.sim.run import simulate

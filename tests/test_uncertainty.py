@@ -183,8 +183,8 @@ def test_sweep_axes_cover_every_uncertain_number(unc):
 
 
 def test_a_sweep_file_takes_the_declared_set_as_its_axes(tmp_path, scenario):
-    from rledctl.studies.scenario_file import write_scenario
-    from rledctl.studies.sweep import load_sweep
+    from rledctl.sim.scenario_file import write_scenario
+    from rledctl.studies.sweep_file import load_sweep
 
     write_scenario(scenario, tmp_path / "base.yaml", resolve_auto=False)
     (tmp_path / "sweep.yaml").write_text(

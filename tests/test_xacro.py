@@ -218,7 +218,7 @@ def test_cli_check_and_regressor_take_a_xacro_arm(tmp_path, capsys):
 
 
 def test_a_sweeps_resume_key_hashes_the_expansion_with_its_arguments(tmp_path):
-    from rledctl.studies.sweep import point_inputs
+    from rledctl.studies.sweep_resume import point_inputs
 
     main(["init", str(ARM), "--out", str(tmp_path)])
     scenario = load_scenario(tmp_path / "demo_arm.yaml")

@@ -32,7 +32,7 @@ _API = {
     "ModelError": "rledctl.errors",
     "RledError": "rledctl.errors",
     "Notice": "rledctl.errors",
-    "Controller": "rledctl.control.base",
+    "Controller": "rledctl.control.controller",
     "HybridAdaptiveRobust": "rledctl.control.hybrid",
     "HybridGains": "rledctl.control.gains",
     "PlantDeviations": "rledctl.sim.plant",
@@ -51,8 +51,8 @@ _API = {
     "simulate_many": "rledctl.sim.ensemble",
     "write_figures": "rledctl.sim.plots",
     "run_sweep": "rledctl.studies.sweep",
-    "log_from_result": "rledctl.sim.logs",
-    "load_log": "rledctl.sim.log_sources",
+    "log_from_result": "rledctl.logs.joint_log",
+    "load_log": "rledctl.logs.readers",
     "design_excitation": "rledctl.studies.excite",
     "identify": "rledctl.studies.identify",
     "validate_identification": "rledctl.studies.identify",
@@ -112,17 +112,17 @@ def __dir__() -> list[str]:
 
 
 if TYPE_CHECKING:  # static analysers and IDEs see the names
-    from rledctl.control.base import Controller
+    from rledctl.control.controller import Controller
     from rledctl.control.gains import HybridGains
     from rledctl.control.hybrid import HybridAdaptiveRobust
     from rledctl.errors import ConfigError, DivergenceError, ModelError, RledError
+    from rledctl.logs.joint_log import log_from_result
+    from rledctl.logs.readers import load_log
     from rledctl.model.actuators import ActuatorSet, load_actuators
     from rledctl.model.friction import JointFriction
     from rledctl.model.robot import RobotModel, load_robot
     from rledctl.sim.compiled import Simulator
     from rledctl.sim.ensemble import simulate_many
-    from rledctl.sim.log_sources import load_log
-    from rledctl.sim.logs import log_from_result
     from rledctl.sim.plant import PlantDeviations, RLEDPlant
     from rledctl.sim.plots import write_figures
     from rledctl.sim.results import SimResult

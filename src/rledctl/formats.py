@@ -15,7 +15,7 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-__all__ = ["format_value", "jsonable", "one_line"]
+__all__ = ["format_value", "jsonable", "one_line", "per_joint"]
 
 
 def jsonable(obj: Any, finite: bool = True) -> Any:
@@ -93,3 +93,34 @@ def one_line(text: str, limit: int | None = None) -> str:
     if limit is not None and len(joined) > limit:
         return joined[: limit - 3] + "..."
     return joined
+
+
+#: What :func:`per_joint` requires of the values besides being finite, and how it says so.
+SIGNS = {"any": "finite", "nonnegative": "finite and >= 0", "positive": "finite and > 0"}
+
+
+def per_joint(value: Any, n: int, what: str, sign: str = "any", finite: bool = True):
+    """``value`` (one number for every joint, or n numbers) as an (n,) float array, checked
+    finite (unless not ``finite``: a limit may be inf) and, with ``sign`` ``"nonnegative"`` /
+    ``"positive"``, ≥ 0 / > 0 (its unit is the caller's).
+
+    Raises:
+        ConfigError: not numbers, neither 1 nor n of them, or a value breaking the rule (one
+            line naming ``what``).
+    """
+    import numpy as np
+
+    from rledctl.errors import ConfigError
+
+    try:
+        a = np.array(value, dtype=float).reshape(-1)
+    except (TypeError, ValueError):
+        raise ConfigError(f"{what}: expected numbers, got {value!r}") from None
+    if a.size == 1:
+        a = np.full(n, float(a[0]))
+    if a.size != n:
+        raise ConfigError(f"{what}: expected 1 or {n} values, got {a.size}")
+    bad = {"any": False, "nonnegative": np.any(a < 0), "positive": np.any(a <= 0)}[sign]
+    if (finite and not np.all(np.isfinite(a))) or bad:
+        raise ConfigError(f"{what} must be {SIGNS[sign]} (got {a.tolist()})")
+    return a

@@ -18,8 +18,8 @@ against the outcome
 
 - *diverged*: the run stopped (status ``diverged``);
 - *converged*: bounded, last-quarter RMS q̃ (max over joints) below
-  :data:`~rledctl.studies.sweep.CONVERGED_RMS` and ≥
-  :data:`~rledctl.studies.sweep.CONVERGED_RATIO` × below the first second's;
+  :data:`~rledctl.studies.sweep_table.CONVERGED_RMS` and ≥
+  :data:`~rledctl.studies.sweep_table.CONVERGED_RATIO` × below the first second's;
 - *bounded*: neither.
 
 Goals (issue 21): no divergence predicted for a run that converges; ≥ 90 % of the diverged
@@ -374,7 +374,7 @@ def law_corpus(
 
 
 def _outcome(result, limit: np.ndarray) -> tuple[str, dict[str, Any]]:
-    from rledctl.studies.sweep import CONVERGED_RATIO, CONVERGED_RMS
+    from rledctl.studies.sweep_table import CONVERGED_RATIO, CONVERGED_RMS
 
     if isinstance(result, Exception):
         from rledctl.errors import DivergenceError

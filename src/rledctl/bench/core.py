@@ -36,6 +36,7 @@ __all__ = [
     "cache_dir",
     "format_table",
     "machine_info",
+    "full_run_only",
     "not_in_quick_run",
     "time_fresh_and_cached",
     "to_json",
@@ -120,6 +121,16 @@ class RobotContext:
 
 
 Benchmark = Callable[[RobotContext, Settings], list[BenchRow]]
+
+
+def full_run_only(
+    ctx: RobotContext, settings: Settings, benchmark: str, what: str, dof: int | None = None
+) -> list[BenchRow] | None:
+    """The rows of a full-run-only benchmark that is not run here: [] on an arm of other than
+    ``dof`` joints (if given), :func:`not_in_quick_run`'s row in a quick run; None: run it."""
+    if dof is not None and ctx.robot.n != dof:
+        return []
+    return not_in_quick_run(ctx, benchmark, what) if settings.quick else None
 
 
 def not_in_quick_run(ctx: RobotContext, benchmark: str, what: str) -> list[BenchRow]:

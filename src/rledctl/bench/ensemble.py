@@ -71,7 +71,7 @@ def run_in_process(points: int, duration: float) -> BenchRow:
     from rledctl.sim.ensemble import simulate_many
     from rledctl.sim.run import simulate
     from rledctl.sim.scenario import canonical_scenario_path
-    from rledctl.studies.sweep import load_sweep
+    from rledctl.studies.sweep_file import load_sweep
 
     with tempfile.TemporaryDirectory(prefix="rledctl-bench-ensemble-") as tmp:
         path = Path(tmp) / "sweep.yaml"
@@ -125,7 +125,8 @@ def run_comparison(
     from distributed import Client, LocalCluster
 
     from rledctl.sim.scenario import canonical_scenario_path
-    from rledctl.studies.sweep import load_sweep, run_sweep
+    from rledctl.studies.sweep import run_sweep
+    from rledctl.studies.sweep_file import load_sweep
 
     say = say or (lambda _m: None)
     logging.getLogger("distributed").setLevel(logging.WARNING)

@@ -29,7 +29,7 @@ from pathlib import Path
 
 import numpy as np
 
-from rledctl.bench.core import BenchRow, RobotContext, Settings, not_in_quick_run
+from rledctl.bench.core import BenchRow, RobotContext, Settings, full_run_only
 
 #: Wall-time goal of identifying a 7-dof, 20 s, 1 kHz log [s].
 GOAL_S = 10.0
@@ -37,17 +37,15 @@ GOAL_S = 10.0
 
 def bench_identify(ctx: RobotContext, settings: Settings) -> list[BenchRow]:
     """The identification benchmark of the module docstring; [] for arms other than 7-dof."""
-    if ctx.robot.n != 7:
-        return []
+    what = "wall time of read_log_csv + identify, 20 s log at 1 kHz (and FIGAROH)"
+    if (skipped := full_run_only(ctx, settings, "identify", what, dof=7)) is not None:
+        return skipped
+    from rledctl.logs.joint_log import log_from_result, read_log_csv, write_log_csv
     from rledctl.model.actuators import load_actuators
-    from rledctl.sim.logs import log_from_result, read_log_csv, write_log_csv
     from rledctl.sim.run import simulate
     from rledctl.studies.identify import identify, validate_identification
     from rledctl.studies.sizing import init_robot
 
-    if settings.quick:
-        what = "wall time of read_log_csv + identify, 20 s log at 1 kHz (and FIGAROH)"
-        return not_in_quick_run(ctx, "identify", what)
     duration = 20.0
     repeats = max(3, settings.repeats)
     rows: list[BenchRow] = []

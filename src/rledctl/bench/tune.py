@@ -16,7 +16,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from rledctl.bench.core import BenchRow, RobotContext, Settings, cache_dir, not_in_quick_run
+from rledctl.bench.core import BenchRow, RobotContext, Settings, cache_dir, full_run_only
 
 #: Wall-time goal of one tune of a 7-dof arm [s].
 GOAL_S = 120.0
@@ -24,15 +24,13 @@ GOAL_S = 120.0
 
 def bench_tune(ctx: RobotContext, settings: Settings) -> list[BenchRow]:
     """Wall time of one ``tune`` of a 7-dof arm (module docstring); [] for other arms."""
-    if ctx.robot.n != 7:
-        return []
+    what = "wall time of rledctl tune (init motors, 10 s scenario, fresh compile cache)"
+    if (skipped := full_run_only(ctx, settings, "tune", what, dof=7)) is not None:
+        return skipped
     from rledctl.sim.scenario import scenario_for
     from rledctl.studies.sizing import init_robot
     from rledctl.studies.tune import TuneSettings, tune
 
-    if settings.quick:
-        what = "wall time of rledctl tune (init motors, 10 s scenario, fresh compile cache)"
-        return not_in_quick_run(ctx, "tune", what)
     tune_settings = TuneSettings()
     with tempfile.TemporaryDirectory(prefix="rledctl-bench-tune-") as tmp:
         res = init_robot(ctx.name, tmp)

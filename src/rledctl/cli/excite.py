@@ -20,8 +20,8 @@ from rledctl.cli.common import (
     print_json,
     quiet_stdout,
 )
-from rledctl.cli.joint_args import add_target_arguments, scenario_from_target
 from rledctl.cli.output_args import add_output_arguments
+from rledctl.cli.robot_args import add_target_arguments, scenario_from_target
 
 #: The options handed to :func:`rledctl.studies.excite.excite` as given: each one's ``dest``
 #: is the keyword it fills there (``--margin`` → ``position_margin``, ``--budget`` →

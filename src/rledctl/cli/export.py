@@ -11,8 +11,8 @@ import argparse
 from pathlib import Path
 
 from rledctl.cli.common import positive_float, print_json, quiet_stdout
-from rledctl.cli.joint_args import add_target_arguments, scenario_from_target
 from rledctl.cli.output_args import add_output_arguments
+from rledctl.cli.robot_args import add_target_arguments, scenario_from_target
 from rledctl.errors import RledError
 
 

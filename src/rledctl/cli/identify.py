@@ -1,7 +1,7 @@
 """``rledctl identify LOG... (SCENARIO | ROBOT ACTUATORS) --out DIR [--validate LOG]``.
 
 Reads the logs (CSV, a saved result directory, or a ROS 2 bag:
-:func:`rledctl.sim.log_sources.load_log`), identifies the electrics, α_ak and friction
+:func:`rledctl.logs.readers.load_log`), identifies the electrics, α_ak and friction
 (:func:`rledctl.studies.identify.identify`), predicts the validation logs, and writes the
 identified actuators, the scenario whose controller starts from the estimate and the
 report into DIR atomically (:func:`rledctl.studies.identify_report.write_identification`).
@@ -86,8 +86,8 @@ def configure(p: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from rledctl.errors import ConfigError
+    from rledctl.logs.readers import load_log
     from rledctl.model.actuators import load_actuators
-    from rledctl.sim.log_sources import load_log
     from rledctl.sim.scenario import load_scenario, read_yaml, scenario_for
     from rledctl.studies.identify import IdentifySettings, identify, validate_identification
     from rledctl.studies.identify_report import write_identification
@@ -174,7 +174,7 @@ def _effort(text):
     if not text:
         return None
     from rledctl.errors import ConfigError
-    from rledctl.sim.logs import EffortSpec
+    from rledctl.logs.joint_log import EffortSpec
 
     kind, _, scale = text.partition("*")
     try:
@@ -187,7 +187,7 @@ def _effort(text):
 def _bag_topics(args):
     if not (args.joint_states or args.current_field or args.voltage_topic):
         return None
-    from rledctl.sim.bags import BagTopics
+    from rledctl.logs.bags import BagTopics
 
     kw = {}
     if args.joint_states:

@@ -13,8 +13,8 @@ import argparse
 import sys
 
 from rledctl.cli.common import positive_float, print_json, print_table, quiet_stdout
-from rledctl.cli.joint_args import add_joint_arguments, joint_selection
 from rledctl.cli.output_args import add_output_arguments
+from rledctl.cli.robot_args import add_joint_arguments, joint_selection
 
 
 def configure(p: argparse.ArgumentParser) -> None:

@@ -6,8 +6,8 @@ import argparse
 import sys
 
 from rledctl.cli.common import add_renamed_option, positive_int, print_json, quiet_stdout
-from rledctl.cli.joint_args import add_joint_arguments, joint_selection
 from rledctl.cli.output_args import add_output_arguments
+from rledctl.cli.robot_args import add_joint_arguments, joint_selection
 
 _CHECK_LABELS = {
     "Y_vs_regressor": "Y vs pin.computeJointTorqueRegressor (first 10n columns)",

@@ -19,7 +19,7 @@ def configure(p: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from rledctl.model.robot import load_robot
-    from rledctl.model.zoo import bundled_robots, zoo_robots
+    from rledctl.model.sources import bundled_robots, zoo_robots
 
     entries = []
     sources = [(name, "bundled") for name in bundled_robots()]

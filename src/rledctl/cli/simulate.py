@@ -25,8 +25,8 @@ import sys
 from pathlib import Path
 
 from rledctl.cli.common import positive_float, print_json, print_table, quiet_stdout
-from rledctl.cli.joint_args import add_target_arguments, scenario_from_target
 from rledctl.cli.output_args import add_output_arguments
+from rledctl.cli.robot_args import add_target_arguments, scenario_from_target
 from rledctl.cli.sensing_args import add_sensing_arguments, apply_sensing
 from rledctl.cli.uncertainty_args import add_uncertainty_arguments, apply_uncertainty
 
@@ -248,7 +248,7 @@ def _left(out: Path) -> str:
 def _save(result, out: Path, scenario=None, setup=None) -> None:
     """Save the data of ``result`` with ``scenario.yaml`` (the scenario as run, gains: auto's
     numbers as a comment, read from its ``setup``): one atomic directory write."""
-    from rledctl.studies.scenario_file import write_scenario
+    from rledctl.sim.scenario_file import write_scenario
 
     def also(tmp: Path) -> None:
         if scenario is not None:
@@ -285,7 +285,7 @@ _RUN_HEADER = (
 
 def _write_log(result, scenario, path: str) -> None:
     """The run as an identification log (sensing applied), written atomically to ``path``."""
-    from rledctl.sim.logs import log_from_result, write_log_csv
+    from rledctl.logs.joint_log import log_from_result, write_log_csv
     from rledctl.sim.loop import Measurement
 
     if result.info.get("status") != "ok":

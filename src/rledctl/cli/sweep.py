@@ -42,7 +42,9 @@ def configure(p: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Run the sweep, then print the best configurations and the per-controller table."""
-    from rledctl.studies.sweep import format_best, format_robustness, load_sweep, run_sweep
+    from rledctl.studies.sweep import run_sweep
+    from rledctl.studies.sweep_file import load_sweep
+    from rledctl.studies.sweep_table import format_best, format_robustness
 
     if args.workers is not None and (args.workers < 1 or args.scheduler):
         raise ConfigError("--workers: a positive count, for the local cluster (no --scheduler)")

@@ -13,8 +13,8 @@ import sys
 from pathlib import Path
 
 from rledctl.cli.common import positive_float, positive_int, print_json, quiet_stdout
-from rledctl.cli.joint_args import add_target_arguments, scenario_from_target
 from rledctl.cli.output_args import add_output_arguments
+from rledctl.cli.robot_args import add_target_arguments, scenario_from_target
 from rledctl.cli.sensing_args import add_sensing_arguments, apply_sensing
 from rledctl.cli.uncertainty_args import add_uncertainty_arguments, apply_uncertainty
 from rledctl.errors import RledError

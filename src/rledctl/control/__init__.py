@@ -13,8 +13,8 @@ and any law a user registers with :func:`register_law`. A plain Python object im
 the :class:`Controller` protocol (``reset``, ``step``, ``log``) runs on the python backend only.
 """
 
-from rledctl.control.base import Controller
 from rledctl.control.computed_torque import ComputedTorque
+from rledctl.control.controller import Controller
 from rledctl.control.gains import HybridGains, theorem_conditions, with_adaptation_off
 from rledctl.control.hybrid import (
     EmbeddedCurrentLaw,

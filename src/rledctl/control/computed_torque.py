@@ -20,6 +20,7 @@ from numpy.typing import ArrayLike
 from rledctl.control.law import Law
 from rledctl.control.model_functions import rnea_function
 from rledctl.errors import ConfigError
+from rledctl.formats import per_joint
 from rledctl.model.friction import MIN_SMOOTHING, JointFriction, friction_torque
 from rledctl.ops import Ops
 
@@ -126,14 +127,4 @@ class ComputedTorque(Law):
 
 
 def _gain(name: str, value: ArrayLike, n: int) -> np.ndarray:
-    try:
-        a = np.array(value, dtype=float).reshape(-1)
-    except (TypeError, ValueError):
-        raise ConfigError(f"computed_torque.{name}: expected numbers, got {value!r}") from None
-    if a.size == 1:
-        a = np.full(n, float(a[0]))
-    if a.size != n:
-        raise ConfigError(f"computed_torque.{name}: expected 1 or {n} values, got {a.size}")
-    if not np.all(np.isfinite(a)) or np.any(a <= 0.0):
-        raise ConfigError(f"computed_torque.{name}: must be finite and > 0, got {a.tolist()}")
-    return a
+    return per_joint(value, n, f"computed_torque.{name}", "positive")

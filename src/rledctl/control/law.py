@@ -32,7 +32,7 @@ line (:func:`user_error`); Python control flow on a traced symbol (``if x > 0:``
 with that line and ``ops.where`` as the way.
 
 To run one sample by sample from Python (tests, notebooks), :class:`LawStepper` — the one
-adapter — wraps it in the :class:`~rledctl.control.base.Controller` protocol:
+adapter — wraps it in the :class:`~rledctl.control.controller.Controller` protocol:
 ``LawStepper(law).reset(t0, q0, I0)``, ``step(t, q, I)``, ``log()`` and ``state``, with NumPy
 on the law's trajectory. Arbitrary Python controllers that are not laws implement that
 protocol directly and run on the python backend only.
@@ -223,7 +223,7 @@ class Law(ABC):
 
 
 class LawStepper:
-    """A law run sample by sample with NumPy: the :class:`~rledctl.control.base.Controller`
+    """A law run sample by sample with NumPy: the :class:`~rledctl.control.controller.Controller`
     protocol around a pure law (tests, notebooks, a hand-written loop).
 
     ``reset(t0, q0, I0)`` evaluates sample 0, ``step(t, q, I[, q_dot])`` each later sample

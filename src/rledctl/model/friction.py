@@ -46,6 +46,7 @@ from typing import Any
 import numpy as np
 
 from rledctl.errors import ConfigError
+from rledctl.formats import per_joint
 from rledctl.ops import Ops
 
 __all__ = [
@@ -117,18 +118,7 @@ class JointFriction:
         def vec(name, value, default=0.0, sign=True):
             if value is None:
                 return np.full(n, default)
-            try:
-                a = np.array(value, dtype=float).reshape(-1)
-            except (TypeError, ValueError):
-                raise ConfigError(f"{where}.{name}: expected numbers, got {value!r}") from None
-            if a.size == 1:
-                a = np.full(n, float(a[0]))
-            if a.size != n:
-                raise ConfigError(f"{where}.{name}: expected 1 or {n} values, got {a.size}")
-            if not np.all(np.isfinite(a)) or (sign and np.any(a < 0)):
-                what = "finite" if not sign else "finite and >= 0"
-                raise ConfigError(f"{where}.{name} must be {what} (got {a.tolist()})")
-            return a
+            return per_joint(value, n, f"{where}.{name}", "nonnegative" if sign else "any")
 
         c = vec("coulomb", coulomb)
         out = cls(
@@ -260,18 +250,7 @@ def parse_friction_terms(terms: Sequence[str] | str | None, where: str = "fricti
 def friction_columns(ops: Ops, qd_dot, terms: Sequence[str], inv_smoothing: float) -> list:
     """The law's friction columns on the desired velocity q̇_d (n,): one (n,) vector per
     term of ``terms`` (module docstring's table), entry i belonging to row i of Φa."""
-    s = ops.tanh(qd_dot * inv_smoothing) if {"coulomb", "coulomb_asymmetry"} & set(terms) else 0
-    out = []
-    for t in terms:
-        if t == "viscous":
-            out.append(qd_dot)
-        elif t == "coulomb":
-            out.append(s)
-        elif t == "coulomb_asymmetry":
-            out.append(s * s)
-        else:  # offset
-            out.append(qd_dot * 0.0 + 1.0)
-    return out
+    return [c for c, _ in _columns_and_rates(ops, qd_dot, None, terms, inv_smoothing)]
 
 
 def friction_column_rates(
@@ -279,18 +258,26 @@ def friction_column_rates(
 ) -> list:
     """d/dt of :func:`friction_columns` along q_d(t) (each (n,)): q̈_d, (1 − s²)q̈_d/ε_d,
     2s(1 − s²)q̈_d/ε_d, 0 (the friction part of Φ̇a, for the [16] baseline)."""
-    s = ops.tanh(qd_dot * inv_smoothing)
-    ds = (1.0 - s * s) * qd_ddot * inv_smoothing
+    return [r for _, r in _columns_and_rates(ops, qd_dot, qd_ddot, terms, inv_smoothing)]
+
+
+def _columns_and_rates(ops: Ops, qd_dot, qd_ddot, terms: Sequence[str], inv_smoothing: float):
+    """(column, its rate along q_d(t)) per term; the rates only with ``qd_ddot`` (else None):
+    s = tanh(q̇_d/ε_d) and ṡ = (1 − s²) q̈_d/ε_d, once for every Coulomb term."""
+    coulombic = bool({"coulomb", "coulomb_asymmetry"} & set(terms))
+    rates = qd_ddot is not None
+    s = ops.tanh(qd_dot * inv_smoothing) if coulombic or rates else 0
+    ds = (1.0 - s * s) * qd_ddot * inv_smoothing if rates else None
     out = []
     for t in terms:
         if t == "viscous":
-            out.append(qd_ddot)
+            out.append((qd_dot, qd_ddot))
         elif t == "coulomb":
-            out.append(ds)
+            out.append((s, ds))
         elif t == "coulomb_asymmetry":
-            out.append(2.0 * s * ds)
-        else:
-            out.append(qd_dot * 0.0)
+            out.append((s * s, 2.0 * s * ds if rates else None))
+        else:  # offset
+            out.append((qd_dot * 0.0 + 1.0, qd_dot * 0.0 if rates else None))
     return out
 
 

@@ -1,6 +1,6 @@
 """Robot loading: a source → a :class:`RobotModel` reduced to its actuated joints.
 
-The source is resolved by :mod:`rledctl.model.zoo` (a xacro file is expanded to a URDF
+The source is resolved by :mod:`rledctl.model.sources` (a xacro file is expanded to a URDF
 there); a URDF is checked (:mod:`rledctl.model.urdf`) before Pinocchio sees it, an MJCF is
 read and checked by :mod:`rledctl.model.mjcf`, so a bad file gets one line naming the file
 and the element. Joints that are not actuated are locked at a reference
@@ -30,12 +30,12 @@ from rledctl.interrupt import phase
 from rledctl.model.grippers import gripper_joints, mimic_chains
 from rledctl.model.inertia import InertiaBalance, TriangleViolation
 from rledctl.model.mjcf import build_mjcf_model, read_mjcf
+from rledctl.model.sources import (
+    resolve_source,
+)
 from rledctl.model.urdf import (
     URDF_UNSUPPORTED,
     check_urdf,
-)
-from rledctl.model.zoo import (
-    resolve_source,
 )
 
 __all__ = ["JOINT_UNITS", "RobotModel", "joint_unit", "load_robot"]
@@ -247,7 +247,7 @@ def load_robot(
 
 
 def _load_resolved(src, actuated_joints, locked, balance_inertia: bool = False) -> RobotModel:
-    """:func:`load_robot` of a resolved :class:`~rledctl.model.zoo.RobotSource`."""
+    """:func:`load_robot` of a resolved :class:`~rledctl.model.sources.RobotSource`."""
     path, name, srdf, posture = src.path, src.name, src.srdf, src.posture
     q_start = None
     if src.free_flyer:

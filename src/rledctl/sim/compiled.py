@@ -53,16 +53,10 @@ from rledctl.errors import ConfigError
 from rledctl.interrupt import phase, run_process
 from rledctl.ops import CASADI
 from rledctl.sim.integrator import ExponentialRK4
-from rledctl.sim.loop import (
-    RunLog,
-    closed_loop_sample,
-    divergence_cause,
-    loop_accumulators,
-    run_info,
-    sample_loop,
-)
+from rledctl.sim.loop import closed_loop_sample, divergence_cause, loop_accumulators
 from rledctl.sim.plant import rled_residual
 from rledctl.sim.results import SimResult
+from rledctl.sim.run_record import RunLog, run_info, sample_loop
 from rledctl.sim.system import Setup
 from rledctl.symbolic.codegen import compile_function
 from rledctl.symbolic.dynamics import aba_function, snapped_model

@@ -102,8 +102,9 @@ from rledctl.sim.compiled import (
     native_flags,
     native_target,
 )
-from rledctl.sim.loop import RunLog, loop_accumulators, loop_parameters, sample_loop
+from rledctl.sim.loop import loop_accumulators, loop_parameters
 from rledctl.sim.results import SimResult
+from rledctl.sim.run_record import RunLog, sample_loop
 from rledctl.sim.system import Setup
 from rledctl.symbolic.codegen import compile_function
 
@@ -870,18 +871,10 @@ def law_parameters_for(setup: Setup, gains: Mapping[str, Any]) -> dict[str, np.n
     """The numbers ``parameters()`` of ``setup``'s law built with ``gains`` (its registry
     factory on the setup's model; no scenario is rebuilt): one row of :func:`rollout`'s
     ``law_parameters`` for a gain vector an optimiser proposes."""
-    from rledctl.control.registry import LawContext, build_law
+    from rledctl.control.registry import build_law
 
     law = setup.controller
-    ctx = LawContext(
-        setup.robot,
-        setup.regressor,
-        setup.actuators,
-        setup.trajectory,
-        setup.settings.Ts,
-        setup.plant,
-    )
-    built = build_law(law.name, dict(gains), ctx)
+    built = build_law(law.name, dict(gains), setup.law_context())
     return {k: np.asarray(v, float) for k, v in built.parameters().items()}
 
 

@@ -28,6 +28,7 @@ from rledctl.model.robot import RobotModel
 from rledctl.ops import NUMPY, Ops
 
 __all__ = [
+    "FRICTION_FIELDS",
     "FrictionOrigin",
     "Payload",
     "PlantDeviations",
@@ -83,6 +84,18 @@ class FrictionOrigin:
         )
 
 
+#: A :class:`~rledctl.model.friction.JointFriction` field → the :class:`PlantDeviations` field
+#: that holds it.
+FRICTION_FIELDS = {
+    "viscous": "viscous_friction",
+    "coulomb": "coulomb_friction",
+    "coulomb_negative": "coulomb_negative",
+    "stribeck": "stribeck",
+    "stribeck_velocity": "stribeck_velocity",
+    "offset": "friction_offset",
+}
+
+
 @dataclass(frozen=True)
 class PlantDeviations:
     """How the plant differs from the nominal robot (the controller's model).
@@ -113,18 +126,17 @@ class PlantDeviations:
     stribeck_velocity: Sequence[float] | None = None
     friction_offset: Sequence[float] | None = None
 
-    def joint_friction(self, n: int) -> JointFriction:
-        """Its friction as a :class:`~rledctl.model.friction.JointFriction` of n joints."""
-        return JointFriction.build(
-            n,
-            viscous=self.viscous_friction,
-            coulomb=self.coulomb_friction,
-            coulomb_negative=self.coulomb_negative,
-            stribeck=self.stribeck,
-            stribeck_velocity=self.stribeck_velocity,
-            offset=self.friction_offset,
-            where="plant",
-        )
+    def joint_friction(self, n: int, where: str = "plant") -> JointFriction:
+        """Its friction as a :class:`~rledctl.model.friction.JointFriction` of n joints
+        (validated: a bad value is one line naming ``where`` and the field)."""
+        fields = {f: getattr(self, dev) for f, dev in FRICTION_FIELDS.items()}
+        return JointFriction.build(n, where=where, **fields)
+
+    @staticmethod
+    def friction_fields(friction: JointFriction) -> dict[str, np.ndarray]:
+        """The deviations' friction fields holding ``friction`` (``PlantDeviations(**…)``
+        simulates it: the inverse of :meth:`joint_friction`)."""
+        return {dev: getattr(friction, f) for f, dev in FRICTION_FIELDS.items()}
 
 
 @dataclass(eq=False)

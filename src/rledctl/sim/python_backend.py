@@ -13,22 +13,16 @@ from rledctl.control.law import Law, check_layout, user_error
 from rledctl.errors import RledError
 from rledctl.interrupt import phase
 from rledctl.ops import NUMPY
-from rledctl.sim.loop import (
-    RunLog,
-    closed_loop_sample,
-    divergence_cause,
-    loop_accumulators,
-    run_info,
-    sample_loop,
-)
+from rledctl.sim.loop import closed_loop_sample, divergence_cause, loop_accumulators
 from rledctl.sim.results import SimResult
+from rledctl.sim.run_record import RunLog, run_info, sample_loop
 from rledctl.sim.system import Setup
 
 __all__ = ["ProtocolLaw", "run_python"]
 
 
 class ProtocolLaw:
-    """A plain :class:`~rledctl.control.base.Controller` seen as a law by the python loop.
+    """A plain :class:`~rledctl.control.controller.Controller` seen as a law by the python loop.
 
     Not pure (the controller keeps its own state): NumPy only. ``reset(t0, q0, I0)`` at
     sample 0, then ``step(t, q, I[, q̇])`` every sample (q̇ only if ``needs_velocity``).

@@ -257,7 +257,7 @@ class SimResult:
     ``joint_names``: n names. ``info``: JSON-able (robot, controller, backend, Ts,
     log_every, status "ok"/"diverged", divergence {"t", "cause"} or None, wall_time_s, the
     peaks over every sample ``peak_abs_I``, ``peak_abs_u``, ``time_over_current_limit``,
-    ``time_over_effort_limit`` (:func:`rledctl.sim.loop.run_info`), ...).
+    ``time_over_effort_limit`` (:func:`rledctl.sim.run_record.run_info`), ...).
     ``law_signals``: the law's other signals by name (what its ``update`` returns besides
     ``I_d``, ``alpha_hat``, ``delta_hat``), each (N, size) at the logged samples.
     """

@@ -44,9 +44,9 @@ from rledctl.interrupt import phase
 from rledctl.model.actuators import load_actuators
 from rledctl.model.friction import JointFriction
 from rledctl.model.robot import RobotModel
+from rledctl.model.sources import is_file_source
 from rledctl.model.trajectory import trajectory_from_config
 from rledctl.model.trajectory_base import check_within_limits
-from rledctl.model.zoo import is_file_source
 from rledctl.sim.loop import LoopSettings, Measurement
 from rledctl.sim.plant import RLEDPlant
 from rledctl.sim.scenario_build import (
@@ -242,7 +242,7 @@ def read_controller_file(path: str | Path) -> dict[str, Any]:
 
 def canonical_scenario_path() -> Path:
     """``configs/two_link_paper.yaml``: the paper's canonical case (``rledctl simulate``)."""
-    from rledctl.model.zoo import bundled_root
+    from rledctl.model.sources import bundled_root
 
     root = bundled_root()
     path = None if root is None else root.parent / "configs" / "two_link_paper.yaml"

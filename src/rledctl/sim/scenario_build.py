@@ -16,6 +16,7 @@ import numpy as np
 
 from rledctl.cache import LRUCache, WeakMemo, memo_table, weak_memo_table
 from rledctl.errors import ConfigError, RledError
+from rledctl.formats import per_joint
 from rledctl.model.actuators import ActuatorSet
 from rledctl.model.friction import (
     MIN_SMOOTHING,
@@ -24,8 +25,8 @@ from rledctl.model.friction import (
     parse_friction_terms,
 )
 from rledctl.model.robot import RobotModel, load_robot
+from rledctl.model.sources import is_file_source
 from rledctl.model.trajectory_base import Trajectory
-from rledctl.model.zoo import is_file_source
 from rledctl.sim.plant import FrictionOrigin, Payload, PlantDeviations
 from rledctl.sim.scenario_spec import (
     ControllerSpec,
@@ -236,10 +237,7 @@ def true_actuators(act: ActuatorSet, el: ElectricalSpec | None, where: str) -> A
     try:
         act = act.with_true(**values) if values else act
         for k, v in limits.items():
-            v = np.asarray(v, float).ravel()
-            if v.size not in (1, act.n):
-                raise ConfigError(f"{k}: expected 1 or {act.n} values, got {v.size}")
-            act = replace(act, **{k: np.broadcast_to(v, (act.n,))})
+            act = replace(act, **{k: per_joint(v, act.n, k, finite=False)})
         return act
     except (RledError, ValueError) as exc:
         raise ConfigError(f"{where}: plant.electrical: {exc}") from None
@@ -272,17 +270,19 @@ def plant_deviations(
         if len(p.offset) != 3:
             raise ConfigError(f"{where}: plant.payload.offset: expected 3 values")
     viscous, coulomb, origin = _friction(fr, robot)
+    deviations = PlantDeviations(
+        inertia_scale=plant.inertia_scale,
+        payloads=tuple(Payload(p.mass, p.frame, tuple(p.offset), p.radius) for p in payloads),
+        viscous_friction=viscous,
+        coulomb_friction=coulomb,
+        friction_origin=origin,
+        coulomb_negative=fr.coulomb_negative,
+        stribeck=fr.stribeck,
+        stribeck_velocity=fr.stribeck_velocity,
+        friction_offset=fr.offset,
+    )
     try:
-        friction = JointFriction.build(
-            n,
-            viscous=viscous,
-            coulomb=coulomb,
-            coulomb_negative=fr.coulomb_negative,
-            stribeck=fr.stribeck,
-            stribeck_velocity=fr.stribeck_velocity,
-            offset=fr.offset,
-            where="plant.friction",
-        )
+        friction = deviations.joint_friction(n, where="plant.friction")
     except RledError as exc:
         raise ConfigError(f"{where}: {exc}") from None
     smoothing = fr.smoothing
@@ -292,18 +292,7 @@ def plant_deviations(
             if actuators is None or step is None
             else plant_smoothing(robot, actuators.J, friction, step)
         )
-    return PlantDeviations(
-        inertia_scale=plant.inertia_scale,
-        payloads=tuple(Payload(p.mass, p.frame, tuple(p.offset), p.radius) for p in payloads),
-        viscous_friction=viscous,
-        coulomb_friction=coulomb,
-        coulomb_smoothing=smoothing,
-        friction_origin=origin,
-        coulomb_negative=fr.coulomb_negative,
-        stribeck=fr.stribeck,
-        stribeck_velocity=fr.stribeck_velocity,
-        friction_offset=fr.offset,
-    )
+    return replace(deviations, coulomb_smoothing=smoothing)
 
 
 def plant_smoothing(robot: RobotModel, J, friction: JointFriction, step: float):

@@ -32,7 +32,7 @@ class Setup:
         robot: the nominal robot; actuators: true and nominal motor values.
         plant: the truth (eqs. (1)–(2)); trajectory: q_d(t).
         controller: a :class:`~rledctl.control.law.Law` (both backends) or a plain
-            :class:`~rledctl.control.base.Controller` (python backend only).
+            :class:`~rledctl.control.controller.Controller` (python backend only).
         q0, q_dot0, I0: initial plant state [rad, rad/s, A].
         settings, measurement: timing, limits and what the controller sees.
         regressor: the nominal :class:`~rledctl.symbolic.regressor.AugmentedRegressor`.
@@ -121,6 +121,17 @@ class Setup:
         """D0(q) + J0 (n, n) [kg·m²]: the nominal robot's joint-space inertia with the nominal
         rotor inertias (the controller's model of eq. (1))."""
         return self.robot.inertia(q, self.actuators.J0)
+
+    def law_context(self, Ts: float | None = None):
+        """The :class:`~rledctl.control.registry.LawContext` a law's factory gets for this
+        run: its nominal robot and regressor, actuators, trajectory, Ts [s] (``Ts``, else the
+        run's) and true plant — to build another law (or other gains) for the same arm."""
+        from rledctl.control.registry import LawContext
+
+        Ts = self.settings.Ts if Ts is None else Ts
+        return LawContext(
+            self.robot, self.regressor, self.actuators, self.trajectory, Ts, self.plant
+        )
 
     def x0(self) -> np.ndarray:
         """The plant's state at sample 0, x = (q0, q̇0, I0) (3n,) [rad, rad/s, A]; q̇0 and

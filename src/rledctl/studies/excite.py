@@ -857,7 +857,7 @@ def write_excitation(
     import json
 
     from rledctl.formats import jsonable
-    from rledctl.studies.scenario_file import scenario_document, scenario_yaml
+    from rledctl.sim.scenario_file import scenario_document, scenario_yaml
 
     out = Path(out_dir)
     if out.exists() and not out.is_dir():

@@ -1,6 +1,6 @@
 """Identification of an RLED arm from its logs: what the controller needs, with confidence.
 
-From logs of (t, q, I, u) (:mod:`rledctl.sim.logs`), :func:`identify` estimates
+From logs of (t, q, I, u) (:mod:`rledctl.logs.joint_log`), :func:`identify` estimates
 
 - **the electrics** of eq. (2) per joint, L İ + R I + K_e q̇ = u, from the relation that is
   exact over a sample with u held (zero-order hold) and the current on its exponential path,
@@ -456,7 +456,7 @@ def identify(
     """Identify the electrics, α_ak and friction of an RLED arm from logs (module docstring).
 
     Args:
-        logs: one or more :class:`~rledctl.sim.logs.JointLog` (validated, uniform stamps).
+        logs: one or more :class:`~rledctl.logs.joint_log.JointLog` (validated, uniform stamps).
         robot: the :class:`~rledctl.model.robot.RobotModel` (its kinematics are trusted).
         actuators_nominal: the :class:`~rledctl.model.actuators.ActuatorSet` of the nominal
             motors: R0/L0 set the electrical filter, K_N0 scales the reported friction.
@@ -535,7 +535,7 @@ def _identify(
             raise ConfigError(
                 f"identify: {name} cut-off {f:g} Hz is not below the log's Nyquist {fs / 2:g} Hz"
             )
-    # a joint's effort channel counts in the logs where it is alive (sim/conditioning.py)
+    # a joint's effort channel counts in the logs where it is alive (logs/conditioning.py)
     alive = [[j not in log.dead for log in logs] for j in joints]
     dead = tuple(j for j, a in zip(joints, alive, strict=True) if not any(a))
     names = regressor.parameter_names
@@ -1263,7 +1263,7 @@ def _mechanical_rows(log, regressor, f_q: float, settings: IdentifySettings, kee
     fs = 1.0 / Ts
     sos = _butter(f_q, fs)
     q_f = _filtfilt(sos, log.q)
-    # the logged velocity where there is one (its lag corrected: sim/conditioning.py)
+    # the logged velocity where there is one (its lag corrected: logs/conditioning.py)
     q_dot = np.gradient(q_f, Ts, axis=0) if log.v is None else _filtfilt(sos, log.v)
     q_ddot = np.gradient(q_dot, Ts, axis=0)
     I_f = _filtfilt(sos, log.I)

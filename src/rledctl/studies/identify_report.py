@@ -94,7 +94,7 @@ def write_identification(
         written["actuators"] = act_path
         if scenario is not None:
             from rledctl.sim.scenario_build import cached_regressor
-            from rledctl.studies.scenario_file import write_scenario
+            from rledctl.sim.scenario_file import write_scenario
 
             gains = scenario.spec.controller.gains
             regressor = cached_regressor(scenario.build_robot())

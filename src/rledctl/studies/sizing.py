@@ -306,7 +306,7 @@ def init_robot(
     """
     from rledctl.model.actuators import load_actuators
     from rledctl.model.robot import load_robot
-    from rledctl.model.zoo import is_file_source
+    from rledctl.model.sources import is_file_source
     from rledctl.sim.scenario import named_trajectory
 
     robot = load_robot(

@@ -373,7 +373,7 @@ class _Candidates:
                 f"{scenario.where()}: rledctl tune designs the gains of the 'hybrid' controller; "
                 f"this scenario's controller is '{ctrl.name}'"
             )
-        from rledctl.studies.scenario_file import is_auto
+        from rledctl.sim.scenario_file import is_auto
 
         given = ctrl.gains if isinstance(ctrl.gains, dict) else {}
         self.overrides = (
@@ -454,19 +454,9 @@ class _Candidates:
         return g
 
     def law(self, gains: dict[str, Any]):
-        from rledctl.control.registry import build_controller
+        from rledctl.control.registry import build_law
 
-        s = self.setup
-        return build_controller(
-            "hybrid",
-            gains,
-            regressor=s.regressor,
-            actuators=s.actuators,
-            trajectory=s.trajectory,
-            Ts=self.Ts,
-            robot=s.robot,
-            plant=s.plant,
-        )
+        return build_law("hybrid", gains, self.setup.law_context(self.Ts))
 
     # ------------------------------------------------------------------ linear
 
@@ -898,7 +888,7 @@ def tune(scenario, settings: TuneSettings | None = None, progress=None) -> TuneR
 def write_tuned_scenario(scenario, report: TuneReport, path: str | Path) -> Path:
     """Write ``scenario`` with the tuned gains as numbers; certificate and report as comments."""
     from rledctl import __version__
-    from rledctl.studies.scenario_file import write_scenario
+    from rledctl.sim.scenario_file import write_scenario
 
     path = Path(path)
     if path.parent and not path.parent.exists():
@@ -1263,7 +1253,7 @@ def _moved(k: Knobs, knob: str, factor: float) -> Knobs:
 def write_robust_scenario(scenario, report: RobustTuneReport, path: str | Path) -> Path:
     """Write ``scenario`` with the robust-tuned gains as numbers, the report as a comment."""
     from rledctl import __version__
-    from rledctl.studies.scenario_file import write_scenario
+    from rledctl.sim.scenario_file import write_scenario
 
     path = Path(path)
     if path.parent and not path.parent.exists():

@@ -1,7 +1,7 @@
 """Which reader a log path needs: :func:`load_log` (CSV, a saved result, a ROS 2 bag).
 
 One entry point for ``rledctl identify``'s LOG arguments, over the readers of
-:mod:`rledctl.sim.logs` (CSV, result directories) and :mod:`rledctl.sim.bags` (rosbag2);
+:mod:`rledctl.logs.joint_log` (CSV, result directories) and :mod:`rledctl.logs.bags` (rosbag2);
 every log it returns is validated against the robot and on uniform stamps.
 """
 
@@ -11,9 +11,9 @@ from dataclasses import replace
 from pathlib import Path
 
 from rledctl.errors import ConfigError
-from rledctl.sim.bags import BagTopics, read_bag
-from rledctl.sim.conditioning import condition_log
-from rledctl.sim.logs import (
+from rledctl.logs.bags import BagTopics, read_bag
+from rledctl.logs.conditioning import condition_log
+from rledctl.logs.joint_log import (
     EffortSpec,
     JointLog,
     log_from_result_dir,
@@ -36,12 +36,12 @@ def load_log(
 ) -> JointLog:
     """Any log rledctl reads, validated and uniform: a CSV (:func:`read_log_csv`), a saved
     result directory (:func:`log_from_result_dir`), or a ROS 2 bag — a directory with
-    ``metadata.yaml``, a ``.db3`` or a ``.mcap`` (:func:`rledctl.sim.bags.read_bag`, read
-    with ``bag``, a :class:`~rledctl.sim.bags.BagTopics`).
+    ``metadata.yaml``, a ``.db3`` or a ``.mcap`` (:func:`rledctl.logs.bags.read_bag`, read
+    with ``bag``, a :class:`~rledctl.logs.bags.BagTopics`).
 
-    A CSV or a bag is conditioned (:func:`~rledctl.sim.conditioning.condition_log`: a uniform
+    A CSV or a bag is conditioned (:func:`~rledctl.logs.conditioning.condition_log`: a uniform
     clock from jittered stamps, the velocity channel's lag, dead effort channels);
-    ``effort`` (:class:`~rledctl.sim.logs.EffortSpec`) says what its effort holds (current or
+    ``effort`` (:class:`~rledctl.logs.joint_log.EffortSpec`) says what its effort holds (current or
     torque, per-joint scale and sign); ``mechanics_only``: no voltages needed (a bag is then
     read without its voltage topic)."""
     p = Path(path)

@@ -2,10 +2,10 @@
 
 :func:`read_bag` reads, with the pure-Python ``rosbags`` package (the optional ``identify``
 extra), a ``sensor_msgs/msg/JointState`` topic for the positions and currents and a topic
-of voltage commands, and returns a :class:`~rledctl.sim.logs.JointLog` at the joint-state
-stamps (validate and resample it with :func:`~rledctl.sim.logs.validate_log` and
-:func:`~rledctl.sim.logs.resample_uniform`, or read it through
-:func:`~rledctl.sim.log_sources.load_log`). :class:`BagTopics` says where things are:
+of voltage commands, and returns a :class:`~rledctl.logs.joint_log.JointLog` at the joint-state
+stamps (validate and resample it with :func:`~rledctl.logs.joint_log.validate_log` and
+:func:`~rledctl.logs.joint_log.resample_uniform`, or read it through
+:func:`~rledctl.logs.readers.load_log`). :class:`BagTopics` says where things are:
 
 - positions: ``JointState.position`` [rad], matched to the robot's joints by ``name``;
 - currents: the JointState field ``current_field`` (``effort`` by default: drives commonly
@@ -16,7 +16,7 @@ stamps (validate and resample it with :func:`~rledctl.sim.logs.validate_log` and
   last command at or before its stamp (samples before the first command are dropped).
   ``voltage_topic=None``: a bag of what real arms publish, positions and effort only (the
   mechanics-only identification); the effort is then current or torque as the reader's
-  :class:`~rledctl.sim.logs.EffortSpec` says;
+  :class:`~rledctl.logs.joint_log.EffortSpec` says;
 - velocities: the JointState's ``velocity`` when every message has one per joint (else
   none: the identification differentiates the positions).
 
@@ -34,7 +34,7 @@ from pathlib import Path
 import numpy as np
 
 from rledctl.errors import ConfigError
-from rledctl.sim.logs import JointLog
+from rledctl.logs.joint_log import JointLog
 
 __all__ = ["BagTopics", "read_bag"]
 

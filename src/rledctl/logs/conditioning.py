@@ -37,8 +37,8 @@ from scipy.optimize import minimize_scalar
 
 from rledctl.errors import ConfigError
 
-if TYPE_CHECKING:  # annotations only: sim/logs.py calls this module (no import cycle)
-    from rledctl.sim.logs import JointLog
+if TYPE_CHECKING:  # annotations only: logs/joint_log.py calls this module (no import cycle)
+    from rledctl.logs.joint_log import JointLog
 
 __all__ = [
     "DEAD_ZERO_SHARE",

@@ -125,7 +125,7 @@ class JointLog:
         info: JSON-able metadata (e.g. the scenario and sensing of a simulated log).
         v: (N, n) logged joint velocities [rad/s], or None (then differentiated from q).
         dead: joints whose effort channel is dead (mostly exact zeros,
-            :func:`~rledctl.sim.conditioning.dead_channels`): their rows are left out of the
+            :func:`~rledctl.logs.conditioning.dead_channels`): their rows are left out of the
             fit and the score, their motion is kept.
     """
 
@@ -257,7 +257,7 @@ def read_log_csv(
 ) -> JointLog:
     """Read a CSV log (module docstring), validate it against ``robot`` (and ``actuators``)
     with :func:`validate_log`, and resample irregular stamps (:func:`resample_uniform`, or
-    with ``condition`` the data conditioning of :func:`~rledctl.sim.conditioning.condition_log`).
+    with ``condition`` the data conditioning of :func:`~rledctl.logs.conditioning.condition_log`).
 
     Args:
         path: the CSV file.
@@ -325,7 +325,7 @@ def read_log_csv(
     )
     log = validate_log(log, robot, actuators, lines=[k for k, _ in rows])
     if condition:
-        from rledctl.sim.conditioning import condition_log
+        from rledctl.logs.conditioning import condition_log
 
         return condition_log(log)
     return resample_uniform(log)
