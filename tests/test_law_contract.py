@@ -192,41 +192,58 @@ def test_a_gain_the_factory_does_not_take_names_the_factory_line(tmp_path, capsy
     assert "unexpected keyword argument 'Kq'" in line, line
 
 
-def test_parameters_raising_names_its_line(tmp_path, capsys):
-    scenario = _plugin(tmp_path, "bad_parameters", params=', "bad": 1.0 / (self.Kp - self.Kp)')
-    line = _one_error(*_simulate(scenario, "python", capsys))
-    n = _line_of(scenario.parent / "laws.py", '"bad": 1.0')
-    assert "law 'bad_parameters' parameters() " in line, line
-    assert f"/laws.py:{n}: ZeroDivisionError: float division by zero" in line, line
+#: A law's error at each stage it can fail in: (law name, _plugin's edits, backend, the line
+#: it is on, the part of the message that names the stage, the message's end or middle).
+STAGE_ERRORS = [
+    (
+        "bad_parameters",
+        {"params": ', "bad": 1.0 / (self.Kp - self.Kp)'},
+        "python",
+        '"bad": 1.0',
+        "law 'bad_parameters' parameters() ",
+        "ZeroDivisionError: float division by zero",
+    ),
+    *(
+        (
+            "bad_update",
+            {"update": "scale = 1.0 / 0.0"},
+            backend,
+            "scale = 1.0 / 0.0",
+            "law 'bad_update' update ",
+            "ZeroDivisionError: float division by zero",
+        )
+        for backend in BACKENDS
+    ),
+    (  # past the samples the contract checks (0 and 1): a NumPy-only branch, so that only
+        # the python backend gets there, and its loop still names the line
+        "late_error",
+        {"update": 'if not ops.symbolic and r["t"] > 0.0015:\n    {}["missing"]'},
+        "python",
+        '{}["missing"]',
+        "law 'late_error' update ",
+        "KeyError: 'missing'",
+    ),
+    (
+        "if_first",
+        {"update": "if first:\n    tau = 0.0 * tau"},
+        "compiled",
+        "if first:",
+        "law 'if_first' update ",
+        "Python control flow on a traced symbol",
+    ),
+]
 
 
-@pytest.mark.parametrize("backend", BACKENDS)
-def test_update_raising_names_its_line_on_both_backends(tmp_path, capsys, backend):
-    scenario = _plugin(tmp_path, "bad_update", update="scale = 1.0 / 0.0")
+@pytest.mark.parametrize(("name", "edits", "backend", "marker", "stage", "message"), STAGE_ERRORS)
+def test_a_law_failing_names_its_stage_and_line(
+    tmp_path, capsys, name, edits, backend, marker, stage, message
+):
+    scenario = _plugin(tmp_path, name, **edits)
     line = _one_error(*_simulate(scenario, backend, capsys))
-    n = _line_of(scenario.parent / "laws.py", "scale = 1.0 / 0.0")
-    assert "law 'bad_update' update " in line, line
-    assert line.endswith(f"/laws.py:{n}: ZeroDivisionError: float division by zero"), line
-
-
-def test_update_raising_at_a_later_sample_names_its_line(tmp_path, capsys):
-    """Past the samples the contract checks (0 and 1): the python backend's loop still
-    names the line (a NumPy-only branch, so that only that backend gets there)."""
-    update = 'if not ops.symbolic and r["t"] > 0.0015:\n    {}["missing"]'
-    scenario = _plugin(tmp_path, "late_error", update=update)
-    line = _one_error(*_simulate(scenario, "python", capsys))
-    n = _line_of(scenario.parent / "laws.py", '{}["missing"]')
-    assert "law 'late_error' update " in line, line
-    assert line.endswith(f"/laws.py:{n}: KeyError: 'missing'"), line
-
-
-def test_python_control_flow_on_a_traced_symbol_names_the_line_and_ops_where(tmp_path, capsys):
-    scenario = _plugin(tmp_path, "if_first", update="if first:\n    tau = 0.0 * tau")
-    line = _one_error(*_simulate(scenario, "compiled", capsys))
-    n = _line_of(scenario.parent / "laws.py", "if first:")
-    assert "law 'if_first' update " in line, line
-    assert f"/laws.py:{n}: Python control flow on a traced symbol" in line, line
-    assert "ops.where(condition, a, b)" in line, line
+    n = _line_of(scenario.parent / "laws.py", marker)
+    assert stage in line and f"/laws.py:{n}: {message}" in line, line
+    if name == "if_first":
+        assert "ops.where(condition, a, b)" in line, line
 
 
 def test_debug_shows_the_users_traceback(tmp_path, capsys):

@@ -30,7 +30,7 @@ __all__ = [
 
 class RunLog:
     """The logged rows of a run, preallocated (both backends log into one of these), and the
-    loop's accumulators as of its last row (Σ|Δu| and :data:`PEAKS`).
+    loop's accumulators as of its last row (Σ|Δu| and :data:`~rledctl.sim.loop.PEAKS`).
 
     Args:
         size: rows; n: joints; p, nd: sizes of α̂ and δ̂; law: the sizes of the law's other
@@ -89,7 +89,8 @@ def run_info(
 ) -> dict[str, Any]:
     """``SimResult.info`` of a run (the same keys on both backends, plus ``extra``).
 
-    ``peaks`` (4n,) are the loop's :data:`PEAKS` as of the last logged row: they give
+    ``peaks`` (4n,) are the loop's :data:`~rledctl.sim.loop.PEAKS` as of the last logged row: they
+    give
     ``peak_abs_I`` [A] and ``peak_abs_u`` [V] over every sample (n,), and
     ``time_over_current_limit`` and ``time_over_effort_limit`` [s] (n,), Ts per sample over
     the limit."""

@@ -37,13 +37,12 @@ HANDSHAKE_QUIET = 2.0
 def check_scheduler(address: str, timeout: float = CONNECT_TIMEOUT) -> None:
     """Check that ``address`` is a Dask scheduler answering within ``timeout`` seconds.
 
-    For ``tcp://host:port`` (or ``host:port``): connect and wait for Dask's handshake (a
-    scheduler speaks first). Raises :class:`ConfigError`: one line for another scheme
-    (``tls://`` needs Dask's security objects, ``ws://``, ``ucx://`` their transports, and
-    ``udp://`` is none of Dask's: pass a configured ``distributed.Client`` to
-    :func:`run_sweep` instead), a refused or timed-out connection, an unknown host, or a
-    peer that is not a Dask scheduler (an HTTP server such as the dashboard: the
-    scheduler's port is usually 8786).
+    For ``tcp://host:port`` (or ``host:port``): connect and wait for Dask's handshake (a scheduler
+    speaks first). Raises :class:`ConfigError`: one line for another scheme (``tls://`` needs Dask's
+    security objects, ``ws://``, ``ucx://`` their transports, and ``udp://`` is none of Dask's: pass
+    a configured ``distributed.Client`` to :func:`~rledctl.studies.sweep.run_sweep` instead), a
+    refused or timed-out connection, an unknown host, or a peer that is not a Dask scheduler (an
+    HTTP server such as the dashboard: the scheduler's port is usually 8786).
     """
     import socket
 

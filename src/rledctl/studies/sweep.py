@@ -1,59 +1,28 @@
 """Gain-tuning and robustness sweeps on Dask, run: a sweep YAML → one run per point → a table.
 
 The paper (section III, last paragraph) leaves the gains to "iterative simulations" and a
-trade-off between the response and the control effort; a sweep is that iteration::
+trade-off between the response and the control effort; a sweep is that iteration
+(:mod:`rledctl.studies.sweep_file` describes the file).
 
-    name: paper_gain_grid
-    base: ../two_link_paper.yaml        # the scenario, relative to this file
-    sampling: grid                      # grid | random | lhs (Latin hypercube)
-    samples: 20                         # random / lhs: number of sampled points
-    seed: 0
-    duration: 5.0                       # optional override of simulation.duration [s]
-    backend: python
-    axes:                               # dotted paths into the scenario's sections
-      controller.gains.kappa: [4, 8, 12]              # a list: grid values / categories
-      controller.gains.gamma_sq: {low: 10, high: 60}  # a range (log: true, integer: true;
-      plant.payload.mass: {low: 0.0, high: 0.5}       #   grid: num: k values low … high)
-      controller.name: [hybrid, su1995]
-    cross: [controller.name]            # random / lhs: list axes crossed with the samples
-    fixed: {simulation.log_every: 10}   # applied to every point
-    uncertainty: from_scenario          # optional: the base's declared set as further axes
-
-With ``uncertainty: from_scenario`` the base scenario's ``uncertainty:`` section
-(:mod:`rledctl.sim.uncertainty`) adds one ``{low, high}`` axis per uncertain number and its
-sensors as fixed values (:func:`~rledctl.sim.uncertainty.sweep_axes`; the file's own axes and
-fixed values win), sampled by Latin hypercube with the section's ``samples`` and ``seed``
-unless the file gives them; ``axes`` may then be left out. A base with ``gains: auto`` is
-designed once, for its declared set, and every point runs that one design (unless the
-file's axes or fixed values set what the design reads: the controller, the trajectory, Ts).
-
-Paths: ``controller.gains.eta1`` … ``eta3`` set one entry of η, ``epsilon`` is the
-boundary layer ε, ``name[i]`` sets entry i of a list; setting ``gamma`` drops the base's
-``gamma_sq`` and back; ``plant.payload.mass`` ≤ 0 removes the payload; a computed-torque
-point keeps only computed-torque gains (the other gain axes do not apply to it).
-
-Grid points are the product of the axes in file order; random / LHS axes are drawn from
-streams seeded by (seed, axis name), so a point set is fixed by the file. LHS splits each
-range into ``samples`` equal strata with one draw in each, and spreads categories evenly.
-
-:func:`run_sweep` runs each point as one Dask task (a ``LocalCluster`` of one-thread
-worker processes, or a running scheduler) — or, on the compiled backend, points that differ
-only in numbers (plant, gains, initial state) as ensembles of up to 32 per task (whole
-vector lane groups, about four tasks per worker) in one generated function
-(:func:`plan_tasks`, :mod:`rledctl.sim.ensemble`; local workers keep freed memory between
-tasks, :data:`WORKER_ENVIRON`),
-each still its own row and key —, appends each finished run to
-``out_dir/runs.jsonl`` and writes ``results.csv``, ``results.parquet``, ``pareto.png`` and
-``summary.json``. The resume key of a point hashes its resolved scenario, the backend,
-rledctl's version and the content of every file the point reads (:func:`point_inputs`:
-the URDF, the actuator file, a trajectory CSV, a controller plugin; meshes do not count), so
-a rerun in the same ``out_dir`` skips exactly the finished points whose inputs are
-unchanged, reruns the others and says why (:attr:`SweepTable.rerun`). A run that diverges
-or raises is a row with ``status`` ``diverged`` / ``error`` and its ``cause``; the sweep
-goes on. A task Dask itself loses (a worker died) is an ``error`` row too, not saved, so a
-rerun retries it. While the sweep runs, everything Dask and the workers print goes to
-``out_dir/sweep.log``, not to the terminal. A ``scheduler`` address is probed first (a
-deadline of :data:`CONNECT_TIMEOUT` s and a check that the peer speaks Dask's protocol).
+:func:`run_sweep` runs each point as one Dask task (a ``LocalCluster`` of one-thread worker
+processes, or a running scheduler) — or, on the compiled backend, points that differ only in numbers
+(plant, gains, initial state) as ensembles of up to 32 per task (whole vector lane groups, about
+four tasks per worker) in one generated function (:func:`plan_tasks`, :mod:`rledctl.sim.ensemble`;
+local workers keep freed memory between tasks,
+:data:`~rledctl.studies.dask_cluster.WORKER_ENVIRON`), each still its own row and key —, appends
+each finished run to ``out_dir/runs.jsonl`` and writes ``results.csv``, ``results.parquet``,
+``pareto.png`` and ``summary.json``. The resume key of a point hashes its resolved scenario, the
+backend, rledctl's version and the content of every file the point reads
+(:func:`~rledctl.studies.sweep_resume.point_inputs`: the URDF, the actuator file, a trajectory CSV,
+a controller plugin; meshes do not count), so a rerun in the same ``out_dir`` skips exactly the
+finished points whose inputs are unchanged, reruns the others and says why
+(:attr:`~rledctl.studies.sweep_table.SweepTable.rerun`). A run that diverges or raises is a row with
+``status`` ``diverged`` / ``error`` and its ``cause``; the sweep goes on. A task Dask itself loses
+(a worker died) is an ``error`` row too, not saved, so a rerun retries it. While the sweep runs,
+everything Dask and the workers print goes to ``out_dir/sweep.log``, not to the terminal. A
+``scheduler`` address is probed first (a deadline of
+:data:`~rledctl.studies.dask_cluster.CONNECT_TIMEOUT` s and a check that the peer speaks Dask's
+protocol).
 
 This module runs the sweep (:func:`run_sweep`) and decides which points run together as
 ensembles (:func:`plan_tasks`). The sweep file and its points are
@@ -221,7 +190,7 @@ def run_sweep(
     """Run every point not yet in ``out_dir/runs.jsonl`` on Dask; write and return the table.
 
     Args:
-        sweep: a :class:`Sweep` or the path of its file.
+        sweep: a :class:`~rledctl.studies.sweep_file.Sweep` or the path of its file.
         out_dir: results directory (created): runs.jsonl, results.csv, results.parquet,
             pareto.png, summary.json.
         scheduler: None: a ``LocalCluster(n_workers=workers or os.cpu_count(),
@@ -234,12 +203,13 @@ def run_sweep(
             Dask task, as ensembles (:mod:`rledctl.studies.sweep`); each keeps its
             own row, key and failure. False: one task per point.
 
-    Returns the :class:`SweepTable`: ``ran``, ``reused``, ``rerun`` (reason → count of
-    finished points run again because an input changed) and ``files``.
+    Returns the :class:`~rledctl.studies.sweep_table.SweepTable`: ``ran``, ``reused``, ``rerun``
+    (reason → count of finished points run again because an input changed) and ``files``.
 
     Raises:
         ConfigError: a bad sweep file, an unwritable ``out_dir``, a ``scheduler`` that does
-            not answer within :data:`CONNECT_TIMEOUT` s or is not a Dask scheduler.
+            not answer within :data:`~rledctl.studies.dask_cluster.CONNECT_TIMEOUT` s or is not a
+            Dask scheduler.
     """
     sweep = sweep if isinstance(sweep, Sweep) else load_sweep(sweep)
     out = Path(out_dir)

@@ -1,5 +1,42 @@
 """The sweep file: its schema, its axes and points (grid, random, Latin hypercube), and
-the scenario of one point (``rledctl sweep SWEEP.yaml``; run by :mod:`rledctl.studies.sweep`)."""
+the scenario of one point (``rledctl sweep SWEEP.yaml``; run by :mod:`rledctl.studies.sweep`).
+
+The paper (section III, last paragraph) leaves the gains to "iterative simulations" and a
+trade-off between the response and the control effort; a sweep is that iteration::
+
+    name: paper_gain_grid
+    base: ../two_link_paper.yaml        # the scenario, relative to this file
+    sampling: grid                      # grid | random | lhs (Latin hypercube)
+    samples: 20                         # random / lhs: number of sampled points
+    seed: 0
+    duration: 5.0                       # optional override of simulation.duration [s]
+    backend: python
+    axes:                               # dotted paths into the scenario's sections
+      controller.gains.kappa: [4, 8, 12]              # a list: grid values / categories
+      controller.gains.gamma_sq: {low: 10, high: 60}  # a range (log: true, integer: true;
+      plant.payload.mass: {low: 0.0, high: 0.5}       #   grid: num: k values low … high)
+      controller.name: [hybrid, su1995]
+    cross: [controller.name]            # random / lhs: list axes crossed with the samples
+    fixed: {simulation.log_every: 10}   # applied to every point
+    uncertainty: from_scenario          # optional: the base's declared set as further axes
+
+With ``uncertainty: from_scenario`` the base scenario's ``uncertainty:`` section
+(:mod:`rledctl.sim.uncertainty`) adds one ``{low, high}`` axis per uncertain number and its
+sensors as fixed values (:func:`~rledctl.sim.uncertainty.sweep_axes`; the file's own axes and
+fixed values win), sampled by Latin hypercube with the section's ``samples`` and ``seed``
+unless the file gives them; ``axes`` may then be left out. A base with ``gains: auto`` is
+designed once, for its declared set, and every point runs that one design (unless the
+file's axes or fixed values set what the design reads: the controller, the trajectory, Ts).
+
+Paths: ``controller.gains.eta1`` … ``eta3`` set one entry of η, ``epsilon`` is the
+boundary layer ε, ``name[i]`` sets entry i of a list; setting ``gamma`` drops the base's
+``gamma_sq`` and back; ``plant.payload.mass`` ≤ 0 removes the payload; a computed-torque
+point keeps only computed-torque gains (the other gain axes do not apply to it).
+
+Grid points are the product of the axes in file order; random / LHS axes are drawn from
+streams seeded by (seed, axis name), so a point set is fixed by the file. LHS splits each
+range into ``samples`` equal strata with one draw in each, and spreads categories evenly.
+"""
 
 from __future__ import annotations
 
@@ -141,7 +178,8 @@ class Sweep:
         return scenario_for_point(self.base, {**self.spec.fixed, **point}, self.spec.duration)
 
     def key(self, point: dict[str, Any]) -> str:
-        """The resume key: a hash of :meth:`identity` and :func:`point_inputs` (file contents
+        """The resume key: a hash of :meth:`~rledctl.studies.sweep_resume.identity` and
+        :func:`~rledctl.studies.sweep_resume.point_inputs` (file contents
         and rledctl's version), so an edited input file gives a new key."""
         return self._keyed(point)[0]
 

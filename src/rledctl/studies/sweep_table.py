@@ -51,14 +51,14 @@ _NUMBER = re.compile(r"[-+]?(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?")
 class SweepTable:
     """One row per point in point order (a list of dicts; no pandas).
 
-    Columns: ``key``, the axes, ``controller``, ``status`` (ok | diverged | error),
-    ``cause``, ``t_end`` [s], ``rms_last_quarter_max`` / ``rms_first_second_max`` [rad]
-    (max over joints), ``convergence_ratio`` (their ratio), every metric of
-    :attr:`SimResult.metrics` flattened per joint (``rms_q_tilde_last_quarter_0``, ...),
-    ``wall_time_s`` (the point's run, build included: its Dask task's wall time), or, for a
-    point run in an ensemble task (:func:`plan_tasks`), ``ensemble_wall_time_s`` (that whole
-    task's) and ``ensemble_points`` (the points it ran) instead — a point of an ensemble has
-    no time of its own (:data:`TIMING_COLUMNS`). ``ran``: runs executed by this call;
+    Columns: ``key``, the axes, ``controller``, ``status`` (ok | diverged | error), ``cause``,
+    ``t_end`` [s], ``rms_last_quarter_max`` / ``rms_first_second_max`` [rad] (max over joints),
+    ``convergence_ratio`` (their ratio), every metric of :attr:`SimResult.metrics` flattened per
+    joint (``rms_q_tilde_last_quarter_0``, ...), ``wall_time_s`` (the point's run, build included:
+    its Dask task's wall time), or, for a point run in an ensemble task
+    (:func:`~rledctl.studies.sweep.plan_tasks`), ``ensemble_wall_time_s`` (that whole task's) and
+    ``ensemble_points`` (the points it ran) instead — a point of an ensemble has no time of its own
+    (:data:`~rledctl.studies.sweep.TIMING_COLUMNS`). ``ran``: runs executed by this call;
     ``reused``: points whose run was already in runs.jsonl; ``rerun``: reason → number of
     points run again because an input file (or rledctl's version) changed since their
     stored run.
