@@ -1,9 +1,11 @@
-"""Plain data and printed text, shared by every layer: :func:`jsonable`, :func:`format_value`
-and :func:`one_line`.
+"""Plain data and printed text, shared by every layer: :func:`jsonable`, :func:`format_value`,
+:func:`one_line` and :func:`per_joint`.
 
 :func:`jsonable` is the one converter to JSON types; :func:`format_value` the shared number
 formatter of the results, ``rledctl check``, the gain design's explanations, tune, sweep,
-init, excite and the exported README (short messages also format inline with f-strings).
+init, excite and the exported README (short messages also format inline with f-strings);
+:func:`per_joint` the one reading of a per-joint number (one value or n, checked, with a
+one-line error) for the plant's friction, the drive limits and the baselines' gains.
 NumPy is imported when a value is converted, not with this module (``rledctl --help`` loads
 no numerics).
 """
