@@ -458,11 +458,11 @@ class _QuietHTTP(http.server.SimpleHTTPRequestHandler):
 
 
 def test_scheduler_address_that_is_not_a_dask_scheduler_is_one_line(tmp_path, capsys, monkeypatch):
-    import rledctl.studies.sweep
+    import rledctl.studies.dask_cluster
 
     # the silence after which the peer is asked in HTTP: 2 s for a remote scheduler; an HTTP
     # server never speaks first, so a quarter of a second tells the same here
-    monkeypatch.setattr(rledctl.studies.sweep, "HANDSHAKE_QUIET", 0.25)
+    monkeypatch.setattr(rledctl.studies.dask_cluster, "HANDSHAKE_QUIET", 0.25)
     server = socketserver.TCPServer(("127.0.0.1", 0), _QuietHTTP)
     threading.Thread(target=server.serve_forever, daemon=True).start()
     try:
@@ -527,7 +527,8 @@ axes:
 
 _CLIENT = """
 import sys
-from rledctl.studies.sweep import load_sweep, run_sweep
+from rledctl.studies.sweep import run_sweep
+from rledctl.studies.sweep_file import load_sweep
 run_sweep(load_sweep(sys.argv[1]), sys.argv[2], scheduler=sys.argv[3], progress=False)
 """
 
