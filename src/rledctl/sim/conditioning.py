@@ -21,6 +21,8 @@ each step measured and recorded in ``log.info["conditioning"]``, each refusal on
   beyond :data:`MAX_LAG` seconds is refused.
 - :func:`dead_channels`: an effort channel with at least :data:`DEAD_ZERO_SHARE` exact zeros
   is dead: its joint's row is left out of the fit and the score, its motion kept.
+- :func:`effort_white_level`: the effort's white-noise density above the motion's band, from
+  which a model-independent noise floor of any filtered band follows (docs/real_logs.md).
 
 :func:`condition_log` runs the three.
 """
@@ -47,6 +49,7 @@ __all__ = [
     "MIN_VELOCITY_CORRELATION",
     "condition_log",
     "dead_channels",
+    "effort_white_level",
     "uniform_clock",
     "velocity_lag",
 ]
@@ -226,3 +229,30 @@ def dead_channels(log: JointLog, zero_share: float = DEAD_ZERO_SHARE) -> tuple[s
     that is not published or not wired)."""
     share = np.mean(log.I == 0.0, axis=0)
     return tuple(j for j, s in zip(log.joint_names, share, strict=True) if s >= zero_share)
+
+
+def effort_white_level(log: JointLog, above: float, nperseg: int = 512) -> np.ndarray:
+    """Per joint, the one-sided power spectral density [A²/Hz] of the effort's white part:
+    the median of the Welch periodogram (Hann, ``nperseg`` samples, mean removed) over the
+    frequencies from ``above`` [Hz] (the top of the motion's band) to 0.9 × the Nyquist
+    frequency. A white noise of this density passed through a filter of equivalent noise
+    bandwidth B [Hz] has the standard deviation √(S·B): the noise floor of an effort filtered
+    to that band, whatever model predicts it. NaN for a dead channel (``log.dead``).
+
+    Raises:
+        ConfigError: ``above`` not below 0.9 × the Nyquist frequency (no band to measure).
+    """
+    fs = 1.0 / log.Ts
+    top = 0.45 * fs
+    if not 0 <= above < top:
+        raise ConfigError(
+            f"{log.source}: no band above {above:g} Hz to measure the effort's white level "
+            f"(the log's Nyquist frequency is {0.5 * fs:g} Hz)"
+        )
+    f, P = scipy.signal.welch(
+        log.I - log.I.mean(axis=0), fs=fs, nperseg=min(nperseg, log.N), axis=0
+    )
+    band = (f >= above) & (f <= top)
+    level = np.median(P[band], axis=0)
+    level[[j in log.dead for j in log.joint_names]] = np.nan
+    return level

@@ -1,0 +1,297 @@
+"""A real arm's public log end to end (issue 30): TIAGo's torso and arm, FIGAROH's example
+data (tests/data/real/tiago/README.md), identified from position + effort alone; rledctl's
+held-out normalised RMS beside FIGAROH's and the CAD model's with one scale per joint, all
+scored on the same samples against the same noise floor (docs/real_logs.md), and the wall
+time of read + identify (goal < 10 s). Writes benchmarks/results/real_log.json.
+
+Usage (from the repository root):
+
+    .venv/bin/python benchmarks/bench_real_log.py
+
+FIGAROH is optional (``pip install 'rledctl[compare]'`` or ``pip install figaroh``): without it
+its column says why. The three methods see the same conditioned log (uniform clock, the
+velocity channel's lag corrected, dead channels out), the same filters (rledctl's: the
+position filter at f_q, the parallel filter at f_q/2, decimated) and the same fitted samples
+(the first 80 %, less the guard), and are scored on the same held-out moving samples.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+import time
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import scipy.signal
+
+ROOT = Path(__file__).resolve().parents[1]
+DATA = ROOT / "tests" / "data" / "real" / "tiago"
+RESULTS = Path(__file__).resolve().parent / "results" / "real_log.json"
+#: the drives' signs (FIGAROH's kmotor: negative for arm_3 … arm_7)
+SIGNS = (1.0, 1.0, 1.0, -1.0, -1.0, -1.0, -1.0, -1.0)
+HOLDOUT = 0.2
+
+
+def load():
+    """The TIAGo scenario's robot, actuators, regressor and the conditioned log."""
+    from rledctl.model.actuators import load_actuators
+    from rledctl.sim.log_sources import load_log
+    from rledctl.sim.logs import EffortSpec
+    from rledctl.sim.scenario import load_scenario
+
+    scenario = load_scenario(DATA / "tiago.yaml")
+    robot = scenario.build_robot()
+    actuators = load_actuators(scenario.base_dir / scenario.spec.actuators, robot)
+    log = load_log(
+        DATA / "dynamic.csv",
+        robot,
+        actuators,
+        effort=EffortSpec("current", SIGNS),
+        mechanics_only=True,
+    )
+    return robot, actuators, log
+
+
+def filtered_rows(log, f_q: float, trim: float):
+    """q, q̇, q̈, I through rledctl's mechanical filter chain (docs/identification.md,
+    "Mechanics"): zero-phase 4th-order Butterworth at f_q on q, the logged q̇ and I, q̈ the
+    central difference of q̇, decimated to ≈ 10·f_q; then (for the columns a method builds from
+    them) the parallel filter at f_q/2 and decimation to ≈ 2.5·f_q, ``trim`` + 3 time
+    constants dropped at each end. Returns (t, q, q̇, q̈, I) at the first stage and the
+    parallel stage's filter, decimation and kept slice."""
+    Ts = log.Ts
+    fs = 1.0 / Ts
+    sos = scipy.signal.butter(4, f_q / (0.5 * fs), output="sos")
+
+    def ff(x, s=sos):
+        return scipy.signal.sosfiltfilt(s, x, axis=0, padtype="odd")
+
+    q = ff(log.q)
+    v = np.gradient(q, Ts, axis=0) if log.v is None else ff(log.v)
+    a = np.gradient(v, Ts, axis=0)
+    current = ff(log.I)
+    d1 = max(1, int(fs / (10.0 * f_q)))
+    fs1 = fs / d1
+    sos2 = scipy.signal.butter(4, 0.5 * f_q / (0.5 * fs1), output="sos")
+    d2 = max(1, int(fs1 / (2.5 * f_q)))
+    t = log.t[::d1]
+    edge = int(math.ceil((trim + 3.0 / (0.5 * f_q)) * fs1))
+    keep = slice(edge, t.size - edge, d2)
+    stage1 = (t, q[::d1], v[::d1], a[::d1], current[::d1])
+
+    def parallel(x):
+        return ff(x, sos2)[keep]
+
+    return stage1, parallel
+
+
+def noise_floor(log, f_q: float):
+    """The model-independent noise floor per joint [A] (docs/real_logs.md): the effort's
+    white level above the motion band (:func:`rledctl.sim.conditioning.effort_white_level`
+    over [f_q, fs/2]) times the equivalent noise bandwidth of the effort's filter chain."""
+    from rledctl.sim.conditioning import effort_white_level
+
+    level = effort_white_level(log, f_q)
+    fs = 1.0 / log.Ts
+    f = np.linspace(0.0, 0.5 * fs, 20001)
+    h1 = np.abs(scipy.signal.sosfreqz(scipy.signal.butter(4, f_q / (0.5 * fs), output="sos"),
+                                      worN=f, fs=fs)[1])  # fmt: skip
+    h2 = np.abs(scipy.signal.sosfreqz(scipy.signal.butter(4, 0.5 * f_q / (0.5 * fs),
+                                                          output="sos"), worN=f, fs=fs)[1])  # fmt: skip
+    enbw = float(np.trapezoid((h1 * h2) ** 4, f))  # forward-backward: |H|² each, power |H|⁴
+    return np.sqrt(level * enbw), enbw
+
+
+def score(measured, predicted, floor):
+    """Per joint: RMS(measured − predicted) / RMS(measured) and the floor / RMS(measured)."""
+    rms = np.sqrt(np.mean((measured - predicted) ** 2, axis=0))
+    scale = np.sqrt(np.mean(measured**2, axis=0))
+    return rms / scale, floor / scale
+
+
+def main() -> int:
+    from rledctl.studies.identify import IdentifySettings, identify, validate_identification
+    from rledctl.symbolic.regressor import derive_regressor
+
+    t0 = time.perf_counter()
+    robot, actuators, log = load()
+    regressor = derive_regressor(robot)
+    t_read = time.perf_counter() - t0
+    settings = IdentifySettings(holdout=HOLDOUT)
+    t1 = time.perf_counter()
+    ident = identify(log, robot, actuators, regressor=regressor, settings=settings,
+                     mechanics_only=True)  # fmt: skip
+    t_ident = time.perf_counter() - t1
+    (held,) = ident.holdout
+    f_q = ident.cutoffs["position"]
+    live = np.array([j not in log.dead for j in robot.joint_names])
+    # the scored samples: the held-out end's moving samples, the same for every method
+    scored_t = held.t[held.moving]
+    full = validate_identification(ident, log, regressor, actuators)
+    index = np.searchsorted(full.t, scored_t)
+    assert np.array_equal(full.t[index], scored_t)
+    measured = full.current_measured[index]
+    np.testing.assert_allclose(measured, held.current_measured[held.moving], rtol=0, atol=1e-12)
+    fitted_t = full.t[full.t < held.t[0] - 3.0 / (0.5 * f_q)]
+    floor, enbw = noise_floor(log, f_q)
+    # at the log's rate: the logged effort itself at the scored samples, the floor the white
+    # level over the whole band (0 … fs/2)
+    raw = log.I[np.searchsorted(log.t, scored_t)]
+    level = noise_floor(log, f_q)[0] ** 2 / enbw
+    floor_raw = np.sqrt(level * 0.5 / log.Ts)
+    methods = {}
+
+    def both(pred):
+        return {
+            "normalised_rms": score(measured, pred, floor)[0],
+            "normalised_rms_raw": score(raw, pred, floor_raw)[0],
+        }
+
+    methods["rledctl"] = {**both(full.current_predicted[index]), "wall_s": t_read + t_ident}
+    floor_n = score(measured, measured, floor)[1]
+    floor_raw_n = score(raw, raw, floor_raw)[1]
+
+    # ---- the CAD model, one scale per joint plus viscous and Coulomb friction
+    nominal = regressor.base or regressor
+    alpha_nom = nominal.alpha_ak(robot, actuators.nominal())
+    cad = replace(ident, alpha_ak=alpha_nom.copy(), viscous=np.zeros(robot.n),
+                  coulomb=np.zeros(robot.n))  # fmt: skip
+    base_check = validate_identification(cad, log, regressor, actuators)
+    fit = np.isin(base_check.t, fitted_t)
+    stage1, parallel = filtered_rows(log, f_q, ident.settings.trim)
+    t1s, q1, v1, a1, _ = stage1
+    eps = ident.settings.coulomb_smoothing
+    vpar = parallel(v1)
+    cpar = parallel(np.tanh(v1 / eps))
+    # the chain above is rledctl's: the same filtered effort on the same samples
+    np.testing.assert_allclose(parallel(stage1[4]), base_check.current_measured, atol=1e-9)
+    alpha_cad, visc, coul = alpha_nom.copy(), np.zeros(robot.n), np.zeros(robot.n)
+    for i, sl in enumerate(nominal.row_slices):
+        if not live[i]:
+            continue
+        A = np.column_stack([base_check.current_predicted[:, i], vpar[:, i], cpar[:, i]])
+        k, b, c = np.linalg.lstsq(A[fit], base_check.current_measured[fit, i], rcond=None)[0]
+        alpha_cad[sl] *= k
+        visc[i], coul[i] = b, c
+    cad = replace(ident, alpha_ak=alpha_cad, viscous=visc, coulomb=coul)
+    pred = validate_identification(cad, log, regressor, actuators).current_predicted[index]
+    methods["cad_scaled"] = both(pred)
+
+    # ---- FIGAROH (its regressor with friction, armature, offset; elimination, double QR)
+    methods["figaroh"] = figaroh(robot, actuators, regressor, stage1, parallel, base_check,
+                                 fit, index, measured, floor, live, raw, floor_raw)  # fmt: skip
+
+    joints = [j for j, a in zip(robot.joint_names, live, strict=True) if a]
+    print(f"TIAGo log {DATA / 'dynamic.csv'}: {log.N} samples, {log.duration:.1f} s, "
+          f"fs {1 / log.Ts:.1f} Hz; dead effort channels: {', '.join(log.dead)}")  # fmt: skip
+    clock = log.info["conditioning"]["clock"]
+    lags = log.info["conditioning"]["velocity_lag_s"]
+    print(f"clock: {clock['method']}, jitter σ {1e3 * clock['jitter_std_s']:.3g} ms; "
+          "velocity lag [ms]: " + ", ".join(f"{1e3 * lags[j]:.0f}" for j in robot.joint_names))
+    print(f"scored: {scored_t.size} held-out moving samples (t {scored_t[0]:.1f}–"
+          f"{scored_t[-1]:.1f} s), fitted {fit.sum()}; f_q {f_q:g} Hz, ENBW {enbw:.3g} Hz")
+    for key, fl, what in (("normalised_rms_raw", floor_raw_n, "the logged effort (raw)"),
+                          ("normalised_rms", floor_n, "in the fit's band (filtered)")):  # fmt: skip
+        print(f"held-out normalised RMS, {what}:")
+        print(f"  {'joint':18s}" + "".join(f"{m:>12s}" for m in methods) + f"{'floor':>10s}")
+        for i, j in enumerate(robot.joint_names):
+            if not live[i]:
+                continue
+            row = "".join(
+                f"{m[key][i]:12.3f}" if m.get(key) is not None else f"{'—':>12s}"
+                for m in methods.values()
+            )
+            print(f"  {j:18s}{row}{fl[i]:10.3f}")
+    print(f"rledctl read + identify: {t_read + t_ident:.2f} s (goal < 10 s)")
+    if "skipped" in methods["figaroh"]:
+        print(f"FIGAROH: {methods['figaroh']['skipped']}")
+    record = {
+        "log": str(DATA / "dynamic.csv"),
+        "joints": joints,
+        "holdout": HOLDOUT,
+        "scored_samples": int(scored_t.size),
+        "noise_floor_normalised": {j: float(floor_n[i]) for i, j in enumerate(robot.joint_names)
+                                   if live[i]},  # fmt: skip
+        "noise_floor_normalised_raw": {j: float(floor_raw_n[i]) for i, j in
+                                       enumerate(robot.joint_names) if live[i]},  # fmt: skip
+        "methods": {
+            name: {
+                **{k: v for k, v in m.items() if not k.startswith("normalised_rms")},
+                **{key: None if m.get(key) is None else {
+                    j: float(m[key][i]) for i, j in enumerate(robot.joint_names) if live[i]
+                } for key in ("normalised_rms", "normalised_rms_raw")},
+            }
+            for name, m in methods.items()
+        },  # fmt: skip
+        "wall_s": {"read": t_read, "identify": t_ident},
+    }
+    RESULTS.parent.mkdir(parents=True, exist_ok=True)
+    RESULTS.write_text(json.dumps(record, indent=2) + "\n")
+    print(f"wrote {RESULTS.relative_to(ROOT)}")
+    return 0
+
+
+def figaroh(robot, actuators, regressor, stage1, parallel, base_check, fit, index, measured,
+            floor, live, raw, floor_raw):  # fmt: skip
+    """FIGAROH 1.0.2's estimator on the same filtered data: its joint-torque regressor
+    (Pinocchio's, with viscous, Coulomb sign(q̇), armature and offset columns per joint, as its
+    TIAGo example configures), columns through the parallel filter, the eliminated
+    (unexcited) columns and its double QR on the fitted samples; its base parameters mapped to
+    rledctl's α_ak (the standard parameters with the non-base ones zero: the same prediction)
+    and scored by the same validation. τ = K_N0·I (the log's effort with the drives' K_N0)."""
+    try:
+        import pinocchio as pin
+        from figaroh.identification.parameter import get_standard_parameters
+        from figaroh.tools.qrdecomposition import QRDecomposer, get_baseIndex
+        from figaroh.tools.regressor import (
+            build_regressor_basic,
+            build_regressor_reduced,
+            get_index_eliminate,
+        )
+    except Exception as exc:  # ImportError, or one of its heavy dependencies failing
+        return {"skipped": f"figaroh not importable ({type(exc).__name__}: {exc})",
+                "normalised_rms": None}  # fmt: skip
+    t0 = time.perf_counter()
+    model = pin.Model(robot.model)
+
+    class _Robot:  # what FIGAROH's regressor builder reads
+        def __init__(self, m):
+            self.model, self.data = m, m.createData()
+
+    n = robot.n
+    config = {"has_friction": True, "has_actuator_inertia": True, "has_joint_offset": True,
+              "act_idxv": list(range(n))}  # fmt: skip
+    t1s, q1, v1, a1, _ = stage1
+    q_pin = np.array([robot.to_pin_q(x) for x in q1])
+    W = build_regressor_basic(_Robot(model), q_pin, v1, a1, config)
+    N1 = q1.shape[0]
+    # the parallel filter per joint block of rows (FIGAROH stacks rows joint-major)
+    Wp = np.vstack([parallel(W[i * N1 : (i + 1) * N1]) for i in range(n)])
+    KN0 = np.asarray(actuators.KN0, float)
+    tau = np.concatenate([base_check.current_measured[:, i] * KN0[i] for i in range(n)])
+    M = base_check.t.size
+    rows = np.concatenate([i * M + np.flatnonzero(fit) for i in range(n) if live[i]])
+    std = get_standard_parameters(model)
+    for kind in ("fv", "fs", "ia", "off"):
+        for name in model.names[1:]:
+            std[f"{kind}_{name}"] = 0.0
+    idx_e, params_r = get_index_eliminate(Wp[rows], std, 1e-6)
+    W_e = build_regressor_reduced(Wp, idx_e)
+    _, _, names, phi_b, _ = QRDecomposer().double_decomposition(tau[rows], W_e[rows], params_r,
+                                                                 std)  # fmt: skip
+    base_idx = sorted(get_baseIndex(W_e[rows], params_r))
+    wall = time.perf_counter() - t0
+    pred = (W_e[:, base_idx] @ np.asarray(phi_b, float)).reshape(n, M).T / KN0
+    return {
+        "normalised_rms": score(measured, pred[index], floor)[0],
+        "normalised_rms_raw": score(raw, pred[index], floor_raw)[0],
+        "base_parameters": int(len(base_idx)),
+        "wall_s": wall,
+    }
+
+
+if __name__ == "__main__":
+    sys.exit(main())
