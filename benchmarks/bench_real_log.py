@@ -189,10 +189,14 @@ def main() -> int:
           f"fs {1 / log.Ts:.1f} Hz; dead effort channels: {', '.join(log.dead)}")  # fmt: skip
     clock = log.info["conditioning"]["clock"]
     lags = log.info["conditioning"]["velocity_lag_s"]
-    print(f"clock: {clock['method']}, jitter σ {1e3 * clock['jitter_std_s']:.3g} ms; "
-          "velocity lag [ms]: " + ", ".join(f"{1e3 * lags[j]:.0f}" for j in robot.joint_names))
-    print(f"scored: {scored_t.size} held-out moving samples (t {scored_t[0]:.1f}–"
-          f"{scored_t[-1]:.1f} s), fitted {fit.sum()}; f_q {f_q:g} Hz, ENBW {enbw:.3g} Hz")
+    print(
+        f"clock: {clock['method']}, jitter σ {1e3 * clock['jitter_std_s']:.3g} ms; "
+        "velocity lag [ms]: " + ", ".join(f"{1e3 * lags[j]:.0f}" for j in robot.joint_names)
+    )
+    print(
+        f"scored: {scored_t.size} held-out moving samples (t {scored_t[0]:.1f}–"
+        f"{scored_t[-1]:.1f} s), fitted {fit.sum()}; f_q {f_q:g} Hz, ENBW {enbw:.3g} Hz"
+    )
     for key, fl, what in (("normalised_rms_raw", floor_raw_n, "the logged effort (raw)"),
                           ("normalised_rms", floor_n, "in the fit's band (filtered)")):  # fmt: skip
         print(f"held-out normalised RMS, {what}:")
@@ -213,16 +217,21 @@ def main() -> int:
         "joints": joints,
         "holdout": HOLDOUT,
         "scored_samples": int(scored_t.size),
-        "noise_floor_normalised": {j: float(floor_n[i]) for i, j in enumerate(robot.joint_names)
-                                   if live[i]},  # fmt: skip
-        "noise_floor_normalised_raw": {j: float(floor_raw_n[i]) for i, j in
-                                       enumerate(robot.joint_names) if live[i]},  # fmt: skip
+        "noise_floor_normalised": {
+            j: float(floor_n[i]) for i, j in enumerate(robot.joint_names) if live[i]
+        },  # fmt: skip
+        "noise_floor_normalised_raw": {
+            j: float(floor_raw_n[i]) for i, j in enumerate(robot.joint_names) if live[i]
+        },  # fmt: skip
         "methods": {
             name: {
                 **{k: v for k, v in m.items() if not k.startswith("normalised_rms")},
-                **{key: None if m.get(key) is None else {
-                    j: float(m[key][i]) for i, j in enumerate(robot.joint_names) if live[i]
-                } for key in ("normalised_rms", "normalised_rms_raw")},
+                **{
+                    key: None
+                    if m.get(key) is None
+                    else {j: float(m[key][i]) for i, j in enumerate(robot.joint_names) if live[i]}
+                    for key in ("normalised_rms", "normalised_rms_raw")
+                },
             }
             for name, m in methods.items()
         },  # fmt: skip

@@ -8,7 +8,9 @@ excite's criterion)."""
 from __future__ import annotations
 
 import dataclasses
+import math
 import json
+import re
 from pathlib import Path
 
 import numpy as np
@@ -348,3 +350,164 @@ def test_the_iiwas_structurally_zero_column_is_never_estimated(iiwa):
     record = json.loads((tmp / "out" / "identification.json").read_text())
     assert record["structurally_zero"] == [zero]
     assert [a["held_at_nominal"] for a in record["alpha_ak"]].count(True) == 1
+
+
+# ------------------------------------------------------------------ a real arm's public log
+
+
+TIAGO = Path(__file__).parent / "data" / "real" / "tiago"
+#: the drives' signs (FIGAROH's TIAGo example: kmotor < 0 for arm_3 … arm_7)
+TIAGO_SIGNS = (1.0, 1.0, 1.0, -1.0, -1.0, -1.0, -1.0, -1.0)
+TIAGO_LIVE = ("torso_lift_joint", "arm_1_joint", "arm_2_joint", "arm_3_joint", "arm_4_joint")
+#: FIGAROH 1.0.2 on this log (benchmarks/bench_real_log.py, docs/real_logs.md): held-out
+#: normalised RMS in the fit's band on the held-out end's moving samples, per live joint
+FIGAROH_NRMS = (0.237, 0.178, 0.092, 0.121, 0.130)
+
+
+@pytest.fixture(scope="module")
+def tiago():
+    from rledctl.sim.log_sources import load_log
+    from rledctl.sim.logs import EffortSpec
+    from rledctl.sim.scenario import load_scenario
+
+    scenario = load_scenario(TIAGO / "tiago.yaml")
+    robot = scenario.build_robot()
+    actuators = load_actuators(scenario.base_dir / scenario.spec.actuators, robot)
+    effort = EffortSpec("current", TIAGO_SIGNS)
+    log = load_log(TIAGO / "dynamic.csv", robot, actuators, effort=effort, mechanics_only=True)
+    return robot, actuators, log
+
+
+def test_the_tiago_log_loads_and_its_defects_are_measured(tiago):
+    """FIGAROH's TIAGo log (tests/data/real/tiago): 6800 samples at 100 Hz, the robot's eight
+    joints by name, the torso prismatic; the conditioning finds the stamps' jitter (σ 0.41 ms
+    on 10 ms, back on the clock's slots), the velocity channel 157–193 ms late, the three dead
+    wrist channels (88–90 % zeros)."""
+    robot, actuators, log = tiago
+    assert log.N == 6800 and log.uniform and log.Ts == pytest.approx(0.01, rel=1e-3)
+    assert robot.joint_names == ("torso_lift_joint", *(f"arm_{k}_joint" for k in range(1, 8)))
+    assert robot.joint_types[0] == "prismatic"
+    record = log.info["conditioning"]
+    clock = record["clock"]
+    assert clock["method"] == "samples on the clock's slots", clock
+    assert 0.3e-3 < clock["jitter_std_s"] < 0.5e-3 and 1.5e-3 < clock["jitter_max_s"] < 2.5e-3
+    assert clock["period_s"] == pytest.approx(0.01, rel=1e-3) and clock["missing_slots"] == 0
+    lags = np.array(list(record["velocity_lag_s"].values()))
+    assert np.all((lags > 0.15) & (lags < 0.20)), lags
+    assert min(record["velocity_correlation"].values()) > 0.95
+    assert log.dead == ("arm_5_joint", "arm_6_joint", "arm_7_joint")
+    share = np.mean(log.I == 0.0, axis=0)
+    assert np.all((share[5:] > 0.85) & (share[5:] < 0.92)) and np.all(share[:5] < 0.01), share
+
+
+def test_the_effort_white_level_is_a_noise_floor(tiago):
+    """effort_white_level: on a slow signal plus white noise of known density the median
+    Welch level above the band is the density (±10 %); on the TIAGo log the live channels'
+    white part carries 2–15 % of the filtered effort's RMS into a 2.24 Hz band (the floor of
+    docs/real_logs.md), the dead ones NaN."""
+    from rledctl.sim.conditioning import effort_white_level
+
+    robot, _, log = tiago
+    rng = np.random.default_rng(0)
+    fs, N, density = 100.0, 20000, 3e-4  # A²/Hz one-sided: σ² = density · fs/2
+    t = np.arange(N) / fs
+    slow = np.column_stack([np.sin(2 * np.pi * 0.3 * t), 2 * np.cos(2 * np.pi * 0.7 * t)])
+    noisy = slow + math.sqrt(density * fs / 2) * rng.standard_normal((N, 2))
+    synth = JointLog(t=t, q=slow, I=noisy, u=None, joint_names=("a", "b"))
+    np.testing.assert_allclose(effort_white_level(synth, 5.0), density, rtol=0.1)
+    level = effort_white_level(log, 5.0)
+    assert np.all(np.isnan(level[5:])) and np.all(level[:5] > 0)
+    floor = np.sqrt(level[:5] * 2.24)
+    ratio = floor / np.std(log.I[:, :5], axis=0)
+    assert np.all((ratio > 0.02) & (ratio < 0.15)), ratio
+    with pytest.raises(ConfigError, match="no band above 60 Hz"):
+        effort_white_level(log, 60.0)
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="the per-row fit (209 α_ak for 8 rows) overfits this log: held-out normalised RMS "
+    "0.32 / 0.36 / 0.33 / 0.43 / 0.42 against FIGAROH's 0.24 / 0.18 / 0.09 / 0.12 / 0.13; the "
+    "whole-arm base-parameter fit with the CAD prior weighted by cross-validation (issue 30 "
+    "item 2) must meet it, and this marker then goes",
+)
+def test_identify_on_the_tiago_log_predicts_its_held_out_end_as_well_as_figaroh(tiago):
+    """From position + effort alone, the last 20 % held out: rledctl's held-out normalised
+    RMS on the moving samples is at most FIGAROH's on every live joint (FIGAROH 1.0.2 on the
+    same conditioned, filtered data and samples: benchmarks/bench_real_log.py)."""
+    robot, actuators, log = tiago
+    ident = identify(
+        log, robot, actuators, mechanics_only=True, settings=IdentifySettings(holdout=0.2)
+    )
+    (held,) = ident.holdout
+    assert held.moving.sum() > 100
+    nrms = held.normalised_rms[:5]
+    assert np.all(np.isnan(held.current_rms[5:]))
+    assert np.all(nrms <= np.array(FIGAROH_NRMS)), nrms
+
+
+def test_the_tiago_log_end_to_end_and_its_refusals(tiago, tmp_path, capsys):
+    """`rledctl identify LOG tiago.yaml --mechanics-only --effort current*signs --holdout 0.2`
+    writes the identification (the dead wrist rows held at the nominal model, named; the
+    held-out end scored on the five live joints); the same log with a defect is refused in one
+    line with nothing written: the drives' signs undeclared (arm_3 at −0.85× the nominal
+    model), a velocity channel of another joint, stamps jittering 30 % of the period,
+    positions in degrees."""
+    from rledctl.cli.main import main
+
+    scenario = str(TIAGO / "tiago.yaml")
+    signs = "current*" + ",".join(f"{s:g}" for s in TIAGO_SIGNS)
+    out = tmp_path / "ident"
+    base = ["identify", "--mechanics-only", "--holdout", "0.2", "--no-figures"]
+    assert main([*base, str(TIAGO / "dynamic.csv"), scenario, "--effort", signs,
+                 "--out", str(out), "--json"]) == 0  # fmt: skip
+    printed = json.loads(capsys.readouterr().out)
+    (held,) = printed["holdout"]
+    assert [x is not None and np.isfinite(x) for x in held["normalised_rms"]] == [True] * 5 + [
+        False
+    ] * 3
+    assert sum("dead" in w for w in printed["warnings"]) == 3
+    record = json.loads((out / "identification.json").read_text())
+    assert record["mechanics_only"] and record["dead_effort_channels"] == list(tiago[2].dead)
+
+    header, *rows = (TIAGO / "dynamic.csv").read_text().splitlines()
+    names = header.split(",")
+    data = np.array([[float(x) for x in r.split(",")] for r in rows])
+    col = {c: k for k, c in enumerate(names)}
+
+    def variant(name, edit):
+        d = data.copy()
+        edit(d)
+        path = tmp_path / f"{name}.csv"
+        np.savetxt(path, d, delimiter=",", header=header, comments="", fmt="%.9g")
+        return path
+
+    rng = np.random.default_rng(3)
+    cases = {
+        "unsigned": (TIAGO / "dynamic.csv", "current", r"joint 'arm_3_joint': .*-0\.8\d+× .*sign"),
+        "swapped": (
+            variant("swapped", lambda d: d.__setitem__(
+                (slice(None), col["qd_arm_2_joint"]), data[:, col["qd_arm_4_joint"]])),
+            signs,
+            r"joint 'arm_2_joint': the velocity channel does not follow",
+        ),
+        "jitter": (
+            variant("jitter", lambda d: d.__setitem__(
+                (slice(None), 0), np.sort(d[:, 0] + 3e-3 * rng.standard_normal(len(d))))),
+            signs,
+            r"the stamps jitter σ = \d\.\d+ ms .*beyond 20%",
+        ),
+        "degrees": (
+            variant("degrees", lambda d: d.__setitem__(
+                (slice(None), col["q_arm_2_joint"]), np.degrees(data[:, col["q_arm_2_joint"]]))),
+            signs,
+            r"joint 'arm_2_joint': q spans .*degrees\?",
+        ),
+    }  # fmt: skip
+    for name, (path, effort, message) in cases.items():
+        bad = tmp_path / f"out_{name}"
+        assert main([*base, str(path), scenario, "--effort", effort, "--out", str(bad)]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        err = [e for e in err if not e.startswith("rledctl: note:")]
+        assert len(err) == 1 and re.search(message, err[0]), (name, err)
+        assert not bad.exists(), name
