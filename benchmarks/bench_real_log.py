@@ -97,10 +97,12 @@ def noise_floor(log, f_q: float):
     level = effort_white_level(log, f_q)
     fs = 1.0 / log.Ts
     f = np.linspace(0.0, 0.5 * fs, 20001)
-    h1 = np.abs(scipy.signal.sosfreqz(scipy.signal.butter(4, f_q / (0.5 * fs), output="sos"),
-                                      worN=f, fs=fs)[1])  # fmt: skip
-    h2 = np.abs(scipy.signal.sosfreqz(scipy.signal.butter(4, 0.5 * f_q / (0.5 * fs),
-                                                          output="sos"), worN=f, fs=fs)[1])  # fmt: skip
+
+    def gain(cutoff):
+        sos = scipy.signal.butter(4, cutoff / (0.5 * fs), output="sos")
+        return np.abs(scipy.signal.sosfreqz(sos, worN=f, fs=fs)[1])
+
+    h1, h2 = gain(f_q), gain(0.5 * f_q)
     enbw = float(np.trapezoid((h1 * h2) ** 4, f))  # forward-backward: |H|² each, power |H|⁴
     return np.sqrt(level * enbw), enbw
 

@@ -82,6 +82,22 @@ def _identify(out: str) -> None:
     assert est < 1e-2 < nominal
 
 
+def _real_log(out: str) -> None:
+    assert "6800 samples at 100 Hz over 68.0 s, joints 8" in out
+    (sigma,) = _floats(rf"stamps jitter sigma {FLOAT} ms", out)
+    assert 0.3 < sigma < 0.5  # the published stamps' jitter on 10 ms
+    lo, hi = _floats(rf"velocity channel lag \[ms\]: {FLOAT} to {FLOAT}, corrected", out)
+    assert 150 < lo <= hi < 200
+    assert "dead effort channels: arm_5_joint, arm_6_joint, arm_7_joint" in out
+    scores = re.findall(rf"normalised RMS {FLOAT} \(noise floor {FLOAT}\)", out)
+    assert len(scores) == 5  # the torso and arm_1 ... arm_4
+    for nrms, floor in scores:
+        assert 0.0 < float(floor) < float(nrms) < 1.0  # predicted, above the sensor's floor
+    (wall,) = _floats(rf"read \+ identify: {FLOAT} s", out)
+    assert wall > 0
+    assert "written: identification.json, identified_actuators.yaml" in out
+
+
 CHECKS = {
     "paper_case.py": _paper_case,
     "any_arm.py": _any_arm,
@@ -90,8 +106,9 @@ CHECKS = {
     "batch_gains.py": _batch_gains,
     "friction.py": _friction,
     "identify.py": _identify,
+    "real_log.py": _real_log,
 }
-SLOW = {"identify.py"}  # ~4 s of CPU: the inductance fit over 20k samples
+SLOW = {"identify.py", "real_log.py"}  # ~4 s of CPU: the inductance fit over 20k samples
 
 
 def test_every_example_is_checked_and_linked():

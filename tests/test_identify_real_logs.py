@@ -8,8 +8,8 @@ excite's criterion)."""
 from __future__ import annotations
 
 import dataclasses
-import math
 import json
+import math
 import re
 from pathlib import Path
 
