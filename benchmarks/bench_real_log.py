@@ -137,7 +137,12 @@ def main() -> int:
     assert np.array_equal(full.t[index], scored_t)
     measured = full.current_measured[index]
     np.testing.assert_allclose(measured, held.current_measured[held.moving], rtol=0, atol=1e-12)
-    fitted_t = full.t[full.t < held.t[0] - 3.0 / (0.5 * f_q)]
+    # the fitted samples: identify's (IdentifySettings.holdout): before the held-out start less
+    # a guard of 3 time constants of the parallel filter
+    start = int(np.searchsorted(full.t, held.t[0]))
+    guard = math.ceil(3.0 / (0.5 * f_q) / float(np.median(np.diff(full.t))))
+    fitted_t = full.t[: max(start - guard, 0)]
+    assert fitted_t.size == ident.rows[1].samples
     floor, enbw = noise_floor(log, f_q)
     # at the log's rate: the logged effort itself at the scored samples, the floor the white
     # level over the whole band (0 … fs/2)

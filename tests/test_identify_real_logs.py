@@ -361,7 +361,7 @@ TIAGO_SIGNS = (1.0, 1.0, 1.0, -1.0, -1.0, -1.0, -1.0, -1.0)
 TIAGO_LIVE = ("torso_lift_joint", "arm_1_joint", "arm_2_joint", "arm_3_joint", "arm_4_joint")
 #: FIGAROH 1.0.2 on this log (benchmarks/bench_real_log.py, docs/real_logs.md): held-out
 #: normalised RMS in the fit's band on the held-out end's moving samples, per live joint
-FIGAROH_NRMS = (0.237, 0.178, 0.092, 0.121, 0.130)
+FIGAROH_NRMS = (0.237, 0.178, 0.091, 0.121, 0.129)
 
 
 @pytest.fixture(scope="module")
@@ -427,7 +427,7 @@ def test_the_effort_white_level_is_a_noise_floor(tiago):
 @pytest.mark.xfail(
     strict=True,
     reason="the per-row fit (209 α_ak for 8 rows) overfits this log: held-out normalised RMS "
-    "0.32 / 0.36 / 0.33 / 0.43 / 0.42 against FIGAROH's 0.24 / 0.18 / 0.09 / 0.12 / 0.13; the "
+    "0.32 / 0.36 / 0.33 / 0.43 / 0.42 against FIGAROH's 0.24 / 0.18 / 0.091 / 0.12 / 0.13; the "
     "whole-arm base-parameter fit with the CAD prior weighted by cross-validation (issue 30 "
     "item 2) must meet it, and this marker then goes",
 )
