@@ -415,7 +415,7 @@ def run_agreement(cases: list[Case], say: Callable[[str], None] | None = None) -
         stab = {
             f.name: f
             for f in report.findings
-            if f.name.startswith("stability") or f.name == "peak_current"
+            if f.name.startswith("stability") or f.name in ("peak_current", "start_up")
         }
         setup = c.scenario.build()
         quick = quick_check(setup)
@@ -440,7 +440,7 @@ def run_agreement(cases: list[Case], say: Callable[[str], None] | None = None) -
                 "controller": report.controller,
                 "predicts_divergence": any(f.level == "fail" for f in stab.values()),
                 "quick_check_predicts": any(
-                    line.startswith(("stability", "peak_current")) for line in quick
+                    line.startswith(("stability", "peak_current", "start_up")) for line in quick
                 ),
                 "check_ok": report.ok,
                 "failed": [k for k, v in levels.items() if v == "fail"],

@@ -85,6 +85,9 @@ __all__ = [
     "friction_error_finding",
     "holding_warning",
     "quick_check",
+    "START_UP_PIECE",
+    "start_up_finding",
+    "supply_holds_current",
 ]
 
 
@@ -713,8 +716,7 @@ def _peak_finding(setup: Setup, gains, n: int) -> Finding:
     over = [
         setup.robot.joint_names[i] for i in np.flatnonzero(np.isfinite(ratings) & (est > ratings))
     ]
-    saturated = bool(gains.saturate_voltage and np.all(np.isfinite(limit)))
-    held = saturated and float(np.max(limit)) < max_current  # the supply caps |I| near U/R
+    held = supply_holds_current(setup, gains)  # the supply caps |I| near U/R
     level = (
         "fail"
         if peak > max_current and not held
@@ -736,6 +738,136 @@ def _peak_finding(setup: Setup, gains, n: int) -> Finding:
             "a smaller Γ or γ lower the start-up current)"
         )
     return Finding("peak_current", level, peak, max_current, msg)
+
+
+def supply_holds_current(setup: Setup, gains) -> bool:
+    """Whether the law's voltage saturation caps every |I| near U/R below ``max_current``
+    (``saturate_voltage`` and a finite voltage limit on every joint, max U/R < max_current):
+    then no current can run away to the divergence limit, whatever the loop does."""
+    limit = np.asarray(setup.actuators.voltage_limit, float) / np.asarray(setup.actuators.R)
+    saturated = bool(gains.saturate_voltage and np.all(np.isfinite(limit)))
+    return saturated and float(np.max(limit)) < setup.settings.max_current
+
+
+#: The start-up window is simulated in pieces of about this length [s] (whole compiled calls),
+#: the stopping rule of :func:`start_up_finding` judged at the end of each.
+START_UP_PIECE = 0.02
+
+
+def start_up_finding(scenario: Scenario | Setup) -> Finding:
+    """``start_up``: the run's own start-up transient, simulated exactly — the large-signal
+    criterion the linearisation about q_d cannot give (docs/check.md, "Start-up runaways").
+
+    Why. Without voltage saturation the redesign's relay and its adaptation (17)–(20) form a
+    loop the linearisation does not see (δ̂ is held there: neutral at Ĩ = 0). In discrete time
+    the sgn relay chatters, |Ĩ_k| ≈ ρ_k·Ts/(2L) once ρ exceeds the equivalent control, and
+    (18)–(20) then integrate that chatter: δ̂_{k+1} = δ̂_k + Ts·η⊙a_k·‖Ĩ_k‖ with a = (‖İ_p‖,
+    ‖I_d‖, ‖q̇_d‖) and ρ = δ̂ᵀa, i.e. δ̂_{k+1} ≈ (1 + Ts·g_k) δ̂_k along a, growing at the rate
+    g = (Ts/2)·‖L⁻¹‖·Σ η_i a_i² [1/s]. ρ, the chatter and u grow as exp(∫g dt), nothing but the
+    supply limits them, and g is largest in the start-up, where İ_p = 2γ³Γw and I_d ∝
+    γ²Γ(γ²+κ)q̃(0) are largest (Γ×3 makes g 9× larger). Whether the transient decays before
+    ∫g dt carries |I| to ``max_current`` depends on the whole nonlinear start-up, so it is
+    simulated: the compiled loop of the run itself (:class:`~rledctl.sim.compiled.Simulator`,
+    the library ``simulate`` then loads), from the scenario's initial state.
+
+    The window ends (no divergence predicted) at the end of the first piece of
+    :data:`START_UP_PIECE` s after the first in which (i) the peak |I| did not grow over the
+    piece before and (ii) the relay-adaptation loop cannot reach the divergence limit in what
+    is left of the run at its present rate: r·(T − t) < ln(max_current / peak|I|), r = max_i
+    Δδ̂_i/(Δt·δ̂_i) over the piece (the chatter and the current scale with ρ ∝ δ̂); else at
+    the run's end. A divergence inside the window is the run's own (the same loop and samples):
+    ``fail``. Not simulated (``pass``) when the supply holds the current
+    (:func:`supply_holds_current`) or the law is not of the redesign's family; the loop cannot
+    be compiled: ``warn``, "not analysed".
+    """
+    from rledctl.sim.compiled import Simulator
+
+    setup = as_setup(scenario)
+    ctrl, s = setup.controller, setup.settings
+    if not isinstance(ctrl, EmbeddedCurrentLaw):
+        name = getattr(ctrl, "name", type(ctrl).__name__)
+        return Finding(
+            "start_up",
+            "pass",
+            None,
+            None,
+            f"not simulated: law '{name}' has no relay adaptation (18)–(20) to run away",
+        )
+    if supply_holds_current(setup, ctrl.gains):
+        limit = np.asarray(setup.actuators.voltage_limit, float) / np.asarray(setup.actuators.R)
+        return Finding(
+            "start_up",
+            "pass",
+            float(np.max(limit)),
+            s.max_current,
+            f"not simulated: the law saturates its voltage, |I| stays near U/R ≤ "
+            f"{float(np.max(limit)):.4g} A < max_current = {s.max_current:g} A",
+        )
+    wall0 = time.perf_counter()
+    try:
+        sim = Simulator(setup)
+    except (RuntimeError, NotImplementedError) as exc:
+        return Finding(
+            "start_up", "warn", None, None, f"not analysed: the loop does not compile: {exc}"
+        )
+    samples = sim.runner.samples
+    piece = max(1, int(round(START_UP_PIECE / s.Ts / samples))) * samples
+    T, log = s.duration, sim.log
+    j0, prev_peak, rate, peak = 0, None, 0.0, 0.0
+    status = "running"
+    while status == "running":
+        status = sim.advance_to(min(T, (sim.k + piece) * s.Ts))
+        if status == "interrupted":
+            raise KeyboardInterrupt
+        if status != "running":
+            break
+        j = log.j
+        I_rows = log.data["I"][j0:j]
+        d = log.data["delta_hat"][:j]
+        peak = float(np.max(np.abs(I_rows))) if I_rows.size else 0.0
+        dt = log.t[j - 1] - log.t[j0 - 1] if j0 > 0 else log.t[j - 1]
+        grown = d[-1] - d[j0 - 1 if j0 > 0 else 0]
+        rate = float(np.max(grown / (dt * d[-1]), initial=0.0, where=d[-1] > 0)) if dt > 0 else 0
+        budget = math.log(s.max_current / max(peak, 1e-12))
+        if prev_peak is not None and peak <= prev_peak and rate * (T - sim.time) < budget:
+            status = "settled"
+            break
+        prev_peak, j0 = peak, j
+    wall = time.perf_counter() - wall0
+    t_end = sim.time
+    details = {"window_s": t_end, "wall_time_s": wall, "peak_I_last_piece": peak}
+    if status == "diverged":
+        div = sim.divergence or {}
+        t_div = float(div.get("t", t_end))
+        return Finding(
+            "start_up",
+            "fail",
+            t_div,
+            T,
+            f"the start-up runs away: the run itself, simulated exactly (compiled loop, no "
+            f"voltage saturation), diverges at t = {t_div:.4g} s ({div.get('cause', 'divergence')})"
+            f"; no voltage saturation bounds the start-up transient (the relay ρ·sgn(Ĩ) and its "
+            f"adaptation (18)–(20) amplify their own chatter: docs/check.md) ({wall:.2f} s)",
+            {**details, "t_divergence": t_div, "cause": div.get("cause")},
+        )
+    if status == "settled":
+        growth = math.exp(rate * (T - t_end))
+        room = s.max_current / max(peak, 1e-12)
+        msg = (
+            f"the start-up settles: simulated exactly to t = {t_end:.3g} s of {T:g} s, peak |I| "
+            f"{peak:.4g} A not growing, δ̂ growing at {rate:.3g} 1/s: ×{growth:.3g} over the "
+            f"rest of the run < max_current/peak|I| = {room:.3g} ({wall:.2f} s)"
+        )
+        return Finding("start_up", "pass", t_end, T, msg, {**details, "delta_rate": rate})
+    return Finding(
+        "start_up",
+        "pass",
+        t_end,
+        T,
+        f"simulated exactly over the whole run ({T:g} s, the start-up did not settle before): "
+        f"no divergence ({wall:.2f} s)",
+        details,
+    )
 
 
 def _stability_findings(setup, ctrl, alpha_true, t_pts, rho_pts) -> list[Finding]:
@@ -1051,6 +1183,7 @@ def check_scenario(scenario_or_path: Scenario | str | Path, points: int = POINTS
                 "integration_accuracy",
                 "stability_perfect_current",
                 "stability_electrics",
+                "start_up",
                 "peak_current",
             )
         )
@@ -1098,6 +1231,7 @@ def divergence_findings(scenario: Scenario | Setup, points: int = POINTS) -> lis
         )
         rho, _ = relay_amplitude(setup, ctrl.gains.delta_hat0, t_pts)
         out = _stability_findings(setup, ctrl, alpha_true, t_pts, rho)
+        out.append(start_up_finding(setup))
         return out + [_peak_finding(setup, ctrl.gains, setup.robot.n)]
     return [_law_stability_finding(setup, t_pts)]
 
