@@ -7,6 +7,8 @@ Usage (from the repository root):
     .venv/bin/python benchmarks/bench_check_agreement.py --laws     # issue 31's corpus: 7 arms
         × (auto, Γ×3, Γ×10, κ×10, Ts×10 with and without saturation, a thin boundary layer,
         a 1 V supply) + su1995, computed torque and a user's PD on each, 2 s runs
+    .venv/bin/python benchmarks/bench_check_agreement.py --held-out # the same on 7 arms the
+        start-up criterion was not derived on (zoo arms outside LAW_ARMS, random URDFs)
 
 The corpus and the classification are rledctl.bench.check_agreement (zoo arms, arms outside
 the zoo, perturbed plants, deliberately bad gains). Goals (issue 21): no divergence predicted
@@ -22,7 +24,7 @@ import sys
 import tempfile
 from pathlib import Path
 
-from rledctl.bench.check_agreement import LAW_ARMS, corpus, law_corpus, run_agreement
+from rledctl.bench.check_agreement import HELD_OUT_ARMS, LAW_ARMS, corpus, law_corpus, run_agreement
 from rledctl.bench.core import machine_info
 from rledctl.formats import format_value as fmt
 from rledctl.formats import jsonable
@@ -34,14 +36,23 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="the small corpus (6 cases)")
     parser.add_argument("--laws", action="store_true", help="issue 31's corpus (every law)")
-    parser.add_argument("--arms", default=",".join(LAW_ARMS), help="--laws: the arms")
+    parser.add_argument("--arms", default=None, help="--laws: the arms (default LAW_ARMS)")
+    parser.add_argument(
+        "--held-out",
+        action="store_true",
+        help="--laws on HELD_OUT_ARMS (arms the start-up criterion was not derived on)",
+    )
     parser.add_argument("--out", type=Path, default=None, help=f"default {RESULTS}")
     args = parser.parse_args(argv)
+    if args.held_out:
+        args.laws = True
+    arms = args.arms.split(",") if args.arms else HELD_OUT_ARMS if args.held_out else LAW_ARMS
     if args.out is None:
-        args.out = RESULTS.with_name("check_laws.json") if args.laws else RESULTS
+        name = "check_held_out.json" if args.held_out else "check_laws.json"
+        args.out = RESULTS.with_name(name) if args.laws else RESULTS
     with tempfile.TemporaryDirectory() as work:
         if args.laws:
-            cases = law_corpus(Path(work), tuple(args.arms.split(",")))
+            cases = law_corpus(Path(work), tuple(arms))
         else:
             cases = corpus(Path(work), quick=args.quick)
         out = run_agreement(cases, say=lambda s: print(s, file=sys.stderr))

@@ -38,7 +38,15 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["LAW_ARMS", "Case", "corpus", "confusion", "law_corpus", "run_agreement"]
+__all__ = [
+    "HELD_OUT_ARMS",
+    "LAW_ARMS",
+    "Case",
+    "corpus",
+    "confusion",
+    "law_corpus",
+    "run_agreement",
+]
 
 _ROOT = Path(__file__).resolve().parents[3]
 
@@ -303,6 +311,20 @@ def corpus(work: Path, quick: bool = False) -> list[Case]:
 #: The arms of :func:`law_corpus` (zoo names, ``rledctl init``'s actuators).
 LAW_ARMS = ("ur5", "panda", "kinova", "z1", "xarm7", "double_pendulum", "two_link")
 
+#: Arms the start-up criterion (``start_up``, studies/check.py) was not looked at on while it
+#: was written (it was derived on double_pendulum, ur5 and kinova runs): zoo arms outside
+#: :data:`LAW_ARMS` and synthetic random URDFs (``random_<seed>_<links>``:
+#: :func:`random_arm_urdf`), the held-out half of issue 31's corpus.
+HELD_OUT_ARMS = (
+    "ur3",
+    "ur10",
+    "bravo7_no_ee",
+    "asr_twodof",
+    "random_1_3",
+    "random_2_5",
+    "random_5_6",
+)
+
 
 def law_corpus(
     work: Path, arms: tuple[str, ...] = LAW_ARMS, duration: float = 2.0, laws: bool = True
@@ -321,7 +343,11 @@ def law_corpus(
     unsat = {"saturate_voltage": False}
     plugin = str(_ROOT / "tests" / "custom_laws.py")
     for arm in arms:
-        base = _init(arm, work / arm).with_updates(simulation={"duration": float(duration)})
+        source = arm
+        if arm.startswith("random_"):  # random_<seed>_<links>: a synthetic URDF
+            _, seed, links = arm.split("_")
+            source = str(random_arm_urdf(work / f"{arm}.urdf", int(seed), int(links)))
+        base = _init(source, work / arm).with_updates(simulation={"duration": float(duration)})
         setup = base.build()
         g = setup.controller.gains
         rho = relay_amplitude(setup, g.delta_hat0, np.linspace(0.0, duration, 201))[0]
