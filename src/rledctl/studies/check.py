@@ -32,6 +32,10 @@
   models (a) and (b), for any other law (computed torque, a user's) ``stability_electrics``
   from its own trace — or "not analysed: <why>" (warn) where the loop has no equilibrium
   near q_d or no trace, never a pass;
+- ``start_up``: without a voltage saturation that holds the current, the run's own start-up
+  simulated exactly (the compiled loop, :func:`start_up_finding`): the large-signal runaway
+  of the relay and its adaptation (18)–(20) the linearisation cannot see — fail when it
+  diverges, the window ended by a stopping rule (docs/gain_design.md, "Start-up runaways");
 - ``peak_current``: the paper's initial-current estimate against the ratings.
 
 For controllers other than ``hybrid``/``hybrid_fixed`` the theorem, Π, δ and current-loop
@@ -85,7 +89,6 @@ __all__ = [
     "friction_error_finding",
     "holding_warning",
     "quick_check",
-    "START_UP_PIECE",
     "start_up_finding",
     "supply_holds_current",
 ]
@@ -749,11 +752,6 @@ def supply_holds_current(setup: Setup, gains) -> bool:
     return saturated and float(np.max(limit)) < setup.settings.max_current
 
 
-#: The start-up window is simulated in pieces of about this length [s] (whole compiled calls),
-#: the stopping rule of :func:`start_up_finding` judged at the end of each.
-START_UP_PIECE = 0.02
-
-
 def start_up_finding(scenario: Scenario | Setup) -> Finding:
     """``start_up``: the run's own start-up transient, simulated exactly — the large-signal
     criterion the linearisation about q_d cannot give (docs/check.md, "Start-up runaways").
@@ -770,12 +768,13 @@ def start_up_finding(scenario: Scenario | Setup) -> Finding:
     simulated: the compiled loop of the run itself (:class:`~rledctl.sim.compiled.Simulator`,
     the library ``simulate`` then loads), from the scenario's initial state.
 
-    The window ends (no divergence predicted) at the end of the first piece of
-    :data:`START_UP_PIECE` s after the first in which (i) the peak |I| did not grow over the
-    piece before and (ii) the relay-adaptation loop cannot reach the divergence limit in what
-    is left of the run at its present rate: r·(T − t) < ln(max_current / peak|I|), r = max_i
-    Δδ̂_i/(Δt·δ̂_i) over the piece (the chatter and the current scale with ρ ∝ δ̂); else at
-    the run's end. A divergence inside the window is the run's own (the same loop and samples):
+    The window is simulated in pieces of one compiled call each
+    (:data:`~rledctl.sim.compiled.SAMPLES_PER_CALL` samples: 0.4 s at Ts = 1e-4 s) and ends
+    (no divergence predicted) at the end of the first piece after the first in which (i) the
+    peak |I| did not grow over the piece before and (ii) the relay-adaptation loop cannot
+    reach the divergence limit in what is left of the run at its present rate:
+    r·(T − t) < ln(max_current / peak|I|), r = max_i Δδ̂_i/(Δt·δ̂_i) over the piece (the
+    chatter and the current scale with ρ ∝ δ̂); else at the run's end. A divergence inside the window is the run's own (the same loop and samples):
     ``fail``. Not simulated (``pass``) when the supply holds the current
     (:func:`supply_holds_current`) or the law is not of the redesign's family; the loop cannot
     be compiled: ``warn``, "not analysed".
@@ -810,8 +809,7 @@ def start_up_finding(scenario: Scenario | Setup) -> Finding:
         return Finding(
             "start_up", "warn", None, None, f"not analysed: the loop does not compile: {exc}"
         )
-    samples = sim.runner.samples
-    piece = max(1, int(round(START_UP_PIECE / s.Ts / samples))) * samples
+    piece = sim.runner.samples  # one compiled call
     T, log = s.duration, sim.log
     j0, prev_peak, rate, peak = 0, None, 0.0, 0.0
     status = "running"
@@ -1214,7 +1212,8 @@ def divergence_findings(scenario: Scenario | Setup, points: int = POINTS) -> lis
     - the redesign's family (hybrid, hybrid_fixed, su1995: the relay of (17)):
       ``stability_perfect_current`` and ``stability_electrics`` (models (a), (b) of
       :func:`~rledctl.studies.stability.sampled_data_eigenvalues` at α̂ = α_ak, the verdicts of
-      :func:`_stability_findings`) and ``peak_current``;
+      :func:`_stability_findings`), ``start_up`` (:func:`start_up_finding`: the start-up
+      simulated exactly when no voltage saturation holds the current) and ``peak_current``;
     - any other :class:`~rledctl.control.law.Law` (computed torque, a user's law):
       ``stability_electrics`` from :func:`~rledctl.studies.stability.linearize` of its exact
       trace — fail when unstable (nothing the analysis knows bounds it), warn "not analysed:
@@ -1288,8 +1287,9 @@ def quick_check(scenario: Scenario | Setup, points: int = POINTS) -> list[str]:
 
     The failing findings of :func:`divergence_findings` — the same function and the same
     ``points`` as the check, so the two give one answer — as one line each: ``stability_...:
-    max|z| = ...`` (an instability nothing bounds: :func:`_stability_findings`) or
-    ``peak_current: ...`` (the start-up current beyond ``max_current``, no saturation).
+    max|z| = ...`` (an instability nothing bounds: :func:`_stability_findings`), ``start_up:
+    ...`` (the start-up, simulated, runs away) or ``peak_current: ...`` (the start-up current
+    beyond ``max_current``, no saturation).
     [] if none. (A motor that cannot hold the arm is :func:`holding_warning`.)
     """
     setup = as_setup(scenario)
