@@ -775,10 +775,9 @@ def start_up_finding(scenario: Scenario | Setup) -> Finding:
     reach the divergence limit in what is left of the run at its present rate:
     r·(T − t) < ln(max_current / peak|I|), r = max_i Δδ̂_i/(Δt·δ̂_i) over the piece (the
     chatter and the current scale with ρ ∝ δ̂); else at the run's end. A divergence inside
-    the window is the run's own (the same loop and samples): ``fail``. Not simulated (``pass``) when the supply holds the current
-    (:func:`supply_holds_current`) or the law is not of the redesign's family; the loop cannot
-    be compiled: ``warn``, "not analysed".
-    """
+    the window is the run's own (the same loop and samples): ``fail``. Not simulated
+    (``pass``) when the supply holds the current (:func:`supply_holds_current`) or the law is
+    not of the redesign's family; the loop cannot be compiled: ``warn``, "not analysed"."""
     from rledctl.sim.compiled import Simulator
 
     setup = as_setup(scenario)
