@@ -66,8 +66,9 @@ def test_a_start_up_runaway_the_linearisation_misses_is_predicted(tmp_path):
 
 def test_a_surviving_design_at_the_margin_is_not_called_diverging(tmp_path):
     """Two-link, init's motors, κ × 10 of auto, no voltage saturation: the linearised loop is
-    at its margin (max|z| = 1.0001 at the relay's deadbeat gain: a warning) and the 2 s run
-    survives; the start-up settles (no prediction) and the run's own end is reached."""
+    at its margin (max|z| = 1.0001 at the relay's deadbeat gain: a warning, held only by the
+    relay), so the whole 2 s run is simulated, and it survives: no prediction; the compiled
+    run agrees."""
     from rledctl.sim.run import simulate
 
     base = _init("two_link", tmp_path / "tl")
@@ -76,8 +77,8 @@ def test_a_surviving_design_at_the_margin_is_not_called_diverging(tmp_path):
     findings = {f.name: f for f in divergence_findings(setup, points=2)}
     assert findings["stability_electrics"].value > 1.0, findings["stability_electrics"].message
     f = findings["start_up"]
-    assert f.level == "pass" and "settles" in f.message, f.message
-    assert f.details["window_s"] < setup.settings.duration
+    assert f.level == "pass" and "held only by the relay" in f.message, f.message
+    assert f.details["window_s"] == pytest.approx(setup.settings.duration)
     assert quick_check(setup, points=2) == []
     result = simulate(sc, backend="compiled", progress=False)
     assert result.info["status"] == "ok", result.metrics

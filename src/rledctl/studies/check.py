@@ -752,7 +752,7 @@ def supply_holds_current(setup: Setup, gains) -> bool:
     return saturated and float(np.max(limit)) < setup.settings.max_current
 
 
-def start_up_finding(scenario: Scenario | Setup) -> Finding:
+def start_up_finding(scenario: Scenario | Setup, early_stop: bool = True) -> Finding:
     """``start_up``: the run's own start-up transient, simulated exactly — the large-signal
     criterion the linearisation about q_d cannot give (docs/check.md, "Start-up runaways").
 
@@ -774,7 +774,11 @@ def start_up_finding(scenario: Scenario | Setup) -> Finding:
     peak |I| did not grow over the piece before and (ii) the relay-adaptation loop cannot
     reach the divergence limit in what is left of the run at its present rate:
     r·(T − t) < ln(max_current / peak|I|), r = max_i Δδ̂_i/(Δt·δ̂_i) over the piece (the
-    chatter and the current scale with ρ ∝ δ̂); else at the run's end. A divergence inside
+    chatter and the current scale with ρ ∝ δ̂); else at the run's end. ``early_stop=False``
+    (what :func:`divergence_findings` passes when the linearised loop is unstable or marginal
+    in any model, k = 0 included: held only by the relay, whose equivalent gain ρ/|Ĩ| the
+    slowly growing δ̂ carries out of its stable range — z1 with Γ × 3 runs away at 1.18 s after
+    0.8 s at a flat |I|): the whole run is simulated. A divergence inside
     the window is the run's own (the same loop and samples): ``fail``. Not simulated
     (``pass``) when the supply holds the current (:func:`supply_holds_current`) or the law is
     not of the redesign's family; the loop cannot be compiled: ``warn``, "not analysed"."""
@@ -826,7 +830,8 @@ def start_up_finding(scenario: Scenario | Setup) -> Finding:
         grown = d[-1] - d[j0 - 1 if j0 > 0 else 0]
         rate = float(np.max(grown / (dt * d[-1]), initial=0.0, where=d[-1] > 0)) if dt > 0 else 0
         budget = math.log(s.max_current / max(peak, 1e-12))
-        if prev_peak is not None and peak <= prev_peak and rate * (T - sim.time) < budget:
+        settled = prev_peak is not None and peak <= prev_peak and rate * (T - sim.time) < budget
+        if early_stop and settled:
             status = "settled"
             break
         prev_peak, j0 = peak, j
@@ -861,8 +866,13 @@ def start_up_finding(scenario: Scenario | Setup) -> Finding:
         "pass",
         t_end,
         T,
-        f"simulated exactly over the whole run ({T:g} s, the start-up did not settle before): "
-        f"no divergence ({wall:.2f} s)",
+        f"simulated exactly over the whole run ({T:g} s; "
+        + (
+            "the start-up did not settle before"
+            if early_stop
+            else "the linearised loop is held only by the relay, so no early end"
+        )
+        + f"): no divergence ({wall:.2f} s)",
         details,
     )
 
@@ -1229,7 +1239,13 @@ def divergence_findings(scenario: Scenario | Setup, points: int = POINTS) -> lis
         )
         rho, _ = relay_amplitude(setup, ctrl.gains.delta_hat0, t_pts)
         out = _stability_findings(setup, ctrl, alpha_true, t_pts, rho)
-        out.append(start_up_finding(setup))
+        # the window may end early only where the small-signal loop is stable without the
+        # relay: every model, the robust term omitted (k = 0) included, at max|z| < 1
+        z = [f.value for f in out] + [f.details.get("max_abs_z_k0") for f in out]
+        robust = all(v is not None for v in z[: len(out)]) and all(
+            v < 1.0 for v in z if v is not None
+        )
+        out.append(start_up_finding(setup, early_stop=robust))
         return out + [_peak_finding(setup, ctrl.gains, setup.robot.n)]
     return [_law_stability_finding(setup, t_pts)]
 
