@@ -43,7 +43,16 @@ def main(argv: list[str] | None = None) -> int:
         help="--laws on HELD_OUT_ARMS (arms the start-up criterion was not derived on)",
     )
     parser.add_argument("--out", type=Path, default=None, help=f"default {RESULTS}")
+    parser.add_argument(
+        "--quick-check",
+        metavar="SCENARIO",
+        default=None,
+        help="only time quick_check (what simulate runs first) on SCENARIO: its first call in "
+        "this process (the CasADi traces built) and a second (traces memoised)",
+    )
     args = parser.parse_args(argv)
+    if args.quick_check:
+        return time_quick_check(args.quick_check)
     if args.held_out:
         args.laws = True
     arms = args.arms.split(",") if args.arms else HELD_OUT_ARMS if args.held_out else LAW_ARMS
@@ -88,6 +97,27 @@ def main(argv: list[str] | None = None) -> int:
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(jsonable({"machine": machine_info(), **out}), indent=2) + "\n")
     print(f"written {args.out}")
+    return 0
+
+
+def time_quick_check(path: str) -> int:
+    """Print the wall time of the scenario's build and of two quick checks [s]."""
+    import time
+
+    from rledctl.sim.scenario import load_scenario
+    from rledctl.studies.check import quick_check
+
+    t0 = time.perf_counter()
+    setup = load_scenario(path).build()
+    t1 = time.perf_counter()
+    lines = quick_check(setup)
+    t2 = time.perf_counter()
+    quick_check(setup)
+    t3 = time.perf_counter()
+    print(
+        f"{path}: build {t1 - t0:.2f} s, quick_check first {t2 - t1:.2f} s, second "
+        f"{t3 - t2:.2f} s; predicts: {lines or 'nothing'}"
+    )
     return 0
 
 

@@ -195,17 +195,18 @@ def test_check_agrees_with_the_run_on_every_law(tmp_path):
     seven): init's motors, gains: auto and its variants (Γ×3, Γ×10, κ×10, Ts×10 with and
     without saturation, a thin boundary layer, a 1 V supply), su1995, computed torque and a
     user's PD, 2 s compiled runs: no run predicted to diverge that does not, every law a
-    stability verdict, the quick check the check's answer, and at least the share of diverging
-    runs predicted that the exact linearisation reaches (measured 9/12 = 0.75 here; the
-    issue's goal, 95 %, is not met: the misses — double pendulum Γ×3 and κ×10, z1 Γ×3, all
-    without saturation — are start-up current runaways that no linearisation at a static
-    point separates from runs that survive; a large-signal start-up criterion is needed)."""
+    stability verdict, the quick check the check's answer, and ≥ 95 % of the diverging runs
+    predicted (the issue's goal). Before the start-up criterion (``start_up``: the start-up
+    simulated exactly without a saturation that holds the current) 9/12 = 0.75: double
+    pendulum Γ×3 and κ×10, z1 Γ×3, all without saturation, are start-up runaways of the relay
+    and its adaptation that no linearisation at a static point separates from runs that
+    survive."""
     from rledctl.bench.check_agreement import law_corpus, run_agreement
 
     cases = law_corpus(tmp_path, ("two_link", "double_pendulum", "ur5", "z1"))
     out = run_agreement(cases)
     c = out["confusion"]
-    assert c["diverged"] >= 5 and c["diverged_predicted"] >= 0.7 * c["diverged"], c
+    assert c["diverged"] >= 5 and c["diverged_predicted"] >= 0.95 * c["diverged"], c
     assert c["false_diverges"] == [], c
     assert c["quick_check_disagrees"] == [], c
     for law in ("hybrid", "su1995", "computed_torque", "pd_current"):
