@@ -172,12 +172,14 @@ def test_every_built_in_law_gets_a_stability_verdict(law):
 
 def test_quick_check_gives_the_checks_answer():
     """``quick_check`` is the failing findings of the check's own ``divergence_findings`` at
-    the same points; a 1 V supply that cannot hold the arm is a holding warning, not a
-    predicted divergence (its runs sag and stay bounded)."""
+    the same points but the simulated start-up (the run that follows is that simulation); a
+    1 V supply that cannot hold the arm is a holding warning, not a predicted divergence (its
+    runs sag and stay bounded)."""
     paper = load_scenario(CONFIGS / "two_link_paper.yaml")
     bad = paper.with_updates(plant={"electrical": {"J": 0.05}})  # unstable, no saturation
     failing = [f.name for f in divergence_findings(bad.build(), 2) if f.level == "fail"]
-    assert failing and [line.split(":")[0] for line in quick_check(bad.build(), 2)] == failing
+    before_run = [name for name in failing if name != "start_up"]
+    assert before_run and [line.split(":")[0] for line in quick_check(bad.build(), 2)] == before_run
     report = check_scenario(bad, points=2)
     assert [f.name for f in report.findings if f.level == "fail"] == failing
 

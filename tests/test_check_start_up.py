@@ -56,7 +56,8 @@ def test_a_start_up_runaway_the_linearisation_misses_is_predicted(tmp_path):
     assert all(f.level != "fail" for f in linear), [(f.name, f.level, f.value) for f in linear]
     f = findings["start_up"]
     assert f.level == "fail" and 0.01 < f.details["t_divergence"] < 0.1, f.message
-    assert any(line.startswith("start_up") for line in quick_check(setup, points=2))
+    # simulate's quick check leaves the simulated start-up to the run itself
+    assert quick_check(setup, points=2) == []
     short = sc.with_updates(simulation={"duration": 0.1})
     result = simulate(short, backend="python", progress=False)
     assert result.info["status"] == "diverged", result.metrics

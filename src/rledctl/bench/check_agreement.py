@@ -465,8 +465,13 @@ def run_agreement(cases: list[Case], say: Callable[[str], None] | None = None) -
                 "note": c.note,
                 "controller": report.controller,
                 "predicts_divergence": any(f.level == "fail" for f in stab.values()),
+                # what simulate's quick check should say: the same findings but the simulated
+                # start-up (the run that follows is that simulation)
+                "predicts_before_run": any(
+                    f.level == "fail" for k, f in stab.items() if k != "start_up"
+                ),
                 "quick_check_predicts": any(
-                    line.startswith(("stability", "peak_current", "start_up")) for line in quick
+                    line.startswith(("stability", "peak_current")) for line in quick
                 ),
                 "check_ok": report.ok,
                 "failed": [k for k, v in levels.items() if v == "fail"],
@@ -518,7 +523,7 @@ def confusion(rows: list[dict[str, Any]]) -> dict[str, Any]:
         v = r.get("stability_verdict", "none")
         counts[v] = counts.get(v, 0) + 1
     quick_disagrees = [
-        r["case"] for r in rows if r.get("quick_check_predicts") != r["predicts_divergence"]
+        r["case"] for r in rows if r.get("quick_check_predicts") != r["predicts_before_run"]
     ]
     return {
         "false_diverges": false_diverges,

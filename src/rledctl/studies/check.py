@@ -1214,7 +1214,9 @@ def accuracy_warning(scenario: Scenario | Setup) -> str | None:
     return None if finding.level == "pass" else finding.message
 
 
-def divergence_findings(scenario: Scenario | Setup, points: int = POINTS) -> list[Finding]:
+def divergence_findings(
+    scenario: Scenario | Setup, points: int = POINTS, start_up: bool = True
+) -> list[Finding]:
     """The findings that predict divergence, for any controller: what :func:`check_scenario`
     reports and :func:`quick_check` repeats (one function, one answer).
 
@@ -1228,7 +1230,9 @@ def divergence_findings(scenario: Scenario | Setup, points: int = POINTS) -> lis
       trace — fail when unstable (nothing the analysis knows bounds it), warn "not analysed:
       ..." when it has no equilibrium near q_d or no trace;
 
-    at ``points`` static points q_d(t_j), t_j evenly spread over the run.
+    at ``points`` static points q_d(t_j), t_j evenly spread over the run. ``start_up`` False
+    leaves the simulated start-up out (:func:`quick_check` before ``simulate``: the run that
+    follows is that simulation, and says itself when it diverges).
     """
     setup = as_setup(scenario)
     ctrl = setup.controller
@@ -1245,7 +1249,8 @@ def divergence_findings(scenario: Scenario | Setup, points: int = POINTS) -> lis
         robust = all(v is not None for v in z[: len(out)]) and all(
             v < 1.0 for v in z if v is not None
         )
-        out.append(start_up_finding(setup, early_stop=robust))
+        if start_up:
+            out.append(start_up_finding(setup, early_stop=robust))
         return out + [_peak_finding(setup, ctrl.gains, setup.robot.n)]
     return [_law_stability_finding(setup, t_pts)]
 
@@ -1302,15 +1307,16 @@ def quick_check(scenario: Scenario | Setup, points: int = POINTS) -> list[str]:
 
     The failing findings of :func:`divergence_findings` — the same function and the same
     ``points`` as the check, so the two give one answer — as one line each: ``stability_...:
-    max|z| = ...`` (an instability nothing bounds: :func:`_stability_findings`), ``start_up:
-    ...`` (the start-up, simulated, runs away) or ``peak_current: ...`` (the start-up current
-    beyond ``max_current``, no saturation).
+    max|z| = ...`` (an instability nothing bounds: :func:`_stability_findings`) or
+    ``peak_current: ...`` (the start-up current beyond ``max_current``, no saturation); the
+    check's ``start_up`` (the run simulated) is not repeated before the run itself, which
+    stops with status ``diverged`` and its cause where it runs away.
     [] if none. (A motor that cannot hold the arm is :func:`holding_warning`.)
     """
     setup = as_setup(scenario)
     phase("check")  # an observer (tests/test_interrupt.py): a signal during the quick check
     out: list[str] = []
-    for f in divergence_findings(setup, points):
+    for f in divergence_findings(setup, points, start_up=False):
         if f.level != "fail":
             continue
         if f.name.startswith("stability"):
