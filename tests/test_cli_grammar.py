@@ -24,7 +24,16 @@ CLI_DIR = ROOT / "src" / "rledctl" / "cli"
 CLI_DOC = ROOT / "docs" / "cli.md"
 
 #: Where a scenario is meant: these commands take ``[SCENARIO | ROBOT ACTUATORS]``.
-SCENARIO_COMMANDS = ("simulate", "check", "tune", "excite", "compare", "export", "identify", "bench")
+SCENARIO_COMMANDS = (
+    "simulate",
+    "check",
+    "tune",
+    "excite",
+    "compare",
+    "export",
+    "identify",
+    "bench",
+)
 #: The run's options a command that runs or analyses a scenario's loop takes (docs/cli.md).
 RUN_OPTIONS = {
     "--ts": ("simulate", "check", "tune", "excite", "compare", "export"),
@@ -105,6 +114,8 @@ def same_flag_same_meaning() -> list[str]:
             spec = _spec(a)
             if not a.option_strings:  # a positional's nargs says whether it may be left out
                 spec = spec[:4] + spec[5:]
+            if name == "--out":  # its help says the command's default: out_is_a_directory
+                spec = spec[:-1]
             by_name[name][spec].append(command)
     for name, specs in sorted(by_name.items()):
         if len(specs) > 1:
@@ -125,23 +136,34 @@ def dest_is_the_flag() -> list[str]:
 
 
 def one_flag_per_meaning() -> list[str]:
-    """No two flags mean one thing: one dest per flag name across the commands, and no two
-    flag names with the same help."""
+    """No two flags mean one thing: one option name per dest across the commands, no two
+    option names with the same help; an option and a positional of one dest (``--robot
+    ROBOT`` and ``ROBOT``) spell their value alike (metavar and help)."""
     found = []
     flags_of_dest: dict[str, set[str]] = defaultdict(set)
     flags_of_help: dict[str, set[str]] = defaultdict(set)
+    positional: dict[str, set[tuple]] = defaultdict(set)
     for command in PARSERS:
-        for a in _visible(command):
-            name = _flag(a) if a.option_strings else f"<{a.dest}>"
-            flags_of_dest[a.dest].add(name)
+        for a in _options(command):
+            flags_of_dest[a.dest].add(_flag(a))
             if a.help:
-                flags_of_help[a.help].add(name)
+                flags_of_help[a.help].add(_flag(a))
+        for a in _positionals(command):
+            positional[a.dest].add((a.metavar, a.help))
     for dest, names in sorted(flags_of_dest.items()):
-        if len(names) > 1 and dest not in ("help", "version"):
+        if len(names) > 1:
             found.append(f"dest {dest!r} is reached by {sorted(names)}")
     for text, names in sorted(flags_of_help.items()):
         if len(names) > 1:
             found.append(f"{sorted(names)} share the help {text!r}")
+    for command in PARSERS:
+        for a in _options(command):
+            for metavar, help_ in positional.get(a.dest, ()):
+                if (a.metavar, a.help) != (metavar, help_):
+                    found.append(
+                        f"{command} {_flag(a)}: ({a.metavar}, {a.help!r}) but the positional "
+                        f"<{a.dest}> is ({metavar}, {help_!r})"
+                    )
     return found
 
 
@@ -157,9 +179,7 @@ def scenario_positionals() -> list[str]:
         positionals = _positionals(command)
         specs = [_spec(a) for a in positionals]
         if command in SCENARIO_COMMANDS:
-            if specs[: len(canonical)] != canonical or any(
-                a.nargs != "?" for a in positionals[:2]
-            ):
+            if specs[: len(canonical)] != canonical or any(a.nargs != "?" for a in positionals[:2]):
                 found.append(
                     f"{command}: positionals {[a.metavar or a.dest for a in positionals]} "
                     "are not simulate's [SCENARIO | ROBOT ACTUATORS]"
@@ -236,7 +256,9 @@ def seeds_have_one_meaning_each() -> list[str]:
         for a in seeds:
             if a.metavar != "N" or a.type is not int:
                 found.append(f"{command} {_flag(a)}: metavar {a.metavar}, type {a.type}")
-        hidden = [a for a in PARSERS[command]._actions if _hidden(a) and "--seed" in a.option_strings]
+        hidden = [
+            a for a in PARSERS[command]._actions if _hidden(a) and "--seed" in a.option_strings
+        ]
         if seeds and not hidden:
             found.append(f"{command}: has {_flag(seeds[0])} but does not refuse --seed")
     return found
@@ -417,6 +439,25 @@ def test_every_subcommand_is_walked():
 def test_the_cli_follows_the_rule(rule):
     found = rule()
     assert not found, f"{len(found)} inconsistencies:\n" + "\n".join(found)
+
+
+def test_the_cli_constants_are_the_api_s():
+    """The numbers the CLI writes without importing them (``rledctl --help`` loads no
+    numerics) are the API's."""
+    from rledctl.cli.run_args import BACKENDS as CLI_BACKENDS
+    from rledctl.cli.run_args import POINTS as CLI_POINTS
+    from rledctl.sim.run import BACKENDS as API_BACKENDS
+    from rledctl.studies.check import POINTS
+
+    assert CLI_POINTS == POINTS and CLI_BACKENDS == API_BACKENDS == BACKENDS
+
+
+def test_the_default_output_directory_is_out_command_name():
+    from rledctl.cli.output_args import output_dir
+
+    args = argparse.Namespace(out=None)
+    assert output_dir(args, "tune", "ur10") == Path("out/tune/ur10")
+    assert output_dir(argparse.Namespace(out="d"), "tune", "ur10") == Path("d")
 
 
 def test_the_rules_catch_a_slip():

@@ -35,6 +35,8 @@ __all__ = [
     "Settings",
     "cache_dir",
     "format_table",
+    "result_lines",
+    "result_rows",
     "machine_info",
     "not_in_quick_run",
     "time_fresh_and_cached",
@@ -167,10 +169,28 @@ def machine_info() -> dict:
 
 
 def format_table(result: dict) -> str:
-    """The result of :func:`run_benchmarks` as a plain-text table."""
+    """The result of :func:`run_benchmarks` as plain text: :func:`result_lines` around the
+    table of :func:`result_rows` (its columns aligned, the values right-aligned)."""
+    head, foot = result_lines(result)
+    header, rows = result_rows(result)
+    table = [header, *rows]
+    widths = [max(len(row[i]) for row in table) for i in range(len(header) - 1)]
+    lines = list(head)
+    for row in table:
+        cells = [
+            c.ljust(w) if i != 2 else c.rjust(w)
+            for i, (c, w) in enumerate(zip(row, widths, strict=False))
+        ]
+        lines.append("  ".join([*cells, row[-1]]).rstrip())
+    return "\n".join([*lines, *foot])
+
+
+def result_lines(result: dict) -> tuple[list[str], list[str]]:
+    """The lines before the table of a result of :func:`run_benchmarks` (the machine and
+    the settings) and after it (the goals missed, the wall time)."""
     m = result["machine"]
     load = m.get("load_average")
-    lines = [
+    head = [
         f"machine: {m['cpu']}, {m['cores']} cores ({m['cores_usable']} usable)"
         + (f", load {load[0]:.2f}" if load else ""),
         f"python {m['python']}, pinocchio {m['pinocchio']}, casadi {m['casadi']}, "
@@ -179,31 +199,28 @@ def format_table(result: dict) -> str:
         f"interleaved repeats{' (quick)' if result['settings']['quick'] else ''}",
         "",
     ]
-    header = ("robot", "benchmark", "value", "goal", "", "quantity")
-    table = [header]
-    for r in result["results"]:
-        goal = "" if r["goal"] is None else f"≤ {r['goal']:g}"
-        verdict = {None: "", True: "ok", False: "MISSED"}[r["met"]]
-        table.append(
-            (r["robot"], r["benchmark"], _value(r), goal, verdict, _quantity(r)),
-        )
-    widths = [max(len(row[i]) for row in table) for i in range(len(header) - 1)]
-    for row in table:
-        cells = [
-            c.ljust(w) if i != 2 else c.rjust(w)
-            for i, (c, w) in enumerate(zip(row, widths, strict=False))
-        ]
-        lines.append("  ".join([*cells, row[-1]]).rstrip())
     missed = [r for r in result["results"] if r["met"] is False]
-    lines.append("")
-    lines.append(
+    foot = [
+        "",
         "all goals met"
         if not missed
         else f"{len(missed)} goal(s) missed: "
-        + ", ".join(f"{r['robot']} {r['benchmark']}" for r in missed)
-    )
-    lines.append(f"benchmark wall time {result['wall_time_s']:.1f} s")
-    return "\n".join(lines)
+        + ", ".join(f"{r['robot']} {r['benchmark']}" for r in missed),
+        f"benchmark wall time {result['wall_time_s']:.1f} s",
+    ]
+    return head, foot
+
+
+def result_rows(result: dict) -> tuple[list[str], list[list[str]]]:
+    """``(header, cells)`` of a result's table: robot, benchmark, value, goal, verdict
+    (ok / MISSED) and what the value measures, one row per benchmark."""
+    header = ["robot", "benchmark", "value", "goal", "", "quantity"]
+    rows = []
+    for r in result["results"]:
+        goal = "" if r["goal"] is None else f"≤ {r['goal']:g}"
+        verdict = {None: "", True: "ok", False: "MISSED"}[r["met"]]
+        rows.append([r["robot"], r["benchmark"], _value(r), goal, verdict, _quantity(r)])
+    return header, rows
 
 
 def to_json(result: dict) -> str:

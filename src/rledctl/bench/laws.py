@@ -32,6 +32,7 @@ from rledctl.bench.core import BenchRow, RobotContext, Settings, machine_info
 from rledctl.control import LawContext, available_laws, build_law, load_plugin
 from rledctl.control.examples import register_pd_current
 from rledctl.errors import ConfigError
+from rledctl.sim.scenario import Scenario
 
 __all__ = [
     "LAW_BENCHMARKS",
@@ -233,7 +234,7 @@ def law_controller(spec: str) -> dict:
 
 def bench_law(
     law: str,
-    scenario: str | Path | None = None,
+    scenario: str | Path | Scenario | None = None,
     quick: bool = False,
     progress: Callable[[str], None] | None = None,
 ) -> dict:
@@ -254,7 +255,10 @@ def bench_law(
     say = progress or (lambda _msg: None)
     settings = Settings.for_mode(quick)
     t0 = time.perf_counter()
-    sc = load_scenario(scenario if scenario is not None else canonical_scenario_path())
+    if isinstance(scenario, Scenario):  # rledctl bench SCENARIO | ROBOT ACTUATORS --law
+        sc = scenario
+    else:
+        sc = load_scenario(scenario if scenario is not None else canonical_scenario_path())
     controller = law_controller(law)
     own = sc.spec.controller
     if "gains" not in controller:

@@ -1,8 +1,9 @@
-"""``rledctl animate RESULT_DIR``: the 3D animation of a saved run → ``animation.html``.
+"""``rledctl animate RESULT_DIR``: the 3D animation of a saved run → ``animation.html`` in
+``--out DIR`` (default RESULT_DIR: what is added to a saved result goes beside it).
 
 The robot is the scenario's (``--scenario``, which also gives the payloads; by default the
 ``scenario.yaml`` that ``rledctl simulate --out`` writes beside the result), ``--robot``, or
-the one the result names (``info.json``: a zoo or bundled name). ``rledctl simulate
+else the one the result names (``info.json``: a zoo or bundled name). ``rledctl simulate
 --animate`` writes the same file right after the run (:func:`write_for_run`).
 """
 
@@ -12,7 +13,9 @@ import argparse
 from pathlib import Path
 
 from rledctl.cli.common import positive_float, positive_int, print_json
-from rledctl.cli.output_args import add_output_arguments
+from rledctl.cli.joint_args import add_robot_argument
+from rledctl.cli.output_args import add_output_arguments, output_file
+from rledctl.formats import format_value as fmt
 
 __all__ = ["configure", "run", "write_for_run"]
 
@@ -20,15 +23,21 @@ __all__ = ["configure", "run", "write_for_run"]
 def configure(p: argparse.ArgumentParser) -> None:
     p.add_argument("result", metavar="RESULT_DIR", help="a directory written by rledctl simulate")
     p.add_argument("--scenario", metavar="FILE", help="scenario YAML: the robot and its payloads")
+    add_robot_argument(p, option=True)
     p.add_argument(
-        "--robot",
-        metavar="SOURCE",
-        help="zoo/bundled name or a URDF, xacro or MJCF file (else info.json's)",
+        "--fps",
+        type=positive_float,
+        default=30.0,
+        metavar="N",
+        help="frames per simulated second (default 30)",
     )
     p.add_argument(
-        "--fps", type=positive_float, default=30.0, help="frames per simulated second (30)"
+        "--speed",
+        type=positive_float,
+        default=1.0,
+        metavar="X",
+        help="initial playback speed, 1 = real time (default 1)",
     )
-    p.add_argument("--speed", type=positive_float, default=1.0, help="initial playback speed (1)")
     p.add_argument(
         "--link-geometry",
         action="store_true",
@@ -41,9 +50,7 @@ def configure(p: argparse.ArgumentParser) -> None:
         metavar="N",
         help="triangle budget of the meshes (default 30000)",
     )
-    add_output_arguments(
-        p, "what was written", "output file (default RESULT_DIR/animation.html)", metavar="FILE"
-    )
+    add_output_arguments(p, "animate", "adds")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -63,7 +70,9 @@ def run(args: argparse.Namespace) -> int:
     if args.max_triangles:
         kwargs["max_triangles"] = args.max_triangles
     anim = animate(result, args.robot, scenario=scenario, **kwargs)
-    out = anim.save(args.out or Path(args.result) / "animation.html")
+    out = anim.save(
+        output_file(args, "animate", Path(args.result), "animation.html", (".html", ".htm"))
+    )
     _report(anim, out, args.json)
     return 0
 
@@ -103,6 +112,6 @@ def _summary_line(anim, out: Path) -> str:
     extra = f"; {'; '.join(anim.notes)}" if anim.notes else ""
     mark = ", up to the divergence" if anim.diverged else ""
     return (
-        f"animation: {out} ({anim.size_bytes / 1e6:.1f} MB, {anim.n_frames} frames over "
-        f"{anim.t_end - anim.t_start:g} s{mark}; {anim.geometry}{extra})"
+        f"animation: {out} ({fmt(anim.size_bytes / 1e6, 2)} MB, {anim.n_frames} frames over "
+        f"{fmt(anim.t_end - anim.t_start, 6)} s{mark}; {anim.geometry}{extra})"
     )

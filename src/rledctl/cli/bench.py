@@ -1,18 +1,20 @@
 """``rledctl bench``: the symbolic pass and the loop timed against Pinocchio (ratios), quick
-(under a minute; ``--full``: the long run, ~10 minutes); ``rledctl bench --law FILE[:NAME]
-[--scenario S]``: a user's law timed against the redesign."""
+(under a minute; ``--full``: the long run, ~10 minutes); ``rledctl bench [SCENARIO | ROBOT
+ACTUATORS] --law FILE[:NAME]``: a user's law timed against the redesign on the scenario (the
+paper case when omitted). ``--out DIR`` also writes ``DIR/bench.json``."""
 
 from __future__ import annotations
 
 import argparse
 import sys
-from pathlib import Path
 
-from rledctl.cli.common import print_json, quiet_stdout
-from rledctl.cli.output_args import add_output_arguments
+from rledctl.cli.common import add_deprecated_alias, print_json, print_table, quiet_stdout
+from rledctl.cli.joint_args import add_target_arguments, scenario_from_target
+from rledctl.cli.output_args import add_output_arguments, output_file
 
 
 def configure(p: argparse.ArgumentParser) -> None:
+    add_target_arguments(p)
     mode = p.add_mutually_exclusive_group()
     mode.add_argument(
         "--full",
@@ -21,7 +23,8 @@ def configure(p: argparse.ArgumentParser) -> None:
         "sweep on 2 workers, tune with a fresh compile cache, 1000 s of peak memory, ... "
         "(default: the quick run, under a minute; every row says what it ran)",
     )
-    mode.add_argument("--quick", action="store_true", help="the quick run (the default)")
+    # the quick run is the default: --quick of an earlier release says so
+    add_deprecated_alias(mode, "--quick", "the quick run is the default", "quick", nargs=0)
     p.add_argument(
         "--robots",
         nargs="+",
@@ -29,24 +32,19 @@ def configure(p: argparse.ArgumentParser) -> None:
         metavar="ROBOT",
         help="robots to benchmark (default: two_link ur5 panda)",
     )
-    add_output_arguments(
-        p, "the result", "also write the JSON result to FILE", type=Path, metavar="FILE"
-    )
     p.add_argument(
         "--law",
         metavar="FILE[:NAME]",
-        help="only time this law against the redesign: a plugin file and the law it registers "
-        "(NAME may be left out if it registers one), or a controller YAML {plugin, name, gains}",
+        help="only time this law against the redesign on SCENARIO: a plugin file and the law "
+        "it registers (NAME may be left out if it registers one), or a controller YAML "
+        "{plugin, name, gains}",
     )
-    p.add_argument(
-        "--scenario",
-        metavar="S",
-        help="with --law: the scenario to time it on (default: the paper case)",
-    )
+    add_deprecated_alias(p, "--scenario", "bench SCENARIO --law FILE[:NAME]", "target")
+    add_output_arguments(p, "bench", "prints")
 
 
 def run(args: argparse.Namespace) -> int:
-    from rledctl.bench.core import format_table, to_json
+    from rledctl.bench.core import result_lines, result_rows, to_json
     from rledctl.bench.run import run_benchmarks
 
     def progress(msg: str) -> None:
@@ -56,18 +54,23 @@ def run(args: argparse.Namespace) -> int:
         if args.law is not None:
             from rledctl.bench.laws import bench_law
 
-            result = bench_law(args.law, args.scenario, quick=not args.full, progress=progress)
-        elif args.scenario is not None:
+            scenario = scenario_from_target("bench", args)
+            result = bench_law(args.law, scenario, quick=not args.full, progress=progress)
+        elif args.target is not None:
             from rledctl.errors import ConfigError
 
-            raise ConfigError("bench --scenario: only with --law FILE[:NAME]")
+            raise ConfigError("bench SCENARIO: only with --law FILE[:NAME]")
         else:
             result = run_benchmarks(robots=tuple(args.robots), full=args.full, progress=progress)
-    if args.out is not None:
-        args.out.parent.mkdir(parents=True, exist_ok=True)
-        args.out.write_text(to_json(result) + "\n")
+    path = output_file(args, "bench", None, "bench.json", (".json",))
+    if path is not None:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(to_json(result) + "\n")
     if args.json:
         print_json(result)
     else:
-        print(format_table(result))
+        head, foot = result_lines(result)
+        print("\n".join(head))
+        print_table(*result_rows(result))
+        print("\n".join(foot))
     return 0

@@ -7,6 +7,7 @@ import argparse
 
 from rledctl.cli.common import print_json
 from rledctl.cli.output_args import add_output_arguments
+from rledctl.formats import format_value
 
 
 def configure(p: argparse.ArgumentParser) -> None:
@@ -16,7 +17,7 @@ def configure(p: argparse.ArgumentParser) -> None:
         help="show what the cache holds (by kind, with its size cap: $RLEDCTL_CACHE_MAX_MB) "
         "or empty it",
     )
-    add_output_arguments(p, "the cache's description")
+    add_output_arguments(p, "cache")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -40,18 +41,18 @@ def run(args: argparse.Namespace) -> int:
             "kinds": kinds,
             "foreign": foreign,
         }
-        cap_text = "no cap" if cap is None else f"cap {cap / 1e6:.0f} MB"
-        text = f"{root}: {total['files']} file(s), {total['bytes'] / 1e6:.1f} MB ({cap_text})"
+        cap_text = "no cap" if cap is None else f"cap {_mb(cap)} MB"
+        text = f"{root}: {total['files']} file(s), {_mb(total['bytes'])} MB ({cap_text})"
         for kind in KINDS:
             k = kinds[kind]
             if k["entries"]:
                 text += (
                     f"\n  {kind}: {k['entries']} entr{'y' if k['entries'] == 1 else 'ies'}, "
-                    f"{k['files']} file(s), {k['bytes'] / 1e6:.1f} MB"
+                    f"{k['files']} file(s), {_mb(k['bytes'])} MB"
                 )
         if foreign["entries"]:
             text += (
-                f"\n  and {foreign['files']} file(s), {foreign['bytes'] / 1e6:.1f} MB not "
+                f"\n  and {foreign['files']} file(s), {_mb(foreign['bytes'])} MB not "
                 "written by rledctl (never removed)"
             )
         if not root.is_dir():
@@ -61,3 +62,8 @@ def run(args: argparse.Namespace) -> int:
     else:
         print(text)
     return 0
+
+
+def _mb(n_bytes: int) -> str:
+    """A size in MB, by the one number formatter."""
+    return format_value(n_bytes / 1e6)

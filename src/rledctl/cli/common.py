@@ -1,7 +1,12 @@
-"""What the subcommands share: JSON on stdout, tables, number formats, argument types.
+"""What the subcommands share: JSON on stdout, the one table, argument types, old spellings.
 
 In JSON mode a subcommand prints one JSON object on stdout and nothing else:
-:func:`quiet_stdout` sends whatever the computation prints to stderr meanwhile.
+:func:`quiet_stdout` sends whatever the computation prints to stderr meanwhile. Otherwise
+tables are :func:`print_table`'s (the one table format of docs/cli.md) and numbers are
+:func:`rledctl.formats.format_value`'s (the one number formatter). An option of an earlier
+release is either refused with the names that replace it (:func:`add_renamed_option`: a bare
+``--seed``, which meant different things) or kept as a hidden alias of its new name that says
+so in one line (:func:`add_deprecated_alias`).
 """
 
 from __future__ import annotations
@@ -16,7 +21,9 @@ from contextlib import nullcontext, redirect_stdout
 from rledctl.formats import jsonable
 
 __all__ = [
+    "add_deprecated_alias",
     "add_renamed_option",
+    "deprecated",
     "positive_float",
     "positive_int",
     "print_json",
@@ -90,3 +97,27 @@ def add_renamed_option(p: argparse.ArgumentParser, old: str, hint: str) -> None:
 
     dest = "renamed_" + old.lstrip("-").replace("-", "_")
     p.add_argument(old, nargs="?", action=Renamed, dest=dest, help=argparse.SUPPRESS)
+
+
+def deprecated(old: str, new: str) -> None:
+    """Say on stderr, in one line, that ``old`` (a spelling of an earlier release) is
+    deprecated and what replaces it (``new``)."""
+    print(f"rledctl: note: {old} is deprecated: {new} (docs/cli.md)", file=sys.stderr)
+
+
+def add_deprecated_alias(
+    p: argparse.ArgumentParser, old: str, new: str, dest: str, **kwargs
+) -> None:
+    """Keep the option ``old`` of an earlier release working as a hidden alias of ``new``
+    (its flag, filling ``dest``): given, it says so in one line (:func:`deprecated`) and
+    stores its value as ``new`` would; not in --help. ``kwargs``: ``type``, ``nargs``,
+    ``const`` (``nargs=0``, ``const``: a flag that stores ``const``)."""
+
+    class Alias(argparse.Action):
+        def __call__(self, parser, namespace, values, option_string=None):
+            deprecated(option_string, f"use {new}")
+            setattr(namespace, self.dest, self.const if self.nargs == 0 else values)
+
+    p.add_argument(
+        old, action=Alias, dest=dest, help=argparse.SUPPRESS, default=argparse.SUPPRESS, **kwargs
+    )

@@ -1,9 +1,10 @@
-"""``rledctl excite SCENARIO | ROBOT ACTUATORS --duration T --out DIR``: an excitation trajectory.
+"""``rledctl excite [SCENARIO | ROBOT ACTUATORS] [--duration S] [--out DIR]``: an excitation.
 
-Designs the finite-Fourier-series trajectory that minimises the condition number of the
-identification regressor within the URDF's and the actuators' limits
-(:mod:`rledctl.studies.excite`), simulates the scenario with it on its plant as the check,
-writes ``DIR/excitation.yaml`` (the scenario with the excitation as its ``trajectory:``),
+Designs the finite-Fourier-series trajectory of the scenario's duration (``--duration``) that
+minimises the condition number of the identification regressor within the URDF's and the
+actuators' limits (:mod:`rledctl.studies.excite`), simulates the scenario with it on its
+plant as the check, writes (into ``--out DIR``, default ``out/excite/<scenario name>``)
+``DIR/excitation.yaml`` (the scenario with the excitation as its ``trajectory:``),
 ``DIR/excitation.csv`` (q_d, q̇_d, q̈_d at Ts for a real arm's streamer), ``DIR/report.json``
 and ``DIR/report.txt``, and prints the report.
 """
@@ -21,32 +22,107 @@ from rledctl.cli.common import (
     quiet_stdout,
 )
 from rledctl.cli.joint_args import add_target_arguments, scenario_from_target
-from rledctl.cli.output_args import add_output_arguments
+from rledctl.cli.output_args import add_output_arguments, output_dir
+from rledctl.cli.run_args import add_run_arguments, add_study_arguments, apply_run
 
-#: The options handed to :func:`rledctl.studies.excite.excite` as given: each one's ``dest``
-#: is the keyword it fills there (``--margin`` → ``position_margin``, ``--budget`` →
-#: ``time_budget``).
+#: The options handed to :func:`rledctl.studies.excite.excite` as given: ``(dest, the
+#: keyword it fills there)``.
 PASSED = (
-    "backend",
-    "position_margin",
-    "fraction",
-    "max_acceleration",
-    "span",
-    "harmonics",
-    "periods",
-    "period",
-    "criterion",
-    "starts",
-    "seed",
-    "time_budget",
+    ("backend", "backend"),
+    ("margin", "position_margin"),
+    ("fraction", "fraction"),
+    ("max_acceleration", "max_acceleration"),
+    ("span", "span"),
+    ("harmonics", "harmonics"),
+    ("periods", "periods"),
+    ("period", "period"),
+    ("criterion", "criterion"),
+    ("starts", "starts"),
+    ("excitation_seed", "seed"),
+    ("budget", "time_budget"),
+)
+
+#: excite's own options: ``(flag, add_argument keywords)``, declared in this order.
+_OPTIONS = (
+    ("--harmonics", dict(type=positive_int, default=5, metavar="H", help="harmonics (default 5)")),
+    (
+        "--excitation-seed",
+        dict(type=int, default=0, metavar="N", help="seed of the random starts (default 0)"),
+    ),
+    ("--starts", dict(type=positive_int, default=4, metavar="N", help="random starts (default 4)")),
+    (
+        "--criterion",
+        dict(
+            choices=("cond", "logdet"),
+            default="cond",
+            help="minimise the condition number (default) or maximise log det(WᵀW/N)",
+        ),
+    ),
+    (
+        "--max-acceleration",
+        dict(
+            type=positive_float,
+            metavar="RAD/S2",
+            help="|q̈| bound [rad/s²] per joint (default: assumed 5)",
+        ),
+    ),
+    (
+        "--span",
+        dict(
+            type=positive_float,
+            metavar="RAD",
+            help="keep every joint within its reference posture ± RAD (no collision model here)",
+        ),
+    ),
+    (
+        "--fraction",
+        dict(
+            type=positive_float,
+            default=0.8,
+            metavar="F",
+            help="share of the velocity, voltage, current and effort limits the estimate may "
+            "use (default 0.8)",
+        ),
+    ),
+    (
+        "--margin",
+        dict(
+            type=float,
+            default=0.05,
+            metavar="M",
+            help="fraction of each joint's range kept free at both ends (default 0.05)",
+        ),
+    ),
+    (
+        "--start",
+        dict(
+            choices=("free", "reference"),
+            default="free",
+            help="q_d(0): chosen by the optimisation (free, default) or the robot's reference "
+            "posture; the motion starts and ends there at rest",
+        ),
+    ),
+    (
+        "--no-electrical",
+        dict(
+            action="store_true",
+            help="leave the electrical blocks [İ, I, q̇] out of the criterion",
+        ),
+    ),
+    (
+        "--csv-period",
+        dict(
+            type=positive_float,
+            metavar="S",
+            help="sample period of excitation.csv [s] (default the scenario's Ts)",
+        ),
+    ),
 )
 
 
 def configure(p: argparse.ArgumentParser) -> None:
-    add_target_arguments(p, required=True)
-    p.add_argument(
-        "--duration", type=positive_float, required=True, metavar="T", help="total time [s]"
-    )
+    add_target_arguments(p, controller=True)
+    add_run_arguments(p, backend=True)
     periods = p.add_mutually_exclusive_group()
     periods.add_argument(
         "--periods",
@@ -57,98 +133,21 @@ def configure(p: argparse.ArgumentParser) -> None:
     periods.add_argument(
         "--period",
         type=positive_float,
-        metavar="P",
+        metavar="S",
         help="the period [s]; the duration must be a whole multiple of it",
     )
-    p.add_argument(
-        "--harmonics", type=positive_int, default=5, metavar="H", help="harmonics (default 5)"
-    )
-    p.add_argument(
-        "--excitation-seed",
-        dest="seed",
-        type=int,
-        default=0,
-        metavar="S",
-        help="seed of the optimisation's random starts (default 0)",
-    )
-    add_renamed_option(p, "--seed", "--excitation-seed S (the optimisation's random starts)")
-    p.add_argument(
-        "--starts", type=positive_int, default=4, metavar="N", help="random starts (default 4)"
-    )
-    p.add_argument(
-        "--budget",
-        dest="time_budget",
-        type=positive_float,
-        default=60.0,
-        metavar="S",
-        help="wall seconds of optimisation after which no start begins (default 60)",
-    )
-    p.add_argument(
-        "--criterion",
-        choices=("cond", "logdet"),
-        default="cond",
-        help="minimise the condition number (default) or maximise log det(WᵀW/N)",
-    )
-    p.add_argument(
-        "--max-acceleration",
-        type=positive_float,
-        metavar="A",
-        help="|q̈| bound [rad/s²] per joint (default: assumed 5)",
-    )
-    p.add_argument(
-        "--span",
-        type=positive_float,
-        metavar="RAD",
-        help="keep every joint within its reference posture ± RAD (no collision model here)",
-    )
-    p.add_argument(
-        "--fraction",
-        type=positive_float,
-        default=0.8,
-        metavar="F",
-        help="share of the velocity, voltage, current and effort limits the estimate may use "
-        "(default 0.8)",
-    )
-    p.add_argument(
-        "--margin",
-        dest="position_margin",
-        type=float,
-        default=0.05,
-        metavar="M",
-        help="fraction of each joint's range kept free at both ends (default 0.05)",
-    )
-    p.add_argument(
-        "--start",
-        choices=("free", "reference"),
-        default="free",
-        help="q_d(0): chosen by the optimisation (free, default) or the robot's reference "
-        "posture; the motion starts and ends there at rest",
-    )
-    p.add_argument(
-        "--no-electrical",
-        action="store_true",
-        help="leave the electrical blocks [İ, I, q̇] out of the criterion",
-    )
-    p.add_argument("--no-sim", action="store_true", help="skip the check by closed-loop simulation")
-    p.add_argument(
-        "--backend",
-        choices=("compiled", "python"),
-        default="compiled",
-        help="backend of the simulated check (default compiled)",
-    )
-    p.add_argument(
-        "--csv-period",
-        type=positive_float,
-        metavar="S",
-        help="sample period of excitation.csv [s] (default the scenario's Ts)",
-    )
-    add_output_arguments(p, "the report", "directory for the files", required=True)
+    add_study_arguments(p, budget=True, no_sim=True)
+    for flag, options in _OPTIONS:
+        p.add_argument(flag, **options)
+    add_renamed_option(p, "--seed", "--excitation-seed N (the optimisation's random starts)")
+    add_output_arguments(p, "excite", "creates")
 
 
 def run(args: argparse.Namespace) -> int:
     from rledctl.studies.excite import excite, write_excitation
 
-    scenario = scenario_from_target("excite", args)
+    scenario = apply_run(scenario_from_target("excite", args), args)
+    out = output_dir(args, "excite", scenario.name)
 
     def say(msg: str) -> None:
         print(f"rledctl excite: {msg}", file=sys.stderr, flush=True)
@@ -156,14 +155,14 @@ def run(args: argparse.Namespace) -> int:
     with quiet_stdout(args.json):
         report = excite(
             scenario,
-            args.duration,
+            scenario.spec.simulation.duration,
             simulate=not args.no_sim,
             start=None if args.start == "free" else args.start,
             electrical=not args.no_electrical,
             progress=None if args.json else say,
-            **{name: getattr(args, name) for name in PASSED},
+            **{keyword: getattr(args, dest) for dest, keyword in PASSED},
         )
-        paths = write_excitation(report, args.out, csv_period=args.csv_period)
+        paths = write_excitation(report, out, csv_period=args.csv_period)
     if args.json:
         print_json({"out": {k: str(v) for k, v in paths.items()}, **report.to_dict()})
     else:

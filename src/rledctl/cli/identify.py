@@ -1,10 +1,11 @@
-"""``rledctl identify LOG... (SCENARIO | ROBOT ACTUATORS) --out DIR [--validate LOG]``.
+"""``rledctl identify [SCENARIO | ROBOT ACTUATORS] --log LOG... [--validate LOG] [--out DIR]``.
 
-Reads the logs (CSV, a saved result directory, or a ROS 2 bag:
+Reads the logs (``--log``, repeated: CSV, a saved result directory, or a ROS 2 bag:
 :func:`rledctl.sim.log_sources.load_log`), identifies the electrics, α_ak and friction
 (:func:`rledctl.studies.identify.identify`), predicts the validation logs, and writes the
 identified actuators, the scenario whose controller starts from the estimate and the
-report into DIR atomically (:func:`rledctl.studies.identify_report.write_identification`).
+report into DIR (default ``out/identify/<scenario name>``) atomically
+(:func:`rledctl.studies.identify_report.write_identification`).
 A log that cannot be used is one line and exit 2, with nothing written.
 """
 
@@ -14,19 +15,26 @@ import argparse
 import sys
 from pathlib import Path
 
-from rledctl.cli.common import positive_float, print_json
-from rledctl.cli.output_args import add_output_arguments
+from rledctl.cli.common import deprecated, positive_float, print_json, print_table
+from rledctl.cli.joint_args import add_target_arguments, scenario_from_target
+from rledctl.cli.output_args import add_output_arguments, output_dir
+from rledctl.formats import format_value as fmt
 
 _LOG_SUFFIXES = (".csv", ".db3", ".mcap")
 
 
 def configure(p: argparse.ArgumentParser) -> None:
+    add_target_arguments(p)
+    # the form of an earlier release, LOG... SCENARIO | LOG... ROBOT ACTUATORS: kept, said
+    # deprecated (_read_targets); not in --help
+    p.add_argument("earlier_form", nargs="*", help=argparse.SUPPRESS)
     p.add_argument(
-        "paths",
-        nargs="+",
-        metavar="PATH",
-        help="LOG... SCENARIO.yaml, or LOG... ROBOT ACTUATORS.yaml: logs (CSV, result "
-        "directories, ROS 2 bags), then a scenario or a robot and its actuator file",
+        "--log",
+        action="append",
+        default=[],
+        metavar="LOG",
+        help="a log to identify from: a CSV, a result directory or a ROS 2 bag (repeat for "
+        "several)",
     )
     p.add_argument(
         "--validate", action="append", default=[], metavar="LOG", help="a validation log"
@@ -37,14 +45,7 @@ def configure(p: argparse.ArgumentParser) -> None:
         help="physically consistent estimate (pseudo-inertia ⪰ 0 per link, regularised toward "
         "the CAD values; needs the 'identify' extra: cvxpy, clarabel)",
     )
-    add_output_arguments(
-        p,
-        "the summary",
-        "output directory",
-        required=True,
-        force="replace an existing output",
-        figures=True,
-    )
+    add_output_arguments(p, "identify", "creates", force=True, figures=True)
     p.add_argument(
         "--mechanics-only",
         action="store_true",
@@ -54,7 +55,7 @@ def configure(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--effort",
         metavar="KIND[*SCALE[,SCALE...]]",
-        help="what the logs' effort holds: current [A] (I_<joint>) or torque [N·m] "
+        help="what the logs' effort holds: current in amperes (I_<joint>) or torque in N·m "
         "(tau_<joint>), or effort_<joint> either way, times one factor or one per joint "
         "(the sign included), e.g. current*0.001 or torque*1,-1,1",
     )
@@ -65,17 +66,20 @@ def configure(p: argparse.ArgumentParser) -> None:
         help="share of each log's end held out of the fit and predicted (moving samples, "
         "beside the noise floor)",
     )
-    p.add_argument("--trim", type=float, metavar="S", help="seconds dropped at each log end")
-    p.add_argument(
-        "--electrical-cutoff", type=positive_float, metavar="HZ", help="electrical filter"
-    )
-    p.add_argument("--mechanical-cutoff", type=positive_float, metavar="HZ", help="position filter")
+    p.add_argument("--trim", type=float, metavar="S", help="time dropped at each end of a log [s]")
+    for signal in ("electrical", "mechanical"):
+        p.add_argument(
+            f"--{signal}-cutoff",
+            type=positive_float,
+            metavar="HZ",
+            help=f"cutoff of the {signal} signals' filter [Hz]",
+        )
     p.add_argument("--joint-states", metavar="TOPIC", help="bag: sensor_msgs/JointState topic")
     p.add_argument(
         "--current-field",
         metavar="FIELD[*SCALE]",
         help="bag: the JointState field holding the currents (effort or velocity) and the "
-        "factor to A, e.g. effort*0.001",
+        "factor to amperes, e.g. effort*0.001",
     )
     p.add_argument(
         "--voltage-topic",
@@ -88,27 +92,12 @@ def run(args: argparse.Namespace) -> int:
     from rledctl.errors import ConfigError
     from rledctl.model.actuators import load_actuators
     from rledctl.sim.log_sources import load_log
-    from rledctl.sim.scenario import load_scenario, read_yaml, scenario_for
     from rledctl.studies.identify import IdentifySettings, identify, validate_identification
     from rledctl.studies.identify_report import write_identification
 
-    paths = list(args.paths)
-    last = Path(paths[-1])
-    scenario = None
-    if last.suffix in (".yaml", ".yml") and last.is_file():
-        data = read_yaml(last, "file")
-        if isinstance(data, dict) and "robot" in data:
-            scenario = load_scenario(last)
-            logs = paths[:-1]
-    if scenario is None:
-        if len(paths) < 3:
-            raise ConfigError(
-                "identify: give LOG... then a scenario .yaml, or LOG... ROBOT ACTUATORS.yaml"
-            )
-        scenario = scenario_for(paths[-2], paths[-1])
-        logs = paths[:-2]
+    scenario, logs = _read_targets(args)
     if not logs:
-        raise ConfigError("identify: no log given (LOG... before the scenario or robot)")
+        raise ConfigError("identify: no log given (--log LOG)")
     for p in logs:
         if not Path(p).exists():
             raise ConfigError(f"{p}: log not found")
@@ -138,9 +127,10 @@ def run(args: argparse.Namespace) -> int:
     for line in ident.warnings:
         print(f"warning: {line}", file=sys.stderr)
     validations = [validate_identification(ident, log, regressor, actuators) for log in checks]
+    out = output_dir(args, "identify", scenario.name)
     files = write_identification(
         ident,
-        args.out,
+        out,
         actuators,
         scenario=scenario,
         validations=validations,
@@ -150,7 +140,7 @@ def run(args: argparse.Namespace) -> int:
     if args.json:
         print_json(
             {
-                "out": str(args.out),
+                "out": str(out),
                 "files": {
                     k: [str(x) for x in v] if isinstance(v, list) else str(v)
                     for k, v in files.items()
@@ -167,6 +157,38 @@ def run(args: argparse.Namespace) -> int:
         return 0
     _print_summary(ident, validations, files)
     return 0
+
+
+def _read_targets(args: argparse.Namespace):
+    """``(scenario, logs)``: the scenario of ``[SCENARIO | ROBOT ACTUATORS]`` and the
+    ``--log`` files; or, in an earlier release's form ``LOG... SCENARIO`` / ``LOG... ROBOT
+    ACTUATORS`` (the first positional a log), those, with one line saying it is
+    deprecated."""
+    from rledctl.errors import ConfigError
+    from rledctl.sim.scenario import load_scenario, read_yaml, scenario_for
+
+    words = [w for w in (args.target, args.actuators, *args.earlier_form) if w is not None]
+    if not words or not _is_log(words[0]):
+        if args.earlier_form:
+            raise ConfigError(
+                f"identify: unexpected {' '.join(args.earlier_form)} (give logs with --log LOG)"
+            )
+        return scenario_from_target("identify", args), list(args.log)
+    deprecated("identify LOG... SCENARIO", "identify SCENARIO --log LOG ...")
+    last = Path(words[-1])
+    if last.suffix in (".yaml", ".yml") and last.is_file():
+        data = read_yaml(last, "file")
+        if isinstance(data, dict) and "robot" in data:
+            return load_scenario(last), [*words[:-1], *args.log]
+    if len(words) < 3:
+        raise ConfigError("identify: give a scenario .yaml, or ROBOT ACTUATORS.yaml, and --log LOG")
+    return scenario_for(words[-2], words[-1]), [*words[:-2], *args.log]
+
+
+def _is_log(word: str) -> bool:
+    """A log (CSV, bag, result directory), not a scenario or a robot."""
+    path = Path(word)
+    return path.suffix in _LOG_SUFFIXES or path.is_dir()
 
 
 def _effort(text):
@@ -203,18 +225,15 @@ def _bag_topics(args):
 
 
 def _print_summary(ident, validations, files) -> None:
-    from rledctl.cli.common import print_table
-    from rledctl.formats import format_value as fmt
-
     rows = []
     for i, j in enumerate(ident.joint_names):
         sd = ident.electrical_std[i]
         rows.append(
             [
                 j,
-                f"{fmt(ident.L[i])} ± {sd[0]:.1g}",
-                f"{fmt(ident.R[i])} ± {sd[1]:.1g}",
-                f"{fmt(ident.Ke[i])} ± {sd[2]:.1g}",
+                f"{fmt(ident.L[i])} ± {fmt(sd[0], 1)}",
+                f"{fmt(ident.R[i])} ± {fmt(sd[1], 1)}",
+                f"{fmt(ident.Ke[i])} ± {fmt(sd[2], 1)}",
                 fmt(ident.current_noise[i]),
             ]
         )

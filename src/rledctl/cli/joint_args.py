@@ -8,9 +8,10 @@
 actuated_joints=..., locked=..., balance_inertia=..., xacro_args=..., package_paths=...)``
 and a scenario's ``robot: {source, actuated_joints, locked, balance_inertia, xacro_args,
 package_paths}``.
-:func:`add_target_arguments` declares a command's ``SCENARIO | ROBOT ACTUATORS`` positionals
-(with these options, and ``--controller FILE`` where the command takes one) and
-:func:`scenario_from_target` is their one reading.
+:func:`add_target_arguments` declares a command's ``[SCENARIO | ROBOT ACTUATORS]``
+positionals (with these options, and ``--controller FILE`` where the command takes one) and
+:func:`scenario_from_target` is their one reading; :func:`add_robot_argument` the ``ROBOT``
+of the commands that take a robot alone (``regressor``, ``init``; ``animate --robot``).
 """
 
 from __future__ import annotations
@@ -23,7 +24,9 @@ from typing import Any
 from rledctl.errors import ConfigError
 
 __all__ = [
+    "ROBOT_HELP",
     "add_joint_arguments",
+    "add_robot_argument",
     "add_target_arguments",
     "apply_joint_selection",
     "joint_selection",
@@ -32,29 +35,42 @@ __all__ = [
 
 
 def add_target_arguments(
-    p: argparse.ArgumentParser,
-    *,
-    required: bool = False,
-    controller: bool = False,
-    plant: bool = False,
-    note: str = "",
+    p: argparse.ArgumentParser, *, controller: bool = False, plant: bool = False
 ) -> None:
-    """Add what :func:`scenario_from_target` reads: the ``SCENARIO | ROBOT ACTUATORS``
-    positionals (``args.target``, ``args.actuators``; unless ``required``, omitted means the
-    paper's canonical case; ``note``: what the scenario must be, in its help), with
-    ``controller`` a ``--controller FILE``, and the robot options of
-    :func:`add_joint_arguments` (``plant``: with ``--no-urdf-friction``)."""
-    what = (
-        f"a scenario YAML{note}, or a robot (zoo/bundled name, or a URDF, xacro or MJCF file) "
-        "followed by its actuator YAML: the scenario `rledctl simulate ROBOT ACTUATORS` runs"
+    """Add what :func:`scenario_from_target` reads: the ``[SCENARIO | ROBOT ACTUATORS]``
+    positionals (``args.target``, ``args.actuators``; omitted: the paper's canonical case),
+    with ``controller`` a ``--controller FILE``, and the robot options of
+    :func:`add_joint_arguments` (``plant``: with ``--no-urdf-friction``). The one form of a
+    scenario on the command line (docs/cli.md)."""
+    p.add_argument(
+        "target",
+        metavar="SCENARIO|ROBOT",
+        nargs="?",
+        help="a scenario YAML, or a robot (zoo/bundled name, or a URDF, xacro or MJCF file) "
+        "followed by its actuator YAML: the scenario `rledctl simulate ROBOT ACTUATORS` runs; "
+        "omitted: the paper's canonical case (configs/two_link_paper.yaml)",
     )
-    if not required:
-        what += "; omitted: the paper's canonical case (configs/two_link_paper.yaml)"
-    p.add_argument("target", metavar="SCENARIO|ROBOT", nargs=None if required else "?", help=what)
-    p.add_argument("actuators", nargs="?", help="actuator YAML (with ROBOT)")
+    p.add_argument("actuators", metavar="ACTUATORS", nargs="?", help="actuator YAML (with ROBOT)")
     if controller:
-        p.add_argument("--controller", metavar="FILE", help="YAML {name: ..., gains: {...}}")
+        p.add_argument(
+            "--controller",
+            metavar="FILE",
+            help="the law and its gains instead of the scenario's: a YAML {name: ..., gains: "
+            "{...}} (plugin: file.py relative to it)",
+        )
     add_joint_arguments(p, plant=plant)
+
+
+#: What a robot on the command line may be (``ROBOT``, ``--robot ROBOT``).
+ROBOT_HELP = "a robot: zoo or bundled name, or a URDF, xacro or MJCF file"
+
+
+def add_robot_argument(p: argparse.ArgumentParser, *, option: bool = False) -> None:
+    """The ``ROBOT`` positional (``option``: ``--robot ROBOT``), dest ``robot``."""
+    if option:
+        p.add_argument("--robot", metavar="ROBOT", help=ROBOT_HELP)
+    else:
+        p.add_argument("robot", metavar="ROBOT", help=ROBOT_HELP)
 
 
 def add_joint_arguments(p: argparse.ArgumentParser, plant: bool = False) -> None:

@@ -5,9 +5,17 @@ from __future__ import annotations
 import argparse
 import sys
 
-from rledctl.cli.common import add_renamed_option, positive_int, print_json, quiet_stdout
-from rledctl.cli.joint_args import add_joint_arguments, joint_selection
+from rledctl.cli.common import (
+    add_deprecated_alias,
+    add_renamed_option,
+    positive_int,
+    print_json,
+    print_table,
+    quiet_stdout,
+)
+from rledctl.cli.joint_args import add_joint_arguments, add_robot_argument, joint_selection
 from rledctl.cli.output_args import add_output_arguments
+from rledctl.formats import format_value as fmt
 
 _CHECK_LABELS = {
     "Y_vs_regressor": "Y vs pin.computeJointTorqueRegressor (first 10n columns)",
@@ -18,9 +26,7 @@ _CHECK_LABELS = {
 
 
 def configure(p: argparse.ArgumentParser) -> None:
-    p.add_argument(
-        "robot", metavar="ROBOT", help="zoo or bundled name, or a URDF, xacro or MJCF file"
-    )
+    add_robot_argument(p)
     p.add_argument(
         "--check",
         action="store_true",
@@ -29,12 +35,13 @@ def configure(p: argparse.ArgumentParser) -> None:
         help="check Y, Y·π and Φa·α_a against Pinocchio (tolerance 1e-10)",
     )
     p.add_argument(
-        "--samples",
+        "--check-samples",
         type=positive_int,
         default=200,
         metavar="N",
         help="random (q, v, a) of the check (default 200)",
     )
+    add_deprecated_alias(p, "--samples", "--check-samples N", "check_samples", type=positive_int)
     p.add_argument(
         "--check-seed",
         type=int,
@@ -44,7 +51,7 @@ def configure(p: argparse.ArgumentParser) -> None:
     )
     add_renamed_option(p, "--seed", "--check-seed N (the check's random states)")
     add_joint_arguments(p)
-    add_output_arguments(p, "the result")
+    add_output_arguments(p, "regressor")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -55,7 +62,7 @@ def run(args: argparse.Namespace) -> int:
     with quiet_stdout(args.json):
         robot = load_robot(args.robot, **joint_selection(args))
         reg = derive_regressor(robot)
-        check = check_regressor(reg, args.samples, args.check_seed) if args.check else None
+        check = check_regressor(reg, args.check_samples, args.check_seed) if args.check else None
     rows = []
     for i, sl in enumerate(reg.row_slices):
         prefix = f"tau{i + 1}: "
@@ -84,7 +91,7 @@ def run(args: argparse.Namespace) -> int:
         bad = [k for k, e in check["errors"].items() if not e <= CHECK_TOL]
         print(
             f"rledctl: regressor check failed for {robot.name}: {', '.join(bad)} "
-            f"exceed {CHECK_TOL:g}",
+            f"exceed {fmt(CHECK_TOL, 6)}",
             file=sys.stderr,
         )
         return 1
@@ -102,26 +109,27 @@ def _print_regressor(out: dict) -> None:
     sizes = ", ".join(str(m) for m in out["row_sizes"])
     print(f"Σm_i      {out['m_total']}  (row sizes m_i: {sizes})")
     print(
-        f"derived   in {out['derivation_time_s']:.3f} s "
+        f"derived   in {fmt(out['derivation_time_s'])} s "
         "(symbolic RNEA + per-row base-parameter reduction)"
     )
     for i, row in enumerate(out["rows"]):
         print(f"\nrow {i + 1} ({row['joint']}, m_{i + 1} = {row['m_i']}):")
-        for k, name in enumerate(row["parameters"]):
-            print(f"  {k + 1:3d}  {name}")
+        print_table(["k", "parameter"], [[str(k + 1), n] for k, n in enumerate(row["parameters"])])
     check = out.get("check")
     if check is None:
         return
+    tol = fmt(check["tolerance"], 6)
     print(
         f"\ncheck against Pinocchio over {check['samples']} random (q, v, a), "
-        f"seed {check['seed']}, tolerance {check['tolerance']:g}:"
+        f"seed {check['seed']}, tolerance {tol}:"
     )
-    width = max(len(s) for s in _CHECK_LABELS.values())
-    for key, err in check["errors"].items():
-        verdict = "ok" if err <= check["tolerance"] else "FAILED"
-        print(f"  {_CHECK_LABELS[key].ljust(width)}  {err:.3e}  {verdict}")
+    print_table(
+        ["identity", "error", ""],
+        [
+            [_CHECK_LABELS[key], fmt(err, 4), "ok" if err <= check["tolerance"] else "FAILED"]
+            for key, err in check["errors"].items()
+        ],
+    )
     print(
-        f"all identities hold to {check['tolerance']:g}"
-        if check["ok"]
-        else f"CHECK FAILED: an error exceeds {check['tolerance']:g}"
+        f"all identities hold to {tol}" if check["ok"] else f"CHECK FAILED: an error exceeds {tol}"
     )

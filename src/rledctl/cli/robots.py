@@ -14,7 +14,7 @@ from rledctl.formats import one_line
 
 
 def configure(p: argparse.ArgumentParser) -> None:
-    add_output_arguments(p, "the robots")
+    add_output_arguments(p, "robots")
 
 
 def run(args: argparse.Namespace) -> int:

@@ -2,7 +2,8 @@
 
 Without arguments, the paper's canonical case (``configs/two_link_paper.yaml``);
 ``--controller``, ``--trajectory``, ``--duration`` and ``--ts`` override the scenario.
-The output directory (``--out``, default ``out/<scenario name>``) is checked before the
+The output directory (``--out``, default ``out/simulate/<scenario name>``: the rule of
+:mod:`rledctl.cli.output_args`) is checked before the
 run: an existing result there is not replaced unless ``--force``, and the result, its
 figures and ``scenario.yaml`` (the scenario as run, ``gains: auto``'s numbers as a comment)
 are written atomically (:meth:`rledctl.sim.results.SimResult.save`: the data first, then
@@ -24,11 +25,13 @@ import contextlib
 import sys
 from pathlib import Path
 
-from rledctl.cli.common import positive_float, print_json, print_table, quiet_stdout
+from rledctl.cli.common import print_json, print_table, quiet_stdout
 from rledctl.cli.joint_args import add_target_arguments, scenario_from_target
-from rledctl.cli.output_args import add_output_arguments
+from rledctl.cli.output_args import add_output_arguments, output_dir
+from rledctl.cli.run_args import add_run_arguments, apply_run
 from rledctl.cli.sensing_args import add_sensing_arguments, apply_sensing
 from rledctl.cli.uncertainty_args import add_uncertainty_arguments, apply_uncertainty
+from rledctl.formats import format_value as fmt
 
 #: Logged samples up to which the partial result of an interrupted run also gets its
 #: ``signals.csv`` (beyond: the data only, so that stopping stays quick; ``--partial-figures``
@@ -39,19 +42,10 @@ PARTIAL_EXTRAS_ROWS = 20_000
 
 def configure(p: argparse.ArgumentParser) -> None:
     add_target_arguments(p, controller=True, plant=True)
-    p.add_argument("--trajectory", metavar="FILE|NAME", help="trajectory YAML or waypoint CSV")
-    p.add_argument("--duration", type=positive_float, metavar="S", help="simulated time [s]")
-    p.add_argument("--ts", type=positive_float, metavar="S", help="sample period Ts [s]")
-    p.add_argument("--backend", default=None, help="simulation backend (python, compiled)")
+    add_run_arguments(p, backend=True, trajectory=True)
     add_sensing_arguments(p)
     add_uncertainty_arguments(p)
-    add_output_arguments(
-        p,
-        "the metrics",
-        "output directory (default out/<scenario>)",
-        force="replace an existing result in the output directory (default: refuse)",
-        figures=True,
-    )
+    add_output_arguments(p, "simulate", "creates", force=True, figures=True)
     p.add_argument(
         "--partial-figures",
         action="store_true",
@@ -84,18 +78,11 @@ def configure(p: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from rledctl import interrupt
-    from rledctl.errors import ConfigError
     from rledctl.sim.results import check_writable_result_dir
-    from rledctl.sim.run import BACKENDS, simulate
+    from rledctl.sim.run import simulate
 
-    if args.backend is not None and args.backend not in BACKENDS:  # before touching --out
-        raise ConfigError(f"unknown backend '{args.backend}' (available: {', '.join(BACKENDS)})")
-    scenario = _scenario_from_args(args)
+    scenario = apply_run(_scenario_from_args(args), args)
     sim = {}
-    if args.duration:
-        sim["duration"] = args.duration
-    if args.ts:
-        sim["Ts"] = args.ts
     if args.log_csv:
         log_every = scenario.spec.simulation.log_every
         if log_every != 1:
@@ -108,7 +95,7 @@ def run(args: argparse.Namespace) -> int:
     if sim:
         scenario = scenario.with_updates(simulation=sim)
     # before simulating: an existing result is kept unless --force; an unwritable place fails now
-    out = check_writable_result_dir(args.out or Path("out") / scenario.name, force=args.force)
+    out = check_writable_result_dir(output_dir(args, "simulate", scenario.name), force=args.force)
     setup = scenario.build()  # once: the checks, the run and the saved scenario share it
     if not args.no_check:
         from rledctl.studies.check import accuracy_warning, holding_warning, quick_check
@@ -128,10 +115,10 @@ def run(args: argparse.Namespace) -> int:
         if predicted and args.refuse_unstable:
             print("rledctl: not simulated (--refuse-unstable)", file=sys.stderr)
             return 1
-    kwargs = {} if args.backend is None else {"backend": args.backend}
     with quiet_stdout(args.json):
         with interrupt.partial_runs():  # Ctrl-C / SIGTERM in the run: its partial result
-            result = simulate(setup, progress=None if not args.json else False, **kwargs)
+            progress = None if not args.json else False
+            result = simulate(setup, backend=args.backend, progress=progress)
         partial = result.info.get("status") == "interrupted"
         saved = _save_run(result, out, args, scenario, setup, partial)
         if saved is None:  # stopped by a second signal: the line is printed
@@ -166,7 +153,7 @@ def run(args: argparse.Namespace) -> int:
             print(animation[1])
     if partial:  # Ctrl-C / SIGTERM during the run: exit 130 / 143
         t_end = float(result.t[-1]) if result.t.size else 0.0
-        msg = f"rledctl: interrupted at t = {t_end:.4g} s: partial result in {out}{note}"
+        msg = f"rledctl: interrupted at t = {fmt(t_end, 4)} s: partial result in {out}{note}"
         print(msg, file=sys.stderr)
         return interrupt.exit_code()
     if stopped:  # Ctrl-C / SIGTERM while the figures (or the animation) were written
@@ -195,7 +182,7 @@ def _save_run(result, out: Path, args, scenario, setup, partial: bool):
 
     def say_saving() -> None:
         print(
-            f"rledctl: saving {what} (t = {t_end:.4g} s, {rows} samples) to {out} …; "
+            f"rledctl: saving {what} (t = {fmt(t_end, 4)} s, {rows} samples) to {out} …; "
             "Ctrl-C again to stop without it",
             file=sys.stderr,
             flush=True,
@@ -335,14 +322,12 @@ def _read_yaml(path: str):
 
 def _print_metrics(name: str, result, out: Path, figures, joint_types=()) -> None:
     """The run's table; the q̃ columns of a prismatic joint say m (the headers, rad)."""
-    from rledctl.formats import format_value as fmt
-
     m = result.metrics
     linear = [t == "prismatic" for t in joint_types] or [False] * len(m["joint_names"])
     status = m["status"]
     if status == "diverged":
         div = result.info.get("divergence") or {}
-        print(f"{name}: DIVERGED at t = {div.get('t', float('nan')):.6g} s: {div.get('cause')}")
+        print(f"{name}: DIVERGED at t = {fmt(div.get('t', float('nan')), 6)} s: {div.get('cause')}")
     rows = []
     for j, joint in enumerate(m["joint_names"]):
         rows.append(
@@ -361,7 +346,7 @@ def _print_metrics(name: str, result, out: Path, figures, joint_types=()) -> Non
             ]
         )
     wall = m.get("wall_time_s")
-    timing = "wall —" if wall is None else f"wall {wall:.3g} s"
+    timing = "wall —" if wall is None else f"wall {fmt(wall)} s"
     build = result.info.get("build_time_s")
     backend = f"{result.info.get('backend')} backend"
     vm = result.info.get("compiled_code") is False  # no C compiler: CasADi's VM ran the loop
@@ -369,10 +354,10 @@ def _print_metrics(name: str, result, out: Path, figures, joint_types=()) -> Non
         backend += " (CasADi's VM: no compiled code)"
     if build is not None:
         loop = "the loop" if vm else "or load the compiled loop"
-        timing += f" (+ {build:.3g} s to build {loop})"
+        timing += f" (+ {fmt(build)} s to build {loop})"
     print(
-        f"{name}: {backend}, Ts = {result.info.get('Ts'):g} s, "
-        f"t_end = {m['t_end']:g} s, {timing}, status {status}"
+        f"{name}: {backend}, Ts = {fmt(result.info.get('Ts'), 6)} s, "
+        f"t_end = {fmt(m['t_end'], 6)} s, {timing}, status {status}"
     )
     print_table(
         [

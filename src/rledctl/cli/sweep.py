@@ -1,7 +1,8 @@
 """``rledctl sweep SWEEP.yaml``: a gain / robustness sweep on Dask (:mod:`rledctl.studies.sweep`).
 
 Prints the best (non-dominated) configurations and the per-controller robustness table;
-the files are written by :func:`rledctl.studies.sweep.run_sweep`.
+the files are written by :func:`rledctl.studies.sweep.run_sweep` into ``--out DIR`` (default
+``out/sweep/<sweep name>``).
 
 Exit codes: 0 every point ran and stayed bounded; :data:`EXIT_DIVERGED` (3) some points
 diverged (a result: their rows say where and why); :data:`EXIT_FAILED` (4) some points
@@ -17,8 +18,8 @@ import json
 import sys
 from pathlib import Path
 
-from rledctl.cli.common import print_json, quiet_stdout
-from rledctl.cli.output_args import add_output_arguments
+from rledctl.cli.common import positive_int, print_json, print_table, quiet_stdout
+from rledctl.cli.output_args import add_output_arguments, output_dir
 from rledctl.errors import ConfigError
 
 #: Exit code when some points diverged and every point ran.
@@ -30,8 +31,10 @@ EXIT_FAILED = 4
 def configure(p: argparse.ArgumentParser) -> None:
     p.add_argument("sweep_file", metavar="SWEEP.yaml", help="sweep file (rledctl.studies.sweep)")
     p.add_argument("--scheduler", metavar="ADDRESS", help="a running Dask scheduler's address")
-    p.add_argument("--workers", type=int, metavar="N", help="local workers (default: all cores)")
-    add_output_arguments(p, "the summary", "results directory (default out/sweeps/<name>)")
+    p.add_argument(
+        "--workers", type=positive_int, metavar="N", help="local workers (default: all cores)"
+    )
+    add_output_arguments(p, "sweep", "creates", name="sweep name")
     p.add_argument(
         "--no-ensembles",
         action="store_true",
@@ -42,12 +45,12 @@ def configure(p: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Run the sweep, then print the best configurations and the per-controller table."""
-    from rledctl.studies.sweep import format_best, format_robustness, load_sweep, run_sweep
+    from rledctl.studies.sweep import best_rows, load_sweep, robustness_rows, run_sweep
 
-    if args.workers is not None and (args.workers < 1 or args.scheduler):
-        raise ConfigError("--workers: a positive count, for the local cluster (no --scheduler)")
+    if args.workers is not None and args.scheduler:
+        raise ConfigError("--workers: a count for the local cluster (no --scheduler)")
     sweep = load_sweep(args.sweep_file)
-    out = Path(args.out or Path("out") / "sweeps" / sweep.name)
+    out = output_dir(args, "sweep", sweep.name)
     with quiet_stdout(args.json):
         table = run_sweep(
             sweep,
@@ -69,11 +72,13 @@ def run(args: argparse.Namespace) -> int:
         if table.rerun:
             reasons = "; ".join(f"{why} ({n})" for why, n in table.rerun.items())
             print(f"reran {sum(table.rerun.values())} finished point(s): {reasons}")
-        print(
-            "\nbest configurations (non-dominated, RMS q̃ last ¼ vs peak |u|):\n"
-            f"{format_best(table)}"
-        )
-        print(f"\nper controller:\n{format_robustness(summary['robustness'])}")
+        print("\nbest configurations (non-dominated, RMS q̃ last ¼ vs peak |u|):")
+        header, cells, more = best_rows(table)
+        print_table(header, cells)
+        if more:
+            print(f"({more} more non-dominated runs in summary.json)")
+        print("\nper controller:")
+        print_table(*robustness_rows(summary["robustness"]))
         print(f"\nresults in {out}/ (results.csv, results.parquet, pareto.png, summary.json)")
     line = failure_line(summary["failures"], table.files.get("log"))
     if line:

@@ -1,28 +1,30 @@
-"""``rledctl tune SCENARIO | ROBOT ACTUATORS [--out F.yaml]``: gains beyond ``gains: auto``.
+"""``rledctl tune [SCENARIO | ROBOT ACTUATORS] [--out DIR]``: gains beyond ``gains: auto``.
 
-Searches the design's constants (γ, κ/γ, Γ scale, σ scale, per-joint Γ) for the fastest
-certified convergence of the linearised sampled-data loop, refines with short compiled
-simulations (:mod:`rledctl.studies.tune`), writes the scenario with the tuned gains (and the
-certificate and the rule-vs-tuned report as comments) and prints the report.
+The scenario's controller is ``hybrid``. Searches the design's constants (γ, κ/γ, Γ scale,
+σ scale, per-joint Γ) for the fastest certified convergence of the linearised sampled-data
+loop, refines with short compiled simulations (:mod:`rledctl.studies.tune`), writes the
+scenario with the tuned gains (and the certificate and the rule-vs-tuned report as comments)
+to ``DIR/<name>_tuned.yaml`` (``--robust``: ``DIR/<name>_robust.yaml``; ``DIR`` by default
+``out/tune/<name>``) and prints the report.
 """
 
 from __future__ import annotations
 
 import argparse
 import sys
-from pathlib import Path
 
-from rledctl.cli.common import positive_float, positive_int, print_json, quiet_stdout
+from rledctl.cli.common import positive_float, print_json, quiet_stdout
 from rledctl.cli.joint_args import add_target_arguments, scenario_from_target
-from rledctl.cli.output_args import add_output_arguments
+from rledctl.cli.output_args import add_output_arguments, output_dir, output_file
+from rledctl.cli.run_args import add_run_arguments, add_study_arguments, apply_run
 from rledctl.cli.sensing_args import add_sensing_arguments, apply_sensing
 from rledctl.cli.uncertainty_args import add_uncertainty_arguments, apply_uncertainty
-from rledctl.errors import RledError
 
 
 def configure(p: argparse.ArgumentParser) -> None:
-    add_target_arguments(p, required=True, note=" (controller hybrid)")
-    p.add_argument("--duration", type=positive_float, metavar="S", help="simulated time [s]")
+    add_target_arguments(p)
+    add_run_arguments(p)
+    add_study_arguments(p, points=True, budget=True, no_sim=True)
     p.add_argument(
         "--min-decay",
         type=positive_float,
@@ -37,25 +39,6 @@ def configure(p: argparse.ArgumentParser) -> None:
         default=2.0,
         metavar="X",
         help="each joint's TV(u)/s at most X × the rule's (default 2)",
-    )
-    p.add_argument(
-        "--points",
-        type=positive_int,
-        default=8,
-        metavar="N",
-        help="static points of the final certificate (default 8)",
-    )
-    p.add_argument(
-        "--budget",
-        type=positive_float,
-        default=90.0,
-        metavar="S",
-        help="wall seconds after which the search stops adding candidates (default 90)",
-    )
-    p.add_argument(
-        "--no-sim",
-        action="store_true",
-        help="linear search only: the certified optimum, not simulated",
     )
     p.add_argument(
         "--quick", action="store_true", help="a small search (fewer knobs and simulations)"
@@ -76,21 +59,14 @@ def configure(p: argparse.ArgumentParser) -> None:
     )
     add_sensing_arguments(p)
     add_uncertainty_arguments(p)
-    add_output_arguments(
-        p,
-        "the report",
-        "the tuned scenario (default <scenario name>_tuned.yaml in the current directory)",
-        metavar="F.yaml",
-    )
+    add_output_arguments(p, "tune", "creates")
 
 
 def run(args: argparse.Namespace) -> int:
     from rledctl.studies.tune import TuneSettings, tune, write_tuned_scenario
 
     scenario = scenario_from_target("tune", args)
-    scenario = apply_sensing(apply_uncertainty(scenario, args), args)
-    if args.duration:
-        scenario = scenario.with_updates(simulation={"duration": args.duration})
+    scenario = apply_run(apply_sensing(apply_uncertainty(scenario, args), args), args)
     if args.robust:
         return _run_robust(scenario, args)
     chosen = {
@@ -127,11 +103,12 @@ def _run_robust(scenario, args: argparse.Namespace) -> int:
 
 
 def _search(scenario, args, label: str, search, settings, write, suffix: str) -> int:
-    """Run ``search(scenario, settings, progress)``, write its scenario to ``--out`` (default
-    ``<name>_<suffix>.yaml``) with ``write``, and print the report (or ``--json``)."""
-    out = Path(args.out) if args.out else Path(f"{scenario.name}_{suffix}.yaml")
-    if out.exists() and out.is_dir():
-        raise RledError(f"--out {out}: is a directory (give a file name)")
+    """Run ``search(scenario, settings, progress)``, write its scenario with ``write`` to
+    ``<name>_<suffix>.yaml`` in ``--out DIR`` (default ``out/tune/<name>``: the rule of
+    :mod:`rledctl.cli.output_args`), and print the report (or ``--json``)."""
+    default = output_dir(args, "tune", scenario.name)
+    out = output_file(args, "tune", default, f"{scenario.name}_{suffix}.yaml", (".yaml", ".yml"))
+    out.parent.mkdir(parents=True, exist_ok=True)
 
     def say(msg: str) -> None:
         print(f"rledctl {label}: {msg}", file=sys.stderr, flush=True)

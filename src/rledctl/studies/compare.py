@@ -22,11 +22,18 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from rledctl.formats import format_value
 from rledctl.interrupt import partial_runs
 from rledctl.sim.results import SimResult
 from rledctl.sim.scenario import Scenario, load_scenario
 
-__all__ = ["CONTROLLERS_COMPARED", "ComparisonRow", "compare", "format_comparison"]
+__all__ = [
+    "CONTROLLERS_COMPARED",
+    "ComparisonRow",
+    "compare",
+    "comparison_rows",
+    "format_comparison",
+]
 
 CONTROLLERS_COMPARED = ("hybrid", "su1995", "computed_torque", "hybrid_fixed")
 ENCODER_COUNTS = 2**16
@@ -118,23 +125,46 @@ def compare(
     return rows
 
 
+def comparison_rows(
+    rows: list[ComparisonRow], joint_names: tuple[str, ...] | None = None
+) -> tuple[list[str], list[list[str]]]:
+    """``(header, cells)`` of the rows' table: controller, sensing, status, the last-quarter
+    RMS q̃ per joint [rad], peak |u| [V], peak |I| [A] and TV(u)/s [V/s], the numbers by
+    :func:`~rledctl.formats.format_value` (``rledctl compare`` prints it)."""
+    n = len(rows[0].rms_last_quarter) if rows else len(joint_names or ())
+    names = joint_names or tuple(f"q{i + 1}" for i in range(n))
+    header = [
+        "controller",
+        "sensing",
+        "status",
+        *(f"RMS q̃ {j} last ¼ [rad]" for j in names),
+        "peak |u| [V]",
+        "peak |I| [A]",
+        "TV(u)/s [V/s]",
+    ]
+    cells = [
+        [
+            r.controller,
+            r.sensing,
+            r.status,
+            *(format_value(x) for x in r.rms_last_quarter),
+            format_value(r.max_abs_u, 4),
+            format_value(r.max_abs_I, 4),
+            format_value(r.u_variation_per_s, 4),
+        ]
+        for r in rows
+    ]
+    return header, cells
+
+
 def format_comparison(rows: list[ComparisonRow], joint_names: tuple[str, ...] | None = None) -> str:
-    """A Markdown table of the rows (the README's comparison table)."""
+    """A Markdown table of the rows (the README's comparison table): :func:`comparison_rows`."""
     if not rows:
         return ""
-    n = len(rows[0].rms_last_quarter)
-    names = joint_names or tuple(f"q{i + 1}" for i in range(n))
-    head = (
-        "| controller | sensing | status | "
-        + " | ".join(f"RMS q̃ {j} last ¼ [rad]" for j in names)
-        + " | peak \\|u\\| [V] | peak \\|I\\| [A] | TV(u)/s [V/s] |"
-    )
-    sep = "|" + "---|" * (5 + n + 1)
-    lines = [head, sep]
-    for r in rows:
-        rms = " | ".join("—" if x is None else f"{x:.3g}" for x in r.rms_last_quarter)
-        lines.append(
-            f"| {r.controller} | {r.sensing} | {r.status} | {rms} | {r.max_abs_u:.4g} | "
-            f"{r.max_abs_I:.4g} | {r.u_variation_per_s:.4g} |"
-        )
+    header, cells = comparison_rows(rows, joint_names)
+    lines = [
+        "| " + " | ".join(h.replace("|", "\\|") for h in header) + " |",
+        "|" + "---|" * len(header),
+    ]
+    lines += ["| " + " | ".join(row) + " |" for row in cells]
     return "\n".join(lines)

@@ -117,8 +117,10 @@ __all__ = [
     "RMS",
     "TIMING_COLUMNS",
     "SweepTable",
+    "best_rows",
     "format_best",
     "format_robustness",
+    "robustness_rows",
     "pareto_front",
     "summarize_robustness",
     "write_pareto_figure",
@@ -1192,35 +1194,68 @@ def summarize_robustness(table: SweepTable, by: str = "controller") -> list[dict
     return out
 
 
+def robustness_rows(
+    summary: list[dict[str, Any]], by: str = "controller"
+) -> tuple[list[str], list[list[str]]]:
+    """``(header, cells)`` of :func:`summarize_robustness`'s table (``rledctl sweep`` prints
+    it; :func:`format_robustness` as Markdown)."""
+    header = [
+        by,
+        "runs",
+        "bounded",
+        "converged",
+        "diverged",
+        "error",
+        "RMS q̃ last ¼ median / worst [rad]",
+        "peak |u| median / worst [V]",
+        "peak |I| median / worst [A]",
+    ]
+    cells = [
+        [
+            str(s[by]),
+            str(s["runs"]),
+            f"{s['ok']} ({fmt(100 * s['bounded_share'])} %)",
+            f"{s['converged']} ({fmt(100 * s['converged_share'])} %)",
+            str(s["diverged"]),
+            str(s["error"]),
+            f"{fmt(s['rms_last_quarter_median'])} / {fmt(s['rms_last_quarter_worst'])}",
+            f"{fmt(s['peak_u_median'])} / {fmt(s['peak_u_worst'])}",
+            f"{fmt(s['peak_I_median'])} / {fmt(s['peak_I_worst'])}",
+        ]
+        for s in summary
+    ]
+    return header, cells
+
+
 def format_robustness(summary: list[dict[str, Any]], by: str = "controller") -> str:
-    """A Markdown table of :func:`summarize_robustness`."""
-    head = (
-        f"| {by} | runs | bounded | converged | diverged | error | RMS q̃ last ¼ median / worst"
-        " [rad] | peak \\|u\\| median / worst [V] | peak \\|I\\| median / worst [A] |"
-    )
-    lines = [head, "|" + "---|" * 9]
-    for s in summary:
-        lines.append(
-            f"| {s[by]} | {s['runs']} | {s['ok']} ({s['bounded_share']:.1%}) "
-            f"| {s['converged']} ({s['converged_share']:.1%}) "
-            f"| {s['diverged']} | {s['error']} "
-            f"| {fmt(s['rms_last_quarter_median'])} / {fmt(s['rms_last_quarter_worst'])} "
-            f"| {fmt(s['peak_u_median'])} / {fmt(s['peak_u_worst'])} "
-            f"| {fmt(s['peak_I_median'])} / {fmt(s['peak_I_worst'])} |"
-        )
-    return "\n".join(lines)
+    """A Markdown table of :func:`summarize_robustness` (:func:`robustness_rows`)."""
+    return _markdown(*robustness_rows(summary, by))
 
 
-def format_best(table: SweepTable, limit: int = 10) -> str:
-    """The non-dominated set (RMS vs peak |u|) sorted by RMS, as a Markdown table."""
+def best_rows(table: SweepTable, limit: int = 10) -> tuple[list[str], list[list[str]], int]:
+    """``(header, cells, more)`` of the non-dominated set (RMS vs peak |u|) sorted by RMS:
+    its first ``limit`` runs, and how many more there are (``rledctl sweep`` prints it;
+    :func:`format_best` as Markdown)."""
     front = pareto_front(table)
     axes = [a for a in table.axes if len({str(r.get(a)) for r in table.rows}) > 1]
     cols = [*axes, RMS, PEAK_U, PEAK_I]
-    lines = ["| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
-    for i in front[:limit]:
-        lines.append("| " + " | ".join(fmt(table.rows[i].get(c)) for c in cols) + " |")
-    more = f"\n({len(front) - limit} more non-dominated runs in summary.json)"
-    return "\n".join(lines) + (more if len(front) > limit else "")
+    cells = [[fmt(table.rows[i].get(c)) for c in cols] for i in front[:limit]]
+    return cols, cells, max(0, len(front) - limit)
+
+
+def format_best(table: SweepTable, limit: int = 10) -> str:
+    """The non-dominated set (RMS vs peak |u|) sorted by RMS, as a Markdown table
+    (:func:`best_rows`)."""
+    header, cells, more = best_rows(table, limit)
+    text = _markdown(header, cells)
+    return text + (f"\n({more} more non-dominated runs in summary.json)" if more else "")
+
+
+def _markdown(header: list[str], cells: list[list[str]]) -> str:
+    lines = ["| " + " | ".join(h.replace("|", "\\|") for h in header) + " |"]
+    lines.append("|" + "---|" * len(header))
+    lines += ["| " + " | ".join(row) + " |" for row in cells]
+    return "\n".join(lines)
 
 
 def write_pareto_figure(table: SweepTable, path: str | Path) -> Path:
