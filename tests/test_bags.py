@@ -150,9 +150,10 @@ def test_cli_identify_with_a_bag_without_the_topic_exits_2_writing_nothing(tmp_p
     code = main(
         [
             "identify",
-            str(bag),
             "two_link",
             str(CONFIGS / "two_link_actuators.yaml"),
+            "--log",
+            str(bag),
             "--out",
             str(out),
             "--joint-states",

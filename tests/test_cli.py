@@ -143,11 +143,11 @@ def test_unexpected_exception_is_an_internal_error_and_debug_reraises(capsys, mo
 
 
 @pytest.mark.parametrize("samples", ["-3", "0", "many"])
-def test_non_positive_or_non_integer_samples_are_rejected_by_argparse(capsys, samples):
-    code, out, err = _run(capsys, "regressor", "two_link", "--samples", samples)
+def test_non_positive_or_non_integer_check_samples_are_rejected_by_argparse(capsys, samples):
+    code, out, err = _run(capsys, "regressor", "two_link", "--check-samples", samples)
     assert code == 2
     assert out == ""
-    assert "--samples" in err and "usage:" in err
+    assert "--check-samples" in err and "usage:" in err
 
 
 def test_missing_subcommand_is_a_usage_error(capsys):

@@ -559,7 +559,7 @@ def test_a_parameter_named_like_a_c_keyword_is_refused(paper):
 def test_cli_export_verify_reports_the_agreement(tmp_path, capsys):
     out = tmp_path / "v"
     args = ["export", str(CONFIGS / "two_link_practical.yaml"), "--out", str(out), "--verify"]
-    assert main([*args, "--duration", "0.05", "--json"]) == 0
+    assert main([*args, "--verify-duration", "0.05", "--json"]) == 0
     report = json.loads(capsys.readouterr().out)
     assert report["verify"]["ok"] and report["verify"]["rel_du"] <= 1e-12
     assert report["timing"]["ns_per_step"] > 0 and "ratio_to_pin_aba" in report["timing"]
@@ -612,7 +612,7 @@ def test_export_verify_of_a_law_that_returns_nan_is_one_line_and_leaves_nothing(
     ctl.write_text("name: nan_law\nplugin: nan_law.py\ngains: {}\n")
     out = tmp_path / "o"
     args = ["export", "--controller", str(ctl), "--out", str(out), "--verify"]
-    assert main([*args, "--duration", "0.01"]) == 2
+    assert main([*args, "--verify-duration", "0.01"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("rledctl: error: export: law 'nan_law' ("), err
     assert str(tmp_path / "nan_law.py") in err[0] and "u is not finite" in err[0], err

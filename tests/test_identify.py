@@ -160,7 +160,12 @@ def test_cli_writes_the_outputs_and_the_scenario_starts_from_the_estimate(identi
     val = write_log_csv(check, tmp / "val.csv")
     scen = tmp / "tl_1_0.yaml"
     out = tmp / "out"
-    assert main(["identify", str(train), str(scen), "--out", str(out), "--validate", str(val)]) == 0
+    assert (
+        main(
+            ["identify", str(scen), "--log", str(train), "--out", str(out), "--validate", str(val)]
+        )
+        == 0
+    )
     names = sorted(p.name for p in out.iterdir())
     assert names == [
         "identification.json",
@@ -219,7 +224,7 @@ def test_cli_bad_log_is_one_line_exit_2_and_nothing_written(identified, capsys, 
         path.mkdir(exist_ok=True)
         expected = "neither a saved result"
     out = tmp / f"out_{case}"
-    code = main(["identify", str(path), str(tmp / "tl_1_0.yaml"), "--out", str(out)])
+    code = main(["identify", str(tmp / "tl_1_0.yaml"), "--log", str(path), "--out", str(out)])
     err = capsys.readouterr().err.strip()
     assert code == 2 and len(err.splitlines()) == 1 and expected in err, err
     assert not out.exists()
@@ -288,7 +293,7 @@ def test_cli_consistent_json_and_a_second_run_needs_force(identified, capsys):
     setup, log, _, _, tmp = identified
     train = write_log_csv(log, tmp / "train_c.csv")
     out = tmp / "out_c"
-    args = ["identify", str(train), str(tmp / "tl_1_0.yaml"), "--out", str(out)]
+    args = ["identify", str(tmp / "tl_1_0.yaml"), "--log", str(train), "--out", str(out)]
     assert main([*args, "--consistent", "--json", "--no-figures"]) == 0
     summary = json.loads(capsys.readouterr().out)
     assert summary["files"]["scenario"].endswith("scenario.yaml")

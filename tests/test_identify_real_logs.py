@@ -118,7 +118,7 @@ def test_mechanics_only_from_a_torque_log_and_the_controller_from_it_runs(plant,
     torque = p["I"] * p["true"].KN
     log = _csv(tmp / "torque.csv", p, "tau", torque)
     out = tmp / "ident_torque"
-    args = ["identify", str(log), "two_link", str(tmp / "motors.yaml"), "--out", str(out)]
+    args = ["identify", "two_link", str(tmp / "motors.yaml"), "--log", str(log), "--out", str(out)]
     # the default mode needs the voltages: one line, exit 2, nothing written
     assert main([*args, "--effort", "torque"]) == 2
     err = capsys.readouterr().err.strip()
@@ -150,7 +150,7 @@ def test_a_current_log_with_a_sign_flipped_joint_is_refused_then_declared(plant,
     p, tmp = plant, plant["tmp"]
     flipped = p["I"] * [1.0, -1.0]
     log = _csv(tmp / "flipped.csv", p, "I", flipped)
-    base = ["identify", str(log), "two_link", str(tmp / "motors.yaml"), "--mechanics-only"]
+    base = ["identify", "two_link", str(tmp / "motors.yaml"), "--log", str(log), "--mechanics-only"]
     assert main([*base, "--out", str(tmp / "bad")]) == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "joint 'joint2'" in err and "sign" in err, err

@@ -751,7 +751,7 @@ def test_an_interrupted_sweep_keeps_whole_rows_and_a_rerun_resumes(tmp_path):
 @pytest.mark.parametrize(
     ("args", "pause"),
     [
-        (["tune", CONFIGS / "two_link_practical.yaml", "--out", "tuned.yaml"], "compiled-run"),
+        (["tune", CONFIGS / "two_link_practical.yaml", "--out", "tuned"], "compiled-run"),
         (["compare", CONFIGS / "two_link_practical.yaml"], "compiled-run"),
         (["check", CONFIGS / "ur5.yaml"], "python-run"),  # the accuracy probe
         (["init", "ur5", "--out", "init"], "robot"),
@@ -766,7 +766,7 @@ def test_a_signal_during_another_command_is_one_line(tmp_path, args, pause):
     latency, err = cmd.signal(signal.SIGTERM)
     _one_line(cmd.proc, err, signal.SIGTERM, progress="rledctl tune: ")
     assert latency <= PLAIN_BOUND, latency
-    assert not (tmp_path / "tuned.yaml").exists() and not (tmp_path / "init").exists()
+    assert not (tmp_path / "tuned").exists() and not (tmp_path / "init").exists()
 
 
 @pytest.mark.slow
@@ -804,7 +804,7 @@ def test_a_signal_while_identify_loads_is_one_line_and_writes_nothing(tmp_path):
     done = subprocess.run([*_rledctl(), *map(str, [*make, "--log-csv", log])], capture_output=True)
     assert done.returncode == 0 and log.is_file(), done.stderr
     out = tmp_path / "ident"
-    cmd = _Command(["identify", log, scenario, "--out", out], tmp_path, pause="robot")
+    cmd = _Command(["identify", scenario, "--log", log, "--out", out], tmp_path, pause="robot")
     cmd.wait_mark("robot")
     latency, err = cmd.signal(signal.SIGTERM)
     _one_line(cmd.proc, err, signal.SIGTERM)

@@ -243,8 +243,8 @@ def test_bench_law_times_a_plugin_law_against_the_redesign(tmp_path, capsys):
     folder = tmp_path / "law"
     _law_folder(folder, "gravity_bench")
     scenario = _scenario(folder, "gravity_bench")
-    args = ["bench", "--law", f"{folder / 'laws.py'}:gravity_bench", "--scenario", str(scenario)]
-    assert main([*args, "--quick", "--json"]) == 0, capsys.readouterr().err
+    args = ["bench", str(scenario), "--law", f"{folder / 'laws.py'}:gravity_bench"]
+    assert main([*args, "--json"]) == 0, capsys.readouterr().err
     result = json.loads(capsys.readouterr().out)
     (row,) = result["results"]
     assert row["benchmark"] == "law_vs_redesign" and row["unit"] == "ratio" and row["value"] > 0
@@ -252,5 +252,5 @@ def test_bench_law_times_a_plugin_law_against_the_redesign(tmp_path, capsys):
     assert d["user_law"] == "gravity_bench" and d["redesign"] == "hybrid" and d["compiled"]
     assert d["user_us"] > 0 and d["redesign_us"] > 0
     assert d["step_instructions"]["user"] != d["step_instructions"]["redesign"]
-    assert main(["bench", "--scenario", str(scenario)]) == 2
+    assert main(["bench", str(scenario)]) == 2
     assert "only with --law" in capsys.readouterr().err
