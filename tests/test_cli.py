@@ -168,7 +168,7 @@ def test_cache_info_and_clear_work_on_the_configured_cache(capsys, monkeypatch, 
     assert code == 0 and "removed 1 file(s)" in out
     assert [p.name for p in tmp_path.iterdir()] == ["keep.txt"]
     code, out, _ = _run(capsys, "cache", "info")
-    assert code == 0 and "0 file(s), 0.0 MB" in out
+    assert code == 0 and "0 file(s), 0 MB" in out
 
 
 @pytest.mark.slow  # its compile rows build two libraries in a fresh cache on every run

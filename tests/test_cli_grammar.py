@@ -479,3 +479,49 @@ def test_the_rules_catch_a_slip():
             p._remove_action(a)
             for s in a.option_strings:
                 p._option_string_actions.pop(s, None)
+
+
+# ------------------------------------------------------------------ the old spellings
+
+
+@pytest.mark.parametrize(
+    ("argv", "dest", "value", "new"),
+    [
+        (["regressor", "two_link", "--samples", "7"], "check_samples", 7, "--check-samples N"),
+        (["export", "--duration", "0.5"], "verify_duration", 0.5, "--verify-duration S"),
+        (["bench", "--scenario", "s.yaml"], "scenario", "s.yaml", "bench SCENARIO --law"),
+    ],
+)
+def test_a_deprecated_spelling_still_works_and_says_its_new_name(argv, dest, value, new, capsys):
+    args = build_parser(argv[0]).parse_args(argv)
+    assert getattr(args, dest) == value
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].endswith("(docs/cli.md)"), err
+    assert err[0].startswith(f"rledctl: note: {argv[-2]} is deprecated: use {new}"), err
+
+
+def test_the_earlier_identify_form_still_reads_logs_then_the_scenario(tmp_path, capsys):
+    from rledctl.cli.identify import _read_targets
+
+    log = tmp_path / "train.csv"
+    log.write_text("t\n")
+    scenario = ROOT / "configs" / "two_link_paper.yaml"
+    old = build_parser("identify").parse_args(["identify", str(log), str(scenario)])
+    new = build_parser("identify").parse_args(["identify", str(scenario), "--log", str(log)])
+    (sc_old, logs_old), (sc_new, logs_new) = _read_targets(old), _read_targets(new)
+    assert sc_old.name == sc_new.name == "two_link_paper"
+    assert logs_old == logs_new == [str(log)]
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "identify LOG... SCENARIO is deprecated" in err[0], err
+
+
+def test_init_without_out_writes_under_out_init_and_nowhere_else(tmp_path, monkeypatch, capsys):
+    """Nothing written where it was not asked: the working directory gets out/init/<robot>/
+    and nothing beside it."""
+    from rledctl.cli.main import main
+
+    monkeypatch.chdir(tmp_path)
+    assert main(["init", "double_pendulum", "--json"]) == 0, capsys.readouterr().err
+    assert [p.name for p in tmp_path.iterdir()] == ["out"]
+    written = sorted(p.relative_to(tmp_path).as_posix() for p in tmp_path.rglob("*.yaml"))
+    assert written and all(p.startswith("out/init/double_pendulum/") for p in written), written

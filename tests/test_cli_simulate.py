@@ -60,7 +60,6 @@ def test_simulate_robot_and_actuators_prints_a_metrics_table(tmp_path, capsys):
         (["simulate", "missing_scenario.yaml"], "scenario file not found"),
         (["simulate", "two_link"], "give the actuator YAML too"),
         (["simulate", "--controller", "nope.yaml"], "nope.yaml: file not found"),
-        (["simulate", "--backend", "gpu", "--duration", "0.01"], "unknown backend 'gpu'"),
         (["compare", "missing.yaml"], "scenario file not found"),
     ],
 )
@@ -74,6 +73,13 @@ def test_bad_arguments_give_one_line_and_exit_2(argv, expected, capsys):
 def test_bad_option_values_are_usage_errors(value, capsys):
     assert main(["simulate", "--duration", value]) == 2
     assert "--duration" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("command", ["simulate", "compare", "excite"])
+def test_an_unknown_backend_is_a_usage_error_naming_the_backends(command, capsys):
+    assert main([command, "--backend", "gpu", "--duration", "0.01"]) == 2
+    err = capsys.readouterr().err
+    assert "invalid choice: 'gpu' (choose from 'compiled', 'python')" in err, err
 
 
 def test_compare_json_has_one_row_per_controller_and_sensing(capsys):

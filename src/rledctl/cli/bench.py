@@ -39,7 +39,8 @@ def configure(p: argparse.ArgumentParser) -> None:
         "it registers (NAME may be left out if it registers one), or a controller YAML "
         "{plugin, name, gains}",
     )
-    add_deprecated_alias(p, "--scenario", "bench SCENARIO --law FILE[:NAME]", "target")
+    # (its own dest: argparse sets an omitted optional positional after the options)
+    add_deprecated_alias(p, "--scenario", "bench SCENARIO --law FILE[:NAME]", "scenario")
     add_output_arguments(p, "bench", "prints")
 
 
@@ -50,6 +51,8 @@ def run(args: argparse.Namespace) -> int:
     def progress(msg: str) -> None:
         print(f"rledctl bench: {msg}", file=sys.stderr, flush=True)
 
+    if args.target is None and getattr(args, "scenario", None) is not None:
+        args.target = args.scenario  # the deprecated --scenario S
     with quiet_stdout(args.json):
         if args.law is not None:
             from rledctl.bench.laws import bench_law

@@ -65,5 +65,5 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _mb(n_bytes: int) -> str:
-    """A size in MB, by the one number formatter."""
-    return format_value(n_bytes / 1e6)
+    """A size in MB to 0.1 MB, by the one number formatter (2000 MB, not 2e+03)."""
+    return format_value(round(n_bytes / 1e6, 1), 6)
