@@ -73,7 +73,7 @@ def test_tune_two_link_beats_the_rule_inside_its_certificate(tmp_path):
 
 def test_cli_tune_six_dof_quick(tmp_path, capsys):
     res = init_robot("ur5", tmp_path)
-    out = tmp_path / "t" / "ur5_tuned.yaml"  # the file tune writes in --out DIR
+    out = tmp_path / "t" / "ur5_hybrid_tuned.yaml"  # <scenario name>_tuned.yaml in --out DIR
     argv = ["tune", "ur5", res["actuators"], "--quick", "--duration", "3", "--out", str(out.parent)]
     assert main([*argv, "--json"]) == 0
     rep = json.loads(capsys.readouterr().out)
