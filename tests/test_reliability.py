@@ -341,12 +341,13 @@ def test_cli_out_is_protected_and_checked_before_simulating(tmp_path, capsys, mo
 def test_two_scenarios_with_one_name_do_not_share_a_result_silently(tmp_path, capsys, monkeypatch):
     first = _scenario(tmp_path, edits={"duration: 20.0": "duration: 0.02"}, name="a.yaml")
     second = _scenario(tmp_path, edits={"duration: 20.0": "duration: 0.03"}, name="b.yaml")
-    monkeypatch.chdir(tmp_path)  # default out/<name>
+    monkeypatch.chdir(tmp_path)  # default out/simulate/<name>
     assert main(["simulate", str(first), "--no-check", "--no-figures"]) == 0
     capsys.readouterr()
     assert main(["simulate", str(second), "--no-check", "--no-figures"]) == 2
-    assert "out/two_link_paper: a saved result" in _one_error_line(capsys)
-    assert SimResult.load(tmp_path / "out" / "two_link_paper").t[-1] == pytest.approx(0.02)
+    assert "out/simulate/two_link_paper: a saved result" in _one_error_line(capsys)
+    saved = SimResult.load(tmp_path / "out" / "simulate" / "two_link_paper")
+    assert saved.t[-1] == pytest.approx(0.02)
 
 
 def test_check_writable_result_dir_accepts_new_and_empty_directories(tmp_path):
