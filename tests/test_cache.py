@@ -113,7 +113,7 @@ def test_cache_info_counts_every_kind_and_clear_removes_all_of_them(root, capsys
     assert (info["foreign"]["files"], info["foreign"]["bytes"]) == (1, 7)
     assert main(["cache", "info"]) == 0
     text = capsys.readouterr().out
-    assert "6 file(s), 0.0 MB (cap 0 MB)" in text and "export: 1 entry, 2 file(s)" in text
+    assert "6 file(s), 0 MB (cap 0.01 MB)" in text and "export: 1 entry, 2 file(s)" in text
     assert main(["cache", "clear"]) == 0
     assert "removed 6 file(s)" in capsys.readouterr().out
     assert [p.name for p in root.iterdir()] == ["keep.txt"]

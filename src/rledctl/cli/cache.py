@@ -41,7 +41,7 @@ def run(args: argparse.Namespace) -> int:
             "kinds": kinds,
             "foreign": foreign,
         }
-        cap_text = "no cap" if cap is None else f"cap {_mb(cap)} MB"
+        cap_text = "no cap" if cap is None else f"cap {format_value(cap / 1e6, 6)} MB"
         text = f"{root}: {total['files']} file(s), {_mb(total['bytes'])} MB ({cap_text})"
         for kind in KINDS:
             k = kinds[kind]

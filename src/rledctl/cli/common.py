@@ -22,6 +22,8 @@ from rledctl.formats import jsonable
 
 __all__ = [
     "add_deprecated_alias",
+    "add_options",
+    "add_switches",
     "add_renamed_option",
     "deprecated",
     "positive_float",
@@ -121,3 +123,16 @@ def add_deprecated_alias(
     p.add_argument(
         old, action=Alias, dest=dest, help=argparse.SUPPRESS, default=argparse.SUPPRESS, **kwargs
     )
+
+
+def add_options(p, options: Sequence[tuple[str, dict]]) -> None:
+    """Add a command's own options from a table of ``(flag, add_argument keywords)``, in
+    order (``p``: a parser or an argument group)."""
+    for flag, keywords in options:
+        p.add_argument(flag, **keywords)
+
+
+def add_switches(p, switches: Sequence[tuple[str, str]]) -> None:
+    """Add a command's own on/off flags from a table of ``(flag, help)``, in order."""
+    for flag, help_ in switches:
+        p.add_argument(flag, action="store_true", help=help_)

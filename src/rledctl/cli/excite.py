@@ -15,6 +15,7 @@ import argparse
 import sys
 
 from rledctl.cli.common import (
+    add_options,
     add_renamed_option,
     positive_float,
     positive_int,
@@ -105,8 +106,7 @@ _OPTIONS = (
     (
         "--no-electrical",
         dict(
-            action="store_true",
-            help="leave the electrical blocks [İ, I, q̇] out of the criterion",
+            action="store_true", help="leave the electrical blocks [İ, I, q̇] out of the criterion"
         ),
     ),
     (
@@ -137,8 +137,7 @@ def configure(p: argparse.ArgumentParser) -> None:
         help="the period [s]; the duration must be a whole multiple of it",
     )
     add_study_arguments(p, budget=True, no_sim=True)
-    for flag, options in _OPTIONS:
-        p.add_argument(flag, **options)
+    add_options(p, _OPTIONS)
     add_renamed_option(p, "--seed", "--excitation-seed N (the optimisation's random starts)")
     add_output_arguments(p, "excite", "creates")
 

@@ -15,7 +15,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from rledctl.cli.common import deprecated, positive_float, print_json, print_table
+from rledctl.cli.common import add_options, deprecated, positive_float, print_json, print_table
 from rledctl.cli.joint_args import add_target_arguments, scenario_from_target
 from rledctl.cli.output_args import add_output_arguments, output_dir
 from rledctl.formats import format_value as fmt
@@ -23,69 +23,91 @@ from rledctl.formats import format_value as fmt
 _LOG_SUFFIXES = (".csv", ".db3", ".mcap")
 
 
+#: identify's own options: ``(flag, add_argument keywords)``, declared in this order.
+_OPTIONS = (
+    (
+        "--log",
+        dict(
+            action="append",
+            default=[],
+            metavar="LOG",
+            help="a log to identify from: a CSV, a result directory or a ROS 2 bag (repeat for "
+            "several)",
+        ),
+    ),
+    ("--validate", dict(action="append", default=[], metavar="LOG", help="a validation log")),
+    (
+        "--consistent",
+        dict(
+            action="store_true",
+            help="physically consistent estimate (pseudo-inertia ⪰ 0 per link, regularised "
+            "toward the CAD values; needs the 'identify' extra: cvxpy, clarabel)",
+        ),
+    ),
+    (
+        "--mechanics-only",
+        dict(
+            action="store_true",
+            help="identify from q (q̇ where logged) and the effort alone, no voltages: the "
+            "electrics are the actuator file's with its declared δ",
+        ),
+    ),
+    (
+        "--effort",
+        dict(
+            metavar="KIND[*SCALE[,SCALE...]]",
+            help="what the logs' effort holds: current in amperes (I_<joint>) or torque in N·m "
+            "(tau_<joint>), or effort_<joint> either way, times one factor or one per joint "
+            "(the sign included), e.g. current*0.001 or torque*1,-1,1",
+        ),
+    ),
+    (
+        "--holdout",
+        dict(
+            type=float,
+            metavar="F",
+            help="share of each log's end held out of the fit and predicted (moving samples, "
+            "beside the noise floor)",
+        ),
+    ),
+    ("--trim", dict(type=float, metavar="S", help="time dropped at each end of a log [s]")),
+    *(
+        (
+            f"--{signal}-cutoff",
+            dict(
+                type=positive_float,
+                metavar="HZ",
+                help=f"cutoff of the {signal} signals' filter [Hz]",
+            ),
+        )
+        for signal in ("electrical", "mechanical")
+    ),
+    ("--joint-states", dict(metavar="TOPIC", help="bag: sensor_msgs/JointState topic")),
+    (
+        "--current-field",
+        dict(
+            metavar="FIELD[*SCALE]",
+            help="bag: the JointState field holding the currents (effort or velocity) and the "
+            "factor to amperes, e.g. effort*0.001",
+        ),
+    ),
+    (
+        "--voltage-topic",
+        dict(
+            metavar="TOPIC",
+            help="bag: voltage commands (JointState effort, or Float64MultiArray in joint order)",
+        ),
+    ),
+)
+
+
 def configure(p: argparse.ArgumentParser) -> None:
     add_target_arguments(p)
     # the form of an earlier release, LOG... SCENARIO | LOG... ROBOT ACTUATORS: kept, said
     # deprecated (_read_targets); not in --help
     p.add_argument("earlier_form", nargs="*", help=argparse.SUPPRESS)
-    p.add_argument(
-        "--log",
-        action="append",
-        default=[],
-        metavar="LOG",
-        help="a log to identify from: a CSV, a result directory or a ROS 2 bag (repeat for "
-        "several)",
-    )
-    p.add_argument(
-        "--validate", action="append", default=[], metavar="LOG", help="a validation log"
-    )
-    p.add_argument(
-        "--consistent",
-        action="store_true",
-        help="physically consistent estimate (pseudo-inertia ⪰ 0 per link, regularised toward "
-        "the CAD values; needs the 'identify' extra: cvxpy, clarabel)",
-    )
+    add_options(p, _OPTIONS)
     add_output_arguments(p, "identify", "creates", force=True, figures=True)
-    p.add_argument(
-        "--mechanics-only",
-        action="store_true",
-        help="identify from q (q̇ where logged) and the effort alone, no voltages: the "
-        "electrics are the actuator file's with its declared δ",
-    )
-    p.add_argument(
-        "--effort",
-        metavar="KIND[*SCALE[,SCALE...]]",
-        help="what the logs' effort holds: current in amperes (I_<joint>) or torque in N·m "
-        "(tau_<joint>), or effort_<joint> either way, times one factor or one per joint "
-        "(the sign included), e.g. current*0.001 or torque*1,-1,1",
-    )
-    p.add_argument(
-        "--holdout",
-        type=float,
-        metavar="F",
-        help="share of each log's end held out of the fit and predicted (moving samples, "
-        "beside the noise floor)",
-    )
-    p.add_argument("--trim", type=float, metavar="S", help="time dropped at each end of a log [s]")
-    for signal in ("electrical", "mechanical"):
-        p.add_argument(
-            f"--{signal}-cutoff",
-            type=positive_float,
-            metavar="HZ",
-            help=f"cutoff of the {signal} signals' filter [Hz]",
-        )
-    p.add_argument("--joint-states", metavar="TOPIC", help="bag: sensor_msgs/JointState topic")
-    p.add_argument(
-        "--current-field",
-        metavar="FIELD[*SCALE]",
-        help="bag: the JointState field holding the currents (effort or velocity) and the "
-        "factor to amperes, e.g. effort*0.001",
-    )
-    p.add_argument(
-        "--voltage-topic",
-        metavar="TOPIC",
-        help="bag: voltage commands (JointState effort, or Float64MultiArray in joint order)",
-    )
 
 
 def run(args: argparse.Namespace) -> int:

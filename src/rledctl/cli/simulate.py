@@ -25,7 +25,7 @@ import contextlib
 import sys
 from pathlib import Path
 
-from rledctl.cli.common import print_json, print_table, quiet_stdout
+from rledctl.cli.common import add_switches, print_json, print_table, quiet_stdout
 from rledctl.cli.joint_args import add_target_arguments, scenario_from_target
 from rledctl.cli.output_args import add_output_arguments, output_dir
 from rledctl.cli.run_args import add_run_arguments, apply_run
@@ -46,12 +46,26 @@ def configure(p: argparse.ArgumentParser) -> None:
     add_sensing_arguments(p)
     add_uncertainty_arguments(p)
     add_output_arguments(p, "simulate", "creates", force=True, figures=True)
-    p.add_argument(
-        "--partial-figures",
-        action="store_true",
-        help="when the run is interrupted, also write the figures of the partial result, and "
-        f"signals.csv however long it is (default: no figures, signals.csv up to "
-        f"{PARTIAL_EXTRAS_ROWS} logged samples; the data is always saved first)",
+    add_switches(
+        p,
+        (
+            (
+                "--partial-figures",
+                "when the run is interrupted, also write the figures of the partial result, "
+                "and signals.csv however long it is (default: no figures, signals.csv up to "
+                f"{PARTIAL_EXTRAS_ROWS} logged samples; the data is always saved first)",
+            ),
+            ("--animate", "also write OUT/animation.html (3D, offline)"),
+            (
+                "--no-check",
+                "skip the quick checks (holding torque, linearised sampled-data loop, the "
+                "plant step's accuracy over the start-up)",
+            ),
+            (
+                "--refuse-unstable",
+                "do not simulate when the quick check predicts divergence (exit 1)",
+            ),
+        ),
     )
     p.add_argument(
         "--log-csv",
@@ -59,20 +73,6 @@ def configure(p: argparse.ArgumentParser) -> None:
         help="also write the run as an identification log (t, q, I, u per joint; the "
         "scenario's sensing applied; every sample: sets simulation.log_every to 1; "
         "docs/identification.md)",
-    )
-    p.add_argument(
-        "--animate", action="store_true", help="also write OUT/animation.html (3D, offline)"
-    )
-    p.add_argument(
-        "--no-check",
-        action="store_true",
-        help="skip the quick checks (holding torque, linearised sampled-data loop, the plant "
-        "step's accuracy over the start-up)",
-    )
-    p.add_argument(
-        "--refuse-unstable",
-        action="store_true",
-        help="do not simulate when the quick check predicts divergence (exit 1)",
     )
 
 

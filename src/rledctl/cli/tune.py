@@ -13,7 +13,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from rledctl.cli.common import positive_float, print_json, quiet_stdout
+from rledctl.cli.common import add_switches, positive_float, print_json, quiet_stdout
 from rledctl.cli.joint_args import add_target_arguments, scenario_from_target
 from rledctl.cli.output_args import add_output_arguments, output_dir, output_file
 from rledctl.cli.run_args import add_run_arguments, add_study_arguments, apply_run
@@ -40,16 +40,18 @@ def configure(p: argparse.ArgumentParser) -> None:
         metavar="X",
         help="each joint's TV(u)/s at most X × the rule's (default 2)",
     )
-    p.add_argument(
-        "--quick", action="store_true", help="a small search (fewer knobs and simulations)"
-    )
-    p.add_argument(
-        "--robust",
-        action="store_true",
-        help="tune over the declared uncertainty (the scenario's uncertainty: section or the "
-        "options below): each candidate runs on sampled plants and the set's vertices in "
-        "ensembles; the worst case (or --quantile) is minimised, the winner certified at the "
-        "vertices",
+    add_switches(
+        p,
+        (
+            ("--quick", "a small search (fewer knobs and simulations)"),
+            (
+                "--robust",
+                "tune over the declared uncertainty (the scenario's uncertainty: section or the "
+                "options below): each candidate runs on sampled plants and the set's vertices "
+                "in ensembles; the worst case (or --quantile) is minimised, the winner "
+                "certified at the vertices",
+            ),
+        ),
     )
     p.add_argument(
         "--quantile",
