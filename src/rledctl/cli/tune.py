@@ -110,13 +110,13 @@ def _search(scenario, args, label: str, search, settings, write, suffix: str) ->
     :mod:`rledctl.cli.output_args`), and print the report (or ``--json``)."""
     default = output_dir(args, "tune", scenario.name)
     out = output_file(args, "tune", default, f"{scenario.name}_{suffix}.yaml", (".yaml", ".yml"))
-    out.parent.mkdir(parents=True, exist_ok=True)
 
     def say(msg: str) -> None:
         print(f"rledctl {label}: {msg}", file=sys.stderr, flush=True)
 
     with quiet_stdout(args.json):
         report = search(scenario, settings, progress=None if args.json else say)
+        out.parent.mkdir(parents=True, exist_ok=True)  # once there is something to write
         path = write(scenario, report, out)
     if args.json:
         print_json({"out": str(path), **report.to_dict()})
