@@ -209,11 +209,11 @@ def test_cli_simulate_animate_and_animate_saved_result(tmp_path, capsys):
     assert report["animation"] == str(out / "animation.html")
     assert (out / "animation.html").stat().st_size > 10_000
     SimResult.load(out)  # the page beside the result does not make it a "mixed" directory
-    target = tmp_path / "again.html"
-    assert main(["animate", str(out), "--out", str(target), "--fps", "10", "--json"]) == 0
+    target = tmp_path / "again" / "animation.html"  # --out DIR: DIR/animation.html
+    assert main(["animate", str(out), "--out", str(target.parent), "--fps", "10", "--json"]) == 0
     summary = json.loads(capsys.readouterr().out)
     assert summary["frames"] == 6 and summary["geometry"] == "link geometry"
-    assert target.is_file()
+    assert target.is_file() and summary["animation"] == str(target)
     assert main(["animate", str(out), "--robot", "ur5"]) == 2
     assert "6" in capsys.readouterr().err
 
