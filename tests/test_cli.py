@@ -143,11 +143,11 @@ def test_unexpected_exception_is_an_internal_error_and_debug_reraises(capsys, mo
 
 
 @pytest.mark.parametrize("samples", ["-3", "0", "many"])
-def test_non_positive_or_non_integer_samples_are_rejected_by_argparse(capsys, samples):
-    code, out, err = _run(capsys, "regressor", "two_link", "--samples", samples)
+def test_non_positive_or_non_integer_check_samples_are_rejected_by_argparse(capsys, samples):
+    code, out, err = _run(capsys, "regressor", "two_link", "--check-samples", samples)
     assert code == 2
     assert out == ""
-    assert "--samples" in err and "usage:" in err
+    assert "--check-samples" in err and "usage:" in err
 
 
 def test_missing_subcommand_is_a_usage_error(capsys):
@@ -168,7 +168,7 @@ def test_cache_info_and_clear_work_on_the_configured_cache(capsys, monkeypatch, 
     assert code == 0 and "removed 1 file(s)" in out
     assert [p.name for p in tmp_path.iterdir()] == ["keep.txt"]
     code, out, _ = _run(capsys, "cache", "info")
-    assert code == 0 and "0 file(s), 0.0 MB" in out
+    assert code == 0 and "0 file(s), 0 MB" in out
 
 
 @pytest.mark.slow  # its compile rows build two libraries in a fresh cache on every run

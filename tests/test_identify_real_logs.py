@@ -120,7 +120,7 @@ def test_mechanics_only_from_a_torque_log_and_the_controller_from_it_runs(plant,
     torque = p["I"] * p["true"].KN
     log = _csv(tmp / "torque.csv", p, "tau", torque)
     out = tmp / "ident_torque"
-    args = ["identify", str(log), "two_link", str(tmp / "motors.yaml"), "--out", str(out)]
+    args = ["identify", "two_link", str(tmp / "motors.yaml"), "--log", str(log), "--out", str(out)]
     # the default mode needs the voltages: one line, exit 2, nothing written
     assert main([*args, "--effort", "torque"]) == 2
     err = capsys.readouterr().err.strip()
@@ -152,7 +152,7 @@ def test_a_current_log_with_a_sign_flipped_joint_is_refused_then_declared(plant,
     p, tmp = plant, plant["tmp"]
     flipped = p["I"] * [1.0, -1.0]
     log = _csv(tmp / "flipped.csv", p, "I", flipped)
-    base = ["identify", str(log), "two_link", str(tmp / "motors.yaml"), "--mechanics-only"]
+    base = ["identify", "two_link", str(tmp / "motors.yaml"), "--log", str(log), "--mechanics-only"]
     assert main([*base, "--out", str(tmp / "bad")]) == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "joint 'joint2'" in err and "sign" in err, err
@@ -459,7 +459,7 @@ def test_the_tiago_log_end_to_end_and_its_refusals(tiago, tmp_path, capsys):
     signs = "current*" + ",".join(f"{s:g}" for s in TIAGO_SIGNS)
     out = tmp_path / "ident"
     base = ["identify", "--mechanics-only", "--holdout", "0.2", "--no-figures"]
-    assert main([*base, str(TIAGO / "dynamic.csv"), scenario, "--effort", signs,
+    assert main([*base, scenario, "--log", str(TIAGO / "dynamic.csv"), "--effort", signs,
                  "--out", str(out), "--json"]) == 0  # fmt: skip
     printed = json.loads(capsys.readouterr().out)
     (held,) = printed["holdout"]
@@ -506,7 +506,9 @@ def test_the_tiago_log_end_to_end_and_its_refusals(tiago, tmp_path, capsys):
     }  # fmt: skip
     for name, (path, effort, message) in cases.items():
         bad = tmp_path / f"out_{name}"
-        assert main([*base, str(path), scenario, "--effort", effort, "--out", str(bad)]) == 2
+        assert (
+            main([*base, scenario, "--log", str(path), "--effort", effort, "--out", str(bad)]) == 2
+        )
         err = capsys.readouterr().err.strip().splitlines()
         err = [e for e in err if not e.startswith("rledctl: note:")]
         assert len(err) == 1 and re.search(message, err[0]), (name, err)
