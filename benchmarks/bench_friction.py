@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 import tempfile
 import time
@@ -39,14 +40,20 @@ ARMS = {  # name: (source, flange frame, rated payload [kg], friction tags added
         7.0,
         True,
     ),
+    # arms the design was not tuned on (issue 29's check of the mechanism)
+    "panda": ("panda", "panda_hand", 3.0, True),
+    "xarm6": (str(ROOT / "tests" / "data" / "corpus" / "xarm6_robot.urdf"), "link6", 5.0, False),
 }
+LAWS = {"columns": "friction columns", "rigid": "rigid-body law"}
+#: "Converged" (issue 29): last quarter below CONVERGED_RMS and ≥ RATIO × below the first second.
+RATIO = 5.0
 
 
-def bench_arm(name: str, samples: int, tmp: Path) -> list[dict]:
+def bench_arm(name: str, samples: int, tmp: Path, laws=tuple(LAWS)) -> list[dict]:
     from test_friction import declared_arm, with_friction_tags
 
     from rledctl.model.zoo import urdf_path
-    from rledctl.studies.robust import evaluate_gains, plant_set
+    from rledctl.studies.robust import CONVERGED_RMS, evaluate_gains, plant_set
 
     source, frame, payload, tags = ARMS[name]
     if tags:
@@ -55,25 +62,42 @@ def bench_arm(name: str, samples: int, tmp: Path) -> list[dict]:
     scenario = declared_arm(tmp, source, frame, payload, samples)
     unc, plants = plant_set(scenario)
     rows = []
-    for label, sc in (
-        ("friction columns", scenario),
-        ("rigid-body law", scenario.with_updates(controller={"friction": "none"})),
-    ):
+    for law in laws:
+        label = LAWS[law]
+        sc = (
+            scenario if law == "columns" else scenario.with_updates(controller={"friction": "none"})
+        )
         t0 = time.perf_counter()
         s = evaluate_gains(sc, "auto", plants, unc, label=f"{name}: {label}")
+        ratio_ok = [
+            r
+            for r in s.rows
+            if r["status"] == "ok"
+            and r["rms"] < CONVERGED_RMS
+            and r["rms"] * RATIO <= r.get("rms_first_second", math.inf)
+        ]
+        worst = max(s.rows, key=lambda r: r.get("rms", math.inf))
         rows.append(
             {
                 "arm": name,
                 "law": label,
                 "plants": s.runs,
-                "converged": s.converged,
-                "converged_share": s.converged_share,
+                "converged": len(ratio_ok),
+                "converged_share": len(ratio_ok) / max(1, s.runs),
+                "below_1e-3": s.converged,
                 "median_rms": s.median_rms,
                 "worst_rms": s.worst_rms,
+                "worst_plant": worst["plant"],
+                "worst_joint_rms": worst.get("rms_joint"),
                 "wall_s": time.perf_counter() - t0,
             }
         )
-        print(s.line(), flush=True)
+        print(
+            f"{s.line()}\n  converged with the ratio ≥ {RATIO:g} to the first second: "
+            f"{len(ratio_ok)}/{s.runs}; worst plant {worst['plant']}: per joint "
+            f"{[float(f'{x:.3g}') for x in worst.get('rms_joint') or []]}",
+            flush=True,
+        )
     return rows
 
 
@@ -81,11 +105,12 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--samples", type=int, default=64)
     parser.add_argument("--arms", nargs="+", default=list(ARMS), choices=list(ARMS))
+    parser.add_argument("--laws", nargs="+", default=list(LAWS), choices=list(LAWS))
     args = parser.parse_args()
     rows = []
     for name in args.arms:
         with tempfile.TemporaryDirectory() as tmp:
-            rows += bench_arm(name, args.samples, Path(tmp))
+            rows += bench_arm(name, args.samples, Path(tmp), args.laws)
     RESULTS.parent.mkdir(parents=True, exist_ok=True)
     RESULTS.write_text(json.dumps(rows, indent=2) + "\n")
 

@@ -44,6 +44,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+import scipy.linalg
 
 from rledctl.control.gains import HybridGains
 from rledctl.errors import ConfigError
@@ -53,6 +54,8 @@ from rledctl.model.friction import JointFriction, uncompensated_torque
 
 __all__ = [
     "DESIGNED",
+    "KNOWN_SHARE",
+    "adaptation_directions",
     "GainDesign",
     "GainExplanation",
     "UncertaintyBounds",
@@ -68,6 +71,7 @@ DESIGNED = (
     "gamma_sq",
     "Gamma",
     "sigma",
+    "adaptation_weights",
     "eta",
     "delta_hat0",
     "projection_margin",
@@ -191,11 +195,36 @@ def _explanations(gains, **k) -> dict[str, GainExplanation]:
         "sigma": E(
             "sigma",
             gains["sigma"],
-            f"σ = min(max_i λ_a γ³Γ_i/‖Φa,i‖², min_i c_a γ²(γ²+κ)Γ_i/‖Φa,i‖²), "
-            f"λ_a = {k['lam_target']:.3g} 1/s, c_a = {k['c_a']:g}",
-            {"phi_sq": k["phi_sq"], "adaptation_rate": k["lam_a"]},
-            "α̂ learns a constant parameter error along row i's dominant Φa direction at "
-            "λ_a,i = σ‖Φa,i‖²/(γ³Γ_i) (‖Φa,i‖² averaged over q_d)",
+            (
+                f"σ = max_j (σW)_j, σW = σ_i v on row i, σ_i = min(λ_a γ³Γ_i/ψ_i "
+                "[, the declared set's need], c_a γ²(γ²+κ)Γ_i/ψ_i), ψ_i = mean Σ_j v_j Φa,ij², "
+                f"λ_a = {k['lam_target']:.3g} 1/s, c_a = {k['c_a']:g}"
+                if k["weighting"] == "parameters"
+                else f"σ = min(max_i λ_a γ³Γ_i/‖Φa,i‖², min_i c_a γ²(γ²+κ)Γ_i/‖Φa,i‖²), "
+                f"λ_a = {k['lam_target']:.3g} 1/s, c_a = {k['c_a']:g}"
+            ),
+            {
+                "phi_sq": k["phi_sq"],
+                "weighted_phi_sq": k["psi"],
+                "sigma_row": k["sigma_row"],
+                "adaptation_rate": k["lam_a"],
+            },
+            "α̂ learns a constant parameter error along row i's dominant (weighted) Φa "
+            "direction at λ_a,i = σ_iψ_i/(γ³Γ_i) (averaged over q_d); each row's adaptation "
+            "stiffness σ_iK_Nψ_i is capped by its fast pair's",
+        ),
+        "adaptation_weights": E(
+            "adaptation_weights",
+            gains.get("adaptation_weights"),
+            "W = σ_i v / σ on row i's block, v_j = r_j² + floor (r_j: the parameter's declared "
+            "range's half-width, or u|α̂(0)_j|; the floor keeps 5 % of the row's stiffness for "
+            "the parameters it leaves fixed)"
+            if k["weighting"] == "parameters"
+            else "W = I (uniform)",
+            {"weighting": k["weighting"]},
+            "the adaptation stiffness is spent on the columns that carry uncertain parameters; "
+            "any positive diagonal W keeps the paper's Lyapunov argument (V of (26) with "
+            "K_Na(σW)⁻¹)",
         ),
         "eta": E(
             "eta",
@@ -248,7 +277,7 @@ def _explanations(gains, **k) -> dict[str, GainExplanation]:
             "zero_w: w(0) = 0, I_d(0) = −γ²Γκ q̃(0) (no filter kick)",
         ),
     }
-    return {name: out[name] for name in DESIGNED}
+    return {name: out[name] for name in DESIGNED if name != "adaptation_weights" or name in gains}
 
 
 @dataclass(frozen=True)
@@ -313,6 +342,7 @@ def design_gains(
     decay_fraction: float = 0.4,
     adaptation_rate: float | None = None,
     adaptation_stiffness: float = 1.0,
+    adaptation_weighting: str = "parameters",
     delta_growth: float = 0.1,
     tracking_error: float = 1e-3,
     samples: int = 200,
@@ -336,7 +366,12 @@ def design_gains(
         decay_fraction: f, the share of the fast pair's decay γ the loop delay may use.
         adaptation_rate: target λ_a [1/s] of the α̂ learning (default: the slow root
             2γκ/(γ²+κ): α̂ learns as fast as the slow loop settles).
-        adaptation_stiffness: cap of σK_N‖Φa,i‖² over the fast-pair stiffness K_N γ²Γ(γ²+κ).
+        adaptation_stiffness: cap of the α̂ stiffness K_N Σ_j (σW)_j Φa,ij² over the fast-pair
+            stiffness K_N γ²Γ(γ²+κ).
+        adaptation_weighting: ``"parameters"`` (default): σW of (9) per parameter, each row
+            at its own scale along its parameters' uncertainties squared
+            (:func:`adaptation_directions`); ``"uniform"``: W = I, one σ for every row (the
+            paper's; the rule before issue 29's iiwa).
         delta_growth: relative growth of δ̂ over the run under the relay's steady chatter.
         tracking_error: e [rad], the scale of |q̃| at which the relay chatter and ‖İ_p‖ are
             estimated for η, and against which the expected static error is reported.
@@ -423,63 +458,104 @@ def design_gains(
     Gamma = omega**2 * M_min / (KN0 * hf)
     if "Gamma" in overrides:
         Gamma = np.broadcast_to(np.asarray(overrides["Gamma"], float), (n,)).copy()
-    # ---- σ: λ_a,i = σ‖Φa,i‖²/(γ³Γ_i); the α̂ stiffness σK_N‖Φa,i‖² ≤ c_a K_N γ²Γ_i(γ²+κ)
+    # ---- σW: the adaptation σW of (9), W = diag(w) per parameter. Row i's parameters adapt
+    # along v (the squares of their uncertainties, `adaptation_directions`) at a row scale σ_i:
+    # σW = σ_i v on row i's block. Its weighted excitation ψ_i = mean Σ_j v_j Φa,ij² sets
+    # λ_a,i = σ_iψ_i/(γ³Γ_i) and the α̂ stiffness σ_iK_Nψ_i ≤ c_a K_N γ²Γ_i(γ²+κ).
     lam_target = slow if adaptation_rate is None else float(adaptation_rate)
-    safe_phi = np.where(phi_sq > 0, phi_sq, np.inf)
-    sigma_need = lam_target * gamma**3 * Gamma / safe_phi  # per joint
-    sigma_cap = adaptation_stiffness * Gamma * hf / safe_phi
-    excited = phi_sq > 0
-    learn = None
-    if declared is not None and np.any(excited):
-        learn = _learning_need(
-            regressor, phi, alpha0, declared, gamma, kappa, Gamma, T_run, tracking_error
+    if adaptation_weighting not in ("parameters", "uniform"):
+        raise ConfigError(
+            "design_gains: adaptation_weighting must be 'parameters' or 'uniform', got "
+            f"{adaptation_weighting!r}"
         )
-        sigma_need = np.maximum(sigma_need, learn["k_need"] * gamma**3 * Gamma)
-    if np.any(excited):
-        sigma = float(min(np.max(sigma_need[excited]), np.min(sigma_cap[excited])))
+    if adaptation_weighting == "parameters":
+        v = adaptation_directions(regressor, phi, alpha0, uncertainty, declared)
     else:
-        sigma = 0.0
-    if learn is not None and "sigma" not in overrides:
-        short = np.flatnonzero(
-            excited & (sigma * np.ones(n) < 0.999 * learn["k_need"] * gamma**3 * Gamma)
+        v = np.ones(regressor.m_total)
+    if "adaptation_weights" in overrides:
+        v = np.broadcast_to(np.asarray(overrides["adaptation_weights"], float), v.shape).copy()
+    psi_t = phi**2 @ v  # (N, n) ψ_i(t) = Σ_j v_j Φa,ij(q_d(t))² (row i's block only)
+    psi = np.mean(psi_t, axis=0)  # (n,)
+    safe_psi = np.where(psi > 0, psi, np.inf)
+    excited = psi > 0
+    uniform = adaptation_weighting == "uniform" and "adaptation_weights" not in overrides
+
+    def adaptation(Gamma):
+        """σ_i per row at Γ: the rate λ_a (or the declared set's need), capped by c_a."""
+        need = lam_target * gamma**3 * Gamma / safe_psi
+        cap = adaptation_stiffness * Gamma * hf / safe_psi
+        learn = None
+        if declared is not None and np.any(excited):
+            learn = _learning_need(
+                regressor, phi, t, alpha0, declared, gamma, kappa, Gamma, T_run, tracking_error, v
+            )
+            need = np.maximum(need, learn["k_need"] * gamma**3 * Gamma)
+        if not np.any(excited):
+            row = np.zeros(n)
+        elif uniform:  # one σ for every row (the paper's scalar): the largest need, smallest cap
+            row = np.full(n, float(min(np.max(need[excited]), np.min(cap[excited]))))
+        else:  # per row: each row its own need, capped by its own stiffness
+            row = np.where(excited, np.minimum(need, cap), 0.0)
+        if "sigma" in overrides:  # σ is the scale of σW: W keeps the design's shape
+            top = float(np.max(regressor.expand_rows(row) * v, initial=0.0))
+            row = row * (float(overrides["sigma"]) / top if top > 0 else 0.0)
+        return row, need, cap, learn
+
+    sigma_row, sigma_need, sigma_cap, learn = adaptation(Gamma)
+
+    # ---- the coupled fast modes with the adaptation stiffness: along q_d the fast pairs are
+    # the modes of M(q) q̈ = −K(q) q, K = diag(K_N0,i (γ²Γ_i(γ²+κ) + σ_iψ_i(q))) (Φa's rows
+    # have disjoint parameters, so the adaptation's stiffness K_NΦaσWΦaᵀ is diagonal); every
+    # mode must stay inside the sampled-data limit ω_Ts²/f (the delay 3Ts/2 takes the whole
+    # decay γ there). A mode above it is lowered on the joints that carry it: Γ_i and σ_i of
+    # joint i scale together (λ_a kept) by (limit/ω²)^{p_i}, p_i = x_i²K_i/Σ_j x_j²K_j its
+    # share of the mode's stiffness (∂ln ω²/∂ln K_i = p_i), until no mode is above the limit;
+    # joints a mode does not move keep their Γ (one uniform scale when every joint carries it).
+    light = float(np.max(inertia["M_min"] / M_min))  # ≥ 1 when a declared plant is lighter
+    limit_sq = omega_Ts**2 / decay_fraction
+    adjust = not ({"Gamma", "sigma"} & set(overrides))
+    joint_scale = np.ones(n)
+    omega_max_sq = first_omega_max_sq = 0.0
+    for _ in range(200):
+        K_t = KN0 * joint_scale * (Gamma * hf + psi_t * sigma_row)  # (N, n)
+        omega_max_sq, mode, K_top = 0.0, None, None
+        for M, K in zip(inertia["M"], K_t, strict=True):
+            lam, vec = scipy.linalg.eigh(np.diag(K), M)
+            if light * lam[-1] > omega_max_sq:
+                omega_max_sq, mode, K_top = light * float(lam[-1]), vec[:, -1], K
+        first_omega_max_sq = first_omega_max_sq or omega_max_sq
+        if not adjust or omega_max_sq <= limit_sq * (1.0 + 1e-3) or mode is None:
+            break
+        share = mode**2 * K_top / float(np.sum(mode**2 * K_top))
+        joint_scale = joint_scale * (limit_sq / omega_max_sq) ** share
+    if adjust and np.any(joint_scale < 1.0):
+        Gamma = Gamma * joint_scale
+        sigma_row = sigma_row * joint_scale
+        coupled_scale = joint_scale
+        low = np.flatnonzero(joint_scale < 0.999)
+        warnings.append(
+            f"Γ and σ scaled on {', '.join(names[i] for i in low)} by "
+            f"{fmt(joint_scale[low], 3)}: the coupled fast modes with the adaptation stiffness "
+            f"reach ω_max = {math.sqrt(first_omega_max_sq):.4g} rad/s > the sampled-data limit "
+            f"ω_Ts/√f = {math.sqrt(limit_sq):.4g} rad/s on those joints (λ_a kept)"
         )
+    k_row = sigma_row / (gamma**3 * Gamma)  # the learning rate k_i of every row, kept
+    if learn is not None and "sigma" not in overrides:
+        short = np.flatnonzero(excited & (k_row < 0.999 * learn["k_need"]))
         if short.size:
             warnings.append(
                 "σ capped by the adaptation stiffness below what the declared set needs on "
                 f"{', '.join(names[i] for i in short)}: its worst parameter error may not be "
                 "learnt within the run"
             )
-    if "sigma" in overrides:
-        sigma = float(overrides["sigma"])
-    lam_a = sigma * phi_sq / (gamma**3 * Gamma)
+    sigma_vec = regressor.expand_rows(sigma_row) * v  # σW (p,)
+    sigma = float(np.max(sigma_vec, initial=0.0))
+    lam_a = sigma_row * psi / (gamma**3 * Gamma)
     slow_learners = [names[i] for i in np.flatnonzero(excited & (lam_a < 0.999 * lam_target))]
     if slow_learners and "sigma" not in overrides:
         warnings.append(
             f"σ capped by the adaptation stiffness: {', '.join(slow_learners)} learn α̂ at "
             f"λ_a = {fmt(lam_a[excited & (lam_a < lam_target)], 4)} 1/s < {lam_target:.3g} 1/s"
-        )
-
-    # ---- the coupled fast mode with the adaptation stiffness: along q_d the fast pairs are
-    # the modes of M(q) q̈ = −K(q) q, K = diag(K_N0,i (γ²Γ_i(γ²+κ) + σ‖Φa,i(q)‖²)) (Φa's rows
-    # have disjoint parameters, so the adaptation's stiffness σK_NΦaΦaᵀ is diagonal); the
-    # highest, ω_max, must stay inside the sampled-data limit ω_Ts²/f (the delay 3Ts/2 takes
-    # the whole decay γ there). Γ and σ scale together (σ ∝ Γ by its formula, so λ_a holds).
-    phi_sq_t = np.sum(phi**2, axis=2)  # (N, n) ‖Φa,i(q_d(t))‖²
-    light = float(np.max(inertia["M_min"] / M_min))  # ≥ 1 when a declared plant is lighter
-    omega_max_sq = light * max(
-        float(np.max(np.linalg.eigvals(np.linalg.solve(M, np.diag(K))).real))
-        for M, K in zip(inertia["M"], KN0 * (Gamma * hf + sigma * phi_sq_t), strict=True)
-    )
-    limit_sq = omega_Ts**2 / decay_fraction
-    total_scale = min(1.0, limit_sq / omega_max_sq) if omega_max_sq > 0 else 1.0
-    if total_scale < 1.0 and not ({"Gamma", "sigma"} & set(overrides)):
-        Gamma = Gamma * total_scale
-        sigma = sigma * total_scale
-        coupled_scale = coupled_scale * total_scale
-        warnings.append(
-            f"Γ and σ scaled by {total_scale:.3g}: the coupled fast mode with the adaptation "
-            f"stiffness reaches ω_max = {math.sqrt(omega_max_sq):.4g} rad/s > the sampled-data "
-            f"limit ω_Ts/√f = {math.sqrt(limit_sq):.4g} rad/s (λ_a kept)"
         )
     omega_at_min = np.sqrt(KN0 * Gamma * hf / M_min)
     omega_at_max = np.sqrt(KN0 * Gamma * hf / M_max)
@@ -554,6 +630,8 @@ def design_gains(
         "saturate_voltage": saturate,
         "w_bar0": "zero_w",
     }
+    if sigma > 0 and not np.allclose(sigma_vec, sigma, rtol=0.0, atol=0.0):
+        gains["adaptation_weights"] = [float(x) for x in sigma_vec / sigma]
     if theta is not None:
         gains["theta_min"], gains["theta_max"] = (list(map(float, t)) for t in theta)
     for key, value in overrides.items():
@@ -586,6 +664,10 @@ def design_gains(
         "friction_torque": friction_torque,
         "friction_static_error": friction_error,
         "phi_sq": phi_sq,
+        "weighted_phi_sq": psi,
+        "sigma_row": sigma_row,
+        "sigma_row_need": sigma_need,
+        "sigma_row_cap": sigma_cap,
         "adaptation_rate": lam_a,
         "chatter_current": chatter,
         "peak_current_per_rad": peak_per_rad,
@@ -600,7 +682,7 @@ def design_gains(
         )
         joints["declared_worst_vertex"] = learn["worst_vertex"]
         joints["declared_adaptation_need"] = learn["k_need"]
-        joints["declared_adaptation_rate"] = sigma / (gamma**3 * Gamma)
+        joints["declared_adaptation_rate"] = sigma_row / (gamma**3 * Gamma)
         del learn_scale
     expl = _explanations(
         gains,
@@ -615,10 +697,13 @@ def design_gains(
         coupling=coupling,
         KN0=KN0,
         scale=coupled_scale,
-        omega_max=math.sqrt(omega_max_sq * coupled_scale),
+        omega_max=math.sqrt(omega_max_sq),
         lam_target=lam_target,
         lam_a=lam_a,
         phi_sq=phi_sq,
+        psi=psi,
+        sigma_row=sigma_row,
+        weighting=adaptation_weighting,
         c_a=adaptation_stiffness,
         x_ref=x_ref,
         I_tilde_ref=I_tilde_ref,
@@ -639,39 +724,88 @@ def design_gains(
     )
 
 
+#: Share of a row's adaptation stiffness kept by the parameters its uncertainty leaves
+#: (nearly) fixed: the floor of :func:`adaptation_directions`.
+KNOWN_SHARE = 0.05
+
+
+def adaptation_directions(regressor, phi, alpha0, uncertainty: float, declared=None) -> np.ndarray:
+    """v (p,): the shape of the adaptation weights W of (9) within each row's block.
+
+    v_j = r_j² + f_i: r_j the parameter's uncertainty — the declared set's hull half-width
+    ½(α_hi − α_lo)_j (:class:`UncertaintyBounds`), or u·|α̂(0)_j| (u = ``uncertainty``)
+    without one — and f_i a per-row floor such that f_i Σ_j g_ij = ``KNOWN_SHARE`` ×
+    Σ_j r_j² g_ij, g_ij = mean over q_d of Φa,ij² (``phi`` (N, n, p)): the parameters a row's
+    uncertainty leaves fixed keep 5 % of its adaptation stiffness (W > 0: the argument of
+    (25)–(30) holds; an error outside the declared set is still learnt, slowly). With
+    σW = σ_i v on row i, a parameter error d leaves q̃_i ∝ Φa,i d and is learnt along
+    V^½Φa,iᵀΦa,iV^½ in units of its uncertainty (β = V^{−½}α̃): the stiffness budget
+    σ_iK_NΣ_j v_jΦa,ij² is spent on the columns that carry the uncertain parameters, not on
+    the ones that carry known ones (a 7-dof arm's gravity columns of zero-mass-moment
+    parameters, g² ≈ 96 each, dominate ‖Φa,i‖² on the iiwa: docs/gain_design.md). A row
+    whose parameters are all known gets v = 1. Units: [A²·(α_ak units)²] (σ absorbs them).
+    """
+    if declared is not None:
+        r = 0.5 * (np.asarray(declared.alpha_hi, float) - np.asarray(declared.alpha_lo, float))
+    else:
+        r = float(uncertainty) * np.abs(np.asarray(alpha0, float))
+    g = np.mean(np.asarray(phi, float) ** 2, axis=0)  # (n, p)
+    v = r**2
+    for i, sl in enumerate(regressor.row_slices):
+        gi, vi = g[i, sl], v[sl]
+        total, excitation = float(vi @ gi), float(np.sum(gi))
+        if not (total > 0 and excitation > 0):
+            v[sl] = 1.0
+            continue
+        v[sl] = vi + KNOWN_SHARE * total / excitation
+    return v
+
+
 #: The declared set's worst parameter error must leave at most this share of
 #: ``tracking_error`` (RMS q̃ over the run's last quarter) when the last quarter starts.
 LEARNT_SHARE = 0.25
 
 
-def _learning_need(regressor, phi, alpha0, declared, gamma, kappa, Gamma, T_run, e) -> dict:
-    """The adaptation rate k_i = σ/(γ³Γ_i) each joint needs to learn the declared set's worst
-    parameter error within the run (docs/gain_design.md, "Designing for a declared set").
+def _learning_need(regressor, phi, t, alpha0, declared, gamma, kappa, Gamma, T_run, e, v) -> dict:
+    """The adaptation rate k_i = σ_i/(γ³Γ_i) each joint needs to learn the declared set's
+    worst parameter error within the run (docs/gain_design.md, "Designing for a declared set").
 
     With the adaptation slow against the q̃ loop, a parameter error α̃ leaves the static error
     q̃_i = Φa,i α̃ / (γ²Γ_iκ) (I_d's deficit over the low-frequency current stiffness) and
-    (9) learns it as dα̃/dt = −k_i Φa,iᵀΦa,i α̃. Averaged over q_d (G_i = mean Φa,iᵀΦa,i,
-    eigenpairs λ_j, e_j), the RMS of q̃_i at time τ from the error d of a vertex is
-    √(Σ_j λ_j (e_jᵀd)² e^{−2k_iλ_jτ}) / (γ²Γ_iκ). k_i is the smallest rate that brings the
-    worst vertex below ``LEARNT_SHARE`` × e at τ = ¾·T_run (bisection on log k).
+    (9) with σW = σ_i V on row i (V = diag(v) of the block) learns it as
+    dα̃/dt = −k_i V Φa,iᵀΦa,i α̃. In β = V^{−½}α̃ that is dβ/dt = −k_i V^½Φa,iᵀΦa,iV^½ β.
+    Over the run's first ¾ (τ = ¾·T_run; ``phi`` (N, n, p) at the times ``t`` (N,)) the mean
+    G₁ = E Λ Eᵀ gives β(τ) = E e^{−k_iτΛ} Eᵀ V^{−½}d from the error d of a vertex; over the
+    last quarter (the mean G₂ of the same product on [τ, T_run]) the RMS of q̃_i is
+    √(β(τ)ᵀ G₂ β(τ)) / (γ²Γ_iκ): the run's own excitation — a 5 s run of a slow trajectory
+    sees less of Φa than the design's 10 s horizon. k_i is the smallest rate that brings the
+    worst vertex below ``LEARNT_SHARE`` × e (bisection on log k).
     """
     n = phi.shape[1]
     tau = 0.75 * T_run
+    early = t <= tau
+    late = (t >= tau) & (t <= T_run)
+    if not (np.count_nonzero(early) >= 2 and np.count_nonzero(late) >= 2):
+        early = late = np.ones(t.shape, bool)
     target = LEARNT_SHARE * e
     k_need = np.zeros(n)
     initial = np.zeros(n)
     worst = [""] * n
     for i, sl in enumerate(regressor.row_slices):
-        v = phi[:, i, sl]  # (N, m_i)
-        G = v.T @ v / v.shape[0]
-        lam, vec = np.linalg.eigh(G)
+        root = np.sqrt(v[sl])
+        rows = phi[:, i, sl] * root  # (N, m_i) Φa,i V^½
+        G1 = rows[early].T @ rows[early] / np.count_nonzero(early)
+        G2 = rows[late].T @ rows[late] / np.count_nonzero(late)
+        lam, vec = np.linalg.eigh(G1)
         lam = np.maximum(lam, 0.0)
+        H = vec.T @ G2 @ vec
         scale = gamma * gamma * Gamma[i] * kappa  # [A/rad]
         for label, alpha_v in zip(declared.vertex_labels, declared.alpha_vertices, strict=True):
-            c2 = (vec.T @ (np.asarray(alpha_v, float)[sl] - alpha0[sl])) ** 2 * lam
+            c = vec.T @ ((np.asarray(alpha_v, float)[sl] - alpha0[sl]) / root)
 
-            def rms(k: float, c2=c2, lam=lam, scale=scale) -> float:
-                return math.sqrt(float(np.sum(c2 * np.exp(-2.0 * k * lam * tau)))) / scale
+            def rms(k: float, c=c, lam=lam, H=H, scale=scale) -> float:
+                x = c * np.exp(-k * lam * tau)
+                return math.sqrt(max(float(x @ H @ x), 0.0)) / scale
 
             r0 = rms(0.0)
             if r0 > initial[i]:

@@ -32,6 +32,11 @@ class HybridGains:
         gamma: γ > 0 of eqs. (6)–(8) (the paper gives γ² = 30: use :meth:`from_gamma_sq`).
         Gamma: diagonal of Γ > 0 (scalar or (n,)) of eq. (6) [A/rad].
         sigma: σ ≥ 0, adaptation rate of α̂, eq. (9) (0: α̂ fixed at α̂(0)).
+        adaptation_weights: the diagonal W > 0 (p,) of a per-parameter adaptation gain: (9)
+            becomes dα̂/dt = Proj(α̂, −σWΦaᵀz) (a reparameterisation the paper's argument
+            allows: V's term (1/2σ)α̃ᵀK_Naα̃ of (26) becomes ½α̃ᵀK_Na(σW)⁻¹α̃, positive
+            definite for any positive diagonal W, and the box projection keeps property 3)
+            with Λ = K_Na(σW)⁻¹; docs/gain_design.md). None: W = I, the paper's scalar σ.
         eta: (η1, η2, η3) ≥ 0, adaptation rates of δ̂, eqs. (18)–(20).
         delta_hat0: δ̂(0) = (δ̂1 [H], δ̂2 [Ω], δ̂3 [V·s/rad]) ≥ 0.
         boundary_layer: ε [A] > 0: sgn(Ĩ) in (17) becomes sat(Ĩ/ε) (remark 4); None: sgn.
@@ -55,6 +60,7 @@ class HybridGains:
     gamma: float = math.sqrt(30.0)
     Gamma: ArrayLike = 15.0
     sigma: float = 0.2
+    adaptation_weights: ArrayLike | None = None
     eta: ArrayLike = (1e-11, 1e-6, 1e-6)
     delta_hat0: ArrayLike = (8e-5, 1.0, 5.0)
     boundary_layer: float | None = None
@@ -79,6 +85,9 @@ class HybridGains:
         put(self, "Gamma", _array("Gamma", self.Gamma, None, strict=True))
         put(self, "eta", _array("eta", self.eta, 3, strict=False))
         put(self, "delta_hat0", _array("delta_hat0", self.delta_hat0, 3, strict=False))
+        if self.adaptation_weights is not None:
+            w = _array("adaptation_weights", self.adaptation_weights, None, strict=True)
+            put(self, "adaptation_weights", w)
         for name in ("alpha_hat0", "theta_min", "theta_max"):
             if getattr(self, name) is not None:
                 put(self, name, _array(name, getattr(self, name), None, strict=None))

@@ -4,7 +4,9 @@ Embedded current (eqs. (6)–(11)), from q (no q̇):
 
     I_d = Φa(q, q̇d, q̈d) α̂ − γ²Γ(w + κq̃)            (6)
     w = w̄ + γ²q̃,   dw̄/dt = −2γw̄ − 2γ³q̃             (7), (8)
-    dα̂/dt = Proj(α̂, −σΦaᵀz),  z = q̃̇ − w/γ + κq̃/γ    (9)–(11)
+    dα̂/dt = Proj(α̂, −σWΦaᵀz),  z = q̃̇ − w/γ + κq̃/γ   (9)–(11)
+
+(W = diag(``adaptation_weights``) > 0, per parameter; W = I without them: the paper's σ.)
 
 Voltage (eqs. (13)–(20)), from I and the embedded signals (no Φ̇a, no q̇):
 
@@ -60,7 +62,8 @@ class EmbeddedCurrentLaw(Law):
         name: the registry name it runs under (default: the class's ``name``).
 
     Attributes:
-        gains, regressor, actuators, alpha_hat0, theta_min, theta_max, Gamma, p.
+        gains, regressor, actuators, alpha_hat0, theta_min, theta_max, Gamma, p, weights (the
+        adaptation weights W (p,) or None).
     """
 
     def __init__(
@@ -81,6 +84,9 @@ class EmbeddedCurrentLaw(Law):
             regressor, actuators, gains, nominal_robot
         )
         self.p = self.alpha_hat0.size
+        self.weights = None
+        if gains.adaptation_weights is not None:
+            self.weights = _sized("adaptation_weights", gains.adaptation_weights, self.p)
         self.Gamma = gains.Gamma_diagonal(n)
         self.functions = regressor_functions(regressor)
 
@@ -105,7 +111,8 @@ class EmbeddedCurrentLaw(Law):
         w_bar0: w_bar(0) = w_bar0 * q_tilde(0) (-gamma^2: w(0) = 0; 0: w_bar(0) = 0)
         Ts_over_gamma: Ts / gamma (the integral of z over a sample, eq. (10))
         kappa: kappa of eqs. (6), (10)
-        sigma: sigma, the adaptation gain of eq. (9) (0: no adaptation)
+        sigma: sigma, the adaptation gain of eq. (9) (0: no adaptation); with
+            adaptation_weights W, sigma * W (one per alpha_hat entry)
         theta_min: lower bounds of Pi, eq. (11), one per alpha_hat entry
         theta_max: upper bounds of Pi, eq. (11), one per alpha_hat entry
         minus_g2_Gamma: -gamma^2 Gamma per joint, eq. (13) [A/rad]
@@ -128,7 +135,7 @@ class EmbeddedCurrentLaw(Law):
             "w_bar0": -g * g if gains.w_bar0 == "zero_w" else 0.0,
             "Ts_over_gamma": Ts / g,
             "kappa": gains.kappa,
-            "sigma": gains.sigma,
+            "sigma": gains.sigma if self.weights is None else gains.sigma * self.weights,
             "theta_min": self.theta_min,
             "theta_max": self.theta_max,
             "minus_g2_Gamma": -g2_Gamma,
@@ -151,7 +158,7 @@ class EmbeddedCurrentLaw(Law):
 
         Sample 0 (``first``): w̄(0) = w_bar0·q̃(0), α̂(0), δ̂(0), no update. Sample k ≥ 1:
         w̄_k = e^{−aTs}w̄_{k−1} + c_hold q̃_{k−1} + c_ramp Δq̃_k (eq. (8), exact FOH),
-        α̂_k = clip(α̂_{k−1} − σΦa,kᵀ(Δq̃_k + (Ts/γ)(κq̃_k − w_k)), Π) (eqs. (9)–(11)),
+        α̂_k = clip(α̂_{k−1} − σWΦa,kᵀ(Δq̃_k + (Ts/γ)(κq̃_k − w_k)), Π) (eqs. (9)–(11)),
         δ̂_k = δ̂_{k−1} + Ts·dδ̂/dt|_{k−1}. Then w = w̄ + γ²q̃ (7), I_p = −γ²Γw̄ (13) and
         I_d = I_p + Φaα̂ − γ²Γ(γ² + κ)q̃ (6) = (12) + (14).
         """
@@ -166,7 +173,7 @@ class EmbeddedCurrentLaw(Law):
         )
         w = w_bar + p["gamma_sq"] * q_tilde  # (7)
         z_dt = dq + p["Ts_over_gamma"] * (p["kappa"] * q_tilde - w)  # ∫z dt over the sample
-        # σ = 0 at sample 0: α̂ − 0·Φaᵀz = α̂(0) ∈ Π exactly (one scalar switch, not p)
+        # σ = 0 at sample 0: α̂ − 0·Φaᵀz = α̂(0) ∈ Π exactly (σ or σW: one switch)
         sigma_k = ops.where(first, 0.0, p["sigma"])
         alpha = ops.clip(
             x["alpha_hat"] - sigma_k * ops.mtimes(ops.transpose(phi), z_dt),

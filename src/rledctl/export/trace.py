@@ -217,7 +217,8 @@ def gain_map(law: Law, name: str) -> tuple[GainMap | None, str]:
         "w_bar0": ca.if_else(sym["zero_w"], -gamma * gamma, 0.0),
         "Ts_over_gamma": Ts / gamma,
         "kappa": kappa,
-        "sigma": sym["sigma"],
+        # σW of (9): the adaptation weights W (if any) are constants of the map, σ a gain
+        "sigma": sym["sigma"] if law.weights is None else sym["sigma"] * ca.DM(law.weights),
         "minus_g2_Gamma": -g2_Gamma,
         "g2_Gamma_g2_kappa": g2_Gamma * (gamma * gamma + kappa),
         "eta_Ts": sym["eta"] * Ts,

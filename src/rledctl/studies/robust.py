@@ -138,6 +138,8 @@ def summarize(label, plants, results, limit, quantile: float = 0.9, wall: float 
             row.update(
                 status=m["status"],
                 rms=float(max(lq)) if m["status"] == "ok" and lq else math.inf,
+                rms_joint=list(lq or []),
+                rms_first_second=float(max(m.get("rms_q_tilde_first_second") or [math.inf])),
                 max_abs_u=float(m["max_abs_u_overall"] or 0.0),
                 max_abs_u_joint=list(m["max_abs_u"] or []),
                 max_abs_I_joint=list(m["max_abs_I"] or []),
