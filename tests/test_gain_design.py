@@ -95,20 +95,62 @@ def test_same_loop_on_every_joint_whatever_the_inertia():
     assert np.all(np.asarray(j["omega_at_M_max"]) <= np.asarray(j["omega"]) * (1 + 1e-12))
 
 
-def test_sigma_meets_the_stated_rate_or_the_stiffness_cap():
-    _, d = _design(robot="ur5")
+def _row_stiffness(setup, d):
+    """(n,) mean over q_d (10 s, 200 samples) of Σ_j (σW)_j Φa,ij²: row i's adaptation
+    stiffness over K_N, from the gains and Φa alone."""
+    g, reg = d.gains, setup.regressor
+    sw = g["sigma"] * np.asarray(g.get("adaptation_weights", np.ones(reg.m_total)))
+    t = np.linspace(0.0, 10.0, 200)
+    q, qd, qdd, _ = setup.trajectory.evaluate(t)
+    return np.mean(np.asarray(reg.phi_a(q, qd, qdd)) ** 2 @ sw, axis=0)
+
+
+@pytest.mark.parametrize("robot", ["ur5", "panda"])
+def test_every_row_learns_at_the_stated_rate_or_sits_at_its_stiffness_cap(robot):
+    """σW of (9) per row: λ_a,i = mean Σ_j (σW)_j Φa,ij² / (γ³Γ_i) is the slow root on every
+    row, or that row's adaptation stiffness is at its cap (the fast pair's γ²Γ_i(γ²+κ)); the
+    largest weight is 1 (σ is σW's largest entry) and every weight is > 0 (V of (26) > 0)."""
+    setup, d = _design(robot=robot, actuators=CONFIGS / f"{robot}_actuators.yaml")
     j, g = d.joints, d.gains
     gamma = math.sqrt(g["gamma_sq"])
-    lam = np.asarray(j["adaptation_rate"])
-    np.testing.assert_allclose(
-        lam, g["sigma"] * np.asarray(j["phi_sq"]) / (gamma**3 * np.asarray(g["Gamma"]))
-    )
+    Gamma = np.asarray(g["Gamma"])
+    stiff = _row_stiffness(setup, d)
+    lam = stiff / (gamma**3 * Gamma)
+    np.testing.assert_allclose(j["adaptation_rate"], lam, rtol=1e-9)
     slow = -j["slow_root"]
-    # either some joint learns at the stated rate (the slow root) or σ hit the cap
-    cap = np.asarray(g["Gamma"]) * g["gamma_sq"] * (g["gamma_sq"] + g["kappa"])
-    ratio = g["sigma"] * np.asarray(j["phi_sq"]) / cap
-    assert np.max(lam) >= slow * (1 - 1e-9) or np.max(ratio) == pytest.approx(1.0)
-    assert np.max(ratio) <= 1.0 + 1e-9
+    ratio = stiff / (Gamma * g["gamma_sq"] * (g["gamma_sq"] + g["kappa"]))
+    at_rate = np.isclose(lam, slow, rtol=1e-6)
+    at_cap = np.isclose(ratio, 1.0, rtol=1e-6)
+    assert np.all(at_rate | at_cap), (lam, ratio)
+    assert np.all(ratio <= 1.0 + 1e-9)
+    w = np.asarray(g["adaptation_weights"])
+    assert w.max() == pytest.approx(1.0) and w.min() > 0.0
+
+
+def test_adaptation_weights_follow_the_parameters_uncertainty():
+    """Within a row's block W ∝ r_j² + f_i, r_j = u|α̂(0)_j| (no declared set), the floor f_i
+    spending KNOWN_SHARE of the row's weighted excitation (an independent transcription of
+    adaptation_directions); the uniform weighting is one weight per block."""
+    from rledctl.control.gain_design import KNOWN_SHARE
+
+    setup, d = _design(robot="ur5", actuators=CONFIGS / "ur5_actuators.yaml")
+    reg = setup.regressor
+    w = np.asarray(d.gains["adaptation_weights"])
+    alpha0 = np.asarray(reg.alpha_ak(setup.robot, setup.actuators.nominal()))
+    t = np.linspace(0.0, 10.0, 200)
+    q, qd, qdd, _ = setup.trajectory.evaluate(t)
+    phi = np.asarray(reg.phi_a(q, qd, qdd))
+    for i, sl in enumerate(reg.row_slices):
+        g = np.mean(phi[:, i, sl] ** 2, axis=0)
+        r2 = (0.5 * alpha0[sl]) ** 2
+        v = r2 + KNOWN_SHARE * float(r2 @ g) / float(g.sum())
+        np.testing.assert_allclose(w[sl] / w[sl].max(), v / v.max(), rtol=1e-9)
+    _, uniform = _design(
+        robot="ur5", actuators=CONFIGS / "ur5_actuators.yaml", adaptation_weighting="uniform"
+    )
+    wu = np.asarray(uniform.gains.get("adaptation_weights", np.ones(reg.m_total)))
+    for sl in reg.row_slices:  # W = I within each block (a joint's scale may differ)
+        np.testing.assert_allclose(wu[sl], wu[sl][0], rtol=1e-12)
 
 
 def test_overrides_and_a_larger_Ts():
@@ -165,28 +207,38 @@ def test_an_arm_nobody_tuned_converges(tmp_path):
     assert np.all(np.asarray(m["max_abs_u"]) <= 48.0 * (1 + 1e-9))
 
 
-def test_coupled_fast_mode_with_the_adaptation_stiffness_sits_at_the_sampled_data_limit():
-    """UR5: the highest frequency of M(q) q̈ = −K q along q_d, K = diag(K_N0 (γ²Γ(γ²+κ) +
-    σ‖Φa,i(q)‖²)), M by Pinocchio's CRBA with J0 as armature, equals ω_Ts/√f after the
-    design's scaling (it was 581 rad/s before it, 0.79 × ω² above the limit)."""
+def test_coupled_fast_modes_with_the_adaptation_stiffness_sit_at_the_sampled_data_limit():
+    """Z1: the highest frequency of M(q) q̈ = −K q along q_d, K = diag(K_N0 (γ²Γ(γ²+κ) +
+    Σ_j (σW)_j Φa,ij(q)²)), M by Pinocchio's CRBA with J0 as armature, is at the sampled-data
+    limit ω_Ts/√f after the design's scaling (above it before: joints 2–4 carry the mode),
+    and the joints that do not carry it keep their Γ (ω_i = ω_Ts at M_min,i)."""
     import pinocchio as pin
 
-    setup, d = _design(robot="ur5", actuators=CONFIGS / "ur5_actuators.yaml")
+    setup, d = _design(robot="z1", actuators=CONFIGS / "z1_actuators.yaml")
     g, act, robot = d.gains, setup.actuators, setup.robot
     t = np.linspace(0.0, 10.0, 200)
     q, qd, qdd, _ = setup.trajectory.evaluate(t)
-    phi_sq = np.sum(np.asarray(setup.regressor.phi_a(q, qd, qdd)) ** 2, axis=2)
+    reg = setup.regressor
+    sw = g["sigma"] * np.asarray(g["adaptation_weights"])
+    stiff = np.asarray(reg.phi_a(q, qd, qdd)) ** 2 @ sw
     model = robot.model.copy()
     model.armature = np.asarray(act.J0, float)
     data = model.createData()
     hf = g["gamma_sq"] * (g["gamma_sq"] + g["kappa"])
     omega_max = 0.0
-    for qk, p2 in zip(robot.to_pin_q(q), phi_sq, strict=True):
+    for qk, s2 in zip(robot.to_pin_q(q), stiff, strict=True):
         M = pin.crba(model, data, qk)
         M = np.triu(M) + np.triu(M, 1).T
-        K = np.asarray(act.KN0) * (np.asarray(g["Gamma"]) * hf + g["sigma"] * p2)
+        K = np.asarray(act.KN0) * (np.asarray(g["Gamma"]) * hf + s2)
         w2 = np.linalg.eigvals(np.linalg.solve(M, np.diag(K))).real.max()
         omega_max = max(omega_max, float(np.sqrt(w2)))
     limit = d.joints["omega_limit_Ts"] / math.sqrt(0.4)
-    assert omega_max == pytest.approx(limit, rel=1e-9), (omega_max, limit)
-    assert any("scaled by 0.789" in w for w in d.warnings), d.warnings
+    assert limit * 0.99 <= omega_max <= limit * (1 + 1e-6), (omega_max, limit)
+    scaled = [w for w in d.warnings if w.startswith("Γ and σ scaled on")]
+    assert scaled, d.warnings
+    # the same Γ on the joints no mode above the limit moved: their ω_i = ω_Ts at M_min
+    omega = np.asarray(d.joints["omega"])
+    kept = np.isclose(omega, d.joints["omega_limit_Ts"], rtol=1e-6)
+    assert np.count_nonzero(kept) >= 2, omega
+    names = np.asarray(d.joints["names"])
+    assert all(name not in scaled[0] for name in names[kept]), (scaled, names[kept])

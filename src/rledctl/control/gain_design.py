@@ -508,26 +508,47 @@ def design_gains(
     # have disjoint parameters, so the adaptation's stiffness K_NΦaσWΦaᵀ is diagonal); every
     # mode must stay inside the sampled-data limit ω_Ts²/f (the delay 3Ts/2 takes the whole
     # decay γ there). A mode above it is lowered on the joints that carry it: Γ_i and σ_i of
-    # joint i scale together (λ_a kept) by (limit/ω²)^{p_i}, p_i = x_i²K_i/Σ_j x_j²K_j its
-    # share of the mode's stiffness (∂ln ω²/∂ln K_i = p_i), until no mode is above the limit;
-    # joints a mode does not move keep their Γ (one uniform scale when every joint carries it).
+    # joint i scale together (λ_a kept) by (limit/ω²)^{p_i/Σp²}, p_i = x_i²K_i/Σ_j x_j²K_j its
+    # share of the mode's stiffness (∂ln ω²/∂ln K_i = p_i: a Newton step), until no mode is
+    # above the limit; joints no such mode moves keep their Γ (a mode every joint carries
+    # equally gets the former uniform scale).
     light = float(np.max(inertia["M_min"] / M_min))  # ≥ 1 when a declared plant is lighter
     limit_sq = omega_Ts**2 / decay_fraction
     adjust = not ({"Gamma", "sigma"} & set(overrides))
-    joint_scale = np.ones(n)
-    omega_max_sq = first_omega_max_sq = 0.0
-    for _ in range(200):
-        K_t = KN0 * joint_scale * (Gamma * hf + psi_t * sigma_row)  # (N, n)
-        omega_max_sq, mode, K_top = 0.0, None, None
+
+    def top_mode(scale):
+        """The highest ω² over q_d at the joint scales, its mode and stiffness."""
+        K_t = KN0 * scale * (Gamma * hf + psi_t * sigma_row)  # (N, n)
+        best = (0.0, None, None)
         for M, K in zip(inertia["M"], K_t, strict=True):
             lam, vec = scipy.linalg.eigh(np.diag(K), M)
-            if light * lam[-1] > omega_max_sq:
-                omega_max_sq, mode, K_top = light * float(lam[-1]), vec[:, -1], K
-        first_omega_max_sq = first_omega_max_sq or omega_max_sq
-        if not adjust or omega_max_sq <= limit_sq * (1.0 + 1e-3) or mode is None:
+            if light * lam[-1] > best[0]:
+                best = (light * float(lam[-1]), vec[:, -1], K)
+        return best
+
+    joint_scale = np.ones(n)
+    omega_max_sq, mode, K_top = top_mode(joint_scale)
+    first_omega_max_sq = omega_max_sq
+    for _ in range(100):
+        if not adjust or omega_max_sq <= limit_sq * (1.0 + 1e-6) or mode is None:
             break
         share = mode**2 * K_top / float(np.sum(mode**2 * K_top))
-        joint_scale = joint_scale * (limit_sq / omega_max_sq) ** share
+        # Newton on ln ω²: Σ_i p_i ln s_i = ln(limit/ω²) along s_i ∝ p_i; a step that lands
+        # below the limit is shortened (bisection on its fraction) to land on it
+        step = (limit_sq / omega_max_sq) ** (share / float(share @ share))
+        trial = top_mode(joint_scale * step)
+        if trial[0] < limit_sq * (1.0 - 1e-4):
+            lo, hi = 0.0, 1.0
+            for _ in range(40):
+                mid = 0.5 * (lo + hi)
+                trial = top_mode(joint_scale * step**mid)
+                lo, hi = (mid, hi) if trial[0] > limit_sq else (lo, mid)
+                if hi - lo < 1e-6:
+                    break
+            step = step**hi
+            trial = top_mode(joint_scale * step)
+        joint_scale = joint_scale * step
+        omega_max_sq, mode, K_top = trial
     if adjust and np.any(joint_scale < 1.0):
         Gamma = Gamma * joint_scale
         sigma_row = sigma_row * joint_scale
