@@ -496,6 +496,8 @@ def design_gains(
             row = np.full(n, float(min(np.max(need[excited]), np.min(cap[excited]))))
         else:  # per row: each row its own need, capped by its own stiffness
             row = np.where(excited, np.minimum(need, cap), 0.0)
+            if learn is not None:
+                row = _short_rows(row, need, cap, learn, lam_target, Gamma, gamma, hf, psi)
         if "sigma" in overrides:  # σ is the scale of σW: W keeps the design's shape
             top = float(np.max(regressor.expand_rows(row) * v, initial=0.0))
             row = row * (float(overrides["sigma"]) / top if top > 0 else 0.0)
@@ -745,6 +747,24 @@ def design_gains(
     )
 
 
+def _short_rows(row, need, cap, learn, lam_target, Gamma, gamma, hf, psi) -> np.ndarray:
+    """σ_i of the rows whose declared need exceeds their cap: the share a = σ_iψ_i/(Γ_i γ²(γ²+κ))
+    of the fast-pair stiffness spent on the adaptation, between the rate target's and the cap
+    c_a, that minimises the predicted last-quarter error (1 + a)·rms_i(k(a)), k = a γ²(γ²+κ)/
+    (γ³ψ_i): the sampled-data limit bounds the joint's whole stiffness K_N Γ_i γ²(γ²+κ)(1 + a),
+    so the static stiffness Γ_i it leaves is ∝ 1/(1 + a) while the learning rate grows with a
+    (docs/gain_design.md). A need the cap cannot meet buys less learning than the stiffness it
+    costs: on the iiwa's elbow (need 33× the cap) the minimum is well below the cap."""
+    out = row.copy()
+    for i in np.flatnonzero((need > cap) & (psi > 0)):
+        a_cap = cap[i] * psi[i] / (Gamma[i] * hf)
+        a_min = min(a_cap, lam_target * gamma**3 / hf)
+        grid = np.geomspace(max(a_min, 1e-6), a_cap, 41) if a_cap > 0 else np.array([0.0])
+        cost = [(1.0 + a) * learn["rms"][i](a * hf / (gamma**3 * psi[i])) for a in grid]
+        out[i] = float(grid[int(np.argmin(cost))]) * Gamma[i] * hf / psi[i]
+    return out
+
+
 #: Share of a row's adaptation stiffness kept by the parameters its uncertainty leaves
 #: (nearly) fixed: the floor of :func:`adaptation_directions`.
 KNOWN_SHARE = 0.05
@@ -812,6 +832,7 @@ def _learning_need(regressor, phi, t, alpha0, declared, gamma, kappa, Gamma, T_r
     k_need = np.zeros(n)
     initial = np.zeros(n)
     worst = [""] * n
+    worst_rms: list[list] = [[] for _ in range(n)]  # per row: each vertex's rms(k)
     for i, sl in enumerate(regressor.row_slices):
         root = np.sqrt(v[sl])
         rows = phi[:, i, sl] * root  # (N, m_i) Φa,i V^½
@@ -828,6 +849,7 @@ def _learning_need(regressor, phi, t, alpha0, declared, gamma, kappa, Gamma, T_r
                 x = c * np.exp(-k * lam * tau)
                 return math.sqrt(max(float(x @ H @ x), 0.0)) / scale
 
+            worst_rms[i].append(rms)
             r0 = rms(0.0)
             if r0 > initial[i]:
                 initial[i], worst[i] = r0, label
@@ -844,6 +866,7 @@ def _learning_need(regressor, phi, t, alpha0, declared, gamma, kappa, Gamma, T_r
             k_need[i] = max(k_need[i], hi)
     return {
         "k_need": k_need,
+        "rms": [lambda k, fs=fs: max((f(k) for f in fs), default=0.0) for fs in worst_rms],
         "initial_error": initial,
         "worst_vertex": worst,
         "tau": tau,
