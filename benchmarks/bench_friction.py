@@ -3,18 +3,20 @@
 Usage (from the repository root):
 
     .venv/bin/python benchmarks/bench_friction.py                 # 64 plants per arm, 5 s
-    .venv/bin/python benchmarks/bench_friction.py --samples 16 --arms xarm7
+    .venv/bin/python benchmarks/bench_friction.py --samples 16 --arms iiwa --laws columns
 
 For each arm, ``rledctl init`` sizes its motors and writes a scenario (gains: auto); its
 ``uncertainty`` section declares the issue's set — payload 0.1 kg to the rating at the
 flange, inertia ×0.7–1.3, L/R/Ke ×0.8–1.2, friction ×0.5–1.5 of the file's, 17-bit
 encoders, 10 mA — and the design for that set runs on ``--samples`` plants drawn from it
-(and its vertices), with the law's friction columns (the default) and without them
-(``controller.friction: none``). The zoo xArm7 carries its URDF's friction (viscous 2–10,
-Coulomb 1); the UR10's and the KUKA iiwa's files (the zoo's, the test corpus's) get viscous
-10→2 N·m·s/rad and Coulomb 1 N·m added to every joint. Reported per arm and law: the share
-of plants that converge (last quarter < 1e-3 rad), the median and worst last-quarter RMS, and
-the wall time. Writes benchmarks/results/friction.json. This is not a test: nothing fails.
+(and its 16 vertices), with the law's friction columns (``columns``, the default) and without
+them (``rigid``: ``controller.friction: none``). The zoo xArm7 and the corpus xArm6 carry their
+URDFs' friction; the UR10's, the KUKA iiwa's (tests/data/corpus) and the zoo Panda's files get
+viscous 10→2 N·m·s/rad and Coulomb 1 N·m added to every joint (the Panda and the xArm6: arms
+the design was not tuned on). Reported per arm and law: the plants that converge (last
+quarter < 1e-3 rad and ≥ 5× below the first second, issue 29), the median and worst
+last-quarter RMS, the worst plant's per-joint RMS and the wall time. Writes
+benchmarks/results/friction.json. This is not a test: nothing fails.
 """
 
 from __future__ import annotations

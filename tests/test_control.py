@@ -117,6 +117,30 @@ def test_two_steps_match_equations_6_to_20_by_hand(w_bar0):
     assert states[-1].k == 2 and not np.array_equal(states[-1].alpha_hat, ctrl.alpha_hat0)
 
 
+def test_adaptation_weights_scale_each_parameters_update_of_eq_9_by_hand():
+    """σW of (9) with W = diag(w) > 0 per parameter: the two steps against the by-hand
+    transcription, and each α̂ entry's move from α̂(0) (inside Π) is w_j × the W = I move."""
+    p = _arm()[1].m_total
+    w = np.linspace(0.05, 1.0, p)
+    ctrl = _hybrid(replace(GAINS, adaptation_weights=w, projection_margin=50.0))
+    plain = _hybrid(replace(GAINS, projection_margin=50.0))
+    samples = _samples()
+    _, states = _run(ctrl, samples)
+    expected = _by_hand(ctrl, samples)
+    for k, (s, e) in enumerate(zip(states, expected, strict=True)):
+        _assert_close(s.alpha_hat, e["alpha_hat"], f"sample {k}: alpha_hat", atol=1e-15)
+        _assert_close(s.I_d, e["I_d"], f"sample {k}: I_d", rtol=1e-11)
+    _, plain_states = _run(plain, samples[:2])
+    moved = states[1].alpha_hat - ctrl.alpha_hat0
+    plain_moved = plain_states[1].alpha_hat - plain.alpha_hat0
+    assert np.count_nonzero(plain_moved) >= p // 2
+    _assert_close(moved, w * plain_moved, "one step: (σW)_j = w_j σ", rtol=1e-12, atol=1e-300)
+    with pytest.raises(ConfigError, match="adaptation_weights"):
+        _hybrid(replace(GAINS, adaptation_weights=np.ones(p + 1)))
+    with pytest.raises(ConfigError, match="adaptation_weights"):
+        replace(GAINS, adaptation_weights=np.zeros(p))
+
+
 def test_w_bar0_zero_w_gives_w0_zero_and_zero_kicks_I_d_by_gamma4_Gamma_q_tilde0():
     t0, q0, I0 = _samples()[0]
     a = LawStepper(_hybrid(replace(GAINS, w_bar0="zero_w")))

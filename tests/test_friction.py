@@ -428,24 +428,39 @@ def declared_arm(tmp_path: Path, source, frame: str, payload: float, samples: in
 
 @pytest.mark.slow
 @pytest.mark.parametrize(
-    ("name", "frame", "payload"), [("xarm7", "link_eef", 3.0), ("ur10", "tool0", 10.0)]
+    ("name", "frame", "payload", "samples"),
+    [
+        ("xarm7", "link_eef", 3.0, 32),
+        ("ur10", "tool0", 10.0, 32),
+        ("kuka_iiwa", "lbr_iiwa_link_7", 7.0, 64),
+    ],
 )
 def test_declared_design_converges_on_uncertain_friction_dominated_plants(
-    tmp_path, name, frame, payload
+    tmp_path, name, frame, payload, samples
 ):
-    """32 plants of the declared set (and its vertices) with the gains: auto design for it:
-    ≥ 95 % converge (last quarter < 1e-3 rad). The zoo xArm7 carries its URDF's friction
-    (viscous 2–10, Coulomb 1); the UR10's URDF gets viscous 10→2 and Coulomb 1 added.
-    Measured with 64 plants: 64/64 each (before the friction columns: 0/64 on the xArm7)."""
+    """Plants of the declared set (and its 16 vertices) with the gains: auto design for it:
+    ≥ 95 % converge (last quarter < 1e-3 rad and ≥ 5× below the first second). The zoo xArm7
+    carries its URDF's friction (viscous 2–10, Coulomb 1); the UR10's and the KUKA iiwa's
+    (tests/data/corpus) URDFs get viscous 10→2 and Coulomb 1 added. Measured with 64 plants
+    (benchmarks/bench_friction.py): 80/80, 80/80 and 76/80; with one σ for every parameter
+    (before the adaptation weights, docs/gain_design.md) the iiwa converged 18/80."""
     from rledctl.model.zoo import urdf_path
-    from rledctl.studies.robust import evaluate_gains, plant_set
+    from rledctl.studies.robust import CONVERGED_RMS, evaluate_gains, plant_set
 
     source = name
     if name == "ur10":
         source = with_friction_tags(urdf_path("ur10"), tmp_path / "ur10_friction.urdf")
-    sc = declared_arm(tmp_path, source, frame, payload, samples=32)
+    if name == "kuka_iiwa":
+        corpus = Path(__file__).resolve().parent / "data" / "corpus" / "kuka_iiwa.urdf"
+        source = with_friction_tags(corpus, tmp_path / "iiwa_friction.urdf")
+    sc = declared_arm(tmp_path, source, frame, payload, samples=samples)
     assert sc.build().regressor.friction_terms == ("viscous", "coulomb")
     unc, plants = plant_set(sc)
     summary = evaluate_gains(sc, "auto", plants, unc, label=name)
     assert summary.bounded == summary.runs, summary.line()
-    assert summary.converged >= 0.95 * summary.runs, summary.line()
+    converged = [
+        r
+        for r in summary.rows
+        if r["rms"] < CONVERGED_RMS and 5.0 * r["rms"] <= r["rms_first_second"]
+    ]
+    assert len(converged) >= 0.95 * summary.runs, (len(converged), summary.line())

@@ -31,6 +31,8 @@ def by_hand(ctrl, samples, reg, act, traj, Ts, w_bar0="zero_w"):
     (its gains, α̂(0) and Π), regressor, actuators, trajectory and Ts; a list of dicts."""
     g = ctrl.gains
     gam, kap, sig = g.gamma, g.kappa, g.sigma
+    if g.adaptation_weights is not None:  # σW of (9): one weight per parameter
+        sig = g.sigma * np.asarray(g.adaptation_weights, float)
     Gam = np.broadcast_to(g.Gamma, (2,))
     alpha, delta = ctrl.alpha_hat0.copy(), np.array(g.delta_hat0, float)
     out, prev = [], None
@@ -49,7 +51,7 @@ def by_hand(ctrl, samples, reg, act, traj, Ts, w_bar0="zero_w"):
         unprojected = alpha.copy()
         if prev is not None:
             dq = q_tilde - prev["q_tilde"]
-            unprojected = alpha - sig * phi.T @ (dq + Ts / gam * (kap * q_tilde - w))  # (9)–(10)
+            unprojected = alpha - sig * (phi.T @ (dq + Ts / gam * (kap * q_tilde - w)))  # (9)–(10)
             alpha = np.clip(unprojected, ctrl.theta_min, ctrl.theta_max)  # (11)
             delta = delta + Ts * prev["delta_rate"]  # (18)–(20), explicit Euler
         I_d = phi @ alpha - gam**2 * Gam * (w + kap * q_tilde)  # (6)
