@@ -143,7 +143,13 @@ class GainDesign:
         lines = ["gains: auto (docs/gain_design.md)"]
         for name, e in self.explanations.items():
             tag = " (overridden)" if name in self.overridden else ""
-            lines.append(f"  {name} = {fmt(self.gains.get(name, e.value), 4)}{tag}: {e.formula}")
+            value = self.gains.get(name, e.value)
+            if name == "adaptation_weights" and value is not None:  # p numbers: their range
+                w = np.asarray(value, float)
+                text = f"{w.size} weights in [{w.min():.3g}, {w.max():.3g}]"
+            else:
+                text = fmt(value, 4)
+            lines.append(f"  {name} = {text}{tag}: {e.formula}")
             if e.reason:
                 lines.append(f"      {e.reason}")
         lines += [f"  warning: {w}" for w in self.warnings]
@@ -174,9 +180,9 @@ def _explanations(gains, **k) -> dict[str, GainExplanation]:
         "Gamma": E(
             "Gamma",
             gains["Gamma"],
-            "Γ_i = s_c ω_i² M_min,i / (K_N0,i γ²(γ²+κ)), ω_i = min(√(4fγ/(3Ts)), R0_i/L0_i), "
-            "s_c = min(1, ω_Ts²/(f ω_max²)), ω_max the highest coupled fast mode along q_d "
-            "(stiffness K_N(γ²Γ(γ²+κ) + σ‖Φa,i‖²), inertia M(q))",
+            "Γ_i = s_i ω_i² M_min,i / (K_N0,i γ²(γ²+κ)), ω_i = min(√(4fγ/(3Ts)), R0_i/L0_i), "
+            "s_i ≤ 1 on the joints that carry a coupled fast mode above ω_Ts/√f along q_d "
+            "(stiffness K_N(γ²Γ(γ²+κ) + σ_iψ_i), inertia M(q)), by their share of it",
             {
                 "Ts": k["Ts"],
                 "f": k["f"],
