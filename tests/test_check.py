@@ -247,11 +247,12 @@ def test_auto_design_of_the_gripper_arm_passes_its_own_check(gripper_arm):
 
 
 def test_a_relay_marginal_loop_warns_that_the_verdict_is_conservative(gripper_arm):
-    """Γ × 2 of auto (κ, σ kept): model (b) unstable at the deadbeat gain L/Ts but stable at
-    the relay's higher equivalent gains, perfect current stable; the 10 s run converges
-    (measured 1.1e-4 rad in the last quarter, benchmarks/bench_check_agreement.py)."""
+    """Γ × 2.5 of auto (κ, σW kept): model (b) unstable at the deadbeat gain L/Ts but stable at
+    the relay's higher equivalent gains, perfect current stable (with one σ for every
+    parameter, the design before the adaptation weights, Γ × 2 did this; its 10 s run
+    converged at 1.1e-4 rad, benchmarks/bench_check_agreement.py)."""
     sc = gripper_arm.with_updates(
-        controller=_explicit_gains(gripper_arm, Gamma=lambda g: [2 * x for x in g])
+        controller=_explicit_gains(gripper_arm, Gamma=lambda g: [2.5 * x for x in g])
     )
     report = check_scenario(sc, points=3)
     assert report.finding("stability_perfect_current").level == "pass"
@@ -262,12 +263,14 @@ def test_a_relay_marginal_loop_warns_that_the_verdict_is_conservative(gripper_ar
 
 
 def test_an_adaptation_driven_mode_is_marginal_and_an_unbounded_loop_fails(gripper_arm):
-    """σ × 10: unstable only through the adaptation's stiffness (stable with σ = 0), the run
-    converges (7.3e-5 rad, with or without saturation) → warn. Γ × 20 without voltage
-    saturation: unstable with the adaptation frozen and nothing bounds it (the run diverges
-    at 0.02 s) → fail; with the saturation auto designs it is held (bounded, not converged)."""
+    """The design's largest σ on every parameter (its adaptation weights W dropped: the
+    adaptation stiffness σ‖Φa,i‖² of the heavily excited columns): unstable only through the
+    adaptation's stiffness (stable with σ = 0) → warn (with one σ for every parameter, the
+    design before W, σ × 10 did this and its run converged at 7.3e-5 rad). Γ × 20 without
+    voltage saturation: unstable with the adaptation frozen and nothing bounds it (the run
+    diverges at 0.02 s) → fail; with the saturation auto designs it is held (bounded)."""
     sigma = gripper_arm.with_updates(
-        controller=_explicit_gains(gripper_arm, sigma=lambda s: 10 * s, saturate_voltage=False)
+        controller=_explicit_gains(gripper_arm, adaptation_weights=None, saturate_voltage=False)
     )
     f = check_scenario(sigma, points=2).finding("stability_perfect_current")
     assert f.level == "warn" and f.value > 1.0, f.message
