@@ -12,26 +12,29 @@ over the run:
   ω²τ/2 of decay; the zero-order hold (Ts/2) and the one-sample current loop of the
   sgn relay (Ts) give τ = 3Ts/2, so ω_Ts = √(4 f γ/(3 Ts)) keeps (1 − f) of the decay
   (f = ``decay_fraction``). ω_i = min(ω_Ts, R0_i/L0_i) (below the electrical corner);
-- Γ_i = s_c · ω_i² · M_min,i / (K_N0,i γ²(γ²+κ)): every joint gets the same loop at its
+- Γ_i = s_i · ω_i² · M_min,i / (K_N0,i γ²(γ²+κ)): every joint gets the same loop at its
   lightest posture on the run (ω never above ω_i). The inertia coupling and the adaptation's
-  stiffness σK_N‖Φa,i‖² lift the coupled fast modes above ω: the highest, ω_max (the modes of
-  M(q) q̈ = −K(q) q along q_d), is held inside the sampled-data stability limit ω_Ts/√f by
-  s_c = min(1, ω_Ts²/(f ω_max²)), applied to Γ and σ together;
-- σ: the adaptation (9) learns a constant error along row i's dominant Φa direction at
-  λ_a,i ≈ σ‖Φa,i‖²/(γ³Γ_i); σ is the smallest value giving λ_a = ``adaptation_rate``
-  (default the slow root) on every joint, capped so that no joint's adaptation
-  stiffness σK_N‖Φa,i‖² exceeds ``adaptation_stiffness`` × its fast-pair stiffness;
+  stiffness K_NΣ_j(σW)_jΦa,ij² lift the coupled fast modes above ω: every mode of
+  M(q) q̈ = −K(q) q along q_d is held inside the sampled-data limit ω_Ts/√f by scales s_i ≤ 1
+  of Γ_i and σ_i on the joints that carry it (Newton steps on the mode's stiffness shares);
+- σW (eq. (9) with per-parameter weights W, :func:`adaptation_directions`): row i adapts along
+  its parameters' uncertainties squared at a row scale σ_i, λ_a,i = σ_iψ_i/(γ³Γ_i),
+  ψ_i = mean Σ_j v_jΦa,ij²; σ_i gives λ_a = ``adaptation_rate`` (default the slow root),
+  capped so that the row's adaptation stiffness σ_iK_Nψ_i stays below ``adaptation_stiffness``
+  × its fast-pair stiffness; σ is σW's largest entry, W = σW/σ;
 - δ̂(0) = δ of the actuator file (eq. (16)); η_k such that under the relay's steady chatter
   δ̂_k grows by ``delta_growth`` × δ_k over the run (eqs. (18)–(20));
 - Π: ``projection_margin`` = 2 × ``uncertainty`` (the declared relative model uncertainty),
   the per-block floor of :func:`~rledctl.control.hybrid.projection_set`;
 - with a declared set of plants (``declared``, :class:`UncertaintyBounds` from a scenario's
-  ``uncertainty`` section): M_min and the coupling over its vertices, σ sized so that the worst
-  vertex's parameter error is learnt within the run, Π joined with the hull of its α_ak;
+  ``uncertainty`` section): M_min and the coupling over its vertices, W from its hull, σ_i
+  sized so that the worst vertex's parameter error is learnt within the run (on the run's
+  own excitation), Π joined with the hull of its α_ak;
 - ``saturate_voltage`` whenever the actuator file gives a voltage limit on every joint;
   ``w_bar0: zero_w`` (no filter kick at t = 0); plain sgn(Ĩ).
 
-Cost: one CRBA and one Φa evaluation per sample (200 samples): ~10 ms for a 7-dof arm.
+Cost: one CRBA and one Φa evaluation per sample (200 samples), one generalised eigenproblem per
+sample and step of the coupled-mode scaling: 30–90 ms for a 6–7-dof arm.
 The module holds the returned record (:class:`GainDesign`, :class:`GainExplanation`) and the
 design.
 """
