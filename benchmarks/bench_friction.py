@@ -3,24 +3,27 @@
 Usage (from the repository root):
 
     .venv/bin/python benchmarks/bench_friction.py                 # 64 plants per arm, 5 s
-    .venv/bin/python benchmarks/bench_friction.py --samples 16 --arms xarm7
+    .venv/bin/python benchmarks/bench_friction.py --samples 16 --arms iiwa --laws columns
 
 For each arm, ``rledctl init`` sizes its motors and writes a scenario (gains: auto); its
 ``uncertainty`` section declares the issue's set — payload 0.1 kg to the rating at the
 flange, inertia ×0.7–1.3, L/R/Ke ×0.8–1.2, friction ×0.5–1.5 of the file's, 17-bit
 encoders, 10 mA — and the design for that set runs on ``--samples`` plants drawn from it
-(and its vertices), with the law's friction columns (the default) and without them
-(``controller.friction: none``). The zoo xArm7 carries its URDF's friction (viscous 2–10,
-Coulomb 1); the UR10's and the KUKA iiwa's files (the zoo's, the test corpus's) get viscous
-10→2 N·m·s/rad and Coulomb 1 N·m added to every joint. Reported per arm and law: the share
-of plants that converge (last quarter < 1e-3 rad), the median and worst last-quarter RMS, and
-the wall time. Writes benchmarks/results/friction.json. This is not a test: nothing fails.
+(and its 16 vertices), with the law's friction columns (``columns``, the default) and without
+them (``rigid``: ``controller.friction: none``). The zoo xArm7 and the corpus xArm6 carry their
+URDFs' friction; the UR10's, the KUKA iiwa's (tests/data/corpus) and the zoo Panda's files get
+viscous 10→2 N·m·s/rad and Coulomb 1 N·m added to every joint (the Panda and the xArm6: arms
+the design was not tuned on). Reported per arm and law: the plants that converge (last
+quarter < 1e-3 rad and ≥ 5× below the first second, issue 29), the median and worst
+last-quarter RMS, the worst plant's per-joint RMS and the wall time. Writes
+benchmarks/results/friction.json. This is not a test: nothing fails.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 import tempfile
 import time
@@ -39,14 +42,20 @@ ARMS = {  # name: (source, flange frame, rated payload [kg], friction tags added
         7.0,
         True,
     ),
+    # arms the design was not tuned on (issue 29's check of the mechanism)
+    "panda": ("panda", "panda_hand", 3.0, True),
+    "xarm6": (str(ROOT / "tests" / "data" / "corpus" / "xarm6_robot.urdf"), "link6", 5.0, False),
 }
+LAWS = {"columns": "friction columns", "rigid": "rigid-body law"}
+#: "Converged" (issue 29): last quarter below CONVERGED_RMS and ≥ RATIO × below the first second.
+RATIO = 5.0
 
 
-def bench_arm(name: str, samples: int, tmp: Path) -> list[dict]:
+def bench_arm(name: str, samples: int, tmp: Path, laws=tuple(LAWS)) -> list[dict]:
     from test_friction import declared_arm, with_friction_tags
 
     from rledctl.model.sources import urdf_path
-    from rledctl.studies.robust import evaluate_gains, plant_set
+    from rledctl.studies.robust import CONVERGED_RMS, evaluate_gains, plant_set
 
     source, frame, payload, tags = ARMS[name]
     if tags:
@@ -55,25 +64,42 @@ def bench_arm(name: str, samples: int, tmp: Path) -> list[dict]:
     scenario = declared_arm(tmp, source, frame, payload, samples)
     unc, plants = plant_set(scenario)
     rows = []
-    for label, sc in (
-        ("friction columns", scenario),
-        ("rigid-body law", scenario.with_updates(controller={"friction": "none"})),
-    ):
+    for law in laws:
+        label = LAWS[law]
+        sc = (
+            scenario if law == "columns" else scenario.with_updates(controller={"friction": "none"})
+        )
         t0 = time.perf_counter()
         s = evaluate_gains(sc, "auto", plants, unc, label=f"{name}: {label}")
+        ratio_ok = [
+            r
+            for r in s.rows
+            if r["status"] == "ok"
+            and r["rms"] < CONVERGED_RMS
+            and r["rms"] * RATIO <= r.get("rms_first_second", math.inf)
+        ]
+        worst = max(s.rows, key=lambda r: r.get("rms", math.inf))
         rows.append(
             {
                 "arm": name,
                 "law": label,
                 "plants": s.runs,
-                "converged": s.converged,
-                "converged_share": s.converged_share,
+                "converged": len(ratio_ok),
+                "converged_share": len(ratio_ok) / max(1, s.runs),
+                "below_1e-3": s.converged,
                 "median_rms": s.median_rms,
                 "worst_rms": s.worst_rms,
+                "worst_plant": worst["plant"],
+                "worst_joint_rms": worst.get("rms_joint"),
                 "wall_s": time.perf_counter() - t0,
             }
         )
-        print(s.line(), flush=True)
+        print(
+            f"{s.line()}\n  converged with the ratio ≥ {RATIO:g} to the first second: "
+            f"{len(ratio_ok)}/{s.runs}; worst plant {worst['plant']}: per joint "
+            f"{[float(f'{x:.3g}') for x in worst.get('rms_joint') or []]}",
+            flush=True,
+        )
     return rows
 
 
@@ -81,11 +107,12 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--samples", type=int, default=64)
     parser.add_argument("--arms", nargs="+", default=list(ARMS), choices=list(ARMS))
+    parser.add_argument("--laws", nargs="+", default=list(LAWS), choices=list(LAWS))
     args = parser.parse_args()
     rows = []
     for name in args.arms:
         with tempfile.TemporaryDirectory() as tmp:
-            rows += bench_arm(name, args.samples, Path(tmp))
+            rows += bench_arm(name, args.samples, Path(tmp), args.laws)
     RESULTS.parent.mkdir(parents=True, exist_ok=True)
     RESULTS.write_text(json.dumps(rows, indent=2) + "\n")
 
