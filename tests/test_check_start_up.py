@@ -66,17 +66,19 @@ def test_a_start_up_runaway_the_linearisation_misses_is_predicted(tmp_path):
 
 
 def test_a_surviving_design_at_the_margin_is_not_called_diverging(tmp_path):
-    """Two-link, init's motors, κ × 10 of auto, no voltage saturation: the linearised loop is
-    at its margin (max|z| = 1.0001 at the relay's deadbeat gain: a warning, held only by the
+    """Two-link, init's motors, κ × 3.5 of auto, no voltage saturation: the linearised loop
+    is at its margin (max|z| = 0.9998 with the relay, not stable without it: held only by the
     relay), so the whole 2 s run is simulated, and it survives: no prediction; the compiled
-    run agrees."""
+    run agrees. (κ × 4 runs away at this design: the margin is real. Before the adaptation
+    weights of the gain design, κ × 10 was the margin: max|z| = 1.0001.)"""
     from rledctl.sim.run import simulate
 
     base = _init("two_link", tmp_path / "tl")
-    sc = base.with_updates(controller=_gains(base, kappa=_times(10.0), saturate_voltage=False))
+    sc = base.with_updates(controller=_gains(base, kappa=_times(3.5), saturate_voltage=False))
     setup = sc.build()
     findings = {f.name: f for f in divergence_findings(setup, points=2)}
-    assert findings["stability_electrics"].value > 1.0, findings["stability_electrics"].message
+    z = findings["stability_electrics"].value
+    assert abs(z - 1.0) < 1e-3, findings["stability_electrics"].message
     f = findings["start_up"]
     assert f.level == "pass" and "held only by the relay" in f.message, f.message
     assert f.details["window_s"] == pytest.approx(setup.settings.duration)
