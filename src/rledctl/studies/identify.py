@@ -117,6 +117,12 @@ class IdentifySettings:
         holdout: the share of each log (its end) held out of the mechanical fit and
             predicted instead (:attr:`Identification.holdout`, on its moving samples, beside
             the noise floor); 0: none.
+        whole_arm: estimate the arm's base parameters once, shared by every row
+            (:mod:`rledctl.studies.base_parameters`), α_ak their linear map; False: each row
+            on its own (the per-row fit, which is always the first stage).
+        gain_prior: σ of ln(K_N0,i/K_N,i), the torque constants' tolerance about the nominal
+            ones (the whole-arm fit's per-joint gain; it fixes the common scale).
+        cv_folds: contiguous blocks of the cross-validation choosing the CAD prior's weight.
     """
 
     electrical_cutoff: float | None = None
@@ -138,6 +144,9 @@ class IdentifySettings:
     held_margin: float = 1.0
     held_floor: float = 0.1
     holdout: float = 0.0
+    whole_arm: bool = True
+    gain_prior: float = 0.2
+    cv_folds: int = 5
 
     def __post_init__(self) -> None:
         for name in ("trim", "confidence", "box_sigma", "box_margin", "box_floor"):
@@ -213,6 +222,10 @@ class Identification:
             far from it: a warning; negative: refused).
         warnings: one line each (implausible effort scales, dead channels).
         holdout: :class:`Validation` of each log's held-out end (``settings.holdout``).
+        base: the arm's :class:`~rledctl.studies.base_parameters.BaseParameters` (None for
+            the per-row fit); ``base_fit`` the whole-arm estimate
+            (:class:`~rledctl.studies.base_parameters.BaseFit`: β̂, the per-joint gains
+            K_N0/K̂_N, their covariance, the CAD prior's weight) that α_ak is the map of.
         settings: the :class:`IdentifySettings`; ``cutoffs``: the filters used [Hz].
         samples: decimated samples of the fits; ``logs``: the logs' sources.
         consistent: details of the physically consistent estimate (None if not asked).
@@ -254,6 +267,8 @@ class Identification:
     effort_scale: np.ndarray | None = None
     warnings: tuple[str, ...] = ()
     holdout: list | None = None
+    base: Any = field(default=None, repr=False)
+    base_fit: Any = field(default=None, repr=False)
 
     @property
     def n(self) -> int:
@@ -439,6 +454,36 @@ class Identification:
             "warnings": list(self.warnings),
             "holdout": None if self.holdout is None else [v.to_dict() for v in self.holdout],
             "consistent": self.consistent,
+            "base_parameters": self._base_record(),
+        }
+
+    def _base_record(self) -> dict[str, Any] | None:
+        if self.base is None or self.base_fit is None:
+            return None
+        fit = self.base_fit
+        sd = fit.beta_std
+        return {
+            "count": int(self.base.r),
+            "per_row_count": int(self.alpha_ak.size),
+            "unidentifiable": list(self.base.unidentifiable),
+            "unexcited": list(fit.unexcited),
+            "prior_weight": fit.prior_weight,
+            "cross_validation": fit.cv,
+            "covariance_segments": fit.segments,
+            "parameters": [
+                {
+                    "name": name,
+                    "estimate": float(fit.beta[k]),
+                    "std": float(sd[k]),
+                    "cad": float(fit.beta_cad[k]),
+                    "held_at_cad": bool(fit.held[k]),
+                }
+                for k, name in enumerate(self.base.names)
+            ],
+            "torque_constant_ratio": [
+                {"joint": j, "KN0_over_KN": float(g), "std_log": float(e)}
+                for j, g, e in zip(self.joint_names, fit.gain, fit.gain_std, strict=True)
+            ],
         }
 
 
@@ -599,6 +644,11 @@ def _identify(
             )
         )
     structural = tuple(name for fit in rows for name in fit.structural)
+    base = base_fit = None
+    if settings.whole_arm:
+        base, base_fit = _whole_arm(
+            rows, regressor, prior_robot or robot, actuators_nominal, mech, holdout, alive, settings
+        )
     m_total = regressor.m_total
     alpha, cov = np.zeros(m_total), np.zeros((m_total, m_total))
     held = np.zeros(m_total, bool)
@@ -613,10 +663,24 @@ def _identify(
         sd = fit.std
         visc[i], coul[i] = fit.estimate[m], fit.estimate[m + 1]
         visc_sd[i], coul_sd[i] = sd[m], sd[m + 1]
+        if base_fit is not None and joints[i] not in dead:
+            # the whole-arm set: α_ak the map of β̂, friction from the same fit; entries the
+            # per-row test holds (structurally zero, unexcited) stay at the nominal value
+            keep = np.ones(m, bool) if fit.held is None else ~fit.held[:m]
+            idx = np.arange(sl.start, sl.stop)[keep]
+            alpha[idx] = base_fit.alpha_ak[idx]
+            visc[i], coul[i] = base_fit.friction[i]
+            visc_sd[i], coul_sd[i] = base_fit.friction_std[i]
+            sd = np.concatenate([np.zeros(m), [visc_sd[i], coul_sd[i]]])
+            sd[:m][keep] = np.sqrt(np.maximum(np.diag(base_fit.alpha_ak_covariance)[idx], 0.0))
+            sd[:m][~keep] = fit.std[:m][~keep]
+            fit_est = np.concatenate([alpha[sl], [visc[i], coul[i]]])
+        else:
+            fit_est = fit.estimate
         if joints[i] in dead:
             continue
         floor = 1e-3 * fit.target_rms / np.maximum(fit.column_rms, 1e-300)
-        rel = sd / np.maximum(np.abs(fit.estimate), floor)
+        rel = sd / np.maximum(np.abs(fit_est), floor)
         if fit.held is not None:
             rel = np.where(fit.held, 0.0, rel)  # named as held, not as poorly excited
         poor += [fit.names[k] for k in np.flatnonzero(rel > settings.poor_threshold)]
@@ -624,6 +688,15 @@ def _identify(
         warnings.append(
             f"joint '{j}': its effort channel is dead (mostly exact zeros): its row is not "
             "identified, α̂ and Π are the nominal model's"
+        )
+    current_noise = np.array([r.residual_std for r in rows])
+    if base_fit is not None:
+        est = ~held & ~regressor.expand_rows([j in dead for j in joints]).astype(bool)
+        whole = np.diag(np.diag(cov))
+        whole[np.ix_(est, est)] = base_fit.alpha_ak_covariance[np.ix_(est, est)]
+        cov = whole
+        current_noise = np.where(
+            [j in dead for j in joints], current_noise, base_fit.residual_std
         )
     ident = Identification(
         robot=robot.name,
@@ -642,7 +715,7 @@ def _identify(
         Ke=el_est[:, 2].copy(),
         electrical_std=np.sqrt(np.maximum(np.diagonal(el_cov, axis1=1, axis2=2), 0.0)),
         electrical_covariance=el_cov,
-        current_noise=np.array([r.residual_std for r in rows]),
+        current_noise=current_noise,
         voltage_noise=el_noise,
         poorly_excited=tuple(poor),
         structurally_weak=structural,
@@ -663,6 +736,8 @@ def _identify(
         dead=dead,
         effort_scale=effort_scale,
         warnings=tuple(warnings),
+        base=base,
+        base_fit=base_fit,
     )
     for k, name in enumerate(ELECTRICAL):
         bad = np.flatnonzero(el_est[:, k] <= 0)
@@ -685,6 +760,49 @@ def _identify(
         held_out = [replace(v, source=f"{v.source} (held-out end)") for v in checks]
         ident = replace(ident, holdout=held_out)
     return ident
+
+
+def _whole_arm(rows, regressor, prior_robot, actuators_nominal, mech, holdout, alive, settings):
+    """The arm's base parameters and their whole-arm fit
+    (:func:`~rledctl.studies.base_parameters.fit_base_parameters`) from the per-row fits'
+    filtered regressions: each row weighted by its own residual σ, the entries the per-row
+    absolute rank test held taken out at their nominal value, a dead channel's row left out."""
+    from rledctl.studies.base_parameters import base_parameters, fit_base_parameters
+    from rledctl.symbolic.regressor import full_parameters
+
+    base = base_parameters(regressor, settings.zero_tolerance)
+    nominal = actuators_nominal.nominal()
+    beta_cad = base.of(full_parameters(prior_robot.model, np.asarray(nominal.J, float)))
+    offsets = np.concatenate([[0], np.cumsum([m[2].size for m in mech])]).astype(int)
+    data = []
+    for i, (sl, fit) in enumerate(zip(regressor.row_slices, rows, strict=True)):
+        use = [k for k, a in enumerate(alive[i]) if a]
+        if not use or fit.samples == 0:
+            data.append(None)
+            continue
+        m = sl.stop - sl.start
+        free = np.ones(m, bool) if fit.held is None else ~fit.held[:m]
+        data.append(
+            {
+                "X": fit.design,
+                "y": fit.target,
+                "key": np.concatenate([offsets[k] + holdout[k][0] for k in use]),
+                "sigma": fit.residual_std,
+                "free": free,
+                "held_value": fit.estimate[:m][~free],
+            }
+        )
+    result = fit_base_parameters(
+        data,
+        base,
+        regressor.row_slices,
+        nominal.KN,
+        beta_cad,
+        tolerance=settings.zero_tolerance,
+        gain_prior=settings.gain_prior,
+        folds=settings.cv_folds,
+    )
+    return base, result
 
 
 def _held_row(names, prior, settings) -> RowFit:

@@ -1,0 +1,520 @@
+"""The arm's base parameters: one set for the whole arm, shared by every row, and its fit.
+
+Every row i of the joint torque regressor is Y_i = Φa,i E_i (symbolic/regressor.py: Φa,i
+the row's own base columns, α_a,i = E_i θ, θ = [π; J] the 11n full parameters). Stacked
+over the rows and over random states, Y's column space has rank r ≤ Σm_i: the
+**base parameters of the arm** β = B θ (r,), the combinations of θ that the torques of all
+joints together determine (Gautier & Khalil 1990; FIGAROH's "base parameters"). A QR with
+column pivoting of the *unscaled* stacked Y (:func:`base_parameters`) with an absolute
+tolerance picks r lead columns b of θ and expresses the others as constant combinations,
+Y[:, d] = Y[:, b] C, so β = θ_b + C θ_d (named ``lead + c·other + …``); a column of θ that
+no row moves (its pivot ≤ tolerance × the largest column norm) is in no β and named.
+
+Because Φa,i's columns are independent functions, E_i[:, d] = E_i[:, b] C, so each row's
+augmented parameters are a **linear map of β**, α_a = T β with T = E[:, b] (Σm_i × r), and
+the controller's α_ak,i = T_i β / K_N,i (eq. (5)) follows from the one set without a refit.
+
+:func:`fit_base_parameters` estimates β from the filtered current-domain rows of
+:func:`~rledctl.studies.identify.identify` (eq. (1) divided by K_N,i),
+
+    I_i = k_i Φa,i T_i β / K_N0,i + b_i/K_N,i q̇_i + c_i/K_N,i tanh(q̇_i/ε),
+
+with k_i = K_N0,i/K_N,i per joint (the currents cannot tell a common scale of K_N from one
+of the inertias; they do tell the joints' ratios through the parameters rows share), by
+weighted least squares (each row divided by its noise σ_i), Gauss–Newton on the bilinear
+k_i·β, a prior toward the CAD model β_CAD (weight λ chosen from the data by blocked
+cross-validation over contiguous segments of the log), the gauge Σ ln k_i = 0 (the common
+scale: K_N0's geometric mean) and a prior ln k_i ~ N(0, ``gain_prior``²) on the ratios. The covariance is the sandwich
+H⁻¹ (S + Λ) H⁻¹: H the penalised information, Λ the priors' precision, S the long-run
+covariance of the score by **batch means over contiguous segments** (the scores of every
+row at a time summed, then per segment, so the residual's colour after the filters, the
+correlation across joints and the slow model errors of friction and of the differentiated
+q are in it), segments several times the residual's correlation length.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg
+
+from rledctl.errors import ConfigError
+
+__all__ = ["BaseParameters", "BaseFit", "base_parameters", "fit_base_parameters"]
+
+
+@dataclass(frozen=True, eq=False)
+class BaseParameters:
+    """The arm's base parameters β = B θ (module docstring); describes, never changes.
+
+    Attributes:
+        moved: (Σm_i,) bool, the per-row entries of α_a whose Φa column is not structurally
+            zero (the absolute rank test of each row on its own); T maps β onto those.
+        names: (r,) readable names, ``lead + c·other + …`` over the full parameters.
+        lead: (r,) indices into θ (11n) of the lead columns b.
+        B: (r, 11n) the map β = B θ.
+        T: (Σm_i, r) the map α_a = T β (= E[:, b]).
+        unidentifiable: names of the entries of θ that no row moves (in no β).
+        tolerance: the absolute rank tolerance used (× the largest column norm).
+        map_error: max |E[:, d] − T C| / max |E|: how exactly the per-row parameters are
+            maps of β (round-off).
+    """
+
+    moved: np.ndarray
+    names: tuple[str, ...]
+    lead: np.ndarray
+    B: np.ndarray
+    T: np.ndarray
+    unidentifiable: tuple[str, ...]
+    tolerance: float
+    map_error: float
+
+    @property
+    def r(self) -> int:
+        """The number of base parameters."""
+        return int(self.lead.size)
+
+    def of(self, theta: np.ndarray) -> np.ndarray:
+        """β (r,) of full parameters θ = [π; J] (11n,)."""
+        return self.B @ np.asarray(theta, float)
+
+
+def base_parameters(regressor, tolerance: float = 1e-8, samples: int | None = None) -> BaseParameters:
+    """The whole arm's base parameters of ``regressor`` (module docstring).
+
+    The rows Φa,i E_i evaluated at seeded random states (q uniform in the limits, q̇, q̈ ~
+    N(0, 1); ``samples`` of them, default max(200, 4·11n)), stacked (n·K × 11n), go through
+    a QR factorisation with column pivoting of the unscaled columns; a pivot at most
+    ``tolerance`` × the largest column norm ends the rank (absolute, not per normalised
+    column). Returns the :class:`BaseParameters`.
+    """
+    reg = regressor.base or regressor
+    robot = reg.robot
+    n = reg.n
+    E = np.asarray(reg.combination, float)
+    p = E.shape[1]
+    rng = np.random.default_rng(12345)
+    K = samples or max(200, 4 * p)
+    q = robot.random_configuration(rng, K)
+    v, a = rng.normal(size=(K, n)), rng.normal(size=(K, n))
+    blocks = reg.phi_a_blocks(q, v, a)
+    # per-row columns that are structurally zero (a symbolic identity's round-off residue):
+    # in no row's torque, held by identify, left out here
+    moved = np.concatenate([_independent(blocks[:, sl], tolerance) for sl in reg.row_slices])
+    W = np.vstack([(blocks[:, sl] * moved[sl]) @ E[sl] for sl in reg.row_slices])
+    norms = np.linalg.norm(W, axis=0)
+    top = float(norms.max(initial=0.0))
+    if not top > 0:
+        raise ConfigError(f"{robot.name}: the regressor is zero at random states")
+    _, R, piv = scipy.linalg.qr(W, mode="economic", pivoting=True)
+    diag = np.abs(np.diag(R))
+    rank = int(np.sum(diag > tolerance * top))
+    lead = np.sort(piv[:rank]).astype(int)
+    dep = np.setdiff1d(np.arange(p), lead)
+    C = np.linalg.lstsq(W[:, lead], W[:, dep], rcond=None)[0] if dep.size else np.zeros((rank, 0))
+    C[np.abs(C) < 1e-10 * max(1.0, float(np.abs(C).max(initial=0.0)))] = 0.0
+    B = np.zeros((rank, p))
+    B[:, lead] = np.eye(rank)
+    B[:, dep] = C
+    T = E[:, lead]
+    scale = max(float(np.abs(E).max(initial=0.0)), 1e-300)
+    map_error = float(np.abs((E[:, dep] - T @ C)[moved]).max(initial=0.0)) / scale
+    if map_error > 1e-6:
+        raise ConfigError(
+            f"{robot.name}: the per-row parameters are not maps of the arm's base parameters "
+            f"(error {map_error:.2g}): the per-row reduction and the whole-arm one disagree"
+        )
+    full = reg.full_names
+    zero = tuple(full[j] for j in dep if norms[j] <= tolerance * top)
+    names = tuple(_combination_name(B[k], full, int(lead[k])) for k in range(rank))
+    return BaseParameters(
+        moved=moved,
+        names=names,
+        lead=lead,
+        B=B,
+        T=T,
+        unidentifiable=zero,
+        tolerance=float(tolerance),
+        map_error=map_error,
+    )
+
+
+@dataclass(eq=False)
+class BaseFit:
+    """The whole-arm estimate of :func:`fit_base_parameters`.
+
+    Attributes:
+        beta: (r,) β̂ [torque-domain units of θ: kg, kg·m, kg·m²], ``beta_cad`` the prior's.
+        gain: (n,) k̂_i = K_N0,i/K̂_N,i (dimensionless; 1 when the torque constants are the
+            nominal ones).
+        friction: (n, 2) b/K_N [A·s/rad], c/K_N [A] per joint.
+        covariance: (r + 3n, r + 3n) covariance of (β, ln k, friction) (ln k with the
+            gauge Σ ln k_i = 0).
+        alpha_ak: (Σm_i,) α̂_ak,i = k̂_i T_i β̂ / K_N0,i, ``alpha_ak_covariance`` its covariance.
+        residual_std: (n,) the weighted fit's residual σ per row [A] (its noise model).
+        prior_weight: λ of the CAD prior (chosen by cross-validation), ``cv`` the
+            (λ, score) grid.
+        held: (r,) bool, base parameters the log does not excite (absolute rank test on the
+            log's stacked columns): held at β_CAD, never estimated; ``unexcited`` their names.
+        segments: the number of contiguous segments of the batch-means covariance and their
+            length in samples.
+    """
+
+    beta: np.ndarray
+    beta_cad: np.ndarray
+    gain: np.ndarray
+    friction: np.ndarray
+    covariance: np.ndarray
+    alpha_ak: np.ndarray
+    alpha_ak_covariance: np.ndarray
+    residual_std: np.ndarray
+    prior_weight: float
+    cv: list
+    held: np.ndarray
+    unexcited: tuple[str, ...]
+    segments: dict
+
+    @property
+    def beta_std(self) -> np.ndarray:
+        """σ of β̂ (r,)."""
+        r = self.beta.size
+        return np.sqrt(np.maximum(np.diag(self.covariance)[:r], 0.0))
+
+    @property
+    def gain_std(self) -> np.ndarray:
+        """σ of ln k̂ (n,) (≈ the relative σ of k̂)."""
+        r, n = self.beta.size, self.gain.size
+        return np.sqrt(np.maximum(np.diag(self.covariance)[r : r + n], 0.0))
+
+    @property
+    def friction_std(self) -> np.ndarray:
+        """σ of the friction (n, 2)."""
+        r, n = self.beta.size, self.gain.size
+        return np.sqrt(np.maximum(np.diag(self.covariance)[r + n :], 0.0)).reshape(n, 2)
+
+
+def fit_base_parameters(
+    rows,
+    base: BaseParameters,
+    row_slices,
+    KN0,
+    beta_cad,
+    *,
+    tolerance: float = 1e-8,
+    gain_prior: float = 0.2,
+    folds: int = 5,
+    segment_factor: float = 4.0,
+    min_segments: int = 20,
+) -> BaseFit:
+    """β̂, k̂, the friction and their covariance from the filtered rows (module docstring).
+
+    Args:
+        rows: per joint, None (a row not fitted: a dead effort channel) or a dict with
+            ``X`` (N_i, m_i + 2) the filtered columns [Φa,i, q̇_i, tanh(q̇_i/ε)], ``y`` (N_i,)
+            the filtered current [A], ``key`` (N_i,) int the sample's global time index (rows
+            at the same instant share it), ``sigma`` the row's noise estimate [A] (the
+            weights; re-estimated from this fit's residual once), ``free`` (m_i,) bool the
+            α_ak entries estimated (False: held, their column and ``held_value`` taken out).
+        base: the :class:`BaseParameters`.
+        row_slices: the row blocks of α_ak.
+        KN0: (n,) the nominal torque constants [N·m/A].
+        beta_cad: (r,) the CAD model's β (the prior's centre).
+        tolerance: the absolute rank tolerance on the log's stacked columns.
+        gain_prior: σ of ln k_i (the torque constants' tolerance about K_N0).
+        folds: blocks of the cross-validation of the prior weight.
+        segment_factor, min_segments: the batch-means segments are ``segment_factor`` × the
+            residual's correlation length long, and at least ``min_segments`` of them.
+
+    Returns:
+        The :class:`BaseFit`.
+    """
+    n = len(row_slices)
+    r = base.r
+    KN0 = np.asarray(KN0, float)
+    beta_cad = np.asarray(beta_cad, float)
+    live = [i for i in range(n) if rows[i] is not None]
+    if not live:
+        raise ConfigError("identify: no effort channel to fit")
+    A, Xf, y, keys, row_of = [], [], [], [], []
+    for i in live:
+        d = rows[i]
+        sl = row_slices[i]
+        m = sl.stop - sl.start
+        X = np.asarray(d["X"], float)
+        free = np.asarray(d["free"], bool)
+        Ti = base.T[sl][free] / KN0[i]
+        A.append(X[:, :m][:, free] @ Ti)
+        Xf.append(X[:, m:])
+        y.append(np.asarray(d["y"], float) - X[:, :m][:, ~free] @ np.asarray(d["held_value"]))
+        keys.append(np.asarray(d["key"], int))
+        row_of.append(np.full(X.shape[0], i))
+    sigma = np.ones(n)
+    for i in live:
+        sigma[i] = max(float(rows[i]["sigma"]), 1e-300)
+    A_all = np.vstack(A)
+    Xf_all = np.vstack(Xf)
+    y_all = np.concatenate(y)
+    key_all = np.concatenate(keys)
+    row_all = np.concatenate(row_of)
+    # base parameters the log does not excite: absolute rank test of the stacked columns
+    w0 = 1.0 / sigma[row_all]
+    excited = _independent(A_all * w0[:, None], tolerance)
+    held = ~excited
+    s = np.maximum(np.abs(beta_cad), 0.0)
+    col = np.sqrt(np.mean((A_all * w0[:, None]) ** 2, axis=0))
+    floor = 10.0 / np.maximum(col, 1e-300)  # a β that moves the weighted current by 10 σ
+    s = np.where(excited, np.maximum(s, floor), s)
+    s = np.where(s > 0, s, 1.0)
+    held_sd = np.abs(beta_cad)  # a held β: its CAD value with 100 % uncertainty
+    problem = _Problem(A_all, Xf_all, y_all, row_all, key_all, n, held, beta_cad, s, gain_prior)
+    problem.held_sd = held_sd
+    z = problem.start()
+    lam = 1e-6
+    for _ in range(2):  # the weights from the whole-arm residual, once
+        z = problem.solve(z, sigma, lam)
+        lam, cv = problem.cross_validate(z, sigma, folds)
+        z = problem.solve(z, sigma, lam)
+        res = problem.residual(z)
+        for i in live:
+            ri = res[row_all == i]
+            sigma[i] = max(math.sqrt(float(ri @ ri) / max(ri.size - 3, 1)), 1e-300)
+    cov, segments = problem.covariance(z, sigma, lam, segment_factor, min_segments)
+    beta, ell, f = problem.split(z)
+    r_full = r + 3 * n
+    gain = np.exp(ell)
+    # α_ak,i = k_i T_i β / K_N0,i and its Jacobian in (β, ln k)
+    m_total = base.T.shape[0]
+    alpha = np.zeros(m_total)
+    J = np.zeros((m_total, r_full))
+    for i, sl in enumerate(row_slices):
+        Ti = base.T[sl] / KN0[i]
+        alpha[sl] = gain[i] * Ti @ beta
+        J[sl, :r] = gain[i] * Ti
+        J[sl, r + i] = alpha[sl]
+    acov = J @ cov @ J.T
+    residual = np.full(n, np.nan)
+    for i in live:
+        residual[i] = sigma[i]
+    names = tuple(base.names[k] for k in np.flatnonzero(held))
+    return BaseFit(
+        beta=beta,
+        beta_cad=beta_cad.copy(),
+        gain=gain,
+        friction=f.reshape(n, 2),
+        covariance=cov,
+        alpha_ak=alpha,
+        alpha_ak_covariance=0.5 * (acov + acov.T),
+        residual_std=residual,
+        prior_weight=float(lam),
+        cv=cv,
+        held=held,
+        unexcited=names,
+        segments=segments,
+    )
+
+
+# --------------------------------------------------------------------------- helpers
+
+
+class _Problem:
+    """The penalised, weighted bilinear least squares of :func:`fit_base_parameters` in the
+    variables z = [β/s (r); ln k (n); friction (2n)] (β scaled by the prior's scale s)."""
+
+    def __init__(self, A, Xf, y, row, key, n, held, beta_cad, s, gain_prior):
+        self.A, self.Xf, self.y, self.row, self.key = A, Xf, y, row, key
+        self.n, self.held, self.cad, self.s = n, held, beta_cad, s
+        self.r = A.shape[1]
+        self.gain_prior = gain_prior
+        # ln k = Q g with g (n − 1): the gauge Σ ln k_i = 0 (the common scale of K_N and the
+        # inertias, which no current tells, is K_N0's geometric mean)
+        Q = np.linalg.qr(np.column_stack([np.ones(n), np.eye(n)[:, : n - 1]]))[0][:, 1:]
+        self.Q = Q if n > 1 else np.zeros((1, 0))
+        self.ng = self.Q.shape[1]
+        self.p = self.r + self.ng + 2 * n
+
+    def split(self, z):
+        r, g = self.r, self.ng
+        return self.s * z[:r], self.Q @ z[r : r + g], z[r + g :]
+
+    def jacobian_ell(self):
+        """∂(β, ln k, friction)/∂z (r + 3n, p)."""
+        r, n, g = self.r, self.n, self.ng
+        D = np.zeros((r + 3 * n, self.p))
+        D[:r, :r] = np.diag(self.s)
+        D[r : r + n, r : r + g] = self.Q
+        D[r + n :, r + g :] = np.eye(2 * n)
+        return D
+
+    def start(self):
+        z = np.zeros(self.p)
+        z[: self.r] = self.cad / self.s
+        return z
+
+    def _jacobian(self, z, sigma):
+        """Weighted residual (M,) and its Jacobian (M, p) at z."""
+        beta, ell, f = self.split(z)
+        k = np.exp(ell)[self.row]
+        w = 1.0 / sigma[self.row]
+        pred_rb = self.A @ beta
+        fr = f.reshape(self.n, 2)[self.row]
+        pred = k * pred_rb + np.sum(self.Xf * fr, axis=1)
+        res = w * (self.y - pred)
+        M = self.y.size
+        J = np.zeros((M, self.p))
+        J[:, : self.r] = (w * k)[:, None] * self.A * self.s
+        idx = np.arange(M)
+        J[:, self.r : self.r + self.ng] = (w * k * pred_rb)[:, None] * self.Q[self.row]
+        g = self.r + self.ng
+        J[idx, g + 2 * self.row] = w * self.Xf[:, 0]
+        J[idx, g + 2 * self.row + 1] = w * self.Xf[:, 1]
+        J[:, : self.r][:, self.held] = 0.0
+        return res, J
+
+    def _prior(self, lam):
+        """The priors' precision (p,) on z and their centre."""
+        P = np.zeros(self.p)
+        P[: self.r] = lam
+        P[: self.r][self.held] = 1.0  # a dummy: held entries do not move
+        P[self.r : self.r + self.ng] = 1.0 / self.gain_prior**2
+        centre = self.start()
+        return P, centre
+
+    def solve(self, z, sigma, lam, iterations=30):
+        P, centre = self._prior(lam)
+        z = z.copy()
+        z[: self.r][self.held] = centre[: self.r][self.held]
+        for _ in range(iterations):
+            res, J = self._jacobian(z, sigma)
+            H = J.T @ J + np.diag(P)
+            g = J.T @ res - P * (z - centre)
+            step = _solve_psd(H, g)
+            step[: self.r][self.held] = 0.0
+            z = z + step
+            if np.max(np.abs(step)) < 1e-10 * max(1.0, float(np.max(np.abs(z)))):
+                break
+        return z
+
+    def residual(self, z):
+        """Unweighted residual (M,) [A]."""
+        res, _ = self._jacobian(z, np.ones(self.n))
+        return res
+
+    def cross_validate(self, z, sigma, folds):
+        """λ minimising the blocked cross-validation error of the problem linearised at z:
+        the log's time axis cut into ``folds`` contiguous blocks, each predicted by the fit
+        to the others, over a grid λ ∈ 10^[-8, 4] (in units of the weighted data's
+        curvature per scaled parameter)."""
+        res, J = self._jacobian(z, sigma)
+        t = res + J @ z  # the linearised problem: t ≈ J z
+        order = np.argsort(self.key, kind="stable")
+        edges = np.linspace(0, order.size, folds + 1).astype(int)
+        fold = np.empty(self.key.size, int)
+        for f in range(folds):
+            fold[order[edges[f] : edges[f + 1]]] = f
+        # keep the rows of one instant together
+        uniq, inv = np.unique(self.key, return_inverse=True)
+        first = np.zeros(uniq.size, int)
+        first[inv[::-1]] = fold[::-1]
+        fold = first[inv]
+        G = [J[fold == f].T @ J[fold == f] for f in range(folds)]
+        b = [J[fold == f].T @ t[fold == f] for f in range(folds)]
+        G_all, b_all = sum(G), sum(b)
+        _, centre = self._prior(1.0)
+        grid = 10.0 ** np.arange(-8.0, 4.01, 0.5)
+        scores = []
+        for lam in grid:
+            P, _ = self._prior(lam)
+            err = 0.0
+            for f in range(folds):
+                H = G_all - G[f] + np.diag(P)
+                zf = _solve_psd(H, b_all - b[f] + P * centre)
+                e = t[fold == f] - J[fold == f] @ zf
+                err += float(e @ e)
+            scores.append(err)
+        k = int(np.argmin(scores))
+        return float(grid[k]), [[float(a), float(b_)] for a, b_ in zip(grid, scores, strict=True)]
+
+    def covariance(self, z, sigma, lam, factor, min_segments):
+        """H⁻¹ (S + Λ) H⁻¹ (module docstring) in the unscaled variables (β, ln k, friction)."""
+        P, _ = self._prior(lam)
+        res, J = self._jacobian(z, sigma)
+        H = J.T @ J + np.diag(P)
+        Z = J * res[:, None]
+        uniq, inv = np.unique(self.key, return_inverse=True)
+        per_time = np.zeros((uniq.size, self.p))
+        np.add.at(per_time, inv, Z)
+        # the residual's correlation length (samples): the first lag where the summed
+        # weighted residual's autocorrelation falls below 0.1
+        e = np.zeros(uniq.size)
+        np.add.at(e, inv, res)
+        e = e - e.mean()
+        denom = float(e @ e) or 1.0
+        corr = 1
+        for lag in range(1, min(200, e.size // 4)):
+            if float(e[lag:] @ e[:-lag]) / denom < 0.1:
+                corr = lag
+                break
+        else:
+            corr = min(200, e.size // 4)
+        length = max(int(math.ceil(factor * corr)), 1)
+        count = max(min(min_segments, uniq.size), uniq.size // length)
+        edges = np.linspace(0, uniq.size, count + 1).astype(int)
+        sums = np.array([per_time[a:b].sum(axis=0) for a, b in zip(edges[:-1], edges[1:], strict=True)])
+        S = sums.T @ sums * count / max(count - 1, 1)
+        M = res.size
+        dof = M / max(M - self.p, 1)
+        S *= dof
+        Hinv = _inverse_psd(H)
+        cov = Hinv @ (S + np.diag(P)) @ Hinv
+        D = self.jacobian_ell()
+        cov = D @ cov @ D.T
+        held = np.flatnonzero(self.held)
+        for k in held:  # held at the CAD value: its uncertainty is the prior's scale
+            cov[k, :] = 0.0
+            cov[:, k] = 0.0
+            cov[k, k] = self.held_sd[k] ** 2
+        return 0.5 * (cov + cov.T), {"count": int(count), "length": int(uniq.size // count), "correlation": int(corr)}
+
+
+def _solve_psd(H, g):
+    try:
+        c = scipy.linalg.cho_factor(H)
+        return scipy.linalg.cho_solve(c, g)
+    except np.linalg.LinAlgError:
+        return np.linalg.lstsq(H, g, rcond=None)[0]
+
+
+def _inverse_psd(H):
+    w, V = np.linalg.eigh(0.5 * (H + H.T))
+    keep = w > 1e-12 * w.max()
+    return (V[:, keep] / w[keep]) @ V[:, keep].T
+
+
+def _independent(X, tolerance):
+    """(p,) bool: the columns of X kept by the absolute rank test (QR with column pivoting of
+    the unscaled columns, pivots above ``tolerance`` × the largest column norm)."""
+    p = X.shape[1]
+    top = float(np.max(np.linalg.norm(X, axis=0), initial=0.0))
+    keep = np.zeros(p, bool)
+    if not top > 0:
+        return keep
+    _, R, piv = scipy.linalg.qr(X, mode="economic", pivoting=True)
+    rank = int(np.sum(np.abs(np.diag(R)) > tolerance * top))
+    keep[piv[:rank]] = True
+    return keep
+
+
+def _combination_name(row: np.ndarray, names, lead: int) -> str:
+    """``lead + c·other + ...``: the lead column first, then what it absorbs."""
+    terms = []
+    for j in [lead] + [int(k) for k in np.flatnonzero(row) if k != lead]:
+        c = row[j]
+        if abs(c - 1.0) < 1e-9:
+            terms.append(("+ " if terms else "") + names[j])
+        else:
+            sign = "-" if c < 0 else "+"
+            mag = f"{abs(c):.6g}·{names[j]}"
+            terms.append(f"{sign} {mag}" if terms else ("-" if c < 0 else "") + mag)
+    return " ".join(terms)
