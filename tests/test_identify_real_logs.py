@@ -224,7 +224,10 @@ def test_a_dead_effort_channel_is_left_out_and_its_motion_kept(plant):
     clean = identify(_log(p), p["robot"], p["actuators"], mechanics_only=True)
     reg = p["regressor"]
     row1, row2 = reg.row_slices
-    np.testing.assert_allclose(ident.alpha_ak[row1], clean.alpha_ak[row1], rtol=1e-9)
+    # the whole-arm fit shares parameters between the rows, so the clean fit's row 1 also
+    # has joint 2's data: the dead log's row 1 agrees with it within its own σ
+    z = (ident.alpha_ak[row1] - clean.alpha_ak[row1]) / ident.alpha_ak_std[row1]
+    assert np.max(np.abs(z)) < 3.0, z
     nominal = reg.alpha_ak(p["robot"], p["actuators"].nominal())
     np.testing.assert_array_equal(ident.alpha_ak[row2], nominal[row2])
     assert ident.dead == ("joint2",) and any("joint2" in w for w in ident.warnings)
