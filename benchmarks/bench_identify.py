@@ -1,23 +1,351 @@
 """Benchmark rledctl identify (a 7-dof, 20 s, 1 kHz log; FIGAROH beside it where installed)
-and write benchmarks/results/identify.json.
+and write benchmarks/results/identify.json; with ``--independent``, the whole-arm
+identification on logs of the independently written plant (tests/independent_plant.py)
+against FIGAROH and the per-row fit, written to benchmarks/results/identify_independent.json.
 
 Usage (from the repository root):
 
     .venv/bin/python benchmarks/bench_identify.py --robots panda  # the 7-dof arms only
+    .venv/bin/python benchmarks/bench_identify.py --independent [--seeds 20] [--arms ur5,panda,iiwa]
 
 (``--quick`` only says that the quick run does not run it.) The same function as the identify
 row of ``rledctl bench --full`` (:mod:`rledctl.bench.identify`);
-FIGAROH is optional (``pip install figaroh``): without it the second row says why.
+FIGAROH is optional (``pip install 'rledctl[compare]'`` or ``pip install figaroh``): without
+it the second row (and the independent study's FIGAROH columns) say why.
+
+The independent study, per arm and seed: the plant is Pinocchio's model of the URDF (its
+own build, the non-arm joints locked by ``buildReducedModel``) with every link's inertia
+× U(0.7, 1.3), the rated payload off the flange axis (lever U(0.05, 0.12), U(−0.05, 0.05),
+U(0.05, 0.12) m), motors L, R, J ±20 %, K_e, K_N ±10 %, viscous U(0.5, 2) N·m·s/rad and
+Coulomb U(0.2, 0.8) N·m friction, 17-bit encoders, 10 mA current noise, its own 1 kHz PD +
+feed-forward voltage law with a ±2 V dither (RK4 at 4 substeps), an 8 s multi-sine about the
+reference posture; a second log of the same plant on another multi-sine for validation.
+Measured: the whole-arm fit's α_ak (the current log, mechanics only) against α_a/K_N of the
+plant — payload-carrying entries, all significant entries, the 95 % intervals' coverage, Π;
+the base parameters β from the torque log τ = K_N·I_measured, rledctl's and FIGAROH's
+(its ``build_regressor_basic`` with friction and armature, column elimination, double QR,
+least squares) on the same filtered data, each against the plant's own base parameters; the
+validation RMS of the second log over the fit's noise floor.
 """
 
 from __future__ import annotations
 
+import argparse
+import dataclasses
+import json
 import sys
+import tempfile
+import time
 from pathlib import Path
+
+import numpy as np
 
 from rledctl.bench.run import script_main
 
 RESULTS = Path(__file__).resolve().parent / "results" / "identify.json"
+INDEPENDENT = Path(__file__).resolve().parent / "results" / "identify_independent.json"
+TESTS = Path(__file__).resolve().parent.parent / "tests"
+
+#: arm → (robot source, payload [kg] ≈ its rating)
+ARMS = {
+    "ur5": ("ur5", 5.0),
+    "panda": ("panda", 3.0),
+    "iiwa": (str(TESTS / "data" / "corpus" / "kuka_iiwa.urdf"), 7.0),
+}
+
+
+def _plant_model(robot):
+    """Pinocchio's own model of the URDF, the joints rledctl does not actuate locked at 0."""
+    import pinocchio as pin
+
+    full = pin.buildModelFromUrdf(str(robot.urdf_path))
+    keep = set(robot.joint_names)
+    lock = [j for j in range(1, full.njoints) if full.names[j] not in keep]
+    return pin.buildReducedModel(full, lock, pin.neutral(full)) if lock else full
+
+
+def independent_case(robot, actuators, mass, seed, duration=8.0, validation_seed=None):
+    """One plant (seeded) and its log(s) on the independent plant (module docstring).
+    Returns (plant model, true Motors, friction (b, c), [(t, q, I, u) per log])."""
+    import pinocchio as pin
+
+    sys.path.insert(0, str(TESTS))
+    from independent_plant import Motors, MultiSine, simulate_log
+
+    rng = np.random.default_rng(seed)
+    n = robot.n
+    nom = Motors(
+        *(np.asarray(getattr(actuators, k), float) for k in ("L0", "R0", "Ke0", "KN0", "J0"))
+    )
+
+    def u(a):
+        return 1 + rng.uniform(-a, a, n)
+
+    true = Motors(nom.L * u(0.2), nom.R * u(0.2), nom.Ke * u(0.1), nom.KN * u(0.1), nom.J * u(0.2))
+    nominal_model = _plant_model(robot)
+    model = nominal_model.copy()
+    scale = u(0.3)
+    for j in range(1, model.njoints):
+        Y = model.inertias[j]
+        model.inertias[j] = pin.Inertia(Y.mass * scale[j - 1], Y.lever, Y.inertia * scale[j - 1])
+    lever = np.array([rng.uniform(0.05, 0.12), rng.uniform(-0.05, 0.05), rng.uniform(0.05, 0.12)])
+    model.inertias[model.njoints - 1] += pin.Inertia(mass, lever, 1e-3 * mass * np.eye(3))
+    b, c = rng.uniform(0.5, 2.0, n), rng.uniform(0.2, 0.8, n)
+    q_ref = robot.q_reference
+    lo = np.where(np.isfinite(robot.q_lower), robot.q_lower, -1e9)
+    hi = np.where(np.isfinite(robot.q_upper), robot.q_upper, 1e9)
+    amp = np.minimum(0.6, 0.8 * np.minimum(q_ref - lo, hi - q_ref))
+    logs = []
+    for k, traj_seed in enumerate((seed, validation_seed)):
+        if traj_seed is None:
+            continue
+        t, q, I, uu, _ = simulate_log(
+            model,
+            true,
+            nominal_model,
+            nom,
+            MultiSine(q_ref, amp, f0=0.25, seed=traj_seed),
+            Ts=1e-3,
+            duration=duration,
+            substeps=4,
+            viscous=b,
+            coulomb=c,
+            dither=2.0,
+            seed=seed + 7919 * k,
+        )
+        logs.append((t, q, I, uu))
+    return model, true, (b, c), logs
+
+
+def independent_study(arms, seeds: int, duration: float = 8.0) -> dict:
+    """The study of the module docstring; returns the JSON-able record."""
+    from rledctl.model.actuators import load_actuators
+    from rledctl.model.robot import load_robot
+    from rledctl.sim.logs import JointLog
+    from rledctl.studies.identify import IdentifySettings, identify, validate_identification
+    from rledctl.studies.sizing import init_robot
+    from rledctl.symbolic.regressor import derive_regressor, full_parameters
+
+    record = {"arms": {}, "seeds": seeds, "duration_s": duration}
+    for arm in arms:
+        source, mass = ARMS[arm]
+        robot = load_robot(source)
+        with tempfile.TemporaryDirectory() as tmp:
+            info = init_robot(source, Path(tmp))
+            actuators = load_actuators(info["actuators"], robot)
+        reg = derive_regressor(robot)
+        last = _last_body(reg)
+        rows = []
+        for seed in range(seeds):
+            t0 = time.perf_counter()
+            model, true, (b, c), logs = independent_case(
+                robot, actuators, mass, seed, duration, validation_seed=10_000 + seed
+            )
+            sim_s = time.perf_counter() - t0
+            true_act = dataclasses.replace(actuators, J=true.J)
+            alpha_a = reg.alpha_a(model, true_act)
+            truth = alpha_a / reg.expand_rows(true.KN)
+            (t, q, I, u), (t2, q2, I2, u2) = logs
+            names = robot.joint_names
+            log = JointLog(t=t, q=q, I=I, u=None, joint_names=names, source=f"<{arm} {seed}>")
+            check = JointLog(t=t2, q=q2, I=I2, u=None, joint_names=names, source="<check>")
+            out = {"seed": seed, "simulation_s": sim_s}
+            for mode, whole in (("whole_arm", True), ("per_row", False)):
+                t1 = time.perf_counter()
+                ident = identify(
+                    log,
+                    robot,
+                    actuators,
+                    regressor=reg,
+                    mechanics_only=True,
+                    settings=IdentifySettings(whole_arm=whole),
+                )
+                wall = time.perf_counter() - t1
+                out[mode] = _alpha_scores(ident, truth, reg, last, wall)
+                v = validate_identification(ident, check, reg, actuators)
+                out[mode]["validation_ratio_to_floor"] = (v.current_rms / v.noise_floor).tolist()
+                out[mode]["parameters"] = (
+                    int(ident.base.r) if ident.base is not None else int(ident.alpha_ak.size)
+                )
+            # the torque log: both tools from τ = K_N·I (the same data)
+            KN0 = np.asarray(actuators.KN0, float)
+            tau = I * true.KN
+            tlog = JointLog(t=t, q=q, I=tau / KN0, u=None, joint_names=names, source="<torque>")
+            ident = identify(tlog, robot, actuators, regressor=reg, mechanics_only=True)
+            beta_true = ident.base.of(full_parameters(model, true.J))
+            friction_true = np.column_stack([b, c])
+            out["base_rledctl"] = _relative(ident.base_fit.beta, beta_true)
+            out["base_rledctl"]["count"] = int(ident.base.r)
+            out["friction_rledctl_rel_error_max"] = float(
+                np.max(np.abs(ident.base_fit.friction * KN0[:, None] / friction_true - 1))
+            )
+            out["base_figaroh"] = _figaroh(robot, model, true, (b, c), tlog, tau, ident, check)
+            rows.append(out)
+            print(_line(arm, out), flush=True)
+        record["arms"][arm] = {"seeds": rows, "summary": _summary(rows)}
+        print(arm, json.dumps(record["arms"][arm]["summary"]), flush=True)
+    return record
+
+
+def _last_body(reg):
+    return reg.full_names[10 * (reg.n - 1)].split("[", 1)[1].rstrip("]")
+
+
+def _alpha_scores(ident, truth, reg, last, wall):
+    est = ~ident.held
+    sig = np.zeros(truth.size, bool)
+    for sl in reg.row_slices:
+        sig[sl] = np.abs(truth[sl]) > 0.05 * np.abs(truth[sl]).max()
+    carrying = np.array(
+        [
+            p.split(": ", 1)[1].startswith(tuple(f"{c}[{last}]" for c in ("m", "mc_x", "mc_y", "mc_z")))
+            for p in reg.parameter_names
+        ]
+    )
+    rel = np.abs(ident.alpha_ak / np.where(truth != 0, truth, np.nan) - 1)
+    lo, hi = ident.confidence_interval()
+    plo, phi = ident.projection_box()
+    inside = ((lo <= truth) & (truth <= hi))[est]
+    return {
+        "wall_s": wall,
+        "payload_rel_error_max": float(np.nanmax(rel[carrying & sig & est])),
+        "significant_rel_error_median": float(np.nanmedian(rel[sig & est])),
+        "significant_rel_error_max": float(np.nanmax(rel[sig & est])),
+        "covered": int(inside.sum()),
+        "intervals": int(inside.size),
+        "in_Pi": bool(np.all((plo <= truth) & (truth <= phi))),
+        "z_max": float(np.max(np.abs((ident.alpha_ak - truth) / np.maximum(ident.alpha_ak_std, 1e-300))[est])),
+    }
+
+
+def _relative(estimate, truth):
+    big = np.abs(truth) > 0.05 * np.max(np.abs(truth))
+    rel = np.abs(estimate[big] / truth[big] - 1.0)
+    return {"rel_error_median": float(np.median(rel)), "rel_error_max": float(np.max(rel))}
+
+
+def _figaroh(robot, model, true, friction, tlog, tau, ident, check):
+    """FIGAROH's base parameters from the same filtered q, q̇, q̈ and τ (module docstring)."""
+    try:
+        import pinocchio as pin
+        from figaroh.identification.parameter import get_standard_parameters
+        from figaroh.tools.qrdecomposition import QRDecomposer
+        from figaroh.tools.regressor import (
+            build_regressor_basic,
+            build_regressor_reduced,
+            get_index_eliminate,
+        )
+    except Exception as exc:  # not installed, or a heavy dependency failing
+        return {"skipped": f"figaroh not importable ({type(exc).__name__}: {exc})"}
+    import scipy.signal
+
+    class _Robot:
+        def __init__(self, m):
+            self.model, self.data = m, m.createData()
+
+    n = robot.n
+    cutoff = ident.cutoffs["position"]
+    Ts = float(tlog.t[1] - tlog.t[0])
+    sos = scipy.signal.butter(4, cutoff / (0.5 / Ts), output="sos")
+    q = scipy.signal.sosfiltfilt(sos, tlog.q, axis=0)
+    v = np.gradient(q, Ts, axis=0)
+    a = np.gradient(v, Ts, axis=0)
+    tau_f = scipy.signal.sosfiltfilt(sos, tau, axis=0)
+    step = max(1, int(1.0 / (Ts * 2.5 * cutoff)))
+    edge = int(0.5 / Ts)
+    sel = slice(edge, tlog.N - edge, step)
+    q, v, a, tau_f = q[sel], v[sel], a[sel], tau_f[sel]
+    config = {"has_friction": True, "has_actuator_inertia": True, "act_idxv": list(range(n))}
+    t0 = time.perf_counter()
+    q_pin = np.array([robot.to_pin_q(x) for x in q])
+    W = build_regressor_basic(_Robot(pin.Model(robot.model)), q_pin, v, a, config)
+    std = get_standard_parameters(model)
+    b, c = friction
+    for j, name in enumerate(model.names[1:]):
+        std[f"fv_{name}"] = float(b[j])
+        std[f"fs_{name}"] = float(c[j])
+        std[f"ia_{name}"] = float(true.J[j])
+    idx_e, params_r = get_index_eliminate(W, std, 1e-6)
+    W_e = build_regressor_reduced(W, idx_e)
+    _, _, _, phi_b, phi_true = QRDecomposer().double_decomposition(
+        tau_f.T.reshape(-1), W_e, params_r, std
+    )
+    wall = time.perf_counter() - t0
+    out = _relative(np.asarray(phi_b, float), np.asarray(phi_true, float))
+    out.update(count=int(np.size(phi_b)), wall_s=wall)
+    return out
+
+
+def _line(arm, out):
+    w, p = out["whole_arm"], out["per_row"]
+    f = out["base_figaroh"]
+    fig = (
+        f"figaroh {f['rel_error_median']:.4f}/{f['rel_error_max']:.3f} ({f['count']})"
+        if "count" in f
+        else f.get("skipped", "")
+    )
+    return (
+        f"{arm} s{out['seed']}: payload whole {w['payload_rel_error_max']:.4f} per-row "
+        f"{p['payload_rel_error_max']:.4f}; cover {w['covered']}/{w['intervals']} "
+        f"(per-row {p['covered']}/{p['intervals']}); Π {w['in_Pi']}; z_max {w['z_max']:.1f}; "
+        f"base rledctl {out['base_rledctl']['rel_error_median']:.4f}/"
+        f"{out['base_rledctl']['rel_error_max']:.3f} ({out['base_rledctl']['count']}) {fig}; "
+        f"validation/floor max {max(w['validation_ratio_to_floor']):.2f}"
+    )
+
+
+def _summary(rows):
+    def agg(key, mode):
+        return [r[mode][key] for r in rows]
+
+    out = {}
+    for mode in ("whole_arm", "per_row"):
+        cov = sum(agg("covered", mode)) / max(sum(agg("intervals", mode)), 1)
+        out[mode] = {
+            "payload_rel_error_max": float(np.max(agg("payload_rel_error_max", mode))),
+            "payload_rel_error_median_over_seeds": float(np.median(agg("payload_rel_error_max", mode))),
+            "significant_rel_error_median": float(np.median(agg("significant_rel_error_median", mode))),
+            "coverage_95": cov,
+            "all_in_Pi": bool(all(agg("in_Pi", mode))),
+            "validation_ratio_to_floor_max": float(
+                np.max([max(r[mode]["validation_ratio_to_floor"]) for r in rows])
+            ),
+            "wall_s_median": float(np.median(agg("wall_s", mode))),
+            "parameters": rows[0][mode]["parameters"],
+        }
+    for tool in ("base_rledctl", "base_figaroh"):
+        ok = [r[tool] for r in rows if "rel_error_median" in r[tool]]
+        if ok:
+            out[tool] = {
+                "rel_error_median": float(np.median([x["rel_error_median"] for x in ok])),
+                "rel_error_max": float(np.max([x["rel_error_max"] for x in ok])),
+                "count": ok[0].get("count"),
+            }
+        else:
+            out[tool] = {"skipped": rows[0][tool].get("skipped", "")}
+    return out
+
+
+def main_independent(argv) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--independent", action="store_true")
+    parser.add_argument("--seeds", type=int, default=20)
+    parser.add_argument("--arms", default="ur5,panda,iiwa")
+    parser.add_argument("--duration", type=float, default=8.0)
+    parser.add_argument("--out", default=str(INDEPENDENT))
+    args = parser.parse_args(argv)
+    from threadpoolctl import threadpool_limits
+
+    with threadpool_limits(limits=1):
+        record = independent_study(args.arms.split(","), args.seeds, args.duration)
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps(record, indent=1, default=float) + "\n")
+    print(f"written {out}")
+    return 0
+
 
 if __name__ == "__main__":
+    if "--independent" in sys.argv[1:]:
+        sys.exit(main_independent(sys.argv[1:]))
     sys.exit(script_main(__doc__.splitlines()[0], RESULTS, benchmarks=["identify"]))

@@ -58,6 +58,7 @@ __all__ = [
     "dependent_columns",
     "encoder_quantum",
     "identify",
+    "velocity_noise",
     "structurally_zero_columns",
     "validate_identification",
     "zoh_lag",
@@ -85,7 +86,20 @@ class IdentifySettings:
         mechanical_cutoff: cut-off f_q [Hz] of the position filter; None: clip(20·f_m,
             10 Hz, fs/20) with f_m the frequency below which 99.9 % of the variance of q
             lies. The parallel filter of the columns and I is at f_q/2.
-        coulomb_smoothing: ε [rad/s] of the Coulomb column tanh(q̇/ε).
+        coulomb_smoothing: the least ε [rad/s] of the Coulomb column tanh(q̇/ε); per joint
+            it is raised to ``coulomb_noise_factor`` × the σ of the filtered velocity's
+            noise (:func:`velocity_noise`: the encoder's rounding through the position
+            filter and the difference), so that the noise does not flip the column's sign
+            near reversals (errors in the variables: on a 17-bit, 1 kHz log with ε = 1e-3
+            the Coulomb estimate fell 15 %, the viscous rose 21 % and a wrist row's
+            payload parameters 13 %).
+        coulomb_noise_factor: that factor (0: ε is ``coulomb_smoothing``).
+        fit_coulomb_smoothing: then choose each joint's ε from the data: the minimiser of
+            its row's residual over ε ≥ that floor (a grid over ×1.5 steps up to a fifth of
+            the joint's peak |q̇|, then Brent): the shape of the friction's reversal is a
+            model error otherwise (the independent plant's tanh(q̇/0.01) fitted with
+            ε = 1e-3, 7e-3, 1e-2, 2.8e-2: a wrist row's payload parameters −13, −3.5, +0.2,
+            +10 %).
         trim: seconds dropped at each end of every log (filter edges, start-up transient).
         confidence: k of the reported confidence intervals ±k·σ (1.96: 95 %).
         box_sigma: k of Π's statistical half-width k·σ (3: 99.7 % per parameter).
@@ -128,6 +142,8 @@ class IdentifySettings:
     electrical_cutoff: float | None = None
     mechanical_cutoff: float | None = None
     coulomb_smoothing: float = 1e-3
+    coulomb_noise_factor: float = 3.0
+    fit_coulomb_smoothing: bool = True
     trim: float = 0.25
     confidence: float = 1.96
     box_sigma: float = 3.0
@@ -585,7 +601,20 @@ def _identify(
     dead = tuple(j for j, a in zip(joints, alive, strict=True) if not any(a))
     names = regressor.parameter_names
     where = ", ".join(log.source for log in logs)
-    mech = [_mechanical_rows(log, regressor, f_q, settings, keep_time=True) for log in logs]
+    eps = np.full(n, float(settings.coulomb_smoothing))
+    for log in logs:
+        if log.v is None and settings.coulomb_noise_factor > 0:
+            eps = np.maximum(eps, settings.coulomb_noise_factor * velocity_noise(log, f_q))
+    mech = [
+        _mechanical_rows(log, regressor, f_q, settings, keep_time=True, eps=eps) for log in logs
+    ]
+    if settings.fit_coulomb_smoothing:
+        eps = _coulomb_smoothing_fit(logs, mech, regressor, f_q, settings, eps)
+        mech = [
+            _mechanical_rows(log, regressor, f_q, settings, keep_time=True, eps=eps)
+            for log in logs
+        ]
+    cutoffs_eps = eps.tolist()
     holdout = [_holdout_split(m[2], settings, f_q) for m in mech]
     warnings: list[str] = []
 
@@ -720,7 +749,12 @@ def _identify(
         poorly_excited=tuple(poor),
         structurally_weak=structural,
         settings=settings,
-        cutoffs={"electrical": f_e, "position": f_q, "parallel": f_q / 2.0},
+        cutoffs={
+            "electrical": f_e,
+            "position": f_q,
+            "parallel": f_q / 2.0,
+            "coulomb_smoothing": cutoffs_eps,
+        },
         samples={
             "electrical": int(sum(e[1][0].size for e in electrical) if not from_file.all() else 0),
             "mechanical": int(max(r.samples for r in rows)),
@@ -939,7 +973,10 @@ def validate_identification(ident: Identification, log, regressor, actuators_nom
     against the identification's residual σ and the log's noise floor. A dead effort channel
     (``log.dead``) is not scored (NaN)."""
     regressor = regressor.base or regressor  # the rigid body, as identify fitted it
-    rows = _mechanical_rows(log, regressor, ident.cutoffs["position"], ident.settings, True)
+    eps = ident.cutoffs.get("coulomb_smoothing")
+    rows = _mechanical_rows(
+        log, regressor, ident.cutoffs["position"], ident.settings, True, eps=eps
+    )
     return _validation_of(ident, log, regressor, actuators_nominal, rows)
 
 
@@ -1369,7 +1406,86 @@ def _electrics(cols, targets, series, L0: float, names, settings, where: str):
     return np.array([L, R, Ke]), 0.5 * (cov + cov.T), band.residual_std
 
 
-def _mechanical_rows(log, regressor, f_q: float, settings: IdentifySettings, keep_time=False):
+def _coulomb_smoothing_fit(logs, mech, regressor, f_q, settings, eps_floor) -> np.ndarray:
+    """Per joint, the ε ≥ ``eps_floor`` of the Coulomb column tanh(q̇/ε) that minimises its
+    row's least-squares residual (the other columns as they are), over every log."""
+    from scipy.optimize import minimize_scalar
+
+    n = regressor.n
+    out = np.asarray(eps_floor, float).copy()
+    chains = [_velocity_chain(log, f_q, settings) for log in logs]
+    for i in range(n):
+        X = np.vstack([m[0][i] for m in mech])
+        y = np.concatenate([m[1][i] for m in mech])
+        if not np.any(X[:, -1]):
+            continue
+        peak = max(float(np.max(np.abs(c[0][:, i]), initial=0.0)) for c in chains)
+        hi = max(0.2 * peak, out[i] * 1.5)
+
+        def rss(log_eps, i=i, X=X, y=y):
+            col = np.concatenate([c[1](i, math.exp(log_eps)) for c in chains])
+            A = X.copy()
+            A[:, -1] = col
+            scale = np.sqrt(np.mean(A * A, axis=0))
+            scale = np.where(scale > 0, scale, 1.0)
+            coef = np.linalg.lstsq(A / scale, y, rcond=None)[0]
+            r = y - (A / scale) @ coef
+            return float(r @ r)
+
+        grid = np.arange(math.log(out[i]), math.log(hi) + 1e-12, math.log(1.5))
+        if grid.size < 2:
+            continue
+        values = [rss(g) for g in grid]
+        k = int(np.argmin(values))
+        lo_, hi_ = grid[max(k - 1, 0)], grid[min(k + 1, grid.size - 1)]
+        res = minimize_scalar(rss, bounds=(lo_, hi_), method="bounded", options={"xatol": 1e-3})
+        best = float(res.x) if res.fun <= values[k] else float(grid[k])
+        out[i] = math.exp(best)
+    return out
+
+
+def _velocity_chain(log, f_q, settings):
+    """The decimated filtered velocity of :func:`_mechanical_rows` (N1, n) and a function
+    (i, ε) → joint i's filtered, decimated Coulomb column tanh(q̇_i/ε), on the samples of
+    the fit."""
+    Ts = log.Ts
+    fs = 1.0 / Ts
+    sos = _butter(f_q, fs)
+    q_f = _filtfilt(sos, log.q)
+    q_dot = np.gradient(q_f, Ts, axis=0) if log.v is None else _filtfilt(sos, log.v)
+    d1 = max(1, int(fs / (10.0 * f_q)))
+    q_dot = q_dot[::d1]
+    fs1 = fs / d1
+    sos2 = _butter(0.5 * f_q, fs1)
+    d2 = max(1, int(fs1 / (2.5 * f_q)))
+    keep = _trimmed(q_dot.shape[0], 1.0 / fs1, settings, log.source, 0.5 * f_q)
+    sel = slice(keep.start, keep.stop, d2)
+
+    def column(i, eps):
+        return _filtfilt(sos2, np.tanh(q_dot[:, i] / eps))[sel]
+
+    return q_dot, column
+
+
+def velocity_noise(log, f_q: float) -> np.ndarray:
+    """(n,) σ [rad/s] of the noise the encoder's rounding leaves in the filtered velocity of
+    the mechanical fit: σ_q = Δ/√12 per joint (Δ the channel's quantum,
+    :func:`encoder_quantum`; 0 when the channel is not quantised) through the zero-phase
+    position filter at ``f_q`` and the central difference, σ_v = σ_q·‖h‖ with h that chain's
+    impulse response (white rounding errors)."""
+    Ts = log.Ts
+    N = 4 * int(math.ceil(1.0 / (f_q * Ts))) + 64
+    impulse = np.zeros(N)
+    impulse[N // 2] = 1.0
+    h = np.gradient(_filtfilt(_butter(f_q, 1.0 / Ts), impulse), Ts)
+    gain = float(np.linalg.norm(h))
+    quanta = np.array([encoder_quantum(log.q[:, i]) for i in range(log.n)])
+    return quanta / math.sqrt(12.0) * gain
+
+
+def _mechanical_rows(
+    log, regressor, f_q: float, settings: IdentifySettings, keep_time=False, eps=None
+):
     """Per row i: the filtered, decimated columns [Φa,i, q̇_i, tanh(q̇_i/ε)] and I_i.
 
     Stage 1 (full rate): q and I through the zero-phase position filter at f_q; q̇, q̈ by
@@ -1390,14 +1506,16 @@ def _mechanical_rows(log, regressor, f_q: float, settings: IdentifySettings, kee
     t = log.t[::d1]
     fs1 = fs / d1
     blocks = regressor.phi_a_blocks(q_f, q_dot, q_ddot)
-    eps = settings.coulomb_smoothing
+    eps = np.broadcast_to(
+        np.asarray(settings.coulomb_smoothing if eps is None else eps, float), (log.n,)
+    )
     sos2 = _butter(0.5 * f_q, fs1)
     d2 = max(1, int(fs1 / (2.5 * f_q)))
     keep = _trimmed(t.size, 1.0 / fs1, settings, log.source, 0.5 * f_q)
     sel = slice(keep.start, keep.stop, d2)
     cols, target = [], []
     for i, sl in enumerate(regressor.row_slices):
-        X = np.column_stack([blocks[:, sl], q_dot[:, i], np.tanh(q_dot[:, i] / eps)])
+        X = np.column_stack([blocks[:, sl], q_dot[:, i], np.tanh(q_dot[:, i] / eps[i])])
         cols.append(_filtfilt(sos2, X)[sel])
         target.append(_filtfilt(sos2, I_f[:, i])[sel])
     if keep_time:

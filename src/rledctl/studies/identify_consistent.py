@@ -5,9 +5,9 @@ its values may belong to no physical arm (a link of negative mass, an inertia vi
 triangle inequalities). Here the full parameters θ = [π; J] (ten per link in Pinocchio's
 order, the inertia about the link frame's origin, then the rotor inertias) are estimated
 instead, through the regressor's own map α_a = E·θ (symbolic/regressor.py,
-``AugmentedRegressor.combination``) and α_ak,i = α_a,i / K_N0,i (eq. (5))::
+``AugmentedRegressor.combination``) and α_ak,i = k_i α_a,i / K_N0,i (eq. (5); k_i the gain)::
 
-    min  Σ_i ‖(X_i [E_i θ / K_N0,i; f_i] − y_i) / σ_i‖² / N_i
+    min  Σ_i ‖(X_i [k_i E_i θ / K_N0,i; f_i] − y_i) / σ_i‖² / N_i
          + ρ · λ̄ · ‖(θ − θ_CAD) / s‖²
     s.t. P_j(π_j) = [[½ tr(Ī_j)·1 − Ī_j, h_j], [h_jᵀ, m_j]] ⪰ 0 per link,   J ≥ 0,
 
@@ -19,8 +19,10 @@ those the log informs (above 1e-9 × the largest), ρ = ``regularisation`` (defa
 the CAD values decide what the log does not and barely move what it does. Solved with cvxpy and
 Clarabel (or SCS), the optional ``identify`` extra.
 
-The rows are tied together through one set of link parameters, so this assumes K_N = K_N0
-(the currents alone cannot tell the torque constants from the inertias: docs/identification.md).
+The rows are tied together through one set of link parameters, each row scaled by the
+whole-arm fit's k̂_i = K_N0,i/K̂_N,i (:mod:`rledctl.studies.base_parameters`; 1 for the
+per-row fit): the currents tell the torque constants' ratios, not their common scale
+(docs/identification.md). Works the same in the mechanics-only mode (no voltages).
 """
 
 from __future__ import annotations
@@ -73,6 +75,11 @@ def consistent_estimate(ident, regressor, prior_robot, actuators, regularisation
     n = regressor.n
     E = regressor.combination
     KN0 = np.asarray(actuators.KN0, float)
+    # the whole-arm fit's per-joint gains k_i = K_N0,i/K_N,i (1 without it): the rows are
+    # tied through one set of link parameters, each row scaled by its torque constant
+    fit = getattr(ident, "base_fit", None)
+    gain = np.ones(n) if fit is None else np.asarray(fit.gain, float)
+    sigma = None if fit is None else np.asarray(fit.residual_std, float)
     theta_cad = full_parameters(prior_robot.model, np.asarray(actuators.J0, float))
     p_full = theta_cad.size
     s = np.maximum(np.abs(theta_cad), 0.01 * float(np.mean(np.abs(theta_cad))) or 1.0)
@@ -83,9 +90,12 @@ def consistent_estimate(ident, regressor, prior_robot, actuators, regularisation
         m = sl.stop - sl.start
         # columns in the variables z = [θ/s; f_i] (f_i: this row's two friction terms)
         M = np.zeros((X.shape[0], p_full + 2 * n))
-        M[:, :p_full] = X[:, :m] @ (E[sl] / KN0[i]) * s
+        if X.shape[0] == 0:  # a dead channel's row: no data
+            continue
+        M[:, :p_full] = X[:, :m] @ (E[sl] * gain[i] / KN0[i]) * s
         M[:, p_full + 2 * i : p_full + 2 * i + 2] = X[:, m:]
-        w = 1.0 / (max(fit.residual_std, 1e-300) * np.sqrt(X.shape[0]))
+        noise = fit.residual_std if sigma is None or not np.isfinite(sigma[i]) else sigma[i]
+        w = 1.0 / (max(noise, 1e-300) * np.sqrt(X.shape[0]))
         Q, R = np.linalg.qr(M * w)
         A_rows.append(R)
         b_rows.append(Q.T @ (y * w))
@@ -128,7 +138,9 @@ def consistent_estimate(ident, regressor, prior_robot, actuators, regularisation
         raise ConfigError(f"identify --consistent: the SDP is {problem.status}")
     theta_hat = s * np.asarray(z.value[:p_full])
     friction = np.asarray(z.value[p_full:]).reshape(n, 2)
-    alpha = (E @ theta_hat) / regressor.expand_rows(KN0)
+    alpha = (E @ theta_hat) * regressor.expand_rows(gain / KN0)
+    if ident.held is not None:  # structurally zero / unexcited / dead: the nominal values
+        alpha = np.where(ident.held, ident.alpha_ak, alpha)
     eig = [
         float(np.linalg.eigvalsh(pseudo_inertia(theta_hat[10 * j : 10 * j + 10])).min())
         for j in range(n)
@@ -144,6 +156,7 @@ def consistent_estimate(ident, regressor, prior_robot, actuators, regularisation
         "min_pseudo_inertia_eigenvalue": eig,
         "max_shift_in_sigma": float(shift.max()),
         "free_alpha_ak": ident.alpha_ak.tolist(),
+        "torque_constant_ratio": gain.tolist(),
     }
     return replace(
         ident,
