@@ -198,7 +198,9 @@ def _alpha_scores(ident, truth, reg, last, wall):
         sig[sl] = np.abs(truth[sl]) > 0.05 * np.abs(truth[sl]).max()
     carrying = np.array(
         [
-            p.split(": ", 1)[1].startswith(tuple(f"{c}[{last}]" for c in ("m", "mc_x", "mc_y", "mc_z")))
+            p.split(": ", 1)[1].startswith(
+                tuple(f"{c}[{last}]" for c in ("m", "mc_x", "mc_y", "mc_z"))
+            )
             for p in reg.parameter_names
         ]
     )
@@ -214,7 +216,9 @@ def _alpha_scores(ident, truth, reg, last, wall):
         "covered": int(inside.sum()),
         "intervals": int(inside.size),
         "in_Pi": bool(np.all((plo <= truth) & (truth <= phi))),
-        "z_max": float(np.max(np.abs((ident.alpha_ak - truth) / np.maximum(ident.alpha_ak_std, 1e-300))[est])),
+        "z_max": float(
+            np.max(np.abs((ident.alpha_ak - truth) / np.maximum(ident.alpha_ak_std, 1e-300))[est])
+        ),
     }
 
 
@@ -261,9 +265,12 @@ def _figaroh(robot, model, true, friction, tlog, tau, ident, check):
     W = build_regressor_basic(_Robot(pin.Model(robot.model)), q_pin, v, a, config)
     std = get_standard_parameters(model)
     b, c = friction
+    # in the order of FIGAROH's extra columns: every fv, then every fs, then every ia
     for j, name in enumerate(model.names[1:]):
         std[f"fv_{name}"] = float(b[j])
+    for j, name in enumerate(model.names[1:]):
         std[f"fs_{name}"] = float(c[j])
+    for j, name in enumerate(model.names[1:]):
         std[f"ia_{name}"] = float(true.J[j])
     idx_e, params_r = get_index_eliminate(W, std, 1e-6)
     W_e = build_regressor_reduced(W, idx_e)
@@ -303,8 +310,12 @@ def _summary(rows):
         cov = sum(agg("covered", mode)) / max(sum(agg("intervals", mode)), 1)
         out[mode] = {
             "payload_rel_error_max": float(np.max(agg("payload_rel_error_max", mode))),
-            "payload_rel_error_median_over_seeds": float(np.median(agg("payload_rel_error_max", mode))),
-            "significant_rel_error_median": float(np.median(agg("significant_rel_error_median", mode))),
+            "payload_rel_error_median_over_seeds": float(
+                np.median(agg("payload_rel_error_max", mode))
+            ),
+            "significant_rel_error_median": float(
+                np.median(agg("significant_rel_error_median", mode))
+            ),
             "coverage_95": cov,
             "all_in_Pi": bool(all(agg("in_Pi", mode))),
             "validation_ratio_to_floor_max": float(

@@ -259,7 +259,8 @@ def test_the_consistent_estimate_is_a_physical_arm_near_the_free_fit(identified)
             assert np.linalg.eigvalsh(inertia.inertia).min() >= -1e-8
     # α_ak is the regressor's map of those parameters, and stays near the free fit and truth
     KN0 = setup.regressor.expand_rows(setup.actuators.KN0)
-    np.testing.assert_allclose(ident.alpha_ak, setup.regressor.combination @ theta / KN0)
+    gain = setup.regressor.expand_rows(c["torque_constant_ratio"])  # the whole-arm K_N0/K_N
+    np.testing.assert_allclose(ident.alpha_ak, setup.regressor.combination @ theta * gain / KN0)
     z_free = (ident.alpha_ak - free.alpha_ak) / free.alpha_ak_std
     assert np.max(np.abs(z_free)) < 3.0, z_free
     z_true = (ident.alpha_ak - true_alpha_ak(setup)) / free.alpha_ak_std

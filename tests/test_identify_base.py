@@ -44,7 +44,8 @@ def _pinocchio_rank(robot, K=300, seed=7) -> int:
 
 
 @pytest.mark.parametrize(
-    "name", ["two_link", pytest.param(str(IIWA), marks=pytest.mark.slow)]  # 6 s to derive
+    "name",
+    ["two_link", pytest.param(str(IIWA), marks=pytest.mark.slow)],  # 6 s to derive
 )
 def test_the_whole_arm_set_has_the_rank_of_the_stacked_torque_regressor(name):
     robot = load_robot(name)
@@ -203,6 +204,35 @@ def test_the_95_percent_intervals_cover_90_to_98_percent_over_20_independent_see
         box_inside += int(np.sum((plo <= truth) & (truth <= phi)))
         box_total += truth.size
     share = inside / total
-    print(f"coverage of the 95 % intervals: {share:.3f} ({inside}/{total}); Π {box_inside}/{box_total}")
+    print(f"coverage of the 95 % intervals: {share:.3f} ({inside}/{total})")
+    print(f"Π holds the truth: {box_inside}/{box_total}")
     assert 0.90 <= share <= 0.98, share
     assert box_inside == box_total
+
+
+def test_the_consistent_fit_runs_without_voltages_through_the_whole_arm_gains(tmp_path):
+    """--consistent in the mechanics-only mode: a physical arm (pseudo-inertia ⪰ 0) whose
+    α_ak is k̂_i E_i θ̂/K_N0,i with the whole-arm fit's gains, near the truth of a log whose
+    torque constants are 10 % off K_N0."""
+    pytest.importorskip("cvxpy")
+    from rledctl.studies.identify_consistent import pseudo_inertia
+
+    robot = load_robot("two_link")
+    reg = derive_regressor(robot)
+    (tmp_path / "motors.yaml").write_text(yaml.safe_dump(MOTORS))
+    actuators = load_actuators(tmp_path / "motors.yaml", robot)
+    KN = np.asarray(actuators.KN0, float) * [1.1, 0.9]
+    log = _open_loop_log(robot, reg, KN)
+    ident = identify(log, robot, actuators, regressor=reg, mechanics_only=True, consistent=True)
+    c = ident.consistent
+    assert c["status"] == "optimal" and ident.mechanics_only
+    theta = np.array(c["theta"])
+    for j in range(robot.n):
+        assert np.linalg.eigvalsh(pseudo_inertia(theta[10 * j : 10 * j + 10])).min() > -1e-8
+    gain = reg.expand_rows(c["torque_constant_ratio"])
+    KN0 = reg.expand_rows(actuators.KN0)
+    np.testing.assert_allclose(ident.alpha_ak, reg.combination @ theta * gain / KN0, rtol=1e-12)
+    J = dataclasses.replace(actuators, J=np.full(2, 0.5))
+    truth = reg.alpha_a(_scaled(robot.model, 1.2), J) / reg.expand_rows(KN)
+    big = np.abs(truth) > 0.05 * np.abs(truth).max()
+    assert np.max(np.abs(ident.alpha_ak[big] / truth[big] - 1)) < 0.02

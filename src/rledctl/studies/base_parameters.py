@@ -24,12 +24,13 @@ of the inertias; they do tell the joints' ratios through the parameters rows sha
 weighted least squares (each row divided by its noise σ_i), Gauss–Newton on the bilinear
 k_i·β, a prior toward the CAD model β_CAD (weight λ chosen from the data by blocked
 cross-validation over contiguous segments of the log), the gauge Σ ln k_i = 0 (the common
-scale: K_N0's geometric mean) and a prior ln k_i ~ N(0, ``gain_prior``²) on the ratios. The covariance is the sandwich
-H⁻¹ (S + Λ) H⁻¹: H the penalised information, Λ the priors' precision, S the long-run
-covariance of the score by **batch means over contiguous segments** (the scores of every
-row at a time summed, then per segment, so the residual's colour after the filters, the
-correlation across joints and the slow model errors of friction and of the differentiated
-q are in it), segments several times the residual's correlation length.
+scale: K_N0's geometric mean) and a prior ln k_i ~ N(0, ``gain_prior``²) on the ratios.
+The covariance is the sandwich H⁻¹ (S + Λ) H⁻¹: H the penalised information, Λ the
+priors' precision, S the long-run covariance of the score by **batch means over contiguous
+segments** (the scores of every row at a time summed, then per segment, so the residual's
+colour after the filters, the correlation across joints and the slow model errors of
+friction and of the differentiated q are in it), segments several times the residual's
+correlation length.
 """
 
 from __future__ import annotations
@@ -81,7 +82,9 @@ class BaseParameters:
         return self.B @ np.asarray(theta, float)
 
 
-def base_parameters(regressor, tolerance: float = 1e-8, samples: int | None = None) -> BaseParameters:
+def base_parameters(
+    regressor, tolerance: float = 1e-8, samples: int | None = None
+) -> BaseParameters:
     """The whole arm's base parameters of ``regressor`` (module docstring).
 
     The rows Φa,i E_i evaluated at seeded random states (q uniform in the limits, q̇, q̈ ~
@@ -461,7 +464,9 @@ class _Problem:
         length = max(int(math.ceil(factor * corr)), 1)
         count = max(min(min_segments, uniq.size), uniq.size // length)
         edges = np.linspace(0, uniq.size, count + 1).astype(int)
-        sums = np.array([per_time[a:b].sum(axis=0) for a, b in zip(edges[:-1], edges[1:], strict=True)])
+        sums = np.array(
+            [per_time[a:b].sum(axis=0) for a, b in zip(edges[:-1], edges[1:], strict=True)]
+        )
         S = sums.T @ sums * count / max(count - 1, 1)
         M = res.size
         dof = M / max(M - self.p, 1)
@@ -475,7 +480,11 @@ class _Problem:
             cov[k, :] = 0.0
             cov[:, k] = 0.0
             cov[k, k] = self.held_sd[k] ** 2
-        return 0.5 * (cov + cov.T), {"count": int(count), "length": int(uniq.size // count), "correlation": int(corr)}
+        return 0.5 * (cov + cov.T), {
+            "count": int(count),
+            "length": int(uniq.size // count),
+            "correlation": int(corr),
+        }
 
 
 def _solve_psd(H, g):

@@ -611,8 +611,7 @@ def _identify(
     if settings.fit_coulomb_smoothing:
         eps = _coulomb_smoothing_fit(logs, mech, regressor, f_q, settings, eps)
         mech = [
-            _mechanical_rows(log, regressor, f_q, settings, keep_time=True, eps=eps)
-            for log in logs
+            _mechanical_rows(log, regressor, f_q, settings, keep_time=True, eps=eps) for log in logs
         ]
     cutoffs_eps = eps.tolist()
     holdout = [_holdout_split(m[2], settings, f_q) for m in mech]
@@ -724,9 +723,7 @@ def _identify(
         whole = np.diag(np.diag(cov))
         whole[np.ix_(est, est)] = base_fit.alpha_ak_covariance[np.ix_(est, est)]
         cov = whole
-        current_noise = np.where(
-            [j in dead for j in joints], current_noise, base_fit.residual_std
-        )
+        current_noise = np.where([j in dead for j in joints], current_noise, base_fit.residual_std)
     ident = Identification(
         robot=robot.name,
         joint_names=tuple(joints),

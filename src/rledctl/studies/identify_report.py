@@ -203,6 +203,7 @@ def report_markdown(ident, validations=(), figures=(), declared_delta=None) -> s
             f"| `{name}` | {a:.6g} | {s.confidence * sd:.2g} | {rel} | {lo[k]:.6g} | "
             f"{hi[k]:.6g} | {flag} |"
         )
+    lines += _base_section(ident)
     held = [*ident.structurally_zero, *ident.unexcited]
     lines += ["", "## Held at the nominal model (never estimated)", ""]
     if held or ident.dead:
@@ -276,6 +277,51 @@ def report_markdown(ident, validations=(), figures=(), declared_delta=None) -> s
 
 
 # --------------------------------------------------------------------------- helpers
+
+
+def _base_section(ident) -> list[str]:
+    """The whole arm's base parameters β̂ (α_ak above is their map), the per-joint torque
+    constant ratios and the prior's weight; [] for the per-row fit."""
+    base, fit = getattr(ident, "base", None), getattr(ident, "base_fit", None)
+    if base is None or fit is None:
+        return []
+    s = ident.settings
+    lines = [
+        "",
+        "## Base parameters of the arm",
+        "",
+        f"{base.r} base parameters shared by every row (α_ak's {ident.alpha_ak.size} entries "
+        "are their linear map); CAD prior weight λ = "
+        f"{fit.prior_weight:.3g} (blocked cross-validation, {s.cv_folds} folds); covariance "
+        f"by batch means over {fit.segments['count']} segments of "
+        f"{fit.segments['length']} samples. ± is {s.confidence:g}σ.",
+        "",
+        "| base parameter | β̂ | ± | CAD | |",
+        "|---|---|---|---|---|",
+    ]
+    sd = fit.beta_std
+    for k, name in enumerate(base.names):
+        flag = "not excited: held at CAD" if fit.held[k] else ""
+        lines.append(
+            f"| `{name}` | {fit.beta[k]:.6g} | {s.confidence * sd[k]:.2g} | "
+            f"{fit.beta_cad[k]:.6g} | {flag} |"
+        )
+    lines += [
+        "",
+        "| joint | K_N0/K̂_N | ± |",
+        "|---|---|---|",
+        *(
+            f"| {j} | {g:.4g} | {s.confidence * e * g:.2g} |"
+            for j, g, e in zip(ident.joint_names, fit.gain, fit.gain_std, strict=True)
+        ),
+        "",
+        "The common scale of the torque constants is K_N0's geometric mean (the currents "
+        "cannot tell it from the inertias).",
+    ]
+    if base.unidentifiable:
+        lines += ["", "In no base parameter (no row moves them): "]
+        lines.append(", ".join(f"`{p}`" for p in base.unidentifiable))
+    return lines
 
 
 def _validation_figure(v, path: Path) -> Path:
