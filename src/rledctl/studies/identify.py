@@ -102,7 +102,10 @@ class IdentifySettings:
             +10 %).
         trim: seconds dropped at each end of every log (filter edges, start-up transient).
         confidence: k of the reported confidence intervals ±k·σ (1.96: 95 %).
-        box_sigma: k of Π's statistical half-width k·σ (3: 99.7 % per parameter).
+        box_sigma: k of Π's statistical half-width k·σ; None (the default): the
+            simultaneous one, k = Φ⁻¹(1 − 0.025/p) for the p estimated entries (Šidák–
+            Bonferroni: Π holds every entry at once with 95 %; 3.6 for the UR5's 140, where
+            a per-parameter 3σ leaves one of 140 out in a third of the logs).
         box_margin: relative model-error margin of Π, added to k·σ (margin·|α̂|).
         box_floor: absolute floor of Π's half-width per parameter as a fraction of the
             largest |α̂| in its row block.
@@ -146,7 +149,7 @@ class IdentifySettings:
     fit_coulomb_smoothing: bool = True
     trim: float = 0.25
     confidence: float = 1.96
-    box_sigma: float = 3.0
+    box_sigma: float | None = None
     box_margin: float = 0.05
     box_floor: float = 0.005
     delta_sigma: float = 3.0
@@ -167,6 +170,8 @@ class IdentifySettings:
     def __post_init__(self) -> None:
         for name in ("trim", "confidence", "box_sigma", "box_margin", "box_floor"):
             value = getattr(self, name)
+            if name == "box_sigma" and value is None:
+                continue
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
                 raise ConfigError(f"identify: {name} must be a number >= 0, got {value!r}")
         if not (isinstance(self.holdout, (int, float)) and 0 <= self.holdout < 0.9):
@@ -302,9 +307,19 @@ class Identification:
         half = k * self.alpha_ak_std
         return self.alpha_ak - half, self.alpha_ak + half
 
+    def box_k(self) -> float:
+        """k of Π's statistical half-width: ``settings.box_sigma``, or when None the
+        simultaneous 95 % one, Φ⁻¹(1 − 0.025/p) over the p entries not held."""
+        if self.settings.box_sigma is not None:
+            return float(self.settings.box_sigma)
+        from scipy.stats import norm
+
+        p = int(self.alpha_ak.size if self.held is None else np.sum(~self.held))
+        return float(norm.ppf(1.0 - 0.025 / max(p, 1)))
+
     def projection_box(self) -> tuple[np.ndarray, np.ndarray]:
-        """Π = [θ_min, θ_max] of eq. (11) about α̂_ak: half-width box_sigma·σ (the confidence
-        interval) + box_margin·|α̂| (model error) + box_floor × the row block's max|α̂|; a
+        """Π = [θ_min, θ_max] of eq. (11) about α̂_ak: half-width k·σ (:meth:`box_k`:
+        simultaneous 95 %) + box_margin·|α̂| (model error) + box_floor × the row block's max|α̂|; a
         held entry (:attr:`held`: structurally zero or unexcited, α̂ its nominal value) has
         the nominal model's box, held_margin·|α̂| + held_floor × the row block's max|α̂|."""
         s = self.settings
@@ -313,7 +328,7 @@ class Identification:
         for sl in self.row_slices:
             row_max[sl] = float(np.max(np.abs(self.alpha_ak[sl]), initial=0.0))
         floor = s.box_floor * row_max
-        half = s.box_sigma * self.alpha_ak_std + s.box_margin * np.abs(self.alpha_ak) + floor
+        half = self.box_k() * self.alpha_ak_std + s.box_margin * np.abs(self.alpha_ak) + floor
         if self.held is not None and self.held.any():
             nominal = s.held_margin * np.abs(self.alpha_ak) + s.held_floor * row_max
             half = np.where(self.held, nominal, half)
@@ -386,7 +401,7 @@ class Identification:
                     for sl in self.row_slices
                 ]
             )
-            half = s.box_sigma * std + s.box_margin * np.abs(est) + floor
+            half = self.box_k() * std + s.box_margin * np.abs(est) + floor
             alpha[idx] = np.maximum(est, 0.0)
             lo[idx] = np.maximum(est - half, 0.0)
             hi[idx] = np.maximum(est + half, alpha[idx])

@@ -186,7 +186,7 @@ def report_markdown(ident, validations=(), figures=(), declared_delta=None) -> s
         "",
         "## Augmented base parameters α_ak (eq. 5)",
         "",
-        f"± is {s.confidence:g}σ. Π = α̂ ∓ ({s.box_sigma:g}σ + {s.box_margin:.0%}·|α̂| + "
+        f"± is {s.confidence:g}σ. Π = α̂ ∓ ({ident.box_k():.3g}σ + {s.box_margin:.0%}·|α̂| + "
         f"{s.box_floor:.1%} of the row's max |α̂|).",
         "",
         "| parameter | α̂_ak | ± | rel. σ | θ_min | θ_max | |",
