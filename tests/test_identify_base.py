@@ -191,6 +191,15 @@ def test_the_95_percent_intervals_cover_90_to_98_percent_over_20_independent_see
     reg = derive_regressor(robot)
     inside = total = 0
     box_inside = box_total = 0
+    payload = []  # per seed, the worst payload-carrying α_ak (led by wrist_3's m, mc)
+    carrying = np.array(
+        [
+            p.split(": ", 1)[1].startswith(
+                ("m[wrist_3_link]", "mc_x[wrist_3_link]", "mc_z[wrist_3")
+            )
+            for p in reg.parameter_names
+        ]
+    )
     for seed in range(20):
         model, true, log = _independent_case(robot, actuators, seed)
         ident = identify(log, robot, actuators, regressor=reg, mechanics_only=True)
@@ -200,14 +209,22 @@ def test_the_95_percent_intervals_cover_90_to_98_percent_over_20_independent_see
         lo, hi = ident.confidence_interval()
         inside += int(np.sum(((lo <= truth) & (truth <= hi))[est]))
         total += int(est.sum())
+        big = np.zeros(truth.size, bool)
+        for sl in reg.row_slices:
+            big[sl] = np.abs(truth[sl]) > 0.05 * np.abs(truth[sl]).max()
+        sel = carrying & big & est
+        payload.append(float(np.max(np.abs(ident.alpha_ak[sel] / truth[sel] - 1))))
         plo, phi = ident.projection_box()
         box_inside += int(np.sum((plo <= truth) & (truth <= phi)))
         box_total += truth.size
     share = inside / total
     print(f"coverage of the 95 % intervals: {share:.3f} ({inside}/{total})")
     print(f"Π holds the truth: {box_inside}/{box_total}")
+    print("payload-carrying worst per seed:", np.round(payload, 4))
     assert 0.90 <= share <= 0.98, share
     assert box_inside == box_total
+    # the per-row fit of the same logs: 9–130 % (one row alone cannot tell the payload)
+    assert np.median(payload) < 0.02, payload
 
 
 def test_the_consistent_fit_runs_without_voltages_through_the_whole_arm_gains(tmp_path):

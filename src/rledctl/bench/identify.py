@@ -113,6 +113,7 @@ def bench_identify(ctx: RobotContext, settings: Settings) -> list[BenchRow]:
                     "times_s": times,
                     "samples": int(log.N),
                     "parameters": int(ident.alpha_ak.size),
+                    "base_parameters": None if ident.base is None else int(ident.base.r),
                     "consistent_s": consistent_s,
                     "consistent": consistent_note,
                     "rledctl": ours,
@@ -298,8 +299,9 @@ def _figaroh_row(ctx, log, check, ident, setup, actuators, ours) -> BenchRow:
             "figaroh_rel_error_max": float(np.max(rel)),
             "figaroh_validation_torque_rms_Nm": np.sqrt(np.mean(err**2, axis=1)).tolist(),
             "note": "FIGAROH identifies torques (τ = K_N0·I) with global base parameters and "
-            "no electrics; rledctl the per-row α_ak of the controller, the electrics and "
-            "the covariance",
+            "no electrics; rledctl the arm's base parameters (shared by the rows, per-joint "
+            "K_N0/K_N gains) whose map is the controller's α_ak, the electrics and the "
+            "covariance",
         }
     )
     return row
