@@ -142,7 +142,7 @@ def _scaled(model, s):
 # ------------------------------------------------------------------ coverage (slow)
 
 
-def _independent_case(robot, actuators, seed, duration=6.0):
+def _independent_case(robot, actuators, seed, duration=8.0):
     """The UR5 on the independent plant: payload 5 kg (its rating) off the flange axis,
     link inertia ±30 %, motors ±20 % (K_N ±10 %), friction, 17-bit, 10 mA, a 1 kHz loop."""
     rng = np.random.default_rng(seed)
