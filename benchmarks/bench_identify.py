@@ -117,7 +117,7 @@ def independent_case(robot, actuators, mass, seed, duration=8.0, validation_seed
     return model, true, (b, c), logs
 
 
-def independent_study(arms, seeds: int, duration: float = 8.0) -> dict:
+def independent_study(arms, seeds: int, duration: float = 8.0, first_seed: int = 0) -> dict:
     """The study of the module docstring; returns the JSON-able record."""
     from rledctl.model.actuators import load_actuators
     from rledctl.model.robot import load_robot
@@ -136,7 +136,7 @@ def independent_study(arms, seeds: int, duration: float = 8.0) -> dict:
         reg = derive_regressor(robot)
         last = _last_body(reg)
         rows = []
-        for seed in range(seeds):
+        for seed in range(first_seed, first_seed + seeds):
             t0 = time.perf_counter()
             model, true, (b, c), logs = independent_case(
                 robot, actuators, mass, seed, duration, validation_seed=10_000 + seed
@@ -343,12 +343,13 @@ def main_independent(argv) -> int:
     parser.add_argument("--seeds", type=int, default=20)
     parser.add_argument("--arms", default="ur5,panda,iiwa")
     parser.add_argument("--duration", type=float, default=8.0)
+    parser.add_argument("--first-seed", type=int, default=0)
     parser.add_argument("--out", default=str(INDEPENDENT))
     args = parser.parse_args(argv)
     from threadpoolctl import threadpool_limits
 
     with threadpool_limits(limits=1):
-        record = independent_study(args.arms.split(","), args.seeds, args.duration)
+        record = independent_study(args.arms.split(","), args.seeds, args.duration, args.first_seed)
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps(record, indent=1, default=float) + "\n")

@@ -871,7 +871,8 @@ def _held_row(names, prior, settings) -> RowFit:
 def _effort_scale(X, y, prior, joint: str, where: str, warnings: list[str]) -> float:
     """The logged effort of one row against the nominal model's: k of y ≈ k·(Φa,i α_nom) +
     b q̇ + c tanh(q̇/ε) (least squares on the filtered row). A k clearly negative (k/σ_k < −5)
-    is a sign flipped: ConfigError; outside [0.5, 2]: a warning (a wrong scale or unit)."""
+    where the nominal model's shape explains at least half of the effort beyond friction is
+    a sign flipped: ConfigError; outside [0.5, 2]: a warning (a wrong scale or unit)."""
     m = X.shape[1] - 2
     nominal = X[:, :m] @ prior[:m]
     A = np.column_stack([nominal, X[:, m:]])
@@ -883,7 +884,14 @@ def _effort_scale(X, y, prior, joint: str, where: str, warnings: list[str]) -> f
     G = np.linalg.pinv(A.T @ A)
     sd = math.sqrt(max(float(r @ r) / dof * G[0, 0], 0.0))
     k = float(coef[0])
-    if k < 0 and k < -5.0 * sd:
+    # how much of the effort (beyond friction) the nominal model's shape explains: a flipped
+    # sign is a clear negative copy of it; a payload the model does not know can make the
+    # fitted k negative on a joint it barely loads (the panda's wrist with 3 kg off its axis:
+    # k = −0.69 explaining little), which is a warning, not a refusal
+    fr = np.linalg.lstsq(A[:, 1:], y, rcond=None)[0]
+    rss_friction = float(np.sum((y - A[:, 1:] @ fr) ** 2))
+    explained = 1.0 - float(r @ r) / max(rss_friction, 1e-300)
+    if k < 0 and k < -5.0 * sd and explained >= 0.5:
         raise ConfigError(
             f"{where}: joint '{joint}': the logged effort is {k:.3g}× what the nominal model "
             "predicts (negative: its sign is flipped? declare it in the effort's scale, "
