@@ -30,7 +30,7 @@ priors' precision, S the long-run covariance of the score by **batch means over 
 segments** (the scores of every row at a time summed, then per segment, so the residual's
 colour after the filters, the correlation across joints and the slow model errors of
 friction and of the differentiated q are in it), segments several times the residual's
-correlation length.
+correlation length; plus bbᵀ, b = H⁻¹Λ(ẑ − z_prior) the priors' pull (a bias).
 """
 
 from __future__ import annotations
@@ -473,6 +473,13 @@ class _Problem:
         S *= dof
         Hinv = _inverse_psd(H)
         cov = Hinv @ (S + np.diag(P)) @ Hinv
+        # the priors' pull, H⁻¹Λ(z − centre), is a bias the sandwich does not see: counted
+        # in the covariance (its mean square error), so a prior the cross-validation weights
+        # does not make the intervals overconfident
+        _, centre = self._prior(lam)
+        bias = Hinv @ (P * (z - centre))
+        bias[: self.r][self.held] = 0.0
+        cov = cov + np.outer(bias, bias)
         D = self.jacobian_ell()
         cov = D @ cov @ D.T
         held = np.flatnonzero(self.held)
