@@ -119,9 +119,9 @@ def independent_case(robot, actuators, mass, seed, duration=8.0, validation_seed
 
 def independent_study(arms, seeds: int, duration: float = 8.0, first_seed: int = 0) -> dict:
     """The study of the module docstring; returns the JSON-able record."""
+    from rledctl.logs.joint_log import JointLog
     from rledctl.model.actuators import load_actuators
     from rledctl.model.robot import load_robot
-    from rledctl.sim.logs import JointLog
     from rledctl.studies.identify import IdentifySettings, identify, validate_identification
     from rledctl.studies.sizing import init_robot
     from rledctl.symbolic.regressor import derive_regressor, full_parameters

@@ -15,9 +15,9 @@ import yaml
 from independent_plant import Motors, MultiSine, simulate_log
 from test_identify_rates import MOTORS
 
+from rledctl.logs.joint_log import JointLog
 from rledctl.model.actuators import load_actuators
 from rledctl.model.robot import load_robot
-from rledctl.sim.logs import JointLog
 from rledctl.studies.base_parameters import base_parameters
 from rledctl.studies.identify import IdentifySettings, identify
 from rledctl.symbolic.regressor import derive_regressor, full_parameters

@@ -427,17 +427,13 @@ def test_the_effort_white_level_is_a_noise_floor(tiago):
         effort_white_level(log, 60.0)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="the per-row fit (209 α_ak for 8 rows) overfits this log: held-out normalised RMS "
-    "0.32 / 0.36 / 0.33 / 0.43 / 0.42 against FIGAROH's 0.24 / 0.18 / 0.091 / 0.12 / 0.13; the "
-    "whole-arm base-parameter fit with the CAD prior weighted by cross-validation (issue 30 "
-    "item 2) must meet it, and this marker then goes",
-)
 def test_identify_on_the_tiago_log_predicts_its_held_out_end_as_well_as_figaroh(tiago):
     """From position + effort alone, the last 20 % held out: rledctl's held-out normalised
     RMS on the moving samples is at most FIGAROH's on every live joint (FIGAROH 1.0.2 on the
-    same conditioned, filtered data and samples: benchmarks/bench_real_log.py)."""
+    same conditioned, filtered data and samples: benchmarks/bench_real_log.py). Measured with
+    the whole-arm base-parameter fit: 0.165 / 0.174 / 0.083 / 0.076 / 0.108 against FIGAROH's
+    0.237 / 0.178 / 0.091 / 0.121 / 0.129 (the per-row fit it replaced: 0.32 / 0.36 / 0.33 /
+    0.43 / 0.42, 1.3–3.6× FIGAROH's)."""
     robot, actuators, log = tiago
     ident = identify(
         log, robot, actuators, mechanics_only=True, settings=IdentifySettings(holdout=0.2)

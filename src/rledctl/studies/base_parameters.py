@@ -43,7 +43,20 @@ import scipy.linalg
 
 from rledctl.errors import ConfigError
 
-__all__ = ["BaseParameters", "BaseFit", "base_parameters", "fit_base_parameters"]
+__all__ = [
+    "EXCITATION_TOLERANCE",
+    "BaseParameters",
+    "BaseFit",
+    "base_parameters",
+    "fit_base_parameters",
+]
+
+#: A base parameter is unexcited on a log (held at its CAD value, named, never estimated)
+#: when its column, normalised, is reproduced by the others to within this pivot (the QR's
+#: |R_kk| of the unit columns): its estimate's σ would be ≥ 1/EXCITATION_TOLERANCE × that of
+#: a lone column. Measured pivots: 3e-7 for the one such column of the xArm7's zoo log, the
+#: next 1.6e-2.
+EXCITATION_TOLERANCE = 1e-4
 
 
 @dataclass(frozen=True, eq=False)
@@ -261,9 +274,15 @@ def fit_base_parameters(
     y_all = np.concatenate(y)
     key_all = np.concatenate(keys)
     row_all = np.concatenate(row_of)
-    # base parameters the log does not excite: absolute rank test of the stacked columns
+    # base parameters the log does not excite: absolute rank test of the stacked columns, and
+    # the log's own collinearity (a column the others reproduce to EXCITATION_TOLERANCE of its
+    # norm: its estimate would be noise × 1/that, as on the xArm7's Izz[link2]-vs-J[joint2]
+    # pair of an excitation about joint 2 alone, ±220 for a truth of 0.1)
     w0 = 1.0 / sigma[row_all]
-    excited = _independent(A_all * w0[:, None], tolerance)
+    weighted = A_all * w0[:, None]
+    excited = _independent(weighted, tolerance) & _independent(
+        weighted / np.maximum(np.linalg.norm(weighted, axis=0), 1e-300), EXCITATION_TOLERANCE
+    )
     held = ~excited
     s = np.maximum(np.abs(beta_cad), 0.0)
     col = np.sqrt(np.mean((A_all * w0[:, None]) ** 2, axis=0))
