@@ -58,6 +58,7 @@ __all__ = [
     "dependent_columns",
     "encoder_quantum",
     "identify",
+    "velocity_noise",
     "structurally_zero_columns",
     "validate_identification",
     "zoh_lag",
@@ -85,10 +86,26 @@ class IdentifySettings:
         mechanical_cutoff: cut-off f_q [Hz] of the position filter; None: clip(20·f_m,
             10 Hz, fs/20) with f_m the frequency below which 99.9 % of the variance of q
             lies. The parallel filter of the columns and I is at f_q/2.
-        coulomb_smoothing: ε [rad/s] of the Coulomb column tanh(q̇/ε).
+        coulomb_smoothing: the least ε [rad/s] of the Coulomb column tanh(q̇/ε); per joint
+            it is raised to ``coulomb_noise_factor`` × the σ of the filtered velocity's
+            noise (:func:`velocity_noise`: the encoder's rounding through the position
+            filter and the difference), so that the noise does not flip the column's sign
+            near reversals (errors in the variables: on a 17-bit, 1 kHz log with ε = 1e-3
+            the Coulomb estimate fell 15 %, the viscous rose 21 % and a wrist row's
+            payload parameters 13 %).
+        coulomb_noise_factor: that factor (0: ε is ``coulomb_smoothing``).
+        fit_coulomb_smoothing: then choose each joint's ε from the data: the minimiser of
+            its row's residual over ε ≥ that floor (a grid over ×1.5 steps up to a fifth of
+            the joint's peak |q̇|, then Brent): the shape of the friction's reversal is a
+            model error otherwise (the independent plant's tanh(q̇/0.01) fitted with
+            ε = 1e-3, 7e-3, 1e-2, 2.8e-2: a wrist row's payload parameters −13, −3.5, +0.2,
+            +10 %).
         trim: seconds dropped at each end of every log (filter edges, start-up transient).
         confidence: k of the reported confidence intervals ±k·σ (1.96: 95 %).
-        box_sigma: k of Π's statistical half-width k·σ (3: 99.7 % per parameter).
+        box_sigma: k of Π's statistical half-width k·σ; None (the default): the
+            simultaneous one, k = Φ⁻¹(1 − 0.025/p) for the p estimated entries (Šidák–
+            Bonferroni: Π holds every entry at once with 95 %; 3.6 for the UR5's 140, where
+            a per-parameter 3σ leaves one of 140 out in a third of the logs).
         box_margin: relative model-error margin of Π, added to k·σ (margin·|α̂|).
         box_floor: absolute floor of Π's half-width per parameter as a fraction of the
             largest |α̂| in its row block.
@@ -117,14 +134,22 @@ class IdentifySettings:
         holdout: the share of each log (its end) held out of the mechanical fit and
             predicted instead (:attr:`Identification.holdout`, on its moving samples, beside
             the noise floor); 0: none.
+        whole_arm: estimate the arm's base parameters once, shared by every row
+            (:mod:`rledctl.studies.base_parameters`), α_ak their linear map; False: each row
+            on its own (the per-row fit, which is always the first stage).
+        gain_prior: σ of ln(K_N0,i/K_N,i), the torque constants' tolerance about the nominal
+            ones (the whole-arm fit's per-joint gain; it fixes the common scale).
+        cv_folds: contiguous blocks of the cross-validation choosing the CAD prior's weight.
     """
 
     electrical_cutoff: float | None = None
     mechanical_cutoff: float | None = None
     coulomb_smoothing: float = 1e-3
+    coulomb_noise_factor: float = 3.0
+    fit_coulomb_smoothing: bool = True
     trim: float = 0.25
     confidence: float = 1.96
-    box_sigma: float = 3.0
+    box_sigma: float | None = None
     box_margin: float = 0.05
     box_floor: float = 0.005
     delta_sigma: float = 3.0
@@ -138,10 +163,15 @@ class IdentifySettings:
     held_margin: float = 1.0
     held_floor: float = 0.1
     holdout: float = 0.0
+    whole_arm: bool = True
+    gain_prior: float = 0.2
+    cv_folds: int = 5
 
     def __post_init__(self) -> None:
         for name in ("trim", "confidence", "box_sigma", "box_margin", "box_floor"):
             value = getattr(self, name)
+            if name == "box_sigma" and value is None:
+                continue
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
                 raise ConfigError(f"identify: {name} must be a number >= 0, got {value!r}")
         if not (isinstance(self.holdout, (int, float)) and 0 <= self.holdout < 0.9):
@@ -213,6 +243,10 @@ class Identification:
             far from it: a warning; negative: refused).
         warnings: one line each (implausible effort scales, dead channels).
         holdout: :class:`Validation` of each log's held-out end (``settings.holdout``).
+        base: the arm's :class:`~rledctl.studies.base_parameters.BaseParameters` (None for
+            the per-row fit); ``base_fit`` the whole-arm estimate
+            (:class:`~rledctl.studies.base_parameters.BaseFit`: β̂, the per-joint gains
+            K_N0/K̂_N, their covariance, the CAD prior's weight) that α_ak is the map of.
         settings: the :class:`IdentifySettings`; ``cutoffs``: the filters used [Hz].
         samples: decimated samples of the fits; ``logs``: the logs' sources.
         consistent: details of the physically consistent estimate (None if not asked).
@@ -254,6 +288,8 @@ class Identification:
     effort_scale: np.ndarray | None = None
     warnings: tuple[str, ...] = ()
     holdout: list | None = None
+    base: Any = field(default=None, repr=False)
+    base_fit: Any = field(default=None, repr=False)
 
     @property
     def n(self) -> int:
@@ -271,9 +307,19 @@ class Identification:
         half = k * self.alpha_ak_std
         return self.alpha_ak - half, self.alpha_ak + half
 
+    def box_k(self) -> float:
+        """k of Π's statistical half-width: ``settings.box_sigma``, or when None the
+        simultaneous 95 % one, Φ⁻¹(1 − 0.025/p) over the p entries not held."""
+        if self.settings.box_sigma is not None:
+            return float(self.settings.box_sigma)
+        from scipy.stats import norm
+
+        p = int(self.alpha_ak.size if self.held is None else np.sum(~self.held))
+        return float(norm.ppf(1.0 - 0.025 / max(p, 1)))
+
     def projection_box(self) -> tuple[np.ndarray, np.ndarray]:
-        """Π = [θ_min, θ_max] of eq. (11) about α̂_ak: half-width box_sigma·σ (the confidence
-        interval) + box_margin·|α̂| (model error) + box_floor × the row block's max|α̂|; a
+        """Π = [θ_min, θ_max] of eq. (11) about α̂_ak: half-width k·σ (:meth:`box_k`:
+        simultaneous 95 %) + box_margin·|α̂| (model error) + box_floor × the row block's max|α̂|; a
         held entry (:attr:`held`: structurally zero or unexcited, α̂ its nominal value) has
         the nominal model's box, held_margin·|α̂| + held_floor × the row block's max|α̂|."""
         s = self.settings
@@ -282,7 +328,7 @@ class Identification:
         for sl in self.row_slices:
             row_max[sl] = float(np.max(np.abs(self.alpha_ak[sl]), initial=0.0))
         floor = s.box_floor * row_max
-        half = s.box_sigma * self.alpha_ak_std + s.box_margin * np.abs(self.alpha_ak) + floor
+        half = self.box_k() * self.alpha_ak_std + s.box_margin * np.abs(self.alpha_ak) + floor
         if self.held is not None and self.held.any():
             nominal = s.held_margin * np.abs(self.alpha_ak) + s.held_floor * row_max
             half = np.where(self.held, nominal, half)
@@ -355,7 +401,7 @@ class Identification:
                     for sl in self.row_slices
                 ]
             )
-            half = s.box_sigma * std + s.box_margin * np.abs(est) + floor
+            half = self.box_k() * std + s.box_margin * np.abs(est) + floor
             alpha[idx] = np.maximum(est, 0.0)
             lo[idx] = np.maximum(est - half, 0.0)
             hi[idx] = np.maximum(est + half, alpha[idx])
@@ -439,6 +485,36 @@ class Identification:
             "warnings": list(self.warnings),
             "holdout": None if self.holdout is None else [v.to_dict() for v in self.holdout],
             "consistent": self.consistent,
+            "base_parameters": self._base_record(),
+        }
+
+    def _base_record(self) -> dict[str, Any] | None:
+        if self.base is None or self.base_fit is None:
+            return None
+        fit = self.base_fit
+        sd = fit.beta_std
+        return {
+            "count": int(self.base.r),
+            "per_row_count": int(self.alpha_ak.size),
+            "unidentifiable": list(self.base.unidentifiable),
+            "unexcited": list(fit.unexcited),
+            "prior_weight": fit.prior_weight,
+            "cross_validation": fit.cv,
+            "covariance_segments": fit.segments,
+            "parameters": [
+                {
+                    "name": name,
+                    "estimate": float(fit.beta[k]),
+                    "std": float(sd[k]),
+                    "cad": float(fit.beta_cad[k]),
+                    "held_at_cad": bool(fit.held[k]),
+                }
+                for k, name in enumerate(self.base.names)
+            ],
+            "torque_constant_ratio": [
+                {"joint": j, "KN0_over_KN": float(g), "std_log": float(e)}
+                for j, g, e in zip(self.joint_names, fit.gain, fit.gain_std, strict=True)
+            ],
         }
 
 
@@ -540,7 +616,19 @@ def _identify(
     dead = tuple(j for j, a in zip(joints, alive, strict=True) if not any(a))
     names = regressor.parameter_names
     where = ", ".join(log.source for log in logs)
-    mech = [_mechanical_rows(log, regressor, f_q, settings, keep_time=True) for log in logs]
+    eps = np.full(n, float(settings.coulomb_smoothing))
+    for log in logs:
+        if log.v is None and settings.coulomb_noise_factor > 0:
+            eps = np.maximum(eps, settings.coulomb_noise_factor * velocity_noise(log, f_q))
+    mech = [
+        _mechanical_rows(log, regressor, f_q, settings, keep_time=True, eps=eps) for log in logs
+    ]
+    if settings.fit_coulomb_smoothing:
+        eps = _coulomb_smoothing_fit(logs, mech, regressor, f_q, settings, eps)
+        mech = [
+            _mechanical_rows(log, regressor, f_q, settings, keep_time=True, eps=eps) for log in logs
+        ]
+    cutoffs_eps = eps.tolist()
     holdout = [_holdout_split(m[2], settings, f_q) for m in mech]
     warnings: list[str] = []
 
@@ -599,6 +687,11 @@ def _identify(
             )
         )
     structural = tuple(name for fit in rows for name in fit.structural)
+    base = base_fit = None
+    if settings.whole_arm:
+        base, base_fit = _whole_arm(
+            rows, regressor, prior_robot or robot, actuators_nominal, mech, holdout, alive, settings
+        )
     m_total = regressor.m_total
     alpha, cov = np.zeros(m_total), np.zeros((m_total, m_total))
     held = np.zeros(m_total, bool)
@@ -613,10 +706,24 @@ def _identify(
         sd = fit.std
         visc[i], coul[i] = fit.estimate[m], fit.estimate[m + 1]
         visc_sd[i], coul_sd[i] = sd[m], sd[m + 1]
+        if base_fit is not None and joints[i] not in dead:
+            # the whole-arm set: α_ak the map of β̂, friction from the same fit; entries the
+            # per-row test holds (structurally zero, unexcited) stay at the nominal value
+            keep = np.ones(m, bool) if fit.held is None else ~fit.held[:m]
+            idx = np.arange(sl.start, sl.stop)[keep]
+            alpha[idx] = base_fit.alpha_ak[idx]
+            visc[i], coul[i] = base_fit.friction[i]
+            visc_sd[i], coul_sd[i] = base_fit.friction_std[i]
+            sd = np.concatenate([np.zeros(m), [visc_sd[i], coul_sd[i]]])
+            sd[:m][keep] = np.sqrt(np.maximum(np.diag(base_fit.alpha_ak_covariance)[idx], 0.0))
+            sd[:m][~keep] = fit.std[:m][~keep]
+            fit_est = np.concatenate([alpha[sl], [visc[i], coul[i]]])
+        else:
+            fit_est = fit.estimate
         if joints[i] in dead:
             continue
         floor = 1e-3 * fit.target_rms / np.maximum(fit.column_rms, 1e-300)
-        rel = sd / np.maximum(np.abs(fit.estimate), floor)
+        rel = sd / np.maximum(np.abs(fit_est), floor)
         if fit.held is not None:
             rel = np.where(fit.held, 0.0, rel)  # named as held, not as poorly excited
         poor += [fit.names[k] for k in np.flatnonzero(rel > settings.poor_threshold)]
@@ -625,6 +732,13 @@ def _identify(
             f"joint '{j}': its effort channel is dead (mostly exact zeros): its row is not "
             "identified, α̂ and Π are the nominal model's"
         )
+    current_noise = np.array([r.residual_std for r in rows])
+    if base_fit is not None:
+        est = ~held & ~regressor.expand_rows([j in dead for j in joints]).astype(bool)
+        whole = np.diag(np.diag(cov))
+        whole[np.ix_(est, est)] = base_fit.alpha_ak_covariance[np.ix_(est, est)]
+        cov = whole
+        current_noise = np.where([j in dead for j in joints], current_noise, base_fit.residual_std)
     ident = Identification(
         robot=robot.name,
         joint_names=tuple(joints),
@@ -642,12 +756,17 @@ def _identify(
         Ke=el_est[:, 2].copy(),
         electrical_std=np.sqrt(np.maximum(np.diagonal(el_cov, axis1=1, axis2=2), 0.0)),
         electrical_covariance=el_cov,
-        current_noise=np.array([r.residual_std for r in rows]),
+        current_noise=current_noise,
         voltage_noise=el_noise,
         poorly_excited=tuple(poor),
         structurally_weak=structural,
         settings=settings,
-        cutoffs={"electrical": f_e, "position": f_q, "parallel": f_q / 2.0},
+        cutoffs={
+            "electrical": f_e,
+            "position": f_q,
+            "parallel": f_q / 2.0,
+            "coulomb_smoothing": cutoffs_eps,
+        },
         samples={
             "electrical": int(sum(e[1][0].size for e in electrical) if not from_file.all() else 0),
             "mechanical": int(max(r.samples for r in rows)),
@@ -663,6 +782,8 @@ def _identify(
         dead=dead,
         effort_scale=effort_scale,
         warnings=tuple(warnings),
+        base=base,
+        base_fit=base_fit,
     )
     for k, name in enumerate(ELECTRICAL):
         bad = np.flatnonzero(el_est[:, k] <= 0)
@@ -687,6 +808,49 @@ def _identify(
     return ident
 
 
+def _whole_arm(rows, regressor, prior_robot, actuators_nominal, mech, holdout, alive, settings):
+    """The arm's base parameters and their whole-arm fit
+    (:func:`~rledctl.studies.base_parameters.fit_base_parameters`) from the per-row fits'
+    filtered regressions: each row weighted by its own residual σ, the entries the per-row
+    absolute rank test held taken out at their nominal value, a dead channel's row left out."""
+    from rledctl.studies.base_parameters import base_parameters, fit_base_parameters
+    from rledctl.symbolic.regressor import full_parameters
+
+    base = base_parameters(regressor, settings.zero_tolerance)
+    nominal = actuators_nominal.nominal()
+    beta_cad = base.of(full_parameters(prior_robot.model, np.asarray(nominal.J, float)))
+    offsets = np.concatenate([[0], np.cumsum([m[2].size for m in mech])]).astype(int)
+    data = []
+    for i, (sl, fit) in enumerate(zip(regressor.row_slices, rows, strict=True)):
+        use = [k for k, a in enumerate(alive[i]) if a]
+        if not use or fit.samples == 0:
+            data.append(None)
+            continue
+        m = sl.stop - sl.start
+        free = np.ones(m, bool) if fit.held is None else ~fit.held[:m]
+        data.append(
+            {
+                "X": fit.design,
+                "y": fit.target,
+                "key": np.concatenate([offsets[k] + holdout[k][0] for k in use]),
+                "sigma": fit.residual_std,
+                "free": free,
+                "held_value": fit.estimate[:m][~free],
+            }
+        )
+    result = fit_base_parameters(
+        data,
+        base,
+        regressor.row_slices,
+        nominal.KN,
+        beta_cad,
+        tolerance=settings.zero_tolerance,
+        gain_prior=settings.gain_prior,
+        folds=settings.cv_folds,
+    )
+    return base, result
+
+
 def _held_row(names, prior, settings) -> RowFit:
     """A row that is not fitted (its effort channel is dead): the prior, σ its uncertainty."""
     p = len(names)
@@ -707,7 +871,8 @@ def _held_row(names, prior, settings) -> RowFit:
 def _effort_scale(X, y, prior, joint: str, where: str, warnings: list[str]) -> float:
     """The logged effort of one row against the nominal model's: k of y ≈ k·(Φa,i α_nom) +
     b q̇ + c tanh(q̇/ε) (least squares on the filtered row). A k clearly negative (k/σ_k < −5)
-    is a sign flipped: ConfigError; outside [0.5, 2]: a warning (a wrong scale or unit)."""
+    where the nominal model's shape explains at least half of the effort beyond friction is
+    a sign flipped: ConfigError; outside [0.5, 2]: a warning (a wrong scale or unit)."""
     m = X.shape[1] - 2
     nominal = X[:, :m] @ prior[:m]
     A = np.column_stack([nominal, X[:, m:]])
@@ -719,7 +884,14 @@ def _effort_scale(X, y, prior, joint: str, where: str, warnings: list[str]) -> f
     G = np.linalg.pinv(A.T @ A)
     sd = math.sqrt(max(float(r @ r) / dof * G[0, 0], 0.0))
     k = float(coef[0])
-    if k < 0 and k < -5.0 * sd:
+    # how much of the effort (beyond friction) the nominal model's shape explains: a flipped
+    # sign is a clear negative copy of it; a payload the model does not know can make the
+    # fitted k negative on a joint it barely loads (the panda's wrist with 3 kg off its axis:
+    # k = −0.69 explaining little), which is a warning, not a refusal
+    fr = np.linalg.lstsq(A[:, 1:], y, rcond=None)[0]
+    rss_friction = float(np.sum((y - A[:, 1:] @ fr) ** 2))
+    explained = 1.0 - float(r @ r) / max(rss_friction, 1e-300)
+    if k < 0 and k < -5.0 * sd and explained >= 0.5:
         raise ConfigError(
             f"{where}: joint '{joint}': the logged effort is {k:.3g}× what the nominal model "
             "predicts (negative: its sign is flipped? declare it in the effort's scale, "
@@ -821,7 +993,10 @@ def validate_identification(ident: Identification, log, regressor, actuators_nom
     against the identification's residual σ and the log's noise floor. A dead effort channel
     (``log.dead``) is not scored (NaN)."""
     regressor = regressor.base or regressor  # the rigid body, as identify fitted it
-    rows = _mechanical_rows(log, regressor, ident.cutoffs["position"], ident.settings, True)
+    eps = ident.cutoffs.get("coulomb_smoothing")
+    rows = _mechanical_rows(
+        log, regressor, ident.cutoffs["position"], ident.settings, True, eps=eps
+    )
     return _validation_of(ident, log, regressor, actuators_nominal, rows)
 
 
@@ -1251,7 +1426,86 @@ def _electrics(cols, targets, series, L0: float, names, settings, where: str):
     return np.array([L, R, Ke]), 0.5 * (cov + cov.T), band.residual_std
 
 
-def _mechanical_rows(log, regressor, f_q: float, settings: IdentifySettings, keep_time=False):
+def _coulomb_smoothing_fit(logs, mech, regressor, f_q, settings, eps_floor) -> np.ndarray:
+    """Per joint, the ε ≥ ``eps_floor`` of the Coulomb column tanh(q̇/ε) that minimises its
+    row's least-squares residual (the other columns as they are), over every log."""
+    from scipy.optimize import minimize_scalar
+
+    n = regressor.n
+    out = np.asarray(eps_floor, float).copy()
+    chains = [_velocity_chain(log, f_q, settings) for log in logs]
+    for i in range(n):
+        X = np.vstack([m[0][i] for m in mech])
+        y = np.concatenate([m[1][i] for m in mech])
+        if not np.any(X[:, -1]):
+            continue
+        peak = max(float(np.max(np.abs(c[0][:, i]), initial=0.0)) for c in chains)
+        hi = max(0.2 * peak, out[i] * 1.5)
+
+        def rss(log_eps, i=i, X=X, y=y):
+            col = np.concatenate([c[1](i, math.exp(log_eps)) for c in chains])
+            A = X.copy()
+            A[:, -1] = col
+            scale = np.sqrt(np.mean(A * A, axis=0))
+            scale = np.where(scale > 0, scale, 1.0)
+            coef = np.linalg.lstsq(A / scale, y, rcond=None)[0]
+            r = y - (A / scale) @ coef
+            return float(r @ r)
+
+        grid = np.arange(math.log(out[i]), math.log(hi) + 1e-12, math.log(1.5))
+        if grid.size < 2:
+            continue
+        values = [rss(g) for g in grid]
+        k = int(np.argmin(values))
+        lo_, hi_ = grid[max(k - 1, 0)], grid[min(k + 1, grid.size - 1)]
+        res = minimize_scalar(rss, bounds=(lo_, hi_), method="bounded", options={"xatol": 1e-3})
+        best = float(res.x) if res.fun <= values[k] else float(grid[k])
+        out[i] = math.exp(best)
+    return out
+
+
+def _velocity_chain(log, f_q, settings):
+    """The decimated filtered velocity of :func:`_mechanical_rows` (N1, n) and a function
+    (i, ε) → joint i's filtered, decimated Coulomb column tanh(q̇_i/ε), on the samples of
+    the fit."""
+    Ts = log.Ts
+    fs = 1.0 / Ts
+    sos = _butter(f_q, fs)
+    q_f = _filtfilt(sos, log.q)
+    q_dot = np.gradient(q_f, Ts, axis=0) if log.v is None else _filtfilt(sos, log.v)
+    d1 = max(1, int(fs / (10.0 * f_q)))
+    q_dot = q_dot[::d1]
+    fs1 = fs / d1
+    sos2 = _butter(0.5 * f_q, fs1)
+    d2 = max(1, int(fs1 / (2.5 * f_q)))
+    keep = _trimmed(q_dot.shape[0], 1.0 / fs1, settings, log.source, 0.5 * f_q)
+    sel = slice(keep.start, keep.stop, d2)
+
+    def column(i, eps):
+        return _filtfilt(sos2, np.tanh(q_dot[:, i] / eps))[sel]
+
+    return q_dot, column
+
+
+def velocity_noise(log, f_q: float) -> np.ndarray:
+    """(n,) σ [rad/s] of the noise the encoder's rounding leaves in the filtered velocity of
+    the mechanical fit: σ_q = Δ/√12 per joint (Δ the channel's quantum,
+    :func:`encoder_quantum`; 0 when the channel is not quantised) through the zero-phase
+    position filter at ``f_q`` and the central difference, σ_v = σ_q·‖h‖ with h that chain's
+    impulse response (white rounding errors)."""
+    Ts = log.Ts
+    N = 4 * int(math.ceil(1.0 / (f_q * Ts))) + 64
+    impulse = np.zeros(N)
+    impulse[N // 2] = 1.0
+    h = np.gradient(_filtfilt(_butter(f_q, 1.0 / Ts), impulse), Ts)
+    gain = float(np.linalg.norm(h))
+    quanta = np.array([encoder_quantum(log.q[:, i]) for i in range(log.n)])
+    return quanta / math.sqrt(12.0) * gain
+
+
+def _mechanical_rows(
+    log, regressor, f_q: float, settings: IdentifySettings, keep_time=False, eps=None
+):
     """Per row i: the filtered, decimated columns [Φa,i, q̇_i, tanh(q̇_i/ε)] and I_i.
 
     Stage 1 (full rate): q and I through the zero-phase position filter at f_q; q̇, q̈ by
@@ -1272,14 +1526,16 @@ def _mechanical_rows(log, regressor, f_q: float, settings: IdentifySettings, kee
     t = log.t[::d1]
     fs1 = fs / d1
     blocks = regressor.phi_a_blocks(q_f, q_dot, q_ddot)
-    eps = settings.coulomb_smoothing
+    eps = np.broadcast_to(
+        np.asarray(settings.coulomb_smoothing if eps is None else eps, float), (log.n,)
+    )
     sos2 = _butter(0.5 * f_q, fs1)
     d2 = max(1, int(fs1 / (2.5 * f_q)))
     keep = _trimmed(t.size, 1.0 / fs1, settings, log.source, 0.5 * f_q)
     sel = slice(keep.start, keep.stop, d2)
     cols, target = [], []
     for i, sl in enumerate(regressor.row_slices):
-        X = np.column_stack([blocks[:, sl], q_dot[:, i], np.tanh(q_dot[:, i] / eps)])
+        X = np.column_stack([blocks[:, sl], q_dot[:, i], np.tanh(q_dot[:, i] / eps[i])])
         cols.append(_filtfilt(sos2, X)[sel])
         target.append(_filtfilt(sos2, I_f[:, i])[sel])
     if keep_time:
