@@ -111,8 +111,7 @@ class EmbeddedCurrentLaw(Law):
         w_bar0: w_bar(0) = w_bar0 * q_tilde(0) (-gamma^2: w(0) = 0; 0: w_bar(0) = 0)
         Ts_over_gamma: Ts / gamma (the integral of z over a sample, eq. (10))
         kappa: kappa of eqs. (6), (10)
-        sigma: sigma, the adaptation gain of eq. (9) (0: no adaptation); with
-            adaptation_weights W, sigma * W (one per alpha_hat entry)
+        sigma: the adaptation gain of eq. (9), sigma * W per alpha_hat entry (0: none)
         theta_min: lower bounds of Pi, eq. (11), one per alpha_hat entry
         theta_max: upper bounds of Pi, eq. (11), one per alpha_hat entry
         minus_g2_Gamma: -gamma^2 Gamma per joint, eq. (13) [A/rad]

@@ -24,7 +24,7 @@ of the inertias; they do tell the joints' ratios through the parameters rows sha
 weighted least squares (each row divided by its noise σ_i), Gauss–Newton on the bilinear
 k_i·β, a prior toward the CAD model β_CAD (weight λ chosen from the data by blocked
 cross-validation over contiguous segments of the log), the gauge Σ ln k_i = 0 (the common
-scale: K_N0's geometric mean) and a prior ln k_i ~ N(0, ``gain_prior``²) on the ratios.
+scale: K_N0's geometric mean) and a prior ln k_i ~ N(0, σ_g²) on the ratios (σ_g: ``gain_prior``).
 The covariance is the sandwich H⁻¹ (S + Λ) H⁻¹: H the penalised information, Λ the
 priors' precision, S the long-run covariance of the score by **batch means over contiguous
 segments** (the scores of every row at a time summed, then per segment, so the residual's
