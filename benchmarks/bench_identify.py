@@ -67,29 +67,14 @@ def _plant_model(robot):
 def independent_case(robot, actuators, mass, seed, duration=8.0, validation_seed=None):
     """One plant (seeded) and its log(s) on the independent plant (module docstring).
     Returns (plant model, true Motors, friction (b, c), [(t, q, I, u) per log])."""
-    import pinocchio as pin
 
     sys.path.insert(0, str(TESTS))
-    from independent_plant import Motors, MultiSine, simulate_log
+    from independent_plant import MultiSine, perturbed_arm, simulate_log
 
     rng = np.random.default_rng(seed)
     n = robot.n
-    nom = Motors(
-        *(np.asarray(getattr(actuators, k), float) for k in ("L0", "R0", "Ke0", "KN0", "J0"))
-    )
-
-    def u(a):
-        return 1 + rng.uniform(-a, a, n)
-
-    true = Motors(nom.L * u(0.2), nom.R * u(0.2), nom.Ke * u(0.1), nom.KN * u(0.1), nom.J * u(0.2))
     nominal_model = _plant_model(robot)
-    model = nominal_model.copy()
-    scale = u(0.3)
-    for j in range(1, model.njoints):
-        Y = model.inertias[j]
-        model.inertias[j] = pin.Inertia(Y.mass * scale[j - 1], Y.lever, Y.inertia * scale[j - 1])
-    lever = np.array([rng.uniform(0.05, 0.12), rng.uniform(-0.05, 0.05), rng.uniform(0.05, 0.12)])
-    model.inertias[model.njoints - 1] += pin.Inertia(mass, lever, 1e-3 * mass * np.eye(3))
+    nom, true, model = perturbed_arm(nominal_model, actuators, rng, mass)
     b, c = rng.uniform(0.5, 2.0, n), rng.uniform(0.2, 0.8, n)
     q_ref = robot.q_reference
     lo = np.where(np.isfinite(robot.q_lower), robot.q_lower, -1e9)

@@ -153,3 +153,28 @@ def simulate_log(
         if not np.all(np.isfinite(v)) or np.max(np.abs(v)) > 50:
             raise RuntimeError(f"the independent plant diverged at t = {t[k]:.3f} s")
     return t, log_q, log_I, log_u, {"q": true_q, "v": true_v}
+
+
+def perturbed_arm(nominal_model: pin.Model, actuators, rng, mass: float):
+    """An arm the identification does not know, drawn from ``rng``: motors L, R, J ±20 %,
+    K_e, K_N ±10 % of the actuator file's nominal values, each link's mass and inertia × one
+    factor in ±30 %, and a payload of ``mass`` [kg] off the flange axis (lever x, z in
+    5–12 cm, y ±5 cm; inertia 1e-3·mass·I₃) on the last link. Returns (nominal Motors, true
+    Motors, the true pin.Model); ``nominal_model`` is left unchanged."""
+    n = nominal_model.nv
+    nom = Motors(
+        *(np.asarray(getattr(actuators, k), float) for k in ("L0", "R0", "Ke0", "KN0", "J0"))
+    )
+
+    def u(a):
+        return 1 + rng.uniform(-a, a, n)
+
+    true = Motors(nom.L * u(0.2), nom.R * u(0.2), nom.Ke * u(0.1), nom.KN * u(0.1), nom.J * u(0.2))
+    model = nominal_model.copy()
+    scale = u(0.3)
+    for j in range(1, model.njoints):
+        Y = model.inertias[j]
+        model.inertias[j] = pin.Inertia(Y.mass * scale[j - 1], Y.lever, Y.inertia * scale[j - 1])
+    lever = np.array([rng.uniform(0.05, 0.12), rng.uniform(-0.05, 0.05), rng.uniform(0.05, 0.12)])
+    model.inertias[model.njoints - 1] += pin.Inertia(mass, lever, 1e-3 * mass * np.eye(3))
+    return nom, true, model

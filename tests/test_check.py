@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
+from explicit_gains import explicit_gains
 
 from rledctl.errors import ConfigError
 from rledctl.sim.scenario import Scenario, load_scenario
@@ -226,15 +227,6 @@ def gripper_arm(tmp_path_factory) -> Scenario:
     return load_scenario(res["scenario"])
 
 
-def _explicit_gains(scenario: Scenario, **changes) -> dict:
-    g = scenario.build().controller.gains
-    out = {k: v for k, v in g.to_dict().items() if v is not None and k != "gamma"}
-    out["gamma_sq"] = g.gamma_sq
-    for k, f in changes.items():
-        out[k] = f(out[k]) if callable(f) else f
-    return {"name": "hybrid", "gains": out}
-
-
 def test_auto_design_of_the_gripper_arm_passes_its_own_check(gripper_arm):
     """Was max|z| = 1.000522 (electrics, deadbeat relay) with the fast pair at 688 rad/s; the
     design now holds the coupled fast mode with the adaptation stiffness inside ω_Ts/√f."""
@@ -252,7 +244,7 @@ def test_a_relay_marginal_loop_warns_that_the_verdict_is_conservative(gripper_ar
     parameter, the design before the adaptation weights, Γ × 2 did this; its 10 s run
     converged at 1.1e-4 rad, benchmarks/bench_check_agreement.py)."""
     sc = gripper_arm.with_updates(
-        controller=_explicit_gains(gripper_arm, Gamma=lambda g: [2.5 * x for x in g])
+        controller=explicit_gains(gripper_arm, Gamma=lambda g: [2.5 * x for x in g])
     )
     report = check_scenario(sc, points=3)
     assert report.finding("stability_perfect_current").level == "pass"
@@ -270,14 +262,14 @@ def test_an_adaptation_driven_mode_is_marginal_and_an_unbounded_loop_fails(gripp
     voltage saturation: unstable with the adaptation frozen and nothing bounds it (the run
     diverges at 0.02 s) → fail; with the saturation auto designs it is held (bounded)."""
     sigma = gripper_arm.with_updates(
-        controller=_explicit_gains(gripper_arm, adaptation_weights=None, saturate_voltage=False)
+        controller=explicit_gains(gripper_arm, adaptation_weights=None, saturate_voltage=False)
     )
     f = check_scenario(sigma, points=2).finding("stability_perfect_current")
     assert f.level == "warn" and f.value > 1.0, f.message
     assert "adaptation frozen (σ = η = 0) max|z|" in f.message
     for saturate, level in ((False, "fail"), (True, "warn")):
         sc = gripper_arm.with_updates(
-            controller=_explicit_gains(
+            controller=explicit_gains(
                 gripper_arm, Gamma=lambda g: [20 * x for x in g], saturate_voltage=saturate
             )
         )
@@ -287,7 +279,7 @@ def test_an_adaptation_driven_mode_is_marginal_and_an_unbounded_loop_fails(gripp
         "nothing bounds the growth"
         in check_scenario(
             gripper_arm.with_updates(
-                controller=_explicit_gains(
+                controller=explicit_gains(
                     gripper_arm, Gamma=lambda g: [20 * x for x in g], saturate_voltage=False
                 )
             ),
@@ -315,7 +307,7 @@ def test_coulomb_friction_is_no_damping_in_the_linearisation(tmp_path):
         bare.plant.deviations.viscous_friction, setup.plant.deviations.viscous_friction
     )
     bad = sc.with_updates(
-        controller=_explicit_gains(sc, Gamma=lambda g: [20 * x for x in g], saturate_voltage=False)
+        controller=explicit_gains(sc, Gamma=lambda g: [20 * x for x in g], saturate_voltage=False)
     )
     f = check_scenario(bad, points=1).finding("stability_perfect_current")
     assert f.level == "fail" and f.value > 1.003, f.message

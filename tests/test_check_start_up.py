@@ -13,6 +13,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import pytest
+from explicit_gains import explicit_gains, times
 
 from rledctl.sim.scenario import Scenario, load_scenario
 from rledctl.studies.check import divergence_findings, quick_check
@@ -25,23 +26,6 @@ def _init(name: str, out: Path) -> Scenario:
     return load_scenario(res["scenario"]).with_updates(simulation={"duration": 2.0})
 
 
-def _gains(scenario: Scenario, **changes) -> dict:
-    """The resolved (auto) gains as an explicit hybrid controller, some changed."""
-    g = scenario.build().controller.gains
-    out = {k: v for k, v in g.to_dict().items() if v is not None and k != "gamma"}
-    out["gamma_sq"] = g.gamma_sq
-    for k, f in changes.items():
-        out[k] = f(out[k]) if callable(f) else f
-    return {"name": "hybrid", "gains": out}
-
-
-def _times(factor: float):
-    def scaled(g):
-        return [factor * float(x) for x in g] if isinstance(g, (list, tuple)) else factor * g
-
-    return scaled
-
-
 def test_a_start_up_runaway_the_linearisation_misses_is_predicted(tmp_path):
     """Double pendulum, init's motors, Γ × 3 of auto, no voltage saturation: every
     linearised finding passes (what the check said before: no prediction), ``start_up`` fails
@@ -49,7 +33,9 @@ def test_a_start_up_runaway_the_linearisation_misses_is_predicted(tmp_path):
     from rledctl.sim.run import simulate
 
     base = _init("double_pendulum", tmp_path / "dp")
-    sc = base.with_updates(controller=_gains(base, Gamma=_times(3.0), saturate_voltage=False))
+    sc = base.with_updates(
+        controller=explicit_gains(base, Gamma=times(3.0), saturate_voltage=False)
+    )
     setup = sc.build()
     findings = {f.name: f for f in divergence_findings(setup, points=2)}
     linear = [f for name, f in findings.items() if name != "start_up"]
@@ -74,7 +60,9 @@ def test_a_surviving_design_at_the_margin_is_not_called_diverging(tmp_path):
     from rledctl.sim.run import simulate
 
     base = _init("two_link", tmp_path / "tl")
-    sc = base.with_updates(controller=_gains(base, kappa=_times(3.5), saturate_voltage=False))
+    sc = base.with_updates(
+        controller=explicit_gains(base, kappa=times(3.5), saturate_voltage=False)
+    )
     setup = sc.build()
     findings = {f.name: f for f in divergence_findings(setup, points=2)}
     z = findings["stability_electrics"].value
@@ -93,7 +81,7 @@ def test_a_saturated_design_is_not_simulated():
     sc = load_scenario(Path(__file__).resolve().parents[1] / "configs" / "two_link_practical.yaml")
     setup = sc.build()
     if not setup.controller.gains.saturate_voltage:
-        sc = sc.with_updates(controller=_gains(sc, saturate_voltage=True))
+        sc = sc.with_updates(controller=explicit_gains(sc, saturate_voltage=True))
         setup = sc.build()
     (f,) = [f for f in divergence_findings(setup, points=1) if f.name == "start_up"]
     assert f.level == "pass" and f.message.startswith("not simulated"), f.message

@@ -12,7 +12,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 import yaml
-from independent_plant import Motors, MultiSine, simulate_log
+from independent_plant import MultiSine, perturbed_arm, simulate_log
 from test_identify_rates import MOTORS
 
 from rledctl.logs.joint_log import JointLog
@@ -147,22 +147,8 @@ def _independent_case(robot, actuators, seed, duration=8.0):
     link inertia ±30 %, motors ±20 % (K_N ±10 %), friction, 17-bit, 10 mA, a 1 kHz loop."""
     rng = np.random.default_rng(seed)
     n = robot.n
-    nom = Motors(
-        *(np.asarray(getattr(actuators, k), float) for k in ("L0", "R0", "Ke0", "KN0", "J0"))
-    )
-
-    def u(a):
-        return 1 + rng.uniform(-a, a, n)
-
-    true = Motors(nom.L * u(0.2), nom.R * u(0.2), nom.Ke * u(0.1), nom.KN * u(0.1), nom.J * u(0.2))
-    model = pin.buildModelFromUrdf(str(robot.urdf_path))
-    nominal_model = model.copy()
-    scale = u(0.3)
-    for j in range(1, model.njoints):
-        Y = model.inertias[j]
-        model.inertias[j] = pin.Inertia(Y.mass * scale[j - 1], Y.lever, Y.inertia * scale[j - 1])
-    lever = [rng.uniform(0.05, 0.12), rng.uniform(-0.05, 0.05), rng.uniform(0.05, 0.12)]
-    model.inertias[model.njoints - 1] += pin.Inertia(5.0, np.array(lever), 5e-3 * np.eye(3))
+    nominal_model = pin.buildModelFromUrdf(str(robot.urdf_path))
+    nom, true, model = perturbed_arm(nominal_model, actuators, rng, 5.0)
     t, q, I, uu, _ = simulate_log(
         model,
         true,
