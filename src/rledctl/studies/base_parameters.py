@@ -42,12 +42,14 @@ import numpy as np
 import scipy.linalg
 
 from rledctl.errors import ConfigError
+from rledctl.symbolic.regressor import combination_name
 
 __all__ = [
     "EXCITATION_TOLERANCE",
     "BaseParameters",
     "BaseFit",
     "base_parameters",
+    "dependent_columns",
     "fit_base_parameters",
 ]
 
@@ -124,11 +126,9 @@ def base_parameters(
     top = float(norms.max(initial=0.0))
     if not top > 0:
         raise ConfigError(f"{robot.name}: the regressor is zero at random states")
-    _, R, piv = scipy.linalg.qr(W, mode="economic", pivoting=True)
-    diag = np.abs(np.diag(R))
-    rank = int(np.sum(diag > tolerance * top))
-    lead = np.sort(piv[:rank]).astype(int)
-    dep = np.setdiff1d(np.arange(p), lead)
+    dep = dependent_columns(W, tolerance)
+    lead = np.setdiff1d(np.arange(p), dep)
+    rank = int(lead.size)
     C = np.linalg.lstsq(W[:, lead], W[:, dep], rcond=None)[0] if dep.size else np.zeros((rank, 0))
     C[np.abs(C) < 1e-10 * max(1.0, float(np.abs(C).max(initial=0.0)))] = 0.0
     B = np.zeros((rank, p))
@@ -144,7 +144,7 @@ def base_parameters(
         )
     full = reg.full_names
     zero = tuple(full[j] for j in dep if norms[j] <= tolerance * top)
-    names = tuple(_combination_name(B[k], full, int(lead[k])) for k in range(rank))
+    names = tuple(combination_name(B[k], full, int(lead[k])) for k in range(rank))
     return BaseParameters(
         moved=moved,
         names=names,
@@ -527,29 +527,25 @@ def _inverse_psd(H):
     return (V[:, keep] / w[keep]) @ V[:, keep].T
 
 
-def _independent(X, tolerance):
-    """(p,) bool: the columns of X kept by the absolute rank test (QR with column pivoting of
-    the unscaled columns, pivots above ``tolerance`` × the largest column norm)."""
+def dependent_columns(X: np.ndarray, tolerance: float) -> np.ndarray:
+    """The columns of X (K, p) removed by an ABSOLUTE rank test: a QR factorisation with
+    column pivoting of the unscaled columns, the pivots after the first whose |R_kk| (the
+    part of that column independent of the columns before it) is at most ``tolerance`` × the
+    largest column norm. Not normalised column by column, so a numerically zero column
+    (norm 1e-11 beside 6) is found however it is scaled. Returns the indices (sorted)."""
+    X = np.asarray(X, float)
     p = X.shape[1]
-    top = float(np.max(np.linalg.norm(X, axis=0), initial=0.0))
-    keep = np.zeros(p, bool)
-    if not top > 0:
-        return keep
+    top = float(np.max(np.linalg.norm(X, axis=0), initial=0.0)) if X.size else 0.0
+    if p == 0 or not top > 0:
+        return np.arange(p)
     _, R, piv = scipy.linalg.qr(X, mode="economic", pivoting=True)
-    rank = int(np.sum(np.abs(np.diag(R)) > tolerance * top))
-    keep[piv[:rank]] = True
+    diag = np.abs(np.diag(R))
+    rank = int(np.sum(diag > tolerance * top))
+    return np.sort(piv[rank:]).astype(int)
+
+
+def _independent(X, tolerance):
+    """(p,) bool: the columns of X that :func:`dependent_columns` keeps."""
+    keep = np.ones(X.shape[1], bool)
+    keep[dependent_columns(X, tolerance)] = False
     return keep
-
-
-def _combination_name(row: np.ndarray, names, lead: int) -> str:
-    """``lead + c·other + ...``: the lead column first, then what it absorbs."""
-    terms = []
-    for j in [lead] + [int(k) for k in np.flatnonzero(row) if k != lead]:
-        c = row[j]
-        if abs(c - 1.0) < 1e-9:
-            terms.append(("+ " if terms else "") + names[j])
-        else:
-            sign = "-" if c < 0 else "+"
-            mag = f"{abs(c):.6g}·{names[j]}"
-            terms.append(f"{sign} {mag}" if terms else ("-" if c < 0 else "") + mag)
-    return " ".join(terms)

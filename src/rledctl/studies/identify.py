@@ -47,6 +47,7 @@ import scipy.linalg
 import scipy.signal
 
 from rledctl.errors import ConfigError
+from rledctl.studies.base_parameters import dependent_columns
 
 __all__ = [
     "ELECTRICAL",
@@ -55,7 +56,6 @@ __all__ = [
     "Identification",
     "Validation",
     "electrical_prediction",
-    "dependent_columns",
     "encoder_quantum",
     "identify",
     "velocity_noise",
@@ -1593,23 +1593,6 @@ def _fit(
         unexcited=tuple(names[k] for k in unexcited),
         held=mask,
     )
-
-
-def dependent_columns(X: np.ndarray, tolerance: float) -> np.ndarray:
-    """The columns of X (K, p) removed by an ABSOLUTE rank test: a QR factorisation with
-    column pivoting of the unscaled columns, the pivots after the first whose |R_kk| (the
-    part of that column independent of the columns before it) is at most ``tolerance`` × the
-    largest column norm. Not normalised column by column, so a numerically zero column
-    (norm 1e-11 beside 6) is found however it is scaled. Returns the indices (sorted)."""
-    X = np.asarray(X, float)
-    p = X.shape[1]
-    top = float(np.max(np.linalg.norm(X, axis=0), initial=0.0)) if X.size else 0.0
-    if p == 0 or not top > 0:
-        return np.arange(p)
-    _, R, piv = scipy.linalg.qr(X, mode="economic", pivoting=True)
-    diag = np.abs(np.diag(R))
-    rank = int(np.sum(diag > tolerance * top))
-    return np.sort(piv[rank:]).astype(int)
 
 
 def structurally_zero_columns(regressor, tolerance: float = 1e-8) -> tuple[np.ndarray, ...]:

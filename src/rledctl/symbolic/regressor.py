@@ -41,7 +41,7 @@ from rledctl.ops import CASADI
 from rledctl.symbolic.codegen import BatchFunction, compile_batched
 from rledctl.symbolic.rnea import PARAMETER_ORDER, build_symbolic_rnea, christoffel_terms
 
-__all__ = ["AugmentedRegressor", "derive_regressor", "full_parameters"]
+__all__ = ["AugmentedRegressor", "combination_name", "derive_regressor", "full_parameters"]
 
 _RANK_TOL = 1e-9  # relative pivot threshold on column-normalised samples
 
@@ -348,7 +348,7 @@ def _derive(
         sizes.append(len(cols))
         base_cols.append([cand[c] for c in cols])
         names += [
-            f"tau{i + 1}: " + _combination_name(E_i[r], full_names, cand[c])
+            f"tau{i + 1}: " + combination_name(E_i[r], full_names, cand[c])
             for r, c in enumerate(cols)
         ]
     combination = np.vstack(blocks)
@@ -530,8 +530,10 @@ def _full_names(robot: RobotModel) -> tuple[str, ...]:
     return tuple(names)
 
 
-def _combination_name(row: np.ndarray, names: tuple[str, ...], lead: int) -> str:
-    """``lead + c·other + ...``: the base column first, then what it absorbs."""
+def combination_name(row: np.ndarray, names: tuple[str, ...], lead: int) -> str:
+    """``lead + c·other + ...``: the readable name of a base parameter, row · names with the
+    lead column first, then what it absorbs (coefficients to 6 digits; per-row here, the
+    whole arm's in :mod:`rledctl.studies.base_parameters`)."""
     terms = []
     for j in [lead] + [int(k) for k in np.flatnonzero(row) if k != lead]:
         c = row[j]
