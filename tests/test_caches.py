@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
+from law_files import voltage_law
 
 from rledctl.sim.scenario import load_scenario
 
@@ -66,34 +67,15 @@ def test_an_edited_urdf_is_loaded_again_in_the_same_process_with_its_regressor(t
     assert np.abs(phi @ old - tau).max() > 1.0  # the stale regressor would be off by N·m
 
 
-_PLUGIN = """
-import numpy as np
-from rledctl.control import Law, register_law
-
-from .gain import C
-
-
-class Constant(Law):
-    name = "constant_u"
-    inputs = ("q", "I")
-
-    def __init__(self, ctx):
-        super().__init__(ctx.robot.n, ctx.Ts)
-
-    def initial_state(self):
-        return {}
-
-    def parameters(self):
-        \"\"\"c: the voltage [V]\"\"\"
-        return {"c": np.array([C * SCALE])}
-
-    def update(self, ops, x, y, r, p, first):
-        return y["q"] * 0.0 + p["c"], {"I_d": y["I"]}, {}
-
-
-SCALE = 1.0
-register_law("constant_u", lambda gains, ctx: Constant(ctx))
-"""
+_PLUGIN = voltage_law(
+    "constant_u",
+    "Constant",
+    parameters='{"c": np.array([C * SCALE])}',
+    voltage='y["q"] * 0.0 + p["c"]',
+    parameters_doc="c: the voltage [V]",
+    imports="\nfrom .gain import C",
+    tail="SCALE = 1.0",
+)
 
 
 def test_an_edited_plugin_and_the_sibling_it_imports_are_imported_again(tmp_path):

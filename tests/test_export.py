@@ -27,6 +27,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from law_files import voltage_law
 
 from rledctl.cli.main import main
 from rledctl.control import Law, register_law
@@ -576,31 +577,13 @@ def test_cli_export_verify_reports_the_agreement(tmp_path, capsys):
     assert f"Stack: at most **{stack['bound_bytes']} bytes** per" in readme
 
 
-_NAN_LAW = """
-import numpy as np
-from rledctl.control import Law, register_law
-
-
-class NaNLaw(Law):
-    name = "nan_law"
-    inputs = ("q", "I")
-
-    def __init__(self, ctx):
-        super().__init__(ctx.robot.n, ctx.Ts)
-
-    def initial_state(self):
-        return {}
-
-    def parameters(self):
-        \"\"\"z: zero\"\"\"
-        return {"z": np.zeros(1)}
-
-    def update(self, ops, x, y, r, p, first):
-        return y["q"] * 0.0 + ops.sqrt(p["z"] - 1.0), {"I_d": y["I"]}, {}
-
-
-register_law("nan_law", lambda gains, ctx: NaNLaw(ctx))
-"""
+_NAN_LAW = voltage_law(
+    "nan_law",
+    "NaNLaw",
+    parameters='{"z": np.zeros(1)}',
+    voltage='y["q"] * 0.0 + ops.sqrt(p["z"] - 1.0)',
+    parameters_doc="z: zero",
+)
 
 
 def test_export_verify_of_a_law_that_returns_nan_is_one_line_and_leaves_nothing(tmp_path, capsys):

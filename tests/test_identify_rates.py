@@ -38,6 +38,44 @@ MOTORS = {
 }
 
 
+#: the independent two-link plant of these tests: link inertia ±30 %, a 0.4 kg payload off the
+#: axis, motors 10–20 % off nominal (K_N too), friction, 17-bit, 10 mA
+INERTIA, PAYLOAD = [1.3, 0.7], (0.4, [0.5, 0.02, 0.01])
+
+
+def two_link_independent_log(folder: Path, duration: float) -> dict:
+    """The two-link arm with :data:`MOTORS` (written to ``folder``/motors.yaml) logged by the
+    independent plant (tests/independent_plant.py) under its own 1 kHz law with a ±2 V dither:
+    {"robot", "actuators", "nominal", "true", "model", "t", "q", "I", "u", "state"}."""
+    robot = load_robot("two_link")
+    (folder / "motors.yaml").write_text(yaml.safe_dump(MOTORS))
+    actuators = load_actuators(folder / "motors.yaml", robot)
+    nominal = Motors(
+        *(np.asarray(getattr(actuators, k), float) for k in ("L0", "R0", "Ke0", "KN0", "J0"))
+    )
+    true = Motors(
+        nominal.L * [1.2, 0.8], nominal.R * [0.8, 1.2], nominal.Ke * [1.1, 0.9],
+        nominal.KN * [1.1, 0.9], nominal.J,
+    )  # fmt: skip
+    model = plant_model(TWO_LINK_URDF, INERTIA, PAYLOAD)
+    t, q, I, u, state = simulate_log(
+        model,
+        true,
+        plant_model(TWO_LINK_URDF),
+        nominal,
+        MultiSine([0.5, 0.25], [1.2, 1.0], f0=0.4, seed=1),
+        Ts=1e-3,
+        duration=duration,
+        viscous=[0.05, 0.03],
+        coulomb=[0.2, 0.1],
+        dither=2.0,
+    )
+    return {
+        "robot": robot, "actuators": actuators, "nominal": nominal, "true": true,
+        "model": model, "t": t, "q": q, "I": I, "u": u, "state": state,
+    }  # fmt: skip
+
+
 def test_zoh_lag_is_its_closed_form_and_series():
     x = np.array([1e-6, 5e-3, 9.9e-3, 1.01e-2, 0.3, 1.0, 5.0, 40.0])
     g, dg = zoh_lag(x)
@@ -142,37 +180,13 @@ def test_L_R_Ke_within_2_percent_on_rledctls_own_1kHz_log(tmp_path):
     assert np.all(np.abs(z) < 4.0), z
 
 
-def test_L_R_Ke_within_2_percent_on_an_independent_plants_1kHz_log():
+def test_L_R_Ke_within_2_percent_on_an_independent_plants_1kHz_log(tmp_path):
     """Pinocchio ABA + RK4 at Ts/10, this test's own PD + feed-forward voltage law at 1 kHz
     with a ±2 V dither, motors 10–20 % off nominal, link inertia ±30 %, a payload, friction,
     17-bit, 10 mA: the trapezoid fit gave L −73 % and −49 % on this log."""
-    robot = load_robot("two_link")
-    path = Path(__file__).parent / "_motors_tl.yaml"
-    try:
-        path.write_text(yaml.safe_dump(MOTORS))
-        actuators = load_actuators(path, robot)
-    finally:
-        path.unlink(missing_ok=True)
-    nominal = Motors(
-        *(np.asarray(getattr(actuators, k), float) for k in ("L0", "R0", "Ke0", "KN0", "J0"))
-    )
-    true = Motors(
-        nominal.L * [1.2, 0.8], nominal.R * [0.8, 1.2], nominal.Ke * [1.1, 0.9],
-        nominal.KN * [1.1, 0.9], nominal.J,
-    )  # fmt: skip
-    t, q, I, u, _ = simulate_log(
-        plant_model(TWO_LINK_URDF, [1.3, 0.7], (0.4, [0.5, 0.02, 0.01])),
-        true,
-        plant_model(TWO_LINK_URDF),
-        nominal,
-        MultiSine([0.5, 0.25], [1.2, 1.0], f0=0.4, seed=1),
-        Ts=1e-3,
-        duration=2.0,
-        substeps=10,
-        viscous=[0.05, 0.03],
-        coulomb=[0.2, 0.1],
-        dither=2.0,
-    )
+    case = two_link_independent_log(tmp_path, duration=2.0)
+    robot, actuators, true = case["robot"], case["actuators"], case["true"]
+    t, q, I, u = case["t"], case["q"], case["I"], case["u"]
     log = JointLog(t=t, q=q, I=I, u=u, joint_names=robot.joint_names, source="<independent>")
     ident = identify(log, robot, actuators)
     for name, rel in _errors(ident, true.L, true.R, true.Ke).items():

@@ -15,9 +15,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-import yaml
 from independent_plant import Motors, MultiSine, plant_model, simulate_log
-from test_identify_rates import MOTORS, TWO_LINK_URDF
+from test_identify_rates import two_link_independent_log
 
 from rledctl.errors import ConfigError
 from rledctl.logs.conditioning import condition_log, uniform_clock, velocity_lag
@@ -28,37 +27,14 @@ from rledctl.studies.identify import IdentifySettings, identify
 from rledctl.symbolic.regressor import derive_regressor
 
 IIWA = Path(__file__).parent / "data" / "corpus" / "kuka_iiwa.urdf"
-#: the independent plant: link inertia ±30 %, a 0.4 kg payload off the axis, motors 10–20 %
-#: off (K_N too: a torque log divided by K_N0 is then α_a/K_N0), friction, 17-bit, 10 mA
-INERTIA, PAYLOAD = [1.3, 0.7], (0.4, [0.5, 0.02, 0.01])
 
 
 @pytest.fixture(scope="module")
 def plant(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("real")
-    robot = load_robot("two_link")
-    (tmp / "motors.yaml").write_text(yaml.safe_dump(MOTORS))
-    actuators = load_actuators(tmp / "motors.yaml", robot)
-    nominal = Motors(
-        *(np.asarray(getattr(actuators, k), float) for k in ("L0", "R0", "Ke0", "KN0", "J0"))
-    )
-    true = Motors(
-        nominal.L * [1.2, 0.8], nominal.R * [0.8, 1.2], nominal.Ke * [1.1, 0.9],
-        nominal.KN * [1.1, 0.9], nominal.J,
-    )  # fmt: skip
-    model = plant_model(TWO_LINK_URDF, INERTIA, PAYLOAD)
-    t, q, I, u, state = simulate_log(
-        model,
-        true,
-        plant_model(TWO_LINK_URDF),
-        nominal,
-        MultiSine([0.5, 0.25], [1.2, 1.0], f0=0.4, seed=1),
-        Ts=1e-3,
-        duration=4.0,
-        viscous=[0.05, 0.03],
-        coulomb=[0.2, 0.1],
-        dither=2.0,
-    )
+    case = two_link_independent_log(tmp, duration=4.0)
+    robot, actuators, nominal, true = (case[k] for k in ("robot", "actuators", "nominal", "true"))
+    model, t, q, I, state = (case[k] for k in ("model", "t", "q", "I", "state"))
     reg = derive_regressor(robot)
     # the truth in the current domain of each kind of log: α_a/K_N (current), α_a/K_N0 (torque)
     alpha_a = reg.alpha_a(model, dataclasses.replace(actuators, J=true.J))

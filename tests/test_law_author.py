@@ -15,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from law_files import gravity_p_law
 from sweep_cli import kp_sweep
 
 from rledctl.cli.main import main
@@ -31,49 +32,24 @@ def torque(ops, q, q_d, Kp):
     """Kp (q_d - q) [N·m]."""
     return Kp * (q_d - q)
 '''
-LAW = '''
-import numpy as np
-from rledctl.control import Law, register_law
-from .helper import torque
-
-
-class GravityP(Law):
-    """P on q with the nominal gravity, for the tests."""
-
-    name = "{name}"
-    inputs = ("q", "I")
-
-    def __init__(self, ctx, Kp=300.0):
-        super().__init__(ctx.robot.n, ctx.Ts)
-        self.trajectory, self.gravity = ctx.trajectory, ctx.gravity
-        self.Kp, self.KN0, self.R0 = float(Kp), ctx.nominal.KN, ctx.nominal.R
-
-    def initial_state(self):
-        return {{}}
-
-    def parameters(self):
-        """The gains.
+LAW = {
+    "imports": "from .helper import torque",
+    "doc": "P on q with the nominal gravity, for the tests.",
+    "parameters_doc": """The gains.
 
         Kp: proportional gain [N·m/rad]
         R0: my resistance of the
             motor windings [Ohm]
-        """
-        return {{"Kp": np.array([self.Kp]), "KN0": self.KN0, "R0": self.R0}}
-
-    def update(self, ops, x, y, r, p, first):
-        tau = torque(ops, y["q"], r["q_d"], p["Kp"]) + ops.call(self.gravity, y["q"])
-        I_d = tau / p["KN0"]
-        return p["R0"] * I_d, {{"I_d": I_d}}, {{}}
-
-
-register_law("{name}", lambda gains, ctx: GravityP(ctx, **gains))
-'''
+        """,
+    "cls": "GravityP",
+    "torque": 'torque(ops, q, r["q_d"], p["Kp"])',
+}
 
 
 def _law_folder(root: Path, name: str, helper: str = HELPER) -> Path:
     root.mkdir(parents=True, exist_ok=True)
     (root / "helper.py").write_text(helper)
-    (root / "laws.py").write_text(LAW.format(name=name))
+    (root / "laws.py").write_text(gravity_p_law(name, **LAW))
     return root / "laws.py"
 
 

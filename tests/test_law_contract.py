@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
+from law_files import gravity_p_law
 
 from rledctl.cli.main import main
 from rledctl.sim.results import SimResult
@@ -25,48 +26,14 @@ from rledctl.sim.results import SimResult
 CONFIGS = Path(__file__).resolve().parents[1] / "configs"
 BACKENDS = ("python", "compiled")
 
-#: A velocity-free P law with the nominal gravity; {update} is the body's extra lines,
-#: {init} __init__'s, {params} the parameters' dict, {signals} the signals' extra entries.
-LAW = """
-import numpy as np
-from rledctl.control import Law, register_law
-
-
-class P(Law):
-    name = "{name}"
-    inputs = ("q", "I")
-
-    def __init__(self, ctx, Kp=300.0):
-        super().__init__(ctx.robot.n, ctx.Ts)
-        self.trajectory, self.gravity = ctx.trajectory, ctx.gravity
-        self.Kp, self.KN0, self.R0 = float(Kp), ctx.nominal.KN, ctx.nominal.R
-        self.acc = np.zeros(self.n)
-        self.count = 0.0
-{init}
-    def initial_state(self):
-        return {{}}
-
-    def parameters(self):
-        return {{"Kp": np.array([self.Kp]), "KN0": self.KN0, "R0": self.R0{params}}}
-
-    def update(self, ops, x, y, r, p, first):
-        q = y["q"]
-        tau = p["Kp"] * (r["q_d"] - q) + ops.call(self.gravity, q)
-{update}
-        I_d = tau / p["KN0"]
-        return p["R0"] * I_d, {{"I_d": I_d{signals}}}, {{}}
-
-
-register_law("{name}", lambda gains, ctx: P(ctx, **gains))
-"""
-
 
 def _plugin(tmp_path: Path, name: str, update="", init="", params="", signals="", gains=None):
-    """laws.py (the LAW above) and a 0.02 s two-link scenario naming it; the scenario path."""
+    """laws.py (a gravity P law with two attributes, ``acc`` and ``count``, and these edits)
+    and a 0.02 s two-link scenario naming it; the scenario path."""
     folder = tmp_path / name
     folder.mkdir()
-    body = textwrap.indent(textwrap.dedent(update), " " * 8)
-    text = LAW.format(name=name, update=body, init=init, params=params, signals=signals)
+    init = "self.acc = np.zeros(self.n)\nself.count = 0.0\n" + textwrap.dedent(init)
+    text = gravity_p_law(name, update=update, init=init, params=params, signals=signals)
     (folder / "laws.py").write_text(text)
     data = yaml.safe_load((CONFIGS / "two_link_practical.yaml").read_text())
     data["actuators"] = str(CONFIGS / data["actuators"])
