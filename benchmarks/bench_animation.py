@@ -16,9 +16,6 @@ Writes benchmarks/results/animation.json. This is not a test: nothing fails.
 from __future__ import annotations
 
 import argparse
-import json
-import os
-import platform
 import statistics
 import sys
 import tempfile
@@ -129,14 +126,9 @@ def main(argv: list[str] | None = None) -> int:
                 else ""
             )
         )
-    machine = {
-        "cpu": platform.processor() or platform.machine(),
-        "cores": os.cpu_count(),
-        "load_average": os.getloadavg(),
-        "python": platform.python_version(),
-    }
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(json.dumps({"machine": machine, "results": rows}, indent=2) + "\n")
+    from rledctl.bench.core import write_record
+
+    write_record(args.out, rows)
     return 0
 
 

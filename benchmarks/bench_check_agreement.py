@@ -19,15 +19,13 @@ failing its own check. Prints one Markdown row per case and the confusion matrix
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import tempfile
 from pathlib import Path
 
 from rledctl.bench.check_agreement import HELD_OUT_ARMS, LAW_ARMS, corpus, law_corpus, run_agreement
-from rledctl.bench.core import machine_info
+from rledctl.bench.core import write_record
 from rledctl.formats import format_value as fmt
-from rledctl.formats import jsonable
 
 RESULTS = Path(__file__).resolve().parent / "results" / "check_agreement.json"
 
@@ -94,8 +92,7 @@ def main(argv: list[str] | None = None) -> int:
         f"; quick check ≠ check: {c['quick_check_disagrees'] or 'none'}; stability verdicts per "
         f"law: {c['verdicts_per_law']}"
     )
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(json.dumps(jsonable({"machine": machine_info(), **out}), indent=2) + "\n")
+    write_record(args.out, out)
     print(f"written {args.out}")
     return 0
 

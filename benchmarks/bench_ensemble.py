@@ -14,11 +14,10 @@ every point's metrics compared. Goal: ensembles / one task per point â‰¤ 1/3 (â‰
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from pathlib import Path
 
-from rledctl.bench.core import machine_info
+from rledctl.bench.core import write_record
 from rledctl.bench.ensemble import run_comparison
 
 RESULTS = Path(__file__).resolve().parent / "results" / "ensemble.json"
@@ -48,8 +47,7 @@ def main(argv: list[str] | None = None) -> int:
         f"{d['identical_points']}/{d['points']} points with identical metrics "
         f"(max |difference| {d['max_abs_metric_difference']:g}); load {d['load_average_before']}"
     )
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(json.dumps({"machine": machine_info(), **m.as_dict()}, indent=2) + "\n")
+    write_record(args.out, m.as_dict())
     print(f"written {args.out}")
     return 0  # a report, not a gate
 

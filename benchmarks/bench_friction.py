@@ -22,7 +22,6 @@ benchmarks/results/friction.json. This is not a test: nothing fails.
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import sys
 import tempfile
@@ -113,8 +112,9 @@ def main() -> None:
     for name in args.arms:
         with tempfile.TemporaryDirectory() as tmp:
             rows += bench_arm(name, args.samples, Path(tmp), args.laws)
-    RESULTS.parent.mkdir(parents=True, exist_ok=True)
-    RESULTS.write_text(json.dumps(rows, indent=2) + "\n")
+    from rledctl.bench.core import write_record
+
+    write_record(RESULTS, rows)
 
 
 if __name__ == "__main__":

@@ -18,7 +18,6 @@ benchmarks/results/interrupt.json. This is not a test: nothing fails.
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import signal
 import statistics
@@ -85,8 +84,9 @@ def main() -> None:
                 f"({med / goal:.2f} / {worst / goal:.2f} × the {goal:g} s goal; "
                 f"load {os.getloadavg()[0]:.1f})"
             )
-    RESULTS.parent.mkdir(parents=True, exist_ok=True)
-    RESULTS.write_text(json.dumps(rows, indent=2) + "\n")
+    from rledctl.bench.core import write_record
+
+    write_record(RESULTS, rows)
 
 
 if __name__ == "__main__":

@@ -52,7 +52,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--skip-sweep", action="store_true", help="only the in-process parts")
     parser.add_argument("--out", type=Path, default=RESULTS, help=f"default {RESULTS}")
     args = parser.parse_args(argv)
-    from rledctl.bench.core import machine_info
+    from rledctl.bench.core import machine_info, write_record
 
     def say(text: str) -> None:
         print(text, file=sys.stderr, flush=True)
@@ -87,8 +87,7 @@ def main(argv: list[str] | None = None) -> int:
             f"load {out['load_average_before'][0]:.1f} → {out['load_average_after'][0]:.1f}"
         )
     print("\n".join(lines))
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(json.dumps(out, indent=2, default=float) + "\n")
+    write_record(args.out, out)
     print(f"written {args.out}")
     return 0  # a report, not a gate
 

@@ -18,14 +18,12 @@ design, all bounded, peak |u| within the voltage limit.
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import tempfile
 import time
 from pathlib import Path
 
-from rledctl.bench.core import machine_info
-from rledctl.formats import jsonable
+from rledctl.bench.core import write_record
 
 RESULTS = Path(__file__).resolve().parent / "results" / "robust.json"
 
@@ -176,8 +174,7 @@ def main(argv: list[str] | None = None) -> int:
                 f"{t['tuned']['summary']['worst_rms']:.3g} rad (tuned); certified at the "
                 f"vertices: max|z| = {max(c['max_abs_z'] for c in t['tuned']['vertices']):.7f}"
             )
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(json.dumps(jsonable({"machine": machine_info(), "arms": rows}), indent=2))
+    write_record(args.out, {"arms": rows})
     print(f"written {args.out}")
     return 0
 

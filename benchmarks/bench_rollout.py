@@ -15,12 +15,13 @@ medians is the verdict. Writes benchmarks/results/rollout.json. Not a test: noth
 from __future__ import annotations
 
 import argparse
-import json
 import statistics
 import time
 from pathlib import Path
 
 import numpy as np
+
+from rledctl.bench.core import write_record
 
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "benchmarks" / "results" / "rollout.json"
@@ -80,8 +81,7 @@ def main() -> None:
         f"{med['rollout']:.2f} s, simulate_many {med['simulate_many']:.2f} s: ratio "
         f"{ratio:.2f} (goal ≤ 1.2)"
     )
-    RESULTS.parent.mkdir(parents=True, exist_ok=True)
-    RESULTS.write_text(json.dumps(row, indent=2) + "\n")
+    write_record(RESULTS, row)
 
 
 if __name__ == "__main__":

@@ -19,7 +19,6 @@ with other jobs the ratio is noisy (the load average is recorded before and afte
 from __future__ import annotations
 
 import argparse
-import json
 import logging
 import os
 import platform
@@ -29,6 +28,7 @@ import tempfile
 import time
 from pathlib import Path
 
+from rledctl.bench.core import write_record
 from rledctl.studies.sweep import run_sweep
 from rledctl.studies.sweep_file import load_sweep
 
@@ -117,8 +117,7 @@ def main(argv: list[str] | None = None) -> int:
         f"each run took {slowdown:.2f}× as long on 2 workers as on 1 (1.0: two free cores); "
         f"load average {load_before[0]:.2f} → {result['machine']['load_average_after'][0]:.2f}"
     )
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(json.dumps(result, indent=2) + "\n")
+    write_record(args.out, result)
     print(f"written {args.out}")
     return 0  # a report, not a gate
 

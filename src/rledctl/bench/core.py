@@ -9,7 +9,6 @@ both alike; absolute times are kept for context only.
 from __future__ import annotations
 
 import json
-import math
 import os
 import platform
 import shutil
@@ -23,6 +22,8 @@ from pathlib import Path
 from typing import TYPE_CHECKING, TypeVar
 
 import numpy as np
+
+from rledctl.formats import jsonable
 
 if TYPE_CHECKING:
     from rledctl.model.robot import RobotModel
@@ -236,19 +237,16 @@ def result_rows(result: dict) -> tuple[list[str], list[list[str]]]:
 
 def to_json(result: dict) -> str:
     """The result of :func:`run_benchmarks` as JSON text (non-finite numbers → null)."""
+    return json.dumps(jsonable(result), indent=2, ensure_ascii=False, allow_nan=False)
 
-    def clean(obj):
-        if isinstance(obj, dict):
-            return {str(k): clean(v) for k, v in obj.items()}
-        if isinstance(obj, (list, tuple)):
-            return [clean(v) for v in obj]
-        if isinstance(obj, np.generic):
-            obj = obj.item()
-        if isinstance(obj, float) and not math.isfinite(obj):
-            return None
-        return obj
 
-    return json.dumps(clean(result), indent=2, ensure_ascii=False, allow_nan=False)
+def write_record(path: Path, record: dict | list) -> None:
+    """Write a benchmark script's record to ``path`` as JSON (its folder made): the machine's
+    facts (:func:`machine_info`) under ``"machine"`` beside the record's own keys (a list
+    under ``"results"``), NumPy numbers as plain ones, non-finite numbers as null."""
+    body = record if isinstance(record, dict) else {"results": record}
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(to_json({"machine": machine_info(), **body}) + "\n")
 
 
 def _value(row: dict) -> str:
