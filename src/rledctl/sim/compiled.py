@@ -40,9 +40,11 @@ VM with one warning when there is no compiler) and drives it chunk by chunk.
 from __future__ import annotations
 
 import functools
+import re
 import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import casadi as ca
@@ -58,7 +60,7 @@ from rledctl.sim.plant import rled_residual
 from rledctl.sim.results import SimResult
 from rledctl.sim.run_record import RunLog, run_info, sample_loop
 from rledctl.sim.system import Setup
-from rledctl.symbolic.codegen import compile_function
+from rledctl.symbolic.codegen import build_library
 from rledctl.symbolic.dynamics import aba_function, snapped_model
 
 __all__ = [
@@ -444,38 +446,83 @@ SAMPLES_PER_CALL = 4000
 
 @dataclass(eq=False)
 class CompiledLoop:
-    """A :class:`ClosedLoop` and its chunk Function, compiled (or CasADi's VM as fallback).
+    """A :class:`ClosedLoop` compiled into one library (or CasADi's VM as fallback): the chunk
+    driver (:func:`loop_source`) and the step itself, for the samples run one at a time.
 
     Attributes:
         loop: the :class:`ClosedLoop`.
-        chunk: ``chunk(X0, R, p) → (X_end, Z)`` (:func:`closed_loop_chunk`), a
-            ``casadi.external`` of the cached library or the MX Function itself (VM).
         blocks: logged blocks per call; ``samples`` = blocks · log_every per call.
-        compiled: whether ``chunk`` is generated C.
-        build_time_s: wall time of building the step and chunk and compiling or loading it.
+        compiled: whether the loop runs generated C (else CasADi's VM runs
+            :func:`closed_loop_chunk` and the SX step).
+        build_time_s: wall time of building the step, generating its C and compiling or
+            loading it.
+        library: the shared library (None in the VM).
     """
 
     loop: ClosedLoop
-    chunk: ca.Function
     blocks: int
     compiled: bool
     build_time_s: float
-    _buffer: Any = field(default=None, repr=False)
+    library: Path | None = None
+    _calls: dict = field(default_factory=dict, repr=False)
 
     @property
     def samples(self) -> int:
         return self.blocks * self.loop.log_every
 
     def __call__(self, X0: np.ndarray, R: np.ndarray, p: np.ndarray, X_end, Z) -> None:
-        """One chunk in place: R (S, n_r) and Z (blocks, nZ) C-contiguous (column-major)."""
+        """One chunk in place: ``blocks`` blocks of ``log_every`` samples from X0 with R (S,
+        n_r) and p; X_end the state after them, Z (blocks, nZ) column j = X at the start of
+        block j and y of its first sample (:func:`closed_loop_chunk`'s Z). Arrays float64,
+        C-contiguous; R holds at least S rows, Z exactly ``blocks`` rows."""
         if not self.compiled:
-            X_dm, Z_dm = self.chunk(X0, R.T, p)
+            chunk = self._calls.get("vm_chunk")
+            if chunk is None:
+                chunk = self._calls["vm_chunk"] = closed_loop_chunk(
+                    self.loop.step, self.loop.log_every, self.blocks
+                )
+            X_dm, Z_dm = chunk(X0, R[: self.samples].T, p)
             X_end[:] = np.asarray(X_dm).ravel()
             Z[:] = np.asarray(Z_dm).T
             return
-        if self._buffer is None:
-            self._buffer = in_place_call(self.chunk)
-        self._buffer((X0, R, p), (X_end, Z))
+        driver = self._calls.get("driver")
+        if driver is None:
+            driver = self._calls["driver"] = _chunk_driver(self.library)
+        arrays = (X0, R, p, X_end, Z)
+        for a in arrays:
+            if a.dtype != np.float64 or not a.flags.c_contiguous:
+                raise ValueError("CompiledLoop: arrays must be C-contiguous float64")
+        if R.shape[0] < self.samples or Z.shape[0] != self.blocks:
+            raise ValueError(f"CompiledLoop: R {R.shape}, Z {Z.shape} for {self.blocks} blocks")
+        code = driver(self.blocks, *(a.ctypes.data for a in arrays))
+        if code:
+            raise RuntimeError(f"rledctl_cl_chunk: evaluation failed (code {code})")
+
+    def sample(self, X: np.ndarray, r: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """One sample ``step(X, r, p) → (X_next, y)`` as new (size,) arrays: the library's
+        step (the chunk's own code, so the same numbers bit for bit) or CasADi's VM."""
+        if not self.compiled:
+            X_next, y = self.loop.step(X, r, p)
+            return np.asarray(X_next).ravel(), np.asarray(y).ravel()
+        call = self._calls.get("step")
+        if call is None:
+            step = ca.external(self.loop.step.name(), str(self.library))
+            call = self._calls["step"] = in_place_call(step)
+        X_next, y = np.empty(self.loop.state.size), np.empty(self.loop.signals.size)
+        args = [np.ascontiguousarray(a, dtype=float) for a in (X, r, p)]
+        call(args, (X_next, y))
+        return X_next, y
+
+
+def _chunk_driver(library: Path):
+    import ctypes
+
+    dll = ctypes.CDLL(str(library))
+    fn = dll.rledctl_cl_chunk
+    fn.argtypes = [ctypes.c_long] + [ctypes.c_void_p] * 5
+    fn.restype = ctypes.c_int
+    fn._rledctl_dll = dll  # kept loaded while the function is
+    return fn
 
 
 def in_place_call(fn: ca.Function) -> Callable[[Sequence[np.ndarray], Sequence[np.ndarray]], None]:
@@ -498,6 +545,78 @@ def in_place_call(fn: ca.Function) -> Callable[[Sequence[np.ndarray], Sequence[n
     return call
 
 
+def loop_source(step: ca.Function, log_every: int) -> str:
+    """The C of the compiled loop: CasADi's C of ``step`` (exported under its own name, for
+    the samples run one at a time) and the chunk driver
+
+        int rledctl_cl_chunk(long blocks, const double* X0, const double* R,
+                             const double* p, double* X_end, double* Z)
+
+    which chains ``blocks`` blocks of ``log_every`` samples — R (S, n_r) row k the r of
+    sample k, p shared — writing X at the start of block j and y of its first sample into
+    row j of Z (blocks, nX + ny), the state after the last sample into X_end: the numbers of
+    :func:`closed_loop_chunk` (the same step, called in the same order), without its
+    nested MX calls and their copies of X and Z at every level. CasADi's small helpers
+    (``casadi_sq``, ``casadi_fabs``, ``casadi_copy``, ...) are made ``static inline`` so that
+    gcc's -O1 inlines them (a call each otherwise; the same arithmetic)."""
+    cg = ca.CodeGenerator(f"{step.name()}.c", {"with_header": False, "casadi_real": "double"})
+    cg.add(step)
+    src = _HELPER.sub(r"static inline \1 casadi_", cg.dump())
+    nX, nr, nP = (int(step.nnz_in(i)) for i in range(3))
+    sizes = {
+        "NX": nX,
+        "NR": nr,
+        "NP": nP,
+        "NZ": nX + int(step.nnz_out(1)),
+        "LE": int(log_every),
+        "SZ_ARG": max(int(step.sz_arg()), 3),
+        "SZ_RES": max(int(step.sz_res()), 2),
+        "SZ_IW": max(int(step.sz_iw()), 1),
+        "SZ_W": max(int(step.sz_w()), 1),
+    }
+    defines = "".join(f"#define RLEDCTL_{k} {v}\n" for k, v in sizes.items())
+    return (
+        src
+        + "\n/* rledctl: the chunk driver (sim/compiled.py, loop_source) */\n"
+        + "#include <stdlib.h>\n#include <string.h>\n"
+        + defines
+        + _DRIVER.replace("STEP", step.name())
+    )
+
+
+#: A helper's definition in CasADi's C (``casadi_real casadi_sq(casadi_real x) {...``).
+_HELPER = re.compile(r"^(casadi_real|void|casadi_int) casadi_", re.MULTILINE)
+
+_DRIVER = r"""
+CASADI_SYMBOL_EXPORT int rledctl_cl_chunk(long blocks, const casadi_real* X0,
+    const casadi_real* R, const casadi_real* p, casadi_real* Xe, casadi_real* Z) {
+  const casadi_real* arg[RLEDCTL_SZ_ARG];
+  casadi_real* res[RLEDCTL_SZ_RES];
+  casadi_int iw[RLEDCTL_SZ_IW];
+  casadi_real *XA, *XB, *XT, *w, *z;
+  long b, s, k;
+  void* mem = malloc(sizeof(casadi_real) * (2 * RLEDCTL_NX + RLEDCTL_SZ_W));
+  if (!mem) return 2;
+  XA = (casadi_real*) mem; XB = XA + RLEDCTL_NX; w = XB + RLEDCTL_NX;
+  memcpy(XA, X0, sizeof(casadi_real) * RLEDCTL_NX);
+  for (b = 0; b < blocks; ++b) {
+    z = Z + b * RLEDCTL_NZ;
+    memcpy(z, XA, sizeof(casadi_real) * RLEDCTL_NX);  /* X at the block's start */
+    for (s = 0; s < RLEDCTL_LE; ++s) {
+      k = b * RLEDCTL_LE + s;
+      arg[0] = XA; arg[1] = R + k * RLEDCTL_NR; arg[2] = p;
+      res[0] = XB; res[1] = s == 0 ? z + RLEDCTL_NX : 0;  /* y of the block's first sample */
+      if (STEP(arg, res, iw, w, 0)) { free(mem); return 1; }
+      XT = XA; XA = XB; XB = XT;
+    }
+  }
+  memcpy(Xe, XA, sizeof(casadi_real) * RLEDCTL_NX);
+  free(mem);
+  return 0;
+}
+"""
+
+
 def compile_loop(
     setup: Setup,
     samples: int = SAMPLES_PER_CALL,
@@ -505,11 +624,13 @@ def compile_loop(
     flags: tuple[str, ...] | None = None,
     parametric_plant: bool = False,
 ) -> CompiledLoop:
-    """Build the step of ``setup``, chain about ``samples`` of it, compile (cached) or load it.
+    """Build the step of ``setup``, generate its C with the chunk driver (:func:`loop_source`),
+    compile it (cached by content) or load it; CasADi's VM (one warning) without a compiler.
 
     Args:
         setup: a :class:`~rledctl.sim.scenario.Setup`.
-        samples: target samples per call (rounded up to whole ``log_every`` blocks).
+        samples: target samples per call (rounded up to whole ``log_every`` blocks; not part
+            of the code: the driver takes the blocks per call).
         inline_dynamics: see :func:`build_closed_loop`.
         flags: C compiler flags (default :data:`FLAGS` + :func:`native_flags`; part of the
             cache key).
@@ -518,9 +639,10 @@ def compile_loop(
     t0 = time.perf_counter()
     loop = build_closed_loop(setup, inline_dynamics, parametric_plant)
     blocks = max(1, -(-int(samples) // loop.log_every))
-    chunk = closed_loop_chunk(loop.step, loop.log_every, blocks)
-    fn = compile_function(chunk, FLAGS + native_flags() if flags is None else flags)
-    return CompiledLoop(loop, fn, blocks, fn is not chunk, time.perf_counter() - t0)
+    source = loop_source(loop.step, loop.log_every)
+    flags = FLAGS + native_flags() if flags is None else flags
+    lib = build_library("rledctl_cl_loop", source, flags, None)
+    return CompiledLoop(loop, blocks, lib is not None, time.perf_counter() - t0, lib)
 
 
 class Simulator:
@@ -690,12 +812,13 @@ class Simulator:
 
     def _advance(self, K: int) -> None:
         """Samples from k toward K: one compiled chunk where whole blocks fit (k on the
-        log_every grid), else CasADi's VM sample by sample (the chunk's samples bit for bit)."""
+        log_every grid), else sample by sample (the chunk's own step: its numbers bit for
+        bit)."""
         runner, loop = self.runner, self.runner.loop
         le, nb, S, k0 = loop.log_every, runner.blocks, runner.samples, self.k
         s = self.setup.settings
         if k0 % le or K - k0 < le:
-            self._vm_samples(min(K, k0 + le - k0 % le) - k0)
+            self._single_samples(min(K, k0 + le - k0 % le) - k0)
             return
         R = self._reference(k0, S)
         runner(self.X, R, self.p, self._X_end, self._Z)
@@ -706,7 +829,19 @@ class Simulator:
         starts = k0 + le * np.arange(accept)
         Z = self._Z[:accept]
         end = log_chunk(
-            loop, self.setup, self.log, self.p, R, Z, X_next, t, starts, k0, self.steps, loop.rows
+            loop,
+            self.setup,
+            self.log,
+            self.p,
+            R,
+            Z,
+            X_next,
+            t,
+            starts,
+            k0,
+            self.steps,
+            loop.rows,
+            runner.sample,
         )
         if end is not None:
             self.status, self.divergence = end
@@ -714,15 +849,16 @@ class Simulator:
         self.X = np.array(X_next, dtype=float)
         self.k = k0 + le * accept
 
-    def _vm_samples(self, m: int) -> None:
-        """m samples in CasADi's VM, logged on the log_every grid, the divergence stopped."""
+    def _single_samples(self, m: int) -> None:
+        """m samples one at a time (:meth:`CompiledLoop.sample`: the library's step, or
+        CasADi's VM), logged on the log_every grid, the divergence stopped."""
         loop, s = self.runner.loop, self.setup.settings
         n, le = loop.n, loop.log_every
         R = self._reference(self.k, m).copy()
         i_div = loop.state.slices["divergence"].start
         for j in range(m):
             k = self.k
-            X_next, y = (np.asarray(v).ravel() for v in loop.step(self.X, R[j], self.p))
+            X_next, y = self.runner.sample(self.X, R[j], self.p)
             if k % le == 0:
                 self.log.add(np.array([k * s.Ts]), R[j : j + 1, 1 : 1 + n], loop.rows(y[None]))
             if X_next[i_div] != 0:
@@ -735,7 +871,7 @@ class Simulator:
         loop, s = self.runner.loop, self.setup.settings
         n = loop.n
         R = self._reference(self.k, 1)
-        y = np.asarray(loop.step(self.X, R[0], self.p)[1]).ravel()
+        y = self.runner.sample(self.X, R[0], self.p)[1]
         self.log.add(np.array([self.k * s.Ts]), R[:1, 1 : 1 + n], loop.rows(y[None]))
         self.status = "ok"
 
@@ -843,11 +979,17 @@ def fill_reference(R: np.ndarray, t: np.ndarray, trajectory, n: int) -> None:
         R[:, 1 + i * n : 1 + (i + 1) * n] = d
 
 
-def log_chunk(loop, setup, log, p, R, Z, X_end, t, starts, k0, steps, rows):
+def log_chunk(loop, setup, log, p, R, Z, X_end, t, starts, k0, steps, rows, sample=None):
     """One chunk of one run (alone or an ensemble's member) after the compiled call: log its
-    blocks, replay the one it diverged in (or the block holding an unlogged last sample) in
-    CasADi's VM, bit for bit. Returns None (runs on), ``("ok", None)`` (reached the last
-    sample) or ``("diverged", {t, cause})``."""
+    blocks, replay the one it diverged in (or the block holding an unlogged last sample)
+    sample by sample with ``sample(X, r, p) → (X_next, y)`` (default: the SX step in CasADi's
+    VM; a single run's :meth:`CompiledLoop.sample`), bit for bit. Returns None (runs on),
+    ``("ok", None)`` (reached the last sample) or ``("diverged", {t, cause})``."""
+    if sample is None:
+
+        def sample(X, r, p):
+            return tuple(np.asarray(v).ravel() for v in loop.step(X, r, p))
+
     s = setup.settings
     n, le = loop.n, loop.log_every
     nX = loop.state.size
@@ -861,7 +1003,7 @@ def log_chunk(loop, setup, log, p, R, Z, X_end, t, starts, k0, steps, rows):
         return ("ok", None) if starts[-1] + le > steps else None
     Xk = Z[last, :nX].copy()
     for k in range(int(starts[last]), int(starts[last]) + le):
-        X_next, y = (np.asarray(v).ravel() for v in loop.step(Xk, R[k - k0], p))
+        X_next, y = sample(Xk, R[k - k0], p)
         if k == steps:
             if k != starts[last]:
                 j = k - k0

@@ -156,15 +156,16 @@ def compile_batched(
 
 
 def build_library(
-    fn: ca.Function, source: str, flags: tuple[str, ...], compiler: str | None
+    fn: ca.Function | str, source: str, flags: tuple[str, ...], compiler: str | None
 ) -> Path | None:
-    """Compile ``source`` (the C of ``fn``) with ``flags`` into the content-hashed cache and
-    return the shared library's path, or None when no C compiler is found."""
+    """Compile ``source`` (the C of ``fn``, or of a library named ``fn``) with ``flags`` into
+    the content-hashed cache and return the shared library's path, or None when no C
+    compiler is found."""
     cc = compiler or os.environ.get("CC") or shutil.which("gcc") or shutil.which("cc")
     if not cc or not shutil.which(cc):
         _warn_once("no C compiler on PATH: running CasADi's VM (slower)")
         return None
-    name = fn.name()
+    name = fn if isinstance(fn, str) else fn.name()
     key = hashlib.sha256(
         "\0".join([source, cc, " ".join(flags), ca.__version__]).encode()
     ).hexdigest()[:20]
