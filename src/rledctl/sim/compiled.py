@@ -41,6 +41,7 @@ from __future__ import annotations
 
 import functools
 import re
+import threading
 import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
@@ -498,6 +499,24 @@ class CompiledLoop:
         if code:
             raise RuntimeError(f"rledctl_cl_chunk: evaluation failed (code {code})")
 
+    def scratch(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """This thread's buffers of one call: R (samples, n_r), Z (blocks, nZ) and X_end
+        (nX,), made once per runner and thread (a run's first touch of fresh pages costs
+        ~1 µs a page: about 5 % of an 8000-sample ur5 run). What a call writes there is read
+        before the next call (:class:`Simulator` copies what it keeps)."""
+        local = self._calls.get("scratch")
+        if local is None:
+            local = self._calls["scratch"] = threading.local()
+        buffers = getattr(local, "buffers", None)
+        if buffers is None:
+            loop = self.loop
+            buffers = local.buffers = (
+                np.zeros((self.samples, loop.n_r)),
+                np.zeros((self.blocks, loop.state.size + loop.signals.size)),
+                np.zeros(loop.state.size),
+            )
+        return buffers
+
     def sample(self, X: np.ndarray, r: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """One sample ``step(X, r, p) → (X_next, y)`` as new (size,) arrays: the library's
         step (the chunk's own code, so the same numbers bit for bit) or CasADi's VM."""
@@ -701,10 +720,7 @@ class Simulator:
         self._std = float(setup.measurement.current_noise_std)
         self._rng = np.random.default_rng(setup.measurement.seed)  # the python backend's stream
         self._drawn, self._drawn_from = np.zeros((0, n)), 0
-        S = self.runner.samples
-        self._R = np.zeros((S, loop.n_r))
-        self._Z = np.empty((self.runner.blocks, loop.state.size + loop.signals.size))
-        self._X_end = np.empty_like(self.X)
+        self._R, self._Z, self._X_end = self.runner.scratch()
         return self
 
     @property
@@ -806,8 +822,7 @@ class Simulator:
         R = self._R[:m] if m <= self._R.shape[0] else np.zeros((m, loop.n_r))
         t = np.arange(k, k + m) * s.Ts
         fill_reference(R, t, self.setup.trajectory, loop.n)
-        if self._std != 0.0:
-            R[:, 1 + 4 * loop.n :] = self._noise(k, m)
+        R[:, 1 + 4 * loop.n :] = self._noise(k, m) if self._std != 0.0 else 0.0
         return R
 
     def _advance(self, K: int) -> None:
