@@ -335,6 +335,82 @@ def test_parametric_plant_shares_one_library_across_plants_and_agrees(tmp_path, 
     assert not np.allclose(runs[True][0].q, runs[True][1].q), "the payload must change the run"
 
 
+def test_a_sweep_over_three_payloads_builds_one_library_by_default(tmp_path, monkeypatch):
+    """issue 32: plant numbers are inputs of the generated code by default, so payloads of
+    0.2/0.3/0.4 kg (off the tool's axis: first moments the bare arm does not have) build one
+    library, counted by the cache's own accounting; each run is its own plant's (the payload
+    reaches the code) and agrees with the numbers compiled in."""
+    from rledctl.cache import usage
+    from rledctl.sim.run import simulate
+    from rledctl.sim.scenario import canonical_scenario_path, load_scenario
+
+    base = load_scenario(canonical_scenario_path()).with_updates(simulation={"duration": 0.05})
+    payloads = [
+        base.with_updates(
+            plant={"payload": {"mass": m, "frame": "tool", "offset": [0.0, 0.03, 0.02]}}
+        )
+        for m in (0.2, 0.3, 0.4)
+    ]
+    monkeypatch.setenv("RLEDCTL_CACHE_DIR", str(tmp_path / "sweep"))
+    runs = [simulate(sc, progress=False) for sc in payloads]
+    assert usage()["compiled"]["entries"] == 1, usage()["compiled"]
+    assert all(r.info["compiled_code"] for r in runs)
+    q_end = np.array([r.q[-1] for r in runs])
+    assert np.min(np.abs(np.diff(q_end, axis=0))) > 1e-9, f"payloads gave the same run: {q_end}"
+    monkeypatch.setenv("RLEDCTL_CACHE_DIR", str(tmp_path / "constant"))
+    constant = simulate(payloads[2], progress=False, parametric_plant=False)
+    assert usage()["compiled"]["entries"] == 1
+    np.testing.assert_allclose(runs[2].q, constant.q, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(runs[2].I, constant.I, rtol=0, atol=1e-9)
+
+
+def test_the_parametric_plant_keeps_the_structural_zeros_of_the_inertias():
+    """The parametric ABA takes only the inertial parameters that are nonzero in the plant or
+    the nominal arm (ur5's diagonal inertias: 26 of 60), so its code is the constant form's
+    (within 1 % of its instructions, not +39 % with all 60 as inputs), and a plant with a
+    nonzero where the loop has a zero cannot join its ensemble."""
+    import pinocchio as pin
+
+    from rledctl.sim.compiled import build_closed_loop, inertia_pattern
+    from rledctl.sim.ensemble import EnsembleMismatch, member_inputs
+    from rledctl.sim.plant import Payload, PlantDeviations
+    from rledctl.symbolic.dynamics import aba_function, snapped_model
+
+    setup = _arm_setup("ur5", 0.01, **_BL)
+    pattern = inertia_pattern(setup.plant)
+    assert pattern.shape == (60,) and int(pattern.sum()) == 26, pattern.sum()
+    model = snapped_model(setup.plant.model)
+    sizes = {
+        "constant": aba_function(model).n_instructions(),
+        "pattern": aba_function(model, parametric=True, pattern=pattern).n_instructions(),
+        "all": aba_function(model, parametric=True).n_instructions(),
+    }
+    assert sizes["pattern"] <= 1.01 * sizes["constant"] < sizes["all"] / 1.3, sizes
+    loop = build_closed_loop(setup)
+    assert (
+        loop.params.slices["plant.inertias"].stop - loop.params.slices["plant.inertias"].start == 26
+    )
+    X0, p = member_inputs(loop, setup)
+    np.testing.assert_array_equal(p, loop.p_value)
+    # q̈ of the loop's ABA on the plant's own numbers: Pinocchio's (the oracle)
+    aba = aba_function(model, parametric=True, pattern=pattern)
+    inertias, armature = setup.plant.inertial_parameters()
+    rng = np.random.default_rng(3)
+    data = setup.plant.model.createData()
+    for _ in range(5):
+        q, v, tau = rng.uniform(-2, 2, 6), rng.normal(size=6), rng.normal(size=6) * 5
+        ours = np.asarray(aba(q, v, tau, inertias[pattern], armature)).ravel()
+        ref = pin.aba(setup.plant.model, data, setup.robot.to_pin_q(q), v, tau)
+        np.testing.assert_allclose(ours, ref, rtol=1e-10, atol=1e-10)
+    held = PlantDeviations(
+        payloads=(Payload(0.5, setup.robot.model.frames[-1].name, (0.01, 0.02, 0.03)),)
+    )
+    other = replace(setup, plant=RLEDPlant(setup.robot, setup.actuators, held))
+    assert np.any(inertia_pattern(other.plant) & ~pattern)
+    with pytest.raises(EnsembleMismatch, match="nonzero where"):
+        member_inputs(loop, other)
+
+
 # --------------------------------------------------------------------------- every law, every joint
 
 

@@ -68,6 +68,8 @@ __all__ = [
     "ClosedLoop",
     "FLAGS",
     "INLINE_ABA_MAX",
+    "inertia_pattern",
+    "loop_source",
     "SIGNALS",
     "build_closed_loop",
     "native_flags",
@@ -166,6 +168,8 @@ class ClosedLoop:
         controller: registry name of the law.
         n, log_every: joints, samples per logged sample.
         integrator: the plant step (its substeps and joint groups).
+        inertia_pattern: the plant's inertial parameters that are inputs (p's
+            ``plant.inertias``; :func:`inertia_pattern`), None if the plant is constant.
     """
 
     step: ca.Function
@@ -178,6 +182,7 @@ class ClosedLoop:
     n: int
     integrator: ExponentialRK4
     log_every: int
+    inertia_pattern: np.ndarray | None = None
 
     @property
     def substeps(self) -> int:
@@ -207,7 +212,7 @@ class ClosedLoop:
 
 
 def build_closed_loop(
-    setup: Setup, inline_dynamics: bool | None = None, parametric_plant: bool = False
+    setup: Setup, inline_dynamics: bool | None = None, parametric_plant: bool = True
 ) -> ClosedLoop:
     """The :class:`ClosedLoop` of a setup: step Function, layouts and parameter values.
 
@@ -216,10 +221,13 @@ def build_closed_loop(
             :class:`~rledctl.control.law.Law`.
         inline_dynamics: expand the ABA at each of its 4·substeps uses, or call it as one C
             function; None: expand it if it has at most :data:`INLINE_ABA_MAX` instructions.
-        parametric_plant: the plant's inertial parameters and rotor inertias are inputs (p)
-            instead of constants, so every plant of the same robot (scaled inertias, payloads,
-            J) shares one library — what a sweep over plant uncertainty wants; the constant
-            form is faster per sample (ur5: 1606 vs 2227 ABA instructions).
+        parametric_plant: the plant's inertial parameters (those of its
+            :func:`inertia_pattern`) and rotor inertias are inputs (p) instead of constants
+            (the default), so the plants of one robot — scaled inertias, payload masses, J —
+            share one library: what a sweep, a tune or a notebook loop over plant numbers
+            wants; the same per-sample cost as the constant form within 1 % (ur5's ABA 1617
+            vs 1606 instructions) and the paper case's numbers bit for bit. False: the numbers
+            compiled in (another library per plant).
 
     Raises:
         ConfigError: the controller is not a Law (a plain Python controller: use
@@ -254,7 +262,7 @@ def build_closed_loop(
     nu = r[1 + 4 * n :]
     p["integrator"] = {k: P.add("integrator." + k, v) for k, v in values["integrator"].items()}
     P_block = integrator.matrix(CASADI, p["integrator"]["P"], "P")
-    rhs, p["plant"] = _plant_rhs(
+    rhs, p["plant"], pattern = _plant_rhs(
         plant, P, values["plant"], P_block, inline_dynamics, parametric_plant
     )
     X_next, out = closed_loop_sample(CASADI, law, X, ref, nu, p, rhs, integrator, checked=True)
@@ -290,20 +298,24 @@ def build_closed_loop(
         n=n,
         integrator=integrator,
         log_every=int(s.log_every),
+        inertia_pattern=pattern,
     )
 
 
-def _plant_rhs(plant, P, plant_values, P_block, inline: bool | None, parametric: bool = False):
-    """(N, its parameters): the q̈ residual N(x) of eqs. (1)–(2)
-    (:func:`~rledctl.sim.plant.rled_residual`) with the symbolic ABA on the plant's model, and
-    the plant's parameters added to p (``plant.*``) by name."""
-    aba = aba_function(snapped_model(plant.model), "rledctl_cl_aba", parametric=parametric)
+def _plant_rhs(plant, P, plant_values, P_block, inline: bool | None, parametric: bool = True):
+    """(N, its parameters, the inertial pattern): the q̈ residual N(x) of eqs. (1)–(2)
+    (:func:`~rledctl.sim.plant.rled_residual`) with the symbolic ABA on the plant's model, the
+    plant's parameters added to p (``plant.*``) by name and, if ``parametric``, the
+    :func:`inertia_pattern` whose parameters are in p (``plant.inertias``, then
+    ``plant.armature``; None otherwise)."""
+    pattern = inertia_pattern(plant) if parametric else None
+    aba = aba_function(snapped_model(plant.model), "rledctl_cl_aba", parametric, pattern)
     if not (aba.n_instructions() <= INLINE_ABA_MAX if inline is None else inline):
         args = aba.sx_in()
         aba = ca.Function(aba.name(), args, aba.call(args), {"never_inline": True})
     if parametric:
         inertia_values, armature_values = plant.inertial_parameters()
-        inertias = P.add("plant.inertias", inertia_values)
+        inertias = P.add("plant.inertias", inertia_values[pattern])
         armature = P.add("plant.armature", armature_values)
         dynamics = aba
 
@@ -316,7 +328,23 @@ def _plant_rhs(plant, P, plant_values, P_block, inline: bool | None, parametric:
     def rhs(x):
         return rled_residual(CASADI, x, aba, pp)
 
-    return rhs, pp
+    return rhs, pp, pattern
+
+
+def inertia_pattern(plant) -> np.ndarray:
+    """Which of the plant's inertial parameters (10n, :meth:`RLEDPlant.inertial_parameters`'s
+    order) are inputs of the parametric loop (bool (10n,)): those nonzero in the plant or in
+    the nominal robot. The others are zeros of the generated code (its structure, like the
+    kinematics): a URDF's diagonal inertias and axis-aligned centres of mass keep the ABA as
+    short as with constant numbers (ur5: 1617 against 1606 instructions, all 60 parameters
+    as inputs: 2227), and every plant with no new nonzero — scaled inertias, other payload
+    masses at the same place — shares one library."""
+    from rledctl.symbolic.regressor import full_parameters
+
+    own = plant.inertial_parameters()[0]
+    robot = plant.robot.model
+    nominal = full_parameters(robot, np.zeros(robot.nv))[: own.size]
+    return (own != 0.0) | (nominal != 0.0)
 
 
 def _signal_vector(law, name: str, value) -> ca.SX:
@@ -641,7 +669,7 @@ def compile_loop(
     samples: int = SAMPLES_PER_CALL,
     inline_dynamics: bool | None = None,
     flags: tuple[str, ...] | None = None,
-    parametric_plant: bool = False,
+    parametric_plant: bool = True,
 ) -> CompiledLoop:
     """Build the step of ``setup``, generate its C with the chunk driver (:func:`loop_source`),
     compile it (cached by content) or load it; CasADi's VM (one warning) without a compiler.
@@ -692,7 +720,7 @@ class Simulator:
         self,
         setup: Setup,
         runner: CompiledLoop | None = None,
-        parametric_plant: bool = False,
+        parametric_plant: bool = True,
         monitor: Callable[[Simulator], str | None] | None = None,
     ):
         self.setup = setup
@@ -955,7 +983,7 @@ def run_compiled(
     info: dict | None = None,
     progress: bool | None = None,
     runner: CompiledLoop | None = None,
-    parametric_plant: bool = False,
+    parametric_plant: bool = True,
 ) -> SimResult:
     """Run a :class:`~rledctl.sim.system.Setup` through the compiled loop: one
     :class:`Simulator` advanced to the duration.
@@ -972,8 +1000,8 @@ def run_compiled(
         info: extra entries for ``SimResult.info``.
         progress: progress bar (None: ``setup.settings.progress``, i.e. automatic).
         runner: a :class:`CompiledLoop` of this setup to reuse (default: :func:`compile_loop`).
-        parametric_plant: build the loop with the plant's inertias as inputs (see
-            :func:`build_closed_loop`); ignored when ``runner`` is given.
+        parametric_plant: build the loop with the plant's inertias as inputs (the default;
+            see :func:`build_closed_loop`); ignored when ``runner`` is given.
 
     Returns:
         :class:`~rledctl.sim.results.SimResult`, ``info["backend"] = "compiled"``.

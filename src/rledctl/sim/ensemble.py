@@ -98,6 +98,7 @@ from rledctl.sim.compiled import (
     compiled_result,
     fill_reference,
     in_place_call,
+    inertia_pattern,
     log_chunk,
     native_flags,
     native_target,
@@ -161,6 +162,7 @@ def structure_key(setup: Setup) -> str:
         if hasattr(law, "functions")
         else {},
         "plant_p": _sizes(plant.parameters()),
+        "inertia_pattern": inertia_pattern(plant).tolist(),  # the parametric ABA's inputs
         "loop_p": _sizes(loop_p),
         "kinematics": _kinematics_hash(plant),
         "joint_types": list(plant.robot.joint_types),
@@ -197,7 +199,14 @@ def member_inputs(loop: ClosedLoop, setup: Setup) -> tuple[np.ndarray, np.ndarra
         for section, fields in setup.parameter_values().items()
         for k, v in fields.items()
     }
-    values["plant.inertias"], values["plant.armature"] = plant.inertial_parameters()
+    inertias, values["plant.armature"] = plant.inertial_parameters()
+    pattern = loop.inertia_pattern
+    if pattern is None or np.any(inertias[~pattern] != 0.0):
+        raise EnsembleMismatch(
+            "ensemble: the plant's inertial parameters are nonzero where the ensemble's "
+            "parametric plant has zeros (another payload place or inertia structure)"
+        )
+    values["plant.inertias"] = inertias[pattern]
     p = _assemble(loop.params, values, "p")
     state: dict[str, Any] = {
         "x": setup.x0(),

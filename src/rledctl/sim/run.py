@@ -30,7 +30,7 @@ def simulate(
     scenario,
     backend: str = "compiled",
     progress: bool | None = None,
-    parametric_plant: bool = False,
+    parametric_plant: bool = True,
     info: dict | None = None,
     compiled=None,
     keep_partial: bool | None = None,
@@ -51,9 +51,10 @@ def simulate(
             case's sgn(Ĩ) relay amplifies over seconds.
         progress: progress bar (None: automatic).
         parametric_plant: compiled backend only: the plant's inertial parameters and rotor
-            inertias are inputs of the generated code rather than constants, so runs that
-            differ only in the plant's inertias or payloads (a sweep) share one library;
-            slower per sample (ur5: +40 % ABA instructions).
+            inertias are inputs of the generated code rather than constants (the default), so
+            runs that differ only in the plant's inertias or payload masses (a sweep) share
+            one library (:func:`~rledctl.sim.compiled.build_closed_loop`); False compiles
+            the numbers in.
         info: extra entries for the result's ``info``.
         compiled: compiled backend only: a :class:`~rledctl.sim.compiled.CompiledLoop` of
             this setup's structure to reuse (``compile_loop``; a tune's candidates, an

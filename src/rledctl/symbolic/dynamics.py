@@ -86,22 +86,31 @@ def symbolic_aba(
 
 
 def aba_function(
-    model: pin.Model, name: str = "rledctl_aba", parametric: bool = False
+    model: pin.Model,
+    name: str = "rledctl_aba",
+    parametric: bool = False,
+    pattern: np.ndarray | None = None,
 ) -> ca.Function:
     """``Function(q, v, tau) → q̈`` of :func:`symbolic_aba`.
 
     With ``parametric``: ``Function(q, v, tau, inertias, armature) → q̈``, the inertial
     parameters (10n) and armatures (n) as inputs, so one function serves every plant of the
-    same kinematics (scaled inertias, payloads, rotor inertias).
+    same kinematics (scaled inertias, payloads, rotor inertias). ``pattern`` (bool (10n,),
+    with ``parametric``): only the parameters where it is True are inputs (``inertias`` holds
+    them in order), the others are zeros of the expression (as in the constant form, whose
+    products with them drop out).
     """
     n = model.njoints - 1
     q, v, tau = ca.SX.sym("q", n), ca.SX.sym("v", n), ca.SX.sym("tau", n)
     if parametric:
-        pi, J = ca.SX.sym("inertias", 10 * n), ca.SX.sym("armature", n)
+        on = np.ones(10 * n, bool) if pattern is None else np.asarray(pattern, bool)
+        pi, J = ca.SX.sym("inertias", int(on.sum())), ca.SX.sym("armature", n)
+        given = iter(ca.vertsplit(pi))
+        full = ca.vertcat(*[next(given) if k else ca.SX(0.0) for k in on])
         return ca.Function(
             name,
             [q, v, tau, pi, J],
-            [symbolic_aba(model, q, v, tau, pi, J)],
+            [symbolic_aba(model, q, v, tau, full, J)],
             ["q", "v", "tau", "inertias", "armature"],
             ["q_ddot"],
         )
