@@ -6,11 +6,17 @@ Per robot, as ratios measured in the same run and interleaved (rledctl.bench.cor
 
 - ``step_causes`` (full run): the per-sample cost of the step with one change at a time
   (-O3, logging every sample / every 100th, one joint group / each joint alone, plant
-  friction, the law's friction columns) over the base step's: what a regression is made of;
+  friction, the law's friction columns, the plant's numbers compiled in, the nested MX chain
+  of the earlier chunk) over the base step's: what a regression is made of;
 - ``closed_loop_vs_aba``: per-sample CPU time of ``run_compiled`` (measurement, controller,
   ``substeps`` exponential RK4 steps of the plant = 4·substeps ABAs — one step, 4 ABAs, by
   default —, logging, the Python driver per chunk) / one ``pin.aba`` call from a Python
-  loop; goal ≤ 0.5 (two_link), ≤ 1.0 (ur5), ≤ 1.5 (panda) (issue 14);
+  loop; goal ≤ 0.35 (two_link), ≤ 1.0 (ur5), ≤ 1.2 (panda) (issue 32); its details hold the
+  samples run one at a time (a partial last block, the last sample) and their cost in the
+  library's step against CasADi's VM (which ran them before: ~0.4 ms a sample);
+- ``simulate_vs_aba`` (ur5, panda): CPU time of a whole ``simulate()`` of the shipped 10 s
+  config (configs/ur5.yaml, configs/panda.yaml; loading, set-up, the run, the result; warm
+  caches) / (one ``pin.aba`` call × its samples); goal ≤ 1.3 (ur5), ≤ 1.5 (panda) (issue 32);
 - ``compiled_vs_python``: per-sample python backend / compiled backend on the same setup;
 - ``closed_loop_compile``: first build in a fresh ``RLEDCTL_CACHE_DIR`` (SX step, MX chunk, C,
   gcc, load; goal ≤ 60 s for panda) and cached start-up (the same with the library found in a
@@ -54,8 +60,11 @@ def _configs() -> Path:
     return canonical_scenario_path().parent
 
 
-#: Goals of the per-sample ratio, by robot (others: context only; issue 14).
-STEP_GOALS = {"two_link": 0.5, "ur5": 1.0, "panda": 1.5}
+#: Goals of the per-sample ratio, by robot (others: context only; issue 32).
+STEP_GOALS = {"two_link": 0.35, "ur5": 1.0, "panda": 1.2}
+
+#: Goals of a whole simulate() of the shipped 10 s config over its samples' pin.aba calls.
+SIMULATE_GOALS = {"ur5": 1.3, "panda": 1.5}
 
 
 def closed_loop_setup(ctx: RobotContext, duration: float, **simulation):
@@ -152,6 +161,7 @@ def bench_closed_loop_vs_aba(ctx: RobotContext, settings: Settings) -> list[Benc
         t_k.append(chunk_only())
     ratios = [c / a for c, a in zip(t_c, t_a, strict=True)]
     ratios_chunk = [c / a for c, a in zip(t_k, t_a, strict=True)]
+    one_at_a_time = _one_at_a_time_cost(runner, setup)
     ratios_wall = [c / a for c, a in zip(wall["compiled"], wall["aba"], strict=True)]
     details = {
         "closed_loop_us": 1e6 * statistics.median(t_c),
@@ -167,6 +177,7 @@ def bench_closed_loop_vs_aba(ctx: RobotContext, settings: Settings) -> list[Benc
         "samples": steps,
         "compiled": runner.compiled,
         "clock": "thread_time",
+        **one_at_a_time,
     }
     return [
         BenchRow(
@@ -180,6 +191,78 @@ def bench_closed_loop_vs_aba(ctx: RobotContext, settings: Settings) -> list[Benc
             unit="ratio",
             goal=STEP_GOALS.get(ctx.name),
             details=details,
+        )
+    ]
+
+
+def _one_at_a_time_cost(runner, setup) -> dict:
+    """The samples of ``setup``'s run that are not in whole compiled blocks (a partial last
+    block and the last sample: run one at a time) and the CPU µs of one such sample in the
+    library's step and in CasADi's VM (what ran them before issue 32)."""
+    s = setup.settings
+    steps = int(round(s.duration / s.Ts))
+    le, S = runner.loop.log_every, runner.samples
+    single = steps % S % le + 1  # the tail short of a block, and the last sample
+    X = runner.loop.initial_state(setup.q0, setup.q_dot0, setup.I0)
+    r = np.concatenate([[0.0], *setup.trajectory.evaluate(0.0), np.zeros(runner.loop.n)])
+    p = runner.loop.p_value
+    out = {}
+    for name, call in (("library", runner.sample), ("vm", runner.loop.step)):
+        call(X, r, p)
+        t0 = time.thread_time()
+        for _ in range(20):
+            call(X, r, p)
+        out[f"one_sample_{name}_us"] = 1e6 * (time.thread_time() - t0) / 20
+    return {"samples_one_at_a_time": single, **out}
+
+
+def bench_simulate_vs_aba(ctx: RobotContext, settings: Settings) -> list[BenchRow]:
+    """CPU time of a whole ``simulate()`` of configs/<robot>.yaml (10 s; loading, set-up,
+    run, result; warm caches) / (one ``pin.aba`` call × its samples), interleaved."""
+    import pinocchio as pin
+
+    from rledctl.sim.run import simulate
+    from rledctl.sim.scenario import load_scenario
+
+    path = _configs() / f"{ctx.name}.yaml"
+    if ctx.name not in SIMULATE_GOALS or not path.is_file():
+        return []
+    first = simulate(load_scenario(path), progress=False)  # warm: the library is cached
+    steps = int(first.info["steps"])
+    model = load_scenario(path).build().plant.model
+    data = model.createData()
+    rng = np.random.default_rng(settings.seed)
+    N = settings.samples * 5
+    robot = ctx.robot
+    q = robot.to_pin_q(robot.random_configuration(rng, N))
+    v, tau = rng.normal(size=(N, robot.n)), rng.normal(size=(N, robot.n))
+    t_s, t_a, wall, setup_s = [], [], [], []
+    for _ in range(settings.repeats):
+        w0, t0 = time.perf_counter(), time.thread_time()
+        res = simulate(load_scenario(path), progress=False)
+        t_s.append(time.thread_time() - t0)
+        wall.append(time.perf_counter() - w0)
+        setup_s.append(wall[-1] - float(res.info["wall_time_s"]))
+        assert res.info["status"] == "ok", res.info["divergence"]
+        t0 = time.thread_time()
+        for k in range(N):
+            pin.aba(model, data, q[k], v[k], tau[k])
+        t_a.append((time.thread_time() - t0) / N)
+    ratios = [s / (a * steps) for s, a in zip(t_s, t_a, strict=True)]
+    return [
+        ctx.row(
+            "simulate_vs_aba",
+            f"whole simulate() of configs/{path.name} ({steps} samples; loading, set-up, run, "
+            f"result; warm caches) / (one pin.aba call × {steps}), median of {settings.repeats}",
+            statistics.median(ratios),
+            "ratio",
+            goal=SIMULATE_GOALS[ctx.name],
+            simulate_s=statistics.median(t_s),
+            wall_s=statistics.median(wall),
+            outside_the_run_wall_s=statistics.median(setup_s),
+            pin_aba_us=1e6 * statistics.median(t_a),
+            ratios=ratios,
+            clock="thread_time",
         )
     ]
 
@@ -311,6 +394,23 @@ def _chunk_cost(runner, setup) -> float:
     return (time.thread_time() - t0) / runner.samples
 
 
+class _MXChain:
+    """The chunk as it was compiled before issue 32 — CasADi's nested MX chain of the step
+    (:func:`~rledctl.sim.compiled.closed_loop_chunk`, copies of X and Z at every level) — with
+    a runner's step, blocks and flags, callable as a :class:`CompiledLoop` chunk."""
+
+    def __init__(self, runner):
+        from rledctl.sim.compiled import FLAGS, closed_loop_chunk, in_place_call, native_flags
+        from rledctl.symbolic.codegen import compile_function
+
+        self.loop, self.blocks, self.samples = runner.loop, runner.blocks, runner.samples
+        chunk = closed_loop_chunk(runner.loop.step, runner.loop.log_every, runner.blocks)
+        self._call = in_place_call(compile_function(chunk, FLAGS + native_flags()))
+
+    def __call__(self, X0, R, p, X_end, Z) -> None:
+        self._call((X0, R, p), (X_end, Z))
+
+
 def bench_step_causes(ctx: RobotContext, settings: Settings) -> list[BenchRow]:
     """What the per-sample cost is made of: the benchmark's step (``closed_loop_vs_aba``'s)
     against one change at a time, each compiled on its own, timed interleaved (CPU time of a
@@ -318,7 +418,8 @@ def bench_step_causes(ctx: RobotContext, settings: Settings) -> list[BenchRow]:
     instead of every 10th, all joints in one integration group or each joint on its own,
     viscous + Coulomb friction in the plant (b = 2 N·m·s/rad, c = 1 N·m), and the law's
     friction columns. One row per change: its per-sample cost over the base step's (issue 32:
-    name what moved). Full run only (seven libraries to build)."""
+    name what moved), the plant's numbers compiled in instead of inputs, and the nested MX
+    chain the chunk was before issue 32. Full run only (nine libraries to build)."""
     if settings.quick:
         return not_in_quick_run(
             ctx, "step_causes", "per-sample cost of -O3, logging, joint groups, friction"
@@ -343,18 +444,21 @@ def bench_step_causes(ctx: RobotContext, settings: Settings) -> list[BenchRow]:
     )
     o3 = tuple("-O3" if f == "-O1" else f for f in FLAGS) + native_flags()
     variants = {
-        "base": (base, None),
-        "-O3": (base, o3),
-        "log every sample": (base.with_changes(settings=replace(s, log_every=1)), None),
-        "log every 100th": (base.with_changes(settings=replace(s, log_every=100)), None),
-        "one joint group": (base.with_changes(settings=replace(s, coupling_threshold=0.0)), None),
-        "joints alone": (base.with_changes(settings=replace(s, coupling_threshold=1e9)), None),
-        "plant friction": (base.with_changes(plant=plant), None),
-        "law friction columns": (base.with_changes(controller=friction_law), None),
+        "base": (base, {}),
+        "-O3": (base, {"flags": o3}),
+        "log every sample": (base.with_changes(settings=replace(s, log_every=1)), {}),
+        "log every 100th": (base.with_changes(settings=replace(s, log_every=100)), {}),
+        "one joint group": (base.with_changes(settings=replace(s, coupling_threshold=0.0)), {}),
+        "joints alone": (base.with_changes(settings=replace(s, coupling_threshold=1e9)), {}),
+        "plant friction": (base.with_changes(plant=plant), {}),
+        "law friction columns": (base.with_changes(controller=friction_law), {}),
+        "the plant's numbers compiled in": (base, {"parametric_plant": False}),
     }
-    runners = {
-        k: (compile_loop(setup, flags=flags), setup) for k, (setup, flags) in variants.items()
-    }
+    runners = {k: (compile_loop(setup, **kw), setup) for k, (setup, kw) in variants.items()}
+    runners["the nested MX chain (the chunk before issue 32)"] = (
+        _MXChain(runners["base"][0]),
+        base,
+    )
     times: dict[str, list[float]] = {k: [] for k in runners}
     for runner, setup in runners.values():  # warm-up
         _chunk_cost(runner, setup)
@@ -373,7 +477,8 @@ def bench_step_causes(ctx: RobotContext, settings: Settings) -> list[BenchRow]:
                 robot=ctx.name,
                 quantity=(
                     f"per-sample chunk cost with {k} / the base step's (-O1, log every 10th, "
-                    f"joint groups from the tolerance, no friction), median of {settings.repeats}"
+                    f"joint groups from the tolerance, no friction, parametric plant, the C "
+                    f"chunk driver), median of {settings.repeats}"
                 ),
                 value=v / med["base"],
                 unit="ratio",
@@ -392,6 +497,7 @@ def bench_step_causes(ctx: RobotContext, settings: Settings) -> list[BenchRow]:
 #: The closed-loop benchmarks, in run order: name → function.
 LOOP_BENCHMARKS = {
     "closed_loop_vs_aba": bench_closed_loop_vs_aba,
+    "simulate_vs_aba": bench_simulate_vs_aba,
     "step_causes": bench_step_causes,
     "compiled_vs_python": bench_compiled_vs_python,
     "closed_loop_compile": bench_closed_loop_compile,

@@ -605,10 +605,13 @@ def loop_source(step: ca.Function, log_every: int) -> str:
     :func:`closed_loop_chunk` (the same step, called in the same order), without its
     nested MX calls and their copies of X and Z at every level. CasADi's small helpers
     (``casadi_sq``, ``casadi_fabs``, ``casadi_copy``, ...) are made ``static inline`` so that
-    gcc's -O1 inlines them (a call each otherwise; the same arithmetic)."""
+    gcc's -O1 inlines them (a call each otherwise; the same arithmetic), fmin and fmax
+    written out (:data:`_MIN_MAX`)."""
     cg = ca.CodeGenerator(f"{step.name()}.c", {"with_header": False, "casadi_real": "double"})
     cg.add(step)
     src = _HELPER.sub(r"static inline \1 casadi_", cg.dump())
+    for call, inline in _MIN_MAX.items():
+        src = src.replace(call, inline)
     nX, nr, nP = (int(step.nnz_in(i)) for i in range(3))
     sizes = {
         "NX": nX,
@@ -633,6 +636,15 @@ def loop_source(step: ca.Function, log_every: int) -> str:
 
 #: A helper's definition in CasADi's C (``casadi_real casadi_sq(casadi_real x) {...``).
 _HELPER = re.compile(r"^(casadi_real|void|casadi_int) casadi_", re.MULTILINE)
+
+#: CasADi's fmin/fmax helpers call libm (gcc keeps the call: minsd differs on NaN); written
+#: out with libm's results — the other operand if one is NaN, the second of two equal ones
+#: (−0 and +0 alike) — they inline (the same numbers as the VM's fmin/fmax; Panda: 32
+#: calls a sample).
+_MIN_MAX = {
+    "return fmin(x, y);": "return x < y ? x : (y != y ? x : y);",
+    "return fmax(x, y);": "return x > y ? x : (y != y ? x : y);",
+}
 
 _DRIVER = r"""
 CASADI_SYMBOL_EXPORT int rledctl_cl_chunk(long blocks, const casadi_real* X0,
