@@ -69,6 +69,7 @@ __all__ = [
     "FLAGS",
     "INLINE_ABA_MAX",
     "inertia_pattern",
+    "loop_key",
     "loop_source",
     "SIGNALS",
     "build_closed_loop",
@@ -676,6 +677,22 @@ CASADI_SYMBOL_EXPORT int rledctl_cl_chunk(long blocks, const casadi_real* X0,
 """
 
 
+def loop_key(step: ca.Function, log_every: int) -> str:
+    """What :func:`loop_source`'s C is made of, as text for the cache key: CasADi's
+    serialisation of ``step``, ``log_every`` and the generator itself (its code and
+    templates). A warm start hashes it (~0.03 s for ur5's step) instead of generating the C
+    (~0.08 s): the C is generated only to build a library."""
+    return "\0".join([step.serialize(), str(int(log_every)), _generator_text()])
+
+
+@functools.cache
+def _generator_text() -> str:
+    import inspect
+
+    templates = [_DRIVER, _HELPER.pattern, repr(sorted(_MIN_MAX.items()))]
+    return "\0".join([inspect.getsource(loop_source), *templates])
+
+
 def compile_loop(
     setup: Setup,
     samples: int = SAMPLES_PER_CALL,
@@ -698,9 +715,14 @@ def compile_loop(
     t0 = time.perf_counter()
     loop = build_closed_loop(setup, inline_dynamics, parametric_plant)
     blocks = max(1, -(-int(samples) // loop.log_every))
-    source = loop_source(loop.step, loop.log_every)
     flags = FLAGS + native_flags() if flags is None else flags
-    lib = build_library("rledctl_cl_loop", source, flags, None)
+    lib = build_library(
+        "rledctl_cl_loop",
+        functools.partial(loop_source, loop.step, loop.log_every),
+        flags,
+        None,
+        key=loop_key(loop.step, loop.log_every),
+    )
     return CompiledLoop(loop, blocks, lib is not None, time.perf_counter() - t0, lib)
 
 

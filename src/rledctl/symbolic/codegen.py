@@ -17,6 +17,7 @@ import shutil
 import tempfile
 import threading
 import warnings
+from collections.abc import Callable
 from pathlib import Path
 
 import casadi as ca
@@ -156,18 +157,29 @@ def compile_batched(
 
 
 def build_library(
-    fn: ca.Function | str, source: str, flags: tuple[str, ...], compiler: str | None
+    fn: ca.Function | str,
+    source: str | Callable[[], str],
+    flags: tuple[str, ...],
+    compiler: str | None,
+    key: str | None = None,
 ) -> Path | None:
     """Compile ``source`` (the C of ``fn``, or of a library named ``fn``) with ``flags`` into
     the content-hashed cache and return the shared library's path, or None when no C
-    compiler is found."""
+    compiler is found.
+
+    ``source`` may be a callable that generates the C, called only when the library is not
+    cached yet; then ``key`` (text that determines the source, e.g. CasADi's serialisation of
+    the function and the generator's templates) is hashed instead of the source itself."""
     cc = compiler or os.environ.get("CC") or shutil.which("gcc") or shutil.which("cc")
     if not cc or not shutil.which(cc):
         _warn_once("no C compiler on PATH: running CasADi's VM (slower)")
         return None
     name = fn if isinstance(fn, str) else fn.name()
+    if key is None:
+        source = source() if callable(source) else source
+        key = source
     key = hashlib.sha256(
-        "\0".join([source, cc, " ".join(flags), ca.__version__]).encode()
+        "\0".join([key, cc, " ".join(flags), ca.__version__]).encode()
     ).hexdigest()[:20]
     root = cache_dir()
     lib = root / f"{name}_{key}.so"
@@ -177,7 +189,7 @@ def build_library(
         root.mkdir(parents=True, exist_ok=True)
         with tempfile.TemporaryDirectory(dir=root) as tmp:
             c_file = Path(tmp) / f"{name}.c"
-            c_file.write_text(source)
+            c_file.write_text(source() if callable(source) else source)
             tmp_lib = Path(tmp) / lib.name
             # gcc and its cc1/as are killed as a group if rledctl is interrupted meanwhile
             proc = run_process([cc, *flags, str(c_file), "-o", str(tmp_lib), "-lm"])
