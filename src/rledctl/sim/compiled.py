@@ -24,17 +24,19 @@ The traced function has exactly these inputs: a law that reads a measurement it 
 declare fails while tracing (:class:`~rledctl.control.law.Inputs`), and one that smuggles a
 symbol in is refused by CasADi (free variables) — velocity-freeness is machine-checked.
 
-Compiled in (a change generates other C, hence another cached library): the robot and plant
-models (kinematics, inertias, payloads, armature), the regressor, the law and its structural
-options (sgn or boundary layer, voltage saturation, su1995's velocity mode, ...), the
-encoder, friction, ``substeps``, ``log_every`` and the samples per call.
+Compiled in (a change generates other C, hence another cached library): the robot's
+kinematics, which of the plant's inertial parameters are nonzero (:func:`inertia_pattern`;
+their values and the rotor inertias are inputs, unless ``parametric_plant=False`` compiles
+them in), the regressor, the law and its structural options (sgn or boundary layer, voltage
+saturation, su1995's velocity mode, ...), the encoder, friction, ``substeps`` and
+``log_every``.
 
-:func:`closed_loop_chunk` builds, from MX, a block of ``log_every`` samples (the first one
-logged, the others silent) and chains blocks into one call of S samples, nested at most
-``base`` calls per level like ``Function.mapaccum`` but with p shared instead of repeated S
-times: the generated C holds the step once and calls it, so gcc's time is the step's.
-:func:`run_compiled` compiles it once (``compile_function``: cached by content hash; CasADi's
-VM with one warning when there is no compiler) and drives it chunk by chunk.
+:func:`loop_source` is the C of the library: CasADi's C of the step and a driver that runs
+blocks of ``log_every`` samples (the first one logged, the others silent), any number of
+blocks per call, the step held once and called per sample. :func:`compile_loop` compiles it
+once (cached by :func:`loop_key`; CasADi's VM with one warning when there is no compiler,
+on :func:`closed_loop_chunk`, the same chain in MX) and :class:`Simulator` drives it chunk by
+chunk, the samples short of a block in the library's own step (:meth:`CompiledLoop.sample`).
 """
 
 from __future__ import annotations
@@ -364,12 +366,18 @@ class Layout:
 
     fields: tuple[tuple[str, int], ...]
 
-    @property
+    @functools.cached_property
     def size(self) -> int:
+        """The vector's length (computed once: the drivers ask at every chunk)."""
         return sum(size for _, size in self.fields)
 
     @property
     def slices(self) -> dict[str, slice]:
+        """Field name → its slice of the vector (a new dict each time)."""
+        return dict(self._slices)
+
+    @functools.cached_property
+    def _slices(self) -> dict[str, slice]:
         out, start = {}, 0
         for name, size in self.fields:
             out[name] = slice(start, start + size)
