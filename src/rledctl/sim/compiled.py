@@ -96,7 +96,7 @@ __all__ = [
 #: C compiler flags: -O1 plus hidden visibility (with the export macro kept), so CasADi's
 #: small helpers (casadi_sq, casadi_fabs, ...) are inlined instead of PLT calls, and no fused
 #: multiply-add contraction and no fast-math, so the C computes exactly what CasADi's VM
-#: computes (the replay of a block in the VM reproduces the compiled run bit for bit). The
+#: computes (a run without a compiler, in the VM, is the compiled run bit for bit). The
 #: library is built on the machine that runs it: :func:`native_flags` adds this CPU's
 #: ``-march`` (resolved to its name, so the cache key tells CPUs apart).
 #:
@@ -746,8 +746,8 @@ class Simulator:
     follows); ``state`` the whole loop state X (the law's state, the accumulators);
     ``result()`` the :class:`~rledctl.sim.results.SimResult` of what ran. Stepping in pieces
     is bit-identical to one uninterrupted run (:func:`run_compiled` is one ``advance_to``):
-    the samples are the same compiled blocks or CasADi's VM replaying them (bit for bit, see
-    :data:`FLAGS`), the current noise the same stream, sample by sample.
+    the samples are the same compiled blocks or the library's step running them one at a
+    time (the same code), the current noise the same stream, sample by sample.
 
     Args:
         setup: the run's wiring.
@@ -1033,7 +1033,7 @@ def run_compiled(
     Same semantics as :func:`rledctl.sim.python_backend.run_python`: the same log times (every
     ``log_every``-th sample and the last), divergence stops the run with its time and cause
     and keeps the log up to it (the block it happened in is replayed sample by sample with
-    the step in CasADi's VM, as are the samples of a last, partial block); Ctrl-C stops it
+    the library's step, which also runs the samples of a last, partial block); Ctrl-C stops it
     with ``status = "interrupted"`` and keeps what was simulated (where
     :func:`rledctl.interrupt.keeps_partial_runs`; else the interrupt propagates).
 
@@ -1097,7 +1097,7 @@ def log_chunk(loop, setup, log, p, R, Z, X_end, t, starts, k0, steps, rows, samp
         if X_next[i_div] != 0:
             return ("diverged", log_divergence(loop, setup, log, k, X_next, y))
         Xk = X_next
-    # the VM did not reproduce the compiled divergence (it should, bit for bit)
+    # the replay did not reproduce the compiled divergence (it should, bit for bit)
     x_div = X_end[: 3 * n] if last + 1 == len(starts) else Z[last + 1, : 3 * n]
     t_div = float(starts[last] + le) * s.Ts
     cause = divergence_cause(x_div, n, s, int(after[last]))
