@@ -24,25 +24,30 @@ The traced function has exactly these inputs: a law that reads a measurement it 
 declare fails while tracing (:class:`~rledctl.control.law.Inputs`), and one that smuggles a
 symbol in is refused by CasADi (free variables) — velocity-freeness is machine-checked.
 
-Compiled in (a change generates other C, hence another cached library): the robot and plant
-models (kinematics, inertias, payloads, armature), the regressor, the law and its structural
-options (sgn or boundary layer, voltage saturation, su1995's velocity mode, ...), the
-encoder, friction, ``substeps``, ``log_every`` and the samples per call.
+Compiled in (a change generates other C, hence another cached library): the robot's
+kinematics, which of the plant's inertial parameters are nonzero (:func:`inertia_pattern`;
+their values and the rotor inertias are inputs, unless ``parametric_plant=False`` compiles
+them in), the regressor, the law and its structural options (sgn or boundary layer, voltage
+saturation, su1995's velocity mode, ...), the encoder, friction, ``substeps`` and
+``log_every``.
 
-:func:`closed_loop_chunk` builds, from MX, a block of ``log_every`` samples (the first one
-logged, the others silent) and chains blocks into one call of S samples, nested at most
-``base`` calls per level like ``Function.mapaccum`` but with p shared instead of repeated S
-times: the generated C holds the step once and calls it, so gcc's time is the step's.
-:func:`run_compiled` compiles it once (``compile_function``: cached by content hash; CasADi's
-VM with one warning when there is no compiler) and drives it chunk by chunk.
+:func:`loop_source` is the C of the library: CasADi's C of the step and a driver that runs
+blocks of ``log_every`` samples (the first one logged, the others silent), any number of
+blocks per call, the step held once and called per sample. :func:`compile_loop` compiles it
+once (cached by :func:`loop_key`; CasADi's VM with one warning when there is no compiler,
+on :func:`closed_loop_chunk`, the same chain in MX) and :class:`Simulator` drives it chunk by
+chunk, the samples short of a block in the library's own step (:meth:`CompiledLoop.sample`).
 """
 
 from __future__ import annotations
 
 import functools
+import re
+import threading
 import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import casadi as ca
@@ -58,13 +63,16 @@ from rledctl.sim.plant import rled_residual
 from rledctl.sim.results import SimResult
 from rledctl.sim.run_record import RunLog, run_info, sample_loop
 from rledctl.sim.system import Setup
-from rledctl.symbolic.codegen import compile_function
+from rledctl.symbolic.codegen import build_library
 from rledctl.symbolic.dynamics import aba_function, snapped_model
 
 __all__ = [
     "ClosedLoop",
     "FLAGS",
     "INLINE_ABA_MAX",
+    "inertia_pattern",
+    "loop_key",
+    "loop_source",
     "SIGNALS",
     "build_closed_loop",
     "native_flags",
@@ -88,7 +96,7 @@ __all__ = [
 #: C compiler flags: -O1 plus hidden visibility (with the export macro kept), so CasADi's
 #: small helpers (casadi_sq, casadi_fabs, ...) are inlined instead of PLT calls, and no fused
 #: multiply-add contraction and no fast-math, so the C computes exactly what CasADi's VM
-#: computes (the replay of a block in the VM reproduces the compiled run bit for bit). The
+#: computes (a run without a compiler, in the VM, is the compiled run bit for bit). The
 #: library is built on the machine that runs it: :func:`native_flags` adds this CPU's
 #: ``-march`` (resolved to its name, so the cache key tells CPUs apart).
 #:
@@ -163,6 +171,8 @@ class ClosedLoop:
         controller: registry name of the law.
         n, log_every: joints, samples per logged sample.
         integrator: the plant step (its substeps and joint groups).
+        inertia_pattern: the plant's inertial parameters that are inputs (p's
+            ``plant.inertias``; :func:`inertia_pattern`), None if the plant is constant.
     """
 
     step: ca.Function
@@ -175,6 +185,7 @@ class ClosedLoop:
     n: int
     integrator: ExponentialRK4
     log_every: int
+    inertia_pattern: np.ndarray | None = None
 
     @property
     def substeps(self) -> int:
@@ -204,7 +215,7 @@ class ClosedLoop:
 
 
 def build_closed_loop(
-    setup: Setup, inline_dynamics: bool | None = None, parametric_plant: bool = False
+    setup: Setup, inline_dynamics: bool | None = None, parametric_plant: bool = True
 ) -> ClosedLoop:
     """The :class:`ClosedLoop` of a setup: step Function, layouts and parameter values.
 
@@ -213,10 +224,13 @@ def build_closed_loop(
             :class:`~rledctl.control.law.Law`.
         inline_dynamics: expand the ABA at each of its 4·substeps uses, or call it as one C
             function; None: expand it if it has at most :data:`INLINE_ABA_MAX` instructions.
-        parametric_plant: the plant's inertial parameters and rotor inertias are inputs (p)
-            instead of constants, so every plant of the same robot (scaled inertias, payloads,
-            J) shares one library — what a sweep over plant uncertainty wants; the constant
-            form is faster per sample (ur5: 1606 vs 2227 ABA instructions).
+        parametric_plant: the plant's inertial parameters (those of its
+            :func:`inertia_pattern`) and rotor inertias are inputs (p) instead of constants
+            (the default), so the plants of one robot — scaled inertias, payload masses, J —
+            share one library: what a sweep, a tune or a notebook loop over plant numbers
+            wants; the same per-sample cost as the constant form within 1 % (ur5's ABA 1617
+            vs 1606 instructions) and the paper case's numbers bit for bit. False: the numbers
+            compiled in (another library per plant).
 
     Raises:
         ConfigError: the controller is not a Law (a plain Python controller: use
@@ -251,7 +265,7 @@ def build_closed_loop(
     nu = r[1 + 4 * n :]
     p["integrator"] = {k: P.add("integrator." + k, v) for k, v in values["integrator"].items()}
     P_block = integrator.matrix(CASADI, p["integrator"]["P"], "P")
-    rhs, p["plant"] = _plant_rhs(
+    rhs, p["plant"], pattern = _plant_rhs(
         plant, P, values["plant"], P_block, inline_dynamics, parametric_plant
     )
     X_next, out = closed_loop_sample(CASADI, law, X, ref, nu, p, rhs, integrator, checked=True)
@@ -287,20 +301,24 @@ def build_closed_loop(
         n=n,
         integrator=integrator,
         log_every=int(s.log_every),
+        inertia_pattern=pattern,
     )
 
 
-def _plant_rhs(plant, P, plant_values, P_block, inline: bool | None, parametric: bool = False):
-    """(N, its parameters): the q̈ residual N(x) of eqs. (1)–(2)
-    (:func:`~rledctl.sim.plant.rled_residual`) with the symbolic ABA on the plant's model, and
-    the plant's parameters added to p (``plant.*``) by name."""
-    aba = aba_function(snapped_model(plant.model), "rledctl_cl_aba", parametric=parametric)
+def _plant_rhs(plant, P, plant_values, P_block, inline: bool | None, parametric: bool = True):
+    """(N, its parameters, the inertial pattern): the q̈ residual N(x) of eqs. (1)–(2)
+    (:func:`~rledctl.sim.plant.rled_residual`) with the symbolic ABA on the plant's model, the
+    plant's parameters added to p (``plant.*``) by name and, if ``parametric``, the
+    :func:`inertia_pattern` whose parameters are in p (``plant.inertias``, then
+    ``plant.armature``; None otherwise)."""
+    pattern = inertia_pattern(plant) if parametric else None
+    aba = aba_function(snapped_model(plant.model), "rledctl_cl_aba", parametric, pattern)
     if not (aba.n_instructions() <= INLINE_ABA_MAX if inline is None else inline):
         args = aba.sx_in()
         aba = ca.Function(aba.name(), args, aba.call(args), {"never_inline": True})
     if parametric:
         inertia_values, armature_values = plant.inertial_parameters()
-        inertias = P.add("plant.inertias", inertia_values)
+        inertias = P.add("plant.inertias", inertia_values[pattern])
         armature = P.add("plant.armature", armature_values)
         dynamics = aba
 
@@ -313,7 +331,23 @@ def _plant_rhs(plant, P, plant_values, P_block, inline: bool | None, parametric:
     def rhs(x):
         return rled_residual(CASADI, x, aba, pp)
 
-    return rhs, pp
+    return rhs, pp, pattern
+
+
+def inertia_pattern(plant) -> np.ndarray:
+    """Which of the plant's inertial parameters (10n, :meth:`RLEDPlant.inertial_parameters`'s
+    order) are inputs of the parametric loop (bool (10n,)): those nonzero in the plant or in
+    the nominal robot. The others are zeros of the generated code (its structure, like the
+    kinematics): a URDF's diagonal inertias and axis-aligned centres of mass keep the ABA as
+    short as with constant numbers (ur5: 1617 against 1606 instructions, all 60 parameters
+    as inputs: 2227), and every plant with no new nonzero — scaled inertias, other payload
+    masses at the same place — shares one library."""
+    from rledctl.symbolic.regressor import full_parameters
+
+    own = plant.inertial_parameters()[0]
+    robot = plant.robot.model
+    nominal = full_parameters(robot, np.zeros(robot.nv))[: own.size]
+    return (own != 0.0) | (nominal != 0.0)
 
 
 def _signal_vector(law, name: str, value) -> ca.SX:
@@ -332,12 +366,18 @@ class Layout:
 
     fields: tuple[tuple[str, int], ...]
 
-    @property
+    @functools.cached_property
     def size(self) -> int:
+        """The vector's length (computed once: the drivers ask at every chunk)."""
         return sum(size for _, size in self.fields)
 
     @property
     def slices(self) -> dict[str, slice]:
+        """Field name → its slice of the vector (a new dict each time)."""
+        return dict(self._slices)
+
+    @functools.cached_property
+    def _slices(self) -> dict[str, slice]:
         out, start = {}, 0
         for name, size in self.fields:
             out[name] = slice(start, start + size)
@@ -444,38 +484,101 @@ SAMPLES_PER_CALL = 4000
 
 @dataclass(eq=False)
 class CompiledLoop:
-    """A :class:`ClosedLoop` and its chunk Function, compiled (or CasADi's VM as fallback).
+    """A :class:`ClosedLoop` compiled into one library (or CasADi's VM as fallback): the chunk
+    driver (:func:`loop_source`) and the step itself, for the samples run one at a time.
 
     Attributes:
         loop: the :class:`ClosedLoop`.
-        chunk: ``chunk(X0, R, p) → (X_end, Z)`` (:func:`closed_loop_chunk`), a
-            ``casadi.external`` of the cached library or the MX Function itself (VM).
         blocks: logged blocks per call; ``samples`` = blocks · log_every per call.
-        compiled: whether ``chunk`` is generated C.
-        build_time_s: wall time of building the step and chunk and compiling or loading it.
+        compiled: whether the loop runs generated C (else CasADi's VM runs
+            :func:`closed_loop_chunk` and the SX step).
+        build_time_s: wall time of building the step, generating its C and compiling or
+            loading it.
+        library: the shared library (None in the VM).
     """
 
     loop: ClosedLoop
-    chunk: ca.Function
     blocks: int
     compiled: bool
     build_time_s: float
-    _buffer: Any = field(default=None, repr=False)
+    library: Path | None = None
+    _calls: dict = field(default_factory=dict, repr=False)
 
     @property
     def samples(self) -> int:
         return self.blocks * self.loop.log_every
 
     def __call__(self, X0: np.ndarray, R: np.ndarray, p: np.ndarray, X_end, Z) -> None:
-        """One chunk in place: R (S, n_r) and Z (blocks, nZ) C-contiguous (column-major)."""
+        """One chunk in place: ``blocks`` blocks of ``log_every`` samples from X0 with R (S,
+        n_r) and p; X_end the state after them, Z (blocks, nZ) column j = X at the start of
+        block j and y of its first sample (:func:`closed_loop_chunk`'s Z). Arrays float64,
+        C-contiguous; R holds at least S rows, Z exactly ``blocks`` rows."""
         if not self.compiled:
-            X_dm, Z_dm = self.chunk(X0, R.T, p)
+            chunk = self._calls.get("vm_chunk")
+            if chunk is None:
+                chunk = self._calls["vm_chunk"] = closed_loop_chunk(
+                    self.loop.step, self.loop.log_every, self.blocks
+                )
+            X_dm, Z_dm = chunk(X0, R[: self.samples].T, p)
             X_end[:] = np.asarray(X_dm).ravel()
             Z[:] = np.asarray(Z_dm).T
             return
-        if self._buffer is None:
-            self._buffer = in_place_call(self.chunk)
-        self._buffer((X0, R, p), (X_end, Z))
+        driver = self._calls.get("driver")
+        if driver is None:
+            driver = self._calls["driver"] = _chunk_driver(self.library)
+        arrays = (X0, R, p, X_end, Z)
+        for a in arrays:
+            if a.dtype != np.float64 or not a.flags.c_contiguous:
+                raise ValueError("CompiledLoop: arrays must be C-contiguous float64")
+        if R.shape[0] < self.samples or Z.shape[0] != self.blocks:
+            raise ValueError(f"CompiledLoop: R {R.shape}, Z {Z.shape} for {self.blocks} blocks")
+        code = driver(self.blocks, *(a.ctypes.data for a in arrays))
+        if code:
+            raise RuntimeError(f"rledctl_cl_chunk: evaluation failed (code {code})")
+
+    def scratch(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """This thread's buffers of one call: R (samples, n_r), Z (blocks, nZ) and X_end
+        (nX,), made once per runner and thread (a run's first touch of fresh pages costs
+        ~1 µs a page: about 5 % of an 8000-sample ur5 run). What a call writes there is read
+        before the next call (:class:`Simulator` copies what it keeps)."""
+        local = self._calls.get("scratch")
+        if local is None:
+            local = self._calls["scratch"] = threading.local()
+        buffers = getattr(local, "buffers", None)
+        if buffers is None:
+            loop = self.loop
+            buffers = local.buffers = (
+                np.zeros((self.samples, loop.n_r)),
+                np.zeros((self.blocks, loop.state.size + loop.signals.size)),
+                np.zeros(loop.state.size),
+            )
+        return buffers
+
+    def sample(self, X: np.ndarray, r: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """One sample ``step(X, r, p) → (X_next, y)`` as new (size,) arrays: the library's
+        step (the chunk's own code, so the same numbers bit for bit) or CasADi's VM."""
+        if not self.compiled:
+            X_next, y = self.loop.step(X, r, p)
+            return np.asarray(X_next).ravel(), np.asarray(y).ravel()
+        call = self._calls.get("step")
+        if call is None:
+            step = ca.external(self.loop.step.name(), str(self.library))
+            call = self._calls["step"] = in_place_call(step)
+        X_next, y = np.empty(self.loop.state.size), np.empty(self.loop.signals.size)
+        args = [np.ascontiguousarray(a, dtype=float) for a in (X, r, p)]
+        call(args, (X_next, y))
+        return X_next, y
+
+
+def _chunk_driver(library: Path):
+    import ctypes
+
+    dll = ctypes.CDLL(str(library))
+    fn = dll.rledctl_cl_chunk
+    fn.argtypes = [ctypes.c_long] + [ctypes.c_void_p] * 5
+    fn.restype = ctypes.c_int
+    fn._rledctl_dll = dll  # kept loaded while the function is
+    return fn
 
 
 def in_place_call(fn: ca.Function) -> Callable[[Sequence[np.ndarray], Sequence[np.ndarray]], None]:
@@ -498,18 +601,120 @@ def in_place_call(fn: ca.Function) -> Callable[[Sequence[np.ndarray], Sequence[n
     return call
 
 
+def loop_source(step: ca.Function, log_every: int) -> str:
+    """The C of the compiled loop: CasADi's C of ``step`` (exported under its own name, for
+    the samples run one at a time) and the chunk driver
+
+        int rledctl_cl_chunk(long blocks, const double* X0, const double* R,
+                             const double* p, double* X_end, double* Z)
+
+    which chains ``blocks`` blocks of ``log_every`` samples — R (S, n_r) row k the r of
+    sample k, p shared — writing X at the start of block j and y of its first sample into
+    row j of Z (blocks, nX + ny), the state after the last sample into X_end: the numbers of
+    :func:`closed_loop_chunk` (the same step, called in the same order), without its
+    nested MX calls and their copies of X and Z at every level. CasADi's small helpers
+    (``casadi_sq``, ``casadi_fabs``, ``casadi_copy``, ...) are made ``static inline`` so that
+    gcc's -O1 inlines them (a call each otherwise; the same arithmetic), fmin and fmax
+    written out (:data:`_MIN_MAX`)."""
+    cg = ca.CodeGenerator(f"{step.name()}.c", {"with_header": False, "casadi_real": "double"})
+    cg.add(step)
+    src = _HELPER.sub(r"static inline \1 casadi_", cg.dump())
+    for call, inline in _MIN_MAX.items():
+        src = src.replace(call, inline)
+    nX, nr, nP = (int(step.nnz_in(i)) for i in range(3))
+    sizes = {
+        "NX": nX,
+        "NR": nr,
+        "NP": nP,
+        "NZ": nX + int(step.nnz_out(1)),
+        "LE": int(log_every),
+        "SZ_ARG": max(int(step.sz_arg()), 3),
+        "SZ_RES": max(int(step.sz_res()), 2),
+        "SZ_IW": max(int(step.sz_iw()), 1),
+        "SZ_W": max(int(step.sz_w()), 1),
+    }
+    defines = "".join(f"#define RLEDCTL_{k} {v}\n" for k, v in sizes.items())
+    return (
+        src
+        + "\n/* rledctl: the chunk driver (sim/compiled.py, loop_source) */\n"
+        + "#include <stdlib.h>\n#include <string.h>\n"
+        + defines
+        + _DRIVER.replace("STEP", step.name())
+    )
+
+
+#: A helper's definition in CasADi's C (``casadi_real casadi_sq(casadi_real x) {...``).
+_HELPER = re.compile(r"^(casadi_real|void|casadi_int) casadi_", re.MULTILINE)
+
+#: CasADi's fmin/fmax helpers call libm (gcc keeps the call: minsd differs on NaN); written
+#: out with libm's results — the other operand if one is NaN, the second of two equal ones
+#: (−0 and +0 alike) — they inline (the same numbers as the VM's fmin/fmax; Panda: 32
+#: calls a sample).
+_MIN_MAX = {
+    "return fmin(x, y);": "return x < y ? x : (y != y ? x : y);",
+    "return fmax(x, y);": "return x > y ? x : (y != y ? x : y);",
+}
+
+_DRIVER = r"""
+CASADI_SYMBOL_EXPORT int rledctl_cl_chunk(long blocks, const casadi_real* X0,
+    const casadi_real* R, const casadi_real* p, casadi_real* Xe, casadi_real* Z) {
+  const casadi_real* arg[RLEDCTL_SZ_ARG];
+  casadi_real* res[RLEDCTL_SZ_RES];
+  casadi_int iw[RLEDCTL_SZ_IW];
+  casadi_real *XA, *XB, *XT, *w, *z;
+  long b, s, k;
+  void* mem = malloc(sizeof(casadi_real) * (2 * RLEDCTL_NX + RLEDCTL_SZ_W));
+  if (!mem) return 2;
+  XA = (casadi_real*) mem; XB = XA + RLEDCTL_NX; w = XB + RLEDCTL_NX;
+  memcpy(XA, X0, sizeof(casadi_real) * RLEDCTL_NX);
+  for (b = 0; b < blocks; ++b) {
+    z = Z + b * RLEDCTL_NZ;
+    memcpy(z, XA, sizeof(casadi_real) * RLEDCTL_NX);  /* X at the block's start */
+    for (s = 0; s < RLEDCTL_LE; ++s) {
+      k = b * RLEDCTL_LE + s;
+      arg[0] = XA; arg[1] = R + k * RLEDCTL_NR; arg[2] = p;
+      res[0] = XB; res[1] = s == 0 ? z + RLEDCTL_NX : 0;  /* y of the block's first sample */
+      if (STEP(arg, res, iw, w, 0)) { free(mem); return 1; }
+      XT = XA; XA = XB; XB = XT;
+    }
+  }
+  memcpy(Xe, XA, sizeof(casadi_real) * RLEDCTL_NX);
+  free(mem);
+  return 0;
+}
+"""
+
+
+def loop_key(step: ca.Function, log_every: int) -> str:
+    """What :func:`loop_source`'s C is made of, as text for the cache key: CasADi's
+    serialisation of ``step``, ``log_every`` and the generator itself (its code and
+    templates). A warm start hashes it (~0.03 s for ur5's step) instead of generating the C
+    (~0.08 s): the C is generated only to build a library."""
+    return "\0".join([step.serialize(), str(int(log_every)), _generator_text()])
+
+
+@functools.cache
+def _generator_text() -> str:
+    import inspect
+
+    templates = [_DRIVER, _HELPER.pattern, repr(sorted(_MIN_MAX.items()))]
+    return "\0".join([inspect.getsource(loop_source), *templates])
+
+
 def compile_loop(
     setup: Setup,
     samples: int = SAMPLES_PER_CALL,
     inline_dynamics: bool | None = None,
     flags: tuple[str, ...] | None = None,
-    parametric_plant: bool = False,
+    parametric_plant: bool = True,
 ) -> CompiledLoop:
-    """Build the step of ``setup``, chain about ``samples`` of it, compile (cached) or load it.
+    """Build the step of ``setup``, generate its C with the chunk driver (:func:`loop_source`),
+    compile it (cached by content) or load it; CasADi's VM (one warning) without a compiler.
 
     Args:
         setup: a :class:`~rledctl.sim.scenario.Setup`.
-        samples: target samples per call (rounded up to whole ``log_every`` blocks).
+        samples: target samples per call (rounded up to whole ``log_every`` blocks; not part
+            of the code: the driver takes the blocks per call).
         inline_dynamics: see :func:`build_closed_loop`.
         flags: C compiler flags (default :data:`FLAGS` + :func:`native_flags`; part of the
             cache key).
@@ -518,9 +723,15 @@ def compile_loop(
     t0 = time.perf_counter()
     loop = build_closed_loop(setup, inline_dynamics, parametric_plant)
     blocks = max(1, -(-int(samples) // loop.log_every))
-    chunk = closed_loop_chunk(loop.step, loop.log_every, blocks)
-    fn = compile_function(chunk, FLAGS + native_flags() if flags is None else flags)
-    return CompiledLoop(loop, fn, blocks, fn is not chunk, time.perf_counter() - t0)
+    flags = FLAGS + native_flags() if flags is None else flags
+    lib = build_library(
+        "rledctl_cl_loop",
+        functools.partial(loop_source, loop.step, loop.log_every),
+        flags,
+        None,
+        key=loop_key(loop.step, loop.log_every),
+    )
+    return CompiledLoop(loop, blocks, lib is not None, time.perf_counter() - t0, lib)
 
 
 class Simulator:
@@ -535,8 +746,8 @@ class Simulator:
     follows); ``state`` the whole loop state X (the law's state, the accumulators);
     ``result()`` the :class:`~rledctl.sim.results.SimResult` of what ran. Stepping in pieces
     is bit-identical to one uninterrupted run (:func:`run_compiled` is one ``advance_to``):
-    the samples are the same compiled blocks or CasADi's VM replaying them (bit for bit, see
-    :data:`FLAGS`), the current noise the same stream, sample by sample.
+    the samples are the same compiled blocks or the library's step running them one at a
+    time (the same code), the current noise the same stream, sample by sample.
 
     Args:
         setup: the run's wiring.
@@ -551,7 +762,7 @@ class Simulator:
         self,
         setup: Setup,
         runner: CompiledLoop | None = None,
-        parametric_plant: bool = False,
+        parametric_plant: bool = True,
         monitor: Callable[[Simulator], str | None] | None = None,
     ):
         self.setup = setup
@@ -579,10 +790,7 @@ class Simulator:
         self._std = float(setup.measurement.current_noise_std)
         self._rng = np.random.default_rng(setup.measurement.seed)  # the python backend's stream
         self._drawn, self._drawn_from = np.zeros((0, n)), 0
-        S = self.runner.samples
-        self._R = np.zeros((S, loop.n_r))
-        self._Z = np.empty((self.runner.blocks, loop.state.size + loop.signals.size))
-        self._X_end = np.empty_like(self.X)
+        self._R, self._Z, self._X_end = self.runner.scratch()
         return self
 
     @property
@@ -684,18 +892,18 @@ class Simulator:
         R = self._R[:m] if m <= self._R.shape[0] else np.zeros((m, loop.n_r))
         t = np.arange(k, k + m) * s.Ts
         fill_reference(R, t, self.setup.trajectory, loop.n)
-        if self._std != 0.0:
-            R[:, 1 + 4 * loop.n :] = self._noise(k, m)
+        R[:, 1 + 4 * loop.n :] = self._noise(k, m) if self._std != 0.0 else 0.0
         return R
 
     def _advance(self, K: int) -> None:
         """Samples from k toward K: one compiled chunk where whole blocks fit (k on the
-        log_every grid), else CasADi's VM sample by sample (the chunk's samples bit for bit)."""
+        log_every grid), else sample by sample (the chunk's own step: its numbers bit for
+        bit)."""
         runner, loop = self.runner, self.runner.loop
         le, nb, S, k0 = loop.log_every, runner.blocks, runner.samples, self.k
         s = self.setup.settings
         if k0 % le or K - k0 < le:
-            self._vm_samples(min(K, k0 + le - k0 % le) - k0)
+            self._single_samples(min(K, k0 + le - k0 % le) - k0)
             return
         R = self._reference(k0, S)
         runner(self.X, R, self.p, self._X_end, self._Z)
@@ -706,7 +914,19 @@ class Simulator:
         starts = k0 + le * np.arange(accept)
         Z = self._Z[:accept]
         end = log_chunk(
-            loop, self.setup, self.log, self.p, R, Z, X_next, t, starts, k0, self.steps, loop.rows
+            loop,
+            self.setup,
+            self.log,
+            self.p,
+            R,
+            Z,
+            X_next,
+            t,
+            starts,
+            k0,
+            self.steps,
+            loop.rows,
+            runner.sample,
         )
         if end is not None:
             self.status, self.divergence = end
@@ -714,15 +934,16 @@ class Simulator:
         self.X = np.array(X_next, dtype=float)
         self.k = k0 + le * accept
 
-    def _vm_samples(self, m: int) -> None:
-        """m samples in CasADi's VM, logged on the log_every grid, the divergence stopped."""
+    def _single_samples(self, m: int) -> None:
+        """m samples one at a time (:meth:`CompiledLoop.sample`: the library's step, or
+        CasADi's VM), logged on the log_every grid, the divergence stopped."""
         loop, s = self.runner.loop, self.setup.settings
         n, le = loop.n, loop.log_every
         R = self._reference(self.k, m).copy()
         i_div = loop.state.slices["divergence"].start
         for j in range(m):
             k = self.k
-            X_next, y = (np.asarray(v).ravel() for v in loop.step(self.X, R[j], self.p))
+            X_next, y = self.runner.sample(self.X, R[j], self.p)
             if k % le == 0:
                 self.log.add(np.array([k * s.Ts]), R[j : j + 1, 1 : 1 + n], loop.rows(y[None]))
             if X_next[i_div] != 0:
@@ -735,7 +956,7 @@ class Simulator:
         loop, s = self.runner.loop, self.setup.settings
         n = loop.n
         R = self._reference(self.k, 1)
-        y = np.asarray(loop.step(self.X, R[0], self.p)[1]).ravel()
+        y = self.runner.sample(self.X, R[0], self.p)[1]
         self.log.add(np.array([self.k * s.Ts]), R[:1, 1 : 1 + n], loop.rows(y[None]))
         self.status = "ok"
 
@@ -804,7 +1025,7 @@ def run_compiled(
     info: dict | None = None,
     progress: bool | None = None,
     runner: CompiledLoop | None = None,
-    parametric_plant: bool = False,
+    parametric_plant: bool = True,
 ) -> SimResult:
     """Run a :class:`~rledctl.sim.system.Setup` through the compiled loop: one
     :class:`Simulator` advanced to the duration.
@@ -812,7 +1033,7 @@ def run_compiled(
     Same semantics as :func:`rledctl.sim.python_backend.run_python`: the same log times (every
     ``log_every``-th sample and the last), divergence stops the run with its time and cause
     and keeps the log up to it (the block it happened in is replayed sample by sample with
-    the step in CasADi's VM, as are the samples of a last, partial block); Ctrl-C stops it
+    the library's step, which also runs the samples of a last, partial block); Ctrl-C stops it
     with ``status = "interrupted"`` and keeps what was simulated (where
     :func:`rledctl.interrupt.keeps_partial_runs`; else the interrupt propagates).
 
@@ -821,8 +1042,8 @@ def run_compiled(
         info: extra entries for ``SimResult.info``.
         progress: progress bar (None: ``setup.settings.progress``, i.e. automatic).
         runner: a :class:`CompiledLoop` of this setup to reuse (default: :func:`compile_loop`).
-        parametric_plant: build the loop with the plant's inertias as inputs (see
-            :func:`build_closed_loop`); ignored when ``runner`` is given.
+        parametric_plant: build the loop with the plant's inertias as inputs (the default;
+            see :func:`build_closed_loop`); ignored when ``runner`` is given.
 
     Returns:
         :class:`~rledctl.sim.results.SimResult`, ``info["backend"] = "compiled"``.
@@ -843,11 +1064,17 @@ def fill_reference(R: np.ndarray, t: np.ndarray, trajectory, n: int) -> None:
         R[:, 1 + i * n : 1 + (i + 1) * n] = d
 
 
-def log_chunk(loop, setup, log, p, R, Z, X_end, t, starts, k0, steps, rows):
+def log_chunk(loop, setup, log, p, R, Z, X_end, t, starts, k0, steps, rows, sample=None):
     """One chunk of one run (alone or an ensemble's member) after the compiled call: log its
-    blocks, replay the one it diverged in (or the block holding an unlogged last sample) in
-    CasADi's VM, bit for bit. Returns None (runs on), ``("ok", None)`` (reached the last
-    sample) or ``("diverged", {t, cause})``."""
+    blocks, replay the one it diverged in (or the block holding an unlogged last sample)
+    sample by sample with ``sample(X, r, p) → (X_next, y)`` (default: the SX step in CasADi's
+    VM; a single run's :meth:`CompiledLoop.sample`), bit for bit. Returns None (runs on),
+    ``("ok", None)`` (reached the last sample) or ``("diverged", {t, cause})``."""
+    if sample is None:
+
+        def sample(X, r, p):
+            return tuple(np.asarray(v).ravel() for v in loop.step(X, r, p))
+
     s = setup.settings
     n, le = loop.n, loop.log_every
     nX = loop.state.size
@@ -861,7 +1088,7 @@ def log_chunk(loop, setup, log, p, R, Z, X_end, t, starts, k0, steps, rows):
         return ("ok", None) if starts[-1] + le > steps else None
     Xk = Z[last, :nX].copy()
     for k in range(int(starts[last]), int(starts[last]) + le):
-        X_next, y = (np.asarray(v).ravel() for v in loop.step(Xk, R[k - k0], p))
+        X_next, y = sample(Xk, R[k - k0], p)
         if k == steps:
             if k != starts[last]:
                 j = k - k0
@@ -870,7 +1097,7 @@ def log_chunk(loop, setup, log, p, R, Z, X_end, t, starts, k0, steps, rows):
         if X_next[i_div] != 0:
             return ("diverged", log_divergence(loop, setup, log, k, X_next, y))
         Xk = X_next
-    # the VM did not reproduce the compiled divergence (it should, bit for bit)
+    # the replay did not reproduce the compiled divergence (it should, bit for bit)
     x_div = X_end[: 3 * n] if last + 1 == len(starts) else Z[last + 1, : 3 * n]
     t_div = float(starts[last] + le) * s.Ts
     cause = divergence_cause(x_div, n, s, int(after[last]))
