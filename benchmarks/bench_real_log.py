@@ -1,12 +1,13 @@
-"""A real arm's public log end to end (issue 30): TIAGo's torso and arm, FIGAROH's example
-data (tests/data/real/tiago/README.md), identified from position + effort alone; rledctl's
-held-out normalised RMS beside FIGAROH's and the CAD model's with one scale per joint, all
-scored on the same samples against the same noise floor (docs/real_logs.md), and the wall
-time of read + identify (goal < 10 s). Writes benchmarks/results/real_log.json.
+"""Real arms' public logs end to end (issue 30): TIAGo's torso and arm and a Staubli TX40,
+FIGAROH's example data (tests/data/real/tiago/README.md, tests/data/real/tx40/README.md),
+identified from position + effort alone; rledctl's held-out normalised RMS beside FIGAROH's
+and the CAD model's with one scale per joint, all scored on the same samples against the same
+noise floor (docs/real_logs.md), and the wall time of read + identify (goal < 10 s). Writes
+benchmarks/results/real_log.json (TIAGo) and real_log_tx40.json.
 
 Usage (from the repository root):
 
-    .venv/bin/python benchmarks/bench_real_log.py
+    .venv/bin/python benchmarks/bench_real_log.py [tiago|tx40]   # both without an argument
 
 FIGAROH is optional (``pip install 'rledctl[compare]'`` or ``pip install figaroh``): without it
 its column says why. The three methods see the same conditioned log (uniform clock, the
@@ -21,35 +22,58 @@ import json
 import math
 import sys
 import time
-from dataclasses import replace
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
 import scipy.signal
 
 ROOT = Path(__file__).resolve().parents[1]
-DATA = ROOT / "tests" / "data" / "real" / "tiago"
-RESULTS = Path(__file__).resolve().parent / "results" / "real_log.json"
-#: the drives' signs (FIGAROH's kmotor: negative for arm_3 … arm_7)
-SIGNS = (1.0, 1.0, 1.0, -1.0, -1.0, -1.0, -1.0, -1.0)
+REAL = ROOT / "tests" / "data" / "real"
+RESULTS = Path(__file__).resolve().parent / "results"
 HOLDOUT = 0.2
 
 
-def load():
-    """The TIAGo scenario's robot, actuators, regressor and the conditioned log."""
+@dataclass(frozen=True)
+class Arm:
+    """One real arm's log: its folder, scenario, log file, effort and FIGAROH's options."""
+
+    name: str
+    folder: Path
+    scenario: str
+    log: str
+    effort_kind: str
+    #: the drives' signs (TIAGo: FIGAROH's kmotor, negative for arm_3 … arm_7)
+    signs: tuple[float, ...] | float
+    results: str
+    #: FIGAROH's coupled-wrist columns (its TX40 example's Iam6, fvm6, fsm6): the 0-based
+    #: joints (j5, j6) whose motor j6 turns with both
+    coupled_wrist: tuple[int, int] | None = None
+
+
+ARMS = {
+    "tiago": Arm("TIAGo", REAL / "tiago", "tiago.yaml", "dynamic.csv", "current",
+                 (1.0, 1.0, 1.0, -1.0, -1.0, -1.0, -1.0, -1.0), "real_log.json"),
+    "tx40": Arm("Staubli TX40", REAL / "tx40", "tx40.yaml", "dynamic.csv", "torque", 1.0,
+                "real_log_tx40.json", coupled_wrist=(4, 5)),
+}  # fmt: skip
+
+
+def load(arm: Arm):
+    """The arm's scenario's robot, actuators and the conditioned log."""
     from rledctl.logs.joint_log import EffortSpec
     from rledctl.logs.readers import load_log
     from rledctl.model.actuators import load_actuators
     from rledctl.sim.scenario import load_scenario
 
-    scenario = load_scenario(DATA / "tiago.yaml")
+    scenario = load_scenario(arm.folder / arm.scenario)
     robot = scenario.build_robot()
     actuators = load_actuators(scenario.base_dir / scenario.spec.actuators, robot)
     log = load_log(
-        DATA / "dynamic.csv",
+        arm.folder / arm.log,
         robot,
         actuators,
-        effort=EffortSpec("current", SIGNS),
+        effort=EffortSpec(arm.effort_kind, arm.signs),
         mechanics_only=True,
     )
     return robot, actuators, log
@@ -114,12 +138,24 @@ def score(measured, predicted, floor):
     return rms / scale, floor / scale
 
 
-def main() -> int:
+def main(argv: list[str]) -> int:
+    names = argv or list(ARMS)
+    unknown = [a for a in names if a not in ARMS]
+    if unknown:
+        print(f"unknown arm(s) {', '.join(unknown)}: one of {', '.join(ARMS)}")
+        return 2
+    for name in names:
+        run(ARMS[name])
+    return 0
+
+
+def run(arm: Arm) -> dict:
+    """One arm's benchmark: the table printed, the record written and returned."""
     from rledctl.studies.identify import IdentifySettings, identify, validate_identification
     from rledctl.symbolic.regressor import derive_regressor
 
     t0 = time.perf_counter()
-    robot, actuators, log = load()
+    robot, actuators, log = load(arm)
     regressor = derive_regressor(robot)
     t_read = time.perf_counter() - t0
     settings = IdentifySettings(holdout=HOLDOUT)
@@ -189,17 +225,18 @@ def main() -> int:
 
     # ---- FIGAROH (its regressor with friction, armature, offset; elimination, double QR)
     methods["figaroh"] = figaroh(robot, actuators, regressor, stage1, parallel, base_check,
-                                 fit, index, measured, floor, live, raw, floor_raw)  # fmt: skip
+                                 fit, index, measured, floor, live, raw, floor_raw,
+                                 arm.coupled_wrist)  # fmt: skip
 
     joints = [j for j, a in zip(robot.joint_names, live, strict=True) if a]
-    print(f"TIAGo log {DATA / 'dynamic.csv'}: {log.N} samples, {log.duration:.1f} s, "
-          f"fs {1 / log.Ts:.1f} Hz; dead effort channels: {', '.join(log.dead)}")  # fmt: skip
-    clock = log.info["conditioning"]["clock"]
-    lags = log.info["conditioning"]["velocity_lag_s"]
-    print(
-        f"clock: {clock['method']}, jitter σ {1e3 * clock['jitter_std_s']:.3g} ms; "
-        "velocity lag [ms]: " + ", ".join(f"{1e3 * lags[j]:.0f}" for j in robot.joint_names)
-    )
+    print(f"{arm.name} log {arm.folder / arm.log}: {log.N} samples, {log.duration:.1f} s, "
+          f"fs {1 / log.Ts:.1f} Hz; dead effort channels: {', '.join(log.dead) or 'none'}")  # fmt: skip
+    clock = log.info["conditioning"].get("clock")
+    lags = log.info["conditioning"].get("velocity_lag_s")
+    if clock is not None:
+        print(f"clock: {clock['method']}, jitter σ {1e3 * clock['jitter_std_s']:.3g} ms")
+    if lags:
+        print("velocity lag [ms]: " + ", ".join(f"{1e3 * lags[j]:.0f}" for j in robot.joint_names))
     print(
         f"scored: {scored_t.size} held-out moving samples (t {scored_t[0]:.1f}–"
         f"{scored_t[-1]:.1f} s), fitted {fit.sum()}; f_q {f_q:g} Hz, ENBW {enbw:.3g} Hz"
@@ -220,7 +257,8 @@ def main() -> int:
     if "skipped" in methods["figaroh"]:
         print(f"FIGAROH: {methods['figaroh']['skipped']}")
     record = {
-        "log": str(DATA / "dynamic.csv"),
+        "arm": arm.name,
+        "log": str((arm.folder / arm.log).relative_to(ROOT)),
         "joints": joints,
         "holdout": HOLDOUT,
         "scored_samples": int(scored_t.size),
@@ -244,20 +282,24 @@ def main() -> int:
         },  # fmt: skip
         "wall_s": {"read": t_read, "identify": t_ident},
     }
-    RESULTS.parent.mkdir(parents=True, exist_ok=True)
-    RESULTS.write_text(json.dumps(record, indent=2) + "\n")
-    print(f"wrote {RESULTS.relative_to(ROOT)}")
-    return 0
+    RESULTS.mkdir(parents=True, exist_ok=True)
+    out = RESULTS / arm.results
+    out.write_text(json.dumps(record, indent=2) + "\n")
+    print(f"wrote {out.relative_to(ROOT)}")
+    return record
 
 
 def figaroh(robot, actuators, regressor, stage1, parallel, base_check, fit, index, measured,
-            floor, live, raw, floor_raw):  # fmt: skip
+            floor, live, raw, floor_raw, coupled_wrist=None):  # fmt: skip
     """FIGAROH 1.0.2's estimator on the same filtered data: its joint-torque regressor
     (Pinocchio's, with viscous, Coulomb sign(q̇), armature and offset columns per joint, as its
     TIAGo example configures), columns through the parallel filter, the eliminated
     (unexcited) columns and its double QR on the fitted samples; its base parameters mapped to
     rledctl's α_ak (the standard parameters with the non-base ones zero: the same prediction)
-    and scored by the same validation. τ = K_N0·I (the log's effort with the drives' K_N0)."""
+    and scored by the same validation. τ = K_N0·I (the log's effort with the drives' K_N0).
+    ``coupled_wrist`` (j5, j6): the three columns its TX40 example adds for the motor that
+    turns with both joints (Iam6: q̈_j6 on row j5 and q̈_j5 on row j6; fvm6: the same with
+    q̇; fsm6: sign(q̇_j5 + q̇_j6) on both rows)."""
     try:
         import pinocchio as pin
         from figaroh.identification.parameter import get_standard_parameters
@@ -284,6 +326,14 @@ def figaroh(robot, actuators, regressor, stage1, parallel, base_check, fit, inde
     q_pin = np.array([robot.to_pin_q(x) for x in q1])
     W = build_regressor_basic(_Robot(model), q_pin, v1, a1, config)
     N1 = q1.shape[0]
+    if coupled_wrist is not None:
+        j5, j6 = coupled_wrist
+        extra = np.zeros((W.shape[0], 3))
+        sgn = np.sign(v1[:, j5] + v1[:, j6])
+        for row, other in ((j5, j6), (j6, j5)):
+            block = slice(row * N1, (row + 1) * N1)
+            extra[block] = np.column_stack([a1[:, other], v1[:, other], sgn])
+        W = np.hstack([W, extra])
     # the parallel filter per joint block of rows (FIGAROH stacks rows joint-major)
     Wp = np.vstack([parallel(W[i * N1 : (i + 1) * N1]) for i in range(n)])
     KN0 = np.asarray(actuators.KN0, float)
@@ -294,6 +344,8 @@ def figaroh(robot, actuators, regressor, stage1, parallel, base_check, fit, inde
     for kind in ("fv", "fs", "ia", "off"):
         for name in model.names[1:]:
             std[f"{kind}_{name}"] = 0.0
+    if coupled_wrist is not None:
+        std.update({"Iam6": 0.0, "fvm6": 0.0, "fsm6": 0.0})
     idx_e, params_r = get_index_eliminate(Wp[rows], std, 1e-6)
     W_e = build_regressor_reduced(Wp, idx_e)
     _, _, names, phi_b, _ = QRDecomposer().double_decomposition(tau[rows], W_e[rows], params_r,
@@ -310,4 +362,4 @@ def figaroh(robot, actuators, regressor, stage1, parallel, base_check, fit, inde
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(main(sys.argv[1:]))
