@@ -223,6 +223,24 @@ def run(arm: Arm) -> dict:
     pred = validate_identification(cad, log, regressor, actuators).current_predicted[index]
     methods["cad_scaled"] = both(pred)
 
+    # ---- what a coupled wrist adds (item 2): the motor that turns with joints j5 and j6 (its
+    # inertia's cross terms q̈_j6 on row j5 and q̈_j5 on row j6, its friction at q̇_j5 + q̇_j6 on
+    # both rows: FIGAROH's TX40 columns), fitted per row to rledctl's residual on the fitted
+    # samples (two stages: a lower bound on what a joint fit gains) and scored held out
+    if arm.coupled_wrist is not None:
+        j5, j6 = arm.coupled_wrist
+        w = v1[:, j5] + v1[:, j6]
+        eps_w = float(max(ident.cutoffs["coulomb_smoothing"][j5],
+                          ident.cutoffs["coulomb_smoothing"][j6]))  # fmt: skip
+        pred = full.current_predicted.copy()
+        for row, other in ((j5, j6), (j6, j5)):
+            C = np.column_stack([parallel(a1[:, other]), parallel(v1[:, other]),
+                                 parallel(np.tanh(w / eps_w))])  # fmt: skip
+            res = full.current_measured[:, row] - full.current_predicted[:, row]
+            coef = np.linalg.lstsq(C[fit], res[fit], rcond=None)[0]
+            pred[:, row] += C @ coef
+        methods["rledctl+wrist"] = both(pred[index])
+
     # ---- FIGAROH (its regressor with friction, armature, offset; elimination, double QR)
     methods["figaroh"] = figaroh(robot, actuators, regressor, stage1, parallel, base_check,
                                  fit, index, measured, floor, live, raw, floor_raw,

@@ -71,6 +71,16 @@ _OPTIONS = (
         ),
     ),
     ("--trim", dict(type=float, metavar="S", help="time dropped at each end of a log [s]")),
+    (
+        "--coupled",
+        dict(
+            action="append",
+            default=[],
+            metavar="JOINT_A,JOINT_B",
+            help="two joints whose drives are coupled (one motor turns with both, a coupled "
+            "wrist): its inertia and friction fitted on both rows (repeat for several pairs)",
+        ),
+    ),
     *(
         (
             f"--{signal}-cutoff",
@@ -130,6 +140,8 @@ def run(args: argparse.Namespace) -> int:
     for key in ("trim", "electrical_cutoff", "mechanical_cutoff", "holdout"):
         if getattr(args, key) is not None:
             settings[key] = getattr(args, key)
+    if args.coupled:
+        settings["coupled"] = tuple(tuple(p.split(",")) for p in args.coupled)
     # everything is read and computed before anything is written
     read = {"effort": _effort(args.effort), "mechanics_only": args.mechanics_only}
     train = [load_log(p, robot, actuators, bag, **read) for p in logs]

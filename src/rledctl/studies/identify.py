@@ -140,6 +140,16 @@ class IdentifySettings:
         gain_prior: σ of ln(K_N0,i/K_N,i), the torque constants' tolerance about the nominal
             ones (the whole-arm fit's per-joint gain; it fixes the common scale).
         cv_folds: contiguous blocks of the cross-validation choosing the CAD prior's weight.
+        coupled: pairs (a, b) of joint names whose drives are coupled: one motor turns with
+            both joints (a coupled wrist: its joint-side speed q̇_a + q̇_b, as the Stäubli
+            TX40's motor 6). Its rotor inertia and friction act at that speed and, through the
+            transmission, on both rows: row a gains the columns q̈_b, q̇_b and
+            tanh((q̇_a + q̇_b)/ε), row b the columns q̈_a, q̇_a and the same tanh, each with a
+            coefficient of its own (the per-joint armature and friction keep their joint's
+            speed). They are projected out of the rows before the (whole-arm) fit (the
+            Frisch–Waugh–Lovell step: the other estimates are those of the fit with them) and
+            estimated on its residual (:attr:`Identification.coupled_terms`); the controller
+            does not use them.
     """
 
     electrical_cutoff: float | None = None
@@ -166,6 +176,7 @@ class IdentifySettings:
     whole_arm: bool = True
     gain_prior: float = 0.2
     cv_folds: int = 5
+    coupled: tuple[tuple[str, str], ...] = ()
 
     def __post_init__(self) -> None:
         for name in ("trim", "confidence", "box_sigma", "box_margin", "box_floor"):
@@ -180,6 +191,26 @@ class IdentifySettings:
             value = getattr(self, name)
             if value is not None and not (math.isfinite(value) and value > 0):
                 raise ConfigError(f"identify: {name} must be > 0 Hz, got {value!r}")
+        pairs = tuple(tuple(p) for p in self.coupled)
+        if any(len(p) != 2 or p[0] == p[1] for p in pairs):
+            raise ConfigError(f"identify: coupled must be pairs of joints, got {self.coupled!r}")
+        object.__setattr__(self, "coupled", pairs)
+
+    def coupling_columns(self, joint_names) -> dict[int, int]:
+        """Row index → the index of the joint its drive is coupled with (``coupled``)."""
+        index = {j: k for k, j in enumerate(joint_names)}
+        out: dict[int, int] = {}
+        for a, b in self.coupled:
+            for j in (a, b):
+                if j not in index:
+                    raise ConfigError(
+                        f"identify: coupled joint {j!r} is not one of {', '.join(joint_names)}"
+                    )
+            ia, ib = index[a], index[b]
+            if ia in out or ib in out:
+                raise ConfigError(f"identify: joint {a!r} or {b!r} is in two coupled pairs")
+            out[ia], out[ib] = ib, ia
+        return out
 
 
 @dataclass(eq=False)
@@ -247,6 +278,9 @@ class Identification:
             the per-row fit); ``base_fit`` the whole-arm estimate
             (:class:`~rledctl.studies.base_parameters.BaseFit`: β̂, the per-joint gains
             K_N0/K̂_N, their covariance, the CAD prior's weight) that α_ak is the map of.
+        coupled_terms: per row, the coefficients of its coupled drive's columns
+            (``IdentifySettings.coupled``: [q̈_o, q̇_o, tanh((q̇_i + q̇_o)/ε)] in the current
+            domain), empty for the other rows; () without coupled drives.
         settings: the :class:`IdentifySettings`; ``cutoffs``: the filters used [Hz].
         samples: decimated samples of the fits; ``logs``: the logs' sources.
         consistent: details of the physically consistent estimate (None if not asked).
@@ -290,6 +324,7 @@ class Identification:
     holdout: list | None = None
     base: Any = field(default=None, repr=False)
     base_fit: Any = field(default=None, repr=False)
+    coupled_terms: tuple[np.ndarray, ...] = ()
 
     @property
     def n(self) -> int:
@@ -663,6 +698,7 @@ def _identify(
     reference = _random_state_columns(regressor, robot, settings)
     rows = []
     effort_scale = np.full(n, np.nan)
+    coupled_data: dict[int, tuple[np.ndarray, np.ndarray]] = {}
     for i, sl in enumerate(regressor.row_slices):
         j = joints[i]
         col_names = (*names[sl], f"viscous[{j}]", f"coulomb[{j}]")
@@ -673,6 +709,13 @@ def _identify(
             continue
         X = np.vstack([mech[k][0][i][holdout[k][0]] for k in use])
         y = np.concatenate([mech[k][1][i][holdout[k][0]] for k in use])
+        p = len(col_names)
+        if X.shape[1] > p:  # a coupled drive's columns: projected out (Frisch–Waugh–Lovell)
+            coupled_data[i] = (X, y)
+            E = X[:, p:]
+            X, y = X[:, :p], y
+            X = X - E @ np.linalg.lstsq(E, X, rcond=None)[0]
+            y = y - E @ np.linalg.lstsq(E, y, rcond=None)[0]
         effort_scale[i] = _effort_scale(X, y, row_prior, j, where, warnings)
         rows.append(
             _fit(
@@ -798,6 +841,15 @@ def _identify(
         from rledctl.studies.identify_consistent import consistent_estimate
 
         ident = consistent_estimate(ident, regressor, prior_robot or robot, actuators_nominal)
+    if coupled_data:
+        # the coupled drives' coefficients on the final estimate's residual (FWL: the fit's)
+        terms = [np.zeros(0)] * n
+        for i, (X, y) in coupled_data.items():
+            sl = regressor.row_slices[i]
+            p = sl.stop - sl.start + 2
+            est = np.concatenate([ident.alpha_ak[sl], [ident.viscous[i], ident.coulomb[i]]])
+            terms[i] = np.linalg.lstsq(X[:, p:], y - X[:, :p] @ est, rcond=None)[0]
+        ident = replace(ident, coupled_terms=tuple(terms))
     if settings.holdout > 0:
         checks = [
             _validation_of(ident, logs[k], regressor, actuators_nominal, (*mech[k], holdout[k][1]))
@@ -1009,9 +1061,11 @@ def _validation_of(ident, log, regressor, actuators_nominal, rows) -> Validation
     f_e = ident.cutoffs["electrical"]
     n = ident.n
     I_meas = np.column_stack(target)[sel]
+    terms = ident.coupled_terms or (np.zeros(0),) * n
     I_hat = np.column_stack(
         [
-            cols[i] @ np.concatenate([ident.alpha_ak[sl], [ident.viscous[i], ident.coulomb[i]]])
+            cols[i]
+            @ np.concatenate([ident.alpha_ak[sl], [ident.viscous[i], ident.coulomb[i]], terms[i]])
             for i, sl in enumerate(regressor.row_slices)
         ]
     )[sel]
@@ -1437,15 +1491,16 @@ def _coulomb_smoothing_fit(logs, mech, regressor, f_q, settings, eps_floor) -> n
     for i in range(n):
         X = np.vstack([m[0][i] for m in mech])
         y = np.concatenate([m[1][i] for m in mech])
-        if not np.any(X[:, -1]):
+        c = regressor.row_slices[i].stop - regressor.row_slices[i].start + 1  # tanh(q̇_i/ε)
+        if not np.any(X[:, c]):
             continue
         peak = max(float(np.max(np.abs(c[0][:, i]), initial=0.0)) for c in chains)
         hi = max(0.2 * peak, out[i] * 1.5)
 
-        def rss(log_eps, i=i, X=X, y=y):
+        def rss(log_eps, i=i, X=X, y=y, c=c):
             col = np.concatenate([c[1](i, math.exp(log_eps)) for c in chains])
             A = X.copy()
-            A[:, -1] = col
+            A[:, c] = col
             scale = np.sqrt(np.mean(A * A, axis=0))
             scale = np.where(scale > 0, scale, 1.0)
             coef = np.linalg.lstsq(A / scale, y, rcond=None)[0]
@@ -1506,7 +1561,9 @@ def velocity_noise(log, f_q: float) -> np.ndarray:
 def _mechanical_rows(
     log, regressor, f_q: float, settings: IdentifySettings, keep_time=False, eps=None
 ):
-    """Per row i: the filtered, decimated columns [Φa,i, q̇_i, tanh(q̇_i/ε)] and I_i.
+    """Per row i: the filtered, decimated columns [Φa,i, q̇_i, tanh(q̇_i/ε)] and I_i (a row
+    of a coupled drive, ``settings.coupled``, then [q̈_o, q̇_o, tanh((q̇_i + q̇_o)/ε)] of the
+    joint o it is coupled with, ε the larger of the two joints').
 
     Stage 1 (full rate): q and I through the zero-phase position filter at f_q; q̇, q̈ by
     central differences of the filtered q. Decimated to ≈ 10·f_q, where the columns are
@@ -1534,8 +1591,13 @@ def _mechanical_rows(
     keep = _trimmed(t.size, 1.0 / fs1, settings, log.source, 0.5 * f_q)
     sel = slice(keep.start, keep.stop, d2)
     cols, target = [], []
+    coupled = settings.coupling_columns(log.joint_names)
     for i, sl in enumerate(regressor.row_slices):
         X = np.column_stack([blocks[:, sl], q_dot[:, i], np.tanh(q_dot[:, i] / eps[i])])
+        if i in coupled:
+            o = coupled[i]
+            w = np.tanh((q_dot[:, i] + q_dot[:, o]) / min(eps[i], eps[o]))
+            X = np.column_stack([X, q_ddot[:, o], q_dot[:, o], w])
         cols.append(_filtfilt(sos2, X)[sel])
         target.append(_filtfilt(sos2, I_f[:, i])[sel])
     if keep_time:
