@@ -46,8 +46,8 @@ class Arm:
     #: the drives' signs (TIAGo: FIGAROH's kmotor, negative for arm_3 … arm_7)
     signs: tuple[float, ...] | float
     results: str
-    #: FIGAROH's coupled-wrist columns (its TX40 example's Iam6, fvm6, fsm6): the 0-based
-    #: joints (j5, j6) whose motor j6 turns with both
+    #: the coupled wrist: the 0-based joints (j5, j6) whose motor j6 turns with both
+    #: (rledctl's IdentifySettings.coupled; FIGAROH's TX40 example's Iam6, fvm6, fsm6 columns)
     coupled_wrist: tuple[int, int] | None = None
 
 
@@ -158,7 +158,10 @@ def run(arm: Arm) -> dict:
     robot, actuators, log = load(arm)
     regressor = derive_regressor(robot)
     t_read = time.perf_counter() - t0
-    settings = IdentifySettings(holdout=HOLDOUT)
+    coupled = ()
+    if arm.coupled_wrist is not None:
+        coupled = (tuple(robot.joint_names[k] for k in arm.coupled_wrist),)
+    settings = IdentifySettings(holdout=HOLDOUT, coupled=coupled)
     t1 = time.perf_counter()
     ident = identify(log, robot, actuators, regressor=regressor, settings=settings,
                      mechanics_only=True)  # fmt: skip
@@ -223,23 +226,12 @@ def run(arm: Arm) -> dict:
     pred = validate_identification(cad, log, regressor, actuators).current_predicted[index]
     methods["cad_scaled"] = both(pred)
 
-    # ---- what a coupled wrist adds (item 2): the motor that turns with joints j5 and j6 (its
-    # inertia's cross terms q̈_j6 on row j5 and q̈_j5 on row j6, its friction at q̇_j5 + q̇_j6 on
-    # both rows: FIGAROH's TX40 columns), fitted per row to rledctl's residual on the fitted
-    # samples (two stages: a lower bound on what a joint fit gains) and scored held out
+    # ---- what the coupled drive adds (item 2): rledctl without IdentifySettings.coupled
     if arm.coupled_wrist is not None:
-        j5, j6 = arm.coupled_wrist
-        w = v1[:, j5] + v1[:, j6]
-        eps_w = float(max(ident.cutoffs["coulomb_smoothing"][j5],
-                          ident.cutoffs["coulomb_smoothing"][j6]))  # fmt: skip
-        pred = full.current_predicted.copy()
-        for row, other in ((j5, j6), (j6, j5)):
-            C = np.column_stack([parallel(a1[:, other]), parallel(v1[:, other]),
-                                 parallel(np.tanh(w / eps_w))])  # fmt: skip
-            res = full.current_measured[:, row] - full.current_predicted[:, row]
-            coef = np.linalg.lstsq(C[fit], res[fit], rcond=None)[0]
-            pred[:, row] += C @ coef
-        methods["rledctl+wrist"] = both(pred[index])
+        plain = identify(log, robot, actuators, regressor=regressor, mechanics_only=True,
+                         settings=replace(settings, coupled=()))  # fmt: skip
+        pred = validate_identification(plain, log, regressor, actuators).current_predicted
+        methods["rledctl_uncoupled"] = both(pred[index])
 
     # ---- FIGAROH (its regressor with friction, armature, offset; elimination, double QR)
     methods["figaroh"] = figaroh(robot, actuators, regressor, stage1, parallel, base_check,
@@ -247,8 +239,9 @@ def run(arm: Arm) -> dict:
                                  arm.coupled_wrist)  # fmt: skip
 
     joints = [j for j, a in zip(robot.joint_names, live, strict=True) if a]
+    dead = ", ".join(log.dead) or "none"
     print(f"{arm.name} log {arm.folder / arm.log}: {log.N} samples, {log.duration:.1f} s, "
-          f"fs {1 / log.Ts:.1f} Hz; dead effort channels: {', '.join(log.dead) or 'none'}")  # fmt: skip
+          f"fs {1 / log.Ts:.1f} Hz; dead effort channels: {dead}")  # fmt: skip
     clock = log.info["conditioning"].get("clock")
     lags = log.info["conditioning"].get("velocity_lag_s")
     if clock is not None:
@@ -262,12 +255,12 @@ def run(arm: Arm) -> dict:
     for key, fl, what in (("normalised_rms_raw", floor_raw_n, "the logged effort (raw)"),
                           ("normalised_rms", floor_n, "in the fit's band (filtered)")):  # fmt: skip
         print(f"held-out normalised RMS, {what}:")
-        print(f"  {'joint':18s}" + "".join(f"{m:>12s}" for m in methods) + f"{'floor':>10s}")
+        print(f"  {'joint':18s}" + "".join(f"{m:>18s}" for m in methods) + f"{'floor':>10s}")
         for i, j in enumerate(robot.joint_names):
             if not live[i]:
                 continue
             row = "".join(
-                f"{m[key][i]:12.3f}" if m.get(key) is not None else f"{'—':>12s}"
+                f"{m[key][i]:18.3f}" if m.get(key) is not None else f"{'—':>18s}"
                 for m in methods.values()
             )
             print(f"  {j:18s}{row}{fl[i]:10.3f}")

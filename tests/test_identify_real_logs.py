@@ -512,3 +512,98 @@ def test_the_tiago_log_end_to_end_and_its_refusals(tiago, tmp_path, capsys):
         err = [e for e in err if not e.startswith("rledctl: note:")]
         assert len(err) == 1 and re.search(message, err[0]), (name, err)
         assert not bad.exists(), name
+
+
+# ------------------------------------------------------------------ a second real arm: TX40
+
+
+TX40 = Path(__file__).parent / "data" / "real" / "tx40"
+TX40_WRIST = (("joint_5", "joint_6"),)  # motor 6 turns with joints 5 and 6 (make_log.py)
+#: FIGAROH 1.0.2 on this log with its TX40 example's coupled-wrist columns (Iam6, fvm6, fsm6;
+#: benchmarks/bench_real_log.py tx40): held-out normalised RMS in the fit's band, per joint
+FIGAROH_TX40_NRMS = (0.069, 0.063, 0.098, 0.089, 0.290, 0.169)
+
+
+@pytest.fixture(scope="module")
+def tx40():
+    from rledctl.logs.joint_log import EffortSpec
+    from rledctl.logs.readers import load_log
+    from rledctl.sim.scenario import load_scenario
+
+    scenario = load_scenario(TX40 / "tx40.yaml")
+    robot = scenario.build_robot()
+    actuators = load_actuators(scenario.base_dir / scenario.spec.actuators, robot)
+    log = load_log(
+        TX40 / "dynamic.csv", robot, actuators, effort=EffortSpec("torque"), mechanics_only=True
+    )
+    return robot, actuators, log
+
+
+def test_the_tx40_log_loads_as_a_1khz_torque_log(tx40):
+    """FIGAROH's Stäubli TX40 log (tests/data/real/tx40): 7801 samples on a uniform 1 kHz
+    clock, the URDF's six revolute joints by name, no velocity channel (q̇ from q), no dead
+    channel; the joint torques [N·m] in the current domain of K_N0 = the gear ratios (Kt 1),
+    the wrist's coupled motor already resolved into joint torques (τ = Rᵀτ_m)."""
+    robot, actuators, log = tx40
+    assert log.N == 7801 and log.uniform and log.Ts == pytest.approx(1e-3, rel=1e-9)
+    assert robot.joint_names == tuple(f"joint_{k}" for k in range(1, 7))
+    assert set(robot.joint_types) == {"revolute"} and log.v is None and log.dead == ()
+    np.testing.assert_allclose(actuators.KN0, [32, 32, 45, 48, 45, 32])
+    raw = np.loadtxt(TX40 / "dynamic.csv", delimiter=",", skiprows=1)
+    np.testing.assert_allclose(log.I * actuators.KN0, raw[:, 7:], rtol=0, atol=1e-9)
+    # the joints move over the first 7.5 s, then rest: peak |q̇| 5 rad/s (joint 1's limit)
+    v = np.gradient(log.q, log.Ts, axis=0)
+    assert 4.5 < np.max(np.abs(v[:, 0])) < 5.5 and np.max(np.abs(v[log.t > 7.6])) < 0.05
+
+
+def test_coupled_drives_name_joints_of_the_robot():
+    """IdentifySettings.coupled: pairs of the robot's joints, each joint in one pair."""
+    names = ("a", "b", "c")
+    assert IdentifySettings(coupled=(("a", "c"),)).coupling_columns(names) == {0: 2, 2: 0}
+    with pytest.raises(ConfigError, match="coupled joint 'd' is not one of a, b, c"):
+        IdentifySettings(coupled=(("a", "d"),)).coupling_columns(names)
+    with pytest.raises(ConfigError, match="in two coupled pairs"):
+        IdentifySettings(coupled=(("a", "b"), ("b", "c"))).coupling_columns(names)
+    with pytest.raises(ConfigError, match="pairs of joints"):
+        IdentifySettings(coupled=(("a", "a"),))
+
+
+def test_identify_on_the_tx40_log_predicts_its_arm_as_well_as_figaroh(tx40):
+    """From position + joint torque alone, the last 20 % held out, the wrist declared coupled
+    (motor 6 turns with joints 5 and 6): rledctl's held-out normalised RMS on the moving
+    samples is at most FIGAROH's on joints 1–4 (measured 0.064 / 0.059 / 0.084 / 0.074
+    against 0.069 / 0.063 / 0.098 / 0.089) and within 1.25× on the coupled wrist (0.298 /
+    0.204 against 0.290 / 0.169: FIGAROH shares the motor's three coefficients between the
+    two rows, rledctl fits them per row)."""
+    robot, actuators, log = tx40
+    settings = IdentifySettings(holdout=0.2, coupled=TX40_WRIST)
+    ident = identify(log, robot, actuators, mechanics_only=True, settings=settings)
+    (held,) = ident.holdout
+    assert held.moving.sum() > 100
+    nrms = held.normalised_rms
+    figaroh = np.array(FIGAROH_TX40_NRMS)
+    assert np.all(nrms[:4] <= figaroh[:4]), nrms
+    assert np.all(nrms[4:] <= 1.25 * figaroh[4:]), nrms
+    assert [t.size for t in ident.coupled_terms] == [0, 0, 0, 0, 3, 3]
+
+
+@pytest.mark.slow  # a second whole identification of the log (~2 s)
+def test_the_tx40_wrist_needs_its_coupled_motor(tx40):
+    """Without the coupled drive the wrist rows cannot be predicted: held-out normalised RMS
+    above 1 on joint 5 (2.3: motor 6's friction, up to 7 N·m at q̇_5 + q̇_6, is missing from
+    row 5) and above 3× FIGAROH's on joint 6, while joints 1–4 stay within 10 % of the
+    coupled fit's (the coupling is the wrist's, not the arm's)."""
+    robot, actuators, log = tx40
+    plain = identify(
+        log, robot, actuators, mechanics_only=True, settings=IdentifySettings(holdout=0.2)
+    ).holdout[0]
+    coupled = identify(
+        log,
+        robot,
+        actuators,
+        mechanics_only=True,
+        settings=IdentifySettings(holdout=0.2, coupled=TX40_WRIST),
+    ).holdout[0]
+    assert plain.normalised_rms[4] > 1.0 and plain.normalised_rms[5] > 3 * FIGAROH_TX40_NRMS[5]
+    assert np.all(coupled.normalised_rms[4:] < 0.5 * plain.normalised_rms[4:])
+    np.testing.assert_allclose(coupled.normalised_rms[:4], plain.normalised_rms[:4], rtol=0.1)
