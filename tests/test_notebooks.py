@@ -17,7 +17,12 @@ import pytest
 
 NOTEBOOKS_DIR = Path(__file__).resolve().parents[1] / "notebooks"
 NOTEBOOKS = sorted(p.name for p in NOTEBOOKS_DIR.glob("*.ipynb"))
-EXPECTED = {"01_quickstart.ipynb", "02_your_robot.ipynb", "03_custom_controller.ipynb"}
+EXPECTED = {
+    "01_quickstart.ipynb",
+    "02_your_robot.ipynb",
+    "03_custom_controller.ipynb",
+    "05_real_log.ipynb",
+}
 CELL_TIMEOUT_S = 300
 
 

@@ -7,7 +7,8 @@ built ``Setup``, either backend), ``Simulator`` (a compiled run stepped: ``advan
 its state read and set, a monitor), ``simulate_many`` (ensembles and sweeps of scenarios),
 ``JointFriction`` (docs/friction.md),
 ``SimResult``, ``write_figures``, ``run_sweep`` (a sweep file on Dask), identification
-(``design_excitation``, ``log_from_result``, ``load_log``, ``identify``,
+(``design_excitation``, ``log_from_result``, ``load_log`` and ``EffortSpec``, ``identify``
+and ``IdentifySettings``,
 ``validate_identification``, ``write_identification``), and the errors.
 ``rledctl.control`` holds the law author's API, ``rledctl.viz.animate`` the 3D animation of a
 run, ``rledctl.export`` the C export.
@@ -53,6 +54,8 @@ _API = {
     "run_sweep": "rledctl.studies.sweep",
     "log_from_result": "rledctl.logs.joint_log",
     "load_log": "rledctl.logs.readers",
+    "EffortSpec": "rledctl.logs.joint_log",
+    "IdentifySettings": "rledctl.studies.identify",
     "design_excitation": "rledctl.studies.excite",
     "identify": "rledctl.studies.identify",
     "validate_identification": "rledctl.studies.identify",
@@ -65,8 +68,10 @@ __all__ = [
     "ConfigError",
     "Controller",
     "DivergenceError",
+    "EffortSpec",
     "HybridAdaptiveRobust",
     "HybridGains",
+    "IdentifySettings",
     "ModelError",
     "Notice",
     "PlantDeviations",

@@ -1061,7 +1061,11 @@ def _validation_of(ident, log, regressor, actuators_nominal, rows) -> Validation
     f_e = ident.cutoffs["electrical"]
     n = ident.n
     I_meas = np.column_stack(target)[sel]
-    terms = ident.coupled_terms or (np.zeros(0),) * n
+    # the coupled drives' terms (none given: zero, e.g. a CAD model scored on the same columns)
+    terms = ident.coupled_terms or tuple(
+        np.zeros(c.shape[1] - (sl.stop - sl.start) - 2)
+        for c, sl in zip(cols, regressor.row_slices, strict=True)
+    )
     I_hat = np.column_stack(
         [
             cols[i]
