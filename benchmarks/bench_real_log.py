@@ -238,6 +238,8 @@ def run(arm: Arm) -> dict:
                                  fit, index, measured, floor, live, raw, floor_raw,
                                  arm.coupled_wrist)  # fmt: skip
 
+    study = residual_study(robot, actuators, log, settings, f_q, full, fit, index, measured,
+                           stage1, parallel, live)  # fmt: skip
     joints = [j for j, a in zip(robot.joint_names, live, strict=True) if a]
     dead = ", ".join(log.dead) or "none"
     print(f"{arm.name} log {arm.folder / arm.log}: {log.N} samples, {log.duration:.1f} s, "
@@ -264,6 +266,14 @@ def run(arm: Arm) -> dict:
                 for m in methods.values()
             )
             print(f"  {j:18s}{row}{fl[i]:10.3f}")
+    print("what the residual above the floor is made of (item 2): held-out normalised RMS in "
+          "the band,\n  each addition fitted per row to rledctl's residual on the fitted "
+          "samples (a lower bound\n  on a joint fit's gain); the effort shifted by k samples: "
+          "refitted")  # fmt: skip
+    print(f"  {'model':34s}" + "".join(f"{j:>14s}" for j in joints))
+    for name, row in study.items():
+        print(f"  {name:34s}" + "".join(f"{row[j]:14.3f}" for j in joints))
+    print(f"  {'noise floor':34s}" + "".join(f"{floor_n[i]:14.3f}" for i in np.flatnonzero(live)))
     print(f"rledctl read + identify: {t_read + t_ident:.2f} s (goal < 10 s)")
     if "skipped" in methods["figaroh"]:
         print(f"FIGAROH: {methods['figaroh']['skipped']}")
@@ -292,12 +302,76 @@ def run(arm: Arm) -> dict:
             for name, m in methods.items()
         },  # fmt: skip
         "wall_s": {"read": t_read, "identify": t_ident},
+        "residual_study": study,
     }
     RESULTS.mkdir(parents=True, exist_ok=True)
     out = RESULTS / arm.results
     out.write_text(json.dumps(record, indent=2) + "\n")
     print(f"wrote {out.relative_to(ROOT)}")
     return record
+
+
+def residual_study(robot, actuators, log, settings, f_q, full, fit, index, measured, stage1,
+                   parallel, live, shifts=(-3, -2, -1, 1, 2, 3)):  # fmt: skip
+    """Held-out normalised RMS (in band, per live joint) of rledctl's fit with one addition to
+    its model class each (docs/real_logs.md, "What the residual is made of"): per row, the
+    addition's columns (through the same filters) fitted by least squares to rledctl's
+    residual on the fitted samples — an offset (a constant: a drive's current offset, an
+    asymmetric Coulomb level), a spring (q_i and a constant: a gravity-compensation spring),
+    Stribeck (tanh(q̇_i/ε)·exp(−(q̇_i/v_s)²), v_s a tenth of the joint's peak |q̇|), a motor-side
+    armature of the row's own speed filtered less (q̈_i from q̇ at 2·f_q: the acceleration's
+    filter), all four at once; and the effort shifted by k samples against the position
+    (refitted: the effort channel's lag)."""
+    from rledctl.studies.identify import identify
+
+    _, q1, v1, _, _ = stage1
+    pred0 = full.current_predicted
+    res = full.current_measured - pred0
+    peak = np.max(np.abs(v1), axis=0)
+    # q̈ from the raw q at twice the position filter's band (the fit's q̈: at f_q)
+    fs = 1.0 / log.Ts
+    sos = scipy.signal.butter(4, min(0.45 * fs, 2.0 * f_q) / (0.5 * fs), output="sos")
+    q_wide = scipy.signal.sosfiltfilt(sos, log.q, axis=0, padtype="odd")
+    d1 = max(1, int(fs / (10.0 * f_q)))
+    q_sharp = np.gradient(np.gradient(q_wide, log.Ts, axis=0), log.Ts, axis=0)[::d1]
+
+    def columns(kind, i):
+        one = np.ones(q1.shape[0])
+        if kind == "offset":
+            return [one]
+        if kind == "spring":
+            return [q1[:, i], one]
+        if kind == "Stribeck":
+            vs = 0.1 * max(peak[i], 1e-9)
+            return [np.tanh(v1[:, i] / (0.05 * vs)) * np.exp(-((v1[:, i] / vs) ** 2))]
+        if kind == "sharper q̈":
+            return [q_sharp[:, i]]
+        return [c for k in ("offset", "spring", "Stribeck", "sharper q̈") for c in columns(k, i)]
+
+    def nrms(pred):
+        err = measured - pred[index]
+        return np.sqrt(np.mean(err**2, axis=0)) / np.sqrt(np.mean(measured**2, axis=0))
+
+    joints = [j for j, a in zip(robot.joint_names, live, strict=True) if a]
+    out = {"rledctl": dict(zip(joints, nrms(pred0)[live].tolist(), strict=True))}
+    for kind in ("offset", "spring", "Stribeck", "sharper q̈", "all four"):
+        pred = pred0.copy()
+        for i in np.flatnonzero(live):
+            C = np.column_stack([parallel(c) for c in columns(kind, i)])
+            coef = np.linalg.lstsq(C[fit], res[fit, i], rcond=None)[0]
+            pred[:, i] += C @ coef
+        out[f"+ {kind}"] = dict(zip(joints, nrms(pred)[live].tolist(), strict=True))
+    for k in shifts:  # the effort k samples later than the position: I(t + k·Ts) with q(t)
+        N = log.N - abs(k)
+        a, b = (slice(0, N), slice(k, k + N)) if k > 0 else (slice(-k, -k + N), slice(0, N))
+        moved = replace(log, t=log.t[a], q=log.q[a], I=log.I[b],
+                        v=None if log.v is None else log.v[a])  # fmt: skip
+        ident = identify(moved, robot, actuators, mechanics_only=True, settings=settings)
+        (held,) = ident.holdout
+        out[f"effort shifted {k:+d} samples"] = dict(
+            zip(joints, held.normalised_rms[live].tolist(), strict=True)
+        )
+    return out
 
 
 def figaroh(robot, actuators, regressor, stage1, parallel, base_check, fit, index, measured,
