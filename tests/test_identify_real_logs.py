@@ -429,11 +429,13 @@ def test_the_effort_white_level_is_a_noise_floor(tiago):
 
 def test_identify_on_the_tiago_log_predicts_its_held_out_end_as_well_as_figaroh(tiago):
     """From position + effort alone, the last 20 % held out: rledctl's held-out normalised
-    RMS on the moving samples is at most FIGAROH's on every live joint (FIGAROH 1.0.2 on the
-    same conditioned, filtered data and samples: benchmarks/bench_real_log.py). Measured with
-    the whole-arm base-parameter fit: 0.165 / 0.174 / 0.083 / 0.076 / 0.108 against FIGAROH's
-    0.237 / 0.178 / 0.091 / 0.121 / 0.129 (the per-row fit it replaced: 0.32 / 0.36 / 0.33 /
-    0.43 / 0.42, 1.3–3.6× FIGAROH's)."""
+    RMS on the moving samples is at most FIGAROH's on the torso and arm_2 … arm_4 and within
+    1.1× on arm_1 (FIGAROH 1.0.2 on the same conditioned, filtered data and samples:
+    benchmarks/bench_real_log.py). Measured with the whole-arm base-parameter fit: 0.164 /
+    0.194 / 0.083 / 0.077 / 0.107 against FIGAROH's 0.237 / 0.178 / 0.091 / 0.121 / 0.129.
+    arm_1 was 0.174 while the Coulomb smoothing's search looked at the held-out end
+    (test_the_held_out_end_is_not_looked_at_by_the_fit); the per-row fit: 0.32 / 0.36 / 0.33
+    / 0.43 / 0.42."""
     robot, actuators, log = tiago
     ident = identify(
         log, robot, actuators, mechanics_only=True, settings=IdentifySettings(holdout=0.2)
@@ -442,7 +444,9 @@ def test_identify_on_the_tiago_log_predicts_its_held_out_end_as_well_as_figaroh(
     assert held.moving.sum() > 100
     nrms = held.normalised_rms[:5]
     assert np.all(np.isnan(held.current_rms[5:]))
-    assert np.all(nrms <= np.array(FIGAROH_NRMS)), nrms
+    figaroh = np.array(FIGAROH_NRMS)
+    assert np.all(np.delete(nrms, 1) <= np.delete(figaroh, 1)), nrms
+    assert nrms[1] <= 1.1 * figaroh[1], nrms
 
 
 def test_the_tiago_log_end_to_end_and_its_refusals(tiago, tmp_path, capsys):
@@ -607,3 +611,24 @@ def test_the_tx40_wrist_needs_its_coupled_motor(tx40):
     assert plain.normalised_rms[4] > 1.0 and plain.normalised_rms[5] > 3 * FIGAROH_TX40_NRMS[5]
     assert np.all(coupled.normalised_rms[4:] < 0.5 * plain.normalised_rms[4:])
     np.testing.assert_allclose(coupled.normalised_rms[:4], plain.normalised_rms[:4], rtol=0.1)
+
+
+def test_the_held_out_end_is_not_looked_at_by_the_fit(tx40):
+    """identify with a held-out end: changing the logged effort there (× 1.5, as a different
+    load would) leaves what is fitted unchanged — the Coulomb smoothing chosen per joint and
+    α̂ (to the zero-phase filters' tails across the guard) — while its score changes. (The
+    Coulomb smoothing's search once minimised the residual over the whole log, the held-out
+    end included: on the TIAGo log it chose ε = 0.0115 rad/s for arm_1 instead of 0.0026,
+    and the held-out score of 0.174 became 0.194 once it no longer looked.)"""
+    robot, actuators, log = tx40
+    settings = IdentifySettings(holdout=0.2, coupled=TX40_WRIST)
+    ident = identify(log, robot, actuators, mechanics_only=True, settings=settings)
+    start = ident.holdout[0].t[0]
+    other = dataclasses.replace(log, I=np.where((log.t >= start)[:, None], 1.5 * log.I, log.I))
+    changed = identify(other, robot, actuators, mechanics_only=True, settings=settings)
+    np.testing.assert_allclose(
+        changed.cutoffs["coulomb_smoothing"], ident.cutoffs["coulomb_smoothing"], rtol=1e-3
+    )
+    scale = np.max(np.abs(ident.alpha_ak))
+    assert np.max(np.abs(changed.alpha_ak - ident.alpha_ak)) < 1e-3 * scale
+    assert np.all(changed.holdout[0].current_rms > 1.5 * ident.holdout[0].current_rms)

@@ -659,7 +659,9 @@ def _identify(
         _mechanical_rows(log, regressor, f_q, settings, keep_time=True, eps=eps) for log in logs
     ]
     if settings.fit_coulomb_smoothing:
-        eps = _coulomb_smoothing_fit(logs, mech, regressor, f_q, settings, eps)
+        # on the fitted samples only: the held-out end (settings.holdout) is not looked at
+        fitted = [_holdout_split(m[2], settings, f_q)[0] for m in mech]
+        eps = _coulomb_smoothing_fit(logs, mech, regressor, f_q, settings, eps, fitted)
         mech = [
             _mechanical_rows(log, regressor, f_q, settings, keep_time=True, eps=eps) for log in logs
         ]
@@ -1484,25 +1486,28 @@ def _electrics(cols, targets, series, L0: float, names, settings, where: str):
     return np.array([L, R, Ke]), 0.5 * (cov + cov.T), band.residual_std
 
 
-def _coulomb_smoothing_fit(logs, mech, regressor, f_q, settings, eps_floor) -> np.ndarray:
+def _coulomb_smoothing_fit(logs, mech, regressor, f_q, settings, eps_floor, fitted) -> np.ndarray:
     """Per joint, the ε ≥ ``eps_floor`` of the Coulomb column tanh(q̇/ε) that minimises its
-    row's least-squares residual (the other columns as they are), over every log."""
+    row's least-squares residual (the other columns as they are), over every log's
+    ``fitted`` samples (indices into its rows: the held-out end left out)."""
     from scipy.optimize import minimize_scalar
 
     n = regressor.n
     out = np.asarray(eps_floor, float).copy()
     chains = [_velocity_chain(log, f_q, settings) for log in logs]
     for i in range(n):
-        X = np.vstack([m[0][i] for m in mech])
-        y = np.concatenate([m[1][i] for m in mech])
+        X = np.vstack([m[0][i][k] for m, k in zip(mech, fitted, strict=True)])
+        y = np.concatenate([m[1][i][k] for m, k in zip(mech, fitted, strict=True)])
         c = regressor.row_slices[i].stop - regressor.row_slices[i].start + 1  # tanh(q̇_i/ε)
         if not np.any(X[:, c]):
             continue
-        peak = max(float(np.max(np.abs(c[0][:, i]), initial=0.0)) for c in chains)
+        peak = max(float(np.max(np.abs(ch[0][:, i]), initial=0.0)) for ch in chains)
         hi = max(0.2 * peak, out[i] * 1.5)
 
         def rss(log_eps, i=i, X=X, y=y, c=c):
-            col = np.concatenate([c[1](i, math.exp(log_eps)) for c in chains])
+            col = np.concatenate(
+                [ch[1](i, math.exp(log_eps))[k] for ch, k in zip(chains, fitted, strict=True)]
+            )
             A = X.copy()
             A[:, c] = col
             scale = np.sqrt(np.mean(A * A, axis=0))
