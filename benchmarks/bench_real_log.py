@@ -161,7 +161,8 @@ def run(arm: Arm) -> dict:
     coupled = ()
     if arm.coupled_wrist is not None:
         coupled = (tuple(robot.joint_names[k] for k in arm.coupled_wrist),)
-    settings = IdentifySettings(holdout=HOLDOUT, coupled=coupled)
+    # a real drive's current offset fitted per row (IdentifySettings.effort_offset)
+    settings = IdentifySettings(holdout=HOLDOUT, coupled=coupled, effort_offset=True)
     t1 = time.perf_counter()
     ident = identify(log, robot, actuators, regressor=regressor, settings=settings,
                      mechanics_only=True)  # fmt: skip
@@ -200,11 +201,12 @@ def run(arm: Arm) -> dict:
     floor_n = score(measured, measured, floor)[1]
     floor_raw_n = score(raw, raw, floor_raw)[1]
 
-    # ---- the CAD model, one scale per joint plus viscous and Coulomb friction
+    # ---- the CAD model, one scale per joint plus viscous and Coulomb friction (and the
+    # coupled drive's columns and the offset where rledctl has them: the same model class)
     nominal = regressor.base or regressor
     alpha_nom = nominal.alpha_ak(robot, actuators.nominal())
     cad = replace(ident, alpha_ak=alpha_nom.copy(), viscous=np.zeros(robot.n),
-                  coulomb=np.zeros(robot.n))  # fmt: skip
+                  coulomb=np.zeros(robot.n), extra_terms=())  # fmt: skip
     base_check = validate_identification(cad, log, regressor, actuators)
     fit = np.isin(base_check.t, fitted_t)
     stage1, parallel = filtered_rows(log, f_q, ident.settings.trim)
@@ -215,23 +217,31 @@ def run(arm: Arm) -> dict:
     # the chain above is rledctl's: the same filtered effort on the same samples
     np.testing.assert_allclose(parallel(stage1[4]), base_check.current_measured, atol=1e-9)
     alpha_cad, visc, coul = alpha_nom.copy(), np.zeros(robot.n), np.zeros(robot.n)
+    extra = [np.zeros(0)] * robot.n if not ident.extra_terms else list(ident.extra_terms)
+    others = dict(zip(arm.coupled_wrist or (), (arm.coupled_wrist or ())[::-1], strict=True))
     for i, sl in enumerate(nominal.row_slices):
         if not live[i]:
             continue
-        A = np.column_stack([base_check.current_predicted[:, i], vpar[:, i], cpar[:, i]])
-        k, b, c = np.linalg.lstsq(A[fit], base_check.current_measured[fit, i], rcond=None)[0]
+        cols = [base_check.current_predicted[:, i], vpar[:, i], cpar[:, i]]
+        if i in others:
+            o = others[i]
+            e = min(ident.cutoffs["coulomb_smoothing"][i], ident.cutoffs["coulomb_smoothing"][o])
+            cols += [
+                parallel(a1[:, o]),
+                parallel(v1[:, o]),
+                parallel(np.tanh((v1[:, i] + v1[:, o]) / e)),
+            ]
+        if len(cols) - 3 < extra[i].size:  # the offset
+            cols.append(np.ones(base_check.t.size))
+        A = np.column_stack(cols)
+        k, b, c, *g = np.linalg.lstsq(A[fit], base_check.current_measured[fit, i], rcond=None)[0]
         alpha_cad[sl] *= k
         visc[i], coul[i] = b, c
-    cad = replace(ident, alpha_ak=alpha_cad, viscous=visc, coulomb=coul)
+        extra[i] = np.asarray(g)
+    cad = replace(ident, alpha_ak=alpha_cad, viscous=visc, coulomb=coul,
+                  extra_terms=tuple(extra))  # fmt: skip
     pred = validate_identification(cad, log, regressor, actuators).current_predicted[index]
     methods["cad_scaled"] = both(pred)
-
-    # ---- what the coupled drive adds (item 2): rledctl without IdentifySettings.coupled
-    if arm.coupled_wrist is not None:
-        plain = identify(log, robot, actuators, regressor=regressor, mechanics_only=True,
-                         settings=replace(settings, coupled=()))  # fmt: skip
-        pred = validate_identification(plain, log, regressor, actuators).current_predicted
-        methods["rledctl_uncoupled"] = both(pred[index])
 
     # ---- FIGAROH (its regressor with friction, armature, offset; elimination, double QR)
     methods["figaroh"] = figaroh(robot, actuators, regressor, stage1, parallel, base_check,
@@ -313,15 +323,15 @@ def run(arm: Arm) -> dict:
 
 def residual_study(robot, actuators, log, settings, f_q, full, fit, index, measured, stage1,
                    parallel, live, shifts=(-3, -2, -1, 1, 2, 3)):  # fmt: skip
-    """Held-out normalised RMS (in band, per live joint) of rledctl's fit with one addition to
-    its model class each (docs/real_logs.md, "What the residual is made of"): per row, the
+    """Held-out normalised RMS (in band, per live joint) of rledctl's fit with one change to
+    its model class each (docs/real_logs.md, "What the residual is made of"): refitted
+    without each of its own additions (the drive offset, the coupled drive); per row, an
     addition's columns (through the same filters) fitted by least squares to rledctl's
-    residual on the fitted samples — an offset (a constant: a drive's current offset, an
-    asymmetric Coulomb level), a spring (q_i and a constant: a gravity-compensation spring),
-    Stribeck (tanh(q̇_i/ε)·exp(−(q̇_i/v_s)²), v_s a tenth of the joint's peak |q̇|), a motor-side
-    armature of the row's own speed filtered less (q̈_i from q̇ at 2·f_q: the acceleration's
-    filter), all four at once; and the effort shifted by k samples against the position
-    (refitted: the effort channel's lag)."""
+    residual on the fitted samples (a lower bound on a joint fit's gain) — a spring (q_i: a
+    gravity-compensation spring; its constant is the offset), Stribeck
+    (tanh(q̇_i/ε)·exp(−(q̇_i/v_s)²), v_s a tenth of the joint's peak |q̇|), the acceleration's
+    filter (q̈_i from q at 2·f_q instead of f_q), all three at once; and the effort shifted by
+    k samples against the position (refitted: the effort channel's lag)."""
     from rledctl.studies.identify import identify
 
     _, q1, v1, _, _ = stage1
@@ -336,17 +346,14 @@ def residual_study(robot, actuators, log, settings, f_q, full, fit, index, measu
     q_sharp = np.gradient(np.gradient(q_wide, log.Ts, axis=0), log.Ts, axis=0)[::d1]
 
     def columns(kind, i):
-        one = np.ones(q1.shape[0])
-        if kind == "offset":
-            return [one]
         if kind == "spring":
-            return [q1[:, i], one]
+            return [q1[:, i] - np.mean(q1[:, i])]
         if kind == "Stribeck":
             vs = 0.1 * max(peak[i], 1e-9)
             return [np.tanh(v1[:, i] / (0.05 * vs)) * np.exp(-((v1[:, i] / vs) ** 2))]
         if kind == "sharper q̈":
             return [q_sharp[:, i]]
-        return [c for k in ("offset", "spring", "Stribeck", "sharper q̈") for c in columns(k, i)]
+        return [c for k in ("spring", "Stribeck", "sharper q̈") for c in columns(k, i)]
 
     def nrms(pred):
         err = measured - pred[index]
@@ -354,7 +361,15 @@ def residual_study(robot, actuators, log, settings, f_q, full, fit, index, measu
 
     joints = [j for j, a in zip(robot.joint_names, live, strict=True) if a]
     out = {"rledctl": dict(zip(joints, nrms(pred0)[live].tolist(), strict=True))}
-    for kind in ("offset", "spring", "Stribeck", "sharper q̈", "all four"):
+    # what each of rledctl's own additions gives: refitted without it
+    without = {"− offset": {"effort_offset": False}}
+    if settings.coupled:
+        without["− coupled drive"] = {"coupled": ()}
+    for name, change in without.items():
+        ident = identify(log, robot, actuators, mechanics_only=True,
+                         settings=replace(settings, **change))  # fmt: skip
+        out[name] = dict(zip(joints, ident.holdout[0].normalised_rms[live].tolist(), strict=True))
+    for kind in ("spring", "Stribeck", "sharper q̈", "all three"):
         pred = pred0.copy()
         for i in np.flatnonzero(live):
             C = np.column_stack([parallel(c) for c in columns(kind, i)])

@@ -9,7 +9,8 @@ held-out end's moving samples are predicted and scored (docs/real_logs.md). The 
 command line:
 
     rledctl identify tests/data/real/tiago/dynamic.csv tests/data/real/tiago/tiago.yaml \\
-        --mechanics-only --effort 'current*1,1,1,-1,-1,-1,-1,-1' --holdout 0.2 --out ident
+        --mechanics-only --effort 'current*1,1,1,-1,-1,-1,-1,-1' --effort-offset --holdout 0.2 \\
+        --out ident
 
     python examples/real_log.py
 """
@@ -49,7 +50,8 @@ lags = [1e3 * done["velocity_lag_s"][j] for j in robot.joint_names]
 print(f"velocity channel lag [ms]: {min(lags):.0f} to {max(lags):.0f}, corrected")
 print(f"dead effort channels: {', '.join(log.dead)}")
 
-ident = identify(log, robot, actuators, mechanics_only=True, settings=IdentifySettings(holdout=0.2))
+settings = IdentifySettings(holdout=0.2, effort_offset=True)  # the drives' current offsets fitted
+ident = identify(log, robot, actuators, mechanics_only=True, settings=settings)
 wall = time.perf_counter() - start
 (held,) = ident.holdout
 f_q = ident.cutoffs["position"]

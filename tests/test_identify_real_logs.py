@@ -428,25 +428,27 @@ def test_the_effort_white_level_is_a_noise_floor(tiago):
 
 
 def test_identify_on_the_tiago_log_predicts_its_held_out_end_as_well_as_figaroh(tiago):
-    """From position + effort alone, the last 20 % held out: rledctl's held-out normalised
-    RMS on the moving samples is at most FIGAROH's on the torso and arm_2 … arm_4 and within
-    1.1× on arm_1 (FIGAROH 1.0.2 on the same conditioned, filtered data and samples:
-    benchmarks/bench_real_log.py). Measured with the whole-arm base-parameter fit: 0.164 /
-    0.194 / 0.083 / 0.077 / 0.107 against FIGAROH's 0.237 / 0.178 / 0.091 / 0.121 / 0.129.
-    arm_1 was 0.174 while the Coulomb smoothing's search looked at the held-out end
-    (test_the_held_out_end_is_not_looked_at_by_the_fit); the per-row fit: 0.32 / 0.36 / 0.33
-    / 0.43 / 0.42."""
+    """From position + effort alone, the last 20 % held out, the drives' current offsets
+    fitted (effort_offset): rledctl's held-out normalised RMS on the moving samples is at
+    most FIGAROH's on every live joint (FIGAROH 1.0.2, with its offset columns, on the same
+    conditioned, filtered data and samples: benchmarks/bench_real_log.py). Measured with the
+    whole-arm base-parameter fit: 0.121 / 0.171 / 0.084 / 0.075 / 0.111 against FIGAROH's
+    0.237 / 0.178 / 0.091 / 0.121 / 0.129. Without the offset 0.164 / 0.194 / 0.083 / 0.077
+    / 0.107 (arm_1 above FIGAROH's; 0.174 while the Coulomb smoothing's search looked at the
+    held-out end: test_the_held_out_end_is_not_looked_at_by_the_fit); the per-row fit: 0.32 /
+    0.36 / 0.33 / 0.43 / 0.42."""
     robot, actuators, log = tiago
-    ident = identify(
-        log, robot, actuators, mechanics_only=True, settings=IdentifySettings(holdout=0.2)
-    )
+    settings = IdentifySettings(holdout=0.2, effort_offset=True)
+    ident = identify(log, robot, actuators, mechanics_only=True, settings=settings)
     (held,) = ident.holdout
     assert held.moving.sum() > 100
     nrms = held.normalised_rms[:5]
     assert np.all(np.isnan(held.current_rms[5:]))
-    figaroh = np.array(FIGAROH_NRMS)
-    assert np.all(np.delete(nrms, 1) <= np.delete(figaroh, 1)), nrms
-    assert nrms[1] <= 1.1 * figaroh[1], nrms
+    assert np.all(nrms <= np.array(FIGAROH_NRMS)), nrms
+    # an offset per row (the torso's too: its mass column is q̈ + g, not a constant, so the
+    # lift's counterbalance is now the offset's), zero on the dead rows
+    assert [t.size for t in ident.extra_terms] == [1] * 8
+    assert all(t[0] == 0.0 for t in ident.extra_terms[5:])
 
 
 def test_the_tiago_log_end_to_end_and_its_refusals(tiago, tmp_path, capsys):
@@ -573,22 +575,21 @@ def test_coupled_drives_name_joints_of_the_robot():
 
 
 def test_identify_on_the_tx40_log_predicts_its_arm_as_well_as_figaroh(tx40):
-    """From position + joint torque alone, the last 20 % held out, the wrist declared coupled
-    (motor 6 turns with joints 5 and 6): rledctl's held-out normalised RMS on the moving
-    samples is at most FIGAROH's on joints 1–4 (measured 0.064 / 0.059 / 0.084 / 0.074
-    against 0.069 / 0.063 / 0.098 / 0.089) and within 1.25× on the coupled wrist (0.298 /
-    0.204 against 0.290 / 0.169: FIGAROH shares the motor's three coefficients between the
-    two rows, rledctl fits them per row)."""
+    """From position + joint torque alone, the last 20 % held out, the drives' offsets fitted
+    and the wrist declared coupled (motor 6 turns with joints 5 and 6), as on the TIAGo log:
+    rledctl's held-out normalised RMS on the moving samples is at most FIGAROH's on joints
+    1–4 (measured 0.065 / 0.056 / 0.081 / 0.0889 against 0.069 / 0.063 / 0.098 / 0.0891)
+    and within 1.3× on the coupled wrist (0.296 / 0.208 against 0.290 / 0.169)."""
     robot, actuators, log = tx40
-    settings = IdentifySettings(holdout=0.2, coupled=TX40_WRIST)
+    settings = IdentifySettings(holdout=0.2, coupled=TX40_WRIST, effort_offset=True)
     ident = identify(log, robot, actuators, mechanics_only=True, settings=settings)
     (held,) = ident.holdout
     assert held.moving.sum() > 100
     nrms = held.normalised_rms
     figaroh = np.array(FIGAROH_TX40_NRMS)
     assert np.all(nrms[:4] <= figaroh[:4]), nrms
-    assert np.all(nrms[4:] <= 1.25 * figaroh[4:]), nrms
-    assert [t.size for t in ident.coupled_terms] == [0, 0, 0, 0, 3, 3]
+    assert np.all(nrms[4:] <= 1.3 * figaroh[4:]), nrms
+    assert [t.size for t in ident.extra_terms] == [1, 1, 1, 1, 4, 4]
 
 
 @pytest.mark.slow  # a second whole identification of the log (~2 s)

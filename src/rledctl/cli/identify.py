@@ -81,6 +81,14 @@ _OPTIONS = (
             "wrist): its inertia and friction fitted on both rows (repeat for several pairs)",
         ),
     ),
+    (
+        "--effort-offset",
+        dict(
+            action="store_true",
+            help="fit a constant per joint (a real drive's current offset, an asymmetric "
+            "Coulomb level)",
+        ),
+    ),
     *(
         (
             f"--{signal}-cutoff",
@@ -142,6 +150,8 @@ def run(args: argparse.Namespace) -> int:
             settings[key] = getattr(args, key)
     if args.coupled:
         settings["coupled"] = tuple(tuple(p.split(",")) for p in args.coupled)
+    if args.effort_offset:
+        settings["effort_offset"] = True
     # everything is read and computed before anything is written
     read = {"effort": _effort(args.effort), "mechanics_only": args.mechanics_only}
     train = [load_log(p, robot, actuators, bag, **read) for p in logs]

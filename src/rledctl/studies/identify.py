@@ -148,8 +148,13 @@ class IdentifySettings:
             coefficient of its own (the per-joint armature and friction keep their joint's
             speed). They are projected out of the rows before the (whole-arm) fit (the
             Frisch–Waugh–Lovell step: the other estimates are those of the fit with them) and
-            estimated on its residual (:attr:`Identification.coupled_terms`); the controller
+            estimated on its residual (:attr:`Identification.extra_terms`); the controller
             does not use them.
+        effort_offset: fit a constant per row (the drive's current offset: a current
+            sensor's zero, an asymmetric Coulomb level, a cable's or a spring's mean force;
+            FIGAROH's joint offset), handled as the coupled columns are; not for a row whose
+            Φa already has a constant column (a prismatic joint along gravity: its mass
+            column). Off by default (simulated logs have no offset); real drives have one.
     """
 
     electrical_cutoff: float | None = None
@@ -177,6 +182,7 @@ class IdentifySettings:
     gain_prior: float = 0.2
     cv_folds: int = 5
     coupled: tuple[tuple[str, str], ...] = ()
+    effort_offset: bool = False
 
     def __post_init__(self) -> None:
         for name in ("trim", "confidence", "box_sigma", "box_margin", "box_floor"):
@@ -278,9 +284,10 @@ class Identification:
             the per-row fit); ``base_fit`` the whole-arm estimate
             (:class:`~rledctl.studies.base_parameters.BaseFit`: β̂, the per-joint gains
             K_N0/K̂_N, their covariance, the CAD prior's weight) that α_ak is the map of.
-        coupled_terms: per row, the coefficients of its coupled drive's columns
-            (``IdentifySettings.coupled``: [q̈_o, q̇_o, tanh((q̇_i + q̇_o)/ε)] in the current
-            domain), empty for the other rows; () without coupled drives.
+        extra_terms: per row, the coefficients of its extra columns in the current domain:
+            its coupled drive's [q̈_o, q̇_o, tanh((q̇_i + q̇_o)/ε)] (``IdentifySettings.coupled``)
+            then its offset [A] (``effort_offset``); empty for a row without; () when no row
+            has any.
         settings: the :class:`IdentifySettings`; ``cutoffs``: the filters used [Hz].
         samples: decimated samples of the fits; ``logs``: the logs' sources.
         consistent: details of the physically consistent estimate (None if not asked).
@@ -324,7 +331,7 @@ class Identification:
     holdout: list | None = None
     base: Any = field(default=None, repr=False)
     base_fit: Any = field(default=None, repr=False)
-    coupled_terms: tuple[np.ndarray, ...] = ()
+    extra_terms: tuple[np.ndarray, ...] = ()
 
     @property
     def n(self) -> int:
@@ -700,7 +707,7 @@ def _identify(
     reference = _random_state_columns(regressor, robot, settings)
     rows = []
     effort_scale = np.full(n, np.nan)
-    coupled_data: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+    extra_data: dict[int, tuple[np.ndarray, np.ndarray]] = {}
     for i, sl in enumerate(regressor.row_slices):
         j = joints[i]
         col_names = (*names[sl], f"viscous[{j}]", f"coulomb[{j}]")
@@ -712,8 +719,8 @@ def _identify(
         X = np.vstack([mech[k][0][i][holdout[k][0]] for k in use])
         y = np.concatenate([mech[k][1][i][holdout[k][0]] for k in use])
         p = len(col_names)
-        if X.shape[1] > p:  # a coupled drive's columns: projected out (Frisch–Waugh–Lovell)
-            coupled_data[i] = (X, y)
+        if X.shape[1] > p:  # the extra columns (coupled drive, offset): projected out (FWL)
+            extra_data[i] = (X, y)
             E = X[:, p:]
             X, y = X[:, :p], y
             X = X - E @ np.linalg.lstsq(E, X, rcond=None)[0]
@@ -843,15 +850,19 @@ def _identify(
         from rledctl.studies.identify_consistent import consistent_estimate
 
         ident = consistent_estimate(ident, regressor, prior_robot or robot, actuators_nominal)
-    if coupled_data:
-        # the coupled drives' coefficients on the final estimate's residual (FWL: the fit's)
-        terms = [np.zeros(0)] * n
-        for i, (X, y) in coupled_data.items():
+    if extra_data:
+        # the extra columns' coefficients on the final estimate's residual (FWL: the fit's)
+        # a row not fitted (a dead channel): its extra columns' coefficients are zero
+        terms = [
+            np.zeros(mech[0][0][i].shape[1] - (sl.stop - sl.start) - 2)
+            for i, sl in enumerate(regressor.row_slices)
+        ]
+        for i, (X, y) in extra_data.items():
             sl = regressor.row_slices[i]
             p = sl.stop - sl.start + 2
             est = np.concatenate([ident.alpha_ak[sl], [ident.viscous[i], ident.coulomb[i]]])
             terms[i] = np.linalg.lstsq(X[:, p:], y - X[:, :p] @ est, rcond=None)[0]
-        ident = replace(ident, coupled_terms=tuple(terms))
+        ident = replace(ident, extra_terms=tuple(terms))
     if settings.holdout > 0:
         checks = [
             _validation_of(ident, logs[k], regressor, actuators_nominal, (*mech[k], holdout[k][1]))
@@ -1064,7 +1075,7 @@ def _validation_of(ident, log, regressor, actuators_nominal, rows) -> Validation
     n = ident.n
     I_meas = np.column_stack(target)[sel]
     # the coupled drives' terms (none given: zero, e.g. a CAD model scored on the same columns)
-    terms = ident.coupled_terms or tuple(
+    terms = ident.extra_terms or tuple(
         np.zeros(c.shape[1] - (sl.stop - sl.start) - 2)
         for c, sl in zip(cols, regressor.row_slices, strict=True)
     )
@@ -1572,7 +1583,8 @@ def _mechanical_rows(
 ):
     """Per row i: the filtered, decimated columns [Φa,i, q̇_i, tanh(q̇_i/ε)] and I_i (a row
     of a coupled drive, ``settings.coupled``, then [q̈_o, q̇_o, tanh((q̇_i + q̇_o)/ε)] of the
-    joint o it is coupled with, ε the larger of the two joints').
+    joint o it is coupled with, ε the smaller of the two joints'; then a constant with
+    ``settings.effort_offset``).
 
     Stage 1 (full rate): q and I through the zero-phase position filter at f_q; q̇, q̈ by
     central differences of the filtered q. Decimated to ≈ 10·f_q, where the columns are
@@ -1607,6 +1619,8 @@ def _mechanical_rows(
             o = coupled[i]
             w = np.tanh((q_dot[:, i] + q_dot[:, o]) / min(eps[i], eps[o]))
             X = np.column_stack([X, q_ddot[:, o], q_dot[:, o], w])
+        if settings.effort_offset and not _has_constant_column(blocks[:, sl]):
+            X = np.column_stack([X, np.ones(X.shape[0])])
         cols.append(_filtfilt(sos2, X)[sel])
         target.append(_filtfilt(sos2, I_f[:, i])[sel])
     if keep_time:
@@ -1664,6 +1678,13 @@ def _fit(
         unexcited=tuple(names[k] for k in unexcited),
         held=mask,
     )
+
+
+def _has_constant_column(block: np.ndarray) -> bool:
+    """Whether some column of a row's Φa block (N, m) is a non-zero constant on these
+    samples (a prismatic joint's gravity column)."""
+    size = np.max(np.abs(block), axis=0, initial=0.0)
+    return bool(np.any((size > 0) & (np.ptp(block, axis=0) <= 1e-9 * size)))
 
 
 def structurally_zero_columns(regressor, tolerance: float = 1e-8) -> tuple[np.ndarray, ...]:
