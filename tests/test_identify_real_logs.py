@@ -614,6 +614,7 @@ def test_the_tx40_wrist_needs_its_coupled_motor(tx40):
     np.testing.assert_allclose(coupled.normalised_rms[:4], plain.normalised_rms[:4], rtol=0.1)
 
 
+@pytest.mark.slow  # two whole identifications of the log (~2–4 s)
 def test_the_held_out_end_is_not_looked_at_by_the_fit(tx40):
     """identify with a held-out end: changing the logged effort there (× 1.5, as a different
     load would) leaves what is fitted unchanged — the Coulomb smoothing chosen per joint and
