@@ -527,7 +527,7 @@ TX40 = Path(__file__).parent / "data" / "real" / "tx40"
 TX40_WRIST = (("joint_5", "joint_6"),)  # motor 6 turns with joints 5 and 6 (make_log.py)
 #: FIGAROH 1.0.2 on this log with its TX40 example's coupled-wrist columns (Iam6, fvm6, fsm6;
 #: benchmarks/bench_real_log.py tx40): held-out normalised RMS in the fit's band, per joint
-FIGAROH_TX40_NRMS = (0.069, 0.063, 0.098, 0.089, 0.290, 0.169)
+FIGAROH_TX40_NRMS = (0.0687, 0.0633, 0.0978, 0.0891, 0.2896, 0.1690)
 
 
 @pytest.fixture(scope="module")
