@@ -590,6 +590,8 @@ def test_identify_on_the_tx40_log_predicts_its_arm_as_well_as_figaroh(tx40):
     assert np.all(nrms[:4] <= figaroh[:4]), nrms
     assert np.all(nrms[4:] <= 1.3 * figaroh[4:]), nrms
     assert [t.size for t in ident.extra_terms] == [1, 1, 1, 1, 4, 4]
+    record = ident.to_dict()["extra_terms"]
+    assert list(record) == list(robot.joint_names) and len(record["joint_5"]) == 4
 
 
 @pytest.mark.slow  # a second whole identification of the log (~2 s)

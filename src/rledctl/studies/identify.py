@@ -528,6 +528,12 @@ class Identification:
             "holdout": None if self.holdout is None else [v.to_dict() for v in self.holdout],
             "consistent": self.consistent,
             "base_parameters": self._base_record(),
+            # per joint, its extra columns' coefficients [current domain] (coupled drive, offset)
+            "extra_terms": {
+                j: t.tolist() for j, t in zip(self.joint_names, self.extra_terms, strict=True)
+            }
+            if self.extra_terms
+            else None,
         }
 
     def _base_record(self) -> dict[str, Any] | None:
