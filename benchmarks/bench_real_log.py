@@ -1,12 +1,13 @@
-"""A real arm's public log end to end (issue 30): TIAGo's torso and arm, FIGAROH's example
-data (tests/data/real/tiago/README.md), identified from position + effort alone; rledctl's
-held-out normalised RMS beside FIGAROH's and the CAD model's with one scale per joint, all
-scored on the same samples against the same noise floor (docs/real_logs.md), and the wall
-time of read + identify (goal < 10 s). Writes benchmarks/results/real_log.json.
+"""Real arms' public logs end to end (issue 30): TIAGo's torso and arm and a Staubli TX40,
+FIGAROH's example data (tests/data/real/tiago/README.md, tests/data/real/tx40/README.md),
+identified from position + effort alone; rledctl's held-out normalised RMS beside FIGAROH's
+and the CAD model's with one scale per joint, all scored on the same samples against the same
+noise floor (docs/real_logs.md), and the wall time of read + identify (goal < 10 s). Writes
+benchmarks/results/real_log.json (TIAGo) and real_log_tx40.json.
 
 Usage (from the repository root):
 
-    .venv/bin/python benchmarks/bench_real_log.py
+    .venv/bin/python benchmarks/bench_real_log.py [tiago|tx40]   # both without an argument
 
 FIGAROH is optional (``pip install 'rledctl[compare]'`` or ``pip install figaroh``): without it
 its column says why. The three methods see the same conditioned log (uniform clock, the
@@ -21,35 +22,58 @@ import json
 import math
 import sys
 import time
-from dataclasses import replace
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
 import scipy.signal
 
 ROOT = Path(__file__).resolve().parents[1]
-DATA = ROOT / "tests" / "data" / "real" / "tiago"
-RESULTS = Path(__file__).resolve().parent / "results" / "real_log.json"
-#: the drives' signs (FIGAROH's kmotor: negative for arm_3 … arm_7)
-SIGNS = (1.0, 1.0, 1.0, -1.0, -1.0, -1.0, -1.0, -1.0)
+REAL = ROOT / "tests" / "data" / "real"
+RESULTS = Path(__file__).resolve().parent / "results"
 HOLDOUT = 0.2
 
 
-def load():
-    """The TIAGo scenario's robot, actuators, regressor and the conditioned log."""
+@dataclass(frozen=True)
+class Arm:
+    """One real arm's log: its folder, scenario, log file, effort and FIGAROH's options."""
+
+    name: str
+    folder: Path
+    scenario: str
+    log: str
+    effort_kind: str
+    #: the drives' signs (TIAGo: FIGAROH's kmotor, negative for arm_3 … arm_7)
+    signs: tuple[float, ...] | float
+    results: str
+    #: the coupled wrist: the 0-based joints (j5, j6) whose motor j6 turns with both
+    #: (rledctl's IdentifySettings.coupled; FIGAROH's TX40 example's Iam6, fvm6, fsm6 columns)
+    coupled_wrist: tuple[int, int] | None = None
+
+
+ARMS = {
+    "tiago": Arm("TIAGo", REAL / "tiago", "tiago.yaml", "dynamic.csv", "current",
+                 (1.0, 1.0, 1.0, -1.0, -1.0, -1.0, -1.0, -1.0), "real_log.json"),
+    "tx40": Arm("Staubli TX40", REAL / "tx40", "tx40.yaml", "dynamic.csv", "torque", 1.0,
+                "real_log_tx40.json", coupled_wrist=(4, 5)),
+}  # fmt: skip
+
+
+def load(arm: Arm):
+    """The arm's scenario's robot, actuators and the conditioned log."""
     from rledctl.logs.joint_log import EffortSpec
     from rledctl.logs.readers import load_log
     from rledctl.model.actuators import load_actuators
     from rledctl.sim.scenario import load_scenario
 
-    scenario = load_scenario(DATA / "tiago.yaml")
+    scenario = load_scenario(arm.folder / arm.scenario)
     robot = scenario.build_robot()
     actuators = load_actuators(scenario.base_dir / scenario.spec.actuators, robot)
     log = load_log(
-        DATA / "dynamic.csv",
+        arm.folder / arm.log,
         robot,
         actuators,
-        effort=EffortSpec("current", SIGNS),
+        effort=EffortSpec(arm.effort_kind, arm.signs),
         mechanics_only=True,
     )
     return robot, actuators, log
@@ -114,15 +138,31 @@ def score(measured, predicted, floor):
     return rms / scale, floor / scale
 
 
-def main() -> int:
+def main(argv: list[str]) -> int:
+    names = argv or list(ARMS)
+    unknown = [a for a in names if a not in ARMS]
+    if unknown:
+        print(f"unknown arm(s) {', '.join(unknown)}: one of {', '.join(ARMS)}")
+        return 2
+    for name in names:
+        run(ARMS[name])
+    return 0
+
+
+def run(arm: Arm) -> dict:
+    """One arm's benchmark: the table printed, the record written and returned."""
     from rledctl.studies.identify import IdentifySettings, identify, validate_identification
     from rledctl.symbolic.regressor import derive_regressor
 
     t0 = time.perf_counter()
-    robot, actuators, log = load()
+    robot, actuators, log = load(arm)
     regressor = derive_regressor(robot)
     t_read = time.perf_counter() - t0
-    settings = IdentifySettings(holdout=HOLDOUT)
+    coupled = ()
+    if arm.coupled_wrist is not None:
+        coupled = (tuple(robot.joint_names[k] for k in arm.coupled_wrist),)
+    # a real drive's current offset fitted per row (IdentifySettings.effort_offset)
+    settings = IdentifySettings(holdout=HOLDOUT, coupled=coupled, effort_offset=True)
     t1 = time.perf_counter()
     ident = identify(log, robot, actuators, regressor=regressor, settings=settings,
                      mechanics_only=True)  # fmt: skip
@@ -161,11 +201,12 @@ def main() -> int:
     floor_n = score(measured, measured, floor)[1]
     floor_raw_n = score(raw, raw, floor_raw)[1]
 
-    # ---- the CAD model, one scale per joint plus viscous and Coulomb friction
+    # ---- the CAD model, one scale per joint plus viscous and Coulomb friction (and the
+    # coupled drive's columns and the offset where rledctl has them: the same model class)
     nominal = regressor.base or regressor
     alpha_nom = nominal.alpha_ak(robot, actuators.nominal())
     cad = replace(ident, alpha_ak=alpha_nom.copy(), viscous=np.zeros(robot.n),
-                  coulomb=np.zeros(robot.n))  # fmt: skip
+                  coulomb=np.zeros(robot.n), extra_terms=())  # fmt: skip
     base_check = validate_identification(cad, log, regressor, actuators)
     fit = np.isin(base_check.t, fitted_t)
     stage1, parallel = filtered_rows(log, f_q, ident.settings.trim)
@@ -176,30 +217,49 @@ def main() -> int:
     # the chain above is rledctl's: the same filtered effort on the same samples
     np.testing.assert_allclose(parallel(stage1[4]), base_check.current_measured, atol=1e-9)
     alpha_cad, visc, coul = alpha_nom.copy(), np.zeros(robot.n), np.zeros(robot.n)
+    extra = [np.zeros(0)] * robot.n if not ident.extra_terms else list(ident.extra_terms)
+    others = dict(zip(arm.coupled_wrist or (), (arm.coupled_wrist or ())[::-1], strict=True))
     for i, sl in enumerate(nominal.row_slices):
         if not live[i]:
             continue
-        A = np.column_stack([base_check.current_predicted[:, i], vpar[:, i], cpar[:, i]])
-        k, b, c = np.linalg.lstsq(A[fit], base_check.current_measured[fit, i], rcond=None)[0]
+        cols = [base_check.current_predicted[:, i], vpar[:, i], cpar[:, i]]
+        if i in others:
+            o = others[i]
+            e = min(ident.cutoffs["coulomb_smoothing"][i], ident.cutoffs["coulomb_smoothing"][o])
+            cols += [
+                parallel(a1[:, o]),
+                parallel(v1[:, o]),
+                parallel(np.tanh((v1[:, i] + v1[:, o]) / e)),
+            ]
+        if len(cols) - 3 < extra[i].size:  # the offset
+            cols.append(np.ones(base_check.t.size))
+        A = np.column_stack(cols)
+        k, b, c, *g = np.linalg.lstsq(A[fit], base_check.current_measured[fit, i], rcond=None)[0]
         alpha_cad[sl] *= k
         visc[i], coul[i] = b, c
-    cad = replace(ident, alpha_ak=alpha_cad, viscous=visc, coulomb=coul)
+        extra[i] = np.asarray(g)
+    cad = replace(ident, alpha_ak=alpha_cad, viscous=visc, coulomb=coul,
+                  extra_terms=tuple(extra))  # fmt: skip
     pred = validate_identification(cad, log, regressor, actuators).current_predicted[index]
     methods["cad_scaled"] = both(pred)
 
     # ---- FIGAROH (its regressor with friction, armature, offset; elimination, double QR)
     methods["figaroh"] = figaroh(robot, actuators, regressor, stage1, parallel, base_check,
-                                 fit, index, measured, floor, live, raw, floor_raw)  # fmt: skip
+                                 fit, index, measured, floor, live, raw, floor_raw,
+                                 arm.coupled_wrist)  # fmt: skip
 
+    study = residual_study(robot, actuators, log, settings, f_q, full, fit, index, measured,
+                           stage1, parallel, live)  # fmt: skip
     joints = [j for j, a in zip(robot.joint_names, live, strict=True) if a]
-    print(f"TIAGo log {DATA / 'dynamic.csv'}: {log.N} samples, {log.duration:.1f} s, "
-          f"fs {1 / log.Ts:.1f} Hz; dead effort channels: {', '.join(log.dead)}")  # fmt: skip
-    clock = log.info["conditioning"]["clock"]
-    lags = log.info["conditioning"]["velocity_lag_s"]
-    print(
-        f"clock: {clock['method']}, jitter σ {1e3 * clock['jitter_std_s']:.3g} ms; "
-        "velocity lag [ms]: " + ", ".join(f"{1e3 * lags[j]:.0f}" for j in robot.joint_names)
-    )
+    dead = ", ".join(log.dead) or "none"
+    print(f"{arm.name} log {arm.folder / arm.log}: {log.N} samples, {log.duration:.1f} s, "
+          f"fs {1 / log.Ts:.1f} Hz; dead effort channels: {dead}")  # fmt: skip
+    clock = log.info["conditioning"].get("clock")
+    lags = log.info["conditioning"].get("velocity_lag_s")
+    if clock is not None:
+        print(f"clock: {clock['method']}, jitter σ {1e3 * clock['jitter_std_s']:.3g} ms")
+    if lags:
+        print("velocity lag [ms]: " + ", ".join(f"{1e3 * lags[j]:.0f}" for j in robot.joint_names))
     print(
         f"scored: {scored_t.size} held-out moving samples (t {scored_t[0]:.1f}–"
         f"{scored_t[-1]:.1f} s), fitted {fit.sum()}; f_q {f_q:g} Hz, ENBW {enbw:.3g} Hz"
@@ -207,20 +267,29 @@ def main() -> int:
     for key, fl, what in (("normalised_rms_raw", floor_raw_n, "the logged effort (raw)"),
                           ("normalised_rms", floor_n, "in the fit's band (filtered)")):  # fmt: skip
         print(f"held-out normalised RMS, {what}:")
-        print(f"  {'joint':18s}" + "".join(f"{m:>12s}" for m in methods) + f"{'floor':>10s}")
+        print(f"  {'joint':18s}" + "".join(f"{m:>18s}" for m in methods) + f"{'floor':>10s}")
         for i, j in enumerate(robot.joint_names):
             if not live[i]:
                 continue
             row = "".join(
-                f"{m[key][i]:12.3f}" if m.get(key) is not None else f"{'—':>12s}"
+                f"{m[key][i]:18.3f}" if m.get(key) is not None else f"{'—':>18s}"
                 for m in methods.values()
             )
             print(f"  {j:18s}{row}{fl[i]:10.3f}")
+    print("what the residual above the floor is made of (item 2): held-out normalised RMS in "
+          "the band,\n  each addition fitted per row to rledctl's residual on the fitted "
+          "samples (a lower bound\n  on a joint fit's gain); the effort shifted by k samples: "
+          "refitted")  # fmt: skip
+    print(f"  {'model':34s}" + "".join(f"{j:>14s}" for j in joints))
+    for name, row in study.items():
+        print(f"  {name:34s}" + "".join(f"{row[j]:14.3f}" for j in joints))
+    print(f"  {'noise floor':34s}" + "".join(f"{floor_n[i]:14.3f}" for i in np.flatnonzero(live)))
     print(f"rledctl read + identify: {t_read + t_ident:.2f} s (goal < 10 s)")
     if "skipped" in methods["figaroh"]:
         print(f"FIGAROH: {methods['figaroh']['skipped']}")
     record = {
-        "log": str(DATA / "dynamic.csv"),
+        "arm": arm.name,
+        "log": str((arm.folder / arm.log).relative_to(ROOT)),
         "joints": joints,
         "holdout": HOLDOUT,
         "scored_samples": int(scored_t.size),
@@ -243,21 +312,94 @@ def main() -> int:
             for name, m in methods.items()
         },  # fmt: skip
         "wall_s": {"read": t_read, "identify": t_ident},
+        "residual_study": study,
     }
-    RESULTS.parent.mkdir(parents=True, exist_ok=True)
-    RESULTS.write_text(json.dumps(record, indent=2) + "\n")
-    print(f"wrote {RESULTS.relative_to(ROOT)}")
-    return 0
+    RESULTS.mkdir(parents=True, exist_ok=True)
+    out = RESULTS / arm.results
+    out.write_text(json.dumps(record, indent=2) + "\n")
+    print(f"wrote {out.relative_to(ROOT)}")
+    return record
+
+
+def residual_study(robot, actuators, log, settings, f_q, full, fit, index, measured, stage1,
+                   parallel, live, shifts=(-3, -2, -1, 1, 2, 3)):  # fmt: skip
+    """Held-out normalised RMS (in band, per live joint) of rledctl's fit with one change to
+    its model class each (docs/real_logs.md, "What the residual is made of"): refitted
+    without each of its own additions (the drive offset, the coupled drive); per row, an
+    addition's columns (through the same filters) fitted by least squares to rledctl's
+    residual on the fitted samples (a lower bound on a joint fit's gain) — a spring (q_i: a
+    gravity-compensation spring; its constant is the offset), Stribeck
+    (tanh(q̇_i/ε)·exp(−(q̇_i/v_s)²), v_s a tenth of the joint's peak |q̇|), the acceleration's
+    filter (q̈_i from q at 2·f_q instead of f_q), all three at once; and the effort shifted by
+    k samples against the position (refitted: the effort channel's lag)."""
+    from rledctl.studies.identify import identify
+
+    _, q1, v1, _, _ = stage1
+    pred0 = full.current_predicted
+    res = full.current_measured - pred0
+    peak = np.max(np.abs(v1), axis=0)
+    # q̈ from the raw q at twice the position filter's band (the fit's q̈: at f_q)
+    fs = 1.0 / log.Ts
+    sos = scipy.signal.butter(4, min(0.45 * fs, 2.0 * f_q) / (0.5 * fs), output="sos")
+    q_wide = scipy.signal.sosfiltfilt(sos, log.q, axis=0, padtype="odd")
+    d1 = max(1, int(fs / (10.0 * f_q)))
+    q_sharp = np.gradient(np.gradient(q_wide, log.Ts, axis=0), log.Ts, axis=0)[::d1]
+
+    def columns(kind, i):
+        if kind == "spring":
+            return [q1[:, i] - np.mean(q1[:, i])]
+        if kind == "Stribeck":
+            vs = 0.1 * max(peak[i], 1e-9)
+            return [np.tanh(v1[:, i] / (0.05 * vs)) * np.exp(-((v1[:, i] / vs) ** 2))]
+        if kind == "sharper q̈":
+            return [q_sharp[:, i]]
+        return [c for k in ("spring", "Stribeck", "sharper q̈") for c in columns(k, i)]
+
+    def nrms(pred):
+        err = measured - pred[index]
+        return np.sqrt(np.mean(err**2, axis=0)) / np.sqrt(np.mean(measured**2, axis=0))
+
+    joints = [j for j, a in zip(robot.joint_names, live, strict=True) if a]
+    out = {"rledctl": dict(zip(joints, nrms(pred0)[live].tolist(), strict=True))}
+    # what each of rledctl's own additions gives: refitted without it
+    without = {"− offset": {"effort_offset": False}}
+    if settings.coupled:
+        without["− coupled drive"] = {"coupled": ()}
+    for name, change in without.items():
+        ident = identify(log, robot, actuators, mechanics_only=True,
+                         settings=replace(settings, **change))  # fmt: skip
+        out[name] = dict(zip(joints, ident.holdout[0].normalised_rms[live].tolist(), strict=True))
+    for kind in ("spring", "Stribeck", "sharper q̈", "all three"):
+        pred = pred0.copy()
+        for i in np.flatnonzero(live):
+            C = np.column_stack([parallel(c) for c in columns(kind, i)])
+            coef = np.linalg.lstsq(C[fit], res[fit, i], rcond=None)[0]
+            pred[:, i] += C @ coef
+        out[f"+ {kind}"] = dict(zip(joints, nrms(pred)[live].tolist(), strict=True))
+    for k in shifts:  # the effort k samples later than the position: I(t + k·Ts) with q(t)
+        N = log.N - abs(k)
+        a, b = (slice(0, N), slice(k, k + N)) if k > 0 else (slice(-k, -k + N), slice(0, N))
+        moved = replace(log, t=log.t[a], q=log.q[a], I=log.I[b],
+                        v=None if log.v is None else log.v[a])  # fmt: skip
+        ident = identify(moved, robot, actuators, mechanics_only=True, settings=settings)
+        (held,) = ident.holdout
+        out[f"effort shifted {k:+d} samples"] = dict(
+            zip(joints, held.normalised_rms[live].tolist(), strict=True)
+        )
+    return out
 
 
 def figaroh(robot, actuators, regressor, stage1, parallel, base_check, fit, index, measured,
-            floor, live, raw, floor_raw):  # fmt: skip
+            floor, live, raw, floor_raw, coupled_wrist=None):  # fmt: skip
     """FIGAROH 1.0.2's estimator on the same filtered data: its joint-torque regressor
     (Pinocchio's, with viscous, Coulomb sign(q̇), armature and offset columns per joint, as its
     TIAGo example configures), columns through the parallel filter, the eliminated
     (unexcited) columns and its double QR on the fitted samples; its base parameters mapped to
     rledctl's α_ak (the standard parameters with the non-base ones zero: the same prediction)
-    and scored by the same validation. τ = K_N0·I (the log's effort with the drives' K_N0)."""
+    and scored by the same validation. τ = K_N0·I (the log's effort with the drives' K_N0).
+    ``coupled_wrist`` (j5, j6): the three columns its TX40 example adds for the motor that
+    turns with both joints (Iam6: q̈_j6 on row j5 and q̈_j5 on row j6; fvm6: the same with
+    q̇; fsm6: sign(q̇_j5 + q̇_j6) on both rows)."""
     try:
         import pinocchio as pin
         from figaroh.identification.parameter import get_standard_parameters
@@ -284,6 +426,14 @@ def figaroh(robot, actuators, regressor, stage1, parallel, base_check, fit, inde
     q_pin = np.array([robot.to_pin_q(x) for x in q1])
     W = build_regressor_basic(_Robot(model), q_pin, v1, a1, config)
     N1 = q1.shape[0]
+    if coupled_wrist is not None:
+        j5, j6 = coupled_wrist
+        extra = np.zeros((W.shape[0], 3))
+        sgn = np.sign(v1[:, j5] + v1[:, j6])
+        for row, other in ((j5, j6), (j6, j5)):
+            block = slice(row * N1, (row + 1) * N1)
+            extra[block] = np.column_stack([a1[:, other], v1[:, other], sgn])
+        W = np.hstack([W, extra])
     # the parallel filter per joint block of rows (FIGAROH stacks rows joint-major)
     Wp = np.vstack([parallel(W[i * N1 : (i + 1) * N1]) for i in range(n)])
     KN0 = np.asarray(actuators.KN0, float)
@@ -294,6 +444,8 @@ def figaroh(robot, actuators, regressor, stage1, parallel, base_check, fit, inde
     for kind in ("fv", "fs", "ia", "off"):
         for name in model.names[1:]:
             std[f"{kind}_{name}"] = 0.0
+    if coupled_wrist is not None:
+        std.update({"Iam6": 0.0, "fvm6": 0.0, "fsm6": 0.0})
     idx_e, params_r = get_index_eliminate(Wp[rows], std, 1e-6)
     W_e = build_regressor_reduced(Wp, idx_e)
     _, _, names, phi_b, _ = QRDecomposer().double_decomposition(tau[rows], W_e[rows], params_r,
@@ -310,4 +462,4 @@ def figaroh(robot, actuators, regressor, stage1, parallel, base_check, fit, inde
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(main(sys.argv[1:]))

@@ -404,21 +404,27 @@ def test_the_effort_white_level_is_a_noise_floor(tiago):
 
 
 def test_identify_on_the_tiago_log_predicts_its_held_out_end_as_well_as_figaroh(tiago):
-    """From position + effort alone, the last 20 % held out: rledctl's held-out normalised
-    RMS on the moving samples is at most FIGAROH's on every live joint (FIGAROH 1.0.2 on the
-    same conditioned, filtered data and samples: benchmarks/bench_real_log.py). Measured with
-    the whole-arm base-parameter fit: 0.165 / 0.174 / 0.083 / 0.076 / 0.108 against FIGAROH's
-    0.237 / 0.178 / 0.091 / 0.121 / 0.129 (the per-row fit it replaced: 0.32 / 0.36 / 0.33 /
-    0.43 / 0.42, 1.3–3.6× FIGAROH's)."""
+    """From position + effort alone, the last 20 % held out, the drives' current offsets
+    fitted (effort_offset): rledctl's held-out normalised RMS on the moving samples is at
+    most FIGAROH's on every live joint (FIGAROH 1.0.2, with its offset columns, on the same
+    conditioned, filtered data and samples: benchmarks/bench_real_log.py). Measured with the
+    whole-arm base-parameter fit: 0.121 / 0.171 / 0.084 / 0.075 / 0.111 against FIGAROH's
+    0.237 / 0.178 / 0.091 / 0.121 / 0.129. Without the offset 0.164 / 0.194 / 0.083 / 0.077
+    / 0.107 (arm_1 above FIGAROH's; 0.174 while the Coulomb smoothing's search looked at the
+    held-out end: test_the_held_out_end_is_not_looked_at_by_the_fit); the per-row fit: 0.32 /
+    0.36 / 0.33 / 0.43 / 0.42."""
     robot, actuators, log = tiago
-    ident = identify(
-        log, robot, actuators, mechanics_only=True, settings=IdentifySettings(holdout=0.2)
-    )
+    settings = IdentifySettings(holdout=0.2, effort_offset=True)
+    ident = identify(log, robot, actuators, mechanics_only=True, settings=settings)
     (held,) = ident.holdout
     assert held.moving.sum() > 100
     nrms = held.normalised_rms[:5]
     assert np.all(np.isnan(held.current_rms[5:]))
     assert np.all(nrms <= np.array(FIGAROH_NRMS)), nrms
+    # an offset per row (the torso's too: its mass column is q̈ + g, not a constant, so the
+    # lift's counterbalance is now the offset's), zero on the dead rows
+    assert [t.size for t in ident.extra_terms] == [1] * 8
+    assert all(t[0] == 0.0 for t in ident.extra_terms[5:])
 
 
 def test_the_tiago_log_end_to_end_and_its_refusals(tiago, tmp_path, capsys):
@@ -488,3 +494,121 @@ def test_the_tiago_log_end_to_end_and_its_refusals(tiago, tmp_path, capsys):
         err = [e for e in err if not e.startswith("rledctl: note:")]
         assert len(err) == 1 and re.search(message, err[0]), (name, err)
         assert not bad.exists(), name
+
+
+# ------------------------------------------------------------------ a second real arm: TX40
+
+
+TX40 = Path(__file__).parent / "data" / "real" / "tx40"
+TX40_WRIST = (("joint_5", "joint_6"),)  # motor 6 turns with joints 5 and 6 (make_log.py)
+#: FIGAROH 1.0.2 on this log with its TX40 example's coupled-wrist columns (Iam6, fvm6, fsm6;
+#: benchmarks/bench_real_log.py tx40): held-out normalised RMS in the fit's band, per joint
+FIGAROH_TX40_NRMS = (0.0687, 0.0633, 0.0978, 0.0891, 0.2896, 0.1690)
+
+
+@pytest.fixture(scope="module")
+def tx40():
+    from rledctl.logs.joint_log import EffortSpec
+    from rledctl.logs.readers import load_log
+    from rledctl.sim.scenario import load_scenario
+
+    scenario = load_scenario(TX40 / "tx40.yaml")
+    robot = scenario.build_robot()
+    actuators = load_actuators(scenario.base_dir / scenario.spec.actuators, robot)
+    log = load_log(
+        TX40 / "dynamic.csv", robot, actuators, effort=EffortSpec("torque"), mechanics_only=True
+    )
+    return robot, actuators, log
+
+
+def test_the_tx40_log_loads_as_a_1khz_torque_log(tx40):
+    """FIGAROH's Stäubli TX40 log (tests/data/real/tx40): 7801 samples on a uniform 1 kHz
+    clock, the URDF's six revolute joints by name, no velocity channel (q̇ from q), no dead
+    channel; the joint torques [N·m] in the current domain of K_N0 = the gear ratios (Kt 1),
+    the wrist's coupled motor already resolved into joint torques (τ = Rᵀτ_m)."""
+    robot, actuators, log = tx40
+    assert log.N == 7801 and log.uniform and log.Ts == pytest.approx(1e-3, rel=1e-9)
+    assert robot.joint_names == tuple(f"joint_{k}" for k in range(1, 7))
+    assert set(robot.joint_types) == {"revolute"} and log.v is None and log.dead == ()
+    np.testing.assert_allclose(actuators.KN0, [32, 32, 45, 48, 45, 32])
+    raw = np.loadtxt(TX40 / "dynamic.csv", delimiter=",", skiprows=1)
+    np.testing.assert_allclose(log.I * actuators.KN0, raw[:, 7:], rtol=0, atol=1e-9)
+    # the joints move over the first 7.5 s, then rest: peak |q̇| 5 rad/s (joint 1's limit)
+    v = np.gradient(log.q, log.Ts, axis=0)
+    assert 4.5 < np.max(np.abs(v[:, 0])) < 5.5 and np.max(np.abs(v[log.t > 7.6])) < 0.05
+
+
+def test_coupled_drives_name_joints_of_the_robot():
+    """IdentifySettings.coupled: pairs of the robot's joints, each joint in one pair."""
+    names = ("a", "b", "c")
+    assert IdentifySettings(coupled=(("a", "c"),)).coupling_columns(names) == {0: 2, 2: 0}
+    with pytest.raises(ConfigError, match="coupled joint 'd' is not one of a, b, c"):
+        IdentifySettings(coupled=(("a", "d"),)).coupling_columns(names)
+    with pytest.raises(ConfigError, match="in two coupled pairs"):
+        IdentifySettings(coupled=(("a", "b"), ("b", "c"))).coupling_columns(names)
+    with pytest.raises(ConfigError, match="pairs of joints"):
+        IdentifySettings(coupled=(("a", "a"),))
+
+
+def test_identify_on_the_tx40_log_predicts_its_arm_as_well_as_figaroh(tx40):
+    """From position + joint torque alone, the last 20 % held out, the drives' offsets fitted
+    and the wrist declared coupled (motor 6 turns with joints 5 and 6), as on the TIAGo log:
+    rledctl's held-out normalised RMS on the moving samples is at most FIGAROH's on joints
+    1–4 (measured 0.065 / 0.056 / 0.081 / 0.0889 against 0.069 / 0.063 / 0.098 / 0.0891)
+    and within 1.3× on the coupled wrist (0.296 / 0.208 against 0.290 / 0.169)."""
+    robot, actuators, log = tx40
+    settings = IdentifySettings(holdout=0.2, coupled=TX40_WRIST, effort_offset=True)
+    ident = identify(log, robot, actuators, mechanics_only=True, settings=settings)
+    (held,) = ident.holdout
+    assert held.moving.sum() > 100
+    nrms = held.normalised_rms
+    figaroh = np.array(FIGAROH_TX40_NRMS)
+    assert np.all(nrms[:4] <= figaroh[:4]), nrms
+    assert np.all(nrms[4:] <= 1.3 * figaroh[4:]), nrms
+    assert [t.size for t in ident.extra_terms] == [1, 1, 1, 1, 4, 4]
+    record = ident.to_dict()["extra_terms"]
+    assert list(record) == list(robot.joint_names) and len(record["joint_5"]) == 4
+
+
+@pytest.mark.slow  # a second whole identification of the log (~2 s)
+def test_the_tx40_wrist_needs_its_coupled_motor(tx40):
+    """Without the coupled drive the wrist rows cannot be predicted: held-out normalised RMS
+    above 1 on joint 5 (2.3: motor 6's friction, up to 7 N·m at q̇_5 + q̇_6, is missing from
+    row 5) and above 3× FIGAROH's on joint 6, while joints 1–4 stay within 10 % of the
+    coupled fit's (the coupling is the wrist's, not the arm's)."""
+    robot, actuators, log = tx40
+    plain = identify(
+        log, robot, actuators, mechanics_only=True, settings=IdentifySettings(holdout=0.2)
+    ).holdout[0]
+    coupled = identify(
+        log,
+        robot,
+        actuators,
+        mechanics_only=True,
+        settings=IdentifySettings(holdout=0.2, coupled=TX40_WRIST),
+    ).holdout[0]
+    assert plain.normalised_rms[4] > 1.0 and plain.normalised_rms[5] > 3 * FIGAROH_TX40_NRMS[5]
+    assert np.all(coupled.normalised_rms[4:] < 0.5 * plain.normalised_rms[4:])
+    np.testing.assert_allclose(coupled.normalised_rms[:4], plain.normalised_rms[:4], rtol=0.1)
+
+
+@pytest.mark.slow  # two whole identifications of the log (~2–4 s)
+def test_the_held_out_end_is_not_looked_at_by_the_fit(tx40):
+    """identify with a held-out end: changing the logged effort there (× 1.5, as a different
+    load would) leaves what is fitted unchanged — the Coulomb smoothing chosen per joint and
+    α̂ (to the zero-phase filters' tails across the guard) — while its score changes. (The
+    Coulomb smoothing's search once minimised the residual over the whole log, the held-out
+    end included: on the TIAGo log it chose ε = 0.0115 rad/s for arm_1 instead of 0.0026,
+    and the held-out score of 0.174 became 0.194 once it no longer looked.)"""
+    robot, actuators, log = tx40
+    settings = IdentifySettings(holdout=0.2, coupled=TX40_WRIST)
+    ident = identify(log, robot, actuators, mechanics_only=True, settings=settings)
+    start = ident.holdout[0].t[0]
+    other = dataclasses.replace(log, I=np.where((log.t >= start)[:, None], 1.5 * log.I, log.I))
+    changed = identify(other, robot, actuators, mechanics_only=True, settings=settings)
+    np.testing.assert_allclose(
+        changed.cutoffs["coulomb_smoothing"], ident.cutoffs["coulomb_smoothing"], rtol=1e-3
+    )
+    scale = np.max(np.abs(ident.alpha_ak))
+    assert np.max(np.abs(changed.alpha_ak - ident.alpha_ak)) < 1e-3 * scale
+    assert np.all(changed.holdout[0].current_rms > 1.5 * ident.holdout[0].current_rms)

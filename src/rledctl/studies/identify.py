@@ -140,6 +140,21 @@ class IdentifySettings:
         gain_prior: σ of ln(K_N0,i/K_N,i), the torque constants' tolerance about the nominal
             ones (the whole-arm fit's per-joint gain; it fixes the common scale).
         cv_folds: contiguous blocks of the cross-validation choosing the CAD prior's weight.
+        coupled: pairs (a, b) of joint names whose drives are coupled: one motor turns with
+            both joints (a coupled wrist: its joint-side speed q̇_a + q̇_b, as the Stäubli
+            TX40's motor 6). Its rotor inertia and friction act at that speed and, through the
+            transmission, on both rows: row a gains the columns q̈_b, q̇_b and
+            tanh((q̇_a + q̇_b)/ε), row b the columns q̈_a, q̇_a and the same tanh, each with a
+            coefficient of its own (the per-joint armature and friction keep their joint's
+            speed). They are projected out of the rows before the (whole-arm) fit (the
+            Frisch–Waugh–Lovell step: the other estimates are those of the fit with them) and
+            estimated on its residual (:attr:`Identification.extra_terms`); the controller
+            does not use them.
+        effort_offset: fit a constant per row (the drive's current offset: a current
+            sensor's zero, an asymmetric Coulomb level, a cable's or a spring's mean force;
+            FIGAROH's joint offset), handled as the coupled columns are; not for a row whose
+            Φa already has a constant column (a prismatic joint along gravity: its mass
+            column). Off by default (simulated logs have no offset); real drives have one.
     """
 
     electrical_cutoff: float | None = None
@@ -166,6 +181,8 @@ class IdentifySettings:
     whole_arm: bool = True
     gain_prior: float = 0.2
     cv_folds: int = 5
+    coupled: tuple[tuple[str, str], ...] = ()
+    effort_offset: bool = False
 
     def __post_init__(self) -> None:
         for name in ("trim", "confidence", "box_sigma", "box_margin", "box_floor"):
@@ -180,6 +197,26 @@ class IdentifySettings:
             value = getattr(self, name)
             if value is not None and not (math.isfinite(value) and value > 0):
                 raise ConfigError(f"identify: {name} must be > 0 Hz, got {value!r}")
+        pairs = tuple(tuple(p) for p in self.coupled)
+        if any(len(p) != 2 or p[0] == p[1] for p in pairs):
+            raise ConfigError(f"identify: coupled must be pairs of joints, got {self.coupled!r}")
+        object.__setattr__(self, "coupled", pairs)
+
+    def coupling_columns(self, joint_names) -> dict[int, int]:
+        """Row index → the index of the joint its drive is coupled with (``coupled``)."""
+        index = {j: k for k, j in enumerate(joint_names)}
+        out: dict[int, int] = {}
+        for a, b in self.coupled:
+            for j in (a, b):
+                if j not in index:
+                    raise ConfigError(
+                        f"identify: coupled joint {j!r} is not one of {', '.join(joint_names)}"
+                    )
+            ia, ib = index[a], index[b]
+            if ia in out or ib in out:
+                raise ConfigError(f"identify: joint {a!r} or {b!r} is in two coupled pairs")
+            out[ia], out[ib] = ib, ia
+        return out
 
 
 @dataclass(eq=False)
@@ -247,6 +284,10 @@ class Identification:
             the per-row fit); ``base_fit`` the whole-arm estimate
             (:class:`~rledctl.studies.base_parameters.BaseFit`: β̂, the per-joint gains
             K_N0/K̂_N, their covariance, the CAD prior's weight) that α_ak is the map of.
+        extra_terms: per row, the coefficients of its extra columns in the current domain:
+            its coupled drive's [q̈_o, q̇_o, tanh((q̇_i + q̇_o)/ε)] (``IdentifySettings.coupled``)
+            then its offset [A] (``effort_offset``); empty for a row without; () when no row
+            has any.
         settings: the :class:`IdentifySettings`; ``cutoffs``: the filters used [Hz].
         samples: decimated samples of the fits; ``logs``: the logs' sources.
         consistent: details of the physically consistent estimate (None if not asked).
@@ -290,6 +331,7 @@ class Identification:
     holdout: list | None = None
     base: Any = field(default=None, repr=False)
     base_fit: Any = field(default=None, repr=False)
+    extra_terms: tuple[np.ndarray, ...] = ()
 
     @property
     def n(self) -> int:
@@ -486,6 +528,12 @@ class Identification:
             "holdout": None if self.holdout is None else [v.to_dict() for v in self.holdout],
             "consistent": self.consistent,
             "base_parameters": self._base_record(),
+            # per joint, its extra columns' coefficients [current domain] (coupled drive, offset)
+            "extra_terms": {
+                j: t.tolist() for j, t in zip(self.joint_names, self.extra_terms, strict=True)
+            }
+            if self.extra_terms
+            else None,
         }
 
     def _base_record(self) -> dict[str, Any] | None:
@@ -624,7 +672,9 @@ def _identify(
         _mechanical_rows(log, regressor, f_q, settings, keep_time=True, eps=eps) for log in logs
     ]
     if settings.fit_coulomb_smoothing:
-        eps = _coulomb_smoothing_fit(logs, mech, regressor, f_q, settings, eps)
+        # on the fitted samples only: the held-out end (settings.holdout) is not looked at
+        fitted = [_holdout_split(m[2], settings, f_q)[0] for m in mech]
+        eps = _coulomb_smoothing_fit(logs, mech, regressor, f_q, settings, eps, fitted)
         mech = [
             _mechanical_rows(log, regressor, f_q, settings, keep_time=True, eps=eps) for log in logs
         ]
@@ -663,6 +713,7 @@ def _identify(
     reference = _random_state_columns(regressor, robot, settings)
     rows = []
     effort_scale = np.full(n, np.nan)
+    extra_data: dict[int, tuple[np.ndarray, np.ndarray]] = {}
     for i, sl in enumerate(regressor.row_slices):
         j = joints[i]
         col_names = (*names[sl], f"viscous[{j}]", f"coulomb[{j}]")
@@ -673,6 +724,13 @@ def _identify(
             continue
         X = np.vstack([mech[k][0][i][holdout[k][0]] for k in use])
         y = np.concatenate([mech[k][1][i][holdout[k][0]] for k in use])
+        p = len(col_names)
+        if X.shape[1] > p:  # the extra columns (coupled drive, offset): projected out (FWL)
+            extra_data[i] = (X, y)
+            E = X[:, p:]
+            X, y = X[:, :p], y
+            X = X - E @ np.linalg.lstsq(E, X, rcond=None)[0]
+            y = y - E @ np.linalg.lstsq(E, y, rcond=None)[0]
         effort_scale[i] = _effort_scale(X, y, row_prior, j, where, warnings)
         rows.append(
             _fit(
@@ -798,6 +856,19 @@ def _identify(
         from rledctl.studies.identify_consistent import consistent_estimate
 
         ident = consistent_estimate(ident, regressor, prior_robot or robot, actuators_nominal)
+    if extra_data:
+        # the extra columns' coefficients on the final estimate's residual (FWL: the fit's)
+        # a row not fitted (a dead channel): its extra columns' coefficients are zero
+        terms = [
+            np.zeros(mech[0][0][i].shape[1] - (sl.stop - sl.start) - 2)
+            for i, sl in enumerate(regressor.row_slices)
+        ]
+        for i, (X, y) in extra_data.items():
+            sl = regressor.row_slices[i]
+            p = sl.stop - sl.start + 2
+            est = np.concatenate([ident.alpha_ak[sl], [ident.viscous[i], ident.coulomb[i]]])
+            terms[i] = np.linalg.lstsq(X[:, p:], y - X[:, :p] @ est, rcond=None)[0]
+        ident = replace(ident, extra_terms=tuple(terms))
     if settings.holdout > 0:
         checks = [
             _validation_of(ident, logs[k], regressor, actuators_nominal, (*mech[k], holdout[k][1]))
@@ -1009,9 +1080,15 @@ def _validation_of(ident, log, regressor, actuators_nominal, rows) -> Validation
     f_e = ident.cutoffs["electrical"]
     n = ident.n
     I_meas = np.column_stack(target)[sel]
+    # the coupled drives' terms (none given: zero, e.g. a CAD model scored on the same columns)
+    terms = ident.extra_terms or tuple(
+        np.zeros(c.shape[1] - (sl.stop - sl.start) - 2)
+        for c, sl in zip(cols, regressor.row_slices, strict=True)
+    )
     I_hat = np.column_stack(
         [
-            cols[i] @ np.concatenate([ident.alpha_ak[sl], [ident.viscous[i], ident.coulomb[i]]])
+            cols[i]
+            @ np.concatenate([ident.alpha_ak[sl], [ident.viscous[i], ident.coulomb[i]], terms[i]])
             for i, sl in enumerate(regressor.row_slices)
         ]
     )[sel]
@@ -1426,26 +1503,30 @@ def _electrics(cols, targets, series, L0: float, names, settings, where: str):
     return np.array([L, R, Ke]), 0.5 * (cov + cov.T), band.residual_std
 
 
-def _coulomb_smoothing_fit(logs, mech, regressor, f_q, settings, eps_floor) -> np.ndarray:
+def _coulomb_smoothing_fit(logs, mech, regressor, f_q, settings, eps_floor, fitted) -> np.ndarray:
     """Per joint, the ε ≥ ``eps_floor`` of the Coulomb column tanh(q̇/ε) that minimises its
-    row's least-squares residual (the other columns as they are), over every log."""
+    row's least-squares residual (the other columns as they are), over every log's
+    ``fitted`` samples (indices into its rows: the held-out end left out)."""
     from scipy.optimize import minimize_scalar
 
     n = regressor.n
     out = np.asarray(eps_floor, float).copy()
     chains = [_velocity_chain(log, f_q, settings) for log in logs]
     for i in range(n):
-        X = np.vstack([m[0][i] for m in mech])
-        y = np.concatenate([m[1][i] for m in mech])
-        if not np.any(X[:, -1]):
+        X = np.vstack([m[0][i][k] for m, k in zip(mech, fitted, strict=True)])
+        y = np.concatenate([m[1][i][k] for m, k in zip(mech, fitted, strict=True)])
+        c = regressor.row_slices[i].stop - regressor.row_slices[i].start + 1  # tanh(q̇_i/ε)
+        if not np.any(X[:, c]):
             continue
-        peak = max(float(np.max(np.abs(c[0][:, i]), initial=0.0)) for c in chains)
+        peak = max(float(np.max(np.abs(ch[0][:, i]), initial=0.0)) for ch in chains)
         hi = max(0.2 * peak, out[i] * 1.5)
 
-        def rss(log_eps, i=i, X=X, y=y):
-            col = np.concatenate([c[1](i, math.exp(log_eps)) for c in chains])
+        def rss(log_eps, i=i, X=X, y=y, c=c):
+            col = np.concatenate(
+                [ch[1](i, math.exp(log_eps))[k] for ch, k in zip(chains, fitted, strict=True)]
+            )
             A = X.copy()
-            A[:, -1] = col
+            A[:, c] = col
             scale = np.sqrt(np.mean(A * A, axis=0))
             scale = np.where(scale > 0, scale, 1.0)
             coef = np.linalg.lstsq(A / scale, y, rcond=None)[0]
@@ -1506,7 +1587,10 @@ def velocity_noise(log, f_q: float) -> np.ndarray:
 def _mechanical_rows(
     log, regressor, f_q: float, settings: IdentifySettings, keep_time=False, eps=None
 ):
-    """Per row i: the filtered, decimated columns [Φa,i, q̇_i, tanh(q̇_i/ε)] and I_i.
+    """Per row i: the filtered, decimated columns [Φa,i, q̇_i, tanh(q̇_i/ε)] and I_i (a row
+    of a coupled drive, ``settings.coupled``, then [q̈_o, q̇_o, tanh((q̇_i + q̇_o)/ε)] of the
+    joint o it is coupled with, ε the smaller of the two joints'; then a constant with
+    ``settings.effort_offset``).
 
     Stage 1 (full rate): q and I through the zero-phase position filter at f_q; q̇, q̈ by
     central differences of the filtered q. Decimated to ≈ 10·f_q, where the columns are
@@ -1534,8 +1618,15 @@ def _mechanical_rows(
     keep = _trimmed(t.size, 1.0 / fs1, settings, log.source, 0.5 * f_q)
     sel = slice(keep.start, keep.stop, d2)
     cols, target = [], []
+    coupled = settings.coupling_columns(log.joint_names)
     for i, sl in enumerate(regressor.row_slices):
         X = np.column_stack([blocks[:, sl], q_dot[:, i], np.tanh(q_dot[:, i] / eps[i])])
+        if i in coupled:
+            o = coupled[i]
+            w = np.tanh((q_dot[:, i] + q_dot[:, o]) / min(eps[i], eps[o]))
+            X = np.column_stack([X, q_ddot[:, o], q_dot[:, o], w])
+        if settings.effort_offset and not _has_constant_column(blocks[:, sl]):
+            X = np.column_stack([X, np.ones(X.shape[0])])
         cols.append(_filtfilt(sos2, X)[sel])
         target.append(_filtfilt(sos2, I_f[:, i])[sel])
     if keep_time:
@@ -1593,6 +1684,13 @@ def _fit(
         unexcited=tuple(names[k] for k in unexcited),
         held=mask,
     )
+
+
+def _has_constant_column(block: np.ndarray) -> bool:
+    """Whether some column of a row's Φa block (N, m) is a non-zero constant on these
+    samples (a prismatic joint's gravity column)."""
+    size = np.max(np.abs(block), axis=0, initial=0.0)
+    return bool(np.any((size > 0) & (np.ptp(block, axis=0) <= 1e-9 * size)))
 
 
 def structurally_zero_columns(regressor, tolerance: float = 1e-8) -> tuple[np.ndarray, ...]:
