@@ -97,6 +97,7 @@ def test_cache_info_counts_every_kind_and_clear_removes_all_of_them(root, capsys
     _file(root / "export" / "k1" / "lib.so", 200, age=40)
     _file(root / "xacro" / "d1" / "arm.urdf", 300, age=30)
     _file(root / "urdf-checked" / "abc", 0, age=20)
+    _file(root / "analysis" / "k2.json", 50, age=15)
     _file(root / "tmpold" / "x.c", 400, age=7200)
     _file(root / "keep.txt", 7, age=10)
     assert main(["cache", "info", "--json"]) == 0
@@ -107,15 +108,16 @@ def test_cache_info_counts_every_kind_and_clear_removes_all_of_them(root, capsys
         "export": (1, 2, 300),
         "xacro": (1, 1, 300),
         "urdf_checked": (1, 1, 0),
+        "analysis": (1, 1, 50),
         "other": (1, 1, 400),
     }
-    assert info["bytes"] == 3048 and info["files"] == 6 and info["max_bytes"] == 10 * KB
+    assert info["bytes"] == 3098 and info["files"] == 7 and info["max_bytes"] == 10 * KB
     assert (info["foreign"]["files"], info["foreign"]["bytes"]) == (1, 7)
     assert main(["cache", "info"]) == 0
     text = capsys.readouterr().out
-    assert "6 file(s), 0 MB (cap 0.01 MB)" in text and "export: 1 entry, 2 file(s)" in text
+    assert "7 file(s), 0 MB (cap 0.01 MB)" in text and "export: 1 entry, 2 file(s)" in text
     assert main(["cache", "clear"]) == 0
-    assert "removed 6 file(s)" in capsys.readouterr().out
+    assert "removed 7 file(s)" in capsys.readouterr().out
     assert [p.name for p in root.iterdir()] == ["keep.txt"]
 
 
@@ -141,6 +143,7 @@ def test_a_compiled_library_is_stored_through_the_bound(root, monkeypatch):
 #: Every in-process table rledctl keeps (docs/architecture.md "Caches"): name → bound
 #: (None: one entry per key object alive).
 TABLES = {
+    "cache.code_digest": 1,
     "control.model_functions.nominal": None,
     "control.model_functions.regressor": None,
     "control.registry.plugins": 64,
@@ -149,11 +152,11 @@ TABLES = {
     "sim.ensemble.runners": 8,
     "sim.integrator.joint_groups": 256,
     "sim.plots.fonts": 16,
+    "sim.scenario.file_hashes": 4096,
     "sim.scenario_build.regressors": None,
     "sim.scenario_build.robots": 16,
     "studies.excite.vjp": None,
     "studies.stability.traces": 8,
-    "studies.sweep.file_hashes": 4096,
 }
 
 #: Module-level mutable containers that are state, not caches (named, with why).

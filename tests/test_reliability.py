@@ -413,7 +413,6 @@ def test_a_changed_input_file_reruns_its_points_and_says_why(tmp_path, dask_clus
 
 def test_inputs_cover_urdf_actuators_csv_and_version(tmp_path):
     from rledctl import __version__
-    from rledctl.studies.sweep_resume import point_inputs
 
     urdf = tmp_path / "arm.urdf"
     urdf.write_text((ROOT / "robots" / "two_link" / "two_link.urdf").read_text())
@@ -423,12 +422,12 @@ def test_inputs_cover_urdf_actuators_csv_and_version(tmp_path):
     text = SCENARIO.replace("robot: two_link", "robot: arm.urdf")
     path = _scenario(tmp_path, text)
     scenario = load_scenario(path).with_updates(trajectory={"type": "csv", "path": "wp.csv"})
-    inputs = point_inputs(scenario)
+    inputs = scenario.inputs()
     names = {Path(k).name for k in inputs}
     assert {"arm.urdf", "two_link_actuators.yaml", "wp.csv", "rledctl"} <= names
     assert inputs["rledctl"] == __version__
     csv.write_text(csv.read_text() + "1.5,0.2,-0.2\n")
-    assert point_inputs(scenario)[str(csv)] != inputs[str(csv)]
+    assert scenario.inputs()[str(csv)] != inputs[str(csv)]
 
 
 def test_a_point_that_cannot_run_exits_4_and_keeps_dask_out_of_the_terminal(

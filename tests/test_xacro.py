@@ -218,13 +218,11 @@ def test_cli_check_and_regressor_take_a_xacro_arm(tmp_path, capsys):
 
 
 def test_a_sweeps_resume_key_hashes_the_expansion_with_its_arguments(tmp_path):
-    from rledctl.studies.sweep_resume import point_inputs
-
     main(["init", str(ARM), "--out", str(tmp_path)])
     scenario = load_scenario(tmp_path / "demo_arm.yaml")
-    plain = point_inputs(scenario)
+    plain = scenario.inputs()
     robot = {"source": str(ARM.resolve()), "xacro_args": {"payload_mass": 2}}
-    heavier = point_inputs(scenario.with_updates(robot=robot))
+    heavier = scenario.with_updates(robot=robot).inputs()
     assert str(expand_xacro(ARM)) in plain and str(ARM.resolve()) in plain
     assert str(expand_xacro(ARM, {"payload_mass": "2"})) in heavier
     assert plain != heavier

@@ -21,6 +21,9 @@ unchanged.
   (:mod:`rledctl.model.xacro`, named by the SHA-256 of the expanded text);
 - ``urdf_checked``: under ``urdf-checked/``, an empty marker per URDF content that yourdfpy
   accepted (so the ~0.4 s of importing it is paid once per file, not per command);
+- ``analysis``: under ``analysis/<key>.json``, the JSON result of a deterministic analysis
+  (:func:`analysis`: the quick check before ``rledctl simulate``, keyed by the SHA-256 of the
+  scenario's content, the analysis and :func:`code_digest`);
 - ``other``: what a build leaves behind when it is killed (its ``tmp*`` directory).
 
 Files in the directory that rledctl does not write (other names) are counted by
@@ -33,11 +36,14 @@ directory loses nothing of anyone else's.
 removes the least recently used entries (oldest mtime first) until the cache fits, never the
 entry just written, an empty marker (it frees nothing) or a temporary directory younger than an
 hour (a build under way).
-An entry is a top-level file, or one item of ``export/``, ``xacro/`` or ``urdf-checked/``.
+An entry is a top-level file, or one item of ``export/``, ``xacro/``, ``urdf-checked/`` or
+``analysis/``.
 """
 
 from __future__ import annotations
 
+import hashlib
+import json
 import os
 import shutil
 import time
@@ -49,6 +55,7 @@ from pathlib import Path
 from typing import Any, Generic, TypeVar
 
 __all__ = [
+    "ANALYSIS",
     "CACHE_MAX_MB_ENV",
     "DEFAULT_MAX_MB",
     "FOREIGN",
@@ -57,8 +64,10 @@ __all__ = [
     "CacheEntry",
     "LRUCache",
     "WeakMemo",
+    "analysis",
     "cache_dir",
     "clear",
+    "code_digest",
     "entries",
     "max_bytes",
     "memo_table",
@@ -76,7 +85,10 @@ CACHE_MAX_MB_ENV = "RLEDCTL_CACHE_MAX_MB"
 DEFAULT_MAX_MB = 2000.0
 
 #: The kinds of entries, in the order ``rledctl cache info`` lists them.
-KINDS = ("compiled", "export", "xacro", "urdf_checked", "other")
+KINDS = ("compiled", "export", "xacro", "urdf_checked", "analysis", "other")
+
+#: The directory (and kind) of the stored analyses (:func:`analysis`).
+ANALYSIS = "analysis"
 
 #: The kind of what the cache directory holds that rledctl did not write (never removed).
 FOREIGN = "foreign"
@@ -85,7 +97,12 @@ FOREIGN = "foreign"
 MEMORY = "memory"
 
 #: Sub-directories whose items are entries, and the kind of those entries.
-_GROUPS = {"export": "export", "xacro": "xacro", "urdf-checked": "urdf_checked"}
+_GROUPS = {
+    "export": "export",
+    "xacro": "xacro",
+    "urdf-checked": "urdf_checked",
+    ANALYSIS: "analysis",
+}
 
 #: A temporary directory younger than this [s] is a build under way: never evicted.
 _IN_PROGRESS_S = 3600.0
@@ -239,6 +256,71 @@ def clear(kind: str | None = None) -> int:
     return removed
 
 
+# --- stored analyses -----------------------------------------------------------------------
+
+
+def analysis(key: str, compute: Callable[[], Any]) -> Any:
+    """The result of a deterministic analysis, computed once per content: ``compute()``'s
+    JSON-able value (lists, dicts, strings, numbers, None) stored under
+    ``analysis/<key>.json`` of the cache directory (atomically, through :func:`stored`: the
+    bound applies), or the stored value of an earlier call with the same ``key`` (marked
+    :func:`used`). ``key`` must name everything the value depends on — the caller's inputs by
+    content, the analysis and its settings, and :func:`code_digest`; a hex digest. An
+    unreadable entry is computed again; a read-only cache computes every time."""
+    path = cache_dir() / ANALYSIS / f"{key}.json"
+    try:
+        with open(path, encoding="utf-8") as fh:
+            stored_value = json.load(fh)
+    except (OSError, ValueError):
+        pass
+    else:
+        if isinstance(stored_value, dict) and stored_value.get("key") == key:
+            used(path)
+            return stored_value["value"]
+    value = compute()
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+        with open(tmp, "w", encoding="utf-8") as fh:
+            json.dump({"key": key, "value": value}, fh)
+        os.replace(tmp, path)
+        stored(path)
+    except OSError:  # a read-only or full cache: the value is still returned
+        pass
+    return value
+
+
+#: The packages whose versions a stored analysis depends on besides rledctl's own code.
+_NUMERIC_PACKAGES = ("numpy", "scipy", "casadi", "pinocchio")
+
+
+def code_digest() -> str:
+    """The SHA-256 (hex) of the code an analysis runs: every ``.py`` file of the installed
+    rledctl package (its path and bytes) and the versions of :data:`_NUMERIC_PACKAGES`, so
+    that an edit of rledctl or another NumPy, SciPy, CasADi or Pinocchio gives another key
+    (:func:`analysis`). Computed once per process (~150 files, a few ms)."""
+    hit = _CODE_DIGEST.get("rledctl")
+    if hit is not None:
+        return hit
+    import importlib
+
+    root = Path(__file__).resolve().parent
+    h = hashlib.sha256()
+    for path in sorted(root.rglob("*.py")):
+        h.update(str(path.relative_to(root)).encode() + b"\0")
+        try:
+            h.update(path.read_bytes())
+        except OSError:
+            h.update(b"unreadable")
+    for name in _NUMERIC_PACKAGES:  # the modules' own versions (importlib.metadata: 80 ms)
+        try:
+            found = getattr(importlib.import_module(name), "__version__", "unknown")
+        except ImportError:
+            found = "none"
+        h.update(f"{name}={found};".encode())
+    return _CODE_DIGEST.put("rledctl", h.hexdigest())
+
+
 # --- in-process memo tables ---------------------------------------------------------------
 
 V = TypeVar("V")
@@ -347,6 +429,10 @@ def memo_tables() -> dict[str, tuple[int, int | None]]:
 def _register(name: str, table):
     _TABLES[name] = table  # a reloaded module's table replaces its old one
     return table
+
+
+#: :func:`code_digest` of this process (one entry).
+_CODE_DIGEST: LRUCache[str] = memo_table("cache.code_digest", 1)
 
 
 # --- helpers -------------------------------------------------------------------------------

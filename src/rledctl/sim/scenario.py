@@ -32,6 +32,10 @@ a bad value raises one :class:`~rledctl.errors.ConfigError` line naming the file
 
 from __future__ import annotations
 
+import hashlib
+import json
+import os
+from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -39,12 +43,13 @@ from typing import Any
 import numpy as np
 
 from rledctl import yamlio
+from rledctl.cache import LRUCache, code_digest, memo_table
 from rledctl.errors import ConfigError, RledError
 from rledctl.interrupt import phase
 from rledctl.model.actuators import load_actuators
 from rledctl.model.friction import JointFriction
 from rledctl.model.robot import RobotModel
-from rledctl.model.sources import is_file_source
+from rledctl.model.sources import is_file_source, urdf_path
 from rledctl.model.trajectory import trajectory_from_config
 from rledctl.model.trajectory_base import check_within_limits
 from rledctl.sim.loop import LoopSettings, Measurement
@@ -57,6 +62,7 @@ from rledctl.sim.scenario_build import (
     load_scenario_robot,
     plant_deviations,
     resolve_gains,
+    robot_file_options,
     true_actuators,
 )
 from rledctl.sim.scenario_spec import (
@@ -129,6 +135,75 @@ class Scenario:
         return JointFriction.build(
             robot.n, viscous=robot.joint_damping, coulomb=robot.joint_friction
         )
+
+    def inputs(self) -> dict[str, str]:
+        """What a run of this scenario depends on besides its settings: file → content hash.
+
+        The robot's description file (a URDF, MJCF or a xacro file's expansion — a path,
+        bundled or zoo name), the actuator file, a ``csv`` trajectory's file, a controller
+        plugin file (or the file of a plugin module), and any other string of the scenario
+        that names an existing file with a suffix of :data:`_INPUT_SUFFIXES`; plus
+        ``"rledctl"`` → its version. A file that is missing is ``"missing"`` (the run itself
+        will say so). Meshes are not inputs (dynamics need none). Hashes are cached per
+        (path, size, mtime) for the process. (A sweep's resume key:
+        :mod:`rledctl.studies.sweep_resume`.)
+        """
+        from rledctl import __version__
+
+        spec, base = self.spec, self.base_dir
+        files: set[Path] = set()
+        robot = RobotSpec(source=spec.robot) if isinstance(spec.robot, str) else spec.robot
+        source = robot.source
+        if is_file_source(source) and not Path(source).is_absolute():
+            source = str(base / source)
+        try:
+            xacro_args, package_paths = robot_file_options(robot, base)
+            files.add(urdf_path(source, dict(xacro_args), package_paths))  # a xacro: its expansion
+        except RledError:
+            files.add(Path(source))
+        files.add(base / spec.actuators)
+        traj = spec.trajectory
+        csv = isinstance(traj, dict) and traj.get("type") == "csv"
+        if csv and isinstance(traj.get("path"), str):
+            files.add(base / traj["path"])
+        plugin = getattr(spec.controller, "plugin", None)
+        if isinstance(plugin, str) and plugin:
+            if plugin.endswith(".py") or "/" in plugin:
+                files.add(base / plugin)
+            else:
+                origin = _module_file(plugin)
+                if origin is not None:
+                    files.add(origin)
+        for text in _strings(spec.model_dump()):
+            if text.endswith(_INPUT_SUFFIXES):
+                cand = Path(text) if Path(text).is_absolute() else base / text
+                if cand.is_file():
+                    files.add(cand)
+        out = {"rledctl": __version__}
+        for f in sorted({Path(os.path.abspath(f)) for f in files}):
+            out[str(f)] = _file_hash(f)
+        return out
+
+    def content_key(self) -> str | None:
+        """The SHA-256 (hex) of everything a built run of this scenario is made of: its
+        resolved spec (every section, as JSON), the directory its relative paths are read
+        from, the content of every file it reads (:meth:`inputs`) and the code that builds
+        and analyses it (:func:`rledctl.cache.code_digest`); None for a scenario with a
+        controller plugin (its module may import files that are not inputs). Two scenarios of
+        one key build Setups that every deterministic analysis treats alike
+        (:attr:`rledctl.sim.system.Setup.content_key`)."""
+        if self.spec.controller.plugin:
+            return None
+        blob = json.dumps(
+            {
+                "scenario": self.spec.model_dump(mode="json"),
+                "base": str(self.base_dir.resolve()),
+                "inputs": self.inputs(),
+                "code": code_digest(),
+            },
+            sort_keys=True,
+        )
+        return hashlib.sha256(blob.encode()).hexdigest()
 
     def build_robot(self) -> RobotModel:
         """The scenario's robot alone (cached per source, joints and locks)."""
@@ -204,7 +279,70 @@ class Scenario:
             measurement=Measurement(**spec.measurement.model_dump()),
             regressor=regressor,
             name=spec.name,
-        )
+        ).keyed(self.content_key)
+
+
+#: String values of a scenario with these suffixes that name an existing file are inputs.
+_INPUT_SUFFIXES = (
+    ".urdf",
+    ".xacro",
+    ".yaml",
+    ".yml",
+    ".csv",
+    ".py",
+    ".json",
+    ".xml",
+    ".srdf",
+    ".txt",
+)
+
+
+#: Content hashes of the files scenarios read, by (path, size, mtime).
+_HASHES: LRUCache[str] = memo_table("sim.scenario.file_hashes", 4096)
+
+
+def _file_hash(path: Path) -> str:
+    try:
+        st = path.stat()
+    except OSError:
+        return "missing"
+    memo = (str(path), st.st_size, st.st_mtime_ns)
+    hit = _HASHES.get(memo)
+    if hit is None:
+        h = hashlib.sha256()
+        try:
+            with path.open("rb") as fh:
+                for block in iter(lambda: fh.read(1 << 20), b""):
+                    h.update(block)
+        except OSError:
+            return "unreadable"
+        hit = _HASHES.put(memo, h.hexdigest()[:16])
+    return hit
+
+
+def _module_file(name: str) -> Path | None:
+    import importlib.util
+
+    try:
+        spec = importlib.util.find_spec(name)
+    except (ImportError, ValueError):
+        return None
+    return Path(spec.origin) if spec is not None and spec.origin else None
+
+
+def _strings(obj: Any) -> Iterator[str]:
+    """Every string of a nested value (numbers skipped without a call each: a point's gains
+    hold Π's bounds, hundreds of numbers)."""
+    if isinstance(obj, str):
+        yield obj
+        return
+    values = obj.values() if isinstance(obj, dict) else obj
+    if isinstance(obj, (dict, list, tuple)):
+        for v in values:
+            if isinstance(v, str):
+                yield v
+            elif isinstance(v, (dict, list, tuple)):
+                yield from _strings(v)
 
 
 def load_scenario(path: str | Path) -> Scenario:

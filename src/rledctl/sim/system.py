@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from collections.abc import Callable
+from dataclasses import dataclass, fields, replace
 from functools import cached_property
 from typing import Any
 
@@ -40,7 +41,8 @@ class Setup:
 
     What a run derives from these (the plant step :attr:`integrator`: its joint groups and
     coefficients) is computed once per Setup and kept; :func:`dataclasses.replace` makes a new
-    Setup that derives it again.
+    Setup that derives it again. :attr:`content_key` names the scenario content a Setup was
+    built from (:meth:`keyed`), for analyses stored on disk.
     """
 
     robot: RobotModel
@@ -101,6 +103,33 @@ class Setup:
         if (a.Ts, a.substeps, a.coupling_threshold) == (b.Ts, b.substeps, b.coupling_threshold):
             new.__dict__["integrator"] = derived
         return new
+
+    def keyed(self, key: str | Callable[[], str | None] | None) -> Setup:
+        """Mark this Setup as built from content of SHA-256 ``key``
+        (:meth:`rledctl.sim.scenario.Scenario.content_key`, which ``Scenario.build`` hands
+        over uncomputed: a callable, called once when :attr:`content_key` is first asked);
+        returns it."""
+        self.__dict__["content_stamp"] = (key, self._field_ids())
+        return self
+
+    @property
+    def content_key(self) -> str | None:
+        """The content key of :meth:`keyed` while none of this Setup's fields has been
+        replaced since (the objects it was built with, by identity), else None — as for a
+        Setup wired by hand (:meth:`from_plant`) or made by :meth:`with_changes` or
+        :func:`dataclasses.replace`: what a deterministic analysis of the run may be stored
+        on disk under (``rledctl.studies.check.quick_check``; docs/architecture.md, Caches)."""
+        stamp = self.__dict__.get("content_stamp")
+        if stamp is None or stamp[1] != self._field_ids():
+            return None
+        key = stamp[0]
+        if callable(key):
+            key = key()
+            self.__dict__["content_stamp"] = (key, stamp[1])
+        return key
+
+    def _field_ids(self) -> tuple[int, ...]:
+        return tuple(id(getattr(self, f.name)) for f in fields(self))
 
     @property
     def substeps(self) -> int:

@@ -51,6 +51,7 @@ peak current), then :func:`check_scenario` and :func:`quick_check`, which collec
 
 from __future__ import annotations
 
+import hashlib
 import math
 import time
 from dataclasses import dataclass, field, replace
@@ -1210,8 +1211,13 @@ def accuracy_warning(scenario: Scenario | Setup) -> str | None:
     the ``integration_accuracy`` finding's message when it is not a pass, else None (~0.15 s
     for 7 joints: a python-backend run of the start-up and a fine RK4 reference). A built
     Setup is used as it is (the scenario is not built again)."""
-    finding = _accuracy_finding(as_setup(scenario))
-    return None if finding.level == "pass" else finding.message
+    setup = as_setup(scenario)
+
+    def warning() -> str | None:
+        finding = _accuracy_finding(setup)
+        return None if finding.level == "pass" else finding.message
+
+    return _stored(setup, "accuracy_warning", warning)
 
 
 def divergence_findings(
@@ -1315,12 +1321,32 @@ def quick_check(scenario: Scenario | Setup, points: int = POINTS) -> list[str]:
     """
     setup = as_setup(scenario)
     phase("check")  # an observer (tests/test_interrupt.py): a signal during the quick check
-    out: list[str] = []
-    for f in divergence_findings(setup, points, start_up=False):
-        if f.level != "fail":
-            continue
-        if f.name.startswith("stability"):
-            out.append(f"{f.name}: max|z| = {f.value:.7g} ≥ 1 at Ts = {setup.settings.Ts:g} s")
-        else:
-            out.append(f"{f.name}: {f.message}")
-    return out
+
+    def predicted() -> list[str]:
+        out: list[str] = []
+        for f in divergence_findings(setup, points, start_up=False):
+            if f.level != "fail":
+                continue
+            if f.name.startswith("stability"):
+                Ts = setup.settings.Ts
+                out.append(f"{f.name}: max|z| = {f.value:.7g} ≥ 1 at Ts = {Ts:g} s")
+            else:
+                out.append(f"{f.name}: {f.message}")
+        return out
+
+    return list(_stored(setup, f"quick_check/{int(points)}", predicted))
+
+
+def _stored(setup: Setup, what: str, compute):
+    """``compute()`` (JSON-able), stored on disk (:func:`rledctl.cache.analysis`) under the
+    Setup's content (:attr:`~rledctl.sim.system.Setup.content_key`) and ``what`` (the
+    analysis and its settings), when the Setup has one: a warm re-run of an unchanged
+    scenario reads the quick check instead of linearising again (~1 s on a 6-dof arm).
+    Deterministic: the same content gives the same answer bit for bit."""
+    from rledctl.cache import analysis
+
+    key = setup.content_key
+    if key is None:
+        return compute()
+    digest = hashlib.sha256(f"{key}:studies.check.{what}".encode()).hexdigest()
+    return analysis(digest, compute)

@@ -13,7 +13,7 @@ local workers keep freed memory between tasks,
 each finished run to ``out_dir/runs.jsonl`` and writes ``results.csv``, ``results.parquet``,
 ``pareto.png`` and ``summary.json``. The resume key of a point hashes its resolved scenario, the
 backend, rledctl's version and the content of every file the point reads
-(:func:`~rledctl.studies.sweep_resume.point_inputs`: the URDF, the actuator file, a trajectory CSV,
+(:meth:`~rledctl.sim.scenario.Scenario.inputs`: the URDF, the actuator file, a trajectory CSV,
 a controller plugin; meshes do not count), so a rerun in the same ``out_dir`` skips exactly the
 finished points whose inputs are unchanged, reruns the others and says why
 (:attr:`~rledctl.studies.sweep_table.SweepTable.rerun`). A run that diverges or raises is a row with

@@ -54,7 +54,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_valida
 
 from rledctl.errors import ConfigError, RledError
 from rledctl.sim.scenario import Scenario, load_scenario
-from rledctl.studies.sweep_resume import identity, point_inputs
+from rledctl.studies.sweep_resume import identity
 from rledctl.yamlio import excerpt
 
 __all__ = [
@@ -179,7 +179,7 @@ class Sweep:
 
     def key(self, point: dict[str, Any]) -> str:
         """The resume key: a hash of :meth:`~rledctl.studies.sweep_resume.identity` and
-        :func:`~rledctl.studies.sweep_resume.point_inputs` (file contents
+        :meth:`~rledctl.sim.scenario.Scenario.inputs` (file contents
         and rledctl's version), so an edited input file gives a new key."""
         return self._keyed(point)[0]
 
@@ -191,7 +191,7 @@ class Sweep:
         """(key, identity, inputs) of one point."""
         scenario = self.scenario(point)
         ident = identity(scenario, self.spec.backend)
-        inputs = point_inputs(scenario)
+        inputs = scenario.inputs()
         blob = json.dumps({"point": ident, "inputs": inputs}, sort_keys=True)
         return hashlib.sha256(blob.encode()).hexdigest()[:16], ident, inputs
 
