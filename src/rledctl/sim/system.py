@@ -96,6 +96,8 @@ class Setup:
         q0, and the settings' Ts, substeps and coupling_threshold (a new duration, controller,
         trajectory or measurement does not rebuild the integrator)."""
         new = replace(self, **fields)
+        # the numbers derived so far, each valid while its inputs are (:meth:`_derived`)
+        new.__dict__["derived_values"] = self._values()
         derived = self.__dict__.get("integrator")
         if derived is None or {"robot", "actuators", "plant", "q0"} & set(fields):
             return new
@@ -120,7 +122,7 @@ class Setup:
         :func:`dataclasses.replace`: what a deterministic analysis of the run may be stored
         on disk under (``rledctl.studies.check.quick_check``; docs/architecture.md, Caches)."""
         stamp = self.__dict__.get("content_stamp")
-        if stamp is None or stamp[1] != self._field_ids():
+        if stamp is None or not _same(stamp[1], self._field_ids()):
             return None
         key = stamp[0]
         if callable(key):
@@ -128,8 +130,27 @@ class Setup:
             self.__dict__["content_stamp"] = (key, stamp[1])
         return key
 
-    def _field_ids(self) -> tuple[int, ...]:
-        return tuple(id(getattr(self, f.name)) for f in fields(self))
+    def _field_ids(self) -> tuple[Any, ...]:
+        """The fields' objects (compared by identity: :func:`_same`)."""
+        return tuple(getattr(self, f.name) for f in fields(self))
+
+    def _values(self) -> dict[str, list[tuple[tuple, Any]]]:
+        """The derived numbers, shared with the copies :meth:`with_changes` makes."""
+        return self.__dict__.setdefault("derived_values", {})
+
+    def _derived(self, name: str, inputs: tuple, compute: Callable[[], Any]) -> Any:
+        """``compute()`` once for ``inputs`` (objects compared by identity, numbers by
+        value): this Setup and its copies (:meth:`with_changes`) reuse it while their inputs
+        of ``name`` are those (the last :data:`_DERIVED_PER_NAME` sets of inputs kept: a
+        check's plant without Coulomb friction beside the run's)."""
+        kept = self._values().setdefault(name, [])
+        for held, value in kept:
+            if _same(held, inputs):
+                return value
+        value = compute()
+        kept.append((inputs, value))
+        del kept[:-_DERIVED_PER_NAME]
+        return value
 
     @property
     def substeps(self) -> int:
@@ -178,14 +199,62 @@ class Setup:
         :func:`~rledctl.sim.loop.closed_loop_sample`: ``loop`` (Ts/substeps, noise, limits,
         encoder), ``law`` (the law's parameters), ``integrator`` (the exponential RK4's
         coefficients about q0) and ``plant`` (:meth:`RLEDPlant.parameters`)."""
-        s, plant = self.settings, self.plant
-        integrator = self.integrator.parameters(plant, np.asarray(self.q0, float), s.Ts)
-        law = self.controller
+        s, plant, law = self.settings, self.plant, self.controller
         return {
-            "loop": loop_parameters(s, self.measurement, plant),
-            "law": {k: np.asarray(v, float) for k, v in law.parameters().items()}
-            if hasattr(law, "parameters")
-            else {},
-            "integrator": integrator,
-            "plant": plant.parameters(),
+            "loop": self._derived(
+                "loop",
+                (s, self.measurement, plant),
+                lambda: loop_parameters(s, self.measurement, plant),
+            ),
+            "law": self._derived(
+                "law",
+                (law,),
+                lambda: (
+                    {k: np.asarray(v, float) for k, v in law.parameters().items()}
+                    if hasattr(law, "parameters")
+                    else {}
+                ),
+            ),
+            "integrator": self.integrator_parameters(),
+            "plant": self._derived("plant", (plant,), plant.parameters),
         }
+
+    def integrator_parameters(self) -> dict[str, np.ndarray]:
+        """The plant step's coefficients (its matrix exponentials, :meth:`~rledctl.sim.
+        integrator.ExponentialRK4.parameters`) about q0 for the true plant at Ts: computed once
+        for this Setup and the copies :meth:`with_changes` makes with the same plant,
+        integrator, q0 and Ts."""
+        s, plant, q0 = self.settings, self.plant, self.q0
+        return self._derived(
+            "integrator",
+            (self.integrator, plant, q0, float(s.Ts)),
+            lambda: self.integrator.parameters(plant, np.asarray(q0, float), s.Ts),
+        )
+
+    def true_alpha_ak(self, rigid_only: bool = False) -> np.ndarray:
+        """α_ak of eq. (5) of the true plant (its inertias, payload, true K_N and J, its
+        friction in the regressor's friction entries) (Σm_i,) — what the law's α̂ should
+        learn; with ``rigid_only`` the rigid-body entries alone (the regressor's
+        ``rigid_index``: α_ak of its base without friction columns). Computed once per
+        regressor, plant and actuators (the copies of :meth:`with_changes` share it)."""
+        reg, plant, act = self.regressor, self.plant, self.actuators
+        alpha = self._derived(
+            "true_alpha_ak",
+            (reg, plant, act),
+            lambda: np.asarray(reg.alpha_ak(plant.model, act, plant.friction_model), float),
+        )
+        if rigid_only and reg.base is not None:
+            return alpha[reg.rigid_index()]
+        return alpha
+
+
+#: The sets of inputs :meth:`Setup._derived` keeps a value for, per name.
+_DERIVED_PER_NAME = 4
+
+
+def _same(a: tuple, b: tuple) -> bool:
+    """Two tuples of inputs hold the same objects (numbers: the same values)."""
+    return len(a) == len(b) and all(
+        x is y or (isinstance(x, float) and isinstance(y, float) and x == y)
+        for x, y in zip(a, b, strict=True)
+    )

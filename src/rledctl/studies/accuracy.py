@@ -92,7 +92,11 @@ class IntegrationReplay:
         plant, n, Ts = setup.plant, setup.plant.n, setup.settings.Ts
         base = setup.integrator
         integrator = ExponentialRK4(n, groups or base.groups, substeps or base.substeps)
-        coeffs = integrator.matrices(NUMPY, integrator.parameters(plant, setup.q0, Ts))
+        if (integrator.groups, integrator.substeps) == (base.groups, base.substeps):
+            numbers = setup.integrator_parameters()  # the run's own, derived once
+        else:
+            numbers = integrator.parameters(plant, setup.q0, Ts)
+        coeffs = integrator.matrices(NUMPY, numbers)
         residual = plant.residual_function(coeffs["P"])
         x, worst = setup.x0(), np.zeros(3)
         for u, ref in zip(self.u, self.reference, strict=True):

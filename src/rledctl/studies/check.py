@@ -878,8 +878,14 @@ def start_up_finding(scenario: Scenario | Setup, early_stop: bool = True) -> Fin
     )
 
 
-def _stability_findings(setup, ctrl, alpha_true, t_pts, rho_pts) -> list[Finding]:
+def _stability_findings(
+    setup, ctrl, alpha_true, t_pts, rho_pts, diagnose: bool = True
+) -> list[Finding]:
     """The eigenvalues of ``sampled_data_eigenvalues`` as findings.
+
+    ``diagnose`` False (the quick check, which reports only what fails) skips the second
+    linearisation with the adaptation frozen when no finding fails: it only adds the
+    ``max_abs_z_frozen_*`` details then, and turns no verdict.
 
     A finding fails (predicts divergence) only for an instability nothing bounds; what the
     nonlinearities of the law bound is a warning that says it is conservative (measured on the
@@ -940,6 +946,8 @@ def _stability_findings(setup, ctrl, alpha_true, t_pts, rho_pts) -> list[Finding
         electrics = replace(electrics, details={**electrics.details, **diagnosis})
     if "fail" not in (perfect.level, electrics.level) and not unstable:
         return [perfect, electrics]
+    if "fail" not in (perfect.level, electrics.level) and not diagnose:
+        return [perfect, replace(electrics, details={**electrics.details, **diagnosis})]
     # what bounds the instability: the projection (adaptation-driven), or the supply; the
     # adaptation frozen is the same trace with σ = η = 0
     models = ("perfect_current", "electrics")
@@ -1221,7 +1229,7 @@ def accuracy_warning(scenario: Scenario | Setup) -> str | None:
 
 
 def divergence_findings(
-    scenario: Scenario | Setup, points: int = POINTS, start_up: bool = True
+    scenario: Scenario | Setup, points: int = POINTS, start_up: bool = True, diagnose: bool = True
 ) -> list[Finding]:
     """The findings that predict divergence, for any controller: what :func:`check_scenario`
     reports and :func:`quick_check` repeats (one function, one answer).
@@ -1238,17 +1246,17 @@ def divergence_findings(
 
     at ``points`` static points q_d(t_j), t_j evenly spread over the run. ``start_up`` False
     leaves the simulated start-up out (:func:`quick_check` before ``simulate``: the run that
-    follows is that simulation, and says itself when it diverges).
+    follows is that simulation, and says itself when it diverges); ``diagnose`` False leaves
+    out what only explains a finding that does not fail (the frozen-adaptation linearisation
+    of :func:`_stability_findings`): the same verdicts.
     """
     setup = as_setup(scenario)
     ctrl = setup.controller
     t_pts = np.linspace(0.0, setup.settings.duration, max(1, int(points)))
     if isinstance(ctrl, EmbeddedCurrentLaw):
-        alpha_true = np.asarray(
-            setup.regressor.alpha_ak(setup.plant.model, setup.actuators, setup.plant.friction_model)
-        )
+        alpha_true = setup.true_alpha_ak()
         rho, _ = relay_amplitude(setup, ctrl.gains.delta_hat0, t_pts)
-        out = _stability_findings(setup, ctrl, alpha_true, t_pts, rho)
+        out = _stability_findings(setup, ctrl, alpha_true, t_pts, rho, diagnose)
         # the window may end early only where the small-signal loop is stable without the
         # relay: every model, the robust term omitted (k = 0) included, at max|z| < 1
         z = [f.value for f in out] + [f.details.get("max_abs_z_k0") for f in out]
@@ -1324,7 +1332,7 @@ def quick_check(scenario: Scenario | Setup, points: int = POINTS) -> list[str]:
 
     def predicted() -> list[str]:
         out: list[str] = []
-        for f in divergence_findings(setup, points, start_up=False):
+        for f in divergence_findings(setup, points, start_up=False, diagnose=False):
             if f.level != "fail":
                 continue
             if f.name.startswith("stability"):

@@ -616,7 +616,10 @@ def _trace_electrics(
     I_tilde = x_k[2 * n : 3 * n] - y[sig["I_des"].start : sig["I_des"].stop]
     v_sl = p_slices["law." + _V_EQ]
     v_eq = p_sym[v_sl.start : v_sl.stop]
-    outs = [F, I_tilde, ca.jacobian(F, Xs), ca.jacobian(F, v_eq), ca.jacobian(I_tilde, Xs)]
+    # one Jacobian of (F, Ĩ) with respect to (X, v_eq), split: J0, B and C share its sweeps
+    m, k = Xs.numel(), v_eq.numel()
+    J = ca.jacobian(ca.vertcat(F, I_tilde), ca.vertcat(Xs, v_eq))
+    outs = [F, I_tilde, J[:m, :m], J[:m, m : m + k], J[m:, :m]]
     fn = ca.Function("rledctl_linearized", [Xs, r, p_sym, ls.d], outs)
     fields = (("x", 3 * n), *ls.fields)
     law_p = {k[4:]: v for k, v in p_slices.items() if k.startswith("law.")}
@@ -863,7 +866,7 @@ def relay_amplitude(setup: Setup, delta_hat0, t: np.ndarray) -> tuple[np.ndarray
     reg = setup.regressor.base or setup.regressor
     plant, act = setup.plant, setup.actuators
     q_d, qd_dot, qd_ddot, _ = setup.trajectory.evaluate(np.asarray(t, float))
-    alpha = np.asarray(reg.alpha_ak(plant.model, act), float)  # rigid body: no friction
+    alpha = setup.true_alpha_ak(rigid_only=True)  # rigid body: no friction
     I_ff = np.einsum("kip,p->ki", reg.phi_a(q_d, qd_dot, qd_ddot), alpha)
     I_ff = I_ff + plant.friction(qd_dot) / np.asarray(act.KN, float)
     d = np.asarray(delta_hat0, float)
