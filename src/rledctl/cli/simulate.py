@@ -5,9 +5,9 @@ Without arguments, the paper's canonical case (``configs/two_link_paper.yaml``);
 The output directory (``--out``, default ``out/simulate/<scenario name>``: the rule of
 :mod:`rledctl.cli.output_args`) is checked before the
 run: an existing result there is not replaced unless ``--force``, and the result, its
-figures and ``scenario.yaml`` (the scenario as run, ``gains: auto``'s numbers as a comment)
-are written atomically (:meth:`rledctl.sim.results.SimResult.save`: the data first, then
-``signals.csv`` and the figures).
+``signals.csv``, figures and ``scenario.yaml`` (the scenario as run, ``gains: auto``'s numbers
+as a comment) are written in one atomic step (:meth:`rledctl.sim.results.SimResult.save`; a
+signal during the CSV or the figures keeps the data alone).
 
 Ctrl-C or SIGTERM during the run stops it and keeps what was simulated: the command says at
 once that it saves the partial result (a second signal stops it without: the directory then
@@ -21,7 +21,6 @@ Anywhere else (the build, the checks, compiling) the signal ends the command at 
 from __future__ import annotations
 
 import argparse
-import contextlib
 import sys
 from pathlib import Path
 
@@ -163,11 +162,12 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _save_run(result, out: Path, args, scenario, setup, partial: bool):
-    """Save ``result`` (module docstring): the data, loadable as soon as it is in place, then
-    ``signals.csv`` and the figures (for a partial result only up to
-    :data:`PARTIAL_EXTRAS_ROWS` samples). A partial result's save is said at once and a
-    signal stops it; the first signal while a finished run's data is written is said too,
-    and the data is saved anyway (a second stops it).
+    """Save ``result`` (module docstring): a finished run's data, ``signals.csv`` and figures
+    in one write; a partial result's data, loadable as soon as it is in place, then
+    ``signals.csv`` and the figures (only up to :data:`PARTIAL_EXTRAS_ROWS` samples). A
+    partial result's save is said at once and a signal stops it; the first signal while a
+    finished run's data is written is said too, and the data is saved anyway (a second stops
+    it); one while its CSV or figures are written keeps the data alone.
 
     Returns ``(figure paths, a note for the last line, whether a signal stopped the
     saving)``, or None when a signal stopped it before the data was in place (the line
@@ -198,25 +198,28 @@ def _save_run(result, out: Path, args, scenario, setup, partial: bool):
                 return False
         return True
 
-    if partial:
-        say_saving()
-        if not data():
-            return None
-    else:
+    if not partial:  # one write: the data, signals.csv and the figures
+        written: list[Path] = []
         try:
-            _save(result, out, scenario, setup)
-        except KeyboardInterrupt:  # while a finished run's data was written: saved anyway
+            _save(result, out, scenario, setup, _extras(result, not args.no_figures, written))
+        except KeyboardInterrupt as exc:
             interrupt.accept()
-            say_saving()
+            if getattr(exc, "saved_data", False):  # in signals.csv or the figures: data kept
+                return [], data_only, True
+            say_saving()  # while the data was written: saved anyway
             return ([], data_only, True) if data() else None
-    if partial and not args.partial_figures and rows > PARTIAL_EXTRAS_ROWS:
+        return [out / p.name for p in written], "", False
+    say_saving()
+    if not data():
+        return None
+    if not args.partial_figures and rows > PARTIAL_EXTRAS_ROWS:
         note = f" (data only: {rows} samples > {PARTIAL_EXTRAS_ROWS}; --partial-figures also "
         return [], note + "writes signals.csv and the figures)", False
-    figures = not args.no_figures and (args.partial_figures or not partial)
+    figures = not args.no_figures and args.partial_figures
     note = ""
-    if partial and not figures and not args.no_figures:
+    if not figures and not args.no_figures:
         note = " (without the figures: --partial-figures writes them)"
-    with interrupt.saving() if partial else contextlib.nullcontext():
+    with interrupt.saving():
         try:
             return _add_extras(result, out, figures), note, False
         except KeyboardInterrupt:
@@ -232,9 +235,11 @@ def _left(out: Path) -> str:
     return f"nothing written to {out}"
 
 
-def _save(result, out: Path, scenario=None, setup=None) -> None:
-    """Save the data of ``result`` with ``scenario.yaml`` (the scenario as run, gains: auto's
-    numbers as a comment, read from its ``setup``): one atomic directory write."""
+def _save(result, out: Path, scenario=None, setup=None, extras=None) -> None:
+    """Save ``result`` with ``scenario.yaml`` (the scenario as run, gains: auto's numbers as
+    a comment, read from its ``setup``) and, given ``extras`` (:func:`_extras`),
+    ``signals.csv`` and the figures: one atomic directory write
+    (:meth:`~rledctl.sim.results.SimResult.save`); without, the data alone."""
     from rledctl.sim.scenario_file import write_scenario
 
     def also(tmp: Path) -> None:
@@ -243,24 +248,35 @@ def _save(result, out: Path, scenario=None, setup=None) -> None:
                 scenario, tmp / "scenario.yaml", dest_dir=out, header=_RUN_HEADER, setup=setup
             )
 
-    result.save(out, also=also, csv=False)
+    result.save(out, also=also, csv=extras is not None, extras=extras)
 
 
-def _add_extras(result, out: Path, figures: bool) -> list[Path]:
-    """Add ``signals.csv`` and (with ``figures``) the figures to the saved ``out`` (one
-    atomic step: :func:`~rledctl.sim.results.add_files`); the figure paths."""
-    from rledctl.sim.results import add_files
-
-    written: list[Path] = []
+def _extras(result, figures: bool, written: list[Path]):
+    """What a save adds after the data: (with ``figures``) the figures, their paths
+    appended to ``written``."""
 
     def write(tmp: Path) -> None:
-        result.write_signals_csv(tmp / "signals.csv")
         if figures:
             from rledctl.sim.plots import write_figures
 
             written.extend(write_figures(result, tmp))
 
-    add_files(out, write)
+    return write
+
+
+def _add_extras(result, out: Path, figures: bool) -> list[Path]:
+    """Add ``signals.csv`` and (with ``figures``) the figures to the saved ``out`` (a partial
+    result's second atomic step: :func:`~rledctl.sim.results.add_files`); the figure paths."""
+    from rledctl.sim.results import add_files
+
+    written: list[Path] = []
+    write = _extras(result, figures, written)
+
+    def fill(tmp: Path) -> None:
+        result.write_signals_csv(tmp / "signals.csv")
+        write(tmp)
+
+    add_files(out, fill)
     return [out / p.name for p in written]
 
 

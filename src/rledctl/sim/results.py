@@ -3,10 +3,11 @@
 A :class:`SimResult` holds the samples logged every ``info["log_every"]`` controller
 steps: times, positions, desired positions, currents, voltages and the adaptive estimates
 α̂ (eq. (9)) and δ̂ (eq. (20)). :attr:`SimResult.metrics` summarises it in a JSON-able
-dict; :meth:`SimResult.save` writes ``results.npz``, ``metrics.json``, ``info.json`` and last
-``manifest.json`` (every file's size and SHA-256, a run id) into a temporary sibling
-directory renamed into place when complete — loadable from then on — and then adds
-``signals.csv`` (and figures) the same way (:func:`add_files`); :meth:`SimResult.load`
+dict; :meth:`SimResult.save` writes ``results.npz``, ``metrics.json``, ``info.json``,
+``signals.csv`` (and figures) and last ``manifest.json`` (every file's size and SHA-256, a run
+id) into a temporary sibling directory renamed into place when complete — one write; an
+interrupt during the CSV or the figures keeps the data — and :func:`add_files` adds files to
+a saved result the same way (a partial run's ``signals.csv``); :meth:`SimResult.load`
 reads the data back after checking the manifest (an interrupted or mixed directory is
 refused with one line). A signal never leaves a half-written directory: the renames run
 under :func:`rledctl.interrupt.deferred` and an interrupted step removes its temporary
@@ -396,20 +397,20 @@ class SimResult:
         csv: bool = True,
         extras: Callable[[Path], Iterable[Path | str] | None] | None = None,
     ) -> Path:
-        """Write the result into ``directory`` in two atomic steps: the data, then the rest.
+        """Write the result into ``directory`` in one atomic step.
 
-        1. ``results.npz``, ``metrics.json``, ``info.json``, the files ``also(tmp_dir)``
-           writes (small ones: the scenario) and ``manifest.json`` (written last: every
-           file's size and SHA-256 and a run id, also in ``info.json``; :meth:`load` checks
-           them), in a temporary sibling (``.<name>.partial-<id>``) renamed to ``directory``
-           when complete: loadable from then on;
-        2. with ``csv`` (default) or ``extras``: ``signals.csv`` (:meth:`write_signals_csv`)
-           and the files ``extras(tmp_dir)`` writes (figures), added by :func:`add_files`
-           (the data hard-linked, not rewritten).
+        ``results.npz``, ``metrics.json``, ``info.json``, the files ``also(tmp_dir)`` writes
+        (small ones: the scenario), with ``csv`` (default) ``signals.csv``
+        (:meth:`write_signals_csv`), the files ``extras(tmp_dir)`` writes (figures) and
+        ``manifest.json`` (written last: every file's size and SHA-256 and a run id, also in
+        ``info.json``; :meth:`load` checks them), in a temporary sibling
+        (``.<name>.partial-<id>``) renamed to ``directory`` when complete.
 
-        An existing result in ``directory`` is replaced at the first rename; an interrupted
-        or failed save leaves the old result, nothing, or (in step 2) the new data: never a
-        mix, and no temporary directory.
+        An interrupt (Ctrl-C, SIGTERM) while ``signals.csv`` or the extras are written stops
+        them at once: what they wrote is dropped, the data is renamed into place (loadable)
+        and the interrupt is raised again with ``saved_data = True`` on it. An interrupt or
+        failure before leaves the old result or nothing: never a mix, and no temporary
+        directory. (To save the data first and add files later: :func:`add_files`.)
 
         Returns the directory. Raises :class:`ConfigError` when ``directory`` exists and
         is not a saved result (a non-empty directory without a manifest, or a file), or
@@ -418,22 +419,31 @@ class SimResult:
         out = Path(directory)
         _check_replaceable(out)
         run_id = uuid.uuid4().hex[:16]
+        stopped: list[BaseException] = []
 
-        def data(tmp: Path) -> None:
+        def fill(tmp: Path) -> None:
             self._write_data(tmp, run_id)
             if also is not None:
                 also(tmp)
-
-        _write_atomically(out, run_id, data)
-        if csv or extras is not None:
-
-            def rest(tmp: Path) -> None:
+            if not (csv or extras is not None):
+                return
+            data = {p.name for p in tmp.iterdir()}
+            try:
                 if csv:
                     self.write_signals_csv(tmp / "signals.csv")
                 if extras is not None:
                     extras(tmp)
+            except KeyboardInterrupt as exc:  # the data stays: the rest is dropped
+                with deferred():
+                    for p in tmp.iterdir():
+                        if p.name not in data:
+                            shutil.rmtree(p) if p.is_dir() else p.unlink()
+                stopped.append(exc)
 
-            add_files(out, rest)
+        _write_atomically(out, run_id, fill)
+        if stopped:
+            stopped[0].saved_data = True  # type: ignore[attr-defined]
+            raise stopped[0]
         return out
 
     def _write_data(self, out: Path, run_id: str) -> None:
