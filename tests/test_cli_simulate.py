@@ -142,12 +142,76 @@ def test_unknown_trajectory_name_is_one_line(capsys):
 def test_simulate_builds_its_scenario_and_designs_auto_gains_once(tmp_path, capsys, monkeypatch):
     """`rledctl simulate` (quick check, accuracy probe, run, saved scenario.yaml with the
     resolved gains) builds the scenario once, designs gains: auto once and chooses the plant
-    step's joint groups once (issue 22: it was three builds and four designs)."""
-    import rledctl.control.gain_design as gain_design
-    import rledctl.sim.system as system
-    from rledctl.sim.scenario import Scenario
+    step's joint groups once (issue 22: it was three builds and four designs); it derives the
+    plant step's coefficients (its matrix exponentials) once and the true plant's α_ak once
+    (issue 32: four and two), and writes the result directory once (it was twice: the data,
+    then signals.csv in a second rename)."""
+    import pinocchio as pin
 
-    counts = {"build": 0, "design": 0, "integrator": 0}
+    import rledctl.control.gain_design as gain_design
+    import rledctl.sim.results as results
+    import rledctl.sim.system as system
+    from rledctl.sim.integrator import ExponentialRK4
+    from rledctl.sim.scenario import Scenario
+    from rledctl.symbolic.regressor import AugmentedRegressor
+
+    # a cache of its own: the quick check is computed here, not read from an earlier run's
+    monkeypatch.setenv("RLEDCTL_CACHE_DIR", str(tmp_path / "cache"))
+    counts = {"build": 0, "design": 0, "integrator": 0, "exponentials": 0, "true_alpha": 0}
+    counts["writes"] = 0
+
+    def counting(name, fn, when=lambda *a: True):
+        def wrapped(*args, **kwargs):
+            counts[name] += bool(when(*args))
+            return fn(*args, **kwargs)
+
+        return wrapped
+
+    def of_a_plant(_regressor, robot, *_):  # the plant's pin.Model: the true α_ak
+        return isinstance(robot, pin.Model)
+
+    monkeypatch.setattr(Scenario, "build", counting("build", Scenario.build))
+    monkeypatch.setattr(gain_design, "design_gains", counting("design", gain_design.design_gains))
+    monkeypatch.setattr(system, "integrator_for", counting("integrator", system.integrator_for))
+    exponentials = counting("exponentials", ExponentialRK4.parameters)
+    monkeypatch.setattr(ExponentialRK4, "parameters", exponentials)
+    alpha = counting("true_alpha", AugmentedRegressor.alpha_ak, of_a_plant)
+    monkeypatch.setattr(AugmentedRegressor, "alpha_ak", alpha)
+    monkeypatch.setattr(results, "replace_dir", counting("writes", results.replace_dir))
+    out = tmp_path / "o"
+    code = main(
+        ["simulate", str(CONFIGS / "ur5.yaml"), "--duration", "0.05", "--out", str(out)]
+        + ["--no-figures", "--backend", "python"]
+    )
+    capsys.readouterr()
+    assert code == 0
+    assert counts == {
+        "build": 1,
+        "design": 1,
+        "integrator": 1,
+        "exponentials": 1,
+        "true_alpha": 1,
+        "writes": 1,
+    }
+    assert "gains: auto resolved to" in (out / "scenario.yaml").read_text()
+    assert (out / "signals.csv").is_file()
+
+
+def test_a_warm_rerun_reads_its_quick_check_from_the_disk_cache(tmp_path, monkeypatch):
+    """issue 32: the quick check before a run (the linearised loop at 12 static points and the
+    plant step's accuracy probe) is stored on disk under the scenario's content: a second
+    build of the same scenario reads the same answers and linearises nothing; an edited input
+    file or a Setup changed after its build computes them again."""
+    from dataclasses import replace
+
+    import rledctl.studies.accuracy as accuracy
+    import rledctl.studies.stability as stability
+    from rledctl import cache
+    from rledctl.sim.scenario import load_scenario
+    from rledctl.studies.check import accuracy_warning, quick_check
+
+    monkeypatch.setenv("RLEDCTL_CACHE_DIR", str(tmp_path / "cache"))
+    counts = {"linearize": 0, "probe": 0}
 
     def counting(name, fn):
         def wrapped(*args, **kwargs):
@@ -156,18 +220,37 @@ def test_simulate_builds_its_scenario_and_designs_auto_gains_once(tmp_path, caps
 
         return wrapped
 
-    monkeypatch.setattr(Scenario, "build", counting("build", Scenario.build))
-    monkeypatch.setattr(gain_design, "design_gains", counting("design", gain_design.design_gains))
-    monkeypatch.setattr(system, "integrator_for", counting("integrator", system.integrator_for))
-    out = tmp_path / "o"
-    code = main(
-        ["simulate", str(CONFIGS / "ur5.yaml"), "--duration", "0.05", "--out", str(out)]
-        + ["--no-figures", "--backend", "python"]
-    )
-    capsys.readouterr()
-    assert code == 0
-    assert counts == {"build": 1, "design": 1, "integrator": 1}
-    assert "gains: auto resolved to" in (out / "scenario.yaml").read_text()
+    monkeypatch.setattr(stability, "linearize", counting("linearize", stability.linearize))
+    monkeypatch.setattr(accuracy, "accuracy_probe", counting("probe", accuracy.accuracy_probe))
+    actuators = tmp_path / "two_link_actuators.yaml"
+    actuators.write_text((CONFIGS / "two_link_actuators.yaml").read_text())
+    text = (CONFIGS / "two_link_paper.yaml").read_text()
+    path = tmp_path / "paper.yaml"
+    path.write_text(text)
+    scenario = load_scenario(path)
+
+    first = scenario.build()
+    answers = (quick_check(first), accuracy_warning(first))
+    assert counts["linearize"] >= 2 and counts["probe"] == 1  # models (a) and (b)
+    assert cache.usage()["analysis"]["entries"] == 2
+
+    cache.clear(cache.MEMORY)  # a new process: nothing traced or derived in memory
+    counts.update(linearize=0, probe=0)
+    second = scenario.build()
+    assert second.content_key == first.content_key is not None
+    assert (quick_check(second), accuracy_warning(second)) == answers
+    assert counts == {"linearize": 0, "probe": 0}
+
+    changed = second.with_changes(settings=replace(second.settings, Ts=second.settings.Ts / 2))
+    assert changed.content_key is None  # not the content it was built from: computed
+    quick_check(changed)
+    assert counts["linearize"] >= 2
+
+    actuators.write_text(actuators.read_text() + "# edited\n")  # other bytes: another key
+    counts.update(linearize=0)
+    edited = load_scenario(path).build()
+    assert edited.content_key != first.content_key
+    assert quick_check(edited) == answers[0] and counts["linearize"] >= 2
 
 
 def test_the_sensing_flags_set_the_runs_measurement_and_change_its_metrics(tmp_path, capsys):
