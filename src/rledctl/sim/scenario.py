@@ -32,6 +32,7 @@ a bad value raises one :class:`~rledctl.errors.ConfigError` line naming the file
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
 import os
@@ -205,6 +206,22 @@ class Scenario:
         )
         return hashlib.sha256(blob.encode()).hexdigest()
 
+    def _gains(self, content, resolve):
+        """The controller's gains: ``resolve()`` (:func:`~rledctl.sim.scenario_build.
+        resolve_gains`), for ``gains: auto`` stored on disk under :meth:`content_key`
+        (:func:`rledctl.cache.analysis`: the design is deterministic in the scenario's content;
+        a warm re-run reads it, as JSON, whose floats round-trip exactly)."""
+        given = self.spec.controller.gains
+        auto = given == "auto" or (isinstance(given, dict) and bool(given.get("auto")))
+        key = content() if auto else None
+        if key is None:
+            return resolve()
+        from rledctl.cache import analysis
+        from rledctl.formats import jsonable
+
+        digest = hashlib.sha256(f"{key}:sim.scenario.gains".encode()).hexdigest()
+        return analysis(digest, lambda: jsonable(resolve(), finite=False))
+
     def build_robot(self) -> RobotModel:
         """The scenario's robot alone (cached per source, joints and locks)."""
         return load_scenario_robot(self.spec.robot, self.base_dir)
@@ -212,6 +229,7 @@ class Scenario:
     def build(self) -> Setup:
         """Load the robot and actuators, and build plant, trajectory, controller and state."""
         spec, where = self.spec, self.where()
+        content = functools.lru_cache(maxsize=1)(self.content_key)  # once, when first asked
         phase("build")  # an observer (tests/test_interrupt.py): a signal during the build
         robot = load_scenario_robot(spec.robot, self.base_dir)
         check_payload_frames(spec, robot, where)
@@ -244,15 +262,18 @@ class Scenario:
         )
         regressor = cached_regressor(robot).with_friction(terms, smoothing, nominal_friction)
         try:
-            gains = resolve_gains(
-                spec.controller,
-                regressor,
-                robot,
-                actuators,
-                trajectory,
-                settings,
-                spec.uncertainty,
-                plant.file_friction(),
+            gains = self._gains(
+                content,
+                lambda: resolve_gains(
+                    spec.controller,
+                    regressor,
+                    robot,
+                    actuators,
+                    trajectory,
+                    settings,
+                    spec.uncertainty,
+                    plant.file_friction(),
+                ),
             )
             controller = build_controller(
                 spec.controller.name,
@@ -279,7 +300,7 @@ class Scenario:
             measurement=Measurement(**spec.measurement.model_dump()),
             regressor=regressor,
             name=spec.name,
-        ).keyed(self.content_key)
+        ).keyed(content)
 
 
 #: String values of a scenario with these suffixes that name an existing file are inputs.

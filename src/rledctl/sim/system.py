@@ -164,8 +164,14 @@ class Setup:
         D0(q0) + J0 and the nominal motors, which every plant of a sweep over plant
         uncertainty shares, so that they share one generated step (its numbers, e^{hA} and the
         rest, are the true plant's)."""
-        M = self.nominal_inertia(self.q0)
-        return integrator_for(self.settings, self.plant, M, self.actuators)
+        s, plant = self.settings, self.plant
+
+        def groups() -> list[list[int]]:
+            M = self.nominal_inertia(self.q0)
+            return [list(g) for g in integrator_for(s, plant, M, self.actuators).groups]
+
+        chosen = self._stored("integrator_groups", groups)
+        return ExponentialRK4(plant.n, tuple(tuple(g) for g in chosen), substeps_for(s, plant))
 
     def nominal_inertia(self, q) -> np.ndarray:
         """D0(q) + J0 (n, n) [kg·m²]: the nominal robot's joint-space inertia with the nominal
@@ -225,11 +231,34 @@ class Setup:
         for this Setup and the copies :meth:`with_changes` makes with the same plant,
         integrator, q0 and Ts."""
         s, plant, q0 = self.settings, self.plant, self.q0
+
+        def numbers() -> dict[str, list[float]]:
+            c = self.integrator.parameters(plant, np.asarray(q0, float), s.Ts)
+            return {k: np.asarray(v, float).tolist() for k, v in c.items()}
+
         return self._derived(
             "integrator",
             (self.integrator, plant, q0, float(s.Ts)),
-            lambda: self.integrator.parameters(plant, np.asarray(q0, float), s.Ts),
+            lambda: {
+                k: np.asarray(v, float) for k, v in self._stored("integrator", numbers).items()
+            },
         )
+
+    def _stored(self, what: str, compute: Callable[[], Any]) -> Any:
+        """``compute()`` (JSON-able), stored on disk under :attr:`content_key` and ``what``
+        (:func:`rledctl.cache.analysis`) when this Setup has a content key: a warm re-run of an
+        unchanged scenario reads the plant step's joint groups and coefficients instead of
+        deriving them (and importing SciPy's matrix exponential: 0.2 s). JSON keeps every
+        float (its shortest repr), so the numbers are the computed ones bit for bit."""
+        key = self.content_key
+        if key is None:
+            return compute()
+        import hashlib
+
+        from rledctl.cache import analysis
+
+        digest = hashlib.sha256(f"{key}:sim.system.{what}".encode()).hexdigest()
+        return analysis(digest, compute)
 
     def true_alpha_ak(self, rigid_only: bool = False) -> np.ndarray:
         """α_ak of eq. (5) of the true plant (its inertias, payload, true K_N and J, its

@@ -26,7 +26,6 @@ from dataclasses import dataclass, field, replace
 import casadi as ca
 import numpy as np
 import pinocchio as pin
-import scipy.linalg
 
 from rledctl.errors import ConfigError
 from rledctl.model.friction import (
@@ -333,10 +332,13 @@ def _derive(
     W_all = np.array(Y_fn.map(K, "serial")(qs.T, vs.T, as_.T)).reshape(n, K, p_full)
 
     sparsity = Y_sx.sparsity()
+    cands = [[j for j in range(p_full) if sparsity.has_nz(i, j)] for i in range(n)]
+    rows = [W_all[i][:, cand] for i, cand in enumerate(cands)]
+    independent = _stored_columns(rows)
     blocks, names, sizes, base_cols = [], [], [], []
     for i in range(n):
-        cand = [j for j in range(p_full) if sparsity.has_nz(i, j)]
-        cols, coeffs = _reduce_row(W_all[i][:, cand])
+        cand = cands[i]
+        cols, coeffs = _reduce_row(rows[i], independent[i])
         E_i = np.zeros((len(cols), p_full))
         for r, c in enumerate(cols):
             E_i[r, cand[c]] = 1.0
@@ -492,8 +494,40 @@ def full_parameters(model: pin.Model, armature: np.ndarray) -> np.ndarray:
 # --------------------------------------------------------------------------- helpers
 
 
-def _reduce_row(W: np.ndarray) -> tuple[list[int], np.ndarray]:
-    """Independent columns of W (K × p) and the coefficients of the others.
+def _stored_columns(rows: list[np.ndarray]) -> list[list[int]]:
+    """:func:`_independent_columns` of every row's sampled regressor, stored on disk by the
+    samples' bytes (:func:`rledctl.cache.analysis`: the same arm samples the same W, so a warm
+    command neither factorises again nor imports SciPy's pivoted QR, 0.2 s)."""
+    import hashlib
+
+    from rledctl.cache import analysis, code_digest
+
+    h = hashlib.sha256(f"symbolic.regressor.columns:{code_digest()}".encode())
+    for W in rows:
+        h.update(repr(W.shape).encode() + np.ascontiguousarray(W, float).tobytes())
+    return analysis(h.hexdigest(), lambda: [_independent_columns(W) for W in rows])
+
+
+def _independent_columns(W: np.ndarray) -> list[int]:
+    """The independent columns of W (K × p), in increasing order: the pivots of a
+    column-pivoted QR of W's normalised columns above :data:`_RANK_TOL` of the largest."""
+    p = W.shape[1]
+    if p == 0:
+        return []
+    norms = np.linalg.norm(W, axis=0)
+    nonzero = norms > 1e-12 * max(norms.max(), 1e-300)
+    Ws = np.where(nonzero, W / np.where(nonzero, norms, 1.0), 0.0)
+    import scipy.linalg  # here: 0.2 s of import a warm simulate does not otherwise need
+
+    _, R, piv = scipy.linalg.qr(Ws, mode="economic", pivoting=True)
+    diag = np.abs(np.diag(R))
+    rank = int(np.sum(diag > _RANK_TOL * diag[0])) if diag.size and diag[0] > 0 else 0
+    return sorted(int(c) for c in piv[:rank])
+
+
+def _reduce_row(W: np.ndarray, cols: list[int] | None = None) -> tuple[list[int], np.ndarray]:
+    """Independent columns of W (K × p) (``cols``, else :func:`_independent_columns`) and the
+    coefficients of the others.
 
     Returns ``(cols, C)`` with W[:, dep] = W[:, cols] @ C (C: len(cols) × len(dep)),
     ``dep`` the remaining columns in increasing order; ``cols`` in increasing order.
@@ -501,13 +535,8 @@ def _reduce_row(W: np.ndarray) -> tuple[list[int], np.ndarray]:
     p = W.shape[1]
     if p == 0:
         return [], np.zeros((0, 0))
-    norms = np.linalg.norm(W, axis=0)
-    nonzero = norms > 1e-12 * max(norms.max(), 1e-300)
-    Ws = np.where(nonzero, W / np.where(nonzero, norms, 1.0), 0.0)
-    _, R, piv = scipy.linalg.qr(Ws, mode="economic", pivoting=True)
-    diag = np.abs(np.diag(R))
-    rank = int(np.sum(diag > _RANK_TOL * diag[0])) if diag.size and diag[0] > 0 else 0
-    cols = sorted(int(c) for c in piv[:rank])
+    cols = _independent_columns(W) if cols is None else [int(c) for c in cols]
+    rank = len(cols)
     dep = [c for c in range(p) if c not in cols]
     if not dep:
         return cols, np.zeros((rank, 0))
