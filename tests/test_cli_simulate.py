@@ -230,9 +230,10 @@ def test_a_warm_rerun_reads_its_quick_check_from_the_disk_cache(tmp_path, monkey
     scenario = load_scenario(path)
 
     first = scenario.build()
+    built = cache.usage()["analysis"]["entries"]  # the build's own (regressor columns, ...)
     answers = (quick_check(first), accuracy_warning(first))
     assert counts["linearize"] >= 2 and counts["probe"] == 1  # models (a) and (b)
-    assert cache.usage()["analysis"]["entries"] == 2
+    assert cache.usage()["analysis"]["entries"] >= built + 2  # the two answers
 
     cache.clear(cache.MEMORY)  # a new process: nothing traced or derived in memory
     counts.update(linearize=0, probe=0)
