@@ -21,10 +21,16 @@ from __future__ import annotations
 
 import os
 import xml.etree.ElementTree as ET
-from collections.abc import Iterable, Iterator
+from collections.abc import Callable, Iterable, Iterator
 from pathlib import Path
 
-__all__ = ["SEARCH_DEPTH", "find_package", "package_name", "resolve_package_uri"]
+__all__ = [
+    "SEARCH_DEPTH",
+    "find_package",
+    "package_name",
+    "package_uri_resolver",
+    "resolve_package_uri",
+]
 
 #: How many directory levels below a ``--package-path`` directory are searched.
 SEARCH_DEPTH = 3
@@ -78,6 +84,37 @@ def resolve_package_uri(
         if not cand.is_absolute():
             cand = Path(base_file).resolve().parent / cand
     return cand if cand.is_file() else None
+
+
+def package_uri_resolver(
+    base_file: str | Path, package_paths: Iterable[str | Path] = ()
+) -> Callable[[str], Path | None]:
+    """:func:`resolve_package_uri` for the many ``filename`` s of one description file: each
+    package's candidate directories are searched for once and remembered (in the order
+    found, as far as a lookup needed), so a URDF's 14 meshes of one package scan the
+    directories once, not 14 times (the answers are :func:`resolve_package_uri`'s)."""
+    paths = tuple(package_paths)
+    found: dict[str, tuple[list[Path], Iterator[Path]]] = {}
+
+    def candidates(pkg: str) -> Iterator[Path]:
+        if pkg not in found:
+            found[pkg] = ([], _package_candidates(pkg, base_file, paths))
+        seen, rest = found[pkg]
+        yield from list(seen)
+        for directory in rest:
+            seen.append(directory)
+            yield directory
+
+    def resolve(filename: str) -> Path | None:
+        if filename.startswith("package://"):
+            pkg, _, rest = filename[len("package://") :].partition("/")
+            for directory in candidates(pkg):
+                if (directory / rest).is_file():
+                    return directory / rest
+            return None
+        return resolve_package_uri(filename, base_file, paths)
+
+    return resolve
 
 
 def _package_candidates(

@@ -361,14 +361,15 @@ def _check_dynamics(path: Path, jname: str, joint: ET.Element) -> None:
 
 def _warn_unresolved_meshes(path: Path, root: ET.Element) -> None:
     """One warning line for mesh files that cannot be found: dynamics need no meshes."""
-    from rledctl.model.packages import resolve_package_uri
+    from rledctl.model.packages import package_uri_resolver
 
     missing = []
+    resolve = package_uri_resolver(path)  # each package searched for once
     for mesh in root.iter("mesh"):
         name = mesh.get("filename", "")
         # package://PKG/rest: PKG among the URDF's ancestors or beside one (by directory name
         # or package.xml), as rledctl.model.packages finds ROS packages
-        if resolve_package_uri(name, path) is None:
+        if resolve(name) is None:
             missing.append(name)
     if missing:
         import warnings
