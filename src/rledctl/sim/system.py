@@ -204,9 +204,11 @@ class Setup:
         """The numbers of one run by section, as both backends (and an ensemble) feed them to
         :func:`~rledctl.sim.loop.closed_loop_sample`: ``loop`` (Ts/substeps, noise, limits,
         encoder), ``law`` (the law's parameters), ``integrator`` (the exponential RK4's
-        coefficients about q0) and ``plant`` (:meth:`RLEDPlant.parameters`)."""
+        coefficients about q0) and ``plant`` (:meth:`RLEDPlant.parameters`). Each section is
+        derived once for this Setup and its :meth:`with_changes` copies while its inputs (by
+        identity) are unchanged; its arrays are shared: read them, do not write them."""
         s, plant, law = self.settings, self.plant, self.controller
-        return {
+        sections = {
             "loop": self._derived(
                 "loop",
                 (s, self.measurement, plant),
@@ -224,6 +226,8 @@ class Setup:
             "integrator": self.integrator_parameters(),
             "plant": self._derived("plant", (plant,), plant.parameters),
         }
+        # derived once: each call gets its own mappings of the shared (read-only) arrays
+        return {name: dict(values) for name, values in sections.items()}
 
     def integrator_parameters(self) -> dict[str, np.ndarray]:
         """The plant step's coefficients (its matrix exponentials, :meth:`~rledctl.sim.
