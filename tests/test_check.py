@@ -12,7 +12,7 @@ from explicit_gains import explicit_gains
 
 from rledctl.errors import ConfigError
 from rledctl.sim.scenario import Scenario, load_scenario
-from rledctl.studies.check import CheckReport, check_scenario
+from rledctl.studies.check import CheckReport, check_scenario, divergence_findings
 
 CONFIGS = Path(__file__).resolve().parents[1] / "configs"
 PAPER = CONFIGS / "two_link_paper.yaml"
@@ -260,11 +260,18 @@ def test_an_adaptation_driven_mode_is_marginal_and_an_unbounded_loop_fails(gripp
     adaptation's stiffness (stable with σ = 0) → warn (with one σ for every parameter, the
     design before W, σ × 10 did this and its run converged at 7.3e-5 rad). Γ × 20 without
     voltage saturation: unstable with the adaptation frozen and nothing bounds it (the run
-    diverges at 0.02 s) → fail; with the saturation auto designs it is held (bounded)."""
+    diverges at 0.02 s) → fail; with the saturation auto designs it is held (bounded).
+    (``divergence_findings`` without the simulated start-up: the check's own stability
+    findings, one function for ``check_scenario`` and the quick check.)"""
+
+    def stability(scenario, points):
+        found = divergence_findings(scenario, points=points, start_up=False)
+        return next(f for f in found if f.name == "stability_perfect_current")
+
     sigma = gripper_arm.with_updates(
         controller=explicit_gains(gripper_arm, adaptation_weights=None, saturate_voltage=False)
     )
-    f = check_scenario(sigma, points=2).finding("stability_perfect_current")
+    f = stability(sigma, 2)
     assert f.level == "warn" and f.value > 1.0, f.message
     assert "adaptation frozen (σ = η = 0) max|z|" in f.message
     for saturate, level in ((False, "fail"), (True, "warn")):
@@ -273,21 +280,14 @@ def test_an_adaptation_driven_mode_is_marginal_and_an_unbounded_loop_fails(gripp
                 gripper_arm, Gamma=lambda g: [20 * x for x in g], saturate_voltage=saturate
             )
         )
-        f = check_scenario(sc, points=2).finding("stability_perfect_current")
+        f = stability(sc, 2)
         assert f.level == level and f.value > 1.004, f.message
-    assert (
-        "nothing bounds the growth"
-        in check_scenario(
-            gripper_arm.with_updates(
-                controller=explicit_gains(
-                    gripper_arm, Gamma=lambda g: [20 * x for x in g], saturate_voltage=False
-                )
-            ),
-            points=1,
+    unbounded = gripper_arm.with_updates(
+        controller=explicit_gains(
+            gripper_arm, Gamma=lambda g: [20 * x for x in g], saturate_voltage=False
         )
-        .finding("stability_perfect_current")
-        .message
     )
+    assert "nothing bounds the growth" in stability(unbounded, 1).message
 
 
 def test_coulomb_friction_is_no_damping_in_the_linearisation(tmp_path):
