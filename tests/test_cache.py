@@ -229,3 +229,25 @@ def test_no_module_keeps_an_unregistered_cache():
             if is_empty:
                 found.add((str(path.relative_to(src)), target.id))
     assert found == STATE, found ^ STATE
+
+
+def test_a_stored_analysis_is_read_back_and_written_through_the_bound(root, monkeypatch):
+    """cache.analysis: computed once per key, read back exactly (JSON floats round-trip), a
+    kind of its own for ``cache info``; its first write in a process applies the bound (an
+    old entry beyond the cap evicted), later ones per ANALYSIS_SCAN_BYTES written."""
+    old = _file(root / "stale_0000.so", 10 * KB, age=1000)
+    monkeypatch.setattr(cache, "_unscanned", [None])  # a process that wrote none yet
+    calls = []
+
+    def compute():
+        calls.append(1)
+        return {"x": [0.1, 1e-300, -0.0, float("inf")], "s": "a"}
+
+    first = cache.analysis("ab" * 32, compute)
+    assert not old.exists()  # the first write applied the bound
+    again = cache.analysis("ab" * 32, compute)
+    assert again == first and len(calls) == 1 and again["x"][:2] == [0.1, 1e-300]
+    assert cache.usage()["analysis"]["entries"] == 1
+    later = _file(root / "stale_0001.so", 10 * KB, age=1000)
+    cache.analysis("cd" * 32, compute)  # within ANALYSIS_SCAN_BYTES: no scan
+    assert later.exists() and len(calls) == 2

@@ -199,19 +199,24 @@ def test_simulate_builds_its_scenario_and_designs_auto_gains_once(tmp_path, caps
 
 def test_a_warm_rerun_reads_its_quick_check_from_the_disk_cache(tmp_path, monkeypatch):
     """issue 32: the quick check before a run (the linearised loop at 12 static points and the
-    plant step's accuracy probe) is stored on disk under the scenario's content: a second
-    build of the same scenario reads the same answers and linearises nothing; an edited input
-    file or a Setup changed after its build computes them again."""
+    plant step's accuracy probe) and the plant step's joint groups and coefficients are stored
+    on disk under the scenario's content: a second build of the same scenario reads the same
+    answers and numbers (bit for bit), linearises nothing and takes no matrix exponential; an
+    edited input file or a Setup changed after its build computes them again."""
     from dataclasses import replace
 
+    import numpy as np
+
+    import rledctl.sim.system as system
     import rledctl.studies.accuracy as accuracy
     import rledctl.studies.stability as stability
     from rledctl import cache
+    from rledctl.sim.integrator import ExponentialRK4
     from rledctl.sim.scenario import load_scenario
     from rledctl.studies.check import accuracy_warning, quick_check
 
     monkeypatch.setenv("RLEDCTL_CACHE_DIR", str(tmp_path / "cache"))
-    counts = {"linearize": 0, "probe": 0}
+    counts = {"linearize": 0, "probe": 0, "groups": 0, "exponentials": 0}
 
     def counting(name, fn):
         def wrapped(*args, **kwargs):
@@ -222,6 +227,9 @@ def test_a_warm_rerun_reads_its_quick_check_from_the_disk_cache(tmp_path, monkey
 
     monkeypatch.setattr(stability, "linearize", counting("linearize", stability.linearize))
     monkeypatch.setattr(accuracy, "accuracy_probe", counting("probe", accuracy.accuracy_probe))
+    monkeypatch.setattr(system, "integrator_for", counting("groups", system.integrator_for))
+    exponentials = counting("exponentials", ExponentialRK4.coefficients)
+    monkeypatch.setattr(ExponentialRK4, "coefficients", exponentials)
     actuators = tmp_path / "two_link_actuators.yaml"
     actuators.write_text((CONFIGS / "two_link_actuators.yaml").read_text())
     text = (CONFIGS / "two_link_paper.yaml").read_text()
@@ -234,13 +242,19 @@ def test_a_warm_rerun_reads_its_quick_check_from_the_disk_cache(tmp_path, monkey
     answers = (quick_check(first), accuracy_warning(first))
     assert counts["linearize"] >= 2 and counts["probe"] == 1  # models (a) and (b)
     assert cache.usage()["analysis"]["entries"] >= built + 2  # the two answers
+    numbers = first.parameter_values()
+    assert counts["groups"] == 1 and counts["exponentials"] >= 1
 
     cache.clear(cache.MEMORY)  # a new process: nothing traced or derived in memory
-    counts.update(linearize=0, probe=0)
+    counts.update(linearize=0, probe=0, groups=0, exponentials=0)
     second = scenario.build()
     assert second.content_key == first.content_key is not None
     assert (quick_check(second), accuracy_warning(second)) == answers
-    assert counts == {"linearize": 0, "probe": 0}
+    assert second.integrator.groups == first.integrator.groups
+    for section, values in second.parameter_values().items():
+        for name, value in values.items():
+            np.testing.assert_array_equal(value, numbers[section][name], f"{section}.{name}")
+    assert counts == {"linearize": 0, "probe": 0, "groups": 0, "exponentials": 0}
 
     changed = second.with_changes(settings=replace(second.settings, Ts=second.settings.Ts / 2))
     assert changed.content_key is None  # not the content it was built from: computed

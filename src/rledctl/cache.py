@@ -284,10 +284,32 @@ def analysis(key: str, compute: Callable[[], Any]) -> Any:
         with open(tmp, "w", encoding="utf-8") as fh:
             json.dump({"key": key, "value": value}, fh)
         os.replace(tmp, path)
-        stored(path)
+        _analysis_written(path)
     except OSError:  # a read-only or full cache: the value is still returned
         pass
     return value
+
+
+#: A process's stored analyses are few and small (~1–40 kB) but a sweep may write thousands:
+#: the bound (:func:`stored`, a scan of the whole cache) is applied at a process's first
+#: write and then after every :data:`ANALYSIS_SCAN_BYTES` it wrote (the cap's overshoot).
+ANALYSIS_SCAN_BYTES = 1_000_000
+
+#: Bytes of analyses this process wrote since its last scan (None: none yet).
+_unscanned: list[int | None] = [None]
+
+
+def _analysis_written(path: Path) -> None:
+    """Mark a written analysis used; apply the bound at the first write and then per
+    :data:`ANALYSIS_SCAN_BYTES` written."""
+    size = path.stat().st_size
+    pending = _unscanned[0]
+    if pending is not None and pending + size < ANALYSIS_SCAN_BYTES:
+        _unscanned[0] = pending + size
+        used(path)
+        return
+    _unscanned[0] = 0
+    stored(path)
 
 
 #: The packages whose versions a stored analysis depends on besides rledctl's own code.

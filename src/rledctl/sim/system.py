@@ -109,9 +109,10 @@ class Setup:
     def keyed(self, key: str | Callable[[], str | None] | None) -> Setup:
         """Mark this Setup as built from content of SHA-256 ``key``
         (:meth:`rledctl.sim.scenario.Scenario.content_key`, which ``Scenario.build`` hands
-        over uncomputed: a callable, called once when :attr:`content_key` is first asked);
+        over uncomputed: a callable, called once when a content key is first asked);
         returns it."""
-        self.__dict__["content_stamp"] = (key, self._field_ids())
+        objects = {f.name: getattr(self, f.name) for f in fields(self)}
+        self._values()["content"] = [(objects, key)]
         return self
 
     @property
@@ -121,18 +122,22 @@ class Setup:
         Setup wired by hand (:meth:`from_plant`) or made by :meth:`with_changes` or
         :func:`dataclasses.replace`: what a deterministic analysis of the run may be stored
         on disk under (``rledctl.studies.check.quick_check``; docs/architecture.md, Caches)."""
-        stamp = self.__dict__.get("content_stamp")
-        if stamp is None or not _same(stamp[1], self._field_ids()):
+        return self._content_of(tuple(f.name for f in fields(self)))
+
+    def _content_of(self, names: tuple[str, ...]) -> str | None:
+        """The content key of the Setup this one is (or was copied from by
+        :meth:`with_changes`) while its fields ``names`` are still the objects that Setup was
+        built with: what a computation from those fields alone may be stored under."""
+        kept = self._values().get("content")
+        if not kept:
             return None
-        key = stamp[0]
+        objects, key = kept[0]
+        if any(getattr(self, name) is not objects[name] for name in names):
+            return None
         if callable(key):
             key = key()
-            self.__dict__["content_stamp"] = (key, stamp[1])
+            kept[0] = (objects, key)
         return key
-
-    def _field_ids(self) -> tuple[Any, ...]:
-        """The fields' objects (compared by identity: :func:`_same`)."""
-        return tuple(getattr(self, f.name) for f in fields(self))
 
     def _values(self) -> dict[str, list[tuple[tuple, Any]]]:
         """The derived numbers, shared with the copies :meth:`with_changes` makes."""
@@ -170,7 +175,7 @@ class Setup:
             M = self.nominal_inertia(self.q0)
             return [list(g) for g in integrator_for(s, plant, M, self.actuators).groups]
 
-        chosen = self._stored("integrator_groups", groups)
+        chosen = self._stored("integrator_groups", groups, _PLANT_STEP_FIELDS)
         return ExponentialRK4(plant.n, tuple(tuple(g) for g in chosen), substeps_for(s, plant))
 
     def nominal_inertia(self, q) -> np.ndarray:
@@ -244,17 +249,20 @@ class Setup:
             "integrator",
             (self.integrator, plant, q0, float(s.Ts)),
             lambda: {
-                k: np.asarray(v, float) for k, v in self._stored("integrator", numbers).items()
+                k: np.asarray(v, float)
+                for k, v in self._stored("integrator", numbers, _PLANT_STEP_FIELDS).items()
             },
         )
 
-    def _stored(self, what: str, compute: Callable[[], Any]) -> Any:
-        """``compute()`` (JSON-able), stored on disk under :attr:`content_key` and ``what``
-        (:func:`rledctl.cache.analysis`) when this Setup has a content key: a warm re-run of an
-        unchanged scenario reads the plant step's joint groups and coefficients instead of
-        deriving them (and importing SciPy's matrix exponential: 0.2 s). JSON keeps every
-        float (its shortest repr), so the numbers are the computed ones bit for bit."""
-        key = self.content_key
+    def _stored(self, what: str, compute: Callable[[], Any], names: tuple[str, ...]) -> Any:
+        """``compute()`` (JSON-able) from the fields ``names`` alone, stored on disk
+        (:func:`rledctl.cache.analysis`) under ``what`` and the content key of the Setup whose
+        objects those fields are (:meth:`_content_of`: this one, or the one it was copied
+        from), when there is one: a warm re-run of an unchanged scenario reads the plant
+        step's joint groups and coefficients instead of deriving them (and importing SciPy's
+        matrix exponential: 0.2 s). JSON keeps every float (its shortest repr), so the
+        numbers are the computed ones bit for bit."""
+        key = self._content_of(names)
         if key is None:
             return compute()
         import hashlib
@@ -280,6 +288,9 @@ class Setup:
             return alpha[reg.rigid_index()]
         return alpha
 
+
+#: The fields the plant step's joint groups and coefficients are derived from.
+_PLANT_STEP_FIELDS = ("robot", "actuators", "plant", "q0", "settings")
 
 #: The sets of inputs :meth:`Setup._derived` keeps a value for, per name.
 _DERIVED_PER_NAME = 4
