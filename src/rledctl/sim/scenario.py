@@ -64,6 +64,7 @@ from rledctl.sim.scenario_build import (
     plant_deviations,
     resolve_gains,
     robot_file_options,
+    source_stamps,
     true_actuators,
 )
 from rledctl.sim.scenario_spec import (
@@ -188,18 +189,27 @@ class Scenario:
     def content_key(self) -> str | None:
         """The SHA-256 (hex) of everything a built run of this scenario is made of: its
         resolved spec (every section, as JSON), the directory its relative paths are read
-        from, the content of every file it reads (:meth:`inputs`) and the code that builds
-        and analyses it (:func:`rledctl.cache.code_digest`); None for a scenario with a
+        from, the content of every file it reads (:meth:`inputs`), the names, sizes and
+        mtimes of the files beside a robot file (its includes:
+        :func:`~rledctl.sim.scenario_build.source_stamps`) and the code that builds and
+        analyses it (:func:`rledctl.cache.code_digest`); None for a scenario with a
         controller plugin (its module may import files that are not inputs). Two scenarios of
         one key build Setups that every deterministic analysis treats alike
         (:attr:`rledctl.sim.system.Setup.content_key`)."""
         if self.spec.controller.plugin:
             return None
+        spec, base = self.spec, self.base_dir
+        robot = RobotSpec(source=spec.robot) if isinstance(spec.robot, str) else spec.robot
+        source = robot.source
+        if is_file_source(source) and not Path(source).expanduser().is_absolute():
+            source = str((base / source).resolve())
         blob = json.dumps(
             {
-                "scenario": self.spec.model_dump(mode="json"),
-                "base": str(self.base_dir.resolve()),
+                "scenario": spec.model_dump(mode="json"),
+                "base": str(base.resolve()),
                 "inputs": self.inputs(),
+                # the files beside a robot file (an MJCF's or a xacro's includes) by stat
+                "robot_files": [list(stamp) for stamp in source_stamps(source)],
                 "code": code_digest(),
             },
             sort_keys=True,
