@@ -1325,7 +1325,10 @@ def quick_check(scenario: Scenario | Setup, points: int = POINTS) -> list[str]:
     ``peak_current: ...`` (the start-up current beyond ``max_current``, no saturation); the
     check's ``start_up`` (the run simulated) is not repeated before the run itself, which
     stops with status ``diverged`` and its cause where it runs away.
-    [] if none. (A motor that cannot hold the arm is :func:`holding_warning`.)
+    [] if none. (A motor that cannot hold the arm is :func:`holding_warning`.) The frozen-
+    adaptation pass that only explains a finding that does not fail is skipped (the same
+    verdicts), and the answer is stored on disk under the Setup's content key
+    (:func:`_stored`): a warm re-run of an unchanged scenario reads it.
     """
     setup = as_setup(scenario)
     phase("check")  # an observer (tests/test_interrupt.py): a signal during the quick check
