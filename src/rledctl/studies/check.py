@@ -51,6 +51,7 @@ peak current), then :func:`check_scenario` and :func:`quick_check`, which collec
 
 from __future__ import annotations
 
+import hashlib
 import math
 import time
 from dataclasses import dataclass, field, replace
@@ -877,8 +878,14 @@ def start_up_finding(scenario: Scenario | Setup, early_stop: bool = True) -> Fin
     )
 
 
-def _stability_findings(setup, ctrl, alpha_true, t_pts, rho_pts) -> list[Finding]:
+def _stability_findings(
+    setup, ctrl, alpha_true, t_pts, rho_pts, diagnose: bool = True
+) -> list[Finding]:
     """The eigenvalues of ``sampled_data_eigenvalues`` as findings.
+
+    ``diagnose`` False (the quick check, which reports only what fails) skips the second
+    linearisation with the adaptation frozen when no finding fails: it only adds the
+    ``max_abs_z_frozen_*`` details then, and turns no verdict.
 
     A finding fails (predicts divergence) only for an instability nothing bounds; what the
     nonlinearities of the law bound is a warning that says it is conservative (measured on the
@@ -939,6 +946,8 @@ def _stability_findings(setup, ctrl, alpha_true, t_pts, rho_pts) -> list[Finding
         electrics = replace(electrics, details={**electrics.details, **diagnosis})
     if "fail" not in (perfect.level, electrics.level) and not unstable:
         return [perfect, electrics]
+    if "fail" not in (perfect.level, electrics.level) and not diagnose:
+        return [perfect, replace(electrics, details={**electrics.details, **diagnosis})]
     # what bounds the instability: the projection (adaptation-driven), or the supply; the
     # adaptation frozen is the same trace with σ = η = 0
     models = ("perfect_current", "electrics")
@@ -1210,12 +1219,17 @@ def accuracy_warning(scenario: Scenario | Setup) -> str | None:
     the ``integration_accuracy`` finding's message when it is not a pass, else None (~0.15 s
     for 7 joints: a python-backend run of the start-up and a fine RK4 reference). A built
     Setup is used as it is (the scenario is not built again)."""
-    finding = _accuracy_finding(as_setup(scenario))
-    return None if finding.level == "pass" else finding.message
+    setup = as_setup(scenario)
+
+    def warning() -> str | None:
+        finding = _accuracy_finding(setup)
+        return None if finding.level == "pass" else finding.message
+
+    return _stored(setup, "accuracy_warning", warning)
 
 
 def divergence_findings(
-    scenario: Scenario | Setup, points: int = POINTS, start_up: bool = True
+    scenario: Scenario | Setup, points: int = POINTS, start_up: bool = True, diagnose: bool = True
 ) -> list[Finding]:
     """The findings that predict divergence, for any controller: what :func:`check_scenario`
     reports and :func:`quick_check` repeats (one function, one answer).
@@ -1232,17 +1246,17 @@ def divergence_findings(
 
     at ``points`` static points q_d(t_j), t_j evenly spread over the run. ``start_up`` False
     leaves the simulated start-up out (:func:`quick_check` before ``simulate``: the run that
-    follows is that simulation, and says itself when it diverges).
+    follows is that simulation, and says itself when it diverges); ``diagnose`` False leaves
+    out what only explains a finding that does not fail (the frozen-adaptation linearisation
+    of :func:`_stability_findings`): the same verdicts.
     """
     setup = as_setup(scenario)
     ctrl = setup.controller
     t_pts = np.linspace(0.0, setup.settings.duration, max(1, int(points)))
     if isinstance(ctrl, EmbeddedCurrentLaw):
-        alpha_true = np.asarray(
-            setup.regressor.alpha_ak(setup.plant.model, setup.actuators, setup.plant.friction_model)
-        )
+        alpha_true = setup.true_alpha_ak()
         rho, _ = relay_amplitude(setup, ctrl.gains.delta_hat0, t_pts)
-        out = _stability_findings(setup, ctrl, alpha_true, t_pts, rho)
+        out = _stability_findings(setup, ctrl, alpha_true, t_pts, rho, diagnose)
         # the window may end early only where the small-signal loop is stable without the
         # relay: every model, the robust term omitted (k = 0) included, at max|z| < 1
         z = [f.value for f in out] + [f.details.get("max_abs_z_k0") for f in out]
@@ -1311,16 +1325,39 @@ def quick_check(scenario: Scenario | Setup, points: int = POINTS) -> list[str]:
     ``peak_current: ...`` (the start-up current beyond ``max_current``, no saturation); the
     check's ``start_up`` (the run simulated) is not repeated before the run itself, which
     stops with status ``diverged`` and its cause where it runs away.
-    [] if none. (A motor that cannot hold the arm is :func:`holding_warning`.)
+    [] if none. (A motor that cannot hold the arm is :func:`holding_warning`.) The frozen-
+    adaptation pass that only explains a finding that does not fail is skipped (the same
+    verdicts), and the answer is stored on disk under the Setup's content key
+    (:func:`_stored`): a warm re-run of an unchanged scenario reads it.
     """
     setup = as_setup(scenario)
     phase("check")  # an observer (tests/test_interrupt.py): a signal during the quick check
-    out: list[str] = []
-    for f in divergence_findings(setup, points, start_up=False):
-        if f.level != "fail":
-            continue
-        if f.name.startswith("stability"):
-            out.append(f"{f.name}: max|z| = {f.value:.7g} ≥ 1 at Ts = {setup.settings.Ts:g} s")
-        else:
-            out.append(f"{f.name}: {f.message}")
-    return out
+
+    def predicted() -> list[str]:
+        out: list[str] = []
+        for f in divergence_findings(setup, points, start_up=False, diagnose=False):
+            if f.level != "fail":
+                continue
+            if f.name.startswith("stability"):
+                Ts = setup.settings.Ts
+                out.append(f"{f.name}: max|z| = {f.value:.7g} ≥ 1 at Ts = {Ts:g} s")
+            else:
+                out.append(f"{f.name}: {f.message}")
+        return out
+
+    return list(_stored(setup, f"quick_check/{int(points)}", predicted))
+
+
+def _stored(setup: Setup, what: str, compute):
+    """``compute()`` (JSON-able), stored on disk (:func:`rledctl.cache.analysis`) under the
+    Setup's content (:attr:`~rledctl.sim.system.Setup.content_key`) and ``what`` (the
+    analysis and its settings), when the Setup has one: a warm re-run of an unchanged
+    scenario reads the quick check instead of linearising again (~1 s on a 6-dof arm).
+    Deterministic: the same content gives the same answer bit for bit."""
+    from rledctl.cache import analysis
+
+    key = setup.content_key
+    if key is None:
+        return compute()
+    digest = hashlib.sha256(f"{key}:studies.check.{what}".encode()).hexdigest()
+    return analysis(digest, compute)
