@@ -25,7 +25,12 @@ plant — payload-carrying entries, all significant entries, the 95 % intervals'
 the base parameters β from the torque log τ = K_N·I_measured, rledctl's and FIGAROH's
 (its ``build_regressor_basic`` with friction and armature, column elimination, double QR,
 least squares) on the same filtered data, each against the plant's own base parameters; the
-validation RMS of the second log over the fit's noise floor.
+validation RMS of the second log over two floors: the fit's residual σ on its own log
+(``validation_ratio_to_floor``, what ``identify`` reports) and the noise the validation log
+really carries, computed without the fit (:func:`truth_floor`: what the plant's own parameters
+leave on that log through the same filters; ``validation_ratio_to_truth_floor``) — the
+trajectories differ, so their noise does (up to 1.6× on the iiwa's wrist); the per-joint
+gains k̂_i = K_N0,i/K̂_N,i against the plant's, with their σ.
 """
 
 from __future__ import annotations
@@ -51,6 +56,9 @@ ARMS = {
     "ur5": ("ur5", 5.0),
     "panda": ("panda", 3.0),
     "iiwa": (str(TESTS / "data" / "corpus" / "kuka_iiwa.urdf"), 7.0),
+    # not tuned for (the check on an arm the study was not developed on)
+    "xarm7": ("xarm7", 3.5),
+    "ur10": ("ur10", 10.0),
 }
 
 
@@ -149,6 +157,11 @@ def independent_study(arms, seeds: int, duration: float = 8.0, first_seed: int =
                 out[mode] = _alpha_scores(ident, truth, reg, last, wall)
                 v = validate_identification(ident, check, reg, actuators)
                 out[mode]["validation_ratio_to_floor"] = (v.current_rms / v.noise_floor).tolist()
+                out[mode]["validation_ratio_to_truth_floor"] = (
+                    v.current_rms / truth_floor(ident, check, reg, actuators, truth, (b, c), true)
+                ).tolist()
+                if whole:
+                    out[mode].update(_gain_scores(ident, actuators, true, reg))
                 out[mode]["parameters"] = (
                     int(ident.base.r) if ident.base is not None else int(ident.alpha_ak.size)
                 )
@@ -170,6 +183,36 @@ def independent_study(arms, seeds: int, duration: float = 8.0, first_seed: int =
         record["arms"][arm] = {"seeds": rows, "summary": _summary(rows)}
         print(arm, json.dumps(record["arms"][arm]["summary"]), flush=True)
     return record
+
+
+def truth_floor(ident, check, reg, actuators, truth, friction, true):
+    """(n,) [A] the noise floor the validation log ``check`` really carries, computed without
+    the fit: the RMS (over its moving samples, through the same filters as the fit) of what
+    the plant's own parameters leave unexplained — α_ak = α_a/K_N of the plant, its viscous
+    and Coulomb friction b/K_N, c/K_N — i.e. the current noise, the encoder's rounding through
+    q̇ and q̈, and what the model class cannot express (the plant's tanh(q̇/0.01) Coulomb)."""
+    from rledctl.studies.identify import validate_identification
+
+    b, c = friction
+    exact = dataclasses.replace(ident, alpha_ak=truth, viscous=b / true.KN, coulomb=c / true.KN)
+    return validate_identification(exact, check, reg, actuators).current_rms
+
+
+def _gain_scores(ident, actuators, true, reg):
+    """The whole-arm fit's per-joint gains k̂_i = K_N0,i/K̂_N,i against the plant's (both
+    with the gauge Σ ln k = 0), their σ, and the rotor-inertia entries J[·] of α_ak."""
+    KN0 = np.asarray(actuators.KN0, float)
+    k_true = KN0 / true.KN
+    k_true = k_true / np.exp(np.mean(np.log(k_true)))
+    fit = ident.base_fit
+    err = np.log(fit.gain / k_true)
+    rotor = [k for k, p in enumerate(reg.parameter_names) if p.split(": ", 1)[1].startswith("J[")]
+    return {
+        "gain_log_error": err.tolist(),
+        "gain_std": fit.gain_std.tolist(),
+        "rotor": {reg.parameter_names[k]: float(ident.alpha_ak[k]) for k in rotor},
+        "prior_weight": float(fit.prior_weight),
+    }
 
 
 def _last_body(reg):
@@ -282,7 +325,10 @@ def _line(arm, out):
         f"(per-row {p['covered']}/{p['intervals']}); Π {w['in_Pi']}; z_max {w['z_max']:.1f}; "
         f"base rledctl {out['base_rledctl']['rel_error_median']:.4f}/"
         f"{out['base_rledctl']['rel_error_max']:.3f} ({out['base_rledctl']['count']}) {fig}; "
-        f"validation/floor max {max(w['validation_ratio_to_floor']):.2f}"
+        f"validation/floor max {max(w['validation_ratio_to_floor']):.2f} "
+        f"(/truth's floor {max(w['validation_ratio_to_truth_floor']):.2f}; per-row "
+        f"{max(p['validation_ratio_to_truth_floor']):.2f}); gain σ max "
+        f"{100 * max(w['gain_std']):.2f} %"
     )
 
 
@@ -306,9 +352,20 @@ def _summary(rows):
             "validation_ratio_to_floor_max": float(
                 np.max([max(r[mode]["validation_ratio_to_floor"]) for r in rows])
             ),
+            "validation_ratio_to_truth_floor_median": float(
+                np.median([max(r[mode]["validation_ratio_to_truth_floor"]) for r in rows])
+            ),
+            "validation_ratio_to_truth_floor_max": float(
+                np.max([max(r[mode]["validation_ratio_to_truth_floor"]) for r in rows])
+            ),
             "wall_s_median": float(np.median(agg("wall_s", mode))),
             "parameters": rows[0][mode]["parameters"],
         }
+    whole = [r["whole_arm"] for r in rows]
+    out["whole_arm"]["gain_std_max"] = float(np.max([max(w["gain_std"]) for w in whole]))
+    out["whole_arm"]["gain_log_error_max"] = float(
+        np.max([np.max(np.abs(w["gain_log_error"])) for w in whole])
+    )
     for tool in ("base_rledctl", "base_figaroh"):
         ok = [r[tool] for r in rows if "rel_error_median" in r[tool]]
         if ok:

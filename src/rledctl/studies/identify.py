@@ -60,6 +60,7 @@ __all__ = [
     "identify",
     "velocity_noise",
     "structurally_zero_columns",
+    "held_voltage_current",
     "validate_identification",
     "zoh_lag",
 ]
@@ -140,6 +141,11 @@ class IdentifySettings:
         gain_prior: σ of ln(K_N0,i/K_N,i), the torque constants' tolerance about the nominal
             ones (the whole-arm fit's per-joint gain; it fixes the common scale).
         cv_folds: contiguous blocks of the cross-validation choosing the CAD prior's weight.
+        held_voltage_current: on a log with voltages (a voltage held over each sample, the
+            current sampled as it steps), fit the current's local mean
+            (:func:`held_voltage_current`) rather than its samples, which sit at the same
+            point of every sample's ripple: (T²/12L)·u̇ low, i.e. a rotor inertia (T²/12)·K_e/L
+            low (3 % on the iiwa's joints 3–4 at 1 kHz); False: the samples as logged.
     """
 
     electrical_cutoff: float | None = None
@@ -166,6 +172,7 @@ class IdentifySettings:
     whole_arm: bool = True
     gain_prior: float = 0.2
     cv_folds: int = 5
+    held_voltage_current: bool = True
 
     def __post_init__(self) -> None:
         for name in ("trim", "confidence", "box_sigma", "box_margin", "box_floor"):
@@ -620,13 +627,16 @@ def _identify(
     for log in logs:
         if log.v is None and settings.coulomb_noise_factor > 0:
             eps = np.maximum(eps, settings.coulomb_noise_factor * velocity_noise(log, f_q))
+    motors = (actuators_nominal.L0, actuators_nominal.R0)
     mech = [
-        _mechanical_rows(log, regressor, f_q, settings, keep_time=True, eps=eps) for log in logs
+        _mechanical_rows(log, regressor, f_q, settings, True, eps=eps, motors=motors)
+        for log in logs
     ]
     if settings.fit_coulomb_smoothing:
         eps = _coulomb_smoothing_fit(logs, mech, regressor, f_q, settings, eps)
         mech = [
-            _mechanical_rows(log, regressor, f_q, settings, keep_time=True, eps=eps) for log in logs
+            _mechanical_rows(log, regressor, f_q, settings, True, eps=eps, motors=motors)
+            for log in logs
         ]
     cutoffs_eps = eps.tolist()
     holdout = [_holdout_split(m[2], settings, f_q) for m in mech]
@@ -994,8 +1004,9 @@ def validate_identification(ident: Identification, log, regressor, actuators_nom
     (``log.dead``) is not scored (NaN)."""
     regressor = regressor.base or regressor  # the rigid body, as identify fitted it
     eps = ident.cutoffs.get("coulomb_smoothing")
+    motors = (actuators_nominal.L0, actuators_nominal.R0)
     rows = _mechanical_rows(
-        log, regressor, ident.cutoffs["position"], ident.settings, True, eps=eps
+        log, regressor, ident.cutoffs["position"], ident.settings, True, eps=eps, motors=motors
     )
     return _validation_of(ident, log, regressor, actuators_nominal, rows)
 
@@ -1503,8 +1514,32 @@ def velocity_noise(log, f_q: float) -> np.ndarray:
     return quanta / math.sqrt(12.0) * gain
 
 
+def held_voltage_current(log, L, R) -> np.ndarray:
+    """(N, n) [A] the local mean of the current (what the motion sees) from its samples, on a
+    log whose voltage u is held over each sample and whose current is sampled as u steps.
+
+    Over a sample of length T the held voltage leaves a ripple in the current, periodic with
+    zero mean, that the samples always catch at the same point: with x = RT/L and u̇ the
+    voltage's rate, the sample is below the local mean by (u̇T/R)·h(x),
+    h(x) = 1/(1 − e⁻ˣ) − 1/x − 1/2 (→ x/12: (T²/12L)·u̇), the solution of L ė + R e = −u̇(s − T/2)
+    periodic on the sample. Since u̇ ⊃ K_e q̈, the samples fitted as they are make each rotor
+    inertia (T²/12)·K_e/L·K_N lower, a bias ∝ T² (measured on the independent plant's iiwa:
+    −2.9 / −0.74 / −0.18 % at T = 1 / 0.5 / 0.25 ms, joints 3–4 with K_e/L ≈ 1.6e4 s⁻¹).
+    Returns ``log.I`` + that offset (``log.I`` itself without voltages)."""
+    if log.u is None:
+        return log.I
+    T = log.Ts
+    L = np.asarray(L, float)
+    R = np.asarray(R, float)
+    x = R * T / L
+    h = np.where(
+        x > 1e-4, 1.0 / -np.expm1(-np.maximum(x, 1e-4)) - 1.0 / np.maximum(x, 1e-4) - 0.5, x / 12.0
+    )
+    return log.I + np.gradient(np.asarray(log.u, float), T, axis=0) * (T * h / R)
+
+
 def _mechanical_rows(
-    log, regressor, f_q: float, settings: IdentifySettings, keep_time=False, eps=None
+    log, regressor, f_q: float, settings: IdentifySettings, keep_time=False, eps=None, motors=None
 ):
     """Per row i: the filtered, decimated columns [Φa,i, q̇_i, tanh(q̇_i/ε)] and I_i.
 
@@ -1520,7 +1555,10 @@ def _mechanical_rows(
     # the logged velocity where there is one (its lag corrected: logs/conditioning.py)
     q_dot = np.gradient(q_f, Ts, axis=0) if log.v is None else _filtfilt(sos, log.v)
     q_ddot = np.gradient(q_dot, Ts, axis=0)
-    I_f = _filtfilt(sos, log.I)
+    I = log.I
+    if motors is not None and settings.held_voltage_current:
+        I = held_voltage_current(log, *motors)
+    I_f = _filtfilt(sos, I)
     d1 = max(1, int(fs / (10.0 * f_q)))
     q_f, q_dot, q_ddot, I_f = q_f[::d1], q_dot[::d1], q_ddot[::d1], I_f[::d1]
     t = log.t[::d1]
