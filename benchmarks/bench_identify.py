@@ -20,15 +20,17 @@ U(0.05, 0.12) m), motors L, R, J ±20 %, K_e, K_N ±10 %, viscous U(0.5, 2) N·m
 Coulomb U(0.2, 0.8) N·m friction, 17-bit encoders, 10 mA current noise, its own 1 kHz PD +
 feed-forward voltage law with a ±2 V dither (RK4 at 4 substeps), an 8 s multi-sine about the
 reference posture; a second log of the same plant on another multi-sine for validation.
-Measured: the whole-arm fit's α_ak (the current log, mechanics only) against α_a/K_N of the
+Measured: the whole-arm fit's α_ak (the current log, mechanics only: its voltages say only
+that the current is sampled under a held voltage) against α_a/K_N of the
 plant — payload-carrying entries, all significant entries, the 95 % intervals' coverage, Π;
 the base parameters β from the torque log τ = K_N·I_measured, rledctl's and FIGAROH's
 (its ``build_regressor_basic`` with friction and armature, column elimination, double QR,
 least squares) on the same filtered data, each against the plant's own base parameters; the
 validation RMS of the second log over two floors: the fit's residual σ on its own log
 (``validation_ratio_to_floor``, what ``identify`` reports) and the noise the validation log
-really carries, computed without the fit (:func:`truth_floor`: what the plant's own parameters
-leave on that log through the same filters; ``validation_ratio_to_truth_floor``) — the
+really carries, computed without the fit (``truth_floor`` of tests/independent_plant.py:
+what the plant's own parameters leave on that log through the same filters;
+``validation_ratio_to_truth_floor``) — the
 trajectories differ, so their noise does (up to 1.6× on the iiwa's wrist); the per-joint
 gains k̂_i = K_N0,i/K̂_N,i against the plant's, with their σ.
 """
@@ -62,56 +64,11 @@ ARMS = {
 }
 
 
-def _plant_model(robot):
-    """Pinocchio's own model of the URDF, the joints rledctl does not actuate locked at 0."""
-    import pinocchio as pin
-
-    full = pin.buildModelFromUrdf(str(robot.urdf_path))
-    keep = set(robot.joint_names)
-    lock = [j for j in range(1, full.njoints) if full.names[j] not in keep]
-    return pin.buildReducedModel(full, lock, pin.neutral(full)) if lock else full
-
-
-def independent_case(robot, actuators, mass, seed, duration=8.0, validation_seed=None):
-    """One plant (seeded) and its log(s) on the independent plant (module docstring).
-    Returns (plant model, true Motors, friction (b, c), [(t, q, I, u) per log])."""
-
-    sys.path.insert(0, str(TESTS))
-    from independent_plant import MultiSine, perturbed_arm, simulate_log
-
-    rng = np.random.default_rng(seed)
-    n = robot.n
-    nominal_model = _plant_model(robot)
-    nom, true, model = perturbed_arm(nominal_model, actuators, rng, mass)
-    b, c = rng.uniform(0.5, 2.0, n), rng.uniform(0.2, 0.8, n)
-    q_ref = robot.q_reference
-    lo = np.where(np.isfinite(robot.q_lower), robot.q_lower, -1e9)
-    hi = np.where(np.isfinite(robot.q_upper), robot.q_upper, 1e9)
-    amp = np.minimum(0.6, 0.8 * np.minimum(q_ref - lo, hi - q_ref))
-    logs = []
-    for k, traj_seed in enumerate((seed, validation_seed)):
-        if traj_seed is None:
-            continue
-        t, q, I, uu, _ = simulate_log(
-            model,
-            true,
-            nominal_model,
-            nom,
-            MultiSine(q_ref, amp, f0=0.25, seed=traj_seed),
-            Ts=1e-3,
-            duration=duration,
-            substeps=4,
-            viscous=b,
-            coulomb=c,
-            dither=2.0,
-            seed=seed + 7919 * k,
-        )
-        logs.append((t, q, I, uu))
-    return model, true, (b, c), logs
-
-
 def independent_study(arms, seeds: int, duration: float = 8.0, first_seed: int = 0) -> dict:
     """The study of the module docstring; returns the JSON-able record."""
+    sys.path.insert(0, str(TESTS))
+    from independent_plant import independent_logs, truth_floor
+
     from rledctl.logs.joint_log import JointLog
     from rledctl.model.actuators import load_actuators
     from rledctl.model.robot import load_robot
@@ -131,7 +88,7 @@ def independent_study(arms, seeds: int, duration: float = 8.0, first_seed: int =
         rows = []
         for seed in range(first_seed, first_seed + seeds):
             t0 = time.perf_counter()
-            model, true, (b, c), logs = independent_case(
+            model, true, (b, c), logs = independent_logs(
                 robot, actuators, mass, seed, duration, validation_seed=10_000 + seed
             )
             sim_s = time.perf_counter() - t0
@@ -140,8 +97,10 @@ def independent_study(arms, seeds: int, duration: float = 8.0, first_seed: int =
             truth = alpha_a / reg.expand_rows(true.KN)
             (t, q, I, u), (t2, q2, I2, u2) = logs
             names = robot.joint_names
-            log = JointLog(t=t, q=q, I=I, u=None, joint_names=names, source=f"<{arm} {seed}>")
-            check = JointLog(t=t2, q=q2, I=I2, u=None, joint_names=names, source="<check>")
+            # the voltages only say the current is sampled under a held voltage (identify's
+            # held_voltage_current); the electrics come from the actuator file (mechanics only)
+            log = JointLog(t=t, q=q, I=I, u=u, joint_names=names, source=f"<{arm} {seed}>")
+            check = JointLog(t=t2, q=q2, I=I2, u=u2, joint_names=names, source="<check>")
             out = {"seed": seed, "simulation_s": sim_s}
             for mode, whole in (("whole_arm", True), ("per_row", False)):
                 t1 = time.perf_counter()
@@ -183,19 +142,6 @@ def independent_study(arms, seeds: int, duration: float = 8.0, first_seed: int =
         record["arms"][arm] = {"seeds": rows, "summary": _summary(rows)}
         print(arm, json.dumps(record["arms"][arm]["summary"]), flush=True)
     return record
-
-
-def truth_floor(ident, check, reg, actuators, truth, friction, true):
-    """(n,) [A] the noise floor the validation log ``check`` really carries, computed without
-    the fit: the RMS (over its moving samples, through the same filters as the fit) of what
-    the plant's own parameters leave unexplained — α_ak = α_a/K_N of the plant, its viscous
-    and Coulomb friction b/K_N, c/K_N — i.e. the current noise, the encoder's rounding through
-    q̇ and q̈, and what the model class cannot express (the plant's tanh(q̇/0.01) Coulomb)."""
-    from rledctl.studies.identify import validate_identification
-
-    b, c = friction
-    exact = dataclasses.replace(ident, alpha_ak=truth, viscous=b / true.KN, coulomb=c / true.KN)
-    return validate_identification(exact, check, reg, actuators).current_rms
 
 
 def _gain_scores(ident, actuators, true, reg):

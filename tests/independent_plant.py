@@ -15,6 +15,10 @@ encoder's differences through a first-order low-pass (``velocity_filter`` Hz, as
 a differentiated encoder), d_k a white binary dither ±``dither`` V (the excitation of the
 electrics that a smooth law lacks — rledctl's relay switches every sample): the current noise
 reaches u through k_I; R0, L0, K_e0 are the nominal motor's.
+
+:func:`independent_logs` draws one such arm and logs it as the identification studies do;
+:func:`truth_floor` (the one scorer here that runs rledctl's validation filters) is the noise
+floor a validation log really carries, from the plant's own parameters.
 """
 
 from __future__ import annotations
@@ -178,3 +182,65 @@ def perturbed_arm(nominal_model: pin.Model, actuators, rng, mass: float):
     lever = np.array([rng.uniform(0.05, 0.12), rng.uniform(-0.05, 0.05), rng.uniform(0.05, 0.12)])
     model.inertias[model.njoints - 1] += pin.Inertia(mass, lever, 1e-3 * mass * np.eye(3))
     return nom, true, model
+
+
+def reduced_model(robot) -> pin.Model:
+    """Pinocchio's own model of ``robot``'s URDF (built here, not rledctl's), the joints that
+    ``robot`` does not actuate locked at 0."""
+    full = pin.buildModelFromUrdf(str(robot.urdf_path))
+    keep = set(robot.joint_names)
+    lock = [j for j in range(1, full.njoints) if full.names[j] not in keep]
+    return pin.buildReducedModel(full, lock, pin.neutral(full)) if lock else full
+
+
+def independent_logs(robot, actuators, mass, seed, duration=8.0, validation_seed=None):
+    """One plant drawn from ``seed`` (:func:`perturbed_arm` on :func:`reduced_model`, viscous
+    U(0.5, 2) N·m·s/rad and Coulomb U(0.2, 0.8) N·m friction) and its 1 kHz logs under this
+    file's controller (RK4 at 4 substeps, ±2 V dither): an 8 s multi-sine about the reference
+    posture (amplitude ≤ 0.6 rad, inside the limits) of seed ``seed``, and one of
+    ``validation_seed`` (when given) for validation. Returns (plant model, true Motors,
+    friction (b, c), [(t, q, I, u) per log])."""
+    rng = np.random.default_rng(seed)
+    n = robot.n
+    nominal_model = reduced_model(robot)
+    nom, true, model = perturbed_arm(nominal_model, actuators, rng, mass)
+    b, c = rng.uniform(0.5, 2.0, n), rng.uniform(0.2, 0.8, n)
+    q_ref = robot.q_reference
+    lo = np.where(np.isfinite(robot.q_lower), robot.q_lower, -1e9)
+    hi = np.where(np.isfinite(robot.q_upper), robot.q_upper, 1e9)
+    amp = np.minimum(0.6, 0.8 * np.minimum(q_ref - lo, hi - q_ref))
+    logs = []
+    for k, traj_seed in enumerate((seed, validation_seed)):
+        if traj_seed is None:
+            continue
+        t, q, I, uu, _ = simulate_log(
+            model,
+            true,
+            nominal_model,
+            nom,
+            MultiSine(q_ref, amp, f0=0.25, seed=traj_seed),
+            Ts=1e-3,
+            duration=duration,
+            substeps=4,
+            viscous=b,
+            coulomb=c,
+            dither=2.0,
+            seed=seed + 7919 * k,
+        )
+        logs.append((t, q, I, uu))
+    return model, true, (b, c), logs
+
+
+def truth_floor(ident, check, reg, actuators, truth, friction, true):
+    """(n,) [A] the noise floor the validation log ``check`` really carries, computed without
+    the fit: the RMS (over its moving samples, through the same filters as the fit) of what
+    the plant's own parameters leave unexplained — α_ak = α_a/K_N of the plant, its viscous
+    and Coulomb friction b/K_N, c/K_N — i.e. the current noise, the encoder's rounding through
+    q̇ and q̈, and what the model class cannot express (the plant's tanh(q̇/0.01) Coulomb)."""
+    import dataclasses
+
+    from rledctl.studies.identify import validate_identification
+
+    b, c = friction
+    exact = dataclasses.replace(ident, alpha_ak=truth, viscous=b / true.KN, coulomb=c / true.KN)
+    return validate_identification(exact, check, reg, actuators).current_rms
