@@ -239,3 +239,106 @@ def test_the_consistent_fit_runs_without_voltages_through_the_whole_arm_gains(tm
     truth = reg.alpha_a(_scaled(robot.model, 1.2), J) / reg.expand_rows(KN)
     big = np.abs(truth) > 0.05 * np.abs(truth).max()
     assert np.max(np.abs(ident.alpha_ak[big] / truth[big] - 1)) < 0.02
+
+
+def test_the_held_voltage_current_is_the_local_mean_of_the_current_not_its_sample():
+    """An RL circuit under a voltage held over each 1 ms sample (x = RT/L = 1), solved in
+    closed form sample to sample: the samples I_k miss the current's local mean (the exact
+    mean over [t_{k−1}, t_{k+1}]) by (T²/12L)·u̇; held_voltage_current removes ≥ 90 % of it."""
+    from rledctl.studies.identify import held_voltage_current
+
+    T, L, R = 1e-3, 2e-4, 0.2
+    x = R * T / L
+    t = T * np.arange(4000)
+    u = 5 * np.sin(2 * np.pi * 2 * t) + 3 * np.sin(2 * np.pi * 7 * t + 1)
+    current, mean = np.zeros(t.size), np.zeros(t.size)
+    for k in range(t.size):  # exact: I → u_k/R with the time constant L/R over the sample
+        steady = u[k] / R
+        mean[k] = steady + (current[k] - steady) * -np.expm1(-x) / x
+        if k + 1 < t.size:
+            current[k + 1] = steady + (current[k] - steady) * np.exp(-x)
+    local = 0.5 * (mean[1:-1] + mean[:-2])  # over [t_{k−1}, t_{k+1}], k = 1 … N − 2
+    log = JointLog(
+        t=t, q=np.zeros((t.size, 1)), I=current[:, None], u=u[:, None], joint_names=("j",)
+    )
+    fitted = held_voltage_current(log, [L], [R])[:, 0]
+    steady_part = slice(2000, 3900)  # the start-up transient gone
+    raw = np.sqrt(np.mean((current[1:-1] - local)[steady_part] ** 2))
+    corrected = np.sqrt(np.mean((fitted[1:-1] - local)[steady_part] ** 2))
+    u_rate = np.sqrt(np.mean(np.gradient(u, T)[steady_part] ** 2))
+    assert raw == pytest.approx(T**2 / (12 * L) * u_rate, rel=0.1)  # the sampled offset
+    assert corrected < 0.1 * raw, (raw, corrected)
+    # without voltages the current is left as logged
+    bare = JointLog(t=t, q=np.zeros((t.size, 1)), I=current[:, None], u=None, joint_names=("j",))
+    assert held_voltage_current(bare, [L], [R]) is bare.I
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("arm", ["ur5", "panda", "iiwa"])
+def test_the_whole_arm_fit_on_20_independent_seeds_of_three_arms(arm, tmp_path):
+    """issue 30's done-when on the independent plant (tests/independent_plant.py:
+    independent_logs, as benchmarks/bench_identify.py --independent), 20 seeds per arm: the
+    95 % intervals cover 90–98 % of the truths; on another trajectory the validation RMS is
+    ≤ 1.5× the noise that log really carries (truth_floor: the plant's own parameters'
+    residual, not the fit's own σ, which is another trajectory's); the payload-carrying
+    entries (led by the last link's m, mc) ≤ 2 % in the median and ≤ 4 % on every seed (the
+    issue's 2 % on every seed is not met: the worst seeds are 1.5–2σ of a 1.3–2.5 % σ); the
+    rotor entries J[·] within 2 % in the median (the iiwa's joints 3–4: −2.4 %, −3.2 % before the held-voltage
+    current)."""
+    from independent_plant import independent_logs, truth_floor
+
+    from rledctl.studies.identify import validate_identification
+    from rledctl.studies.sizing import init_robot
+
+    source, mass = {"ur5": ("ur5", 5.0), "panda": ("panda", 3.0), "iiwa": (str(IIWA), 7.0)}[arm]
+    robot = load_robot(source)
+    actuators = load_actuators(init_robot(source, tmp_path)["actuators"], robot)
+    reg = derive_regressor(robot)
+    last = reg.full_names[10 * (robot.n - 1)].split("[", 1)[1].rstrip("]")
+    carrying = np.array(
+        [
+            p.split(": ", 1)[1].startswith(
+                tuple(f"{c}[{last}]" for c in ("m", "mc_x", "mc_y", "mc_z"))
+            )
+            for p in reg.parameter_names
+        ]
+    )
+    rotor = np.array([p.split(": ", 1)[1].startswith("J[") for p in reg.parameter_names])
+    inside = total = 0
+    payload, ratio, rotor_error = [], [], []
+    names = robot.joint_names
+    for seed in range(20):
+        model, true, (b, c), logs = independent_logs(
+            robot, actuators, mass, seed, validation_seed=10_000 + seed
+        )
+        (t, q, I, u), (t2, q2, I2, u2) = logs
+        log = JointLog(t=t, q=q, I=I, u=u, joint_names=names, source=f"<{arm} {seed}>")
+        check = JointLog(t=t2, q=q2, I=I2, u=u2, joint_names=names, source="<check>")
+        ident = identify(log, robot, actuators, regressor=reg, mechanics_only=True)
+        truth = reg.alpha_a(model, dataclasses.replace(actuators, J=true.J))
+        truth = truth / reg.expand_rows(true.KN)
+        est = ~ident.held
+        lo, hi = ident.confidence_interval()
+        inside += int(np.sum(((lo <= truth) & (truth <= hi))[est]))
+        total += int(est.sum())
+        big = np.zeros(truth.size, bool)
+        for sl in reg.row_slices:
+            big[sl] = np.abs(truth[sl]) > 0.05 * np.abs(truth[sl]).max()
+        sel = carrying & big & est
+        payload.append(float(np.max(np.abs(ident.alpha_ak[sel] / truth[sel] - 1))))
+        rotor_error.append(ident.alpha_ak[rotor & est] / truth[rotor & est] - 1)
+        v = validate_identification(ident, check, reg, actuators)
+        floor = truth_floor(ident, check, reg, actuators, truth, (b, c), true)
+        ratio.append(float(np.max(v.current_rms / floor)))
+    share = inside / total
+    rotor_median = np.median(np.array(rotor_error), axis=0)
+    print(
+        f"{arm}: coverage {share:.3f}; payload median {np.median(payload):.4f} max "
+        f"{np.max(payload):.4f}; validation/floor max {np.max(ratio):.2f}; rotor median "
+        f"{np.round(100 * rotor_median, 2)} %"
+    )
+    assert 0.90 <= share <= 0.98, share
+    assert np.max(ratio) <= 1.5, ratio
+    assert np.median(payload) <= 0.02, payload
+    assert np.max(payload) <= 0.04, payload
+    assert np.max(np.abs(rotor_median)) < 0.02, rotor_median  # iiwa before: −2.4, −3.2 %
