@@ -283,8 +283,8 @@ def test_the_whole_arm_fit_on_20_independent_seeds_of_three_arms(arm, tmp_path):
     residual, not the fit's own σ, which is another trajectory's); the payload-carrying
     entries (led by the last link's m, mc) ≤ 2 % in the median and ≤ 4 % on every seed (the
     issue's 2 % on every seed is not met: the worst seeds are 1.5–2σ of a 1.3–2.5 % σ); the
-    rotor entries J[·] within 2 % in the median (the iiwa's joints 3–4: −2.4 %, −3.2 % before the held-voltage
-    current)."""
+    rotor entries J[·] within 2 % in the median (the iiwa's joints 3–4: −2.4 %, −3.2 % before
+    the held-voltage current)."""
     from independent_plant import independent_logs, truth_floor
 
     from rledctl.studies.identify import validate_identification
