@@ -20,12 +20,19 @@ U(0.05, 0.12) m), motors L, R, J ±20 %, K_e, K_N ±10 %, viscous U(0.5, 2) N·m
 Coulomb U(0.2, 0.8) N·m friction, 17-bit encoders, 10 mA current noise, its own 1 kHz PD +
 feed-forward voltage law with a ±2 V dither (RK4 at 4 substeps), an 8 s multi-sine about the
 reference posture; a second log of the same plant on another multi-sine for validation.
-Measured: the whole-arm fit's α_ak (the current log, mechanics only) against α_a/K_N of the
+Measured: the whole-arm fit's α_ak (the current log, mechanics only: its voltages say only
+that the current is sampled under a held voltage) against α_a/K_N of the
 plant — payload-carrying entries, all significant entries, the 95 % intervals' coverage, Π;
 the base parameters β from the torque log τ = K_N·I_measured, rledctl's and FIGAROH's
 (its ``build_regressor_basic`` with friction and armature, column elimination, double QR,
 least squares) on the same filtered data, each against the plant's own base parameters; the
-validation RMS of the second log over the fit's noise floor.
+validation RMS of the second log over two floors: the fit's residual σ on its own log
+(``validation_ratio_to_floor``, what ``identify`` reports) and the noise the validation log
+really carries, computed without the fit (``truth_floor`` of tests/independent_plant.py:
+what the plant's own parameters leave on that log through the same filters;
+``validation_ratio_to_truth_floor``) — the
+trajectories differ, so their noise does (up to 1.6× on the iiwa's wrist); the per-joint
+gains k̂_i = K_N0,i/K̂_N,i against the plant's, with their σ.
 """
 
 from __future__ import annotations
@@ -51,59 +58,17 @@ ARMS = {
     "ur5": ("ur5", 5.0),
     "panda": ("panda", 3.0),
     "iiwa": (str(TESTS / "data" / "corpus" / "kuka_iiwa.urdf"), 7.0),
+    # not tuned for (the check on an arm the study was not developed on)
+    "xarm7": ("xarm7", 3.5),
+    "ur10": ("ur10", 10.0),
 }
-
-
-def _plant_model(robot):
-    """Pinocchio's own model of the URDF, the joints rledctl does not actuate locked at 0."""
-    import pinocchio as pin
-
-    full = pin.buildModelFromUrdf(str(robot.urdf_path))
-    keep = set(robot.joint_names)
-    lock = [j for j in range(1, full.njoints) if full.names[j] not in keep]
-    return pin.buildReducedModel(full, lock, pin.neutral(full)) if lock else full
-
-
-def independent_case(robot, actuators, mass, seed, duration=8.0, validation_seed=None):
-    """One plant (seeded) and its log(s) on the independent plant (module docstring).
-    Returns (plant model, true Motors, friction (b, c), [(t, q, I, u) per log])."""
-
-    sys.path.insert(0, str(TESTS))
-    from independent_plant import MultiSine, perturbed_arm, simulate_log
-
-    rng = np.random.default_rng(seed)
-    n = robot.n
-    nominal_model = _plant_model(robot)
-    nom, true, model = perturbed_arm(nominal_model, actuators, rng, mass)
-    b, c = rng.uniform(0.5, 2.0, n), rng.uniform(0.2, 0.8, n)
-    q_ref = robot.q_reference
-    lo = np.where(np.isfinite(robot.q_lower), robot.q_lower, -1e9)
-    hi = np.where(np.isfinite(robot.q_upper), robot.q_upper, 1e9)
-    amp = np.minimum(0.6, 0.8 * np.minimum(q_ref - lo, hi - q_ref))
-    logs = []
-    for k, traj_seed in enumerate((seed, validation_seed)):
-        if traj_seed is None:
-            continue
-        t, q, I, uu, _ = simulate_log(
-            model,
-            true,
-            nominal_model,
-            nom,
-            MultiSine(q_ref, amp, f0=0.25, seed=traj_seed),
-            Ts=1e-3,
-            duration=duration,
-            substeps=4,
-            viscous=b,
-            coulomb=c,
-            dither=2.0,
-            seed=seed + 7919 * k,
-        )
-        logs.append((t, q, I, uu))
-    return model, true, (b, c), logs
 
 
 def independent_study(arms, seeds: int, duration: float = 8.0, first_seed: int = 0) -> dict:
     """The study of the module docstring; returns the JSON-able record."""
+    sys.path.insert(0, str(TESTS))
+    from independent_plant import independent_logs, truth_floor
+
     from rledctl.logs.joint_log import JointLog
     from rledctl.model.actuators import load_actuators
     from rledctl.model.robot import load_robot
@@ -123,7 +88,7 @@ def independent_study(arms, seeds: int, duration: float = 8.0, first_seed: int =
         rows = []
         for seed in range(first_seed, first_seed + seeds):
             t0 = time.perf_counter()
-            model, true, (b, c), logs = independent_case(
+            model, true, (b, c), logs = independent_logs(
                 robot, actuators, mass, seed, duration, validation_seed=10_000 + seed
             )
             sim_s = time.perf_counter() - t0
@@ -132,8 +97,10 @@ def independent_study(arms, seeds: int, duration: float = 8.0, first_seed: int =
             truth = alpha_a / reg.expand_rows(true.KN)
             (t, q, I, u), (t2, q2, I2, u2) = logs
             names = robot.joint_names
-            log = JointLog(t=t, q=q, I=I, u=None, joint_names=names, source=f"<{arm} {seed}>")
-            check = JointLog(t=t2, q=q2, I=I2, u=None, joint_names=names, source="<check>")
+            # the voltages only say the current is sampled under a held voltage (identify's
+            # held_voltage_current); the electrics come from the actuator file (mechanics only)
+            log = JointLog(t=t, q=q, I=I, u=u, joint_names=names, source=f"<{arm} {seed}>")
+            check = JointLog(t=t2, q=q2, I=I2, u=u2, joint_names=names, source="<check>")
             out = {"seed": seed, "simulation_s": sim_s}
             for mode, whole in (("whole_arm", True), ("per_row", False)):
                 t1 = time.perf_counter()
@@ -149,6 +116,11 @@ def independent_study(arms, seeds: int, duration: float = 8.0, first_seed: int =
                 out[mode] = _alpha_scores(ident, truth, reg, last, wall)
                 v = validate_identification(ident, check, reg, actuators)
                 out[mode]["validation_ratio_to_floor"] = (v.current_rms / v.noise_floor).tolist()
+                out[mode]["validation_ratio_to_truth_floor"] = (
+                    v.current_rms / truth_floor(ident, check, reg, actuators, truth, (b, c), true)
+                ).tolist()
+                if whole:
+                    out[mode].update(_gain_scores(ident, actuators, true, reg))
                 out[mode]["parameters"] = (
                     int(ident.base.r) if ident.base is not None else int(ident.alpha_ak.size)
                 )
@@ -170,6 +142,23 @@ def independent_study(arms, seeds: int, duration: float = 8.0, first_seed: int =
         record["arms"][arm] = {"seeds": rows, "summary": _summary(rows)}
         print(arm, json.dumps(record["arms"][arm]["summary"]), flush=True)
     return record
+
+
+def _gain_scores(ident, actuators, true, reg):
+    """The whole-arm fit's per-joint gains k̂_i = K_N0,i/K̂_N,i against the plant's (both
+    with the gauge Σ ln k = 0), their σ, and the rotor-inertia entries J[·] of α_ak."""
+    KN0 = np.asarray(actuators.KN0, float)
+    k_true = KN0 / true.KN
+    k_true = k_true / np.exp(np.mean(np.log(k_true)))
+    fit = ident.base_fit
+    err = np.log(fit.gain / k_true)
+    rotor = [k for k, p in enumerate(reg.parameter_names) if p.split(": ", 1)[1].startswith("J[")]
+    return {
+        "gain_log_error": err.tolist(),
+        "gain_std": fit.gain_std.tolist(),
+        "rotor": {reg.parameter_names[k]: float(ident.alpha_ak[k]) for k in rotor},
+        "prior_weight": float(fit.prior_weight),
+    }
 
 
 def _last_body(reg):
@@ -282,7 +271,10 @@ def _line(arm, out):
         f"(per-row {p['covered']}/{p['intervals']}); Π {w['in_Pi']}; z_max {w['z_max']:.1f}; "
         f"base rledctl {out['base_rledctl']['rel_error_median']:.4f}/"
         f"{out['base_rledctl']['rel_error_max']:.3f} ({out['base_rledctl']['count']}) {fig}; "
-        f"validation/floor max {max(w['validation_ratio_to_floor']):.2f}"
+        f"validation/floor max {max(w['validation_ratio_to_floor']):.2f} "
+        f"(/truth's floor {max(w['validation_ratio_to_truth_floor']):.2f}; per-row "
+        f"{max(p['validation_ratio_to_truth_floor']):.2f}); gain σ max "
+        f"{100 * max(w['gain_std']):.2f} %"
     )
 
 
@@ -306,9 +298,20 @@ def _summary(rows):
             "validation_ratio_to_floor_max": float(
                 np.max([max(r[mode]["validation_ratio_to_floor"]) for r in rows])
             ),
+            "validation_ratio_to_truth_floor_median": float(
+                np.median([max(r[mode]["validation_ratio_to_truth_floor"]) for r in rows])
+            ),
+            "validation_ratio_to_truth_floor_max": float(
+                np.max([max(r[mode]["validation_ratio_to_truth_floor"]) for r in rows])
+            ),
             "wall_s_median": float(np.median(agg("wall_s", mode))),
             "parameters": rows[0][mode]["parameters"],
         }
+    whole = [r["whole_arm"] for r in rows]
+    out["whole_arm"]["gain_std_max"] = float(np.max([max(w["gain_std"]) for w in whole]))
+    out["whole_arm"]["gain_log_error_max"] = float(
+        np.max([np.max(np.abs(w["gain_log_error"])) for w in whole])
+    )
     for tool in ("base_rledctl", "base_figaroh"):
         ok = [r[tool] for r in rows if "rel_error_median" in r[tool]]
         if ok:
