@@ -12,7 +12,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 import yaml
-from independent_plant import MultiSine, perturbed_arm, simulate_log
+from independent_plant import MultiSine
 from test_identify_rates import MOTORS
 
 from rledctl.logs.joint_log import JointLog
@@ -142,77 +142,6 @@ def _scaled(model, s):
 # ------------------------------------------------------------------ coverage (slow)
 
 
-def _independent_case(robot, actuators, seed, duration=8.0):
-    """The UR5 on the independent plant: payload 5 kg (its rating) off the flange axis,
-    link inertia ±30 %, motors ±20 % (K_N ±10 %), friction, 17-bit, 10 mA, a 1 kHz loop."""
-    rng = np.random.default_rng(seed)
-    n = robot.n
-    nominal_model = pin.buildModelFromUrdf(str(robot.urdf_path))
-    nom, true, model = perturbed_arm(nominal_model, actuators, rng, 5.0)
-    t, q, I, uu, _ = simulate_log(
-        model,
-        true,
-        nominal_model,
-        nom,
-        MultiSine(robot.q_reference, np.full(n, 0.6), f0=0.25, seed=seed),
-        Ts=1e-3,
-        duration=duration,
-        substeps=4,
-        viscous=rng.uniform(0.5, 2.0, n),
-        coulomb=rng.uniform(0.2, 0.8, n),
-        dither=2.0,
-        seed=seed,
-    )
-    log = JointLog(t=t, q=q, I=I, u=uu, joint_names=robot.joint_names, source=f"<ur5 {seed}>")
-    return model, true, log
-
-
-@pytest.mark.slow
-def test_the_95_percent_intervals_cover_90_to_98_percent_over_20_independent_seeds(tmp_path):
-    from rledctl.studies.sizing import init_robot
-
-    robot = load_robot("ur5")
-    info = init_robot("ur5", tmp_path)
-    actuators = load_actuators(info["actuators"], robot)
-    reg = derive_regressor(robot)
-    inside = total = 0
-    box_inside = box_total = 0
-    payload = []  # per seed, the worst payload-carrying α_ak (led by wrist_3's m, mc)
-    carrying = np.array(
-        [
-            p.split(": ", 1)[1].startswith(
-                ("m[wrist_3_link]", "mc_x[wrist_3_link]", "mc_z[wrist_3")
-            )
-            for p in reg.parameter_names
-        ]
-    )
-    for seed in range(20):
-        model, true, log = _independent_case(robot, actuators, seed)
-        ident = identify(log, robot, actuators, regressor=reg, mechanics_only=True)
-        truth = reg.alpha_a(model, dataclasses.replace(actuators, J=true.J))
-        truth = truth / reg.expand_rows(true.KN)
-        est = ~ident.held
-        lo, hi = ident.confidence_interval()
-        inside += int(np.sum(((lo <= truth) & (truth <= hi))[est]))
-        total += int(est.sum())
-        big = np.zeros(truth.size, bool)
-        for sl in reg.row_slices:
-            big[sl] = np.abs(truth[sl]) > 0.05 * np.abs(truth[sl]).max()
-        sel = carrying & big & est
-        payload.append(float(np.max(np.abs(ident.alpha_ak[sel] / truth[sel] - 1))))
-        plo, phi = ident.projection_box()
-        box_inside += int(np.sum((plo <= truth) & (truth <= phi)))
-        box_total += truth.size
-    share = inside / total
-    print(f"coverage of the 95 % intervals: {share:.3f} ({inside}/{total})")
-    print(f"Π holds the truth: {box_inside}/{box_total}")
-    print("payload-carrying worst per seed:", np.round(payload, 4))
-    assert 0.90 <= share <= 0.98, share
-    assert box_inside == box_total
-    # the per-row fit of the same logs: 9–130 % (one row alone cannot tell the payload)
-    assert np.median(payload) < 0.02, payload
-
-
 def test_the_consistent_fit_runs_without_voltages_through_the_whole_arm_gains(tmp_path):
     """--consistent in the mechanics-only mode: a physical arm (pseudo-inertia ⪰ 0) whose
     α_ak is k̂_i E_i θ̂/K_N0,i with the whole-arm fit's gains, near the truth of a log whose
@@ -284,7 +213,8 @@ def test_the_whole_arm_fit_on_20_independent_seeds_of_three_arms(arm, tmp_path):
     entries (led by the last link's m, mc) ≤ 2 % in the median and ≤ 4 % on every seed (the
     issue's 2 % on every seed is not met: the worst seeds are 1.5–2σ of a 1.3–2.5 % σ); the
     rotor entries J[·] within 2 % in the median (the iiwa's joints 3–4: −2.4 %, −3.2 % before
-    the held-voltage current)."""
+    the held-voltage current); the simultaneous box Π holds the truth on every ur5 and panda
+    seed."""
     from independent_plant import independent_logs, truth_floor
 
     from rledctl.studies.identify import validate_identification
@@ -304,7 +234,7 @@ def test_the_whole_arm_fit_on_20_independent_seeds_of_three_arms(arm, tmp_path):
         ]
     )
     rotor = np.array([p.split(": ", 1)[1].startswith("J[") for p in reg.parameter_names])
-    inside = total = 0
+    inside = total = box_misses = 0
     payload, ratio, rotor_error = [], [], []
     names = robot.joint_names
     for seed in range(20):
@@ -321,6 +251,8 @@ def test_the_whole_arm_fit_on_20_independent_seeds_of_three_arms(arm, tmp_path):
         lo, hi = ident.confidence_interval()
         inside += int(np.sum(((lo <= truth) & (truth <= hi))[est]))
         total += int(est.sum())
+        plo, phi = ident.projection_box()
+        box_misses += int(not np.all((plo <= truth) & (truth <= phi)))
         big = np.zeros(truth.size, bool)
         for sl in reg.row_slices:
             big[sl] = np.abs(truth[sl]) > 0.05 * np.abs(truth[sl]).max()
@@ -335,10 +267,13 @@ def test_the_whole_arm_fit_on_20_independent_seeds_of_three_arms(arm, tmp_path):
     print(
         f"{arm}: coverage {share:.3f}; payload median {np.median(payload):.4f} max "
         f"{np.max(payload):.4f}; validation/floor max {np.max(ratio):.2f}; rotor median "
-        f"{np.round(100 * rotor_median, 2)} %"
+        f"{np.round(100 * rotor_median, 2)} %; Π misses the truth on {box_misses}/20 seeds"
     )
     assert 0.90 <= share <= 0.98, share
     assert np.max(ratio) <= 1.5, ratio
     assert np.median(payload) <= 0.02, payload
     assert np.max(payload) <= 0.04, payload
     assert np.max(np.abs(rotor_median)) < 0.02, rotor_median  # iiwa before: −2.4, −3.2 %
+    # Π holds the truth on every ur5 and panda seed; the iiwa's misses 5 of 20 (issue 30's
+    # "Π covers the truth" is not met there: a regression bound, not the goal)
+    assert box_misses <= {"ur5": 0, "panda": 0, "iiwa": 5}[arm], box_misses
