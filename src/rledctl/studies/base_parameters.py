@@ -293,10 +293,6 @@ def fit_base_parameters(
     problem = _Problem(A_all, Xf_all, y_all, row_all, key_all, n, held, beta_cad, s, gain_prior)
     problem.held_sd = held_sd
     z = problem.start()
-    # the prior's weight per β relative to the log's own information about it (the weighted
-    # data's curvature at the CAD start, JᵀJ's diagonal): λ = 1 a prior as strong as the data
-    _, J0 = problem._jacobian(z, sigma)
-    problem.curvature = np.where(held, 1.0, np.maximum(np.sum(J0[:, :r] ** 2, axis=0), 1e-300))
     lam = 1e-6
     for _ in range(2):  # the weights from the whole-arm residual, once
         z = problem.solve(z, sigma, lam)
@@ -359,7 +355,6 @@ class _Problem:
         self.Q = Q if n > 1 else np.zeros((1, 0))
         self.ng = self.Q.shape[1]
         self.p = self.r + self.ng + 2 * n
-        self.curvature = np.ones(self.r)
 
     def split(self, z):
         r, g = self.r, self.ng
@@ -402,7 +397,7 @@ class _Problem:
     def _prior(self, lam):
         """The priors' precision (p,) on z and their centre."""
         P = np.zeros(self.p)
-        P[: self.r] = lam * self.curvature
+        P[: self.r] = lam
         P[: self.r][self.held] = 1.0  # a dummy: held entries do not move
         P[self.r : self.r + self.ng] = 1.0 / self.gain_prior**2
         centre = self.start()
@@ -431,9 +426,8 @@ class _Problem:
     def cross_validate(self, z, sigma, folds):
         """λ minimising the blocked cross-validation error of the problem linearised at z:
         the log's time axis cut into ``folds`` contiguous blocks, each predicted by the fit
-        to the others, over a grid λ ∈ 10^[-8, 4] in units of each β's own information in
-        the weighted data (``curvature``: JᵀJ's diagonal at the CAD start), so the grid spans
-        a prior negligible beside the data to one 10⁴ times stronger."""
+        to the others, over a grid λ ∈ 10^[-8, 4] (in units of the weighted data's
+        curvature per scaled parameter)."""
         res, J = self._jacobian(z, sigma)
         t = res + J @ z  # the linearised problem: t ≈ J z
         order = np.argsort(self.key, kind="stable")
