@@ -983,7 +983,10 @@ def simulate_many(
     groups: dict[str, list[int]] = {}
     for i, sc in enumerate(scenarios):
         try:
-            setups[i] = sc.build()
+            # unkeyed: an ensemble member is built once and not re-run warm, so its plant
+            # step's numbers are derived, not stored on disk by content (a 1000-point sweep
+            # wrote ~1000 11 kB entries and hashed every member's inputs: ~5 ms a member)
+            setups[i] = sc.build().keyed(None)
             key = structure_key(setups[i]) if ensembles else f"single-{i}"
         except Exception as exc:  # recorded for this scenario only
             out[i] = exc
