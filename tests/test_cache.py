@@ -243,11 +243,11 @@ def test_a_stored_analysis_is_read_back_and_written_through_the_bound(root, monk
         calls.append(1)
         return {"x": [0.1, 1e-300, -0.0, float("inf")], "s": "a"}
 
-    first = cache.analysis("ab" * 32, compute)
+    first = cache.analysis("ab" * 32, "test", compute)
     assert not old.exists()  # the first write applied the bound
-    again = cache.analysis("ab" * 32, compute)
+    again = cache.analysis("ab" * 32, "test", compute)
     assert again == first and len(calls) == 1 and again["x"][:2] == [0.1, 1e-300]
     assert cache.usage()["analysis"]["entries"] == 1
     later = _file(root / "stale_0001.so", 10 * KB, age=1000)
-    cache.analysis("cd" * 32, compute)  # within ANALYSIS_SCAN_BYTES: no scan
+    cache.analysis("cd" * 32, "test", compute)  # within ANALYSIS_SCAN_BYTES: no scan
     assert later.exists() and len(calls) == 2

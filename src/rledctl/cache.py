@@ -259,14 +259,19 @@ def clear(kind: str | None = None) -> int:
 # --- stored analyses -----------------------------------------------------------------------
 
 
-def analysis(key: str, compute: Callable[[], Any]) -> Any:
+def analysis(content: str | None, what: str, compute: Callable[[], Any]) -> Any:
     """The result of a deterministic analysis, computed once per content: ``compute()``'s
     JSON-able value (lists, dicts, strings, numbers, None) stored under
     ``analysis/<key>.json`` of the cache directory (atomically, through :func:`stored`: the
-    bound applies), or the stored value of an earlier call with the same ``key`` (marked
-    :func:`used`). ``key`` must name everything the value depends on — the caller's inputs by
-    content, the analysis and its settings, and :func:`code_digest`; a hex digest. An
+    bound applies), or the stored value of an earlier call with the same key (marked
+    :func:`used`); the key is the SHA-256 of ``content`` and ``what``. ``content`` must name
+    everything the value depends on — the caller's inputs by content and :func:`code_digest`
+    (a hex digest, e.g. :attr:`rledctl.sim.system.Setup.content_key`); ``what`` the analysis
+    and its settings. ``content`` None (nothing to key on): ``compute()``, not stored. An
     unreadable entry is computed again; a read-only cache computes every time."""
+    if content is None:
+        return compute()
+    key = hashlib.sha256(f"{content}:{what}".encode()).hexdigest()
     path = cache_dir() / ANALYSIS / f"{key}.json"
     try:
         with open(path, encoding="utf-8") as fh:

@@ -223,14 +223,12 @@ class Scenario:
         a warm re-run reads it, as JSON, whose floats round-trip exactly)."""
         given = self.spec.controller.gains
         auto = given == "auto" or (isinstance(given, dict) and bool(given.get("auto")))
-        key = content() if auto else None
-        if key is None:
+        if not auto:
             return resolve()
         from rledctl.cache import analysis
         from rledctl.formats import jsonable
 
-        digest = hashlib.sha256(f"{key}:sim.scenario.gains".encode()).hexdigest()
-        return analysis(digest, lambda: jsonable(resolve(), finite=False))
+        return analysis(content(), "sim.scenario.gains", lambda: jsonable(resolve(), False))
 
     def build_robot(self) -> RobotModel:
         """The scenario's robot alone (cached per source, joints and locks)."""

@@ -262,15 +262,9 @@ class Setup:
         step's joint groups and coefficients instead of deriving them (and importing SciPy's
         matrix exponential: 0.2 s). JSON keeps every float (its shortest repr), so the
         numbers are the computed ones bit for bit."""
-        key = self._content_of(names)
-        if key is None:
-            return compute()
-        import hashlib
-
         from rledctl.cache import analysis
 
-        digest = hashlib.sha256(f"{key}:sim.system.{what}".encode()).hexdigest()
-        return analysis(digest, compute)
+        return analysis(self._content_of(names), f"sim.system.{what}", compute)
 
     def true_alpha_ak(self, rigid_only: bool = False) -> np.ndarray:
         """α_ak of eq. (5) of the true plant (its inertias, payload, true K_N and J, its

@@ -51,7 +51,6 @@ peak current), then :func:`check_scenario` and :func:`quick_check`, which collec
 
 from __future__ import annotations
 
-import hashlib
 import math
 import time
 from dataclasses import dataclass, field, replace
@@ -61,6 +60,7 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
+from rledctl.cache import analysis
 from rledctl.control.gains import theorem_conditions
 from rledctl.control.hybrid import EmbeddedCurrentLaw, HybridAdaptiveRobust
 from rledctl.formats import format_value, jsonable
@@ -1225,7 +1225,7 @@ def accuracy_warning(scenario: Scenario | Setup) -> str | None:
         finding = _accuracy_finding(setup)
         return None if finding.level == "pass" else finding.message
 
-    return _stored(setup, "accuracy_warning", warning)
+    return analysis(setup.content_key, "studies.check.accuracy_warning", warning)
 
 
 def divergence_findings(
@@ -1328,7 +1328,7 @@ def quick_check(scenario: Scenario | Setup, points: int = POINTS) -> list[str]:
     [] if none. (A motor that cannot hold the arm is :func:`holding_warning`.) The frozen-
     adaptation pass that only explains a finding that does not fail is skipped (the same
     verdicts), and the answer is stored on disk under the Setup's content key
-    (:func:`_stored`): a warm re-run of an unchanged scenario reads it.
+    (:func:`rledctl.cache.analysis`): a warm re-run of an unchanged scenario reads it.
     """
     setup = as_setup(scenario)
     phase("check")  # an observer (tests/test_interrupt.py): a signal during the quick check
@@ -1345,19 +1345,4 @@ def quick_check(scenario: Scenario | Setup, points: int = POINTS) -> list[str]:
                 out.append(f"{f.name}: {f.message}")
         return out
 
-    return list(_stored(setup, f"quick_check/{int(points)}", predicted))
-
-
-def _stored(setup: Setup, what: str, compute):
-    """``compute()`` (JSON-able), stored on disk (:func:`rledctl.cache.analysis`) under the
-    Setup's content (:attr:`~rledctl.sim.system.Setup.content_key`) and ``what`` (the
-    analysis and its settings), when the Setup has one: a warm re-run of an unchanged
-    scenario reads the quick check instead of linearising again (~1 s on a 6-dof arm).
-    Deterministic: the same content gives the same answer bit for bit."""
-    from rledctl.cache import analysis
-
-    key = setup.content_key
-    if key is None:
-        return compute()
-    digest = hashlib.sha256(f"{key}:studies.check.{what}".encode()).hexdigest()
-    return analysis(digest, compute)
+    return list(analysis(setup.content_key, f"studies.check.quick_check/{int(points)}", predicted))

@@ -502,10 +502,12 @@ def _stored_columns(rows: list[np.ndarray]) -> list[list[int]]:
 
     from rledctl.cache import analysis, code_digest
 
-    h = hashlib.sha256(f"symbolic.regressor.columns:{code_digest()}".encode())
+    h = hashlib.sha256(code_digest().encode())
     for W in rows:
         h.update(repr(W.shape).encode() + np.ascontiguousarray(W, float).tobytes())
-    return analysis(h.hexdigest(), lambda: [_independent_columns(W) for W in rows])
+    return analysis(
+        h.hexdigest(), "symbolic.regressor.columns", lambda: [_independent_columns(W) for W in rows]
+    )
 
 
 def _independent_columns(W: np.ndarray) -> list[int]:
