@@ -53,6 +53,14 @@ class Trajectory(ABC):
             return tuple(o[0] for o in out)  # type: ignore[return-value]
         return out
 
+    def evaluate_into(self, t: NDArray[np.float64], out: Sequence[NDArray[np.float64]]) -> None:
+        """Write ``(q_d, qd_dot, qd_ddot, qd_dddot)`` at times ``t`` (N,) [s] into ``out``:
+        four float64 arrays (N, n) [rad, rad/s, rad/s², rad/s³], views allowed (a compiled
+        chunk's columns of r). The numbers are :meth:`evaluate`'s bit for bit; by default
+        they are its arrays copied, a trajectory may write them in place (:class:`Sinusoid`)."""
+        for o, d in zip(out, self.evaluate(t), strict=True):
+            o[...] = d
+
     def __call__(self, t: ArrayLike) -> Derivatives:
         """Same as :meth:`evaluate`."""
         return self.evaluate(t)

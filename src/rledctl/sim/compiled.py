@@ -1249,7 +1249,6 @@ class Simulator:
         bit)."""
         runner, loop = self.runner, self.runner.loop
         le, nb, S, k0 = loop.log_every, runner.blocks, runner.samples, self.k
-        s = self.setup.settings
         if k0 % le or K - k0 < le:
             self._single_samples(min(K, k0 + le - k0 % le) - k0)
             return
@@ -1258,7 +1257,7 @@ class Simulator:
         accept = min(nb, (K - k0) // le)  # whole blocks before K
         nX = loop.state.size
         X_next = self._X_end if accept == nb else self._Z[accept, :nX]
-        t = np.arange(k0, k0 + S) * s.Ts
+        t = R[:, 0]  # the chunk's times k·Ts [s], as _reference wrote them
         starts = k0 + le * np.arange(accept)
         Z = self._Z[:accept]
         end = log_chunk(
@@ -1406,10 +1405,11 @@ def run_compiled(
 
 
 def fill_reference(R: np.ndarray, t: np.ndarray, trajectory, n: int) -> None:
-    """Fill r's columns t, q_d, q̇_d, q̈_d, q_d⁽³⁾ (:attr:`ClosedLoop.n_r`) of a chunk's R."""
+    """Fill r's columns t [s], q_d, q̇_d, q̈_d, q_d⁽³⁾ (:attr:`ClosedLoop.n_r`) of a chunk's R
+    (m, n_r) at times t (m,): ``trajectory.evaluate(t)``'s numbers, written in place
+    (:meth:`~rledctl.model.trajectory_base.Trajectory.evaluate_into`)."""
     R[:, 0] = t
-    for i, d in enumerate(trajectory.evaluate(t)):
-        R[:, 1 + i * n : 1 + (i + 1) * n] = d
+    trajectory.evaluate_into(t, [R[:, 1 + i * n : 1 + (i + 1) * n] for i in range(4)])
 
 
 def log_chunk(loop, setup, log, p, R, Z, X_end, t, starts, k0, steps, rows, sample=None):
