@@ -83,19 +83,22 @@ class Sinusoid(Trajectory):
     def describe(self) -> str:
         return "sinusoid q_d = offset + A·sin(2πf·t + φ)"
 
+    def coefficients(self) -> tuple[NDArray[np.float64], ...]:
+        """The (n,) numbers of :meth:`formula`, formed in NumPy: ω = 2πf [rad/s], φ [rad],
+        offset [rad], A [rad], A ω [rad/s], −A ω² [rad/s²], −A ω³ [rad/s³] (every evaluation —
+        :meth:`evaluate`, :meth:`evaluate_into`, the compiled reference of
+        :func:`rledctl.sim.compiled.fill_reference`, the C export — uses these)."""
+        omega = 2.0 * np.pi * self.frequency
+        a = self.amplitude
+        return omega, self.phase, self.offset, a, a * omega, -a * omega**2, -a * omega**3
+
     def formula(self, ops: Ops, t) -> Derivatives:
         """q_d = offset + A sin(ωt + φ), A ω cos, −A ω² sin, −A ω³ cos with ω = 2πf
-        (:meth:`Trajectory.formula`; the constants A ω, −A ω², −A ω³ formed in NumPy first)."""
-        omega = 2.0 * np.pi * self.frequency  # rad/s, (n,)
-        a, const = self.amplitude, ops.constant
-        arg = t * const(omega) + const(self.phase)
+        (:meth:`Trajectory.formula`; the constants of :meth:`coefficients`)."""
+        omega, phase, offset, a, a1, a2, a3 = (ops.constant(v) for v in self.coefficients())
+        arg = t * omega + phase
         s, c = ops.sin(arg), ops.cos(arg)
-        return (
-            const(self.offset) + const(a) * s,
-            const(a * omega) * c,
-            const(-a * omega**2) * s,
-            const(-a * omega**3) * c,
-        )
+        return offset + a * s, a1 * c, a2 * s, a3 * c
 
     def _evaluate(self, t: NDArray[np.float64]) -> Derivatives:
         return self.formula(NUMPY, t[:, None])
@@ -107,22 +110,17 @@ class Sinusoid(Trajectory):
         each element the same correctly rounded multiply and add as :meth:`evaluate`'s, so
         its bits (about a quarter less time than :meth:`evaluate` and a copy into a chunk's
         rows, whose n-long row pieces make NumPy's loops short)."""
-        omega = 2.0 * np.pi * self.frequency  # rad/s, (n,)
-        a = self.amplitude
-        arg = np.multiply(omega[:, None], np.asarray(t, dtype=float))  # (n, N)
-        np.add(arg, self.phase[:, None], out=arg)
+        omega, phase, offset, a, a1, a2, a3 = (v[:, None] for v in self.coefficients())
+        arg = np.multiply(omega, np.asarray(t, dtype=float))  # (n, N)
+        np.add(arg, phase, out=arg)
         s, c = np.sin(arg), np.cos(arg, out=arg)
         work = np.empty_like(s)
         q, v, acc, jerk = out
-        np.multiply(a[:, None], s, out=work)
-        np.add(self.offset[:, None], work, out=work)
+        np.multiply(a, s, out=work)
+        np.add(offset, work, out=work)
         q[...] = work.T
-        for dest, coefficient, trig in (
-            (v, a * omega, c),
-            (acc, -a * omega**2, s),
-            (jerk, -a * omega**3, c),
-        ):
-            np.multiply(coefficient[:, None], trig, out=work)
+        for dest, coefficient, trig in ((v, a1, c), (acc, a2, s), (jerk, a3, c)):
+            np.multiply(coefficient, trig, out=work)
             dest[...] = work.T
 
 
