@@ -542,3 +542,74 @@ def test_every_law_agrees_to_round_off_over_20_s_with_a_boundary_layer(law, gain
     assert compiled.info["status"] == python.info["status"] == "ok"
     dq = _max_diff(compiled, python)
     assert dq < 1e-12, f"{law}, 20 s: max|Δq| = {dq:.3e} rad"
+
+
+def _reference_oracle(traj, t, noise):
+    """r rows (t, q_d, q̇_d, q̈_d, q_d⁽³⁾, ν) from evaluate, stacked in NumPy."""
+    return np.column_stack([t, *traj.evaluate(t), noise])
+
+
+def test_fill_reference_of_a_sinusoid_runs_in_c_and_gives_evaluates_bits():
+    from rledctl.sim.compiled import fill_reference, sinusoid_filler, sinusoid_rows
+
+    assert sinusoid_filler() is not None, "the compiled sinusoid kernel failed its probe"
+    rng = np.random.default_rng(3)
+    n = 7
+    traj = Sinusoid(
+        rng.normal(size=n), rng.normal(size=n), rng.uniform(0, 5, n), rng.normal(size=n)
+    )
+    t = np.arange(41230, 45230) * 1e-4
+    noise = rng.normal(size=(t.size, n))
+    for nu in (noise, None):
+        want = _reference_oracle(traj, t, np.zeros((t.size, n)) if nu is None else nu)
+        R = np.full((t.size, 5 * n + 1), np.nan)
+        assert sinusoid_rows(R, t, traj, nu), "the C path refused a chunk's layout"
+        assert R.tobytes() == want.tobytes(), f"C rows differ: max {np.max(np.abs(R - want))}"
+        R2 = np.full_like(R, np.nan)
+        fill_reference(R2, t, traj, n, nu)
+        assert R2.tobytes() == want.tobytes()
+    # a layout the kernel does not write (a strided R) falls back to NumPy, the same bits
+    wide = np.full((t.size, 2 * (5 * n + 1)), np.nan)
+    R3 = wide[:, ::2]
+    assert not sinusoid_rows(R3, t, traj, noise)
+    fill_reference(R3, t, traj, n, noise)
+    assert np.ascontiguousarray(R3).tobytes() == _reference_oracle(traj, t, noise).tobytes()
+
+
+def test_sinusoid_kernel_that_rounds_differently_is_refused_by_its_probe(monkeypatch):
+    # the probe is what makes the C path safe on another libm: a kernel whose q_d product is
+    # rounded once more (to float) must be refused, and fill_reference then runs NumPy
+    from rledctl.sim import compiled
+
+    source = compiled._SINUSOID_SOURCE.replace(
+        "r[1 + i] = offset[i] + a[i] * s;", "r[1 + i] = offset[i] + (float)(a[i] * s);"
+    )
+    assert source != compiled._SINUSOID_SOURCE
+    monkeypatch.setattr(compiled, "_SINUSOID_SOURCE", source)
+    compiled._SINUSOID_FILLER.clear()
+    try:
+        assert compiled.sinusoid_filler() is None
+        traj = Sinusoid([0.1, 0.2], [0.5, 0.3], [1.0, 2.0])
+        t = np.arange(100) * 1e-3
+        R = np.zeros((t.size, 11))
+        assert not compiled.sinusoid_rows(R, t, traj)
+        compiled.fill_reference(R, t, traj, 2)
+        assert R.tobytes() == _reference_oracle(traj, t, np.zeros((t.size, 2))).tobytes()
+    finally:
+        compiled._SINUSOID_FILLER.clear()
+
+
+def test_a_runs_logged_times_and_q_des_are_k_ts_and_evaluate_bit_for_bit():
+    # the log's t and q_d come from the chunks' r rows (and the samples run one at a time):
+    # exactly k·Ts and trajectory.evaluate(t)[0], with current noise drawn meanwhile
+    scenario = _scenario(
+        measurement={"current_noise_std": 0.1, "seed": 5},
+        simulation={"duration": 0.8123, "log_every": 7},
+    )
+    setup = scenario.build()
+    res = run_compiled(setup)
+    Ts, le = setup.settings.Ts, setup.settings.log_every
+    steps = int(round(setup.settings.duration / Ts))
+    k = np.append(np.arange(0, steps, le), steps)
+    assert res.t.tobytes() == (k * Ts).tobytes()
+    assert res.q_des.tobytes() == setup.trajectory.evaluate(res.t)[0].tobytes()

@@ -263,3 +263,48 @@ def test_limits_violation_names_joint_index_time_and_value() -> None:
     assert "joint index 1" in message and "upper limit 0.5" in message, message
     t_reported = float(message.split("t = ")[1].split(" s")[0])
     assert 1 / 12 < t_reported < 1 / 12 + 2e-3, message
+
+
+def _fourier():
+    from rledctl.model.trajectory import FourierSeries
+
+    return FourierSeries(0.4, [0.1, -0.2], [[0.3, -0.1], [0.2, 0.05]], [[0.0, 0.1], [-0.2, 0.1]])
+
+
+@pytest.mark.parametrize(
+    "make", [_sinusoid, _point_to_point, _spline, _fourier], ids=lambda f: f.__name__
+)
+def test_evaluate_into_writes_evaluates_bits_into_a_chunks_column_views(make) -> None:
+    # evaluate_into writes each derivative into the (N, n) column view of a wider row-major
+    # array (a compiled chunk's r rows): the bytes must be evaluate's, not merely close
+    traj = make()
+    n = traj.n
+    t = np.arange(-300, 900) * 3.7e-3
+    R = np.full((t.size, 5 * n + 1), np.nan)
+    traj.evaluate_into(t, [R[:, 1 + i * n : 1 + (i + 1) * n] for i in range(4)])
+    for i, want in enumerate(traj.evaluate(t)):
+        got = np.ascontiguousarray(R[:, 1 + i * n : 1 + (i + 1) * n])
+        bad = np.flatnonzero(got.view(np.int64) != want.view(np.int64))
+        assert bad.size == 0, (
+            f"derivative {i}: {bad.size} elements differ in their bits, first at {bad[0]}: "
+            f"{got.ravel()[bad[0]]!r} vs {want.ravel()[bad[0]]!r}"
+        )
+    assert np.isnan(R[:, 0]).all() and np.isnan(R[:, 1 + 4 * n :]).all()  # nothing else
+
+
+def test_sinusoid_is_its_closed_form_in_scalar_libm_arithmetic_bit_for_bit() -> None:
+    # the independent oracle: Python floats and math.sin / math.cos (libm), one element at a
+    # time, with the coefficients ω = 2πf, Aω, −Aω², −Aω³ the trajectory states
+    traj = Sinusoid([0.1, -0.3, 2.0], [0.5, 0.8, -1e-3], [1.0, 0.4, 7.5], [0.0, 1.0, -2.5])
+    omega, phase, offset, a, a1, a2, a3 = (v.tolist() for v in traj.coefficients())
+    assert omega == [2.0 * math.pi * f for f in (1.0, 0.4, 7.5)]
+    assert a2 == [-x * w * w for x, w in zip(a, omega, strict=True)]
+    t = np.concatenate([np.arange(0, 5000) * 1e-4, [-0.0, 123.456, -987.5, 1e5]])
+    q, v, acc, jerk = traj.evaluate(t)
+    for k, tk in enumerate(t.tolist()):
+        for i in range(3):
+            arg = omega[i] * tk + phase[i]
+            s, c = math.sin(arg), math.cos(arg)
+            want = (offset[i] + a[i] * s, a1[i] * c, a2[i] * s, a3[i] * c)
+            got = (q[k, i], v[k, i], acc[k, i], jerk[k, i])
+            assert [x.hex() for x in want] == [float(x).hex() for x in got], (k, i, want, got)
