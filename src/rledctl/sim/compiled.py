@@ -1235,7 +1235,8 @@ class Simulator:
         self._drawn, self._drawn_from = self._drawn[drop:], k
         need = m - self._drawn.shape[0]
         if need > 0:
-            self._drawn = np.concatenate([self._drawn, self._rng.standard_normal((need, n))])
+            fresh = self._rng.standard_normal((need, n))
+            self._drawn = np.concatenate([self._drawn, fresh]) if self._drawn.size else fresh
         return self._drawn[:m]
 
     def _reference(self, k: int, m: int) -> np.ndarray:
