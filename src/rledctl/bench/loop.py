@@ -169,6 +169,7 @@ def bench_closed_loop_vs_aba(ctx: RobotContext, settings: Settings) -> list[Benc
     ratios = [c / a for c, a in zip(t_c, t_a, strict=True)]
     ratios_chunk = [c / a for c, a in zip(t_k, t_a, strict=True)]
     reference_us = 1e6 * _reference_cost(runner, setup)
+    log_us = 1e6 * _log_cost(runner, setup)
     one_at_a_time = _one_at_a_time_cost(runner, setup)
     ratios_wall = [c / a for c, a in zip(wall["compiled"], wall["aba"], strict=True)]
     details = {
@@ -177,10 +178,12 @@ def bench_closed_loop_vs_aba(ctx: RobotContext, settings: Settings) -> list[Benc
         "pin_aba_us": 1e6 * statistics.median(t_a),
         "ratios": ratios,
         "chunk_only_ratio": statistics.median(ratios_chunk),
-        # outside the chunk, a sample: the reference (the trajectory evaluated in Python
-        # for each chunk, fill_reference) and the rest (logging, the driver)
+        # outside the chunk, a sample: the reference (fill_reference: the trajectory's rows
+        # for each chunk), the log (log_chunk: the logged rows copied into fresh memory) and
+        # the rest (the driver, set-up and result of a run)
         "python_side_us": 1e6 * (statistics.median(t_c) - statistics.median(t_k)),
         "reference_us": reference_us,
+        "log_us": log_us,
         "wall_ratio": statistics.median(ratios_wall),
         "wall_us": {k: 1e6 * statistics.median(v) for k, v in wall.items()},
         "step_instructions": runner.loop.step.n_instructions(),
@@ -223,6 +226,31 @@ def _reference_cost(runner, setup, repeats: int = 5) -> float:
     return statistics.median(times)
 
 
+def _log_cost(runner, setup, chunks: int = 10) -> float:
+    """CPU seconds a sample of logging ``chunks`` compiled chunks (:func:`~rledctl.sim.
+    compiled.log_chunk`: the logged rows of each chunk's Z and R copied into a fresh
+    :class:`~rledctl.sim.run_record.RunLog`, as a run does), after one chunk computed Z."""
+    from rledctl.sim.compiled import fill_reference, log_chunk
+    from rledctl.sim.run_record import RunLog
+
+    loop, S, le = runner.loop, runner.samples, runner.loop.log_every
+    X = loop.initial_state(setup.q0, setup.q_dot0, setup.I0)
+    R = np.zeros((S, loop.n_r))
+    fill_reference(R, np.arange(S) * setup.settings.Ts, setup.trajectory, loop.n)
+    Z, X_end = np.empty((runner.blocks, loop.state.size + loop.signals.size)), np.empty_like(X)
+    runner(X, R, loop.p_value, X_end, Z)
+    sig = loop.signals.slices
+    size = {k: sig[k].stop - sig[k].start for k in ("alpha_hat", "delta_hat")}
+    log = RunLog(
+        chunks * runner.blocks, loop.n, size["alpha_hat"], size["delta_hat"], loop.law_signals
+    )
+    starts, steps = le * np.arange(runner.blocks), 10 * chunks * S  # no block holds the end
+    t0 = time.thread_time()
+    for _ in range(chunks):
+        log_chunk(loop, setup, log, loop.p_value, R, Z, X_end, R[:, 0], starts, 0, steps, loop.rows)
+    return (time.thread_time() - t0) / (chunks * S)
+
+
 def _one_at_a_time_cost(runner, setup) -> dict:
     """The samples of ``setup``'s run that are not in whole compiled blocks (a partial last
     block and the last sample: run one at a time) and the CPU µs of one such sample in the
@@ -249,6 +277,7 @@ def bench_simulate_vs_aba(ctx: RobotContext, settings: Settings) -> list[BenchRo
     run, result; warm caches) / (one ``pin.aba`` call × its samples), interleaved."""
     import pinocchio as pin
 
+    from rledctl.sim.compiled import compile_loop
     from rledctl.sim.run import simulate
     from rledctl.sim.scenario import load_scenario
 
@@ -257,7 +286,9 @@ def bench_simulate_vs_aba(ctx: RobotContext, settings: Settings) -> list[BenchRo
         return []
     first = simulate(load_scenario(path), progress=False)  # warm: the library is cached
     steps = int(first.info["steps"])
-    model = load_scenario(path).build().plant.model
+    setup = load_scenario(path).build()
+    runner = compile_loop(setup)
+    model = setup.plant.model
     data = model.createData()
     rng = np.random.default_rng(settings.seed)
     N = settings.samples * 5
@@ -265,6 +296,7 @@ def bench_simulate_vs_aba(ctx: RobotContext, settings: Settings) -> list[BenchRo
     q = robot.to_pin_q(robot.random_configuration(rng, N))
     v, tau = rng.normal(size=(N, robot.n)), rng.normal(size=(N, robot.n))
     t_s, t_a, wall, setup_s = [], [], [], []
+    parts: dict[str, list[float]] = {"load_build": [], "keyed_start": [], "run": [], "chunk": []}
     for _ in range(settings.repeats):
         w0, t0 = time.perf_counter(), time.thread_time()
         res = simulate(load_scenario(path), progress=False)
@@ -276,7 +308,11 @@ def bench_simulate_vs_aba(ctx: RobotContext, settings: Settings) -> list[BenchRo
         for k in range(N):
             pin.aba(model, data, q[k], v[k], tau[k])
         t_a.append((time.thread_time() - t0) / N)
+        for name, seconds in _simulate_parts(path).items():
+            parts[name].append(seconds)
     ratios = [s / (a * steps) for s, a in zip(t_s, t_a, strict=True)]
+    part = {k: statistics.median(v) for k, v in parts.items()}
+    aba_s = statistics.median(t_a)
     return [
         ctx.row(
             "simulate_vs_aba",
@@ -288,11 +324,41 @@ def bench_simulate_vs_aba(ctx: RobotContext, settings: Settings) -> list[BenchRo
             simulate_s=statistics.median(t_s),
             wall_s=statistics.median(wall),
             outside_the_run_wall_s=statistics.median(setup_s),
-            pin_aba_us=1e6 * statistics.median(t_a),
+            pin_aba_us=1e6 * aba_s,
             ratios=ratios,
             clock="thread_time",
+            # where a sample of the whole simulate() goes (CPU µs a sample, each part timed
+            # alone between the repeats): the config's own compiled chunk (its law and plant
+            # differ from closed_loop_vs_aba's setup), the rest of the run (reference, log,
+            # driver), loading and building the scenario, the keyed warm start
+            chunk_us=1e6 * part["chunk"],
+            chunk_ratio=part["chunk"] / aba_s,
+            beyond_chunk_us=1e6 * (statistics.median(t_s) / steps - part["chunk"]),
+            run_beyond_chunk_us=1e6 * (part["run"] / steps - part["chunk"]),
+            load_build_us=1e6 * part["load_build"] / steps,
+            keyed_start_us=1e6 * part["keyed_start"] / steps,
+            reference_us=1e6 * _reference_cost(runner, setup),
+            step_instructions=runner.loop.step.n_instructions(),
         )
     ]
+
+
+def _simulate_parts(path: Path) -> dict[str, float]:
+    """CPU seconds of the parts of a simulate() of ``path``: ``load_build`` (load_scenario and
+    build), ``keyed_start`` (compile_loop: the library found by the content key), ``run``
+    (run_compiled with that runner) and ``chunk`` (one compiled chunk, a sample)."""
+    from rledctl.sim.compiled import compile_loop, run_compiled
+    from rledctl.sim.scenario import load_scenario
+
+    t0 = time.thread_time()
+    setup = load_scenario(path).build()
+    t1 = time.thread_time()
+    runner = compile_loop(setup)
+    t2 = time.thread_time()
+    run_compiled(setup, progress=False, runner=runner)
+    t3 = time.thread_time()
+    chunk = _chunk_cost(runner, setup)
+    return {"load_build": t1 - t0, "keyed_start": t2 - t1, "run": t3 - t2, "chunk": chunk}
 
 
 def bench_compiled_vs_python(ctx: RobotContext, settings: Settings) -> list[BenchRow]:
