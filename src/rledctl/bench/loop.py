@@ -20,10 +20,14 @@ Per robot, as ratios measured in the same run and interleaved (rledctl.bench.cor
   samples run one at a time (a partial last block, the last sample) and their cost in the
   library's step against CasADi's VM (which ran them before: ~0.4 ms a sample), the part of
   a sample spent outside the chunk (``python_side_us``) and in it the reference's share
-  (``reference_us``: the trajectory evaluated in Python before each chunk);
+  (``reference_us``: a chunk's rows of the trajectory, ``fill_reference``) and the log's
+  (``log_us``: ``log_chunk`` copying the logged rows into fresh memory);
 - ``simulate_vs_aba`` (ur5, panda): CPU time of a whole ``simulate()`` of the shipped 10 s
   config (configs/ur5.yaml, configs/panda.yaml; loading, set-up, the run, the result; warm
   caches) / (one ``pin.aba`` call × its samples); goal ≤ 1.3 (ur5), ≤ 1.5 (panda) (issue 32);
+  its details split a sample: the config's own chunk (``chunk_us``, ``chunk_ratio``: its law
+  and plant are not closed_loop_vs_aba's), the rest (``beyond_chunk_us``; of it the run's
+  ``run_beyond_chunk_us``, ``reference_us``, and ``load_build_us``, ``keyed_start_us``);
 - ``compiled_vs_python``: per-sample python backend / compiled backend on the same setup;
 - ``closed_loop_compile``: first build in a fresh ``RLEDCTL_CACHE_DIR`` (SX step, MX chunk, C,
   gcc, load; goal ≤ 60 s for panda) and cached start-up (the same with the library found in a
@@ -226,10 +230,11 @@ def _reference_cost(runner, setup, repeats: int = 5) -> float:
     return statistics.median(times)
 
 
-def _log_cost(runner, setup, chunks: int = 10) -> float:
+def _log_cost(runner, setup, chunks: int = 10, repeats: int = 3) -> float:
     """CPU seconds a sample of logging ``chunks`` compiled chunks (:func:`~rledctl.sim.
     compiled.log_chunk`: the logged rows of each chunk's Z and R copied into a fresh
-    :class:`~rledctl.sim.run_record.RunLog`, as a run does), after one chunk computed Z."""
+    :class:`~rledctl.sim.run_record.RunLog`, as a run does), after one chunk computed Z;
+    median of ``repeats``."""
     from rledctl.sim.compiled import fill_reference, log_chunk
     from rledctl.sim.run_record import RunLog
 
@@ -238,17 +243,21 @@ def _log_cost(runner, setup, chunks: int = 10) -> float:
     R = np.zeros((S, loop.n_r))
     fill_reference(R, np.arange(S) * setup.settings.Ts, setup.trajectory, loop.n)
     Z, X_end = np.empty((runner.blocks, loop.state.size + loop.signals.size)), np.empty_like(X)
-    runner(X, R, loop.p_value, X_end, Z)
+    p = loop.p_value
+    runner(X, R, p, X_end, Z)
     sig = loop.signals.slices
     size = {k: sig[k].stop - sig[k].start for k in ("alpha_hat", "delta_hat")}
-    log = RunLog(
-        chunks * runner.blocks, loop.n, size["alpha_hat"], size["delta_hat"], loop.law_signals
-    )
     starts, steps = le * np.arange(runner.blocks), 10 * chunks * S  # no block holds the end
-    t0 = time.thread_time()
-    for _ in range(chunks):
-        log_chunk(loop, setup, log, loop.p_value, R, Z, X_end, R[:, 0], starts, 0, steps, loop.rows)
-    return (time.thread_time() - t0) / (chunks * S)
+    times = []
+    for _ in range(repeats):
+        rows = chunks * runner.blocks
+        log = RunLog(rows, loop.n, size["alpha_hat"], size["delta_hat"], loop.law_signals)
+        t0 = time.thread_time()
+        for _ in range(chunks):
+            end = log_chunk(loop, setup, log, p, R, Z, X_end, R[:, 0], starts, 0, steps, loop.rows)
+            assert end is None, end  # no replay: only the copies are timed
+        times.append((time.thread_time() - t0) / (chunks * S))
+    return statistics.median(times)
 
 
 def _one_at_a_time_cost(runner, setup) -> dict:
