@@ -148,6 +148,7 @@ TABLES = {
     "control.model_functions.regressor": None,
     "control.registry.plugins": 64,
     "export.build.compiler_versions": 16,
+    "sim.compiled.sinusoid_filler": 1,
     "sim.ensemble.function_hashes": 256,
     "sim.ensemble.runners": 8,
     "sim.integrator.joint_groups": 256,
