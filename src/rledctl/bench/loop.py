@@ -336,14 +336,14 @@ def bench_simulate_vs_aba(ctx: RobotContext, settings: Settings) -> list[BenchRo
             pin_aba_us=1e6 * aba_s,
             ratios=ratios,
             clock="thread_time",
-            # where a sample of the whole simulate() goes (CPU µs a sample, each part timed
-            # alone between the repeats): the config's own compiled chunk (its law and plant
-            # differ from closed_loop_vs_aba's setup), the rest of the run (reference, log,
-            # driver), loading and building the scenario, the keyed warm start
-            chunk_us=1e6 * part["chunk"],
-            chunk_ratio=part["chunk"] / aba_s,
-            beyond_chunk_us=1e6 * (statistics.median(t_s) / steps - part["chunk"]),
-            run_beyond_chunk_us=1e6 * (part["run"] / steps - part["chunk"]),
+            # where a sample of the whole simulate() goes (CPU µs a sample, a simulate()'s
+            # parts timed between the repeats): the config's own compiled chunks in its run
+            # (its law and plant differ from closed_loop_vs_aba's setup), the rest of the run
+            # (reference, log, driver), loading and building the scenario, the keyed start
+            chunk_us=1e6 * part["chunk"] / steps,
+            chunk_ratio=part["chunk"] / steps / aba_s,
+            beyond_chunk_us=1e6 * (statistics.median(t_s) - part["chunk"]) / steps,
+            run_beyond_chunk_us=1e6 * (part["run"] - part["chunk"]) / steps,
             load_build_us=1e6 * part["load_build"] / steps,
             keyed_start_us=1e6 * part["keyed_start"] / steps,
             reference_us=1e6 * _reference_cost(runner, setup),
@@ -355,19 +355,34 @@ def bench_simulate_vs_aba(ctx: RobotContext, settings: Settings) -> list[BenchRo
 def _simulate_parts(path: Path) -> dict[str, float]:
     """CPU seconds of the parts of a simulate() of ``path``: ``load_build`` (load_scenario and
     build), ``keyed_start`` (compile_loop: the library found by the content key), ``run``
-    (run_compiled with that runner) and ``chunk`` (one compiled chunk, a sample)."""
+    (run_compiled with that runner) and, of the run, ``chunk`` (its compiled chunks' calls)."""
     from rledctl.sim.compiled import compile_loop, run_compiled
     from rledctl.sim.scenario import load_scenario
 
     t0 = time.thread_time()
     setup = load_scenario(path).build()
     t1 = time.thread_time()
-    runner = compile_loop(setup)
+    runner = _TimedChunks(compile_loop(setup))
     t2 = time.thread_time()
-    run_compiled(setup, progress=False, runner=runner)
+    run_compiled(setup, progress=False, runner=runner)  # type: ignore[arg-type]
     t3 = time.thread_time()
-    chunk = _chunk_cost(runner, setup)
-    return {"load_build": t1 - t0, "keyed_start": t2 - t1, "run": t3 - t2, "chunk": chunk}
+    return {"load_build": t1 - t0, "keyed_start": t2 - t1, "run": t3 - t2, "chunk": runner.cpu_s}
+
+
+class _TimedChunks:
+    """A :class:`~rledctl.sim.compiled.CompiledLoop` whose chunk calls add their CPU time
+    to ``cpu_s`` (everything else delegated): a run's own chunks timed inside it."""
+
+    def __init__(self, runner):
+        self.runner, self.cpu_s = runner, 0.0
+
+    def __getattr__(self, name):
+        return getattr(self.runner, name)
+
+    def __call__(self, *arrays) -> None:
+        t0 = time.thread_time()
+        self.runner(*arrays)
+        self.cpu_s += time.thread_time() - t0
 
 
 def bench_compiled_vs_python(ctx: RobotContext, settings: Settings) -> list[BenchRow]:
