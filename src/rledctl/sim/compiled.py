@@ -1495,26 +1495,30 @@ void rledctl_sinusoid_rows(long m, long n, const double *t, const double *c, con
 }
 """
 
-#: :func:`sinusoid_filler`'s one entry: the loaded C function, or None.
+#: :func:`sinusoid_filler`'s one entry: the loaded and probed C function, or None (refused).
 _SINUSOID_FILLER: LRUCache[Any] = memo_table("sim.compiled.sinusoid_filler", 1)
 
 
 def sinusoid_filler() -> Callable[..., None] | None:
     """The compiled :func:`sinusoid_rows` kernel (built once into the code cache with
-    :data:`LOOP_FLAGS`, loaded once a process), or None: no C compiler, or its numbers differ
-    from NumPy's ``evaluate`` on a probe of 4096 arguments over ±10⁴ rad and six joints (a
-    libm whose ``sincos`` is not its ``sin`` and ``cos``, a NumPy with its own sin)."""
-    return _SINUSOID_FILLER.get_or_compute(None, _load_sinusoid_filler)
+    :data:`LOOP_FLAGS`, loaded and probed once a process), or None: no C compiler (asked
+    again next time), or its numbers differ from NumPy's ``evaluate`` on a probe (4096 times
+    of six joints, arguments up to ±10⁴ rad: a libm whose ``sincos`` is not its ``sin`` and
+    ``cos``, a NumPy with a sin of its own)."""
+    if None in _SINUSOID_FILLER:
+        return _SINUSOID_FILLER.get(None)
+    lib = build_library("rledctl_reference", _SINUSOID_SOURCE, LOOP_FLAGS, None)
+    if lib is None:
+        return None
+    return _SINUSOID_FILLER.put(None, _probed_sinusoid_filler(lib))
 
 
-def _load_sinusoid_filler() -> Callable[..., None] | None:
+def _probed_sinusoid_filler(lib: Path) -> Callable[..., None] | None:
+    """The kernel of ``lib`` if it gives :meth:`Sinusoid.evaluate`'s bits on the probe."""
     import ctypes
 
     from rledctl.model.trajectory import Sinusoid
 
-    lib = build_library("rledctl_reference", _SINUSOID_SOURCE, LOOP_FLAGS, None)
-    if lib is None:
-        return None
     dll = ctypes.CDLL(str(lib))
     fn = dll.rledctl_sinusoid_rows
     fn.argtypes = [ctypes.c_long] * 2 + [ctypes.c_void_p] * 4
