@@ -576,10 +576,12 @@ def test_fill_reference_of_a_sinusoid_runs_in_c_and_gives_evaluates_bits():
     assert np.ascontiguousarray(R3).tobytes() == _reference_oracle(traj, t, noise).tobytes()
 
 
-def test_sinusoid_kernel_that_rounds_differently_is_refused_by_its_probe(monkeypatch):
+def test_sinusoid_kernel_that_rounds_differently_is_refused_by_its_probe(tmp_path, monkeypatch):
     # the probe is what makes the C path safe on another libm: a kernel whose q_d product is
     # rounded once more (to float) must be refused, and fill_reference then runs NumPy
     from rledctl.sim import compiled
+
+    monkeypatch.setenv("RLEDCTL_CACHE_DIR", str(tmp_path))  # the wrong kernel stays here
 
     source = compiled._SINUSOID_SOURCE.replace(
         "r[1 + i] = offset[i] + a[i] * s;", "r[1 + i] = offset[i] + (float)(a[i] * s);"
