@@ -268,10 +268,11 @@ def test_a_held_parameters_uncertainty_reaches_the_estimate_that_takes_it_up():
 
 
 #: the identification log's length on the independent plant [s] (the validation log: 8 s).
-#: At 8 s the payload-carrying entries' σ is 0.5–2.5 %, set on the ur5 by the torque-constant
-#: ratio of the shoulder pan, which no gravity term ties to the others; σ ∝ 1/√T, so the
-#: issue's 2 % on every seed needs longer logs (docs/identification.md: the 16 s and 24 s
-#: seeds measured), which this test does not simulate (2–3× its run time)
+#: At 8 s, with the rows whitened (IdentifySettings.whiten), the payload-carrying entries' σ
+#: is 0.1–1.8 %; the two seeds above 2 % (ur5 seed 2, panda seed 19) are the payload's lateral
+#: lever mc_y, a truth 5–9 % of its row's largest, at 2.1–2.4σ of a σ of 1.5–1.8 %: the
+#: information of an 8 s log, not a bias (docs/identification.md); σ ∝ 1/√T, so the issue's
+#: 2 % on every seed needs ≈ 3× longer logs, which this test does not simulate
 INDEPENDENT_LOG_S = 8.0
 
 
@@ -288,9 +289,10 @@ def test_the_whole_arm_fit_on_20_independent_seeds_of_three_arms(arm, tmp_path):
     trajectory the validation RMS is ≤ 1.5× the noise that log really carries (truth_floor:
     the plant's own parameters' residual) and ≤ 1.5× the floor identify reports for that log
     (Validation.log_floor, a refit of its own rows), which is within 15 % of truth_floor; the
-    payload-carrying entries (led by the last link's m, mc) ≤ 2 % in the median and ≤ 4 % on
-    every seed (the issue's 2 % on every seed needs a longer log: INDEPENDENT_LOG_S); the
-    rotor entries J[·] within 2 % in the median."""
+    payload-carrying entries (led by the last link's m, mc) ≤ 1 % in the median, ≤ 2 % on all
+    seeds but one per arm and ≤ 4 % on that one (the issue's 2 % on every seed needs a longer
+    log: INDEPENDENT_LOG_S; before the rows were whitened: medians 1.18 / 0.68 / 0.51 %, four
+    ur5 seeds above 2 %); the rotor entries J[·] within 2 % in the median."""
     from independent_plant import independent_logs, truth_floor
 
     from rledctl.studies.identify import validate_identification
@@ -366,7 +368,8 @@ def test_the_whole_arm_fit_on_20_independent_seeds_of_three_arms(arm, tmp_path):
     assert np.max(ratio) <= (1.55 if arm == "xarm7" else 1.5), ratio
     assert np.max(own_ratio) <= 1.5, own_ratio
     assert np.max(floor_error) <= np.log(1.15), floor_error
-    assert np.median(payload) <= 0.02, payload
+    assert np.median(payload) <= 0.01, payload
+    assert np.sum(np.array(payload) > 0.02) <= 1, payload
     assert np.max(payload) <= 0.04, payload
     # the rotor entries' median within 2 % (iiwa before the held-voltage current: −2.4, −3.2 %)
     # or, for one the log tells poorly (the xArm7's J[joint2], σ 9–27 %: its row's q̈2 column

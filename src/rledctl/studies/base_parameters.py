@@ -40,6 +40,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.linalg
+import scipy.signal
 
 from rledctl.errors import ConfigError
 from rledctl.symbolic.regressor import combination_name
@@ -223,6 +224,8 @@ def fit_base_parameters(
     folds: int = 5,
     segment_factor: float = 4.0,
     min_segments: int = 20,
+    whiten: int = 0,
+    whiten_floor: float = 1e-2,
 ) -> BaseFit:
     """β̂, k̂, the friction and their covariance from the filtered rows (module docstring).
 
@@ -301,8 +304,49 @@ def fit_base_parameters(
         for i in live:
             ri = res[row_all == i]
             sigma[i] = max(math.sqrt(float(ri @ ri) / max(ri.size - 3, 1)), 1e-300)
+    raw = problem
+    if whiten > 0:
+        # feasible GLS: each row's residual colour (an AR model of it) taken out of its
+        # columns and current, the fit repeated on the whitened rows
+        res = problem.residual(z)
+        keep = np.ones(y_all.size, bool)
+        Aw, Xw, yw = A_all.copy(), Xf_all.copy(), y_all.copy()
+        for i in live:
+            idx = np.flatnonzero(row_all == i)
+            # contiguous runs of the row's samples (a log, or its fitted part), each whitened
+            # by its own residual's AR model (the row's pooled one when too short for it)
+            cut = np.flatnonzero(np.diff(key_all[idx]) != 1) + 1
+            runs = np.split(np.arange(idx.size), cut)
+            pooled = _ar_whitener([res[idx][r] for r in runs], whiten, whiten_floor)
+            for run in runs:
+                j = idx[run]
+                a = pooled
+                if run.size >= 50 * whiten:  # enough for the largest order
+                    a = _ar_whitener([res[j]], whiten, whiten_floor)
+                for M in (Aw, Xw, yw):
+                    M[j] = scipy.signal.lfilter(np.concatenate([[1.0], -a]), [1.0], M[j], axis=0)
+                keep[j[: a.size]] = False
+        A_all, Xf_all, y_all = Aw[keep], Xw[keep], yw[keep]
+        key_all, row_all = key_all[keep], row_all[keep]
+        problem = _Problem(A_all, Xf_all, y_all, row_all, key_all, n, held, beta_cad, s, gain_prior)
+        problem.held_sd = held_sd
+        for _ in range(2):
+            res = problem.residual(z)
+            for i in live:
+                ri = res[row_all == i]
+                sigma[i] = max(math.sqrt(float(ri @ ri) / max(ri.size - 3, 1)), 1e-300)
+            z = problem.solve(z, sigma, lam)
+            lam, cv = problem.cross_validate(z, sigma, folds)
+            z = problem.solve(z, sigma, lam)
     cov, segments = problem.covariance(z, sigma, lam, segment_factor, min_segments)
     beta, ell, f = problem.split(z)
+    # the noise model reported: the residual of the rows as filtered (not the whitened
+    # innovations), what a prediction of the filtered current is compared with
+    res = raw.residual(z)
+    noise = np.full(n, np.nan)
+    for i in live:
+        ri = res[raw.row == i]
+        noise[i] = math.sqrt(float(ri @ ri) / max(ri.size - 3, 1))
     r_full = r + 3 * n
     gain = np.exp(ell)
     # α_ak,i = k_i T_i β / K_N0,i and its Jacobian in (β, ln k)
@@ -315,9 +359,6 @@ def fit_base_parameters(
         J[sl, :r] = gain[i] * Ti
         J[sl, r + i] = alpha[sl]
     acov = J @ cov @ J.T
-    residual = np.full(n, np.nan)
-    for i in live:
-        residual[i] = sigma[i]
     names = tuple(base.names[k] for k in np.flatnonzero(held))
     return BaseFit(
         beta=beta,
@@ -327,7 +368,7 @@ def fit_base_parameters(
         covariance=cov,
         alpha_ak=alpha,
         alpha_ak_covariance=0.5 * (acov + acov.T),
-        residual_std=residual,
+        residual_std=noise,
         prior_weight=float(lam),
         cv=cv,
         held=held,
@@ -521,6 +562,38 @@ class _Problem:
             "length": int(uniq.size // count),
             "correlation": int(corr),
         }
+
+
+def _ar_whitener(runs, order, floor):
+    """The AR prediction coefficients a (p,) of a residual given as its contiguous runs (a
+    list of (N_k,) arrays): Yule–Walker on their pooled autocovariance, its lag 0 raised by
+    ``floor`` (a white floor of that share under the residual's spectrum, so that no band is
+    amplified by more than 1/√floor), the order p ≤ ``order`` the one of least AIC,
+    N·ln σ²_p + 2p (σ²_p the order's prediction-error variance). The whitening filter is
+    w_t = e_t − Σ_k a_k e_{t−k}."""
+    acov = np.zeros(order + 1)
+    count = 0
+    for e in runs:
+        if e.size <= order:
+            continue
+        x = e - e.mean()
+        for k in range(order + 1):
+            acov[k] += float(x[k:] @ x[: x.size - k])
+        count += x.size
+    if not count or acov[0] <= 0:
+        return np.zeros(0)
+    acov /= count
+    acov[0] *= 1.0 + floor
+    best, best_aic = np.zeros(0), count * math.log(acov[0])
+    for p in range(1, order + 1):
+        a = scipy.linalg.solve_toeplitz(acov[:p], acov[1 : p + 1])
+        var = float(acov[0] - a @ acov[1 : p + 1])
+        if not var > 0:
+            break
+        aic = count * math.log(var) + 2 * p
+        if aic < best_aic:
+            best, best_aic = a, aic
+    return best
 
 
 def _solve_psd(H, g):

@@ -154,6 +154,17 @@ class IdentifySettings:
         gain_prior: σ of ln(K_N0,i/K_N,i), the torque constants' tolerance about the nominal
             ones (the whole-arm fit's per-joint gain; it fixes the common scale).
         cv_folds: contiguous blocks of the cross-validation choosing the CAD prior's weight.
+        whiten: the order of the AR model of each row's residual by which the whole-arm fit
+            whitens its rows (feasible GLS: the fit repeated on the rows filtered by their
+            residual's prediction-error filter, so a band where the residual is large — the
+            encoder's rounding through q̈, rising as f⁴ to the filter's edge — weighs less
+            than the band where the motion is); 0: the rows as filtered (WLS, one σ per row).
+            The order is the AIC's, up to this (per row, per log).
+            None (the default): 32 on logs whose positions carry an encoder's rounding
+            (:func:`encoder_quantum` > 0 on a joint: the noise the whitening is for), 0 on
+            the others, where the residual's colour is the model's error, not noise, and a
+            fit that weighs its band less predicts worse (FIGAROH's TX40 log, q not
+            quantised: held-out joint 4 0.085 → 0.096 whitened, above FIGAROH's 0.089).
         coupled: pairs (a, b) of joint names whose drives are coupled: one motor turns with
             both joints (a coupled wrist: its joint-side speed q̇_a + q̇_b, as the Stäubli
             TX40's motor 6). Its rotor inertia and friction act at that speed and, through the
@@ -202,6 +213,7 @@ class IdentifySettings:
     whole_arm: bool = True
     gain_prior: float = 0.2
     cv_folds: int = 5
+    whiten: int | None = None
     coupled: tuple[tuple[str, str], ...] = ()
     effort_offset: bool = False
     held_voltage_current: bool = True
@@ -218,6 +230,12 @@ class IdentifySettings:
         ):
             raise ConfigError(
                 f"identify: coulomb_separation must be in [0, 1), got {self.coulomb_separation!r}"
+            )
+        if self.whiten is not None and not (
+            isinstance(self.whiten, int) and not isinstance(self.whiten, bool) and self.whiten >= 0
+        ):
+            raise ConfigError(
+                f"identify: whiten must be None or an integer >= 0, got {self.whiten!r}"
             )
         if not (isinstance(self.holdout, (int, float)) and 0 <= self.holdout < 0.9):
             raise ConfigError(f"identify: holdout must be in [0, 0.9), got {self.holdout!r}")
@@ -783,8 +801,20 @@ def _identify(
     structural = tuple(name for fit in rows for name in fit.structural)
     base = base_fit = None
     if settings.whole_arm:
+        whiten = settings.whiten
+        if whiten is None:
+            quantised = any(encoder_quantum(log.q[:, i]) > 0 for log in logs for i in range(n))
+            whiten = 32 if quantised else 0
         base, base_fit = _whole_arm(
-            rows, regressor, prior_robot or robot, actuators_nominal, mech, holdout, alive, settings
+            rows,
+            regressor,
+            prior_robot or robot,
+            actuators_nominal,
+            mech,
+            holdout,
+            alive,
+            settings,
+            whiten,
         )
     m_total = regressor.m_total
     alpha, cov = np.zeros(m_total), np.zeros((m_total, m_total))
@@ -928,18 +958,22 @@ def _identify(
     return ident
 
 
-def _whole_arm(rows, regressor, prior_robot, actuators_nominal, mech, holdout, alive, settings):
+def _whole_arm(
+    rows, regressor, prior_robot, actuators_nominal, mech, holdout, alive, settings, whiten=0
+):
     """The arm's base parameters and their whole-arm fit
     (:func:`~rledctl.studies.base_parameters.fit_base_parameters`) from the per-row fits'
-    filtered regressions: each row weighted by its own residual σ, the entries the per-row
-    absolute rank test held taken out at their nominal value, a dead channel's row left out."""
+    filtered regressions: each row weighted by its own residual σ (and whitened by an AR model
+    of order ``whiten`` of its residual, when > 0), the entries the per-row absolute rank test
+    held taken out at their nominal value, a dead channel's row left out."""
     from rledctl.studies.base_parameters import base_parameters, fit_base_parameters
     from rledctl.symbolic.regressor import full_parameters
 
     base = base_parameters(regressor, settings.zero_tolerance)
     nominal = actuators_nominal.nominal()
     beta_cad = base.of(full_parameters(prior_robot.model, np.asarray(nominal.J, float)))
-    offsets = np.concatenate([[0], np.cumsum([m[2].size for m in mech])]).astype(int)
+    # one free slot between logs: their samples are not contiguous in time
+    offsets = np.concatenate([[0], np.cumsum([m[2].size + 1 for m in mech])]).astype(int)
     data = []
     for i, (sl, fit) in enumerate(zip(regressor.row_slices, rows, strict=True)):
         use = [k for k, a in enumerate(alive[i]) if a]
@@ -971,6 +1005,7 @@ def _whole_arm(rows, regressor, prior_robot, actuators_nominal, mech, holdout, a
         tolerance=settings.zero_tolerance,
         gain_prior=settings.gain_prior,
         folds=settings.cv_folds,
+        whiten=whiten,
     )
     return base, result
 
