@@ -24,7 +24,8 @@ entries' σ was 1.3–2.5 %); a second log of the same plant on another multi-si
 validation.
 Measured: the whole-arm fit's α_ak (the current log, mechanics only: its voltages say only
 that the current is sampled under a held voltage) against α_a/K_N of the
-plant — payload-carrying entries, all significant entries, the 95 % intervals' coverage, Π;
+plant — payload-carrying entries (the worst one's σ and each one's error/σ: bias or
+variance), all significant entries, the 95 % intervals' coverage, Π;
 the base parameters β from the torque log τ = K_N·I_measured, rledctl's and FIGAROH's
 (its ``build_regressor_basic`` with friction and armature, column elimination, double QR,
 least squares) on the same filtered data, each against the plant's own base parameters; the
@@ -194,9 +195,19 @@ def _alpha_scores(ident, truth, reg, last, wall):
     lo, hi = ident.confidence_interval()
     plo, phi = ident.projection_box()
     inside = ((lo <= truth) & (truth <= hi))[est]
+    # the payload-carrying entries' error over their σ: bias (|z| ≫ 1) or variance
+    pay = np.flatnonzero(carrying & sig & est)
+    z_pay = (ident.alpha_ak[pay] - truth[pay]) / np.maximum(ident.alpha_ak_std[pay], 1e-300)
+    worst = int(pay[np.nanargmax(rel[pay])])
     return {
         "wall_s": wall,
         "payload_rel_error_max": float(np.nanmax(rel[carrying & sig & est])),
+        "payload_worst": {
+            "name": reg.parameter_names[worst],
+            "rel_error": float(ident.alpha_ak[worst] / truth[worst] - 1),
+            "rel_std": float(ident.alpha_ak_std[worst] / abs(truth[worst])),
+        },
+        "payload_z": z_pay.tolist(),
         "significant_rel_error_median": float(np.nanmedian(rel[sig & est])),
         "significant_rel_error_max": float(np.nanmax(rel[sig & est])),
         "covered": int(inside.sum()),
@@ -278,7 +289,9 @@ def _line(arm, out):
         else f.get("skipped", "")
     )
     return (
-        f"{arm} s{out['seed']}: payload whole {w['payload_rel_error_max']:.4f} per-row "
+        f"{arm} s{out['seed']}: payload whole {w['payload_rel_error_max']:.4f} (σ "
+        f"{w['payload_worst']['rel_std']:.4f}, z "
+        f"{w['payload_worst']['rel_error'] / w['payload_worst']['rel_std']:+.1f}) per-row "
         f"{p['payload_rel_error_max']:.4f}; cover {w['covered']}/{w['intervals']} "
         f"(per-row {p['covered']}/{p['intervals']}); Π {w['in_Pi']}; z_max {w['z_max']:.1f}; "
         f"base rledctl {out['base_rledctl']['rel_error_median']:.4f}/"
