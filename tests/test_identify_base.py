@@ -267,6 +267,77 @@ def test_a_held_parameters_uncertainty_reaches_the_estimate_that_takes_it_up():
     assert np.sqrt(cov.sum()) < 0.01 * 0.705, cov
 
 
+def _blue_noise_fit(seed, whiten):
+    """fit_base_parameters on one row of two base parameters whose columns are slow (< 2 Hz at
+    100 Hz sampling), plus viscous and Coulomb columns, the first column observed with blue
+    noise n_t = 0.05·(w_t − 0.9·w_{t−1}) (w white: most of its power near Nyquist — as the
+    encoder's rounding reaches the q̈ of the regressor) and the current with 5 mA white."""
+    from rledctl.studies.base_parameters import BaseParameters, fit_base_parameters
+
+    rng = np.random.default_rng(seed)
+    N = 2000
+    t = np.arange(N) / 100.0
+    v = np.cos(2 * np.pi * 0.31 * t)
+    X = np.column_stack(
+        [
+            np.sin(2 * np.pi * 0.5 * t) + 0.5 * np.sin(2 * np.pi * 1.7 * t),
+            np.cos(2 * np.pi * 0.8 * t) * np.sin(2 * np.pi * 0.2 * t),
+            v,
+            np.tanh(v / 0.05),
+        ]
+    )
+    y = X @ np.array([2.0, 0.3, 0.2, 0.1]) + 0.005 * rng.standard_normal(N)
+    w = rng.standard_normal(N + 1)
+    X[:, 0] += 0.05 * (w[1:] - 0.9 * w[:-1])
+    base = BaseParameters(
+        moved=np.ones(2, bool),
+        names=("a", "b"),
+        lead=np.arange(2),
+        B=np.eye(2),
+        T=np.eye(2),
+        unidentifiable=(),
+        tolerance=1e-8,
+        map_error=0.0,
+    )
+    rows = [
+        {
+            "X": X,
+            "y": y,
+            "key": np.arange(N),
+            "sigma": 0.1,
+            "free": np.ones(2, bool),
+            "held_value": np.zeros(0),
+        }
+    ]
+    return fit_base_parameters(
+        rows, base, (slice(0, 2),), [1.0], np.array([1.5, 0.4]), whiten=whiten
+    )
+
+
+def test_whitened_rows_take_the_blue_noise_of_the_columns_out():
+    """The whole-arm fit's whitening (feasible GLS, ``whiten``: an AR model of each row's
+    residual, the fit repeated on the filtered rows) with a column seen through blue noise (the
+    errors in the variables of a differentiated encoder), over 12 seeds: the rows as filtered
+    (whiten = 0, one σ per row) weigh the noise's band as the signal's, so the noise attenuates
+    the first estimate by 0.74 % at z ≈ −7 on every seed; whitened, by 0.14 % (the AR model's
+    white floor keeps a little of the band) at |z| ≤ 3 on every seed, the error's RMS ≤ 1/4 of
+    the plain fit's, and the second estimate as good as before."""
+    truth = np.array([2.0, 0.3])
+    plain, white, z_plain = [], [], []
+    for seed in range(12):
+        fit0 = _blue_noise_fit(seed, whiten=0)
+        plain.append(fit0.beta - truth)
+        z_plain.append((fit0.beta[0] - truth[0]) / fit0.beta_std[0])
+        fit = _blue_noise_fit(seed, whiten=32)
+        white.append(fit.beta - truth)
+        assert np.all(np.abs(fit.beta - truth) <= 3 * fit.beta_std), (seed, fit.beta, fit.beta_std)
+    rms_plain = np.sqrt(np.mean(np.square(plain), axis=0))
+    rms_white = np.sqrt(np.mean(np.square(white), axis=0))
+    assert np.max(z_plain) < -5, z_plain  # the case: the plain fit's bias
+    assert rms_white[0] <= rms_plain[0] / 4, (rms_white, rms_plain)
+    assert rms_white[1] <= 1.1 * rms_plain[1], (rms_white, rms_plain)
+
+
 #: the identification log's length on the independent plant [s] (the validation log: 8 s).
 #: At 8 s, with the rows whitened (IdentifySettings.whiten), the payload-carrying entries' σ
 #: is 0.1–1.8 %; the two seeds above 2 % (ur5 seed 2, panda seed 19) are the payload's lateral
