@@ -21,7 +21,9 @@ the controller's α_ak,i = T_i β / K_N,i (eq. (5)) follows from the one set wit
 
 with k_i = K_N0,i/K_N,i per joint (the currents cannot tell a common scale of K_N from one
 of the inertias; they do tell the joints' ratios through the parameters rows share), by
-weighted least squares (each row divided by its noise σ_i), Gauss–Newton on the bilinear
+weighted least squares (each row divided by its noise σ_i; with ``whiten``, then feasible
+GLS: each row filtered by its residual's AR prediction-error filter), Gauss–Newton on the
+bilinear
 k_i·β, a prior toward the CAD model β_CAD (weight λ chosen from the data by blocked
 cross-validation over contiguous segments of the log), the gauge Σ ln k_i = 0 (the common
 scale: K_N0's geometric mean) and a prior ln k_i ~ N(0, σ_g²) on the ratios (σ_g: ``gain_prior``).
@@ -170,7 +172,8 @@ class BaseFit:
         covariance: (r + 3n, r + 3n) covariance of (β, ln k, friction) (ln k with the
             gauge Σ ln k_i = 0).
         alpha_ak: (Σm_i,) α̂_ak,i = k̂_i T_i β̂ / K_N0,i, ``alpha_ak_covariance`` its covariance.
-        residual_std: (n,) the weighted fit's residual σ per row [A] (its noise model).
+        residual_std: (n,) the fit's residual σ per row [A] on the rows as filtered (before
+            any whitening: what a prediction of the filtered current is compared with).
         prior_weight: λ of the CAD prior (chosen by cross-validation), ``cv`` the
             (λ, score) grid.
         held: (r,) bool, base parameters the log does not excite (absolute rank test on the
@@ -245,6 +248,13 @@ def fit_base_parameters(
         folds: blocks of the cross-validation of the prior weight.
         segment_factor, min_segments: the batch-means segments are ``segment_factor`` × the
             residual's correlation length long, and at least ``min_segments`` of them.
+        whiten: > 0: feasible GLS — after the weighted fit, each row's residual gets an AR
+            model (order by AIC up to ``whiten``; per contiguous run of its keys, a log, when
+            the run has ≥ 50·``whiten`` samples, else the row's pooled one) and the fit, the
+            cross-validation and the covariance are repeated on the rows filtered by its
+            prediction-error filter (their first samples, the filter's start, dropped); 0: off.
+        whiten_floor: the white floor under the residual's spectrum in that AR model (a share
+            of its variance): no band is weighted more than 1/√floor above the others.
 
     Returns:
         The :class:`BaseFit`.
