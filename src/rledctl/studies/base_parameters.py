@@ -23,8 +23,7 @@ with k_i = K_N0,i/K_N,i per joint (the currents cannot tell a common scale of K_
 of the inertias; they do tell the joints' ratios through the parameters rows share), by
 weighted least squares (each row divided by its noise σ_i; with ``whiten``, then feasible
 GLS: each row filtered by its residual's AR prediction-error filter), Gauss–Newton on the
-bilinear
-k_i·β, a prior toward the CAD model β_CAD (weight λ chosen from the data by blocked
+bilinear k_i·β, a prior toward the CAD model β_CAD (weight λ chosen from the data by blocked
 cross-validation over contiguous segments of the log), the gauge Σ ln k_i = 0 (the common
 scale: K_N0's geometric mean) and a prior ln k_i ~ N(0, σ_g²) on the ratios (σ_g: ``gain_prior``).
 The covariance is the sandwich H⁻¹ (S + Λ) H⁻¹: H the penalised information, Λ the
