@@ -20,7 +20,10 @@ the controller's α_ak,i = T_i β / K_N,i (eq. (5)) follows from the one set wit
     I_i = k_i Φa,i T_i β / K_N0,i + b_i/K_N,i q̇_i + c_i/K_N,i tanh(q̇_i/ε),
 
 with k_i = K_N0,i/K_N,i per joint (the currents cannot tell a common scale of K_N from one
-of the inertias; they do tell the joints' ratios through the parameters rows share), by
+of the inertias; they do tell the joints' ratios through the parameters rows share), plus
+parameters outside the rigid body that several rows share (a coupled drive's motor: its
+inertia, viscous and Coulomb e on both rows it turns, k_i S_i e / K_N0,i with S_i the
+transmission's columns), by
 weighted least squares (each row divided by its noise σ_i), Gauss–Newton on the bilinear
 k_i·β, a prior toward the CAD model β_CAD (weight λ chosen from the data by blocked
 cross-validation over contiguous segments of the log), the gauge Σ ln k_i = 0 (the common
@@ -166,8 +169,10 @@ class BaseFit:
         gain: (n,) k̂_i = K_N0,i/K̂_N,i (dimensionless; 1 when the torque constants are the
             nominal ones).
         friction: (n, 2) b/K_N [A·s/rad], c/K_N [A] per joint.
-        covariance: (r + 3n, r + 3n) covariance of (β, ln k, friction) (ln k with the
-            gauge Σ ln k_i = 0).
+        shared: (q,) the parameters several rows share (``shared_names``; a coupled drive's
+            motor inertia [kg·m²], viscous [N·m·s/rad], Coulomb [N·m]), torque domain.
+        covariance: (r + 3n + q, r + 3n + q) covariance of (β, ln k, friction, shared)
+            (ln k with the gauge Σ ln k_i = 0).
         alpha_ak: (Σm_i,) α̂_ak,i = k̂_i T_i β̂ / K_N0,i, ``alpha_ak_covariance`` its covariance.
         residual_std: (n,) the weighted fit's residual σ per row [A] (its noise model).
         prior_weight: λ of the CAD prior (chosen by cross-validation), ``cv`` the
@@ -191,6 +196,8 @@ class BaseFit:
     held: np.ndarray
     unexcited: tuple[str, ...]
     segments: dict
+    shared: np.ndarray = None
+    shared_names: tuple[str, ...] = ()
 
     @property
     def beta_std(self) -> np.ndarray:
@@ -208,7 +215,13 @@ class BaseFit:
     def friction_std(self) -> np.ndarray:
         """σ of the friction (n, 2)."""
         r, n = self.beta.size, self.gain.size
-        return np.sqrt(np.maximum(np.diag(self.covariance)[r + n :], 0.0)).reshape(n, 2)
+        return np.sqrt(np.maximum(np.diag(self.covariance)[r + n : r + 3 * n], 0.0)).reshape(n, 2)
+
+    @property
+    def shared_std(self) -> np.ndarray:
+        """σ of the shared parameters (q,)."""
+        start = self.beta.size + 3 * self.gain.size
+        return np.sqrt(np.maximum(np.diag(self.covariance)[start:], 0.0))
 
 
 def fit_base_parameters(
@@ -223,6 +236,7 @@ def fit_base_parameters(
     folds: int = 5,
     segment_factor: float = 4.0,
     min_segments: int = 20,
+    shared_names: tuple[str, ...] = (),
 ) -> BaseFit:
     """β̂, k̂, the friction and their covariance from the filtered rows (module docstring).
 
@@ -232,7 +246,9 @@ def fit_base_parameters(
             the filtered current [A], ``key`` (N_i,) int the sample's global time index (rows
             at the same instant share it), ``sigma`` the row's noise estimate [A] (the
             weights; re-estimated from this fit's residual once), ``free`` (m_i,) bool the
-            α_ak entries estimated (False: held, their column and ``held_value`` taken out).
+            α_ak entries estimated (False: held, their column and ``held_value`` taken out);
+            optionally ``shared`` (N_i, q) the row's columns of the ``shared_names``
+            parameters in the torque domain (divided by K_N0,i and scaled by k_i here).
         base: the :class:`BaseParameters`.
         row_slices: the row blocks of α_ak.
         KN0: (n,) the nominal torque constants [N·m/A].
@@ -242,6 +258,7 @@ def fit_base_parameters(
         folds: blocks of the cross-validation of the prior weight.
         segment_factor, min_segments: the batch-means segments are ``segment_factor`` × the
             residual's correlation length long, and at least ``min_segments`` of them.
+        shared_names: the q parameters several rows share (free, no prior).
 
     Returns:
         The :class:`BaseFit`.
@@ -253,7 +270,8 @@ def fit_base_parameters(
     live = [i for i in range(n) if rows[i] is not None]
     if not live:
         raise ConfigError("identify: no effort channel to fit")
-    A, Xf, y, keys, row_of = [], [], [], [], []
+    q = len(shared_names)
+    A, S, Xf, y, keys, row_of = [], [], [], [], [], []
     for i in live:
         d = rows[i]
         sl = row_slices[i]
@@ -262,6 +280,8 @@ def fit_base_parameters(
         free = np.asarray(d["free"], bool)
         Ti = base.T[sl][free] / KN0[i]
         A.append(X[:, :m][:, free] @ Ti)
+        columns = d.get("shared")
+        S.append(np.zeros((X.shape[0], q)) if columns is None else np.asarray(columns) / KN0[i])
         Xf.append(X[:, m:])
         y.append(np.asarray(d["y"], float) - X[:, :m][:, ~free] @ np.asarray(d["held_value"]))
         keys.append(np.asarray(d["key"], int))
@@ -289,7 +309,9 @@ def fit_base_parameters(
     s = np.maximum(np.abs(beta_cad), 0.0)
     s = np.where(excited, np.maximum(s, floor), s)
     s = np.where(s > 0, s, 1.0)
-    problem = _Problem(A_all, Xf_all, y_all, row_all, key_all, n, held, beta_cad, s, gain_prior)
+    problem = _Problem(
+        A_all, Xf_all, y_all, row_all, key_all, n, held, beta_cad, s, gain_prior, np.vstack(S)
+    )
     problem.held_sd = held_sd
     z = problem.start()
     lam = 1e-6
@@ -302,8 +324,8 @@ def fit_base_parameters(
             ri = res[row_all == i]
             sigma[i] = max(math.sqrt(float(ri @ ri) / max(ri.size - 3, 1)), 1e-300)
     cov, segments = problem.covariance(z, sigma, lam, segment_factor, min_segments)
-    beta, ell, f = problem.split(z)
-    r_full = r + 3 * n
+    beta, ell, f, shared = problem.split(z)
+    r_full = r + 3 * n + q
     gain = np.exp(ell)
     # α_ak,i = k_i T_i β / K_N0,i and its Jacobian in (β, ln k)
     m_total = base.T.shape[0]
@@ -333,6 +355,8 @@ def fit_base_parameters(
         held=held,
         unexcited=names,
         segments=segments,
+        shared=shared,
+        shared_names=tuple(shared_names),
     )
 
 
@@ -341,10 +365,13 @@ def fit_base_parameters(
 
 class _Problem:
     """The penalised, weighted bilinear least squares of :func:`fit_base_parameters` in the
-    variables z = [β/s (r); ln k (n); friction (2n)] (β scaled by the prior's scale s)."""
+    variables z = [β/s (r); g (n − 1), ln k = Q g; friction (2n); shared (q)] (β scaled by
+    the prior's scale s; the shared parameters' columns ``S`` scaled by k like A's)."""
 
-    def __init__(self, A, Xf, y, row, key, n, held, beta_cad, s, gain_prior):
+    def __init__(self, A, Xf, y, row, key, n, held, beta_cad, s, gain_prior, S=None):
         self.A, self.Xf, self.y, self.row, self.key = A, Xf, y, row, key
+        self.S = np.zeros((y.size, 0)) if S is None else S
+        self.q = self.S.shape[1]
         self.n, self.held, self.cad, self.s = n, held, beta_cad, s
         self.r = A.shape[1]
         self.gain_prior = gain_prior
@@ -353,19 +380,20 @@ class _Problem:
         Q = np.linalg.qr(np.column_stack([np.ones(n), np.eye(n)[:, : n - 1]]))[0][:, 1:]
         self.Q = Q if n > 1 else np.zeros((1, 0))
         self.ng = self.Q.shape[1]
-        self.p = self.r + self.ng + 2 * n
+        self.p = self.r + self.ng + 2 * n + self.q
 
     def split(self, z):
-        r, g = self.r, self.ng
-        return self.s * z[:r], self.Q @ z[r : r + g], z[r + g :]
+        """(β, ln k, friction (2n,), shared (q,)) of z."""
+        r, g, f = self.r, self.ng, self.r + self.ng + 2 * self.n
+        return self.s * z[:r], self.Q @ z[r : r + g], z[r + g : f], z[f:]
 
     def jacobian_ell(self):
-        """∂(β, ln k, friction)/∂z (r + 3n, p)."""
+        """∂(β, ln k, friction, shared)/∂z (r + 3n + q, p)."""
         r, n, g = self.r, self.n, self.ng
-        D = np.zeros((r + 3 * n, self.p))
+        D = np.zeros((r + 3 * n + self.q, self.p))
         D[:r, :r] = np.diag(self.s)
         D[r : r + n, r : r + g] = self.Q
-        D[r + n :, r + g :] = np.eye(2 * n)
+        D[r + n :, r + g :] = np.eye(2 * n + self.q)
         return D
 
     def start(self):
@@ -376,10 +404,10 @@ class _Problem:
     def _jacobian(self, z, sigma, held_columns=False):
         """Weighted residual (M,) and its Jacobian (M, p) at z (the held β's columns zero,
         or as they are with ``held_columns``)."""
-        beta, ell, f = self.split(z)
+        beta, ell, f, shared = self.split(z)
         k = np.exp(ell)[self.row]
         w = 1.0 / sigma[self.row]
-        pred_rb = self.A @ beta
+        pred_rb = self.A @ beta + self.S @ shared
         fr = f.reshape(self.n, 2)[self.row]
         pred = k * pred_rb + np.sum(self.Xf * fr, axis=1)
         res = w * (self.y - pred)
@@ -391,6 +419,7 @@ class _Problem:
         g = self.r + self.ng
         J[idx, g + 2 * self.row] = w * self.Xf[:, 0]
         J[idx, g + 2 * self.row + 1] = w * self.Xf[:, 1]
+        J[:, g + 2 * self.n :] = (w * k)[:, None] * self.S
         if not held_columns:
             J[:, : self.r][:, self.held] = 0.0
         return res, J

@@ -154,16 +154,19 @@ class IdentifySettings:
         gain_prior: σ of ln(K_N0,i/K_N,i), the torque constants' tolerance about the nominal
             ones (the whole-arm fit's per-joint gain; it fixes the common scale).
         cv_folds: contiguous blocks of the cross-validation choosing the CAD prior's weight.
-        coupled: pairs (a, b) of joint names whose drives are coupled: one motor turns with
-            both joints (a coupled wrist: its joint-side speed q̇_a + q̇_b, as the Stäubli
-            TX40's motor 6). Its rotor inertia and friction act at that speed and, through the
-            transmission, on both rows: row a gains the columns q̈_b, q̇_b and
-            tanh((q̇_a + q̇_b)/ε), row b the columns q̈_a, q̇_a and the same tanh, each with a
-            coefficient of its own (the per-joint armature and friction keep their joint's
-            speed). They are projected out of the rows before the (whole-arm) fit (the
-            Frisch–Waugh–Lovell step: the other estimates are those of the fit with them) and
-            estimated on its residual (:attr:`Identification.extra_terms`); the controller
-            does not use them.
+        coupled: pairs (a, b) of joint names whose drives are coupled, or triples (a, b, c):
+            one motor turns with both joints at the joint-side speed s = c·q̇_a + q̇_b (c = 1
+            by default: the Stäubli TX40's motor 6 at q̇_5 + q̇_6; c = R_ma/R_mb, the
+            motor's row of the reduction matrix, τ = Rᵀτ_m). Its rotor inertia I_m, viscous
+            f_v and Coulomb f_s (referred to joint b: torque I_m·s̈ + f_v·s + f_s·sgn s)
+            act on both rows through the transmission, row b with that torque and row a
+            with c times it; their parts at q̈_a on row a and q̈_b on row b are in those
+            joints' own armature and friction, the rest are the columns c·q̈_b, c·q̇_b,
+            c·tanh(s/ε) on row a and c·q̈_a, c·q̇_a, tanh(s/ε) on row b. The whole-arm fit
+            (``whole_arm``) estimates the motor's three coefficients once, shared by the
+            two rows (``BaseFit.coupled``; FIGAROH's Iam6, fvm6, fsm6); the per-row fit
+            (the first stage, and ``whole_arm=False``) gives each row its own. The
+            controller does not use them (:attr:`Identification.extra_terms`).
         effort_offset: fit a constant per row (the drive's current offset: a current
             sensor's zero, an asymmetric Coulomb level, a cable's or a spring's mean force;
             FIGAROH's joint offset), handled as the coupled columns are; not for a row whose
@@ -226,15 +229,31 @@ class IdentifySettings:
             if value is not None and not (math.isfinite(value) and value > 0):
                 raise ConfigError(f"identify: {name} must be > 0 Hz, got {value!r}")
         pairs = tuple(tuple(p) for p in self.coupled)
-        if any(len(p) != 2 or p[0] == p[1] for p in pairs):
+        if any(len(p) not in (2, 3) or p[0] == p[1] for p in pairs):
             raise ConfigError(f"identify: coupled must be pairs of joints, got {self.coupled!r}")
+        for p in pairs:
+            if len(p) == 3 and not (
+                isinstance(p[2], (int, float)) and math.isfinite(p[2]) and p[2] != 0
+            ):
+                raise ConfigError(
+                    f"identify: coupled {p[0]!r}, {p[1]!r}: the ratio must be a number ≠ 0, "
+                    f"got {p[2]!r}"
+                )
         object.__setattr__(self, "coupled", pairs)
+
+    def coupled_drives(self, joint_names) -> tuple[tuple[int, int, float], ...]:
+        """Per coupled drive (``coupled``): (row a, row b, the ratio c), s = c·q̇_a + q̇_b."""
+        index = {j: k for k, j in enumerate(joint_names)}
+        self.coupling_columns(joint_names)  # the names checked
+        return tuple(
+            (index[p[0]], index[p[1]], float(p[2]) if len(p) == 3 else 1.0) for p in self.coupled
+        )
 
     def coupling_columns(self, joint_names) -> dict[int, int]:
         """Row index → the index of the joint its drive is coupled with (``coupled``)."""
         index = {j: k for k, j in enumerate(joint_names)}
         out: dict[int, int] = {}
-        for a, b in self.coupled:
+        for a, b, *_ in self.coupled:
             for j in (a, b):
                 if j not in index:
                     raise ConfigError(
@@ -750,6 +769,11 @@ def _identify(
     rows = []
     effort_scale = np.full(n, np.nan)
     extra_data: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+    # a coupled drive's rows for the whole-arm fit, where the motor's coefficients are shared:
+    # (X, the motor's columns, y), the offset alone projected out
+    drives = settings.coupled_drives(joints)
+    drive_rows = {i for a, b, _ in drives for i in (a, b)}
+    shared_data: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
     for i, sl in enumerate(regressor.row_slices):
         j = joints[i]
         col_names = (*names[sl], f"viscous[{j}]", f"coulomb[{j}]")
@@ -763,6 +787,12 @@ def _identify(
         p = len(col_names)
         if X.shape[1] > p:  # the extra columns (coupled drive, offset): projected out (FWL)
             extra_data[i] = (X, y)
+            if i in drive_rows:
+                O = X[:, p + 3 :]  # the offset
+                W = np.column_stack([X[:, : p + 3], y])
+                if O.shape[1]:
+                    W = W - O @ np.linalg.lstsq(O, W, rcond=None)[0]
+                shared_data[i] = (W[:, :p], W[:, p : p + 3], W[:, -1])
             E = X[:, p:]
             X, y = X[:, :p], y
             X = X - E @ np.linalg.lstsq(E, X, rcond=None)[0]
@@ -784,7 +814,15 @@ def _identify(
     base = base_fit = None
     if settings.whole_arm:
         base, base_fit = _whole_arm(
-            rows, regressor, prior_robot or robot, actuators_nominal, mech, holdout, alive, settings
+            rows,
+            regressor,
+            prior_robot or robot,
+            actuators_nominal,
+            mech,
+            holdout,
+            alive,
+            settings,
+            shared_data,
         )
     m_total = regressor.m_total
     alpha, cov = np.zeros(m_total), np.zeros((m_total, m_total))
@@ -912,10 +950,16 @@ def _identify(
             np.zeros(mech[0][0][i].shape[1] - (sl.stop - sl.start) - 2)
             for i, sl in enumerate(regressor.row_slices)
         ]
+        motor = _coupled_terms(ident, drives, actuators_nominal) if not consistent else {}
         for i, (X, y) in extra_data.items():
             sl = regressor.row_slices[i]
             p = sl.stop - sl.start + 2
             est = np.concatenate([ident.alpha_ak[sl], [ident.viscous[i], ident.coulomb[i]]])
+            if i in motor:  # the shared motor's, then the offset on what is left
+                rest = y - X[:, :p] @ est - X[:, p : p + 3] @ motor[i]
+                offset = np.linalg.lstsq(X[:, p + 3 :], rest, rcond=None)[0]
+                terms[i] = np.concatenate([motor[i], offset])
+                continue
             terms[i] = np.linalg.lstsq(X[:, p:], y - X[:, :p] @ est, rcond=None)[0]
         ident = replace(ident, extra_terms=tuple(terms))
     if settings.holdout > 0:
@@ -928,15 +972,20 @@ def _identify(
     return ident
 
 
-def _whole_arm(rows, regressor, prior_robot, actuators_nominal, mech, holdout, alive, settings):
+def _whole_arm(
+    rows, regressor, prior_robot, actuators_nominal, mech, holdout, alive, settings, shared_data
+):
     """The arm's base parameters and their whole-arm fit
     (:func:`~rledctl.studies.base_parameters.fit_base_parameters`) from the per-row fits'
     filtered regressions: each row weighted by its own residual σ, the entries the per-row
-    absolute rank test held taken out at their nominal value, a dead channel's row left out."""
+    absolute rank test held taken out at their nominal value, a dead channel's row left out;
+    each coupled drive's motor (``settings.coupled``) one inertia, viscous and Coulomb shared
+    by its two rows (``shared_data``: those rows' regressions with the motor's columns)."""
     from rledctl.studies.base_parameters import base_parameters, fit_base_parameters
     from rledctl.symbolic.regressor import full_parameters
 
     base = base_parameters(regressor, settings.zero_tolerance)
+    drives = settings.coupled_drives(regressor.robot.joint_names) if shared_data else ()
     nominal = actuators_nominal.nominal()
     beta_cad = base.of(full_parameters(prior_robot.model, np.asarray(nominal.J, float)))
     offsets = np.concatenate([[0], np.cumsum([m[2].size for m in mech])]).astype(int)
@@ -952,16 +1001,21 @@ def _whole_arm(rows, regressor, prior_robot, actuators_nominal, mech, holdout, a
         # 3e-9) is a map of β's that the other rows and the prior tell; the whole-arm fit's
         # own excitation test holds what the stacked log does not excite
         free = ~_zero_mask(fit)[:m]
-        data.append(
-            {
-                "X": fit.design,
-                "y": fit.target,
-                "key": np.concatenate([offsets[k] + holdout[k][0] for k in use]),
-                "sigma": fit.residual_std,
-                "free": free,
-                "held_value": fit.estimate[:m][~free],
-            }
-        )
+        row = {
+            "X": fit.design,
+            "y": fit.target,
+            "key": np.concatenate([offsets[k] + holdout[k][0] for k in use]),
+            "sigma": fit.residual_std,
+            "free": free,
+            "held_value": fit.estimate[:m][~free],
+        }
+        if i in shared_data:
+            X, C, y = shared_data[i]
+            d = next(d for d, drive in enumerate(drives) if i in drive[:2])
+            S = np.zeros((X.shape[0], 3 * len(drives)))
+            S[:, 3 * d : 3 * d + 3] = C
+            row.update(X=X, y=y, shared=S)
+        data.append(row)
     result = fit_base_parameters(
         data,
         base,
@@ -971,8 +1025,38 @@ def _whole_arm(rows, regressor, prior_robot, actuators_nominal, mech, holdout, a
         tolerance=settings.zero_tolerance,
         gain_prior=settings.gain_prior,
         folds=settings.cv_folds,
+        shared_names=coupled_names(regressor.robot.joint_names, drives),
     )
     return base, result
+
+
+def coupled_names(joint_names, drives) -> tuple[str, ...]:
+    """The names of the coupled drives' motor coefficients, three per drive (a, b, c) of
+    :meth:`IdentifySettings.coupled_drives` (referred to joint b, s = c·q̇_a + q̇_b):
+    ``coupled_inertia[a,b]`` [kg·m²], ``coupled_viscous[a,b]`` [N·m·s/rad],
+    ``coupled_coulomb[a,b]`` [N·m]."""
+    return tuple(
+        f"coupled_{kind}[{joint_names[a]},{joint_names[b]}]"
+        for a, b, _ in drives
+        for kind in ("inertia", "viscous", "coulomb")
+    )
+
+
+def _coupled_terms(ident, drives, actuators_nominal) -> dict[int, np.ndarray]:
+    """Row → the current-domain coefficients (3,) of its coupled drive's columns from the
+    whole-arm fit's shared motor coefficients e: k̂_i e / K_N0,i on both rows; {} without
+    a whole-arm fit of them."""
+    fit = ident.base_fit
+    if fit is None or fit.shared is None or not fit.shared.size:
+        return {}
+    KN0 = np.asarray(actuators_nominal.KN0, float)
+    out = {}
+    for d, (a, b, _) in enumerate(drives):
+        e = fit.shared[3 * d : 3 * d + 3]
+        for i in (a, b):
+            if ident.joint_names[i] not in ident.dead:
+                out[i] = fit.gain[i] * e / KN0[i]
+    return out
 
 
 def _zero_mask(fit: RowFit) -> np.ndarray:
@@ -1724,9 +1808,9 @@ def _mechanical_rows(
     log, regressor, f_q: float, settings: IdentifySettings, keep_time=False, eps=None, motors=None
 ):
     """Per row i: the filtered, decimated columns [Φa,i, q̇_i, tanh(q̇_i/ε)] and I_i (a row
-    of a coupled drive, ``settings.coupled``, then [q̈_o, q̇_o, tanh((q̇_i + q̇_o)/ε)] of the
-    joint o it is coupled with, ε the smaller of the two joints'; then a constant with
-    ``settings.effort_offset``).
+    of a coupled drive, ``settings.coupled``, then the motor's [c·q̈_o, c·q̇_o, tanh(s/ε)] of
+    the joint o it is coupled with, s = c·q̇_a + q̇_b, the tanh × c on row a, ε the smaller
+    of the two joints'; then a constant with ``settings.effort_offset``).
 
     Stage 1 (full rate): q and I through the zero-phase position filter at f_q; q̇, q̈ by
     central differences of the filtered q. Decimated to ≈ 10·f_q, where the columns are
@@ -1757,13 +1841,16 @@ def _mechanical_rows(
     keep = _trimmed(t.size, 1.0 / fs1, settings, log.source, 0.5 * f_q)
     sel = slice(keep.start, keep.stop, d2)
     cols, target = [], []
-    coupled = settings.coupling_columns(log.joint_names)
+    coupled = {}  # row → (the other joint, the factor of its columns, of the tanh, s)
+    for a, b, c in settings.coupled_drives(log.joint_names):
+        s = c * q_dot[:, a] + q_dot[:, b]
+        coupled[a], coupled[b] = (b, c, c, s), (a, c, 1.0, s)
     for i, sl in enumerate(regressor.row_slices):
         X = np.column_stack([blocks[:, sl], q_dot[:, i], np.tanh(q_dot[:, i] / eps[i])])
         if i in coupled:
-            o = coupled[i]
-            w = np.tanh((q_dot[:, i] + q_dot[:, o]) / min(eps[i], eps[o]))
-            X = np.column_stack([X, q_ddot[:, o], q_dot[:, o], w])
+            o, c, c_s, s = coupled[i]
+            w = c_s * np.tanh(s / min(eps[i], eps[o]))
+            X = np.column_stack([X, c * q_ddot[:, o], c * q_dot[:, o], w])
         if settings.effort_offset and not _has_constant_column(blocks[:, sl]):
             X = np.column_stack([X, np.ones(X.shape[0])])
         cols.append(_filtfilt(sos2, X)[sel])
