@@ -101,6 +101,14 @@ class IdentifySettings:
             model error otherwise (the independent plant's tanh(q̇/0.01) fitted with
             ε = 1e-3, 7e-3, 1e-2, 2.8e-2: a wrist row's payload parameters −13, −3.5, +0.2,
             +10 %).
+        coulomb_smoothing_se: then move each ε searched up to the smoothest that the fitted
+            samples do not tell from the minimiser: the largest ε above it (contiguously) whose
+            residual sum of squares exceeds the minimum's by at most this many standard
+            errors of that difference (the one-standard-error rule; the paired difference
+            Σ(r_ε² − r_min²), its standard error by batch means over contiguous segments of 4×
+            the residual's correlation length, at least 20): the minimiser is one noisy point
+            of a flat curve, and of the ε the data support equally the smoother column is the
+            less sensitive to the filtered velocity's error at reversals. 0: the minimiser.
         coulomb_separation: the search is made only for a Coulomb column that the log tells
             apart from its row's other friction columns (the viscous q̇_i, a coupled drive's
             q̈_o, q̇_o, tanh((q̇_i + q̇_o)/ε), the offset): at the floor ε, the part of it
@@ -184,6 +192,7 @@ class IdentifySettings:
     coulomb_smoothing: float = 1e-3
     coulomb_noise_factor: float = 3.0
     fit_coulomb_smoothing: bool = True
+    coulomb_smoothing_se: float = 1.0
     coulomb_separation: float = 0.25
     trim: float = 0.25
     confidence: float = 1.96
@@ -216,6 +225,15 @@ class IdentifySettings:
                 continue
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
                 raise ConfigError(f"identify: {name} must be a number >= 0, got {value!r}")
+        if not (
+            isinstance(self.coulomb_smoothing_se, (int, float))
+            and math.isfinite(self.coulomb_smoothing_se)
+            and self.coulomb_smoothing_se >= 0
+        ):
+            raise ConfigError(
+                "identify: coulomb_smoothing_se must be a number >= 0, got "
+                f"{self.coulomb_smoothing_se!r}"
+            )
         if not (
             isinstance(self.coulomb_separation, (int, float)) and 0 <= self.coulomb_separation < 1
         ):
@@ -1694,9 +1712,11 @@ def _electrics(cols, targets, series, L0: float, names, settings, where: str):
 def _coulomb_smoothing_fit(logs, mech, regressor, f_q, settings, eps_floor, fitted) -> np.ndarray:
     """Per joint, the ε ≥ ``eps_floor`` of the Coulomb column tanh(q̇/ε) that minimises its
     row's least-squares residual (the other columns as they are), over every log's
-    ``fitted`` samples (indices into its rows: the held-out end left out); a column less than
-    ``settings.coulomb_separation`` independent of the row's other friction columns at the
-    floor is left at the floor (the search would choose its shape from the model error)."""
+    ``fitted`` samples (indices into its rows: the held-out end left out), then moved up to
+    the smoothest ε within ``settings.coulomb_smoothing_se`` standard errors of that minimum
+    (:func:`_one_standard_error`); a column less than ``settings.coulomb_separation``
+    independent of the row's other friction columns at the floor is left at the floor (the
+    search would choose its shape from the model error)."""
     from scipy.optimize import minimize_scalar
 
     n = regressor.n
@@ -1717,7 +1737,7 @@ def _coulomb_smoothing_fit(logs, mech, regressor, f_q, settings, eps_floor, fitt
         peak = max(float(np.max(np.abs(ch[0][:, i]), initial=0.0)) for ch in chains)
         hi = max(0.2 * peak, out[i] * 1.5)
 
-        def rss(log_eps, i=i, X=X, y=y, c=c):
+        def residual(log_eps, i=i, X=X, y=y, c=c):
             col = np.concatenate(
                 [ch[1](i, math.exp(log_eps))[k] for ch, k in zip(chains, fitted, strict=True)]
             )
@@ -1726,7 +1746,10 @@ def _coulomb_smoothing_fit(logs, mech, regressor, f_q, settings, eps_floor, fitt
             scale = np.sqrt(np.mean(A * A, axis=0))
             scale = np.where(scale > 0, scale, 1.0)
             coef = np.linalg.lstsq(A / scale, y, rcond=None)[0]
-            r = y - (A / scale) @ coef
+            return y - (A / scale) @ coef
+
+        def rss(log_eps, residual=residual):
+            r = residual(log_eps)
             return float(r @ r)
 
         grid = np.arange(math.log(out[i]), math.log(hi) + 1e-12, math.log(1.5))
@@ -1737,8 +1760,44 @@ def _coulomb_smoothing_fit(logs, mech, regressor, f_q, settings, eps_floor, fitt
         lo_, hi_ = grid[max(k - 1, 0)], grid[min(k + 1, grid.size - 1)]
         res = minimize_scalar(rss, bounds=(lo_, hi_), method="bounded", options={"xatol": 1e-3})
         best = float(res.x) if res.fun <= values[k] else float(grid[k])
+        if settings.coulomb_smoothing_se > 0:
+            best = _one_standard_error(residual, best, grid, settings.coulomb_smoothing_se)
         out[i] = math.exp(best)
     return out
+
+
+def _one_standard_error(residual, best: float, grid: np.ndarray, k_se: float) -> float:
+    """The largest ln ε ≥ ``best`` (the minimiser of Σr²) such that every ε from ``best`` to
+    it leaves Σ(r_ε² − r_best²) ≤ ``k_se`` × that difference's standard error: the batch
+    means of the paired difference over contiguous segments of the fitted samples (4× the
+    residual's correlation length: the first lag where its autocorrelation falls below 0.1;
+    at least 20 segments), as the whole-arm covariance (:mod:`rledctl.studies.base_parameters`).
+    Walked up ``grid`` (ln ε), the crossing refined by Brent's method to 1e-3 in ln ε."""
+    from scipy.optimize import brentq
+
+    r0 = residual(best)
+    e = r0 - r0.mean()
+    denom = float(e @ e) or 1.0
+    corr = min(200, e.size // 4)
+    for lag in range(1, min(200, e.size // 4)):
+        if float(e[lag:] @ e[:-lag]) / denom < 0.1:
+            corr = lag
+            break
+    count = max(min(20, e.size), e.size // max(4 * corr, 1))
+    edges = np.linspace(0, e.size, count + 1).astype(int)
+
+    def excess(log_eps):
+        d = residual(log_eps) ** 2 - r0**2
+        sums = np.add.reduceat(d, edges[:-1])
+        se = math.sqrt(float(np.sum((sums - sums.mean()) ** 2)) * count / max(count - 1, 1))
+        return float(d.sum()) - k_se * se
+
+    ok = best
+    for g in grid[grid > best]:
+        if excess(g) > 0:
+            return float(brentq(excess, ok, g, xtol=1e-3)) if excess(ok) <= 0 else ok
+        ok = float(g)
+    return ok
 
 
 def _velocity_chain(log, f_q, settings):
@@ -1849,7 +1908,7 @@ def _mechanical_rows(
         X = np.column_stack([blocks[:, sl], q_dot[:, i], np.tanh(q_dot[:, i] / eps[i])])
         if i in coupled:
             o, c, c_s, s = coupled[i]
-            w = c_s * np.tanh(s / min(eps[i], eps[o]))
+            w = c_s * np.tanh(s / (min(eps[i], eps[o])))
             X = np.column_stack([X, c * q_ddot[:, o], c * q_dot[:, o], w])
         if settings.effort_offset and not _has_constant_column(blocks[:, sl]):
             X = np.column_stack([X, np.ones(X.shape[0])])
