@@ -267,6 +267,82 @@ def test_a_held_parameters_uncertainty_reaches_the_estimate_that_takes_it_up():
     assert np.sqrt(cov.sum()) < 0.01 * 0.705, cov
 
 
+def test_a_parameter_shared_by_two_rows_through_a_transmission_is_estimated_once():
+    """fit_base_parameters with a shared column set (a coupled drive's motor): two rows, each
+    with a base parameter of its own, its friction, and the motor's inertia e_1 and Coulomb
+    e_2 entering row 1 with c = 1.5 times row 2's columns (τ = Rᵀτ_m), K_N0 45 and 32, the
+    torque constants 10 % apart (k̂ carries them). The one estimate of e is the truth within
+    3σ and 1 %, in the covariance's last block, and the two rows' current-domain coefficients
+    k̂_i·S_i e / K_N0,i reproduce each row's share; the same data fitted with a coefficient
+    pair per row (no sharing: each row's own least squares) give two estimates of e_1 that
+    differ from each other by more than the shared one's σ."""
+    from rledctl.studies.base_parameters import BaseParameters, fit_base_parameters
+
+    rng = np.random.default_rng(5)
+    N = 3000
+    t = np.linspace(0, 30, N)
+    qdd = np.column_stack([np.sin(1.3 * t), np.cos(0.7 * t + 0.4)]) + 0.2 * rng.standard_normal(
+        (N, 2)
+    )
+    v = np.column_stack([np.cos(0.9 * t), np.sin(0.5 * t + 1.0)])
+    s = 1.5 * v[:, 0] + v[:, 1]  # the motor's speed
+    own = [np.sin(0.4 * t) + 0.1 * rng.standard_normal(N), np.cos(1.1 * t)]
+    c, KN0, KN = 1.5, np.array([45.0, 32.0]), np.array([45.0, 32.0]) * [1.05, 0.95]
+    beta, e = np.array([2.0, 0.8]), np.array([0.012, 2.3])
+    S = [
+        np.column_stack([c * qdd[:, 1], c * np.tanh(s / 0.01)]),
+        np.column_stack([c * qdd[:, 0], np.tanh(s / 0.01)]),
+    ]
+    base = BaseParameters(
+        moved=np.ones(2, bool),
+        names=("a", "b"),
+        lead=np.arange(2),
+        B=np.eye(2),
+        T=np.eye(2),
+        unidentifiable=(),
+        tolerance=1e-8,
+        map_error=0.0,
+    )
+    rows, truth_rows = [], []
+    for i in range(2):
+        X = np.column_stack([own[i], v[:, i], np.tanh(v[:, i] / 0.01)])
+        tau = beta[i] * own[i] + S[i] @ e
+        y = tau / KN[i] + X[:, 1:] @ [0.02, 0.05] + 0.002 * rng.standard_normal(N)
+        truth_rows.append((S[i] @ e) / KN[i])
+        rows.append(
+            {
+                "X": X,
+                "y": y,
+                "key": np.arange(N),
+                "sigma": 0.002,
+                "free": np.ones(1, bool),
+                "held_value": np.zeros(0),
+                "shared": S[i],
+            }
+        )
+    fit = fit_base_parameters(
+        rows,
+        base,
+        (slice(0, 1), slice(1, 2)),
+        KN0,
+        np.array([1.8, 0.9]),
+        shared_names=("inertia", "coulomb"),
+    )
+    assert fit.shared_names == ("inertia", "coulomb")
+    assert fit.covariance.shape == (2 + 3 * 2 + 2,) * 2
+    z = (fit.shared - e) / fit.shared_std
+    assert np.all(np.abs(z) < 3) and np.all(np.abs(fit.shared / e - 1) < 0.01), (fit.shared, z)
+    for i in range(2):
+        pred = fit.gain[i] * S[i] @ fit.shared / KN0[i]
+        assert np.max(np.abs(pred - truth_rows[i])) < 0.01 * np.max(np.abs(truth_rows[i]))
+    # each row on its own: [own, friction, the motor's columns] by least squares, e_1 twice
+    pair = []
+    for i in range(2):
+        A = np.column_stack([rows[i]["X"], S[i] / KN0[i]])
+        pair.append(np.linalg.lstsq(A, rows[i]["y"], rcond=None)[0][3] * KN0[i] / KN[i])
+    assert abs(pair[0] - pair[1]) > fit.shared_std[0], (pair, fit.shared_std)
+
+
 #: the identification log's length on the independent plant [s] (the validation log: 8 s).
 #: At 8 s the payload-carrying entries' σ is 0.5–2.5 %, set on the ur5 by the torque-constant
 #: ratio of the shoulder pan, which no gravity term ties to the others; σ ∝ 1/√T, so the

@@ -549,19 +549,26 @@ def test_coupled_drives_name_joints_of_the_robot():
         IdentifySettings(coupled=(("a", "b"), ("b", "c"))).coupling_columns(names)
     with pytest.raises(ConfigError, match="pairs of joints"):
         IdentifySettings(coupled=(("a", "a"),))
+    # the transmission's ratio: s = c·q̇_a + q̇_b (1 when not given)
+    assert IdentifySettings(coupled=(("c", "a", -2.0),)).coupled_drives(names) == ((2, 0, -2.0),)
+    assert IdentifySettings(coupled=(("a", "b"),)).coupled_drives(names) == ((0, 1, 1.0),)
+    with pytest.raises(ConfigError, match="the ratio must be a number ≠ 0"):
+        IdentifySettings(coupled=(("a", "b", 0.0),))
     with pytest.raises(ConfigError, match=r"coulomb_separation must be in \[0, 1\)"):
         IdentifySettings(coulomb_separation=1.0)
 
 
 def test_identify_on_the_tx40_log_predicts_its_arm_as_well_as_figaroh(tx40):
     """From position + joint torque alone, the last 20 % held out, the drives' offsets fitted
-    and the wrist declared coupled (motor 6 turns with joints 5 and 6), as on the TIAGo log:
-    rledctl's held-out normalised RMS on the moving samples is at most FIGAROH's on joints
-    1–4 and 6 (measured 0.066 / 0.057 / 0.080 / 0.085 / 0.158 against 0.069 / 0.063 / 0.098
-    / 0.089 / 0.169) and within 2 % on joint 5 (0.2935 against 0.2896). Joint 6's Coulomb
-    column, of one sign with the coupled motor's on 98.6 % of the samples, keeps its floor ε
-    (IdentifySettings.coulomb_separation): the search had made it tanh(q̇_6/1.1 rad/s) and
-    joint 6 0.208, 23 % above FIGAROH's."""
+    and the wrist declared coupled (motor 6 turns with joints 5 and 6, its coefficients one
+    set shared by both rows), as on the TIAGo log: rledctl's held-out normalised RMS on the
+    moving samples is at most FIGAROH's on joints 1–4 and 6 (measured 0.065 / 0.059 / 0.078 /
+    0.082 / 0.163 against 0.069 / 0.063 / 0.098 / 0.089 / 0.169) and within 1.5 % on joint 5
+    (0.2927 against 0.2896; 0.2935 with a coefficient set per row), a documented miss
+    (docs/real_logs.md: its Coulomb smoothing ε5, chosen on the fitted samples, holds it).
+    Joint 6's Coulomb column, of one sign with the coupled motor's on 98.6 % of the samples,
+    keeps its floor ε (IdentifySettings.coulomb_separation): the search had made it
+    tanh(q̇_6/1.1 rad/s) and joint 6 0.208, 23 % above FIGAROH's."""
     robot, actuators, log = tx40
     settings = IdentifySettings(holdout=0.2, coupled=TX40_WRIST, effort_offset=True)
     ident = identify(log, robot, actuators, mechanics_only=True, settings=settings)
@@ -570,12 +577,82 @@ def test_identify_on_the_tx40_log_predicts_its_arm_as_well_as_figaroh(tx40):
     nrms = held.normalised_rms
     figaroh = np.array(FIGAROH_TX40_NRMS)
     assert np.all(nrms[[0, 1, 2, 3, 5]] <= figaroh[[0, 1, 2, 3, 5]]), nrms
-    assert nrms[4] <= 1.02 * figaroh[4], nrms
+    assert nrms[4] <= 1.015 * figaroh[4], nrms
     eps = ident.cutoffs["coulomb_smoothing"]
     assert eps[5] == settings.coulomb_smoothing and eps[4] > 10 * settings.coulomb_smoothing
     assert [t.size for t in ident.extra_terms] == [1, 1, 1, 1, 4, 4]
     record = ident.to_dict()["extra_terms"]
     assert list(record) == list(robot.joint_names) and len(record["joint_5"]) == 4
+
+
+def test_the_tx40_coupled_motor_is_one_set_of_coefficients_shared_by_both_rows(tx40):
+    """Motor 6 turns at q̇_5 + q̇_6 and τ = Rᵀτ_m puts its torque on rows 5 and 6 alike (the
+    ratio R_65/R_66 = 1): the whole-arm fit estimates its inertia, viscous and Coulomb once
+    (FIGAROH's Iam6, fvm6, fsm6), named in the record with their σ, in the fit's covariance,
+    and both rows' extra columns carry exactly k̂_i·e/K_N0,i of those three numbers; the per-row
+    fit gives each row its own (two viscous differing by > 1 %). The shared viscous and
+    Coulomb are within 2σ of the mean of the per-row fit's two rows, and all three within 2σ
+    of what FIGAROH's TX40 example declares for the coupled motor (Iam6 0.0096 kg·m², fvm6
+    0.62 N·m·s/rad, fsm6 1.95 N·m; measured 0.0118 ± 0.0029, 0.74 ± 0.15, 2.33 ± 0.54)."""
+    robot, actuators, log = tx40
+    settings = IdentifySettings(holdout=0.2, coupled=TX40_WRIST, effort_offset=True)
+    ident = identify(log, robot, actuators, mechanics_only=True, settings=settings)
+    fit = ident.base_fit
+    names = (
+        "coupled_inertia[joint_5,joint_6]",
+        "coupled_viscous[joint_5,joint_6]",
+        "coupled_coulomb[joint_5,joint_6]",
+    )
+    assert fit.shared_names == names and fit.shared.shape == (3,)
+    r, n = fit.beta.size, robot.n
+    assert fit.covariance.shape == (r + 3 * n + 3, r + 3 * n + 3)
+    e, sd = fit.shared, fit.shared_std
+    assert np.all(e > 0) and np.all((sd > 0) & (sd < 0.5 * e)), (e, sd)
+    KN0 = np.asarray(actuators.KN0, float)
+    for i in (4, 5):
+        np.testing.assert_allclose(ident.extra_terms[i][:3], fit.gain[i] * e / KN0[i], rtol=1e-12)
+    record = ident.to_dict()["base_parameters"]["shared_parameters"]
+    assert [p["name"] for p in record] == list(names)
+    assert [p["unit"] for p in record] == ["kg·m²", "N·m·s/rad", "N·m"]
+    # the per-row fit: each row its own coefficients of the same motor, in the torque domain
+    per_row = identify(
+        log,
+        robot,
+        actuators,
+        mechanics_only=True,
+        settings=dataclasses.replace(settings, whole_arm=False),
+    )
+    five, six = (per_row.extra_terms[i][:3] * KN0[i] for i in (4, 5))
+    assert abs(five[1] / six[1] - 1) > 0.01, (five, six)
+    assert np.all(np.abs(e[1:] - 0.5 * (five[1:] + six[1:])) < 2 * sd[1:]), (e, five, six)
+    assert np.all(np.abs(e - [0.0096, 0.62, 1.95]) < 2 * sd), (e, sd)
+
+
+@pytest.mark.slow  # two whole identifications of the log (~2–4 s)
+def test_the_one_standard_error_rule_smooths_the_coulomb_columns_the_data_cannot_tell(tx40):
+    """IdentifySettings.coulomb_smoothing_se = 1 (not the default): each searched ε moves up
+    from the fitted samples' minimiser to the smoothest within one standard error of its
+    residual, never down, the unsearched joint 6 at its floor; on the TX40 ε5 goes from 0.026
+    to 0.071 rad/s and joint 5's held-out score under FIGAROH's (0.2867 against 0.2896, every
+    joint then at most FIGAROH's), measured so the choice of the default can be judged
+    (docs/real_logs.md: it widens the intervals on simulated logs with a sharp friction)."""
+    robot, actuators, log = tx40
+    settings = IdentifySettings(holdout=0.2, coupled=TX40_WRIST, effort_offset=True)
+    plain = identify(log, robot, actuators, mechanics_only=True, settings=settings)
+    rule = identify(
+        log,
+        robot,
+        actuators,
+        mechanics_only=True,
+        settings=dataclasses.replace(settings, coulomb_smoothing_se=1.0),
+    )
+    eps0 = np.array(plain.cutoffs["coulomb_smoothing"])
+    eps1 = np.array(rule.cutoffs["coulomb_smoothing"])
+    assert np.all(eps1 >= eps0 * (1 - 1e-9)), (eps0, eps1)
+    assert eps1[5] == eps0[5] == settings.coulomb_smoothing
+    assert 2 * eps0[4] < eps1[4] < 0.2, (eps0, eps1)
+    assert plain.holdout[0].normalised_rms[4] > FIGAROH_TX40_NRMS[4]
+    assert np.all(rule.holdout[0].normalised_rms <= np.array(FIGAROH_TX40_NRMS)), rule.holdout
 
 
 @pytest.mark.slow  # a second whole identification of the log (~2 s)

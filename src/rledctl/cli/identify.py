@@ -76,9 +76,10 @@ _OPTIONS = (
         dict(
             action="append",
             default=[],
-            metavar="JOINT_A,JOINT_B",
+            metavar="JOINT_A,JOINT_B[,RATIO]",
             help="two joints whose drives are coupled (one motor turns with both, a coupled "
-            "wrist): its inertia and friction fitted on both rows (repeat for several pairs)",
+            "wrist, at RATIO·q̇_A + q̇_B, RATIO 1 by default): its inertia and friction one set "
+            "shared by both rows (repeat for several pairs)",
         ),
     ),
     (
@@ -149,7 +150,7 @@ def run(args: argparse.Namespace) -> int:
         if getattr(args, key) is not None:
             settings[key] = getattr(args, key)
     if args.coupled:
-        settings["coupled"] = tuple(tuple(p.split(",")) for p in args.coupled)
+        settings["coupled"] = tuple(_coupled_pair(p) for p in args.coupled)
     if args.effort_offset:
         settings["effort_offset"] = True
     # everything is read and computed before anything is written
@@ -248,6 +249,19 @@ def _effort(text):
     except ValueError:
         raise ConfigError(f"--effort: {scale!r} is not a factor or a list of them") from None
     return EffortSpec(kind.strip(), factors if len(factors) > 1 else factors[0])
+
+
+def _coupled_pair(text):
+    """``JOINT_A,JOINT_B[,RATIO]`` → (a, b) or (a, b, ratio) of ``IdentifySettings.coupled``."""
+    from rledctl.errors import ConfigError
+
+    parts = [p.strip() for p in text.split(",")]
+    if len(parts) == 3:
+        try:
+            return (parts[0], parts[1], float(parts[2]))
+        except ValueError:
+            raise ConfigError(f"--coupled {text}: {parts[2]!r} is not a ratio") from None
+    return tuple(parts)
 
 
 def _bag_topics(args):

@@ -50,11 +50,13 @@ from rledctl.errors import ConfigError
 from rledctl.studies.base_parameters import dependent_columns
 
 __all__ = [
+    "COUPLED_UNITS",
     "ELECTRICAL",
     "ENCODER_CORRECTION_UNCERTAINTY",
     "IdentifySettings",
     "Identification",
     "Validation",
+    "coupled_names",
     "electrical_prediction",
     "encoder_quantum",
     "identify",
@@ -72,6 +74,13 @@ ENCODER_CORRECTION_UNCERTAINTY = 0.2
 
 #: The electrical parameters of eq. (2), in column order, and their units.
 ELECTRICAL = {"L": "H", "R": "Ω", "Ke": "V·s/rad"}
+
+#: A coupled drive's motor coefficients (:func:`coupled_names`) and their units (joint side).
+COUPLED_UNITS = {
+    "coupled_inertia": "kg·m²",
+    "coupled_viscous": "N·m·s/rad",
+    "coupled_coulomb": "N·m",
+}
 
 
 @dataclass(frozen=True)
@@ -101,14 +110,17 @@ class IdentifySettings:
             model error otherwise (the independent plant's tanh(q̇/0.01) fitted with
             ε = 1e-3, 7e-3, 1e-2, 2.8e-2: a wrist row's payload parameters −13, −3.5, +0.2,
             +10 %).
-        coulomb_smoothing_se: then move each ε searched up to the smoothest that the fitted
+        coulomb_smoothing_se: > 0: move each ε searched up to the smoothest that the fitted
             samples do not tell from the minimiser: the largest ε above it (contiguously) whose
             residual sum of squares exceeds the minimum's by at most this many standard
             errors of that difference (the one-standard-error rule; the paired difference
             Σ(r_ε² − r_min²), its standard error by batch means over contiguous segments of 4×
-            the residual's correlation length, at least 20): the minimiser is one noisy point
-            of a flat curve, and of the ε the data support equally the smoother column is the
-            less sensitive to the filtered velocity's error at reversals. 0: the minimiser.
+            the residual's correlation length, at least 20). 0 (the default): the minimiser.
+            Not the default: on simulated logs whose friction is sharp (tanh(q̇/0.001)) it
+            moves ε 3–90× from the truth and widens the intervals (two stacked logs no longer
+            narrow them: σ ratio 0.98 against 0.76); on the TX40 it brings joint 5 under
+            FIGAROH's (ε5 0.026 → 0.071, 0.2927 → 0.2867) with other joints ±5 % either way
+            (docs/real_logs.md).
         coulomb_separation: the search is made only for a Coulomb column that the log tells
             apart from its row's other friction columns (the viscous q̇_i, a coupled drive's
             q̈_o, q̇_o, tanh((q̇_i + q̇_o)/ε), the offset): at the floor ε, the part of it
@@ -192,7 +204,7 @@ class IdentifySettings:
     coulomb_smoothing: float = 1e-3
     coulomb_noise_factor: float = 3.0
     fit_coulomb_smoothing: bool = True
-    coulomb_smoothing_se: float = 1.0
+    coulomb_smoothing_se: float = 0.0
     coulomb_separation: float = 0.25
     trim: float = 0.25
     confidence: float = 1.96
@@ -350,9 +362,10 @@ class Identification:
             (:class:`~rledctl.studies.base_parameters.BaseFit`: β̂, the per-joint gains
             K_N0/K̂_N, their covariance, the CAD prior's weight) that α_ak is the map of.
         extra_terms: per row, the coefficients of its extra columns in the current domain:
-            its coupled drive's [q̈_o, q̇_o, tanh((q̇_i + q̇_o)/ε)] (``IdentifySettings.coupled``)
-            then its offset [A] (``effort_offset``); empty for a row without; () when no row
-            has any.
+            its coupled drive's [c·q̈_o, c·q̇_o, tanh(s/ε)] (``IdentifySettings.coupled``;
+            with the whole-arm fit k̂_i·e/K_N0,i of the motor's shared coefficients e,
+            ``base_fit.shared``, on both rows) then its offset [A] (``effort_offset``); empty
+            for a row without; () when no row has any.
         settings: the :class:`IdentifySettings`; ``cutoffs``: the filters used [Hz].
         samples: decimated samples of the fits; ``logs``: the logs' sources.
         consistent: details of the physically consistent estimate (None if not asked).
@@ -632,6 +645,21 @@ class Identification:
             "torque_constant_ratio": [
                 {"joint": j, "KN0_over_KN": float(g), "std_log": float(e)}
                 for j, g, e in zip(self.joint_names, fit.gain, fit.gain_std, strict=True)
+            ],
+            # a coupled drive's motor, one set for its two rows (torque domain, joint b's side)
+            "shared_parameters": [
+                {
+                    "name": name,
+                    "estimate": float(v),
+                    "std": float(e),
+                    "unit": COUPLED_UNITS[name.split("[", 1)[0]],
+                }
+                for name, v, e in zip(
+                    fit.shared_names,
+                    () if fit.shared is None else fit.shared,
+                    () if fit.shared is None else fit.shared_std,
+                    strict=True,
+                )
             ],
         }
 

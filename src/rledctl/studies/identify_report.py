@@ -325,6 +325,22 @@ def _base_section(ident) -> list[str]:
         "The common scale of the torque constants is K_N0's geometric mean (the currents "
         "cannot tell it from the inertias).",
     ]
+    if fit.shared_names:
+        from rledctl.studies.identify import COUPLED_UNITS
+
+        lines += [
+            "",
+            "Coupled drives' motors, one set shared by the two rows each turns (joint side, "
+            "the second joint's):",
+            "",
+            "| parameter | estimate | ± | unit |",
+            "|---|---|---|---|",
+            *(
+                f"| `{name}` | {v:.5g} | {s.confidence * e:.2g} | "
+                f"{COUPLED_UNITS[name.split('[', 1)[0]]} |"
+                for name, v, e in zip(fit.shared_names, fit.shared, fit.shared_std, strict=True)
+            ),
+        ]
     if base.unidentifiable:
         lines += ["", "In no base parameter (no row moves them): "]
         lines.append(", ".join(f"`{p}`" for p in base.unidentifiable))
