@@ -591,9 +591,10 @@ def test_the_tx40_coupled_motor_is_one_set_of_coefficients_shared_by_both_rows(t
     (FIGAROH's Iam6, fvm6, fsm6), named in the record with their σ, in the fit's covariance,
     and both rows' extra columns carry exactly k̂_i·e/K_N0,i of those three numbers; the per-row
     fit gives each row its own (two viscous differing by > 1 %). The shared viscous and
-    Coulomb are within 2σ of the mean of the per-row fit's two rows, and all three within 2σ
-    of what FIGAROH's TX40 example declares for the coupled motor (Iam6 0.0096 kg·m², fvm6
-    0.62 N·m·s/rad, fsm6 1.95 N·m; measured 0.0118 ± 0.0029, 0.74 ± 0.15, 2.33 ± 0.54)."""
+    Coulomb (k̂_i·e) are within 2σ of each row's own in the per-row fit, and all three, in the
+    log's torque (k̂_6·e: joint 6 is the motor's own), within 2σ of what FIGAROH's TX40
+    example declares for the coupled motor (Iam6 0.0096 kg·m², fvm6 0.62 N·m·s/rad, fsm6
+    1.95 N·m; measured 0.0094, 0.59, 1.86, σ 0.0023, 0.12, 0.43)."""
     robot, actuators, log = tx40
     settings = IdentifySettings(holdout=0.2, coupled=TX40_WRIST, effort_offset=True)
     ident = identify(log, robot, actuators, mechanics_only=True, settings=settings)
@@ -624,8 +625,10 @@ def test_the_tx40_coupled_motor_is_one_set_of_coefficients_shared_by_both_rows(t
     )
     five, six = (per_row.extra_terms[i][:3] * KN0[i] for i in (4, 5))
     assert abs(five[1] / six[1] - 1) > 0.01, (five, six)
-    assert np.all(np.abs(e[1:] - 0.5 * (five[1:] + six[1:])) < 2 * sd[1:]), (e, five, six)
-    assert np.all(np.abs(e - [0.0096, 0.62, 1.95]) < 2 * sd), (e, sd)
+    for i, own in ((4, five), (5, six)):  # in the log's torque: k̂_i·e
+        assert np.all(np.abs(fit.gain[i] * e[1:] - own[1:]) < 2 * fit.gain[i] * sd[1:]), (e, own)
+    logged = fit.gain[5] * e
+    assert np.all(np.abs(logged - [0.0096, 0.62, 1.95]) < 2 * fit.gain[5] * sd), (logged, sd)
 
 
 @pytest.mark.slow  # two whole identifications of the log (~2–4 s)
