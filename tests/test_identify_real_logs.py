@@ -658,6 +658,37 @@ def test_the_one_standard_error_rule_smooths_the_coulomb_columns_the_data_cannot
     assert np.all(rule.holdout[0].normalised_rms <= np.array(FIGAROH_TX40_NRMS)), rule.holdout
 
 
+@pytest.mark.slow  # two identifications with the SDP (~4–6 s)
+def test_the_consistent_estimate_predicts_both_real_logs_as_well_as_figaroh(tiago, tx40):
+    """The physically consistent estimate (pseudo-inertia ⪰ 0, the SDP of
+    identify_consistent) on both real logs, the TX40's coupled motor one set of variables of
+    rows 5 and 6 there too: held-out normalised RMS at most FIGAROH's on every live joint —
+    joint 5 included, where the free whole-arm fit misses by 1.07 % (measured TIAGo 0.126 /
+    0.154 / 0.088 / 0.073 / 0.107, TX40 0.060 / 0.062 / 0.074 / 0.078 / 0.285 / 0.155) —
+    and both wrist rows' motor terms k̂_i·e/K_N0,i of the solve's one e."""
+    for (robot, actuators, log), settings, figaroh, live in (
+        (tiago, IdentifySettings(holdout=0.2, effort_offset=True), FIGAROH_NRMS, slice(0, 5)),
+        (
+            tx40,
+            IdentifySettings(holdout=0.2, coupled=TX40_WRIST, effort_offset=True),
+            FIGAROH_TX40_NRMS,
+            slice(0, 6),
+        ),
+    ):
+        ident = identify(
+            log, robot, actuators, mechanics_only=True, settings=settings, consistent=True
+        )
+        assert ident.consistent["status"] == "optimal"
+        nrms = ident.holdout[0].normalised_rms[live]
+        assert np.all(nrms <= np.array(figaroh)), (robot.name, nrms)
+    e = np.asarray(ident.consistent["shared"])
+    assert e.shape == (3,) and np.all(e > 0), e
+    KN0 = np.asarray(actuators.KN0, float)
+    gain = np.asarray(ident.consistent["torque_constant_ratio"])
+    for i in (4, 5):
+        np.testing.assert_allclose(ident.extra_terms[i][:3], gain[i] * e / KN0[i], rtol=1e-12)
+
+
 @pytest.mark.slow  # a second whole identification of the log (~2 s)
 def test_the_tx40_wrist_needs_its_coupled_motor(tx40):
     """Without the coupled drive the wrist rows cannot be predicted: held-out normalised RMS

@@ -299,7 +299,10 @@ class IdentifySettings:
 @dataclass(eq=False)
 class RowFit:
     """One joint's fit: the estimate θ̂, its covariance, the residual's noise model, and the
-    filtered regression itself (``design`` X, ``target`` y) for the consistent estimate."""
+    filtered regression itself (``design`` X, ``target`` y) for the consistent estimate; a
+    coupled drive's row also ``shared`` = (X, S, y): its regression with the offset alone
+    projected out and S (N, 3·drives) the columns of the coefficients the drives' rows share
+    (torque domain, :func:`coupled_names`), for the fits that share them."""
 
     names: tuple[str, ...]
     estimate: np.ndarray
@@ -314,6 +317,7 @@ class RowFit:
     zero: tuple[str, ...] = ()
     unexcited: tuple[str, ...] = ()
     held: np.ndarray = field(repr=False, default=None)
+    shared: tuple[np.ndarray, np.ndarray, np.ndarray] | None = field(repr=False, default=None)
 
     @property
     def std(self) -> np.ndarray:
@@ -815,11 +819,9 @@ def _identify(
     rows = []
     effort_scale = np.full(n, np.nan)
     extra_data: dict[int, tuple[np.ndarray, np.ndarray]] = {}
-    # a coupled drive's rows for the whole-arm fit, where the motor's coefficients are shared:
-    # (X, the motor's columns, y), the offset alone projected out
+    # a coupled drive's rows for the fits that share the motor's coefficients (RowFit.shared)
     drives = settings.coupled_drives(joints)
-    drive_rows = {i for a, b, _ in drives for i in (a, b)}
-    shared_data: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+    drive_of = {i: d for d, (a, b, _) in enumerate(drives) for i in (a, b)}
     for i, sl in enumerate(regressor.row_slices):
         j = joints[i]
         col_names = (*names[sl], f"viscous[{j}]", f"coulomb[{j}]")
@@ -833,29 +835,31 @@ def _identify(
         p = len(col_names)
         if X.shape[1] > p:  # the extra columns (coupled drive, offset): projected out (FWL)
             extra_data[i] = (X, y)
-            if i in drive_rows:
-                O = X[:, p + 3 :]  # the offset
+            shared = None
+            if i in drive_of:  # (X, the shared columns, y), the offset alone projected out
+                O = X[:, p + 3 :]
                 W = np.column_stack([X[:, : p + 3], y])
                 if O.shape[1]:
                     W = W - O @ np.linalg.lstsq(O, W, rcond=None)[0]
-                shared_data[i] = (W[:, :p], W[:, p : p + 3], W[:, -1])
+                S = np.zeros((W.shape[0], 3 * len(drives)))
+                S[:, 3 * drive_of[i] : 3 * drive_of[i] + 3] = W[:, p : p + 3]
+                shared = (W[:, :p], S, W[:, -1])
             E = X[:, p:]
             X, y = X[:, :p], y
             X = X - E @ np.linalg.lstsq(E, X, rcond=None)[0]
             y = y - E @ np.linalg.lstsq(E, y, rcond=None)[0]
         effort_scale[i] = _effort_scale(X, y, row_prior, j, where, warnings)
-        rows.append(
-            _fit(
-                X,
-                y,
-                col_names,
-                settings,
-                where,
-                "the mechanics (1)",
-                prior=row_prior,
-                reference=reference[i],
-            )
+        fit = _fit(
+            X,
+            y,
+            col_names,
+            settings,
+            where,
+            "the mechanics (1)",
+            prior=row_prior,
+            reference=reference[i],
         )
+        rows.append(fit if i not in drive_of else replace(fit, shared=shared))
     structural = tuple(name for fit in rows for name in fit.structural)
     base = base_fit = None
     if settings.whole_arm:
@@ -868,7 +872,6 @@ def _identify(
             holdout,
             alive,
             settings,
-            shared_data,
         )
     m_total = regressor.m_total
     alpha, cov = np.zeros(m_total), np.zeros((m_total, m_total))
@@ -996,7 +999,7 @@ def _identify(
             np.zeros(mech[0][0][i].shape[1] - (sl.stop - sl.start) - 2)
             for i, sl in enumerate(regressor.row_slices)
         ]
-        motor = _coupled_terms(ident, drives, actuators_nominal) if not consistent else {}
+        motor = _coupled_terms(ident, drives, actuators_nominal)
         for i, (X, y) in extra_data.items():
             sl = regressor.row_slices[i]
             p = sl.stop - sl.start + 2
@@ -1018,20 +1021,19 @@ def _identify(
     return ident
 
 
-def _whole_arm(
-    rows, regressor, prior_robot, actuators_nominal, mech, holdout, alive, settings, shared_data
-):
+def _whole_arm(rows, regressor, prior_robot, actuators_nominal, mech, holdout, alive, settings):
     """The arm's base parameters and their whole-arm fit
     (:func:`~rledctl.studies.base_parameters.fit_base_parameters`) from the per-row fits'
     filtered regressions: each row weighted by its own residual σ, the entries the per-row
     absolute rank test held taken out at their nominal value, a dead channel's row left out;
     each coupled drive's motor (``settings.coupled``) one inertia, viscous and Coulomb shared
-    by its two rows (``shared_data``: those rows' regressions with the motor's columns)."""
+    by its two rows (``RowFit.shared``: those rows' regressions with the motor's columns)."""
     from rledctl.studies.base_parameters import base_parameters, fit_base_parameters
     from rledctl.symbolic.regressor import full_parameters
 
     base = base_parameters(regressor, settings.zero_tolerance)
-    drives = settings.coupled_drives(regressor.robot.joint_names) if shared_data else ()
+    shared = any(fit.shared is not None for fit in rows)
+    drives = settings.coupled_drives(regressor.robot.joint_names) if shared else ()
     nominal = actuators_nominal.nominal()
     beta_cad = base.of(full_parameters(prior_robot.model, np.asarray(nominal.J, float)))
     offsets = np.concatenate([[0], np.cumsum([m[2].size for m in mech])]).astype(int)
@@ -1055,11 +1057,8 @@ def _whole_arm(
             "free": free,
             "held_value": fit.estimate[:m][~free],
         }
-        if i in shared_data:
-            X, C, y = shared_data[i]
-            d = next(d for d, drive in enumerate(drives) if i in drive[:2])
-            S = np.zeros((X.shape[0], 3 * len(drives)))
-            S[:, 3 * d : 3 * d + 3] = C
+        if fit.shared is not None:
+            X, S, y = fit.shared
             row.update(X=X, y=y, shared=S)
         data.append(row)
     result = fit_base_parameters(
@@ -1090,15 +1089,18 @@ def coupled_names(joint_names, drives) -> tuple[str, ...]:
 
 def _coupled_terms(ident, drives, actuators_nominal) -> dict[int, np.ndarray]:
     """Row → the current-domain coefficients (3,) of its coupled drive's columns from the
-    whole-arm fit's shared motor coefficients e: k̂_i e / K_N0,i on both rows; {} without
-    a whole-arm fit of them."""
+    shared motor coefficients e of the whole-arm fit (or of the consistent estimate, when
+    there is one): k̂_i e / K_N0,i on both rows; {} without a fit of them."""
     fit = ident.base_fit
     if fit is None or fit.shared is None or not fit.shared.size:
         return {}
+    shared = fit.shared
+    if ident.consistent is not None and ident.consistent.get("shared"):
+        shared = np.asarray(ident.consistent["shared"], float)
     KN0 = np.asarray(actuators_nominal.KN0, float)
     out = {}
     for d, (a, b, _) in enumerate(drives):
-        e = fit.shared[3 * d : 3 * d + 3]
+        e = shared[3 * d : 3 * d + 3]
         for i in (a, b):
             if ident.joint_names[i] not in ident.dead:
                 out[i] = fit.gain[i] * e / KN0[i]

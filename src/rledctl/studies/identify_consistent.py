@@ -22,7 +22,9 @@ Clarabel (or SCS), the optional ``identify`` extra.
 The rows are tied together through one set of link parameters, each row scaled by the
 whole-arm fit's k̂_i = K_N0,i/K̂_N,i (:mod:`rledctl.studies.base_parameters`; 1 for the
 per-row fit): the currents tell the torque constants' ratios, not their common scale
-(docs/identification.md). Works the same in the mechanics-only mode (no voltages).
+(docs/identification.md); a coupled drive's motor coefficients e (its rows'
+``RowFit.shared``) are one set of variables of both its rows, k̂_i S_i e / K_N0,i, as in the
+whole-arm fit. Works the same in the mechanics-only mode (no voltages).
 """
 
 from __future__ import annotations
@@ -83,15 +85,20 @@ def consistent_estimate(ident, regressor, prior_robot, actuators, regularisation
     theta_cad = full_parameters(prior_robot.model, np.asarray(actuators.J0, float))
     p_full = theta_cad.size
     s = np.maximum(np.abs(theta_cad), 0.01 * float(np.mean(np.abs(theta_cad))) or 1.0)
-    # each row's filtered regression, reduced by a QR to its m_i + 2 normal equations
+    # the parameters several rows share (a coupled drive's motor, RowFit.shared), q of them
+    q = max((f.shared[1].shape[1] for f in ident.rows if f.shared is not None), default=0)
+    # each row's filtered regression, reduced by a QR to its m_i + 2 (+ q) normal equations
     A_rows, b_rows = [], []
     for i, (sl, fit) in enumerate(zip(regressor.row_slices, ident.rows, strict=True)):
         X, y = fit.design, fit.target
         m = sl.stop - sl.start
-        # columns in the variables z = [θ/s; f_i] (f_i: this row's two friction terms)
-        M = np.zeros((X.shape[0], p_full + 2 * n))
+        # columns in the variables z = [θ/s; f (2n); e (q)] (f_i: row i's two friction terms)
+        M = np.zeros((X.shape[0], p_full + 2 * n + q))
         if X.shape[0] == 0:  # a dead channel's row: no data
             continue
+        if fit.shared is not None:  # the motor's columns with the offset alone projected out
+            X, S, y = fit.shared
+            M[:, p_full + 2 * n :] = S * (gain[i] / KN0[i])
         M[:, :p_full] = X[:, :m] @ (E[sl] * gain[i] / KN0[i]) * s
         M[:, p_full + 2 * i : p_full + 2 * i + 2] = X[:, m:]
         noise = fit.residual_std if sigma is None or not np.isfinite(sigma[i]) else sigma[i]
@@ -104,7 +111,7 @@ def consistent_estimate(ident, regressor, prior_robot, actuators, regularisation
     curvature = np.linalg.eigvalsh(A[:, :p_full].T @ A[:, :p_full])
     informed = curvature[curvature > 1e-9 * curvature.max()]
     lam = float(regularisation * max(informed.min(initial=0.0), 1e-300))
-    z = cp.Variable(p_full + 2 * n)
+    z = cp.Variable(p_full + 2 * n + q)
     theta = cp.multiply(s, z[:p_full])
     objective = cp.sum_squares(A @ z - b) + lam * cp.sum_squares(z[:p_full] - theta_cad / s)
     constraints = [theta[10 * n :] >= 0]
@@ -137,7 +144,7 @@ def consistent_estimate(ident, regressor, prior_robot, actuators, regularisation
     if problem.status not in ("optimal", "optimal_inaccurate") or z.value is None:
         raise ConfigError(f"identify --consistent: the SDP is {problem.status}")
     theta_hat = s * np.asarray(z.value[:p_full])
-    friction = np.asarray(z.value[p_full:]).reshape(n, 2)
+    friction = np.asarray(z.value[p_full : p_full + 2 * n]).reshape(n, 2)
     alpha = (E @ theta_hat) * regressor.expand_rows(gain / KN0)
     if ident.held is not None:  # structurally zero / unexcited / dead: the nominal values
         alpha = np.where(ident.held, ident.alpha_ak, alpha)
@@ -157,6 +164,8 @@ def consistent_estimate(ident, regressor, prior_robot, actuators, regularisation
         "max_shift_in_sigma": float(shift.max()),
         "free_alpha_ak": ident.alpha_ak.tolist(),
         "torque_constant_ratio": gain.tolist(),
+        # the coupled drives' motor coefficients, shared by their rows (torque domain)
+        "shared": np.asarray(z.value[p_full + 2 * n :]).tolist(),
     }
     return replace(
         ident,
