@@ -1,8 +1,9 @@
 """Real arms' public logs end to end (issue 30): TIAGo's torso and arm and a Staubli TX40,
 FIGAROH's example data (tests/data/real/tiago/README.md, tests/data/real/tx40/README.md),
 identified from position + effort alone; rledctl's held-out normalised RMS beside FIGAROH's
-and the CAD model's with one scale per joint, all scored on the same samples against the same
-noise floor (docs/real_logs.md), and the wall time of read + identify (goal < 10 s). Writes
+and the CAD model's with one scale per joint (and rledctl's physically consistent estimate,
+``--consistent``), all scored on the same samples against the same noise floor
+(docs/real_logs.md), and the wall time of read + identify (goal < 10 s). Writes
 benchmarks/results/real_log.json (TIAGo) and real_log_tx40.json.
 
 Usage (from the repository root):
@@ -151,6 +152,7 @@ def main(argv: list[str]) -> int:
 
 def run(arm: Arm) -> dict:
     """One arm's benchmark: the table printed, the record written and returned."""
+    from rledctl.errors import ConfigError
     from rledctl.studies.identify import IdentifySettings, identify, validate_identification
     from rledctl.symbolic.regressor import derive_regressor
 
@@ -198,6 +200,16 @@ def run(arm: Arm) -> dict:
         }
 
     methods["rledctl"] = {**both(full.current_predicted[index]), "wall_s": t_read + t_ident}
+    # the physically consistent estimate (--consistent: the SDP; needs cvxpy)
+    try:
+        t2 = time.perf_counter()
+        sdp = identify(log, robot, actuators, regressor=regressor, settings=settings,
+                       mechanics_only=True, consistent=True)  # fmt: skip
+        wall = time.perf_counter() - t2
+        pred = validate_identification(sdp, log, regressor, actuators).current_predicted[index]
+        methods["rledctl_consistent"] = {**both(pred), "wall_s": wall}
+    except ConfigError as exc:
+        methods["rledctl_consistent"] = {"skipped": str(exc), "normalised_rms": None}
     floor_n = score(measured, measured, floor)[1]
     floor_raw_n = score(raw, raw, floor_raw)[1]
 
@@ -267,12 +279,12 @@ def run(arm: Arm) -> dict:
     for key, fl, what in (("normalised_rms_raw", floor_raw_n, "the logged effort (raw)"),
                           ("normalised_rms", floor_n, "in the fit's band (filtered)")):  # fmt: skip
         print(f"held-out normalised RMS, {what}:")
-        print(f"  {'joint':18s}" + "".join(f"{m:>18s}" for m in methods) + f"{'floor':>10s}")
+        print(f"  {'joint':18s}" + "".join(f"{m:>20s}" for m in methods) + f"{'floor':>10s}")
         for i, j in enumerate(robot.joint_names):
             if not live[i]:
                 continue
             row = "".join(
-                f"{m[key][i]:18.3f}" if m.get(key) is not None else f"{'—':>18s}"
+                f"{m[key][i]:20.3f}" if m.get(key) is not None else f"{'—':>20s}"
                 for m in methods.values()
             )
             print(f"  {j:18s}{row}{fl[i]:10.3f}")
