@@ -343,6 +343,63 @@ def test_a_parameter_shared_by_two_rows_through_a_transmission_is_estimated_once
     assert abs(pair[0] - pair[1]) > fit.shared_std[0], (pair, fit.shared_std)
 
 
+def test_a_coupled_motor_with_a_declared_ratio_on_two_parallel_axes(tmp_path):
+    """The two-link arm (two parallel axes) with a motor turning at s = c·q̇1 + q̇2, c = −2
+    (τ = Rᵀτ_m: row 2 takes τ_m = I_m s̈ + f_v s + f_s tanh(s/0.01), row 1 c·τ_m), its
+    current from Pinocchio's RNEA plus that torque, 5 mA of noise. Declared with its ratio
+    (coupled=(("joint1", "joint2", -2),)), the shared viscous and Coulomb are the motor's
+    within 3σ and 2 %; its cross inertia, whose columns c·q̈2 and c·q̈1 are link 2's Izz
+    group's on two parallel axes (the diagonals in J1, J2), is held at 0 and named in a
+    warning, never estimated (estimated, it was 0.075 ± 0.004 for 0.05: the CAD prior's pull
+    on the Izz group). Declared without the ratio (c = 1), the rows' residual is > 5× larger."""
+    robot = load_robot("two_link")
+    (tmp_path / "motors.yaml").write_text(yaml.safe_dump(MOTORS))
+    actuators = load_actuators(tmp_path / "motors.yaml", robot)
+    KN = np.asarray(actuators.KN0, float)
+    model = robot.model.copy()
+    model.armature = np.full(2, 0.5)
+    data = model.createData()
+    traj = MultiSine([0.5, 0.25], [1.2, 1.0], f0=0.4, seed=0)
+    c, motor = -2.0, np.array([0.05, 0.3, 0.4])  # I_m [kg·m²], f_v [N·m·s/rad], f_s [N·m]
+    t = 1e-3 * np.arange(4000)
+    q, current = np.empty((t.size, 2)), np.empty((t.size, 2))
+    rng = np.random.default_rng(0)
+    for k, tk in enumerate(t):
+        qk, vk, ak = traj(tk)
+        q[k] = qk
+        speed = c * vk[0] + vk[1]
+        tau_m = motor @ [c * ak[0] + ak[1], speed, np.tanh(speed / 0.01)]
+        tau = pin.rnea(model, data, qk, vk, ak) + np.array([c * tau_m, tau_m])
+        current[k] = tau / KN + 0.005 * rng.standard_normal(2)
+    log = JointLog(t=t, q=q, I=current, u=None, joint_names=robot.joint_names, source="<m>")
+    ident = identify(
+        log,
+        robot,
+        actuators,
+        mechanics_only=True,
+        settings=IdentifySettings(coupled=(("joint1", "joint2", c),)),
+    )
+    fit = ident.base_fit
+    assert fit.shared_held.tolist() == [True, False, False]
+    assert fit.shared[0] == 0.0 and fit.shared_std[0] == 0.0
+    assert any("coupled_inertia[joint1,joint2]" in w for w in ident.warnings), ident.warnings
+    est = fit.gain[1] * fit.shared[1:]  # joint 2's side: the motor's own
+    sd = fit.gain[1] * fit.shared_std[1:]
+    assert np.all(np.abs(est - motor[1:]) < 3 * sd), (est, sd)
+    assert np.all(np.abs(est / motor[1:] - 1) < 0.02), est
+    wrong = identify(
+        log,
+        robot,
+        actuators,
+        mechanics_only=True,
+        settings=IdentifySettings(coupled=(("joint1", "joint2"),)),
+    )
+    assert np.all(wrong.base_fit.residual_std > 5 * fit.residual_std), (
+        wrong.base_fit.residual_std,
+        fit.residual_std,
+    )
+
+
 #: the identification log's length on the independent plant [s] (the validation log: 8 s).
 #: At 8 s the payload-carrying entries' σ is 0.5–2.5 %, set on the ur5 by the torque-constant
 #: ratio of the shoulder pan, which no gravity term ties to the others; σ ∝ 1/√T, so the

@@ -170,7 +170,10 @@ class BaseFit:
             nominal ones).
         friction: (n, 2) b/K_N [A·s/rad], c/K_N [A] per joint.
         shared: (q,) the parameters several rows share (``shared_names``; a coupled drive's
-            motor inertia [kg·m²], viscous [N·m·s/rad], Coulomb [N·m]), torque domain.
+            motor inertia [kg·m²], viscous [N·m·s/rad], Coulomb [N·m]), torque domain;
+            ``shared_held`` (q,) bool those whose columns the excited β's and the friction
+            reproduce on the log (the excitation test, β first): held at 0 (σ 0), their
+            effect in β.
         covariance: (r + 3n + q, r + 3n + q) covariance of (β, ln k, friction, shared)
             (ln k with the gauge Σ ln k_i = 0).
         alpha_ak: (Σm_i,) α̂_ak,i = k̂_i T_i β̂ / K_N0,i, ``alpha_ak_covariance`` its covariance.
@@ -198,6 +201,7 @@ class BaseFit:
     segments: dict
     shared: np.ndarray = None
     shared_names: tuple[str, ...] = ()
+    shared_held: np.ndarray = None
 
     @property
     def beta_std(self) -> np.ndarray:
@@ -309,8 +313,22 @@ def fit_base_parameters(
     s = np.maximum(np.abs(beta_cad), 0.0)
     s = np.where(excited, np.maximum(s, floor), s)
     s = np.where(s > 0, s, 1.0)
+    # a shared parameter whose columns the excited β's and the friction reproduce (a coupled
+    # motor's cross inertia beside a link inertia of the same shape: two parallel axes) is not
+    # told from the rigid body by the log: held at 0, its effect left in β (where the
+    # controller, which models no coupled motor, wants it); ``shared_held``
+    S_all = np.vstack(S)
+    friction_blocks = np.zeros((y_all.size, 2 * n))
+    for k in range(2):
+        friction_blocks[np.arange(y_all.size), 2 * row_all + k] = Xf_all[:, k] * w0
+    shared_held = np.zeros(q, bool)
+    if q:
+        stack = np.column_stack([weighted[:, excited], friction_blocks, S_all * w0[:, None]])
+        order = np.concatenate([np.full(stack.shape[1] - q, 2.0), np.ones(q)])
+        shared_held = ~_excited_in_order(stack, order, tolerance, EXCITATION_TOLERANCE)[-q:]
+    keep = ~shared_held
     problem = _Problem(
-        A_all, Xf_all, y_all, row_all, key_all, n, held, beta_cad, s, gain_prior, np.vstack(S)
+        A_all, Xf_all, y_all, row_all, key_all, n, held, beta_cad, s, gain_prior, S_all[:, keep]
     )
     problem.held_sd = held_sd
     z = problem.start()
@@ -324,8 +342,15 @@ def fit_base_parameters(
             ri = res[row_all == i]
             sigma[i] = max(math.sqrt(float(ri @ ri) / max(ri.size - 3, 1)), 1e-300)
     cov, segments = problem.covariance(z, sigma, lam, segment_factor, min_segments)
-    beta, ell, f, shared = problem.split(z)
+    beta, ell, f, estimated = problem.split(z)
+    shared = np.zeros(q)
+    shared[keep] = estimated
     r_full = r + 3 * n + q
+    if shared_held.any():  # the held shared parameters' rows and columns: zero
+        index = np.concatenate([np.arange(r + 3 * n), r + 3 * n + np.flatnonzero(keep)])
+        full = np.zeros((r_full, r_full))
+        full[np.ix_(index, index)] = cov
+        cov = full
     gain = np.exp(ell)
     # α_ak,i = k_i T_i β / K_N0,i and its Jacobian in (β, ln k)
     m_total = base.T.shape[0]
@@ -357,6 +382,7 @@ def fit_base_parameters(
         segments=segments,
         shared=shared,
         shared_names=tuple(shared_names),
+        shared_held=shared_held,
     )
 
 

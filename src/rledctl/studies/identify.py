@@ -657,11 +657,13 @@ class Identification:
                     "estimate": float(v),
                     "std": float(e),
                     "unit": COUPLED_UNITS[name.split("[", 1)[0]],
+                    "held_at_zero": bool(h),
                 }
-                for name, v, e in zip(
+                for name, v, e, h in zip(
                     fit.shared_names,
                     () if fit.shared is None else fit.shared,
                     () if fit.shared is None else fit.shared_std,
+                    () if fit.shared is None else fit.shared_held,
                     strict=True,
                 )
             ],
@@ -921,6 +923,13 @@ def _identify(
         if fit.held is not None:
             rel = np.where(fit.held, 0.0, rel)  # named as held, not as poorly excited
         poor += [fit.names[k] for k in np.flatnonzero(rel > settings.poor_threshold)]
+    if base_fit is not None and base_fit.shared_held is not None:
+        for name in np.asarray(base_fit.shared_names)[base_fit.shared_held]:
+            warnings.append(
+                f"{name}: its columns are the rigid body's on this log (a coupled motor's cross "
+                "inertia beside a link inertia of the same shape, as two parallel axes give): "
+                "held at 0, its effect in the base parameters"
+            )
     for j in dead:
         warnings.append(
             f"joint '{j}': its effort channel is dead (mostly exact zeros): its row is not "

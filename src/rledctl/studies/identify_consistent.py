@@ -87,6 +87,10 @@ def consistent_estimate(ident, regressor, prior_robot, actuators, regularisation
     s = np.maximum(np.abs(theta_cad), 0.01 * float(np.mean(np.abs(theta_cad))) or 1.0)
     # the parameters several rows share (a coupled drive's motor, RowFit.shared), q of them
     q = max((f.shared[1].shape[1] for f in ident.rows if f.shared is not None), default=0)
+    # those the whole-arm fit found not told from the rigid body: held at 0 here too
+    held_shared = np.zeros(q, bool)
+    if fit is not None and getattr(fit, "shared_held", None) is not None and q:
+        held_shared = np.asarray(fit.shared_held, bool)
     # each row's filtered regression, reduced by a QR to its m_i + 2 (+ q) normal equations
     A_rows, b_rows = [], []
     for i, (sl, fit) in enumerate(zip(regressor.row_slices, ident.rows, strict=True)):
@@ -98,7 +102,7 @@ def consistent_estimate(ident, regressor, prior_robot, actuators, regularisation
             continue
         if fit.shared is not None:  # the motor's columns with the offset alone projected out
             X, S, y = fit.shared
-            M[:, p_full + 2 * n :] = S * (gain[i] / KN0[i])
+            M[:, p_full + 2 * n :] = S * (gain[i] / KN0[i]) * ~held_shared
         M[:, :p_full] = X[:, :m] @ (E[sl] * gain[i] / KN0[i]) * s
         M[:, p_full + 2 * i : p_full + 2 * i + 2] = X[:, m:]
         noise = fit.residual_std if sigma is None or not np.isfinite(sigma[i]) else sigma[i]
@@ -115,6 +119,8 @@ def consistent_estimate(ident, regressor, prior_robot, actuators, regularisation
     theta = cp.multiply(s, z[:p_full])
     objective = cp.sum_squares(A @ z - b) + lam * cp.sum_squares(z[:p_full] - theta_cad / s)
     constraints = [theta[10 * n :] >= 0]
+    if held_shared.any():
+        constraints.append(z[p_full + 2 * n + np.flatnonzero(held_shared)] == 0)
     for j in range(n):
         pi = theta[10 * j : 10 * j + 10]
         m, hx, hy, hz = pi[0], pi[1], pi[2], pi[3]

@@ -333,12 +333,15 @@ def _base_section(ident) -> list[str]:
             "Coupled drives' motors, one set shared by the two rows each turns (joint side, "
             "the second joint's):",
             "",
-            "| parameter | estimate | ± | unit |",
-            "|---|---|---|---|",
+            "| parameter | estimate | ± | unit | |",
+            "|---|---|---|---|---|",
             *(
                 f"| `{name}` | {v:.5g} | {s.confidence * e:.2g} | "
-                f"{COUPLED_UNITS[name.split('[', 1)[0]]} |"
-                for name, v, e in zip(fit.shared_names, fit.shared, fit.shared_std, strict=True)
+                f"{COUPLED_UNITS[name.split('[', 1)[0]]} | "
+                f"{'the rigid body’s on this log: held at 0' if h else ''} |"
+                for name, v, e, h in zip(
+                    fit.shared_names, fit.shared, fit.shared_std, fit.shared_held, strict=True
+                )
             ),
         ]
     if base.unidentifiable:
