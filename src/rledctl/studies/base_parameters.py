@@ -20,7 +20,10 @@ the controller's α_ak,i = T_i β / K_N,i (eq. (5)) follows from the one set wit
     I_i = k_i Φa,i T_i β / K_N0,i + b_i/K_N,i q̇_i + c_i/K_N,i tanh(q̇_i/ε),
 
 with k_i = K_N0,i/K_N,i per joint (the currents cannot tell a common scale of K_N from one
-of the inertias; they do tell the joints' ratios through the parameters rows share), by
+of the inertias; they do tell the joints' ratios through the parameters rows share), plus
+parameters outside the rigid body that several rows share (a coupled drive's motor: its
+inertia, viscous and Coulomb e on both rows it turns, k_i S_i e / K_N0,i with S_i the
+transmission's columns), by
 weighted least squares (each row divided by its noise σ_i; with ``whiten``, then feasible
 GLS: each row filtered by its residual's AR prediction-error filter), Gauss–Newton on the
 bilinear k_i·β, a prior toward the CAD model β_CAD (weight λ chosen from the data by blocked
@@ -168,8 +171,13 @@ class BaseFit:
         gain: (n,) k̂_i = K_N0,i/K̂_N,i (dimensionless; 1 when the torque constants are the
             nominal ones).
         friction: (n, 2) b/K_N [A·s/rad], c/K_N [A] per joint.
-        covariance: (r + 3n, r + 3n) covariance of (β, ln k, friction) (ln k with the
-            gauge Σ ln k_i = 0).
+        shared: (q,) the parameters several rows share (``shared_names``; a coupled drive's
+            motor inertia [kg·m²], viscous [N·m·s/rad], Coulomb [N·m]), torque domain;
+            ``shared_held`` (q,) bool those whose columns the excited β's and the friction
+            reproduce on the log (the excitation test, β first): held at 0 (σ 0), their
+            effect in β.
+        covariance: (r + 3n + q, r + 3n + q) covariance of (β, ln k, friction, shared)
+            (ln k with the gauge Σ ln k_i = 0).
         alpha_ak: (Σm_i,) α̂_ak,i = k̂_i T_i β̂ / K_N0,i, ``alpha_ak_covariance`` its covariance.
         residual_std: (n,) the fit's residual σ per row [A] on the rows as filtered (before
             any whitening: what a prediction of the filtered current is compared with).
@@ -194,6 +202,9 @@ class BaseFit:
     held: np.ndarray
     unexcited: tuple[str, ...]
     segments: dict
+    shared: np.ndarray = None
+    shared_names: tuple[str, ...] = ()
+    shared_held: np.ndarray = None
 
     @property
     def beta_std(self) -> np.ndarray:
@@ -211,7 +222,13 @@ class BaseFit:
     def friction_std(self) -> np.ndarray:
         """σ of the friction (n, 2)."""
         r, n = self.beta.size, self.gain.size
-        return np.sqrt(np.maximum(np.diag(self.covariance)[r + n :], 0.0)).reshape(n, 2)
+        return np.sqrt(np.maximum(np.diag(self.covariance)[r + n : r + 3 * n], 0.0)).reshape(n, 2)
+
+    @property
+    def shared_std(self) -> np.ndarray:
+        """σ of the shared parameters (q,)."""
+        start = self.beta.size + 3 * self.gain.size
+        return np.sqrt(np.maximum(np.diag(self.covariance)[start:], 0.0))
 
 
 def fit_base_parameters(
@@ -228,6 +245,7 @@ def fit_base_parameters(
     min_segments: int = 20,
     whiten: int = 0,
     whiten_floor: float = 1e-2,
+    shared_names: tuple[str, ...] = (),
 ) -> BaseFit:
     """β̂, k̂, the friction and their covariance from the filtered rows (module docstring).
 
@@ -237,7 +255,9 @@ def fit_base_parameters(
             the filtered current [A], ``key`` (N_i,) int the sample's global time index (rows
             at the same instant share it), ``sigma`` the row's noise estimate [A] (the
             weights; re-estimated from this fit's residual once), ``free`` (m_i,) bool the
-            α_ak entries estimated (False: held, their column and ``held_value`` taken out).
+            α_ak entries estimated (False: held, their column and ``held_value`` taken out);
+            optionally ``shared`` (N_i, q) the row's columns of the ``shared_names``
+            parameters in the torque domain (divided by K_N0,i and scaled by k_i here).
         base: the :class:`BaseParameters`.
         row_slices: the row blocks of α_ak.
         KN0: (n,) the nominal torque constants [N·m/A].
@@ -254,6 +274,7 @@ def fit_base_parameters(
             prediction-error filter (their first samples, the filter's start, dropped); 0: off.
         whiten_floor: the white floor under the residual's spectrum in that AR model (a share
             of its variance): no band is weighted more than 1/√floor above the others.
+        shared_names: the q parameters several rows share (free, no prior).
 
     Returns:
         The :class:`BaseFit`.
@@ -265,7 +286,8 @@ def fit_base_parameters(
     live = [i for i in range(n) if rows[i] is not None]
     if not live:
         raise ConfigError("identify: no effort channel to fit")
-    A, Xf, y, keys, row_of = [], [], [], [], []
+    q = len(shared_names)
+    A, S, Xf, y, keys, row_of = [], [], [], [], [], []
     for i in live:
         d = rows[i]
         sl = row_slices[i]
@@ -274,6 +296,8 @@ def fit_base_parameters(
         free = np.asarray(d["free"], bool)
         Ti = base.T[sl][free] / KN0[i]
         A.append(X[:, :m][:, free] @ Ti)
+        columns = d.get("shared")
+        S.append(np.zeros((X.shape[0], q)) if columns is None else np.asarray(columns) / KN0[i])
         Xf.append(X[:, m:])
         y.append(np.asarray(d["y"], float) - X[:, :m][:, ~free] @ np.asarray(d["held_value"]))
         keys.append(np.asarray(d["key"], int))
@@ -301,7 +325,23 @@ def fit_base_parameters(
     s = np.maximum(np.abs(beta_cad), 0.0)
     s = np.where(excited, np.maximum(s, floor), s)
     s = np.where(s > 0, s, 1.0)
-    problem = _Problem(A_all, Xf_all, y_all, row_all, key_all, n, held, beta_cad, s, gain_prior)
+    # a shared parameter whose columns the excited β's and the friction reproduce (a coupled
+    # motor's cross inertia beside a link inertia of the same shape: two parallel axes) is not
+    # told from the rigid body by the log: held at 0, its effect left in β (where the
+    # controller, which models no coupled motor, wants it); ``shared_held``
+    S_all = np.vstack(S)
+    friction_blocks = np.zeros((y_all.size, 2 * n))
+    for k in range(2):
+        friction_blocks[np.arange(y_all.size), 2 * row_all + k] = Xf_all[:, k] * w0
+    shared_held = np.zeros(q, bool)
+    if q:
+        stack = np.column_stack([weighted[:, excited], friction_blocks, S_all * w0[:, None]])
+        order = np.concatenate([np.full(stack.shape[1] - q, 2.0), np.ones(q)])
+        shared_held = ~_excited_in_order(stack, order, tolerance, EXCITATION_TOLERANCE)[-q:]
+    keep = ~shared_held
+    problem = _Problem(
+        A_all, Xf_all, y_all, row_all, key_all, n, held, beta_cad, s, gain_prior, S_all[:, keep]
+    )
     problem.held_sd = held_sd
     z = problem.start()
     lam = 1e-6
@@ -318,8 +358,8 @@ def fit_base_parameters(
         # feasible GLS: each row's residual colour (an AR model of it) taken out of its
         # columns and current, the fit repeated on the whitened rows
         res = problem.residual(z)
-        keep = np.ones(y_all.size, bool)
-        Aw, Xw, yw = A_all.copy(), Xf_all.copy(), y_all.copy()
+        samples = np.ones(y_all.size, bool)
+        Aw, Xw, yw, Sw = A_all.copy(), Xf_all.copy(), y_all.copy(), S_all[:, keep].copy()
         for i in live:
             idx = np.flatnonzero(row_all == i)
             # contiguous runs of the row's samples (a log, or its fitted part), each whitened
@@ -332,12 +372,14 @@ def fit_base_parameters(
                 a = pooled
                 if run.size >= 50 * whiten:  # enough for the largest order
                     a = _ar_whitener([res[j]], whiten, whiten_floor)
-                for M in (Aw, Xw, yw):
+                for M in (Aw, Xw, yw, Sw) if Sw.shape[1] else (Aw, Xw, yw):
                     M[j] = scipy.signal.lfilter(np.concatenate([[1.0], -a]), [1.0], M[j], axis=0)
-                keep[j[: a.size]] = False
-        A_all, Xf_all, y_all = Aw[keep], Xw[keep], yw[keep]
-        key_all, row_all = key_all[keep], row_all[keep]
-        problem = _Problem(A_all, Xf_all, y_all, row_all, key_all, n, held, beta_cad, s, gain_prior)
+                samples[j[: a.size]] = False
+        A_all, Xf_all, y_all = Aw[samples], Xw[samples], yw[samples]
+        key_all, row_all = key_all[samples], row_all[samples]
+        problem = _Problem(
+            A_all, Xf_all, y_all, row_all, key_all, n, held, beta_cad, s, gain_prior, Sw[samples]
+        )
         problem.held_sd = held_sd
         for _ in range(2):
             res = problem.residual(z)
@@ -348,7 +390,15 @@ def fit_base_parameters(
             lam, cv = problem.cross_validate(z, sigma, folds)
             z = problem.solve(z, sigma, lam)
     cov, segments = problem.covariance(z, sigma, lam, segment_factor, min_segments)
-    beta, ell, f = problem.split(z)
+    beta, ell, f, estimated = problem.split(z)
+    shared = np.zeros(q)
+    shared[keep] = estimated
+    r_full = r + 3 * n + q
+    if shared_held.any():  # the held shared parameters' rows and columns: zero
+        index = np.concatenate([np.arange(r + 3 * n), r + 3 * n + np.flatnonzero(keep)])
+        full = np.zeros((r_full, r_full))
+        full[np.ix_(index, index)] = cov
+        cov = full
     # the noise model reported: the residual of the rows as filtered (not the whitened
     # innovations), what a prediction of the filtered current is compared with
     res = raw.residual(z)
@@ -356,7 +406,6 @@ def fit_base_parameters(
     for i in live:
         ri = res[raw.row == i]
         noise[i] = math.sqrt(float(ri @ ri) / max(ri.size - 3, 1))
-    r_full = r + 3 * n
     gain = np.exp(ell)
     # α_ak,i = k_i T_i β / K_N0,i and its Jacobian in (β, ln k)
     m_total = base.T.shape[0]
@@ -383,6 +432,9 @@ def fit_base_parameters(
         held=held,
         unexcited=names,
         segments=segments,
+        shared=shared,
+        shared_names=tuple(shared_names),
+        shared_held=shared_held,
     )
 
 
@@ -391,10 +443,13 @@ def fit_base_parameters(
 
 class _Problem:
     """The penalised, weighted bilinear least squares of :func:`fit_base_parameters` in the
-    variables z = [β/s (r); ln k (n); friction (2n)] (β scaled by the prior's scale s)."""
+    variables z = [β/s (r); g (n − 1), ln k = Q g; friction (2n); shared (q)] (β scaled by
+    the prior's scale s; the shared parameters' columns ``S`` scaled by k like A's)."""
 
-    def __init__(self, A, Xf, y, row, key, n, held, beta_cad, s, gain_prior):
+    def __init__(self, A, Xf, y, row, key, n, held, beta_cad, s, gain_prior, S=None):
         self.A, self.Xf, self.y, self.row, self.key = A, Xf, y, row, key
+        self.S = np.zeros((y.size, 0)) if S is None else S
+        self.q = self.S.shape[1]
         self.n, self.held, self.cad, self.s = n, held, beta_cad, s
         self.r = A.shape[1]
         self.gain_prior = gain_prior
@@ -403,19 +458,20 @@ class _Problem:
         Q = np.linalg.qr(np.column_stack([np.ones(n), np.eye(n)[:, : n - 1]]))[0][:, 1:]
         self.Q = Q if n > 1 else np.zeros((1, 0))
         self.ng = self.Q.shape[1]
-        self.p = self.r + self.ng + 2 * n
+        self.p = self.r + self.ng + 2 * n + self.q
 
     def split(self, z):
-        r, g = self.r, self.ng
-        return self.s * z[:r], self.Q @ z[r : r + g], z[r + g :]
+        """(β, ln k, friction (2n,), shared (q,)) of z."""
+        r, g, f = self.r, self.ng, self.r + self.ng + 2 * self.n
+        return self.s * z[:r], self.Q @ z[r : r + g], z[r + g : f], z[f:]
 
     def jacobian_ell(self):
-        """∂(β, ln k, friction)/∂z (r + 3n, p)."""
+        """∂(β, ln k, friction, shared)/∂z (r + 3n + q, p)."""
         r, n, g = self.r, self.n, self.ng
-        D = np.zeros((r + 3 * n, self.p))
+        D = np.zeros((r + 3 * n + self.q, self.p))
         D[:r, :r] = np.diag(self.s)
         D[r : r + n, r : r + g] = self.Q
-        D[r + n :, r + g :] = np.eye(2 * n)
+        D[r + n :, r + g :] = np.eye(2 * n + self.q)
         return D
 
     def start(self):
@@ -426,10 +482,10 @@ class _Problem:
     def _jacobian(self, z, sigma, held_columns=False):
         """Weighted residual (M,) and its Jacobian (M, p) at z (the held β's columns zero,
         or as they are with ``held_columns``)."""
-        beta, ell, f = self.split(z)
+        beta, ell, f, shared = self.split(z)
         k = np.exp(ell)[self.row]
         w = 1.0 / sigma[self.row]
-        pred_rb = self.A @ beta
+        pred_rb = self.A @ beta + self.S @ shared
         fr = f.reshape(self.n, 2)[self.row]
         pred = k * pred_rb + np.sum(self.Xf * fr, axis=1)
         res = w * (self.y - pred)
@@ -441,6 +497,7 @@ class _Problem:
         g = self.r + self.ng
         J[idx, g + 2 * self.row] = w * self.Xf[:, 0]
         J[idx, g + 2 * self.row + 1] = w * self.Xf[:, 1]
+        J[:, g + 2 * self.n :] = (w * k)[:, None] * self.S
         if not held_columns:
             J[:, : self.r][:, self.held] = 0.0
         return res, J

@@ -50,11 +50,13 @@ from rledctl.errors import ConfigError
 from rledctl.studies.base_parameters import dependent_columns
 
 __all__ = [
+    "COUPLED_UNITS",
     "ELECTRICAL",
     "ENCODER_CORRECTION_UNCERTAINTY",
     "IdentifySettings",
     "Identification",
     "Validation",
+    "coupled_names",
     "electrical_prediction",
     "encoder_quantum",
     "identify",
@@ -72,6 +74,13 @@ ENCODER_CORRECTION_UNCERTAINTY = 0.2
 
 #: The electrical parameters of eq. (2), in column order, and their units.
 ELECTRICAL = {"L": "H", "R": "Ω", "Ke": "V·s/rad"}
+
+#: A coupled drive's motor coefficients (:func:`coupled_names`) and their units (joint side).
+COUPLED_UNITS = {
+    "coupled_inertia": "kg·m²",
+    "coupled_viscous": "N·m·s/rad",
+    "coupled_coulomb": "N·m",
+}
 
 
 @dataclass(frozen=True)
@@ -101,6 +110,17 @@ class IdentifySettings:
             model error otherwise (the independent plant's tanh(q̇/0.01) fitted with
             ε = 1e-3, 7e-3, 1e-2, 2.8e-2: a wrist row's payload parameters −13, −3.5, +0.2,
             +10 %).
+        coulomb_smoothing_se: > 0: move each ε searched up to the smoothest that the fitted
+            samples do not tell from the minimiser: the largest ε above it (contiguously) whose
+            residual sum of squares exceeds the minimum's by at most this many standard
+            errors of that difference (the one-standard-error rule; the paired difference
+            Σ(r_ε² − r_min²), its standard error by batch means over contiguous segments of 4×
+            the residual's correlation length, at least 20). 0 (the default): the minimiser.
+            Not the default: on simulated logs whose friction is sharp (tanh(q̇/0.001)) it
+            moves ε 3–90× from the truth and widens the intervals (two stacked logs no longer
+            narrow them: σ ratio 0.98 against 0.76); on the TX40 it brings joint 5 under
+            FIGAROH's (ε5 0.026 → 0.071, 0.2927 → 0.2867) with other joints ±5 % either way
+            (docs/real_logs.md).
         coulomb_separation: the search is made only for a Coulomb column that the log tells
             apart from its row's other friction columns (the viscous q̇_i, a coupled drive's
             q̈_o, q̇_o, tanh((q̇_i + q̇_o)/ε), the offset): at the floor ε, the part of it
@@ -165,16 +185,19 @@ class IdentifySettings:
             the others, where the residual's colour is the model's error, not noise, and a
             fit that weighs its band less predicts worse (FIGAROH's TX40 log, q not
             quantised: held-out joint 4 0.085 → 0.096 whitened, above FIGAROH's 0.089).
-        coupled: pairs (a, b) of joint names whose drives are coupled: one motor turns with
-            both joints (a coupled wrist: its joint-side speed q̇_a + q̇_b, as the Stäubli
-            TX40's motor 6). Its rotor inertia and friction act at that speed and, through the
-            transmission, on both rows: row a gains the columns q̈_b, q̇_b and
-            tanh((q̇_a + q̇_b)/ε), row b the columns q̈_a, q̇_a and the same tanh, each with a
-            coefficient of its own (the per-joint armature and friction keep their joint's
-            speed). They are projected out of the rows before the (whole-arm) fit (the
-            Frisch–Waugh–Lovell step: the other estimates are those of the fit with them) and
-            estimated on its residual (:attr:`Identification.extra_terms`); the controller
-            does not use them.
+        coupled: pairs (a, b) of joint names whose drives are coupled, or triples (a, b, c):
+            one motor turns with both joints at the joint-side speed s = c·q̇_a + q̇_b (c = 1
+            by default: the Stäubli TX40's motor 6 at q̇_5 + q̇_6; c = R_ma/R_mb, the
+            motor's row of the reduction matrix, τ = Rᵀτ_m). Its rotor inertia I_m, viscous
+            f_v and Coulomb f_s (referred to joint b: torque I_m·s̈ + f_v·s + f_s·sgn s)
+            act on both rows through the transmission, row b with that torque and row a
+            with c times it; their parts at q̈_a on row a and q̈_b on row b are in those
+            joints' own armature and friction, the rest are the columns c·q̈_b, c·q̇_b,
+            c·tanh(s/ε) on row a and c·q̈_a, c·q̇_a, tanh(s/ε) on row b. The whole-arm fit
+            (``whole_arm``) estimates the motor's three coefficients once, shared by the
+            two rows (``BaseFit.coupled``; FIGAROH's Iam6, fvm6, fsm6); the per-row fit
+            (the first stage, and ``whole_arm=False``) gives each row its own. The
+            controller does not use them (:attr:`Identification.extra_terms`).
         effort_offset: fit a constant per row (the drive's current offset: a current
             sensor's zero, an asymmetric Coulomb level, a cable's or a spring's mean force;
             FIGAROH's joint offset), handled as the coupled columns are; not for a row whose
@@ -192,6 +215,7 @@ class IdentifySettings:
     coulomb_smoothing: float = 1e-3
     coulomb_noise_factor: float = 3.0
     fit_coulomb_smoothing: bool = True
+    coulomb_smoothing_se: float = 0.0
     coulomb_separation: float = 0.25
     trim: float = 0.25
     confidence: float = 1.96
@@ -226,6 +250,15 @@ class IdentifySettings:
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
                 raise ConfigError(f"identify: {name} must be a number >= 0, got {value!r}")
         if not (
+            isinstance(self.coulomb_smoothing_se, (int, float))
+            and math.isfinite(self.coulomb_smoothing_se)
+            and self.coulomb_smoothing_se >= 0
+        ):
+            raise ConfigError(
+                "identify: coulomb_smoothing_se must be a number >= 0, got "
+                f"{self.coulomb_smoothing_se!r}"
+            )
+        if not (
             isinstance(self.coulomb_separation, (int, float)) and 0 <= self.coulomb_separation < 1
         ):
             raise ConfigError(
@@ -244,15 +277,31 @@ class IdentifySettings:
             if value is not None and not (math.isfinite(value) and value > 0):
                 raise ConfigError(f"identify: {name} must be > 0 Hz, got {value!r}")
         pairs = tuple(tuple(p) for p in self.coupled)
-        if any(len(p) != 2 or p[0] == p[1] for p in pairs):
+        if any(len(p) not in (2, 3) or p[0] == p[1] for p in pairs):
             raise ConfigError(f"identify: coupled must be pairs of joints, got {self.coupled!r}")
+        for p in pairs:
+            if len(p) == 3 and not (
+                isinstance(p[2], (int, float)) and math.isfinite(p[2]) and p[2] != 0
+            ):
+                raise ConfigError(
+                    f"identify: coupled {p[0]!r}, {p[1]!r}: the ratio must be a number ≠ 0, "
+                    f"got {p[2]!r}"
+                )
         object.__setattr__(self, "coupled", pairs)
+
+    def coupled_drives(self, joint_names) -> tuple[tuple[int, int, float], ...]:
+        """Per coupled drive (``coupled``): (row a, row b, the ratio c), s = c·q̇_a + q̇_b."""
+        index = {j: k for k, j in enumerate(joint_names)}
+        self.coupling_columns(joint_names)  # the names checked
+        return tuple(
+            (index[p[0]], index[p[1]], float(p[2]) if len(p) == 3 else 1.0) for p in self.coupled
+        )
 
     def coupling_columns(self, joint_names) -> dict[int, int]:
         """Row index → the index of the joint its drive is coupled with (``coupled``)."""
         index = {j: k for k, j in enumerate(joint_names)}
         out: dict[int, int] = {}
-        for a, b in self.coupled:
+        for a, b, *_ in self.coupled:
             for j in (a, b):
                 if j not in index:
                     raise ConfigError(
@@ -268,7 +317,10 @@ class IdentifySettings:
 @dataclass(eq=False)
 class RowFit:
     """One joint's fit: the estimate θ̂, its covariance, the residual's noise model, and the
-    filtered regression itself (``design`` X, ``target`` y) for the consistent estimate."""
+    filtered regression itself (``design`` X, ``target`` y) for the consistent estimate; a
+    coupled drive's row also ``shared`` = (X, S, y): its regression with the offset alone
+    projected out and S (N, 3·drives) the columns of the coefficients the drives' rows share
+    (torque domain, :func:`coupled_names`), for the fits that share them."""
 
     names: tuple[str, ...]
     estimate: np.ndarray
@@ -283,6 +335,7 @@ class RowFit:
     zero: tuple[str, ...] = ()
     unexcited: tuple[str, ...] = ()
     held: np.ndarray = field(repr=False, default=None)
+    shared: tuple[np.ndarray, np.ndarray, np.ndarray] | None = field(repr=False, default=None)
 
     @property
     def std(self) -> np.ndarray:
@@ -331,9 +384,10 @@ class Identification:
             (:class:`~rledctl.studies.base_parameters.BaseFit`: β̂, the per-joint gains
             K_N0/K̂_N, their covariance, the CAD prior's weight) that α_ak is the map of.
         extra_terms: per row, the coefficients of its extra columns in the current domain:
-            its coupled drive's [q̈_o, q̇_o, tanh((q̇_i + q̇_o)/ε)] (``IdentifySettings.coupled``)
-            then its offset [A] (``effort_offset``); empty for a row without; () when no row
-            has any.
+            its coupled drive's [c·q̈_o, c·q̇_o, tanh(s/ε)] (``IdentifySettings.coupled``;
+            with the whole-arm fit k̂_i·e/K_N0,i of the motor's shared coefficients e,
+            ``base_fit.shared``, on both rows) then its offset [A] (``effort_offset``); empty
+            for a row without; () when no row has any.
         settings: the :class:`IdentifySettings`; ``cutoffs``: the filters used [Hz].
         samples: decimated samples of the fits; ``logs``: the logs' sources.
         consistent: details of the physically consistent estimate (None if not asked).
@@ -614,6 +668,23 @@ class Identification:
                 {"joint": j, "KN0_over_KN": float(g), "std_log": float(e)}
                 for j, g, e in zip(self.joint_names, fit.gain, fit.gain_std, strict=True)
             ],
+            # a coupled drive's motor, one set for its two rows (torque domain, joint b's side)
+            "shared_parameters": [
+                {
+                    "name": name,
+                    "estimate": float(v),
+                    "std": float(e),
+                    "unit": COUPLED_UNITS[name.split("[", 1)[0]],
+                    "held_at_zero": bool(h),
+                }
+                for name, v, e, h in zip(
+                    fit.shared_names,
+                    () if fit.shared is None else fit.shared,
+                    () if fit.shared is None else fit.shared_std,
+                    () if fit.shared is None else fit.shared_held,
+                    strict=True,
+                )
+            ],
         }
 
 
@@ -768,6 +839,9 @@ def _identify(
     rows = []
     effort_scale = np.full(n, np.nan)
     extra_data: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+    # a coupled drive's rows for the fits that share the motor's coefficients (RowFit.shared)
+    drives = settings.coupled_drives(joints)
+    drive_of = {i: d for d, (a, b, _) in enumerate(drives) for i in (a, b)}
     for i, sl in enumerate(regressor.row_slices):
         j = joints[i]
         col_names = (*names[sl], f"viscous[{j}]", f"coulomb[{j}]")
@@ -781,23 +855,31 @@ def _identify(
         p = len(col_names)
         if X.shape[1] > p:  # the extra columns (coupled drive, offset): projected out (FWL)
             extra_data[i] = (X, y)
+            shared = None
+            if i in drive_of:  # (X, the shared columns, y), the offset alone projected out
+                O = X[:, p + 3 :]
+                W = np.column_stack([X[:, : p + 3], y])
+                if O.shape[1]:
+                    W = W - O @ np.linalg.lstsq(O, W, rcond=None)[0]
+                S = np.zeros((W.shape[0], 3 * len(drives)))
+                S[:, 3 * drive_of[i] : 3 * drive_of[i] + 3] = W[:, p : p + 3]
+                shared = (W[:, :p], S, W[:, -1])
             E = X[:, p:]
             X, y = X[:, :p], y
             X = X - E @ np.linalg.lstsq(E, X, rcond=None)[0]
             y = y - E @ np.linalg.lstsq(E, y, rcond=None)[0]
         effort_scale[i] = _effort_scale(X, y, row_prior, j, where, warnings)
-        rows.append(
-            _fit(
-                X,
-                y,
-                col_names,
-                settings,
-                where,
-                "the mechanics (1)",
-                prior=row_prior,
-                reference=reference[i],
-            )
+        fit = _fit(
+            X,
+            y,
+            col_names,
+            settings,
+            where,
+            "the mechanics (1)",
+            prior=row_prior,
+            reference=reference[i],
         )
+        rows.append(fit if i not in drive_of else replace(fit, shared=shared))
     structural = tuple(name for fit in rows for name in fit.structural)
     base = base_fit = None
     if settings.whole_arm:
@@ -864,6 +946,13 @@ def _identify(
         if fit.held is not None:
             rel = np.where(fit.held, 0.0, rel)  # named as held, not as poorly excited
         poor += [fit.names[k] for k in np.flatnonzero(rel > settings.poor_threshold)]
+    if base_fit is not None and base_fit.shared_held is not None:
+        for name in np.asarray(base_fit.shared_names)[base_fit.shared_held]:
+            warnings.append(
+                f"{name}: its columns are the rigid body's on this log (a coupled motor's cross "
+                "inertia beside a link inertia of the same shape, as two parallel axes give): "
+                "held at 0, its effect in the base parameters"
+            )
     for j in dead:
         warnings.append(
             f"joint '{j}': its effort channel is dead (mostly exact zeros): its row is not "
@@ -942,10 +1031,16 @@ def _identify(
             np.zeros(mech[0][0][i].shape[1] - (sl.stop - sl.start) - 2)
             for i, sl in enumerate(regressor.row_slices)
         ]
+        motor = _coupled_terms(ident, drives, actuators_nominal)
         for i, (X, y) in extra_data.items():
             sl = regressor.row_slices[i]
             p = sl.stop - sl.start + 2
             est = np.concatenate([ident.alpha_ak[sl], [ident.viscous[i], ident.coulomb[i]]])
+            if i in motor:  # the shared motor's, then the offset on what is left
+                rest = y - X[:, :p] @ est - X[:, p : p + 3] @ motor[i]
+                offset = np.linalg.lstsq(X[:, p + 3 :], rest, rcond=None)[0]
+                terms[i] = np.concatenate([motor[i], offset])
+                continue
             terms[i] = np.linalg.lstsq(X[:, p:], y - X[:, :p] @ est, rcond=None)[0]
         ident = replace(ident, extra_terms=tuple(terms))
     if settings.holdout > 0:
@@ -965,11 +1060,15 @@ def _whole_arm(
     (:func:`~rledctl.studies.base_parameters.fit_base_parameters`) from the per-row fits'
     filtered regressions: each row weighted by its own residual σ (and whitened by an AR model
     of order ``whiten`` of its residual, when > 0), the entries the per-row absolute rank test
-    held taken out at their nominal value, a dead channel's row left out."""
+    held taken out at their nominal value, a dead channel's row left out; each coupled
+    drive's motor (``settings.coupled``) one inertia, viscous and Coulomb shared by its two
+    rows (``RowFit.shared``: those rows' regressions with the motor's columns)."""
     from rledctl.studies.base_parameters import base_parameters, fit_base_parameters
     from rledctl.symbolic.regressor import full_parameters
 
     base = base_parameters(regressor, settings.zero_tolerance)
+    shared = any(fit.shared is not None for fit in rows)
+    drives = settings.coupled_drives(regressor.robot.joint_names) if shared else ()
     nominal = actuators_nominal.nominal()
     beta_cad = base.of(full_parameters(prior_robot.model, np.asarray(nominal.J, float)))
     # one free slot between logs: their samples are not contiguous in time
@@ -986,16 +1085,18 @@ def _whole_arm(
         # 3e-9) is a map of β's that the other rows and the prior tell; the whole-arm fit's
         # own excitation test holds what the stacked log does not excite
         free = ~_zero_mask(fit)[:m]
-        data.append(
-            {
-                "X": fit.design,
-                "y": fit.target,
-                "key": np.concatenate([offsets[k] + holdout[k][0] for k in use]),
-                "sigma": fit.residual_std,
-                "free": free,
-                "held_value": fit.estimate[:m][~free],
-            }
-        )
+        row = {
+            "X": fit.design,
+            "y": fit.target,
+            "key": np.concatenate([offsets[k] + holdout[k][0] for k in use]),
+            "sigma": fit.residual_std,
+            "free": free,
+            "held_value": fit.estimate[:m][~free],
+        }
+        if fit.shared is not None:
+            X, S, y = fit.shared
+            row.update(X=X, y=y, shared=S)
+        data.append(row)
     result = fit_base_parameters(
         data,
         base,
@@ -1006,8 +1107,41 @@ def _whole_arm(
         gain_prior=settings.gain_prior,
         folds=settings.cv_folds,
         whiten=whiten,
+        shared_names=coupled_names(regressor.robot.joint_names, drives),
     )
     return base, result
+
+
+def coupled_names(joint_names, drives) -> tuple[str, ...]:
+    """The names of the coupled drives' motor coefficients, three per drive (a, b, c) of
+    :meth:`IdentifySettings.coupled_drives` (referred to joint b, s = c·q̇_a + q̇_b):
+    ``coupled_inertia[a,b]`` [kg·m²], ``coupled_viscous[a,b]`` [N·m·s/rad],
+    ``coupled_coulomb[a,b]`` [N·m]."""
+    return tuple(
+        f"coupled_{kind}[{joint_names[a]},{joint_names[b]}]"
+        for a, b, _ in drives
+        for kind in ("inertia", "viscous", "coulomb")
+    )
+
+
+def _coupled_terms(ident, drives, actuators_nominal) -> dict[int, np.ndarray]:
+    """Row → the current-domain coefficients (3,) of its coupled drive's columns from the
+    shared motor coefficients e of the whole-arm fit (or of the consistent estimate, when
+    there is one): k̂_i e / K_N0,i on both rows; {} without a fit of them."""
+    fit = ident.base_fit
+    if fit is None or fit.shared is None or not fit.shared.size:
+        return {}
+    shared = fit.shared
+    if ident.consistent is not None and ident.consistent.get("shared"):
+        shared = np.asarray(ident.consistent["shared"], float)
+    KN0 = np.asarray(actuators_nominal.KN0, float)
+    out = {}
+    for d, (a, b, _) in enumerate(drives):
+        e = shared[3 * d : 3 * d + 3]
+        for i in (a, b):
+            if ident.joint_names[i] not in ident.dead:
+                out[i] = fit.gain[i] * e / KN0[i]
+    return out
 
 
 def _zero_mask(fit: RowFit) -> np.ndarray:
@@ -1645,9 +1779,11 @@ def _electrics(cols, targets, series, L0: float, names, settings, where: str):
 def _coulomb_smoothing_fit(logs, mech, regressor, f_q, settings, eps_floor, fitted) -> np.ndarray:
     """Per joint, the ε ≥ ``eps_floor`` of the Coulomb column tanh(q̇/ε) that minimises its
     row's least-squares residual (the other columns as they are), over every log's
-    ``fitted`` samples (indices into its rows: the held-out end left out); a column less than
-    ``settings.coulomb_separation`` independent of the row's other friction columns at the
-    floor is left at the floor (the search would choose its shape from the model error)."""
+    ``fitted`` samples (indices into its rows: the held-out end left out), then moved up to
+    the smoothest ε within ``settings.coulomb_smoothing_se`` standard errors of that minimum
+    (:func:`_one_standard_error`); a column less than ``settings.coulomb_separation``
+    independent of the row's other friction columns at the floor is left at the floor (the
+    search would choose its shape from the model error)."""
     from scipy.optimize import minimize_scalar
 
     n = regressor.n
@@ -1668,7 +1804,7 @@ def _coulomb_smoothing_fit(logs, mech, regressor, f_q, settings, eps_floor, fitt
         peak = max(float(np.max(np.abs(ch[0][:, i]), initial=0.0)) for ch in chains)
         hi = max(0.2 * peak, out[i] * 1.5)
 
-        def rss(log_eps, i=i, X=X, y=y, c=c):
+        def residual(log_eps, i=i, X=X, y=y, c=c):
             col = np.concatenate(
                 [ch[1](i, math.exp(log_eps))[k] for ch, k in zip(chains, fitted, strict=True)]
             )
@@ -1677,7 +1813,10 @@ def _coulomb_smoothing_fit(logs, mech, regressor, f_q, settings, eps_floor, fitt
             scale = np.sqrt(np.mean(A * A, axis=0))
             scale = np.where(scale > 0, scale, 1.0)
             coef = np.linalg.lstsq(A / scale, y, rcond=None)[0]
-            r = y - (A / scale) @ coef
+            return y - (A / scale) @ coef
+
+        def rss(log_eps, residual=residual):
+            r = residual(log_eps)
             return float(r @ r)
 
         grid = np.arange(math.log(out[i]), math.log(hi) + 1e-12, math.log(1.5))
@@ -1688,8 +1827,44 @@ def _coulomb_smoothing_fit(logs, mech, regressor, f_q, settings, eps_floor, fitt
         lo_, hi_ = grid[max(k - 1, 0)], grid[min(k + 1, grid.size - 1)]
         res = minimize_scalar(rss, bounds=(lo_, hi_), method="bounded", options={"xatol": 1e-3})
         best = float(res.x) if res.fun <= values[k] else float(grid[k])
+        if settings.coulomb_smoothing_se > 0:
+            best = _one_standard_error(residual, best, grid, settings.coulomb_smoothing_se)
         out[i] = math.exp(best)
     return out
+
+
+def _one_standard_error(residual, best: float, grid: np.ndarray, k_se: float) -> float:
+    """The largest ln ε ≥ ``best`` (the minimiser of Σr²) such that every ε from ``best`` to
+    it leaves Σ(r_ε² − r_best²) ≤ ``k_se`` × that difference's standard error: the batch
+    means of the paired difference over contiguous segments of the fitted samples (4× the
+    residual's correlation length: the first lag where its autocorrelation falls below 0.1;
+    at least 20 segments), as the whole-arm covariance (:mod:`rledctl.studies.base_parameters`).
+    Walked up ``grid`` (ln ε), the crossing refined by Brent's method to 1e-3 in ln ε."""
+    from scipy.optimize import brentq
+
+    r0 = residual(best)
+    e = r0 - r0.mean()
+    denom = float(e @ e) or 1.0
+    corr = min(200, e.size // 4)
+    for lag in range(1, min(200, e.size // 4)):
+        if float(e[lag:] @ e[:-lag]) / denom < 0.1:
+            corr = lag
+            break
+    count = max(min(20, e.size), e.size // max(4 * corr, 1))
+    edges = np.linspace(0, e.size, count + 1).astype(int)
+
+    def excess(log_eps):
+        d = residual(log_eps) ** 2 - r0**2
+        sums = np.add.reduceat(d, edges[:-1])
+        se = math.sqrt(float(np.sum((sums - sums.mean()) ** 2)) * count / max(count - 1, 1))
+        return float(d.sum()) - k_se * se
+
+    ok = best
+    for g in grid[grid > best]:
+        if excess(g) > 0:
+            return float(brentq(excess, ok, g, xtol=1e-3)) if excess(ok) <= 0 else ok
+        ok = float(g)
+    return ok
 
 
 def _velocity_chain(log, f_q, settings):
@@ -1759,9 +1934,9 @@ def _mechanical_rows(
     log, regressor, f_q: float, settings: IdentifySettings, keep_time=False, eps=None, motors=None
 ):
     """Per row i: the filtered, decimated columns [Φa,i, q̇_i, tanh(q̇_i/ε)] and I_i (a row
-    of a coupled drive, ``settings.coupled``, then [q̈_o, q̇_o, tanh((q̇_i + q̇_o)/ε)] of the
-    joint o it is coupled with, ε the smaller of the two joints'; then a constant with
-    ``settings.effort_offset``).
+    of a coupled drive, ``settings.coupled``, then the motor's [c·q̈_o, c·q̇_o, tanh(s/ε)] of
+    the joint o it is coupled with, s = c·q̇_a + q̇_b, the tanh × c on row a, ε the smaller
+    of the two joints'; then a constant with ``settings.effort_offset``).
 
     Stage 1 (full rate): q and I through the zero-phase position filter at f_q; q̇, q̈ by
     central differences of the filtered q. Decimated to ≈ 10·f_q, where the columns are
@@ -1792,13 +1967,16 @@ def _mechanical_rows(
     keep = _trimmed(t.size, 1.0 / fs1, settings, log.source, 0.5 * f_q)
     sel = slice(keep.start, keep.stop, d2)
     cols, target = [], []
-    coupled = settings.coupling_columns(log.joint_names)
+    coupled = {}  # row → (the other joint, the factor of its columns, of the tanh, s)
+    for a, b, c in settings.coupled_drives(log.joint_names):
+        s = c * q_dot[:, a] + q_dot[:, b]
+        coupled[a], coupled[b] = (b, c, c, s), (a, c, 1.0, s)
     for i, sl in enumerate(regressor.row_slices):
         X = np.column_stack([blocks[:, sl], q_dot[:, i], np.tanh(q_dot[:, i] / eps[i])])
         if i in coupled:
-            o = coupled[i]
-            w = np.tanh((q_dot[:, i] + q_dot[:, o]) / min(eps[i], eps[o]))
-            X = np.column_stack([X, q_ddot[:, o], q_dot[:, o], w])
+            o, c, c_s, s = coupled[i]
+            w = c_s * np.tanh(s / (min(eps[i], eps[o])))
+            X = np.column_stack([X, c * q_ddot[:, o], c * q_dot[:, o], w])
         if settings.effort_offset and not _has_constant_column(blocks[:, sl]):
             X = np.column_stack([X, np.ones(X.shape[0])])
         cols.append(_filtfilt(sos2, X)[sel])
