@@ -1,0 +1,203 @@
+"""Identification on an arm simulated by MuJoCo itself (issue 30): a plant rledctl did not write.
+
+The plant is tests/data/mjcf/ur5_motors.xml compiled and integrated by MuJoCo
+(tests/mujoco_plant.py: RK4 at 0.25 ms, constraints off) with a 2.3 kg payload welded at the
+tool flange off its axis (its own pose, centre of mass and rotated principal inertia), joint
+damping (MuJoCo's viscous b·q̇) and a Coulomb friction c·tanh(q̇/0.02) added to MuJoCo's
+passive force at every RK4 stage — the form of rledctl's friction columns. A PD +
+feed-forward torque law of the helper's own (MuJoCo's ``mj_rne`` on the file without the
+payload) drives it at 1 kHz on a multi-sine, torque held over the sample; the log is q
+rounded to a 17-bit encoder and the effort as a current τ/K_N0 with 10 mA of white noise,
+written by rledctl's CSV writer and read back mechanics-only (no voltage columns; the
+electrics from the actuator file ``rledctl init`` writes from the MJCF).
+
+The truth is computed from MuJoCo's compiled model (``body_mass``, ``body_inertia`` and the
+poses of ``body_ipos``/``body_iquat``; :func:`mujoco_plant.joint_body_parameters`), not from
+rledctl's loader, and mapped to α_ak by rledctl's combination matrix E — which the fast test
+holds against MuJoCo's ``mj_inverse`` to round-off.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+from conftest import DATA
+
+mujoco = pytest.importorskip("mujoco")
+
+import mujoco_plant as mp  # noqa: E402  (needs mujoco)
+
+from rledctl import load_robot  # noqa: E402
+from rledctl.logs.joint_log import JointLog, write_log_csv  # noqa: E402
+from rledctl.logs.readers import load_log  # noqa: E402
+from rledctl.model.actuators import load_actuators  # noqa: E402
+from rledctl.studies.identify import identify, validate_identification  # noqa: E402
+from rledctl.studies.sizing import init_robot  # noqa: E402
+from rledctl.symbolic.regressor import derive_regressor, full_parameters  # noqa: E402
+
+ARM = DATA / "mjcf" / "ur5_motors.xml"
+JOINTS = (
+    "shoulder_pan_joint",
+    "shoulder_lift_joint",
+    "elbow_joint",
+    "wrist_1_joint",
+    "wrist_2_joint",
+    "wrist_3_joint",
+)
+#: the plant's viscous [N·m·s/rad] (MuJoCo's joint damping) and Coulomb [N·m] friction
+VISCOUS = np.array([1.6, 1.3, 0.9, 0.35, 0.3, 0.2])
+COULOMB = np.array([2.0, 1.8, 1.2, 0.5, 0.45, 0.3])
+#: the payload: 2.3 kg, its frame 9–10 cm off the flange's axis and turned, its centre of
+#: mass a further 2.7 cm off, principal inertia about turned axes
+PAYLOAD = {
+    "parent": "tool_flange",
+    "pos": [0.07, -0.05, 0.06],
+    "quat": [0.9, 0.1, -0.3, 0.2],
+    "mass": 2.3,
+    "com": [0.02, 0.015, -0.01],
+    "diaginertia": [0.006, 0.009, 0.013],
+    "iquat": [0.8, 0.3, 0.2, -0.1],
+}
+
+
+def _plant_text(payload=PAYLOAD) -> str:
+    text = mp.with_joint_damping(ARM.read_text(), dict(zip(JOINTS, VISCOUS, strict=True)))
+    return mp.with_payload(text, **payload)
+
+
+@pytest.fixture(scope="module")
+def arm(tmp_path_factory):
+    """rledctl's nominal arm (the file without the payload), its actuators from ``init``,
+    its regressor, the MuJoCo plant and nominal models, and the plant's α_ak truth."""
+    out = tmp_path_factory.mktemp("mujoco_arm")
+    robot = load_robot(ARM)
+    actuators = load_actuators(init_robot(ARM, out)["actuators"], robot)
+    reg = derive_regressor(robot)
+    plant, nominal = mp.compile_model(_plant_text()), mp.compile_model(ARM.read_text())
+    return {
+        "robot": robot,
+        "actuators": actuators,
+        "reg": reg,
+        "plant": plant,
+        "nominal": nominal,
+        "truth": _truth(plant, reg, actuators),
+        "dir": out,
+    }
+
+
+def _truth(plant, reg, actuators) -> np.ndarray:
+    """α_ak of the MuJoCo plant: E·[π; J] (π from MuJoCo's compiled bodies, J its armature)
+    over the torque constants the log's currents are divided by (K_N0)."""
+    names, pi = mp.joint_body_parameters(plant)
+    assert tuple(names) == JOINTS
+    theta = np.concatenate([pi.ravel(), plant.dof_armature])
+    return reg.combination @ theta / reg.expand_rows(actuators.KN0)
+
+
+def test_mujocos_torque_is_rledctls_regressor_times_the_truth(arm, tmp_path):
+    """The model agreement identification relies on: at random states MuJoCo's ``mj_inverse``
+    on the payload-carrying plant (armature, damping) is K_N0·Φa(q, q̇, q̈)·α_ak(truth) + b·q̇
+    to round-off (measured 5e-15 relative), and rledctl's loader of the same file gives the
+    truth's [π; J] (measured 9e-16)."""
+    plant, reg, act = arm["plant"], arm["reg"], arm["actuators"]
+    alpha_a = arm["truth"] * reg.expand_rows(act.KN0)
+    rng = np.random.default_rng(11)
+    worst = 0.0
+    for _ in range(20):
+        q, v, a = (rng.uniform(-2, 2, 6) for _ in range(3))
+        tau = mp.inverse_dynamics(plant, q, v, a)
+        model = reg.phi_a(q, v, a) @ alpha_a + VISCOUS * v
+        worst = max(worst, float(np.max(np.abs(model - tau)) / np.max(np.abs(tau))))
+    assert worst < 1e-12, worst
+    # the truth is not the nominal arm's: the payload moves α_ak by up to 100 % of an entry
+    nominal = _truth(arm["nominal"], reg, act)
+    assert np.max(np.abs(arm["truth"] - nominal)) > 0.5 * np.max(np.abs(nominal[-10:]))
+    # rledctl's own loader of the plant's file: the same [π; J] as MuJoCo's compiled bodies
+    path = tmp_path / "ur5_payload.xml"
+    path.write_text(_plant_text())
+    _, pi = mp.joint_body_parameters(plant)
+    loaded = full_parameters(load_robot(path).model, plant.dof_armature)
+    np.testing.assert_allclose(loaded[:60], pi.ravel(), rtol=0, atol=1e-13)
+
+
+def _log(arm, seed, trajectory_seed, duration=8.0) -> JointLog:
+    """A MuJoCo log (module docstring) through rledctl's CSV writer and reader."""
+    robot = arm["robot"]
+    traj = mp.MultiSine(robot.q_reference, np.full(6, 0.6), f0=0.25, seed=trajectory_seed)
+    t, q, current, _, _ = mp.simulate_log(
+        arm["plant"],
+        arm["nominal"],
+        traj,
+        arm["actuators"].KN0,
+        COULOMB,
+        duration=duration,
+        seed=seed,
+    )
+    path = arm["dir"] / f"mujoco_{seed}_{trajectory_seed}.csv"
+    log = JointLog(t=t, q=q, I=current, u=None, joint_names=robot.joint_names, source=str(path))
+    write_log_csv(log, path)
+    read = load_log(path, robot, arm["actuators"], mechanics_only=True)
+    assert read.u is None and read.uniform and read.N == t.size
+    return read
+
+
+def _payload_carrying(arm) -> tuple[np.ndarray, np.ndarray]:
+    """The α_ak entries the payload carries — those it moves by ≥ 10 % (the truth against the
+    file without it), of at least 5 % of their row's largest |entry| (the relative error of a
+    smaller one says little) — split by their lead: (a mass or first moment m, mc_·: what
+    gravity and the payload's lever set, the entries a payload is identified by; a second
+    moment I··: what only the accelerations tell)."""
+    truth, reg = arm["truth"], arm["reg"]
+    nominal = _truth(arm["nominal"], reg, arm["actuators"])
+    big = np.zeros(truth.size, bool)
+    for sl in reg.row_slices:
+        big[sl] = np.abs(truth[sl]) >= 0.05 * np.abs(truth[sl]).max()
+    moved = big & (np.abs(truth - nominal) >= 0.1 * np.abs(truth))
+    lead = np.array([p.split(": ", 1)[1].startswith(("m[", "mc_")) for p in reg.parameter_names])
+    return moved & lead, moved & ~lead
+
+
+@pytest.mark.slow
+def test_identification_on_a_mujoco_plant_finds_the_payload(arm):
+    """8 s identification log, 8 s validation log on another multi-sine (≈ 6 s in all). The
+    payload-carrying entries within 2 % of the truth and |z| ≤ 3 (measured: max 1.3 %, σ
+    0.03–1.2 %); the 95 % intervals cover ≥ 90 % of the estimated entries (measured 99 %:
+    σ a little conservative, median |z| 0.59 for 0.67); Π holds the truth; the friction
+    within 5 %; on the validation log the current RMS ≤ 1.1× the floor the truth itself leaves
+    there (measured ≤ 1.02×)."""
+    reg, act, truth = arm["reg"], arm["actuators"], arm["truth"]
+    log, check = _log(arm, seed=0, trajectory_seed=0), _log(arm, seed=7, trajectory_seed=101)
+    ident = identify(log, arm["robot"], act, regressor=reg, mechanics_only=True)
+    assert ident.mechanics_only and ident.electrics_from_file.all()
+    est = ~ident.held
+    carrying, second = (c & est for c in _payload_carrying(arm))
+    names = np.array(reg.parameter_names)
+    assert carrying.sum() >= 15 and second.sum() >= 15, (carrying.sum(), second.sum())
+    z = (ident.alpha_ak - truth) / np.where(est, ident.alpha_ak_std, np.inf)
+    for kind, sel in (("first-moment", carrying), ("second-moment", second)):
+        error = ident.alpha_ak[sel] / truth[sel] - 1
+        sd = ident.alpha_ak_std[sel] / np.abs(truth[sel])
+        rows = zip(names[sel], 100 * error, 100 * sd, z[sel], strict=True)
+        print(f"payload-carrying, {kind} lead: name, error %, σ %, z")
+        print("\n".join(f"  {p:.60s}  {e:+7.3f}  {s:6.3f}  {q:+5.2f}" for p, e, s, q in rows))
+    error = ident.alpha_ak[carrying] / truth[carrying] - 1
+    assert np.max(np.abs(error)) <= 0.02, dict(zip(names[carrying], error, strict=True))
+    # the second moments: the log tells them less well (σ up to ~3 %): held by their σ
+    assert np.max(np.abs(z[carrying | second])) <= 3.0, z[carrying | second]
+    lo, hi = ident.confidence_interval()
+    share = float(np.mean(((lo <= truth) & (truth <= hi))[est]))
+    print(f"coverage {share:.3f} of {est.sum()}; median |z| {np.median(np.abs(z[est])):.3f}")
+    assert share >= 0.90, share
+    box_lo, box_hi = ident.projection_box()
+    assert np.all((box_lo <= truth) & (truth <= box_hi))
+    KN0 = np.asarray(act.KN0, float)
+    np.testing.assert_allclose(ident.viscous * KN0, VISCOUS, rtol=0.05)
+    np.testing.assert_allclose(ident.coulomb * KN0, COULOMB, rtol=0.05)
+    v = validate_identification(ident, check, reg, act)
+    exact = dataclasses.replace(ident, alpha_ak=truth, viscous=VISCOUS / KN0, coulomb=COULOMB / KN0)
+    floor = validate_identification(exact, check, reg, act).current_rms
+    ratio = v.current_rms / floor
+    print(f"validation RMS {v.current_rms} A, the truth's floor {floor} A, ratio {ratio}")
+    assert np.all(ratio <= 1.1), ratio
