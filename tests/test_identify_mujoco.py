@@ -161,12 +161,17 @@ def _payload_carrying(arm) -> tuple[np.ndarray, np.ndarray]:
 
 @pytest.mark.slow
 def test_identification_on_a_mujoco_plant_finds_the_payload(arm):
-    """8 s identification log, 8 s validation log on another multi-sine (≈ 6 s in all). The
-    payload-carrying entries within 2 % of the truth and |z| ≤ 3 (measured: max 1.3 %, σ
-    0.03–1.2 %); the 95 % intervals cover ≥ 90 % of the estimated entries (measured 99 %:
-    σ a little conservative, median |z| 0.59 for 0.67); Π holds the truth; the friction
-    within 5 %; on the validation log the current RMS ≤ 1.1× the floor the truth itself leaves
-    there (measured ≤ 1.02×)."""
+    """An 8 s identification log, an 8 s validation log on another multi-sine (3–6 s here).
+
+    The payload-carrying entries led by a mass or first moment within max(2 %, 3σ) of the
+    truth, their median within 1 %; every payload-carrying entry (second moments too) within
+    3σ; the 95 % intervals cover ≥ 90 % of the estimated entries; Π holds the truth; the
+    friction within 5 %; on the validation log the current RMS ≤ 1.1× the floor the truth
+    itself leaves there. Measured on this log (seed 0): first-moment entries max 1.34 %
+    (median 0.23 %, σ 0.03–2.1 %), second-moment max 5.4 % at 1σ, max |z| 1.83, coverage
+    99.3 % of 140 (median |z| 0.59 for 0.67), validation / floor 0.996–1.017. On five other
+    trajectories (seeds 1–5): first-moment max 1.0–3.8 % (the 3.8 % the σ-2.4 % entry, 1.6σ),
+    median 0.20–0.38 %, max |z| 1.5–2.8, coverage 93–100 %, Π holding the truth on all."""
     reg, act, truth = arm["reg"], arm["actuators"], arm["truth"]
     log, check = _log(arm, seed=0, trajectory_seed=0), _log(arm, seed=7, trajectory_seed=101)
     ident = identify(log, arm["robot"], act, regressor=reg, mechanics_only=True)
@@ -183,8 +188,14 @@ def test_identification_on_a_mujoco_plant_finds_the_payload(arm):
         print(f"payload-carrying, {kind} lead: name, error %, σ %, z")
         print("\n".join(f"  {p:.60s}  {e:+7.3f}  {s:6.3f}  {q:+5.2f}" for p, e, s, q in rows))
     error = ident.alpha_ak[carrying] / truth[carrying] - 1
-    assert np.max(np.abs(error)) <= 0.02, dict(zip(names[carrying], error, strict=True))
-    # the second moments: the log tells them less well (σ up to ~3 %): held by their σ
+    sd = ident.alpha_ak_std[carrying] / np.abs(truth[carrying])
+    # each within 2 % or, for the few the log tells less well (σ ≥ 0.7 %: tau2's
+    # mc_y[forearm_link] group, σ 2.4 %), 3σ; their median within 1 %
+    assert np.all(np.abs(error) <= np.maximum(0.02, 3 * sd)), dict(
+        zip(names[carrying], error, strict=True)
+    )
+    assert np.median(np.abs(error)) <= 0.01, error
+    # every payload-carrying entry (the second moments too: σ up to ~5 %) within 3σ
     assert np.max(np.abs(z[carrying | second])) <= 3.0, z[carrying | second]
     lo, hi = ident.confidence_interval()
     share = float(np.mean(((lo <= truth) & (truth <= hi))[est]))
