@@ -1,8 +1,9 @@
 """Identification on an arm simulated by MuJoCo itself (issue 30): a plant rledctl did not write.
 
-The plant is tests/data/mjcf/ur5_motors.xml compiled and integrated by MuJoCo
-(tests/mujoco_plant.py: RK4 at 0.25 ms, constraints off) with a 2.3 kg payload welded at the
-tool flange off its axis (its own pose, centre of mass and rotated principal inertia), joint
+The plant is tests/data/mjcf/ur5_motors.xml (a 2.3 kg payload) or dm_control's Kinova Jaco
+(mesh inertias, armature 4 / 2 kg·m²; 1.5 kg) compiled and integrated by MuJoCo
+(tests/mujoco_plant.py: RK4 at 0.25 ms, constraints off), the payload welded at the flange
+off its axis (its own pose, centre of mass and rotated principal inertia), joint
 damping (MuJoCo's viscous b·q̇) and a Coulomb friction c·tanh(q̇/0.02) added to MuJoCo's
 passive force at every RK4 stage — the form of rledctl's friction columns. A PD +
 feed-forward torque law of the helper's own (MuJoCo's ``mj_rne`` on the file without the
@@ -157,8 +158,9 @@ def _truth(plant, reg, actuators) -> np.ndarray:
 def test_mujocos_torque_is_rledctls_regressor_times_the_truth(arm, tmp_path):
     """The model agreement identification relies on: at random states MuJoCo's ``mj_inverse``
     on the payload-carrying plant (armature, damping) is K_N0·Φa(q, q̇, q̈)·α_ak(truth) + b·q̇
-    to round-off (measured 5e-15 relative), and rledctl's loader of the same file gives the
-    truth's [π; J] (measured 9e-16)."""
+    to round-off (measured 5e-15 relative); the truth's last body gains the payload's mass and
+    first moment (closed form from its pose); rledctl's loader of the same file gives the
+    truth's π (measured 9e-16)."""
     plant, reg, act = arm["plant"], arm["reg"], arm["actuators"]
     alpha_a = arm["truth"] * reg.expand_rows(act.KN0)
     rng = np.random.default_rng(11)
@@ -169,9 +171,29 @@ def test_mujocos_torque_is_rledctls_regressor_times_the_truth(arm, tmp_path):
         model = reg.phi_a(q, v, a) @ alpha_a + arm["viscous"] * v
         worst = max(worst, float(np.max(np.abs(model - tau)) / np.max(np.abs(tau))))
     assert worst < 1e-12, worst
-    # the truth is not the nominal arm's: the payload moves α_ak by up to 100 % of an entry
-    nominal = _truth(arm["nominal"], reg, act)
-    assert np.max(np.abs(arm["truth"] - nominal)) > 0.5 * np.max(np.abs(nominal[-10:]))
+    # the truth carries the payload: the last joint body's mass and first moment grow by the
+    # payload's m and m·c (its frame's pose, then its centre of mass, closed form)
+    _, with_it = mp.joint_body_parameters(plant)
+    _, without = mp.joint_body_parameters(arm["nominal"])
+    payload = arm["spec"]["payload"]
+    assert with_it[-1, 0] - without[-1, 0] == pytest.approx(payload["mass"], rel=1e-12)
+    d = mujoco.MjData(plant)
+    mujoco.mj_kinematics(plant, d)
+    parent = mujoco.mj_name2id(plant, mujoco.mjtObj.mjOBJ_BODY, payload["parent"])
+    last = plant.jnt_bodyid[-1]
+    w, x, y, z = np.asarray(payload["quat"], float) / np.linalg.norm(payload["quat"])
+    R_q = np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+        ]
+    )
+    R_p, R_l = (d.xmat[b].reshape(3, 3) for b in (parent, last))
+    com = R_l.T @ (d.xpos[parent] - d.xpos[last] + R_p @ (payload["pos"] + R_q @ payload["com"]))
+    np.testing.assert_allclose(
+        with_it[-1, 1:4] - without[-1, 1:4], payload["mass"] * com, rtol=0, atol=1e-12
+    )
     # rledctl's own loader of the plant's file: the same [π; J] as MuJoCo's compiled bodies
     path = tmp_path / "payload.xml"
     path.write_text(arm["plant_text"])
@@ -220,17 +242,21 @@ def _payload_carrying(arm) -> tuple[np.ndarray, np.ndarray]:
 
 @pytest.mark.slow
 def test_identification_on_a_mujoco_plant_finds_the_payload(arm):
-    """An 8 s identification log, an 8 s validation log on another multi-sine (3–6 s here).
+    """An 8 s identification log, an 8 s validation log on another multi-sine (3–6 s per arm).
 
     The payload-carrying entries led by a mass or first moment within max(2 %, 3σ) of the
     truth, their median within 1 %; every payload-carrying entry (second moments too) within
     3σ; the 95 % intervals cover ≥ 90 % of the estimated entries; Π holds the truth; the
-    friction within 5 %; on the validation log the current RMS ≤ 1.1× the floor the truth
-    itself leaves there. Measured on this log (seed 0): first-moment entries max 1.34 %
+    Coulomb within 5 %, the viscous within 5 % (UR5) / 20 % (Jaco: the effort's half-sample
+    lead, below) and within 3 % from the effort centred on its stamp; on the validation log the
+    current RMS ≤ 1.2× the floor the truth itself leaves there. Measured on the UR5's log
+    (seed 0): first-moment entries max 1.34 %
     (median 0.23 %, σ 0.03–2.1 %), second-moment max 5.4 % at 1σ, max |z| 1.83, coverage
     99.3 % of 140 (median |z| 0.59 for 0.67), validation / floor 0.996–1.017. On five other
     trajectories (seeds 1–5): first-moment max 1.0–3.8 % (the 3.8 % the σ-2.4 % entry, 1.6σ),
-    median 0.20–0.38 %, max |z| 1.5–2.8, coverage 93–100 %, Π holding the truth on all."""
+    median 0.20–0.38 %, max |z| 1.5–2.8, coverage 93–100 %, Π holding the truth on all. The
+    Jaco (8 first-moment entries, 1 second-moment): max 4.0 % at σ 4.9 % (median 0.74 %), max
+    |z| 1.91, coverage 96.5 % of 141, validation / floor 0.99–1.15 (its viscous bias, below)."""
     reg, act, truth = arm["reg"], arm["actuators"], arm["truth"]
     log, check = _log(arm, seed=0, trajectory_seed=0), _log(arm, seed=7, trajectory_seed=101)
     ident = identify(log, arm["robot"], act, regressor=reg, mechanics_only=True)
