@@ -202,11 +202,12 @@ def test_mujocos_torque_is_rledctls_regressor_times_the_truth(arm, tmp_path):
     np.testing.assert_allclose(loaded[:60], pi.ravel(), rtol=0, atol=1e-13)
 
 
-def _log(arm, seed, trajectory_seed, duration=8.0) -> JointLog:
-    """A MuJoCo log (module docstring) through rledctl's CSV writer and reader."""
+def _log(arm, seed, trajectory_seed, duration=8.0, trajectory=None) -> JointLog:
+    """A MuJoCo log (module docstring) through rledctl's CSV writer and reader, on the
+    multi-sine of ``trajectory_seed`` or on ``trajectory`` ((q_d, q̇_d, q̈_d) of t)."""
     robot = arm["robot"]
     amplitude = np.full(robot.n, arm["spec"]["amplitude"])
-    traj = mp.MultiSine(robot.q_reference, amplitude, f0=0.25, seed=trajectory_seed)
+    traj = trajectory or mp.MultiSine(robot.q_reference, amplitude, f0=0.25, seed=trajectory_seed)
     t, q, current, _, _ = mp.simulate_log(
         arm["plant"],
         arm["nominal"],
@@ -312,3 +313,73 @@ def test_identification_on_a_mujoco_plant_finds_the_payload(arm):
     print(f"validation RMS {v.current_rms} A, the truth's floor {floor} A, ratio {ratio}")
     # ≤ 1.02× on the UR5; the Jaco's wrist 6 1.15× through its viscous bias (above)
     assert np.all(ratio <= 1.2), ratio
+
+
+def _centred(log: JointLog) -> JointLog:
+    """The effort centred on its stamps: the mean of the torques held over the samples before
+    and after each (the logged τ_k acts over [t_k, t_k+1))."""
+    return dataclasses.replace(log, I=np.vstack([log.I[:1], 0.5 * (log.I[1:] + log.I[:-1])]))
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("arm", ["ur5"], indirect=True)
+def test_identification_on_rledctls_own_excitation_of_the_mujoco_arm(arm):
+    """The UR5 plant driven along rledctl's own excitation (``design_excitation`` of the
+    nominal arm, 8 s, one start, 40 iterations: ±1.6 rad/s, ±5 rad/s²; ≈ 7 s in all), the
+    validation log the multi-sine. As logged, the payload's first-moment entries within 2 %
+    and Π holding the truth (measured: max 1.6 %, median 0.40 %) — but the intervals are too
+    narrow: coverage 60 %, median |z| 1.39, max |z| 5.6, validation up to 1.64× the floor,
+    all from the effort's half-sample lead (the faster trajectory makes (Ts/2)·İ larger; see
+    the viscous check of the multi-sine test). The effort centred on its stamps: max 0.42 %,
+    median 0.03 %, max |z| 1.94, coverage 99.3 %, validation 0.96–1.10× the floor — asserted."""
+    from rledctl.studies.excite import design_excitation
+
+    reg, act, truth = arm["reg"], arm["actuators"], arm["truth"]
+    excitation = design_excitation(
+        arm["robot"],
+        act,
+        8.0,
+        regressor=reg,
+        starts=1,
+        max_iterations=40,
+        time_budget=600.0,  # the iterations bound it (≈ 2 s): deterministic
+        electrical=False,
+        start="reference",
+    )
+    log = _log(arm, 0, None, trajectory=lambda t: excitation.trajectory.evaluate(t)[:3])
+    check = _log(arm, seed=7, trajectory_seed=101)
+    KN0 = np.asarray(act.KN0, float)
+    exact = {"viscous": arm["viscous"] / KN0, "coulomb": arm["coulomb"] / KN0}
+    for centred in (False, True):
+        ident = identify(
+            _centred(log) if centred else log, arm["robot"], act, regressor=reg, mechanics_only=True
+        )
+        est = ~ident.held
+        carrying, second = (c & est for c in _payload_carrying(arm))
+        error = ident.alpha_ak[carrying] / truth[carrying] - 1
+        z = (ident.alpha_ak - truth) / np.where(est, ident.alpha_ak_std, np.inf)
+        lo, hi = ident.confidence_interval()
+        share = float(np.mean(((lo <= truth) & (truth <= hi))[est]))
+        box_lo, box_hi = ident.projection_box()
+        v = validate_identification(ident, _centred(check) if centred else check, reg, act)
+        floor = validate_identification(
+            dataclasses.replace(ident, alpha_ak=truth, **exact),
+            _centred(check) if centred else check,
+            reg,
+            act,
+        ).current_rms
+        ratio = v.current_rms / floor
+        print(
+            f"centred {centred}: first-moment max {np.max(np.abs(error)):.4f} median "
+            f"{np.median(np.abs(error)):.4f}; max |z| {np.max(np.abs(z[carrying | second])):.2f};"
+            f" coverage {share:.3f} (median |z| {np.median(np.abs(z[est])):.3f}); validation "
+            f"ratio {np.round(ratio, 3)}"
+        )
+        assert np.max(np.abs(error)) <= 0.02, error
+        assert np.all((box_lo <= truth) & (truth <= box_hi))
+    # the effort centred on its stamps: the model class holds, σ is honest
+    assert np.max(np.abs(z[carrying | second])) <= 3.0, z[carrying | second]
+    assert share >= 0.90, share
+    assert np.all(ratio <= 1.15), ratio
+    np.testing.assert_allclose(ident.viscous * KN0, arm["viscous"], rtol=0.03)
+    np.testing.assert_allclose(ident.coulomb * KN0, arm["coulomb"], rtol=0.03)
