@@ -581,3 +581,23 @@ def test_the_whole_arm_fit_on_20_independent_seeds_of_three_arms(arm, tmp_path):
     scatter = 2.5 * 1.25 * np.median(np.array(rotor_sd), axis=0) / np.sqrt(20)
     assert np.all(np.abs(rotor_median) < np.maximum(0.02, scatter)), (rotor_median, scatter)
     assert box_misses == 0, box_misses
+
+
+def test_a_held_effort_is_taken_at_the_middle_of_the_window_about_its_stamp():
+    """held_effort: a command I_k held over [t_k, t_k+1) of a smooth signal f sampled at the
+    starts (I_k = f(t_k)) seen at t_k as its mean over [t_k − T/2, t_k + T/2): for f linear,
+    f(t_k − T/2) exactly — the half-sample delay the motion sees; the first sample as logged."""
+    from rledctl.studies.identify import held_effort
+
+    T = 1e-3
+    t = np.arange(50) * T
+    I = np.column_stack([3.0 + 40.0 * t, -2.0 * t])
+    centred = held_effort(I)
+    np.testing.assert_allclose(
+        centred[1:],
+        np.column_stack([3.0 + 40.0 * (t - T / 2), -2.0 * (t - T / 2)])[1:],
+        rtol=0,
+        atol=1e-14,
+    )
+    assert np.array_equal(centred[0], I[0])
+    assert np.array_equal(held_effort(I[:1]), I[:1])

@@ -36,7 +36,11 @@ from rledctl import load_robot  # noqa: E402
 from rledctl.logs.joint_log import JointLog, write_log_csv  # noqa: E402
 from rledctl.logs.readers import load_log  # noqa: E402
 from rledctl.model.actuators import load_actuators  # noqa: E402
-from rledctl.studies.identify import identify, validate_identification  # noqa: E402
+from rledctl.studies.identify import (  # noqa: E402
+    IdentifySettings,
+    identify,
+    validate_identification,
+)
 from rledctl.studies.sizing import init_robot  # noqa: E402
 from rledctl.symbolic.regressor import derive_regressor, full_parameters  # noqa: E402
 
@@ -70,7 +74,7 @@ ARMS = {
         "viscous": [1.6, 1.3, 0.9, 0.35, 0.3, 0.2],
         "coulomb": [2.0, 1.8, 1.2, 0.5, 0.45, 0.3],
         "amplitude": 0.6,
-        "viscous_rtol": 0.05,
+        "viscous_rtol": 0.08,
         "payload": {
             "parent": "tool_flange",
             "pos": [0.07, -0.05, 0.06],
@@ -87,7 +91,7 @@ ARMS = {
         "viscous": [1.2, 1.4, 0.8, 0.3, 0.35, 0.25],
         "coulomb": [1.5, 1.6, 1.0, 0.4, 0.35, 0.3],
         "amplitude": 0.6,
-        "viscous_rtol": 0.2,
+        "viscous_rtol": 0.3,
         "payload": {
             "parent": "b_6",
             "pos": [0.05, -0.06, -0.08],
@@ -243,24 +247,26 @@ def _payload_carrying(arm) -> tuple[np.ndarray, np.ndarray]:
 
 @pytest.mark.slow
 def test_identification_on_a_mujoco_plant_finds_the_payload(arm):
-    """An 8 s identification log, an 8 s validation log on another multi-sine (3–6 s per arm).
+    """An 8 s identification log, an 8 s validation log on another multi-sine (3–6 s per arm),
+    the effort declared a held command (``IdentifySettings(effort_held=True)``: it is one).
 
     The payload-carrying entries led by a mass or first moment within max(2 %, 3σ) of the
     truth, their median within 1 %; every payload-carrying entry (second moments too) within
     3σ; the 95 % intervals cover ≥ 90 % of the estimated entries; Π holds the truth; the
-    Coulomb within 5 %, the viscous within 5 % (UR5) / 20 % (Jaco: the effort's half-sample
-    lead, below) and within 3 % from the effort centred on its stamp; on the validation log the
-    current RMS ≤ 1.2× the floor the truth itself leaves there. Measured on the UR5's log
-    (seed 0): first-moment entries max 1.34 %
-    (median 0.23 %, σ 0.03–2.1 %), second-moment max 5.4 % at 1σ, max |z| 1.83, coverage
-    99.3 % of 140 (median |z| 0.59 for 0.67), validation / floor 0.996–1.017. On five other
-    trajectories (seeds 1–5): first-moment max 1.0–3.8 % (the 3.8 % the σ-2.4 % entry, 1.6σ),
-    median 0.20–0.38 %, max |z| 1.5–2.8, coverage 93–100 %, Π holding the truth on all. The
-    Jaco (8 first-moment entries, 1 second-moment): max 4.0 % at σ 4.9 % (median 0.74 %), max
-    |z| 1.91, coverage 96.5 % of 141, validation / floor 0.99–1.15 (its viscous bias, below)."""
+    Coulomb within 5 %, the viscous within 4 %; on the validation log the current RMS ≤ 1.2×
+    the floor the truth itself leaves there. The same log taken as sampled (the default):
+    the viscous low on every joint (the effort's half-sample lead, below; −1 … −6 % on the
+    UR5, −3 … −25 % on the Jaco). Measured (whole-arm fit whitened, this log's encoder
+    rounding): UR5 coverage 94.3 % of 140 (median |z| 0.72), viscous −1.9 … +0.3 %,
+    validation / floor 1.000–1.009; Jaco coverage 90.8 % of 141 (median |z| 0.85), viscous
+    −3.4 … +0.8 %, validation / floor 1.001–1.007. Before the whitening, as sampled: UR5
+    first-moment max 1.34 % (median 0.23 %), coverage 99.3 %; five other trajectories
+    first-moment max 1.0–3.8 % (the 3.8 % a σ-2.4 % entry), coverage 93–100 %."""
     reg, act, truth = arm["reg"], arm["actuators"], arm["truth"]
     log, check = _log(arm, seed=0, trajectory_seed=0), _log(arm, seed=7, trajectory_seed=101)
-    ident = identify(log, arm["robot"], act, regressor=reg, mechanics_only=True)
+    # the logged effort is the controller's torque held over each sample: declared so
+    held = IdentifySettings(effort_held=True)
+    ident = identify(log, arm["robot"], act, regressor=reg, mechanics_only=True, settings=held)
     assert ident.mechanics_only and ident.electrics_from_file.all()
     est = ~ident.held
     carrying, second = (c & est for c in _payload_carrying(arm))
@@ -297,13 +303,14 @@ def test_identification_on_a_mujoco_plant_finds_the_payload(arm):
     # (Ts/2)·J·q⃛ part (−(Ts/2)·J·ω²·q̇ on a sinusoid) reads as −Δb (measured −1 … −5 % on the
     # UR5, −3 … −19 % on the Jaco, whose armature is 2–4 kg·m²); the effort centred on its
     # stamp (the mean of two samples) gives b within 3 % on both
+    print("viscous error, held effort declared:", ident.viscous * KN0 / arm["viscous"] - 1)
+    np.testing.assert_allclose(ident.viscous * KN0, arm["viscous"], rtol=0.04)
+    as_logged = identify(log, arm["robot"], act, regressor=reg, mechanics_only=True)
+    print("viscous error, as sampled:", as_logged.viscous * KN0 / arm["viscous"] - 1)
     np.testing.assert_allclose(
-        ident.viscous * KN0, arm["viscous"], rtol=arm["spec"]["viscous_rtol"]
+        as_logged.viscous * KN0, arm["viscous"], rtol=arm["spec"]["viscous_rtol"]
     )
-    assert np.all(ident.viscous * KN0 < arm["viscous"] * 1.01)
-    centred = dataclasses.replace(log, I=np.vstack([log.I[:1], 0.5 * (log.I[1:] + log.I[:-1])]))
-    shifted = identify(centred, arm["robot"], act, regressor=reg, mechanics_only=True)
-    np.testing.assert_allclose(shifted.viscous * KN0, arm["viscous"], rtol=0.03)
+    assert np.all(as_logged.viscous * KN0 < arm["viscous"] * 1.01)
     v = validate_identification(ident, check, reg, act)
     exact = dataclasses.replace(
         ident, alpha_ak=truth, viscous=arm["viscous"] / KN0, coulomb=arm["coulomb"] / KN0
@@ -313,12 +320,6 @@ def test_identification_on_a_mujoco_plant_finds_the_payload(arm):
     print(f"validation RMS {v.current_rms} A, the truth's floor {floor} A, ratio {ratio}")
     # ≤ 1.02× on the UR5; the Jaco's wrist 6 1.15× through its viscous bias (above)
     assert np.all(ratio <= 1.2), ratio
-
-
-def _centred(log: JointLog) -> JointLog:
-    """The effort centred on its stamps: the mean of the torques held over the samples before
-    and after each (the logged τ_k acts over [t_k, t_k+1))."""
-    return dataclasses.replace(log, I=np.vstack([log.I[:1], 0.5 * (log.I[1:] + log.I[:-1])]))
 
 
 @pytest.mark.slow
@@ -351,8 +352,9 @@ def test_identification_on_rledctls_own_excitation_of_the_mujoco_arm(arm):
     KN0 = np.asarray(act.KN0, float)
     exact = {"viscous": arm["viscous"] / KN0, "coulomb": arm["coulomb"] / KN0}
     for centred in (False, True):
+        settings = IdentifySettings(effort_held=centred)  # identify centres the held effort
         ident = identify(
-            _centred(log) if centred else log, arm["robot"], act, regressor=reg, mechanics_only=True
+            log, arm["robot"], act, regressor=reg, mechanics_only=True, settings=settings
         )
         est = ~ident.held
         carrying, second = (c & est for c in _payload_carrying(arm))
@@ -361,10 +363,10 @@ def test_identification_on_rledctls_own_excitation_of_the_mujoco_arm(arm):
         lo, hi = ident.confidence_interval()
         share = float(np.mean(((lo <= truth) & (truth <= hi))[est]))
         box_lo, box_hi = ident.projection_box()
-        v = validate_identification(ident, _centred(check) if centred else check, reg, act)
+        v = validate_identification(ident, check, reg, act)
         floor = validate_identification(
             dataclasses.replace(ident, alpha_ak=truth, **exact),
-            _centred(check) if centred else check,
+            check,
             reg,
             act,
         ).current_rms

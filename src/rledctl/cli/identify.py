@@ -90,6 +90,15 @@ _OPTIONS = (
             "Coulomb level)",
         ),
     ),
+    (
+        "--effort-held",
+        dict(
+            action="store_true",
+            help="the logged effort is a command held over each sample (a controller's torque "
+            "or current reference logged where its sample starts): fit its mean about each "
+            "stamp (default: a measured effort, sampled at its stamp)",
+        ),
+    ),
     *(
         (
             f"--{signal}-cutoff",
@@ -153,6 +162,8 @@ def run(args: argparse.Namespace) -> int:
         settings["coupled"] = tuple(_coupled_pair(p) for p in args.coupled)
     if args.effort_offset:
         settings["effort_offset"] = True
+    if args.effort_held:
+        settings["effort_held"] = True
     # everything is read and computed before anything is written
     read = {"effort": _effort(args.effort), "mechanics_only": args.mechanics_only}
     train = [load_log(p, robot, actuators, bag, **read) for p in logs]

@@ -62,6 +62,7 @@ __all__ = [
     "identify",
     "velocity_noise",
     "structurally_zero_columns",
+    "held_effort",
     "held_voltage_current",
     "validate_identification",
     "zoh_lag",
@@ -208,6 +209,14 @@ class IdentifySettings:
             (:func:`held_voltage_current`) rather than its samples, which sit at the same
             point of every sample's ripple: (T²/12L)·u̇ low, i.e. a rotor inertia (T²/12)·K_e/L
             low (3 % on the iiwa's joints 3–4 at 1 kHz); False: the samples as logged.
+        effort_held: the logged effort is a command held over each sample (a controller's
+            torque or current reference, logged at the start of the sample it acts over): fit
+            its mean over the sample-long window centred on each stamp (:func:`held_effort`)
+            instead of the stamped value, which acts T/2 later — taken as sampled it makes
+            the viscous friction low (1–5 % on a UR5, 3–19 % on a Jaco with 2–4 kg·m²
+            armature, simulated by MuJoCo) and the intervals too narrow (60 % coverage on
+            rledctl's own excitation; 99 % centred). False (the default): a sampled effort
+            (a measured current or torque at its stamp).
     """
 
     electrical_cutoff: float | None = None
@@ -241,6 +250,7 @@ class IdentifySettings:
     coupled: tuple[tuple[str, str], ...] = ()
     effort_offset: bool = False
     held_voltage_current: bool = True
+    effort_held: bool = False
 
     def __post_init__(self) -> None:
         for name in ("trim", "confidence", "box_sigma", "box_margin", "box_floor"):
@@ -1906,6 +1916,17 @@ def velocity_noise(log, f_q: float) -> np.ndarray:
     return quanta / math.sqrt(12.0) * gain
 
 
+def held_effort(I: np.ndarray) -> np.ndarray:
+    """(N, n) [A or N·m]: an effort held over each sample — I_k acting over [t_k, t_k+1) —
+    as the motion sees it at the stamps: its mean over [t_k − T/2, t_k + T/2),
+    (I_{k−1} + I_k)/2 (the first sample as logged). The filter (1 + z⁻¹)/2 is a half-sample
+    delay with gain cos(πfT), 1 − 1e-4 at f = fs/300: only the delay matters in the band."""
+    I = np.asarray(I, float)
+    if I.shape[0] < 2:
+        return I
+    return np.vstack([I[:1], 0.5 * (I[1:] + I[:-1])])
+
+
 def held_voltage_current(log, L, R) -> np.ndarray:
     """(N, n) [A] the local mean of the current (what the motion sees) from its samples, on a
     log whose voltage u is held over each sample and whose current is sampled as u steps.
@@ -1953,6 +1974,8 @@ def _mechanical_rows(
     I = log.I
     if motors is not None and settings.held_voltage_current:
         I = held_voltage_current(log, *motors)
+    if settings.effort_held:
+        I = held_effort(I)
     I_f = _filtfilt(sos, I)
     d1 = max(1, int(fs / (10.0 * f_q)))
     q_f, q_dot, q_ddot, I_f = q_f[::d1], q_dot[::d1], q_ddot[::d1], I_f[::d1]
