@@ -127,3 +127,59 @@ def test_a_result_of_no_or_one_sample_still_gets_its_figures(tmp_path: Path) -> 
         img, panels = _panels(paths[0])
         assert len(panels) == 3
         assert N == 1 or not _blue(img).any()  # nothing to draw
+
+
+def test_the_figures_drawn_on_threads_are_the_ones_drawn_one_after_another(
+    tmp_path: Path, monkeypatch
+) -> None:
+    """write_figures draws on FIGURE_THREADS threads: the same files, byte for byte, in the
+    same order as on one thread (each figure its own image; nothing shared but fonts)."""
+    from rledctl.sim import plots
+
+    t = np.linspace(0.0, 1.0, 2001)
+    rng = np.random.default_rng(3)
+    q_tilde = np.cumsum(rng.normal(size=(t.size, 3)), axis=0) * 1e-3
+    u = np.sin(40 * t)[:, None] * np.array([3.0, -2.0, 1.0])
+    result = _result(t, q_tilde, u=u)
+    monkeypatch.setattr(plots, "FIGURE_THREADS", 1)
+    one = write_figures(result, tmp_path / "one")
+    monkeypatch.setattr(plots, "FIGURE_THREADS", 2)
+    two = write_figures(result, tmp_path / "two")
+    assert [p.name for p in one] == [p.name for p in two] and len(one) == 4
+    for a, b in zip(one, two, strict=True):
+        assert a.read_bytes() == b.read_bytes(), a.name
+
+
+def test_a_figure_that_fails_stops_the_others_and_nothing_more_is_written(
+    tmp_path: Path,
+) -> None:
+    """An error (or Ctrl-C) in one figure reaches the caller at once, without waiting for a
+    figure being drawn on the other thread — which then writes nothing."""
+    import threading
+
+    from rledctl.sim import plots
+
+    t = np.linspace(0.0, 1.0, 101)
+    result = _result(t, np.zeros((t.size, 1)))
+    go, done = threading.Event(), threading.Event()
+
+    def slow():
+        go.wait(10)
+        try:
+            return plot_tracking_error(result, 0, tmp_path / "slow.png")
+        finally:
+            done.set()
+
+    def fails():
+        raise KeyboardInterrupt
+
+    jobs = [(slow, ()), (fails, ()), (plot_tracking_error, (result, 0, tmp_path / "late.png"))]
+    raised = False
+    try:
+        plots._draw_all(jobs)
+    except KeyboardInterrupt:
+        raised = True
+    assert raised and not done.is_set()  # the caller did not wait for the slow figure
+    go.set()
+    assert done.wait(10)
+    assert not (tmp_path / "slow.png").exists() and not (tmp_path / "late.png").exists()

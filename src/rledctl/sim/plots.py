@@ -18,7 +18,10 @@ from __future__ import annotations
 
 import importlib.util
 import math
-from collections.abc import Sequence
+import os
+import threading
+from collections.abc import Callable, Sequence
+from concurrent.futures import FIRST_EXCEPTION, ThreadPoolExecutor, wait
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -58,6 +61,11 @@ _REFERENCE = "#a0a0a0"  # desired signals: wide and grey under the actual one
 _PNG_COMPRESSION = 3  # zlib level: 3 is a third of the time of the default 6, ~10 % larger
 _PNG_COLOURS = 128  # a palette image (fast octree): a quarter faster to write, half the bytes
 
+#: The threads :func:`write_figures` draws its figures on (at most the CPUs).
+FIGURE_THREADS = 2
+
+_STOP = threading.local()  # a drawing thread's stop flag (set on an interrupt): nothing saved
+
 
 def plot_tracking_error(result: SimResult, joint: int, path: str | Path) -> Path:
     """Plot q̃_j(t) = q_j − q_d,j [rad] against t [s] and save it to ``path`` (PNG).
@@ -88,48 +96,83 @@ def write_figures(result: SimResult, out_dir: str | Path) -> list[Path]:
     """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
+    jobs: list[tuple[Callable[..., Path], tuple]] = []
     if result.n <= PER_JOINT_TRACKING_FIGURES:
-        paths = [
-            plot_tracking_error(result, j, out / f"fig{j + 1}_tracking_error_joint{j + 1}.png")
-            for j in range(result.n)
-        ]
+        for j in range(result.n):
+            name = f"fig{j + 1}_tracking_error_joint{j + 1}.png"
+            jobs.append((plot_tracking_error, (result, j, out / name)))
     else:
-        paths = [
-            _per_joint_figure(
-                result,
-                [(result.q_tilde, None, "q̃")],
-                "Tracking errors q̃ = q − q_d",
-                "rad",
-                out / "tracking_error.png",
-                zero=True,
+        tracking = [(result.q_tilde, None, "q̃")]
+        jobs.append(
+            (
+                _per_joint_figure,
+                (
+                    result,
+                    tracking,
+                    "Tracking errors q̃ = q − q_d",
+                    "rad",
+                    out / "tracking_error.png",
+                    True,
+                ),
             )
-        ]
-    paths.append(
-        _per_joint_figure(
-            result,
-            [(result.q_des, _REFERENCE, "q_d"), (result.q, None, "q")],
-            "Desired and actual joint positions",
-            "rad",
-            out / "positions.png",
         )
-    )
-    paths.append(
-        _per_joint_figure(
-            result,
-            [(result.I_des, _REFERENCE, "I_d"), (result.I, None, "I")],
-            "Desired and actual armature currents",
-            "A",
-            out / "currents.png",
-        )
-    )
-    paths.append(
-        _per_joint_figure(result, [(result.u, None, "u")], "Voltages", "V", out / "voltages.png")
-    )
+    positions = [(result.q_des, _REFERENCE, "q_d"), (result.q, None, "q")]
+    currents = [(result.I_des, _REFERENCE, "I_d"), (result.I, None, "I")]
+    jobs += [
+        (
+            _per_joint_figure,
+            (result, positions, "Desired and actual joint positions", "rad", out / "positions.png"),
+        ),
+        (
+            _per_joint_figure,
+            (result, currents, "Desired and actual armature currents", "A", out / "currents.png"),
+        ),
+        (
+            _per_joint_figure,
+            (result, [(result.u, None, "u")], "Voltages", "V", out / "voltages.png"),
+        ),
+    ]
     if result.p > 0:
-        paths.append(_alpha_figure(result, out / "alpha_hat.png"))
+        jobs.append((_alpha_figure, (result, out / "alpha_hat.png")))
     if result.delta_hat.shape[1] > 0:
-        paths.append(_delta_figure(result, out / "delta_hat.png"))
-    return paths
+        jobs.append((_delta_figure, (result, out / "delta_hat.png")))
+    return _draw_all(jobs)
+
+
+def _draw_all(jobs: list[tuple[Callable[..., Path], tuple]]) -> list[Path]:
+    """Each ``fn(*args) → path`` of ``jobs``, on :data:`FIGURE_THREADS` threads (Pillow draws,
+    reduces, quantises and encodes with the GIL released), the paths in ``jobs``' order. An
+    interrupt (KeyboardInterrupt in the calling thread) does not wait: the figures not
+    started are dropped and the ones being drawn write nothing (:class:`_Figure` checks
+    the stop flag before it saves)."""
+    workers = min(FIGURE_THREADS, len(jobs), os.cpu_count() or 1)
+    if workers <= 1:
+        return [fn(*args) for fn, args in jobs]
+    stop = threading.Event()
+
+    def run(fn, args):
+        _STOP.flag = stop
+        if stop.is_set():
+            return None
+        try:
+            return fn(*args)
+        except BaseException:
+            stop.set()  # before this thread takes another figure
+            raise
+
+    pool = ThreadPoolExecutor(workers, thread_name_prefix="rledctl-figures")
+    try:
+        futures = [pool.submit(run, fn, args) for fn, args in jobs]
+        wait(futures, return_when=FIRST_EXCEPTION)
+        failed = [f for f in futures if f.done() and f.exception() is not None]
+        if failed:
+            raise failed[0].exception()
+    except BaseException:
+        stop.set()
+        pool.shutdown(wait=False, cancel_futures=True)
+        raise
+    pool.shutdown()
+    return [f.result() for f in futures]
 
 
 # --- the figures ------------------------------------------------------------------------------
@@ -388,6 +431,9 @@ class _Figure:
         if last >= 0:
             draw.text((self.size[0] // 2, self.size[1] - 4), "t [s]", "black", font, anchor="md")
         path = Path(path)
+        stop = getattr(_STOP, "flag", None)
+        if stop is not None and stop.is_set():  # interrupted: the caller has gone
+            return path
         path.parent.mkdir(parents=True, exist_ok=True)
         palette = img.quantize(_PNG_COLOURS, method=Image.Quantize.FASTOCTREE)
         palette.save(path, format="PNG", compress_level=_PNG_COMPRESSION)
