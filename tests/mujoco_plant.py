@@ -121,27 +121,6 @@ def inverse_dynamics(m: mujoco.MjModel, q, v, a) -> np.ndarray:
     return d.qfrc_inverse.copy()
 
 
-class MultiSine:
-    """q_d(t) = q0 + Σ_k c_ik (1 − cos ω_ik t) per joint, at rest at q0 at t = 0, analytic
-    derivatives; ω_ik = 2π f0 k (1 + 0.17 i), c_ik ∝ 1/k² with random signs, peak ``amplitude``."""
-
-    def __init__(self, q0, amplitude, f0=0.25, harmonics=4, seed=0):
-        rng = np.random.default_rng(seed)
-        self.q0 = np.asarray(q0, float)
-        n = self.q0.size
-        k = np.arange(1, harmonics + 1)
-        self.w = 2 * np.pi * f0 * np.outer(1 + 0.17 * np.arange(n), k)
-        c = rng.uniform(0.5, 1.0, (n, harmonics)) * rng.choice([-1, 1], (n, harmonics)) / k**2
-        self.c = c * (np.asarray(amplitude, float) / (2 * np.abs(c).sum(axis=1)))[:, None]
-
-    def __call__(self, t: float):
-        arg = self.w * t
-        q = self.q0 + np.sum(self.c * (1 - np.cos(arg)), axis=1)
-        v = np.sum(self.c * self.w * np.sin(arg), axis=1)
-        a = np.sum(self.c * self.w**2 * np.cos(arg), axis=1)
-        return q, v, a
-
-
 def simulate_log(
     plant: mujoco.MjModel,
     nominal: mujoco.MjModel,

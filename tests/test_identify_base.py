@@ -202,13 +202,41 @@ def test_the_held_voltage_current_is_the_local_mean_of_the_current_not_its_sampl
     assert held_voltage_current(bare, [L], [R]) is bare.I
 
 
+def _one_row_fit(X, y, sigma, names, cad, **options):
+    """fit_base_parameters on one row (K_N0 = 1) of two base parameters (T the identity,
+    named ``names``, CAD ``cad``) with columns X (N, 4: the two, viscous, Coulomb), current y
+    and noise estimate ``sigma``."""
+    from rledctl.studies.base_parameters import BaseParameters, fit_base_parameters
+
+    base = BaseParameters(
+        moved=np.ones(2, bool),
+        names=tuple(names),
+        lead=np.arange(2),
+        B=np.eye(2),
+        T=np.eye(2),
+        unidentifiable=(),
+        tolerance=1e-8,
+        map_error=0.0,
+    )
+    row = {
+        "X": X,
+        "y": y,
+        "key": np.arange(y.size),
+        "sigma": sigma,
+        "free": np.ones(2, bool),
+        "held_value": np.zeros(0),
+    }
+    return fit_base_parameters(
+        [row], base, (slice(0, 2),), [1.0], np.asarray(cad, float), **options
+    )
+
+
 def _collinear_pair_fit(cad, truth, seed=3):
     """fit_base_parameters on one row of two base parameters whose columns differ by ~4e-9
     of their size (as the xArm7's J[joint2] and its Izz[link2] group, whose URDF's rounded
     −1.5708 rad leaves them 3e-9 apart on a log: dependent to the absolute tolerance 1e-8),
     plus viscous and Coulomb columns; the second column slightly the larger (a pivoted QR
     keeps it). 10 mA of white noise."""
-    from rledctl.studies.base_parameters import BaseParameters, fit_base_parameters
 
     rng = np.random.default_rng(seed)
     N = 4000
@@ -217,27 +245,7 @@ def _collinear_pair_fit(cad, truth, seed=3):
     d = 3e-9 * (1 + rng.standard_normal(N))
     X = np.column_stack([a, (1 + 3e-9) * a + d, v, np.tanh(v / 0.05)])
     y = X @ np.array([*truth, 0.2, 0.1]) + 0.01 * rng.standard_normal(N)
-    base = BaseParameters(
-        moved=np.ones(2, bool),
-        names=("J[j]", "Izz[link]"),
-        lead=np.arange(2),
-        B=np.eye(2),
-        T=np.eye(2),
-        unidentifiable=(),
-        tolerance=1e-8,
-        map_error=0.0,
-    )
-    rows = [
-        {
-            "X": X,
-            "y": y,
-            "key": np.arange(N),
-            "sigma": 0.01,
-            "free": np.ones(2, bool),
-            "held_value": np.zeros(0),
-        }
-    ]
-    return fit_base_parameters(rows, base, (slice(0, 2),), [1.0], np.asarray(cad, float))
+    return _one_row_fit(X, y, 0.01, ("J[j]", "Izz[link]"), cad)
 
 
 def test_of_a_collinear_pair_the_parameter_whose_cad_value_matters_least_is_held():
@@ -405,7 +413,6 @@ def _blue_noise_fit(seed, whiten):
     100 Hz sampling), plus viscous and Coulomb columns, the first column observed with blue
     noise n_t = 0.05·(w_t − 0.9·w_{t−1}) (w white: most of its power near Nyquist — as the
     encoder's rounding reaches the q̈ of the regressor) and the current with 5 mA white."""
-    from rledctl.studies.base_parameters import BaseParameters, fit_base_parameters
 
     rng = np.random.default_rng(seed)
     N = 2000
@@ -422,29 +429,7 @@ def _blue_noise_fit(seed, whiten):
     y = X @ np.array([2.0, 0.3, 0.2, 0.1]) + 0.005 * rng.standard_normal(N)
     w = rng.standard_normal(N + 1)
     X[:, 0] += 0.05 * (w[1:] - 0.9 * w[:-1])
-    base = BaseParameters(
-        moved=np.ones(2, bool),
-        names=("a", "b"),
-        lead=np.arange(2),
-        B=np.eye(2),
-        T=np.eye(2),
-        unidentifiable=(),
-        tolerance=1e-8,
-        map_error=0.0,
-    )
-    rows = [
-        {
-            "X": X,
-            "y": y,
-            "key": np.arange(N),
-            "sigma": 0.1,
-            "free": np.ones(2, bool),
-            "held_value": np.zeros(0),
-        }
-    ]
-    return fit_base_parameters(
-        rows, base, (slice(0, 2),), [1.0], np.array([1.5, 0.4]), whiten=whiten
-    )
+    return _one_row_fit(X, y, 0.1, ("a", "b"), [1.5, 0.4], whiten=whiten)
 
 
 def test_whitened_rows_take_the_blue_noise_of_the_columns_out():

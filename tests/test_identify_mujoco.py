@@ -31,6 +31,7 @@ from conftest import DATA
 mujoco = pytest.importorskip("mujoco")
 
 import mujoco_plant as mp  # noqa: E402  (needs mujoco)
+from independent_plant import MultiSine  # noqa: E402  (the same multi-sine as that plant)
 
 from rledctl import load_robot  # noqa: E402
 from rledctl.logs.joint_log import JointLog, write_log_csv  # noqa: E402
@@ -211,7 +212,7 @@ def _log(arm, seed, trajectory_seed, duration=8.0, trajectory=None) -> JointLog:
     multi-sine of ``trajectory_seed`` or on ``trajectory`` ((q_d, q̇_d, q̈_d) of t)."""
     robot = arm["robot"]
     amplitude = np.full(robot.n, arm["spec"]["amplitude"])
-    traj = trajectory or mp.MultiSine(robot.q_reference, amplitude, f0=0.25, seed=trajectory_seed)
+    traj = trajectory or MultiSine(robot.q_reference, amplitude, f0=0.25, seed=trajectory_seed)
     t, q, current, _, _ = mp.simulate_log(
         arm["plant"],
         arm["nominal"],
