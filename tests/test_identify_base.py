@@ -202,13 +202,11 @@ def test_the_held_voltage_current_is_the_local_mean_of_the_current_not_its_sampl
     assert held_voltage_current(bare, [L], [R]) is bare.I
 
 
-def _one_row_fit(X, y, sigma, names, cad, **options):
-    """fit_base_parameters on one row (K_N0 = 1) of two base parameters (T the identity,
-    named ``names``, CAD ``cad``) with columns X (N, 4: the two, viscous, Coulomb), current y
-    and noise estimate ``sigma``."""
-    from rledctl.studies.base_parameters import BaseParameters, fit_base_parameters
+def _identity_base(names):
+    """Two base parameters named ``names``, each a column of its own (T, B the identity)."""
+    from rledctl.studies.base_parameters import BaseParameters
 
-    base = BaseParameters(
+    return BaseParameters(
         moved=np.ones(2, bool),
         names=tuple(names),
         lead=np.arange(2),
@@ -218,6 +216,15 @@ def _one_row_fit(X, y, sigma, names, cad, **options):
         tolerance=1e-8,
         map_error=0.0,
     )
+
+
+def _one_row_fit(X, y, sigma, names, cad, **options):
+    """fit_base_parameters on one row (K_N0 = 1) of two base parameters (T the identity,
+    named ``names``, CAD ``cad``) with columns X (N, 4: the two, viscous, Coulomb), current y
+    and noise estimate ``sigma``."""
+    from rledctl.studies.base_parameters import fit_base_parameters
+
+    base = _identity_base(names)
     row = {
         "X": X,
         "y": y,
@@ -284,7 +291,7 @@ def test_a_parameter_shared_by_two_rows_through_a_transmission_is_estimated_once
     k̂_i·S_i e / K_N0,i reproduce each row's share; the same data fitted with a coefficient
     pair per row (no sharing: each row's own least squares) give two estimates of e_1 that
     differ from each other by more than the shared one's σ."""
-    from rledctl.studies.base_parameters import BaseParameters, fit_base_parameters
+    from rledctl.studies.base_parameters import fit_base_parameters
 
     rng = np.random.default_rng(5)
     N = 3000
@@ -301,16 +308,7 @@ def test_a_parameter_shared_by_two_rows_through_a_transmission_is_estimated_once
         np.column_stack([c * qdd[:, 1], c * np.tanh(s / 0.01)]),
         np.column_stack([c * qdd[:, 0], np.tanh(s / 0.01)]),
     ]
-    base = BaseParameters(
-        moved=np.ones(2, bool),
-        names=("a", "b"),
-        lead=np.arange(2),
-        B=np.eye(2),
-        T=np.eye(2),
-        unidentifiable=(),
-        tolerance=1e-8,
-        map_error=0.0,
-    )
+    base = _identity_base(("a", "b"))
     rows, truth_rows = [], []
     for i in range(2):
         X = np.column_stack([own[i], v[:, i], np.tanh(v[:, i] / 0.01)])
