@@ -74,6 +74,7 @@ def law_timing_row(
     Raises:
         ConfigError: a run diverged or stopped early (one line: time it where it runs).
     """
+    from rledctl.bench.loop import chunk_arrays
     from rledctl.sim.compiled import SAMPLES_PER_CALL, compile_loop, run_compiled
 
     chunks = 2 if settings.quick else 10
@@ -105,14 +106,7 @@ def law_timing_row(
     def chunk_only(which: str) -> float:
         setup, runner = setups[which], runners[which]
         loop = runner.loop
-        X = loop.initial_state(setup.q0, setup.q_dot0, setup.I0)
-        R = np.zeros((runner.samples, loop.n_r))
-        t = np.arange(runner.samples) * setup.settings.Ts
-        R[:, 0] = t
-        n = loop.n
-        for i, d in enumerate(setup.trajectory.evaluate(t)):
-            R[:, 1 + i * n : 1 + (i + 1) * n] = d
-        Z = np.empty((runner.blocks, loop.state.size + loop.signals.size))
+        X, R, Z = chunk_arrays(runner, setup)
         t0 = time.thread_time()
         runner(X, R, np.ascontiguousarray(loop.p_value, float), np.empty_like(X), Z)
         return (time.thread_time() - t0) / runner.samples

@@ -141,14 +141,7 @@ def bench_closed_loop_vs_aba(ctx: RobotContext, settings: Settings) -> list[Benc
         return t / steps
 
     def chunk_only() -> float:
-        X = runner.loop.initial_state(setup.q0, setup.q_dot0, setup.I0)
-        R = np.zeros((runner.samples, runner.loop.n_r))
-        t = np.arange(runner.samples) * setup.settings.Ts
-        n = ctx.robot.n
-        R[:, 0] = t  # r = (t, q_d, q̇_d, q̈_d, q_d⁽³⁾, ν), as run_compiled fills it
-        for i, d in enumerate(setup.trajectory.evaluate(t)):
-            R[:, 1 + i * n : 1 + (i + 1) * n] = d
-        Z = np.empty((runner.blocks, runner.loop.state.size + runner.loop.signals.size))
+        X, R, Z = chunk_arrays(runner, setup)  # r as run_compiled fills it
         w0, t0 = time.perf_counter(), time.thread_time()
         runner(X, R, runner.loop.p_value, np.empty_like(X), Z)
         wall["chunk"].append((time.perf_counter() - w0) / runner.samples)
@@ -500,16 +493,23 @@ def bench_long_run_memory(ctx: RobotContext, settings: Settings) -> list[BenchRo
     ]
 
 
+def chunk_arrays(runner, setup) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """One compiled chunk's inputs from the start of ``setup``'s run: X₀ (the loop's initial
+    state), R (samples, n_r) filled as a run fills it (:func:`~rledctl.sim.compiled.
+    fill_reference`, no current noise) and an empty Z (blocks, nX + ny)."""
+    from rledctl.sim.compiled import fill_reference
+
+    loop = runner.loop
+    X = loop.initial_state(setup.q0, setup.q_dot0, setup.I0)
+    R = np.zeros((runner.samples, loop.n_r))
+    fill_reference(R, np.arange(runner.samples) * setup.settings.Ts, setup.trajectory, loop.n)
+    Z = np.empty((runner.blocks, loop.state.size + loop.signals.size))
+    return X, R, Z
+
+
 def _chunk_cost(runner, setup) -> float:
     """CPU seconds per sample of one compiled chunk of ``runner`` (as ``chunk_only``)."""
-    X = runner.loop.initial_state(setup.q0, setup.q_dot0, setup.I0)
-    R = np.zeros((runner.samples, runner.loop.n_r))
-    t = np.arange(runner.samples) * setup.settings.Ts
-    n = setup.robot.n
-    R[:, 0] = t
-    for i, d in enumerate(setup.trajectory.evaluate(t)):
-        R[:, 1 + i * n : 1 + (i + 1) * n] = d
-    Z = np.empty((runner.blocks, runner.loop.state.size + runner.loop.signals.size))
+    X, R, Z = chunk_arrays(runner, setup)
     t0 = time.thread_time()
     runner(X, R, runner.loop.p_value, np.empty_like(X), Z)
     return (time.thread_time() - t0) / runner.samples
@@ -718,13 +718,7 @@ def bench_step_breakdown(ctx: RobotContext, settings: Settings) -> list[BenchRow
     runner = compile_loop(setup)
     loop, law, plant = runner.loop, setup.controller, setup.plant
     n, le, N = loop.n, loop.log_every, 512
-    X0 = loop.initial_state(setup.q0, setup.q_dot0, setup.I0)
-    R = np.zeros((runner.samples, loop.n_r))
-    t = np.arange(runner.samples) * setup.settings.Ts
-    R[:, 0] = t
-    for i, d in enumerate(setup.trajectory.evaluate(t)):
-        R[:, 1 + i * n : 1 + (i + 1) * n] = d
-    Z = np.empty((runner.blocks, loop.state.size + loop.signals.size))
+    X0, R, Z = chunk_arrays(runner, setup)
     p = np.ascontiguousarray(loop.p_value)
     chunk_s = _chunk_cost(runner, setup)
     runner(X0, R, p, np.empty_like(X0), Z)

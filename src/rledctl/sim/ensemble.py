@@ -868,16 +868,13 @@ def run_ensemble(
             if not active:
                 break
             t = np.arange(k0, k0 + S) * s.Ts
-            if shared_r:
-                fill_reference(R, t, base.trajectory, n)
-                if stds[0] != 0.0:  # one stream for all (_shared_reference)
-                    R[:, 1 + 4 * n :] = rngs[0].standard_normal((S, n))
+            if shared_r:  # one noise stream for all (_shared_reference)
+                noise = rngs[0].standard_normal((S, n)) if stds[0] != 0.0 else None
+                fill_reference(R, t, base.trajectory, n, noise)
             else:
                 for j in active:
-                    Rj = R[j * S : (j + 1) * S]
-                    fill_reference(Rj, t, setups[j].trajectory, n)
-                    if stds[j] != 0.0:
-                        Rj[:, 1 + 4 * n :] = rngs[j].standard_normal((S, n))
+                    noise = rngs[j].standard_normal((S, n)) if stds[j] != 0.0 else None
+                    fill_reference(R[j * S : (j + 1) * S], t, setups[j].trajectory, n, noise)
             runner(X, R, P, X_end, Z)
             starts = k0 + le * np.arange(nb)
             for j in list(active):

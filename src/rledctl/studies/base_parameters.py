@@ -349,10 +349,7 @@ def fit_base_parameters(
         z = problem.solve(z, sigma, lam)
         lam, cv = problem.cross_validate(z, sigma, folds)
         z = problem.solve(z, sigma, lam)
-        res = problem.residual(z)
-        for i in live:
-            ri = res[row_all == i]
-            sigma[i] = max(math.sqrt(float(ri @ ri) / max(ri.size - 3, 1)), 1e-300)
+        sigma[live] = np.maximum(_row_std(problem, z, live), 1e-300)
     raw = problem
     if whiten > 0:
         # feasible GLS: each row's residual colour (an AR model of it) taken out of its
@@ -382,10 +379,7 @@ def fit_base_parameters(
         )
         problem.held_sd = held_sd
         for _ in range(2):
-            res = problem.residual(z)
-            for i in live:
-                ri = res[row_all == i]
-                sigma[i] = max(math.sqrt(float(ri @ ri) / max(ri.size - 3, 1)), 1e-300)
+            sigma[live] = np.maximum(_row_std(problem, z, live), 1e-300)
             z = problem.solve(z, sigma, lam)
             lam, cv = problem.cross_validate(z, sigma, folds)
             z = problem.solve(z, sigma, lam)
@@ -401,11 +395,8 @@ def fit_base_parameters(
         cov = full
     # the noise model reported: the residual of the rows as filtered (not the whitened
     # innovations), what a prediction of the filtered current is compared with
-    res = raw.residual(z)
     noise = np.full(n, np.nan)
-    for i in live:
-        ri = res[raw.row == i]
-        noise[i] = math.sqrt(float(ri @ ri) / max(ri.size - 3, 1))
+    noise[live] = _row_std(raw, z, live)
     gain = np.exp(ell)
     # α_ak,i = k_i T_i β / K_N0,i and its Jacobian in (β, ln k)
     m_total = base.T.shape[0]
@@ -628,6 +619,17 @@ class _Problem:
             "length": int(uniq.size // count),
             "correlation": int(corr),
         }
+
+
+def _row_std(problem, z, rows):
+    """Each of ``rows``' residual σ at z [A]: √(Σr²/(N_i − 3)), the row's friction and gain
+    counted out."""
+    res = problem.residual(z)
+    out = []
+    for i in rows:
+        ri = res[problem.row == i]
+        out.append(math.sqrt(float(ri @ ri) / max(ri.size - 3, 1)))
+    return np.asarray(out)
 
 
 def _ar_whitener(runs, order, floor):
