@@ -50,6 +50,7 @@ from rledctl.errors import ConfigError
 from rledctl.symbolic.regressor import combination_name
 
 __all__ = [
+    "batch_edges",
     "EXCITATION_TOLERANCE",
     "BaseParameters",
     "BaseFit",
@@ -566,22 +567,11 @@ class _Problem:
         uniq, inv = np.unique(self.key, return_inverse=True)
         per_time = np.zeros((uniq.size, self.p))
         np.add.at(per_time, inv, Z)
-        # the residual's correlation length (samples): the first lag where the summed
-        # weighted residual's autocorrelation falls below 0.1
+        # segments of the summed weighted residual's correlation length
         e = np.zeros(uniq.size)
         np.add.at(e, inv, res)
-        e = e - e.mean()
-        denom = float(e @ e) or 1.0
-        corr = 1
-        for lag in range(1, min(200, e.size // 4)):
-            if float(e[lag:] @ e[:-lag]) / denom < 0.1:
-                corr = lag
-                break
-        else:
-            corr = min(200, e.size // 4)
-        length = max(int(math.ceil(factor * corr)), 1)
-        count = max(min(min_segments, uniq.size), uniq.size // length)
-        edges = np.linspace(0, uniq.size, count + 1).astype(int)
+        edges, corr = batch_edges(e, factor, min_segments)
+        count = edges.size - 1
         sums = np.array(
             [per_time[a:b].sum(axis=0) for a, b in zip(edges[:-1], edges[1:], strict=True)]
         )
@@ -619,6 +609,23 @@ class _Problem:
             "length": int(uniq.size // count),
             "correlation": int(corr),
         }
+
+
+def batch_edges(e: np.ndarray, factor: float, min_segments: int) -> tuple[np.ndarray, int]:
+    """(edges, corr): the edges (count + 1,) of the contiguous segments over which batch
+    means of a series correlated like ``e`` (N,) are taken — ``factor`` × its correlation
+    length corr (samples: the first lag where the autocorrelation of e − mean falls below
+    0.1; at most 200 and N/4) long, and at least ``min_segments`` of them (at most N)."""
+    e = e - e.mean()
+    denom = float(e @ e) or 1.0
+    corr = min(200, e.size // 4)
+    for lag in range(1, min(200, e.size // 4)):
+        if float(e[lag:] @ e[:-lag]) / denom < 0.1:
+            corr = lag
+            break
+    length = max(int(math.ceil(factor * corr)), 1)
+    count = max(min(min_segments, e.size), e.size // length)
+    return np.linspace(0, e.size, count + 1).astype(int), corr
 
 
 def _row_std(problem, z, rows):

@@ -1852,16 +1852,11 @@ def _one_standard_error(residual, best: float, grid: np.ndarray, k_se: float) ->
     Walked up ``grid`` (ln ε), the crossing refined by Brent's method to 1e-3 in ln ε."""
     from scipy.optimize import brentq
 
+    from rledctl.studies.base_parameters import batch_edges
+
     r0 = residual(best)
-    e = r0 - r0.mean()
-    denom = float(e @ e) or 1.0
-    corr = min(200, e.size // 4)
-    for lag in range(1, min(200, e.size // 4)):
-        if float(e[lag:] @ e[:-lag]) / denom < 0.1:
-            corr = lag
-            break
-    count = max(min(20, e.size), e.size // max(4 * corr, 1))
-    edges = np.linspace(0, e.size, count + 1).astype(int)
+    edges = batch_edges(r0, 4.0, 20)[0]
+    count = edges.size - 1
 
     def excess(log_eps):
         d = residual(log_eps) ** 2 - r0**2
