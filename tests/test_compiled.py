@@ -288,6 +288,51 @@ def test_the_library_step_reads_unguarded_inputs_and_a_null_input_as_zeros():
             assert ours.tobytes() == theirs.tobytes(), np.max(np.abs(ours - theirs))
 
 
+def test_an_if_else_is_one_select_in_the_loops_c_and_the_same_doubles_as_the_vm():
+    """CasADi writes an SX if_else(c, x, y) as (c ? x : 0) + (!c ? y : 0): four statements;
+    the loop's C writes one select and adds +0. (issue 32: 412 a panda sample; 0.93 of the
+    panda chunk's time). The doubles stay CasADi's: a −0 selected becomes +0 in both forms,
+    a NaN stays NaN, a NaN condition selects x — checked bit for bit against the VM on
+    inputs that hit each case, through the library's exported step."""
+    import ctypes
+
+    import casadi as ca
+
+    from rledctl.sim.compiled import LOOP_FLAGS, loop_source
+
+    X, r, p = ca.SX.sym("X", 4), ca.SX.sym("r", 4), ca.SX.sym("p", 2)
+    low = ca.if_else(X < p[0], p[0], X)  # a clip, as Π's projection writes it
+    clip = ca.if_else(low > p[1], p[1], low)
+    picked = ca.if_else(r, X * 2.0, X)  # a non-boolean condition: NaN and ±0 among them
+    step = ca.Function("rledctl_test_select", [X, r, p], [clip + r, ca.vertcat(picked, low)])
+    source = loop_source(step, 1)
+    assert source.count("+0.);") == 12, source.count("+0.);")  # 3 if_else on 4 elements
+    assert "=(!a" not in source
+    lib = codegen.build_library(step.name(), source, LOOP_FLAGS, None)
+    if lib is None:
+        pytest.skip("no C compiler")
+    fn = ctypes.CDLL(str(lib))[step.name()]
+    fn.restype = ctypes.c_int
+    nan, inf = math.nan, math.inf
+    cases = [
+        ([-0.0, 0.0, 5.0, -5.0], [0.0, -0.0, nan, 1.0], [-1.0, 1.0]),
+        ([nan, -0.0, 0.5, inf], [1.0, 2.0, -0.0, -inf], [-0.0, 0.0]),
+        ([-2.0, 2.0, -0.0, nan], [nan, 0.0, 3.0, -0.0], [0.0, 0.0]),
+        ([0.25, -0.75, -inf, 1e300], [-1e-300, 5e-324, 0.0, 1.0], [-0.5, 0.5]),
+    ]
+    for values in cases:
+        Xv, rv, pv = (np.array(v, float) for v in values)
+        out0, out1 = np.zeros(4), np.zeros(8)
+        arg = (ctypes.c_void_p * step.sz_arg())(Xv.ctypes.data, rv.ctypes.data, pv.ctypes.data)
+        res = (ctypes.c_void_p * step.sz_res())(out0.ctypes.data, out1.ctypes.data)
+        iw = (ctypes.c_longlong * max(step.sz_iw(), 1))()
+        w = np.zeros(max(step.sz_w(), 1))
+        assert fn(arg, res, iw, ctypes.c_void_p(w.ctypes.data), 0) == 0
+        for ours, theirs in zip((out0, out1), step(Xv, rv, pv), strict=True):
+            theirs = np.asarray(theirs, float).ravel()
+            assert ours.tobytes() == theirs.tobytes(), (values, ours, theirs)
+
+
 def test_the_step_computes_each_sin_and_cos_once_a_stage_and_shares_the_laws():
     """ur5 (its ABA a function of its own, called at the 4 stages of each plant step): sin θ
     and cos θ of the 5 joints whose rotation the ABA reads are computed by the step, 5 a
