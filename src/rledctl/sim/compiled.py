@@ -684,14 +684,29 @@ class CompiledLoop:
         if not self.compiled:
             X_next, y = self.loop.step(X, r, p)
             return np.asarray(X_next).ravel(), np.asarray(y).ravel()
-        call = self._calls.get("step")
-        if call is None:
-            step = ca.external(STEP_NAME, str(self.library))
-            call = self._calls["step"] = in_place_call(step)
-        X_next, y = np.empty(self.loop.state.size), np.empty(self.loop.signals.size)
-        args = [np.ascontiguousarray(a, dtype=float) for a in (X, r, p)]
-        call(args, (X_next, y))
-        return X_next, y
+        local = self._calls.get("sample")
+        if local is None:
+            local = self._calls["sample"] = threading.local()
+        kit = getattr(local, "kit", None)
+        if kit is None:  # this thread's arrays, their addresses taken once (~2 µs each)
+            loop = self.loop
+            arrays = [np.zeros(k) for k in (loop.state.size, loop.n_r, loop.p_value.size)]
+            arrays += [np.zeros(loop.state.size), np.zeros(loop.signals.size)]
+            kit = local.kit = (
+                _sample_function(self.library),
+                arrays,
+                [a.ctypes.data for a in arrays],
+            )
+        call, (Xb, rb, pb, Xn, yb), addresses = kit
+        for buffer, given in ((Xb, X), (rb, r), (pb, p)):
+            given = np.ravel(given)
+            if given.shape != buffer.shape:
+                raise ValueError(f"CompiledLoop.sample: {given.size} numbers, {buffer.size} read")
+            buffer[:] = given
+        code = call(*addresses)
+        if code:
+            raise RuntimeError(f"rledctl_cl_sample: evaluation failed (code {code})")
+        return Xn.copy(), yb.copy()
 
 
 def _chunk_driver(library: Path):
@@ -700,6 +715,21 @@ def _chunk_driver(library: Path):
     dll = ctypes.CDLL(str(library))
     fn = dll.rledctl_cl_chunk
     fn.argtypes = [ctypes.c_long] + [ctypes.c_void_p] * 5
+    fn.restype = ctypes.c_int
+    fn._rledctl_dll = dll  # kept loaded while the function is
+    return fn
+
+
+def _sample_function(library: Path):
+    """The loop library's ``rledctl_cl_sample(X, r, p, X_next, y)`` (:func:`loop_source`): one
+    sample of the chunk's own step body, through ctypes on arrays whose addresses are taken
+    once (:meth:`CompiledLoop.sample`: ~3 µs a call beyond the step against ~12 µs through
+    CasADi's external and its buffer on this 2-core machine)."""
+    import ctypes
+
+    dll = ctypes.CDLL(str(library))
+    fn = dll.rledctl_cl_sample
+    fn.argtypes = [ctypes.c_void_p] * 5
     fn.restype = ctypes.c_int
     fn._rledctl_dll = dll  # kept loaded while the function is
     return fn
@@ -736,7 +766,12 @@ def loop_source(step: ca.Function, log_every: int, unguarded: bool = True) -> st
     sample k, p shared — writing X at the start of block j and y of its first sample into
     row j of Z (blocks, nX + ny), the state after the last sample into X_end: the numbers of
     :func:`closed_loop_chunk` (the same step, called in the same order), without its
-    nested MX calls and their copies of X and Z at every level. CasADi's small helpers
+    nested MX calls and their copies of X and Z at every level; and
+
+        int rledctl_cl_sample(const double* X, const double* r, const double* p,
+                              double* X_next, double* y)
+
+    one sample of the same step body (:meth:`CompiledLoop.sample`). CasADi's small helpers
     (``casadi_sq``, ``casadi_fabs``, ``casadi_copy``, ...) are made ``static inline`` so that
     gcc inlines them (a call each otherwise; the same arithmetic), fmin and fmax written out
     (:data:`_MIN_MAX`), and each if_else one select instead of a select, its complement and
@@ -885,6 +920,21 @@ CASADI_SYMBOL_EXPORT int rledctl_cl_chunk(long blocks, const casadi_real* X0,
   memcpy(Xe, XA, sizeof(casadi_real) * RLEDCTL_NX);
   free(mem);
   return 0;
+}
+
+CASADI_SYMBOL_EXPORT int rledctl_cl_sample(const casadi_real* X, const casadi_real* r,
+    const casadi_real* p, casadi_real* X_next, casadi_real* y) {
+  const casadi_real* arg[RLEDCTL_SZ_ARG];
+  casadi_real* res[RLEDCTL_SZ_RES];
+  casadi_int iw[RLEDCTL_SZ_IW];
+  int code;
+  casadi_real* w = (casadi_real*) malloc(sizeof(casadi_real) * RLEDCTL_SZ_W);
+  if (!w) return 2;
+  arg[0] = X; arg[1] = r; arg[2] = p;
+  res[0] = X_next; res[1] = y;
+  code = STEP(arg, res, iw, w, 0);
+  free(w);
+  return code;
 }
 """
 
