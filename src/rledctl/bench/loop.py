@@ -7,7 +7,8 @@ Per robot, as ratios measured in the same run and interleaved (rledctl.bench.cor
 - ``step_causes`` (full run): the per-sample cost of the step with one change at a time
   (-O3, logging every sample / every 100th, one joint group / each joint alone, plant
   friction, the law's friction columns, the plant's numbers compiled in, the nested MX chain
-  of the earlier chunk, CasADi's C with its null test at every input read, -O1) over the
+  of the earlier chunk, CasADi's C with its null test at every input read, CasADi's if_else
+  as it writes it, -O1) over the
   base step's: what a regression is made of;
 - ``step_breakdown`` (full run): one sample's operations by part (the ABA, Φa, the law,
   α̂'s projection, the integrator's linear part) and kind (add, mul, div, sin/cos, sqrt,
@@ -532,10 +533,11 @@ class _MXChain:
         self._call((X0, R, p), (X_end, Z))
 
 
-def _guarded_loop(runner, flags):
+def _guarded_loop(runner, flags, **source_options):
     """``runner``'s loop with CasADi's C as it generates it (every input element read through
-    its null test: ``loop_source(..., unguarded=False)``) built with ``flags``: a
-    :class:`~rledctl.sim.compiled.CompiledLoop` (its build time: C generation and gcc)."""
+    its null test: ``loop_source(..., unguarded=False)``; or another ``loop_source`` option,
+    ``source_options``) built with ``flags``: a :class:`~rledctl.sim.compiled.CompiledLoop`
+    (its build time: C generation and gcc)."""
     import functools
 
     from rledctl.sim.compiled import CompiledLoop, loop_source
@@ -543,8 +545,10 @@ def _guarded_loop(runner, flags):
 
     loop = runner.loop
     t0 = time.perf_counter()
-    source = functools.partial(loop_source, loop.step, loop.log_every, unguarded=False)
-    lib = build_library("rledctl_cl_loop_guarded", source, tuple(flags), None)
+    options = source_options or {"unguarded": False}
+    source = functools.partial(loop_source, loop.step, loop.log_every, **options)
+    name = "rledctl_cl_loop_" + "_".join({"unguarded": "guarded"}.get(k, k) for k in options)
+    lib = build_library(name, source, tuple(flags), None)
     return CompiledLoop(loop, runner.blocks, lib is not None, time.perf_counter() - t0, lib)
 
 
@@ -552,12 +556,13 @@ def bench_step_causes(ctx: RobotContext, settings: Settings) -> list[BenchRow]:
     """What the per-sample cost is made of: the benchmark's step (``closed_loop_vs_aba``'s)
     against one change at a time, each compiled on its own, timed interleaved (CPU time of a
     whole chunk) — the compiler's -O3 or -O1 instead of -O2, CasADi's C with its null test
-    at every input element read (at -O1: the loop before; at -O2), logging every sample or
+    at every input element read (at -O1: the loop before; at -O2), CasADi's if_else as it
+    writes it (``loop_source(..., one_select=False)``), logging every sample or
     every 100th instead of every 10th, all joints in one integration group or each joint on its own,
     viscous + Coulomb friction in the plant (b = 2 N·m·s/rad, c = 1 N·m), and the law's
     friction columns. One row per change: its per-sample cost over the base step's (issue 32:
     name what moved), the plant's numbers compiled in instead of inputs, and the nested MX
-    chain the chunk was before issue 32. Full run only (nine libraries to build)."""
+    chain the chunk was before issue 32. Full run only (ten libraries to build)."""
     if settings.quick:
         return not_in_quick_run(
             ctx, "step_causes", "per-sample cost of -O3, logging, joint groups, friction"
@@ -601,6 +606,12 @@ def bench_step_causes(ctx: RobotContext, settings: Settings) -> list[BenchRow]:
     ):
         runners[label] = (_guarded_loop(runners["base"][0], flags + native_flags()), base)
         build_s[label] = runners[label][0].build_time_s
+    label = "CasADi's if_else as it writes it (a select, its complement and their sum)"
+    runners[label] = (
+        _guarded_loop(runners["base"][0], LOOP_FLAGS + native_flags(), one_select=False),
+        base,
+    )
+    build_s[label] = runners[label][0].build_time_s
     runners["the nested MX chain (the chunk before issue 32)"] = (
         _MXChain(runners["base"][0]),
         base,

@@ -755,7 +755,9 @@ def in_place_call(fn: ca.Function) -> Callable[[Sequence[np.ndarray], Sequence[n
     return call
 
 
-def loop_source(step: ca.Function, log_every: int, unguarded: bool = True) -> str:
+def loop_source(
+    step: ca.Function, log_every: int, unguarded: bool = True, one_select: bool = True
+) -> str:
     """The C of the compiled loop: CasADi's C of ``step`` (exported under its own name, for
     the samples run one at a time) and the chunk driver
 
@@ -783,14 +785,16 @@ def loop_source(step: ca.Function, log_every: int, unguarded: bool = True) -> st
     step's body reads its inputs unguarded (:func:`_unguarded`): the driver passes it X, r
     and p, and the exported step substitutes zeros for a null input before calling it (the
     same numbers, CasADi's convention kept). Results are still tested (the driver passes no
-    y for the samples it does not log). ``unguarded=False``: CasADi's C as it is (the bench's
-    ``step_causes`` measures the difference)."""
+    y for the samples it does not log). ``unguarded=False``: CasADi's C as it is, and
+    ``one_select=False``: CasADi's if_else as it writes it (the bench's ``step_causes``
+    measures each difference)."""
     cg = ca.CodeGenerator(f"{step.name()}.c", {"with_header": False, "casadi_real": "double"})
     cg.add(step)
     src = _HELPER.sub(r"static inline \1 casadi_", cg.dump())
     for call, inline in _MIN_MAX.items():
         src = src.replace(call, inline)
-    src = _IF_ELSE.sub(_IF_ELSE_SELECT, src)
+    if one_select:
+        src = _IF_ELSE.sub(_IF_ELSE_SELECT, src)
     src, body = _unguarded(src, step.name()) if unguarded else (src, step.name())
     nX, nr, nP = (int(step.nnz_in(i)) for i in range(3))
     sizes = {
