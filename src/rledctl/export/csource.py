@@ -25,6 +25,7 @@ import casadi as ca
 
 from rledctl.errors import ConfigError
 from rledctl.export.trace import Field, TracedLaw, exact_literal
+from rledctl.symbolic.codegen import one_select_if_else
 
 __all__ = [
     "ERRORS",
@@ -945,7 +946,9 @@ _HEAP = re.compile(r"\b(malloc|calloc|realloc|free|alloca)\s*\(")
 def casadi_source(tl: TracedLaw, out_dir: Path) -> tuple[Path, Path, dict[str, dict[str, int]]]:
     """Write ``<name>_law.c``/``.h`` with CasADi's ``CodeGenerator`` (``with_header``,
     ``casadi_real`` = double, ``casadi_int`` = long long), check them — no heap, no include
-    beyond ``<math.h>``, no integer work vector — and return the work sizes of each
+    beyond ``<math.h>``, no integer work vector —, each if_else one select
+    (:func:`~rledctl.symbolic.codegen.one_select_if_else`: the same doubles), and return the
+    work sizes of each
     function (``SZ_ARG``, ``SZ_RES``, ``SZ_IW``, ``SZ_W`` of the generated header: the
     ``_work`` variant, whose double work vector then lives in the controller's state).
 
@@ -981,6 +984,7 @@ def casadi_source(tl: TracedLaw, out_dir: Path) -> tuple[Path, Path, dict[str, d
                 f"export: {fn.name()} needs an integer work vector ({sizes['SZ_IW']}): refused"
             )
         work[fn.name()] = sizes
+    text = one_select_if_else(text)  # each if_else one select, the same doubles
     lines = text.splitlines(keepends=True)
     # after CasADi's leading comment block
     cut = next(i for i, line in enumerate(lines) if line.startswith("#ifdef __cplusplus"))

@@ -72,7 +72,12 @@ from rledctl.sim.plant import rled_residual
 from rledctl.sim.results import SimResult
 from rledctl.sim.run_record import RunLog, run_info, sample_loop
 from rledctl.sim.system import Setup
-from rledctl.symbolic.codegen import build_library, c_compiler
+from rledctl.symbolic.codegen import (
+    IF_ELSE_STATEMENTS,
+    build_library,
+    c_compiler,
+    one_select_if_else,
+)
 from rledctl.symbolic.dynamics import aba_function, snapped_model
 
 __all__ = [
@@ -777,7 +782,7 @@ def loop_source(
     (``casadi_sq``, ``casadi_fabs``, ``casadi_copy``, ...) are made ``static inline`` so that
     gcc inlines them (a call each otherwise; the same arithmetic), fmin and fmax written out
     (:data:`_MIN_MAX`), and each if_else one select instead of a select, its complement and
-    their sum (:data:`_IF_ELSE`; the same doubles).
+    their sum (:func:`~rledctl.symbolic.codegen.one_select_if_else`; the same doubles).
 
     CasADi's C tests the pointer of an input at every element it reads
     (``a=arg[2]? arg[2][343] : 0;``: a null input reads as zeros) — ~1000 tests and branches
@@ -794,7 +799,7 @@ def loop_source(
     for call, inline in _MIN_MAX.items():
         src = src.replace(call, inline)
     if one_select:
-        src = _IF_ELSE.sub(_IF_ELSE_SELECT, src)
+        src = one_select_if_else(src)
     src, body = _unguarded(src, step.name()) if unguarded else (src, step.name())
     nX, nr, nP = (int(step.nnz_in(i)) for i in range(3))
     sizes = {
@@ -874,30 +879,6 @@ _MIN_MAX = {
     "return fmax(x, y);": "return x > y ? x : (y != y ? x : y);",
 }
 
-#: CasADi's SX ``if_else(c, x, y)`` as its C writes it, four statements that keep c in one
-#: variable C and the result in another X (what CasADi's register reuse gives; checked on the
-#: steps of the zoo: every if_else of a panda step is of this form, 412 a sample): X = (C ? x :
-#: 0); C = !C; C = (C ? y : 0); X = X + C — a select and its complement added.
-_IF_ELSE = re.compile(
-    r"^  (?P<X>a\d+)=\((?P<C>a\d+)\?(?P<x>a\d+):0\);\n"
-    r"  (?P=C)=\(!(?P=C)\);\n"
-    r"  (?P=C)=\((?P=C)\?(?P<y>a\d+):0\);\n"
-    r"  (?P=X)=\((?P=X)\+(?P=C)\);$",
-    re.MULTILINE,
-)
-
-
-def _IF_ELSE_SELECT(m: re.Match) -> str:
-    """:data:`_IF_ELSE` as one select: X = (C ? x : y) + 0. — the same double in every case
-    (x + 0. or 0. + y: −0 becomes +0 in both, a NaN stays NaN) — and C = (C ? 0. : y), the
-    value the four statements leave in C (gcc drops it where nothing reads it). x and y are
-    other variables than X and C (the pattern reads them before X and C are written)."""
-    X, C, x, y = m.group("X", "C", "x", "y")
-    if len({X, C, x, y}) < 4 and not (x == X and len({X, C, y}) == 3):
-        return m.group(0)
-    return f"  {X}=(({C}?{x}:{y})+0.);\n  {C}=({C}?0.:{y});"
-
-
 _DRIVER = r"""
 CASADI_SYMBOL_EXPORT int rledctl_cl_chunk(long blocks, const casadi_real* X0,
     const casadi_real* R, const casadi_real* p, casadi_real* Xe, casadi_real* Z) {
@@ -957,8 +938,8 @@ def _generator_text() -> str:
 
     templates = [_DRIVER, _EXPORTED, _CASADI_EXPORTED, _INPUT_GUARD.pattern]
     templates += [_NULL_ARGUMENT.pattern, _HELPER.pattern, repr(sorted(_MIN_MAX.items()))]
-    templates += [_IF_ELSE.pattern]
-    code = [inspect.getsource(f) for f in (loop_source, _unguarded, _IF_ELSE_SELECT)]
+    code = [inspect.getsource(f) for f in (loop_source, _unguarded, one_select_if_else)]
+    templates += [IF_ELSE_STATEMENTS.pattern]
     return "\0".join([*code, *templates])
 
 

@@ -13,6 +13,7 @@ from __future__ import annotations
 import ctypes
 import hashlib
 import os
+import re
 import shutil
 import tempfile
 import threading
@@ -34,12 +35,46 @@ __all__ = [
     "compile_batched",
     "compile_function",
     "DEFAULT_FLAGS",
+    "IF_ELSE_STATEMENTS",
+    "one_select_if_else",
 ]
 
 #: -O1: CasADi's C is already reduced straight-line code; higher levels cost compile time,
 #: not speed (:data:`rledctl.sim.compiled.FLAGS` says the measurements).
 DEFAULT_FLAGS: tuple[str, ...] = ("-O1", "-fPIC", "-shared")
 _warned: set[str] = set()
+
+
+#: CasADi's SX ``if_else(c, x, y)`` as its C writes it: four statements that keep c in one
+#: variable C and the result in another X (CasADi's register reuse; every if_else of the
+#: zoo's closed-loop steps has this form, 412 a panda sample, and so have the exported laws'):
+#: X = (C ? x : 0); C = !C; C = (C ? y : 0); X = X + C — a select and its complement added.
+IF_ELSE_STATEMENTS = re.compile(
+    r"^  (?P<X>a\d+)=\((?P<C>a\d+)\?(?P<x>a\d+):0\);\n"
+    r"  (?P=C)=\(!(?P=C)\);\n"
+    r"  (?P=C)=\((?P=C)\?(?P<y>a\d+):0\);\n"
+    r"  (?P=X)=\((?P=X)\+(?P=C)\);$",
+    re.MULTILINE,
+)
+
+
+def one_select_if_else(src: str) -> str:
+    """CasADi's C ``src`` with each if_else of :data:`IF_ELSE_STATEMENTS` as one select:
+    X = (C ? x : y) + 0. — the same double as the four statements in every case (x + 0. or
+    0. + y: −0 becomes +0 in both, a NaN stays NaN, a NaN condition selects x) — and then
+    C = (C ? 0. : y), the value the four statements leave in C (gcc drops it where nothing
+    reads it). Where x or y is X or C (other than x = X, which the statements read first) the
+    statements are kept. What it saves (issue 32): a complement and a select per if_else —
+    Π's clip is two of them per parameter; the panda chunk 0.93, ur5's 0.87, the paper case's
+    0.97 of CasADi's form (``rledctl bench`` ``step_causes``)."""
+
+    def select(m: re.Match) -> str:
+        X, C, x, y = m.group("X", "C", "x", "y")
+        if len({X, C, x, y}) < 4 and not (x == X and len({X, C, y}) == 3):
+            return m.group(0)
+        return f"  {X}=(({C}?{x}:{y})+0.);\n  {C}=({C}?0.:{y});"
+
+    return IF_ELSE_STATEMENTS.sub(select, src)
 
 
 def clear_cache() -> int:
