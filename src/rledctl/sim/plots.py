@@ -7,7 +7,7 @@ of a warm 1 s UR5 run were 65–70 % of the command). Each trace is decimated to
 pixel columns first (the minimum and the maximum of the samples each column covers, so a
 chattering voltage keeps its envelope), the lines are drawn at twice the resolution and
 reduced (antialiasing), the text uses the DejaVu Sans that matplotlib ships, and the PNG is a
-128-colour palette image.
+palette image of one fixed palette (the colours drawn and their antialiased blends).
 
 :func:`plot_tracking_error` draws the paper's Fig. 1 / Fig. 2 (q̃_j(t) [rad] against t [s]);
 :func:`write_figures` writes one figure per concept: the tracking errors, positions,
@@ -57,12 +57,46 @@ PALETTE = (
 _WIDTH = 800  # px, every figure
 _LEFT, _RIGHT, _TOP, _BOTTOM, _GAP = 86, 16, 36, 44, 12  # px margins and gap between panels
 _SUPER = 2  # lines drawn at _SUPER × the resolution, then reduced (antialiasing)
+_PEN = 3  # px of the supersampled layer: lines up to this wide are drawn with a square pen
 _REFERENCE = "#a0a0a0"  # desired signals: wide and grey under the actual one
-_PNG_COMPRESSION = 3  # zlib level: 3 is a third of the time of the default 6, ~10 % larger
-_PNG_COLOURS = 128  # a palette image (fast octree): a quarter faster to write, half the bytes
+_PNG_COMPRESSION = 1  # zlib level: 1 writes a palette image in a third of level 3's time
+_TEXT = ("#000000", "#333333", "#999999", "#cccccc", "#ebebeb", _REFERENCE)  # frames, text, grid
 
 #: The threads :func:`write_figures` draws its figures on (at most the CPUs).
 FIGURE_THREADS = 2
+
+
+def _png_palette(separation: float = 10.0) -> tuple[int, ...]:
+    """The one palette of every figure, flat (r, g, b, …): white, black, every colour drawn,
+    each blended with white at the ¼, ½ and ¾ coverage a 2×2 reduction gives, the actual
+    trace's C0 over the reference and the grid, and a grey ramp (the text's antialiasing).
+    An entry nearer than ``separation`` (RGB distance) to an earlier one is left out, so
+    Pillow's nearest-colour mapping (a cache of 4×4×2 RGB boxes) returns every entry as
+    itself: a pixel of a drawn colour keeps its exact value."""
+
+    def rgb(c: str) -> tuple[int, int, int]:
+        return int(c[1:3], 16), int(c[3:5], 16), int(c[5:7], 16)
+
+    def mix(a, b, w: float) -> tuple[int, ...]:
+        return tuple(round(w * x + (1 - w) * y) for x, y in zip(a, b, strict=True))
+
+    white = (255, 255, 255)
+    colours = [rgb(c) for c in (*PALETTE, *_TEXT)]
+    candidates = [white, *colours]
+    candidates += [mix(c, white, w) for c in colours for w in (0.75, 0.5, 0.25)]
+    for under in (_REFERENCE, "#ebebeb"):
+        candidates += [mix(rgb(PALETTE[0]), rgb(under), w) for w in (0.75, 0.5, 0.25)]
+    candidates += [(g, g, g) for g in range(0, 256, 8)]
+    palette: list[tuple[int, ...]] = []
+    for c in candidates:
+        if all(math.dist(c, e) >= separation for e in palette):
+            palette.append(c)
+    return tuple(v for c in palette for v in c)
+
+
+#: The palette of every figure's PNG (:func:`_png_palette`): a fixed palette maps the image in
+#: a tenth of the time of an adaptive quantisation, and keeps every drawn colour exact.
+_PNG_PALETTE = _png_palette()
 
 _STOP = threading.local()  # a drawing thread's stop flag (set on an interrupt): nothing saved
 
@@ -365,27 +399,42 @@ class _Figure:
                 self._draw.line([(xd * s, yy * s), (xd * s, min(yy + 3, y1) * s)], "#d62728", s)
 
     def _polyline(self, xs: NDArray, ys: NDArray, colour: str, width: int) -> None:
-        """Lines through the finite points (a NaN or inf breaks the line)."""
+        """Lines through the finite points (a NaN or inf breaks the line), ``width`` [px of
+        the supersampled layer]: up to :data:`_PEN` px, a square pen (the one-pixel line
+        drawn at every offset of a width × width square: a tenth of the time of Pillow's wide
+        line, which fills a polygon per segment), wider, Pillow's wide line."""
         ok = np.isfinite(ys)
         if ok.all():
             runs = [(0, ys.size)]
         else:
             edges = np.flatnonzero(np.diff(np.r_[0, ok.astype(np.int8), 0]))
             runs = list(zip(edges[::2], edges[1::2], strict=True))
+        xy = np.empty((ys.size, 2), dtype=np.float32)  # Pillow reads a float32 buffer as is
+        xy[:, 0], xy[:, 1] = xs, ys
+        pen = [k - (width - 1) / 2 for k in range(width)] if width <= _PEN else [0.0]
         for a, b in runs:
-            pts = np.column_stack([xs[a:b], ys[a:b]]).ravel().tolist()
             if b - a == 1:
-                self._draw.point(pts, colour)
-            else:
-                self._draw.line(pts, colour, width)
+                self._draw.point(xy[a].tolist(), colour)
+                continue
+            if width > _PEN:
+                self._draw.line(xy[a:b], colour, width)
+                continue
+            for dx in pen:
+                for dy in pen:
+                    self._draw.line(xy[a:b] + np.float32((dx, dy)), colour, 1)
 
     def _hline(self, y: float, x0: int, x1: int, colour: str, dashed: bool) -> None:
+        """A horizontal line at ``y`` from ``x0`` to ``x1`` [px], 1 px wide; ``dashed``: 4 px
+        on, 4 px off (one paste through a mask, not a line per dash)."""
+        from PIL import Image
+
         s = _SUPER
         if not dashed:
             self._draw.line([(x0 * s, y * s), (x1 * s, y * s)], colour, s)
             return
-        for xa in range(x0, x1, 8):
-            self._draw.line([(xa * s, y * s), (min(xa + 4, x1) * s, y * s)], colour, s)
+        on = (np.arange((x1 - x0) * s + 1) % (8 * s) <= 4 * s).astype(np.uint8) * 255
+        mask = Image.frombytes("L", (on.size, s), np.tile(on, s).tobytes())
+        self._lines.paste(colour, (x0 * s, round(y * s - s / 2)), mask)
 
     def save(self, path: str | Path) -> Path:
         """Reduce the lines, draw frames, ticks, labels, legends and the title; write the
@@ -435,8 +484,11 @@ class _Figure:
         if stop is not None and stop.is_set():  # interrupted: the caller has gone
             return path
         path.parent.mkdir(parents=True, exist_ok=True)
-        palette = img.quantize(_PNG_COLOURS, method=Image.Quantize.FASTOCTREE)
-        palette.save(path, format="PNG", compress_level=_PNG_COMPRESSION)
+        palette = Image.new("P", (1, 1))
+        palette.putpalette(_PNG_PALETTE)
+        indexed = img.quantize(palette=palette, dither=Image.Dither.NONE)
+        png = {} if path.suffix.lower() == ".png" else {"format": "PNG"}  # .png: one plugin loaded
+        indexed.save(path, compress_level=_PNG_COMPRESSION, **png)
         self._lines = Image.new("RGB", (1, 1))  # the large layer is not kept
         return path
 
