@@ -20,6 +20,7 @@ import importlib.util
 import math
 import os
 import threading
+import zlib
 from collections.abc import Callable, Sequence
 from concurrent.futures import FIRST_EXCEPTION, ThreadPoolExecutor, wait
 from dataclasses import dataclass, field
@@ -57,9 +58,10 @@ PALETTE = (
 _WIDTH = 800  # px, every figure
 _LEFT, _RIGHT, _TOP, _BOTTOM, _GAP = 86, 16, 36, 44, 12  # px margins and gap between panels
 _SUPER = 2  # lines drawn at _SUPER × the resolution, then reduced (antialiasing)
+_LAYER_MARGIN = 4  # px: the supersampled layer covers the panels and this much around them
 _PEN = 3  # px of the supersampled layer: lines up to this wide are drawn with a square pen
 _REFERENCE = "#a0a0a0"  # desired signals: wide and grey under the actual one
-_PNG_COMPRESSION = 1  # zlib level: 1 writes a palette image in a third of level 3's time
+_PNG_COMPRESSION = 1  # zlib level 1, run-length matches (Z_RLE): a palette image's rows of white
 _TEXT = ("#000000", "#333333", "#999999", "#cccccc", "#ebebeb", _REFERENCE)  # frames, text, grid
 
 #: The threads :func:`write_figures` draws its figures on (at most the CPUs).
@@ -341,7 +343,11 @@ class _Figure:
 
         self.t = np.asarray(self.t, dtype=float)
         self.size = (_WIDTH, _TOP + sum(self.heights) + _GAP * (len(self.heights) - 1) + _BOTTOM)
-        self._lines = Image.new("RGB", (self.size[0] * _SUPER, self.size[1] * _SUPER), "white")
+        # the layer covers the panels (and a line's width beyond), not the margins' text
+        m = _LAYER_MARGIN
+        self._origin = (_LEFT - m, _TOP - m)
+        layer = (self.size[0] - _RIGHT + m - _LEFT + m, self.size[1] - _BOTTOM + m - _TOP + m)
+        self._lines = Image.new("RGB", (layer[0] * _SUPER, layer[1] * _SUPER), "white")
         self._draw = ImageDraw.Draw(self._lines)
         t_ok = self.t[np.isfinite(self.t)]
         t0, t1 = (float(t_ok[0]), float(t_ok[-1])) if t_ok.size else (0.0, 1.0)
@@ -379,24 +385,30 @@ class _Figure:
             return np.clip(z, y0 - 2, y1 + 2)  # a line never leaves its panel
 
         s = _SUPER
+        ox, oy = self._origin
+
+        def on_layer(x, y):  # figure px → px of the supersampled layer
+            return (x - ox) * s, (y - oy) * s
+
         for v in yticks:  # the grid, under the data
-            self._draw.line([(x0 * s, to_y(v) * s), (x1 * s, to_y(v) * s)], "#ebebeb", s)
+            self._draw.line([on_layer(x0, to_y(v)), on_layer(x1, to_y(v))], "#ebebeb", s)
         for v in self.xticks:
             xv = float(self._x(np.array(v)))
-            self._draw.line([(xv * s, y0 * s), (xv * s, y1 * s)], "#ebebeb", s)
+            self._draw.line([on_layer(xv, y0), on_layer(xv, y1)], "#ebebeb", s)
         for h in hlines:
             if np.isfinite(h.y):
                 self._hline(float(to_y(np.array(h.y))), x0, x1, h.colour, h.dashed)
         for tr, (t, y) in data:
-            xs = self._x(t) * s
+            xs = (self._x(t) - ox) * s
             colours = tr.colour if isinstance(tr.colour, list) else [tr.colour] * y.shape[1]
             width = max(1, round(tr.width * s))
             for k in range(y.shape[1]):
-                self._polyline(xs, to_y(y[:, k]) * s, colours[k], width)
+                self._polyline(xs, (to_y(y[:, k]) - oy) * s, colours[k], width)
         if self.divergence is not None and self.xlim[0] <= self.divergence <= self.xlim[1]:
             xd = float(self._x(np.array(self.divergence)))
             for yy in range(y0, y1, 6):
-                self._draw.line([(xd * s, yy * s), (xd * s, min(yy + 3, y1) * s)], "#d62728", s)
+                dash = [on_layer(xd, yy), on_layer(xd, min(yy + 3, y1))]
+                self._draw.line(dash, "#d62728", s)
 
     def _polyline(self, xs: NDArray, ys: NDArray, colour: str, width: int) -> None:
         """Lines through the finite points (a NaN or inf breaks the line), ``width`` [px of
@@ -429,19 +441,23 @@ class _Figure:
         from PIL import Image
 
         s = _SUPER
+        ox, oy = self._origin
         if not dashed:
-            self._draw.line([(x0 * s, y * s), (x1 * s, y * s)], colour, s)
+            self._draw.line(
+                [((x0 - ox) * s, (y - oy) * s), ((x1 - ox) * s, (y - oy) * s)], colour, s
+            )
             return
         on = (np.arange((x1 - x0) * s + 1) % (8 * s) <= 4 * s).astype(np.uint8) * 255
         mask = Image.frombytes("L", (on.size, s), np.tile(on, s).tobytes())
-        self._lines.paste(colour, (x0 * s, round(y * s - s / 2)), mask)
+        self._lines.paste(colour, ((x0 - ox) * s, round((y - oy) * s - s / 2)), mask)
 
     def save(self, path: str | Path) -> Path:
         """Reduce the lines, draw frames, ticks, labels, legends and the title; write the
         PNG to ``path``."""
         from PIL import Image, ImageDraw
 
-        img = self._lines.reduce(_SUPER)
+        img = Image.new("RGB", self.size, "white")
+        img.paste(self._lines.reduce(_SUPER), self._origin)
         draw = ImageDraw.Draw(img)
         font, small, big = _font(13), _font(12), _font(15)
         draw.text((self.size[0] // 2, 8), self.title, "black", big, anchor="ma")
@@ -488,7 +504,7 @@ class _Figure:
         palette.putpalette(_PNG_PALETTE)
         indexed = img.quantize(palette=palette, dither=Image.Dither.NONE)
         png = {} if path.suffix.lower() == ".png" else {"format": "PNG"}  # .png: one plugin loaded
-        indexed.save(path, compress_level=_PNG_COMPRESSION, **png)
+        indexed.save(path, compress_level=_PNG_COMPRESSION, compress_type=zlib.Z_RLE, **png)
         self._lines = Image.new("RGB", (1, 1))  # the large layer is not kept
         return path
 
