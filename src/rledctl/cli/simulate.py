@@ -114,6 +114,8 @@ def run(args: argparse.Namespace) -> int:
         if predicted and args.refuse_unstable:
             print("rledctl: not simulated (--refuse-unstable)", file=sys.stderr)
             return 1
+    if not args.no_figures:
+        _warm_figures()
     with quiet_stdout(args.json):
         with interrupt.partial_runs():  # Ctrl-C / SIGTERM in the run: its partial result
             progress = None if not args.json else False
@@ -159,6 +161,23 @@ def run(args: argparse.Namespace) -> int:
         print(f"rledctl: interrupted: the result is in {out}{note}", file=sys.stderr)
         return interrupt.exit_code()
     return 0 if metrics["status"] == "ok" else 1
+
+
+def _warm_figures() -> None:
+    """Import the figures' modules and open their fonts on a daemon thread while the run
+    simulates (:func:`~rledctl.sim.plots.warm_up`; the compiled loop releases the GIL): the
+    first figure's one-off cost off the command's path. A failure is left to the figures."""
+    import threading
+
+    def warm() -> None:
+        try:
+            from rledctl.sim.plots import warm_up
+
+            warm_up()
+        except Exception:  # write_figures raises it where it is reported
+            pass
+
+    threading.Thread(target=warm, name="rledctl-figures-warm-up", daemon=True).start()
 
 
 def _save_run(result, out: Path, args, scenario, setup, partial: bool):

@@ -32,7 +32,7 @@ from numpy.typing import NDArray
 from rledctl.cache import LRUCache, memo_table
 from rledctl.sim.results import SimResult
 
-__all__ = ["MAX_PARAMS_WITH_BOUNDS", "plot_tracking_error", "write_figures"]
+__all__ = ["MAX_PARAMS_WITH_BOUNDS", "plot_tracking_error", "warm_up", "write_figures"]
 
 #: Up to this many α̂ entries, the bounds of Π are drawn dashed next to each trace.
 MAX_PARAMS_WITH_BOUNDS = 30
@@ -59,6 +59,7 @@ _WIDTH = 800  # px, every figure
 _LEFT, _RIGHT, _TOP, _BOTTOM, _GAP = 86, 16, 36, 44, 12  # px margins and gap between panels
 _SUPER = 2  # lines drawn at _SUPER × the resolution, then reduced (antialiasing)
 _LAYER_MARGIN = 4  # px: the supersampled layer covers the panels and this much around them
+_FONT_SIZES = (12, 13, 15)  # px: tick labels and legends, axis labels, the title
 _PEN = 3  # px of the supersampled layer: lines up to this wide are drawn with a square pen
 _REFERENCE = "#a0a0a0"  # desired signals: wide and grey under the actual one
 _PNG_COMPRESSION = 1  # zlib level 1, run-length matches (Z_RLE): a palette image's rows of white
@@ -173,6 +174,18 @@ def write_figures(result: SimResult, out_dir: str | Path) -> list[Path]:
     if result.delta_hat.shape[1] > 0:
         jobs.append((_delta_figure, (result, out / "delta_hat.png")))
     return _draw_all(jobs)
+
+
+def warm_up() -> None:
+    """Import what drawing a figure needs (Pillow's image, drawing, font, palette and PNG
+    modules) and open the fonts: the first figure's one-off cost (~30 ms), which a caller can
+    pay while something else runs. ``rledctl simulate`` does it on a thread while the
+    compiled loop runs (a foreign call: the GIL released). Nothing is drawn or written."""
+    from PIL import Image, ImageDraw, PngImagePlugin  # noqa: F401  (ImageDraw: its fonts)
+
+    Image.new("P", (1, 1)).putpalette(_PNG_PALETTE)  # and ImagePalette
+    for size in _FONT_SIZES:
+        _font(size)
 
 
 def _draw_all(jobs: list[tuple[Callable[..., Path], tuple]]) -> list[Path]:
@@ -459,7 +472,7 @@ class _Figure:
         img = Image.new("RGB", self.size, "white")
         img.paste(self._lines.reduce(_SUPER), self._origin)
         draw = ImageDraw.Draw(img)
-        font, small, big = _font(13), _font(12), _font(15)
+        small, font, big = (_font(size) for size in _FONT_SIZES)
         draw.text((self.size[0] // 2, 8), self.title, "black", big, anchor="ma")
         last = max(self._panels) if self._panels else -1
         for i, (ylabel, ylim, yticks, _, legend) in sorted(self._panels.items()):
