@@ -183,3 +183,53 @@ def test_a_figure_that_fails_stops_the_others_and_nothing_more_is_written(
     go.set()
     assert done.wait(10)
     assert not (tmp_path / "slow.png").exists() and not (tmp_path / "late.png").exists()
+
+
+def test_the_background_and_the_reference_keep_their_exact_colours(tmp_path: Path) -> None:
+    """The PNG's palette holds every colour drawn: a panel's background is pure white and the
+    reference q_d (3 px wide, grey #a0a0a0) keeps its exact grey along its rows (an adaptive
+    palette of 128 clusters had moved white to its cluster's mean: no pixel was white)."""
+    t = np.linspace(0.0, 1.0, 1001)
+    paths = write_figures(_result(t, np.ones((t.size, 1))), tmp_path / "figs")
+    img, [(x0, y0, x1, y1)] = _panels(next(p for p in paths if p.name == "positions.png"))
+    inside = img[y0 + 2 : y1 - 1, x0 + 2 : x1 - 1]
+    white = np.all(inside == 255, axis=2)
+    assert white.mean() > 0.8, white.mean()
+    h = y1 - y0
+    row = round(y1 - h * 0.05 / 1.1)  # q_d = 0 in limits [−0.05, 1.05]
+    grey = np.all(img[row - 3 : row + 4, x0 + 2 : x1 - 1] == (160, 160, 160), axis=2)
+    full = grey.mean(axis=1)  # per row: the share of the panel's columns exactly #a0a0a0
+    assert np.sort(full)[-2:].min() > 0.95, full  # two rows (of six sub-pixel rows) covered
+
+
+def test_the_bounds_of_pi_are_dashed_four_pixels_on_four_off(tmp_path: Path) -> None:
+    """p = 2 with finite bounds: each bound is a dashed line in its parameter's colour, runs
+    of 4–5 px drawn and 3–4 px left, all along the panel (a solid line is one run)."""
+    t = np.linspace(0.0, 1.0, 201)
+    N = t.size
+    result = SimResult(
+        t=t,
+        q=np.zeros((N, 1)),
+        q_des=np.zeros((N, 1)),
+        I=np.zeros((N, 1)),
+        I_des=np.zeros((N, 1)),
+        u=np.zeros((N, 1)),
+        alpha_hat=np.tile([0.2, 0.5], (N, 1)),
+        delta_hat=None,
+        theta_min=np.array([0.0, -1.0]),
+        theta_max=np.array([1.0, 2.0]),
+        joint_names=("j1",),
+        info={"status": "ok", "divergence": None},
+    )
+    path = next(p for p in write_figures(result, tmp_path / "figs") if p.name == "alpha_hat.png")
+    img, panels = _panels(path)
+    x0, y0, x1, y1 = panels[0]
+    row = y1 - (1.0 - (-1.15)) / 3.3 * (y1 - y0)  # θ_max,1 = 1 in limits [−1.15, 2.15]
+    blue = _blue(img)
+    best = max(range(round(row) - 2, round(row) + 3), key=lambda r: blue[r, x0:x1].sum())
+    line = blue[best, x0 + 1 : x1 - 4].astype(np.int8)
+    edges = np.flatnonzero(np.diff(np.r_[0, line, 0]))
+    on, off = edges[1::2] - edges[::2], edges[2::2] - edges[1:-1:2]
+    assert on.size > 0.9 * (x1 - x0) / 8, on.size  # a dash every 8 px
+    assert on.min() >= 3 and on.max() <= 6, on
+    assert off.min() >= 2 and off.max() <= 5, off
