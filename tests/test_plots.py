@@ -151,13 +151,15 @@ def test_the_figures_drawn_on_threads_are_the_ones_drawn_one_after_another(
 
 
 def test_a_figure_that_fails_stops_the_others_and_nothing_more_is_written(
-    tmp_path: Path,
+    tmp_path: Path, monkeypatch
 ) -> None:
-    """An error (or Ctrl-C) in one figure reaches the caller at once, without waiting for a
-    figure being drawn on the other thread — which then writes nothing."""
+    """On threads, an error (or Ctrl-C) in one figure reaches the caller at once, without
+    waiting for a figure being drawn on the other thread — which then writes nothing."""
     import threading
 
     from rledctl.sim import plots
+
+    monkeypatch.setattr(plots, "FIGURE_THREADS", 2)
 
     t = np.linspace(0.0, 1.0, 101)
     result = _result(t, np.zeros((t.size, 1)))

@@ -12,7 +12,9 @@ includes):
 - the same with its figures (goal ≤ 1.2 s, issue 32), timed interleaved with the one before
   (at least 5 pairs: the difference is small against a loaded machine's noise);
 - the figures' share of that command, (with − without) / with, the median of the paired
-  repetitions' ratios (goal ≤ 0.2: a run's figures cost at most a fifth of it).
+  repetitions' ratios (goal ≤ 0.2: a run's figures cost at most a fifth of it);
+- the same share for the paper's case, ``rledctl simulate configs/two_link_paper.yaml
+  --duration 1`` (its seven figures, Fig. 1 and Fig. 2 among them), paired the same way.
 
 Wall times of whole commands are what a user waits for, so these goals are absolute (the
 bare interpreter beside them says how fast this machine starts Python at all). "Warm" includes
@@ -37,7 +39,16 @@ from rledctl.interrupt import run_process
 __all__ = ["CLI_BENCHMARKS", "bench_cli_latency"]
 
 #: Goals [s] (issues 22 and 32; the figures' share is a ratio).
-GOALS = {"import": 0.4, "help": 0.5, "simulate": 1.2, "simulate_figures": 1.2, "figures": 0.2}
+GOALS = {
+    "import": 0.4,
+    "help": 0.5,
+    "simulate": 1.2,
+    "simulate_figures": 1.2,
+    "figures": 0.2,
+    "figures_paper": 0.2,
+}
+#: The rows that are the figures' share (a ratio), and the scenario each ran.
+SHARES = {"figures": "ur5.yaml", "figures_paper": "two_link_paper.yaml"}
 
 
 def _once(argv: list[str]) -> float:
@@ -51,40 +62,57 @@ def _wall(argv: list[str], repeats: int) -> float:
     return statistics.median(_once(argv) for _ in range(repeats))
 
 
+def _figure_pairs(
+    cli: list[str], scenario: Path, out: Path, n: int
+) -> tuple[list[tuple[float, float]], list[str]]:
+    """``n`` interleaved (without, with its figures) wall times [s] of a warm 1 s
+    ``rledctl simulate scenario``, and the figures' names."""
+    run = cli + ["simulate", str(scenario), "--duration", "1", "--force"]
+    bare_run = run + ["--no-figures", "--out", str(out / "run")]
+    figures_run = run + ["--out", str(out / "figures")]
+    _once(bare_run)  # warm: the library compiled (or loaded) once, the bytecode written
+    _once(figures_run)  # and the figures' modules' bytecode
+    pairs = [(_once(bare_run), _once(figures_run)) for _ in range(n)]
+    return pairs, sorted(p.name for p in (out / "figures").glob("*.png"))
+
+
 def bench_cli_latency(ctx: RobotContext, settings: Settings) -> list[BenchRow]:
     """Wall times of ``import rledctl``, ``rledctl --help`` and a warm 1 s UR5 simulation
-    without and with its figures, and the figures' share of the latter."""
+    without and with its figures, the figures' share of the latter, and their share of the
+    paper's case."""
     from rledctl.sim.scenario import canonical_scenario_path
 
-    ur5 = canonical_scenario_path().parent / "ur5.yaml"
-    if ctx.name != "ur5" or not ur5.is_file():
+    configs = canonical_scenario_path().parent
+    if ctx.name != "ur5" or not all((configs / f).is_file() for f in SHARES.values()):
         return []
     repeats = 3 if settings.quick else 5
     py = sys.executable
     cli = [py, "-m", "rledctl.cli.main"]
     bare = _wall([py, "-c", "pass"], repeats)
+    walls = {
+        "import": _wall([py, "-c", "import rledctl"], repeats) - bare,
+        "help": _wall(cli + ["--help"], repeats),
+    }
+    runs = {}
     with tempfile.TemporaryDirectory(prefix="rledctl-bench-cli-") as tmp:
-        run = cli + ["simulate", str(ur5), "--duration", "1", "--force"]
-        bare_run = run + ["--no-figures", "--out", str(Path(tmp) / "run")]
-        figures_run = run + ["--out", str(Path(tmp) / "figures")]
-        _once(bare_run)  # warm: the library compiled (or loaded) once, the bytecode written
-        _once(figures_run)  # and the figures' modules' bytecode
-        walls = {
-            "import": _wall([py, "-c", "import rledctl"], repeats) - bare,
-            "help": _wall(cli + ["--help"], repeats),
-        }
-        pairs = [(_once(bare_run), _once(figures_run)) for _ in range(max(5, repeats))]
-        walls["simulate"] = statistics.median(p[0] for p in pairs)
-        walls["simulate_figures"] = statistics.median(p[1] for p in pairs)
-        walls["figures"] = statistics.median((f - b) / f for b, f in pairs)
-        figures = sorted(p.name for p in (Path(tmp) / "figures").glob("*.png"))
-    command = "`rledctl simulate configs/ur5.yaml --duration 1"
+        for k, name in SHARES.items():
+            runs[k] = _figure_pairs(cli, configs / name, Path(tmp) / k, max(5, repeats))
+    pairs = runs["figures"][0]
+    walls["simulate"] = statistics.median(p[0] for p in pairs)
+    walls["simulate_figures"] = statistics.median(p[1] for p in pairs)
+    for k, (share_pairs, _) in runs.items():
+        walls[k] = statistics.median((f - b) / f for b, f in share_pairs)
+    ur5 = "`rledctl simulate configs/ur5.yaml --duration 1"
+    n_ur5 = len(runs["figures"][1])
     quantities = {
         "import": "wall time of `import rledctl` beyond a bare `python -c pass`",
         "help": "wall time of `rledctl --help`",
-        "simulate": f"wall time of a warm {command} --no-figures`",
-        "simulate_figures": f"wall time of a warm {command}` with its {len(figures)} figures",
-        "figures": f"the figures' share of a warm {command}`: (with − --no-figures) / with",
+        "simulate": f"wall time of a warm {ur5} --no-figures`",
+        "simulate_figures": f"wall time of a warm {ur5}` with its {n_ur5} figures",
+    } | {
+        k: f"the figures' share ({len(runs[k][1])} figures) of a warm `rledctl simulate "
+        f"configs/{name} --duration 1`: (with − --no-figures) / with"
+        for k, name in SHARES.items()
     }
     return [
         BenchRow(
@@ -92,14 +120,17 @@ def bench_cli_latency(ctx: RobotContext, settings: Settings) -> list[BenchRow]:
             robot=ctx.name,
             quantity=quantities[k],
             value=v,
-            unit="ratio" if k == "figures" else "s",
+            unit="ratio" if k in SHARES else "s",
             goal=GOALS[k],
             details={
                 "bare_python_s": bare,
                 "repeats": repeats if k in ("import", "help") else len(pairs),
             }
-            | ({"pairs_s": pairs, "figures": figures} if k == "figures" else {})
-            | ({} if k == "figures" else {"ratio_to_bare": v / bare}),
+            | (
+                {"scenario": f"configs/{SHARES[k]}", "pairs_s": runs[k][0], "figures": runs[k][1]}
+                if k in SHARES
+                else {"ratio_to_bare": v / bare}
+            ),
         )
         for k, v in walls.items()
     ]

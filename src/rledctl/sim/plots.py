@@ -65,8 +65,11 @@ _REFERENCE = "#a0a0a0"  # desired signals: wide and grey under the actual one
 _PNG_COMPRESSION = 1  # zlib level 1, run-length matches (Z_RLE): a palette image's rows of white
 _TEXT = ("#000000", "#333333", "#999999", "#cccccc", "#ebebeb", _REFERENCE)  # frames, text, grid
 
-#: The threads :func:`write_figures` draws its figures on (at most the CPUs).
-FIGURE_THREADS = 2
+#: The threads :func:`write_figures` draws its figures on (at most the CPUs). One: what a
+#: second thread could overlap (the reduction, palette and PNG, Pillow's GIL-free part) is
+#: now a third of a figure, and each text label's paste hands the GIL back and forth; on
+#: this 2-core machine two threads cost ~30 % more CPU for no shorter wall time (issue 32).
+FIGURE_THREADS = 1
 
 
 def _png_palette(separation: float = 10.0) -> tuple[int, ...]:
@@ -189,11 +192,12 @@ def warm_up() -> None:
 
 
 def _draw_all(jobs: list[tuple[Callable[..., Path], tuple]]) -> list[Path]:
-    """Each ``fn(*args) → path`` of ``jobs``, on :data:`FIGURE_THREADS` threads (Pillow draws,
-    reduces, quantises and encodes with the GIL released), the paths in ``jobs``' order. An
-    interrupt (KeyboardInterrupt in the calling thread) does not wait: the figures not
-    started are dropped and the ones being drawn write nothing (:class:`_Figure` checks
-    the stop flag before it saves)."""
+    """Each ``fn(*args) → path`` of ``jobs``, the paths in ``jobs``' order: one after another
+    in the calling thread (an interrupt lands between two of Pillow's calls, milliseconds),
+    or with :data:`FIGURE_THREADS` > 1 on that many threads (Pillow reduces, quantises and
+    encodes with the GIL released). There an interrupt (KeyboardInterrupt in the calling
+    thread) does not wait: the figures not started are dropped and the ones being drawn
+    write nothing (:class:`_Figure` checks the stop flag before it saves)."""
     workers = min(FIGURE_THREADS, len(jobs), os.cpu_count() or 1)
     if workers <= 1:
         return [fn(*args) for fn, args in jobs]
