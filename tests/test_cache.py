@@ -153,6 +153,7 @@ TABLES = {
     "sim.ensemble.runners": 8,
     "sim.integrator.joint_groups": 256,
     "sim.plots.fonts": 16,
+    "sim.plots.labels": 1024,
     "sim.scenario.file_hashes": 4096,
     "sim.scenario_build.regressors": None,
     "sim.scenario_build.robots": 16,

@@ -476,8 +476,8 @@ class _Figure:
         img = Image.new("RGB", self.size, "white")
         img.paste(self._lines.reduce(_SUPER), self._origin)
         draw = ImageDraw.Draw(img)
-        small, font, big = (_font(size) for size in _FONT_SIZES)
-        draw.text((self.size[0] // 2, 8), self.title, "black", big, anchor="ma")
+        small, font, big = _FONT_SIZES
+        _text(img, (self.size[0] // 2, 8), self.title, "black", big, "ma")
         last = max(self._panels) if self._panels else -1
         for i, (ylabel, ylim, yticks, _, legend) in sorted(self._panels.items()):
             x0, y0, x1, y1 = self._box(i)
@@ -490,16 +490,16 @@ class _Figure:
                 if i > 0 and yv - y0 < 7:  # it would touch the label below the panel above
                     continue
                 shown = round((v - offset) / step) * step  # the offset's round-off dropped
-                draw.text((x0 - 6, yv), _tick_label(shown, step), "black", small, anchor="rm")
+                _text(img, (x0 - 6, yv), _tick_label(shown, step), "black", small, "rm")
             if offset:
                 text = f"{offset:+.12g}".replace("-", "−")
-                draw.text((x0 + 4, y0 + 2), text, "#333333", small)
+                _text(img, (x0 + 4, y0 + 2), text, "#333333", small)
             for v in self.xticks:
                 xv = round(float(self._x(np.array(v))))
                 draw.line([(xv, y1), (xv, y1 + 4)], "#333333")
                 if i == last:
                     step_x = self.xticks[1] - self.xticks[0] if len(self.xticks) > 1 else 1.0
-                    draw.text((xv, y1 + 6), _tick_label(v, step_x), "black", small, anchor="ma")
+                    _text(img, (xv, y1 + 6), _tick_label(v, step_x), "black", small, "ma")
             label = _rotated(ylabel, font)
             keep = len(ylabel)
             while label.size[1] > y1 - y0 + _GAP and keep > 4:  # a long joint name: its middle
@@ -509,9 +509,9 @@ class _Figure:
             top = (y0 + y1) // 2 - label.size[1] // 2
             img.paste("black", (4, max(0, top)), label)
             if legend:
-                self._legend(draw, legend, x1, y0, small)
+                self._legend(img, draw, legend, x1, y0, small)
         if last >= 0:
-            draw.text((self.size[0] // 2, self.size[1] - 4), "t [s]", "black", font, anchor="md")
+            _text(img, (self.size[0] // 2, self.size[1] - 4), "t [s]", "black", font, "md")
         path = Path(path)
         stop = getattr(_STOP, "flag", None)
         if stop is not None and stop.is_set():  # interrupted: the caller has gone
@@ -526,13 +526,14 @@ class _Figure:
         return path
 
     @staticmethod
-    def _legend(draw, entries: Sequence[tuple[str, str]], x1: int, y0: int, font) -> None:
+    def _legend(img, draw, entries: Sequence[tuple[str, str]], x1: int, y0: int, size) -> None:
+        font = _font(size)
         widths = [24 + 6 + round(font.getlength(label)) + 12 for _, label in entries]
         x = x1 - 6 - sum(widths)
         draw.rectangle((x - 4, y0 + 5, x1 - 6, y0 + 25), fill="white", outline="#cccccc")
         for (colour, label), w in zip(entries, widths, strict=True):
             draw.line([(x, y0 + 15), (x + 24, y0 + 15)], colour, 3 if colour == _REFERENCE else 2)
-            draw.text((x + 30, y0 + 15), label, "black", font, anchor="lm")
+            _text(img, (x + 30, y0 + 15), label, "black", size, "lm")
             x += w
 
 
@@ -640,11 +641,37 @@ def _font_paths() -> list[Path]:
     return paths
 
 
-def _rotated(text: str, font):
-    """``text`` as a mask turned 90° counter-clockwise (a y-axis label)."""
-    from PIL import Image, ImageDraw
+def _rotated(text: str, size: int):
+    """``text`` at ``size`` px as a mask turned 90° counter-clockwise (a y-axis label)."""
 
-    box = font.getbbox(text)
-    mask = Image.new("L", (max(1, box[2] - box[0] + 2), max(1, box[3] - box[1] + 2)), 0)
-    ImageDraw.Draw(mask).text((1 - box[0], 1 - box[1]), text, 255, font)
-    return mask.rotate(90, expand=True)
+    def render():
+        from PIL import Image, ImageDraw
+
+        font = _font(size)
+        box = font.getbbox(text)
+        mask = Image.new("L", (max(1, box[2] - box[0] + 2), max(1, box[3] - box[1] + 2)), 0)
+        ImageDraw.Draw(mask).text((1 - box[0], 1 - box[1]), text, 255, font)
+        return mask.rotate(90, expand=True)
+
+    return _LABELS.get_or_compute((text, size, "rotated"), render)
+
+
+_LABELS: LRUCache[object] = memo_table("sim.plots.labels", 1024)
+
+
+def _text(img, xy: tuple[int, int], text: str, colour: str, size: int, anchor: str = "la"):
+    """Draw ``text`` at ``size`` px with its ``anchor`` (Pillow's two letters) at ``xy`` [px]
+    of ``img``: its antialiased mask, rendered once per (text, size, anchor) — tick labels,
+    axis names and units repeat across a run's panels and figures — pasted in ``colour``."""
+
+    def render():
+        from PIL import Image, ImageDraw
+
+        font = _font(size)
+        left, top, right, bottom = font.getbbox(text, anchor=anchor)
+        mask = Image.new("L", (max(1, right - left), max(1, bottom - top)), 0)
+        ImageDraw.Draw(mask).text((-left, -top), text, 255, font, anchor=anchor)
+        return mask, left, top
+
+    mask, left, top = _LABELS.get_or_compute((text, size, anchor), render)
+    img.paste(colour, (xy[0] + left, xy[1] + top), mask)
