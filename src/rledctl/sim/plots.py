@@ -5,13 +5,17 @@ image with Pillow: a figure costs a few milliseconds, where matplotlib's import 
 longer than the rest of a short ``rledctl simulate`` (issue 32: the eleven matplotlib figures
 of a warm 1 s UR5 run were 65–70 % of the command). Each trace is decimated to its panel's
 pixel columns first (the minimum and the maximum of the samples each column covers, so a
-chattering voltage keeps its envelope), the lines are drawn at twice the resolution and
-reduced (antialiasing), the text uses the DejaVu Sans that matplotlib ships, and the PNG is a
-palette image of one fixed palette (the colours drawn and their antialiased blends).
+chattering voltage keeps its envelope), the lines are drawn at twice the resolution over the
+panels and reduced (antialiasing; the thin ones with a square pen, a tenth of the time of
+Pillow's wide line), the text uses the DejaVu Sans that matplotlib ships, each label rendered
+once, and the PNG is a palette image of one fixed palette (the colours drawn and their
+antialiased blends: mapped in a tenth of an adaptive quantisation's time, every drawn colour
+exact).
 
 :func:`plot_tracking_error` draws the paper's Fig. 1 / Fig. 2 (q̃_j(t) [rad] against t [s]);
 :func:`write_figures` writes one figure per concept: the tracking errors, positions,
-currents, voltages, α̂ and δ̂.
+currents, voltages, α̂ and δ̂. :func:`warm_up` pays the first figure's one-off cost (Pillow's
+import, the fonts) ahead, e.g. on a thread while a run simulates.
 """
 
 from __future__ import annotations
