@@ -235,3 +235,26 @@ def test_the_bounds_of_pi_are_dashed_four_pixels_on_four_off(tmp_path: Path) -> 
     assert on.size > 0.9 * (x1 - x0) / 8, on.size  # a dash every 8 px
     assert on.min() >= 3 and on.max() <= 6, on
     assert off.min() >= 2 and off.max() <= 5, off
+
+
+def test_a_figure_drawn_after_another_is_the_one_drawn_alone(tmp_path: Path) -> None:
+    """write_figures draws each figure on the layer of the one before (cleared, grown to the
+    largest): Fig. 2 after Fig. 1, and after a taller figure of chattering voltages, is byte
+    for byte plot_tracking_error's own on a fresh layer."""
+    from rledctl.sim import plots
+
+    t = np.linspace(0.0, 1.0, 1001)
+    q_tilde = np.column_stack([np.sin(9 * t), 0.3 * np.cos(5 * t)])
+    u = np.where(np.arange(t.size) % 2 == 0, 1.0, -1.0)[:, None] * np.array([1.0, 2.0])
+    result = _result(t, q_tilde, u=u)
+    paths = write_figures(result, tmp_path / "figs")
+    assert [p.name for p in paths[:2]] == [
+        "fig1_tracking_error_joint1.png",
+        "fig2_tracking_error_joint2.png",
+    ]
+    alone = plot_tracking_error(result, 1, tmp_path / "alone.png").read_bytes()
+    assert paths[1].read_bytes() == alone
+    voltages = (result, [(result.u, None, "u")], "Voltages", "V", tmp_path / "v.png")
+    after = (result, 1, tmp_path / "after.png")
+    plots._draw_all([(plots._per_joint_figure, voltages), (plot_tracking_error, after)])
+    assert (tmp_path / "after.png").read_bytes() == alone

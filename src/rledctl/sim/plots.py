@@ -109,6 +109,26 @@ def _png_palette(separation: float = 10.0) -> tuple[int, ...]:
 _PNG_PALETTE = _png_palette()
 
 _STOP = threading.local()  # a drawing thread's stop flag (set on an interrupt): nothing saved
+_LAYER = threading.local()  # while write_figures draws: each thread's layer, for its next figure
+
+
+def _layer(size: tuple[int, int]):
+    """A white RGB image of at least ``size`` [px], white over ``size``: while
+    :func:`write_figures` draws (``_LAYER.reuse``), the thread's layer of its figure before,
+    cleared (fresh pages cost the first two figures of a run ~10 ms each), grown to the
+    largest figure so far; otherwise a new one."""
+    from PIL import Image
+
+    kept = getattr(_LAYER, "image", None)
+    if kept is not None and kept.size[0] >= size[0] and kept.size[1] >= size[1]:
+        kept.paste("white", (0, 0, *size))
+        return kept
+    if not getattr(_LAYER, "reuse", False):
+        return Image.new("RGB", size, "white")
+    if kept is not None:
+        size = (max(size[0], kept.size[0]), max(size[1], kept.size[1]))
+    _LAYER.image = Image.new("RGB", size, "white")
+    return _LAYER.image
 
 
 def plot_tracking_error(result: SimResult, joint: int, path: str | Path) -> Path:
@@ -204,11 +224,16 @@ def _draw_all(jobs: list[tuple[Callable[..., Path], tuple]]) -> list[Path]:
     write nothing (:class:`_Figure` checks the stop flag before it saves)."""
     workers = min(FIGURE_THREADS, len(jobs), os.cpu_count() or 1)
     if workers <= 1:
-        return [fn(*args) for fn, args in jobs]
+        _LAYER.reuse = True
+        try:
+            return [fn(*args) for fn, args in jobs]
+        finally:
+            _LAYER.reuse, _LAYER.image = False, None
     stop = threading.Event()
 
     def run(fn, args):
         _STOP.flag = stop
+        _LAYER.reuse = True  # a worker's layer goes with its thread
         if stop.is_set():
             return None
         try:
@@ -360,7 +385,7 @@ class _Figure:
     _panels: dict = field(default_factory=dict)
 
     def __post_init__(self) -> None:
-        from PIL import Image, ImageDraw
+        from PIL import ImageDraw
 
         self.t = np.asarray(self.t, dtype=float)
         self.size = (_WIDTH, _TOP + sum(self.heights) + _GAP * (len(self.heights) - 1) + _BOTTOM)
@@ -368,7 +393,8 @@ class _Figure:
         m = _LAYER_MARGIN
         self._origin = (_LEFT - m, _TOP - m)
         layer = (self.size[0] - _RIGHT + m - _LEFT + m, self.size[1] - _BOTTOM + m - _TOP + m)
-        self._lines = Image.new("RGB", (layer[0] * _SUPER, layer[1] * _SUPER), "white")
+        self._layer = (layer[0] * _SUPER, layer[1] * _SUPER)
+        self._lines = _layer(self._layer)
         self._draw = ImageDraw.Draw(self._lines)
         t_ok = self.t[np.isfinite(self.t)]
         t0, t1 = (float(t_ok[0]), float(t_ok[-1])) if t_ok.size else (0.0, 1.0)
@@ -478,7 +504,7 @@ class _Figure:
         from PIL import Image, ImageDraw
 
         img = Image.new("RGB", self.size, "white")
-        img.paste(self._lines.reduce(_SUPER), self._origin)
+        img.paste(self._lines.reduce(_SUPER, (0, 0, *self._layer)), self._origin)
         draw = ImageDraw.Draw(img)
         small, font, big = _FONT_SIZES
         _text(img, (self.size[0] // 2, 8), self.title, "black", big, "ma")
@@ -526,7 +552,7 @@ class _Figure:
         indexed = img.quantize(palette=palette, dither=Image.Dither.NONE)
         png = {} if path.suffix.lower() == ".png" else {"format": "PNG"}  # .png: one plugin loaded
         indexed.save(path, compress_level=_PNG_COMPRESSION, compress_type=zlib.Z_RLE, **png)
-        self._lines = Image.new("RGB", (1, 1))  # the large layer is not kept
+        self._lines = None  # the large layer is not kept (but for the next figure: _layer)
         return path
 
     @staticmethod
