@@ -5,13 +5,17 @@ image with Pillow: a figure costs a few milliseconds, where matplotlib's import 
 longer than the rest of a short ``rledctl simulate`` (issue 32: the eleven matplotlib figures
 of a warm 1 s UR5 run were 65–70 % of the command). Each trace is decimated to its panel's
 pixel columns first (the minimum and the maximum of the samples each column covers, so a
-chattering voltage keeps its envelope), the lines are drawn at twice the resolution and
-reduced (antialiasing), the text uses the DejaVu Sans that matplotlib ships, and the PNG is a
-128-colour palette image.
+chattering voltage keeps its envelope), the lines are drawn at twice the resolution over the
+panels and reduced (antialiasing; the thin ones with a square pen, a tenth of the time of
+Pillow's wide line), the text uses the DejaVu Sans that matplotlib ships, each label rendered
+once, and the PNG is a palette image of one fixed palette (the colours drawn and their
+antialiased blends: mapped in a tenth of an adaptive quantisation's time, every drawn colour
+exact).
 
 :func:`plot_tracking_error` draws the paper's Fig. 1 / Fig. 2 (q̃_j(t) [rad] against t [s]);
 :func:`write_figures` writes one figure per concept: the tracking errors, positions,
-currents, voltages, α̂ and δ̂.
+currents, voltages, α̂ and δ̂. :func:`warm_up` pays the first figure's one-off cost (Pillow's
+import, the fonts) ahead, e.g. on a thread while a run simulates.
 """
 
 from __future__ import annotations
@@ -20,6 +24,7 @@ import importlib.util
 import math
 import os
 import threading
+import zlib
 from collections.abc import Callable, Sequence
 from concurrent.futures import FIRST_EXCEPTION, ThreadPoolExecutor, wait
 from dataclasses import dataclass, field
@@ -31,7 +36,7 @@ from numpy.typing import NDArray
 from rledctl.cache import LRUCache, memo_table
 from rledctl.sim.results import SimResult
 
-__all__ = ["MAX_PARAMS_WITH_BOUNDS", "plot_tracking_error", "write_figures"]
+__all__ = ["MAX_PARAMS_WITH_BOUNDS", "plot_tracking_error", "warm_up", "write_figures"]
 
 #: Up to this many α̂ entries, the bounds of Π are drawn dashed next to each trace.
 MAX_PARAMS_WITH_BOUNDS = 30
@@ -57,14 +62,73 @@ PALETTE = (
 _WIDTH = 800  # px, every figure
 _LEFT, _RIGHT, _TOP, _BOTTOM, _GAP = 86, 16, 36, 44, 12  # px margins and gap between panels
 _SUPER = 2  # lines drawn at _SUPER × the resolution, then reduced (antialiasing)
+_LAYER_MARGIN = 4  # px: the supersampled layer covers the panels and this much around them
+_FONT_SIZES = (12, 13, 15)  # px: tick labels and legends, axis labels, the title
+_PEN = 3  # px of the supersampled layer: lines up to this wide are drawn with a square pen
 _REFERENCE = "#a0a0a0"  # desired signals: wide and grey under the actual one
-_PNG_COMPRESSION = 3  # zlib level: 3 is a third of the time of the default 6, ~10 % larger
-_PNG_COLOURS = 128  # a palette image (fast octree): a quarter faster to write, half the bytes
+_PNG_COMPRESSION = 1  # zlib level 1, run-length matches (Z_RLE): a palette image's rows of white
+_TEXT = ("#000000", "#333333", "#999999", "#cccccc", "#ebebeb", _REFERENCE)  # frames, text, grid
 
-#: The threads :func:`write_figures` draws its figures on (at most the CPUs).
-FIGURE_THREADS = 2
+#: The threads :func:`write_figures` draws its figures on (at most the CPUs). One: what a
+#: second thread could overlap (the reduction, palette and PNG, Pillow's GIL-free part) is
+#: now a third of a figure, and each text label's paste hands the GIL back and forth; on
+#: this 2-core machine two threads cost ~30 % more CPU for no shorter wall time (issue 32).
+FIGURE_THREADS = 1
+
+
+def _png_palette(separation: float = 10.0) -> tuple[int, ...]:
+    """The one palette of every figure, flat (r, g, b, …): white, black, every colour drawn,
+    each blended with white at the ¼, ½ and ¾ coverage a 2×2 reduction gives, the actual
+    trace's C0 over the reference and the grid, and a grey ramp (the text's antialiasing).
+    An entry nearer than ``separation`` (RGB distance) to an earlier one is left out, so
+    Pillow's nearest-colour mapping (a cache of 4×4×2 RGB boxes) returns every entry as
+    itself: a pixel of a drawn colour keeps its exact value."""
+
+    def rgb(c: str) -> tuple[int, int, int]:
+        return int(c[1:3], 16), int(c[3:5], 16), int(c[5:7], 16)
+
+    def mix(a, b, w: float) -> tuple[int, ...]:
+        return tuple(round(w * x + (1 - w) * y) for x, y in zip(a, b, strict=True))
+
+    white = (255, 255, 255)
+    colours = [rgb(c) for c in (*PALETTE, *_TEXT)]
+    candidates = [white, *colours]
+    candidates += [mix(c, white, w) for c in colours for w in (0.75, 0.5, 0.25)]
+    for under in (_REFERENCE, "#ebebeb"):
+        candidates += [mix(rgb(PALETTE[0]), rgb(under), w) for w in (0.75, 0.5, 0.25)]
+    candidates += [(g, g, g) for g in range(0, 256, 8)]
+    palette: list[tuple[int, ...]] = []
+    for c in candidates:
+        if all(math.dist(c, e) >= separation for e in palette):
+            palette.append(c)
+    return tuple(v for c in palette for v in c)
+
+
+#: The palette of every figure's PNG (:func:`_png_palette`): a fixed palette maps the image in
+#: a tenth of the time of an adaptive quantisation, and keeps every drawn colour exact.
+_PNG_PALETTE = _png_palette()
 
 _STOP = threading.local()  # a drawing thread's stop flag (set on an interrupt): nothing saved
+_LAYER = threading.local()  # while write_figures draws: each thread's layer, for its next figure
+
+
+def _layer(size: tuple[int, int]):
+    """A white RGB image of at least ``size`` [px], white over ``size``: while
+    :func:`write_figures` draws (``_LAYER.reuse``), the thread's layer of its figure before,
+    cleared (fresh pages cost the first two figures of a run ~10 ms each), grown to the
+    largest figure so far; otherwise a new one."""
+    from PIL import Image
+
+    kept = getattr(_LAYER, "image", None)
+    if kept is not None and kept.size[0] >= size[0] and kept.size[1] >= size[1]:
+        kept.paste("white", (0, 0, *size))
+        return kept
+    if not getattr(_LAYER, "reuse", False):
+        return Image.new("RGB", size, "white")
+    if kept is not None:
+        size = (max(size[0], kept.size[0]), max(size[1], kept.size[1]))
+    _LAYER.image = Image.new("RGB", size, "white")
+    return _LAYER.image
 
 
 def plot_tracking_error(result: SimResult, joint: int, path: str | Path) -> Path:
@@ -139,19 +203,37 @@ def write_figures(result: SimResult, out_dir: str | Path) -> list[Path]:
     return _draw_all(jobs)
 
 
+def warm_up() -> None:
+    """Import what drawing a figure needs (Pillow's image, drawing, font, palette and PNG
+    modules) and open the fonts: the first figure's one-off cost (~30 ms), which a caller can
+    pay while something else runs. ``rledctl simulate`` does it on a thread while the
+    compiled loop runs (a foreign call: the GIL released). Nothing is drawn or written."""
+    from PIL import Image, ImageDraw, PngImagePlugin  # noqa: F401  (ImageDraw: its fonts)
+
+    Image.new("P", (1, 1)).putpalette(_PNG_PALETTE)  # and ImagePalette
+    for size in _FONT_SIZES:
+        _font(size)
+
+
 def _draw_all(jobs: list[tuple[Callable[..., Path], tuple]]) -> list[Path]:
-    """Each ``fn(*args) → path`` of ``jobs``, on :data:`FIGURE_THREADS` threads (Pillow draws,
-    reduces, quantises and encodes with the GIL released), the paths in ``jobs``' order. An
-    interrupt (KeyboardInterrupt in the calling thread) does not wait: the figures not
-    started are dropped and the ones being drawn write nothing (:class:`_Figure` checks
-    the stop flag before it saves)."""
+    """Each ``fn(*args) → path`` of ``jobs``, the paths in ``jobs``' order: one after another
+    in the calling thread (an interrupt lands between two of Pillow's calls, milliseconds),
+    or with :data:`FIGURE_THREADS` > 1 on that many threads (Pillow reduces, quantises and
+    encodes with the GIL released). There an interrupt (KeyboardInterrupt in the calling
+    thread) does not wait: the figures not started are dropped and the ones being drawn
+    write nothing (:class:`_Figure` checks the stop flag before it saves)."""
     workers = min(FIGURE_THREADS, len(jobs), os.cpu_count() or 1)
     if workers <= 1:
-        return [fn(*args) for fn, args in jobs]
+        _LAYER.reuse = True
+        try:
+            return [fn(*args) for fn, args in jobs]
+        finally:
+            _LAYER.reuse, _LAYER.image = False, None
     stop = threading.Event()
 
     def run(fn, args):
         _STOP.flag = stop
+        _LAYER.reuse = True  # a worker's layer goes with its thread
         if stop.is_set():
             return None
         try:
@@ -303,11 +385,16 @@ class _Figure:
     _panels: dict = field(default_factory=dict)
 
     def __post_init__(self) -> None:
-        from PIL import Image, ImageDraw
+        from PIL import ImageDraw
 
         self.t = np.asarray(self.t, dtype=float)
         self.size = (_WIDTH, _TOP + sum(self.heights) + _GAP * (len(self.heights) - 1) + _BOTTOM)
-        self._lines = Image.new("RGB", (self.size[0] * _SUPER, self.size[1] * _SUPER), "white")
+        # the layer covers the panels (and a line's width beyond), not the margins' text
+        m = _LAYER_MARGIN
+        self._origin = (_LEFT - m, _TOP - m)
+        layer = (self.size[0] - _RIGHT + m - _LEFT + m, self.size[1] - _BOTTOM + m - _TOP + m)
+        self._layer = (layer[0] * _SUPER, layer[1] * _SUPER)
+        self._lines = _layer(self._layer)
         self._draw = ImageDraw.Draw(self._lines)
         t_ok = self.t[np.isfinite(self.t)]
         t0, t1 = (float(t_ok[0]), float(t_ok[-1])) if t_ok.size else (0.0, 1.0)
@@ -345,57 +432,82 @@ class _Figure:
             return np.clip(z, y0 - 2, y1 + 2)  # a line never leaves its panel
 
         s = _SUPER
+        ox, oy = self._origin
+
+        def on_layer(x, y):  # figure px → px of the supersampled layer
+            return (x - ox) * s, (y - oy) * s
+
         for v in yticks:  # the grid, under the data
-            self._draw.line([(x0 * s, to_y(v) * s), (x1 * s, to_y(v) * s)], "#ebebeb", s)
+            self._draw.line([on_layer(x0, to_y(v)), on_layer(x1, to_y(v))], "#ebebeb", s)
         for v in self.xticks:
             xv = float(self._x(np.array(v)))
-            self._draw.line([(xv * s, y0 * s), (xv * s, y1 * s)], "#ebebeb", s)
+            self._draw.line([on_layer(xv, y0), on_layer(xv, y1)], "#ebebeb", s)
         for h in hlines:
             if np.isfinite(h.y):
                 self._hline(float(to_y(np.array(h.y))), x0, x1, h.colour, h.dashed)
         for tr, (t, y) in data:
-            xs = self._x(t) * s
+            xs = (self._x(t) - ox) * s
             colours = tr.colour if isinstance(tr.colour, list) else [tr.colour] * y.shape[1]
             width = max(1, round(tr.width * s))
             for k in range(y.shape[1]):
-                self._polyline(xs, to_y(y[:, k]) * s, colours[k], width)
+                self._polyline(xs, (to_y(y[:, k]) - oy) * s, colours[k], width)
         if self.divergence is not None and self.xlim[0] <= self.divergence <= self.xlim[1]:
             xd = float(self._x(np.array(self.divergence)))
             for yy in range(y0, y1, 6):
-                self._draw.line([(xd * s, yy * s), (xd * s, min(yy + 3, y1) * s)], "#d62728", s)
+                dash = [on_layer(xd, yy), on_layer(xd, min(yy + 3, y1))]
+                self._draw.line(dash, "#d62728", s)
 
     def _polyline(self, xs: NDArray, ys: NDArray, colour: str, width: int) -> None:
-        """Lines through the finite points (a NaN or inf breaks the line)."""
+        """Lines through the finite points (a NaN or inf breaks the line), ``width`` [px of
+        the supersampled layer]: up to :data:`_PEN` px, a square pen (the one-pixel line
+        drawn at every offset of a width × width square: a tenth of the time of Pillow's wide
+        line, which fills a polygon per segment), wider, Pillow's wide line."""
         ok = np.isfinite(ys)
         if ok.all():
             runs = [(0, ys.size)]
         else:
             edges = np.flatnonzero(np.diff(np.r_[0, ok.astype(np.int8), 0]))
             runs = list(zip(edges[::2], edges[1::2], strict=True))
+        xy = np.empty((ys.size, 2), dtype=np.float32)  # Pillow reads a float32 buffer as is
+        xy[:, 0], xy[:, 1] = xs, ys
+        pen = [k - (width - 1) / 2 for k in range(width)] if width <= _PEN else [0.0]
         for a, b in runs:
-            pts = np.column_stack([xs[a:b], ys[a:b]]).ravel().tolist()
             if b - a == 1:
-                self._draw.point(pts, colour)
-            else:
-                self._draw.line(pts, colour, width)
+                self._draw.point(xy[a].tolist(), colour)
+                continue
+            if width > _PEN:
+                self._draw.line(xy[a:b], colour, width)
+                continue
+            for dx in pen:
+                for dy in pen:
+                    self._draw.line(xy[a:b] + np.float32((dx, dy)), colour, 1)
 
     def _hline(self, y: float, x0: int, x1: int, colour: str, dashed: bool) -> None:
+        """A horizontal line at ``y`` from ``x0`` to ``x1`` [px], 1 px wide; ``dashed``: 4 px
+        on, 4 px off (one paste through a mask, not a line per dash)."""
+        from PIL import Image
+
         s = _SUPER
+        ox, oy = self._origin
         if not dashed:
-            self._draw.line([(x0 * s, y * s), (x1 * s, y * s)], colour, s)
+            self._draw.line(
+                [((x0 - ox) * s, (y - oy) * s), ((x1 - ox) * s, (y - oy) * s)], colour, s
+            )
             return
-        for xa in range(x0, x1, 8):
-            self._draw.line([(xa * s, y * s), (min(xa + 4, x1) * s, y * s)], colour, s)
+        on = (np.arange((x1 - x0) * s + 1) % (8 * s) <= 4 * s).astype(np.uint8) * 255
+        mask = Image.frombytes("L", (on.size, s), np.tile(on, s).tobytes())
+        self._lines.paste(colour, ((x0 - ox) * s, round((y - oy) * s - s / 2)), mask)
 
     def save(self, path: str | Path) -> Path:
         """Reduce the lines, draw frames, ticks, labels, legends and the title; write the
         PNG to ``path``."""
         from PIL import Image, ImageDraw
 
-        img = self._lines.reduce(_SUPER)
+        img = Image.new("RGB", self.size, "white")
+        img.paste(self._lines.reduce(_SUPER, (0, 0, *self._layer)), self._origin)
         draw = ImageDraw.Draw(img)
-        font, small, big = _font(13), _font(12), _font(15)
-        draw.text((self.size[0] // 2, 8), self.title, "black", big, anchor="ma")
+        small, font, big = _FONT_SIZES
+        _text(img, (self.size[0] // 2, 8), self.title, "black", big, "ma")
         last = max(self._panels) if self._panels else -1
         for i, (ylabel, ylim, yticks, _, legend) in sorted(self._panels.items()):
             x0, y0, x1, y1 = self._box(i)
@@ -408,16 +520,16 @@ class _Figure:
                 if i > 0 and yv - y0 < 7:  # it would touch the label below the panel above
                     continue
                 shown = round((v - offset) / step) * step  # the offset's round-off dropped
-                draw.text((x0 - 6, yv), _tick_label(shown, step), "black", small, anchor="rm")
+                _text(img, (x0 - 6, yv), _tick_label(shown, step), "black", small, "rm")
             if offset:
                 text = f"{offset:+.12g}".replace("-", "−")
-                draw.text((x0 + 4, y0 + 2), text, "#333333", small)
+                _text(img, (x0 + 4, y0 + 2), text, "#333333", small)
             for v in self.xticks:
                 xv = round(float(self._x(np.array(v))))
                 draw.line([(xv, y1), (xv, y1 + 4)], "#333333")
                 if i == last:
                     step_x = self.xticks[1] - self.xticks[0] if len(self.xticks) > 1 else 1.0
-                    draw.text((xv, y1 + 6), _tick_label(v, step_x), "black", small, anchor="ma")
+                    _text(img, (xv, y1 + 6), _tick_label(v, step_x), "black", small, "ma")
             label = _rotated(ylabel, font)
             keep = len(ylabel)
             while label.size[1] > y1 - y0 + _GAP and keep > 4:  # a long joint name: its middle
@@ -427,27 +539,31 @@ class _Figure:
             top = (y0 + y1) // 2 - label.size[1] // 2
             img.paste("black", (4, max(0, top)), label)
             if legend:
-                self._legend(draw, legend, x1, y0, small)
+                self._legend(img, draw, legend, x1, y0, small)
         if last >= 0:
-            draw.text((self.size[0] // 2, self.size[1] - 4), "t [s]", "black", font, anchor="md")
+            _text(img, (self.size[0] // 2, self.size[1] - 4), "t [s]", "black", font, "md")
         path = Path(path)
         stop = getattr(_STOP, "flag", None)
         if stop is not None and stop.is_set():  # interrupted: the caller has gone
             return path
         path.parent.mkdir(parents=True, exist_ok=True)
-        palette = img.quantize(_PNG_COLOURS, method=Image.Quantize.FASTOCTREE)
-        palette.save(path, format="PNG", compress_level=_PNG_COMPRESSION)
-        self._lines = Image.new("RGB", (1, 1))  # the large layer is not kept
+        palette = Image.new("P", (1, 1))
+        palette.putpalette(_PNG_PALETTE)
+        indexed = img.quantize(palette=palette, dither=Image.Dither.NONE)
+        png = {} if path.suffix.lower() == ".png" else {"format": "PNG"}  # .png: one plugin loaded
+        indexed.save(path, compress_level=_PNG_COMPRESSION, compress_type=zlib.Z_RLE, **png)
+        self._lines = None  # the large layer is not kept (but for the next figure: _layer)
         return path
 
     @staticmethod
-    def _legend(draw, entries: Sequence[tuple[str, str]], x1: int, y0: int, font) -> None:
+    def _legend(img, draw, entries: Sequence[tuple[str, str]], x1: int, y0: int, size) -> None:
+        font = _font(size)
         widths = [24 + 6 + round(font.getlength(label)) + 12 for _, label in entries]
         x = x1 - 6 - sum(widths)
         draw.rectangle((x - 4, y0 + 5, x1 - 6, y0 + 25), fill="white", outline="#cccccc")
         for (colour, label), w in zip(entries, widths, strict=True):
             draw.line([(x, y0 + 15), (x + 24, y0 + 15)], colour, 3 if colour == _REFERENCE else 2)
-            draw.text((x + 30, y0 + 15), label, "black", font, anchor="lm")
+            _text(img, (x + 30, y0 + 15), label, "black", size, "lm")
             x += w
 
 
@@ -555,11 +671,37 @@ def _font_paths() -> list[Path]:
     return paths
 
 
-def _rotated(text: str, font):
-    """``text`` as a mask turned 90° counter-clockwise (a y-axis label)."""
-    from PIL import Image, ImageDraw
+def _rotated(text: str, size: int):
+    """``text`` at ``size`` px as a mask turned 90° counter-clockwise (a y-axis label)."""
 
-    box = font.getbbox(text)
-    mask = Image.new("L", (max(1, box[2] - box[0] + 2), max(1, box[3] - box[1] + 2)), 0)
-    ImageDraw.Draw(mask).text((1 - box[0], 1 - box[1]), text, 255, font)
-    return mask.rotate(90, expand=True)
+    def render():
+        from PIL import Image, ImageDraw
+
+        font = _font(size)
+        box = font.getbbox(text)
+        mask = Image.new("L", (max(1, box[2] - box[0] + 2), max(1, box[3] - box[1] + 2)), 0)
+        ImageDraw.Draw(mask).text((1 - box[0], 1 - box[1]), text, 255, font)
+        return mask.rotate(90, expand=True)
+
+    return _LABELS.get_or_compute((text, size, "rotated"), render)
+
+
+_LABELS: LRUCache[object] = memo_table("sim.plots.labels", 1024)
+
+
+def _text(img, xy: tuple[int, int], text: str, colour: str, size: int, anchor: str = "la"):
+    """Draw ``text`` at ``size`` px with its ``anchor`` (Pillow's two letters) at ``xy`` [px]
+    of ``img``: its antialiased mask, rendered once per (text, size, anchor) — tick labels,
+    axis names and units repeat across a run's panels and figures — pasted in ``colour``."""
+
+    def render():
+        from PIL import Image, ImageDraw
+
+        font = _font(size)
+        left, top, right, bottom = font.getbbox(text, anchor=anchor)
+        mask = Image.new("L", (max(1, right - left), max(1, bottom - top)), 0)
+        ImageDraw.Draw(mask).text((-left, -top), text, 255, font, anchor=anchor)
+        return mask, left, top
+
+    mask, left, top = _LABELS.get_or_compute((text, size, anchor), render)
+    img.paste(colour, (xy[0] + left, xy[1] + top), mask)
