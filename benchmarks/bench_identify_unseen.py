@@ -34,9 +34,12 @@ from rledctl.symbolic.regressor import derive_regressor  # noqa: E402
 RATING = {"ur3": 3.0, "ur10": 10.0, "z1": 1.0, "kinova": 2.0, "bravo7_no_ee": 2.0}
 
 
-def study(arm, mass, seeds, log_s=8.0, verbose=True):
-    """Per-arm numbers of the study over ``seeds`` (dict)."""
+def study(arm, mass, seeds, log_s=8.0, verbose=True, q_reference=None):
+    """Per-arm numbers of the study over ``seeds`` (dict); ``q_reference`` (n,) [rad]: the
+    posture the multi-sines swing about instead of the robot file's."""
     robot = load_robot(arm)
+    if q_reference is not None:
+        robot = dataclasses.replace(robot, q_reference=np.asarray(q_reference, float))
     with tempfile.TemporaryDirectory() as tmp:
         actuators = load_actuators(init_robot(arm, Path(tmp))["actuators"], robot)
     reg = derive_regressor(robot)
@@ -89,6 +92,9 @@ def study(arm, mass, seeds, log_s=8.0, verbose=True):
             own_ratio.append(float(np.max(v.current_rms / v.log_floor)))
             if verbose:
                 worst = np.array(reg.parameter_names)[sel][np.argmax(pe)] if pe.size else "-"
+                wz = z[sel][np.argmax(pe)] if pe.size else np.nan
+                wsd = (ident.alpha_ak_std[sel] / np.abs(truth[sel]))[np.argmax(pe)] if pe.size else np.nan
+                worst = f"{worst}; z {wz:.1f}, σ/|truth| {wsd:.4f}"
                 print(
                     f"  {arm} seed {seed}: cover {np.mean(ok[est]):.3f} ({est.sum()} est) "
                     f"max|z| {zmax[-1]:.1f} Π {'MISS ' + str(np.array(reg.parameter_names)[miss][:3]) if miss.any() else 'ok'} "
@@ -124,9 +130,10 @@ def main(argv=None):
     p.add_argument("--seeds", type=int, default=8)
     p.add_argument("--first", type=int, default=0)
     p.add_argument("--mass", type=float, default=None)
+    p.add_argument("--q-reference", type=float, nargs="+", default=None)
     a = p.parse_args(argv)
     for arm in a.arms:
-        r = study(arm, a.mass or RATING[arm], range(a.first, a.first + a.seeds))
+        r = study(arm, a.mass or RATING[arm], range(a.first, a.first + a.seeds), q_reference=a.q_reference)
         print(
             f"{arm} ({r['mass']} kg, {r['seeds']} seeds): coverage {r['coverage']:.3f} "
             f"({r['inside']}/{r['total']}); Π misses {r['box_misses']}; payload median "
