@@ -60,7 +60,12 @@ def study(arm, mass, seeds, log_s=8.0, verbose=True, q_reference=None):
         try:
             with continuous_as_revolute():
                 model, true, (b, c), logs = independent_logs(
-                    robot, actuators, mass, seed, log_s, validation_seed=10_000 + seed,
+                    robot,
+                    actuators,
+                    mass,
+                    seed,
+                    log_s,
+                    validation_seed=10_000 + seed,
                     validation_duration=8.0,
                 )
             (t, q, I, u), (t2, q2, I2, u2) = logs
@@ -74,8 +79,9 @@ def study(arm, mass, seeds, log_s=8.0, verbose=True, q_reference=None):
             ok = (lo <= truth) & (truth <= hi)
             inside += int(np.sum(ok[est]))
             total += int(est.sum())
-            z = np.abs(ident.alpha_ak - truth) / np.where(ident.alpha_ak_std > 0,
-                                                         ident.alpha_ak_std, np.inf)
+            z = np.abs(ident.alpha_ak - truth) / np.where(
+                ident.alpha_ak_std > 0, ident.alpha_ak_std, np.inf
+            )
             zmax.append(float(np.max(z[est])))
             plo, phi = ident.projection_box()
             miss = ~((plo <= truth) & (truth <= phi))
@@ -93,13 +99,20 @@ def study(arm, mass, seeds, log_s=8.0, verbose=True, q_reference=None):
             if verbose:
                 worst = np.array(reg.parameter_names)[sel][np.argmax(pe)] if pe.size else "-"
                 wz = z[sel][np.argmax(pe)] if pe.size else np.nan
-                wsd = (ident.alpha_ak_std[sel] / np.abs(truth[sel]))[np.argmax(pe)] if pe.size else np.nan
+                wsd = (
+                    (ident.alpha_ak_std[sel] / np.abs(truth[sel]))[np.argmax(pe)]
+                    if pe.size
+                    else np.nan
+                )
                 worst = f"{worst}; z {wz:.1f}, σ/|truth| {wsd:.4f}"
+                missed = np.array(reg.parameter_names)[miss][:3]
+                box = f"MISS {missed}" if miss.any() else "ok"
                 print(
                     f"  {arm} seed {seed}: cover {np.mean(ok[est]):.3f} ({est.sum()} est) "
-                    f"max|z| {zmax[-1]:.1f} Π {'MISS ' + str(np.array(reg.parameter_names)[miss][:3]) if miss.any() else 'ok'} "
+                    f"max|z| {zmax[-1]:.1f} Π {box} "
                     f"payload {payload[-1]:.4f} ({worst}) val/floor {ratio[-1]:.2f} "
-                    f"val/logfloor {own_ratio[-1]:.2f} per-joint {np.round(v.current_rms / floor, 2)} "
+                    f"val/logfloor {own_ratio[-1]:.2f} "
+                    f"per-joint {np.round(v.current_rms / floor, 2)} "
                     f"[{time.perf_counter() - t0:.0f} s]",
                     flush=True,
                 )
@@ -133,7 +146,9 @@ def main(argv=None):
     p.add_argument("--q-reference", type=float, nargs="+", default=None)
     a = p.parse_args(argv)
     for arm in a.arms:
-        r = study(arm, a.mass or RATING[arm], range(a.first, a.first + a.seeds), q_reference=a.q_reference)
+        r = study(
+            arm, a.mass or RATING[arm], range(a.first, a.first + a.seeds), q_reference=a.q_reference
+        )
         print(
             f"{arm} ({r['mass']} kg, {r['seeds']} seeds): coverage {r['coverage']:.3f} "
             f"({r['inside']}/{r['total']}); Π misses {r['box_misses']}; payload median "
