@@ -143,6 +143,7 @@ def main(argv=None):
     p.add_argument("--seeds", type=int, default=8)
     p.add_argument("--first", type=int, default=0)
     p.add_argument("--mass", type=float, default=None)
+    p.add_argument("--duration", type=float, default=8.0, help="identification log [s]")
     p.add_argument("--q-reference", type=float, nargs="+", default=None)
     a = p.parse_args(argv)
     for arm in a.arms:

@@ -278,3 +278,35 @@ def test_a_saved_result_directory_reads_as_the_same_log_as_simulate_log_csv(tmp_
     for name in ("t", "q", "I", "u"):
         np.testing.assert_array_equal(getattr(from_dir, name), getattr(from_csv, name))
     assert from_dir.source == str(out)
+
+
+def test_a_continuous_joint_logged_wrapped_reads_as_its_continuous_angle(tmp_path):
+    """A driver that reports a continuous joint in (−π, π] (the Kinova's joint 4 swinging
+    ±0.3 rad about its reference π: 5 wraps in 1 s) writes steps of ≈2π that a differentiated
+    q would take for a motion of 6000 rad/s: read_log_csv gives back the continuous angle (to
+    round-off of the 2π added), the revolute joints untouched, the wraps counted in
+    info["unwrapped"]."""
+    from rledctl.model.robot import load_robot
+
+    robot = load_robot("kinova")
+    assert robot.joint_types[3] == "continuous" and robot.joint_types[1] == "revolute"
+    N = 1000
+    t = np.arange(N) * 1e-3
+    theta = np.tile(robot.q_reference, (N, 1)) + 0.3 * np.sin(2 * np.pi * 2.5 * t)[:, None]
+    wrapped = theta.copy()
+    cont = [i for i, k in enumerate(robot.joint_types) if k == "continuous"]
+    wrapped[:, cont] = np.angle(np.exp(1j * theta[:, cont]))
+    crossings = int(np.sum(np.abs(np.diff(wrapped[:, 3])) > np.pi))
+    assert crossings == 5 and np.all(np.abs(np.diff(wrapped[:, [0, 5]], axis=0)) < np.pi)
+    I = np.zeros((N, robot.n))
+    log = JointLog(t=t, q=wrapped, I=I, u=I.copy(), joint_names=robot.joint_names)
+    back = read_log_csv(write_log_csv(log, tmp_path / "wrapped.csv"), robot)
+    np.testing.assert_allclose(back.q[:, cont], theta[:, cont], rtol=0, atol=1e-12)
+    keep = [i for i in range(robot.n) if i not in cont]
+    assert np.array_equal(back.q[:, keep], wrapped[:, keep])
+    assert back.info["unwrapped"] == {robot.joint_names[3]: 5}
+    # a log of the continuous angle is read as written, nothing recorded
+    plain = read_log_csv(
+        write_log_csv(dataclasses.replace(log, q=theta), tmp_path / "p.csv"), robot
+    )
+    assert np.array_equal(plain.q, theta) and "unwrapped" not in plain.info

@@ -363,6 +363,11 @@ def validate_log(log: JointLog, robot, actuators=None, lines: list[int] | None =
     current voltage_limit/R0, else the largest logged |u|/R0: beyond it, mA); voltages within
     :data:`UNIT_FACTOR` × the ``voltage_limit`` (beyond it, mV). ``lines`` are the file's
     line of each sample, for messages (None: samples are counted from 0).
+
+    A continuous joint's position that wraps (a step of more than π [rad] between two samples,
+    as drivers that report it in (−π, π] write) is unwrapped (``np.unwrap``: ±2π from the step
+    on), so that q is the continuous angle whose differences are the motion; the joints and
+    their number of wraps are in ``info["unwrapped"]``.
     """
     where = log.source
     missing = [j for j in robot.joint_names if j not in log.joint_names]
@@ -404,8 +409,27 @@ def validate_log(log: JointLog, robot, actuators=None, lines: list[int] | None =
             f"({dt[k] / Ts:.3g} sample periods of {Ts:.3g} s; at most {MAX_GAP:g} can be "
             "resampled)"
         )
+    log = _unwrap_continuous(log, robot)
     _check_units(log, robot, actuators)
     return log
+
+
+def _unwrap_continuous(log: JointLog, robot) -> JointLog:
+    """``log`` with its continuous joints' positions unwrapped (validate_log's docstring)."""
+    wraps = {}
+    q = log.q
+    for i, kind in enumerate(robot.joint_types):
+        if kind != "continuous":
+            continue
+        steps = int(np.sum(np.abs(np.diff(q[:, i])) > math.pi))
+        if steps:
+            if q is log.q:
+                q = q.copy()
+            q[:, i] = np.unwrap(q[:, i])
+            wraps[log.joint_names[i]] = steps
+    if not wraps:
+        return log
+    return replace(log, q=q, info={**log.info, "unwrapped": wraps})
 
 
 def resample_uniform(log: JointLog, Ts: float | None = None) -> JointLog:
