@@ -22,7 +22,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
 from continuous_plant import continuous_as_revolute  # noqa: E402
 from independent_plant import independent_logs, truth_floor  # noqa: E402
 
-from rledctl.logs.joint_log import JointLog  # noqa: E402
+from rledctl.logs.joint_log import JointLog, read_log_csv, write_log_csv  # noqa: E402
 from rledctl.model.actuators import load_actuators  # noqa: E402
 from rledctl.model.robot import load_robot  # noqa: E402
 from rledctl.studies.identify import identify, validate_identification  # noqa: E402
@@ -34,9 +34,11 @@ from rledctl.symbolic.regressor import derive_regressor  # noqa: E402
 RATING = {"ur3": 3.0, "ur10": 10.0, "z1": 1.0, "kinova": 2.0, "bravo7_no_ee": 2.0}
 
 
-def study(arm, mass, seeds, log_s=8.0, verbose=True, q_reference=None):
+def study(arm, mass, seeds, log_s=8.0, verbose=True, q_reference=None, wrapped=False):
     """Per-arm numbers of the study over ``seeds`` (dict); ``q_reference`` (n,) [rad]: the
-    posture the multi-sines swing about instead of the robot file's."""
+    posture the multi-sines swing about instead of the robot file's; ``wrapped``: both logs
+    with the continuous joints' angles wrapped to (−π, π] (as many drivers report them),
+    written to CSV and read back by read_log_csv (which validates them) before identify."""
     robot = load_robot(arm)
     if q_reference is not None:
         robot = dataclasses.replace(robot, q_reference=np.asarray(q_reference, float))
@@ -71,6 +73,8 @@ def study(arm, mass, seeds, log_s=8.0, verbose=True, q_reference=None):
             (t, q, I, u), (t2, q2, I2, u2) = logs
             log = JointLog(t=t, q=q, I=I, u=u, joint_names=names, source=f"<{arm} {seed}>")
             check = JointLog(t=t2, q=q2, I=I2, u=u2, joint_names=names, source="<check>")
+            if wrapped:
+                log, check = (through_wrapped_csv(x, robot) for x in (log, check))
             ident = identify(log, robot, actuators, regressor=reg, mechanics_only=True)
             truth = reg.alpha_a(model, dataclasses.replace(actuators, J=true.J))
             truth = truth / reg.expand_rows(true.KN)
@@ -137,6 +141,18 @@ def study(arm, mass, seeds, log_s=8.0, verbose=True, q_reference=None):
     }
 
 
+def through_wrapped_csv(log, robot):
+    """``log`` with its continuous joints wrapped to (−π, π], through a CSV and read_log_csv."""
+    cont = [i for i, k in enumerate(robot.joint_types) if k == "continuous"]
+    q = log.q.copy()
+    q[:, cont] = np.angle(np.exp(1j * q[:, cont]))
+    with tempfile.TemporaryDirectory() as tmp:
+        path = write_log_csv(dataclasses.replace(log, q=q), Path(tmp) / "log.csv")
+        back = read_log_csv(path, robot)
+    print(f"    {log.source}: wraps unwrapped {back.info.get('unwrapped', {})}", flush=True)
+    return back
+
+
 def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__)
     p.add_argument("arms", nargs="*", default=list(RATING))
@@ -144,12 +160,13 @@ def main(argv=None):
     p.add_argument("--first", type=int, default=0)
     p.add_argument("--mass", type=float, default=None)
     p.add_argument("--duration", type=float, default=8.0, help="identification log [s]")
+    p.add_argument("--wrapped", action="store_true", help="continuous joints logged wrapped")
     p.add_argument("--q-reference", type=float, nargs="+", default=None)
     a = p.parse_args(argv)
     for arm in a.arms:
-        r = study(
-            arm, a.mass or RATING[arm], range(a.first, a.first + a.seeds), q_reference=a.q_reference
-        )
+        seeds = range(a.first, a.first + a.seeds)
+        mass = a.mass or RATING[arm]
+        r = study(arm, mass, seeds, a.duration, q_reference=a.q_reference, wrapped=a.wrapped)
         print(
             f"{arm} ({r['mass']} kg, {r['seeds']} seeds): coverage {r['coverage']:.3f} "
             f"({r['inside']}/{r['total']}); Π misses {r['box_misses']}; payload median "

@@ -55,7 +55,7 @@ def test_the_revolute_plant_of_a_continuous_arm_has_its_dynamics(arm):
 #: (arm, payload [kg] about its rating, seeds, bound on the payload-carrying entries' median):
 #: the UR3's 3 kg and the UR10's 10 kg ratings. The UR3's median sits at the issue's 1 %
 #: (bench_identify_unseen: 1.00 % over seeds 0–9, 0.95 % over 0–19; σ/|truth| of the worst
-#: entry 0.4–2 %: what an 8 s log resolves of 3 kg on a 11 kg arm), so it is held to 1.5 %.
+#: entry 0.4–2 %: what an 8 s log resolves of 3 kg at its flange), so it is held to 1.5 %.
 UNSEEN = (("ur3", 3.0, range(10), 0.015), ("ur10", 10.0, range(10), 0.01))
 
 
