@@ -7,6 +7,7 @@ Usage (from the repository root):
 
     .venv/bin/python benchmarks/bench_identify.py --robots panda  # the 7-dof arms only
     .venv/bin/python benchmarks/bench_identify.py --independent [--seeds 20] [--arms ur5,panda,iiwa]
+        [--duration 24] [--trajectory multisine|excite]
 
 (``--quick`` only says that the quick run does not run it.) The same function as the identify
 row of ``rledctl bench --full`` (:mod:`rledctl.bench.identify`);
@@ -21,7 +22,10 @@ Coulomb U(0.2, 0.8) N·m friction, 17-bit encoders, 10 mA current noise, its own
 feed-forward voltage law with a ±2 V dither (RK4 at 4 substeps), a multi-sine about the
 reference posture (24 s: ``--duration``; 8 s in the studies before, where the payload
 entries' σ was 1.3–2.5 %); a second log of the same plant on another multi-sine (8 s) for
-validation.
+validation. ``--trajectory excite``: the identification log on rledctl's own excitation of
+the nominal arm instead (``excitation_of`` of tests/independent_plant.py:
+``design_excitation``, one period of ``--duration``, one start, 40 iterations; one per arm,
+every seed's plant on it), the validation log the multi-sine still.
 Measured: the whole-arm fit's α_ak (the current log, mechanics only: its voltages say only
 that the current is sampled under a held voltage) against α_a/K_N of the
 plant — payload-carrying entries (the worst one's σ and each one's error/σ: bias or
@@ -70,10 +74,15 @@ ARMS = {
 }
 
 
-def independent_study(arms, seeds: int, duration: float = 24.0, first_seed: int = 0) -> dict:
-    """The study of the module docstring; returns the JSON-able record."""
+def independent_study(
+    arms, seeds: int, duration: float = 24.0, first_seed: int = 0, trajectory: str = "multisine"
+) -> dict:
+    """The study of the module docstring; returns the JSON-able record. ``trajectory``:
+    ``"multisine"`` (each seed its own) or ``"excite"`` (rledctl's own excitation of the
+    nominal arm, ``excitation_of`` of tests/independent_plant.py, one per arm, every seed's
+    plant on it)."""
     sys.path.insert(0, str(TESTS))
-    from independent_plant import independent_logs, truth_floor
+    from independent_plant import excitation_of, independent_logs, truth_floor
 
     from rledctl.logs.joint_log import JointLog
     from rledctl.model.actuators import load_actuators
@@ -82,7 +91,7 @@ def independent_study(arms, seeds: int, duration: float = 24.0, first_seed: int 
     from rledctl.studies.sizing import init_robot
     from rledctl.symbolic.regressor import derive_regressor, full_parameters
 
-    record = {"arms": {}, "seeds": seeds, "duration_s": duration}
+    record = {"arms": {}, "seeds": seeds, "duration_s": duration, "trajectory": trajectory}
     for arm in arms:
         source, mass = ARMS[arm]
         robot = load_robot(source)
@@ -92,6 +101,17 @@ def independent_study(arms, seeds: int, duration: float = 24.0, first_seed: int 
         reg = derive_regressor(robot)
         last = _last_body(reg)
         rows = []
+        desired, design = None, {}
+        if trajectory == "excite":
+            t0 = time.perf_counter()
+            excitation = excitation_of(robot, actuators, reg, duration)
+            desired = excitation.trajectory.evaluate
+            design = {
+                "design_s": time.perf_counter() - t0,
+                "condition_number": excitation.criterion.condition_number,
+                "peak_velocity": excitation.peaks["qd_dot"].tolist(),
+                "peak_acceleration": excitation.peaks["qd_ddot"].tolist(),
+            }
         for seed in range(first_seed, first_seed + seeds):
             t0 = time.perf_counter()
             model, true, (b, c), logs = independent_logs(
@@ -102,6 +122,7 @@ def independent_study(arms, seeds: int, duration: float = 24.0, first_seed: int 
                 duration,
                 validation_seed=10_000 + seed,
                 validation_duration=8.0,
+                trajectory=desired,
             )
             sim_s = time.perf_counter() - t0
             true_act = dataclasses.replace(actuators, J=true.J)
@@ -152,7 +173,7 @@ def independent_study(arms, seeds: int, duration: float = 24.0, first_seed: int 
             out["base_figaroh"] = _figaroh(robot, model, true, (b, c), tlog, tau, ident, check)
             rows.append(out)
             print(_line(arm, out), flush=True)
-        record["arms"][arm] = {"seeds": rows, "summary": _summary(rows)}
+        record["arms"][arm] = {"seeds": rows, "summary": _summary(rows), "excitation": design}
         print(arm, json.dumps(record["arms"][arm]["summary"]), flush=True)
     return record
 
@@ -364,12 +385,15 @@ def main_independent(argv) -> int:
     parser.add_argument("--arms", default="ur5,panda,iiwa")
     parser.add_argument("--duration", type=float, default=24.0)
     parser.add_argument("--first-seed", type=int, default=0)
+    parser.add_argument("--trajectory", choices=("multisine", "excite"), default="multisine")
     parser.add_argument("--out", default=str(INDEPENDENT))
     args = parser.parse_args(argv)
     from threadpoolctl import threadpool_limits
 
     with threadpool_limits(limits=1):
-        record = independent_study(args.arms.split(","), args.seeds, args.duration, args.first_seed)
+        record = independent_study(
+            args.arms.split(","), args.seeds, args.duration, args.first_seed, args.trajectory
+        )
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps(record, indent=1, default=float) + "\n")

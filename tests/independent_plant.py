@@ -16,7 +16,8 @@ a differentiated encoder), d_k a white binary dither ±``dither`` V (the excitat
 electrics that a smooth law lacks — rledctl's relay switches every sample): the current noise
 reaches u through k_I; R0, L0, K_e0 are the nominal motor's.
 
-:func:`independent_logs` draws one such arm and logs it as the identification studies do;
+:func:`independent_logs` draws one such arm and logs it as the identification studies do
+(on a multi-sine of its own, or on :func:`excitation_of`: rledctl's ``excite`` design);
 :func:`truth_floor` (the one scorer here that runs rledctl's validation filters) is the noise
 floor a validation log really carries, from the plant's own parameters.
 """
@@ -194,14 +195,23 @@ def reduced_model(robot) -> pin.Model:
 
 
 def independent_logs(
-    robot, actuators, mass, seed, duration=8.0, validation_seed=None, validation_duration=None
+    robot,
+    actuators,
+    mass,
+    seed,
+    duration=8.0,
+    validation_seed=None,
+    validation_duration=None,
+    trajectory=None,
 ):
     """One plant drawn from ``seed`` (:func:`perturbed_arm` on :func:`reduced_model`, viscous
     U(0.5, 2) N·m·s/rad and Coulomb U(0.2, 0.8) N·m friction) and its 1 kHz logs under this
     file's controller (RK4 at 4 substeps, ±2 V dither): a ``duration`` [s] multi-sine about the
-    reference posture (amplitude ≤ 0.6 rad, inside the limits) of seed ``seed``, and one of
-    ``validation_seed`` (when given; ``validation_duration`` long, default ``duration``) for
-    validation. Returns (plant model, true Motors, friction (b, c), [(t, q, I, u) per log])."""
+    reference posture (amplitude ≤ 0.6 rad, inside the limits) of seed ``seed`` — or, when
+    given, ``trajectory`` (t [s] → (q_d, q̇_d, q̈_d, …), e.g. rledctl's own excitation; the
+    plant draws the same) — and one multi-sine of ``validation_seed`` (when given;
+    ``validation_duration`` long, default ``duration``) for validation. Returns (plant model,
+    true Motors, friction (b, c), [(t, q, I, u) per log])."""
     rng = np.random.default_rng(seed)
     n = robot.n
     nominal_model = reduced_model(robot)
@@ -215,12 +225,15 @@ def independent_logs(
     for k, traj_seed in enumerate((seed, validation_seed)):
         if traj_seed is None:
             continue
+        desired = MultiSine(q_ref, amp, f0=0.25, seed=traj_seed)
+        if k == 0 and trajectory is not None:
+            desired = lambda t, f=trajectory: f(t)[:3]  # noqa: E731
         t, q, I, uu, _ = simulate_log(
             model,
             true,
             nominal_model,
             nom,
-            MultiSine(q_ref, amp, f0=0.25, seed=traj_seed),
+            desired,
             Ts=1e-3,
             duration=duration if k == 0 or validation_duration is None else validation_duration,
             substeps=4,
@@ -231,6 +244,27 @@ def independent_logs(
         )
         logs.append((t, q, I, uu))
     return model, true, (b, c), logs
+
+
+def excitation_of(robot, actuators, reg, duration: float):
+    """rledctl's own excitation (``design_excitation``) of the nominal arm for a mechanics-only
+    log of ``duration`` [s]: one period, one start, 40 SLSQP iterations (the iterations bound
+    it, not the clock: deterministic), from the reference posture — as
+    tests/test_identify_base.py's and benchmarks/bench_identify.py's studies on it. The design
+    is rledctl's (what a user runs); the plant that follows it is this file's."""
+    from rledctl.studies.excite import design_excitation
+
+    return design_excitation(
+        robot,
+        actuators,
+        duration,
+        regressor=reg,
+        starts=1,
+        max_iterations=40,
+        time_budget=600.0,
+        electrical=False,
+        start="reference",
+    )
 
 
 def truth_floor(ident, check, reg, actuators, truth, friction, true):

@@ -454,6 +454,39 @@ def test_whitened_rows_take_the_blue_noise_of_the_columns_out():
     assert rms_white[1] <= 1.1 * rms_plain[1], (rms_white, rms_plain)
 
 
+#: issue 30's arms of the independent-plant study: (robot source, the payload at its rating [kg])
+INDEPENDENT_ARMS = {
+    "ur5": ("ur5", 5.0),
+    "panda": ("panda", 3.0),
+    "iiwa": (str(IIWA), 7.0),
+    "xarm7": ("xarm7", 3.5),
+}
+
+
+def _independent_arm(arm, tmp_path):
+    """(robot, actuators as ``init`` sizes them, regressor, payload [kg]) of ``arm``."""
+    from rledctl.studies.sizing import init_robot
+
+    source, mass = INDEPENDENT_ARMS[arm]
+    robot = load_robot(source)
+    actuators = load_actuators(init_robot(source, tmp_path)["actuators"], robot)
+    return robot, actuators, derive_regressor(robot), mass
+
+
+def _payload_error(ident, truth, reg) -> float:
+    """The worst |α̂/α − 1| of the payload-carrying entries: those led by the last link's m or
+    mc (its first moments), estimated (not held), their truth above 5 % of their row's
+    largest |α|."""
+    last = reg.full_names[10 * (len(reg.row_slices) - 1)].split("[", 1)[1].rstrip("]")
+    lead = tuple(f"{c}[{last}]" for c in ("m", "mc_x", "mc_y", "mc_z"))
+    carrying = np.array([p.split(": ", 1)[1].startswith(lead) for p in reg.parameter_names])
+    big = np.zeros(truth.size, bool)
+    for sl in reg.row_slices:
+        big[sl] = np.abs(truth[sl]) > 0.05 * np.abs(truth[sl]).max()
+    sel = carrying & big & ~ident.held
+    return float(np.max(np.abs(ident.alpha_ak[sel] / truth[sel] - 1)))
+
+
 #: the identification log's length on the independent plant [s] (the validation log: 8 s).
 #: At 8 s, with the rows whitened (IdentifySettings.whiten), the payload-carrying entries' σ
 #: is 0.1–1.8 %; the two seeds above 2 % (ur5 seed 2, panda seed 19) are the payload's lateral
@@ -483,26 +516,8 @@ def test_the_whole_arm_fit_on_20_independent_seeds_of_three_arms(arm, tmp_path):
     from independent_plant import independent_logs, truth_floor
 
     from rledctl.studies.identify import validate_identification
-    from rledctl.studies.sizing import init_robot
 
-    source, mass = {
-        "ur5": ("ur5", 5.0),
-        "panda": ("panda", 3.0),
-        "iiwa": (str(IIWA), 7.0),
-        "xarm7": ("xarm7", 3.5),
-    }[arm]
-    robot = load_robot(source)
-    actuators = load_actuators(init_robot(source, tmp_path)["actuators"], robot)
-    reg = derive_regressor(robot)
-    last = reg.full_names[10 * (robot.n - 1)].split("[", 1)[1].rstrip("]")
-    carrying = np.array(
-        [
-            p.split(": ", 1)[1].startswith(
-                tuple(f"{c}[{last}]" for c in ("m", "mc_x", "mc_y", "mc_z"))
-            )
-            for p in reg.parameter_names
-        ]
-    )
+    robot, actuators, reg, mass = _independent_arm(arm, tmp_path)
     rotor = np.array([p.split(": ", 1)[1].startswith("J[") for p in reg.parameter_names])
     inside = total = box_misses = 0
     payload, ratio, own_ratio, floor_error, rotor_error, rotor_sd = [], [], [], [], [], []
@@ -529,11 +544,7 @@ def test_the_whole_arm_fit_on_20_independent_seeds_of_three_arms(arm, tmp_path):
         total += int(est.sum())
         plo, phi = ident.projection_box()
         box_misses += int(not np.all((plo <= truth) & (truth <= phi)))
-        big = np.zeros(truth.size, bool)
-        for sl in reg.row_slices:
-            big[sl] = np.abs(truth[sl]) > 0.05 * np.abs(truth[sl]).max()
-        sel = carrying & big & est
-        payload.append(float(np.max(np.abs(ident.alpha_ak[sel] / truth[sel] - 1))))
+        payload.append(_payload_error(ident, truth, reg))
         rotor_error.append(ident.alpha_ak[rotor & est] / truth[rotor & est] - 1)
         rotor_sd.append(ident.alpha_ak_std[rotor & est] / np.abs(truth[rotor & est]))
         v = validate_identification(ident, check, reg, actuators)
@@ -584,3 +595,63 @@ def test_a_held_effort_is_taken_at_the_middle_of_the_window_about_its_stamp():
     )
     assert np.array_equal(centred[0], I[0])
     assert np.array_equal(held_effort(I[:1]), I[:1])
+
+
+#: the identification log's length on rledctl's own excitation [s] (one period)
+EXCITATION_LOG_S = 8.0
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("arm", ["ur5", "panda", "iiwa", "xarm7"])
+def test_the_payload_on_rledctls_own_excitation_of_20_independent_plants(arm, tmp_path):
+    """issue 30's setup as it reads ("rledctl's own ``excite`` trajectory"): one excitation
+    of the nominal arm (``design_excitation``, 8 s, one period, one start, 40 iterations:
+    deterministic: tests/independent_plant.py's ``excitation_of``), the 20 plants of the
+    multi-sine study (tests/independent_plant.py: payload at the rating off the flange axis,
+    inertia ±30 %, motors ±20 %, friction, 17-bit, 10 mA, its own 1 kHz loop) driven along it,
+    the whole-arm fit from q and the current. The payload-carrying entries within 2 % on EVERY
+    seed of every arm (the 8 s multi-sine: two seeds above, the lateral lever mc_y at σ
+    1.6–1.8 %; measured here: worst 0.59 / … %, docs/identification.md) and Π holding the
+    truth on every seed. The excitation swings every joint over its range at the velocity and
+    acceleration bounds (±2.5 rad/s, ±5 rad/s² on the UR5) where the multi-sine moves ±0.6 rad
+    at 0.25 Hz: the lateral lever's σ falls ≈ 10× (ur5 seed 2: 1.64 → 0.19 %).
+
+    Not asserted, not met: the 95 % coverage, 80–84 % on this trajectory (90–98 % on the
+    multi-sine) — σ is too small here, by a spread across noise realisations of the same plant
+    that the whitened fit does not report (docs/identification.md, "On rledctl's own
+    excitation"); asserted ≥ 0.75 so that it does not fall further."""
+    from independent_plant import excitation_of, independent_logs
+
+    robot, actuators, reg, mass = _independent_arm(arm, tmp_path)
+    excitation = excitation_of(robot, actuators, reg, EXCITATION_LOG_S)
+    inside = total = box_misses = 0
+    payload = []
+    for seed in range(20):
+        model, true, _, ((t, q, I, u),) = independent_logs(
+            robot,
+            actuators,
+            mass,
+            seed,
+            EXCITATION_LOG_S,
+            trajectory=excitation.trajectory.evaluate,
+        )
+        log = JointLog(t=t, q=q, I=I, u=u, joint_names=robot.joint_names, source=f"<{seed}>")
+        ident = identify(log, robot, actuators, regressor=reg, mechanics_only=True)
+        truth = reg.alpha_a(model, dataclasses.replace(actuators, J=true.J))
+        truth = truth / reg.expand_rows(true.KN)
+        est = ~ident.held
+        lo, hi = ident.confidence_interval()
+        inside += int(np.sum(((lo <= truth) & (truth <= hi))[est]))
+        total += int(est.sum())
+        plo, phi = ident.projection_box()
+        box_misses += int(not np.all((plo <= truth) & (truth <= phi)))
+        payload.append(_payload_error(ident, truth, reg))
+    share = inside / total
+    print(
+        f"{arm} on excite: payload median {np.median(payload):.4f} max {np.max(payload):.4f}; "
+        f"coverage {share:.3f}; Π misses the truth on {box_misses}/20 seeds; payload per seed "
+        f"{np.round(payload, 4)}"
+    )
+    assert np.max(payload) <= 0.02, payload
+    assert box_misses == 0, box_misses
+    assert share >= 0.75, share
