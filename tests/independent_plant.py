@@ -249,22 +249,23 @@ def independent_logs(
 def excitation_of(robot, actuators, reg, duration: float):
     """rledctl's own excitation (``design_excitation``) of the nominal arm for a mechanics-only
     log of ``duration`` [s]: one period, one start, 40 SLSQP iterations (the iterations bound
-    it, not the clock: deterministic), from the reference posture — as
-    tests/test_identify_base.py's and benchmarks/bench_identify.py's studies on it. The design
-    is rledctl's (what a user runs); the plant that follows it is this file's."""
+    it, not the clock: deterministic), from the reference posture — or, where that is outside
+    the range excite leaves inside the limits (the xArm7's joint 4 at 0, its limit −0.19 rad),
+    from the start the design chooses — as tests/test_identify_base.py's and
+    benchmarks/bench_identify.py's studies on it. The design is rledctl's (what a user runs);
+    the plant that follows it is this file's."""
+    from rledctl.errors import ConfigError
     from rledctl.studies.excite import design_excitation
 
-    return design_excitation(
-        robot,
-        actuators,
-        duration,
-        regressor=reg,
-        starts=1,
-        max_iterations=40,
-        time_budget=600.0,
-        electrical=False,
-        start="reference",
-    )
+    options = dict(regressor=reg, starts=1, max_iterations=40, time_budget=600.0)
+    try:
+        return design_excitation(
+            robot, actuators, duration, electrical=False, start="reference", **options
+        )
+    except ConfigError as error:
+        if "start:" not in str(error):
+            raise
+        return design_excitation(robot, actuators, duration, electrical=False, **options)
 
 
 def truth_floor(ident, check, reg, actuators, truth, friction, true):

@@ -238,6 +238,60 @@ def _one_row_fit(X, y, sigma, names, cad, **options):
     )
 
 
+def test_the_whole_arm_fit_converges_from_a_cad_model_far_from_the_arm():
+    """Two rows sharing β1 (row 2 also β2), gains k = 1.1, 1/1.1, the truth β = (5, 2) and
+    the CAD model 50× and 20× smaller (a payload the CAD does not carry, as the iiwa's 7 kg
+    on rledctl's own excitation): from the CAD start the full Gauss–Newton step of the
+    bilinear k·β puts the whole mismatch into the gains and overshoots (on the iiwa ln k by 5,
+    then 600: NaN). With the step halved until the cost does not rise, the fit reaches the
+    truth to its σ, as from a CAD model near it (measured before: β = (5.5, 0.1), k = 1, 1)."""
+    from rledctl.studies.base_parameters import BaseParameters, fit_base_parameters
+
+    N = 2000
+    rng = np.random.default_rng(0)
+    t = np.linspace(0, 20, N)
+    v = np.cos(0.7 * t)
+    T = np.array([[1.0, 0.0], [1.0, 0.0], [0.0, 1.0]])
+    base = BaseParameters(
+        moved=np.ones(2, bool),
+        names=("m[a]", "m[b]"),
+        lead=np.arange(2),
+        B=np.eye(2),
+        T=T,
+        unidentifiable=(),
+        tolerance=1e-8,
+        map_error=0.0,
+    )
+    truth, gain = np.array([5.0, 2.0]), np.array([1.1, 1 / 1.1])
+    columns = [
+        np.column_stack([np.sin(t) + 2]),
+        np.column_stack([np.cos(1.3 * t) + 1.5, np.sin(2.1 * t)]),
+    ]
+    rows = []
+    for i, (A, sl) in enumerate(zip(columns, (slice(0, 1), slice(1, 3)), strict=True)):
+        friction = 0.2 * v + 0.1 * np.tanh(v / 0.05)
+        y = gain[i] * A @ (T[sl] @ truth) + friction + 0.01 * rng.standard_normal(N)
+        rows.append(
+            {
+                "X": np.column_stack([A, v, np.tanh(v / 0.05)]),
+                "y": y,
+                "key": np.arange(N),
+                "sigma": 0.01,
+                "free": np.ones(A.shape[1], bool),
+                "held_value": np.zeros(0),
+            }
+        )
+    fits = [
+        fit_base_parameters(rows, base, (slice(0, 1), slice(1, 3)), [1.0, 1.0], np.array(cad))
+        for cad in ([0.1, 0.1], [4.0, 1.5])
+    ]
+    for fit in fits:
+        assert np.all(np.abs(fit.beta - truth) <= 4 * fit.beta_std), (fit.beta, fit.beta_std)
+        assert np.all(fit.beta_std <= 1e-3 * truth), fit.beta_std
+        np.testing.assert_allclose(fit.gain, gain, rtol=1e-3)
+    np.testing.assert_allclose(fits[0].beta, fits[1].beta, rtol=1e-9)
+
+
 def _collinear_pair_fit(cad, truth, seed=3):
     """fit_base_parameters on one row of two base parameters whose columns differ by ~4e-9
     of their size (as the xArm7's J[joint2] and its Izz[link2] group, whose URDF's rounded

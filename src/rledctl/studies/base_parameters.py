@@ -471,15 +471,28 @@ class _Problem:
         z[: self.r] = self.cad / self.s
         return z
 
+    def _prediction(self, z):
+        """(k per sample (M,), the rigid body's and shared parameters' part (M,), the whole
+        prediction (M,) [A]) at z."""
+        beta, ell, f, shared = self.split(z)
+        k = np.exp(ell)[self.row]
+        pred_rb = self.A @ beta + self.S @ shared
+        fr = f.reshape(self.n, 2)[self.row]
+        return k, pred_rb, k * pred_rb + np.sum(self.Xf * fr, axis=1)
+
+    def _cost(self, z, sigma, P, centre):
+        """The penalised cost at z: Σ weighted residual² + Σ P (z − centre)² (inf if not
+        finite)."""
+        with np.errstate(over="ignore", invalid="ignore"):
+            res = (self.y - self._prediction(z)[2]) / sigma[self.row]
+            cost = float(res @ res + np.sum(P * (z - centre) ** 2))
+        return cost if math.isfinite(cost) else math.inf
+
     def _jacobian(self, z, sigma, held_columns=False):
         """Weighted residual (M,) and its Jacobian (M, p) at z (the held β's columns zero,
         or as they are with ``held_columns``)."""
-        beta, ell, f, shared = self.split(z)
-        k = np.exp(ell)[self.row]
+        k, pred_rb, pred = self._prediction(z)
         w = 1.0 / sigma[self.row]
-        pred_rb = self.A @ beta + self.S @ shared
-        fr = f.reshape(self.n, 2)[self.row]
-        pred = k * pred_rb + np.sum(self.Xf * fr, axis=1)
         res = w * (self.y - pred)
         M = self.y.size
         J = np.zeros((M, self.p))
@@ -504,17 +517,28 @@ class _Problem:
         return P, centre
 
     def solve(self, z, sigma, lam, iterations=30):
+        """Gauss–Newton on the penalised cost from z, each step halved until the cost does
+        not rise (a backtracking line search: from a start far from the data — the CAD
+        model without a 7 kg payload on the iiwa's fast excitation — the full step of the
+        bilinear k·β overshoots, ln k by 5 and then 600, and the iteration diverged)."""
         P, centre = self._prior(lam)
         z = z.copy()
         z[: self.r][self.held] = centre[: self.r][self.held]
         for _ in range(iterations):
             res, J = self._jacobian(z, sigma)
+            cost = float(res @ res + np.sum(P * (z - centre) ** 2))
             H = J.T @ J + np.diag(P)
             g = J.T @ res - P * (z - centre)
             step = _solve_psd(H, g)
             step[: self.r][self.held] = 0.0
-            z = z + step
-            if np.max(np.abs(step)) < 1e-10 * max(1.0, float(np.max(np.abs(z)))):
+            # the full step unless it raises the cost (beyond round-off): halve it until not
+            t = 1.0
+            while t > 1e-6 and self._cost(z + t * step, sigma, P, centre) > cost * (1 + 1e-9):
+                t *= 0.5
+            if t <= 1e-6:
+                break  # no descent along the step: z is the minimum to round-off
+            z = z + t * step
+            if t == 1.0 and np.max(np.abs(step)) < 1e-10 * max(1.0, float(np.max(np.abs(z)))):
                 break
         return z
 
