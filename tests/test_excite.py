@@ -477,3 +477,31 @@ def test_seven_dof_excitation_beats_the_sinusoid_and_simulates(tmp_path, capsys)
     assert report["simulated"]["status"] == "ok", report["simulated"]
     assert report["improvement"]["sinusoid"] > 10, report["improvement"]
     assert report["simulated"]["violations"] == [], report["simulated"]["violations"]
+
+
+def test_a_reference_posture_on_a_joint_limit_still_gives_a_feasible_start(tmp_path):
+    """The xArm7's reference posture has joint 4 at 0 rad, its URDF range [−0.19, 3.93] rad,
+    [0.014, 3.72] after excite's 5 % margin: the first start, the reference posture clipped
+    to that range, sat on the bound with no room and its round-off past it ("infeasible
+    limits: … joint 'joint4' needs q = 1.85 rad from the range's centre (bound 1.85)", on
+    every call). It is taken 5 % of the range inside: the design runs, inside the limits."""
+    from rledctl.studies.sizing import init_robot
+
+    robot = robot_by_name("xarm7")
+    act = load_actuators(init_robot("xarm7", tmp_path)["actuators"], robot)
+    ex = design_excitation(
+        robot,
+        act,
+        4.0,
+        regressor=regressor_by_name("xarm7"),
+        harmonics=2,
+        starts=1,
+        max_iterations=1,
+        samples=96,
+        electrical=False,
+    )
+    q0 = ex.trajectory.evaluate(0.0)[0]
+    lo, hi = ex.limits.q_lower, ex.limits.q_upper
+    assert np.all((lo <= q0) & (q0 <= hi)), (q0, lo, hi)
+    assert q0[3] >= lo[3] + 0.04 * (hi[3] - lo[3]), (q0[3], lo[3])
+    assert np.all(ex.peaks["q_min"] >= lo - 1e-9) and np.all(ex.peaks["q_max"] <= hi + 1e-9)

@@ -981,13 +981,18 @@ class ExcitationProblem:
 
     def initial_point(self, rng: np.random.Generator, first: bool) -> NDArray:
         """A random feasible start: rest at q0 — the fixed start, else the reference
-        posture (first start) or a point of the range's middle half — plus random harmonics
+        posture (first start; at least 5 % of the range inside its bounds) or a point of the
+        range's middle half — plus random harmonics
         ∝ 1/l scaled to half the room the position, velocity and acceleration bounds leave,
         halved until the estimated voltage, current and effort fit (about the reference
         posture if q0 cannot)."""
         lim = self.limits
         lo, hi = lim.q_lower, lim.q_upper
-        centre = np.clip(self.reg.robot.q_reference, lo, hi)
+        # the reference posture, moved inside the range where it is outside or on a bound (the
+        # xArm7's joint 4 at 0 rad, its range from +0.014 after the margin): a start on the
+        # bound leaves no room, and its round-off fails the bound (refused as infeasible)
+        inner = 0.05 * (hi - lo)
+        centre = np.clip(self.reg.robot.q_reference, lo + inner, hi - inner)
         if self.start is not None:
             candidates = [self.start]
         elif first:
