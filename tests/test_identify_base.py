@@ -546,7 +546,8 @@ def _payload_error(ident, truth, reg) -> float:
 #: is 0.1–1.8 %; the two seeds above 2 % (ur5 seed 2, panda seed 19) are the payload's lateral
 #: lever mc_y, a truth 5–9 % of its row's largest, at 2.1–2.4σ of a σ of 1.5–1.8 %: the
 #: information of an 8 s log, not a bias (docs/identification.md); σ ∝ 1/√T, so the issue's
-#: 2 % on every seed needs ≈ 3× longer logs, which this test does not simulate
+#: 2 % on every seed needs ≈ 3× longer logs of this multi-sine, which this test does not
+#: simulate — or rledctl's own excitation: every seed within 2 % at 8 s (the test after this)
 INDEPENDENT_LOG_S = 8.0
 
 
