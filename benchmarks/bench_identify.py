@@ -25,7 +25,11 @@ entries' σ was 1.3–2.5 %); a second log of the same plant on another multi-si
 validation. ``--trajectory excite``: the identification log on rledctl's own excitation of
 the nominal arm instead (``excitation_of`` of tests/independent_plant.py:
 ``design_excitation``, one period of ``--duration``, one start, 40 iterations; one per arm,
-every seed's plant on it), the validation log the multi-sine still.
+every seed's plant on it), the validation log the multi-sine still. Measured at 8 s, 20 seeds
+(tests/test_identify_base.py's study on it): payload-carrying median / worst 0.11 / 0.59 %
+(ur5), 0.35 / 1.47 % (panda), 0.08 / 0.28 % (iiwa), 0.17 / 1.43 % (xArm7) — the 8 s
+multi-sine's 0.84 / 3.55, 0.61 / 3.51, 0.41 / 0.89, 0.71 / 1.80 % — Π on every seed, but the
+coverage 80.5 / 79.6 / 90.4 / 79.9 % (the multi-sine's 93.5 / 93.2 / 91.1 / 93.0 %).
 Measured: the whole-arm fit's α_ak (the current log, mechanics only: its voltages say only
 that the current is sampled under a held voltage) against α_a/K_N of the
 plant — payload-carrying entries (the worst one's σ and each one's error/σ: bias or

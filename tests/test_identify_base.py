@@ -666,15 +666,16 @@ def test_the_payload_on_rledctls_own_excitation_of_20_independent_plants(arm, tm
     inertia ±30 %, motors ±20 %, friction, 17-bit, 10 mA, its own 1 kHz loop) driven along it,
     the whole-arm fit from q and the current. The payload-carrying entries within 2 % on EVERY
     seed of every arm (the 8 s multi-sine: two seeds above, the lateral lever mc_y at σ
-    1.6–1.8 %; measured here: worst 0.59 / … %, docs/identification.md) and Π holding the
+    1.6–1.8 %; measured here: median 0.11 / 0.35 / 0.08 / 0.17 %, worst 0.59 / 1.47 / 0.28 /
+    1.43 % on the ur5 / panda / iiwa / xArm7, docs/identification.md) and Π holding the
     truth on every seed. The excitation swings every joint over its range at the velocity and
     acceleration bounds (±2.5 rad/s, ±5 rad/s² on the UR5) where the multi-sine moves ±0.6 rad
     at 0.25 Hz: the lateral lever's σ falls ≈ 10× (ur5 seed 2: 1.64 → 0.19 %).
 
-    Not asserted, not met: the 95 % coverage, 80–84 % on this trajectory (90–98 % on the
-    multi-sine) — σ is too small here, by a spread across noise realisations of the same plant
-    that the whitened fit does not report (docs/identification.md, "On rledctl's own
-    excitation"); asserted ≥ 0.75 so that it does not fall further."""
+    Not met: the 95 % coverage, 80.5 / 79.6 / 90.4 / 79.9 % on this trajectory (91–94 % on the
+    multi-sine) — σ is too small here: over noise realisations of one plant the estimates
+    spread 1.5× the σ reported (docs/identification.md, "On rledctl's own excitation");
+    asserted ≥ 0.75, a floor so that it does not fall further, not the goal (0.90–0.98)."""
     from independent_plant import excitation_of, independent_logs
 
     robot, actuators, reg, mass = _independent_arm(arm, tmp_path)
