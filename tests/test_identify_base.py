@@ -238,6 +238,60 @@ def _one_row_fit(X, y, sigma, names, cad, **options):
     )
 
 
+def test_the_whole_arm_fit_converges_from_a_cad_model_far_from_the_arm():
+    """Two rows sharing β1 (row 2 also β2), gains k = 1.1, 1/1.1, the truth β = (5, 2) and
+    the CAD model 50× and 20× smaller (a payload the CAD does not carry, as the iiwa's 7 kg
+    on rledctl's own excitation): from the CAD start the full Gauss–Newton step of the
+    bilinear k·β puts the whole mismatch into the gains and overshoots (on the iiwa ln k by 5,
+    then 600: NaN). With the step halved until the cost does not rise, the fit reaches the
+    truth to its σ, as from a CAD model near it (measured before: β = (5.5, 0.1), k = 1, 1)."""
+    from rledctl.studies.base_parameters import BaseParameters, fit_base_parameters
+
+    N = 2000
+    rng = np.random.default_rng(0)
+    t = np.linspace(0, 20, N)
+    v = np.cos(0.7 * t)
+    T = np.array([[1.0, 0.0], [1.0, 0.0], [0.0, 1.0]])
+    base = BaseParameters(
+        moved=np.ones(2, bool),
+        names=("m[a]", "m[b]"),
+        lead=np.arange(2),
+        B=np.eye(2),
+        T=T,
+        unidentifiable=(),
+        tolerance=1e-8,
+        map_error=0.0,
+    )
+    truth, gain = np.array([5.0, 2.0]), np.array([1.1, 1 / 1.1])
+    columns = [
+        np.column_stack([np.sin(t) + 2]),
+        np.column_stack([np.cos(1.3 * t) + 1.5, np.sin(2.1 * t)]),
+    ]
+    rows = []
+    for i, (A, sl) in enumerate(zip(columns, (slice(0, 1), slice(1, 3)), strict=True)):
+        friction = 0.2 * v + 0.1 * np.tanh(v / 0.05)
+        y = gain[i] * A @ (T[sl] @ truth) + friction + 0.01 * rng.standard_normal(N)
+        rows.append(
+            {
+                "X": np.column_stack([A, v, np.tanh(v / 0.05)]),
+                "y": y,
+                "key": np.arange(N),
+                "sigma": 0.01,
+                "free": np.ones(A.shape[1], bool),
+                "held_value": np.zeros(0),
+            }
+        )
+    fits = [
+        fit_base_parameters(rows, base, (slice(0, 1), slice(1, 3)), [1.0, 1.0], np.array(cad))
+        for cad in ([0.1, 0.1], [4.0, 1.5])
+    ]
+    for fit in fits:
+        assert np.all(np.abs(fit.beta - truth) <= 4 * fit.beta_std), (fit.beta, fit.beta_std)
+        assert np.all(fit.beta_std <= 1e-3 * truth), fit.beta_std
+        np.testing.assert_allclose(fit.gain, gain, rtol=1e-3)
+    np.testing.assert_allclose(fits[0].beta, fits[1].beta, rtol=1e-9)
+
+
 def _collinear_pair_fit(cad, truth, seed=3):
     """fit_base_parameters on one row of two base parameters whose columns differ by ~4e-9
     of their size (as the xArm7's J[joint2] and its Izz[link2] group, whose URDF's rounded
@@ -454,12 +508,46 @@ def test_whitened_rows_take_the_blue_noise_of_the_columns_out():
     assert rms_white[1] <= 1.1 * rms_plain[1], (rms_white, rms_plain)
 
 
+#: issue 30's arms of the independent-plant study: (robot source, the payload at its rating [kg])
+INDEPENDENT_ARMS = {
+    "ur5": ("ur5", 5.0),
+    "panda": ("panda", 3.0),
+    "iiwa": (str(IIWA), 7.0),
+    "xarm7": ("xarm7", 3.5),
+}
+
+
+def _independent_arm(arm, tmp_path):
+    """(robot, actuators as ``init`` sizes them, regressor, payload [kg]) of ``arm``."""
+    from rledctl.studies.sizing import init_robot
+
+    source, mass = INDEPENDENT_ARMS[arm]
+    robot = load_robot(source)
+    actuators = load_actuators(init_robot(source, tmp_path)["actuators"], robot)
+    return robot, actuators, derive_regressor(robot), mass
+
+
+def _payload_error(ident, truth, reg) -> float:
+    """The worst |α̂/α − 1| of the payload-carrying entries: those led by the last link's m or
+    mc (its first moments), estimated (not held), their truth above 5 % of their row's
+    largest |α|."""
+    last = reg.full_names[10 * (len(reg.row_slices) - 1)].split("[", 1)[1].rstrip("]")
+    lead = tuple(f"{c}[{last}]" for c in ("m", "mc_x", "mc_y", "mc_z"))
+    carrying = np.array([p.split(": ", 1)[1].startswith(lead) for p in reg.parameter_names])
+    big = np.zeros(truth.size, bool)
+    for sl in reg.row_slices:
+        big[sl] = np.abs(truth[sl]) > 0.05 * np.abs(truth[sl]).max()
+    sel = carrying & big & ~ident.held
+    return float(np.max(np.abs(ident.alpha_ak[sel] / truth[sel] - 1)))
+
+
 #: the identification log's length on the independent plant [s] (the validation log: 8 s).
 #: At 8 s, with the rows whitened (IdentifySettings.whiten), the payload-carrying entries' σ
 #: is 0.1–1.8 %; the two seeds above 2 % (ur5 seed 2, panda seed 19) are the payload's lateral
 #: lever mc_y, a truth 5–9 % of its row's largest, at 2.1–2.4σ of a σ of 1.5–1.8 %: the
 #: information of an 8 s log, not a bias (docs/identification.md); σ ∝ 1/√T, so the issue's
-#: 2 % on every seed needs ≈ 3× longer logs, which this test does not simulate
+#: 2 % on every seed needs ≈ 3× longer logs of this multi-sine, which this test does not
+#: simulate — or rledctl's own excitation: every seed within 2 % at 8 s (the test after this)
 INDEPENDENT_LOG_S = 8.0
 
 
@@ -483,26 +571,8 @@ def test_the_whole_arm_fit_on_20_independent_seeds_of_three_arms(arm, tmp_path):
     from independent_plant import independent_logs, truth_floor
 
     from rledctl.studies.identify import validate_identification
-    from rledctl.studies.sizing import init_robot
 
-    source, mass = {
-        "ur5": ("ur5", 5.0),
-        "panda": ("panda", 3.0),
-        "iiwa": (str(IIWA), 7.0),
-        "xarm7": ("xarm7", 3.5),
-    }[arm]
-    robot = load_robot(source)
-    actuators = load_actuators(init_robot(source, tmp_path)["actuators"], robot)
-    reg = derive_regressor(robot)
-    last = reg.full_names[10 * (robot.n - 1)].split("[", 1)[1].rstrip("]")
-    carrying = np.array(
-        [
-            p.split(": ", 1)[1].startswith(
-                tuple(f"{c}[{last}]" for c in ("m", "mc_x", "mc_y", "mc_z"))
-            )
-            for p in reg.parameter_names
-        ]
-    )
+    robot, actuators, reg, mass = _independent_arm(arm, tmp_path)
     rotor = np.array([p.split(": ", 1)[1].startswith("J[") for p in reg.parameter_names])
     inside = total = box_misses = 0
     payload, ratio, own_ratio, floor_error, rotor_error, rotor_sd = [], [], [], [], [], []
@@ -529,11 +599,7 @@ def test_the_whole_arm_fit_on_20_independent_seeds_of_three_arms(arm, tmp_path):
         total += int(est.sum())
         plo, phi = ident.projection_box()
         box_misses += int(not np.all((plo <= truth) & (truth <= phi)))
-        big = np.zeros(truth.size, bool)
-        for sl in reg.row_slices:
-            big[sl] = np.abs(truth[sl]) > 0.05 * np.abs(truth[sl]).max()
-        sel = carrying & big & est
-        payload.append(float(np.max(np.abs(ident.alpha_ak[sel] / truth[sel] - 1))))
+        payload.append(_payload_error(ident, truth, reg))
         rotor_error.append(ident.alpha_ak[rotor & est] / truth[rotor & est] - 1)
         rotor_sd.append(ident.alpha_ak_std[rotor & est] / np.abs(truth[rotor & est]))
         v = validate_identification(ident, check, reg, actuators)
@@ -584,3 +650,64 @@ def test_a_held_effort_is_taken_at_the_middle_of_the_window_about_its_stamp():
     )
     assert np.array_equal(centred[0], I[0])
     assert np.array_equal(held_effort(I[:1]), I[:1])
+
+
+#: the identification log's length on rledctl's own excitation [s] (one period)
+EXCITATION_LOG_S = 8.0
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("arm", ["ur5", "panda", "iiwa", "xarm7"])
+def test_the_payload_on_rledctls_own_excitation_of_20_independent_plants(arm, tmp_path):
+    """issue 30's setup as it reads ("rledctl's own ``excite`` trajectory"): one excitation
+    of the nominal arm (``design_excitation``, 8 s, one period, one start, 40 iterations:
+    deterministic: tests/independent_plant.py's ``excitation_of``), the 20 plants of the
+    multi-sine study (tests/independent_plant.py: payload at the rating off the flange axis,
+    inertia ±30 %, motors ±20 %, friction, 17-bit, 10 mA, its own 1 kHz loop) driven along it,
+    the whole-arm fit from q and the current. The payload-carrying entries within 2 % on EVERY
+    seed of every arm (the 8 s multi-sine: two seeds above, the lateral lever mc_y at σ
+    1.6–1.8 %; measured here: median 0.11 / 0.35 / 0.08 / 0.17 %, worst 0.59 / 1.47 / 0.28 /
+    1.43 % on the ur5 / panda / iiwa / xArm7, docs/identification.md) and Π holding the
+    truth on every seed. The excitation swings every joint over its range at the velocity and
+    acceleration bounds (±2.5 rad/s, ±5 rad/s² on the UR5) where the multi-sine moves ±0.6 rad
+    at 0.25 Hz: the lateral lever's σ falls ≈ 10× (ur5 seed 2: 1.64 → 0.19 %).
+
+    Not met: the 95 % coverage, 80.5 / 79.6 / 90.4 / 79.9 % on this trajectory (91–94 % on the
+    multi-sine) — σ is too small here: over noise realisations of one plant the estimates
+    spread 1.5× the σ reported (docs/identification.md, "On rledctl's own excitation");
+    asserted ≥ 0.75, a floor so that it does not fall further, not the goal (0.90–0.98)."""
+    from independent_plant import excitation_of, independent_logs
+
+    robot, actuators, reg, mass = _independent_arm(arm, tmp_path)
+    excitation = excitation_of(robot, actuators, reg, EXCITATION_LOG_S)
+    inside = total = box_misses = 0
+    payload = []
+    for seed in range(20):
+        model, true, _, ((t, q, I, u),) = independent_logs(
+            robot,
+            actuators,
+            mass,
+            seed,
+            EXCITATION_LOG_S,
+            trajectory=excitation.trajectory.evaluate,
+        )
+        log = JointLog(t=t, q=q, I=I, u=u, joint_names=robot.joint_names, source=f"<{seed}>")
+        ident = identify(log, robot, actuators, regressor=reg, mechanics_only=True)
+        truth = reg.alpha_a(model, dataclasses.replace(actuators, J=true.J))
+        truth = truth / reg.expand_rows(true.KN)
+        est = ~ident.held
+        lo, hi = ident.confidence_interval()
+        inside += int(np.sum(((lo <= truth) & (truth <= hi))[est]))
+        total += int(est.sum())
+        plo, phi = ident.projection_box()
+        box_misses += int(not np.all((plo <= truth) & (truth <= phi)))
+        payload.append(_payload_error(ident, truth, reg))
+    share = inside / total
+    print(
+        f"{arm} on excite: payload median {np.median(payload):.4f} max {np.max(payload):.4f}; "
+        f"coverage {share:.3f}; Π misses the truth on {box_misses}/20 seeds; payload per seed "
+        f"{np.round(payload, 4)}"
+    )
+    assert np.max(payload) <= 0.02, payload
+    assert box_misses == 0, box_misses
+    assert share >= 0.75, share
