@@ -14,7 +14,9 @@ includes):
 - the figures' share of that command, (with − without) / with, the median of the paired
   repetitions' ratios (goal ≤ 0.2: a run's figures cost at most a fifth of it);
 - the same share for the paper's case, ``rledctl simulate configs/two_link_paper.yaml
-  --duration 1`` (its seven figures, Fig. 1 and Fig. 2 among them), paired the same way.
+  --duration 1`` (its seven figures, Fig. 1 and Fig. 2 among them), paired the same way: context,
+  no goal (issue 32's is the UR5 command's; the paper case's run is shorter, so the same
+  figures are a larger share of it: 0.18–0.21 quiet where the UR5's is 0.13–0.18).
 
 Wall times of whole commands are what a user waits for, so these goals are absolute (the
 bare interpreter beside them says how fast this machine starts Python at all). "Warm" includes
@@ -45,7 +47,6 @@ GOALS = {
     "simulate": 1.2,
     "simulate_figures": 1.2,
     "figures": 0.2,
-    "figures_paper": 0.2,
 }
 #: The rows that are the figures' share (a ratio), and the scenario each ran.
 SHARES = {"figures": "ur5.yaml", "figures_paper": "two_link_paper.yaml"}
@@ -121,7 +122,7 @@ def bench_cli_latency(ctx: RobotContext, settings: Settings) -> list[BenchRow]:
             quantity=quantities[k],
             value=v,
             unit="ratio" if k in SHARES else "s",
-            goal=GOALS[k],
+            goal=GOALS.get(k),
             details={
                 "bare_python_s": bare,
                 "repeats": repeats if k in ("import", "help") else len(pairs),
