@@ -24,6 +24,7 @@ floor a validation log really carries, from the plant's own parameters.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -266,6 +267,19 @@ def excitation_of(robot, actuators, reg, duration: float):
         if "start:" not in str(error):
             raise
         return design_excitation(robot, actuators, duration, electrical=False, **options)
+
+
+def fit_score(ident, reg, model, actuators, true):
+    """How an identification ``ident`` of the plant ``model`` (motors ``true``, nominal
+    ``actuators``) did: (the plant's α_ak = α_a/K_N (p,), the estimated entries inside their
+    95 % interval, the estimated entries, whether the box Π holds the whole truth)."""
+    truth = reg.alpha_a(model, dataclasses.replace(actuators, J=true.J))
+    truth = truth / reg.expand_rows(true.KN)
+    est = ~ident.held
+    lo, hi = ident.confidence_interval()
+    inside = int(np.sum(((lo <= truth) & (truth <= hi))[est]))
+    plo, phi = ident.projection_box()
+    return truth, inside, int(est.sum()), bool(np.all((plo <= truth) & (truth <= phi)))
 
 
 def truth_floor(ident, check, reg, actuators, truth, friction, true):

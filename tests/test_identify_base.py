@@ -568,7 +568,7 @@ def test_the_whole_arm_fit_on_20_independent_seeds_of_three_arms(arm, tmp_path):
     seeds but one per arm and ≤ 4 % on that one (the issue's 2 % on every seed needs a longer
     log: INDEPENDENT_LOG_S; before the rows were whitened: medians 1.18 / 0.68 / 0.51 %, four
     ur5 seeds above 2 %); the rotor entries J[·] within 2 % in the median."""
-    from independent_plant import independent_logs, truth_floor
+    from independent_plant import fit_score, independent_logs, truth_floor
 
     from rledctl.studies.identify import validate_identification
 
@@ -591,14 +591,9 @@ def test_the_whole_arm_fit_on_20_independent_seeds_of_three_arms(arm, tmp_path):
         log = JointLog(t=t, q=q, I=I, u=u, joint_names=names, source=f"<{arm} {seed}>")
         check = JointLog(t=t2, q=q2, I=I2, u=u2, joint_names=names, source="<check>")
         ident = identify(log, robot, actuators, regressor=reg, mechanics_only=True)
-        truth = reg.alpha_a(model, dataclasses.replace(actuators, J=true.J))
-        truth = truth / reg.expand_rows(true.KN)
+        truth, hits, estimated, box_holds = fit_score(ident, reg, model, actuators, true)
         est = ~ident.held
-        lo, hi = ident.confidence_interval()
-        inside += int(np.sum(((lo <= truth) & (truth <= hi))[est]))
-        total += int(est.sum())
-        plo, phi = ident.projection_box()
-        box_misses += int(not np.all((plo <= truth) & (truth <= phi)))
+        inside, total, box_misses = inside + hits, total + estimated, box_misses + (not box_holds)
         payload.append(_payload_error(ident, truth, reg))
         rotor_error.append(ident.alpha_ak[rotor & est] / truth[rotor & est] - 1)
         rotor_sd.append(ident.alpha_ak_std[rotor & est] / np.abs(truth[rotor & est]))
@@ -676,7 +671,7 @@ def test_the_payload_on_rledctls_own_excitation_of_20_independent_plants(arm, tm
     multi-sine) — σ is too small here: over noise realisations of one plant the estimates
     spread 1.5× the σ reported (docs/identification.md, "On rledctl's own excitation");
     asserted ≥ 0.75, a floor so that it does not fall further, not the goal (0.90–0.98)."""
-    from independent_plant import excitation_of, independent_logs
+    from independent_plant import excitation_of, fit_score, independent_logs
 
     robot, actuators, reg, mass = _independent_arm(arm, tmp_path)
     excitation = excitation_of(robot, actuators, reg, EXCITATION_LOG_S)
@@ -693,14 +688,8 @@ def test_the_payload_on_rledctls_own_excitation_of_20_independent_plants(arm, tm
         )
         log = JointLog(t=t, q=q, I=I, u=u, joint_names=robot.joint_names, source=f"<{seed}>")
         ident = identify(log, robot, actuators, regressor=reg, mechanics_only=True)
-        truth = reg.alpha_a(model, dataclasses.replace(actuators, J=true.J))
-        truth = truth / reg.expand_rows(true.KN)
-        est = ~ident.held
-        lo, hi = ident.confidence_interval()
-        inside += int(np.sum(((lo <= truth) & (truth <= hi))[est]))
-        total += int(est.sum())
-        plo, phi = ident.projection_box()
-        box_misses += int(not np.all((plo <= truth) & (truth <= phi)))
+        truth, hits, estimated, box_holds = fit_score(ident, reg, model, actuators, true)
+        inside, total, box_misses = inside + hits, total + estimated, box_misses + (not box_holds)
         payload.append(_payload_error(ident, truth, reg))
     share = inside / total
     print(

@@ -5,8 +5,6 @@ from benchmarks/bench_identify_unseen.py."""
 
 from __future__ import annotations
 
-import dataclasses
-
 import numpy as np
 import pinocchio as pin
 import pytest
@@ -69,7 +67,7 @@ def test_the_whole_arm_fit_on_the_pooled_seeds_of_two_unseen_arms(tmp_path):
     UR3, 1.12 UR10), the payload-carrying entries ≤ 1 % in the median on the UR10 (0.30 %)
     and ≤ 1.5 % on the UR3 (UNSEEN). Over 20 seeds each (benchmarks/bench_identify_unseen.py):
     UR3 coverage 0.933, payload median 0.95 % max 6.7 %; UR10 0.953, 0.34 % max 1.6 %."""
-    from independent_plant import independent_logs, truth_floor
+    from independent_plant import fit_score, independent_logs, truth_floor
 
     inside = total = 0
     for arm, mass, seeds, median_bound in UNSEEN:
@@ -96,14 +94,10 @@ def test_the_whole_arm_fit_on_the_pooled_seeds_of_two_unseen_arms(tmp_path):
             log = JointLog(t=t, q=q, I=I, u=u, joint_names=names, source=f"<{arm} {seed}>")
             check = JointLog(t=t2, q=q2, I=I2, u=u2, joint_names=names, source="<check>")
             ident = identify(log, robot, actuators, regressor=reg, mechanics_only=True)
-            truth = reg.alpha_a(model, dataclasses.replace(actuators, J=true.J))
-            truth = truth / reg.expand_rows(true.KN)
+            truth, hits, estimated, box_holds = fit_score(ident, reg, model, actuators, true)
             est = ~ident.held
-            lo, hi = ident.confidence_interval()
-            inside += int(np.sum(((lo <= truth) & (truth <= hi))[est]))
-            total += int(est.sum())
-            plo, phi = ident.projection_box()
-            if not np.all((plo <= truth) & (truth <= phi)):
+            inside, total = inside + hits, total + estimated
+            if not box_holds:
                 box_misses.append(seed)
             big = np.zeros(truth.size, bool)
             for sl in reg.row_slices:
