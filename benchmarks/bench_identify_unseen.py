@@ -20,7 +20,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
 
 from continuous_plant import continuous_as_revolute  # noqa: E402
-from independent_plant import independent_logs, truth_floor  # noqa: E402
+from independent_plant import independent_logs, payload_entries, truth_floor  # noqa: E402
 
 from rledctl.logs.joint_log import JointLog, read_log_csv, write_log_csv  # noqa: E402
 from rledctl.model.actuators import load_actuators  # noqa: E402
@@ -45,15 +45,6 @@ def study(arm, mass, seeds, log_s=8.0, verbose=True, q_reference=None, wrapped=F
     with tempfile.TemporaryDirectory() as tmp:
         actuators = load_actuators(init_robot(arm, Path(tmp))["actuators"], robot)
     reg = derive_regressor(robot)
-    last = reg.full_names[10 * (robot.n - 1)].split("[", 1)[1].rstrip("]")
-    carrying = np.array(
-        [
-            p.split(": ", 1)[1].startswith(
-                tuple(f"{c}[{last}]" for c in ("m", "mc_x", "mc_y", "mc_z"))
-            )
-            for p in reg.parameter_names
-        ]
-    )
     inside = total = box_misses = 0
     payload, ratio, own_ratio, zmax, errors = [], [], [], [], []
     names = robot.joint_names
@@ -90,10 +81,7 @@ def study(arm, mass, seeds, log_s=8.0, verbose=True, q_reference=None, wrapped=F
             plo, phi = ident.projection_box()
             miss = ~((plo <= truth) & (truth <= phi))
             box_misses += int(miss.any())
-            big = np.zeros(truth.size, bool)
-            for sl in reg.row_slices:
-                big[sl] = np.abs(truth[sl]) > 0.05 * np.abs(truth[sl]).max()
-            sel = carrying & big & est
+            sel = payload_entries(ident, truth, reg)
             pe = np.abs(ident.alpha_ak[sel] / truth[sel] - 1)
             payload.append(float(np.max(pe)) if pe.size else np.nan)
             v = validate_identification(ident, check, reg, actuators)

@@ -269,6 +269,25 @@ def excitation_of(robot, actuators, reg, duration: float):
         return design_excitation(robot, actuators, duration, electrical=False, **options)
 
 
+def payload_entries(ident, truth, reg) -> np.ndarray:
+    """(p,) bool: the payload-carrying entries of α_ak — those led by the last link's m or mc
+    (its first moments) —, estimated (not held), their truth above 5 % of their row's
+    largest |α|."""
+    last = reg.full_names[10 * (len(reg.row_slices) - 1)].split("[", 1)[1].rstrip("]")
+    lead = tuple(f"{c}[{last}]" for c in ("m", "mc_x", "mc_y", "mc_z"))
+    carrying = np.array([p.split(": ", 1)[1].startswith(lead) for p in reg.parameter_names])
+    big = np.zeros(truth.size, bool)
+    for sl in reg.row_slices:
+        big[sl] = np.abs(truth[sl]) > 0.05 * np.abs(truth[sl]).max()
+    return carrying & big & ~ident.held
+
+
+def payload_error(ident, truth, reg) -> float:
+    """The worst |α̂/α − 1| of the :func:`payload_entries`."""
+    sel = payload_entries(ident, truth, reg)
+    return float(np.max(np.abs(ident.alpha_ak[sel] / truth[sel] - 1)))
+
+
 def fit_score(ident, reg, model, actuators, true):
     """How an identification ``ident`` of the plant ``model`` (motors ``true``, nominal
     ``actuators``) did: (the plant's α_ak = α_a/K_N (p,), the estimated entries inside their

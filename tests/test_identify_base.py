@@ -527,20 +527,6 @@ def _independent_arm(arm, tmp_path):
     return robot, actuators, derive_regressor(robot), mass
 
 
-def _payload_error(ident, truth, reg) -> float:
-    """The worst |α̂/α − 1| of the payload-carrying entries: those led by the last link's m or
-    mc (its first moments), estimated (not held), their truth above 5 % of their row's
-    largest |α|."""
-    last = reg.full_names[10 * (len(reg.row_slices) - 1)].split("[", 1)[1].rstrip("]")
-    lead = tuple(f"{c}[{last}]" for c in ("m", "mc_x", "mc_y", "mc_z"))
-    carrying = np.array([p.split(": ", 1)[1].startswith(lead) for p in reg.parameter_names])
-    big = np.zeros(truth.size, bool)
-    for sl in reg.row_slices:
-        big[sl] = np.abs(truth[sl]) > 0.05 * np.abs(truth[sl]).max()
-    sel = carrying & big & ~ident.held
-    return float(np.max(np.abs(ident.alpha_ak[sel] / truth[sel] - 1)))
-
-
 #: the identification log's length on the independent plant [s] (the validation log: 8 s).
 #: At 8 s, with the rows whitened (IdentifySettings.whiten), the payload-carrying entries' σ
 #: is 0.1–1.8 %; the two seeds above 2 % (ur5 seed 2, panda seed 19) are the payload's lateral
@@ -568,7 +554,7 @@ def test_the_whole_arm_fit_on_20_independent_seeds_of_three_arms(arm, tmp_path):
     seeds but one per arm and ≤ 4 % on that one (the issue's 2 % on every seed needs a longer
     log: INDEPENDENT_LOG_S; before the rows were whitened: medians 1.18 / 0.68 / 0.51 %, four
     ur5 seeds above 2 %); the rotor entries J[·] within 2 % in the median."""
-    from independent_plant import fit_score, independent_logs, truth_floor
+    from independent_plant import fit_score, independent_logs, payload_error, truth_floor
 
     from rledctl.studies.identify import validate_identification
 
@@ -594,7 +580,7 @@ def test_the_whole_arm_fit_on_20_independent_seeds_of_three_arms(arm, tmp_path):
         truth, hits, estimated, box_holds = fit_score(ident, reg, model, actuators, true)
         est = ~ident.held
         inside, total, box_misses = inside + hits, total + estimated, box_misses + (not box_holds)
-        payload.append(_payload_error(ident, truth, reg))
+        payload.append(payload_error(ident, truth, reg))
         rotor_error.append(ident.alpha_ak[rotor & est] / truth[rotor & est] - 1)
         rotor_sd.append(ident.alpha_ak_std[rotor & est] / np.abs(truth[rotor & est]))
         v = validate_identification(ident, check, reg, actuators)
@@ -671,7 +657,7 @@ def test_the_payload_on_rledctls_own_excitation_of_20_independent_plants(arm, tm
     multi-sine) — σ is too small here: over noise realisations of one plant the estimates
     spread 1.5× the σ reported (docs/identification.md, "On rledctl's own excitation");
     asserted ≥ 0.75, a floor so that it does not fall further, not the goal (0.90–0.98)."""
-    from independent_plant import excitation_of, fit_score, independent_logs
+    from independent_plant import excitation_of, fit_score, independent_logs, payload_error
 
     robot, actuators, reg, mass = _independent_arm(arm, tmp_path)
     excitation = excitation_of(robot, actuators, reg, EXCITATION_LOG_S)
@@ -690,7 +676,7 @@ def test_the_payload_on_rledctls_own_excitation_of_20_independent_plants(arm, tm
         ident = identify(log, robot, actuators, regressor=reg, mechanics_only=True)
         truth, hits, estimated, box_holds = fit_score(ident, reg, model, actuators, true)
         inside, total, box_misses = inside + hits, total + estimated, box_misses + (not box_holds)
-        payload.append(_payload_error(ident, truth, reg))
+        payload.append(payload_error(ident, truth, reg))
     share = inside / total
     print(
         f"{arm} on excite: payload median {np.median(payload):.4f} max {np.max(payload):.4f}; "

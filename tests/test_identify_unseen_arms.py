@@ -67,22 +67,13 @@ def test_the_whole_arm_fit_on_the_pooled_seeds_of_two_unseen_arms(tmp_path):
     UR3, 1.12 UR10), the payload-carrying entries ≤ 1 % in the median on the UR10 (0.30 %)
     and ≤ 1.5 % on the UR3 (UNSEEN). Over 20 seeds each (benchmarks/bench_identify_unseen.py):
     UR3 coverage 0.933, payload median 0.95 % max 6.7 %; UR10 0.953, 0.34 % max 1.6 %."""
-    from independent_plant import fit_score, independent_logs, truth_floor
+    from independent_plant import fit_score, independent_logs, payload_error, truth_floor
 
     inside = total = 0
     for arm, mass, seeds, median_bound in UNSEEN:
         robot = load_robot(arm)
         actuators = load_actuators(init_robot(arm, tmp_path / arm)["actuators"], robot)
         reg = derive_regressor(robot)
-        last = reg.full_names[10 * (robot.n - 1)].split("[", 1)[1].rstrip("]")
-        carrying = np.array(
-            [
-                p.split(": ", 1)[1].startswith(
-                    tuple(f"{c}[{last}]" for c in ("m", "mc_x", "mc_y", "mc_z"))
-                )
-                for p in reg.parameter_names
-            ]
-        )
         payload, ratio, box_misses = [], [], []
         for seed in seeds:
             with continuous_as_revolute():
@@ -95,15 +86,10 @@ def test_the_whole_arm_fit_on_the_pooled_seeds_of_two_unseen_arms(tmp_path):
             check = JointLog(t=t2, q=q2, I=I2, u=u2, joint_names=names, source="<check>")
             ident = identify(log, robot, actuators, regressor=reg, mechanics_only=True)
             truth, hits, estimated, box_holds = fit_score(ident, reg, model, actuators, true)
-            est = ~ident.held
             inside, total = inside + hits, total + estimated
             if not box_holds:
                 box_misses.append(seed)
-            big = np.zeros(truth.size, bool)
-            for sl in reg.row_slices:
-                big[sl] = np.abs(truth[sl]) > 0.05 * np.abs(truth[sl]).max()
-            sel = carrying & big & est
-            payload.append(float(np.max(np.abs(ident.alpha_ak[sel] / truth[sel] - 1))))
+            payload.append(payload_error(ident, truth, reg))
             v = validate_identification(ident, check, reg, actuators)
             floor = truth_floor(ident, check, reg, actuators, truth, friction, true)
             ratio.append(float(np.max(v.current_rms / floor)))
