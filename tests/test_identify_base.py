@@ -508,6 +508,63 @@ def test_whitened_rows_take_the_blue_noise_of_the_columns_out():
     assert rms_white[1] <= 1.1 * rms_plain[1], (rms_white, rms_plain)
 
 
+def _burst_fit(seed, p=20, N=200):
+    """One row of p base parameters each told by its own burst of 6 samples (on a 0.1
+    background): a log whose segments carry very unequal information — a parameter is fitted
+    mostly by the one or two of the 50 covariance segments its burst falls in (as the joints'
+    reversals of a slow excitation are). The columns fixed; seed draws the noise (σ 0.05)."""
+    from rledctl.studies.base_parameters import BaseParameters, fit_base_parameters
+
+    rng = np.random.default_rng(12345)
+    columns = 0.1 * rng.standard_normal((N, p))
+    for k in range(p):
+        start = 5 + k * (N - 10) // p
+        columns[start : start + 6, k] += rng.choice([-1, 1]) * (1 + rng.random(6))
+    v = np.sin(2 * np.pi * np.arange(N) / N)
+    X = np.column_stack([columns, v, np.tanh(v / 0.05)])
+    truth = 1.0 + rng.random(p)
+    y = X @ np.concatenate([truth, [0.3, 0.1]])
+    y = y + 0.05 * np.random.default_rng(seed).standard_normal(N)
+    base = BaseParameters(
+        moved=np.ones(p, bool),
+        names=tuple(f"m[link{k}]" for k in range(p)),
+        lead=np.arange(p),
+        B=np.eye(p),
+        T=np.eye(p),
+        unidentifiable=(),
+        tolerance=1e-8,
+        map_error=0.0,
+    )
+    row = {
+        "X": X,
+        "y": y,
+        "key": np.arange(N),
+        "sigma": 0.05,
+        "free": np.ones(p, bool),
+        "held_value": np.zeros(0),
+    }
+    return fit_base_parameters([row], base, (slice(0, p),), [1.0], 3 * truth), truth
+
+
+def test_the_covariance_sees_what_the_fit_took_from_a_segment_that_tells_a_parameter():
+    """The batch-means covariance with each segment's score at the fit that leaves it out
+    (the jackknife's) against the estimates' own spread over 120 noise draws (the oracle):
+    the 95 % intervals cover 91.5 % of the 2400 truths and the errors spread 1.10× σ (a σ from
+    two segments is itself uncertain: the rest). With the scores at the fit itself — shrunk by
+    what the fit took from the segment — they covered 83.8 % and spread 1.49× σ (the UR5's 8 s
+    excitation: 80 % of the truths over 20 plants)."""
+    z = []
+    for seed in range(120):
+        fit, truth = _burst_fit(seed)
+        z.append((fit.beta - truth) / fit.beta_std)
+        assert fit.segments["count"] == 50 and fit.segments["leverage_max"] > 0.5
+    z = np.array(z)
+    coverage = float(np.mean(np.abs(z) < 1.96))
+    spread = float(np.median(np.std(z, axis=0)))
+    assert 0.90 <= coverage <= 0.98, coverage
+    assert spread <= 1.2, spread
+
+
 #: issue 30's arms of the independent-plant study: (robot source, the payload at its rating [kg])
 INDEPENDENT_ARMS = {
     "ur5": ("ur5", 5.0),
@@ -653,10 +710,11 @@ def test_the_payload_on_rledctls_own_excitation_of_20_independent_plants(arm, tm
     acceleration bounds (±2.5 rad/s, ±5 rad/s² on the UR5) where the multi-sine moves ±0.6 rad
     at 0.25 Hz: the lateral lever's σ falls ≈ 10× (ur5 seed 2: 1.64 → 0.19 %).
 
-    Not met: the 95 % coverage, 80.5 / 79.6 / 90.4 / 79.9 % on this trajectory (91–94 % on the
-    multi-sine) — σ is too small here: over noise realisations of one plant the estimates
-    spread 1.5× the σ reported (docs/identification.md, "On rledctl's own excitation");
-    asserted ≥ 0.75, a floor so that it does not fall further, not the goal (0.90–0.98)."""
+    The 95 % intervals cover 90–98 % of the truths: 80.5 / 79.6 / 90.4 / 79.9 % before the
+    covariance's segment scores were taken at the fit that leaves the segment out (the
+    jackknife's, studies/base_parameters.py): this 8 s excitation's 12 Hz band leaves 200
+    samples a row, 25 segments for 70 parameters, and the scores at the fit itself were shrunk
+    by it (over noise realisations of one plant the estimates spread 1.5× the σ reported)."""
     from independent_plant import excitation_of, fit_score, independent_logs, payload_error
 
     robot, actuators, reg, mass = _independent_arm(arm, tmp_path)
@@ -685,4 +743,4 @@ def test_the_payload_on_rledctls_own_excitation_of_20_independent_plants(arm, tm
     )
     assert np.max(payload) <= 0.02, payload
     assert box_misses == 0, box_misses
-    assert share >= 0.75, share
+    assert 0.90 <= share <= 0.98, share

@@ -34,7 +34,9 @@ priors' precision, S the long-run covariance of the score by **batch means over 
 segments** (the scores of every row at a time summed, then per segment, so the residual's
 colour after the filters, the correlation across joints and the slow model errors of
 friction and of the differentiated q are in it), segments several times the residual's
-correlation length; plus bbᵀ, b = H⁻¹Λ(ẑ − z_prior) the priors' pull (a bias).
+correlation length, each segment's score taken at the fit that leaves the segment out (the
+jackknife's, CR3: J_gᵀ(I − L_g)⁻¹r_g, L_g the segment's leverage); plus bbᵀ,
+b = H⁻¹Λ(ẑ − z_prior) the priors' pull (a bias).
 """
 
 from __future__ import annotations
@@ -587,23 +589,33 @@ class _Problem:
         P, _ = self._prior(lam)
         res, J = self._jacobian(z, sigma)
         H = J.T @ J + np.diag(P)
-        Z = J * res[:, None]
         uniq, inv = np.unique(self.key, return_inverse=True)
-        per_time = np.zeros((uniq.size, self.p))
-        np.add.at(per_time, inv, Z)
         # segments of the summed weighted residual's correlation length
         e = np.zeros(uniq.size)
         np.add.at(e, inv, res)
         edges, corr = batch_edges(e, factor, min_segments)
         count = edges.size - 1
-        sums = np.array(
-            [per_time[a:b].sum(axis=0) for a, b in zip(edges[:-1], edges[1:], strict=True)]
-        )
-        S = sums.T @ sums * count / max(count - 1, 1)
-        M = res.size
-        dof = M / max(M - self.p, 1)
-        S *= dof
         Hinv = _inverse_psd(H)
+        # each segment's score at the fit that leaves the segment out (the jackknife's,
+        # CR3): J_gᵀ (I − L_g)⁻¹ r_g, L_g = J_g H⁻¹ J_gᵀ its leverage. The score at the fit
+        # itself (CR0) is shrunk by the fit to that segment: with 70 parameters over 25
+        # segments of a narrow-band log (the UR5's 8 s excitation, 200 samples a row after
+        # the 12 Hz band's decimation) the intervals covered 80 % of the truths, 93 % with it
+        seg = np.searchsorted(edges, inv, side="right") - 1
+        order = np.argsort(seg, kind="stable")
+        bounds = np.searchsorted(seg[order], np.arange(count + 1))
+        sums = np.zeros((count, self.p))
+        leverage_max = 0.0
+        for g in range(count):
+            idx = order[bounds[g] : bounds[g + 1]]
+            Jg, rg = J[idx], res[idx]
+            leverage, V = np.linalg.eigh(Jg @ Hinv @ Jg.T)
+            leverage_max = max(leverage_max, float(leverage[-1]))
+            # L_g ≤ I (H ≥ J_gᵀJ_g); at 1 a segment alone tells a direction (the prior
+            # bounds it): its factor capped at 100
+            keep = np.clip(1.0 - leverage, 1e-2, 1.0)
+            sums[g] = Jg.T @ (V @ ((V.T @ rg) / keep))
+        S = sums.T @ sums * (count - 1) / max(count, 1)
         cov = Hinv @ (S + np.diag(P)) @ Hinv
         # the priors' pull, H⁻¹Λ(z − centre), is a bias the sandwich does not see: counted
         # in the covariance (its mean square error), so a prior the cross-validation weights
@@ -632,6 +644,7 @@ class _Problem:
             "count": int(count),
             "length": int(uniq.size // count),
             "correlation": int(corr),
+            "leverage_max": leverage_max,
         }
 
 
