@@ -169,6 +169,52 @@ def test_jittered_stamps_are_put_back_on_the_uniform_clock(plant):
         uniform_clock(_log(p, t=wild))
 
 
+def test_the_rows_are_whitened_only_where_the_encoders_rounding_is_in_the_residual(plant):
+    """The whole-arm fit's whitening (IdentifySettings.whiten = None) is for the blue noise a
+    quantised q puts into q̈: on the 17-bit log with q alone the rows are whitened (order 32);
+    with the velocity logged q̈ comes from it, the rounding reaches no column, and the rows are
+    fitted as filtered (order 0) — a real Franka Panda's log (q printed to 6 digits, q̇ logged)
+    predicted its held-out joint 1 at 0.187 whitened, 0.143 not (FIGAROH 0.142). Before, any
+    quantised q whitened."""
+    p = plant
+    alone = identify(_log(p), p["robot"], p["actuators"], mechanics_only=True)
+    assert alone.cutoffs["whitening_order"] == 32
+    with_velocity = identify(_log(p, v=p["v"]), p["robot"], p["actuators"], mechanics_only=True)
+    assert with_velocity.cutoffs["whitening_order"] == 0
+
+
+def test_a_loop_whose_period_varies_is_read_at_its_stamps():
+    """A 1 kHz loop whose period itself varies (each interval 1 ms ± 25 %, uniform: the stamps
+    random-walk away from any uniform clock, as a real Franka Panda's log does — σ 0.19 ms on
+    1 ms, 1074 of its 1 ms slots doubled and 456 empty): no clock fits the slots (the line's σ
+    is many periods), q read at the stamps is smoother than one per equal period, and the log
+    is interpolated at its stamps on the mean period's grid — q and the effort the true
+    signals' at the grid times to linear interpolation's error. Read one per equal period
+    they would be off by the stamps' drift (× q̇). Before: refused ("the stamps jitter σ =
+    ... beyond 20 %")."""
+    rng = np.random.default_rng(7)
+    N = 4000
+    stamps = 3.0 + np.concatenate([[0.0], np.cumsum(1e-3 * (1 + 0.25 * rng.uniform(-1, 1, N - 1)))])
+
+    def signal(t):
+        return np.column_stack([np.sin(4.4 * t), 0.5 * np.cos(2.9 * t + 1)])
+
+    log = JointLog(t=stamps, q=signal(stamps), I=3 * signal(stamps), u=None,
+                   joint_names=("a", "b"), source="<loop>")  # fmt: skip
+    out = uniform_clock(log)
+    clock = out.info["conditioning"]["clock"]
+    assert clock["method"].startswith("interpolated at the stamps (no uniform clock fits"), clock
+    assert out.uniform and out.N == N and out.t[0] == stamps[0]
+    assert out.Ts == pytest.approx((stamps[-1] - stamps[0]) / (N - 1), rel=1e-12)
+    assert clock["jitter_std_s"] == pytest.approx(0.25e-3 / math.sqrt(3), rel=0.05)
+    # linear interpolation's error over ≤ 1.25 ms: ≤ ω²·h²/8 = 19.4 × 1.6e-6 / 8
+    np.testing.assert_allclose(out.q, signal(out.t), rtol=0, atol=5e-6)
+    np.testing.assert_allclose(out.I, 3 * signal(out.t), rtol=0, atol=1.5e-5)
+    # what one sample per equal period would have been: off by the drift
+    equal = signal(out.t) - log.q
+    assert np.max(np.abs(equal)) > 100 * 5e-6
+
+
 def test_a_late_velocity_channel_is_detected_and_corrected(plant):
     """The logged q̇ 150 ms behind q (and noisy): the cross-correlation finds 150 ± 1 ms on
     both joints, the corrected channel matches q̇ to its noise; a channel of the other joint

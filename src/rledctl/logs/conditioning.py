@@ -113,11 +113,51 @@ def uniform_clock(log: JointLog, max_jitter: float = MAX_JITTER) -> JointLog:
     _, a, b, k = best
     r = t - (a + b * k)
     sigma, worst = float(np.sqrt(np.mean(r * r))), float(np.max(np.abs(r)))
+
+    def roughness(Q):
+        d1, d2 = np.diff(Q, axis=0), np.diff(Q, 2, axis=0)
+        moving = np.sum(d1 * d1, axis=0) > 0
+        return float(np.sum(np.sum(d2 * d2, axis=0)[moving] / np.sum(d1 * d1, axis=0)[moving]))
+
     if sigma > max_jitter * b:
-        raise ConfigError(
-            f"{log.source}: the stamps jitter σ = {1e3 * sigma:.3g} ms (max {1e3 * worst:.3g} "
-            f"ms) about a uniform {1e3 * b:.4g} ms clock, {sigma / b:.0%} of the period: beyond "
-            f"{max_jitter:.0%} the samples cannot be placed on a uniform clock"
+        # no uniform clock fits the stamps: a loop whose period itself varies (the stamps
+        # random-walk away from any line). Its samples were taken at their stamps if q read at
+        # them is smoother than q read one per equal period (a real Panda's 1 kHz log: 2.3×
+        # smoother; stamps that are noise about equal periods read rougher): interpolated at
+        # the stamps on the mean period's grid; else refused
+        period = float((t[-1] - t[0]) / (t.size - 1))
+        grid = t[0] + period * np.arange(t.size)
+        interpolated = np.column_stack([np.interp(grid, t, log.q[:, i]) for i in range(log.n)])
+        if not roughness(interpolated) < roughness(log.q):
+            raise ConfigError(
+                f"{log.source}: the stamps jitter σ = {1e3 * sigma:.3g} ms (max "
+                f"{1e3 * worst:.3g} ms) about a uniform {1e3 * b:.4g} ms clock, {sigma / b:.0%} of "
+                f"the period, and q is no smoother read at them: beyond {max_jitter:.0%} the "
+                "samples cannot be placed on a uniform clock"
+            )
+        intervals = np.diff(t)
+
+        def at(x):
+            return np.column_stack([np.interp(grid, t, x[:, i]) for i in range(log.n)])
+
+        held = np.clip(np.searchsorted(t, grid + 1e-9 * period, side="right") - 1, 0, log.N - 1)
+        clock = {
+            "method": "interpolated at the stamps (no uniform clock fits: a varying period)",
+            "period_s": period,
+            "jitter_std_s": float(np.std(intervals)),  # of the intervals, not about a line
+            "jitter_max_s": float(np.max(np.abs(intervals - period))),
+            "missing_slots": 0,
+            "from_samples": log.N,
+        }
+        info = {**log.info, "conditioning": {**log.info.get("conditioning", {}), "clock": clock}}
+        return replace(
+            log,
+            t=grid,
+            q=interpolated,
+            I=at(log.I),
+            u=None if log.u is None else log.u[held],
+            v=None if log.v is None else at(log.v),
+            info=info,
         )
     slots = np.unique(k).size == k.size and np.all(np.diff(k) > 0)
     M = int(k[-1] - k[0]) + 1
@@ -130,11 +170,6 @@ def uniform_clock(log: JointLog, max_jitter: float = MAX_JITTER) -> JointLog:
 
     def at_stamps(x):
         return np.column_stack([np.interp(grid, t, x[:, i]) for i in range(log.n)])
-
-    def roughness(Q):
-        d1, d2 = np.diff(Q, axis=0), np.diff(Q, 2, axis=0)
-        moving = np.sum(d1 * d1, axis=0) > 0
-        return float(np.sum(np.sum(d2 * d2, axis=0)[moving] / np.sum(d1 * d1, axis=0)[moving]))
 
     snapped = on_slots(log.q) if slots else None
     interpolated = at_stamps(log.q)

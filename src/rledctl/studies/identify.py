@@ -59,6 +59,8 @@ __all__ = [
     "coupled_names",
     "electrical_prediction",
     "encoder_quantum",
+    "rounding_share",
+    "WHITEN_ROUNDING_SHARE",
     "identify",
     "velocity_noise",
     "structurally_zero_columns",
@@ -181,11 +183,13 @@ class IdentifySettings:
             encoder's rounding through q̈, rising as f⁴ to the filter's edge — weighs less
             than the band where the motion is); 0: the rows as filtered (WLS, one σ per row).
             The order is the AIC's, up to this (per row, per log).
-            None (the default): 32 on logs whose positions carry an encoder's rounding
-            (:func:`encoder_quantum` > 0 on a joint: the noise the whitening is for), 0 on
-            the others, where the residual's colour is the model's error, not noise, and a
-            fit that weighs its band less predicts worse (FIGAROH's TX40 log, q not
-            quantised: held-out joint 4 0.085 → 0.096 whitened, above FIGAROH's 0.089).
+            None (the default): 32 where an encoder's rounding is a noticeable part of the
+            residual (:func:`rounding_share` ≥ :data:`WHITEN_ROUNDING_SHARE` on a row: the
+            noise the whitening is for), 0 on the others, where the residual's colour is the
+            model's error, not noise, and a fit that weighs its band less predicts worse
+            (FIGAROH's TX40 log, q not quantised: held-out joint 4 0.085 → 0.096 whitened,
+            above FIGAROH's 0.089; a Franka Panda's log, q printed to 6 digits but q̇ logged:
+            joint 1 0.143 → 0.187).
         coupled: pairs (a, b) of joint names whose drives are coupled, or triples (a, b, c):
             one motor turns with both joints at the joint-side speed s = c·q̇_a + q̇_b (c = 1
             by default: the Stäubli TX40's motor 6 at q̇_5 + q̇_6; c = R_ma/R_mb, the
@@ -892,11 +896,16 @@ def _identify(
         rows.append(fit if i not in drive_of else replace(fit, shared=shared))
     structural = tuple(name for fit in rows for name in fit.structural)
     base = base_fit = None
+    whiten_used = 0
     if settings.whole_arm:
         whiten = settings.whiten
         if whiten is None:
-            quantised = any(encoder_quantum(log.q[:, i]) > 0 for log in logs for i in range(n))
-            whiten = 32 if quantised else 0
+            rounding = rounding_share(
+                logs, regressor, f_q, settings, eps, motors, prior,
+                np.array([r.residual_std for r in rows]), mech,
+            )  # fmt: skip
+            whiten = 32 if np.max(rounding) >= WHITEN_ROUNDING_SHARE else 0
+        whiten_used = whiten
         base, base_fit = _whole_arm(
             rows,
             regressor,
@@ -1002,6 +1011,7 @@ def _identify(
             "position": f_q,
             "parallel": f_q / 2.0,
             "coulomb_smoothing": cutoffs_eps,
+            "whitening_order": int(whiten_used),
         },
         samples={
             "electrical": int(sum(e[1][0].size for e in electrical) if not from_file.all() else 0),
@@ -1599,6 +1609,39 @@ def _current_series(log, i: int) -> dict[str, np.ndarray]:
         "Ts": Ts,
         "dq_variance": error_variance,
     }
+
+
+def rounding_share(logs, regressor, f_q, settings, eps, motors, prior, sigma, mech):
+    """Per row, the σ of what the encoders' rounding puts into the filtered current [A] over
+    the row's residual σ [A], the largest over the logs (0 where no position is quantised:
+    :func:`encoder_quantum`). The rounding's part is the nominal model's prediction ``prior``
+    (α_ak) from the log's rows ``mech`` against the same rows from q plus one more rounding
+    error of the same size (±Δ_j/2 uniform per joint j, a fixed seed): it is the blue noise
+    of a differentiated q (q̈ ∝ f² of it), none where q̇ is logged (q̈ from the velocity)."""
+    n = len(regressor.row_slices)
+    share = np.zeros(n)
+    for k, log in enumerate(logs):
+        quanta = np.array([encoder_quantum(log.q[:, i]) for i in range(log.n)])
+        if not np.any(quanta > 0):
+            continue
+        rng = np.random.default_rng(0)
+        perturbed = replace(log, q=log.q + (rng.random(log.q.shape) - 0.5) * quanta)
+        other = _mechanical_rows(perturbed, regressor, f_q, settings, True, eps=eps, motors=motors)
+        for i, sl in enumerate(regressor.row_slices):
+            m = sl.stop - sl.start
+            d = (other[0][i][:, :m] - mech[k][0][i][:, :m]) @ prior[sl]
+            if np.isfinite(sigma[i]) and sigma[i] > 0:
+                share[i] = max(share[i], float(np.std(d)) / sigma[i])
+    return share
+
+
+#: The rounding's share of a row's residual σ (:func:`rounding_share`) from which the
+#: whole-arm fit whitens its rows by default (``IdentifySettings.whiten``). Measured: 0.28–0.82
+#: on the independent plant's 17-bit logs at 1 kHz without velocity (the largest row; the
+#: multi-sine 0.65–0.82, rledctl's excitation 0.28–0.44); 0 on the real arms' logs (TX40 and
+#: TIAGo: q not quantised; a Franka Panda's 1 kHz log: q quantised by its 6 printed digits,
+#: q̇ logged), where whitening moved joint 1's held-out score from 0.143 to 0.187.
+WHITEN_ROUNDING_SHARE = 0.1
 
 
 def encoder_quantum(q: np.ndarray) -> float:
