@@ -9,6 +9,7 @@ benchmarks/results/real_log.json (TIAGo) and real_log_tx40.json.
 Usage (from the repository root):
 
     .venv/bin/python benchmarks/bench_real_log.py [tiago|tx40]   # both without an argument
+    .venv/bin/python benchmarks/bench_real_log.py panda RBT_LOG_DIR  # a Franka Panda (panda_arm)
 
 FIGAROH is optional (``pip install 'rledctl[compare]'`` or ``pip install figaroh``): without it
 its column says why. The three methods see the same conditioned log (uniform clock, the
@@ -139,11 +140,49 @@ def score(measured, predicted, floor):
     return rms / scale, floor / scale
 
 
+def _shown(path: Path) -> str:
+    """``path`` relative to the repository when inside it."""
+    try:
+        return str(path.relative_to(ROOT))
+    except ValueError:
+        return str(path)
+
+
+def panda_arm(rbt_log: Path, out: Path) -> Arm:
+    """The Franka Panda's published excitation log (Gaz et al. 2019, RA-L; the repository
+    ``marcocognetti/FrankaEmikaPandaDynModel``, folder
+    ``matlab/data/Exciting_Traj/Trajectory_1/rbt_log``: no license, so not bundled) as an
+    :class:`Arm` in ``out``: its four text files (time; positions, velocities, joint torques:
+    7 values a sample, one per line) as one CSV on the loop's own stamps, and the zoo's
+    ``panda`` with ``rledctl init``'s actuator file (the effort is the joint torque sensors')."""
+    from rledctl.studies.sizing import init_robot
+
+    t = np.loadtxt(rbt_log / "exciting_traj_time.txt")
+    channels = {
+        kind: np.loadtxt(rbt_log / f"exciting_traj_{name}.txt").reshape(t.size, 7)
+        for kind, name in (("q", "positions"), ("qd", "velocity"), ("tau", "torques"))
+    }
+    out.mkdir(parents=True, exist_ok=True)
+    joints = [f"panda_joint{k}" for k in range(1, 8)]
+    header = ",".join(["t", *(f"{k}_{j}" for k in channels for j in joints)])
+    data = np.column_stack([t, *channels.values()])
+    np.savetxt(out / "dynamic.csv", data, delimiter=",", header=header, comments="", fmt="%.9g")
+    init_robot("panda", out)
+    return Arm("Franka Panda", out, "panda.yaml", "dynamic.csv", "torque", 1.0,
+               "real_log_panda.json")  # fmt: skip
+
+
 def main(argv: list[str]) -> int:
+    if argv[:1] == ["panda"]:
+        if len(argv) != 2 or not (Path(argv[1]) / "exciting_traj_time.txt").is_file():
+            print("usage: bench_real_log.py panda RBT_LOG_DIR (panda_arm's docstring)")
+            return 2
+        run(panda_arm(Path(argv[1]), RESULTS / "panda_log"))
+        return 0
     names = argv or list(ARMS)
     unknown = [a for a in names if a not in ARMS]
     if unknown:
-        print(f"unknown arm(s) {', '.join(unknown)}: one of {', '.join(ARMS)}")
+        print(f"unknown arm(s) {', '.join(unknown)}: one of {', '.join(ARMS)}, or panda DIR")
         return 2
     for name in names:
         run(ARMS[name])
@@ -301,7 +340,7 @@ def run(arm: Arm) -> dict:
         print(f"FIGAROH: {methods['figaroh']['skipped']}")
     record = {
         "arm": arm.name,
-        "log": str((arm.folder / arm.log).relative_to(ROOT)),
+        "log": _shown(arm.folder / arm.log),
         "joints": joints,
         "holdout": HOLDOUT,
         "scored_samples": int(scored_t.size),

@@ -166,6 +166,11 @@ def test_cli_writes_the_outputs_and_the_scenario_starts_from_the_estimate(identi
         )
         == 0
     )
+    # the summary names a count and at most three of the poorly excited parameters (a
+    # 21 s real Panda log has 150; all are in report.md)
+    (line,) = [x for x in capsys.readouterr().out.splitlines() if "poorly excited" in x]
+    count = len(ident.poorly_excited)
+    assert f"poorly excited: {count}" in line and line.count(";") <= 3 + (count > 3), line
     names = sorted(p.name for p in out.iterdir())
     assert names == [
         "identification.json",

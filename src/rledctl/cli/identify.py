@@ -309,10 +309,9 @@ def _print_summary(ident, validations, files) -> None:
     print(f"{ident.robot}: identified from {len(ident.logs)} log(s)")
     print_table(["joint", "L [H]", "R [Ω]", "Ke [V·s/rad]", "σ_I [A]"], rows)
     m = ident.alpha_ak.size
-    print(
-        f"α_ak: {m} parameters; poorly excited: "
-        + (", ".join(ident.poorly_excited) if ident.poorly_excited else "none")
-    )
+    poor = ident.poorly_excited
+    listed = "; ".join(poor[:3]) + (f"; … (all {len(poor)} in report.md)" if len(poor) > 3 else "")
+    print(f"α_ak: {m} parameters; poorly excited: {len(poor)}" + (f": {listed}" if poor else ""))
     for word in ("structurally_zero", "unexcited"):
         held = getattr(ident, word)
         if held:
