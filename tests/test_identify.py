@@ -204,6 +204,27 @@ def test_cli_writes_the_outputs_and_the_scenario_starts_from_the_estimate(identi
     np.testing.assert_allclose(built.plant.actuators.R, setup.plant.actuators.R, rtol=1e-12)
 
 
+def test_cli_out_relative_to_the_working_directory_and_the_scenario_elsewhere(
+    identified, tmp_path, monkeypatch
+):
+    """``rledctl identify ../elsewhere/scenario.yaml --out ident``: the written scenario's
+    actuator file is the one written beside it (before: read against the original
+    scenario's folder, ``../<its folder>/ident/identified_actuators.yaml``: file not found)."""
+    from rledctl.cli.main import main
+    from rledctl.sim.scenario import load_scenario
+
+    setup, log, check, ident, tmp = identified
+    train = write_log_csv(log, tmp_path / "train.csv")
+    work = tmp_path / "work"
+    work.mkdir()
+    monkeypatch.chdir(work)
+    scen = tmp / "tl_1_0.yaml"
+    assert main(["identify", str(scen), "--log", str(train), "--out", "ident", "--no-figures"]) == 0
+    scenario = load_scenario(work / "ident" / "scenario.yaml")
+    built = scenario.build()
+    np.testing.assert_allclose(built.actuators.R0, ident.R, rtol=1e-12)
+
+
 @pytest.mark.parametrize("case", ["nan", "missing", "poor", "unknown_dir"])
 def test_cli_bad_log_is_one_line_exit_2_and_nothing_written(identified, capsys, case):
     from rledctl.cli.main import main

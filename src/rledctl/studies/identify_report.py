@@ -110,7 +110,8 @@ def write_identification(
             else:
                 new_gains = {**gains, **start}
             updated = scenario.with_updates(
-                actuators=str(out / "identified_actuators.yaml"),
+                # absolute: a relative one would be read against the scenario's own folder
+                actuators=str(Path(out).resolve() / "identified_actuators.yaml"),
                 controller={"friction": law_friction},
             )
             written["scenario"] = write_scenario(
