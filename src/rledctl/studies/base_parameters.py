@@ -615,7 +615,7 @@ class _Problem:
             # bounds it): its factor capped at 100
             keep = np.clip(1.0 - leverage, 1e-2, 1.0)
             sums[g] = Jg.T @ (V @ ((V.T @ rg) / keep))
-        S = sums.T @ sums * (count - 1) / max(count, 1)
+        S = sums.T @ sums * max(count - 1, 1) / max(count, 1)
         cov = Hinv @ (S + np.diag(P)) @ Hinv
         # the priors' pull, H⁻¹Λ(z − centre), is a bias the sandwich does not see: counted
         # in the covariance (its mean square error), so a prior the cross-validation weights
