@@ -12,7 +12,9 @@ each step measured and recorded in ``log.info["conditioning"]``, each refusal on
   (missing slots interpolated), the second interpolates linearly at the exact stamps; the one
   whose positions are smoother (the smaller Σ(Δ²q)²/Σ(Δq)² over the joints: the wrong
   reading adds q̇·δt of white roughness) is taken. A jitter σ above :data:`MAX_JITTER` of
-  the period is refused.
+  the period (no uniform clock fits: a loop whose period itself varies) is read at the
+  stamps, on the mean period's grid, if q is smoother so than one per equal period; else
+  refused.
 - :func:`velocity_lag`: a logged velocity channel against the derivative of the position
   (both through one zero-phase low-pass): the lag of the peak of their cross-correlation
   per joint, refined to the sub-sample shift of the velocity that best matches the
@@ -127,7 +129,11 @@ def uniform_clock(log: JointLog, max_jitter: float = MAX_JITTER) -> JointLog:
         # the stamps on the mean period's grid; else refused
         period = float((t[-1] - t[0]) / (t.size - 1))
         grid = t[0] + period * np.arange(t.size)
-        interpolated = np.column_stack([np.interp(grid, t, log.q[:, i]) for i in range(log.n)])
+
+        def at(x):
+            return np.column_stack([np.interp(grid, t, x[:, i]) for i in range(log.n)])
+
+        interpolated = at(log.q)
         if not roughness(interpolated) < roughness(log.q):
             raise ConfigError(
                 f"{log.source}: the stamps jitter σ = {1e3 * sigma:.3g} ms (max "
@@ -136,10 +142,6 @@ def uniform_clock(log: JointLog, max_jitter: float = MAX_JITTER) -> JointLog:
                 "samples cannot be placed on a uniform clock"
             )
         intervals = np.diff(t)
-
-        def at(x):
-            return np.column_stack([np.interp(grid, t, x[:, i]) for i in range(log.n)])
-
         held = np.clip(np.searchsorted(t, grid + 1e-9 * period, side="right") - 1, 0, log.N - 1)
         clock = {
             "method": "interpolated at the stamps (no uniform clock fits: a varying period)",
