@@ -606,15 +606,22 @@ class _Problem:
         bounds = np.searchsorted(seg[order], np.arange(count + 1))
         sums = np.zeros((count, self.p))
         leverage_max = 0.0
+        C, C_inverse = _factor_psd(H)
         for g in range(count):
             idx = order[bounds[g] : bounds[g + 1]]
             Jg, rg = J[idx], res[idx]
-            leverage, V = np.linalg.eigh(Jg @ Hinv @ Jg.T)
-            leverage_max = max(leverage_max, float(leverage[-1]))
             # L_g ≤ I (H ≥ J_gᵀJ_g); at 1 a segment alone tells a direction (the prior
-            # bounds it): its factor capped at 100
-            keep = np.clip(1.0 - leverage, 1e-2, 1.0)
-            sums[g] = Jg.T @ (V @ ((V.T @ rg) / keep))
+            # bounds it): its factor 1/(1 − λ) capped at 100
+            if idx.size <= self.p:  # in the segment's space: L_g's eigenvectors
+                leverage, V = np.linalg.eigh(Jg @ Hinv @ Jg.T)
+                keep = np.clip(1.0 - leverage, 1e-2, 1.0)
+                sums[g] = Jg.T @ (V @ ((V.T @ rg) / keep))
+            else:  # in the parameters': J_gᵀ f(L_g) = C f(C⁻¹ A_g C⁻ᵀ) C⁻¹ J_gᵀ, A_g = J_gᵀJ_g
+                W = C_inverse @ Jg.T
+                leverage, U = np.linalg.eigh(W @ W.T)
+                keep = np.clip(1.0 - leverage, 1e-2, 1.0)
+                sums[g] = C @ (U @ ((U.T @ (W @ rg)) / keep))
+            leverage_max = max(leverage_max, float(leverage[-1]))
         S = sums.T @ sums * max(count - 1, 1) / max(count, 1)
         cov = Hinv @ (S + np.diag(P)) @ Hinv
         # the priors' pull, H⁻¹Λ(z − centre), is a bias the sandwich does not see: counted
@@ -706,6 +713,21 @@ def _ar_whitener(runs, order, floor):
         if aic < best_aic:
             best, best_aic = a, aic
     return best
+
+
+def _factor_psd(H):
+    """(C, C⁺) with H = C Cᵀ (H symmetric positive semi-definite): Cholesky's lower factor and
+    its inverse, or, where H is singular (a dead row's friction: no column and no prior), the
+    eigen-decomposition's V √Λ and its pseudo-inverse (the null directions dropped)."""
+    try:
+        C = scipy.linalg.cholesky(H, lower=True)
+        return C, scipy.linalg.solve_triangular(C, np.eye(H.shape[0]), lower=True)
+    except scipy.linalg.LinAlgError:
+        w, V = np.linalg.eigh(0.5 * (H + H.T))
+        live = w > 1e-12 * max(float(w[-1]), 1e-300)
+        root = np.sqrt(np.where(live, w, 0.0))
+        inverse = np.where(live, 1.0 / np.where(live, root, 1.0), 0.0)
+        return V * root, (V * inverse).T
 
 
 def _solve_psd(H, g):

@@ -1679,8 +1679,12 @@ def _simulated_current_residual(series, L: float, R: float, Ke: float) -> np.nda
     g, _ = zoh_lag(x)
     drive = series["u"] - Ke * (series["v"] + g * series["dv"])
     r = series["I_next"] - (-math.expm1(-x) / R) * scipy.signal.lfilter([1.0], [1.0, -a], drive)
-    decay = a ** np.arange(1, r.size + 1)
-    return r - decay * (decay @ r) / max(decay @ decay, 1e-300)
+    # the initial current's response a^k, k ≥ 1, to where it is below e⁻⁷⁰ (a^k by powers ran
+    # into subnormal numbers: 1.6 ms of a 1.8 ms call on a 20 s, 1 kHz log)
+    K = r.size if x <= 0 else min(r.size, int(math.ceil(70.0 / x)))
+    decay = np.exp(-x * np.arange(1, K + 1))
+    r[:K] -= decay * (decay @ r[:K]) / max(decay @ decay, 1e-300)
+    return r
 
 
 def _inductance_fit(series, R: float, Ke: float, L0: float, settings, where: str, name: str):
