@@ -1,8 +1,9 @@
 """``rledctl identify [SCENARIO | ROBOT ACTUATORS] --log LOG... [--validate LOG] [--out DIR]``.
 
 Reads the logs (``--log``, repeated: CSV, a saved result directory, or a ROS 2 bag:
-:func:`rledctl.logs.readers.load_log`), identifies the electrics, α_ak and friction
-(:func:`rledctl.studies.identify.identify`), predicts the validation logs, and writes the
+:func:`rledctl.logs.readers.load_logs`, a log with gaps split into its stretches),
+identifies the electrics, α_ak and friction (:func:`rledctl.studies.identify.identify`),
+predicts the validation logs, and writes the
 identified actuators, the scenario whose controller starts from the estimate and the
 report into DIR (default ``out/identify/<scenario name>``) atomically
 (:func:`rledctl.studies.identify_report.write_identification`).
@@ -72,6 +73,15 @@ _OPTIONS = (
     ),
     ("--trim", dict(type=float, metavar="S", help="time dropped at each end of a log [s]")),
     (
+        "--time-unit",
+        dict(
+            choices=("s", "ms", "us", "ns"),
+            default="s",
+            help="the unit of a CSV log's t column (default s; ns for the integer nanoseconds "
+            "ROS tools write)",
+        ),
+    ),
+    (
         "--coupled",
         dict(
             action="append",
@@ -140,7 +150,7 @@ def configure(p: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from rledctl.errors import ConfigError
-    from rledctl.logs.readers import load_log
+    from rledctl.logs.readers import load_logs
     from rledctl.model.actuators import load_actuators
     from rledctl.studies.identify import IdentifySettings, identify, validate_identification
     from rledctl.studies.identify_report import write_identification
@@ -165,9 +175,14 @@ def run(args: argparse.Namespace) -> int:
     if args.effort_held:
         settings["effort_held"] = True
     # everything is read and computed before anything is written
-    read = {"effort": _effort(args.effort), "mechanics_only": args.mechanics_only}
-    train = [load_log(p, robot, actuators, bag, **read) for p in logs]
-    checks = [load_log(p, robot, actuators, bag, **read) for p in args.validate]
+    read = {
+        "effort": _effort(args.effort),
+        "mechanics_only": args.mechanics_only,
+        "time_unit": args.time_unit,
+    }
+    # a log with gaps (dropped packets) is its stretches between them, each a log
+    train = [seg for p in logs for seg in load_logs(p, robot, actuators, bag, **read)]
+    checks = [seg for p in args.validate for seg in load_logs(p, robot, actuators, bag, **read)]
     from rledctl.symbolic.regressor import derive_regressor
 
     regressor = derive_regressor(robot)

@@ -44,8 +44,10 @@ from rledctl.errors import ConfigError
 __all__ = [
     "EFFORT_KINDS",
     "MAX_GAP",
+    "MAX_PERIOD",
     "MIN_SAMPLES",
     "QUANTITIES",
+    "TIME_UNITS",
     "UNIT_FACTOR",
     "EffortSpec",
     "JointLog",
@@ -53,8 +55,11 @@ __all__ = [
     "log_columns",
     "log_from_result",
     "log_from_result_dir",
+    "parse_log_csv",
     "read_log_csv",
     "resample_uniform",
+    "split_at_gaps",
+    "tidy_samples",
     "validate_log",
     "write_log_csv",
 ]
@@ -65,6 +70,14 @@ QUANTITIES = {"q": "rad", "I": "A", "u": "V"}
 MIN_SAMPLES = 50
 #: Longest gap between two stamps, in median sample periods, that resampling may bridge.
 MAX_GAP = 10.0
+#: Longest median sample period [s] of a log (10 Hz): a longer one is a time unit that is not
+#: the second (ms, µs, ns), or a log too slow to identify an arm's dynamics from.
+MAX_PERIOD = 0.1
+#: The units a log's ``t`` column may be written in, and their factor to seconds.
+TIME_UNITS = {"s": 1.0, "ms": 1e-3, "us": 1e-6, "ns": 1e-9}
+#: A first stamp at least this large [the column's unit] is subtracted in exact decimal
+#: arithmetic before the stamps become float64 (unix-epoch seconds or nanoseconds).
+_EXACT_OFFSET = 1e6
 #: A magnitude this many times what the hardware allows reads as a wrong unit (mA, mV).
 UNIT_FACTOR = 20.0
 #: Relative spread of the sample periods below which stamps count as uniform.
@@ -168,8 +181,15 @@ class JointLog:
 
     @property
     def Ts(self) -> float:
-        """The median sample period [s]."""
-        return float(np.median(np.diff(self.t))) if self.N > 1 else math.nan
+        """The sample period [s]: (t_end − t_0)/(N − 1) when the stamps are uniform
+        (:attr:`uniform`: the mean period, free of the stamps' round-off — the median of
+        stamps rounded to float64 at t ≈ 1.7e9 s is off by up to 2.4e-7 s), else the median
+        period."""
+        if self.N < 2:
+            return math.nan
+        if self.uniform:
+            return self.duration / (self.N - 1)
+        return float(np.median(np.diff(self.t)))
 
     @property
     def duration(self) -> float:
@@ -182,7 +202,8 @@ class JointLog:
         if self.N < 2:
             return True
         dt = np.diff(self.t)
-        return bool(np.max(np.abs(dt - self.Ts)) <= UNIFORM_TOLERANCE * self.Ts)
+        median = float(np.median(dt))
+        return bool(np.max(np.abs(dt - median)) <= UNIFORM_TOLERANCE * median)
 
     def select(self, joint_names) -> JointLog:
         """The log's columns reordered (and restricted) to ``joint_names``."""
@@ -254,10 +275,12 @@ def read_log_csv(
     effort: EffortSpec | None = None,
     mechanics_only: bool = False,
     condition: bool = False,
+    time_unit: str = "s",
 ) -> JointLog:
-    """Read a CSV log (module docstring), validate it against ``robot`` (and ``actuators``)
-    with :func:`validate_log`, and resample irregular stamps (:func:`resample_uniform`, or
-    with ``condition`` the data conditioning of :func:`~rledctl.logs.conditioning.condition_log`).
+    """Read a CSV log (module docstring, :func:`parse_log_csv`), validate it against ``robot``
+    (and ``actuators``) with :func:`validate_log`, and resample irregular stamps
+    (:func:`resample_uniform`, or with ``condition`` the data conditioning of
+    :func:`~rledctl.logs.conditioning.condition_log`).
 
     Args:
         path: the CSV file.
@@ -269,15 +292,58 @@ def read_log_csv(
         mechanics_only: the voltage columns are not needed (read when all are there).
         condition: condition the log (clock, velocity lag, dead channels) instead of the
             plain resampling.
+        time_unit: the unit of the ``t`` column, one of :data:`TIME_UNITS` (``"ns"`` for
+            the integer nanoseconds ROS tools write).
 
     Returns:
         The validated :class:`JointLog`, columns in the robot's joint order, uniform stamps.
 
     Raises:
-        ConfigError: one line naming the file and the problem.
+        ConfigError: one line naming the file and the problem (a gap of more than
+            :data:`MAX_GAP` periods included: :func:`rledctl.logs.readers.load_logs` splits the
+            log there instead).
+    """
+    log, lines = parse_log_csv(
+        path, robot, actuators, effort=effort, mechanics_only=mechanics_only, time_unit=time_unit
+    )
+    log = validate_log(log, robot, actuators, lines=lines)
+    if condition:
+        from rledctl.logs.conditioning import condition_log
+
+        return condition_log(log)
+    return resample_uniform(log)
+
+
+def parse_log_csv(
+    path: str | Path,
+    robot,
+    actuators=None,
+    *,
+    effort: EffortSpec | None = None,
+    mechanics_only: bool = False,
+    time_unit: str = "s",
+) -> tuple[JointLog, list[int]]:
+    """A CSV log as written (not validated: :func:`read_log_csv` is this and
+    :func:`validate_log`), with the file's line number of each sample.
+
+    Only the columns the log needs are read as numbers (``t``, ``q_``, the effort, ``u_`` and
+    ``qd_`` of the robot's joints); a non-finite value in another column is ignored with it.
+    ``t`` is in ``time_unit`` (:data:`TIME_UNITS`) and returned in seconds; a first stamp of
+    at least 10⁶ (unix-epoch seconds or nanoseconds) is subtracted in exact decimal
+    arithmetic from every stamp before they become float64 (t then starts at 0 and
+    ``info["t0"]`` holds the first stamp as written): the epoch in float64 would round the
+    stamps to 2.4e-7 s (seconds) or 256 ns (nanoseconds).
+
+    Raises:
+        ConfigError: one line naming the file and the problem (the header, a cell that is not
+            a number, a row of another width).
     """
     path = Path(path)
     where = str(path)
+    if time_unit not in TIME_UNITS:
+        raise ConfigError(
+            f"{where}: time unit must be one of {', '.join(TIME_UNITS)}, got {time_unit!r}"
+        )
     if not path.is_file():
         raise ConfigError(f"{where}: log file not found")
     try:
@@ -297,38 +363,47 @@ def read_log_csv(
     if not rows:
         raise ConfigError(f"{where}: the log has a header but no data rows")
     data = _numbers(rows, len(header), where)
-    bad = ~np.isfinite(data)
-    if bad.any():
-        row, col = np.argwhere(bad)[0]
-        raise ConfigError(
-            f"{where}: line {rows[row][0]}: column {header[col]} is {float(data[row, col])} "
-            "(every value must be a finite number)"
-        )
     index = {c: k for k, c in enumerate(header)}
 
     def block(prefix):
         cols = columns.get(prefix)
         return None if cols is None else data[:, [index[c] for c in cols]]
 
+    t, info = _stamps(data[:, index["t"]], rows, index["t"], TIME_UNITS[time_unit])
+    if time_unit != "s":
+        info["time_unit"] = time_unit
     log = JointLog(
-        t=data[:, index["t"]],
+        t=t,
         q=block("q"),
         I=effort.to_current(block("effort"), actuators, where),
         u=block("u"),
         joint_names=robot.joint_names,
         source=where,
         info={
+            **info,
             "columns_ignored": [c for c in header if c not in names],
             "effort": {"kind": effort.kind, "scale": effort.factors(robot.n).tolist()},
         },
         v=block("qd"),
     )
-    log = validate_log(log, robot, actuators, lines=[k for k, _ in rows])
-    if condition:
-        from rledctl.logs.conditioning import condition_log
+    return log, [k for k, _ in rows]
 
-        return condition_log(log)
-    return resample_uniform(log)
+
+def _stamps(t: np.ndarray, rows, column: int, unit: float) -> tuple[np.ndarray, dict]:
+    """The ``t`` column in seconds, and ``{"t0": first stamp as written}`` when it was
+    subtracted exactly (:func:`parse_log_csv`)."""
+    first = t[0]
+    if not (np.isfinite(first) and abs(first) >= _EXACT_OFFSET):
+        return t * unit, {}
+    from decimal import Decimal, InvalidOperation
+
+    try:
+        cells = [Decimal(text.split(",")[column].strip()) for _, text in rows]
+    except InvalidOperation:  # a non-finite cell: the float column, rebased
+        return (t - first) * unit, {"t0": float(first)}
+    origin = cells[0]
+    exact = np.array([float(c - origin) for c in cells]) * unit
+    return exact, {"t0": str(origin)}
 
 
 def log_from_result_dir(directory: str | Path) -> JointLog:
@@ -354,10 +429,15 @@ def log_from_result_dir(directory: str | Path) -> JointLog:
 def validate_log(log: JointLog, robot, actuators=None, lines: list[int] | None = None) -> JointLog:
     """Check a log against the robot (module docstring); return it in the robot's joint order.
 
+    The samples are first tidied (:func:`tidy_samples`: rows with a non-finite value dropped
+    as lost samples, repeated rows dropped, stamps out of order by a few periods sorted).
     Checks, each failing with one :class:`ConfigError` line naming ``log.source``: the
-    robot's joints all present; at least :data:`MIN_SAMPLES` samples; every value finite;
-    time strictly increasing; no gap longer than :data:`MAX_GAP` median periods; positions
-    within the joint limits (beyond them by ~180/π: degrees), velocities within
+    robot's joints all present; at least :data:`MIN_SAMPLES` samples; time strictly
+    increasing; a median period of at most :data:`MAX_PERIOD` (a longer one names the time
+    unit that would make it plausible: ms, µs, ns); no gap longer than :data:`MAX_GAP` median
+    periods (:func:`split_at_gaps` splits there instead); positions
+    within the joint limits (beyond them by ~180/π: degrees; a prismatic joint beyond them by
+    ~1000: mm), velocities within
     :data:`UNIT_FACTOR` × the URDF's (beyond them by ~180/π: degrees); currents within
     :data:`UNIT_FACTOR` × what the motor can carry (its ``current_limit``, else the stall
     current voltage_limit/R0, else the largest logged |u|/R0: beyond it, mA); voltages within
@@ -377,6 +457,7 @@ def validate_log(log: JointLog, robot, actuators=None, lines: list[int] | None =
             f"(it has {', '.join(log.joint_names) or 'none'})"
         )
     log = log.select(robot.joint_names)
+    log, lines = tidy_samples(log, lines)
 
     def at(k: int) -> str:
         return f"line {lines[k]}" if lines is not None else f"sample {k}"
@@ -385,33 +466,178 @@ def validate_log(log: JointLog, robot, actuators=None, lines: list[int] | None =
         raise ConfigError(
             f"{where}: only {log.N} samples (at least {MIN_SAMPLES} are needed to identify)"
         )
-    for name in ("t", *QUANTITIES, "v"):
-        a = getattr(log, name)
-        if a is None:
-            continue
-        bad = ~np.isfinite(a)
-        if bad.any():
-            k = int(np.argwhere(bad)[0][0])
-            col = name if a.ndim == 1 else f"{name}_{log.joint_names[np.argwhere(bad)[0][1]]}"
-            raise ConfigError(f"{where}: {at(k)}: {col} is not a finite number ({a[bad][0]!r})")
     dt = np.diff(log.t)
-    if np.any(dt <= 0):
-        k = int(np.argmax(dt <= 0)) + 1
-        raise ConfigError(
-            f"{where}: {at(k)}: t = {log.t[k]:.9g} s is not after the previous t = "
-            f"{log.t[k - 1]:.9g} s (time must increase strictly)"
-        )
     Ts = float(np.median(dt))
+    _check_period(log, Ts)
     if np.max(dt) > MAX_GAP * Ts:
         k = int(np.argmax(dt))
         raise ConfigError(
             f"{where}: {at(k + 1)}: a gap of {dt[k]:.3g} s after t = {log.t[k]:.9g} s "
             f"({dt[k] / Ts:.3g} sample periods of {Ts:.3g} s; at most {MAX_GAP:g} can be "
-            "resampled)"
+            "resampled; rledctl identify and load_logs split the log there)"
         )
     log = _unwrap_continuous(log, robot)
     _check_units(log, robot, actuators)
     return log
+
+
+def tidy_samples(
+    log: JointLog, lines: list[int] | None = None
+) -> tuple[JointLog, list[int] | None]:
+    """The log's samples as a logger meant them, and their lines (``lines``: the file's line
+    of each sample, None: counted from 0):
+
+    - a row with a non-finite value (NaN, ±inf) in t, q, the effort, u or q̇ is a lost sample:
+      dropped (the conditioning fills one missing period; a longer run is a gap);
+    - stamps out of order by at most :data:`MAX_GAP` median periods (a logger's threads or a
+      network reordering) are sorted; a step back by more (two runs in one file) is refused;
+    - a row repeating the one before (same stamp, same values: a message logged twice) is
+      dropped; two different rows at one stamp are refused.
+
+    What was done is counted in ``info["tidied"]`` and said in one
+    :class:`~rledctl.errors.Notice`.
+
+    Raises:
+        ConfigError: a column with no finite value, no row with every value finite, a step
+            back in time, two different samples at one stamp.
+    """
+    import warnings
+
+    from rledctl.errors import Notice
+
+    where = log.source
+    named = lines is not None
+    lines = list(range(log.N)) if lines is None else list(lines)
+
+    def at(k: int) -> str:
+        return f"line {lines[k]}" if named else f"sample {k}"
+
+    fields = [("t", log.t[:, None])] + [
+        (name, getattr(log, name))
+        for name in ("q", "I", "u", "v")
+        if getattr(log, name) is not None
+    ]
+    table = np.column_stack([a for _, a in fields])
+    labels = ["t"] + [
+        f"{'qd' if n == 'v' else n}_{j}" for n, _ in fields[1:] for j in log.joint_names
+    ]
+    done: dict[str, int] = {}
+    finite = np.isfinite(table)
+    if not finite.all():
+        dead = np.flatnonzero(~finite.any(axis=0))
+        if dead.size:
+            raise ConfigError(
+                f"{where}: column {labels[dead[0]]} has no finite value (every value must be "
+                "a finite number)"
+            )
+        keep = finite.all(axis=1)
+        if not keep.any():
+            k, c = np.argwhere(~finite)[0]
+            raise ConfigError(
+                f"{where}: no row has every value finite ({at(int(k))}: {labels[c]} is "
+                f"{table[k, c]!r}; are two kinds of rows interleaved?)"
+            )
+        done["non_finite_rows_dropped"] = int(np.sum(~keep))
+        table = table[keep]
+        lines = [x for x, k in zip(lines, keep, strict=True) if k]
+    t = table[:, 0]
+    dt = np.diff(t)
+    if np.any(dt < 0):
+        positive = dt[dt > 0]
+        Ts = float(np.median(positive)) if positive.size else math.inf
+        k = int(np.argmin(dt)) + 1
+        if -dt[k - 1] > MAX_GAP * Ts:
+            raise ConfigError(
+                f"{where}: {at(k)}: t = {t[k]:.9g} s goes back {t[k - 1] - t[k]:.3g} s from the "
+                f"previous t = {t[k - 1]:.9g} s ({(t[k - 1] - t[k]) / Ts:.3g} sample periods: "
+                "two runs in one file? give each as its own log)"
+            )
+        order = np.argsort(t, kind="stable")
+        done["reordered_rows"] = int(np.sum(order != np.arange(t.size)))
+        table, lines = table[order], [lines[k] for k in order]
+        t = table[:, 0]
+        dt = np.diff(t)
+    if np.any(dt == 0):
+        same = np.flatnonzero(dt == 0)
+        differ = same[np.any(table[same + 1] != table[same], axis=1)]
+        if differ.size:
+            k = int(differ[0]) + 1
+            raise ConfigError(
+                f"{where}: {at(k)}: t = {t[k]:.9g} s is not after the previous t = "
+                f"{t[k - 1]:.9g} s, with other values (time must increase strictly)"
+            )
+        keep = np.ones(t.size, bool)
+        keep[same + 1] = False
+        done["repeated_rows_dropped"] = int(same.size)
+        table, lines = table[keep], [x for x, k in zip(lines, keep, strict=True) if k]
+    if not done:
+        return log, lines if named else None
+    warnings.warn(
+        f"{where}: " + ", ".join(f"{v} {k.replace('_', ' ')}" for k, v in done.items()),
+        Notice,
+        stacklevel=2,
+    )
+    n, parts, col = log.n, {}, 1
+    for name, _ in fields[1:]:
+        parts[name] = table[:, col : col + n]
+        col += n
+    tidied = replace(log, t=table[:, 0], **parts, info={**log.info, "tidied": done})
+    return tidied, lines if named else None
+
+
+def split_at_gaps(
+    log: JointLog, lines: list[int] | None = None, max_gap: float = MAX_GAP
+) -> list[tuple[JointLog, list[int] | None]]:
+    """The log's stretches between gaps longer than ``max_gap`` median periods (dropped
+    packets, a logger paused), each with its lines (None if ``lines`` is None); the log
+    itself when it has none. A stretch's source names it (``… (stretch 2 of 3: t = …)``), its
+    info is the log's with ``info["segment"]`` = (its number, how many, its first and last t
+    [s]). Expects increasing stamps
+    (:func:`tidy_samples`)."""
+    if log.N < 3:
+        return [(log, lines)]
+    dt = np.diff(log.t)
+    Ts = float(np.median(dt))
+    cuts = np.flatnonzero(dt > max_gap * Ts) + 1
+    if cuts.size == 0:
+        return [(log, lines)]
+    bounds = [0, *cuts.tolist(), log.N]
+    out = []
+    for k, (a, b) in enumerate(zip(bounds[:-1], bounds[1:], strict=True)):
+        part = slice(a, b)
+        segment = replace(
+            log,
+            t=log.t[part],
+            q=log.q[part],
+            I=log.I[part],
+            u=None if log.u is None else log.u[part],
+            v=None if log.v is None else log.v[part],
+            source=f"{log.source} (stretch {k + 1} of {len(bounds) - 1}: t = "
+            f"{log.t[a]:.6g}…{log.t[b - 1]:.6g} s)",
+            info={
+                **log.info,
+                "segment": [k + 1, len(bounds) - 1, float(log.t[a]), float(log.t[b - 1])],
+            },
+        )
+        out.append((segment, None if lines is None else list(lines[part])))
+    return out
+
+
+def _check_period(log: JointLog, Ts: float) -> None:
+    """A median period above :data:`MAX_PERIOD`: one line naming the time unit(s) that would
+    put it between 10 µs and MAX_PERIOD."""
+    if Ts <= MAX_PERIOD:
+        return
+    fits = [u for u, f in TIME_UNITS.items() if f < 1 and 1e-5 <= Ts * f <= MAX_PERIOD]
+    hint = (
+        f"t in {' or '.join(fits)}? declare it (--time-unit {fits[0]})"
+        if fits
+        else "too slow a log to identify an arm's dynamics from"
+    )
+    raise ConfigError(
+        f"{log.source}: the median sample period is {Ts:.4g} s, longer than "
+        f"{MAX_PERIOD:g} s ({hint}; t must be in seconds)"
+    )
 
 
 def _unwrap_continuous(log: JointLog, robot) -> JointLog:
@@ -665,10 +891,17 @@ def _check_units(log: JointLog, robot, actuators) -> None:
             slack = 0.05 * (hi[i] - lo[i]) + (1e-3 if unit == "m" else 0.02)
             below, above = qi.min() < lo[i] - slack, qi.max() > hi[i] + slack
             if below or above:
-                as_deg = unit == "rad" and (
-                    qi.min() / deg >= lo[i] - slack and qi.max() / deg <= hi[i] + slack
+                # the unit that puts the motion inside the limits: degrees, or mm (prismatic)
+                factor, named = (
+                    (1e3, "mm? positions must be in m")
+                    if unit == "m"
+                    else (
+                        deg,
+                        "degrees? positions must be in rad",
+                    )
                 )
-                cause = "degrees? positions must be in rad" if as_deg else "wrong joint or unit?"
+                fits = qi.min() / factor >= lo[i] - slack and qi.max() / factor <= hi[i] + slack
+                cause = named if fits else "wrong joint or unit?"
                 raise ConfigError(
                     f"{where}: joint '{j}': q spans [{qi.min():.4g}, {qi.max():.4g}] {unit}, "
                     f"beyond its limits [{lo[i]:.4g}, {hi[i]:.4g}] ({cause})"
