@@ -7,7 +7,9 @@ stamps (validate and resample it with :func:`~rledctl.logs.joint_log.validate_lo
 :func:`~rledctl.logs.joint_log.resample_uniform`, or read it through
 :func:`~rledctl.logs.readers.load_log`). :class:`BagTopics` says where things are:
 
-- positions: ``JointState.position`` [rad], matched to the robot's joints by ``name``;
+- positions: ``JointState.position`` [rad], matched to the robot's joints by ``name``
+  (messages that name none of them — another driver publishing on the same topic, a
+  gripper's — are skipped);
 - currents: the JointState field ``current_field`` (``effort`` by default: drives commonly
   publish the measured current there) times ``current_scale`` (e.g. 0.001 for mA);
 - voltages: ``voltage_topic``, a JointState (field ``voltage_field``, by ``name``) or a
@@ -203,9 +205,13 @@ def _read_joint_states(reader, conn, typestore, robot, topics, where: str, use_h
     t, q, I, v = [], [], [], []
     names, index = None, None
     velocity = topics.current_field != "velocity"
+    ours, others = set(robot.joint_names), 0
     for _, timestamp, raw in reader.messages(connections=[conn]):
         msg = typestore.deserialize_cdr(raw, conn.msgtype)
         if msg.name != names:
+            if ours.isdisjoint(msg.name):  # another publisher's joints (a gripper driver)
+                others += 1
+                continue
             names, index = list(msg.name), _index(msg.name, robot, where, conn.topic)
         t.append(_stamp(msg, timestamp, use_header))
         q.append(_field(msg, "position", index, where, conn.topic))
@@ -215,7 +221,8 @@ def _read_joint_states(reader, conn, typestore, robot, topics, where: str, use_h
         else:
             velocity = False
     if not t:
-        raise ConfigError(f"{where}: topic '{conn.topic}' has no messages")
+        what = f" naming {robot.name}'s joints ({others} of other joints)" if others else ""
+        raise ConfigError(f"{where}: topic '{conn.topic}' has no messages{what}")
     order = np.argsort(np.asarray(t, np.int64), kind="stable")
     return (
         np.asarray(t, np.int64)[order],

@@ -17,8 +17,10 @@ each step measured and recorded in ``log.info["conditioning"]``, each refusal on
   (both through one zero-phase low-pass): the lag of the peak of their cross-correlation
   per joint, refined to the sub-sample shift of the velocity that best matches the
   derivative (least squares). A lag is corrected by shifting the velocity
-  (linear interpolation); a peak correlation below :data:`MIN_VELOCITY_CORRELATION` or a lag
-  beyond :data:`MAX_LAG` seconds is refused.
+  (linear interpolation); a peak correlation below :data:`MIN_VELOCITY_CORRELATION`, a lag
+  beyond :data:`MAX_LAG` seconds, or a gain on the derivative off 1 by more than
+  :data:`MAX_VELOCITY_GAIN_ERROR` (deg/s, another scale) is refused. A channel that stays
+  constant on a moving joint (:func:`silent_velocity`: a driver's zeros) is not read.
 - :func:`dead_channels`: an effort channel with at least :data:`DEAD_ZERO_SHARE` exact zeros
   is dead: its joint's row is left out of the fit and the score, its motion kept.
 - :func:`effort_white_level`: the effort's white-noise density above the motion's band, from
@@ -30,6 +32,7 @@ each step measured and recorded in ``log.info["conditioning"]``, each refusal on
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import replace
 from typing import TYPE_CHECKING
 
@@ -37,7 +40,7 @@ import numpy as np
 import scipy.signal
 from scipy.optimize import minimize_scalar
 
-from rledctl.errors import ConfigError
+from rledctl.errors import ConfigError, Notice
 
 if TYPE_CHECKING:  # annotations only: logs/joint_log.py calls this module (no import cycle)
     from rledctl.logs.joint_log import JointLog
@@ -46,10 +49,12 @@ __all__ = [
     "DEAD_ZERO_SHARE",
     "MAX_JITTER",
     "MAX_LAG",
+    "MAX_VELOCITY_GAIN_ERROR",
     "MIN_VELOCITY_CORRELATION",
     "condition_log",
     "dead_channels",
     "effort_white_level",
+    "silent_velocity",
     "uniform_clock",
     "velocity_lag",
 ]
@@ -60,16 +65,30 @@ MAX_JITTER = 0.2
 MAX_LAG = 1.0
 #: Smallest peak correlation of the velocity channel with the position's derivative.
 MIN_VELOCITY_CORRELATION = 0.9
+#: Largest |gain − 1| of the velocity channel on the position's derivative (its unit).
+MAX_VELOCITY_GAIN_ERROR = 0.2
 #: Share of exact zeros from which an effort channel is dead.
 DEAD_ZERO_SHARE = 0.8
 
 
 def condition_log(log: JointLog) -> JointLog:
-    """:func:`uniform_clock`, then the velocity channel's lag corrected (:func:`velocity_lag`),
-    then the dead effort channels marked (:func:`dead_channels`, ``log.dead``); what was done
-    is in ``info["conditioning"]``."""
+    """:func:`uniform_clock`, then a velocity channel that moving joints leave constant
+    dropped (:func:`silent_velocity`, a :class:`~rledctl.errors.Notice`), then the velocity
+    channel's lag corrected and its scale checked (:func:`velocity_lag`), then the dead effort
+    channels marked (:func:`dead_channels`, ``log.dead``); what was done is in
+    ``info["conditioning"]``."""
     log = uniform_clock(log)
     record = dict(log.info.get("conditioning", {}))
+    silent = silent_velocity(log)
+    if silent:
+        warnings.warn(
+            f"{log.source}: the velocity channel of moving joint(s) {', '.join(silent)} is "
+            "constant (not measured): the velocities are not read, q is differentiated",
+            Notice,
+            stacklevel=2,
+        )
+        record["velocity_not_measured"] = list(silent)
+        log = replace(log, v=None)
     if log.v is not None:
         lags, corr = velocity_lag(log)
         record["velocity_lag_s"] = dict(zip(log.joint_names, lags.tolist(), strict=True))
@@ -221,7 +240,32 @@ def velocity_lag(log: JointLog, max_lag: float = MAX_LAG) -> tuple[np.ndarray, n
             mismatch, bounds=(coarse - 2 * Ts, coarse + 2 * Ts), method="bounded"
         )
         lags[i] = float(best.x)
+        # its scale: the least-squares gain of the shifted channel on the derivative
+        shifted = np.interp(log.t + lags[i], log.t, v[:, i])[inner]
+        gain = float(shifted @ dq[inner, i]) / float(dq[inner, i] @ dq[inner, i])
+        if abs(gain - 1.0) > MAX_VELOCITY_GAIN_ERROR:
+            unit = (
+                " (deg/s? velocities must be in rad/s)"
+                if abs(gain * math.pi / 180 - 1) < 0.1
+                else ""
+            )
+            raise ConfigError(
+                f"{log.source}: joint '{joint}': the velocity channel is {gain:.4g}× the "
+                f"derivative of the position (correlation {corr[i]:.2f}){unit}: another unit "
+                "or scale than q's per second"
+            )
     return lags, corr
+
+
+def silent_velocity(log: JointLog, zero_share: float = DEAD_ZERO_SHARE) -> tuple[str, ...]:
+    """The joints that move (their position changes) whose logged velocity channel does not:
+    constant, or at least ``zero_share`` exact zeros (a driver that fills JointState's
+    ``velocity`` with zeros when it measures none)."""
+    if log.v is None:
+        return ()
+    moves = np.ptp(log.q, axis=0) > 0
+    flat = (np.ptp(log.v, axis=0) == 0) | (np.mean(log.v == 0.0, axis=0) >= zero_share)
+    return tuple(j for j, m, f in zip(log.joint_names, moves, flat, strict=True) if m and f)
 
 
 def dead_channels(log: JointLog, zero_share: float = DEAD_ZERO_SHARE) -> tuple[str, ...]:

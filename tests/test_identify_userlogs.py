@@ -1,0 +1,290 @@
+"""issue 30: identification on logs in the shapes real loggers write, never used by the other
+tests — stamps in unix-epoch seconds or integer nanoseconds, gaps, repeated and reordered
+rows, NaN rows, NaN in columns rledctl ignores, a prismatic joint in mm, ROS 2 bags with a
+second publisher on /joint_states, a velocity field of zeros or in deg/s. The log is the
+two-link arm of the independent plant (tests/independent_plant.py via
+test_identify_rates.two_link_independent_log: Pinocchio ABA + RK4 under its own 1 kHz law),
+never rledctl's simulator; each test fails on the code before its fix (silently wrong, or a
+refusal of valid input)."""
+
+from __future__ import annotations
+
+import json
+import warnings
+
+import numpy as np
+import pytest
+from rosbags.rosbag2 import StoragePlugin, Writer
+from rosbags.typesys import Stores, get_typestore
+from test_identify_rates import two_link_independent_log
+
+from rledctl.errors import ConfigError, Notice
+from rledctl.logs.joint_log import JointLog, validate_log
+from rledctl.logs.readers import load_log, load_logs
+from rledctl.model.robot import load_robot
+from rledctl.studies.identify import identify
+from rledctl.symbolic.regressor import derive_regressor
+
+READ = {"mechanics_only": True}
+
+
+@pytest.fixture(scope="module")
+def arm(tmp_path_factory):
+    """The independent two-link plant's 4 s log (q, I, the true q̇), its robot and motors, the
+    regressor, and the clean log's estimate and σ (the reference every shape is held to)."""
+    tmp = tmp_path_factory.mktemp("userlogs")
+    case = two_link_independent_log(tmp, duration=4.0)
+    case["tmp"] = tmp
+    case["regressor"] = derive_regressor(case["robot"])
+    clean = load_log(_csv(case, "clean", case["t"]), case["robot"], case["actuators"], **READ)
+    ident = identify(
+        clean, case["robot"], case["actuators"], regressor=case["regressor"], mechanics_only=True
+    )
+    case["clean"], case["alpha"], case["std"] = clean, ident.alpha_ak, ident.alpha_ak_std
+    return case
+
+
+def _csv(case, name, t, q=None, I=None, t_format="%.17g", extra=None):
+    """The log as a CSV ``t, q_<joint>..., I_<joint>...`` (``extra``: {column: values})."""
+    joints = case["robot"].joint_names
+    q = case["q"] if q is None else q
+    I = case["I"] if I is None else I
+    header = ["t", *(f"q_{j}" for j in joints), *(f"I_{j}" for j in joints)]
+    cols = [None, q, I]
+    for column, values in (extra or {}).items():
+        header.append(column)
+        cols.append(np.asarray(values, float)[:, None])
+    path = case["tmp"] / f"{name}.csv"
+    body = np.hstack(cols[1:])
+    stamps = [t_format % x for x in np.asarray(t).tolist()]  # integers stay exact
+    rows = [
+        s + "," + ",".join(f"{x:.17g}" for x in row) for s, row in zip(stamps, body, strict=True)
+    ]
+    path.write_text("\n".join([",".join(header), *rows]) + "\n")
+    return path
+
+
+def _load(case, path, **kw):
+    return load_log(path, case["robot"], case["actuators"], **READ, **kw)
+
+
+def _estimate(case, logs):
+    ident = identify(
+        logs, case["robot"], case["actuators"], regressor=case["regressor"], mechanics_only=True
+    )
+    return ident.alpha_ak
+
+
+def _same_samples(a: JointLog, b: JointLog) -> None:
+    assert a.N == b.N
+    np.testing.assert_allclose(a.t - a.t[0], b.t - b.t[0], rtol=0, atol=1e-12)
+    np.testing.assert_array_equal(a.q, b.q)
+    np.testing.assert_array_equal(a.I, b.I)
+
+
+# ------------------------------------------------------------------------------- stamps
+
+
+def test_stamps_in_integer_nanoseconds_or_ms_are_refused_then_read_exactly(arm, capsys):
+    """`rostopic echo -p` writes %time in integer ns since the epoch (1.7e18): read as seconds,
+    its 1e6 s "period" identified silently wrong (the estimate 69 % off, two scale warnings);
+    now one line naming the unit, and declared (time_unit="ns") the stamps are the clean
+    ones exactly (subtracted in integers: float64 holds 1.7e18 ns to 256 ns only)."""
+    from rledctl.cli.main import main
+
+    ns = 1_700_000_000 * 10**9 + np.arange(arm["t"].size, dtype=np.int64) * 10**6
+    path = _csv(arm, "epoch_ns", ns, t_format="%d")
+    with pytest.raises(ConfigError, match=r"t in ns\? declare it \(--time-unit ns\)"):
+        _load(arm, path)
+    log = _load(arm, path, time_unit="ns")
+    _same_samples(log, arm["clean"])
+    assert log.info["t0"] == "1700000000000000000" and log.Ts == pytest.approx(1e-3, rel=1e-12)
+    ms = _csv(arm, "ms", 1e3 * arm["t"])
+    with pytest.raises(ConfigError, match=r"median sample period is 1 s.*t in ms\?"):
+        _load(arm, ms)
+    _same_samples(_load(arm, ms, time_unit="ms"), arm["clean"])
+    # the CLI: one line, nothing written; then --time-unit ns identifies the clean estimate
+    out = arm["tmp"] / "ident_ns"
+    base = ["identify", "two_link", str(arm["tmp"] / "motors.yaml"), "--log", str(path)]
+    base += ["--mechanics-only", "--no-figures", "--out", str(out)]
+    assert main(base) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "--time-unit ns" in err and not out.exists(), err
+    assert main([*base, "--time-unit", "ns", "--json"]) == 0
+    capsys.readouterr()
+    record = json.loads((out / "identification.json").read_text())
+    estimate = np.array([a["estimate"] for a in record["alpha_ak"]])
+    np.testing.assert_allclose(estimate, arm["alpha"], rtol=1e-9, atol=1e-12)
+
+
+def test_unix_epoch_seconds_keep_the_period_exact(arm):
+    """t ≈ 1.7e9 s in float64 (ulp 2.4e-7 s): the median of the rounded periods was off by up
+    to 2.4e-4 of 1 ms, the estimate by 1.2e-4 of max|α| (0.2σ); now the stamps are rebased
+    exactly and a uniform log's period is its mean: the clean estimate to round-off."""
+    log = _load(arm, _csv(arm, "epoch_s", arm["t"] + 1.7e9))
+    assert log.t[0] == 0.0 and float(log.info["t0"]) == 1.7e9
+    assert abs(log.Ts - 1e-3) < 1e-15
+    np.testing.assert_allclose(_estimate(arm, log), arm["alpha"], rtol=1e-9, atol=1e-12)
+    # a uniform log's period is its mean, not the median of its rounded periods
+    t = 1.7e9 + 1e-3 * np.arange(arm["t"].size)
+    raw = JointLog(t=t, q=arm["q"], I=arm["I"], u=None, joint_names=arm["robot"].joint_names)
+    assert abs(raw.Ts - 1e-3) < 1e-9 < abs(float(np.median(np.diff(t))) - 1e-3)
+
+
+def test_a_gap_of_dropped_packets_splits_the_log_into_its_stretches(arm, capsys):
+    """50 ms of dropped packets in the middle (51 periods): load_log still refuses it in one
+    line, now naming the split; load_logs (and the CLI) give the two stretches, each its own
+    log on its own uniform clock — nothing interpolated across the gap — and the estimate
+    from both is the clean log's within 3σ (measured 1.8σ: the filters' edges at the gap
+    are lost). Before, the CLI refused the log."""
+    from rledctl.cli.main import main
+
+    keep = np.ones(arm["t"].size, bool)
+    keep[2000:2050] = False
+    path = _csv(arm, "gap", arm["t"][keep], arm["q"][keep], arm["I"][keep])
+    with pytest.raises(ConfigError, match="a gap of 0.051 s.*split the log there"):
+        _load(arm, path)
+    with pytest.warns(Notice, match="1 gap"):
+        parts = load_logs(path, arm["robot"], arm["actuators"], **READ)
+    assert [p.N for p in parts] == [2000, 1951]
+    assert "stretch 1 of 2" in parts[0].source and "stretch 2 of 2" in parts[1].source
+    assert all(p.uniform and abs(p.Ts - 1e-3) < 1e-12 for p in parts)
+    np.testing.assert_array_equal(parts[1].q, arm["q"][2050:])
+    z = np.abs(_estimate(arm, parts) - arm["alpha"]) / arm["std"]
+    assert np.max(z[arm["std"] > 0]) < 3.0, np.max(z)
+    out = arm["tmp"] / "ident_gap"
+    args = ["identify", "two_link", str(arm["tmp"] / "motors.yaml"), "--log", str(path)]
+    assert main([*args, "--mechanics-only", "--no-figures", "--out", str(out)]) == 0
+    assert "split the log into 2 stretches" in capsys.readouterr().err
+
+
+def test_repeated_and_reordered_rows_read_as_the_log_and_a_second_run_is_refused(arm):
+    """A row logged twice and two rows swapped (a logger's threads) were refused ("time must
+    increase strictly"); now the repeat is dropped and the rows sorted (a Notice counts
+    them): the clean samples exactly. Two rows at one stamp with other values, and a file
+    holding two runs (t back to 0), stay one-line refusals."""
+    t, q, I = arm["t"], arm["q"], arm["I"]
+    twice = np.insert(np.arange(t.size), 1500, 1500)
+    with pytest.warns(Notice, match="1 repeated rows dropped"):
+        _same_samples(_load(arm, _csv(arm, "twice", t[twice], q[twice], I[twice])), arm["clean"])
+    swap = np.arange(t.size)
+    swap[[1500, 1501]] = [1501, 1500]
+    with pytest.warns(Notice, match="2 reordered rows"):
+        _same_samples(_load(arm, _csv(arm, "swap", t[swap], q[swap], I[swap])), arm["clean"])
+    same = t.copy()
+    same[1501] = same[1500]
+    with pytest.raises(ConfigError, match="line 1503: .* with other values"):
+        _load(arm, _csv(arm, "same", same))
+    runs = np.concatenate([t[:2000], t[:2001]])
+    with pytest.raises(ConfigError, match="goes back 2 s .* two runs in one file"):
+        _load(arm, _csv(arm, "runs", runs))
+
+
+def test_nan_in_a_column_rledctl_ignores_is_ignored_and_a_nan_row_is_a_lost_sample(arm):
+    """A gripper's effort column with NaN (a column the two-link arm does not read) refused
+    the whole log; now it is ignored (the clean samples exactly). A row with a NaN position is
+    a lost sample: dropped (a Notice), its slot refilled on the clock (N kept). A column with
+    no finite value is still one line naming it."""
+    n = arm["t"].size
+    finger = np.zeros(n)
+    finger[100:110] = np.nan
+    path = _csv(arm, "nan_extra", arm["t"], extra={"q_finger": np.zeros(n), "I_finger": finger})
+    _same_samples(_load(arm, path), arm["clean"])
+    q = arm["q"].copy()
+    q[1200, 0] = np.nan
+    with pytest.warns(Notice, match="1 non finite rows dropped"):
+        log = _load(arm, _csv(arm, "nan_row", arm["t"], q))
+    assert log.N == n and log.info["conditioning"]["clock"]["missing_slots"] == 1
+    np.testing.assert_allclose(np.delete(log.q, 1200, 0), np.delete(arm["q"], 1200, 0), atol=1e-12)
+    dead = arm["I"].copy()
+    dead[:, 1] = np.nan
+    with pytest.raises(ConfigError, match="column I_joint2 has no finite value"):
+        _load(arm, _csv(arm, "nan_column", arm["t"], I=dead))
+
+
+def test_a_prismatic_joint_logged_in_mm_is_named():
+    """tests/data/lift_arm.urdf (a 0–0.4 m lift): its position in mm was "wrong joint or
+    unit?"; now "mm? positions must be in m"."""
+    from pathlib import Path
+
+    robot = load_robot(str(Path(__file__).parent / "data" / "lift_arm.urdf"))
+    t = 1e-3 * np.arange(200)
+    q = np.column_stack([0.2 + 0.1 * np.sin(t), 0.3 * np.sin(2 * t)])
+    log = JointLog(
+        t=t, q=q * [1e3, 1.0], I=np.zeros((200, 2)), u=None, joint_names=robot.joint_names
+    )
+    with pytest.raises(ConfigError, match=r"joint 'lift'.*\(mm\? positions must be in m\)"):
+        validate_log(log, robot)
+    validate_log(
+        JointLog(t=t, q=q, I=np.zeros((200, 2)), u=None, joint_names=robot.joint_names), robot
+    )
+
+
+# --------------------------------------------------------------------------------- bags
+
+
+def _bag(case, name, velocity=None, gripper=False):
+    """A rosbag2 (MCAP) of the log: /joint_states at epoch stamps in ns, the arm's joints in
+    the other order plus a finger, effort in A; ``velocity`` (N, n) in the velocity field
+    (None: empty); ``gripper``: a second driver's messages (two fingers only) in between."""
+    ts = get_typestore(Stores.ROS2_HUMBLE)
+    JointState = ts.types["sensor_msgs/msg/JointState"]
+    Header, Time = ts.types["std_msgs/msg/Header"], ts.types["builtin_interfaces/msg/Time"]
+    stamps = 1_700_000_000 * 10**9 + np.arange(case["t"].size, dtype=np.int64) * 10**6
+    path = case["tmp"] / name
+
+    def message(ns, names, position, velocity, effort):
+        header = Header(stamp=Time(sec=int(ns // 10**9), nanosec=int(ns % 10**9)), frame_id="")
+        msg = JointState(
+            header=header,
+            name=names,
+            position=np.asarray(position, float),
+            velocity=np.asarray(velocity, float),
+            effort=np.asarray(effort, float),
+        )
+        return ts.serialize_cdr(msg, JointState.__msgtype__)
+
+    names = ["joint2", "joint1", "finger"]
+    with Writer(path, version=8, storage_plugin=StoragePlugin.MCAP) as w:
+        c = w.add_connection("/joint_states", JointState.__msgtype__, typestore=ts)
+        for k, ns in enumerate(stamps):
+            q, I = case["q"][k], case["I"][k]
+            v = [] if velocity is None else [*velocity[k][::-1], 0.0]
+            w.write(c, int(ns), message(ns, names, [q[1], q[0], 0.01], v, [I[1], I[0], 0.0]))
+            if gripper and k % 10 == 0:
+                fingers = ["finger_left", "finger_right"]
+                w.write(
+                    c, int(ns) + 500_000, message(ns + 500_000, fingers, [0.01] * 2, [], [0.0] * 2)
+                )
+    return path
+
+
+def test_a_bag_with_a_second_publisher_on_joint_states_reads_as_the_arms_log(arm):
+    """A gripper driver publishing its own JointState messages (two fingers only) on
+    /joint_states refused the bag ("joint(s) joint1, joint2 ... not in its names"); now those
+    messages are skipped: the same samples as the bag without them."""
+    plain = _load(arm, _bag(arm, "plain"))
+    _same_samples(_load(arm, _bag(arm, "two_publishers", gripper=True)), plain)
+    _same_samples(plain, arm["clean"])
+
+
+def test_a_velocity_field_of_zeros_is_not_read_and_one_in_deg_s_is_refused(arm):
+    """Drivers that measure no velocity fill JointState.velocity with zeros: it was read as
+    the velocity (the conditioning's correlation skipped a flat channel) and the estimate came
+    out 48 % off with a scale warning; now a channel constant on a moving joint is not read
+    (a Notice) — the estimate is the clean one. A velocity in deg/s (correlation 1, so it
+    passed) is refused naming the unit; the true velocity in rad/s passes."""
+    n = arm["t"].size
+    with pytest.warns(Notice, match="velocity channel of moving joint.*joint1, joint2"):
+        log = _load(arm, _bag(arm, "zero_velocity", velocity=np.zeros((n, 2))))
+    assert log.v is None and log.info["conditioning"]["velocity_not_measured"] == [
+        "joint1",
+        "joint2",
+    ]
+    np.testing.assert_allclose(_estimate(arm, log), arm["alpha"], rtol=1e-9, atol=1e-12)
+    v = arm["state"]["v"]
+    with pytest.raises(ConfigError, match=r"joint 'joint1'.*57.\d+× the derivative.*deg/s\?"):
+        _load(arm, _bag(arm, "velocity_deg", velocity=np.degrees(v)))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", Notice)
+        assert _load(arm, _bag(arm, "velocity", velocity=v)).v is not None
