@@ -122,9 +122,9 @@ def test_unix_epoch_seconds_keep_the_period_exact(arm):
     to 2.4e-4 of 1 ms, the estimate by 1.2e-4 of max|α| (0.2σ); now the stamps are rebased
     exactly and a uniform log's period is its mean: the clean estimate to round-off."""
     log = _load(arm, _csv(arm, "epoch_s", arm["t"] + 1.7e9))
+    np.testing.assert_allclose(_estimate(arm, log), arm["alpha"], rtol=1e-9, atol=1e-12)
     assert log.t[0] == 0.0 and float(log.info["t0"]) == 1.7e9
     assert abs(log.Ts - 1e-3) < 1e-15
-    np.testing.assert_allclose(_estimate(arm, log), arm["alpha"], rtol=1e-9, atol=1e-12)
     # a uniform log's period is its mean, not the median of its rounded periods
     t = 1.7e9 + 1e-3 * np.arange(arm["t"].size)
     raw = JointLog(t=t, q=arm["q"], I=arm["I"], u=None, joint_names=arm["robot"].joint_names)
