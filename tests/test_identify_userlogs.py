@@ -288,3 +288,29 @@ def test_a_velocity_field_of_zeros_is_not_read_and_one_in_deg_s_is_refused(arm):
     with warnings.catch_warnings():
         warnings.simplefilter("error", Notice)
         assert _load(arm, _bag(arm, "velocity", velocity=v)).v is not None
+
+
+def test_positions_in_degrees_inside_wide_limits_are_refused(arm):
+    """The two-link arm with limits and velocity limits wide enough that its log in degrees
+    (28–72°) passes the reader's unit checks: the fit's effort scale k came out 0.0056 /
+    0.0018 on the two joints, two warnings, and an estimate and Π far from the truth were
+    written (a small motion's k: 0.019 / 0.015, Π missing 8 of 10 true entries); now k below
+    1/10 on every revolute joint is one line naming degrees among the wrong units. In rad the
+    same robot identifies (k within [0.5, 2])."""
+    import re
+
+    text = (arm["robot"].urdf_path).read_text()
+    text = re.sub(r'lower="[^"]*"', 'lower="-100"', text)
+    text = re.sub(r'upper="[^"]*"', 'upper="100"', text)
+    text = re.sub(r'velocity="[^"]*"', 'velocity="1000"', text)
+    (arm["tmp"] / "wide.urdf").write_text(text)
+    wide = load_robot(str(arm["tmp"] / "wide.urdf"))
+    assert wide.joint_names == arm["robot"].joint_names and wide.q_upper[0] == 100
+    reg = derive_regressor(wide)
+    path = _csv(arm, "degrees", arm["t"], q=np.degrees(arm["q"]))
+    log = load_log(path, wide, arm["actuators"], **READ)  # the reader's checks pass
+    with pytest.raises(ConfigError, match=r"under 1/10× .* every revolute joint .* degrees"):
+        identify(log, wide, arm["actuators"], regressor=reg, mechanics_only=True)
+    rad = load_log(_csv(arm, "rad", arm["t"]), wide, arm["actuators"], **READ)
+    ident = identify(rad, wide, arm["actuators"], regressor=reg, mechanics_only=True)
+    assert np.all((ident.effort_scale > 0.5) & (ident.effort_scale < 2)), ident.effort_scale

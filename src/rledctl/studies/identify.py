@@ -53,6 +53,7 @@ __all__ = [
     "COUPLED_UNITS",
     "ELECTRICAL",
     "ENCODER_CORRECTION_UNCERTAINTY",
+    "UNIT_SCALE",
     "IdentifySettings",
     "Identification",
     "Validation",
@@ -72,6 +73,10 @@ __all__ = [
 #: rounding error's path through the back-EMF, :func:`encoder_quantum`) is taken as uncertain:
 #: σ(ln L̂) includes this fraction of how far the correction moved ln L̂.
 ENCODER_CORRECTION_UNCERTAINTY = 0.2
+
+#: The effort scale k (logged effort over the nominal model's prediction, about 1) beyond
+#: which, below 1/UNIT_SCALE or above UNIT_SCALE on every revolute joint, a unit is wrong.
+UNIT_SCALE = 10.0
 
 #: The electrical parameters of eq. (2), in column order, and their units.
 ELECTRICAL = {"L": "H", "R": "Ω", "Ke": "V·s/rad"}
@@ -890,6 +895,7 @@ def _identify(
             reference=reference[i],
         )
         rows.append(fit if i not in drive_of else replace(fit, shared=shared))
+    _refuse_wrong_units(effort_scale, robot.joint_types, joints, where)
     structural = tuple(name for fit in rows for name in fit.structural)
     base = base_fit = None
     if settings.whole_arm:
@@ -1174,6 +1180,32 @@ def _held_row(names, prior, settings) -> RowFit:
         design=np.zeros((0, p)),
         target=np.zeros(0),
         held=np.ones(p, bool),
+    )
+
+
+def _refuse_wrong_units(effort_scale: np.ndarray, joint_types, joints, where: str) -> None:
+    """The effort scale k (:func:`_effort_scale`) of every revolute joint an order of magnitude
+    off 1 (below 1/:data:`UNIT_SCALE` or above it): a unit is wrong, not the model — positions
+    in degrees whose motion stays inside the limits (so the reader's checks pass: the
+    nominal model then predicts 57× the inertial and 57²× the centripetal effort; k = 0.006 /
+    0.002 on the two-link arm, and before this an estimate and Π far from the truth were
+    written behind two warnings), a motor-side effort (k ≈ 1/gear ratio), a torque declared
+    as a current or the reverse (k ≈ K_N0^±1). One ConfigError; one joint alone off stays a
+    warning (a prismatic lift whose effort is a force offset has k = 0.005)."""
+    revolute = [
+        (j, k)
+        for j, k, kind in zip(joints, effort_scale, joint_types, strict=True)
+        if kind != "prismatic" and np.isfinite(k)
+    ]
+    k = np.array([x for _, x in revolute])
+    if not k.size or not (np.all(np.abs(k) < 1 / UNIT_SCALE) or np.all(k > UNIT_SCALE)):
+        return
+    named = ", ".join(f"{j} {x:.3g}" for j, x in revolute)
+    raise ConfigError(
+        f"{where}: the logged effort is {'under 1/' if k[0] < 1 else 'over '}{UNIT_SCALE:g}× "
+        f"what the nominal model predicts on every revolute joint ({named}): a wrong unit — "
+        "positions in degrees (q must be in rad)? a motor-side effort (× the gear ratio)? a "
+        "torque declared as a current or the reverse (--effort)?"
     )
 
 
