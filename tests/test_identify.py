@@ -206,9 +206,10 @@ def test_cli_bad_log_is_one_line_exit_2_and_nothing_written(identified, capsys, 
     setup, log, _, _, tmp = identified
     path = tmp / f"bad_{case}.csv"
     if case == "nan":
-        bad = dataclasses.replace(log, I=np.where(np.arange(log.N)[:, None] == 70, np.nan, log.I))
+        # a whole column (one NaN row is a lost sample, dropped: test_identify_userlogs.py)
+        bad = dataclasses.replace(log, I=np.where(np.arange(log.n)[None, :] == 0, np.nan, log.I))
         write_log_csv(bad, path)
-        expected = "column I_joint1 is nan"
+        expected = "column I_joint1 has no finite value"
     elif case == "missing":
         write_log_csv(log, path)
         lines = path.read_text().splitlines()

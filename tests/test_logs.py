@@ -87,9 +87,9 @@ def _write(tmp_path, log, edit=None, name="bad.csv"):
     "case, expected",
     [
         ("missing_joint", "missing column(s) q_joint2, I_joint2, u_joint2 (joint(s) joint2"),
-        ("nan", "line 103: column I_joint1 is nan"),
+        ("nan", "column I_joint1 has no finite value"),  # one NaN row: a lost sample
         ("text", "line 53: 'abc' is not a number"),
-        ("time_back", "line 54: t = 0.049 s is not after the previous t = 0.05 s"),
+        ("time_back", "line 54: t = 0.049 s is not after the previous t = 0.049 s, with other"),
         ("degrees", "joint 'joint1': q spans"),
         ("milliamps", "(mA? currents must be in A)"),
         ("millivolts", "(mV? voltages must be in V)"),
@@ -113,7 +113,7 @@ def test_a_bad_log_is_one_line_naming_the_file_and_the_problem(
             return [lines[0]] + [",".join(r.split(",")[k] for k in keep) for r in lines[1:]]
 
     elif case == "nan":
-        log.I[100, 0] = math.nan
+        log.I[:, 0] = math.nan
     elif case == "text":
 
         def edit(lines):
