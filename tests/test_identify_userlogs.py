@@ -314,3 +314,30 @@ def test_positions_in_degrees_inside_wide_limits_are_refused(arm):
     rad = load_log(_csv(arm, "rad", arm["t"]), wide, arm["actuators"], **READ)
     ident = identify(rad, wide, arm["actuators"], regressor=reg, mechanics_only=True)
     assert np.all((ident.effort_scale > 0.5) & (ident.effort_scale < 2)), ident.effort_scale
+
+
+def test_a_locked_joint_logged_elsewhere_than_its_lock_is_a_warning(tmp_path):
+    """tests/data/lift_arm.urdf with its shoulder locked at 0 (the lift alone actuated): a log
+    whose q_shoulder sits at 0.5 rad was read without a word (the column ignored, the model's
+    link 0.5 rad away from the arm's); now one warning naming the joint and both values. At
+    its lock value: none."""
+    from pathlib import Path
+
+    robot = load_robot(
+        str(Path(__file__).parent / "data" / "lift_arm.urdf"), locked={"shoulder": 0}
+    )
+    assert robot.joint_names == ("lift",) and robot.locked_joints == ("shoulder",)
+    t = 1e-3 * np.arange(200)
+    lift = 0.2 + 0.1 * np.sin(t)
+
+    def csv(name, shoulder):
+        table = np.column_stack([t, lift, np.zeros_like(t), np.full_like(t, shoulder)])
+        path = tmp_path / name
+        np.savetxt(path, table, delimiter=",", header="t,q_lift,I_lift,q_shoulder", comments="")
+        return path
+
+    with pytest.warns(UserWarning, match=r"'shoulder' is locked at 0 .* spans \[0.5, 0.5\]"):
+        load_log(csv("elsewhere.csv", 0.5), robot, **READ)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", UserWarning)
+        load_log(csv("at_lock.csv", 0.0), robot, **READ)

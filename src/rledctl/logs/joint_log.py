@@ -328,6 +328,8 @@ def parse_log_csv(
 
     Only the columns the log needs are read as numbers (``t``, ``q_``, the effort, ``u_`` and
     ``qd_`` of the robot's joints); a non-finite value in another column is ignored with it.
+    A locked joint's ``q_`` column (not a gripper's) that leaves its locked value by more than
+    0.02 is a warning: the model holds the links beyond it elsewhere.
     ``t`` is in ``time_unit`` (:data:`TIME_UNITS`) and returned in seconds; a first stamp of
     at least 10⁶ (unix-epoch seconds or nanoseconds) is subtracted in exact decimal
     arithmetic from every stamp before they become float64 (t then starts at 0 and
@@ -369,6 +371,7 @@ def parse_log_csv(
         cols = columns.get(prefix)
         return None if cols is None else data[:, [index[c] for c in cols]]
 
+    _check_locked(robot, header, data, where)
     t, info = _stamps(data[:, index["t"]], rows, index["t"], TIME_UNITS[time_unit])
     if time_unit != "s":
         info["time_unit"] = time_unit
@@ -387,6 +390,28 @@ def parse_log_csv(
         v=block("qd"),
     )
     return log, [k for k, _ in rows]
+
+
+def _check_locked(robot, header: list[str], data: np.ndarray, where: str) -> None:
+    """A warning for each joint the model locks (not a gripper's) whose logged ``q_<joint>``
+    leaves its locked value by more than 0.02 (rad or m): the links beyond it were not where
+    the model holds them, so the identified dynamics are another arm's."""
+    import warnings
+
+    grippers = set(getattr(robot, "gripper_joints", ()) or ())
+    for j, value in zip(robot.locked_joints, robot.locked_values, strict=True):
+        column = f"q_{j}"
+        if j in grippers or column not in header:
+            continue
+        q = data[:, header.index(column)]
+        q = q[np.isfinite(q)]
+        if q.size and np.max(np.abs(q - value)) > 0.02:
+            warnings.warn(
+                f"{where}: joint '{j}' is locked at {value:.4g} in the model, but the log's "
+                f"{column} spans [{q.min():.4g}, {q.max():.4g}]: the links beyond it were "
+                "elsewhere (lock it at its logged value, or actuate it)",
+                stacklevel=3,
+            )
 
 
 def _stamps(t: np.ndarray, rows, column: int, unit: float) -> tuple[np.ndarray, dict]:
