@@ -9,6 +9,7 @@ refusal of valid input)."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import warnings
 
@@ -183,8 +184,9 @@ def test_repeated_and_reordered_rows_read_as_the_log_and_a_second_run_is_refused
 def test_nan_in_a_column_rledctl_ignores_is_ignored_and_a_nan_row_is_a_lost_sample(arm):
     """A gripper's effort column with NaN (a column the two-link arm does not read) refused
     the whole log; now it is ignored (the clean samples exactly). A row with a NaN position is
-    a lost sample: dropped (a Notice), its slot refilled on the clock (N kept). A column with
-    no finite value is still one line naming it."""
+    a lost sample: dropped (a Notice), its slot refilled on the clock (N kept) and left out of
+    the fit with what the fit's filters spread of it. A column with no finite value is still
+    one line naming it."""
     n = arm["t"].size
     finger = np.zeros(n)
     finger[100:110] = np.nan
@@ -196,6 +198,17 @@ def test_nan_in_a_column_rledctl_ignores_is_ignored_and_a_nan_row_is_a_lost_samp
         log = _load(arm, _csv(arm, "nan_row", arm["t"], q))
     assert log.N == n and log.info["conditioning"]["clock"]["missing_slots"] == 1
     np.testing.assert_allclose(np.delete(log.q, 1200, 0), np.delete(arm["q"], 1200, 0), atol=1e-12)
+    # three lost samples: their slots interpolated moved the estimate by 7σ (the dither-driven
+    # current is rough); now the fit leaves out what its filters spread of them (±0.19 s): the
+    # estimate is that of the clean log with the same samples left out, to 0.34σ (measured)
+    q[1201:1203, 1] = np.nan
+    with pytest.warns(Notice, match="3 non finite rows dropped"):
+        lost = _load(arm, _csv(arm, "nan_rows", arm["t"], q))
+    assert lost.filled == pytest.approx([1.2, 1.201, 1.202], abs=1e-12)
+    same = dataclasses.replace(arm["clean"], filled=lost.filled)
+    sigma = np.where(arm["std"] > 0, arm["std"], np.inf)
+    shift = np.abs(_estimate(arm, lost) - _estimate(arm, same)) / sigma
+    assert np.max(shift) < 0.5, np.max(shift)
     dead = arm["I"].copy()
     dead[:, 1] = np.nan
     with pytest.raises(ConfigError, match="column I_joint2 has no finite value"):

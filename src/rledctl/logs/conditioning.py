@@ -174,8 +174,17 @@ def uniform_clock(log: JointLog, max_jitter: float = MAX_JITTER) -> JointLog:
         "from_samples": log.N,
     }
     info = {**log.info, "conditioning": {**log.info.get("conditioning", {}), "clock": clock}}
+    if use_slots:
+        lost = np.setdiff1d(np.arange(M), slot.astype(int))
+        filled = tuple(float(x) for x in grid_t[lost])
+    else:
+        from rledctl.logs.joint_log import unmeasured_times
+
+        filled = unmeasured_times(grid, t, b)
+        filled = tuple(float(x - grid[0] + t[0]) for x in filled)
     return replace(
         log,
+        filled=(*log.filled, *filled),
         t=grid_t,
         q=snapped if use_slots else interpolated,
         I=resample(log.I),

@@ -60,6 +60,7 @@ __all__ = [
     "resample_uniform",
     "split_at_gaps",
     "tidy_samples",
+    "unmeasured_times",
     "validate_log",
     "write_log_csv",
 ]
@@ -140,6 +141,9 @@ class JointLog:
         dead: joints whose effort channel is dead (mostly exact zeros,
             :func:`~rledctl.logs.conditioning.dead_channels`): their rows are left out of the
             fit and the score, their motion is kept.
+        filled: the times [s] of samples that were not measured but interpolated onto the
+            uniform clock (a lost sample's slot: :func:`unmeasured_times`); the fit leaves
+            out what its filters spread of them.
     """
 
     t: np.ndarray
@@ -151,6 +155,7 @@ class JointLog:
     info: dict = field(default_factory=dict)
     v: np.ndarray | None = None
     dead: tuple[str, ...] = ()
+    filled: tuple[float, ...] = ()
 
     def __post_init__(self) -> None:
         t = np.asarray(self.t, float).ravel()
@@ -700,7 +705,27 @@ def resample_uniform(log: JointLog, Ts: float | None = None) -> JointLog:
     held = np.clip(np.searchsorted(log.t, grid + 1e-9 * Ts, side="right") - 1, 0, log.N - 1)
     info = {**log.info, "resampled": {"Ts": Ts, "from_samples": log.N, "method": "interpolated"}}
     u = None if log.u is None else log.u[held]
-    return replace(log, t=grid, q=interp(log.q), I=interp(log.I), u=u, v=interp(log.v), info=info)
+    filled = (*log.filled, *unmeasured_times(grid, log.t, Ts))
+    return replace(
+        log,
+        t=grid,
+        q=interp(log.q),
+        I=interp(log.I),
+        u=u,
+        v=interp(log.v),
+        info=info,
+        filled=filled,
+    )
+
+
+def unmeasured_times(grid: np.ndarray, stamps: np.ndarray, Ts: float) -> tuple[float, ...]:
+    """The times of ``grid`` [s] with no stamp within Ts/2 (a sample there is interpolated
+    from stamps at least Ts/2 away: a lost sample's slot, not a measurement)."""
+    k = np.clip(np.searchsorted(stamps, grid), 1, max(stamps.size - 1, 1))
+    near = np.minimum(
+        np.abs(grid - stamps[k - 1]), np.abs(stamps[np.minimum(k, stamps.size - 1)] - grid)
+    )
+    return tuple(float(x) for x in grid[near > 0.5 * Ts])
 
 
 def decimate_log(log: JointLog, factor: int) -> JointLog:

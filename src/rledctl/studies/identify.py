@@ -1568,8 +1568,9 @@ def _electrical_rows(log, f_e: float, settings: IdentifySettings):
     step = max(1, int(fs / (5.0 * f_e)))
     keep = _trimmed(u.shape[0], Ts, settings, log.source, f_e)
     sel = slice(keep.start, keep.stop, step)
-    cols = [np.column_stack([F[c][sel, i] for c in range(4)]) for i in range(log.n)]
-    return cols, [F[4][sel, i] for i in range(log.n)]
+    measured = _measured(log, log.t[:-1][sel], 3.0 / f_e)
+    cols = [np.column_stack([F[c][sel, i] for c in range(4)])[measured] for i in range(log.n)]
+    return cols, [F[4][sel, i][measured] for i in range(log.n)]
 
 
 def _electrical_fit(C, y, Ts, names, settings: IdentifySettings, where: str, L=None) -> RowFit:
@@ -1920,9 +1921,10 @@ def _velocity_chain(log, f_q, settings):
     d2 = max(1, int(fs1 / (2.5 * f_q)))
     keep = _trimmed(q_dot.shape[0], 1.0 / fs1, settings, log.source, 0.5 * f_q)
     sel = slice(keep.start, keep.stop, d2)
+    measured = _measured(log, log.t[::d1][sel], 3.0 / (0.5 * f_q))
 
     def column(i, eps):
-        return _filtfilt(sos2, np.tanh(q_dot[:, i] / eps))[sel]
+        return _filtfilt(sos2, np.tanh(q_dot[:, i] / eps))[sel][measured]
 
     return q_dot, column
 
@@ -2016,6 +2018,7 @@ def _mechanical_rows(
     d2 = max(1, int(fs1 / (2.5 * f_q)))
     keep = _trimmed(t.size, 1.0 / fs1, settings, log.source, 0.5 * f_q)
     sel = slice(keep.start, keep.stop, d2)
+    measured = _measured(log, t[sel], 3.0 / (0.5 * f_q))
     cols, target = [], []
     coupled = {}  # row → (the other joint, the factor of its columns, of the tanh, s)
     for a, b, c in settings.coupled_drives(log.joint_names):
@@ -2029,11 +2032,34 @@ def _mechanical_rows(
             X = np.column_stack([X, c * q_ddot[:, o], c * q_dot[:, o], w])
         if settings.effort_offset and not _has_constant_column(blocks[:, sl]):
             X = np.column_stack([X, np.ones(X.shape[0])])
-        cols.append(_filtfilt(sos2, X)[sel])
-        target.append(_filtfilt(sos2, I_f[:, i])[sel])
+        cols.append(_filtfilt(sos2, X)[sel][measured])
+        target.append(_filtfilt(sos2, I_f[:, i])[sel][measured])
     if keep_time:
-        return cols, target, t[sel]
+        return cols, target, t[sel][measured]
     return cols, target
+
+
+def _measured(log, times: np.ndarray, window: float) -> np.ndarray:
+    """(len(times),) bool: the fit's samples at ``times`` [s] with no sample the log did not
+    measure (``log.filled``: a lost sample's slot, interpolated onto the clock) within
+    ±``window`` [s] — three time constants of the fit's filter, which spreads the
+    interpolation's error that far (on the independent two-link log with its ±2 V dither,
+    three lost samples interpolated moved the estimate by 7σ, one by 1.4σ)."""
+    if not log.filled:
+        return np.ones(times.size, bool)
+    f = np.sort(np.asarray(log.filled, float))
+    k = np.searchsorted(f, times)
+    gap = np.minimum(
+        np.abs(times - f[np.clip(k - 1, 0, f.size - 1)]),
+        np.abs(f[np.clip(k, 0, f.size - 1)] - times),
+    )
+    ok = gap > window
+    if np.count_nonzero(ok) < 20:
+        raise ConfigError(
+            f"{log.source}: {len(log.filled)} lost samples (interpolated onto the clock) leave "
+            f"{np.count_nonzero(ok)} of {times.size} fit samples {window:.3g} s clear of them"
+        )
+    return ok
 
 
 def _fit(
