@@ -719,13 +719,14 @@ def resample_uniform(log: JointLog, Ts: float | None = None) -> JointLog:
 
 
 def unmeasured_times(grid: np.ndarray, stamps: np.ndarray, Ts: float) -> tuple[float, ...]:
-    """The times of ``grid`` [s] with no stamp within Ts/2 (a sample there is interpolated
-    from stamps at least Ts/2 away: a lost sample's slot, not a measurement)."""
-    k = np.clip(np.searchsorted(stamps, grid), 1, max(stamps.size - 1, 1))
-    near = np.minimum(
-        np.abs(grid - stamps[k - 1]), np.abs(stamps[np.minimum(k, stamps.size - 1)] - grid)
-    )
-    return tuple(float(x) for x in grid[near > 0.5 * Ts])
+    """The times of ``grid`` [s] that fall inside an interval between two ``stamps`` longer
+    than 1.5·``Ts`` (a lost sample's slot: what is there is interpolated across the missing
+    sample, not measured); a stamp's own time is never one of them."""
+    stamps = np.asarray(stamps, float)
+    k = np.clip(np.searchsorted(stamps, grid, side="right") - 1, 0, max(stamps.size - 2, 0))
+    long = np.diff(stamps)[k] > 1.5 * Ts if stamps.size > 1 else np.zeros(grid.size, bool)
+    off = np.abs(grid - stamps[k]) > 1e-9 * Ts
+    return tuple(float(x) for x in grid[long & off])
 
 
 def decimate_log(log: JointLog, factor: int) -> JointLog:
