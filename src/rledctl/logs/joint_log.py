@@ -17,12 +17,16 @@ the effort — ``I_<joint>`` [A] (current), ``tau_<joint>`` [N·m] (torque) or `
 velocity. :class:`EffortSpec` gives the effort's kind and its per-joint scale and sign to
 SI units; a torque is turned into the current domain by the actuator file's K_N0.
 
-:func:`read_log_csv` reads and validates one (:func:`validate_log`): every joint's three
-columns present, every value finite, time strictly increasing, no gap longer than
-:data:`MAX_GAP` samples, and the units plausible (positions beyond the joint limits or
-velocities beyond the URDF's by the factor 180/π are degrees; currents beyond what the
-motors can carry by :data:`UNIT_FACTOR` are mA; voltages beyond the supply are mV). Each
-failure is one :class:`~rledctl.errors.ConfigError` line naming the file and the problem.
+:func:`read_log_csv` reads (:func:`parse_log_csv`: ``t`` in any of :data:`TIME_UNITS`,
+epoch stamps subtracted exactly) and validates one (:func:`validate_log`): every joint's
+columns present; the samples tidied as a logger meant them (:func:`tidy_samples`: rows with a
+non-finite value are lost samples, repeated rows dropped, rows a few periods out of order
+sorted); time strictly increasing, a plausible period (at most :data:`MAX_PERIOD`), no gap
+longer than :data:`MAX_GAP` samples (:func:`split_at_gaps` cuts a log there), and the units
+plausible (positions beyond the joint limits or velocities beyond the URDF's by the factor
+180/π are degrees, a prismatic joint's by 1000 mm; currents beyond what the motors can carry
+by :data:`UNIT_FACTOR` are mA; voltages beyond the supply are mV). Each failure is one
+:class:`~rledctl.errors.ConfigError` line naming the file and the problem.
 Irregular stamps are resampled onto a uniform grid (:func:`resample_uniform`: q and I
 interpolated linearly, u held). :func:`log_from_result` turns a simulated run into a log with
 the scenario's sensing applied (encoder rounding, current noise: the q and I the controller

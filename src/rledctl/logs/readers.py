@@ -27,7 +27,12 @@ from rledctl.logs.joint_log import (
     validate_log,
 )
 
-__all__ = ["load_log", "load_logs"]
+__all__ = ["MIN_STRETCH", "load_log", "load_logs"]
+
+#: Shortest stretch between gaps [s] that :func:`load_logs` keeps: the identification trims
+#: 0.25 s plus three time constants of its mechanical filter (0.19 s at a 32 Hz cutoff, 0.6 s
+#: at its lowest, 10 Hz) at each end of a log, which leaves nothing of a shorter one.
+MIN_STRETCH = 1.0
 
 
 def load_log(
@@ -40,8 +45,9 @@ def load_log(
     mechanics_only: bool = False,
     time_unit: str = "s",
 ) -> JointLog:
-    """Any log rledctl reads, validated and uniform: a CSV (:func:`read_log_csv`), a saved
-    result directory (:func:`log_from_result_dir`), or a ROS 2 bag — a directory with
+    """Any log rledctl reads, validated and uniform: a CSV
+    (:func:`~rledctl.logs.joint_log.read_log_csv`), a saved result directory
+    (:func:`~rledctl.logs.joint_log.log_from_result_dir`), or a ROS 2 bag — a directory with
     ``metadata.yaml``, a ``.db3`` or a ``.mcap`` (:func:`rledctl.logs.bags.read_bag`, read
     with ``bag``, a :class:`~rledctl.logs.bags.BagTopics`).
 
@@ -106,12 +112,6 @@ def load_logs(
             stacklevel=2,
         )
     return [_finish(path, seg, seg_lines, robot, actuators) for seg, seg_lines in kept]
-
-
-#: Shortest stretch between gaps [s] that :func:`load_logs` keeps: the identification trims
-#: 0.25 s plus three time constants of its mechanical filter (0.19 s at a 32 Hz cutoff, 0.6 s
-#: at its lowest, 10 Hz) at each end of a log, which leaves nothing of a shorter one.
-MIN_STRETCH = 1.0
 
 
 def _read(path, robot, actuators, bag, effort, mechanics_only, time_unit):
