@@ -53,6 +53,7 @@ __all__ = [
     "COUPLED_UNITS",
     "ELECTRICAL",
     "ENCODER_CORRECTION_UNCERTAINTY",
+    "UNIT_SCALE",
     "IdentifySettings",
     "Identification",
     "Validation",
@@ -74,6 +75,10 @@ __all__ = [
 #: rounding error's path through the back-EMF, :func:`encoder_quantum`) is taken as uncertain:
 #: σ(ln L̂) includes this fraction of how far the correction moved ln L̂.
 ENCODER_CORRECTION_UNCERTAINTY = 0.2
+
+#: The effort scale k (logged effort over the nominal model's prediction, about 1) beyond
+#: which, below 1/UNIT_SCALE or above UNIT_SCALE on every revolute joint, a unit is wrong.
+UNIT_SCALE = 10.0
 
 #: The electrical parameters of eq. (2), in column order, and their units.
 ELECTRICAL = {"L": "H", "R": "Ω", "Ke": "V·s/rad"}
@@ -894,6 +899,7 @@ def _identify(
             reference=reference[i],
         )
         rows.append(fit if i not in drive_of else replace(fit, shared=shared))
+    _refuse_wrong_units(effort_scale, robot.joint_types, joints, where)
     structural = tuple(name for fit in rows for name in fit.structural)
     base = base_fit = None
     whiten_used = 0
@@ -1184,6 +1190,32 @@ def _held_row(names, prior, settings) -> RowFit:
         design=np.zeros((0, p)),
         target=np.zeros(0),
         held=np.ones(p, bool),
+    )
+
+
+def _refuse_wrong_units(effort_scale: np.ndarray, joint_types, joints, where: str) -> None:
+    """The effort scale k (:func:`_effort_scale`) of every revolute joint an order of magnitude
+    off 1 (below 1/:data:`UNIT_SCALE` or above it): a unit is wrong, not the model — positions
+    in degrees whose motion stays inside the limits (so the reader's checks pass: the
+    nominal model then predicts 57× the inertial and 57²× the centripetal effort; k = 0.006 /
+    0.002 on the two-link arm, and before this an estimate and Π far from the truth were
+    written behind two warnings), a motor-side effort (k ≈ 1/gear ratio), a torque declared
+    as a current or the reverse (k ≈ K_N0^±1). One ConfigError; one joint alone off stays a
+    warning (a prismatic lift whose effort is a force offset has k = 0.005)."""
+    revolute = [
+        (j, k)
+        for j, k, kind in zip(joints, effort_scale, joint_types, strict=True)
+        if kind != "prismatic" and np.isfinite(k)
+    ]
+    k = np.array([x for _, x in revolute])
+    if not k.size or not (np.all(np.abs(k) < 1 / UNIT_SCALE) or np.all(k > UNIT_SCALE)):
+        return
+    named = ", ".join(f"{j} {x:.3g}" for j, x in revolute)
+    raise ConfigError(
+        f"{where}: the logged effort is {'under 1/' if k[0] < 1 else 'over '}{UNIT_SCALE:g}× "
+        f"what the nominal model predicts on every revolute joint ({named}): a wrong unit — "
+        "positions in degrees (q must be in rad)? a motor-side effort (× the gear ratio)? a "
+        "torque declared as a current or the reverse (--effort)?"
     )
 
 
@@ -1546,8 +1578,9 @@ def _electrical_rows(log, f_e: float, settings: IdentifySettings):
     step = max(1, int(fs / (5.0 * f_e)))
     keep = _trimmed(u.shape[0], Ts, settings, log.source, f_e)
     sel = slice(keep.start, keep.stop, step)
-    cols = [np.column_stack([F[c][sel, i] for c in range(4)]) for i in range(log.n)]
-    return cols, [F[4][sel, i] for i in range(log.n)]
+    measured = _measured(log, log.t[:-1][sel], 3.0 / f_e)
+    cols = [np.column_stack([F[c][sel, i] for c in range(4)])[measured] for i in range(log.n)]
+    return cols, [F[4][sel, i][measured] for i in range(log.n)]
 
 
 def _electrical_fit(C, y, Ts, names, settings: IdentifySettings, where: str, L=None) -> RowFit:
@@ -1935,9 +1968,10 @@ def _velocity_chain(log, f_q, settings):
     d2 = max(1, int(fs1 / (2.5 * f_q)))
     keep = _trimmed(q_dot.shape[0], 1.0 / fs1, settings, log.source, 0.5 * f_q)
     sel = slice(keep.start, keep.stop, d2)
+    measured = _measured(log, log.t[::d1][sel], 3.0 / (0.5 * f_q))
 
     def column(i, eps):
-        return _filtfilt(sos2, np.tanh(q_dot[:, i] / eps))[sel]
+        return _filtfilt(sos2, np.tanh(q_dot[:, i] / eps))[sel][measured]
 
     return q_dot, column
 
@@ -2031,6 +2065,7 @@ def _mechanical_rows(
     d2 = max(1, int(fs1 / (2.5 * f_q)))
     keep = _trimmed(t.size, 1.0 / fs1, settings, log.source, 0.5 * f_q)
     sel = slice(keep.start, keep.stop, d2)
+    measured = _measured(log, t[sel], 3.0 / (0.5 * f_q))
     cols, target = [], []
     coupled = {}  # row → (the other joint, the factor of its columns, of the tanh, s)
     for a, b, c in settings.coupled_drives(log.joint_names):
@@ -2044,11 +2079,34 @@ def _mechanical_rows(
             X = np.column_stack([X, c * q_ddot[:, o], c * q_dot[:, o], w])
         if settings.effort_offset and not _has_constant_column(blocks[:, sl]):
             X = np.column_stack([X, np.ones(X.shape[0])])
-        cols.append(_filtfilt(sos2, X)[sel])
-        target.append(_filtfilt(sos2, I_f[:, i])[sel])
+        cols.append(_filtfilt(sos2, X)[sel][measured])
+        target.append(_filtfilt(sos2, I_f[:, i])[sel][measured])
     if keep_time:
-        return cols, target, t[sel]
+        return cols, target, t[sel][measured]
     return cols, target
+
+
+def _measured(log, times: np.ndarray, window: float) -> np.ndarray:
+    """(len(times),) bool: the fit's samples at ``times`` [s] with no sample the log did not
+    measure (``log.filled``: a lost sample's slot, interpolated onto the clock) within
+    ±``window`` [s] — three time constants of the fit's filter, which spreads the
+    interpolation's error that far (on the independent two-link log with its ±2 V dither,
+    three lost samples interpolated moved the estimate by 7σ, one by 1.4σ)."""
+    if not log.filled:
+        return np.ones(times.size, bool)
+    f = np.sort(np.asarray(log.filled, float))
+    k = np.searchsorted(f, times)
+    gap = np.minimum(
+        np.abs(times - f[np.clip(k - 1, 0, f.size - 1)]),
+        np.abs(f[np.clip(k, 0, f.size - 1)] - times),
+    )
+    ok = gap > window
+    if np.count_nonzero(ok) < 20:
+        raise ConfigError(
+            f"{log.source}: {len(log.filled)} lost samples (interpolated onto the clock) leave "
+            f"{np.count_nonzero(ok)} of {times.size} fit samples {window:.3g} s clear of them"
+        )
+    return ok
 
 
 def _fit(
