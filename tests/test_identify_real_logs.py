@@ -183,6 +183,25 @@ def test_the_rows_are_whitened_only_where_the_encoders_rounding_is_in_the_residu
     assert with_velocity.cutoffs["whitening_order"] == 0
 
 
+def test_an_encoders_counts_put_back_on_a_clock_by_float_arithmetic_keep_their_quantum():
+    """A 17-bit channel whose counts went through a clock's interpolation (values off their
+    lattice by round-off, 1e-16 rad) still reads as Δ = 2π/2¹⁷: its step was taken as the
+    round-off's 5.6e-17 rad, and then (steps no whole multiple of it) as no rounding at all —
+    the whitening the rounding needs switched off. A value truly off the lattice is not."""
+    from rledctl.studies.identify import encoder_quantum
+
+    delta = 2 * np.pi / 2**17
+    counts = np.rint(np.cumsum(np.random.default_rng(3).normal(0, 8, 3000)))
+    q = 0.3 + delta * counts
+    assert encoder_quantum(q) == pytest.approx(delta, rel=1e-9)
+    jittered = q.copy()
+    jittered[[100, 1500, 2200]] += np.array([1.0, -2.0, 1.0]) * 5.6e-17
+    assert encoder_quantum(jittered) == pytest.approx(delta, rel=1e-9)
+    off = q.copy()
+    off[1500] += 0.37 * delta
+    assert encoder_quantum(off) == 0.0
+
+
 def test_a_loop_whose_period_varies_is_read_at_its_stamps():
     """A 1 kHz loop whose period itself varies (each interval 1 ms ± 25 %, uniform: the stamps
     random-walk away from any uniform clock, as a real Franka Panda's log does — σ 0.19 ms on

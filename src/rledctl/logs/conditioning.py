@@ -58,6 +58,7 @@ __all__ = [
     "effort_white_level",
     "silent_velocity",
     "uniform_clock",
+    "unmeasured_times",
     "velocity_lag",
 ]
 
@@ -215,8 +216,6 @@ def uniform_clock(log: JointLog, max_jitter: float = MAX_JITTER) -> JointLog:
         lost = np.setdiff1d(np.arange(M), slot.astype(int))
         filled = tuple(float(x) for x in grid_t[lost])
     else:
-        from rledctl.logs.joint_log import unmeasured_times
-
         filled = unmeasured_times(grid, t, b)
         filled = tuple(float(x - grid[0] + t[0]) for x in filled)
     return replace(
@@ -229,6 +228,17 @@ def uniform_clock(log: JointLog, max_jitter: float = MAX_JITTER) -> JointLog:
         v=None if log.v is None else resample(log.v),
         info=info,
     )
+
+
+def unmeasured_times(grid: np.ndarray, stamps: np.ndarray, Ts: float) -> tuple[float, ...]:
+    """The times of ``grid`` [s] that fall inside an interval between two ``stamps`` longer
+    than 1.5·``Ts`` (a lost sample's slot: what is there is interpolated across the missing
+    sample, not measured); a stamp's own time is never one of them."""
+    stamps = np.asarray(stamps, float)
+    k = np.clip(np.searchsorted(stamps, grid, side="right") - 1, 0, max(stamps.size - 2, 0))
+    long = np.diff(stamps)[k] > 1.5 * Ts if stamps.size > 1 else np.zeros(grid.size, bool)
+    off = np.abs(grid - stamps[k]) > 1e-9 * Ts
+    return tuple(float(x) for x in grid[long & off])
 
 
 def velocity_lag(log: JointLog, max_lag: float = MAX_LAG) -> tuple[np.ndarray, np.ndarray]:

@@ -64,7 +64,6 @@ __all__ = [
     "resample_uniform",
     "split_at_gaps",
     "tidy_samples",
-    "unmeasured_times",
     "validate_log",
     "write_log_csv",
 ]
@@ -146,8 +145,9 @@ class JointLog:
             :func:`~rledctl.logs.conditioning.dead_channels`): their rows are left out of the
             fit and the score, their motion is kept.
         filled: the times [s] of samples that were not measured but interpolated onto the
-            uniform clock (a lost sample's slot: :func:`unmeasured_times`); the fit leaves
-            out what its filters spread of them.
+            uniform clock (a lost sample's slot:
+            :func:`~rledctl.logs.conditioning.unmeasured_times`); the fit leaves out what its
+            filters spread of them.
     """
 
     t: np.ndarray
@@ -709,6 +709,8 @@ def resample_uniform(log: JointLog, Ts: float | None = None) -> JointLog:
     held = np.clip(np.searchsorted(log.t, grid + 1e-9 * Ts, side="right") - 1, 0, log.N - 1)
     info = {**log.info, "resampled": {"Ts": Ts, "from_samples": log.N, "method": "interpolated"}}
     u = None if log.u is None else log.u[held]
+    from rledctl.logs.conditioning import unmeasured_times
+
     filled = (*log.filled, *unmeasured_times(grid, log.t, Ts))
     return replace(
         log,
@@ -720,17 +722,6 @@ def resample_uniform(log: JointLog, Ts: float | None = None) -> JointLog:
         info=info,
         filled=filled,
     )
-
-
-def unmeasured_times(grid: np.ndarray, stamps: np.ndarray, Ts: float) -> tuple[float, ...]:
-    """The times of ``grid`` [s] that fall inside an interval between two ``stamps`` longer
-    than 1.5·``Ts`` (a lost sample's slot: what is there is interpolated across the missing
-    sample, not measured); a stamp's own time is never one of them."""
-    stamps = np.asarray(stamps, float)
-    k = np.clip(np.searchsorted(stamps, grid, side="right") - 1, 0, max(stamps.size - 2, 0))
-    long = np.diff(stamps)[k] > 1.5 * Ts if stamps.size > 1 else np.zeros(grid.size, bool)
-    off = np.abs(grid - stamps[k]) > 1e-9 * Ts
-    return tuple(float(x) for x in grid[long & off])
 
 
 def decimate_log(log: JointLog, factor: int) -> JointLog:

@@ -1625,7 +1625,7 @@ def _current_series(log, i: int) -> dict[str, np.ndarray]:
     Ts = log.Ts
     q = log.q[:, i]
     v = np.diff(q) / Ts
-    quantum = encoder_quantum(q)
+    quantum = _quantum(log, i)
     if quantum > 0:
         # the rounding error of Δq_k: with the true increment d = |Δq| and its fraction
         # f = d mod Δ (the phase uniform), f·(Δ − f); d from the smoothed motion
@@ -1654,7 +1654,7 @@ def rounding_share(logs, regressor, f_q, settings, eps, motors, prior, sigma, me
     n = len(regressor.row_slices)
     share = np.zeros(n)
     for k, log in enumerate(logs):
-        quanta = np.array([encoder_quantum(log.q[:, i]) for i in range(log.n)])
+        quanta = np.array([_quantum(log, i) for i in range(log.n)])
         if not np.any(quanta > 0):
             continue
         rng = np.random.default_rng(0)
@@ -1677,17 +1677,33 @@ def rounding_share(logs, regressor, f_q, settings, eps, motors, prior, sigma, me
 WHITEN_ROUNDING_SHARE = 0.1
 
 
+def _quantum(log, i: int) -> float:
+    """:func:`encoder_quantum` of joint i's measured positions: the samples interpolated onto
+    lost slots (``log.filled``) left out — one off the lattice hid the rounding of the other
+    thousands (a two-link log's whitening off for three lost samples: 2.7σ)."""
+    q = log.q[:, i]
+    if log.filled:
+        k = np.rint((np.asarray(log.filled, float) - log.t[0]) / log.Ts).astype(int)
+        q = np.delete(q, k[(k >= 0) & (k < q.size)])
+    return encoder_quantum(q)
+
+
 def encoder_quantum(q: np.ndarray) -> float:
     """The resolution Δ [rad or m] of a logged position channel (N,) when its values are
     whole multiples of one step (an encoder's counts, up to an offset): the smallest step
     between its distinct values if every logged increment is a whole number of it (to 1e-6);
-    0.0 when the values are not quantised (or move less than two steps)."""
-    values = np.unique(np.asarray(q, float))
+    0.0 when the values are not quantised (or move less than two steps). Values within
+    1e-9 × max(1, max|q|) of each other are one value (a count put back on a clock by float
+    arithmetic is off by round-off: a step of 5.6e-17 had hidden a 17-bit encoder)."""
+    q = np.asarray(q, float)
+    values = np.unique(q)
     if values.size < 3:
         return 0.0
-    step = float(np.min(np.diff(values)))
-    if not step > 0:
+    steps = np.diff(values)
+    steps = steps[steps > 1e-9 * max(1.0, float(np.max(np.abs(values))))]
+    if steps.size < 2:
         return 0.0
+    step = float(np.min(steps))
     dq = np.diff(q) / step
     if np.max(np.abs(dq - np.rint(dq))) > 1e-6 * max(1.0, float(np.max(np.abs(dq)))):
         return 0.0
@@ -1988,7 +2004,7 @@ def velocity_noise(log, f_q: float) -> np.ndarray:
     impulse[N // 2] = 1.0
     h = np.gradient(_filtfilt(_butter(f_q, 1.0 / Ts), impulse), Ts)
     gain = float(np.linalg.norm(h))
-    quanta = np.array([encoder_quantum(log.q[:, i]) for i in range(log.n)])
+    quanta = np.array([_quantum(log, i) for i in range(log.n)])
     return quanta / math.sqrt(12.0) * gain
 
 
