@@ -1097,8 +1097,12 @@ def _whole_arm(
     drives = settings.coupled_drives(regressor.robot.joint_names) if shared else ()
     nominal = actuators_nominal.nominal()
     beta_cad = base.of(full_parameters(prior_robot.model, np.asarray(nominal.J, float)))
-    # one free slot between logs: their samples are not contiguous in time
-    offsets = np.concatenate([[0], np.cumsum([m[2].size + 1 for m in mech])]).astype(int)
+    # each fitted sample's slot on its log's decimated clock (a run the lost samples' windows
+    # cut out leaves its slots empty: not contiguous for the whitening's filters), one free
+    # slot between logs: their samples are not contiguous in time
+    slots = [_slots(m[2]) for m in mech]
+    offsets = np.concatenate([[0], np.cumsum([s[-1] + 2 if s.size else 1 for s in slots])])
+    offsets = offsets.astype(int)
     data = []
     for i, (sl, fit) in enumerate(zip(regressor.row_slices, rows, strict=True)):
         use = [k for k, a in enumerate(alive[i]) if a]
@@ -1114,7 +1118,7 @@ def _whole_arm(
         row = {
             "X": fit.design,
             "y": fit.target,
-            "key": np.concatenate([offsets[k] + holdout[k][0] for k in use]),
+            "key": np.concatenate([offsets[k] + slots[k][holdout[k][0]] for k in use]),
             "sigma": fit.residual_std,
             "free": free,
             "held_value": fit.estimate[:m][~free],
@@ -2100,6 +2104,16 @@ def _mechanical_rows(
     if keep_time:
         return cols, target, t[sel][measured]
     return cols, target
+
+
+def _slots(t: np.ndarray) -> np.ndarray:
+    """(N,) int: each of a log's fitted, decimated times ``t`` [s] as its slot on that
+    decimated clock (consecutive samples one apart, the samples the lost samples' windows
+    left out (:func:`_measured`) a gap)."""
+    if t.size < 2:
+        return np.zeros(t.size, int)
+    dt = float(np.min(np.diff(t)))
+    return np.rint((t - t[0]) / dt).astype(int)
 
 
 def _measured(log, times: np.ndarray, window: float) -> np.ndarray:
