@@ -141,50 +141,22 @@ def uniform_clock(log: JointLog, max_jitter: float = MAX_JITTER) -> JointLog:
         moving = np.sum(d1 * d1, axis=0) > 0
         return float(np.sum(np.sum(d2 * d2, axis=0)[moving] / np.sum(d1 * d1, axis=0)[moving]))
 
-    if sigma > max_jitter * b:
-        # no uniform clock fits the stamps: a loop whose period itself varies (the stamps
-        # random-walk away from any line). Its samples were taken at their stamps if q read at
-        # them is smoother than q read one per equal period (a real Panda's 1 kHz log: 2.3×
-        # smoother; stamps that are noise about equal periods read rougher): interpolated at
-        # the stamps on the mean period's grid; else refused
-        period = float((t[-1] - t[0]) / (t.size - 1))
-        grid = t[0] + period * np.arange(t.size)
-
-        def at(x):
-            return np.column_stack([np.interp(grid, t, x[:, i]) for i in range(log.n)])
-
-        interpolated = at(log.q)
-        if not roughness(interpolated) < roughness(log.q):
-            raise ConfigError(
-                f"{log.source}: the stamps jitter σ = {1e3 * sigma:.3g} ms (max "
-                f"{1e3 * worst:.3g} ms) about a uniform {1e3 * b:.4g} ms clock, {sigma / b:.0%} of "
-                f"the period, and q is no smoother read at them: beyond {max_jitter:.0%} the "
-                "samples cannot be placed on a uniform clock"
-            )
-        intervals = np.diff(t)
-        held = np.clip(np.searchsorted(t, grid + 1e-9 * period, side="right") - 1, 0, log.N - 1)
-        clock = {
-            "method": "interpolated at the stamps (no uniform clock fits: a varying period)",
-            "period_s": period,
-            "jitter_std_s": float(np.std(intervals)),  # of the intervals, not about a line
-            "jitter_max_s": float(np.max(np.abs(intervals - period))),
-            "missing_slots": 0,
-            "from_samples": log.N,
-        }
-        info = {**log.info, "conditioning": {**log.info.get("conditioning", {}), "clock": clock}}
-        return replace(
-            log,
-            t=grid,
-            q=interpolated,
-            I=at(log.I),
-            u=None if log.u is None else log.u[held],
-            v=None if log.v is None else at(log.v),
-            info=info,
-        )
-    slots = np.unique(k).size == k.size and np.all(np.diff(k) > 0)
-    M = int(k[-1] - k[0]) + 1
-    grid = a + b * (k[0] + np.arange(M))
-    grid_t = grid - grid[0] + t[0]
+    # no uniform clock fits the stamps (σ beyond max_jitter): a loop whose period itself
+    # varies (the stamps random-walk away from any line), read at its stamps on the mean
+    # period's grid if that leaves q smoother than one sample per equal period (a real
+    # Panda's 1 kHz log: 2.3× smoother; stamps that are noise about equal periods read
+    # rougher), else refused
+    varying = sigma > max_jitter * b
+    if varying:
+        b = float((t[-1] - t[0]) / (t.size - 1))
+        M = t.size
+        grid = grid_t = t[0] + b * np.arange(M)
+        slots = False
+    else:
+        slots = np.unique(k).size == k.size and np.all(np.diff(k) > 0)
+        M = int(k[-1] - k[0]) + 1
+        grid = a + b * (k[0] + np.arange(M))
+        grid_t = grid - grid[0] + t[0]
     slot = k - k[0]
 
     def on_slots(x):
@@ -195,26 +167,48 @@ def uniform_clock(log: JointLog, max_jitter: float = MAX_JITTER) -> JointLog:
 
     snapped = on_slots(log.q) if slots else None
     interpolated = at_stamps(log.q)
+    if varying and not roughness(interpolated) < roughness(log.q):
+        raise ConfigError(
+            f"{log.source}: the stamps jitter σ = {1e3 * sigma:.3g} ms (max {1e3 * worst:.3g} "
+            f"ms) about a uniform {1e3 * best[2]:.4g} ms clock, {sigma / best[2]:.0%} of the "
+            f"period, and q is no smoother read at them: beyond {max_jitter:.0%} the samples "
+            "cannot be placed on a uniform clock"
+        )
     use_slots = snapped is not None and roughness(snapped) <= roughness(interpolated)
     resample = on_slots if use_slots else at_stamps
     if log.u is not None:  # held: the last command at or before each clock time
-        ref = slot if use_slots else (t - a) / b - k[0]
+        ref = slot if use_slots else (t - grid[0]) / b
         held = np.clip(np.searchsorted(ref, np.arange(M) + 1e-9, side="right") - 1, 0, log.N - 1)
         u = log.u[held]
     else:
         u = None
-    clock = {
-        "method": "samples on the clock's slots" if use_slots else "interpolated at the stamps",
-        "period_s": float(b),
-        "jitter_std_s": sigma,
-        "jitter_max_s": worst,
-        "missing_slots": int(M - log.N),
-        "from_samples": log.N,
-    }
+    if varying:
+        intervals = np.diff(t)
+        clock = {
+            "method": "interpolated at the stamps (no uniform clock fits: a varying period)",
+            "period_s": b,
+            "jitter_std_s": float(np.std(intervals)),  # of the intervals, not about a line
+            "jitter_max_s": float(np.max(np.abs(intervals - b))),
+            "missing_slots": 0,
+            "from_samples": log.N,
+        }
+    else:
+        clock = {
+            "method": "samples on the clock's slots" if use_slots else "interpolated at the stamps",
+            "period_s": float(b),
+            "jitter_std_s": sigma,
+            "jitter_max_s": worst,
+            "missing_slots": int(M - log.N),
+            "from_samples": log.N,
+        }
     info = {**log.info, "conditioning": {**log.info.get("conditioning", {}), "clock": clock}}
     if use_slots:
         lost = np.setdiff1d(np.arange(M), slot.astype(int))
         filled = tuple(float(x) for x in grid_t[lost])
+    elif varying:
+        # no slot is lost: every interval is the loop's own (the Panda's 500 of > 1.5 mean
+        # periods, as unmeasured_times would mark them, would leave no fit sample clear)
+        filled = ()
     else:
         filled = unmeasured_times(grid, t, b)
         filled = tuple(float(x - grid[0] + t[0]) for x in filled)
