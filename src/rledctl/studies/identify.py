@@ -60,7 +60,6 @@ __all__ = [
     "coupled_names",
     "electrical_prediction",
     "encoder_quantum",
-    "rounding_share",
     "WHITEN_ROUNDING_SHARE",
     "identify",
     "velocity_noise",
@@ -189,8 +188,8 @@ class IdentifySettings:
             than the band where the motion is); 0: the rows as filtered (WLS, one σ per row).
             The order is the AIC's, up to this (per row, per log).
             None (the default): 32 where an encoder's rounding is a noticeable part of the
-            residual (:func:`rounding_share` ≥ :data:`WHITEN_ROUNDING_SHARE` on a row: the
-            noise the whitening is for), 0 on the others, where the residual's colour is the
+            residual (its share ≥ :data:`WHITEN_ROUNDING_SHARE` on a row: the noise the
+            whitening is for), 0 on the others, where the residual's colour is the
             model's error, not noise, and a fit that weighs its band less predicts worse
             (FIGAROH's TX40 log, q not quantised: held-out joint 4 0.085 → 0.096 whitened,
             above FIGAROH's 0.089; a Franka Panda's log, q printed to 6 digits but q̇ logged:
@@ -906,7 +905,7 @@ def _identify(
     if settings.whole_arm:
         whiten = settings.whiten
         if whiten is None:
-            rounding = rounding_share(
+            rounding = _rounding_share(
                 logs, regressor, f_q, settings, eps, motors, prior,
                 np.array([r.residual_std for r in rows]), mech,
             )  # fmt: skip
@@ -1648,7 +1647,7 @@ def _current_series(log, i: int) -> dict[str, np.ndarray]:
     }
 
 
-def rounding_share(logs, regressor, f_q, settings, eps, motors, prior, sigma, mech):
+def _rounding_share(logs, regressor, f_q, settings, eps, motors, prior, sigma, mech):
     """Per row, the σ of what the encoders' rounding puts into the filtered current [A] over
     the row's residual σ [A], the largest over the logs (0 where no position is quantised:
     :func:`encoder_quantum`). The rounding's part is the nominal model's prediction ``prior``
@@ -1672,8 +1671,10 @@ def rounding_share(logs, regressor, f_q, settings, eps, motors, prior, sigma, me
     return share
 
 
-#: The rounding's share of a row's residual σ (:func:`rounding_share`) from which the
-#: whole-arm fit whitens its rows by default (``IdentifySettings.whiten``). Measured: 0.28–0.82
+#: The encoders' rounding's share of a row's residual — the σ of what one more rounding error
+#: (±Δ/2 per joint) moves in the nominal model's filtered current, over the row's residual σ —
+#: from which the whole-arm fit whitens its rows by default (``IdentifySettings.whiten``;
+#: 0 where no q is quantised or q̇ is logged, q̈ then from the velocity). Measured: 0.28–0.82
 #: on the independent plant's 17-bit logs at 1 kHz without velocity (the largest row; the
 #: multi-sine 0.65–0.82, rledctl's excitation 0.28–0.44); 0 on the real arms' logs (TX40 and
 #: TIAGo: q not quantised; a Franka Panda's 1 kHz log: q quantised by its 6 printed digits,
