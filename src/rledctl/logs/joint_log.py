@@ -38,12 +38,13 @@ from __future__ import annotations
 import math
 import os
 import tempfile
+import warnings
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
 
-from rledctl.errors import ConfigError
+from rledctl.errors import ConfigError, Notice
 
 __all__ = [
     "EFFORT_KINDS",
@@ -405,8 +406,6 @@ def _check_locked(robot, header: list[str], data: np.ndarray, where: str) -> Non
     """A warning for each joint the model locks (not a gripper's) whose logged ``q_<joint>``
     leaves its locked value by more than 0.02 (rad or m): the links beyond it were not where
     the model holds them, so the identified dynamics are another arm's."""
-    import warnings
-
     grippers = set(getattr(robot, "gripper_joints", ()) or ())
     for j, value in zip(robot.locked_joints, robot.locked_values, strict=True):
         column = f"q_{j}"
@@ -535,10 +534,6 @@ def tidy_samples(
         ConfigError: a column with no finite value, no row with every value finite, a step
             back in time, two different samples at one stamp.
     """
-    import warnings
-
-    from rledctl.errors import Notice
-
     where = log.source
     named = lines is not None
     lines = list(range(log.N)) if lines is None else list(lines)
