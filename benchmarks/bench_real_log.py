@@ -172,12 +172,55 @@ def panda_arm(rbt_log: Path, out: Path) -> Arm:
                "real_log_panda.json")  # fmt: skip
 
 
+#: the UR10e's drive gains [N·m/A] (motor torque constant × gear ratio) as the dataset's own
+#: identification found them (its UR10E_parameters.txt, drvGains): the K_N0 of the actuators
+UR10E_DRIVE_GAINS = (10.0, 10.6956, 8.4566, 9.0029, 9.4800, 10.1232)
+UR10E_JOINTS = ("shoulder_pan_joint", "shoulder_lift_joint", "elbow_joint", "wrist_1_joint",
+                "wrist_2_joint", "wrist_3_joint")  # fmt: skip
+
+
+def ur10e_arm(repo: Path, out: Path, log_name: str = "ur-20_02_12-50sec_12harm.csv") -> Arm:
+    """A Universal Robots UR10e's published identification log (Mamedov et al., "Practical
+    Aspects of Model-Based Collision Detection", Front. Robot. AI 2020; the repository
+    ``shamilmamedov/dynamic_calibration``, folder ``dataset_ur10e/identification_data``: no
+    license, so not bundled) as an :class:`Arm` in ``out``: its CSV (t, q, q̇, the motor
+    currents, then the desired currents and torques, not read) rewritten with rledctl's column
+    names, the repository's ``URe/urdf/ur10e.urdf`` and ``rledctl init``'s actuator file with
+    K_N0 the dataset's identified drive gains (``UR10E_DRIVE_GAINS``; the effort is the motor
+    current in A)."""
+    import yaml
+
+    from rledctl.studies.sizing import init_robot
+
+    data = np.loadtxt(repo / "dataset_ur10e" / "identification_data" / log_name, delimiter=",")
+    out.mkdir(parents=True, exist_ok=True)
+    header = ",".join(["t", *(f"{k}_{j}" for k in ("q", "qd", "I") for j in UR10E_JOINTS)])
+    np.savetxt(out / "dynamic.csv", data[:, :19], delimiter=",", header=header, comments="",
+               fmt="%.9g")  # fmt: skip
+    urdf = out / "ur10e.urdf"
+    urdf.write_text((repo / "URe" / "urdf" / "ur10e.urdf").read_text())
+    init_robot(urdf, out)
+    path = out / "ur10e_actuators.yaml"
+    spec = yaml.safe_load(path.read_text())
+    for name, gain in zip(UR10E_JOINTS, UR10E_DRIVE_GAINS, strict=True):
+        motor = spec["joints"][name]["motor"]
+        motor["Kt"] = gain / motor["gear_ratio"]
+    path.write_text(yaml.safe_dump(spec, sort_keys=False))
+    return Arm("UR10e", out, "ur10e.yaml", "dynamic.csv", "current", 1.0, "real_log_ur10e.json")
+
+
 def main(argv: list[str]) -> int:
     if argv[:1] == ["panda"]:
         if len(argv) != 2 or not (Path(argv[1]) / "exciting_traj_time.txt").is_file():
             print("usage: bench_real_log.py panda RBT_LOG_DIR (panda_arm's docstring)")
             return 2
         run(panda_arm(Path(argv[1]), RESULTS / "panda_log"))
+        return 0
+    if argv[:1] == ["ur10e"]:
+        if len(argv) != 2 or not (Path(argv[1]) / "dataset_ur10e").is_dir():
+            print("usage: bench_real_log.py ur10e DYNAMIC_CALIBRATION_CLONE (ur10e_arm's docstring)")
+            return 2
+        run(ur10e_arm(Path(argv[1]), RESULTS / "ur10e_log"))
         return 0
     names = argv or list(ARMS)
     unknown = [a for a in names if a not in ARMS]

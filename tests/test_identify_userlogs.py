@@ -354,3 +354,45 @@ def test_a_locked_joint_logged_elsewhere_than_its_lock_is_a_warning(tmp_path):
     with warnings.catch_warnings():
         warnings.simplefilter("error", UserWarning)
         load_log(csv("at_lock.csv", 0.0), robot, **READ)
+
+
+def test_an_effort_channel_that_lags_the_encoders_is_found_and_read_later(arm):
+    """A logger whose effort channel trails its encoders by 12.3 ms (12.3 samples at 1 kHz: the
+    effort stamped late; the delay applied to the plant's current here, the oracle).
+    Uncorrected, the estimate moves by hundreds of σ. ``fit_effort_lag`` finds the delay to
+    0.5 ms and the estimate returns to within 2σ of the clean log's; a known ``effort_lag``
+    gives the same; another delayed log is validated with it; on the clean log no lag is
+    found and the estimate is unchanged to the bit."""
+    from rledctl.studies.identify import IdentifySettings, validate_identification
+
+    lag = 0.0123
+    t = arm["t"]
+    delayed_I = np.column_stack([np.interp(t - lag, t, arm["I"][:, i]) for i in range(2)])
+    delayed = _load(arm, _csv(arm, "delayed", t, I=delayed_I))
+
+    def run(log, **kw):
+        return identify(
+            log, arm["robot"], arm["actuators"], regressor=arm["regressor"],
+            mechanics_only=True, settings=IdentifySettings(**kw),
+        )  # fmt: skip
+
+    plain = run(delayed)
+    found = run(delayed, fit_effort_lag=True)
+    known = run(delayed, effort_lag=lag)
+    (shift,) = set(found.cutoffs["effort_lag_s"])
+    assert abs(shift - lag) < 5e-4
+    assert any("lag the position by 12" in w for w in found.warnings)
+    z_plain = np.abs(plain.alpha_ak - arm["alpha"]) / arm["std"]
+    z_found = np.abs(found.alpha_ak - arm["alpha"]) / arm["std"]
+    assert np.max(z_plain) > 100.0  # measured 493σ: the delay is not noise to the fit
+    assert np.max(z_found) < 2.0  # measured 1.1σ (the delayed current's own interpolation)
+    np.testing.assert_allclose(known.alpha_ak, found.alpha_ak, rtol=0, atol=0.2 * arm["std"].max())
+    # a second log of the same logger: validated with the lag the identification found
+    rms = [validate_identification(x, delayed, arm["regressor"], arm["actuators"]).current_rms
+           for x in (found, plain)]  # fmt: skip
+    assert np.all(rms[0] < 0.5 * rms[1])
+    # the clean log: nothing found, nothing changed
+    clean = run(arm["clean"], fit_effort_lag=True)
+    assert clean.cutoffs["effort_lag_s"] == [0.0, 0.0]
+    assert not any("lag" in w for w in clean.warnings)
+    np.testing.assert_array_equal(clean.alpha_ak, arm["alpha"])

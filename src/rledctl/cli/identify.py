@@ -13,6 +13,7 @@ A log that cannot be used is one line and exit 2, with nothing written.
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 from pathlib import Path
 
@@ -25,6 +26,21 @@ _LOG_SUFFIXES = (".csv", ".db3", ".mcap")
 
 
 #: identify's own options: ``(flag, add_argument keywords)``, declared in this order.
+def _effort_lag(text: str) -> str | float:
+    """``--effort-lag``: ``auto`` or a lag in milliseconds (finite)."""
+    if text.strip().lower() == "auto":
+        return "auto"
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"{text!r}: give a lag in milliseconds (e.g. 12.5) or auto"
+        ) from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"{text!r}: the lag must be finite")
+    return value
+
+
 _OPTIONS = (
     (
         "--log",
@@ -109,6 +125,17 @@ _OPTIONS = (
             "stamp (default: a measured effort, sampled at its stamp)",
         ),
     ),
+    (
+        "--effort-lag",
+        dict(
+            metavar="auto|MS",
+            type=_effort_lag,
+            help="the effort channels' lag behind the position [ms], the mechanical rows' "
+            "effort read that much later (a logger's delay); auto: estimated, one for all "
+            "channels, corrected where significant (check it with --validate: model error "
+            "can look like a lag; docs/real_logs.md)",
+        ),
+    ),
     *(
         (
             f"--{signal}-cutoff",
@@ -174,6 +201,10 @@ def run(args: argparse.Namespace) -> int:
         settings["effort_offset"] = True
     if args.effort_held:
         settings["effort_held"] = True
+    if args.effort_lag == "auto":
+        settings["fit_effort_lag"] = True
+    elif args.effort_lag is not None:
+        settings["effort_lag"] = 1e-3 * args.effort_lag
     # everything is read and computed before anything is written
     read = {
         "effort": _effort(args.effort),

@@ -43,6 +43,7 @@ from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
+import scipy.interpolate
 import scipy.linalg
 import scipy.signal
 
@@ -51,6 +52,7 @@ from rledctl.studies.base_parameters import dependent_columns
 
 __all__ = [
     "COUPLED_UNITS",
+    "EFFORT_LAG_SIGNIFICANCE",
     "ELECTRICAL",
     "ENCODER_CORRECTION_UNCERTAINTY",
     "UNIT_SCALE",
@@ -78,6 +80,12 @@ ENCODER_CORRECTION_UNCERTAINTY = 0.2
 #: The effort scale k (logged effort over the nominal model's prediction, about 1) beyond
 #: which, below 1/UNIT_SCALE or above UNIT_SCALE on every revolute joint, a unit is wrong.
 UNIT_SCALE = 10.0
+
+#: The least decrease of a row's residual sum of squares, in units of its variance σ² times
+#: the residual's correlation length κ (the samples per independent one), for which an effort
+#: channel's lag is corrected (``IdentifySettings.max_effort_lag``): a χ² of one degree of
+#: freedom at 5σ.
+EFFORT_LAG_SIGNIFICANCE = 25.0
 
 #: The electrical parameters of eq. (2), in column order, and their units.
 ELECTRICAL = {"L": "H", "R": "Ω", "Ke": "V·s/rad"}
@@ -225,6 +233,19 @@ class IdentifySettings:
             armature, simulated by MuJoCo) and the intervals too narrow (60 % coverage on
             rledctl's own excitation; 99 % centred). False (the default): a sampled effort
             (a measured current or torque at its stamp).
+        effort_lag: the lag [s] of the log's effort channels behind its positions, when it
+            is known (the logger's documented delay): the mechanical rows' effort is read that
+            much later, on the validation logs too. 0 (the default): none.
+        fit_effort_lag: estimate that lag instead (:func:`_effort_lags`: one for all the
+            channels, the logger's timing; within ±``max_effort_lag``), corrected when it
+            lowers the rows' residual significantly (:data:`EFFORT_LAG_SIGNIFICANCE`) and is
+            at least half a sample. Off by default: on a UR10e's
+            log it finds 14.6 ms and improves four joints' held-out prediction (wrist 3 by
+            24 %) and none is worse, but on TIAGo's it finds 60 ms that the fitted samples
+            prefer (in sample and in a blocked cross-validation alike) and the held-out end
+            does not (torso +14 %, arm 3 +16 %): model error at the band's low end looks like
+            a lag to every criterion on the fitted samples (docs/real_logs.md).
+        max_effort_lag: the largest lag [s] ``fit_effort_lag`` looks for.
     """
 
     electrical_cutoff: float | None = None
@@ -259,6 +280,9 @@ class IdentifySettings:
     effort_offset: bool = False
     held_voltage_current: bool = True
     effort_held: bool = False
+    effort_lag: float = 0.0
+    fit_effort_lag: bool = False
+    max_effort_lag: float = 0.1
 
     def __post_init__(self) -> None:
         for name in ("trim", "confidence", "box_sigma", "box_margin", "box_floor"):
@@ -813,17 +837,24 @@ def _identify(
         _mechanical_rows(log, regressor, f_q, settings, True, eps=eps, motors=motors)
         for log in logs
     ]
+    warnings: list[str] = []
+    # on the fitted samples only: the held-out end (settings.holdout) is not looked at
+    fitted = [_holdout_split(m[2], settings, f_q)[0] for m in mech]
+    lags = np.full(n, float(settings.effort_lag))
+    if settings.fit_effort_lag and settings.max_effort_lag > 0:
+        lags = _effort_lags(logs, mech, fitted, alive, f_q, settings, motors, warnings)
+    if np.any(lags):
+        series = [_effort_series(log, f_q, settings, motors) for log in logs]
+        mech = [(m[0], ser(lags), m[2]) for m, ser in zip(mech, series, strict=True)]
     if settings.fit_coulomb_smoothing:
-        # on the fitted samples only: the held-out end (settings.holdout) is not looked at
-        fitted = [_holdout_split(m[2], settings, f_q)[0] for m in mech]
         eps = _coulomb_smoothing_fit(logs, mech, regressor, f_q, settings, eps, fitted)
+    if settings.fit_coulomb_smoothing or np.any(lags):
         mech = [
-            _mechanical_rows(log, regressor, f_q, settings, True, eps=eps, motors=motors)
+            _mechanical_rows(log, regressor, f_q, settings, True, eps=eps, motors=motors, lag=lags)
             for log in logs
         ]
     cutoffs_eps = eps.tolist()
     holdout = [_holdout_split(m[2], settings, f_q) for m in mech]
-    warnings: list[str] = []
 
     # ---- electrics per joint: R, K_e from the band of the motion, L from the whole band;
     # from the actuator file (δ its declared tolerances) without voltages or current
@@ -1017,6 +1048,7 @@ def _identify(
             "parallel": f_q / 2.0,
             "coulomb_smoothing": cutoffs_eps,
             "whitening_order": int(whiten_used),
+            "effort_lag_s": lags.tolist(),
         },
         samples={
             "electrical": int(sum(e[1][0].size for e in electrical) if not from_file.all() else 0),
@@ -1361,9 +1393,11 @@ def validate_identification(ident: Identification, log, regressor, actuators_nom
     regressor = regressor.base or regressor  # the rigid body, as identify fitted it
     eps = ident.cutoffs.get("coulomb_smoothing")
     motors = (actuators_nominal.L0, actuators_nominal.R0)
+    lag = ident.cutoffs.get("effort_lag_s")  # the channels' lags: the same logger's
     rows = _mechanical_rows(
-        log, regressor, ident.cutoffs["position"], ident.settings, True, eps=eps, motors=motors
-    )
+        log, regressor, ident.cutoffs["position"], ident.settings, True, eps=eps, motors=motors,
+        lag=lag,
+    )  # fmt: skip
     return _validation_of(ident, log, regressor, actuators_nominal, rows)
 
 
@@ -1449,14 +1483,7 @@ def _refit_floor(X: np.ndarray, y: np.ndarray) -> float:
     U, sv, _ = np.linalg.svd(Xs, full_matrices=False)
     rank = int(np.sum(sv > 1e-9 * sv[0])) if sv.size else 0
     r = y - U[:, :rank] @ (U[:, :rank].T @ y)
-    e = r - r.mean()
-    denom = float(e @ e) or 1.0
-    kappa = 1.0
-    for lag in range(1, min(50, N // 4)):
-        rho = float(e[lag:] @ e[:-lag]) / denom
-        if rho <= 0:
-            break
-        kappa += 2.0 * rho
+    kappa = _correlation_length(r)
     if N < 3 * kappa * rank:
         return math.nan
     return math.sqrt(float(r @ r) / (N - kappa * rank))
@@ -2049,12 +2076,21 @@ def held_voltage_current(log, L, R) -> np.ndarray:
 
 
 def _mechanical_rows(
-    log, regressor, f_q: float, settings: IdentifySettings, keep_time=False, eps=None, motors=None
+    log,
+    regressor,
+    f_q: float,
+    settings: IdentifySettings,
+    keep_time=False,
+    eps=None,
+    motors=None,
+    lag=None,
 ):
     """Per row i: the filtered, decimated columns [Φa,i, q̇_i, tanh(q̇_i/ε)] and I_i (a row
     of a coupled drive, ``settings.coupled``, then the motor's [c·q̈_o, c·q̇_o, tanh(s/ε)] of
     the joint o it is coupled with, s = c·q̇_a + q̇_b, the tanh × c on row a, ε the smaller
-    of the two joints'; then a constant with ``settings.effort_offset``).
+    of the two joints'; then a constant with ``settings.effort_offset``). ``lag`` (n,) [s]:
+    the effort channels' lags behind the position (:func:`_effort_lags`), I_i read that much
+    later (:func:`_effort_series`).
 
     Stage 1 (full rate): q and I through the zero-phase position filter at f_q; q̇, q̈ by
     central differences of the filtered q. Decimated to ≈ 10·f_q, where the columns are
@@ -2068,14 +2104,8 @@ def _mechanical_rows(
     # the logged velocity where there is one (its lag corrected: logs/conditioning.py)
     q_dot = np.gradient(q_f, Ts, axis=0) if log.v is None else _filtfilt(sos, log.v)
     q_ddot = np.gradient(q_dot, Ts, axis=0)
-    I = log.I
-    if motors is not None and settings.held_voltage_current:
-        I = held_voltage_current(log, *motors)
-    if settings.effort_held:
-        I = held_effort(I)
-    I_f = _filtfilt(sos, I)
     d1 = max(1, int(fs / (10.0 * f_q)))
-    q_f, q_dot, q_ddot, I_f = q_f[::d1], q_dot[::d1], q_ddot[::d1], I_f[::d1]
+    q_f, q_dot, q_ddot = q_f[::d1], q_dot[::d1], q_ddot[::d1]
     t = log.t[::d1]
     fs1 = fs / d1
     blocks = regressor.phi_a_blocks(q_f, q_dot, q_ddot)
@@ -2087,7 +2117,8 @@ def _mechanical_rows(
     keep = _trimmed(t.size, 1.0 / fs1, settings, log.source, 0.5 * f_q)
     sel = slice(keep.start, keep.stop, d2)
     measured = _measured(log, t[sel], 3.0 / (0.5 * f_q))
-    cols, target = [], []
+    target = _effort_series(log, f_q, settings, motors)(lag)
+    cols = []
     coupled = {}  # row → (the other joint, the factor of its columns, of the tanh, s)
     for a, b, c in settings.coupled_drives(log.joint_names):
         s = c * q_dot[:, a] + q_dot[:, b]
@@ -2101,10 +2132,153 @@ def _mechanical_rows(
         if settings.effort_offset and not _has_constant_column(blocks[:, sl]):
             X = np.column_stack([X, np.ones(X.shape[0])])
         cols.append(_filtfilt(sos2, X)[sel][measured])
-        target.append(_filtfilt(sos2, I_f[:, i])[sel][measured])
     if keep_time:
         return cols, target, t[sel][measured]
     return cols, target
+
+
+def _effort_series(log, f_q: float, settings: IdentifySettings, motors=None):
+    """The effort side of :func:`_mechanical_rows`: a function lag → the rows' targets (n
+    arrays on the fit's samples), each I_i through the position filter at f_q and the
+    parallel filter at f_q/2 at the decimated rate ≈ 10·f_q, read at the fit's times plus
+    lag_i [s] (a cubic spline of that band-limited series, ≥ 20 samples per period of its
+    band; lag None or 0: the samples themselves). The effort's model is the measured current
+    (or its held-voltage mean, :func:`held_voltage_current`; its held command's mean,
+    :func:`held_effort`)."""
+    Ts = log.Ts
+    fs = 1.0 / Ts
+    I = log.I
+    if motors is not None and settings.held_voltage_current:
+        I = held_voltage_current(log, *motors)
+    if settings.effort_held:
+        I = held_effort(I)
+    d1 = max(1, int(fs / (10.0 * f_q)))
+    I_f = _filtfilt(_butter(f_q, fs), I)[::d1]
+    t = log.t[::d1]
+    fs1 = fs / d1
+    Y = _filtfilt(_butter(0.5 * f_q, fs1), I_f)
+    d2 = max(1, int(fs1 / (2.5 * f_q)))
+    keep = _trimmed(t.size, 1.0 / fs1, settings, log.source, 0.5 * f_q)
+    sel = slice(keep.start, keep.stop, d2)
+    measured = _measured(log, t[sel], 3.0 / (0.5 * f_q))
+    times = t[sel][measured]
+    at = Y[sel][measured]
+    splines: dict[int, Any] = {}
+
+    def targets(lag=None) -> list[np.ndarray]:
+        out = []
+        for i in range(log.n):
+            d = 0.0 if lag is None else float(lag[i])
+            if d == 0.0:
+                out.append(at[:, i].copy())
+                continue
+            if i not in splines:
+                splines[i] = scipy.interpolate.CubicSpline(t, Y[:, i])
+            out.append(splines[i](times + d))
+        return out
+
+    return targets
+
+
+def _effort_lags(logs, mech, fitted, alive, f_q, settings, motors, warnings) -> np.ndarray:
+    """The lag [s] of the logger's effort channels behind its positions, one for every joint
+    (n,), corrected where significant (0 otherwise; ``settings.fit_effort_lag``).
+
+    The lag is the shift d of every live row's effort (y_i(t + d)) that minimises
+    Σ_i RSS_i(d)/σ_i²: each row's least-squares fit on its own columns over its fitted samples
+    of every log where its channel is alive, σ_i² its residual variance at d = 0; a grid,
+    refined by a bounded scalar search about its best point. It is corrected when
+
+    - the decrease Σ_i (RSS_i(0) − RSS_i(d))/(σ_i² κ_i) reaches
+      :data:`EFFORT_LAG_SIGNIFICANCE` (κ_i the residual's correlation length,
+      :func:`_correlation_length`);
+    - d is at least half a sample: a logger's delay is samples, a shift within one is the
+      sampling's own phase (``effort_held``'s T/2, a current's sampling instant; an
+      independent plant's clean 1 kHz log shows 0.05 ms at 32 σ²κ);
+    - d is inside the search (a significant one at its edge is not corrected).
+
+    One lag for the channels, not one per row: it is the logger's timing (the effort sampled
+    or stamped later than the encoders), and a row's own shift would take up the model's error
+    instead (a UR10e's log: wrist 2 alone prefers 37 ms on the fitted samples and predicts
+    its held-out end worse than at 10 ms). The row's model cannot take a lag up (its columns
+    hold q, q̇, q̈, not the effort's derivative). The lag found and its significance (or the
+    edge's) is a line of ``warnings``."""
+    import scipy.optimize
+
+    max_lag = float(settings.max_effort_lag)
+    series = [_effort_series(log, f_q, settings, motors) for log in logs]
+    n = len(logs[0].joint_names)
+    rows = []  # per live row: its fit's basis U, the logs it uses, σ²κ at d = 0, σ²
+    for i in range(n):
+        use = [k for k, a in enumerate(alive[i]) if a]
+        if not use:
+            continue
+        X = np.vstack([mech[k][0][i][fitted[k]] for k in use])
+        scale = np.sqrt(np.mean(X * X, axis=0))
+        U, sv, _ = np.linalg.svd(X[:, scale > 0] / scale[scale > 0], full_matrices=False)
+        U = U[:, : int(np.sum(sv > 1e-9 * sv[0])) if sv.size else 0]
+        if X.shape[0] <= 2 * U.shape[1] + 2:
+            continue
+        y = np.concatenate([mech[k][1][i][fitted[k]] for k in use])
+        e = y - U @ (U.T @ y)
+        sigma2 = max(float(e @ e) / (X.shape[0] - U.shape[1]), 1e-300)
+        rows.append((i, U, use, sigma2, _correlation_length(e), float(e @ e)))
+    if not rows:
+        return np.zeros(n)
+
+    def rss(d: float) -> np.ndarray:  # per live row
+        shifted = [ser(np.full(n, d)) for ser in series]
+        out = []
+        for i, U, use, *_ in rows:
+            y = np.concatenate([shifted[k][i][fitted[k]] for k in use])
+            out.append(float(y @ y - np.sum((U.T @ y) ** 2)))
+        return np.array(out)
+
+    sigma2 = np.array([r[3] for r in rows])
+
+    def cost(d: float) -> float:
+        return float(np.sum(rss(d) / sigma2))
+
+    step = max_lag / 40.0
+    grid = np.arange(-max_lag, max_lag + 0.5 * step, step)
+    values = np.array([cost(float(d)) for d in grid])
+    k = int(np.argmin(values))
+    lo, hi = grid[max(k - 1, 0)], grid[min(k + 1, grid.size - 1)]
+    best = scipy.optimize.minimize_scalar(
+        cost, bounds=(lo, hi), method="bounded", options={"xatol": 1e-3 * step}
+    )
+    d = float(best.x) if best.fun < values[k] else float(grid[k])
+    r0 = np.array([r[5] for r in rows])
+    kappa = np.array([r[4] for r in rows])
+    significance = float(np.sum((r0 - rss(d)) / (sigma2 * kappa)))
+    if significance < EFFORT_LAG_SIGNIFICANCE or abs(d) < 0.5 * max(log.Ts for log in logs):
+        return np.zeros(n)
+    if k in (0, grid.size - 1):
+        warnings.append(
+            f"the effort channels' lag behind the position is beyond the ±{1e3 * max_lag:.3g} "
+            f"ms searched (the rows' residual falls {significance:.0f} σ²κ toward the edge): "
+            "not corrected"
+        )
+        return np.zeros(n)
+    warnings.append(
+        f"the effort channels lag the position by {1e3 * d:.3g} ms (the rows' residual falls "
+        f"{significance:.0f} σ²κ): read that much later"
+    )
+    return np.full(n, d)
+
+
+def _correlation_length(e: np.ndarray) -> float:
+    """κ = 1 + 2 Σ ρ_l of a residual ``e``, its autocorrelation summed up to the first lag
+    where it falls below zero (at most 50, N/4): the samples per independent one."""
+    e = e - e.mean()
+    denom = float(e @ e) or 1.0
+    kappa = 1.0
+    for lag in range(1, min(50, e.size // 4)):
+        rho = float(e[lag:] @ e[:-lag]) / denom
+        if rho <= 0:
+            break
+        kappa += 2.0 * rho
+    return kappa
 
 
 def _slots(t: np.ndarray) -> np.ndarray:
