@@ -10,6 +10,7 @@ Usage (from the repository root):
 
     .venv/bin/python benchmarks/bench_real_log.py [tiago|tx40]   # both without an argument
     .venv/bin/python benchmarks/bench_real_log.py panda RBT_LOG_DIR  # a Franka Panda (panda_arm)
+    .venv/bin/python benchmarks/bench_real_log.py ur10e CLONE_DIR    # a UR10e (ur10e_arm)
 
 FIGAROH is optional (``pip install 'rledctl[compare]'`` or ``pip install figaroh``): without it
 its column says why. The three methods see the same conditioned log (uniform clock, the
@@ -209,6 +210,83 @@ def ur10e_arm(repo: Path, out: Path, log_name: str = "ur-20_02_12-50sec_12harm.c
     return Arm("UR10e", out, "ur10e.yaml", "dynamic.csv", "current", 1.0, "real_log_ur10e.json")
 
 
+#: the UR10e dataset's two logs of one trajectory, without and with a load of known mass at
+#: the flange (the repository's estimate_drive_gains.m: m_load = 2.805 kg)
+UR10E_PAYLOAD = ("ur-20_02_19_14harm50sec.csv", "ur-20_02_19_14harm50secLoad.csv", 2.805)
+
+
+def ur10e_payload(repo: Path, out: Path) -> dict:
+    """A real arm's payload against its known mass: the UR10e's trajectory logged without and
+    with 2.805 kg at the flange (``UR10E_PAYLOAD``), each identified alone (position +
+    current, the drives' offsets). A load rigidly fixed to the last link adds its mass m_p,
+    first moments and inertia to that link's parameters, so every base parameter β_k whose
+    map B[k] touches the last link's mass and none of its first moments or inertias (a
+    distal mass carried at a link length: ``mc_z[forearm_link] + 0.571·(m[wrist_1_link] + …
+    + m[wrist_3_link])``) must move by B[k, m]·m_p whatever the load's centre of mass and
+    inertia. Reported per such β_k: Δβ̂ = β̂_loaded − β̂_unloaded ± σ (the two fits' σ
+    combined), the expected B[k, m]·m_p, z; and m̂_p, the σ-weighted least-squares mass from
+    all of them. Writes benchmarks/results/real_log_ur10e_payload.json."""
+    from rledctl.logs.joint_log import EffortSpec
+    from rledctl.logs.readers import load_log
+    from rledctl.model.actuators import load_actuators
+    from rledctl.sim.scenario import load_scenario
+    from rledctl.studies.identify import IdentifySettings, identify
+    from rledctl.symbolic.regressor import derive_regressor
+
+    unloaded, loaded, mass = UR10E_PAYLOAD
+    fits = []
+    t0 = time.perf_counter()
+    for name in (unloaded, loaded):
+        arm = ur10e_arm(repo, out / Path(name).stem, name)
+        scenario = load_scenario(arm.folder / arm.scenario)
+        robot = scenario.build_robot()
+        actuators = load_actuators(scenario.base_dir / scenario.spec.actuators, robot)
+        log = load_log(arm.folder / arm.log, robot, actuators, effort=EffortSpec("current"),
+                       mechanics_only=True)  # fmt: skip
+        regressor = derive_regressor(robot)
+        fits.append(identify(log, robot, actuators, regressor=regressor, mechanics_only=True,
+                             settings=IdentifySettings(effort_offset=True)))  # fmt: skip
+    wall = time.perf_counter() - t0
+    full = (regressor.base or regressor).full_names
+    last = full[-1 - robot.n].split("[")[1].rstrip("]")  # 10 per link, then J per joint
+    own = [j for j, f in enumerate(full) if f.endswith(f"[{last}]")]
+    m_index = full.index(f"m[{last}]")
+    B = fits[0].base.B
+    assert np.array_equal(B, fits[1].base.B)
+    others = [j for j in own if j != m_index]
+    rows = []
+    for k in range(B.shape[0]):
+        if B[k, m_index] == 0 or np.any(B[k, others] != 0):
+            continue
+        a, b = fits[0].base_fit, fits[1].base_fit
+        if a.held[k] or b.held[k]:
+            continue
+        d = float(b.beta[k] - a.beta[k])
+        sd = float(np.hypot(a.beta_std[k], b.beta_std[k]))
+        expected = float(B[k, m_index] * mass)
+        rows.append({"beta": fits[0].base.names[k], "coefficient": float(B[k, m_index]),
+                     "delta": d, "sigma": sd, "expected": expected,
+                     "z": (d - expected) / sd})  # fmt: skip
+    c = np.array([r["coefficient"] for r in rows])
+    d = np.array([r["delta"] for r in rows])
+    w = 1.0 / np.array([r["sigma"] for r in rows]) ** 2
+    m_hat = float(np.sum(w * c * d) / np.sum(w * c * c))
+    m_sd = float(1.0 / np.sqrt(np.sum(w * c * c)))
+    print(f"UR10e payload: {unloaded} against {loaded} (load {mass} kg at the flange, "
+          f"link '{last}'); read + identify both {wall:.1f} s")  # fmt: skip
+    print(f"  {'Δβ̂ ± σ':>18s} {'expected':>9s} {'z':>6s}  base parameter")
+    for r in rows:
+        print(f"  {r['delta']:+9.4f} ± {r['sigma']:.4f} {r['expected']:+9.4f} {r['z']:+6.2f}  "
+              f"{r['beta'][:90]}")  # fmt: skip
+    print(f"  m̂_p = {m_hat:.3f} ± {m_sd:.3f} kg (known {mass} kg: {100 * (m_hat / mass - 1):+.1f} "
+          f"%, {(m_hat - mass) / m_sd:+.2f}σ)")  # fmt: skip
+    record = {"logs": [unloaded, loaded], "mass_kg": mass, "link": last, "combinations": rows,
+              "mass_estimate_kg": m_hat, "mass_sigma_kg": m_sd, "wall_s": wall}  # fmt: skip
+    RESULTS.mkdir(parents=True, exist_ok=True)
+    (RESULTS / "real_log_ur10e_payload.json").write_text(json.dumps(record, indent=2) + "\n")
+    return record
+
+
 def main(argv: list[str]) -> int:
     if argv[:1] == ["panda"]:
         if len(argv) != 2 or not (Path(argv[1]) / "exciting_traj_time.txt").is_file():
@@ -218,9 +296,10 @@ def main(argv: list[str]) -> int:
         return 0
     if argv[:1] == ["ur10e"]:
         if len(argv) != 2 or not (Path(argv[1]) / "dataset_ur10e").is_dir():
-            print("usage: bench_real_log.py ur10e DYNAMIC_CALIBRATION_CLONE (ur10e_arm's docstring)")
+            print("usage: bench_real_log.py ur10e CLONE_DIR (ur10e_arm's docstring)")
             return 2
         run(ur10e_arm(Path(argv[1]), RESULTS / "ur10e_log"))
+        ur10e_payload(Path(argv[1]), RESULTS / "ur10e_payload")
         return 0
     names = argv or list(ARMS)
     unknown = [a for a in names if a not in ARMS]
@@ -282,6 +361,14 @@ def run(arm: Arm) -> dict:
         }
 
     methods["rledctl"] = {**both(full.current_predicted[index]), "wall_s": t_read + t_ident}
+    # the effort channels' lag estimated (--effort-lag auto; off by default): scored on its own
+    # conditioned effort (read the lag later), the held-out end's moving samples
+    lagged = identify(log, robot, actuators, regressor=regressor, mechanics_only=True,
+                      settings=replace(settings, fit_effort_lag=True))  # fmt: skip
+    methods["rledctl_lag_auto"] = {
+        "normalised_rms": lagged.holdout[0].normalised_rms,
+        "effort_lag_s": lagged.cutoffs["effort_lag_s"][0],
+    }
     # the physically consistent estimate (--consistent: the SDP; needs cvxpy)
     try:
         t2 = time.perf_counter()
@@ -485,15 +572,37 @@ def residual_study(robot, actuators, log, settings, f_q, full, fit, index, measu
 
 def figaroh(robot, actuators, regressor, stage1, parallel, base_check, fit, index, measured,
             floor, live, raw, floor_raw, coupled_wrist=None):  # fmt: skip
-    """FIGAROH 1.0.2's estimator on the same filtered data: its joint-torque regressor
-    (Pinocchio's, with viscous, Coulomb sign(q̇), armature and offset columns per joint, as its
-    TIAGo example configures), columns through the parallel filter, the eliminated
-    (unexcited) columns and its double QR on the fitted samples; its base parameters mapped to
-    rledctl's α_ak (the standard parameters with the non-base ones zero: the same prediction)
-    and scored by the same validation. τ = K_N0·I (the log's effort with the drives' K_N0).
-    ``coupled_wrist`` (j5, j6): the three columns its TX40 example adds for the motor that
-    turns with both joints (Iam6: q̈_j6 on row j5 and q̈_j5 on row j6; fvm6: the same with
-    q̇; fsm6: sign(q̇_j5 + q̇_j6) on both rows)."""
+    """FIGAROH 1.0.2's estimator on the same filtered data (:func:`figaroh_model`), scored by
+    the same validation on the held-out samples ``index``. τ = K_N0·I (the log's effort with
+    the drives' K_N0)."""
+    try:
+        t0 = time.perf_counter()
+        predict, base_count = figaroh_model(robot, actuators, stage1, parallel,
+                                            base_check.current_measured, fit, live,
+                                            coupled_wrist)  # fmt: skip
+        pred = predict(stage1, parallel)
+        wall = time.perf_counter() - t0
+    except ImportError as exc:
+        return {"skipped": str(exc), "normalised_rms": None}
+    return {
+        "normalised_rms": score(measured, pred[index], floor)[0],
+        "normalised_rms_raw": score(raw, pred[index], floor_raw)[0],
+        "base_parameters": base_count,
+        "wall_s": wall,
+    }
+
+
+def figaroh_model(robot, actuators, stage1, parallel, current, fit, live, coupled_wrist=None):
+    """FIGAROH 1.0.2's estimate from one log's filtered data and its predictor for any log:
+    its joint-torque regressor (Pinocchio's, with viscous, Coulomb sign(q̇), armature and
+    offset columns per joint, as its TIAGo example configures), columns through the parallel
+    filter, the eliminated (unexcited) columns and its double QR on the ``fit`` samples of
+    ``current`` (M, n) [A] (τ = K_N0·I). ``coupled_wrist`` (j5, j6): the three columns its
+    TX40 example adds for the motor that turns with both joints (Iam6: q̈_j6 on row j5 and
+    q̈_j5 on row j6; fvm6: the same with q̇; fsm6: sign(q̇_j5 + q̇_j6) on both rows). Returns
+    (predict, the number of base parameters); predict(stage1, parallel) gives the current
+    (M', n) [A] of another log's filtered data (:func:`filtered_rows`). Raises ImportError
+    (its message the reason) when FIGAROH is not importable."""
     try:
         import pinocchio as pin
         from figaroh.identification.parameter import get_standard_parameters
@@ -504,9 +613,7 @@ def figaroh(robot, actuators, regressor, stage1, parallel, base_check, fit, inde
             get_index_eliminate,
         )
     except Exception as exc:  # ImportError, or one of its heavy dependencies failing
-        return {"skipped": f"figaroh not importable ({type(exc).__name__}: {exc})",
-                "normalised_rms": None}  # fmt: skip
-    t0 = time.perf_counter()
+        raise ImportError(f"figaroh not importable ({type(exc).__name__}: {exc})") from exc
     model = pin.Model(robot.model)
 
     class _Robot:  # what FIGAROH's regressor builder reads
@@ -516,23 +623,27 @@ def figaroh(robot, actuators, regressor, stage1, parallel, base_check, fit, inde
     n = robot.n
     config = {"has_friction": True, "has_actuator_inertia": True, "has_joint_offset": True,
               "act_idxv": list(range(n))}  # fmt: skip
-    t1s, q1, v1, a1, _ = stage1
-    q_pin = np.array([robot.to_pin_q(x) for x in q1])
-    W = build_regressor_basic(_Robot(model), q_pin, v1, a1, config)
-    N1 = q1.shape[0]
-    if coupled_wrist is not None:
-        j5, j6 = coupled_wrist
-        extra = np.zeros((W.shape[0], 3))
-        sgn = np.sign(v1[:, j5] + v1[:, j6])
-        for row, other in ((j5, j6), (j6, j5)):
-            block = slice(row * N1, (row + 1) * N1)
-            extra[block] = np.column_stack([a1[:, other], v1[:, other], sgn])
-        W = np.hstack([W, extra])
-    # the parallel filter per joint block of rows (FIGAROH stacks rows joint-major)
-    Wp = np.vstack([parallel(W[i * N1 : (i + 1) * N1]) for i in range(n)])
+
+    def columns(stage1, parallel):
+        _, q1, v1, a1, _ = stage1
+        q_pin = np.array([robot.to_pin_q(x) for x in q1])
+        W = build_regressor_basic(_Robot(model), q_pin, v1, a1, config)
+        N1 = q1.shape[0]
+        if coupled_wrist is not None:
+            j5, j6 = coupled_wrist
+            extra = np.zeros((W.shape[0], 3))
+            sgn = np.sign(v1[:, j5] + v1[:, j6])
+            for row, other in ((j5, j6), (j6, j5)):
+                block = slice(row * N1, (row + 1) * N1)
+                extra[block] = np.column_stack([a1[:, other], v1[:, other], sgn])
+            W = np.hstack([W, extra])
+        # the parallel filter per joint block of rows (FIGAROH stacks rows joint-major)
+        return np.vstack([parallel(W[i * N1 : (i + 1) * N1]) for i in range(n)])
+
+    Wp = columns(stage1, parallel)
     KN0 = np.asarray(actuators.KN0, float)
-    tau = np.concatenate([base_check.current_measured[:, i] * KN0[i] for i in range(n)])
-    M = base_check.t.size
+    tau = np.concatenate([current[:, i] * KN0[i] for i in range(n)])
+    M = current.shape[0]
     rows = np.concatenate([i * M + np.flatnonzero(fit) for i in range(n) if live[i]])
     std = get_standard_parameters(model)
     for kind in ("fv", "fs", "ia", "off"):
@@ -545,14 +656,13 @@ def figaroh(robot, actuators, regressor, stage1, parallel, base_check, fit, inde
     _, _, names, phi_b, _ = QRDecomposer().double_decomposition(tau[rows], W_e[rows], params_r,
                                                                  std)  # fmt: skip
     base_idx = sorted(get_baseIndex(W_e[rows], params_r))
-    wall = time.perf_counter() - t0
-    pred = (W_e[:, base_idx] @ np.asarray(phi_b, float)).reshape(n, M).T / KN0
-    return {
-        "normalised_rms": score(measured, pred[index], floor)[0],
-        "normalised_rms_raw": score(raw, pred[index], floor_raw)[0],
-        "base_parameters": int(len(base_idx)),
-        "wall_s": wall,
-    }
+    phi_b = np.asarray(phi_b, float)
+
+    def predict(stage1, parallel):
+        W_new = build_regressor_reduced(columns(stage1, parallel), idx_e)
+        return (W_new[:, base_idx] @ phi_b).reshape(n, -1).T / KN0
+
+    return predict, int(len(base_idx))
 
 
 if __name__ == "__main__":
