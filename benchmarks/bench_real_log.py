@@ -180,6 +180,90 @@ UR10E_JOINTS = ("shoulder_pan_joint", "shoulder_lift_joint", "elbow_joint", "wri
                 "wrist_2_joint", "wrist_3_joint")  # fmt: skip
 
 
+def ur10e_csv(source: Path, target: Path) -> Path:
+    """One of the UR10e dataset's CSVs (t, q, q̇, the motor currents, the desired currents and
+    torques, no header) as rledctl's log: t, q_<joint>, qd_<joint>, I_<joint>."""
+    data = np.loadtxt(source, delimiter=",")
+    header = ",".join(["t", *(f"{k}_{j}" for k in ("q", "qd", "I") for j in UR10E_JOINTS)])
+    np.savetxt(target, data[:, :19], delimiter=",", header=header, comments="", fmt="%.9g")
+    return target
+
+
+#: the UR10e dataset's logs of other trajectories the identification is validated on: another
+#: excitation (14 harmonics, 50 s) and a point-to-point motion through ten points
+UR10E_VALIDATION = ("identification_data/ur-20_02_19_14harm50sec.csv",
+                    "validation_data/ur-20_01_17-ptp_10_points.csv")  # fmt: skip
+
+
+def ur10e_validation(repo: Path, out: Path) -> dict:
+    """The UR10e identified on its whole excitation log (``ur10e_arm``'s, no hold-out) and
+    validated on other trajectories (``UR10E_VALIDATION``): per log, the normalised RMS of
+    the predicted current on its moving samples in the fit's band (rledctl's validation:
+    :func:`rledctl.studies.identify.validate_identification`), rledctl's estimate, its
+    physically consistent one and FIGAROH's fitted on the same filtered samples
+    (:func:`figaroh_model`), beside the log's own floor (its moving samples refitted on their
+    own columns: the model class's best on that trajectory). Writes
+    benchmarks/results/real_log_ur10e_validation.json."""
+    from rledctl.errors import ConfigError
+    from rledctl.logs.joint_log import EffortSpec
+    from rledctl.logs.readers import load_log
+    from rledctl.studies.identify import IdentifySettings, identify, validate_identification
+    from rledctl.symbolic.regressor import derive_regressor
+
+    arm = ur10e_arm(repo, out)
+    robot, actuators, log = load(arm)
+    regressor = derive_regressor(robot)
+    settings = IdentifySettings(effort_offset=True)
+    fits = {"rledctl": identify(log, robot, actuators, regressor=regressor, settings=settings,
+                                mechanics_only=True)}  # fmt: skip
+    try:
+        fits["rledctl_consistent"] = identify(log, robot, actuators, regressor=regressor,
+                                              settings=settings, mechanics_only=True,
+                                              consistent=True)  # fmt: skip
+    except ConfigError as exc:
+        print(f"--consistent skipped: {exc}")
+    ident = fits["rledctl"]
+    f_q = ident.cutoffs["position"]
+    own = validate_identification(ident, log, regressor, actuators)
+    stage1, parallel = filtered_rows(log, f_q, ident.settings.trim)
+    np.testing.assert_allclose(parallel(stage1[4]), own.current_measured, atol=1e-9)
+    live = np.ones(robot.n, bool)
+    try:
+        predict, _ = figaroh_model(robot, actuators, stage1, parallel, own.current_measured,
+                                   np.ones(own.t.size, bool), live)  # fmt: skip
+    except ImportError as exc:
+        predict = None
+        print(f"FIGAROH: {exc}")
+    record = {"identified_on": _shown(arm.folder / arm.log), "logs": {}}
+    for name in UR10E_VALIDATION:
+        path = ur10e_csv(repo / "dataset_ur10e" / name, out / Path(name).name)
+        other = load_log(path, robot, actuators, effort=EffortSpec("current"),
+                         mechanics_only=True)  # fmt: skip
+        checks = {k: validate_identification(f, other, regressor, actuators)
+                  for k, f in fits.items()}  # fmt: skip
+        v = checks["rledctl"]
+        scores = {k: c.normalised_rms for k, c in checks.items()}
+        if predict is not None:
+            s1, par = filtered_rows(other, f_q, ident.settings.trim)
+            np.testing.assert_allclose(par(s1[4]), v.current_measured, atol=1e-9)
+            pred = predict(s1, par)[v.moving]
+            measured = v.current_measured[v.moving]
+            scores["figaroh"] = score(measured, pred, np.zeros(robot.n))[0]
+        scores["log floor"] = v.log_floor / np.maximum(v.measured_rms, 1e-300)
+        print(f"UR10e validated on {name} ({int(v.moving.sum())} moving samples):")
+        print(f"  {'joint':20s}" + "".join(f"{k:>20s}" for k in scores))
+        for i, j in enumerate(robot.joint_names):
+            print(f"  {j:20s}" + "".join(f"{x[i]:20.3f}" for x in scores.values()))
+        record["logs"][name] = {
+            "moving_samples": int(v.moving.sum()),
+            **{k: dict(zip(robot.joint_names, np.asarray(x, float).tolist(), strict=True))
+               for k, x in scores.items()},
+        }  # fmt: skip
+    RESULTS.mkdir(parents=True, exist_ok=True)
+    (RESULTS / "real_log_ur10e_validation.json").write_text(json.dumps(record, indent=2) + "\n")
+    return record
+
+
 def ur10e_arm(repo: Path, out: Path, log_name: str = "ur-20_02_12-50sec_12harm.csv") -> Arm:
     """A Universal Robots UR10e's published identification log (Mamedov et al., "Practical
     Aspects of Model-Based Collision Detection", Front. Robot. AI 2020; the repository
@@ -193,11 +277,8 @@ def ur10e_arm(repo: Path, out: Path, log_name: str = "ur-20_02_12-50sec_12harm.c
 
     from rledctl.studies.sizing import init_robot
 
-    data = np.loadtxt(repo / "dataset_ur10e" / "identification_data" / log_name, delimiter=",")
     out.mkdir(parents=True, exist_ok=True)
-    header = ",".join(["t", *(f"{k}_{j}" for k in ("q", "qd", "I") for j in UR10E_JOINTS)])
-    np.savetxt(out / "dynamic.csv", data[:, :19], delimiter=",", header=header, comments="",
-               fmt="%.9g")  # fmt: skip
+    ur10e_csv(repo / "dataset_ur10e" / "identification_data" / log_name, out / "dynamic.csv")
     urdf = out / "ur10e.urdf"
     urdf.write_text((repo / "URe" / "urdf" / "ur10e.urdf").read_text())
     init_robot(urdf, out)
@@ -299,6 +380,7 @@ def main(argv: list[str]) -> int:
             print("usage: bench_real_log.py ur10e CLONE_DIR (ur10e_arm's docstring)")
             return 2
         run(ur10e_arm(Path(argv[1]), RESULTS / "ur10e_log"))
+        ur10e_validation(Path(argv[1]), RESULTS / "ur10e_validation")
         ur10e_payload(Path(argv[1]), RESULTS / "ur10e_payload")
         return 0
     names = argv or list(ARMS)
