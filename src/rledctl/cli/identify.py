@@ -340,6 +340,8 @@ def _bag_topics(args):
 
 
 def _print_summary(ident, validations, files) -> None:
+    import numpy as np
+
     rows = []
     for i, j in enumerate(ident.joint_names):
         sd = ident.electrical_std[i]
@@ -365,10 +367,16 @@ def _print_summary(ident, validations, files) -> None:
     for v in [*validations, *(ident.holdout or [])]:
         ratio = ", ".join(fmt(x) for x in v.current_rms)
         floor = ", ".join(fmt(x) for x in v.noise_floor)
-        own = ", ".join(fmt(x) for x in v.log_floor) if v.log_floor is not None else "—"
+        own = "—"
+        if v.log_floor is not None:
+            # NaN: a dead channel, or too few samples for the row's columns (_refit_floor)
+            own = ", ".join("—" if not np.isfinite(x) else fmt(x) for x in v.log_floor)
+        note = ""
+        if v.log_floor is not None and not np.all(np.isfinite(v.log_floor)):
+            note = " (—: too few moving samples to refit that row on its own, or a dead channel)"
         print(
             f"validation {v.source}: current RMS per joint [A]: {ratio} (floor of this log "
-            f"{own}; the fit's own residual {floor})"
+            f"{own}; the fit's own residual {floor}){note}"
         )
     print(f"written: {files['actuators'].parent}/ ({', '.join(p.name for p in _flat(files))})")
 
