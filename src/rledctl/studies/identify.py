@@ -117,7 +117,12 @@ class IdentifySettings:
             filter and the difference), so that the noise does not flip the column's sign
             near reversals (errors in the variables: on a 17-bit, 1 kHz log with ε = 1e-3
             the Coulomb estimate fell 15 %, the viscous rose 21 % and a wrist row's
-            payload parameters 13 %).
+            payload parameters 13 %). 1e-4 rad/s: below the logged velocity of a joint
+            that stands still while others move (a real UR10e's wrists in a point-to-point
+            motion: there the current is the static friction that holds the joint, of the
+            last motion's sign, which a column at ε = 1e-3 rad/s predicted as none — wrist 2
+            validated at 0.261 against FIGAROH's 0.117 with its sign(q̇), at 0.095 with
+            1e-4; the four real logs' held-out ends within ±2 %).
         coulomb_noise_factor: that factor (0: ε is ``coulomb_smoothing``).
         fit_coulomb_smoothing: then choose each joint's ε from the data: the minimiser of
             its row's residual over ε ≥ that floor (a grid over ×1.5 steps up to a fifth of
@@ -250,7 +255,7 @@ class IdentifySettings:
 
     electrical_cutoff: float | None = None
     mechanical_cutoff: float | None = None
-    coulomb_smoothing: float = 1e-3
+    coulomb_smoothing: float = 1e-4
     coulomb_noise_factor: float = 3.0
     fit_coulomb_smoothing: bool = True
     coulomb_smoothing_se: float = 0.0
