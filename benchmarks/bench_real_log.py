@@ -202,7 +202,8 @@ def ur10e_validation(repo: Path, out: Path) -> dict:
     :func:`rledctl.studies.identify.validate_identification`), rledctl's estimate, its
     physically consistent one and FIGAROH's fitted on the same filtered samples
     (:func:`figaroh_model`), beside the log's own floor (its moving samples refitted on their
-    own columns: the model class's best on that trajectory). Writes
+    own columns, per row) and the whole-arm fit of that log scored in sample (the same
+    model class at its best on that trajectory, fitted samples and all). Writes
     benchmarks/results/real_log_ur10e_validation.json."""
     from rledctl.errors import ConfigError
     from rledctl.logs.joint_log import EffortSpec
@@ -250,6 +251,11 @@ def ur10e_validation(repo: Path, out: Path) -> dict:
             measured = v.current_measured[v.moving]
             scores["figaroh"] = score(measured, pred, np.zeros(robot.n))[0]
         scores["log floor"] = v.log_floor / np.maximum(v.measured_rms, 1e-300)
+        # the whole-arm class's best on that log: identified on it, scored in sample
+        best = identify(other, robot, actuators, regressor=regressor, settings=settings,
+                        mechanics_only=True)  # fmt: skip
+        own_fit = validate_identification(best, other, regressor, actuators)
+        scores["own fit"] = own_fit.normalised_rms
         print(f"UR10e validated on {name} ({int(v.moving.sum())} moving samples):")
         print(f"  {'joint':20s}" + "".join(f"{k:>20s}" for k in scores))
         for i, j in enumerate(robot.joint_names):
