@@ -246,9 +246,9 @@ class IdentifySettings:
             lowers the rows' residual significantly (:data:`EFFORT_LAG_SIGNIFICANCE`) and is
             at least half a sample. Off by default: on a UR10e's
             log it finds 14.6 ms and improves four joints' held-out prediction (wrist 3 by
-            24 %) and none is worse, but on TIAGo's it finds 60 ms that the fitted samples
+            24 %) and none is worse, but on TIAGo's it finds 56 ms that the fitted samples
             prefer (in sample and in a blocked cross-validation alike) and the held-out end
-            does not (torso +14 %, arm 3 +16 %): model error at the band's low end looks like
+            does not (torso +15 %, arm 3 +15 %): model error at the band's low end looks like
             a lag to every criterion on the fitted samples (docs/real_logs.md).
         max_effort_lag: the largest lag [s] ``fit_effort_lag`` looks for.
     """
