@@ -356,7 +356,7 @@ def test_a_locked_joint_logged_elsewhere_than_its_lock_is_a_warning(tmp_path):
         load_log(csv("at_lock.csv", 0.0), robot, **READ)
 
 
-def test_an_effort_channel_that_lags_the_encoders_is_found_and_read_later(arm):
+def test_an_effort_channel_that_lags_the_encoders_is_found_and_read_later(arm, capsys):
     """A logger whose effort channel trails its encoders by 12.3 ms (12.3 samples at 1 kHz: the
     effort stamped late; the delay applied to the plant's current here, the oracle).
     Uncorrected, the estimate moves by hundreds of σ. ``fit_effort_lag`` finds the delay to
@@ -391,6 +391,21 @@ def test_an_effort_channel_that_lags_the_encoders_is_found_and_read_later(arm):
     rms = [validate_identification(x, delayed, arm["regressor"], arm["actuators"]).current_rms
            for x in (found, plain)]  # fmt: skip
     assert np.all(rms[0] < 0.5 * rms[1])
+    # the CLI: --effort-lag MS reads it as the known lag, auto finds it; a lag that is not a
+    # number is refused by the parser (its usage line, then the reason), nothing written
+    from rledctl.cli.main import main
+
+    base = ["identify", "two_link", str(arm["tmp"] / "motors.yaml"), "--log"]
+    base += [str(arm["tmp"] / "delayed.csv"), "--mechanics-only", "--no-figures", "--json"]
+    for value, expected in (("12.3", lag), ("auto", shift)):
+        out = arm["tmp"] / f"ident_lag_{value}"
+        assert main([*base, "--effort-lag", value, "--out", str(out)]) == 0
+        record = json.loads((out / "identification.json").read_text())
+        assert record["cutoffs_Hz"]["effort_lag_s"] == pytest.approx([expected] * 2, abs=1e-9)
+    capsys.readouterr()
+    assert main([*base, "--effort-lag", "soon", "--out", str(arm["tmp"] / "x")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert "'soon': give a lag in milliseconds" in err[-1] and not (arm["tmp"] / "x").exists()
     # the clean log: nothing found, nothing changed
     clean = run(arm["clean"], fit_effort_lag=True)
     assert clean.cutoffs["effort_lag_s"] == [0.0, 0.0]

@@ -83,7 +83,7 @@ UNIT_SCALE = 10.0
 
 #: The least decrease of a row's residual sum of squares, in units of its variance σ² times
 #: the residual's correlation length κ (the samples per independent one), for which an effort
-#: channel's lag is corrected (``IdentifySettings.max_effort_lag``): a χ² of one degree of
+#: channel's lag is corrected (``IdentifySettings.fit_effort_lag``): a χ² of one degree of
 #: freedom at 5σ.
 EFFORT_LAG_SIGNIFICANCE = 25.0
 
@@ -435,7 +435,10 @@ class Identification:
             with the whole-arm fit k̂_i·e/K_N0,i of the motor's shared coefficients e,
             ``base_fit.shared``, on both rows) then its offset [A] (``effort_offset``); empty
             for a row without; () when no row has any.
-        settings: the :class:`IdentifySettings`; ``cutoffs``: the filters used [Hz].
+        settings: the :class:`IdentifySettings`; ``cutoffs``: the filters used [Hz]
+            (``electrical``, ``position``, ``parallel``), the Coulomb columns' ε per joint
+            (``coulomb_smoothing`` [rad/s]), the whitening's AR order (``whitening_order``)
+            and the effort channels' lag per joint (``effort_lag_s`` [s]).
         samples: decimated samples of the fits; ``logs``: the logs' sources.
         consistent: details of the physically consistent estimate (None if not asked).
     """
@@ -848,7 +851,7 @@ def _identify(
     lags = np.full(n, float(settings.effort_lag))
     if settings.fit_effort_lag and settings.max_effort_lag > 0:
         lags = _effort_lags(logs, mech, fitted, alive, f_q, settings, motors, warnings)
-    if np.any(lags):
+    if np.any(lags) and settings.fit_coulomb_smoothing:  # the ε search sees the lag's effort
         series = [_effort_series(log, f_q, settings, motors) for log in logs]
         mech = [(m[0], ser(lags), m[2]) for m, ser in zip(mech, series, strict=True)]
     if settings.fit_coulomb_smoothing:
