@@ -553,6 +553,16 @@ def run(arm: Arm) -> dict:
     for name, row in study.items():
         print(f"  {name:34s}" + "".join(f"{row[j]:14.3f}" for j in joints))
     print(f"  {'noise floor':34s}" + "".join(f"{floor_n[i]:14.3f}" for i in np.flatnonzero(live)))
+    paired = None
+    if "_prediction" in methods["figaroh"]:
+        paired = paired_difference(measured, full.current_predicted[index],
+                                   methods["figaroh"].pop("_prediction"))  # fmt: skip
+        print("rledctl − FIGAROH, held-out normalised RMS in the band, and its 95 % interval "
+              "(moving-block bootstrap over the scored samples):")  # fmt: skip
+        for i, j in enumerate(robot.joint_names):
+            if live[i]:
+                d, lo, hi = paired[i]
+                print(f"  {j:18s}{d:+9.4f}  [{lo:+.4f}, {hi:+.4f}]")
     print(f"rledctl read + identify: {t_read + t_ident:.2f} s (goal < 10 s)")
     if "skipped" in methods["figaroh"]:
         print(f"FIGAROH: {methods['figaroh']['skipped']}")
@@ -581,6 +591,9 @@ def run(arm: Arm) -> dict:
             for name, m in methods.items()
         },  # fmt: skip
         "wall_s": {"read": t_read, "identify": t_ident},
+        "rledctl_minus_figaroh": None
+        if paired is None
+        else {j: paired[i].tolist() for i, j in enumerate(robot.joint_names) if live[i]},
         "residual_study": study,
     }
     RESULTS.mkdir(parents=True, exist_ok=True)
@@ -588,6 +601,31 @@ def run(arm: Arm) -> dict:
     out.write_text(json.dumps(record, indent=2) + "\n")
     print(f"wrote {out.relative_to(ROOT)}")
     return record
+
+
+def paired_difference(measured, a, b, draws: int = 2000, seed: int = 0) -> np.ndarray:
+    """Per joint, the difference of two predictions' normalised RMS over the same samples
+    (``a`` − ``b``) and its 95 % interval (n, 3): a moving-block bootstrap over the scored
+    samples, blocks of ⌈√N⌉ consecutive samples (the residuals are correlated over several),
+    both predictions resampled together (paired), the percentile interval of ``draws``
+    resamples. An interval that holds 0 is a difference the held-out end cannot tell."""
+    rng = np.random.default_rng(seed)
+    N = measured.shape[0]
+    L = max(1, math.ceil(math.sqrt(N)))
+    starts = np.arange(N - L + 1)
+
+    def nrms(idx, pred):
+        m = measured[idx]
+        return np.sqrt(np.mean((m - pred[idx]) ** 2, axis=0) / np.mean(m**2, axis=0))
+
+    full = nrms(np.arange(N), a) - nrms(np.arange(N), b)
+    stats = np.empty((draws, measured.shape[1]))
+    for k in range(draws):
+        pick = rng.choice(starts, size=math.ceil(N / L))
+        idx = (pick[:, None] + np.arange(L)).ravel()[:N]
+        stats[k] = nrms(idx, a) - nrms(idx, b)
+    lo, hi = np.percentile(stats, [2.5, 97.5], axis=0)
+    return np.column_stack([full, lo, hi])
 
 
 def residual_study(robot, actuators, log, settings, f_q, full, fit, index, measured, stage1,
@@ -677,6 +715,7 @@ def figaroh(robot, actuators, regressor, stage1, parallel, base_check, fit, inde
         "normalised_rms_raw": score(raw, pred[index], floor_raw)[0],
         "base_parameters": base_count,
         "wall_s": wall,
+        "_prediction": pred[index],
     }
 
 
