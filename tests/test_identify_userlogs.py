@@ -411,3 +411,42 @@ def test_an_effort_channel_that_lags_the_encoders_is_found_and_read_later(arm, c
     assert clean.cutoffs["effort_lag_s"] == [0.0, 0.0]
     assert not any("lag" in w for w in clean.warnings)
     np.testing.assert_array_equal(clean.alpha_ak, arm["alpha"])
+
+
+def test_a_universal_robots_rtde_recording_is_read_as_it_is_written(arm):
+    """A UR arm's own logger (RTDE: its record.py writes space-delimited ``timestamp
+    actual_q_0 … actual_qd_0 … actual_current_0 …`` and other fields; ur_rtde the same with
+    commas) is read without renaming a column: joint k the robot's k-th, the other fields
+    ignored, the estimate the clean log's to round-off; a recording of another joint count is
+    refused in one line naming both counts."""
+    n = arm["robot"].n
+    cells = {"timestamp": arm["t"] + 5321.25}  # seconds since the controller started
+    for k in range(n):
+        cells[f"target_q_{k}"] = arm["q"][:, k] + 0.01
+        cells[f"actual_q_{k}"] = arm["q"][:, k]
+    for k in range(n):
+        cells[f"actual_current_{k}"] = arm["I"][:, k]
+    for k in range(6):
+        cells[f"actual_TCP_pose_{k}"] = np.full(arm["t"].size, 0.1 * k)
+    cells["robot_mode"] = np.full(arm["t"].size, 7.0)
+    for delimiter, name in ((" ", "rtde_record.csv"), (",", "ur_rtde.csv")):
+        path = arm["tmp"] / name
+        rows = [
+            delimiter.join(f"{v:.17g}" for v in row)
+            for row in np.column_stack(list(cells.values()))
+        ]
+        path.write_text(delimiter.join(cells) + "\n" + "\n".join(rows) + "\n")
+        with pytest.warns(Notice, match="Universal Robots RTDE recording"):
+            log = _load(arm, path)
+        _same_samples(log, arm["clean"])
+        assert "actual_TCP_pose_0" in log.info["columns_ignored"]
+        note = log.info["format"]
+        assert "actual_q_k, actual_current_k → q_<joint k>, I_<joint k>" in note, note
+        assert f"1: {arm['robot'].joint_names[1]}" in note, note
+        np.testing.assert_allclose(_estimate(arm, log), arm["alpha"], rtol=1e-9, atol=1e-12)
+    six = {"timestamp": arm["t"], **{f"actual_q_{k}": arm["q"][:, 0] for k in range(6)}}
+    path = arm["tmp"] / "six.csv"
+    rows = [" ".join(f"{v:.17g}" for v in row) for row in np.column_stack(list(six.values()))]
+    path.write_text(" ".join(six) + "\n" + "\n".join(rows) + "\n")
+    with pytest.raises(ConfigError, match=r"RTDE recording with 6 joints .* 2 actuated joints"):
+        _load(arm, path)

@@ -89,6 +89,16 @@ UNIT_FACTOR = 20.0
 UNIFORM_TOLERANCE = 1e-3
 #: The kinds of logged effort and their units.
 EFFORT_KINDS = {"current": "A", "torque": "N·m"}
+#: A Universal Robots RTDE recording's columns (its ``record.py`` and ur_rtde's file
+#: recording: ``timestamp`` [s since the controller started], then ``<field>_<k>`` for joint k
+#: of a VECTOR6D field, comma- or space-delimited) and the quantity each is read as
+#: (``<quantity>_<joint>``, joint k the robot's k-th actuated joint).
+RTDE_FIELDS = {
+    "actual_q": "q",
+    "actual_qd": "qd",
+    "actual_current": "I",
+    "actual_current_as_torque": "tau",
+}
 
 
 @dataclass(frozen=True)
@@ -368,7 +378,13 @@ def parse_log_csv(
     numbered = [(k, s) for k, s in numbered if s and not s.startswith("#")]
     if not numbered:
         raise ConfigError(f"{where}: empty log (no header line)")
+    if "," not in numbered[0][1] and len(numbered[0][1].split()) > 1:
+        # space-delimited (an RTDE recording's default): the same cells, comma-delimited
+        numbered = [(k, ",".join(s.split())) for k, s in numbered]
     header = [c.strip() for c in numbered[0][1].split(",")]
+    header, rtde = _rtde_header(header, robot, where)
+    if rtde:
+        warnings.warn(f"{where}: read as {rtde}", Notice, stacklevel=2)
     effort = effort or EffortSpec()
     names, columns = _header_columns(header, robot, where, effort, mechanics_only)
     rows = numbered[1:]
@@ -395,6 +411,7 @@ def parse_log_csv(
         info={
             **info,
             "columns_ignored": [c for c in header if c not in names],
+            **({"format": rtde} if rtde else {}),
             "effort": {"kind": effort.kind, "scale": effort.factors(robot.n).tolist()},
         },
         v=block("qd"),
@@ -809,6 +826,36 @@ def _noise_draws(seed: int, k: np.ndarray, n: int) -> np.ndarray:
         out[sel] = block[k[sel] - start]
         start += block.shape[0]
     return out
+
+
+def _rtde_header(header: list[str], robot, where: str) -> tuple[list[str], str | None]:
+    """A Universal Robots RTDE recording's header (:data:`RTDE_FIELDS`: ``timestamp``,
+    ``actual_q_0`` …) renamed to rledctl's columns (``t``, ``q_<joint>`` …, joint k the
+    robot's k-th actuated joint), and a line saying so; the header unchanged (and None) when
+    it has rledctl's own ``t`` and ``q_<joint>`` columns or is not such a recording. The
+    recording must have exactly one ``actual_q_<k>`` per actuated joint: another count is
+    another arm, or joints the scenario locks (refused, naming both counts)."""
+    joints = robot.joint_names
+    if "t" in header or "timestamp" not in header or "actual_q_0" not in header:
+        return header, None
+    count = sum(1 for c in header if c.startswith("actual_q_") and c[9:].isdigit())
+    if count != len(joints):
+        raise ConfigError(
+            f"{where}: an RTDE recording with {count} joints (actual_q_0 … "
+            f"actual_q_{count - 1}) for {robot.name}'s {len(joints)} actuated joints "
+            f"({', '.join(joints)})"
+        )
+    rename = {"timestamp": "t"}
+    for name, quantity in RTDE_FIELDS.items():
+        for k, joint in enumerate(joints):
+            rename[f"{name}_{k}"] = f"{quantity}_{joint}"
+    read = [f for f in RTDE_FIELDS if f"{f}_0" in header]
+    note = (
+        f"a Universal Robots RTDE recording: timestamp → t, {', '.join(f'{f}_k' for f in read)}"
+        f" → {', '.join(RTDE_FIELDS[f] + '_<joint k>' for f in read)}, joint k = "
+        f"{', '.join(f'{k}: {j}' for k, j in enumerate(joints))}"
+    )
+    return [rename.get(c, c) for c in header], note
 
 
 def _header_columns(
