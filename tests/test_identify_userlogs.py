@@ -281,6 +281,42 @@ def test_a_bag_with_a_second_publisher_on_joint_states_reads_as_the_arms_log(arm
     _same_samples(plain, arm["clean"])
 
 
+def test_a_ros1_bag_reads_as_the_same_log(arm):
+    """A ROS 1 bag (the format of many real arms' public logs: rosbag record under Noetic)
+    of the same /joint_states was refused ("not a rosbag2 bag"); it is read through rosbags'
+    AnyReader with the bag's own message definitions: the same samples as the rosbag2 of the
+    same messages, and the clean log's estimate to round-off; a file that is not a bag is
+    one line naming it."""
+    from rosbags.rosbag1 import Writer as Writer1
+
+    ts = get_typestore(Stores.ROS1_NOETIC)
+    JointState = ts.types["sensor_msgs/msg/JointState"]
+    Header, Time = ts.types["std_msgs/msg/Header"], ts.types["builtin_interfaces/msg/Time"]
+    stamps = 1_700_000_000 * 10**9 + np.arange(arm["t"].size, dtype=np.int64) * 10**6
+    path = arm["tmp"] / "noetic.bag"
+    with Writer1(path) as w:
+        c = w.add_connection("/joint_states", JointState.__msgtype__, typestore=ts)
+        for k, ns in enumerate(stamps):
+            q, I = arm["q"][k], arm["I"][k]
+            stamp = Time(sec=int(ns // 10**9), nanosec=int(ns % 10**9))
+            msg = JointState(
+                header=Header(seq=k, stamp=stamp, frame_id=""),
+                name=["joint2", "joint1", "finger"],
+                position=np.array([q[1], q[0], 0.01]),
+                velocity=np.array([], float),
+                effort=np.array([I[1], I[0], 0.0]),
+            )
+            w.write(c, int(ns), ts.serialize_ros1(msg, JointState.__msgtype__))
+    log = _load(arm, path)
+    _same_samples(log, _load(arm, _bag(arm, "same_as_ros2")))
+    _same_samples(log, arm["clean"])
+    np.testing.assert_allclose(_estimate(arm, log), arm["alpha"], rtol=1e-9, atol=1e-12)
+    broken = arm["tmp"] / "broken.bag"
+    broken.write_bytes(b"not a bag")
+    with pytest.raises(ConfigError, match=r"broken.bag: unreadable ROS 1 bag"):
+        _load(arm, broken)
+
+
 def test_a_velocity_field_of_zeros_is_not_read_and_one_in_deg_s_is_refused(arm):
     """Drivers that measure no velocity fill JointState.velocity with zeros: it was read as
     the velocity (the conditioning's correlation skipped a flat channel) and the estimate came

@@ -1,7 +1,7 @@
 """``rledctl identify [SCENARIO | ROBOT ACTUATORS] --log LOG... [--validate LOG] [--out DIR]``.
 
-Reads the logs (``--log``, repeated: CSV, a saved result directory, or a ROS 2 bag:
-:func:`rledctl.logs.readers.load_logs`, a log with gaps split into its stretches),
+Reads the logs (``--log``, repeated: CSV, a saved result directory, a ROS 2 bag or a ROS 1
+``.bag``: :func:`rledctl.logs.readers.load_logs`, a log with gaps split into its stretches),
 identifies the electrics, α_ak and friction (:func:`rledctl.studies.identify.identify`),
 predicts the validation logs, and writes the
 identified actuators, the scenario whose controller starts from the estimate and the
@@ -48,8 +48,8 @@ _OPTIONS = (
             action="append",
             default=[],
             metavar="LOG",
-            help="a log to identify from: a CSV, a result directory or a ROS 2 bag (repeat for "
-            "several)",
+            help="a log to identify from: a CSV, a result directory, a ROS 2 bag or a ROS 1 "
+            ".bag (repeat for several)",
         ),
     ),
     ("--validate", dict(action="append", default=[], metavar="LOG", help="a validation log")),

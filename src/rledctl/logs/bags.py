@@ -1,4 +1,5 @@
-"""ROS 2 bags (rosbag2: SQLite3 or MCAP) as identification logs, read without a ROS install.
+"""ROS bags as identification logs, read without a ROS install: ROS 2 (rosbag2: SQLite3 or
+MCAP) and ROS 1 (a ``.bag`` file: the many public logs of real arms recorded under ROS 1).
 
 :func:`read_bag` reads, with the pure-Python ``rosbags`` package (the optional ``identify``
 extra), a ``sensor_msgs/msg/JointState`` topic for the positions and currents and a topic
@@ -77,10 +78,12 @@ class BagTopics:
 
 
 def read_bag(path: str | Path, robot, topics: BagTopics | None = None) -> JointLog:
-    """Read a rosbag2 directory (or its ``.db3`` / ``.mcap`` file) into a JointLog.
+    """Read a rosbag2 directory (or its ``.db3`` / ``.mcap`` file), or a ROS 1 ``.bag`` file,
+    into a JointLog.
 
     Args:
-        path: the bag directory (with ``metadata.yaml``), or a storage file inside it.
+        path: the bag directory (with ``metadata.yaml``), a storage file inside it, or a ROS 1
+            bag file (its message definitions are in it; types normalised to ROS 2 names).
         robot: the :class:`~rledctl.model.robot.RobotModel` whose joints are read.
         topics: :class:`BagTopics` (defaults if None).
 
@@ -91,24 +94,33 @@ def read_bag(path: str | Path, robot, topics: BagTopics | None = None) -> JointL
     """
     topics = topics or BagTopics()
     p = Path(path)
-    bag = p if p.is_dir() else p.parent
     where = str(p)
-    if not (bag / "metadata.yaml").is_file():
+    ros1 = p.is_file() and p.suffix == ".bag"
+    bag = p if p.is_dir() or ros1 else p.parent
+    if not ros1 and not (bag / "metadata.yaml").is_file():
         raise ConfigError(f"{where}: not a rosbag2 bag (no metadata.yaml beside it)")
     try:
+        from rosbags.highlevel import AnyReader
         from rosbags.rosbag2 import Reader
         from rosbags.typesys import Stores, get_typestore
     except ImportError:
         raise ConfigError(
-            f"{where}: reading ROS 2 bags needs the 'rosbags' package "
+            f"{where}: reading ROS bags needs the 'rosbags' package "
             "(pip install 'rledctl[identify]')"
         ) from None
     typestore = get_typestore(Stores.ROS2_HUMBLE)
     try:
-        reader = Reader(bag)
-        reader.open()
+        if ros1:  # ROS 1: the bag's own message definitions, types in ROS 2 names
+            reader = AnyReader([bag])
+            reader.open()
+            deserialize = reader.deserialize
+        else:
+            reader = Reader(bag)
+            reader.open()
+            deserialize = typestore.deserialize_cdr
     except Exception as exc:  # rosbags raises its own error types for unreadable bags
-        raise ConfigError(f"{where}: unreadable rosbag2 bag ({exc})") from None
+        kind = "ROS 1" if ros1 else "rosbag2"
+        raise ConfigError(f"{where}: unreadable {kind} bag ({exc})") from None
     try:
         by_topic = {c.topic: c for c in reader.connections}
         listed = ", ".join(sorted(by_topic)) or "none"
@@ -127,12 +139,12 @@ def read_bag(path: str | Path, robot, topics: BagTopics | None = None) -> JointL
             topics.voltage_topic is None or by_topic[topics.voltage_topic].msgtype == JOINT_STATE
         )
         states = _read_joint_states(
-            reader, by_topic[topics.joint_states], typestore, robot, topics, where, header
+            reader, by_topic[topics.joint_states], deserialize, robot, topics, where, header
         )
         volts = None
         if topics.voltage_topic is not None:
             volts = _read_voltages(
-                reader, by_topic[topics.voltage_topic], typestore, robot, topics, where
+                reader, by_topic[topics.voltage_topic], deserialize, robot, topics, where
             )
     finally:
         reader.close()
@@ -201,13 +213,13 @@ def _field(msg, name: str, index, where: str, topic: str) -> np.ndarray:
     return values[index]
 
 
-def _read_joint_states(reader, conn, typestore, robot, topics, where: str, use_header: bool):
+def _read_joint_states(reader, conn, deserialize, robot, topics, where: str, use_header: bool):
     t, q, I, v = [], [], [], []
     names, index = None, None
     velocity = topics.current_field != "velocity"
     ours, others = set(robot.joint_names), 0
     for _, timestamp, raw in reader.messages(connections=[conn]):
-        msg = typestore.deserialize_cdr(raw, conn.msgtype)
+        msg = deserialize(raw, conn.msgtype)
         if msg.name != names:
             if ours.isdisjoint(msg.name):  # another publisher's joints (a gripper driver)
                 others += 1
@@ -232,11 +244,11 @@ def _read_joint_states(reader, conn, typestore, robot, topics, where: str, use_h
     )
 
 
-def _read_voltages(reader, conn, typestore, robot, topics: BagTopics, where: str):
+def _read_voltages(reader, conn, deserialize, robot, topics: BagTopics, where: str):
     t, u = [], []
     names, index = None, None
     for _, timestamp, raw in reader.messages(connections=[conn]):
-        msg = typestore.deserialize_cdr(raw, conn.msgtype)
+        msg = deserialize(raw, conn.msgtype)
         if conn.msgtype == FLOAT_ARRAY:
             data = np.asarray(msg.data, float)
             if data.size != robot.n:

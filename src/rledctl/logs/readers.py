@@ -1,7 +1,7 @@
-"""Which reader a log path needs: :func:`load_log` (CSV, a saved result, a ROS 2 bag).
+"""Which reader a log path needs: :func:`load_log` (CSV, a saved result, a ROS 2 or ROS 1 bag).
 
 One entry point for ``rledctl identify``'s LOG arguments, over the readers of
-:mod:`rledctl.logs.joint_log` (CSV, result directories) and :mod:`rledctl.logs.bags` (rosbag2);
+:mod:`rledctl.logs.joint_log` (CSV, result directories) and :mod:`rledctl.logs.bags` (bags);
 every log it returns is validated against the robot and on uniform stamps.
 :func:`load_logs` is the same, a log with gaps (dropped packets) split into its stretches
 between them.
@@ -48,8 +48,9 @@ def load_log(
     """Any log rledctl reads, validated and uniform: a CSV
     (:func:`~rledctl.logs.joint_log.read_log_csv`), a saved result directory
     (:func:`~rledctl.logs.joint_log.log_from_result_dir`), or a ROS 2 bag — a directory with
-    ``metadata.yaml``, a ``.db3`` or a ``.mcap`` (:func:`rledctl.logs.bags.read_bag`, read
-    with ``bag``, a :class:`~rledctl.logs.bags.BagTopics`).
+    ``metadata.yaml``, a ``.db3`` or a ``.mcap`` — or a ROS 1 ``.bag``
+    (:func:`rledctl.logs.bags.read_bag`, read with ``bag``, a
+    :class:`~rledctl.logs.bags.BagTopics`).
 
     A CSV or a bag is conditioned (:func:`~rledctl.logs.conditioning.condition_log`: a uniform
     clock from jittered stamps, the velocity channel's lag, dead effort channels);
@@ -119,7 +120,7 @@ def _read(path, robot, actuators, bag, effort, mechanics_only, time_unit):
     p = Path(path)
     if p.is_dir() and (p / "results.npz").is_file():
         return log_from_result_dir(p), None
-    if (p.is_dir() and (p / "metadata.yaml").is_file()) or p.suffix in (".db3", ".mcap"):
+    if (p.is_dir() and (p / "metadata.yaml").is_file()) or p.suffix in (".db3", ".mcap", ".bag"):
         topics = bag or BagTopics()
         if mechanics_only:
             topics = replace(topics, voltage_topic=None)
