@@ -281,6 +281,38 @@ def test_a_bag_with_a_second_publisher_on_joint_states_reads_as_the_arms_log(arm
     _same_samples(plain, arm["clean"])
 
 
+def test_rostopic_echo_csv_of_joint_states_reads_as_the_same_log(arm):
+    """``rostopic echo -p /joint_states > log.csv`` (ROS 1's CSV: %time and
+    field.header.stamp in ns, field.name<k> text cells, field.position<k>, field.effort<k>;
+    here the arm's joints in the other order with a finger, and a gripper driver's messages of
+    another width in between) was refused ("missing column(s) t, q_joint1"); it is read by the
+    names each message carries: the same samples as the clean log, the estimate to
+    round-off, the gripper's rows dropped and counted; a message naming only some of the
+    robot's joints is refused naming the line."""
+    stamps = 1_700_000_000 * 10**9 + np.arange(arm["t"].size, dtype=np.int64) * 10**6
+    head = "%time,field.header.seq,field.header.stamp,field.header.frame_id,"
+    head += ",".join(f"field.{f}{k}" for f in ("name", "position", "effort") for k in range(3))
+    lines = [head]
+    for k, ns in enumerate(stamps):
+        q, I = arm["q"][k], arm["I"][k]
+        cells = [str(ns + 40_000), str(k), str(ns), "", "joint2", "joint1", "finger"]
+        cells += [repr(float(x)) for x in (q[1], q[0], 0.01, I[1], I[0], 0.0)]
+        lines.append(",".join(cells))
+        if k % 25 == 0:  # a gripper driver's message: two fingers, another width
+            lines.append(f"{ns + 500_000},{k},{ns + 500_000},,fl,fr,0.01,0.01,0.0,0.0")
+    path = arm["tmp"] / "rostopic.csv"
+    path.write_text("\n".join(lines) + "\n")
+    with pytest.warns(Notice, match=r"rostopic echo -p.*rows of other messages dropped"):
+        log = _load(arm, path)
+    _same_samples(log, arm["clean"])
+    np.testing.assert_allclose(_estimate(arm, log), arm["alpha"], rtol=1e-9, atol=1e-12)
+    assert log.info["t0"] == str(stamps[0])  # the header stamps, not the receive times
+    partial = lines[:3] + [lines[3].replace("joint1", "elbow")] + lines[4:]  # the second message
+    path.write_text("\n".join(partial) + "\n")
+    with pytest.raises(ConfigError, match=r"line 4: the message names joint2 but not joint1"):
+        _load(arm, path)
+
+
 def test_a_ros1_bag_reads_as_the_same_log(arm):
     """A ROS 1 bag (the format of many real arms' public logs: rosbag record under Noetic)
     of the same /joint_states was refused ("not a rosbag2 bag"); it is read through rosbags'

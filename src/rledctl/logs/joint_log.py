@@ -383,6 +383,10 @@ def parse_log_csv(
         numbered = [(k, ",".join(s.split())) for k, s in numbered]
     header = [c.strip() for c in numbered[0][1].split(",")]
     header, rtde = _rtde_header(header, robot, where)
+    if rtde is None and "%time" in header and "field.position0" in header:
+        header, body, rtde = _rostopic_rows(header, numbered[1:], robot, where)
+        numbered = [numbered[0], *body]
+        time_unit = "ns"  # the format's own: integer nanoseconds since 1970
     if rtde:
         warnings.warn(f"{where}: read as {rtde}", Notice, stacklevel=2)
     effort = effort or EffortSpec()
@@ -826,6 +830,67 @@ def _noise_draws(seed: int, k: np.ndarray, n: int) -> np.ndarray:
         out[sel] = block[k[sel] - start]
         start += block.shape[0]
     return out
+
+
+def _rostopic_rows(header: list[str], rows, robot, where: str):
+    """``rostopic echo -p /joint_states`` (ROS 1's CSV of a ``sensor_msgs/JointState``:
+    ``%time``, ``field.header.stamp`` in ns, then ``field.name<k>``, ``field.position<k>``,
+    ``field.velocity<k>``, ``field.effort<k>`` per array entry) as rledctl's columns: ``t``
+    (the header stamp, ``%time`` where it is 0), ``q_``, ``qd_`` (when the messages carry
+    velocities), ``effort_`` of the joint each row names at k. Rows of another width or
+    naming none of the robot's joints (another driver publishing on the topic: a gripper's)
+    are dropped and counted; a row naming only some of them is refused. Returns (the header,
+    the rows as (line, text), the note of how it was read)."""
+    at = {c: k for k, c in enumerate(header)}
+    width = len(header)
+    names = [at[c] for c in header if c.startswith("field.name") and c[10:].isdigit()]
+    stamp = at.get("field.header.stamp")
+    joints = robot.joint_names
+    has_v = all(f"field.velocity{k}" in at for k in range(len(names)))
+    if not all(f"field.effort{k}" in at for k in range(len(names))):
+        raise ConfigError(
+            f"{where}: the JointState messages carry no effort (field.effort<k>): nothing to "
+            "identify the mechanics from"
+        )
+    out, dropped, orders = [], 0, {}
+    for line, text in rows:
+        cells = [c.strip() for c in text.split(",")]
+        if len(cells) != width:
+            dropped += 1
+            continue
+        key = tuple(cells[k] for k in names)
+        if key not in orders:
+            inside = [j for j in joints if j in key]
+            if inside and len(inside) < len(joints):
+                missing = ", ".join(j for j in joints if j not in key)
+                raise ConfigError(
+                    f"{where}: line {line}: the message names {', '.join(inside)} but not "
+                    f"{missing} of {robot.name}'s joints"
+                )
+            orders[key] = [key.index(j) for j in joints] if inside else None
+        order = orders[key]
+        if order is None:
+            dropped += 1
+            continue
+        t = cells[stamp] if stamp is not None and cells[stamp] not in ("", "0") else cells[0]
+        row = [t, *(cells[at[f"field.position{k}"]] for k in order)]
+        if has_v:
+            row += [cells[at[f"field.velocity{k}"]] for k in order]
+        row += [cells[at[f"field.effort{k}"]] for k in order]
+        out.append((line, ",".join(row)))
+    if not out:
+        raise ConfigError(f"{where}: no message names {robot.name}'s joints ({dropped} rows)")
+    new = ["t", *(f"q_{j}" for j in joints)]
+    if has_v:
+        new += [f"qd_{j}" for j in joints]
+    new += [f"effort_{j}" for j in joints]
+    note = (
+        "a `rostopic echo -p` CSV of sensor_msgs/JointState: field.header.stamp (%time where "
+        "0) [ns] → t, field.position/velocity/effort<k> → q_/qd_/effort_ of the joint "
+        f"field.name<k> names{'' if has_v else ' (no velocities)'}"
+        + (f"; {dropped} rows of other messages dropped" if dropped else "")
+    )
+    return new, out, note
 
 
 def _rtde_header(header: list[str], robot, where: str) -> tuple[list[str], str | None]:
