@@ -191,9 +191,14 @@ def _stop_at_once(clusters: list[Any], others: set) -> None:
     """Stop local Dask clusters now (Ctrl-C / SIGTERM): kill their worker processes (the
     children started since, not ``others``; a graceful close waits for the running tasks:
     seconds), then close each cluster with a short timeout (0.25 s); Dask's exit hook is
-    told to leave them alone. Never raises."""
+    told to leave them alone. Dask's, Tornado's and asyncio's loggers are silenced first
+    (:func:`_silence_dask`): the command ends, and a nanny whose worker is killed while it
+    starts fails in Dask's loop thread ("Task exception was never retrieved … Nanny failed
+    to start"), which printed on the terminal after the one line when its task was collected
+    at exit. Never raises."""
     import multiprocessing
 
+    _silence_dask()
     for cluster in clusters:
         cluster.shutdown_on_close = False  # distributed's atexit close_clusters skips it
     for child in set(multiprocessing.active_children()) - others:  # the nannies' workers
@@ -259,7 +264,7 @@ def dask_output_to(log: Path) -> Iterator[Any]:
         terminal = os.fdopen(os.dup(saved), "w", encoding="utf-8", errors="replace")
         try:
             yield terminal
-        except KeyboardInterrupt:
+        except BaseException:  # an interrupt, or what the clusters' exits raised after one
             if received() is not None:  # the command ends: Dask's loop thread, still
                 _silence_dask()  # closing its connections, must not print on the terminal
             raise
