@@ -40,6 +40,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, replace
+from types import SimpleNamespace
 from typing import Any
 
 import numpy as np
@@ -2008,26 +2009,38 @@ def _one_standard_error(residual, best: float, grid: np.ndarray, k_se: float) ->
     return ok
 
 
+def _chain(log, f_q: float, settings: IdentifySettings):
+    """The mechanical filter chain's stages on ``log`` (:func:`_mechanical_rows`): the full
+    rate's position filter ``sos`` at f_q, the decimation ``d1`` to ≈ 10·f_q and its times
+    ``t1``, the parallel filter ``sos2`` at f_q/2 at that rate, and the fit's samples of it,
+    ``sel`` (trimmed, decimated to ≈ 2.5·f_q) less those near a lost sample (``measured``)."""
+    fs = 1.0 / log.Ts
+    d1 = max(1, int(fs / (10.0 * f_q)))
+    fs1 = fs / d1
+    t1 = log.t[::d1]
+    keep = _trimmed(t1.size, 1.0 / fs1, settings, log.source, 0.5 * f_q)
+    sel = slice(keep.start, keep.stop, max(1, int(fs1 / (2.5 * f_q))))
+    return SimpleNamespace(
+        sos=_butter(f_q, fs),
+        d1=d1,
+        t1=t1,
+        sos2=_butter(0.5 * f_q, fs1),
+        sel=sel,
+        measured=_measured(log, t1[sel], 3.0 / (0.5 * f_q)),
+    )
+
+
 def _velocity_chain(log, f_q, settings):
     """The decimated filtered velocity of :func:`_mechanical_rows` (N1, n) and a function
     (i, ε) → joint i's filtered, decimated Coulomb column tanh(q̇_i/ε), on the samples of
     the fit."""
-    Ts = log.Ts
-    fs = 1.0 / Ts
-    sos = _butter(f_q, fs)
-    q_f = _filtfilt(sos, log.q)
-    q_dot = np.gradient(q_f, Ts, axis=0) if log.v is None else _filtfilt(sos, log.v)
-    d1 = max(1, int(fs / (10.0 * f_q)))
-    q_dot = q_dot[::d1]
-    fs1 = fs / d1
-    sos2 = _butter(0.5 * f_q, fs1)
-    d2 = max(1, int(fs1 / (2.5 * f_q)))
-    keep = _trimmed(q_dot.shape[0], 1.0 / fs1, settings, log.source, 0.5 * f_q)
-    sel = slice(keep.start, keep.stop, d2)
-    measured = _measured(log, log.t[::d1][sel], 3.0 / (0.5 * f_q))
+    c = _chain(log, f_q, settings)
+    q_f = _filtfilt(c.sos, log.q)
+    q_dot = np.gradient(q_f, log.Ts, axis=0) if log.v is None else _filtfilt(c.sos, log.v)
+    q_dot = q_dot[:: c.d1]
 
     def column(i, eps):
-        return _filtfilt(sos2, np.tanh(q_dot[:, i] / eps))[sel][measured]
+        return _filtfilt(c.sos2, np.tanh(q_dot[:, i] / eps))[c.sel][c.measured]
 
     return q_dot, column
 
@@ -2106,26 +2119,19 @@ def _mechanical_rows(
     f_q/2 and are decimated to ≈ 2.5·f_q (the Nyquist rate of the parallel filter's band).
     """
     Ts = log.Ts
-    fs = 1.0 / Ts
-    sos = _butter(f_q, fs)
+    chain = _chain(log, f_q, settings)
+    sos, d1, sos2, sel, measured = chain.sos, chain.d1, chain.sos2, chain.sel, chain.measured
     q_f = _filtfilt(sos, log.q)
     # the logged velocity where there is one (its lag corrected: logs/conditioning.py)
     q_dot = np.gradient(q_f, Ts, axis=0) if log.v is None else _filtfilt(sos, log.v)
     q_ddot = np.gradient(q_dot, Ts, axis=0)
-    d1 = max(1, int(fs / (10.0 * f_q)))
     q_f, q_dot, q_ddot = q_f[::d1], q_dot[::d1], q_ddot[::d1]
-    t = log.t[::d1]
-    fs1 = fs / d1
+    t = chain.t1
     blocks = regressor.phi_a_blocks(q_f, q_dot, q_ddot)
     eps = np.broadcast_to(
         np.asarray(settings.coulomb_smoothing if eps is None else eps, float), (log.n,)
     )
-    sos2 = _butter(0.5 * f_q, fs1)
-    d2 = max(1, int(fs1 / (2.5 * f_q)))
-    keep = _trimmed(t.size, 1.0 / fs1, settings, log.source, 0.5 * f_q)
-    sel = slice(keep.start, keep.stop, d2)
-    measured = _measured(log, t[sel], 3.0 / (0.5 * f_q))
-    target = _effort_series(log, f_q, settings, motors)(lag)
+    target = _effort_series(log, f_q, settings, motors, chain)(lag)
     cols = []
     coupled = {}  # row → (the other joint, the factor of its columns, of the tanh, s)
     for a, b, c in settings.coupled_drives(log.joint_names):
@@ -2145,32 +2151,24 @@ def _mechanical_rows(
     return cols, target
 
 
-def _effort_series(log, f_q: float, settings: IdentifySettings, motors=None):
+def _effort_series(log, f_q: float, settings: IdentifySettings, motors=None, chain=None):
     """The effort side of :func:`_mechanical_rows`: a function lag → the rows' targets (n
     arrays on the fit's samples), each I_i through the position filter at f_q and the
     parallel filter at f_q/2 at the decimated rate ≈ 10·f_q, read at the fit's times plus
     lag_i [s] (a cubic spline of that band-limited series, ≥ 20 samples per period of its
     band; lag None or 0: the samples themselves). The effort's model is the measured current
     (or its held-voltage mean, :func:`held_voltage_current`; its held command's mean,
-    :func:`held_effort`)."""
-    Ts = log.Ts
-    fs = 1.0 / Ts
+    :func:`held_effort`). ``chain``: the log's :func:`_chain` (computed if None)."""
+    c = chain or _chain(log, f_q, settings)
     I = log.I
     if motors is not None and settings.held_voltage_current:
         I = held_voltage_current(log, *motors)
     if settings.effort_held:
         I = held_effort(I)
-    d1 = max(1, int(fs / (10.0 * f_q)))
-    I_f = _filtfilt(_butter(f_q, fs), I)[::d1]
-    t = log.t[::d1]
-    fs1 = fs / d1
-    Y = _filtfilt(_butter(0.5 * f_q, fs1), I_f)
-    d2 = max(1, int(fs1 / (2.5 * f_q)))
-    keep = _trimmed(t.size, 1.0 / fs1, settings, log.source, 0.5 * f_q)
-    sel = slice(keep.start, keep.stop, d2)
-    measured = _measured(log, t[sel], 3.0 / (0.5 * f_q))
-    times = t[sel][measured]
-    at = Y[sel][measured]
+    t = c.t1
+    Y = _filtfilt(c.sos2, _filtfilt(c.sos, I)[:: c.d1])
+    times = t[c.sel][c.measured]
+    at = Y[c.sel][c.measured]
     splines: dict[int, Any] = {}
 
     def targets(lag=None) -> list[np.ndarray]:
