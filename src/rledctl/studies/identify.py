@@ -850,10 +850,13 @@ def _identify(
     # on the fitted samples only: the held-out end (settings.holdout) is not looked at
     fitted = [_holdout_split(m[2], settings, f_q)[0] for m in mech]
     lags = np.full(n, float(settings.effort_lag))
-    if settings.fit_effort_lag and settings.max_effort_lag > 0:
-        lags = _effort_lags(logs, mech, fitted, alive, f_q, settings, motors, warnings)
-    if np.any(lags) and settings.fit_coulomb_smoothing:  # the ε search sees the lag's effort
+    search = settings.fit_effort_lag and settings.max_effort_lag > 0
+    if search or np.any(lags):  # the effort at any shift (_effort_series), once per log
         series = [_effort_series(log, f_q, settings, motors) for log in logs]
+    if search:
+        lags = _effort_lags(series, mech, fitted, alive, settings, [log.Ts for log in logs],
+                            warnings)  # fmt: skip
+    if np.any(lags) and settings.fit_coulomb_smoothing:  # the ε search sees the lag's effort
         mech = [(m[0], ser(lags), m[2]) for m, ser in zip(mech, series, strict=True)]
     if settings.fit_coulomb_smoothing:
         eps = _coulomb_smoothing_fit(logs, mech, regressor, f_q, settings, eps, fitted)
@@ -2186,9 +2189,11 @@ def _effort_series(log, f_q: float, settings: IdentifySettings, motors=None, cha
     return targets
 
 
-def _effort_lags(logs, mech, fitted, alive, f_q, settings, motors, warnings) -> np.ndarray:
+def _effort_lags(series, mech, fitted, alive, settings, periods, warnings) -> np.ndarray:
     """The lag [s] of the logger's effort channels behind its positions, one for every joint
-    (n,), corrected where significant (0 otherwise; ``settings.fit_effort_lag``).
+    (n,), corrected where significant (0 otherwise; ``settings.fit_effort_lag``), from each
+    log's :func:`_effort_series` (``series``), its rows ``mech``, fitted samples ``fitted``,
+    the channels ``alive`` per joint and log, and the logs' sample periods [s] ``periods``.
 
     The lag is the shift d of every live row's effort (y_i(t + d)) that minimises
     Σ_i RSS_i(d)/σ_i²: each row's least-squares fit on its own columns over its fitted samples
@@ -2212,8 +2217,7 @@ def _effort_lags(logs, mech, fitted, alive, f_q, settings, motors, warnings) -> 
     import scipy.optimize
 
     max_lag = float(settings.max_effort_lag)
-    series = [_effort_series(log, f_q, settings, motors) for log in logs]
-    n = len(logs[0].joint_names)
+    n = len(alive)
     rows = []  # per live row: its fit's basis U, the logs it uses, σ²κ at d = 0, σ²
     for i in range(n):
         use = [k for k, a in enumerate(alive[i]) if a]
@@ -2257,7 +2261,7 @@ def _effort_lags(logs, mech, fitted, alive, f_q, settings, motors, warnings) -> 
     r0 = np.array([r[5] for r in rows])
     kappa = np.array([r[4] for r in rows])
     significance = float(np.sum((r0 - rss(d)) / (sigma2 * kappa)))
-    if significance < EFFORT_LAG_SIGNIFICANCE or abs(d) < 0.5 * max(log.Ts for log in logs):
+    if significance < EFFORT_LAG_SIGNIFICANCE or abs(d) < 0.5 * max(periods):
         return np.zeros(n)
     if k in (0, grid.size - 1):
         warnings.append(
