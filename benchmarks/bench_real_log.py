@@ -313,10 +313,6 @@ def ur10e_payload(repo: Path, out: Path) -> dict:
     inertia. Reported per such β_k: Δβ̂ = β̂_loaded − β̂_unloaded ± σ (the two fits' σ
     combined), the expected B[k, m]·m_p, z; and m̂_p, the σ-weighted least-squares mass from
     all of them. Writes benchmarks/results/real_log_ur10e_payload.json."""
-    from rledctl.logs.joint_log import EffortSpec
-    from rledctl.logs.readers import load_log
-    from rledctl.model.actuators import load_actuators
-    from rledctl.sim.scenario import load_scenario
     from rledctl.studies.identify import IdentifySettings, identify
     from rledctl.symbolic.regressor import derive_regressor
 
@@ -324,12 +320,7 @@ def ur10e_payload(repo: Path, out: Path) -> dict:
     fits = []
     t0 = time.perf_counter()
     for name in (unloaded, loaded):
-        arm = ur10e_arm(repo, out / Path(name).stem, name)
-        scenario = load_scenario(arm.folder / arm.scenario)
-        robot = scenario.build_robot()
-        actuators = load_actuators(scenario.base_dir / scenario.spec.actuators, robot)
-        log = load_log(arm.folder / arm.log, robot, actuators, effort=EffortSpec("current"),
-                       mechanics_only=True)  # fmt: skip
+        robot, actuators, log = load(ur10e_arm(repo, out / Path(name).stem, name))
         regressor = derive_regressor(robot)
         fits.append(identify(log, robot, actuators, regressor=regressor, mechanics_only=True,
                              settings=IdentifySettings(effort_offset=True)))  # fmt: skip
