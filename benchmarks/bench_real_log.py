@@ -11,6 +11,7 @@ Usage (from the repository root):
     .venv/bin/python benchmarks/bench_real_log.py [tiago|tx40]   # both without an argument
     .venv/bin/python benchmarks/bench_real_log.py panda RBT_LOG_DIR  # a Franka Panda (panda_arm)
     .venv/bin/python benchmarks/bench_real_log.py ur10e CLONE_DIR    # a UR10e (ur10e_arm)
+    .venv/bin/python benchmarks/bench_real_log.py --position-only …  # the velocity channel dropped
 
 FIGAROH is optional (``pip install 'rledctl[compare]'`` or ``pip install figaroh``): without it
 its column says why. The three methods see the same conditioned log (uniform clock, the
@@ -52,6 +53,9 @@ class Arm:
     #: the coupled wrist: the 0-based joints (j5, j6) whose motor j6 turns with both
     #: (rledctl's IdentifySettings.coupled; FIGAROH's TX40 example's Iam6, fvm6, fsm6 columns)
     coupled_wrist: tuple[int, int] | None = None
+    #: whether the logged velocity channel is read (False: ``--position-only``, the issue's
+    #: "from position + effort alone": q̇ and q̈ differentiated from q)
+    velocity: bool = True
 
 
 ARMS = {
@@ -79,7 +83,13 @@ def load(arm: Arm):
         effort=EffortSpec(arm.effort_kind, arm.signs),
         mechanics_only=True,
     )
-    return robot, actuators, log
+    return robot, actuators, position_only(log, not arm.velocity)
+
+
+def position_only(log, drop: bool = True):
+    """The log without its velocity channel when ``drop`` (q̇ and q̈ then differentiated from
+    the position, as on a log that has none)."""
+    return replace(log, v=None) if drop and log.v is not None else log
 
 
 def filtered_rows(log, f_q: float, trim: float):
@@ -195,7 +205,7 @@ UR10E_VALIDATION = ("identification_data/ur-20_02_19_14harm50sec.csv",
                     "validation_data/ur-20_01_17-ptp_10_points.csv")  # fmt: skip
 
 
-def ur10e_validation(repo: Path, out: Path) -> dict:
+def ur10e_validation(repo: Path, out: Path, velocity: bool = True) -> dict:
     """The UR10e identified on its whole excitation log (``ur10e_arm``'s, no hold-out) and
     validated on other trajectories (``UR10E_VALIDATION``): per log, the normalised RMS of
     the predicted current on its moving samples in the fit's band (rledctl's validation:
@@ -211,7 +221,7 @@ def ur10e_validation(repo: Path, out: Path) -> dict:
     from rledctl.studies.identify import IdentifySettings, identify, validate_identification
     from rledctl.symbolic.regressor import derive_regressor
 
-    arm = ur10e_arm(repo, out)
+    arm = replace(ur10e_arm(repo, out), velocity=velocity)
     robot, actuators, log = load(arm)
     regressor = derive_regressor(robot)
     settings = IdentifySettings(effort_offset=True)
@@ -240,6 +250,7 @@ def ur10e_validation(repo: Path, out: Path) -> dict:
         path = ur10e_csv(repo / "dataset_ur10e" / name, out / Path(name).name)
         other = load_log(path, robot, actuators, effort=EffortSpec("current"),
                          mechanics_only=True)  # fmt: skip
+        other = position_only(other, not velocity)
         checks = {k: validate_identification(f, other, regressor, actuators)
                   for k, f in fits.items()}  # fmt: skip
         v = checks["rledctl"]
@@ -266,7 +277,8 @@ def ur10e_validation(repo: Path, out: Path) -> dict:
                for k, x in scores.items()},
         }  # fmt: skip
     RESULTS.mkdir(parents=True, exist_ok=True)
-    (RESULTS / "real_log_ur10e_validation.json").write_text(json.dumps(record, indent=2) + "\n")
+    out = RESULTS / _results_name("real_log_ur10e_validation.json", velocity)
+    out.write_text(json.dumps(record, indent=2) + "\n")
     return record
 
 
@@ -302,7 +314,7 @@ def ur10e_arm(repo: Path, out: Path, log_name: str = "ur-20_02_12-50sec_12harm.c
 UR10E_PAYLOAD = ("ur-20_02_19_14harm50sec.csv", "ur-20_02_19_14harm50secLoad.csv", 2.805)
 
 
-def ur10e_payload(repo: Path, out: Path) -> dict:
+def ur10e_payload(repo: Path, out: Path, velocity: bool = True) -> dict:
     """A real arm's payload against its known mass: the UR10e's trajectory logged without and
     with 2.805 kg at the flange (``UR10E_PAYLOAD``), each identified alone (position +
     current, the drives' offsets). A load rigidly fixed to the last link adds its mass m_p,
@@ -320,7 +332,8 @@ def ur10e_payload(repo: Path, out: Path) -> dict:
     fits = []
     t0 = time.perf_counter()
     for name in (unloaded, loaded):
-        robot, actuators, log = load(ur10e_arm(repo, out / Path(name).stem, name))
+        arm = replace(ur10e_arm(repo, out / Path(name).stem, name), velocity=velocity)
+        robot, actuators, log = load(arm)
         regressor = derive_regressor(robot)
         fits.append(identify(log, robot, actuators, regressor=regressor, mechanics_only=True,
                              settings=IdentifySettings(effort_offset=True)))  # fmt: skip
@@ -361,24 +374,27 @@ def ur10e_payload(repo: Path, out: Path) -> dict:
     record = {"logs": [unloaded, loaded], "mass_kg": mass, "link": last, "combinations": rows,
               "mass_estimate_kg": m_hat, "mass_sigma_kg": m_sd, "wall_s": wall}  # fmt: skip
     RESULTS.mkdir(parents=True, exist_ok=True)
-    (RESULTS / "real_log_ur10e_payload.json").write_text(json.dumps(record, indent=2) + "\n")
+    out = RESULTS / _results_name("real_log_ur10e_payload.json", velocity)
+    out.write_text(json.dumps(record, indent=2) + "\n")
     return record
 
 
 def main(argv: list[str]) -> int:
+    velocity = "--position-only" not in argv
+    argv = [a for a in argv if a != "--position-only"]
     if argv[:1] == ["panda"]:
         if len(argv) != 2 or not (Path(argv[1]) / "exciting_traj_time.txt").is_file():
             print("usage: bench_real_log.py panda RBT_LOG_DIR (panda_arm's docstring)")
             return 2
-        run(panda_arm(Path(argv[1]), RESULTS / "panda_log"))
+        run(replace(panda_arm(Path(argv[1]), RESULTS / "panda_log"), velocity=velocity))
         return 0
     if argv[:1] == ["ur10e"]:
         if len(argv) != 2 or not (Path(argv[1]) / "dataset_ur10e").is_dir():
             print("usage: bench_real_log.py ur10e CLONE_DIR (ur10e_arm's docstring)")
             return 2
-        run(ur10e_arm(Path(argv[1]), RESULTS / "ur10e_log"))
-        ur10e_validation(Path(argv[1]), RESULTS / "ur10e_validation")
-        ur10e_payload(Path(argv[1]), RESULTS / "ur10e_payload")
+        run(replace(ur10e_arm(Path(argv[1]), RESULTS / "ur10e_log"), velocity=velocity))
+        ur10e_validation(Path(argv[1]), RESULTS / "ur10e_validation", velocity)
+        ur10e_payload(Path(argv[1]), RESULTS / "ur10e_payload", velocity)
         return 0
     names = argv or list(ARMS)
     unknown = [a for a in names if a not in ARMS]
@@ -386,7 +402,7 @@ def main(argv: list[str]) -> int:
         print(f"unknown arm(s) {', '.join(unknown)}: one of {', '.join(ARMS)}, or panda DIR")
         return 2
     for name in names:
-        run(ARMS[name])
+        run(replace(ARMS[name], velocity=velocity))
     return 0
 
 
@@ -588,10 +604,15 @@ def run(arm: Arm) -> dict:
         "residual_study": study,
     }
     RESULTS.mkdir(parents=True, exist_ok=True)
-    out = RESULTS / arm.results
+    out = RESULTS / _results_name(arm.results, arm.velocity)
     out.write_text(json.dumps(record, indent=2) + "\n")
     print(f"wrote {out.relative_to(ROOT)}")
     return record
+
+
+def _results_name(name: str, velocity: bool) -> str:
+    """The results file's name, ``…_position_only.json`` without the velocity channel."""
+    return name if velocity else name.replace(".json", "_position_only.json")
 
 
 def paired_difference(measured, a, b, draws: int = 2000, seed: int = 0) -> np.ndarray:
