@@ -464,6 +464,11 @@ def run(arm: Arm) -> dict:
         "normalised_rms": lagged.holdout[0].normalised_rms,
         "effort_lag_s": lagged.cutoffs["effort_lag_s"][0],
     }
+    # a column sharp at the reversal beside the smooth Coulomb one (--static-friction; off by
+    # default): its held-out end's moving samples
+    static = identify(log, robot, actuators, regressor=regressor, mechanics_only=True,
+                      settings=replace(settings, static_friction=True))  # fmt: skip
+    methods["rledctl_static"] = {"normalised_rms": static.holdout[0].normalised_rms}
     # the physically consistent estimate (--consistent: the SDP; needs cvxpy)
     try:
         t2 = time.perf_counter()

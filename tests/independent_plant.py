@@ -95,6 +95,9 @@ def simulate_log(
     current_noise: float = 0.01,
     viscous=0.0,
     coulomb=0.0,
+    coulomb_smoothing: float = 1e-2,
+    static=0.0,
+    static_smoothing: float = 1e-3,
     u_max: float = 48.0,
     bandwidth: float = 4.0,
     velocity_filter: float = 50.0,
@@ -103,7 +106,8 @@ def simulate_log(
 ):
     """Run the arm under this file's controller (module docstring) and return the log
     (t (N,), q_m, I_m, u (N, n)) with u_k held over [t_k, t_{k+1}), and the true state
-    ({"q", "v"}: (N, n) each, at the samples)."""
+    ({"q", "v"}: (N, n) each, at the samples). The joints' friction [N·m]: viscous·q̇ +
+    coulomb·tanh(q̇/coulomb_smoothing) + static·tanh(q̇/static_smoothing)."""
     n = true_model.nv
     rng = np.random.default_rng(seed)
     true_model = true_model.copy()
@@ -113,6 +117,7 @@ def simulate_log(
     dt, dn = true_model.createData(), nominal_model.createData()
     b = np.broadcast_to(np.asarray(viscous, float), (n,))
     c = np.broadcast_to(np.asarray(coulomb, float), (n,))
+    s = np.broadcast_to(np.asarray(static, float), (n,))
     quantum = 2 * np.pi / encoder_counts
     q0, v0, a0 = trajectory(0.0)
     M = pin.crba(nominal_model, dn, q0)
@@ -123,7 +128,9 @@ def simulate_log(
     kI = 0.5 * np.exp(-x0) * nominal.R / -np.expm1(-x0)
 
     def rhs(q, v, I, u):
-        tau = true.KN * I - b * v - c * np.tanh(v / 1e-2)
+        tau = true.KN * I - b * v - c * np.tanh(v / coulomb_smoothing)
+        if np.any(s):
+            tau = tau - s * np.tanh(v / static_smoothing)
         return v, pin.aba(true_model, dt, q, v, tau), (u - true.R * I - true.Ke * v) / true.L
 
     steps = int(round(duration / Ts)) + 1

@@ -43,10 +43,12 @@ MOTORS = {
 INERTIA, PAYLOAD = [1.3, 0.7], (0.4, [0.5, 0.02, 0.01])
 
 
-def two_link_independent_log(folder: Path, duration: float) -> dict:
+def two_link_independent_log(folder: Path, duration: float, **friction) -> dict:
     """The two-link arm with :data:`MOTORS` (written to ``folder``/motors.yaml) logged by the
     independent plant (tests/independent_plant.py) under its own 1 kHz law with a ±2 V dither:
-    {"robot", "actuators", "nominal", "true", "model", "t", "q", "I", "u", "state"}."""
+    {"robot", "actuators", "nominal", "true", "model", "t", "q", "I", "u", "state"}.
+    ``friction``: the plant's (``simulate_log``'s viscous, coulomb, coulomb_smoothing, static,
+    static_smoothing; viscous [0.05, 0.03] and coulomb [0.2, 0.1] N·m by default)."""
     robot = load_robot("two_link")
     (folder / "motors.yaml").write_text(yaml.safe_dump(MOTORS))
     actuators = load_actuators(folder / "motors.yaml", robot)
@@ -66,9 +68,8 @@ def two_link_independent_log(folder: Path, duration: float) -> dict:
         MultiSine([0.5, 0.25], [1.2, 1.0], f0=0.4, seed=1),
         Ts=1e-3,
         duration=duration,
-        viscous=[0.05, 0.03],
-        coulomb=[0.2, 0.1],
         dither=2.0,
+        **{"viscous": [0.05, 0.03], "coulomb": [0.2, 0.1], **friction},
     )
     return {
         "robot": robot, "actuators": actuators, "nominal": nominal, "true": true,

@@ -648,6 +648,14 @@ def test_identify_on_the_tx40_log_predicts_its_arm_as_well_as_figaroh(tx40):
     assert [t.size for t in ident.extra_terms] == [1, 1, 1, 1, 4, 4]
     record = ident.to_dict()["extra_terms"]
     assert list(record) == list(robot.joint_names) and len(record["joint_5"]) == 4
+    # a column sharp at the reversal beside the smooth one (static_friction, off by default):
+    # at most FIGAROH's on every joint, joint 5 too (measured 0.060 / 0.036 / 0.083 / 0.071 /
+    # 0.285 / 0.160), the sharp column on joints 1–5 (joint 6 keeps its floor ε)
+    sharp = identify(log, robot, actuators, mechanics_only=True,
+                     settings=dataclasses.replace(settings, static_friction=True))  # fmt: skip
+    assert np.all(sharp.holdout[0].normalised_rms <= figaroh), sharp.holdout[0].normalised_rms
+    assert np.flatnonzero(sharp.cutoffs["static_friction_smoothing"]).tolist() == [0, 1, 2, 3, 4]
+    assert [t.size for t in sharp.extra_terms] == [2, 2, 2, 2, 5, 4]
 
 
 def test_the_tx40_coupled_motor_is_one_set_of_coefficients_shared_by_both_rows(tx40):

@@ -518,3 +518,55 @@ def test_a_universal_robots_rtde_recording_is_read_as_it_is_written(arm):
     path.write_text(" ".join(six) + "\n" + "\n".join(rows) + "\n")
     with pytest.raises(ConfigError, match=r"RTDE recording with 6 joints .* 2 actuated joints"):
         _load(arm, path)
+
+
+def test_a_friction_sharp_at_reversal_beside_a_smooth_one_is_told_apart(tmp_path):
+    """The independent two-link plant with a friction of two parts (tests/independent_plant.py:
+    0.12 / 0.06 N·m · tanh(q̇/0.05) + 0.12 / 0.06 N·m · tanh(q̇/0.001) + viscous): one Coulomb
+    column cannot be both. With ``static_friction`` the sharp part gets its column (at the ε
+    floor, 3× the differentiated velocity's noise) beside the smooth one. The oracle is the
+    plant's friction curve over its true K_N from 0.003 to 2 rad/s. On joint 1, whose
+    reversals are slow enough to tell the two shapes, the two columns follow it within 10 %
+    of its level at speed (measured 8 %) where the one column misses it by 44 % (the residual,
+    10 mA of noise, moves by 0.3 %). Joint 2 passes its reversals too fast for the log to tell them
+    (measured: its sharp coefficient ≈ 0, the curve as the one column's, 47–53 % off at
+    0.003 rad/s): its residual is not worse. Off (the default): the one column's result."""
+    from rledctl.studies.identify import IdentifySettings, validate_identification
+
+    friction = {"viscous": [0.05, 0.03], "coulomb": [0.12, 0.06], "coulomb_smoothing": 0.05,
+                "static": [0.12, 0.06], "static_smoothing": 1e-3}  # fmt: skip
+    case = two_link_independent_log(tmp_path, duration=4.0, **friction)
+    case["tmp"] = tmp_path
+    robot, actuators = case["robot"], case["actuators"]
+    regressor = derive_regressor(robot)
+    log = load_log(_csv(case, "two_part", case["t"]), robot, actuators, **READ)
+
+    def run(**kw):
+        return identify(log, robot, actuators, regressor=regressor, mechanics_only=True,
+                        settings=IdentifySettings(**kw))  # fmt: skip
+
+    one, two = run(), run(static_friction=True)
+    assert not np.any(one.cutoffs["static_friction_smoothing"])
+    assert one.extra_terms == ()
+    eps_s = np.asarray(two.cutoffs["static_friction_smoothing"])
+    assert eps_s[0] > 0 and two.cutoffs["coulomb_smoothing"][0] > 3 * eps_s[0]
+    KN = case["true"].KN
+    v = np.array([0.003, 0.01, 0.03, 0.1, 0.3, 1.0, 2.0])
+    errors = {}
+    for name, ident in (("one", one), ("two", two)):
+        worst = []
+        for i in range(2):
+            truth = (friction["viscous"][i] * v + friction["coulomb"][i] * np.tanh(v / 0.05)
+                     + friction["static"][i] * np.tanh(v / 1e-3)) / KN[i]  # fmt: skip
+            e = ident.cutoffs["coulomb_smoothing"][i]
+            model = ident.viscous[i] * v + ident.coulomb[i] * np.tanh(v / e)
+            if name == "two" and eps_s[i] > 0:
+                model = model + ident.extra_terms[i][-1] * (np.tanh(v / eps_s[i]) - np.tanh(v / e))
+            level = (friction["coulomb"][i] + friction["static"][i]) / KN[i]
+            worst.append(float(np.max(np.abs(model - truth))) / level)
+        errors[name] = worst
+    assert errors["two"][0] < 0.10 and errors["one"][0] > 0.3, errors
+    r_one = validate_identification(one, log, regressor, actuators).current_rms
+    r_two = validate_identification(two, log, regressor, actuators).current_rms
+    # the current noise (10 mA) dominates the residual: the shape's share of it is small
+    assert np.all(r_two <= 1.01 * r_one), (r_one, r_two)

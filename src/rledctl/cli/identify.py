@@ -117,6 +117,14 @@ _OPTIONS = (
         ),
     ),
     (
+        "--static-friction",
+        dict(
+            action="store_true",
+            help="where a joint's Coulomb column came out smooth, add a column sharp at its "
+            "reversal (static friction beside the smooth part; off by default)",
+        ),
+    ),
+    (
         "--effort-held",
         dict(
             action="store_true",
@@ -201,6 +209,8 @@ def run(args: argparse.Namespace) -> int:
         settings["effort_offset"] = True
     if args.effort_held:
         settings["effort_held"] = True
+    if args.static_friction:
+        settings["static_friction"] = True
     if args.effort_lag == "auto":
         settings["fit_effort_lag"] = True
     elif args.effort_lag is not None:

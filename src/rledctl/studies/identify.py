@@ -151,6 +151,25 @@ class IdentifySettings:
             search made it tanh(q̇_6/1.1 rad/s), a saturating viscous fitting the drive's
             friction split, and the held-out score 0.208 instead of 0.158; every other
             joint of the TX40 and TIAGo logs keeps ≥ 42 %).
+        static_friction: where the search moved a joint's ε above
+            ``static_friction_ratio`` × its floor, add the column tanh(q̇_i/ε_floor) −
+            tanh(q̇_i/ε) to its row (an extra column, as the offset: the controller does not
+            use it) and search ε again beside it: a friction sharp at a reversal (static)
+            beside the smooth (pre-sliding) part. The column is zero at speed, so the Coulomb
+            coefficient stays the friction's level at speed, which the controller is handed.
+            Off by default. On the real logs it helps more joints than it hurts (held-out ends,
+            docs/real_logs.md: the TX40's joint 2 0.059 → 0.036 and joint 5 0.293 → 0.285,
+            under FIGAROH's 0.290; the UR10e's still wrist 2 in a point-to-point motion, q̇
+            differentiated, 0.261 → 0.193; TIAGo's arm_3 0.075 → 0.092). But on the
+            independent plant, whose friction is one tanh, the two columns are not told
+            apart (the second search's ε 0.024 or 0.20 rad/s on one log at two effort lags),
+            and its 20-seed whole-arm study misses two bounds with it (the iiwa's validation
+            1.54× the floor, bound 1.5; the panda's log floor 31 % off, bound 15 %).
+        static_friction_ratio: that ratio (≥ 1): closer, the two columns are one.
+        static_friction_significance: and only where the two columns (each ε searched) lower
+            the row's residual sum of squares on the fitted samples by more than this many
+            standard errors of that difference (batch means, as ``coulomb_smoothing_se``'s)
+            below the one Coulomb column's.
         trim: seconds dropped at each end of every log (filter edges, start-up transient).
         confidence: k of the reported confidence intervals ±k·σ (1.96: 95 %).
         box_sigma: k of Π's statistical half-width k·σ; None (the default): the
@@ -261,6 +280,9 @@ class IdentifySettings:
     fit_coulomb_smoothing: bool = True
     coulomb_smoothing_se: float = 0.0
     coulomb_separation: float = 0.25
+    static_friction: bool = False
+    static_friction_ratio: float = 3.0
+    static_friction_significance: float = 0.0
     trim: float = 0.25
     confidence: float = 1.96
     box_sigma: float | None = None
@@ -311,6 +333,11 @@ class IdentifySettings:
         ):
             raise ConfigError(
                 f"identify: coulomb_separation must be in [0, 1), got {self.coulomb_separation!r}"
+            )
+        ratio = self.static_friction_ratio
+        if not (isinstance(ratio, (int, float)) and math.isfinite(ratio) and ratio >= 1):
+            raise ConfigError(
+                f"identify: static_friction_ratio must be a number >= 1, got {ratio!r}"
             )
         if self.whiten is not None and not (
             isinstance(self.whiten, int) and not isinstance(self.whiten, bool) and self.whiten >= 0
@@ -434,12 +461,15 @@ class Identification:
         extra_terms: per row, the coefficients of its extra columns in the current domain:
             its coupled drive's [c·q̈_o, c·q̇_o, tanh(s/ε)] (``IdentifySettings.coupled``;
             with the whole-arm fit k̂_i·e/K_N0,i of the motor's shared coefficients e,
-            ``base_fit.shared``, on both rows) then its offset [A] (``effort_offset``); empty
-            for a row without; () when no row has any.
+            ``base_fit.shared``, on both rows), then its offset [A] (``effort_offset``), then
+            its static friction's [A] (``static_friction``); empty for a row without; () when
+            no row has any.
         settings: the :class:`IdentifySettings`; ``cutoffs``: the filters used [Hz]
             (``electrical``, ``position``, ``parallel``), the Coulomb columns' ε per joint
-            (``coulomb_smoothing`` [rad/s]), the whitening's AR order (``whitening_order``)
-            and the effort channels' lag per joint (``effort_lag_s`` [s]).
+            (``coulomb_smoothing`` [rad/s]) and of the static-friction columns
+            (``static_friction_smoothing`` [rad/s], 0 where a row has none), the whitening's
+            AR order (``whitening_order``) and the effort channels' lag per joint
+            (``effort_lag_s`` [s]).
         samples: decimated samples of the fits; ``logs``: the logs' sources.
         consistent: details of the physically consistent estimate (None if not asked).
     """
@@ -684,7 +714,8 @@ class Identification:
             "holdout": None if self.holdout is None else [v.to_dict() for v in self.holdout],
             "consistent": self.consistent,
             "base_parameters": self._base_record(),
-            # per joint, its extra columns' coefficients [current domain] (coupled drive, offset)
+            # per joint, its extra columns' coefficients [current domain] (coupled drive,
+            # offset, static friction)
             "extra_terms": {
                 j: t.tolist() for j, t in zip(self.joint_names, self.extra_terms, strict=True)
             }
@@ -858,11 +889,42 @@ def _identify(
                             warnings)  # fmt: skip
     if np.any(lags) and settings.fit_coulomb_smoothing:  # the ε search sees the lag's effort
         mech = [(m[0], ser(lags), m[2]) for m, ser in zip(mech, series, strict=True)]
+    static = np.zeros(n)  # each joint's static-friction column's ε (0: none)
     if settings.fit_coulomb_smoothing:
-        eps = _coulomb_smoothing_fit(logs, mech, regressor, f_q, settings, eps, fitted)
+        floor = eps
+        single: dict[int, np.ndarray] = {}
+        eps = _coulomb_smoothing_fit(
+            logs, mech, regressor, f_q, settings, eps, fitted, residuals=single
+        )
+        if settings.static_friction:
+            static = np.where(eps > settings.static_friction_ratio * floor, floor, 0.0)
+        if np.any(static):  # the smooth part's ε again, beside the sharp part
+            both: dict[int, np.ndarray] = {}
+            again = _coulomb_smoothing_fit(
+                logs, mech, regressor, f_q, settings, floor, fitted, static=static, residuals=both
+            )
+            keep = (again > settings.static_friction_ratio * floor) & np.array(
+                [
+                    i in both
+                    and _significance(single[i], both[i]) > settings.static_friction_significance
+                    for i in range(n)
+                ]
+            )
+            eps = np.where(keep, again, eps)
+            static = np.where(keep, static, 0.0)
     if settings.fit_coulomb_smoothing or np.any(lags):
         mech = [
-            _mechanical_rows(log, regressor, f_q, settings, True, eps=eps, motors=motors, lag=lags)
+            _mechanical_rows(
+                log,
+                regressor,
+                f_q,
+                settings,
+                True,
+                eps=eps,
+                motors=motors,
+                lag=lags,
+                static=static,
+            )  # fmt: skip
             for log in logs
         ]
     cutoffs_eps = eps.tolist()
@@ -1059,6 +1121,7 @@ def _identify(
             "position": f_q,
             "parallel": f_q / 2.0,
             "coulomb_smoothing": cutoffs_eps,
+            "static_friction_smoothing": static.tolist(),
             "whitening_order": int(whiten_used),
             "effort_lag_s": lags.tolist(),
         },
@@ -1408,7 +1471,7 @@ def validate_identification(ident: Identification, log, regressor, actuators_nom
     lag = ident.cutoffs.get("effort_lag_s")  # the channels' lags: the same logger's
     rows = _mechanical_rows(
         log, regressor, ident.cutoffs["position"], ident.settings, True, eps=eps, motors=motors,
-        lag=lag,
+        lag=lag, static=ident.cutoffs.get("static_friction_smoothing"),
     )  # fmt: skip
     return _validation_of(ident, log, regressor, actuators_nominal, rows)
 
@@ -1926,10 +1989,14 @@ def _electrics(cols, targets, series, L0: float, names, settings, where: str):
     return np.array([L, R, Ke]), 0.5 * (cov + cov.T), band.residual_std
 
 
-def _coulomb_smoothing_fit(logs, mech, regressor, f_q, settings, eps_floor, fitted) -> np.ndarray:
+def _coulomb_smoothing_fit(
+    logs, mech, regressor, f_q, settings, eps_floor, fitted, static=None, residuals=None
+) -> np.ndarray:
     """Per joint, the ε ≥ ``eps_floor`` of the Coulomb column tanh(q̇/ε) that minimises its
     row's least-squares residual (the other columns as they are), over every log's
-    ``fitted`` samples (indices into its rows: the held-out end left out), then moved up to
+    ``fitted`` samples (indices into its rows: the held-out end left out), beside a static
+    friction's column sharp at ``static`` [rad/s] where given (> 0: the joints searched;
+    the others keep ``eps_floor``), then moved up to
     the smoothest ε within ``settings.coulomb_smoothing_se`` standard errors of that minimum
     (:func:`_one_standard_error`); a column less than ``settings.coulomb_separation``
     independent of the row's other friction columns at the floor is left at the floor (the
@@ -1940,6 +2007,8 @@ def _coulomb_smoothing_fit(logs, mech, regressor, f_q, settings, eps_floor, fitt
     out = np.asarray(eps_floor, float).copy()
     chains = [_velocity_chain(log, f_q, settings) for log in logs]
     for i in range(n):
+        if static is not None and not static[i] > 0:
+            continue
         X = np.vstack([m[0][i][k] for m, k in zip(mech, fitted, strict=True)])
         y = np.concatenate([m[1][i][k] for m, k in zip(mech, fitted, strict=True)])
         c = regressor.row_slices[i].stop - regressor.row_slices[i].start + 1  # tanh(q̇_i/ε)
@@ -1951,6 +2020,9 @@ def _coulomb_smoothing_fit(logs, mech, regressor, f_q, settings, eps_floor, fitt
         col = X[:, c] - others @ np.linalg.lstsq(others, X[:, c], rcond=None)[0]
         if np.linalg.norm(col) < settings.coulomb_separation * np.linalg.norm(X[:, c]):
             continue
+        if static is not None:  # the sharp column (the span of tanh(q̇/ε_s) − tanh(q̇/ε))
+            sharp = [ch[1](i, float(static[i]))[k] for ch, k in zip(chains, fitted, strict=True)]
+            X = np.column_stack([X, np.concatenate(sharp)])
         peak = max(float(np.max(np.abs(ch[0][:, i]), initial=0.0)) for ch in chains)
         hi = max(0.2 * peak, out[i] * 1.5)
 
@@ -1980,7 +2052,24 @@ def _coulomb_smoothing_fit(logs, mech, regressor, f_q, settings, eps_floor, fitt
         if settings.coulomb_smoothing_se > 0:
             best = _one_standard_error(residual, best, grid, settings.coulomb_smoothing_se)
         out[i] = math.exp(best)
+        if residuals is not None:
+            residuals[i] = residual(best)
     return out
+
+
+def _significance(r_without: np.ndarray, r_with: np.ndarray) -> float:
+    """How many standard errors a column lowered a row's residual sum of squares by (the
+    paired difference Σ(r_without² − r_with²) over the same samples, its standard error by
+    batch means over contiguous segments of 4× the residual's correlation length, at least
+    20: :func:`~rledctl.studies.base_parameters.batch_edges`, as the whole-arm covariance)."""
+    from rledctl.studies.base_parameters import batch_edges
+
+    d = r_without**2 - r_with**2
+    edges = batch_edges(r_with, 4.0, 20)[0]
+    sums = np.add.reduceat(d, edges[:-1])
+    count = sums.size
+    se = math.sqrt(float(np.sum((sums - sums.mean()) ** 2)) * count / max(count - 1, 1))
+    return float(d.sum()) / se if se > 0 else math.inf
 
 
 def _one_standard_error(residual, best: float, grid: np.ndarray, k_se: float) -> float:
@@ -2108,11 +2197,14 @@ def _mechanical_rows(
     eps=None,
     motors=None,
     lag=None,
+    static=None,
 ):
     """Per row i: the filtered, decimated columns [Φa,i, q̇_i, tanh(q̇_i/ε)] and I_i (a row
     of a coupled drive, ``settings.coupled``, then the motor's [c·q̈_o, c·q̇_o, tanh(s/ε)] of
     the joint o it is coupled with, s = c·q̇_a + q̇_b, the tanh × c on row a, ε the smaller
-    of the two joints'; then a constant with ``settings.effort_offset``). ``lag`` (n,) [s]:
+    of the two joints'; then a constant with ``settings.effort_offset``; then, where
+    ``static`` (n,) [rad/s] is > 0, the static friction's tanh(q̇_i/static_i) −
+    tanh(q̇_i/ε), ``IdentifySettings.static_friction``). ``lag`` (n,) [s]:
     the effort channels' lags behind the position (:func:`_effort_lags`), I_i read that much
     later (:func:`_effort_series`).
 
@@ -2148,6 +2240,9 @@ def _mechanical_rows(
             X = np.column_stack([X, c * q_ddot[:, o], c * q_dot[:, o], w])
         if settings.effort_offset and not _has_constant_column(blocks[:, sl]):
             X = np.column_stack([X, np.ones(X.shape[0])])
+        if static is not None and static[i] > 0:
+            sharp = np.tanh(q_dot[:, i] / static[i]) - np.tanh(q_dot[:, i] / eps[i])
+            X = np.column_stack([X, sharp])
         cols.append(_filtfilt(sos2, X)[sel][measured])
     if keep_time:
         return cols, target, t[sel][measured]
