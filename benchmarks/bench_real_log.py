@@ -1,9 +1,10 @@
 """Real arms' public logs end to end (issue 30): TIAGo's torso and arm and a Staubli TX40,
 FIGAROH's example data (tests/data/real/tiago/README.md, tests/data/real/tx40/README.md),
-identified from position + effort alone; rledctl's held-out normalised RMS beside FIGAROH's
-and the CAD model's with one scale per joint (and rledctl's physically consistent estimate,
-``--consistent``), all scored on the same samples against the same noise floor
-(docs/real_logs.md), and the wall time of read + identify (goal < 10 s). Writes
+identified from what they log (position, effort and, where there is one, the velocity
+channel; ``--position-only``: position + effort alone); rledctl's held-out normalised RMS
+beside FIGAROH's and the CAD model's with one scale per joint (and rledctl's physically
+consistent estimate, ``--consistent``), all scored on the same samples against the same
+noise floor (docs/real_logs.md), and the wall time of read + identify (goal < 10 s). Writes
 benchmarks/results/real_log.json (TIAGo) and real_log_tx40.json.
 
 Usage (from the repository root):

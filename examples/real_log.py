@@ -1,4 +1,4 @@
-"""A real arm's public log end to end: TIAGo's torso and arm, position + effort alone.
+"""A real arm's public log end to end: TIAGo's torso and arm, no voltages (mechanics only).
 
 The log is FIGAROH's TIAGo example data (tests/data/real/tiago/README.md: source, license,
 what was trimmed): ~100 Hz, jittered stamps, a velocity channel ~0.19 s late, the three wrist
