@@ -471,9 +471,10 @@ def test_the_effort_white_level_is_a_noise_floor(tiago):
 
 def test_identify_on_the_tiago_log_predicts_its_held_out_end_as_well_as_figaroh(tiago):
     """From the log's position, velocity and effort (no voltage), the last 20 % held out, the
-    drives' current offsets fitted (effort_offset): rledctl's held-out normalised RMS on the moving samples is at
-    most FIGAROH's on every live joint (FIGAROH 1.0.2, with its offset columns, on the same
-    conditioned, filtered data and samples: benchmarks/bench_real_log.py). Measured with the
+    drives' current offsets fitted (effort_offset): rledctl's held-out normalised RMS on the
+    moving samples is at most FIGAROH's on every live joint (FIGAROH 1.0.2, with its offset
+    columns, on the same conditioned, filtered data and samples: bench_real_log.py; from
+    position + effort alone: docs/real_logs.md). Measured with the
     whole-arm base-parameter fit: 0.121 / 0.171 / 0.084 / 0.075 / 0.111 against FIGAROH's
     0.237 / 0.178 / 0.091 / 0.121 / 0.129. Without the offset 0.164 / 0.194 / 0.083 / 0.077
     / 0.107 (arm_1 above FIGAROH's; 0.174 while the Coulomb smoothing's search looked at the
