@@ -622,6 +622,10 @@ def test_coupled_drives_name_joints_of_the_robot():
         IdentifySettings(coupled=(("a", "b", 0.0),))
     with pytest.raises(ConfigError, match=r"coulomb_separation must be in \[0, 1\)"):
         IdentifySettings(coulomb_separation=1.0)
+    with pytest.raises(ConfigError, match="static_friction_ratio must be a number >= 1"):
+        IdentifySettings(static_friction=True, static_friction_ratio=0.5)
+    with pytest.raises(ConfigError, match="static_friction_significance must be a number >= 0"):
+        IdentifySettings(static_friction_significance=float("nan"))
 
 
 def test_identify_on_the_tx40_log_predicts_its_arm_as_well_as_figaroh(tx40):

@@ -339,6 +339,11 @@ class IdentifySettings:
             raise ConfigError(
                 f"identify: static_friction_ratio must be a number >= 1, got {ratio!r}"
             )
+        k = self.static_friction_significance
+        if not (isinstance(k, (int, float)) and math.isfinite(k) and k >= 0):
+            raise ConfigError(
+                f"identify: static_friction_significance must be a number >= 0, got {k!r}"
+            )
         if self.whiten is not None and not (
             isinstance(self.whiten, int) and not isinstance(self.whiten, bool) and self.whiten >= 0
         ):
@@ -2065,11 +2070,15 @@ def _significance(r_without: np.ndarray, r_with: np.ndarray) -> float:
     from rledctl.studies.base_parameters import batch_edges
 
     d = r_without**2 - r_with**2
-    edges = batch_edges(r_with, 4.0, 20)[0]
+    se = _batch_means_se(d, batch_edges(r_with, 4.0, 20)[0])
+    return float(d.sum()) / se if se > 0 else math.inf
+
+
+def _batch_means_se(d: np.ndarray, edges: np.ndarray) -> float:
+    """The standard error of Σd by batch means over the segments ``edges`` (count + 1,)."""
     sums = np.add.reduceat(d, edges[:-1])
     count = sums.size
-    se = math.sqrt(float(np.sum((sums - sums.mean()) ** 2)) * count / max(count - 1, 1))
-    return float(d.sum()) / se if se > 0 else math.inf
+    return math.sqrt(float(np.sum((sums - sums.mean()) ** 2)) * count / max(count - 1, 1))
 
 
 def _one_standard_error(residual, best: float, grid: np.ndarray, k_se: float) -> float:
@@ -2085,13 +2094,10 @@ def _one_standard_error(residual, best: float, grid: np.ndarray, k_se: float) ->
 
     r0 = residual(best)
     edges = batch_edges(r0, 4.0, 20)[0]
-    count = edges.size - 1
 
     def excess(log_eps):
         d = residual(log_eps) ** 2 - r0**2
-        sums = np.add.reduceat(d, edges[:-1])
-        se = math.sqrt(float(np.sum((sums - sums.mean()) ** 2)) * count / max(count - 1, 1))
-        return float(d.sum()) - k_se * se
+        return float(d.sum()) - k_se * _batch_means_se(d, edges)
 
     ok = best
     for g in grid[grid > best]:
