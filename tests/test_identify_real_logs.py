@@ -663,6 +663,28 @@ def test_identify_on_the_tx40_log_predicts_its_arm_as_well_as_figaroh(tx40):
     assert [t.size for t in sharp.extra_terms] == [2, 2, 2, 2, 5, 4]
 
 
+def test_the_static_friction_column_from_the_command_line(tx40, tmp_path, capsys):
+    """`rledctl identify … --static-friction` is the Python API's static_friction: the same
+    held-out scores to round-off, the sharp columns' ε recorded in identification.json."""
+    from rledctl.cli.main import main
+
+    robot, actuators, log = tx40
+    settings = IdentifySettings(holdout=0.2, coupled=TX40_WRIST, effort_offset=True,
+                                static_friction=True)  # fmt: skip
+    ident = identify(log, robot, actuators, mechanics_only=True, settings=settings)
+    out = tmp_path / "ident"
+    assert main(["identify", str(TX40 / "tx40.yaml"), "--log", str(TX40 / "dynamic.csv"),
+                 "--mechanics-only", "--effort", "torque", "--holdout", "0.2", "--effort-offset",
+                 "--coupled", "joint_5,joint_6", "--static-friction", "--no-figures",
+                 "--out", str(out), "--json"]) == 0  # fmt: skip
+    (held,) = json.loads(capsys.readouterr().out)["holdout"]
+    np.testing.assert_allclose(held["normalised_rms"], ident.holdout[0].normalised_rms,
+                               rtol=1e-9)  # fmt: skip
+    record = json.loads((out / "identification.json").read_text())
+    static = record["cutoffs_Hz"]["static_friction_smoothing"]
+    assert static == ident.cutoffs["static_friction_smoothing"] and static[0] > 0 == static[5]
+
+
 def test_the_tx40_coupled_motor_is_one_set_of_coefficients_shared_by_both_rows(tx40):
     """Motor 6 turns at q̇_5 + q̇_6 and τ = Rᵀτ_m puts its torque on rows 5 and 6 alike (the
     ratio R_65/R_66 = 1): the whole-arm fit estimates its inertia, viscous and Coulomb once
