@@ -313,6 +313,61 @@ def test_rostopic_echo_csv_of_joint_states_reads_as_the_same_log(arm):
         _load(arm, path)
 
 
+def test_a_plotjuggler_csv_of_joint_states_reads_as_the_same_log(arm):
+    """PlotJuggler's CSV export (``__time`` in epoch seconds, one column per series named
+    ``<topic>/<joint>/position|effort``; here the arm's joints in the other order, the
+    header's stamp series, and a gripper topic exported beside it whose samples fall between
+    the arm's, its rows' arm cells empty) was refused ("missing column(s) t, q_joint1"); it
+    is read by the series names: the same samples as the clean log, the estimate to
+    round-off, the gripper's rows dropped and counted. Two topics naming the arm's joints,
+    a topic without effort series, and a joint with no series are each one line."""
+    t0 = 1_700_000_000
+    head = [
+        "__time",
+        "/gripper/joint_states/finger/position",
+        "/joint_states/header/stamp",
+        "/joint_states/joint2/position",
+        "/joint_states/joint1/position",
+        "/joint_states/joint2/effort",
+        "/joint_states/joint1/effort",
+    ]
+    lines = [",".join(head)]
+    for k in range(arm["t"].size):
+        q, I = arm["q"][k], arm["I"][k]
+        stamp = f"{t0 + k // 1000}.{k % 1000:03d}000"  # 1 kHz, as PlotJuggler prints
+        cells = [stamp, "", stamp, *(repr(float(x)) for x in (q[1], q[0], I[1], I[0]))]
+        lines.append(",".join(cells))
+        if k % 25 == 0:  # the gripper's sample, 0.5 ms later
+            lines.append(f"{stamp[:-3]}500,0.01,,,,,")
+    path = arm["tmp"] / "plotjuggler.csv"
+    path.write_text("\n".join(lines) + "\n")
+    with pytest.warns(Notice, match=r"PlotJuggler CSV of /joint_states.*rows of other series"):
+        log = _load(arm, path)
+    _same_samples(log, arm["clean"])
+    np.testing.assert_allclose(_estimate(arm, log), arm["alpha"], rtol=1e-9, atol=1e-12)
+    assert log.info["t0"] == f"{t0}.000000"
+    cases = {
+        "two topics": (
+            [*head, "/cmd/joint1/position", "/cmd/joint2/position"],
+            r"2 topics naming two_link's joints \(/cmd, /joint_states\): export the one",
+        ),
+        "no effort": (head[:5], r"/joint_states has no effort series"),
+        "no joint1": (
+            [c for c in head if "joint1" not in c],
+            r"no <topic>/<joint>/position series for joint1 of two_link's joints",
+        ),
+    }
+    for columns, message in cases.values():
+        keep = [head.index(c) if c in head else None for c in columns]
+        body = [
+            ",".join(row[k] if k is not None else "0.1" for k in keep)
+            for row in (line.split(",") for line in lines[1:])
+        ]
+        path.write_text("\n".join([",".join(columns), *body]) + "\n")
+        with pytest.raises(ConfigError, match=message):
+            _load(arm, path)
+
+
 def test_a_ros1_bag_reads_as_the_same_log(arm):
     """A ROS 1 bag (the format of many real arms' public logs: rosbag record under Noetic)
     of the same /joint_states was refused ("not a rosbag2 bag"); it is read through rosbags'

@@ -9,7 +9,9 @@ controller's u_k is held over [t_k, t_{k+1})). Its CSV form (docs/identification
     t,q_<joint1>,...,q_<jointn>,I_<joint1>,...,I_<jointn>,u_<joint1>,...,u_<jointn>
 
 one column per joint and quantity, named by the robot's joint names, columns in any order;
-other columns (``q_des_<joint>`` of a result's ``signals.csv``, say) are ignored.
+other columns (``q_des_<joint>`` of a result's ``signals.csv``, say) are ignored. What
+loggers write is read as written too: a Universal Robots RTDE recording, ``rostopic echo -p
+/joint_states`` and PlotJuggler's CSV export of a JointState topic.
 
 What real arms log (no voltage) reads with ``mechanics_only=True``: ``t``, ``q_<joint>``,
 the effort — ``I_<joint>`` [A] (current), ``tau_<joint>`` [N·m] (torque) or ``effort_<joint>``
@@ -387,6 +389,10 @@ def parse_log_csv(
         header, body, rtde = _rostopic_rows(header, numbered[1:], robot, where)
         numbered = [numbered[0], *body]
         time_unit = "ns"  # the format's own: integer nanoseconds since 1970
+    elif rtde is None and "__time" in header and any(c.endswith("/position") for c in header):
+        header, body, rtde = _plotjuggler_rows(header, numbered[1:], robot, where)
+        numbered = [numbered[0], *body]
+        time_unit = "s"  # the format's own: seconds (since 1970 for a bag's stamps)
     if rtde:
         warnings.warn(f"{where}: read as {rtde}", Notice, stacklevel=2)
     effort = effort or EffortSpec()
@@ -889,6 +895,68 @@ def _rostopic_rows(header: list[str], rows, robot, where: str):
         "0) [ns] → t, field.position/velocity/effort<k> → q_/qd_/effort_ of the joint "
         f"field.name<k> names{'' if has_v else ' (no velocities)'}"
         + (f"; {dropped} rows of other messages dropped" if dropped else "")
+    )
+    return new, out, note
+
+
+def _plotjuggler_rows(header: list[str], rows, robot, where: str):
+    """PlotJuggler's CSV export of a ``sensor_msgs/JointState`` topic (``__time`` [s], then a
+    column per series, ``<topic>/<joint>/position``, ``/velocity``, ``/effort``; a row per
+    instant of any exported series, its cells empty where a series has no sample then) as
+    rledctl's columns: ``t``, ``q_``, ``qd_`` (when the topic carries velocities),
+    ``effort_`` of the robot's joints from the one topic that names them all. Rows where any
+    of those cells is empty (another topic's sample) are dropped and counted. Refused, one
+    line: no topic with every joint's position (naming the joints missing), several (naming
+    them: export one), no effort series. Returns (the header, the rows as (line, text), the
+    note of how it was read)."""
+    at = {c: k for k, c in enumerate(header)}
+    joints = robot.joint_names
+    topics: dict[str, set[str]] = {}
+    for c in header:
+        for j in joints:
+            if c.endswith(f"/{j}/position"):
+                topics.setdefault(c[: -len(f"/{j}/position")], set()).add(j)
+    whole = sorted(t for t, named in topics.items() if len(named) == len(joints))
+    if not whole:
+        seen = set().union(*topics.values()) if topics else set()
+        missing = ", ".join(j for j in joints if j not in seen)
+        raise ConfigError(
+            f"{where}: a PlotJuggler CSV with no <topic>/<joint>/position series for "
+            f"{missing} of {robot.name}'s joints"
+        )
+    if len(whole) > 1:
+        raise ConfigError(
+            f"{where}: a PlotJuggler CSV with {len(whole)} topics naming {robot.name}'s joints "
+            f"({', '.join(whole)}): export the one to identify from"
+        )
+    (topic,) = whole
+    if not all(f"{topic}/{j}/effort" in at for j in joints):
+        raise ConfigError(
+            f"{where}: the PlotJuggler CSV's {topic} has no effort series "
+            f"({topic}/<joint>/effort): nothing to identify the mechanics from"
+        )
+    has_v = all(f"{topic}/{j}/velocity" in at for j in joints)
+    fields = ["position", *(["velocity"] if has_v else []), "effort"]
+    take = [at["__time"], *(at[f"{topic}/{j}/{f}"] for f in fields for j in joints)]
+    width = len(header)
+    out, dropped = [], 0
+    for line, text in rows:
+        cells = [c.strip() for c in text.split(",")]
+        if len(cells) != width:
+            raise ConfigError(f"{where}: line {line}: {len(cells)} values, the header has {width}")
+        row = [cells[k] for k in take]
+        if not all(row):
+            dropped += 1
+            continue
+        out.append((line, ",".join(row)))
+    if not out:
+        raise ConfigError(f"{where}: no row has every series of {topic} ({dropped} rows)")
+    new = ["t", *(f"{p}_{j}" for p in ("q", *(["qd"] if has_v else []), "effort") for j in joints)]
+    ours = "/".join(["q_", *(["qd_"] if has_v else []), "effort_"])
+    note = (
+        f"a PlotJuggler CSV of {topic} (sensor_msgs/JointState): __time [s] → t, "
+        f"{topic}/<joint>/{'/'.join(fields)} → {ours}"
+        + (f"; {dropped} rows of other series dropped" if dropped else "")
     )
     return new, out, note
 
