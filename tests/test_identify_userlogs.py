@@ -281,6 +281,18 @@ def test_a_bag_with_a_second_publisher_on_joint_states_reads_as_the_arms_log(arm
     _same_samples(plain, arm["clean"])
 
 
+def _reads_as_the_clean_log(case, name, lines, notice):
+    """``lines`` written as ``name`` and read with the ``notice`` of how: the same samples as
+    the clean log and its estimate to round-off. Returns (the log, the file)."""
+    path = case["tmp"] / name
+    path.write_text("\n".join(lines) + "\n")
+    with pytest.warns(Notice, match=notice):
+        log = _load(case, path)
+    _same_samples(log, case["clean"])
+    np.testing.assert_allclose(_estimate(case, log), case["alpha"], rtol=1e-9, atol=1e-12)
+    return log, path
+
+
 def test_rostopic_echo_csv_of_joint_states_reads_as_the_same_log(arm):
     """``rostopic echo -p /joint_states > log.csv`` (ROS 1's CSV: %time and
     field.header.stamp in ns, field.name<k> text cells, field.position<k>, field.effort<k>;
@@ -300,12 +312,9 @@ def test_rostopic_echo_csv_of_joint_states_reads_as_the_same_log(arm):
         lines.append(",".join(cells))
         if k % 25 == 0:  # a gripper driver's message: two fingers, another width
             lines.append(f"{ns + 500_000},{k},{ns + 500_000},,fl,fr,0.01,0.01,0.0,0.0")
-    path = arm["tmp"] / "rostopic.csv"
-    path.write_text("\n".join(lines) + "\n")
-    with pytest.warns(Notice, match=r"rostopic echo -p.*rows of other messages dropped"):
-        log = _load(arm, path)
-    _same_samples(log, arm["clean"])
-    np.testing.assert_allclose(_estimate(arm, log), arm["alpha"], rtol=1e-9, atol=1e-12)
+    log, path = _reads_as_the_clean_log(
+        arm, "rostopic.csv", lines, r"rostopic echo -p.*rows of other messages dropped"
+    )
     assert log.info["t0"] == str(stamps[0])  # the header stamps, not the receive times
     partial = lines[:3] + [lines[3].replace("joint1", "elbow")] + lines[4:]  # the second message
     path.write_text("\n".join(partial) + "\n")
@@ -339,12 +348,9 @@ def test_a_plotjuggler_csv_of_joint_states_reads_as_the_same_log(arm):
         lines.append(",".join(cells))
         if k % 25 == 0:  # the gripper's sample, 0.5 ms later
             lines.append(f"{stamp[:-3]}500,0.01,,,,,")
-    path = arm["tmp"] / "plotjuggler.csv"
-    path.write_text("\n".join(lines) + "\n")
-    with pytest.warns(Notice, match=r"PlotJuggler CSV of /joint_states.*rows of other series"):
-        log = _load(arm, path)
-    _same_samples(log, arm["clean"])
-    np.testing.assert_allclose(_estimate(arm, log), arm["alpha"], rtol=1e-9, atol=1e-12)
+    log, path = _reads_as_the_clean_log(
+        arm, "plotjuggler.csv", lines, r"PlotJuggler CSV of /joint_states.*rows of other series"
+    )
     assert log.info["t0"] == f"{t0}.000000"
     cases = {
         "two topics": (
