@@ -281,6 +281,20 @@ def test_a_bag_with_a_second_publisher_on_joint_states_reads_as_the_arms_log(arm
     _same_samples(plain, arm["clean"])
 
 
+def test_a_csv_with_quoted_cells_reads_as_the_same_log(arm):
+    """A spreadsheet's or ``csv.QUOTE_ALL``'s export quotes every cell (``"t","q_joint1"``,
+    ``"0.001"``): it was refused ("missing column(s) t, q_joint1 …"); the quotes are taken off
+    and it is the same log."""
+    joints = arm["robot"].joint_names
+    header = ["t", *(f"q_{j}" for j in joints), *(f"I_{j}" for j in joints)]
+    table = np.column_stack([arm["t"], arm["q"], arm["I"]])
+    lines = [",".join(f'"{c}"' for c in header)]
+    lines += [",".join(f'"{x!r}"' for x in map(float, row)) for row in table]
+    path = arm["tmp"] / "quoted.csv"
+    path.write_text("\n".join(lines) + "\n")
+    _same_samples(_load(arm, path), arm["clean"])
+
+
 def _reads_as_the_clean_log(case, name, lines, notice):
     """``lines`` written as ``name`` and read with the ``notice`` of how: the same samples as
     the clean log and its estimate to round-off. Returns (the log, the file)."""

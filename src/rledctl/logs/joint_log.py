@@ -380,6 +380,9 @@ def parse_log_csv(
     numbered = [(k, s) for k, s in numbered if s and not s.startswith("#")]
     if not numbered:
         raise ConfigError(f"{where}: empty log (no header line)")
+    if '"' in numbered[0][1]:
+        # quoted cells (a spreadsheet's export, csv.QUOTE_ALL): the quotes are not the values
+        numbered = [(k, s.replace('"', "")) for k, s in numbered]
     if "," not in numbered[0][1] and len(numbered[0][1].split()) > 1:
         # space-delimited (an RTDE recording's default): the same cells, comma-delimited
         numbered = [(k, ",".join(s.split())) for k, s in numbered]
