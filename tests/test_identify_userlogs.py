@@ -283,8 +283,8 @@ def test_a_bag_with_a_second_publisher_on_joint_states_reads_as_the_arms_log(arm
 
 def test_a_csv_with_quoted_cells_reads_as_the_same_log(arm):
     """A spreadsheet's or ``csv.QUOTE_ALL``'s export quotes every cell (``"t","q_joint1"``,
-    ``"0.001"``): it was refused ("missing column(s) t, q_joint1 …"); the quotes are taken off
-    and it is the same log."""
+    ``"0.001"``), and one where the comma is the decimal mark separates cells by semicolons:
+    both were refused ("missing column(s) t, q_joint1 …"); each is the same log."""
     joints = arm["robot"].joint_names
     header = ["t", *(f"q_{j}" for j in joints), *(f"I_{j}" for j in joints)]
     table = np.column_stack([arm["t"], arm["q"], arm["I"]])
@@ -292,6 +292,9 @@ def test_a_csv_with_quoted_cells_reads_as_the_same_log(arm):
     lines += [",".join(f'"{x!r}"' for x in map(float, row)) for row in table]
     path = arm["tmp"] / "quoted.csv"
     path.write_text("\n".join(lines) + "\n")
+    _same_samples(_load(arm, path), arm["clean"])
+    # the same with semicolons between the cells and the decimal comma (a German Excel's)
+    path.write_text("\n".join(s.replace(",", ";").replace(".", ",") for s in lines) + "\n")
     _same_samples(_load(arm, path), arm["clean"])
 
 

@@ -383,6 +383,9 @@ def parse_log_csv(
     if '"' in numbered[0][1]:
         # quoted cells (a spreadsheet's export, csv.QUOTE_ALL): the quotes are not the values
         numbered = [(k, s.replace('"', "")) for k, s in numbered]
+    if "," not in numbered[0][1] and ";" in numbered[0][1]:
+        # semicolon-delimited (a spreadsheet's export where the comma is the decimal mark)
+        numbered = [(k, s.replace(",", ".").replace(";", ",")) for k, s in numbered]
     if "," not in numbered[0][1] and len(numbered[0][1].split()) > 1:
         # space-delimited (an RTDE recording's default): the same cells, comma-delimited
         numbered = [(k, ",".join(s.split())) for k, s in numbered]
