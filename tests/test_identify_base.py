@@ -62,9 +62,13 @@ def test_the_whole_arm_set_has_the_rank_of_the_stacked_torque_regressor(name):
     )
 
 
-def _open_loop_log(robot, regressor, KN, theta_scale=1.2, seed=0, noise=0.005):
+def _open_loop_log(
+    robot, regressor, KN, theta_scale=1.2, seed=0, noise=0.005, friction=None, noise_seed=None
+):
     """A synthetic log: an analytic multi-sine, the current of inverse dynamics (Pinocchio's
-    RNEA with armature) divided by K_N, 5 mA white noise — no closed loop, no filters."""
+    RNEA with armature) divided by K_N, 5 mA white noise — no closed loop, no filters.
+    ``friction`` (b (n,) [N·m·s/rad], c (n,) [N·m], ε [rad/s]) adds b·q̇ + c·tanh(q̇/ε) to the
+    torque; ``noise_seed`` (default ``seed``) draws the noise alone."""
     model = robot.model.copy()
     for j in range(1, model.njoints):
         Y = model.inertias[j]
@@ -74,11 +78,15 @@ def _open_loop_log(robot, regressor, KN, theta_scale=1.2, seed=0, noise=0.005):
     traj = MultiSine([0.5, 0.25], [1.2, 1.0], f0=0.4, seed=seed)
     t = 1e-3 * np.arange(3000)
     q, I = np.empty((t.size, 2)), np.empty((t.size, 2))
-    rng = np.random.default_rng(seed)
+    rng = np.random.default_rng(seed if noise_seed is None else noise_seed)
     for k, tk in enumerate(t):
         qk, vk, ak = traj(tk)
         q[k] = qk
-        I[k] = pin.rnea(model, data, qk, vk, ak) / KN + noise * rng.standard_normal(2)
+        tau = pin.rnea(model, data, qk, vk, ak)
+        if friction is not None:
+            b, c, eps = friction
+            tau = tau + b * vk + c * np.tanh(vk / eps)
+        I[k] = tau / KN + noise * rng.standard_normal(2)
     return JointLog(t=t, q=q, I=I, u=None, joint_names=robot.joint_names, source="<synthetic>")
 
 
@@ -129,6 +137,47 @@ def test_two_rows_sharing_a_parameter_give_one_estimate(tmp_path):
     truth = reg.alpha_a(_scaled(robot.model, 1.2), J) / reg.expand_rows(KN)
     big = np.abs(truth) > 0.05 * np.abs(truth).max()
     assert np.max(np.abs(ident.alpha_ak[big] / truth[big] - 1)) < 0.01
+
+
+def test_the_searched_coulomb_smoothing_is_a_parameter_of_the_friction_covariance(tmp_path):
+    """The Coulomb column's ε is chosen from the log (the search's least squares), so it is a
+    parameter of the fit like the friction it shapes: the covariance carries ln ε beside the
+    others (its columns' derivative, marginalised). Against the estimates' own spread over
+    100 noise draws of one open-loop log (the oracle: the two-link arm's inverse dynamics with
+    b·q̇ + c·tanh(q̇/0.1), 5 mA): each friction entry's 95 % interval covers 92–97 % and its
+    errors spread 0.95–1.06 σ. With ε taken as known they covered 83–88 % and spread
+    1.27–1.36 σ. The σ of ln ε it reports is ≥ ln ε̂'s spread (0.79–0.85 of it)."""
+    robot = load_robot("two_link")
+    reg = derive_regressor(robot)
+    (tmp_path / "motors.yaml").write_text(yaml.safe_dump(MOTORS))
+    actuators = load_actuators(tmp_path / "motors.yaml", robot)
+    KN = np.asarray(actuators.KN0, float)
+    b, c = np.array([0.8, 0.5]), np.array([0.4, 0.3])
+    z, log_eps, log_eps_std = [], [], []
+    for seed in range(100):
+        log = _open_loop_log(robot, reg, KN, theta_scale=1.0, friction=(b, c, 0.1), noise_seed=seed)
+        ident = identify(log, robot, actuators, regressor=reg, mechanics_only=True)
+        eps = np.asarray(ident.cutoffs["coulomb_smoothing"])
+        assert np.all(np.abs(np.log(eps / 0.1)) < 0.5), eps  # searched, off its floor
+        log_eps.append(np.log(eps))
+        log_eps_std.append(ident.cutoffs["coulomb_smoothing_std"])
+        z.append(
+            np.concatenate(
+                [
+                    (ident.viscous - b / KN) / ident.viscous_std,
+                    (ident.coulomb - c / KN) / ident.coulomb_std,
+                ]
+            )
+        )
+    z = np.array(z)
+    coverage = np.mean(np.abs(z) < 1.96, axis=0)
+    spread = np.std(z, axis=0)
+    assert np.all((coverage >= 0.9) & (coverage <= 0.99)), coverage
+    assert np.all(spread <= 1.12), spread
+    # the reported σ of ln ε (cutoffs["coulomb_smoothing_std"]) against ln ε̂'s spread: 0.79
+    # and 0.85 of it (the search's ε is the row's, the σ the whole-arm fit's: on the safe side)
+    ratio = np.std(log_eps, axis=0) / np.mean(log_eps_std, axis=0)
+    assert np.all((ratio >= 0.7) & (ratio <= 1.15)), ratio
 
 
 def _scaled(model, s):

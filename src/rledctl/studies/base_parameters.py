@@ -36,7 +36,9 @@ colour after the filters, the correlation across joints and the slow model error
 friction and of the differentiated q are in it), segments several times the residual's
 correlation length, each segment's score taken at the fit that leaves the segment out (the
 jackknife's, CR3: J_gᵀ(I − L_g)⁻¹r_g, L_g the segment's leverage); plus bbᵀ,
-b = H⁻¹Λ(ẑ − z_prior) the priors' pull (a bias).
+b = H⁻¹Λ(ẑ − z_prior) the priors' pull (a bias). The Coulomb columns' ε that the log chose
+(``eps_column``) are parameters of that covariance beside z (with the prior of the interval
+searched, ``eps_prior_sd``), marginalised.
 """
 
 from __future__ import annotations
@@ -165,6 +167,15 @@ def base_parameters(
     )
 
 
+#: The σ of ln ε beyond which a searched Coulomb ε is not a parameter of the covariance: its
+#: column's first-order change (the derivative in ln ε) describes what an error of ε does to
+#: the fit only while that error is well below a factor e. Beyond it the log does not tell ε
+#: (rledctl's own 2 s two-link logs, two reversals a joint: ε̂ from 1e-3 to 0.23 rad/s over
+#: 20 seeds, σ(ln ε) up to 4.8), and its first order made the α_ak intervals of those logs,
+#: already on the safe side, wider still (coverage 0.970 → 0.995)
+EPS_LINEAR_SIGMA = 1.0
+
+
 @dataclass(eq=False)
 class BaseFit:
     """The whole-arm estimate of :func:`fit_base_parameters`.
@@ -190,6 +201,8 @@ class BaseFit:
             log's stacked columns): held at β_CAD, never estimated; ``unexcited`` their names.
         segments: the number of contiguous segments of the batch-means covariance and their
             length in samples.
+        coulomb_smoothing_std: (n,) σ of ln ε of each row's Coulomb column where the log
+            chose ε (``eps_column``; ≈ the relative σ of ε), 0 where ε was not estimated.
     """
 
     beta: np.ndarray
@@ -208,6 +221,7 @@ class BaseFit:
     shared: np.ndarray = None
     shared_names: tuple[str, ...] = ()
     shared_held: np.ndarray = None
+    coulomb_smoothing_std: np.ndarray = None
 
     @property
     def beta_std(self) -> np.ndarray:
@@ -260,7 +274,12 @@ def fit_base_parameters(
             weights; re-estimated from this fit's residual once), ``free`` (m_i,) bool the
             α_ak entries estimated (False: held, their column and ``held_value`` taken out);
             optionally ``shared`` (N_i, q) the row's columns of the ``shared_names``
-            parameters in the torque domain (divided by K_N0,i and scaled by k_i here).
+            parameters in the torque domain (divided by K_N0,i and scaled by k_i here), and
+            ``eps_column`` (N_i,) the derivative of the Coulomb column in ln ε where the row's
+            ε was estimated from the log (its search): ln ε then enters the covariance as a
+            parameter (its estimate stays the search's), so its uncertainty reaches the
+            friction and every parameter its column is correlated with; ``eps_prior_sd`` the
+            σ of ln ε before the log (the searched interval's), its prior.
         base: the :class:`BaseParameters`.
         row_slices: the row blocks of α_ak.
         KN0: (n,) the nominal torque constants [N·m/A].
@@ -290,7 +309,9 @@ def fit_base_parameters(
     if not live:
         raise ConfigError("identify: no effort channel to fit")
     q = len(shared_names)
-    A, S, Xf, y, keys, row_of = [], [], [], [], [], []
+    A, S, Xf, y, keys, row_of, Ecol = [], [], [], [], [], [], []
+    eps_rows = [i for i in live if rows[i].get("eps_column") is not None]
+    eps_precision = np.array([1.0 / rows[i]["eps_prior_sd"] ** 2 for i in eps_rows])
     for i in live:
         d = rows[i]
         sl = row_slices[i]
@@ -302,6 +323,10 @@ def fit_base_parameters(
         columns = d.get("shared")
         S.append(np.zeros((X.shape[0], q)) if columns is None else np.asarray(columns) / KN0[i])
         Xf.append(X[:, m:])
+        e = np.zeros((X.shape[0], len(eps_rows)))
+        if i in eps_rows:
+            e[:, eps_rows.index(i)] = np.asarray(d["eps_column"], float)
+        Ecol.append(e)
         y.append(np.asarray(d["y"], float) - X[:, :m][:, ~free] @ np.asarray(d["held_value"]))
         keys.append(np.asarray(d["key"], int))
         row_of.append(np.full(X.shape[0], i))
@@ -310,6 +335,7 @@ def fit_base_parameters(
         sigma[i] = max(float(rows[i]["sigma"]), 1e-300)
     A_all = np.vstack(A)
     Xf_all = np.vstack(Xf)
+    E_all = np.vstack(Ecol)
     y_all = np.concatenate(y)
     key_all = np.concatenate(keys)
     row_all = np.concatenate(row_of)
@@ -346,6 +372,7 @@ def fit_base_parameters(
         A_all, Xf_all, y_all, row_all, key_all, n, held, beta_cad, s, gain_prior, S_all[:, keep]
     )
     problem.held_sd = held_sd
+    problem.eps = (E_all, np.array(eps_rows, int), eps_precision)
     z = problem.start()
     lam = 1e-6
     for _ in range(2):  # the weights from the whole-arm residual, once
@@ -360,6 +387,7 @@ def fit_base_parameters(
         res = problem.residual(z)
         samples = np.ones(y_all.size, bool)
         Aw, Xw, yw, Sw = A_all.copy(), Xf_all.copy(), y_all.copy(), S_all[:, keep].copy()
+        Ew = E_all.copy()
         for i in live:
             idx = np.flatnonzero(row_all == i)
             # contiguous runs of the row's samples (a log, or its fitted part), each whitened
@@ -372,7 +400,9 @@ def fit_base_parameters(
                 a = pooled
                 if run.size >= 50 * whiten:  # enough for the largest order
                     a = _ar_whitener([res[j]], whiten, whiten_floor)
-                for M in (Aw, Xw, yw, Sw) if Sw.shape[1] else (Aw, Xw, yw):
+                for M in (Aw, Xw, yw, Sw, Ew):
+                    if M.size == 0:
+                        continue
                     M[j] = scipy.signal.lfilter(np.concatenate([[1.0], -a]), [1.0], M[j], axis=0)
                 samples[j[: a.size]] = False
         A_all, Xf_all, y_all = Aw[samples], Xw[samples], yw[samples]
@@ -381,12 +411,20 @@ def fit_base_parameters(
             A_all, Xf_all, y_all, row_all, key_all, n, held, beta_cad, s, gain_prior, Sw[samples]
         )
         problem.held_sd = held_sd
+        problem.eps = (Ew[samples], np.array(eps_rows, int), eps_precision)
         for _ in range(2):
             sigma[live] = np.maximum(_row_std(problem, z, live), 1e-300)
             z = problem.solve(z, sigma, lam)
             lam, cv = problem.cross_validate(z, sigma, folds)
             z = problem.solve(z, sigma, lam)
     cov, segments = problem.covariance(z, sigma, lam, segment_factor, min_segments)
+    eps_std = np.zeros(n)
+    eps_std[eps_rows] = problem.eps_std
+    told = problem.eps_std <= EPS_LINEAR_SIGMA
+    if not told.all():  # an ε the log does not tell: its column's first order is no model
+        E, which, precision = problem.eps
+        problem.eps = (E[:, told], which[told], precision[told])
+        cov, segments = problem.covariance(z, sigma, lam, segment_factor, min_segments)
     beta, ell, f, estimated = problem.split(z)
     shared = np.zeros(q)
     shared[keep] = estimated
@@ -429,6 +467,7 @@ def fit_base_parameters(
         shared=shared,
         shared_names=tuple(shared_names),
         shared_held=shared_held,
+        coulomb_smoothing_std=eps_std,
     )
 
 
@@ -453,6 +492,10 @@ class _Problem:
         self.Q = Q if n > 1 else np.zeros((1, 0))
         self.ng = self.Q.shape[1]
         self.p = self.r + self.ng + 2 * n + self.q
+        # the Coulomb columns' derivatives in ln ε (M, e) and their rows (e,): the searched
+        # ε's, parameters of the covariance only (the fit holds them at the search's values)
+        self.eps = (np.zeros((y.size, 0)), np.zeros(0, int), np.zeros(0))
+        self.eps_std = np.zeros(0)
 
     def split(self, z):
         """(β, ln k, friction (2n,), shared (q,)) of z."""
@@ -584,10 +627,24 @@ class _Problem:
         k = int(np.argmin(scores))
         return float(grid[k]), [[float(a), float(b_)] for a, b_ in zip(grid, scores, strict=True)]
 
+    def _eps_jacobian(self, z, sigma):
+        """The weighted prediction's derivative in the searched ln ε's (M, e): each row's
+        Coulomb coefficient times its column's derivative."""
+        E, rows, _ = self.eps
+        f = self.split(z)[2].reshape(self.n, 2)
+        return E * (f[rows, 1] / sigma[rows])[None, :]
+
     def covariance(self, z, sigma, lam, factor, min_segments):
-        """H⁻¹ (S + Λ) H⁻¹ (module docstring) in the unscaled variables (β, ln k, friction)."""
+        """H⁻¹ (S + Λ) H⁻¹ (module docstring) in the unscaled variables (β, ln k, friction),
+        with the searched ln ε's as parameters beside z (their priors' precision in Λ) and
+        marginalised."""
         P, _ = self._prior(lam)
         res, J = self._jacobian(z, sigma)
+        p = self.p
+        n_eps = self.eps[1].size
+        if n_eps:
+            J = np.column_stack([J, self._eps_jacobian(z, sigma)])
+            P = np.concatenate([P, self.eps[2]])
         H = J.T @ J + np.diag(P)
         uniq, inv = np.unique(self.key, return_inverse=True)
         # segments of the summed weighted residual's correlation length
@@ -604,7 +661,7 @@ class _Problem:
         seg = np.searchsorted(edges, inv, side="right") - 1
         order = np.argsort(seg, kind="stable")
         bounds = np.searchsorted(seg[order], np.arange(count + 1))
-        sums = np.zeros((count, self.p))
+        sums = np.zeros((count, p + n_eps))
         leverage_max = 0.0
         C, C_inverse = _factor_psd(H)
         for g in range(count):
@@ -612,7 +669,7 @@ class _Problem:
             Jg, rg = J[idx], res[idx]
             # L_g ≤ I (H ≥ J_gᵀJ_g); at 1 a segment alone tells a direction (the prior
             # bounds it): its factor 1/(1 − λ) capped at 100
-            if idx.size <= self.p:  # in the segment's space: L_g's eigenvectors
+            if idx.size <= p + n_eps:  # in the segment's space: L_g's eigenvectors
                 leverage, V = np.linalg.eigh(Jg @ Hinv @ Jg.T)
                 keep = np.clip(1.0 - leverage, 1e-2, 1.0)
                 sums[g] = Jg.T @ (V @ ((V.T @ rg) / keep))
@@ -628,7 +685,7 @@ class _Problem:
         # in the covariance (its mean square error), so a prior the cross-validation weights
         # does not make the intervals overconfident
         _, centre = self._prior(lam)
-        bias = Hinv @ (P * (z - centre))
+        bias = Hinv @ (P * np.concatenate([z - centre, np.zeros(n_eps)]))
         bias[: self.r][self.held] = 0.0
         cov = cov + np.outer(bias, bias)
         held = np.flatnonzero(self.held)
@@ -645,6 +702,8 @@ class _Problem:
             G[held, np.arange(held.size)] = 1.0
             sd_z = self.held_sd[held] / self.s[held]
             cov = cov + (G * sd_z**2) @ G.T
+        self.eps_std = np.sqrt(np.maximum(np.diag(cov)[p:], 0.0))
+        cov = cov[:p, :p]  # the ln ε's marginalised
         D = self.jacobian_ell()
         cov = D @ cov @ D.T
         return 0.5 * (cov + cov.T), {

@@ -471,7 +471,8 @@ class Identification:
             no row has any.
         settings: the :class:`IdentifySettings`; ``cutoffs``: the filters used [Hz]
             (``electrical``, ``position``, ``parallel``), the Coulomb columns' ε per joint
-            (``coulomb_smoothing`` [rad/s]) and of the static-friction columns
+            (``coulomb_smoothing`` [rad/s]; ``coulomb_smoothing_std`` the σ of ln ε where the
+            log chose it, 0 where not) and of the static-friction columns
             (``static_friction_smoothing`` [rad/s], 0 where a row has none), the whitening's
             AR order (``whitening_order``) and the effort channels' lag per joint
             (``effort_lag_s`` [s]).
@@ -895,8 +896,8 @@ def _identify(
     if np.any(lags) and settings.fit_coulomb_smoothing:  # the ε search sees the lag's effort
         mech = [(m[0], ser(lags), m[2]) for m, ser in zip(mech, series, strict=True)]
     static = np.zeros(n)  # each joint's static-friction column's ε (0: none)
+    floor = eps
     if settings.fit_coulomb_smoothing:
-        floor = eps
         single: dict[int, np.ndarray] = {}
         eps = _coulomb_smoothing_fit(
             logs, mech, regressor, f_q, settings, eps, fitted, residuals=single
@@ -934,6 +935,21 @@ def _identify(
         ]
     cutoffs_eps = eps.tolist()
     holdout = [_holdout_split(m[2], settings, f_q) for m in mech]
+    # the joints whose Coulomb ε the search chose (off its floor; no static column beside it):
+    # ε is then a parameter of the fit like the others, and the columns' sensitivity to it,
+    # ∂/∂ln ε of the filtered tanh(q̇/ε), carries its uncertainty into the whole-arm
+    # covariance (with ε taken as known, the lift_arm's friction spread 1.4× its σ)
+    searched = (eps > floor * math.exp(2e-3)) & ~(static > 0)
+    chains = [_velocity_chain(log, f_q, settings) for log in logs] if searched.any() else []
+    eps_columns: dict[int, tuple[np.ndarray, float]] = {}
+    # what ln ε is known to before the log: the search's interval (_coulomb_smoothing_fit),
+    # uniform, σ = its width/√12. Without it a Coulomb coefficient near 0 left ε free to take
+    # its column's direction out of the others' information (the σ of the two-link arm's
+    # entries up to 8 % larger where the plant has no Coulomb friction)
+    eps_prior_sd = np.zeros(n)
+    for i in np.flatnonzero(searched):
+        peak = max(float(np.max(np.abs(ch[0][:, i]), initial=0.0)) for ch in chains)
+        eps_prior_sd[i] = math.log(max(0.2 * peak, 1.5 * floor[i]) / floor[i]) / math.sqrt(12.0)
 
     # ---- electrics per joint: R, K_e from the band of the motion, L from the whole band;
     # from the actuator file (δ its declared tolerances) without voltages or current
@@ -981,14 +997,20 @@ def _identify(
         X = np.vstack([mech[k][0][i][holdout[k][0]] for k in use])
         y = np.concatenate([mech[k][1][i][holdout[k][0]] for k in use])
         p = len(col_names)
+        if searched[i]:
+            d_eps = np.concatenate(
+                [chains[k][1](i, float(eps[i]), derivative=True)[holdout[k][0]] for k in use]
+            )
         if X.shape[1] > p:  # the extra columns (coupled drive, offset): projected out (FWL)
             extra_data[i] = (X, y)
             shared = None
             if i in drive_of:  # (X, the shared columns, y), the offset alone projected out
                 O = X[:, p + 3 :]
-                W = np.column_stack([X[:, : p + 3], y])
+                W = np.column_stack([X[:, : p + 3], y] + ([d_eps] if searched[i] else []))
                 if O.shape[1]:
                     W = W - O @ np.linalg.lstsq(O, W, rcond=None)[0]
+                if searched[i]:
+                    eps_columns[i], W = (W[:, -1], eps_prior_sd[i]), W[:, :-1]
                 S = np.zeros((W.shape[0], 3 * len(drives)))
                 S[:, 3 * drive_of[i] : 3 * drive_of[i] + 3] = W[:, p : p + 3]
                 shared = (W[:, :p], S, W[:, -1])
@@ -996,6 +1018,11 @@ def _identify(
             X, y = X[:, :p], y
             X = X - E @ np.linalg.lstsq(E, X, rcond=None)[0]
             y = y - E @ np.linalg.lstsq(E, y, rcond=None)[0]
+            if searched[i] and i not in drive_of:
+                d_eps = d_eps - E @ np.linalg.lstsq(E, d_eps, rcond=None)[0]
+                eps_columns[i] = (d_eps, eps_prior_sd[i])
+        elif searched[i]:
+            eps_columns[i] = (d_eps, eps_prior_sd[i])
         effort_scale[i] = _effort_scale(X, y, row_prior, j, where, warnings)
         fit = _fit(
             X,
@@ -1031,6 +1058,7 @@ def _identify(
             alive,
             settings,
             whiten,
+            eps_columns,
         )
     m_total = regressor.m_total
     alpha, cov = np.zeros(m_total), np.zeros((m_total, m_total))
@@ -1126,6 +1154,9 @@ def _identify(
             "position": f_q,
             "parallel": f_q / 2.0,
             "coulomb_smoothing": cutoffs_eps,
+            "coulomb_smoothing_std": (
+                base_fit.coulomb_smoothing_std.tolist() if base_fit is not None else [0.0] * n
+            ),
             "static_friction_smoothing": static.tolist(),
             "whitening_order": int(whiten_used),
             "effort_lag_s": lags.tolist(),
@@ -1191,7 +1222,16 @@ def _identify(
 
 
 def _whole_arm(
-    rows, regressor, prior_robot, actuators_nominal, mech, holdout, alive, settings, whiten=0
+    rows,
+    regressor,
+    prior_robot,
+    actuators_nominal,
+    mech,
+    holdout,
+    alive,
+    settings,
+    whiten=0,
+    eps_columns=None,
 ):
     """The arm's base parameters and their whole-arm fit
     (:func:`~rledctl.studies.base_parameters.fit_base_parameters`) from the per-row fits'
@@ -1199,7 +1239,10 @@ def _whole_arm(
     of order ``whiten`` of its residual, when > 0), the entries the per-row absolute rank test
     held taken out at their nominal value, a dead channel's row left out; each coupled
     drive's motor (``settings.coupled``) one inertia, viscous and Coulomb shared by its two
-    rows (``RowFit.shared``: those rows' regressions with the motor's columns)."""
+    rows (``RowFit.shared``: those rows' regressions with the motor's columns);
+    ``eps_columns`` {row: (its Coulomb column's derivative in ln ε on the row's samples, the
+    σ of ln ε before the log)} for the joints whose ε was searched (their ε's uncertainty in
+    the covariance)."""
     from rledctl.studies.base_parameters import base_parameters, fit_base_parameters
     from rledctl.symbolic.regressor import full_parameters
 
@@ -1237,6 +1280,8 @@ def _whole_arm(
         if fit.shared is not None:
             X, S, y = fit.shared
             row.update(X=X, y=y, shared=S)
+        if eps_columns and i in eps_columns:
+            row["eps_column"], row["eps_prior_sd"] = eps_columns[i]
         data.append(row)
     result = fit_base_parameters(
         data,
@@ -2130,15 +2175,18 @@ def _chain(log, f_q: float, settings: IdentifySettings):
 
 def _velocity_chain(log, f_q, settings):
     """The decimated filtered velocity of :func:`_mechanical_rows` (N1, n) and a function
-    (i, ε) → joint i's filtered, decimated Coulomb column tanh(q̇_i/ε), on the samples of
-    the fit."""
+    (i, ε, derivative=False) → joint i's filtered, decimated Coulomb column tanh(q̇_i/ε) (or
+    its derivative in ln ε), on the samples of the fit."""
     c = _chain(log, f_q, settings)
     q_f = _filtfilt(c.sos, log.q)
     q_dot = np.gradient(q_f, log.Ts, axis=0) if log.v is None else _filtfilt(c.sos, log.v)
     q_dot = q_dot[:: c.d1]
 
-    def column(i, eps):
-        return _filtfilt(c.sos2, np.tanh(q_dot[:, i] / eps))[c.sel][c.measured]
+    def column(i, eps, derivative=False):
+        x = q_dot[:, i] / eps
+        # ∂tanh(q̇/ε)/∂ln ε = −(q̇/ε)·sech²(q̇/ε): the column's sensitivity to its ε
+        raw = -x / np.cosh(x) ** 2 if derivative else np.tanh(x)
+        return _filtfilt(c.sos2, raw)[c.sel][c.measured]
 
     return q_dot, column
 
