@@ -181,6 +181,16 @@ def test_cli_writes_the_outputs_and_the_scenario_starts_from_the_estimate(identi
     ]
     record = json.loads((out / "identification.json").read_text())
     assert record["validation"][0]["current_rms_A"][0] < 0.05
+    # the friction table gives each joint's Coulomb ε and, where the log chose it, its
+    # factor of uncertainty e^σ(ln ε) (identification.json's cutoffs_Hz.coulomb_smoothing_std)
+    report = (out / "report.md").read_text()
+    assert "| ε of tanh(q̇/ε) [rad/s] |" in report
+    cutoffs = record["cutoffs_Hz"]
+    eps_sd = zip(cutoffs["coulomb_smoothing"], cutoffs["coulomb_smoothing_std"], strict=True)
+    for j, (eps, sd) in zip(ident.joint_names, eps_sd, strict=True):
+        row = next(x for x in report.splitlines() if x.startswith(f"| {j} | "))  # the first
+        spread = f" ×÷ {np.exp(sd):.2f}" if sd > 0 else ""
+        assert f"| {eps:.3g}{spread} |" in row, row
     scenario = load_scenario(out / "scenario.yaml")
     built = scenario.build()
     law = built.controller

@@ -20,6 +20,7 @@ renamed into place when complete, so a failure leaves nothing half-written):
 from __future__ import annotations
 
 import json
+import math
 import shutil
 import uuid
 from pathlib import Path
@@ -164,16 +165,21 @@ def report_markdown(ident, validations=(), figures=(), declared_delta=None) -> s
         "## Electrics (eq. 2) and friction",
         "",
         "| joint | L [H] | R [Ω] | Ke [V·s/rad] | b/K_N [A·s/rad] | c/K_N [A] | "
-        "σ_I [A] | σ_u [V] |",
-        "|---|---|---|---|---|---|---|---|",
+        "ε of tanh(q̇/ε) [rad/s] | σ_I [A] | σ_u [V] |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
+    eps = ident.cutoffs.get("coulomb_smoothing", [math.nan] * len(ident.joint_names))
+    eps_sd = ident.cutoffs.get("coulomb_smoothing_std", [0.0] * len(ident.joint_names))
     for i, j in enumerate(ident.joint_names):
         sd = ident.electrical_std[i]
+        # ε's σ is of ln ε: shown as the factor e^σ (× or ÷), none where ε was not estimated
+        spread = f" ×÷ {math.exp(eps_sd[i]):.2f}" if eps_sd[i] > 0 else ""
         lines.append(
             f"| {j} | {ident.L[i]:.5g} ± {sd[0]:.2g} | {ident.R[i]:.5g} ± {sd[1]:.2g} | "
             f"{ident.Ke[i]:.5g} ± {sd[2]:.2g} | {ident.viscous[i]:.4g} ± "
             f"{ident.viscous_std[i]:.2g} | {ident.coulomb[i]:.4g} ± {ident.coulomb_std[i]:.2g} "
-            f"| {ident.current_noise[i]:.3g} | {ident.voltage_noise[i]:.3g} |"
+            f"| {eps[i]:.3g}{spread} | {ident.current_noise[i]:.3g} | "
+            f"{ident.voltage_noise[i]:.3g} |"
         )
     d = ident.delta()
     start = np.asarray(ident.gains(declared_delta)["delta_hat0"])
