@@ -139,6 +139,7 @@ def test_two_rows_sharing_a_parameter_give_one_estimate(tmp_path):
     assert np.max(np.abs(ident.alpha_ak[big] / truth[big] - 1)) < 0.01
 
 
+@pytest.mark.slow  # 100 identifications: 20 s of the fast suite's 2 min
 def test_the_searched_coulomb_smoothing_is_a_parameter_of_the_friction_covariance(tmp_path):
     """The Coulomb column's ε is chosen from the log (the search's least squares), so it is a
     parameter of the fit like the friction it shapes: the covariance carries ln ε beside the
