@@ -948,8 +948,8 @@ def _identify(
     # entries up to 8 % larger where the plant has no Coulomb friction)
     eps_prior_sd = np.zeros(n)
     for i in np.flatnonzero(searched):
-        peak = max(float(np.max(np.abs(ch[0][:, i]), initial=0.0)) for ch in chains)
-        eps_prior_sd[i] = math.log(max(0.2 * peak, 1.5 * floor[i]) / floor[i]) / math.sqrt(12.0)
+        top = _eps_search_top(chains, i, floor[i])
+        eps_prior_sd[i] = math.log(top / floor[i]) / math.sqrt(12.0)
 
     # ---- electrics per joint: R, K_e from the band of the motion, L from the whole band;
     # from the actuator file (δ its declared tolerances) without voltages or current
@@ -998,19 +998,23 @@ def _identify(
         y = np.concatenate([mech[k][1][i][holdout[k][0]] for k in use])
         p = len(col_names)
         if searched[i]:
+            # its derivative in ln ε, with the columns the row's fit projects out (the
+            # offset alone for a coupled drive's row, whose motor columns are shared)
             d_eps = np.concatenate(
                 [chains[k][1](i, float(eps[i]), derivative=True)[holdout[k][0]] for k in use]
             )
+            taken_out = X[:, p + 3 * (i in drive_of) :]
+            if taken_out.shape[1]:
+                d_eps = d_eps - taken_out @ np.linalg.lstsq(taken_out, d_eps, rcond=None)[0]
+            eps_columns[i] = (d_eps, eps_prior_sd[i])
         if X.shape[1] > p:  # the extra columns (coupled drive, offset): projected out (FWL)
             extra_data[i] = (X, y)
             shared = None
             if i in drive_of:  # (X, the shared columns, y), the offset alone projected out
                 O = X[:, p + 3 :]
-                W = np.column_stack([X[:, : p + 3], y] + ([d_eps] if searched[i] else []))
+                W = np.column_stack([X[:, : p + 3], y])
                 if O.shape[1]:
                     W = W - O @ np.linalg.lstsq(O, W, rcond=None)[0]
-                if searched[i]:
-                    eps_columns[i], W = (W[:, -1], eps_prior_sd[i]), W[:, :-1]
                 S = np.zeros((W.shape[0], 3 * len(drives)))
                 S[:, 3 * drive_of[i] : 3 * drive_of[i] + 3] = W[:, p : p + 3]
                 shared = (W[:, :p], S, W[:, -1])
@@ -1018,11 +1022,6 @@ def _identify(
             X, y = X[:, :p], y
             X = X - E @ np.linalg.lstsq(E, X, rcond=None)[0]
             y = y - E @ np.linalg.lstsq(E, y, rcond=None)[0]
-            if searched[i] and i not in drive_of:
-                d_eps = d_eps - E @ np.linalg.lstsq(E, d_eps, rcond=None)[0]
-                eps_columns[i] = (d_eps, eps_prior_sd[i])
-        elif searched[i]:
-            eps_columns[i] = (d_eps, eps_prior_sd[i])
         effort_scale[i] = _effort_scale(X, y, row_prior, j, where, warnings)
         fit = _fit(
             X,
@@ -2073,8 +2072,7 @@ def _coulomb_smoothing_fit(
         if static is not None:  # the sharp column (the span of tanh(q̇/ε_s) − tanh(q̇/ε))
             sharp = [ch[1](i, float(static[i]))[k] for ch, k in zip(chains, fitted, strict=True)]
             X = np.column_stack([X, np.concatenate(sharp)])
-        peak = max(float(np.max(np.abs(ch[0][:, i]), initial=0.0)) for ch in chains)
-        hi = max(0.2 * peak, out[i] * 1.5)
+        hi = _eps_search_top(chains, i, out[i])
 
         def residual(log_eps, i=i, X=X, y=y, c=c):
             col = np.concatenate(
@@ -2105,6 +2103,13 @@ def _coulomb_smoothing_fit(
         if residuals is not None:
             residuals[i] = residual(best)
     return out
+
+
+def _eps_search_top(chains, i: int, floor: float) -> float:
+    """The largest Coulomb ε [rad/s] the search tries for joint i (:func:`_velocity_chain`'s
+    of each log in ``chains``): a fifth of its peak filtered |q̇|, at least 1.5 × ``floor``."""
+    peak = max(float(np.max(np.abs(ch[0][:, i]), initial=0.0)) for ch in chains)
+    return max(0.2 * peak, 1.5 * floor)
 
 
 def _significance(r_without: np.ndarray, r_with: np.ndarray) -> float:

@@ -168,8 +168,7 @@ def report_markdown(ident, validations=(), figures=(), declared_delta=None) -> s
         "ε of tanh(q̇/ε) [rad/s] | σ_I [A] | σ_u [V] |",
         "|---|---|---|---|---|---|---|---|---|",
     ]
-    eps = ident.cutoffs.get("coulomb_smoothing", [math.nan] * len(ident.joint_names))
-    eps_sd = ident.cutoffs.get("coulomb_smoothing_std", [0.0] * len(ident.joint_names))
+    eps, eps_sd = ident.cutoffs["coulomb_smoothing"], ident.cutoffs["coulomb_smoothing_std"]
     for i, j in enumerate(ident.joint_names):
         sd = ident.electrical_std[i]
         # ε's σ is of ln ε: shown as the factor e^σ (× or ÷), none where ε was not estimated
